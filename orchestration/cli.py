@@ -1,0 +1,15 @@
+"""The ``contouring`` command line: a thin layer over the Python API.
+
+Each sub-command lives in its own ``cli_*.py`` module and is registered here, so a
+newcomer finds the command next to nothing else.
+"""
+
+from __future__ import annotations
+
+import click
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="contouring-fmus")
+def main() -> None:
+    """Precise XY contouring control as FMI 2.0 co-simulation components."""

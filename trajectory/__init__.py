@@ -1,0 +1,1 @@
+"""Trajectory generation from an image of a closed shape (paper Section 3)."""
