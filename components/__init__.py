@@ -1,0 +1,41 @@
+"""Physics and control laws of the paper as plain Python blocks (standard library only).
+
+One module per block of Fig. 4 of the paper:
+
+- :mod:`components.stage` -- the two-axis linear-motor stage, Eq. 18, with a LuGre
+  friction model (:mod:`components.friction`), encoder and velocity measurement;
+- :mod:`components.dob` -- the acceleration controller with disturbance observer,
+  Eqs. 19-23 and 29;
+- :mod:`components.contour` -- the contour transform of Eq. 15 and the sliding-mode
+  contour controller, Eqs. 24-28.
+
+Every block has a frozen parameter dataclass (units in the field metadata, Table 1 as
+defaults), ``reset()``, and ``step(..., h)`` that advances one sample period.  Each also
+exposes the port view of DESIGN.md (:class:`components.ports.Block`), which the FMU
+scripts and the master's direct slaves share.
+
+Nothing here imports numpy: the FMUs carry this package and must run on any Python 3.
+"""
+
+from components.contour import ContourParams, SlidingModeContour, jacobian
+from components.dob import AccelerationDOB, DOBAxisParams, DOBParams
+from components.friction import LuGreFriction
+from components.parameters import ParameterError, SignalError
+from components.stage import AxisParams, LinearMotorAxis, StageParams, TravelLimitError, XYStage
+
+__all__ = [
+    "AccelerationDOB",
+    "AxisParams",
+    "ContourParams",
+    "DOBAxisParams",
+    "DOBParams",
+    "LinearMotorAxis",
+    "LuGreFriction",
+    "ParameterError",
+    "SignalError",
+    "SlidingModeContour",
+    "StageParams",
+    "TravelLimitError",
+    "XYStage",
+    "jacobian",
+]

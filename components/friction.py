@@ -1,0 +1,85 @@
+"""LuGre friction of a crossed-roller linear guide (the disturbance ``F_l`` of Eq. 18).
+
+The paper does not give ``F_l``.  A crossed-roller stage shows Coulomb and viscous
+friction in gross sliding, a Stribeck dip at low speed and, most visibly in contouring,
+a *pre-sliding* regime at velocity reversal where the bearing behaves like a stiff
+spring of a few micrometres before it breaks away (the "quadrant glitch" of circle
+tests).  The LuGre model [Canudas de Wit et al., IEEE TAC 40(3), 1995] captures all
+four with one bristle state :math:`z`:
+
+.. math::
+
+    \\dot z = v - \\frac{\\sigma_0 |v|}{g(v)} z, \\qquad
+    g(v) = F_c + (F_s - F_c)\\, e^{-(v/v_s)^2}, \\qquad
+    F_f = \\sigma_0 z + \\sigma_1 \\dot z + \\sigma_2 v
+
+Integration: over a sub-step of length :math:`\\Delta t` the velocity is frozen, so the
+bristle equation is linear in :math:`z` and is advanced *exactly*,
+:math:`z^+ = z_{ss} + (z - z_{ss}) e^{-\\lambda \\Delta t}` with
+:math:`\\lambda = \\sigma_0 |v| / g(v)` and :math:`z_{ss} = g(v)\\,\\mathrm{sgn}(v)/\\sigma_0`.
+This stays stable at any speed (``lambda * dt`` grows with speed), which an explicit
+update would not.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+class LuGreFriction:
+    """The LuGre friction state of one axis.
+
+    Parameters
+    ----------
+    Fc, Fs : float
+        Coulomb and static (breakaway) friction force [N].
+    vs : float
+        Stribeck velocity [m/s].
+    sigma0, sigma1, sigma2 : float
+        Bristle stiffness [N/m], bristle damping [N.s/m], viscous coefficient [N.s/m].
+
+    The stage's :class:`components.stage.AxisParams` holds these as parameters, with
+    defaults for a crossed-roller stage like the paper's and their justification.
+    """
+
+    def __init__(
+        self, Fc: float, Fs: float, vs: float, sigma0: float, sigma1: float, sigma2: float
+    ) -> None:
+        self._Fc = Fc
+        self._dF = Fs - Fc
+        self._inv_vs2 = 1.0 / (vs * vs)
+        self._s0 = sigma0
+        self._s1 = sigma1
+        self._s2 = sigma2
+        self.z = 0.0
+
+    def reset(self) -> None:
+        """Bristles relaxed (``z = 0``)."""
+        self.z = 0.0
+
+    def advance(self, v: float, dt: float) -> float:
+        """Advance the bristle state over ``dt`` at frozen velocity ``v``; return ``F_f`` [N].
+
+        The force is evaluated with the end-of-sub-step bristle deflection and the mean
+        bristle rate over the sub-step, which keeps the stiff pre-sliding spring stable.
+        """
+        z0 = self.z
+        if v == 0.0:
+            z1 = z0
+        else:
+            g = self._Fc + self._dF * math.exp(-v * v * self._inv_vs2)
+            if g <= 0.0:
+                z1 = 0.0
+            else:
+                lam = self._s0 * abs(v) / g
+                zss = g / self._s0 if v > 0.0 else -g / self._s0
+                z1 = zss + (z0 - zss) * math.exp(-lam * dt)
+        self.z = z1
+        return self._s0 * z1 + self._s1 * (z1 - z0) / dt + self._s2 * v
+
+    def steady_state_force(self, v: float) -> float:
+        """Friction force in steady sliding at velocity ``v``: ``g(v) sgn(v) + sigma2 v``."""
+        if v == 0.0:
+            return 0.0
+        g = self._Fc + self._dF * math.exp(-v * v * self._inv_vs2)
+        return math.copysign(g, v) + self._s2 * v

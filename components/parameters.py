@@ -1,0 +1,169 @@
+"""Parameter dataclasses shared by every block: units, descriptions, validation, flat names.
+
+A block's parameters are a frozen dataclass whose fields carry their unit and description
+in ``metadata``.  Per-axis parameters live in a nested dataclass per axis (fields ``x`` and
+``y``); their flat names, as the FMUs and the system description use them, are
+``"<field>.<axis>"`` (``"M.x"``, ``"Kp.y"``), the structured names of DESIGN.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterator, Mapping
+from typing import Any
+
+AXES = ("x", "y")
+
+
+class ParameterError(ValueError):
+    """A block parameter has a value outside its domain; the message names it."""
+
+
+class SignalError(ValueError):
+    """An input signal of a block is not a finite number; the message names the port."""
+
+
+def param(default: Any, unit: str = "1", description: str = "", **checks: Any) -> Any:
+    """A dataclass field with its unit, description and domain checks in ``metadata``.
+
+    ``checks`` may hold ``positive=True``, ``nonnegative=True`` or ``choices=(...)``.
+    """
+    return dataclasses.field(
+        default=default, metadata={"unit": unit, "description": description, **checks}
+    )
+
+
+def validate(obj: Any, prefix: str = "") -> None:
+    """Check every field of a parameter dataclass against its metadata.
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter (with its flat name) and what was expected.
+    """
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        name = f"{prefix}{f.name}"
+        meta = f.metadata
+        if "choices" in meta:
+            if value not in meta["choices"]:
+                raise ParameterError(
+                    f"parameter {name!r} must be one of {list(meta['choices'])}, got {value!r}"
+                )
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        if not math.isfinite(value):
+            raise ParameterError(f"parameter {name!r} must be a finite number, got {value!r}")
+        if meta.get("positive") and not value > 0:
+            raise ParameterError(f"parameter {name!r} must be > 0, got {value!r}")
+        if meta.get("nonnegative") and not value >= 0:
+            raise ParameterError(f"parameter {name!r} must be >= 0, got {value!r}")
+
+
+def check_step(h: float) -> float:
+    """Validate a step size ``h`` [s] (positive and finite) and return it as float."""
+    if isinstance(h, bool) or not isinstance(h, (int, float)) or not math.isfinite(h) or h <= 0:
+        raise ParameterError(f"step size 'h' must be a positive finite number of seconds, got {h!r}")
+    return float(h)
+
+
+@dataclasses.dataclass(frozen=True)
+class ParamInfo:
+    """One flat parameter: its structured name, default, unit, description and type."""
+
+    name: str
+    default: Any
+    unit: str
+    description: str
+    type: type
+    choices: tuple[Any, ...] | None = None
+
+
+def describe(params: Any) -> list[ParamInfo]:
+    """The flat parameter list of a parameter dataclass instance (values as defaults)."""
+    return list(_walk(params))
+
+
+def _walk(params: Any) -> Iterator[ParamInfo]:
+    for f in dataclasses.fields(params):
+        value = getattr(params, f.name)
+        if dataclasses.is_dataclass(value):
+            for sub in dataclasses.fields(value):
+                yield _info(f"{sub.name}.{f.name}", getattr(value, sub.name), sub, f.name)
+        else:
+            yield _info(f.name, value, f, None)
+
+
+def _info(name: str, value: Any, f: dataclasses.Field, axis: str | None) -> ParamInfo:
+    desc = f.metadata.get("description", "")
+    if axis is not None:
+        desc = f"{desc} ({axis} axis)"
+    choices = f.metadata.get("choices")
+    return ParamInfo(
+        name=name,
+        default=value,
+        unit=f.metadata.get("unit", "1"),
+        description=desc,
+        type=type(value),
+        choices=tuple(choices) if choices else None,
+    )
+
+
+def flatten(params: Any) -> dict[str, Any]:
+    """``{"M.x": 0.3, ...}`` for a parameter dataclass instance."""
+    return {p.name: p.default for p in _walk(params)}
+
+
+def with_values(params: Any, values: Mapping[str, Any]) -> Any:
+    """A copy of ``params`` with flat-named values replaced (``{"M.x": 0.35}``).
+
+    Values are converted to the field's type (so FMI reals and integers map back to
+    ``int``/``bool`` fields).  Unknown names raise :class:`ParameterError` listing the
+    known ones.
+    """
+    known = {p.name: p for p in _walk(params)}
+    unknown = [k for k in values if k not in known]
+    if unknown:
+        raise ParameterError(
+            f"unknown parameter(s) {unknown} for {type(params).__name__}; "
+            f"known: {sorted(known)}"
+        )
+    top: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    for name, value in values.items():
+        value = _convert(name, value, known[name].type)
+        if "." in name:
+            field, axis = name.rsplit(".", 1)
+            nested.setdefault(axis, {})[field] = value
+        else:
+            top[name] = value
+    for axis, changes in nested.items():
+        top[axis] = dataclasses.replace(getattr(params, axis), **changes)
+    return dataclasses.replace(params, **top)
+
+
+def _convert(name: str, value: Any, kind: type) -> Any:
+    try:
+        if kind is bool:
+            if isinstance(value, str):
+                lowered = value.strip().lower()
+                if lowered in ("1", "true", "yes", "on"):
+                    return True
+                if lowered in ("0", "false", "no", "off"):
+                    return False
+                raise ValueError(value)
+            return bool(value)
+        if kind is int:
+            as_float = float(value)
+            if as_float != int(as_float):
+                raise ValueError(value)
+            return int(as_float)
+        if kind is float:
+            return float(value)
+        return kind(value)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(
+            f"parameter {name!r} expects a {kind.__name__}, got {value!r}"
+        ) from exc

@@ -1,0 +1,34 @@
+"""The port view of a block (DESIGN.md, "Ports"): what the FMUs and direct slaves share.
+
+Each block lists its inputs and outputs as :class:`Port` tuples in a fixed order and
+implements
+
+- ``output_values()`` -- the outputs now (before the first step: the initial outputs);
+- ``step_values(u, h)`` -- take the inputs ``u`` (in ``INPUTS`` order) at time t, advance
+  one sample period ``h`` and return the outputs (in ``OUTPUTS`` order).
+
+For the plant the returned outputs are the state at t + h (continuous dynamics
+integrated over the step).  For the two controllers they are computed from the inputs
+at t and held over the step (sampled controllers, zero-order hold).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Port:
+    """One scalar port: structured name (``"q.x"``), SI unit and description."""
+
+    name: str
+    unit: str
+    description: str
+
+
+def xy(name: str, unit: str, description: str) -> tuple[Port, Port]:
+    """The x and y ports of a two-axis signal."""
+    return (
+        Port(f"{name}.x", unit, f"{description} (x axis)"),
+        Port(f"{name}.y", unit, f"{description} (y axis)"),
+    )

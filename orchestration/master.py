@@ -1,0 +1,230 @@
+"""The master algorithm: fixed-step co-simulation of a declared system.
+
+Read top to bottom, one run is
+
+1. **setup** -- instantiate one slave per component (direct or FMU backend), apply the
+   parameters, lay out one flat signal vector: the reference signals first, then each
+   slave's outputs contiguously, then a constant zero for unconnected inputs;
+2. **initialize** -- every slave leaves initialization; its initial outputs are read;
+3. **do_step** ``k = 0 .. n-1`` at ``t = t0 + k h`` (an integer step counter, never
+   ``t += h``): the reference row ``k`` is written into the signal vector, then
+
+   - *Gauss-Seidel*: each slave in the declared order reads its inputs from the signal
+     vector as it is now (so a controller's output reaches the plant in the same step:
+     the paper's zero-delay loop), steps, and writes its outputs;
+   - *Jacobi*: all slaves read their inputs first (the previous step's outputs), then all
+     step, then all write (as libcosim's fixed-step algorithm does);
+
+   and an observer records the signal vector;
+4. **terminate**.
+
+Recorded rows are aligned in time: row ``k`` holds, for time ``t_k``, the reference, the
+plant's outputs at ``t_k`` (its state *before* the step) and each sampled controller's
+output computed at ``t_k`` and held over the step.
+
+A slave that fails (an FMU error status, a NaN, the stage leaving its travel) stops the
+run; everything recorded until then is returned with ``complete = False`` and the error.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import operator
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from orchestration.slaves import DirectSlave, Slave, SlaveError
+from orchestration.system import (
+    EXECUTION_MODES,
+    REFERENCE,
+    REFERENCE_SIGNALS,
+    System,
+    SystemDescriptionError,
+)
+
+SlaveFactory = Callable[[str, str], Slave]
+
+
+class MasterError(ValueError):
+    """The run cannot start: bad step, mode, reference or system."""
+
+
+@dataclass
+class RawResult:
+    """What the master recorded, time first (as fmpy's results are).
+
+    ``columns`` names each column of ``values`` (``t`` first); ``sources`` maps a column
+    to the ``"<Component>.<port>"`` or ``"reference.<signal>"`` it came from.
+    """
+
+    columns: list[str]
+    sources: dict[str, str]
+    values: np.ndarray
+    complete: bool
+    error: str | None
+    wall_time: float
+    mode: str
+    step_size: float
+    slaves: dict[str, Slave] = field(default_factory=dict)
+
+
+def direct_factory(name: str, kind: str) -> Slave:
+    """The direct backend: the ``components`` block called in-process."""
+    return DirectSlave(name, kind)
+
+
+def simulate(
+    system: System,
+    reference: Mapping[str, Sequence[float]],
+    *,
+    step_size: float = 1e-4,
+    mode: str = "gauss-seidel",
+    start_time: float = 0.0,
+    slave_factory: SlaveFactory = direct_factory,
+    progress: Callable[[int], None] | None = None,
+) -> RawResult:
+    """Run ``system`` against ``reference`` (arrays per signal, one sample per step).
+
+    Parameters
+    ----------
+    system : System
+    reference : mapping
+        ``{"q_ref.x": array, ...}`` with every signal the connections read, all of one
+        length ``n`` (the number of steps), already shifted for any look-ahead.
+    step_size : float
+        Fixed communication step [s].
+    mode : {"gauss-seidel", "jacobi"}
+    slave_factory : callable
+        ``(name, kind) -> Slave``: the backend.
+    progress : callable, optional
+        Called with the number of steps done, every 1000 steps.
+    """
+    if not (isinstance(step_size, float | int) and math.isfinite(step_size) and step_size > 0):
+        raise MasterError(f"step_size must be a positive number of seconds, got {step_size!r}")
+    if mode not in EXECUTION_MODES:
+        raise MasterError(f"mode must be one of {list(EXECUTION_MODES)}, got {mode!r}")
+    ref_names = [s for s in REFERENCE_SIGNALS if s in reference]
+    lengths = {len(reference[s]) for s in ref_names}
+    if len(lengths) != 1:
+        raise MasterError(f"reference signals must have one common length, got {sorted(lengths)}")
+    n = lengths.pop()
+    if n < 1:
+        raise MasterError("reference has no samples")
+
+    # 1. setup: slaves and the signal layout
+    slaves = {c.name: slave_factory(c.name, c.kind) for c in system.components}
+    slot: dict[str, int] = {f"{REFERENCE}.{s}": i for i, s in enumerate(ref_names)}
+    out_range: dict[str, tuple[int, int]] = {}
+    pos = len(ref_names)
+    for name in system.order:
+        s = slaves[name]
+        out_range[name] = (pos, pos + len(s.output_names))
+        for j, port in enumerate(s.output_names):
+            slot[f"{name}.{port}"] = pos + j
+        pos += len(s.output_names)
+    zero_slot = pos
+    n_sig = pos + 1
+    feeds: dict[str, int] = {}
+    for conn in system.connections:
+        if conn.src not in slot:
+            raise SystemDescriptionError(f"connection {conn.src} -> {conn.dst}: no such output or signal")
+        feeds[conn.dst] = slot[conn.src]
+    for dst in feeds:
+        comp, _, port = dst.partition(".")
+        if comp not in slaves or port not in slaves[comp].input_names:
+            raise SystemDescriptionError(f"connection to {dst}: no such input")
+    plan = []
+    for name in system.order:
+        s = slaves[name]
+        idx = [feeds.get(f"{name}.{port}", zero_slot) for port in s.input_names]
+        getter = operator.itemgetter(*idx) if len(idx) > 1 else (lambda v, i=idx[0]: (v[i],))
+        a, b = out_range[name]
+        plan.append((s, getter, a, b))
+
+    ref_rows = np.column_stack([np.asarray(reference[s], dtype=float) for s in ref_names]).tolist()
+    n_ref = len(ref_names)
+    sig = [0.0] * n_sig
+    rec = np.empty((n + 1, n_sig))
+    error: str | None = None
+    k_done = 0
+    t_wall = time.perf_counter()
+    h = float(step_size)
+    try:
+        for c in system.components:
+            slaves[c.name].setup(c.parameters, start_time, h)
+        # 2. initialize
+        for s, _, a, b in plan:
+            s.initialize()
+            sig[a:b] = s.get_outputs()
+        rec[0] = sig
+        # 3. do_step
+        jacobi = mode == "jacobi"
+        for k in range(n):
+            t = start_time + k * h
+            sig[0:n_ref] = ref_rows[k]
+            if jacobi:
+                inputs = [getter(sig) for _, getter, _, _ in plan]
+                for (s, _, _, _), u in zip(plan, inputs, strict=True):
+                    s.set_inputs(u)
+                    s.do_step(t, h)
+                for s, _, a, b in plan:
+                    sig[a:b] = s.get_outputs()
+            else:
+                for s, getter, a, b in plan:
+                    s.set_inputs(getter(sig))
+                    s.do_step(t, h)
+                    sig[a:b] = s.get_outputs()
+            rec[k + 1] = sig
+            k_done = k + 1
+            if progress is not None and k_done % 1000 == 0:
+                progress(k_done)
+    except SlaveError as exc:
+        error = str(exc)
+    finally:
+        for s in slaves.values():
+            with contextlib.suppress(Exception):  # a failing terminate must not hide the result
+                s.terminate()
+    wall = time.perf_counter() - t_wall
+
+    # the observer's view: row k at t_k, continuous outputs taken before the step
+    rows = rec[: k_done + 1]
+    sampled_cols = list(range(n_ref))
+    for name in system.order:
+        a, b = out_range[name]
+        if slaves[name].sampled:
+            sampled_cols.extend(range(a, b))
+    aligned = rows[:-1].copy()
+    aligned[:, sampled_cols] = rows[1:, sampled_cols]
+    t = start_time + np.arange(k_done) * h
+
+    if error is None and k_done and not np.isfinite(aligned).all():
+        bad_row, bad_col = np.argwhere(~np.isfinite(aligned))[0]
+        bad = next(key for key, i in slot.items() if i == bad_col)
+        error = f"{bad} is not finite at t = {t[bad_row]:.6f} s"
+        aligned = aligned[:bad_row]
+        t = t[:bad_row]
+    columns, sources = ["t"], {"t": "time"}
+    keep = []
+    bare = [key.partition(".")[2] for key in slot]
+    for key, i in sorted(slot.items(), key=lambda kv: kv[1]):
+        port = key.partition(".")[2]
+        col = port if bare.count(port) == 1 else key
+        columns.append(col)
+        sources[col] = key
+        keep.append(i)
+    values = np.column_stack([t, aligned[:, keep]]) if len(t) else np.empty((0, len(columns)))
+    return RawResult(
+        columns=columns,
+        sources=sources,
+        values=values,
+        complete=error is None,
+        error=error,
+        wall_time=wall,
+        mode=mode,
+        step_size=h,
+        slaves=slaves,
+    )

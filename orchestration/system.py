@@ -1,0 +1,137 @@
+"""The system description: which blocks, their parameters, their connections, the order.
+
+The loop of the paper's Fig. 4 is :func:`paper_system`; the master
+(:mod:`orchestration.master`) steps whatever a :class:`System` declares.  A variable is
+addressed as ``"<Component>.<port>"`` (``"Plant.q.x"``).  The reference signals come
+from the master's reference feeder, addressed as ``"reference.<column>"``
+(``"reference.q_ref.x"``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from orchestration.slaves import BLOCKS, default_parameters
+
+REFERENCE = "reference"
+REFERENCE_SIGNALS = (
+    "q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y",
+)
+EXECUTION_MODES = ("gauss-seidel", "jacobi")
+
+
+class SystemDescriptionError(ValueError):
+    """The system description is inconsistent; the message names the element."""
+
+
+@dataclass(frozen=True)
+class Component:
+    """One block instance: its name, kind (a key of ``slaves.BLOCKS``) and parameters."""
+
+    name: str
+    kind: str
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Connection:
+    """A connection from an output (or reference signal) to an input."""
+
+    src: str
+    dst: str
+
+
+@dataclass(frozen=True)
+class System:
+    """A declared co-simulation system.
+
+    Parameters
+    ----------
+    components : tuple of Component
+    connections : tuple of Connection
+    order : tuple of str
+        Component names in the order a Gauss-Seidel step calls them.
+    """
+
+    components: tuple[Component, ...]
+    connections: tuple[Connection, ...]
+    order: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        names = [c.name for c in self.components]
+        if len(set(names)) != len(names):
+            raise SystemDescriptionError(f"component names must be unique, got {names}")
+        for c in self.components:
+            if c.kind not in BLOCKS:
+                raise SystemDescriptionError(
+                    f"component {c.name!r} has unknown kind {c.kind!r}; known: {sorted(BLOCKS)}"
+                )
+        if sorted(self.order) != sorted(names):
+            raise SystemDescriptionError(f"order {list(self.order)} must list each component {names} once")
+
+    def component(self, name: str) -> Component:
+        """The component called ``name``."""
+        for c in self.components:
+            if c.name == name:
+                return c
+        raise SystemDescriptionError(
+            f"no component {name!r}; components: {[c.name for c in self.components]}"
+        )
+
+    def with_parameters(self, values: Mapping[str, Any]) -> System:
+        """A copy with ``{"Plant.M.x": 0.35, "Contour.enabled": False}`` applied.
+
+        Raises
+        ------
+        SystemDescriptionError
+            For an unknown component or parameter, naming the known ones.
+        """
+        changes: dict[str, dict[str, Any]] = {}
+        for key, value in values.items():
+            comp_name, _, pname = key.partition(".")
+            comp = self.component(comp_name)
+            known = default_parameters(comp.kind)
+            if pname not in known:
+                raise SystemDescriptionError(
+                    f"unknown parameter {key!r}; {comp_name} ({comp.kind}) has: "
+                    f"{', '.join(sorted(known))}"
+                )
+            changes.setdefault(comp_name, {})[pname] = value
+        comps = tuple(
+            dataclasses.replace(c, parameters={**c.parameters, **changes.get(c.name, {})})
+            for c in self.components
+        )
+        return dataclasses.replace(self, components=comps)
+
+
+def _xy(src: str, dst: str, signals: tuple[str, ...]) -> list[Connection]:
+    return [Connection(f"{src}.{s}.{a}", f"{dst}.{s}.{a}") for s in signals for a in "xy"]
+
+
+def paper_system(contour: bool = True) -> System:
+    """The loop of Fig. 4: contour controller, acceleration controller with DOB, plant.
+
+    Parameters
+    ----------
+    contour : bool
+        With ``False`` the SlidingModeContour block stays in the loop with
+        ``enabled = false``, so the contour error estimate of Eq. 24 is recorded for
+        both runs.
+    """
+    components = (
+        Component("Contour", "SlidingModeContour", {"enabled": contour}),
+        Component("Controller", "AccelerationDOB", {}),
+        Component("Plant", "XYStage", {}),
+    )
+    connections = [
+        *_xy(REFERENCE, "Contour", ("q_ref", "v_ref")),
+        *_xy(REFERENCE, "Controller", ("q_ref", "v_ref", "a_ref")),
+        *_xy("Plant", "Contour", ("q", "v")),
+        *_xy("Plant", "Controller", ("q", "v")),
+        *_xy("Contour", "Controller", ("i_c",)),
+        *(Connection(f"Controller.i.{a}", f"Plant.i.{a}") for a in "xy"),
+    ]
+    return System(components, tuple(connections), ("Contour", "Controller", "Plant"))
