@@ -60,8 +60,9 @@ class LuGreFriction:
     def advance(self, v: float, dt: float) -> float:
         """Advance the bristle state over ``dt`` at frozen velocity ``v``; return ``F_f`` [N].
 
-        The force is evaluated with the end-of-sub-step bristle deflection and the mean
-        bristle rate over the sub-step, which keeps the stiff pre-sliding spring stable.
+        ``v`` should be the velocity at the middle of the sub-step; the returned force is
+        the sub-step mean (mean deflection, mean bristle rate), which makes the scheme
+        second-order accurate and keeps the stiff pre-sliding spring stable.
         """
         z0 = self.z
         if v == 0.0:
@@ -75,7 +76,7 @@ class LuGreFriction:
                 zss = g / self._s0 if v > 0.0 else -g / self._s0
                 z1 = zss + (z0 - zss) * math.exp(-lam * dt)
         self.z = z1
-        return self._s0 * z1 + self._s1 * (z1 - z0) / dt + self._s2 * v
+        return 0.5 * self._s0 * (z0 + z1) + self._s1 * (z1 - z0) / dt + self._s2 * v
 
     def steady_state_force(self, v: float) -> float:
         """Friction force in steady sliding at velocity ``v``: ``g(v) sgn(v) + sigma2 v``."""

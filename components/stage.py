@@ -20,11 +20,13 @@ cable drag).  ``M`` and ``K_t`` are the *actual* values, which may differ from t
 Integration: the amplifier current is constant over a sample (zero-order hold).  With no
 disturbance the axis is a double integrator under constant force and is advanced
 *exactly* in one step (``q += (v + a h / 2) h``, ``v += a h``).  With a disturbance the
-step is split into ``n_substeps`` equal sub-steps; in each, the LuGre bristle state is
-advanced exactly at frozen velocity and the mechanics with the same constant-acceleration
-update.  Fixed sub-steps keep the cost per 1e-4 s step bounded and deterministic, which a
-co-simulation slave needs; the default of 4 sub-steps (25 us) resolves the 130 Hz
-pre-sliding resonance with about 300 sub-steps per period (tests compare against 40).
+step is split into ``n_substeps`` equal sub-steps; in each, the disturbance is evaluated
+at the mid-sub-step state predicted from the last acceleration (the LuGre bristle state
+advanced exactly at that frozen velocity), and the mechanics with the same
+constant-acceleration update: second order in the sub-step.  Fixed sub-steps keep the
+cost per 1e-4 s step bounded and deterministic, which a co-simulation slave needs; the
+default of 4 sub-steps (25 us) resolves the 130 Hz pre-sliding resonance with about 300
+sub-steps per period and stays within 7 nm of 40 sub-steps (a test checks 10 nm).
 
 Measurement, as the control board sees it:
 
@@ -171,6 +173,7 @@ class LinearMotorAxis:
         self.v = 0.0
         self.F_dis = 0.0
         self.i_applied = 0.0
+        self._a_prev = 0.0
         if self._friction is not None:
             self._friction.reset()
         self.q_meas = self._quantize(self.q)
@@ -181,7 +184,7 @@ class LinearMotorAxis:
         return q if res == 0.0 else round(q / res) * res
 
     def disturbance(self, q: float, v: float, dt: float) -> float:
-        """``F_l`` [N] over a sub-step of length ``dt`` starting at (q, v); advances friction."""
+        """Mean ``F_l`` [N] over a sub-step of length ``dt`` around (q, v); advances friction."""
         p = self.params
         F = p.F_bias
         if self._friction is not None:
@@ -209,12 +212,19 @@ class LinearMotorAxis:
         n = self._n
         dt = h / n
         F_sum = 0.0
+        a = self._a_prev
         for _ in range(n):
-            F_l = self.disturbance(q, v, dt) if self._disturbed else 0.0
+            if self._disturbed:
+                # disturbance at the predicted mid-sub-step state: second order in dt
+                v_mid = v + 0.5 * a * dt
+                F_l = self.disturbance(q + 0.5 * v * dt, v_mid, dt)
+            else:
+                F_l = 0.0
             F_sum += F_l
             a = (force - F_l) * inv_m
             q += (v + 0.5 * a * dt) * dt
             v += a * dt
+        self._a_prev = a
         self.F_dis = F_sum / n
         if not -p.travel <= q <= p.travel:
             raise TravelLimitError(

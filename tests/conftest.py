@@ -1,0 +1,39 @@
+"""Shared fixtures: references derived analytically, not from the trajectory pipeline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def analytic_circle(radius: float, speed: float, duration: float, ramp: float = 0.02,
+                    h: float = 1e-4) -> dict[str, np.ndarray]:
+    """A counter-clockwise circle from (R, 0) with a raised-cosine speed ramp.
+
+    Speed ``s'(t) = v (1 - cos(pi t / T)) / 2`` for ``t < T``, then ``v``; the references
+    are the exact derivatives: tangential ``s''`` plus centripetal ``s'^2 / R``.
+    """
+    t = np.arange(round(duration / h)) * h
+    T = ramp
+    in_ramp = t < T
+    sd = np.where(in_ramp, speed * (1 - np.cos(np.pi * t / T)) / 2, speed)
+    sdd = np.where(in_ramp, speed * np.pi / (2 * T) * np.sin(np.pi * t / T), 0.0)
+    s = np.where(in_ramp, speed * (t - T / np.pi * np.sin(np.pi * t / T)) / 2,
+                 speed * T / 2 + speed * (t - T))
+    th = s / radius
+    c, sn = np.cos(th), np.sin(th)
+    return {
+        "t": t,
+        "q_ref.x": radius * c,
+        "q_ref.y": radius * sn,
+        "v_ref.x": -sd * sn,
+        "v_ref.y": sd * c,
+        "a_ref.x": -sdd * sn - sd**2 / radius * c,
+        "a_ref.y": sdd * c - sd**2 / radius * sn,
+    }
+
+
+@pytest.fixture
+def circle():
+    """Factory for :func:`analytic_circle`."""
+    return analytic_circle
