@@ -8,8 +8,13 @@ from __future__ import annotations
 
 import click
 
+from orchestration.cli_trajectory import trajectory
+
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="contouring-fmus")
 def main() -> None:
     """Precise XY contouring control as FMI 2.0 co-simulation components."""
+
+
+main.add_command(trajectory)

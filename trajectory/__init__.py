@@ -1,1 +1,90 @@
-"""Trajectory generation from an image of a closed shape (paper Section 3)."""
+"""Trajectory generation from an image of a closed shape (paper Section 3).
+
+Image -> ordered boundary points (Section 3.1) -> elliptic Fourier fit (Eq. 16) ->
+jerk-limited constant-feed profile -> time-based spline approximation (Eq. 17) -> a
+reference table of ``t, s, q_ref.*, v_ref.*, a_ref.*`` at :math:`T_s = 10^{-4}` s, in SI
+units. This package imports nothing else of the project.
+
+Public API
+----------
+One call, parameters in, trajectory object out:
+
+``generate(image, **parameters) -> Generation``
+    Everything computed (boundary, EFD in px and m, feed profile, samples, table).
+``generate_reference(image, **parameters) -> ReferenceTable``
+    Only the table. Parameters (SI) are the fields of :class:`ReferenceParameters`:
+    ``size`` [m] or ``pixel_size`` [m/px] (exactly one), ``feed`` [m/s] = 0.015,
+    ``harmonics`` = 30, ``method`` = "contour" | "tracking", ``direction`` = "ccw" | "cw",
+    ``laps`` = 1, ``sample_time`` [s] = 1e-4, ``max_accel`` [m/s^2] = 1,
+    ``max_jerk`` [m/s^3] = 100, ``polarity`` = "auto" | "dark" | "light",
+    ``threshold`` (grey level, Otsu if None), ``blur_sigma_px`` = 1, ``center`` = True.
+
+The table:
+
+``ReferenceTable(data, metadata=None)``
+    ``.data`` (DataFrame, columns :data:`COLUMNS`), ``.metadata`` (dict), ``.sample_time``,
+    ``.duration``, ``.path_length``, ``.array("q_ref" | "v_ref" | "a_ref")``,
+    ``.shifted(v_ahead=1, a_ahead=2)`` (look-ahead columns of Section 3.3; 0, 0 = off),
+    ``.to_csv(path)`` (CSV + ``path + ".json"`` sidecar), ``ReferenceTable.read_csv(path)``
+    (exact round trip).
+
+The stages, for finer control:
+
+``acquire_boundary(image, method=, direction=, polarity=, threshold=, blur_sigma_px=, step_px=)``
+    -> :class:`Boundary` (Section 3.1); ``evolving_square_start(mask)``; ``load_image``.
+``fit_efd(points, harmonics) -> EllipticFourier`` (Eq. 16; ``.position``, ``.derivative``,
+    ``.scaled``, ``.extent``); ``reconstruction_error(efd, points)``; ``ArcLength(efd)``.
+``plan_feed(length, feed, max_accel=, max_jerk=) -> FeedProfile`` (ruckig).
+``time_based_spline(efd, arc, profile, sample_time) -> SampledReference`` (Eq. 17);
+    ``curve_kinematics(efd, u, s_dot, s_ddot)`` (the analytic velocity and acceleration).
+``plot_generation(generation, path)`` (:mod:`trajectory.plot`, imported on demand).
+
+Errors are :class:`TrajectoryError` (a ``ValueError``) subclasses: :class:`ImageError`,
+:class:`ShapeError`, :class:`ParameterError`, :class:`TableError`; decisions taken for the
+user warn with :class:`TrajectoryWarning`.
+"""
+
+from trajectory.acquisition import Boundary, acquire_boundary, evolving_square_start, load_image
+from trajectory.efd import ArcLength, EllipticFourier, fit_efd, reconstruction_error
+from trajectory.errors import (
+    ImageError,
+    ParameterError,
+    ShapeError,
+    TableError,
+    TrajectoryError,
+    TrajectoryWarning,
+)
+from trajectory.feed import FeedProfile, plan_feed
+from trajectory.pipeline import Generation, ReferenceParameters, generate, generate_reference
+from trajectory.spline import SampledReference, curve_kinematics, time_based_spline
+from trajectory.table import COLUMNS, UNITS, ReferenceTable, sidecar_path
+
+__all__ = [
+    "COLUMNS",
+    "UNITS",
+    "ArcLength",
+    "Boundary",
+    "EllipticFourier",
+    "FeedProfile",
+    "Generation",
+    "ImageError",
+    "ParameterError",
+    "ReferenceParameters",
+    "ReferenceTable",
+    "SampledReference",
+    "ShapeError",
+    "TableError",
+    "TrajectoryError",
+    "TrajectoryWarning",
+    "acquire_boundary",
+    "curve_kinematics",
+    "evolving_square_start",
+    "fit_efd",
+    "generate",
+    "generate_reference",
+    "load_image",
+    "plan_feed",
+    "reconstruction_error",
+    "sidecar_path",
+    "time_based_spline",
+]

@@ -1,0 +1,75 @@
+"""Exceptions and warnings of the trajectory package.
+
+Every input check raises a subclass of :class:`TrajectoryError` (itself a
+:class:`ValueError`), so a caller can catch one type for "the user gave us something we
+cannot turn into a trajectory" and show its message, which names the input and what was
+expected.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+
+class TrajectoryError(ValueError):
+    """Base class: an input cannot be turned into a reference trajectory."""
+
+
+class ImageError(TrajectoryError):
+    """The image cannot be read or decoded."""
+
+
+class ShapeError(TrajectoryError):
+    """The image holds no usable closed shape (none, not closed, too small, ...)."""
+
+
+class ParameterError(TrajectoryError):
+    """A generation parameter is out of range (non-positive feed, size, step, ...)."""
+
+
+class TableError(TrajectoryError):
+    """A reference-table file or DataFrame does not have the expected layout."""
+
+
+class TrajectoryWarning(UserWarning):
+    """Something was decided on the user's behalf (e.g. several shapes: largest taken)."""
+
+
+def check_positive(name: str, value: object, unit: str) -> float:
+    """Return ``value`` as a float, or raise :class:`ParameterError` unless finite and > 0."""
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"{name} must be a positive number in {unit}, got {value!r}"
+        ) from None
+    if not math.isfinite(number) or number <= 0.0:
+        raise ParameterError(f"{name} must be a positive number in {unit}, got {value!r}")
+    return number
+
+
+def check_count(name: str, value: object, minimum: int) -> int:
+    """Return ``value`` as an int, or raise :class:`ParameterError` unless integral >= minimum."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or value != int(value):
+        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if int(value) < minimum:
+        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def check_choice(name: str, value: object, choices: tuple[str, ...]) -> str:
+    """Return ``value`` if it is one of ``choices``, else raise :class:`ParameterError`."""
+    if value not in choices:
+        raise ParameterError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+    return str(value)
+
+
+def check_grey_level(name: str, value: object) -> float | None:
+    """Return ``value`` (``None`` allowed) as a float in 0..255, else raise ParameterError."""
+    if value is None:
+        return None
+    number = check_positive(name, value, "grey levels") if value != 0 else 0.0
+    if number > 255.0:
+        raise ParameterError(f"{name} must be a grey level in 0..255, got {value!r}")
+    return number
