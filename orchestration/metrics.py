@@ -1,0 +1,107 @@
+"""Contour error and run metrics.
+
+The *true* contour error is the shortest distance from the stage's true position to the
+reference path (the paper's definition in Section 2, Fig. 1), not the Eq. 24 estimate
+``e_n``.  It is signed like ``e_n``: positive to the right of the direction of travel
+(outside a counter-clockwise contour).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+#: Signals summarized by :func:`summarize`.
+ERROR_SIGNALS = ("e_n", "e_t", "e_contour")
+
+
+def contour_error(
+    x: np.ndarray, y: np.ndarray, path_x: np.ndarray, path_y: np.ndarray
+) -> np.ndarray:
+    """Signed shortest distance [m] from points (x, y) to the reference path.
+
+    The nearest path sample is found with a k-d tree; the distance is the smaller of the
+    projections onto the two segments that meet there, each corrected for the path's
+    curvature: a 10 kHz reference at 15 mm/s has samples 1.5 um apart, whose chords cut
+    a 150 um circle by ``d^2 / 8R`` = 1.9 nm, too much against nanometre errors.  The
+    curve between two samples is taken as the arc of the local curvature (from the
+    turning of three consecutive samples), so the remaining error is third order in the
+    sample spacing (below 1e-14 m there).
+
+    Parameters
+    ----------
+    x, y : array_like
+        Points [m].
+    path_x, path_y : array_like
+        Reference path samples in the order of travel [m].
+    """
+    px, py = _distinct(np.asarray(path_x, float), np.asarray(path_y, float))
+    pts = np.column_stack([np.asarray(x, float), np.asarray(y, float)])
+    if len(px) < 2:
+        return np.hypot(pts[:, 0] - px[0], pts[:, 1] - py[0])
+    tree = cKDTree(np.column_stack([px, py]))
+    _, k = tree.query(pts)
+    kappa = _segment_curvature(px, py)
+    best = np.full(len(pts), np.inf)
+    signed = np.zeros(len(pts))
+    for j0 in (k - 1, k):  # segment before and after the nearest vertex
+        j0 = np.clip(j0, 0, len(px) - 2)
+        ax, ay = px[j0], py[j0]
+        dx, dy = px[j0 + 1] - ax, py[j0 + 1] - ay
+        length2 = dx * dx + dy * dy
+        u = np.clip(((pts[:, 0] - ax) * dx + (pts[:, 1] - ay) * dy) / length2, 0.0, 1.0)
+        rx = pts[:, 0] - (ax + u * dx)
+        ry = pts[:, 1] - (ay + u * dy)
+        # right-hand normal of the travel direction (dy, -dx): the first row of Eq. 15
+        length = np.sqrt(length2)
+        e_chord = (rx * dy - ry * dx) / length
+        along = np.abs((rx * dx + ry * dy) / length)
+        # a left-turning arc bulges to the right of its chord by kappa L^2 u (1 - u) / 2
+        e = e_chord - 0.5 * kappa[j0] * length2 * u * (1.0 - u)
+        dist = np.hypot(e, along)
+        closer = dist < best
+        best = np.where(closer, dist, best)
+        signed = np.where(closer, np.where(e < 0, -dist, dist), signed)
+    return signed
+
+
+def _segment_curvature(px: np.ndarray, py: np.ndarray) -> np.ndarray:
+    """Signed curvature (left turn positive) per segment: mean of its two vertices'."""
+    ax, ay = px[:-2], py[:-2]
+    bx, by = px[1:-1], py[1:-1]
+    cx, cy = px[2:], py[2:]
+    cross = (bx - ax) * (cy - by) - (by - ay) * (cx - bx)
+    denom = np.hypot(bx - ax, by - ay) * np.hypot(cx - bx, cy - by) * np.hypot(cx - ax, cy - ay)
+    vertex = np.zeros(len(px))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vertex[1:-1] = np.where(denom > 0, 2.0 * cross / denom, 0.0)
+    return 0.5 * (vertex[:-1] + vertex[1:])
+
+
+def _distinct(px: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Drop repeated consecutive samples (the reference at rest)."""
+    keep = np.ones(len(px), bool)
+    keep[1:] = (np.diff(px) != 0) | (np.diff(py) != 0)
+    return px[keep], py[keep]
+
+
+def summarize(signals: dict[str, np.ndarray] | object) -> dict[str, float]:
+    """Mean absolute, RMS and maximum absolute value of each error signal, in um.
+
+    Keys are ``mean_abs_<signal>_um``, ``rms_<signal>_um``, ``max_abs_<signal>_um`` for
+    ``e_n``, ``e_t`` and ``e_contour``, computed over every recorded step (as the paper's
+    means are over its recorded runs).
+    """
+    out: dict[str, float] = {}
+    for name in ERROR_SIGNALS:
+        if name not in signals:
+            continue
+        e = np.asarray(signals[name], float) * 1e6
+        if e.size == 0:
+            out.update({f"mean_abs_{name}_um": float("nan"), f"rms_{name}_um": float("nan"),
+                        f"max_abs_{name}_um": float("nan")})
+            continue
+        out[f"mean_abs_{name}_um"] = float(np.mean(np.abs(e)))
+        out[f"rms_{name}_um"] = float(np.sqrt(np.mean(e * e)))
+        out[f"max_abs_{name}_um"] = float(np.max(np.abs(e)))
+    return out

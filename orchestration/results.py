@@ -1,0 +1,159 @@
+"""Run results: a tidy DataFrame (one row per step, time first), metrics, files, plots.
+
+On disk a result is a CSV whose header carries the units (``q.x [m]``) and a JSON sidecar
+next to it (``run.csv`` -> ``run.csv.json``) with the units, every parameter value, the
+FMU GUIDs, the execution mode, the wall time, the metrics and the ``complete`` flag.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from orchestration.metrics import summarize
+
+FORMAT = "contouring-fmus results"
+
+
+def sidecar_path(csv_path: str | Path) -> Path:
+    """``run.csv`` -> ``run.csv.json``."""
+    path = Path(csv_path)
+    return path.with_name(path.name + ".json")
+
+
+@dataclass
+class Results:
+    """One run: the DataFrame (SI units, ``df.attrs`` holding units and parameters) and
+    its metrics.
+
+    ``complete`` is False when the run stopped early; ``error`` then says why, and the
+    DataFrame holds every step recorded until then.
+    """
+
+    df: pd.DataFrame
+
+    @property
+    def attrs(self) -> dict[str, Any]:
+        return self.df.attrs
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.df.attrs.get("complete", False))
+
+    @property
+    def error(self) -> str | None:
+        return self.df.attrs.get("error")
+
+    @property
+    def metrics(self) -> dict[str, float]:
+        """Mean absolute, RMS and max of e_n, e_t, e_contour in um (see :func:`summarize`)."""
+        return summarize(self.df)
+
+    @property
+    def units(self) -> dict[str, str]:
+        return self.df.attrs.get("units", {})
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write the CSV (units in the header) and its JSON sidecar; return the CSV path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        units = self.units
+        header = [f"{c} [{units.get(c, '1')}]" for c in self.df.columns]
+        self.df.to_csv(path, index=False, header=header, lineterminator="\n")
+        meta = {"format": FORMAT, **_jsonable(dict(self.df.attrs)), "metrics": self.metrics}
+        sidecar_path(path).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+        return path
+
+    @classmethod
+    def read_csv(cls, path: str | Path) -> Results:
+        """Read a result written by :meth:`to_csv`."""
+        path = Path(path)
+        meta = json.loads(sidecar_path(path).read_text(encoding="utf-8"))
+        if meta.get("format") != FORMAT:
+            raise ValueError(f"{sidecar_path(path)} is not a {FORMAT!r} sidecar")
+        df = pd.read_csv(path, float_precision="round_trip")
+        df.columns = [c.rsplit(" [", 1)[0] for c in df.columns]
+        meta.pop("metrics", None)
+        meta.pop("format", None)
+        df.attrs.update(meta)
+        return cls(df)
+
+    def plot(self, path: str | Path | None = None, label: str | None = None):
+        """The XY path and the errors over time (like the paper's Figs. 5-7)."""
+        return plot_runs([self], [label or self.attrs.get("label", "run")], path)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def plot_runs(runs: Sequence[Results], labels: Sequence[str], path: str | Path | None = None,
+              title: str | None = None):
+    """XY paths of several runs with a magnified region, and e_n, e_t over time.
+
+    The magnified region (like the paper's A1/A2 insets) is centred where the first run's
+    true contour error is largest.  Axes in mm and um, labelled.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(12, 7.5), layout="constrained")
+    grid = fig.add_gridspec(2, 3)
+    ax_xy = fig.add_subplot(grid[:, 0])
+    ax_zoom = fig.add_subplot(grid[:, 1])
+    ax_en = fig.add_subplot(grid[0, 2])
+    ax_et = fig.add_subplot(grid[1, 2], sharex=ax_en)
+    ref = runs[0].df
+    rx, ry = ref["q_ref.x"] * 1e3, ref["q_ref.y"] * 1e3
+    for ax in (ax_xy, ax_zoom):
+        ax.plot(rx, ry, "k--", lw=1.0, label="reference")
+    for res, label in zip(runs, labels, strict=True):
+        d = res.df
+        for ax in (ax_xy, ax_zoom):
+            ax.plot(d["q_true.x"] * 1e3, d["q_true.y"] * 1e3, lw=1.0, label=label)
+        ax_en.plot(d["t"], d["e_n"] * 1e6, lw=0.8, label=label)
+        ax_et.plot(d["t"], d["e_t"] * 1e6, lw=0.8, label=label)
+    if "e_contour" in ref and len(ref):
+        k = int(np.nanargmax(np.abs(ref["e_contour"].to_numpy())))
+        cx, cy = rx.iloc[k], ry.iloc[k]
+        span = float(max(rx.max() - rx.min(), ry.max() - ry.min()))
+        half = max(span / 40, 8 * abs(float(ref["e_contour"].iloc[k])) * 1e3, 1e-4)
+        ax_zoom.set_xlim(cx - half, cx + half)
+        ax_zoom.set_ylim(cy - half, cy + half)
+        ax_xy.add_patch(plt.Rectangle((cx - half, cy - half), 2 * half, 2 * half, fill=False,
+                                      ec="r", lw=1.0))
+        ax_zoom.set_title("magnified (red box)")
+    for ax in (ax_xy, ax_zoom):
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+    ax_xy.set_title(title or "XY path")
+    ax_xy.legend(loc="best", fontsize=8)
+    ax_en.set_ylabel("e_n, normal (Eq. 24) [um]")
+    ax_et.set_ylabel("e_t, tangential (Eq. 24) [um]")
+    ax_et.set_xlabel("t [s]")
+    ax_en.legend(loc="best", fontsize=8)
+    for ax in (ax_en, ax_et):
+        ax.grid(True, alpha=0.3)
+    if path is not None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return fig

@@ -1,0 +1,225 @@
+"""The Python API for one closed-loop run: a reference table in, :class:`Results` out.
+
+>>> from orchestration.run import run                              # doctest: +SKIP
+>>> res = run("ref.csv", contour=True, backend="fmi")              # doctest: +SKIP
+>>> res.metrics["mean_abs_e_n_um"], res.df[["t", "e_n", "e_t"]]    # doctest: +SKIP
+
+The CLI's ``contouring run`` is a thin layer over :func:`run`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from orchestration.master import MasterError, RawResult, direct_factory, simulate
+from orchestration.metrics import contour_error
+from orchestration.results import Results
+from orchestration.slaves import BLOCKS, default_parameters
+from orchestration.system import REFERENCE_SIGNALS, System, paper_system
+from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
+
+BACKENDS = ("fmi", "direct")
+REFERENCE_UNITS = {"t": "s", "q_ref.x": "m", "q_ref.y": "m", "v_ref.x": "m/s",
+                   "v_ref.y": "m/s", "a_ref.x": "m/s2", "a_ref.y": "m/s2", "e_contour": "m"}
+#: Default FMU directory (``contouring fmus build`` writes there).
+DEFAULT_FMU_DIR = Path("build") / "fmus"
+
+
+class RunError(ValueError):
+    """A run cannot start: the message names the input and what was expected."""
+
+
+def load_reference(reference: ReferenceTable | str | Path) -> ReferenceTable:
+    """A :class:`ReferenceTable` from a table or a CSV path."""
+    if isinstance(reference, ReferenceTable):
+        return reference
+    return ReferenceTable.read_csv(reference)
+
+
+def check_reference(table: ReferenceTable, step_size: float) -> None:
+    """Refuse a table whose sample time differs from the master's step, or with NaN."""
+    data = table.data
+    bad = [c for c in data.columns if not np.isfinite(data[c].to_numpy()).all()]
+    if bad:
+        first = int(np.argmax(~np.isfinite(data[bad[0]].to_numpy())))
+        raise RunError(f"reference column {bad[0]!r} is not finite at row {first} "
+                       f"(t = {data['t'].iloc[first]!r} s)")
+    dt = np.diff(data["t"].to_numpy())
+    if len(dt) and not np.allclose(dt, step_size, rtol=1e-9, atol=0.0):
+        raise RunError(
+            f"reference sample time {float(np.median(dt))!r} s differs from the master step "
+            f"{step_size!r} s; regenerate the table with --step {step_size}"
+        )
+
+
+def build_system(
+    table: ReferenceTable,
+    contour: bool = True,
+    parameters: Mapping[str, Any] | None = None,
+) -> System:
+    """The paper's loop with the plant starting at the reference's first point.
+
+    ``parameters`` are ``{"Plant.M.x": 0.35, ...}``; they override the start position too.
+    """
+    start = {"Plant.q0.x": float(table.data["q_ref.x"].iloc[0]),
+             "Plant.q0.y": float(table.data["q_ref.y"].iloc[0])}
+    return paper_system(contour).with_parameters({**start, **(parameters or {})})
+
+
+def run(
+    reference: ReferenceTable | str | Path,
+    *,
+    contour: bool = True,
+    backend: str = "fmi",
+    order: str = "gauss-seidel",
+    parameters: Mapping[str, Any] | None = None,
+    v_ahead: int = PAPER_V_AHEAD,
+    a_ahead: int = PAPER_A_AHEAD,
+    step_size: float = 1e-4,
+    fmu_dir: str | Path | None = None,
+    label: str | None = None,
+    progress: bool = False,
+) -> Results:
+    """Run the paper's loop (Fig. 4) against a reference table.
+
+    Parameters
+    ----------
+    reference : ReferenceTable or path
+        The table (``contouring trajectory`` writes one); its sample time must equal
+        ``step_size``.
+    contour : bool
+        Contour controller on; off keeps it in the loop with ``enabled = false``.
+    backend : {"fmi", "direct"}
+        FMUs through fmpy (built into ``fmu_dir`` if missing), or the components called
+        directly.
+    order : {"gauss-seidel", "jacobi"}
+        Execution mode of the master.
+    parameters : mapping, optional
+        ``{"Plant.M.x": 0.35, "Contour.k1": 5}``; unknown names are refused, naming the
+        known ones.
+    v_ahead, a_ahead : int
+        Look-ahead of Section 3.3 in samples (paper: 1 and 2; 0 = off).
+    progress : bool
+        Show a progress bar for runs longer than 20 000 steps (2 s).
+
+    Returns
+    -------
+    Results
+        Complete or, if a slave failed, everything up to the failure with
+        ``complete = False``.
+    """
+    if backend not in BACKENDS:
+        raise RunError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
+    for name, value in (("v_ahead", v_ahead), ("a_ahead", a_ahead)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise RunError(f"{name} must be a non-negative whole number of samples, got {value!r}")
+    if not (isinstance(step_size, float | int) and math.isfinite(step_size) and step_size > 0):
+        raise RunError(f"step_size must be a positive number of seconds, got {step_size!r}")
+    table = load_reference(reference)
+    check_reference(table, step_size)
+    system = build_system(table, contour, parameters)
+    fed = table.shifted(v_ahead, a_ahead)
+    signals = {s: fed[s].to_numpy() for s in REFERENCE_SIGNALS}
+
+    factory = direct_factory
+    guids: dict[str, str] = {}
+    if backend == "fmi":
+        from orchestration.fmu_slave import fmu_factory
+
+        fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus(DEFAULT_FMU_DIR)
+        factory = fmu_factory(fmu_dir)
+    n = len(table)
+    bar, callback = _progress(n, progress)
+    try:
+        raw = simulate(system, signals, step_size=step_size, mode=order,
+                       slave_factory=factory, progress=callback)
+    except MasterError as exc:
+        raise RunError(str(exc)) from exc
+    finally:
+        if bar is not None:
+            bar.close()
+    for name, slave in raw.slaves.items():
+        guid = getattr(slave, "guid", None)
+        if guid:
+            guids[name] = guid
+    return to_results(raw, table, system, backend=backend, guids=guids,
+                      look_ahead={"v_ahead": v_ahead, "a_ahead": a_ahead}, label=label)
+
+
+def ensure_fmus(fmu_dir: Path) -> Path:
+    """Build the FMUs into ``fmu_dir`` unless all of them are there."""
+    from fmus.build import build_fmus
+
+    kinds = [k for k in BLOCKS if k != "TrajectoryReference"]
+    if not all((fmu_dir / f"{k}.fmu").is_file() for k in kinds):
+        build_fmus(fmu_dir)
+    return fmu_dir
+
+
+def _progress(n: int, enabled: bool) -> tuple[Any, Callable[[int], None] | None]:
+    if not enabled or n <= 20000:
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=n, unit="step", unit_scale=True, leave=False)
+
+    def update(k: int) -> None:
+        bar.update(k - bar.n)
+
+    return bar, update
+
+
+def to_results(
+    raw: RawResult,
+    table: ReferenceTable,
+    system: System,
+    *,
+    backend: str,
+    guids: Mapping[str, str],
+    look_ahead: Mapping[str, int],
+    label: str | None = None,
+) -> Results:
+    """The tidy DataFrame of a raw master result, with the true contour error."""
+    df = pd.DataFrame(raw.values, columns=raw.columns)
+    path_x = table.data["q_ref.x"].to_numpy()
+    path_y = table.data["q_ref.y"].to_numpy()
+    # the reference columns recorded are the fed (shifted) ones; keep the table's own
+    n = len(df)
+    for col in ("q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y"):
+        if col in df:
+            df[col] = table.data[col].to_numpy()[:n]
+    df["e_contour"] = contour_error(df["q_true.x"], df["q_true.y"], path_x, path_y) if n else []
+    units = dict(REFERENCE_UNITS)
+    for comp in system.components:
+        block_cls = BLOCKS[comp.kind][0]
+        for port in block_cls.OUTPUTS:
+            col = port.name if port.name in df.columns else f"{comp.name}.{port.name}"
+            units[col] = port.unit
+    parameters = {
+        c.name: {"kind": c.kind, **default_parameters(c.kind), **dict(c.parameters)}
+        for c in system.components
+    }
+    df.attrs.update({
+        "label": label,
+        "units": {c: units.get(c, "1") for c in df.columns},
+        "parameters": parameters,
+        "backend": backend,
+        "execution_mode": raw.mode,
+        "step_size": raw.step_size,
+        "order": list(system.order),
+        "look_ahead": dict(look_ahead),
+        "fmu_guids": dict(guids),
+        "wall_time_s": raw.wall_time,
+        "simulated_time_s": n * raw.step_size,
+        "complete": raw.complete,
+        "error": raw.error,
+        "reference": {k: table.metadata.get(k) for k in ("source_image", "parameters")
+                      if k in table.metadata},
+    })
+    return Results(df)
