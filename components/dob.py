@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 from components.parameters import ParameterError, SignalError, check_step, param, validate
 from components.ports import Port, xy
 
-FEEDBACK_FORMS = ("cascaded", "parallel")
+FEEDBACK_FORMS = ("parallel", "cascaded")
 DISCRETIZATIONS = ("zoh", "continuous")
 
 
@@ -56,7 +56,7 @@ class DOBAxisParams:
 
     Mn: float = param(0.3, "kg", "nominal moving mass", positive=True)
     Ktn: float = param(4.3, "N/A", "nominal motor force constant", positive=True)
-    Kp: float = param(600.0, "1/s", "position gain of Eq. 21 (unit 1/s^2 in parallel form)",
+    Kp: float = param(600.0, "1/s2", "position gain of Eq. 21 (1/s2 parallel, 1/s cascaded)",
                       nonnegative=True)
     Kv: float = param(500.0, "1/s", "velocity gain of Eq. 21", nonnegative=True)
 
@@ -71,7 +71,7 @@ class DOBParams:
     x: DOBAxisParams = field(default_factory=lambda: DOBAxisParams(Mn=0.3))
     y: DOBAxisParams = field(default_factory=lambda: DOBAxisParams(Mn=0.9))
     g: float = param(1000.0, "rad/s", "DOB filter gain (cut-off) of Eq. 22", positive=True)
-    feedback: str = param("cascaded", "1", "reading of Eq. 21", choices=FEEDBACK_FORMS)
+    feedback: str = param("parallel", "1", "reading of Eq. 21", choices=FEEDBACK_FORMS)
     discretization: str = param("zoh", "1", "DOB discretization", choices=DISCRETIZATIONS)
     dob: bool = param(True, "1", "disturbance compensation on (true) or off")
 

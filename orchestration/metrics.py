@@ -26,7 +26,7 @@ def contour_error(
     a 150 um circle by ``d^2 / 8R`` = 1.9 nm, too much against nanometre errors.  The
     curve between two samples is taken as the arc of the local curvature (from the
     turning of three consecutive samples), so the remaining error is third order in the
-    sample spacing (below 1e-14 m there).
+    sample spacing (below a picometre there).
 
     Parameters
     ----------

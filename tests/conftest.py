@@ -7,13 +7,22 @@ import pytest
 
 
 def analytic_circle(radius: float, speed: float, duration: float, ramp: float = 0.02,
-                    h: float = 1e-4) -> dict[str, np.ndarray]:
+                    h: float = 1e-4, a_ahead: float = 0.5) -> dict[str, np.ndarray]:
     """A counter-clockwise circle from (R, 0) with a raised-cosine speed ramp.
 
     Speed ``s'(t) = v (1 - cos(pi t / T)) / 2`` for ``t < T``, then ``v``; the references
-    are the exact derivatives: tangential ``s''`` plus centripetal ``s'^2 / R``.
+    are the exact derivatives: tangential ``s''`` plus centripetal ``s'^2 / R``.  The
+    acceleration is taken ``a_ahead`` samples ahead: 0.5 gives the mean acceleration over
+    the sample, which is what a held (ZOH) current must produce.
     """
     t = np.arange(round(duration / h)) * h
+    ref = _circle_at(t, radius, speed, ramp)
+    ahead = _circle_at(t + a_ahead * h, radius, speed, ramp)
+    ref["a_ref.x"], ref["a_ref.y"] = ahead["a_ref.x"], ahead["a_ref.y"]
+    return ref
+
+
+def _circle_at(t: np.ndarray, radius: float, speed: float, ramp: float) -> dict[str, np.ndarray]:
     T = ramp
     in_ramp = t < T
     sd = np.where(in_ramp, speed * (1 - np.cos(np.pi * t / T)) / 2, speed)

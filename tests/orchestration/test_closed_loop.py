@@ -25,8 +25,10 @@ def run_circle(circle, contour, stage, duration=0.3, mode="gauss-seidel", **extr
     return cols, steady, e_contour
 
 
-def test_ideal_plant_tracks_the_circle_within_10_nm(circle):
-    cols, steady, e_contour = run_circle(circle, False, StageParams.ideal())
+@pytest.mark.parametrize("feedback", ["parallel", "cascaded"])
+def test_ideal_plant_tracks_the_circle_within_10_nm(circle, feedback):
+    cols, steady, e_contour = run_circle(circle, False, StageParams.ideal(),
+                                         **{"Controller.feedback": feedback})
     assert np.max(np.abs(e_contour[steady])) < 10e-9
     # Eq. 24 estimate agrees with the true contour error on the ideal plant
     np.testing.assert_allclose(cols["e_n"][steady], e_contour[steady], atol=2e-9)
