@@ -204,21 +204,26 @@ def fit_efd(points: np.ndarray, harmonics: int, unit: str = "px") -> EllipticFou
     return EllipticFourier(float(solution[0, 0]), float(solution[0, 1]), coef, unit)
 
 
-def distance_to_curve(efd: EllipticFourier, points: np.ndarray, density: int = 16) -> np.ndarray:
-    """Shortest distance from each point to the curve (dense polyline of the curve)."""
+def distance_to_curve(efd: EllipticFourier, points: np.ndarray, density: int = 8) -> np.ndarray:
+    """Shortest distance from each point to the curve.
+
+    The nearest of ``max(4096, density * M)`` curve samples starts Newton's method on
+    :math:`(\\mathbf{r}(u) - \\mathbf{p}) \\cdot \\mathbf{r}'(u) = 0`, which gives the foot
+    of the perpendicular on the analytic curve.
+    """
     points = np.asarray(points, dtype=float)
-    count = max(8192, density * len(points))
-    curve = efd.sample(count)
-    _, nearest = cKDTree(curve).query(points)
-    best = np.full(len(points), np.inf)
-    for shift in (-1, 0):
-        a = curve[(nearest + shift) % count]
-        b = curve[(nearest + shift + 1) % count]
-        ab = b - a
-        t = np.clip(np.einsum("ij,ij->i", points - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
-        d = np.hypot(*(points - a - t[:, None] * ab).T)
-        best = np.minimum(best, d)
-    return best
+    count = max(4096, density * len(points))
+    u_grid = np.linspace(0.0, TWO_PI, count, endpoint=False)
+    _, nearest = cKDTree(efd.position(u_grid)).query(points)
+    u = u_grid[nearest]
+    step_limit = TWO_PI / count
+    for _ in range(4):
+        diff = efd.position(u) - points
+        d1, d2 = efd.derivative(u, 1), efd.derivative(u, 2)
+        slope = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", diff, d2)
+        step = np.einsum("ij,ij->i", diff, d1) / np.where(slope > 0, slope, np.inf)
+        u = u - np.clip(step, -step_limit, step_limit)
+    return np.hypot(*(efd.position(u) - points).T)
 
 
 def reconstruction_error(efd: EllipticFourier, points: np.ndarray) -> dict:

@@ -97,7 +97,9 @@ def time_based_spline(
     u = arc.parameter(s)
     points = efd.position(u)
     spline = CubicSpline(t, points, axis=0, bc_type=((1, np.zeros(2)), (1, np.zeros(2))))
-    return SampledReference(t=t, s=s, u=u, q=points, v=spline(t, 1), a=spline(t, 2))
+    velocity = spline(t, 1)
+    velocity[[0, -1]] = 0.0  # the clamped end conditions, without round-off
+    return SampledReference(t=t, s=s, u=u, q=points, v=velocity, a=spline(t, 2))
 
 
 def curve_kinematics(

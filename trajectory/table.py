@@ -5,7 +5,7 @@ A :class:`ReferenceTable` is a pandas DataFrame with one row per sample and the 
 coefficients, every generation parameter). On disk it is a CSV file of those columns and a
 JSON *sidecar* next to it (``ref.csv`` -> ``ref.csv.json``). Floats are written with
 Python's shortest round-trip representation and parsed back with pandas'
-``float_precision="round_trip"``, so a write/read round trip is exact.
+round-trip float parser, so a write/read round trip is exact.
 
 The look-ahead of Section 3.3 (velocity reference one sample ahead, acceleration two) is not
 baked into the table; :meth:`ReferenceTable.shifted` returns the shifted columns when the
@@ -38,6 +38,8 @@ UNITS = {
 }
 FORMAT = "contouring-fmus reference table"
 FORMAT_VERSION = 1
+# pandas < 3 parses floats exactly only when asked; pandas 3 always does (and deprecates it).
+_ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 #: The paper's look-ahead (Section 3.3): velocity one sample ahead, acceleration two.
 PAPER_V_AHEAD = 1
 PAPER_A_AHEAD = 2
@@ -198,7 +200,7 @@ class ReferenceTable:
         if metadata.get("format") != FORMAT:
             raise TableError(f"sidecar {str(side)!r} is not a {FORMAT!r} description")
         try:
-            data = pd.read_csv(path, float_precision="round_trip", dtype=float)
+            data = pd.read_csv(path, dtype=float, **_ROUND_TRIP)
         except (ValueError, pd.errors.ParserError) as exc:
             raise TableError(f"{str(path)!r} is not a numeric CSV table: {exc}") from exc
         if metadata.get("units") != UNITS:
