@@ -141,8 +141,10 @@ def load_image(image: str | Path | np.ndarray) -> tuple[np.ndarray, dict]:
         grey = _as_grey(image, "image array")
         return grey, {"path": None, "sha256": None, "shape_px": list(grey.shape)}
     path = Path(image)
-    if not path.is_file():
+    if not path.exists():
         raise ImageError(f"image file {str(path)!r} does not exist (expected a PNG/JPEG/BMP/TIFF)")
+    if not path.is_file():
+        raise ImageError(f"image {str(path)!r} is not a file (expected a PNG/JPEG/BMP/TIFF)")
     raw = path.read_bytes()
     decoded = cv2.imdecode(np.frombuffer(raw, dtype=np.uint8), cv2.IMREAD_GRAYSCALE)
     if decoded is None or decoded.size == 0:
