@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/contouring demo
+	$(BIN)/contouring paper --out results/paper
 
 test: $(STAMP)
 	$(BIN)/ruff check .

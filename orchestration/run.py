@@ -79,8 +79,8 @@ def run(
     backend: str = "fmi",
     order: str = "gauss-seidel",
     parameters: Mapping[str, Any] | None = None,
-    v_ahead: int = PAPER_V_AHEAD,
-    a_ahead: int = PAPER_A_AHEAD,
+    v_ahead: float = PAPER_V_AHEAD,
+    a_ahead: float = PAPER_A_AHEAD,
     step_size: float = 1e-4,
     fmu_dir: str | Path | None = None,
     label: str | None = None,
@@ -103,8 +103,9 @@ def run(
     parameters : mapping, optional
         ``{"Plant.M.x": 0.35, "Contour.k1": 5}``; unknown names are refused, naming the
         known ones.
-    v_ahead, a_ahead : int
-        Look-ahead of Section 3.3 in samples (paper: 1 and 2; 0 = off).
+    v_ahead, a_ahead : float
+        Look-ahead of Section 3.3 in samples (paper: 1 and 2; 0 = off; fractions are
+        interpolated, ``a_ahead = 0.5`` feeds the mean acceleration over the sample).
     progress : bool
         Show a progress bar for runs longer than 20 000 steps (2 s).
 
@@ -117,8 +118,8 @@ def run(
     if backend not in BACKENDS:
         raise RunError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
     for name, value in (("v_ahead", v_ahead), ("a_ahead", a_ahead)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise RunError(f"{name} must be a non-negative whole number of samples, got {value!r}")
+        if isinstance(value, bool) or not isinstance(value, float | int) or not value >= 0:
+            raise RunError(f"{name} must be a number of samples >= 0, got {value!r}")
     if not (isinstance(step_size, float | int) and math.isfinite(step_size) and step_size > 0):
         raise RunError(f"step_size must be a positive number of seconds, got {step_size!r}")
     table = load_reference(reference)
@@ -182,7 +183,7 @@ def to_results(
     *,
     backend: str,
     guids: Mapping[str, str],
-    look_ahead: Mapping[str, int],
+    look_ahead: Mapping[str, float],
     label: str | None = None,
 ) -> Results:
     """The tidy DataFrame of a raw master result, with the true contour error."""

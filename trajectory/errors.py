@@ -49,6 +49,16 @@ def check_positive(name: str, value: object, unit: str) -> float:
     return number
 
 
+def check_nonnegative(name: str, value: object, unit: str) -> float:
+    """Return ``value`` as a float, or raise :class:`ParameterError` unless finite and >= 0."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterError(f"{name} must be a number >= 0 in {unit}, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number) or number < 0.0:
+        raise ParameterError(f"{name} must be a number >= 0 in {unit}, got {value!r}")
+    return number
+
+
 def check_count(name: str, value: object, minimum: int) -> int:
     """Return ``value`` as an int, or raise :class:`ParameterError` unless integral >= minimum."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or value != int(value):

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from trajectory.errors import TableError, check_count
+from trajectory.errors import TableError, check_count, check_nonnegative
 
 COLUMNS = ("t", "s", "q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y")
 UNITS = {
@@ -120,7 +120,7 @@ class ReferenceTable:
             raise TableError(f"array name must be q_ref, v_ref or a_ref, got {name!r}")
         return self.data[[f"{name}.x", f"{name}.y"]].to_numpy()
 
-    def shifted(self, v_ahead: int = PAPER_V_AHEAD, a_ahead: int = PAPER_A_AHEAD) -> pd.DataFrame:
+    def shifted(self, v_ahead: float = PAPER_V_AHEAD, a_ahead: float = PAPER_A_AHEAD) -> pd.DataFrame:
         """The references as fed to the controllers, with the look-ahead of Section 3.3.
 
         Row k holds :math:`q^{ref}(t_k)`, :math:`\\dot q^{ref}(t_{k + v_{ahead}})` and
@@ -128,9 +128,14 @@ class ReferenceTable:
         held (the stage is at rest there). ``v_ahead = a_ahead = 0`` returns the table
         unchanged.
 
+        A look-ahead may be a fraction of a sample: the value is then interpolated
+        linearly between the two neighbouring samples (whole numbers pick samples exactly).
+        ``a_ahead = 0.5`` gives the mean acceleration over the coming sample, which is what
+        a loop with a held (ZOH) current and no computation delay needs.
+
         Parameters
         ----------
-        v_ahead, a_ahead : int
+        v_ahead, a_ahead : float
             Look-ahead of the velocity and acceleration references, samples (>= 0; the
             paper's 1 and 2 by default).
 
@@ -139,17 +144,24 @@ class ReferenceTable:
         pandas.DataFrame
             The same columns as :attr:`data`.
         """
-        v_ahead = check_count("v_ahead", v_ahead, 0)
-        a_ahead = check_count("a_ahead", a_ahead, 0)
+        v_ahead = check_nonnegative("v_ahead", v_ahead, "samples")
+        a_ahead = check_nonnegative("a_ahead", a_ahead, "samples")
         out = self.data.copy()
         last = len(out) - 1
         index = np.arange(len(out))
         for name, ahead in (("v_ref", v_ahead), ("a_ref", a_ahead)):
-            rows = np.minimum(index + ahead, last)
+            whole = int(np.floor(ahead))
+            frac = ahead - whole
+            rows = np.minimum(index + whole, last)
+            after = np.minimum(rows + 1, last)
             for axis in ("x", "y"):
                 column = f"{name}.{axis}"
-                out[column] = self.data[column].to_numpy()[rows]
-        out.attrs["look_ahead"] = {"v_ahead": v_ahead, "a_ahead": a_ahead}
+                values = self.data[column].to_numpy()
+                shifted = values[rows]
+                if frac:
+                    shifted = (1.0 - frac) * shifted + frac * values[after]
+                out[column] = shifted
+        out.attrs["look_ahead"] = {"v_ahead": _number(v_ahead), "a_ahead": _number(a_ahead)}
         return out
 
     def to_csv(self, path: str | Path) -> Path:
@@ -211,6 +223,11 @@ class ReferenceTable:
     def equals(self, other: ReferenceTable) -> bool:
         """Exact equality of data and metadata."""
         return bool(self.data.equals(other.data)) and self.metadata == other.metadata
+
+
+def _number(value: float) -> int | float:
+    """Whole look-ahead values as int (as they are written in sidecars)."""
+    return int(value) if float(value).is_integer() else float(value)
 
 
 def _temp_name(path: Path) -> Path:

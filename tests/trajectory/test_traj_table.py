@@ -78,3 +78,15 @@ def test_reading_needs_the_sidecar(table, tmp_path):
     sidecar_path(path).unlink()
     with pytest.raises(TableError, match="does not exist"):
         ReferenceTable.read_csv(path)
+
+
+def test_fractional_look_ahead_interpolates(table):
+    d = table.data
+    half = table.shifted(v_ahead=0, a_ahead=0.5)
+    a = d["a_ref.x"].to_numpy()
+    np.testing.assert_allclose(half["a_ref.x"].iloc[:-1], 0.5 * (a[:-1] + a[1:]), rtol=1e-15)
+    assert half["a_ref.x"].iloc[-1] == a[-1]
+    np.testing.assert_array_equal(half["v_ref.x"], d["v_ref.x"])
+    assert half.attrs["look_ahead"] == {"v_ahead": 0, "a_ahead": 0.5}
+    with pytest.raises(ValueError, match="a_ahead"):
+        table.shifted(a_ahead=float("nan"))
