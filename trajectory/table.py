@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from trajectory.errors import TableError, check_count, check_nonnegative
+from trajectory.errors import TableError, check_nonnegative
 
 COLUMNS = ("t", "s", "q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y")
 UNITS = {
