@@ -228,8 +228,8 @@ class LinearMotorAxis:
         self.F_dis = F_sum / n
         if not -p.travel <= q <= p.travel:
             raise TravelLimitError(
-                f"axis {self.name}: position {q * 1e3:.4f} mm is outside the travel range "
-                f"+/-{p.travel * 1e3:.4f} mm"
+                f"q_true.{self.name} = {q * 1e3:.4f} mm is outside the travel range "
+                f"+/-{p.travel * 1e3:.4f} mm (parameter travel.{self.name})"
             )
         self.q = q
         self.v = v

@@ -1,9 +1,12 @@
 """The paper's experiments (Section 5) and the one calibration made to reproduce them.
 
 - Experiment 1: a circle of 150 um radius at 15 mm/s, its reference made from
-  ``examples/shapes/circle.png`` by the trajectory pipeline (as the paper does);
+  ``examples/shapes/circle.png`` by the trajectory pipeline (as the paper does), 5 laps,
+  10 harmonics (30 fit the pixel noise of the drawn circle and ripple its acceleration
+  reference by +/-5 %; 10 keep it within +/-0.5 %);
 - Experiment 2: a free-form closed shape at 20 mm/s (``examples/shapes/freeform.png``,
-  4 mm across: "relatively bigger").
+  4 mm across: "relatively bigger"), one lap, 30 harmonics (the shape needs them: 20
+  leave 0.9 px of fit error).
 
 Each runs with the acceleration controller alone and with the contour controller added.
 
@@ -53,26 +56,28 @@ class Experiment:
     size: float  # largest extent of the shape [m]
     feed: float  # tangential feed [m/s]
     laps: int
+    harmonics: int
     paper: Mapping[str, tuple[float, float]]
 
     def reference(self, shapes_dir: Path = SHAPES_DIR, **overrides: Any) -> ReferenceTable:
         """The reference table, generated from the image by the trajectory pipeline."""
-        params = {"size": self.size, "feed": self.feed, "laps": self.laps, **overrides}
+        params = {"size": self.size, "feed": self.feed, "laps": self.laps,
+                  "harmonics": self.harmonics, **overrides}
         return generate_reference(shapes_dir / self.image, **params)
 
 
 EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment("circle", "Experiment 1: circle, 150 um radius, 15 mm/s", "circle.png",
-               0.3e-3, 15e-3, 5,
+               0.3e-3, 15e-3, 5, 10,
                {"acceleration": (2.511, 1.335), "acceleration+contour": (0.272, 0.202)}),
     Experiment("freeform", "Experiment 2: free-form shape, 4 mm, 20 mm/s", "freeform.png",
-               4e-3, 20e-3, 1,
+               4e-3, 20e-3, 1, 30,
                {"acceleration": (1.896, 0.710), "acceleration+contour": (0.191, 0.234)}),
 )
 
 #: Friction scale fitted by :func:`calibrate` per reading of Eq. 21 (see the module doc).
 #: ``tests/orchestration/test_experiments.py`` re-runs the fit and checks these values.
-FRICTION_SCALE: dict[str, float] = {"cascaded": 13.766, "parallel": 2.535}
+FRICTION_SCALE: dict[str, float] = {"parallel": 2.535, "cascaded": 13.763}
 
 
 def friction_parameters(scale: float) -> dict[str, float]:

@@ -72,6 +72,12 @@ class RawResult:
     slaves: dict[str, Slave] = field(default_factory=dict)
 
 
+def _nan_message(slave: Slave, y: Sequence[float], t: float) -> str:
+    bad = [n for n, v in zip(slave.output_names, y, strict=True) if v != v]
+    return (f"{slave.name} ({slave.kind}) at t = {t:.6f} s: output "
+            f"{', '.join(f'{slave.name}.{n}' for n in bad)} is NaN")
+
+
 def direct_factory(name: str, kind: str) -> Slave:
     """The direct backend: the ``components`` block called in-process."""
     return DirectSlave(name, kind)
@@ -172,12 +178,20 @@ def simulate(
                     s.set_inputs(u)
                     s.do_step(t, h)
                 for s, _, a, b in plan:
-                    sig[a:b] = s.get_outputs()
+                    y = s.get_outputs()
+                    total = sum(y)  # NaN propagates: one test instead of one per output
+                    if total != total:
+                        raise SlaveError(_nan_message(s, y, t))
+                    sig[a:b] = y
             else:
                 for s, getter, a, b in plan:
                     s.set_inputs(getter(sig))
                     s.do_step(t, h)
-                    sig[a:b] = s.get_outputs()
+                    y = s.get_outputs()
+                    total = sum(y)
+                    if total != total:
+                        raise SlaveError(_nan_message(s, y, t))
+                    sig[a:b] = y
             rec[k + 1] = sig
             k_done = k + 1
             if progress is not None and k_done % 1000 == 0:

@@ -20,6 +20,8 @@ import pandas as pd
 from orchestration.metrics import summarize
 
 FORMAT = "contouring-fmus results"
+# pandas < 3 parses floats exactly only when asked; pandas 3 always does (and deprecates it).
+_ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 
 
 def sidecar_path(csv_path: str | Path) -> Path:
@@ -78,7 +80,7 @@ class Results:
         meta = json.loads(sidecar_path(path).read_text(encoding="utf-8"))
         if meta.get("format") != FORMAT:
             raise ValueError(f"{sidecar_path(path)} is not a {FORMAT!r} sidecar")
-        df = pd.read_csv(path, float_precision="round_trip")
+        df = pd.read_csv(path, **_ROUND_TRIP)
         df.columns = [c.rsplit(" [", 1)[0] for c in df.columns]
         meta.pop("metrics", None)
         meta.pop("format", None)
@@ -140,8 +142,9 @@ def plot_runs(runs: Sequence[Results], labels: Sequence[str], path: str | Path |
         ax_xy.add_patch(plt.Rectangle((cx - half, cy - half), 2 * half, 2 * half, fill=False,
                                       ec="r", lw=1.0))
         ax_zoom.set_title("magnified (red box)")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_zoom.set_aspect("equal", adjustable="box")
     for ax in (ax_xy, ax_zoom):
-        ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x [mm]")
         ax.set_ylabel("y [mm]")
     ax_xy.set_title(title or "XY path")
