@@ -133,7 +133,7 @@ def with_values(params: Any, values: Mapping[str, Any]) -> Any:
     top: dict[str, Any] = {}
     nested: dict[str, dict[str, Any]] = {}
     for name, value in values.items():
-        value = _convert(name, value, known[name].type)
+        value = convert(name, value, known[name].type)
         if "." in name:
             field, axis = name.rsplit(".", 1)
             nested.setdefault(axis, {})[field] = value
@@ -144,7 +144,8 @@ def with_values(params: Any, values: Mapping[str, Any]) -> Any:
     return dataclasses.replace(params, **top)
 
 
-def _convert(name: str, value: Any, kind: type) -> Any:
+def convert(name: str, value: Any, kind: type) -> Any:
+    """``value`` as the parameter type ``kind`` (strings such as "0.3", "true" accepted)."""
     try:
         if kind is bool:
             if isinstance(value, str):

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from components.parameters import ParameterError, convert
 from orchestration.slaves import BLOCKS, default_parameters
 
 REFERENCE = "reference"
@@ -84,6 +85,9 @@ class System:
     def with_parameters(self, values: Mapping[str, Any]) -> System:
         """A copy with ``{"Plant.M.x": 0.35, "Contour.enabled": False}`` applied.
 
+        Values are converted to the parameter's type (``"0.35"`` -> 0.35, ``"false"`` ->
+        False), so a CLI ``--set`` and a Python call declare the same system.
+
         Raises
         ------
         SystemDescriptionError
@@ -99,6 +103,10 @@ class System:
                     f"unknown parameter {key!r}; {comp_name} ({comp.kind}) has: "
                     f"{', '.join(sorted(known))}"
                 )
+            try:
+                value = convert(key, value, type(known[pname]))
+            except ParameterError as exc:
+                raise SystemDescriptionError(str(exc)) from exc
             changes.setdefault(comp_name, {})[pname] = value
         comps = tuple(
             dataclasses.replace(c, parameters={**c.parameters, **changes.get(c.name, {})})
