@@ -90,6 +90,7 @@ def simulate(
     step_size: float = 1e-4,
     mode: str = "gauss-seidel",
     start_time: float = 0.0,
+    n_steps: int | None = None,
     slave_factory: SlaveFactory = direct_factory,
     progress: Callable[[int], None] | None = None,
 ) -> RawResult:
@@ -100,7 +101,10 @@ def simulate(
     system : System
     reference : mapping
         ``{"q_ref.x": array, ...}`` with every signal the connections read, all of one
-        length ``n`` (the number of steps), already shifted for any look-ahead.
+        length ``n`` (the number of steps), already shifted for any look-ahead; empty
+        when a component of the system plays the reference.
+    n_steps : int, optional
+        Number of steps; required when ``reference`` is empty.
     step_size : float
         Fixed communication step [s].
     mode : {"gauss-seidel", "jacobi"}
@@ -115,11 +119,15 @@ def simulate(
         raise MasterError(f"mode must be one of {list(EXECUTION_MODES)}, got {mode!r}")
     ref_names = [s for s in REFERENCE_SIGNALS if s in reference]
     lengths = {len(reference[s]) for s in ref_names}
+    if n_steps is not None:
+        lengths.add(n_steps)
     if len(lengths) != 1:
-        raise MasterError(f"reference signals must have one common length, got {sorted(lengths)}")
+        raise MasterError(
+            f"reference signals and n_steps must give one common length, got {sorted(lengths)}"
+        )
     n = lengths.pop()
-    if n < 1:
-        raise MasterError("reference has no samples")
+    if not isinstance(n, int) or n < 1:
+        raise MasterError(f"the run needs at least one step, got {n!r}")
 
     # 1. setup: slaves and the signal layout
     slaves = {c.name: slave_factory(c.name, c.kind) for c in system.components}
@@ -147,11 +155,17 @@ def simulate(
     for name in system.order:
         s = slaves[name]
         idx = [feeds.get(f"{name}.{port}", zero_slot) for port in s.input_names]
-        getter = operator.itemgetter(*idx) if len(idx) > 1 else (lambda v, i=idx[0]: (v[i],))
+        if len(idx) > 1:
+            getter = operator.itemgetter(*idx)
+        elif idx:
+            getter = lambda v, i=idx[0]: (v[i],)  # noqa: E731 - itemgetter of one is no tuple
+        else:
+            getter = lambda v: ()  # noqa: E731 - a source (no inputs)
         a, b = out_range[name]
         plan.append((s, getter, a, b))
 
-    ref_rows = np.column_stack([np.asarray(reference[s], dtype=float) for s in ref_names]).tolist()
+    ref_rows = (np.column_stack([np.asarray(reference[s], dtype=float) for s in ref_names]).tolist()
+                if ref_names else [[]] * n)
     n_ref = len(ref_names)
     sig = [0.0] * n_sig
     rec = np.empty((n + 1, n_sig))

@@ -10,6 +10,7 @@ The CLI's ``contouring run`` is a thin layer over :func:`run`.
 from __future__ import annotations
 
 import math
+import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -21,10 +22,13 @@ from orchestration.master import MasterError, RawResult, direct_factory, simulat
 from orchestration.metrics import contour_error
 from orchestration.results import Results
 from orchestration.slaves import BLOCKS, default_parameters
-from orchestration.system import REFERENCE_SIGNALS, System, paper_system
+from orchestration.system import REFERENCE_SIGNALS, Component, System, paper_system
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
 BACKENDS = ("fmi", "direct")
+#: Where the references come from: fed by the master from the table, or played by a
+#: TrajectoryReference component (the FMU carrying the table, or its component directly).
+REFERENCE_SOURCES = ("master", "player")
 REFERENCE_UNITS = {"t": "s", "q_ref.x": "m", "q_ref.y": "m", "v_ref.x": "m/s",
                    "v_ref.y": "m/s", "a_ref.x": "m/s2", "a_ref.y": "m/s2", "e_contour": "m"}
 #: Default FMU directory (``contouring fmus build`` writes there).
@@ -62,14 +66,17 @@ def build_system(
     table: ReferenceTable,
     contour: bool = True,
     parameters: Mapping[str, Any] | None = None,
+    player: Component | None = None,
 ) -> System:
     """The paper's loop with the plant starting at the reference's first point.
 
     ``parameters`` are ``{"Plant.M.x": 0.35, ...}``; they override the start position too.
+    ``player`` is a TrajectoryReference component to play the reference (see
+    :func:`orchestration.system.paper_system`).
     """
     start = {"Plant.q0.x": float(table.data["q_ref.x"].iloc[0]),
              "Plant.q0.y": float(table.data["q_ref.y"].iloc[0])}
-    return paper_system(contour).with_parameters({**start, **(parameters or {})})
+    return paper_system(contour, player).with_parameters({**start, **(parameters or {})})
 
 
 def run(
@@ -83,6 +90,7 @@ def run(
     a_ahead: float = PAPER_A_AHEAD,
     step_size: float = 1e-4,
     fmu_dir: str | Path | None = None,
+    reference_source: str = "master",
     label: str | None = None,
     progress: bool = False,
 ) -> Results:
@@ -106,6 +114,11 @@ def run(
     v_ahead, a_ahead : float
         Look-ahead of Section 3.3 in samples (paper: 1 and 2; 0 = off; fractions are
         interpolated, ``a_ahead = 0.5`` feeds the mean acceleration over the sample).
+    reference_source : {"master", "player"}
+        The master feeds the table's references (default), or a TrajectoryReference
+        component plays them: with the FMU backend the TrajectoryReference FMU, built
+        for this table into a temporary directory with the other three.  Both give the
+        same result.
     progress : bool
         Show a progress bar for runs longer than 20 000 steps (2 s).
 
@@ -122,12 +135,39 @@ def run(
             raise RunError(f"{name} must be a number of samples >= 0, got {value!r}")
     if not (isinstance(step_size, float | int) and math.isfinite(step_size) and step_size > 0):
         raise RunError(f"step_size must be a positive number of seconds, got {step_size!r}")
+    if reference_source not in REFERENCE_SOURCES:
+        raise RunError(f"reference_source must be one of {list(REFERENCE_SOURCES)}, "
+                       f"got {reference_source!r}")
     table = load_reference(reference)
     check_reference(table, step_size)
-    system = build_system(table, contour, parameters)
-    fed = table.shifted(v_ahead, a_ahead)
-    signals = {s: fed[s].to_numpy() for s in REFERENCE_SIGNALS}
+    with tempfile.TemporaryDirectory(prefix="contouring-run-") as tmp:
+        if reference_source == "player":
+            table_csv = table.to_csv(Path(tmp) / "reference.csv")
+            look = {"v_ahead": v_ahead, "a_ahead": a_ahead}
+            if backend == "fmi":
+                from fmus.build import build_fmus
 
+                fmu_dir = Path(tmp) / "fmus"
+                build_fmus(fmu_dir, reference=table_csv)
+                player = Component("Reference", "TrajectoryReference", look)
+            else:
+                player = Component("Reference", "TrajectoryReference",
+                                   {"table": str(table_csv), **look})
+            system = build_system(table, contour, parameters, player)
+            signals: dict[str, np.ndarray] = {}
+        else:
+            system = build_system(table, contour, parameters)
+            fed = table.shifted(v_ahead, a_ahead)
+            signals = {s: fed[s].to_numpy() for s in REFERENCE_SIGNALS}
+        return _execute(system, table, signals, backend=backend, order=order,
+                        step_size=step_size, fmu_dir=fmu_dir, progress=progress, label=label,
+                        look_ahead={"v_ahead": v_ahead, "a_ahead": a_ahead,
+                                    "source": reference_source})
+
+
+def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.ndarray], *,
+             backend: str, order: str, step_size: float, fmu_dir: str | Path | None,
+             progress: bool, label: str | None, look_ahead: Mapping[str, Any]) -> Results:
     factory = direct_factory
     guids: dict[str, str] = {}
     if backend == "fmi":
@@ -138,7 +178,7 @@ def run(
     n = len(table)
     bar, callback = _progress(n, progress)
     try:
-        raw = simulate(system, signals, step_size=step_size, mode=order,
+        raw = simulate(system, signals, step_size=step_size, mode=order, n_steps=n,
                        slave_factory=factory, progress=callback)
     except MasterError as exc:
         raise RunError(str(exc)) from exc
@@ -150,7 +190,7 @@ def run(
         if guid:
             guids[name] = guid
     return to_results(raw, table, system, backend=backend, guids=guids,
-                      look_ahead={"v_ahead": v_ahead, "a_ahead": a_ahead}, label=label)
+                      look_ahead=look_ahead, label=label)
 
 
 def ensure_fmus(fmu_dir: Path) -> Path:
@@ -183,7 +223,7 @@ def to_results(
     *,
     backend: str,
     guids: Mapping[str, str],
-    look_ahead: Mapping[str, float],
+    look_ahead: Mapping[str, Any],
     label: str | None = None,
 ) -> Results:
     """The tidy DataFrame of a raw master result, with the true contour error."""

@@ -119,7 +119,7 @@ def _xy(src: str, dst: str, signals: tuple[str, ...]) -> list[Connection]:
     return [Connection(f"{src}.{s}.{a}", f"{dst}.{s}.{a}") for s in signals for a in "xy"]
 
 
-def paper_system(contour: bool = True) -> System:
+def paper_system(contour: bool = True, reference: Component | None = None) -> System:
     """The loop of Fig. 4: contour controller, acceleration controller with DOB, plant.
 
     Parameters
@@ -128,18 +128,32 @@ def paper_system(contour: bool = True) -> System:
         With ``False`` the SlidingModeContour block stays in the loop with
         ``enabled = false``, so the contour error estimate of Eq. 24 is recorded for
         both runs.
+    reference : Component, optional
+        A ``TrajectoryReference`` component that plays the reference (first in the
+        order); by default the master feeds the reference signals (``"reference.*"``).
     """
+    source = REFERENCE
+    head: tuple[Component, ...] = ()
+    if reference is not None:
+        if reference.kind != "TrajectoryReference":
+            raise SystemDescriptionError(
+                f"reference component {reference.name!r} must be of kind TrajectoryReference, "
+                f"got {reference.kind!r}"
+            )
+        source, head = reference.name, (reference,)
     components = (
+        *head,
         Component("Contour", "SlidingModeContour", {"enabled": contour}),
         Component("Controller", "AccelerationDOB", {}),
         Component("Plant", "XYStage", {}),
     )
     connections = [
-        *_xy(REFERENCE, "Contour", ("q_ref", "v_ref")),
-        *_xy(REFERENCE, "Controller", ("q_ref", "v_ref", "a_ref")),
+        *_xy(source, "Contour", ("q_ref", "v_ref")),
+        *_xy(source, "Controller", ("q_ref", "v_ref", "a_ref")),
         *_xy("Plant", "Contour", ("q", "v")),
         *_xy("Plant", "Controller", ("q", "v")),
         *_xy("Contour", "Controller", ("i_c",)),
         *(Connection(f"Controller.i.{a}", f"Plant.i.{a}") for a in "xy"),
     ]
-    return System(components, tuple(connections), ("Contour", "Controller", "Plant"))
+    return System(components, tuple(connections),
+                  (*(c.name for c in head), "Contour", "Controller", "Plant"))

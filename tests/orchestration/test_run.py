@@ -126,3 +126,11 @@ def test_cli_refuses_bad_set_and_missing_reference(tmp_path):
     assert "Traceback" not in result.output
     result = runner.invoke(main, ["run", "--reference", "x.csv", "--set", "Plant.M.x"])
     assert result.exit_code != 0 and "COMPONENT.PARAM=VALUE" in result.output
+
+
+def test_reference_player_gives_the_same_result_as_the_master_feed(circle_table):
+    fed = run(circle_table, backend="direct")
+    played = run(circle_table, backend="direct", reference_source="player")
+    assert played.complete
+    cols = [c for c in fed.df.columns if c in played.df.columns]
+    np.testing.assert_array_equal(played.df[cols].to_numpy(), fed.df[cols].to_numpy())
