@@ -7,7 +7,9 @@ One module per block of Fig. 4 of the paper:
 - :mod:`components.dob` -- the acceleration controller with disturbance observer,
   Eqs. 19-23 and 29;
 - :mod:`components.contour` -- the contour transform of Eq. 15 and the sliding-mode
-  contour controller, Eqs. 24-28.
+  contour controller, Eqs. 24-28;
+- :mod:`components.reference` -- the reference table player with the look-ahead of
+  Section 3.3 (the TrajectoryReference FMU).
 
 Every block has a frozen parameter dataclass (units in the field metadata, Table 1 as
 defaults), ``reset()``, and ``step(..., h)`` that advances one sample period.  Each also
@@ -21,6 +23,7 @@ from components.contour import ContourParams, SlidingModeContour, jacobian
 from components.dob import AccelerationDOB, DOBAxisParams, DOBParams
 from components.friction import LuGreFriction
 from components.parameters import ParameterError, SignalError
+from components.reference import ReferenceParams, ReferencePlayer, TableFormatError
 from components.stage import AxisParams, LinearMotorAxis, StageParams, TravelLimitError, XYStage
 
 __all__ = [
@@ -32,9 +35,12 @@ __all__ = [
     "LinearMotorAxis",
     "LuGreFriction",
     "ParameterError",
+    "ReferenceParams",
+    "ReferencePlayer",
     "SignalError",
     "SlidingModeContour",
     "StageParams",
+    "TableFormatError",
     "TravelLimitError",
     "XYStage",
     "jacobian",

@@ -23,6 +23,8 @@ from components import (
     AccelerationDOB,
     ContourParams,
     DOBParams,
+    ReferenceParams,
+    ReferencePlayer,
     SlidingModeContour,
     StageParams,
     XYStage,
@@ -36,6 +38,8 @@ BLOCKS: dict[str, tuple[type, type, bool]] = {
     "XYStage": (XYStage, StageParams, False),
     "AccelerationDOB": (AccelerationDOB, DOBParams, True),
     "SlidingModeContour": (SlidingModeContour, ContourParams, True),
+    # plays the reference table of parameter "table" (the FMU carries its own table)
+    "TrajectoryReference": (ReferencePlayer, ReferenceParams, True),
 }
 
 
