@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import click
 
+from orchestration.cli_fmus import fmus
 from orchestration.cli_trajectory import trajectory
 
 
@@ -18,3 +19,4 @@ def main() -> None:
 
 
 main.add_command(trajectory)
+main.add_command(fmus)

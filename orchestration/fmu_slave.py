@@ -1,0 +1,243 @@
+"""The FMU backend of the master: the slave protocol over ``fmpy.fmi2.FMU2Slave``.
+
+:func:`fmu_factory` gives the ``slave_factory`` of :func:`orchestration.master.simulate`
+that runs each component as an instance of the FMU of its kind
+(``<fmu_dir>/<kind>.fmu``, as ``contouring fmus build`` leaves them):
+
+>>> result = simulate(paper_system(), reference, slave_factory=fmu_factory("build/fmus"))
+
+Each FMU file is extracted and its model description read once per factory.  One step
+costs three FMI calls: ONE ``fmi2SetReal`` of all inputs, ``fmi2DoStep``, ONE
+``fmi2GetReal`` of all outputs, on value-reference and value arrays (ctypes) allocated
+once in :meth:`FMUSlave.setup` (fmpy's ``getReal``/``setReal`` allocate on every call).
+Every instance logs through its own callback (instantiated with logging on); an FMI
+call returning a status worse
+than warning raises :class:`orchestration.slaves.SlaveError` naming the instance, the
+FMI function, the time and the FMU's log messages.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import weakref
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2Real,
+    fmi2True,
+    fmi2ValueReference,
+)
+from fmpy.model_description import ModelDescription
+
+from orchestration.slaves import BLOCKS, SlaveError
+
+_STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+
+class FMUSlave:
+    """One FMU instance as a slave of the master (protocol in :mod:`orchestration.slaves`).
+
+    Parameters
+    ----------
+    name : str
+        Instance name in the system (``"Plant"``); also the FMI instance name.
+    kind : str
+        Block kind (``"XYStage"``); gives ``sampled`` from :data:`orchestration.slaves.BLOCKS`.
+    unzip_dir : Path
+        Directory of the extracted FMU.
+    model_description : fmpy.model_description.ModelDescription
+        Its model description.
+    owner : object, optional
+        Kept referenced while the slave lives (the :class:`FMUFactory` owning ``unzip_dir``).
+    """
+
+    def __init__(self, name: str, kind: str, unzip_dir: Path,
+                 model_description: ModelDescription, owner: object = None) -> None:
+        self._owner = owner  # keeps the factory (and with it the extracted files) alive
+        self.name = name
+        self.kind = kind
+        self.unzip_dir = Path(unzip_dir)
+        self.model_description = md = model_description
+        self.variables = {v.name: v for v in md.modelVariables}
+        inputs = [v for v in md.modelVariables if v.causality == "input"]
+        outputs = [v for v in md.modelVariables if v.causality == "output"]
+        for v in (*inputs, *outputs):
+            if v.type != "Real":
+                raise SlaveError(f"{name} ({kind}): port {v.name!r} is {v.type}; "
+                                 f"only Real ports are supported")
+        self.input_names = tuple(v.name for v in inputs)
+        self.output_names = tuple(v.name for v in outputs)
+        self.sampled = BLOCKS[kind][2] if kind in BLOCKS else False
+        self.messages: list[tuple[int, str, str]] = []
+        self._n_in = len(inputs)
+        self._n_out = len(outputs)
+        self._vr_in = (fmi2ValueReference * self._n_in)(*(v.valueReference for v in inputs))
+        self._vr_out = (fmi2ValueReference * self._n_out)(*(v.valueReference for v in outputs))
+        self._u = (fmi2Real * self._n_in)()
+        self._y = (fmi2Real * self._n_out)()
+        self.fmu: FMU2Slave | None = None
+        self._t = 0.0
+
+    # -- logging and errors --------------------------------------------------------------
+
+    def _log(self, env: object, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+        self.messages.append((
+            int(status),
+            category.decode("utf-8", "replace") if category else "",
+            message.decode("utf-8", "replace") if message else "",
+        ))
+
+    def _error(self, exc: FMICallException, when: str) -> SlaveError:
+        status = _STATUS[exc.status] if 0 <= exc.status < len(_STATUS) else str(exc.status)
+        log = "; ".join(m for s, _, m in self.messages if s >= 1) or "(the FMU logged no message)"
+        self.messages.clear()
+        return SlaveError(f"{self.name} ({self.kind}) {when}: {exc.function} returned {status}: {log}")
+
+    # -- the slave protocol --------------------------------------------------------------
+
+    def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
+        """Instantiate (logging on) and set the parameters by their FMI type."""
+        md = self.model_description
+        self._t = float(start_time)
+        self._callbacks = callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        # no fmpy.logging.addLoggerProxy: it routes every FMU's messages to the last logger
+        # registered in the process, and pythonfmu passes the finished message as the format
+        # string without arguments, so the plain callback receives it verbatim
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzip_dir),
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        try:
+            self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+        except Exception as exc:  # fmpy raises a bare Exception when fmi2Instantiate fails
+            log = "; ".join(m for _, _, m in self.messages) or str(exc)
+            raise SlaveError(f"{self.name} ({self.kind}): cannot instantiate: {log}") from exc
+        unknown = [p for p in parameters if p not in self.variables
+                   or self.variables[p].causality != "parameter"]
+        if unknown:
+            known = sorted(n for n, v in self.variables.items() if v.causality == "parameter")
+            raise SlaveError(f"{self.name} ({self.kind}): unknown parameter(s) {unknown}; known: {known}")
+        fmu = self.fmu
+        try:
+            for pname, value in parameters.items():
+                var = self.variables[pname]
+                vr = [var.valueReference]
+                if var.type == "Real":
+                    fmu.setReal(vr, [float(value)])
+                elif var.type == "Integer":
+                    fmu.setInteger(vr, [int(value)])
+                elif var.type == "Boolean":
+                    fmu.setBoolean(vr, [bool(value)])
+                else:
+                    fmu.setString(vr, [str(value)])
+        except FMICallException as exc:
+            raise self._error(exc, "while setting parameters") from exc
+        except (TypeError, ValueError) as exc:
+            raise SlaveError(f"{self.name} ({self.kind}): parameter value of wrong type: {exc}") from exc
+        fmu = self.fmu
+        self._set_real = fmu.fmi2SetReal
+        self._get_real = fmu.fmi2GetReal
+        self._do_step = fmu.fmi2DoStep
+        self._c = fmu.component
+
+    def initialize(self) -> None:
+        """setupExperiment, enterInitializationMode, exitInitializationMode."""
+        try:
+            self.fmu.setupExperiment(startTime=self._t)
+            self.fmu.enterInitializationMode()
+            self.fmu.exitInitializationMode()
+        except FMICallException as exc:
+            raise self._error(exc, f"at initialization (t = {self._t:.6f} s)") from exc
+
+    def set_inputs(self, values: Sequence[float]) -> None:
+        """All inputs in ONE fmi2SetReal from the preallocated array."""
+        if self._n_in:
+            self._u[:] = values
+            try:
+                self._set_real(self._c, self._vr_in, self._n_in, self._u)
+            except FMICallException as exc:
+                raise self._error(exc, "setting inputs") from exc
+
+    def do_step(self, t: float, h: float) -> None:
+        try:
+            self._do_step(self._c, t, h, fmi2True)
+        except FMICallException as exc:
+            raise self._error(exc, f"at t = {t:.6f} s (h = {h!r} s)") from exc
+
+    def get_outputs(self) -> Sequence[float]:
+        """All outputs in ONE fmi2GetReal into the preallocated array."""
+        try:
+            self._get_real(self._c, self._vr_out, self._n_out, self._y)
+        except FMICallException as exc:
+            raise self._error(exc, "getting outputs") from exc
+        return self._y[:]
+
+    def terminate(self) -> None:
+        """fmi2Terminate and free the instance (also after an error)."""
+        fmu, self.fmu = self.fmu, None
+        if fmu is None:
+            return
+        try:
+            fmu.terminate()
+        except FMICallException as exc:
+            raise self._error(exc, "at termination") from exc
+        finally:
+            fmu.freeInstance()
+
+
+class FMUFactory:
+    """``(name, kind) -> FMUSlave`` over the FMUs ``<fmu_dir>/<kind>.fmu``.
+
+    Each FMU is extracted (into one temporary directory, removed when the factory is
+    garbage-collected or :meth:`cleanup` is called) and its model description read once.
+    """
+
+    def __init__(self, fmu_dir: str | Path) -> None:
+        self.fmu_dir = Path(fmu_dir)
+        if not self.fmu_dir.is_dir():
+            raise SlaveError(f"FMU directory {str(self.fmu_dir)!r} does not exist; "
+                             f"build the FMUs with `contouring fmus build`")
+        self._tmp = Path(tempfile.mkdtemp(prefix="contouring-fmus-"))
+        self._finalizer = weakref.finalize(self, shutil.rmtree, self._tmp, True)
+        self._loaded: dict[str, tuple[Path, ModelDescription]] = {}
+
+    def load(self, kind: str) -> tuple[Path, ModelDescription]:
+        """Extract ``<kind>.fmu`` once; its directory and model description."""
+        if kind not in self._loaded:
+            path = self.fmu_dir / f"{kind}.fmu"
+            if not path.is_file():
+                raise SlaveError(f"no FMU for kind {kind!r}: {str(path)!r} does not exist; "
+                                 f"build the FMUs with `contouring fmus build`")
+            unzip_dir = Path(extract(str(path), unzipdir=str(self._tmp / kind)))
+            self._loaded[kind] = (unzip_dir, read_model_description(str(unzip_dir)))
+        return self._loaded[kind]
+
+    def __call__(self, name: str, kind: str) -> FMUSlave:
+        unzip_dir, md = self.load(kind)
+        return FMUSlave(name, kind, unzip_dir, md, owner=self)
+
+    def cleanup(self) -> None:
+        """Remove the extracted FMUs (instances still running keep their loaded code)."""
+        self._finalizer()
+
+
+def fmu_factory(fmu_dir: str | Path) -> FMUFactory:
+    """The FMU backend for :func:`orchestration.master.simulate` (``slave_factory=``).
+
+    Parameters
+    ----------
+    fmu_dir : str or Path
+        Directory holding ``XYStage.fmu``, ``AccelerationDOB.fmu`` ... (``build/fmus``).
+    """
+    return FMUFactory(fmu_dir)

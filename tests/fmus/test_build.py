@@ -1,0 +1,122 @@
+"""The build: four valid, complete, reproducible FMUs; the CLI; docs/fmus.md is current."""
+
+from __future__ import annotations
+
+import hashlib
+import zipfile
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+from fmus import FMU_NAMES
+from fmus.build import build_fmus, unit_exponents
+from fmus.portdoc import generated_section, port_tables
+from orchestration.cli import main
+
+pytestmark = pytest.mark.integration
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "fmus.md"
+
+
+def test_four_fmus_validate_clean(fmu_dir: Path) -> None:
+    assert sorted(p.stem for p in fmu_dir.glob("*.fmu")) == sorted(FMU_NAMES)
+    for name in FMU_NAMES:
+        assert validate_fmu(str(fmu_dir / f"{name}.fmu")) == [], name
+
+
+def test_model_descriptions_are_complete(fmu_dir: Path) -> None:
+    for name in FMU_NAMES:
+        md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+        defined = {u.name for u in md.unitDefinitions}
+        for v in md.modelVariables:
+            assert v.description, f"{name}.{v.name} has no description"
+            if v.type == "Real":
+                assert v.unit in defined, f"{name}.{v.name} has no defined unit"
+        outputs = [v for v in md.modelVariables if v.causality == "output"]
+        assert [u.variable for u in md.outputs] == outputs
+        assert all(u.dependencies == [] for u in md.outputs)  # no direct feedthrough
+        assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
+        assert md.generationDateAndTime is None
+        fixed = name in ("AccelerationDOB", "SlidingModeContour")
+        assert md.coSimulation.canHandleVariableCommunicationStepSize is (not fixed)
+        if fixed:
+            assert "sample_period" in {v.name for v in md.modelVariables}
+            assert "Sampled controller" in md.description and "holds" in md.description
+
+
+def test_table_1_start_values(fmu_dir: Path) -> None:
+    md = read_model_description(str(fmu_dir / "AccelerationDOB.fmu"))
+    dob = {v.name: v.start for v in md.modelVariables}
+    assert dob["Mn.x"] == "0.3" and dob["Mn.y"] == "0.9" and dob["Ktn.x"] == "4.3"
+    assert dob["Kp.x"] == "600" and dob["Kv.y"] == "500" and dob["g"] == "1000"
+    assert dob["sample_period"] == "0.0001"
+    md = read_model_description(str(fmu_dir / "SlidingModeContour.fmu"))
+    smc = {v.name: v.start for v in md.modelVariables}
+    assert [smc[n] for n in ("C11", "C22", "k1", "k2", "enabled")] == ["700", "700", "10", "10", "true"]
+
+
+def test_unit_exponents() -> None:
+    assert unit_exponents("N.s/m") == {"kg": 1, "s": -1}
+    assert unit_exponents("m/s2") == unit_exponents("m/s^2") == {"m": 1, "s": -2}
+    assert unit_exponents("1") == {}
+    assert unit_exponents("1/s") == {"s": -1}
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_simulate_fmu_alone_with_defaults(fmu_dir: Path, name: str) -> None:
+    result = simulate_fmu(str(fmu_dir / f"{name}.fmu"))
+    assert len(result) > 100
+    assert all(abs(float(result[n][-1])) < 1.0 for n in result.dtype.names[1:])
+
+
+def test_build_is_reproducible_through_the_cli(fmu_dir: Path, tmp_path: Path) -> None:
+    result = CliRunner().invoke(main, ["fmus", "build", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "built 4 FMUs" in result.output
+    for name in FMU_NAMES:
+        digest = [hashlib.sha256((d / f"{name}.fmu").read_bytes()).hexdigest() for d in (fmu_dir, tmp_path)]
+        assert digest[0] == digest[1], f"{name}.fmu differs between two builds"
+
+
+def test_reference_table_goes_into_resources(tmp_path: Path) -> None:
+    table = tmp_path / "ref.csv"
+    rows = ["# written by hand", "t,s,q_ref.x,q_ref.y,v_ref.x,v_ref.y,a_ref.x,a_ref.y"]
+    rows += [f"{k * 2e-4!r},0,{k * 1e-6!r},0,0.005,0,0,0" for k in range(50)]
+    table.write_text("\n".join(rows) + "\n")
+    built = build_fmus(tmp_path / "out", reference=table)
+    with zipfile.ZipFile(built["TrajectoryReference"]) as zf:
+        assert zf.read("resources/reference.csv") == table.read_bytes()
+    md = read_model_description(str(built["TrajectoryReference"]))
+    assert md.defaultExperiment.stopTime == repr(49 * 2e-4)
+    assert float(md.defaultExperiment.stepSize) == pytest.approx(2e-4)
+
+
+def test_cli_validate_passes_and_fails(fmu_dir: Path, tmp_path: Path) -> None:
+    runner = CliRunner()
+    ok = runner.invoke(main, ["fmus", "validate", str(fmu_dir)])
+    assert ok.exit_code == 0, ok.output
+    assert "4 of 4 FMUs valid" in ok.output
+    broken = tmp_path / "Broken.fmu"
+    with zipfile.ZipFile(fmu_dir / "XYStage.fmu") as src, zipfile.ZipFile(broken, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "modelDescription.xml":
+                data = data.replace(b'<Unknown index="3" dependencies="" />', b"")
+            dst.writestr(info, data)
+    bad = runner.invoke(main, ["fmus", "validate", str(tmp_path)])
+    assert bad.exit_code == 1
+    assert "FAIL Broken.fmu" in bad.output
+    empty = runner.invoke(main, ["fmus", "validate", str(tmp_path / "none")])
+    assert empty.exit_code == 1
+
+
+def test_docs_port_tables_are_current(fmu_dir: Path) -> None:
+    assert generated_section(DOCS.read_text(encoding="utf-8")) == port_tables(fmu_dir), (
+        "docs/fmus.md is out of date: run `contouring fmus build && "
+        "contouring fmus ports --write docs/fmus.md`"
+    )
+    printed = CliRunner().invoke(main, ["fmus", "ports", str(fmu_dir)])
+    assert printed.exit_code == 0
+    assert printed.output == port_tables(fmu_dir)

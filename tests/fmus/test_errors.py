@@ -1,0 +1,80 @@
+"""NaN inputs, a wrong step size, an exception inside a block, bad parameters: an error
+status through fmpy with the FMU's log message, never a crash."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import fmi2Discard, fmi2Fatal
+
+from orchestration.fmu_slave import fmu_factory
+from orchestration.slaves import SlaveError
+
+pytestmark = pytest.mark.integration
+
+
+def run(fmu_dir: Path, kind: str, u: list[float], h: float = 1e-4, n: int = 10,
+        parameters: dict | None = None) -> None:
+    slave = fmu_factory(fmu_dir)("X", kind)
+    try:
+        slave.setup(parameters or {}, 0.0, h)
+        slave.initialize()
+        for k in range(n):
+            slave.set_inputs(u)
+            slave.do_step(k * h, h)
+            slave.get_outputs()
+    finally:
+        slave.terminate()
+
+
+@pytest.mark.parametrize(("kind", "n_in", "port"), [("AccelerationDOB", 12, "q_ref.x"),
+                                                    ("SlidingModeContour", 8, "q_ref.x"),
+                                                    ("XYStage", 2, "i.x")])
+def test_nan_input(fmu_dir: Path, kind: str, n_in: int, port: str) -> None:
+    with pytest.raises(SlaveError, match=rf"X \({kind}\) at t = 0.000000 s .*fmi2DoStep returned discard: "
+                                         rf".*input '{port}' is nan .*expected a finite number"):
+        run(fmu_dir, kind, [math.nan] + [0.0] * (n_in - 1))
+
+
+@pytest.mark.parametrize(("kind", "n_in"), [("AccelerationDOB", 12), ("SlidingModeContour", 8)])
+def test_wrong_step_size_is_refused(fmu_dir: Path, kind: str, n_in: int) -> None:
+    with pytest.raises(SlaveError, match=r"step size h = 0.0002 s refused .*sample period 0.0001 s"):
+        run(fmu_dir, kind, [0.0] * n_in, h=2e-4)
+    run(fmu_dir, kind, [0.0] * n_in, h=2e-4, parameters={"sample_period": 2e-4})  # set it: accepted
+
+
+def test_plant_and_reference_accept_any_step(fmu_dir: Path) -> None:
+    run(fmu_dir, "XYStage", [0.1, -0.1], h=3.7e-4)
+    run(fmu_dir, "TrajectoryReference", [], h=5e-3)
+
+
+def test_exception_inside_the_block_stops_the_instance(fmu_dir: Path) -> None:
+    # 3 A drives the x axis out of its 12.5 mm travel in about 25 ms
+    with pytest.raises(SlaveError, match=r"at t = 0.02\d+ s .*TravelLimitError: .*outside the travel range"):
+        run(fmu_dir, "XYStage", [3.0, 0.0], n=1000)
+
+
+def test_bad_parameter_fails_initialization_with_the_message(fmu_dir: Path) -> None:
+    with pytest.raises(SlaveError, match=r"fmi2ExitInitializationMode returned fatal: .*invalid parameters: "
+                                         r"parameter .*must be > 0, got -1.0"):
+        run(fmu_dir, "XYStage", [0.0, 0.0], parameters={"M.x": -1.0})
+    with pytest.raises(SlaveError, match=r"invalid parameters: parameter 'velocity_mode' must be one of"):
+        run(fmu_dir, "XYStage", [0.0, 0.0], parameters={"velocity_mode": "psychic"})
+    with pytest.raises(SlaveError, match=r"unknown parameter\(s\) \['nope'\]; known: "):
+        run(fmu_dir, "XYStage", [0.0, 0.0], parameters={"nope": 1.0})
+
+
+def test_status_codes_through_plain_fmpy(fmi, unzipped: dict[str, Path]) -> None:
+    fmu = fmi.Driver(unzipped["AccelerationDOB"])
+    try:
+        with pytest.raises(FMICallException) as info:
+            fmu.step(0.0, 1e-4, [math.inf] + [0.0] * 11)
+        assert info.value.status == fmi2Discard
+        # the refused step left the state untouched: a finite input is accepted again
+        fmu.step(0.0, 1e-4, [0.0] * 12)
+    finally:
+        fmu.close()
+    assert fmi2Discard < fmi2Fatal

@@ -1,0 +1,147 @@
+"""Self-contained FMUs: numpy-free code, a fresh virtual environment with only fmpy, several
+FMUs (also of different builds) in one process that has imported the project."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from fmus import FMU_NAMES
+from fmus.build import PACKAGE_PREFIX, source_tag
+
+pytestmark = pytest.mark.integration
+ROOT = Path(__file__).resolve().parents[2]
+
+#: Run before the FMU code: make numpy and the project unimportable (after fmpy is imported).
+BLOCKER = textwrap.dedent('''
+    import sys, importlib.abc
+    BLOCKED = {"numpy", "pandas", "scipy", "components", "fmus", "orchestration", "trajectory"}
+    for name in [m for m in sys.modules if m.split(".")[0] in BLOCKED]:
+        del sys.modules[name]
+    class Blocker(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path=None, target=None):
+            if name.split(".")[0] in BLOCKED:
+                raise ImportError(f"{name} is blocked in this test")
+    sys.meta_path.insert(0, Blocker())
+''')
+
+#: Extract each FMU given on the command line (fmpy needs numpy for that), then block numpy
+#: and run 200 steps of each through FMU2Slave.
+RUN_FMUS = textwrap.dedent('''
+    import sys
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    loaded = [(read_model_description(path), extract(path)) for path in sys.argv[1:]]
+''') + BLOCKER + textwrap.dedent('''
+    for md, unzipdir in loaded:
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="fresh")
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        ins = [v.valueReference for v in md.modelVariables if v.causality == "input"]
+        outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+        for k in range(200):
+            if ins:
+                fmu.setReal(ins, [1e-3] * len(ins))
+            fmu.doStep(k * 1e-4, 1e-4)
+            y = fmu.getReal(outs)
+        fmu.terminate()
+        fmu.freeInstance()
+        print("ran", md.modelName, y[0])
+    assert "numpy" not in sys.modules, "the FMU code imported numpy"
+    print("numpy imported by the FMUs:", "numpy" in sys.modules)
+''')
+
+
+def _clean_env() -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTHON", "VIRTUAL_ENV"))}
+    return env
+
+
+def test_bundled_code_imports_with_numpy_blocked(unzipped: dict[str, Path], tmp_path: Path) -> None:
+    script = BLOCKER + textwrap.dedent('''
+        import sys
+        resources = sys.argv[1]
+        sys.path.insert(0, resources)
+        module = open(resources + "/slavemodule.txt").read().strip()
+        cls = getattr(__import__(module), sys.argv[2])
+        slave = cls(instance_name="plain", resources=resources)
+        slave.exit_initialization_mode()
+        ins = [vr for vr, v in slave.vars.items() if v.causality.name == "input"]
+        slave.set_real(ins, [1e-3] * len(ins))
+        assert slave.do_step(0.0, 1e-4), slave.log_queue
+        assert "numpy" not in sys.modules
+        assert not any(m.split(".")[0] == "components" for m in sys.modules)
+        print("ok", module)
+    ''')
+    for name in FMU_NAMES:
+        out = subprocess.run([sys.executable, "-I", "-c", script, str(unzipped[name] / "resources"), name],
+                             capture_output=True, text=True, cwd=tmp_path, env=_clean_env(), timeout=60)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.startswith(f"ok {name}_")
+
+
+def test_fresh_venv_with_only_fmpy(fmu_dir: Path, tmp_path: Path) -> None:
+    """Needs the package index (network), as this machine and CI have."""
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120)
+    python = venv / "bin" / "python"
+    pip = subprocess.run([str(python), "-m", "pip", "install", "-q", "--disable-pip-version-check", "fmpy"],
+                         capture_output=True, text=True, timeout=300, env=_clean_env())
+    assert pip.returncode == 0, f"pip install fmpy failed (network?):\n{pip.stderr[-2000:]}"
+    listed = subprocess.run([str(python), "-m", "pip", "list", "--format=freeze"], capture_output=True,
+                            text=True, check=True).stdout.lower()
+    assert "pythonfmu" not in listed and "contouring" not in listed
+    paths = [str(fmu_dir / f"{n}.fmu") for n in FMU_NAMES]
+    out = subprocess.run([str(python), "-I", "-c", RUN_FMUS, *paths], capture_output=True, text=True,
+                         cwd=tmp_path, env=_clean_env(), timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert out.stdout.count("ran ") == 4
+    assert "numpy imported by the FMUs: False" in out.stdout
+
+
+def test_several_fmus_and_builds_in_one_process_with_the_project(
+    fmi, fmu_dir: Path, unzipped: dict[str, Path], tmp_path: Path
+) -> None:
+    import components  # the project's own package is loaded in this process
+
+    # a second build from modified sources (another "version"), made in a copy of the tree
+    tree = tmp_path / "tree"
+    for package in ("components", "fmus"):
+        shutil.copytree(ROOT / package, tree / package, ignore=shutil.ignore_patterns("__pycache__"))
+    stage = tree / "components" / "stage.py"
+    stage.write_text(stage.read_text().replace('"true position"', '"true position, version 2"'))
+    other = tmp_path / "other"
+    code = f"from fmus.build import build_fmus; build_fmus({str(other)!r})"
+    build = subprocess.run([sys.executable, "-c", code],
+                           cwd=tree, capture_output=True, text=True, timeout=120,
+                           env={**_clean_env(), "PYTHONPATH": str(tree)})
+    assert build.returncode == 0, build.stderr
+    from fmpy import extract, read_model_description
+
+    other_dir = Path(extract(str(other / "XYStage.fmu"), unzipdir=str(tmp_path / "other_x")))
+    descriptions = {v.name: v.description for v in read_model_description(str(other_dir)).modelVariables}
+    assert "version 2" in descriptions["q_true.x"]
+    drivers = [fmi.Driver(unzipped[name], instance=f"{name}-1") for name in FMU_NAMES]
+    drivers.append(fmi.Driver(unzipped["XYStage"], instance="XYStage-2"))
+    drivers.append(fmi.Driver(other_dir, instance="XYStage-v2"))
+    try:
+        for k in range(100):
+            for d in drivers:
+                d.step(k * 1e-4, 1e-4, [1e-3] * len(d.inputs))
+        assert drivers[0].outputs_now() == drivers[4].outputs_now() == drivers[5].outputs_now()
+    finally:
+        for d in drivers:
+            d.close()
+    tags = {m.split(".")[0] for m in sys.modules if m.startswith(PACKAGE_PREFIX)}
+    assert PACKAGE_PREFIX + source_tag() in tags
+    assert len(tags) >= 2  # both builds' code loaded side by side
+    assert components.__file__.startswith(str(ROOT))  # the project's package is untouched
