@@ -140,7 +140,13 @@ def with_values(params: Any, values: Mapping[str, Any]) -> Any:
         else:
             top[name] = value
     for axis, changes in nested.items():
-        top[axis] = dataclasses.replace(getattr(params, axis), **changes)
+        try:
+            top[axis] = dataclasses.replace(getattr(params, axis), **changes)
+        except ParameterError as exc:  # the axis dataclass names 'M'; the user wrote 'M.x'
+            bad = next((f for f in changes if f"'{f}'" in str(exc)), None)
+            if bad is None:
+                raise
+            raise ParameterError(str(exc).replace(f"'{bad}'", f"'{bad}.{axis}'", 1)) from exc
     return dataclasses.replace(params, **top)
 
 

@@ -6,7 +6,8 @@ two samples ahead (Section 3.3, after Eq. 17: "position command is supplied at a
 sampling time, velocity reference command is supplied one sampling time ahead and
 acceleration reference command is supplied two sampling steps ahead").
 :class:`ReferencePlayer` plays a table with that look-ahead (``v_ahead``, ``a_ahead``
-samples, 0 switches it off):
+samples, 0 switches it off; a fraction interpolates linearly between two rows, exactly as
+``trajectory.table.ReferenceTable.shifted`` does for the master's feed):
 
 .. math::
 
@@ -51,16 +52,16 @@ class ReferenceParams:
 
     table: str = param("", "1", "path of the reference table CSV file (FMU: empty plays the "
                        "table in the FMU's resources/)")
-    v_ahead: int = param(1, "1", "velocity look-ahead, samples (Section 3.3; 0: off)",
-                         nonnegative=True)
-    a_ahead: int = param(2, "1", "acceleration look-ahead, samples (Section 3.3; 0: off)",
-                         nonnegative=True)
+    v_ahead: float = param(1.0, "1", "velocity look-ahead, samples (Section 3.3; 0: off; "
+                           "fractions interpolate)", nonnegative=True)
+    a_ahead: float = param(2.0, "1", "acceleration look-ahead, samples (Section 3.3; 0: off; "
+                           "fractions interpolate)", nonnegative=True)
 
     def __post_init__(self) -> None:
         for name in ("v_ahead", "a_ahead"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ParameterError(f"parameter {name!r} must be an integer number of samples, "
+            if isinstance(value, bool) or not isinstance(value, float | int):
+                raise ParameterError(f"parameter {name!r} must be a number of samples, "
                                      f"got {value!r}")
         if not isinstance(self.table, str):
             raise ParameterError(f"parameter 'table' must be a file path string, got {self.table!r}")
@@ -174,13 +175,23 @@ class ReferencePlayer:
 
     def values_at(self, t: float) -> list[float]:
         """Outputs (in :attr:`OUTPUTS` order) for a step starting at time ``t`` [s]."""
-        last = len(self.rows) - 1
         k = round((t - self.t0) / self.period)
         p = self.params
-        q = self.rows[min(max(k, 0), last)]
-        v = self.rows[min(max(k + p.v_ahead, 0), last)]
-        a = self.rows[min(max(k + p.a_ahead, 0), last)]
+        q = self._row(k, 0.0)
+        v = self._row(k, p.v_ahead)
+        a = self._row(k, p.a_ahead)
         return [q[0], q[1], v[2], v[3], a[4], a[5]]
+
+    def _row(self, k: int, ahead: float) -> tuple[float, ...]:
+        """Row ``k + ahead``, clamped to the table; a fractional ``ahead`` interpolates."""
+        last = len(self.rows) - 1
+        whole = math.floor(ahead)
+        frac = ahead - whole
+        i = min(max(k + whole, 0), last)
+        if not frac:
+            return self.rows[i]
+        r0, r1 = self.rows[i], self.rows[min(i + 1, last)]
+        return tuple((1.0 - frac) * a + frac * b for a, b in zip(r0, r1, strict=True))
 
     def step_at(self, t: float) -> list[float]:
         """Sample at time ``t`` [s]: the outputs of :meth:`values_at`, held until the next step."""

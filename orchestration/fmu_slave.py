@@ -68,6 +68,7 @@ class FMUSlave:
         self.kind = kind
         self.unzip_dir = Path(unzip_dir)
         self.model_description = md = model_description
+        self.guid = md.guid
         self.variables = {v.name: v for v in md.modelVariables}
         inputs = [v for v in md.modelVariables if v.causality == "input"]
         outputs = [v for v in md.modelVariables if v.causality == "output"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -194,11 +195,23 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
 
 
 def ensure_fmus(fmu_dir: Path) -> Path:
-    """Build the FMUs into ``fmu_dir`` unless all of them are there."""
-    from fmus.build import build_fmus
+    """Build the FMUs into ``fmu_dir`` unless all are there and built from these sources.
 
-    kinds = [k for k in BLOCKS if k != "TrajectoryReference"]
-    if not all((fmu_dir / f"{k}.fmu").is_file() for k in kinds):
+    An FMU carries its code under ``resources/contouring_fmus_<tag>/``, the tag a hash of
+    the sources (:func:`fmus.build.source_tag`): a stale build is rebuilt, never run.
+    """
+    from fmus.build import FMU_NAMES, PACKAGE_PREFIX, build_fmus, source_tag
+
+    marker = f"resources/{PACKAGE_PREFIX}{source_tag()}/"
+
+    def current(path: Path) -> bool:
+        try:
+            with zipfile.ZipFile(path) as z:
+                return any(n.startswith(marker) for n in z.namelist())
+        except (OSError, zipfile.BadZipFile):
+            return False
+
+    if not all(current(fmu_dir / f"{name}.fmu") for name in FMU_NAMES):
         build_fmus(fmu_dir)
     return fmu_dir
 

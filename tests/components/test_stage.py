@@ -161,3 +161,8 @@ def test_flat_parameter_names_round_trip():
     assert dataclasses.replace(q.y, M=0.9) == p.y
     with pytest.raises(ParameterError, match="known"):
         with_values(p, {"mass.x": 1.0})
+
+
+def test_flat_axis_parameter_errors_name_the_axis():
+    with pytest.raises(ParameterError, match=r"'M\.y' must be > 0"):
+        with_values(StageParams(), {"M.y": 0.0})

@@ -128,9 +128,11 @@ def test_cli_refuses_bad_set_and_missing_reference(tmp_path):
     assert result.exit_code != 0 and "COMPONENT.PARAM=VALUE" in result.output
 
 
-def test_reference_player_gives_the_same_result_as_the_master_feed(circle_table):
-    fed = run(circle_table, backend="direct")
-    played = run(circle_table, backend="direct", reference_source="player")
+@pytest.mark.parametrize("ahead", [(1, 2), (0, 0.5)])
+def test_reference_player_gives_the_same_result_as_the_master_feed(circle_table, ahead):
+    look = {"v_ahead": ahead[0], "a_ahead": ahead[1]}
+    fed = run(circle_table, backend="direct", **look)
+    played = run(circle_table, backend="direct", reference_source="player", **look)
     assert played.complete
     cols = [c for c in fed.df.columns if c in played.df.columns]
     np.testing.assert_array_equal(played.df[cols].to_numpy(), fed.df[cols].to_numpy())

@@ -1,0 +1,73 @@
+"""The master over the FMUs: same results as the direct backend, the paper's experiments.
+
+Integration tests: they build the FMUs (once per module) and run whole circles.
+"""
+
+import numpy as np
+import pytest
+
+from components import StageParams
+from components.parameters import flatten
+from fmus.build import build_fmus
+from orchestration.experiments import EXPERIMENTS, run_paper
+from orchestration.run import run
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fmus")
+    build_fmus(out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def circle_table():
+    return EXPERIMENTS[0].reference(laps=2)  # the paper's circle from its image
+
+
+@pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("contour", [False, True])
+def test_fmu_and_direct_backends_agree_to_round_off(fmu_dir, circle_table, order, contour):
+    kw = {"contour": contour, "order": order}
+    fmi = run(circle_table, backend="fmi", fmu_dir=fmu_dir, **kw)
+    direct = run(circle_table, backend="direct", **kw)
+    assert fmi.complete and direct.complete
+    assert len(fmi.df) == len(circle_table)
+    a = fmi.df.drop(columns=["e_contour"]).to_numpy()
+    b = direct.df.drop(columns=["e_contour"]).to_numpy()
+    # both backends run the same Python code on the same doubles: identical bits
+    np.testing.assert_array_equal(a, b)
+    assert set(fmi.attrs["fmu_guids"]) == {"Contour", "Controller", "Plant"}
+
+
+def test_ideal_plant_through_the_fmus_tracks_within_10_nm(fmu_dir, circle_table):
+    ideal = {f"Plant.{k}": v for k, v in flatten(StageParams.ideal()).items()
+             if not k.startswith("q0.")}  # the run starts the plant on the reference
+    res = run(circle_table, backend="fmi", fmu_dir=fmu_dir, contour=False, parameters=ideal,
+              v_ahead=0, a_ahead=0.5)
+    moving = np.hypot(res.df["v_ref.x"], res.df["v_ref.y"]) > 1e-6
+    after_ramp = res.df["t"] > res.df["t"][moving].iloc[0] + 0.02
+    assert np.max(np.abs(res.df["e_contour"][after_ramp])) < 10e-9
+
+
+def test_trajectory_reference_fmu_gives_the_same_result_as_the_master_feed(circle_table):
+    fed = run(circle_table, backend="fmi", contour=True)
+    played = run(circle_table, backend="fmi", contour=True, reference_source="player")
+    cols = [c for c in fed.df.columns if c in played.df.columns]
+    np.testing.assert_array_equal(played.df[cols].to_numpy(), fed.df[cols].to_numpy())
+    assert "Reference" in played.attrs["fmu_guids"]
+
+
+def test_paper_experiments_contour_controller_lowers_normal_error(fmu_dir, tmp_path):
+    summary = run_paper(tmp_path, backend="fmi", fmu_dir=fmu_dir,
+                        reference_overrides={"laps": 1})
+    assert summary["complete"].all()
+    for exp in ("circle", "freeform"):
+        rows = summary[summary.experiment == exp].set_index("controller")
+        assert (rows.loc["acceleration+contour", "mean_abs_e_n_um"]
+                < rows.loc["acceleration", "mean_abs_e_n_um"])
+    for name in ("summary.csv", "circle.png", "freeform.png", "circle_acceleration.csv",
+                 "circle_acceleration_contour.csv.json", "freeform_reference.csv"):
+        assert (tmp_path / name).is_file(), name
