@@ -9,6 +9,7 @@ from __future__ import annotations
 import click
 
 from orchestration.cli_fmus import fmus
+from orchestration.cli_run import paper_command, run_command
 from orchestration.cli_trajectory import trajectory
 
 
@@ -19,4 +20,6 @@ def main() -> None:
 
 
 main.add_command(trajectory)
+main.add_command(run_command)
+main.add_command(paper_command)
 main.add_command(fmus)
