@@ -10,6 +10,7 @@ import click
 
 from orchestration.cli_fmus import fmus
 from orchestration.cli_run import paper_command, run_command
+from orchestration.cli_sweep import sweep_command
 from orchestration.cli_trajectory import trajectory
 
 
@@ -23,3 +24,4 @@ main.add_command(trajectory)
 main.add_command(run_command)
 main.add_command(paper_command)
 main.add_command(fmus)
+main.add_command(sweep_command)

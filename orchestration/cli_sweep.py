@@ -1,0 +1,86 @@
+"""``contouring sweep``: a parameter sweep from a TOML file, on a Dask cluster.
+
+A thin layer over :mod:`orchestration.sweep`: the file is read and every run checked
+before a cluster starts; the table printed at the end is in mm/s, mm and um.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from components.parameters import ParameterError
+from orchestration.run import RunError
+from orchestration.slaves import SlaveError
+from orchestration.sweep import (
+    RESULTS_FILE,
+    SweepError,
+    load_sweep,
+    read_rows,
+    report,
+    run_sweep,
+)
+from orchestration.system import SystemDescriptionError
+from trajectory.errors import TrajectoryError
+
+USER_ERRORS = (SweepError, RunError, SystemDescriptionError, ParameterError, TrajectoryError,
+               SlaveError, OSError)
+MAX_PRINTED_ROWS = 60
+
+
+@click.command("sweep")
+@click.argument("sweep_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Directory for results.csv (one row per run, written as each finishes), "
+                   "sweep.json, table.md and the plots.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Address of a running Dask scheduler (tcp://host:8786); "
+                   "default: a LocalCluster on this machine.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Worker processes of the LocalCluster [default: number of CPUs].")
+@click.option("--resume", is_flag=True,
+              help="Continue the sweep in --out: skip the runs already recorded.")
+@click.option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Directory of the built FMUs [default: build/fmus, built once if missing].")
+@click.option("--quiet", is_flag=True, help="No progress bar and no table.")
+def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quiet):
+    """Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per run."""
+    if scheduler is not None and workers is not None:
+        raise click.UsageError("--workers sizes the local cluster; with --scheduler the cluster "
+                               "has its own workers")
+    try:
+        sweep = load_sweep(sweep_file)
+        results = out_dir / RESULTS_FILE
+        if results.exists() and not resume:
+            raise SweepError(f"{results} exists: pass --resume to continue that sweep, "
+                             "or choose another --out")
+        done = {r["run_id"] for r in read_rows(results, sweep.columns)
+                if r["status"] in ("ok", "incomplete")} if resume else set()
+        todo = sum(p.run_id not in done for p in sweep.points)
+        if not quiet:
+            where = f"scheduler {scheduler}" if scheduler else \
+                f"a local cluster of {workers or 'one worker per CPU'} worker(s)"
+            click.echo(f"sweep {sweep.name!r}: {len(sweep.points)} runs"
+                       + (f", {len(sweep.points) - todo} done, {todo} to run" if resume else "")
+                       + f" ({sweep.backend} backend) on {where}; results in {out_dir}/")
+        df = run_sweep(sweep, out_dir, scheduler=scheduler, workers=workers, resume=resume,
+                       fmu_dir=fmu_dir, progress=not quiet)
+        table, plots = report(sweep, df, out_dir)
+    except USER_ERRORS as exc:
+        raise click.ClickException(str(exc)) from exc
+    bad = df[df["status"] != "ok"]
+    if not quiet:
+        click.echo("")
+        shown = table.head(MAX_PRINTED_ROWS)
+        click.echo(shown.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+        if len(table) > len(shown):
+            click.echo(f"... {len(table) - len(shown)} more rows in {out_dir / RESULTS_FILE}")
+        click.echo(f"\nwritten: {out_dir / RESULTS_FILE}, table.md, sweep.json"
+                   + "".join(f", {p.name}" for p in plots))
+    for _, r in bad.iterrows():
+        click.echo(f"run {r['index']} ({r['run_id']}) {r['status']}: {r['error']}", err=True)
+    if len(bad):
+        click.echo(f"{len(bad)} of {len(df)} runs did not complete", err=True)
+        sys.exit(1)

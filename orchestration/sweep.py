@@ -1,0 +1,1161 @@
+"""Parameter sweeps: many closed-loop runs from one TOML file, on a Dask cluster.
+
+A sweep file names the base cases (the paper's experiments, or any image or reference
+table), the controllers, fixed parameter values and the axes to vary; :func:`load_sweep`
+reads it and checks *every* run's parameters before anything runs, and
+:func:`run_sweep` runs the points on a ``dask.distributed`` cluster (a
+:class:`~dask.distributed.LocalCluster` of worker processes, or an existing scheduler),
+appending one row per run to ``results.csv`` as each run finishes.
+
+The file (all values in SI units, as everywhere inside the project)::
+
+    [sweep]
+    name = "feedrate"
+    controllers = ["acceleration", "acceleration+contour"]   # default: both
+    backend = "fmi"                  # or "direct"
+    order = "gauss-seidel"           # or "jacobi"
+    feedback = "parallel"            # reading of Eq. 21; selects the calibrated friction
+    combine = "grid"                 # or "one-at-a-time"
+    samples = 8                      # number of random draws (random axes only)
+    seed = 1
+    timeseries = false               # also write runs/<run_id>.csv for every run
+
+    [[base]]                         # one or more base cases
+    experiment = "circle"            # a name of orchestration.experiments.EXPERIMENTS, or:
+    # image = "shape.png"            # relative to the sweep file, with size, feed, laps
+    # reference = "ref.csv"          # a reference table (its feed and size are fixed)
+
+    [trajectory]                     # fixed trajectory fields for every base (optional)
+    laps = 1
+
+    [parameters]                     # fixed FMU parameters on top of the calibrated ones
+    "Contour.k1" = 10.0
+
+    [vary]
+    feed = { start = 0.005, stop = 0.05, num = 10 }      # grid (spacing = "log" possible)
+    "Plant.M.x" = [0.3, 0.45, 0.6]                       # a list of values
+    "Contour.k2" = { start = 5.0, stop = 20.0, step = 5.0 }
+    "Contour.C11" = { uniform = [300.0, 1200.0] }        # random: [sweep] samples and seed
+    mass = { parameters = ["Plant.M.x", "Plant.M.y"], factors = [0.5, 1.0, 2.0] }
+
+An axis key is an FMU parameter (``Plant.M.x``), a trajectory field (``feed``, ``size``,
+``harmonics``, ``laps``, ``max_accel``, ``max_jerk``; ``trajectory.feed`` is the same),
+or any name with ``parameters = [...]``: the listed targets then move together.
+``factors`` multiply each target's nominal value (the base's). With
+``combine = "grid"`` the points are the Cartesian product of the grid axes, crossed with
+``samples`` joint random draws of the random axes; with ``"one-at-a-time"`` each axis
+varies alone, the others at nominal (their column empty in the table).
+
+Each run has a stable id (a hash of everything that defines it: the base's image bytes,
+trajectory, controller, every parameter value, backend, order), so ``resume=True``
+skips the runs already recorded and re-runs only the missing or failed ones.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import hashlib
+import itertools
+import json
+import logging
+import math
+import os
+import time
+import tomllib
+import uuid
+import warnings
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from components.parameters import ParameterError, describe, with_values
+from orchestration.experiments import CONTROLLERS, EXPERIMENTS, FRICTION_SCALE, calibrated_parameters
+from orchestration.metrics import ERROR_SIGNALS
+from orchestration.run import BACKENDS, DEFAULT_FMU_DIR, RunError, ensure_fmus, run
+from orchestration.slaves import BLOCKS, SlaveError, default_parameters
+from orchestration.system import EXECUTION_MODES, SystemDescriptionError, paper_system
+from trajectory.errors import TrajectoryError, TrajectoryWarning
+from trajectory.pipeline import ReferenceParameters, generate_reference
+from trajectory.table import ReferenceTable
+
+#: Trajectory fields an axis may vary (see :class:`trajectory.pipeline.ReferenceParameters`).
+TRAJECTORY_FIELDS = {"feed": "m/s", "size": "m", "harmonics": "1", "laps": "1",
+                     "max_accel": "m/s^2", "max_jerk": "m/s^3"}
+#: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.metrics.summarize`).
+METRICS = tuple(f"{stat}_{sig}_um" for sig in ERROR_SIGNALS for stat in ("mean_abs", "rms", "max_abs"))
+STATUSES = ("ok", "incomplete", "error")
+#: Statuses ``resume`` treats as done: the simulation itself decided them.
+DONE_STATUSES = ("ok", "incomplete")
+RESULTS_FILE = "results.csv"
+COMBINE_MODES = ("grid", "one-at-a-time")
+# pandas 3 reads floats back exactly by default and deprecates the option
+_ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+SHAPES_DIR = Path(__file__).resolve().parents[1] / "examples" / "shapes"
+
+_SWEEP_KEYS = {"name", "description", "controllers", "backend", "order", "feedback", "combine",
+               "samples", "seed", "timeseries", "step_size"}
+_TOP_KEYS = {"sweep", "base", "trajectory", "parameters", "vary"}
+_BASE_KEYS = {"experiment", "name", "image", "reference", *TRAJECTORY_FIELDS}
+_AXIS_KEYS = {"parameters", "values", "factors", "start", "stop", "num", "step", "spacing",
+              "uniform", "loguniform"}
+
+
+class SweepError(ValueError):
+    """A sweep file or sweep run is invalid; the message names the entry."""
+
+
+# --------------------------------------------------------------------------- description
+
+
+@dataclass(frozen=True)
+class Base:
+    """One base case: a shape image with its trajectory fields, or a reference table.
+
+    Attributes
+    ----------
+    name : str
+        Name in the results table (``circle``).
+    image, reference : Path or None
+        Exactly one is set.
+    trajectory : dict
+        Keyword arguments of :func:`trajectory.pipeline.generate_reference` (SI units).
+    digest : str
+        SHA-1 of the image or table bytes, part of every run id.
+    """
+
+    name: str
+    image: Path | None
+    reference: Path | None
+    trajectory: Mapping[str, Any]
+    digest: str
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept quantity.
+
+    Attributes
+    ----------
+    name : str
+        Its column in the results table.
+    targets : tuple of str
+        ``"Plant.M.x"`` or ``"trajectory.feed"``; all move together.
+    values : tuple
+        Grid values (or factors); empty for a random axis.
+    factors : bool
+        ``values`` multiply each target's nominal value.
+    random : tuple or None
+        ``("uniform" | "loguniform", low, high)``.
+    unit : str
+    """
+
+    name: str
+    targets: tuple[str, ...]
+    values: tuple[Any, ...] = ()
+    factors: bool = False
+    random: tuple[str, float, float] | None = None
+    unit: str = "1"
+
+    @property
+    def label(self) -> str:
+        """Axis label for plots and tables, with its unit (mm/s and mm for feed and size)."""
+        if self.factors:
+            return f"{self.name} [x nominal]"
+        return f"{self.name} [{display_scale(self)[1]}]"
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run of a sweep, everything a worker needs (small and picklable)."""
+
+    index: int
+    run_id: str
+    base: str
+    controller: str
+    axes: Mapping[str, Any]
+    parameters: Mapping[str, Any]
+    trajectory: Mapping[str, Any]
+    image: str | None
+    reference: str | None
+    trajectory_key: str
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A parsed and validated sweep (see the module docstring for the file format)."""
+
+    name: str
+    description: str
+    bases: tuple[Base, ...]
+    controllers: tuple[str, ...]
+    axes: tuple[Axis, ...]
+    parameters: Mapping[str, Any]
+    backend: str = "fmi"
+    order: str = "gauss-seidel"
+    feedback: str = "parallel"
+    combine: str = "grid"
+    samples: int = 0
+    seed: int = 0
+    timeseries: bool = False
+    step_size: float = 1e-4
+    source: Path | None = None
+    points: tuple[Point, ...] = field(default=(), repr=False)
+
+    @property
+    def columns(self) -> list[str]:
+        """Columns of ``results.csv``."""
+        return ["run_id", "index", "base", "controller", *(a.name for a in self.axes),
+                "feed_mm_s", "size_mm", *METRICS, "steps", "simulated_time_s", "wall_time_s",
+                "status", "error", "warning", "worker", "finished_at"]
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file.
+
+    Raises
+    ------
+    SweepError
+        For a file that cannot be read or parsed, an unknown key, base, controller or
+        parameter, an empty range or a bad value, naming the entry; nothing has run.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SweepError(f"cannot read sweep file {str(path)!r}: {exc.strerror or exc}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{path}: not valid TOML: {exc}") from exc
+    return parse_sweep(data, base_dir=path.resolve().parent, source=path)
+
+
+def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
+                source: Path | None = None) -> Sweep:
+    """A :class:`Sweep` from the parsed TOML ``data``; see :func:`load_sweep`.
+
+    ``base_dir`` resolves relative ``image`` and ``reference`` paths (default: the
+    current directory).
+    """
+    base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
+    _no_unknown("the sweep file", data, _TOP_KEYS)
+    head = _table(data, "sweep")
+    _no_unknown("[sweep]", head, _SWEEP_KEYS)
+    name = _string(head, "name", "sweep", "[sweep]")
+    description = _string(head, "description", "", "[sweep]")
+    backend = _choice(head, "backend", BACKENDS, "fmi")
+    order = _choice(head, "order", EXECUTION_MODES, "gauss-seidel")
+    feedback = _choice(head, "feedback", tuple(FRICTION_SCALE), "parallel")
+    combine = _choice(head, "combine", COMBINE_MODES, "grid")
+    controllers = head.get("controllers", list(CONTROLLERS))
+    if isinstance(controllers, str):
+        controllers = [controllers]
+    if not isinstance(controllers, list) or not controllers:
+        raise SweepError(f"[sweep] controllers must be a non-empty list of {list(CONTROLLERS)}, "
+                         f"got {controllers!r}")
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise SweepError(f"[sweep] controllers: unknown controller {c!r}; known: {list(CONTROLLERS)}")
+    if len(set(controllers)) != len(controllers):
+        raise SweepError(f"[sweep] controllers repeat a name: {controllers}")
+    samples = _integer(head, "samples", 0, "[sweep]", minimum=0)
+    seed = _integer(head, "seed", 0, "[sweep]", minimum=0)
+    timeseries = head.get("timeseries", False)
+    if not isinstance(timeseries, bool):
+        raise SweepError(f"[sweep] timeseries must be true or false, got {timeseries!r}")
+    step_size = head.get("step_size", 1e-4)
+    if not _is_number(step_size) or step_size <= 0:
+        raise SweepError(f"[sweep] step_size must be a positive number of seconds, got {step_size!r}")
+
+    traj_fixed = _table(data, "trajectory")
+    for key in traj_fixed:
+        if key not in TRAJECTORY_FIELDS:
+            raise SweepError(f"[trajectory] unknown field {key!r}; known: {sorted(TRAJECTORY_FIELDS)}")
+    bases = _parse_bases(data.get("base"), traj_fixed, base_dir, float(step_size))
+    fixed = _table(data, "parameters")
+    if "Contour.enabled" in fixed:
+        raise SweepError('[parameters] "Contour.enabled": choose the controllers with '
+                         "[sweep] controllers instead")
+    parameters = {**calibrated_parameters(feedback), **fixed}
+    axes = _parse_axes(_table(data, "vary"), bases)
+    randoms = [a for a in axes if a.random is not None]
+    if randoms and samples < 1:
+        raise SweepError(f"[vary] {randoms[0].name!r} is random: set [sweep] samples "
+                         "to the number of draws (>= 1)")
+    if samples and not randoms:
+        raise SweepError("[sweep] samples is set but no [vary] entry is random (uniform, loguniform)")
+    sweep = Sweep(name=name, description=description, bases=bases, controllers=tuple(controllers),
+                  axes=axes, parameters=parameters, backend=backend, order=order, feedback=feedback,
+                  combine=combine, samples=samples, seed=seed, timeseries=timeseries,
+                  step_size=float(step_size), source=source)
+    _validate_fixed(sweep, fixed)
+    _validate_axes(sweep)
+    points = tuple(_expand(sweep))
+    if not points:
+        raise SweepError("the sweep has no runs")
+    seen: dict[str, Point] = {}
+    for p in points:
+        if p.run_id in seen:
+            raise SweepError(f"runs {seen[p.run_id].index} and {p.index} are the same run "
+                             f"({dict(p.axes)}); remove the repeated value")
+        seen[p.run_id] = p
+        _validate_point(sweep, p)
+    return dataclasses.replace(sweep, points=points)
+
+
+def _parse_bases(raw: Any, traj_fixed: Mapping[str, Any], base_dir: Path,
+                 step_size: float) -> tuple[Base, ...]:
+    if raw is None:
+        raise SweepError("the sweep file has no [[base]]: name at least one base case "
+                         f"(experiment = one of {[e.name for e in EXPERIMENTS]}, or image = ...)")
+    if isinstance(raw, Mapping):
+        raw = [raw]
+    if not isinstance(raw, list):
+        raise SweepError(f"[[base]] must be tables, got {raw!r}")
+    experiments = {e.name: e for e in EXPERIMENTS}
+    bases = []
+    for i, entry in enumerate(raw):
+        where = f"[[base]] #{i + 1}"
+        if not isinstance(entry, Mapping):
+            raise SweepError(f"{where} must be a table, got {entry!r}")
+        _no_unknown(where, entry, _BASE_KEYS)
+        sources = [k for k in ("experiment", "image", "reference") if k in entry]
+        if len(sources) != 1:
+            raise SweepError(f"{where}: give exactly one of experiment, image, reference; got {sources}")
+        traj_own = {k: entry[k] for k in TRAJECTORY_FIELDS if k in entry}
+        if "experiment" in entry:
+            exp = experiments.get(entry["experiment"])
+            if exp is None:
+                raise SweepError(f"{where}: unknown experiment {entry['experiment']!r}; "
+                                 f"known: {sorted(experiments)}")
+            image = SHAPES_DIR / exp.image
+            reference = None
+            traj = {"size": exp.size, "feed": exp.feed, "laps": exp.laps}
+            name = entry.get("name", exp.name)
+        elif "image" in entry:
+            image = _existing(base_dir, entry["image"], f"{where} image")
+            reference = None
+            traj = {}
+            name = entry.get("name", image.stem)
+        else:
+            image = None
+            reference = _existing(base_dir, entry["reference"], f"{where} reference")
+            traj = {}
+            name = entry.get("name", reference.stem)
+            if traj_own or traj_fixed:
+                raise SweepError(f"{where}: a reference table fixes the trajectory; "
+                                 f"remove {sorted({*traj_own, *traj_fixed})}")
+        if image is not None:
+            traj = {**traj, **traj_fixed, **traj_own, "sample_time": step_size}
+            try:
+                ReferenceParameters(**traj)
+            except TrajectoryError as exc:
+                raise SweepError(f"{where} ({name}): {exc}") from exc
+        if not isinstance(name, str) or not name:
+            raise SweepError(f"{where}: name must be a non-empty string, got {name!r}")
+        path = image if image is not None else reference
+        digest = hashlib.sha1(path.read_bytes()).hexdigest()
+        bases.append(Base(name, image, reference, traj, digest))
+    names = [b.name for b in bases]
+    if len(set(names)) != len(names):
+        raise SweepError(f"[[base]] names repeat: {names}; give each a distinct name = ...")
+    return tuple(bases)
+
+
+def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base]) -> tuple[Axis, ...]:
+    axes = []
+    claimed: dict[str, str] = {}
+    for key, spec in raw.items():
+        where = f"[vary] {key!r}"
+        if isinstance(spec, list):
+            spec = {"values": spec}
+        if not isinstance(spec, Mapping):
+            raise SweepError(f"{where} must be a list of values or a table, got {spec!r}")
+        _no_unknown(where, spec, _AXIS_KEYS)
+        if "parameters" in spec:
+            targets = spec["parameters"]
+            if isinstance(targets, str):
+                targets = [targets]
+            if not isinstance(targets, list) or not targets:
+                raise SweepError(f"{where}: parameters must be a non-empty list of names, got {targets!r}")
+        else:
+            targets = [key]
+        targets = tuple(_target(t, where) for t in targets)
+        for t in targets:
+            if t in claimed:
+                raise SweepError(f"{where}: {t!r} is already varied by [vary] {claimed[t]!r}")
+            claimed[t] = key
+            if t == "Contour.enabled":
+                raise SweepError(f"{where}: choose the controllers with [sweep] controllers instead")
+            if t.startswith("trajectory.") and any(b.reference is not None for b in bases):
+                raise SweepError(f"{where}: {t!r} cannot vary for a base given as a reference table")
+        unit = _unit(targets[0]) if len({_unit(t) for t in targets}) == 1 else "mixed"
+        kinds = [k for k in ("values", "factors", "start", "uniform", "loguniform") if k in spec]
+        if len(kinds) != 1:
+            raise SweepError(f"{where}: give exactly one of values, factors, start/stop "
+                             f"(with num or step), uniform, loguniform; got {kinds or sorted(spec)}")
+        kind = kinds[0]
+        if kind in ("uniform", "loguniform"):
+            bounds = spec[kind]
+            if (not isinstance(bounds, list) or len(bounds) != 2
+                    or not all(_is_number(b) for b in bounds)):
+                raise SweepError(f"{where}: {kind} must be [low, high] numbers, got {bounds!r}")
+            low, high = float(bounds[0]), float(bounds[1])
+            if not low < high:
+                raise SweepError(f"{where}: empty range: {kind} low {low!r} must be < high {high!r}")
+            if kind == "loguniform" and low <= 0:
+                raise SweepError(f"{where}: loguniform needs low > 0, got {low!r}")
+            axes.append(Axis(key, targets, random=(kind, low, high), unit=unit))
+            continue
+        if kind == "start":
+            values = _range_values(spec, where)
+        else:
+            values = spec[kind]
+            if not isinstance(values, list):
+                raise SweepError(f"{where}: {kind} must be a list, got {values!r}")
+            if not values:
+                raise SweepError(f"{where}: empty range: {kind} = []")
+            for i, v in enumerate(values):
+                if isinstance(v, float) and not math.isfinite(v):
+                    raise SweepError(f"{where}: bad value {kind}[{i}] = {v!r} (not finite)")
+                if kind == "factors" and not _is_number(v):
+                    raise SweepError(f"{where}: bad value factors[{i}] = {v!r} (not a number)")
+            dup = [v for v, n in _counts(values).items() if n > 1]
+            if dup:
+                raise SweepError(f"{where}: {kind} repeat {dup}")
+        axes.append(Axis(key, targets, tuple(values), factors=kind == "factors",
+                         unit="x nominal" if kind == "factors" else unit))
+    return tuple(axes)
+
+
+def _range_values(spec: Mapping[str, Any], where: str) -> list[float]:
+    for k in ("start", "stop"):
+        if k not in spec:
+            raise SweepError(f"{where}: a range needs start and stop")
+        if not _is_number(spec[k]):
+            raise SweepError(f"{where}: bad value {k} = {spec[k]!r} (not a finite number)")
+    start, stop = float(spec["start"]), float(spec["stop"])
+    if ("num" in spec) == ("step" in spec):
+        raise SweepError(f"{where}: a range needs exactly one of num and step")
+    spacing = spec.get("spacing", "linear")
+    if spacing not in ("linear", "log"):
+        raise SweepError(f"{where}: bad value spacing = {spacing!r}; use 'linear' or 'log'")
+    if "num" in spec:
+        num = spec["num"]
+        if isinstance(num, bool) or not isinstance(num, int) or num < 0:
+            raise SweepError(f"{where}: bad value num = {num!r} (a whole number >= 1)")
+        if num == 0:
+            raise SweepError(f"{where}: empty range: num = 0")
+        if num > 1 and start == stop:
+            raise SweepError(f"{where}: empty range: start == stop = {start!r} with num = {num}")
+        if spacing == "log":
+            if start <= 0 or stop <= 0:
+                raise SweepError(f"{where}: spacing = 'log' needs start and stop > 0")
+            return [float(v) for v in np.geomspace(start, stop, num)]
+        return [float(v) for v in np.linspace(start, stop, num)]
+    step = spec["step"]
+    if not _is_number(step) or step <= 0:
+        raise SweepError(f"{where}: bad value step = {step!r} (a positive number)")
+    if spacing == "log":
+        raise SweepError(f"{where}: spacing = 'log' goes with num, not step")
+    if stop < start:
+        raise SweepError(f"{where}: empty range: stop {stop!r} < start {start!r}")
+    n = math.floor((stop - start) / step * (1 + 1e-12)) + 1
+    return [start + i * step for i in range(n)]
+
+
+def _target(name: Any, where: str) -> str:
+    if not isinstance(name, str):
+        raise SweepError(f"{where}: parameter names are strings, got {name!r}")
+    if name in TRAJECTORY_FIELDS:
+        return f"trajectory.{name}"
+    if name.startswith("trajectory."):
+        if name.split(".", 1)[1] not in TRAJECTORY_FIELDS:
+            raise SweepError(f"{where}: unknown trajectory field {name!r}; known: "
+                             f"{sorted(TRAJECTORY_FIELDS)}")
+        return name
+    system = paper_system()
+    comp_name, _, pname = name.partition(".")
+    names = [c.name for c in system.components]
+    if comp_name not in names:
+        raise SweepError(f"{where}: unknown parameter {name!r}: no component {comp_name!r} "
+                         f"(components: {names}; trajectory fields: {sorted(TRAJECTORY_FIELDS)})")
+    known = default_parameters(system.component(comp_name).kind)
+    if pname not in known:
+        raise SweepError(f"{where}: unknown parameter {name!r}; {comp_name} has: "
+                         f"{', '.join(sorted(known))}")
+    return name
+
+
+def _unit(target: str) -> str:
+    group, _, pname = target.partition(".")
+    if group == "trajectory":
+        return TRAJECTORY_FIELDS[pname]
+    kind = paper_system().component(group).kind
+    return {p.name: p.unit for p in describe(BLOCKS[kind][1]())}.get(pname, "1")
+
+
+def nominal(sweep: Sweep, base: Base, target: str) -> Any:
+    """The value of ``target`` in ``base`` before any axis applies."""
+    group, _, pname = target.partition(".")
+    if group == "trajectory":
+        if pname in base.trajectory:
+            return base.trajectory[pname]
+        return getattr(ReferenceParameters(size=1.0), pname)
+    if target in sweep.parameters:
+        return sweep.parameters[target]
+    return default_parameters(paper_system().component(group).kind)[pname]
+
+
+def _apply(sweep: Sweep, base: Base, axis: Axis, value: Any, params: dict[str, Any],
+           traj: dict[str, Any]) -> None:
+    for t in axis.targets:
+        v = value
+        if axis.factors:
+            nom = nominal(sweep, base, t)
+            if isinstance(nom, bool) or not isinstance(nom, int | float):
+                raise SweepError(f"[vary] {axis.name!r}: factors need a numeric nominal value; "
+                                 f"{t} is {nom!r}")
+            v = nom * value
+            if isinstance(nom, int) and not isinstance(nom, bool):
+                if abs(v - round(v)) > 1e-9:
+                    raise SweepError(f"[vary] {axis.name!r}: factor {value!r} gives {t} = {v!r}, "
+                                     "not a whole number")
+                v = round(v)
+        group, _, pname = t.partition(".")
+        if group == "trajectory":
+            traj[pname] = v
+        else:
+            params[t] = v
+
+
+def _expand(sweep: Sweep) -> Iterator[Point]:
+    rng = np.random.default_rng(sweep.seed)
+    grid = [a for a in sweep.axes if a.random is None]
+    randoms = [a for a in sweep.axes if a.random is not None]
+
+    def draw(axis: Axis, n: int) -> list[float]:
+        kind, low, high = axis.random
+        if kind == "uniform":
+            return [float(v) for v in rng.uniform(low, high, n)]
+        return [float(v) for v in np.exp(rng.uniform(math.log(low), math.log(high), n))]
+
+    combos: list[dict[str, Any]]
+    if sweep.combine == "grid":
+        draws = {a.name: draw(a, sweep.samples) for a in randoms}
+        random_rows = [{a.name: draws[a.name][i] for a in randoms} for i in range(sweep.samples)] or [{}]
+        combos = [{**dict(zip([a.name for a in grid], vals, strict=True)), **r}
+                  for vals in itertools.product(*(a.values for a in grid)) for r in random_rows]
+    else:
+        combos = []
+        for a in sweep.axes:
+            values = a.values if a.random is None else draw(a, sweep.samples)
+            combos.extend({a.name: v} for v in values)
+        if not combos:
+            combos = [{}]
+    axes = {a.name: a for a in sweep.axes}
+    index = 0
+    for base in sweep.bases:
+        for combo in combos:
+            for controller in sweep.controllers:
+                params = dict(sweep.parameters)
+                traj = dict(base.trajectory)
+                for name, value in combo.items():
+                    _apply(sweep, base, axes[name], value, params, traj)
+                yield _point(sweep, base, index, controller, combo, params, traj)
+                index += 1
+
+
+def _point(sweep: Sweep, base: Base, index: int, controller: str, combo: Mapping[str, Any],
+           params: Mapping[str, Any], traj: Mapping[str, Any]) -> Point:
+    traj_identity = {"digest": base.digest, "kind": "image" if base.image else "reference",
+                     "trajectory": dict(sorted(traj.items()))}
+    traj_key = _digest(traj_identity)
+    identity = {"trajectory": traj_key, "controller": controller,
+                "parameters": dict(sorted(params.items())), "backend": sweep.backend,
+                "order": sweep.order, "step_size": sweep.step_size}
+    return Point(index=index, run_id=_digest(identity), base=base.name, controller=controller,
+                 axes=dict(combo), parameters=dict(params), trajectory=dict(traj),
+                 image=str(base.image) if base.image else None,
+                 reference=str(base.reference) if base.reference else None,
+                 trajectory_key=traj_key)
+
+
+def _digest(obj: Any) -> str:
+    text = json.dumps(obj, sort_keys=True, default=repr, separators=(",", ":"))
+    return hashlib.sha1(text.encode("utf-8")).hexdigest()[:12]
+
+
+def _check_parameters(params: Mapping[str, Any], contour: bool) -> None:
+    """Names, types and domains of every component's parameters (raises on the first bad one)."""
+    system = paper_system(contour).with_parameters(params)
+    for comp in system.components:
+        with_values(BLOCKS[comp.kind][1](), comp.parameters)
+
+
+def _validate_fixed(sweep: Sweep, fixed: Mapping[str, Any]) -> None:
+    for key, value in fixed.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise SweepError(f'[parameters] "{key}": bad value {value!r} (not finite)')
+        try:
+            _target(key, f'[parameters] "{key}"')
+            _check_parameters({**calibrated_parameters(sweep.feedback), key: value}, True)
+        except (SystemDescriptionError, ParameterError) as exc:
+            raise SweepError(f'[parameters] "{key}" = {value!r}: {exc}') from exc
+
+
+def _validate_axes(sweep: Sweep) -> None:
+    """Each value of each axis alone on each base, so an error names its entry."""
+    for axis in sweep.axes:
+        if axis.random is not None:
+            _, low, high = axis.random
+            values, label = (low, high), ("low", "high")
+        else:
+            values, label = axis.values, ("factors" if axis.factors else "values",) * len(axis.values)
+        for i, value in enumerate(values):
+            entry = f"{label[i]}" if axis.random else f"{label[i]}[{i}]"
+            for base in sweep.bases:
+                params, traj = dict(sweep.parameters), dict(base.trajectory)
+                _apply(sweep, base, axis, value, params, traj)
+                try:
+                    _check_parameters(params, True)
+                    if base.image is not None:
+                        ReferenceParameters(**traj)
+                except (SystemDescriptionError, ParameterError, TrajectoryError) as exc:
+                    raise SweepError(f"[vary] {axis.name!r}: bad value {entry} = {value!r} "
+                                     f"(base {base.name}): {exc}") from exc
+
+
+def _validate_point(sweep: Sweep, p: Point) -> None:
+    try:
+        _check_parameters(p.parameters, p.controller != "acceleration")
+        if p.image is not None:
+            ReferenceParameters(**p.trajectory)
+    except (SystemDescriptionError, ParameterError, TrajectoryError) as exc:
+        raise SweepError(f"run {p.index} ({p.base}, {p.controller}, {dict(p.axes)}): {exc}") from exc
+
+
+# small parsing helpers
+
+
+def _table(data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+    value = data.get(key, {})
+    if not isinstance(value, Mapping):
+        raise SweepError(f"[{key}] must be a table, got {value!r}")
+    return value
+
+
+def _no_unknown(where: str, table: Mapping[str, Any], known: set[str]) -> None:
+    unknown = sorted(set(table) - known)
+    if unknown:
+        raise SweepError(f"{where}: unknown key {unknown[0]!r}; known: {sorted(known)}")
+
+
+def _string(table: Mapping[str, Any], key: str, default: str, where: str) -> str:
+    value = table.get(key, default)
+    if not isinstance(value, str):
+        raise SweepError(f"{where} {key} must be a string, got {value!r}")
+    return value
+
+
+def _choice(table: Mapping[str, Any], key: str, choices: Sequence[str], default: str) -> str:
+    value = table.get(key, default)
+    if value not in choices:
+        raise SweepError(f"[sweep] {key}: bad value {value!r}; choose one of {list(choices)}")
+    return value
+
+
+def _integer(table: Mapping[str, Any], key: str, default: int, where: str, minimum: int) -> int:
+    value = table.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise SweepError(f"{where} {key}: bad value {value!r} (a whole number >= {minimum})")
+    return value
+
+
+def _is_number(value: Any) -> bool:
+    return (not isinstance(value, bool) and isinstance(value, int | float)
+            and math.isfinite(value))
+
+
+def _counts(values: Sequence[Any]) -> dict[Any, int]:
+    out: dict[Any, int] = {}
+    for v in values:
+        key = (type(v).__name__, v)
+        out[key] = out.get(key, 0) + 1
+    return {k[1]: n for k, n in out.items()}
+
+
+def _existing(base_dir: Path, value: Any, where: str) -> Path:
+    if not isinstance(value, str) or not value:
+        raise SweepError(f"{where} must be a path, got {value!r}")
+    path = Path(value)
+    path = path if path.is_absolute() else (base_dir / path)
+    if not path.is_file():
+        raise SweepError(f"{where}: no file {str(path)!r}")
+    return path.resolve()
+
+
+# --------------------------------------------------------------------------- worker side
+
+
+@dataclass(frozen=True)
+class ReferenceOutcome:
+    """A generated (or read) reference table, the trajectory warnings, or the error."""
+
+    table: ReferenceTable | None
+    warnings: tuple[str, ...] = ()
+    error: str | None = None
+
+
+def make_reference(image: str | None, reference: str | None,
+                   trajectory: Mapping[str, Any]) -> ReferenceOutcome:
+    """Generate the reference table of a point (runs on a worker, once per trajectory)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TrajectoryWarning)
+        try:
+            if image is not None:
+                table = generate_reference(image, **trajectory)
+            else:
+                table = ReferenceTable.read_csv(reference)
+        except (TrajectoryError, OSError, ValueError) as exc:
+            return ReferenceOutcome(None, (), f"trajectory: {type(exc).__name__}: {exc}")
+    messages = tuple(dict.fromkeys(str(w.message) for w in caught
+                                   if issubclass(w.category, TrajectoryWarning)))
+    return ReferenceOutcome(table, messages)
+
+
+def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: str,
+              step_size: float, fmu_dir: str | None, timeseries: bool
+              ) -> tuple[dict[str, Any], pd.DataFrame | None]:
+    """One run of a sweep (runs on a worker): the results row and, if asked, the time series.
+
+    A run that cannot start or fails is returned as a row with its status and error.
+    """
+    row = _row_start(point)
+    row["warning"] = " | ".join(reference.warnings)
+    row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
+    if reference.table is None:
+        return _finish(row, "error", reference.error), None
+    table = reference.table
+    params = table.metadata.get("parameters", {})
+    for key, column in (("feed", "feed_mm_s"), ("size", "size_mm")):
+        value = params.get(key)
+        row[column] = float(value) * 1e3 if _is_number(value) else float("nan")
+    start = time.perf_counter()
+    try:
+        res = run(table, contour=point.controller != "acceleration", backend=backend, order=order,
+                  parameters=point.parameters, step_size=step_size, fmu_dir=fmu_dir,
+                  label=point.controller)
+    except (RunError, SystemDescriptionError, ParameterError, SlaveError, OSError) as exc:
+        row["wall_time_s"] = time.perf_counter() - start
+        return _finish(row, "error", f"{type(exc).__name__}: {exc}"), None
+    row["wall_time_s"] = time.perf_counter() - start
+    row.update(res.metrics)
+    row["steps"] = len(res.df)
+    row["simulated_time_s"] = res.attrs.get("simulated_time_s")
+    status = "ok" if res.complete else "incomplete"
+    return _finish(row, status, res.error), (res.df if timeseries else None)
+
+
+def _row_start(point: Point) -> dict[str, Any]:
+    return {"run_id": point.run_id, "index": point.index, "base": point.base,
+            "controller": point.controller, **dict(point.axes)}
+
+
+def _finish(row: dict[str, Any], status: str, error: str | None) -> dict[str, Any]:
+    row["status"] = status
+    row["error"] = error or ""
+    row["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%S")
+    return row
+
+
+# --------------------------------------------------------------------------- client side
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
+    """A ``dask.distributed.Client``: to ``scheduler``, or to a new LocalCluster.
+
+    The LocalCluster has ``workers`` worker processes (default: the number of CPUs), one
+    thread each (a run is pure Python and holds the GIL), no dashboard; it is closed on
+    exit.
+    """
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from exc
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    try:
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def read_rows(path: Path, columns: Sequence[str]) -> list[dict[str, str]]:
+    """The complete rows of a ``results.csv`` (a line cut short by a kill is dropped).
+
+    Raises
+    ------
+    SweepError
+        If the file was written by a sweep with other columns.
+    """
+    if not path.is_file():
+        return []
+    with path.open(newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = next(reader, None)
+        if header is None:
+            return []
+        if header != list(columns):
+            raise SweepError(f"{path} was written by a different sweep (its columns differ); "
+                             "resume it with the same sweep file, or choose another --out")
+        return [dict(zip(header, r, strict=True)) for r in reader
+                if len(r) == len(header) and r[-1] and r[0]]
+
+
+class _Writer:
+    """Appends rows to ``results.csv``, flushed and synced after each one."""
+
+    def __init__(self, path: Path, columns: Sequence[str], keep: Sequence[Mapping[str, Any]]):
+        self.path = path
+        self.columns = list(columns)
+        _rewrite(path, self.columns, keep)
+        self.fh = path.open("a", newline="", encoding="utf-8")
+        self.writer = csv.DictWriter(self.fh, self.columns, extrasaction="ignore", lineterminator="\n")
+
+    def write(self, row: Mapping[str, Any]) -> None:
+        self.writer.writerow({k: _cell(row.get(k)) for k in self.columns})
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+def _cell(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    if isinstance(value, np.generic):
+        return _cell(value.item())
+    return value
+
+
+def run_sweep(
+    sweep: Sweep,
+    out_dir: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    fmu_dir: str | Path | None = None,
+    progress: bool = True,
+    client: Any = None,
+    on_row: Callable[[Mapping[str, Any]], None] | None = None,
+) -> pd.DataFrame:
+    """Run every point of ``sweep`` on Dask and return the results table.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        From :func:`load_sweep`.
+    out_dir : path
+        Gets ``results.csv`` (one row per run, appended as each run finishes),
+        ``sweep.json`` (the axes, units and points), ``runs/<run_id>.csv`` with
+        ``timeseries = true``, and, from :func:`report`, the plots.
+    scheduler : str, optional
+        Address of a running Dask scheduler; default: a LocalCluster on this machine.
+    workers : int, optional
+        Worker processes of the LocalCluster (default: number of CPUs).
+    resume : bool
+        Keep the runs already in ``results.csv`` (status ok or incomplete) and run the
+        rest; without it an existing ``results.csv`` is refused.
+    fmu_dir : path, optional
+        Built FMUs (default ``build/fmus``, built here, once, before any task starts).
+        With ``scheduler`` the workers must see this path.
+    client : dask.distributed.Client, optional
+        Use this client instead of making one (``scheduler`` and ``workers`` ignored).
+    on_row : callable, optional
+        Called with each row as it is written.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per point of the sweep, in point order.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / RESULTS_FILE
+    columns = sweep.columns
+    if path.exists() and not resume:
+        raise SweepError(f"{path} exists: pass --resume to continue that sweep, or choose another --out")
+    ids = {p.run_id for p in sweep.points}
+    previous = [r for r in read_rows(path, columns) if r["run_id"] in ids] if resume else []
+    latest = {r["run_id"]: r for r in previous}
+    done = {rid for rid, r in latest.items() if r["status"] in DONE_STATUSES}
+    pending = [p for p in sweep.points if p.run_id not in done]
+    _write_description(sweep, out)
+    fmu_path = None
+    if sweep.backend == "fmi" and pending:
+        fmu_path = Path(fmu_dir) if fmu_dir is not None else DEFAULT_FMU_DIR
+        fmu_path = ensure_fmus(fmu_path.resolve())
+    writer = _Writer(path, columns, list(latest.values()))
+    bar = None
+    try:
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(sweep.points), initial=len(done), unit="run",
+                       desc=f"sweep {sweep.name}", dynamic_ncols=True)
+        if pending:
+            ctx = contextlib.nullcontext(client) if client is not None else dask_client(scheduler, workers)
+            with ctx as dc:
+                _submit_and_collect(dc, sweep, pending, fmu_path, out, writer, bar, on_row)
+    finally:
+        writer.close()
+        if bar is not None:
+            bar.close()
+    return finalize(sweep, out)
+
+
+def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu_path: Path | None,
+                        out: Path, writer: _Writer, bar: Any,
+                        on_row: Callable[[Mapping[str, Any]], None] | None) -> None:
+    from dask.distributed import as_completed
+
+    tag = uuid.uuid4().hex[:8]
+    refs: dict[str, Any] = {}
+    futures = {}
+    for p in pending:
+        if p.trajectory_key not in refs:
+            refs[p.trajectory_key] = client.submit(
+                make_reference, p.image, p.reference, p.trajectory,
+                key=f"reference-{p.trajectory_key}-{tag}", pure=False)
+        fut = client.submit(run_point, p, refs[p.trajectory_key], sweep.backend, sweep.order,
+                            sweep.step_size, str(fmu_path) if fmu_path else None, sweep.timeseries,
+                            key=f"run-{p.run_id}-{tag}", pure=False)
+        futures[fut] = p
+    refs.clear()
+    failed = 0
+    for fut in as_completed(list(futures)):
+        p = futures.pop(fut)
+        if fut.status == "finished":
+            row, df = fut.result()
+        else:
+            exc = fut.exception()
+            row, df = _finish({**_row_start(p), "worker": ""}, "error",
+                              f"{type(exc).__name__}: {exc}"), None
+        if df is not None:
+            _write_timeseries(df, out / "runs" / f"{p.run_id}.csv")
+        writer.write(row)
+        fut.release()
+        if on_row is not None:
+            on_row(row)
+        if row["status"] != "ok":
+            failed += 1
+        if bar is not None:
+            bar.update(1)
+            if failed:
+                bar.set_postfix(failed=failed)
+
+
+def _write_timeseries(df: pd.DataFrame, path: Path) -> None:
+    from orchestration.results import Results
+
+    Results(df).to_csv(path)
+
+
+def _write_description(sweep: Sweep, out: Path) -> None:
+    desc = {
+        "name": sweep.name, "description": sweep.description,
+        "source": str(sweep.source) if sweep.source else None,
+        "backend": sweep.backend, "order": sweep.order, "feedback": sweep.feedback,
+        "combine": sweep.combine, "samples": sweep.samples, "seed": sweep.seed,
+        "step_size_s": sweep.step_size,
+        "controllers": list(sweep.controllers),
+        "bases": [{"name": b.name, "image": str(b.image) if b.image else None,
+                   "reference": str(b.reference) if b.reference else None,
+                   "trajectory": dict(b.trajectory), "sha1": b.digest} for b in sweep.bases],
+        "axes": [{"name": a.name, "targets": list(a.targets), "unit": a.unit,
+                  "values": list(a.values), "factors": a.factors,
+                  "random": list(a.random) if a.random else None} for a in sweep.axes],
+        "fixed_parameters": dict(sweep.parameters),
+        "columns_units": {"feed_mm_s": "mm/s", "size_mm": "mm", **dict.fromkeys(METRICS, "um"),
+                          "simulated_time_s": "s", "wall_time_s": "s",
+                          **{a.name: a.unit for a in sweep.axes}},
+        "points": [{"run_id": p.run_id, "index": p.index, "base": p.base,
+                    "controller": p.controller, "axes": dict(p.axes),
+                    "trajectory": dict(p.trajectory)} for p in sweep.points],
+    }
+    (out / "sweep.json").write_text(json.dumps(desc, indent=1, default=repr) + "\n", encoding="utf-8")
+
+
+def finalize(sweep: Sweep, out: str | Path) -> pd.DataFrame:
+    """Rewrite ``results.csv`` with the latest row of each point, in point order; return it."""
+    path = Path(out) / RESULTS_FILE
+    latest = {r["run_id"]: r for r in read_rows(path, sweep.columns)}
+    order = {p.run_id: p.index for p in sweep.points}
+    rows = sorted((r for rid, r in latest.items() if rid in order), key=lambda r: order[r["run_id"]])
+    _rewrite(path, sweep.columns, rows)
+    return read_results(path)
+
+
+def _rewrite(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
+    """Replace ``path`` by the header and ``rows`` in one atomic rename."""
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, list(columns), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, path)
+
+
+def read_results(path: str | Path) -> pd.DataFrame:
+    """``results.csv`` as a DataFrame (floats read back exactly)."""
+    df = pd.read_csv(path, **_ROUND_TRIP, keep_default_na=False,
+                     na_values={c: [""] for c in (*METRICS, "feed_mm_s", "size_mm", "steps",
+                                                  "simulated_time_s", "wall_time_s")})
+    for col in ("error", "warning", "worker"):
+        if col in df:
+            df[col] = df[col].astype(str)
+    return df
+
+
+# --------------------------------------------------------------------------- reporting
+
+
+def display_scale(axis: Axis) -> tuple[float, str]:
+    """Factor and unit to show an axis with: mm/s for speeds, mm for lengths, else SI."""
+    if axis.factors:
+        return 1.0, "x nominal"
+    return {"m/s": (1e3, "mm/s"), "m": (1e3, "mm")}.get(axis.unit, (1.0, axis.unit))
+
+
+def summary_table(sweep: Sweep, df: pd.DataFrame,
+                  metrics: Sequence[str] = ("mean_abs_e_n_um", "mean_abs_e_t_um",
+                                            "mean_abs_e_contour_um", "max_abs_e_contour_um"),
+                  ) -> pd.DataFrame:
+    """The results with display units: swept values in mm/s and mm where they are speeds
+    and lengths, metrics in um, status; column names carry the units."""
+    cols: dict[str, Any] = {"base": df["base"], "controller": df["controller"]}
+    for a in sweep.axes:
+        scale, unit = display_scale(a)
+        cols[f"{a.name} [{unit}]"] = pd.to_numeric(df[a.name], errors="coerce") * scale \
+            if a.unit != "1" or a.factors else df[a.name]
+    for m in metrics:
+        cols[m.removesuffix("_um") + " [um]"] = df[m]
+    cols["wall [s]"] = df["wall_time_s"]
+    cols["status"] = df["status"]
+    return pd.DataFrame(cols)
+
+
+def markdown_table(table: pd.DataFrame, floatfmt: str = ".3g") -> str:
+    """A GitHub-flavoured markdown table of ``table`` (no extra dependency)."""
+    def fmt(v: Any) -> str:
+        if isinstance(v, float | np.floating):
+            return "" if math.isnan(v) else format(float(v), floatfmt)
+        return str(v)
+
+    lines = ["| " + " | ".join(map(str, table.columns)) + " |",
+             "|" + "|".join("---" for _ in table.columns) + "|"]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in table.itertuples(index=False)]
+    return "\n".join(lines)
+
+
+def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
+               metrics: Sequence[str] = METRICS) -> list[Path]:
+    """One figure per swept axis: each metric against it, one line per controller.
+
+    Line style tells the base case.  Other axes: a factor axis listing 1.0 is held at
+    nominal; any other axis is averaged over, with the min-max band shaded.  Only runs of
+    status ``ok`` are drawn.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    ok = df[df["status"] == "ok"]
+    paths = []
+    styles = ["-", "--", ":", "-."]
+    colors = {c: f"C{i}" for i, c in enumerate(CONTROLLERS)}
+    for axis in sweep.axes:
+        sub = ok[pd.notna(pd.to_numeric(ok[axis.name], errors="coerce"))] \
+            if sweep.combine == "one-at-a-time" else ok
+        held = []
+        for other in sweep.axes:
+            if other is axis or sweep.combine == "one-at-a-time":
+                continue
+            if other.factors and 1.0 in other.values:
+                sub = sub[np.isclose(pd.to_numeric(sub[other.name]), 1.0)]
+                held.append(f"{other.name} at nominal")
+            else:
+                held.append(f"mean over {other.name} (band: min-max)")
+        if sub.empty:
+            continue
+        scale, _ = display_scale(axis)
+        nrow = math.ceil(len(metrics) / 3)
+        fig, axs = plt.subplots(nrow, 3, figsize=(12, 3.2 * nrow), layout="constrained", squeeze=False)
+        for k, metric in enumerate(metrics):
+            ax = axs[k // 3][k % 3]
+            for b_i, base in enumerate(sweep.bases):
+                for controller in sweep.controllers:
+                    d = sub[(sub["base"] == base.name) & (sub["controller"] == controller)]
+                    if d.empty:
+                        continue
+                    x = pd.to_numeric(d[axis.name]) * scale
+                    g = d.assign(_x=x).groupby("_x")[metric]
+                    mean = g.mean()
+                    ax.plot(mean.index, mean.values, styles[b_i % len(styles)], marker="o", ms=3,
+                            color=colors.get(controller), label=f"{base.name}, {controller}")
+                    if g.size().max() > 1:
+                        ax.fill_between(mean.index, g.min().values, g.max().values,
+                                        color=colors.get(controller), alpha=0.15, lw=0)
+            sig = metric.removesuffix("_um")
+            ax.set_title(sig, fontsize=9)
+            ax.set_xlabel(axis.label)
+            ax.set_ylabel(f"{sig} [um]")
+            ax.grid(True, alpha=0.3)
+        axs[0][0].legend(fontsize=7)
+        fig.suptitle(f"{sweep.name}: metrics against {axis.label}"
+                     + (f" ({'; '.join(held)})" if held else ""), fontsize=10)
+        path = out / f"plot_{_safe(axis.name)}.png"
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
+
+
+def report(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path) -> tuple[pd.DataFrame, list[Path]]:
+    """Write ``table.md`` (the summary in display units) and the plots; return both."""
+    out = Path(out_dir)
+    table = summary_table(sweep, df)
+    (out / "table.md").write_text(f"# Sweep {sweep.name}\n\n{sweep.description}\n\n"
+                                  + markdown_table(table) + "\n", encoding="utf-8")
+    return table, plot_sweep(sweep, df, out)

@@ -1,0 +1,28 @@
+"""A sweep on a LocalCluster of 2 workers gives the metrics of the same runs done one by one."""
+
+from __future__ import annotations
+
+import pytest
+
+from orchestration.sweep import load_sweep, read_results, run_sweep
+
+
+@pytest.mark.integration
+def test_two_workers_give_the_metrics_of_runs_one_by_one(write_sweep, small_sweep, tmp_path, fmu_dir,
+                                                         one_by_one, assert_same_metrics):
+    sweep = load_sweep(write_sweep(small_sweep))
+    assert len(sweep.points) == 8
+    seen = []
+    df = run_sweep(sweep, tmp_path / "out", workers=2, fmu_dir=fmu_dir, progress=False,
+                   on_row=seen.append)
+    assert len(seen) == 8
+    # the rows were appended one by one while the sweep ran, and the final table is the file
+    assert read_results(tmp_path / "out" / "results.csv").equals(df)
+    assert len(set(df["worker"])) == 2, "both workers should have taken runs"
+    # the short travel range stops the run: recorded with its error, the sweep went on
+    short = df[df["Plant.travel.x"] == 0.00012]
+    assert (short["status"] == "incomplete").all()
+    assert short["error"].str.contains("outside the travel range").all()
+    assert (df[df["Plant.travel.x"] == 0.0125]["status"] == "ok").all()
+    assert sorted(set(df["feed_mm_s"])) == pytest.approx([10.0, 20.0])
+    assert_same_metrics(df, one_by_one(sweep, fmu_dir))

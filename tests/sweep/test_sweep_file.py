@@ -1,0 +1,169 @@
+"""Sweep files: expansion into runs, run ids, and refusal of bad files before any run."""
+
+from __future__ import annotations
+
+import pytest
+from click.testing import CliRunner
+
+from orchestration import sweep as sweep_mod
+from orchestration.cli import main
+from orchestration.experiments import calibrated_parameters
+from orchestration.sweep import SweepError, load_sweep, parse_sweep
+
+BASE = {"sweep": {"name": "t", "backend": "direct"}, "base": [{"experiment": "circle"}]}
+
+
+def sweep_of(vary=None, **sections):
+    data = {**BASE, **sections}
+    if vary is not None:
+        data["vary"] = vary
+    return parse_sweep(data)
+
+
+def test_grid_is_the_product_of_axes_times_controllers():
+    s = sweep_of({"feed": {"start": 0.01, "stop": 0.03, "num": 3}, "Contour.k1": [5.0, 10.0]})
+    assert len(s.points) == 3 * 2 * 2
+    feeds = sorted({p.trajectory["feed"] for p in s.points})
+    assert feeds == pytest.approx([0.01, 0.02, 0.03])
+    assert {p.parameters["Contour.k1"] for p in s.points} == {5.0, 10.0}
+    assert {p.controller for p in s.points} == {"acceleration", "acceleration+contour"}
+    # the base parameters are the paper-calibrated ones
+    for key, value in calibrated_parameters("parallel").items():
+        assert all(p.parameters[key] == value for p in s.points)
+
+
+def test_run_ids_are_unique_and_stable():
+    vary = {"feed": [0.01, 0.02], "Plant.M.x": [0.3, 0.4]}
+    a, b = sweep_of(vary), sweep_of(dict(reversed(list(vary.items()))))
+    assert len({p.run_id for p in a.points}) == len(a.points)
+    assert {p.run_id for p in a.points} == {p.run_id for p in b.points}
+    c = sweep_of({"feed": [0.01, 0.025], "Plant.M.x": [0.3, 0.4]})
+    assert len({p.run_id for p in a.points} & {p.run_id for p in c.points}) == 4
+
+
+def test_factors_move_every_target_from_its_nominal():
+    s = sweep_of({"mass": {"parameters": ["Plant.M.x", "Plant.M.y"], "factors": [0.5, 2.0]},
+                  "size": {"factors": [2.0]}})
+    by_factor = {p.axes["mass"]: p for p in s.points if p.controller == "acceleration"}
+    assert by_factor[0.5].parameters["Plant.M.x"] == pytest.approx(0.15)
+    assert by_factor[2.0].parameters["Plant.M.y"] == pytest.approx(1.8)
+    assert by_factor[2.0].trajectory["size"] == pytest.approx(0.6e-3)
+
+
+def test_random_samples_are_reproducible_with_the_seed():
+    vary = {"Contour.C11": {"uniform": [300.0, 1200.0]}, "Plant.M.x": {"loguniform": [0.2, 0.6]}}
+    one = sweep_of(vary, sweep={**BASE["sweep"], "samples": 5, "seed": 3})
+    two = sweep_of(vary, sweep={**BASE["sweep"], "samples": 5, "seed": 3})
+    other = sweep_of(vary, sweep={**BASE["sweep"], "samples": 5, "seed": 4})
+    values = [p.parameters["Contour.C11"] for p in one.points]
+    assert values == [p.parameters["Contour.C11"] for p in two.points]
+    assert values != [p.parameters["Contour.C11"] for p in other.points]
+    assert len(one.points) == 5 * 2
+    assert all(300 <= v <= 1200 for v in values)
+    assert all(0.2 <= p.parameters["Plant.M.x"] <= 0.6 for p in one.points)
+
+
+def test_one_at_a_time_varies_each_axis_alone():
+    s = sweep_of({"feed": [0.01, 0.02, 0.03], "Plant.M.x": [0.3, 0.6]},
+                 sweep={**BASE["sweep"], "combine": "one-at-a-time"})
+    assert len(s.points) == (3 + 2) * 2
+    assert all(len(p.axes) == 1 for p in s.points)
+
+
+def test_examples_parse():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2] / "examples" / "sweeps"
+    feed = load_sweep(root / "feedrate.toml")
+    assert len(feed.points) == 2 * 10 * 2
+    assert sorted({p.trajectory["feed"] for p in feed.points})[::9] == pytest.approx([0.005, 0.05])
+    assert len(load_sweep(root / "robustness.toml").points) == 2 * 6 * 5 * 2
+
+
+@pytest.mark.parametrize(("sections", "named"), [
+    ({"vary": {"Plant.Mass.x": [0.3]}}, "'Plant.Mass.x'"),
+    ({"vary": {"Plnt.M.x": [0.3]}}, "'Plnt.M.x'"),
+    ({"vary": {"mass": {"parameters": ["Plant.M.x", "Plant.M.z"], "factors": [1.0]}}},
+     "'Plant.M.z'"),
+    ({"parameters": {"Contour.k3": 1.0}}, "Contour.k3"),
+    ({"trajectory": {"speed": 0.01}}, "'speed'"),
+    ({"vary": {"trajectory.speed": [0.01]}}, "'trajectory.speed'"),
+], ids=["param", "component", "grouped", "fixed", "trajectory-fixed", "trajectory-vary"])
+def test_unknown_parameter_is_refused_naming_it(sections, named):
+    with pytest.raises(SweepError, match="unknown") as info:
+        sweep_of(**sections)
+    assert named in str(info.value)
+
+
+@pytest.mark.parametrize("spec", [
+    [],
+    {"values": []},
+    {"start": 0.01, "stop": 0.02, "num": 0},
+    {"start": 0.01, "stop": 0.01, "num": 3},
+    {"start": 0.02, "stop": 0.01, "step": 0.005},
+    {"uniform": [0.02, 0.01]},
+], ids=["list", "values", "num0", "start=stop", "step-backwards", "uniform"])
+def test_empty_range_is_refused_naming_the_entry(spec):
+    with pytest.raises(SweepError, match=r"\[vary\] 'feed'.*empty range"):
+        sweep_of({"feed": spec}, sweep={**BASE["sweep"], "samples": 2})
+
+
+@pytest.mark.parametrize(("vary", "match"), [
+    ({"feed": [0.01, 0.0]}, r"'feed'.*bad value values\[1\] = 0\.0.*feed"),
+    ({"feed": [0.01, "fast"]}, r"'feed'.*bad value values\[1\] = 'fast'"),
+    ({"Plant.M.x": [0.3, -0.3]}, r"'Plant.M.x'.*bad value values\[1\] = -0\.3.*'M(\.x)?' must be > 0"),
+    ({"Plant.M.x": ["heavy"]}, r"'Plant.M.x'.*bad value values\[0\] = 'heavy'.*expects a float"),
+    ({"Plant.M.x": [float("nan")]}, r"'Plant.M.x'.*bad value values\[0\] = nan"),
+    ({"Contour.k1": {"start": 1.0, "stop": 5.0, "num": 2.5}}, r"'Contour.k1'.*bad value num = 2\.5"),
+    ({"mass": {"parameters": ["Plant.M.x"], "factors": [1.0, "x"]}}, r"'mass'.*bad value factors\[1\]"),
+    ({"Plant.n_substeps": {"factors": [1.1]}}, r"'Plant.n_substeps'.*not a whole number"),
+], ids=["zero-feed", "string-feed", "negative-mass", "string-mass", "nan", "num", "factor", "int"])
+def test_bad_value_is_refused_naming_the_entry(vary, match):
+    with pytest.raises(SweepError, match=match):
+        sweep_of(vary)
+
+
+@pytest.mark.parametrize(("data", "match"), [
+    ({"sweep": {"backend": "fmu"}}, r"\[sweep\] backend: bad value 'fmu'"),
+    ({"sweep": {"controllers": ["pid"]}}, r"unknown controller 'pid'"),
+    ({"sweep": {"sampels": 3}}, r"\[sweep\]: unknown key 'sampels'"),
+    ({"base": [{"experiment": "square"}]}, r"\[\[base\]\] #1: unknown experiment 'square'"),
+    ({"base": [{"image": "nowhere.png", "size": 1e-3}]}, r"\[\[base\]\] #1 image: no file"),
+    ({"base": [{"experiment": "circle", "feed": -1.0}]}, r"\[\[base\]\] #1 \(circle\).*feed"),
+    ({"parameters": {"Plant.M.x": -1.0}}, r'\[parameters\] "Plant.M.x" = -1.0'),
+    ({"vary": {"Contour.C11": {"uniform": [1.0, 2.0]}}}, r"set \[sweep\] samples"),
+    ({"vary": {"feed": [0.01, 0.01]}}, r"'feed': values repeat \[0.01\]"),
+], ids=["backend", "controller", "key", "experiment", "image", "base-feed", "fixed", "samples", "repeat"])
+def test_bad_file_is_refused(data, match):
+    with pytest.raises(SweepError, match=match):
+        parse_sweep({**BASE, **data, "sweep": {**BASE["sweep"], **data.get("sweep", {})}})
+
+
+def test_cli_refuses_a_bad_file_before_any_run(write_sweep, tmp_path, monkeypatch):
+    started = []
+    monkeypatch.setattr(sweep_mod, "dask_client", lambda *a, **k: started.append(a))
+    path = write_sweep('[sweep]\nname = "bad"\n[[base]]\nexperiment = "circle"\n'
+                       '[vary]\n"Plant.M.x" = [0.3, 0.4]\n"Contour.gain" = [1.0]\n')
+    out = tmp_path / "out"
+    result = CliRunner().invoke(main, ["sweep", str(path), "--out", str(out)])
+    assert result.exit_code == 1, result.output
+    assert "Error: [vary] 'Contour.gain': unknown parameter 'Contour.gain'" in result.output
+    assert "Traceback" not in result.output
+    assert not (out / "results.csv").exists()
+    assert not started
+
+
+def test_cli_refuses_an_existing_sweep_without_resume(write_sweep, tmp_path):
+    path = write_sweep('[sweep]\nname = "x"\n[[base]]\nexperiment = "circle"\n')
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.csv").write_text("run_id\n")
+    result = CliRunner().invoke(main, ["sweep", str(path), "--out", str(out)])
+    assert result.exit_code == 1
+    assert "--resume" in result.output
+
+
+def test_cli_names_a_missing_file(tmp_path):
+    result = CliRunner().invoke(main, ["sweep", str(tmp_path / "none.toml"), "--out", str(tmp_path)])
+    assert result.exit_code == 1
+    assert "cannot read sweep file" in result.output
