@@ -57,16 +57,18 @@ def call_rows(fmu_dir: Path, n: int = 20000) -> list[dict]:
         s.initialize()
         u = [0.0] * len(s.input_names)
         timings = {}
-        for label, call in (("set_inputs", lambda: s.set_inputs(u)),
-                            ("do_step", None), ("get_outputs", s.get_outputs)):
-            t0 = time.perf_counter()
-            if call is None:
-                for k in range(n):
-                    s.do_step(k * 1e-4, 1e-4)
-            else:
-                for _ in range(n):
-                    call()
-            timings[label] = (time.perf_counter() - t0) / n * 1e6
+        t0 = time.perf_counter()
+        for _ in range(n):
+            s.set_inputs(u)
+        timings["set_inputs"] = (time.perf_counter() - t0) / n * 1e6
+        t0 = time.perf_counter()
+        for k in range(n):
+            s.do_step(k * 1e-4, 1e-4)
+        timings["do_step"] = (time.perf_counter() - t0) / n * 1e6
+        t0 = time.perf_counter()
+        for _ in range(n):
+            s.get_outputs()
+        timings["get_outputs"] = (time.perf_counter() - t0) / n * 1e6
         s.terminate()
         rows.append({"fmu": kind, "inputs": len(s.input_names), "outputs": len(s.output_names),
                      **{f"{k}_us": v for k, v in timings.items()}})
