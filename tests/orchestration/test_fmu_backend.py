@@ -71,3 +71,15 @@ def test_paper_experiments_contour_controller_lowers_normal_error(fmu_dir, tmp_p
     for name in ("summary.csv", "circle.png", "freeform.png", "circle_acceleration.csv",
                  "circle_acceleration_contour.csv.json", "freeform_reference.csv"):
         assert (tmp_path / name).is_file(), name
+
+
+def test_an_fmu_error_stops_the_run_with_its_message_and_a_partial_result(fmu_dir, circle_table):
+    axis = "x"
+    start = abs(circle_table.data["q_ref.x"].iloc[0])  # 106 um: the circle starts at 135 deg
+    travel = 0.5 * (start + 150e-6)  # inside at the start, left a little later
+    res = run(circle_table, backend="fmi", fmu_dir=fmu_dir,
+              parameters={f"Plant.travel.{axis}": travel})
+    assert not res.complete
+    # names the FMU instance, the time, and carries the FMU's own log message
+    assert "Plant" in res.error and "t = " in res.error and f"q_true.{axis}" in res.error
+    assert 0 < len(res.df) < len(circle_table)
