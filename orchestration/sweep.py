@@ -1084,7 +1084,7 @@ def markdown_table(table: pd.DataFrame, floatfmt: str = ".3g") -> str:
 
 
 def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
-               metrics: Sequence[str] = METRICS) -> list[Path]:
+               metrics: Sequence[str] = METRICS, dpi: int = 90) -> list[Path]:
     """One figure per swept axis: each metric against it, one line per controller.
 
     Line style tells the base case.  Other axes: a factor axis listing 1.0 is held at
@@ -1142,7 +1142,7 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
         fig.suptitle(f"{sweep.name}: metrics against {axis.label}"
                      + (f" ({'; '.join(held)})" if held else ""), fontsize=10)
         path = out / f"plot_{_safe(axis.name)}.png"
-        fig.savefig(path, dpi=90)
+        fig.savefig(path, dpi=dpi)
         plt.close(fig)
         paths.append(path)
     return paths
