@@ -13,6 +13,7 @@ import click
 import pandas as pd
 
 from components.parameters import ParameterError
+from orchestration.cli_ssp import engine_option, run_from_ssp, ssp_option
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, run_paper
 from orchestration.run import BACKENDS, RunError, run
 from orchestration.system import EXECUTION_MODES, SystemDescriptionError
@@ -52,9 +53,11 @@ def with_common(func):
 
 
 @click.command("run")
-@click.option("--reference", "reference", required=True,
+@click.option("--reference", "reference", default=None,
               type=click.Path(dir_okay=False, path_type=Path),
-              help="Reference table CSV (from `contouring trajectory`).")
+              help="Reference table CSV (from `contouring trajectory`); not with --ssp.")
+@ssp_option
+@engine_option
 @click.option("--no-contour", is_flag=True, help="Acceleration controller only.")
 @with_common
 @click.option("--v-ahead", type=click.FloatRange(min=0), default=1, show_default=True,
@@ -65,15 +68,24 @@ def with_common(func):
               help="Write the results CSV (units in the header) and its JSON sidecar.")
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write a plot of the path and the errors (PNG).")
-def run_command(reference, no_contour, backend, order, sets, fmu_dir, quiet, v_ahead, a_ahead,
-                out, plot):
-    """One closed-loop run of the paper loop against a reference table (Fig. 4)."""
-    try:
-        res = run(reference, contour=not no_contour, backend=backend, order=order,
-                  parameters=parse_sets(sets), v_ahead=v_ahead, a_ahead=a_ahead,
-                  fmu_dir=fmu_dir, progress=not quiet)
-    except USER_ERRORS as exc:
-        raise click.ClickException(str(exc)) from exc
+@click.pass_context
+def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, fmu_dir, quiet,
+                v_ahead, a_ahead, out, plot):
+    """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
+    if (reference is None) == (ssp is None):
+        raise click.UsageError("give exactly one of --reference and --ssp")
+    if ssp is not None:
+        res = run_from_ssp(ctx, ssp, engine, order)
+        backend, order = res.attrs["backend"], res.attrs["execution_mode"]
+    elif engine != "master":
+        raise click.UsageError(f"--engine {engine} runs an SSP: give --ssp")
+    else:
+        try:
+            res = run(reference, contour=not no_contour, backend=backend, order=order,
+                      parameters=parse_sets(sets), v_ahead=v_ahead, a_ahead=a_ahead,
+                      fmu_dir=fmu_dir, progress=not quiet)
+        except USER_ERRORS as exc:
+            raise click.ClickException(str(exc)) from exc
     if out is not None:
         res.to_csv(out)
         click.echo(f"results: {out} (+ {out.name}.json)")

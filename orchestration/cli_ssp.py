@@ -1,0 +1,91 @@
+"""``contouring export-ssp`` and the ``--ssp`` / ``--engine`` path of ``contouring run``.
+
+Thin layers over :func:`orchestration.ssp.export_ssp` and :func:`orchestration.ssp.run_ssp`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from components.parameters import ParameterError
+from orchestration.results import Results
+from orchestration.ssp import ENGINES, SSPError, export_ssp, run_ssp
+from orchestration.system import SystemDescriptionError
+from trajectory.errors import TrajectoryError
+
+USER_ERRORS = (SSPError, SystemDescriptionError, ParameterError, TrajectoryError, OSError, ValueError)
+#: ``contouring run`` options that describe the system; an SSP declares it itself.
+SYSTEM_OPTIONS = ("no_contour", "sets", "backend", "v_ahead", "a_ahead", "fmu_dir")
+
+
+def parse_sets(values: tuple[str, ...]) -> dict[str, str]:
+    """``("Plant.M.x=0.35", ...)`` -> ``{"Plant.M.x": "0.35"}``."""
+    from orchestration.cli_run import parse_sets as run_parse_sets
+
+    return run_parse_sets(values)
+
+
+def loop_options(out_help: str):
+    """The options that declare the exported loop: --reference, --out, --no-contour, --set."""
+    options = [
+        click.option("--reference", required=True, type=click.Path(dir_okay=False, path_type=Path),
+                     help="Reference table CSV (from `contouring trajectory`); the "
+                          "TrajectoryReference FMU carries it."),
+        click.option("--out", required=True, type=click.Path(dir_okay=False, path_type=Path),
+                     help=out_help),
+        click.option("--no-contour", is_flag=True,
+                     help="Contour controller disabled (kept in the loop with enabled = false)."),
+        click.option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
+                     help="Parameter value, e.g. Plant.M.x=0.35 or Reference.v_ahead=0 (repeatable)."),
+    ]
+
+    def decorate(func):
+        for option in reversed(options):
+            func = option(func)
+        return func
+
+    return decorate
+
+
+@click.command("export-ssp")
+@loop_options("The SSP archive to write (.ssp).")
+def export_ssp_command(reference: Path, out: Path, no_contour: bool, sets: tuple[str, ...]) -> None:
+    """Write the paper loop (Fig. 4) as a self-contained SSP 1.0 archive.
+
+    The archive holds SystemStructure.ssd (validated against the SSP 1.0 schema) and the
+    four FMUs; libcosim, fmpy and the project's master (`contouring run --ssp`) run it.
+    """
+    try:
+        path = export_ssp(reference, out, contour=not no_contour, parameters=parse_sets(sets))
+    except USER_ERRORS as exc:
+        raise click.ClickException(str(exc)) from exc
+    click.echo(f"SSP: {path} ({path.stat().st_size / 1024:.0f} kB), "
+               f"contour controller {'off' if no_contour else 'on'}")
+
+
+def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str) -> Results:
+    """``contouring run --ssp``: refuse the options an SSP declares itself, then run it."""
+    given = [name for name in SYSTEM_OPTIONS
+             if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
+    if given:
+        flags = ", ".join("--" + ("set" if n == "sets" else n.replace("_", "-")) for n in given)
+        raise click.UsageError(f"{flags} cannot be combined with --ssp: the SSP declares the "
+                               f"system and its parameters (export it again with them)")
+    explicit = ctx.get_parameter_source("order") is not click.core.ParameterSource.DEFAULT
+    if engine == "libcosim" and explicit and order != "jacobi":
+        raise click.UsageError("--engine libcosim runs libcosim's fixed-step (Jacobi) algorithm; "
+                               "--order gauss-seidel is available with --engine master only")
+    try:
+        return run_ssp(ssp, engine=engine, order=None if engine == "libcosim" else order)
+    except USER_ERRORS as exc:
+        raise click.ClickException(str(exc)) from exc
+
+
+engine_option = click.option(
+    "--engine", type=click.Choice(ENGINES), default="master", show_default=True,
+    help="With --ssp: the project's master, or libcosim (pip install 'contouring-fmus[libcosim]').")
+ssp_option = click.option(
+    "--ssp", type=click.Path(dir_okay=False, path_type=Path), default=None,
+    help="Run this SSP archive (from `contouring export-ssp`) instead of --reference.")

@@ -1,0 +1,65 @@
+"""The exported SSP: schema-valid, complete, and run by the project's master like ``run``."""
+
+from __future__ import annotations
+
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy.ssp.ssd import read_ssd
+from lxml import etree
+
+from orchestration.run import run
+from orchestration.ssp import NS, SSD_NAME, read_ssp, run_ssp
+from orchestration.system import paper_system
+
+pytestmark = pytest.mark.integration
+
+
+def ssd_tree(path):
+    with zipfile.ZipFile(path) as zf:
+        return etree.fromstring(zf.read(SSD_NAME))
+
+
+def test_ssp_validates_against_fmpy_schema(ssp_file):
+    ssd = read_ssd(str(ssp_file), validate=True)  # fmpy's reader with its SSP 1.0 schema
+    assert [e.name for e in ssd.system.elements] == ["Reference", "Contour", "Controller", "Plant"]
+    assert {u.name for u in ssd.units} >= {"m", "m/s", "m/s2", "A", "N"}
+
+
+def test_ssp_is_complete(ssp_file, contour):
+    root = ssd_tree(ssp_file)
+    system, fmus, experiment = read_ssp(ssp_file)
+    # the step as libcosim reads it, start and stop
+    assert experiment.step_size == 1e-4 and experiment.step_ns == 100_000
+    assert experiment.start_time == 0.0 and experiment.n_steps == 500
+    # Fig. 4 connections: the paper system's, with the reference from the Reference FMU
+    expected = {(c.src.replace("reference.", "Reference."), c.dst)
+                for c in paper_system().connections}
+    assert {(c.src, c.dst) for c in system.connections} == expected
+    for el in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
+        # ONE binding with every parameter of the FMU (libcosim applies the first only)
+        assert len(el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)) == 1
+        from fmpy import read_model_description
+
+        md = read_model_description(str(fmus[el.get("name")]))
+        fmu_params = {v.name for v in md.modelVariables if v.causality == "parameter"}
+        bound = {p.get("name") for p in el.iter(f"{{{NS['ssv']}}}Parameter")}
+        assert bound == fmu_params
+    q = root.find("ssd:System/ssd:Elements/ssd:Component[@name='Plant']/ssd:Connectors/"
+                  "ssd:Connector[@name='q.x']/ssc:Real", NS)
+    assert q.get("unit") == "m"
+    enabled = root.find(".//ssd:Component[@name='Contour']//ssv:Parameter[@name='enabled']/ssv:Boolean", NS)
+    assert enabled.get("value") == ("true" if contour else "false")
+    assert system.component("Contour").parameters["enabled"] is contour
+
+
+def test_master_runs_ssp_as_run_does(ssp_file, circle_csv, contour):
+    """Gauss-Seidel over the SSP's FMUs = ``run`` with the reference fed by the master."""
+    via_ssp = run_ssp(ssp_file, engine="master", order="gauss-seidel")
+    direct = run(circle_csv, contour=contour, backend="fmi", order="gauss-seidel")
+    assert via_ssp.complete and via_ssp.attrs["engine"] == "master"
+    assert list(via_ssp.df.columns) == list(direct.df.columns)
+    np.testing.assert_array_equal(via_ssp.df.to_numpy(), direct.df.to_numpy())
+    assert set(via_ssp.attrs) >= set(direct.attrs)
+    assert via_ssp.attrs["parameters"]["Plant"]["q0.x"] == direct.attrs["parameters"]["Plant"]["q0.x"]
