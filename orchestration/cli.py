@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import click
 
+from orchestration.cli_container import container
 from orchestration.cli_fmus import fmus
 from orchestration.cli_run import paper_command, run_command
+from orchestration.cli_ssp import export_ssp_command
 from orchestration.cli_sweep import sweep_command
 from orchestration.cli_trajectory import trajectory
 
@@ -24,4 +26,6 @@ main.add_command(trajectory)
 main.add_command(run_command)
 main.add_command(paper_command)
 main.add_command(fmus)
+main.add_command(export_ssp_command)
+fmus.add_command(container)
 main.add_command(sweep_command)

@@ -1,0 +1,26 @@
+"""``contouring fmus container``: the whole loop as one co-simulation FMU (fmpy container)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from orchestration.cli_ssp import USER_ERRORS, loop_options, parse_sets
+from orchestration.container import export_container
+
+
+@click.command("container")
+@loop_options("The container FMU to write (.fmu).")
+def container(reference: Path, out: Path, no_contour: bool, sets: tuple[str, ...]) -> None:
+    """Pack the four FMUs and the connections of Fig. 4 into ONE co-simulation FMU.
+
+    fmpy's container FMU: Jacobi steps of 1e-4 s; every output and parameter of the
+    nested FMUs is exposed as <Component>.<name>.  Run it with `fmpy simulate`.
+    """
+    try:
+        path = export_container(reference, out, contour=not no_contour, parameters=parse_sets(sets))
+    except USER_ERRORS as exc:
+        raise click.ClickException(str(exc)) from exc
+    click.echo(f"container FMU: {path} ({path.stat().st_size / 1024:.0f} kB), "
+               f"contour controller {'off' if no_contour else 'on'}")

@@ -1,0 +1,292 @@
+"""The whole loop as ONE co-simulation FMU: fmpy's container FMU over the four FMUs.
+
+:func:`export_container` builds the system of :func:`orchestration.ssp.ssp_system`
+(TrajectoryReference carrying the table, contour controller, acceleration controller,
+plant), then packs the four FMUs and the connections of Fig. 4 with
+:func:`fmpy.container_fmu.cli.create_container_fmu`.  The container
+
+- exposes every output of every component as an output ``<Component>.<port>``
+  (``Plant.q.x``, ``Contour.e_n``), with its unit;
+- exposes every parameter as a parameter ``<Component>.<name>`` whose start value is the
+  system's value (the container sets it on the nested FMU when it is instantiated);
+- steps with a fixed internal step of 1e-4 s (``doStep`` accepts whole multiples):
+  each nested FMU steps from the previous step's outputs, then the container moves the
+  outputs along the connections -- the master's ``"jacobi"`` mode, at the master's time
+  points ``t_k = t_0 + k h`` with the same ``h`` (fmpy's container counts steps).
+
+:func:`run_container` runs it with :func:`fmpy.simulate_fmu` and returns the tidy
+results of :func:`orchestration.run.to_results`.
+
+The nested FMUs are pythonfmu FMUs: the host needs Python 3 (any host that runs them
+singly, see ``docs/interoperability.md``).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+import time
+import uuid
+import zipfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import attrs
+import numpy as np
+import pandas as pd
+from fmpy import read_model_description
+from fmpy.container_fmu.cli import create_container_fmu
+from fmpy.container_fmu.config import Component as ContainerComponent
+from fmpy.container_fmu.config import Configuration
+from fmpy.container_fmu.config import Connection as ContainerConnection
+from fmpy.model_description import (
+    CoSimulation,
+    DefaultExperiment,
+    ModelDescription,
+    ModelVariable,
+    Unknown,
+)
+
+from orchestration.results import Results
+from orchestration.slaves import BLOCKS
+from orchestration.ssp import (
+    TABLE_IN_FMU,
+    Experiment,
+    SSPError,
+    export_ssp,
+    read_ssp,
+    recorded,
+)
+from orchestration.system import Component, Connection, System
+from trajectory.errors import TableError
+from trajectory.table import COLUMNS, ReferenceTable
+
+MODE = "jacobi"
+MODEL_NAME = "ContouringLoop"
+#: The FMI 2.0 Jacobi container of fmpy counts steps with this fixed internal step.
+_GUID_NAMESPACE = uuid.UUID("0b5f7c1e-2d4a-5e8f-9a31-6c7d8e9fa0b1")
+
+
+class ContainerError(SSPError):
+    """The container FMU cannot be built, read or run; the message says what and where."""
+
+
+def _literal(value: Any) -> str:
+    if isinstance(value, bool | np.bool_):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _as_float64(var: ModelVariable) -> ModelVariable:
+    if var.type != "Real":
+        raise ContainerError(f"variable {var.name!r} is {var.type}; the loop connects Real signals only")
+    return attrs.evolve(var, type="Float64")
+
+
+def build_container(system: System, fmus: Mapping[str, Path], experiment: Experiment,
+                    out: str | Path) -> Path:
+    """Pack ``system`` (FMU per component in ``fmus``) into one container FMU ``out``."""
+    out = Path(out)
+    if out.suffix.lower() != ".fmu":
+        raise ContainerError(f"container file name {str(out)!r} must end in .fmu")
+    comps: dict[str, ContainerComponent] = {}
+    variables: dict[str, dict[str, ModelVariable]] = {}
+    with tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
+        stage = Path(tmp) / "fmus"
+        stage.mkdir()
+        for name in system.order:
+            # the container unpacks each nested FMU into resources/<file stem>
+            path = stage / f"{name}.fmu"
+            shutil.copyfile(fmus[name], path)
+            md = read_model_description(str(path))
+            comps[name] = ContainerComponent(name=name, filename=path, modelDescription=md)
+            variables[name] = {v.name: v for v in md.modelVariables}
+        mvars = [ModelVariable(type="Real", variability="continuous", causality="independent",
+                               name="time", description="simulation time")]
+        mappings: dict[ModelVariable, list] = {}
+        outputs: list[Unknown] = []
+        units: dict[str, Any] = {}
+        for name in system.order:
+            comp = system.component(name)
+            for var in comps[name].modelDescription.modelVariables:
+                if var.causality == "output":
+                    cvar = ModelVariable(type=var.type, variability=var.variability or "continuous",
+                                         causality="output", name=f"{name}.{var.name}",
+                                         description=var.description, initial="calculated")
+                elif var.causality == "parameter":
+                    value = comp.parameters.get(var.name, var.start)
+                    cvar = ModelVariable(type=var.type, variability="fixed", causality="parameter",
+                                         name=f"{name}.{var.name}", description=var.description,
+                                         initial="exact", start=_literal(value))
+                else:
+                    continue
+                if var.type == "Real" and var.unit:
+                    cvar.unit = var.unit
+                mvars.append(cvar)
+                mappings[cvar] = [(comps[name], var)]
+                if cvar.causality == "output":  # no direct feedthrough: the container has no inputs
+                    outputs.append(Unknown(variable=cvar, dependencies=[]))
+            for unit in comps[name].modelDescription.unitDefinitions:
+                units.setdefault(unit.name, unit)
+        connections = []
+        for c in system.connections:
+            (s_el, _, s_port), (d_el, _, d_port) = c.src.partition("."), c.dst.partition(".")
+            try:
+                src, dst = variables[s_el][s_port], variables[d_el][d_port]
+                # fmpy 0.3.32 writes a connection's FMI 2 type ("Real") where its container
+                # binary expects the FMI 3 name ("Float64"); it maps the variables' types but
+                # not the connections', so the connectors are given under the FMI 3 name
+                connections.append(ContainerConnection(
+                    comps[s_el], [_as_float64(src)], comps[d_el], [_as_float64(dst)]))
+            except KeyError:
+                raise ContainerError(f"connection {c.src} -> {c.dst}: no such component or "
+                                     f"variable in the FMUs") from None
+        token = "{" + str(uuid.uuid5(_GUID_NAMESPACE, "|".join(
+            [*(read_model_description(str(fmus[n])).guid for n in system.order),
+             *(f"{v.name}={v.start}" for v in mvars)]))) + "}"
+        md = ModelDescription(
+            fmiVersion="2.0", modelName=MODEL_NAME, instantiationToken=token,
+            description="The contouring loop of Fig. 4 (reference, sliding-mode contour "
+                        "controller, acceleration controller with DOB, XY stage) as one FMU: "
+                        "fmpy container, Jacobi steps of 1e-4 s",
+            generationTool="contouring-fmus orchestration.container (fmpy container FMU)",
+            variableNamingConvention="structured",
+            coSimulation=CoSimulation(modelIdentifier="container_fmu",
+                                      fixedInternalStepSize=experiment.step_size,
+                                      canHandleVariableCommunicationStepSize=True),
+            defaultExperiment=DefaultExperiment(startTime=repr(experiment.start_time),
+                                                stopTime=repr(experiment.stop_time),
+                                                stepSize=repr(experiment.step_size)),
+            unitDefinitions=[units[u] for u in sorted(units)],
+            modelVariables=mvars,
+            outputs=outputs,
+            initialUnknowns=[Unknown(variable=u.variable) for u in outputs],
+        )
+        config = Configuration(parallelDoStep=False, modelDescription=md,
+                               components=[comps[n] for n in system.order],
+                               connections=connections, variableMappings=mappings)
+        unzip = Path(tmp) / "container"
+        unzip.mkdir()
+        built = Path(tmp) / "container.fmu"
+        create_container_fmu(config, unzip, built)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(built, out)
+    return out
+
+
+def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
+                     contour: bool = True, parameters: Mapping[str, Any] | None = None,
+                     step_size: float = 1e-4) -> Path:
+    """Write the paper's loop as one container FMU (see the module docstring).
+
+    Parameters are those of :func:`orchestration.ssp.export_ssp`; the system, the FMUs
+    and every parameter value are the same as in the SSP.
+    """
+    with tempfile.TemporaryDirectory(prefix="contouring-container-ssp-") as tmp:
+        ssp = export_ssp(reference, Path(tmp) / "system.ssp", contour=contour,
+                         parameters=parameters, step_size=step_size)
+        system, fmus, experiment = read_ssp(ssp, Path(tmp) / "unpacked")
+        return build_container(system, fmus, experiment, out)
+
+
+def read_container(path: str | Path) -> tuple[System, ReferenceTable, Experiment, dict[str, str]]:
+    """The system, reference table, experiment and nested GUIDs of a container FMU."""
+    path = Path(path)
+    try:
+        zf = zipfile.ZipFile(path)
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise ContainerError(f"{str(path)!r} is not an FMU: {exc}") from exc
+    with zf, tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
+        try:
+            config = json.loads(zf.read("resources/container.json"))
+        except KeyError:
+            raise ContainerError(f"{str(path)!r} is not a container FMU (no "
+                                 f"resources/container.json)") from None
+        zf.extractall(tmp)
+        md = read_model_description(tmp)
+        by_vr, guids, kinds = {}, {}, {}
+        table = None
+        for i, c in enumerate(config["components"]):
+            nested = read_model_description(str(Path(tmp) / "resources" / c["path"]))
+            kind = nested.modelName
+            if kind not in BLOCKS:
+                raise ContainerError(f"nested FMU {c['name']!r} is {kind!r}, none of {sorted(BLOCKS)}")
+            kinds[c["name"]] = kind
+            guids[c["name"]] = nested.guid
+            by_vr.update({(i, v.valueReference): v.name for v in nested.modelVariables})
+            if kind == "TrajectoryReference":
+                data = pd.read_csv(Path(tmp) / "resources" / c["path"] / TABLE_IN_FMU, dtype=float)
+                try:
+                    table = ReferenceTable(data[list(COLUMNS)])
+                except (KeyError, TableError) as exc:
+                    raise ContainerError(f"nested {c['name']}: {TABLE_IN_FMU} is not a reference "
+                                         f"table: {exc}") from exc
+        if table is None:
+            raise ContainerError(f"{str(path)!r} holds no TrajectoryReference FMU")
+    params: dict[str, dict[str, Any]] = {c["name"]: {} for c in config["components"]}
+    for var in md.modelVariables:
+        if var.causality == "parameter":
+            comp, _, pname = var.name.partition(".")
+            value: Any = var.start
+            if var.type == "Real":
+                value = float(value)
+            elif var.type == "Integer":
+                value = int(value)
+            elif var.type == "Boolean":
+                value = str(value).lower() in ("true", "1")
+            params[comp][pname] = value
+    names = [c["name"] for c in config["components"]]
+    components = tuple(Component(n, kinds[n], params[n]) for n in names)
+    connections = tuple(
+        Connection(f"{names[c['srcComponent']]}.{by_vr[(c['srcComponent'], s)]}",
+                   f"{names[c['dstComponent']]}.{by_vr[(c['dstComponent'], d)]}")
+        for c in config["connections"]
+        for s, d in zip(c["srcValueReferences"], c["dstValueReferences"], strict=True)
+    )
+    de = md.defaultExperiment
+    experiment = Experiment(float(de.startTime or 0.0), float(de.stopTime), float(de.stepSize))
+    return System(components, connections, tuple(names)), table, experiment, guids
+
+
+def run_container(path: str | Path, label: str | None = None) -> Results:
+    """Run a container FMU with :func:`fmpy.simulate_fmu`, one output row per 1e-4 s step.
+
+    Returns
+    -------
+    Results
+        The same DataFrame and attrs as :func:`orchestration.run.run` (``backend =
+        "fmpy-container"``, ``execution_mode = "jacobi"``).
+    """
+    from fmpy import simulate_fmu
+
+    from orchestration.run import to_results
+
+    system, table, experiment, guids = read_container(path)
+    keys = [f"{name}.{port.name}" for name in system.order
+            for port in BLOCKS[system.component(name).kind][0].OUTPUTS]
+    sampled = [BLOCKS[system.component(k.partition('.')[0]).kind][2] for k in keys]
+    error = None
+    t_wall = time.perf_counter()
+    try:
+        result = simulate_fmu(str(path), start_time=experiment.start_time,
+                              stop_time=experiment.stop_time, output_interval=experiment.step_size,
+                              output=keys, validate=False)
+    except Exception as exc:  # fmpy raises bare Exception / FMICallException for a failed FMU
+        raise ContainerError(f"the container FMU {str(path)!r} failed: {exc}") from exc
+    wall = time.perf_counter() - t_wall
+    rec = np.column_stack([result[k] for k in keys])
+    if len(rec) != experiment.n_steps + 1:
+        error = f"fmpy recorded {len(rec) - 1} of {experiment.n_steps} steps"
+    raw = recorded(keys, rec, sampled, start_time=experiment.start_time,
+                   step_size=experiment.step_size, mode=MODE, wall_time=wall, error=error)
+    reference = next(c for c in system.components if c.kind == "TrajectoryReference")
+    res = to_results(raw, table, system, backend="fmpy-container", guids=guids,
+                     look_ahead={k: reference.parameters.get(k) for k in ("v_ahead", "a_ahead")},
+                     label=label)
+    res.attrs["engine"] = "fmpy-container"
+    res.attrs["container"] = str(path)
+    return res
