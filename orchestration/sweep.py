@@ -920,22 +920,22 @@ def run_sweep(
     if sweep.backend == "fmi" and pending:
         fmu_path = Path(fmu_dir) if fmu_dir is not None else DEFAULT_FMU_DIR
         fmu_path = ensure_fmus(fmu_path.resolve())
-    writer = _Writer(path, columns, list(latest.values()))
-    bar = None
-    try:
+    with contextlib.ExitStack() as stack:
+        # connect first: a scheduler that cannot be reached leaves results.csv untouched
+        dc = None
+        if pending:
+            dc = client if client is not None else stack.enter_context(dask_client(scheduler, workers))
+        writer = _Writer(path, columns, list(latest.values()))
+        stack.callback(writer.close)
+        bar = None
         if progress:
             from tqdm import tqdm
 
             bar = tqdm(total=len(sweep.points), initial=len(done), unit="run",
                        desc=f"sweep {sweep.name}", dynamic_ncols=True)
+            stack.callback(bar.close)
         if pending:
-            ctx = contextlib.nullcontext(client) if client is not None else dask_client(scheduler, workers)
-            with ctx as dc:
-                _submit_and_collect(dc, sweep, pending, fmu_path, out, writer, bar, on_row)
-    finally:
-        writer.close()
-        if bar is not None:
-            bar.close()
+            _submit_and_collect(dc, sweep, pending, fmu_path, out, writer, bar, on_row)
     return finalize(sweep, out)
 
 

@@ -15,6 +15,7 @@ SMALL = """
 [sweep]
 name = "small"
 backend = "fmi"
+timeseries = true
 
 [[base]]
 experiment = "circle"
