@@ -52,7 +52,7 @@ def loop_options(out_help: str):
 @click.command("export-ssp")
 @loop_options("The SSP archive to write (.ssp).")
 def export_ssp_command(reference: Path, out: Path, no_contour: bool, sets: tuple[str, ...]) -> None:
-    """Write the paper loop (Fig. 4) as a self-contained SSP 1.0 archive.
+    """Write the paper loop as a self-contained SSP 1.0 archive (the loop of Fig. 4).
 
     The archive holds SystemStructure.ssd (validated against the SSP 1.0 schema) and the
     four FMUs; libcosim, fmpy and the project's master (`contouring run --ssp`) run it.
