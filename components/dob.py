@@ -31,7 +31,8 @@ first-order filter :math:`e^{-gh}` applied to the ZOH-consistent raw estimate
 :math:`i_{tot,k-1} - c(\\dot q_{a,k} - \\dot q_{a,k-1})/h`, which equals the true
 disturbance current for a plant driven by a held current (nominal mass, true velocity).
 ``discretization = "continuous"`` takes :math:`L = g`, the continuous gain with the filter
-discretized exactly: it leaves an estimation error proportional to the jerk of the motion.
+discretized exactly: it leaves an estimation error proportional to the acceleration,
+:math:`\\approx (g h / 2) c \\ddot q_a` (5 % of the inertial current at :math:`g h = 0.1`).
 
 The control current is Eq. 23, :math:`i_a = c\\, \\ddot q_{des} + \\hat i_{dis}` (the printed
 :math:`\\tilde i_{dis}` is the estimate of Eq. 22), and the output is Eq. 29,
