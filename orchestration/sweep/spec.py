@@ -1,102 +1,41 @@
-"""Parameter sweeps: many closed-loop runs from one TOML file, on a Dask cluster.
+"""The sweep file: the dataclasses, parsing, validation and expansion into points.
 
-A sweep file names the base cases (the paper's experiments, or any image or reference
-table), the controllers, fixed parameter values and the axes to vary; :func:`load_sweep`
-reads it and checks *every* run's parameters before anything runs, and
-:func:`run_sweep` runs the points on a ``dask.distributed`` cluster (a
-:class:`~dask.distributed.LocalCluster` of worker processes, or an existing scheduler),
-appending one row per run to ``results.csv`` as each run finishes.
-
-The file (all values in SI units, as everywhere inside the project)::
-
-    [sweep]
-    name = "feedrate"
-    controllers = ["acceleration", "acceleration+contour"]   # default: both
-    backend = "fmi"                  # or "direct"
-    order = "gauss-seidel"           # or "jacobi"
-    feedback = "parallel"            # reading of Eq. 21; selects the calibrated friction
-    combine = "grid"                 # or "one-at-a-time"
-    samples = 8                      # number of random draws (random axes only)
-    seed = 1
-    timeseries = false               # also write runs/<run_id>.csv for every run
-
-    [[base]]                         # one or more base cases
-    experiment = "circle"            # a name of orchestration.experiments.EXPERIMENTS, or:
-    # image = "shape.png"            # relative to the sweep file, with size, feed, laps
-    # reference = "ref.csv"          # a reference table (its feed and size are fixed)
-
-    [trajectory]                     # fixed trajectory fields for every base (optional)
-    laps = 1
-
-    [parameters]                     # fixed FMU parameters on top of the calibrated ones
-    "Contour.k1" = 10.0
-
-    [vary]
-    feed = { start = 0.005, stop = 0.05, num = 10 }      # grid (spacing = "log" possible)
-    "Plant.M.x" = [0.3, 0.45, 0.6]                       # a list of values
-    "Contour.k2" = { start = 5.0, stop = 20.0, step = 5.0 }
-    "Contour.C11" = { uniform = [300.0, 1200.0] }        # random: [sweep] samples and seed
-    mass = { parameters = ["Plant.M.x", "Plant.M.y"], factors = [0.5, 1.0, 2.0] }
-
-An axis key is an FMU parameter (``Plant.M.x``), a trajectory field (``feed``, ``size``,
-``harmonics``, ``laps``, ``max_accel``, ``max_jerk``; ``trajectory.feed`` is the same),
-or any name with ``parameters = [...]``: the listed targets then move together.
-``factors`` multiply each target's nominal value (the base's). With
-``combine = "grid"`` the points are the Cartesian product of the grid axes, crossed with
-``samples`` joint random draws of the random axes; with ``"one-at-a-time"`` each axis
-varies alone, the others at nominal (their column empty in the table).
-
-Each run has a stable id (a hash of everything that defines it: the base's image bytes,
-trajectory, controller, every parameter value, backend, order), so ``resume=True``
-skips the runs already recorded and re-runs only the missing or failed ones.
+The file format is documented in :mod:`orchestration.sweep`.  Nothing here runs a
+simulation: :func:`load_sweep` and :func:`parse_sweep` check every run's parameters and
+expand the axes into :class:`Point` s, each with its stable run id.
 """
 
 from __future__ import annotations
 
-import contextlib
-import csv
 import dataclasses
 import hashlib
 import itertools
 import json
-import logging
 import math
-import os
-import time
 import tomllib
-import uuid
-import warnings
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from components.parameters import ParameterError, describe, with_values
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, FRICTION_SCALE, calibrated_parameters
 from orchestration.metrics import ERROR_SIGNALS
-from orchestration.run import BACKENDS, DEFAULT_FMU_DIR, RunError, ensure_fmus, run
-from orchestration.slaves import BLOCKS, SlaveError, default_parameters
+from orchestration.run import BACKENDS
+from orchestration.slaves import BLOCKS, default_parameters
 from orchestration.system import EXECUTION_MODES, SystemDescriptionError, paper_system
-from trajectory.errors import TrajectoryError, TrajectoryWarning
-from trajectory.pipeline import ReferenceParameters, generate_reference
-from trajectory.table import ReferenceTable
+from trajectory.errors import TrajectoryError
+from trajectory.pipeline import ReferenceParameters
 
 #: Trajectory fields an axis may vary (see :class:`trajectory.pipeline.ReferenceParameters`).
 TRAJECTORY_FIELDS = {"feed": "m/s", "size": "m", "harmonics": "1", "laps": "1",
                      "max_accel": "m/s^2", "max_jerk": "m/s^3"}
 #: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.metrics.summarize`).
 METRICS = tuple(f"{stat}_{sig}_um" for sig in ERROR_SIGNALS for stat in ("mean_abs", "rms", "max_abs"))
-STATUSES = ("ok", "incomplete", "error")
-#: Statuses ``resume`` treats as done: the simulation itself decided them.
-DONE_STATUSES = ("ok", "incomplete")
-RESULTS_FILE = "results.csv"
 COMBINE_MODES = ("grid", "one-at-a-time")
-# pandas 3 reads floats back exactly by default and deprecates the option
-_ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
-SHAPES_DIR = Path(__file__).resolve().parents[1] / "examples" / "shapes"
+SHAPES_DIR = Path(__file__).resolve().parents[2] / "examples" / "shapes"
 
 _SWEEP_KEYS = {"name", "description", "controllers", "backend", "order", "feedback", "combine",
                "samples", "seed", "timeseries", "step_size"}
@@ -108,9 +47,6 @@ _AXIS_KEYS = {"parameters", "values", "factors", "start", "stop", "num", "step",
 
 class SweepError(ValueError):
     """A sweep file or sweep run is invalid; the message names the entry."""
-
-
-# --------------------------------------------------------------------------- description
 
 
 @dataclass(frozen=True)
@@ -170,6 +106,13 @@ class Axis:
         return f"{self.name} [{display_scale(self)[1]}]"
 
 
+def display_scale(axis: Axis) -> tuple[float, str]:
+    """Factor and unit to show an axis with: mm/s for speeds, mm for lengths, else SI."""
+    if axis.factors:
+        return 1.0, "x nominal"
+    return {"m/s": (1e3, "mm/s"), "m": (1e3, "mm")}.get(axis.unit, (1.0, axis.unit))
+
+
 @dataclass(frozen=True)
 class Point:
     """One run of a sweep, everything a worker needs (small and picklable)."""
@@ -188,7 +131,7 @@ class Point:
 
 @dataclass(frozen=True)
 class Sweep:
-    """A parsed and validated sweep (see the module docstring for the file format)."""
+    """A parsed and validated sweep (see :mod:`orchestration.sweep` for the file format)."""
 
     name: str
     description: str
@@ -699,463 +642,3 @@ def _existing(base_dir: Path, value: Any, where: str) -> Path:
     if not path.is_file():
         raise SweepError(f"{where}: no file {str(path)!r}")
     return path.resolve()
-
-
-# --------------------------------------------------------------------------- worker side
-
-
-@dataclass(frozen=True)
-class ReferenceOutcome:
-    """A generated (or read) reference table, the trajectory warnings, or the error."""
-
-    table: ReferenceTable | None
-    warnings: tuple[str, ...] = ()
-    error: str | None = None
-
-
-def make_reference(image: str | None, reference: str | None,
-                   trajectory: Mapping[str, Any]) -> ReferenceOutcome:
-    """Generate the reference table of a point (runs on a worker, once per trajectory)."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", TrajectoryWarning)
-        try:
-            if image is not None:
-                table = generate_reference(image, **trajectory)
-            else:
-                table = ReferenceTable.read_csv(reference)
-        except (TrajectoryError, OSError, ValueError) as exc:
-            return ReferenceOutcome(None, (), f"trajectory: {type(exc).__name__}: {exc}")
-    messages = tuple(dict.fromkeys(str(w.message) for w in caught
-                                   if issubclass(w.category, TrajectoryWarning)))
-    return ReferenceOutcome(table, messages)
-
-
-def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: str,
-              step_size: float, fmu_dir: str | None, timeseries: bool
-              ) -> tuple[dict[str, Any], pd.DataFrame | None]:
-    """One run of a sweep (runs on a worker): the results row and, if asked, the time series.
-
-    A run that cannot start or fails is returned as a row with its status and error.
-    """
-    row = _row_start(point)
-    row["warning"] = " | ".join(reference.warnings)
-    row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
-    if reference.table is None:
-        return _finish(row, "error", reference.error), None
-    table = reference.table
-    params = table.metadata.get("parameters", {})
-    for key, column in (("feed", "feed_mm_s"), ("size", "size_mm")):
-        value = params.get(key)
-        row[column] = float(value) * 1e3 if _is_number(value) else float("nan")
-    start = time.perf_counter()
-    try:
-        res = run(table, contour=point.controller != "acceleration", backend=backend, order=order,
-                  parameters=point.parameters, step_size=step_size, fmu_dir=fmu_dir,
-                  label=point.controller)
-    except (RunError, SystemDescriptionError, ParameterError, SlaveError, OSError) as exc:
-        row["wall_time_s"] = time.perf_counter() - start
-        return _finish(row, "error", f"{type(exc).__name__}: {exc}"), None
-    row["wall_time_s"] = time.perf_counter() - start
-    row.update(res.metrics)
-    row["steps"] = len(res.df)
-    row["simulated_time_s"] = res.attrs.get("simulated_time_s")
-    status = "ok" if res.complete else "incomplete"
-    return _finish(row, status, res.error), (res.df if timeseries else None)
-
-
-def _row_start(point: Point) -> dict[str, Any]:
-    return {"run_id": point.run_id, "index": point.index, "base": point.base,
-            "controller": point.controller, **dict(point.axes)}
-
-
-def _finish(row: dict[str, Any], status: str, error: str | None) -> dict[str, Any]:
-    row["status"] = status
-    row["error"] = error or ""
-    row["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%S")
-    return row
-
-
-# --------------------------------------------------------------------------- client side
-
-
-@contextlib.contextmanager
-def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
-    """A ``dask.distributed.Client``: to ``scheduler``, or to a new LocalCluster.
-
-    The LocalCluster has ``workers`` worker processes (default: the number of CPUs), one
-    thread each (a run is pure Python and holds the GIL), no dashboard; it is closed on
-    exit.
-    """
-    from dask.distributed import Client, LocalCluster
-
-    if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
-            raise SweepError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from exc
-        try:
-            yield client
-        finally:
-            client.close()
-        return
-    n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
-    try:
-        client = Client(cluster)
-        try:
-            yield client
-        finally:
-            client.close()
-    finally:
-        cluster.close()
-
-
-def read_rows(path: Path, columns: Sequence[str]) -> list[dict[str, str]]:
-    """The complete rows of a ``results.csv`` (a line cut short by a kill is dropped).
-
-    Raises
-    ------
-    SweepError
-        If the file was written by a sweep with other columns.
-    """
-    if not path.is_file():
-        return []
-    with path.open(newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
-        header = next(reader, None)
-        if header is None:
-            return []
-        if header != list(columns):
-            raise SweepError(f"{path} was written by a different sweep (its columns differ); "
-                             "resume it with the same sweep file, or choose another --out")
-        return [dict(zip(header, r, strict=True)) for r in reader
-                if len(r) == len(header) and r[-1] and r[0]]
-
-
-class _Writer:
-    """Appends rows to ``results.csv``, flushed and synced after each one."""
-
-    def __init__(self, path: Path, columns: Sequence[str], keep: Sequence[Mapping[str, Any]]):
-        self.path = path
-        self.columns = list(columns)
-        _rewrite(path, self.columns, keep)
-        self.fh = path.open("a", newline="", encoding="utf-8")
-        self.writer = csv.DictWriter(self.fh, self.columns, extrasaction="ignore", lineterminator="\n")
-
-    def write(self, row: Mapping[str, Any]) -> None:
-        self.writer.writerow({k: _cell(row.get(k)) for k in self.columns})
-        self.fh.flush()
-        os.fsync(self.fh.fileno())
-
-    def close(self) -> None:
-        self.fh.close()
-
-
-def _cell(value: Any) -> Any:
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return "" if math.isnan(value) else repr(value)
-    if isinstance(value, np.generic):
-        return _cell(value.item())
-    return value
-
-
-def run_sweep(
-    sweep: Sweep,
-    out_dir: str | Path,
-    *,
-    scheduler: str | None = None,
-    workers: int | None = None,
-    resume: bool = False,
-    fmu_dir: str | Path | None = None,
-    progress: bool = True,
-    client: Any = None,
-    on_row: Callable[[Mapping[str, Any]], None] | None = None,
-) -> pd.DataFrame:
-    """Run every point of ``sweep`` on Dask and return the results table.
-
-    Parameters
-    ----------
-    sweep : Sweep
-        From :func:`load_sweep`.
-    out_dir : path
-        Gets ``results.csv`` (one row per run, appended as each run finishes),
-        ``sweep.json`` (the axes, units and points), ``runs/<run_id>.csv`` with
-        ``timeseries = true``, and, from :func:`report`, the plots.
-    scheduler : str, optional
-        Address of a running Dask scheduler; default: a LocalCluster on this machine.
-    workers : int, optional
-        Worker processes of the LocalCluster (default: number of CPUs).
-    resume : bool
-        Keep the runs already in ``results.csv`` (status ok or incomplete) and run the
-        rest; without it an existing ``results.csv`` is refused.
-    fmu_dir : path, optional
-        Built FMUs (default ``build/fmus``, built here, once, before any task starts).
-        With ``scheduler`` the workers must see this path.
-    client : dask.distributed.Client, optional
-        Use this client instead of making one (``scheduler`` and ``workers`` ignored).
-    on_row : callable, optional
-        Called with each row as it is written.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per point of the sweep, in point order.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / RESULTS_FILE
-    columns = sweep.columns
-    if path.exists() and not resume:
-        raise SweepError(f"{path} exists: pass --resume to continue that sweep, or choose another --out")
-    ids = {p.run_id for p in sweep.points}
-    previous = [r for r in read_rows(path, columns) if r["run_id"] in ids] if resume else []
-    latest = {r["run_id"]: r for r in previous}
-    done = {rid for rid, r in latest.items() if r["status"] in DONE_STATUSES}
-    pending = [p for p in sweep.points if p.run_id not in done]
-    _write_description(sweep, out)
-    fmu_path = None
-    if sweep.backend == "fmi" and pending:
-        fmu_path = Path(fmu_dir) if fmu_dir is not None else DEFAULT_FMU_DIR
-        fmu_path = ensure_fmus(fmu_path.resolve())
-    with contextlib.ExitStack() as stack:
-        # connect first: a scheduler that cannot be reached leaves results.csv untouched
-        dc = None
-        if pending:
-            dc = client if client is not None else stack.enter_context(dask_client(scheduler, workers))
-        writer = _Writer(path, columns, list(latest.values()))
-        stack.callback(writer.close)
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=len(sweep.points), initial=len(done), unit="run",
-                       desc=f"sweep {sweep.name}", dynamic_ncols=True)
-            stack.callback(bar.close)
-        if pending:
-            _submit_and_collect(dc, sweep, pending, fmu_path, out, writer, bar, on_row)
-    return finalize(sweep, out)
-
-
-def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu_path: Path | None,
-                        out: Path, writer: _Writer, bar: Any,
-                        on_row: Callable[[Mapping[str, Any]], None] | None) -> None:
-    from dask.distributed import as_completed
-
-    tag = uuid.uuid4().hex[:8]
-    refs: dict[str, Any] = {}
-    futures = {}
-    for p in pending:
-        if p.trajectory_key not in refs:
-            refs[p.trajectory_key] = client.submit(
-                make_reference, p.image, p.reference, p.trajectory,
-                key=f"reference-{p.trajectory_key}-{tag}", pure=False)
-        fut = client.submit(run_point, p, refs[p.trajectory_key], sweep.backend, sweep.order,
-                            sweep.step_size, str(fmu_path) if fmu_path else None, sweep.timeseries,
-                            key=f"run-{p.run_id}-{tag}", pure=False)
-        futures[fut] = p
-    refs.clear()
-    failed = 0
-    for fut in as_completed(list(futures)):
-        p = futures.pop(fut)
-        if fut.status == "finished":
-            row, df = fut.result()
-        else:
-            exc = fut.exception()
-            row, df = _finish({**_row_start(p), "worker": ""}, "error",
-                              f"{type(exc).__name__}: {exc}"), None
-        if df is not None:
-            _write_timeseries(df, out / "runs" / f"{p.run_id}.csv")
-        writer.write(row)
-        fut.release()
-        if on_row is not None:
-            on_row(row)
-        if row["status"] != "ok":
-            failed += 1
-        if bar is not None:
-            bar.update(1)
-            if failed:
-                bar.set_postfix(failed=failed)
-
-
-def _write_timeseries(df: pd.DataFrame, path: Path) -> None:
-    from orchestration.results import Results
-
-    Results(df).to_csv(path)
-
-
-def _write_description(sweep: Sweep, out: Path) -> None:
-    desc = {
-        "name": sweep.name, "description": sweep.description,
-        "source": str(sweep.source) if sweep.source else None,
-        "backend": sweep.backend, "order": sweep.order, "feedback": sweep.feedback,
-        "combine": sweep.combine, "samples": sweep.samples, "seed": sweep.seed,
-        "step_size_s": sweep.step_size,
-        "controllers": list(sweep.controllers),
-        "bases": [{"name": b.name, "image": str(b.image) if b.image else None,
-                   "reference": str(b.reference) if b.reference else None,
-                   "trajectory": dict(b.trajectory), "sha1": b.digest} for b in sweep.bases],
-        "axes": [{"name": a.name, "targets": list(a.targets), "unit": a.unit,
-                  "values": list(a.values), "factors": a.factors,
-                  "random": list(a.random) if a.random else None} for a in sweep.axes],
-        "fixed_parameters": dict(sweep.parameters),
-        "columns_units": {"feed_mm_s": "mm/s", "size_mm": "mm", **dict.fromkeys(METRICS, "um"),
-                          "simulated_time_s": "s", "wall_time_s": "s",
-                          **{a.name: a.unit for a in sweep.axes}},
-        "points": [{"run_id": p.run_id, "index": p.index, "base": p.base,
-                    "controller": p.controller, "axes": dict(p.axes),
-                    "trajectory": dict(p.trajectory)} for p in sweep.points],
-    }
-    (out / "sweep.json").write_text(json.dumps(desc, indent=1, default=repr) + "\n", encoding="utf-8")
-
-
-def finalize(sweep: Sweep, out: str | Path) -> pd.DataFrame:
-    """Rewrite ``results.csv`` with the latest row of each point, in point order; return it."""
-    path = Path(out) / RESULTS_FILE
-    latest = {r["run_id"]: r for r in read_rows(path, sweep.columns)}
-    order = {p.run_id: p.index for p in sweep.points}
-    rows = sorted((r for rid, r in latest.items() if rid in order), key=lambda r: order[r["run_id"]])
-    _rewrite(path, sweep.columns, rows)
-    return read_results(path)
-
-
-def _rewrite(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
-    """Replace ``path`` by the header and ``rows`` in one atomic rename."""
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, list(columns), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, path)
-
-
-def read_results(path: str | Path) -> pd.DataFrame:
-    """``results.csv`` as a DataFrame (floats read back exactly)."""
-    df = pd.read_csv(path, **_ROUND_TRIP, keep_default_na=False,
-                     na_values={c: [""] for c in (*METRICS, "feed_mm_s", "size_mm", "steps",
-                                                  "simulated_time_s", "wall_time_s")})
-    for col in ("error", "warning", "worker"):
-        if col in df:
-            df[col] = df[col].astype(str)
-    return df
-
-
-# --------------------------------------------------------------------------- reporting
-
-
-def display_scale(axis: Axis) -> tuple[float, str]:
-    """Factor and unit to show an axis with: mm/s for speeds, mm for lengths, else SI."""
-    if axis.factors:
-        return 1.0, "x nominal"
-    return {"m/s": (1e3, "mm/s"), "m": (1e3, "mm")}.get(axis.unit, (1.0, axis.unit))
-
-
-def summary_table(sweep: Sweep, df: pd.DataFrame,
-                  metrics: Sequence[str] = ("mean_abs_e_n_um", "mean_abs_e_t_um",
-                                            "mean_abs_e_contour_um", "max_abs_e_contour_um"),
-                  ) -> pd.DataFrame:
-    """The results with display units: swept values in mm/s and mm where they are speeds
-    and lengths, metrics in um, status; column names carry the units."""
-    cols: dict[str, Any] = {"base": df["base"], "controller": df["controller"]}
-    for a in sweep.axes:
-        scale, unit = display_scale(a)
-        cols[f"{a.name} [{unit}]"] = pd.to_numeric(df[a.name], errors="coerce") * scale \
-            if a.unit != "1" or a.factors else df[a.name]
-    for m in metrics:
-        cols[m.removesuffix("_um") + " [um]"] = df[m]
-    cols["wall [s]"] = df["wall_time_s"]
-    cols["status"] = df["status"]
-    return pd.DataFrame(cols)
-
-
-def markdown_table(table: pd.DataFrame, floatfmt: str = ".3g") -> str:
-    """A GitHub-flavoured markdown table of ``table`` (no extra dependency)."""
-    def fmt(v: Any) -> str:
-        if isinstance(v, float | np.floating):
-            return "" if math.isnan(v) else format(float(v), floatfmt)
-        return str(v)
-
-    lines = ["| " + " | ".join(map(str, table.columns)) + " |",
-             "|" + "|".join("---" for _ in table.columns) + "|"]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in table.itertuples(index=False)]
-    return "\n".join(lines)
-
-
-def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
-               metrics: Sequence[str] = METRICS, dpi: int = 90) -> list[Path]:
-    """One figure per swept axis: each metric against it, one line per controller.
-
-    Line style tells the base case.  Other axes: a factor axis listing 1.0 is held at
-    nominal; any other axis is averaged over, with the min-max band shaded.  Only runs of
-    status ``ok`` are drawn.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out = Path(out_dir)
-    ok = df[df["status"] == "ok"]
-    paths = []
-    styles = ["-", "--", ":", "-."]
-    colors = {c: f"C{i}" for i, c in enumerate(CONTROLLERS)}
-    for axis in sweep.axes:
-        sub = ok[pd.notna(pd.to_numeric(ok[axis.name], errors="coerce"))] \
-            if sweep.combine == "one-at-a-time" else ok
-        held = []
-        for other in sweep.axes:
-            if other is axis or sweep.combine == "one-at-a-time":
-                continue
-            if other.factors and 1.0 in other.values:
-                sub = sub[np.isclose(pd.to_numeric(sub[other.name]), 1.0)]
-                held.append(f"{other.name} at nominal")
-            else:
-                held.append(f"mean over {other.name} (band: min-max)")
-        if sub.empty:
-            continue
-        scale, _ = display_scale(axis)
-        nrow = math.ceil(len(metrics) / 3)
-        fig, axs = plt.subplots(nrow, 3, figsize=(12, 3.2 * nrow), layout="constrained", squeeze=False)
-        for k, metric in enumerate(metrics):
-            ax = axs[k // 3][k % 3]
-            for b_i, base in enumerate(sweep.bases):
-                for controller in sweep.controllers:
-                    d = sub[(sub["base"] == base.name) & (sub["controller"] == controller)]
-                    if d.empty:
-                        continue
-                    x = pd.to_numeric(d[axis.name]) * scale
-                    g = d.assign(_x=x).groupby("_x")[metric]
-                    mean = g.mean()
-                    ax.plot(mean.index, mean.values, styles[b_i % len(styles)], marker="o", ms=3,
-                            color=colors.get(controller), label=f"{base.name}, {controller}")
-                    if g.size().max() > 1:
-                        ax.fill_between(mean.index, g.min().values, g.max().values,
-                                        color=colors.get(controller), alpha=0.15, lw=0)
-            sig = metric.removesuffix("_um")
-            ax.set_title(sig, fontsize=9)
-            ax.set_xlabel(axis.label)
-            ax.set_ylabel(f"{sig} [um]")
-            ax.grid(True, alpha=0.3)
-        axs[0][0].legend(fontsize=7)
-        fig.suptitle(f"{sweep.name}: metrics against {axis.label}"
-                     + (f" ({'; '.join(held)})" if held else ""), fontsize=10)
-        path = out / f"plot_{_safe(axis.name)}.png"
-        fig.savefig(path, dpi=dpi)
-        plt.close(fig)
-        paths.append(path)
-    return paths
-
-
-def _safe(name: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
-
-
-def report(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path) -> tuple[pd.DataFrame, list[Path]]:
-    """Write ``table.md`` (the summary in display units) and the plots; return both."""
-    out = Path(out_dir)
-    table = summary_table(sweep, df)
-    (out / "table.md").write_text(f"# Sweep {sweep.name}\n\n{sweep.description}\n\n"
-                                  + markdown_table(table) + "\n", encoding="utf-8")
-    return table, plot_sweep(sweep, df, out)

@@ -1,0 +1,297 @@
+"""The client side of a sweep: the cluster, submission, ``results.csv`` and resume.
+
+:func:`run_sweep` submits the points of a :class:`~orchestration.sweep.spec.Sweep` to a
+Dask cluster, appends one row per run to ``results.csv`` as each finishes, and
+:func:`finalize` leaves the file in point order; :func:`read_results` reads it back.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import logging
+import math
+import os
+import uuid
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus
+from orchestration.sweep.spec import METRICS, Point, Sweep, SweepError
+from orchestration.sweep.worker import _finish, _row_start, make_reference, run_point
+
+STATUSES = ("ok", "incomplete", "error")
+#: Statuses ``resume`` treats as done: the simulation itself decided them.
+DONE_STATUSES = ("ok", "incomplete")
+RESULTS_FILE = "results.csv"
+# pandas 3 reads floats back exactly by default and deprecates the option
+_ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
+    """A ``dask.distributed.Client``: to ``scheduler``, or to a new LocalCluster.
+
+    The LocalCluster has ``workers`` worker processes (default: the number of CPUs), one
+    thread each (a run is pure Python and holds the GIL), no dashboard; it is closed on
+    exit.
+    """
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise SweepError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from exc
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    try:
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def read_rows(path: Path, columns: Sequence[str]) -> list[dict[str, str]]:
+    """The complete rows of a ``results.csv`` (a line cut short by a kill is dropped).
+
+    Raises
+    ------
+    SweepError
+        If the file was written by a sweep with other columns.
+    """
+    if not path.is_file():
+        return []
+    with path.open(newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = next(reader, None)
+        if header is None:
+            return []
+        if header != list(columns):
+            raise SweepError(f"{path} was written by a different sweep (its columns differ); "
+                             "resume it with the same sweep file, or choose another --out")
+        return [dict(zip(header, r, strict=True)) for r in reader
+                if len(r) == len(header) and r[-1] and r[0]]
+
+
+class _Writer:
+    """Appends rows to ``results.csv``, flushed and synced after each one."""
+
+    def __init__(self, path: Path, columns: Sequence[str], keep: Sequence[Mapping[str, Any]]):
+        self.path = path
+        self.columns = list(columns)
+        _rewrite(path, self.columns, keep)
+        self.fh = path.open("a", newline="", encoding="utf-8")
+        self.writer = csv.DictWriter(self.fh, self.columns, extrasaction="ignore", lineterminator="\n")
+
+    def write(self, row: Mapping[str, Any]) -> None:
+        self.writer.writerow({k: _cell(row.get(k)) for k in self.columns})
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+def _cell(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    if isinstance(value, np.generic):
+        return _cell(value.item())
+    return value
+
+
+def run_sweep(
+    sweep: Sweep,
+    out_dir: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    fmu_dir: str | Path | None = None,
+    progress: bool = True,
+    client: Any = None,
+    on_row: Callable[[Mapping[str, Any]], None] | None = None,
+) -> pd.DataFrame:
+    """Run every point of ``sweep`` on Dask and return the results table.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        From :func:`load_sweep`.
+    out_dir : path
+        Gets ``results.csv`` (one row per run, appended as each run finishes),
+        ``sweep.json`` (the axes, units and points), ``runs/<run_id>.csv`` with
+        ``timeseries = true``, and, from :func:`report`, the plots.
+    scheduler : str, optional
+        Address of a running Dask scheduler; default: a LocalCluster on this machine.
+    workers : int, optional
+        Worker processes of the LocalCluster (default: number of CPUs).
+    resume : bool
+        Keep the runs already in ``results.csv`` (status ok or incomplete) and run the
+        rest; without it an existing ``results.csv`` is refused.
+    fmu_dir : path, optional
+        Built FMUs (default ``build/fmus``, built here, once, before any task starts).
+        With ``scheduler`` the workers must see this path.
+    client : dask.distributed.Client, optional
+        Use this client instead of making one (``scheduler`` and ``workers`` ignored).
+    on_row : callable, optional
+        Called with each row as it is written.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per point of the sweep, in point order.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / RESULTS_FILE
+    columns = sweep.columns
+    if path.exists() and not resume:
+        raise SweepError(f"{path} exists: pass --resume to continue that sweep, or choose another --out")
+    ids = {p.run_id for p in sweep.points}
+    previous = [r for r in read_rows(path, columns) if r["run_id"] in ids] if resume else []
+    latest = {r["run_id"]: r for r in previous}
+    done = {rid for rid, r in latest.items() if r["status"] in DONE_STATUSES}
+    pending = [p for p in sweep.points if p.run_id not in done]
+    _write_description(sweep, out)
+    fmu_path = None
+    if sweep.backend == "fmi" and pending:
+        fmu_path = Path(fmu_dir) if fmu_dir is not None else DEFAULT_FMU_DIR
+        fmu_path = ensure_fmus(fmu_path.resolve())
+    with contextlib.ExitStack() as stack:
+        # connect first: a scheduler that cannot be reached leaves results.csv untouched
+        dc = None
+        if pending:
+            dc = client if client is not None else stack.enter_context(dask_client(scheduler, workers))
+        writer = _Writer(path, columns, list(latest.values()))
+        stack.callback(writer.close)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(sweep.points), initial=len(done), unit="run",
+                       desc=f"sweep {sweep.name}", dynamic_ncols=True)
+            stack.callback(bar.close)
+        if pending:
+            _submit_and_collect(dc, sweep, pending, fmu_path, out, writer, bar, on_row)
+    return finalize(sweep, out)
+
+
+def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu_path: Path | None,
+                        out: Path, writer: _Writer, bar: Any,
+                        on_row: Callable[[Mapping[str, Any]], None] | None) -> None:
+    from dask.distributed import as_completed
+
+    tag = uuid.uuid4().hex[:8]
+    refs: dict[str, Any] = {}
+    futures = {}
+    for p in pending:
+        if p.trajectory_key not in refs:
+            refs[p.trajectory_key] = client.submit(
+                make_reference, p.image, p.reference, p.trajectory,
+                key=f"reference-{p.trajectory_key}-{tag}", pure=False)
+        fut = client.submit(run_point, p, refs[p.trajectory_key], sweep.backend, sweep.order,
+                            sweep.step_size, str(fmu_path) if fmu_path else None, sweep.timeseries,
+                            key=f"run-{p.run_id}-{tag}", pure=False)
+        futures[fut] = p
+    refs.clear()
+    failed = 0
+    for fut in as_completed(list(futures)):
+        p = futures.pop(fut)
+        if fut.status == "finished":
+            row, df = fut.result()
+        else:
+            exc = fut.exception()
+            row, df = _finish({**_row_start(p), "worker": ""}, "error",
+                              f"{type(exc).__name__}: {exc}"), None
+        if df is not None:
+            _write_timeseries(df, out / "runs" / f"{p.run_id}.csv")
+        writer.write(row)
+        fut.release()
+        if on_row is not None:
+            on_row(row)
+        if row["status"] != "ok":
+            failed += 1
+        if bar is not None:
+            bar.update(1)
+            if failed:
+                bar.set_postfix(failed=failed)
+
+
+def _write_timeseries(df: pd.DataFrame, path: Path) -> None:
+    from orchestration.results import Results
+
+    Results(df).to_csv(path)
+
+
+def _write_description(sweep: Sweep, out: Path) -> None:
+    desc = {
+        "name": sweep.name, "description": sweep.description,
+        "source": str(sweep.source) if sweep.source else None,
+        "backend": sweep.backend, "order": sweep.order, "feedback": sweep.feedback,
+        "combine": sweep.combine, "samples": sweep.samples, "seed": sweep.seed,
+        "step_size_s": sweep.step_size,
+        "controllers": list(sweep.controllers),
+        "bases": [{"name": b.name, "image": str(b.image) if b.image else None,
+                   "reference": str(b.reference) if b.reference else None,
+                   "trajectory": dict(b.trajectory), "sha1": b.digest} for b in sweep.bases],
+        "axes": [{"name": a.name, "targets": list(a.targets), "unit": a.unit,
+                  "values": list(a.values), "factors": a.factors,
+                  "random": list(a.random) if a.random else None} for a in sweep.axes],
+        "fixed_parameters": dict(sweep.parameters),
+        "columns_units": {"feed_mm_s": "mm/s", "size_mm": "mm", **dict.fromkeys(METRICS, "um"),
+                          "simulated_time_s": "s", "wall_time_s": "s",
+                          **{a.name: a.unit for a in sweep.axes}},
+        "points": [{"run_id": p.run_id, "index": p.index, "base": p.base,
+                    "controller": p.controller, "axes": dict(p.axes),
+                    "trajectory": dict(p.trajectory)} for p in sweep.points],
+    }
+    (out / "sweep.json").write_text(json.dumps(desc, indent=1, default=repr) + "\n", encoding="utf-8")
+
+
+def finalize(sweep: Sweep, out: str | Path) -> pd.DataFrame:
+    """Rewrite ``results.csv`` with the latest row of each point, in point order; return it."""
+    path = Path(out) / RESULTS_FILE
+    latest = {r["run_id"]: r for r in read_rows(path, sweep.columns)}
+    order = {p.run_id: p.index for p in sweep.points}
+    rows = sorted((r for rid, r in latest.items() if rid in order), key=lambda r: order[r["run_id"]])
+    _rewrite(path, sweep.columns, rows)
+    return read_results(path)
+
+
+def _rewrite(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
+    """Replace ``path`` by the header and ``rows`` in one atomic rename."""
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, list(columns), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, path)
+
+
+def read_results(path: str | Path) -> pd.DataFrame:
+    """``results.csv`` as a DataFrame (floats read back exactly)."""
+    df = pd.read_csv(path, **_ROUND_TRIP, keep_default_na=False,
+                     na_values={c: [""] for c in (*METRICS, "feed_mm_s", "size_mm", "steps",
+                                                  "simulated_time_s", "wall_time_s")})
+    for col in ("error", "warning", "worker"):
+        if col in df:
+            df[col] = df[col].astype(str)
+    return df

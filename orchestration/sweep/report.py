@@ -1,0 +1,123 @@
+"""Reporting on a finished sweep: the summary table in display units and the plots."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from orchestration.experiments import CONTROLLERS
+from orchestration.sweep.spec import METRICS, Sweep, display_scale
+
+
+def summary_table(sweep: Sweep, df: pd.DataFrame,
+                  metrics: Sequence[str] = ("mean_abs_e_n_um", "mean_abs_e_t_um",
+                                            "mean_abs_e_contour_um", "max_abs_e_contour_um"),
+                  ) -> pd.DataFrame:
+    """The results with display units: swept values in mm/s and mm where they are speeds
+    and lengths, metrics in um, status; column names carry the units."""
+    cols: dict[str, Any] = {"base": df["base"], "controller": df["controller"]}
+    for a in sweep.axes:
+        scale, unit = display_scale(a)
+        cols[f"{a.name} [{unit}]"] = pd.to_numeric(df[a.name], errors="coerce") * scale \
+            if a.unit != "1" or a.factors else df[a.name]
+    for m in metrics:
+        cols[m.removesuffix("_um") + " [um]"] = df[m]
+    cols["wall [s]"] = df["wall_time_s"]
+    cols["status"] = df["status"]
+    return pd.DataFrame(cols)
+
+
+def markdown_table(table: pd.DataFrame, floatfmt: str = ".3g") -> str:
+    """A GitHub-flavoured markdown table of ``table`` (no extra dependency)."""
+    def fmt(v: Any) -> str:
+        if isinstance(v, float | np.floating):
+            return "" if math.isnan(v) else format(float(v), floatfmt)
+        return str(v)
+
+    lines = ["| " + " | ".join(map(str, table.columns)) + " |",
+             "|" + "|".join("---" for _ in table.columns) + "|"]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in table.itertuples(index=False)]
+    return "\n".join(lines)
+
+
+def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
+               metrics: Sequence[str] = METRICS, dpi: int = 90) -> list[Path]:
+    """One figure per swept axis: each metric against it, one line per controller.
+
+    Line style tells the base case.  Other axes: a factor axis listing 1.0 is held at
+    nominal; any other axis is averaged over, with the min-max band shaded.  Only runs of
+    status ``ok`` are drawn.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    ok = df[df["status"] == "ok"]
+    paths = []
+    styles = ["-", "--", ":", "-."]
+    colors = {c: f"C{i}" for i, c in enumerate(CONTROLLERS)}
+    for axis in sweep.axes:
+        sub = ok[pd.notna(pd.to_numeric(ok[axis.name], errors="coerce"))] \
+            if sweep.combine == "one-at-a-time" else ok
+        held = []
+        for other in sweep.axes:
+            if other is axis or sweep.combine == "one-at-a-time":
+                continue
+            if other.factors and 1.0 in other.values:
+                sub = sub[np.isclose(pd.to_numeric(sub[other.name]), 1.0)]
+                held.append(f"{other.name} at nominal")
+            else:
+                held.append(f"mean over {other.name} (band: min-max)")
+        if sub.empty:
+            continue
+        scale, _ = display_scale(axis)
+        nrow = math.ceil(len(metrics) / 3)
+        fig, axs = plt.subplots(nrow, 3, figsize=(12, 3.2 * nrow), layout="constrained", squeeze=False)
+        for k, metric in enumerate(metrics):
+            ax = axs[k // 3][k % 3]
+            for b_i, base in enumerate(sweep.bases):
+                for controller in sweep.controllers:
+                    d = sub[(sub["base"] == base.name) & (sub["controller"] == controller)]
+                    if d.empty:
+                        continue
+                    x = pd.to_numeric(d[axis.name]) * scale
+                    g = d.assign(_x=x).groupby("_x")[metric]
+                    mean = g.mean()
+                    ax.plot(mean.index, mean.values, styles[b_i % len(styles)], marker="o", ms=3,
+                            color=colors.get(controller), label=f"{base.name}, {controller}")
+                    if g.size().max() > 1:
+                        ax.fill_between(mean.index, g.min().values, g.max().values,
+                                        color=colors.get(controller), alpha=0.15, lw=0)
+            sig = metric.removesuffix("_um")
+            ax.set_title(sig, fontsize=9)
+            ax.set_xlabel(axis.label)
+            ax.set_ylabel(f"{sig} [um]")
+            ax.grid(True, alpha=0.3)
+        axs[0][0].legend(fontsize=7)
+        fig.suptitle(f"{sweep.name}: metrics against {axis.label}"
+                     + (f" ({'; '.join(held)})" if held else ""), fontsize=10)
+        path = out / f"plot_{_safe(axis.name)}.png"
+        fig.savefig(path, dpi=dpi)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
+
+
+def report(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path) -> tuple[pd.DataFrame, list[Path]]:
+    """Write ``table.md`` (the summary in display units) and the plots; return both."""
+    out = Path(out_dir)
+    table = summary_table(sweep, df)
+    (out / "table.md").write_text(f"# Sweep {sweep.name}\n\n{sweep.description}\n\n"
+                                  + markdown_table(table) + "\n", encoding="utf-8")
+    return table, plot_sweep(sweep, df, out)

@@ -1,0 +1,96 @@
+"""What runs on a Dask worker: the reference table of a trajectory, and one run.
+
+Dask pickles these functions by module path, so they stay importable as
+``orchestration.sweep.worker.<name>``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import pandas as pd
+
+from components.parameters import ParameterError
+from orchestration.run import RunError, run
+from orchestration.slaves import SlaveError
+from orchestration.sweep.spec import Point, _is_number
+from orchestration.system import SystemDescriptionError
+from trajectory.errors import TrajectoryError, TrajectoryWarning
+from trajectory.pipeline import generate_reference
+from trajectory.table import ReferenceTable
+
+
+@dataclass(frozen=True)
+class ReferenceOutcome:
+    """A generated (or read) reference table, the trajectory warnings, or the error."""
+
+    table: ReferenceTable | None
+    warnings: tuple[str, ...] = ()
+    error: str | None = None
+
+
+def make_reference(image: str | None, reference: str | None,
+                   trajectory: Mapping[str, Any]) -> ReferenceOutcome:
+    """Generate the reference table of a point (runs on a worker, once per trajectory)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TrajectoryWarning)
+        try:
+            if image is not None:
+                table = generate_reference(image, **trajectory)
+            else:
+                table = ReferenceTable.read_csv(reference)
+        except (TrajectoryError, OSError, ValueError) as exc:
+            return ReferenceOutcome(None, (), f"trajectory: {type(exc).__name__}: {exc}")
+    messages = tuple(dict.fromkeys(str(w.message) for w in caught
+                                   if issubclass(w.category, TrajectoryWarning)))
+    return ReferenceOutcome(table, messages)
+
+
+def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: str,
+              step_size: float, fmu_dir: str | None, timeseries: bool
+              ) -> tuple[dict[str, Any], pd.DataFrame | None]:
+    """One run of a sweep (runs on a worker): the results row and, if asked, the time series.
+
+    A run that cannot start or fails is returned as a row with its status and error.
+    """
+    row = _row_start(point)
+    row["warning"] = " | ".join(reference.warnings)
+    row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
+    if reference.table is None:
+        return _finish(row, "error", reference.error), None
+    table = reference.table
+    params = table.metadata.get("parameters", {})
+    for key, column in (("feed", "feed_mm_s"), ("size", "size_mm")):
+        value = params.get(key)
+        row[column] = float(value) * 1e3 if _is_number(value) else float("nan")
+    start = time.perf_counter()
+    try:
+        res = run(table, contour=point.controller != "acceleration", backend=backend, order=order,
+                  parameters=point.parameters, step_size=step_size, fmu_dir=fmu_dir,
+                  label=point.controller)
+    except (RunError, SystemDescriptionError, ParameterError, SlaveError, OSError) as exc:
+        row["wall_time_s"] = time.perf_counter() - start
+        return _finish(row, "error", f"{type(exc).__name__}: {exc}"), None
+    row["wall_time_s"] = time.perf_counter() - start
+    row.update(res.metrics)
+    row["steps"] = len(res.df)
+    row["simulated_time_s"] = res.attrs.get("simulated_time_s")
+    status = "ok" if res.complete else "incomplete"
+    return _finish(row, status, res.error), (res.df if timeseries else None)
+
+
+def _row_start(point: Point) -> dict[str, Any]:
+    return {"run_id": point.run_id, "index": point.index, "base": point.base,
+            "controller": point.controller, **dict(point.axes)}
+
+
+def _finish(row: dict[str, Any], status: str, error: str | None) -> dict[str, Any]:
+    row["status"] = status
+    row["error"] = error or ""
+    row["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%S")
+    return row
