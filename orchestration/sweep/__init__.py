@@ -58,7 +58,7 @@ from orchestration.sweep.execution import (
     read_rows,
     run_sweep,
 )
-from orchestration.sweep.report import report
+from orchestration.sweep.reporting import report
 from orchestration.sweep.spec import METRICS, SweepError, load_sweep, parse_sweep
 from orchestration.sweep.worker import make_reference
 

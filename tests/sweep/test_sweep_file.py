@@ -5,10 +5,10 @@ from __future__ import annotations
 import pytest
 from click.testing import CliRunner
 
-from orchestration import sweep as sweep_mod
 from orchestration.cli import main
 from orchestration.experiments import calibrated_parameters
 from orchestration.sweep import SweepError, load_sweep, parse_sweep
+from orchestration.sweep import execution as sweep_execution
 
 BASE = {"sweep": {"name": "t", "backend": "direct"}, "base": [{"experiment": "circle"}]}
 
@@ -141,7 +141,7 @@ def test_bad_file_is_refused(data, match):
 
 def test_cli_refuses_a_bad_file_before_any_run(write_sweep, tmp_path, monkeypatch):
     started = []
-    monkeypatch.setattr(sweep_mod, "dask_client", lambda *a, **k: started.append(a))
+    monkeypatch.setattr(sweep_execution, "dask_client", lambda *a, **k: started.append(a))
     path = write_sweep('[sweep]\nname = "bad"\n[[base]]\nexperiment = "circle"\n'
                        '[vary]\n"Plant.M.x" = [0.3, 0.4]\n"Contour.gain" = [1.0]\n')
     out = tmp_path / "out"
