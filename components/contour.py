@@ -46,9 +46,13 @@ def jacobian(v_ref_x: float, v_ref_y: float) -> tuple[float, float, float, float
         raise ValueError(
             f"Eq. 15 is undefined for a zero reference velocity ({v_ref_x!r}, {v_ref_y!r})"
         )
-    nx = v_ref_y / speed
-    ny = -v_ref_x / speed
+    nx, ny = _unit_normal(v_ref_x, v_ref_y, speed)
     return nx, ny, -ny, nx
+
+
+def _unit_normal(v_ref_x: float, v_ref_y: float, speed: float) -> tuple[float, float]:
+    """First row of Eq. 15 (the second is its rotation): the unit normal right of travel."""
+    return v_ref_y / speed, -v_ref_x / speed
 
 
 @dataclass(frozen=True)
@@ -120,7 +124,7 @@ class SlidingModeContour:
         vx, vy = v_ref
         speed = math.hypot(vx, vy)
         if speed >= p.v_min:
-            self.frame = (vy / speed, -vx / speed)  # Eq. 15, first row
+            self.frame = _unit_normal(vx, vy, speed)  # Eq. 15
         elif speed != speed:
             raise SignalError("input 'v_ref' is NaN")
         if self.frame is None:

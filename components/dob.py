@@ -191,9 +191,5 @@ class AccelerationDOB:
 
     def step_values(self, u: list[float], h: float) -> list[float]:
         """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
-        if h != self._h:
-            self._coefficients(h)
-        d, L = self._decay, self._L
-        self.x.step(u[0], u[2], u[4], u[6], u[8], u[10], d, L)
-        self.y.step(u[1], u[3], u[5], u[7], u[9], u[11], d, L)
+        self.step(u[0:2], u[2:4], u[4:6], u[6:8], u[8:10], u[10:12], h)
         return self.output_values()

@@ -43,23 +43,26 @@ def validate(obj: Any, prefix: str = "") -> None:
         Naming the parameter (with its flat name) and what was expected.
     """
     for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        name = f"{prefix}{f.name}"
-        meta = f.metadata
-        if "choices" in meta:
-            if value not in meta["choices"]:
-                raise ParameterError(
-                    f"parameter {name!r} must be one of {list(meta['choices'])}, got {value!r}"
-                )
-            continue
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            continue
-        if not math.isfinite(value):
-            raise ParameterError(f"parameter {name!r} must be a finite number, got {value!r}")
-        if meta.get("positive") and not value > 0:
-            raise ParameterError(f"parameter {name!r} must be > 0, got {value!r}")
-        if meta.get("nonnegative") and not value >= 0:
-            raise ParameterError(f"parameter {name!r} must be >= 0, got {value!r}")
+        check_value(f, getattr(obj, f.name), f"{prefix}{f.name}")
+
+
+def check_value(f: dataclasses.Field, value: Any, name: str) -> None:
+    """Check one value of field ``f`` against its metadata; errors call it ``name``."""
+    meta = f.metadata
+    if "choices" in meta:
+        if value not in meta["choices"]:
+            raise ParameterError(
+                f"parameter {name!r} must be one of {list(meta['choices'])}, got {value!r}"
+            )
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return
+    if not math.isfinite(value):
+        raise ParameterError(f"parameter {name!r} must be a finite number, got {value!r}")
+    if meta.get("positive") and not value > 0:
+        raise ParameterError(f"parameter {name!r} must be > 0, got {value!r}")
+    if meta.get("nonnegative") and not value >= 0:
+        raise ParameterError(f"parameter {name!r} must be >= 0, got {value!r}")
 
 
 def check_step(h: float) -> float:
@@ -140,13 +143,11 @@ def with_values(params: Any, values: Mapping[str, Any]) -> Any:
         else:
             top[name] = value
     for axis, changes in nested.items():
-        try:
-            top[axis] = dataclasses.replace(getattr(params, axis), **changes)
-        except ParameterError as exc:  # the axis dataclass names 'M'; the user wrote 'M.x'
-            bad = next((f for f in changes if f"'{f}'" in str(exc)), None)
-            if bad is None:
-                raise
-            raise ParameterError(str(exc).replace(f"'{bad}'", f"'{bad}.{axis}'", 1)) from exc
+        axis_params = getattr(params, axis)
+        fields = {f.name: f for f in dataclasses.fields(axis_params)}
+        for field, value in changes.items():  # checked here, so errors say 'M.x', not 'M'
+            check_value(fields[field], value, f"{field}.{axis}")
+        top[axis] = dataclasses.replace(axis_params, **changes)
     return dataclasses.replace(params, **top)
 
 

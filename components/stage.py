@@ -282,6 +282,5 @@ class XYStage:
 
     def step_values(self, u: list[float], h: float) -> list[float]:
         """Port view: inputs ``[i.x, i.y]``, outputs at the end of the step."""
-        self.x.step(u[0], h)
-        self.y.step(u[1], h)
+        self.step(u[0], u[1], h)
         return self.output_values()
