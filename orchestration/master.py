@@ -182,6 +182,13 @@ def simulate(
             sig[a:b] = s.get_outputs()
         rec[0] = sig
         # 3. do_step
+        def collect(s: Slave, a: int, b: int, t: float) -> None:
+            y = s.get_outputs()
+            total = sum(y)  # NaN propagates: one test instead of one per output
+            if total != total:
+                raise SlaveError(_nan_message(s, y, t))
+            sig[a:b] = y
+
         jacobi = mode == "jacobi"
         for k in range(n):
             t = start_time + k * h
@@ -192,20 +199,12 @@ def simulate(
                     s.set_inputs(u)
                     s.do_step(t, h)
                 for s, _, a, b in plan:
-                    y = s.get_outputs()
-                    total = sum(y)  # NaN propagates: one test instead of one per output
-                    if total != total:
-                        raise SlaveError(_nan_message(s, y, t))
-                    sig[a:b] = y
+                    collect(s, a, b, t)
             else:
                 for s, getter, a, b in plan:
                     s.set_inputs(getter(sig))
                     s.do_step(t, h)
-                    y = s.get_outputs()
-                    total = sum(y)
-                    if total != total:
-                        raise SlaveError(_nan_message(s, y, t))
-                    sig[a:b] = y
+                    collect(s, a, b, t)
             rec[k + 1] = sig
             k_done = k + 1
             if progress is not None and k_done % 1000 == 0:

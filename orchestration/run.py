@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from components.reference import ReferencePlayer
 from orchestration.master import MasterError, RawResult, direct_factory, simulate
 from orchestration.metrics import contour_error
 from orchestration.results import Results
@@ -30,8 +31,9 @@ BACKENDS = ("fmi", "direct")
 #: Where the references come from: fed by the master from the table, or played by a
 #: TrajectoryReference component (the FMU carrying the table, or its component directly).
 REFERENCE_SOURCES = ("master", "player")
-REFERENCE_UNITS = {"t": "s", "q_ref.x": "m", "q_ref.y": "m", "v_ref.x": "m/s",
-                   "v_ref.y": "m/s", "a_ref.x": "m/s2", "a_ref.y": "m/s2", "e_contour": "m"}
+#: Units of the columns that are not a block output: time, the references (as the
+#: reference player declares them) and the true contour error.
+REFERENCE_UNITS = {"t": "s", **{p.name: p.unit for p in ReferencePlayer.OUTPUTS}, "e_contour": "m"}
 #: Default FMU directory (``contouring fmus build`` writes there).
 DEFAULT_FMU_DIR = Path("build") / "fmus"
 
@@ -48,18 +50,15 @@ def load_reference(reference: ReferenceTable | str | Path) -> ReferenceTable:
 
 
 def check_reference(table: ReferenceTable, step_size: float) -> None:
-    """Refuse a table whose sample time differs from the master's step, or with NaN."""
-    data = table.data
-    bad = [c for c in data.columns if not np.isfinite(data[c].to_numpy()).all()]
-    if bad:
-        first = int(np.argmax(~np.isfinite(data[bad[0]].to_numpy())))
-        raise RunError(f"reference column {bad[0]!r} is not finite at row {first} "
-                       f"(t = {data['t'].iloc[first]!r} s)")
-    dt = np.diff(data["t"].to_numpy())
-    if len(dt) and not np.allclose(dt, step_size, rtol=1e-9, atol=0.0):
+    """Refuse a table whose sample time differs from the master's step.
+
+    Finite values and a uniform time column are guaranteed by :class:`ReferenceTable`
+    itself (it refuses anything else when it is made or read).
+    """
+    if not math.isclose(table.sample_time, step_size, rel_tol=1e-9):
         raise RunError(
-            f"reference sample time {float(np.median(dt))!r} s differs from the master step "
-            f"{step_size!r} s; regenerate the table with --step {step_size}"
+            f"reference sample time {table.sample_time!r} s differs from the master step "
+            f"{step_size!r} s; regenerate the table with --sample-time-s {step_size}"
         )
 
 
@@ -245,7 +244,7 @@ def to_results(
     path_y = table.data["q_ref.y"].to_numpy()
     # the reference columns recorded are the fed (shifted) ones; keep the table's own
     n = len(df)
-    for col in ("q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y"):
+    for col in REFERENCE_SIGNALS:
         if col in df:
             df[col] = table.data[col].to_numpy()[:n]
     df["e_contour"] = contour_error(df["q_true.x"], df["q_true.y"], path_x, path_y) if n else []
