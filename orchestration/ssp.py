@@ -63,7 +63,7 @@ from lxml import etree
 from orchestration.master import MasterError, RawResult, simulate
 from orchestration.results import Results
 from orchestration.slaves import BLOCKS, SlaveError
-from orchestration.system import REFERENCE, Component, Connection, System, SystemDescriptionError
+from orchestration.system import Component, Connection, System, SystemDescriptionError
 from trajectory.errors import TableError
 from trajectory.table import COLUMNS, ReferenceTable, sidecar_path
 
@@ -121,9 +121,8 @@ def ssp_system(table: ReferenceTable, contour: bool = True,
                parameters: Mapping[str, Any] | None = None) -> System:
     """The paper's loop with the reference played by a TrajectoryReference component.
 
-    The same system as :func:`orchestration.run.build_system` (plant starting at the
-    reference's first point), with each ``reference.<signal>`` connection taken from the
-    component ``Reference`` instead, which comes first in the execution order.
+    :func:`orchestration.run.build_system` (plant starting at the reference's first
+    point) with the component ``Reference`` as its player, first in the execution order.
 
     Parameters
     ----------
@@ -140,20 +139,8 @@ def ssp_system(table: ReferenceTable, contour: bool = True,
     if f"{REFERENCE_COMPONENT}.table" in parameters:
         raise SSPError(f"parameter {REFERENCE_COMPONENT}.table cannot be set: the SSP plays the "
                        f"table its TrajectoryReference FMU carries (give it with --reference)")
-    own = {k: v for k, v in parameters.items() if k.partition(".")[0] == REFERENCE_COMPONENT}
-    rest = {k: v for k, v in parameters.items() if k not in own}
-    loop = build_system(table, contour, rest)
-    connections = tuple(
-        Connection(f"{REFERENCE_COMPONENT}.{c.src.partition('.')[2]}", c.dst)
-        if c.src.partition(".")[0] == REFERENCE else c
-        for c in loop.connections
-    )
-    system = System(
-        (Component(REFERENCE_COMPONENT, "TrajectoryReference", {}), *loop.components),
-        connections,
-        (REFERENCE_COMPONENT, *loop.order),
-    )
-    return system.with_parameters(own) if own else system
+    return build_system(table, contour, parameters,
+                        Component(REFERENCE_COMPONENT, "TrajectoryReference", {}))
 
 
 # -- export ----------------------------------------------------------------------------------
@@ -630,8 +617,8 @@ def reference_table(fmus: Mapping[str, Path], system: System, ssp: str | Path | 
 def column_names(keys: list[str]) -> list[str]:
     """Result column of each ``"<Component>.<port>"``: the bare port if unique, else the key.
 
-    The rule of :func:`orchestration.master.simulate`, applied to the components' outputs
-    only (an SSP has no external reference feeder), so every engine names columns alike.
+    The rule of :func:`orchestration.master.simulate` for a system with no reference
+    feeder (an SSP's), so every engine names columns alike.
     """
     bare = [k.partition(".")[2] for k in keys]
     return [b if bare.count(b) == 1 else k for k, b in zip(keys, bare, strict=True)]
@@ -670,21 +657,6 @@ def recorded(keys: list[str], rec: np.ndarray, sampled: list[bool], *, start_tim
     )
 
 
-def _without_feeder(raw: RawResult) -> RawResult:
-    """Drop the master's (unconnected) reference-feeder columns and rename the rest."""
-    keep = [i for i, c in enumerate(raw.columns)
-            if c != "t" and not raw.sources[c].startswith(f"{REFERENCE}.")]
-    keys = [raw.sources[raw.columns[i]] for i in keep]
-    names = column_names(keys)
-    return RawResult(
-        columns=["t", *names],
-        sources={"t": "time", **dict(zip(names, keys, strict=True))},
-        values=raw.values[:, [0, *keep]],
-        complete=raw.complete, error=raw.error, wall_time=raw.wall_time, mode=raw.mode,
-        step_size=raw.step_size, slaves=raw.slaves,
-    )
-
-
 def simulate_master(system: System, fmus: Mapping[str, Path], experiment: Experiment,
                     mode: str = "gauss-seidel") -> RawResult:
     """Run an SSP's system with the project's master over the SSP's own FMUs."""
@@ -700,14 +672,11 @@ def simulate_master(system: System, fmus: Mapping[str, Path], experiment: Experi
         for kind, path in by_kind.items():
             (Path(tmp) / f"{kind}.fmu").symlink_to(path)
         factory = fmu_factory(tmp)
-        # the master counts steps by the length of its reference feeder: one unconnected signal
-        steps = {"q_ref.x": np.zeros(experiment.n_steps)}
         try:
-            raw = simulate(system, steps, step_size=experiment.step_size, mode=mode,
-                           start_time=experiment.start_time, slave_factory=factory)
+            return simulate(system, {}, n_steps=experiment.n_steps, step_size=experiment.step_size,
+                            mode=mode, start_time=experiment.start_time, slave_factory=factory)
         except (MasterError, SlaveError) as exc:
             raise SSPError(str(exc)) from exc
-    return _without_feeder(raw)
 
 
 ENGINES = ("master", "libcosim")

@@ -21,7 +21,7 @@ import pytest
 from orchestration.container import run_container
 from orchestration.fmu_slave import fmu_factory
 from orchestration.master import simulate
-from orchestration.ssp import _without_feeder, read_ssp, run_ssp
+from orchestration.ssp import read_ssp, run_ssp
 
 pytestmark = pytest.mark.integration
 
@@ -82,9 +82,8 @@ def test_libcosim_difference_is_its_time_representation(ssp_file):
         for comp in system.components:
             (Path(tmp) / f"{comp.kind}.fmu").symlink_to(fmus[comp.name])
         factory = fmu_factory(tmp)
-        raw = simulate(system, {"q_ref.x": np.zeros(experiment.n_steps)}, step_size=1e-4,
-                       mode="jacobi", slave_factory=lambda n, k: NanosecondTime(factory(n, k)))
-    mine = _without_feeder(raw)
+        mine = simulate(system, {}, n_steps=experiment.n_steps, step_size=1e-4,
+                        mode="jacobi", slave_factory=lambda n, k: NanosecondTime(factory(n, k)))
     theirs = simulate_libcosim(ssp_file, system, fmus, experiment)
     assert mine.columns == theirs.columns
     np.testing.assert_array_equal(mine.values, theirs.values)
