@@ -18,11 +18,10 @@ import numpy as np
 import pandas as pd
 
 from orchestration.metrics import summarize
+from trajectory.table import ROUND_TRIP as _ROUND_TRIP
 from trajectory.table import sidecar_path
 
 FORMAT = "contouring-fmus results"
-# pandas < 3 parses floats exactly only when asked; pandas 3 always does (and deprecates it).
-_ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 
 
 @dataclass

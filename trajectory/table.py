@@ -38,8 +38,10 @@ UNITS = {
 }
 FORMAT = "contouring-fmus reference table"
 FORMAT_VERSION = 1
-# pandas < 3 parses floats exactly only when asked; pandas 3 always does (and deprecates it).
-_ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+#: Keyword arguments of :func:`pandas.read_csv` that parse floats exactly: pandas < 3 does so
+#: only when asked; pandas 3 always does (and deprecates the option). Shared by every CSV
+#: reader of the project.
+ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 #: The paper's look-ahead (Section 3.3): velocity one sample ahead, acceleration two.
 PAPER_V_AHEAD = 1
 PAPER_A_AHEAD = 2
@@ -212,7 +214,7 @@ class ReferenceTable:
         if metadata.get("format") != FORMAT:
             raise TableError(f"sidecar {str(side)!r} is not a {FORMAT!r} description")
         try:
-            data = pd.read_csv(path, dtype=float, **_ROUND_TRIP)
+            data = pd.read_csv(path, dtype=float, **ROUND_TRIP)
         except (ValueError, pd.errors.ParserError) as exc:
             raise TableError(f"{str(path)!r} is not a numeric CSV table: {exc}") from exc
         if metadata.get("units") != UNITS:

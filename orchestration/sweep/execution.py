@@ -24,13 +24,12 @@ import pandas as pd
 from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus
 from orchestration.sweep.spec import METRICS, Point, Sweep, SweepError
 from orchestration.sweep.worker import _finish, _row_start, make_reference, run_point
+from trajectory.table import ROUND_TRIP
 
 STATUSES = ("ok", "incomplete", "error")
 #: Statuses ``resume`` treats as done: the simulation itself decided them.
 DONE_STATUSES = ("ok", "incomplete")
 RESULTS_FILE = "results.csv"
-# pandas 3 reads floats back exactly by default and deprecates the option
-_ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 
 
 @contextlib.contextmanager
@@ -288,7 +287,7 @@ def _rewrite(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any
 
 def read_results(path: str | Path) -> pd.DataFrame:
     """``results.csv`` as a DataFrame (floats read back exactly)."""
-    df = pd.read_csv(path, **_ROUND_TRIP, keep_default_na=False,
+    df = pd.read_csv(path, **ROUND_TRIP, keep_default_na=False,
                      na_values={c: [""] for c in (*METRICS, "feed_mm_s", "size_mm", "steps",
                                                   "simulated_time_s", "wall_time_s")})
     for col in ("error", "warning", "worker"):
