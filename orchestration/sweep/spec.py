@@ -21,7 +21,13 @@ from typing import Any
 import numpy as np
 
 from components.parameters import ParameterError, describe, with_values
-from orchestration.experiments import CONTROLLERS, EXPERIMENTS, FRICTION_SCALE, calibrated_parameters
+from orchestration.experiments import (
+    CONTROLLERS,
+    EXPERIMENTS,
+    FRICTION_SCALE,
+    SHAPES_DIR,
+    calibrated_parameters,
+)
 from orchestration.metrics import ERROR_SIGNALS
 from orchestration.run import BACKENDS
 from orchestration.slaves import BLOCKS, default_parameters
@@ -35,7 +41,6 @@ TRAJECTORY_FIELDS = {"feed": "m/s", "size": "m", "harmonics": "1", "laps": "1",
 #: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.metrics.summarize`).
 METRICS = tuple(f"{stat}_{sig}_um" for sig in ERROR_SIGNALS for stat in ("mean_abs", "rms", "max_abs"))
 COMBINE_MODES = ("grid", "one-at-a-time")
-SHAPES_DIR = Path(__file__).resolve().parents[2] / "examples" / "shapes"
 
 _SWEEP_KEYS = {"name", "description", "controllers", "backend", "order", "feedback", "combine",
                "samples", "seed", "timeseries", "step_size"}
@@ -101,8 +106,6 @@ class Axis:
     @property
     def label(self) -> str:
         """Axis label for plots and tables, with its unit (mm/s and mm for feed and size)."""
-        if self.factors:
-            return f"{self.name} [x nominal]"
         return f"{self.name} [{display_scale(self)[1]}]"
 
 
