@@ -48,6 +48,7 @@ from pythonfmu import FmuBuilder
 import components
 from components.reference import read_table
 from fmus import FMU_NAMES
+from fmus._slave import SAMPLE_PERIOD_PARAMETER
 
 FMUS_DIR = Path(__file__).resolve().parent
 COMPONENTS_DIR = Path(components.__file__).resolve().parent
@@ -251,7 +252,7 @@ def _complete_model_description(xml: bytes, tag: str, experiment: dict[str, floa
             if not unit:
                 raise BuildError(f"{root.get('modelName')}: Real variable {var.get('name')!r} has no unit")
             units.add(unit)
-        if var.get("name") == "sample_period" and var.get("causality") == "parameter":
+        if var.get("name") == SAMPLE_PERIOD_PARAMETER and var.get("causality") == "parameter":
             fixed_step = True
     cosim = root.find("CoSimulation")
     if fixed_step:

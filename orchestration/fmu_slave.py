@@ -9,7 +9,7 @@ that runs each component as an instance of the FMU of its kind
 Each FMU file is extracted and its model description read once per factory.  One step
 costs three FMI calls: ONE ``fmi2SetReal`` of all inputs, ``fmi2DoStep``, ONE
 ``fmi2GetReal`` of all outputs, on value-reference and value arrays (ctypes) allocated
-once in :meth:`FMUSlave.setup` (fmpy's ``getReal``/``setReal`` allocate on every call).
+once per slave (fmpy's ``getReal``/``setReal`` allocate on every call).
 Every instance logs through its own callback (instantiated with logging on); an FMI
 call returning a status worse
 than warning raises :class:`orchestration.slaves.SlaveError` naming the instance, the
@@ -146,7 +146,6 @@ class FMUSlave:
             raise self._error(exc, "while setting parameters") from exc
         except (TypeError, ValueError) as exc:
             raise SlaveError(f"{self.name} ({self.kind}): parameter value of wrong type: {exc}") from exc
-        fmu = self.fmu
         self._set_real = fmu.fmi2SetReal
         self._get_real = fmu.fmi2GetReal
         self._do_step = fmu.fmi2DoStep
