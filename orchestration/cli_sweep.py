@@ -18,7 +18,7 @@ from orchestration.sweep import (
     RESULTS_FILE,
     SweepError,
     load_sweep,
-    read_rows,
+    recorded_runs,
     report,
     run_sweep,
 )
@@ -52,13 +52,8 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
                                "has its own workers")
     try:
         sweep = load_sweep(sweep_file)
-        results = out_dir / RESULTS_FILE
-        if results.exists() and not resume:
-            raise SweepError(f"{results} exists: pass --resume to continue that sweep, "
-                             "or choose another --out")
-        done = {r["run_id"] for r in read_rows(results, sweep.columns)
-                if r["status"] in ("ok", "incomplete")} if resume else set()
-        todo = sum(p.run_id not in done for p in sweep.points)
+        _, done = recorded_runs(sweep, out_dir, resume)
+        todo = len(sweep.points) - len(done)
         if not quiet:
             where = f"scheduler {scheduler}" if scheduler else \
                 f"a local cluster of {workers or 'one worker per CPU'} worker(s)"

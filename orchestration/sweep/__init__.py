@@ -56,6 +56,7 @@ from orchestration.sweep.execution import (
     dask_client,
     read_results,
     read_rows,
+    recorded_runs,
     run_sweep,
 )
 from orchestration.sweep.reporting import report
@@ -72,6 +73,7 @@ __all__ = [
     "parse_sweep",
     "read_results",
     "read_rows",
+    "recorded_runs",
     "report",
     "run_sweep",
 ]

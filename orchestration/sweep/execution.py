@@ -26,7 +26,6 @@ from orchestration.sweep.spec import METRICS, Point, Sweep, SweepError
 from orchestration.sweep.worker import _finish, _row_start, make_reference, run_point
 from trajectory.table import ROUND_TRIP
 
-STATUSES = ("ok", "incomplete", "error")
 #: Statuses ``resume`` treats as done: the simulation itself decided them.
 DONE_STATUSES = ("ok", "incomplete")
 RESULTS_FILE = "results.csv"
@@ -85,6 +84,29 @@ def read_rows(path: Path, columns: Sequence[str]) -> list[dict[str, str]]:
                              "resume it with the same sweep file, or choose another --out")
         return [dict(zip(header, r, strict=True)) for r in reader
                 if len(r) == len(header) and r[-1] and r[0]]
+
+
+def recorded_runs(sweep: Sweep, out_dir: str | Path,
+                  resume: bool) -> tuple[dict[str, dict[str, str]], set[str]]:
+    """What ``results.csv`` in ``out_dir`` already holds of ``sweep``, for ``resume``.
+
+    Returns the latest recorded row of each of the sweep's runs and the ids of those done
+    (status ok or incomplete); both empty without ``resume``.
+
+    Raises
+    ------
+    SweepError
+        If ``results.csv`` exists and ``resume`` is false, or it was written by a sweep
+        with other columns.
+    """
+    path = Path(out_dir) / RESULTS_FILE
+    if path.exists() and not resume:
+        raise SweepError(f"{path} exists: pass --resume to continue that sweep, or choose another --out")
+    if not resume:
+        return {}, set()
+    ids = {p.run_id for p in sweep.points}
+    latest = {r["run_id"]: r for r in read_rows(path, sweep.columns) if r["run_id"] in ids}
+    return latest, {rid for rid, r in latest.items() if r["status"] in DONE_STATUSES}
 
 
 class _Writer:
@@ -160,14 +182,7 @@ def run_sweep(
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    path = out / RESULTS_FILE
-    columns = sweep.columns
-    if path.exists() and not resume:
-        raise SweepError(f"{path} exists: pass --resume to continue that sweep, or choose another --out")
-    ids = {p.run_id for p in sweep.points}
-    previous = [r for r in read_rows(path, columns) if r["run_id"] in ids] if resume else []
-    latest = {r["run_id"]: r for r in previous}
-    done = {rid for rid, r in latest.items() if r["status"] in DONE_STATUSES}
+    latest, done = recorded_runs(sweep, out, resume)
     pending = [p for p in sweep.points if p.run_id not in done]
     _write_description(sweep, out)
     fmu_path = None
@@ -179,7 +194,7 @@ def run_sweep(
         dc = None
         if pending:
             dc = client if client is not None else stack.enter_context(dask_client(scheduler, workers))
-        writer = _Writer(path, columns, list(latest.values()))
+        writer = _Writer(out / RESULTS_FILE, sweep.columns, list(latest.values()))
         stack.callback(writer.close)
         bar = None
         if progress:
