@@ -56,6 +56,7 @@ from orchestration.ssp import (
     Experiment,
     SSPError,
     export_ssp,
+    player_results,
     read_ssp,
     recorded,
 )
@@ -65,7 +66,7 @@ from trajectory.table import COLUMNS, ReferenceTable
 
 MODE = "jacobi"
 MODEL_NAME = "ContouringLoop"
-#: The FMI 2.0 Jacobi container of fmpy counts steps with this fixed internal step.
+#: Namespace of the container's GUID (derived from the nested GUIDs and the variables).
 _GUID_NAMESPACE = uuid.UUID("0b5f7c1e-2d4a-5e8f-9a31-6c7d8e9fa0b1")
 
 
@@ -263,8 +264,6 @@ def run_container(path: str | Path, label: str | None = None) -> Results:
     """
     from fmpy import simulate_fmu
 
-    from orchestration.run import to_results
-
     system, table, experiment, guids = read_container(path)
     keys = [f"{name}.{port.name}" for name in system.order
             for port in BLOCKS[system.component(name).kind][0].OUTPUTS]
@@ -283,10 +282,5 @@ def run_container(path: str | Path, label: str | None = None) -> Results:
         error = f"fmpy recorded {len(rec) - 1} of {experiment.n_steps} steps"
     raw = recorded(keys, rec, sampled, start_time=experiment.start_time,
                    step_size=experiment.step_size, mode=MODE, wall_time=wall, error=error)
-    reference = next(c for c in system.components if c.kind == "TrajectoryReference")
-    res = to_results(raw, table, system, backend="fmpy-container", guids=guids,
-                     look_ahead={k: reference.parameters.get(k) for k in ("v_ahead", "a_ahead")},
-                     label=label)
-    res.attrs["engine"] = "fmpy-container"
-    res.attrs["container"] = str(path)
-    return res
+    return player_results(raw, table, system, backend="fmpy-container", guids=guids, label=label,
+                          engine="fmpy-container", container=str(path))

@@ -705,8 +705,6 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
         ``attrs["engine"]`` names the engine, ``attrs["ssp"]`` the file; the reference
         columns are the table the TrajectoryReference FMU carries.
     """
-    from orchestration.run import to_results
-
     if engine not in ENGINES:
         raise SSPError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
     system, fmus, experiment = read_ssp(path)
@@ -722,12 +720,21 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
     else:
         raw = simulate_master(system, fmus, experiment, order or "gauss-seidel")
         backend = "fmi"
+    return player_results(raw, table, system, backend=backend, guids=_guids(fmus), label=label,
+                          engine=engine, ssp=str(path))
+
+
+def player_results(raw: RawResult, table: ReferenceTable, system: System, *, backend: str,
+                   guids: Mapping[str, str], label: str | None, **attrs: str) -> Results:
+    """:func:`orchestration.run.to_results` of a run whose TrajectoryReference component
+    played ``table``: the look-ahead is that component's, ``attrs`` go into the attrs."""
+    from orchestration.run import to_results
+
     reference = next(c for c in system.components if c.kind == "TrajectoryReference")
-    res = to_results(raw, table, system, backend=backend, guids=_guids(fmus),
+    res = to_results(raw, table, system, backend=backend, guids=guids,
                      look_ahead={k: reference.parameters.get(k) for k in ("v_ahead", "a_ahead")},
                      label=label)
-    res.attrs["engine"] = engine
-    res.attrs["ssp"] = str(path)
+    res.attrs.update(attrs)
     return res
 
 
