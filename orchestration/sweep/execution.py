@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from orchestration.results import Results
 from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus
 from orchestration.sweep.spec import METRICS, Point, Sweep, SweepError
 from orchestration.sweep.worker import _finish, _row_start, make_reference, run_point
@@ -236,7 +237,7 @@ def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu
             row, df = _finish({**_row_start(p), "worker": ""}, "error",
                               f"{type(exc).__name__}: {exc}"), None
         if df is not None:
-            _write_timeseries(df, out / "runs" / f"{p.run_id}.csv")
+            Results(df).to_csv(out / "runs" / f"{p.run_id}.csv")
         writer.write(row)
         fut.release()
         if on_row is not None:
@@ -247,12 +248,6 @@ def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu
             bar.update(1)
             if failed:
                 bar.set_postfix(failed=failed)
-
-
-def _write_timeseries(df: pd.DataFrame, path: Path) -> None:
-    from orchestration.results import Results
-
-    Results(df).to_csv(path)
 
 
 def _write_description(sweep: Sweep, out: Path) -> None:
