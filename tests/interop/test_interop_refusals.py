@@ -46,64 +46,51 @@ def test_missing_fmu(good, tmp_path):
         read_ssp(bad, tmp_path / "u")
 
 
-def test_unknown_connector(good, tmp_path):
-    def edit(root):
-        one(root, ".//ssd:Component[@name='Plant']//ssd:Connector[@name='q.x']").set("name", "q.z")
+def unknown_connector(root):
+    one(root, ".//ssd:Component[@name='Plant']//ssd:Connector[@name='q.x']").set("name", "q.z")
 
+
+def connector_of_wrong_type(root):
+    real = one(root, ".//ssd:Component[@name='Controller']//ssd:Connector[@name='i.x']/ssc:Real")
+    real.tag = f"{{{NS['ssc']}}}Boolean"
+    real.attrib.pop("unit")
+
+
+def parameter_of_wrong_type(root):
+    real = one(root, ".//ssd:Component[@name='Plant']//ssv:Parameter[@name='M.x']/ssv:Real")
+    real.tag = f"{{{NS['ssv']}}}Boolean"
+    real.set("value", "true")
+    real.attrib.pop("unit")
+
+
+def connection_to_unknown_connector(root):
+    conn = one(root, ".//ssd:Connection[@endElement='Plant'][@endConnector='i.x']")
+    conn.set("endConnector", "current.x")
+
+
+def no_step_size(root):
+    default = one(root, "ssd:DefaultExperiment")
+    default.remove(one(default, "ssd:Annotations"))
+
+
+def schema_violation(root):
+    one(root, ".//ssd:Connection").attrib.pop("startConnector")
+
+
+EDITS = [
+    (unknown_connector, r"ssd:Component 'Plant', ssd:Connector 'q.z'.*no variable"),
+    (connector_of_wrong_type, r"ssd:Connector 'i.x'.*ssc:Boolean.*Real"),
+    (parameter_of_wrong_type, r"'Plant'.*ssv:Parameter 'M.x'.*ssv:Boolean.*Real"),
+    (connection_to_unknown_connector, r"ssd:Connection Controller.i.x -> Plant.current.x.*no connector"),
+    (no_step_size, r"ssd:DefaultExperiment has no step size.*FixedStepAlgorithm"),
+    (schema_violation, r"does not validate.*startConnector"),
+]
+
+
+@pytest.mark.parametrize(("edit", "message"), EDITS, ids=[edit.__name__ for edit, _ in EDITS])
+def test_edited_ssd_is_refused(good, tmp_path, edit, message):
     bad = rewrite(good, tmp_path / "bad.ssp", edit)
-    with pytest.raises(SSPError, match=r"ssd:Component 'Plant', ssd:Connector 'q.z'.*no variable"):
-        read_ssp(bad, tmp_path / "u")
-
-
-def test_connector_of_wrong_type(good, tmp_path):
-    def edit(root):
-        real = one(root, ".//ssd:Component[@name='Controller']//ssd:Connector[@name='i.x']/ssc:Real")
-        real.tag = f"{{{NS['ssc']}}}Boolean"
-        real.attrib.pop("unit")
-
-    bad = rewrite(good, tmp_path / "bad.ssp", edit)
-    with pytest.raises(SSPError, match=r"ssd:Connector 'i.x'.*ssc:Boolean.*Real"):
-        read_ssp(bad, tmp_path / "u")
-
-
-def test_parameter_of_wrong_type(good, tmp_path):
-    def edit(root):
-        real = one(root, ".//ssd:Component[@name='Plant']//ssv:Parameter[@name='M.x']/ssv:Real")
-        real.tag = f"{{{NS['ssv']}}}Boolean"
-        real.set("value", "true")
-        real.attrib.pop("unit")
-
-    bad = rewrite(good, tmp_path / "bad.ssp", edit)
-    with pytest.raises(SSPError, match=r"'Plant'.*ssv:Parameter 'M.x'.*ssv:Boolean.*Real"):
-        read_ssp(bad, tmp_path / "u")
-
-
-def test_connection_to_unknown_connector(good, tmp_path):
-    def edit(root):
-        conn = one(root, ".//ssd:Connection[@endElement='Plant'][@endConnector='i.x']")
-        conn.set("endConnector", "current.x")
-
-    bad = rewrite(good, tmp_path / "bad.ssp", edit)
-    with pytest.raises(SSPError, match=r"ssd:Connection Controller.i.x -> Plant.current.x.*no connector"):
-        read_ssp(bad, tmp_path / "u")
-
-
-def test_no_step_size(good, tmp_path):
-    def edit(root):
-        default = one(root, "ssd:DefaultExperiment")
-        default.remove(one(default, "ssd:Annotations"))
-
-    bad = rewrite(good, tmp_path / "bad.ssp", edit)
-    with pytest.raises(SSPError, match=r"ssd:DefaultExperiment has no step size.*FixedStepAlgorithm"):
-        read_ssp(bad, tmp_path / "u")
-
-
-def test_schema_violation(good, tmp_path):
-    def edit(root):
-        one(root, ".//ssd:Connection").attrib.pop("startConnector")
-
-    bad = rewrite(good, tmp_path / "bad.ssp", edit)
-    with pytest.raises(SSPError, match=r"does not validate.*startConnector"):
+    with pytest.raises(SSPError, match=message):
         read_ssp(bad, tmp_path / "u")
 
 
