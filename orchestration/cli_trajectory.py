@@ -13,8 +13,9 @@ from pathlib import Path
 import click
 
 from trajectory import TrajectoryError, TrajectoryWarning, generate
+from trajectory.acquisition import DIRECTIONS, METHODS, POLARITIES
 from trajectory.feed import DEFAULT_MAX_ACCEL, DEFAULT_MAX_JERK
-from trajectory.pipeline import DEFAULT_HARMONICS, DEFAULT_SAMPLE_TIME
+from trajectory.pipeline import DEFAULT_FEED, DEFAULT_HARMONICS, DEFAULT_SAMPLE_TIME
 
 
 @click.command("trajectory")
@@ -26,15 +27,15 @@ from trajectory.pipeline import DEFAULT_HARMONICS, DEFAULT_SAMPLE_TIME
 @click.option("--um-per-px", type=float, default=None, help="Pixel size [um/px].")
 @click.option("--harmonics", type=int, default=DEFAULT_HARMONICS, show_default=True,
               help="Number of EFD harmonics n (Eq. 16).")
-@click.option("--feed-mm-s", type=float, default=15.0, show_default=True,
+@click.option("--feed-mm-s", type=float, default=DEFAULT_FEED * 1e3, show_default=True,
               help="Tangential feed [mm/s].")
-@click.option("--method", type=click.Choice(["contour", "tracking"]), default="contour",
+@click.option("--method", type=click.Choice(METHODS), default="contour",
               show_default=True, help="Boundary tracer: OpenCV contours or the paper's "
               "optical-flow tracking window.")
-@click.option("--direction", type=click.Choice(["ccw", "cw"]), default="ccw",
+@click.option("--direction", type=click.Choice(DIRECTIONS), default="ccw",
               show_default=True, help="Sense of traversal as the image is seen.")
 @click.option("--laps", type=int, default=1, show_default=True, help="Number of laps.")
-@click.option("--shape", "polarity", type=click.Choice(["auto", "dark", "light"]),
+@click.option("--shape", "polarity", type=click.Choice(POLARITIES),
               default="auto", show_default=True,
               help="Which pixels are the shape (auto: the border is background).")
 @click.option("--threshold", type=float, default=None,
