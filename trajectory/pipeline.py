@@ -133,10 +133,8 @@ class Generation:
     Attributes
     ----------
     parameters : ReferenceParameters
-    image : numpy.ndarray
-        The grey image.
     boundary : Boundary
-        Acquired points, pixels.
+        Acquired points, pixels (and the grey image, also as :attr:`image`).
     efd_px, efd : EllipticFourier
         The fitted curve in pixels and in metres.
     pixel_size : float
@@ -149,7 +147,6 @@ class Generation:
     """
 
     parameters: ReferenceParameters
-    image: np.ndarray
     boundary: Boundary
     efd_px: EllipticFourier
     efd: EllipticFourier
@@ -158,6 +155,11 @@ class Generation:
     profile: FeedProfile
     sampled: SampledReference
     table: ReferenceTable
+
+    @property
+    def image(self) -> np.ndarray:
+        """The grey image the boundary was acquired from."""
+        return self.boundary.image
 
     @property
     def speed_error(self) -> float:
@@ -203,14 +205,13 @@ def generate(image: str | Path | np.ndarray, **parameters: object) -> Generation
         threshold=params.threshold,
         blur_sigma_px=params.blur_sigma_px,
     )
-    grey, source = boundary.image, boundary.source
     efd_px = fit_efd(boundary.points, params.harmonics)
     error_px = reconstruction_error(efd_px, boundary.points)
     if params.pixel_size is not None:
         pixel_size = float(params.pixel_size)
     else:
         pixel_size = float(params.size) / max(efd_px.extent())
-    height = grey.shape[0]
+    height = boundary.image_shape[0]
     origin = None if params.center else (-0.5, height - 0.5)
     efd = efd_px.scaled(pixel_size, flip_y=True, origin=origin, unit="m")
     arc = ArcLength(efd)
@@ -234,7 +235,7 @@ def generate(image: str | Path | np.ndarray, **parameters: object) -> Generation
     speed_error = (float(np.max(np.abs(speed[cruise] - params.feed)) / params.feed)
                    if cruise.any() else float("nan"))
     metadata = {
-        "source_image": source,
+        "source_image": boundary.source,
         "parameters": params.to_dict(),
         "acquisition": boundary.summary(),
         "efd": {
@@ -272,7 +273,7 @@ def generate(image: str | Path | np.ndarray, **parameters: object) -> Generation
         },
     }
     table = ReferenceTable(frame, metadata)
-    return Generation(params, grey, boundary, efd_px, efd, pixel_size, error_px, profile,
+    return Generation(params, boundary, efd_px, efd, pixel_size, error_px, profile,
                       sampled, table)
 
 
