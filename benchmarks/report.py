@@ -11,14 +11,14 @@ benchmark rewrites its own section only::
 from __future__ import annotations
 
 import datetime
-import math
 import os
 import platform
 import re
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
+
+from orchestration.sweep.reporting import markdown_table
 
 PERFORMANCE_MD = Path(__file__).resolve().parents[1] / "docs" / "performance.md"
 HEADER = """# Performance
@@ -52,24 +52,11 @@ def today() -> str:
     return datetime.date.today().isoformat()
 
 
-def markdown(table: pd.DataFrame, digits: int = 3) -> str:
-    """A GitHub markdown table; floats with ``digits`` significant digits."""
-    def cell(v: object) -> str:
-        if isinstance(v, float | np.floating):
-            return "" if math.isnan(v) else f"{float(v):.{digits}g}"
-        return str(v)
-
-    lines = ["| " + " | ".join(str(c) for c in table.columns) + " |",
-             "|" + "|".join("---:" for _ in table.columns) + "|"]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in table.itertuples(index=False)]
-    return "\n".join(lines)
-
-
 def section(name: str, title: str, table: pd.DataFrame, notes: str, when: str, where: str) -> str:
     """The markdown of one benchmark's section, markers included."""
     body = [f"<!-- benchmark {name}: start -->", f"## {title}", "",
             f"Measured {when} on {where} (`python -m benchmarks {name}`).", "",
-            markdown(table), ""]
+            markdown_table(table, ".3g", right=True), ""]
     if notes:
         body += [notes.strip(), ""]
     body.append(f"<!-- benchmark {name}: end -->")

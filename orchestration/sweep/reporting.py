@@ -32,15 +32,20 @@ def summary_table(sweep: Sweep, df: pd.DataFrame,
     return pd.DataFrame(cols)
 
 
-def markdown_table(table: pd.DataFrame, floatfmt: str = ".3g") -> str:
-    """A GitHub-flavoured markdown table of ``table`` (no extra dependency)."""
+def markdown_table(table: pd.DataFrame, floatfmt: str = ".3g", right: bool = False) -> str:
+    """A GitHub-flavoured markdown table of ``table`` (no extra dependency).
+
+    Floats are formatted with ``floatfmt`` (NaN as an empty cell); ``right`` aligns every
+    column to the right.
+    """
     def fmt(v: Any) -> str:
         if isinstance(v, float | np.floating):
             return "" if math.isnan(v) else format(float(v), floatfmt)
         return str(v)
 
+    rule = "---:" if right else "---"
     lines = ["| " + " | ".join(map(str, table.columns)) + " |",
-             "|" + "|".join("---" for _ in table.columns) + "|"]
+             "|" + "|".join(rule for _ in table.columns) + "|"]
     lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in table.itertuples(index=False)]
     return "\n".join(lines)
 
