@@ -6,7 +6,8 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli_ssp import USER_ERRORS, loop_options, parse_sets
+from orchestration.cli_common import parse_sets
+from orchestration.cli_ssp import USER_ERRORS, loop_options
 from orchestration.container import export_container
 
 

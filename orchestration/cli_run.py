@@ -12,25 +12,14 @@ from pathlib import Path
 import click
 import pandas as pd
 
-from components.parameters import ParameterError
+from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
+from orchestration.cli_common import parse_sets
 from orchestration.cli_ssp import engine_option, run_from_ssp, ssp_option
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, run_paper
 from orchestration.run import BACKENDS, RunError, run
-from orchestration.system import EXECUTION_MODES, SystemDescriptionError
-from trajectory.errors import TrajectoryError
+from orchestration.system import EXECUTION_MODES
 
-USER_ERRORS = (RunError, SystemDescriptionError, ParameterError, TrajectoryError, OSError)
-
-
-def parse_sets(values: tuple[str, ...]) -> dict[str, str]:
-    """``("Plant.M.x=0.35", ...)`` -> ``{"Plant.M.x": "0.35"}`` (types come from the system)."""
-    out = {}
-    for item in values:
-        key, sep, value = item.partition("=")
-        if not sep or "." not in key or not value:
-            raise click.BadParameter(f"{item!r} is not COMPONENT.PARAM=VALUE", param_hint="--set")
-        out[key.strip()] = value.strip()
-    return out
+USER_ERRORS = (RunError, *COMMON_ERRORS)
 
 
 common_options = [

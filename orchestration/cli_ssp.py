@@ -9,22 +9,14 @@ from pathlib import Path
 
 import click
 
-from components.parameters import ParameterError
+from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
+from orchestration.cli_common import parse_sets
 from orchestration.results import Results
 from orchestration.ssp import ENGINES, SSPError, export_ssp, run_ssp
-from orchestration.system import SystemDescriptionError
-from trajectory.errors import TrajectoryError
 
-USER_ERRORS = (SSPError, SystemDescriptionError, ParameterError, TrajectoryError, OSError, ValueError)
+USER_ERRORS = (SSPError, *COMMON_ERRORS, ValueError)
 #: ``contouring run`` options that describe the system; an SSP declares it itself.
 SYSTEM_OPTIONS = ("no_contour", "sets", "backend", "v_ahead", "a_ahead", "fmu_dir")
-
-
-def parse_sets(values: tuple[str, ...]) -> dict[str, str]:
-    """``("Plant.M.x=0.35", ...)`` -> ``{"Plant.M.x": "0.35"}``."""
-    from orchestration.cli_run import parse_sets as run_parse_sets
-
-    return run_parse_sets(values)
 
 
 def loop_options(out_help: str):

@@ -49,6 +49,7 @@ from fmpy.model_description import (
     Unknown,
 )
 
+from orchestration.master import record
 from orchestration.results import Results
 from orchestration.slaves import BLOCKS
 from orchestration.ssp import (
@@ -58,7 +59,6 @@ from orchestration.ssp import (
     export_ssp,
     player_results,
     read_ssp,
-    recorded,
 )
 from orchestration.system import Component, Connection, System
 from trajectory.errors import TableError
@@ -280,7 +280,7 @@ def run_container(path: str | Path, label: str | None = None) -> Results:
     rec = np.column_stack([result[k] for k in keys])
     if len(rec) != experiment.n_steps + 1:
         error = f"fmpy recorded {len(rec) - 1} of {experiment.n_steps} steps"
-    raw = recorded(keys, rec, sampled, start_time=experiment.start_time,
+    raw = record(keys, rec, sampled, start_time=experiment.start_time,
                    step_size=experiment.step_size, mode=MODE, wall_time=wall, error=error)
     return player_results(raw, table, system, backend="fmpy-container", guids=guids, label=label,
                           engine="fmpy-container", container=str(path))

@@ -36,9 +36,9 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 
-from orchestration.master import RawResult
+from orchestration.master import RawResult, record
 from orchestration.slaves import BLOCKS
-from orchestration.ssp import Experiment, SSPError, recorded
+from orchestration.ssp import Experiment, SSPError
 from orchestration.system import System
 
 MODE = "jacobi"
@@ -170,5 +170,5 @@ def simulate_libcosim(ssp: str | Path, system: System, fmus: Mapping[str, Path],
     if error is None and length != n + 1:
         error = f"libcosim recorded {length - 1} of {n} steps"
     rec = np.array([c[:length] for c in columns], dtype=float).T
-    return recorded(keys, rec, sampled, start_time=experiment.start_time,
+    return record(keys, rec, sampled, start_time=experiment.start_time,
                     step_size=experiment.step_size, mode=MODE, wall_time=wall, error=error)

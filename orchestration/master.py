@@ -218,40 +218,56 @@ def simulate(
     wall = time.perf_counter() - t_wall
 
     # the observer's view: row k at t_k, continuous outputs taken before the step
-    rows = rec[: k_done + 1]
-    sampled_cols = list(range(n_ref))
-    for name in system.order:
-        a, b = out_range[name]
-        if slaves[name].sampled:
-            sampled_cols.extend(range(a, b))
-    aligned = rows[:-1].copy()
-    aligned[:, sampled_cols] = rows[1:, sampled_cols]
-    t = start_time + np.arange(k_done) * h
+    keys = [key for key, _ in sorted(slot.items(), key=lambda kv: kv[1])]
+    cols = [slot[key] for key in keys]
+    sampled = [key.partition(".")[0] == REFERENCE or slaves[key.partition(".")[0]].sampled
+               for key in keys]
+    raw = record(keys, rec[: k_done + 1, cols], sampled, start_time=start_time, step_size=h,
+                 mode=mode, wall_time=wall, error=error)
+    raw.slaves = slaves
+    return raw
 
+
+def column_names(keys: list[str]) -> list[str]:
+    """Result column of each ``"<Component>.<port>"``: the bare port if unique, else the key.
+
+    One rule for the master and every other engine, so all name columns alike.
+    """
+    bare = [k.partition(".")[2] for k in keys]
+    return [b if bare.count(b) == 1 else k for k, b in zip(keys, bare, strict=True)]
+
+
+def record(keys: list[str], rec: np.ndarray, sampled: list[bool], *, start_time: float,
+           step_size: float, mode: str, wall_time: float, error: str | None) -> RawResult:
+    """A :class:`RawResult` from an engine's record, aligned in time (see the module doc).
+
+    The master's observer and the other engines (libcosim, the container FMU) all end
+    here, so their results are aligned, cut and named by one rule.
+
+    Parameters
+    ----------
+    keys : list of str
+        ``"<Component>.<port>"`` of each column of ``rec``.
+    rec : ndarray, shape (k + 1, len(keys))
+        Row 0 after initialization, row ``j + 1`` after step ``j``.
+    sampled : list of bool
+        Per column: a sampled block's output (row ``k`` takes the value after step ``k``,
+        computed at ``t_k``) or a continuous one (row ``k`` takes the value at ``t_k``,
+        before the step).
+    """
+    k_done = len(rec) - 1
+    cols = np.flatnonzero(sampled)
+    aligned = rec[:-1].copy()
+    aligned[:, cols] = rec[1:, cols]
+    t = start_time + np.arange(k_done) * step_size
     if error is None and k_done and not np.isfinite(aligned).all():
         bad_row, bad_col = np.argwhere(~np.isfinite(aligned))[0]
-        bad = next(key for key, i in slot.items() if i == bad_col)
-        error = f"{bad} is not finite at t = {t[bad_row]:.6f} s"
-        aligned = aligned[:bad_row]
-        t = t[:bad_row]
-    columns, sources = ["t"], {"t": "time"}
-    keep = []
-    bare = [key.partition(".")[2] for key in slot]
-    for key, i in sorted(slot.items(), key=lambda kv: kv[1]):
-        port = key.partition(".")[2]
-        col = port if bare.count(port) == 1 else key
-        columns.append(col)
-        sources[col] = key
-        keep.append(i)
-    values = np.column_stack([t, aligned[:, keep]]) if len(t) else np.empty((0, len(columns)))
+        error = f"{keys[bad_col]} is not finite at t = {t[bad_row]:.6f} s"
+        aligned, t = aligned[:bad_row], t[:bad_row]
+    names = column_names(keys)
     return RawResult(
-        columns=columns,
-        sources=sources,
-        values=values,
-        complete=error is None,
-        error=error,
-        wall_time=wall,
-        mode=mode,
-        step_size=h,
-        slaves=slaves,
+        columns=["t", *names],
+        sources={"t": "time", **dict(zip(names, keys, strict=True))},
+        values=np.column_stack([t, aligned]) if len(t) else np.empty((0, len(keys) + 1)),
+        complete=error is None, error=error, wall_time=wall_time, mode=mode, step_size=step_size,
     )

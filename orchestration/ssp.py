@@ -614,49 +614,6 @@ def reference_table(fmus: Mapping[str, Path], system: System, ssp: str | Path | 
 # -- running with the project's master -----------------------------------------------------
 
 
-def column_names(keys: list[str]) -> list[str]:
-    """Result column of each ``"<Component>.<port>"``: the bare port if unique, else the key.
-
-    The rule of :func:`orchestration.master.simulate` for a system with no reference
-    feeder (an SSP's), so every engine names columns alike.
-    """
-    bare = [k.partition(".")[2] for k in keys]
-    return [b if bare.count(b) == 1 else k for k, b in zip(keys, bare, strict=True)]
-
-
-def recorded(keys: list[str], rec: np.ndarray, sampled: list[bool], *, start_time: float,
-             step_size: float, mode: str, wall_time: float, error: str | None) -> RawResult:
-    """A :class:`RawResult` from an engine's record, aligned as the master aligns it.
-
-    Parameters
-    ----------
-    keys : list of str
-        ``"<Component>.<port>"`` of each column of ``rec``.
-    rec : ndarray, shape (k + 1, len(keys))
-        Row 0 after initialization, row ``j + 1`` after step ``j``.
-    sampled : list of bool
-        Per column: a sampled block's output (row ``k`` takes the value after step ``k``,
-        computed at ``t_k``) or a continuous one (row ``k`` takes the value at ``t_k``,
-        before the step).
-    """
-    k_done = len(rec) - 1
-    cols = np.flatnonzero(sampled)
-    aligned = rec[:-1].copy()
-    aligned[:, cols] = rec[1:, cols]
-    t = start_time + np.arange(k_done) * step_size
-    if error is None and k_done and not np.isfinite(aligned).all():
-        bad_row, bad_col = np.argwhere(~np.isfinite(aligned))[0]
-        error = f"{keys[bad_col]} is not finite at t = {t[bad_row]:.6f} s"
-        aligned, t = aligned[:bad_row], t[:bad_row]
-    names = column_names(keys)
-    return RawResult(
-        columns=["t", *names],
-        sources={"t": "time", **dict(zip(names, keys, strict=True))},
-        values=np.column_stack([t, aligned]) if len(t) else np.empty((0, len(keys) + 1)),
-        complete=error is None, error=error, wall_time=wall_time, mode=mode, step_size=step_size,
-    )
-
-
 def simulate_master(system: System, fmus: Mapping[str, Path], experiment: Experiment,
                     mode: str = "gauss-seidel") -> RawResult:
     """Run an SSP's system with the project's master over the SSP's own FMUs."""
