@@ -13,6 +13,7 @@ import itertools
 import json
 import math
 import tomllib
+from collections import Counter
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -372,7 +373,7 @@ def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base]) -> tuple[Axis, ..
                     raise SweepError(f"{where}: bad value {kind}[{i}] = {v!r} (not finite)")
                 if kind == "factors" and not _is_number(v):
                     raise SweepError(f"{where}: bad value factors[{i}] = {v!r} (not a number)")
-            dup = [v for v, n in _counts(values).items() if n > 1]
+            dup = _repeated(values)
             if dup:
                 raise SweepError(f"{where}: {kind} repeat {dup}")
         axes.append(Axis(key, targets, tuple(values), factors=kind == "factors",
@@ -629,12 +630,10 @@ def _is_number(value: Any) -> bool:
             and math.isfinite(value))
 
 
-def _counts(values: Sequence[Any]) -> dict[Any, int]:
-    out: dict[Any, int] = {}
-    for v in values:
-        key = (type(v).__name__, v)
-        out[key] = out.get(key, 0) + 1
-    return {k[1]: n for k, n in out.items()}
+def _repeated(values: Sequence[Any]) -> list[Any]:
+    """The values listed more than once (``1`` and ``1.0`` differ: they make different runs)."""
+    counts = Counter((type(v).__name__, v) for v in values)
+    return [v for (_, v), n in counts.items() if n > 1]
 
 
 def _existing(base_dir: Path, value: Any, where: str) -> Path:
