@@ -11,7 +11,7 @@ from pathlib import Path
 
 import click
 
-from components.parameters import ParameterError
+from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
 from orchestration.run import RunError
 from orchestration.slaves import SlaveError
 from orchestration.sweep import (
@@ -22,11 +22,8 @@ from orchestration.sweep import (
     report,
     run_sweep,
 )
-from orchestration.system import SystemDescriptionError
-from trajectory.errors import TrajectoryError
 
-USER_ERRORS = (SweepError, RunError, SystemDescriptionError, ParameterError, TrajectoryError,
-               SlaveError, OSError)
+USER_ERRORS = (SweepError, RunError, SlaveError, *COMMON_ERRORS)
 MAX_PRINTED_ROWS = 60
 
 
