@@ -13,9 +13,20 @@ Its first row is the unit normal to the path (pointing to the right of the direc
 travel: outward on a counter-clockwise contour), its second row the unit tangent; J is a
 rotation, so :math:`\\mathbf J^{-1} = \\mathbf J^T`.  The tracking errors are mapped into
 this frame (Eqs. 24-25), a sliding surface is formed (Eq. 26), the control is
-:math:`-\\mathrm{diag}(k_1, k_2)\\, s` (Eq. 27: :math:`|s|\\mathrm{sgn}(s) = s`, and
+:math:`-\\mathrm{diag}(k_1, k_2)\\, |s|^\\alpha \\mathrm{sgn}(s)` (Eq. 27, and
 :math:`[k_1\\; k_2]` acts as a diagonal gain) and mapped back to the axes with
 :math:`\\mathbf J^T` (Eq. 28).
+
+Two readings of Eq. 27 are parameters (``docs/paper-notes.md``):
+
+- ``alpha``: the printed law is :math:`|s|\\mathrm{sgn}(s)`, which is :math:`s` itself;
+  ``alpha = 1`` (default) reads it literally (a linear law), ``alpha < 1`` as the
+  power-rate reaching law :math:`|s|^\\alpha \\mathrm{sgn}(s)` whose exponent may have been
+  lost in typesetting;
+- ``length_unit``: Table 1 gives k1, k2 without a length unit.  The sliding variable is
+  expressed in ``length_unit``/s before the reaching law (``1`` m: SI, the default;
+  ``0.001``: k1, k2 in A per mm/s, 1000 times the SI gain at ``alpha = 1``).  C11 and
+  C22 are 1/s in every unit.
 
 Eq. 15 is undefined where the reference speed vanishes (start and end of a motion).
 Below ``v_min`` the controller *holds the last valid frame*; before any valid frame
@@ -55,6 +66,15 @@ def _unit_normal(v_ref_x: float, v_ref_y: float, speed: float) -> tuple[float, f
     return v_ref_y / speed, -v_ref_x / speed
 
 
+def _reaching(s: float, alpha: float, unit: float) -> float:
+    """The reaching law of Eq. 27, :math:`|s|^\\alpha \\mathrm{sgn}(s)`, of s [m/s] in ``unit``/s."""
+    if unit != 1.0:
+        s = s / unit
+    if alpha == 1.0:
+        return s
+    return math.copysign(abs(s) ** alpha, s)
+
+
 @dataclass(frozen=True)
 class ContourParams:
     """Sliding-mode contour controller parameters (Table 1)."""
@@ -66,6 +86,11 @@ class ContourParams:
     k1: float = param(10.0, "A.s/m", "control gain, normal direction (Eq. 27)", nonnegative=True)
     k2: float = param(10.0, "A.s/m", "control gain, tangential direction (Eq. 27)",
                       nonnegative=True)
+    alpha: float = param(1.0, "1", "exponent of the reaching law |s|^alpha sgn(s), Eq. 27 "
+                         "(1: the printed law, linear)", positive=True)
+    length_unit: float = param(1.0, "m", "length unit of s in Eq. 27, so k1, k2 are in A per "
+                               "(length_unit/s)^alpha (1: SI, 0.001: A per mm/s)",
+                               positive=True)
     enabled: bool = param(True, "1", "apply the contour current (false: estimate only)")
     v_min: float = param(1.0e-5, "m/s", "reference speed below which the last frame is held",
                          positive=True)
@@ -143,8 +168,8 @@ class SlidingModeContour:
         if s_n != s_n or s_t != s_t:
             raise SignalError("contour controller input is NaN (q, v or q_ref)")
         if p.enabled:
-            ic_n = -p.k1 * s_n  # Eq. 27
-            ic_t = -p.k2 * s_t
+            ic_n = -p.k1 * _reaching(s_n, p.alpha, p.length_unit)  # Eq. 27
+            ic_t = -p.k2 * _reaching(s_t, p.alpha, p.length_unit)
             self.i_c = (nx * ic_n - ny * ic_t, ny * ic_n + nx * ic_t)  # Eq. 28, J^T
         self.e_n, self.e_t, self.s_n, self.s_t = e_n, e_t, s_n, s_t
         return self.i_c

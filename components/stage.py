@@ -49,6 +49,18 @@ from components.ports import Port, xy
 
 TWO_PI = 2.0 * math.pi
 
+#: Physical (uncalibrated) friction of the crossed-roller guide: Coulomb and breakaway
+#: force [N] of a preloaded MX80L-like guide (``docs/paper-notes.md``).
+NOMINAL_FC = 0.3
+NOMINAL_FS = 0.36
+#: The one calibration of the reproduction (``docs/reproduction.md``): the friction level
+#: that makes the acceleration-controller-only circle of Experiment 1 give the paper's
+#: mean abs e_n = 2.511 um with the default reading of the paper
+#: (``orchestration.experiments.calibrate``; a test re-runs the fit).  The defaults of
+#: :class:`AxisParams` are the calibrated stage; :meth:`StageParams.nominal` is the
+#: physics before the fit.
+CALIBRATED_FRICTION_SCALE = 2.535
+
 
 class TravelLimitError(RuntimeError):
     """The stage left its travel range: a real stage would hit its end stops."""
@@ -58,9 +70,11 @@ class TravelLimitError(RuntimeError):
 class AxisParams:
     """Parameters of one linear-motor axis (mechanics, disturbance, amplifier, encoder).
 
-    Defaults describe the paper's Parker MX80L-like stage: Table 1 mass and motor
-    constant; LuGre friction of a preloaded crossed-roller guide (Coulomb 0.3 N, a 20 %
-    higher breakaway, 1.5 um pre-sliding, small viscous term); an ironless motor, so no
+    Defaults describe the paper's Parker MX80L-like stage, calibrated: Table 1 mass and
+    motor constant; LuGre friction of a preloaded crossed-roller guide (physical level
+    Coulomb 0.3 N, a 20 % higher breakaway, 1.5 um pre-sliding, small viscous term),
+    its Coulomb and breakaway forces scaled by :data:`CALIBRATED_FRICTION_SCALE` (0.76 N
+    and 0.91 N: the level fitted to the paper's Experiment 1); an ironless motor, so no
     cogging and ripple off; a +/-3 A amplifier; a 0.1 um encoder; 25 mm travel.
     """
 
@@ -68,8 +82,12 @@ class AxisParams:
     Kt: float = param(4.3, "N/A", "actual motor force constant", positive=True)
     i_max: float = param(3.0, "A", "amplifier current limit (symmetric)", positive=True)
     friction: bool = param(True, "1", "LuGre friction on (true) or off")
-    Fc: float = param(0.3, "N", "Coulomb friction force", nonnegative=True)
-    Fs: float = param(0.36, "N", "static (breakaway) friction force", nonnegative=True)
+    Fc: float = param(round(NOMINAL_FC * CALIBRATED_FRICTION_SCALE, 9), "N",
+                      "Coulomb friction force (calibrated; physical level 0.3 N)",
+                      nonnegative=True)
+    Fs: float = param(round(NOMINAL_FS * CALIBRATED_FRICTION_SCALE, 9), "N",
+                      "static (breakaway) friction force (calibrated; physical level 0.36 N)",
+                      nonnegative=True)
     vs: float = param(1.0e-3, "m/s", "Stribeck velocity", positive=True)
     sigma0: float = param(2.0e5, "N/m", "LuGre bristle (pre-sliding) stiffness", positive=True)
     sigma1: float = param(150.0, "N.s/m", "LuGre bristle damping", nonnegative=True)
@@ -114,6 +132,23 @@ class StageParams:
             if not isinstance(getattr(self, axis), AxisParams):
                 raise ParameterError(f"parameter {axis!r} must be AxisParams")
         validate(self)
+
+    @classmethod
+    def nominal(cls, **changes: object) -> StageParams:
+        """The uncalibrated physical stage: friction at its physical level (Fc 0.3 N, Fs 0.36 N).
+
+        The defaults are the calibrated stage (:data:`CALIBRATED_FRICTION_SCALE`); this is
+        the same stage before the one fit of the reproduction (``contouring run --plant
+        nominal``).
+        """
+        base = cls()
+        level = {"Fc": NOMINAL_FC, "Fs": NOMINAL_FS}
+        return dataclasses.replace(
+            base,
+            x=dataclasses.replace(base.x, **level),
+            y=dataclasses.replace(base.y, **level),
+            **changes,
+        )
 
     @classmethod
     def ideal(cls, **changes: object) -> StageParams:
@@ -246,8 +281,9 @@ class XYStage:
     """The XY stage of Eq. 18: two independent :class:`LinearMotorAxis`.
 
     Ports (DESIGN.md): input ``i.*`` [A]; outputs the measured ``q.*`` [m] and ``v.*``
-    [m/s], the true ``q_true.*``, ``v_true.*`` and the disturbance force ``F_dis.*`` [N]
-    (mean over the step).  Outputs after a step are the state at the end of the step.
+    [m/s], the true ``q_true.*``, ``v_true.*``, the disturbance force ``F_dis.*`` [N]
+    (mean over the step) and the current applied ``i_applied.*`` [A] (the input limited
+    to +/- ``i_max``).  Outputs after a step are the state at the end of the step.
     """
 
     INPUTS: tuple[Port, ...] = xy("i", "A", "reference current to the amplifier")
@@ -257,6 +293,8 @@ class XYStage:
         *xy("q_true", "m", "true position"),
         *xy("v_true", "m/s", "true velocity"),
         *xy("F_dis", "N", "disturbance force F_l applied, mean over the step"),
+        *xy("i_applied", "A",
+            "current the amplifier applied over the step: the input limited to +/-i_max"),
     )
 
     def __init__(self, params: StageParams | None = None) -> None:
@@ -278,7 +316,8 @@ class XYStage:
     def output_values(self) -> list[float]:
         """Outputs in :attr:`OUTPUTS` order."""
         x, y = self.x, self.y
-        return [x.q_meas, y.q_meas, x.v_meas, y.v_meas, x.q, y.q, x.v, y.v, x.F_dis, y.F_dis]
+        return [x.q_meas, y.q_meas, x.v_meas, y.v_meas, x.q, y.q, x.v, y.v, x.F_dis, y.F_dis,
+                x.i_applied, y.i_applied]
 
     def step_values(self, u: list[float], h: float) -> list[float]:
         """Port view: inputs ``[i.x, i.y]``, outputs at the end of the step."""

@@ -15,7 +15,15 @@ import pandas as pd
 from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli_common import parse_sets
 from orchestration.cli_ssp import engine_option, run_from_ssp, ssp_option
-from orchestration.experiments import CONTROLLERS, EXPERIMENTS, run_paper
+from orchestration.experiments import (
+    CONTROLLERS,
+    DEFAULT_READING,
+    EXPERIMENTS,
+    NOMINAL_PLANT,
+    PLANTS,
+    READINGS,
+    run_paper,
+)
 from orchestration.run import BACKENDS, RunError, run
 from orchestration.system import EXECUTION_MODES
 
@@ -32,7 +40,18 @@ common_options = [
     click.option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
                  help="Directory of the built FMUs [default: build/fmus, built if missing]."),
     click.option("--quiet", is_flag=True, help="No progress bar."),
+    click.option("--plant", type=click.Choice(PLANTS), default="calibrated", show_default=True,
+                 help="Plant friction: calibrated to the paper's Experiment 1 (the default "
+                      "of the plant parameters), or the uncalibrated physical level."),
 ]
+
+
+def saturation_warning(res) -> None:
+    """One line on stderr when the amplifier sat at its current limit during the run."""
+    fraction = res.metrics.get("saturated_fraction", 0.0)
+    if fraction and fraction == fraction:
+        click.echo(f"warning: the current is at the amplifier limit (+/-i_max) in "
+                   f"{fraction:.1%} of the steps", err=True)
 
 
 def with_common(func):
@@ -59,7 +78,7 @@ def with_common(func):
               help="Write a plot of the path and the errors (PNG).")
 @click.pass_context
 def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, fmu_dir, quiet,
-                v_ahead, a_ahead, out, plot):
+                plant, v_ahead, a_ahead, out, plot):
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
     if (reference is None) == (ssp is None):
         raise click.UsageError("give exactly one of --reference and --ssp")
@@ -70,8 +89,9 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, f
         raise click.UsageError(f"--engine {engine} runs an SSP: give --ssp")
     else:
         try:
+            base = NOMINAL_PLANT if plant == "nominal" else {}
             res = run(reference, contour=not no_contour, backend=backend, order=order,
-                      parameters=parse_sets(sets), v_ahead=v_ahead, a_ahead=a_ahead,
+                      parameters={**base, **parse_sets(sets)}, v_ahead=v_ahead, a_ahead=a_ahead,
                       fmu_dir=fmu_dir, progress=not quiet)
         except USER_ERRORS as exc:
             raise click.ClickException(str(exc)) from exc
@@ -89,6 +109,7 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, f
     for sig in ("e_n", "e_t", "e_contour"):
         click.echo(f"  {sig:9s} mean abs {m[f'mean_abs_{sig}_um']:8.4f} um   "
                    f"rms {m[f'rms_{sig}_um']:8.4f} um   max abs {m[f'max_abs_{sig}_um']:8.4f} um")
+    saturation_warning(res)
     if not res.complete:
         click.echo(f"run incomplete: {res.error}", err=True)
         sys.exit(1)
@@ -98,26 +119,40 @@ def format_summary(summary: pd.DataFrame) -> str:
     """The paper's table with this project's numbers beside it (um)."""
     lines = [
         f"{'experiment':10s} {'controller':22s} {'mean|e_n| um':>13s} {'paper':>7s}"
-        f" {'mean|e_t| um':>13s} {'paper':>7s} {'mean|e_c| um':>13s} {'max|e_c| um':>12s}",
+        f" {'mean|e_t| um':>13s} {'paper':>7s} {'mean|e_c| um':>13s} {'max|e_c| um':>12s}"
+        f" {'saturated':>9s}",
     ]
     for _, r in summary.iterrows():
         lines.append(
             f"{r.experiment:10s} {r.controller:22s} {r.mean_abs_e_n_um:13.3f} "
             f"{r.paper_mean_abs_e_n_um:7.3f} {r.mean_abs_e_t_um:13.3f} "
             f"{r.paper_mean_abs_e_t_um:7.3f} {r.mean_abs_e_contour_um:13.3f} "
-            f"{r.max_abs_e_contour_um:12.3f}"
+            f"{r.max_abs_e_contour_um:12.3f} {r.saturated_fraction:9.1%}"
         )
     return "\n".join(lines)
+
+
+def _list_readings(ctx, _param, value):
+    if not value or ctx.resilient_parsing:
+        return
+    for r in READINGS.values():
+        click.echo(f"{r.name}  {r.description}" + ("  [default]" if r.name == DEFAULT_READING
+                                                    else ""))
+    ctx.exit()
 
 
 @click.command("paper")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("results") / "paper", show_default=True,
               help="Directory for the runs, plots and summary.csv.")
-@click.option("--feedback", type=click.Choice(["parallel", "cascaded"]), default="parallel",
-              show_default=True, help="Reading of Eq. 21 (each with its own calibration).")
+@click.option("--reading", "reading_name", type=click.Choice(list(READINGS)),
+              default=DEFAULT_READING, show_default=True,
+              help="Reading of what the paper leaves open (each with its own calibration); "
+                   "see --list-readings.")
+@click.option("--list-readings", is_flag=True, expose_value=False, is_eager=True,
+              callback=_list_readings, help="List the readings (name, description) and exit.")
 @with_common
-def paper_command(out_dir, feedback, backend, order, sets, fmu_dir, quiet):
+def paper_command(out_dir, reading_name, backend, order, sets, fmu_dir, quiet, plant):
     """The paper's experiments (Section 5), with and without the contour controller."""
     n_runs = len(EXPERIMENTS) * len(CONTROLLERS)
 
@@ -127,14 +162,15 @@ def paper_command(out_dir, feedback, backend, order, sets, fmu_dir, quiet):
             click.echo(f"  {exp:9s} {controller:22s} {len(res.df):6d} steps, "
                        f"real-time factor {rtf:5.1f}" + ("" if res.complete else
                                                           f"  INCOMPLETE: {res.error}"))
+        saturation_warning(res)
 
     if not quiet:
-        click.echo(f"running {n_runs} runs ({backend} backend, {order}, {feedback} Eq. 21) "
-                   f"into {out_dir}/")
+        click.echo(f"running {n_runs} runs ({backend} backend, {order}, reading {reading_name}, "
+                   f"{plant} plant) into {out_dir}/")
     try:
-        summary = run_paper(out_dir, backend=backend, order=order, feedback=feedback,
-                            parameters=parse_sets(sets), fmu_dir=fmu_dir, progress=not quiet,
-                            on_run=report)
+        summary = run_paper(out_dir, backend=backend, order=order, reading_name=reading_name,
+                            plant=plant, parameters=parse_sets(sets), fmu_dir=fmu_dir,
+                            progress=not quiet, on_run=report)
     except USER_ERRORS as exc:
         raise click.ClickException(str(exc)) from exc
     click.echo("")

@@ -11,14 +11,24 @@
 Each runs with the acceleration controller alone and with the contour controller added.
 
 Calibration (see ``docs/reproduction.md``): the paper gives no disturbance. The plant's
-defaults are chosen from physics; then *one* scalar, the friction level (Coulomb and
-breakaway force of both axes scaled together), is fitted so that the
-acceleration-controller-only circle run gives the paper's mean abs e_n of 2.511 um. The
-other three rows of the paper's table are predictions.
+physics is chosen first (:meth:`components.StageParams.nominal`); then *one* scalar, the
+friction level (Coulomb and breakaway force of both axes scaled together), is fitted so
+that the acceleration-controller-only circle run gives the paper's mean abs e_n of
+2.511 um.  The other seven numbers of the paper's table are predictions.  The fitted
+level of the default reading is the default of the plant parameters themselves
+(:data:`components.stage.CALIBRATED_FRICTION_SCALE`), so every command, the Python
+``run()`` and the FMUs' start values use the calibrated stage.
+
+Readings (:data:`READINGS`): the text leaves open choices that decide the result (Eq. 21
+parallel or cascaded, the exponent of Eq. 27's reaching law, the length unit of k1 and
+k2, the timing of the look-ahead).  Each reading is a set of parameter values with its
+own friction scale, fitted by the same procedure; ``contouring paper --reading NAME``
+runs one.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,19 +36,19 @@ from typing import Any
 
 import pandas as pd
 
-from components import AxisParams
+from components.stage import CALIBRATED_FRICTION_SCALE, NOMINAL_FC, NOMINAL_FS
 from orchestration.results import Results, plot_runs
-from orchestration.run import run
+from orchestration.run import RunError, run
 from trajectory.pipeline import generate_reference
-from trajectory.table import ReferenceTable
+from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
 SHAPES_DIR = Path(__file__).resolve().parents[1] / "examples" / "shapes"
 
 #: Columns of ``summary.csv``.
 SUMMARY_COLUMNS = (
-    "experiment", "controller", "mean_abs_e_n_um", "mean_abs_e_t_um",
+    "reading", "experiment", "controller", "mean_abs_e_n_um", "mean_abs_e_t_um",
     "mean_abs_e_contour_um", "max_abs_e_contour_um", "paper_mean_abs_e_n_um",
-    "paper_mean_abs_e_t_um",
+    "paper_mean_abs_e_t_um", "saturated_fraction",
 )
 CONTROLLERS = ("acceleration", "acceleration+contour")
 
@@ -75,19 +85,90 @@ EXPERIMENTS: tuple[Experiment, ...] = (
                {"acceleration": (1.896, 0.710), "acceleration+contour": (0.191, 0.234)}),
 )
 
-#: Friction scale fitted by :func:`calibrate` per reading of Eq. 21 (see the module doc).
-#: ``tests/orchestration/test_experiments.py`` re-runs the fit and checks these values.
-FRICTION_SCALE: dict[str, float] = {"parallel": 2.535, "cascaded": 13.763}
+@dataclass(frozen=True)
+class Reading:
+    """One reading of what the paper leaves open: parameter values and their calibration.
+
+    ``parameters`` are flat ``Component.name`` values applied on top of the defaults;
+    ``friction_scale`` is the friction level fitted for this reading by :func:`calibrate`
+    (``tests/orchestration/test_experiments.py`` re-runs the fit); ``source`` quotes the
+    paper's text the reading comes from.
+    """
+
+    name: str
+    description: str
+    parameters: Mapping[str, Any]
+    friction_scale: float
+    source: str
+    v_ahead: float = PAPER_V_AHEAD
+    a_ahead: float = PAPER_A_AHEAD
+
+    def run_parameters(self, friction_scale: float | None = None) -> dict[str, Any]:
+        """The reading's parameters with its friction level (or ``friction_scale``)."""
+        scale = self.friction_scale if friction_scale is None else friction_scale
+        return {**self.parameters, **friction_parameters(scale)}
+
+
+#: The readings, by name.  The friction scale only depends on what the
+#: acceleration-controller-only circle sees (Eq. 21's form, the look-ahead): the
+#: readings of Eq. 27 share the literal one's.
+READINGS: dict[str, Reading] = {r.name: r for r in (
+    Reading("literal", "Table 1 in SI units, Eq. 27 linear (|s| sgn(s) = s), Eq. 21 parallel",
+            {"Controller.feedback": "parallel"}, CALIBRATED_FRICTION_SCALE,
+            "Eq. 21 as printed (a sum of two gain terms), Eq. 27 |s| sgn(s), Table 1 k = 10"),
+    Reading("cascaded", "as literal, Eq. 21 read as a position loop around a velocity loop",
+            {"Controller.feedback": "cascaded"}, 13.763,
+            "Eq. 21 q_des'' = q_ref'' + K_v e_p + K_p e_p: the repeated e_p read as "
+            "K_v (e_v + K_p e_p)"),
+    Reading("k-per-mm", "as literal, k1 and k2 in A per mm/s (1000 x the SI gain)",
+            {"Controller.feedback": "parallel", "Contour.length_unit": 1e-3},
+            CALIBRATED_FRICTION_SCALE,
+            "Table 1 k1 = k2 = 10 without a unit, Kp, Kv, C, g in 1/s or rad/s"),
+    Reading("power-rate", "as literal, Eq. 27 as the power-rate law |s|^0.5 sgn(s) in SI units",
+            {"Controller.feedback": "parallel", "Contour.alpha": 0.5},
+            CALIBRATED_FRICTION_SCALE,
+            "Eq. 27 i_c' = -[k1 k2] |s| sgn(s): an exponent lost in typesetting"),
+    Reading("power-rate-mm", "as power-rate, s in mm/s",
+            {"Controller.feedback": "parallel", "Contour.alpha": 0.5,
+             "Contour.length_unit": 1e-3}, CALIBRATED_FRICTION_SCALE,
+            "Eq. 27 with an exponent and Table 1's k1, k2 in A per (mm/s)^0.5"),
+    Reading("zero-delay", "as literal, look-ahead of a loop without delay (v 0, a 0.5 samples)",
+            {"Controller.feedback": "parallel"}, 2.609,
+            "Section 3.3 'one sampling time ahead ... two': compensates a one-sample "
+            "delay this loop does not have", v_ahead=0.0, a_ahead=0.5),
+)}
+#: The reading ``contouring paper`` runs by default (criterion: ``docs/reproduction.md``).
+DEFAULT_READING = "literal"
+
+#: Friction scale per reading of Eq. 21 alone (the sweep's ``feedback``).
+FRICTION_SCALE: dict[str, float] = {
+    "parallel": READINGS["literal"].friction_scale,
+    "cascaded": READINGS["cascaded"].friction_scale,
+}
+
+
+def reading(name: str | Reading) -> Reading:
+    """The :class:`Reading` called ``name``; an unknown name is refused, listing the known."""
+    if isinstance(name, Reading):
+        return name
+    try:
+        return READINGS[name]
+    except KeyError:
+        raise RunError(f"unknown reading {name!r}; known: {', '.join(READINGS)}") from None
 
 
 def friction_parameters(scale: float) -> dict[str, float]:
-    """``Plant.Fc.*`` and ``Plant.Fs.*`` scaled from the physical defaults."""
-    base = AxisParams()
+    """``Plant.Fc.*`` and ``Plant.Fs.*``: the physical friction level times ``scale``."""
     out = {}
     for axis in ("x", "y"):
-        out[f"Plant.Fc.{axis}"] = base.Fc * scale
-        out[f"Plant.Fs.{axis}"] = base.Fs * scale
+        out[f"Plant.Fc.{axis}"] = round(NOMINAL_FC * scale, 9)
+        out[f"Plant.Fs.{axis}"] = round(NOMINAL_FS * scale, 9)
     return out
+
+
+#: The uncalibrated physical plant (``--plant nominal``): friction at its physical level.
+NOMINAL_PLANT = friction_parameters(1.0)
+PLANTS = ("calibrated", "nominal")
 
 
 def calibrated_parameters(feedback: str = "parallel") -> dict[str, Any]:
@@ -96,22 +177,24 @@ def calibrated_parameters(feedback: str = "parallel") -> dict[str, Any]:
 
 
 def calibrate(
-    feedback: str = "parallel",
+    which: str | Reading = DEFAULT_READING,
     target_um: float = 2.511,
     bracket: tuple[float, float] = (0.25, 30.0),
     xtol: float = 1e-3,
 ) -> float:
     """Fit the friction scale so the acceleration-only circle gives ``target_um`` mean abs e_n.
 
-    Uses the direct backend (identical to the FMUs to round-off) and scipy's ``brentq``.
+    ``which`` is a reading (:data:`READINGS`).  Uses the direct backend (identical to
+    the FMUs to round-off) and scipy's ``brentq``.
     """
     from scipy.optimize import brentq
 
+    r = reading(which)
     table = EXPERIMENTS[0].reference()
 
     def residual(scale: float) -> float:
-        res = run(table, contour=False, backend="direct",
-                  parameters={"Controller.feedback": feedback, **friction_parameters(scale)})
+        res = run(table, contour=False, backend="direct", parameters=r.run_parameters(scale),
+                  v_ahead=r.v_ahead, a_ahead=r.a_ahead)
         if not res.complete:
             raise RuntimeError(f"calibration run failed at scale {scale}: {res.error}")
         return res.metrics["mean_abs_e_n_um"] - target_um
@@ -124,7 +207,8 @@ def run_paper(
     *,
     backend: str = "fmi",
     order: str = "gauss-seidel",
-    feedback: str = "parallel",
+    reading_name: str | Reading = DEFAULT_READING,
+    plant: str = "calibrated",
     parameters: Mapping[str, Any] | None = None,
     experiments: tuple[Experiment, ...] = EXPERIMENTS,
     reference_overrides: Mapping[str, Any] | None = None,
@@ -134,13 +218,19 @@ def run_paper(
 ) -> pd.DataFrame:
     """Run the paper's experiments with and without the contour controller.
 
+    ``reading_name`` picks the reading (:data:`READINGS`) with its calibrated friction;
+    ``plant = "nominal"`` replaces that friction by the physical level (no calibration).
     Writes, under ``out_dir``: ``<experiment>_<controller>.csv`` with its sidecar for
     each run, ``<experiment>.png`` (XY paths with a magnified region and the errors over
     time, like Figs. 5-10), and ``summary.csv``.  Returns the summary table.
     """
+    r = reading(reading_name)
+    if plant not in PLANTS:
+        raise RunError(f"plant must be one of {list(PLANTS)}, got {plant!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    values = {**calibrated_parameters(feedback), **(parameters or {})}
+    values = {**r.run_parameters(), **(NOMINAL_PLANT if plant == "nominal" else {}),
+              **(parameters or {})}
     rows = []
     for exp in experiments:
         table = exp.reference(**(reference_overrides or {}))
@@ -148,18 +238,20 @@ def run_paper(
         runs = []
         for controller in CONTROLLERS:
             res = run(table, contour=controller != "acceleration", backend=backend, order=order,
-                      parameters=values, fmu_dir=fmu_dir, label=controller, progress=progress)
+                      parameters=values, fmu_dir=fmu_dir, label=controller, progress=progress,
+                      v_ahead=r.v_ahead, a_ahead=r.a_ahead)
             res.to_csv(out / f"{exp.name}_{controller.replace('+', '_')}.csv")
             if on_run is not None:
                 on_run(exp.name, controller, res)
             m = res.metrics
             paper_n, paper_t = exp.paper[controller]
             rows.append({
-                "experiment": exp.name, "controller": controller,
+                "reading": r.name, "experiment": exp.name, "controller": controller,
                 "mean_abs_e_n_um": m["mean_abs_e_n_um"], "mean_abs_e_t_um": m["mean_abs_e_t_um"],
                 "mean_abs_e_contour_um": m["mean_abs_e_contour_um"],
                 "max_abs_e_contour_um": m["max_abs_e_contour_um"],
                 "paper_mean_abs_e_n_um": paper_n, "paper_mean_abs_e_t_um": paper_t,
+                "saturated_fraction": m["saturated_fraction"],
                 "complete": res.complete,
             })
             runs.append(res)
@@ -167,3 +259,20 @@ def run_paper(
     summary = pd.DataFrame(rows)
     summary[list(SUMMARY_COLUMNS)].to_csv(out / "summary.csv", index=False)
     return summary
+
+
+def score(summary: pd.DataFrame) -> float:
+    """Mean ``|log(ours / paper)|`` over the seven predicted numbers of the paper's table.
+
+    The eight numbers are mean abs e_n and e_t of both experiments and both controllers;
+    the acceleration-only circle's e_n is the one fitted, so it is left out.  0 is the
+    paper exactly; ``log(2)`` = 0.69 is a factor 2 on average.
+    """
+    logs = []
+    for _, row in summary.iterrows():
+        for sig in ("e_n", "e_t"):
+            if row.experiment == EXPERIMENTS[0].name and row.controller == "acceleration" \
+                    and sig == "e_n":
+                continue
+            logs.append(abs(math.log(row[f"mean_abs_{sig}_um"] / row[f"paper_mean_abs_{sig}_um"])))
+    return sum(logs) / len(logs)

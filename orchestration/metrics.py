@@ -8,8 +8,12 @@ reference path (the paper's definition in Section 2, Fig. 1), not the Eq. 24 est
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 from scipy.spatial import cKDTree
+
+from components import AxisParams
 
 #: Signals summarized by :func:`summarize`.
 ERROR_SIGNALS = ("e_n", "e_t", "e_contour")
@@ -85,12 +89,45 @@ def _distinct(px: np.ndarray, py: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return px[keep], py[keep]
 
 
+def saturated_fraction(
+    applied: Mapping[str, np.ndarray], i_max: Mapping[str, float]
+) -> float:
+    """Fraction of steps in which either axis is at its amplifier current limit.
+
+    Parameters
+    ----------
+    applied : mapping
+        ``{"x": i_applied_x, "y": i_applied_y}``, the current the stage applied [A]
+        (its input limited to +/- ``i_max``).
+    i_max : mapping
+        The current limit of each axis [A].
+    """
+    at_limit = None
+    for axis, current in applied.items():
+        hit = np.abs(np.asarray(current, float)) >= i_max[axis] * (1.0 - 1e-12)
+        at_limit = hit if at_limit is None else at_limit | hit
+    if at_limit is None or at_limit.size == 0:
+        return float("nan")
+    return float(np.mean(at_limit))
+
+
+def _plant_i_max(signals: object) -> dict[str, float]:
+    """The plant's current limits from a run's recorded parameters (defaults otherwise)."""
+    attrs = getattr(signals, "attrs", None) or {}
+    plant = attrs.get("parameters", {}).get("Plant", {})
+    default = AxisParams().i_max
+    return {axis: float(plant.get(f"i_max.{axis}", default)) for axis in ("x", "y")}
+
+
 def summarize(signals: dict[str, np.ndarray] | object) -> dict[str, float]:
     """Mean absolute, RMS and maximum absolute value of each error signal, in um.
 
     Keys are ``mean_abs_<signal>_um``, ``rms_<signal>_um``, ``max_abs_<signal>_um`` for
     ``e_n``, ``e_t`` and ``e_contour``, computed over every recorded step (as the paper's
-    means are over its recorded runs).
+    means are over its recorded runs); and ``saturated_fraction``, the fraction of steps
+    with either axis at the amplifier limit (:func:`saturated_fraction`, with the limits
+    recorded in the run's ``attrs["parameters"]["Plant"]``) when the applied currents
+    ``i_applied.x``, ``i_applied.y`` are there.
     """
     out: dict[str, float] = {}
     for name in ERROR_SIGNALS:
@@ -104,4 +141,7 @@ def summarize(signals: dict[str, np.ndarray] | object) -> dict[str, float]:
         out[f"mean_abs_{name}_um"] = float(np.mean(np.abs(e)))
         out[f"rms_{name}_um"] = float(np.sqrt(np.mean(e * e)))
         out[f"max_abs_{name}_um"] = float(np.max(np.abs(e)))
+    if "i_applied.x" in signals and "i_applied.y" in signals:
+        out["saturated_fraction"] = saturated_fraction(
+            {axis: signals[f"i_applied.{axis}"] for axis in ("x", "y")}, _plant_i_max(signals))
     return out
