@@ -104,3 +104,22 @@ def test_bad_parameters():
         ContourParams(v_min=0.0)
     with pytest.raises(ValueError, match="'C11'"):
         ContourParams(C11=float("nan"))
+
+
+@pytest.mark.parametrize(("alpha", "unit"), [(1.0, 1.0), (1.0, 1e-3), (0.5, 1.0), (0.5, 1e-3)])
+def test_reaching_law_exponent_and_length_unit(alpha, unit):
+    # travel along +y: the path normal is +x; an error of 1 um along x, no velocity error
+    ctrl = SlidingModeContour(ContourParams(alpha=alpha, length_unit=unit))
+    i_c = ctrl.step((0.0, 0.0), (0.0, 0.015), (1e-6, 0.0), (0.0, 0.015), 1e-4)
+    s_n = 700.0 * 1e-6  # m/s, Eq. 26
+    assert ctrl.s_n == pytest.approx(s_n, rel=1e-12)
+    assert i_c[0] == pytest.approx(-10.0 * (s_n / unit) ** alpha, rel=1e-12)  # Eq. 27
+    assert i_c[1] == 0.0
+
+
+def test_reaching_law_keeps_the_sign_and_refuses_a_nonpositive_exponent():
+    ctrl = SlidingModeContour(ContourParams(alpha=0.5))
+    i_c = ctrl.step((0.0, 0.0), (0.0, 0.015), (-4e-6, 0.0), (0.0, 0.015), 1e-4)
+    assert i_c[0] == pytest.approx(10.0 * math.sqrt(700.0 * 4e-6), rel=1e-12)
+    with pytest.raises(ValueError, match="'alpha' must be > 0"):
+        ContourParams(alpha=0.0)

@@ -1,9 +1,10 @@
 """True contour error and metrics, against geometry done by hand."""
 
 import numpy as np
+import pandas as pd
 import pytest
 
-from orchestration.metrics import contour_error, summarize
+from orchestration.metrics import contour_error, saturated_fraction, summarize
 
 
 def test_distance_to_a_circle_is_radial_and_signed_outside_positive_for_ccw():
@@ -34,3 +35,14 @@ def test_summarize_in_micrometres():
     assert m["rms_e_n_um"] == pytest.approx(np.sqrt(5.0))
     assert m["max_abs_e_t_um"] == pytest.approx(2.0)
     assert "mean_abs_e_contour_um" not in m
+
+
+def test_saturated_fraction_counts_steps_with_either_axis_at_the_limit():
+    x = np.array([0.0, 3.0, -3.0, 1.0, 2.999])
+    y = np.array([0.0, 0.0, 0.0, -2.0, 0.0])
+    assert saturated_fraction({"x": x, "y": y}, {"x": 3.0, "y": 2.0}) == pytest.approx(3 / 5)
+    df = pd.DataFrame({"i_applied.x": x, "i_applied.y": y, "e_n": np.zeros(5)})
+    df.attrs["parameters"] = {"Plant": {"i_max.x": 3.0, "i_max.y": 2.0}}
+    assert summarize(df)["saturated_fraction"] == pytest.approx(3 / 5)
+    df.attrs["parameters"] = {}  # the stage's default limit, 3 A
+    assert summarize(df)["saturated_fraction"] == pytest.approx(2 / 5)
