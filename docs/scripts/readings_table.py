@@ -43,7 +43,7 @@ def _stable_text(st) -> str:
 def markdown(summary: pd.DataFrame, info: dict[str, dict]) -> str:
     """The table, a row per reading, experiment and controller."""
     lines = ["| reading | experiment | controller | mean abs e_n [um] | paper | "
-             "mean abs e_t [um] | paper | saturated | score | stable (spectral radius) |",
+             "mean abs e_t [um] | paper | saturated | score | loop with contour on: stable? |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for _, row in summary.iterrows():
         i = info[row.reading]
