@@ -13,6 +13,8 @@ import math
 from collections.abc import Iterator, Mapping
 from typing import Any
 
+from components.values import ValueTextError, kind_of, to_value
+
 AXES = ("x", "y")
 
 
@@ -152,26 +154,11 @@ def with_values(params: Any, values: Mapping[str, Any]) -> Any:
 
 
 def convert(name: str, value: Any, kind: type) -> Any:
-    """``value`` as the parameter type ``kind`` (strings such as "0.3", "true" accepted)."""
+    """``value`` as the parameter type ``kind`` (texts such as "0.3", "true" accepted).
+
+    The one codec of :mod:`components.values` for ``float``, ``int``, ``bool`` and ``str``.
+    """
     try:
-        if kind is bool:
-            if isinstance(value, str):
-                lowered = value.strip().lower()
-                if lowered in ("1", "true", "yes", "on"):
-                    return True
-                if lowered in ("0", "false", "no", "off"):
-                    return False
-                raise ValueError(value)
-            return bool(value)
-        if kind is int:
-            as_float = float(value)
-            if as_float != int(as_float):
-                raise ValueError(value)
-            return int(as_float)
-        if kind is float:
-            return float(value)
-        return kind(value)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(
-            f"parameter {name!r} expects a {kind.__name__}, got {value!r}"
-        ) from exc
+        return to_value(value, kind_of(kind))
+    except ValueTextError as exc:
+        raise ParameterError(f"parameter {name!r} expects a {kind.__name__}: {exc}") from exc

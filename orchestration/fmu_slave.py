@@ -39,6 +39,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.model_description import ModelDescription
 
+from components.values import ValueTextError, to_value
 from orchestration.slaves import BLOCKS, SlaveError
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -130,22 +131,16 @@ class FMUSlave:
             known = sorted(n for n, v in self.variables.items() if v.causality == "parameter")
             raise SlaveError(f"{self.name} ({self.kind}): unknown parameter(s) {unknown}; known: {known}")
         fmu = self.fmu
+        setters = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Boolean": fmu.setBoolean,
+                   "String": fmu.setString}
         try:
             for pname, value in parameters.items():
                 var = self.variables[pname]
-                vr = [var.valueReference]
-                if var.type == "Real":
-                    fmu.setReal(vr, [float(value)])
-                elif var.type == "Integer":
-                    fmu.setInteger(vr, [int(value)])
-                elif var.type == "Boolean":
-                    fmu.setBoolean(vr, [bool(value)])
-                else:
-                    fmu.setString(vr, [str(value)])
+                setters[var.type]([var.valueReference], [to_value(value, var.type)])
         except FMICallException as exc:
             raise self._error(exc, "while setting parameters") from exc
-        except (TypeError, ValueError) as exc:
-            raise SlaveError(f"{self.name} ({self.kind}): parameter value of wrong type: {exc}") from exc
+        except ValueTextError as exc:
+            raise SlaveError(f"{self.name} ({self.kind}): parameter {pname!r}: {exc}") from exc
         self._set_real = fmu.fmi2SetReal
         self._get_real = fmu.fmi2GetReal
         self._do_step = fmu.fmi2DoStep
