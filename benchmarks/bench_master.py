@@ -91,21 +91,16 @@ def engine_rows(tmp: Path) -> list[dict]:
     """The same SSP in the project's master, libcosim, simulate_ssp and a container FMU."""
     from fmpy import simulate_fmu
     from fmpy.ssp.simulation import simulate_ssp
-    from fmpy.ssp.ssd import Parameter, ParameterSet
 
     from orchestration.container import export_container
-    from orchestration.ssp import export_ssp, read_ssp, run_ssp
+    from orchestration.ssp import export_ssp, read_ssp, run_ssp, simulate_ssp_parameters
 
     table = EXPERIMENTS[0].reference(laps=16)
     params = calibrated_parameters()
     ssp = export_ssp(table, tmp / "system.ssp", parameters=params)
     container = export_container(table, tmp / "loop.fmu", parameters=params)
-    system, _, experiment = read_ssp(ssp, tmp / "unpacked")
-    bindings = ParameterSet(name="bindings")
-    for comp in system.components:
-        for name, value in comp.parameters.items():
-            if not isinstance(value, str):  # simulate_ssp cannot set String variables
-                bindings.parameters.append(Parameter(name=f"{comp.name}.{name}", value=value))
+    contents = read_ssp(ssp, tmp / "unpacked")
+    experiment, bindings = contents.times, simulate_ssp_parameters(contents)
     sim = len(table) * 1e-4
     cases = {
         ("project master over the SSP", "gauss-seidel"):

@@ -18,8 +18,8 @@ Steps of :func:`build_fmus`:
 4. **Complete** -- rewrite the model description: ``UnitDefinitions`` for every unit used,
    ``ModelStructure`` with ``Outputs`` (no direct feedthrough: ``dependencies=""``) and
    ``InitialUnknowns``, ``canHandleVariableCommunicationStepSize="false"`` for the
-   fixed-step controllers, the table's duration and period as the reference's
-   ``DefaultExperiment``, no generation date, and a GUID derived from the content; then
+   fixed-step controllers, the table's duration (one period per sample) and period as the
+   reference's ``DefaultExperiment``, no generation date, and a GUID derived from the content; then
    write the zip with sorted entries and fixed timestamps, so a build from the same
    sources and table is byte-for-byte identical.
 """
@@ -350,9 +350,11 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None =
         else:
             shutil.copyfile(reference, table)
         times, _ = read_table(table)
+        # the period to 12 digits: the table's times are k * h to round-off, and n * h is
+        # then the stop time a run of n steps reaches (the last sample is held one step)
+        period = float(f"{(times[-1] - times[0]) / (len(times) - 1):.12g}")
         reference_experiment = {
-            "startTime": times[0], "stopTime": times[-1],
-            "stepSize": (times[-1] - times[0]) / (len(times) - 1),
+            "startTime": times[0], "stopTime": times[0] + len(times) * period, "stepSize": period,
         }
         out_dir.mkdir(parents=True, exist_ok=True)
         raw_dir = Path(tmp) / "raw"

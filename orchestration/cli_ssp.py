@@ -11,10 +11,11 @@ import click
 
 from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli_common import parse_sets
+from orchestration.interop import InteropError
 from orchestration.results import Results
-from orchestration.ssp import ENGINES, SSPError, export_ssp, run_ssp
+from orchestration.ssp import ENGINES, export_ssp, run_ssp
 
-USER_ERRORS = (SSPError, *COMMON_ERRORS, ValueError)
+USER_ERRORS = (InteropError, *COMMON_ERRORS, ValueError)
 #: ``contouring run`` options that describe the system; an SSP declares it itself.
 SYSTEM_OPTIONS = ("no_contour", "sets", "backend", "v_ahead", "a_ahead", "fmu_dir")
 

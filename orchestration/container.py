@@ -35,8 +35,7 @@ from typing import Any
 
 import attrs
 import numpy as np
-import pandas as pd
-from fmpy import read_model_description
+from fmpy import read_model_description, simulate_fmu
 from fmpy.container_fmu.cli import create_container_fmu
 from fmpy.container_fmu.config import Component as ContainerComponent
 from fmpy.container_fmu.config import Configuration
@@ -49,20 +48,16 @@ from fmpy.model_description import (
     Unknown,
 )
 
+from components.values import ValueTextError, to_text, to_value
+from orchestration.atomic import atomic_output
+from orchestration.interop import ExperimentTimes, InteropError, open_archive, player_results
 from orchestration.master import record
 from orchestration.results import Results
 from orchestration.slaves import BLOCKS
-from orchestration.ssp import (
-    TABLE_IN_FMU,
-    Experiment,
-    SSPError,
-    export_ssp,
-    player_results,
-    read_ssp,
-)
+from orchestration.ssp import TABLE_IN_SSP, TABLE_SIDECAR, SSPContents, export_ssp, read_ssp
 from orchestration.system import Component, Connection, System
 from trajectory.errors import TableError
-from trajectory.table import COLUMNS, ReferenceTable
+from trajectory.table import ReferenceTable, sidecar_path
 
 MODE = "jacobi"
 MODEL_NAME = "ContouringLoop"
@@ -70,16 +65,8 @@ MODEL_NAME = "ContouringLoop"
 _GUID_NAMESPACE = uuid.UUID("0b5f7c1e-2d4a-5e8f-9a31-6c7d8e9fa0b1")
 
 
-class ContainerError(SSPError):
+class ContainerError(InteropError):
     """The container FMU cannot be built, read or run; the message says what and where."""
-
-
-def _literal(value: Any) -> str:
-    if isinstance(value, bool | np.bool_):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
 
 
 def _as_float64(var: ModelVariable) -> ModelVariable:
@@ -88,12 +75,13 @@ def _as_float64(var: ModelVariable) -> ModelVariable:
     return attrs.evolve(var, type="Float64")
 
 
-def build_container(system: System, fmus: Mapping[str, Path], experiment: Experiment,
-                    out: str | Path) -> Path:
-    """Pack ``system`` (FMU per component in ``fmus``) into one container FMU ``out``."""
+def build_container(contents: SSPContents, out: str | Path) -> Path:
+    """Pack an SSP's system, FMUs and table (:func:`orchestration.ssp.read_ssp`) into one
+    container FMU ``out`` (complete or not at all)."""
     out = Path(out)
     if out.suffix.lower() != ".fmu":
         raise ContainerError(f"container file name {str(out)!r} must end in .fmu")
+    system, fmus, experiment = contents.system, contents.fmus, contents.times
     comps: dict[str, ContainerComponent] = {}
     variables: dict[str, dict[str, ModelVariable]] = {}
     with tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
@@ -122,7 +110,7 @@ def build_container(system: System, fmus: Mapping[str, Path], experiment: Experi
                     value = comp.parameters.get(var.name, var.start)
                     cvar = ModelVariable(type=var.type, variability="fixed", causality="parameter",
                                          name=f"{name}.{var.name}", description=var.description,
-                                         initial="exact", start=_literal(value))
+                                         initial="exact", start=to_text(value, var.type))
                 else:
                     continue
                 if var.type == "Real" and var.unit:
@@ -147,7 +135,7 @@ def build_container(system: System, fmus: Mapping[str, Path], experiment: Experi
                 raise ContainerError(f"connection {c.src} -> {c.dst}: no such component or "
                                      f"variable in the FMUs") from None
         token = "{" + str(uuid.uuid5(_GUID_NAMESPACE, "|".join(
-            [*(read_model_description(str(fmus[n])).guid for n in system.order),
+            [*(contents.guids[n] for n in system.order),
              *(f"{v.name}={v.start}" for v in mvars)]))) + "}"
         md = ModelDescription(
             fmiVersion="2.0", modelName=MODEL_NAME, instantiationToken=token,
@@ -173,9 +161,14 @@ def build_container(system: System, fmus: Mapping[str, Path], experiment: Experi
         unzip = Path(tmp) / "container"
         unzip.mkdir()
         built = Path(tmp) / "container.fmu"
-        create_container_fmu(config, unzip, built)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        shutil.move(built, out)
+        create_container_fmu(config, unzip, built)  # renames its zip into place: same folder
+        table = contents.table.to_csv(Path(tmp) / "reference.csv")
+        # the table beside the nested FMUs, for the results (as in the SSP)
+        with zipfile.ZipFile(built, "a", compression=zipfile.ZIP_DEFLATED) as zf:
+            zf.write(table, TABLE_IN_SSP)
+            zf.write(sidecar_path(table), TABLE_SIDECAR)
+        with atomic_output(out) as partial:
+            shutil.copyfile(built, partial)
     return out
 
 
@@ -190,18 +183,14 @@ def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
     with tempfile.TemporaryDirectory(prefix="contouring-container-ssp-") as tmp:
         ssp = export_ssp(reference, Path(tmp) / "system.ssp", contour=contour,
                          parameters=parameters, step_size=step_size)
-        system, fmus, experiment = read_ssp(ssp, Path(tmp) / "unpacked")
-        return build_container(system, fmus, experiment, out)
+        return build_container(read_ssp(ssp, Path(tmp) / "unpacked"), out)
 
 
-def read_container(path: str | Path) -> tuple[System, ReferenceTable, Experiment, dict[str, str]]:
-    """The system, reference table, experiment and nested GUIDs of a container FMU."""
+def read_container(path: str | Path) -> tuple[System, ReferenceTable, ExperimentTimes, dict[str, str]]:
+    """The system, reference table, experiment times and nested GUIDs of a container FMU."""
     path = Path(path)
-    try:
-        zf = zipfile.ZipFile(path)
-    except (OSError, zipfile.BadZipFile) as exc:
-        raise ContainerError(f"{str(path)!r} is not an FMU: {exc}") from exc
-    with zf, tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
+    with open_archive(path, "container FMU", ContainerError) as zf, \
+            tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
         try:
             config = json.loads(zf.read("resources/container.json"))
         except KeyError:
@@ -210,7 +199,6 @@ def read_container(path: str | Path) -> tuple[System, ReferenceTable, Experiment
         zf.extractall(tmp)
         md = read_model_description(tmp)
         by_vr, guids, kinds = {}, {}, {}
-        table = None
         for i, c in enumerate(config["components"]):
             nested = read_model_description(str(Path(tmp) / "resources" / c["path"]))
             kind = nested.modelName
@@ -219,27 +207,20 @@ def read_container(path: str | Path) -> tuple[System, ReferenceTable, Experiment
             kinds[c["name"]] = kind
             guids[c["name"]] = nested.guid
             by_vr.update({(i, v.valueReference): v.name for v in nested.modelVariables})
-            if kind == "TrajectoryReference":
-                data = pd.read_csv(Path(tmp) / "resources" / c["path"] / TABLE_IN_FMU, dtype=float)
-                try:
-                    table = ReferenceTable(data[list(COLUMNS)])
-                except (KeyError, TableError) as exc:
-                    raise ContainerError(f"nested {c['name']}: {TABLE_IN_FMU} is not a reference "
-                                         f"table: {exc}") from exc
-        if table is None:
-            raise ContainerError(f"{str(path)!r} holds no TrajectoryReference FMU")
+        try:
+            table = ReferenceTable.read_csv(Path(tmp) / TABLE_IN_SSP)
+        except TableError as exc:
+            raise ContainerError(f"container FMU {str(path)!r}: no readable reference table "
+                                 f"beside its FMUs ({exc}); build it with `contouring fmus "
+                                 f"container`") from exc
     params: dict[str, dict[str, Any]] = {c["name"]: {} for c in config["components"]}
     for var in md.modelVariables:
         if var.causality == "parameter":
             comp, _, pname = var.name.partition(".")
-            value: Any = var.start
-            if var.type == "Real":
-                value = float(value)
-            elif var.type == "Integer":
-                value = int(value)
-            elif var.type == "Boolean":
-                value = str(value).lower() in ("true", "1")
-            params[comp][pname] = value
+            try:
+                params[comp][pname] = to_value(var.start, var.type)
+            except ValueTextError as exc:
+                raise ContainerError(f"container parameter {var.name!r}: {exc}") from None
     names = [c["name"] for c in config["components"]]
     components = tuple(Component(n, kinds[n], params[n]) for n in names)
     connections = tuple(
@@ -249,7 +230,7 @@ def read_container(path: str | Path) -> tuple[System, ReferenceTable, Experiment
         for s, d in zip(c["srcValueReferences"], c["dstValueReferences"], strict=True)
     )
     de = md.defaultExperiment
-    experiment = Experiment(float(de.startTime or 0.0), float(de.stopTime), float(de.stepSize))
+    experiment = ExperimentTimes(float(de.startTime or 0.0), float(de.stopTime), float(de.stepSize))
     return System(components, connections, tuple(names)), table, experiment, guids
 
 
@@ -262,8 +243,6 @@ def run_container(path: str | Path, label: str | None = None) -> Results:
         The same DataFrame and attrs as :func:`orchestration.run.run` (``backend =
         "fmpy-container"``, ``execution_mode = "jacobi"``).
     """
-    from fmpy import simulate_fmu
-
     system, table, experiment, guids = read_container(path)
     keys = [f"{name}.{port.name}" for name in system.order
             for port in BLOCKS[system.component(name).kind][0].OUTPUTS]
@@ -281,6 +260,7 @@ def run_container(path: str | Path, label: str | None = None) -> Results:
     if len(rec) != experiment.n_steps + 1:
         error = f"fmpy recorded {len(rec) - 1} of {experiment.n_steps} steps"
     raw = record(keys, rec, sampled, start_time=experiment.start_time,
-                   step_size=experiment.step_size, mode=MODE, wall_time=wall, error=error)
-    return player_results(raw, table, system, backend="fmpy-container", guids=guids, label=label,
+                 step_size=experiment.step_size, mode=MODE, wall_time=wall, error=error)
+    raw.guids = guids
+    return player_results(raw, table, system, backend="fmpy-container", label=label,
                           engine="fmpy-container", container=str(path))

@@ -36,15 +36,15 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 
+from orchestration.interop import ExperimentTimes, InteropError
 from orchestration.master import RawResult, record
 from orchestration.slaves import BLOCKS
-from orchestration.ssp import Experiment, SSPError
 from orchestration.system import System
 
 MODE = "jacobi"
 
 
-class LibcosimError(SSPError):
+class LibcosimError(InteropError):
     """libcosim is missing, cannot load the SSP, or failed; the message says which and why."""
 
 
@@ -67,7 +67,9 @@ def python_symbols_global() -> bool:
 
 
 def _libcosimpy():
+    """libcosimpy's classes, imported when a run asks for them: it is an optional extra."""
     try:
+        from libcosimpy._internal import get_last_error_message
         from libcosimpy.CosimEnums import CosimVariableType
         from libcosimpy.CosimExecution import CosimExecution
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -77,17 +79,12 @@ def _libcosimpy():
                             f"pip install 'contouring-fmus[libcosim]'") from exc
     except OSError as exc:  # the bundled libcosimc.so cannot be loaded on this machine
         raise LibcosimError(f"libcosimpy's libcosimc cannot be loaded: {exc}") from exc
-    return CosimExecution, CosimObserver, CosimVariableType, CosimLogLevel, log_output_level
-
-
-def _last_error() -> str:
-    from libcosimpy._internal import get_last_error_message
-
-    return get_last_error_message() or "(libcosim gave no message)"
+    return (CosimExecution, CosimObserver, CosimVariableType, CosimLogLevel, log_output_level,
+            get_last_error_message)
 
 
 def simulate_libcosim(ssp: str | Path, system: System, fmus: Mapping[str, Path],
-                      experiment: Experiment) -> RawResult:
+                      experiment: ExperimentTimes) -> RawResult:
     """Run the SSP ``ssp`` in libcosim from its start to its stop time.
 
     Parameters
@@ -96,7 +93,7 @@ def simulate_libcosim(ssp: str | Path, system: System, fmus: Mapping[str, Path],
         The archive (libcosim unpacks it itself).
     system, fmus, experiment
         What :func:`orchestration.ssp.read_ssp` read from it (the outputs to record, their
-        kinds, the number of steps).
+        kinds, the number of steps; ``experiment`` is its ``times``).
 
     Returns
     -------
@@ -110,7 +107,8 @@ def simulate_libcosim(ssp: str | Path, system: System, fmus: Mapping[str, Path],
         If libcosimpy is missing, the interpreter's C API is not visible to the FMUs, or
         libcosim cannot load the SSP.
     """
-    CosimExecution, CosimObserver, CosimVariableType, CosimLogLevel, log_output_level = _libcosimpy()
+    (CosimExecution, CosimObserver, CosimVariableType, CosimLogLevel, log_output_level,
+     last_error) = _libcosimpy()
     if not python_symbols_global():
         lib = libpython_path()
         raise LibcosimError(
@@ -118,11 +116,15 @@ def simulate_libcosim(ssp: str | Path, system: System, fmus: Mapping[str, Path],
             + (f"run with LD_PRELOAD={lib}" if lib else "use a Python built with --enable-shared")
         )
     log_output_level(CosimLogLevel.ERROR)
+
+    def reason() -> str:
+        return last_error() or "(libcosim gave no message)"
+
     n = experiment.n_steps
     try:
         execution = CosimExecution.from_ssp_file(str(Path(ssp).resolve()))
     except AssertionError:  # libcosimpy reports a failed load with assert
-        raise LibcosimError(f"libcosim cannot load {str(ssp)!r}: {_last_error()}") from None
+        raise LibcosimError(f"libcosim cannot load {str(ssp)!r}: {reason()}") from None
     observer = CosimObserver.create_time_series(buffer_size=n + 1)
     execution.add_observer(observer)
 
@@ -151,7 +153,7 @@ def simulate_libcosim(ssp: str | Path, system: System, fmus: Mapping[str, Path],
     t_wall = time.perf_counter()
     ok = execution.simulate_until(stop_ns)
     wall = time.perf_counter() - t_wall
-    error = None if ok else f"libcosim: {_last_error()}"
+    error = None if ok else f"libcosim: {reason()}"
 
     columns = []
     for index, ref in watched:

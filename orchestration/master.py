@@ -58,7 +58,9 @@ class RawResult:
     """What the master recorded, time first (as fmpy's results are).
 
     ``columns`` names each column of ``values`` (``t`` first); ``sources`` maps a column
-    to the ``"<Component>.<port>"`` or ``"reference.<signal>"`` it came from.
+    to the ``"<Component>.<port>"`` or ``"reference.<signal>"`` it came from; ``guids``
+    the GUID of each component's FMU (none for the direct backend): plain metadata, no
+    live slave outlives the run.
     """
 
     columns: list[str]
@@ -69,7 +71,7 @@ class RawResult:
     wall_time: float
     mode: str
     step_size: float
-    slaves: dict[str, Slave] = field(default_factory=dict)
+    guids: dict[str, str] = field(default_factory=dict)
 
 
 def _nan_message(slave: Slave, y: Sequence[float], t: float) -> str:
@@ -224,7 +226,7 @@ def simulate(
                for key in keys]
     raw = record(keys, rec[: k_done + 1, cols], sampled, start_time=start_time, step_size=h,
                  mode=mode, wall_time=wall, error=error)
-    raw.slaves = slaves
+    raw.guids = {name: s.guid for name, s in slaves.items() if getattr(s, "guid", None)}
     return raw
 
 

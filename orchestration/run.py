@@ -169,7 +169,6 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
              backend: str, order: str, step_size: float, fmu_dir: str | Path | None,
              progress: bool, label: str | None, look_ahead: Mapping[str, Any]) -> Results:
     factory = direct_factory
-    guids: dict[str, str] = {}
     if backend == "fmi":
         from orchestration.fmu_slave import fmu_factory
 
@@ -185,11 +184,7 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
     finally:
         if bar is not None:
             bar.close()
-    for name, slave in raw.slaves.items():
-        guid = getattr(slave, "guid", None)
-        if guid:
-            guids[name] = guid
-    return to_results(raw, table, system, backend=backend, guids=guids,
+    return to_results(raw, table, system, backend=backend, guids=raw.guids,
                       look_ahead=look_ahead, label=label)
 
 

@@ -6,11 +6,12 @@ An exported ``system.ssp`` is self-contained::
     ├── SystemStructure.ssd          the system: elements, connectors, connections,
     │                                parameter values, units, default experiment
     └── resources/
-        ├── TrajectoryReference.fmu  carries the reference table (resources/reference.csv)
+        ├── TrajectoryReference.fmu  plays the reference table (its own resources/reference.csv)
         ├── SlidingModeContour.fmu
         ├── AccelerationDOB.fmu
         ├── XYStage.fmu
-        └── reference.csv.json       the table's sidecar (provenance, for the results)
+        ├── reference.csv            the same table, carried beside the FMUs for the results
+        └── reference.csv.json       its sidecar (provenance, sample count)
 
 What the SSD holds, and why in that form:
 
@@ -22,50 +23,62 @@ What the SSD holds, and why in that form:
   component (no external inputs: every tool can run the file as it is);
 - every parameter value of every component (the system's values, the FMU's start value
   for the rest) in ONE ``ssd:ParameterBinding`` per component with an inline
-  ``ssv:ParameterSet``: libcosim applies only the first binding of a component;
+  ``ssv:ParameterSet``, and every component's set has the same name,
+  :data:`PARAMETER_SET`: libcosim applies the first binding of each component (its default
+  set), engines that apply a parameter set by name find every component's values under
+  that one name;
 - ``ssd:Units`` for every unit used;
 - ``ssd:DefaultExperiment`` with ``startTime`` and ``stopTime`` and the communication step
   as libcosim reads it: the annotation ``com.opensimulationplatform`` with
   ``osp:Algorithm/osp:FixedStepAlgorithm baseStepSize`` (libcosim's ``ssp_parser.cpp``;
-  SSP 1.0 itself has no step-size attribute).
+  SSP 1.0 itself has no step-size attribute).  ``stopTime`` is the TrajectoryReference
+  FMU's own default stop time: a tool that takes it from the FMU runs as many steps.
 
 The archive is validated against the SSP 1.0 schema that fmpy ships
-(``fmpy/ssp/schema/SystemStructureDescription.xsd``) when written and when read.
-
-:func:`read_ssp` refuses a corrupt or incomplete archive with an :class:`SSPError`
-naming the element (a component whose FMU is missing, a connector the FMU does not have or
-of the wrong type, a connection to an unknown connector, a parameter of the wrong type).
-:func:`run_ssp` runs an archive with the project's master.
+(``fmpy/ssp/schema/SystemStructureDescription.xsd``) when written and when read, and read
+with fmpy's reader (:func:`fmpy.ssp.ssd.read_ssd`), plus what that reader leaves out: the
+connector types, the default experiment with libcosim's step annotation, connection
+transformations.  :func:`read_ssp` refuses a corrupt or incomplete archive with an
+:class:`SSPError` naming the element (a member failing its CRC, a component whose FMU is
+missing, a connector the FMU does not have or of the wrong type, a connection to an
+unknown connector, a parameter of the wrong type or outside its block's domain).
+:func:`run_ssp` runs an archive with the project's master or libcosim.
 """
 
 from __future__ import annotations
 
-import atexit
-import contextlib
-import io
-import json
-import math
-import shutil
 import tempfile
 import zipfile
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import fmpy
-import numpy as np
-import pandas as pd
 from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
+from fmpy.ssp import ssd as fmpy_ssd
 from lxml import etree
 
+from components.values import KINDS, ValueTextError, to_text, to_value
+from fmus.build import build_fmus
+from orchestration.atomic import atomic_output
+from orchestration.fmu_slave import fmu_factory
+from orchestration.interop import (
+    ExperimentTimes,
+    InteropError,
+    check_parameters,
+    open_archive,
+    player_results,
+)
+from orchestration.libcosim import simulate_libcosim
 from orchestration.master import MasterError, RawResult, simulate
 from orchestration.results import Results
+from orchestration.run import build_system, check_reference, load_reference
 from orchestration.slaves import BLOCKS, SlaveError
 from orchestration.system import Component, Connection, System, SystemDescriptionError
 from trajectory.errors import TableError
-from trajectory.table import COLUMNS, ReferenceTable, sidecar_path
+from trajectory.table import ReferenceTable, sidecar_path
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -76,38 +89,23 @@ NS = {
 #: The annotation type libcosim reads the fixed step size from.
 OSP_ANNOTATION = "com.opensimulationplatform"
 SSD_NAME = "SystemStructure.ssd"
+SYSTEM_NAME = "ContouringLoop"
+#: The name of the one parameter set every component's values are in.
+PARAMETER_SET = "parameters"
 #: Name of the component playing the reference table.
 REFERENCE_COMPONENT = "Reference"
-#: File name of the table inside the TrajectoryReference FMU (``fmus/build.py``).
-TABLE_IN_FMU = "resources/reference.csv"
+#: The reference table the archive carries beside the FMUs, and its sidecar.
+TABLE_IN_SSP = "resources/reference.csv"
 TABLE_SIDECAR = "resources/reference.csv.json"
 SCHEMA = Path(fmpy.__file__).resolve().parent / "ssp" / "schema" / "SystemStructureDescription.xsd"
 #: SSP connector / parameter type elements by FMI 2.0 type.
-SSP_TYPES = ("Real", "Integer", "Boolean", "String")
+SSP_TYPES = tuple(KINDS)
+FMU_TYPE = "application/x-fmu-sharedlibrary"
 _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
-class SSPError(ValueError):
+class SSPError(InteropError):
     """An SSP cannot be written, read or run; the message names the element and what was expected."""
-
-
-@dataclass(frozen=True)
-class Experiment:
-    """The default experiment of an SSP: start and stop time [s], fixed step [s]."""
-
-    start_time: float
-    stop_time: float
-    step_size: float
-
-    @property
-    def n_steps(self) -> int:
-        """Number of communication steps from start to stop (the master's step counter)."""
-        return round((self.stop_time - self.start_time) / self.step_size)
-
-    @property
-    def step_ns(self) -> int:
-        """The step in integer nanoseconds (libcosim's time unit)."""
-        return round(self.step_size * 1e9)
 
 
 def _q(prefix: str, tag: str) -> str:
@@ -123,6 +121,7 @@ def ssp_system(table: ReferenceTable, contour: bool = True,
 
     :func:`orchestration.run.build_system` (plant starting at the reference's first
     point) with the component ``Reference`` as its player, first in the execution order.
+    Every value is checked by its block's own parameter checks.
 
     Parameters
     ----------
@@ -132,15 +131,20 @@ def ssp_system(table: ReferenceTable, contour: bool = True,
     parameters : mapping, optional
         ``{"Plant.M.x": 0.35, "Reference.v_ahead": 0}``.  ``Reference.table`` is refused:
         the SSP plays the table its FMU carries.
-    """
-    from orchestration.run import build_system
 
+    Raises
+    ------
+    SSPError, SystemDescriptionError
+        For ``Reference.table``, an unknown parameter, or a value its block refuses.
+    """
     parameters = dict(parameters or {})
     if f"{REFERENCE_COMPONENT}.table" in parameters:
         raise SSPError(f"parameter {REFERENCE_COMPONENT}.table cannot be set: the SSP plays the "
                        f"table its TrajectoryReference FMU carries (give it with --reference)")
-    return build_system(table, contour, parameters,
-                        Component(REFERENCE_COMPONENT, "TrajectoryReference", {}))
+    system = build_system(table, contour, parameters,
+                          Component(REFERENCE_COMPONENT, "TrajectoryReference", {}))
+    check_parameters(system, SSPError)
+    return system
 
 
 # -- export ----------------------------------------------------------------------------------
@@ -151,30 +155,14 @@ def _fmu_name(kind: str) -> str:
 
 
 def _ssv_value(value: Any, fmi_type: str, where: str) -> str:
-    """A parameter value as the text of an ``ssv:<Type> value`` attribute."""
-    if fmi_type == "Real":
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            raise SSPError(f"{where}: expected a Real value, got {value!r}") from None
-        if isinstance(value, bool) or not math.isfinite(number):
-            raise SSPError(f"{where}: Real value {value!r} is not finite")
-        return repr(number)
-    if fmi_type == "Integer":
-        try:
-            number = int(value) if isinstance(value, str) else value
-        except ValueError:
-            number = None
-        if isinstance(number, bool) or not isinstance(number, int | np.integer):
-            raise SSPError(f"{where}: expected an Integer value, got {value!r}")
-        return str(int(number))
-    if fmi_type == "Boolean":
-        if isinstance(value, str):
-            value = {"true": True, "false": False, "1": True, "0": False}.get(value.lower(), value)
-        if not isinstance(value, bool | np.bool_):
-            raise SSPError(f"{where}: expected a Boolean value, got {value!r}")
-        return "true" if value else "false"
-    return str(value)
+    """A parameter value as the text of an ``ssv:<Type> value`` attribute (finite Reals)."""
+    try:
+        text = to_text(value, fmi_type)
+    except ValueTextError as exc:
+        raise SSPError(f"{where}: {exc}") from None
+    if text in ("INF", "-INF", "NaN") and fmi_type == "Real":
+        raise SSPError(f"{where}: Real value {value!r} is not finite")
+    return text
 
 
 def _connectors(parent: etree._Element, md: ModelDescription) -> None:
@@ -194,7 +182,8 @@ def _connectors(parent: etree._Element, md: ModelDescription) -> None:
 
 
 def _binding(parent: etree._Element, component: Component, md: ModelDescription) -> None:
-    """ONE ParameterBinding with every parameter of the FMU (system value or FMU start)."""
+    """ONE ParameterBinding with every parameter of the FMU (system value or FMU start),
+    in the system-wide set :data:`PARAMETER_SET`."""
     fmu_params = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
     unknown = sorted(set(component.parameters) - set(fmu_params))
     if unknown:
@@ -203,8 +192,7 @@ def _binding(parent: etree._Element, component: Component, md: ModelDescription)
     bindings = etree.SubElement(parent, _q("ssd", "ParameterBindings"))
     binding = etree.SubElement(bindings, _q("ssd", "ParameterBinding"))
     values = etree.SubElement(binding, _q("ssd", "ParameterValues"))
-    pset = etree.SubElement(values, _q("ssv", "ParameterSet"), version="1.0",
-                            name=f"{component.name}.parameters")
+    pset = etree.SubElement(values, _q("ssv", "ParameterSet"), version="1.0", name=PARAMETER_SET)
     params = etree.SubElement(pset, _q("ssv", "Parameters"))
     for name, var in fmu_params.items():
         value = component.parameters.get(name, var.start)
@@ -240,7 +228,7 @@ def _units(root: etree._Element, mds: Mapping[str, ModelDescription]) -> None:
 
 
 def system_structure(system: System, mds: Mapping[str, ModelDescription],
-                     experiment: Experiment, name: str = "ContouringLoop") -> etree._Element:
+                     times: ExperimentTimes, name: str = SYSTEM_NAME) -> etree._Element:
     """The ``SystemStructure.ssd`` tree of ``system`` (``mds``: model description per kind).
 
     Raises
@@ -259,9 +247,8 @@ def system_structure(system: System, mds: Mapping[str, ModelDescription],
     for cname in system.order:
         comp = by_name[cname]
         md = mds[comp.kind]
-        el = etree.SubElement(elements, _q("ssd", "Component"), name=comp.name,
-                              type="application/x-fmu-sharedlibrary", source=_fmu_name(comp.kind),
-                              implementation="CoSimulation")
+        el = etree.SubElement(elements, _q("ssd", "Component"), name=comp.name, type=FMU_TYPE,
+                              source=_fmu_name(comp.kind), implementation="CoSimulation")
         _connectors(el, md)
         _binding(el, comp, md)
     conns = etree.SubElement(sys_el, _q("ssd", "Connections"))
@@ -279,13 +266,13 @@ def system_structure(system: System, mds: Mapping[str, ModelDescription],
                          endElement=dst_el, endConnector=dst_port)
     _units(root, {c.kind: mds[c.kind] for c in system.components})
     default = etree.SubElement(root, _q("ssd", "DefaultExperiment"),
-                               startTime=repr(float(experiment.start_time)),
-                               stopTime=repr(float(experiment.stop_time)))
+                               startTime=repr(float(times.start_time)),
+                               stopTime=repr(float(times.stop_time)))
     annotations = etree.SubElement(default, _q("ssd", "Annotations"))
     osp = etree.SubElement(annotations, _q("ssc", "Annotation"), type=OSP_ANNOTATION)
     algorithm = etree.SubElement(osp, _q("osp", "Algorithm"))
     etree.SubElement(algorithm, _q("osp", "FixedStepAlgorithm"),
-                     baseStepSize=repr(float(experiment.step_size)))
+                     baseStepSize=repr(float(times.step_size)))
     return root
 
 
@@ -313,15 +300,18 @@ def export_ssp(
 ) -> Path:
     """Write the paper's loop as a self-contained SSP 1.0 archive.
 
-    Builds the four FMUs (TrajectoryReference carrying ``reference``), writes and
-    validates ``SystemStructure.ssd`` (see the module docstring) and packs both.
+    Checks the table and every parameter value first, then builds the four FMUs
+    (TrajectoryReference carrying ``reference``), writes and validates
+    ``SystemStructure.ssd`` (see the module docstring) and packs them with the table.
 
     Parameters
     ----------
     reference : ReferenceTable or path
-        The reference table (``contouring trajectory`` writes one); sample time = ``step_size``.
+        The reference table (``contouring trajectory`` writes one, read with its sidecar);
+        sample time = ``step_size``.
     out : path
-        The ``.ssp`` file to write (replaced atomically).
+        The ``.ssp`` file to write (complete or not at all: written under a temporary name
+        and renamed).
     contour : bool
         Contour controller on; off keeps it in the loop with ``enabled = false``.
     parameters : mapping, optional
@@ -336,97 +326,244 @@ def export_ssp(
 
     Raises
     ------
-    SSPError, orchestration.run.RunError, SystemDescriptionError
-        For a bad table, parameter or system; nothing is written then.
+    SSPError, orchestration.run.RunError, SystemDescriptionError, TableError
+        For a bad table, parameter or system; nothing is built or written then.
     """
-    from fmus.build import build_fmus
-    from orchestration.run import check_reference, load_reference
-
     out = Path(out)
     if out.suffix.lower() != ".ssp":
         raise SSPError(f"SSP file name {str(out)!r} must end in .ssp")
     table = load_reference(reference)
     check_reference(table, step_size)
     system = ssp_system(table, contour, parameters)
-    experiment = Experiment(0.0, len(table) * step_size, step_size)
     with tempfile.TemporaryDirectory(prefix="contouring-ssp-") as tmp:
-        csv = Path(tmp) / "reference.csv"
-        table.to_csv(csv)
+        csv = table.to_csv(Path(tmp) / "reference.csv")
         built = build_fmus(Path(tmp) / "fmus", csv)
         mds = {kind: read_model_description(str(path)) for kind, path in built.items()}
-        root = system_structure(system, mds, experiment)
+        # the player's own stop time (one step per sample), so the FMU and the SSP agree
+        times = ExperimentTimes(0.0, float(mds["TrajectoryReference"].defaultExperiment.stopTime),
+                                step_size)
+        root = system_structure(system, mds, times)
         validate_ssd(root)
         ssd = etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        partial = out.with_name(out.name + ".part")
-        with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        with atomic_output(out) as partial, \
+                zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as zf:
             zf.writestr(SSD_NAME, ssd)
             for comp in system.components:
                 name = _fmu_name(comp.kind)
                 if name not in zf.namelist():
                     zf.write(built[comp.kind], name)
+            zf.write(csv, TABLE_IN_SSP)
             zf.write(sidecar_path(csv), TABLE_SIDECAR)
-        partial.replace(out)
     return out
 
 
 # -- reading back ----------------------------------------------------------------------------
 
 
-def _temp_dir() -> Path:
-    path = Path(tempfile.mkdtemp(prefix="contouring-ssp-"))
-    atexit.register(shutil.rmtree, path, True)
-    return path
+@dataclass(frozen=True)
+class SSPContents:
+    """What :func:`read_ssp` reads from an archive.
+
+    Attributes
+    ----------
+    system : System
+        Components in the order of ``ssd:Elements``, kinds from each FMU's ``modelName``,
+        parameters from the (single) ParameterBinding, the connections.
+    fmus : dict
+        Component name -> path of its unpacked ``.fmu``.
+    times : ExperimentTimes
+        Start, stop and the fixed step (the ``osp:FixedStepAlgorithm`` annotation).
+    table : ReferenceTable
+        The reference table the archive carries beside the FMUs (the results' path).
+    guids : dict
+        Component name -> GUID of its FMU.
+    """
+
+    system: System
+    fmus: dict[str, Path]
+    times: ExperimentTimes
+    table: ReferenceTable
+    guids: dict[str, str]
+    #: the temporary unpack directory (removed with this object) when none was given
+    _tmp: Any = field(default=None, repr=False, compare=False)
 
 
-def _parse_value(text: str | None, ssv_type: str, where: str) -> Any:
-    if text is None:
-        raise SSPError(f"{where}: ssv:{ssv_type} has no value attribute")
+def _typed_value(p: fmpy_ssd.Parameter, var: Any, where: str) -> Any:
+    if p.type not in SSP_TYPES:
+        raise SSPError(f"{where}: expected one of ssv:{'/'.join(SSP_TYPES)}, got "
+                       f"{'no value' if p.type is None else 'ssv:' + p.type}")
+    if p.type != var.type:
+        raise SSPError(f"{where}: value is ssv:{p.type}, the FMU variable is {var.type}")
+    if p.value is None:
+        raise SSPError(f"{where}: ssv:{p.type} has no value attribute")
     try:
-        if ssv_type == "Real":
-            return float(text)
-        if ssv_type == "Integer":
-            return int(text)
-        if ssv_type == "Boolean":
-            return {"true": True, "false": False, "1": True, "0": False}[text.strip()]
-    except (ValueError, KeyError):
-        raise SSPError(f"{where}: {text!r} is not an ssv:{ssv_type} value") from None
-    return text
+        return to_value(p.value, p.type)
+    except ValueTextError as exc:
+        raise SSPError(f"{where}: {exc}") from None
 
 
-def _parameter_set(pset: etree._Element, variables: Mapping[str, Any], where: str) -> dict[str, Any]:
+def _parameters(comp: fmpy_ssd.Component, variables: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """The values of the component's one binding and one parameter set."""
+    bindings = comp.parameterBindings
+    if len(bindings) > 1:
+        raise SSPError(f"{where}: has {len(bindings)} ssd:ParameterBinding elements; libcosim "
+                       f"applies only the first, so put all values into one")
+    if not bindings:
+        return {}
+    if bindings[0].parameterMapping:
+        raise SSPError(f"{where}: ssd:ParameterMapping is not supported (give the values "
+                       f"under the FMU's own parameter names)")
+    sets = bindings[0].parameterValues
+    if len(sets) > 1:
+        raise SSPError(f"{where}: its ParameterBinding has {len(sets)} parameter sets "
+                       f"({[s.name for s in sets]}); libcosim applies only the first, so put "
+                       f"all values into one")
     values: dict[str, Any] = {}
-    for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
-        name = p.get("name")
-        here = f"{where}, ssv:Parameter {name!r}"
-        var = variables.get(name)
+    for p in sets[0].parameters if sets else ():
+        here = f"{where}, ssv:Parameter {p.name!r}"
+        var = variables.get(p.name)
         if var is None or var.causality not in ("parameter", "input"):
             raise SSPError(f"{here}: the FMU has no parameter of that name; it has "
                            f"{sorted(n for n, v in variables.items() if v.causality == 'parameter')}")
-        typed = [c for c in p if etree.QName(c).localname in SSP_TYPES]
-        if len(typed) != 1:
-            raise SSPError(f"{here}: expected one of ssv:{'/'.join(SSP_TYPES)}")
-        ssv_type = etree.QName(typed[0]).localname
-        if ssv_type != var.type:
-            raise SSPError(f"{here}: value is ssv:{ssv_type}, the FMU variable is {var.type}")
-        values[name] = _parse_value(typed[0].get("value"), ssv_type, here)
+        values[p.name] = _typed_value(p, var, here)
     return values
 
 
-def _ssv_from(zf: zipfile.ZipFile, source: str, where: str) -> etree._Element:
+def _connector_types(root: etree._Element) -> dict[tuple[str, str], str | None]:
+    """(component, connector) -> its ssc type element (fmpy's reader drops the types)."""
+    types: dict[tuple[str, str], str | None] = {}
+    for el in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
+        for conn in el.findall("ssd:Connectors/ssd:Connector", NS):
+            typed = [etree.QName(c).localname for c in conn if etree.QName(c).namespace == NS["ssc"]]
+            types[(el.get("name"), conn.get("name"))] = typed[0] if typed else None
+    return types
+
+
+def _unpack(zf: zipfile.ZipFile, member: str, unpack: Path, where: str) -> Path:
+    """Extract ``member`` under ``unpack`` (refusing a path that leaves it)."""
+    target = (unpack / member).resolve()
+    if not target.is_relative_to(unpack.resolve()):
+        raise SSPError(f"{where}: {member!r} points outside the archive")
     try:
-        root = etree.fromstring(zf.read(source))
+        data = zf.read(member)
     except KeyError:
-        raise SSPError(f"{where}: parameter file {source!r} is not in the archive") from None
-    except etree.XMLSyntaxError as exc:
-        raise SSPError(f"{where}: parameter file {source!r} is not XML: {exc}") from exc
-    if root.tag != _q("ssv", "ParameterSet"):
-        raise SSPError(f"{where}: {source!r} is not an ssv:ParameterSet")
-    return root
+        raise SSPError(f"{where}: {member!r} is not in the archive") from None
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_bytes(data)
+    return target
 
 
-def read_ssp(path: str | Path, unpack_dir: str | Path | None = None
-             ) -> tuple[System, dict[str, Path], Experiment]:
+def _component(zf: zipfile.ZipFile, comp: Any, unpack: Path, types: Mapping[tuple[str, str], Any]
+               ) -> tuple[Component, Path, ModelDescription, dict[str, tuple[str, str]]]:
+    """One ``ssd:Component`` checked against its FMU: the component, FMU path, model
+    description and ``connector -> (kind, type)``."""
+    where = f"ssd:Component {comp.name!r}"
+    if comp.type not in (None, FMU_TYPE):
+        raise SSPError(f"{where}: type {comp.type!r} is not an FMU")
+    target = _unpack(zf, comp.source, unpack, f"{where}: its FMU")
+    try:
+        md = read_model_description(str(target))
+    except Exception as exc:  # fmpy raises bare Exception for a broken FMU
+        raise SSPError(f"{where}: {comp.source!r} is not a readable FMU: {exc}") from exc
+    if md.coSimulation is None:
+        raise SSPError(f"{where}: {comp.source!r} has no co-simulation interface")
+    kind = md.modelName
+    if kind not in BLOCKS:
+        raise SSPError(f"{where}: FMU model {kind!r} is none of the project's blocks {sorted(BLOCKS)}")
+    variables = {v.name: v for v in md.modelVariables}
+    ports: dict[str, tuple[str, str]] = {}
+    for conn in comp.connectors:
+        here = f"{where}, ssd:Connector {conn.name!r}"
+        var = variables.get(conn.name)
+        if var is None:
+            raise SSPError(f"{here}: {comp.source} has no variable of that name")
+        ctype = types.get((comp.name, conn.name))
+        if ctype is not None and ctype != var.type:
+            raise SSPError(f"{here}: connector type is ssc:{ctype}, the FMU variable is {var.type}")
+        if conn.kind in ("input", "output", "parameter") and conn.kind != var.causality:
+            raise SSPError(f"{here}: connector kind is {conn.kind!r}, the FMU variable is "
+                           f"{var.causality!r}")
+        ports[conn.name] = (conn.kind, var.type)
+    return Component(comp.name, kind, _parameters(comp, variables, where)), target, md, ports
+
+
+def _connections(ssd: Any, root: etree._Element, ports: Mapping[str, Mapping[str, tuple[str, str]]]
+                 ) -> tuple[Connection, ...]:
+    for c in root.findall("ssd:System/ssd:Connections/ssd:Connection", NS):
+        if len(c):
+            raise SSPError(f"ssd:Connection {c.get('startElement')}.{c.get('startConnector')} -> "
+                           f"{c.get('endElement')}.{c.get('endConnector')}: connection "
+                           f"transformations are not supported")
+    connections = []
+    for c in ssd.system.connections:
+        src, dst = (c.startElement, c.startConnector), (c.endElement, c.endConnector)
+        here = f"ssd:Connection {src[0]}.{src[1]} -> {dst[0]}.{dst[1]}"
+        for (el_name, port), want in ((src, "output"), (dst, "input")):
+            if el_name is None:
+                raise SSPError(f"{here}: connections to the system's own connectors are "
+                               f"not supported (give startElement and endElement)")
+            if el_name not in ports:
+                raise SSPError(f"{here}: no component {el_name!r}; components: {list(ports)}")
+            if port not in ports[el_name]:
+                raise SSPError(f"{here}: component {el_name!r} has no connector {port!r}")
+            kind, vtype = ports[el_name][port]
+            if kind != want:
+                raise SSPError(f"{here}: connector {el_name}.{port} is an {kind}, expected an {want}")
+            if vtype != "Real":
+                raise SSPError(f"{here}: connector {el_name}.{port} is {vtype}; the loop "
+                               f"connects Real signals only")
+        connections.append(Connection(f"{src[0]}.{src[1]}", f"{dst[0]}.{dst[1]}"))
+    return tuple(connections)
+
+
+def _time(element: etree._Element, attribute: str, default: str | None = None) -> float:
+    text = element.get(attribute, default)
+    if text is None:
+        raise SSPError(f"{SSD_NAME}: {etree.QName(element).localname} has no {attribute}")
+    try:
+        return to_value(text, "Real")
+    except ValueTextError as exc:
+        raise SSPError(f"{SSD_NAME}: {etree.QName(element).localname} {attribute}: {exc}") from None
+
+
+def _times(root: etree._Element) -> ExperimentTimes:
+    default = root.find("ssd:DefaultExperiment", NS)
+    if default is None:
+        raise SSPError(f"{SSD_NAME}: no ssd:DefaultExperiment (start, stop and step are needed)")
+    step = default.find(f"ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']"
+                        f"/osp:Algorithm/osp:FixedStepAlgorithm", NS)
+    if step is None or step.get("baseStepSize") is None:
+        raise SSPError(f"{SSD_NAME}: ssd:DefaultExperiment has no step size (expected the "
+                       f"annotation {OSP_ANNOTATION!r} with osp:Algorithm/osp:FixedStepAlgorithm "
+                       f"baseStepSize)")
+    exp = ExperimentTimes(_time(default, "startTime", "0"), _time(default, "stopTime"),
+                          _time(step, "baseStepSize"))
+    if not (exp.step_size > 0 and exp.step_size < float("inf")):
+        raise SSPError(f"osp:FixedStepAlgorithm baseStepSize must be a positive number of "
+                       f"seconds, got {exp.step_size!r}")
+    span = exp.stop_time - exp.start_time
+    if not span == span or span == float("inf") or not exp.n_steps >= 1 \
+            or abs(exp.n_steps * exp.step_size - span) > 1e-9 * exp.step_size * exp.n_steps:
+        raise SSPError(f"ssd:DefaultExperiment: stopTime - startTime = {span!r} s is not a "
+                       f"positive whole number of steps of {exp.step_size!r} s")
+    return exp
+
+
+def _table(zf: zipfile.ZipFile, unpack: Path, n_steps: int) -> ReferenceTable:
+    where = "the reference table"
+    csv = _unpack(zf, TABLE_IN_SSP, unpack, where)
+    _unpack(zf, TABLE_SIDECAR, unpack, where)
+    try:
+        table = ReferenceTable.read_csv(csv)
+    except TableError as exc:
+        raise SSPError(f"{TABLE_IN_SSP} is not a reference table: {exc}") from exc
+    if len(table) < n_steps:
+        raise SSPError(f"{TABLE_IN_SSP} has {len(table)} samples, fewer than the "
+                       f"{n_steps} steps of ssd:DefaultExperiment")
+    return table
+
+
+def read_ssp(path: str | Path, unpack_dir: str | Path | None = None) -> SSPContents:
     """Read an SSP written by :func:`export_ssp` (or by hand, following its rules).
 
     Parameters
@@ -434,33 +571,28 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None
     path : path
         The ``.ssp`` archive.
     unpack_dir : path, optional
-        Where to unpack the FMUs (default: a temporary directory removed at exit).
+        Where to unpack the FMUs and the table (default: a temporary directory, removed
+        with the returned object).
 
     Returns
     -------
-    system : System
-        Components in the order of ``ssd:Elements``, kinds from each FMU's ``modelName``,
-        parameters from the (single) ParameterBinding, the connections.
-    fmus : dict
-        Component name -> path of its unpacked ``.fmu``.
-    experiment : Experiment
-        Start, stop and the fixed step (the ``osp:FixedStepAlgorithm`` annotation).
+    SSPContents
 
     Raises
     ------
     SSPError
-        Naming the element, for a file that is not an SSP, does not validate, misses an
-        FMU, has a connector the FMU lacks or of another type or kind, a connection to an
-        unknown connector, a parameter of the wrong type, or no fixed step.
+        Naming the element, for a file that is not an SSP or fails its CRC check, does not
+        validate, misses an FMU or the table, has a connector the FMU lacks or of another
+        type or kind, a connection to an unknown connector, a parameter of the wrong type
+        or outside its block's domain, or no fixed step.
     """
     path = Path(path)
-    if not path.is_file():
-        raise SSPError(f"SSP file {str(path)!r} does not exist")
-    try:
-        zf = zipfile.ZipFile(path)
-    except zipfile.BadZipFile:
-        raise SSPError(f"{str(path)!r} is not an SSP archive (not a zip file)") from None
-    with zf:
+    tmp = None
+    if unpack_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="contouring-ssp-")
+        unpack_dir = tmp.name
+    unpack = Path(unpack_dir)
+    with open_archive(path, "SSP", SSPError) as zf:
         try:
             root = etree.fromstring(zf.read(SSD_NAME))
         except KeyError:
@@ -468,170 +600,55 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None
         except etree.XMLSyntaxError as exc:
             raise SSPError(f"{SSD_NAME} in {str(path)!r} is not well-formed XML: {exc}") from exc
         validate_ssd(root)
-        unpack = Path(unpack_dir) if unpack_dir is not None else _temp_dir()
+        try:
+            ssd = fmpy_ssd.read_ssd(str(path), validate=False)
+        except Exception as exc:  # fmpy raises bare Exception (and KeyError...) for what it cannot read
+            raise SSPError(f"fmpy cannot read {SSD_NAME} of {str(path)!r}: {exc}") from exc
+        types = _connector_types(root)
         components: list[Component] = []
         fmus: dict[str, Path] = {}
+        guids: dict[str, str] = {}
         ports: dict[str, dict[str, tuple[str, str]]] = {}
-        for el in root.findall("ssd:System/ssd:Elements/*", NS):
-            kind_tag = etree.QName(el).localname
-            name = el.get("name")
-            where = f"ssd:{kind_tag} {name!r}"
-            if kind_tag != "Component":
-                raise SSPError(f"{where}: only ssd:Component elements (FMUs) are supported")
-            source = el.get("source")
-            if el.get("type", "application/x-fmu-sharedlibrary") != "application/x-fmu-sharedlibrary":
-                raise SSPError(f"{where}: type {el.get('type')!r} is not an FMU")
-            target = unpack / source
-            try:
-                data = zf.read(source)
-            except KeyError:
-                raise SSPError(f"{where}: its FMU {source!r} is not in the archive") from None
-            target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_bytes(data)
-            try:
-                md = read_model_description(str(target))
-            except Exception as exc:  # fmpy raises bare Exception for a broken FMU
-                raise SSPError(f"{where}: {source!r} is not a readable FMU: {exc}") from exc
-            if md.coSimulation is None:
-                raise SSPError(f"{where}: {source!r} has no co-simulation interface")
-            kind = md.modelName
-            if kind not in BLOCKS:
-                raise SSPError(f"{where}: FMU model {kind!r} is none of the project's blocks "
-                               f"{sorted(BLOCKS)}")
-            variables = {v.name: v for v in md.modelVariables}
-            ports[name] = {}
-            for conn in el.findall("ssd:Connectors/ssd:Connector", NS):
-                cname, ckind = conn.get("name"), conn.get("kind")
-                here = f"{where}, ssd:Connector {cname!r}"
-                var = variables.get(cname)
-                if var is None:
-                    raise SSPError(f"{here}: {source} has no variable of that name")
-                typed = [etree.QName(c).localname for c in conn
-                         if etree.QName(c).namespace == NS["ssc"]]
-                ctype = typed[0] if typed else None
-                if ctype is not None and ctype != var.type:
-                    raise SSPError(f"{here}: connector type is ssc:{ctype}, the FMU variable is "
-                                   f"{var.type}")
-                if ckind in ("input", "output", "parameter") and ckind != var.causality:
-                    raise SSPError(f"{here}: connector kind is {ckind!r}, the FMU variable is "
-                                   f"{var.causality!r}")
-                ports[name][cname] = (ckind, var.type)
-            parameters: dict[str, Any] = {}
-            bindings = el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS)
-            if len(bindings) > 1:
-                raise SSPError(f"{where}: has {len(bindings)} ssd:ParameterBinding elements; libcosim "
-                               f"applies only the first, so put all values into one")
-            for b in bindings:
-                sets = b.findall("ssd:ParameterValues/ssv:ParameterSet", NS)
-                if b.get("source") is not None:
-                    sets.append(_ssv_from(zf, b.get("source"), where))
-                for pset in sets:
-                    parameters.update(_parameter_set(pset, variables, f"{where}, ParameterBinding"))
-            components.append(Component(name, kind, parameters))
-            fmus[name] = target
+        for el in ssd.system.elements:
+            if not isinstance(el, fmpy_ssd.Component):
+                raise SSPError(f"ssd:Elements: {type(el).__name__} {el.name!r} is not supported; "
+                               f"only ssd:Component elements (FMUs)")
+            comp, fmus[el.name], md, ports[el.name] = _component(zf, el, unpack, types)
+            components.append(comp)
+            guids[el.name] = md.guid
         if not components:
             raise SSPError(f"{SSD_NAME}: ssd:System has no ssd:Component")
-        connections = []
-        for c in root.findall("ssd:System/ssd:Connections/ssd:Connection", NS):
-            src = (c.get("startElement"), c.get("startConnector"))
-            dst = (c.get("endElement"), c.get("endConnector"))
-            here = f"ssd:Connection {src[0]}.{src[1]} -> {dst[0]}.{dst[1]}"
-            for (el_name, port), want in ((src, "output"), (dst, "input")):
-                if el_name is None:
-                    raise SSPError(f"{here}: connections to the system's own connectors are "
-                                   f"not supported (give startElement and endElement)")
-                if el_name not in ports:
-                    raise SSPError(f"{here}: no component {el_name!r}; components: {list(ports)}")
-                if port not in ports[el_name]:
-                    raise SSPError(f"{here}: component {el_name!r} has no connector {port!r}")
-                kind, vtype = ports[el_name][port]
-                if kind != want:
-                    raise SSPError(f"{here}: connector {el_name}.{port} is an {kind}, expected "
-                                   f"an {want}")
-                if vtype != "Real":
-                    raise SSPError(f"{here}: connector {el_name}.{port} is {vtype}; the loop "
-                                   f"connects Real signals only")
-            if c.find("ssc:LinearTransformation", NS) is not None or len(c):
-                raise SSPError(f"{here}: connection transformations are not supported")
-            connections.append(Connection(f"{src[0]}.{src[1]}", f"{dst[0]}.{dst[1]}"))
-        experiment = _experiment(root)
+        connections = _connections(ssd, root, ports)
+        times = _times(root)
+        table = _table(zf, unpack, times.n_steps)
     try:
         system = System(tuple(components), tuple(connections), tuple(c.name for c in components))
     except SystemDescriptionError as exc:
         raise SSPError(f"{SSD_NAME}: {exc}") from exc
-    return system, fmus, experiment
+    check_parameters(system, SSPError)
+    return SSPContents(system, fmus, times, table, guids, tmp)
 
 
-def _experiment(root: etree._Element) -> Experiment:
-    default = root.find("ssd:DefaultExperiment", NS)
-    if default is None:
-        raise SSPError(f"{SSD_NAME}: no ssd:DefaultExperiment (start, stop and step are needed)")
-    if default.get("stopTime") is None:
-        raise SSPError(f"{SSD_NAME}: ssd:DefaultExperiment has no stopTime")
-    step = default.find(f"ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']"
-                        f"/osp:Algorithm/osp:FixedStepAlgorithm", NS)
-    if step is None or step.get("baseStepSize") is None:
-        raise SSPError(f"{SSD_NAME}: ssd:DefaultExperiment has no step size (expected the "
-                       f"annotation {OSP_ANNOTATION!r} with osp:Algorithm/osp:FixedStepAlgorithm "
-                       f"baseStepSize)")
-    exp = Experiment(float(default.get("startTime", "0")), float(default.get("stopTime")),
-                     float(step.get("baseStepSize")))
-    if not (exp.step_size > 0 and math.isfinite(exp.step_size)):
-        raise SSPError(f"osp:FixedStepAlgorithm baseStepSize must be a positive number of "
-                       f"seconds, got {exp.step_size!r}")
-    if not exp.n_steps >= 1 or abs(exp.n_steps * exp.step_size - (exp.stop_time - exp.start_time)) \
-            > 1e-9 * exp.step_size * max(exp.n_steps, 1):
-        raise SSPError(f"ssd:DefaultExperiment: stopTime - startTime = "
-                       f"{exp.stop_time - exp.start_time!r} s is not a positive whole number of "
-                       f"steps of {exp.step_size!r} s")
-    return exp
+# -- running -------------------------------------------------------------------------------
 
 
-def reference_table(fmus: Mapping[str, Path], system: System, ssp: str | Path | None = None
-                    ) -> ReferenceTable:
-    """The table the SSP's TrajectoryReference FMU plays (with the sidecar's metadata if any)."""
-    players = [c.name for c in system.components if c.kind == "TrajectoryReference"]
-    if len(players) != 1:
-        raise SSPError(f"the SSP must have one TrajectoryReference component, found {players}")
-    fmu = fmus[players[0]]
-    try:
-        with zipfile.ZipFile(fmu) as zf:
-            data = pd.read_csv(io.BytesIO(zf.read(TABLE_IN_FMU)), dtype=float)
-    except (KeyError, zipfile.BadZipFile, ValueError) as exc:
-        raise SSPError(f"ssd:Component {players[0]!r}: its FMU carries no readable "
-                       f"{TABLE_IN_FMU}: {exc}") from exc
-    metadata: dict[str, Any] = {}
-    if ssp is not None:
-        with zipfile.ZipFile(ssp) as zf, contextlib.suppress(KeyError, json.JSONDecodeError):
-            metadata = json.loads(zf.read(TABLE_SIDECAR))
-    try:
-        return ReferenceTable(data[list(COLUMNS)], metadata)
-    except (KeyError, TableError) as exc:
-        raise SSPError(f"ssd:Component {players[0]!r}: {TABLE_IN_FMU} is not a reference table: "
-                       f"{exc}") from exc
-
-
-# -- running with the project's master -----------------------------------------------------
-
-
-def simulate_master(system: System, fmus: Mapping[str, Path], experiment: Experiment,
-                    mode: str = "gauss-seidel") -> RawResult:
+def simulate_master(contents: SSPContents, mode: str = "gauss-seidel") -> RawResult:
     """Run an SSP's system with the project's master over the SSP's own FMUs."""
-    from orchestration.fmu_slave import fmu_factory
-
+    system = contents.system
     with tempfile.TemporaryDirectory(prefix="contouring-ssp-fmus-") as tmp:
         by_kind: dict[str, Path] = {}
         for comp in system.components:
-            path = Path(fmus[comp.name]).resolve()
+            path = Path(contents.fmus[comp.name]).resolve()
             if by_kind.setdefault(comp.kind, path) != path:
                 raise SSPError(f"components of kind {comp.kind} use different FMUs "
                                f"({by_kind[comp.kind]}, {path}); the master takes one FMU per kind")
         for kind, path in by_kind.items():
             (Path(tmp) / f"{kind}.fmu").symlink_to(path)
         factory = fmu_factory(tmp)
+        times = contents.times
         try:
-            return simulate(system, {}, n_steps=experiment.n_steps, step_size=experiment.step_size,
-                            mode=mode, start_time=experiment.start_time, slave_factory=factory)
+            return simulate(system, {}, n_steps=times.n_steps, step_size=times.step_size,
+                            mode=mode, start_time=times.start_time, slave_factory=factory)
         except (MasterError, SlaveError) as exc:
             raise SSPError(str(exc)) from exc
 
@@ -660,40 +677,35 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
     -------
     Results
         ``attrs["engine"]`` names the engine, ``attrs["ssp"]`` the file; the reference
-        columns are the table the TrajectoryReference FMU carries.
+        columns are the table the archive carries.
     """
     if engine not in ENGINES:
         raise SSPError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
-    system, fmus, experiment = read_ssp(path)
-    table = reference_table(fmus, system, path)
+    if engine == "libcosim" and order not in (None, "jacobi"):
+        raise SSPError(f"libcosim's fixed-step algorithm is Jacobi; order {order!r} is not "
+                       f"available with --engine libcosim")
+    contents = read_ssp(path)
     if engine == "libcosim":
-        from orchestration.libcosim import simulate_libcosim
-
-        if order not in (None, "jacobi"):
-            raise SSPError(f"libcosim's fixed-step algorithm is Jacobi; order {order!r} is not "
-                           f"available with --engine libcosim")
-        raw = simulate_libcosim(path, system, fmus, experiment)
+        raw = simulate_libcosim(path, contents.system, contents.fmus, contents.times)
         backend = "libcosim"
     else:
-        raw = simulate_master(system, fmus, experiment, order or "gauss-seidel")
+        raw = simulate_master(contents, order or "gauss-seidel")
         backend = "fmi"
-    return player_results(raw, table, system, backend=backend, guids=_guids(fmus), label=label,
+    raw.guids = dict(contents.guids)
+    return player_results(raw, contents.table, contents.system, backend=backend, label=label,
                           engine=engine, ssp=str(path))
 
 
-def player_results(raw: RawResult, table: ReferenceTable, system: System, *, backend: str,
-                   guids: Mapping[str, str], label: str | None, **attrs: str) -> Results:
-    """:func:`orchestration.run.to_results` of a run whose TrajectoryReference component
-    played ``table``: the look-ahead is that component's, ``attrs`` go into the attrs."""
-    from orchestration.run import to_results
+def simulate_ssp_parameters(contents: SSPContents) -> fmpy_ssd.ParameterSet:
+    """The SSP's parameter values as fmpy's ``simulate_ssp`` takes them (``parameter_set=``).
 
-    reference = next(c for c in system.components if c.kind == "TrajectoryReference")
-    res = to_results(raw, table, system, backend=backend, guids=guids,
-                     look_ahead={k: reference.parameters.get(k) for k in ("v_ahead", "a_ahead")},
-                     label=label)
-    res.attrs.update(attrs)
-    return res
-
-
-def _guids(fmus: Mapping[str, Path]) -> dict[str, str]:
-    return {name: read_model_description(str(path)).guid for name, path in fmus.items()}
+    ``fmpy.ssp.simulation.simulate_ssp`` ignores the SSD's ParameterBindings; it applies a
+    set named ``<Component>.<parameter>`` and cannot set String variables, so those keep
+    their FMU defaults (``docs/interoperability.md``).
+    """
+    values = fmpy_ssd.ParameterSet(name=PARAMETER_SET)
+    for comp in contents.system.components:
+        for name, value in comp.parameters.items():
+            if not isinstance(value, str):
+                values.parameters.append(fmpy_ssd.Parameter(name=f"{comp.name}.{name}", value=value))
+    return values

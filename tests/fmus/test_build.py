@@ -89,8 +89,9 @@ def test_reference_table_goes_into_resources(tmp_path: Path) -> None:
     with zipfile.ZipFile(built["TrajectoryReference"]) as zf:
         assert zf.read("resources/reference.csv") == table.read_bytes()
     md = read_model_description(str(built["TrajectoryReference"]))
-    assert md.defaultExperiment.stopTime == repr(49 * 2e-4)
-    assert float(md.defaultExperiment.stepSize) == pytest.approx(2e-4)
+    # 50 samples of 2e-4 s are 50 steps: the run lasts 0.01 s, the last sample held one step
+    assert md.defaultExperiment.stopTime == repr(0.01)
+    assert md.defaultExperiment.stepSize == repr(2e-4)
 
 
 def test_cli_validate_passes_and_fails(fmu_dir: Path, tmp_path: Path) -> None:

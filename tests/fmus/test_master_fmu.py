@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestration.fmu_slave import FMUSlave, fmu_factory
+from orchestration.fmu_slave import fmu_factory
 from orchestration.master import simulate
 from orchestration.system import paper_system
 
@@ -37,7 +37,7 @@ def test_fmu_backend_reproduces_direct(fmu_dir: Path, mode: str, contour: bool) 
     factory = fmu_factory(fmu_dir)
     fmu = simulate(system, reference, mode=mode, slave_factory=factory)
     assert direct.complete and fmu.complete, fmu.error
-    assert all(isinstance(s, FMUSlave) for s in fmu.slaves.values())
+    assert set(fmu.guids) == {"Contour", "Controller", "Plant"} and not direct.guids
     assert fmu.columns == direct.columns
     assert fmu.values.shape == (N, len(direct.columns))
     e_n = direct.values[:, direct.columns.index("e_n")]

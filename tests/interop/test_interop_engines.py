@@ -20,8 +20,9 @@ import pytest
 
 from orchestration.container import run_container
 from orchestration.fmu_slave import fmu_factory
+from orchestration.libcosim import simulate_libcosim
 from orchestration.master import simulate
-from orchestration.ssp import read_ssp, run_ssp
+from orchestration.ssp import read_ssp, run_ssp, simulate_ssp_parameters
 
 pytestmark = pytest.mark.integration
 
@@ -75,9 +76,8 @@ class NanosecondTime:
 
 
 def test_libcosim_difference_is_its_time_representation(ssp_file):
-    from orchestration.libcosim import simulate_libcosim
-
-    system, fmus, experiment = read_ssp(ssp_file)
+    contents = read_ssp(ssp_file)
+    system, fmus, experiment = contents.system, contents.fmus, contents.times
     with tempfile.TemporaryDirectory() as tmp:
         for comp in system.components:
             (Path(tmp) / f"{comp.kind}.fmu").symlink_to(fmus[comp.name])
@@ -107,16 +107,11 @@ def test_container_fmu_is_valid(container_file):
 def test_fmpy_simulate_ssp_runs_with_its_limitations(ssp_file, jacobi_runs):
     """fmpy's simulate_ssp: no ParameterBindings (passed by hand), inputs start at 0.0."""
     from fmpy.ssp.simulation import simulate_ssp
-    from fmpy.ssp.ssd import Parameter, ParameterSet
 
-    system, _, experiment = read_ssp(ssp_file)
-    values = ParameterSet(name="bindings")
-    for comp in system.components:
-        for name, value in comp.parameters.items():
-            if not isinstance(value, str):  # simulate_ssp cannot set String variables
-                values.parameters.append(Parameter(name=f"{comp.name}.{name}", value=value))
-    out = simulate_ssp(str(ssp_file), stop_time=experiment.stop_time,
-                       step_size=experiment.step_size, parameter_set=values)
+    contents = read_ssp(ssp_file)
+    out = simulate_ssp(str(ssp_file), stop_time=contents.times.stop_time,
+                       step_size=contents.times.step_size,
+                       parameter_set=simulate_ssp_parameters(contents))
     ref = master_jacobi(ssp_file, jacobi_runs).df
     assert len(out) == len(ref)
     # its row j holds the values after step j: the plant's state at t_{j+1}

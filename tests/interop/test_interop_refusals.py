@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import re
 import zipfile
 
 import pytest
 from click.testing import CliRunner
 from lxml import etree
 
+from orchestration import ssp as ssp_module
 from orchestration.cli import main
-from orchestration.ssp import NS, SSD_NAME, SSPError, read_ssp
+from orchestration.container import export_container
+from orchestration.ssp import NS, SSD_NAME, SSPError, export_ssp, read_ssp
 
 pytestmark = pytest.mark.integration
 
@@ -101,3 +104,75 @@ def test_cli_refuses_with_a_message_not_a_traceback(good, tmp_path):
         assert result.exit_code == 1
         assert "ssd:Component 'Controller'" in result.output
         assert "Traceback" not in result.output
+
+
+def flipped(src, dst):
+    """A copy of ``src`` with one byte in the middle (inside a member's data) inverted."""
+    data = bytearray(src.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    dst.write_bytes(bytes(data))
+    return dst
+
+
+@pytest.mark.parametrize("engine", ["master", "libcosim"])
+def test_byte_flipped_ssp_is_one_line_naming_the_file(good, tmp_path, engine):
+    bad = flipped(good, tmp_path / "flipped.ssp")
+    with pytest.raises(SSPError, match=r"flipped\.ssp.*corrupt"):
+        read_ssp(bad, tmp_path / "u")
+    result = CliRunner().invoke(main, ["run", "--ssp", str(bad), "--engine", engine])
+    assert result.exit_code == 1
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and "flipped.ssp" in lines[0] and "corrupt" in lines[0], result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)
+
+
+@pytest.mark.parametrize("command", [["export-ssp"], ["fmus", "container"]])
+@pytest.mark.parametrize(("setting", "message"), [
+    ("Plant.M.x=-1", r"'Plant'.*'M\.x' must be > 0"),
+    ("Reference.v_ahead=-1", r"'Reference'.*'v_ahead' must be >= 0"),
+])
+def test_bad_set_is_refused_before_building_and_leaves_nothing(circle_csv, tmp_path, monkeypatch,
+                                                               command, setting, message):
+    def no_build(*args, **kwargs):
+        raise AssertionError("the FMUs were built before the parameters were checked")
+
+    monkeypatch.setattr("orchestration.ssp.build_fmus", no_build)
+    out = tmp_path / ("system.ssp" if command == ["export-ssp"] else "loop.fmu")
+    result = CliRunner().invoke(main, [*command, "--reference", str(circle_csv), "--out", str(out),
+                                       "--set", setting])
+    assert result.exit_code == 1, result.output
+    assert re.search(message, result.output), result.output
+    assert len(result.output.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []  # neither the file nor a temporary
+
+
+def test_failed_build_leaves_no_partial_archive(circle_csv, tmp_path, monkeypatch):
+    """An SSP written halfway (the disk full while packing) leaves no file at all."""
+    real_build = ssp_module.build_fmus
+
+    def build_then_fill_the_disk(*args, **kwargs):
+        built = real_build(*args, **kwargs)
+
+        def broken_write(self, filename, arcname=None, *a, **k):
+            raise OSError(28, "No space left on device")
+
+        monkeypatch.setattr(zipfile.ZipFile, "write", broken_write)
+        return built
+
+    out = tmp_path / "system.ssp"
+    monkeypatch.setattr(ssp_module, "build_fmus", build_then_fill_the_disk)
+    with pytest.raises(OSError, match="No space"):
+        export_ssp(circle_csv, out)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failed_container_leaves_no_fmu(circle_csv, tmp_path, monkeypatch):
+    def broken(config, unzipdir, filename):
+        filename.write_bytes(b"")  # what a full disk leaves: an empty file
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("orchestration.container.create_container_fmu", broken)
+    out = tmp_path / "ContouringLoop.fmu"
+    with pytest.raises(OSError, match="No space"):
+        export_container(circle_csv, out)
+    assert list(tmp_path.iterdir()) == []

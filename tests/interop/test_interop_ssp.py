@@ -10,7 +10,7 @@ from fmpy.ssp.ssd import read_ssd
 from lxml import etree
 
 from orchestration.run import run
-from orchestration.ssp import NS, SSD_NAME, read_ssp, run_ssp
+from orchestration.ssp import NS, PARAMETER_SET, SSD_NAME, read_ssp, run_ssp
 from orchestration.system import paper_system
 
 pytestmark = pytest.mark.integration
@@ -29,7 +29,8 @@ def test_ssp_validates_against_fmpy_schema(ssp_file):
 
 def test_ssp_is_complete(ssp_file, contour):
     root = ssd_tree(ssp_file)
-    system, fmus, experiment = read_ssp(ssp_file)
+    contents = read_ssp(ssp_file)
+    system, fmus, experiment = contents.system, contents.fmus, contents.times
     # the step as libcosim reads it, start and stop
     assert experiment.step_size == 1e-4 and experiment.step_ns == 100_000
     assert experiment.start_time == 0.0 and experiment.n_steps == 500
@@ -63,3 +64,31 @@ def test_master_runs_ssp_as_run_does(ssp_file, circle_csv, contour):
     np.testing.assert_array_equal(via_ssp.df.to_numpy(), direct.df.to_numpy())
     assert set(via_ssp.attrs) >= set(direct.attrs)
     assert via_ssp.attrs["parameters"]["Plant"]["q0.x"] == direct.attrs["parameters"]["Plant"]["q0.x"]
+
+
+def test_one_parameter_set_carries_every_value(ssp_file, contour):
+    """fmpy's reader sees ONE set name for the whole system, holding every FMU parameter."""
+    from fmpy import read_model_description
+
+    ssd = read_ssd(str(ssp_file), validate=True)
+    contents = read_ssp(ssp_file)
+    by_set: dict[str, dict[str, str]] = {}
+    for el in ssd.system.elements:
+        (binding,) = el.parameterBindings  # libcosim applies the first binding only
+        (pset,) = binding.parameterValues
+        by_set.setdefault(pset.name, {}).update({f"{el.name}.{p.name}": p.value for p in pset.parameters})
+    assert list(by_set) == [PARAMETER_SET]
+    expected = {f"{name}.{v.name}" for name, path in contents.fmus.items()
+                for v in read_model_description(str(path)).modelVariables if v.causality == "parameter"}
+    assert set(by_set[PARAMETER_SET]) == expected
+    assert by_set[PARAMETER_SET]["Contour.enabled"] == ("true" if contour else "false")
+
+
+def test_reference_fmu_and_ssp_agree_on_the_stop_time(ssp_file):
+    """500 samples of 1e-4 s: 500 steps, 0.05 s, whether a tool reads the SSD or the FMU."""
+    from fmpy import read_model_description
+
+    contents = read_ssp(ssp_file)
+    player = read_model_description(str(contents.fmus["Reference"])).defaultExperiment
+    assert float(player.stopTime) == contents.times.stop_time == 0.05
+    assert round(float(player.stopTime) / float(player.stepSize)) == len(contents.table) == 500
