@@ -17,7 +17,8 @@ spellings are those of XML Schema, which the model descriptions and SSDs use:
   Python habit is taken too); written ``true`` / ``false``;
 - ``String``: the text itself.
 
-Surrounding white space is ignored (XML Schema collapses it).  Standard library only: the
+Surrounding white space of a number or Boolean is ignored (XML Schema collapses it); a
+String is taken as it is.  Standard library only: the
 module is vendored into the FMUs with the rest of ``components``.
 """
 
@@ -62,6 +63,8 @@ def _check_kind(kind: str) -> None:
 
 
 def _parse(text: str, kind: str) -> Any:
+    if kind == "String":
+        return text
     text = text.strip()
     if kind == "Real":
         if text in _SPECIAL:
@@ -71,11 +74,8 @@ def _parse(text: str, kind: str) -> Any:
     elif kind == "Integer":
         if _INTEGER.fullmatch(text):
             return int(text)
-    elif kind == "Boolean":
-        if text.lower() in _BOOLEAN:
-            return _BOOLEAN[text.lower()]
-    else:
-        return text
+    elif text.lower() in _BOOLEAN:
+        return _BOOLEAN[text.lower()]
     expected = {"Real": "a number such as 0.35, 1e-4, INF or NaN",
                 "Integer": "a whole number such as 4",
                 "Boolean": "true, false, 1 or 0"}[kind]

@@ -61,6 +61,8 @@ from trajectory.table import ReferenceTable, sidecar_path
 
 MODE = "jacobi"
 MODEL_NAME = "ContouringLoop"
+#: fmpy's (private) description of the nested FMUs and connections inside a container FMU.
+CONTAINER_CONFIG = "resources/container.json"
 #: Namespace of the container's GUID (derived from the nested GUIDs and the variables).
 _GUID_NAMESPACE = uuid.UUID("0b5f7c1e-2d4a-5e8f-9a31-6c7d8e9fa0b1")
 
@@ -187,32 +189,52 @@ def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
 
 
 def read_container(path: str | Path) -> tuple[System, ReferenceTable, ExperimentTimes, dict[str, str]]:
-    """The system, reference table, experiment times and nested GUIDs of a container FMU."""
+    """The system, reference table, experiment times and nested GUIDs of a container FMU.
+
+    Raises
+    ------
+    ContainerError
+        Naming the file, for one that is missing, corrupt (CRC), or not a container FMU of
+        this project (no or another ``container.json``, nested FMUs that are not the
+        project's blocks, no reference table beside them).
+    """
     path = Path(path)
     with open_archive(path, "container FMU", ContainerError) as zf, \
             tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
         try:
-            config = json.loads(zf.read("resources/container.json"))
+            config = json.loads(zf.read(CONTAINER_CONFIG))
         except KeyError:
             raise ContainerError(f"{str(path)!r} is not a container FMU (no "
-                                 f"resources/container.json)") from None
+                                 f"{CONTAINER_CONFIG})") from None
+        except ValueError as exc:  # not JSON, not UTF-8
+            raise ContainerError(f"{CONTAINER_CONFIG} of {str(path)!r} is not JSON: {exc}") from None
         zf.extractall(tmp)
-        md = read_model_description(tmp)
-        by_vr, guids, kinds = {}, {}, {}
-        for i, c in enumerate(config["components"]):
-            nested = read_model_description(str(Path(tmp) / "resources" / c["path"]))
-            kind = nested.modelName
-            if kind not in BLOCKS:
-                raise ContainerError(f"nested FMU {c['name']!r} is {kind!r}, none of {sorted(BLOCKS)}")
-            kinds[c["name"]] = kind
-            guids[c["name"]] = nested.guid
-            by_vr.update({(i, v.valueReference): v.name for v in nested.modelVariables})
         try:
-            table = ReferenceTable.read_csv(Path(tmp) / TABLE_IN_SSP)
-        except TableError as exc:
-            raise ContainerError(f"container FMU {str(path)!r}: no readable reference table "
-                                 f"beside its FMUs ({exc}); build it with `contouring fmus "
-                                 f"container`") from exc
+            return _read_unpacked(Path(tmp), config)
+        except InteropError:
+            raise
+        except Exception as exc:  # a foreign container.json (KeyError...), fmpy's bare Exception
+            raise ContainerError(f"{str(path)!r} is not a container FMU of this project: "
+                                 f"{type(exc).__name__}: {exc}") from exc
+
+
+def _read_unpacked(tmp: Path, config: dict[str, Any]
+                   ) -> tuple[System, ReferenceTable, ExperimentTimes, dict[str, str]]:
+    md = read_model_description(str(tmp))
+    by_vr, guids, kinds = {}, {}, {}
+    for i, c in enumerate(config["components"]):
+        nested = read_model_description(str(tmp / "resources" / c["path"]))
+        kind = nested.modelName
+        if kind not in BLOCKS:
+            raise ContainerError(f"nested FMU {c['name']!r} is {kind!r}, none of {sorted(BLOCKS)}")
+        kinds[c["name"]] = kind
+        guids[c["name"]] = nested.guid
+        by_vr.update({(i, v.valueReference): v.name for v in nested.modelVariables})
+    try:
+        table = ReferenceTable.read_csv(tmp / TABLE_IN_SSP)
+    except TableError as exc:
+        raise ContainerError(f"no readable reference table beside the nested FMUs ({exc}); "
+                             f"build the container with `contouring fmus container`") from exc
     params: dict[str, dict[str, Any]] = {c["name"]: {} for c in config["components"]}
     for var in md.modelVariables:
         if var.causality == "parameter":

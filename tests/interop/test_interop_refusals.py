@@ -11,7 +11,7 @@ from lxml import etree
 
 from orchestration import ssp as ssp_module
 from orchestration.cli import main
-from orchestration.container import export_container
+from orchestration.container import ContainerError, export_container, run_container
 from orchestration.ssp import NS, SSD_NAME, SSPError, export_ssp, read_ssp
 
 pytestmark = pytest.mark.integration
@@ -176,3 +176,9 @@ def test_failed_container_leaves_no_fmu(circle_csv, tmp_path, monkeypatch):
     with pytest.raises(OSError, match="No space"):
         export_container(circle_csv, out)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_byte_flipped_container_is_refused_naming_the_file(container_file, tmp_path):
+    bad = flipped(container_file, tmp_path / "flipped.fmu")
+    with pytest.raises(ContainerError, match=r"flipped\.fmu.*corrupt"):
+        run_container(bad)
