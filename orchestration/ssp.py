@@ -443,11 +443,11 @@ def _unpack(zf: zipfile.ZipFile, member: str, unpack: Path, where: str) -> Path:
     """Extract ``member`` under ``unpack`` (refusing a path that leaves it)."""
     target = (unpack / member).resolve()
     if not target.is_relative_to(unpack.resolve()):
-        raise SSPError(f"{where}: {member!r} points outside the archive")
+        raise SSPError(f"{where} {member!r} points outside the archive")
     try:
         data = zf.read(member)
     except KeyError:
-        raise SSPError(f"{where}: {member!r} is not in the archive") from None
+        raise SSPError(f"{where} {member!r} is not in the archive") from None
     target.parent.mkdir(parents=True, exist_ok=True)
     target.write_bytes(data)
     return target
