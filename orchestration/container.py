@@ -50,7 +50,13 @@ from fmpy.model_description import (
 
 from components.values import ValueTextError, to_text, to_value
 from orchestration.atomic import atomic_output
-from orchestration.interop import ExperimentTimes, InteropError, open_archive, player_results
+from orchestration.interop import (
+    ExperimentTimes,
+    InteropError,
+    check_parameters,
+    open_archive,
+    player_results,
+)
 from orchestration.master import record
 from orchestration.results import Results
 from orchestration.slaves import BLOCKS
@@ -196,7 +202,8 @@ def read_container(path: str | Path) -> tuple[System, ReferenceTable, Experiment
     ContainerError
         Naming the file, for one that is missing, corrupt (CRC), or not a container FMU of
         this project (no or another ``container.json``, nested FMUs that are not the
-        project's blocks, no reference table beside them).
+        project's blocks, no reference table beside them), or a parameter start value
+        its block refuses.
     """
     path = Path(path)
     with open_archive(path, "container FMU", ContainerError) as zf, \
@@ -253,7 +260,9 @@ def _read_unpacked(tmp: Path, config: dict[str, Any]
     )
     de = md.defaultExperiment
     experiment = ExperimentTimes(float(de.startTime or 0.0), float(de.stopTime), float(de.stepSize))
-    return System(components, connections, tuple(names)), table, experiment, guids
+    system = System(components, connections, tuple(names))
+    check_parameters(system, ContainerError)
+    return system, table, experiment, guids
 
 
 def run_container(path: str | Path, label: str | None = None) -> Results:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import zipfile
 import zlib
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,7 +130,3 @@ def player_results(raw: RawResult, table: ReferenceTable, system: System, *, bac
     res.attrs.update(attrs)
     return res
 
-
-def guids_of(model_descriptions: Mapping[str, object]) -> dict[str, str]:
-    """Component name -> GUID of its FMU, from fmpy model descriptions."""
-    return {name: md.guid for name, md in model_descriptions.items()}

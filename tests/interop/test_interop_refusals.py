@@ -182,3 +182,19 @@ def test_byte_flipped_container_is_refused_naming_the_file(container_file, tmp_p
     bad = flipped(container_file, tmp_path / "flipped.fmu")
     with pytest.raises(ContainerError, match=r"flipped\.fmu.*corrupt"):
         run_container(bad)
+
+
+def test_container_with_a_value_its_block_refuses_is_refused_before_running(container_file, tmp_path):
+    """A tool that set Plant.M.x = -1 in the container: refused by XYStage's own check."""
+    bad = tmp_path / "edited.fmu"
+    with zipfile.ZipFile(container_file) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "modelDescription.xml":
+                root = etree.fromstring(data)
+                mass = one(root, "ModelVariables/ScalarVariable[@name='Plant.M.x']/Real")
+                mass.set("start", "-1")
+                data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+            zout.writestr(item, data)
+    with pytest.raises(ContainerError, match=r"'Plant'.*'M\.x' must be > 0, got -1"):
+        run_container(bad)
