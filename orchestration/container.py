@@ -51,6 +51,7 @@ from fmpy.model_description import (
 from components.values import ValueTextError, to_text, to_value
 from orchestration.atomic import atomic_output
 from orchestration.interop import (
+    FOREIGN_MODE,
     ExperimentTimes,
     InteropError,
     check_parameters,
@@ -60,13 +61,19 @@ from orchestration.interop import (
 from orchestration.master import record
 from orchestration.results import Results
 from orchestration.slaves import BLOCKS
-from orchestration.ssp import TABLE_IN_SSP, TABLE_SIDECAR, SSPContents, export_ssp, read_ssp
+from orchestration.ssp import (
+    SYSTEM_NAME,
+    TABLE_IN_SSP,
+    TABLE_SIDECAR,
+    SSPContents,
+    export_ssp,
+    read_ssp,
+)
 from orchestration.system import Component, Connection, System
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable, sidecar_path
 
-MODE = "jacobi"
-MODEL_NAME = "ContouringLoop"
+MODEL_NAME = SYSTEM_NAME
 #: fmpy's (private) description of the nested FMUs and connections inside a container FMU.
 CONTAINER_CONFIG = "resources/container.json"
 #: Namespace of the container's GUID (derived from the nested GUIDs and the variables).
@@ -291,7 +298,7 @@ def run_container(path: str | Path, label: str | None = None) -> Results:
     if len(rec) != experiment.n_steps + 1:
         error = f"fmpy recorded {len(rec) - 1} of {experiment.n_steps} steps"
     raw = record(keys, rec, sampled, start_time=experiment.start_time,
-                 step_size=experiment.step_size, mode=MODE, wall_time=wall, error=error)
+                 step_size=experiment.step_size, mode=FOREIGN_MODE, wall_time=wall, error=error)
     raw.guids = guids
     return player_results(raw, table, system, backend="fmpy-container", label=label,
                           engine="fmpy-container", container=str(path))

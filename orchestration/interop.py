@@ -30,6 +30,9 @@ from orchestration.slaves import BLOCKS
 from orchestration.system import System
 from trajectory.table import ReferenceTable
 
+#: The execution mode of every foreign engine here (libcosim's fixed-step algorithm, fmpy's
+#: container): each slave steps from the previous step's outputs (the master's "jacobi").
+FOREIGN_MODE = "jacobi"
 #: The look-ahead parameters of the TrajectoryReference component (Section 3.3).
 LOOK_AHEAD = ("v_ahead", "a_ahead")
 

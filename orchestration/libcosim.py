@@ -36,12 +36,10 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 
-from orchestration.interop import ExperimentTimes, InteropError
+from orchestration.interop import FOREIGN_MODE, ExperimentTimes, InteropError
 from orchestration.master import RawResult, record
 from orchestration.slaves import BLOCKS
 from orchestration.system import System
-
-MODE = "jacobi"
 
 
 class LibcosimError(InteropError):
@@ -173,4 +171,4 @@ def simulate_libcosim(ssp: str | Path, system: System, fmus: Mapping[str, Path],
         error = f"libcosim recorded {length - 1} of {n} steps"
     rec = np.array([c[:length] for c in columns], dtype=float).T
     return record(keys, rec, sampled, start_time=experiment.start_time,
-                    step_size=experiment.step_size, mode=MODE, wall_time=wall, error=error)
+                    step_size=experiment.step_size, mode=FOREIGN_MODE, wall_time=wall, error=error)
