@@ -551,6 +551,11 @@ def _times(root: etree._Element) -> ExperimentTimes:
 
 def _table(zf: zipfile.ZipFile, unpack: Path, n_steps: int) -> ReferenceTable:
     where = "the reference table"
+    missing = [m for m in (TABLE_IN_SSP, TABLE_SIDECAR) if m not in zf.namelist()]
+    if missing:
+        raise SSPError(f"the archive has no {' and no '.join(missing)}: the reference table the "
+                       f"results are measured against travels beside the FMUs (export the SSP "
+                       f"with `contouring export-ssp`)")
     csv = _unpack(zf, TABLE_IN_SSP, unpack, where)
     _unpack(zf, TABLE_SIDECAR, unpack, where)
     try:

@@ -49,6 +49,12 @@ def test_missing_fmu(good, tmp_path):
         read_ssp(bad, tmp_path / "u")
 
 
+def test_missing_table_is_refused_naming_it(good, tmp_path):
+    bad = rewrite(good, tmp_path / "bad.ssp", drop=("resources/reference.csv",))
+    with pytest.raises(SSPError, match=r"no resources/reference\.csv.*export-ssp"):
+        read_ssp(bad, tmp_path / "u")
+
+
 def unknown_connector(root):
     one(root, ".//ssd:Component[@name='Plant']//ssd:Connector[@name='q.x']").set("name", "q.z")
 
