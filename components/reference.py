@@ -46,6 +46,12 @@ class TableFormatError(ValueError):
     """A reference table file cannot be played; the message names the file and the problem."""
 
 
+#: Largest look-ahead [samples]: the paper's loop needs 1 and 2 (Section 3.3); beyond a
+#: handful of samples the controllers no longer see the motion they follow (at 1e9 the
+#: velocity reference is the table's last row, zero, and e_n = e_t = 0 while the stage lags).
+MAX_LOOK_AHEAD = 10.0
+
+
 @dataclass(frozen=True)
 class ReferenceParams:
     """Parameters of the reference player."""
@@ -63,6 +69,9 @@ class ReferenceParams:
             if isinstance(value, bool) or not isinstance(value, float | int):
                 raise ParameterError(f"parameter {name!r} must be a number of samples, "
                                      f"got {value!r}")
+            if value > MAX_LOOK_AHEAD:
+                raise ParameterError(f"parameter {name!r} must be at most {MAX_LOOK_AHEAD:g} "
+                                     f"samples, got {value!r}")
         if not isinstance(self.table, str):
             raise ParameterError(f"parameter 'table' must be a file path string, got {self.table!r}")
         validate(self)

@@ -6,9 +6,14 @@ traceback; each command adds the errors of its own domain.
 
 from __future__ import annotations
 
+import contextlib
+import warnings
+from collections.abc import Iterator
+
 import click
 
 from components.parameters import ParameterError
+from orchestration.slaves import ParameterWarning
 from orchestration.system import SystemDescriptionError
 from trajectory.errors import TrajectoryError
 
@@ -19,11 +24,52 @@ USER_ERRORS: tuple[type[Exception], ...] = (
 
 
 def parse_sets(values: tuple[str, ...]) -> dict[str, str]:
-    """``("Plant.M.x=0.35", ...)`` -> ``{"Plant.M.x": "0.35"}`` (types come from the system)."""
-    out = {}
+    """``("Plant.M.x=0.35", ...)`` -> ``{"Plant.M.x": "0.35"}`` (types come from the system).
+
+    A parameter given twice is refused: with "last wins" a typo in a long command line
+    would pass unnoticed.
+    """
+    out: dict[str, str] = {}
     for item in values:
         key, sep, value = item.partition("=")
+        key, value = key.strip(), value.strip()
         if not sep or "." not in key or not value:
             raise click.BadParameter(f"{item!r} is not COMPONENT.PARAM=VALUE", param_hint="--set")
-        out[key.strip()] = value.strip()
+        if key in out:
+            raise click.BadParameter(f"{key} is given twice ({out[key]} and {value}); give it once",
+                                     param_hint="--set")
+        out[key] = value
     return out
+
+
+def user_error(exc: Exception, writing: object = None) -> click.ClickException:
+    """The one-line click error for a user mistake.
+
+    A disk error (``OSError``) says ``cannot write <writing>: <cause>`` when ``writing``
+    (the file the user asked for, not its temporary name) is given, else ``<file>: <cause>``.
+    """
+    if isinstance(exc, OSError) and exc.strerror:
+        if writing is not None:
+            return click.ClickException(f"cannot write {writing}: {exc.strerror}")
+        return click.ClickException(f"{exc.filename or 'file'}: {exc.strerror}")
+    return click.ClickException(str(exc))
+
+
+@contextlib.contextmanager
+def notes(*categories: type[Warning]) -> Iterator[None]:
+    """Print the warnings of ``categories`` (default: parameter warnings) as ``note:`` lines."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            yield
+        finally:
+            said = set()
+            for warning in caught:
+                if str(warning.message) in said:  # checked twice (run and master): said once
+                    continue
+                said.add(str(warning.message))
+                if issubclass(warning.category, categories or (ParameterWarning,)):
+                    click.echo(f"note: {warning.message}", err=True)
+                else:
+                    warnings.warn_explicit(warning.message, warning.category, warning.filename,
+                                           warning.lineno)

@@ -12,10 +12,13 @@ from pathlib import Path
 import click
 import pandas as pd
 
+from components.reference import MAX_LOOK_AHEAD
 from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli_common import parse_sets
+from orchestration.cli_common import notes, parse_sets, user_error
 from orchestration.cli_ssp import engine_option, run_from_ssp, ssp_option
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, run_paper
+from orchestration.master import INTERRUPTED
+from orchestration.results import partial_path
 from orchestration.run import BACKENDS, RunError, run
 from orchestration.system import EXECUTION_MODES
 
@@ -49,9 +52,9 @@ def with_common(func):
 @engine_option
 @click.option("--no-contour", is_flag=True, help="Acceleration controller only.")
 @with_common
-@click.option("--v-ahead", type=click.FloatRange(min=0), default=1, show_default=True,
+@click.option("--v-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=1, show_default=True,
               help="Velocity reference look-ahead [samples] (Section 3.3).")
-@click.option("--a-ahead", type=click.FloatRange(min=0), default=2, show_default=True,
+@click.option("--a-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=2, show_default=True,
               help="Acceleration reference look-ahead [samples] (Section 3.3).")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the results CSV (units in the header) and its JSON sidecar.")
@@ -70,28 +73,42 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, f
         raise click.UsageError(f"--engine {engine} runs an SSP: give --ssp")
     else:
         try:
-            res = run(reference, contour=not no_contour, backend=backend, order=order,
-                      parameters=parse_sets(sets), v_ahead=v_ahead, a_ahead=a_ahead,
-                      fmu_dir=fmu_dir, progress=not quiet)
+            with notes():
+                res = run(reference, contour=not no_contour, backend=backend, order=order,
+                          parameters=parse_sets(sets), v_ahead=v_ahead, a_ahead=a_ahead,
+                          fmu_dir=fmu_dir, progress=not quiet)
         except USER_ERRORS as exc:
-            raise click.ClickException(str(exc)) from exc
-    if out is not None:
-        res.to_csv(out)
+            raise user_error(exc) from exc
+    # a file under the name asked for is a complete run; an incomplete one is <name>.partial.*
+    written = []
+    for asked, write in ((out, res.to_csv), (plot, lambda p: res.plot(p, label=(
+            "with contour controller" if not no_contour else "acceleration only")))):
+        if asked is None:
+            continue
+        path = asked if res.complete else partial_path(asked)
+        try:
+            write(path)
+        except OSError as exc:
+            raise user_error(exc, writing=path) from exc
+        written.append(path)
+    if res.complete and out is not None:
         click.echo(f"results: {out} (+ {out.name}.json)")
-    if plot is not None:
-        res.plot(plot, label="with contour controller" if not no_contour else "acceleration only")
+    if res.complete and plot is not None:
         click.echo(f"plot: {plot}")
     m = res.metrics
     wall, sim = res.attrs["wall_time_s"], res.attrs["simulated_time_s"]
     click.echo(f"{len(res.df)} steps, {sim:.4f} s simulated in {wall:.3f} s wall "
                f"(real-time factor {sim / wall if wall else float('inf'):.1f}), "
                f"backend {backend}, {order}")
-    for sig in ("e_n", "e_t", "e_contour"):
-        click.echo(f"  {sig:9s} mean abs {m[f'mean_abs_{sig}_um']:8.4f} um   "
-                   f"rms {m[f'rms_{sig}_um']:8.4f} um   max abs {m[f'max_abs_{sig}_um']:8.4f} um")
+    if len(res.df):
+        for sig in ("e_n", "e_t", "e_contour"):
+            click.echo(f"  {sig:9s} mean abs {m[f'mean_abs_{sig}_um']:8.4f} um   "
+                       f"rms {m[f'rms_{sig}_um']:8.4f} um   max abs {m[f'max_abs_{sig}_um']:8.4f} um")
     if not res.complete:
-        click.echo(f"run incomplete: {res.error}", err=True)
-        sys.exit(1)
+        where = (f", partial results in {', '.join(str(p) for p in written)}" if written
+                 else "")
+        click.echo(f"Error: incomplete at t = {sim:.6f} s{where}\n  {res.error}", err=True)
+        sys.exit(130 if res.error.startswith(INTERRUPTED) else 1)
 
 
 def format_summary(summary: pd.DataFrame) -> str:

@@ -87,6 +87,9 @@ class FMUSlave:
         self._u = (fmi2Real * self._n_in)()
         self._y = (fmi2Real * self._n_out)()
         self.fmu: FMU2Slave | None = None
+        #: FMI state for :meth:`terminate`: "instantiated", "initialized", "error" (only
+        #: fmi2FreeInstance allowed) or "fatal" (no call allowed at all, FMI 2.0 2.1.3)
+        self._state = "none"
         self._t = 0.0
 
     # -- logging and errors --------------------------------------------------------------
@@ -99,6 +102,10 @@ class FMUSlave:
         ))
 
     def _error(self, exc: FMICallException, when: str) -> SlaveError:
+        if exc.status >= 4:
+            self._state = "fatal"
+        elif exc.status == 3:
+            self._state = "error"
         status = _STATUS[exc.status] if 0 <= exc.status < len(_STATUS) else str(exc.status)
         log = "; ".join(m for s, _, m in self.messages if s >= 1) or "(the FMU logged no message)"
         self.messages.clear()
@@ -117,19 +124,20 @@ class FMUSlave:
         # no fmpy.logging.addLoggerProxy: it routes every FMU's messages to the last logger
         # registered in the process, and pythonfmu passes the finished message as the format
         # string without arguments, so the plain callback receives it verbatim
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzip_dir),
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzip_dir),
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
         try:
-            self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+            fmu.instantiate(callbacks=callbacks, loggingOn=True)
         except Exception as exc:  # fmpy raises a bare Exception when fmi2Instantiate fails
             log = "; ".join(m for _, _, m in self.messages) or str(exc)
             raise SlaveError(f"{self.name} ({self.kind}): cannot instantiate: {log}") from exc
+        # only an instance that exists is kept: terminate() must never call into a NULL one
+        self.fmu, self._state = fmu, "instantiated"
         unknown = [p for p in parameters if p not in self.variables
                    or self.variables[p].causality != "parameter"]
         if unknown:
             known = sorted(n for n, v in self.variables.items() if v.causality == "parameter")
             raise SlaveError(f"{self.name} ({self.kind}): unknown parameter(s) {unknown}; known: {known}")
-        fmu = self.fmu
         try:
             for pname, value in parameters.items():
                 var = self.variables[pname]
@@ -159,6 +167,7 @@ class FMUSlave:
             self.fmu.exitInitializationMode()
         except FMICallException as exc:
             raise self._error(exc, f"at initialization (t = {self._t:.6f} s)") from exc
+        self._state = "initialized"
 
     def set_inputs(self, values: Sequence[float]) -> None:
         """All inputs in ONE fmi2SetReal from the preallocated array."""
@@ -184,16 +193,24 @@ class FMUSlave:
         return self._y[:]
 
     def terminate(self) -> None:
-        """fmi2Terminate and free the instance (also after an error)."""
+        """End the instance with the calls FMI 2.0 allows in its state (also after an error).
+
+        Initialized: fmi2Terminate and fmi2FreeInstance; instantiated only, or after an
+        ``error`` status: fmi2FreeInstance; after ``fatal``: nothing (the standard allows no
+        further call, and pythonfmu crashes the process on one).
+        """
         fmu, self.fmu = self.fmu, None
-        if fmu is None:
+        state, self._state = self._state, "none"
+        if fmu is None or state == "fatal":
             return
         try:
-            fmu.terminate()
+            if state == "initialized":
+                fmu.terminate()
         except FMICallException as exc:
             raise self._error(exc, "at termination") from exc
         finally:
-            fmu.freeInstance()
+            if self._state != "fatal":
+                fmu.freeInstance()
 
 
 class FMUFactory:

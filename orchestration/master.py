@@ -31,13 +31,16 @@ from __future__ import annotations
 import contextlib
 import math
 import operator
+import signal
+import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from orchestration.slaves import DirectSlave, Slave, SlaveError
+from components.parameters import ParameterError
+from orchestration.slaves import DirectSlave, Slave, SlaveError, check_parameters
 from orchestration.system import (
     EXECUTION_MODES,
     REFERENCE,
@@ -47,6 +50,31 @@ from orchestration.system import (
 )
 
 SlaveFactory = Callable[[str, str], Slave]
+#: How the error of a run stopped by Ctrl-C (SIGINT) begins.
+INTERRUPTED = "interrupted by the user (Ctrl-C)"
+
+
+@contextlib.contextmanager
+def _sigint_between_steps() -> Iterator[Callable[[], bool]]:
+    """Defer Ctrl-C to the next step boundary.
+
+    Python code inside an FMU (pythonfmu) would otherwise receive the KeyboardInterrupt
+    and report it as an FMU fatal error.  Yields a function telling whether SIGINT came;
+    outside the main thread (a sweep worker) signals cannot be caught and it never does.
+    """
+    hit = [False]
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+
+    def handler(signum, frame):
+        hit[0] = True
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield lambda: hit[0]
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 class MasterError(ValueError):
@@ -129,8 +157,16 @@ def simulate(
     if not isinstance(n, int) or n < 1:
         raise MasterError(f"the run needs at least one step, got {n!r}")
 
+    try:  # the blocks' own checks, the same for every backend, before any slave exists
+        check_parameters(system.components)
+    except ParameterError as exc:
+        raise MasterError(str(exc)) from exc
+
     # 1. setup: slaves and the signal layout
-    slaves = {c.name: slave_factory(c.name, c.kind) for c in system.components}
+    try:  # a missing or unreadable FMU: the run cannot start
+        slaves = {c.name: slave_factory(c.name, c.kind) for c in system.components}
+    except SlaveError as exc:
+        raise MasterError(str(exc)) from exc
     slot: dict[str, int] = {f"{REFERENCE}.{s}": i for i, s in enumerate(ref_names)}
     out_range: dict[str, tuple[int, int]] = {}
     pos = len(ref_names)
@@ -173,6 +209,8 @@ def simulate(
     k_done = 0
     t_wall = time.perf_counter()
     h = float(step_size)
+    interrupted = _sigint_between_steps()
+    stop = interrupted.__enter__()
     try:
         for c in system.components:
             slaves[c.name].setup(c.parameters, start_time, h)
@@ -209,12 +247,16 @@ def simulate(
             k_done = k + 1
             if progress is not None and k_done % 1000 == 0:
                 progress(k_done)
+            if stop():
+                error = f"{INTERRUPTED} at t = {start_time + k_done * h:.6f} s"
+                break
     except SlaveError as exc:
         error = str(exc)
     finally:
         for s in slaves.values():
             with contextlib.suppress(Exception):  # a failing terminate must not hide the result
                 s.terminate()
+        interrupted.__exit__(None, None, None)
     wall = time.perf_counter() - t_wall
 
     # the observer's view: row k at t_k, continuous outputs taken before the step

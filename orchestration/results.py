@@ -17,11 +17,21 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from orchestration.atomic import atomic_output
 from orchestration.metrics import summarize
 from trajectory.table import ROUND_TRIP as _ROUND_TRIP
 from trajectory.table import sidecar_path
 
 FORMAT = "contouring-fmus results"
+
+
+def partial_path(path: str | Path) -> Path:
+    """Where an incomplete run's file goes instead of ``path``: ``run.csv`` -> ``run.partial.csv``.
+
+    A file under the name the user asked for is always a complete run.
+    """
+    path = Path(path)
+    return path.with_name(f"{path.stem}.partial{path.suffix}")
 
 
 @dataclass
@@ -57,14 +67,18 @@ class Results:
         return self.df.attrs.get("units", {})
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the CSV (units in the header) and its JSON sidecar; return the CSV path."""
+        """Write the CSV (units in the header) and its JSON sidecar; return the CSV path.
+
+        Both are written to temporary names beside ``path`` and renamed when whole
+        (:func:`orchestration.atomic.atomic_output`): a full disk leaves no truncated file.
+        """
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         units = self.units
         header = [f"{c} [{units.get(c, '1')}]" for c in self.df.columns]
-        self.df.to_csv(path, index=False, header=header, lineterminator="\n")
         meta = {"format": FORMAT, **_jsonable(dict(self.df.attrs)), "metrics": self.metrics}
-        sidecar_path(path).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+        with atomic_output(path) as tmp_csv, atomic_output(sidecar_path(path)) as tmp_json:
+            self.df.to_csv(tmp_csv, index=False, header=header, lineterminator="\n")
+            tmp_json.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         return path
 
     @classmethod
@@ -83,7 +97,7 @@ class Results:
 
     def plot(self, path: str | Path | None = None, label: str | None = None):
         """The XY path and the errors over time (like the paper's Figs. 5-7)."""
-        return plot_runs([self], [label or self.attrs.get("label", "run")], path)
+        return plot_runs([self], [label or self.attrs.get("label") or "run"], path)
 
 
 def _jsonable(value: Any) -> Any:
@@ -131,6 +145,8 @@ def plot_runs(runs: Sequence[Results], labels: Sequence[str], path: str | Path |
         cx, cy = rx.iloc[k], ry.iloc[k]
         span = float(max(rx.max() - rx.min(), ry.max() - ry.min()))
         half = max(span / 40, 8 * abs(float(ref["e_contour"].iloc[k])) * 1e3, 1e-4)
+        if span > 0:  # a magnified box is never bigger than the path it magnifies
+            half = min(half, span / 4)
         ax_zoom.set_xlim(cx - half, cx + half)
         ax_zoom.set_ylim(cy - half, cy + half)
         ax_xy.add_patch(plt.Rectangle((cx - half, cy - half), 2 * half, 2 * half, fill=False,
@@ -150,7 +166,10 @@ def plot_runs(runs: Sequence[Results], labels: Sequence[str], path: str | Path |
     for ax in (ax_en, ax_et):
         ax.grid(True, alpha=0.3)
     if path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        path = Path(path)
+        try:
+            with atomic_output(path) as tmp:  # the format from the name asked for, not the .tmp
+                fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".").lower() or "png")
+        finally:
+            plt.close(fig)
     return fig

@@ -19,11 +19,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from components.reference import ReferencePlayer
+from components.parameters import ParameterError
+from components.reference import MAX_LOOK_AHEAD, ReferencePlayer
 from orchestration.master import MasterError, RawResult, direct_factory, simulate
 from orchestration.metrics import contour_error
 from orchestration.results import Results
-from orchestration.slaves import BLOCKS, default_parameters
+from orchestration.slaves import BLOCKS, SlaveError, check_parameters, default_parameters
 from orchestration.system import REFERENCE_SIGNALS, Component, System, paper_system
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
@@ -60,6 +61,27 @@ def check_reference(table: ReferenceTable, step_size: float) -> None:
             f"reference sample time {table.sample_time!r} s differs from the master step "
             f"{step_size!r} s; regenerate the table with --sample-time-s {step_size}"
         )
+
+
+def check_travel(table: ReferenceTable, system: System) -> None:
+    """Refuse a reference that leaves the travel of the system's stage (``Plant.travel.*``).
+
+    The stage would stop at its end stops part-way through the run; better to say so
+    before it starts.
+    """
+    for comp in system.components:
+        if comp.kind != "XYStage":
+            continue
+        params = {**default_parameters(comp.kind), **dict(comp.parameters)}
+        for axis in ("x", "y"):
+            q = table.data[f"q_ref.{axis}"].to_numpy()
+            travel = float(params[f"travel.{axis}"])
+            lo, hi = float(q.min()), float(q.max())
+            if lo < -travel or hi > travel:
+                raise RunError(
+                    f"the reference's {axis} spans {lo * 1e3:.4g} .. {hi * 1e3:.4g} mm, beyond the "
+                    f"travel +/-{travel * 1e3:.4g} mm of {comp.name}.travel.{axis}: make the "
+                    f"shape smaller (trajectory --size-mm) or set {comp.name}.travel.{axis}")
 
 
 def build_system(
@@ -112,8 +134,9 @@ def run(
         ``{"Plant.M.x": 0.35, "Contour.k1": 5}``; unknown names are refused, naming the
         known ones.
     v_ahead, a_ahead : float
-        Look-ahead of Section 3.3 in samples (paper: 1 and 2; 0 = off; fractions are
-        interpolated, ``a_ahead = 0.5`` feeds the mean acceleration over the sample).
+        Look-ahead of Section 3.3 in samples, 0 .. ``MAX_LOOK_AHEAD`` (10) (paper: 1 and 2;
+        0 = off; fractions are interpolated, ``a_ahead = 0.5`` feeds the mean acceleration
+        over the sample).
     reference_source : {"master", "player"}
         The master feeds the table's references (default), or a TrajectoryReference
         component plays them: with the FMU backend the TrajectoryReference FMU, built
@@ -131,8 +154,10 @@ def run(
     if backend not in BACKENDS:
         raise RunError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
     for name, value in (("v_ahead", v_ahead), ("a_ahead", a_ahead)):
-        if isinstance(value, bool) or not isinstance(value, float | int) or not value >= 0:
-            raise RunError(f"{name} must be a number of samples >= 0, got {value!r}")
+        if (isinstance(value, bool) or not isinstance(value, float | int)
+                or not 0 <= value <= MAX_LOOK_AHEAD):
+            raise RunError(f"{name} must be a number of samples in 0 .. {MAX_LOOK_AHEAD:g}, "
+                           f"got {value!r}")
     if not (isinstance(step_size, float | int) and math.isfinite(step_size) and step_size > 0):
         raise RunError(f"step_size must be a positive number of seconds, got {step_size!r}")
     if reference_source not in REFERENCE_SOURCES:
@@ -140,6 +165,12 @@ def run(
                        f"got {reference_source!r}")
     table = load_reference(reference)
     check_reference(table, step_size)
+    system = build_system(table, contour, parameters)
+    try:  # before any FMU is looked for (the master checks again: every engine does)
+        check_parameters(system.components)
+    except ParameterError as exc:
+        raise RunError(str(exc)) from exc
+    check_travel(table, system)
     with tempfile.TemporaryDirectory(prefix="contouring-run-") as tmp:
         if reference_source == "player":
             table_csv = table.to_csv(Path(tmp) / "reference.csv")
@@ -156,7 +187,6 @@ def run(
             system = build_system(table, contour, parameters, player)
             signals: dict[str, np.ndarray] = {}
         else:
-            system = build_system(table, contour, parameters)
             fed = table.shifted(v_ahead, a_ahead)
             signals = {s: fed[s].to_numpy() for s in REFERENCE_SIGNALS}
         return _execute(system, table, signals, backend=backend, order=order,
@@ -174,7 +204,10 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
         from orchestration.fmu_slave import fmu_factory
 
         fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus(DEFAULT_FMU_DIR)
-        factory = fmu_factory(fmu_dir)
+        try:
+            factory = fmu_factory(fmu_dir)
+        except SlaveError as exc:
+            raise RunError(str(exc)) from exc
     n = len(table)
     bar, callback = _progress(n, progress)
     try:

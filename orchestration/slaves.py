@@ -16,7 +16,9 @@ protocol over ``fmpy.fmi2.FMU2Slave``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import math
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
 from components import (
@@ -29,7 +31,7 @@ from components import (
     StageParams,
     XYStage,
 )
-from components.parameters import describe, with_values
+from components.parameters import ParameterError, describe, with_values
 
 #: The block kinds of the paper's loop: class and default parameters, by kind name.
 #: ``sampled`` tells the recorder whether the outputs after a step belong to the step's
@@ -79,6 +81,54 @@ def default_parameters(kind: str) -> dict[str, Any]:
     """The flat parameter names and default values of a block kind."""
     _, params_cls, _ = _block(kind)
     return {p.name: p.default for p in describe(params_cls())}
+
+
+#: A parameter set more than this factor away from its default (either way) is warned of:
+#: ``Plant.M.x=1e30`` is a valid float but not a stage.
+IMPLAUSIBLE_FACTOR = 1e6
+
+
+class ParameterWarning(UserWarning):
+    """A parameter value is valid but far from anything the block was made for."""
+
+
+def check_parameters(components: Iterable[Any]) -> None:
+    """Check every component's parameters with its block's own checks, before any slave exists.
+
+    The same checks run for every backend and engine (the direct blocks, the FMUs, an SSP),
+    so a bad value is refused up front with one message instead of failing inside an FMU's
+    initialization.  A value more than :data:`IMPLAUSIBLE_FACTOR` away from its default
+    gives a :class:`ParameterWarning`.
+
+    Parameters
+    ----------
+    components : iterable of orchestration.system.Component
+        Anything with ``name``, ``kind`` and ``parameters``.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``<component>.<parameter>`` and what was expected.
+    """
+    for comp in components:
+        _, params_cls, _ = _block(comp.kind)
+        try:
+            with_values(params_cls(), comp.parameters)
+        except ParameterError as exc:
+            raise ParameterError(f"{comp.name} ({comp.kind}): {exc}") from exc
+        defaults = default_parameters(comp.kind)
+        for pname, value in comp.parameters.items():
+            default = defaults.get(pname)
+            if (isinstance(value, bool) or not isinstance(value, float | int)
+                    or isinstance(default, bool) or not isinstance(default, float | int)
+                    or not default or not value or not math.isfinite(value)):
+                continue
+            ratio = abs(value / default)
+            if not 1 / IMPLAUSIBLE_FACTOR <= ratio <= IMPLAUSIBLE_FACTOR:
+                warnings.warn(
+                    f"{comp.name}.{pname} = {value!r} is {ratio:.3g} times its default "
+                    f"{default!r}: check the value and its unit (SI)",
+                    ParameterWarning, stacklevel=2)
 
 
 def _block(kind: str) -> tuple[type, type, bool]:

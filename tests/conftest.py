@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -46,3 +48,37 @@ def _circle_at(t: np.ndarray, radius: float, speed: float, ramp: float) -> dict[
 def circle():
     """Factory for :func:`analytic_circle`."""
     return analytic_circle
+
+
+def check_refusal(args, *, code: int = 1, names=(), absent=(), input=None):
+    """Run ``contouring ARGS`` in-process and assert it refused as a user error should.
+
+    The exit code is ``code`` (2 for a usage error, 1 for a bad input, 130 for Ctrl-C),
+    the message on stderr is at most two lines and names each of ``names`` (case-
+    insensitive), no traceback is printed, and no path of ``absent`` exists (nothing
+    under an output name unless it is complete).  Returns the click result.
+    """
+    from click.testing import CliRunner
+
+    from orchestration.cli import main
+
+    result = CliRunner().invoke(main, [str(a) for a in args], input=input)
+    assert result.exception is None or isinstance(result.exception, SystemExit), (
+        f"uncaught {type(result.exception).__name__}: {result.exception}")
+    assert result.exit_code == code, (result.exit_code, result.output)
+    err = result.stderr.strip()
+    assert "Traceback" not in result.output
+    message = [line for line in err.splitlines()
+               if line.strip() and not line.startswith(("Usage:", "Try ", "note:"))]
+    assert 1 <= len(message) <= 2, err
+    for name in names:
+        assert str(name).lower() in err.lower(), (name, err)
+    for path in absent:
+        assert not Path(path).exists(), f"{path} was written"
+    return result
+
+
+@pytest.fixture
+def refused():
+    """:func:`check_refusal`, for tests in any folder (the CLI's refusal contract)."""
+    return check_refusal

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from orchestration.cli import main
 from orchestration.master import simulate
-from orchestration.results import Results, sidecar_path
+from orchestration.results import Results, partial_path, sidecar_path
 from orchestration.run import RunError, run
 from orchestration.slaves import DirectSlave
 from orchestration.system import SystemDescriptionError, paper_system
@@ -72,9 +72,12 @@ def test_unknown_parameter_names_the_known_ones(circle_table):
 
 
 def test_leaving_the_travel_range_stops_with_a_partial_result(circle_table):
-    res = run(circle_table, backend="direct", parameters={"Plant.travel.y": 0.1e-3})
+    # a reference beyond the travel is refused before the run (test_run_reliability.py);
+    # here the reference fits by 0.3 um and a 1 kg stage (controller: 0.3 kg) overshoots it
+    res = run(circle_table, backend="direct",
+              parameters={"Plant.travel.x": 0.1503e-3, "Plant.M.x": 1.0, "Plant.M.y": 1.0})
     assert not res.complete
-    assert "Plant (XYStage)" in res.error and "q_true.y" in res.error and "t = " in res.error
+    assert "Plant (XYStage)" in res.error and "q_true.x" in res.error and "t = " in res.error
     assert 0 < len(res.df) < len(circle_table)
     assert res.df.attrs["complete"] is False
 
@@ -110,12 +113,14 @@ def test_a_nan_in_any_signal_stops_the_run_naming_it(circle):
 def test_cli_run_writes_partial_results_and_exits_non_zero(circle_table, tmp_path):
     ref = circle_table.to_csv(tmp_path / "ref.csv")
     out = tmp_path / "res.csv"
+    # 0.3 um of travel beyond the reference and a 1 kg stage: it overshoots the travel
     result = CliRunner().invoke(main, ["run", "--reference", str(ref), "--backend", "direct",
-                                       "--set", "Plant.travel.y=0.1e-3", "--out", str(out),
-                                       "--quiet"])
+                                       "--set", "Plant.travel.x=0.1503e-3", "--set", "Plant.M.x=1",
+                                       "--set", "Plant.M.y=1", "--out", str(out), "--quiet"])
     assert result.exit_code == 1
-    assert "incomplete" in result.output and "q_true.y" in result.output
-    assert json.loads(sidecar_path(out).read_text())["complete"] is False
+    assert "incomplete" in result.output and "q_true.x" in result.output
+    assert not out.exists()
+    assert json.loads(sidecar_path(partial_path(out)).read_text())["complete"] is False
 
 
 def test_cli_refuses_bad_set_and_missing_reference(tmp_path):
