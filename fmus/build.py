@@ -31,6 +31,7 @@ import hashlib
 import importlib
 import io
 import math
+import os
 import re
 import shutil
 import sys
@@ -296,27 +297,48 @@ def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | No
     buffer = io.BytesIO()
     ET.ElementTree(root).write(buffer, encoding="UTF-8", xml_declaration=True)
     entries["modelDescription.xml"] = buffer.getvalue() + b"\n"
-    tmp = dest.with_name(dest.name + ".tmp")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+    with zipfile.ZipFile(dest, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(entries):
             info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
             zf.writestr(info, entries[name])
-    tmp.replace(dest)
+    return dest
+
+
+def _install(built: Path, dest: Path) -> Path:
+    """Copy ``built`` to ``dest`` through a temporary name in ``dest``'s folder, renamed when
+    whole (a full disk leaves no truncated ``.fmu`` and no ``.tmp``); mode 0644."""
+    handle, name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    os.close(handle)
+    tmp = Path(name)
+    try:
+        shutil.copyfile(built, tmp)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, dest)
+    finally:
+        tmp.unlink(missing_ok=True)
     return dest
 
 
 # -- the build ---------------------------------------------------------------------------
 
 
-def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None = None) -> dict[str, Path]:
+def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None = None,
+               overwrite: bool = True) -> dict[str, Path]:
     """Build XYStage, AccelerationDOB, SlidingModeContour and TrajectoryReference.
+
+    All four are built in a temporary folder first and only then moved into ``out_dir``,
+    each through a temporary name renamed when whole.
 
     Parameters
     ----------
     out_dir : str or Path
-        Directory for the ``.fmu`` files (created; existing FMUs of these names replaced).
+        Directory for the ``.fmu`` files (created).
+    overwrite : bool
+        Replace existing FMUs of these names that differ from the new build; with False
+        such an FMU (a user's, another table's, other sources') is refused with
+        :class:`BuildError` before anything is written.  An identical one is left as is.
     reference : str or Path, optional
         Reference table CSV (``trajectory.table`` format) that TrajectoryReference
         carries in ``resources/reference.csv``.  Default: the circle of Experiment 1
@@ -330,7 +352,8 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None =
     Raises
     ------
     BuildError
-        If a source is missing or imports something the FMU cannot carry.
+        If a source is missing or imports something the FMU cannot carry, or (with
+        ``overwrite=False``) an FMU in ``out_dir`` would be replaced.
     components.reference.TableFormatError
         If ``reference`` is not a playable table.
     """
@@ -354,9 +377,10 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None =
             "startTime": times[0], "stopTime": times[-1],
             "stepSize": (times[-1] - times[0]) / (len(times) - 1),
         }
-        out_dir.mkdir(parents=True, exist_ok=True)
         raw_dir = Path(tmp) / "raw"
         raw_dir.mkdir()
+        done_dir = Path(tmp) / "done"
+        done_dir.mkdir()
         modules = [f"{name}_{tag}" for name in FMU_NAMES]
         saved_path = list(sys.path)
         saved_bytecode = sys.dont_write_bytecode
@@ -369,7 +393,7 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None =
                     stage / f"{module}.py", dest=raw_dir / f"{name}.fmu", project_files=project_files,
                 )
                 built[name] = _finalize(
-                    Path(raw), out_dir / f"{name}.fmu", tag,
+                    Path(raw), done_dir / f"{name}.fmu", tag,
                     reference_experiment if is_reference else None,
                 )
         finally:
@@ -379,4 +403,10 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None =
             for key in [k for k in sys.modules if k in modules or k.split(".")[0] == package]:
                 del sys.modules[key]
             importlib.invalidate_caches()
-    return built
+        differ = [out_dir / p.name for p in built.values()
+                  if (out_dir / p.name).exists() and (out_dir / p.name).read_bytes() != p.read_bytes()]
+        if differ and not overwrite:
+            raise BuildError(f"{', '.join(map(str, differ))} already exist(s) and differ(s) from "
+                             f"this build; give --overwrite to replace, or another --out")
+        out_dir.mkdir(parents=True, exist_ok=True)
+        return {name: _install(path, out_dir / path.name) for name, path in built.items()}

@@ -13,6 +13,7 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from fmus import FMU_NAMES
+from fmus.archive import FMUFileError, check_archive, missing_fmus
 
 BEGIN = "<!-- BEGIN generated port tables: contouring fmus ports --write docs/fmus.md -->"
 END = "<!-- END generated port tables -->"
@@ -24,8 +25,18 @@ def _cell(text: object) -> str:
 
 
 def port_table(fmu: str | Path) -> str:
-    """Markdown section (heading, description, table) of one FMU."""
-    md = read_model_description(str(fmu))
+    """Markdown section (heading, description, table) of one FMU.
+
+    Raises
+    ------
+    fmus.archive.FMUFileError
+        If ``fmu`` is not a whole FMU archive or its model description cannot be read.
+    """
+    check_archive(fmu)
+    try:
+        md = read_model_description(str(fmu))
+    except Exception as exc:  # fmpy raises bare Exceptions for an invalid description
+        raise FMUFileError(f"{fmu}: the model description cannot be read: {exc}") from exc
     lines = [f"### {md.modelName}", "", _cell(md.description or ""), ""]
     experiment = md.defaultExperiment
     if experiment is not None and experiment.stepSize is not None and md.modelName != "TrajectoryReference":
@@ -45,10 +56,13 @@ def port_table(fmu: str | Path) -> str:
 def port_tables(fmu_dir: str | Path) -> str:
     """The port tables of every FMU of :data:`fmus.FMU_NAMES` in ``fmu_dir``."""
     fmu_dir = Path(fmu_dir)
-    missing = [n for n in FMU_NAMES if not (fmu_dir / f"{n}.fmu").is_file()]
+    if not fmu_dir.is_dir():
+        raise FMUFileError(f"FMU folder {str(fmu_dir)!r} does not exist; "
+                           f"build the FMUs with `contouring fmus build`")
+    missing = missing_fmus(fmu_dir)
     if missing:
-        raise FileNotFoundError(f"no {', '.join(f'{n}.fmu' for n in missing)} in {str(fmu_dir)!r}; "
-                                f"build them with `contouring fmus build`")
+        raise FMUFileError(f"no {', '.join(missing)} in {str(fmu_dir)!r}; "
+                           f"build them with `contouring fmus build`")
     return "\n".join(port_table(fmu_dir / f"{n}.fmu") for n in FMU_NAMES)
 
 

@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 
 import click
 
-from fmus.build import DEFAULT_OUT, build_fmus
+from components.reference import TableFormatError
+from fmus import FMU_NAMES
+from fmus.archive import FMUFileError, check_archive, missing_fmus
+from fmus.build import DEFAULT_OUT, BuildError, build_fmus
 from fmus.portdoc import port_tables, replace_section
+from orchestration.cli_common import user_error
+from trajectory.errors import TableError
+from trajectory.table import ReferenceTable
 
 
 @click.group("fmus")
@@ -23,10 +28,17 @@ def fmus() -> None:
 @click.option("--reference", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
               help="Reference table CSV for TrajectoryReference (default: the 150 um circle of "
                    "Experiment 1 at 15 mm/s).")
-def build(out_dir: Path, reference: Path | None) -> None:
-    """Build the four FMUs into OUT."""
+@click.option("--overwrite", is_flag=True,
+              help="Replace FMUs in OUT that differ from this build (default: refuse).")
+def build(out_dir: Path, reference: Path | None, overwrite: bool) -> None:
+    """Build the four FMUs into OUT (never replacing a different FMU without --overwrite)."""
     start = time.perf_counter()
-    built = build_fmus(out_dir, reference)
+    try:
+        if reference is not None:  # the table's own checks, sidecar included, first
+            ReferenceTable.read_csv(reference)
+        built = build_fmus(out_dir, reference, overwrite=overwrite)
+    except (TableError, TableFormatError, BuildError, OSError) as exc:
+        raise user_error(exc) from exc
     for name, path in built.items():
         click.echo(f"{name:20s} {path}  ({path.stat().st_size / 1024:.0f} kB)")
     click.echo(f"built {len(built)} FMUs in {time.perf_counter() - start:.2f} s")
@@ -35,16 +47,26 @@ def build(out_dir: Path, reference: Path | None) -> None:
 @fmus.command("validate")
 @click.argument("fmu_dir", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUT)
 def validate(fmu_dir: Path) -> None:
-    """Validate every .fmu in FMU_DIR with fmpy; exit 1 on any problem."""
+    """Validate every .fmu in FMU_DIR (archive CRC, then fmpy) and that the set of four is
+    there; exit 1 on any problem."""
     from fmpy.validation import validate_fmu
 
+    if not fmu_dir.is_dir():
+        raise click.ClickException(f"FMU folder {fmu_dir} does not exist; build the FMUs with "
+                                   f"`contouring fmus build`")
     paths = sorted(fmu_dir.glob("*.fmu"))
+    missing = missing_fmus(fmu_dir)
     if not paths:
-        click.echo(f"no .fmu files in {fmu_dir}", err=True)
-        sys.exit(1)
+        raise click.ClickException(f"no .fmu files in {fmu_dir}")
     bad = 0
     for path in paths:
-        problems = validate_fmu(str(path))
+        try:
+            check_archive(path)
+            problems = validate_fmu(str(path))
+        except FMUFileError as exc:
+            problems = [str(exc)]
+        except Exception as exc:  # fmpy raises bare Exceptions on what it cannot parse
+            problems = [f"fmpy cannot validate it: {exc}"]
         if problems:
             bad += 1
             click.echo(f"FAIL {path.name}")
@@ -52,9 +74,14 @@ def validate(fmu_dir: Path) -> None:
                 click.echo(f"  - {problem}")
         else:
             click.echo(f"ok   {path.name}")
-    click.echo(f"{len(paths) - bad} of {len(paths)} FMUs valid")
-    if bad:
-        sys.exit(1)
+    for name in missing:
+        click.echo(f"MISSING {name}")
+    total = len(paths) + len(missing)
+    verdict = (f"{len(paths) - bad} of {total} FMUs valid"
+               + (f" ({len(missing)} of the set of {len(FMU_NAMES)} missing)" if missing else ""))
+    if bad or missing:
+        raise click.ClickException(verdict)
+    click.echo(verdict)
 
 
 @fmus.command("ports")
@@ -63,7 +90,10 @@ def validate(fmu_dir: Path) -> None:
               default=None, help="Rewrite the generated section of this Markdown file instead of printing.")
 def ports(fmu_dir: Path, document: Path | None) -> None:
     """Print the port table of each FMU in FMU_DIR (Markdown, from its model description)."""
-    tables = port_tables(fmu_dir)
+    try:
+        tables = port_tables(fmu_dir)
+    except FMUFileError as exc:
+        raise user_error(exc) from exc
     if document is None:
         click.echo(tables, nl=False)
         return

@@ -19,7 +19,8 @@ from orchestration.cli_ssp import engine_option, run_from_ssp, ssp_option
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, run_paper
 from orchestration.master import INTERRUPTED
 from orchestration.results import partial_path
-from orchestration.run import BACKENDS, RunError, run
+from orchestration.run import BACKENDS, RebuildWarning, RunError, run
+from orchestration.slaves import ParameterWarning
 from orchestration.system import EXECUTION_MODES
 
 USER_ERRORS = (RunError, *COMMON_ERRORS)
@@ -73,7 +74,7 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, f
         raise click.UsageError(f"--engine {engine} runs an SSP: give --ssp")
     else:
         try:
-            with notes():
+            with notes(ParameterWarning, RebuildWarning):
                 res = run(reference, contour=not no_contour, backend=backend, order=order,
                           parameters=parse_sets(sets), v_ahead=v_ahead, a_ahead=a_ahead,
                           fmu_dir=fmu_dir, progress=not quiet)

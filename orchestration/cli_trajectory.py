@@ -12,10 +12,19 @@ from pathlib import Path
 
 import click
 
+from orchestration.cli_common import user_error
 from trajectory import TrajectoryError, TrajectoryWarning, generate
 from trajectory.acquisition import DIRECTIONS, METHODS, POLARITIES
+from trajectory.errors import ParameterError
 from trajectory.feed import DEFAULT_MAX_ACCEL, DEFAULT_MAX_JERK
 from trajectory.pipeline import DEFAULT_FEED, DEFAULT_HARMONICS, DEFAULT_SAMPLE_TIME
+
+#: The flag of each generation parameter, so errors name what the user typed.
+FLAGS = {"size": "--size-mm", "pixel_size": "--um-per-px", "harmonics": "--harmonics",
+         "feed": "--feed-mm-s", "method": "--method", "direction": "--direction",
+         "laps": "--laps", "polarity": "--shape", "threshold": "--threshold",
+         "blur_sigma_px": "--blur-px", "sample_time": "--sample-time-s",
+         "max_accel": "--max-accel", "max_jerk": "--max-jerk"}
 
 
 @click.command("trajectory")
@@ -80,6 +89,10 @@ def trajectory(image: Path, out: Path, size_mm: float | None, um_per_px: float |
                 max_accel=max_accel,
                 max_jerk=max_jerk,
             )
+        except ParameterError as exc:
+            if exc.parameter in FLAGS and exc.requirement:  # a usage error: exit 2
+                raise click.BadParameter(exc.requirement, param_hint=FLAGS[exc.parameter]) from exc
+            raise click.ClickException(str(exc)) from exc
         except TrajectoryError as exc:
             raise click.ClickException(str(exc)) from exc
     for warning in caught:
@@ -87,7 +100,9 @@ def trajectory(image: Path, out: Path, size_mm: float | None, um_per_px: float |
             click.echo(f"note: {warning.message}", err=True)
     try:
         gen.table.to_csv(out)
-    except (OSError, TrajectoryError) as exc:
+    except OSError as exc:
+        raise user_error(exc, writing=out) from exc
+    except TrajectoryError as exc:
         raise click.ClickException(f"cannot write {out}: {exc}") from exc
     table, err = gen.table, gen.error_px
     click.echo(f"wrote {out} and {out}.json")
@@ -106,6 +121,8 @@ def trajectory(image: Path, out: Path, size_mm: float | None, um_per_px: float |
 
         try:
             plot_generation(gen, plot)
-        except (OSError, ValueError) as exc:
+        except OSError as exc:
+            raise user_error(exc, writing=plot) from exc
+        except ValueError as exc:
             raise click.ClickException(f"cannot write plot {plot}: {exc}") from exc
         click.echo(f"plot             {plot}")

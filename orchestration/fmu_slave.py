@@ -39,6 +39,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.model_description import ModelDescription
 
+from fmus.archive import FMUFileError, check_archive
 from orchestration.slaves import BLOCKS, SlaveError
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -236,8 +237,15 @@ class FMUFactory:
             if not path.is_file():
                 raise SlaveError(f"no FMU for kind {kind!r}: {str(path)!r} does not exist; "
                                  f"build the FMUs with `contouring fmus build`")
-            unzip_dir = Path(extract(str(path), unzipdir=str(self._tmp / kind)))
-            self._loaded[kind] = (unzip_dir, read_model_description(str(unzip_dir)))
+            try:
+                check_archive(path)
+                unzip_dir = Path(extract(str(path), unzipdir=str(self._tmp / kind)))
+                md = read_model_description(str(unzip_dir))
+            except FMUFileError as exc:
+                raise SlaveError(str(exc)) from exc
+            except Exception as exc:  # fmpy raises bare Exceptions for an invalid description
+                raise SlaveError(f"{path}: not a usable FMU: {exc}") from exc
+            self._loaded[kind] = (unzip_dir, md)
         return self._loaded[kind]
 
     def __call__(self, name: str, kind: str) -> FMUSlave:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+import warnings
 import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -41,6 +42,10 @@ DEFAULT_FMU_DIR = Path("build") / "fmus"
 
 class RunError(ValueError):
     """A run cannot start: the message names the input and what was expected."""
+
+
+class RebuildWarning(UserWarning):
+    """The default FMU folder was (re)built: its FMUs were missing or from other sources."""
 
 
 def load_reference(reference: ReferenceTable | str | Path) -> ReferenceTable:
@@ -243,7 +248,11 @@ def ensure_fmus(fmu_dir: Path) -> Path:
         except (OSError, zipfile.BadZipFile):
             return False
 
-    if not all(current(fmu_dir / f"{name}.fmu") for name in FMU_NAMES):
+    stale = [name for name in FMU_NAMES if not current(fmu_dir / f"{name}.fmu")]
+    if stale:
+        warnings.warn(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged or built "
+                      f"from other sources); give --fmu-dir to run FMUs of your own",
+                      RebuildWarning, stacklevel=2)
         build_fmus(fmu_dir)
     return fmu_dir
 

@@ -53,8 +53,9 @@ def circle():
 def check_refusal(args, *, code: int = 1, names=(), absent=(), input=None):
     """Run ``contouring ARGS`` in-process and assert it refused as a user error should.
 
-    The exit code is ``code`` (2 for a usage error, 1 for a bad input, 130 for Ctrl-C),
-    the message on stderr is at most two lines and names each of ``names`` (case-
+    The exit code is ``code`` (2 for a usage error, 1 for a bad input, 130 for Ctrl-C;
+    0 to check a success: then stderr holds no error), the message on stderr is one or two
+    lines and names each of ``names`` (case-
     insensitive), no traceback is printed, and no path of ``absent`` exists (nothing
     under an output name unless it is complete).  Returns the click result.
     """
@@ -70,7 +71,7 @@ def check_refusal(args, *, code: int = 1, names=(), absent=(), input=None):
     assert "Traceback" not in result.output
     message = [line for line in err.splitlines()
                if line.strip() and not line.startswith(("Usage:", "Try ", "note:"))]
-    assert 1 <= len(message) <= 2, err
+    assert 1 <= len(message) <= 2 if code else not message, err
     for name in names:
         assert str(name).lower() in err.lower(), (name, err)
     for path in absent:
@@ -82,3 +83,37 @@ def check_refusal(args, *, code: int = 1, names=(), absent=(), input=None):
 def refused():
     """:func:`check_refusal`, for tests in any folder (the CLI's refusal contract)."""
     return check_refusal
+
+
+def spoil_cell(path, line: int, column: int, text: str) -> None:
+    """Replace cell ``column`` of CSV line ``line`` (0 = the header) of ``path`` by ``text``."""
+    lines = Path(path).read_text().splitlines()
+    cells = lines[line].split(",")
+    cells[column] = text
+    lines[line] = ",".join(cells)
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+@pytest.fixture
+def spoil():
+    """:func:`spoil_cell`: put a NaN, an inf or text into one cell of a CSV file."""
+    return spoil_cell
+
+
+@pytest.fixture
+def circle_reference_csv(tmp_path):
+    """``(duration [s]) -> path``: the analytic 150 um circle at 15 mm/s as a reference
+    table CSV (with its sidecar) in the test's folder."""
+    import pandas as pd
+
+    from trajectory.table import COLUMNS, ReferenceTable
+
+    def make(duration: float = 0.1) -> Path:
+        ref = analytic_circle(150e-6, 0.015, duration)
+        speed = np.hypot(ref["v_ref.x"], ref["v_ref.y"])
+        ref["s"] = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1])
+                                                     * np.diff(ref["t"]))])
+        table = ReferenceTable(pd.DataFrame(ref)[list(COLUMNS)], {"source": "analytic circle"})
+        return table.to_csv(tmp_path / "circle.csv")
+
+    return make

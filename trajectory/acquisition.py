@@ -52,6 +52,12 @@ POLARITIES = ("auto", "dark", "light")
 MIN_SHAPE_AREA_PX = 16
 #: An image whose smoothed grey levels span less than this has no shape in it.
 MIN_CONTRAST = 8.0
+#: Least isoperimetric quotient 4 pi A / P^2 of a traced outline (1 for a disk, 0.14 for a
+#: 20:1 slot, 0.10 for a 30:1 one).  An open line or arc is traced around its stroke, out
+#: and back: a stroke w px wide and L px long has about pi w / L (0.06 for a 4 px pen
+#: drawing 220 px), almost no area for its perimeter.  Shapes thinner than about 30:1 are
+#: refused with them.
+MIN_COMPACTNESS = 0.1
 
 
 @dataclass(frozen=True)
@@ -146,18 +152,43 @@ def load_image(image: str | Path | np.ndarray) -> tuple[np.ndarray, dict]:
     if not path.is_file():
         raise ImageError(f"image {str(path)!r} is not a file (expected a PNG/JPEG/BMP/TIFF)")
     raw = path.read_bytes()
-    decoded = cv2.imdecode(np.frombuffer(raw, dtype=np.uint8), cv2.IMREAD_GRAYSCALE)
+    if not raw:
+        raise ImageError(f"image file {str(path)!r} is empty (expected a PNG/JPEG/BMP/TIFF)")
+    try:
+        decoded = cv2.imdecode(np.frombuffer(raw, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+    except cv2.error:
+        decoded = None
     if decoded is None or decoded.size == 0:
         raise ImageError(
             f"image file {str(path)!r} cannot be decoded by OpenCV "
             "(expected a PNG, JPEG, BMP or TIFF picture)"
         )
+    decoded = _flatten(decoded)
     source = {
         "path": str(path),
         "sha256": hashlib.sha256(raw).hexdigest(),
         "shape_px": list(decoded.shape),
     }
     return decoded, source
+
+
+def _flatten(decoded: np.ndarray) -> np.ndarray:
+    """A decoded file as 8-bit grey, transparency composed over white.
+
+    A shape drawn only in the alpha channel (colour channels uniform) is then a dark
+    shape on white, as it looks in any viewer; an opaque image is unchanged.
+    """
+    image = decoded.astype(np.float64)
+    if decoded.dtype == np.uint16:
+        image /= 257.0
+    elif decoded.dtype != np.uint8:
+        image = np.clip(image, 0.0, 255.0)
+    if image.ndim == 3 and image.shape[2] == 4:
+        alpha = image[:, :, 3:] / 255.0
+        image = image[:, :, :3] * alpha + 255.0 * (1.0 - alpha)
+    if image.ndim == 3:
+        image = cv2.cvtColor(image.astype(np.float32), cv2.COLOR_BGR2GRAY)
+    return np.clip(np.rint(image), 0, 255).astype(np.uint8)
 
 
 def _as_grey(array: np.ndarray, name: str) -> np.ndarray:
@@ -228,6 +259,12 @@ def acquire_boundary(
     name = repr(source["path"]) if source["path"] else "the image array"
 
     smooth = cv2.GaussianBlur(grey.astype(np.float64), (0, 0), sigma)
+    if float(np.ptp(smooth)) < MIN_CONTRAST <= float(np.ptp(grey)):
+        raise ShapeError(
+            f"the blur (--blur-px {sigma:g}) smooths the shape in {name} away (grey levels "
+            f"{grey.min()}..{grey.max()} before, {smooth.min():.0f}..{smooth.max():.0f} after); "
+            f"use a blur of a few pixels, well below the shape's size"
+        )
     if float(np.ptp(smooth)) < MIN_CONTRAST:
         raise ShapeError(
             f"no shape in {name}: the image is uniform (grey levels "
@@ -278,6 +315,13 @@ def acquire_boundary(
         points = _trace_tracking(region, start, field_, step)
     points = _drop_close_points(points, 0.25 * min(step, 1.0))
     area = _signed_area(points)
+    perimeter = float(np.sum(np.hypot(*(np.roll(points, -1, axis=0) - points).T)))
+    if 4 * np.pi * abs(area) < MIN_COMPACTNESS * perimeter**2:
+        raise ShapeError(
+            f"the shape in {name} is an open line or arc, not a closed outline: it has "
+            f"{abs(area):.0f} px^2 of area for {perimeter:.0f} px of perimeter (mean width "
+            f"{2 * abs(area) / perimeter:.1f} px); draw a closed outline or fill the shape"
+        )
     # Counter-clockwise on screen (y down) has a negative shoelace area in pixel coordinates.
     if (direction == "ccw") != (area < 0):
         points = np.vstack([points[:1], points[:0:-1]])

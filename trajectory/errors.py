@@ -25,7 +25,22 @@ class ShapeError(TrajectoryError):
 
 
 class ParameterError(TrajectoryError):
-    """A generation parameter is out of range (non-positive feed, size, step, ...)."""
+    """A generation parameter is out of range (non-positive feed, size, step, ...).
+
+    ``parameter`` names the parameter (``"laps"``) and ``requirement`` says what was
+    expected (``"must be an integer >= 1, got 0"``) when the check is about one
+    parameter, so a front end can name its own flag instead.
+    """
+
+    def __init__(self, message: str, parameter: str | None = None,
+                 requirement: str | None = None) -> None:
+        super().__init__(message)
+        self.parameter = parameter
+        self.requirement = requirement
+
+
+def _bad(name: str, requirement: str) -> ParameterError:
+    return ParameterError(f"{name} {requirement}", parameter=name, requirement=requirement)
 
 
 class TableError(TrajectoryError):
@@ -41,37 +56,35 @@ def check_positive(name: str, value: object, unit: str) -> float:
     try:
         number = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ParameterError(
-            f"{name} must be a positive number in {unit}, got {value!r}"
-        ) from None
+        raise _bad(name, f"must be a positive number in {unit}, got {value!r}") from None
     if not math.isfinite(number) or number <= 0.0:
-        raise ParameterError(f"{name} must be a positive number in {unit}, got {value!r}")
+        raise _bad(name, f"must be a positive number in {unit}, got {value!r}")
     return number
 
 
 def check_nonnegative(name: str, value: object, unit: str) -> float:
     """Return ``value`` as a float, or raise :class:`ParameterError` unless finite and >= 0."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ParameterError(f"{name} must be a number >= 0 in {unit}, got {value!r}")
+        raise _bad(name, f"must be a number >= 0 in {unit}, got {value!r}")
     number = float(value)
     if not math.isfinite(number) or number < 0.0:
-        raise ParameterError(f"{name} must be a number >= 0 in {unit}, got {value!r}")
+        raise _bad(name, f"must be a number >= 0 in {unit}, got {value!r}")
     return number
 
 
 def check_count(name: str, value: object, minimum: int) -> int:
     """Return ``value`` as an int, or raise :class:`ParameterError` unless integral >= minimum."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or value != int(value):
-        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+        raise _bad(name, f"must be an integer >= {minimum}, got {value!r}")
     if int(value) < minimum:
-        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+        raise _bad(name, f"must be an integer >= {minimum}, got {value!r}")
     return int(value)
 
 
 def check_choice(name: str, value: object, choices: tuple[str, ...]) -> str:
     """Return ``value`` if it is one of ``choices``, else raise :class:`ParameterError`."""
     if value not in choices:
-        raise ParameterError(f"{name} must be one of {', '.join(choices)}; got {value!r}")
+        raise _bad(name, f"must be one of {', '.join(choices)}; got {value!r}")
     return str(value)
 
 
@@ -81,5 +94,5 @@ def check_grey_level(name: str, value: object) -> float | None:
         return None
     number = check_positive(name, value, "grey levels") if value != 0 else 0.0
     if number > 255.0:
-        raise ParameterError(f"{name} must be a grey level in 0..255, got {value!r}")
+        raise _bad(name, f"must be a grey level in 0..255, got {value!r}")
     return number

@@ -49,6 +49,10 @@ DEFAULT_SAMPLE_TIME = 1e-4
 #: The paper's first experiment: 15 mm/s, m/s.
 DEFAULT_FEED = 0.015
 DEFAULT_HARMONICS = 30
+#: Most samples a reference may have: 200 s at 10 kHz.  Making a trajectory needs about
+#: 0.8 kB of memory per sample (measured: 0.35 GB for 236 000 samples), its CSV 170 B, so
+#: the limit means about 1.6 GB and 0.34 GB.  The estimate is made before any array exists.
+MAX_SAMPLES = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -217,6 +221,13 @@ def generate(image: str | Path | np.ndarray, **parameters: object) -> Generation
     arc = ArcLength(efd)
     profile = plan_feed(arc.length * params.laps, params.feed,
                         max_accel=params.max_accel, max_jerk=params.max_jerk)
+    samples = profile.duration / params.sample_time + 1
+    if not samples <= MAX_SAMPLES:
+        raise ParameterError(
+            f"the reference would have {samples:.3g} samples ({profile.duration:.4g} s for "
+            f"{profile.length * 1e3:.4g} mm at {params.feed * 1e3:.4g} mm/s, Ts = "
+            f"{params.sample_time:g} s), more than the limit of {MAX_SAMPLES:,}: raise "
+            f"--feed-mm-s or --sample-time-s, or lower --size-mm or --laps")
     if not profile.reaches_feed:
         warnings.warn(
             f"the path ({profile.length * 1e3:.4g} mm) is too short to reach the feed "

@@ -47,6 +47,34 @@ PAPER_V_AHEAD = 1
 PAPER_A_AHEAD = 2
 
 
+def check_time(t: np.ndarray) -> None:
+    """Refuse a time column that does not start at 0 or is not ``t_k = k * Ts``.
+
+    Each sample is compared with ``k * Ts`` (``Ts`` from the whole span), allowing the
+    rounding of the numbers themselves (a few units in the last place of ``t_k``) plus
+    1e-9 of a step: exact for tables of any length, where comparing successive
+    differences loses the digits of ``t`` (a 1000 s table at 10 kHz has ``t`` to 1e-13 s,
+    ``1e-9 * Ts``).
+
+    Raises
+    ------
+    TableError
+        Naming the first sample off the grid.
+    """
+    n = len(t)
+    if t[0] != 0.0:
+        raise TableError(f"column t must start at 0 s, starts at {t[0]!r} s")
+    ts = t[-1] / (n - 1)
+    if not ts > 0:
+        raise TableError("column t must increase")
+    grid = np.arange(n) * ts
+    off = np.abs(t - grid) > 4 * np.spacing(grid) + 1e-9 * ts
+    if off.any():
+        k = int(np.argmax(off))
+        raise TableError(f"column t must be equally spaced (t_k = k Ts, Ts = {ts!r} s): sample {k} "
+                         f"is at {t[k]!r} s, not {grid[k]!r} s")
+
+
 def sidecar_path(csv_path: str | Path) -> Path:
     """The JSON sidecar of a CSV file: ``ref.csv`` -> ``ref.csv.json``."""
     path = Path(csv_path)
@@ -80,16 +108,18 @@ class ReferenceTable:
         values = data.to_numpy(dtype=float)
         if len(values) < 2:
             raise TableError(f"a reference table needs at least 2 samples, got {len(values)}")
-        if not np.all(np.isfinite(values)):
-            raise TableError("reference table holds NaN or infinite values")
-        dt = np.diff(values[:, 0])
-        if values[0, 0] != 0.0 or dt.min() <= 0 or np.ptp(dt) > 1e-9 * dt.mean():
-            raise TableError("column t must start at 0 s and be equally spaced")
+        bad = ~np.isfinite(values)
+        if bad.any():
+            row, col = np.argwhere(bad)[0]
+            raise TableError(f"column {COLUMNS[col]} holds {values[row, col]} at sample {row} "
+                             f"(every value must be a finite number, no NaN or infinity)")
+        check_time(values[:, 0])
         self.data = data.astype(float).reset_index(drop=True)
         self.metadata: dict = dict(metadata or {})
         self.metadata["format"] = FORMAT
         self.metadata["format_version"] = FORMAT_VERSION
         self.metadata["units"] = dict(UNITS)
+        self.metadata["n_samples"] = len(self.data)
         self.data.attrs["units"] = dict(UNITS)
 
     @property
@@ -215,12 +245,20 @@ class ReferenceTable:
             raise TableError(f"sidecar {str(side)!r} is not a {FORMAT!r} description")
         try:
             data = pd.read_csv(path, dtype=float, **ROUND_TRIP)
-        except (ValueError, pd.errors.ParserError) as exc:
+        except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
             raise TableError(f"{str(path)!r} is not a numeric CSV table: {exc}") from exc
         if metadata.get("units") != UNITS:
             raise TableError(f"sidecar {str(side)!r} gives units {metadata.get('units')}, "
                              f"expected {UNITS}")
-        return cls(data, metadata)
+        expected = metadata.get("n_samples", metadata.get("summary", {}).get("n_samples"))
+        if expected is not None and expected != len(data):
+            raise TableError(f"{str(path)!r} holds {len(data)} samples but its sidecar says "
+                             f"{expected}: the file is cut short or was edited; copy or "
+                             f"generate it again")
+        try:
+            return cls(data, metadata)
+        except TableError as exc:
+            raise TableError(f"reference table {str(path)!r}: {exc}") from exc
 
     def equals(self, other: ReferenceTable) -> bool:
         """Exact equality of data and metadata."""
@@ -233,6 +271,10 @@ def _number(value: float) -> int | float:
 
 
 def _temp_name(path: Path) -> Path:
+    """A temporary file beside ``path``, mode 0644 like any file the user writes (mkstemp
+    makes it 0600).  (``trajectory`` imports nothing of the project, so it does not use
+    ``orchestration.atomic``.)"""
     handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(handle)
+    os.chmod(name, 0o644)
     return Path(name)

@@ -143,13 +143,9 @@ def test_reference_player_gives_the_same_result_as_the_master_feed(circle_table,
     np.testing.assert_array_equal(played.df[cols].to_numpy(), fed.df[cols].to_numpy())
 
 
-def test_cli_refuses_a_reference_with_nan_before_the_run(circle_table, tmp_path):
+def test_cli_refuses_a_reference_with_nan_before_the_run(circle_table, tmp_path, spoil):
     ref = circle_table.to_csv(tmp_path / "ref.csv")
-    lines = ref.read_text().splitlines()
-    cells = lines[5].split(",")
-    cells[3] = "nan"
-    lines[5] = ",".join(cells)
-    ref.write_text("\n".join(lines) + "\n")
+    spoil(ref, 5, 3, "nan")
     out = tmp_path / "res.csv"
     result = CliRunner().invoke(main, ["run", "--reference", str(ref), "--backend", "direct",
                                        "--out", str(out)])

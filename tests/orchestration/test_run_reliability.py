@@ -10,7 +10,6 @@ import subprocess
 import sys
 import tempfile
 
-import numpy as np
 import pandas as pd
 import pytest
 
@@ -19,19 +18,13 @@ from orchestration.results import partial_path, sidecar_path
 from orchestration.run import RunError, run
 from orchestration.slaves import DirectSlave, ParameterWarning
 from orchestration.system import paper_system
-from trajectory.table import COLUMNS, ReferenceTable
 
 R = 150e-6  # radius of the analytic circle [m]
 
 
 @pytest.fixture
-def ref_csv(circle, tmp_path):
-    ref = circle(R, 0.015, 0.1, ramp=0.02)
-    t = ref["t"]
-    speed = np.hypot(ref["v_ref.x"], ref["v_ref.y"])
-    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(t))])
-    table = ReferenceTable(pd.DataFrame({"s": s, **ref})[list(COLUMNS)], {"source": "test"})
-    return table.to_csv(tmp_path / "ref.csv")
+def ref_csv(circle_reference_csv):
+    return circle_reference_csv(0.1)  # the 150 um circle (R) at 15 mm/s, 1000 steps
 
 
 def run_args(ref_csv, *extra):
