@@ -105,7 +105,8 @@ def read_table(path: str | Path) -> tuple[list[float], list[tuple[float, ...]]]:
     except OSError as exc:
         raise TableFormatError(f"reference table {str(path)!r} cannot be read: {exc}") from exc
     reader = csv.reader(lines)
-    header = [name.strip() for name in next(reader, [])]
+    # names without a unit suffix: "q_ref.x [m]" (as tables are written) or "q_ref.x"
+    header = [name.split(" [")[0].strip() for name in next(reader, [])]
     missing = [c for c in TABLE_COLUMNS if c not in header]
     if missing:
         raise TableFormatError(

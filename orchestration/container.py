@@ -35,7 +35,6 @@ from typing import Any
 
 import attrs
 import numpy as np
-import pandas as pd
 from fmpy import read_model_description
 from fmpy.container_fmu.cli import create_container_fmu
 from fmpy.container_fmu.config import Component as ContainerComponent
@@ -62,7 +61,7 @@ from orchestration.ssp import (
 )
 from orchestration.system import Component, Connection, System
 from trajectory.errors import TableError
-from trajectory.table import COLUMNS, ReferenceTable
+from trajectory.table import COLUMNS, ReferenceTable, read_frame
 
 MODE = "jacobi"
 MODEL_NAME = "ContouringLoop"
@@ -220,7 +219,7 @@ def read_container(path: str | Path) -> tuple[System, ReferenceTable, Experiment
             guids[c["name"]] = nested.guid
             by_vr.update({(i, v.valueReference): v.name for v in nested.modelVariables})
             if kind == "TrajectoryReference":
-                data = pd.read_csv(Path(tmp) / "resources" / c["path"] / TABLE_IN_FMU, dtype=float)
+                data = read_frame(Path(tmp) / "resources" / c["path"] / TABLE_IN_FMU)
                 try:
                     table = ReferenceTable(data[list(COLUMNS)])
                 except (KeyError, TableError) as exc:

@@ -112,13 +112,15 @@ def check_parameters(components: Iterable[Any]) -> None:
     """
     for comp in components:
         _, params_cls, _ = _block(comp.kind)
+        defaults = default_parameters(comp.kind)
+        # the block's parameters; an FMU's own (``sample_period``) are the FMU's to check
+        own = {k: v for k, v in comp.parameters.items() if k in defaults}
         try:
-            with_values(params_cls(), comp.parameters)
+            with_values(params_cls(), own)
         except ParameterError as exc:
             raise ParameterError(f"{comp.name} ({comp.kind}): {exc}") from exc
-        defaults = default_parameters(comp.kind)
-        for pname, value in comp.parameters.items():
-            default = defaults.get(pname)
+        for pname, value in own.items():
+            default = defaults[pname]
             if (isinstance(value, bool) or not isinstance(value, float | int)
                     or isinstance(default, bool) or not isinstance(default, float | int)
                     or not default or not value or not math.isfinite(value)):

@@ -55,7 +55,6 @@ from typing import Any
 
 import fmpy
 import numpy as np
-import pandas as pd
 from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
 from lxml import etree
@@ -65,7 +64,7 @@ from orchestration.results import Results
 from orchestration.slaves import BLOCKS, SlaveError
 from orchestration.system import Component, Connection, System, SystemDescriptionError
 from trajectory.errors import TableError
-from trajectory.table import COLUMNS, ReferenceTable, sidecar_path
+from trajectory.table import COLUMNS, ReferenceTable, read_frame, sidecar_path
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -596,7 +595,7 @@ def reference_table(fmus: Mapping[str, Path], system: System, ssp: str | Path | 
     fmu = fmus[players[0]]
     try:
         with zipfile.ZipFile(fmu) as zf:
-            data = pd.read_csv(io.BytesIO(zf.read(TABLE_IN_FMU)), dtype=float)
+            data = read_frame(io.BytesIO(zf.read(TABLE_IN_FMU)))
     except (KeyError, zipfile.BadZipFile, ValueError) as exc:
         raise SSPError(f"ssd:Component {players[0]!r}: its FMU carries no readable "
                        f"{TABLE_IN_FMU}: {exc}") from exc

@@ -47,6 +47,33 @@ PAPER_V_AHEAD = 1
 PAPER_A_AHEAD = 2
 
 
+def read_frame(source: str | Path | object) -> pd.DataFrame:
+    """The numeric DataFrame of a reference CSV (a path or a binary file object), columns
+    named without their units.
+
+    The header may carry units, ``t [s]``, as :meth:`ReferenceTable.to_csv` writes it, or
+    bare names as tables written before it did; a unit other than :data:`UNITS` is refused.
+
+    Raises
+    ------
+    TableError
+        If the file is not a numeric CSV or a column's unit is wrong.
+    """
+    try:
+        data = pd.read_csv(source, dtype=float, **ROUND_TRIP)
+    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise TableError(f"not a numeric CSV table: {exc}") from exc
+    names = []
+    for label in data.columns:
+        name, _, unit = str(label).partition(" [")
+        unit = unit.removesuffix("]")
+        if unit and name in UNITS and unit != UNITS[name]:
+            raise TableError(f"column {name} is in {unit}, expected {UNITS[name]}")
+        names.append(name.strip())
+    data.columns = names
+    return data
+
+
 def check_time(t: np.ndarray) -> None:
     """Refuse a time column that does not start at 0 or is not ``t_k = k * Ts``.
 
@@ -197,7 +224,8 @@ class ReferenceTable:
         return out
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the CSV and its JSON sidecar (:func:`sidecar_path`); return the CSV path.
+        """Write the CSV (units in the header, ``q_ref.x [m]``, like a results CSV) and its
+        JSON sidecar (:func:`sidecar_path`); return the CSV path.
 
         Both files are written to temporary names first and then moved into place, so a
         failure leaves no partial file behind.
@@ -214,7 +242,8 @@ class ReferenceTable:
         tmp_csv = _temp_name(path)
         tmp_json = _temp_name(side)
         try:
-            self.data.to_csv(tmp_csv, index=False, float_format=None, lineterminator="\n")
+            self.data.to_csv(tmp_csv, index=False, float_format=None, lineterminator="\n",
+                             header=[f"{c} [{UNITS[c]}]" for c in COLUMNS])
             tmp_json.write_text(text + "\n", encoding="utf-8")
             os.replace(tmp_csv, path)
             os.replace(tmp_json, side)
@@ -244,9 +273,9 @@ class ReferenceTable:
         if metadata.get("format") != FORMAT:
             raise TableError(f"sidecar {str(side)!r} is not a {FORMAT!r} description")
         try:
-            data = pd.read_csv(path, dtype=float, **ROUND_TRIP)
-        except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-            raise TableError(f"{str(path)!r} is not a numeric CSV table: {exc}") from exc
+            data = read_frame(path)
+        except TableError as exc:
+            raise TableError(f"{str(path)!r}: {exc}") from exc
         if metadata.get("units") != UNITS:
             raise TableError(f"sidecar {str(side)!r} gives units {metadata.get('units')}, "
                              f"expected {UNITS}")

@@ -75,10 +75,11 @@ def test_paper_experiments_contour_controller_lowers_normal_error(fmu_dir, tmp_p
 
 def test_an_fmu_error_stops_the_run_with_its_message_and_a_partial_result(fmu_dir, circle_table):
     axis = "x"
-    start = abs(circle_table.data["q_ref.x"].iloc[0])  # 106 um: the circle starts at 135 deg
-    travel = 0.5 * (start + 150e-6)  # inside at the start, left a little later
+    # a reference beyond the travel is refused before the run; this one fits by 0.5 um, and
+    # a 1 kg stage (the controller assumes 0.3 kg) overshoots it by a few um on the way round
+    travel = float(circle_table.data["q_ref.x"].abs().max()) + 0.5e-6
     res = run(circle_table, backend="fmi", fmu_dir=fmu_dir,
-              parameters={f"Plant.travel.{axis}": travel})
+              parameters={f"Plant.travel.{axis}": travel, "Plant.M.x": 1.0, "Plant.M.y": 1.0})
     assert not res.complete
     # names the FMU instance, the time, and carries the FMU's own log message
     assert "Plant" in res.error and "t = " in res.error and f"q_true.{axis}" in res.error

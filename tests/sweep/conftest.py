@@ -11,6 +11,9 @@ from orchestration.sweep import METRICS, make_reference
 
 #: A small sweep: the circle (one lap) at two feeds, with the travel range normal and
 #: so short that the run stops midway (status "incomplete"), both controllers: 8 runs.
+#: (A reference beyond the travel is refused before the run: 150.5 um passes the circle's
+#: 150.0 um, and a 2 kg stage -- the controllers assume 0.3 kg -- overshoots x by 2.7 to
+#: 31 um in these four runs.)
 SMALL = """
 [sweep]
 name = "small"
@@ -21,9 +24,13 @@ timeseries = true
 experiment = "circle"
 laps = 1
 
+[parameters]
+"Plant.M.x" = 2.0
+"Plant.M.y" = 2.0
+
 [vary]
 feed = [0.01, 0.02]
-"Plant.travel.x" = [0.0125, 0.00012]
+"Plant.travel.x" = [0.0125, 0.0001505]
 """
 
 #: A sweep for kill-and-resume: four feeds, both controllers (8 runs of ~0.2 s).

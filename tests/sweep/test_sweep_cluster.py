@@ -27,7 +27,7 @@ def test_two_workers_give_the_metrics_of_runs_one_by_one(write_sweep, small_swee
     assert read_results(tmp_path / "out" / "results.csv").equals(df)
     assert len(set(df["worker"])) == 2, "both workers should have taken runs"
     # the short travel range stops the run: recorded with its error, the sweep went on
-    short = df[df["Plant.travel.x"] == 0.00012]
+    short = df[df["Plant.travel.x"] == 0.0001505]
     assert (short["status"] == "incomplete").all()
     assert short["error"].str.contains("outside the travel range").all()
     assert (df[df["Plant.travel.x"] == 0.0125]["status"] == "ok").all()

@@ -170,3 +170,17 @@ def test_reference_csvs_are_mode_0644(table, tmp_path):
     path = table.to_csv(tmp_path / "ref.csv")
     assert path.stat().st_mode & 0o777 == 0o644
     assert sidecar_path(path).stat().st_mode & 0o777 == 0o644
+
+
+def test_reference_csvs_carry_units_in_their_header_and_old_ones_still_read(table, tmp_path):
+    path = table.to_csv(tmp_path / "ref.csv")
+    assert path.read_text().splitlines()[0] == (
+        "t [s],s [m],q_ref.x [m],q_ref.y [m],v_ref.x [m/s],v_ref.y [m/s],"
+        "a_ref.x [m/s^2],a_ref.y [m/s^2]")
+    assert ReferenceTable.read_csv(path).equals(table)
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join([",".join(COLUMNS), *lines[1:]]) + "\n")  # the old bare header
+    assert ReferenceTable.read_csv(path).equals(table)
+    path.write_text("\n".join([lines[0].replace("q_ref.x [m]", "q_ref.x [mm]"), *lines[1:]]))
+    with pytest.raises(TableError, match=r"q_ref.x is in mm, expected m"):
+        ReferenceTable.read_csv(path)
