@@ -151,3 +151,22 @@ def test_cli_refuses_a_reference_with_nan_before_the_run(circle_table, tmp_path,
                                        "--out", str(out)])
     assert result.exit_code != 0 and "finite" in result.output
     assert "Traceback" not in result.output and not out.exists()
+
+
+def test_the_plot_box_is_never_bigger_than_the_path_and_the_legend_never_empty(circle_table):
+    import warnings
+
+    res = run(circle_table, backend="direct")
+    res.df.attrs["label"] = None  # as a run from Python has it
+    # a badly tuned loop: errors of tens of um, 8 times which (the box's rule) exceeds the path
+    res.df["e_contour"] *= 50e-6 / res.df["e_contour"].abs().max()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # "No artists with labels found to put in legend"
+        fig = res.plot()
+    ax_xy, ax_zoom = fig.axes[0], fig.axes[1]
+    box = ax_xy.patches[0]
+    # the circle spans 0.3 mm: 8 x 50 um would give a 0.8 mm box; it is capped at half the span
+    assert box.get_width() == box.get_height() == pytest.approx(0.3 / 2, rel=1e-3)
+    assert [t.get_text() for t in ax_xy.get_legend().get_texts()] == ["reference", "run"]
+    x0, x1 = ax_zoom.get_xlim()
+    assert x1 - x0 == pytest.approx(box.get_width())

@@ -159,3 +159,35 @@ print("survived")
     assert proc.returncode == 0, proc.stderr
     assert "refused:" in proc.stdout and "'M.x' must be > 0" in proc.stdout
     assert proc.stdout.rstrip().endswith("survived")
+
+
+def test_ctrl_c_in_the_cli_is_an_interruption_with_partial_results(refused, ref_csv, tmp_path,
+                                                                    monkeypatch):
+    import orchestration.run as run_module
+
+    def factory(name, kind):
+        return InterruptAt(name, kind, 100) if name == "Plant" else DirectSlave(name, kind)
+
+    monkeypatch.setattr(run_module, "direct_factory", factory)
+    out = tmp_path / "run.csv"
+    result = refused(run_args(ref_csv, "--out", out), code=130,
+                     names=["incomplete at t = 0.010000 s", "interrupted by the user (Ctrl-C)"],
+                     absent=[out])
+    assert "fatal" not in result.stderr.lower()
+    assert len(pd.read_csv(partial_path(out))) == 100
+
+
+@pytest.mark.integration
+def test_paper_with_a_bad_parameter_exits_1_and_does_not_crash(tmp_path):
+    # it was a segfault (rc 139) in FMUSlave.terminate after three incomplete runs
+    fmus = tmp_path / "fmus"
+    from fmus.build import build_fmus
+
+    build_fmus(fmus)
+    proc = subprocess.run(
+        [sys.executable, "-c", "from orchestration.cli import main; main()", "paper", "--set",
+         "Plant.M.x=-1", "--quiet", "--fmu-dir", str(fmus), "--out", str(tmp_path / "paper")],
+        capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 1, (proc.returncode, proc.stderr[-2000:])
+    assert "Traceback" not in proc.stderr
+    assert "Plant (XYStage): parameter 'M.x' must be > 0, got -1.0" in proc.stderr
