@@ -42,6 +42,21 @@ def parse_sets(values: tuple[str, ...]) -> dict[str, str]:
     return out
 
 
+def plot_suffix(ctx: click.Context, param: click.Parameter, value):
+    """Click callback of a ``--plot PATH`` option: refuse, before any work, a file name whose
+    suffix matplotlib cannot write (a usage error, exit 2)."""
+    if value is None:
+        return value
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = value.suffix.lstrip(".").lower()
+    if suffix not in formats:
+        raise click.BadParameter(f"{value} must end in one of .png, .pdf, .svg ... "
+                                 f"(got {value.suffix or 'no suffix'!r})")
+    return value
+
+
 def user_error(exc: Exception, writing: object = None) -> click.ClickException:
     """The one-line click error for a user mistake.
 

@@ -14,7 +14,7 @@ import pandas as pd
 
 from components.reference import MAX_LOOK_AHEAD
 from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli_common import notes, parse_sets, user_error
+from orchestration.cli_common import notes, parse_sets, plot_suffix, user_error
 from orchestration.cli_ssp import engine_option, run_from_ssp, ssp_option
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, run_paper
 from orchestration.master import INTERRUPTED
@@ -60,7 +60,7 @@ def with_common(func):
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the results CSV (units in the header) and its JSON sidecar.")
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write a plot of the path and the errors (PNG).")
+              callback=plot_suffix, help="Write a plot of the path and the errors (PNG).")
 @click.pass_context
 def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, fmu_dir, quiet,
                 v_ahead, a_ahead, out, plot):

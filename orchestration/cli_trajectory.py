@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli_common import user_error
+from orchestration.cli_common import plot_suffix, user_error
 from trajectory import TrajectoryError, TrajectoryWarning, generate
 from trajectory.acquisition import DIRECTIONS, METHODS, POLARITIES
 from trajectory.errors import ParameterError
@@ -58,7 +58,7 @@ FLAGS = {"size": "--size-mm", "pixel_size": "--um-per-px", "harmonics": "--harmo
 @click.option("--max-jerk", type=float, default=DEFAULT_MAX_JERK, show_default=True,
               help="Tangential jerk limit of the start/stop ramps [m/s^3].")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Also save a figure (image, boundary points, EFD curve, speed).")
+              callback=plot_suffix, help="Also save a figure (image, boundary points, EFD curve, speed).")
 def trajectory(image: Path, out: Path, size_mm: float | None, um_per_px: float | None,
                harmonics: int, feed_mm_s: float, method: str, direction: str, laps: int,
                polarity: str, threshold: float | None, blur_px: float, sample_time_s: float,

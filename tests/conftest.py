@@ -117,3 +117,34 @@ def circle_reference_csv(tmp_path):
         return table.to_csv(tmp_path / "circle.csv")
 
     return make
+
+
+@pytest.fixture
+def disk_fault(monkeypatch):
+    """``f(fault)``: make writing fail as a ``"read-only folder"`` does (no temporary file
+    can be made) or as a ``"full disk"`` does (a DataFrame's ``to_csv`` writes half its
+    rows, then ENOSPC).  (Tests may run as root, so chmod would not do.)"""
+    import errno
+    import os
+    import tempfile
+
+    import pandas as pd
+
+    def fail(fault: str) -> None:
+        if fault == "read-only folder":
+            def mkstemp(*args, dir=None, **kwargs):
+                raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(dir))
+
+            monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+        elif fault == "full disk":
+            real = pd.DataFrame.to_csv
+
+            def to_csv(self, path, *args, **kwargs):
+                real(self.iloc[: len(self) // 2], path, *args, **kwargs)
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+            monkeypatch.setattr(pd.DataFrame, "to_csv", to_csv)
+        else:
+            raise ValueError(f"fault must be 'read-only folder' or 'full disk', got {fault!r}")
+
+    return fail

@@ -5,12 +5,15 @@ Plots use mm, mm/s and m/s^2 at this edge, labelled on every axis; the data stay
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+
+from trajectory.table import temp_beside
 
 if TYPE_CHECKING:
     from trajectory.pipeline import Generation
@@ -68,5 +71,10 @@ def plot_generation(generation: Generation, path: str | Path) -> Path:
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    tmp = temp_beside(path)  # renamed when whole: a full disk leaves no truncated picture
+    try:
+        fig.savefig(tmp, dpi=120, format=path.suffix.lstrip(".").lower() or "png")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return path

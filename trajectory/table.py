@@ -239,8 +239,8 @@ class ReferenceTable:
         except (TypeError, ValueError) as exc:
             raise TableError(f"metadata is not JSON-serialisable: {exc}") from exc
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp_csv = _temp_name(path)
-        tmp_json = _temp_name(side)
+        tmp_csv = temp_beside(path)
+        tmp_json = temp_beside(side)
         try:
             self.data.to_csv(tmp_csv, index=False, float_format=None, lineterminator="\n",
                              header=[f"{c} [{UNITS[c]}]" for c in COLUMNS])
@@ -299,7 +299,7 @@ def _number(value: float) -> int | float:
     return int(value) if float(value).is_integer() else float(value)
 
 
-def _temp_name(path: Path) -> Path:
+def temp_beside(path: Path) -> Path:
     """A temporary file beside ``path``, mode 0644 like any file the user writes (mkstemp
     makes it 0600).  (``trajectory`` imports nothing of the project, so it does not use
     ``orchestration.atomic``.)"""

@@ -2,13 +2,11 @@
 file under the name asked for (issue 11).  The refusal contract is ``refused`` in
 tests/conftest.py."""
 
-import errno
 import json
 import os
 import signal
 import subprocess
 import sys
-import tempfile
 
 import pandas as pd
 import pytest
@@ -85,27 +83,27 @@ def test_partial_path_inserts_partial_before_the_suffix(tmp_path):
 
 
 @pytest.mark.parametrize("fault", ["read-only folder", "full disk"])
-def test_a_disk_error_is_one_line_and_leaves_no_file(refused, ref_csv, tmp_path, monkeypatch,
+def test_a_disk_error_is_one_line_and_leaves_no_file(refused, ref_csv, tmp_path, disk_fault,
                                                      fault):
     out = tmp_path / "run.csv"
-    if fault == "read-only folder":  # (tests may run as root, so chmod would not do)
-        def mkstemp(*args, dir=None, **kwargs):
-            raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(dir))
-
-        monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
-        cause = "Permission denied"
-    else:
-        real = pd.DataFrame.to_csv
-
-        def to_csv(self, path, *args, **kwargs):  # half the rows, then the disk is full
-            real(self.iloc[: len(self) // 2], path, *args, **kwargs)
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
-
-        monkeypatch.setattr(pd.DataFrame, "to_csv", to_csv)
-        cause = "No space left on device"
+    disk_fault(fault)
+    cause = "Permission denied" if fault == "read-only folder" else "No space left on device"
     refused(run_args(ref_csv, "--out", out), code=1, names=[f"cannot write {out}", cause],
             absent=[out, sidecar_path(out)])
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_a_plot_into_a_read_only_folder_is_one_line(refused, ref_csv, tmp_path, disk_fault):
+    plot = tmp_path / "run.png"
+    disk_fault("read-only folder")
+    refused(run_args(ref_csv, "--plot", plot), code=1,
+            names=[f"cannot write {plot}", "Permission denied"], absent=[plot])
+
+
+def test_a_plot_name_matplotlib_cannot_write_is_a_usage_error(refused, ref_csv, tmp_path):
+    plot = tmp_path / "run.txt"
+    refused(run_args(ref_csv, "--plot", plot, "--out", tmp_path / "run.csv"), code=2,
+            names=["--plot", ".txt"], absent=[plot, tmp_path / "run.csv"])
 
 
 class InterruptAt(DirectSlave):

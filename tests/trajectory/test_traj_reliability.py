@@ -184,3 +184,19 @@ def test_reference_csvs_carry_units_in_their_header_and_old_ones_still_read(tabl
     path.write_text("\n".join([lines[0].replace("q_ref.x [m]", "q_ref.x [mm]"), *lines[1:]]))
     with pytest.raises(TableError, match=r"q_ref.x is in mm, expected m"):
         ReferenceTable.read_csv(path)
+
+
+def test_a_full_disk_while_writing_the_table_is_one_line_and_leaves_nothing(refused, shapes_dir,
+                                                                          tmp_path, disk_fault):
+    disk_fault("full disk")
+    out = tmp_path / "ref.csv"
+    refused(traj(shapes_dir / "circle.png", out), code=1,
+            names=[f"cannot write {out}", "No space left on device"], absent=[out, sidecar_path(out)])
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_plot_name_matplotlib_cannot_write_is_refused_before_the_work(refused, shapes_dir,
+                                                                       tmp_path):
+    out, plot = tmp_path / "ref.csv", tmp_path / "ref.txt"
+    refused(traj(shapes_dir / "circle.png", out, "--plot", plot), code=2, names=["--plot", ".txt"],
+            absent=[out, plot])
