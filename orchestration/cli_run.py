@@ -145,6 +145,10 @@ def paper_command(out_dir, feedback, backend, order, sets, fmu_dir, quiet):
             click.echo(f"  {exp:9s} {controller:22s} {len(res.df):6d} steps, "
                        f"real-time factor {rtf:5.1f}" + ("" if res.complete else
                                                           f"  INCOMPLETE: {res.error}"))
+        if not res.complete and res.error.startswith(INTERRUPTED):  # Ctrl-C ends the series
+            click.echo(f"Error: {exp} {controller}: {res.error}; the runs before it are in "
+                       f"{out_dir}/", err=True)
+            sys.exit(130)
 
     if not quiet:
         click.echo(f"running {n_runs} runs ({backend} backend, {order}, {feedback} Eq. 21) "

@@ -90,7 +90,8 @@ def test_validate_requires_the_whole_set(refused, fmu_dir, tmp_path):
 
 
 @pytest.mark.parametrize("case", ["missing folder", "missing FMU"])
-def test_ports_and_run_name_what_is_missing(refused, fmu_dir, tmp_path, case):
+def test_ports_and_run_name_what_is_missing(refused, fmu_dir, tmp_path, case,
+                                           circle_reference_csv):
     folder = tmp_path / "fmus"
     if case == "missing FMU":
         shutil.copytree(fmu_dir, folder)
@@ -99,6 +100,9 @@ def test_ports_and_run_name_what_is_missing(refused, fmu_dir, tmp_path, case):
     refused(["fmus", "ports", folder], code=1, names=names)
     with pytest.raises(FMUFileError):
         port_tables(folder)
+    out = tmp_path / "run.csv"
+    refused(["run", "--reference", circle_reference_csv(0.01), "--fmu-dir", folder, "--out", out,
+             "--quiet"], code=1, names=names, absent=[out, tmp_path / "run.partial.csv"])
 
 
 def test_build_never_replaces_a_different_fmu_silently(refused, fmu_dir, tmp_path):

@@ -189,3 +189,19 @@ def test_paper_with_a_bad_parameter_exits_1_and_does_not_crash(tmp_path):
     assert proc.returncode == 1, (proc.returncode, proc.stderr[-2000:])
     assert "Traceback" not in proc.stderr
     assert "Plant (XYStage): parameter 'M.x' must be > 0, got -1.0" in proc.stderr
+
+
+@pytest.mark.integration
+def test_ctrl_c_in_paper_ends_the_series(refused, tmp_path, monkeypatch):
+    import orchestration.run as run_module
+
+    calls = []
+
+    def factory(name, kind):
+        calls.append(name)
+        return InterruptAt(name, kind, 100) if name == "Plant" else DirectSlave(name, kind)
+
+    monkeypatch.setattr(run_module, "direct_factory", factory)
+    refused(["paper", "--backend", "direct", "--quiet", "--out", tmp_path / "paper"], code=130,
+            names=["interrupted by the user (Ctrl-C) at t = 0.010000 s"])
+    assert calls.count("Plant") == 1  # the first run only, not the five after it
