@@ -37,8 +37,10 @@ def build(out_dir: Path, reference: Path | None, overwrite: bool) -> None:
         if reference is not None:  # the table's own checks, sidecar included, first
             ReferenceTable.read_csv(reference)
         built = build_fmus(out_dir, reference, overwrite=overwrite)
-    except (TableError, TableFormatError, BuildError, OSError) as exc:
+    except (TableError, TableFormatError, BuildError) as exc:
         raise user_error(exc) from exc
+    except OSError as exc:  # name the folder asked for, not a temporary file in it
+        raise user_error(exc, writing=f"the FMUs into {out_dir}") from exc
     for name, path in built.items():
         click.echo(f"{name:20s} {path}  ({path.stat().st_size / 1024:.0f} kB)")
     click.echo(f"built {len(built)} FMUs in {time.perf_counter() - start:.2f} s")

@@ -127,3 +127,11 @@ def test_build_refuses_a_reference_holding_nan(refused, tmp_path, circle_referen
     out = tmp_path / "fmus"
     refused(["fmus", "build", "--out", out, "--reference", csv], code=1,
             names=[str(csv), "finite"], absent=[out])
+
+
+def test_build_into_a_read_only_folder_is_one_line(refused, tmp_path, disk_fault):
+    out = tmp_path / "fmus"
+    disk_fault("read-only folder")
+    refused(["fmus", "build", "--out", out], code=1,
+            names=[f"cannot write the FMUs into {out}", "Permission denied"])
+    assert not out.exists() or not list(out.iterdir())
