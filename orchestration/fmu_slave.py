@@ -89,7 +89,7 @@ class FMUSlave:
         self._y = (fmi2Real * self._n_out)()
         self.fmu: FMU2Slave | None = None
         #: FMI state for :meth:`terminate`: "instantiated", "initialized", "error" (only
-        #: fmi2FreeInstance allowed) or "fatal" (no call allowed at all, FMI 2.0 2.1.3)
+        #: fmi2FreeInstance allowed) or "fatal" (no further call allowed, FMI 2.0)
         self._state = "none"
         self._t = 0.0
 

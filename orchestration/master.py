@@ -209,8 +209,8 @@ def simulate(
     k_done = 0
     t_wall = time.perf_counter()
     h = float(step_size)
-    interrupted = _sigint_between_steps()
-    stop = interrupted.__enter__()
+    deferred = contextlib.ExitStack()  # Ctrl-C waits for the end of a step, until the finally
+    stop = deferred.enter_context(_sigint_between_steps())
     try:
         for c in system.components:
             slaves[c.name].setup(c.parameters, start_time, h)
@@ -256,7 +256,7 @@ def simulate(
         for s in slaves.values():
             with contextlib.suppress(Exception):  # a failing terminate must not hide the result
                 s.terminate()
-        interrupted.__exit__(None, None, None)
+        deferred.close()
     wall = time.perf_counter() - t_wall
 
     # the observer's view: row k at t_k, continuous outputs taken before the step
