@@ -46,6 +46,12 @@ class TableFormatError(ValueError):
     """A reference table file cannot be played; the message names the file and the problem."""
 
 
+#: Largest look-ahead [samples]: the paper's loop needs 1 and 2 (Section 3.3); beyond a
+#: handful of samples the controllers no longer see the motion they follow (at 1e9 the
+#: velocity reference is the table's last row, zero, and e_n = e_t = 0 while the stage lags).
+MAX_LOOK_AHEAD = 10.0
+
+
 @dataclass(frozen=True)
 class ReferenceParams:
     """Parameters of the reference player."""
@@ -63,6 +69,9 @@ class ReferenceParams:
             if isinstance(value, bool) or not isinstance(value, float | int):
                 raise ParameterError(f"parameter {name!r} must be a number of samples, "
                                      f"got {value!r}")
+            if value > MAX_LOOK_AHEAD:
+                raise ParameterError(f"parameter {name!r} must be at most {MAX_LOOK_AHEAD:g} "
+                                     f"samples, got {value!r}")
         if not isinstance(self.table, str):
             raise ParameterError(f"parameter 'table' must be a file path string, got {self.table!r}")
         validate(self)
@@ -96,7 +105,8 @@ def read_table(path: str | Path) -> tuple[list[float], list[tuple[float, ...]]]:
     except OSError as exc:
         raise TableFormatError(f"reference table {str(path)!r} cannot be read: {exc}") from exc
     reader = csv.reader(lines)
-    header = [name.strip() for name in next(reader, [])]
+    # names without a unit suffix: "q_ref.x [m]" (as tables are written) or "q_ref.x"
+    header = [name.split(" [")[0].strip() for name in next(reader, [])]
     missing = [c for c in TABLE_COLUMNS if c not in header]
     if missing:
         raise TableFormatError(

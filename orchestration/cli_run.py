@@ -12,8 +12,9 @@ from pathlib import Path
 import click
 import pandas as pd
 
+from components.reference import MAX_LOOK_AHEAD
 from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli_common import parse_sets
+from orchestration.cli_common import notes, parse_sets, plot_suffix, user_error
 from orchestration.cli_ssp import engine_option, run_from_ssp, ssp_option
 from orchestration.experiments import (
     CONTROLLERS,
@@ -24,7 +25,10 @@ from orchestration.experiments import (
     READINGS,
     run_paper,
 )
-from orchestration.run import BACKENDS, RunError, run
+from orchestration.master import INTERRUPTED
+from orchestration.results import partial_path
+from orchestration.run import BACKENDS, RebuildWarning, RunError, run
+from orchestration.slaves import ParameterWarning
 from orchestration.system import EXECUTION_MODES
 
 USER_ERRORS = (RunError, *COMMON_ERRORS)
@@ -68,14 +72,14 @@ def with_common(func):
 @engine_option
 @click.option("--no-contour", is_flag=True, help="Acceleration controller only.")
 @with_common
-@click.option("--v-ahead", type=click.FloatRange(min=0), default=1, show_default=True,
+@click.option("--v-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=1, show_default=True,
               help="Velocity reference look-ahead [samples] (Section 3.3).")
-@click.option("--a-ahead", type=click.FloatRange(min=0), default=2, show_default=True,
+@click.option("--a-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=2, show_default=True,
               help="Acceleration reference look-ahead [samples] (Section 3.3).")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the results CSV (units in the header) and its JSON sidecar.")
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write a plot of the path and the errors (PNG).")
+              callback=plot_suffix, help="Write a plot of the path and the errors (PNG).")
 @click.pass_context
 def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, fmu_dir, quiet,
                 plant, v_ahead, a_ahead, out, plot):
@@ -90,29 +94,43 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, f
     else:
         try:
             base = NOMINAL_PLANT if plant == "nominal" else {}
-            res = run(reference, contour=not no_contour, backend=backend, order=order,
-                      parameters={**base, **parse_sets(sets)}, v_ahead=v_ahead, a_ahead=a_ahead,
-                      fmu_dir=fmu_dir, progress=not quiet)
+            with notes(ParameterWarning, RebuildWarning):
+                res = run(reference, contour=not no_contour, backend=backend, order=order,
+                          parameters={**base, **parse_sets(sets)}, v_ahead=v_ahead,
+                          a_ahead=a_ahead, fmu_dir=fmu_dir, progress=not quiet)
         except USER_ERRORS as exc:
-            raise click.ClickException(str(exc)) from exc
-    if out is not None:
-        res.to_csv(out)
+            raise user_error(exc) from exc
+    # a file under the name asked for is a complete run; an incomplete one is <name>.partial.*
+    written = []
+    for asked, write in ((out, res.to_csv), (plot, lambda p: res.plot(p, label=(
+            "with contour controller" if not no_contour else "acceleration only")))):
+        if asked is None:
+            continue
+        path = asked if res.complete else partial_path(asked)
+        try:
+            write(path)
+        except OSError as exc:
+            raise user_error(exc, writing=path) from exc
+        written.append(path)
+    if res.complete and out is not None:
         click.echo(f"results: {out} (+ {out.name}.json)")
-    if plot is not None:
-        res.plot(plot, label="with contour controller" if not no_contour else "acceleration only")
+    if res.complete and plot is not None:
         click.echo(f"plot: {plot}")
     m = res.metrics
     wall, sim = res.attrs["wall_time_s"], res.attrs["simulated_time_s"]
     click.echo(f"{len(res.df)} steps, {sim:.4f} s simulated in {wall:.3f} s wall "
                f"(real-time factor {sim / wall if wall else float('inf'):.1f}), "
                f"backend {backend}, {order}")
-    for sig in ("e_n", "e_t", "e_contour"):
-        click.echo(f"  {sig:9s} mean abs {m[f'mean_abs_{sig}_um']:8.4f} um   "
-                   f"rms {m[f'rms_{sig}_um']:8.4f} um   max abs {m[f'max_abs_{sig}_um']:8.4f} um")
+    if len(res.df):
+        for sig in ("e_n", "e_t", "e_contour"):
+            click.echo(f"  {sig:9s} mean abs {m[f'mean_abs_{sig}_um']:8.4f} um   "
+                       f"rms {m[f'rms_{sig}_um']:8.4f} um   max abs {m[f'max_abs_{sig}_um']:8.4f} um")
     saturation_warning(res)
     if not res.complete:
-        click.echo(f"run incomplete: {res.error}", err=True)
-        sys.exit(1)
+        where = (f", partial results in {', '.join(str(p) for p in written)}" if written
+                 else "")
+        click.echo(f"Error: incomplete at t = {sim:.6f} s{where}\n  {res.error}", err=True)
+        sys.exit(130 if res.error.startswith(INTERRUPTED) else 1)
 
 
 def format_summary(summary: pd.DataFrame) -> str:
@@ -163,6 +181,10 @@ def paper_command(out_dir, reading_name, backend, order, sets, fmu_dir, quiet, p
                        f"real-time factor {rtf:5.1f}" + ("" if res.complete else
                                                           f"  INCOMPLETE: {res.error}"))
         saturation_warning(res)
+        if not res.complete and res.error.startswith(INTERRUPTED):  # Ctrl-C ends the series
+            click.echo(f"Error: {exp} {controller}: {res.error}; the runs before it are in "
+                       f"{out_dir}/", err=True)
+            sys.exit(130)
 
     if not quiet:
         click.echo(f"running {n_runs} runs ({backend} backend, {order}, reading {reading_name}, "

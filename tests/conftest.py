@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -46,3 +48,103 @@ def _circle_at(t: np.ndarray, radius: float, speed: float, ramp: float) -> dict[
 def circle():
     """Factory for :func:`analytic_circle`."""
     return analytic_circle
+
+
+def check_refusal(args, *, code: int = 1, names=(), absent=(), input=None):
+    """Run ``contouring ARGS`` in-process and assert it refused as a user error should.
+
+    The exit code is ``code`` (2 for a usage error, 1 for a bad input, 130 for Ctrl-C;
+    0 to check a success: then stderr holds no error), the message on stderr is one or two
+    lines and names each of ``names`` (case-
+    insensitive), no traceback is printed, and no path of ``absent`` exists (nothing
+    under an output name unless it is complete).  Returns the click result.
+    """
+    from click.testing import CliRunner
+
+    from orchestration.cli import main
+
+    result = CliRunner().invoke(main, [str(a) for a in args], input=input)
+    assert result.exception is None or isinstance(result.exception, SystemExit), (
+        f"uncaught {type(result.exception).__name__}: {result.exception}")
+    assert result.exit_code == code, (result.exit_code, result.output)
+    err = result.stderr.strip()
+    assert "Traceback" not in result.output
+    message = [line for line in err.splitlines()
+               if line.strip() and not line.startswith(("Usage:", "Try ", "note:"))]
+    assert 1 <= len(message) <= 2 if code else not message, err
+    for name in names:
+        assert str(name).lower() in err.lower(), (name, err)
+    for path in absent:
+        assert not Path(path).exists(), f"{path} was written"
+    return result
+
+
+@pytest.fixture
+def refused():
+    """:func:`check_refusal`, for tests in any folder (the CLI's refusal contract)."""
+    return check_refusal
+
+
+def spoil_cell(path, line: int, column: int, text: str) -> None:
+    """Replace cell ``column`` of CSV line ``line`` (0 = the header) of ``path`` by ``text``."""
+    lines = Path(path).read_text().splitlines()
+    cells = lines[line].split(",")
+    cells[column] = text
+    lines[line] = ",".join(cells)
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+@pytest.fixture
+def spoil():
+    """:func:`spoil_cell`: put a NaN, an inf or text into one cell of a CSV file."""
+    return spoil_cell
+
+
+@pytest.fixture
+def circle_reference_csv(tmp_path):
+    """``(duration [s]) -> path``: the analytic 150 um circle at 15 mm/s as a reference
+    table CSV (with its sidecar) in the test's folder."""
+    import pandas as pd
+
+    from trajectory.table import COLUMNS, ReferenceTable
+
+    def make(duration: float = 0.1) -> Path:
+        ref = analytic_circle(150e-6, 0.015, duration)
+        speed = np.hypot(ref["v_ref.x"], ref["v_ref.y"])
+        ref["s"] = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1])
+                                                     * np.diff(ref["t"]))])
+        table = ReferenceTable(pd.DataFrame(ref)[list(COLUMNS)], {"source": "analytic circle"})
+        return table.to_csv(tmp_path / "circle.csv")
+
+    return make
+
+
+@pytest.fixture
+def disk_fault(monkeypatch):
+    """``f(fault)``: make writing fail as a ``"read-only folder"`` does (no temporary file
+    can be made) or as a ``"full disk"`` does (a DataFrame's ``to_csv`` writes half its
+    rows, then ENOSPC).  (Tests may run as root, so chmod would not do.)"""
+    import errno
+    import os
+    import tempfile
+
+    import pandas as pd
+
+    def fail(fault: str) -> None:
+        if fault == "read-only folder":
+            def mkstemp(*args, dir=None, **kwargs):
+                raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(dir))
+
+            monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
+        elif fault == "full disk":
+            real = pd.DataFrame.to_csv
+
+            def to_csv(self, path, *args, **kwargs):
+                real(self.iloc[: len(self) // 2], path, *args, **kwargs)
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+            monkeypatch.setattr(pd.DataFrame, "to_csv", to_csv)
+        else:
+            raise ValueError(f"fault must be 'read-only folder' or 'full disk', got {fault!r}")
+
+    return fail

@@ -47,6 +47,61 @@ PAPER_V_AHEAD = 1
 PAPER_A_AHEAD = 2
 
 
+def read_frame(source: str | Path | object) -> pd.DataFrame:
+    """The numeric DataFrame of a reference CSV (a path or a binary file object), columns
+    named without their units.
+
+    The header may carry units, ``t [s]``, as :meth:`ReferenceTable.to_csv` writes it, or
+    bare names as tables written before it did; a unit other than :data:`UNITS` is refused.
+
+    Raises
+    ------
+    TableError
+        If the file is not a numeric CSV or a column's unit is wrong.
+    """
+    try:
+        data = pd.read_csv(source, dtype=float, **ROUND_TRIP)
+    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise TableError(f"not a numeric CSV table: {exc}") from exc
+    names = []
+    for label in data.columns:
+        name, _, unit = str(label).partition(" [")
+        unit = unit.removesuffix("]")
+        if unit and name in UNITS and unit != UNITS[name]:
+            raise TableError(f"column {name} is in {unit}, expected {UNITS[name]}")
+        names.append(name.strip())
+    data.columns = names
+    return data
+
+
+def check_time(t: np.ndarray) -> None:
+    """Refuse a time column that does not start at 0 or is not ``t_k = k * Ts``.
+
+    Each sample is compared with ``k * Ts`` (``Ts`` from the whole span), allowing the
+    rounding of the numbers themselves (a few units in the last place of ``t_k``) plus
+    1e-9 of a step: exact for tables of any length, where comparing successive
+    differences loses the digits of ``t`` (a 1000 s table at 10 kHz has ``t`` to 1e-13 s,
+    ``1e-9 * Ts``).
+
+    Raises
+    ------
+    TableError
+        Naming the first sample off the grid.
+    """
+    n = len(t)
+    if t[0] != 0.0:
+        raise TableError(f"column t must start at 0 s, starts at {t[0]!r} s")
+    ts = t[-1] / (n - 1)
+    if not ts > 0:
+        raise TableError("column t must increase")
+    grid = np.arange(n) * ts
+    off = np.abs(t - grid) > 4 * np.spacing(grid) + 1e-9 * ts
+    if off.any():
+        k = int(np.argmax(off))
+        raise TableError(f"column t must be equally spaced (t_k = k Ts, Ts = {ts!r} s): sample {k} "
+                         f"is at {t[k]!r} s, not {grid[k]!r} s")
+
+
 def sidecar_path(csv_path: str | Path) -> Path:
     """The JSON sidecar of a CSV file: ``ref.csv`` -> ``ref.csv.json``."""
     path = Path(csv_path)
@@ -80,16 +135,18 @@ class ReferenceTable:
         values = data.to_numpy(dtype=float)
         if len(values) < 2:
             raise TableError(f"a reference table needs at least 2 samples, got {len(values)}")
-        if not np.all(np.isfinite(values)):
-            raise TableError("reference table holds NaN or infinite values")
-        dt = np.diff(values[:, 0])
-        if values[0, 0] != 0.0 or dt.min() <= 0 or np.ptp(dt) > 1e-9 * dt.mean():
-            raise TableError("column t must start at 0 s and be equally spaced")
+        bad = ~np.isfinite(values)
+        if bad.any():
+            row, col = np.argwhere(bad)[0]
+            raise TableError(f"column {COLUMNS[col]} holds {values[row, col]} at sample {row} "
+                             f"(every value must be a finite number, no NaN or infinity)")
+        check_time(values[:, 0])
         self.data = data.astype(float).reset_index(drop=True)
         self.metadata: dict = dict(metadata or {})
         self.metadata["format"] = FORMAT
         self.metadata["format_version"] = FORMAT_VERSION
         self.metadata["units"] = dict(UNITS)
+        self.metadata["n_samples"] = len(self.data)
         self.data.attrs["units"] = dict(UNITS)
 
     @property
@@ -167,7 +224,8 @@ class ReferenceTable:
         return out
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the CSV and its JSON sidecar (:func:`sidecar_path`); return the CSV path.
+        """Write the CSV (units in the header, ``q_ref.x [m]``, like a results CSV) and its
+        JSON sidecar (:func:`sidecar_path`); return the CSV path.
 
         Both files are written to temporary names first and then moved into place, so a
         failure leaves no partial file behind.
@@ -181,10 +239,11 @@ class ReferenceTable:
         except (TypeError, ValueError) as exc:
             raise TableError(f"metadata is not JSON-serialisable: {exc}") from exc
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp_csv = _temp_name(path)
-        tmp_json = _temp_name(side)
+        tmp_csv = temp_beside(path)
+        tmp_json = temp_beside(side)
         try:
-            self.data.to_csv(tmp_csv, index=False, float_format=None, lineterminator="\n")
+            self.data.to_csv(tmp_csv, index=False, float_format=None, lineterminator="\n",
+                             header=[f"{c} [{UNITS[c]}]" for c in COLUMNS])
             tmp_json.write_text(text + "\n", encoding="utf-8")
             os.replace(tmp_csv, path)
             os.replace(tmp_json, side)
@@ -214,13 +273,21 @@ class ReferenceTable:
         if metadata.get("format") != FORMAT:
             raise TableError(f"sidecar {str(side)!r} is not a {FORMAT!r} description")
         try:
-            data = pd.read_csv(path, dtype=float, **ROUND_TRIP)
-        except (ValueError, pd.errors.ParserError) as exc:
-            raise TableError(f"{str(path)!r} is not a numeric CSV table: {exc}") from exc
+            data = read_frame(path)
+        except TableError as exc:
+            raise TableError(f"{str(path)!r}: {exc}") from exc
         if metadata.get("units") != UNITS:
             raise TableError(f"sidecar {str(side)!r} gives units {metadata.get('units')}, "
                              f"expected {UNITS}")
-        return cls(data, metadata)
+        expected = metadata.get("n_samples", metadata.get("summary", {}).get("n_samples"))
+        if expected is not None and expected != len(data):
+            raise TableError(f"{str(path)!r} holds {len(data)} samples but its sidecar says "
+                             f"{expected}: the file is cut short or was edited; copy or "
+                             f"generate it again")
+        try:
+            return cls(data, metadata)
+        except TableError as exc:
+            raise TableError(f"reference table {str(path)!r}: {exc}") from exc
 
     def equals(self, other: ReferenceTable) -> bool:
         """Exact equality of data and metadata."""
@@ -232,7 +299,11 @@ def _number(value: float) -> int | float:
     return int(value) if float(value).is_integer() else float(value)
 
 
-def _temp_name(path: Path) -> Path:
+def temp_beside(path: Path) -> Path:
+    """A temporary file beside ``path``, mode 0644 like any file the user writes (mkstemp
+    makes it 0600).  (``trajectory`` imports nothing of the project, so it does not use
+    ``orchestration.atomic``.)"""
     handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(handle)
+    os.chmod(name, 0o644)
     return Path(name)

@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from orchestration.cli import main
 from orchestration.master import simulate
-from orchestration.results import Results, sidecar_path
+from orchestration.results import Results, partial_path, sidecar_path
 from orchestration.run import RunError, run
 from orchestration.slaves import DirectSlave
 from orchestration.system import SystemDescriptionError, paper_system
@@ -72,9 +72,12 @@ def test_unknown_parameter_names_the_known_ones(circle_table):
 
 
 def test_leaving_the_travel_range_stops_with_a_partial_result(circle_table):
-    res = run(circle_table, backend="direct", parameters={"Plant.travel.y": 0.1e-3})
+    # a reference beyond the travel is refused before the run (test_run_reliability.py);
+    # here the reference fits by 0.3 um and a 1 kg stage (controller: 0.3 kg) overshoots it
+    res = run(circle_table, backend="direct",
+              parameters={"Plant.travel.x": 0.1503e-3, "Plant.M.x": 1.0, "Plant.M.y": 1.0})
     assert not res.complete
-    assert "Plant (XYStage)" in res.error and "q_true.y" in res.error and "t = " in res.error
+    assert "Plant (XYStage)" in res.error and "q_true.x" in res.error and "t = " in res.error
     assert 0 < len(res.df) < len(circle_table)
     assert res.df.attrs["complete"] is False
 
@@ -110,12 +113,14 @@ def test_a_nan_in_any_signal_stops_the_run_naming_it(circle):
 def test_cli_run_writes_partial_results_and_exits_non_zero(circle_table, tmp_path):
     ref = circle_table.to_csv(tmp_path / "ref.csv")
     out = tmp_path / "res.csv"
+    # 0.3 um of travel beyond the reference and a 1 kg stage: it overshoots the travel
     result = CliRunner().invoke(main, ["run", "--reference", str(ref), "--backend", "direct",
-                                       "--set", "Plant.travel.y=0.1e-3", "--out", str(out),
-                                       "--quiet"])
+                                       "--set", "Plant.travel.x=0.1503e-3", "--set", "Plant.M.x=1",
+                                       "--set", "Plant.M.y=1", "--out", str(out), "--quiet"])
     assert result.exit_code == 1
-    assert "incomplete" in result.output and "q_true.y" in result.output
-    assert json.loads(sidecar_path(out).read_text())["complete"] is False
+    assert "incomplete" in result.output and "q_true.x" in result.output
+    assert not out.exists()
+    assert json.loads(sidecar_path(partial_path(out)).read_text())["complete"] is False
 
 
 def test_cli_refuses_bad_set_and_missing_reference(tmp_path):
@@ -138,15 +143,30 @@ def test_reference_player_gives_the_same_result_as_the_master_feed(circle_table,
     np.testing.assert_array_equal(played.df[cols].to_numpy(), fed.df[cols].to_numpy())
 
 
-def test_cli_refuses_a_reference_with_nan_before_the_run(circle_table, tmp_path):
+def test_cli_refuses_a_reference_with_nan_before_the_run(circle_table, tmp_path, spoil):
     ref = circle_table.to_csv(tmp_path / "ref.csv")
-    lines = ref.read_text().splitlines()
-    cells = lines[5].split(",")
-    cells[3] = "nan"
-    lines[5] = ",".join(cells)
-    ref.write_text("\n".join(lines) + "\n")
+    spoil(ref, 5, 3, "nan")
     out = tmp_path / "res.csv"
     result = CliRunner().invoke(main, ["run", "--reference", str(ref), "--backend", "direct",
                                        "--out", str(out)])
     assert result.exit_code != 0 and "finite" in result.output
     assert "Traceback" not in result.output and not out.exists()
+
+
+def test_the_plot_box_is_never_bigger_than_the_path_and_the_legend_never_empty(circle_table):
+    import warnings
+
+    res = run(circle_table, backend="direct")
+    res.df.attrs["label"] = None  # as a run from Python has it
+    # a badly tuned loop: errors of tens of um, 8 times which (the box's rule) exceeds the path
+    res.df["e_contour"] *= 50e-6 / res.df["e_contour"].abs().max()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # "No artists with labels found to put in legend"
+        fig = res.plot()
+    ax_xy, ax_zoom = fig.axes[0], fig.axes[1]
+    box = ax_xy.patches[0]
+    # the circle spans 0.3 mm: 8 x 50 um would give a 0.8 mm box; it is capped at half the span
+    assert box.get_width() == box.get_height() == pytest.approx(0.3 / 2, rel=1e-3)
+    assert [t.get_text() for t in ax_xy.get_legend().get_texts()] == ["reference", "run"]
+    x0, x1 = ax_zoom.get_xlim()
+    assert x1 - x0 == pytest.approx(box.get_width())
