@@ -16,7 +16,7 @@ from orchestration.run import run
 
 out = Path("results") / "example"
 circle = EXPERIMENTS[0]
-table = circle.reference()  # 150 um radius, 15 mm/s, from examples/shapes/circle.png
+table = circle.reference()  # 150 um radius, 15 mm/s, from orchestration/data/shapes/circle.png
 print(f"reference: {len(table)} samples, {table.duration:.3f} s, "
       f"path {table.path_length * 1e3:.3f} mm")
 

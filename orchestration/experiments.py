@@ -1,10 +1,10 @@
 """The paper's experiments (Section 5) and the one calibration made to reproduce them.
 
 - Experiment 1: a circle of 150 um radius at 15 mm/s, its reference made from
-  ``examples/shapes/circle.png`` by the trajectory pipeline (as the paper does), 5 laps,
+  ``circle.png`` (:data:`SHAPES_DIR`) by the trajectory pipeline (as the paper does), 5 laps,
   10 harmonics (30 fit the pixel noise of the drawn circle and ripple its acceleration
   reference by +/-5 %; 10 keep it within +/-0.5 %);
-- Experiment 2: a free-form closed shape at 20 mm/s (``examples/shapes/freeform.png``,
+- Experiment 2: a free-form closed shape at 20 mm/s (``freeform.png``,
   4 mm across: "relatively bigger"), one lap, 30 harmonics (the shape needs them: 20
   leave 0.9 px of fit error).
 
@@ -19,6 +19,7 @@ other three rows of the paper's table are predictions.
 
 from __future__ import annotations
 
+import importlib.resources
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +33,9 @@ from orchestration.run import run
 from trajectory.pipeline import generate_reference
 from trajectory.table import ReferenceTable
 
-SHAPES_DIR = Path(__file__).resolve().parents[1] / "examples" / "shapes"
+#: The paper's shapes: package data of ``orchestration`` (``orchestration/data/shapes/``),
+#: found with :mod:`importlib.resources` so an installed wheel has them too.
+SHAPES_DIR = Path(str(importlib.resources.files("orchestration").joinpath("data", "shapes")))
 
 #: Columns of ``summary.csv``.
 SUMMARY_COLUMNS = (
@@ -59,11 +62,14 @@ class Experiment:
     harmonics: int
     paper: Mapping[str, tuple[float, float]]
 
+    @property
+    def trajectory(self) -> dict[str, Any]:
+        """The keyword arguments of :func:`trajectory.pipeline.generate_reference` (SI units)."""
+        return {"size": self.size, "feed": self.feed, "laps": self.laps, "harmonics": self.harmonics}
+
     def reference(self, shapes_dir: Path = SHAPES_DIR, **overrides: Any) -> ReferenceTable:
         """The reference table, generated from the image by the trajectory pipeline."""
-        params = {"size": self.size, "feed": self.feed, "laps": self.laps,
-                  "harmonics": self.harmonics, **overrides}
-        return generate_reference(shapes_dir / self.image, **params)
+        return generate_reference(shapes_dir / self.image, **{**self.trajectory, **overrides})
 
 
 EXPERIMENTS: tuple[Experiment, ...] = (

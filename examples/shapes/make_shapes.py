@@ -1,4 +1,4 @@
-"""Draw the example shapes of ``examples/shapes/`` with OpenCV.
+"""Draw the paper's shapes (package data in ``orchestration/data/shapes/``) with OpenCV.
 
 Run from the repository root (it rewrites both PNG files)::
 
@@ -27,7 +27,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
+#: The images are package data of ``orchestration`` (see orchestration.experiments.SHAPES_DIR).
+SHAPES_DIR = Path(__file__).resolve().parents[2] / "orchestration" / "data" / "shapes"
 SHIFT = 4  # sub-pixel bits for OpenCV's drawing functions
 SCALE = 1 << SHIFT
 OVERSAMPLE = 8  # drawing resolution / final resolution
@@ -70,9 +71,9 @@ def draw_freeform() -> np.ndarray:
 
 
 def main() -> None:
-    """Write both images next to this script."""
+    """Write both images into the package data folder."""
     for name, image in (("circle.png", draw_circle()), ("freeform.png", draw_freeform())):
-        path = HERE / name
+        path = SHAPES_DIR / name
         if not cv2.imwrite(str(path), image):
             raise OSError(f"OpenCV could not write {path}")
         print(f"wrote {path} ({image.shape[1]} x {image.shape[0]} px)")

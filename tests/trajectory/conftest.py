@@ -82,4 +82,6 @@ def blob_image() -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.fixture
 def shapes_dir() -> Path:
-    return Path(__file__).resolve().parents[2] / "examples" / "shapes"
+    from orchestration.experiments import SHAPES_DIR
+
+    return SHAPES_DIR

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -21,7 +19,9 @@ def paper_circle(draw):
 
 @pytest.fixture(scope="module")
 def freeform():
-    image = Path(__file__).resolve().parents[2] / "examples" / "shapes" / "freeform.png"
+    from orchestration.experiments import SHAPES_DIR
+
+    image = SHAPES_DIR / "freeform.png"
     return generate(image, size=4e-3, feed=0.020, harmonics=30)
 
 
