@@ -193,13 +193,13 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
                       look_ahead=look_ahead, label=label)
 
 
-def ensure_fmus(fmu_dir: Path) -> Path:
-    """Build the FMUs into ``fmu_dir`` unless all are there and built from these sources.
+def stale_fmus(fmu_dir: Path) -> list[str]:
+    """The FMUs of ``fmu_dir`` that are missing, unreadable or built from other sources.
 
     An FMU carries its code under ``resources/contouring_fmus_<tag>/``, the tag a hash of
-    the sources (:func:`fmus.build.source_tag`): a stale build is rebuilt, never run.
+    the sources (:func:`fmus.build.source_tag`).
     """
-    from fmus.build import FMU_NAMES, PACKAGE_PREFIX, build_fmus, source_tag
+    from fmus.build import FMU_NAMES, PACKAGE_PREFIX, source_tag
 
     marker = f"resources/{PACKAGE_PREFIX}{source_tag()}/"
 
@@ -210,7 +210,17 @@ def ensure_fmus(fmu_dir: Path) -> Path:
         except (OSError, zipfile.BadZipFile):
             return False
 
-    if not all(current(fmu_dir / f"{name}.fmu") for name in FMU_NAMES):
+    return [name for name in FMU_NAMES if not current(Path(fmu_dir) / f"{name}.fmu")]
+
+
+def ensure_fmus(fmu_dir: Path) -> Path:
+    """Build the FMUs into ``fmu_dir`` unless all are there and built from these sources.
+
+    A stale build (:func:`stale_fmus`) is rebuilt, never run.
+    """
+    from fmus.build import build_fmus
+
+    if stale_fmus(fmu_dir):
         build_fmus(fmu_dir)
     return fmu_dir
 

@@ -42,6 +42,13 @@ TRAJECTORY_FIELDS = {"feed": "m/s", "size": "m", "harmonics": "1", "laps": "1",
 #: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.metrics.summarize`).
 METRICS = tuple(f"{stat}_{sig}_um" for sig in ERROR_SIGNALS for stat in ("mean_abs", "rms", "max_abs"))
 COMBINE_MODES = ("grid", "one-at-a-time")
+#: Most runs one sweep may have. Each run costs about 1 KB and 1.5 ms of checking before
+#: the first one starts (measured on the paper's circle), so 50 000 runs are about 50 MB
+#: and 75 s; the runs themselves are hours of CPU time. Split a bigger study into sweeps.
+MAX_RUNS = 50_000
+#: The component of the contour controller: its parameters do nothing with the
+#: acceleration controller alone (``Contour.enabled = false``).
+CONTOUR_COMPONENT = "Contour"
 
 _SWEEP_KEYS = {"name", "description", "controllers", "backend", "order", "feedback", "combine",
                "samples", "seed", "timeseries", "step_size"}
@@ -103,6 +110,12 @@ class Axis:
     factors: bool = False
     random: tuple[str, float, float] | None = None
     unit: str = "1"
+
+    @property
+    def contour_only(self) -> bool:
+        """Every target is a contour-controller parameter: the axis does not change an
+        acceleration-only run (:data:`CONTOUR_COMPONENT`)."""
+        return all(t.partition(".")[0] == CONTOUR_COMPONENT for t in self.targets)
 
     @property
     def label(self) -> str:
@@ -243,17 +256,36 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
                   step_size=float(step_size), source=source)
     _validate_fixed(sweep, fixed)
     _validate_axes(sweep)
-    points = tuple(_expand(sweep))
-    if not points:
-        raise SweepError("the sweep has no runs")
+    _check_size(sweep)
     seen: dict[str, Point] = {}
-    for p in points:
+    for p in _expand(sweep):
         if p.run_id in seen:
+            if p.controller == "acceleration":
+                continue  # the same acceleration-only run for every value of a Contour.* axis
             raise SweepError(f"runs {seen[p.run_id].index} and {p.index} are the same run "
                              f"({dict(p.axes)}); remove the repeated value")
         seen[p.run_id] = p
         _validate_point(sweep, p)
+    if not seen:
+        raise SweepError("the sweep has no runs")
+    points = tuple(dataclasses.replace(p, index=i) for i, p in enumerate(seen.values()))
     return dataclasses.replace(sweep, points=points)
+
+
+def _check_size(sweep: Sweep) -> None:
+    """Refuse a sweep of more than :data:`MAX_RUNS` runs before any point is made."""
+    sizes = {a.name: (sweep.samples if a.random else len(a.values)) for a in sweep.axes}
+    if sweep.combine == "grid":
+        draws = sweep.samples if any(a.random for a in sweep.axes) else 1
+        combos = math.prod(len(a.values) for a in sweep.axes if a.random is None) * draws
+    else:
+        combos = max(sum(sizes.values()), 1)
+    runs = len(sweep.bases) * combos * len(sweep.controllers)
+    if runs > MAX_RUNS:
+        biggest = max(sizes, key=sizes.get) if sizes else None
+        where = f"; the largest axis is [vary] {biggest!r} with {sizes[biggest]} values" if biggest else ""
+        raise SweepError(f"the sweep has {runs} runs (about {runs * 1e3 / 1e6:.0f} MB before the first "
+                         f"starts), more than the {MAX_RUNS} a sweep may have{where}")
 
 
 def _parse_bases(raw: Any, traj_fixed: Mapping[str, Any], base_dir: Path,
@@ -283,7 +315,7 @@ def _parse_bases(raw: Any, traj_fixed: Mapping[str, Any], base_dir: Path,
                                  f"known: {sorted(experiments)}")
             image = SHAPES_DIR / exp.image
             reference = None
-            traj = {"size": exp.size, "feed": exp.feed, "laps": exp.laps}
+            traj = dict(exp.trajectory)  # the paper experiment's own fields, harmonics too
             name = entry.get("name", exp.name)
         elif "image" in entry:
             image = _existing(base_dir, entry["image"], f"{where} image")
@@ -381,6 +413,12 @@ def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base]) -> tuple[Axis, ..
     return tuple(axes)
 
 
+def _too_many(n: int, where: str, key: str) -> None:
+    if n > MAX_RUNS:
+        raise SweepError(f"{where}: {key} gives {n} values, more than the {MAX_RUNS} runs a "
+                         "sweep may have")
+
+
 def _range_values(spec: Mapping[str, Any], where: str) -> list[float]:
     for k in ("start", "stop"):
         if k not in spec:
@@ -399,6 +437,7 @@ def _range_values(spec: Mapping[str, Any], where: str) -> list[float]:
             raise SweepError(f"{where}: bad value num = {num!r} (a whole number >= 1)")
         if num == 0:
             raise SweepError(f"{where}: empty range: num = 0")
+        _too_many(num, where, f"num = {num}")
         if num > 1 and start == stop:
             raise SweepError(f"{where}: empty range: start == stop = {start!r} with num = {num}")
         if spacing == "log":
@@ -414,6 +453,7 @@ def _range_values(spec: Mapping[str, Any], where: str) -> list[float]:
     if stop < start:
         raise SweepError(f"{where}: empty range: stop {stop!r} < start {start!r}")
     n = math.floor((stop - start) / step * (1 + 1e-12)) + 1
+    _too_many(n, where, f"step = {step!r} from {start!r} to {stop!r}")
     return [start + i * step for i in range(n)]
 
 
@@ -513,9 +553,12 @@ def _expand(sweep: Sweep) -> Iterator[Point]:
             for controller in sweep.controllers:
                 params = dict(sweep.parameters)
                 traj = dict(base.trajectory)
-                for name, value in combo.items():
+                # an acceleration-only run is the same for every value of a Contour.* axis
+                active = {name: value for name, value in combo.items()
+                          if controller != "acceleration" or not axes[name].contour_only}
+                for name, value in active.items():
                     _apply(sweep, base, axes[name], value, params, traj)
-                yield _point(sweep, base, index, controller, combo, params, traj)
+                yield _point(sweep, base, index, controller, active, params, traj)
                 index += 1
 
 

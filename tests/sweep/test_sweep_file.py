@@ -21,11 +21,12 @@ def sweep_of(vary=None, **sections):
 
 
 def test_grid_is_the_product_of_axes_times_controllers():
-    s = sweep_of({"feed": {"start": 0.01, "stop": 0.03, "num": 3}, "Contour.k1": [5.0, 10.0]})
+    s = sweep_of({"feed": {"start": 0.01, "stop": 0.03, "num": 3}, "Plant.M.x": [0.3, 0.4]})
     assert len(s.points) == 3 * 2 * 2
+    assert [p.index for p in s.points] == list(range(12))
     feeds = sorted({p.trajectory["feed"] for p in s.points})
     assert feeds == pytest.approx([0.01, 0.02, 0.03])
-    assert {p.parameters["Contour.k1"] for p in s.points} == {5.0, 10.0}
+    assert {p.parameters["Plant.M.x"] for p in s.points} == {0.3, 0.4}
     assert {p.controller for p in s.points} == {"acceleration", "acceleration+contour"}
     # the base parameters are the paper-calibrated ones
     for key, value in calibrated_parameters("parallel").items():
@@ -55,9 +56,12 @@ def test_random_samples_are_reproducible_with_the_seed():
     one = sweep_of(vary, sweep={**BASE["sweep"], "samples": 5, "seed": 3})
     two = sweep_of(vary, sweep={**BASE["sweep"], "samples": 5, "seed": 3})
     other = sweep_of(vary, sweep={**BASE["sweep"], "samples": 5, "seed": 4})
-    values = [p.parameters["Contour.C11"] for p in one.points]
-    assert values == [p.parameters["Contour.C11"] for p in two.points]
-    assert values != [p.parameters["Contour.C11"] for p in other.points]
+    def c11(sweep):
+        return [p.parameters["Contour.C11"] for p in sweep.points if p.controller != "acceleration"]
+
+    values = c11(one)
+    assert values == c11(two)
+    assert values != c11(other)
     assert len(one.points) == 5 * 2
     assert all(300 <= v <= 1200 for v in values)
     assert all(0.2 <= p.parameters["Plant.M.x"] <= 0.6 for p in one.points)
@@ -167,3 +171,49 @@ def test_cli_names_a_missing_file(tmp_path):
     result = CliRunner().invoke(main, ["sweep", str(tmp_path / "none.toml"), "--out", str(tmp_path)])
     assert result.exit_code == 1
     assert "cannot read sweep file" in result.output
+
+
+def test_acceleration_only_runs_are_not_repeated_for_contour_values():
+    s = sweep_of({"feed": [0.01, 0.02], "Contour.k1": [5.0, 10.0, 20.0],
+                  "gains": {"parameters": ["Contour.C11", "Contour.C22"], "factors": [0.5, 2.0]}})
+    contour = [p for p in s.points if p.controller == "acceleration+contour"]
+    alone = [p for p in s.points if p.controller == "acceleration"]
+    assert len(contour) == 2 * 3 * 2
+    # one acceleration-only run per feed: the Contour.* axes do not change it
+    assert len(alone) == 2
+    assert all(set(p.axes) == {"feed"} for p in alone)
+    assert all(p.parameters.get("Contour.k1") is None for p in alone)
+    assert [p.index for p in s.points] == list(range(14))
+    assert len({p.run_id for p in s.points}) == 14
+
+
+def test_a_contour_axis_with_a_plant_target_still_varies_the_acceleration_run():
+    s = sweep_of({"both": {"parameters": ["Contour.k1", "Plant.M.x"], "values": [0.3, 0.4]}})
+    assert len([p for p in s.points if p.controller == "acceleration"]) == 2
+
+
+@pytest.mark.parametrize(("vary", "named"), [
+    ({"feed": {"start": 0.005, "stop": 0.05, "num": 100_000_000}}, r"\[vary\] 'feed': num = 100000000"),
+    ({"feed": {"start": 0.0, "stop": 1.0, "step": 1e-9}}, r"\[vary\] 'feed': step = 1e-09"),
+    ({"Plant.M.x": {"start": 0.1, "stop": 1.0, "num": 300},
+      "Plant.M.y": {"start": 0.1, "stop": 1.0, "num": 300}},
+     r"has 180000 runs .* more than the 50000 .* \[vary\] 'Plant.M.x' with 300 values"),
+], ids=["num", "step", "product"])
+def test_a_sweep_past_the_run_limit_is_refused_before_any_point_is_made(vary, named):
+    with pytest.raises(SweepError, match=named):
+        sweep_of(vary)
+
+
+def test_an_experiment_base_has_the_papers_settings():
+    from orchestration.experiments import EXPERIMENTS
+    from orchestration.sweep import make_reference
+
+    traj = sweep_of().points[0].trajectory
+    # Experiment 1: 150 um radius (0.3 mm across) at 15 mm/s, 5 laps, 10 harmonics
+    assert (traj["size"], traj["feed"], traj["laps"], traj["harmonics"]) == (0.3e-3, 15e-3, 5, 10)
+    # and the same reference table as `contouring paper` makes
+    point = parse_sweep({**BASE, "base": [{"experiment": "circle", "laps": 1}]}).points[0]
+    mine = make_reference(point.image, point.reference, point.trajectory).table
+    theirs = EXPERIMENTS[0].reference(laps=1)
+    assert len(mine) == len(theirs)
+    assert (mine.data.to_numpy() == theirs.data.to_numpy()).all()
