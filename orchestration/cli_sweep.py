@@ -2,6 +2,10 @@
 
 A thin layer over :mod:`orchestration.sweep`: the file is read and every run checked
 before a cluster starts; the table printed at the end is in mm/s, mm and um.
+
+Exit status: 0 when every run is ok; 1 for a bad input or when some runs did not
+complete (each is listed); 2 for a usage error; 130 when interrupted (Ctrl-C), with the
+``--resume`` command that continues the sweep.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from orchestration.sweep import (
     RESULTS_FILE,
     SweepError,
     load_sweep,
+    read_rows,
     recorded_runs,
     report,
     run_sweep,
@@ -25,6 +30,24 @@ from orchestration.sweep import (
 
 USER_ERRORS = (SweepError, RunError, SlaveError, *COMMON_ERRORS)
 MAX_PRINTED_ROWS = 60
+#: Exit status after Ctrl-C (128 + SIGINT, as a shell reports it).
+INTERRUPTED = 130
+
+
+def _scheduler_address(ctx: click.Context, param: click.Parameter, value: str | None) -> str | None:
+    """``--scheduler``: refuse an address Dask cannot parse before anything starts."""
+    if value is None:
+        return None
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(value)
+        if scheme in ("tcp", "tls"):
+            parse_host_port(location)
+    except ValueError as exc:
+        raise click.BadParameter(f"{value!r} is not a Dask scheduler address such as "
+                                 f"tcp://host:8786 ({exc})") from None
+    return value
 
 
 @click.command("sweep")
@@ -32,7 +55,7 @@ MAX_PRINTED_ROWS = 60
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Directory for results.csv (one row per run, written as each finishes), "
                    "sweep.json, table.md and the plots.")
-@click.option("--scheduler", default=None, metavar="ADDRESS",
+@click.option("--scheduler", default=None, metavar="ADDRESS", callback=_scheduler_address,
               help="Address of a running Dask scheduler (tcp://host:8786); "
                    "default: a LocalCluster on this machine.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
@@ -57,8 +80,15 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
             click.echo(f"sweep {sweep.name!r}: {len(sweep.points)} runs"
                        + (f", {len(sweep.points) - todo} done, {todo} to run" if resume else "")
                        + f" ({sweep.backend} backend) on {where}; results in {out_dir}/")
-        df = run_sweep(sweep, out_dir, scheduler=scheduler, workers=workers, resume=resume,
-                       fmu_dir=fmu_dir, progress=not quiet)
+        try:
+            df = run_sweep(sweep, out_dir, scheduler=scheduler, workers=workers, resume=resume,
+                           fmu_dir=fmu_dir, progress=not quiet)
+        except KeyboardInterrupt:
+            recorded = len(read_rows(out_dir / RESULTS_FILE, sweep.columns))
+            click.echo(f"\ninterrupted: {recorded} of {len(sweep.points)} runs recorded in "
+                       f"{out_dir / RESULTS_FILE}; continue with: contouring sweep {sweep_file} "
+                       f"--out {out_dir} --resume", err=True)
+            sys.exit(INTERRUPTED)
         table, plots = report(sweep, df, out_dir)
     except USER_ERRORS as exc:
         raise click.ClickException(str(exc)) from exc
@@ -74,5 +104,6 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
     for _, r in bad.iterrows():
         click.echo(f"run {r['index']} ({r['run_id']}) {r['status']}: {r['error']}", err=True)
     if len(bad):
-        click.echo(f"{len(bad)} of {len(df)} runs did not complete", err=True)
+        click.echo(f"{len(bad)} of {len(df)} runs did not complete: marked in {RESULTS_FILE} "
+                   "(status), left out of table.md and the plots", err=True)
         sys.exit(1)

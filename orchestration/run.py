@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import tempfile
 import zipfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -193,11 +193,12 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
                       look_ahead=look_ahead, label=label)
 
 
-def stale_fmus(fmu_dir: Path) -> list[str]:
+def stale_fmus(fmu_dir: Path, names: Sequence[str] | None = None) -> list[str]:
     """The FMUs of ``fmu_dir`` that are missing, unreadable or built from other sources.
 
     An FMU carries its code under ``resources/contouring_fmus_<tag>/``, the tag a hash of
-    the sources (:func:`fmus.build.source_tag`).
+    the sources (:func:`fmus.build.source_tag`). ``names``: the FMUs to look at (default:
+    all of :data:`fmus.FMU_NAMES`).
     """
     from fmus.build import FMU_NAMES, PACKAGE_PREFIX, source_tag
 
@@ -210,7 +211,8 @@ def stale_fmus(fmu_dir: Path) -> list[str]:
         except (OSError, zipfile.BadZipFile):
             return False
 
-    return [name for name in FMU_NAMES if not current(Path(fmu_dir) / f"{name}.fmu")]
+    return [name for name in (FMU_NAMES if names is None else names)
+            if not current(Path(fmu_dir) / f"{name}.fmu")]
 
 
 def ensure_fmus(fmu_dir: Path) -> Path:

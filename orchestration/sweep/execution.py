@@ -21,15 +21,19 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from orchestration.atomic import atomic_output
 from orchestration.results import Results
-from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus
-from orchestration.sweep.spec import METRICS, Point, Sweep, SweepError
+from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus, stale_fmus
+from orchestration.sweep.spec import METRICS, REFERENCE_COLUMNS, Point, Sweep, SweepError
 from orchestration.sweep.worker import _finish, _row_start, make_reference, run_point
+from orchestration.system import paper_system
 from trajectory.table import ROUND_TRIP
 
 #: Statuses ``resume`` treats as done: the simulation itself decided them.
 DONE_STATUSES = ("ok", "incomplete")
 RESULTS_FILE = "results.csv"
+#: The sweep's description beside its results, with its :attr:`Sweep.fingerprint`.
+DESCRIPTION_FILE = "sweep.json"
 
 
 @contextlib.contextmanager
@@ -45,8 +49,9 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
-            raise SweepError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc}") from exc
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            raise SweepError(f"--scheduler {scheduler!r}: cannot connect to a Dask scheduler there "
+                             f"(an address such as tcp://host:8786): {exc}") from exc
         try:
             yield client
         finally:
@@ -105,9 +110,39 @@ def recorded_runs(sweep: Sweep, out_dir: str | Path,
         raise SweepError(f"{path} exists: pass --resume to continue that sweep, or choose another --out")
     if not resume:
         return {}, set()
+    if path.exists():
+        _check_same_sweep(sweep, Path(out_dir))
     ids = {p.run_id for p in sweep.points}
     latest = {r["run_id"]: r for r in read_rows(path, sweep.columns) if r["run_id"] in ids}
     return latest, {rid for rid, r in latest.items() if r["status"] in DONE_STATUSES}
+
+
+def _check_same_sweep(sweep: Sweep, out: Path) -> None:
+    """Refuse to resume into ``out`` unless its ``sweep.json`` has ``sweep``'s fingerprint."""
+    path = out / DESCRIPTION_FILE
+    try:
+        theirs = json.loads(path.read_text(encoding="utf-8"))
+        fingerprint = theirs["fingerprint"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise SweepError(f"{out} holds a {RESULTS_FILE} but no readable {DESCRIPTION_FILE} saying which "
+                         "sweep wrote it: cannot resume; choose another --out") from None
+    if fingerprint != sweep.fingerprint:
+        raise SweepError(f"{out} holds another sweep ({theirs.get('name')!r}, from {theirs.get('source')}): "
+                         "--resume continues only the sweep that wrote it; choose another --out")
+
+
+def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
+    """The FMUs to run: the project's own ``build/fmus`` (built if stale), or the user's
+    ``fmu_dir``, checked and never rebuilt (it may hold FMUs of their own making)."""
+    if fmu_dir is None:
+        return ensure_fmus(DEFAULT_FMU_DIR.resolve())
+    path = Path(fmu_dir).resolve()
+    stale = stale_fmus(path, [c.kind for c in paper_system().components])
+    if stale:
+        raise SweepError(f"--fmu-dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing or built "
+                         "from another version of the project; rebuild them (contouring fmus build "
+                         "--out DIR) or leave out --fmu-dir")
+    return path
 
 
 class _Writer:
@@ -169,8 +204,9 @@ def run_sweep(
         Keep the runs already in ``results.csv`` (status ok or incomplete) and run the
         rest; without it an existing ``results.csv`` is refused.
     fmu_dir : path, optional
-        Built FMUs (default ``build/fmus``, built here, once, before any task starts).
-        With ``scheduler`` the workers must see this path.
+        Built FMUs, checked and never rebuilt: a missing or stale FMU is refused. Default
+        ``build/fmus``, the project's own, built here once if stale before any task
+        starts. With ``scheduler`` the workers must see this path.
     client : dask.distributed.Client, optional
         Use this client instead of making one (``scheduler`` and ``workers`` ignored).
     on_row : callable, optional
@@ -182,19 +218,16 @@ def run_sweep(
         One row per point of the sweep, in point order.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     latest, done = recorded_runs(sweep, out, resume)
     pending = [p for p in sweep.points if p.run_id not in done]
-    _write_description(sweep, out)
-    fmu_path = None
-    if sweep.backend == "fmi" and pending:
-        fmu_path = Path(fmu_dir) if fmu_dir is not None else DEFAULT_FMU_DIR
-        fmu_path = ensure_fmus(fmu_path.resolve())
+    fmu_path = _fmus_for(sweep, fmu_dir) if sweep.backend == "fmi" and pending else None
     with contextlib.ExitStack() as stack:
-        # connect first: a scheduler that cannot be reached leaves results.csv untouched
+        # connect first: a scheduler that cannot be reached leaves the folder untouched
         dc = None
         if pending:
             dc = client if client is not None else stack.enter_context(dask_client(scheduler, workers))
+        out.mkdir(parents=True, exist_ok=True)
+        _write_description(sweep, out)
         writer = _Writer(out / RESULTS_FILE, sweep.columns, list(latest.values()))
         stack.callback(writer.close)
         bar = None
@@ -252,7 +285,7 @@ def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu
 
 def _write_description(sweep: Sweep, out: Path) -> None:
     desc = {
-        "name": sweep.name, "description": sweep.description,
+        "name": sweep.name, "description": sweep.description, "fingerprint": sweep.fingerprint,
         "source": str(sweep.source) if sweep.source else None,
         "backend": sweep.backend, "order": sweep.order, "feedback": sweep.feedback,
         "combine": sweep.combine, "samples": sweep.samples, "seed": sweep.seed,
@@ -265,14 +298,16 @@ def _write_description(sweep: Sweep, out: Path) -> None:
                   "values": list(a.values), "factors": a.factors,
                   "random": list(a.random) if a.random else None} for a in sweep.axes],
         "fixed_parameters": dict(sweep.parameters),
-        "columns_units": {"feed_mm_s": "mm/s", "size_mm": "mm", **dict.fromkeys(METRICS, "um"),
+        "columns_units": {REFERENCE_COLUMNS["feed"]: "m/s", REFERENCE_COLUMNS["size"]: "m",
+                          **dict.fromkeys(METRICS, "um"),
                           "simulated_time_s": "s", "wall_time_s": "s",
                           **{a.name: a.unit for a in sweep.axes}},
         "points": [{"run_id": p.run_id, "index": p.index, "base": p.base,
                     "controller": p.controller, "axes": dict(p.axes),
                     "trajectory": dict(p.trajectory)} for p in sweep.points],
     }
-    (out / "sweep.json").write_text(json.dumps(desc, indent=1, default=repr) + "\n", encoding="utf-8")
+    with atomic_output(out / DESCRIPTION_FILE) as tmp:
+        tmp.write_text(json.dumps(desc, indent=1, default=repr) + "\n", encoding="utf-8")
 
 
 def finalize(sweep: Sweep, out: str | Path) -> pd.DataFrame:
@@ -287,18 +322,16 @@ def finalize(sweep: Sweep, out: str | Path) -> pd.DataFrame:
 
 def _rewrite(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
     """Replace ``path`` by the header and ``rows`` in one atomic rename."""
-    tmp = path.with_name(path.name + ".tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
+    with atomic_output(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.DictWriter(fh, list(columns), lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
-    os.replace(tmp, path)
 
 
 def read_results(path: str | Path) -> pd.DataFrame:
     """``results.csv`` as a DataFrame (floats read back exactly)."""
     df = pd.read_csv(path, **ROUND_TRIP, keep_default_na=False,
-                     na_values={c: [""] for c in (*METRICS, "feed_mm_s", "size_mm", "steps",
+                     na_values={c: [""] for c in (*METRICS, *REFERENCE_COLUMNS.values(), "steps",
                                                   "simulated_time_s", "wall_time_s")})
     for col in ("error", "warning", "worker"):
         if col in df:

@@ -10,8 +10,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from orchestration.atomic import atomic_output
 from orchestration.experiments import CONTROLLERS
 from orchestration.sweep.spec import METRICS, Sweep, display_scale
+
+#: The status of a run whose metrics are whole; the others (``incomplete``: the run
+#: stopped midway; ``error``: it could not run) are left out of the statistics and plots.
+OK = "ok"
 
 
 def summary_table(sweep: Sweep, df: pd.DataFrame,
@@ -19,14 +24,19 @@ def summary_table(sweep: Sweep, df: pd.DataFrame,
                                             "mean_abs_e_contour_um", "max_abs_e_contour_um"),
                   ) -> pd.DataFrame:
     """The results with display units: swept values in mm/s and mm where they are speeds
-    and lengths, metrics in um, status; column names carry the units."""
+    and lengths, metrics in um, status; column names carry the units.
+
+    The metrics of a run that is not ``ok`` are left empty: an incomplete run's metrics
+    cover only the part it ran.
+    """
+    whole = df["status"] == OK
     cols: dict[str, Any] = {"base": df["base"], "controller": df["controller"]}
     for a in sweep.axes:
         scale, unit = display_scale(a)
         cols[f"{a.name} [{unit}]"] = pd.to_numeric(df[a.name], errors="coerce") * scale \
             if a.unit != "1" or a.factors else df[a.name]
     for m in metrics:
-        cols[m.removesuffix("_um") + " [um]"] = df[m]
+        cols[m.removesuffix("_um") + " [um]"] = df[m].where(whole)
     cols["wall [s]"] = df["wall_time_s"]
     cols["status"] = df["status"]
     return pd.DataFrame(cols)
@@ -56,7 +66,9 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
 
     Line style tells the base case.  Other axes: a factor axis listing 1.0 is held at
     nominal; any other axis is averaged over, with the min-max band shaded.  Only runs of
-    status ``ok`` are drawn.
+    status ``ok`` are drawn; the title says how many others were left out.  An
+    acceleration-only run does not depend on a ``Contour.*`` axis: it is drawn as a
+    horizontal line across it.
     """
     import matplotlib
 
@@ -64,13 +76,15 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
     import matplotlib.pyplot as plt
 
     out = Path(out_dir)
-    ok = df[df["status"] == "ok"]
+    ok = df[df["status"] == OK]
+    left_out = len(df) - len(ok)
     paths = []
     styles = ["-", "--", ":", "-."]
     colors = {c: f"C{i}" for i, c in enumerate(CONTROLLERS)}
     for axis in sweep.axes:
-        sub = ok[pd.notna(pd.to_numeric(ok[axis.name], errors="coerce"))] \
-            if sweep.combine == "one-at-a-time" else ok
+        on_axis = pd.notna(pd.to_numeric(ok[axis.name], errors="coerce"))
+        flat = ok[~on_axis] if axis.contour_only else ok.iloc[:0]  # acceleration-only runs
+        sub = ok[on_axis] if sweep.combine == "one-at-a-time" or axis.contour_only else ok
         held = []
         for other in sweep.axes:
             if other is axis or sweep.combine == "one-at-a-time":
@@ -90,6 +104,11 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
             for b_i, base in enumerate(sweep.bases):
                 for controller in sweep.controllers:
                     d = sub[(sub["base"] == base.name) & (sub["controller"] == controller)]
+                    level = flat[(flat["base"] == base.name) & (flat["controller"] == controller)]
+                    if not level.empty:
+                        ax.axhline(level[metric].mean(), ls=styles[b_i % len(styles)],
+                                   color=colors.get(controller),
+                                   label=f"{base.name}, {controller} (no {axis.name})")
                     if d.empty:
                         continue
                     x = pd.to_numeric(d[axis.name]) * scale
@@ -106,10 +125,13 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
             ax.set_ylabel(f"{sig} [um]")
             ax.grid(True, alpha=0.3)
         axs[0][0].legend(fontsize=7)
+        if left_out:
+            held.append(f"{left_out} runs not ok left out")
         fig.suptitle(f"{sweep.name}: metrics against {axis.label}"
                      + (f" ({'; '.join(held)})" if held else ""), fontsize=10)
         path = out / f"plot_{_safe(axis.name)}.png"
-        fig.savefig(path, dpi=dpi)
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, dpi=dpi, format="png")
         plt.close(fig)
         paths.append(path)
     return paths
@@ -123,6 +145,11 @@ def report(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path) -> tuple[pd.Data
     """Write ``table.md`` (the summary in display units) and the plots; return both."""
     out = Path(out_dir)
     table = summary_table(sweep, df)
-    (out / "table.md").write_text(f"# Sweep {sweep.name}\n\n{sweep.description}\n\n"
-                                  + markdown_table(table) + "\n", encoding="utf-8")
+    bad = int((df["status"] != OK).sum())
+    note = (f"{bad} of {len(df)} runs did not complete (status not ok): their metrics are left "
+            "out of this table and of the plots; the partial values are in results.csv.\n\n"
+            if bad else "")
+    with atomic_output(out / "table.md") as tmp:
+        tmp.write_text(f"# Sweep {sweep.name}\n\n{sweep.description}\n\n{note}"
+                       + markdown_table(table) + "\n", encoding="utf-8")
     return table, plot_sweep(sweep, df, out)

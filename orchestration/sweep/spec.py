@@ -42,6 +42,9 @@ TRAJECTORY_FIELDS = {"feed": "m/s", "size": "m", "harmonics": "1", "laps": "1",
 #: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.metrics.summarize`).
 METRICS = tuple(f"{stat}_{sig}_um" for sig in ERROR_SIGNALS for stat in ("mean_abs", "rms", "max_abs"))
 COMBINE_MODES = ("grid", "one-at-a-time")
+#: Columns of ``results.csv`` with the feed and size of each run's reference table, SI
+#: like the axis columns (the metrics are the one exception: um, as the name says).
+REFERENCE_COLUMNS = {"feed": "reference_feed_m_s", "size": "reference_size_m"}
 #: Most runs one sweep may have. Each run costs about 1 KB and 1.5 ms of checking before
 #: the first one starts (measured on the paper's circle), so 50 000 runs are about 50 MB
 #: and 75 s; the runs themselves are hours of CPU time. Split a bigger study into sweeps.
@@ -171,8 +174,14 @@ class Sweep:
     def columns(self) -> list[str]:
         """Columns of ``results.csv``."""
         return ["run_id", "index", "base", "controller", *(a.name for a in self.axes),
-                "feed_mm_s", "size_mm", *METRICS, "steps", "simulated_time_s", "wall_time_s",
+                *REFERENCE_COLUMNS.values(), *METRICS, "steps", "simulated_time_s", "wall_time_s",
                 "status", "error", "warning", "worker", "finished_at"]
+
+    @property
+    def fingerprint(self) -> str:
+        """A hash of what the sweep runs (its columns and every run id): two sweep files
+        with the same fingerprint make the same ``results.csv``."""
+        return _digest({"columns": self.columns, "runs": sorted(p.run_id for p in self.points)})
 
 
 def load_sweep(path: str | Path) -> Sweep:

@@ -18,7 +18,7 @@ import pandas as pd
 from components.parameters import ParameterError
 from orchestration.run import RunError, run
 from orchestration.slaves import SlaveError
-from orchestration.sweep.spec import Point, _is_number
+from orchestration.sweep.spec import REFERENCE_COLUMNS, Point, _is_number
 from orchestration.system import SystemDescriptionError
 from trajectory.errors import TrajectoryError, TrajectoryWarning
 from trajectory.pipeline import generate_reference
@@ -65,9 +65,9 @@ def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: st
         return _finish(row, "error", reference.error), None
     table = reference.table
     params = table.metadata.get("parameters", {})
-    for key, column in (("feed", "feed_mm_s"), ("size", "size_mm")):
+    for key, column in REFERENCE_COLUMNS.items():
         value = params.get(key)
-        row[column] = float(value) * 1e3 if _is_number(value) else float("nan")
+        row[column] = float(value) if _is_number(value) else float("nan")
     start = time.perf_counter()
     try:
         res = run(table, contour=point.controller != "acceleration", backend=backend, order=order,

@@ -31,7 +31,7 @@ def test_two_workers_give_the_metrics_of_runs_one_by_one(write_sweep, small_swee
     assert (short["status"] == "incomplete").all()
     assert short["error"].str.contains("outside the travel range").all()
     assert (df[df["Plant.travel.x"] == 0.0125]["status"] == "ok").all()
-    assert sorted(set(df["feed_mm_s"])) == pytest.approx([10.0, 20.0])
+    assert sorted(set(df["reference_feed_m_s"])) == pytest.approx([0.01, 0.02])
     expected = one_by_one(sweep, fmu_dir)
     assert_same_metrics(df, expected)
     # the full time series of each run, with its metrics in the sidecar
