@@ -13,6 +13,8 @@ import json
 import logging
 import math
 import os
+import signal
+import threading
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
@@ -58,8 +60,10 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
             client.close()
         return
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+    with _ctrl_c_deferred():
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               preload=[_WORKER_IGNORES_CTRL_C])
     try:
         client = Client(cluster)
         try:
@@ -68,6 +72,40 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
             client.close()
     finally:
         cluster.close()
+
+
+#: Preload script of the LocalCluster's workers (Dask runs ``dask_setup`` in each as it
+#: starts): a terminal's Ctrl-C reaches the whole process group and is the client's to
+#: handle (it stops the sweep and closes the cluster); a worker would only print a traceback.
+_WORKER_IGNORES_CTRL_C = """
+import signal
+
+
+def dask_setup(worker):
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+"""
+
+
+@contextlib.contextmanager
+def _ctrl_c_deferred() -> Iterator[None]:
+    """Hold a Ctrl-C until the block ends, then raise it (in place of whatever the block
+    raised: a worker that got the Ctrl-C as it started fails the LocalCluster's start, and a
+    LocalCluster interrupted while it starts cannot close cleanly). Only in the main thread;
+    elsewhere a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    except Exception:
+        if not caught:
+            raise
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
 
 
 def read_rows(path: Path, columns: Sequence[str]) -> list[dict[str, str]]:
