@@ -299,14 +299,21 @@ def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu
         futures[fut] = p
     refs.clear()
     failed = 0
-    for fut in as_completed(list(futures)):
+    done = as_completed(list(futures))
+    for fut in done:
+        if fut.status not in ("finished", "error", "cancelled"):
+            # finished on a worker that died before the result was fetched: the scheduler
+            # runs it again; wait for that (recorded once, when it is whole)
+            done.add(fut)
+            continue
         p = futures.pop(fut)
         if fut.status == "finished":
             row, df = fut.result()
         else:
-            exc = fut.exception()
+            exc = fut.exception() if fut.status == "error" else "cancelled by the scheduler"
             row, df = _finish({**_row_start(p), "worker": ""}, "error",
-                              f"{type(exc).__name__}: {exc}"), None
+                              f"{type(exc).__name__}: {exc}" if isinstance(exc, BaseException)
+                              else exc), None
         if df is not None:
             Results(df).to_csv(out / "runs" / f"{p.run_id}.csv")
         writer.write(row)

@@ -1,14 +1,23 @@
-"""A sweep on a LocalCluster of 2 workers gives the metrics of the same runs done one by one."""
+"""A sweep on a cluster: a LocalCluster of 2 workers gives the metrics of the same runs done one
+by one; on a real ``dask scheduler`` with two ``dask worker`` processes, one killed midway, every
+run is still recorded exactly once."""
 
 from __future__ import annotations
 
+import json
 import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 from dask.distributed import LocalCluster
 
 from orchestration.results import Results
-from orchestration.sweep import load_sweep, read_results, run_sweep
+from orchestration.sweep import load_sweep, read_results, read_rows, run_sweep
 
 
 @pytest.mark.integration
@@ -38,3 +47,69 @@ def test_two_workers_give_the_metrics_of_runs_one_by_one(write_sweep, small_swee
     for rid in df["run_id"]:
         series = Results.read_csv(tmp_path / "out" / "runs" / f"{rid}.csv")
         assert series.metrics["mean_abs_e_n_um"] == pytest.approx(expected[rid]["mean_abs_e_n_um"])
+
+
+@pytest.fixture
+def dask_processes(tmp_path):
+    """A ``dask scheduler`` and two ``dask worker`` processes (no nanny: a killed worker stays
+    dead) on 127.0.0.1: ``(address, [worker Popen, ...])``. Each stops by itself (idle
+    timeout, lifetime, death timeout) and is killed at the end of the test anyway."""
+    dask = str(Path(sys.executable).with_name("dask"))
+    info = tmp_path / "scheduler.json"
+    procs: list[subprocess.Popen] = []
+
+    def start(*args: str) -> subprocess.Popen:
+        proc = subprocess.Popen([dask, *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                start_new_session=True)
+        procs.append(proc)
+        return proc
+
+    try:
+        start("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+              "--scheduler-file", str(info), "--idle-timeout", "120s")
+        deadline = time.monotonic() + 60
+        while not info.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(info.read_text())["address"]
+        workers = [start("worker", "--scheduler-file", str(info), "--host", "127.0.0.1",
+                         "--nthreads", "1", "--no-nanny", "--name", f"w{i}", "--no-dashboard",
+                         "--death-timeout", "30s", "--lifetime", "300s") for i in range(2)]
+        yield address, workers
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
+
+
+@pytest.mark.integration
+def test_a_worker_killed_midway_loses_no_run_and_repeats_none(write_sweep, resume_sweep, tmp_path,
+                                                             fmu_dir, dask_processes):
+    address, workers = dask_processes
+    sweep = load_sweep(write_sweep(resume_sweep))
+    killed = []
+
+    def kill_the_other_worker(row):
+        if killed:
+            return
+        finisher = int(row["worker"].rsplit(":", 1)[1])
+        other = next(w for w in workers if w.pid != finisher)  # busy with a run of its own
+        other.send_signal(signal.SIGKILL)
+        other.wait(timeout=30)
+        killed.append(other.pid)
+
+    from dask.distributed import Client
+
+    with Client(address, timeout="30s") as client:
+        client.wait_for_workers(2, timeout=60)
+        seen = []
+        df = run_sweep(sweep, tmp_path / "out", client=client, fmu_dir=fmu_dir, progress=False,
+                       on_row=lambda row: (seen.append(row), kill_the_other_worker(row)))
+    assert killed, "no worker was killed"
+    # every run recorded exactly once, all of them whole
+    assert sorted(r["run_id"] for r in seen) == sorted(p.run_id for p in sweep.points)
+    assert list(df["run_id"]) == [p.run_id for p in sweep.points]
+    assert (df["status"] == "ok").all(), df["error"].tolist()
+    pids = [int(w.rsplit(":", 1)[1]) for w in df["worker"]]
+    assert pids.count(killed[0]) <= 1, "the killed worker finished at most the run before the kill"
+    assert len(read_rows(tmp_path / "out" / "results.csv", sweep.columns)) == len(sweep.points)
