@@ -61,7 +61,8 @@ def check_nonnegative(name: str, value: object, unit: str) -> float:
 
 def check_count(name: str, value: object, minimum: int) -> int:
     """Return ``value`` as an int, or raise :class:`ParameterError` unless integral >= minimum."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or value != int(value):
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value)
+            or value != int(value)):
         raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
     if int(value) < minimum:
         raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")

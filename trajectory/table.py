@@ -209,9 +209,9 @@ class ReferenceTable:
                 raise TableError(f"reference table file {str(file)!r} does not exist")
         try:
             metadata = json.loads(side.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
+        except ValueError as exc:  # not UTF-8, or not JSON
             raise TableError(f"sidecar {str(side)!r} is not valid JSON: {exc}") from exc
-        if metadata.get("format") != FORMAT:
+        if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
             raise TableError(f"sidecar {str(side)!r} is not a {FORMAT!r} description")
         try:
             data = pd.read_csv(path, dtype=float, **ROUND_TRIP)

@@ -198,6 +198,8 @@ def load_sweep(path: str | Path) -> Sweep:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise SweepError(f"cannot read sweep file {str(path)!r}: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise SweepError(f"{path}: not a TOML text file (not UTF-8 at byte {exc.start})") from exc
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -318,7 +320,7 @@ def _parse_bases(raw: Any, traj_fixed: Mapping[str, Any], base_dir: Path,
             raise SweepError(f"{where}: give exactly one of experiment, image, reference; got {sources}")
         traj_own = {k: entry[k] for k in TRAJECTORY_FIELDS if k in entry}
         if "experiment" in entry:
-            exp = experiments.get(entry["experiment"])
+            exp = experiments.get(entry["experiment"]) if isinstance(entry["experiment"], str) else None
             if exp is None:
                 raise SweepError(f"{where}: unknown experiment {entry['experiment']!r}; "
                                  f"known: {sorted(experiments)}")
@@ -410,6 +412,9 @@ def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base]) -> tuple[Axis, ..
             if not values:
                 raise SweepError(f"{where}: empty range: {kind} = []")
             for i, v in enumerate(values):
+                if not isinstance(v, bool | int | float | str):
+                    raise SweepError(f"{where}: bad value {kind}[{i}] = {v!r} (a number, true/false "
+                                     "or a string)")
                 if isinstance(v, float) and not math.isfinite(v):
                     raise SweepError(f"{where}: bad value {kind}[{i}] = {v!r} (not finite)")
                 if kind == "factors" and not _is_number(v):

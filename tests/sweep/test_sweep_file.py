@@ -137,7 +137,12 @@ def test_bad_value_is_refused_naming_the_entry(vary, match):
     ({"parameters": {"Plant.M.x": -1.0}}, r'\[parameters\] "Plant.M.x" = -1.0'),
     ({"vary": {"Contour.C11": {"uniform": [1.0, 2.0]}}}, r"set \[sweep\] samples"),
     ({"vary": {"feed": [0.01, 0.01]}}, r"'feed': values repeat \[0.01\]"),
-], ids=["backend", "controller", "key", "experiment", "image", "base-feed", "fixed", "samples", "repeat"])
+    # found by the property tests (tests/properties): a TypeError or ValueError before
+    ({"vary": {"feed": [[], 0.02]}}, r"'feed': bad value values\[0\] = \[\] \(a number"),
+    ({"base": [{"experiment": []}]}, r"#1: unknown experiment \[\]"),
+    ({"base": [{"experiment": "circle", "laps": float("nan")}]}, r"#1 \(circle\).*laps"),
+], ids=["backend", "controller", "key", "experiment", "image", "base-feed", "fixed", "samples", "repeat",
+        "list-value", "list-experiment", "nan-laps"])
 def test_bad_file_is_refused(data, match):
     with pytest.raises(SweepError, match=match):
         parse_sweep({**BASE, **data, "sweep": {**BASE["sweep"], **data.get("sweep", {})}})
