@@ -63,7 +63,10 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     with _ctrl_c_deferred():
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.CRITICAL,
-                               preload=[_WORKER_IGNORES_CTRL_C])
+                               preload=[_WORKER_IGNORES_CTRL_C],
+                               # its HTTP routes (health, metrics) on a free local port, not
+                               # 8787 with a warning when another cluster has it
+                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
     try:
         client = Client(cluster)
         try:
