@@ -1,8 +1,10 @@
-"""The sweep file: the dataclasses, parsing, validation and expansion into points.
+"""The sweep file: the dataclasses, the semantic pass and the expansion into points.
 
-The file format is documented in :mod:`orchestration.sweep`.  Nothing here runs a
-simulation: :func:`load_sweep` and :func:`parse_sweep` check every run's parameters and
-expand the axes into :class:`Point` s, each with its stable run id.
+The file format is documented in :mod:`orchestration.sweep`; its structure (keys, types,
+the kinds of axis) is checked by the pydantic models of :mod:`orchestration.sweep.schema`.
+Nothing here runs a simulation: :func:`load_sweep` and :func:`parse_sweep` then check what
+depends on the project (parameters, experiments, files, every run's values with the
+blocks' own checks) and expand the axes into :class:`Point` s, each with its stable run id.
 """
 
 from __future__ import annotations
@@ -22,26 +24,26 @@ from typing import Any
 import numpy as np
 
 from components.parameters import ParameterError, describe, with_values
-from orchestration.experiments import (
-    CONTROLLERS,
-    EXPERIMENTS,
-    FRICTION_SCALE,
-    SHAPES_DIR,
-    calibrated_parameters,
-)
+from orchestration.experiments import CONTROLLERS, EXPERIMENTS, SHAPES_DIR, calibrated_parameters
 from orchestration.metrics import ERROR_SIGNALS
-from orchestration.run import BACKENDS
 from orchestration.slaves import BLOCKS, default_parameters
-from orchestration.system import EXECUTION_MODES, SystemDescriptionError, paper_system
+from orchestration.sweep.schema import (
+    COMBINE_MODES,
+    TRAJECTORY_FIELDS,
+    BaseCase,
+    FactorsAxis,
+    LogUniformAxis,
+    RangeAxis,
+    SweepError,
+    UniformAxis,
+    read_structure,
+)
+from orchestration.system import SystemDescriptionError, paper_system
 from trajectory.errors import TrajectoryError
 from trajectory.pipeline import ReferenceParameters
 
-#: Trajectory fields an axis may vary (see :class:`trajectory.pipeline.ReferenceParameters`).
-TRAJECTORY_FIELDS = {"feed": "m/s", "size": "m", "harmonics": "1", "laps": "1",
-                     "max_accel": "m/s^2", "max_jerk": "m/s^3"}
 #: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.metrics.summarize`).
 METRICS = tuple(f"{stat}_{sig}_um" for sig in ERROR_SIGNALS for stat in ("mean_abs", "rms", "max_abs"))
-COMBINE_MODES = ("grid", "one-at-a-time")
 #: Columns of ``results.csv`` with the feed and size of each run's reference table, SI
 #: like the axis columns (the metrics are the one exception: um, as the name says).
 REFERENCE_COLUMNS = {"feed": "reference_feed_m_s", "size": "reference_size_m"}
@@ -52,17 +54,8 @@ MAX_RUNS = 50_000
 #: The component of the contour controller: its parameters do nothing with the
 #: acceleration controller alone (``Contour.enabled = false``).
 CONTOUR_COMPONENT = "Contour"
-
-_SWEEP_KEYS = {"name", "description", "controllers", "backend", "order", "feedback", "combine",
-               "samples", "seed", "timeseries", "step_size"}
-_TOP_KEYS = {"sweep", "base", "trajectory", "parameters", "vary"}
-_BASE_KEYS = {"experiment", "name", "image", "reference", *TRAJECTORY_FIELDS}
-_AXIS_KEYS = {"parameters", "values", "factors", "start", "stop", "num", "step", "spacing",
-              "uniform", "loguniform"}
-
-
-class SweepError(ValueError):
-    """A sweep file or sweep run is invalid; the message names the entry."""
+__all__ = ["COMBINE_MODES", "METRICS", "TRAJECTORY_FIELDS", "Axis", "Base", "Point", "Sweep", "SweepError",
+           "load_sweep", "parse_sweep"]
 
 
 @dataclass(frozen=True)
@@ -215,56 +208,36 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
     current directory).
     """
     base_dir = Path(base_dir) if base_dir is not None else Path.cwd()
-    _no_unknown("the sweep file", data, _TOP_KEYS)
-    head = _table(data, "sweep")
-    _no_unknown("[sweep]", head, _SWEEP_KEYS)
-    name = _string(head, "name", "sweep", "[sweep]")
-    description = _string(head, "description", "", "[sweep]")
-    backend = _choice(head, "backend", BACKENDS, "fmi")
-    order = _choice(head, "order", EXECUTION_MODES, "gauss-seidel")
-    feedback = _choice(head, "feedback", tuple(FRICTION_SCALE), "parallel")
-    combine = _choice(head, "combine", COMBINE_MODES, "grid")
-    controllers = head.get("controllers", list(CONTROLLERS))
-    if isinstance(controllers, str):
-        controllers = [controllers]
-    if not isinstance(controllers, list) or not controllers:
-        raise SweepError(f"[sweep] controllers must be a non-empty list of {list(CONTROLLERS)}, "
-                         f"got {controllers!r}")
+    file = read_structure(data)
+    head = file.sweep
+    controllers = head.controllers
+    if not controllers:
+        raise SweepError(f"[sweep] controllers must be a non-empty list of {list(CONTROLLERS)}")
     for c in controllers:
         if c not in CONTROLLERS:
             raise SweepError(f"[sweep] controllers: unknown controller {c!r}; known: {list(CONTROLLERS)}")
     if len(set(controllers)) != len(controllers):
         raise SweepError(f"[sweep] controllers repeat a name: {controllers}")
-    samples = _integer(head, "samples", 0, "[sweep]", minimum=0)
-    seed = _integer(head, "seed", 0, "[sweep]", minimum=0)
-    timeseries = head.get("timeseries", False)
-    if not isinstance(timeseries, bool):
-        raise SweepError(f"[sweep] timeseries must be true or false, got {timeseries!r}")
-    step_size = head.get("step_size", 1e-4)
-    if not _is_number(step_size) or step_size <= 0:
-        raise SweepError(f"[sweep] step_size must be a positive number of seconds, got {step_size!r}")
-
-    traj_fixed = _table(data, "trajectory")
-    for key in traj_fixed:
-        if key not in TRAJECTORY_FIELDS:
-            raise SweepError(f"[trajectory] unknown field {key!r}; known: {sorted(TRAJECTORY_FIELDS)}")
-    bases = _parse_bases(data.get("base"), traj_fixed, base_dir, float(step_size))
-    fixed = _table(data, "parameters")
+    step_size = float(head.step_size)
+    traj_fixed = file.trajectory.model_dump(exclude_unset=True)
+    bases = _parse_bases(file.base, traj_fixed, base_dir, step_size)
+    fixed = file.parameters
     if "Contour.enabled" in fixed:
         raise SweepError('[parameters] "Contour.enabled": choose the controllers with '
                          "[sweep] controllers instead")
-    parameters = {**calibrated_parameters(feedback), **fixed}
-    axes = _parse_axes(_table(data, "vary"), bases)
+    parameters = {**calibrated_parameters(head.feedback), **fixed}
+    axes = _parse_axes(file.vary, bases)
     randoms = [a for a in axes if a.random is not None]
-    if randoms and samples < 1:
+    if randoms and head.samples < 1:
         raise SweepError(f"[vary] {randoms[0].name!r} is random: set [sweep] samples "
                          "to the number of draws (>= 1)")
-    if samples and not randoms:
+    if head.samples and not randoms:
         raise SweepError("[sweep] samples is set but no [vary] entry is random (uniform, loguniform)")
-    sweep = Sweep(name=name, description=description, bases=bases, controllers=tuple(controllers),
-                  axes=axes, parameters=parameters, backend=backend, order=order, feedback=feedback,
-                  combine=combine, samples=samples, seed=seed, timeseries=timeseries,
-                  step_size=float(step_size), source=source)
+    sweep = Sweep(name=head.name, description=head.description, bases=bases,
+                  controllers=tuple(controllers), axes=axes, parameters=parameters,
+                  backend=head.backend, order=head.order, feedback=head.feedback, combine=head.combine,
+                  samples=head.samples, seed=head.seed, timeseries=head.timeseries,
+                  step_size=step_size, source=source)
     _validate_fixed(sweep, fixed)
     _validate_axes(sweep)
     _check_size(sweep)
@@ -299,45 +272,38 @@ def _check_size(sweep: Sweep) -> None:
                          f"starts), more than the {MAX_RUNS} a sweep may have{where}")
 
 
-def _parse_bases(raw: Any, traj_fixed: Mapping[str, Any], base_dir: Path,
+def _parse_bases(raw: Sequence[BaseCase] | None, traj_fixed: Mapping[str, Any], base_dir: Path,
                  step_size: float) -> tuple[Base, ...]:
     if raw is None:
         raise SweepError("the sweep file has no [[base]]: name at least one base case "
                          f"(experiment = one of {[e.name for e in EXPERIMENTS]}, or image = ...)")
-    if isinstance(raw, Mapping):
-        raw = [raw]
-    if not isinstance(raw, list):
-        raise SweepError(f"[[base]] must be tables, got {raw!r}")
     experiments = {e.name: e for e in EXPERIMENTS}
     bases = []
     for i, entry in enumerate(raw):
         where = f"[[base]] #{i + 1}"
-        if not isinstance(entry, Mapping):
-            raise SweepError(f"{where} must be a table, got {entry!r}")
-        _no_unknown(where, entry, _BASE_KEYS)
-        sources = [k for k in ("experiment", "image", "reference") if k in entry]
+        sources = [k for k in ("experiment", "image", "reference") if getattr(entry, k) is not None]
         if len(sources) != 1:
             raise SweepError(f"{where}: give exactly one of experiment, image, reference; got {sources}")
-        traj_own = {k: entry[k] for k in TRAJECTORY_FIELDS if k in entry}
-        if "experiment" in entry:
-            exp = experiments.get(entry["experiment"]) if isinstance(entry["experiment"], str) else None
+        traj_own = entry.model_dump(exclude_unset=True, include=set(TRAJECTORY_FIELDS))
+        if entry.experiment is not None:
+            exp = experiments.get(entry.experiment)
             if exp is None:
-                raise SweepError(f"{where}: unknown experiment {entry['experiment']!r}; "
+                raise SweepError(f"{where}: unknown experiment {entry.experiment!r}; "
                                  f"known: {sorted(experiments)}")
             image = SHAPES_DIR / exp.image
             reference = None
             traj = dict(exp.trajectory)  # the paper experiment's own fields, harmonics too
-            name = entry.get("name", exp.name)
-        elif "image" in entry:
-            image = _existing(base_dir, entry["image"], f"{where} image")
+            name = entry.name or exp.name
+        elif entry.image is not None:
+            image = _existing(base_dir, entry.image, f"{where} image")
             reference = None
             traj = {}
-            name = entry.get("name", image.stem)
+            name = entry.name or image.stem
         else:
             image = None
-            reference = _existing(base_dir, entry["reference"], f"{where} reference")
+            reference = _existing(base_dir, entry.reference, f"{where} reference")
             traj = {}
-            name = entry.get("name", reference.stem)
+            name = entry.name or reference.stem
             if traj_own or traj_fixed:
                 raise SweepError(f"{where}: a reference table fixes the trajectory; "
                                  f"remove {sorted({*traj_own, *traj_fixed})}")
@@ -347,8 +313,8 @@ def _parse_bases(raw: Any, traj_fixed: Mapping[str, Any], base_dir: Path,
                 ReferenceParameters(**traj)
             except TrajectoryError as exc:
                 raise SweepError(f"{where} ({name}): {exc}") from exc
-        if not isinstance(name, str) or not name:
-            raise SweepError(f"{where}: name must be a non-empty string, got {name!r}")
+        if not name:
+            raise SweepError(f"{where}: name must be a non-empty string")
         path = image if image is not None else reference
         digest = hashlib.sha1(path.read_bytes()).hexdigest()
         bases.append(Base(name, image, reference, traj, digest))
@@ -363,20 +329,9 @@ def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base]) -> tuple[Axis, ..
     claimed: dict[str, str] = {}
     for key, spec in raw.items():
         where = f"[vary] {key!r}"
-        if isinstance(spec, list):
-            spec = {"values": spec}
-        if not isinstance(spec, Mapping):
-            raise SweepError(f"{where} must be a list of values or a table, got {spec!r}")
-        _no_unknown(where, spec, _AXIS_KEYS)
-        if "parameters" in spec:
-            targets = spec["parameters"]
-            if isinstance(targets, str):
-                targets = [targets]
-            if not isinstance(targets, list) or not targets:
-                raise SweepError(f"{where}: parameters must be a non-empty list of names, got {targets!r}")
-        else:
-            targets = [key]
-        targets = tuple(_target(t, where) for t in targets)
+        if spec.parameters is not None and not spec.parameters:
+            raise SweepError(f"{where}: parameters must be a non-empty list of names")
+        targets = tuple(_target(t, where) for t in (spec.parameters or [key]))
         for t in targets:
             if t in claimed:
                 raise SweepError(f"{where}: {t!r} is already varied by [vary] {claimed[t]!r}")
@@ -386,44 +341,31 @@ def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base]) -> tuple[Axis, ..
             if t.startswith("trajectory.") and any(b.reference is not None for b in bases):
                 raise SweepError(f"{where}: {t!r} cannot vary for a base given as a reference table")
         unit = _unit(targets[0]) if len({_unit(t) for t in targets}) == 1 else "mixed"
-        kinds = [k for k in ("values", "factors", "start", "uniform", "loguniform") if k in spec]
-        if len(kinds) != 1:
-            raise SweepError(f"{where}: give exactly one of values, factors, start/stop "
-                             f"(with num or step), uniform, loguniform; got {kinds or sorted(spec)}")
-        kind = kinds[0]
-        if kind in ("uniform", "loguniform"):
-            bounds = spec[kind]
-            if (not isinstance(bounds, list) or len(bounds) != 2
-                    or not all(_is_number(b) for b in bounds)):
-                raise SweepError(f"{where}: {kind} must be [low, high] numbers, got {bounds!r}")
-            low, high = float(bounds[0]), float(bounds[1])
+        if isinstance(spec, UniformAxis | LogUniformAxis):
+            kind = "uniform" if isinstance(spec, UniformAxis) else "loguniform"
+            low, high = (float(b) for b in getattr(spec, kind))
             if not low < high:
                 raise SweepError(f"{where}: empty range: {kind} low {low!r} must be < high {high!r}")
             if kind == "loguniform" and low <= 0:
                 raise SweepError(f"{where}: loguniform needs low > 0, got {low!r}")
             axes.append(Axis(key, targets, random=(kind, low, high), unit=unit))
             continue
-        if kind == "start":
+        if isinstance(spec, RangeAxis):
             values = _range_values(spec, where)
         else:
-            values = spec[kind]
-            if not isinstance(values, list):
-                raise SweepError(f"{where}: {kind} must be a list, got {values!r}")
+            kind = "factors" if isinstance(spec, FactorsAxis) else "values"
+            values = getattr(spec, kind)
             if not values:
                 raise SweepError(f"{where}: empty range: {kind} = []")
             for i, v in enumerate(values):
-                if not isinstance(v, bool | int | float | str):
-                    raise SweepError(f"{where}: bad value {kind}[{i}] = {v!r} (a number, true/false "
-                                     "or a string)")
                 if isinstance(v, float) and not math.isfinite(v):
                     raise SweepError(f"{where}: bad value {kind}[{i}] = {v!r} (not finite)")
-                if kind == "factors" and not _is_number(v):
-                    raise SweepError(f"{where}: bad value factors[{i}] = {v!r} (not a number)")
             dup = _repeated(values)
             if dup:
                 raise SweepError(f"{where}: {kind} repeat {dup}")
-        axes.append(Axis(key, targets, tuple(values), factors=kind == "factors",
-                         unit="x nominal" if kind == "factors" else unit))
+        factors = isinstance(spec, FactorsAxis)
+        axes.append(Axis(key, targets, tuple(values), factors=factors,
+                         unit="x nominal" if factors else unit))
     return tuple(axes)
 
 
@@ -433,36 +375,28 @@ def _too_many(n: int, where: str, key: str) -> None:
                          "sweep may have")
 
 
-def _range_values(spec: Mapping[str, Any], where: str) -> list[float]:
-    for k in ("start", "stop"):
-        if k not in spec:
-            raise SweepError(f"{where}: a range needs start and stop")
-        if not _is_number(spec[k]):
-            raise SweepError(f"{where}: bad value {k} = {spec[k]!r} (not a finite number)")
-    start, stop = float(spec["start"]), float(spec["stop"])
-    if ("num" in spec) == ("step" in spec):
+def _range_values(spec: RangeAxis, where: str) -> list[float]:
+    start, stop = float(spec.start), float(spec.stop)
+    if (spec.num is None) == (spec.step is None):
         raise SweepError(f"{where}: a range needs exactly one of num and step")
-    spacing = spec.get("spacing", "linear")
-    if spacing not in ("linear", "log"):
-        raise SweepError(f"{where}: bad value spacing = {spacing!r}; use 'linear' or 'log'")
-    if "num" in spec:
-        num = spec["num"]
-        if isinstance(num, bool) or not isinstance(num, int) or num < 0:
+    if spec.num is not None:
+        num = spec.num
+        if num < 0:
             raise SweepError(f"{where}: bad value num = {num!r} (a whole number >= 1)")
         if num == 0:
             raise SweepError(f"{where}: empty range: num = 0")
         _too_many(num, where, f"num = {num}")
         if num > 1 and start == stop:
             raise SweepError(f"{where}: empty range: start == stop = {start!r} with num = {num}")
-        if spacing == "log":
+        if spec.spacing == "log":
             if start <= 0 or stop <= 0:
                 raise SweepError(f"{where}: spacing = 'log' needs start and stop > 0")
             return [float(v) for v in np.geomspace(start, stop, num)]
         return [float(v) for v in np.linspace(start, stop, num)]
-    step = spec["step"]
-    if not _is_number(step) or step <= 0:
+    step = spec.step
+    if step <= 0:
         raise SweepError(f"{where}: bad value step = {step!r} (a positive number)")
-    if spacing == "log":
+    if spec.spacing == "log":
         raise SweepError(f"{where}: spacing = 'log' goes with num, not step")
     if stop < start:
         raise SweepError(f"{where}: empty range: stop {stop!r} < start {start!r}")
@@ -645,41 +579,7 @@ def _validate_point(sweep: Sweep, p: Point) -> None:
         raise SweepError(f"run {p.index} ({p.base}, {p.controller}, {dict(p.axes)}): {exc}") from exc
 
 
-# small parsing helpers
-
-
-def _table(data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
-    value = data.get(key, {})
-    if not isinstance(value, Mapping):
-        raise SweepError(f"[{key}] must be a table, got {value!r}")
-    return value
-
-
-def _no_unknown(where: str, table: Mapping[str, Any], known: set[str]) -> None:
-    unknown = sorted(set(table) - known)
-    if unknown:
-        raise SweepError(f"{where}: unknown key {unknown[0]!r}; known: {sorted(known)}")
-
-
-def _string(table: Mapping[str, Any], key: str, default: str, where: str) -> str:
-    value = table.get(key, default)
-    if not isinstance(value, str):
-        raise SweepError(f"{where} {key} must be a string, got {value!r}")
-    return value
-
-
-def _choice(table: Mapping[str, Any], key: str, choices: Sequence[str], default: str) -> str:
-    value = table.get(key, default)
-    if value not in choices:
-        raise SweepError(f"[sweep] {key}: bad value {value!r}; choose one of {list(choices)}")
-    return value
-
-
-def _integer(table: Mapping[str, Any], key: str, default: int, where: str, minimum: int) -> int:
-    value = table.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise SweepError(f"{where} {key}: bad value {value!r} (a whole number >= {minimum})")
-    return value
+# small helpers
 
 
 def _is_number(value: Any) -> bool:

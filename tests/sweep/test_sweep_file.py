@@ -139,7 +139,7 @@ def test_bad_value_is_refused_naming_the_entry(vary, match):
     ({"vary": {"feed": [0.01, 0.01]}}, r"'feed': values repeat \[0.01\]"),
     # found by the property tests (tests/properties): a TypeError or ValueError before
     ({"vary": {"feed": [[], 0.02]}}, r"'feed': bad value values\[0\] = \[\] \(a number"),
-    ({"base": [{"experiment": []}]}, r"#1: unknown experiment \[\]"),
+    ({"base": [{"experiment": []}]}, r"#1 experiment: bad value \[\] \(expected a valid string\)"),
     ({"base": [{"experiment": "circle", "laps": float("nan")}]}, r"#1 \(circle\).*laps"),
 ], ids=["backend", "controller", "key", "experiment", "image", "base-feed", "fixed", "samples", "repeat",
         "list-value", "list-experiment", "nan-laps"])
@@ -222,3 +222,30 @@ def test_an_experiment_base_has_the_papers_settings():
     theirs = EXPERIMENTS[0].reference(laps=1)
     assert len(mine) == len(theirs)
     assert (mine.data.to_numpy() == theirs.data.to_numpy()).all()
+
+
+@pytest.mark.parametrize(("data", "message"), [
+    ({"extra": 1}, "the sweep file: unknown key 'extra'; known: ['base', 'parameters', 'sweep', "
+                   "'trajectory', 'vary']"),
+    ({"sweep": {"timeseries": "yes"}}, "[sweep] timeseries: bad value 'yes' (expected a valid boolean)"),
+    ({"sweep": {"step_size": 0}}, "[sweep] step_size: bad value 0 (a positive number of seconds)"),
+    ({"base": [3]}, "[[base]] #1 must be a table, got 3"),
+    ({"trajectory": 4}, "[trajectory] must be a table, got 4"),
+    ({"vary": {"feed": 3}}, "[vary] 'feed' must be a list of values or a table, got 3"),
+    ({"vary": {"feed": {"values": [0.01], "factors": [2.0]}}},
+     "[vary] 'feed': give exactly one of values, factors, start/stop (with num or step), uniform, "
+     "loguniform; got ['values', 'factors']"),
+    ({"vary": {"feed": {"start": 0.01}}}, "[vary] 'feed': missing key 'stop'"),
+    ({"vary": {"feed": {"values": [0.01], "colour": 1}}},
+     "[vary] 'feed': unknown key 'colour'; known: ['parameters', 'values']"),
+    ({"vary": {"feed": {"start": 0.01, "stop": 0.02, "num": 2, "spacing": "cubic"}}},
+     "[vary] 'feed': bad value spacing = 'cubic' (choose one of 'linear' or 'log')"),
+    ({"vary": {"feed": {"uniform": [0.01]}}}, "[vary] 'feed': uniform must be [low, high], got [0.01]"),
+    ({"vary": {"mass": {"parameters": [1], "factors": [1.0]}}},
+     "[vary] 'mass': bad value parameters[0] = 1 (expected a valid string)"),
+], ids=["top-key", "bool", "step", "base-entry", "trajectory", "axis-scalar", "two-kinds", "missing",
+        "axis-key", "spacing", "pair", "names"])
+def test_the_structure_errors_name_the_entry_and_what_was_expected(data, message):
+    with pytest.raises(SweepError) as info:
+        parse_sweep({**BASE, **data, "sweep": {**BASE["sweep"], **data.get("sweep", {})}})
+    assert str(info.value) == message
