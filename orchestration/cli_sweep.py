@@ -63,7 +63,8 @@ def _scheduler_address(ctx: click.Context, param: click.Parameter, value: str | 
 @click.option("--resume", is_flag=True,
               help="Continue the sweep in --out: skip the runs already recorded.")
 @click.option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Directory of the built FMUs [default: build/fmus, built once if missing].")
+              help="Directory of your built FMUs: checked, never rebuilt or overwritten "
+                   "[default: build/fmus, the project's own, built there if missing or stale].")
 @click.option("--quiet", is_flag=True, help="No progress bar and no table.")
 def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quiet):
     """Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per run."""

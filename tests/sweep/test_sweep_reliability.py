@@ -175,3 +175,17 @@ def test_ctrl_c_says_how_to_resume_and_exits_130(tmp_path):
     assert 1 <= recorded < 32
     # what was recorded stays for --resume
     assert len(read_rows(out / "results.csv", load_sweep(path).columns)) == recorded
+
+
+def test_a_sweep_too_big_is_refused_in_one_line_before_anything_is_allocated(tmp_path):
+    path = tmp_path / "huge.toml"
+    path.write_text(FAULTY.replace("feed = [0.01]", "feed = { start = 0.005, stop = 0.05, num = 100000000 }"),
+                    encoding="utf-8")
+    start = time.perf_counter()
+    result = sweep_cli(path, "--out", tmp_path / "out")
+    assert time.perf_counter() - start < 10  # 1e8 values would take minutes and gigabytes
+    assert result.exit_code == 1
+    assert result.output.strip().splitlines() == [
+        "Error: [vary] 'feed': num = 100000000 gives 100000000 values, more than the 50000 runs a "
+        "sweep may have"]
+    assert not (tmp_path / "out").exists()
