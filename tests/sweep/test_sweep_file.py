@@ -249,3 +249,31 @@ def test_the_structure_errors_name_the_entry_and_what_was_expected(data, message
     with pytest.raises(SweepError) as info:
         parse_sweep({**BASE, **data, "sweep": {**BASE["sweep"], **data.get("sweep", {})}})
     assert str(info.value) == message
+
+
+def test_the_plot_draws_the_acceleration_only_run_flat_across_a_contour_axis(tmp_path, monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.axes
+    import pandas as pd
+
+    from orchestration.sweep import METRICS
+    from orchestration.sweep.reporting import plot_sweep
+
+    s = sweep_of({"Contour.k1": [5.0, 10.0]})
+    # made-up metrics: 1 um for the acceleration-only run, k1 / 10 um with the contour controller
+    rows = [{"base": p.base, "controller": p.controller, "status": "ok",
+             "Contour.k1": p.axes.get("Contour.k1", float("nan")),
+             **dict.fromkeys(METRICS, p.axes.get("Contour.k1", 10.0) / 10)} for p in s.points]
+    levels = []
+    real = matplotlib.axes.Axes.axhline
+
+    def axhline(self, y=0, *args, **kwargs):
+        levels.append((y, kwargs.get("label")))
+        return real(self, y, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "axhline", axhline)
+    (path,) = plot_sweep(s, pd.DataFrame(rows), tmp_path)
+    assert path.is_file() and path.stat().st_size > 0
+    assert levels == [(1.0, "circle, acceleration (no Contour.k1)")] * len(METRICS)
