@@ -13,7 +13,7 @@ import math
 import tempfile
 import warnings
 import zipfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -226,13 +226,14 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
                       look_ahead=look_ahead, label=label)
 
 
-def ensure_fmus(fmu_dir: Path) -> Path:
-    """Build the FMUs into ``fmu_dir`` unless all are there and built from these sources.
+def stale_fmus(fmu_dir: Path, names: Sequence[str] | None = None) -> list[str]:
+    """The FMUs of ``fmu_dir`` that are missing, unreadable or built from other sources.
 
     An FMU carries its code under ``resources/contouring_fmus_<tag>/``, the tag a hash of
-    the sources (:func:`fmus.build.source_tag`): a stale build is rebuilt, never run.
+    the sources (:func:`fmus.build.source_tag`). ``names``: the FMUs to look at (default:
+    all of :data:`fmus.FMU_NAMES`).
     """
-    from fmus.build import FMU_NAMES, PACKAGE_PREFIX, build_fmus, source_tag
+    from fmus.build import FMU_NAMES, PACKAGE_PREFIX, source_tag
 
     marker = f"resources/{PACKAGE_PREFIX}{source_tag()}/"
 
@@ -243,7 +244,18 @@ def ensure_fmus(fmu_dir: Path) -> Path:
         except (OSError, zipfile.BadZipFile):
             return False
 
-    stale = [name for name in FMU_NAMES if not current(fmu_dir / f"{name}.fmu")]
+    return [name for name in (FMU_NAMES if names is None else names)
+            if not current(Path(fmu_dir) / f"{name}.fmu")]
+
+
+def ensure_fmus(fmu_dir: Path) -> Path:
+    """Build the FMUs into ``fmu_dir`` unless all are there and built from these sources.
+
+    A stale build (:func:`stale_fmus`) is rebuilt, never run, with a :class:`RebuildWarning`.
+    """
+    from fmus.build import build_fmus
+
+    stale = stale_fmus(fmu_dir)
     if stale:
         warnings.warn(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged or built "
                       f"from other sources); give --fmu-dir to run FMUs of your own",
