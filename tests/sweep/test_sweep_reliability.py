@@ -21,7 +21,9 @@ from orchestration.sweep import load_sweep, read_results, read_rows
 from orchestration.sweep.reporting import summary_table
 
 #: Four direct-backend runs of one circle lap at 10 mm/s: two with the normal travel, two
-#: with a travel of 0.12 mm (the circle is 0.3 mm across), which stop midway.
+#: with a travel of 150.5 um, which stop midway: the reference (150.0 um radius) fits and
+#: so passes the check before the run, but a 2 kg stage -- the controllers assume 0.3 kg --
+#: overshoots it (as in ``tests/sweep/conftest.py``'s SMALL sweep).
 FAULTY = """
 [sweep]
 name = "faulty"
@@ -31,9 +33,13 @@ backend = "direct"
 experiment = "circle"
 laps = 1
 
+[parameters]
+"Plant.M.x" = 2.0
+"Plant.M.y" = 2.0
+
 [vary]
 feed = [0.01]
-"Plant.travel.x" = [0.0125, 0.00012]
+"Plant.travel.x" = [0.0125, 0.0001505]
 """
 
 #: Another sweep with the same columns (only its feed differs).
