@@ -23,8 +23,9 @@ from components.contour import ContourParams, SlidingModeContour, jacobian
 from components.dob import AccelerationDOB, DOBAxisParams, DOBParams
 from components.friction import LuGreFriction
 from components.parameters import ParameterError, SignalError
-from components.reference import ReferenceParams, ReferencePlayer, TableFormatError
+from components.reference import ReferenceParams, ReferencePlayer
 from components.stage import AxisParams, LinearMotorAxis, StageParams, TravelLimitError, XYStage
+from components.table import TableFormatError
 
 __all__ = [
     "AccelerationDOB",

@@ -1,20 +1,20 @@
-"""Runtime shared by the FMU slave scripts: ports and parameters declared from a block.
+"""Runtime of every FMU: a pythonfmu slave declared from the block catalogue.
 
-Each slave script (``fmus/XYStage.py`` ...) is a :class:`pythonfmu.Fmi2Slave` whose
-``__init__`` creates a :class:`BlockAdapter` for its ``components`` block.  The adapter
-declares every FMI variable from the block itself -- inputs and outputs from the
-block's ``INPUTS``/``OUTPUTS`` (:class:`components.ports.Port`), parameters from
-:func:`components.parameters.describe` of the block's default parameters (Table 1) --
-so nothing is written twice, and delegates every computation to the block.
+An FMU's slave script (written by :mod:`fmus.build`) is one class named after its
+catalogue entry (:mod:`components.catalogue`)::
 
-Semantics of ``doStep(t, h)`` (also written into each model description):
+    class XYStage(CatalogueSlave):
+        pass
 
-- *continuous* block (the plant): any ``h > 0``; the inputs set before the step are held
-  over it and the outputs after the step are the state at ``t + h``;
-- *sampled* block (controllers, reference): the outputs are computed from the inputs at
-  ``t`` and held over ``[t, t + h)`` (zero-order hold);
-- *fixed-step* block (the discrete controllers): ``h`` must equal the parameter
-  ``sample_period`` (default 1e-4 s, 10 kHz as in the paper); another step is refused.
+:class:`CatalogueSlave` does the rest: the model description's ``description`` and
+default experiment come from the entry, and a :class:`BlockAdapter` declares every FMI
+variable from :func:`components.catalogue.variables` (ports of the block's
+``INPUTS``/``OUTPUTS``, parameters of its default parameter dataclass) and delegates
+every computation to the block.  pythonfmu (>= 0.7) takes the FMU's class from the
+script as the ``Fmi2Slave`` subclass with the longest method resolution order, which is
+the named class, not :class:`CatalogueSlave` imported beside it.
+
+Semantics of ``doStep(t, h)``: see the timings of :mod:`components.catalogue`.
 
 Errors: a refused step (wrong ``h``, an input that is NaN or infinite) or a Python
 exception inside the block is logged with status *error* and ``doStep`` returns
@@ -32,18 +32,34 @@ its builder) and ``components``.
 from __future__ import annotations
 
 import math
+import os
+import sys
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Variability, Integer, Real, String
+from pythonfmu import (
+    Boolean,
+    DefaultExperiment,
+    Fmi2Causality,
+    Fmi2Slave,
+    Fmi2Variability,
+    Integer,
+    Real,
+    String,
+)
 from pythonfmu.enums import Fmi2Status
 
-from components.parameters import ParameterError, describe, with_values
+from components.catalogue import (
+    DEFAULT_STOP_TIME,
+    SAMPLE_PERIOD,
+    SAMPLE_PERIOD_PARAMETER,
+    BlockSpec,
+    spec,
+    variables,
+)
+from components.parameters import ParameterError, with_values
 
-#: Default sample period of the discrete controllers [s] (10 kHz control loop, Section 5).
-SAMPLE_PERIOD = 1.0e-4
-#: Name of the sample-period parameter of fixed-step FMUs (the build keys on it).
-SAMPLE_PERIOD_PARAMETER = "sample_period"
 #: Relative tolerance on ``h == sample_period``.
 STEP_TOLERANCE = 1.0e-9
+_TYPES = {"Boolean": Boolean, "Integer": Integer, "String": String}
 
 
 class UnitReal(Real):
@@ -60,48 +76,24 @@ class UnitReal(Real):
 
 
 class BlockAdapter:
-    """Declares a block's FMI variables on ``slave`` and steps the block.
+    """Declares a catalogue block's FMI variables on ``slave`` and steps the block.
 
     Parameters
     ----------
     slave : pythonfmu.Fmi2Slave
         The FMU instance being constructed.
-    block_cls : type
-        A ``components`` block (``INPUTS``, ``OUTPUTS``, ``output_values()``,
-        ``step_values(u, h)``).
-    params : dataclass instance
-        The block's default parameters; their flat names become FMI parameters.
-    sampled : bool
-        Outputs computed at ``t`` and held over the step (variability ``discrete``).
-    fixed_step : bool
-        Refuse a step other than the ``sample_period`` parameter.
-    timed : bool
-        The block samples a function of time: step it with ``block.step_at(t)``.
-    prepare : callable, optional
-        ``values -> values`` applied to the flat parameter values before the block is
-        built (e.g. to resolve a file in the FMU's ``resources/``).
+    block : components.catalogue.BlockSpec
+        The catalogue entry: the block class, its default parameters, its timing.
     """
 
-    def __init__(
-        self,
-        slave,
-        block_cls: type,
-        params: object,
-        *,
-        sampled: bool,
-        fixed_step: bool = False,
-        timed: bool = False,
-        prepare=None,
-    ) -> None:
+    def __init__(self, slave, block: BlockSpec) -> None:
         self.slave = slave
-        self.block_cls = block_cls
-        self.defaults = params
-        self.sampled = sampled
-        self.fixed_step = fixed_step
-        self.timed = timed
-        self.prepare = prepare
-        self.inputs = tuple(block_cls.INPUTS)
-        self.outputs = tuple(block_cls.OUTPUTS)
+        self.spec = block
+        self.block_cls = block.block
+        self.defaults = block.defaults()
+        self.fixed_step = block.fixed_step
+        self.inputs = block.inputs
+        self.outputs = block.outputs
         self.u = [0.0] * len(self.inputs)
         self.y = [0.0] * len(self.outputs)
         self.values: dict[str, object] = {}
@@ -114,49 +106,31 @@ class BlockAdapter:
     # -- declaration ---------------------------------------------------------------------
 
     def _declare(self) -> None:
-        slave = self.slave
-        for i, port in enumerate(self.inputs):
-            slave.register_variable(UnitReal(
-                port.name, port.unit, causality=Fmi2Causality.input,
-                variability=Fmi2Variability.continuous, description=port.description,
-                start=0.0, getter=lambda i=i: self.u[i], setter=lambda v, i=i: self._set_input(i, v),
-            ))
-        variability = Fmi2Variability.discrete if self.sampled else Fmi2Variability.continuous
-        for i, port in enumerate(self.outputs):
-            slave.register_variable(UnitReal(
-                port.name, port.unit, causality=Fmi2Causality.output, variability=variability,
-                description=port.description, getter=lambda i=i: self._output(i),
-            ))
-        for info in describe(self.defaults):
-            self.values[info.name] = info.default
-            description = info.description
-            if info.choices:
-                description = f"{description} (one of: {', '.join(map(str, info.choices))})"
-            kwargs = {
-                "causality": Fmi2Causality.parameter, "variability": Fmi2Variability.fixed,
-                "description": description,
-                "getter": lambda n=info.name: self.values[n],
-                "setter": lambda v, n=info.name: self._set_parameter(n, v),
-            }
-            if info.type is bool:
-                var = Boolean(info.name, **kwargs)
-            elif info.type is int:
-                var = Integer(info.name, **kwargs)
-            elif info.type is float:
-                var = UnitReal(info.name, info.unit, **kwargs)
-            elif info.type is str:
-                var = String(info.name, **kwargs)
+        output_variability = (Fmi2Variability.discrete if self.spec.sampled
+                              else Fmi2Variability.continuous)
+        n_in = len(self.inputs)
+        for index, var in enumerate(variables(self.spec)):
+            kwargs: dict[str, object] = {"causality": getattr(Fmi2Causality, var.causality),
+                                         "description": var.description}
+            if var.causality == "input":
+                kwargs.update(variability=Fmi2Variability.continuous, start=var.start,
+                              getter=lambda i=index: self.u[i],
+                              setter=lambda v, i=index: self._set_input(i, v))
+            elif var.causality == "output":
+                kwargs.update(variability=output_variability,
+                              getter=lambda i=index - n_in: self._output(i))
+            elif var.name == SAMPLE_PERIOD_PARAMETER and self.fixed_step:
+                kwargs.update(variability=Fmi2Variability.fixed, getter=lambda: self.sample_period,
+                              setter=self._set_sample_period)
             else:
-                raise TypeError(f"parameter {info.name!r} has unsupported type {info.type.__name__}")
-            slave.register_variable(var)
-        if self.fixed_step:
-            slave.register_variable(UnitReal(
-                SAMPLE_PERIOD_PARAMETER, "s", causality=Fmi2Causality.parameter,
-                variability=Fmi2Variability.fixed,
-                description="sample period of the controller: the only communication step "
-                            "size doStep accepts",
-                getter=lambda: self.sample_period, setter=self._set_sample_period,
-            ))
+                self.values[var.name] = var.start
+                kwargs.update(variability=Fmi2Variability.fixed,
+                              getter=lambda n=var.name: self.values[n],
+                              setter=lambda v, n=var.name: self._set_parameter(n, v))
+            if var.type == "Real":
+                self.slave.register_variable(UnitReal(var.name, var.unit, **kwargs))
+            else:
+                self.slave.register_variable(_TYPES[var.type](var.name, **kwargs))
 
     # -- variable access -----------------------------------------------------------------
 
@@ -182,14 +156,17 @@ class BlockAdapter:
             message = (f"parameter {name!r} has variability 'fixed': set it before "
                        f"fmi2ExitInitializationMode")
             self.slave.log(message, Fmi2Status.error)
+            _pin_before_raising(self.slave)
             raise ParameterError(message)
 
     # -- life cycle ----------------------------------------------------------------------
 
     def _build(self) -> None:
         values = dict(self.values)
-        if self.prepare is not None:
-            values = self.prepare(values)
+        if self.spec.resource is not None:
+            name, file = self.spec.resource
+            if not values[name]:  # the file the build put into the FMU's resources/
+                values[name] = os.path.join(self.slave.resources, file)
         try:
             if self.fixed_step and not (
                 isinstance(self.sample_period, float) and math.isfinite(self.sample_period)
@@ -200,6 +177,7 @@ class BlockAdapter:
             self.block = self.block_cls(with_values(self.defaults, values))
         except (ValueError, TypeError, OSError) as exc:
             self.slave.log(f"{self.slave.modelName}: invalid parameters: {exc}", Fmi2Status.error)
+            _pin_before_raising(self.slave)
             raise
         self.y = list(self.block.output_values())
 
@@ -239,10 +217,85 @@ class BlockAdapter:
                     f"number in {port.unit} ({port.description}); the step was not taken"
                 )
         try:
-            y = self.block.step_at(t) if self.timed else self.block.step_values(u, h)
+            y = self.block.step_at(t) if self.spec.timed else self.block.step_values(u, h)
         except Exception as exc:  # the FMI boundary: every Python error becomes a status + log
             self.failure = f"{type(exc).__name__}: {exc}"
             self.block = None
             return self._refuse(f"{name}: step at t = {t!r} s failed: {self.failure}")
         self.y = list(y)
         return True
+
+
+# -- references pythonfmu 0.7 releases once too often ---------------------------------------
+#
+# Two reference-counting bugs of pythonfmu 0.7's C++ wrapper (``PySlaveInstance.cpp``):
+#
+# - ``findClass`` runs for every instance: it executes the slave script again in the module's
+#   dictionary and then releases that dictionary, which it only borrowed (``Py_DECREF`` of
+#   ``PyModule_GetDict``): one reference lost per instance;
+# - after a Python exception, ``handle_py_exception`` releases the class, the instance and its
+#   log queue, and the destructor releases them again: one reference each lost per instance
+#   that raised (an invalid parameter: ``fmi2Fatal`` by design).
+#
+# A script whose functions hold the dictionary and class survives a few instances by luck;
+# the declarative script (one class, no functions) would lose its module on the first
+# instance and its class on the second invalid one.  So each loss is paid for in advance:
+# every execution of the class statement (the import and each re-execution) pins the
+# module dictionary, and the adapter pins the class, instance and log queue before it
+# raises to pythonfmu.  The price is a list entry per instance (a pointer), and an
+# instance that raised is never freed.
+
+#: References handed to pythonfmu's over-releases (see the comment above).
+_PINNED: list[object] = []
+
+
+def _pin_globals(cls: type) -> None:
+    """Pin the module dictionary the class statement of ``cls`` runs in.
+
+    The class statement's frame is the first caller whose globals are the class's module
+    (``abc``'s ``ABCMeta.__new__`` runs in between).
+    """
+    frame = sys._getframe(1)
+    while frame is not None and frame.f_globals.get("__name__") != cls.__module__:
+        frame = frame.f_back
+    if frame is not None:
+        _PINNED.append(frame.f_globals)
+
+
+def _pin_before_raising(slave: Fmi2Slave) -> None:
+    """Pin what pythonfmu releases twice after an exception: class, instance, log queue."""
+    _PINNED.extend((type(slave), slave, slave.log_queue))
+
+
+class CatalogueSlave(Fmi2Slave):
+    """An FMU of the block catalogue: subclass it with the class named after the entry.
+
+    The subclass gets the entry's ``description`` and the default experiment (step
+    :data:`components.catalogue.SAMPLE_PERIOD`, stop
+    :data:`components.catalogue.DEFAULT_STOP_TIME`) as class
+    attributes, which is where pythonfmu reads them; each instance declares its
+    variables through a :class:`BlockAdapter`.
+    """
+
+    block: BlockSpec
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        _pin_globals(cls)
+        cls.block = spec(cls.__name__)
+        cls.description = cls.block.description
+        cls.default_experiment = DefaultExperiment(start_time=0.0, stop_time=DEFAULT_STOP_TIME,
+                                                   step_size=SAMPLE_PERIOD)
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__(**kwargs)
+        self.adapter = BlockAdapter(self, self.block)
+
+    def exit_initialization_mode(self):
+        self.adapter.initialize()
+
+    def do_step(self, current_time, step_size):
+        return self.adapter.do_step(current_time, step_size)
+
+    def terminate(self):
+        self.adapter.terminate()

@@ -4,7 +4,8 @@ completed, reproducible model description.
 Steps of :func:`build_fmus`:
 
 1. **Tag** -- a 12-hex SHA-256 tag of every source that runs inside the FMUs
-   (``components/*.py``, ``fmus/_slave.py`` and the slave scripts).
+   (``components/*.py``, ``fmus/_slave.py`` and the slave scripts, which
+   :func:`slave_script` writes from the block catalogue: one class per entry).
 2. **Vendor** -- copy those sources into a staging directory as the package
    ``contouring_fmus_<tag>`` (``components/`` and ``fmus/_slave.py``) and the slave modules
    ``<Name>_<tag>.py``, rewriting their ``from components...`` / ``from fmus...`` imports.
@@ -18,10 +19,13 @@ Steps of :func:`build_fmus`:
 4. **Complete** -- rewrite the model description: ``UnitDefinitions`` for every unit used,
    ``ModelStructure`` with ``Outputs`` (no direct feedthrough: ``dependencies=""``) and
    ``InitialUnknowns``, ``canHandleVariableCommunicationStepSize="false"`` for the
-   fixed-step controllers, the table's duration and period as the reference's
+   fixed-step controllers (the catalogue's ``fixed_step``), the table's duration and period as the reference's
    ``DefaultExperiment``, no generation date, and a GUID derived from the content; then
    write the zip with sorted entries and fixed timestamps, so a build from the same
    sources and table is byte-for-byte identical.
+
+Only what changed need be built: :func:`stale_fmus` names the FMUs of a directory that
+are missing, from other sources, or (TrajectoryReference) carry another table.
 """
 
 from __future__ import annotations
@@ -30,7 +34,6 @@ import ast
 import hashlib
 import importlib
 import io
-import math
 import re
 import shutil
 import sys
@@ -46,14 +49,16 @@ import pythonfmu
 from pythonfmu import FmuBuilder
 
 import components
-from components.reference import read_table
+from components import table as reference_table
+from components.catalogue import NAMES, spec
 from fmus import FMU_NAMES
-from fmus._slave import SAMPLE_PERIOD_PARAMETER
 
 FMUS_DIR = Path(__file__).resolve().parent
 COMPONENTS_DIR = Path(components.__file__).resolve().parent
 RUNTIME = "_slave.py"
-TABLE_FILE = "reference.csv"
+#: The FMU that carries a reference table (in ``resources/``, file :data:`TABLE_FILE`).
+PLAYER = "TrajectoryReference"
+TABLE_FILE = reference_table.FILE_NAME
 DEFAULT_OUT = Path("build") / "fmus"
 #: Package-name prefix of the vendored code inside every FMU.
 PACKAGE_PREFIX = "contouring_fmus_"
@@ -108,16 +113,25 @@ def unit_exponents(unit: str) -> dict[str, int]:
 # -- sources and vendoring ---------------------------------------------------------------
 
 
+def slave_script(name: str) -> str:
+    """The slave script of FMU ``name``: one class named after its catalogue entry."""
+    spec(name)  # refuses a name the catalogue does not know
+    return (f'"""The {name} FMU: components.catalogue entry {name!r} (written by fmus.build)."""\n\n'
+            f"from fmus._slave import CatalogueSlave\n\n\n"
+            f"class {name}(CatalogueSlave):\n"
+            f'    """{name}: declared by the block catalogue."""\n')
+
+
 def _sources() -> dict[str, str]:
     """Vendored path -> text of every source that runs inside the FMUs, sorted."""
     files = {f"components/{p.name}": p for p in sorted(COMPONENTS_DIR.glob("*.py"))}
     files[f"fmus/{RUNTIME}"] = FMUS_DIR / RUNTIME
-    for name in FMU_NAMES:
-        files[f"{name}.py"] = FMUS_DIR / f"{name}.py"
     missing = [str(p) for p in files.values() if not p.is_file()]
     if missing:
         raise BuildError(f"FMU sources missing: {missing}")
-    return {key: files[key].read_text(encoding="utf-8") for key in sorted(files)}
+    texts = {key: path.read_text(encoding="utf-8") for key, path in files.items()}
+    texts.update({f"{name}.py": slave_script(name) for name in NAMES})
+    return dict(sorted(texts.items()))
 
 
 def source_tag(sources: dict[str, str] | None = None) -> str:
@@ -182,51 +196,6 @@ def _vendor(stage: Path, sources: dict[str, str], tag: str) -> Path:
     return root
 
 
-# -- the default reference table ---------------------------------------------------------
-
-
-def write_default_reference(path: Path, radius: float = 150e-6, feed: float = 15e-3,
-                            ramp: float = 0.01, hold: float = 0.005, period: float = 1e-4) -> Path:
-    """Write the default reference table: the circle of the paper's Experiment 1.
-
-    A circle of ``radius`` [m] (150 um, Section 5.1) at the tangential speed ``feed``
-    [m/s] (15 mm/s), counter-clockwise from the origin (centre ``(-radius, 0)``, so the stage
-    starts on the path at rest), with raised-cosine speed ramps of ``ramp`` [s] at both ends
-    and ``hold`` [s] at rest after the lap; columns of ``trajectory.table`` in SI units.
-    """
-    length = 2.0 * math.pi * radius
-    t_end_cruise = length / feed
-    total = t_end_cruise + ramp
-    n = math.ceil((total + hold) / period) + 1
-    lines = ["t,s,q_ref.x,q_ref.y,v_ref.x,v_ref.y,a_ref.x,a_ref.y"]
-    w = math.pi / ramp
-    for k in range(n):
-        t = k * period
-        if t < ramp:
-            s = 0.5 * feed * (t - math.sin(w * t) / w)
-            ds = 0.5 * feed * (1.0 - math.cos(w * t))
-            dds = 0.5 * feed * w * math.sin(w * t)
-        elif t < t_end_cruise:
-            s = 0.5 * feed * ramp + feed * (t - ramp)
-            ds, dds = feed, 0.0
-        elif t < total:
-            tau = t - t_end_cruise
-            s = length - 0.5 * feed * ramp + 0.5 * feed * (tau + math.sin(w * tau) / w)
-            ds = 0.5 * feed * (1.0 + math.cos(w * tau))
-            dds = -0.5 * feed * w * math.sin(w * tau)
-        else:
-            s, ds, dds = length, 0.0, 0.0
-        theta = s / radius
-        c, si = math.cos(theta), math.sin(theta)
-        row = (
-            t, s, radius * (c - 1.0), radius * si, -ds * si, ds * c,
-            -dds * si - ds * ds / radius * c, dds * c - ds * ds / radius * si,
-        )
-        lines.append(",".join(repr(float(v)) for v in row))
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
-
-
 # -- completing the model description ----------------------------------------------------
 
 
@@ -244,7 +213,6 @@ def _complete_model_description(xml: bytes, tag: str, experiment: dict[str, floa
     root.set("version", f"{_project_version()}+{tag}")
     variables = root.find("ModelVariables")
     units: set[str] = set()
-    fixed_step = False
     for var in variables:
         real = var.find("Real")
         if real is not None:
@@ -252,10 +220,8 @@ def _complete_model_description(xml: bytes, tag: str, experiment: dict[str, floa
             if not unit:
                 raise BuildError(f"{root.get('modelName')}: Real variable {var.get('name')!r} has no unit")
             units.add(unit)
-        if var.get("name") == SAMPLE_PERIOD_PARAMETER and var.get("causality") == "parameter":
-            fixed_step = True
     cosim = root.find("CoSimulation")
-    if fixed_step:
+    if spec(root.get("modelName")).fixed_step:
         cosim.set("canHandleVariableCommunicationStepSize", "false")
     unit_defs = ET.Element("UnitDefinitions")
     for unit in sorted(units):
@@ -310,17 +276,44 @@ def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | No
 # -- the build ---------------------------------------------------------------------------
 
 
-def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None = None) -> dict[str, Path]:
-    """Build XYStage, AccelerationDOB, SlidingModeContour and TrajectoryReference.
+def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None) -> tuple[str, ...]:
+    """The FMUs of ``fmu_dir`` a build must (re)make, in build order.
+
+    An FMU is current if it exists and carries its code under
+    ``resources/contouring_fmus_<tag>/`` with the tag of these sources
+    (:func:`source_tag`); the TrajectoryReference FMU, when ``reference`` is given, only
+    if it also carries exactly that table.  A stale FMU is rebuilt, never run.
+    """
+    marker = f"resources/{PACKAGE_PREFIX}{source_tag()}/"
+    table = None if reference is None else Path(reference).read_bytes()
+
+    def current(name: str) -> bool:
+        try:
+            with zipfile.ZipFile(Path(fmu_dir) / f"{name}.fmu") as zf:
+                if not any(n.startswith(marker) for n in zf.namelist()):
+                    return False
+                return table is None or name != PLAYER or zf.read(f"resources/{TABLE_FILE}") == table
+        except (OSError, KeyError, zipfile.BadZipFile):
+            return False
+
+    return tuple(name for name in FMU_NAMES if not current(name))
+
+
+def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None = None,
+               names: Iterable[str] | None = None) -> dict[str, Path]:
+    """Build the FMUs of the block catalogue (all four, or ``names``).
 
     Parameters
     ----------
     out_dir : str or Path
         Directory for the ``.fmu`` files (created; existing FMUs of these names replaced).
     reference : str or Path, optional
-        Reference table CSV (``trajectory.table`` format) that TrajectoryReference
-        carries in ``resources/reference.csv``.  Default: the circle of Experiment 1
-        (:func:`write_default_reference`).
+        Reference table CSV (format of :mod:`components.table`) that TrajectoryReference
+        carries in ``resources/reference.csv``; required when TrajectoryReference is
+        built (``fmus`` makes no trajectory: the caller passes the table).
+    names : iterable of str, optional
+        The FMUs to build (:data:`fmus.FMU_NAMES` by default; e.g. the result of
+        :func:`stale_fmus`).
 
     Returns
     -------
@@ -330,11 +323,24 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None =
     Raises
     ------
     BuildError
-        If a source is missing or imports something the FMU cannot carry.
-    components.reference.TableFormatError
+        If a source is missing or imports something the FMU cannot carry, a name is not
+        in the catalogue, or TrajectoryReference is to be built without a table.
+    components.table.TableFormatError
         If ``reference`` is not a playable table.
     """
     out_dir = Path(out_dir)
+    names = FMU_NAMES if names is None else tuple(names)
+    unknown = [n for n in names if n not in FMU_NAMES]
+    if unknown:
+        raise BuildError(f"no FMU called {unknown}; the catalogue has {list(FMU_NAMES)}")
+    names = tuple(n for n in FMU_NAMES if n in names)
+    reference_experiment = None
+    if PLAYER in names:
+        if reference is None:
+            raise BuildError(f"{PLAYER} carries a reference table: pass one (reference=...)")
+        times = reference_table.read(reference)["t"]
+        reference_experiment = {"startTime": times[0], "stopTime": times[-1],
+                                "stepSize": times[-1] / (len(times) - 1)}
     sources = _sources()
     tag = source_tag(sources)
     built: dict[str, Path] = {}
@@ -342,28 +348,20 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None =
         stage = Path(tmp) / "stage"
         stage.mkdir()
         package_dir = _vendor(stage, sources, tag)
-        table_dir = Path(tmp) / "table"
-        table_dir.mkdir()
-        table = table_dir / TABLE_FILE
-        if reference is None:
-            write_default_reference(table)
-        else:
+        table = Path(tmp) / "table" / TABLE_FILE
+        if reference is not None:
+            table.parent.mkdir()
             shutil.copyfile(reference, table)
-        times, _ = read_table(table)
-        reference_experiment = {
-            "startTime": times[0], "stopTime": times[-1],
-            "stepSize": (times[-1] - times[0]) / (len(times) - 1),
-        }
         out_dir.mkdir(parents=True, exist_ok=True)
         raw_dir = Path(tmp) / "raw"
         raw_dir.mkdir()
-        modules = [f"{name}_{tag}" for name in FMU_NAMES]
+        modules = [f"{name}_{tag}" for name in names]
         saved_path = list(sys.path)
         saved_bytecode = sys.dont_write_bytecode
         sys.dont_write_bytecode = True
         try:
-            for name, module in zip(FMU_NAMES, modules, strict=True):
-                is_reference = name == "TrajectoryReference"
+            for name, module in zip(names, modules, strict=True):
+                is_reference = name == PLAYER
                 project_files: Iterable[Path] = [package_dir, table] if is_reference else [package_dir]
                 raw = FmuBuilder.build_FMU(
                     stage / f"{module}.py", dest=raw_dir / f"{name}.fmu", project_files=project_files,

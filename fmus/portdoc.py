@@ -1,55 +1,41 @@
-"""Port tables of the built FMUs, read from their model descriptions (for ``docs/fmus.md``).
+"""Port tables of the FMUs, from the block catalogue (for ``docs/fmus.md``).
 
-The tables are generated from the ``modelDescription.xml`` inside each ``.fmu`` (with
-:func:`fmpy.read_model_description`), so the documentation cannot drift from the FMUs:
+The tables list the FMI variables of each FMU as :func:`components.catalogue.variables`
+gives them, the very list the FMUs declare (:mod:`fmus._slave`), so the documentation
+cannot drift from the FMUs (a test compares it with the built model descriptions):
 ``contouring fmus ports --write docs/fmus.md`` rewrites the generated section between
 :data:`BEGIN` and :data:`END`, and a test checks that the section is current.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from fmpy import read_model_description
-
-from fmus import FMU_NAMES
+from components.catalogue import CATALOGUE, DEFAULT_STOP_TIME, SAMPLE_PERIOD, BlockSpec, variables
 
 BEGIN = "<!-- BEGIN generated port tables: contouring fmus ports --write docs/fmus.md -->"
 END = "<!-- END generated port tables -->"
-_ORDER = {"input": 0, "output": 1, "parameter": 2}
 
 
 def _cell(text: object) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
-def port_table(fmu: str | Path) -> str:
+def port_table(block: BlockSpec) -> str:
     """Markdown section (heading, description, table) of one FMU."""
-    md = read_model_description(str(fmu))
-    lines = [f"### {md.modelName}", "", _cell(md.description or ""), ""]
-    experiment = md.defaultExperiment
-    if experiment is not None and experiment.stepSize is not None and md.modelName != "TrajectoryReference":
-        lines += [f"Default experiment: step {experiment.stepSize} s, stop {experiment.stopTime} s.", ""]
+    lines = [f"### {block.name}", "", _cell(block.description), ""]
+    if block.resource is None:  # the player's experiment is its table's
+        lines += [f"Default experiment: step {SAMPLE_PERIOD!r} s, stop {DEFAULT_STOP_TIME!r} s.", ""]
     lines += ["| variable | causality | type | unit | start | description |",
               "|---|---|---|---|---|---|"]
-    variables = sorted(md.modelVariables, key=lambda v: (_ORDER.get(v.causality, 3), v.valueReference))
-    for v in variables:
-        start = "" if v.start is None else v.start
-        if v.type == "String" and v.start is not None:
-            start = f'"{v.start}"'
-        lines.append(f"| `{v.name}` | {v.causality} | {v.type} | {v.unit or ''} | {_cell(start)} "
-                     f"| {_cell(v.description or '')} |")
+    for v in variables(block):
+        start = f'"{v.start_text}"' if v.type == "String" else v.start_text
+        lines.append(f"| `{v.name}` | {v.causality} | {v.type} | {v.unit} | {_cell(start)} "
+                     f"| {_cell(v.description)} |")
     return "\n".join(lines) + "\n"
 
 
-def port_tables(fmu_dir: str | Path) -> str:
-    """The port tables of every FMU of :data:`fmus.FMU_NAMES` in ``fmu_dir``."""
-    fmu_dir = Path(fmu_dir)
-    missing = [n for n in FMU_NAMES if not (fmu_dir / f"{n}.fmu").is_file()]
-    if missing:
-        raise FileNotFoundError(f"no {', '.join(f'{n}.fmu' for n in missing)} in {str(fmu_dir)!r}; "
-                                f"build them with `contouring fmus build`")
-    return "\n".join(port_table(fmu_dir / f"{n}.fmu") for n in FMU_NAMES)
+def port_tables() -> str:
+    """The port tables of every FMU of the catalogue, in its order."""
+    return "\n".join(port_table(block) for block in CATALOGUE.values())
 
 
 def generated_section(text: str) -> str:

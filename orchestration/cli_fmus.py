@@ -10,6 +10,7 @@ import click
 
 from fmus.build import DEFAULT_OUT, build_fmus
 from fmus.portdoc import port_tables, replace_section
+from orchestration.run import build_paper_fmus
 
 
 @click.group("fmus")
@@ -26,7 +27,7 @@ def fmus() -> None:
 def build(out_dir: Path, reference: Path | None) -> None:
     """Build the four FMUs into OUT."""
     start = time.perf_counter()
-    built = build_fmus(out_dir, reference)
+    built = build_paper_fmus(out_dir) if reference is None else build_fmus(out_dir, reference)
     for name, path in built.items():
         click.echo(f"{name:20s} {path}  ({path.stat().st_size / 1024:.0f} kB)")
     click.echo(f"built {len(built)} FMUs in {time.perf_counter() - start:.2f} s")
@@ -58,12 +59,11 @@ def validate(fmu_dir: Path) -> None:
 
 
 @fmus.command("ports")
-@click.argument("fmu_dir", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUT)
 @click.option("--write", "document", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               default=None, help="Rewrite the generated section of this Markdown file instead of printing.")
-def ports(fmu_dir: Path, document: Path | None) -> None:
-    """Print the port table of each FMU in FMU_DIR (Markdown, from its model description)."""
-    tables = port_tables(fmu_dir)
+def ports(document: Path | None) -> None:
+    """Print the port table of each FMU (Markdown, from the block catalogue)."""
+    tables = port_tables()
     if document is None:
         click.echo(tables, nl=False)
         return

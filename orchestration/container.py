@@ -35,7 +35,6 @@ from typing import Any
 
 import attrs
 import numpy as np
-import pandas as pd
 from fmpy import read_model_description
 from fmpy.container_fmu.cli import create_container_fmu
 from fmpy.container_fmu.config import Component as ContainerComponent
@@ -49,9 +48,9 @@ from fmpy.model_description import (
     Unknown,
 )
 
+from components.catalogue import CATALOGUE, SAMPLE_PERIOD, spec
 from orchestration.master import record
 from orchestration.results import Results
-from orchestration.slaves import BLOCKS
 from orchestration.ssp import (
     TABLE_IN_FMU,
     Experiment,
@@ -62,7 +61,7 @@ from orchestration.ssp import (
 )
 from orchestration.system import Component, Connection, System
 from trajectory.errors import TableError
-from trajectory.table import COLUMNS, ReferenceTable
+from trajectory.table import ReferenceTable
 
 MODE = "jacobi"
 MODEL_NAME = "ContouringLoop"
@@ -181,7 +180,7 @@ def build_container(system: System, fmus: Mapping[str, Path], experiment: Experi
 
 def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
                      contour: bool = True, parameters: Mapping[str, Any] | None = None,
-                     step_size: float = 1e-4) -> Path:
+                     step_size: float = SAMPLE_PERIOD) -> Path:
     """Write the paper's loop as one container FMU (see the module docstring).
 
     Parameters are those of :func:`orchestration.ssp.export_ssp`; the system, the FMUs
@@ -214,16 +213,15 @@ def read_container(path: str | Path) -> tuple[System, ReferenceTable, Experiment
         for i, c in enumerate(config["components"]):
             nested = read_model_description(str(Path(tmp) / "resources" / c["path"]))
             kind = nested.modelName
-            if kind not in BLOCKS:
-                raise ContainerError(f"nested FMU {c['name']!r} is {kind!r}, none of {sorted(BLOCKS)}")
+            if kind not in CATALOGUE:
+                raise ContainerError(f"nested FMU {c['name']!r} is {kind!r}, none of {sorted(CATALOGUE)}")
             kinds[c["name"]] = kind
             guids[c["name"]] = nested.guid
             by_vr.update({(i, v.valueReference): v.name for v in nested.modelVariables})
             if kind == "TrajectoryReference":
-                data = pd.read_csv(Path(tmp) / "resources" / c["path"] / TABLE_IN_FMU, dtype=float)
                 try:
-                    table = ReferenceTable(data[list(COLUMNS)])
-                except (KeyError, TableError) as exc:
+                    table = ReferenceTable.read_data(Path(tmp) / "resources" / c["path"] / TABLE_IN_FMU)
+                except TableError as exc:
                     raise ContainerError(f"nested {c['name']}: {TABLE_IN_FMU} is not a reference "
                                          f"table: {exc}") from exc
         if table is None:
@@ -266,8 +264,8 @@ def run_container(path: str | Path, label: str | None = None) -> Results:
 
     system, table, experiment, guids = read_container(path)
     keys = [f"{name}.{port.name}" for name in system.order
-            for port in BLOCKS[system.component(name).kind][0].OUTPUTS]
-    sampled = [BLOCKS[system.component(k.partition('.')[0]).kind][2] for k in keys]
+            for port in spec(system.component(name).kind).outputs]
+    sampled = [spec(system.component(k.partition('.')[0]).kind).sampled for k in keys]
     error = None
     t_wall = time.perf_counter()
     try:

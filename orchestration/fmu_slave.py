@@ -39,7 +39,8 @@ from fmpy.fmi2 import (
 )
 from fmpy.model_description import ModelDescription
 
-from orchestration.slaves import BLOCKS, SlaveError
+from components.catalogue import CATALOGUE
+from orchestration.slaves import SlaveError
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
@@ -52,7 +53,8 @@ class FMUSlave:
     name : str
         Instance name in the system (``"Plant"``); also the FMI instance name.
     kind : str
-        Block kind (``"XYStage"``); gives ``sampled`` from :data:`orchestration.slaves.BLOCKS`.
+        Block kind (``"XYStage"``); gives ``sampled`` from the block catalogue
+        (:mod:`components.catalogue`).
     unzip_dir : Path
         Directory of the extracted FMU.
     model_description : fmpy.model_description.ModelDescription
@@ -78,7 +80,7 @@ class FMUSlave:
                                  f"only Real ports are supported")
         self.input_names = tuple(v.name for v in inputs)
         self.output_names = tuple(v.name for v in outputs)
-        self.sampled = BLOCKS[kind][2] if kind in BLOCKS else False
+        self.sampled = kind in CATALOGUE and CATALOGUE[kind].sampled
         self.messages: list[tuple[int, str, str]] = []
         self._n_in = len(inputs)
         self._n_out = len(outputs)

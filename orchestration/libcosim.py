@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 
+from components.catalogue import spec
 from orchestration.master import RawResult, record
-from orchestration.slaves import BLOCKS
 from orchestration.ssp import Experiment, SSPError
 from orchestration.system import System
 
@@ -143,7 +143,7 @@ def simulate_libcosim(ssp: str | Path, system: System, fmus: Mapping[str, Path],
                 raise LibcosimError(f"{name}.{var.name} is {var.type}; only Real outputs are recorded")
             observer.start_time_series(index, refs[var.name], CosimVariableType.REAL)
             keys.append(f"{name}.{var.name}")
-            sampled.append(BLOCKS[comp.kind][2])
+            sampled.append(spec(comp.kind).sampled)
             watched.append((index, refs[var.name]))
 
     start_ns = round(experiment.start_time * 1e9)

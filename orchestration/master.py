@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from components.catalogue import SAMPLE_PERIOD
 from orchestration.slaves import DirectSlave, Slave, SlaveError
 from orchestration.system import (
     EXECUTION_MODES,
@@ -87,7 +88,7 @@ def simulate(
     system: System,
     reference: Mapping[str, Sequence[float]],
     *,
-    step_size: float = 1e-4,
+    step_size: float = SAMPLE_PERIOD,
     mode: str = "gauss-seidel",
     start_time: float = 0.0,
     n_steps: int | None = None,

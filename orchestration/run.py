@@ -11,19 +11,20 @@ from __future__ import annotations
 
 import math
 import tempfile
-import zipfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from components.catalogue import SAMPLE_PERIOD, spec
 from components.reference import ReferencePlayer
+from components.table import FILE_NAME
 from orchestration.master import MasterError, RawResult, direct_factory, simulate
 from orchestration.metrics import contour_error
 from orchestration.results import Results
-from orchestration.slaves import BLOCKS, default_parameters
+from orchestration.slaves import default_parameters
 from orchestration.system import REFERENCE_SIGNALS, Component, System, paper_system
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
@@ -88,7 +89,7 @@ def run(
     parameters: Mapping[str, Any] | None = None,
     v_ahead: float = PAPER_V_AHEAD,
     a_ahead: float = PAPER_A_AHEAD,
-    step_size: float = 1e-4,
+    step_size: float = SAMPLE_PERIOD,
     fmu_dir: str | Path | None = None,
     reference_source: str = "master",
     label: str | None = None,
@@ -116,9 +117,9 @@ def run(
         interpolated, ``a_ahead = 0.5`` feeds the mean acceleration over the sample).
     reference_source : {"master", "player"}
         The master feeds the table's references (default), or a TrajectoryReference
-        component plays them: with the FMU backend the TrajectoryReference FMU, built
-        for this table into a temporary directory with the other three.  Both give the
-        same result.
+        component plays them (the TrajectoryReference FMU with the FMU backend), its
+        parameter ``table`` set to this table, so no FMU is rebuilt.  Both give the same
+        result.
     progress : bool
         Show a progress bar for runs longer than 20 000 steps (2 s).
 
@@ -142,17 +143,9 @@ def run(
     check_reference(table, step_size)
     with tempfile.TemporaryDirectory(prefix="contouring-run-") as tmp:
         if reference_source == "player":
-            table_csv = table.to_csv(Path(tmp) / "reference.csv")
-            look = {"v_ahead": v_ahead, "a_ahead": a_ahead}
-            if backend == "fmi":
-                from fmus.build import build_fmus
-
-                fmu_dir = Path(tmp) / "fmus"
-                build_fmus(fmu_dir, reference=table_csv)
-                player = Component("Reference", "TrajectoryReference", look)
-            else:
-                player = Component("Reference", "TrajectoryReference",
-                                   {"table": str(table_csv), **look})
+            table_csv = table.to_csv(Path(tmp) / FILE_NAME)
+            player = Component("Reference", "TrajectoryReference",
+                               {"table": str(table_csv), "v_ahead": v_ahead, "a_ahead": a_ahead})
             system = build_system(table, contour, parameters, player)
             signals: dict[str, np.ndarray] = {}
         else:
@@ -194,25 +187,31 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
 
 
 def ensure_fmus(fmu_dir: Path) -> Path:
-    """Build the FMUs into ``fmu_dir`` unless all are there and built from these sources.
+    """Build into ``fmu_dir`` the FMUs that are missing or not from these sources.
 
-    An FMU carries its code under ``resources/contouring_fmus_<tag>/``, the tag a hash of
-    the sources (:func:`fmus.build.source_tag`): a stale build is rebuilt, never run.
+    Only the stale ones are rebuilt (:func:`fmus.build.stale_fmus`), never run; a
+    TrajectoryReference FMU built here carries the paper circle
+    (:func:`build_paper_fmus`).
     """
-    from fmus.build import FMU_NAMES, PACKAGE_PREFIX, build_fmus, source_tag
+    from fmus.build import stale_fmus
 
-    marker = f"resources/{PACKAGE_PREFIX}{source_tag()}/"
-
-    def current(path: Path) -> bool:
-        try:
-            with zipfile.ZipFile(path) as z:
-                return any(n.startswith(marker) for n in z.namelist())
-        except (OSError, zipfile.BadZipFile):
-            return False
-
-    if not all(current(fmu_dir / f"{name}.fmu") for name in FMU_NAMES):
-        build_fmus(fmu_dir)
+    stale = stale_fmus(fmu_dir)
+    if stale:
+        build_paper_fmus(fmu_dir, stale)
     return fmu_dir
+
+
+def build_paper_fmus(fmu_dir: str | Path, names: Sequence[str] | None = None) -> dict[str, Path]:
+    """:func:`fmus.build.build_fmus` with the circle of Experiment 1 as the default table.
+
+    The TrajectoryReference FMU carries :func:`trajectory.circle.paper_circle` (the
+    ``fmus`` package makes no trajectory of its own).
+    """
+    from fmus.build import build_fmus
+    from trajectory.circle import paper_circle
+
+    with tempfile.TemporaryDirectory(prefix="contouring-circle-") as tmp:
+        return build_fmus(fmu_dir, paper_circle().to_csv(Path(tmp) / FILE_NAME), names)
 
 
 def _progress(n: int, enabled: bool) -> tuple[Any, Callable[[int], None] | None]:
@@ -250,8 +249,7 @@ def to_results(
     df["e_contour"] = contour_error(df["q_true.x"], df["q_true.y"], path_x, path_y) if n else []
     units = dict(REFERENCE_UNITS)
     for comp in system.components:
-        block_cls = BLOCKS[comp.kind][0]
-        for port in block_cls.OUTPUTS:
+        for port in spec(comp.kind).outputs:
             col = port.name if port.name in df.columns else f"{comp.name}.{port.name}"
             units[col] = port.unit
     parameters = {

@@ -19,28 +19,10 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any, Protocol
 
-from components import (
-    AccelerationDOB,
-    ContourParams,
-    DOBParams,
-    ReferenceParams,
-    ReferencePlayer,
-    SlidingModeContour,
-    StageParams,
-    XYStage,
-)
-from components.parameters import describe, with_values
+from components.catalogue import UnknownBlockError, default_parameters, spec
+from components.parameters import with_values
 
-#: The block kinds of the paper's loop: class and default parameters, by kind name.
-#: ``sampled`` tells the recorder whether the outputs after a step belong to the step's
-#: start time (sampled controllers) or its end (the continuous plant).
-BLOCKS: dict[str, tuple[type, type, bool]] = {
-    "XYStage": (XYStage, StageParams, False),
-    "AccelerationDOB": (AccelerationDOB, DOBParams, True),
-    "SlidingModeContour": (SlidingModeContour, ContourParams, True),
-    # plays the reference table of parameter "table" (the FMU carries its own table)
-    "TrajectoryReference": (ReferencePlayer, ReferenceParams, True),
-}
+__all__ = ["DirectSlave", "Slave", "SlaveError", "UnknownBlockError", "default_parameters"]
 
 
 class SlaveError(RuntimeError):
@@ -75,19 +57,6 @@ class Slave(Protocol):
         """Release resources."""
 
 
-def default_parameters(kind: str) -> dict[str, Any]:
-    """The flat parameter names and default values of a block kind."""
-    _, params_cls, _ = _block(kind)
-    return {p.name: p.default for p in describe(params_cls())}
-
-
-def _block(kind: str) -> tuple[type, type, bool]:
-    try:
-        return BLOCKS[kind]
-    except KeyError:
-        raise ValueError(f"unknown block kind {kind!r}; known: {sorted(BLOCKS)}") from None
-
-
 class DirectSlave:
     """A ``components`` block as a slave, called in-process (no FMI).
 
@@ -96,23 +65,23 @@ class DirectSlave:
     name : str
         Instance name in the system (``"Plant"``).
     kind : str
-        Block kind, a key of :data:`BLOCKS` (``"XYStage"``).
+        Block kind, a name of the block catalogue (``"XYStage"``,
+        :mod:`components.catalogue`).
     """
 
     def __init__(self, name: str, kind: str) -> None:
         self.name = name
         self.kind = kind
-        block_cls, self._params_cls, self.sampled = _block(kind)
-        self._block_cls = block_cls
-        self.input_names = tuple(p.name for p in block_cls.INPUTS)
-        self.output_names = tuple(p.name for p in block_cls.OUTPUTS)
+        self.spec = block = spec(kind)
+        self.sampled = block.sampled
+        self.input_names = tuple(p.name for p in block.inputs)
+        self.output_names = tuple(p.name for p in block.outputs)
         self.block = None
         self._u: Sequence[float] = (0.0,) * len(self.input_names)
         self._y: Sequence[float] = ()
 
     def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
-        params = with_values(self._params_cls(), parameters)
-        self.block = self._block_cls(params)
+        self.block = self.spec.block(with_values(self.spec.defaults(), parameters))
 
     def initialize(self) -> None:
         self._y = self.block.output_values()

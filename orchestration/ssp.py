@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import atexit
 import contextlib
-import io
 import json
 import math
 import shutil
@@ -55,17 +54,18 @@ from typing import Any
 
 import fmpy
 import numpy as np
-import pandas as pd
 from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
 from lxml import etree
 
+from components.catalogue import CATALOGUE, SAMPLE_PERIOD
+from components.table import FILE_NAME
 from orchestration.master import MasterError, RawResult, simulate
 from orchestration.results import Results
-from orchestration.slaves import BLOCKS, SlaveError
+from orchestration.slaves import SlaveError
 from orchestration.system import Component, Connection, System, SystemDescriptionError
 from trajectory.errors import TableError
-from trajectory.table import COLUMNS, ReferenceTable, sidecar_path
+from trajectory.table import ReferenceTable, sidecar_path
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -79,8 +79,8 @@ SSD_NAME = "SystemStructure.ssd"
 #: Name of the component playing the reference table.
 REFERENCE_COMPONENT = "Reference"
 #: File name of the table inside the TrajectoryReference FMU (``fmus/build.py``).
-TABLE_IN_FMU = "resources/reference.csv"
-TABLE_SIDECAR = "resources/reference.csv.json"
+TABLE_IN_FMU = f"resources/{FILE_NAME}"
+TABLE_SIDECAR = f"resources/{FILE_NAME}.json"
 SCHEMA = Path(fmpy.__file__).resolve().parent / "ssp" / "schema" / "SystemStructureDescription.xsd"
 #: SSP connector / parameter type elements by FMI 2.0 type.
 SSP_TYPES = ("Real", "Integer", "Boolean", "String")
@@ -309,7 +309,7 @@ def export_ssp(
     *,
     contour: bool = True,
     parameters: Mapping[str, Any] | None = None,
-    step_size: float = 1e-4,
+    step_size: float = SAMPLE_PERIOD,
 ) -> Path:
     """Write the paper's loop as a self-contained SSP 1.0 archive.
 
@@ -339,8 +339,8 @@ def export_ssp(
     SSPError, orchestration.run.RunError, SystemDescriptionError
         For a bad table, parameter or system; nothing is written then.
     """
-    from fmus.build import build_fmus
-    from orchestration.run import check_reference, load_reference
+    from fmus.build import PLAYER, build_fmus
+    from orchestration.run import DEFAULT_FMU_DIR, check_reference, ensure_fmus, load_reference
 
     out = Path(out)
     if out.suffix.lower() != ".ssp":
@@ -350,9 +350,11 @@ def export_ssp(
     system = ssp_system(table, contour, parameters)
     experiment = Experiment(0.0, len(table) * step_size, step_size)
     with tempfile.TemporaryDirectory(prefix="contouring-ssp-") as tmp:
-        csv = Path(tmp) / "reference.csv"
-        table.to_csv(csv)
-        built = build_fmus(Path(tmp) / "fmus", csv)
+        csv = table.to_csv(Path(tmp) / FILE_NAME)
+        # only the player changes with the table: the other FMUs come from the build cache
+        fmu_dir = ensure_fmus(DEFAULT_FMU_DIR)
+        built = {kind: fmu_dir / f"{kind}.fmu" for kind in CATALOGUE}
+        built.update(build_fmus(Path(tmp) / "fmus", csv, names=[PLAYER]))
         mds = {kind: read_model_description(str(path)) for kind, path in built.items()}
         root = system_structure(system, mds, experiment)
         validate_ssd(root)
@@ -495,9 +497,9 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None
             if md.coSimulation is None:
                 raise SSPError(f"{where}: {source!r} has no co-simulation interface")
             kind = md.modelName
-            if kind not in BLOCKS:
+            if kind not in CATALOGUE:
                 raise SSPError(f"{where}: FMU model {kind!r} is none of the project's blocks "
-                               f"{sorted(BLOCKS)}")
+                               f"{sorted(CATALOGUE)}")
             variables = {v.name: v for v in md.modelVariables}
             ports[name] = {}
             for conn in el.findall("ssd:Connectors/ssd:Connector", NS):
@@ -596,7 +598,7 @@ def reference_table(fmus: Mapping[str, Path], system: System, ssp: str | Path | 
     fmu = fmus[players[0]]
     try:
         with zipfile.ZipFile(fmu) as zf:
-            data = pd.read_csv(io.BytesIO(zf.read(TABLE_IN_FMU)), dtype=float)
+            text = zf.read(TABLE_IN_FMU).decode("utf-8")
     except (KeyError, zipfile.BadZipFile, ValueError) as exc:
         raise SSPError(f"ssd:Component {players[0]!r}: its FMU carries no readable "
                        f"{TABLE_IN_FMU}: {exc}") from exc
@@ -605,8 +607,8 @@ def reference_table(fmus: Mapping[str, Path], system: System, ssp: str | Path | 
         with zipfile.ZipFile(ssp) as zf, contextlib.suppress(KeyError, json.JSONDecodeError):
             metadata = json.loads(zf.read(TABLE_SIDECAR))
     try:
-        return ReferenceTable(data[list(COLUMNS)], metadata)
-    except (KeyError, TableError) as exc:
+        return ReferenceTable.parse(text, TABLE_IN_FMU, metadata)
+    except TableError as exc:
         raise SSPError(f"ssd:Component {players[0]!r}: {TABLE_IN_FMU} is not a reference table: "
                        f"{exc}") from exc
 

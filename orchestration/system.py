@@ -14,13 +14,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from components.catalogue import CATALOGUE
 from components.parameters import ParameterError, convert
-from orchestration.slaves import BLOCKS, default_parameters
+from components.table import SIGNALS
+from orchestration.slaves import default_parameters
 
 REFERENCE = "reference"
-REFERENCE_SIGNALS = (
-    "q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y",
-)
+#: The reference signals, as the table's columns and the player's outputs name them.
+REFERENCE_SIGNALS = SIGNALS
 EXECUTION_MODES = ("gauss-seidel", "jacobi")
 
 
@@ -30,7 +31,7 @@ class SystemDescriptionError(ValueError):
 
 @dataclass(frozen=True)
 class Component:
-    """One block instance: its name, kind (a key of ``slaves.BLOCKS``) and parameters."""
+    """One block instance: its name, kind (a block of :mod:`components.catalogue`), parameters."""
 
     name: str
     kind: str
@@ -66,9 +67,9 @@ class System:
         if len(set(names)) != len(names):
             raise SystemDescriptionError(f"component names must be unique, got {names}")
         for c in self.components:
-            if c.kind not in BLOCKS:
+            if c.kind not in CATALOGUE:
                 raise SystemDescriptionError(
-                    f"component {c.name!r} has unknown kind {c.kind!r}; known: {sorted(BLOCKS)}"
+                    f"component {c.name!r} has unknown kind {c.kind!r}; known: {sorted(CATALOGUE)}"
                 )
         if sorted(self.order) != sorted(names):
             raise SystemDescriptionError(f"order {list(self.order)} must list each component {names} once")

@@ -3,7 +3,8 @@
 Image -> ordered boundary points (Section 3.1) -> elliptic Fourier fit (Eq. 16) ->
 jerk-limited constant-feed profile -> time-based spline approximation (Eq. 17) -> a
 reference table of ``t, s, q_ref.*, v_ref.*, a_ref.*`` at :math:`T_s = 10^{-4}` s, in SI
-units. This package imports nothing else of the project.
+units. Of the project this package imports only :mod:`components.table`, the
+standard-library core of the table format that the TrajectoryReference FMU carries too.
 
 Public API
 ----------

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from components.table import SAMPLE_PERIOD
 from trajectory.acquisition import (
     DIRECTIONS,
     METHODS,
@@ -45,7 +46,7 @@ from trajectory.spline import SampledReference, time_based_spline
 from trajectory.table import COLUMNS, PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
 #: The paper's sampling period (10 kHz control loop), s.
-DEFAULT_SAMPLE_TIME = 1e-4
+DEFAULT_SAMPLE_TIME = SAMPLE_PERIOD
 #: The paper's first experiment: 15 mm/s, m/s.
 DEFAULT_FEED = 0.015
 DEFAULT_HARMONICS = 30

@@ -3,13 +3,14 @@
 A :class:`ReferenceTable` is a pandas DataFrame with one row per sample and the columns
 :data:`COLUMNS` in SI units, plus a metadata dictionary (units, source image, EFD
 coefficients, every generation parameter). On disk it is a CSV file of those columns and a
-JSON *sidecar* next to it (``ref.csv`` -> ``ref.csv.json``). Floats are written with
-Python's shortest round-trip representation and parsed back with pandas'
-round-trip float parser, so a write/read round trip is exact.
+JSON *sidecar* next to it (``ref.csv`` -> ``ref.csv.json``). The columns, units, file
+format and its rules are those of the standard-library core :mod:`components.table`,
+which the TrajectoryReference FMU carries too: this module wraps it with pandas. Floats
+are written with Python's shortest round-trip representation and parsed back exactly.
 
 The look-ahead of Section 3.3 (velocity reference one sample ahead, acceleration two) is not
 baked into the table; :meth:`ReferenceTable.shifted` returns the shifted columns when the
-references are fed to the controllers.
+references are fed to the controllers (:func:`components.table.shift`, as the player).
 """
 
 from __future__ import annotations
@@ -23,19 +24,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from components import table as core
+from components.table import COLUMNS, UNITS, TableFormatError
 from trajectory.errors import TableError, check_nonnegative
 
-COLUMNS = ("t", "s", "q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y")
-UNITS = {
-    "t": "s",
-    "s": "m",
-    "q_ref.x": "m",
-    "q_ref.y": "m",
-    "v_ref.x": "m/s",
-    "v_ref.y": "m/s",
-    "a_ref.x": "m/s^2",
-    "a_ref.y": "m/s^2",
-}
 FORMAT = "contouring-fmus reference table"
 FORMAT_VERSION = 1
 #: Keyword arguments of :func:`pandas.read_csv` that parse floats exactly: pandas < 3 does so
@@ -43,8 +35,8 @@ FORMAT_VERSION = 1
 #: reader of the project.
 ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 #: The paper's look-ahead (Section 3.3): velocity one sample ahead, acceleration two.
-PAPER_V_AHEAD = 1
-PAPER_A_AHEAD = 2
+PAPER_V_AHEAD = core.V_AHEAD
+PAPER_A_AHEAD = core.A_AHEAD
 
 
 def sidecar_path(csv_path: str | Path) -> Path:
@@ -82,9 +74,10 @@ class ReferenceTable:
             raise TableError(f"a reference table needs at least 2 samples, got {len(values)}")
         if not np.all(np.isfinite(values)):
             raise TableError("reference table holds NaN or infinite values")
-        dt = np.diff(values[:, 0])
-        if values[0, 0] != 0.0 or dt.min() <= 0 or np.ptp(dt) > 1e-9 * dt.mean():
-            raise TableError("column t must start at 0 s and be equally spaced")
+        try:
+            core.check_times(values[:, 0].tolist(), "reference table")
+        except TableFormatError as exc:
+            raise TableError(str(exc)) from exc
         self.data = data.astype(float).reset_index(drop=True)
         self.metadata: dict = dict(metadata or {})
         self.metadata["format"] = FORMAT
@@ -149,20 +142,10 @@ class ReferenceTable:
         v_ahead = check_nonnegative("v_ahead", v_ahead, "samples")
         a_ahead = check_nonnegative("a_ahead", a_ahead, "samples")
         out = self.data.copy()
-        last = len(out) - 1
-        index = np.arange(len(out))
         for name, ahead in (("v_ref", v_ahead), ("a_ref", a_ahead)):
-            whole = int(np.floor(ahead))
-            frac = ahead - whole
-            rows = np.minimum(index + whole, last)
-            after = np.minimum(rows + 1, last)
             for axis in ("x", "y"):
                 column = f"{name}.{axis}"
-                values = self.data[column].to_numpy()
-                shifted = values[rows]
-                if frac:
-                    shifted = (1.0 - frac) * shifted + frac * values[after]
-                out[column] = shifted
+                out[column] = core.shift(self.data[column].tolist(), ahead)
         out.attrs["look_ahead"] = {"v_ahead": _number(v_ahead), "a_ahead": _number(a_ahead)}
         return out
 
@@ -213,14 +196,32 @@ class ReferenceTable:
             raise TableError(f"sidecar {str(side)!r} is not valid JSON: {exc}") from exc
         if metadata.get("format") != FORMAT:
             raise TableError(f"sidecar {str(side)!r} is not a {FORMAT!r} description")
+        units = metadata.get("units")
+        if not isinstance(units, dict) or core.current_units(units) != UNITS:
+            raise TableError(f"sidecar {str(side)!r} gives units {units}, expected {UNITS}")
+        return cls.read_data(path, metadata)
+
+    @classmethod
+    def read_data(cls, path: str | Path, metadata: Mapping | None = None) -> ReferenceTable:
+        """Read the CSV file of a table alone (no sidecar; e.g. the one inside an FMU)."""
         try:
-            data = pd.read_csv(path, dtype=float, **ROUND_TRIP)
-        except (ValueError, pd.errors.ParserError) as exc:
-            raise TableError(f"{str(path)!r} is not a numeric CSV table: {exc}") from exc
-        if metadata.get("units") != UNITS:
-            raise TableError(f"sidecar {str(side)!r} gives units {metadata.get('units')}, "
-                             f"expected {UNITS}")
-        return cls(data, metadata)
+            return cls.from_columns(core.read(path), metadata)
+        except TableFormatError as exc:
+            raise TableError(str(exc)) from exc
+
+    @classmethod
+    def parse(cls, text: str, where: str, metadata: Mapping | None = None) -> ReferenceTable:
+        """A table from the text of its CSV file; ``where`` names it in messages."""
+        try:
+            return cls.from_columns(core.parse(text.splitlines(), where), metadata)
+        except TableFormatError as exc:
+            raise TableError(str(exc)) from exc
+
+    @classmethod
+    def from_columns(cls, columns: Mapping[str, list[float]],
+                     metadata: Mapping | None = None) -> ReferenceTable:
+        """A table from the columns :func:`components.table.parse` returns."""
+        return cls(pd.DataFrame({c: columns[c] for c in COLUMNS}, dtype=float), metadata)
 
     def equals(self, other: ReferenceTable) -> bool:
         """Exact equality of data and metadata."""

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from components.catalogue import SAMPLE_PERIOD
+from components.catalogue import spec as block_spec
 from components.parameters import ParameterError, describe, with_values
 from orchestration.experiments import (
     CONTROLLERS,
@@ -31,7 +33,7 @@ from orchestration.experiments import (
 )
 from orchestration.metrics import ERROR_SIGNALS
 from orchestration.run import BACKENDS
-from orchestration.slaves import BLOCKS, default_parameters
+from orchestration.slaves import default_parameters
 from orchestration.system import EXECUTION_MODES, SystemDescriptionError, paper_system
 from trajectory.errors import TrajectoryError
 from trajectory.pipeline import ReferenceParameters
@@ -150,7 +152,7 @@ class Sweep:
     samples: int = 0
     seed: int = 0
     timeseries: bool = False
-    step_size: float = 1e-4
+    step_size: float = SAMPLE_PERIOD
     source: Path | None = None
     points: tuple[Point, ...] = field(default=(), repr=False)
 
@@ -216,7 +218,7 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
     timeseries = head.get("timeseries", False)
     if not isinstance(timeseries, bool):
         raise SweepError(f"[sweep] timeseries must be true or false, got {timeseries!r}")
-    step_size = head.get("step_size", 1e-4)
+    step_size = head.get("step_size", SAMPLE_PERIOD)
     if not _is_number(step_size) or step_size <= 0:
         raise SweepError(f"[sweep] step_size must be a positive number of seconds, got {step_size!r}")
 
@@ -445,7 +447,7 @@ def _unit(target: str) -> str:
     if group == "trajectory":
         return TRAJECTORY_FIELDS[pname]
     kind = paper_system().component(group).kind
-    return {p.name: p.unit for p in describe(BLOCKS[kind][1]())}.get(pname, "1")
+    return {p.name: p.unit for p in describe(block_spec(kind).defaults())}.get(pname, "1")
 
 
 def nominal(sweep: Sweep, base: Base, target: str) -> Any:
@@ -543,7 +545,7 @@ def _check_parameters(params: Mapping[str, Any], contour: bool) -> None:
     """Names, types and domains of every component's parameters (raises on the first bad one)."""
     system = paper_system(contour).with_parameters(params)
     for comp in system.components:
-        with_values(BLOCKS[comp.kind][1](), comp.parameters)
+        with_values(block_spec(comp.kind).defaults(), comp.parameters)
 
 
 def _validate_fixed(sweep: Sweep, fixed: Mapping[str, Any]) -> None:

@@ -11,14 +11,14 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from fmus.build import build_fmus
+from orchestration.run import build_paper_fmus
 
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The four FMUs, built once per session into a temporary directory."""
     out = tmp_path_factory.mktemp("fmus")
-    build_fmus(out)
+    build_paper_fmus(out)
     return out
 
 

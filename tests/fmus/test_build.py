@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import ast
 import hashlib
+import sys
 import zipfile
 from pathlib import Path
 
@@ -11,8 +13,9 @@ from click.testing import CliRunner
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
+from components.catalogue import UnknownBlockError, spec, variables
 from fmus import FMU_NAMES
-from fmus.build import build_fmus, unit_exponents
+from fmus.build import BuildError, build_fmus, slave_script, stale_fmus, unit_exponents
 from fmus.portdoc import generated_section, port_tables
 from orchestration.cli import main
 
@@ -93,6 +96,28 @@ def test_reference_table_goes_into_resources(tmp_path: Path) -> None:
     assert float(md.defaultExperiment.stepSize) == pytest.approx(2e-4)
 
 
+def test_only_what_changed_is_rebuilt(fmu_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("XYStage", "AccelerationDOB"):
+        (out / f"{name}.fmu").write_bytes((fmu_dir / f"{name}.fmu").read_bytes())
+    (out / "SlidingModeContour.fmu").write_bytes(b"not a zip")
+    assert stale_fmus(out) == ("SlidingModeContour", "TrajectoryReference")
+    table = tmp_path / "ref.csv"
+    table.write_text("t,s,q_ref.x,q_ref.y,v_ref.x,v_ref.y,a_ref.x,a_ref.y\n0,0,0,0,0,0,0,0\n"
+                     "0.0001,0,0,0,0,0,0,0\n")
+    built = build_fmus(out, table, names=stale_fmus(out))
+    assert sorted(built) == ["SlidingModeContour", "TrajectoryReference"]
+    assert stale_fmus(out) == stale_fmus(out, table) == ()
+    other = tmp_path / "other.csv"
+    other.write_text(table.read_text().replace("0.0001,0,0", "0.0001,0,1e-06"))
+    assert stale_fmus(out, other) == ("TrajectoryReference",)
+    with pytest.raises(BuildError, match="TrajectoryReference carries a reference table"):
+        build_fmus(out, names=["TrajectoryReference"])
+    with pytest.raises(BuildError, match="no FMU called"):
+        build_fmus(out, table, names=["Stage"])
+
+
 def test_cli_validate_passes_and_fails(fmu_dir: Path, tmp_path: Path) -> None:
     runner = CliRunner()
     ok = runner.invoke(main, ["fmus", "validate", str(fmu_dir)])
@@ -112,11 +137,57 @@ def test_cli_validate_passes_and_fails(fmu_dir: Path, tmp_path: Path) -> None:
     assert empty.exit_code == 1
 
 
-def test_docs_port_tables_are_current(fmu_dir: Path) -> None:
-    assert generated_section(DOCS.read_text(encoding="utf-8")) == port_tables(fmu_dir), (
-        "docs/fmus.md is out of date: run `contouring fmus build && "
-        "contouring fmus ports --write docs/fmus.md`"
+def test_docs_port_tables_are_current() -> None:
+    assert generated_section(DOCS.read_text(encoding="utf-8")) == port_tables(), (
+        "docs/fmus.md is out of date: run `contouring fmus ports --write docs/fmus.md`"
     )
-    printed = CliRunner().invoke(main, ["fmus", "ports", str(fmu_dir)])
+    printed = CliRunner().invoke(main, ["fmus", "ports"])
     assert printed.exit_code == 0
-    assert printed.output == port_tables(fmu_dir)
+    assert printed.output == port_tables()
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_the_model_descriptions_are_the_catalogue(fmu_dir: Path, name: str) -> None:
+    """What the docs print from the catalogue is what the built FMU declares."""
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    block = spec(name)
+    assert md.modelName == name and md.description == block.description
+    built = [(v.name, v.causality, v.type, v.unit or "", v.start or "", v.description)
+             for v in md.modelVariables]
+    assert built == [(v.name, v.causality, v.type, v.unit, v.start_text, v.description)
+                     for v in variables(block)]
+    inputs = {v.variability for v in md.modelVariables if v.causality == "input"}
+    outputs = {v.variability for v in md.modelVariables if v.causality == "output"}
+    assert inputs <= {"continuous"}
+    assert outputs == {"discrete" if block.sampled else "continuous"}
+    if block.resource is None:
+        assert (md.defaultExperiment.stepSize, md.defaultExperiment.stopTime) == ("0.0001", "0.1")
+
+
+def test_each_slave_script_is_one_class_named_after_its_entry() -> None:
+    for name in FMU_NAMES:
+        tree = ast.parse(slave_script(name))
+        classes = [n for n in tree.body if isinstance(n, ast.ClassDef)]
+        assert [(c.name, [b.id for b in c.bases]) for c in classes] == [(name, ["CatalogueSlave"])]
+    with pytest.raises(UnknownBlockError, match="XYStage"):
+        slave_script("Stage")
+
+
+def test_pythonfmu_floor_takes_the_deepest_subclass(tmp_path: Path) -> None:
+    """pythonfmu >= 0.7 picks the Fmi2Slave subclass with the longest MRO, not the first.
+
+    The slave scripts import CatalogueSlave beside the named class; the builder must
+    take the named one (the FMU runtime applies the same rule, see the FMU tests).
+    """
+    from pythonfmu.builder import get_model_class
+
+    script = tmp_path / "deepest_probe.py"
+    script.write_text("from pythonfmu import Fmi2Slave\n\n\nclass Base(Fmi2Slave):\n"
+                      "    def do_step(self, t, h):\n        return True\n\n\n"
+                      "class Deepest(Base):\n    pass\n")
+    sys.path.insert(0, str(tmp_path))
+    try:
+        assert get_model_class(script).__name__ == "Deepest"
+    finally:
+        sys.path.remove(str(tmp_path))
+        sys.modules.pop("deepest_probe", None)

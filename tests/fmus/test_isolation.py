@@ -120,7 +120,7 @@ def test_several_fmus_and_builds_in_one_process_with_the_project(
     stage = tree / "components" / "stage.py"
     stage.write_text(stage.read_text().replace('"true position"', '"true position, version 2"'))
     other = tmp_path / "other"
-    code = f"from fmus.build import build_fmus; build_fmus({str(other)!r})"
+    code = f"from fmus.build import build_fmus; build_fmus({str(other)!r}, names=['XYStage'])"
     build = subprocess.run([sys.executable, "-c", code],
                            cwd=tree, capture_output=True, text=True, timeout=120,
                            env={**_clean_env(), "PYTHONPATH": str(tree)})
@@ -145,3 +145,46 @@ def test_several_fmus_and_builds_in_one_process_with_the_project(
     assert PACKAGE_PREFIX + source_tag() in tags
     assert len(tags) >= 2  # both builds' code loaded side by side
     assert components.__file__.startswith(str(ROOT))  # the project's package is untouched
+
+
+#: Many instances of one FMU in one process, every third with an invalid parameter (which
+#: pythonfmu 0.7 answers by releasing the class, instance and log queue once too often),
+#: the cyclic garbage collector off so nothing is kept alive by chance.
+MANY_INSTANCES = textwrap.dedent('''
+    import gc, sys
+    gc.disable()
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    unzipdir = extract(sys.argv[1])
+    md = read_model_description(unzipdir)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    failed = 0
+    for k in range(30):
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=f"i{k}")
+        fmu.instantiate()
+        if k % 3 == 0:
+            fmu.setReal([vr["M.x"]], [-1.0])
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        try:
+            fmu.exitInitializationMode()
+            fmu.setReal([vr["i.x"], vr["i.y"]], [1e-3, 1e-3])
+            fmu.doStep(0.0, 1e-4)
+            y = fmu.getReal(outs)
+            fmu.terminate()
+        except Exception:
+            failed += 1
+        fmu.freeInstance()
+    gc.collect()
+    module = sys.modules[md.coSimulation.modelIdentifier + "_" + md.version.rpartition("+")[2]]
+    print("failed", failed, "class", module.XYStage.__name__, "q.x", y[0])
+''')
+
+
+def test_many_instances_and_invalid_parameters_in_one_process(fmu_dir: Path, tmp_path: Path) -> None:
+    out = subprocess.run([sys.executable, "-c", MANY_INSTANCES, str(fmu_dir / "XYStage.fmu")],
+                         capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr  # -11: a segmentation fault
+    assert "failed 10 class XYStage q.x" in out.stdout

@@ -6,9 +6,12 @@ from pathlib import Path
 
 import pytest
 
+from components.catalogue import spec
 from components.parameters import ParameterError
-from components.reference import ReferenceParams, ReferencePlayer, TableFormatError, read_table
-from orchestration.slaves import BLOCKS, DirectSlave
+from components.reference import ReferenceParams, ReferencePlayer
+from components.table import TableFormatError
+from components.table import read as read_table
+from orchestration.slaves import DirectSlave
 
 HEADER = "t,s,q_ref.x,q_ref.y,v_ref.x,v_ref.y,a_ref.x,a_ref.y"
 
@@ -42,10 +45,12 @@ def test_look_ahead_off(tmp_path: Path) -> None:
 
 def test_columns_by_name_in_any_order(tmp_path: Path) -> None:
     path = tmp_path / "r.csv"
-    path.write_text("q_ref.x,t,q_ref.y,v_ref.x,v_ref.y,a_ref.x,a_ref.y,extra\n1,0,2,3,4,5,6,x\n1,1,2,3,4,5,6,y\n")
-    times, rows = read_table(path)
-    assert times == [0.0, 1.0]
-    assert rows[0] == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+    path.write_text("q_ref.x,t,q_ref.y,s,v_ref.x,v_ref.y,a_ref.x,a_ref.y,extra\n"
+                    "1,0,2,7,3,4,5,6,x\n1,1,2,8,3,4,5,6,y\n")
+    columns = read_table(path)
+    assert list(columns) == ["t", "s", "q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y"]
+    assert columns["t"] == [0.0, 1.0] and columns["s"] == [7.0, 8.0]
+    assert [columns[c][0] for c in columns][2:] == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
 
 
 @pytest.mark.parametrize(
@@ -56,6 +61,7 @@ def test_columns_by_name_in_any_order(tmp_path: Path) -> None:
         (HEADER + "\n0,0,0,0,0,0,0,0\n1e-4,0,nan,0,0,0,0,0\n", "not finite"),
         (HEADER + "\n0,0,0,0,0,0,0,0\n1e-4,0,abc,0,0,0,0,0\n", "expected numbers"),
         (HEADER + "\n0,0,0,0,0,0,0,0\n1e-4,0,0,0,0,0,0,0\n3e-4,0,0,0,0,0,0,0\n", "uniformly spaced"),
+        (HEADER + "\n1e-4,0,0,0,0,0,0,0\n2e-4,0,0,0,0,0,0,0\n", "start at 0 s"),
     ],
 )
 def test_bad_tables_are_refused_with_the_reason(tmp_path: Path, text: str, match: str) -> None:
@@ -75,7 +81,7 @@ def test_missing_file_and_empty_table_parameter(tmp_path: Path) -> None:
 
 
 def test_direct_slave_of_kind_trajectory_reference(tmp_path: Path) -> None:
-    assert BLOCKS["TrajectoryReference"][2] is True  # sampled
+    assert spec("TrajectoryReference").sampled
     slave = DirectSlave("Ref", "TrajectoryReference")
     slave.setup({"table": str(write_table(tmp_path / "r.csv"))}, 0.0, 1e-4)
     slave.initialize()

@@ -8,9 +8,8 @@ import pytest
 
 from components import StageParams
 from components.parameters import flatten
-from fmus.build import build_fmus
 from orchestration.experiments import EXPERIMENTS, run_paper
-from orchestration.run import run
+from orchestration.run import build_paper_fmus, run
 
 pytestmark = pytest.mark.integration
 
@@ -18,7 +17,7 @@ pytestmark = pytest.mark.integration
 @pytest.fixture(scope="module")
 def fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("fmus")
-    build_fmus(out)
+    build_paper_fmus(out)
     return out
 
 
@@ -52,12 +51,16 @@ def test_ideal_plant_through_the_fmus_tracks_within_10_nm(fmu_dir, circle_table)
     assert np.max(np.abs(res.df["e_contour"][after_ramp])) < 10e-9
 
 
-def test_trajectory_reference_fmu_gives_the_same_result_as_the_master_feed(circle_table):
-    fed = run(circle_table, backend="fmi", contour=True)
-    played = run(circle_table, backend="fmi", contour=True, reference_source="player")
+def test_trajectory_reference_fmu_gives_the_same_result_as_the_master_feed(fmu_dir, circle_table):
+    fed = run(circle_table, backend="fmi", fmu_dir=fmu_dir, contour=True)
+    before = {p.name: p.stat().st_mtime_ns for p in fmu_dir.glob("*.fmu")}
+    played = run(circle_table, backend="fmi", fmu_dir=fmu_dir, contour=True, reference_source="player")
     cols = [c for c in fed.df.columns if c in played.df.columns]
     np.testing.assert_array_equal(played.df[cols].to_numpy(), fed.df[cols].to_numpy())
     assert "Reference" in played.attrs["fmu_guids"]
+    # the player plays this table through its parameter: no FMU was rebuilt
+    assert {p.name: p.stat().st_mtime_ns for p in fmu_dir.glob("*.fmu")} == before
+    assert played.attrs["parameters"]["Reference"]["table"].endswith("reference.csv")
 
 
 def test_paper_experiments_contour_controller_lowers_normal_error(fmu_dir, tmp_path):

@@ -19,7 +19,7 @@ def table(draw):
 
 def test_columns_units_and_metadata(table):
     assert tuple(table.data.columns) == COLUMNS
-    assert table.data.attrs["units"]["a_ref.x"] == "m/s^2"
+    assert table.data.attrs["units"]["a_ref.x"] == "m/s2"  # the FMU ports' spelling
     meta = table.metadata
     assert meta["units"]["q_ref.y"] == "m"
     assert meta["parameters"]["feed"] == 0.015
@@ -65,8 +65,12 @@ def test_layout_is_checked():
         ReferenceTable(good.drop(columns=["s"]))
     uneven = good.copy()
     uneven["t"] = [0.0, 1e-4, 3e-4]
-    with pytest.raises(TableError, match="equally spaced"):
+    with pytest.raises(TableError, match="uniformly spaced"):
         ReferenceTable(uneven)
+    late = good.copy()
+    late["t"] = [1e-4, 2e-4, 3e-4]
+    with pytest.raises(TableError, match="start at 0 s"):
+        ReferenceTable(late)
     bad = good.copy()
     bad.loc[1, "q_ref.x"] = np.nan
     with pytest.raises(TableError, match="NaN"):
@@ -90,3 +94,29 @@ def test_fractional_look_ahead_interpolates(table):
     assert half.attrs["look_ahead"] == {"v_ahead": 0, "a_ahead": 0.5}
     with pytest.raises(ValueError, match="a_ahead"):
         table.shifted(a_ahead=float("nan"))
+
+
+def test_tables_written_with_the_old_unit_spelling_are_read(table, tmp_path):
+    path = table.to_csv(tmp_path / "old.csv")
+    side = sidecar_path(path)
+    meta = json.loads(side.read_text())
+    meta["units"] = {k: v.replace("m/s2", "m/s^2") for k, v in meta["units"].items()}
+    side.write_text(json.dumps(meta))
+    again = ReferenceTable.read_csv(path)
+    assert again.data.equals(table.data)
+    assert again.metadata["units"]["a_ref.y"] == "m/s2"  # read back in the current spelling
+    meta["units"]["a_ref.y"] = "mm/s^2"
+    side.write_text(json.dumps(meta))
+    with pytest.raises(TableError, match="units"):
+        ReferenceTable.read_csv(path)
+
+
+def test_the_table_and_the_player_feed_the_same_look_ahead(table, tmp_path):
+    from components.reference import ReferenceParams, ReferencePlayer
+
+    path = table.to_csv(tmp_path / "ref.csv")
+    fed = table.shifted(v_ahead=1, a_ahead=2.5)
+    player = ReferencePlayer(ReferenceParams(table=str(path), v_ahead=1, a_ahead=2.5))
+    signals = [c for c in COLUMNS if c not in ("t", "s")]
+    for k in (0, 1, len(table) // 2, len(table) - 3, len(table) - 1):
+        assert player.values_at(k * table.sample_time) == fed.loc[k, signals].tolist()

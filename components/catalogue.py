@@ -1,0 +1,230 @@
+"""The block catalogue: one entry per block of the paper's loop, everything else derived.
+
+An entry (:class:`BlockSpec`) names a block and gives its class, its parameter dataclass,
+its timing and its description; the ports come from the class (``INPUTS``/``OUTPUTS``,
+:class:`components.ports.Port`, with units) and the parameters from the dataclass
+(:func:`components.parameters.describe`).  From the catalogue come the FMUs (one per
+entry, named after it: :mod:`fmus._slave`), their model descriptions and
+``docs/fmus.md`` (:func:`variables`), the master's direct slaves and the recorder's
+timing (``orchestration.slaves``), and the kinds a system description may name.
+
+Timing (the semantics of ``doStep(t, h)``, written into each model description):
+
+- ``continuous`` (the plant): any ``h > 0``; the inputs set before the step are held
+  over it and the outputs after the step are the state at ``t + h``;
+- ``sampled`` (controllers, reference): the outputs are computed from the inputs at
+  ``t`` and held over ``[t, t + h)`` (zero-order hold).  A *fixed-step* sampled block
+  (the discrete controllers) accepts only ``h`` equal to its parameter
+  :data:`SAMPLE_PERIOD_PARAMETER` (default :data:`SAMPLE_PERIOD`).
+
+Standard library only (vendored into every FMU with the rest of ``components``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from components.contour import ContourParams, SlidingModeContour
+from components.dob import AccelerationDOB, DOBParams
+from components.parameters import describe
+from components.ports import Port
+from components.reference import ReferenceParams, ReferencePlayer
+from components.stage import StageParams, XYStage
+from components.table import FILE_NAME, SAMPLE_PERIOD
+
+__all__ = ["CATALOGUE", "DEFAULT_STOP_TIME", "NAMES", "SAMPLE_PERIOD", "BlockSpec",
+           "UnknownBlockError", "Variable", "default_parameters", "spec", "variables"]
+
+#: Name of the sample-period parameter of the fixed-step blocks.
+SAMPLE_PERIOD_PARAMETER = "sample_period"
+#: Stop time of the FMUs' default experiment [s] (the player's: its table's end).
+DEFAULT_STOP_TIME = 0.1
+CONTINUOUS = "continuous"
+SAMPLED = "sampled"
+_ERRORS = "a NaN input or an error inside the model makes doStep return fmi2Discard with the " \
+          "reason logged at status error."
+
+
+class UnknownBlockError(ValueError):
+    """A block name that is not in the catalogue; the message lists the known ones."""
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMI variable of a block's FMU, as the model description and the docs list it."""
+
+    name: str
+    causality: str
+    type: str
+    unit: str
+    start: Any
+    description: str
+
+    @property
+    def start_text(self) -> str:
+        """``start`` as the model description writes it (pythonfmu's formatting)."""
+        if self.start is None:
+            return ""
+        if self.type == "Real":
+            return f"{self.start:.16g}"
+        if self.type == "Boolean":
+            return str(self.start).lower()
+        return str(self.start)
+
+
+@dataclass(frozen=True)
+class BlockSpec:
+    """One block of the catalogue.
+
+    Parameters
+    ----------
+    name : str
+        Block (and FMU, and system ``kind``) name, ``"XYStage"``.
+    block : type
+        The ``components`` class: ``INPUTS``, ``OUTPUTS``, ``output_values()``,
+        ``step_values(u, h)`` (and ``step_at(t)`` if ``timed``).
+    params : type
+        Its frozen parameter dataclass (defaults: Table 1).
+    timing : {"continuous", "sampled"}
+        See the module docstring.
+    summary : str
+        What the block is, with the paper's equations.
+    behaviour : str
+        What ``doStep(t, h)`` does, for the description.
+    fixed_step : bool
+        Accepts only ``h`` = the parameter :data:`SAMPLE_PERIOD_PARAMETER`.
+    timed : bool
+        Samples a function of time: stepped with ``step_at(t)``.
+    resource : tuple of str, optional
+        ``(parameter, file)``: the parameter, left empty in an FMU, names that file in the
+        FMU's ``resources/`` (the table the build puts there).
+    """
+
+    name: str
+    block: type
+    params: type
+    timing: str
+    summary: str
+    behaviour: str
+    fixed_step: bool = False
+    timed: bool = False
+    resource: tuple[str, str] | None = None
+
+    @property
+    def sampled(self) -> bool:
+        """Outputs after a step belong to its start time (sampled) or end (continuous)."""
+        return self.timing == SAMPLED
+
+    @property
+    def inputs(self) -> tuple[Port, ...]:
+        return tuple(self.block.INPUTS)
+
+    @property
+    def outputs(self) -> tuple[Port, ...]:
+        return tuple(self.block.OUTPUTS)
+
+    def defaults(self) -> Any:
+        """The default parameters (an instance of :attr:`params`)."""
+        return self.params()
+
+    @property
+    def description(self) -> str:
+        """The FMU's description: summary, timing, refusals."""
+        if self.fixed_step:
+            rule = (f"Fixed step: h must equal the parameter {SAMPLE_PERIOD_PARAMETER} (default "
+                    f"{SAMPLE_PERIOD:g} s); any other step, {_ERRORS}")
+        else:
+            rule = f"Accepts any step h > 0; {_ERRORS}"
+        return f"{self.summary}, SI units. {self.behaviour} {rule}"
+
+
+CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
+    BlockSpec(
+        "XYStage", XYStage, StageParams, CONTINUOUS,
+        "XY linear-motor stage, Eq. 18 (plant of Fig. 4)",
+        "Continuous: doStep(t, h) integrates the dynamics over [t, t+h] with the input current "
+        "held at its value at t (closed-form constant-force update, exact without friction; the "
+        "LuGre friction with n_substeps fixed sub-steps per step); the outputs after the step are "
+        "the state at t+h.",
+    ),
+    BlockSpec(
+        "AccelerationDOB", AccelerationDOB, DOBParams, SAMPLED,
+        "Acceleration controller with disturbance observer, Eqs. 19-23 and 29",
+        "Sampled controller: doStep(t, h) computes the output current from the inputs at t and "
+        "holds it over [t, t+h) (zero-order hold, no direct feedthrough).",
+        fixed_step=True,
+    ),
+    BlockSpec(
+        "SlidingModeContour", SlidingModeContour, ContourParams, SAMPLED,
+        "Sliding-mode contour controller, Eqs. 15 and 24-28",
+        "Sampled controller: doStep(t, h) computes the contour current and error estimates from "
+        "the inputs at t and holds them over [t, t+h) (zero-order hold, no direct feedthrough).",
+        fixed_step=True,
+    ),
+    BlockSpec(
+        "TrajectoryReference", ReferencePlayer, ReferenceParams, SAMPLED,
+        "Reference trajectory player (Section 3.3)",
+        f"Plays the table in resources/{FILE_NAME} (CSV, columns t, s, q_ref.*, v_ref.*, a_ref.*; "
+        "t from 0 s, uniform) unless the "
+        "parameter table names another file. Sampled source: doStep(t, h) outputs row "
+        "k = round(t/Ts) of the table (Ts its sample period) with the velocity v_ahead and the "
+        "acceleration a_ahead rows ahead (the paper's look-ahead, 1 and 2 by default, 0 switches "
+        "it off), held over [t, t+h); the last row is held past the end.",
+        timed=True, resource=("table", FILE_NAME),
+    ),
+)}
+#: The block names, in the order the FMUs are built and documented.
+NAMES = tuple(CATALOGUE)
+
+
+def spec(name: str) -> BlockSpec:
+    """The catalogue entry of block ``name``.
+
+    Raises
+    ------
+    UnknownBlockError
+        If there is none, listing the known names.
+    """
+    try:
+        return CATALOGUE[name]
+    except KeyError:
+        raise UnknownBlockError(f"unknown block kind {name!r}; known: {sorted(CATALOGUE)}") from None
+
+
+def default_parameters(name: str) -> dict[str, Any]:
+    """The flat parameter names and default values of block ``name`` (``{"M.x": 0.3, ...}``)."""
+    return {p.name: p.default for p in describe(spec(name).defaults())}
+
+
+_FMI_TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
+
+
+def variables(block: BlockSpec) -> list[Variable]:
+    """The FMI variables of a block's FMU in declaration order: inputs, outputs, parameters.
+
+    Inputs start at 0; parameters at their defaults, a choice parameter's description
+    lists the choices; a fixed-step block adds :data:`SAMPLE_PERIOD_PARAMETER`.
+
+    Raises
+    ------
+    TypeError
+        For a parameter type FMI 2.0 has no variable for.
+    """
+    out = [Variable(p.name, "input", "Real", p.unit, 0.0, p.description) for p in block.inputs]
+    out += [Variable(p.name, "output", "Real", p.unit, None, p.description) for p in block.outputs]
+    for info in describe(block.defaults()):
+        if info.type not in _FMI_TYPES:
+            raise TypeError(f"parameter {info.name!r} has unsupported type {info.type.__name__}")
+        description = info.description
+        if info.choices:
+            description = f"{description} (one of: {', '.join(map(str, info.choices))})"
+        fmi_type = _FMI_TYPES[info.type]
+        unit = info.unit if fmi_type == "Real" else ""
+        out.append(Variable(info.name, "parameter", fmi_type, unit, info.default, description))
+    if block.fixed_step:
+        out.append(Variable(
+            SAMPLE_PERIOD_PARAMETER, "parameter", "Real", "s", SAMPLE_PERIOD,
+            "sample period of the controller: the only communication step size doStep accepts",
+        ))
+    return out

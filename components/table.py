@@ -1,0 +1,167 @@
+"""The reference table: its columns, units and file format, and the look-ahead of Section 3.3.
+
+Standard library only: this one module serves the trajectory pipeline (which wraps it
+with pandas, :mod:`trajectory.table`), the reference player inside the
+TrajectoryReference FMU (:mod:`components.reference`) and every reader of a table.
+
+The format
+----------
+A CSV file (UTF-8) with a header row naming the columns :data:`COLUMNS` in SI units
+(:data:`UNITS`), then one row per sample.  Columns are found by name in any order; extra
+columns are ignored; blank lines and lines starting with ``#`` are skipped.  Every value
+is a finite number, there are at least 2 rows, and the time column starts at 0 and is
+uniform: :math:`|t_k - k T_s| \\le 10^{-9} T_s` with :math:`T_s = t_{N-1} / (N - 1)`
+(:data:`TIME_TOLERANCE`).  Floats are written as Python's shortest round-trip ``repr``
+and read with :func:`float`, so a write/read round trip is exact.
+
+The look-ahead
+--------------
+At sample :math:`k` the controllers of the paper read the reference position of sample
+:math:`k`, the velocity one sample ahead and the acceleration two samples ahead
+(Section 3.3, after Eq. 17: "position command is supplied at a current sampling time,
+velocity reference command is supplied one sampling time ahead and acceleration
+reference command is supplied two sampling steps ahead"); :func:`shift` is that shift
+for one column (:data:`V_AHEAD`, :data:`A_AHEAD` the paper's values).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+#: The columns of a reference table, in file order: time, arc length, the references.
+COLUMNS = ("t", "s", "q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y")
+#: The reference signals fed to the controllers (the player's outputs), in port order.
+SIGNALS = COLUMNS[2:]
+#: SI unit of every column (the unit symbols of the FMUs' ports).
+UNITS = {
+    "t": "s", "s": "m", "q_ref.x": "m", "q_ref.y": "m",
+    "v_ref.x": "m/s", "v_ref.y": "m/s", "a_ref.x": "m/s2", "a_ref.y": "m/s2",
+}
+#: Spellings older tables used, read as the current one.
+OLD_UNIT_SPELLINGS = {"m/s^2": "m/s2"}
+#: The paper's look-ahead (Section 3.3), samples: velocity one ahead, acceleration two.
+V_AHEAD = 1
+A_AHEAD = 2
+#: The sample period of the paper's 10 kHz control loop (Section 5) [s]: the tables'
+#: default sample time, the controllers' default step, the master's and every engine's
+#: communication step (:mod:`components.catalogue` re-exports it).
+SAMPLE_PERIOD = 1.0e-4
+#: File name of the table inside the TrajectoryReference FMU's ``resources/``.
+FILE_NAME = "reference.csv"
+#: Largest deviation of a time from ``k T_s``, relative to ``T_s``.
+TIME_TOLERANCE = 1e-9
+
+
+class TableFormatError(ValueError):
+    """A reference table cannot be read or played; the message names the file and the problem."""
+
+
+def current_units(units: Mapping[str, str]) -> dict[str, str]:
+    """``units`` with old spellings (``m/s^2``) replaced by the current ones (``m/s2``)."""
+    return {name: OLD_UNIT_SPELLINGS.get(unit, unit) for name, unit in units.items()}
+
+
+def check_times(times: Sequence[float], where: str) -> float:
+    """Check a time column (starts at 0, uniform) and return its sample period [s].
+
+    Raises
+    ------
+    TableFormatError
+        Naming ``where`` and the first row that breaks the rule.
+    """
+    if len(times) < 2:
+        raise TableFormatError(f"{where} needs at least 2 rows, got {len(times)}")
+    if times[0] != 0.0:
+        raise TableFormatError(f"{where}: column t must start at 0 s, got {times[0]!r} s")
+    period = times[-1] / (len(times) - 1)
+    if not period > 0.0:
+        raise TableFormatError(f"{where}: column t must increase")
+    for k, t in enumerate(times):
+        if abs(t - k * period) > TIME_TOLERANCE * period:
+            raise TableFormatError(
+                f"{where}: column t must be uniformly spaced (period {period!r} s), "
+                f"row {k} has t = {t!r} s"
+            )
+    return period
+
+
+def parse(lines: Iterable[str], where: str) -> dict[str, list[float]]:
+    """The columns :data:`COLUMNS` of a table in CSV form (see the module docstring).
+
+    Parameters
+    ----------
+    lines : iterable of str
+        The file's lines.
+    where : str
+        What to call the table in messages (``"reference table 'ref.csv'"``).
+
+    Returns
+    -------
+    dict
+        Column name -> values, in :data:`COLUMNS` order; the time column checked with
+        :func:`check_times`.
+
+    Raises
+    ------
+    TableFormatError
+        If a column is missing, a value is not a finite number, or the times break the rule.
+    """
+    kept = [line for line in lines if line.strip() and not line.lstrip().startswith("#")]
+    reader = csv.reader(kept)
+    header = [name.strip() for name in next(reader, [])]
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise TableFormatError(f"{where} lacks column(s) {missing}; header is {header}")
+    index = [header.index(c) for c in COLUMNS]
+    columns: dict[str, list[float]] = {c: [] for c in COLUMNS}
+    lists = list(columns.values())
+    for line_no, record in enumerate(reader, start=2):
+        try:
+            values = [float(record[i]) for i in index]
+        except (IndexError, ValueError) as exc:
+            raise TableFormatError(f"{where}, data row {line_no}: expected numbers in columns "
+                                   f"{list(COLUMNS)}, got {record}") from exc
+        if not all(math.isfinite(v) for v in values):
+            raise TableFormatError(f"{where}, data row {line_no}: value is not finite: {record}")
+        for column, value in zip(lists, values, strict=True):
+            column.append(value)
+    check_times(columns["t"], where)
+    return columns
+
+
+def read(path: str | Path) -> dict[str, list[float]]:
+    """The columns of the table file ``path`` (:func:`parse`)."""
+    where = f"reference table {str(path)!r}"
+    try:
+        with Path(path).open(newline="", encoding="utf-8") as f:
+            lines = f.readlines()
+    except OSError as exc:
+        raise TableFormatError(f"{where} cannot be read: {exc}") from exc
+    return parse(lines, where)
+
+
+def shift(column: Sequence[float], ahead: float) -> list[float]:
+    """A column as fed ``ahead`` samples ahead (Section 3.3), the last value held.
+
+    Row :math:`k` of the result is the column at row :math:`k + a` (``a = ahead``),
+    clamped to the last row; a fractional ``a`` interpolates linearly between the two
+    neighbouring rows, :math:`(1 - f) c_i + f c_{i+1}`, whole values pick rows exactly.
+
+    Raises
+    ------
+    TableFormatError
+        If ``ahead`` is not a finite number >= 0.
+    """
+    if isinstance(ahead, bool) or not isinstance(ahead, float | int) or not 0 <= ahead < math.inf:
+        raise TableFormatError(f"look-ahead must be a finite number of samples >= 0, got {ahead!r}")
+    last = len(column) - 1
+    whole = math.floor(ahead)
+    frac = ahead - whole
+    rows = [column[min(k + whole, last)] for k in range(last + 1)]
+    if not frac:
+        return rows
+    after = [column[min(k + whole + 1, last)] for k in range(last + 1)]
+    return [(1.0 - frac) * a + frac * b for a, b in zip(rows, after, strict=True)]
