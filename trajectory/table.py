@@ -31,8 +31,9 @@ from trajectory.errors import TableError, check_nonnegative
 FORMAT = "contouring-fmus reference table"
 FORMAT_VERSION = 1
 #: Keyword arguments of :func:`pandas.read_csv` that parse floats exactly: pandas < 3 does so
-#: only when asked; pandas 3 always does (and deprecates the option). Shared by every CSV
-#: reader of the project.
+#: only when asked; pandas 3 always does (and deprecates the option). Shared by the pandas
+#: readers of the project's other CSV files (results, sweeps); reference tables are read by
+#: :func:`components.table.parse`, exact with :func:`float`.
 ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 #: The paper's look-ahead (Section 3.3): velocity one sample ahead, acceleration two.
 PAPER_V_AHEAD = core.V_AHEAD
