@@ -1,0 +1,97 @@
+"""The block catalogue and the reference-table core: one place for each fact."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from components import table
+from components.catalogue import (
+    CATALOGUE,
+    NAMES,
+    SAMPLE_PERIOD,
+    UnknownBlockError,
+    default_parameters,
+    spec,
+    variables,
+)
+from components.dob import AccelerationDOB
+from components.reference import ReferencePlayer
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_one_entry_per_block_with_its_timing() -> None:
+    assert NAMES == ("XYStage", "AccelerationDOB", "SlidingModeContour", "TrajectoryReference")
+    assert [CATALOGUE[n].sampled for n in NAMES] == [False, True, True, True]
+    assert [CATALOGUE[n].fixed_step for n in NAMES] == [False, True, True, False]
+    assert spec("AccelerationDOB").block is AccelerationDOB
+    with pytest.raises(UnknownBlockError, match=r"'Stage'; known: \['AccelerationDOB'"):
+        spec("Stage")
+
+
+def test_variables_are_ports_then_parameters() -> None:
+    dob = variables(spec("AccelerationDOB"))
+    assert [v.causality for v in dob].count("input") == 12
+    assert [v.name for v in dob if v.causality == "output"] == ["i.x", "i.y", "i_dis_hat.x", "i_dis_hat.y"]
+    last = dob[-1]
+    assert (last.name, last.unit, last.start, last.start_text) == ("sample_period", "s", 1e-4, "0.0001")
+    assert default_parameters("AccelerationDOB")["Kp.x"] == 600
+    assert "sample_period" not in default_parameters("AccelerationDOB")  # an FMU-only parameter
+    stage = {v.name: v for v in variables(spec("XYStage"))}
+    assert stage["friction.x"].start_text == "true" and stage["friction.x"].unit == ""
+    assert stage["velocity_mode"].description.endswith("(one of: filtered, ideal)")
+    assert "sample_period" not in stage
+
+
+def test_the_reference_signals_are_named_and_united_once() -> None:
+    assert tuple(p.name for p in ReferencePlayer.OUTPUTS) == table.SIGNALS
+    assert all(p.unit == table.UNITS[p.name] for p in ReferencePlayer.OUTPUTS)
+    # the controller's reference inputs use the same names and units
+    dob_inputs = {p.name: p.unit for p in AccelerationDOB.INPUTS}
+    assert {s: dob_inputs[s] for s in table.SIGNALS} == {s: table.UNITS[s] for s in table.SIGNALS}
+    assert table.UNITS["a_ref.x"] == "m/s2"
+    assert table.current_units({"a_ref.x": "m/s^2", "t": "s"}) == {"a_ref.x": "m/s2", "t": "s"}
+    assert SAMPLE_PERIOD == table.SAMPLE_PERIOD == 1e-4
+
+
+def test_shift_by_hand() -> None:
+    column = [0.0, 10.0, 20.0, 30.0]
+    assert table.shift(column, 0) == column
+    assert table.shift(column, 1) == [10.0, 20.0, 30.0, 30.0]  # the last row held
+    assert table.shift(column, 2) == [20.0, 30.0, 30.0, 30.0]
+    assert table.shift(column, 0.5) == [5.0, 15.0, 25.0, 30.0]
+    assert table.shift(column, 1.25) == [12.5, 22.5, 30.0, 30.0]
+    for bad in (-1, float("nan"), float("inf"), True):
+        with pytest.raises(table.TableFormatError, match="look-ahead"):
+            table.shift(column, bad)
+
+
+def test_check_times_one_rule() -> None:
+    assert table.check_times([0.0, 1e-4, 2e-4, 0.00030000000000000003], "t") == pytest.approx(1e-4)
+    for times, match in (([0.0], "at least 2"), ([1e-4, 2e-4], "start at 0"), ([0.0, 0.0], "increase"),
+                         ([0.0, 1e-4, 2.1e-4, 3e-4], "row 2 has t = 0.00021")):
+        with pytest.raises(table.TableFormatError, match=match):
+            table.check_times(times, "t")
+
+
+def test_trajectory_imports_only_the_table_core_of_the_project() -> None:
+    """The layer rules: trajectory -> components.table; fmus -> components; components -> nothing."""
+    project = {"components", "fmus", "trajectory", "orchestration"}
+    allowed = {"trajectory": {"trajectory", "components.table"}, "components": {"components"},
+               "fmus": {"fmus", "components"}}
+    for package, may in allowed.items():
+        for path in (ROOT / package).glob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.Import):
+                    names = [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.module:  # "from components import table"
+                    names = [f"{node.module}.{a.name}" for a in node.names]
+                else:
+                    names = []
+                for name in names:
+                    if name.split(".")[0] in project:
+                        assert any(name == m or name.startswith(m + ".") for m in may), \
+                            f"{path.relative_to(ROOT)} imports {name}"
