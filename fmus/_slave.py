@@ -1,10 +1,11 @@
 """Runtime of every FMU: a pythonfmu slave declared from the block catalogue.
 
-An FMU's slave script (written by :mod:`fmus.build`) is one class named after its
-catalogue entry (:mod:`components.catalogue`)::
+An FMU's slave script (written by :func:`fmus.build.slave_script`) is one class named
+after its catalogue entry (:mod:`components.catalogue`), with nothing in it but a
+docstring::
 
     class XYStage(CatalogueSlave):
-        pass
+        ...
 
 :class:`CatalogueSlave` does the rest: the model description's ``description`` and
 default experiment come from the entry, and a :class:`BlockAdapter` declares every FMI
@@ -234,8 +235,9 @@ class BlockAdapter:
 #   dictionary and then releases that dictionary, which it only borrowed (``Py_DECREF`` of
 #   ``PyModule_GetDict``): one reference lost per instance;
 # - after a Python exception, ``handle_py_exception`` releases the class, the instance and its
-#   log queue, and the destructor releases them again: one reference each lost per instance
-#   that raised (an invalid parameter: ``fmi2Fatal`` by design).
+#   log queue, and they are released again later (the destructor, ...): references lost per
+#   instance that raised (an invalid parameter: ``fmi2Fatal`` by design), measured in
+#   :func:`_pin_before_raising`.
 #
 # A script whose functions hold the dictionary and class survives a few instances by luck;
 # the declarative script (one class, no functions) would lose its module on the first
@@ -263,8 +265,17 @@ def _pin_globals(cls: type) -> None:
 
 
 def _pin_before_raising(slave: Fmi2Slave) -> None:
-    """Pin what pythonfmu releases twice after an exception: class, instance, log queue."""
-    _PINNED.extend((type(slave), slave, slave.log_queue))
+    """Pin what pythonfmu releases too often after an exception: class, instance, log queue.
+
+    Measured on pythonfmu 0.7.0 (reference count against the referrers the garbage
+    collector sees, after the instance is freed): for the one reference pythonfmu holds
+    of each, the instance is released up to three times and its log queue up to four
+    (more when the importer calls fmi2Terminate after the fatal status), so they are
+    pinned two and three times; the class is pinned twice.  Pinning more than needed
+    only keeps a failed instance alive.
+    """
+    _PINNED.extend((type(slave), slave, slave.log_queue) * 2)
+    _PINNED.append(slave.log_queue)
 
 
 class CatalogueSlave(Fmi2Slave):

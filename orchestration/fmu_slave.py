@@ -33,6 +33,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2Error,
     fmi2Real,
     fmi2True,
     fmi2ValueReference,
@@ -89,6 +90,7 @@ class FMUSlave:
         self._u = (fmi2Real * self._n_in)()
         self._y = (fmi2Real * self._n_out)()
         self.fmu: FMU2Slave | None = None
+        self._failed = False
         self._t = 0.0
 
     # -- logging and errors --------------------------------------------------------------
@@ -101,6 +103,8 @@ class FMUSlave:
         ))
 
     def _error(self, exc: FMICallException, when: str) -> SlaveError:
+        # after fmi2Error or fmi2Fatal FMI 2.0 allows only fmi2FreeInstance (and fmi2Reset)
+        self._failed = self._failed or exc.status >= fmi2Error
         status = _STATUS[exc.status] if 0 <= exc.status < len(_STATUS) else str(exc.status)
         log = "; ".join(m for s, _, m in self.messages if s >= 1) or "(the FMU logged no message)"
         self.messages.clear()
@@ -186,9 +190,16 @@ class FMUSlave:
         return self._y[:]
 
     def terminate(self) -> None:
-        """fmi2Terminate and free the instance (also after an error)."""
+        """fmi2Terminate and free the instance; after an error or fatal status only free it.
+
+        FMI 2.0 allows no fmi2Terminate after fmi2Error or fmi2Fatal, and pythonfmu 0.7
+        crashes the process later (at a garbage collection) if it gets one after fmi2Fatal.
+        """
         fmu, self.fmu = self.fmu, None
         if fmu is None:
+            return
+        if self._failed:
+            fmu.freeInstance()
             return
         try:
             fmu.terminate()

@@ -148,19 +148,20 @@ def test_several_fmus_and_builds_in_one_process_with_the_project(
 
 
 #: Many instances of one FMU in one process, every third with an invalid parameter (which
-#: pythonfmu 0.7 answers by releasing the class, instance and log queue once too often),
-#: the cyclic garbage collector off so nothing is kept alive by chance.
+#: pythonfmu 0.7 answers by releasing the class, instance and log queue too often), half of
+#: those terminated after the fatal status as careless importers do, the Python object of
+#: each instance dropped at once, the garbage collector run after each: an object freed
+#: while still referenced crashes the process.
 MANY_INSTANCES = textwrap.dedent('''
     import gc, sys
-    gc.disable()
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
     unzipdir = extract(sys.argv[1])
     md = read_model_description(unzipdir)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
-    failed = 0
-    for k in range(30):
+
+    def instance(k):
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=f"i{k}")
         fmu.instantiate()
@@ -170,16 +171,24 @@ MANY_INSTANCES = textwrap.dedent('''
         fmu.enterInitializationMode()
         try:
             fmu.exitInitializationMode()
-            fmu.setReal([vr["i.x"], vr["i.y"]], [1e-3, 1e-3])
-            fmu.doStep(0.0, 1e-4)
-            y = fmu.getReal(outs)
-            fmu.terminate()
         except Exception:
-            failed += 1
+            if k % 2 == 0:
+                fmu.terminate()
+            fmu.freeInstance()
+            return None
+        fmu.setReal([vr["i.x"], vr["i.y"]], [1e-3, 1e-3])
+        fmu.doStep(0.0, 1e-4)
+        y = fmu.getReal(outs)
+        fmu.terminate()
         fmu.freeInstance()
-    gc.collect()
+        return y
+
+    results = []
+    for k in range(30):
+        results.append(instance(k))
+        gc.collect()
     module = sys.modules[md.coSimulation.modelIdentifier + "_" + md.version.rpartition("+")[2]]
-    print("failed", failed, "class", module.XYStage.__name__, "q.x", y[0])
+    print("failed", results.count(None), "class", module.XYStage.__name__, "q.x", results[1][0])
 ''')
 
 
@@ -187,4 +196,4 @@ def test_many_instances_and_invalid_parameters_in_one_process(fmu_dir: Path, tmp
     out = subprocess.run([sys.executable, "-c", MANY_INSTANCES, str(fmu_dir / "XYStage.fmu")],
                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr  # -11: a segmentation fault
-    assert "failed 10 class XYStage q.x" in out.stdout
+    assert "failed 10 class XYStage q.x 0.0" in out.stdout
