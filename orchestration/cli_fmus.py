@@ -7,12 +7,13 @@ from pathlib import Path
 
 import click
 
-from components.reference import TableFormatError
+from components.table import TableFormatError
 from fmus import FMU_NAMES
 from fmus.archive import FMUFileError, check_archive, missing_fmus
 from fmus.build import DEFAULT_OUT, BuildError, build_fmus
 from fmus.portdoc import port_tables, replace_section
 from orchestration.cli_common import user_error
+from orchestration.run import build_paper_fmus
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable
 
@@ -36,7 +37,9 @@ def build(out_dir: Path, reference: Path | None, overwrite: bool) -> None:
     try:
         if reference is not None:  # the table's own checks, sidecar included, first
             ReferenceTable.read_csv(reference)
-        built = build_fmus(out_dir, reference, overwrite=overwrite)
+            built = build_fmus(out_dir, reference, overwrite=overwrite)
+        else:
+            built = build_paper_fmus(out_dir, overwrite=overwrite)
     except (TableError, TableFormatError, BuildError) as exc:
         raise user_error(exc) from exc
     except OSError as exc:  # name the folder asked for, not a temporary file in it
@@ -87,15 +90,11 @@ def validate(fmu_dir: Path) -> None:
 
 
 @fmus.command("ports")
-@click.argument("fmu_dir", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUT)
 @click.option("--write", "document", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               default=None, help="Rewrite the generated section of this Markdown file instead of printing.")
-def ports(fmu_dir: Path, document: Path | None) -> None:
-    """Print the port table of each FMU in FMU_DIR (Markdown, from its model description)."""
-    try:
-        tables = port_tables(fmu_dir)
-    except FMUFileError as exc:
-        raise user_error(exc) from exc
+def ports(document: Path | None) -> None:
+    """Print the port table of each FMU (Markdown, from the block catalogue)."""
+    tables = port_tables()
     if document is None:
         click.echo(tables, nl=False)
         return

@@ -48,6 +48,7 @@ from fmpy.model_description import (
     Unknown,
 )
 
+from components.catalogue import CATALOGUE, SAMPLE_PERIOD, spec
 from components.values import ValueTextError, to_text, to_value
 from orchestration.atomic import atomic_output
 from orchestration.interop import (
@@ -60,7 +61,6 @@ from orchestration.interop import (
 )
 from orchestration.master import record
 from orchestration.results import Results
-from orchestration.slaves import BLOCKS
 from orchestration.ssp import (
     SYSTEM_NAME,
     TABLE_IN_SSP,
@@ -189,7 +189,7 @@ def build_container(contents: SSPContents, out: str | Path) -> Path:
 
 def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
                      contour: bool = True, parameters: Mapping[str, Any] | None = None,
-                     step_size: float = 1e-4) -> Path:
+                     step_size: float = SAMPLE_PERIOD) -> Path:
     """Write the paper's loop as one container FMU (see the module docstring).
 
     Parameters are those of :func:`orchestration.ssp.export_ssp`; the system, the FMUs
@@ -239,8 +239,8 @@ def _read_unpacked(tmp: Path, config: dict[str, Any]
     for i, c in enumerate(config["components"]):
         nested = read_model_description(str(tmp / "resources" / c["path"]))
         kind = nested.modelName
-        if kind not in BLOCKS:
-            raise ContainerError(f"nested FMU {c['name']!r} is {kind!r}, none of {sorted(BLOCKS)}")
+        if kind not in CATALOGUE:
+            raise ContainerError(f"nested FMU {c['name']!r} is {kind!r}, none of {sorted(CATALOGUE)}")
         kinds[c["name"]] = kind
         guids[c["name"]] = nested.guid
         by_vr.update({(i, v.valueReference): v.name for v in nested.modelVariables})
@@ -283,8 +283,8 @@ def run_container(path: str | Path, label: str | None = None) -> Results:
     """
     system, table, experiment, guids = read_container(path)
     keys = [f"{name}.{port.name}" for name in system.order
-            for port in BLOCKS[system.component(name).kind][0].OUTPUTS]
-    sampled = [BLOCKS[system.component(k.partition('.')[0]).kind][2] for k in keys]
+            for port in spec(system.component(name).kind).outputs]
+    sampled = [spec(system.component(k.partition('.')[0]).kind).sampled for k in keys]
     error = None
     t_wall = time.perf_counter()
     try:

@@ -33,15 +33,18 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2Error,
+    fmi2Fatal,
     fmi2Real,
     fmi2True,
     fmi2ValueReference,
 )
 from fmpy.model_description import ModelDescription
 
+from components.catalogue import CATALOGUE
 from components.values import ValueTextError, to_value
 from fmus.archive import FMUFileError, check_archive
-from orchestration.slaves import BLOCKS, SlaveError
+from orchestration.slaves import SlaveError
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
@@ -54,7 +57,8 @@ class FMUSlave:
     name : str
         Instance name in the system (``"Plant"``); also the FMI instance name.
     kind : str
-        Block kind (``"XYStage"``); gives ``sampled`` from :data:`orchestration.slaves.BLOCKS`.
+        Block kind (``"XYStage"``); gives ``sampled`` from the block catalogue
+        (:mod:`components.catalogue`).
     unzip_dir : Path
         Directory of the extracted FMU.
     model_description : fmpy.model_description.ModelDescription
@@ -80,7 +84,7 @@ class FMUSlave:
                                  f"only Real ports are supported")
         self.input_names = tuple(v.name for v in inputs)
         self.output_names = tuple(v.name for v in outputs)
-        self.sampled = BLOCKS[kind][2] if kind in BLOCKS else False
+        self.sampled = kind in CATALOGUE and CATALOGUE[kind].sampled
         self.messages: list[tuple[int, str, str]] = []
         self._n_in = len(inputs)
         self._n_out = len(outputs)
@@ -104,9 +108,9 @@ class FMUSlave:
         ))
 
     def _error(self, exc: FMICallException, when: str) -> SlaveError:
-        if exc.status >= 4:
+        if exc.status >= fmi2Fatal:
             self._state = "fatal"
-        elif exc.status == 3:
+        elif exc.status == fmi2Error:
             self._state = "error"
         status = _STATUS[exc.status] if 0 <= exc.status < len(_STATUS) else str(exc.status)
         log = "; ".join(m for s, _, m in self.messages if s >= 1) or "(the FMU logged no message)"

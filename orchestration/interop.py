@@ -22,11 +22,11 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from components.parameters import ParameterError, flatten, with_values
+from components.parameters import ParameterError
+from orchestration import slaves
 from orchestration.master import RawResult
 from orchestration.results import Results
 from orchestration.run import to_results
-from orchestration.slaves import BLOCKS
 from orchestration.system import System
 from trajectory.table import ReferenceTable
 
@@ -100,7 +100,7 @@ def open_archive(path: str | Path, what: str, error: type[InteropError]) -> zipf
 
 
 def check_parameters(system: System, error: type[InteropError]) -> None:
-    """Run every component's parameters through its block's own checks (its dataclass).
+    """:func:`orchestration.slaves.check_parameters`, its error raised as ``error``.
 
     The same checks the direct backend applies when it builds a block, so a value the
     blocks refuse (``Plant.M.x = -1``, ``Reference.v_ahead = -1``) is refused before an
@@ -111,14 +111,10 @@ def check_parameters(system: System, error: type[InteropError]) -> None:
     InteropError
         ``error``, naming the component and the parameter.
     """
-    for comp in system.components:
-        params = BLOCKS[comp.kind][1]()
-        # the FMU's own parameters (its sample period) are the FMU's to check
-        known = flatten(params)
-        try:
-            with_values(params, {k: v for k, v in comp.parameters.items() if k in known})
-        except ParameterError as exc:
-            raise error(f"component {comp.name!r} ({comp.kind}): {exc}") from exc
+    try:
+        slaves.check_parameters(system.components)
+    except ParameterError as exc:
+        raise error(str(exc)) from exc
 
 
 def player_results(raw: RawResult, table: ReferenceTable, system: System, *, backend: str,

@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from components.catalogue import SAMPLE_PERIOD
 from components.parameters import ParameterError
 from orchestration.slaves import DirectSlave, Slave, SlaveError, check_parameters
 from orchestration.system import (
@@ -117,7 +118,7 @@ def simulate(
     system: System,
     reference: Mapping[str, Sequence[float]],
     *,
-    step_size: float = 1e-4,
+    step_size: float = SAMPLE_PERIOD,
     mode: str = "gauss-seidel",
     start_time: float = 0.0,
     n_steps: int | None = None,

@@ -60,8 +60,10 @@ from fmpy.model_description import ModelDescription
 from fmpy.ssp import ssd as fmpy_ssd
 from lxml import etree
 
+from components.catalogue import CATALOGUE, SAMPLE_PERIOD
+from components.table import FILE_NAME
 from components.values import KINDS, ValueTextError, to_text, to_value
-from fmus.build import build_fmus
+from fmus.build import PLAYER, build_fmus
 from orchestration.atomic import atomic_output
 from orchestration.fmu_slave import fmu_factory
 from orchestration.interop import (
@@ -74,8 +76,8 @@ from orchestration.interop import (
 from orchestration.libcosim import simulate_libcosim
 from orchestration.master import MasterError, RawResult, simulate
 from orchestration.results import Results
-from orchestration.run import build_system, check_reference, load_reference
-from orchestration.slaves import BLOCKS, SlaveError
+from orchestration.run import DEFAULT_FMU_DIR, build_system, check_reference, ensure_fmus, load_reference
+from orchestration.slaves import SlaveError
 from orchestration.system import Component, Connection, System, SystemDescriptionError
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable, sidecar_path
@@ -95,8 +97,8 @@ PARAMETER_SET = "parameters"
 #: Name of the component playing the reference table.
 REFERENCE_COMPONENT = "Reference"
 #: The reference table the archive carries beside the FMUs, and its sidecar.
-TABLE_IN_SSP = "resources/reference.csv"
-TABLE_SIDECAR = "resources/reference.csv.json"
+TABLE_IN_SSP = f"resources/{FILE_NAME}"
+TABLE_SIDECAR = f"resources/{FILE_NAME}.json"
 SCHEMA = Path(fmpy.__file__).resolve().parent / "ssp" / "schema" / "SystemStructureDescription.xsd"
 #: SSP connector / parameter type elements by FMI 2.0 type.
 SSP_TYPES = tuple(KINDS)
@@ -296,7 +298,7 @@ def export_ssp(
     *,
     contour: bool = True,
     parameters: Mapping[str, Any] | None = None,
-    step_size: float = 1e-4,
+    step_size: float = SAMPLE_PERIOD,
 ) -> Path:
     """Write the paper's loop as a self-contained SSP 1.0 archive.
 
@@ -336,8 +338,11 @@ def export_ssp(
     check_reference(table, step_size)
     system = ssp_system(table, contour, parameters)
     with tempfile.TemporaryDirectory(prefix="contouring-ssp-") as tmp:
-        csv = table.to_csv(Path(tmp) / "reference.csv")
-        built = build_fmus(Path(tmp) / "fmus", csv)
+        csv = table.to_csv(Path(tmp) / FILE_NAME)
+        # only the player changes with the table: the other FMUs come from the build cache
+        fmu_dir = ensure_fmus(DEFAULT_FMU_DIR)
+        built = {kind: fmu_dir / f"{kind}.fmu" for kind in CATALOGUE}
+        built.update(build_fmus(Path(tmp) / "fmus", csv, names=[PLAYER]))
         mds = {kind: read_model_description(str(path)) for kind, path in built.items()}
         # the player's own stop time (one step per sample), so the FMU and the SSP agree
         times = ExperimentTimes(0.0, float(mds["TrajectoryReference"].defaultExperiment.stopTime),
@@ -468,8 +473,8 @@ def _component(zf: zipfile.ZipFile, comp: Any, unpack: Path, types: Mapping[tupl
     if md.coSimulation is None:
         raise SSPError(f"{where}: {comp.source!r} has no co-simulation interface")
     kind = md.modelName
-    if kind not in BLOCKS:
-        raise SSPError(f"{where}: FMU model {kind!r} is none of the project's blocks {sorted(BLOCKS)}")
+    if kind not in CATALOGUE:
+        raise SSPError(f"{where}: FMU model {kind!r} is none of the project's blocks {sorted(CATALOGUE)}")
     variables = {v.name: v for v in md.modelVariables}
     ports: dict[str, tuple[str, str]] = {}
     for conn in comp.connectors:

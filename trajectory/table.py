@@ -3,13 +3,14 @@
 A :class:`ReferenceTable` is a pandas DataFrame with one row per sample and the columns
 :data:`COLUMNS` in SI units, plus a metadata dictionary (units, source image, EFD
 coefficients, every generation parameter). On disk it is a CSV file of those columns and a
-JSON *sidecar* next to it (``ref.csv`` -> ``ref.csv.json``). Floats are written with
-Python's shortest round-trip representation and parsed back with pandas'
-round-trip float parser, so a write/read round trip is exact.
+JSON *sidecar* next to it (``ref.csv`` -> ``ref.csv.json``). The columns, units, file
+format and its rules are those of the standard-library core :mod:`components.table`,
+which the TrajectoryReference FMU carries too: this module wraps it with pandas. Floats
+are written with Python's shortest round-trip representation and parsed back exactly.
 
 The look-ahead of Section 3.3 (velocity reference one sample ahead, acceleration two) is not
 baked into the table; :meth:`ReferenceTable.shifted` returns the shifted columns when the
-references are fed to the controllers.
+references are fed to the controllers (:func:`components.table.shift`, as the player).
 """
 
 from __future__ import annotations
@@ -17,89 +18,41 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from components import table as core
+from components.table import COLUMNS, UNITS, TableFormatError
 from trajectory.errors import TableError, check_nonnegative
 
-COLUMNS = ("t", "s", "q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y")
-UNITS = {
-    "t": "s",
-    "s": "m",
-    "q_ref.x": "m",
-    "q_ref.y": "m",
-    "v_ref.x": "m/s",
-    "v_ref.y": "m/s",
-    "a_ref.x": "m/s^2",
-    "a_ref.y": "m/s^2",
-}
 FORMAT = "contouring-fmus reference table"
 FORMAT_VERSION = 1
 #: Keyword arguments of :func:`pandas.read_csv` that parse floats exactly: pandas < 3 does so
-#: only when asked; pandas 3 always does (and deprecates the option). Shared by every CSV
-#: reader of the project.
+#: only when asked; pandas 3 always does (and deprecates the option). Shared by the pandas
+#: readers of the project's other CSV files (results, sweeps); reference tables are read by
+#: :func:`components.table.parse`, exact with :func:`float`.
 ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 #: The paper's look-ahead (Section 3.3): velocity one sample ahead, acceleration two.
-PAPER_V_AHEAD = 1
-PAPER_A_AHEAD = 2
+PAPER_V_AHEAD = core.V_AHEAD
+PAPER_A_AHEAD = core.A_AHEAD
 
 
-def read_frame(source: str | Path | object) -> pd.DataFrame:
-    """The numeric DataFrame of a reference CSV (a path or a binary file object), columns
-    named without their units.
-
-    The header may carry units, ``t [s]``, as :meth:`ReferenceTable.to_csv` writes it, or
-    bare names as tables written before it did; a unit other than :data:`UNITS` is refused.
-
-    Raises
-    ------
-    TableError
-        If the file is not a numeric CSV or a column's unit is wrong.
-    """
-    try:
-        data = pd.read_csv(source, dtype=float, **ROUND_TRIP)
-    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise TableError(f"not a numeric CSV table: {exc}") from exc
-    names = []
-    for label in data.columns:
-        name, _, unit = str(label).partition(" [")
-        unit = unit.removesuffix("]")
-        if unit and name in UNITS and unit != UNITS[name]:
-            raise TableError(f"column {name} is in {unit}, expected {UNITS[name]}")
-        names.append(name.strip())
-    data.columns = names
-    return data
-
-
-def check_time(t: np.ndarray) -> None:
-    """Refuse a time column that does not start at 0 or is not ``t_k = k * Ts``.
-
-    Each sample is compared with ``k * Ts`` (``Ts`` from the whole span), allowing the
-    rounding of the numbers themselves (a few units in the last place of ``t_k``) plus
-    1e-9 of a step: exact for tables of any length, where comparing successive
-    differences loses the digits of ``t`` (a 1000 s table at 10 kHz has ``t`` to 1e-13 s,
-    ``1e-9 * Ts``).
+def check_time(t: Sequence[float]) -> None:
+    """Refuse a time column that does not start at 0 or is not ``t_k = k * Ts``: the rule of
+    :func:`components.table.check_times`, exact for tables of any length.
 
     Raises
     ------
     TableError
         Naming the first sample off the grid.
     """
-    n = len(t)
-    if t[0] != 0.0:
-        raise TableError(f"column t must start at 0 s, starts at {t[0]!r} s")
-    ts = t[-1] / (n - 1)
-    if not ts > 0:
-        raise TableError("column t must increase")
-    grid = np.arange(n) * ts
-    off = np.abs(t - grid) > 4 * np.spacing(grid) + 1e-9 * ts
-    if off.any():
-        k = int(np.argmax(off))
-        raise TableError(f"column t must be equally spaced (t_k = k Ts, Ts = {ts!r} s): sample {k} "
-                         f"is at {t[k]!r} s, not {grid[k]!r} s")
+    try:
+        core.check_times(list(t), "reference table")
+    except TableFormatError as exc:
+        raise TableError(str(exc)) from exc
 
 
 def sidecar_path(csv_path: str | Path) -> Path:
@@ -206,20 +159,10 @@ class ReferenceTable:
         v_ahead = check_nonnegative("v_ahead", v_ahead, "samples")
         a_ahead = check_nonnegative("a_ahead", a_ahead, "samples")
         out = self.data.copy()
-        last = len(out) - 1
-        index = np.arange(len(out))
         for name, ahead in (("v_ref", v_ahead), ("a_ref", a_ahead)):
-            whole = int(np.floor(ahead))
-            frac = ahead - whole
-            rows = np.minimum(index + whole, last)
-            after = np.minimum(rows + 1, last)
             for axis in ("x", "y"):
                 column = f"{name}.{axis}"
-                values = self.data[column].to_numpy()
-                shifted = values[rows]
-                if frac:
-                    shifted = (1.0 - frac) * shifted + frac * values[after]
-                out[column] = shifted
+                out[column] = core.shift(self.data[column].tolist(), ahead)
         out.attrs["look_ahead"] = {"v_ahead": _number(v_ahead), "a_ahead": _number(a_ahead)}
         return out
 
@@ -272,22 +215,40 @@ class ReferenceTable:
             raise TableError(f"sidecar {str(side)!r} is not valid JSON: {exc}") from exc
         if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
             raise TableError(f"sidecar {str(side)!r} is not a {FORMAT!r} description")
-        try:
-            data = read_frame(path)
-        except TableError as exc:
-            raise TableError(f"{str(path)!r}: {exc}") from exc
-        if metadata.get("units") != UNITS:
-            raise TableError(f"sidecar {str(side)!r} gives units {metadata.get('units')}, "
-                             f"expected {UNITS}")
-        expected = metadata.get("n_samples", metadata.get("summary", {}).get("n_samples"))
-        if expected is not None and expected != len(data):
-            raise TableError(f"{str(path)!r} holds {len(data)} samples but its sidecar says "
+        units = metadata.get("units")
+        if not isinstance(units, dict) or core.current_units(units) != UNITS:
+            raise TableError(f"sidecar {str(side)!r} gives units {units}, expected {UNITS}")
+        summary = metadata.get("summary")
+        expected = metadata.get("n_samples",
+                                summary.get("n_samples") if isinstance(summary, dict) else None)
+        table = cls.read_data(path, metadata)
+        if expected is not None and expected != len(table):
+            raise TableError(f"{str(path)!r} holds {len(table)} samples but its sidecar says "
                              f"{expected}: the file is cut short or was edited; copy or "
                              f"generate it again")
+        return table
+
+    @classmethod
+    def read_data(cls, path: str | Path, metadata: Mapping | None = None) -> ReferenceTable:
+        """Read the CSV file of a table alone (no sidecar; e.g. the one inside an FMU)."""
         try:
-            return cls(data, metadata)
-        except TableError as exc:
-            raise TableError(f"reference table {str(path)!r}: {exc}") from exc
+            return cls.from_columns(core.read(path), metadata)
+        except TableFormatError as exc:
+            raise TableError(str(exc)) from exc
+
+    @classmethod
+    def parse(cls, text: str, where: str, metadata: Mapping | None = None) -> ReferenceTable:
+        """A table from the text of its CSV file; ``where`` names it in messages."""
+        try:
+            return cls.from_columns(core.parse(text.splitlines(), where), metadata)
+        except TableFormatError as exc:
+            raise TableError(str(exc)) from exc
+
+    @classmethod
+    def from_columns(cls, columns: Mapping[str, list[float]],
+                     metadata: Mapping | None = None) -> ReferenceTable:
+        """A table from the columns :func:`components.table.parse` returns."""
+        return cls(pd.DataFrame({c: columns[c] for c in COLUMNS}, dtype=float), metadata)
 
     def equals(self, other: ReferenceTable) -> bool:
         """Exact equality of data and metadata."""

@@ -23,9 +23,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from fmus.build import stale_fmus
 from orchestration.atomic import atomic_output
 from orchestration.results import Results
-from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus, stale_fmus
+from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus
 from orchestration.sweep.spec import METRICS, REFERENCE_COLUMNS, Point, Sweep, SweepError
 from orchestration.sweep.worker import _finish, _row_start, make_reference, run_point
 from orchestration.system import paper_system
@@ -178,7 +179,8 @@ def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
     if fmu_dir is None:
         return ensure_fmus(DEFAULT_FMU_DIR.resolve())
     path = Path(fmu_dir).resolve()
-    stale = stale_fmus(path, [c.kind for c in paper_system().components])
+    kinds = {c.kind for c in paper_system().components}
+    stale = [name for name in stale_fmus(path) if name in kinds]
     if stale:
         raise SweepError(f"--fmu-dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing or built "
                          "from another version of the project; rebuild them (contouring fmus build "

@@ -30,6 +30,7 @@ from pydantic import (
     create_model,
 )
 
+from components.catalogue import SAMPLE_PERIOD
 from orchestration.experiments import CONTROLLERS, FRICTION_SCALE
 from orchestration.run import BACKENDS
 from orchestration.system import EXECUTION_MODES
@@ -82,7 +83,7 @@ class Head(_Table):
     samples: Annotated[StrictInt, Field(ge=0)] = 0
     seed: Annotated[StrictInt, Field(ge=0)] = 0
     timeseries: StrictBool = False
-    step_size: Annotated[Number, AfterValidator(lambda v: _positive(v, "seconds"))] = 1e-4
+    step_size: Annotated[Number, AfterValidator(lambda v: _positive(v, "seconds"))] = SAMPLE_PERIOD
 
 
 def _positive(value: int | float, unit: str) -> int | float:

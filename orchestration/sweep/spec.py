@@ -23,10 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from components.parameters import ParameterError, describe, with_values
+from components.catalogue import SAMPLE_PERIOD
+from components.catalogue import spec as block_spec
+from components.parameters import ParameterError, describe
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, SHAPES_DIR, calibrated_parameters
 from orchestration.metrics import ERROR_SIGNALS
-from orchestration.slaves import BLOCKS, default_parameters
+from orchestration.slaves import check_parameters, default_parameters
 from orchestration.sweep.schema import (
     COMBINE_MODES,
     TRAJECTORY_FIELDS,
@@ -159,7 +161,7 @@ class Sweep:
     samples: int = 0
     seed: int = 0
     timeseries: bool = False
-    step_size: float = 1e-4
+    step_size: float = SAMPLE_PERIOD
     source: Path | None = None
     points: tuple[Point, ...] = field(default=(), repr=False)
 
@@ -433,7 +435,7 @@ def _unit(target: str) -> str:
     if group == "trajectory":
         return TRAJECTORY_FIELDS[pname]
     kind = paper_system().component(group).kind
-    return {p.name: p.unit for p in describe(BLOCKS[kind][1]())}.get(pname, "1")
+    return {p.name: p.unit for p in describe(block_spec(kind).defaults())}.get(pname, "1")
 
 
 def nominal(sweep: Sweep, base: Base, target: str) -> Any:
@@ -532,9 +534,7 @@ def _digest(obj: Any) -> str:
 
 def _check_parameters(params: Mapping[str, Any], contour: bool) -> None:
     """Names, types and domains of every component's parameters (raises on the first bad one)."""
-    system = paper_system(contour).with_parameters(params)
-    for comp in system.components:
-        with_values(BLOCKS[comp.kind][1](), comp.parameters)
+    check_parameters(paper_system(contour).with_parameters(params).components)
 
 
 def _validate_fixed(sweep: Sweep, fixed: Mapping[str, Any]) -> None:
