@@ -63,7 +63,8 @@ class TableFormatError(ValueError):
 
 def current_units(units: Mapping[str, str]) -> dict[str, str]:
     """``units`` with old spellings (``m/s^2``) replaced by the current ones (``m/s2``)."""
-    return {name: OLD_UNIT_SPELLINGS.get(unit, unit) for name, unit in units.items()}
+    return {name: OLD_UNIT_SPELLINGS.get(unit, unit) if isinstance(unit, str) else unit
+            for name, unit in units.items()}
 
 
 def check_times(times: Sequence[float], where: str) -> float:
@@ -143,8 +144,9 @@ def parse(lines: Iterable[str], where: str) -> dict[str, list[float]]:
                                    f"{list(COLUMNS)}, got {record}") from exc
         for name, value in zip(COLUMNS, values, strict=True):
             if not math.isfinite(value):
-                raise TableFormatError(f"{where}, data row {line_no}: column {name} holds {value} "
-                                       f"(every value must be a finite number, no NaN or infinity)")
+                raise TableFormatError(f"{where}, data row {line_no} (sample {len(lists[0])}): "
+                                       f"column {name} holds {value}, not finite (every value "
+                                       f"must be a finite number, no NaN or infinity)")
         for column, value in zip(lists, values, strict=True):
             column.append(value)
     check_times(columns["t"], where)

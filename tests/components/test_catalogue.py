@@ -72,7 +72,7 @@ def test_shift_by_hand() -> None:
 def test_check_times_one_rule() -> None:
     assert table.check_times([0.0, 1e-4, 2e-4, 0.00030000000000000003], "t") == pytest.approx(1e-4)
     for times, match in (([0.0], "at least 2"), ([1e-4, 2e-4], "start at 0"), ([0.0, 0.0], "increase"),
-                         ([0.0, 1e-4, 2.1e-4, 3e-4], "row 2 has t = 0.00021")):
+                         ([0.0, 1e-4, 2.1e-4, 3e-4], "sample 2 is at 0.00021")):
         with pytest.raises(table.TableFormatError, match=match):
             table.check_times(times, "t")
 

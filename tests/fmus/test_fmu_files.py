@@ -11,8 +11,7 @@ import pytest
 
 from fmus import FMU_NAMES
 from fmus.archive import FMUFileError, check_archive
-from fmus.build import build_fmus
-from fmus.portdoc import port_tables
+from orchestration.run import build_paper_fmus
 
 pytestmark = pytest.mark.integration
 
@@ -62,16 +61,13 @@ def damaged_set(fmu_dir, tmp_path, request):
 
 
 @pytest.mark.parametrize("damaged_set", HOW, indirect=True)
-@pytest.mark.parametrize("command", ["validate", "ports", "run"])
+@pytest.mark.parametrize("command", ["validate", "run"])
 def test_every_reader_refuses_a_damaged_fmu_in_one_line(refused, damaged_set, command, tmp_path,
                                                         circle_reference_csv):
     folder, said = damaged_set
     if command == "validate":
         result = refused(["fmus", "validate", folder], code=1, names=["3 of 4 FMUs valid"])
         assert "FAIL XYStage.fmu" in result.stdout and said in result.stdout
-        return
-    if command == "ports":
-        refused(["fmus", "ports", folder], code=1, names=["XYStage.fmu", said])
         return
 
     csv = circle_reference_csv(0.01)
@@ -90,16 +86,12 @@ def test_validate_requires_the_whole_set(refused, fmu_dir, tmp_path):
 
 
 @pytest.mark.parametrize("case", ["missing folder", "missing FMU"])
-def test_ports_and_run_name_what_is_missing(refused, fmu_dir, tmp_path, case,
-                                           circle_reference_csv):
+def test_run_names_what_is_missing(refused, fmu_dir, tmp_path, case, circle_reference_csv):
     folder = tmp_path / "fmus"
     if case == "missing FMU":
         shutil.copytree(fmu_dir, folder)
         (folder / "AccelerationDOB.fmu").unlink()
     names = ["AccelerationDOB.fmu"] if case == "missing FMU" else [str(folder), "does not exist"]
-    refused(["fmus", "ports", folder], code=1, names=names)
-    with pytest.raises(FMUFileError):
-        port_tables(folder)
     out = tmp_path / "run.csv"
     refused(["run", "--reference", circle_reference_csv(0.01), "--fmu-dir", folder, "--out", out,
              "--quiet"], code=1, names=names, absent=[out, tmp_path / "run.partial.csv"])
@@ -110,7 +102,7 @@ def test_build_never_replaces_a_different_fmu_silently(refused, fmu_dir, tmp_pat
     shutil.copytree(fmu_dir, folder)
     # the same build again changes nothing and is allowed (builds are byte-for-byte reproducible)
     before = {n: (folder / f"{n}.fmu").read_bytes() for n in FMU_NAMES}
-    build_fmus(folder, overwrite=False)
+    build_paper_fmus(folder, overwrite=False)
     assert {n: (folder / f"{n}.fmu").read_bytes() for n in FMU_NAMES} == before
     mine = folder / "XYStage.fmu"
     mine.write_bytes(b"the user's own FMU")

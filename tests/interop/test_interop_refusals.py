@@ -89,7 +89,7 @@ def schema_violation(root):
 EDITS = [
     (unknown_connector, r"ssd:Component 'Plant', ssd:Connector 'q.z'.*no variable"),
     (connector_of_wrong_type, r"ssd:Connector 'i.x'.*ssc:Boolean.*Real"),
-    (parameter_of_wrong_type, r"'Plant'.*ssv:Parameter 'M.x'.*ssv:Boolean.*Real"),
+    (parameter_of_wrong_type, r"Plant.*ssv:Parameter 'M.x'.*ssv:Boolean.*Real"),
     (connection_to_unknown_connector, r"ssd:Connection Controller.i.x -> Plant.current.x.*no connector"),
     (no_step_size, r"ssd:DefaultExperiment has no step size.*FixedStepAlgorithm"),
     (schema_violation, r"does not validate.*startConnector"),
@@ -134,8 +134,8 @@ def test_byte_flipped_ssp_is_one_line_naming_the_file(good, tmp_path, engine):
 
 @pytest.mark.parametrize("command", [["export-ssp"], ["fmus", "container"]])
 @pytest.mark.parametrize(("setting", "message"), [
-    ("Plant.M.x=-1", r"'Plant'.*'M\.x' must be > 0"),
-    ("Reference.v_ahead=-1", r"'Reference'.*'v_ahead' must be >= 0"),
+    ("Plant.M.x=-1", r"Plant.*'M\.x' must be > 0"),
+    ("Reference.v_ahead=-1", r"Reference.*'v_ahead' must be >= 0"),
 ])
 def test_bad_set_is_refused_before_building_and_leaves_nothing(circle_csv, tmp_path, monkeypatch,
                                                                command, setting, message):
@@ -202,5 +202,5 @@ def test_container_with_a_value_its_block_refuses_is_refused_before_running(cont
                 mass.set("start", "-1")
                 data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
             zout.writestr(item, data)
-    with pytest.raises(ContainerError, match=r"'Plant'.*'M\.x' must be > 0, got -1"):
+    with pytest.raises(ContainerError, match=r"Plant.*'M\.x' must be > 0, got -1"):
         run_container(bad)

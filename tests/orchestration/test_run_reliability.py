@@ -139,10 +139,10 @@ def test_terminate_after_a_fatal_initialization_does_not_crash(tmp_path):
     # the crash was a segfault (rc 139), so the check runs in its own process
     code = f"""
 import sys
-from fmus.build import build_fmus
+from orchestration.run import build_paper_fmus
 from orchestration.fmu_slave import fmu_factory
 from orchestration.slaves import SlaveError
-build_fmus({str(tmp_path)!r})
+build_paper_fmus({str(tmp_path)!r})
 slave = fmu_factory({str(tmp_path)!r})("Plant", "XYStage")
 slave.setup({{"M.x": -1.0}}, 0.0, 1e-4)   # behind check_parameters' back
 try:
@@ -179,9 +179,9 @@ def test_ctrl_c_in_the_cli_is_an_interruption_with_partial_results(refused, ref_
 def test_paper_with_a_bad_parameter_exits_1_and_does_not_crash(tmp_path):
     # it was a segfault (rc 139) in FMUSlave.terminate after three incomplete runs
     fmus = tmp_path / "fmus"
-    from fmus.build import build_fmus
+    from orchestration.run import build_paper_fmus
 
-    build_fmus(fmus)
+    build_paper_fmus(fmus)
     proc = subprocess.run(
         [sys.executable, "-c", "from orchestration.cli import main; main()", "paper", "--set",
          "Plant.M.x=-1", "--quiet", "--fmu-dir", str(fmus), "--out", str(tmp_path / "paper")],

@@ -145,7 +145,7 @@ def test_a_table_cut_at_a_line_boundary_is_refused_by_its_sample_count(refused, 
 def test_table_errors_name_the_file_and_the_check(table, tmp_path, spoil):
     path = table.to_csv(tmp_path / "ref.csv")
     spoil(path, 8, 2, "inf")  # line 8 is sample 7 (line 0 is the header)
-    with pytest.raises(TableError, match=r"ref.csv'.*column q_ref.x holds inf at sample 7"):
+    with pytest.raises(TableError, match=r"ref.csv'.*sample 7\): column q_ref.x holds inf"):
         ReferenceTable.read_csv(path)
     path.write_text("")
     with pytest.raises(TableError, match=r"ref.csv.*not a numeric CSV"):
@@ -176,7 +176,7 @@ def test_reference_csvs_carry_units_in_their_header_and_old_ones_still_read(tabl
     path = table.to_csv(tmp_path / "ref.csv")
     assert path.read_text().splitlines()[0] == (
         "t [s],s [m],q_ref.x [m],q_ref.y [m],v_ref.x [m/s],v_ref.y [m/s],"
-        "a_ref.x [m/s^2],a_ref.y [m/s^2]")
+        "a_ref.x [m/s2],a_ref.y [m/s2]")
     assert ReferenceTable.read_csv(path).equals(table)
     lines = path.read_text().splitlines()
     path.write_text("\n".join([",".join(COLUMNS), *lines[1:]]) + "\n")  # the old bare header
