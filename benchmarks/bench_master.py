@@ -16,8 +16,8 @@ from pathlib import Path
 import pandas as pd
 
 from orchestration import run as run_api
+from orchestration.engines.fmu_slave import fmu_factory
 from orchestration.experiments import EXPERIMENTS, calibrated_parameters
-from orchestration.fmu_slave import fmu_factory
 from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus
 
 REPEAT = 3
@@ -92,8 +92,8 @@ def engine_rows(tmp: Path) -> list[dict]:
     from fmpy import simulate_fmu
     from fmpy.ssp.simulation import simulate_ssp
 
-    from orchestration.container import export_container
-    from orchestration.ssp import export_ssp, read_ssp, run_ssp, simulate_ssp_parameters
+    from orchestration.engines.container import export_container
+    from orchestration.interop.ssp import export_ssp, read_ssp, run_ssp, simulate_ssp_parameters
 
     table = EXPERIMENTS[0].reference(laps=16)
     params = calibrated_parameters()

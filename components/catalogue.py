@@ -6,7 +6,7 @@ its timing and its description; the ports come from the class (``INPUTS``/``OUTP
 (:func:`components.parameters.describe`).  From the catalogue come the FMUs (one per
 entry, named after it: :mod:`fmus._slave`), their model descriptions and
 ``docs/fmus.md`` (:func:`variables`), the master's direct slaves and the recorder's
-timing (``orchestration.slaves``), and the kinds a system description may name.
+timing (``orchestration.engines.slaves``), and the kinds a system description may name.
 
 Timing (the semantics of ``doStep(t, h)``, written into each model description):
 

@@ -23,10 +23,10 @@ from components.catalogue import SAMPLE_PERIOD, spec
 from components.parameters import ParameterError
 from components.reference import MAX_LOOK_AHEAD, ReferencePlayer
 from components.table import FILE_NAME
-from orchestration.master import MasterError, RawResult, direct_factory, simulate
-from orchestration.metrics import contour_error
+from orchestration.engines.master import MasterError, RawResult, direct_factory, simulate
+from orchestration.engines.slaves import SlaveError, check_parameters, default_parameters
 from orchestration.results import Results
-from orchestration.slaves import SlaveError, check_parameters, default_parameters
+from orchestration.results.metrics import contour_error
 from orchestration.system import REFERENCE_SIGNALS, Component, System, paper_system
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
@@ -198,7 +198,7 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
              progress: bool, label: str | None, look_ahead: Mapping[str, Any]) -> Results:
     factory = direct_factory
     if backend == "fmi":
-        from orchestration.fmu_slave import fmu_factory
+        from orchestration.engines.fmu_slave import fmu_factory
 
         fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus(DEFAULT_FMU_DIR)
         try:

@@ -1,7 +1,7 @@
 """The system description: which blocks, their parameters, their connections, the order.
 
 The loop of the paper's Fig. 4 is :func:`paper_system`; the master
-(:mod:`orchestration.master`) steps whatever a :class:`System` declares.  A variable is
+(:mod:`orchestration.engines.master`) steps whatever a :class:`System` declares.  A variable is
 addressed as ``"<Component>.<port>"`` (``"Plant.q.x"``).  The reference signals come
 from the master's reference feeder, addressed as ``"reference.<column>"``
 (``"reference.q_ref.x"``).
@@ -17,7 +17,7 @@ from typing import Any
 from components.catalogue import CATALOGUE
 from components.parameters import ParameterError, convert
 from components.table import SIGNALS
-from orchestration.slaves import default_parameters
+from orchestration.engines.slaves import default_parameters
 
 REFERENCE = "reference"
 #: The reference signals, as the table's columns and the player's outputs name them.

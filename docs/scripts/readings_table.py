@@ -17,7 +17,7 @@ from pathlib import Path
 import pandas as pd
 
 from orchestration.experiments import READINGS, run_paper, score
-from orchestration.linear_loop import stability
+from orchestration.experiments.linear_loop import stability
 
 
 def readings_summary(backend: str, out_dir: Path) -> tuple[pd.DataFrame, dict[str, dict]]:

@@ -1,7 +1,7 @@
 """Figure of ``docs/reproduction.md``: what the contour controller can divide the error by.
 
 Left: ``|E_with / E_without|(jw) = |D0(jw)| / |D1(jw)|`` per axis (the per-axis PD
-equivalence, :mod:`orchestration.linear_loop`), the two experiments' lap frequencies
+equivalence, :mod:`orchestration.experiments.linear_loop`), the two experiments' lap frequencies
 marked.  Right: the measured amplitude spectrum of the axis tracking error of the
 acceleration-controller-only runs (default reading, direct backend), over the
 constant-feed part.  Regenerate with::
@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from orchestration.experiments import DEFAULT_READING, EXPERIMENTS, READINGS
-from orchestration.linear_loop import loop_parameters, reduction_ratio
+from orchestration.experiments.linear_loop import loop_parameters, reduction_ratio
 from orchestration.run import run
 
 OUT = Path(__file__).resolve().parents[1] / "img" / "contour_reduction.png"

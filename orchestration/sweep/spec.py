@@ -26,9 +26,9 @@ import numpy as np
 from components.catalogue import SAMPLE_PERIOD
 from components.catalogue import spec as block_spec
 from components.parameters import ParameterError, describe
+from orchestration.engines.slaves import check_parameters, default_parameters
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, SHAPES_DIR, calibrated_parameters
-from orchestration.metrics import ERROR_SIGNALS
-from orchestration.slaves import check_parameters, default_parameters
+from orchestration.results.metrics import ERROR_SIGNALS
 from orchestration.sweep.schema import (
     COMBINE_MODES,
     TRAJECTORY_FIELDS,
@@ -44,7 +44,7 @@ from orchestration.system import SystemDescriptionError, paper_system
 from trajectory.errors import TrajectoryError
 from trajectory.pipeline import ReferenceParameters
 
-#: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.metrics.summarize`).
+#: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.results.metrics.summarize`).
 METRICS = tuple(f"{stat}_{sig}_um" for sig in ERROR_SIGNALS for stat in ("mean_abs", "rms", "max_abs"))
 #: Columns of ``results.csv`` with the feed and size of each run's reference table, SI
 #: like the axis columns (the metrics are the one exception: um, as the name says).

@@ -16,8 +16,8 @@ from typing import Any
 import pandas as pd
 
 from components.parameters import ParameterError
+from orchestration.engines.slaves import SlaveError
 from orchestration.run import RunError, run
-from orchestration.slaves import SlaveError
 from orchestration.sweep.spec import REFERENCE_COLUMNS, Point, _is_number
 from orchestration.system import SystemDescriptionError
 from trajectory.errors import TrajectoryError, TrajectoryWarning

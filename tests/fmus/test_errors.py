@@ -10,8 +10,8 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2Discard, fmi2Fatal
 
-from orchestration.fmu_slave import fmu_factory
-from orchestration.slaves import SlaveError
+from orchestration.engines.fmu_slave import fmu_factory
+from orchestration.engines.slaves import SlaveError
 
 pytestmark = pytest.mark.integration
 

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestration.fmu_slave import fmu_factory
-from orchestration.master import simulate
+from orchestration.engines.fmu_slave import fmu_factory
+from orchestration.engines.master import simulate
 from orchestration.system import paper_system
 
 pytestmark = pytest.mark.integration

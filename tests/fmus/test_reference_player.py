@@ -11,7 +11,7 @@ from components.parameters import ParameterError
 from components.reference import ReferenceParams, ReferencePlayer
 from components.table import TableFormatError
 from components.table import read as read_table
-from orchestration.slaves import DirectSlave
+from orchestration.engines.slaves import DirectSlave
 
 HEADER = "t,s,q_ref.x,q_ref.y,v_ref.x,v_ref.y,a_ref.x,a_ref.y"
 

@@ -11,8 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestration.container import export_container
-from orchestration.ssp import export_ssp
+from orchestration.engines.container import export_container
+from orchestration.interop.ssp import export_ssp
 from trajectory.table import COLUMNS, ReferenceTable
 
 #: Duration of the test circle [s]: 500 steps of 1e-4 s, through the start ramp and beyond.

@@ -18,14 +18,14 @@ from fmpy.container_fmu.config import Connection as ContainerConnection
 from fmpy.model_description import CoSimulation, ModelDescription
 from fmpy.ssp.ssd import read_ssd
 
-from orchestration.container import CONTAINER_CONFIG
-from orchestration.ssp import PARAMETER_SET, read_ssp
+from orchestration.engines.container import CONTAINER_CONFIG
+from orchestration.interop.ssp import PARAMETER_SET, read_ssp
 
 pytestmark = pytest.mark.integration
 
 
 def test_container_json_has_what_read_container_reads(container_file):
-    """``orchestration.container.read_container`` reads fmpy's private container.json."""
+    """``orchestration.engines.container.read_container`` reads fmpy's private container.json."""
     with zipfile.ZipFile(container_file) as zf:
         config = json.loads(zf.read(CONTAINER_CONFIG))
         names = set(zf.namelist())
@@ -42,7 +42,7 @@ def test_container_json_has_what_read_container_reads(container_file):
 
 
 def test_fmpy_still_writes_fmi2_connection_types(ssp_files, tmp_path):
-    """The workaround ``orchestration.container._as_float64`` is needed while fmpy maps the
+    """The workaround ``orchestration.engines.container._as_float64`` is needed while fmpy maps the
     container's variables from ``Real`` to ``Float64`` but copies a connection's type as it is."""
     contents = read_ssp(ssp_files[True], tmp_path / "unpacked")
     comps = {}
@@ -67,7 +67,7 @@ def test_fmpy_still_writes_fmi2_connection_types(ssp_files, tmp_path):
 
 
 def test_read_ssd_gives_what_read_ssp_uses(ssp_files):
-    """``orchestration.ssp.read_ssp`` takes elements, connectors, bindings and connections
+    """``orchestration.interop.ssp.read_ssp`` takes elements, connectors, bindings and connections
     from fmpy's reader, and reads the connector types and the default experiment itself."""
     ssd = read_ssd(str(ssp_files[True]), validate=True)
     plant = next(e for e in ssd.system.elements if e.name == "Plant")

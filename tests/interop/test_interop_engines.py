@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestration.container import run_container
-from orchestration.fmu_slave import fmu_factory
-from orchestration.libcosim import simulate_libcosim
-from orchestration.master import simulate
-from orchestration.ssp import read_ssp, run_ssp, simulate_ssp_parameters
+from orchestration.engines.container import run_container
+from orchestration.engines.fmu_slave import fmu_factory
+from orchestration.engines.libcosim import simulate_libcosim
+from orchestration.engines.master import simulate
+from orchestration.interop.ssp import read_ssp, run_ssp, simulate_ssp_parameters
 
 pytestmark = pytest.mark.integration
 

@@ -9,10 +9,10 @@ import pytest
 from click.testing import CliRunner
 from lxml import etree
 
-from orchestration import ssp as ssp_module
 from orchestration.cli import main
-from orchestration.container import ContainerError, export_container, run_container
-from orchestration.ssp import NS, SSD_NAME, SSPError, export_ssp, read_ssp
+from orchestration.engines.container import ContainerError, export_container, run_container
+from orchestration.interop import ssp as ssp_module
+from orchestration.interop.ssp import NS, SSD_NAME, SSPError, export_ssp, read_ssp
 
 pytestmark = pytest.mark.integration
 
@@ -142,7 +142,7 @@ def test_bad_set_is_refused_before_building_and_leaves_nothing(circle_csv, tmp_p
     def no_build(*args, **kwargs):
         raise AssertionError("the FMUs were built before the parameters were checked")
 
-    monkeypatch.setattr("orchestration.ssp.build_fmus", no_build)
+    monkeypatch.setattr("orchestration.interop.ssp.build_fmus", no_build)
     out = tmp_path / ("system.ssp" if command == ["export-ssp"] else "loop.fmu")
     result = CliRunner().invoke(main, [*command, "--reference", str(circle_csv), "--out", str(out),
                                        "--set", setting])
@@ -177,7 +177,7 @@ def test_failed_container_leaves_no_fmu(circle_csv, tmp_path, monkeypatch):
         filename.write_bytes(b"")  # what a full disk leaves: an empty file
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr("orchestration.container.create_container_fmu", broken)
+    monkeypatch.setattr("orchestration.engines.container.create_container_fmu", broken)
     out = tmp_path / "ContouringLoop.fmu"
     with pytest.raises(OSError, match="No space"):
         export_container(circle_csv, out)

@@ -9,8 +9,8 @@ import pytest
 from fmpy.ssp.ssd import read_ssd
 from lxml import etree
 
+from orchestration.interop.ssp import NS, PARAMETER_SET, SSD_NAME, read_ssp, run_ssp
 from orchestration.run import run
-from orchestration.ssp import NS, PARAMETER_SET, SSD_NAME, read_ssp, run_ssp
 from orchestration.system import paper_system
 
 pytestmark = pytest.mark.integration

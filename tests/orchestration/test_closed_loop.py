@@ -5,7 +5,7 @@ import pytest
 
 from components import StageParams
 from components.parameters import flatten
-from orchestration.master import simulate
+from orchestration.engines.master import simulate
 from orchestration.system import SystemDescriptionError, paper_system
 
 R, V = 150e-6, 0.015  # Experiment 1: 150 um radius at 15 mm/s

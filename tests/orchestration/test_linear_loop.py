@@ -13,7 +13,8 @@ from components import (
     LinearMotorAxis,
     SlidingModeContour,
 )
-from orchestration.linear_loop import (
+from orchestration.engines.master import simulate
+from orchestration.experiments.linear_loop import (
     closed_loop_matrix,
     critical_gain,
     loop_parameters,
@@ -21,7 +22,6 @@ from orchestration.linear_loop import (
     reduction_ratio,
     stability,
 )
-from orchestration.master import simulate
 from orchestration.system import paper_system
 
 H = 1e-4

@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from orchestration.metrics import contour_error, saturated_fraction, summarize
+from orchestration.results.metrics import contour_error, saturated_fraction, summarize
 
 
 def test_distance_to_a_circle_is_radial_and_signed_outside_positive_for_ccw():

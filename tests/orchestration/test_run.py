@@ -9,10 +9,10 @@ import pytest
 from click.testing import CliRunner
 
 from orchestration.cli import main
-from orchestration.master import simulate
+from orchestration.engines.master import simulate
+from orchestration.engines.slaves import DirectSlave
 from orchestration.results import Results, partial_path, sidecar_path
 from orchestration.run import RunError, run
-from orchestration.slaves import DirectSlave
 from orchestration.system import SystemDescriptionError, paper_system
 from trajectory.table import COLUMNS, ReferenceTable
 

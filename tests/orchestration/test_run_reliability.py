@@ -11,10 +11,10 @@ import sys
 import pandas as pd
 import pytest
 
-from orchestration.master import INTERRUPTED, simulate
+from orchestration.engines.master import INTERRUPTED, simulate
+from orchestration.engines.slaves import DirectSlave, ParameterWarning
 from orchestration.results import partial_path, sidecar_path
 from orchestration.run import RunError, run
-from orchestration.slaves import DirectSlave, ParameterWarning
 from orchestration.system import paper_system
 
 R = 150e-6  # radius of the analytic circle [m]
@@ -140,8 +140,8 @@ def test_terminate_after_a_fatal_initialization_does_not_crash(tmp_path):
     code = f"""
 import sys
 from orchestration.run import build_paper_fmus
-from orchestration.fmu_slave import fmu_factory
-from orchestration.slaves import SlaveError
+from orchestration.engines.fmu_slave import fmu_factory
+from orchestration.engines.slaves import SlaveError
 build_paper_fmus({str(tmp_path)!r})
 slave = fmu_factory({str(tmp_path)!r})("Plant", "XYStage")
 slave.setup({{"M.x": -1.0}}, 0.0, 1e-4)   # behind check_parameters' back

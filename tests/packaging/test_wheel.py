@@ -26,12 +26,22 @@ def check(args: list[str], **kwargs) -> subprocess.CompletedProcess:
     return done
 
 
+_EVERYWHERE = shutil.ignore_patterns("__pycache__", "*.egg-info", ".*_cache", "*.fmu")
+#: Folders of the working tree's top level that are not sources (``orchestration/results/``
+#: is a package, so a results folder is left out only at the top).
+_TOP = {".git", ".venv", "build", "results", "out"}
+
+
+def _not_sources(folder: str, names: list[str]) -> set[str]:
+    top = _TOP.intersection(names) if Path(folder) == ROOT else set()
+    return top | _EVERYWHERE(folder, names)
+
+
 @pytest.mark.integration
 def test_the_installed_wheel_runs_the_paper_outside_the_repository(tmp_path):
     # from a copy of the sources: a build/ left in the working tree could hold stale files
     source = tmp_path / "source"
-    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
-        ".git", ".venv", "build", "*.egg-info", "__pycache__", ".*_cache", "results", "*.fmu"))
+    shutil.copytree(ROOT, source, ignore=_not_sources)
     wheels = tmp_path / "wheels"
     check([sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "--quiet", "-w", str(wheels)])
     (wheel,) = wheels.glob("contouring_fmus-*.whl")

@@ -23,7 +23,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from components.parameters import ParameterError
-from orchestration.cli_common import parse_sets
+from orchestration.cli.common import parse_sets
 from orchestration.sweep import SweepError, load_sweep, parse_sweep
 from orchestration.sweep.spec import TRAJECTORY_FIELDS
 from orchestration.system import SystemDescriptionError, paper_system

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
+from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
+from orchestration.engines.slaves import SlaveError
 from orchestration.run import RunError
-from orchestration.slaves import SlaveError
 from orchestration.sweep import (
     RESULTS_FILE,
     SweepError,

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli_common import plot_suffix, user_error
+from orchestration.cli.common import plot_suffix, user_error
 from trajectory import TrajectoryError, TrajectoryWarning, generate
 from trajectory.acquisition import DIRECTIONS, METHODS, POLARITIES
 from trajectory.errors import ParameterError

@@ -13,9 +13,11 @@ import click
 import pandas as pd
 
 from components.reference import MAX_LOOK_AHEAD
-from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli_common import notes, parse_sets, plot_suffix, user_error
-from orchestration.cli_ssp import engine_option, run_from_ssp, ssp_option
+from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
+from orchestration.cli.common import notes, parse_sets, plot_suffix, user_error
+from orchestration.cli.ssp import engine_option, run_from_ssp, ssp_option
+from orchestration.engines.master import INTERRUPTED
+from orchestration.engines.slaves import ParameterWarning
 from orchestration.experiments import (
     CONTROLLERS,
     DEFAULT_READING,
@@ -25,10 +27,8 @@ from orchestration.experiments import (
     READINGS,
     run_paper,
 )
-from orchestration.master import INTERRUPTED
 from orchestration.results import partial_path
 from orchestration.run import BACKENDS, RebuildWarning, RunError, run
-from orchestration.slaves import ParameterWarning
 from orchestration.system import EXECUTION_MODES
 
 USER_ERRORS = (RunError, *COMMON_ERRORS)

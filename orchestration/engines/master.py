@@ -41,7 +41,7 @@ import numpy as np
 
 from components.catalogue import SAMPLE_PERIOD
 from components.parameters import ParameterError
-from orchestration.slaves import DirectSlave, Slave, SlaveError, check_parameters
+from orchestration.engines.slaves import DirectSlave, Slave, SlaveError, check_parameters
 from orchestration.system import (
     EXECUTION_MODES,
     REFERENCE,

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli_common import parse_sets
-from orchestration.cli_ssp import USER_ERRORS, loop_options
-from orchestration.container import export_container
+from orchestration.cli.common import parse_sets
+from orchestration.cli.ssp import USER_ERRORS, loop_options
+from orchestration.engines.container import export_container
 
 
 @click.command("container")

@@ -1,6 +1,6 @@
 """``contouring export-ssp`` and the ``--ssp`` / ``--engine`` path of ``contouring run``.
 
-Thin layers over :func:`orchestration.ssp.export_ssp` and :func:`orchestration.ssp.run_ssp`.
+Thin layers over :func:`orchestration.interop.ssp.export_ssp` and :func:`orchestration.interop.ssp.run_ssp`.
 """
 
 from __future__ import annotations
@@ -9,11 +9,11 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli_common import parse_sets
+from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
+from orchestration.cli.common import parse_sets
 from orchestration.interop import InteropError
+from orchestration.interop.ssp import ENGINES, export_ssp, run_ssp
 from orchestration.results import Results
-from orchestration.ssp import ENGINES, export_ssp, run_ssp
 
 USER_ERRORS = (InteropError, *COMMON_ERRORS, ValueError)
 #: ``contouring run`` options that describe the system; an SSP declares it itself.

@@ -4,7 +4,7 @@
 (``CosimExecution.from_ssp_file``; the fixed step comes from the SSD's
 ``osp:FixedStepAlgorithm`` annotation), observes every output of every component with a
 time-series observer, runs to the stop time in one ``simulate_until`` and returns the
-record as the master's :class:`~orchestration.master.RawResult`, aligned the same way, so
+record as the master's :class:`~orchestration.engines.master.RawResult`, aligned the same way, so
 :func:`orchestration.run.to_results` makes the same DataFrame and sidecar of it.
 
 libcosim specifics:
@@ -37,8 +37,8 @@ import numpy as np
 from fmpy import read_model_description
 
 from components.catalogue import spec
+from orchestration.engines.master import RawResult, record
 from orchestration.interop import FOREIGN_MODE, ExperimentTimes, InteropError
-from orchestration.master import RawResult, record
 from orchestration.system import System
 
 
@@ -90,13 +90,13 @@ def simulate_libcosim(ssp: str | Path, system: System, fmus: Mapping[str, Path],
     ssp : path
         The archive (libcosim unpacks it itself).
     system, fmus, experiment
-        What :func:`orchestration.ssp.read_ssp` read from it (the outputs to record, their
+        What :func:`orchestration.interop.ssp.read_ssp` read from it (the outputs to record, their
         kinds, the number of steps; ``experiment`` is its ``times``).
 
     Returns
     -------
     RawResult
-        Columns named and rows aligned as :func:`orchestration.master.simulate` does
+        Columns named and rows aligned as :func:`orchestration.engines.master.simulate` does
         (``mode = "jacobi"``); ``complete = False`` and the libcosim error if a step failed.
 
     Raises

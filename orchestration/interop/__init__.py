@@ -1,13 +1,13 @@
 """What the interoperability modules share: their errors, the experiment times, archives, results.
 
-:mod:`orchestration.ssp` (SSP export, reading, the master over an SSP),
-:mod:`orchestration.libcosim` (libcosim over an SSP) and :mod:`orchestration.container`
+:mod:`orchestration.interop.ssp` (SSP export, reading, the master over an SSP),
+:mod:`orchestration.engines.libcosim` (libcosim over an SSP) and :mod:`orchestration.engines.container`
 (fmpy's container FMU) all depend on this module and it on none of them, so none of the
 three has to import another for an error type or the times:
 
-- :class:`InteropError`, the base of :class:`~orchestration.ssp.SSPError`,
-  :class:`~orchestration.libcosim.LibcosimError` and
-  :class:`~orchestration.container.ContainerError` (the CLI catches this one);
+- :class:`InteropError`, the base of :class:`~orchestration.interop.ssp.SSPError`,
+  :class:`~orchestration.engines.libcosim.LibcosimError` and
+  :class:`~orchestration.engines.container.ContainerError` (the CLI catches this one);
 - :class:`ExperimentTimes`, the start, stop and fixed step of an archive;
 - :func:`open_archive`, a zip archive opened only when its every member passes its CRC;
 - :func:`check_parameters`, the blocks' own parameter checks before anything is built;
@@ -23,8 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from components.parameters import ParameterError
-from orchestration import slaves
-from orchestration.master import RawResult
+from orchestration.engines import slaves
+from orchestration.engines.master import RawResult
 from orchestration.results import Results
 from orchestration.run import to_results
 from orchestration.system import System
@@ -100,7 +100,7 @@ def open_archive(path: str | Path, what: str, error: type[InteropError]) -> zipf
 
 
 def check_parameters(system: System, error: type[InteropError]) -> None:
-    """:func:`orchestration.slaves.check_parameters`, its error raised as ``error``.
+    """:func:`orchestration.engines.slaves.check_parameters`, its error raised as ``error``.
 
     The same checks the direct backend applies when it builds a block, so a value the
     blocks refuse (``Plant.M.x = -1``, ``Reference.v_ahead = -1``) is refused before an

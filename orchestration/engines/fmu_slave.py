@@ -1,6 +1,6 @@
 """The FMU backend of the master: the slave protocol over ``fmpy.fmi2.FMU2Slave``.
 
-:func:`fmu_factory` gives the ``slave_factory`` of :func:`orchestration.master.simulate`
+:func:`fmu_factory` gives the ``slave_factory`` of :func:`orchestration.engines.master.simulate`
 that runs each component as an instance of the FMU of its kind
 (``<fmu_dir>/<kind>.fmu``, as ``contouring fmus build`` leaves them):
 
@@ -12,7 +12,7 @@ costs three FMI calls: ONE ``fmi2SetReal`` of all inputs, ``fmi2DoStep``, ONE
 once per slave (fmpy's ``getReal``/``setReal`` allocate on every call).
 Every instance logs through its own callback (instantiated with logging on); an FMI
 call returning a status worse
-than warning raises :class:`orchestration.slaves.SlaveError` naming the instance, the
+than warning raises :class:`orchestration.engines.slaves.SlaveError` naming the instance, the
 FMI function, the time and the FMU's log messages.
 """
 
@@ -44,13 +44,13 @@ from fmpy.model_description import ModelDescription
 from components.catalogue import CATALOGUE
 from components.values import ValueTextError, to_value
 from fmus.archive import FMUFileError, check_archive
-from orchestration.slaves import SlaveError
+from orchestration.engines.slaves import SlaveError
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
 
 class FMUSlave:
-    """One FMU instance as a slave of the master (protocol in :mod:`orchestration.slaves`).
+    """One FMU instance as a slave of the master (protocol in :mod:`orchestration.engines.slaves`).
 
     Parameters
     ----------
@@ -257,7 +257,7 @@ class FMUFactory:
 
 
 def fmu_factory(fmu_dir: str | Path) -> FMUFactory:
-    """The FMU backend for :func:`orchestration.master.simulate` (``slave_factory=``).
+    """The FMU backend for :func:`orchestration.engines.master.simulate` (``slave_factory=``).
 
     Parameters
     ----------

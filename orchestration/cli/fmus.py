@@ -12,7 +12,7 @@ from fmus import FMU_NAMES
 from fmus.archive import FMUFileError, check_archive, missing_fmus
 from fmus.build import DEFAULT_OUT, BuildError, build_fmus
 from fmus.portdoc import port_tables, replace_section
-from orchestration.cli_common import user_error
+from orchestration.cli.common import user_error
 from orchestration.run import build_paper_fmus
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable

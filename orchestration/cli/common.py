@@ -13,7 +13,7 @@ from collections.abc import Iterator
 import click
 
 from components.parameters import ParameterError
-from orchestration.slaves import ParameterWarning
+from orchestration.engines.slaves import ParameterWarning
 from orchestration.system import SystemDescriptionError
 from trajectory.errors import TrajectoryError
 

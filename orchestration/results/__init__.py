@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from orchestration.atomic import atomic_output
-from orchestration.metrics import summarize
+from orchestration.results.metrics import summarize
 from trajectory.table import ROUND_TRIP as _ROUND_TRIP
 from trajectory.table import sidecar_path
 

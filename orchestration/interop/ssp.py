@@ -65,7 +65,10 @@ from components.table import FILE_NAME
 from components.values import KINDS, ValueTextError, to_text, to_value
 from fmus.build import PLAYER, build_fmus
 from orchestration.atomic import atomic_output
-from orchestration.fmu_slave import fmu_factory
+from orchestration.engines.fmu_slave import fmu_factory
+from orchestration.engines.libcosim import simulate_libcosim
+from orchestration.engines.master import MasterError, RawResult, simulate
+from orchestration.engines.slaves import SlaveError
 from orchestration.interop import (
     ExperimentTimes,
     InteropError,
@@ -73,11 +76,8 @@ from orchestration.interop import (
     open_archive,
     player_results,
 )
-from orchestration.libcosim import simulate_libcosim
-from orchestration.master import MasterError, RawResult, simulate
 from orchestration.results import Results
 from orchestration.run import DEFAULT_FMU_DIR, build_system, check_reference, ensure_fmus, load_reference
-from orchestration.slaves import SlaveError
 from orchestration.system import Component, Connection, System, SystemDescriptionError
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable, sidecar_path
@@ -239,7 +239,7 @@ def system_structure(system: System, mds: Mapping[str, ModelDescription],
         For a connection to a port the FMU lacks, or a parameter it does not have.
     """
     root = etree.Element(_q("ssd", "SystemStructureDescription"), nsmap=NS, version="1.0",
-                         name=name, generationTool="contouring-fmus orchestration.ssp")
+                         name=name, generationTool="contouring-fmus orchestration.interop.ssp")
     sys_el = etree.SubElement(root, _q("ssd", "System"), name=name,
                               description="Precise XY contouring loop of Fig. 4: reference, "
                                           "sliding-mode contour controller, acceleration "

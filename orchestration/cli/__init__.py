@@ -1,19 +1,20 @@
 """The ``contouring`` command line: a thin layer over the Python API.
 
-Each sub-command lives in its own ``cli_*.py`` module and is registered here, so a
-newcomer finds the command next to nothing else.
+Each sub-command lives in its own module of this package (``run``, ``trajectory``, ``fmus``,
+``ssp``, ``container``, ``sweep``; ``common`` holds what they share) and is registered here,
+so a newcomer finds the command next to nothing else.
 """
 
 from __future__ import annotations
 
 import click
 
-from orchestration.cli_container import container
-from orchestration.cli_fmus import fmus
-from orchestration.cli_run import paper_command, run_command
-from orchestration.cli_ssp import export_ssp_command
-from orchestration.cli_sweep import sweep_command
-from orchestration.cli_trajectory import trajectory
+from orchestration.cli.container import container
+from orchestration.cli.fmus import fmus
+from orchestration.cli.run import paper_command, run_command
+from orchestration.cli.ssp import export_ssp_command
+from orchestration.cli.sweep import sweep_command
+from orchestration.cli.trajectory import trajectory
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})

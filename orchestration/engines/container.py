@@ -1,6 +1,6 @@
 """The whole loop as ONE co-simulation FMU: fmpy's container FMU over the four FMUs.
 
-:func:`export_container` builds the system of :func:`orchestration.ssp.ssp_system`
+:func:`export_container` builds the system of :func:`orchestration.interop.ssp.ssp_system`
 (TrajectoryReference carrying the table, contour controller, acceleration controller,
 plant), then packs the four FMUs and the connections of Fig. 4 with
 :func:`fmpy.container_fmu.cli.create_container_fmu`.  The container
@@ -51,6 +51,7 @@ from fmpy.model_description import (
 from components.catalogue import CATALOGUE, SAMPLE_PERIOD, spec
 from components.values import ValueTextError, to_text, to_value
 from orchestration.atomic import atomic_output
+from orchestration.engines.master import record
 from orchestration.interop import (
     FOREIGN_MODE,
     ExperimentTimes,
@@ -59,9 +60,7 @@ from orchestration.interop import (
     open_archive,
     player_results,
 )
-from orchestration.master import record
-from orchestration.results import Results
-from orchestration.ssp import (
+from orchestration.interop.ssp import (
     SYSTEM_NAME,
     TABLE_IN_SSP,
     TABLE_SIDECAR,
@@ -69,6 +68,7 @@ from orchestration.ssp import (
     export_ssp,
     read_ssp,
 )
+from orchestration.results import Results
 from orchestration.system import Component, Connection, System
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable, sidecar_path
@@ -91,7 +91,7 @@ def _as_float64(var: ModelVariable) -> ModelVariable:
 
 
 def build_container(contents: SSPContents, out: str | Path) -> Path:
-    """Pack an SSP's system, FMUs and table (:func:`orchestration.ssp.read_ssp`) into one
+    """Pack an SSP's system, FMUs and table (:func:`orchestration.interop.ssp.read_ssp`) into one
     container FMU ``out`` (complete or not at all)."""
     out = Path(out)
     if out.suffix.lower() != ".fmu":
@@ -157,7 +157,7 @@ def build_container(contents: SSPContents, out: str | Path) -> Path:
             description="The contouring loop of Fig. 4 (reference, sliding-mode contour "
                         "controller, acceleration controller with DOB, XY stage) as one FMU: "
                         "fmpy container, Jacobi steps of 1e-4 s",
-            generationTool="contouring-fmus orchestration.container (fmpy container FMU)",
+            generationTool="contouring-fmus orchestration.engines.container (fmpy container FMU)",
             variableNamingConvention="structured",
             coSimulation=CoSimulation(modelIdentifier="container_fmu",
                                       fixedInternalStepSize=experiment.step_size,
@@ -192,7 +192,7 @@ def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
                      step_size: float = SAMPLE_PERIOD) -> Path:
     """Write the paper's loop as one container FMU (see the module docstring).
 
-    Parameters are those of :func:`orchestration.ssp.export_ssp`; the system, the FMUs
+    Parameters are those of :func:`orchestration.interop.ssp.export_ssp`; the system, the FMUs
     and every parameter value are the same as in the SSP.
     """
     with tempfile.TemporaryDirectory(prefix="contouring-container-ssp-") as tmp:

@@ -10,7 +10,7 @@ has the same order).  Values are plain sequences of floats in port order, so the
 master moves them by index and an FMU slave can pass them to FMI in one call.
 
 This module holds the protocol and the *direct* backend: the ``components`` block
-called in-process.  The FMU backend (:mod:`orchestration.fmu_slave`) implements the same
+called in-process.  The FMU backend (:mod:`orchestration.engines.fmu_slave`) implements the same
 protocol over ``fmpy.fmi2.FMU2Slave``.
 """
 
