@@ -12,9 +12,12 @@ One module per block of Fig. 4 of the paper:
   Section 3.3 (the TrajectoryReference FMU).
 
 Every block has a frozen parameter dataclass (units in the field metadata, Table 1 as
-defaults), ``reset()``, and ``step(..., h)`` that advances one sample period.  Each also
-exposes the port view of DESIGN.md (:class:`components.ports.Block`), which the FMU
-scripts and the master's direct slaves share.
+defaults), ``reset()`` and the port view (:mod:`components.ports`: named, ordered inputs
+and outputs, ``step_values(u, h)``) that the FMUs and the master's direct slaves share;
+the stage and the controllers also have a typed ``step(..., h)`` that advances one sample
+period, the player ``values_at(t)``.  :mod:`components.catalogue` lists the blocks with
+their ports, parameters and timing; :mod:`components.table` is the reference table's
+format and look-ahead; :mod:`components.values` the text form of parameter values.
 
 Nothing here imports numpy: the FMUs carry this package and must run on any Python 3.
 """

@@ -77,10 +77,3 @@ class LuGreFriction:
                 z1 = zss + (z0 - zss) * math.exp(-lam * dt)
         self.z = z1
         return 0.5 * self._s0 * (z0 + z1) + self._s1 * (z1 - z0) / dt + self._s2 * v
-
-    def steady_state_force(self, v: float) -> float:
-        """Friction force in steady sliding at velocity ``v``: ``g(v) sgn(v) + sigma2 v``."""
-        if v == 0.0:
-            return 0.0
-        g = self._Fc + self._dF * math.exp(-v * v * self._inv_vs2)
-        return math.copysign(g, v) + self._s2 * v

@@ -148,7 +148,7 @@ def source_tag(sources: dict[str, str] | None = None) -> str:
 _IMPORT = re.compile(r"^(\s*)(from|import)\s+(components|fmus)\b")
 
 
-def _rewrite(text: str, package: str, where: str) -> str:
+def _rewrite_imports(text: str, package: str, where: str) -> str:
     """Point ``from components...``/``from fmus...`` imports at the vendored package."""
     out = []
     for line_no, line in enumerate(text.splitlines(keepends=True), start=1):
@@ -189,7 +189,7 @@ def _vendor(stage: Path, sources: dict[str, str], tag: str) -> Path:
     )
     (root / "fmus" / "__init__.py").write_text('"""The FMU runtime."""\n', encoding="utf-8")
     for key, text in sources.items():
-        new = _rewrite(text, package, key)
+        new = _rewrite_imports(text, package, key)
         _check_imports(new, package, key)
         if "/" in key:
             (root / key).write_text(new, encoding="utf-8")

@@ -15,21 +15,21 @@ BEGIN = "<!-- BEGIN generated port tables: contouring fmus ports --write docs/fm
 END = "<!-- END generated port tables -->"
 
 
-def _cell(text: object) -> str:
+def _markdown_cell(text: object) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
 
 def port_table(block: BlockSpec) -> str:
     """Markdown section (heading, description, table) of one FMU."""
-    lines = [f"### {block.name}", "", _cell(block.description), ""]
+    lines = [f"### {block.name}", "", _markdown_cell(block.description), ""]
     if block.resource is None:  # the player's experiment is its table's
         lines += [f"Default experiment: step {SAMPLE_PERIOD!r} s, stop {DEFAULT_STOP_TIME!r} s.", ""]
     lines += ["| variable | causality | type | unit | start | description |",
               "|---|---|---|---|---|---|"]
     for v in variables(block):
         start = f'"{v.start_text}"' if v.type == "String" else v.start_text
-        lines.append(f"| `{v.name}` | {v.causality} | {v.type} | {v.unit} | {_cell(start)} "
-                     f"| {_cell(v.description)} |")
+        lines.append(f"| `{v.name}` | {v.causality} | {v.type} | {v.unit} | {_markdown_cell(start)} "
+                     f"| {_markdown_cell(v.description)} |")
     return "\n".join(lines) + "\n"
 
 

@@ -158,3 +158,8 @@ def paper_system(contour: bool = True, reference: Component | None = None) -> Sy
     ]
     return System(components, tuple(connections),
                   (*(c.name for c in head), "Contour", "Controller", "Plant"))
+
+
+#: Component name -> block kind of the paper's loop (:func:`paper_system`; the same for
+#: both controllers), built once for the modules that only need the names.
+PAPER_COMPONENTS: dict[str, str] = {c.name: c.kind for c in paper_system().components}

@@ -24,7 +24,7 @@ The table:
 
 ``ReferenceTable(data, metadata=None)``
     ``.data`` (DataFrame, columns :data:`COLUMNS`), ``.metadata`` (dict), ``.sample_time``,
-    ``.duration``, ``.path_length``, ``.array("q_ref" | "v_ref" | "a_ref")``,
+    ``.duration``, ``.path_length``,
     ``.shifted(v_ahead=1, a_ahead=2)`` (look-ahead columns of Section 3.3; 0, 0 = off),
     ``.to_csv(path)`` (CSV + ``path + ".json"`` sidecar), ``ReferenceTable.read_csv(path)``
     (exact round trip).
@@ -41,7 +41,7 @@ The stages, for finer control:
 ``plot_generation(generation, path)`` (:mod:`trajectory.plot`, imported on demand).
 
 Errors are :class:`TrajectoryError` (a ``ValueError``) subclasses: :class:`ImageError`,
-:class:`ShapeError`, :class:`ParameterError`, :class:`TableError`; decisions taken for the
+:class:`ShapeError`, :class:`TrajectoryParameterError`, :class:`TableError`; decisions taken for the
 user warn with :class:`TrajectoryWarning`.
 """
 
@@ -49,10 +49,10 @@ from trajectory.acquisition import Boundary, acquire_boundary, evolving_square_s
 from trajectory.efd import ArcLength, EllipticFourier, fit_efd, reconstruction_error
 from trajectory.errors import (
     ImageError,
-    ParameterError,
     ShapeError,
     TableError,
     TrajectoryError,
+    TrajectoryParameterError,
     TrajectoryWarning,
 )
 from trajectory.feed import FeedProfile, plan_feed
@@ -69,13 +69,13 @@ __all__ = [
     "FeedProfile",
     "Generation",
     "ImageError",
-    "ParameterError",
     "ReferenceParameters",
     "ReferenceTable",
     "SampledReference",
     "ShapeError",
     "TableError",
     "TrajectoryError",
+    "TrajectoryParameterError",
     "TrajectoryWarning",
     "acquire_boundary",
     "curve_kinematics",

@@ -240,7 +240,7 @@ def acquire_boundary(
 
     Raises
     ------
-    ImageError, ShapeError, ParameterError
+    ImageError, ShapeError, TrajectoryParameterError
         Unreadable image; no shape, a shape touching the border (not closed) or one too
         small to trace; a parameter out of range.
 

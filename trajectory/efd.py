@@ -22,7 +22,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.spatial import cKDTree
 
-from trajectory.errors import ParameterError, ShapeError, check_count, check_positive
+from trajectory.errors import ShapeError, TrajectoryParameterError, check_count, check_positive
 
 TWO_PI = 2.0 * np.pi
 
@@ -277,7 +277,7 @@ class ArcLength:
         """Curve parameter u at arc length(s) s (wrapping for s beyond one lap)."""
         s = np.asarray(s, dtype=float)
         if np.any(s < 0) or not np.all(np.isfinite(s)):
-            raise ParameterError("arc length s must be finite and >= 0")
+            raise TrajectoryParameterError("arc length s must be finite and >= 0")
         lap = np.floor(s / self.length)
         rest = s - lap * self.length
         u = np.interp(rest, self._s_grid, self._u_grid)

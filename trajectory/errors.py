@@ -24,7 +24,7 @@ class ShapeError(TrajectoryError):
     """The image holds no usable closed shape (none, not closed, too small, ...)."""
 
 
-class ParameterError(TrajectoryError):
+class TrajectoryParameterError(TrajectoryError):
     """A generation parameter is out of range (non-positive feed, size, step, ...).
 
     ``parameter`` names the parameter (``"laps"``) and ``requirement`` says what was
@@ -39,8 +39,8 @@ class ParameterError(TrajectoryError):
         self.requirement = requirement
 
 
-def _bad(name: str, requirement: str) -> ParameterError:
-    return ParameterError(f"{name} {requirement}", parameter=name, requirement=requirement)
+def _bad(name: str, requirement: str) -> TrajectoryParameterError:
+    return TrajectoryParameterError(f"{name} {requirement}", parameter=name, requirement=requirement)
 
 
 class TableError(TrajectoryError):
@@ -52,7 +52,7 @@ class TrajectoryWarning(UserWarning):
 
 
 def check_positive(name: str, value: object, unit: str) -> float:
-    """Return ``value`` as a float, or raise :class:`ParameterError` unless finite and > 0."""
+    """Return ``value`` as a float, or raise :class:`TrajectoryParameterError` unless finite and > 0."""
     try:
         number = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
@@ -63,7 +63,7 @@ def check_positive(name: str, value: object, unit: str) -> float:
 
 
 def check_nonnegative(name: str, value: object, unit: str) -> float:
-    """Return ``value`` as a float, or raise :class:`ParameterError` unless finite and >= 0."""
+    """Return ``value`` as a float, or raise :class:`TrajectoryParameterError` unless finite and >= 0."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise _bad(name, f"must be a number >= 0 in {unit}, got {value!r}")
     number = float(value)
@@ -73,7 +73,7 @@ def check_nonnegative(name: str, value: object, unit: str) -> float:
 
 
 def check_count(name: str, value: object, minimum: int) -> int:
-    """Return ``value`` as an int, or raise :class:`ParameterError` unless integral >= minimum."""
+    """Return ``value`` as an int, or raise :class:`TrajectoryParameterError` unless integral >= minimum."""
     if (isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value)
             or value != int(value)):
         raise _bad(name, f"must be an integer >= {minimum}, got {value!r}")
@@ -83,14 +83,14 @@ def check_count(name: str, value: object, minimum: int) -> int:
 
 
 def check_choice(name: str, value: object, choices: tuple[str, ...]) -> str:
-    """Return ``value`` if it is one of ``choices``, else raise :class:`ParameterError`."""
+    """Return ``value`` if it is one of ``choices``, else raise :class:`TrajectoryParameterError`."""
     if value not in choices:
         raise _bad(name, f"must be one of {', '.join(choices)}; got {value!r}")
     return str(value)
 
 
 def check_grey_level(name: str, value: object) -> float | None:
-    """Return ``value`` (``None`` allowed) as a float in 0..255, else raise ParameterError."""
+    """Return ``value`` (``None`` allowed) as a float in 0..255, else raise TrajectoryParameterError."""
     if value is None:
         return None
     number = check_positive(name, value, "grey levels") if value != 0 else 0.0

@@ -124,7 +124,7 @@ def plan_feed(
 
     Raises
     ------
-    ParameterError
+    TrajectoryParameterError
         If a value is not a positive number.
     TrajectoryError
         If ruckig cannot plan the motion.

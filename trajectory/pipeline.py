@@ -34,7 +34,7 @@ from trajectory.acquisition import (
 )
 from trajectory.efd import ArcLength, EllipticFourier, fit_efd, reconstruction_error
 from trajectory.errors import (
-    ParameterError,
+    TrajectoryParameterError,
     TrajectoryWarning,
     check_choice,
     check_count,
@@ -101,7 +101,7 @@ class ReferenceParameters:
 
     def __post_init__(self) -> None:
         if (self.size is None) == (self.pixel_size is None):
-            raise ParameterError(
+            raise TrajectoryParameterError(
                 "give exactly one pixel scale: size (largest extent of the shape, m) or "
                 f"pixel_size (m per pixel); got size={self.size!r}, "
                 f"pixel_size={self.pixel_size!r}"
@@ -201,7 +201,7 @@ def generate(image: str | Path | np.ndarray, **parameters: object) -> Generation
     try:
         params = ReferenceParameters(**parameters)  # type: ignore[arg-type]
     except TypeError as exc:
-        raise ParameterError(f"unknown trajectory parameter: {exc}") from None
+        raise TrajectoryParameterError(f"unknown trajectory parameter: {exc}") from None
     boundary = acquire_boundary(
         image,
         method=params.method,
@@ -224,7 +224,7 @@ def generate(image: str | Path | np.ndarray, **parameters: object) -> Generation
                         max_accel=params.max_accel, max_jerk=params.max_jerk)
     samples = profile.duration / params.sample_time + 1
     if not samples <= MAX_SAMPLES:
-        raise ParameterError(
+        raise TrajectoryParameterError(
             f"the reference would have {samples:.3g} samples ({profile.duration:.4g} s for "
             f"{profile.length * 1e3:.4g} mm at {params.feed * 1e3:.4g} mm/s, Ts = "
             f"{params.sample_time:g} s), more than the limit of {MAX_SAMPLES:,}: raise "

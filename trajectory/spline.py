@@ -28,7 +28,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from trajectory.efd import ArcLength, EllipticFourier
-from trajectory.errors import ParameterError, check_positive
+from trajectory.errors import TrajectoryParameterError, check_positive
 from trajectory.feed import FeedProfile
 
 
@@ -61,7 +61,7 @@ def sample_times(duration: float, sample_time: float) -> np.ndarray:
     ts = check_positive("sample_time", sample_time, "s")
     steps = int(np.ceil(duration / ts - 1e-6))
     if steps < 3:
-        raise ParameterError(
+        raise TrajectoryParameterError(
             f"the motion lasts {duration:.3g} s, fewer than 3 samples of {ts} s; "
             "expected a longer path, a lower feed or a shorter sample time"
         )

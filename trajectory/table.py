@@ -126,12 +126,6 @@ class ReferenceTable:
             f"duration={self.duration:g} s, length={self.path_length:g} m)"
         )
 
-    def array(self, name: str) -> np.ndarray:
-        """``(N, 2)`` array of ``q_ref``, ``v_ref`` or ``a_ref``."""
-        if name not in ("q_ref", "v_ref", "a_ref"):
-            raise TableError(f"array name must be q_ref, v_ref or a_ref, got {name!r}")
-        return self.data[[f"{name}.x", f"{name}.y"]].to_numpy()
-
     def shifted(self, v_ahead: float = PAPER_V_AHEAD, a_ahead: float = PAPER_A_AHEAD) -> pd.DataFrame:
         """The references as fed to the controllers, with the look-ahead of Section 3.3.
 
@@ -215,6 +209,10 @@ class ReferenceTable:
             raise TableError(f"sidecar {str(side)!r} is not valid JSON: {exc}") from exc
         if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
             raise TableError(f"sidecar {str(side)!r} is not a {FORMAT!r} description")
+        version = metadata.get("format_version", FORMAT_VERSION)
+        if not isinstance(version, int) or isinstance(version, bool) or version > FORMAT_VERSION:
+            raise TableError(f"sidecar {str(side)!r} is format version {version!r}; this version of "
+                             f"contouring-fmus reads version {FORMAT_VERSION} and older")
         units = metadata.get("units")
         if not isinstance(units, dict) or core.current_units(units) != UNITS:
             raise TableError(f"sidecar {str(side)!r} gives units {units}, expected {UNITS}")

@@ -6,8 +6,7 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli.common import parse_sets
-from orchestration.cli.ssp import USER_ERRORS, loop_options
+from orchestration.cli.ssp import export_loop, loop_options
 from orchestration.engines.container import export_container
 
 
@@ -19,9 +18,4 @@ def container(reference: Path, out: Path, no_contour: bool, sets: tuple[str, ...
     fmpy's container FMU: Jacobi steps of 1e-4 s; every output and parameter of the
     nested FMUs is exposed as <Component>.<name>.  Run it with `fmpy simulate`.
     """
-    try:
-        path = export_container(reference, out, contour=not no_contour, parameters=parse_sets(sets))
-    except USER_ERRORS as exc:
-        raise click.ClickException(str(exc)) from exc
-    click.echo(f"container FMU: {path} ({path.stat().st_size / 1024:.0f} kB), "
-               f"contour controller {'off' if no_contour else 'on'}")
+    export_loop(export_container, "container FMU", reference, out, no_contour, sets)

@@ -42,6 +42,18 @@ def loop_options(out_help: str):
     return decorate
 
 
+def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
+                sets: tuple[str, ...]) -> None:
+    """Run ``export(reference, out, contour=..., parameters=...)`` for the CLI and say what
+    was written (``what``: "SSP", "container FMU"); user errors in one line."""
+    try:
+        path = export(reference, out, contour=not no_contour, parameters=parse_sets(sets))
+    except USER_ERRORS as exc:
+        raise click.ClickException(str(exc)) from exc
+    click.echo(f"{what}: {path} ({path.stat().st_size / 1024:.0f} kB), "
+               f"contour controller {'off' if no_contour else 'on'}")
+
+
 @click.command("export-ssp")
 @loop_options("The SSP archive to write (.ssp).")
 def export_ssp_command(reference: Path, out: Path, no_contour: bool, sets: tuple[str, ...]) -> None:
@@ -50,12 +62,7 @@ def export_ssp_command(reference: Path, out: Path, no_contour: bool, sets: tuple
     The archive holds SystemStructure.ssd (validated against the SSP 1.0 schema) and the
     four FMUs; libcosim, fmpy and the project's master (`contouring run --ssp`) run it.
     """
-    try:
-        path = export_ssp(reference, out, contour=not no_contour, parameters=parse_sets(sets))
-    except USER_ERRORS as exc:
-        raise click.ClickException(str(exc)) from exc
-    click.echo(f"SSP: {path} ({path.stat().st_size / 1024:.0f} kB), "
-               f"contour controller {'off' if no_contour else 'on'}")
+    export_loop(export_ssp, "SSP", reference, out, no_contour, sets)
 
 
 def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str) -> Results:

@@ -15,7 +15,7 @@ import click
 from orchestration.cli.common import plot_suffix, user_error
 from trajectory import TrajectoryError, TrajectoryWarning, generate
 from trajectory.acquisition import DIRECTIONS, METHODS, POLARITIES
-from trajectory.errors import ParameterError
+from trajectory.errors import TrajectoryParameterError
 from trajectory.feed import DEFAULT_MAX_ACCEL, DEFAULT_MAX_JERK
 from trajectory.pipeline import DEFAULT_FEED, DEFAULT_HARMONICS, DEFAULT_SAMPLE_TIME
 
@@ -89,7 +89,7 @@ def trajectory(image: Path, out: Path, size_mm: float | None, um_per_px: float |
                 max_accel=max_accel,
                 max_jerk=max_jerk,
             )
-        except ParameterError as exc:
+        except TrajectoryParameterError as exc:
             if exc.parameter in FLAGS and exc.requirement:  # a usage error: exit 2
                 raise click.BadParameter(exc.requirement, param_hint=FLAGS[exc.parameter]) from exc
             raise click.ClickException(str(exc)) from exc

@@ -32,11 +32,13 @@ import importlib.resources
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from components.dob import FEEDBACK_FORMS
 from components.stage import CALIBRATED_FRICTION_SCALE, NOMINAL_FC, NOMINAL_FS
 from orchestration.results import Results, plot_runs
 from orchestration.run import RunError, run
@@ -53,7 +55,26 @@ SUMMARY_COLUMNS = (
     "mean_abs_e_contour_um", "max_abs_e_contour_um", "paper_mean_abs_e_n_um",
     "paper_mean_abs_e_t_um", "saturated_fraction",
 )
-CONTROLLERS = ("acceleration", "acceleration+contour")
+
+
+class Controller(StrEnum):
+    """The two controllers of Section 5, by the names results and sweep files use.
+
+    ``ACCELERATION``: the acceleration controller with disturbance observer alone
+    (Eqs. 19-23); ``CONTOUR``: with the sliding-mode contour controller added (Eqs. 24-29).
+    """
+
+    ACCELERATION = "acceleration"
+    CONTOUR = "acceleration+contour"
+
+    @property
+    def contour(self) -> bool:
+        """Whether the contour controller acts (Eq. 29's i_c)."""
+        return self is Controller.CONTOUR
+
+
+#: The controllers' names, in the order of the paper's tables.
+CONTROLLERS = tuple(c.value for c in Controller)
 
 
 @dataclass(frozen=True)
@@ -146,10 +167,12 @@ READINGS: dict[str, Reading] = {r.name: r for r in (
 #: The reading ``contouring paper`` runs by default (criterion: ``docs/reproduction.md``).
 DEFAULT_READING = "literal"
 
-#: Friction scale per reading of Eq. 21 alone (the sweep's ``feedback``).
+#: Friction scale per form of Eq. 21 alone (the sweep's ``feedback``; the forms are
+#: :data:`components.dob.FEEDBACK_FORMS`): the reading that differs from the literal one
+#: only in that form.
 FRICTION_SCALE: dict[str, float] = {
-    "parallel": READINGS["literal"].friction_scale,
-    "cascaded": READINGS["cascaded"].friction_scale,
+    form: READINGS["literal" if form == "parallel" else form].friction_scale
+    for form in FEEDBACK_FORMS
 }
 
 
@@ -243,7 +266,7 @@ def run_paper(
         table.to_csv(out / f"{exp.name}_reference.csv")
         runs = []
         for controller in CONTROLLERS:
-            res = run(table, contour=controller != "acceleration", backend=backend, order=order,
+            res = run(table, contour=Controller(controller).contour, backend=backend, order=order,
                       parameters=values, fmu_dir=fmu_dir, label=controller, progress=progress,
                       v_ahead=r.v_ahead, a_ahead=r.a_ahead)
             res.to_csv(out / f"{exp.name}_{controller.replace('+', '_')}.csv")
@@ -277,7 +300,7 @@ def score(summary: pd.DataFrame) -> float:
     logs = []
     for _, row in summary.iterrows():
         for sig in ("e_n", "e_t"):
-            if row.experiment == EXPERIMENTS[0].name and row.controller == "acceleration" \
+            if row.experiment == EXPERIMENTS[0].name and row.controller == Controller.ACCELERATION \
                     and sig == "e_n":
                 continue
             logs.append(abs(math.log(row[f"mean_abs_{sig}_um"] / row[f"paper_mean_abs_{sig}_um"])))

@@ -28,8 +28,8 @@ from orchestration.atomic import atomic_output
 from orchestration.results import Results
 from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus
 from orchestration.sweep.spec import METRICS, REFERENCE_COLUMNS, Point, Sweep, SweepError
-from orchestration.sweep.worker import _finish, _row_start, make_reference, run_point
-from orchestration.system import paper_system
+from orchestration.sweep.worker import finish_row, make_reference, run_point, start_row
+from orchestration.system import PAPER_COMPONENTS
 from trajectory.table import ROUND_TRIP
 
 #: Statuses ``resume`` treats as done: the simulation itself decided them.
@@ -179,7 +179,7 @@ def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
     if fmu_dir is None:
         return ensure_fmus(DEFAULT_FMU_DIR.resolve())
     path = Path(fmu_dir).resolve()
-    kinds = {c.kind for c in paper_system().components}
+    kinds = set(PAPER_COMPONENTS.values())
     stale = [name for name in stale_fmus(path) if name in kinds]
     if stale:
         raise SweepError(f"--fmu-dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing or built "
@@ -194,12 +194,12 @@ class _Writer:
     def __init__(self, path: Path, columns: Sequence[str], keep: Sequence[Mapping[str, Any]]):
         self.path = path
         self.columns = list(columns)
-        _rewrite(path, self.columns, keep)
+        _rewrite_results(path, self.columns, keep)
         self.fh = path.open("a", newline="", encoding="utf-8")
         self.writer = csv.DictWriter(self.fh, self.columns, extrasaction="ignore", lineterminator="\n")
 
     def write(self, row: Mapping[str, Any]) -> None:
-        self.writer.writerow({k: _cell(row.get(k)) for k in self.columns})
+        self.writer.writerow({k: _csv_value(row.get(k)) for k in self.columns})
         self.fh.flush()
         os.fsync(self.fh.fileno())
 
@@ -207,13 +207,13 @@ class _Writer:
         self.fh.close()
 
 
-def _cell(value: Any) -> Any:
+def _csv_value(value: Any) -> Any:
     if value is None:
         return ""
     if isinstance(value, float):
         return "" if math.isnan(value) else repr(value)
     if isinstance(value, np.generic):
-        return _cell(value.item())
+        return _csv_value(value.item())
     return value
 
 
@@ -316,7 +316,7 @@ def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu
             row, df = fut.result()
         else:
             exc = fut.exception() if fut.status == "error" else "cancelled by the scheduler"
-            row, df = _finish({**_row_start(p), "worker": ""}, "error",
+            row, df = finish_row({**start_row(p), "worker": ""}, "error",
                               f"{type(exc).__name__}: {exc}" if isinstance(exc, BaseException)
                               else exc), None
         if df is not None:
@@ -366,11 +366,11 @@ def finalize(sweep: Sweep, out: str | Path) -> pd.DataFrame:
     latest = {r["run_id"]: r for r in read_rows(path, sweep.columns)}
     order = {p.run_id: p.index for p in sweep.points}
     rows = sorted((r for rid, r in latest.items() if rid in order), key=lambda r: order[r["run_id"]])
-    _rewrite(path, sweep.columns, rows)
+    _rewrite_results(path, sweep.columns, rows)
     return read_results(path)
 
 
-def _rewrite(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
+def _rewrite_results(path: Path, columns: Sequence[str], rows: Sequence[Mapping[str, Any]]) -> None:
     """Replace ``path`` by the header and ``rows`` in one atomic rename."""
     with atomic_output(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.DictWriter(fh, list(columns), lineterminator="\n")

@@ -31,7 +31,8 @@ from pydantic import (
 )
 
 from components.catalogue import SAMPLE_PERIOD
-from orchestration.experiments import CONTROLLERS, FRICTION_SCALE
+from components.dob import FEEDBACK_FORMS
+from orchestration.experiments import CONTROLLERS
 from orchestration.run import BACKENDS
 from orchestration.system import EXECUTION_MODES
 
@@ -78,7 +79,7 @@ class Head(_Table):
     controllers: Names = Field(default_factory=lambda: list(CONTROLLERS))
     backend: Literal[BACKENDS] = "fmi"
     order: Literal[EXECUTION_MODES] = "gauss-seidel"
-    feedback: Literal[tuple(FRICTION_SCALE)] = "parallel"
+    feedback: Literal[FEEDBACK_FORMS] = FEEDBACK_FORMS[0]
     combine: Literal[COMBINE_MODES] = "grid"
     samples: Annotated[StrictInt, Field(ge=0)] = 0
     seed: Annotated[StrictInt, Field(ge=0)] = 0

@@ -27,7 +27,7 @@ from components.catalogue import SAMPLE_PERIOD
 from components.catalogue import spec as block_spec
 from components.parameters import ParameterError, describe
 from orchestration.engines.slaves import check_parameters, default_parameters
-from orchestration.experiments import CONTROLLERS, EXPERIMENTS, SHAPES_DIR, calibrated_parameters
+from orchestration.experiments import CONTROLLERS, EXPERIMENTS, SHAPES_DIR, Controller, calibrated_parameters
 from orchestration.results.metrics import ERROR_SIGNALS
 from orchestration.sweep.schema import (
     COMBINE_MODES,
@@ -40,7 +40,7 @@ from orchestration.sweep.schema import (
     UniformAxis,
     read_structure,
 )
-from orchestration.system import SystemDescriptionError, paper_system
+from orchestration.system import PAPER_COMPONENTS, SystemDescriptionError, paper_system
 from trajectory.errors import TrajectoryError
 from trajectory.pipeline import ReferenceParameters
 
@@ -246,7 +246,7 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
     seen: dict[str, Point] = {}
     for p in _expand(sweep):
         if p.run_id in seen:
-            if p.controller == "acceleration":
+            if not Controller(p.controller).contour:
                 continue  # the same acceleration-only run for every value of a Contour.* axis
             raise SweepError(f"runs {seen[p.run_id].index} and {p.index} are the same run "
                              f"({dict(p.axes)}); remove the repeated value")
@@ -417,13 +417,12 @@ def _target(name: Any, where: str) -> str:
             raise SweepError(f"{where}: unknown trajectory field {name!r}; known: "
                              f"{sorted(TRAJECTORY_FIELDS)}")
         return name
-    system = paper_system()
     comp_name, _, pname = name.partition(".")
-    names = [c.name for c in system.components]
+    names = list(PAPER_COMPONENTS)
     if comp_name not in names:
         raise SweepError(f"{where}: unknown parameter {name!r}: no component {comp_name!r} "
                          f"(components: {names}; trajectory fields: {sorted(TRAJECTORY_FIELDS)})")
-    known = default_parameters(system.component(comp_name).kind)
+    known = default_parameters(PAPER_COMPONENTS[comp_name])
     if pname not in known:
         raise SweepError(f"{where}: unknown parameter {name!r}; {comp_name} has: "
                          f"{', '.join(sorted(known))}")
@@ -434,7 +433,7 @@ def _unit(target: str) -> str:
     group, _, pname = target.partition(".")
     if group == "trajectory":
         return TRAJECTORY_FIELDS[pname]
-    kind = paper_system().component(group).kind
+    kind = PAPER_COMPONENTS[group]
     return {p.name: p.unit for p in describe(block_spec(kind).defaults())}.get(pname, "1")
 
 
@@ -447,7 +446,7 @@ def nominal(sweep: Sweep, base: Base, target: str) -> Any:
         return getattr(ReferenceParameters(size=1.0), pname)
     if target in sweep.parameters:
         return sweep.parameters[target]
-    return default_parameters(paper_system().component(group).kind)[pname]
+    return default_parameters(PAPER_COMPONENTS[group])[pname]
 
 
 def _apply(sweep: Sweep, base: Base, axis: Axis, value: Any, params: dict[str, Any],
@@ -505,7 +504,7 @@ def _expand(sweep: Sweep) -> Iterator[Point]:
                 traj = dict(base.trajectory)
                 # an acceleration-only run is the same for every value of a Contour.* axis
                 active = {name: value for name, value in combo.items()
-                          if controller != "acceleration" or not axes[name].contour_only}
+                          if Controller(controller).contour or not axes[name].contour_only}
                 for name, value in active.items():
                     _apply(sweep, base, axes[name], value, params, traj)
                 yield _point(sweep, base, index, controller, active, params, traj)
@@ -572,7 +571,7 @@ def _validate_axes(sweep: Sweep) -> None:
 
 def _validate_point(sweep: Sweep, p: Point) -> None:
     try:
-        _check_parameters(p.parameters, p.controller != "acceleration")
+        _check_parameters(p.parameters, Controller(p.controller).contour)
         if p.image is not None:
             ReferenceParameters(**p.trajectory)
     except (SystemDescriptionError, ParameterError, TrajectoryError) as exc:

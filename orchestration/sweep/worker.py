@@ -17,6 +17,7 @@ import pandas as pd
 
 from components.parameters import ParameterError
 from orchestration.engines.slaves import SlaveError
+from orchestration.experiments import Controller
 from orchestration.run import RunError, run
 from orchestration.sweep.spec import REFERENCE_COLUMNS, Point, _is_number
 from orchestration.system import SystemDescriptionError
@@ -58,11 +59,11 @@ def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: st
 
     A run that cannot start or fails is returned as a row with its status and error.
     """
-    row = _row_start(point)
+    row = start_row(point)
     row["warning"] = " | ".join(reference.warnings)
     row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
     if reference.table is None:
-        return _finish(row, "error", reference.error), None
+        return finish_row(row, "error", reference.error), None
     table = reference.table
     params = table.metadata.get("parameters", {})
     for key, column in REFERENCE_COLUMNS.items():
@@ -70,26 +71,26 @@ def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: st
         row[column] = float(value) if _is_number(value) else float("nan")
     start = time.perf_counter()
     try:
-        res = run(table, contour=point.controller != "acceleration", backend=backend, order=order,
+        res = run(table, contour=Controller(point.controller).contour, backend=backend, order=order,
                   parameters=point.parameters, step_size=step_size, fmu_dir=fmu_dir,
                   label=point.controller)
     except (RunError, SystemDescriptionError, ParameterError, SlaveError, OSError) as exc:
         row["wall_time_s"] = time.perf_counter() - start
-        return _finish(row, "error", f"{type(exc).__name__}: {exc}"), None
+        return finish_row(row, "error", f"{type(exc).__name__}: {exc}"), None
     row["wall_time_s"] = time.perf_counter() - start
     row.update(res.metrics)
     row["steps"] = len(res.df)
     row["simulated_time_s"] = res.attrs.get("simulated_time_s")
     status = "ok" if res.complete else "incomplete"
-    return _finish(row, status, res.error), (res.df if timeseries else None)
+    return finish_row(row, status, res.error), (res.df if timeseries else None)
 
 
-def _row_start(point: Point) -> dict[str, Any]:
+def start_row(point: Point) -> dict[str, Any]:
     return {"run_id": point.run_id, "index": point.index, "base": point.base,
             "controller": point.controller, **dict(point.axes)}
 
 
-def _finish(row: dict[str, Any], status: str, error: str | None) -> dict[str, Any]:
+def finish_row(row: dict[str, Any], status: str, error: str | None) -> dict[str, Any]:
     row["status"] = status
     row["error"] = error or ""
     row["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%S")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import fmi2Discard, fmi2Fatal
+from fmpy.fmi2 import fmi2Discard
 
 from orchestration.engines.fmu_slave import fmu_factory
 from orchestration.engines.slaves import SlaveError
@@ -77,4 +77,3 @@ def test_status_codes_through_plain_fmpy(fmi, unzipped: dict[str, Path]) -> None
         fmu.step(0.0, 1e-4, [0.0] * 12)
     finally:
         fmu.close()
-    assert fmi2Discard < fmi2Fatal

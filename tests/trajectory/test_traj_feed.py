@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from trajectory import ParameterError, plan_feed
+from trajectory import TrajectoryParameterError, plan_feed
 
 
 @pytest.mark.parametrize(("length", "feed", "accel", "jerk"),
@@ -41,5 +41,5 @@ def test_short_path_never_cruises():
                                     {"max_accel": 0.0}, {"max_jerk": -5.0}])
 def test_non_positive_limits(kwargs):
     args = {"length": 1e-3, "feed": 0.01, **kwargs}
-    with pytest.raises(ParameterError, match="positive"):
+    with pytest.raises(TrajectoryParameterError, match="positive"):
         plan_feed(args.pop("length"), args.pop("feed"), **args)

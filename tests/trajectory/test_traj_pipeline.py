@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from trajectory import ParameterError, TrajectoryWarning, curve_kinematics, generate
+from trajectory import TrajectoryParameterError, TrajectoryWarning, curve_kinematics, generate
 
 R_PAPER = 150e-6  # Experiment 1: circle of 150 um radius ...
 V_PAPER = 0.015  # ... at 15 mm/s
@@ -141,5 +141,5 @@ def test_short_path_warns(draw):
     ({"size": 1e-3, "nonsense": 1}, "unknown"),
 ])
 def test_bad_parameters_are_refused_before_reading_the_image(tmp_path, kwargs, match):
-    with pytest.raises(ParameterError, match=match):
+    with pytest.raises(TrajectoryParameterError, match=match):
         generate(tmp_path / "never-read.png", **kwargs)
