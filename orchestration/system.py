@@ -3,8 +3,9 @@
 The loop of the paper's Fig. 4 is :func:`paper_system`; the master
 (:mod:`orchestration.engines.master`) steps whatever a :class:`System` declares.  A variable is
 addressed as ``"<Component>.<port>"`` (``"Plant.q.x"``).  The reference signals come
-from the master's reference feeder, addressed as ``"reference.<column>"``
-(``"reference.q_ref.x"``).
+from the master's feed of the table, addressed as ``"feed.<column>"`` (``"feed.q_ref.x"``),
+or from a TrajectoryReference component, the player, named ``"Reference"`` in the paper's
+loop (``"Reference.q_ref.x"``).
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from components.parameters import ParameterError, convert
 from components.table import SIGNALS
 from orchestration.engines.slaves import default_parameters
 
-REFERENCE = "reference"
+#: The source name of the reference signals the master feeds from the table itself.
+FEED = "feed"
 #: The reference signals, as the table's columns and the player's outputs name them.
 REFERENCE_SIGNALS = SIGNALS
 EXECUTION_MODES = ("gauss-seidel", "jacobi")
@@ -131,9 +133,9 @@ def paper_system(contour: bool = True, reference: Component | None = None) -> Sy
         both runs.
     reference : Component, optional
         A ``TrajectoryReference`` component that plays the reference (first in the
-        order); by default the master feeds the reference signals (``"reference.*"``).
+        order); by default the master feeds the reference signals (``"feed.*"``).
     """
-    source = REFERENCE
+    source = FEED
     head: tuple[Component, ...] = ()
     if reference is not None:
         if reference.kind != "TrajectoryReference":

@@ -44,7 +44,7 @@ from components.parameters import ParameterError
 from orchestration.engines.slaves import DirectSlave, Slave, SlaveError, check_parameters
 from orchestration.system import (
     EXECUTION_MODES,
-    REFERENCE,
+    FEED,
     REFERENCE_SIGNALS,
     System,
     SystemDescriptionError,
@@ -87,7 +87,7 @@ class RawResult:
     """What the master recorded, time first (as fmpy's results are).
 
     ``columns`` names each column of ``values`` (``t`` first); ``sources`` maps a column
-    to the ``"<Component>.<port>"`` or ``"reference.<signal>"`` it came from; ``guids``
+    to the ``"<Component>.<port>"`` or ``"feed.<signal>"`` it came from; ``guids``
     the GUID of each component's FMU (none for the direct backend): plain metadata, no
     live slave outlives the run.
     """
@@ -170,7 +170,7 @@ def simulate(
         slaves = {c.name: slave_factory(c.name, c.kind) for c in system.components}
     except SlaveError as exc:
         raise MasterError(str(exc)) from exc
-    slot: dict[str, int] = {f"{REFERENCE}.{s}": i for i, s in enumerate(ref_names)}
+    slot: dict[str, int] = {f"{FEED}.{s}": i for i, s in enumerate(ref_names)}
     out_range: dict[str, tuple[int, int]] = {}
     pos = len(ref_names)
     for name in system.order:
@@ -265,7 +265,7 @@ def simulate(
     # the observer's view: row k at t_k, continuous outputs taken before the step
     keys = [key for key, _ in sorted(slot.items(), key=lambda kv: kv[1])]
     cols = [slot[key] for key in keys]
-    sampled = [key.partition(".")[0] == REFERENCE or slaves[key.partition(".")[0]].sampled
+    sampled = [key.partition(".")[0] == FEED or slaves[key.partition(".")[0]].sampled
                for key in keys]
     raw = record(keys, rec[: k_done + 1, cols], sampled, start_time=start_time, step_size=h,
                  mode=mode, wall_time=wall, error=error)

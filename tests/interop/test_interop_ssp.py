@@ -35,7 +35,7 @@ def test_ssp_is_complete(ssp_file, contour):
     assert experiment.step_size == 1e-4 and experiment.step_ns == 100_000
     assert experiment.start_time == 0.0 and experiment.n_steps == 500
     # Fig. 4 connections: the paper system's, with the reference from the Reference FMU
-    expected = {(c.src.replace("reference.", "Reference."), c.dst)
+    expected = {(c.src.replace("feed.", "Reference."), c.dst)
                 for c in paper_system().connections}
     assert {(c.src, c.dst) for c in system.connections} == expected
     for el in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
