@@ -17,16 +17,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
-from components.catalogue import SAMPLE_PERIOD, spec
+from components.catalogue import SAMPLE_PERIOD
 from components.parameters import ParameterError
-from components.reference import MAX_LOOK_AHEAD, ReferencePlayer
+from components.reference import MAX_LOOK_AHEAD
 from components.table import FILE_NAME
-from orchestration.engines.master import MasterError, RawResult, direct_factory, simulate
+from orchestration.engines.master import MasterError, direct_factory, simulate
 from orchestration.engines.slaves import SlaveError, check_parameters, default_parameters
-from orchestration.results import Results
-from orchestration.results.metrics import contour_error
+from orchestration.results import Results, to_results
 from orchestration.system import REFERENCE_SIGNALS, Component, System, paper_system
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
@@ -36,7 +34,6 @@ BACKENDS = ("fmi", "direct")
 REFERENCE_SOURCES = ("master", "player")
 #: Units of the columns that are not a block output: time, the references (as the
 #: reference player declares them) and the true contour error.
-REFERENCE_UNITS = {"t": "s", **{p.name: p.unit for p in ReferencePlayer.OUTPUTS}, "e_contour": "m"}
 #: Default FMU directory (``contouring fmus build`` writes there).
 DEFAULT_FMU_DIR = Path("build") / "fmus"
 
@@ -215,7 +212,7 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
     finally:
         if bar is not None:
             bar.close()
-    return to_results(raw, table, system, backend=backend, guids=raw.guids,
+    return to_results(raw, table, system, backend=backend,
                       look_ahead=look_ahead, label=label)
 
 
@@ -263,52 +260,3 @@ def _progress(n: int, enabled: bool) -> tuple[Any, Callable[[int], None] | None]
         bar.update(k - bar.n)
 
     return bar, update
-
-
-def to_results(
-    raw: RawResult,
-    table: ReferenceTable,
-    system: System,
-    *,
-    backend: str,
-    guids: Mapping[str, str],
-    look_ahead: Mapping[str, Any],
-    label: str | None = None,
-) -> Results:
-    """The tidy DataFrame of a raw master result, with the true contour error."""
-    df = pd.DataFrame(raw.values, columns=raw.columns)
-    path_x = table.data["q_ref.x"].to_numpy()
-    path_y = table.data["q_ref.y"].to_numpy()
-    # the reference columns recorded are the fed (shifted) ones; keep the table's own
-    n = len(df)
-    for col in REFERENCE_SIGNALS:
-        if col in df:
-            df[col] = table.data[col].to_numpy()[:n]
-    df["e_contour"] = contour_error(df["q_true.x"], df["q_true.y"], path_x, path_y) if n else []
-    units = dict(REFERENCE_UNITS)
-    for comp in system.components:
-        for port in spec(comp.kind).outputs:
-            col = port.name if port.name in df.columns else f"{comp.name}.{port.name}"
-            units[col] = port.unit
-    parameters = {
-        c.name: {"kind": c.kind, **default_parameters(c.kind), **dict(c.parameters)}
-        for c in system.components
-    }
-    df.attrs.update({
-        "label": label,
-        "units": {c: units.get(c, "1") for c in df.columns},
-        "parameters": parameters,
-        "backend": backend,
-        "execution_mode": raw.mode,
-        "step_size": raw.step_size,
-        "order": list(system.order),
-        "look_ahead": dict(look_ahead),
-        "fmu_guids": dict(guids),
-        "wall_time_s": raw.wall_time,
-        "simulated_time_s": n * raw.step_size,
-        "complete": raw.complete,
-        "error": raw.error,
-        "reference": {k: table.metadata.get(k) for k in ("source_image", "parameters")
-                      if k in table.metadata},
-    })
-    return Results(df)

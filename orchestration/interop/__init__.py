@@ -25,8 +25,7 @@ from pathlib import Path
 from components.parameters import ParameterError
 from orchestration.engines import slaves
 from orchestration.engines.master import RawResult
-from orchestration.results import Results
-from orchestration.run import to_results
+from orchestration.results import Results, to_results
 from orchestration.system import System
 from trajectory.table import ReferenceTable
 
@@ -123,7 +122,7 @@ def player_results(raw: RawResult, table: ReferenceTable, system: System, *, bac
     played ``table``: the look-ahead is that component's, the GUIDs those the engine
     recorded in ``raw.guids``, ``attrs`` go into the attrs."""
     reference = next(c for c in system.components if c.kind == "TrajectoryReference")
-    res = to_results(raw, table, system, backend=backend, guids=raw.guids,
+    res = to_results(raw, table, system, backend=backend,
                      look_ahead={k: reference.parameters.get(k) for k in LOOK_AHEAD},
                      label=label)
     res.attrs.update(attrs)

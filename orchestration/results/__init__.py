@@ -9,20 +9,30 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
+from components.catalogue import default_parameters, spec
+from components.table import SIGNALS
 from orchestration.atomic import atomic_output
-from orchestration.results.metrics import summarize
+from orchestration.results.metrics import contour_error, summarize
 from trajectory.table import ROUND_TRIP as _ROUND_TRIP
 from trajectory.table import sidecar_path
 
+if TYPE_CHECKING:  # for annotations only: the engines import nothing of results
+    from orchestration.engines.master import RawResult
+    from orchestration.system import System
+    from trajectory.table import ReferenceTable
+
 FORMAT = "contouring-fmus results"
+#: Units of the columns a result has besides the blocks' outputs.
+REFERENCE_UNITS = {"t": "s", **{p.name: p.unit for p in spec("TrajectoryReference").outputs},
+                   "e_contour": "m"}
 
 
 def partial_path(path: str | Path) -> Path:
@@ -173,3 +183,56 @@ def plot_runs(runs: Sequence[Results], labels: Sequence[str], path: str | Path |
         finally:
             plt.close(fig)
     return fig
+
+
+def to_results(
+    raw: RawResult,
+    table: ReferenceTable,
+    system: System,
+    *,
+    backend: str,
+    look_ahead: Mapping[str, Any],
+    label: str | None = None,
+) -> Results:
+    """The tidy :class:`Results` of an engine's raw result, with the true contour error.
+
+    One row per step, time first; the reference columns are the table's own (not the
+    fed, shifted ones); units, every parameter value, the execution mode, the look-ahead,
+    the FMU GUIDs (``raw.guids``) and the completeness in ``df.attrs``.
+    """
+    df = pd.DataFrame(raw.values, columns=raw.columns)
+    path_x = table.data["q_ref.x"].to_numpy()
+    path_y = table.data["q_ref.y"].to_numpy()
+    # the reference columns recorded are the fed (shifted) ones; keep the table's own
+    n = len(df)
+    for col in SIGNALS:
+        if col in df:
+            df[col] = table.data[col].to_numpy()[:n]
+    df["e_contour"] = contour_error(df["q_true.x"], df["q_true.y"], path_x, path_y) if n else []
+    units = dict(REFERENCE_UNITS)
+    for comp in system.components:
+        for port in spec(comp.kind).outputs:
+            col = port.name if port.name in df.columns else f"{comp.name}.{port.name}"
+            units[col] = port.unit
+    parameters = {
+        c.name: {"kind": c.kind, **default_parameters(c.kind), **dict(c.parameters)}
+        for c in system.components
+    }
+    df.attrs.update({
+        "label": label,
+        "units": {c: units.get(c, "1") for c in df.columns},
+        "parameters": parameters,
+        "backend": backend,
+        "execution_mode": raw.mode,
+        "step_size": raw.step_size,
+        "order": list(system.order),
+        "look_ahead": dict(look_ahead),
+        "fmu_guids": dict(raw.guids),
+        "wall_time_s": raw.wall_time,
+        "simulated_time_s": n * raw.step_size,
+        "complete": raw.complete,
+        "error": raw.error,
+        "reference": {k: table.metadata.get(k) for k in ("source_image", "parameters")
+                      if k in table.metadata},
+    })
+    return Results(df)
