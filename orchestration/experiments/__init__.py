@@ -40,8 +40,11 @@ import pandas as pd
 
 from components.dob import FEEDBACK_FORMS
 from components.stage import CALIBRATED_FRICTION_SCALE, NOMINAL_FC, NOMINAL_FS
+from orchestration.atomic import atomic_output
+from orchestration.engines.slaves import check_parameters
 from orchestration.results import Results, plot_runs
 from orchestration.run import RunError, run
+from orchestration.system import paper_system
 from trajectory.pipeline import generate_reference
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
@@ -256,10 +259,12 @@ def run_paper(
     r = reading(reading_name)
     if plant not in PLANTS:
         raise RunError(f"plant must be one of {list(PLANTS)}, got {plant!r}")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     values = {**r.run_parameters(), **(NOMINAL_PLANT if plant == "nominal" else {}),
               **(parameters or {})}
+    # refused before anything is written: the blocks' own checks, as every run makes them
+    check_parameters(paper_system().with_parameters(values).components)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
     rows = []
     for exp in experiments:
         table = exp.reference(**(reference_overrides or {}))
@@ -286,7 +291,8 @@ def run_paper(
             runs.append(res)
         plot_runs(runs, list(CONTROLLERS), out / f"{exp.name}.png", title=exp.title)
     summary = pd.DataFrame(rows)
-    summary[list(SUMMARY_COLUMNS)].to_csv(out / "summary.csv", index=False)
+    with atomic_output(out / "summary.csv") as tmp:
+        summary[list(SUMMARY_COLUMNS)].to_csv(tmp, index=False)
     return summary
 
 

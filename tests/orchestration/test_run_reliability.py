@@ -189,6 +189,7 @@ def test_paper_with_a_bad_parameter_exits_1_and_does_not_crash(tmp_path):
     assert proc.returncode == 1, (proc.returncode, proc.stderr[-2000:])
     assert "Traceback" not in proc.stderr
     assert "Plant (XYStage): parameter 'M.x' must be > 0, got -1.0" in proc.stderr
+    assert not (tmp_path / "paper").exists()  # refused before it starts: nothing written
 
 
 @pytest.mark.integration
