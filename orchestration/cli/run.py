@@ -50,11 +50,12 @@ common_options = [
 ]
 
 
-def saturation_warning(res) -> None:
+def saturation_warning(res, run_name: str = "") -> None:
     """One line on stderr when the amplifier sat at its current limit during the run."""
     fraction = res.metrics.get("saturated_fraction", 0.0)
     if fraction and fraction == fraction:
-        click.echo(f"warning: the current is at the amplifier limit (+/-i_max) in "
+        where = f"{run_name}: " if run_name else ""
+        click.echo(f"warning: {where}the current is at the amplifier limit (+/-i_max) in "
                    f"{fraction:.1%} of the steps", err=True)
 
 
@@ -180,7 +181,7 @@ def paper_command(out_dir, reading_name, backend, order, sets, fmu_dir, quiet, p
             click.echo(f"  {exp:9s} {controller:22s} {len(res.df):6d} steps, "
                        f"real-time factor {rtf:5.1f}" + ("" if res.complete else
                                                           f"  INCOMPLETE: {res.error}"))
-        saturation_warning(res)
+        saturation_warning(res, f"{exp} {controller}")
         if not res.complete and res.error.startswith(INTERRUPTED):  # Ctrl-C ends the series
             click.echo(f"Error: {exp} {controller}: {res.error}; the runs before it are in "
                        f"{out_dir}/", err=True)
@@ -190,9 +191,10 @@ def paper_command(out_dir, reading_name, backend, order, sets, fmu_dir, quiet, p
         click.echo(f"running {n_runs} runs ({backend} backend, {order}, reading {reading_name}, "
                    f"{plant} plant) into {out_dir}/")
     try:
-        summary = run_paper(out_dir, backend=backend, order=order, reading_name=reading_name,
-                            plant=plant, parameters=parse_sets(sets), fmu_dir=fmu_dir,
-                            progress=not quiet, on_run=report)
+        with notes(ParameterWarning, RebuildWarning):
+            summary = run_paper(out_dir, backend=backend, order=order, reading_name=reading_name,
+                                plant=plant, parameters=parse_sets(sets), fmu_dir=fmu_dir,
+                                progress=not quiet, on_run=report)
     except USER_ERRORS as exc:
         raise click.ClickException(str(exc)) from exc
     click.echo("")
