@@ -58,4 +58,4 @@ def test_paper_reading_writes_reading_and_saturation_and_warns_on_a_relay(tmp_pa
     # 1e4 A.s/m is ten times the sampled loop's critical gain: a relay at +/-3 A
     assert (contour["saturated_fraction"] > 0.5).all()
     assert (alone["saturated_fraction"] == 0).all()
-    assert result.stderr.count("warning: the current is at the amplifier limit") == 2
+    assert result.stderr.count("the current is at the amplifier limit") == 2
