@@ -1,26 +1,32 @@
-"""Build the four FMUs: pythonfmu's builder, a content-tagged copy of ``components``, and a
-completed, reproducible model description.
+"""Build the four FMUs, FMI 2.0 or FMI 3.0: pythonfmu's (or pythonfmu3's) builder, a
+content-tagged copy of ``components``, and a completed, reproducible model description.
+
+Both versions come from the block catalogue and the same adapter (:mod:`fmus._adapter`);
+only the slave scripts' base class, the bundled runtime (:data:`RUNTIMES`) and the builder
+differ (:data:`FMI_VERSIONS`).
 
 Steps of :func:`build_fmus`:
 
 1. **Tag** -- a 12-hex SHA-256 tag of every source that runs inside the FMUs
-   (``components/*.py``, ``fmus/_slave.py`` and the slave scripts, which
+   (``components/*.py``, the runtime of the FMI version and the slave scripts, which
    :func:`slave_script` writes from the block catalogue: one class per entry).
 2. **Vendor** -- copy those sources into a staging directory as the package
-   ``contouring_fmus_<tag>`` (``components/`` and ``fmus/_slave.py``) and the slave modules
+   ``contouring_fmus_<tag>`` (``components/`` and the runtime) and the slave modules
    ``<Name>_<tag>.py``, rewriting their ``from components...`` / ``from fmus...`` imports.
    pythonfmu imports every slave by module name into the host's one interpreter
    (``sys.modules``); tagged names cannot collide with the project's own ``components``,
    with another FMU, or with a build from other sources.  Every import of the vendored
-   code is checked to be standard library, pythonfmu or the package itself.
-3. **Build** -- :meth:`pythonfmu.FmuBuilder.build_FMU` per slave script, with the vendored
+   code is checked to be standard library, pythonfmu (pythonfmu3) or the package itself.
+3. **Build** -- :meth:`pythonfmu.FmuBuilder.build_FMU` (``pythonfmu3``'s for FMI 3.0) per
+   slave script, with the vendored
    package (and, for TrajectoryReference, the reference table as ``reference.csv``) as
    project files.
 4. **Complete** -- rewrite the model description: ``UnitDefinitions`` for every unit used,
-   ``ModelStructure`` with ``Outputs`` (no direct feedthrough: ``dependencies=""``) and
-   ``InitialUnknowns``, ``canHandleVariableCommunicationStepSize="false"`` for the
-   fixed-step controllers (the catalogue's ``fixed_step``), the table's duration and period as the reference's
-   ``DefaultExperiment``, no generation date, and a GUID derived from the content; then
+   ``ModelStructure`` with the outputs (no direct feedthrough: ``dependencies=""``) and
+   the initial unknowns, ``canHandleVariableCommunicationStepSize="false"`` for the
+   fixed-step controllers (the catalogue's ``fixed_step``, ``"true"`` for the others), the
+   table's duration and period as the reference's ``DefaultExperiment``, no generation
+   date, and a GUID (FMI 3.0: ``instantiationToken``) derived from the content; then
    write the zip with sorted entries and fixed timestamps, so a build from the same
    sources and table is byte-for-byte identical.
 
@@ -46,7 +52,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import pythonfmu
-from pythonfmu import FmuBuilder
+import pythonfmu3
 
 import components
 from components import table as reference_table
@@ -55,11 +61,16 @@ from fmus import FMU_NAMES
 
 FMUS_DIR = Path(__file__).resolve().parent
 COMPONENTS_DIR = Path(components.__file__).resolve().parent
-RUNTIME = "_slave.py"
+#: The FMI versions the build makes.
+FMI_VERSIONS = (2, 3)
+#: The runtime modules of ``fmus/`` bundled into the FMUs of each FMI version.
+RUNTIMES = {2: ("_adapter.py", "_slave.py"), 3: ("_adapter.py", "_slave3.py")}
 #: The FMU that carries a reference table (in ``resources/``, file :data:`TABLE_FILE`).
 PLAYER = "TrajectoryReference"
 TABLE_FILE = reference_table.FILE_NAME
-DEFAULT_OUT = Path("build") / "fmus"
+#: Default output directory of each FMI version (the FMU files have the same names).
+DEFAULT_OUTS = {2: Path("build") / "fmus", 3: Path("build") / "fmus3"}
+DEFAULT_OUT = DEFAULT_OUTS[2]
 #: Package-name prefix of the vendored code inside every FMU.
 PACKAGE_PREFIX = "contouring_fmus_"
 _GUID_NAMESPACE = uuid.UUID("6f1c2a52-3c1e-5b0a-9d55-2a7e0c0b7f10")
@@ -85,6 +96,19 @@ _FACTOR = re.compile(r"([A-Za-z]+)\^?(-?\d+)?")
 
 class BuildError(RuntimeError):
     """The FMUs cannot be built; the message names the file and the problem."""
+
+
+def check_fmi_version(fmi_version: object) -> int:
+    """``fmi_version`` as 2 or 3.
+
+    Raises
+    ------
+    BuildError
+        For any other value, naming the versions the build makes.
+    """
+    if isinstance(fmi_version, bool) or fmi_version not in FMI_VERSIONS:
+        raise BuildError(f"fmi_version must be one of {list(FMI_VERSIONS)}, got {fmi_version!r}")
+    return int(fmi_version)
 
 
 def unit_exponents(unit: str) -> dict[str, int]:
@@ -113,30 +137,43 @@ def unit_exponents(unit: str) -> dict[str, int]:
 # -- sources and vendoring ---------------------------------------------------------------
 
 
-def slave_script(name: str) -> str:
-    """The slave script of FMU ``name``: one class named after its catalogue entry."""
+def slave_script(name: str, fmi_version: int = 2) -> str:
+    """The slave script of FMU ``name``: one class named after its catalogue entry.
+
+    FMI 3.0 names ``Fmi3Slave`` among the bases: pythonfmu3 finds the class by that text.
+    """
     spec(name)  # refuses a name the catalogue does not know
-    return (f'"""The {name} FMU: components.catalogue entry {name!r} (written by fmus.build)."""\n\n'
-            f"from fmus._slave import CatalogueSlave\n\n\n"
-            f"class {name}(CatalogueSlave):\n"
+    if check_fmi_version(fmi_version) == 2:
+        imports, bases = "from fmus._slave import CatalogueSlave\n", "CatalogueSlave"
+    else:
+        imports = "from pythonfmu3 import Fmi3Slave\n\nfrom fmus._slave3 import CatalogueSlave\n"
+        bases = "CatalogueSlave, Fmi3Slave"
+    return (f'"""The {name} FMU (FMI {fmi_version}.0): components.catalogue entry {name!r} '
+            f'(written by fmus.build)."""\n\n'
+            f"{imports}\n\n"
+            f"class {name}({bases}):\n"
             f'    """{name}: declared by the block catalogue."""\n')
 
 
-def _sources() -> dict[str, str]:
+def _sources(fmi_version: int = 2) -> dict[str, str]:
     """Vendored path -> text of every source that runs inside the FMUs, sorted."""
     files = {f"components/{p.name}": p for p in sorted(COMPONENTS_DIR.glob("*.py"))}
-    files[f"fmus/{RUNTIME}"] = FMUS_DIR / RUNTIME
+    for runtime in RUNTIMES[check_fmi_version(fmi_version)]:
+        files[f"fmus/{runtime}"] = FMUS_DIR / runtime
     missing = [str(p) for p in files.values() if not p.is_file()]
     if missing:
         raise BuildError(f"FMU sources missing: {missing}")
     texts = {key: path.read_text(encoding="utf-8") for key, path in files.items()}
-    texts.update({f"{name}.py": slave_script(name) for name in NAMES})
+    texts.update({f"{name}.py": slave_script(name, fmi_version) for name in NAMES})
     return dict(sorted(texts.items()))
 
 
-def source_tag(sources: dict[str, str] | None = None) -> str:
-    """The 12-hex content tag of the FMU sources (part of every module name in the FMUs)."""
-    sources = _sources() if sources is None else sources
+def source_tag(sources: dict[str, str] | None = None, fmi_version: int = 2) -> str:
+    """The 12-hex content tag of the FMU sources (part of every module name in the FMUs).
+
+    The sources of the two FMI versions differ (runtime, slave scripts), so do their tags.
+    """
+    sources = _sources(fmi_version) if sources is None else sources
     digest = hashlib.sha256()
     for key, text in sources.items():
         digest.update(key.encode() + b"\0" + text.encode() + b"\0")
@@ -160,9 +197,9 @@ def _rewrite(text: str, package: str, where: str) -> str:
     return "".join(out)
 
 
-def _check_imports(text: str, package: str, where: str) -> None:
-    """Every import of vendored code is stdlib, pythonfmu or the vendored package."""
-    allowed = set(sys.stdlib_module_names) | {"pythonfmu", package, "__future__"}
+def _check_imports(text: str, package: str, where: str, builder: str) -> None:
+    """Every import of vendored code is stdlib, the ``builder`` (pythonfmu) or the vendored package."""
+    allowed = set(sys.stdlib_module_names) | {builder, package, "__future__"}
     for node in ast.walk(ast.parse(text, filename=where)):
         if isinstance(node, ast.Import):
             names = [alias.name for alias in node.names]
@@ -173,10 +210,10 @@ def _check_imports(text: str, package: str, where: str) -> None:
         for name in names:
             if name.split(".")[0] not in allowed:
                 raise BuildError(f"{where}:{node.lineno}: the FMU code may import only the standard "
-                                 f"library and pythonfmu, not {name!r}")
+                                 f"library and {builder}, not {name!r}")
 
 
-def _vendor(stage: Path, sources: dict[str, str], tag: str) -> Path:
+def _vendor(stage: Path, sources: dict[str, str], tag: str, builder: str = "pythonfmu") -> Path:
     """Write the vendored package and the slave modules into ``stage``; return the package dir."""
     package = PACKAGE_PREFIX + tag
     root = stage / package
@@ -188,7 +225,7 @@ def _vendor(stage: Path, sources: dict[str, str], tag: str) -> Path:
     (root / "fmus" / "__init__.py").write_text('"""The FMU runtime."""\n', encoding="utf-8")
     for key, text in sources.items():
         new = _rewrite(text, package, key)
-        _check_imports(new, package, key)
+        _check_imports(new, package, key, builder)
         if "/" in key:
             (root / key).write_text(new, encoding="utf-8")
         else:
@@ -206,25 +243,65 @@ def _project_version() -> str:
         return "0+unknown"
 
 
-def _complete_model_description(xml: bytes, tag: str, experiment: dict[str, float] | None) -> ET.Element:
+#: Per FMI version: the builder module, its name in ``generationTool``, the model
+#: description's identity attribute.
+_BUILDERS = {2: (pythonfmu, "PythonFMU", "guid"), 3: (pythonfmu3, "PythonFMU3", "instantiationToken")}
+
+
+def _real_units(variables: ET.Element, fmi_version: int) -> dict[str, str]:
+    """Name -> unit of every real variable (FMI 2.0 ``<Real>`` child, FMI 3.0 ``<Float64>``)."""
+    units = {}
+    for var in variables:
+        real = var.find("Real") if fmi_version == 2 else (var if var.tag == "Float64" else None)
+        if real is not None:
+            units[var.get("name")] = real.get("unit")
+    return units
+
+
+def _model_structure(structure: ET.Element, variables: ET.Element, fmi_version: int) -> None:
+    """Outputs with ``dependencies=""`` (no direct feedthrough); outputs as initial unknowns.
+
+    FMI 2.0 names a variable by its 1-based index in ``ModelVariables`` (``Outputs`` and
+    ``InitialUnknowns`` of ``Unknown``), FMI 3.0 by its ``valueReference`` (``Output`` and
+    ``InitialUnknown`` elements).
+    """
+    for child in list(structure):
+        structure.remove(child)
+    outputs = [(index, var) for index, var in enumerate(variables, start=1)
+               if var.get("causality") == "output"]
+    initial = [(index, var) for index, var in outputs
+               if var.get("initial") in (None, "calculated", "approx")]
+    if fmi_version == 2:
+        ET.SubElement(structure, "Outputs").extend(
+            ET.Element("Unknown", index=str(i), dependencies="") for i, _ in outputs)
+        if initial:
+            ET.SubElement(structure, "InitialUnknowns").extend(
+                ET.Element("Unknown", index=str(i)) for i, _ in initial)
+        return
+    for _, var in outputs:
+        ET.SubElement(structure, "Output", valueReference=var.get("valueReference"), dependencies="")
+    for _, var in initial:
+        ET.SubElement(structure, "InitialUnknown", valueReference=var.get("valueReference"))
+
+
+def _complete_model_description(xml: bytes, tag: str, experiment: dict[str, float] | None,
+                                fmi_version: int = 2) -> ET.Element:
     root = ET.fromstring(xml)
+    builder, tool, _ = _BUILDERS[fmi_version]
     root.attrib.pop("generationDateAndTime", None)
-    root.set("generationTool", f"PythonFMU {pythonfmu.__version__} + contouring-fmus fmus.build")
+    root.set("generationTool", f"{tool} {builder.__version__} + contouring-fmus fmus.build")
     root.set("version", f"{_project_version()}+{tag}")
     variables = root.find("ModelVariables")
-    units: set[str] = set()
-    for var in variables:
-        real = var.find("Real")
-        if real is not None:
-            unit = real.get("unit")
-            if not unit:
-                raise BuildError(f"{root.get('modelName')}: Real variable {var.get('name')!r} has no unit")
-            units.add(unit)
+    units = _real_units(variables, fmi_version)
+    missing = [name for name, unit in units.items() if not unit]
+    if missing:
+        raise BuildError(f"{root.get('modelName')}: real variables without a unit: {missing}")
     cosim = root.find("CoSimulation")
-    if spec(root.get("modelName")).fixed_step:
-        cosim.set("canHandleVariableCommunicationStepSize", "false")
+    # pythonfmu3 0.3 writes "false" for every FMU: say it for each
+    cosim.set("canHandleVariableCommunicationStepSize",
+              "false" if spec(root.get("modelName")).fixed_step else "true")
     unit_defs = ET.Element("UnitDefinitions")
-    for unit in sorted(units):
+    for unit in sorted(set(units.values())):
         node = ET.SubElement(unit_defs, "Unit", name=unit)
         ET.SubElement(node, "BaseUnit", {b: str(e) for b, e in sorted(unit_exponents(unit).items())})
     root.insert(list(root).index(cosim) + 1, unit_defs)
@@ -232,33 +309,24 @@ def _complete_model_description(xml: bytes, tag: str, experiment: dict[str, floa
         default = root.find("DefaultExperiment")
         for key, value in experiment.items():
             default.set(key, repr(float(value)))
-    structure = root.find("ModelStructure")
-    for child in list(structure):
-        structure.remove(child)
-    outputs = ET.SubElement(structure, "Outputs")
-    initial = ET.SubElement(structure, "InitialUnknowns")
-    for index, var in enumerate(variables, start=1):
-        if var.get("causality") == "output":
-            ET.SubElement(outputs, "Unknown", index=str(index), dependencies="")
-            if var.get("initial") in (None, "calculated", "approx"):
-                ET.SubElement(initial, "Unknown", index=str(index))
-    if not len(initial):
-        structure.remove(initial)
+    _model_structure(root.find("ModelStructure"), variables, fmi_version)
     return root
 
 
-def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | None) -> Path:
+def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | None,
+              fmi_version: int = 2) -> Path:
     """Rewrite pythonfmu's FMU ``raw`` into ``dest`` with the completed model description."""
     with zipfile.ZipFile(raw) as zf:
         entries = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
-    root = _complete_model_description(entries.pop("modelDescription.xml"), tag, experiment)
+    root = _complete_model_description(entries.pop("modelDescription.xml"), tag, experiment, fmi_version)
+    identity = _BUILDERS[fmi_version][2]
     content = hashlib.sha256()
-    root.set("guid", "{00000000-0000-0000-0000-000000000000}")
+    root.set(identity, "{00000000-0000-0000-0000-000000000000}")
     ET.indent(root)
     content.update(ET.tostring(root, encoding="utf-8"))
     for name in sorted(entries):
         content.update(name.encode() + b"\0" + hashlib.sha256(entries[name]).digest())
-    root.set("guid", "{" + str(uuid.uuid5(_GUID_NAMESPACE, content.hexdigest())) + "}")
+    root.set(identity, "{" + str(uuid.uuid5(_GUID_NAMESPACE, content.hexdigest())) + "}")
     buffer = io.BytesIO()
     ET.ElementTree(root).write(buffer, encoding="UTF-8", xml_declaration=True)
     entries["modelDescription.xml"] = buffer.getvalue() + b"\n"
@@ -276,15 +344,16 @@ def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | No
 # -- the build ---------------------------------------------------------------------------
 
 
-def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None) -> tuple[str, ...]:
+def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None,
+               fmi_version: int = 2) -> tuple[str, ...]:
     """The FMUs of ``fmu_dir`` a build must (re)make, in build order.
 
     An FMU is current if it exists and carries its code under
-    ``resources/contouring_fmus_<tag>/`` with the tag of these sources
-    (:func:`source_tag`); the TrajectoryReference FMU, when ``reference`` is given, only
-    if it also carries exactly that table.  A stale FMU is rebuilt, never run.
+    ``resources/contouring_fmus_<tag>/`` with the tag of these sources and this FMI
+    version (:func:`source_tag`); the TrajectoryReference FMU, when ``reference`` is
+    given, only if it also carries exactly that table.  A stale FMU is rebuilt, never run.
     """
-    marker = f"resources/{PACKAGE_PREFIX}{source_tag()}/"
+    marker = f"resources/{PACKAGE_PREFIX}{source_tag(fmi_version=fmi_version)}/"
     table = None if reference is None else Path(reference).read_bytes()
 
     def current(name: str) -> bool:
@@ -299,14 +368,15 @@ def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None) -> tupl
     return tuple(name for name in FMU_NAMES if not current(name))
 
 
-def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None = None,
-               names: Iterable[str] | None = None) -> dict[str, Path]:
-    """Build the FMUs of the block catalogue (all four, or ``names``).
+def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None = None,
+               names: Iterable[str] | None = None, fmi_version: int = 2) -> dict[str, Path]:
+    """Build the FMUs of the block catalogue (all four, or ``names``), FMI 2.0 or 3.0.
 
     Parameters
     ----------
-    out_dir : str or Path
-        Directory for the ``.fmu`` files (created; existing FMUs of these names replaced).
+    out_dir : str or Path, optional
+        Directory for the ``.fmu`` files (created; existing FMUs of these names replaced);
+        default :data:`DEFAULT_OUTS` of the FMI version.
     reference : str or Path, optional
         Reference table CSV (format of :mod:`components.table`) that TrajectoryReference
         carries in ``resources/reference.csv``; required when TrajectoryReference is
@@ -314,6 +384,9 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None =
     names : iterable of str, optional
         The FMUs to build (:data:`fmus.FMU_NAMES` by default; e.g. the result of
         :func:`stale_fmus`).
+    fmi_version : {2, 3}
+        FMI 2.0 co-simulation FMUs (pythonfmu) or FMI 3.0 ones (pythonfmu3): the same
+        ports, units, parameters, step rules and errors.
 
     Returns
     -------
@@ -324,11 +397,13 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None =
     ------
     BuildError
         If a source is missing or imports something the FMU cannot carry, a name is not
-        in the catalogue, or TrajectoryReference is to be built without a table.
+        in the catalogue, TrajectoryReference is to be built without a table, or
+        ``fmi_version`` is neither 2 nor 3.
     components.table.TableFormatError
         If ``reference`` is not a playable table.
     """
-    out_dir = Path(out_dir)
+    fmi_version = check_fmi_version(fmi_version)
+    out_dir = Path(DEFAULT_OUTS[fmi_version] if out_dir is None else out_dir)
     names = FMU_NAMES if names is None else tuple(names)
     unknown = [n for n in names if n not in FMU_NAMES]
     if unknown:
@@ -341,13 +416,14 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None =
         times = reference_table.read(reference)["t"]
         reference_experiment = {"startTime": times[0], "stopTime": times[-1],
                                 "stepSize": times[-1] / (len(times) - 1)}
-    sources = _sources()
+    sources = _sources(fmi_version)
     tag = source_tag(sources)
+    builder = _BUILDERS[fmi_version][0]
     built: dict[str, Path] = {}
     with tempfile.TemporaryDirectory(prefix="contouring-fmus-build-") as tmp:
         stage = Path(tmp) / "stage"
         stage.mkdir()
-        package_dir = _vendor(stage, sources, tag)
+        package_dir = _vendor(stage, sources, tag, builder.__name__)
         table = Path(tmp) / "table" / TABLE_FILE
         if reference is not None:
             table.parent.mkdir()
@@ -363,12 +439,12 @@ def build_fmus(out_dir: str | Path = DEFAULT_OUT, reference: str | Path | None =
             for name, module in zip(names, modules, strict=True):
                 is_reference = name == PLAYER
                 project_files: Iterable[Path] = [package_dir, table] if is_reference else [package_dir]
-                raw = FmuBuilder.build_FMU(
+                raw = builder.FmuBuilder.build_FMU(
                     stage / f"{module}.py", dest=raw_dir / f"{name}.fmu", project_files=project_files,
                 )
                 built[name] = _finalize(
                     Path(raw), out_dir / f"{name}.fmu", tag,
-                    reference_experiment if is_reference else None,
+                    reference_experiment if is_reference else None, fmi_version,
                 )
         finally:
             sys.path[:] = saved_path

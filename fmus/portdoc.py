@@ -11,6 +11,11 @@ from __future__ import annotations
 
 from components.catalogue import CATALOGUE, DEFAULT_STOP_TIME, SAMPLE_PERIOD, BlockSpec, variables
 
+#: Catalogue (FMI 2.0) type -> the FMI 3.0 type the FMI 3.0 FMUs declare (:mod:`fmus._slave3`).
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+#: The independent variable every FMI 3.0 FMU adds after the catalogue's variables.
+FMI3_TIME = "time"
+
 BEGIN = "<!-- BEGIN generated port tables: contouring fmus ports --write docs/fmus.md -->"
 END = "<!-- END generated port tables -->"
 
@@ -33,9 +38,19 @@ def port_table(block: BlockSpec) -> str:
     return "\n".join(lines) + "\n"
 
 
+def fmi3_note() -> str:
+    """How the FMI 3.0 FMUs' variables differ from the tables (which give FMI 2.0 types)."""
+    renamed = ", ".join(f"{two} as {three}" for two, three in FMI3_TYPES.items() if two != three)
+    kept = ", ".join(two for two, three in FMI3_TYPES.items() if two == three)
+    return (f"The tables give the FMI 2.0 types; the FMI 3.0 FMUs declare {renamed} ({kept} "
+            f"unchanged), with the same names, units, start values and value references, and add "
+            f"the independent variable `{FMI3_TIME}` [s] after the last one. Their descriptions say "
+            f"fmi3Discard where these say fmi2Discard.\n")
+
+
 def port_tables() -> str:
-    """The port tables of every FMU of the catalogue, in its order."""
-    return "\n".join(port_table(block) for block in CATALOGUE.values())
+    """The port tables of every FMU of the catalogue, in its order, after :func:`fmi3_note`."""
+    return "\n".join([fmi3_note(), *(port_table(block) for block in CATALOGUE.values())])
 
 
 def generated_section(text: str) -> str:

@@ -28,15 +28,18 @@ from orchestration.slaves import default_parameters
 from orchestration.system import REFERENCE_SIGNALS, Component, System, paper_system
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
-BACKENDS = ("fmi", "direct")
+BACKENDS = ("fmi", "fmi3", "direct")
+#: The FMI version of each FMU backend.
+FMI_BACKENDS = {"fmi": 2, "fmi3": 3}
 #: Where the references come from: fed by the master from the table, or played by a
 #: TrajectoryReference component (the FMU carrying the table, or its component directly).
 REFERENCE_SOURCES = ("master", "player")
 #: Units of the columns that are not a block output: time, the references (as the
 #: reference player declares them) and the true contour error.
 REFERENCE_UNITS = {"t": "s", **{p.name: p.unit for p in ReferencePlayer.OUTPUTS}, "e_contour": "m"}
-#: Default FMU directory (``contouring fmus build`` writes there).
+#: Default FMU directory (``contouring fmus build`` writes there; FMI 3.0: ``build/fmus3``).
 DEFAULT_FMU_DIR = Path("build") / "fmus"
+DEFAULT_FMU_DIRS = {2: DEFAULT_FMU_DIR, 3: Path("build") / "fmus3"}
 
 
 class RunError(ValueError):
@@ -104,9 +107,10 @@ def run(
         ``step_size``.
     contour : bool
         Contour controller on; off keeps it in the loop with ``enabled = false``.
-    backend : {"fmi", "direct"}
-        FMUs through fmpy (built into ``fmu_dir`` if missing), or the components called
-        directly.
+    backend : {"fmi", "fmi3", "direct"}
+        FMI 2.0 FMUs through fmpy (built into ``fmu_dir`` if missing), the FMI 3.0 FMUs
+        (``fmpy.fmi3.FMU3Slave``, :mod:`orchestration.fmu3_slave`), or the components
+        called directly.
     order : {"gauss-seidel", "jacobi"}
         Execution mode of the master.
     parameters : mapping, optional
@@ -163,11 +167,10 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
              progress: bool, label: str | None, look_ahead: Mapping[str, Any]) -> Results:
     factory = direct_factory
     guids: dict[str, str] = {}
-    if backend == "fmi":
-        from orchestration.fmu_slave import fmu_factory
-
-        fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus(DEFAULT_FMU_DIR)
-        factory = fmu_factory(fmu_dir)
+    if backend in FMI_BACKENDS:
+        version = FMI_BACKENDS[backend]
+        fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus(DEFAULT_FMU_DIRS[version], version)
+        factory = fmu_backend(version)(fmu_dir)
     n = len(table)
     bar, callback = _progress(n, progress)
     try:
@@ -186,7 +189,19 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
                       look_ahead=look_ahead, label=label)
 
 
-def ensure_fmus(fmu_dir: Path) -> Path:
+def fmu_backend(fmi_version: int = 2) -> Callable[[str | Path], Any]:
+    """The FMU factory of an FMI version: ``fmu_factory(fmu_dir)`` of
+    :mod:`orchestration.fmu_slave` (2) or :mod:`orchestration.fmu3_slave` (3)."""
+    if fmi_version == 3:
+        from orchestration.fmu3_slave import fmu3_factory
+
+        return fmu3_factory
+    from orchestration.fmu_slave import fmu_factory
+
+    return fmu_factory
+
+
+def ensure_fmus(fmu_dir: Path, fmi_version: int = 2) -> Path:
     """Build into ``fmu_dir`` the FMUs that are missing or not from these sources.
 
     Only the stale ones are rebuilt (:func:`fmus.build.stale_fmus`), never run; a
@@ -195,13 +210,14 @@ def ensure_fmus(fmu_dir: Path) -> Path:
     """
     from fmus.build import stale_fmus
 
-    stale = stale_fmus(fmu_dir)
+    stale = stale_fmus(fmu_dir, fmi_version=fmi_version)
     if stale:
-        build_paper_fmus(fmu_dir, stale)
+        build_paper_fmus(fmu_dir, stale, fmi_version)
     return fmu_dir
 
 
-def build_paper_fmus(fmu_dir: str | Path, names: Sequence[str] | None = None) -> dict[str, Path]:
+def build_paper_fmus(fmu_dir: str | Path, names: Sequence[str] | None = None,
+                     fmi_version: int = 2) -> dict[str, Path]:
     """:func:`fmus.build.build_fmus` with the circle of Experiment 1 as the default table.
 
     The TrajectoryReference FMU carries :func:`trajectory.circle.paper_circle` (the
@@ -211,7 +227,7 @@ def build_paper_fmus(fmu_dir: str | Path, names: Sequence[str] | None = None) ->
     from trajectory.circle import paper_circle
 
     with tempfile.TemporaryDirectory(prefix="contouring-circle-") as tmp:
-        return build_fmus(fmu_dir, paper_circle().to_csv(Path(tmp) / FILE_NAME), names)
+        return build_fmus(fmu_dir, paper_circle().to_csv(Path(tmp) / FILE_NAME), names, fmi_version)
 
 
 def _progress(n: int, enabled: bool) -> tuple[Any, Callable[[int], None] | None]:

@@ -23,6 +23,14 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def fmu3_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The four FMI 3.0 FMUs, built once per session into a temporary directory."""
+    out = tmp_path_factory.mktemp("fmus3")
+    build_paper_fmus(out, fmi_version=3)
+    return out
+
+
+@pytest.fixture(scope="session")
 def unzipped(fmu_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """Each FMU extracted once."""
     root = tmp_path_factory.mktemp("unzipped")
