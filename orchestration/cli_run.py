@@ -16,15 +16,20 @@ from orchestration.cli_common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli_common import parse_sets
 from orchestration.cli_ssp import engine_option, run_from_ssp, ssp_option
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, run_paper
-from orchestration.run import BACKENDS, RunError, run
+from orchestration.run import FMI_BACKENDS, RunError, run
+from orchestration.slaves import SlaveError
 from orchestration.system import EXECUTION_MODES
 
-USER_ERRORS = (RunError, *COMMON_ERRORS)
+#: SlaveError: an FMU directory that is missing or holds the other FMI version's FMUs.
+USER_ERRORS = (RunError, SlaveError, *COMMON_ERRORS)
 
 
 common_options = [
-    click.option("--backend", type=click.Choice(BACKENDS), default="fmi", show_default=True,
+    click.option("--backend", type=click.Choice(["fmi", "direct"]), default="fmi", show_default=True,
                  help="FMUs through fmpy, or the components called directly."),
+    click.option("--fmi-version", type=click.Choice(["2", "3"]), default="2", show_default=True,
+                 help="With --backend fmi: the FMI 2.0 FMUs (build/fmus) or the FMI 3.0 ones "
+                      "(build/fmus3, through fmpy.fmi3.FMU3Slave)."),
     click.option("--order", type=click.Choice(EXECUTION_MODES), default="gauss-seidel",
                  show_default=True, help="Execution mode of the master."),
     click.option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
@@ -39,6 +44,15 @@ def with_common(func):
     for option in reversed(common_options):
         func = option(func)
     return func
+
+
+def fmu_backend_name(backend: str, fmi_version: str) -> str:
+    """``--backend`` and ``--fmi-version`` as a backend of :func:`orchestration.run.run`."""
+    if backend != "fmi":
+        if fmi_version != "2":
+            raise click.UsageError(f"--fmi-version {fmi_version} needs --backend fmi")
+        return backend
+    return {v: k for k, v in FMI_BACKENDS.items()}[int(fmi_version)]
 
 
 @click.command("run")
@@ -58,8 +72,8 @@ def with_common(func):
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write a plot of the path and the errors (PNG).")
 @click.pass_context
-def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, fmu_dir, quiet,
-                v_ahead, a_ahead, out, plot):
+def run_command(ctx, reference, ssp, engine, no_contour, backend, fmi_version, order, sets, fmu_dir,
+                quiet, v_ahead, a_ahead, out, plot):
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
     if (reference is None) == (ssp is None):
         raise click.UsageError("give exactly one of --reference and --ssp")
@@ -69,6 +83,7 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, f
     elif engine != "master":
         raise click.UsageError(f"--engine {engine} runs an SSP: give --ssp")
     else:
+        backend = fmu_backend_name(backend, fmi_version)
         try:
             res = run(reference, contour=not no_contour, backend=backend, order=order,
                       parameters=parse_sets(sets), v_ahead=v_ahead, a_ahead=a_ahead,
@@ -117,8 +132,9 @@ def format_summary(summary: pd.DataFrame) -> str:
 @click.option("--feedback", type=click.Choice(["parallel", "cascaded"]), default="parallel",
               show_default=True, help="Reading of Eq. 21 (each with its own calibration).")
 @with_common
-def paper_command(out_dir, feedback, backend, order, sets, fmu_dir, quiet):
+def paper_command(out_dir, feedback, backend, fmi_version, order, sets, fmu_dir, quiet):
     """The paper's experiments (Section 5), with and without the contour controller."""
+    backend = fmu_backend_name(backend, fmi_version)
     n_runs = len(EXPERIMENTS) * len(CONTROLLERS)
 
     def report(exp, controller, res):

@@ -16,7 +16,7 @@ from orchestration.ssp import ENGINES, SSPError, export_ssp, run_ssp
 
 USER_ERRORS = (SSPError, *COMMON_ERRORS, ValueError)
 #: ``contouring run`` options that describe the system; an SSP declares it itself.
-SYSTEM_OPTIONS = ("no_contour", "sets", "backend", "v_ahead", "a_ahead", "fmu_dir")
+SYSTEM_OPTIONS = ("no_contour", "sets", "backend", "fmi_version", "v_ahead", "a_ahead", "fmu_dir")
 
 
 def loop_options(out_help: str):

@@ -23,7 +23,7 @@ import tempfile
 import weakref
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -49,6 +49,11 @@ _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 class FMUSlave:
     """One FMU instance as a slave of the master (protocol in :mod:`orchestration.slaves`).
 
+    FMI 2.0; :class:`orchestration.fmu3_slave.FMU3Slave` derives the FMI 3.0 one, which
+    replaces :data:`FMPY_SLAVE`, :data:`PORT_TYPE`, :data:`PARAMETER_SETTERS`,
+    :meth:`_instantiate_arguments`, :meth:`_bind` (the FMI calls of a step and their
+    arguments) and :meth:`initialize`.
+
     Parameters
     ----------
     name : str
@@ -64,6 +69,15 @@ class FMUSlave:
         Kept referenced while the slave lives (the :class:`FMUFactory` owning ``unzip_dir``).
     """
 
+    #: fmpy's class of an instance.
+    FMPY_SLAVE: ClassVar[type] = FMU2Slave
+    #: The model-description type of the ports (fmpy's name).
+    PORT_TYPE = "Real"
+    #: Model-description type of a parameter -> (fmpy setter, conversion of the value).
+    PARAMETER_SETTERS: ClassVar[dict[str, tuple[str, type]]] = {
+        "Real": ("setReal", float), "Integer": ("setInteger", int),
+        "Boolean": ("setBoolean", bool), "String": ("setString", str)}
+
     def __init__(self, name: str, kind: str, unzip_dir: Path,
                  model_description: ModelDescription, owner: object = None) -> None:
         self._owner = owner  # keeps the factory (and with it the extracted files) alive
@@ -76,9 +90,9 @@ class FMUSlave:
         inputs = [v for v in md.modelVariables if v.causality == "input"]
         outputs = [v for v in md.modelVariables if v.causality == "output"]
         for v in (*inputs, *outputs):
-            if v.type != "Real":
+            if v.type != self.PORT_TYPE:
                 raise SlaveError(f"{name} ({kind}): port {v.name!r} is {v.type}; "
-                                 f"only Real ports are supported")
+                                 f"only {self.PORT_TYPE} ports are supported")
         self.input_names = tuple(v.name for v in inputs)
         self.output_names = tuple(v.name for v in outputs)
         self.sampled = kind in CATALOGUE and CATALOGUE[kind].sampled
@@ -114,22 +128,8 @@ class FMUSlave:
 
     def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
         """Instantiate (logging on) and set the parameters by their FMI type."""
-        md = self.model_description
         self._t = float(start_time)
-        self._callbacks = callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        # no fmpy.logging.addLoggerProxy: it routes every FMU's messages to the last logger
-        # registered in the process, and pythonfmu passes the finished message as the format
-        # string without arguments, so the plain callback receives it verbatim
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzip_dir),
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
-        try:
-            self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
-        except Exception as exc:  # fmpy raises a bare Exception when fmi2Instantiate fails
-            log = "; ".join(m for _, _, m in self.messages) or str(exc)
-            raise SlaveError(f"{self.name} ({self.kind}): cannot instantiate: {log}") from exc
+        self._instantiate()
         unknown = [p for p in parameters if p not in self.variables
                    or self.variables[p].causality != "parameter"]
         if unknown:
@@ -139,23 +139,46 @@ class FMUSlave:
         try:
             for pname, value in parameters.items():
                 var = self.variables[pname]
-                vr = [var.valueReference]
-                if var.type == "Real":
-                    fmu.setReal(vr, [float(value)])
-                elif var.type == "Integer":
-                    fmu.setInteger(vr, [int(value)])
-                elif var.type == "Boolean":
-                    fmu.setBoolean(vr, [bool(value)])
-                else:
-                    fmu.setString(vr, [str(value)])
+                setter, convert = self.PARAMETER_SETTERS[var.type]
+                getattr(fmu, setter)([var.valueReference], [convert(value)])
         except FMICallException as exc:
             raise self._error(exc, "while setting parameters") from exc
         except (TypeError, ValueError) as exc:
             raise SlaveError(f"{self.name} ({self.kind}): parameter value of wrong type: {exc}") from exc
+        self._bind()
+
+    def _instantiate(self) -> None:
+        """``self.fmu``: an instantiated :data:`FMPY_SLAVE` logging to this slave."""
+        md = self.model_description
+        self.fmu = self.FMPY_SLAVE(guid=md.guid, unzipDirectory=str(self.unzip_dir),
+                                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName=self.name)
+        try:
+            self.fmu.instantiate(loggingOn=True, **self._instantiate_arguments())
+        except Exception as exc:  # fmpy raises a bare Exception when instantiation fails
+            log = "; ".join(m for _, _, m in self.messages) or str(exc)
+            raise SlaveError(f"{self.name} ({self.kind}): cannot instantiate: {log}") from exc
+
+    def _instantiate_arguments(self) -> dict[str, Any]:
+        """fmpy's ``instantiate`` arguments besides ``loggingOn``: the callbacks."""
+        self._callbacks = callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        # no fmpy.logging.addLoggerProxy: it routes every FMU's messages to the last logger
+        # registered in the process, and pythonfmu passes the finished message as the format
+        # string without arguments, so the plain callback receives it verbatim
+        return {"callbacks": callbacks}
+
+    def _bind(self) -> None:
+        """The FMI functions of a step and their arguments, bound once (no look-ups per step)."""
+        fmu = self.fmu
         self._set_real = fmu.fmi2SetReal
         self._get_real = fmu.fmi2GetReal
         self._do_step = fmu.fmi2DoStep
         self._c = fmu.component
+        self._set_args = (fmu.component, self._vr_in, self._n_in, self._u)
+        self._get_args = (fmu.component, self._vr_out, self._n_out, self._y)
+        self._step_tail = (fmi2True,)
 
     def initialize(self) -> None:
         """setupExperiment, enterInitializationMode, exitInitializationMode."""
@@ -171,20 +194,20 @@ class FMUSlave:
         if self._n_in:
             self._u[:] = values
             try:
-                self._set_real(self._c, self._vr_in, self._n_in, self._u)
+                self._set_real(*self._set_args)
             except FMICallException as exc:
                 raise self._error(exc, "setting inputs") from exc
 
     def do_step(self, t: float, h: float) -> None:
         try:
-            self._do_step(self._c, t, h, fmi2True)
+            self._do_step(self._c, t, h, *self._step_tail)
         except FMICallException as exc:
             raise self._error(exc, f"at t = {t:.6f} s (h = {h!r} s)") from exc
 
     def get_outputs(self) -> Sequence[float]:
         """All outputs in ONE fmi2GetReal into the preallocated array."""
         try:
-            self._get_real(self._c, self._vr_out, self._n_out, self._y)
+            self._get_real(*self._get_args)
         except FMICallException as exc:
             raise self._error(exc, "getting outputs") from exc
         return self._y[:]
@@ -213,14 +236,20 @@ class FMUFactory:
     """``(name, kind) -> FMUSlave`` over the FMUs ``<fmu_dir>/<kind>.fmu``.
 
     Each FMU is extracted (into one temporary directory, removed when the factory is
-    garbage-collected or :meth:`cleanup` is called) and its model description read once.
+    garbage-collected or :meth:`cleanup` is called) and its model description read once;
+    an FMU of another FMI version than :data:`FMI_VERSION` is refused.
     """
+
+    #: The FMI version of the FMUs (``fmiVersion`` of the model description).
+    FMI_VERSION = "2.0"
+    #: How to make the FMUs (for the error messages).
+    BUILD_HINT = "build the FMUs with `contouring fmus build`"
 
     def __init__(self, fmu_dir: str | Path) -> None:
         self.fmu_dir = Path(fmu_dir)
         if not self.fmu_dir.is_dir():
             raise SlaveError(f"FMU directory {str(self.fmu_dir)!r} does not exist; "
-                             f"build the FMUs with `contouring fmus build`")
+                             f"{self.BUILD_HINT}")
         self._tmp = Path(tempfile.mkdtemp(prefix="contouring-fmus-"))
         self._finalizer = weakref.finalize(self, shutil.rmtree, self._tmp, True)
         self._loaded: dict[str, tuple[Path, ModelDescription]] = {}
@@ -231,14 +260,21 @@ class FMUFactory:
             path = self.fmu_dir / f"{kind}.fmu"
             if not path.is_file():
                 raise SlaveError(f"no FMU for kind {kind!r}: {str(path)!r} does not exist; "
-                                 f"build the FMUs with `contouring fmus build`")
+                                 f"{self.BUILD_HINT}")
             unzip_dir = Path(extract(str(path), unzipdir=str(self._tmp / kind)))
-            self._loaded[kind] = (unzip_dir, read_model_description(str(unzip_dir)))
+            md = read_model_description(str(unzip_dir))
+            if md.fmiVersion != self.FMI_VERSION:
+                raise SlaveError(f"{str(path)!r} is an FMI {md.fmiVersion} FMU; this backend runs "
+                                 f"FMI {self.FMI_VERSION} FMUs: {self.BUILD_HINT}")
+            self._loaded[kind] = (unzip_dir, md)
         return self._loaded[kind]
+
+    #: The slave class of the factory's FMI version.
+    slave_class = FMUSlave
 
     def __call__(self, name: str, kind: str) -> FMUSlave:
         unzip_dir, md = self.load(kind)
-        return FMUSlave(name, kind, unzip_dir, md, owner=self)
+        return self.slave_class(name, kind, unzip_dir, md, owner=self)
 
     def cleanup(self) -> None:
         """Remove the extracted FMUs (instances still running keep their loaded code)."""
