@@ -1,5 +1,6 @@
-"""Self-contained FMUs: numpy-free code, a fresh virtual environment with only fmpy, several
-FMUs (also of different builds) in one process that has imported the project."""
+"""Self-contained FMUs: numpy-free code, a fresh virtual environment with only fmpy (FMI 2.0
+and FMI 3.0 FMUs), several FMUs (also of different builds) in one process that has imported
+the project."""
 
 from __future__ import annotations
 
@@ -32,30 +33,37 @@ BLOCKER = textwrap.dedent('''
 ''')
 
 #: Extract each FMU given on the command line (fmpy needs numpy for that), then block numpy
-#: and run 200 steps of each through FMU2Slave.
+#: and run 200 steps of each through FMU2Slave or FMU3Slave (by its FMI version).
 RUN_FMUS = textwrap.dedent('''
     import sys
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
     loaded = [(read_model_description(path), extract(path)) for path in sys.argv[1:]]
 ''') + BLOCKER + textwrap.dedent('''
     for md, unzipdir in loaded:
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="fresh")
+        fmi3 = md.fmiVersion == "3.0"
+        fmu = (FMU3Slave if fmi3 else FMU2Slave)(
+            guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="fresh")
         fmu.instantiate()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.enterInitializationMode()
+        if fmi3:
+            fmu.enterInitializationMode(startTime=0.0)
+        else:
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
         fmu.exitInitializationMode()
         ins = [v.valueReference for v in md.modelVariables if v.causality == "input"]
         outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+        set_real, get_real = (fmu.setFloat64, fmu.getFloat64) if fmi3 else (fmu.setReal, fmu.getReal)
         for k in range(200):
             if ins:
-                fmu.setReal(ins, [1e-3] * len(ins))
+                set_real(ins, [1e-3] * len(ins))
             fmu.doStep(k * 1e-4, 1e-4)
-            y = fmu.getReal(outs)
+            y = get_real(outs)
         fmu.terminate()
         fmu.freeInstance()
-        print("ran", md.modelName, y[0])
+        print("ran", md.fmiVersion, md.modelName, y[0])
     assert "numpy" not in sys.modules, "the FMU code imported numpy"
     print("numpy imported by the FMUs:", "numpy" in sys.modules)
 ''')
@@ -89,8 +97,10 @@ def test_bundled_code_imports_with_numpy_blocked(unzipped: dict[str, Path], tmp_
         assert out.stdout.startswith(f"ok {name}_")
 
 
-def test_fresh_venv_with_only_fmpy(fmu_dir: Path, tmp_path: Path) -> None:
-    """Needs the package index (network), as this machine and CI have."""
+def test_fresh_venv_with_only_fmpy(fmu_dir: Path, fmu3_dir: Path, tmp_path: Path) -> None:
+    """Both FMI versions' FMUs, each set in its own process.
+
+    Needs the package index (network), as this machine and CI have."""
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120)
     python = venv / "bin" / "python"
@@ -100,12 +110,13 @@ def test_fresh_venv_with_only_fmpy(fmu_dir: Path, tmp_path: Path) -> None:
     listed = subprocess.run([str(python), "-m", "pip", "list", "--format=freeze"], capture_output=True,
                             text=True, check=True).stdout.lower()
     assert "pythonfmu" not in listed and "contouring" not in listed
-    paths = [str(fmu_dir / f"{n}.fmu") for n in FMU_NAMES]
-    out = subprocess.run([str(python), "-I", "-c", RUN_FMUS, *paths], capture_output=True, text=True,
-                         cwd=tmp_path, env=_clean_env(), timeout=120)
-    assert out.returncode == 0, out.stdout + out.stderr
-    assert out.stdout.count("ran ") == 4
-    assert "numpy imported by the FMUs: False" in out.stdout
+    for version, directory in (("2.0", fmu_dir), ("3.0", fmu3_dir)):
+        paths = [str(directory / f"{n}.fmu") for n in FMU_NAMES]
+        out = subprocess.run([str(python), "-I", "-c", RUN_FMUS, *paths], capture_output=True, text=True,
+                             cwd=tmp_path, env=_clean_env(), timeout=120)
+        assert out.returncode == 0, out.stdout + out.stderr
+        assert out.stdout.count(f"ran {version} ") == 4
+        assert "numpy imported by the FMUs: False" in out.stdout
 
 
 def test_several_fmus_and_builds_in_one_process_with_the_project(
@@ -148,7 +159,8 @@ def test_several_fmus_and_builds_in_one_process_with_the_project(
 
 
 #: Many instances of one FMU in one process, every third with an invalid parameter (which
-#: pythonfmu 0.7 answers by releasing the class, instance and log queue too often), half of
+#: pythonfmu 0.7 and pythonfmu3 0.3 answer by releasing the class, instance and log queue too
+#: often), half of
 #: those terminated after the fatal status as careless importers do, the Python object of
 #: each instance dropped at once, the garbage collector run after each: an object freed
 #: while still referenced crashes the process.
@@ -156,18 +168,23 @@ MANY_INSTANCES = textwrap.dedent('''
     import gc, sys
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
     unzipdir = extract(sys.argv[1])
     md = read_model_description(unzipdir)
+    fmi3 = md.fmiVersion == "3.0"
     vr = {v.name: v.valueReference for v in md.modelVariables}
     outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
 
     def instance(k):
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=f"i{k}")
-        fmu.instantiate()
+        fmu = (FMU3Slave if fmi3 else FMU2Slave)(
+            guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=f"i{k}")
+        fmu.instantiate(loggingOn=False, **({"logMessage": lambda *a: None} if fmi3 else {}))
+        set_real = fmu.setFloat64 if fmi3 else fmu.setReal
         if k % 3 == 0:
-            fmu.setReal([vr["M.x"]], [-1.0])
-        fmu.setupExperiment(startTime=0.0)
+            set_real([vr["M.x"]], [-1.0])
+        if not fmi3:
+            fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         try:
             fmu.exitInitializationMode()
@@ -176,9 +193,9 @@ MANY_INSTANCES = textwrap.dedent('''
                 fmu.terminate()
             fmu.freeInstance()
             return None
-        fmu.setReal([vr["i.x"], vr["i.y"]], [1e-3, 1e-3])
+        set_real([vr["i.x"], vr["i.y"]], [1e-3, 1e-3])
         fmu.doStep(0.0, 1e-4)
-        y = fmu.getReal(outs)
+        y = (fmu.getFloat64 if fmi3 else fmu.getReal)(outs)
         fmu.terminate()
         fmu.freeInstance()
         return y
@@ -192,8 +209,11 @@ MANY_INSTANCES = textwrap.dedent('''
 ''')
 
 
-def test_many_instances_and_invalid_parameters_in_one_process(fmu_dir: Path, tmp_path: Path) -> None:
-    out = subprocess.run([sys.executable, "-c", MANY_INSTANCES, str(fmu_dir / "XYStage.fmu")],
+@pytest.mark.parametrize("version", [2, 3])
+def test_many_instances_and_invalid_parameters_in_one_process(fmu_dir: Path, fmu3_dir: Path, tmp_path: Path,
+                                                              version: int) -> None:
+    directory = fmu_dir if version == 2 else fmu3_dir
+    out = subprocess.run([sys.executable, "-c", MANY_INSTANCES, str(directory / "XYStage.fmu")],
                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert out.returncode == 0, out.stdout + out.stderr  # -11: a segmentation fault
     assert "failed 10 class XYStage q.x 0.0" in out.stdout
