@@ -34,13 +34,20 @@ def _best(fn, repeat: int = REPEAT):
     return best
 
 
-def master_rows(fmu_dir: Path) -> list[dict]:
+#: (backend, order) of the master rows.
+MASTER_CASES = (("fmi", "gauss-seidel"), ("fmi", "jacobi"), ("direct", "gauss-seidel"))
+
+
+def master_rows(fmu_dir: Path, cases=MASTER_CASES, fmu_dirs: dict[str, Path] | None = None) -> list[dict]:
+    """One row per (backend, order) of ``cases``; ``fmu_dirs`` maps a backend to its FMUs
+    (default: ``fmu_dir`` for every backend)."""
     table = EXPERIMENTS[0].reference(laps=16)
     params = calibrated_parameters()
     rows = []
-    for backend, order in (("fmi", "gauss-seidel"), ("fmi", "jacobi"), ("direct", "gauss-seidel")):
-        res = _best(lambda b=backend, o=order: run_api.run(table, backend=b, order=o,
-                                                           parameters=params, fmu_dir=fmu_dir))
+    for backend, order in cases:
+        where = (fmu_dirs or {}).get(backend, fmu_dir)
+        res = _best(lambda b=backend, o=order, d=where: run_api.run(table, backend=b, order=o,
+                                                                    parameters=params, fmu_dir=d))
         sim, wall = res.attrs["simulated_time_s"], res.attrs["wall_time_s"]
         rows.append({"engine": f"project master, {backend} backend", "order": order,
                      "steps": len(res.df), "simulated_s": sim, "wall_s": wall,
@@ -48,9 +55,10 @@ def master_rows(fmu_dir: Path) -> list[dict]:
     return rows
 
 
-def call_rows(fmu_dir: Path, n: int = 20000) -> list[dict]:
-    """Microseconds per set_inputs / do_step / get_outputs of each FMU through FMUSlave."""
-    factory = fmu_factory(fmu_dir)
+def call_rows(fmu_dir: Path, n: int = 20000, backend=fmu_factory) -> list[dict]:
+    """Microseconds per set_inputs / do_step / get_outputs of each FMU through FMUSlave
+    (or the slave of another ``backend`` factory)."""
+    factory = backend(fmu_dir)
     rows = []
     for name, kind in (("Plant", "XYStage"), ("Controller", "AccelerationDOB"),
                        ("Contour", "SlidingModeContour")):
