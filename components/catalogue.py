@@ -4,7 +4,7 @@ An entry (:class:`BlockSpec`) names a block and gives its class, its parameter d
 its timing and its description; the ports come from the class (``INPUTS``/``OUTPUTS``,
 :class:`components.ports.Port`, with units) and the parameters from the dataclass
 (:func:`components.parameters.describe`).  From the catalogue come the FMUs (one per
-entry, named after it: :mod:`fmus._slave`), their model descriptions and
+entry, named after it: :mod:`fmus._adapter`), their model descriptions and
 ``docs/fmus.md`` (:func:`variables`), the master's direct slaves and the recorder's
 timing (``orchestration.slaves``), and the kinds a system description may name.
 

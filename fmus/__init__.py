@@ -1,7 +1,8 @@
-"""The FMI 2.0 co-simulation FMUs of the paper's loop, built with pythonfmu.
+"""The co-simulation FMUs of the paper's loop: FMI 2.0 (pythonfmu) and FMI 3.0 (pythonfmu3).
 
 One FMU per entry of the block catalogue (:mod:`components.catalogue`).  The vendored
-runtime :mod:`fmus._slave` declares an entry's ports and parameters as FMI variables
+runtime (:mod:`fmus._adapter`, with :mod:`fmus._slave` or :mod:`fmus._slave3` for the
+FMI version) declares an entry's ports and parameters as FMI variables
 and delegates to its ``components`` block; :mod:`fmus.build` writes each FMU's slave
 script (one class named after the entry), packs it with a content-tagged copy of
 ``components`` into an ``.fmu`` and completes its model description;

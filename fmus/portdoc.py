@@ -1,7 +1,7 @@
 """Port tables of the FMUs, from the block catalogue (for ``docs/fmus.md``).
 
 The tables list the FMI variables of each FMU as :func:`components.catalogue.variables`
-gives them, the very list the FMUs declare (:mod:`fmus._slave`), so the documentation
+gives them, the very list the FMUs declare (:mod:`fmus._adapter`), so the documentation
 cannot drift from the FMUs (a test compares it with the built model descriptions):
 ``contouring fmus ports --write docs/fmus.md`` rewrites the generated section between
 :data:`BEGIN` and :data:`END`, and a test checks that the section is current.

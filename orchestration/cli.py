@@ -19,7 +19,7 @@ from orchestration.cli_trajectory import trajectory
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="contouring-fmus")
 def main() -> None:
-    """Precise XY contouring control as FMI 2.0 co-simulation components."""
+    """Precise XY contouring control as FMI 2.0 and 3.0 co-simulation components."""
 
 
 main.add_command(trajectory)

@@ -126,6 +126,8 @@ def test_contouring_run_fmi_version_3(fmu_dir, fmu3_dir, circle, tmp_path):
     refused = runner.invoke(main, ["run", "--reference", str(reference), "--fmi-version", "3",
                                    "--backend", "direct"])
     assert refused.exit_code == 2 and "--fmi-version 3 needs --backend fmi" in refused.output
+    with_ssp = runner.invoke(main, ["run", "--ssp", str(reference), "--fmi-version", "3"])
+    assert with_ssp.exit_code == 2 and "--fmi-version cannot be combined with --ssp" in with_ssp.output
     wrong = runner.invoke(main, ["run", "--reference", str(reference), "--fmi-version", "3",
                                  "--fmu-dir", str(fmu_dir), "--quiet"])
     assert wrong.exit_code != 0
