@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from orchestration.results import Results
-from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus
+from orchestration.run import DEFAULT_FMU_DIRS, FMI_BACKENDS, ensure_fmus
 from orchestration.sweep.spec import METRICS, Point, Sweep, SweepError
 from orchestration.sweep.worker import _finish, _row_start, make_reference, run_point
 from trajectory.table import ROUND_TRIP
@@ -187,9 +187,10 @@ def run_sweep(
     pending = [p for p in sweep.points if p.run_id not in done]
     _write_description(sweep, out)
     fmu_path = None
-    if sweep.backend == "fmi" and pending:
-        fmu_path = Path(fmu_dir) if fmu_dir is not None else DEFAULT_FMU_DIR
-        fmu_path = ensure_fmus(fmu_path.resolve())
+    if sweep.backend in FMI_BACKENDS and pending:  # FMI 2.0 or 3.0: built once, before the workers
+        version = FMI_BACKENDS[sweep.backend]
+        fmu_path = Path(fmu_dir) if fmu_dir is not None else DEFAULT_FMU_DIRS[version]
+        fmu_path = ensure_fmus(fmu_path.resolve(), version)
     with contextlib.ExitStack() as stack:
         # connect first: a scheduler that cannot be reached leaves results.csv untouched
         dc = None

@@ -142,3 +142,14 @@ def test_fmi3_factory_refuses_a_missing_directory_and_fmi2_fmus(fmu_dir, tmp_pat
         fmu3_factory(fmu_dir)("Plant", "XYStage")
     with pytest.raises(RunError, match="backend must be one of"):
         run(paper_circle(), backend="fmi4")
+
+
+def test_the_paper_table_is_identical_through_both_versions(fmu_dir, fmu3_dir, tmp_path):
+    from orchestration.experiments import run_paper
+
+    tables = [run_paper(tmp_path / backend, backend=backend, fmu_dir=directory,
+                        reference_overrides={"laps": 1})
+              for backend, directory in (("fmi", fmu_dir), ("fmi3", fmu3_dir))]
+    assert tables[0]["complete"].all()
+    numbers = [c for c in tables[0].columns if tables[0][c].dtype.kind == "f"]
+    assert numbers and tables[0][numbers].equals(tables[1][numbers])  # every bit of every number
