@@ -23,12 +23,20 @@ from orchestration.run import DEFAULT_FMU_DIRS, build_paper_fmus, ensure_fmus
 TITLE = "FMI 3.0 backend beside FMI 2.0: step cost at 10 kHz"
 CASES = tuple((backend, order) for order in ("gauss-seidel", "jacobi")
               for backend in ("fmi", "fmi3", "direct"))
+#: Rounds of the cases: each round runs every case once, the best round of each case counts.
+ROUNDS = 5
 
 
 def step_table() -> pd.DataFrame:
-    """us/step of each backend and order, and the ratio to FMI 2.0 in the same order."""
+    """us/step of each backend and order, and the ratio to FMI 2.0 in the same order.
+
+    The cases are interleaved (round after round), so a burst of load from other work on
+    the shared machine hits every backend alike instead of one case's repeats.
+    """
     dirs = {"fmi": ensure_fmus(DEFAULT_FMU_DIRS[2], 2), "fmi3": ensure_fmus(DEFAULT_FMU_DIRS[3], 3)}
-    rows = pd.DataFrame(master_rows(dirs["fmi"], CASES, dirs))
+    rounds = [pd.DataFrame(master_rows(dirs["fmi"], CASES, dirs, repeat=1)) for _ in range(ROUNDS)]
+    walls = pd.concat([r["wall_s"] for r in rounds], axis=1).to_numpy()
+    rows = pd.DataFrame([rounds[walls[i].argmin()].iloc[i] for i in range(len(CASES))]).reset_index(drop=True)
     rows.insert(0, "backend", [b for b, _ in CASES])
     fmi2 = rows[rows["backend"] == "fmi"].set_index("order")["us_per_step"]
     rows["vs_fmi2"] = rows["us_per_step"] / rows["order"].map(fmi2)
@@ -69,7 +77,8 @@ def run() -> list[tuple[str, pd.DataFrame, str]]:
     """Benchmark sections for ``python -m benchmarks``."""
     return [
         (TITLE, step_table(),
-         "Best of 3 runs each. vs_fmi2: us/step over the FMI 2.0 backend's in the same order. "
+         f"Best of {ROUNDS} interleaved rounds. vs_fmi2: us/step over the FMI 2.0 backend's in "
+         "the same order. "
          "Both backends make three FMI calls per FMU per step (one batched set of all inputs, "
          "doStep, one batched get of all outputs) on ctypes buffers allocated once; the FMU "
          "code is the same Python, so the difference is fmpy's and the two pythonfmu wrappers'."),

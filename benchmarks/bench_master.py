@@ -38,16 +38,18 @@ def _best(fn, repeat: int = REPEAT):
 MASTER_CASES = (("fmi", "gauss-seidel"), ("fmi", "jacobi"), ("direct", "gauss-seidel"))
 
 
-def master_rows(fmu_dir: Path, cases=MASTER_CASES, fmu_dirs: dict[str, Path] | None = None) -> list[dict]:
-    """One row per (backend, order) of ``cases``; ``fmu_dirs`` maps a backend to its FMUs
-    (default: ``fmu_dir`` for every backend)."""
+def master_rows(fmu_dir: Path, cases=MASTER_CASES, fmu_dirs: dict[str, Path] | None = None,
+                repeat: int = REPEAT) -> list[dict]:
+    """One row per (backend, order) of ``cases``, the best of ``repeat`` runs; ``fmu_dirs``
+    maps a backend to its FMUs (default: ``fmu_dir`` for every backend)."""
     table = EXPERIMENTS[0].reference(laps=16)
     params = calibrated_parameters()
     rows = []
     for backend, order in cases:
         where = (fmu_dirs or {}).get(backend, fmu_dir)
         res = _best(lambda b=backend, o=order, d=where: run_api.run(table, backend=b, order=o,
-                                                                    parameters=params, fmu_dir=d))
+                                                                    parameters=params, fmu_dir=d),
+                    repeat)
         sim, wall = res.attrs["simulated_time_s"], res.attrs["wall_time_s"]
         rows.append({"engine": f"project master, {backend} backend", "order": order,
                      "steps": len(res.df), "simulated_s": sim, "wall_s": wall,
