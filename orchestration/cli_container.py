@@ -7,21 +7,25 @@ from pathlib import Path
 import click
 
 from orchestration.cli_common import parse_sets
+from orchestration.cli_fmus import fmi_version_option
 from orchestration.cli_ssp import USER_ERRORS, loop_options
 from orchestration.container import export_container
 
 
 @click.command("container")
 @loop_options("The container FMU to write (.fmu).")
-def container(reference: Path, out: Path, no_contour: bool, sets: tuple[str, ...]) -> None:
+@fmi_version_option
+def container(reference: Path, out: Path, no_contour: bool, sets: tuple[str, ...], fmi_version: int) -> None:
     """Pack the four FMUs and the connections of Fig. 4 into ONE co-simulation FMU.
 
     fmpy's container FMU: Jacobi steps of 1e-4 s; every output and parameter of the
     nested FMUs is exposed as <Component>.<name>.  Run it with `fmpy simulate`.
+    --fmi-version 3: an FMI 3.0 container of the FMI 3.0 FMUs.
     """
     try:
-        path = export_container(reference, out, contour=not no_contour, parameters=parse_sets(sets))
+        path = export_container(reference, out, contour=not no_contour, parameters=parse_sets(sets),
+                                fmi_version=fmi_version)
     except USER_ERRORS as exc:
         raise click.ClickException(str(exc)) from exc
-    click.echo(f"container FMU: {path} ({path.stat().st_size / 1024:.0f} kB), "
+    click.echo(f"container FMU (FMI {fmi_version}.0): {path} ({path.stat().st_size / 1024:.0f} kB), "
                f"contour controller {'off' if no_contour else 'on'}")

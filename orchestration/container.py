@@ -19,6 +19,10 @@ results of :func:`orchestration.run.to_results`.
 
 The nested FMUs are pythonfmu FMUs: the host needs Python 3 (any host that runs them
 singly, see ``docs/interoperability.md``).
+
+FMI 3.0 (``fmi_version=3``): the container is an FMI 3.0 co-simulation FMU over the FMI
+3.0 FMUs (fmpy's container binary loads each nested FMU by its ``fmiMajorVersion``), the
+same system and parameters; :func:`_fmi3_fmus` swaps them in for the SSP's FMI 2.0 ones.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import attrs
 import numpy as np
@@ -82,14 +87,15 @@ def _literal(value: Any) -> str:
 
 
 def _as_float64(var: ModelVariable) -> ModelVariable:
-    if var.type != "Real":
+    if var.type not in ("Real", "Float64"):
         raise ContainerError(f"variable {var.name!r} is {var.type}; the loop connects Real signals only")
     return attrs.evolve(var, type="Float64")
 
 
 def build_container(system: System, fmus: Mapping[str, Path], experiment: Experiment,
-                    out: str | Path) -> Path:
-    """Pack ``system`` (FMU per component in ``fmus``) into one container FMU ``out``."""
+                    out: str | Path, fmi_version: int = 2) -> Path:
+    """Pack ``system`` (FMU per component in ``fmus``) into one container FMU ``out``
+    of FMI version ``fmi_version`` (the nested FMUs' version)."""
     out = Path(out)
     if out.suffix.lower() != ".fmu":
         raise ContainerError(f"container file name {str(out)!r} must end in .fmu")
@@ -105,7 +111,8 @@ def build_container(system: System, fmus: Mapping[str, Path], experiment: Experi
             md = read_model_description(str(path))
             comps[name] = ContainerComponent(name=name, filename=path, modelDescription=md)
             variables[name] = {v.name: v for v in md.modelVariables}
-        mvars = [ModelVariable(type="Real", variability="continuous", causality="independent",
+        mvars = [ModelVariable(type="Real" if fmi_version == 2 else "Float64",
+                               variability="continuous", causality="independent",
                                name="time", description="simulation time")]
         mappings: dict[ModelVariable, list] = {}
         outputs: list[Unknown] = []
@@ -149,7 +156,7 @@ def build_container(system: System, fmus: Mapping[str, Path], experiment: Experi
             [*(read_model_description(str(fmus[n])).guid for n in system.order),
              *(f"{v.name}={v.start}" for v in mvars)]))) + "}"
         md = ModelDescription(
-            fmiVersion="2.0", modelName=MODEL_NAME, instantiationToken=token,
+            fmiVersion=f"{fmi_version}.0", modelName=MODEL_NAME, instantiationToken=token,
             description="The contouring loop of Fig. 4 (reference, sliding-mode contour "
                         "controller, acceleration controller with DOB, XY stage) as one FMU: "
                         "fmpy container, Jacobi steps of 1e-4 s",
@@ -173,24 +180,67 @@ def build_container(system: System, fmus: Mapping[str, Path], experiment: Experi
         unzip.mkdir()
         built = Path(tmp) / "container.fmu"
         create_container_fmu(config, unzip, built)
+        if fmi_version == 3:
+            _string_starts_as_elements(built)
         out.parent.mkdir(parents=True, exist_ok=True)
         shutil.move(built, out)
     return out
 
 
+def _string_starts_as_elements(path: Path) -> None:
+    """FMI 3.0 gives a String's start as a ``<Start value=...>`` element; fmpy 0.3.32's
+    writer puts it in a ``start`` attribute, which the FMI 3.0 schema refuses."""
+    with zipfile.ZipFile(path) as zf:
+        entries = [(info, zf.read(info)) for info in zf.infolist()]
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for info, data in entries:
+            if info.filename == "modelDescription.xml":
+                root = ElementTree.fromstring(data)
+                for var in root.iter("String"):
+                    if "start" in var.attrib:
+                        ElementTree.SubElement(var, "Start", value=var.attrib.pop("start"))
+                data = ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True)
+            zf.writestr(info, data)
+
+
+def _fmi3_fmus(system: System, fmus: Mapping[str, Path], where: Path) -> dict[str, Path]:
+    """The FMI 3.0 FMU of each component of ``fmus`` (FMI 2.0, from an SSP): the player
+    built with the table it carries, the others from ``build/fmus3`` (built if stale)."""
+    from fmus.build import PLAYER, build_fmus
+    from orchestration.run import DEFAULT_FMU_DIRS, ensure_fmus
+
+    out = {}
+    for name, path in fmus.items():
+        kind = system.component(name).kind
+        if kind == PLAYER:
+            table = where / "table" / Path(TABLE_IN_FMU).name
+            table.parent.mkdir(parents=True)
+            with zipfile.ZipFile(path) as zf:
+                table.write_bytes(zf.read(TABLE_IN_FMU))
+            out[name] = build_fmus(where / "player", table, names=[PLAYER], fmi_version=3)[PLAYER]
+        else:
+            out[name] = ensure_fmus(DEFAULT_FMU_DIRS[3], 3) / f"{kind}.fmu"
+    return out
+
+
 def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
                      contour: bool = True, parameters: Mapping[str, Any] | None = None,
-                     step_size: float = SAMPLE_PERIOD) -> Path:
+                     step_size: float = SAMPLE_PERIOD, fmi_version: int = 2) -> Path:
     """Write the paper's loop as one container FMU (see the module docstring).
 
     Parameters are those of :func:`orchestration.ssp.export_ssp`; the system, the FMUs
-    and every parameter value are the same as in the SSP.
+    and every parameter value are the same as in the SSP.  ``fmi_version=3`` packs the
+    FMI 3.0 FMUs into an FMI 3.0 container.
     """
+    if fmi_version not in (2, 3):
+        raise ContainerError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
     with tempfile.TemporaryDirectory(prefix="contouring-container-ssp-") as tmp:
         ssp = export_ssp(reference, Path(tmp) / "system.ssp", contour=contour,
                          parameters=parameters, step_size=step_size)
         system, fmus, experiment = read_ssp(ssp, Path(tmp) / "unpacked")
-        return build_container(system, fmus, experiment, out)
+        if fmi_version == 3:
+            fmus = _fmi3_fmus(system, fmus, Path(tmp) / "fmi3")
+        return build_container(system, fmus, experiment, out, fmi_version)
 
 
 def read_container(path: str | Path) -> tuple[System, ReferenceTable, Experiment, dict[str, str]]:
@@ -231,9 +281,9 @@ def read_container(path: str | Path) -> tuple[System, ReferenceTable, Experiment
         if var.causality == "parameter":
             comp, _, pname = var.name.partition(".")
             value: Any = var.start
-            if var.type == "Real":
+            if var.type in ("Real", "Float64"):
                 value = float(value)
-            elif var.type == "Integer":
+            elif var.type in ("Integer", "Int32"):
                 value = int(value)
             elif var.type == "Boolean":
                 value = str(value).lower() in ("true", "1")

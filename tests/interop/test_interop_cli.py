@@ -36,6 +36,11 @@ def test_export_run_and_container_from_the_command_line(circle_csv, tmp_path):
                                   "--out", str(box)])
     assert result.exit_code == 0, result.output
     assert box.is_file()
+    box3 = tmp_path / "ContouringLoop3.fmu"
+    result = runner.invoke(main, ["fmus", "container", "--reference", str(circle_csv),
+                                  "--out", str(box3), "--fmi-version", "3"])
+    assert result.exit_code == 0, result.output
+    assert "container FMU (FMI 3.0)" in result.output and box3.is_file()
 
 
 @pytest.mark.parametrize("args, message", [

@@ -17,8 +17,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
 
-from orchestration.container import run_container
+from orchestration.container import export_container, run_container
 from orchestration.fmu_slave import fmu_factory
 from orchestration.master import simulate
 from orchestration.ssp import read_ssp, run_ssp
@@ -124,3 +126,16 @@ def test_fmpy_simulate_ssp_runs_with_its_limitations(ssp_file, jacobi_runs):
     # measured 1.3e-10 m with, 2.1e-8 m without the contour controller (a 150 um circle):
     # its first step sees every input at 0.0 instead of the initial outputs
     assert np.abs(q - ref["q_true.x"].to_numpy()[1:]).max() < 1e-7
+
+
+def test_fmi3_container_is_valid_and_the_fmi2_one_bit_for_bit(circle_csv, contour, container_file, tmp_path):
+    """The FMI 3.0 container over the FMI 3.0 FMUs: same system, same bits."""
+    box3 = export_container(circle_csv, tmp_path / "loop3.fmu", contour=contour, fmi_version=3)
+    assert validate_fmu(str(box3)) == []
+    md = read_model_description(str(box3))
+    assert md.fmiVersion == "3.0"
+    assert {v.type for v in md.modelVariables if v.causality == "output"} == {"Float64"}
+    three, two = run_container(box3), run_container(container_file)
+    assert three.complete, three.error
+    assert three.attrs["parameters"] == two.attrs["parameters"]
+    np.testing.assert_array_equal(three.df.to_numpy(), two.df.to_numpy())
