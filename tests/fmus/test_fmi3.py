@@ -153,3 +153,26 @@ def test_the_paper_table_is_identical_through_both_versions(fmu_dir, fmu3_dir, t
     assert tables[0]["complete"].all()
     numbers = [c for c in tables[0].columns if tables[0][c].dtype.kind == "f"]
     assert numbers and tables[0][numbers].equals(tables[1][numbers])  # every bit of every number
+
+
+def test_fmi3_time_variable_reads_the_end_of_the_last_step(fmu3_dir, tmp_path):
+    from fmpy import extract
+    from fmpy.fmi3 import FMU3Slave
+
+    unzipdir = extract(str(fmu3_dir / "XYStage.fmu"), unzipdir=str(tmp_path / "x"))
+    md = read_model_description(unzipdir)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="XYStage", instanceName="t")
+    fmu.instantiate(logMessage=lambda *args: None)
+    try:
+        fmu.enterInitializationMode(startTime=0.0)
+        fmu.exitInitializationMode()
+        assert fmu.getFloat64([vr[FMI3_TIME]]) == [0.0]
+        h = 1e-4
+        for k in range(3):
+            fmu.setFloat64([vr["i.x"], vr["i.y"]], [0.1, -0.1])
+            fmu.doStep(k * h, h)
+        assert fmu.getFloat64([vr[FMI3_TIME]]) == [2 * h + h]
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()
