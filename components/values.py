@@ -31,6 +31,9 @@ from typing import Any
 
 #: The four kinds by their FMI / SSP name, with the Python type of their values.
 KINDS: dict[str, type] = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+#: The FMI 3.0 names of the variable types this project's FMUs use, by the kind they hold.
+FMI3_TYPES: dict[str, str] = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean",
+                              "String": "String"}
 _KIND_OF_TYPE = {t: k for k, t in KINDS.items()}
 _BOOLEAN = {"true": True, "false": False, "1": True, "0": False}
 _SPECIAL = {"INF": math.inf, "-INF": -math.inf, "NaN": math.nan}
@@ -55,6 +58,11 @@ def kind_of(python_type: type) -> str:
     except KeyError:
         raise ValueTextError(f"no value kind for type {python_type.__name__}; "
                              f"known: {[t.__name__ for t in KINDS.values()]}") from None
+
+
+def kind_of_fmi_type(fmi_type: str) -> str:
+    """The value kind of an FMI 2.0 or 3.0 variable type (``Float64`` -> ``Real``)."""
+    return FMI3_TYPES.get(fmi_type, fmi_type)
 
 
 def _check_kind(kind: str) -> None:

@@ -1,4 +1,4 @@
-"""``contouring fmus``: build, validate and describe the FMI 2.0 co-simulation FMUs."""
+"""``contouring fmus``: build, validate and describe the FMI 2.0 and 3.0 co-simulation FMUs."""
 
 from __future__ import annotations
 
@@ -10,12 +10,17 @@ import click
 from components.table import TableFormatError
 from fmus import FMU_NAMES
 from fmus.archive import FMUFileError, check_archive, missing_fmus
-from fmus.build import DEFAULT_OUT, BuildError, build_fmus
+from fmus.build import DEFAULT_OUTS, FMI_VERSIONS, BuildError, build_fmus
 from fmus.portdoc import port_tables, replace_section
 from orchestration.cli.common import user_error
 from orchestration.run import build_paper_fmus
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable
+
+#: ``--fmi-version 2|3`` (2 the default), as an int.
+fmi_version_option = click.option(
+    "--fmi-version", type=click.Choice([str(v) for v in FMI_VERSIONS]), default="2", show_default=True,
+    callback=lambda ctx, param, value: int(value), help="FMI version of the FMUs.")
 
 
 @click.group("fmus")
@@ -24,36 +29,40 @@ def fmus() -> None:
 
 
 @fmus.command("build")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUT,
-              show_default=True, help="Directory for the .fmu files.")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Directory for the .fmu files [default: build/fmus, FMI 3.0: build/fmus3].")
 @click.option("--reference", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
               help="Reference table CSV for TrajectoryReference (default: the 150 um circle of "
                    "Experiment 1 at 15 mm/s).")
 @click.option("--overwrite", is_flag=True,
               help="Replace FMUs in OUT that differ from this build (default: refuse).")
-def build(out_dir: Path, reference: Path | None, overwrite: bool) -> None:
-    """Build the four FMUs into OUT (never replacing a different FMU without --overwrite)."""
+@fmi_version_option
+def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_version: int) -> None:
+    """Build the four FMUs (FMI 2.0 or 3.0 co-simulation) into OUT (never replacing a
+    different FMU without --overwrite)."""
     start = time.perf_counter()
+    out_dir = DEFAULT_OUTS[fmi_version] if out_dir is None else out_dir
     try:
         if reference is not None:  # the table's own checks, sidecar included, first
             ReferenceTable.read_csv(reference)
-            built = build_fmus(out_dir, reference, overwrite=overwrite)
+            built = build_fmus(out_dir, reference, overwrite=overwrite, fmi_version=fmi_version)
         else:
-            built = build_paper_fmus(out_dir, overwrite=overwrite)
+            built = build_paper_fmus(out_dir, overwrite=overwrite, fmi_version=fmi_version)
     except (TableError, TableFormatError, BuildError) as exc:
         raise user_error(exc) from exc
     except OSError as exc:  # name the folder asked for, not a temporary file in it
         raise user_error(exc, writing=f"the FMUs into {out_dir}") from exc
     for name, path in built.items():
         click.echo(f"{name:20s} {path}  ({path.stat().st_size / 1024:.0f} kB)")
-    click.echo(f"built {len(built)} FMUs in {time.perf_counter() - start:.2f} s")
+    click.echo(f"built {len(built)} FMUs (FMI {fmi_version}.0) in {time.perf_counter() - start:.2f} s")
 
 
 @fmus.command("validate")
-@click.argument("fmu_dir", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUT)
+@click.argument("fmu_dir", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUTS[2])
 def validate(fmu_dir: Path) -> None:
-    """Validate every .fmu in FMU_DIR (archive CRC, then fmpy) and that the set of four is
-    there; exit 1 on any problem."""
+    """Validate every .fmu in FMU_DIR (FMI 2.0 or 3.0: archive CRC, then fmpy) and that the
+    set of four is there; exit 1 on any problem."""
+    from fmpy import read_model_description
     from fmpy.validation import validate_fmu
 
     if not fmu_dir.is_dir():
@@ -78,7 +87,7 @@ def validate(fmu_dir: Path) -> None:
             for problem in problems:
                 click.echo(f"  - {problem}")
         else:
-            click.echo(f"ok   {path.name}")
+            click.echo(f"ok   {path.name} (FMI {read_model_description(str(path)).fmiVersion})")
     for name in missing:
         click.echo(f"MISSING {name}")
     total = len(paths) + len(missing)

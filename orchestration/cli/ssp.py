@@ -17,7 +17,7 @@ from orchestration.results import Results
 
 USER_ERRORS = (InteropError, *COMMON_ERRORS, ValueError)
 #: ``contouring run`` options that describe the system; an SSP declares it itself.
-SYSTEM_OPTIONS = ("no_contour", "sets", "backend", "v_ahead", "a_ahead", "fmu_dir")
+SYSTEM_OPTIONS = ("no_contour", "sets", "backend", "fmi_version", "v_ahead", "a_ahead", "fmu_dir")
 
 
 def loop_options(out_help: str):
@@ -43,11 +43,11 @@ def loop_options(out_help: str):
 
 
 def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
-                sets: tuple[str, ...]) -> None:
-    """Run ``export(reference, out, contour=..., parameters=...)`` for the CLI and say what
-    was written (``what``: "SSP", "container FMU"); user errors in one line."""
+                sets: tuple[str, ...], **options) -> None:
+    """Run ``export(reference, out, contour=..., parameters=..., **options)`` for the CLI and
+    say what was written (``what``: "SSP", "container FMU"); user errors in one line."""
     try:
-        path = export(reference, out, contour=not no_contour, parameters=parse_sets(sets))
+        path = export(reference, out, contour=not no_contour, parameters=parse_sets(sets), **options)
     except USER_ERRORS as exc:
         raise click.ClickException(str(exc)) from exc
     click.echo(f"{what}: {path} ({path.stat().st_size / 1024:.0f} kB), "

@@ -19,6 +19,10 @@ results of :func:`orchestration.run.to_results`.
 
 The nested FMUs are pythonfmu FMUs: the host needs Python 3 (any host that runs them
 singly, see ``docs/interoperability.md``).
+
+FMI 3.0 (``fmi_version=3``): the container is an FMI 3.0 co-simulation FMU over the FMI
+3.0 FMUs (fmpy's container binary loads each nested FMU by its ``fmiMajorVersion``), the
+same system and parameters; :func:`_fmi3_fmus` swaps them in for the SSP's FMI 2.0 ones.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import attrs
 import numpy as np
@@ -49,7 +54,9 @@ from fmpy.model_description import (
 )
 
 from components.catalogue import CATALOGUE, SAMPLE_PERIOD, spec
-from components.values import ValueTextError, to_text, to_value
+from components.table import FILE_NAME
+from components.values import ValueTextError, kind_of_fmi_type, to_text, to_value
+from fmus.build import PLAYER, build_fmus
 from orchestration.atomic import atomic_output
 from orchestration.engines.master import record
 from orchestration.interop import (
@@ -69,6 +76,7 @@ from orchestration.interop.ssp import (
     read_ssp,
 )
 from orchestration.results import Results
+from orchestration.run import DEFAULT_FMU_DIRS, ensure_fmus
 from orchestration.system import Component, Connection, System
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable, sidecar_path
@@ -85,18 +93,22 @@ class ContainerError(InteropError):
 
 
 def _as_float64(var: ModelVariable) -> ModelVariable:
-    if var.type != "Real":
+    if var.type not in ("Real", "Float64"):
         raise ContainerError(f"variable {var.name!r} is {var.type}; the loop connects Real signals only")
     return attrs.evolve(var, type="Float64")
 
 
-def build_container(contents: SSPContents, out: str | Path) -> Path:
+def build_container(contents: SSPContents, out: str | Path, fmi_version: int = 2,
+                    fmus: Mapping[str, Path] | None = None) -> Path:
     """Pack an SSP's system, FMUs and table (:func:`orchestration.interop.ssp.read_ssp`) into one
-    container FMU ``out`` (complete or not at all)."""
+    container FMU ``out`` (complete or not at all) of FMI version ``fmi_version`` (the
+    nested FMUs' version); ``fmus`` (component -> FMU) replaces the SSP's FMUs, e.g. by the
+    FMI 3.0 FMUs of the same blocks."""
     out = Path(out)
     if out.suffix.lower() != ".fmu":
         raise ContainerError(f"container file name {str(out)!r} must end in .fmu")
-    system, fmus, experiment = contents.system, contents.fmus, contents.times
+    system, experiment = contents.system, contents.times
+    fmus = contents.fmus if fmus is None else fmus
     comps: dict[str, ContainerComponent] = {}
     variables: dict[str, dict[str, ModelVariable]] = {}
     with tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
@@ -109,7 +121,8 @@ def build_container(contents: SSPContents, out: str | Path) -> Path:
             md = read_model_description(str(path))
             comps[name] = ContainerComponent(name=name, filename=path, modelDescription=md)
             variables[name] = {v.name: v for v in md.modelVariables}
-        mvars = [ModelVariable(type="Real", variability="continuous", causality="independent",
+        mvars = [ModelVariable(type="Real" if fmi_version == 2 else "Float64",
+                               variability="continuous", causality="independent",
                                name="time", description="simulation time")]
         mappings: dict[ModelVariable, list] = {}
         outputs: list[Unknown] = []
@@ -125,7 +138,7 @@ def build_container(contents: SSPContents, out: str | Path) -> Path:
                     value = comp.parameters.get(var.name, var.start)
                     cvar = ModelVariable(type=var.type, variability="fixed", causality="parameter",
                                          name=f"{name}.{var.name}", description=var.description,
-                                         initial="exact", start=to_text(value, var.type))
+                                         initial="exact", start=to_text(value, kind_of_fmi_type(var.type)))
                 else:
                     continue
                 if var.type == "Real" and var.unit:
@@ -150,10 +163,10 @@ def build_container(contents: SSPContents, out: str | Path) -> Path:
                 raise ContainerError(f"connection {c.src} -> {c.dst}: no such component or "
                                      f"variable in the FMUs") from None
         token = "{" + str(uuid.uuid5(_GUID_NAMESPACE, "|".join(
-            [*(contents.guids[n] for n in system.order),
+            [*(comps[n].modelDescription.guid for n in system.order),
              *(f"{v.name}={v.start}" for v in mvars)]))) + "}"
         md = ModelDescription(
-            fmiVersion="2.0", modelName=MODEL_NAME, instantiationToken=token,
+            fmiVersion=f"{fmi_version}.0", modelName=MODEL_NAME, instantiationToken=token,
             description="The contouring loop of Fig. 4 (reference, sliding-mode contour "
                         "controller, acceleration controller with DOB, XY stage) as one FMU: "
                         "fmpy container, Jacobi steps of 1e-4 s",
@@ -177,7 +190,9 @@ def build_container(contents: SSPContents, out: str | Path) -> Path:
         unzip.mkdir()
         built = Path(tmp) / "container.fmu"
         create_container_fmu(config, unzip, built)  # renames its zip into place: same folder
-        table = contents.table.to_csv(Path(tmp) / "reference.csv")
+        if fmi_version == 3:
+            _string_starts_as_elements(built)
+        table = contents.table.to_csv(Path(tmp) / FILE_NAME)
         # the table beside the nested FMUs, for the results (as in the SSP)
         with zipfile.ZipFile(built, "a", compression=zipfile.ZIP_DEFLATED) as zf:
             zf.write(table, TABLE_IN_SSP)
@@ -187,18 +202,52 @@ def build_container(contents: SSPContents, out: str | Path) -> Path:
     return out
 
 
+def _string_starts_as_elements(path: Path) -> None:
+    """FMI 3.0 gives a String's start as a ``<Start value=...>`` element; fmpy 0.3.32's
+    writer puts it in a ``start`` attribute, which the FMI 3.0 schema refuses."""
+    with zipfile.ZipFile(path) as zf:
+        entries = [(info, zf.read(info)) for info in zf.infolist()]
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for info, data in entries:
+            if info.filename == "modelDescription.xml":
+                root = ElementTree.fromstring(data)
+                for var in root.iter("String"):
+                    if "start" in var.attrib:
+                        ElementTree.SubElement(var, "Start", value=var.attrib.pop("start"))
+                data = ElementTree.tostring(root, encoding="UTF-8", xml_declaration=True)
+            zf.writestr(info, data)
+
+
+def _fmi3_fmus(contents: SSPContents, where: Path) -> dict[str, Path]:
+    """The FMI 3.0 FMU of each component of an SSP (whose FMUs are FMI 2.0): the player
+    built with the SSP's table, the others from ``build/fmus3`` (built if stale)."""
+    out = {}
+    for comp in contents.system.components:
+        if comp.kind == PLAYER:
+            table = contents.table.to_csv(where / "table" / FILE_NAME)
+            out[comp.name] = build_fmus(where / "player", table, names=[PLAYER], fmi_version=3)[PLAYER]
+        else:
+            out[comp.name] = ensure_fmus(DEFAULT_FMU_DIRS[3], 3) / f"{comp.kind}.fmu"
+    return out
+
+
 def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
                      contour: bool = True, parameters: Mapping[str, Any] | None = None,
-                     step_size: float = SAMPLE_PERIOD) -> Path:
+                     step_size: float = SAMPLE_PERIOD, fmi_version: int = 2) -> Path:
     """Write the paper's loop as one container FMU (see the module docstring).
 
     Parameters are those of :func:`orchestration.interop.ssp.export_ssp`; the system, the FMUs
-    and every parameter value are the same as in the SSP.
+    and every parameter value are the same as in the SSP.  ``fmi_version=3`` packs the
+    FMI 3.0 FMUs into an FMI 3.0 container.
     """
+    if fmi_version not in (2, 3):
+        raise ContainerError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
     with tempfile.TemporaryDirectory(prefix="contouring-container-ssp-") as tmp:
         ssp = export_ssp(reference, Path(tmp) / "system.ssp", contour=contour,
                          parameters=parameters, step_size=step_size)
-        return build_container(read_ssp(ssp, Path(tmp) / "unpacked"), out)
+        contents = read_ssp(ssp, Path(tmp) / "unpacked")
+        fmus = _fmi3_fmus(contents, Path(tmp) / "fmi3") if fmi_version == 3 else None
+        return build_container(contents, out, fmi_version, fmus)
 
 
 def read_container(path: str | Path) -> tuple[System, ReferenceTable, ExperimentTimes, dict[str, str]]:
@@ -254,7 +303,7 @@ def _read_unpacked(tmp: Path, config: dict[str, Any]
         if var.causality == "parameter":
             comp, _, pname = var.name.partition(".")
             try:
-                params[comp][pname] = to_value(var.start, var.type)
+                params[comp][pname] = to_value(var.start, kind_of_fmi_type(var.type))
             except ValueTextError as exc:
                 raise ContainerError(f"container parameter {var.name!r}: {exc}") from None
     names = [c["name"] for c in config["components"]]

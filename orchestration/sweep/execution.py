@@ -26,7 +26,7 @@ import pandas as pd
 from fmus.build import stale_fmus
 from orchestration.atomic import atomic_output
 from orchestration.results import Results
-from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus
+from orchestration.run import DEFAULT_FMU_DIRS, FMI_BACKENDS, ensure_fmus
 from orchestration.sweep.spec import METRICS, REFERENCE_COLUMNS, Point, Sweep, SweepError
 from orchestration.sweep.worker import finish_row, make_reference, run_point, start_row
 from orchestration.system import PAPER_COMPONENTS
@@ -174,13 +174,15 @@ def _check_same_sweep(sweep: Sweep, out: Path) -> None:
 
 
 def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
-    """The FMUs to run: the project's own ``build/fmus`` (built if stale), or the user's
-    ``fmu_dir``, checked and never rebuilt (it may hold FMUs of their own making)."""
+    """The FMUs to run: the project's own ``build/fmus`` (``build/fmus3`` for FMI 3.0; built
+    if stale), or the user's ``fmu_dir``, checked and never rebuilt (it may hold FMUs of
+    their own making)."""
+    version = FMI_BACKENDS[sweep.backend]
     if fmu_dir is None:
-        return ensure_fmus(DEFAULT_FMU_DIR.resolve())
+        return ensure_fmus(DEFAULT_FMU_DIRS[version].resolve(), version)
     path = Path(fmu_dir).resolve()
     kinds = set(PAPER_COMPONENTS.values())
-    stale = [name for name in stale_fmus(path) if name in kinds]
+    stale = [name for name in stale_fmus(path, fmi_version=version) if name in kinds]
     if stale:
         raise SweepError(f"--fmu-dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing or built "
                          "from another version of the project; rebuild them (contouring fmus build "
@@ -263,7 +265,8 @@ def run_sweep(
     out = Path(out_dir)
     latest, done = recorded_runs(sweep, out, resume)
     pending = [p for p in sweep.points if p.run_id not in done]
-    fmu_path = _fmus_for(sweep, fmu_dir) if sweep.backend == "fmi" and pending else None
+    # FMI 2.0 or 3.0: the FMUs are built (or checked) once, before the workers start
+    fmu_path = _fmus_for(sweep, fmu_dir) if sweep.backend in FMI_BACKENDS and pending else None
     with contextlib.ExitStack() as stack:
         # connect first: a scheduler that cannot be reached leaves the folder untouched
         dc = None
