@@ -204,3 +204,15 @@ def test_container_with_a_value_its_block_refuses_is_refused_before_running(cont
             zout.writestr(item, data)
     with pytest.raises(ContainerError, match=r"Plant.*'M\.x' must be > 0, got -1"):
         run_container(bad)
+
+
+@pytest.mark.parametrize("command", [["export-ssp"], ["fmus", "container"]])
+def test_a_reference_cut_at_a_line_boundary_is_refused_before_building(refused, tmp_path, command,
+                                                                        circle_reference_csv):
+    csv = circle_reference_csv(0.01)
+    lines = csv.read_text().splitlines()
+    n = len(lines) - 1  # the samples, as the sidecar counts them
+    csv.write_text("\n".join(lines[:51]) + "\n")  # the header and 50 whole rows
+    out = tmp_path / ("loop.ssp" if command == ["export-ssp"] else "loop.fmu")
+    refused([*command, "--reference", csv, "--out", out], code=1,
+            names=[str(csv), f"holds 50 samples but its sidecar says {n}"], absent=[out])
