@@ -1,31 +1,72 @@
 """The ``contouring`` command line: a thin layer over the Python API.
 
-Each sub-command lives in its own ``cli_*.py`` module and is registered here, so a
-newcomer finds the command next to nothing else.
+Each sub-command lives in its own ``cli_*.py`` module and is registered here by name, and
+imported only when it runs (or its own ``--help`` is asked for): ``contouring --help``
+imports no sub-command, ``contouring trajectory --help`` only the trajectory command, so
+neither waits for numpy, pandas, OpenCV or fmpy.
 """
 
 from __future__ import annotations
 
+import importlib
+
 import click
 
-from orchestration.cli_container import container
-from orchestration.cli_fmus import fmus
-from orchestration.cli_run import paper_command, run_command
-from orchestration.cli_ssp import export_ssp_command
-from orchestration.cli_sweep import sweep_command
-from orchestration.cli_trajectory import trajectory
+#: ``name -> (module, attribute, one-line help)`` of each sub-command.  The one-line help
+#: is what ``contouring --help`` lists without importing the module; a test checks it is
+#: the command's own.
+COMMANDS: dict[str, tuple[str, str, str]] = {
+    "export-ssp": ("orchestration.cli_ssp", "export_ssp_command",
+                   "Write the paper loop as a self-contained SSP 1.0 archive (the loop of "
+                   "Fig. 4)."),
+    "fmus": ("orchestration.cli_fmus", "fmus",
+             "Build, validate and describe the FMUs (XYStage, AccelerationDOB, ...)."),
+    "paper": ("orchestration.cli_run", "paper_command",
+              "The paper's experiments (Section 5), with and without the contour controller."),
+    "run": ("orchestration.cli_run", "run_command",
+            "One closed-loop run of the paper loop against a reference table (Fig. 4), or of "
+            "an SSP."),
+    "sweep": ("orchestration.cli_sweep", "sweep_command",
+              "Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per "
+              "run."),
+    "trajectory": ("orchestration.cli_trajectory", "trajectory",
+                   "Turn IMAGE (a closed shape) into position, velocity and acceleration "
+                   "references."),
+}
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def load_command(name: str) -> click.Command:
+    """Import and return the sub-command ``name`` (``fmus`` with its ``container`` command)."""
+    module, attribute, _ = COMMANDS[name]
+    command = getattr(importlib.import_module(module), attribute)
+    if name == "fmus" and "container" not in command.commands:
+        from orchestration.cli_container import container
+
+        command.add_command(container)
+    return command
+
+
+class LazyGroup(click.Group):
+    """A group whose sub-commands are imported on first use (see :data:`COMMANDS`)."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(COMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name not in COMMANDS:
+            return None
+        return load_command(cmd_name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The command list of ``--help`` from :data:`COMMANDS`, importing nothing."""
+        limit = formatter.width - 6 - max(len(name) for name in COMMANDS)  # as click does
+        rows = [(name, click.Command(name, help=short).get_short_help_str(limit))
+                for name, (_, _, short) in COMMANDS.items()]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="contouring-fmus")
 def main() -> None:
     """Precise XY contouring control as FMI 2.0 co-simulation components."""
-
-
-main.add_command(trajectory)
-main.add_command(run_command)
-main.add_command(paper_command)
-main.add_command(fmus)
-main.add_command(export_ssp_command)
-fmus.add_command(container)
-main.add_command(sweep_command)

@@ -13,11 +13,17 @@ from pathlib import Path
 import click
 
 from orchestration.cli_common import plot_suffix, user_error
-from trajectory import TrajectoryError, TrajectoryWarning, generate
-from trajectory.acquisition import DIRECTIONS, METHODS, POLARITIES
-from trajectory.errors import ParameterError
-from trajectory.feed import DEFAULT_MAX_ACCEL, DEFAULT_MAX_JERK
-from trajectory.pipeline import DEFAULT_FEED, DEFAULT_HARMONICS, DEFAULT_SAMPLE_TIME
+from trajectory.defaults import (
+    DEFAULT_FEED,
+    DEFAULT_HARMONICS,
+    DEFAULT_MAX_ACCEL,
+    DEFAULT_MAX_JERK,
+    DEFAULT_SAMPLE_TIME,
+    DIRECTIONS,
+    METHODS,
+    POLARITIES,
+)
+from trajectory.errors import ParameterError, TrajectoryError, TrajectoryWarning
 
 #: The flag of each generation parameter, so errors name what the user typed.
 FLAGS = {"size": "--size-mm", "pixel_size": "--um-per-px", "harmonics": "--harmonics",
@@ -64,6 +70,8 @@ def trajectory(image: Path, out: Path, size_mm: float | None, um_per_px: float |
                polarity: str, threshold: float | None, blur_px: float, sample_time_s: float,
                max_accel: float, max_jerk: float, plot: Path | None) -> None:
     """Turn IMAGE (a closed shape) into position, velocity and acceleration references."""
+    from trajectory.pipeline import generate  # OpenCV, scipy, ruckig: not for --help
+
     if (size_mm is None) == (um_per_px is None):
         raise click.UsageError("give exactly one of --size-mm and --um-per-px")
     for name, value in (("--size-mm", size_mm), ("--um-per-px", um_per_px),

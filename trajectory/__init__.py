@@ -45,20 +45,39 @@ Errors are :class:`TrajectoryError` (a ``ValueError``) subclasses: :class:`Image
 user warn with :class:`TrajectoryWarning`.
 """
 
-from trajectory.acquisition import Boundary, acquire_boundary, evolving_square_start, load_image
-from trajectory.efd import ArcLength, EllipticFourier, fit_efd, reconstruction_error
-from trajectory.errors import (
-    ImageError,
-    ParameterError,
-    ShapeError,
-    TableError,
-    TrajectoryError,
-    TrajectoryWarning,
-)
-from trajectory.feed import FeedProfile, plan_feed
-from trajectory.pipeline import Generation, ReferenceParameters, generate, generate_reference
-from trajectory.spline import SampledReference, curve_kinematics, time_based_spline
-from trajectory.table import COLUMNS, UNITS, ReferenceTable, sidecar_path
+import importlib
+
+#: Where each public name lives: the package imports a module only when one of its names is
+#: first used, so ``from trajectory.errors import ...`` (the command line's start-up) does
+#: not pull in OpenCV, scipy and ruckig.
+_HOMES = {
+    "trajectory.acquisition": ("Boundary", "acquire_boundary", "evolving_square_start",
+                               "load_image"),
+    "trajectory.efd": ("ArcLength", "EllipticFourier", "fit_efd", "reconstruction_error"),
+    "trajectory.errors": ("ImageError", "ParameterError", "ShapeError", "TableError",
+                          "TrajectoryError", "TrajectoryWarning"),
+    "trajectory.feed": ("FeedProfile", "plan_feed"),
+    "trajectory.pipeline": ("Generation", "ReferenceParameters", "generate",
+                            "generate_reference"),
+    "trajectory.spline": ("SampledReference", "curve_kinematics", "time_based_spline"),
+    "trajectory.table": ("COLUMNS", "UNITS", "ReferenceTable", "sidecar_path"),
+}
+_HOME_OF = {name: module for module, names in _HOMES.items() for name in names}
+
+
+def __getattr__(name: str):
+    """Import the public name ``name`` from its module on first use (PEP 562)."""
+    module = _HOME_OF.get(name)
+    if module is None:
+        raise AttributeError(f"module 'trajectory' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_HOME_OF])
+
 
 __all__ = [
     "COLUMNS",

@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from trajectory.defaults import DIRECTIONS, METHODS, POLARITIES
 from trajectory.errors import (
     ImageError,
     ShapeError,
@@ -43,10 +44,6 @@ from trajectory.errors import (
     check_grey_level,
     check_positive,
 )
-
-METHODS = ("contour", "tracking")
-DIRECTIONS = ("ccw", "cw")
-POLARITIES = ("auto", "dark", "light")
 
 #: Regions smaller than this (pixels) are noise: not counted as "another shape".
 MIN_SHAPE_AREA_PX = 16

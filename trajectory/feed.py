@@ -25,12 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, Trajectory
 
+from trajectory.defaults import DEFAULT_MAX_ACCEL, DEFAULT_MAX_JERK
 from trajectory.errors import TrajectoryError, check_positive
-
-#: Default limit of the tangential acceleration during the ramps, m/s^2.
-DEFAULT_MAX_ACCEL = 1.0
-#: Default limit of the tangential jerk during the ramps, m/s^3.
-DEFAULT_MAX_JERK = 100.0
 
 
 @dataclass(frozen=True)

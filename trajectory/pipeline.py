@@ -24,13 +24,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from components.table import SAMPLE_PERIOD
-from trajectory.acquisition import (
+from trajectory.acquisition import Boundary, acquire_boundary
+from trajectory.defaults import (
+    DEFAULT_FEED,
+    DEFAULT_HARMONICS,
+    DEFAULT_MAX_ACCEL,
+    DEFAULT_MAX_JERK,
+    DEFAULT_SAMPLE_TIME,
     DIRECTIONS,
     METHODS,
     POLARITIES,
-    Boundary,
-    acquire_boundary,
 )
 from trajectory.efd import ArcLength, EllipticFourier, fit_efd, reconstruction_error
 from trajectory.errors import (
@@ -41,15 +44,10 @@ from trajectory.errors import (
     check_grey_level,
     check_positive,
 )
-from trajectory.feed import DEFAULT_MAX_ACCEL, DEFAULT_MAX_JERK, FeedProfile, plan_feed
+from trajectory.feed import FeedProfile, plan_feed
 from trajectory.spline import SampledReference, time_based_spline
 from trajectory.table import COLUMNS, PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
-#: The paper's sampling period (10 kHz control loop), s.
-DEFAULT_SAMPLE_TIME = SAMPLE_PERIOD
-#: The paper's first experiment: 15 mm/s, m/s.
-DEFAULT_FEED = 0.015
-DEFAULT_HARMONICS = 30
 #: Most samples a reference may have: 200 s at 10 kHz.  Making a trajectory needs about
 #: 0.8 kB of memory per sample (measured: 0.35 GB for 236 000 samples), its CSV 170 B, so
 #: the limit means about 1.6 GB and 0.34 GB.  The estimate is made before any array exists.

@@ -1,0 +1,28 @@
+"""The choices and default values of trajectory generation, importable without numpy.
+
+The command line builds its ``--help`` from these, so ``contouring trajectory --help``
+needs neither OpenCV, scipy nor ruckig; the modules that use them import them from here.
+"""
+
+from __future__ import annotations
+
+from components.table import SAMPLE_PERIOD
+
+#: Boundary tracers of Section 3.1: OpenCV contours or the paper's tracking window.
+METHODS = ("contour", "tracking")
+#: Sense of traversal as the image is seen.
+DIRECTIONS = ("ccw", "cw")
+#: Which pixels are the shape (auto: the border is background).
+POLARITIES = ("auto", "dark", "light")
+
+#: Default limit of the tangential acceleration during the ramps, m/s^2.
+DEFAULT_MAX_ACCEL = 1.0
+#: Default limit of the tangential jerk during the ramps, m/s^3.
+DEFAULT_MAX_JERK = 100.0
+
+#: The paper's sampling period (10 kHz control loop), s.
+DEFAULT_SAMPLE_TIME = SAMPLE_PERIOD
+#: The paper's first experiment: 15 mm/s, m/s.
+DEFAULT_FEED = 0.015
+#: Number of EFD harmonics n (Eq. 16).
+DEFAULT_HARMONICS = 30
