@@ -95,6 +95,31 @@ def check_times(times: Sequence[float], where: str) -> float:
     return period
 
 
+def column_index(labels: Sequence[str] | None, where: str) -> list[int]:
+    """Where each of :data:`COLUMNS` is in the header row ``labels`` (checked units).
+
+    Raises
+    ------
+    TableFormatError
+        If there is no header, a column is missing or is in another unit.
+    """
+    if labels is None:
+        raise TableFormatError(f"{where} is empty, not a numeric CSV table: expected a header "
+                               f"row naming {list(COLUMNS)}")
+    header = []
+    for label in labels:
+        # "q_ref.x [m]" as tables are written, or a bare "q_ref.x" as older ones were
+        name, _, unit = label.partition(" [")
+        name, unit = name.strip(), unit.strip().removesuffix("]")
+        if unit and name in UNITS and OLD_UNIT_SPELLINGS.get(unit, unit) != UNITS[name]:
+            raise TableFormatError(f"{where}: column {name} is in {unit}, expected {UNITS[name]}")
+        header.append(name)
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise TableFormatError(f"{where} lacks column(s) {missing}; header is {header}")
+    return [header.index(c) for c in COLUMNS]
+
+
 def parse(lines: Iterable[str], where: str) -> dict[str, list[float]]:
     """The columns :data:`COLUMNS` of a table in CSV form (see the module docstring).
 
@@ -118,22 +143,7 @@ def parse(lines: Iterable[str], where: str) -> dict[str, list[float]]:
     """
     kept = [line for line in lines if line.strip() and not line.lstrip().startswith("#")]
     reader = csv.reader(kept)
-    labels = next(reader, None)
-    if labels is None:
-        raise TableFormatError(f"{where} is empty, not a numeric CSV table: expected a header "
-                               f"row naming {list(COLUMNS)}")
-    header = []
-    for label in labels:
-        # "q_ref.x [m]" as tables are written, or a bare "q_ref.x" as older ones were
-        name, _, unit = label.partition(" [")
-        name, unit = name.strip(), unit.strip().removesuffix("]")
-        if unit and name in UNITS and OLD_UNIT_SPELLINGS.get(unit, unit) != UNITS[name]:
-            raise TableFormatError(f"{where}: column {name} is in {unit}, expected {UNITS[name]}")
-        header.append(name)
-    missing = [c for c in COLUMNS if c not in header]
-    if missing:
-        raise TableFormatError(f"{where} lacks column(s) {missing}; header is {header}")
-    index = [header.index(c) for c in COLUMNS]
+    index = column_index(next(reader, None), where)
     columns: dict[str, list[float]] = {c: [] for c in COLUMNS}
     lists = list(columns.values())
     for line_no, record in enumerate(reader, start=2):

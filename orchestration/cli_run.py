@@ -77,7 +77,8 @@ def with_common(func):
 @click.option("--a-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=2, show_default=True,
               help="Acceleration reference look-ahead [samples] (Section 3.3).")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the results CSV (units in the header) and its JSON sidecar.")
+              help="Write the results: CSV (units in the header) and its JSON sidecar, or "
+                   "one Parquet file when OUT ends in .parquet.")
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               callback=plot_suffix, help="Write a plot of the path and the errors (PNG).")
 @click.pass_context
@@ -102,7 +103,7 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, f
             raise user_error(exc) from exc
     # a file under the name asked for is a complete run; an incomplete one is <name>.partial.*
     written = []
-    for asked, write in ((out, res.to_csv), (plot, lambda p: res.plot(p, label=(
+    for asked, write in ((out, res.write), (plot, lambda p: res.plot(p, label=(
             "with contour controller" if not no_contour else "acceleration only")))):
         if asked is None:
             continue
@@ -113,7 +114,8 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, order, sets, f
             raise user_error(exc, writing=path) from exc
         written.append(path)
     if res.complete and out is not None:
-        click.echo(f"results: {out} (+ {out.name}.json)")
+        click.echo(f"results: {out}" + ("" if out.suffix.lower() == ".parquet"
+                                         else f" (+ {out.name}.json)"))
     if res.complete and plot is not None:
         click.echo(f"plot: {plot}")
     m = res.metrics

@@ -2,7 +2,12 @@
 
 On disk a result is a CSV whose header carries the units (``q.x [m]``) and a JSON sidecar
 next to it (``run.csv`` -> ``run.csv.json``) with the units, every parameter value, the
-FMU GUIDs, the execution mode, the wall time, the metrics and the ``complete`` flag.
+FMU GUIDs, the execution mode, the wall time, the metrics and the ``complete`` flag; or,
+when the name ends in ``.parquet``, one Parquet file with typed columns that carries all
+of that in its own metadata (:meth:`Results.write` chooses by the suffix).
+
+The CSV is written by pyarrow's CSV writer (about 15 times pandas' ``to_csv``): it prints
+each float64 as its shortest round-trip decimal, so reading it back gives the same bits.
 """
 
 from __future__ import annotations
@@ -23,6 +28,11 @@ from trajectory.table import ROUND_TRIP as _ROUND_TRIP
 from trajectory.table import sidecar_path
 
 FORMAT = "contouring-fmus results"
+#: Key of the Parquet schema metadata holding what the CSV's sidecar holds (JSON).
+PARQUET_KEY = b"contouring-fmus"
+#: Key of the per-column Parquet metadata holding the unit.
+UNIT_KEY = b"unit"
+PARQUET_SUFFIX = ".parquet"
 
 
 def partial_path(path: str | Path) -> Path:
@@ -66,6 +76,23 @@ class Results:
     def units(self) -> dict[str, str]:
         return self.df.attrs.get("units", {})
 
+    def _meta(self) -> dict[str, Any]:
+        """What the sidecar (or the Parquet metadata) holds: attrs, metrics, the format."""
+        return {"format": FORMAT, **_jsonable(dict(self.df.attrs)), "metrics": self.metrics}
+
+    def write(self, path: str | Path) -> Path:
+        """:meth:`to_parquet` when ``path`` ends in ``.parquet``, else :meth:`to_csv`."""
+        if Path(path).suffix.lower() == PARQUET_SUFFIX:
+            return self.to_parquet(path)
+        return self.to_csv(path)
+
+    @classmethod
+    def read(cls, path: str | Path) -> Results:
+        """Read a result written by :meth:`write` (by the suffix, as it chose)."""
+        if Path(path).suffix.lower() == PARQUET_SUFFIX:
+            return cls.read_parquet(path)
+        return cls.read_csv(path)
+
     def to_csv(self, path: str | Path) -> Path:
         """Write the CSV (units in the header) and its JSON sidecar; return the CSV path.
 
@@ -75,9 +102,9 @@ class Results:
         path = Path(path)
         units = self.units
         header = [f"{c} [{units.get(c, '1')}]" for c in self.df.columns]
-        meta = {"format": FORMAT, **_jsonable(dict(self.df.attrs)), "metrics": self.metrics}
+        meta = self._meta()
         with atomic_output(path) as tmp_csv, atomic_output(sidecar_path(path)) as tmp_json:
-            self.df.to_csv(tmp_csv, index=False, header=header, lineterminator="\n")
+            write_csv_exact(self.df, tmp_csv, header)
             tmp_json.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         return path
 
@@ -88,8 +115,51 @@ class Results:
         meta = json.loads(sidecar_path(path).read_text(encoding="utf-8"))
         if meta.get("format") != FORMAT:
             raise ValueError(f"{sidecar_path(path)} is not a {FORMAT!r} sidecar")
-        df = pd.read_csv(path, **_ROUND_TRIP)
+        df = pd.read_csv(path, dtype=np.float64, **_ROUND_TRIP)
         df.columns = [c.rsplit(" [", 1)[0] for c in df.columns]
+        meta.pop("metrics", None)
+        meta.pop("format", None)
+        df.attrs.update(meta)
+        return cls(df)
+
+    def to_parquet(self, path: str | Path) -> Path:
+        """Write one Parquet file: typed columns, each with its unit in the field metadata,
+        and the sidecar's content (parameters, units, metrics ...) in the file metadata.
+
+        ``pandas.read_parquet(path)`` reads it with ``df.attrs`` restored (pandas' own
+        ``PANDAS_ATTRS`` key); :meth:`read_parquet` also checks the format.  Written
+        through :func:`orchestration.atomic.atomic_output` like the CSV.
+        """
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        path = Path(path)
+        units = self.units
+        meta = self._meta()
+        table = pa.Table.from_pandas(self.df, preserve_index=False)
+        fields = [f.with_metadata({UNIT_KEY: units.get(f.name, "1").encode()})
+                  for f in table.schema]
+        attrs = {k: v for k, v in meta.items() if k not in ("format", "metrics")}
+        schema = pa.schema(fields, metadata={
+            **(table.schema.metadata or {}),
+            b"PANDAS_ATTRS": json.dumps(attrs).encode(),
+            PARQUET_KEY: json.dumps(meta).encode(),
+        })
+        with atomic_output(path) as tmp:
+            pq.write_table(table.cast(schema), tmp)
+        return path
+
+    @classmethod
+    def read_parquet(cls, path: str | Path) -> Results:
+        """Read a result written by :meth:`to_parquet`."""
+        import pyarrow.parquet as pq
+
+        path = Path(path)
+        meta = json.loads((pq.read_schema(path).metadata or {}).get(PARQUET_KEY, b"{}"))
+        if meta.get("format") != FORMAT:
+            raise ValueError(f"{path} is not a {FORMAT!r} Parquet file")
+        df = pd.read_parquet(path)
+        df.attrs.clear()
         meta.pop("metrics", None)
         meta.pop("format", None)
         df.attrs.update(meta)
@@ -98,6 +168,28 @@ class Results:
     def plot(self, path: str | Path | None = None, label: str | None = None):
         """The XY path and the errors over time (like the paper's Figs. 5-7)."""
         return plot_runs([self], [label or self.attrs.get("label") or "run"], path)
+
+
+def write_csv_exact(df: pd.DataFrame, path: str | Path, header: Sequence[str]) -> None:
+    """Write ``df`` as CSV under ``header``, each float as its shortest exact decimal.
+
+    pyarrow's writer (about 15x ``DataFrame.to_csv``) when every column is float64,
+    else pandas'.  Both print the shortest decimal that reads back to the same double
+    (``-0`` and subnormals included), so ``pd.read_csv(path, dtype=float)`` restores
+    the values bit for bit; pyarrow prints ``0.0`` as ``0``, hence the dtype.  The
+    header line is written as given (no quotes), like pandas does.
+    """
+    if not len(df.columns) or any(dt != np.float64 for dt in df.dtypes):
+        df.to_csv(path, index=False, header=list(header), lineterminator="\n")
+        return
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    table = pa.table([pa.array(df[c].to_numpy()) for c in df.columns],
+                     names=[str(i) for i in range(len(df.columns))])
+    with pa.OSFile(str(path), "wb") as sink:
+        sink.write((",".join(header) + "\n").encode("utf-8"))
+        pacsv.write_csv(table, sink, pacsv.WriteOptions(include_header=False))
 
 
 def _jsonable(value: Any) -> Any:

@@ -122,8 +122,9 @@ def circle_reference_csv(tmp_path):
 @pytest.fixture
 def disk_fault(monkeypatch):
     """``f(fault)``: make writing fail as a ``"read-only folder"`` does (no temporary file
-    can be made) or as a ``"full disk"`` does (a DataFrame's ``to_csv`` writes half its
-    rows, then ENOSPC).  (Tests may run as root, so chmod would not do.)"""
+    can be made) or as a ``"full disk"`` does (a DataFrame's ``to_csv``, and the results'
+    fast CSV writer, write half their rows, then ENOSPC).  (Tests may run as root, so chmod
+    would not do.)"""
     import errno
     import os
     import tempfile
@@ -144,6 +145,15 @@ def disk_fault(monkeypatch):
                 raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
             monkeypatch.setattr(pd.DataFrame, "to_csv", to_csv)
+            from orchestration import results
+
+            real_fast = results.write_csv_exact
+
+            def write_csv_exact(df, path, header):
+                real_fast(df.iloc[: len(df) // 2], path, header)
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+            monkeypatch.setattr(results, "write_csv_exact", write_csv_exact)
         else:
             raise ValueError(f"fault must be 'read-only folder' or 'full disk', got {fault!r}")
 

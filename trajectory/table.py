@@ -15,6 +15,7 @@ references are fed to the controllers (:func:`components.table.shift`, as the pl
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import tempfile
@@ -230,9 +231,17 @@ class ReferenceTable:
 
     @classmethod
     def read_data(cls, path: str | Path, metadata: Mapping | None = None) -> ReferenceTable:
-        """Read the CSV file of a table alone (no sidecar; e.g. the one inside an FMU)."""
+        """Read the CSV file of a table alone (no sidecar; e.g. the one inside an FMU).
+
+        A plain table (no comment or blank lines, every cell a finite number pyarrow
+        parses) is read by pyarrow, about 10 times faster than the standard-library core;
+        any other goes through :func:`components.table.read`, which accepts the same files
+        and words the errors.  Both give the same doubles (a test checks).
+        """
         try:
-            return cls.from_columns(core.read(path), metadata)
+            columns = _fast_columns(path)
+            return cls.from_columns(columns if columns is not None else core.read(path),
+                                    metadata)
         except TableFormatError as exc:
             raise TableError(str(exc)) from exc
 
@@ -253,6 +262,46 @@ class ReferenceTable:
     def equals(self, other: ReferenceTable) -> bool:
         """Exact equality of data and metadata."""
         return bool(self.data.equals(other.data)) and self.metadata == other.metadata
+
+
+def _fast_columns(path: str | Path) -> dict[str, np.ndarray] | None:
+    """The columns of a plain table file by pyarrow, or None to leave it to the core.
+
+    None when the file is not UTF-8, holds comment or blank lines, a cell pyarrow does not
+    read as a number or a value that is not finite: :func:`components.table.read` then
+    reads it (or words why not).  The header and the time grid are checked by the core's
+    own :func:`components.table.column_index` and :func:`components.table.check_times`.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    where = f"reference table {str(path)!r}"
+    try:
+        raw = Path(path).read_bytes()
+        text = raw.decode("utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
+    first, _, body = text.partition("\n")
+    if "#" in text or not body.strip() or "\n\n" in text or "\r" in text:
+        return None
+    labels = next(csv.reader([first]))
+    index = core.column_index(labels, where)
+    names = [f"c{i}" for i in range(len(labels))]
+    try:
+        table = pacsv.read_csv(
+            pa.py_buffer(raw),
+            read_options=pacsv.ReadOptions(skip_rows=1, column_names=names),
+            convert_options=pacsv.ConvertOptions(
+                column_types={n: pa.float64() for n in names}, strings_can_be_null=False,
+                quoted_strings_can_be_null=False, null_values=[]))
+    except (pa.ArrowInvalid, pa.ArrowTypeError):
+        return None
+    columns = {c: table.column(index[j]).to_numpy() for j, c in enumerate(COLUMNS)}
+    if any(table.column(i).null_count for i in index) or not all(
+            np.isfinite(v).all() for v in columns.values()):
+        return None
+    core.check_times(columns["t"].tolist(), where)
+    return columns
 
 
 def _number(value: float) -> int | float:
