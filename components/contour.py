@@ -39,7 +39,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
+from components.arrays import SCALAR
 from components.parameters import SignalError, check_step, param, validate
 from components.ports import Port, xy
 
@@ -66,13 +68,53 @@ def _unit_normal(v_ref_x: float, v_ref_y: float, speed: float) -> tuple[float, f
     return v_ref_y / speed, -v_ref_x / speed
 
 
-def _reaching(s: float, alpha: float, unit: float) -> float:
+def _reaching(xp: Any, s: Any, alpha: Any, unit: Any) -> Any:
     """The reaching law of Eq. 27, :math:`|s|^\\alpha \\mathrm{sgn}(s)`, of s [m/s] in ``unit``/s."""
-    if unit != 1.0:
-        s = s / unit
-    if alpha == 1.0:
-        return s
-    return math.copysign(abs(s) ** alpha, s)
+    if xp.any(unit != 1.0):
+        s = xp.where(unit != 1.0, s / unit, s)
+    if xp.any(alpha != 1.0):
+        s = xp.where(alpha == 1.0, s, xp.copysign(xp.abs(s) ** alpha, s))
+    return s
+
+
+def contour_step(xp: Any, p: Any, has_frame: Any, nx: Any, ny: Any, qrx: Any, qry: Any,
+                 vx: Any, vy: Any, qx: Any, qy: Any, vax: Any, vay: Any, i_cx: Any, i_cy: Any,
+                 e_n: Any, e_t: Any, s_n: Any, s_t: Any) -> tuple[Any, ...]:
+    """Eqs. 15 and 24-28 in the array namespace ``xp`` (floats, or arrays of N runs).
+
+    ``p`` holds the :class:`ContourParams` fields (or arrays of them); ``has_frame, nx,
+    ny`` the frame held so far (Eq. 15's unit normal), ``i_c*, e_*, s_*`` the outputs of
+    the last step, kept while there is no frame.  The frame is renewed where the
+    reference speed is at least ``v_min``.  Returns ``(has_frame, nx, ny, i_cx, i_cy,
+    e_n, e_t, s_n, s_t, speed)``; the caller checks ``speed`` and ``s_*`` for NaN.
+    """
+    speed = xp.hypot(vx, vy)  # Eq. 7
+    fresh = speed >= p.v_min
+    if xp.all(fresh):
+        nx, ny = vy / speed, -vx / speed  # Eq. 15
+    else:
+        safe = xp.where(fresh, speed, 1.0)
+        nx, ny = xp.where(fresh, vy / safe, nx), xp.where(fresh, -vx / safe, ny)
+    has_frame = has_frame | fresh
+    ex = qx - qrx  # Eq. 19
+    ey = qy - qry
+    evx = vax - vx  # Eq. 20
+    evy = vay - vy
+    en = nx * ex + ny * ey  # Eq. 24, J = [[nx, ny], [-ny, nx]]
+    et = -ny * ex + nx * ey
+    ev_n = nx * evx + ny * evy  # Eq. 25
+    ev_t = -ny * evx + nx * evy
+    sn = p.C11 * en + ev_n  # Eq. 26
+    st = p.C22 * et + ev_t
+    ic_n = -p.k1 * _reaching(xp, sn, p.alpha, p.length_unit)  # Eq. 27
+    ic_t = -p.k2 * _reaching(xp, st, p.alpha, p.length_unit)
+    act = has_frame & p.enabled
+    i_cx = xp.where(act, nx * ic_n - ny * ic_t, i_cx)  # Eq. 28, J^T
+    i_cy = xp.where(act, ny * ic_n + nx * ic_t, i_cy)
+    if not xp.all(has_frame):  # no frame yet: the outputs of the last step are kept
+        en, et = xp.where(has_frame, en, e_n), xp.where(has_frame, et, e_t)
+        sn, st = xp.where(has_frame, sn, s_n), xp.where(has_frame, st, s_t)
+    return has_frame, nx, ny, i_cx, i_cy, en, et, sn, st, speed
 
 
 @dataclass(frozen=True)
@@ -146,31 +188,19 @@ class SlidingModeContour:
         if not h > 0.0:
             check_step(h)
         p = self.params
-        vx, vy = v_ref
-        speed = math.hypot(vx, vy)
-        if speed >= p.v_min:
-            self.frame = _unit_normal(vx, vy, speed)  # Eq. 15
-        elif speed != speed:
+        frame = self.frame
+        out = contour_step(
+            SCALAR, p, frame is not None, *(frame if frame is not None else (0.0, 0.0)),
+            q_ref[0], q_ref[1], v_ref[0], v_ref[1], q[0], q[1], v[0], v[1],
+            self.i_c[0], self.i_c[1], self.e_n, self.e_t, self.s_n, self.s_t)
+        has_frame, nx, ny, i_cx, i_cy, e_n, e_t, s_n, s_t, speed = out
+        if speed != speed:
             raise SignalError("input 'v_ref' is NaN")
-        if self.frame is None:
-            return self.i_c
-        nx, ny = self.frame  # J = [[nx, ny], [-ny, nx]]
-        ex = q[0] - q_ref[0]  # Eq. 19
-        ey = q[1] - q_ref[1]
-        evx = v[0] - vx  # Eq. 20
-        evy = v[1] - vy
-        e_n = nx * ex + ny * ey  # Eq. 24
-        e_t = -ny * ex + nx * ey
-        ev_n = nx * evx + ny * evy  # Eq. 25
-        ev_t = -ny * evx + nx * evy
-        s_n = p.C11 * e_n + ev_n  # Eq. 26
-        s_t = p.C22 * e_t + ev_t
-        if s_n != s_n or s_t != s_t:
-            raise SignalError("contour controller input is NaN (q, v or q_ref)")
-        if p.enabled:
-            ic_n = -p.k1 * _reaching(s_n, p.alpha, p.length_unit)  # Eq. 27
-            ic_t = -p.k2 * _reaching(s_t, p.alpha, p.length_unit)
-            self.i_c = (nx * ic_n - ny * ic_t, ny * ic_n + nx * ic_t)  # Eq. 28, J^T
+        if has_frame:
+            self.frame = (nx, ny)
+            if s_n != s_n or s_t != s_t:
+                raise SignalError("contour controller input is NaN (q, v or q_ref)")
+        self.i_c = (i_cx, i_cy)
         self.e_n, self.e_t, self.s_n, self.s_t = e_n, e_t, s_n, s_t
         return self.i_c
 

@@ -43,7 +43,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
+from components.arrays import SCALAR
 from components.parameters import ParameterError, SignalError, check_step, param, validate
 from components.ports import Port, xy
 
@@ -83,8 +85,32 @@ class DOBParams:
         validate(self)
 
 
+def dob_axis_step(xp: Any, c: Any, w: Any, started: Any, q_ref: Any, v_ref: Any, a_ref: Any,
+                  q: Any, v: Any, i_c: Any, decay: Any, L: Any) -> tuple[Any, Any, Any]:
+    """Eqs. 19-23 and 29 for one axis (or N axes) in the array namespace ``xp``.
+
+    ``c`` holds ``c = M_n / K_tn``, ``Kp``, ``Kv`` and the flags ``cascaded`` (the reading
+    of Eq. 21) and ``dob`` (floats and bools, or arrays of N runs); ``w`` is the
+    observer's state, taken as ``L c v`` when ``started`` is false (the observer starts
+    with a zero estimate).  Returns ``(i, i_dis_hat, w_next)``; the caller checks ``i``
+    for NaN.
+    """
+    e_p = q - q_ref  # Eq. 19
+    e_v = v - v_ref  # Eq. 20
+    a_des = xp.where(c.cascaded, a_ref - c.Kv * (e_v + c.Kp * e_p),  # Eq. 21
+                     a_ref - c.Kv * e_v - c.Kp * e_p)
+    Lcv = L * c.c * v
+    w = xp.where(started, w, Lcv)
+    i_dis_hat = xp.where(c.dob, w - Lcv, 0.0)  # Eq. 22, velocity form
+    i = c.c * a_des + i_dis_hat + i_c  # Eqs. 23 and 29
+    return i, i_dis_hat, decay * w + (1.0 - decay) * (i + Lcv)
+
+
 class _AxisDOB:
-    """Eqs. 19-23 and 29 for one axis (state: the observer's ``w``)."""
+    """Eqs. 19-23 and 29 for one axis (state: the observer's ``w``): :func:`dob_axis_step`
+    with floats."""
+
+    FIELDS = ("c", "Kp", "Kv", "cascaded", "dob")
 
     def __init__(self, p: DOBAxisParams, owner: DOBParams, name: str) -> None:
         self.name = name
@@ -104,24 +130,22 @@ class _AxisDOB:
         self, q_ref: float, v_ref: float, a_ref: float, q: float, v: float, i_c: float,
         decay: float, L: float,
     ) -> float:
-        c = self.c
-        e_p = q - q_ref  # Eq. 19
-        e_v = v - v_ref  # Eq. 20
-        if self.cascaded:  # Eq. 21
-            a_des = a_ref - self.Kv * (e_v + self.Kp * e_p)
-        else:
-            a_des = a_ref - self.Kv * e_v - self.Kp * e_p
-        Lcv = L * c * v
-        if self.w is None:  # observer starts with a zero estimate
-            self.w = Lcv
-        i_dis_hat = self.w - Lcv if self.dob else 0.0  # Eq. 22, velocity form
-        i = c * a_des + i_dis_hat + i_c  # Eqs. 23 and 29
+        w = self.w
+        i, i_dis_hat, w_next = dob_axis_step(SCALAR, self, 0.0 if w is None else w,
+                                             w is not None, q_ref, v_ref, a_ref, q, v, i_c,
+                                             decay, L)
         if i != i:
             raise SignalError(f"output 'i.{self.name}' is NaN: check the inputs")
-        self.w = decay * self.w + (1.0 - decay) * (i + Lcv)
+        self.w = w_next
         self.i = i
         self.i_dis_hat = i_dis_hat
         return i
+
+
+def observer_coefficients(p: DOBParams, h: float) -> tuple[float, float]:
+    """The observer's ``(e^{-g h}, L)`` for a step ``h`` [s] (module docstring, Eq. 22)."""
+    decay = math.exp(-p.g * h)
+    return decay, (1.0 - decay) / h if p.discretization == "zoh" else p.g
 
 
 class AccelerationDOB:
@@ -162,9 +186,7 @@ class AccelerationDOB:
 
     def _coefficients(self, h: float) -> None:
         self._h = check_step(h)
-        g = self.params.g
-        self._decay = math.exp(-g * h)
-        self._L = (1.0 - self._decay) / h if self.params.discretization == "zoh" else g
+        self._decay, self._L = observer_coefficients(self.params, h)
 
     def step(
         self,

@@ -24,6 +24,9 @@ update would not.
 from __future__ import annotations
 
 import math
+from typing import Any
+
+from components.arrays import SCALAR
 
 
 class LuGreFriction:
@@ -64,19 +67,9 @@ class LuGreFriction:
         the sub-step mean (mean deflection, mean bristle rate), which makes the scheme
         second-order accurate and keeps the stiff pre-sliding spring stable.
         """
-        z0 = self.z
-        if v == 0.0:
-            z1 = z0
-        else:
-            g = self._Fc + self._dF * math.exp(-v * v * self._inv_vs2)
-            if g <= 0.0:
-                z1 = 0.0
-            else:
-                lam = self._s0 * abs(v) / g
-                zss = g / self._s0 if v > 0.0 else -g / self._s0
-                z1 = zss + (z0 - zss) * math.exp(-lam * dt)
-        self.z = z1
-        return 0.5 * self._s0 * (z0 + z1) + self._s1 * (z1 - z0) / dt + self._s2 * v
+        self.z, force = lugre_advance(SCALAR, self.z, v, dt, self._Fc, self._dF,
+                                      self._inv_vs2, self._s0, self._s1, self._s2)
+        return force
 
     def steady_state_force(self, v: float) -> float:
         """Friction force in steady sliding at velocity ``v``: ``g(v) sgn(v) + sigma2 v``."""
@@ -84,3 +77,26 @@ class LuGreFriction:
             return 0.0
         g = self._Fc + self._dF * math.exp(-v * v * self._inv_vs2)
         return math.copysign(g, v) + self._s2 * v
+
+
+def lugre_advance(xp: Any, z0: Any, v: Any, dt: Any, Fc: Any, dF: Any, inv_vs2: Any,
+                  s0: Any, s1: Any, s2: Any) -> tuple[Any, Any]:
+    """One LuGre sub-step in the array namespace ``xp`` (:mod:`components.arrays`).
+
+    The bristle state ``z0`` is advanced exactly over ``dt`` at the frozen velocity ``v``
+    (see the module docstring); returns ``(z1, F_f)`` with the sub-step mean force
+    :math:`\\sigma_0 (z_0 + z_1)/2 + \\sigma_1 (z_1 - z_0)/\\Delta t + \\sigma_2 v`.
+    ``dF = Fs - Fc`` and ``inv_vs2 = 1 / vs**2``.  At ``v = 0`` the state is kept; where
+    ``g(v) <= 0`` (no friction level) the bristles relax to 0.
+    """
+    g = Fc + dF * xp.exp(-v * v * inv_vs2)
+    moving = (g > 0.0) & (v != 0.0)
+    if xp.all(moving):  # sliding or pre-sliding: the usual case, straight-line code
+        zss = xp.copysign(g / s0, v)  # g sgn(v) / sigma0
+        z1 = zss + (z0 - zss) * xp.exp(-(s0 * xp.abs(v) / g) * dt)
+    else:
+        gs = xp.where(g > 0.0, g, 1.0)  # a safe divisor; the branch below discards it
+        zss = xp.copysign(gs / s0, v)
+        z1 = xp.where(v == 0.0, z0, xp.where(g > 0.0, zss + (z0 - zss)
+                                              * xp.exp(-(s0 * xp.abs(v) / gs) * dt), 0.0))
+    return z1, 0.5 * s0 * (z0 + z1) + s1 * (z1 - z0) / dt + s2 * v

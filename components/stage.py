@@ -42,8 +42,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
-from components.friction import LuGreFriction
+from components.arrays import SCALAR
+from components.friction import LuGreFriction, lugre_advance
 from components.parameters import ParameterError, SignalError, check_step, param, validate
 from components.ports import Port, xy
 
@@ -164,6 +166,101 @@ class StageParams:
         )
 
 
+class AxisConstants:
+    """What one axis's step needs, derived once from :class:`AxisParams` (SI).
+
+    Floats for one axis; :mod:`orchestration.batch` stacks the fields of N of them into
+    arrays, so a batch uses the very constants the scalar axes compute.
+    """
+
+    FIELDS = ("Kt", "inv_m", "i_max", "friction", "Fc", "dF", "inv_vs2", "s0", "s1", "s2",
+              "ripple", "pitch", "phase", "F_bias", "quantized", "res_safe", "travel",
+              "ideal", "alpha", "n", "disturbed")
+
+    def __init__(self, p: AxisParams, velocity_mode: str, n_substeps: int) -> None:
+        self.Kt = p.Kt
+        self.inv_m = 1.0 / p.M
+        self.i_max = p.i_max
+        self.friction = p.friction
+        self.Fc = p.Fc
+        self.dF = p.Fs - p.Fc
+        self.inv_vs2 = 1.0 / (p.vs * p.vs)
+        self.s0, self.s1, self.s2 = p.sigma0, p.sigma1, p.sigma2
+        self.ripple, self.pitch, self.phase = p.ripple_amplitude, p.ripple_pitch, p.ripple_phase
+        self.F_bias = p.F_bias
+        self.quantized = p.resolution != 0.0
+        self.res_safe = p.resolution if self.quantized else 1.0
+        self.travel = p.travel
+        self.ideal = velocity_mode == "ideal"
+        self.alpha = 0.0  # the velocity filter's, set with the step (LinearMotorAxis.step)
+        self.disturbed = p.disturbed
+        self.n = n_substeps if self.disturbed else 1
+        self.summarize(bool, bool, int)
+
+    def summarize(self, any_: Any, all_: Any, min_: Any) -> None:
+        """The flags the step branches on once for all runs (``any_``, ``all_`` and
+        ``min_`` of the namespace: ``bool, bool, int`` for one axis)."""
+        self.any_friction = bool(any_(self.friction))
+        self.all_friction = bool(all_(self.friction))
+        self.any_ripple = bool(any_(self.ripple > 0.0))
+        self.all_quantized = bool(all_(self.quantized))
+        self.any_ideal = bool(any_(self.ideal))
+        self.n_min = int(min_(self.n))
+
+
+def axis_step(xp: Any, c: Any, q: Any, v: Any, a: Any, z: Any, q_meas: Any, v_meas: Any,
+              i: Any, h: float, n_max: int) -> tuple[Any, ...]:
+    """One sample of Eq. 18 for one axis (or N axes) in the array namespace ``xp``.
+
+    ``c`` holds :class:`AxisConstants` (floats, or arrays of N runs); the state is the
+    true position and velocity ``q, v``, the last sub-step acceleration ``a``, the LuGre
+    bristle state ``z`` and the measured ``q_meas, v_meas``; ``i`` is the held current.
+    The integration is the module docstring's: ``c.n`` sub-steps (``n_max`` the largest
+    ``c.n`` of a batch; a run's sub-steps beyond its own ``c.n`` leave it unchanged), the
+    disturbance at the predicted mid-sub-step state.  Returns
+    ``(q, v, a, z, q_meas, v_meas, F_dis, i_applied)``; the caller checks the travel and
+    NaN inputs (``i`` must not be NaN: the clamp would keep it).
+    """
+    if xp.any((i > c.i_max) | (i < -c.i_max)):  # the amplifier's limit
+        i = xp.where(i > c.i_max, c.i_max, xp.where(i < -c.i_max, -c.i_max, i))
+    force = c.Kt * i
+    dt = h / c.n
+    F_sum = 0.0
+    for j in range(n_max):
+        every = j < c.n_min  # every run takes this sub-step
+        # disturbance at the predicted mid-sub-step state: second order in dt (an axis
+        # with no disturbance has F_bias = 0 and the terms below off: F_l = 0)
+        F_l = c.F_bias
+        if c.any_friction:
+            z_new, F_f = lugre_advance(xp, z, v + 0.5 * a * dt, dt, c.Fc, c.dF, c.inv_vs2,
+                                       c.s0, c.s1, c.s2)
+            if every and c.all_friction:
+                F_l, z = F_l + F_f, z_new
+            else:
+                F_l = F_l + xp.where(c.friction, F_f, 0.0)
+                z = xp.where((j < c.n) & c.friction, z_new, z)
+        if c.any_ripple:
+            F_l = F_l + xp.where(c.ripple > 0.0, c.ripple * xp.sin(
+                TWO_PI * (q + 0.5 * v * dt) / c.pitch + c.phase), 0.0)
+        a_new = (force - F_l) * c.inv_m
+        q_next, v_next = q + (v + 0.5 * a_new * dt) * dt, v + a_new * dt
+        if every:
+            F_sum, q, v, a = F_sum + F_l, q_next, v_next, a_new
+        else:
+            active = j < c.n
+            F_sum = xp.where(active, F_sum + F_l, F_sum)
+            q, v, a = (xp.where(active, q_next, q), xp.where(active, v_next, v),
+                       xp.where(active, a_new, a))
+    if c.all_quantized:
+        q_new = xp.rint(q / c.res_safe) * c.res_safe
+    else:
+        q_new = xp.where(c.quantized, xp.rint(q / c.res_safe) * c.res_safe, q)
+    v_new = v_meas + c.alpha * ((q_new - q_meas) / h - v_meas)
+    if c.any_ideal:
+        v_new = xp.where(c.ideal, v, v_new)
+    return q, v, a, z, q_new, v_new, F_sum / c.n, i
+
+
 class LinearMotorAxis:
     """One axis of Eq. 18 with its amplifier limit, encoder and velocity measurement.
 
@@ -177,6 +274,8 @@ class LinearMotorAxis:
         Sub-steps per step when a disturbance acts.
     name : str
         Axis name, used in error messages.
+
+    The step is :func:`axis_step` with floats (:data:`components.arrays.SCALAR`).
     """
 
     def __init__(
@@ -189,17 +288,14 @@ class LinearMotorAxis:
     ) -> None:
         self.params = params
         self.name = name
-        self._ideal_velocity = velocity_mode == "ideal"
+        self.constants = AxisConstants(params, velocity_mode, n_substeps)
         self._wc = TWO_PI * velocity_cutoff
-        self._disturbed = params.disturbed
-        self._n = n_substeps if self._disturbed else 1
         self._friction = (
             LuGreFriction(params.Fc, params.Fs, params.vs, params.sigma0, params.sigma1, params.sigma2)
             if params.friction
             else None
         )
         self._h = None
-        self._alpha = 0.0
         self.reset()
 
     def reset(self) -> None:
@@ -218,63 +314,36 @@ class LinearMotorAxis:
         res = self.params.resolution
         return q if res == 0.0 else round(q / res) * res
 
-    def disturbance(self, q: float, v: float, dt: float) -> float:
-        """Mean ``F_l`` [N] over a sub-step of length ``dt`` around (q, v); advances friction."""
-        p = self.params
-        F = p.F_bias
-        if self._friction is not None:
-            F += self._friction.advance(v, dt)
-        if p.ripple_amplitude > 0.0:
-            F += p.ripple_amplitude * math.sin(TWO_PI * q / p.ripple_pitch + p.ripple_phase)
-        return F
+    def set_step(self, h: float) -> None:
+        """Take the sample period ``h`` [s]: the velocity filter's coefficient (exact ZOH)."""
+        self._h = check_step(h)
+        self.constants.alpha = 1.0 - math.exp(-self._wc * h)
 
     def step(self, i: float, h: float) -> None:
         """Apply the current ``i`` [A] (held) for one sample period ``h`` [s]."""
         if h != self._h:
-            self._h = check_step(h)
-            self._alpha = 1.0 - math.exp(-self._wc * h)
-        p = self.params
-        i_max = p.i_max
-        if not -i_max <= i <= i_max:
-            if i != i:  # NaN
-                raise SignalError(f"input 'i.{self.name}' is NaN")
-            i = i_max if i > 0.0 else -i_max
+            self.set_step(h)
+        if i != i:  # NaN
+            raise SignalError(f"input 'i.{self.name}' is NaN")
+        c = self.constants
+        fr = self._friction
+        q, v, a, z, q_meas, v_meas, F_dis, i = axis_step(
+            SCALAR, c, self.q, self.v, self._a_prev, fr.z if fr is not None else 0.0,
+            self.q_meas, self.v_meas, i, h, c.n)
         self.i_applied = i
-        force = p.Kt * i
-        inv_m = 1.0 / p.M
-        q = self.q
-        v = self.v
-        n = self._n
-        dt = h / n
-        F_sum = 0.0
-        a = self._a_prev
-        for _ in range(n):
-            if self._disturbed:
-                # disturbance at the predicted mid-sub-step state: second order in dt
-                v_mid = v + 0.5 * a * dt
-                F_l = self.disturbance(q + 0.5 * v * dt, v_mid, dt)
-            else:
-                F_l = 0.0
-            F_sum += F_l
-            a = (force - F_l) * inv_m
-            q += (v + 0.5 * a * dt) * dt
-            v += a * dt
         self._a_prev = a
-        self.F_dis = F_sum / n
-        if not -p.travel <= q <= p.travel:
-            raise TravelLimitError(
-                f"q_true.{self.name} = {q * 1e3:.4f} mm is outside the travel range "
-                f"+/-{p.travel * 1e3:.4f} mm (parameter travel.{self.name})"
-            )
-        self.q = q
-        self.v = v
-        q_meas = self._quantize(q)
-        if self._ideal_velocity:
-            self.v_meas = v
-        else:
-            raw = (q_meas - self.q_meas) / h
-            self.v_meas += self._alpha * (raw - self.v_meas)
-        self.q_meas = q_meas
+        self.F_dis = F_dis
+        if not -c.travel <= q <= c.travel:
+            raise TravelLimitError(travel_message(self.name, q, c.travel))
+        if fr is not None:
+            fr.z = z
+        self.q, self.v, self.q_meas, self.v_meas = q, v, q_meas, v_meas
+
+
+def travel_message(axis: str, q: float, travel: float) -> str:
+    """Why a run stops when axis ``axis`` is at ``q`` [m], beyond its half travel [m]."""
+    return (f"q_true.{axis} = {q * 1e3:.4f} mm is outside the travel range "
+            f"+/-{travel * 1e3:.4f} mm (parameter travel.{axis})")
 
 
 class XYStage:
