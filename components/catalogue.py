@@ -192,9 +192,18 @@ def spec(name: str) -> BlockSpec:
         raise UnknownBlockError(f"unknown block kind {name!r}; known: {sorted(CATALOGUE)}") from None
 
 
+_DEFAULT_PARAMETERS: dict[str, dict[str, Any]] = {}
+
+
 def default_parameters(name: str) -> dict[str, Any]:
-    """The flat parameter names and default values of block ``name`` (``{"M.x": 0.3, ...}``)."""
-    return {p.name: p.default for p in describe(spec(name).defaults())}
+    """The flat parameter names and default values of block ``name`` (``{"M.x": 0.3, ...}``).
+
+    Described once per block (a batch of 10,000 runs asks for them 50,000 times); each
+    call returns a fresh dict.
+    """
+    if name not in _DEFAULT_PARAMETERS:
+        _DEFAULT_PARAMETERS[name] = {p.name: p.default for p in describe(spec(name).defaults())}
+    return dict(_DEFAULT_PARAMETERS[name])
 
 
 _FMI_TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}

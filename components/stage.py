@@ -195,17 +195,21 @@ class AxisConstants:
         self.alpha = 0.0  # the velocity filter's, set with the step (LinearMotorAxis.step)
         self.disturbed = p.disturbed
         self.n = n_substeps if self.disturbed else 1
-        self.summarize(bool, bool, int)
+        axis_flags(self, bool, bool, int)
 
-    def summarize(self, any_: Any, all_: Any, min_: Any) -> None:
-        """The flags the step branches on once for all runs (``any_``, ``all_`` and
-        ``min_`` of the namespace: ``bool, bool, int`` for one axis)."""
-        self.any_friction = bool(any_(self.friction))
-        self.all_friction = bool(all_(self.friction))
-        self.any_ripple = bool(any_(self.ripple > 0.0))
-        self.all_quantized = bool(all_(self.quantized))
-        self.any_ideal = bool(any_(self.ideal))
-        self.n_min = int(min_(self.n))
+
+def axis_flags(c: Any, any_: Any, all_: Any, min_: Any) -> None:
+    """Set on ``c`` the flags :func:`axis_step` branches on once for all runs.
+
+    ``any_``, ``all_``, ``min_`` are the namespace's (``bool, bool, int`` for one axis of
+    floats, ``numpy.any, numpy.all, numpy.min`` for a batch).
+    """
+    c.any_friction = bool(any_(c.friction))
+    c.all_friction = bool(all_(c.friction))
+    c.any_ripple = bool(any_(c.ripple > 0.0))
+    c.all_quantized = bool(all_(c.quantized))
+    c.any_ideal = bool(any_(c.ideal))
+    c.n_min = int(min_(c.n))
 
 
 def axis_step(xp: Any, c: Any, q: Any, v: Any, a: Any, z: Any, q_meas: Any, v_meas: Any,

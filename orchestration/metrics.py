@@ -39,34 +39,51 @@ def contour_error(
     path_x, path_y : array_like
         Reference path samples in the order of travel [m].
     """
-    px, py = _distinct(np.asarray(path_x, float), np.asarray(path_y, float))
-    pts = np.column_stack([np.asarray(x, float), np.asarray(y, float)])
-    if len(px) < 2:
-        return np.hypot(pts[:, 0] - px[0], pts[:, 1] - py[0])
-    tree = cKDTree(np.column_stack([px, py]))
-    _, k = tree.query(pts)
-    kappa = _segment_curvature(px, py)
-    best = np.full(len(pts), np.inf)
-    signed = np.zeros(len(pts))
-    for j0 in (k - 1, k):  # segment before and after the nearest vertex
-        j0 = np.clip(j0, 0, len(px) - 2)
-        ax, ay = px[j0], py[j0]
-        dx, dy = px[j0 + 1] - ax, py[j0 + 1] - ay
-        length2 = dx * dx + dy * dy
-        u = np.clip(((pts[:, 0] - ax) * dx + (pts[:, 1] - ay) * dy) / length2, 0.0, 1.0)
-        rx = pts[:, 0] - (ax + u * dx)
-        ry = pts[:, 1] - (ay + u * dy)
-        # right-hand normal of the travel direction (dy, -dx): the first row of Eq. 15
-        length = np.sqrt(length2)
-        e_chord = (rx * dy - ry * dx) / length
-        along = np.abs((rx * dx + ry * dy) / length)
-        # a left-turning arc bulges to the right of its chord by kappa L^2 u (1 - u) / 2
-        e = e_chord - 0.5 * kappa[j0] * length2 * u * (1.0 - u)
-        dist = np.hypot(e, along)
-        closer = dist < best
-        best = np.where(closer, dist, best)
-        signed = np.where(closer, np.where(e < 0, -dist, dist), signed)
-    return signed
+    return PathDistance(path_x, path_y)(x, y)
+
+
+class PathDistance:
+    """:func:`contour_error` to one reference path, its k-d tree and curvature built once.
+
+    A batch of runs (:mod:`orchestration.batch`) asks for the contour error of N points
+    at every step; building the tree once makes that one query per step.
+    """
+
+    def __init__(self, path_x: np.ndarray, path_y: np.ndarray) -> None:
+        self.px, self.py = _distinct(np.asarray(path_x, float), np.asarray(path_y, float))
+        if len(self.px) >= 2:
+            self.tree = cKDTree(np.column_stack([self.px, self.py]))
+            self.kappa = _segment_curvature(self.px, self.py)
+
+    def __call__(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Signed shortest distance [m] from the points (x, y) to the path."""
+        px, py = self.px, self.py
+        pts = np.column_stack([np.asarray(x, float), np.asarray(y, float)])
+        if len(px) < 2:
+            return np.hypot(pts[:, 0] - px[0], pts[:, 1] - py[0])
+        _, k = self.tree.query(pts)
+        kappa = self.kappa
+        best = np.full(len(pts), np.inf)
+        signed = np.zeros(len(pts))
+        for j0 in (k - 1, k):  # segment before and after the nearest vertex
+            j0 = np.clip(j0, 0, len(px) - 2)
+            ax, ay = px[j0], py[j0]
+            dx, dy = px[j0 + 1] - ax, py[j0 + 1] - ay
+            length2 = dx * dx + dy * dy
+            u = np.clip(((pts[:, 0] - ax) * dx + (pts[:, 1] - ay) * dy) / length2, 0.0, 1.0)
+            rx = pts[:, 0] - (ax + u * dx)
+            ry = pts[:, 1] - (ay + u * dy)
+            # right-hand normal of the travel direction (dy, -dx): the first row of Eq. 15
+            length = np.sqrt(length2)
+            e_chord = (rx * dy - ry * dx) / length
+            along = np.abs((rx * dx + ry * dy) / length)
+            # a left-turning arc bulges to the right of its chord by kappa L^2 u (1 - u) / 2
+            e = e_chord - 0.5 * kappa[j0] * length2 * u * (1.0 - u)
+            dist = np.hypot(e, along)
+            closer = dist < best
+            best = np.where(closer, dist, best)
+            signed = np.where(closer, np.where(e < 0, -dist, dist), signed)
+        return signed
 
 
 def _segment_curvature(px: np.ndarray, py: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ from orchestration.atomic import atomic_output
 from orchestration.results import Results
 from orchestration.run import DEFAULT_FMU_DIR, ensure_fmus
 from orchestration.sweep.spec import METRICS, REFERENCE_COLUMNS, Point, Sweep, SweepError
-from orchestration.sweep.worker import _finish, _row_start, make_reference, run_point
+from orchestration.sweep.worker import _finish, _row_start, make_reference, run_point, run_points
 from orchestration.system import paper_system
 from trajectory.table import ROUND_TRIP
 
@@ -292,16 +292,26 @@ def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu
 
     tag = uuid.uuid4().hex[:8]
     refs: dict[str, Any] = {}
-    futures = {}
+    futures: dict[Any, list[Point]] = {}
     for p in pending:
         if p.trajectory_key not in refs:
             refs[p.trajectory_key] = client.submit(
                 make_reference, p.image, p.reference, p.trajectory,
                 key=f"reference-{p.trajectory_key}-{tag}", pure=False)
-        fut = client.submit(run_point, p, refs[p.trajectory_key], sweep.backend, sweep.order,
-                            sweep.step_size, str(fmu_path) if fmu_path else None, sweep.timeseries,
-                            key=f"run-{p.run_id}-{tag}", pure=False)
-        futures[fut] = p
+    if sweep.backend == "batch":  # chunks of one trajectory's points, each one batch
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        for key, chunk in _batches(pending, workers):
+            fut = client.submit(run_points, chunk, refs[key], sweep.order, sweep.step_size,
+                                sweep.timeseries, key=f"batch-{chunk[0].run_id}-{tag}",
+                                pure=False)
+            futures[fut] = chunk
+    else:
+        for p in pending:
+            fut = client.submit(run_point, p, refs[p.trajectory_key], sweep.backend,
+                                sweep.order, sweep.step_size,
+                                str(fmu_path) if fmu_path else None, sweep.timeseries,
+                                key=f"run-{p.run_id}-{tag}", pure=False)
+            futures[fut] = [p]
     refs.clear()
     failed = 0
     done = as_completed(list(futures))
@@ -311,26 +321,44 @@ def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu
             # runs it again; wait for that (recorded once, when it is whole)
             done.add(fut)
             continue
-        p = futures.pop(fut)
+        points = futures.pop(fut)
         if fut.status == "finished":
-            row, df = fut.result()
+            result = fut.result()
+            results = result if sweep.backend == "batch" else [result]
         else:
             exc = fut.exception() if fut.status == "error" else "cancelled by the scheduler"
-            row, df = _finish({**_row_start(p), "worker": ""}, "error",
-                              f"{type(exc).__name__}: {exc}" if isinstance(exc, BaseException)
-                              else exc), None
-        if df is not None:
-            Results(df).to_csv(out / "runs" / f"{p.run_id}.csv")
-        writer.write(row)
+            results = [(_finish({**_row_start(p), "worker": ""}, "error",
+                                f"{type(exc).__name__}: {exc}" if isinstance(exc, BaseException)
+                                else exc), None) for p in points]
+        for p, (row, df) in zip(points, results, strict=True):
+            if df is not None:
+                Results(df).to_csv(out / "runs" / f"{p.run_id}.csv")
+            writer.write(row)
+            if on_row is not None:
+                on_row(row)
+            if row["status"] != "ok":
+                failed += 1
+            if bar is not None:
+                bar.update(1)
+                if failed:
+                    bar.set_postfix(failed=failed)
         fut.release()
-        if on_row is not None:
-            on_row(row)
-        if row["status"] != "ok":
-            failed += 1
-        if bar is not None:
-            bar.update(1)
-            if failed:
-                bar.set_postfix(failed=failed)
+
+
+#: Most runs in one batch: 5,000 runs hold about 20 MB of state and metrics.
+BATCH_SIZE = 5000
+
+
+def _batches(points: Sequence[Point], workers: int) -> Iterator[tuple[str, list[Point]]]:
+    """``(trajectory_key, points)`` chunks: the points of each trajectory split so every
+    worker gets a share (at most :data:`BATCH_SIZE` a chunk)."""
+    by_trajectory: dict[str, list[Point]] = {}
+    for p in points:
+        by_trajectory.setdefault(p.trajectory_key, []).append(p)
+    for key, group in by_trajectory.items():
+        size = min(BATCH_SIZE, max(1, math.ceil(len(group) / workers)))
+        for i in range(0, len(group), size):
+            yield key, group[i:i + size]
 
 
 def _write_description(sweep: Sweep, out: Path) -> None:

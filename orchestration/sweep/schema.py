@@ -76,7 +76,7 @@ class Head(_Table):
     name: StrictStr = "sweep"
     description: StrictStr = ""
     controllers: Names = Field(default_factory=lambda: list(CONTROLLERS))
-    backend: Literal[BACKENDS] = "fmi"
+    backend: Literal[(*BACKENDS, "batch")] = "fmi"  # batch: orchestration.batch
     order: Literal[EXECUTION_MODES] = "gauss-seidel"
     feedback: Literal[tuple(FRICTION_SCALE)] = "parallel"
     combine: Literal[COMBINE_MODES] = "grid"

@@ -84,6 +84,57 @@ def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: st
     return _finish(row, status, res.error), (res.df if timeseries else None)
 
 
+# --- backend "batch" (issue 13): a chunk of points on one reference, in lockstep -------
+def run_points(points: list[Point], reference: ReferenceOutcome, order: str, step_size: float,
+               timeseries: bool) -> list[tuple[dict[str, Any], pd.DataFrame | None]]:
+    """The points of one trajectory as one batch (:func:`orchestration.batch.run_batch`):
+    the rows and time series :func:`run_point` gives for each, in order.
+
+    A run's ``wall_time_s`` is its share of the batch's wall time.
+    """
+    from orchestration.batch import BatchRun, run_batch
+
+    rows = []
+    for point in points:
+        row = _row_start(point)
+        row["warning"] = " | ".join(reference.warnings)
+        row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
+        rows.append(row)
+    if reference.table is None:
+        return [(_finish(row, "error", reference.error), None) for row in rows]
+    table = reference.table
+    params = table.metadata.get("parameters", {})
+    for row in rows:
+        for key, column in REFERENCE_COLUMNS.items():
+            value = params.get(key)
+            row[column] = float(value) if _is_number(value) else float("nan")
+    start = time.perf_counter()
+    try:
+        outcomes = run_batch(
+            table, [BatchRun(p.controller != "acceleration", p.parameters) for p in points],
+            order=order, step_size=step_size, keep=range(len(points)) if timeseries else (),
+            labels=[p.controller for p in points])
+    except RunError as exc:  # the reference itself is refused: every run
+        wall = (time.perf_counter() - start) / len(points)
+        return [(_finish({**row, "wall_time_s": wall}, "error", f"{type(exc).__name__}: {exc}"),
+                 None) for row in rows]
+    out = []
+    for row, outcome in zip(rows, outcomes, strict=True):
+        row["wall_time_s"] = outcome.wall_time_s
+        if outcome.refused is not None:
+            exc = outcome.refused
+            out.append((_finish(row, "error", f"{type(exc).__name__}: {exc}"), None))
+            continue
+        row.update(outcome.metrics)
+        row["steps"] = outcome.steps
+        row["simulated_time_s"] = outcome.simulated_time_s
+        status = "ok" if outcome.complete else "incomplete"
+        df = outcome.results.df if outcome.results is not None else None
+        out.append((_finish(row, status, outcome.error), df))
+    return out
+# --- end of backend "batch" ------------------------------------------------------------
+
+
 def _row_start(point: Point) -> dict[str, Any]:
     return {"run_id": point.run_id, "index": point.index, "base": point.base,
             "controller": point.controller, **dict(point.axes)}
