@@ -64,7 +64,8 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
                metrics: Sequence[str] = METRICS, dpi: int = 90) -> list[Path]:
     """One figure per swept axis: each metric against it, one line per controller.
 
-    Line style tells the base case.  Other axes: a factor axis listing 1.0 is held at
+    Line style tells the base case; a random axis is drawn as a scatter of its runs.
+    Other axes: a factor axis listing 1.0 is held at
     nominal; any other axis is averaged over, with the min-max band shaded.  Only runs of
     status ``ok`` are drawn; the title says how many others were left out.  An
     acceleration-only run does not depend on a ``Contour.*`` axis: it is drawn as a
@@ -112,6 +113,10 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
                     if d.empty:
                         continue
                     x = pd.to_numeric(d[axis.name]) * scale
+                    if axis.random is not None:  # each run its own value: a scatter
+                        ax.plot(x, d[metric], ".", ms=1.5, color=colors.get(controller),
+                                label=f"{base.name}, {controller}", rasterized=True)
+                        continue
                     g = d.assign(_x=x).groupby("_x")[metric]
                     mean = g.mean()
                     ax.plot(mean.index, mean.values, styles[b_i % len(styles)], marker="o", ms=3,
