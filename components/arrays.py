@@ -2,9 +2,10 @@
 
 Each block's step is one function of ``xp`` (the namespace) and its state, parameters and
 inputs: with :data:`SCALAR` (standard-library ``math``) the arguments are floats and the
-block is the one the FMUs and the direct backend run; with :func:`numpy_namespace` they
-are numpy arrays of N runs and the same lines step N runs at once
-(:mod:`orchestration.batch`).  A branch is written ``xp.where(condition, a, b)``: both
+block is the one the FMUs and the direct backend run; with
+:data:`orchestration.batch.XP` (the same names over numpy) they are numpy arrays of N
+runs and the same lines step N runs at once.  A branch is written
+``xp.where(condition, a, b)``: both
 ``a`` and ``b`` are computed (so neither may fail: divisors are made safe first) and the
 one the condition picks is kept, elementwise for arrays, as ``a if condition else b``
 for floats.  Conditions combine with ``&`` and ``|``, which work on bools and on boolean
@@ -12,7 +13,8 @@ arrays alike.  ``xp.any(condition)`` and ``xp.all(condition)`` let a block skip 
 run needs (a ripple force of amplitude 0 everywhere): the result is the same, the scalar
 block stays as fast as straight-line code.
 
-Nothing here imports numpy at module level: the FMUs carry this package.
+Nothing here imports numpy: the FMUs carry this package (their build refuses any import
+outside the standard library), so the numpy namespace lives with the batch runner.
 
 The two namespaces round alike where the operations are IEEE basic operations (``+ - * /``,
 ``sqrt``, ``copysign``, ``round``); ``exp``, ``sin`` and ``hypot`` of the C library and of
@@ -44,21 +46,3 @@ SCALAR = SimpleNamespace(
     any=bool,
     all=bool,
 )
-
-
-def numpy_namespace() -> SimpleNamespace:
-    """The numpy namespace: the same operations elementwise on arrays of N runs."""
-    import numpy as np
-
-    return SimpleNamespace(
-        name="numpy",
-        exp=np.exp,
-        sin=np.sin,
-        hypot=np.hypot,
-        copysign=np.copysign,
-        abs=np.abs,
-        rint=np.rint,
-        where=np.where,
-        any=np.any,
-        all=np.all,
-    )

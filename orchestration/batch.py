@@ -34,7 +34,6 @@ from typing import Any
 
 import numpy as np
 
-from components.arrays import numpy_namespace
 from components.catalogue import SAMPLE_PERIOD, spec
 from components.contour import contour_step
 from components.dob import dob_axis_step, observer_coefficients
@@ -53,7 +52,11 @@ from orchestration.system import (
 )
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
-XP = numpy_namespace()
+#: The array namespace of :mod:`components.arrays` over numpy: the blocks' operations
+#: elementwise on arrays of N runs (the names of :data:`components.arrays.SCALAR`).
+XP = SimpleNamespace(name="numpy", exp=np.exp, sin=np.sin, hypot=np.hypot,
+                     copysign=np.copysign, abs=np.abs, rint=np.rint, where=np.where,
+                     any=np.any, all=np.all)
 AXES = ("x", "y")
 #: Saturation as :func:`orchestration.metrics.saturated_fraction` counts it.
 AT_LIMIT = 1.0 - 1e-12

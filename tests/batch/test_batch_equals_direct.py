@@ -100,3 +100,12 @@ def test_jacobi_order_equals_the_direct_backend(table):
         np.testing.assert_allclose(got.results.df["e_n"], want.df["e_n"], rtol=0,
                                    atol=1e-12 * position)
         assert got.results.attrs["execution_mode"] == "jacobi"
+
+
+def test_the_numpy_namespace_has_the_names_of_the_scalar_one():
+    from components.arrays import SCALAR
+    from orchestration.batch import XP
+
+    assert set(vars(XP)) == set(vars(SCALAR))
+    assert XP.where(np.array([True, False]), 1.0, 2.0).tolist() == [1.0, 2.0]
+    assert SCALAR.where(False, 1.0, 2.0) == 2.0 and SCALAR.rint(2.5) == XP.rint(2.5) == 2.0

@@ -1,0 +1,173 @@
+"""The batched direct backend, start-up and result writing, and `contouring run` end to end.
+
+Three sections (issue 13):
+
+1. runs per second against the batch size N (1 .. 10,000) for the batched backend
+   (:mod:`orchestration.batch`) on the circle of Experiment 1 (5 laps, 3,400 steps),
+   beside one run of the scalar direct backend and of the FMU backend (their runs per
+   second do not depend on N: one run after the other), with the peak memory of each (a
+   fresh process per measurement: its peak RSS, the interpreter and libraries included);
+2. start-up of the command line (``contouring --help``, ``contouring trajectory --help``,
+   best of 5, from outside) and writing a results table (10,000 rows x 30 columns): the
+   CSV writer of :mod:`orchestration.results` against pandas' ``to_csv``, and Parquet;
+3. the real-time factor of ``contouring run`` for both backends measured from outside: the
+   wall-time difference between a long and a short run (so the fixed start-up cancels)
+   against the simulated-time difference, beside the master loop's own factor (the same
+   difference of the loop's wall times the command prints).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+
+TITLE = "Batched direct backend: runs per second against N"
+SIZES = (1, 10, 100, 1000, 10000)
+BIN = Path(sys.executable).parent
+CHILD = r"""
+import json, resource, sys, time
+from orchestration.experiments import EXPERIMENTS, calibrated_parameters
+backend, n = sys.argv[1], int(sys.argv[2])
+exp = next(e for e in EXPERIMENTS if e.name == "circle")
+table = exp.reference()
+params = calibrated_parameters("parallel")
+start = time.perf_counter()
+if backend == "batch":
+    from orchestration.batch import BatchRun, run_batch
+    runs = [BatchRun(True, {**params, "Plant.M.x": 0.3 * (1 + 0.1 * (i % 11) / 10)})
+            for i in range(n)]
+    out = run_batch(table, runs)
+    assert all(o.complete for o in out)
+else:
+    from orchestration.run import run
+    res = run(table, backend=backend, parameters=params)
+    assert res.complete
+wall = time.perf_counter() - start
+print(json.dumps({"wall": wall, "steps": len(table),
+                  "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def _child(backend: str, n: int) -> dict:
+    out = subprocess.run([sys.executable, "-c", CHILD, backend, str(n)], capture_output=True,
+                         text=True, check=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def throughput() -> tuple[str, pd.DataFrame, str]:
+    rows = []
+    for backend in ("direct", "fmi"):
+        m = _child(backend, 1)
+        rows.append({"backend": backend, "N": 1, "wall [s]": m["wall"],
+                     "runs/s": 1 / m["wall"], "run-steps/s": m["steps"] / m["wall"],
+                     "peak RSS [MB]": m["rss_mb"]})
+    for n in SIZES:
+        m = _child("batch", n)
+        rows.append({"backend": "batch", "N": n, "wall [s]": m["wall"], "runs/s": n / m["wall"],
+                     "run-steps/s": n * m["steps"] / m["wall"], "peak RSS [MB]": m["rss_mb"]})
+    df = pd.DataFrame(rows)
+    direct = df[df["backend"] == "direct"]["runs/s"].iloc[0]
+    df["x direct"] = df["runs/s"] / direct
+    notes = (f"One run is the circle of Experiment 1 ({m['steps']} steps, calibrated "
+             "parameters, contour controller on; the batch's runs differ in Plant.M.x). The "
+             "wall time covers building the blocks and the whole loop, not the interpreter's "
+             "start or the reference; peak RSS is the process's (about 200 MB of it Python, "
+             "numpy, pandas, scipy). A batch keeps only the running metrics of each run: "
+             "the memory grows by some 2 kB a run, against 0.8 MB a run for a kept time "
+             "series (3,400 steps x 30 columns).")
+    return TITLE, df, notes
+
+
+def _best_wall(args: list[str], repeats: int = 5) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run(args, capture_output=True, check=True)
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def startup_and_writing() -> tuple[str, pd.DataFrame, str]:
+    from orchestration.run import run
+    from trajectory.circle import paper_circle
+
+    rows = []
+    for args in (["--help"], ["trajectory", "--help"], ["run", "--help"]):
+        wall = _best_wall([str(BIN / "contouring"), *args])
+        rows.append({"what": f"contouring {' '.join(args)}", "rows": float("nan"),
+                     "time [s]": wall, "rows/s": float("nan")})
+    res = run(paper_circle(radius=1.5e-3), backend="direct")
+    while len(res.df) < 10000:
+        res.df = pd.concat([res.df, res.df], ignore_index=True)
+    res.df = res.df.iloc[:10000]
+    n = len(res.df)
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, write in (("results CSV (pyarrow, exact)", lambda: res.to_csv(Path(tmp) / "r.csv")),
+                             ("results Parquet", lambda: res.to_parquet(Path(tmp) / "r.parquet")),
+                             ("pandas DataFrame.to_csv (before)",
+                              lambda: res.df.to_csv(Path(tmp) / "p.csv", index=False))):
+            best = float("inf")
+            for _ in range(3):
+                start = time.perf_counter()
+                write()
+                best = min(best, time.perf_counter() - start)
+            rows.append({"what": label, "rows": n, "time [s]": best, "rows/s": n / best})
+    notes = ("Targets: `--help` and `trajectory --help` under 0.3 s (sub-commands are imported "
+             "when they run; `run --help` imports the run command and with it numpy and "
+             "pandas); at least 200,000 rows/s for the results table. The CSV writer prints "
+             "each double as its shortest round-trip decimal: read back with "
+             "`Results.read_csv` it gives the same bits (tests/orchestration/test_result_files.py).")
+    return "Start-up and result writing", pd.DataFrame(rows), notes
+
+
+LOOP = re.compile(r"([\d.]+) s simulated in ([\d.]+) s wall")
+
+
+def _contouring_run(reference: Path, backend: str, out: Path) -> tuple[float, float, float]:
+    """(wall time from outside [s], simulated time [s], master loop wall time [s])."""
+    start = time.perf_counter()
+    done = subprocess.run([str(BIN / "contouring"), "run", "--reference", str(reference),
+                           "--backend", backend, "--quiet", "--out", str(out)],
+                          capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - start
+    sim, loop = (float(g) for g in LOOP.search(done.stdout).groups())
+    return wall, sim, loop
+
+
+def end_to_end() -> tuple[str, pd.DataFrame, str]:
+    from trajectory.circle import paper_circle
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        short = paper_circle(radius=150e-6).to_csv(Path(tmp) / "short.csv")  # 0.08 s
+        long = paper_circle(radius=2e-3).to_csv(Path(tmp) / "long.csv")  # 0.85 s
+        for backend in ("direct", "fmi"):
+            _contouring_run(short, backend, Path(tmp) / "warm.csv")  # FMUs built, caches warm
+            best = {}
+            for name, ref in (("short", short), ("long", long)):
+                best[name] = min((_contouring_run(ref, backend, Path(tmp) / f"{name}.csv")
+                                  for _ in range(3)), key=lambda r: r[0])
+            (w0, s0, l0), (w1, s1, l1) = best["short"], best["long"]
+            rows.append({"backend": backend, "short run [s]": w0, "long run [s]": w1,
+                         "simulated difference [s]": s1 - s0,
+                         "end to end RTF": (s1 - s0) / (w1 - w0),
+                         "master loop RTF": (s1 - s0) / (l1 - l0),
+                         "end to end / loop": (w1 - w0) / (l1 - l0)})
+    notes = ("Real-time factor = simulated time / wall time of the difference between a long "
+             "and a short `contouring run --out run.csv` (best of 3 each), so the fixed "
+             "start-up (interpreter, imports, FMU instantiation) cancels and what is left is "
+             "the cost per second of motion: the loop, reading the reference, the contour "
+             "error and writing the CSV. Target: end to end within 1.5x of the master loop "
+             "for the direct backend (`end to end / loop` <= 1.5).")
+    return "`contouring run` end to end: real-time factor", pd.DataFrame(rows), notes
+
+
+def run() -> list[tuple[str, pd.DataFrame, str]]:
+    return [throughput(), startup_and_writing(), end_to_end()]
