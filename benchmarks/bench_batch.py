@@ -147,12 +147,12 @@ def end_to_end() -> tuple[str, pd.DataFrame, str]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         short = paper_circle(radius=150e-6).to_csv(Path(tmp) / "short.csv")  # 0.08 s
-        long = paper_circle(radius=2e-3).to_csv(Path(tmp) / "long.csv")  # 0.85 s
+        long = paper_circle(radius=6e-3).to_csv(Path(tmp) / "long.csv")  # 2.5 s
         for backend in ("direct", "fmi"):
-            _contouring_run(short, backend, Path(tmp) / "warm.csv")  # FMUs built, caches warm
+            _contouring_run(short, backend, Path(tmp) / "warm-out.csv")  # FMUs built, caches warm
             best = {}
             for name, ref in (("short", short), ("long", long)):
-                best[name] = min((_contouring_run(ref, backend, Path(tmp) / f"{name}.csv")
+                best[name] = min((_contouring_run(ref, backend, Path(tmp) / f"{name}-out.csv")
                                   for _ in range(3)), key=lambda r: r[0])
             (w0, s0, l0), (w1, s1, l1) = best["short"], best["long"]
             rows.append({"backend": backend, "short run [s]": w0, "long run [s]": w1,

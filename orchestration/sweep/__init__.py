@@ -12,7 +12,8 @@ The file (all values in SI units, as everywhere inside the project)::
     [sweep]
     name = "feedrate"
     controllers = ["acceleration", "acceleration+contour"]   # default: both
-    backend = "fmi"                  # or "direct"
+    backend = "fmi"                  # or "direct", or "batch": direct, each worker's
+                                     # share of a trajectory's runs in lockstep (numpy)
     order = "gauss-seidel"           # or "jacobi"
     feedback = "parallel"            # reading of Eq. 21; selects the calibrated friction
     combine = "grid"                 # or "one-at-a-time"
