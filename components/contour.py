@@ -70,10 +70,12 @@ def _unit_normal(v_ref_x: float, v_ref_y: float, speed: float) -> tuple[float, f
 
 def _reaching(xp: Any, s: Any, alpha: Any, unit: Any) -> Any:
     """The reaching law of Eq. 27, :math:`|s|^\\alpha \\mathrm{sgn}(s)`, of s [m/s] in ``unit``/s."""
-    if xp.any(unit != 1.0):
-        s = xp.where(unit != 1.0, s / unit, s)
-    if xp.any(alpha != 1.0):
-        s = xp.where(alpha == 1.0, s, xp.copysign(xp.abs(s) ** alpha, s))
+    scaled, powered = unit != 1.0, alpha != 1.0
+    if xp.any(scaled | powered):  # else the printed law: s itself
+        if xp.any(scaled):
+            s = xp.where(scaled, s / unit, s)
+        if xp.any(powered):
+            s = xp.where(powered, xp.copysign(xp.abs(s) ** alpha, s), s)
     return s
 
 
@@ -109,8 +111,11 @@ def contour_step(xp: Any, p: Any, has_frame: Any, nx: Any, ny: Any, qrx: Any, qr
     ic_n = -p.k1 * _reaching(xp, sn, p.alpha, p.length_unit)  # Eq. 27
     ic_t = -p.k2 * _reaching(xp, st, p.alpha, p.length_unit)
     act = has_frame & p.enabled
-    i_cx = xp.where(act, nx * ic_n - ny * ic_t, i_cx)  # Eq. 28, J^T
-    i_cy = xp.where(act, ny * ic_n + nx * ic_t, i_cy)
+    if xp.all(act):
+        i_cx, i_cy = nx * ic_n - ny * ic_t, ny * ic_n + nx * ic_t  # Eq. 28, J^T
+    else:
+        i_cx = xp.where(act, nx * ic_n - ny * ic_t, i_cx)
+        i_cy = xp.where(act, ny * ic_n + nx * ic_t, i_cy)
     if not xp.all(has_frame):  # no frame yet: the outputs of the last step are kept
         en, et = xp.where(has_frame, en, e_n), xp.where(has_frame, et, e_t)
         sn, st = xp.where(has_frame, sn, s_n), xp.where(has_frame, st, s_t)

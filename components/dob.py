@@ -97,11 +97,17 @@ def dob_axis_step(xp: Any, c: Any, w: Any, started: Any, q_ref: Any, v_ref: Any,
     """
     e_p = q - q_ref  # Eq. 19
     e_v = v - v_ref  # Eq. 20
-    a_des = xp.where(c.cascaded, a_ref - c.Kv * (e_v + c.Kp * e_p),  # Eq. 21
-                     a_ref - c.Kv * e_v - c.Kp * e_p)
+    if xp.all(c.cascaded):  # Eq. 21, one reading or the other, or each run its own
+        a_des = a_ref - c.Kv * (e_v + c.Kp * e_p)
+    elif not xp.any(c.cascaded):
+        a_des = a_ref - c.Kv * e_v - c.Kp * e_p
+    else:
+        a_des = xp.where(c.cascaded, a_ref - c.Kv * (e_v + c.Kp * e_p),
+                         a_ref - c.Kv * e_v - c.Kp * e_p)
     Lcv = L * c.c * v
-    w = xp.where(started, w, Lcv)
-    i_dis_hat = xp.where(c.dob, w - Lcv, 0.0)  # Eq. 22, velocity form
+    if not xp.all(started):
+        w = xp.where(started, w, Lcv)
+    i_dis_hat = w - Lcv if xp.all(c.dob) else xp.where(c.dob, w - Lcv, 0.0)  # Eq. 22
     i = c.c * a_des + i_dis_hat + i_c  # Eqs. 23 and 29
     return i, i_dis_hat, decay * w + (1.0 - decay) * (i + Lcv)
 
