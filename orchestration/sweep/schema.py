@@ -77,7 +77,7 @@ class Head(_Table):
     name: StrictStr = "sweep"
     description: StrictStr = ""
     controllers: Names = Field(default_factory=lambda: list(CONTROLLERS))
-    backend: Literal[BACKENDS] = "fmi"
+    backend: Literal[(*BACKENDS, "batch")] = "fmi"  # batch: orchestration.engines.batch
     order: Literal[EXECUTION_MODES] = "gauss-seidel"
     feedback: Literal[FEEDBACK_FORMS] = FEEDBACK_FORMS[0]
     combine: Literal[COMBINE_MODES] = "grid"

@@ -1,0 +1,48 @@
+"""The small array namespace the block equations are written against.
+
+Each block's step is one function of ``xp`` (the namespace) and its state, parameters and
+inputs: with :data:`SCALAR` (standard-library ``math``) the arguments are floats and the
+block is the one the FMUs and the direct backend run; with
+:data:`orchestration.engines.batch.XP` (the same names over numpy) they are numpy arrays of N
+runs and the same lines step N runs at once.  A branch is written
+``xp.where(condition, a, b)``: both
+``a`` and ``b`` are computed (so neither may fail: divisors are made safe first) and the
+one the condition picks is kept, elementwise for arrays, as ``a if condition else b``
+for floats.  Conditions combine with ``&`` and ``|``, which work on bools and on boolean
+arrays alike.  ``xp.any(condition)`` and ``xp.all(condition)`` let a block skip a term no
+run needs (a ripple force of amplitude 0 everywhere): the result is the same, the scalar
+block stays as fast as straight-line code.
+
+Nothing here imports numpy: the FMUs carry this package (their build refuses any import
+outside the standard library), so the numpy namespace lives with the batch runner.
+
+The two namespaces round alike where the operations are IEEE basic operations (``+ - * /``,
+``sqrt``, ``copysign``, ``round``); ``exp``, ``sin`` and ``hypot`` of the C library and of
+numpy may differ in the last bit, which is why a batch run equals its scalar run to a
+tolerance (about 1e-13 relative measured, 1e-12 tested) rather than bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Any
+
+
+def _where(condition: Any, a: Any, b: Any) -> Any:
+    return a if condition else b
+
+
+#: Floats and the standard library: the blocks as the FMUs and the direct backend run them.
+SCALAR = SimpleNamespace(
+    name="math",
+    exp=math.exp,
+    sin=math.sin,
+    hypot=math.hypot,
+    copysign=math.copysign,
+    abs=abs,
+    rint=round,  # round half to even, as numpy.rint
+    where=_where,
+    any=bool,
+    all=bool,
+)
