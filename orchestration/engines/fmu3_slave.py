@@ -24,7 +24,6 @@ from ctypes import byref
 from pathlib import Path
 from typing import Any, ClassVar
 
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave as FmpyFMU3Slave
 from fmpy.fmi3 import fmi3Boolean, fmi3Float64, fmi3True
 
@@ -69,13 +68,9 @@ class FMU3Slave(FMUSlave):
         self._step_tail = (fmi3True, byref(fmi3Boolean()), byref(self._terminate),
                            byref(fmi3Boolean()), byref(fmi3Float64()))
 
-    def initialize(self) -> None:
-        """enterInitializationMode (with the start time), exitInitializationMode."""
-        try:
-            self.fmu.enterInitializationMode(startTime=self._t)
-            self.fmu.exitInitializationMode()
-        except FMICallException as exc:
-            raise self._error(exc, f"at initialization (t = {self._t:.6f} s)") from exc
+    def _enter_initialization(self) -> None:
+        """enterInitializationMode with the start time (FMI 3.0 has no setupExperiment)."""
+        self.fmu.enterInitializationMode(startTime=self._t)
 
     def do_step(self, t: float, h: float) -> None:
         """``fmi3DoStep``; an FMU that asks to terminate the simulation stops the run."""

@@ -55,7 +55,7 @@ class FMUSlave:
     FMI 2.0; :class:`orchestration.engines.fmu3_slave.FMU3Slave` derives the FMI 3.0 one, which
     replaces :data:`FMPY_SLAVE`, :data:`PORT_TYPE`, :data:`PARAMETER_SETTERS`,
     :meth:`_instantiate_arguments`, :meth:`_bind` (the FMI calls of a step and their
-    arguments) and :meth:`initialize`.
+    arguments) and :meth:`_enter_initialization`.
 
     Parameters
     ----------
@@ -190,11 +190,15 @@ class FMUSlave:
         self._get_args = (fmu.component, self._vr_out, self._n_out, self._y)
         self._step_tail = (fmi2True,)
 
+    def _enter_initialization(self) -> None:
+        """setupExperiment (the start time), enterInitializationMode."""
+        self.fmu.setupExperiment(startTime=self._t)
+        self.fmu.enterInitializationMode()
+
     def initialize(self) -> None:
-        """setupExperiment, enterInitializationMode, exitInitializationMode."""
+        """Enter (:meth:`_enter_initialization`) and exit initialization mode."""
         try:
-            self.fmu.setupExperiment(startTime=self._t)
-            self.fmu.enterInitializationMode()
+            self._enter_initialization()
             self.fmu.exitInitializationMode()
         except FMICallException as exc:
             raise self._error(exc, f"at initialization (t = {self._t:.6f} s)") from exc
