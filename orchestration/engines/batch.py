@@ -207,7 +207,8 @@ def run_batch(
     if systems:
         fed = reference.shifted(v_ahead, a_ahead)
         signals = {s: fed[s].to_numpy() for s in REFERENCE_SIGNALS}
-        keep_local = [j for j, r in enumerate(index) if r in set(keep)]
+        keep_set = set(keep)
+        keep_local = [j for j, r in enumerate(index) if r in keep_set]
         done = _lockstep(systems, reference, signals, order, float(step_size), keep_local,
                          progress, checked)
         look = {"v_ahead": v_ahead, "a_ahead": a_ahead, "source": "master"}
@@ -291,14 +292,18 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
     ref = np.column_stack([signals[s] for s in REFERENCE_SIGNALS])
     n = len(ref)
     jacobi = order == "jacobi"
-    recs = {j: np.empty((n + 1, 6 + 6 + 4 + 12)) for j in keep}
+    # the kept runs' records, one array (run, row, column): a step writes them all at once
+    kept = np.array(sorted(set(keep)), dtype=int)
+    rec_all = np.empty((len(kept), n + 1, 6 + 6 + 4 + 12))
+    recs = {int(j): rec_all[i] for i, j in enumerate(kept)}
 
-    def outputs() -> list[np.ndarray]:
-        return [*cout, *i_out, *i_dis, *qm, *vm, *q, *v, *F_dis, *i_app]
+    def record_row(row: int, k: int) -> None:
+        if len(kept):
+            rec_all[:, row, :6] = ref[k]
+            outs = (*cout, *i_out, *i_dis, *qm, *vm, *q, *v, *F_dis, *i_app)
+            rec_all[:, row, 6:] = np.array(outs)[:, kept].T
 
-    for j, rec in recs.items():
-        rec[0, :6] = ref[0]
-        rec[0, 6:] = [o[j] for o in outputs()]
+    record_row(0, 0)
 
     def fail(mask: np.ndarray, who: str, message: Callable[[int], str], k: int) -> None:
         for r in np.flatnonzero(mask & alive):
@@ -354,9 +359,7 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
             metrics.add(alive, {"e_n": cout[2], "e_t": cout[3], "e_contour": e_contour},
                         i_applied_before)
             steps[alive] = k + 1
-            for j, rec in recs.items():
-                rec[k + 1, :6] = ref[k]
-                rec[k + 1, 6:] = [o[j] for o in outputs()]
+            record_row(k + 1, k)
             if progress is not None and (k + 1) % 1000 == 0:
                 progress(k + 1)
     wall = time.perf_counter() - t_wall
