@@ -347,7 +347,7 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
                     fail(bad, "Plant (XYStage)", lambda r, a=a: f"input 'i.{AXES[a]}' is NaN", k)
                 (q_a, v[a], acc[a], z[a], qm[a], vm[a], F_dis[a], i_app[a]) = axis_step(
                     XP, ax[a], q[a], v[a], acc[a], z[a], qm[a], vm[a],
-                    np.where(np.isnan(i_in[a]), 0.0, i_in[a]), h, n_max)
+                    np.where(bad, 0.0, i_in[a]), h, n_max)
                 out = ~((-ax[a].travel <= q_a) & (q_a <= ax[a].travel))
                 if out.any():
                     fail(out, "Plant (XYStage)",
