@@ -172,12 +172,6 @@ def run(
                        f"got {reference_source!r}")
     table = load_reference(reference)
     check_reference(table, step_size)
-    system = build_system(table, contour, parameters)
-    try:  # before any FMU is looked for (the master checks again: every engine does)
-        check_parameters(system.components)
-    except ParameterError as exc:
-        raise RunError(str(exc)) from exc
-    check_travel(table, system)
     with tempfile.TemporaryDirectory(prefix="contouring-run-") as tmp:
         if reference_source == "player":
             table_csv = table.to_csv(Path(tmp) / FILE_NAME)
@@ -186,8 +180,14 @@ def run(
             system = build_system(table, contour, parameters, player)
             signals: dict[str, np.ndarray] = {}
         else:
+            system = build_system(table, contour, parameters)
             fed = table.shifted(v_ahead, a_ahead)
             signals = {s: fed[s].to_numpy() for s in REFERENCE_SIGNALS}
+        try:  # once, before any FMU is looked for (the master is told: checked=True)
+            check_parameters(system.components)
+        except ParameterError as exc:
+            raise RunError(str(exc)) from exc
+        check_travel(table, system)
         return _execute(system, table, signals, backend=backend, order=order,
                         step_size=step_size, fmu_dir=fmu_dir, progress=progress, label=label,
                         look_ahead={"v_ahead": v_ahead, "a_ahead": a_ahead,
@@ -209,7 +209,7 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
     bar, callback = _progress(n, progress)
     try:
         raw = simulate(system, signals, step_size=step_size, mode=order, n_steps=n,
-                       slave_factory=factory, progress=callback)
+                       slave_factory=factory, progress=callback, checked=True)
     except MasterError as exc:
         raise RunError(str(exc)) from exc
     finally:

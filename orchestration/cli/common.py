@@ -80,7 +80,7 @@ def notes(*categories: type[Warning]) -> Iterator[None]:
         finally:
             said = set()
             for warning in caught:
-                if str(warning.message) in said:  # checked twice (run and master): said once
+                if str(warning.message) in said:  # several runs (paper's four) warn alike: said once
                     continue
                 said.add(str(warning.message))
                 if issubclass(warning.category, categories or (ParameterWarning,)):

@@ -124,6 +124,7 @@ def simulate(
     n_steps: int | None = None,
     slave_factory: SlaveFactory = direct_factory,
     progress: Callable[[int], None] | None = None,
+    checked: bool = False,
 ) -> RawResult:
     """Run ``system`` against ``reference`` (arrays per signal, one sample per step).
 
@@ -143,6 +144,10 @@ def simulate(
         ``(name, kind) -> Slave``: the backend.
     progress : callable, optional
         Called with the number of steps done, every 1000 steps.
+    checked : bool
+        The caller has already run :func:`~orchestration.engines.slaves.check_parameters`
+        on exactly these components (:func:`orchestration.run.run` does, before any FMU is
+        looked for), so the master does not check them again.
     """
     if not (isinstance(step_size, float | int) and math.isfinite(step_size) and step_size > 0):
         raise MasterError(f"step_size must be a positive number of seconds, got {step_size!r}")
@@ -160,10 +165,11 @@ def simulate(
     if not isinstance(n, int) or n < 1:
         raise MasterError(f"the run needs at least one step, got {n!r}")
 
-    try:  # the blocks' own checks, the same for every backend, before any slave exists
-        check_parameters(system.components)
-    except ParameterError as exc:
-        raise MasterError(str(exc)) from exc
+    if not checked:  # the blocks' own checks, the same for every backend, before any slave exists
+        try:
+            check_parameters(system.components)
+        except ParameterError as exc:
+            raise MasterError(str(exc)) from exc
 
     # 1. setup: slaves and the signal layout
     try:  # a missing or unreadable FMU: the run cannot start
