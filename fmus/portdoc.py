@@ -9,10 +9,12 @@ cannot drift from the FMUs (a test compares it with the built model descriptions
 
 from __future__ import annotations
 
+from components import values
 from components.catalogue import CATALOGUE, DEFAULT_STOP_TIME, SAMPLE_PERIOD, BlockSpec, variables
 
-#: Catalogue (FMI 2.0) type -> the FMI 3.0 type the FMI 3.0 FMUs declare (:mod:`fmus._slave3`).
-FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+#: Catalogue (FMI 2.0) type -> the FMI 3.0 type the FMI 3.0 FMUs declare (:mod:`fmus._slave3`):
+#: the codec's :data:`components.values.FMI3_TYPES` turned round, so the mapping is written once.
+FMI3_TYPES = {kind: fmi3 for fmi3, kind in values.FMI3_TYPES.items()}
 #: The independent variable every FMI 3.0 FMU adds after the catalogue's variables.
 FMI3_TIME = "time"
 
