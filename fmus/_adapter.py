@@ -229,20 +229,23 @@ class BlockAdapter:
                 f"{SAMPLE_PERIOD_PARAMETER!r}); step with h = {SAMPLE_PERIOD_PARAMETER}"
             )
         u = self.u
-        for i, value in enumerate(u):
-            if not math.isfinite(value):
-                port = self.inputs[i]
-                return self._refuse(
-                    f"{name}: input {port.name!r} is {value!r} at t = {t!r} s: expected a finite "
-                    f"number in {port.unit} ({port.description}); the step was not taken"
-                )
+        # one sum tells that every input is finite (a NaN or an infinity makes it NaN or
+        # infinite); only when it is not (or finite inputs overflow it) is each input looked at
+        if not math.isfinite(sum(u)):
+            for i, value in enumerate(u):
+                if not math.isfinite(value):
+                    port = self.inputs[i]
+                    return self._refuse(
+                        f"{name}: input {port.name!r} is {value!r} at t = {t!r} s: expected a "
+                        f"finite number in {port.unit} ({port.description}); the step was not taken"
+                    )
         try:
             y = self.block.step_at(t) if self.spec.timed else self.block.step_values(u, h)
         except Exception as exc:  # the FMI boundary: every Python error becomes a status + log
             self.failure = f"{type(exc).__name__}: {exc}"
             self.block = None
             return self._refuse(f"{name}: step at t = {t!r} s failed: {self.failure}")
-        self.y = list(y)
+        self.y = y  # a list the block made for this step (its output_values())
         self.time = t + h
         return True
 
