@@ -32,6 +32,7 @@ from components.ports import Port
 from components.reference import ReferenceParams, ReferencePlayer
 from components.stage import StageParams, XYStage
 from components.table import FILE_NAME, SAMPLE_PERIOD
+from components.values import KINDS
 
 __all__ = ["CATALOGUE", "DEFAULT_STOP_TIME", "NAMES", "SAMPLE_PERIOD", "BlockSpec",
            "UnknownBlockError", "Variable", "default_parameters", "spec", "variables"]
@@ -206,7 +207,8 @@ def default_parameters(name: str) -> dict[str, Any]:
     return dict(_DEFAULT_PARAMETERS[name])
 
 
-_FMI_TYPES = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
+#: Python type -> FMI 2.0 variable type: the value kinds of the codec (:data:`components.values.KINDS`).
+_FMI_TYPES = {python_type: kind for kind, python_type in KINDS.items()}
 
 
 def variables(block: BlockSpec) -> list[Variable]:
