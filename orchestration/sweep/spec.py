@@ -581,11 +581,6 @@ def _validate_point(sweep: Sweep, p: Point) -> None:
 # small helpers
 
 
-def _is_number(value: Any) -> bool:
-    return (not isinstance(value, bool) and isinstance(value, int | float)
-            and math.isfinite(value))
-
-
 def _repeated(values: Sequence[Any]) -> list[Any]:
     """The values listed more than once (``1`` and ``1.0`` differ: they make different runs)."""
     counts = Counter((type(v).__name__, v) for v in values)

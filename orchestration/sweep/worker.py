@@ -6,6 +6,7 @@ Dask pickles these functions by module path, so they stay importable as
 
 from __future__ import annotations
 
+import math
 import os
 import time
 import warnings
@@ -19,7 +20,7 @@ from components.parameters import ParameterError
 from orchestration.engines.slaves import SlaveError
 from orchestration.experiments import Controller
 from orchestration.run import RunError, run
-from orchestration.sweep.spec import REFERENCE_COLUMNS, Point, _is_number
+from orchestration.sweep.spec import REFERENCE_COLUMNS, Point
 from orchestration.system import SystemDescriptionError
 from trajectory.errors import TrajectoryError, TrajectoryWarning
 from trajectory.pipeline import generate_reference
@@ -59,16 +60,10 @@ def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: st
 
     A run that cannot start or fails is returned as a row with its status and error.
     """
-    row = start_row(point)
-    row["warning"] = " | ".join(reference.warnings)
-    row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
+    row = _worker_row(point, reference)
     if reference.table is None:
         return finish_row(row, "error", reference.error), None
     table = reference.table
-    params = table.metadata.get("parameters", {})
-    for key, column in REFERENCE_COLUMNS.items():
-        value = params.get(key)
-        row[column] = float(value) if _is_number(value) else float("nan")
     start = time.perf_counter()
     try:
         res = run(table, contour=Controller(point.controller).contour, backend=backend, order=order,
@@ -95,20 +90,10 @@ def run_points(points: list[Point], reference: ReferenceOutcome, order: str, ste
     """
     from orchestration.engines.batch import BatchRun, run_batch
 
-    rows = []
-    for point in points:
-        row = start_row(point)
-        row["warning"] = " | ".join(reference.warnings)
-        row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
-        rows.append(row)
+    rows = [_worker_row(point, reference) for point in points]
     if reference.table is None:
         return [(finish_row(row, "error", reference.error), None) for row in rows]
     table = reference.table
-    params = table.metadata.get("parameters", {})
-    for row in rows:
-        for key, column in REFERENCE_COLUMNS.items():
-            value = params.get(key)
-            row[column] = float(value) if _is_number(value) else float("nan")
     start = time.perf_counter()
     try:
         outcomes = run_batch(
@@ -139,6 +124,26 @@ def run_points(points: list[Point], reference: ReferenceOutcome, order: str, ste
 def start_row(point: Point) -> dict[str, Any]:
     return {"run_id": point.run_id, "index": point.index, "base": point.base,
             "controller": point.controller, **dict(point.axes)}
+
+
+def _worker_row(point: Point, reference: ReferenceOutcome) -> dict[str, Any]:
+    """A point's row on the worker before its run (:func:`run_point`, :func:`run_points`):
+    :func:`start_row`, the trajectory warnings, the worker and, if the reference was made,
+    the feed and size of its table."""
+    row = start_row(point)
+    row["warning"] = " | ".join(reference.warnings)
+    row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
+    if reference.table is not None:
+        params = reference.table.metadata.get("parameters", {})
+        for key, column in REFERENCE_COLUMNS.items():
+            value = params.get(key)
+            row[column] = float(value) if _is_number(value) else float("nan")
+    return row
+
+
+def _is_number(value: Any) -> bool:
+    return (not isinstance(value, bool) and isinstance(value, int | float)
+            and math.isfinite(value))
 
 
 def finish_row(row: dict[str, Any], status: str, error: str | None) -> dict[str, Any]:
