@@ -33,6 +33,12 @@ feed = [0.01, 0.02]
 "Plant.travel.x" = [0.0125, 0.0001505]
 """
 
+#: SMALL at one feed on the direct backend, without time series: 4 runs, the two with the
+#: short travel stopped midway (``tests/sweep/test_sweep_reliability.py``).
+FAULTY = (SMALL.replace('name = "small"', 'name = "faulty"')
+          .replace('backend = "fmi"\ntimeseries = true', 'backend = "direct"')
+          .replace("feed = [0.01, 0.02]", "feed = [0.01]"))
+
 #: A sweep for kill-and-resume: four feeds, both controllers (8 runs of ~0.2 s).
 RESUME = """
 [sweep]
@@ -70,6 +76,12 @@ def write_sweep(tmp_path):
 def small_sweep() -> str:
     """:data:`SMALL` (8 runs, 4 of them stopped by the travel range)."""
     return SMALL
+
+
+@pytest.fixture(scope="session")
+def faulty_sweep() -> str:
+    """:data:`FAULTY` (4 runs, 2 of them stopped by the travel range)."""
+    return FAULTY
 
 
 @pytest.fixture

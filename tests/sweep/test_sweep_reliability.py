@@ -20,42 +20,18 @@ from orchestration.cli import main
 from orchestration.sweep import load_sweep, read_results, read_rows
 from orchestration.sweep.reporting import summary_table
 
-#: Four direct-backend runs of one circle lap at 10 mm/s: two with the normal travel, two
-#: with a travel of 150.5 um, which stop midway: the reference (150.0 um radius) fits and
-#: so passes the check before the run, but a 2 kg stage -- the controllers assume 0.3 kg --
-#: overshoots it (as in ``tests/sweep/conftest.py``'s SMALL sweep).
-FAULTY = """
-[sweep]
-name = "faulty"
-backend = "direct"
-
-[[base]]
-experiment = "circle"
-laps = 1
-
-[parameters]
-"Plant.M.x" = 2.0
-"Plant.M.y" = 2.0
-
-[vary]
-feed = [0.01]
-"Plant.travel.x" = [0.0125, 0.0001505]
-"""
-
-#: Another sweep with the same columns (only its feed differs).
-OTHER = FAULTY.replace('name = "faulty"', 'name = "other"').replace("feed = [0.01]", "feed = [0.02]")
-
 
 def sweep_cli(*args: str):
     return CliRunner().invoke(main, ["sweep", *map(str, args)])
 
 
 @pytest.fixture(scope="module")
-def finished(tmp_path_factory):
-    """The FAULTY sweep run once through the CLI: ``(sweep file, out folder, result)``."""
+def finished(tmp_path_factory, faulty_sweep):
+    """The FAULTY sweep (``tests/sweep/conftest.py``) run once through the CLI:
+    ``(sweep file, out folder, result)``."""
     root = tmp_path_factory.mktemp("faulty")
     path = root / "faulty.toml"
-    path.write_text(FAULTY, encoding="utf-8")
+    path.write_text(faulty_sweep, encoding="utf-8")
     out = root / "out"
     return path, out, sweep_cli(path, "--out", out, "--workers", 1)
 
@@ -87,11 +63,13 @@ def test_incomplete_runs_exit_non_zero_and_stay_out_of_the_summary(finished):
 
 
 @pytest.mark.integration
-def test_resume_refuses_a_folder_of_another_sweep(finished, tmp_path):
+def test_resume_refuses_a_folder_of_another_sweep(finished, tmp_path, faulty_sweep):
     out = copy_of(finished, tmp_path)
     before = (out / "results.csv").read_bytes()
     other = tmp_path / "other.toml"
-    other.write_text(OTHER, encoding="utf-8")
+    # another sweep with the same columns (only its feed differs)
+    other.write_text(faulty_sweep.replace('name = "faulty"', 'name = "other"')
+                     .replace("feed = [0.01]", "feed = [0.02]"), encoding="utf-8")
     result = sweep_cli(other, "--out", out, "--resume")
     assert result.exit_code == 1
     assert "holds another sweep ('faulty'" in result.output
@@ -119,9 +97,9 @@ def test_resume_of_the_same_sweep_runs_nothing_again(finished, tmp_path):
 
 
 @pytest.mark.parametrize("address", ["bogus", "tcp://127.0.0.1:port"])
-def test_a_bad_scheduler_address_is_a_usage_error(tmp_path, address):
+def test_a_bad_scheduler_address_is_a_usage_error(tmp_path, address, faulty_sweep):
     path = tmp_path / "s.toml"
-    path.write_text(FAULTY, encoding="utf-8")
+    path.write_text(faulty_sweep, encoding="utf-8")
     result = sweep_cli(path, "--out", tmp_path / "out", "--scheduler", address)
     assert result.exit_code == 2
     assert f"--scheduler': {address!r} is not a Dask scheduler address" in result.output
@@ -130,7 +108,7 @@ def test_a_bad_scheduler_address_is_a_usage_error(tmp_path, address):
 
 
 @pytest.mark.parametrize("damage", ["missing", "not-a-zip"])
-def test_the_users_fmu_dir_is_checked_never_rebuilt(tmp_path, damage):
+def test_the_users_fmu_dir_is_checked_never_rebuilt(tmp_path, damage, faulty_sweep):
     fmus = tmp_path / "my-fmus"
     fmus.mkdir()
     mine = {name: f"my own {name}".encode() for name in ("XYStage", "AccelerationDOB",
@@ -140,7 +118,7 @@ def test_the_users_fmu_dir_is_checked_never_rebuilt(tmp_path, damage):
     for name, data in mine.items():
         (fmus / f"{name}.fmu").write_bytes(data)
     path = tmp_path / "s.toml"
-    path.write_text(FAULTY.replace('"direct"', '"fmi"'), encoding="utf-8")
+    path.write_text(faulty_sweep.replace('"direct"', '"fmi"'), encoding="utf-8")
     result = sweep_cli(path, "--out", tmp_path / "out", "--fmu-dir", fmus)
     assert result.exit_code == 1
     assert "--fmu-dir" in result.output and "SlidingModeContour.fmu" in result.output
@@ -151,8 +129,8 @@ def test_the_users_fmu_dir_is_checked_never_rebuilt(tmp_path, damage):
 
 
 @pytest.mark.integration
-def test_ctrl_c_says_how_to_resume_and_exits_130(tmp_path):
-    many = FAULTY.replace("feed = [0.01]", "feed = { start = 0.005, stop = 0.02, num = 16 }") \
+def test_ctrl_c_says_how_to_resume_and_exits_130(tmp_path, faulty_sweep):
+    many = faulty_sweep.replace("feed = [0.01]", "feed = { start = 0.005, stop = 0.02, num = 16 }") \
                  .replace('"Plant.travel.x" = [0.0125, 0.00012]\n', "")
     path = tmp_path / "many.toml"
     path.write_text(many, encoding="utf-8")
@@ -183,9 +161,10 @@ def test_ctrl_c_says_how_to_resume_and_exits_130(tmp_path):
     assert len(read_rows(out / "results.csv", load_sweep(path).columns)) == recorded
 
 
-def test_a_sweep_too_big_is_refused_in_one_line_before_anything_is_allocated(tmp_path):
+def test_a_sweep_too_big_is_refused_in_one_line_before_anything_is_allocated(tmp_path, faulty_sweep):
     path = tmp_path / "huge.toml"
-    path.write_text(FAULTY.replace("feed = [0.01]", "feed = { start = 0.005, stop = 0.05, num = 100000000 }"),
+    path.write_text(faulty_sweep.replace("feed = [0.01]",
+                                         "feed = { start = 0.005, stop = 0.05, num = 100000000 }"),
                     encoding="utf-8")
     start = time.perf_counter()
     result = sweep_cli(path, "--out", tmp_path / "out")
