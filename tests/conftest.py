@@ -44,6 +44,27 @@ def _circle_at(t: np.ndarray, radius: float, speed: float, ramp: float) -> dict[
     }
 
 
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The four FMUs, built once per session into a private directory (never the shared
+    build/fmus); the tests only read them."""
+    from orchestration.run import build_paper_fmus
+
+    out = tmp_path_factory.mktemp("fmus")
+    build_paper_fmus(out)
+    return out
+
+
+@pytest.fixture(scope="session")
+def fmu3_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The four FMI 3.0 FMUs, built once per session into a temporary directory."""
+    from orchestration.run import build_paper_fmus
+
+    out = tmp_path_factory.mktemp("fmus3")
+    build_paper_fmus(out, fmi_version=3)
+    return out
+
+
 @pytest.fixture
 def circle():
     """Factory for :func:`analytic_circle`."""

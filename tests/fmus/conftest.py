@@ -1,4 +1,4 @@
-"""Fixtures of the FMU tests: the four FMUs built once per session, and FMI drivers."""
+"""Fixtures of the FMU tests: the FMUs (fmu_dir, fmu3_dir) come from tests/conftest.py; FMI drivers."""
 
 from __future__ import annotations
 
@@ -10,24 +10,6 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
-
-from orchestration.run import build_paper_fmus
-
-
-@pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The four FMUs, built once per session into a temporary directory."""
-    out = tmp_path_factory.mktemp("fmus")
-    build_paper_fmus(out)
-    return out
-
-
-@pytest.fixture(scope="session")
-def fmu3_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The four FMI 3.0 FMUs, built once per session into a temporary directory."""
-    out = tmp_path_factory.mktemp("fmus3")
-    build_paper_fmus(out, fmi_version=3)
-    return out
 
 
 @pytest.fixture(scope="session")

@@ -9,16 +9,9 @@ import pytest
 from components import StageParams
 from components.parameters import flatten
 from orchestration.experiments import EXPERIMENTS, run_paper
-from orchestration.run import build_paper_fmus, run
+from orchestration.run import run
 
 pytestmark = pytest.mark.integration
-
-
-@pytest.fixture(scope="module")
-def fmu_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus")
-    build_paper_fmus(out)
-    return out
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestration.run import ensure_fmus, run
+from orchestration.run import run
 from orchestration.sweep import METRICS, make_reference
 
 #: A small sweep: the circle (one lap) at two feeds, with the travel range normal and
@@ -52,12 +52,6 @@ laps = 1
 [vary]
 feed = { start = 0.005, stop = 0.0125, step = 0.0025 }
 """
-
-
-@pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory) -> Path:
-    """FMUs built once into a private directory (never the shared build/fmus)."""
-    return ensure_fmus(tmp_path_factory.mktemp("fmus"))
 
 
 @pytest.fixture
