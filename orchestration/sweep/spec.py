@@ -407,9 +407,7 @@ def _range_values(spec: RangeAxis, where: str) -> list[float]:
     return [start + i * step for i in range(n)]
 
 
-def _target(name: Any, where: str) -> str:
-    if not isinstance(name, str):
-        raise SweepError(f"{where}: parameter names are strings, got {name!r}")
+def _target(name: str, where: str) -> str:
     if name in TRAJECTORY_FIELDS:
         return f"trajectory.{name}"
     if name.startswith("trajectory."):
@@ -587,8 +585,8 @@ def _repeated(values: Sequence[Any]) -> list[Any]:
     return [v for (_, v), n in counts.items() if n > 1]
 
 
-def _existing(base_dir: Path, value: Any, where: str) -> Path:
-    if not isinstance(value, str) or not value:
+def _existing(base_dir: Path, value: str, where: str) -> Path:
+    if not value:
         raise SweepError(f"{where} must be a path, got {value!r}")
     path = Path(value)
     path = path if path.is_absolute() else (base_dir / path)
