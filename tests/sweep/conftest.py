@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestration.run import ensure_fmus, run
+from orchestration.run import run
 from orchestration.sweep import METRICS, make_reference
 
 #: A small sweep: the circle (one lap) at two feeds, with the travel range normal and
@@ -33,6 +33,12 @@ feed = [0.01, 0.02]
 "Plant.travel.x" = [0.0125, 0.0001505]
 """
 
+#: SMALL at one feed on the direct backend, without time series: 4 runs, the two with the
+#: short travel stopped midway (``tests/sweep/test_sweep_reliability.py``).
+FAULTY = (SMALL.replace('name = "small"', 'name = "faulty"')
+          .replace('backend = "fmi"\ntimeseries = true', 'backend = "direct"')
+          .replace("feed = [0.01, 0.02]", "feed = [0.01]"))
+
 #: A sweep for kill-and-resume: four feeds, both controllers (8 runs of ~0.2 s).
 RESUME = """
 [sweep]
@@ -46,12 +52,6 @@ laps = 1
 [vary]
 feed = { start = 0.005, stop = 0.0125, step = 0.0025 }
 """
-
-
-@pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory) -> Path:
-    """FMUs built once into a private directory (never the shared build/fmus)."""
-    return ensure_fmus(tmp_path_factory.mktemp("fmus"))
 
 
 @pytest.fixture
@@ -70,6 +70,12 @@ def write_sweep(tmp_path):
 def small_sweep() -> str:
     """:data:`SMALL` (8 runs, 4 of them stopped by the travel range)."""
     return SMALL
+
+
+@pytest.fixture(scope="session")
+def faulty_sweep() -> str:
+    """:data:`FAULTY` (4 runs, 2 of them stopped by the travel range)."""
+    return FAULTY
 
 
 @pytest.fixture
