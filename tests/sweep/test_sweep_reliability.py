@@ -131,7 +131,7 @@ def test_the_users_fmu_dir_is_checked_never_rebuilt(tmp_path, damage, faulty_swe
 @pytest.mark.integration
 def test_ctrl_c_says_how_to_resume_and_exits_130(tmp_path, faulty_sweep):
     many = faulty_sweep.replace("feed = [0.01]", "feed = { start = 0.005, stop = 0.02, num = 16 }") \
-                 .replace('"Plant.travel.x" = [0.0125, 0.00012]\n', "")
+                 .replace('"Plant.travel.x" = [0.0125, 0.0001505]\n', "")
     path = tmp_path / "many.toml"
     path.write_text(many, encoding="utf-8")
     out = tmp_path / "out"
