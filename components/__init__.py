@@ -24,7 +24,7 @@ Nothing here imports numpy: the FMUs carry this package and must run on any Pyth
 
 from components.contour import ContourParams, SlidingModeContour, jacobian
 from components.dob import AccelerationDOB, DOBAxisParams, DOBParams
-from components.friction import LuGreFriction
+from components.friction import lugre_advance
 from components.parameters import ParameterError, SignalError
 from components.reference import ReferenceParams, ReferencePlayer
 from components.stage import AxisParams, LinearMotorAxis, StageParams, TravelLimitError, XYStage
@@ -37,7 +37,6 @@ __all__ = [
     "DOBAxisParams",
     "DOBParams",
     "LinearMotorAxis",
-    "LuGreFriction",
     "ParameterError",
     "ReferenceParams",
     "ReferencePlayer",
@@ -48,4 +47,5 @@ __all__ = [
     "TravelLimitError",
     "XYStage",
     "jacobian",
+    "lugre_advance",
 ]

@@ -25,51 +25,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from components.arrays import SCALAR
-
-
-class LuGreFriction:
-    """The LuGre friction state of one axis.
-
-    Parameters
-    ----------
-    Fc, Fs : float
-        Coulomb and static (breakaway) friction force [N].
-    vs : float
-        Stribeck velocity [m/s].
-    sigma0, sigma1, sigma2 : float
-        Bristle stiffness [N/m], bristle damping [N.s/m], viscous coefficient [N.s/m].
-
-    The stage's :class:`components.stage.AxisParams` holds these as parameters, with
-    defaults for a crossed-roller stage like the paper's and their justification.
-    """
-
-    def __init__(
-        self, Fc: float, Fs: float, vs: float, sigma0: float, sigma1: float, sigma2: float
-    ) -> None:
-        self._Fc = Fc
-        self._dF = Fs - Fc
-        self._inv_vs2 = 1.0 / (vs * vs)
-        self._s0 = sigma0
-        self._s1 = sigma1
-        self._s2 = sigma2
-        self.z = 0.0
-
-    def reset(self) -> None:
-        """Bristles relaxed (``z = 0``)."""
-        self.z = 0.0
-
-    def advance(self, v: float, dt: float) -> float:
-        """Advance the bristle state over ``dt`` at frozen velocity ``v``; return ``F_f`` [N].
-
-        ``v`` should be the velocity at the middle of the sub-step; the returned force is
-        the sub-step mean (mean deflection, mean bristle rate), which makes the scheme
-        second-order accurate and keeps the stiff pre-sliding spring stable.
-        """
-        self.z, force = lugre_advance(SCALAR, self.z, v, dt, self._Fc, self._dF,
-                                      self._inv_vs2, self._s0, self._s1, self._s2)
-        return force
-
 
 def lugre_advance(xp: Any, z0: Any, v: Any, dt: Any, Fc: Any, dF: Any, inv_vs2: Any,
                   s0: Any, s1: Any, s2: Any) -> tuple[Any, Any]:

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from components.arrays import SCALAR
-from components.friction import LuGreFriction, lugre_advance
+from components.friction import lugre_advance
 from components.parameters import ParameterError, SignalError, check_step, param, validate
 from components.ports import Port, xy
 
@@ -294,11 +294,6 @@ class LinearMotorAxis:
         self.name = name
         self.constants = AxisConstants(params, velocity_mode, n_substeps)
         self._wc = TWO_PI * velocity_cutoff
-        self._friction = (
-            LuGreFriction(params.Fc, params.Fs, params.vs, params.sigma0, params.sigma1, params.sigma2)
-            if params.friction
-            else None
-        )
         self._h = None
         self.reset()
 
@@ -309,8 +304,7 @@ class LinearMotorAxis:
         self.F_dis = 0.0
         self.i_applied = 0.0
         self._a_prev = 0.0
-        if self._friction is not None:
-            self._friction.reset()
+        self.z = 0.0  # LuGre bristle deflection [m] (relaxed; stays 0 with friction off)
         self.q_meas = self._quantize(self.q)
         self.v_meas = 0.0
 
@@ -330,17 +324,14 @@ class LinearMotorAxis:
         if i != i:  # NaN
             raise SignalError(f"input 'i.{self.name}' is NaN")
         c = self.constants
-        fr = self._friction
         q, v, a, z, q_meas, v_meas, F_dis, i = axis_step(
-            SCALAR, c, self.q, self.v, self._a_prev, fr.z if fr is not None else 0.0,
-            self.q_meas, self.v_meas, i, h, c.n)
+            SCALAR, c, self.q, self.v, self._a_prev, self.z, self.q_meas, self.v_meas, i, h, c.n)
         self.i_applied = i
         self._a_prev = a
         self.F_dis = F_dis
         if not -c.travel <= q <= c.travel:
             raise TravelLimitError(travel_message(self.name, q, c.travel))
-        if fr is not None:
-            fr.z = z
+        self.z = z  # unchanged when friction is off
         self.q, self.v, self.q_meas, self.v_meas = q, v, q_meas, v_meas
 
 

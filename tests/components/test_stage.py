@@ -71,7 +71,7 @@ def test_sticks_below_breakaway_with_presliding_displacement():
         if k == int(0.15 / H):
             q_half = axis.q
     # at rest the bristles carry the whole force: sigma0 z = F (Eq. of LuGre, v = 0)
-    np.testing.assert_allclose(axis._friction.z, F / p.sigma0, rtol=1e-9)
+    np.testing.assert_allclose(axis.z, F / p.sigma0, rtol=1e-9)
     assert abs(axis.v) < 1e-12
     # stuck: a pre-sliding displacement of a few um, then no further motion
     assert 0 < axis.q < 3 * F / p.sigma0
