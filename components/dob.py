@@ -85,6 +85,10 @@ class DOBParams:
         validate(self)
 
 
+#: The attributes of ``c`` that :func:`dob_axis_step` reads (one axis's constants).
+DOB_AXIS_FIELDS = ("c", "Kp", "Kv", "cascaded", "dob")
+
+
 def dob_axis_step(xp: Any, c: Any, w: Any, started: Any, q_ref: Any, v_ref: Any, a_ref: Any,
                   q: Any, v: Any, i_c: Any, decay: Any, L: Any) -> tuple[Any, Any, Any]:
     """Eqs. 19-23 and 29 for one axis (or N axes) in the array namespace ``xp``.
@@ -114,9 +118,7 @@ def dob_axis_step(xp: Any, c: Any, w: Any, started: Any, q_ref: Any, v_ref: Any,
 
 class _AxisDOB:
     """Eqs. 19-23 and 29 for one axis (state: the observer's ``w``): :func:`dob_axis_step`
-    with floats."""
-
-    FIELDS = ("c", "Kp", "Kv", "cascaded", "dob")
+    with floats (it holds :data:`DOB_AXIS_FIELDS`)."""
 
     def __init__(self, p: DOBAxisParams, owner: DOBParams, name: str) -> None:
         self.name = name

@@ -36,7 +36,7 @@ import numpy as np
 
 from components.catalogue import SAMPLE_PERIOD, spec
 from components.contour import contour_step
-from components.dob import dob_axis_step, observer_coefficients
+from components.dob import DOB_AXIS_FIELDS, dob_axis_step, observer_coefficients
 from components.parameters import ParameterError, with_values
 from components.stage import AxisConstants, axis_flags, axis_step, travel_message
 from orchestration.engines.master import MasterError, record
@@ -261,8 +261,7 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
     for c in ax:
         axis_flags(c, np.any, np.all, np.min)
     n_max = int(max(int(c.n.max()) for c in ax))
-    dc = [_stack([getattr(d, a) for d in dobs], ("c", "Kp", "Kv", "cascaded", "dob"))
-          for a in AXES]
+    dc = [_stack([getattr(d, a) for d in dobs], DOB_AXIS_FIELDS) for a in AXES]
     coeff = np.array([observer_coefficients(d.params, h) for d in dobs])
     decay, L = coeff[:, 0], coeff[:, 1]
     cp = _stack([c.params for c in contours],
