@@ -26,3 +26,5 @@ DEFAULT_SAMPLE_TIME = SAMPLE_PERIOD
 DEFAULT_FEED = 0.015
 #: Number of EFD harmonics n (Eq. 16).
 DEFAULT_HARMONICS = 30
+#: Feed profiles of exact paths: the paper's constant feed, or limited by the axes.
+FEED_PROFILES = ("constant", "limited")

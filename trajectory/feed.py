@@ -59,6 +59,11 @@ class FeedProfile:
         """Whether the profile cruises at the feed for a while."""
         return self.cruise_end > self.cruise_start
 
+    def cruising(self, t: np.ndarray) -> np.ndarray:
+        """Which of the times ``t`` [s] are in the cruise at the feed."""
+        t = np.asarray(t, float)
+        return (t >= self.cruise_start) & (t <= self.cruise_end)
+
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Arc length, speed and tangential acceleration at times t (held after the end).
 

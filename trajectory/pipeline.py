@@ -220,30 +220,9 @@ def generate(image: str | Path | np.ndarray, **parameters: object) -> Generation
     arc = ArcLength(efd)
     profile = plan_feed(arc.length * params.laps, params.feed,
                         max_accel=params.max_accel, max_jerk=params.max_jerk)
-    samples = profile.duration / params.sample_time + 1
-    if not samples <= MAX_SAMPLES:
-        raise TrajectoryParameterError(
-            f"the reference would have {samples:.3g} samples ({profile.duration:.4g} s for "
-            f"{profile.length * 1e3:.4g} mm at {params.feed * 1e3:.4g} mm/s, Ts = "
-            f"{params.sample_time:g} s), more than the limit of {MAX_SAMPLES:,}: raise "
-            f"--feed-mm-s or --sample-time-s, or lower --size-mm or --laps")
-    if not profile.reaches_feed:
-        warnings.warn(
-            f"the path ({profile.length * 1e3:.4g} mm) is too short to reach the feed "
-            f"{params.feed * 1e3:g} mm/s with accel {params.max_accel} m/s^2 and jerk "
-            f"{params.max_jerk} m/s^3; the reference never cruises",
-            TrajectoryWarning,
-            stacklevel=2,
-        )
+    check_duration(profile, params.feed, params.sample_time, params.max_accel, params.max_jerk)
     sampled = time_based_spline(efd, arc, profile, params.sample_time)
-    frame = pd.DataFrame(
-        np.column_stack([sampled.t, sampled.s, sampled.q, sampled.v, sampled.a]),
-        columns=list(COLUMNS),
-    )
-    speed = np.hypot(sampled.v[:, 0], sampled.v[:, 1])
-    cruise = (sampled.t >= profile.cruise_start) & (sampled.t <= profile.cruise_end)
-    speed_error = (float(np.max(np.abs(speed[cruise] - params.feed)) / params.feed)
-                   if cruise.any() else float("nan"))
+    frame, summary = table_frame(sampled, profile)
     metadata = {
         "source_image": boundary.source,
         "parameters": params.to_dict(),
@@ -273,18 +252,57 @@ def generate(image: str | Path | np.ndarray, **parameters: object) -> Generation
             "note": "apply with ReferenceTable.shifted(v_ahead, a_ahead) when feeding the "
                     "controllers (Section 3.3)",
         },
-        "summary": {
-            "n_samples": len(frame),
-            "duration_s": float(sampled.t[-1]),
-            "path_length_m": float(sampled.s[-1]),
-            "cruise_speed_error_rel": speed_error if np.isfinite(speed_error) else None,
-            "max_speed_m_s": float(speed.max()),
-            "max_accel_m_s2": float(np.hypot(sampled.a[:, 0], sampled.a[:, 1]).max()),
-        },
+        "summary": summary,
     }
     table = ReferenceTable(frame, metadata)
     return Generation(params, boundary, efd_px, efd, pixel_size, error_px, profile,
                       sampled, table)
+
+
+def check_duration(profile, feed: float, sample_time: float, max_accel: float | None = None,
+                   max_jerk: float | None = None) -> None:
+    """Refuse a profile with more than :data:`MAX_SAMPLES` samples; warn if it never cruises.
+
+    ``profile`` is a :class:`~trajectory.feed.FeedProfile` or
+    :class:`~trajectory.limited.LimitedProfile`.
+    """
+    samples = profile.duration / sample_time + 1
+    if not samples <= MAX_SAMPLES:
+        raise TrajectoryParameterError(
+            f"the reference would have {samples:.3g} samples ({profile.duration:.4g} s for "
+            f"{profile.length * 1e3:.4g} mm at {feed * 1e3:.4g} mm/s, Ts = "
+            f"{sample_time:g} s), more than the limit of {MAX_SAMPLES:,}: raise "
+            f"--feed-mm-s or --sample-time-s, or lower --size-mm or --laps")
+    if not profile.reaches_feed:
+        limits = (f" with accel {max_accel} m/s^2 and jerk {max_jerk} m/s^3"
+                  if max_accel is not None else " within the axis limits")
+        warnings.warn(
+            f"the path ({profile.length * 1e3:.4g} mm) is too short to reach the feed "
+            f"{feed * 1e3:g} mm/s{limits}; the reference never cruises",
+            TrajectoryWarning,
+            stacklevel=3,
+        )
+
+
+def table_frame(sampled, profile) -> tuple[pd.DataFrame, dict]:
+    """The table's DataFrame from the samples (``t, s, q, v, a``) and the metadata summary
+    (sample count, duration, length, the cruise speed error, the peaks)."""
+    frame = pd.DataFrame(
+        np.column_stack([sampled.t, sampled.s, sampled.q, sampled.v, sampled.a]),
+        columns=list(COLUMNS),
+    )
+    speed = np.hypot(sampled.v[:, 0], sampled.v[:, 1])
+    cruise = profile.cruising(sampled.t)
+    speed_error = (float(np.max(np.abs(speed[cruise] - profile.feed)) / profile.feed)
+                   if cruise.any() else None)
+    return frame, {
+        "n_samples": len(frame),
+        "duration_s": float(sampled.t[-1]),
+        "path_length_m": float(sampled.s[-1]),
+        "cruise_speed_error_rel": speed_error,
+        "max_speed_m_s": float(speed.max()),
+        "max_accel_m_s2": float(np.hypot(sampled.a[:, 0], sampled.a[:, 1]).max()),
+    }
 
 
 def generate_reference(image: str | Path | np.ndarray, **parameters: object) -> ReferenceTable:

@@ -69,12 +69,42 @@ def plot_generation(generation: Generation, path: str | Path) -> Path:
     ax_t.legend(loc="lower center", fontsize=8)
     ax_a.legend(loc="upper right", fontsize=8)
 
+    return save_figure(fig, path)
+
+
+def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
+    """Save ``fig`` to ``path`` (format from the suffix), renamed into place when whole."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = temp_beside(path)  # renamed when whole: a full disk leaves no truncated picture
     try:
-        fig.savefig(tmp, dpi=120, format=path.suffix.lstrip(".").lower() or "png")
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".").lower() or "png")
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def plot_reference(table, path: str | Path) -> Path:
+    """Two panels of a reference table: the path in mm with its start, and the speed and
+    the per-axis accelerations over time."""
+    d = table.data
+    fig = Figure(figsize=(11, 4.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax_p, ax_t = fig.subplots(1, 2)
+    ax_p.plot(d["q_ref.x"] * 1e3, d["q_ref.y"] * 1e3, lw=1, color="tab:orange", label="q_ref")
+    ax_p.plot(d["q_ref.x"].iloc[0] * 1e3, d["q_ref.y"].iloc[0] * 1e3, "o", color="tab:red",
+              label="start")
+    ax_p.set(title=str(table.metadata.get("source", "")), xlabel="x [mm]", ylabel="y [mm]",
+             aspect="equal")
+    ax_p.legend(loc="lower right", fontsize=8)
+    t = d["t"].to_numpy()
+    ax_t.plot(t, np.hypot(d["v_ref.x"], d["v_ref.y"]) * 1e3, color="tab:blue", label="|v_ref| [mm/s]")
+    ax_t.set(title="references", xlabel="t [s]", ylabel="|v_ref| [mm/s]")
+    ax_a = ax_t.twinx()
+    for axis, colour in (("x", "tab:green"), ("y", "tab:purple")):
+        ax_a.plot(t, d[f"a_ref.{axis}"], color=colour, lw=0.8, label=f"a_ref.{axis} [m/s^2]")
+    ax_a.set_ylabel("a_ref [m/s^2]")
+    ax_t.legend(loc="lower center", fontsize=8)
+    ax_a.legend(loc="upper right", fontsize=8)
+    return save_figure(fig, path)

@@ -1,4 +1,5 @@
-"""``contouring trajectory``: image of a closed shape -> 10 kHz reference table (Section 3).
+"""``contouring trajectory``: image of a closed shape, standard contour or CAD drawing ->
+10 kHz reference table (Section 3; :mod:`trajectory.exact` for exact paths).
 
 Lengths and speeds are given and printed in mm, um and mm/s (labelled); the table itself is
 in SI units. A user mistake ends in a click error message, never a traceback.
@@ -20,6 +21,7 @@ from trajectory.defaults import (
     DEFAULT_MAX_JERK,
     DEFAULT_SAMPLE_TIME,
     DIRECTIONS,
+    FEED_PROFILES,
     METHODS,
     POLARITIES,
 )
@@ -30,11 +32,31 @@ FLAGS = {"size": "--size-mm", "pixel_size": "--um-per-px", "harmonics": "--harmo
          "feed": "--feed-mm-s", "method": "--method", "direction": "--direction",
          "laps": "--laps", "polarity": "--shape", "threshold": "--threshold",
          "blur_sigma_px": "--blur-px", "sample_time": "--sample-time-s",
-         "max_accel": "--max-accel", "max_jerk": "--max-jerk"}
+         "max_accel": "--max-accel", "max_jerk": "--max-jerk", "standard": "--standard",
+         "feed_profile": "--feed-profile", "axis_accel": "--axis-accel",
+         "axis_jerk": "--axis-jerk"}
+#: Options that only mean something for an image.
+IMAGE_ONLY = ("um_per_px", "harmonics", "method", "polarity", "threshold", "blur_px")
+
+
+def axis_pair(ctx: click.Context, param: click.Parameter, value: str | None):
+    """``"A"`` or ``"AX,AY"`` -> ``(AX, AY)`` (positive numbers), or None."""
+    if value is None:
+        return None
+    parts = [p.strip() for p in str(value).split(",")]
+    try:
+        numbers = [float(p) for p in parts]
+    except ValueError:
+        numbers = []
+    if len(numbers) not in (1, 2) or not all(math.isfinite(n) and n > 0 for n in numbers):
+        raise click.BadParameter(f"expected a positive number or X,Y, got {value!r}")
+    return (numbers[0], numbers[-1])
 
 
 @click.command("trajectory")
-@click.argument("image", type=click.Path(path_type=Path))
+@click.argument("image", type=click.Path(path_type=Path), required=False)
+@click.option("--standard", "standard", default=None, metavar="NAME[:key=value,...]",
+              help="A standard contour instead of IMAGE (see `contouring shapes`).")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Reference table CSV to write (its JSON sidecar goes to OUT.json).")
 @click.option("--size-mm", type=float, default=None,
@@ -63,13 +85,44 @@ FLAGS = {"size": "--size-mm", "pixel_size": "--um-per-px", "harmonics": "--harmo
               help="Tangential acceleration limit of the start/stop ramps [m/s^2].")
 @click.option("--max-jerk", type=float, default=DEFAULT_MAX_JERK, show_default=True,
               help="Tangential jerk limit of the start/stop ramps [m/s^3].")
+@click.option("--feed-profile", type=click.Choice(FEED_PROFILES), default="constant",
+              show_default=True, help="constant: the feed with ramps at --max-accel/--max-jerk "
+              "(the paper's); limited: slower where an axis would exceed --axis-accel or "
+              "--axis-jerk (standard contours and drawings).")
+@click.option("--axis-accel", callback=axis_pair, default=None, metavar="A|AX,AY",
+              help="Axis acceleration limits of the limited feed [m/s^2] [default: half of "
+              "Kt*i_max/M: 21.5,7.17].")
+@click.option("--axis-jerk", callback=axis_pair, default=None, metavar="J|JX,JY",
+              help="Axis jerk limits of the limited feed [m/s^3] [default: the acceleration "
+              "limit times the DOB gain g = 1000 rad/s].")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               callback=plot_suffix, help="Also save a figure (image, boundary points, EFD curve, speed).")
-def trajectory(image: Path, out: Path, size_mm: float | None, um_per_px: float | None,
+@click.pass_context
+def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out: Path,
+               size_mm: float | None, um_per_px: float | None,
                harmonics: int, feed_mm_s: float, method: str, direction: str, laps: int,
                polarity: str, threshold: float | None, blur_px: float, sample_time_s: float,
-               max_accel: float, max_jerk: float, plot: Path | None) -> None:
-    """Turn IMAGE (a closed shape) into position, velocity and acceleration references."""
+               max_accel: float, max_jerk: float, feed_profile: str,
+               axis_accel: tuple[float, float] | None, axis_jerk: tuple[float, float] | None,
+               plot: Path | None) -> None:
+    """Turn IMAGE (a closed shape; or a drawing.svg, drawing.dxf, points.csv; or
+    --standard NAME) into position, velocity and acceleration references."""
+    if (image is None) == (standard is None):
+        raise click.UsageError("give IMAGE (a picture, .svg, .dxf or .csv) or --standard NAME, "
+                               "not both")
+    if standard is not None or image.suffix.lower() in (".svg", ".dxf", ".csv"):
+        given = [name for name in IMAGE_ONLY
+                 if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE]
+        if given:
+            raise click.UsageError(f"--{given[0].replace('_', '-')} applies to images only")
+        direction_given = ctx.get_parameter_source("direction") == click.core.ParameterSource.COMMANDLINE
+        _exact(image, standard, out, size_mm, feed_mm_s, direction if direction_given else None,
+               laps, sample_time_s, max_accel, max_jerk, feed_profile, axis_accel, axis_jerk, plot)
+        return
+    if feed_profile != "constant":
+        raise click.BadParameter("the limited feed needs an exact path (--standard, .svg, .dxf, "
+                                 ".csv); an image's EFD curve takes the constant feed",
+                                 param_hint="--feed-profile")
     from trajectory.pipeline import generate  # OpenCV, scipy, ruckig: not for --help
 
     if (size_mm is None) == (um_per_px is None):
@@ -134,3 +187,89 @@ def trajectory(image: Path, out: Path, size_mm: float | None, um_per_px: float |
         except ValueError as exc:
             raise click.ClickException(f"cannot write plot {plot}: {exc}") from exc
         click.echo(f"plot             {plot}")
+
+
+def _exact(image: Path | None, standard: str | None, out: Path, size_mm: float | None,
+           feed_mm_s: float, direction: str | None, laps: int, sample_time_s: float,
+           max_accel: float, max_jerk: float, feed_profile: str,
+           axis_accel: tuple[float, float] | None, axis_jerk: tuple[float, float] | None,
+           plot: Path | None) -> None:
+    """A standard contour or a drawing, sampled exactly (:mod:`trajectory.exact`)."""
+    table, gen = exact_reference(image, standard, size_mm=size_mm, feed_mm_s=feed_mm_s,
+                                 direction=direction, laps=laps, sample_time_s=sample_time_s,
+                                 max_accel=max_accel, max_jerk=max_jerk,
+                                 feed_profile=feed_profile, axis_accel=axis_accel,
+                                 axis_jerk=axis_jerk)
+    try:
+        table.to_csv(out)
+    except OSError as exc:
+        raise user_error(exc, writing=out) from exc
+    click.echo(f"wrote {out} and {out}.json")
+    click.echo(f"source           {gen.path.source}")
+    click.echo(f"path length      {table.path_length * 1e3:.6g} mm ({laps} lap(s)), largest "
+               f"extent {gen.path.extent() * 1e3:.6g} mm")
+    click.echo(f"duration         {table.duration:.6g} s")
+    click.echo(f"samples          {len(table)} at Ts = {table.sample_time:g} s")
+    click.echo(f"feed profile     {feed_profile}, peak |a| "
+               f"{table.metadata['summary']['max_accel_m_s2']:.4g} m/s^2")
+    if plot is not None:
+        from trajectory.plot import plot_reference
+
+        try:
+            plot_reference(table, plot)
+        except OSError as exc:
+            raise user_error(exc, writing=plot) from exc
+        click.echo(f"plot             {plot}")
+
+
+def exact_reference(image: Path | None, standard: str | None, *, size_mm: float | None,
+                    feed_mm_s: float, direction: str | None = None, laps: int = 1,
+                    sample_time_s: float = DEFAULT_SAMPLE_TIME,
+                    max_accel: float = DEFAULT_MAX_ACCEL, max_jerk: float = DEFAULT_MAX_JERK,
+                    feed_profile: str = "constant",
+                    axis_accel: tuple[float, float] | None = None,
+                    axis_jerk: tuple[float, float] | None = None):
+    """The table of a standard contour or a drawing, user errors as click errors (exit 2
+    for a bad input: it names the input).
+
+    ``direction`` None: the spec's (the circle's ``direction``) or ``ccw``; a spec's
+    direction and a different ``direction`` given are refused. ``size_mm`` wins over the
+    drawing's own units when given.
+    """
+    from orchestration.limits import stage_limits
+    from trajectory.cad import read_path
+    from trajectory.exact import generate_path
+    from trajectory.standard import standard_path
+
+    for name, value in (("--size-mm", size_mm), ("--feed-mm-s", feed_mm_s),
+                        ("--sample-time-s", sample_time_s)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise click.BadParameter(f"must be a positive number, got {value}", param_hint=name)
+    accel, jerk = stage_limits()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TrajectoryWarning)
+        try:
+            if standard is not None:
+                path, spec_direction = standard_path(standard)
+                if direction is not None and spec_direction not in (None, direction):
+                    raise click.BadParameter(
+                        f"--direction {direction} contradicts direction={spec_direction} of "
+                        f"--standard {standard}", param_hint="--direction")
+                direction = direction or spec_direction
+            else:
+                path = read_path(image)
+            gen = generate_path(path, size=None if size_mm is None else size_mm * 1e-3,
+                                feed=feed_mm_s * 1e-3, direction=direction or "ccw", laps=laps,
+                                sample_time=sample_time_s, feed_profile=feed_profile,
+                                max_accel=max_accel, max_jerk=max_jerk,
+                                axis_accel=axis_accel or accel, axis_jerk=axis_jerk or jerk)
+        except TrajectoryParameterError as exc:
+            if exc.parameter in FLAGS and exc.requirement:
+                raise click.BadParameter(exc.requirement, param_hint=FLAGS[exc.parameter]) from exc
+            raise click.UsageError(str(exc)) from exc
+        except TrajectoryError as exc:  # a drawing that is open, crosses itself, unreadable
+            raise click.BadParameter(str(exc), param_hint=str(image)) from exc
+    for warning in caught:
+        if issubclass(warning.category, TrajectoryWarning):
+            click.echo(f"note: {warning.message}", err=True)
+    return gen.table, gen

@@ -1,0 +1,339 @@
+"""CAD paths: a closed SVG path, a DXF contour, a CSV of points, as exact paths in metres.
+
+- **SVG** (svgpathtools): the longest ``<path>`` of the file with its transforms applied;
+  lines, circular arcs exactly (:class:`~trajectory.path.Arc`), elliptic arcs and
+  quadratic and cubic Beziers as :class:`~trajectory.path.Curve`. Units: the root's
+  ``width``/``height`` with a unit and its ``viewBox`` give mm per user unit; without
+  them a user unit is a CSS pixel, 25.4/96 mm. SVG's y axis points down: the path is
+  mirrored to y up.
+- **DXF** (ezdxf): the modelspace's LWPOLYLINE (with bulges: arcs), or a chain of LINE
+  and ARC entities joined end to end, or a SPLINE (non-rational B-spline, scipy). Units:
+  ``$INSUNITS`` (inch, mm, cm, m); unitless drawings are taken as mm.
+- **CSV of points**: a header naming the columns and their unit, ``x [mm], y [mm]`` (or
+  ``x_mm,y_mm``; m, mm, um or in), then one point a line; closed (last point = first) or
+  not, the points are joined by a periodic cubic spline in chord length (scipy).
+
+Every path is checked (:meth:`trajectory.path.Path.check`): a gap, an open path or a path
+crossing itself is refused with where it happens, in mm. Whether ``size`` (``--size-mm``)
+or the drawing's units set the scale is decided by the caller: ``size`` wins when given.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+import warnings
+from pathlib import Path as FilePath
+
+import numpy as np
+
+from trajectory.errors import ShapeError, TrajectoryWarning
+from trajectory.path import Arc, Curve, Line, Path, Segment, chain
+
+#: Suffixes read as CAD paths, and their reader.
+SUFFIXES = (".svg", ".dxf", ".csv")
+#: Millimetres per unit of a length unit as drawings name them.
+MM_PER = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 1e-3, "in": 25.4, "px": 25.4 / 96.0,
+          "pt": 25.4 / 72.0, "pc": 25.4 / 6.0, "": 25.4 / 96.0}
+#: DXF $INSUNITS codes: mm per drawing unit (0, unitless: taken as mm).
+DXF_UNITS = {0: 1.0, 1: 25.4, 4: 1.0, 5: 10.0, 6: 1000.0, 13: 1e-3}
+
+
+def read_path(file: str | FilePath) -> Path:
+    """The checked path of an SVG, DXF or CSV file, in metres, as the drawing gives it."""
+    file = FilePath(file)
+    suffix = file.suffix.lower()
+    if not file.is_file():
+        raise ShapeError(f"{file}: no such file")
+    reader = {".svg": read_svg, ".dxf": read_dxf, ".csv": read_points}.get(suffix)
+    if reader is None:
+        raise ShapeError(f"{file}: expected a .svg, .dxf or .csv drawing")
+    return reader(file).check()
+
+
+def _scaled(seg: Segment, k: float) -> Segment:
+    """A segment in drawing units -> metres (``k`` m per unit)."""
+    if isinstance(seg, Line):
+        return Line((seg.a[0] * k, seg.a[1] * k), (seg.b[0] * k, seg.b[1] * k))
+    if isinstance(seg, Arc):
+        return Arc((seg.center[0] * k, seg.center[1] * k), seg.radius * k, seg.start, seg.sweep)
+    return Curve(f=lambda w: k * seg.f(w), df=lambda w: k * seg.df(w), ddf=lambda w: k * seg.ddf(w),
+                 breaks=seg.breaks)
+
+
+def _curve01(f, df, ddf, breaks=(0.0, 1.0)) -> Curve:
+    return Curve(f=f, df=df, ddf=ddf, breaks=tuple(breaks))
+
+
+def bezier(points: np.ndarray) -> Curve:
+    """The Bezier curve of control points ``points`` ``(n + 1, 2)``, w in [0, 1]."""
+    p = np.asarray(points, float)
+
+    def bernstein(ctrl: np.ndarray, w: np.ndarray) -> np.ndarray:
+        n = len(ctrl) - 1
+        if n < 0:
+            return np.zeros((len(w), 2))
+        k = np.arange(n + 1)
+        coeff = np.array([math.comb(n, i) for i in k], float)
+        basis = coeff * w[:, None] ** k * (1.0 - w[:, None]) ** (n - k)
+        return basis @ ctrl
+
+    d1 = (len(p) - 1) * np.diff(p, axis=0)
+    d2 = (len(p) - 2) * np.diff(d1, axis=0) if len(p) > 2 else np.zeros((1, 2))
+    return _curve01(lambda w: bernstein(p, np.asarray(w, float)),
+                    lambda w: bernstein(d1, np.asarray(w, float)),
+                    lambda w: bernstein(d2, np.asarray(w, float)) if len(p) > 2
+                    else np.zeros((len(np.atleast_1d(w)), 2)))
+
+
+def elliptic_arc(center: complex, rx: float, ry: float, phi: float, theta: float,
+                 delta: float) -> Curve:
+    """The elliptic arc :math:`c + R(\\phi)(r_x\\cos u, r_y\\sin u)`, u from theta through delta."""
+    c, s = math.cos(phi), math.sin(phi)
+    m = np.array([[c, -s], [s, c]])
+    c0 = np.array([center.real, center.imag])
+
+    def at(w, order):
+        u = theta + delta * np.asarray(w, float)
+        base = [(np.cos(u), np.sin(u)), (-np.sin(u), np.cos(u)), (-np.cos(u), -np.sin(u))][order]
+        local = np.column_stack([rx * base[0], ry * base[1]]) * delta**order
+        return local @ m.T + (c0 if order == 0 else 0.0)
+
+    return _curve01(lambda w: at(w, 0), lambda w: at(w, 1), lambda w: at(w, 2))
+
+
+def _svg_scale(attributes: dict) -> float:
+    """mm per user unit from the root's width and viewBox."""
+    width = str(attributes.get("width", "")).strip()
+    view = str(attributes.get("viewBox", "")).replace(",", " ").split()
+    match = re.fullmatch(r"([0-9.eE+-]+)\s*([a-z%]*)", width)
+    if match and match.group(2) != "%" and len(view) == 4 and float(view[2]) > 0:
+        unit = match.group(2)
+        if unit not in MM_PER:
+            raise ShapeError(f"width {width!r}: unknown unit {unit!r}")
+        return float(match.group(1)) * MM_PER[unit] / float(view[2])
+    if match and match.group(2) not in ("", "px", "%") and not view:
+        return MM_PER[match.group(2)] if match.group(2) in MM_PER else MM_PER["px"]
+    return MM_PER["px"]
+
+
+def read_svg(file: str | FilePath) -> Path:
+    """The longest path of an SVG file (module docstring), in metres, y up."""
+    import svgpathtools
+
+    source = str(file)
+    try:
+        doc = svgpathtools.Document(source)
+        paths = doc.paths()
+        root = doc.tree.getroot().attrib
+    except Exception as exc:  # svgpathtools raises anything for a broken file
+        raise ShapeError(f"{source}: cannot read the SVG ({exc})") from None
+    paths = [p for p in paths if len(p) and p.length() > 0]
+    if not paths:
+        raise ShapeError(f"{source}: no path in the SVG")
+    if len(paths) > 1:
+        warnings.warn(f"{source}: {len(paths)} paths; the longest is taken", TrajectoryWarning,
+                      stacklevel=3)
+    svg = max(paths, key=lambda p: p.length())
+    k = _svg_scale(root) * 1e-3
+    segments: list[Segment] = []
+    for seg in svg:
+        a, b = seg.start, seg.end
+        if isinstance(seg, svgpathtools.Line):
+            if abs(b - a) > 0:
+                segments.append(Line((a.real, a.imag), (b.real, b.imag)))
+        elif isinstance(seg, svgpathtools.Arc):
+            rx, ry = abs(seg.radius.real), abs(seg.radius.imag)
+            delta = math.radians(seg.delta)
+            if abs(rx - ry) <= 1e-12 * max(rx, ry):
+                c = seg.center
+                segments.append(Arc((c.real, c.imag), rx, math.atan2(a.imag - c.imag, a.real - c.real),
+                                    delta))
+            else:
+                segments.append(elliptic_arc(seg.center, rx, ry, math.radians(seg.rotation),
+                                             math.radians(seg.theta), delta))
+        else:  # QuadraticBezier, CubicBezier
+            ctrl = np.array([[z.real, z.imag] for z in seg.bpoints()])
+            segments.append(bezier(ctrl))
+    return chain([_scaled(s, k) for s in segments], source).mirrored()
+
+
+def _bulge_segment(p1: np.ndarray, p2: np.ndarray, bulge: float) -> Segment:
+    """LWPOLYLINE segment: a line (bulge 0) or the arc of included angle 4 atan(bulge)."""
+    if bulge == 0.0:
+        return Line(tuple(p1), tuple(p2))
+    theta = 4.0 * math.atan(bulge)
+    chord = p2 - p1
+    c = float(np.hypot(*chord))
+    left = np.array([-chord[1], chord[0]]) / c
+    centre = 0.5 * (p1 + p2) + left * (0.5 * c / math.tan(0.5 * theta))
+    radius = 0.5 * c / abs(math.sin(0.5 * theta))
+    return Arc(tuple(centre), radius, math.atan2(p1[1] - centre[1], p1[0] - centre[0]), theta)
+
+
+def reverse_segment(seg: Segment) -> Segment:
+    """The same segment from its end to its start."""
+    if isinstance(seg, Line):
+        return Line(seg.b, seg.a)
+    if isinstance(seg, Arc):
+        return Arc(seg.center, seg.radius, seg.start + seg.sweep, -seg.sweep)
+    lo, hi = seg.breaks[0], seg.breaks[-1]
+    return Curve(f=lambda w: seg.f(lo + hi - np.asarray(w)), df=lambda w: -seg.df(lo + hi - np.asarray(w)),
+                 ddf=lambda w: seg.ddf(lo + hi - np.asarray(w)),
+                 breaks=tuple(lo + hi - np.asarray(seg.breaks[::-1])))
+
+
+def _bspline_curve(knots, control, degree: int) -> Curve:
+    from scipy.interpolate import BSpline
+
+    t = np.asarray(knots, float)
+    spline = BSpline(t, np.asarray(control, float)[:, :2], degree)
+    lo, hi = t[degree], t[len(t) - degree - 1]
+    breaks = np.unique(t[(t >= lo) & (t <= hi)])
+    return Curve(f=lambda u: spline(u), df=lambda u: spline(u, 1), ddf=lambda u: spline(u, 2),
+                 breaks=tuple(breaks))
+
+
+def read_dxf(file: str | FilePath) -> Path:
+    """The contour of a DXF drawing (module docstring), in metres."""
+    import ezdxf
+
+    source = str(file)
+    try:
+        doc = ezdxf.readfile(source)
+    except (OSError, ezdxf.DXFError) as exc:
+        raise ShapeError(f"{source}: cannot read the DXF ({exc})") from None
+    k = DXF_UNITS.get(int(doc.header.get("$INSUNITS", 0)))
+    if k is None:
+        raise ShapeError(f"{source}: drawing units $INSUNITS = {doc.header.get('$INSUNITS')} "
+                         "not supported; expected inch, mm, cm or m")
+    msp = doc.modelspace()
+    polylines = msp.query("LWPOLYLINE")
+    splines = msp.query("SPLINE")
+    pieces = msp.query("LINE ARC")
+    if len(polylines):
+        lw = max(polylines, key=lambda e: len(e))
+        pts = np.array([(x, y) for x, y, _ in lw.get_points("xyb")], float)
+        bulges = [b for _, _, b in lw.get_points("xyb")]
+        n = len(pts)
+        last = n if lw.closed else n - 1
+        segments = [_bulge_segment(pts[i], pts[(i + 1) % n], bulges[i]) for i in range(last)]
+        segments = [s for s in segments if s.length > 0]
+    elif len(splines):
+        sp = splines[0].construction_tool()
+        weights = np.asarray(sp.weights()) if sp.is_rational else np.ones(1)
+        if not np.allclose(weights, weights[0]):
+            raise ShapeError(f"{source}: a rational SPLINE (NURBS weights) is not supported")
+        segments = [_bspline_curve(sp.knots(), np.array(sp.control_points), sp.degree)]
+    elif len(pieces):
+        found: list[Segment] = []
+        for e in pieces:
+            if e.dxftype() == "LINE":
+                found.append(Line(tuple(e.dxf.start)[:2], tuple(e.dxf.end)[:2]))
+            else:
+                c = tuple(e.dxf.center)[:2]
+                start = math.radians(e.dxf.start_angle)
+                sweep = math.radians(e.dxf.end_angle - e.dxf.start_angle) % (2 * math.pi) or 2 * math.pi
+                found.append(Arc(c, float(e.dxf.radius), start, sweep))
+        segments = _chain_pieces(found, source, k)
+    else:
+        raise ShapeError(f"{source}: no LWPOLYLINE, SPLINE or LINE/ARC contour in the modelspace")
+    return chain([_scaled(s, k * 1e-3) for s in segments], source)
+
+
+def _chain_pieces(found: list[Segment], source: str, mm_per_unit: float) -> list[Segment]:
+    """LINE/ARC entities in order, end to start (each reversed as needed)."""
+    ends = np.array([s.ends() for s in found])
+    tol = 1e-6 * float(np.ptp(ends.reshape(-1, 2), axis=0).max())
+    ordered = [found[0]]
+    left = list(range(1, len(found)))
+    while left:
+        tip = ordered[-1].ends()[1]
+        best, flip, gap = None, False, math.inf
+        for j in left:
+            a, b = ends[j]
+            for end, rev in ((a, False), (b, True)):
+                d = float(np.hypot(*(end - tip)))
+                if d < gap:
+                    best, flip, gap = j, rev, d
+        if gap > tol:
+            where = tip * mm_per_unit
+            raise ShapeError(f"{source}: the LINE/ARC chain is open at ({where[0]:.4g}, "
+                             f"{where[1]:.4g}) mm: the nearest entity starts {gap * mm_per_unit:.4g}"
+                             " mm away")
+        ordered.append(reverse_segment(found[best]) if flip else found[best])
+        left.remove(best)
+    return ordered
+
+
+#: A CSV header cell: ``x [mm]``, ``x (mm)``, ``x_mm``.
+_HEADER = re.compile(r"\s*([xy])\s*(?:\[\s*(\w+)\s*\]|\(\s*(\w+)\s*\)|_(\w+))\s*", re.IGNORECASE)
+POINT_UNITS = {"m": 1.0, "mm": 1e-3, "um": 1e-6, "in": 0.0254}
+
+
+def parse_points(text: str, source: str) -> np.ndarray:
+    """The points ``(N, 2)`` [m] of a point CSV's text (module docstring).
+
+    Raises
+    ------
+    ShapeError
+        A header without x and y and their unit, a line that is not two numbers (its
+        number given), fewer than 4 distinct points, repeated consecutive points.
+    """
+    rows = list(csv.reader(text.splitlines()))
+    rows = [r for r in rows if any(cell.strip() for cell in r)]
+    if not rows:
+        raise ShapeError(f"{source}: empty; expected a header 'x [mm],y [mm]' and points")
+    head = [_HEADER.fullmatch(cell) for cell in rows[0]]
+    if len(head) != 2 or not all(head) or [h.group(1).lower() for h in head] != ["x", "y"]:
+        raise ShapeError(f"{source}: line 1 must name the columns and their unit, e.g. "
+                         f"'x [mm],y [mm]' (m, mm, um or in); got {','.join(rows[0])!r}")
+    units = {next(g for g in h.groups()[1:] if g) for h in head}
+    if len(units) != 1 or (unit := units.pop().lower()) not in POINT_UNITS:
+        raise ShapeError(f"{source}: x and y need the same unit, one of "
+                         f"{', '.join(POINT_UNITS)}; got {','.join(rows[0])!r}")
+    points = []
+    for line, row in enumerate(rows[1:], start=2):
+        try:
+            if len(row) != 2:
+                raise ValueError
+            x, y = float(row[0]), float(row[1])
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise ValueError
+        except ValueError:
+            raise ShapeError(f"{source}: line {line} is not two finite numbers: "
+                             f"{','.join(row)!r}") from None
+        points.append((x, y))
+    p = np.asarray(points, float).reshape(-1, 2) * POINT_UNITS[unit]
+    if len(p) >= 2 and np.array_equal(p[0], p[-1]):
+        p = p[:-1]  # closed by repeating the first point
+    step = np.hypot(*np.diff(p, axis=0).T) if len(p) > 1 else np.zeros(0)
+    if np.any(step == 0):
+        line = int(np.flatnonzero(step == 0)[0]) + 3
+        raise ShapeError(f"{source}: line {line} repeats the point before it; expected "
+                         "distinct consecutive points")
+    if len(p) < 4:
+        raise ShapeError(f"{source}: {len(p)} distinct points; expected at least 4")
+    return p
+
+
+def points_curve(points: np.ndarray) -> Curve:
+    """The closed periodic cubic spline through ``points`` in chord length (scipy)."""
+    from scipy.interpolate import CubicSpline
+
+    closed = np.vstack([points, points[:1]])
+    u = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(closed, axis=0).T))])
+    spline = CubicSpline(u, closed, bc_type="periodic", axis=0)
+    return Curve(f=lambda w: spline(w), df=lambda w: spline(w, 1), ddf=lambda w: spline(w, 2),
+                 breaks=tuple(u))
+
+
+def read_points(file: str | FilePath) -> Path:
+    """The closed spline path of a point CSV (module docstring), in metres."""
+    source = str(file)
+    try:
+        text = FilePath(file).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ShapeError(f"{source}: cannot read ({exc})") from None
+    return chain([points_curve(parse_points(text, source))], source)
