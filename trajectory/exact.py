@@ -109,6 +109,20 @@ def driven(path: Path, direction: str) -> Path:
     return path if (area > 0) == (direction == "ccw") else path.reversed()
 
 
+def nominal_circle(path: Path) -> dict | None:
+    """Centre and radius [m] of a path that is one full circle (for ISO 230-4), else None."""
+    from trajectory.path import Arc
+
+    if len(path.segments) != 1 or not isinstance(path.segments[0], Arc):
+        return None
+    arc = path.segments[0]
+    if abs(abs(arc.sweep) - 2 * np.pi) > 1e-12:
+        return None
+    centre = path.scale * np.asarray(path.matrix).reshape(2, 2) @ np.asarray(arc.center)
+    centre = centre + np.asarray(path.offset)
+    return {"centre_m": centre.tolist(), "radius_m": arc.radius * path.scale}
+
+
 def generate_path(path: Path, **parameters: object) -> PathGeneration:
     """Sample ``path`` at the feed (module docstring) into a :class:`ReferenceTable`.
 
@@ -171,4 +185,7 @@ def generate_path(path: Path, **parameters: object) -> PathGeneration:
                     "(no spline)",
         "summary": summary,
     }
+    circle = nominal_circle(path)
+    if circle is not None:
+        metadata["circle"] = circle
     return PathGeneration(params, path, profile, sampled, ReferenceTable(frame, metadata))

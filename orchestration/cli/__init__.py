@@ -17,6 +17,9 @@ import click
 #: is what ``contouring --help`` lists without importing the module; a test checks it is
 #: the command's own.
 COMMANDS: dict[str, tuple[str, str, str]] = {
+    "circle-test": ("orchestration.cli.contours", "circle_test_command",
+                    "The ISO 230-4 circular test: the exact circle cw and ccw; F, G (each) and "
+                    "G(b)."),
     "export-ssp": ("orchestration.cli.ssp", "export_ssp_command",
                    "Write the paper loop as a self-contained SSP 1.0 archive (the loop of "
                    "Fig. 4)."),
@@ -27,12 +30,15 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "run": ("orchestration.cli.run", "run_command",
             "One closed-loop run of the paper loop against a reference table (Fig. 4), or of "
             "an SSP."),
+    "shapes": ("orchestration.cli.contours", "shapes_command",
+               "List the standard contours of `trajectory --standard` with their parameters "
+               "and units."),
     "sweep": ("orchestration.cli.sweep", "sweep_command",
               "Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per "
               "run."),
     "trajectory": ("orchestration.cli.trajectory", "trajectory",
-                   "Turn IMAGE (a closed shape) into position, velocity and acceleration "
-                   "references."),
+                   "Turn IMAGE (a closed shape; or a drawing.svg, drawing.dxf, points.csv; or "
+                   "--standard NAME) into position, velocity and acceleration references."),
 }
 
 

@@ -324,7 +324,8 @@ def to_results(
         "simulated_time_s": n * raw.step_size,
         "complete": raw.complete,
         "error": raw.error,
-        "reference": {k: table.metadata.get(k) for k in ("source_image", "parameters")
+        "reference": {k: table.metadata.get(k) for k in ("source_image", "source", "parameters",
+                                                          "circle")
                       if k in table.metadata},
     })
     return Results(df)

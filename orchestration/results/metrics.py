@@ -144,7 +144,9 @@ def summarize(signals: dict[str, np.ndarray] | object) -> dict[str, float]:
     means are over its recorded runs); and ``saturated_fraction``, the fraction of steps
     with either axis at the amplifier limit (:func:`saturated_fraction`, with the limits
     recorded in the run's ``attrs["parameters"]["Plant"]``) when the applied currents
-    ``i_applied.x``, ``i_applied.y`` are there.
+    ``i_applied.x``, ``i_applied.y`` are there; for a run's DataFrame also the peaks of
+    the contour error at axis reversals and, for a circle, the ISO 230-4 F and G
+    (:func:`orchestration.results.iso230.path_metrics`).
     """
     out: dict[str, float] = {}
     for name in ERROR_SIGNALS:
@@ -161,4 +163,8 @@ def summarize(signals: dict[str, np.ndarray] | object) -> dict[str, float]:
     if "i_applied.x" in signals and "i_applied.y" in signals:
         out["saturated_fraction"] = saturated_fraction(
             {axis: signals[f"i_applied.{axis}"] for axis in ("x", "y")}, _plant_i_max(signals))
+    if hasattr(signals, "iloc"):  # a run's DataFrame: the reversal peaks, and F, G of a circle
+        from orchestration.results.iso230 import path_metrics
+
+        out.update(path_metrics(signals))
     return out

@@ -1,0 +1,115 @@
+"""``contouring shapes`` (the standard contours and their parameters) and ``contouring
+circle-test`` (the ISO 230-4 circular test, both directions: F, G, G(b) and the polar plot).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import click
+
+from trajectory.defaults import DEFAULT_FEED, FEED_PROFILES
+
+#: What ``--contour NAME`` turns into for :func:`orchestration.run.run`. The seam for the
+#: block roles of branch arch: once the contour controller is a named block, map NAME to
+#: that block here (``contour_arguments``) and nothing else changes.
+CONTOURS = {"sliding-mode": {"contour": True}, "none": {"contour": False}}
+
+
+def contour_arguments(name: str) -> dict:
+    """The keyword arguments of :func:`orchestration.run.run` that select contour controller ``name``."""
+    if name not in CONTOURS:
+        raise click.BadParameter(f"unknown contour controller {name!r}; expected one of "
+                                 f"{', '.join(CONTOURS)}", param_hint="--contour")
+    return dict(CONTOURS[name])
+
+
+@click.command("shapes")
+def shapes_command() -> None:
+    """List the standard contours of `trajectory --standard` with their parameters and units."""
+    from trajectory.standard import describe
+
+    for shape in describe():
+        click.echo(f"{shape['name']:<15} {shape['description']}")
+        for p in shape["parameters"]:
+            default = p["default"]
+            unit = "" if p["unit"] in ("", "1") else f" {p['unit']}"
+            choices = f" ({'|'.join(p['choices'])})" if p["choices"] else ""
+            click.echo(f"    {p['key']:<10} = {default}{unit}{choices}  {p['description']}")
+    click.echo("e.g.  contouring trajectory --standard star:points=6,tip=0.1 --out star.csv")
+
+
+@click.command("circle-test")
+@click.option("--size-mm", type=float, default=10.0, show_default=True,
+              help="Diameter of the circle [mm].")
+@click.option("--feed-mm-s", type=float, default=DEFAULT_FEED * 1e3, show_default=True,
+              help="Tangential feed [mm/s].")
+@click.option("--contour", "contour", type=click.Choice(tuple(CONTOURS)), default="sliding-mode",
+              show_default=True, help="Contour controller (none: acceleration control alone).")
+@click.option("--feed-profile", type=click.Choice(FEED_PROFILES), default="constant",
+              show_default=True, help="Feed profile of the reference.")
+@click.option("--laps", type=int, default=2, show_default=True,
+              help="Laps per direction (the figures use the cruise: more than one lap covers 360 deg).")
+@click.option("--backend", type=click.Choice(("direct", "fmi", "fmi3")), default="direct",
+              show_default=True, help="How the loop runs.")
+@click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="Folder for ccw.csv, cw.csv, polar.png, error_map_ccw.png, circle_test.json.")
+def circle_test_command(size_mm: float, feed_mm_s: float, contour: str, feed_profile: str,
+                        laps: int, backend: str, out: Path) -> None:
+    """The ISO 230-4 circular test: the exact circle cw and ccw; F, G (each) and G(b)."""
+    from orchestration.cli.trajectory import exact_reference
+    from orchestration.results.contour_plots import plot_error_map, plot_polar
+    from orchestration.results.iso230 import bidirectional_deviation, circle_figures, cruise_mask
+    from orchestration.run import RunError, run
+
+    if not (math.isfinite(size_mm) and size_mm > 0):
+        raise click.BadParameter(f"must be a positive number, got {size_mm}", param_hint="--size-mm")
+    if laps < 1:
+        raise click.BadParameter(f"must be an integer >= 1, got {laps}", param_hint="--laps")
+    kwargs = contour_arguments(contour)
+    radius = 0.5 * size_mm * 1e-3
+    runs, figures = {}, {}
+    for direction in ("ccw", "cw"):
+        table, _ = exact_reference(None, f"circle:radius={size_mm / 2!r},direction={direction}",
+                                   size_mm=None, feed_mm_s=feed_mm_s, laps=laps,
+                                   feed_profile=feed_profile)
+        try:
+            res = run(table, backend=backend, label=f"circle {direction}", **kwargs)
+        except RunError as exc:
+            raise click.ClickException(str(exc)) from exc
+        if not res.complete:
+            raise click.ClickException(f"the {direction} run stopped: {res.error}")
+        runs[direction] = res
+        figures[direction] = circle_figures(res.df, radius)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for direction, res in runs.items():
+        paths.append(res.write(out / f"{direction}.csv"))
+    gb = bidirectional_deviation([
+        (r.df["q_true.x"].to_numpy()[cruise_mask(r.df)], r.df["q_true.y"].to_numpy()[cruise_mask(r.df)])
+        for r in runs.values()]) * 1e6
+    summary = {
+        "standard": "ISO 230-4 circular test (simplified: docs/metrics.md)",
+        "diameter_mm": size_mm, "feed_mm_s": feed_mm_s, "contour": contour,
+        "feed_profile": feed_profile, "laps": laps, "backend": backend,
+        "F_um": {d: f["F_um"] for d, f in figures.items()},
+        "G_um": {d: f["G_um"] for d, f in figures.items()},
+        "Gb_um": gb,
+        "lsc": {d: {k: v for k, v in f.items() if k.startswith("lsc")} for d, f in figures.items()},
+        "metrics": {d: r.metrics for d, r in runs.items()},
+    }
+    from orchestration.atomic import atomic_output
+
+    with atomic_output(out / "circle_test.json") as tmp:
+        tmp.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    plot_polar(runs, (0.0, 0.0), radius, out / "polar.png",
+               {"F(ccw)": figures["ccw"]["F_um"], "G(ccw)": figures["ccw"]["G_um"],
+                "G(cw)": figures["cw"]["G_um"], "G(b)": gb})
+    plot_error_map(runs["ccw"], out / "error_map_ccw.png")
+    click.echo(f"wrote {', '.join(str(p) for p in paths)}, {out / 'polar.png'}, "
+               f"{out / 'circle_test.json'}")
+    for d in ("ccw", "cw"):
+        click.echo(f"{d:<4} F = {figures[d]['F_um']:+.4g} um   G = {figures[d]['G_um']:.4g} um")
+    click.echo(f"G(b) = {gb:.4g} um")

@@ -1,0 +1,140 @@
+"""ISO 230-4 circular-test figures and the errors at axis reversals (quadrant glitches).
+
+ISO 230-4:2022 (circular tests for numerically controlled machine tools) judges a circle
+driven by two axes from the measured path:
+
+- **radial deviation F**: the deviation of the radius of the least-squares circle of the
+  measured path from the nominal radius (``F = R_LSC - R_nominal``);
+- **circular deviation G**: the minimum radial separation of two concentric circles
+  enclosing the path, their centre the least-squares centre here (the standard allows
+  the minimum-zone centre; see docs/metrics.md), for each direction: ``G(cw)``, ``G(ccw)``;
+- **bidirectional circular deviation G(b)**: the same band enclosing the clockwise and the
+  counter-clockwise paths together, about the least-squares centre of both.
+
+Here the "measured path" is the stage's true position ``q_true`` (not the encoder
+reading) over the samples where the reference cruises at the feed, so the start and stop
+ramps are left out, as the standard's overshoot arcs do.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.optimize import least_squares
+
+#: Half width of the window about an axis reversal in which the peak |e_contour| is taken, s.
+REVERSAL_WINDOW = 0.005
+
+
+def least_squares_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """Centre and radius ``(xc, yc, R)`` [m] minimising :math:`\\sum (|p_i - c| - R)^2`.
+
+    Started from the algebraic (Kasa) fit and refined by Gauss-Newton (scipy's
+    ``least_squares``) on the geometric distances, to round-off.
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    mx, my = x.mean(), y.mean()
+    u, v = x - mx, y - my  # centred for conditioning
+    a = np.column_stack([u, v, np.ones_like(u)])
+    sol = np.linalg.lstsq(a, u * u + v * v, rcond=None)[0]
+    c0 = np.array([sol[0] / 2, sol[1] / 2])
+    r0 = np.sqrt(sol[2] + c0 @ c0)
+
+    def residual(p):
+        return np.hypot(u - p[0], v - p[1]) - p[2]
+
+    def jac(p):
+        d = np.hypot(u - p[0], v - p[1])
+        return np.column_stack([-(u - p[0]) / d, -(v - p[1]) / d, -np.ones_like(d)])
+
+    fit = least_squares(residual, np.array([c0[0], c0[1], r0]), jac=jac, method="lm",
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    xc, yc, r = fit.x
+    return float(xc + mx), float(yc + my), float(r)
+
+
+def radial_deviation(x: np.ndarray, y: np.ndarray, nominal_radius: float) -> float:
+    """F [m]: least-squares radius minus the nominal radius."""
+    return least_squares_circle(x, y)[2] - float(nominal_radius)
+
+
+def circular_deviation(x: np.ndarray, y: np.ndarray,
+                       centre: tuple[float, float] | None = None) -> float:
+    """G [m]: the radial band of the path about ``centre`` (default: its least-squares centre)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if centre is None:
+        centre = least_squares_circle(x, y)[:2]
+    r = np.hypot(x - centre[0], y - centre[1])
+    return float(r.max() - r.min())
+
+
+def bidirectional_deviation(paths: Sequence[tuple[np.ndarray, np.ndarray]]) -> float:
+    """G(b) [m]: the band of all ``paths`` (cw and ccw) about their joint least-squares centre."""
+    x = np.concatenate([np.asarray(p[0], float) for p in paths])
+    y = np.concatenate([np.asarray(p[1], float) for p in paths])
+    return circular_deviation(x, y)
+
+
+def cruise_mask(df, feed: float | None = None, rel: float = 1e-9) -> np.ndarray:
+    """Samples where the reference speed is the feed (default: its largest speed)."""
+    speed = np.hypot(df["v_ref.x"].to_numpy(), df["v_ref.y"].to_numpy())
+    feed = float(speed.max()) if feed is None else float(feed)
+    return np.abs(speed - feed) <= rel * feed
+
+
+def circle_figures(df, nominal_radius: float) -> dict[str, float]:
+    """``F_um``, ``G_um`` and the least-squares centre and radius of one run, from the true
+    position over the cruise."""
+    keep = cruise_mask(df)
+    x, y = df["q_true.x"].to_numpy()[keep], df["q_true.y"].to_numpy()[keep]
+    if len(x) < 3:
+        return {"F_um": float("nan"), "G_um": float("nan")}
+    xc, yc, r = least_squares_circle(x, y)
+    return {"F_um": (r - nominal_radius) * 1e6, "G_um": circular_deviation(x, y, (xc, yc)) * 1e6,
+            "lsc_centre_x_um": xc * 1e6, "lsc_centre_y_um": yc * 1e6, "lsc_radius_um": r * 1e6}
+
+
+def reversals(df) -> list[dict]:
+    """Where an axis velocity of the reference changes sign, and the peak |e_contour| within
+    :data:`REVERSAL_WINDOW` of it (the quadrant glitch), one dict each (SI and um)."""
+    t = df["t"].to_numpy()
+    e = np.abs(df["e_contour"].to_numpy())
+    out = []
+    for axis in ("x", "y"):
+        v = df[f"v_ref.{axis}"].to_numpy()
+        sign = np.sign(v)
+        moving = np.flatnonzero(sign != 0)
+        if len(moving) < 2:
+            continue
+        flips = moving[1:][sign[moving[1:]] != sign[moving[:-1]]]
+        for k in flips:
+            near = np.abs(t - t[k]) <= REVERSAL_WINDOW
+            j = np.flatnonzero(near)[np.argmax(e[near])]
+            out.append({"axis": axis, "t_s": float(t[k]), "x_m": float(df["q_ref.x"].iloc[k]),
+                        "y_m": float(df["q_ref.y"].iloc[k]), "peak_e_contour_um": float(e[j] * 1e6),
+                        "t_peak_s": float(t[j])})
+    return sorted(out, key=lambda r: r["t_s"])
+
+
+def reversal_summary(df) -> dict[str, float]:
+    """``reversals``, ``max_reversal_e_contour_um``, ``mean_reversal_e_contour_um``."""
+    found = reversals(df)
+    peaks = [r["peak_e_contour_um"] for r in found]
+    return {"reversals": len(found),
+            "max_reversal_e_contour_um": float(max(peaks)) if peaks else float("nan"),
+            "mean_reversal_e_contour_um": float(np.mean(peaks)) if peaks else float("nan")}
+
+
+def path_metrics(df) -> dict[str, float]:
+    """The metrics of this module a run has the columns for: the reversal peaks, and F and
+    G when its reference is a circle (``df.attrs["reference"]["circle"]``)."""
+    out: dict[str, float] = {}
+    if not all(c in df for c in ("t", "v_ref.x", "v_ref.y", "e_contour")) or len(df) == 0:
+        return out
+    out.update(reversal_summary(df))
+    circle = (getattr(df, "attrs", {}).get("reference") or {}).get("circle")
+    if circle and "q_true.x" in df:
+        figures = circle_figures(df, float(circle["radius_m"]))
+        out.update({k: figures[k] for k in ("F_um", "G_um")})
+    return out
