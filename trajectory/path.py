@@ -318,8 +318,8 @@ class Path:
         scale = self.scale
         m = np.asarray(self.matrix).reshape(2, 2)
         world = [scale * e @ m.T + np.asarray(self.offset) for e in ends]
-        all_pts = np.concatenate(world)
-        tol = tolerance if tolerance is not None else 1e-6 * float(np.ptp(all_pts, axis=0).max())
+        outline = self.polyline()
+        tol = tolerance if tolerance is not None else 1e-6 * float(np.ptp(outline, axis=0).max())
         name = self.source or "the path"
         for j in range(1, len(world)):
             gap = float(np.hypot(*(world[j][0] - world[j - 1][1])))
@@ -333,7 +333,7 @@ class Path:
                                  f"{gap * 1e3:.4g} mm from its start {_mm(world[0][0])}; "
                                  "expected a closed contour")
         if not self.self_intersecting:
-            crossing = self_intersection(self.polyline())
+            crossing = self_intersection(outline)
             if crossing is not None:
                 raise ShapeError(f"{name}: the path crosses itself at {_mm(crossing)}; "
                                  "expected a simple closed contour")

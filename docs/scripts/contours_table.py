@@ -2,7 +2,9 @@
 
 Each standard shape at its default size (10 mm largest extent, scaled by --size-mm), at 5,
 15 and 30 mm/s, with the constant and the limited feed; the contour controller on and off
-(one batch per reference: orchestration.engines.batch). Prints a markdown table: mean and
+(the direct backend: for two runs per reference it is faster than the batch
+backend with their time series kept, which the reversal and circle figures need).
+Prints a markdown table: mean and
 max |e_contour|, the peak at axis reversals, and for the circle the ISO 230-4 F, G (ccw)
 and G(b) (cw and ccw). Run: ``.venv/bin/python docs/scripts/contours_table.py``.
 """
@@ -13,8 +15,8 @@ import sys
 import warnings
 
 from orchestration.cli.trajectory import exact_reference
-from orchestration.engines.batch import BatchRun, run_batch
-from orchestration.results.iso230 import bidirectional_deviation, cruise_mask
+from orchestration.results.iso230 import bidirectional_deviation, circle_samples
+from orchestration.run import run
 from trajectory.standard import SHAPES
 
 FEEDS_MM_S = (5.0, 15.0, 30.0)
@@ -24,8 +26,7 @@ SIZE_MM = 10.0
 def runs(spec: str, feed: float, profile: str, laps: int = 1):
     table, _ = exact_reference(None, spec, size_mm=SIZE_MM, feed_mm_s=feed, laps=laps,
                                feed_profile=profile)
-    out = run_batch(table, [BatchRun(contour=True), BatchRun(contour=False)], keep=(0, 1))
-    return table, [o.results for o in out]
+    return table, [run(table, contour=on, backend="direct") for on in (True, False)]
 
 
 def main() -> None:
@@ -44,9 +45,7 @@ def main() -> None:
                     if name == "circle":
                         _, res_cw = runs("circle:direction=cw", feed, profile, laps)
                         for i in (0, 1):
-                            pair = [(r.df["q_true.x"].to_numpy()[cruise_mask(r.df)],
-                                     r.df["q_true.y"].to_numpy()[cruise_mask(r.df)])
-                                    for r in (res[i], res_cw[i])]
+                            pair = [circle_samples(r.df) for r in (res[i], res_cw[i])]
                             gb[i] = bidirectional_deviation(pair) * 1e6
                 for i, controller in enumerate(("contour on", "--no-contour")):
                     m = res[i].metrics

@@ -61,7 +61,7 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour: str, feed_pro
     """The ISO 230-4 circular test: the exact circle cw and ccw; F, G (each) and G(b)."""
     from orchestration.cli.trajectory import exact_reference
     from orchestration.results.contour_plots import plot_error_map, plot_polar
-    from orchestration.results.iso230 import bidirectional_deviation, circle_figures, cruise_mask
+    from orchestration.results.iso230 import bidirectional_deviation, circle_figures, circle_samples
     from orchestration.run import RunError, run
 
     if not (math.isfinite(size_mm) and size_mm > 0):
@@ -87,9 +87,7 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour: str, feed_pro
     paths = []
     for direction, res in runs.items():
         paths.append(res.write(out / f"{direction}.csv"))
-    gb = bidirectional_deviation([
-        (r.df["q_true.x"].to_numpy()[cruise_mask(r.df)], r.df["q_true.y"].to_numpy()[cruise_mask(r.df)])
-        for r in runs.values()]) * 1e6
+    gb = bidirectional_deviation([circle_samples(r.df) for r in runs.values()]) * 1e6
     summary = {
         "standard": "ISO 230-4 circular test (simplified: docs/metrics.md)",
         "diameter_mm": size_mm, "feed_mm_s": feed_mm_s, "contour": contour,

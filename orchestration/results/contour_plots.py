@@ -6,6 +6,7 @@ Lengths in mm, errors in um at this edge, labelled; the data stay in SI.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -13,7 +14,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from orchestration.results.iso230 import cruise_mask, least_squares_circle
+from orchestration.results.iso230 import circle_samples, least_squares_circle
 from trajectory.plot import save_figure
 
 COLOURS = {"ccw": "tab:blue", "cw": "tab:red"}
@@ -30,9 +31,7 @@ def plot_polar(runs: Mapping[str, object], centre: tuple[float, float], radius: 
     ax = fig.add_subplot(projection="polar")
     errors, xs, ys = {}, [], []
     for name, res in runs.items():
-        df = res.df
-        keep = cruise_mask(df)
-        x, y = df["q_true.x"].to_numpy()[keep], df["q_true.y"].to_numpy()[keep]
+        x, y = circle_samples(res.df, centre)
         xs.append(x)
         ys.append(y)
         theta = np.arctan2(y - centre[1], x - centre[0])
@@ -63,7 +62,8 @@ def plot_polar(runs: Mapping[str, object], centre: tuple[float, float], radius: 
 
 def plot_error_map(results: object, path: str | Path, worst: int = 5) -> Path:
     """The true path coloured by |e_contour| [um], the reference dashed, and the ``worst``
-    points (peaks at least 1 % of the path apart) marked with their value."""
+    points (at least 5 % of the largest extent apart, so each lap's same peak is marked
+    once) marked with their value."""
     df = results.df
     x, y = df["q_true.x"].to_numpy() * 1e3, df["q_true.y"].to_numpy() * 1e3
     e = np.abs(df["e_contour"].to_numpy()) * 1e6
@@ -75,9 +75,9 @@ def plot_error_map(results: object, path: str | Path, worst: int = 5) -> Path:
     fig.colorbar(points, ax=ax, label="|e_contour| [um]")
     order = np.argsort(e)[::-1]
     picked: list[int] = []
-    spacing = 0.01 * len(e)
+    spacing = 0.05 * max(np.ptp(x), np.ptp(y))
     for k in order:
-        if all(abs(k - j) > spacing for j in picked):
+        if all(math.hypot(x[k] - x[j], y[k] - y[j]) > spacing for j in picked):
             picked.append(int(k))
         if len(picked) == worst:
             break

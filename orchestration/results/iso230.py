@@ -12,8 +12,10 @@ driven by two axes from the measured path:
   counter-clockwise paths together, about the least-squares centre of both.
 
 Here the "measured path" is the stage's true position ``q_true`` (not the encoder
-reading) over the samples where the reference cruises at the feed, so the start and stop
-ramps are left out, as the standard's overshoot arcs do.
+reading) over the last full revolution of the reference while it cruises at the feed
+(:func:`circle_samples`): the start and stop ramps and the transient after the start are
+left out, as the standard's overshoot arcs do; ``circle-test`` drives two laps so that a
+whole revolution of cruise is there.
 """
 
 from __future__ import annotations
@@ -83,11 +85,25 @@ def cruise_mask(df, feed: float | None = None, rel: float = 1e-9) -> np.ndarray:
     return np.abs(speed - feed) <= rel * feed
 
 
-def circle_figures(df, nominal_radius: float) -> dict[str, float]:
+def circle_samples(df, centre: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """The true position ``(x, y)`` [m] over the last revolution of the cruise (at most
+    360 degrees of the reference about ``centre``, ending where the cruise ends; the whole
+    cruise if it is shorter)."""
+    keep = np.flatnonzero(cruise_mask(df))
+    if len(keep) == 0:
+        return np.zeros(0), np.zeros(0)
+    angle = np.unwrap(np.arctan2(df["q_ref.y"].to_numpy()[keep] - centre[1],
+                                 df["q_ref.x"].to_numpy()[keep] - centre[0]))
+    last = np.abs(angle - angle[-1]) < 2 * np.pi
+    keep = keep[last]
+    return df["q_true.x"].to_numpy()[keep], df["q_true.y"].to_numpy()[keep]
+
+
+def circle_figures(df, nominal_radius: float,
+                   centre: tuple[float, float] = (0.0, 0.0)) -> dict[str, float]:
     """``F_um``, ``G_um`` and the least-squares centre and radius of one run, from the true
-    position over the cruise."""
-    keep = cruise_mask(df)
-    x, y = df["q_true.x"].to_numpy()[keep], df["q_true.y"].to_numpy()[keep]
+    position over the last revolution of the cruise (:func:`circle_samples`)."""
+    x, y = circle_samples(df, centre)
     if len(x) < 3:
         return {"F_um": float("nan"), "G_um": float("nan")}
     xc, yc, r = least_squares_circle(x, y)
@@ -135,6 +151,6 @@ def path_metrics(df) -> dict[str, float]:
     out.update(reversal_summary(df))
     circle = (getattr(df, "attrs", {}).get("reference") or {}).get("circle")
     if circle and "q_true.x" in df:
-        figures = circle_figures(df, float(circle["radius_m"]))
+        figures = circle_figures(df, float(circle["radius_m"]), tuple(circle["centre_m"]))
         out.update({k: figures[k] for k in ("F_um", "G_um")})
     return out

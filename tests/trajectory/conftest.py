@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from types import SimpleNamespace
 
 import cv2
+import ezdxf
 import numpy as np
 import pytest
 
@@ -85,3 +87,49 @@ def shapes_dir() -> Path:
     from orchestration.experiments import SHAPES_DIR
 
     return SHAPES_DIR
+
+
+# -- one rounded square (side 2 mm, corners 0.5 mm) as an SVG, a DXF and a point CSV ----
+SQUARE_SIDE, SQUARE_CORNER = 2.0, 0.5  # mm
+
+
+def write_svg(file):
+    h, r = SQUARE_SIDE / 2, SQUARE_CORNER
+    d = (f"M {h} 0 L {h} {-(h - r)} A {r} {r} 0 0 0 {h - r} {-h} L {-(h - r)} {-h} "
+         f"A {r} {r} 0 0 0 {-h} {-(h - r)} L {-h} {h - r} A {r} {r} 0 0 0 {-(h - r)} {h} "
+         f"L {h - r} {h} A {r} {r} 0 0 0 {h} {h - r} Z")
+    file.write_text(f'<svg xmlns="http://www.w3.org/2000/svg" width="4mm" height="4mm" '
+                    f'viewBox="-2 -2 4 4"><path d="{d}"/></svg>')
+    return file
+
+
+def write_dxf(file):
+    h, r = SQUARE_SIDE / 2, SQUARE_CORNER
+    bulge = math.tan(math.pi / 8)  # a quarter circle
+    pts = [(h, 0, 0), (h, h - r, bulge), (h - r, h, 0), (-(h - r), h, bulge), (-h, h - r, 0),
+           (-h, -(h - r), bulge), (-(h - r), -h, 0), (h - r, -h, bulge), (h, -(h - r), 0)]
+    doc = ezdxf.new()
+    doc.header["$INSUNITS"] = 4
+    doc.modelspace().add_lwpolyline(pts, format="xyb", close=True)
+    doc.saveas(file)
+    return file
+
+
+def write_csv(file, spacing_mm=0.001):
+    from trajectory.cad import read_path
+
+    path = read_path(write_svg(file.with_suffix(".svg")))
+    s = np.arange(0.0, path.length, spacing_mm * 1e-3)
+    q = path.evaluate(s)[0] * 1e3
+    file.write_text("x [mm],y [mm]\n" + "\n".join(f"{float(x)!r},{float(y)!r}" for x, y in q) + "\n")
+    return file
+
+
+
+
+@pytest.fixture
+def square_drawings(tmp_path):
+    """``{"svg": path, "dxf": path, "csv": path}``: the same rounded square, drawn three ways
+    (the CSV: points 1 um apart along the exact path)."""
+    return {"svg": write_svg(tmp_path / "sq.svg"), "dxf": write_dxf(tmp_path / "sq.dxf"),
+            "csv": write_csv(tmp_path / "sq.csv")}
