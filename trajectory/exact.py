@@ -41,7 +41,8 @@ from trajectory.table import ReferenceTable
 class PathParameters:
     """Parameters of a reference from an exact path (SI units; checked on creation).
 
-    ``size`` [m] scales the path to that largest extent (None: as drawn);
+    ``size`` [m] scales the path to that largest extent (None: as drawn); the path is then
+    centred at the origin (its bounding box), as an image's EFD curve is;
     ``axis_accel``/``axis_jerk`` [m/s^2, m/s^3] (x, y) are used by ``feed_profile =
     "limited"``, ``max_accel``/``max_jerk`` by ``"constant"``.
     """
@@ -143,7 +144,7 @@ def generate_path(path: Path, **parameters: object) -> PathGeneration:
     drawn_extent = path.extent()
     if params.size is not None:
         path = path.scaled(params.size / drawn_extent)
-    path = driven(path, params.direction)
+    path = driven(path.centred(), params.direction)
     total = params.laps * path.length
     if params.feed_profile == "limited":
         from trajectory.limited import plan_limited

@@ -95,6 +95,8 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour: str, feed_pro
         "F_um": {d: f["F_um"] for d, f in figures.items()},
         "G_um": {d: f["G_um"] for d, f in figures.items()},
         "Gb_um": gb,
+        "F_max_um": {d: f["F_max_um"] for d, f in figures.items()},
+        "F_min_um": {d: f["F_min_um"] for d, f in figures.items()},
         "lsc": {d: {k: v for k, v in f.items() if k.startswith("lsc")} for d, f in figures.items()},
         "metrics": {d: r.metrics for d, r in runs.items()},
     }

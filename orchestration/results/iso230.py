@@ -4,7 +4,9 @@ ISO 230-4:2022 (circular tests for numerically controlled machine tools) judges 
 driven by two axes from the measured path:
 
 - **radial deviation F**: the deviation of the radius of the least-squares circle of the
-  measured path from the nominal radius (``F = R_LSC - R_nominal``);
+  measured path from the nominal radius (``F = R_LSC - R_nominal``); the standard's own
+  figures, the largest and smallest deviation of the path from the nominal circle about
+  the centre, are ``F_max`` and ``F_min`` (about the least-squares centre);
 - **circular deviation G**: the minimum radial separation of two concentric circles
   enclosing the path, their centre the least-squares centre here (the standard allows
   the minimum-zone centre; see docs/metrics.md), for each direction: ``G(cw)``, ``G(ccw)``;
@@ -107,7 +109,9 @@ def circle_figures(df, nominal_radius: float,
     if len(x) < 3:
         return {"F_um": float("nan"), "G_um": float("nan")}
     xc, yc, r = least_squares_circle(x, y)
+    radial = np.hypot(x - xc, y - yc) - nominal_radius
     return {"F_um": (r - nominal_radius) * 1e6, "G_um": circular_deviation(x, y, (xc, yc)) * 1e6,
+            "F_max_um": float(radial.max()) * 1e6, "F_min_um": float(radial.min()) * 1e6,
             "lsc_centre_x_um": xc * 1e6, "lsc_centre_y_um": yc * 1e6, "lsc_radius_um": r * 1e6}
 
 

@@ -8,6 +8,7 @@ import pytest
 
 from orchestration.results.iso230 import (
     bidirectional_deviation,
+    circle_figures,
     circular_deviation,
     least_squares_circle,
     radial_deviation,
@@ -32,6 +33,14 @@ def test_offset_circle_with_ripple_gives_F_and_G():
     assert (xc, yc) == pytest.approx(CENTRE, abs=1e-12)
     assert radial_deviation(x, y, R) == pytest.approx(D, abs=1e-12)
     assert circular_deviation(x, y) == pytest.approx(2 * A, abs=1e-12)
+    df = pd.DataFrame({"t": np.arange(len(x)) * 1e-4, "q_true.x": x, "q_true.y": y,
+                       "q_ref.x": x, "q_ref.y": y, "v_ref.x": np.ones_like(x),
+                       "v_ref.y": np.zeros_like(x)})
+    figures = circle_figures(df, R, CENTRE)  # the whole "cruise": one revolution
+    assert figures["F_um"] == pytest.approx(D * 1e6, abs=1e-6)
+    assert figures["G_um"] == pytest.approx(2 * A * 1e6, abs=1e-6)
+    assert figures["F_max_um"] == pytest.approx((D + A) * 1e6, abs=1e-6)
+    assert figures["F_min_um"] == pytest.approx((D - A) * 1e6, abs=1e-6)
 
 
 def test_bidirectional_band_of_two_shifted_circles():
