@@ -15,7 +15,7 @@ import sys
 import warnings
 
 from orchestration.cli.trajectory import exact_reference
-from orchestration.results.iso230 import bidirectional_deviation, circle_samples
+from orchestration.results.iso230 import bidirectional_deviation, circle_figures, circle_samples
 from orchestration.run import run
 from trajectory.standard import SHAPES
 
@@ -49,8 +49,11 @@ def main() -> None:
                             gb[i] = bidirectional_deviation(pair) * 1e6
                 for i, controller in enumerate(("contour on", "--no-contour")):
                     m = res[i].metrics
-                    circle = (f"{m['F_um']:+.4f} | {m['G_um']:.3f} | {gb[i]:.3f}"
-                              if name == "circle" else "- | - | -")
+                    if name == "circle":
+                        f = circle_figures(res[i].df, 0.5 * SIZE_MM * 1e-3)
+                        circle = f"{f['F_um']:+.4f} | {f['G_um']:.3f} | {gb[i]:.3f}"
+                    else:
+                        circle = "- | - | -"
                     print(f"| {name} | {feed:g} | {profile} | {controller} | "
                           f"{m['mean_abs_e_contour_um']:.4f} | {m['max_abs_e_contour_um']:.3f} | "
                           f"{m['max_reversal_e_contour_um']:.3f} | {circle} |", flush=True)

@@ -41,6 +41,7 @@ from components.parameters import ParameterError, with_values
 from components.stage import AxisConstants, axis_flags, axis_step, travel_message
 from orchestration.engines.master import MasterError, record
 from orchestration.results import Results, to_results
+from orchestration.results.iso230 import reversal_summary, reversal_windows
 from orchestration.results.metrics import ERROR_SIGNALS, PathDistance
 from orchestration.run import RunError, build_system, check_reference, check_travel
 from orchestration.system import (
@@ -102,7 +103,15 @@ def _stack(objects: Sequence[Any], fields: Sequence[str]) -> SimpleNamespace:
 class _Accumulator:
     """Mean |e|, RMS and max |e| of the error signals, and the saturated steps, per run."""
 
-    def __init__(self, n_runs: int, i_max: np.ndarray) -> None:
+    def __init__(self, n_runs: int, i_max: np.ndarray,
+                 windows: Sequence[tuple[str, int, int, int]] = ()) -> None:
+        # the reference's axis reversals (iso230.reversal_windows): peak |e_contour| in each window
+        self.windows = list(windows)
+        self.reversal_peak = np.zeros((n_runs, len(self.windows)))
+        self.active: dict[int, list[int]] = {}
+        for j, (_, _, lo, hi) in enumerate(self.windows):
+            for k in range(lo, hi + 1):
+                self.active.setdefault(k, []).append(j)
         self.sum_abs = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
         self.sum_sq = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
         self.max_abs = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
@@ -110,13 +119,16 @@ class _Accumulator:
         self.i_max = i_max
 
     def add(self, alive: np.ndarray, errors: Mapping[str, np.ndarray],
-            i_applied: Sequence[np.ndarray]) -> None:
+            i_applied: Sequence[np.ndarray], k: int = -1) -> None:
         for name, e in errors.items():
             e = np.where(alive, e * 1e6, 0.0)  # um, as summarize
             a = np.abs(e)
             self.sum_abs[name] += a
             self.sum_sq[name] += e * e
             np.maximum(self.max_abs[name], a, out=self.max_abs[name])
+            if name == "e_contour" and k in self.active:
+                for j in self.active[k]:
+                    np.maximum(self.reversal_peak[:, j], a, out=self.reversal_peak[:, j])
         hit = np.zeros(len(alive), bool)
         for axis, current in enumerate(i_applied):
             hit |= np.abs(current) >= self.i_max[axis] * AT_LIMIT
@@ -133,6 +145,9 @@ class _Accumulator:
             out[f"rms_{name}_um"] = float(np.sqrt(self.sum_sq[name][r] / steps))
             out[f"max_abs_{name}_um"] = float(self.max_abs[name][r])
         out["saturated_fraction"] = float(self.saturated[r] / steps) if steps else float("nan")
+        if steps:  # the reversals the run reached, as summarize finds them in its rows
+            out.update(reversal_summary([self.reversal_peak[r, j] for j, w in enumerate(self.windows)
+                                         if w[1] < steps]))
         return out
 
 
@@ -286,7 +301,9 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
     steps = np.zeros(N, int)
     errors: list[str | None] = [None] * N
     i_max = np.array([[getattr(s, a).params.i_max for s in stages] for a in AXES])
-    metrics = _Accumulator(N, i_max)
+    data = table.data
+    metrics = _Accumulator(N, i_max, reversal_windows(
+        data["t"].to_numpy(), data["v_ref.x"].to_numpy(), data["v_ref.y"].to_numpy()))
     path = PathDistance(table.data["q_ref.x"].to_numpy(), table.data["q_ref.y"].to_numpy())
     ref = np.column_stack([signals[s] for s in REFERENCE_SIGNALS])
     n = len(ref)
@@ -356,7 +373,7 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
             # row k: the plant before the step, the controllers' outputs at t_k
             e_contour = path(q_true_before[0], q_true_before[1])
             metrics.add(alive, {"e_n": cout[2], "e_t": cout[3], "e_contour": e_contour},
-                        i_applied_before)
+                        i_applied_before, k)
             steps[alive] = k + 1
             record_row(k + 1, k)
             if progress is not None and (k + 1) % 1000 == 0:

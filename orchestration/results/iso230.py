@@ -107,12 +107,32 @@ def circle_figures(df, nominal_radius: float,
     position over the last revolution of the cruise (:func:`circle_samples`)."""
     x, y = circle_samples(df, centre)
     if len(x) < 3:
-        return {"F_um": float("nan"), "G_um": float("nan")}
+        return dict.fromkeys(("F_um", "G_um", "F_max_um", "F_min_um", "lsc_centre_x_um",
+                              "lsc_centre_y_um", "lsc_radius_um"), float("nan"))
     xc, yc, r = least_squares_circle(x, y)
     radial = np.hypot(x - xc, y - yc) - nominal_radius
     return {"F_um": (r - nominal_radius) * 1e6, "G_um": circular_deviation(x, y, (xc, yc)) * 1e6,
             "F_max_um": float(radial.max()) * 1e6, "F_min_um": float(radial.min()) * 1e6,
             "lsc_centre_x_um": xc * 1e6, "lsc_centre_y_um": yc * 1e6, "lsc_radius_um": r * 1e6}
+
+
+def reversal_windows(t: np.ndarray, v_ref_x: np.ndarray,
+                     v_ref_y: np.ndarray) -> list[tuple[str, int, int, int]]:
+    """``(axis, k, k_lo, k_hi)`` of each point k where an axis velocity of the reference
+    changes sign (samples at rest are skipped), with the rows within
+    :data:`REVERSAL_WINDOW` of it, ``k_lo..k_hi`` inclusive; in time order."""
+    t = np.asarray(t, float)
+    out = []
+    for axis, v in (("x", v_ref_x), ("y", v_ref_y)):
+        sign = np.sign(np.asarray(v, float))
+        moving = np.flatnonzero(sign != 0)
+        if len(moving) < 2:
+            continue
+        for k in moving[1:][sign[moving[1:]] != sign[moving[:-1]]]:
+            lo = int(np.searchsorted(t, t[k] - REVERSAL_WINDOW * (1 + 1e-12), side="left"))
+            hi = int(np.searchsorted(t, t[k] + REVERSAL_WINDOW * (1 + 1e-12), side="right")) - 1
+            out.append((axis, int(k), lo, hi))
+    return sorted(out, key=lambda w: w[1])
 
 
 def reversals(df) -> list[dict]:
@@ -121,40 +141,29 @@ def reversals(df) -> list[dict]:
     t = df["t"].to_numpy()
     e = np.abs(df["e_contour"].to_numpy())
     out = []
-    for axis in ("x", "y"):
-        v = df[f"v_ref.{axis}"].to_numpy()
-        sign = np.sign(v)
-        moving = np.flatnonzero(sign != 0)
-        if len(moving) < 2:
-            continue
-        flips = moving[1:][sign[moving[1:]] != sign[moving[:-1]]]
-        for k in flips:
-            near = np.abs(t - t[k]) <= REVERSAL_WINDOW
-            j = np.flatnonzero(near)[np.argmax(e[near])]
-            out.append({"axis": axis, "t_s": float(t[k]), "x_m": float(df["q_ref.x"].iloc[k]),
-                        "y_m": float(df["q_ref.y"].iloc[k]), "peak_e_contour_um": float(e[j] * 1e6),
-                        "t_peak_s": float(t[j])})
-    return sorted(out, key=lambda r: r["t_s"])
+    for axis, k, lo, hi in reversal_windows(t, df["v_ref.x"].to_numpy(), df["v_ref.y"].to_numpy()):
+        j = lo + int(np.argmax(e[lo:hi + 1]))
+        out.append({"axis": axis, "t_s": float(t[k]), "x_m": float(df["q_ref.x"].iloc[k]),
+                    "y_m": float(df["q_ref.y"].iloc[k]), "peak_e_contour_um": float(e[j] * 1e6),
+                    "t_peak_s": float(t[j])})
+    return out
 
 
-def reversal_summary(df) -> dict[str, float]:
-    """``reversals``, ``max_reversal_e_contour_um``, ``mean_reversal_e_contour_um``."""
-    found = reversals(df)
-    peaks = [r["peak_e_contour_um"] for r in found]
-    return {"reversals": len(found),
+def reversal_summary(peaks_um: Sequence[float]) -> dict[str, float]:
+    """``reversals``, ``max_reversal_e_contour_um``, ``mean_reversal_e_contour_um`` of the
+    peaks (one per reversal, um)."""
+    peaks = list(peaks_um)
+    return {"reversals": len(peaks),
             "max_reversal_e_contour_um": float(max(peaks)) if peaks else float("nan"),
             "mean_reversal_e_contour_um": float(np.mean(peaks)) if peaks else float("nan")}
 
 
 def path_metrics(df) -> dict[str, float]:
-    """The metrics of this module a run has the columns for: the reversal peaks, and F and
-    G when its reference is a circle (``df.attrs["reference"]["circle"]``)."""
-    out: dict[str, float] = {}
-    if not all(c in df for c in ("t", "v_ref.x", "v_ref.y", "e_contour")) or len(df) == 0:
-        return out
-    out.update(reversal_summary(df))
-    circle = (getattr(df, "attrs", {}).get("reference") or {}).get("circle")
-    if circle and "q_true.x" in df:
-        figures = circle_figures(df, float(circle["radius_m"]), tuple(circle["centre_m"]))
-        out.update({k: figures[k] for k in ("F_um", "G_um")})
-    return out
+    """The reversal metrics of a run (:func:`reversal_summary`), when it has the columns.
+
+    The circle's F, G and G(b) are not among them: they need the whole run (and G(b) two);
+    see :func:`circle_figures` and ``contouring circle-test``.
+    """
+    if not all(c in df for c in ("t", "v_ref.x", "v_ref.y", "e_contour", "q_ref.x")) or len(df) == 0:
+        return {}
+    return reversal_summary([r["peak_e_contour_um"] for r in reversals(df)])

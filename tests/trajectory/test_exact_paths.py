@@ -155,6 +155,26 @@ def test_dxf_line_arc_chain_in_any_order(tmp_path):
     assert np.max(np.abs(rounded_square_sdf(q))) < 1e-12
 
 
+def test_dxf_spline_is_ezdxfs_own_curve(tmp_path):
+    # a closed cubic B-spline through 8 control points on a 4 mm square (clamped, the first
+    # control point repeated last): the path is the curve ezdxf evaluates, scaled to metres
+    ctrl = [(2, 0), (2, 2), (0, 2), (-2, 2), (-2, 0), (-2, -2), (0, -2), (2, -2), (2, 0)]
+    doc = ezdxf.new()
+    doc.header["$INSUNITS"] = 4
+    doc.modelspace().add_open_spline(ctrl, degree=3)
+    doc.saveas(tmp_path / "spline.dxf")
+    path = read_path(tmp_path / "spline.dxf")
+    tool = ezdxf.readfile(tmp_path / "spline.dxf").modelspace().query("SPLINE")[0].construction_tool()
+    knots = tool.knots()
+    u = np.linspace(knots[3], knots[-4], 2001)
+    want = np.array([tuple(p)[:2] for p in tool.points(u)]) * 1e-3
+    # the same curve in the same parameter: scipy's B-spline is ezdxf's, to round-off
+    assert np.max(np.abs(path.segments[0].f(u) - want)) < 1e-15
+    # and the path is that curve by arc length: it starts there, and its end closes it
+    ends = path.evaluate(np.array([0.0, path.length * (1 - 1e-16)]))[0]
+    assert np.allclose(ends, [want[0], want[-1]], atol=1e-15)
+
+
 def test_open_and_self_intersecting_drawings_say_where(tmp_path):
     (tmp_path / "open.svg").write_text(
         '<svg xmlns="http://www.w3.org/2000/svg" width="10mm" height="10mm" viewBox="0 0 10 10">'
