@@ -37,8 +37,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
               "Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per "
               "run."),
     "trajectory": ("orchestration.cli.trajectory", "trajectory",
-                   "Turn IMAGE (a closed shape; or a drawing.svg, drawing.dxf, points.csv; or "
-                   "--standard NAME) into position, velocity and acceleration references."),
+                   "Turn IMAGE, a drawing (.svg, .dxf, .csv of points) or --standard NAME "
+                   "into references."),
 }
 
 

@@ -105,8 +105,12 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
                max_accel: float, max_jerk: float, feed_profile: str,
                axis_accel: tuple[float, float] | None, axis_jerk: tuple[float, float] | None,
                plot: Path | None) -> None:
-    """Turn IMAGE (a closed shape; or a drawing.svg, drawing.dxf, points.csv; or
-    --standard NAME) into position, velocity and acceleration references."""
+    """Turn IMAGE, a drawing (.svg, .dxf, .csv of points) or --standard NAME into references.
+
+    IMAGE is a picture of a closed shape (EFD fit, Eq. 16, and time-based spline, Eq. 17);
+    a drawing or a standard contour is sampled exactly (docs/contours.md). The references
+    are position, velocity and acceleration at Ts, in SI units.
+    """
     if (image is None) == (standard is None):
         raise click.UsageError("give IMAGE (a picture, .svg, .dxf or .csv) or --standard NAME, "
                                "not both")
