@@ -28,11 +28,10 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
+from trajectory.defaults import DRAWING_SUFFIXES
 from trajectory.errors import ShapeError, TrajectoryWarning
 from trajectory.path import Arc, Curve, Line, Path, Segment, chain
 
-#: Suffixes read as CAD paths, and their reader.
-SUFFIXES = (".svg", ".dxf", ".csv")
 #: Millimetres per unit of a length unit as drawings name them.
 MM_PER = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 1e-3, "in": 25.4, "px": 25.4 / 96.0,
           "pt": 25.4 / 72.0, "pc": 25.4 / 6.0, "": 25.4 / 96.0}
@@ -46,9 +45,9 @@ def read_path(file: str | FilePath) -> Path:
     suffix = file.suffix.lower()
     if not file.is_file():
         raise ShapeError(f"{file}: no such file")
-    reader = {".svg": read_svg, ".dxf": read_dxf, ".csv": read_points}.get(suffix)
+    reader = dict(zip(DRAWING_SUFFIXES, (read_svg, read_dxf, read_points), strict=True)).get(suffix)
     if reader is None:
-        raise ShapeError(f"{file}: expected a .svg, .dxf or .csv drawing")
+        raise ShapeError(f"{file}: expected a drawing ending in {', '.join(DRAWING_SUFFIXES)}")
     return reader(file).check()
 
 
@@ -103,19 +102,26 @@ def elliptic_arc(center: complex, rx: float, ry: float, phi: float, theta: float
     return _curve01(lambda w: at(w, 0), lambda w: at(w, 1), lambda w: at(w, 2))
 
 
-def _svg_scale(attributes: dict) -> float:
-    """mm per user unit from the root's width and viewBox."""
+def _svg_scale(attributes: dict, source: str) -> float:
+    """mm per user unit: the root's ``width`` (with its unit) over the ``viewBox`` width;
+    without both (or with a width in %), a user unit is a CSS pixel."""
     width = str(attributes.get("width", "")).strip()
     view = str(attributes.get("viewBox", "")).replace(",", " ").split()
     match = re.fullmatch(r"([0-9.eE+-]+)\s*([a-z%]*)", width)
-    if match and match.group(2) != "%" and len(view) == 4 and float(view[2]) > 0:
-        unit = match.group(2)
-        if unit not in MM_PER:
-            raise ShapeError(f"width {width!r}: unknown unit {unit!r}")
-        return float(match.group(1)) * MM_PER[unit] / float(view[2])
-    if match and match.group(2) not in ("", "px", "%") and not view:
-        return MM_PER[match.group(2)] if match.group(2) in MM_PER else MM_PER["px"]
-    return MM_PER["px"]
+    if not (match and match.group(2) != "%" and len(view) == 4):
+        return MM_PER["px"]
+    unit = match.group(2)
+    try:
+        view_width, number = float(view[2]), float(match.group(1))
+    except ValueError:
+        raise ShapeError(f"{source}: width {width!r} or viewBox {' '.join(view)!r} is not a "
+                         "number") from None
+    if unit not in MM_PER:
+        raise ShapeError(f"{source}: width {width!r} has the unknown unit {unit!r}; expected "
+                         f"one of {', '.join(u for u in MM_PER if u)}")
+    if not view_width > 0:
+        raise ShapeError(f"{source}: viewBox {' '.join(view)!r} has no positive width")
+    return number * MM_PER[unit] / view_width
 
 
 def read_svg(file: str | FilePath) -> Path:
@@ -136,7 +142,7 @@ def read_svg(file: str | FilePath) -> Path:
         warnings.warn(f"{source}: {len(paths)} paths; the longest is taken", TrajectoryWarning,
                       stacklevel=3)
     svg = max(paths, key=lambda p: p.length())
-    k = _svg_scale(root) * 1e-3
+    k = _svg_scale(root, source) * 1e-3
     segments: list[Segment] = []
     for seg in svg:
         a, b = seg.start, seg.end

@@ -28,3 +28,5 @@ DEFAULT_FEED = 0.015
 DEFAULT_HARMONICS = 30
 #: Feed profiles of exact paths: the paper's constant feed, or limited by the axes.
 FEED_PROFILES = ("constant", "limited")
+#: File suffixes read as CAD drawings (trajectory.cad), not as images.
+DRAWING_SUFFIXES = (".svg", ".dxf", ".csv")

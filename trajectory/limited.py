@@ -216,6 +216,7 @@ def _plan(path: Path, laps: int, feed: float, a_lim: np.ndarray, j_lim: np.ndarr
           a_given: np.ndarray, j_given: np.ndarray, ts: float, scale: float) -> LimitedProfile:
     import toppra.algorithm as algo
     import toppra.constraint as constraint
+    from scipy.ndimage import minimum_filter1d, uniform_filter1d
 
     logging.getLogger("toppra").setLevel(logging.ERROR)
     total = laps * path.length
@@ -251,8 +252,6 @@ def _plan(path: Path, laps: int, feed: float, a_lim: np.ndarray, j_lim: np.ndarr
     n = math.ceil(total / step) + 1
     s_fine = np.linspace(0.0, total, n)
     x_fine = np.interp(s_fine, grid, x)
-    from scipy.ndimage import minimum_filter1d, uniform_filter1d
-
     width = max(round(window / (s_fine[1] - s_fine[0])) | 1, 1)
     eroded = minimum_filter1d(x_fine, width, mode="nearest")
     smooth = uniform_filter1d(eroded, width, mode="nearest")

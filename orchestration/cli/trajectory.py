@@ -21,6 +21,7 @@ from trajectory.defaults import (
     DEFAULT_MAX_JERK,
     DEFAULT_SAMPLE_TIME,
     DIRECTIONS,
+    DRAWING_SUFFIXES,
     FEED_PROFILES,
     METHODS,
     POLARITIES,
@@ -114,7 +115,7 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
     if (image is None) == (standard is None):
         raise click.UsageError("give IMAGE (a picture, .svg, .dxf or .csv) or --standard NAME, "
                                "not both")
-    if standard is not None or image.suffix.lower() in (".svg", ".dxf", ".csv"):
+    if standard is not None or image.suffix.lower() in DRAWING_SUFFIXES:
         given = [name for name in IMAGE_ONLY
                  if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE]
         if given:

@@ -104,3 +104,42 @@ def test_circle_test_writes_both_runs_the_plot_and_the_figures(tmp_path):
     assert figures["Gb_um"] >= max(figures["G_um"].values()) - 1e-9
     for name in ("ccw.csv", "cw.csv", "polar.png", "error_map_ccw.png"):
         assert (out / name).stat().st_size > 0
+
+
+def signed_area(table: ReferenceTable) -> float:
+    x, y = table.data["q_ref.x"].to_numpy(), table.data["q_ref.y"].to_numpy()
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+@pytest.mark.parametrize(("args", "sense"), [
+    (["--standard", "rounded-square"], 1), (["--standard", "rounded-square", "--direction", "cw"], -1),
+    (["--standard", "circle:direction=cw"], -1), (["--standard", "circle:direction=cw",
+                                                   "--direction", "cw"], -1),
+])
+def test_direction_sets_the_sense_of_travel(tmp_path, args, sense):
+    out = tmp_path / "ref.csv"
+    result = invoke("trajectory", *args, "--feed-mm-s", 30, "--out", out)
+    assert result.exit_code == 0, result.output
+    area = signed_area(ReferenceTable.read_csv(out))
+    # the rounded square's area: side^2 - (4 - pi) corner^2 (10 mm, 0.5 mm); the circle's pi R^2
+    expected = 100e-6 - (4 - math.pi) * 0.25e-6 if "rounded-square" in args[1] else math.pi * 25e-6
+    assert area == pytest.approx(sense * expected, rel=1e-6)
+
+
+def test_limited_feed_over_two_laps_covers_both(tmp_path):
+    out = tmp_path / "ref.csv"
+    result = invoke("trajectory", "--standard", "star", "--laps", 2, "--feed-mm-s", 15,
+                    "--feed-profile", "limited", "--out", out)
+    assert result.exit_code == 0, result.output
+    table = ReferenceTable.read_csv(out)
+    one_lap = ReferenceTable.read_csv(out).metadata["path"]["length_m"]
+    assert table.path_length == pytest.approx(2 * one_lap, rel=1e-12)
+    d = table.data
+    assert np.abs(d["a_ref.y"]).max() <= 7.17 and np.abs(d["a_ref.x"]).max() <= 21.5
+
+
+def test_limited_feed_is_refused_for_an_image(tmp_path, shapes_dir):
+    result = invoke("trajectory", shapes_dir / "circle.png", "--size-mm", 1, "--feed-profile",
+                    "limited", "--out", tmp_path / "ref.csv")
+    assert result.exit_code == 2 and "--feed-profile" in result.output
+    assert list(tmp_path.iterdir()) == []
