@@ -27,8 +27,14 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-#: Half width of the window about an axis reversal in which the peak |e_contour| is taken, s.
-REVERSAL_WINDOW = 0.005
+#: The window about an axis reversal in which the peak |e_contour| is taken: from
+#: REVERSAL_BEFORE before it to REVERSAL_AFTER after it [s]. The glitch comes after the
+#: reversal: on the paper's stage (10 mm circle, 15 mm/s, contour controller on) it peaks
+#: 21-24 ms after it. Windows of reversals closer than that overlap (a peak may count for
+#: both); the window depends on nothing after it, so a run that stopped early and the
+#: batch backend's streamed metrics find the same peaks.
+REVERSAL_BEFORE = 0.005
+REVERSAL_AFTER = 0.05
 
 
 def least_squares_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
@@ -119,9 +125,11 @@ def circle_figures(df, nominal_radius: float,
 def reversal_windows(t: np.ndarray, v_ref_x: np.ndarray,
                      v_ref_y: np.ndarray) -> list[tuple[str, int, int, int]]:
     """``(axis, k, k_lo, k_hi)`` of each point k where an axis velocity of the reference
-    changes sign (samples at rest are skipped), with the rows within
-    :data:`REVERSAL_WINDOW` of it, ``k_lo..k_hi`` inclusive; in time order."""
+    changes sign (samples at rest are skipped), with its window of rows ``k_lo..k_hi``
+    (inclusive, :data:`REVERSAL_BEFORE` before to :data:`REVERSAL_AFTER` after); in time
+    order."""
     t = np.asarray(t, float)
+    eps = 1e-9 * (t[1] - t[0]) if len(t) > 1 else 0.0
     out = []
     for axis, v in (("x", v_ref_x), ("y", v_ref_y)):
         sign = np.sign(np.asarray(v, float))
@@ -129,15 +137,15 @@ def reversal_windows(t: np.ndarray, v_ref_x: np.ndarray,
         if len(moving) < 2:
             continue
         for k in moving[1:][sign[moving[1:]] != sign[moving[:-1]]]:
-            lo = int(np.searchsorted(t, t[k] - REVERSAL_WINDOW * (1 + 1e-12), side="left"))
-            hi = int(np.searchsorted(t, t[k] + REVERSAL_WINDOW * (1 + 1e-12), side="right")) - 1
+            lo = int(np.searchsorted(t, t[k] - REVERSAL_BEFORE - eps, side="left"))
+            hi = int(np.searchsorted(t, t[k] + REVERSAL_AFTER + eps, side="right")) - 1
             out.append((axis, int(k), lo, hi))
     return sorted(out, key=lambda w: w[1])
 
 
 def reversals(df) -> list[dict]:
-    """Where an axis velocity of the reference changes sign, and the peak |e_contour| within
-    :data:`REVERSAL_WINDOW` of it (the quadrant glitch), one dict each (SI and um)."""
+    """Where an axis velocity of the reference changes sign, and the peak |e_contour| in its
+    window (:func:`reversal_windows`: the quadrant glitch), one dict each (SI and um)."""
     t = df["t"].to_numpy()
     e = np.abs(df["e_contour"].to_numpy())
     out = []

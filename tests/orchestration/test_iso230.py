@@ -12,6 +12,7 @@ from orchestration.results.iso230 import (
     circular_deviation,
     least_squares_circle,
     radial_deviation,
+    reversal_windows,
     reversals,
 )
 
@@ -71,3 +72,15 @@ def test_reversal_peaks_at_the_quadrants_of_a_circle():
                 for angle, h in heights.items()]
     assert [r["peak_e_contour_um"] for r in found] == pytest.approx(expected, rel=1e-12)
     assert expected == pytest.approx([1, 2, 3, 4], rel=1e-2)
+
+
+def test_reversal_window_is_5_ms_before_to_50_ms_after():
+    # reversals of x every 40 ms (v_x = cos(2 pi t / 80 ms)); y never reverses
+    t = np.arange(0, 0.2, 1e-4)
+    v_x = np.cos(2 * np.pi * (t + 0.01) / 0.08)
+    windows = reversal_windows(t, v_x, np.ones_like(t))
+    flips = [k for _, k, _, _ in windows]
+    assert np.allclose(t[flips], [0.01, 0.05, 0.09, 0.13, 0.17], atol=1.5e-4)
+    for _, k, lo, hi in windows:
+        assert t[k] - t[lo] == pytest.approx(0.005, abs=1.5e-4)
+        assert t[hi] - t[k] == pytest.approx(min(0.05, t[-1] - t[k]), abs=1.5e-4)
