@@ -22,6 +22,7 @@ Standard library only (vendored into every FMU with the rest of ``components``).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,12 +31,14 @@ from components.dob import AccelerationDOB, DOBParams
 from components.parameters import describe
 from components.ports import Port
 from components.reference import ReferenceParams, ReferencePlayer
-from components.stage import StageParams, XYStage
+from components.roles import CONTOUR, CONTROLLER, PLANT, REFERENCE, RoleError, misfit, role
+from components.stage import StageParams, XYStage, check_travel
 from components.table import FILE_NAME, SAMPLE_PERIOD
 from components.values import KINDS
 
 __all__ = ["CATALOGUE", "DEFAULT_STOP_TIME", "NAMES", "SAMPLE_PERIOD", "BlockSpec",
-           "UnknownBlockError", "Variable", "default_parameters", "spec", "variables"]
+           "UnknownBlockError", "Variable", "default_parameters", "fill", "for_role", "spec",
+           "variables"]
 
 #: Name of the sample-period parameter of the fixed-step blocks.
 SAMPLE_PERIOD_PARAMETER = "sample_period"
@@ -100,6 +103,14 @@ class BlockSpec:
     resource : tuple of str, optional
         ``(parameter, file)``: the parameter, left empty in an FMU, names that file in the
         FMU's ``resources/`` (the table the build puts there).
+    roles : tuple of str
+        The roles of the loop (:mod:`components.roles`) the block can fill; its ports must
+        fit each (:func:`fill` checks).
+    check_reference : callable, optional
+        ``check_reference(columns, params)``: the block's check of a reference path before
+        any run, on every backend (``columns``: the table's columns by name, SI; ``params``
+        an instance of :attr:`params`); raises :class:`~components.parameters.ParameterError`
+        naming the problem (the stage: a path beyond its travel).
     """
 
     name: str
@@ -111,6 +122,8 @@ class BlockSpec:
     fixed_step: bool = False
     timed: bool = False
     resource: tuple[str, str] | None = None
+    roles: tuple[str, ...] = ()
+    check_reference: Callable[[Mapping[str, Sequence[float]], Any], None] | None = None
 
     @property
     def sampled(self) -> bool:
@@ -148,20 +161,21 @@ CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
         "held at its value at t (closed-form constant-force update, exact without friction; the "
         "LuGre friction with n_substeps fixed sub-steps per step); the outputs after the step are "
         "the state at t+h.",
+        roles=(PLANT,), check_reference=check_travel,
     ),
     BlockSpec(
         "AccelerationDOB", AccelerationDOB, DOBParams, SAMPLED,
         "Acceleration controller with disturbance observer, Eqs. 19-23 and 29",
         "Sampled controller: doStep(t, h) computes the output current from the inputs at t and "
         "holds it over [t, t+h) (zero-order hold, no direct feedthrough).",
-        fixed_step=True,
+        fixed_step=True, roles=(CONTROLLER,),
     ),
     BlockSpec(
         "SlidingModeContour", SlidingModeContour, ContourParams, SAMPLED,
         "Sliding-mode contour controller, Eqs. 15 and 24-28",
         "Sampled controller: doStep(t, h) computes the contour current and error estimates from "
         "the inputs at t and holds them over [t, t+h) (zero-order hold, no direct feedthrough).",
-        fixed_step=True,
+        fixed_step=True, roles=(CONTOUR,),
     ),
     BlockSpec(
         "TrajectoryReference", ReferencePlayer, ReferenceParams, SAMPLED,
@@ -172,7 +186,7 @@ CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
         "k = round(t/Ts) of the table (Ts its sample period) with the velocity v_ahead and the "
         "acceleration a_ahead rows ahead (the paper's look-ahead, 1 and 2 by default, 0 switches "
         "it off), held over [t, t+h); the last row is held past the end.",
-        timed=True, resource=("table", FILE_NAME),
+        timed=True, resource=("table", FILE_NAME), roles=(REFERENCE,),
     ),
 )}
 #: The block names, in the order the FMUs are built and documented.
@@ -191,6 +205,34 @@ def spec(name: str) -> BlockSpec:
         return CATALOGUE[name]
     except KeyError:
         raise UnknownBlockError(f"unknown block kind {name!r}; known: {sorted(CATALOGUE)}") from None
+
+
+def fill(role_name: str, name: str) -> BlockSpec:
+    """The entry of block ``name``, checked to fit the role ``role_name``.
+
+    Raises
+    ------
+    UnknownBlockError
+        For a block not in the catalogue.
+    RoleError
+        For an unknown role, or a block that does not fit it: the message names the
+        missing or mismatched ports (name and unit), or the roles the block can fill.
+    """
+    r = role(role_name)
+    block = spec(name)
+    problems = misfit(r, block.inputs, block.outputs)
+    if problems:
+        raise RoleError(f"block {name} cannot fill the role {r.name}: {'; '.join(problems)}")
+    if r.name not in block.roles:
+        raise RoleError(f"block {name} does not declare the role {r.name} (its roles: "
+                        f"{', '.join(block.roles) or 'none'}); blocks for {r.name}: "
+                        f"{', '.join(for_role(r.name)) or 'none'}")
+    return block
+
+
+def for_role(role_name: str) -> tuple[str, ...]:
+    """The names of the blocks that can fill role ``role_name``, in catalogue order."""
+    return tuple(name for name, entry in CATALOGUE.items() if role_name in entry.roles)
 
 
 _DEFAULT_PARAMETERS: dict[str, dict[str, Any]] = {}

@@ -38,10 +38,10 @@ frame converges to as the speed goes to zero along a smooth path.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
-from components.arrays import SCALAR
+from components.arrays import SCALAR, stack
 from components.parameters import SignalError, check_step, param, validate
 from components.ports import Port, xy
 
@@ -59,13 +59,25 @@ def jacobian(v_ref_x: float, v_ref_y: float) -> tuple[float, float, float, float
         raise ValueError(
             f"Eq. 15 is undefined for a zero reference velocity ({v_ref_x!r}, {v_ref_y!r})"
         )
-    nx, ny = _unit_normal(v_ref_x, v_ref_y, speed)
+    nx, ny = unit_normal(v_ref_x, v_ref_y, speed)
     return nx, ny, -ny, nx
 
 
-def _unit_normal(v_ref_x: float, v_ref_y: float, speed: float) -> tuple[float, float]:
-    """First row of Eq. 15 (the second is its rotation): the unit normal right of travel."""
+def unit_normal(v_ref_x: Any, v_ref_y: Any, speed: Any) -> tuple[Any, Any]:
+    """First row of Eq. 15 (the second is its rotation): the unit normal right of travel.
+
+    Floats or arrays; ``speed`` is :math:`\\|v\\|` (Eq. 7), nonzero.
+    """
     return v_ref_y / speed, -v_ref_x / speed
+
+
+def frame_errors(nx: Any, ny: Any, e_x: Any, e_y: Any) -> tuple[Any, Any]:
+    """Eq. 24: the axis errors ``(e_x, e_y)`` in the path frame of normal ``(nx, ny)``.
+
+    .. math:: [e_n\\; e_t]^T = \\mathbf J\\, [e_x\\; e_y]^T, \\quad
+              \\mathbf J = \\begin{bmatrix} n_x & n_y \\\\ -n_y & n_x \\end{bmatrix}
+    """
+    return nx * e_x + ny * e_y, -ny * e_x + nx * e_y
 
 
 def _reaching(xp: Any, s: Any, alpha: Any, unit: Any) -> Any:
@@ -217,3 +229,29 @@ class SlidingModeContour:
         """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
         self.step((u[0], u[1]), (u[2], u[3]), (u[4], u[5]), (u[6], u[7]), h)
         return self.output_values()
+
+    # the array protocol (components.arrays): N controllers, :func:`contour_step`
+
+    @staticmethod
+    def array_state(xp: Any, blocks: Any, h: float) -> Any:
+        """The state of N controllers (``blocks``, scalar, reset): the stacked
+        :class:`ContourParams`, the frame held and the outputs of the last step."""
+        n = len(blocks)
+        p = stack(xp, [b.params for b in blocks], [f.name for f in fields(ContourParams)])
+        return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)],
+                "y": [xp.zeros(n) for _ in SlidingModeContour.OUTPUTS]}
+
+    @staticmethod
+    def array_outputs(xp: Any, state: Any) -> list[Any]:
+        return list(state["y"])
+
+    @staticmethod
+    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+        *frame, i_cx, i_cy, e_n, e_t, s_n, s_t, speed = contour_step(
+            xp, state["p"], *state["frame"], *u, *state["y"])
+        has_frame = frame[0]
+        state["frame"], state["y"] = frame, [i_cx, i_cy, e_n, e_t, s_n, s_t]
+        faults = [(xp.isnan(speed), lambda r: "input 'v_ref' is NaN"),
+                  (has_frame & (xp.isnan(s_n) | xp.isnan(s_t)),
+                   lambda r: "contour controller input is NaN (q, v or q_ref)")]
+        return list(state["y"]), faults

@@ -45,7 +45,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from components.arrays import SCALAR
+from components.arrays import SCALAR, stack
 from components.parameters import ParameterError, SignalError, check_step, param, validate
 from components.ports import Port, xy
 
@@ -223,3 +223,36 @@ class AccelerationDOB:
         """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
         self.step(u[0:2], u[2:4], u[4:6], u[6:8], u[8:10], u[10:12], h)
         return self.output_values()
+
+    # the array protocol (components.arrays): N controllers, each axis :func:`dob_axis_step`
+
+    @staticmethod
+    def array_state(xp: Any, blocks: Any, h: float) -> Any:
+        """The state of N controllers (``blocks``, scalar, reset): per axis the stacked
+        :data:`DOB_AXIS_FIELDS` and the observer ``w``, the observer's coefficients."""
+        n = len(blocks)
+        coeff = [observer_coefficients(b.params, h) for b in blocks]
+        axes = []
+        for name in ("x", "y"):
+            c = stack(xp, [getattr(b, name) for b in blocks], DOB_AXIS_FIELDS)
+            c.name, c.w, c.i, c.i_dis_hat = name, xp.zeros(n), xp.zeros(n), xp.zeros(n)
+            axes.append(c)
+        return {"axes": axes, "started": False, "decay": xp.asarray([d for d, _ in coeff]),
+                "L": xp.asarray([L for _, L in coeff])}
+
+    @staticmethod
+    def array_outputs(xp: Any, state: Any) -> list[Any]:
+        x, y = state["axes"]
+        return [x.i, y.i, x.i_dis_hat, y.i_dis_hat]
+
+    @staticmethod
+    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+        faults = []
+        for a, c in enumerate(state["axes"]):
+            q_ref, v_ref, a_ref, q, v, i_c = u[a::2]
+            c.i, c.i_dis_hat, c.w = dob_axis_step(xp, c, c.w, state["started"], q_ref, v_ref,
+                                                  a_ref, q, v, i_c, state["decay"], state["L"])
+            faults.append((xp.isnan(c.i),
+                           lambda r, c=c: f"output 'i.{c.name}' is NaN: check the inputs"))
+        state["started"] = True
+        return AccelerationDOB.array_outputs(xp, state), faults

@@ -44,7 +44,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from components.arrays import SCALAR
+from components.arrays import SCALAR, stack
 from components.friction import lugre_advance
 from components.parameters import ParameterError, SignalError, check_step, param, validate
 from components.ports import Port, xy
@@ -335,6 +335,28 @@ class LinearMotorAxis:
         self.q, self.v, self.q_meas, self.v_meas = q, v, q_meas, v_meas
 
 
+def check_travel(columns: Any, params: StageParams) -> None:
+    """The stage's pre-run check of a reference path: it stays inside the travel.
+
+    ``columns`` maps the table's column names to their values (``q_ref.x`` [m]); the stage
+    would stop at its end stops part-way through the run, better to say so before.
+
+    Raises
+    ------
+    ParameterError
+        Naming the axis, the span of the reference and the parameter ``travel.<axis>``.
+    """
+    for axis in ("x", "y"):
+        q = columns[f"q_ref.{axis}"]
+        travel = getattr(params, axis).travel
+        # an array's own min/max where it has them (a batch checks thousands of stages)
+        lo, hi = (float(q.min()), float(q.max())) if hasattr(q, "min") else (min(q), max(q))
+        if lo < -travel or hi > travel:
+            raise ParameterError(
+                f"the reference's {axis} spans {lo * 1e3:.4g} .. {hi * 1e3:.4g} mm, beyond the "
+                f"travel +/-{travel * 1e3:.4g} mm of parameter travel.{axis}")
+
+
 def travel_message(axis: str, q: float, travel: float) -> str:
     """Why a run stops when axis ``axis`` is at ``q`` [m], beyond its half travel [m]."""
     return (f"q_true.{axis} = {q * 1e3:.4f} mm is outside the travel range "
@@ -387,3 +409,47 @@ class XYStage:
         """Port view: inputs ``[i.x, i.y]``, outputs at the end of the step."""
         self.step(u[0], u[1], h)
         return self.output_values()
+
+    # the array protocol (components.arrays): N stages, each axis :func:`axis_step`
+
+    #: The state of one axis :func:`axis_step` carries, as :class:`LinearMotorAxis` names it.
+    _AXIS_STATE = ("q", "v", "_a_prev", "z", "q_meas", "v_meas", "F_dis", "i_applied")
+
+    @staticmethod
+    def array_state(xp: Any, blocks: Any, h: float) -> Any:
+        """The state of N stages (``blocks``, scalar, at rest): per axis the stacked
+        :class:`AxisConstants` and the state of :func:`axis_step`."""
+        axes = []
+        for name in ("x", "y"):
+            axis = [getattr(b, name) for b in blocks]
+            for a in axis:
+                a.set_step(h)
+            c = stack(xp, [a.constants for a in axis], AxisConstants.FIELDS)
+            axis_flags(c, xp.any, xp.all, xp.min)
+            state = stack(xp, axis, XYStage._AXIS_STATE)
+            state.c, state.name = c, name
+            axes.append(state)
+        n_max = int(max(int(xp.max(a.c.n)) for a in axes))
+        return {"axes": axes, "n_max": n_max}
+
+    @staticmethod
+    def array_outputs(xp: Any, state: Any) -> list[Any]:
+        x, y = state["axes"]
+        return [x.q_meas, y.q_meas, x.v_meas, y.v_meas, x.q, y.q, x.v, y.v, x.F_dis, y.F_dis,
+                x.i_applied, y.i_applied]
+
+    @staticmethod
+    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+        faults = []
+        for s, i in zip(state["axes"], u, strict=True):  # x first: its error is reported, as alone
+            bad = xp.isnan(i)
+            faults.append((bad, lambda r, s=s: f"input 'i.{s.name}' is NaN"))
+            c = s.c
+            (q, s.v, s._a_prev, s.z, s.q_meas, s.v_meas, s.F_dis, s.i_applied) = axis_step(
+                xp, c, s.q, s.v, s._a_prev, s.z, s.q_meas, s.v_meas, xp.where(bad, 0.0, i), h,
+                state["n_max"])
+            out = ~((-c.travel <= q) & (q <= c.travel))
+            faults.append((out, lambda r, s=s, q=q: travel_message(s.name, float(q[r]),
+                                                                     float(s.c.travel[r]))))
+            s.q = q
+        return XYStage.array_outputs(xp, state), faults

@@ -11,7 +11,12 @@ script (one class named after the entry), packs it with a content-tagged copy of
 The runtime is not imported by the project at run time: it runs inside the FMUs.
 """
 
+from pathlib import Path
+
 from components.catalogue import NAMES
 
 #: The FMUs, in the order they are built and documented (the catalogue's order).
 FMU_NAMES = NAMES
+#: Where ``contouring fmus build`` writes the FMUs of each FMI version, and where a run
+#: with no FMU folder given looks for them (:mod:`orchestration.engines.cache`).
+DEFAULT_OUTS = {2: Path("build") / "fmus", 3: Path("build") / "fmus3"}

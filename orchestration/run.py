@@ -11,22 +11,39 @@ from __future__ import annotations
 
 import math
 import tempfile
-import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from components.catalogue import SAMPLE_PERIOD
-from components.parameters import ParameterError
 from components.reference import MAX_LOOK_AHEAD
+from components.roles import AXES, PLANT, REFERENCE
 from components.table import FILE_NAME
+from orchestration.engines.cache import (
+    DEFAULT_FMU_DIR,
+    DEFAULT_FMU_DIRS,
+    RebuildWarning,
+    build_paper_fmus,
+    ensure_fmus,
+    fmu_backend,
+)
 from orchestration.engines.master import MasterError, direct_factory, simulate
-from orchestration.engines.slaves import SlaveError, check_parameters, default_parameters
+from orchestration.engines.prerun import RunError, check_reference, check_run
+from orchestration.engines.slaves import SlaveError
 from orchestration.results import Results, to_results
-from orchestration.system import REFERENCE_SIGNALS, Component, System, paper_system
+from orchestration.system import (
+    REFERENCE_SIGNALS,
+    Component,
+    System,
+    paper_system,
+)
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
+
+__all__ = ["BACKENDS", "DEFAULT_FMU_DIR", "DEFAULT_FMU_DIRS", "FMI_BACKENDS", "REFERENCE_SOURCES",
+           "RebuildWarning", "RunError", "build_paper_fmus", "build_system", "check_reference",
+           "ensure_fmus", "fmu_backend", "load_reference", "run"]
 
 BACKENDS = ("fmi", "fmi3", "direct")
 #: The FMI version of each FMU backend.
@@ -34,19 +51,6 @@ FMI_BACKENDS = {"fmi": 2, "fmi3": 3}
 #: Where the references come from: fed by the master from the table, or played by a
 #: TrajectoryReference component (the FMU carrying the table, or its component directly).
 REFERENCE_SOURCES = ("master", "player")
-#: Units of the columns that are not a block output: time, the references (as the
-#: reference player declares them) and the true contour error.
-#: Default FMU directory (``contouring fmus build`` writes there; FMI 3.0: ``build/fmus3``).
-DEFAULT_FMU_DIR = Path("build") / "fmus"
-DEFAULT_FMU_DIRS = {2: DEFAULT_FMU_DIR, 3: Path("build") / "fmus3"}
-
-
-class RunError(ValueError):
-    """A run cannot start: the message names the input and what was expected."""
-
-
-class RebuildWarning(UserWarning):
-    """The default FMU folder was (re)built: its FMUs were missing or from other sources."""
 
 
 def load_reference(reference: ReferenceTable | str | Path) -> ReferenceTable:
@@ -56,61 +60,28 @@ def load_reference(reference: ReferenceTable | str | Path) -> ReferenceTable:
     return ReferenceTable.read_csv(reference)
 
 
-def check_reference(table: ReferenceTable, step_size: float) -> None:
-    """Refuse a table whose sample time differs from the master's step.
-
-    Finite values and a uniform time column are guaranteed by :class:`ReferenceTable`
-    itself (it refuses anything else when it is made or read).
-    """
-    if not math.isclose(table.sample_time, step_size, rel_tol=1e-9):
-        raise RunError(
-            f"reference sample time {table.sample_time!r} s differs from the master step "
-            f"{step_size!r} s; regenerate the table with --sample-time-s {step_size}"
-        )
-
-
-def check_travel(table: ReferenceTable, system: System) -> None:
-    """Refuse a reference that leaves the travel of the system's stage (``Plant.travel.*``).
-
-    The stage would stop at its end stops part-way through the run; better to say so
-    before it starts.
-    """
-    for comp in system.components:
-        if comp.kind != "XYStage":
-            continue
-        params = {**default_parameters(comp.kind), **dict(comp.parameters)}
-        for axis in ("x", "y"):
-            q = table.data[f"q_ref.{axis}"].to_numpy()
-            travel = float(params[f"travel.{axis}"])
-            lo, hi = float(q.min()), float(q.max())
-            if lo < -travel or hi > travel:
-                raise RunError(
-                    f"the reference's {axis} spans {lo * 1e3:.4g} .. {hi * 1e3:.4g} mm, beyond the "
-                    f"travel +/-{travel * 1e3:.4g} mm of {comp.name}.travel.{axis}: make the "
-                    f"shape smaller (trajectory --size-mm) or set {comp.name}.travel.{axis}")
-
-
 def build_system(
     table: ReferenceTable,
     contour: bool = True,
     parameters: Mapping[str, Any] | None = None,
     player: Component | None = None,
+    blocks: Mapping[str, str | None] | None = None,
 ) -> System:
     """The paper's loop with the plant starting at the reference's first point.
 
     ``parameters`` are ``{"Plant.M.x": 0.35, ...}``; they override the start position too.
-    ``player`` is a TrajectoryReference component to play the reference (see
-    :func:`orchestration.system.paper_system`).
+    ``player`` is a TrajectoryReference component to play the reference, ``blocks`` the
+    block of a role (see :func:`orchestration.system.paper_system`).
     """
-    start = {"Plant.q0.x": float(table.data["q_ref.x"].iloc[0]),
-             "Plant.q0.y": float(table.data["q_ref.y"].iloc[0])}
-    return paper_system(contour, player).with_parameters({**start, **(parameters or {})})
+    start = {f"{PLANT}.q0.{a}": float(table.data[f"q_ref.{a}"].iloc[0]) for a in AXES}
+    return paper_system(contour, player, blocks).with_parameters({**start, **(parameters or {})})
 
 
 def run(
     reference: ReferenceTable | str | Path,
     *,
     contour: bool = True,
+    blocks: Mapping[str, str | None] | None = None,
     backend: str = "fmi",
     order: str = "gauss-seidel",
     parameters: Mapping[str, Any] | None = None,
@@ -131,6 +102,11 @@ def run(
         ``step_size``.
     contour : bool
         Contour controller on; off keeps it in the loop with ``enabled = false``.
+    blocks : mapping, optional
+        The block of a role of the loop (:mod:`components.roles`), ``{"Contour":
+        "SlidingModeContour"}``, ``{"Contour": "none"}`` for no contour controller; the
+        paper's blocks by default.  A block whose ports do not fit its role is refused
+        before anything runs.
     backend : {"fmi", "fmi3", "direct"}
         FMI 2.0 FMUs through fmpy (built into ``fmu_dir`` if missing), the FMI 3.0 FMUs
         (``fmpy.fmi3.FMU3Slave``, :mod:`orchestration.engines.fmu3_slave`), or the components
@@ -175,19 +151,16 @@ def run(
     with tempfile.TemporaryDirectory(prefix="contouring-run-") as tmp:
         if reference_source == "player":
             table_csv = table.to_csv(Path(tmp) / FILE_NAME)
-            player = Component("Reference", "TrajectoryReference",
+            player = Component(REFERENCE, "TrajectoryReference",
                                {"table": str(table_csv), "v_ahead": v_ahead, "a_ahead": a_ahead})
-            system = build_system(table, contour, parameters, player)
+            system = build_system(table, contour, parameters, player, blocks)
             signals: dict[str, np.ndarray] = {}
         else:
-            system = build_system(table, contour, parameters)
+            system = build_system(table, contour, parameters, blocks=blocks)
             fed = table.shifted(v_ahead, a_ahead)
             signals = {s: fed[s].to_numpy() for s in REFERENCE_SIGNALS}
-        try:  # once, before any FMU is looked for (the master is told: checked=True)
-            check_parameters(system.components)
-        except ParameterError as exc:
-            raise RunError(str(exc)) from exc
-        check_travel(table, system)
+        # once, before any FMU is looked for (the master is told: checked=True)
+        check_run(table, system, step_size)
         return _execute(system, table, signals, backend=backend, order=order,
                         step_size=step_size, fmu_dir=fmu_dir, progress=progress, label=label,
                         look_ahead={"v_ahead": v_ahead, "a_ahead": a_ahead,
@@ -217,51 +190,6 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
             bar.close()
     return to_results(raw, table, system, backend=backend,
                       look_ahead=look_ahead, label=label)
-
-
-def fmu_backend(fmi_version: int = 2) -> Callable[[str | Path], Any]:
-    """The FMU factory of an FMI version: ``fmu_factory(fmu_dir)`` of
-    :mod:`orchestration.engines.fmu_slave` (2) or :mod:`orchestration.engines.fmu3_slave` (3)."""
-    if fmi_version == 3:
-        from orchestration.engines.fmu3_slave import fmu3_factory
-
-        return fmu3_factory
-    from orchestration.engines.fmu_slave import fmu_factory
-
-    return fmu_factory
-
-
-def ensure_fmus(fmu_dir: Path, fmi_version: int = 2) -> Path:
-    """Build into ``fmu_dir`` the FMUs that are missing or not from these sources.
-
-    Only the stale ones are rebuilt (:func:`fmus.build.stale_fmus`), never run, with a
-    :class:`RebuildWarning`; a TrajectoryReference FMU built here carries the paper circle
-    (:func:`build_paper_fmus`).
-    """
-    from fmus.build import stale_fmus
-
-    stale = stale_fmus(fmu_dir, fmi_version=fmi_version)
-    if stale:
-        warnings.warn(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged or built "
-                      f"from other sources); give --fmu-dir to run FMUs of your own",
-                      RebuildWarning, stacklevel=2)
-        build_paper_fmus(fmu_dir, stale, fmi_version=fmi_version)
-    return fmu_dir
-
-
-def build_paper_fmus(fmu_dir: str | Path, names: Sequence[str] | None = None,
-                     overwrite: bool = True, fmi_version: int = 2) -> dict[str, Path]:
-    """:func:`fmus.build.build_fmus` with the circle of Experiment 1 as the default table.
-
-    The TrajectoryReference FMU carries :func:`trajectory.circle.paper_circle` (the
-    ``fmus`` package makes no trajectory of its own).
-    """
-    from fmus.build import build_fmus
-    from trajectory.circle import paper_circle
-
-    with tempfile.TemporaryDirectory(prefix="contouring-circle-") as tmp:
-        return build_fmus(fmu_dir, paper_circle().to_csv(Path(tmp) / FILE_NAME), names,
-                          overwrite=overwrite, fmi_version=fmi_version)
 
 
 def _progress(n: int, enabled: bool) -> tuple[Any, Callable[[int], None] | None]:

@@ -1,11 +1,14 @@
 """The system description: which blocks, their parameters, their connections, the order.
 
-The loop of the paper's Fig. 4 is :func:`paper_system`; the master
-(:mod:`orchestration.engines.master`) steps whatever a :class:`System` declares.  A variable is
-addressed as ``"<Component>.<port>"`` (``"Plant.q.x"``).  The reference signals come
-from the master's feed of the table, addressed as ``"feed.<column>"`` (``"feed.q_ref.x"``),
-or from a TrajectoryReference component, the player, named ``"Reference"`` in the paper's
-loop (``"Reference.q_ref.x"``).
+The loop of the paper's Fig. 4 is a set of roles (:mod:`components.roles`: Reference,
+Contour, Controller, Plant), each filled by a block of the catalogue whose ports fit it;
+:func:`paper_system` builds it from the blocks chosen per role (:data:`PAPER_BLOCKS` by
+default) and wires each block's inputs from the role that provides the signal, so any
+fitting block drops in.  The master (:mod:`orchestration.engines.master`) steps whatever a
+:class:`System` declares.  A variable is addressed as ``"<Component>.<port>"``
+(``"Plant.q.x"``).  The reference signals come from the master's feed of the table,
+addressed as ``"feed.<column>"`` (``"feed.q_ref.x"``), or from a TrajectoryReference
+component, the player, named ``"Reference"`` in the paper's loop (``"Reference.q_ref.x"``).
 """
 
 from __future__ import annotations
@@ -15,16 +18,28 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from components.catalogue import CATALOGUE
+from components.catalogue import CATALOGUE, fill, for_role
+from components.catalogue import spec as block_spec
 from components.parameters import ParameterError, convert
-from components.table import SIGNALS
+from components.roles import CONTOUR, CONTROLLER, PLANT, REFERENCE, ROLES, RoleError, source_role
+from components.table import SIGNALS, UNITS
 from orchestration.engines.slaves import default_parameters
 
 #: The source name of the reference signals the master feeds from the table itself.
 FEED = "feed"
 #: The reference signals, as the table's columns and the player's outputs name them.
 REFERENCE_SIGNALS = SIGNALS
-EXECUTION_MODES = ("gauss-seidel", "jacobi")
+#: The master's execution modes (:mod:`orchestration.engines.master`).
+GAUSS_SEIDEL = "gauss-seidel"
+JACOBI = "jacobi"
+EXECUTION_MODES = (GAUSS_SEIDEL, JACOBI)
+#: The blocks of the paper's loop, by role (the Reference role is empty: the master feeds).
+PAPER_BLOCKS: dict[str, str] = {CONTOUR: "SlidingModeContour", CONTROLLER: "AccelerationDOB",
+                                PLANT: "XYStage"}
+#: The name that leaves an optional role empty (``--contour none``).
+NO_BLOCK = "none"
+#: The parameter of a contour block that switches its current off (estimate only).
+ENABLED = "enabled"
 
 
 class SystemDescriptionError(ValueError):
@@ -58,11 +73,19 @@ class System:
     connections : tuple of Connection
     order : tuple of str
         Component names in the order a Gauss-Seidel step calls them.
+    open : tuple of str
+        Inputs (``"Controller.i_c.x"``) deliberately left unconnected: they hold 0 (or an
+        FMU's start value).  Any other input must be connected exactly once.
+
+    The connections are checked when the system is made: every source an output of a
+    component or a reference signal of the feed, every destination an input, the units
+    alike at both ends, no input connected twice, none left open unless declared.
     """
 
     components: tuple[Component, ...]
     connections: tuple[Connection, ...]
     order: tuple[str, ...]
+    open: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         names = [c.name for c in self.components]
@@ -75,6 +98,46 @@ class System:
                 )
         if sorted(self.order) != sorted(names):
             raise SystemDescriptionError(f"order {list(self.order)} must list each component {names} once")
+        self._check_connections()
+
+    def _check_connections(self) -> None:
+        outputs = {f"{FEED}.{s}": UNITS[s] for s in REFERENCE_SIGNALS}
+        inputs: dict[str, str] = {}
+        for c in self.components:
+            entry = block_spec(c.kind)
+            outputs.update({f"{c.name}.{p.name}": p.unit for p in entry.outputs})
+            inputs.update({f"{c.name}.{p.name}": p.unit for p in entry.inputs})
+        seen: set[str] = set()
+        for conn in self.connections:
+            where = f"connection {conn.src} -> {conn.dst}"
+            if conn.src not in outputs:
+                raise SystemDescriptionError(f"{where}: no such output or signal")
+            if conn.dst not in inputs:
+                raise SystemDescriptionError(f"{where}: no such input")
+            if outputs[conn.src] != inputs[conn.dst]:
+                raise SystemDescriptionError(f"{where}: {conn.src} is in {outputs[conn.src]}, "
+                                             f"{conn.dst} in {inputs[conn.dst]}")
+            if conn.dst in seen:
+                raise SystemDescriptionError(f"{where}: input {conn.dst} is connected twice")
+            seen.add(conn.dst)
+        for name in self.open:
+            if name not in inputs:
+                raise SystemDescriptionError(f"open input {name}: no such input")
+            if name in seen:
+                raise SystemDescriptionError(f"input {name} is declared open and connected")
+        left = [name for name in inputs if name not in seen and name not in self.open]
+        if left:
+            raise SystemDescriptionError(f"inputs {', '.join(left)} are not connected (connect "
+                                         f"them or declare them open)")
+
+    @property
+    def blocks(self) -> dict[str, str | None]:
+        """The block filling each role of the loop (:mod:`components.roles`; ``None``: empty)."""
+        kinds = {c.name: c.kind for c in self.components}
+        reference = [c.kind for c in self.components if REFERENCE in block_spec(c.kind).roles]
+        out: dict[str, str | None] = {r.name: kinds.get(r.name) for r in ROLES}
+        out[REFERENCE] = reference[0] if reference else None
+        return out
 
     def component(self, name: str) -> Component:
         """The component called ``name``."""
@@ -118,48 +181,94 @@ class System:
         return dataclasses.replace(self, components=comps)
 
 
-def _xy(src: str, dst: str, signals: tuple[str, ...]) -> list[Connection]:
-    return [Connection(f"{src}.{s}.{a}", f"{dst}.{s}.{a}") for s in signals for a in "xy"]
+def loop_blocks(blocks: Mapping[str, str | None] | None = None) -> dict[str, str | None]:
+    """The block of each role: :data:`PAPER_BLOCKS` with ``blocks`` applied, each checked.
+
+    ``blocks`` maps a role to a block name of the catalogue, or to ``None`` /
+    :data:`NO_BLOCK` to leave an optional role empty (``{"Contour": "none"}``).
+
+    Raises
+    ------
+    SystemDescriptionError
+        For an unknown role or block, an empty role that is not optional, or a block whose
+        ports do not fit its role (the message names the ports, with units).
+    """
+    chosen: dict[str, str | None] = {REFERENCE: None, **PAPER_BLOCKS}
+    for name, kind in (blocks or {}).items():
+        if name not in chosen:
+            raise SystemDescriptionError(f"unknown role {name!r}; the roles are "
+                                         f"{', '.join(r.name for r in ROLES)}")
+        chosen[name] = None if kind in (None, NO_BLOCK) else kind
+    for r in ROLES:
+        kind = chosen[r.name]
+        if kind is None:
+            if not r.optional:
+                raise SystemDescriptionError(
+                    f"the role {r.name} must be filled; blocks for it: {', '.join(for_role(r.name))}")
+            continue
+        if kind not in CATALOGUE:
+            raise SystemDescriptionError(
+                f"unknown block {kind!r} for the role {r.name}; blocks for it: "
+                f"{', '.join(for_role(r.name)) or 'none'}")
+        try:
+            fill(r.name, kind)
+        except RoleError as exc:
+            raise SystemDescriptionError(str(exc)) from exc
+    return chosen
 
 
-def paper_system(contour: bool = True, reference: Component | None = None) -> System:
-    """The loop of Fig. 4: contour controller, acceleration controller with DOB, plant.
+def paper_system(contour: bool = True, reference: Component | None = None,
+                 blocks: Mapping[str, str | None] | None = None) -> System:
+    """The loop of Fig. 4: each role filled by its block, wired by the ports.
 
     Parameters
     ----------
     contour : bool
-        With ``False`` the SlidingModeContour block stays in the loop with
-        ``enabled = false``, so the contour error estimate of Eq. 24 is recorded for
-        both runs.
+        With ``False`` the contour block stays in the loop with ``enabled = false``, so its
+        contour error estimate of Eq. 24 is recorded for both runs (the block must have
+        the parameter ``enabled``).
     reference : Component, optional
-        A ``TrajectoryReference`` component that plays the reference (first in the
-        order); by default the master feeds the reference signals (``"feed.*"``).
+        A component that plays the reference (a block of the Reference role, first in
+        the order); by default the master feeds the reference signals (``"feed.*"``).
+    blocks : mapping, optional
+        The block of a role, ``{"Contour": "SlidingModeContour"}`` (see
+        :func:`loop_blocks`); :data:`PAPER_BLOCKS` by default.
+
+    Each input of a block is connected from the role that provides the signal
+    (:func:`components.roles.source_role`), a reference signal with no player from the
+    feed; an input nothing provides (``i_c`` with the contour role empty) is declared open.
     """
-    source = FEED
-    head: tuple[Component, ...] = ()
-    if reference is not None:
-        if reference.kind != "TrajectoryReference":
+    chosen = loop_blocks({**(blocks or {}),
+                          **({REFERENCE: reference.kind} if reference is not None else {})})
+    components: list[Component] = []
+    names: dict[str, str] = {}
+    for r in ROLES:
+        kind = chosen[r.name]
+        if kind is None:
+            continue
+        comp = reference if r.name == REFERENCE and reference else Component(r.name, kind, {})
+        names[r.name] = comp.name
+        components.append(comp)
+    if not contour:
+        if chosen[CONTOUR] is None or ENABLED not in default_parameters(chosen[CONTOUR]):
             raise SystemDescriptionError(
-                f"reference component {reference.name!r} must be of kind TrajectoryReference, "
-                f"got {reference.kind!r}"
-            )
-        source, head = reference.name, (reference,)
-    components = (
-        *head,
-        Component("Contour", "SlidingModeContour", {"enabled": contour}),
-        Component("Controller", "AccelerationDOB", {}),
-        Component("Plant", "XYStage", {}),
-    )
-    connections = [
-        *_xy(source, "Contour", ("q_ref", "v_ref")),
-        *_xy(source, "Controller", ("q_ref", "v_ref", "a_ref")),
-        *_xy("Plant", "Contour", ("q", "v")),
-        *_xy("Plant", "Controller", ("q", "v")),
-        *_xy("Contour", "Controller", ("i_c",)),
-        *(Connection(f"Controller.i.{a}", f"Plant.i.{a}") for a in "xy"),
-    ]
-    return System(components, tuple(connections),
-                  (*(c.name for c in head), "Contour", "Controller", "Plant"))
+                f"the contour role's block {chosen[CONTOUR]} has no parameter {ENABLED!r} to "
+                f"switch it off; leave the role empty ({CONTOUR}: {NO_BLOCK}) instead")
+        components = [dataclasses.replace(c, parameters={ENABLED: False}) if c.name == CONTOUR
+                      else c for c in components]
+    connections, open_inputs = [], []
+    for comp in components:
+        for port in block_spec(comp.kind).inputs:
+            dst = f"{comp.name}.{port.name}"
+            src = source_role(port.name, names)
+            if src is not None:
+                connections.append(Connection(f"{names[src]}.{port.name}", dst))
+            elif port.name in REFERENCE_SIGNALS:
+                connections.append(Connection(f"{FEED}.{port.name}", dst))
+            else:
+                open_inputs.append(dst)
+    return System(tuple(components), tuple(connections), tuple(c.name for c in components),
+                  tuple(open_inputs))
 
 
 #: Component name -> block kind of the paper's loop (:func:`paper_system`; the same for

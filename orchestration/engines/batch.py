@@ -1,19 +1,24 @@
-"""The batched direct backend: N runs of the paper loop stepped in lockstep as numpy arrays.
+"""The batched direct backend: N runs of the loop stepped in lockstep as numpy arrays.
 
-The N runs share one reference table (N parameter sets, either controller, on one
-trajectory).  Each block is the one the FMUs and the direct backend run, its step written
-against the array namespace of :mod:`components.arrays`: here ``xp`` is numpy and each
-state, input and parameter an array of N values.  The per-run constants are the scalar
-blocks' own (each run's blocks are built as the direct backend builds them, and their
-derived constants stacked), so a run differs from its scalar run only where numpy's
-``exp``, ``sin`` or ``hypot`` round differently from the C library's (see
-:mod:`components.arrays`): a test checks 1e-12 relative on a batch that mixes parameter
-values, both readings of Eq. 21, both controllers and friction on and off.
+The N runs share one reference table (N parameter sets and block choices on one
+trajectory).  Each block is the one the FMUs and the direct backend run, through its
+array protocol (:mod:`components.arrays`: ``array_state``, ``array_outputs``,
+``array_step``, the scalar step's own function with ``xp`` = numpy and each state, input
+and parameter an array of N values).  The per-run constants are the scalar blocks' own
+(each run's blocks are built as the direct backend builds them, and their derived constants
+stacked), so a run differs from its scalar run only where numpy's ``exp``, ``sin`` or
+``hypot`` round differently from the C library's (see :mod:`components.arrays`): a test
+checks 1e-12 relative on a batch that mixes parameter values, both readings of Eq. 21,
+blocks in the contour role and friction on and off.
 
-The loop and its alignment are the master's (:mod:`orchestration.engines.master`): Gauss-Seidel
-(Contour, Controller, Plant, each reading the others' latest outputs) or Jacobi (each
-reading the outputs of the last step); row ``k`` holds the plant's state before step
-``k`` and the controllers' outputs computed at ``t_k``.
+This module names no block: the runs are grouped by component, block and wiring, and each
+group steps its runs at once; the signals of all runs are one matrix (a row per
+``"<Component>.<port>"``, a column per run), each group reading its inputs from the rows
+its connections name and writing its outputs to its own rows.  The loop and its alignment
+are the master's (:mod:`orchestration.engines.master`): Gauss-Seidel (each component reading
+the others' latest outputs, in the system's order) or Jacobi (each reading the outputs of
+the last step); row ``k`` of a record holds the continuous blocks' outputs before step
+``k`` and the sampled blocks' outputs computed at ``t_k``.
 
 Memory: the metrics of every run (:func:`orchestration.results.metrics.summarize`: mean absolute,
 RMS and maximum of e_n, e_t and the true contour error, and the saturated fraction)
@@ -28,24 +33,31 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Collection, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
-from components.catalogue import SAMPLE_PERIOD, spec
-from components.contour import contour_step
-from components.dob import DOB_AXIS_FIELDS, dob_axis_step, observer_coefficients
+from components.arrays import has_array_step
+from components.catalogue import SAMPLE_PERIOD, default_parameters, spec
 from components.parameters import ParameterError, with_values
-from components.stage import AxisConstants, axis_flags, axis_step, travel_message
+from components.roles import AXES, CONTOUR, PLANT
 from orchestration.engines.master import MasterError, record
+from orchestration.engines.prerun import RunError, check_paths, check_reference, table_columns
 from orchestration.results import Results, to_results
-from orchestration.results.metrics import ERROR_SIGNALS, PathDistance
-from orchestration.run import RunError, build_system, check_reference, check_travel
+from orchestration.results.metrics import (
+    ERROR_SIGNALS,
+    ESTIMATES,
+    PathDistance,
+    path_errors,
+    reference_frame,
+)
 from orchestration.system import (
     EXECUTION_MODES,
     FEED,
+    GAUSS_SEIDEL,
+    JACOBI,
     REFERENCE_SIGNALS,
     System,
     SystemDescriptionError,
@@ -53,22 +65,24 @@ from orchestration.system import (
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
 #: The array namespace of :mod:`components.arrays` over numpy: the blocks' operations
-#: elementwise on arrays of N runs (the names of :data:`components.arrays.SCALAR`).
+#: elementwise on arrays of N runs (the names of :data:`components.arrays.SCALAR` and
+#: those the array protocol adds).
 XP = SimpleNamespace(name="numpy", exp=np.exp, sin=np.sin, hypot=np.hypot,
                      copysign=np.copysign, abs=np.abs, rint=np.rint, where=np.where,
-                     any=np.any, all=np.all)
-AXES = ("x", "y")
+                     any=np.any, all=np.all, asarray=np.asarray, isnan=np.isnan,
+                     zeros=np.zeros, max=np.max, min=np.min)
 #: Saturation as :func:`orchestration.results.metrics.saturated_fraction` counts it.
 AT_LIMIT = 1.0 - 1e-12
 
 
 @dataclass
 class BatchRun:
-    """One run of a batch: the controller and the parameter values (as for
-    :func:`orchestration.run.run`: ``{"Plant.M.x": 0.35, ...}``)."""
+    """One run of a batch: the controller, the parameter values and the blocks (as for
+    :func:`orchestration.run.run`: ``{"Plant.M.x": 0.35, ...}``, ``{"Contour": "none"}``)."""
 
     contour: bool = True
     parameters: Mapping[str, Any] | None = None
+    blocks: Mapping[str, str | None] | None = field(default=None)
 
 
 @dataclass
@@ -140,7 +154,7 @@ def run_batch(
     reference: ReferenceTable,
     runs: Sequence[BatchRun],
     *,
-    order: str = "gauss-seidel",
+    order: str = GAUSS_SEIDEL,
     v_ahead: float = PAPER_V_AHEAD,
     a_ahead: float = PAPER_A_AHEAD,
     step_size: float = SAMPLE_PERIOD,
@@ -171,6 +185,8 @@ def run_batch(
     list of BatchOutcome
         One per run, in the order of ``runs``.
     """
+    from orchestration.run import build_system  # the plant's start at the reference
+
     if order not in EXECUTION_MODES:
         raise RunError(f"order must be one of {list(EXECUTION_MODES)}, got {order!r}")
     check_reference(reference, step_size)
@@ -178,24 +194,31 @@ def run_batch(
     systems: list[System] = []
     index: list[int] = []
     checked: dict[Any, Any] = {}  # each component's values checked (and made) once
+    columns = table_columns(reference)
     for r, run in enumerate(runs):
         try:
-            system = build_system(reference, run.contour, run.parameters)
+            system = build_system(reference, run.contour, run.parameters, blocks=run.blocks)
         except SystemDescriptionError as exc:
             outcomes[r] = BatchOutcome({}, 0, 0.0, 0.0, refused=exc)
             continue
         try:
             for comp in system.components:
                 _made(comp, checked)
-            travel = tuple(system.component("Plant").parameters.get(f"travel.{a}") for a in AXES)
-            if travel not in checked:
-                try:
-                    check_travel(reference, system)
-                    checked[travel] = None
-                except RunError as exc:
-                    checked[travel] = exc
-            if checked[travel] is not None:
-                raise checked[travel]
+                if not has_array_step(spec(comp.kind).block):
+                    raise RunError(f"{comp.name} ({comp.kind}) has no array step (the array "
+                                   f"protocol of components.arrays): run it on the direct "
+                                   f"or an FMU backend")
+                if spec(comp.kind).check_reference is not None:
+                    key = ("path", comp.name, comp.kind, tuple(sorted(comp.parameters.items())))
+                    if key not in checked:
+                        try:
+                            check_paths(columns, System((comp,), (), (comp.name,),
+                                                        _inputs(comp)))
+                            checked[key] = None
+                        except RunError as exc:
+                            checked[key] = exc
+                    if checked[key] is not None:
+                        raise checked[key]
         except ParameterError as exc:  # as run() words it
             outcomes[r] = BatchOutcome({}, 0, 0.0, 0.0, refused=RunError(str(exc)))
             continue
@@ -222,6 +245,11 @@ def run_batch(
     return outcomes  # type: ignore[return-value]
 
 
+def _inputs(comp: Any) -> tuple[str, ...]:
+    """Every input of a component, as open inputs of a system of it alone."""
+    return tuple(f"{comp.name}.{p.name}" for p in spec(comp.kind).inputs)
+
+
 def _made(comp: Any, made: dict[Any, Any]) -> Any:
     """The parameter dataclass of a component, made (and so checked) once per set of values.
 
@@ -239,12 +267,49 @@ def _made(comp: Any, made: dict[Any, Any]) -> Any:
     return made[key]
 
 
-def _blocks(system: System, h: float, made: dict[Any, Any]) -> dict[str, Any]:
-    """Each component's block, built as the direct backend builds it."""
-    blocks = {comp.name: spec(comp.kind).block(_made(comp, made)) for comp in system.components}
-    for axis in (blocks["Plant"].x, blocks["Plant"].y):
-        axis.set_step(h)
-    return blocks
+class _Group:
+    """The runs whose component ``name`` is the block ``kind`` wired alike: stepped at once.
+
+    ``runs`` are their indices in the batch (``None``: every run); ``inputs`` and
+    ``outputs`` the rows of the signal matrix the block reads (in ``INPUTS`` order) and
+    writes (in ``OUTPUTS`` order).
+    """
+
+    def __init__(self, name: str, kind: str, runs: list[int], n_runs: int,
+                 inputs: list[int], outputs: list[int], state: Any) -> None:
+        self.name, self.kind = name, kind
+        self.who = f"{name} ({kind})"
+        self.block = spec(kind).block
+        self.runs = None if len(runs) == n_runs else np.asarray(runs)
+        self.index = np.arange(n_runs) if self.runs is None else self.runs
+        self.inputs, self.outputs = inputs, outputs
+        self.state = state
+
+    def read(self, S: np.ndarray, copy: bool) -> list[np.ndarray]:
+        """The inputs from the signal matrix (views unless ``copy`` or a subset of runs)."""
+        if self.runs is not None:
+            return list(S[np.ix_(self.inputs, self.runs)])
+        return list(S[self.inputs]) if copy else [S[i] for i in self.inputs]
+
+    def write(self, S: np.ndarray, y: Sequence[np.ndarray]) -> None:
+        if self.runs is None:
+            S[self.outputs] = y
+        else:
+            S[np.ix_(self.outputs, self.runs)] = y
+
+
+def _merged_order(systems: Sequence[System]) -> list[str]:
+    """One order of the component names of every system, each system's order kept."""
+    order: list[str] = []
+    for system in systems:
+        at = 0
+        for name in system.order:
+            if name in order:
+                at = order.index(name) + 1
+            else:
+                order.insert(at, name)
+                at += 1
+    return order
 
 
 def _lockstep(systems: Sequence[System], table: ReferenceTable,
@@ -253,127 +318,125 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
               ) -> list[tuple[BatchOutcome, Any]]:
     t_wall = time.perf_counter()
     N = len(systems)
-    blocks = [_blocks(s, h, made) for s in systems]
-    stages = [b["Plant"] for b in blocks]
-    dobs = [b["Controller"] for b in blocks]
-    contours = [b["Contour"] for b in blocks]
-    ax = [_stack([getattr(s, a).constants for s in stages], AxisConstants.FIELDS) for a in AXES]
-    for c in ax:
-        axis_flags(c, np.any, np.all, np.min)
-    n_max = int(max(int(c.n.max()) for c in ax))
-    dc = [_stack([getattr(d, a) for d in dobs], DOB_AXIS_FIELDS) for a in AXES]
-    coeff = np.array([observer_coefficients(d.params, h) for d in dobs])
-    decay, L = coeff[:, 0], coeff[:, 1]
-    cp = _stack([c.params for c in contours],
-                ("C11", "C22", "k1", "k2", "alpha", "length_unit", "enabled", "v_min"))
-    # state: plant (per axis), observer, contour frame and outputs
-    q = [np.array([getattr(s, a).q for s in stages]) for a in AXES]
-    v = [np.zeros(N), np.zeros(N)]
-    acc = [np.zeros(N), np.zeros(N)]
-    z = [np.zeros(N), np.zeros(N)]
-    qm = [np.array([getattr(s, a).q_meas for s in stages]) for a in AXES]
-    vm = [np.zeros(N), np.zeros(N)]
-    F_dis = [np.zeros(N), np.zeros(N)]
-    i_app = [np.zeros(N), np.zeros(N)]
-    w = [np.zeros(N), np.zeros(N)]
-    started = False
-    i_out = [np.zeros(N), np.zeros(N)]
-    i_dis = [np.zeros(N), np.zeros(N)]
-    has_frame = np.zeros(N, bool)
-    nx, ny = np.zeros(N), np.zeros(N)
-    cout = [np.zeros(N) for _ in range(6)]  # i_c.x, i_c.y, e_n, e_t, s_n, s_t
+    names = _merged_order(systems)
+    # the signal matrix: the feed's rows, each component's outputs, a zero row (open inputs)
+    row: dict[str, int] = {f"{FEED}.{s}": i for i, s in enumerate(REFERENCE_SIGNALS)}
+    sampled_key: dict[str, bool] = dict.fromkeys(row, True)
+    members: dict[tuple[str, str, tuple[str, ...]], list[int]] = {}
+    for r, system in enumerate(systems):
+        feeds = {c.dst: c.src for c in system.connections}
+        for comp in system.components:
+            entry = spec(comp.kind)
+            for port in entry.outputs:
+                key = f"{comp.name}.{port.name}"
+                row.setdefault(key, len(row))
+                sampled_key[key] = entry.sampled
+            wiring = tuple(feeds.get(f"{comp.name}.{p.name}", "") for p in entry.inputs)
+            members.setdefault((comp.name, comp.kind, wiring), []).append(r)
+    zero = len(row)
+    S = np.zeros((zero + 1, N))
+    groups: dict[str, list[_Group]] = {name: [] for name in names}
+    for (name, kind, wiring), runs in members.items():
+        entry = spec(kind)
+        blocks = []
+        for r in runs:
+            comp = systems[r].component(name)
+            blocks.append(entry.block(_made(comp, made)))
+        g = _Group(name, kind, runs, N, [row[src] if src else zero for src in wiring],
+                   [row[f"{name}.{p.name}"] for p in entry.outputs],
+                   entry.block.array_state(XP, blocks, h))
+        g.write(S, g.block.array_outputs(XP, g.state))
+        groups[name].append(g)
+    plan = [g for name in names for g in groups[name]]
+    # metrics: the estimates of Eq. 24 of the contour role, else from the reference frame
+    ref = np.column_stack([signals[s] for s in REFERENCE_SIGNALS])
+    n = len(ref)
+    frame = reference_frame(signals["v_ref.x"], signals["v_ref.y"])
+    estimated = np.zeros(N, bool)
+    for g in groups.get(CONTOUR, []):
+        if all(f"{CONTOUR}.{e}" in row for e in ESTIMATES) and all(
+                e in {p.name for p in spec(g.kind).outputs} for e in ESTIMATES):
+            estimated[g.index] = True
+    est_rows = [row.get(f"{CONTOUR}.{e}", zero) for e in ESTIMATES]
+    all_estimated = bool(estimated.all())
+    q_rows = [row[f"{PLANT}.q.{a}"] for a in AXES]
+    q_true_rows = [row[f"{PLANT}.q_true.{a}"] for a in AXES]
+    applied_rows = [row.get(f"{PLANT}.i_applied.{a}") for a in AXES]
+    plant_parameters = [{**default_parameters(s.component(PLANT).kind),
+                         **dict(s.component(PLANT).parameters)} for s in systems]
+    i_max = np.array([[float(p.get(f"i_max.{a}", np.inf)) for p in plant_parameters]
+                      for a in AXES])
+    metrics = _Accumulator(N, i_max)
+    path = PathDistance(table.data["q_ref.x"].to_numpy(), table.data["q_ref.y"].to_numpy())
     alive = np.ones(N, bool)
     steps = np.zeros(N, int)
     errors: list[str | None] = [None] * N
-    i_max = np.array([[getattr(s, a).params.i_max for s in stages] for a in AXES])
-    metrics = _Accumulator(N, i_max)
-    path = PathDistance(table.data["q_ref.x"].to_numpy(), table.data["q_ref.y"].to_numpy())
-    ref = np.column_stack([signals[s] for s in REFERENCE_SIGNALS])
-    n = len(ref)
-    jacobi = order == "jacobi"
-    # the kept runs' records, one array (run, row, column): a step writes them all at once
+    jacobi = order == JACOBI
+    # the kept runs' records, one array (run, row, signal): a step writes them all at once
     kept = np.array(sorted(set(keep)), dtype=int)
-    rec_all = np.empty((len(kept), n + 1, 6 + 6 + 4 + 12))
-    recs = {int(j): rec_all[i] for i, j in enumerate(kept)}
+    rec_all = np.empty((len(kept), n + 1, zero))
+    if len(kept):
+        rec_all[:, 0, :] = S[:zero, kept].T
 
-    def record_row(row: int, k: int) -> None:
-        if len(kept):
-            rec_all[:, row, :6] = ref[k]
-            outs = (*cout, *i_out, *i_dis, *qm, *vm, *q, *v, *F_dis, *i_app)
-            rec_all[:, row, 6:] = np.array(outs)[:, kept].T
+    def fail(g: _Group, mask: np.ndarray, message: Callable[[int], str], k: int) -> None:
+        for local in np.flatnonzero(mask):
+            r = int(g.index[local])
+            if alive[r]:
+                errors[r] = f"{g.who} at t = {k * h:.6f} s: {message(local)}"
+                steps[r] = k
+        alive[g.index[mask]] = False
 
-    record_row(0, 0)
-
-    def fail(mask: np.ndarray, who: str, message: Callable[[int], str], k: int) -> None:
-        for r in np.flatnonzero(mask & alive):
-            errors[r] = f"{who} at t = {k * h:.6f} s: {message(r)}"
-            steps[r] = k
-        alive[mask] = False
+    def step(g: _Group, u: list[np.ndarray], k: int) -> list[np.ndarray]:
+        y, faults = g.block.array_step(XP, g.state, u, h)
+        for mask, message in faults:
+            if mask.any():
+                fail(g, mask, message, k)
+        return y
 
     with np.errstate(all="ignore"):  # a failed run goes on as garbage, masked out
         for k in range(n):
-            qrx, qry, vrx, vry, arx, ary = ref[k]
-            q_true_before = (q[0], q[1])
-            i_applied_before = (i_app[0], i_app[1])
-            # Contour: reads the plant's measured outputs of the last step
-            has_frame, nx, ny, *new_c, _speed = contour_step(  # a table is finite: no NaN
-                XP, cp, has_frame, nx, ny, qrx, qry, vrx, vry, qm[0], qm[1], vm[0], vm[1], *cout)
-            bad = has_frame & (np.isnan(new_c[4]) | np.isnan(new_c[5]))
-            if bad.any():
-                fail(bad, "Contour (SlidingModeContour)",
-                     lambda r: "contour controller input is NaN (q, v or q_ref)", k)
-            i_c_prev = cout[0], cout[1]
-            cout = new_c
-            i_c = i_c_prev if jacobi else (cout[0], cout[1])
-            # Controller: Eqs. 19-23, 29
-            i_prev = (i_out[0], i_out[1])
-            new_i = []
-            for a, (qr, vr, ar) in enumerate(((qrx, vrx, arx), (qry, vry, ary))):
-                i_a, i_dis[a], w[a] = dob_axis_step(XP, dc[a], w[a], started, qr, vr, ar,
-                                                    qm[a], vm[a], i_c[a], decay, L)
-                bad = np.isnan(i_a)
-                if bad.any():
-                    fail(bad, "Controller (AccelerationDOB)",
-                         lambda r, a=a: f"output 'i.{AXES[a]}' is NaN: check the inputs", k)
-                new_i.append(i_a)
-            started = True
-            i_out = new_i
-            i_in = i_prev if jacobi else (i_out[0], i_out[1])
-            # Plant: Eq. 18 per axis (x first: its error is the one reported, as alone)
-            for a in range(2):
-                bad = np.isnan(i_in[a])
-                if bad.any():
-                    fail(bad, "Plant (XYStage)", lambda r, a=a: f"input 'i.{AXES[a]}' is NaN", k)
-                (q_a, v[a], acc[a], z[a], qm[a], vm[a], F_dis[a], i_app[a]) = axis_step(
-                    XP, ax[a], q[a], v[a], acc[a], z[a], qm[a], vm[a],
-                    np.where(bad, 0.0, i_in[a]), h, n_max)
-                out = ~((-ax[a].travel <= q_a) & (q_a <= ax[a].travel))
-                if out.any():
-                    fail(out, "Plant (XYStage)",
-                         lambda r, a=a, q_a=q_a: travel_message(AXES[a], float(q_a[r]),
-                                                                float(ax[a].travel[r])), k)
-                q[a] = q_a
+            S[:len(REFERENCE_SIGNALS)] = ref[k][:, None]
+            # the continuous outputs before the step (row k of the record)
+            q_m = [S[i].copy() for i in q_rows]
+            q_true = [S[i].copy() for i in q_true_rows]
+            applied = [S[i].copy() if i is not None else np.zeros(N) for i in applied_rows]
+            if jacobi:
+                inputs = [g.read(S, copy=True) for g in plan]
+                outputs = [step(g, u, k) for g, u in zip(plan, inputs, strict=True)]
+                for g, y in zip(plan, outputs, strict=True):
+                    g.write(S, y)
+            else:
+                for g in plan:
+                    g.write(S, step(g, g.read(S, copy=False), k))
             # row k: the plant before the step, the controllers' outputs at t_k
-            e_contour = path(q_true_before[0], q_true_before[1])
-            metrics.add(alive, {"e_n": cout[2], "e_t": cout[3], "e_contour": e_contour},
-                        i_applied_before)
+            if all_estimated:
+                e_n, e_t = S[est_rows[0]], S[est_rows[1]]
+            else:
+                e_n, e_t = path_errors((frame[0][k], frame[1][k]), q_m[0], q_m[1], ref[k][0],
+                                       ref[k][1])
+                if estimated.any():
+                    e_n = np.where(estimated, S[est_rows[0]], e_n)
+                    e_t = np.where(estimated, S[est_rows[1]], e_t)
+            metrics.add(alive, {"e_n": e_n, "e_t": e_t,
+                                "e_contour": path(q_true[0], q_true[1])}, applied)
             steps[alive] = k + 1
-            record_row(k + 1, k)
+            if len(kept):
+                rec_all[:, k + 1, :] = S[:zero, kept].T
             if progress is not None and (k + 1) % 1000 == 0:
                 progress(k + 1)
     wall = time.perf_counter() - t_wall
-    kinds = {c.name: c.kind for c in systems[0].components}
-    keys = [f"{FEED}.{s}" for s in REFERENCE_SIGNALS] + [
-        f"{name}.{port.name}" for name in ("Contour", "Controller", "Plant")
-        for port in spec(kinds[name]).outputs]
-    sampled = [True] * 16 + [False] * 12
+    recs = {int(j): rec_all[i] for i, j in enumerate(kept)}
     done = []
     for r in range(N):
         k = int(steps[r])
         outcome = BatchOutcome(metrics.metrics(r, k), k, k * h, wall / N, error=errors[r])
         raw = None
         if r in recs:
-            raw = record(keys, recs[r][: k + 1], sampled, start_time=0.0, step_size=h,
+            keys = [f"{FEED}.{s}" for s in REFERENCE_SIGNALS] + [
+                f"{name}.{port.name}" for name in systems[r].order
+                for port in spec(systems[r].component(name).kind).outputs]
+            raw = record(keys, recs[r][: k + 1, [row[key] for key in keys]],
+                         [sampled_key[key] for key in keys], start_time=0.0, step_size=h,
                          mode=order, wall_time=wall / N, error=errors[r])
         done.append((outcome, raw))
     return done

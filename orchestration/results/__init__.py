@@ -25,7 +25,7 @@ import pandas as pd
 from components.catalogue import default_parameters, spec
 from components.table import SIGNALS
 from orchestration.atomic import atomic_output
-from orchestration.results.metrics import contour_error, summarize
+from orchestration.results.metrics import ESTIMATES, contour_error, path_errors, reference_frame, summarize
 from trajectory.table import ROUND_TRIP as _ROUND_TRIP
 from trajectory.table import sidecar_path
 
@@ -37,7 +37,7 @@ if TYPE_CHECKING:  # for annotations only: the engines import nothing of results
 FORMAT = "contouring-fmus results"
 #: Units of the columns a result has besides the blocks' outputs.
 REFERENCE_UNITS = {"t": "s", **{p.name: p.unit for p in spec("TrajectoryReference").outputs},
-                   "e_contour": "m"}
+                   "e_contour": "m", "e_n": "m", "e_t": "m"}
 #: Key of the Parquet schema metadata holding what the CSV's sidecar holds (JSON).
 PARQUET_KEY = b"contouring-fmus"
 #: Key of the per-column Parquet metadata holding the unit.
@@ -297,6 +297,15 @@ def to_results(
     path_y = table.data["q_ref.y"].to_numpy()
     # the reference columns recorded are the fed (shifted) ones; keep the table's own
     n = len(df)
+    if n and not all(e in df for e in ESTIMATES):  # no contour block estimates: Eq. 24 here
+        fed = table.shifted(look_ahead["v_ahead"], look_ahead["a_ahead"])
+        frame = reference_frame(fed["v_ref.x"].to_numpy()[:n], fed["v_ref.y"].to_numpy()[:n])
+        df["e_n"], df["e_t"] = path_errors(frame, df["q.x"].to_numpy(), df["q.y"].to_numpy(),
+                                           fed["q_ref.x"].to_numpy()[:n],
+                                           fed["q_ref.y"].to_numpy()[:n])
+    elif not n:
+        for e in ESTIMATES:
+            df[e] = df.get(e, [])
     for col in SIGNALS:
         if col in df:
             df[col] = table.data[col].to_numpy()[:n]
@@ -318,6 +327,7 @@ def to_results(
         "execution_mode": raw.mode,
         "step_size": raw.step_size,
         "order": list(system.order),
+        "blocks": system.blocks,
         "look_ahead": dict(look_ahead),
         "fmu_guids": dict(raw.guids),
         "wall_time_s": raw.wall_time,

@@ -14,9 +14,40 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from components import AxisParams
+from components.contour import ContourParams, frame_errors, unit_normal
 
 #: Signals summarized by :func:`summarize`.
 ERROR_SIGNALS = ("e_n", "e_t", "e_contour")
+#: The Eq. 24 estimates, recorded from the contour block or computed by :func:`path_errors`.
+ESTIMATES = ("e_n", "e_t")
+
+
+def reference_frame(v_ref_x: np.ndarray, v_ref_y: np.ndarray,
+                    v_min: float = ContourParams().v_min) -> tuple[np.ndarray, np.ndarray]:
+    """The path frame of each row, Eq. 15, as the sliding-mode contour controller holds it.
+
+    The unit normal of the fed reference velocity (:func:`components.contour.unit_normal`)
+    where its speed is at least ``v_min``; below it the last such frame held; before the
+    first, no frame (a zero normal, so zero errors).
+    """
+    vx, vy = np.asarray(v_ref_x, float), np.asarray(v_ref_y, float)
+    speed = np.hypot(vx, vy)  # Eq. 7
+    fresh = speed >= v_min
+    nx, ny = unit_normal(vx, vy, np.where(fresh, speed, 1.0))
+    last = np.maximum.accumulate(np.where(fresh, np.arange(len(vx)), -1)) if len(vx) else fresh
+    held = last >= 0
+    pick = np.where(held, last, 0)
+    return np.where(held, nx[pick], 0.0), np.where(held, ny[pick], 0.0)
+
+
+def path_errors(frame: tuple[np.ndarray, np.ndarray], q_x: np.ndarray, q_y: np.ndarray,
+                q_ref_x: np.ndarray, q_ref_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(e_n, e_t)`` of Eq. 24 from the measured position and the reference, in ``frame``
+    (:func:`reference_frame`): the estimate the sliding-mode controller records, for a run
+    whose contour block records none (or that has no contour block), so every controller is
+    judged alike."""
+    nx, ny = frame
+    return frame_errors(nx, ny, np.asarray(q_x) - q_ref_x, np.asarray(q_y) - q_ref_y)
 
 
 def contour_error(

@@ -102,10 +102,10 @@ def test_jacobi_order_equals_the_direct_backend(table):
         assert got.results.attrs["execution_mode"] == "jacobi"
 
 
-def test_the_numpy_namespace_has_the_names_of_the_scalar_one():
-    from components.arrays import SCALAR
+def test_the_numpy_namespace_has_the_names_of_the_scalar_one_and_the_array_protocol():
+    from components.arrays import ARRAY_NAMES, SCALAR
     from orchestration.engines.batch import XP
 
-    assert set(vars(XP)) == set(vars(SCALAR))
+    assert set(vars(XP)) == set(vars(SCALAR)) | set(ARRAY_NAMES)
     assert XP.where(np.array([True, False]), 1.0, 2.0).tolist() == [1.0, 2.0]
     assert SCALAR.where(False, 1.0, 2.0) == 2.0 and SCALAR.rint(2.5) == XP.rint(2.5) == 2.0

@@ -35,7 +35,8 @@ def run_args(ref_csv, *extra):
     # a repeated --set is refused, not "last wins"
     (["--set", "Plant.M.x=0.3", "--set", "Plant.M.x=0.4"], 2, ["--set", "Plant.M.x", "twice"]),
     # the circle spans +/-0.15 mm: a 0.1 mm travel is refused before the run
-    (["--set", "Plant.travel.x=0.1e-3"], 1, ["Plant.travel.x", "0.15", "--size-mm"]),
+    # (the stage's own pre-run check, its catalogue entry's check_reference hook)
+    (["--set", "Plant.travel.x=0.1e-3"], 1, ["Plant (XYStage)", "travel.x", "0.15"]),
     # the look-ahead is bounded to 0 .. 10 samples
     (["--v-ahead", "1e9"], 2, ["--v-ahead", "10"]),
     (["--a-ahead", "11"], 2, ["--a-ahead", "10"]),

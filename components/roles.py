@@ -1,0 +1,154 @@
+"""The roles of the paper's loop (Fig. 4): the places a block of the catalogue can fill.
+
+The loop is four roles, stepped in this order (the Gauss-Seidel order of Fig. 4):
+
+- ``Reference`` (optional): plays the reference table (the master feeds it otherwise);
+- ``Contour`` (optional): a contour controller, adding ``i_c`` to the current (Eq. 29);
+- ``Controller``: the acceleration controller, the current ``i`` to the amplifier;
+- ``Plant``: the XY stage.
+
+Each role declares the ports it *offers* (the signals of the loop a block in it may read)
+and the ports it *needs* (the outputs the rest of the loop reads from it).  A block fits a
+role when every input it declares is one the role offers, with the same unit, and it
+provides every output the role needs (:func:`misfit`); the loop is wired from the ports
+alone (:func:`source_role`), so a block reading only ``q_ref``, ``v_ref`` and ``q`` gets
+just those.  The contour role offers ``a_ref`` too: some contour controllers feed the
+path's curvature forward from it.  Outputs a role *records* when present (the contour
+controller's estimates ``e_n``, ``e_t`` of Eq. 24) are recorded like any other output;
+a run without them gets the same errors computed from the reference frame
+(:func:`orchestration.results.metrics.frame_errors`).
+
+The names here are the only place the roles (and so the loop's component names) are
+spelled.  Standard library only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+from components.ports import Port, xy
+from components.table import UNITS
+
+__all__ = ["AXES", "CONTOUR", "CONTROLLER", "PLANT", "REFERENCE", "ROLES", "ROLE_NAMES", "Role",
+           "RoleError", "misfit", "role", "source_role"]
+
+#: The axes of the stage, in port order (``q.x``, ``q.y``).
+AXES = ("x", "y")
+REFERENCE = "Reference"
+CONTOUR = "Contour"
+CONTROLLER = "Controller"
+PLANT = "Plant"
+
+
+class RoleError(ValueError):
+    """A block that cannot fill a role, or an unknown role; the message names the ports."""
+
+
+def _signal(name: str, description: str) -> tuple[Port, Port]:
+    return xy(name, UNITS[f"{name}.x"], description)
+
+
+#: The reference signals, as the table and the player name them (units: the table's).
+_REFERENCE = (*_signal("q_ref", "reference position"), *_signal("v_ref", "reference velocity"),
+              *_signal("a_ref", "reference acceleration"))
+_MEASURED = (*xy("q", "m", "measured position"), *xy("v", "m/s", "measured velocity"))
+_CONTOUR_CURRENT = xy("i_c", "A", "contour correction current, Eq. 28")
+_CURRENT = xy("i", "A", "reference current to the amplifier, Eq. 29")
+
+
+@dataclass(frozen=True)
+class Role:
+    """One role of the loop.
+
+    Parameters
+    ----------
+    name : str
+        The role's name, also the name of the component that fills it (``"Plant"``).
+    summary : str
+        What a block in this role does.
+    offers : tuple of Port
+        The signals a block in this role may take as inputs.
+    needs : tuple of Port
+        The outputs a block in this role must provide.
+    optional : bool
+        The loop runs with the role empty (``Reference``: the master feeds the table;
+        ``Contour``: the acceleration controller alone, its ``i_c`` zero).
+    records : tuple of str
+        Outputs recorded when the block has them (the contour errors of Eq. 24).
+    """
+
+    name: str
+    summary: str
+    offers: tuple[Port, ...]
+    needs: tuple[Port, ...]
+    optional: bool = False
+    records: tuple[str, ...] = ()
+
+    def describe(self) -> str:
+        """One line: the role, what it offers and what it needs."""
+        return (f"{self.name} ({self.summary}): offers {_ports(self.offers) or 'nothing'}; "
+                f"needs {_ports(self.needs)}")
+
+
+def _ports(ports: Iterable[Port]) -> str:
+    return ", ".join(f"{p.name} [{p.unit}]" for p in ports)
+
+
+#: The roles in the order a Gauss-Seidel step calls them.
+ROLES: tuple[Role, ...] = (
+    Role(REFERENCE, "the reference player", (), _REFERENCE, optional=True),
+    Role(CONTOUR, "a contour controller", (*_REFERENCE, *_MEASURED), _CONTOUR_CURRENT,
+         optional=True, records=("e_n", "e_t")),
+    Role(CONTROLLER, "the acceleration controller", (*_REFERENCE, *_MEASURED, *_CONTOUR_CURRENT),
+         _CURRENT),
+    Role(PLANT, "the XY stage", _CURRENT,
+         (*_MEASURED, *xy("q_true", "m", "true position"))),
+)
+ROLE_NAMES = tuple(r.name for r in ROLES)
+_BY_NAME = {r.name: r for r in ROLES}
+
+
+def role(name: str) -> Role:
+    """The role called ``name``; an unknown name is refused, listing the roles."""
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise RoleError(f"unknown role {name!r}; the roles are {', '.join(ROLE_NAMES)}") from None
+
+
+def misfit(r: Role, inputs: Iterable[Port], outputs: Iterable[Port]) -> list[str]:
+    """Why a block with these ports cannot fill role ``r`` (empty: it fits).
+
+    An input must be one the role offers, with the role's unit; every port the role needs
+    must be an output, with the role's unit.
+    """
+    offered = {p.name: p for p in r.offers}
+    have = {p.name: p for p in outputs}
+    inputs = tuple(inputs)
+    problems = []
+    foreign = [p for p in inputs if p.name not in offered]
+    if foreign:
+        problems.append(f"inputs {_ports(foreign)} are not offered (the role offers "
+                        f"{_ports(r.offers) or 'no inputs'})")
+    problems += [f"input {p.name} is in {p.unit}, the role offers it in {offered[p.name].unit}"
+                 for p in inputs if p.name in offered and offered[p.name].unit != p.unit]
+    missing = [p for p in r.needs if p.name not in have]
+    if missing:
+        problems.append(f"outputs {_ports(missing)} are missing")
+    problems += [f"output {p.name} is in {have[p.name].unit}, the role needs {p.unit}"
+                 for p in r.needs if p.name in have and have[p.name].unit != p.unit]
+    return problems
+
+
+def source_role(port: str, filled: Mapping[str, object] | Iterable[str]) -> str | None:
+    """The role whose needed outputs include ``port``, among the roles ``filled``.
+
+    ``None`` if no filled role provides it (a reference signal with no player: the
+    master's feed; ``i_c`` with no contour controller: an open input).
+    """
+    names = set(filled)
+    for r in ROLES:
+        if r.name in names and any(p.name == port for p in r.needs):
+            return r.name
+    return None

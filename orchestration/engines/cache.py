@@ -1,0 +1,70 @@
+"""The FMU cache every engine may use: the default FMU folders, built when stale.
+
+``contouring fmus build`` writes :data:`fmus.build.DEFAULT_OUTS`; a run, an SSP export or a
+container with no FMU folder given uses those, rebuilt (with a :class:`RebuildWarning`)
+when missing or built from other sources.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from components.table import FILE_NAME
+from fmus import DEFAULT_OUTS
+
+#: Default FMU directory per FMI version (``contouring fmus build`` writes there).
+DEFAULT_FMU_DIRS = DEFAULT_OUTS
+DEFAULT_FMU_DIR = DEFAULT_FMU_DIRS[2]
+
+
+class RebuildWarning(UserWarning):
+    """The default FMU folder was (re)built: its FMUs were missing or from other sources."""
+
+
+def fmu_backend(fmi_version: int = 2) -> Callable[[str | Path], Any]:
+    """The FMU factory of an FMI version: ``fmu_factory(fmu_dir)`` of
+    :mod:`orchestration.engines.fmu_slave` (2) or :mod:`orchestration.engines.fmu3_slave` (3)."""
+    if fmi_version == 3:
+        from orchestration.engines.fmu3_slave import fmu3_factory
+
+        return fmu3_factory
+    from orchestration.engines.fmu_slave import fmu_factory
+
+    return fmu_factory
+
+
+def ensure_fmus(fmu_dir: Path, fmi_version: int = 2) -> Path:
+    """Build into ``fmu_dir`` the FMUs that are missing or not from these sources.
+
+    Only the stale ones are rebuilt (:func:`fmus.build.stale_fmus`), never run, with a
+    :class:`RebuildWarning`; a TrajectoryReference FMU built here carries the paper circle
+    (:func:`build_paper_fmus`).
+    """
+    from fmus.build import stale_fmus
+
+    stale = stale_fmus(fmu_dir, fmi_version=fmi_version)
+    if stale:
+        warnings.warn(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged or built "
+                      f"from other sources); give --fmu-dir to run FMUs of your own",
+                      RebuildWarning, stacklevel=2)
+        build_paper_fmus(fmu_dir, stale, fmi_version=fmi_version)
+    return fmu_dir
+
+
+def build_paper_fmus(fmu_dir: str | Path, names: Sequence[str] | None = None,
+                     overwrite: bool = True, fmi_version: int = 2) -> dict[str, Path]:
+    """:func:`fmus.build.build_fmus` with the circle of Experiment 1 as the default table.
+
+    The TrajectoryReference FMU carries :func:`trajectory.circle.paper_circle` (the
+    ``fmus`` package makes no trajectory of its own).
+    """
+    from fmus.build import build_fmus
+    from trajectory.circle import paper_circle
+
+    with tempfile.TemporaryDirectory(prefix="contouring-circle-") as tmp:
+        return build_fmus(fmu_dir, paper_circle().to_csv(Path(tmp) / FILE_NAME), names,
+                          overwrite=overwrite, fmi_version=fmi_version)

@@ -1,0 +1,82 @@
+"""The checks every backend and engine makes before a run: one place, below ``run``.
+
+:func:`check_run` is what :func:`orchestration.run.run`, the batch backend, the SSP export
+and the container make before anything runs: the reference's sample time against the
+step, the blocks' own parameter checks, and each block's check of the reference path
+(the catalogue entry's ``check_reference`` hook: the stage refuses a path beyond its
+travel, a polar controller one that is not a circle).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from components.catalogue import default_parameters, spec
+from components.parameters import ParameterError, with_values
+from orchestration.engines.slaves import check_parameters
+from orchestration.system import System
+
+
+class RunError(ValueError):
+    """A run cannot start: the message names the input and what was expected."""
+
+
+def check_reference(table: Any, step_size: float) -> None:
+    """Refuse a table whose sample time differs from the master's step.
+
+    Finite values and a uniform time column are guaranteed by
+    :class:`trajectory.table.ReferenceTable` itself (it refuses anything else when it is
+    made or read).
+    """
+    if not math.isclose(table.sample_time, step_size, rel_tol=1e-9):
+        raise RunError(
+            f"reference sample time {table.sample_time!r} s differs from the master step "
+            f"{step_size!r} s; regenerate the table with --sample-time-s {step_size}"
+        )
+
+
+def table_columns(table: Any) -> dict[str, Sequence[float]]:
+    """The columns of a reference table by name (numpy arrays), as the hooks take them."""
+    return {name: table.data[name].to_numpy() for name in table.data.columns}
+
+
+def check_paths(columns: Mapping[str, Sequence[float]], system: System) -> None:
+    """Each block's own check of the reference path (its catalogue entry's
+    ``check_reference``), before any run.
+
+    Raises
+    ------
+    RunError
+        ``<component> (<kind>): <what the block refuses>``.
+    """
+    for comp in system.components:
+        entry = spec(comp.kind)
+        if entry.check_reference is None:
+            continue
+        try:
+            known = default_parameters(comp.kind)
+            own = {k: v for k, v in comp.parameters.items() if k in known}
+            entry.check_reference(columns, with_values(entry.defaults(), own))
+            continue
+        except ParameterError as exc:
+            message = f"{comp.name} ({comp.kind}): {exc}"
+        raise RunError(message)
+
+
+def check_run(table: Any, system: System, step_size: float) -> None:
+    """All the checks before a run of ``system`` against ``table``: sample time, parameters
+    (:func:`~orchestration.engines.slaves.check_parameters`), the blocks' path checks.
+
+    Raises
+    ------
+    RunError
+        Naming the input and what was expected.
+    """
+    check_reference(table, step_size)
+    try:
+        check_parameters(system.components)
+    except ParameterError as exc:
+        raise RunError(str(exc)) from exc
+    check_paths(table_columns(table), system)
