@@ -12,9 +12,11 @@ from collections.abc import Iterator
 
 import click
 
+from components.catalogue import for_role
 from components.parameters import ParameterError
+from components.roles import CONTOUR
 from orchestration.engines.slaves import ParameterWarning
-from orchestration.system import SystemDescriptionError
+from orchestration.system import NO_BLOCK, SystemDescriptionError
 from trajectory.errors import TrajectoryError
 
 #: Errors that mean the user gave a bad input, common to every command.
@@ -88,3 +90,36 @@ def notes(*categories: type[Warning]) -> Iterator[None]:
                 else:
                     warnings.warn_explicit(warning.message, warning.category, warning.filename,
                                            warning.lineno)
+
+
+#: The ``contouring run`` options that declare the system (an SSP declares it itself):
+#: every option made with :func:`system_option` is listed here as it is made.
+SYSTEM_OPTIONS: list[str] = []
+
+
+def system_option(*decls: str, **attrs):
+    """A click option that declares the system (blocks, parameters, backend, look-ahead):
+    ``contouring run --ssp`` refuses it, since the SSP declares the system itself."""
+    option = click.option(*decls, **attrs)
+    name = click.Option(decls, **{k: v for k, v in attrs.items() if k in ("is_flag",)}).name
+    if name not in SYSTEM_OPTIONS:
+        SYSTEM_OPTIONS.append(name)
+    return option
+
+
+#: ``--contour NAME``: the block of the contour role (:mod:`components.roles`), the same
+#: option on ``run``, ``paper``, ``export-ssp`` and ``fmus container``.
+contour_option = system_option(
+    "--contour", "contour_block", type=click.Choice([*for_role(CONTOUR), NO_BLOCK]), default=None,
+    help=f"Block of the contour role (default: the paper's sliding-mode controller); "
+         f"{NO_BLOCK}: no contour controller at all (e_n, e_t computed from the path frame).")
+
+
+def loop_choice(contour_block: str | None, no_contour: bool) -> dict:
+    """``--contour`` and ``--no-contour`` as the keyword arguments ``contour`` and ``blocks``
+    of :func:`orchestration.run.run` (and the exports)."""
+    if no_contour and contour_block == NO_BLOCK:
+        raise click.UsageError(f"--no-contour keeps the contour block in the loop with its "
+                               f"current off; --contour {NO_BLOCK} removes it: give one")
+    return {"contour": not no_contour,
+            "blocks": None if contour_block is None else {CONTOUR: contour_block}}

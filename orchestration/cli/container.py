@@ -14,12 +14,13 @@ from orchestration.engines.container import export_container
 @click.command("container")
 @loop_options("The container FMU to write (.fmu).")
 @fmi_version_option
-def container(reference: Path, out: Path, no_contour: bool, sets: tuple[str, ...], fmi_version: int) -> None:
-    """Pack the four FMUs and the connections of Fig. 4 into ONE co-simulation FMU.
+def container(reference: Path, out: Path, no_contour: bool, contour_block: str | None,
+              sets: tuple[str, ...], fmi_version: int) -> None:
+    """Pack the FMUs and the connections of Fig. 4 into ONE co-simulation FMU.
 
     fmpy's container FMU: Jacobi steps of 1e-4 s; every output and parameter of the
     nested FMUs is exposed as <Component>.<name>.  Run it with `fmpy simulate`.
     --fmi-version 3: an FMI 3.0 container of the FMI 3.0 FMUs.
     """
     export_loop(export_container, f"container FMU (FMI {fmi_version}.0)", reference, out, no_contour,
-                sets, fmi_version=fmi_version)
+                contour_block, sets, fmi_version=fmi_version)

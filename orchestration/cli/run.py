@@ -14,7 +14,15 @@ import pandas as pd
 
 from components.reference import MAX_LOOK_AHEAD
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli.common import notes, parse_sets, plot_suffix, user_error
+from orchestration.cli.common import (
+    contour_option,
+    loop_choice,
+    notes,
+    parse_sets,
+    plot_suffix,
+    system_option,
+    user_error,
+)
 from orchestration.cli.ssp import engine_option, run_from_ssp, ssp_option
 from orchestration.engines.master import INTERRUPTED
 from orchestration.engines.slaves import ParameterWarning, SlaveError
@@ -36,19 +44,19 @@ USER_ERRORS = (RunError, SlaveError, *COMMON_ERRORS)
 
 
 common_options = [
-    click.option("--backend", type=click.Choice(["fmi", "direct"]), default="fmi", show_default=True,
+    system_option("--backend", type=click.Choice(["fmi", "direct"]), default="fmi", show_default=True,
                  help="FMUs through fmpy, or the components called directly."),
-    click.option("--fmi-version", type=click.Choice(["2", "3"]), default="2", show_default=True,
+    system_option("--fmi-version", type=click.Choice(["2", "3"]), default="2", show_default=True,
                  help="With --backend fmi: the FMI 2.0 FMUs (build/fmus) or the FMI 3.0 ones "
                       "(build/fmus3, through fmpy.fmi3.FMU3Slave)."),
     click.option("--order", type=click.Choice(EXECUTION_MODES), default="gauss-seidel",
                  show_default=True, help="Execution mode of the master."),
-    click.option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
+    system_option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
                  help="Parameter value, e.g. Plant.M.x=0.35 (repeatable)."),
-    click.option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+    system_option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
                  help="Directory of the built FMUs [default: build/fmus, built if missing]."),
     click.option("--quiet", is_flag=True, help="No progress bar."),
-    click.option("--plant", type=click.Choice(PLANTS), default="calibrated", show_default=True,
+    system_option("--plant", type=click.Choice(PLANTS), default="calibrated", show_default=True,
                  help="Plant friction: calibrated to the paper's Experiment 1 (the default "
                       "of the plant parameters), or the uncalibrated physical level."),
 ]
@@ -84,11 +92,14 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
               help="Reference table CSV (from `contouring trajectory`); not with --ssp.")
 @ssp_option
 @engine_option
-@click.option("--no-contour", is_flag=True, help="Acceleration controller only.")
+@system_option("--no-contour", is_flag=True,
+               help="Acceleration controller only: the contour block stays in the loop with "
+                    "its current off (its estimates recorded).")
+@contour_option
 @with_common
-@click.option("--v-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=1, show_default=True,
+@system_option("--v-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=1, show_default=True,
               help="Velocity reference look-ahead [samples] (Section 3.3).")
-@click.option("--a-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=2, show_default=True,
+@system_option("--a-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=2, show_default=True,
               help="Acceleration reference look-ahead [samples] (Section 3.3).")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the results: CSV (units in the header) and its JSON sidecar, or "
@@ -96,8 +107,8 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               callback=plot_suffix, help="Write a plot of the path and the errors (PNG).")
 @click.pass_context
-def run_command(ctx, reference, ssp, engine, no_contour, backend, fmi_version, order, sets, fmu_dir,
-                quiet, plant, v_ahead, a_ahead, out, plot):
+def run_command(ctx, reference, ssp, engine, no_contour, contour_block, backend, fmi_version, order,
+                sets, fmu_dir, quiet, plant, v_ahead, a_ahead, out, plot):
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
     if (reference is None) == (ssp is None):
         raise click.UsageError("give exactly one of --reference and --ssp")
@@ -111,7 +122,8 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, fmi_version, o
         try:
             base = NOMINAL_PLANT if plant == "nominal" else {}
             with notes(ParameterWarning, RebuildWarning):
-                res = run(reference, contour=not no_contour, backend=backend, order=order,
+                res = run(reference, **loop_choice(contour_block, no_contour), backend=backend,
+                          order=order,
                           parameters={**base, **parse_sets(sets)}, v_ahead=v_ahead,
                           a_ahead=a_ahead, fmu_dir=fmu_dir, progress=not quiet)
         except USER_ERRORS as exc:
@@ -186,8 +198,10 @@ def _list_readings(ctx, _param, value):
                    "see --list-readings.")
 @click.option("--list-readings", is_flag=True, expose_value=False, is_eager=True,
               callback=_list_readings, help="List the readings (name, description) and exit.")
+@contour_option
 @with_common
-def paper_command(out_dir, reading_name, backend, fmi_version, order, sets, fmu_dir, quiet, plant):
+def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, order, sets, fmu_dir,
+                  quiet, plant):
     """The paper's experiments (Section 5), with and without the contour controller."""
     backend = fmu_backend_name(backend, fmi_version)
     n_runs = len(EXPERIMENTS) * len(CONTROLLERS)
@@ -211,7 +225,7 @@ def paper_command(out_dir, reading_name, backend, fmi_version, order, sets, fmu_
         with notes(ParameterWarning, RebuildWarning):
             summary = run_paper(out_dir, backend=backend, order=order, reading_name=reading_name,
                                 plant=plant, parameters=parse_sets(sets), fmu_dir=fmu_dir,
-                                progress=not quiet, on_run=report)
+                                progress=not quiet, on_run=report, contour=contour_block)
     except USER_ERRORS as exc:
         raise click.ClickException(str(exc)) from exc
     click.echo("")

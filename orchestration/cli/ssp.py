@@ -10,20 +10,21 @@ from pathlib import Path
 
 import click
 
+from components.roles import CONTOUR
+from orchestration.cli.common import SYSTEM_OPTIONS, contour_option, loop_choice, parse_sets
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli.common import parse_sets
 from orchestration.interop import InteropError
 from orchestration.interop.ssp_run import ENGINES, run_ssp
 from orchestration.interop.ssp_write import export_ssp
 from orchestration.results import Results
+from orchestration.system import NO_BLOCK, PAPER_BLOCKS
 
 USER_ERRORS = (InteropError, *COMMON_ERRORS, ValueError)
-#: ``contouring run`` options that describe the system; an SSP declares it itself.
-SYSTEM_OPTIONS = ("no_contour", "sets", "backend", "fmi_version", "v_ahead", "a_ahead", "fmu_dir")
 
 
 def loop_options(out_help: str):
-    """The options that declare the exported loop: --reference, --out, --no-contour, --set."""
+    """The options that declare the exported loop: --reference, --out, --no-contour,
+    --contour, --set."""
     options = [
         click.option("--reference", required=True, type=click.Path(dir_okay=False, path_type=Path),
                      help="Reference table CSV (from `contouring trajectory`); the "
@@ -32,6 +33,7 @@ def loop_options(out_help: str):
                      help=out_help),
         click.option("--no-contour", is_flag=True,
                      help="Contour controller disabled (kept in the loop with enabled = false)."),
+        contour_option,
         click.option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
                      help="Parameter value, e.g. Plant.M.x=0.35 or Reference.v_ahead=0 (repeatable)."),
     ]
@@ -45,26 +47,32 @@ def loop_options(out_help: str):
 
 
 def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
-                sets: tuple[str, ...], **options) -> None:
-    """Run ``export(reference, out, contour=..., parameters=..., **options)`` for the CLI and
-    say what was written (``what``: "SSP", "container FMU"); user errors in one line."""
+                contour_block: str | None, sets: tuple[str, ...], **options) -> None:
+    """Run ``export(reference, out, contour=..., blocks=..., parameters=..., **options)`` for
+    the CLI and say what was written (``what``: "SSP", "container FMU"); user errors in one
+    line."""
+    choice = loop_choice(contour_block, no_contour)
     try:
-        path = export(reference, out, contour=not no_contour, parameters=parse_sets(sets), **options)
+        path = export(reference, out, **choice, parameters=parse_sets(sets), **options)
     except USER_ERRORS as exc:
         raise click.ClickException(str(exc)) from exc
-    click.echo(f"{what}: {path} ({path.stat().st_size / 1024:.0f} kB), "
-               f"contour controller {'off' if no_contour else 'on'}")
+    blocks = choice["blocks"] or {}
+    state = ("no contour controller" if blocks.get(CONTOUR) == NO_BLOCK else
+             f"contour controller {blocks.get(CONTOUR, PAPER_BLOCKS[CONTOUR])} "
+             f"{'off' if no_contour else 'on'}")
+    click.echo(f"{what}: {path} ({path.stat().st_size / 1024:.0f} kB), {state}")
 
 
 @click.command("export-ssp")
 @loop_options("The SSP archive to write (.ssp).")
-def export_ssp_command(reference: Path, out: Path, no_contour: bool, sets: tuple[str, ...]) -> None:
+def export_ssp_command(reference: Path, out: Path, no_contour: bool, contour_block: str | None,
+                       sets: tuple[str, ...]) -> None:
     """Write the paper loop as a self-contained SSP 1.0 archive (the loop of Fig. 4).
 
     The archive holds SystemStructure.ssd (validated against the SSP 1.0 schema) and the
-    four FMUs; libcosim, fmpy and the project's master (`contouring run --ssp`) run it.
+    FMUs of the loop; libcosim, fmpy and the project's master (`contouring run --ssp`) run it.
     """
-    export_loop(export_ssp, "SSP", reference, out, no_contour, sets)
+    export_loop(export_ssp, "SSP", reference, out, no_contour, contour_block, sets)
 
 
 def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str) -> Results:

@@ -228,7 +228,8 @@ def _fmi3_fmus(contents: SSPContents, where: Path) -> dict[str, Path]:
 
 def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
                      contour: bool = True, parameters: Mapping[str, Any] | None = None,
-                     step_size: float = SAMPLE_PERIOD, fmi_version: int = 2) -> Path:
+                     step_size: float = SAMPLE_PERIOD, fmi_version: int = 2,
+                     blocks: Mapping[str, str | None] | None = None) -> Path:
     """Write the paper's loop as one container FMU (see the module docstring).
 
     Parameters are those of :func:`orchestration.interop.ssp_write.export_ssp`; the system, the FMUs
@@ -239,7 +240,7 @@ def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
         raise ContainerError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
     with tempfile.TemporaryDirectory(prefix="contouring-container-ssp-") as tmp:
         ssp = export_ssp(reference, Path(tmp) / "system.ssp", contour=contour,
-                         parameters=parameters, step_size=step_size)
+                         parameters=parameters, step_size=step_size, blocks=blocks)
         contents = read_ssp(ssp, Path(tmp) / "unpacked")
         fmus = _fmi3_fmus(contents, Path(tmp) / "fmi3") if fmi_version == 3 else None
         return build_container(contents, out, fmi_version, fmus)

@@ -39,12 +39,14 @@ from typing import Any
 import pandas as pd
 
 from components.dob import FEEDBACK_FORMS
+from components.roles import AXES
+from components.roles import CONTOUR as CONTOUR_ROLE
 from components.stage import CALIBRATED_FRICTION_SCALE, NOMINAL_FC, NOMINAL_FS
 from orchestration.atomic import atomic_output
 from orchestration.engines.slaves import check_parameters
 from orchestration.results import Results, plot_runs
 from orchestration.run import RunError, run
-from orchestration.system import paper_system
+from orchestration.system import NO_BLOCK, paper_system
 from trajectory.pipeline import generate_reference
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
@@ -74,6 +76,23 @@ class Controller(StrEnum):
     def contour(self) -> bool:
         """Whether the contour controller acts (Eq. 29's i_c)."""
         return self is Controller.CONTOUR
+
+    def loop(self, contour_block: str | None = None) -> dict[str, Any]:
+        """The keyword arguments ``contour`` and ``blocks`` of :func:`orchestration.run.run`
+        (and :class:`orchestration.engines.batch.BatchRun`) for this controller.
+
+        ``ACCELERATION``: the paper's contour block stays in the loop with its current off,
+        so its estimate of Eq. 24 is recorded (the same for every ``contour_block``: one
+        baseline to compare the contour controllers with); ``CONTOUR``: the block
+        ``contour_block`` of the contour role (default: the paper's sliding-mode controller).
+        """
+        if not self.contour:
+            return {"contour": False, "blocks": None}
+        if contour_block == NO_BLOCK:
+            raise RunError(f"the controller {self.value} needs a block in the contour role, "
+                           f"got {NO_BLOCK!r}")
+        return {"contour": True,
+                "blocks": None if contour_block is None else {CONTOUR_ROLE: contour_block}}
 
 
 #: The controllers' names, in the order of the paper's tables.
@@ -192,7 +211,7 @@ def reading(name: str | Reading) -> Reading:
 def friction_parameters(scale: float) -> dict[str, float]:
     """``Plant.Fc.*`` and ``Plant.Fs.*``: the physical friction level times ``scale``."""
     out = {}
-    for axis in ("x", "y"):
+    for axis in AXES:
         out[f"Plant.Fc.{axis}"] = round(NOMINAL_FC * scale, 9)
         out[f"Plant.Fs.{axis}"] = round(NOMINAL_FS * scale, 9)
     return out
@@ -247,8 +266,12 @@ def run_paper(
     fmu_dir: str | Path | None = None,
     progress: bool = False,
     on_run: Callable[[str, str, Results], None] | None = None,
+    contour: str | None = None,
 ) -> pd.DataFrame:
     """Run the paper's experiments with and without the contour controller.
+
+    ``contour`` is the block of the contour role for the runs with the contour controller
+    (default: the paper's sliding-mode controller; see :meth:`Controller.loop`).
 
     ``reading_name`` picks the reading (:data:`READINGS`) with its calibrated friction;
     ``plant = "nominal"`` replaces that friction by the physical level (no calibration).
@@ -262,7 +285,10 @@ def run_paper(
     values = {**r.run_parameters(), **(NOMINAL_PLANT if plant == "nominal" else {}),
               **(parameters or {})}
     # refused before anything is written: the blocks' own checks, as every run makes them
-    check_parameters(paper_system().with_parameters(values).components)
+    for controller in CONTROLLERS:
+        loop = Controller(controller).loop(contour)
+        check_parameters(paper_system(loop["contour"], blocks=loop["blocks"])
+                         .with_parameters(values).components)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -271,7 +297,7 @@ def run_paper(
         table.to_csv(out / f"{exp.name}_reference.csv")
         runs = []
         for controller in CONTROLLERS:
-            res = run(table, contour=Controller(controller).contour, backend=backend, order=order,
+            res = run(table, **Controller(controller).loop(contour), backend=backend, order=order,
                       parameters=values, fmu_dir=fmu_dir, label=controller, progress=progress,
                       v_ahead=r.v_ahead, a_ahead=r.a_ahead)
             res.to_csv(out / f"{exp.name}_{controller.replace('+', '_')}.csv")

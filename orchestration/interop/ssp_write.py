@@ -18,6 +18,7 @@ from components.table import FILE_NAME
 from components.values import ValueTextError, to_text
 from fmus.build import PLAYER, build_fmus
 from orchestration.atomic import atomic_output
+from orchestration.engines.prerun import check_paths, table_columns
 from orchestration.interop import (
     ExperimentTimes,
     check_parameters,
@@ -48,7 +49,8 @@ _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
 def ssp_system(table: ReferenceTable, contour: bool = True,
-               parameters: Mapping[str, Any] | None = None) -> System:
+               parameters: Mapping[str, Any] | None = None,
+               blocks: Mapping[str, str | None] | None = None) -> System:
     """The paper's loop with the reference played by a TrajectoryReference component.
 
     :func:`orchestration.run.build_system` (plant starting at the reference's first
@@ -63,6 +65,8 @@ def ssp_system(table: ReferenceTable, contour: bool = True,
     parameters : mapping, optional
         ``{"Plant.M.x": 0.35, "Reference.v_ahead": 0}``.  ``Reference.table`` is refused:
         the SSP plays the table its FMU carries.
+    blocks : mapping, optional
+        The block of a role (``{"Contour": "none"}``), as for :func:`orchestration.run.run`.
 
     Raises
     ------
@@ -74,8 +78,9 @@ def ssp_system(table: ReferenceTable, contour: bool = True,
         raise SSPError(f"parameter {REFERENCE_COMPONENT}.table cannot be set: the SSP plays the "
                        f"table its TrajectoryReference FMU carries (give it with --reference)")
     system = build_system(table, contour, parameters,
-                          Component(REFERENCE_COMPONENT, "TrajectoryReference", {}))
+                          Component(REFERENCE_COMPONENT, "TrajectoryReference", {}), blocks)
     check_parameters(system, SSPError)
+    check_paths(table_columns(table), system)
     return system
 
 
@@ -215,6 +220,7 @@ def export_ssp(
     contour: bool = True,
     parameters: Mapping[str, Any] | None = None,
     step_size: float = SAMPLE_PERIOD,
+    blocks: Mapping[str, str | None] | None = None,
 ) -> Path:
     """Write the paper's loop as a self-contained SSP 1.0 archive.
 
@@ -234,6 +240,8 @@ def export_ssp(
         Contour controller on; off keeps it in the loop with ``enabled = false``.
     parameters : mapping, optional
         ``{"Plant.M.x": 0.35, "Contour.k1": 5, "Reference.v_ahead": 0}``.
+    blocks : mapping, optional
+        The block of a role (``{"Contour": "none"}``): the SSP holds the blocks chosen.
     step_size : float
         Communication step [s] (1e-4 s, the 10 kHz loop).
 
@@ -252,7 +260,7 @@ def export_ssp(
         raise SSPError(f"SSP file name {str(out)!r} must end in .ssp")
     table = load_reference(reference)
     check_reference(table, step_size)
-    system = ssp_system(table, contour, parameters)
+    system = ssp_system(table, contour, parameters, blocks)
     with tempfile.TemporaryDirectory(prefix="contouring-ssp-") as tmp:
         csv = table.to_csv(Path(tmp) / FILE_NAME)
         # only the player changes with the table: the other FMUs come from the build cache

@@ -182,7 +182,7 @@ def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
     if fmu_dir is None:
         return ensure_fmus(DEFAULT_FMU_DIRS[version].resolve(), version)
     path = Path(fmu_dir).resolve()
-    kinds = set(PAPER_COMPONENTS.values())
+    kinds = set(PAPER_COMPONENTS.values()) | {c for c in sweep.contours if c is not None}
     stale = [name for name in stale_fmus(path, fmi_version=version) if name in kinds]
     if stale:
         raise SweepError(f"--fmu-dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing or built "
@@ -373,6 +373,7 @@ def _write_description(sweep: Sweep, out: Path) -> None:
         "combine": sweep.combine, "samples": sweep.samples, "seed": sweep.seed,
         "step_size_s": sweep.step_size,
         "controllers": list(sweep.controllers),
+        "contour": [c for c in sweep.contours if c is not None] or None,
         "bases": [{"name": b.name, "image": str(b.image) if b.image else None,
                    "reference": str(b.reference) if b.reference else None,
                    "trajectory": dict(b.trajectory), "sha1": b.digest} for b in sweep.bases],
@@ -385,7 +386,7 @@ def _write_description(sweep: Sweep, out: Path) -> None:
                           "simulated_time_s": "s", "wall_time_s": "s",
                           **{a.name: a.unit for a in sweep.axes}},
         "points": [{"run_id": p.run_id, "index": p.index, "base": p.base,
-                    "controller": p.controller, "axes": dict(p.axes),
+                    "controller": p.controller, "contour": p.contour, "axes": dict(p.axes),
                     "trajectory": dict(p.trajectory)} for p in sweep.points],
     }
     with atomic_output(out / DESCRIPTION_FILE) as tmp:

@@ -86,27 +86,33 @@ def expand(sweep: Sweep) -> Iterator[Point]:
     for base in sweep.bases:
         for combo in combos:
             for controller in sweep.controllers:
-                params = dict(sweep.parameters)
-                traj = dict(base.trajectory)
-                # an acceleration-only run is the same for every value of a Contour.* axis
-                active = {name: value for name, value in combo.items()
-                          if Controller(controller).contour or not axes[name].contour_only}
-                for name, value in active.items():
-                    apply_axis(sweep, base, axes[name], value, params, traj)
-                yield _point(sweep, base, index, controller, active, params, traj)
-                index += 1
+                # one contour run per block of the contour role; the acceleration-only run
+                # is the same for every block
+                blocks = sweep.contours if Controller(controller).contour else (None,)
+                for block in blocks:
+                    params = dict(sweep.parameters)
+                    traj = dict(base.trajectory)
+                    # an acceleration-only run is the same for every value of a Contour.* axis
+                    active = {name: value for name, value in combo.items()
+                              if Controller(controller).contour or not axes[name].contour_only}
+                    for name, value in active.items():
+                        apply_axis(sweep, base, axes[name], value, params, traj)
+                    yield _point(sweep, base, index, controller, active, params, traj, block)
+                    index += 1
 
 
 def _point(sweep: Sweep, base: Base, index: int, controller: str, combo: Mapping[str, Any],
-           params: Mapping[str, Any], traj: Mapping[str, Any]) -> Point:
+           params: Mapping[str, Any], traj: Mapping[str, Any], contour: str | None = None) -> Point:
     traj_identity = {"digest": base.digest, "kind": "image" if base.image else "reference",
                      "trajectory": dict(sorted(traj.items()))}
     traj_key = digest(traj_identity)
     identity = {"trajectory": traj_key, "controller": controller,
                 "parameters": dict(sorted(params.items())), "backend": sweep.backend,
                 "order": sweep.order, "step_size": sweep.step_size}
+    if contour is not None:  # the paper's block keeps the run ids sweeps had before roles
+        identity["contour"] = contour
     return Point(index=index, run_id=digest(identity), base=base.name, controller=controller,
                  axes=dict(combo), parameters=dict(params), trajectory=dict(traj),
                  image=str(base.image) if base.image else None,
                  reference=str(base.reference) if base.reference else None,
-                 trajectory_key=traj_key)
+                 trajectory_key=traj_key, contour=contour)

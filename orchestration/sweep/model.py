@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from components.catalogue import SAMPLE_PERIOD
+from components.roles import CONTOUR
 from orchestration.results.metrics import ERROR_SIGNALS
 
 #: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.results.metrics.summarize`).
@@ -24,7 +25,7 @@ METRICS = tuple(f"{stat}_{sig}_um" for sig in ERROR_SIGNALS for stat in ("mean_a
 REFERENCE_COLUMNS = {"feed": "reference_feed_m_s", "size": "reference_size_m"}
 #: The component of the contour controller: its parameters do nothing with the
 #: acceleration controller alone (``Contour.enabled = false``).
-CONTOUR_COMPONENT = "Contour"
+CONTOUR_COMPONENT = CONTOUR
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,8 @@ class Point:
     image: str | None
     reference: str | None
     trajectory_key: str
+    #: The block of the contour role (None: the paper's; see ``[sweep] contour``).
+    contour: str | None = None
 
 
 @dataclass(frozen=True)
@@ -131,11 +134,15 @@ class Sweep:
     step_size: float = SAMPLE_PERIOD
     source: Path | None = None
     points: tuple[Point, ...] = field(default=(), repr=False)
+    #: The blocks of the contour role the contour runs take, one run each (``[sweep]
+    #: contour``); ``(None,)``: the paper's, and no ``contour`` column.
+    contours: tuple[str | None, ...] = (None,)
 
     @property
     def columns(self) -> list[str]:
         """Columns of ``results.csv``."""
-        return ["run_id", "index", "base", "controller", *(a.name for a in self.axes),
+        blocks = [] if self.contours == (None,) else ["contour"]
+        return ["run_id", "index", "base", "controller", *blocks, *(a.name for a in self.axes),
                 *REFERENCE_COLUMNS.values(), *METRICS, "steps", "simulated_time_s", "wall_time_s",
                 "status", "error", "warning", "worker", "finished_at"]
 

@@ -77,6 +77,7 @@ class Head(_Table):
     name: StrictStr = "sweep"
     description: StrictStr = ""
     controllers: Names = Field(default_factory=lambda: list(CONTROLLERS))
+    contour: Names | None = None  # the contour role's block(s): a list is an axis over blocks
     backend: Literal[(*BACKENDS, "batch")] = "fmi"  # batch: orchestration.engines.batch
     order: Literal[EXECUTION_MODES] = "gauss-seidel"
     feedback: Literal[FEEDBACK_FORMS] = FEEDBACK_FORMS[0]

@@ -21,8 +21,10 @@ from typing import Any
 
 import numpy as np
 
+from components.catalogue import for_role
 from components.catalogue import spec as block_spec
 from components.parameters import ParameterError, describe
+from components.roles import CONTOUR
 from orchestration.engines.slaves import check_parameters, default_parameters
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, SHAPES_DIR, Controller, calibrated_parameters
 from orchestration.sweep.expand import apply_axis, expand
@@ -44,7 +46,13 @@ from orchestration.sweep.schema import (
     UniformAxis,
     read_structure,
 )
-from orchestration.system import PAPER_COMPONENTS, SystemDescriptionError, paper_system
+from orchestration.system import (
+    NO_BLOCK,
+    PAPER_COMPONENTS,
+    SystemDescriptionError,
+    loop_blocks,
+    paper_system,
+)
 from trajectory.errors import TrajectoryError
 from trajectory.pipeline import ReferenceParameters
 
@@ -97,6 +105,7 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
             raise SweepError(f"[sweep] controllers: unknown controller {c!r}; known: {list(CONTROLLERS)}")
     if len(set(controllers)) != len(controllers):
         raise SweepError(f"[sweep] controllers repeat a name: {controllers}")
+    contours = _contours(head.contour)
     step_size = float(head.step_size)
     traj_fixed = file.trajectory.model_dump(exclude_unset=True)
     bases = _parse_bases(file.base, traj_fixed, base_dir, step_size)
@@ -116,7 +125,7 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
                   controllers=tuple(controllers), axes=axes, parameters=parameters,
                   backend=head.backend, order=head.order, feedback=head.feedback, combine=head.combine,
                   samples=head.samples, seed=head.seed, timeseries=head.timeseries,
-                  step_size=step_size, source=source)
+                  step_size=step_size, source=source, contours=contours)
     _validate_fixed(sweep, fixed)
     _validate_axes(sweep)
     _check_size(sweep)
@@ -312,9 +321,31 @@ def _unit(target: str) -> str:
     return {p.name: p.unit for p in describe(block_spec(kind).defaults())}.get(pname, "1")
 
 
-def _check_parameters(params: Mapping[str, Any], contour: bool) -> None:
-    """Names, types and domains of every component's parameters (raises on the first bad one)."""
-    check_parameters(paper_system(contour).with_parameters(params).components)
+def _check_parameters(params: Mapping[str, Any], contour: bool,
+                      block: str | None = None) -> None:
+    """Names, types and domains of every component's parameters (raises on the first bad one),
+    in the loop with ``block`` in the contour role (None: the paper's)."""
+    blocks = None if block is None else {CONTOUR: block}
+    check_parameters(paper_system(contour, blocks=blocks).with_parameters(params).components)
+
+
+def _contours(names: list[str] | None) -> tuple[str | None, ...]:
+    """``[sweep] contour``: the blocks of the contour role, each checked to fit it."""
+    if names is None:
+        return (None,)
+    if not names or len(set(names)) != len(names):
+        raise SweepError(f"[sweep] contour must name blocks of the contour role once each, "
+                         f"got {names}; known: {list(for_role(CONTOUR))}")
+    for name in names:
+        if name == NO_BLOCK:
+            raise SweepError(f"[sweep] contour: {NO_BLOCK!r} leaves the contour runs without a "
+                             f"contour controller; list only the acceleration controller in "
+                             f"[sweep] controllers instead")
+        try:
+            loop_blocks({CONTOUR: name})
+        except SystemDescriptionError as exc:
+            raise SweepError(f"[sweep] contour: {exc}") from exc
+    return tuple(names)
 
 
 def _validate_fixed(sweep: Sweep, fixed: Mapping[str, Any]) -> None:
@@ -352,11 +383,13 @@ def _validate_axes(sweep: Sweep) -> None:
 
 def _validate_point(sweep: Sweep, p: Point) -> None:
     try:
-        _check_parameters(p.parameters, Controller(p.controller).contour)
+        _check_parameters(p.parameters, Controller(p.controller).contour, p.contour)
         if p.image is not None:
             ReferenceParameters(**p.trajectory)
     except (SystemDescriptionError, ParameterError, TrajectoryError) as exc:
-        raise SweepError(f"run {p.index} ({p.base}, {p.controller}, {dict(p.axes)}): {exc}") from exc
+        block = "" if p.contour is None else f", {p.contour}"
+        raise SweepError(f"run {p.index} ({p.base}, {p.controller}{block}, {dict(p.axes)}): "
+                         f"{exc}") from exc
 
 
 # small helpers

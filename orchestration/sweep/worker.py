@@ -66,7 +66,8 @@ def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: st
     table = reference.table
     start = time.perf_counter()
     try:
-        res = run(table, contour=Controller(point.controller).contour, backend=backend, order=order,
+        res = run(table, **Controller(point.controller).loop(point.contour), backend=backend,
+                  order=order,
                   parameters=point.parameters, step_size=step_size, fmu_dir=fmu_dir,
                   label=point.controller)
     except (RunError, SystemDescriptionError, ParameterError, SlaveError, OSError) as exc:
@@ -97,7 +98,8 @@ def run_points(points: list[Point], reference: ReferenceOutcome, order: str, ste
     start = time.perf_counter()
     try:
         outcomes = run_batch(
-            table, [BatchRun(Controller(p.controller).contour, p.parameters) for p in points],
+            table, [BatchRun(parameters=p.parameters, **Controller(p.controller).loop(p.contour))
+                    for p in points],
             order=order, step_size=step_size, keep=range(len(points)) if timeseries else (),
             labels=[p.controller for p in points])
     except RunError as exc:  # the reference itself is refused: every run
@@ -122,8 +124,9 @@ def run_points(points: list[Point], reference: ReferenceOutcome, order: str, ste
 
 
 def start_row(point: Point) -> dict[str, Any]:
+    block = {} if point.contour is None else {"contour": point.contour}
     return {"run_id": point.run_id, "index": point.index, "base": point.base,
-            "controller": point.controller, **dict(point.axes)}
+            "controller": point.controller, **block, **dict(point.axes)}
 
 
 def _worker_row(point: Point, reference: ReferenceOutcome) -> dict[str, Any]:

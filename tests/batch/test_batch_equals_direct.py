@@ -27,7 +27,10 @@ MIXED = [
      "Plant.friction.y": False, "Plant.resolution.x": 0.0, "Plant.n_substeps": 2},
     {"Controller.dob": False, "Plant.velocity_cutoff": 1500.0},
 ]
-RUNS = [BatchRun(contour, p) for contour in (True, False) for p in MIXED]
+#: Blocks mixed in the contour role: the paper's, and none (the Eq. 24 errors then come
+#: from the reference frame) -- the batch groups the runs by block.
+RUNS = [BatchRun(contour, p) for contour in (True, False) for p in MIXED] + [
+    BatchRun(True, MIXED[1], {"Contour": "none"}), BatchRun(True, {}, {"Contour": "none"})]
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +46,8 @@ def outcomes(table):
 @pytest.mark.parametrize("r", range(len(RUNS)))
 def test_each_run_of_a_mixed_batch_equals_its_direct_run(table, outcomes, r):
     run_spec, got = RUNS[r], outcomes[r]
-    want = run(table, contour=run_spec.contour, backend="direct", parameters=run_spec.parameters)
+    want = run(table, contour=run_spec.contour, backend="direct", parameters=run_spec.parameters,
+               blocks=run_spec.blocks)
     assert got.complete and want.complete
     a, b = want.df, got.results.df
     assert list(a.columns) == list(b.columns) and len(a) == len(b) == got.steps
@@ -60,6 +64,7 @@ def test_each_run_of_a_mixed_batch_equals_its_direct_run(table, outcomes, r):
 def test_the_batch_mixes_what_the_issue_asks_for():
     params = [r.parameters for r in RUNS]
     assert {r.contour for r in RUNS} == {True, False}
+    assert {(r.blocks or {}).get("Contour") for r in RUNS} == {None, "none"}
     assert {p.get("Controller.feedback", "parallel") for p in params} == {"parallel", "cascaded"}
     assert any(p.get("Plant.friction.x", True) is False for p in params)
     assert len({p.get("Plant.M.x", 0.3) for p in params}) > 1
