@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from components.contour import ContourParams, SlidingModeContour
+from components.crosscoupled import CrossCoupledContour, CrossCoupledParams
 from components.dob import AccelerationDOB, DOBParams
 from components.parameters import describe
 from components.ports import Port
@@ -175,6 +176,15 @@ CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
         "Sliding-mode contour controller, Eqs. 15 and 24-28",
         "Sampled controller: doStep(t, h) computes the contour current and error estimates from "
         "the inputs at t and holds them over [t, t+h) (zero-order hold, no direct feedthrough).",
+        fixed_step=True, roles=(CONTOUR,),
+    ),
+    BlockSpec(
+        "CrossCoupledContour", CrossCoupledContour, CrossCoupledParams, SAMPLED,
+        "Cross-coupled contour controller of Koren (ref. [4]): a PID on the contour error "
+        "estimate, distributed back to the axes",
+        "Sampled controller: doStep(t, h) computes the correction current and the estimate "
+        "from the inputs at t and holds them over [t, t+h) (zero-order hold, no direct "
+        "feedthrough).",
         fixed_step=True, roles=(CONTOUR,),
     ),
     BlockSpec(

@@ -68,10 +68,10 @@ not integrate.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
-from components.arrays import SCALAR
+from components.arrays import SCALAR, stack
 from components.parameters import SignalError, check_step, param, validate
 from components.ports import Port, xy
 
@@ -148,7 +148,7 @@ class CrossCoupledParams:
     """Cross-coupled controller parameters: the PID on eps (defaults: ``docs/controllers.md``)."""
 
     Kp: float = _gain(TABLE1_K * TABLE1_C, "A/m", "proportional")
-    Ki: float = _gain(TABLE1_K * TABLE1_C * TABLE1_C / 10.0, "A/(m.s)", "integral")
+    Ki: float = _gain(TABLE1_K * TABLE1_C * TABLE1_C / 10.0, "A/m.s", "integral")
     Kd: float = _gain(TABLE1_K, "A.s/m", "derivative")
     enabled: bool = param(True, "1", "apply the contour current (false: estimate only)")
     v_min: float = param(1.0e-5, "m/s", "reference speed below which the last direction is "
@@ -226,3 +226,29 @@ class CrossCoupledContour:
         """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
         self.step((u[0], u[1]), (u[2], u[3]), (u[4], u[5]), (u[6], u[7]), h)
         return self.output_values()
+
+    # the array protocol (components.arrays): N controllers, :func:`cross_coupled_step`
+
+    @staticmethod
+    def array_state(xp: Any, blocks: Any, h: float) -> Any:
+        """The state of N controllers (``blocks``, scalar, reset): the stacked
+        :class:`CrossCoupledParams`, the frame held, the integrator and the outputs."""
+        n = len(blocks)
+        p = stack(xp, [b.params for b in blocks], [f.name for f in fields(CrossCoupledParams)])
+        return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)],
+                "integral": xp.zeros(n), "y": [xp.zeros(n) for _ in CrossCoupledContour.OUTPUTS]}
+
+    @staticmethod
+    def array_outputs(xp: Any, state: Any) -> list[Any]:
+        return list(state["y"])
+
+    @staticmethod
+    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+        has_frame, nx, ny, integral, i_cx, i_cy, eps, speed, rate = cross_coupled_step(
+            xp, state["p"], h, *state["frame"], 0.0, state["integral"], *u, *state["y"])
+        state["frame"], state["integral"] = [has_frame, nx, ny], integral
+        state["y"] = [i_cx, i_cy, eps]
+        faults = [(xp.isnan(speed), lambda r: "input 'v_ref' is NaN"),
+                  (has_frame & xp.isnan(eps + rate),
+                   lambda r: "contour controller input is NaN (q, v, q_ref or a_ref)")]
+        return list(state["y"]), faults

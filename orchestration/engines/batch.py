@@ -44,6 +44,7 @@ from components.catalogue import SAMPLE_PERIOD, default_parameters, spec
 from components.parameters import ParameterError, with_values
 from components.roles import AXES, CONTOUR, PLANT
 from orchestration.engines.master import MasterError, record
+from orchestration.engines.plan import step_plan
 from orchestration.engines.prerun import RunError, check_paths, check_reference, table_columns
 from orchestration.results import Results, to_results
 from orchestration.results.metrics import (
@@ -55,9 +56,7 @@ from orchestration.results.metrics import (
 )
 from orchestration.system import (
     EXECUTION_MODES,
-    FEED,
     GAUSS_SEIDEL,
-    JACOBI,
     REFERENCE_SIGNALS,
     System,
     SystemDescriptionError,
@@ -320,19 +319,17 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
     N = len(systems)
     names = _merged_order(systems)
     # the signal matrix: the feed's rows, each component's outputs, a zero row (open inputs)
-    row: dict[str, int] = {f"{FEED}.{s}": i for i, s in enumerate(REFERENCE_SIGNALS)}
-    sampled_key: dict[str, bool] = dict.fromkeys(row, True)
+    # each run's stepping plan (orchestration.engines.plan): its signals, order and wiring
+    plans = [step_plan(system, order) for system in systems]
+    row: dict[str, int] = {}
+    sampled_key: dict[str, bool] = {}
     members: dict[tuple[str, str, tuple[str, ...]], list[int]] = {}
-    for r, system in enumerate(systems):
-        feeds = {c.dst: c.src for c in system.connections}
-        for comp in system.components:
-            entry = spec(comp.kind)
-            for port in entry.outputs:
-                key = f"{comp.name}.{port.name}"
-                row.setdefault(key, len(row))
-                sampled_key[key] = entry.sampled
-            wiring = tuple(feeds.get(f"{comp.name}.{p.name}", "") for p in entry.inputs)
-            members.setdefault((comp.name, comp.kind, wiring), []).append(r)
+    for r, plan in enumerate(plans):
+        for key, sampled in zip(plan.signals, plan.sampled, strict=True):
+            row.setdefault(key, len(row))
+            sampled_key[key] = sampled
+        for st in plan.steps:
+            members.setdefault((st.name, st.kind, st.sources), []).append(r)
     zero = len(row)
     S = np.zeros((zero + 1, N))
     groups: dict[str, list[_Group]] = {name: [] for name in names}
@@ -371,7 +368,7 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
     alive = np.ones(N, bool)
     steps = np.zeros(N, int)
     errors: list[str | None] = [None] * N
-    jacobi = order == JACOBI
+    jacobi = plans[0].jacobi
     # the kept runs' records, one array (run, row, signal): a step writes them all at once
     kept = np.array(sorted(set(keep)), dtype=int)
     rec_all = np.empty((len(kept), n + 1, zero))
@@ -432,9 +429,7 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
         outcome = BatchOutcome(metrics.metrics(r, k), k, k * h, wall / N, error=errors[r])
         raw = None
         if r in recs:
-            keys = [f"{FEED}.{s}" for s in REFERENCE_SIGNALS] + [
-                f"{name}.{port.name}" for name in systems[r].order
-                for port in spec(systems[r].component(name).kind).outputs]
+            keys = list(plans[r].signals)
             raw = record(keys, recs[r][: k + 1, [row[key] for key in keys]],
                          [sampled_key[key] for key in keys], start_time=0.0, step_size=h,
                          mode=order, wall_time=wall / N, error=errors[r])

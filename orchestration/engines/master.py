@@ -2,9 +2,10 @@
 
 Read top to bottom, one run is
 
-1. **setup** -- instantiate one slave per component (direct or FMU backend), apply the
-   parameters, lay out one flat signal vector: the reference signals first, then each
-   slave's outputs contiguously, then a constant zero for unconnected inputs;
+1. **setup** -- the stepping plan (:func:`orchestration.engines.plan.step_plan`, computed
+   once: the order and one flat signal vector, the reference signals first, then each
+   slave's outputs contiguously, then a constant zero for open inputs); instantiate one
+   slave per component (direct or FMU backend) and apply the parameters;
 2. **initialize** -- every slave leaves initialization; its initial outputs are read;
 3. **do_step** ``k = 0 .. n-1`` at ``t = t0 + k h`` (an integer step counter, never
    ``t += h``): the reference row ``k`` is written into the signal vector, then
@@ -15,7 +16,7 @@ Read top to bottom, one run is
    - *Jacobi*: all slaves read their inputs first (the previous step's outputs), then all
      step, then all write (as libcosim's fixed-step algorithm does);
 
-   and an observer records the signal vector;
+   and an observer (:class:`Recorder`, apart from the stepping) records the signal vector;
 4. **terminate**.
 
 Recorded rows are aligned in time: row ``k`` holds, for time ``t_k``, the reference, the
@@ -41,10 +42,11 @@ import numpy as np
 
 from components.catalogue import SAMPLE_PERIOD
 from components.parameters import ParameterError
+from orchestration.engines.plan import StepPlan, step_plan
 from orchestration.engines.slaves import DirectSlave, Slave, SlaveError, check_parameters
 from orchestration.system import (
     EXECUTION_MODES,
-    FEED,
+    GAUSS_SEIDEL,
     REFERENCE_SIGNALS,
     System,
     SystemDescriptionError,
@@ -119,7 +121,7 @@ def simulate(
     reference: Mapping[str, Sequence[float]],
     *,
     step_size: float = SAMPLE_PERIOD,
-    mode: str = "gauss-seidel",
+    mode: str = GAUSS_SEIDEL,
     start_time: float = 0.0,
     n_steps: int | None = None,
     slave_factory: SlaveFactory = direct_factory,
@@ -171,49 +173,40 @@ def simulate(
         except ParameterError as exc:
             raise MasterError(str(exc)) from exc
 
-    # 1. setup: slaves and the signal layout
+    # 1. setup: slaves and the signal layout, from the stepping plan (computed once)
+    try:
+        plan_ = step_plan(system, mode, ref_names)
+    except SystemDescriptionError as exc:
+        raise MasterError(str(exc)) from exc
     try:  # a missing or unreadable FMU: the run cannot start
         slaves = {c.name: slave_factory(c.name, c.kind) for c in system.components}
     except SlaveError as exc:
         raise MasterError(str(exc)) from exc
-    slot: dict[str, int] = {f"{FEED}.{s}": i for i, s in enumerate(ref_names)}
-    out_range: dict[str, tuple[int, int]] = {}
-    pos = len(ref_names)
-    for name in system.order:
-        s = slaves[name]
-        out_range[name] = (pos, pos + len(s.output_names))
-        for j, port in enumerate(s.output_names):
-            slot[f"{name}.{port}"] = pos + j
-        pos += len(s.output_names)
-    zero_slot = pos
-    n_sig = pos + 1
-    feeds: dict[str, int] = {}
-    for conn in system.connections:
-        if conn.src not in slot:
-            raise SystemDescriptionError(f"connection {conn.src} -> {conn.dst}: no such output or signal")
-        feeds[conn.dst] = slot[conn.src]
-    for dst in feeds:
-        comp, _, port = dst.partition(".")
-        if comp not in slaves or port not in slaves[comp].input_names:
-            raise SystemDescriptionError(f"connection to {dst}: no such input")
+    n_sig = plan_.size
     plan = []
-    for name in system.order:
-        s = slaves[name]
-        idx = [feeds.get(f"{name}.{port}", zero_slot) for port in s.input_names]
+    for step in plan_.steps:
+        s = slaves[step.name]
+        a, b = step.outputs
+        if tuple(f"{step.name}.{n}" for n in s.output_names) != plan_.signals[a:b] \
+                or len(s.input_names) != len(step.inputs):
+            raise MasterError(f"{step.name} ({step.kind}): the slave's ports "
+                              f"{list(s.input_names)} -> {list(s.output_names)} are not its "
+                              f"block's; rebuild its FMU")
+        idx = list(step.inputs)
         if len(idx) > 1:
             getter = operator.itemgetter(*idx)
         elif idx:
             getter = lambda v, i=idx[0]: (v[i],)  # noqa: E731 - itemgetter of one is no tuple
         else:
             getter = lambda v: ()  # noqa: E731 - a source (no inputs)
-        a, b = out_range[name]
         plan.append((s, getter, a, b))
 
     ref_rows = (np.column_stack([np.asarray(reference[s], dtype=float) for s in ref_names]).tolist()
                 if ref_names else [[]] * n)
     n_ref = len(ref_names)
     sig = [0.0] * n_sig
-    rec = np.empty((n + 1, n_sig))
+    recorder = Recorder(plan_, n)
+    observe = recorder.observe
     error: str | None = None
     k_done = 0
     t_wall = time.perf_counter()
@@ -227,7 +220,7 @@ def simulate(
         for s, _, a, b in plan:
             s.initialize()
             sig[a:b] = s.get_outputs()
-        rec[0] = sig
+        observe(sig)
         # 3. do_step
         def collect(s: Slave, a: int, b: int, t: float) -> None:
             y = s.get_outputs()
@@ -236,7 +229,7 @@ def simulate(
                 raise SlaveError(_nan_message(s, y, t))
             sig[a:b] = y
 
-        jacobi = mode == "jacobi"
+        jacobi = plan_.jacobi
         for k in range(n):
             t = start_time + k * h
             sig[0:n_ref] = ref_rows[k]
@@ -252,7 +245,7 @@ def simulate(
                     s.set_inputs(getter(sig))
                     s.do_step(t, h)
                     collect(s, a, b, t)
-            rec[k + 1] = sig
+            observe(sig)
             k_done = k + 1
             if progress is not None and k_done % 1000 == 0:
                 progress(k_done)
@@ -268,15 +261,33 @@ def simulate(
         deferred.close()
     wall = time.perf_counter() - t_wall
 
-    # the observer's view: row k at t_k, continuous outputs taken before the step
-    keys = [key for key, _ in sorted(slot.items(), key=lambda kv: kv[1])]
-    cols = [slot[key] for key in keys]
-    sampled = [key.partition(".")[0] == FEED or slaves[key.partition(".")[0]].sampled
-               for key in keys]
-    raw = record(keys, rec[: k_done + 1, cols], sampled, start_time=start_time, step_size=h,
-                 mode=mode, wall_time=wall, error=error)
+    raw = recorder.result(start_time=start_time, step_size=h, mode=mode, wall_time=wall,
+                          error=error)
     raw.guids = {name: s.guid for name, s in slaves.items() if getattr(s, "guid", None)}
     return raw
+
+
+class Recorder:
+    """The master's observer, apart from the stepping (libcosim's observers, fmpy's
+    ``Recorder``): it keeps the signal vector after initialization and after each step, and
+    gives the :class:`RawResult` aligned in time by :func:`record` (row ``k`` at ``t_k``,
+    continuous outputs taken before the step)."""
+
+    def __init__(self, plan: StepPlan, n_steps: int) -> None:
+        self.plan = plan
+        self.rec = np.empty((n_steps + 1, plan.size))
+        self.rows = 0
+
+    def observe(self, sig: Sequence[float]) -> None:
+        """Record the signal vector now (after initialization, then after each step)."""
+        self.rec[self.rows] = sig
+        self.rows += 1
+
+    def result(self, **kwargs) -> RawResult:
+        """What was observed, as :func:`record` gives it (``kwargs``: its keywords)."""
+        keys = list(self.plan.signals)
+        return record(keys, self.rec[: self.rows, : len(keys)], list(self.plan.sampled),
+                      **kwargs)
 
 
 def column_names(keys: list[str]) -> list[str]:

@@ -37,9 +37,9 @@ from typing import Any
 import numpy as np
 
 from components import ContourParams, DOBParams, StageParams
+from components.dob import observer_coefficients
 from components.parameters import with_values
-
-AXES = ("x", "y")
+from components.roles import AXES, CONTOUR, CONTROLLER, PLANT
 
 
 @dataclass(frozen=True)
@@ -58,10 +58,13 @@ class AxisLoop:
     ideal_velocity: bool
     velocity_cutoff: float  # Hz
     h: float
+    #: The observer's ``(e^{-g h}, L)`` as the block computes them for its
+    #: ``discretization`` (:func:`components.dob.observer_coefficients`).
+    observer: tuple[float, float] = (math.nan, math.nan)
 
 
 def _split(parameters: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
-    out: dict[str, dict[str, Any]] = {"Plant": {}, "Controller": {}, "Contour": {}}
+    out: dict[str, dict[str, Any]] = {PLANT: {}, CONTROLLER: {}, CONTOUR: {}}
     for name, value in parameters.items():
         component, _, flat = name.partition(".")
         if component in out:
@@ -74,16 +77,17 @@ def loop_parameters(
 ) -> tuple[dict[str, AxisLoop], ContourParams]:
     """Per-axis :class:`AxisLoop` and the contour parameters for flat ``Component.name`` values."""
     split = _split(parameters or {})
-    stage = with_values(StageParams(), split["Plant"])
-    dob = with_values(DOBParams(), split["Controller"])
-    contour = with_values(ContourParams(), split["Contour"])
+    stage = with_values(StageParams(), split[PLANT])
+    dob = with_values(DOBParams(), split[CONTROLLER])
+    contour = with_values(ContourParams(), split[CONTOUR])
     loops = {}
     for axis in AXES:
         s, d = getattr(stage, axis), getattr(dob, axis)
         loops[axis] = AxisLoop(M=s.M, Kt=s.Kt, Mn=d.Mn, Ktn=d.Ktn, Kp=d.Kp, Kv=d.Kv, g=dob.g,
                                cascaded=dob.feedback == "cascaded", dob=dob.dob,
                                ideal_velocity=stage.velocity_mode == "ideal",
-                               velocity_cutoff=stage.velocity_cutoff, h=h)
+                               velocity_cutoff=stage.velocity_cutoff, h=h,
+                               observer=observer_coefficients(dob, h))
     return loops, contour
 
 
@@ -91,14 +95,15 @@ def closed_loop_matrix(loop: AxisLoop, k: float, C: float) -> np.ndarray:
     """State matrix of one axis's sampled loop, state ``(q, v, v_meas, w)``.
 
     ``k`` [A.s/m] and ``C`` [1/s] are the contour controller's gain and surface gain
-    along this axis (``k = 0``: contour controller off).  The map is the blocks' own
-    step, which is linear without friction and quantization, applied to the unit
-    vectors.
+    along this axis (``k = 0``: contour controller off).  The map is the blocks' step
+    (linear without friction and quantization) applied to the unit vectors, with the
+    observer coefficients the block computes for its ``discretization``;
+    ``tests/orchestration/test_linear_loop.py`` steps the blocks themselves against it for
+    every discretization, reading of Eq. 21, velocity mode and observer setting.
     """
     h = loop.h
     c = loop.Mn / loop.Ktn
-    decay = math.exp(-loop.g * h)
-    L = (1.0 - decay) / h  # the default "zoh" observer gain of components.dob
+    decay, L = loop.observer  # the block's own, for its discretization (Eq. 22)
     alpha = 1.0 - math.exp(-2.0 * math.pi * loop.velocity_cutoff * h)
 
     def step(x: np.ndarray) -> np.ndarray:

@@ -27,10 +27,11 @@ MIXED = [
      "Plant.friction.y": False, "Plant.resolution.x": 0.0, "Plant.n_substeps": 2},
     {"Controller.dob": False, "Plant.velocity_cutoff": 1500.0},
 ]
-#: Blocks mixed in the contour role: the paper's, and none (the Eq. 24 errors then come
-#: from the reference frame) -- the batch groups the runs by block.
+#: Blocks mixed in the contour role: the paper's, Koren's cross-coupled one and none (the
+#: Eq. 24 errors then come from the reference frame) -- the batch groups the runs by block.
 RUNS = [BatchRun(contour, p) for contour in (True, False) for p in MIXED] + [
-    BatchRun(True, MIXED[1], {"Contour": "none"}), BatchRun(True, {}, {"Contour": "none"})]
+    BatchRun(True, MIXED[1], {"Contour": "none"}), BatchRun(True, {}, {"Contour": "none"}),
+    BatchRun(True, MIXED[3], {"Contour": "CrossCoupledContour"})]
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +65,7 @@ def test_each_run_of_a_mixed_batch_equals_its_direct_run(table, outcomes, r):
 def test_the_batch_mixes_what_the_issue_asks_for():
     params = [r.parameters for r in RUNS]
     assert {r.contour for r in RUNS} == {True, False}
-    assert {(r.blocks or {}).get("Contour") for r in RUNS} == {None, "none"}
+    assert {(r.blocks or {}).get("Contour") for r in RUNS} == {None, "none", "CrossCoupledContour"}
     assert {p.get("Controller.feedback", "parallel") for p in params} == {"parallel", "cascaded"}
     assert any(p.get("Plant.friction.x", True) is False for p in params)
     assert len({p.get("Plant.M.x", 0.3) for p in params}) > 1

@@ -24,9 +24,17 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_one_entry_per_block_with_its_timing() -> None:
-    assert NAMES == ("XYStage", "AccelerationDOB", "SlidingModeContour", "TrajectoryReference")
-    assert [CATALOGUE[n].sampled for n in NAMES] == [False, True, True, True]
-    assert [CATALOGUE[n].fixed_step for n in NAMES] == [False, True, True, False]
+    # the paper's four blocks are there; further blocks may be (none is pinned by count)
+    paper = {"XYStage": (False, False), "AccelerationDOB": (True, True),
+             "SlidingModeContour": (True, True), "TrajectoryReference": (True, False)}
+    assert set(paper) <= set(NAMES) and len(set(NAMES)) == len(NAMES)
+    for name, (sampled, fixed_step) in paper.items():
+        assert (CATALOGUE[name].sampled, CATALOGUE[name].fixed_step) == (sampled, fixed_step)
+    # a controller samples; only the plant is continuous; only the player is timed
+    for name in NAMES:
+        entry = CATALOGUE[name]
+        assert entry.sampled == (entry.roles != ("Plant",))
+        assert entry.timed == (entry.roles == ("Reference",))
     assert spec("AccelerationDOB").block is AccelerationDOB
     with pytest.raises(UnknownBlockError, match=r"'Stage'; known: \['AccelerationDOB'"):
         spec("Stage")

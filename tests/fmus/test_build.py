@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from components.catalogue import UnknownBlockError, spec, variables
+from components.catalogue import CATALOGUE, UnknownBlockError, spec, variables
 from fmus import FMU_NAMES
 from fmus.build import BuildError, build_fmus, slave_script, stale_fmus, unit_exponents
 from fmus.portdoc import generated_section, port_tables
@@ -23,7 +23,7 @@ pytestmark = pytest.mark.integration
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "fmus.md"
 
 
-def test_four_fmus_validate_clean(fmu_dir: Path) -> None:
+def test_every_fmu_of_the_catalogue_validates_clean(fmu_dir: Path) -> None:
     assert sorted(p.stem for p in fmu_dir.glob("*.fmu")) == sorted(FMU_NAMES)
     for name in FMU_NAMES:
         assert validate_fmu(str(fmu_dir / f"{name}.fmu")) == [], name
@@ -42,7 +42,7 @@ def test_model_descriptions_are_complete(fmu_dir: Path) -> None:
         assert all(u.dependencies == [] for u in md.outputs)  # no direct feedthrough
         assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
         assert md.generationDateAndTime is None
-        fixed = name in ("AccelerationDOB", "SlidingModeContour")
+        fixed = CATALOGUE[name].fixed_step
         assert md.coSimulation.canHandleVariableCommunicationStepSize is (not fixed)
         if fixed:
             assert "sample_period" in {v.name for v in md.modelVariables}
@@ -77,7 +77,7 @@ def test_simulate_fmu_alone_with_defaults(fmu_dir: Path, name: str) -> None:
 def test_build_is_reproducible_through_the_cli(fmu_dir: Path, tmp_path: Path) -> None:
     result = CliRunner().invoke(main, ["fmus", "build", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
-    assert "built 4 FMUs" in result.output
+    assert f"built {len(FMU_NAMES)} FMUs" in result.output
     for name in FMU_NAMES:
         digest = [hashlib.sha256((d / f"{name}.fmu").read_bytes()).hexdigest() for d in (fmu_dir, tmp_path)]
         assert digest[0] == digest[1], f"{name}.fmu differs between two builds"
@@ -100,7 +100,9 @@ def test_reference_table_goes_into_resources(tmp_path: Path) -> None:
 def test_only_what_changed_is_rebuilt(fmu_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()
-    for name in ("XYStage", "AccelerationDOB"):
+    # every FMU but the contour controller (damaged) and the player (missing) is current
+    current = [n for n in FMU_NAMES if n not in ("SlidingModeContour", "TrajectoryReference")]
+    for name in current:
         (out / f"{name}.fmu").write_bytes((fmu_dir / f"{name}.fmu").read_bytes())
     (out / "SlidingModeContour.fmu").write_bytes(b"not a zip")
     assert stale_fmus(out) == ("SlidingModeContour", "TrajectoryReference")
@@ -123,7 +125,7 @@ def test_cli_validate_passes_and_fails(fmu_dir: Path, tmp_path: Path) -> None:
     runner = CliRunner()
     ok = runner.invoke(main, ["fmus", "validate", str(fmu_dir)])
     assert ok.exit_code == 0, ok.output
-    assert "4 of 4 FMUs valid" in ok.output
+    assert f"{len(FMU_NAMES)} of {len(FMU_NAMES)} FMUs valid" in ok.output
     broken = tmp_path / "Broken.fmu"
     with zipfile.ZipFile(fmu_dir / "XYStage.fmu") as src, zipfile.ZipFile(broken, "w") as dst:
         for info in src.infolist():

@@ -115,7 +115,7 @@ def test_fresh_venv_with_only_fmpy(fmu_dir: Path, fmu3_dir: Path, tmp_path: Path
         out = subprocess.run([str(python), "-I", "-c", RUN_FMUS, *paths], capture_output=True, text=True,
                              cwd=tmp_path, env=_clean_env(), timeout=120)
         assert out.returncode == 0, out.stdout + out.stderr
-        assert out.stdout.count(f"ran {version} ") == 4
+        assert out.stdout.count(f"ran {version} ") == len(FMU_NAMES)
         assert "numpy imported by the FMUs: False" in out.stdout
 
 
@@ -142,13 +142,15 @@ def test_several_fmus_and_builds_in_one_process_with_the_project(
     descriptions = {v.name: v.description for v in read_model_description(str(other_dir)).modelVariables}
     assert "version 2" in descriptions["q_true.x"]
     drivers = [fmi.Driver(unzipped[name], instance=f"{name}-1") for name in FMU_NAMES]
-    drivers.append(fmi.Driver(unzipped["XYStage"], instance="XYStage-2"))
-    drivers.append(fmi.Driver(other_dir, instance="XYStage-v2"))
+    stages = [drivers[FMU_NAMES.index("XYStage")],
+              fmi.Driver(unzipped["XYStage"], instance="XYStage-2"),
+              fmi.Driver(other_dir, instance="XYStage-v2")]
+    drivers += stages[1:]
     try:
         for k in range(100):
             for d in drivers:
                 d.step(k * 1e-4, 1e-4, [1e-3] * len(d.inputs))
-        assert drivers[0].outputs_now() == drivers[4].outputs_now() == drivers[5].outputs_now()
+        assert stages[0].outputs_now() == stages[1].outputs_now() == stages[2].outputs_now()
     finally:
         for d in drivers:
             d.close()

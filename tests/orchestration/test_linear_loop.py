@@ -130,3 +130,34 @@ def test_lap_frequency_disturbance_is_reduced_by_the_analytic_ratio(axis):
     loops, _ = loop_parameters()
     want = reduction_ratio(loops[axis], 10.0, 700.0, w)
     assert amplitude[False] / amplitude[True] == pytest.approx(float(want), rel=0.01)
+
+
+@pytest.mark.parametrize("discretization", ["zoh", "continuous"])
+@pytest.mark.parametrize("feedback", ["parallel", "cascaded"])
+@pytest.mark.parametrize("velocity_mode", ["filtered", "ideal"])
+@pytest.mark.parametrize("dob", [True, False])
+def test_the_matrix_is_one_step_of_the_blocks_for_every_option(discretization, feedback,
+                                                                velocity_mode, dob):
+    # the state (q, v, v_meas, w) stepped by the blocks themselves (stage without friction
+    # and quantization, controller with its observer started) equals A x for any x
+    values = {"Controller.discretization": discretization, "Controller.feedback": feedback,
+              "Controller.dob": dob, "Plant.velocity_mode": velocity_mode}
+    loop = loop_parameters(values)[0]["x"]
+    A = closed_loop_matrix(loop, 0.0, 700.0)
+    rng = np.random.default_rng(17)
+    for x0 in rng.normal(size=(3, 4)) * np.array([1e-5, 1e-3, 1e-3, 0.1]):
+        q, v, vf, w = x0
+        axis = LinearMotorAxis(AxisParams(friction=False, resolution=0.0, travel=10.0),
+                               velocity_mode=velocity_mode, name="x")
+        axis.q, axis.q_meas, axis.v = q, q, v
+        axis.v_meas = v if velocity_mode == "ideal" else vf
+        ctrl = AccelerationDOB(DOBParams(discretization=discretization, feedback=feedback,
+                                         dob=dob))
+        ctrl.x.w = w  # started
+        zero = (0.0, 0.0)
+        i_x, _ = ctrl.step(zero, zero, zero, (axis.q_meas, 0.0), (axis.v_meas, 0.0), zero, H)
+        axis.step(i_x, H)
+        got = np.array([axis.q, axis.v, axis.v_meas if velocity_mode == "filtered" else
+                        (A @ x0)[2], ctrl.x.w])
+        # (q1 - q) / h of the encoder velocity cancels digits: 1e-9 relative
+        np.testing.assert_allclose(got, A @ x0, rtol=1e-9, atol=1e-18)
