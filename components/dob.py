@@ -47,7 +47,7 @@ from typing import Any
 
 from components.arrays import SCALAR, stack
 from components.parameters import ParameterError, SignalError, check_step, param, validate
-from components.ports import Port, xy
+from components.ports import AXES, Port, xy
 
 FEEDBACK_FORMS = ("parallel", "cascaded")
 DISCRETIZATIONS = ("zoh", "continuous")
@@ -79,7 +79,7 @@ class DOBParams:
     dob: bool = param(True, "1", "disturbance compensation on (true) or off")
 
     def __post_init__(self) -> None:
-        for axis in ("x", "y"):
+        for axis in AXES:
             if not isinstance(getattr(self, axis), DOBAxisParams):
                 raise ParameterError(f"parameter {axis!r} must be DOBAxisParams")
         validate(self)
@@ -233,7 +233,7 @@ class AccelerationDOB:
         n = len(blocks)
         coeff = [observer_coefficients(b.params, h) for b in blocks]
         axes = []
-        for name in ("x", "y"):
+        for name in AXES:
             c = stack(xp, [getattr(b, name) for b in blocks], DOB_AXIS_FIELDS)
             c.name, c.w, c.i, c.i_dis_hat = name, xp.zeros(n), xp.zeros(n), xp.zeros(n)
             axes.append(c)

@@ -15,8 +15,6 @@ from typing import Any
 
 from components.values import ValueTextError, kind_of, to_value
 
-AXES = ("x", "y")
-
 
 class ParameterError(ValueError):
     """A block parameter has a value outside its domain; the message names it."""

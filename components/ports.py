@@ -16,6 +16,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+#: The stage's axes, in port order (``q.x``, ``q.y``): the one place they are named.
+AXES = ("x", "y")
+
 
 @dataclass(frozen=True)
 class Port:
@@ -28,7 +31,5 @@ class Port:
 
 def xy(name: str, unit: str, description: str) -> tuple[Port, Port]:
     """The x and y ports of a two-axis signal."""
-    return (
-        Port(f"{name}.x", unit, f"{description} (x axis)"),
-        Port(f"{name}.y", unit, f"{description} (y axis)"),
-    )
+    x, y = (Port(f"{name}.{a}", unit, f"{description} ({a} axis)") for a in AXES)
+    return x, y

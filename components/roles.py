@@ -27,14 +27,12 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
-from components.ports import Port, xy
+from components.ports import AXES, Port, xy
 from components.table import UNITS
 
 __all__ = ["AXES", "CONTOUR", "CONTROLLER", "PLANT", "REFERENCE", "ROLES", "ROLE_NAMES", "Role",
            "RoleError", "misfit", "role", "source_role"]
 
-#: The axes of the stage, in port order (``q.x``, ``q.y``).
-AXES = ("x", "y")
 REFERENCE = "Reference"
 CONTOUR = "Contour"
 CONTROLLER = "Controller"

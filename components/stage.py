@@ -47,7 +47,7 @@ from typing import Any
 from components.arrays import SCALAR, stack
 from components.friction import lugre_advance
 from components.parameters import ParameterError, SignalError, check_step, param, validate
-from components.ports import Port, xy
+from components.ports import AXES, Port, xy
 
 TWO_PI = 2.0 * math.pi
 
@@ -130,7 +130,7 @@ class StageParams:
     n_substeps: int = param(4, "1", "integration sub-steps per step when disturbed", positive=True)
 
     def __post_init__(self) -> None:
-        for axis in ("x", "y"):
+        for axis in AXES:
             if not isinstance(getattr(self, axis), AxisParams):
                 raise ParameterError(f"parameter {axis!r} must be AxisParams")
         validate(self)
@@ -346,7 +346,7 @@ def check_travel(columns: Any, params: StageParams) -> None:
     ParameterError
         Naming the axis, the span of the reference and the parameter ``travel.<axis>``.
     """
-    for axis in ("x", "y"):
+    for axis in AXES:
         q = columns[f"q_ref.{axis}"]
         travel = getattr(params, axis).travel
         # an array's own min/max where it has them (a batch checks thousands of stages)
@@ -420,7 +420,7 @@ class XYStage:
         """The state of N stages (``blocks``, scalar, at rest): per axis the stacked
         :class:`AxisConstants` and the state of :func:`axis_step`."""
         axes = []
-        for name in ("x", "y"):
+        for name in AXES:
             axis = [getattr(b, name) for b in blocks]
             for a in axis:
                 a.set_step(h)

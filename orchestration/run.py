@@ -19,7 +19,7 @@ import numpy as np
 
 from components.catalogue import SAMPLE_PERIOD
 from components.reference import MAX_LOOK_AHEAD
-from components.roles import AXES, PLANT, REFERENCE
+from components.roles import REFERENCE
 from components.table import FILE_NAME
 from orchestration.engines.cache import (
     DEFAULT_FMU_DIR,
@@ -33,12 +33,7 @@ from orchestration.engines.master import MasterError, direct_factory, simulate
 from orchestration.engines.prerun import RunError, check_reference, check_run
 from orchestration.engines.slaves import SlaveError
 from orchestration.results import Results, to_results
-from orchestration.system import (
-    REFERENCE_SIGNALS,
-    Component,
-    System,
-    paper_system,
-)
+from orchestration.system import GAUSS_SEIDEL, REFERENCE_SIGNALS, Component, System, build_system
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
 __all__ = ["BACKENDS", "DEFAULT_FMU_DIR", "DEFAULT_FMU_DIRS", "FMI_BACKENDS", "REFERENCE_SOURCES",
@@ -60,30 +55,13 @@ def load_reference(reference: ReferenceTable | str | Path) -> ReferenceTable:
     return ReferenceTable.read_csv(reference)
 
 
-def build_system(
-    table: ReferenceTable,
-    contour: bool = True,
-    parameters: Mapping[str, Any] | None = None,
-    player: Component | None = None,
-    blocks: Mapping[str, str | None] | None = None,
-) -> System:
-    """The paper's loop with the plant starting at the reference's first point.
-
-    ``parameters`` are ``{"Plant.M.x": 0.35, ...}``; they override the start position too.
-    ``player`` is a TrajectoryReference component to play the reference, ``blocks`` the
-    block of a role (see :func:`orchestration.system.paper_system`).
-    """
-    start = {f"{PLANT}.q0.{a}": float(table.data[f"q_ref.{a}"].iloc[0]) for a in AXES}
-    return paper_system(contour, player, blocks).with_parameters({**start, **(parameters or {})})
-
-
 def run(
     reference: ReferenceTable | str | Path,
     *,
     contour: bool = True,
     blocks: Mapping[str, str | None] | None = None,
     backend: str = "fmi",
-    order: str = "gauss-seidel",
+    order: str = GAUSS_SEIDEL,
     parameters: Mapping[str, Any] | None = None,
     v_ahead: float = PAPER_V_AHEAD,
     a_ahead: float = PAPER_A_AHEAD,

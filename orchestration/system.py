@@ -18,12 +18,20 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from components.catalogue import CATALOGUE, fill, for_role
+from components.catalogue import CATALOGUE, default_parameters, fill, for_role
 from components.catalogue import spec as block_spec
 from components.parameters import ParameterError, convert
-from components.roles import CONTOUR, CONTROLLER, PLANT, REFERENCE, ROLES, RoleError, source_role
+from components.roles import (
+    AXES,
+    CONTOUR,
+    CONTROLLER,
+    PLANT,
+    REFERENCE,
+    ROLES,
+    RoleError,
+    source_role,
+)
 from components.table import SIGNALS, UNITS
-from orchestration.engines.slaves import default_parameters
 
 #: The source name of the reference signals the master feeds from the table itself.
 FEED = "feed"
@@ -269,6 +277,23 @@ def paper_system(contour: bool = True, reference: Component | None = None,
                 open_inputs.append(dst)
     return System(tuple(components), tuple(connections), tuple(c.name for c in components),
                   tuple(open_inputs))
+
+
+def build_system(
+    table: Any,
+    contour: bool = True,
+    parameters: Mapping[str, Any] | None = None,
+    player: Component | None = None,
+    blocks: Mapping[str, str | None] | None = None,
+) -> System:
+    """The loop of :func:`paper_system` with the plant starting at the reference's first point.
+
+    ``table`` is a :class:`trajectory.table.ReferenceTable`; ``parameters`` are
+    ``{"Plant.M.x": 0.35, ...}`` and override the start position too.  ``player`` is a
+    TrajectoryReference component to play the reference, ``blocks`` the block of a role.
+    """
+    start = {f"{PLANT}.q0.{a}": float(table.data[f"q_ref.{a}"].iloc[0]) for a in AXES}
+    return paper_system(contour, player, blocks).with_parameters({**start, **(parameters or {})})
 
 
 #: Component name -> block kind of the paper's loop (:func:`paper_system`; the same for

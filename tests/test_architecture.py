@@ -69,3 +69,83 @@ def test_no_module_imports_itself_back():
     graph = _graph()
     assert "orchestration.engines.master" in graph  # the walk found the sub-packages
     assert _cycles(graph) == []
+
+
+#: Who may import whom (``docs/design.md``, "Layout"): a module of the package on the left
+#: imports only modules under the prefixes on the right (and the standard library and
+#: third-party packages).  Every import counts, a lazy one inside a function too; only
+#: the annotations' ``if TYPE_CHECKING:`` imports are exempt.  The most specific
+#: package wins (``orchestration.engines`` before ``orchestration``).
+LAYERS: dict[str, tuple[str, ...]] = {
+    "components": ("components",),
+    "fmus": ("fmus", "components"),
+    "trajectory": ("trajectory", "components.table"),
+    "orchestration.atomic": (),
+    "orchestration.system": ("components",),
+    "orchestration.results": ("orchestration.results", "orchestration.atomic", "components",
+                              "trajectory.table"),
+    "orchestration.engines": ("orchestration.engines", "orchestration.system",
+                              "orchestration.results", "orchestration.atomic", "components",
+                              "fmus", "trajectory.table", "trajectory.errors", "trajectory.circle"),
+    "orchestration.run": ("orchestration.engines", "orchestration.system",
+                          "orchestration.results", "components", "trajectory.table"),
+    "orchestration.interop": ("orchestration.interop", "orchestration.engines",
+                              "orchestration.system", "orchestration.results",
+                              "orchestration.atomic", "orchestration.run", "components", "fmus",
+                              "trajectory"),
+    "orchestration.experiments": ("orchestration.experiments", "orchestration.run",
+                                  "orchestration.engines", "orchestration.system",
+                                  "orchestration.results", "orchestration.atomic", "components",
+                                  "trajectory"),
+    "orchestration.sweep": ("orchestration.sweep", "orchestration.experiments",
+                            "orchestration.run", "orchestration.engines", "orchestration.system",
+                            "orchestration.results", "orchestration.atomic", "components", "fmus",
+                            "trajectory"),
+    "orchestration.cli": ("orchestration", "components", "fmus", "trajectory"),
+    "orchestration": ("orchestration.data",),  # the package's __init__
+}
+
+
+def _layer(module: str) -> str:
+    return max((p for p in LAYERS if module == p or module.startswith(p + ".")), key=len)
+
+
+def _imports(path: Path) -> list[str]:
+    """The project modules ``path`` imports, lazy ones too, not those under TYPE_CHECKING."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    skip = {id(n) for node in ast.walk(tree)
+            if isinstance(node, ast.If) and getattr(node.test, "id", "") == "TYPE_CHECKING"
+            for n in ast.walk(node)}
+    out = []
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
+        if isinstance(node, ast.Import):
+            out += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            # ``from components import table``: the submodule table
+            base = ROOT.joinpath(*node.module.split("."))
+            out += [f"{node.module}.{a.name}" if (base / f"{a.name}.py").exists() else node.module
+                    for a in node.names]
+    return [m for m in out if m.split(".")[0] in PACKAGES]
+
+
+def test_every_module_imports_only_the_layers_below_it():
+    broken = []
+    for pkg in PACKAGES:
+        for path in (ROOT / pkg).rglob("*.py"):
+            module = _module_name(path)
+            allowed = LAYERS[_layer(module)]
+            for name in _imports(path):
+                if not any(name == a or name.startswith(a + ".") for a in allowed):
+                    broken.append(f"{module} imports {name}")
+    assert broken == []
+
+
+def test_the_layer_rule_catches_an_engine_importing_run(tmp_path):
+    # the rule itself, on a module written to break it
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f():\n    from orchestration.run import run\n")
+    allowed = LAYERS[_layer("orchestration.engines.bad")]
+    assert [n for n in _imports(bad)
+            if not any(n == a or n.startswith(a + ".") for a in allowed)] == ["orchestration.run"]

@@ -16,8 +16,8 @@ One call, parameters in, trajectory object out:
     Only the table. Parameters (SI) are the fields of :class:`ReferenceParameters`:
     ``size`` [m] or ``pixel_size`` [m/px] (exactly one), ``feed`` [m/s] = 0.015,
     ``harmonics`` = 30, ``method`` = "contour" | "tracking", ``direction`` = "ccw" | "cw",
-    ``laps`` = 1, ``sample_time`` [s] = 1e-4, ``max_accel`` [m/s^2] = 1,
-    ``max_jerk`` [m/s^3] = 100, ``polarity`` = "auto" | "dark" | "light",
+    ``laps`` = 1, ``sample_time`` [s] = 1e-4, ``max_accel`` [m/s2] = 1,
+    ``max_jerk`` [m/s3] = 100, ``polarity`` = "auto" | "dark" | "light",
     ``threshold`` (grey level, Otsu if None), ``blur_sigma_px`` = 1, ``center`` = True.
 
 The table:

@@ -15,9 +15,9 @@ DIRECTIONS = ("ccw", "cw")
 #: Which pixels are the shape (auto: the border is background).
 POLARITIES = ("auto", "dark", "light")
 
-#: Default limit of the tangential acceleration during the ramps, m/s^2.
+#: Default limit of the tangential acceleration during the ramps, m/s2.
 DEFAULT_MAX_ACCEL = 1.0
-#: Default limit of the tangential jerk during the ramps, m/s^3.
+#: Default limit of the tangential jerk during the ramps, m/s3.
 DEFAULT_MAX_JERK = 100.0
 
 #: The paper's sampling period (10 kHz control loop), s.

@@ -38,7 +38,7 @@ class FeedProfile:
     length : float
         Path length L, m.
     feed, max_accel, max_jerk : float
-        Limits the profile was planned with: m/s, m/s^2, m/s^3.
+        Limits the profile was planned with: m/s, m/s2, m/s3.
     duration : float
         Time from rest to rest, s.
     cruise_start, cruise_end : float
@@ -65,7 +65,7 @@ class FeedProfile:
         Returns
         -------
         s, s_dot, s_ddot : numpy.ndarray
-            m, m/s, m/s^2.
+            m, m/s, m/s2.
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.empty((3, len(t)))
@@ -110,9 +110,9 @@ def plan_feed(
     feed : float
         Tangential feed :math:`v_f`, m/s (> 0).
     max_accel : float
-        Tangential acceleration limit, m/s^2 (> 0).
+        Tangential acceleration limit, m/s2 (> 0).
     max_jerk : float
-        Tangential jerk limit, m/s^3 (> 0).
+        Tangential jerk limit, m/s3 (> 0).
 
     Returns
     -------
@@ -127,8 +127,8 @@ def plan_feed(
     """
     length = check_positive("path length", length, "m")
     feed = check_positive("feed", feed, "m/s")
-    max_accel = check_positive("max_accel", max_accel, "m/s^2")
-    max_jerk = check_positive("max_jerk", max_jerk, "m/s^3")
+    max_accel = check_positive("max_accel", max_accel, "m/s2")
+    max_jerk = check_positive("max_jerk", max_jerk, "m/s3")
     # Plan on the path normalised to unit length so ruckig's tolerances are relative.
     inp = InputParameter(1)
     inp.current_position = [0.0]
@@ -145,7 +145,7 @@ def plan_feed(
     if result not in (Result.Working, Result.Finished):
         raise TrajectoryError(
             f"ruckig could not plan the feed profile (result {result}) for L = {length} m, "
-            f"feed {feed} m/s, accel {max_accel} m/s^2, jerk {max_jerk} m/s^3"
+            f"feed {feed} m/s, accel {max_accel} m/s2, jerk {max_jerk} m/s3"
         )
     profile = trajectory.profiles[0][0]
     phases = np.asarray(profile.t, dtype=float)

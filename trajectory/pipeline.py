@@ -76,7 +76,7 @@ class ReferenceParameters:
     sample_time : float
         :math:`T_s`, s.
     max_accel, max_jerk : float
-        Ramp limits of the tangential motion, m/s^2 and m/s^3.
+        Ramp limits of the tangential motion, m/s2 and m/s3.
     center : bool
         Put the curve's centre (a0, c0) at the origin; otherwise the origin is the
         bottom-left corner of the image.
@@ -115,8 +115,8 @@ class ReferenceParameters:
         check_choice("polarity", self.polarity, POLARITIES)
         check_count("laps", self.laps, 1)
         check_positive("sample_time", self.sample_time, "s")
-        check_positive("max_accel", self.max_accel, "m/s^2")
-        check_positive("max_jerk", self.max_jerk, "m/s^3")
+        check_positive("max_accel", self.max_accel, "m/s2")
+        check_positive("max_jerk", self.max_jerk, "m/s3")
         check_positive("blur_sigma_px", self.blur_sigma_px, "pixels")
         check_grey_level("threshold", self.threshold)
 
@@ -124,7 +124,7 @@ class ReferenceParameters:
         """JSON-ready parameters, with their units."""
         out = asdict(self)
         out["units"] = {"size": "m", "pixel_size": "m/px", "feed": "m/s", "sample_time": "s",
-                        "max_accel": "m/s^2", "max_jerk": "m/s^3", "threshold": "grey level",
+                        "max_accel": "m/s2", "max_jerk": "m/s3", "threshold": "grey level",
                         "blur_sigma_px": "px"}
         return out
 
@@ -230,8 +230,8 @@ def generate(image: str | Path | np.ndarray, **parameters: object) -> Generation
     if not profile.reaches_feed:
         warnings.warn(
             f"the path ({profile.length * 1e3:.4g} mm) is too short to reach the feed "
-            f"{params.feed * 1e3:g} mm/s with accel {params.max_accel} m/s^2 and jerk "
-            f"{params.max_jerk} m/s^3; the reference never cruises",
+            f"{params.feed * 1e3:g} mm/s with accel {params.max_accel} m/s2 and jerk "
+            f"{params.max_jerk} m/s3; the reference never cruises",
             TrajectoryWarning,
             stacklevel=2,
         )

@@ -1,6 +1,6 @@
 """Figures of a trajectory generation, like the paper's Figs. 2 and 3 (matplotlib, Agg).
 
-Plots use mm, mm/s and m/s^2 at this edge, labelled on every axis; the data stay in SI.
+Plots use mm, mm/s and m/s2 at this edge, labelled on every axis; the data stay in SI.
 """
 
 from __future__ import annotations
@@ -64,8 +64,8 @@ def plot_generation(generation: Generation, path: str | Path) -> Path:
     ax_t.plot(t, speed, color="tab:blue", label="|v_ref| [mm/s]")
     ax_t.set(title="references", xlabel="t [s]", ylabel="|v_ref| [mm/s]")
     ax_a = ax_t.twinx()
-    ax_a.plot(t, accel, color="tab:green", lw=0.8, label="|a_ref| [m/s^2]")
-    ax_a.set_ylabel("|a_ref| [m/s^2]")
+    ax_a.plot(t, accel, color="tab:green", lw=0.8, label="|a_ref| [m/s2]")
+    ax_a.set_ylabel("|a_ref| [m/s2]")
     ax_t.legend(loc="lower center", fontsize=8)
     ax_a.legend(loc="upper right", fontsize=8)
 

@@ -125,7 +125,7 @@ def curve_kinematics(
     Returns
     -------
     v, a : numpy.ndarray
-        ``(N, 2)`` arrays, m/s and m/s^2.
+        ``(N, 2)`` arrays, m/s and m/s2.
     """
     d1 = efd.derivative(u, 1)
     d2 = efd.derivative(u, 2)

@@ -36,8 +36,9 @@ from orchestration.experiments import (
     run_paper,
 )
 from orchestration.results import partial_path
+from orchestration.results.metrics import ERROR_SIGNALS, STATS, metric_key
 from orchestration.run import FMI_BACKENDS, RebuildWarning, RunError, run
-from orchestration.system import EXECUTION_MODES
+from orchestration.system import EXECUTION_MODES, GAUSS_SEIDEL
 
 #: SlaveError: an FMU directory that is missing or holds the other FMI version's FMUs.
 USER_ERRORS = (RunError, SlaveError, *COMMON_ERRORS)
@@ -49,7 +50,7 @@ common_options = [
     system_option("--fmi-version", type=click.Choice(["2", "3"]), default="2", show_default=True,
                  help="With --backend fmi: the FMI 2.0 FMUs (build/fmus) or the FMI 3.0 ones "
                       "(build/fmus3, through fmpy.fmi3.FMU3Slave)."),
-    click.option("--order", type=click.Choice(EXECUTION_MODES), default="gauss-seidel",
+    click.option("--order", type=click.Choice(EXECUTION_MODES), default=GAUSS_SEIDEL,
                  show_default=True, help="Execution mode of the master."),
     system_option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
                  help="Parameter value, e.g. Plant.M.x=0.35 (repeatable)."),
@@ -151,9 +152,10 @@ def run_command(ctx, reference, ssp, engine, no_contour, contour_block, backend,
                f"(real-time factor {sim / wall if wall else float('inf'):.1f}), "
                f"backend {backend}, {order}")
     if len(res.df):
-        for sig in ("e_n", "e_t", "e_contour"):
-            click.echo(f"  {sig:9s} mean abs {m[f'mean_abs_{sig}_um']:8.4f} um   "
-                       f"rms {m[f'rms_{sig}_um']:8.4f} um   max abs {m[f'max_abs_{sig}_um']:8.4f} um")
+        for sig in ERROR_SIGNALS:
+            mean, rms, peak = (m[metric_key(stat, sig)] for stat in STATS)
+            click.echo(f"  {sig:9s} mean abs {mean:8.4f} um   rms {rms:8.4f} um   "
+                       f"max abs {peak:8.4f} um")
     saturation_warning(res)
     if not res.complete:
         where = (f", partial results in {', '.join(str(p) for p in written)}" if written

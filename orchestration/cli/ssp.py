@@ -17,7 +17,7 @@ from orchestration.interop import InteropError
 from orchestration.interop.ssp_run import ENGINES, run_ssp
 from orchestration.interop.ssp_write import export_ssp
 from orchestration.results import Results
-from orchestration.system import NO_BLOCK, PAPER_BLOCKS
+from orchestration.system import JACOBI, NO_BLOCK, PAPER_BLOCKS
 
 USER_ERRORS = (InteropError, *COMMON_ERRORS, ValueError)
 
@@ -84,7 +84,7 @@ def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str) -> Resu
         raise click.UsageError(f"{flags} cannot be combined with --ssp: the SSP declares the "
                                f"system and its parameters (export it again with them)")
     explicit = ctx.get_parameter_source("order") is not click.core.ParameterSource.DEFAULT
-    if engine == "libcosim" and explicit and order != "jacobi":
+    if engine == "libcosim" and explicit and order != JACOBI:
         raise click.UsageError("--engine libcosim runs libcosim's fixed-step (Jacobi) algorithm; "
                                "--order gauss-seidel is available with --engine master only")
     try:

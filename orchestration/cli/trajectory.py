@@ -60,9 +60,9 @@ FLAGS = {"size": "--size-mm", "pixel_size": "--um-per-px", "harmonics": "--harmo
 @click.option("--sample-time-s", type=float, default=DEFAULT_SAMPLE_TIME, show_default=True,
               help="Sampling period Ts [s].")
 @click.option("--max-accel", type=float, default=DEFAULT_MAX_ACCEL, show_default=True,
-              help="Tangential acceleration limit of the start/stop ramps [m/s^2].")
+              help="Tangential acceleration limit of the start/stop ramps [m/s2].")
 @click.option("--max-jerk", type=float, default=DEFAULT_MAX_JERK, show_default=True,
-              help="Tangential jerk limit of the start/stop ramps [m/s^3].")
+              help="Tangential jerk limit of the start/stop ramps [m/s3].")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               callback=plot_suffix, help="Also save a figure (image, boundary points, EFD curve, speed).")
 def trajectory(image: Path, out: Path, size_mm: float | None, um_per_px: float | None,

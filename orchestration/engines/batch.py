@@ -50,7 +50,9 @@ from orchestration.results import Results, to_results
 from orchestration.results.metrics import (
     ERROR_SIGNALS,
     ESTIMATES,
+    UM,
     PathDistance,
+    error_metrics,
     path_errors,
     reference_frame,
 )
@@ -60,6 +62,7 @@ from orchestration.system import (
     REFERENCE_SIGNALS,
     System,
     SystemDescriptionError,
+    build_system,
 )
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
@@ -125,7 +128,7 @@ class _Accumulator:
     def add(self, alive: np.ndarray, errors: Mapping[str, np.ndarray],
             i_applied: Sequence[np.ndarray]) -> None:
         for name, e in errors.items():
-            e = np.where(alive, e * 1e6, 0.0)  # um, as summarize
+            e = np.where(alive, e * UM, 0.0)  # um, as summarize
             a = np.abs(e)
             self.sum_abs[name] += a
             self.sum_sq[name] += e * e
@@ -139,12 +142,10 @@ class _Accumulator:
         out: dict[str, float] = {}
         for name in ERROR_SIGNALS:
             if steps == 0:
-                out.update(dict.fromkeys((f"mean_abs_{name}_um", f"rms_{name}_um",
-                                          f"max_abs_{name}_um"), float("nan")))
+                out.update(error_metrics(name, np.nan, np.nan, np.nan))
                 continue
-            out[f"mean_abs_{name}_um"] = float(self.sum_abs[name][r] / steps)
-            out[f"rms_{name}_um"] = float(np.sqrt(self.sum_sq[name][r] / steps))
-            out[f"max_abs_{name}_um"] = float(self.max_abs[name][r])
+            out.update(error_metrics(name, self.sum_abs[name][r] / steps,
+                                     self.sum_sq[name][r] / steps, self.max_abs[name][r]))
         out["saturated_fraction"] = float(self.saturated[r] / steps) if steps else float("nan")
         return out
 
@@ -184,8 +185,6 @@ def run_batch(
     list of BatchOutcome
         One per run, in the order of ``runs``.
     """
-    from orchestration.run import build_system  # the plant's start at the reference
-
     if order not in EXECUTION_MODES:
         raise RunError(f"order must be one of {list(EXECUTION_MODES)}, got {order!r}")
     check_reference(reference, step_size)

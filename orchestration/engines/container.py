@@ -1,9 +1,10 @@
-"""The whole loop as ONE co-simulation FMU: fmpy's container FMU over the four FMUs.
+"""The whole loop as ONE co-simulation FMU: fmpy's container FMU over the loop's FMUs.
 
-:func:`export_container` builds the system of :func:`orchestration.interop.ssp_write.ssp_system`
-(TrajectoryReference carrying the table, contour controller, acceleration controller,
-plant), then packs the four FMUs and the connections of Fig. 4 with
-:func:`fmpy.container_fmu.cli.create_container_fmu`.  The container
+:func:`export_container` builds the system of :func:`orchestration.engines.foreign.player_system`
+(TrajectoryReference carrying the table, then the blocks of the other roles), then packs
+its FMUs and connections with :func:`fmpy.container_fmu.cli.create_container_fmu`
+(:func:`build_container`: from the system and its FMUs, no SSP written and read back).
+The container
 
 - exposes every output of every component as an output ``<Component>.<port>``
   (``Plant.q.x``, ``Contour.e_n``), with its unit;
@@ -22,7 +23,7 @@ singly, see ``docs/interoperability.md``).
 
 FMI 3.0 (``fmi_version=3``): the container is an FMI 3.0 co-simulation FMU over the FMI
 3.0 FMUs (fmpy's container binary loads each nested FMU by its ``fmiMajorVersion``), the
-same system and parameters; :func:`_fmi3_fmus` swaps them in for the SSP's FMI 2.0 ones.
+same system and parameters.
 """
 
 from __future__ import annotations
@@ -58,20 +59,22 @@ from components.table import FILE_NAME
 from components.values import ValueTextError, kind_of_fmi_type, to_text, to_value
 from fmus.build import PLAYER, build_fmus
 from orchestration.atomic import atomic_output
-from orchestration.engines.master import record
-from orchestration.interop import (
+from orchestration.engines.cache import DEFAULT_FMU_DIRS, ensure_fmus
+from orchestration.engines.foreign import (
     FOREIGN_MODE,
+    SYSTEM_NAME,
+    TABLE_IN_ARCHIVE,
+    TABLE_SIDECAR,
     ExperimentTimes,
     InteropError,
     check_parameters,
     open_archive,
     player_results,
+    player_system,
 )
-from orchestration.interop.ssp import SYSTEM_NAME, TABLE_IN_SSP, TABLE_SIDECAR
-from orchestration.interop.ssp_read import SSPContents, read_ssp
-from orchestration.interop.ssp_write import export_ssp
+from orchestration.engines.master import record
+from orchestration.engines.prerun import check_reference
 from orchestration.results import Results
-from orchestration.run import DEFAULT_FMU_DIRS, ensure_fmus
 from orchestration.system import Component, Connection, System
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable, sidecar_path
@@ -93,17 +96,13 @@ def _as_float64(var: ModelVariable) -> ModelVariable:
     return attrs.evolve(var, type="Float64")
 
 
-def build_container(contents: SSPContents, out: str | Path, fmi_version: int = 2,
-                    fmus: Mapping[str, Path] | None = None) -> Path:
-    """Pack an SSP's system, FMUs and table (:func:`orchestration.interop.ssp_read.read_ssp`) into one
-    container FMU ``out`` (complete or not at all) of FMI version ``fmi_version`` (the
-    nested FMUs' version); ``fmus`` (component -> FMU) replaces the SSP's FMUs, e.g. by the
-    FMI 3.0 FMUs of the same blocks."""
+def build_container(system: System, fmus: Mapping[str, Path], table: ReferenceTable,
+                    experiment: ExperimentTimes, out: str | Path, fmi_version: int = 2) -> Path:
+    """Pack a system and its FMUs (component -> ``.fmu`` of FMI version ``fmi_version``)
+    with the reference table into one container FMU ``out`` (complete or not at all)."""
     out = Path(out)
     if out.suffix.lower() != ".fmu":
         raise ContainerError(f"container file name {str(out)!r} must end in .fmu")
-    system, experiment = contents.system, contents.times
-    fmus = contents.fmus if fmus is None else fmus
     comps: dict[str, ContainerComponent] = {}
     variables: dict[str, dict[str, ModelVariable]] = {}
     with tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
@@ -187,11 +186,11 @@ def build_container(contents: SSPContents, out: str | Path, fmi_version: int = 2
         create_container_fmu(config, unzip, built)  # renames its zip into place: same folder
         if fmi_version == 3:
             _string_starts_as_elements(built)
-        table = contents.table.to_csv(Path(tmp) / FILE_NAME)
+        table_csv = table.to_csv(Path(tmp) / FILE_NAME)
         # the table beside the nested FMUs, for the results (as in the SSP)
         with zipfile.ZipFile(built, "a", compression=zipfile.ZIP_DEFLATED) as zf:
-            zf.write(table, TABLE_IN_SSP)
-            zf.write(sidecar_path(table), TABLE_SIDECAR)
+            zf.write(table_csv, TABLE_IN_ARCHIVE)
+            zf.write(sidecar_path(table_csv), TABLE_SIDECAR)
         with atomic_output(out) as partial:
             shutil.copyfile(built, partial)
     return out
@@ -213,37 +212,34 @@ def _string_starts_as_elements(path: Path) -> None:
             zf.writestr(info, data)
 
 
-def _fmi3_fmus(contents: SSPContents, where: Path) -> dict[str, Path]:
-    """The FMI 3.0 FMU of each component of an SSP (whose FMUs are FMI 2.0): the player
-    built with the SSP's table, the others from ``build/fmus3`` (built if stale)."""
-    out = {}
-    for comp in contents.system.components:
-        if comp.kind == PLAYER:
-            table = contents.table.to_csv(where / "table" / FILE_NAME)
-            out[comp.name] = build_fmus(where / "player", table, names=[PLAYER], fmi_version=3)[PLAYER]
-        else:
-            out[comp.name] = ensure_fmus(DEFAULT_FMU_DIRS[3], 3) / f"{comp.kind}.fmu"
-    return out
-
-
 def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
                      contour: bool = True, parameters: Mapping[str, Any] | None = None,
                      step_size: float = SAMPLE_PERIOD, fmi_version: int = 2,
                      blocks: Mapping[str, str | None] | None = None) -> Path:
-    """Write the paper's loop as one container FMU (see the module docstring).
+    """Write the loop as one container FMU (see the module docstring).
 
-    Parameters are those of :func:`orchestration.interop.ssp_write.export_ssp`; the system, the FMUs
-    and every parameter value are the same as in the SSP.  ``fmi_version=3`` packs the
-    FMI 3.0 FMUs into an FMI 3.0 container.
+    Parameters are those of :func:`orchestration.interop.ssp_write.export_ssp`: the system
+    (:func:`orchestration.engines.foreign.player_system`), the FMUs and every parameter
+    value are the same as in the SSP, built here from the system and its FMUs (the player
+    built with the table, the other blocks' FMUs from ``build/fmus`` or ``build/fmus3``,
+    built if stale).  ``fmi_version=3`` packs the FMI 3.0 FMUs into an FMI 3.0 container.
     """
     if fmi_version not in (2, 3):
         raise ContainerError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
-    with tempfile.TemporaryDirectory(prefix="contouring-container-ssp-") as tmp:
-        ssp = export_ssp(reference, Path(tmp) / "system.ssp", contour=contour,
-                         parameters=parameters, step_size=step_size, blocks=blocks)
-        contents = read_ssp(ssp, Path(tmp) / "unpacked")
-        fmus = _fmi3_fmus(contents, Path(tmp) / "fmi3") if fmi_version == 3 else None
-        return build_container(contents, out, fmi_version, fmus)
+    table = reference if isinstance(reference, ReferenceTable) else ReferenceTable.read_csv(reference)
+    check_reference(table, step_size)
+    system = player_system(table, contour, parameters, blocks, ContainerError)
+    with tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
+        csv = table.to_csv(Path(tmp) / "table" / FILE_NAME)
+        player = build_fmus(Path(tmp) / "player", csv, names=[PLAYER],
+                            fmi_version=fmi_version)[PLAYER]
+        cache = ensure_fmus(DEFAULT_FMU_DIRS[fmi_version], fmi_version)
+        fmus = {c.name: player if c.kind == PLAYER else cache / f"{c.kind}.fmu"
+                for c in system.components}
+        # the player's own stop time (one step per sample), as the SSP takes it
+        stop = float(read_model_description(str(player)).defaultExperiment.stopTime)
+        return build_container(system, fmus, table, ExperimentTimes(0.0, stop, step_size), out,
+                               fmi_version)
 
 
 def read_container(path: str | Path) -> tuple[System, ReferenceTable, ExperimentTimes, dict[str, str]]:
@@ -290,7 +286,7 @@ def _read_unpacked(tmp: Path, config: dict[str, Any]
         guids[c["name"]] = nested.guid
         by_vr.update({(i, v.valueReference): v.name for v in nested.modelVariables})
     try:
-        table = ReferenceTable.read_csv(tmp / TABLE_IN_SSP)
+        table = ReferenceTable.read_csv(tmp / TABLE_IN_ARCHIVE)
     except TableError as exc:
         raise ContainerError(f"no readable reference table beside the nested FMUs ({exc}); "
                              f"build the container with `contouring fmus container`") from exc

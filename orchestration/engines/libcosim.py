@@ -37,8 +37,8 @@ import numpy as np
 from fmpy import read_model_description
 
 from components.catalogue import spec
+from orchestration.engines.foreign import FOREIGN_MODE, ExperimentTimes, InteropError
 from orchestration.engines.master import RawResult, record
-from orchestration.interop import FOREIGN_MODE, ExperimentTimes, InteropError
 from orchestration.system import System
 
 

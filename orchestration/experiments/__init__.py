@@ -39,14 +39,15 @@ from typing import Any
 import pandas as pd
 
 from components.dob import FEEDBACK_FORMS
-from components.roles import AXES
+from components.roles import AXES, PLANT
 from components.roles import CONTOUR as CONTOUR_ROLE
 from components.stage import CALIBRATED_FRICTION_SCALE, NOMINAL_FC, NOMINAL_FS
 from orchestration.atomic import atomic_output
 from orchestration.engines.slaves import check_parameters
 from orchestration.results import Results, plot_runs
+from orchestration.results.metrics import ESTIMATES, metric_key
 from orchestration.run import RunError, run
-from orchestration.system import NO_BLOCK, paper_system
+from orchestration.system import GAUSS_SEIDEL, NO_BLOCK, paper_system
 from trajectory.pipeline import generate_reference
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
@@ -54,12 +55,14 @@ from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 #: found with :mod:`importlib.resources` so an installed wheel has them too.
 SHAPES_DIR = Path(str(importlib.resources.files("orchestration").joinpath("data", "shapes")))
 
+#: The metrics of a run ``summary.csv`` keeps (um), and the paper's (:data:`PAPER_PREFIX`).
+SUMMARY_METRICS = (metric_key("mean_abs", "e_n"), metric_key("mean_abs", "e_t"),
+                   metric_key("mean_abs", "e_contour"), metric_key("max_abs", "e_contour"))
+PAPER_PREFIX = "paper_"
+PAPER_METRICS = tuple(PAPER_PREFIX + metric_key("mean_abs", e) for e in ESTIMATES)
 #: Columns of ``summary.csv``.
-SUMMARY_COLUMNS = (
-    "reading", "experiment", "controller", "mean_abs_e_n_um", "mean_abs_e_t_um",
-    "mean_abs_e_contour_um", "max_abs_e_contour_um", "paper_mean_abs_e_n_um",
-    "paper_mean_abs_e_t_um", "saturated_fraction",
-)
+SUMMARY_COLUMNS = ("reading", "experiment", "controller", *SUMMARY_METRICS, *PAPER_METRICS,
+                   "saturated_fraction")
 
 
 class Controller(StrEnum):
@@ -212,8 +215,8 @@ def friction_parameters(scale: float) -> dict[str, float]:
     """``Plant.Fc.*`` and ``Plant.Fs.*``: the physical friction level times ``scale``."""
     out = {}
     for axis in AXES:
-        out[f"Plant.Fc.{axis}"] = round(NOMINAL_FC * scale, 9)
-        out[f"Plant.Fs.{axis}"] = round(NOMINAL_FS * scale, 9)
+        out[f"{PLANT}.Fc.{axis}"] = round(NOMINAL_FC * scale, 9)
+        out[f"{PLANT}.Fs.{axis}"] = round(NOMINAL_FS * scale, 9)
     return out
 
 
@@ -248,7 +251,7 @@ def calibrate(
                   v_ahead=r.v_ahead, a_ahead=r.a_ahead)
         if not res.complete:
             raise RuntimeError(f"calibration run failed at scale {scale}: {res.error}")
-        return res.metrics["mean_abs_e_n_um"] - target_um
+        return res.metrics[metric_key("mean_abs", "e_n")] - target_um
 
     return float(brentq(residual, *bracket, xtol=xtol))
 
@@ -257,7 +260,7 @@ def run_paper(
     out_dir: str | Path,
     *,
     backend: str = "fmi",
-    order: str = "gauss-seidel",
+    order: str = GAUSS_SEIDEL,
     reading_name: str | Reading = DEFAULT_READING,
     plant: str = "calibrated",
     parameters: Mapping[str, Any] | None = None,
@@ -307,10 +310,8 @@ def run_paper(
             paper_n, paper_t = exp.paper[controller]
             rows.append({
                 "reading": r.name, "experiment": exp.name, "controller": controller,
-                "mean_abs_e_n_um": m["mean_abs_e_n_um"], "mean_abs_e_t_um": m["mean_abs_e_t_um"],
-                "mean_abs_e_contour_um": m["mean_abs_e_contour_um"],
-                "max_abs_e_contour_um": m["max_abs_e_contour_um"],
-                "paper_mean_abs_e_n_um": paper_n, "paper_mean_abs_e_t_um": paper_t,
+                **{key: m[key] for key in SUMMARY_METRICS},
+                **dict(zip(PAPER_METRICS, (paper_n, paper_t), strict=True)),
                 "saturated_fraction": m["saturated_fraction"],
                 "complete": res.complete,
             })
@@ -331,9 +332,10 @@ def score(summary: pd.DataFrame) -> float:
     """
     logs = []
     for _, row in summary.iterrows():
-        for sig in ("e_n", "e_t"):
+        for sig in ESTIMATES:
             if row.experiment == EXPERIMENTS[0].name and row.controller == Controller.ACCELERATION \
                     and sig == "e_n":
                 continue
-            logs.append(abs(math.log(row[f"mean_abs_{sig}_um"] / row[f"paper_mean_abs_{sig}_um"])))
+            key = metric_key("mean_abs", sig)
+            logs.append(abs(math.log(row[key] / row[PAPER_PREFIX + key])))
     return sum(logs) / len(logs)

@@ -54,8 +54,9 @@ from pathlib import Path
 import fmpy
 from lxml import etree
 
-from components.table import FILE_NAME
+from components.roles import REFERENCE
 from components.values import KINDS
+from orchestration.engines.foreign import TABLE_IN_ARCHIVE
 from orchestration.interop import (
     InteropError,
 )
@@ -69,14 +70,12 @@ NS = {
 #: The annotation type libcosim reads the fixed step size from.
 OSP_ANNOTATION = "com.opensimulationplatform"
 SSD_NAME = "SystemStructure.ssd"
-SYSTEM_NAME = "ContouringLoop"
 #: The name of the one parameter set every component's values are in.
 PARAMETER_SET = "parameters"
-#: Name of the component playing the reference table.
-REFERENCE_COMPONENT = "Reference"
-#: The reference table the archive carries beside the FMUs, and its sidecar.
-TABLE_IN_SSP = f"resources/{FILE_NAME}"
-TABLE_SIDECAR = f"resources/{FILE_NAME}.json"
+#: Name of the component playing the reference table (its role's).
+REFERENCE_COMPONENT = REFERENCE
+#: The reference table the archive carries beside the FMUs (the container's layout too).
+TABLE_IN_SSP = TABLE_IN_ARCHIVE
 SCHEMA = Path(fmpy.__file__).resolve().parent / "ssp" / "schema" / "SystemStructureDescription.xsd"
 #: SSP connector / parameter type elements by FMI 2.0 type.
 SSP_TYPES = tuple(KINDS)

@@ -19,6 +19,7 @@ from lxml import etree
 
 from components.catalogue import CATALOGUE
 from components.values import ValueTextError, to_value
+from orchestration.engines.foreign import TABLE_SIDECAR
 from orchestration.interop import (
     ExperimentTimes,
     check_parameters,
@@ -31,7 +32,6 @@ from orchestration.interop.ssp import (
     SSD_NAME,
     SSP_TYPES,
     TABLE_IN_SSP,
-    TABLE_SIDECAR,
     SSPError,
     validate_ssd,
 )

@@ -21,9 +21,10 @@ from orchestration.interop.ssp import (
 )
 from orchestration.interop.ssp_read import SSPContents, read_ssp
 from orchestration.results import Results
+from orchestration.system import GAUSS_SEIDEL, JACOBI
 
 
-def simulate_master(contents: SSPContents, mode: str = "gauss-seidel") -> RawResult:
+def simulate_master(contents: SSPContents, mode: str = GAUSS_SEIDEL) -> RawResult:
     """Run an SSP's system with the project's master over the SSP's own FMUs."""
     system = contents.system
     with tempfile.TemporaryDirectory(prefix="contouring-ssp-fmus-") as tmp:
@@ -72,7 +73,7 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
     """
     if engine not in ENGINES:
         raise SSPError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
-    if engine == "libcosim" and order not in (None, "jacobi"):
+    if engine == "libcosim" and order not in (None, JACOBI):
         raise SSPError(f"libcosim's fixed-step algorithm is Jacobi; order {order!r} is not "
                        f"available with --engine libcosim")
     contents = read_ssp(path)
@@ -80,7 +81,7 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
         raw = simulate_libcosim(path, contents.system, contents.fmus, contents.times)
         backend = "libcosim"
     else:
-        raw = simulate_master(contents, order or "gauss-seidel")
+        raw = simulate_master(contents, order or GAUSS_SEIDEL)
         backend = "fmi"
     raw.guids = dict(contents.guids)
     return player_results(raw, contents.table, contents.system, backend=backend, label=label,

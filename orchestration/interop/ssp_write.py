@@ -18,27 +18,23 @@ from components.table import FILE_NAME
 from components.values import ValueTextError, to_text
 from fmus.build import PLAYER, build_fmus
 from orchestration.atomic import atomic_output
-from orchestration.engines.prerun import check_paths, table_columns
+from orchestration.engines.foreign import SYSTEM_NAME, TABLE_SIDECAR, player_system
 from orchestration.interop import (
     ExperimentTimes,
-    check_parameters,
 )
 from orchestration.interop.ssp import (
     FMU_TYPE,
     NS,
     OSP_ANNOTATION,
     PARAMETER_SET,
-    REFERENCE_COMPONENT,
     SSD_NAME,
     SSP_TYPES,
-    SYSTEM_NAME,
     TABLE_IN_SSP,
-    TABLE_SIDECAR,
     SSPError,
     _q,
     validate_ssd,
 )
-from orchestration.run import DEFAULT_FMU_DIR, build_system, check_reference, ensure_fmus, load_reference
+from orchestration.run import DEFAULT_FMU_DIR, check_reference, ensure_fmus, load_reference
 from orchestration.system import Component, System
 from trajectory.table import ReferenceTable, sidecar_path
 
@@ -73,15 +69,7 @@ def ssp_system(table: ReferenceTable, contour: bool = True,
     SSPError, SystemDescriptionError
         For ``Reference.table``, an unknown parameter, or a value its block refuses.
     """
-    parameters = dict(parameters or {})
-    if f"{REFERENCE_COMPONENT}.table" in parameters:
-        raise SSPError(f"parameter {REFERENCE_COMPONENT}.table cannot be set: the SSP plays the "
-                       f"table its TrajectoryReference FMU carries (give it with --reference)")
-    system = build_system(table, contour, parameters,
-                          Component(REFERENCE_COMPONENT, "TrajectoryReference", {}), blocks)
-    check_parameters(system, SSPError)
-    check_paths(table_columns(table), system)
-    return system
+    return player_system(table, contour, parameters, blocks, SSPError)
 
 
 # -- export ----------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ reference path (the paper's definition in Section 2, Fig. 1), not the Eq. 24 est
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -15,9 +16,33 @@ from scipy.spatial import cKDTree
 
 from components import AxisParams
 from components.contour import ContourParams, frame_errors, unit_normal
+from components.roles import AXES, PLANT
 
 #: Signals summarized by :func:`summarize`.
 ERROR_SIGNALS = ("e_n", "e_t", "e_contour")
+#: Micrometres per metre: the metrics are in um (the one place the factor is written).
+UM = 1e6
+#: The statistics of each error signal (:func:`error_metrics`).
+STATS = ("mean_abs", "rms", "max_abs")
+
+
+def metric_key(stat: str, signal: str) -> str:
+    """The name of a metric, ``mean_abs_e_n_um``: statistic, signal, unit (um)."""
+    return f"{stat}_{signal}_um"
+
+
+#: Every error metric's key, signal by signal (the columns of a sweep's results).
+METRIC_KEYS = tuple(metric_key(stat, s) for s in ERROR_SIGNALS for stat in STATS)
+
+
+def error_metrics(signal: str, mean_abs: float, mean_square: float, max_abs: float
+                  ) -> dict[str, float]:
+    """The metrics of one error signal from its mean |e|, mean e^2 and max |e| (um, um^2)."""
+    return {metric_key("mean_abs", signal): float(mean_abs),
+            metric_key("rms", signal): float(np.sqrt(mean_square)),
+            metric_key("max_abs", signal): float(max_abs)}
+
+
 #: The Eq. 24 estimates, recorded from the contour block or computed by :func:`path_errors`.
 ESTIMATES = ("e_n", "e_t")
 
@@ -162,9 +187,9 @@ def saturated_fraction(
 def _plant_i_max(signals: object) -> dict[str, float]:
     """The plant's current limits from a run's recorded parameters (defaults otherwise)."""
     attrs = getattr(signals, "attrs", None) or {}
-    plant = attrs.get("parameters", {}).get("Plant", {})
+    plant = attrs.get("parameters", {}).get(PLANT, {})
     default = AxisParams().i_max
-    return {axis: float(plant.get(f"i_max.{axis}", default)) for axis in ("x", "y")}
+    return {axis: float(plant.get(f"i_max.{axis}", default)) for axis in AXES}
 
 
 def summarize(signals: dict[str, np.ndarray] | object) -> dict[str, float]:
@@ -181,15 +206,12 @@ def summarize(signals: dict[str, np.ndarray] | object) -> dict[str, float]:
     for name in ERROR_SIGNALS:
         if name not in signals:
             continue
-        e = np.asarray(signals[name], float) * 1e6
+        e = np.asarray(signals[name], float) * UM
         if e.size == 0:
-            out.update({f"mean_abs_{name}_um": float("nan"), f"rms_{name}_um": float("nan"),
-                        f"max_abs_{name}_um": float("nan")})
+            out.update(error_metrics(name, math.nan, math.nan, math.nan))
             continue
-        out[f"mean_abs_{name}_um"] = float(np.mean(np.abs(e)))
-        out[f"rms_{name}_um"] = float(np.sqrt(np.mean(e * e)))
-        out[f"max_abs_{name}_um"] = float(np.max(np.abs(e)))
+        out.update(error_metrics(name, np.mean(np.abs(e)), np.mean(e * e), np.max(np.abs(e))))
     if "i_applied.x" in signals and "i_applied.y" in signals:
         out["saturated_fraction"] = saturated_fraction(
-            {axis: signals[f"i_applied.{axis}"] for axis in ("x", "y")}, _plant_i_max(signals))
+            {axis: signals[f"i_applied.{axis}"] for axis in AXES}, _plant_i_max(signals))
     return out

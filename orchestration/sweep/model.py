@@ -16,10 +16,11 @@ from typing import Any
 
 from components.catalogue import SAMPLE_PERIOD
 from components.roles import CONTOUR
-from orchestration.results.metrics import ERROR_SIGNALS
+from orchestration.results.metrics import METRIC_KEYS
+from orchestration.system import GAUSS_SEIDEL
 
 #: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.results.metrics.summarize`).
-METRICS = tuple(f"{stat}_{sig}_um" for sig in ERROR_SIGNALS for stat in ("mean_abs", "rms", "max_abs"))
+METRICS = METRIC_KEYS
 #: Columns of ``results.csv`` with the feed and size of each run's reference table, SI
 #: like the axis columns (the metrics are the one exception: um, as the name says).
 REFERENCE_COLUMNS = {"feed": "reference_feed_m_s", "size": "reference_size_m"}
@@ -125,7 +126,7 @@ class Sweep:
     axes: tuple[Axis, ...]
     parameters: Mapping[str, Any]
     backend: str = "fmi"
-    order: str = "gauss-seidel"
+    order: str = GAUSS_SEIDEL
     feedback: str = "parallel"
     combine: str = "grid"
     samples: int = 0

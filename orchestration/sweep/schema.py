@@ -34,11 +34,11 @@ from components.catalogue import SAMPLE_PERIOD
 from components.dob import FEEDBACK_FORMS
 from orchestration.experiments import CONTROLLERS
 from orchestration.run import BACKENDS
-from orchestration.system import EXECUTION_MODES
+from orchestration.system import EXECUTION_MODES, GAUSS_SEIDEL
 
 #: Trajectory fields an axis may vary (see :class:`trajectory.pipeline.ReferenceParameters`).
 TRAJECTORY_FIELDS = {"feed": "m/s", "size": "m", "harmonics": "1", "laps": "1",
-                     "max_accel": "m/s^2", "max_jerk": "m/s^3"}
+                     "max_accel": "m/s2", "max_jerk": "m/s3"}
 COMBINE_MODES = ("grid", "one-at-a-time")
 #: The keys that say which kind a ``[vary]`` table is, in the order they are looked for.
 AXIS_KINDS = ("values", "factors", "start", "uniform", "loguniform")
@@ -79,7 +79,7 @@ class Head(_Table):
     controllers: Names = Field(default_factory=lambda: list(CONTROLLERS))
     contour: Names | None = None  # the contour role's block(s): a list is an axis over blocks
     backend: Literal[(*BACKENDS, "batch")] = "fmi"  # batch: orchestration.engines.batch
-    order: Literal[EXECUTION_MODES] = "gauss-seidel"
+    order: Literal[EXECUTION_MODES] = GAUSS_SEIDEL
     feedback: Literal[FEEDBACK_FORMS] = FEEDBACK_FORMS[0]
     combine: Literal[COMBINE_MODES] = "grid"
     samples: Annotated[StrictInt, Field(ge=0)] = 0

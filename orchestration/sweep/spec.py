@@ -47,6 +47,7 @@ from orchestration.sweep.schema import (
     read_structure,
 )
 from orchestration.system import (
+    ENABLED,
     NO_BLOCK,
     PAPER_COMPONENTS,
     SystemDescriptionError,
@@ -55,6 +56,9 @@ from orchestration.system import (
 )
 from trajectory.errors import TrajectoryError
 from trajectory.pipeline import ReferenceParameters
+
+#: The contour block's switch: the sweep's controllers set it, a file may not.
+CONTOUR_ENABLED = f"{CONTOUR}.{ENABLED}"
 
 #: Most runs one sweep may have. Each run costs about 1 KB and 1.5 ms of checking before
 #: the first one starts (measured on the paper's circle), so 50 000 runs are about 50 MB
@@ -110,8 +114,8 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
     traj_fixed = file.trajectory.model_dump(exclude_unset=True)
     bases = _parse_bases(file.base, traj_fixed, base_dir, step_size)
     fixed = file.parameters
-    if "Contour.enabled" in fixed:
-        raise SweepError('[parameters] "Contour.enabled": choose the controllers with '
+    if CONTOUR_ENABLED in fixed:
+        raise SweepError(f'[parameters] "{CONTOUR_ENABLED}": choose the controllers with '
                          "[sweep] controllers instead")
     parameters = {**calibrated_parameters(head.feedback), **fixed}
     axes = _parse_axes(file.vary, bases)
@@ -224,7 +228,7 @@ def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base]) -> tuple[Axis, ..
             if t in claimed:
                 raise SweepError(f"{where}: {t!r} is already varied by [vary] {claimed[t]!r}")
             claimed[t] = key
-            if t == "Contour.enabled":
+            if t == CONTOUR_ENABLED:
                 raise SweepError(f"{where}: choose the controllers with [sweep] controllers instead")
             if t.startswith("trajectory.") and any(b.reference is not None for b in bases):
                 raise SweepError(f"{where}: {t!r} cannot vary for a base given as a reference table")

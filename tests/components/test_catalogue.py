@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ast
 from pathlib import Path
 
 import pytest
@@ -83,23 +82,3 @@ def test_check_times_one_rule() -> None:
                          ([0.0, 1e-4, 2.1e-4, 3e-4], "sample 2 is at 0.00021")):
         with pytest.raises(table.TableFormatError, match=match):
             table.check_times(times, "t")
-
-
-def test_trajectory_imports_only_the_table_core_of_the_project() -> None:
-    """The layer rules: trajectory -> components.table; fmus -> components; components -> nothing."""
-    project = {"components", "fmus", "trajectory", "orchestration"}
-    allowed = {"trajectory": {"trajectory", "components.table"}, "components": {"components"},
-               "fmus": {"fmus", "components"}}
-    for package, may in allowed.items():
-        for path in (ROOT / package).glob("*.py"):
-            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-                if isinstance(node, ast.Import):
-                    names = [a.name for a in node.names]
-                elif isinstance(node, ast.ImportFrom) and node.module:  # "from components import table"
-                    names = [f"{node.module}.{a.name}" for a in node.names]
-                else:
-                    names = []
-                for name in names:
-                    if name.split(".")[0] in project:
-                        assert any(name == m or name.startswith(m + ".") for m in may), \
-                            f"{path.relative_to(ROOT)} imports {name}"
