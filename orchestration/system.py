@@ -189,6 +189,16 @@ class System:
         return dataclasses.replace(self, components=comps)
 
 
+def open_inputs(components: tuple[Component, ...], connections: tuple[Connection, ...]
+                ) -> tuple[str, ...]:
+    """The inputs of ``components`` that no connection feeds, for a system read from a
+    foreign description (an SSP, a container FMU), where such an input keeps its start
+    value: declared open, so the system's connection check accepts it."""
+    fed = {c.dst for c in connections}
+    return tuple(f"{c.name}.{p.name}" for c in components for p in block_spec(c.kind).inputs
+                 if f"{c.name}.{p.name}" not in fed)
+
+
 def loop_blocks(blocks: Mapping[str, str | None] | None = None) -> dict[str, str | None]:
     """The block of each role: :data:`PAPER_BLOCKS` with ``blocks`` applied, each checked.
 

@@ -75,7 +75,7 @@ from orchestration.engines.foreign import (
 from orchestration.engines.master import record
 from orchestration.engines.prerun import check_reference
 from orchestration.results import Results
-from orchestration.system import Component, Connection, System
+from orchestration.system import Component, Connection, System, open_inputs
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable, sidecar_path
 
@@ -308,7 +308,7 @@ def _read_unpacked(tmp: Path, config: dict[str, Any]
     )
     de = md.defaultExperiment
     experiment = ExperimentTimes(float(de.startTime or 0.0), float(de.stopTime), float(de.stepSize))
-    system = System(components, connections, tuple(names))
+    system = System(components, connections, tuple(names), open_inputs(components, connections))
     check_parameters(system, ContainerError)
     return system, table, experiment, guids
 

@@ -35,7 +35,7 @@ from orchestration.interop.ssp import (
     SSPError,
     validate_ssd,
 )
-from orchestration.system import Component, Connection, System, SystemDescriptionError
+from orchestration.system import Component, Connection, System, SystemDescriptionError, open_inputs
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable
 
@@ -307,7 +307,9 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None) -> SSPConte
         times = _times(root)
         table = _table(zf, unpack, times.n_steps)
     try:
-        system = System(tuple(components), tuple(connections), tuple(c.name for c in components))
+        components, connections = tuple(components), tuple(connections)
+        system = System(components, connections, tuple(c.name for c in components),
+                        open_inputs(components, connections))
     except SystemDescriptionError as exc:
         raise SSPError(f"{SSD_NAME}: {exc}") from exc
     check_parameters(system, SSPError)
