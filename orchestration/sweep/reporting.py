@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from orchestration.atomic import atomic_output
-from orchestration.experiments import CONTROLLERS
+from orchestration.experiments import SUMMARY_METRICS, Controller
 from orchestration.sweep.model import METRICS, Sweep, display_scale
 
 #: The status of a run whose metrics are whole; the others (``incomplete``: the run
@@ -20,9 +20,7 @@ OK = "ok"
 
 
 def summary_table(sweep: Sweep, df: pd.DataFrame,
-                  metrics: Sequence[str] = ("mean_abs_e_n_um", "mean_abs_e_t_um",
-                                            "mean_abs_e_contour_um", "max_abs_e_contour_um"),
-                  ) -> pd.DataFrame:
+                  metrics: Sequence[str] = SUMMARY_METRICS) -> pd.DataFrame:
     """The results with display units: swept values in mm/s and mm where they are speeds
     and lengths, metrics in um, status; column names carry the units.
 
@@ -31,6 +29,8 @@ def summary_table(sweep: Sweep, df: pd.DataFrame,
     """
     whole = df["status"] == OK
     cols: dict[str, Any] = {"base": df["base"], "controller": df["controller"]}
+    if "contour" in df:  # an axis over the blocks of the contour role
+        cols["contour"] = df["contour"]
     for a in sweep.axes:
         scale, unit = display_scale(a)
         cols[f"{a.name} [{unit}]"] = pd.to_numeric(df[a.name], errors="coerce") * scale \
@@ -81,7 +81,8 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
     left_out = len(df) - len(ok)
     paths = []
     styles = ["-", "--", ":", "-."]
-    colors = {c: f"C{i}" for i, c in enumerate(CONTROLLERS)}
+    lines = _lines(sweep)
+    colors = {label: f"C{i}" for i, (label, _) in enumerate(lines)}
     for axis in sweep.axes:
         on_axis = pd.notna(pd.to_numeric(ok[axis.name], errors="coerce"))
         flat = ok[~on_axis] if axis.contour_only else ok.iloc[:0]  # acceleration-only runs
@@ -103,9 +104,9 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
         for k, metric in enumerate(metrics):
             ax = axs[k // 3][k % 3]
             for b_i, base in enumerate(sweep.bases):
-                for controller in sweep.controllers:
-                    d = sub[(sub["base"] == base.name) & (sub["controller"] == controller)]
-                    level = flat[(flat["base"] == base.name) & (flat["controller"] == controller)]
+                for controller, controller_of in lines:
+                    d = sub[(sub["base"] == base.name) & controller_of(sub)]
+                    level = flat[(flat["base"] == base.name) & controller_of(flat)]
                     if not level.empty:
                         ax.axhline(level[metric].mean(), ls=styles[b_i % len(styles)],
                                    color=colors.get(controller),
@@ -140,6 +141,19 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def _lines(sweep: Sweep) -> list[tuple[str, Any]]:
+    """The lines of a plot: one per controller, and per block of the contour role when the
+    sweep lists several (``[sweep] contour``): ``(label, rows selector)``."""
+    out = []
+    for controller in sweep.controllers:
+        for block in sweep.contours if Controller(controller).contour else (None,):
+            def rows(df, controller=controller, block=block):
+                pick = df["controller"] == controller
+                return pick & (df["contour"] == block) if block is not None else pick
+            out.append((controller if block is None else f"{controller} ({block})", rows))
+    return out
 
 
 def _safe(name: str) -> str:
