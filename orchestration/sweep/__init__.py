@@ -12,6 +12,9 @@ The file (all values in SI units, as everywhere inside the project)::
     [sweep]
     name = "feedrate"
     controllers = ["acceleration", "acceleration+contour"]   # default: both
+    contour = "SlidingModeContour"   # the contour role's block for the contour runs (default:
+                                     # the paper's); a list is an axis over blocks, one
+                                     # contour run per block (a "contour" results column)
     backend = "fmi"                  # or "direct", or "batch": direct, each worker's
                                      # share of a trajectory's runs in lockstep (numpy)
     order = "gauss-seidel"           # or "jacobi"
@@ -48,7 +51,8 @@ or any name with ``parameters = [...]``: the listed targets then move together.
 varies alone, the others at nominal (their column empty in the table).
 
 Each run has a stable id (a hash of everything that defines it: the base's image bytes,
-trajectory, controller, every parameter value, backend, order), so ``resume=True``
+trajectory, controller, a contour block named in the file, every parameter value,
+backend, order), so ``resume=True``
 skips the runs already recorded and re-runs only the missing or failed ones.
 """
 
