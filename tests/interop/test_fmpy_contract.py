@@ -18,6 +18,7 @@ from fmpy.container_fmu.config import Connection as ContainerConnection
 from fmpy.model_description import CoSimulation, ModelDescription
 from fmpy.ssp.ssd import read_ssd
 
+from components.roles import ROLE_NAMES
 from orchestration.engines.container import CONTAINER_CONFIG
 from orchestration.interop.ssp import PARAMETER_SET
 from orchestration.interop.ssp_read import read_ssp
@@ -30,7 +31,7 @@ def test_container_json_has_what_read_container_reads(container_file):
     with zipfile.ZipFile(container_file) as zf:
         config = json.loads(zf.read(CONTAINER_CONFIG))
         names = set(zf.namelist())
-    assert [c["name"] for c in config["components"]] == ["Reference", "Contour", "Controller", "Plant"]
+    assert [c["name"] for c in config["components"]] == list(ROLE_NAMES)  # every role filled
     for c in config["components"]:
         assert f"resources/{c['path']}/modelDescription.xml" in names
     assert len(config["connections"]) == 22  # Fig. 4, one entry per connection

@@ -9,6 +9,7 @@ import pytest
 from fmpy.ssp.ssd import read_ssd
 from lxml import etree
 
+from components.roles import ROLE_NAMES
 from orchestration.interop.ssp import NS, PARAMETER_SET, SSD_NAME
 from orchestration.interop.ssp_read import read_ssp
 from orchestration.interop.ssp_run import run_ssp
@@ -25,7 +26,8 @@ def ssd_tree(path):
 
 def test_ssp_validates_against_fmpy_schema(ssp_file):
     ssd = read_ssd(str(ssp_file), validate=True)  # fmpy's reader with its SSP 1.0 schema
-    assert [e.name for e in ssd.system.elements] == ["Reference", "Contour", "Controller", "Plant"]
+    # the paper's loop with its player fills every role, in the roles' order
+    assert [e.name for e in ssd.system.elements] == list(ROLE_NAMES)
     assert {u.name for u in ssd.units} >= {"m", "m/s", "m/s2", "A", "N"}
 
 
