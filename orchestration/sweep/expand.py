@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from components.roles import CONTOUR
 from orchestration.engines.slaves import default_parameters
 from orchestration.experiments import Controller
 from orchestration.sweep.model import Axis, Base, Point, Sweep, digest
@@ -21,8 +22,19 @@ from orchestration.system import PAPER_COMPONENTS
 from trajectory.pipeline import ReferenceParameters
 
 
-def nominal(sweep: Sweep, base: Base, target: str) -> Any:
-    """The value of ``target`` in ``base`` before any axis applies."""
+def kinds(contours: Sequence[str | None]) -> dict[str, tuple[str, ...]]:
+    """The blocks each component of a sweep's loop may be: the paper's, and for the contour
+    role the blocks ``[sweep] contour`` names (its parameters must be theirs)."""
+    out = {name: (kind,) for name, kind in PAPER_COMPONENTS.items()}
+    named = tuple(c for c in contours if c is not None)
+    if named:
+        out[CONTOUR] = named
+    return out
+
+
+def nominal(sweep: Sweep, base: Base, target: str, block: str | None = None) -> Any:
+    """The value of ``target`` in ``base`` before any axis applies (``block``: the contour
+    role's block of the run, None for the paper's)."""
     group, _, pname = target.partition(".")
     if group == "trajectory":
         if pname in base.trajectory:
@@ -30,16 +42,17 @@ def nominal(sweep: Sweep, base: Base, target: str) -> Any:
         return getattr(ReferenceParameters(size=1.0), pname)
     if target in sweep.parameters:
         return sweep.parameters[target]
-    return default_parameters(PAPER_COMPONENTS[group])[pname]
+    kind = block if group == CONTOUR and block is not None else PAPER_COMPONENTS[group]
+    return default_parameters(kind)[pname]
 
 
 def apply_axis(sweep: Sweep, base: Base, axis: Axis, value: Any, params: dict[str, Any],
-           traj: dict[str, Any]) -> None:
+               traj: dict[str, Any], block: str | None = None) -> None:
     """Set ``axis``'s targets to ``value`` (times their nominal for ``factors``) in ``params`` / ``traj``."""
     for t in axis.targets:
         v = value
         if axis.factors:
-            nom = nominal(sweep, base, t)
+            nom = nominal(sweep, base, t, block)
             if isinstance(nom, bool) or not isinstance(nom, int | float):
                 raise SweepError(f"[vary] {axis.name!r}: factors need a numeric nominal value; "
                                  f"{t} is {nom!r}")
@@ -91,12 +104,17 @@ def expand(sweep: Sweep) -> Iterator[Point]:
                 blocks = sweep.contours if Controller(controller).contour else (None,)
                 for block in blocks:
                     params = dict(sweep.parameters)
+                    if block is None and sweep.contours != (None,):
+                        # the paper's block in an acceleration-only run: the contour
+                        # parameters of the file are the named blocks'
+                        params = {k: v for k, v in params.items()
+                                  if k.partition(".")[0] != CONTOUR}
                     traj = dict(base.trajectory)
                     # an acceleration-only run is the same for every value of a Contour.* axis
                     active = {name: value for name, value in combo.items()
                               if Controller(controller).contour or not axes[name].contour_only}
                     for name, value in active.items():
-                        apply_axis(sweep, base, axes[name], value, params, traj)
+                        apply_axis(sweep, base, axes[name], value, params, traj, block)
                     yield _point(sweep, base, index, controller, active, params, traj, block)
                     index += 1
 

@@ -27,7 +27,7 @@ from components.parameters import ParameterError, describe
 from components.roles import CONTOUR
 from orchestration.engines.slaves import check_parameters, default_parameters
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, SHAPES_DIR, Controller, calibrated_parameters
-from orchestration.sweep.expand import apply_axis, expand
+from orchestration.sweep.expand import apply_axis, expand, kinds
 from orchestration.sweep.model import (
     METRICS,
     Axis,
@@ -49,7 +49,6 @@ from orchestration.sweep.schema import (
 from orchestration.system import (
     ENABLED,
     NO_BLOCK,
-    PAPER_COMPONENTS,
     SystemDescriptionError,
     loop_blocks,
     paper_system,
@@ -118,7 +117,7 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
         raise SweepError(f'[parameters] "{CONTOUR_ENABLED}": choose the controllers with '
                          "[sweep] controllers instead")
     parameters = {**calibrated_parameters(head.feedback), **fixed}
-    axes = _parse_axes(file.vary, bases)
+    axes = _parse_axes(file.vary, bases, kinds(contours))
     randoms = [a for a in axes if a.random is not None]
     if randoms and head.samples < 1:
         raise SweepError(f"[vary] {randoms[0].name!r} is random: set [sweep] samples "
@@ -216,14 +215,15 @@ def _parse_bases(raw: Sequence[BaseCase] | None, traj_fixed: Mapping[str, Any], 
     return tuple(bases)
 
 
-def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base]) -> tuple[Axis, ...]:
+def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base],
+                loop: Mapping[str, tuple[str, ...]]) -> tuple[Axis, ...]:
     axes = []
     claimed: dict[str, str] = {}
     for key, spec in raw.items():
         where = f"[vary] {key!r}"
         if spec.parameters is not None and not spec.parameters:
             raise SweepError(f"{where}: parameters must be a non-empty list of names")
-        targets = tuple(_target(t, where) for t in (spec.parameters or [key]))
+        targets = tuple(_target(t, where, loop) for t in (spec.parameters or [key]))
         for t in targets:
             if t in claimed:
                 raise SweepError(f"{where}: {t!r} is already varied by [vary] {claimed[t]!r}")
@@ -232,7 +232,8 @@ def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base]) -> tuple[Axis, ..
                 raise SweepError(f"{where}: choose the controllers with [sweep] controllers instead")
             if t.startswith("trajectory.") and any(b.reference is not None for b in bases):
                 raise SweepError(f"{where}: {t!r} cannot vary for a base given as a reference table")
-        unit = _unit(targets[0]) if len({_unit(t) for t in targets}) == 1 else "mixed"
+        units = {_unit(t, loop) for t in targets}
+        unit = units.pop() if len(units) == 1 else "mixed"
         if isinstance(spec, UniformAxis | LogUniformAxis):
             kind = "uniform" if isinstance(spec, UniformAxis) else "loguniform"
             low, high = (float(b) for b in getattr(spec, kind))
@@ -297,7 +298,7 @@ def _range_values(spec: RangeAxis, where: str) -> list[float]:
     return [start + i * step for i in range(n)]
 
 
-def _target(name: str, where: str) -> str:
+def _target(name: str, where: str, loop: Mapping[str, tuple[str, ...]]) -> str:
     if name in TRAJECTORY_FIELDS:
         return f"trajectory.{name}"
     if name.startswith("trajectory."):
@@ -306,22 +307,23 @@ def _target(name: str, where: str) -> str:
                              f"{sorted(TRAJECTORY_FIELDS)}")
         return name
     comp_name, _, pname = name.partition(".")
-    names = list(PAPER_COMPONENTS)
+    names = list(loop)
     if comp_name not in names:
         raise SweepError(f"{where}: unknown parameter {name!r}: no component {comp_name!r} "
                          f"(components: {names}; trajectory fields: {sorted(TRAJECTORY_FIELDS)})")
-    known = default_parameters(PAPER_COMPONENTS[comp_name])
-    if pname not in known:
-        raise SweepError(f"{where}: unknown parameter {name!r}; {comp_name} has: "
-                         f"{', '.join(sorted(known))}")
+    for kind in loop[comp_name]:  # a parameter of every block the component may be
+        known = default_parameters(kind)
+        if pname not in known:
+            raise SweepError(f"{where}: unknown parameter {name!r}; {comp_name} ({kind}) has: "
+                             f"{', '.join(sorted(known))}")
     return name
 
 
-def _unit(target: str) -> str:
+def _unit(target: str, loop: Mapping[str, tuple[str, ...]]) -> str:
     group, _, pname = target.partition(".")
     if group == "trajectory":
         return TRAJECTORY_FIELDS[pname]
-    kind = PAPER_COMPONENTS[group]
+    kind = loop[group][0]
     return {p.name: p.unit for p in describe(block_spec(kind).defaults())}.get(pname, "1")
 
 
@@ -357,8 +359,10 @@ def _validate_fixed(sweep: Sweep, fixed: Mapping[str, Any]) -> None:
         if isinstance(value, float) and not math.isfinite(value):
             raise SweepError(f'[parameters] "{key}": bad value {value!r} (not finite)')
         try:
-            _target(key, f'[parameters] "{key}"')
-            _check_parameters({**calibrated_parameters(sweep.feedback), key: value}, True)
+            _target(key, f'[parameters] "{key}"', kinds(sweep.contours))
+            for block in sweep.contours:
+                _check_parameters({**calibrated_parameters(sweep.feedback), key: value}, True,
+                                  block)
         except (SystemDescriptionError, ParameterError) as exc:
             raise SweepError(f'[parameters] "{key}" = {value!r}: {exc}') from exc
 
@@ -373,11 +377,11 @@ def _validate_axes(sweep: Sweep) -> None:
             values, label = axis.values, ("factors" if axis.factors else "values",) * len(axis.values)
         for i, value in enumerate(values):
             entry = f"{label[i]}" if axis.random else f"{label[i]}[{i}]"
-            for base in sweep.bases:
+            for base, block in ((b, c) for b in sweep.bases for c in sweep.contours):
                 params, traj = dict(sweep.parameters), dict(base.trajectory)
-                apply_axis(sweep, base, axis, value, params, traj)
+                apply_axis(sweep, base, axis, value, params, traj, block)
                 try:
-                    _check_parameters(params, True)
+                    _check_parameters(params, True, block)
                     if base.image is not None:
                         ReferenceParameters(**traj)
                 except (SystemDescriptionError, ParameterError, TrajectoryError) as exc:

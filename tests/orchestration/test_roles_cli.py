@@ -73,3 +73,23 @@ def test_a_sweep_names_a_block_that_does_not_fit():
 
 def test_the_sweep_default_keeps_the_paper_block():
     assert PAPER_BLOCKS[CONTOUR] in for_role(CONTOUR)
+
+
+def test_a_sweep_varies_a_parameter_of_the_block_it_names():
+    # Kd is the cross-coupled block's, not the paper's: checked against the named block
+    block = "CrossCoupledContour"
+    sweep = parse_sweep({**BASE, "sweep": {**BASE["sweep"], "contour": block},
+                         "parameters": {"Contour.Kp": 1000.0},
+                         "vary": {"kd": {"parameters": ["Contour.Kd"], "factors": [0.5, 2.0]}}})
+    runs = [p for p in sweep.points if p.controller == "acceleration+contour"]
+    from components.catalogue import default_parameters
+
+    nominal_kd = default_parameters(block)["Kd"]
+    assert sorted(p.parameters["Contour.Kd"] for p in runs) == [0.5 * nominal_kd, 2.0 * nominal_kd]
+    assert all(p.parameters["Contour.Kp"] == 1000.0 for p in runs)
+    # the acceleration-only run keeps the paper's block, without the named block's values
+    (accel,) = [p for p in sweep.points if p.controller == "acceleration"]
+    assert not any(k.startswith("Contour.") for k in accel.parameters)
+    with pytest.raises(SweepError, match=r"Contour.k1.*CrossCoupledContour"):
+        parse_sweep({**BASE, "sweep": {**BASE["sweep"], "contour": block},
+                     "vary": {"Contour.k1": [1.0, 2.0]}})
