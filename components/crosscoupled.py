@@ -177,6 +177,8 @@ class CrossCoupledContour:
         Port("eps", "m", "contour error estimate -Cx e_x + Cy e_y (= -e_n of Eq. 24: positive "
              "left of travel)"),
     )
+    #: The inputs a NaN error names (besides ``v_ref``, named alone).
+    NAN_INPUTS = "q, v or q_ref"
 
     def __init__(self, params: CrossCoupledParams | None = None) -> None:
         self.params = params if params is not None else CrossCoupledParams()
@@ -189,24 +191,21 @@ class CrossCoupledContour:
         self.i_c = (0.0, 0.0)
         self.eps = 0.0
 
-    def _advance(self, kappa: float, q_ref: tuple[float, float], v_ref: tuple[float, float],
-                 q: tuple[float, float], v: tuple[float, float], h: float) -> None:
-        """One step of :func:`cross_coupled_step` with the block's state (shared with
-        :class:`components.variablegain.VariableGainCrossCoupled`)."""
+    def _frame_state(self, h: float) -> tuple[bool, float, float]:
+        """``(has_frame, nx, ny)`` for the step functions; refuses a bad step ``h`` first."""
         if not h > 0.0:
             check_step(h)
         frame = self.frame
-        out = cross_coupled_step(
-            SCALAR, self.params, h, frame is not None,
-            *(frame if frame is not None else (0.0, 0.0)), kappa, self.integral,
-            q_ref[0], q_ref[1], v_ref[0], v_ref[1], q[0], q[1], v[0], v[1],
-            self.i_c[0], self.i_c[1], self.eps)
+        return (True, *frame) if frame is not None else (False, 0.0, 0.0)
+
+    def _store(self, out: tuple[Any, ...]) -> None:
+        """Check the NaN flags of :func:`cross_coupled_step`'s result, then keep it."""
         has_frame, nx, ny, integral, i_cx, i_cy, eps, speed, rate = out
         if speed != speed:
             raise SignalError("input 'v_ref' is NaN")
         if has_frame:
-            if eps != eps or rate != rate or kappa != kappa:
-                raise SignalError("contour controller input is NaN (q, v, q_ref or a_ref)")
+            if eps != eps or rate != rate:
+                raise SignalError(f"contour controller input is NaN ({self.NAN_INPUTS})")
             self.frame = (nx, ny)
         self.integral = integral
         self.i_c = (i_cx, i_cy)
@@ -215,7 +214,10 @@ class CrossCoupledContour:
     def step(self, q_ref: tuple[float, float], v_ref: tuple[float, float],
              q: tuple[float, float], v: tuple[float, float], h: float) -> tuple[float, float]:
         """Correction current ``(i_cx, i_cy)`` [A] for the inputs at t (held over ``h``)."""
-        self._advance(0.0, q_ref, v_ref, q, v, h)
+        self._store(cross_coupled_step(
+            SCALAR, self.params, h, *self._frame_state(h), 0.0, self.integral,
+            q_ref[0], q_ref[1], v_ref[0], v_ref[1], q[0], q[1], v[0], v[1],
+            self.i_c[0], self.i_c[1], self.eps))
         return self.i_c
 
     def output_values(self) -> list[float]:
