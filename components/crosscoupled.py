@@ -78,6 +78,24 @@ from components.ports import Port, xy
 #: Table 1's contour loop along the normal: k = 10 A.s/m, C = 700 1/s (docs/controllers.md).
 TABLE1_K = 10.0
 TABLE1_C = 700.0
+#: The default PID of the contour blocks: the PD of Table 1's loop, k C [A/m] and k
+#: [A.s/m], and the integral with its zero a decade below the PD zero, k C^2 / 10 [A/(m.s)].
+DEFAULT_KP = TABLE1_K * TABLE1_C
+DEFAULT_KI = TABLE1_K * TABLE1_C * TABLE1_C / 10.0
+DEFAULT_KD = TABLE1_K
+_PID_UNITS = {"proportional": "A/m", "integral": "A/(m.s)", "derivative": "A.s/m"}
+
+
+def pid_gain(default: float, term: str, error: str) -> Any:
+    """A nonnegative PID gain field: ``term`` proportional, integral or derivative (its
+    unit follows), on the error ``error`` (for the description)."""
+    return param(default, _PID_UNITS[term], f"{term} gain of the PID on {error}",
+                 nonnegative=True)
+
+
+def where_all(xp: Any, condition: Any, a: Any, b: Any) -> Any:
+    """``a`` where ``condition``, else ``b``; ``a`` itself where every run takes it."""
+    return a if xp.all(condition) else xp.where(condition, a, b)
 
 
 def path_frame(xp: Any, v_min: Any, has_frame: Any, nx: Any, ny: Any, vx: Any,
@@ -89,12 +107,22 @@ def path_frame(xp: Any, v_min: Any, has_frame: Any, nx: Any, ny: Any, vx: Any,
     """
     speed = xp.hypot(vx, vy)  # Eq. 7
     fresh = speed >= v_min
-    if xp.all(fresh):
-        nx, ny = vy / speed, -vx / speed  # Eq. 15, first row
-    else:
-        safe = xp.where(fresh, speed, 1.0)
-        nx, ny = xp.where(fresh, vy / safe, nx), xp.where(fresh, -vx / safe, ny)
+    safe = where_all(xp, fresh, speed, 1.0)
+    nx, ny = where_all(xp, fresh, vy / safe, nx), where_all(xp, fresh, -vx / safe, ny)  # Eq. 15
     return fresh, has_frame | fresh, nx, ny, speed
+
+
+def pid_step(xp: Any, Kp: Any, Ki: Any, Kd: Any, integral: Any, e: Any, rate: Any,
+             h: Any) -> tuple[Any, Any]:
+    """The sampled PID of the contour blocks: ``(u, sum)`` for an error ``e`` and its rate.
+
+    .. math::
+
+        I_k = I_{k-1} + h\\, e_k \\quad\\text{(backward Euler)}, \\qquad
+        u_k = K_p e_k + K_i I_k + K_d \\dot e_k
+    """
+    summed = integral + h * e
+    return Kp * e + Ki * summed + Kd * rate, summed
 
 
 def cross_coupled_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any, kappa: Any,
@@ -124,32 +152,21 @@ def cross_coupled_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any
     cy = -ny - 0.5 * kappa * ey  # cos(theta)
     e = -cx * ex + cy * ey
     e_rate = -cx * (vax - vx) + cy * (vay - vy)  # Eq. 20 errors, coefficients frozen
-    summed = integral + h * e  # backward Euler
-    u = p.Kp * e + p.Ki * summed + p.Kd * e_rate
+    u, summed = pid_step(xp, p.Kp, p.Ki, p.Kd, integral, e, e_rate, h)
     act = has_frame & p.enabled
-    if xp.all(act):
-        i_cx, i_cy = cx * u, -cy * u
-    else:
-        i_cx, i_cy = xp.where(act, cx * u, i_cx), xp.where(act, -cy * u, i_cy)
-    if xp.all(has_frame):
-        integral, eps = summed, e
-    else:  # no frame yet: nothing integrated, the outputs of the last step kept
-        integral, eps = xp.where(has_frame, summed, integral), xp.where(has_frame, e, eps)
+    i_cx, i_cy = where_all(xp, act, cx * u, i_cx), where_all(xp, act, -cy * u, i_cy)
+    # no frame yet: nothing integrated, the outputs of the last step kept
+    integral, eps = where_all(xp, has_frame, summed, integral), where_all(xp, has_frame, e, eps)
     return has_frame, nx, ny, integral, i_cx, i_cy, eps, speed, e_rate
-
-
-def _gain(default: float, unit: str, term: str) -> Any:
-    return param(default, unit, f"{term} gain of the PID on the contour error estimate eps",
-                 nonnegative=True)
 
 
 @dataclass(frozen=True)
 class CrossCoupledParams:
     """Cross-coupled controller parameters: the PID on eps (defaults: ``docs/controllers.md``)."""
 
-    Kp: float = _gain(TABLE1_K * TABLE1_C, "A/m", "proportional")
-    Ki: float = _gain(TABLE1_K * TABLE1_C * TABLE1_C / 10.0, "A/(m.s)", "integral")
-    Kd: float = _gain(TABLE1_K, "A.s/m", "derivative")
+    Kp: float = pid_gain(DEFAULT_KP, "proportional", "eps")
+    Ki: float = pid_gain(DEFAULT_KI, "integral", "eps")
+    Kd: float = pid_gain(DEFAULT_KD, "derivative", "eps")
     enabled: bool = param(True, "1", "apply the contour current (false: estimate only)")
     v_min: float = param(1.0e-5, "m/s", "reference speed below which the last direction is "
                          "held", positive=True)

@@ -49,7 +49,7 @@ from __future__ import annotations
 from typing import Any
 
 from components.arrays import SCALAR
-from components.crosscoupled import CrossCoupledContour, cross_coupled_step
+from components.crosscoupled import CrossCoupledContour, cross_coupled_step, where_all
 from components.parameters import SignalError
 from components.ports import Port, xy
 
@@ -63,9 +63,8 @@ def path_curvature(xp: Any, v_min: Any, kappa: Any, vx: Any, vy: Any, ax: Any,
     """
     speed = xp.hypot(vx, vy)
     fresh = speed >= v_min
-    safe = speed if xp.all(fresh) else xp.where(fresh, speed, 1.0)
-    now = (vx * ay - vy * ax) / (safe * safe * safe)
-    return now if xp.all(fresh) else xp.where(fresh, now, kappa)
+    safe = where_all(xp, fresh, speed, 1.0)
+    return where_all(xp, fresh, (vx * ay - vy * ax) / (safe * safe * safe), kappa)
 
 
 def variable_gain_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any, kappa: Any,

@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 
-from components import AccelerationDOB, AxisParams, DOBAxisParams, DOBParams, LinearMotorAxis
 from components.crosscoupled import CrossCoupledContour, CrossCoupledParams
 from components.parameters import ParameterError, SignalError
 
@@ -136,39 +135,9 @@ def test_port_view_matches_the_typed_step():
         b.step_values(u, 0.0)
 
 
-def normal_amplitude(block, angle, w=100.0, force=0.01, n=4000, M=0.3):
-    """Amplitude [m] of the error along the left normal of a straight line at ``angle``.
-
-    The paper's loop without observer, ideal velocity, no friction, equal masses on both
-    axes (so the normal is a scalar loop at any angle); a force ``force sin(w t)`` [N]
-    along the left normal, applied as its mean over each sample.  ``block`` is a contour
-    block (or None: acceleration controller alone); the fit after 0.1 s takes the slow
-    mode of the acceleration-only loop (its -1.2 rad/s pole) as a quadratic.
-    """
-    plant = {a: LinearMotorAxis(AxisParams(M=M, friction=False, resolution=0.0, travel=10.0),
-                                velocity_mode="ideal", name=a) for a in ("x", "y")}
-    dob = AccelerationDOB(DOBParams(x=DOBAxisParams(Mn=M), y=DOBAxisParams(Mn=M), dob=False))
-    t = np.arange(n) * H
-    err = np.zeros(n)
-    for k in range(n):
-        q_ref, v_ref, left = line(angle, t[k])
-        q, v = (plant["x"].q, plant["y"].q), (plant["x"].v, plant["y"].v)
-        i_c = (0.0, 0.0) if block is None else block.step(q_ref, v_ref, q, v, H)
-        i = list(dob.step(q_ref, v_ref, (0.0, 0.0), q, v, i_c, H))
-        mean = force / 4.3 * (math.cos(w * t[k]) - math.cos(w * (t[k] + H))) / (w * H)
-        for j, a in enumerate(("x", "y")):
-            plant[a].step(i[j] + mean * left[j], H)
-        err[k] = (plant["x"].q - q_ref[0] - V * H * math.cos(angle)) * left[0] + \
-                 (plant["y"].q - q_ref[1] - V * H * math.sin(angle)) * left[1]
-    keep = t > 0.1
-    tk = t[keep] + H
-    basis = np.column_stack([np.sin(w * tk), np.cos(w * tk), np.ones_like(tk), tk, tk**2])
-    coef = np.linalg.lstsq(basis, err[keep], rcond=None)[0]
-    return math.hypot(coef[0], coef[1])
-
-
 @pytest.mark.parametrize("angle_deg", [0.0, 30.0])
-def test_closed_loop_on_a_straight_line_matches_the_hand_derived_transfer_function(angle_deg):
+def test_closed_loop_on_a_straight_line_matches_the_hand_derived_transfer_function(
+        angle_deg, line_loop):
     # Along the left normal m the correction is i_c . m = u (Cx, -Cy) . (-Cx, Cy) = -u, so
     #   M s^2 E = -M (Kv s + Kp) E - Kt (Kd s + Kp_c + Ki / s) E + F:
     #   E / F = 1 / D1,  D1 = M s^2 + (M Kv + Kt Kd) s + (M Kp + Kt Kp_c) + Kt Ki / s,
@@ -178,7 +147,10 @@ def test_closed_loop_on_a_straight_line_matches_the_hand_derived_transfer_functi
     s = 1j * w
     d0 = M * s**2 + M * 500.0 * s + M * 600.0
     d1 = d0 + Kt * (KD * s + KP + KI / s)
-    on = normal_amplitude(CrossCoupledContour(), angle)
-    off = normal_amplitude(None, angle)
+    on = line_loop(CrossCoupledContour(), angle)
+    off = line_loop(None, angle)
     assert on == pytest.approx(F / abs(d1), rel=0.01)
     assert off / on == pytest.approx(abs(d1) / abs(d0), rel=0.01)
+    # along the tangent the block does nothing: the acceleration controller's D0 alone
+    along = line_loop(CrossCoupledContour(), angle, "tangent")
+    assert along == pytest.approx(F / abs(d0), rel=0.01)
