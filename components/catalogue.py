@@ -26,13 +26,17 @@ from dataclasses import dataclass
 from typing import Any
 
 from components.contour import ContourParams, SlidingModeContour
+from components.crosscoupled import CrossCoupledContour, CrossCoupledParams
 from components.dob import AccelerationDOB, DOBParams
 from components.parameters import describe
+from components.polar import PolarContour, PolarParams
 from components.ports import Port
 from components.reference import ReferenceParams, ReferencePlayer
 from components.stage import StageParams, XYStage
 from components.table import FILE_NAME, SAMPLE_PERIOD
+from components.taskframe import TaskFrameContour, TaskFrameParams
 from components.values import KINDS
+from components.variablegain import VariableGainCrossCoupled
 
 __all__ = ["CATALOGUE", "DEFAULT_STOP_TIME", "NAMES", "SAMPLE_PERIOD", "BlockSpec",
            "UnknownBlockError", "Variable", "default_parameters", "spec", "variables"]
@@ -43,6 +47,10 @@ SAMPLE_PERIOD_PARAMETER = "sample_period"
 DEFAULT_STOP_TIME = 0.1
 CONTINUOUS = "continuous"
 SAMPLED = "sampled"
+#: What doStep does in a contour controller (each a sampled, fixed-step block).
+_CONTOUR_BEHAVIOUR = (
+    "Sampled controller: doStep(t, h) computes the contour current and error estimates from "
+    "the inputs at t and holds them over [t, t+h) (zero-order hold, no direct feedthrough).")
 _ERRORS = "a NaN input or an error inside the model makes doStep return fmi2Discard with the " \
           "reason logged at status error."
 
@@ -158,10 +166,32 @@ CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
     ),
     BlockSpec(
         "SlidingModeContour", SlidingModeContour, ContourParams, SAMPLED,
-        "Sliding-mode contour controller, Eqs. 15 and 24-28",
-        "Sampled controller: doStep(t, h) computes the contour current and error estimates from "
-        "the inputs at t and holds them over [t, t+h) (zero-order hold, no direct feedthrough).",
+        "Sliding-mode contour controller, Eqs. 15 and 24-28", _CONTOUR_BEHAVIOUR,
         fixed_step=True,
+    ),
+    BlockSpec(
+        "CrossCoupledContour", CrossCoupledContour, CrossCoupledParams, SAMPLED,
+        "Cross-coupled contour controller of Koren (1980, the paper's ref. [4]): a PID on "
+        "eps = -sin(theta) e_x + cos(theta) e_y, distributed back with the same coefficients",
+        _CONTOUR_BEHAVIOUR, fixed_step=True,
+    ),
+    BlockSpec(
+        "VariableGainCrossCoupled", VariableGainCrossCoupled, CrossCoupledParams, SAMPLED,
+        "Variable-gain cross-coupled contour controller of Koren and Lo (1991): the "
+        "cross-coupled law with the curvature terms, the curvature from v_ref and a_ref",
+        _CONTOUR_BEHAVIOUR, fixed_step=True,
+    ),
+    BlockSpec(
+        "TaskFrameContour", TaskFrameContour, TaskFrameParams, SAMPLED,
+        "Task-frame contour controller after the paper's refs. [9], [10]: a PID on each of "
+        "e_n, e_t (Eq. 24) with a curvature feed-forward",
+        _CONTOUR_BEHAVIOUR, fixed_step=True,
+    ),
+    BlockSpec(
+        "PolarContour", PolarContour, PolarParams, SAMPLED,
+        "Polar contour controller after the paper's ref. [11]: a PID on the radial error "
+        "r - R about a given centre (circles only)",
+        _CONTOUR_BEHAVIOUR, fixed_step=True,
     ),
     BlockSpec(
         "TrajectoryReference", ReferencePlayer, ReferenceParams, SAMPLED,

@@ -24,9 +24,11 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_one_entry_per_block_with_its_timing() -> None:
-    assert NAMES == ("XYStage", "AccelerationDOB", "SlidingModeContour", "TrajectoryReference")
-    assert [CATALOGUE[n].sampled for n in NAMES] == [False, True, True, True]
-    assert [CATALOGUE[n].fixed_step for n in NAMES] == [False, True, True, False]
+    contours = ("SlidingModeContour", "CrossCoupledContour", "VariableGainCrossCoupled",
+                "TaskFrameContour", "PolarContour")
+    assert ("XYStage", "AccelerationDOB", *contours, "TrajectoryReference") == NAMES
+    assert [CATALOGUE[n].sampled for n in NAMES] == [False, True, *[True] * 5, True]
+    assert [CATALOGUE[n].fixed_step for n in NAMES] == [False, True, *[True] * 5, False]
     assert spec("AccelerationDOB").block is AccelerationDOB
     with pytest.raises(UnknownBlockError, match=r"'Stage'; known: \['AccelerationDOB'"):
         spec("Stage")
