@@ -44,17 +44,19 @@ loops, as in Koren's scheme.
 
 The derivative term uses the velocity error of Eq. 20 with the coefficients of the step
 (the rate of :math:`\\varepsilon` at a frozen direction, as Eq. 26 uses the velocity
-error), not a difference of :math:`\\varepsilon`; the integrator is backward Euler (the
-sum includes the present sample), with no anti-windup: the block's output is a current
-added to the acceleration controller's (Eq. 29), the amplifier's limit is in the plant,
-and with the default gains the paper's experiments never reach it
-(``docs/controllers.md``).
+error), not a difference of :math:`\\varepsilon` (the difference would add the turning of
+the direction, :math:`-\\dot\\theta e_t`; measured on the paper's circle it changes mean
+:math:`|e_n|` by 1 %, ``docs/paper-notes.md``).  The integrator is backward Euler (the sum
+includes the present sample), with no anti-windup: the block's output is a current added
+to the acceleration controller's (Eq. 29), the amplifier's limit is in the plant, and the
+integral is off by default.
 
-Default gains (``docs/controllers.md``): the proportional and derivative gains give the
-normal direction the stiffness and damping of the paper's loop with Table 1
-(:math:`i_c = -k(C e_n + \\dot e_n)` along the normal: :math:`K_p = k\\,C = 7000` A/m,
-:math:`K_d = k = 10` A.s/m); the integral gain puts the PI zero a decade below the PD
-zero, :math:`K_i = K_p\\, C / 10 = 4.9 \\cdot 10^5` A/(m.s).
+Default gains (``docs/controllers.md``): the normal direction gets the stiffness and
+damping of the paper's loop with Table 1 (:math:`i_c = -k(C e_n + \\dot e_n)` along the
+normal: :math:`K_p = k\\,C = 7000` A/m, :math:`K_d = k = 10` A.s/m) and, like that loop, no
+integral (:math:`K_i = 0`; an integral on the turning normal, :math:`K_i = 4.9 \\cdot 10^5`
+A/(m.s), the zero a decade below the PD zero, doubles the circle's contour error in this
+loop, whose tangential position is held by the acceleration controller alone).
 
 :func:`cross_coupled_step` is written for the variable-gain controller of Koren and Lo
 (:mod:`components.variablegain`) too: with a signed curvature :math:`\\kappa` the
@@ -79,9 +81,9 @@ from components.ports import Port, xy
 TABLE1_K = 10.0
 TABLE1_C = 700.0
 #: The default PID of the contour blocks: the PD of Table 1's loop, k C [A/m] and k
-#: [A.s/m], and the integral with its zero a decade below the PD zero, k C^2 / 10 [A/(m.s)].
+#: [A.s/m], and as in that loop no integral.
 DEFAULT_KP = TABLE1_K * TABLE1_C
-DEFAULT_KI = TABLE1_K * TABLE1_C * TABLE1_C / 10.0
+DEFAULT_KI = 0.0
 DEFAULT_KD = TABLE1_K
 _PID_UNITS = {"proportional": "A/m", "integral": "A/(m.s)", "derivative": "A.s/m"}
 

@@ -37,12 +37,12 @@ gain acts as negative feedback on them.  With equal gains in both directions and
 :math:`K_{ff} = 0`, :math:`J^T \\mathrm{diag}(u) J` is the same PID on each axis (the
 frame drops out, as for the sliding-mode block with Table 1).
 
-Defaults (``docs/controllers.md``): the tangential direction the PD of Table 1's loop
-(:math:`K_{p,t} = k C = 7000` A/m, :math:`K_{d,t} = k = 10` A.s/m, :math:`K_{i,t} = 0`), the
-normal direction the same PD with the integral of the cross-coupled block
-(:math:`K_{i,n} = k C^2/10 = 4.9 \\cdot 10^5` A/(m.s)), so the contour error alone is
-driven to zero under a constant disturbance.  No anti-windup (the reason is the
-cross-coupled block's: :mod:`components.crosscoupled`).  Below ``v_min`` the last frame is
+Defaults (``docs/controllers.md``): both directions the PD of Table 1's loop
+(:math:`K_p = k C = 7000` A/m, :math:`K_d = k = 10` A.s/m, :math:`K_i = 0`), so with its
+defaults the block *is* the paper's controller with Table 1 (Eqs. 24-28 at equal gains: the
+same per-axis PD, a test checks it on the circle); it differs once the gains of the two
+directions differ.  No anti-windup (the reason is the cross-coupled block's:
+:mod:`components.crosscoupled`).  Below ``v_min`` the last frame is
 held; before any frame the outputs are zero and nothing is integrated.
 """
 
@@ -110,7 +110,7 @@ class TaskFrameParams:
     Ki_n: float = pid_gain(DEFAULT_KI, "integral", "e_n (Eq. 24)")
     Kd_n: float = pid_gain(DEFAULT_KD, "derivative", "e_n (Eq. 24)")
     Kp_t: float = pid_gain(DEFAULT_KP, "proportional", "e_t (Eq. 24)")
-    Ki_t: float = pid_gain(0.0, "integral", "e_t (Eq. 24)")
+    Ki_t: float = pid_gain(DEFAULT_KI, "integral", "e_t (Eq. 24)")
     Kd_t: float = pid_gain(DEFAULT_KD, "derivative", "e_t (Eq. 24)")
     Kff: float = param(0.0, "A.s2/m", "curvature feed-forward: current per m/s2 of the "
                        "reference's normal acceleration v^2 kappa (0: the acceleration "

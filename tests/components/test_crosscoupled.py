@@ -10,8 +10,10 @@ from components.parameters import ParameterError, SignalError
 
 H = 1e-4
 V = 0.015
-#: Kp, Ki, Kd by default (Table 1 rule): k C, k C^2 / 10, k with k = 10 A.s/m, C = 700 1/s
+#: Kp, Kd by default (Table 1 rule): k C, k with k = 10 A.s/m, C = 700 1/s; and an integral
+#: gain for the tests of the PID (its zero a decade below the PD zero, k C^2 / 10)
 KP, KI, KD = 7000.0, 490000.0, 10.0
+PID = CrossCoupledParams(Ki=KI)
 
 
 def line(angle, t=0.0, speed=V):
@@ -22,7 +24,7 @@ def line(angle, t=0.0, speed=V):
 
 def test_default_gains_follow_the_table1_rule():
     p = CrossCoupledParams()
-    assert (p.Kp, p.Ki, p.Kd) == (KP, KI, KD)
+    assert (p.Kp, p.Ki, p.Kd) == (KP, 0.0, KD)
 
 
 @pytest.mark.parametrize("angle_deg", [0.0, 30.0, 135.0, -100.0])
@@ -34,7 +36,7 @@ def test_offset_left_of_a_straight_line_is_pushed_back_right(angle_deg):
     delta, theta = 1e-6, math.radians(angle_deg)
     q_ref, v_ref, left = line(theta, 0.01)
     q = (q_ref[0] + delta * left[0], q_ref[1] + delta * left[1])
-    ccc = CrossCoupledContour()
+    ccc = CrossCoupledContour(PID)
     i_c = ccc.step(q_ref, v_ref, q, v_ref, H)
     assert ccc.eps == pytest.approx(delta, rel=1e-9)
     u = (KP + KI * H) * delta
@@ -63,7 +65,7 @@ def test_outside_a_counter_clockwise_circle_is_pulled_in():
     q_ref = (R * out[0], R * out[1])
     v_ref = (-V * out[1], V * out[0])
     q = (q_ref[0] + delta * out[0], q_ref[1] + delta * out[1])
-    ccc = CrossCoupledContour()
+    ccc = CrossCoupledContour(PID)
     i_c = ccc.step(q_ref, v_ref, q, v_ref, H)
     assert ccc.eps == pytest.approx(-delta, rel=1e-9)
     np.testing.assert_allclose(i_c, [-7049e-6 * out[0], -7049e-6 * out[1]], rtol=1e-9)
@@ -73,7 +75,7 @@ def test_integral_sums_each_sample_and_derivative_uses_the_velocity_error():
     # along +x (Cx = 0, Cy = 1): eps = e_y.  Three steps at e_y = 1 um: the sum after
     # step k is k h e_y; u_3 = Kp e + Ki 3 h e = 7147 uA.  Then a velocity error of
     # 1e-4 m/s along +y at zero position error: u = Ki 3 h e + Kd 1e-4 = 147 + 1000 uA.
-    ccc = CrossCoupledContour()
+    ccc = CrossCoupledContour(PID)
     for _ in range(3):
         i_c = ccc.step((0.0, 0.0), (V, 0.0), (0.0, 1e-6), (V, 0.0), H)
     assert ccc.integral == pytest.approx(3 * H * 1e-6, rel=1e-12)
@@ -147,10 +149,10 @@ def test_closed_loop_on_a_straight_line_matches_the_hand_derived_transfer_functi
     s = 1j * w
     d0 = M * s**2 + M * 500.0 * s + M * 600.0
     d1 = d0 + Kt * (KD * s + KP + KI / s)
-    on = line_loop(CrossCoupledContour(), angle)
+    on = line_loop(CrossCoupledContour(PID), angle)
     off = line_loop(None, angle)
     assert on == pytest.approx(F / abs(d1), rel=0.01)
     assert off / on == pytest.approx(abs(d1) / abs(d0), rel=0.01)
     # along the tangent the block does nothing: the acceleration controller's D0 alone
-    along = line_loop(CrossCoupledContour(), angle, "tangent")
+    along = line_loop(CrossCoupledContour(PID), angle, "tangent")
     assert along == pytest.approx(F / abs(d0), rel=0.01)

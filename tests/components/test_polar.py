@@ -11,8 +11,8 @@ from components.polar import NotACircleError, PolarContour, PolarParams, check_c
 H = 1e-4
 V = 0.015
 R = 150e-6
-#: the first step's proportional + integral gain: Kp + Ki h = 7000 + 49 A/m
-KPI = 7049.0
+#: the first step's proportional + integral gain: Kp + Ki h = 7000 A/m (Ki = 0 by default)
+KPI = 7000.0
 
 
 @pytest.mark.parametrize("sense", [1.0, -1.0])
@@ -43,7 +43,7 @@ def test_radial_velocity_is_the_derivative_term_and_tangential_offsets_do_not_co
 
 def test_another_centre_and_radius():
     # centre (1, -2) mm, R = 1 mm; the stage 3 um inside at the top: e_r = -3 um,
-    # i_c = +7049 * 3e-6 (0, 1): outward
+    # i_c = +7000 * 3e-6 (0, 1): outward
     p = PolarParams(centre_x=1e-3, centre_y=-2e-3, R=1e-3)
     pc = PolarContour(p)
     i_c = pc.step((1e-3, -2e-3 + 1e-3 - 3e-6), (-V, 0.0), H)

@@ -24,7 +24,7 @@ def on_line(angle_deg, t=0.01):
 def test_defaults_follow_the_table1_rule():
     p = TaskFrameParams()
     assert (p.Kp_n, p.Ki_n, p.Kd_n, p.Kp_t, p.Ki_t, p.Kd_t, p.Kff) == (
-        KP, KI, KD, KP, 0.0, KD, 0.0)
+        KP, 0.0, KD, KP, 0.0, KD, 0.0)
 
 
 @pytest.mark.parametrize("angle_deg", [0.0, 30.0, -120.0])
@@ -34,7 +34,7 @@ def test_offset_left_of_a_line_is_pushed_right_by_the_normal_pid(angle_deg):
     delta = 1e-6
     q_ref, v_ref, n, _ = on_line(angle_deg)
     q = (q_ref[0] - delta * n[0], q_ref[1] - delta * n[1])
-    tf = TaskFrameContour()
+    tf = TaskFrameContour(TaskFrameParams(Ki_n=KI))
     i_c = tf.step(q_ref, v_ref, (0.0, 0.0), q, v_ref, H)
     assert tf.e_n == pytest.approx(-delta, rel=1e-9)
     assert abs(tf.e_t) < 1e-19
@@ -73,7 +73,7 @@ def test_curvature_feed_forward_on_a_circle():
 
 def test_equal_gains_are_the_same_pid_on_each_axis():
     # J^T diag(u) J with equal gains: i_c = -((Kp + Ki h) e + Kd e_v) per axis, any frame
-    p = TaskFrameParams(Ki_t=KI)
+    p = TaskFrameParams(Ki_n=KI, Ki_t=KI)
     tf = TaskFrameContour(p)
     e, ev = (1.3e-6, -0.4e-6), (2e-5, 3e-5)
     q_ref, v_ref, _, _ = on_line(47.0)
@@ -134,7 +134,7 @@ def test_closed_loop_on_a_line_matches_the_hand_derived_transfer_functions(line_
     # at w = 100 rad/s, F = 0.01 N; the line at 30 degrees.
     angle, F, M, Kt, s = math.radians(30.0), 0.01, 0.3, 4.3, 100j
     d0 = M * s**2 + M * 500.0 * s + M * 600.0
-    normal = line_loop(TaskFrameContour(), angle, "normal")
-    tangent = line_loop(TaskFrameContour(), angle, "tangent")
+    normal = line_loop(TaskFrameContour(TaskFrameParams(Ki_n=KI)), angle, "normal")
+    tangent = line_loop(TaskFrameContour(TaskFrameParams(Ki_n=KI)), angle, "tangent")
     assert normal == pytest.approx(F / abs(d0 + Kt * (KD * s + KP + KI / s)), rel=0.01)
     assert tangent == pytest.approx(F / abs(d0 + Kt * (KD * s + KP)), rel=0.01)

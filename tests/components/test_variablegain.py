@@ -14,6 +14,7 @@ H = 1e-4
 V = 0.015
 R = 150e-6
 KP, KI = 7000.0, 490000.0
+PID = CrossCoupledParams(Ki=KI)
 
 
 def circle(phi, sense=1.0):
@@ -54,7 +55,7 @@ def test_tangential_offset_on_a_circle_is_seen_by_its_curvature_term(sense):
     t = (v_ref[0] / V, v_ref[1] / V)
     e = (delta * t[0], delta * t[1])
     q = (q_ref[0] + e[0], q_ref[1] + e[1])
-    vg = VariableGainCrossCoupled()
+    vg = VariableGainCrossCoupled(PID)
     i_c = vg.step(q_ref, v_ref, a_ref, q, v_ref, H)
     assert vg.kappa == pytest.approx(sense / R, rel=1e-12)
     assert vg.eps == pytest.approx(-sense * delta**2 / (2 * R), rel=1e-9)
@@ -79,7 +80,7 @@ def test_radial_offset_on_a_circle():
     delta, phi = 1e-6, 0.7
     q_ref, v_ref, a_ref, out = circle(phi)
     q = (q_ref[0] + delta * out[0], q_ref[1] + delta * out[1])
-    vg = VariableGainCrossCoupled()
+    vg = VariableGainCrossCoupled(PID)
     i_c = vg.step(q_ref, v_ref, a_ref, q, v_ref, H)
     assert vg.eps == pytest.approx(-delta - delta**2 / (2 * R), rel=1e-9)
     size = (KP + KI * H) * delta * (1 + delta / (2 * R)) ** 2
