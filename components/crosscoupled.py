@@ -85,7 +85,7 @@ TABLE1_C = 700.0
 DEFAULT_KP = TABLE1_K * TABLE1_C
 DEFAULT_KI = 0.0
 DEFAULT_KD = TABLE1_K
-_PID_UNITS = {"proportional": "A/m", "integral": "A/(m.s)", "derivative": "A.s/m"}
+_PID_UNITS = {"proportional": "A/m", "integral": "A/m.s", "derivative": "A.s/m"}
 
 
 def pid_gain(default: float, term: str, error: str) -> Any:
