@@ -38,8 +38,9 @@ from components.taskframe import TaskFrameContour, TaskFrameParams
 from components.values import KINDS
 from components.variablegain import VariableGainCrossCoupled
 
-__all__ = ["CATALOGUE", "DEFAULT_STOP_TIME", "NAMES", "SAMPLE_PERIOD", "BlockSpec",
-           "UnknownBlockError", "Variable", "default_parameters", "spec", "variables"]
+__all__ = ["CATALOGUE", "CONTOUR_OUTPUTS", "DEFAULT_STOP_TIME", "NAMES", "SAMPLE_PERIOD",
+           "BlockSpec", "UnknownBlockError", "Variable", "contour_blocks", "default_parameters",
+           "spec", "variables"]
 
 #: Name of the sample-period parameter of the fixed-step blocks.
 SAMPLE_PERIOD_PARAMETER = "sample_period"
@@ -207,6 +208,14 @@ CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
 )}
 #: The block names, in the order the FMUs are built and documented.
 NAMES = tuple(CATALOGUE)
+#: The outputs that make a block a contour controller: the current of Eq. 29's i_c.
+CONTOUR_OUTPUTS = frozenset({"i_c.x", "i_c.y"})
+
+
+def contour_blocks() -> list[BlockSpec]:
+    """The entries that can fill the contour role (output ``i_c.x`` and ``i_c.y``), in
+    catalogue order."""
+    return [s for s in CATALOGUE.values() if {p.name for p in s.outputs} >= CONTOUR_OUTPUTS]
 
 
 def spec(name: str) -> BlockSpec:
