@@ -1,10 +1,10 @@
 """The ``contouring`` command line: a thin layer over the Python API.
 
 Each sub-command lives in its own module of this package (``run``, ``trajectory``, ``fmus``,
-``ssp``, ``container``, ``sweep``; ``common`` holds what they share), is registered here by
-name, and is imported only when it runs (or its own ``--help`` is asked for): ``contouring --help``
-imports no sub-command, ``contouring trajectory --help`` only the trajectory command, so
-neither waits for numpy, pandas, OpenCV or fmpy.
+``ssp``, ``container``, ``sweep``, ``controllers``; ``common`` holds what they share), is
+registered here by name, and is imported only when it runs (or its own ``--help`` is asked
+for): ``contouring --help`` imports no sub-command, ``contouring trajectory --help`` only
+the trajectory command, so neither waits for numpy, pandas, OpenCV or fmpy.
 """
 
 from __future__ import annotations
@@ -17,6 +17,9 @@ import click
 #: is what ``contouring --help`` lists without importing the module; a test checks it is
 #: the command's own.
 COMMANDS: dict[str, tuple[str, str, str]] = {
+    "controllers": ("orchestration.cli.controllers", "controllers_command",
+                    "List the contour controllers (blocks with i_c.x, i_c.y out) and their "
+                    "parameters."),
     "export-ssp": ("orchestration.cli.ssp", "export_ssp_command",
                    "Write the paper loop as a self-contained SSP 1.0 archive (the loop of "
                    "Fig. 4)."),

@@ -38,8 +38,8 @@ def fmus() -> None:
               help="Replace FMUs in OUT that differ from this build (default: refuse).")
 @fmi_version_option
 def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_version: int) -> None:
-    """Build the four FMUs (FMI 2.0 or 3.0 co-simulation) into OUT (never replacing a
-    different FMU without --overwrite)."""
+    """Build the FMUs, one per catalogue block (FMI 2.0 or 3.0 co-simulation), into OUT
+    (never replacing a different FMU without --overwrite)."""
     start = time.perf_counter()
     out_dir = DEFAULT_OUTS[fmi_version] if out_dir is None else out_dir
     try:

@@ -21,7 +21,7 @@ from typing import Any
 
 import pandas as pd
 
-from components.catalogue import spec
+from components.catalogue import contour_blocks, spec
 from components.parameters import with_values
 from components.polar import NotACircleError, PolarParams, check_circle_reference
 from orchestration.engines.master import simulate
@@ -32,9 +32,9 @@ from orchestration.run import RunError
 from orchestration.system import FEED, REFERENCE_SIGNALS, Component, Connection, System
 from trajectory.table import ReferenceTable
 
-#: The blocks compared, baseline first (None: the acceleration controller alone).
-CONTOURS = (None, "SlidingModeContour", "CrossCoupledContour", "VariableGainCrossCoupled",
-            "TaskFrameContour", "PolarContour")
+#: The blocks compared, baseline first (None: the acceleration controller alone), then
+#: every block that can fill the contour role.
+CONTOURS = (None, *(s.name for s in contour_blocks()))
 #: Other settings measured (docs/controllers.md): (label, kind, parameters).
 VARIANTS: tuple[tuple[str, str, Mapping[str, Any]], ...] = (
     ("CrossCoupledContour, Ki = 4.9e5 A/(m.s)", "CrossCoupledContour", {"Ki": 4.9e5}),
