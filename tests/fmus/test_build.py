@@ -42,7 +42,8 @@ def test_model_descriptions_are_complete(fmu_dir: Path) -> None:
         assert all(u.dependencies == [] for u in md.outputs)  # no direct feedthrough
         assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
         assert md.generationDateAndTime is None
-        fixed = name in ("AccelerationDOB", "SlidingModeContour")
+        fixed = spec(name).fixed_step  # the controllers
+        assert fixed is (name not in ("XYStage", "TrajectoryReference"))
         assert md.coSimulation.canHandleVariableCommunicationStepSize is (not fixed)
         if fixed:
             assert "sample_period" in {v.name for v in md.modelVariables}
@@ -77,7 +78,7 @@ def test_simulate_fmu_alone_with_defaults(fmu_dir: Path, name: str) -> None:
 def test_build_is_reproducible_through_the_cli(fmu_dir: Path, tmp_path: Path) -> None:
     result = CliRunner().invoke(main, ["fmus", "build", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
-    assert "built 4 FMUs" in result.output
+    assert f"built {len(FMU_NAMES)} FMUs" in result.output
     for name in FMU_NAMES:
         digest = [hashlib.sha256((d / f"{name}.fmu").read_bytes()).hexdigest() for d in (fmu_dir, tmp_path)]
         assert digest[0] == digest[1], f"{name}.fmu differs between two builds"
@@ -103,12 +104,14 @@ def test_only_what_changed_is_rebuilt(fmu_dir: Path, tmp_path: Path) -> None:
     for name in ("XYStage", "AccelerationDOB"):
         (out / f"{name}.fmu").write_bytes((fmu_dir / f"{name}.fmu").read_bytes())
     (out / "SlidingModeContour.fmu").write_bytes(b"not a zip")
-    assert stale_fmus(out) == ("SlidingModeContour", "TrajectoryReference")
+    rest = tuple(n for n in FMU_NAMES if n not in ("XYStage", "AccelerationDOB"))
+    assert rest[0] == "SlidingModeContour" and rest[-1] == "TrajectoryReference"
+    assert stale_fmus(out) == rest
     table = tmp_path / "ref.csv"
     table.write_text("t,s,q_ref.x,q_ref.y,v_ref.x,v_ref.y,a_ref.x,a_ref.y\n0,0,0,0,0,0,0,0\n"
                      "0.0001,0,0,0,0,0,0,0\n")
     built = build_fmus(out, table, names=stale_fmus(out))
-    assert sorted(built) == ["SlidingModeContour", "TrajectoryReference"]
+    assert sorted(built) == sorted(rest)
     assert stale_fmus(out) == stale_fmus(out, table) == ()
     other = tmp_path / "other.csv"
     other.write_text(table.read_text().replace("0.0001,0,0", "0.0001,0,1e-06"))
@@ -123,7 +126,7 @@ def test_cli_validate_passes_and_fails(fmu_dir: Path, tmp_path: Path) -> None:
     runner = CliRunner()
     ok = runner.invoke(main, ["fmus", "validate", str(fmu_dir)])
     assert ok.exit_code == 0, ok.output
-    assert "4 of 4 FMUs valid" in ok.output
+    assert f"{len(FMU_NAMES)} of {len(FMU_NAMES)} FMUs valid" in ok.output
     broken = tmp_path / "Broken.fmu"
     with zipfile.ZipFile(fmu_dir / "XYStage.fmu") as src, zipfile.ZipFile(broken, "w") as dst:
         for info in src.infolist():

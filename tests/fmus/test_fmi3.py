@@ -34,7 +34,8 @@ def test_four_fmi3_fmus_validate_clean(fmu3_dir: Path) -> None:
         assert read_model_description(path).fmiVersion == "3.0"
     ok = CliRunner().invoke(main, ["fmus", "validate", str(fmu3_dir)])
     assert ok.exit_code == 0, ok.output
-    assert "ok   XYStage.fmu (FMI 3.0)" in ok.output and "4 of 4 FMUs valid" in ok.output
+    n = len(FMU_NAMES)
+    assert "ok   XYStage.fmu (FMI 3.0)" in ok.output and f"{n} of {n} FMUs valid" in ok.output
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
@@ -68,7 +69,7 @@ def test_fmi3_variables_are_the_catalogue_and_the_fmi2_ones(fmu_dir: Path, fmu3_
 def test_fmi3_build_through_the_cli_is_reproducible(fmu3_dir: Path, tmp_path: Path) -> None:
     result = CliRunner().invoke(main, ["fmus", "build", "--fmi-version", "3", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
-    assert "built 4 FMUs (FMI 3.0)" in result.output
+    assert f"built {len(FMU_NAMES)} FMUs (FMI 3.0)" in result.output
     for name in FMU_NAMES:
         digest = [hashlib.sha256((d / f"{name}.fmu").read_bytes()).hexdigest() for d in (fmu3_dir, tmp_path)]
         assert digest[0] == digest[1], f"{name}.fmu differs between two builds"

@@ -66,7 +66,8 @@ def test_every_reader_refuses_a_damaged_fmu_in_one_line(refused, damaged_set, co
                                                         circle_reference_csv):
     folder, said = damaged_set
     if command == "validate":
-        result = refused(["fmus", "validate", folder], code=1, names=["3 of 4 FMUs valid"])
+        n = len(FMU_NAMES)
+        result = refused(["fmus", "validate", folder], code=1, names=[f"{n - 1} of {n} FMUs valid"])
         assert "FAIL XYStage.fmu" in result.stdout and said in result.stdout
         return
 
@@ -81,7 +82,8 @@ def test_validate_requires_the_whole_set(refused, fmu_dir, tmp_path):
     shutil.copytree(fmu_dir, folder)
     (folder / "XYStage.fmu").unlink()
     result = refused(["fmus", "validate", folder], code=1,
-                     names=["3 of 4 FMUs valid (1 of the set of 4 missing)"])
+                     names=[f"{len(FMU_NAMES) - 1} of {len(FMU_NAMES)} FMUs valid (1 of the set of "
+                            f"{len(FMU_NAMES)} missing)"])
     assert "MISSING XYStage.fmu" in result.stdout
 
 
@@ -109,7 +111,7 @@ def test_build_never_replaces_a_different_fmu_silently(refused, fmu_dir, tmp_pat
     refused(["fmus", "build", "--out", folder], code=1, names=[str(mine), "--overwrite"])
     assert mine.read_bytes() == b"the user's own FMU"
     result = refused(["fmus", "build", "--out", folder, "--overwrite"], code=0, names=[])
-    assert "built 4 FMUs" in result.stdout and mine.read_bytes() == before["XYStage"]
+    assert f"built {len(FMU_NAMES)} FMUs" in result.stdout and mine.read_bytes() == before["XYStage"]
     assert not [p for p in folder.iterdir() if p.suffix == ".tmp" or p.name.startswith(".")]
 
 

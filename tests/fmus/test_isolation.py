@@ -115,7 +115,7 @@ def test_fresh_venv_with_only_fmpy(fmu_dir: Path, fmu3_dir: Path, tmp_path: Path
         out = subprocess.run([str(python), "-I", "-c", RUN_FMUS, *paths], capture_output=True, text=True,
                              cwd=tmp_path, env=_clean_env(), timeout=120)
         assert out.returncode == 0, out.stdout + out.stderr
-        assert out.stdout.count(f"ran {version} ") == 4
+        assert out.stdout.count(f"ran {version} ") == len(FMU_NAMES)
         assert "numpy imported by the FMUs: False" in out.stdout
 
 
@@ -148,7 +148,8 @@ def test_several_fmus_and_builds_in_one_process_with_the_project(
         for k in range(100):
             for d in drivers:
                 d.step(k * 1e-4, 1e-4, [1e-3] * len(d.inputs))
-        assert drivers[0].outputs_now() == drivers[4].outputs_now() == drivers[5].outputs_now()
+        n = len(FMU_NAMES)  # drivers[0] and drivers[n], n + 1 are the three XYStage instances
+        assert drivers[0].outputs_now() == drivers[n].outputs_now() == drivers[n + 1].outputs_now()
     finally:
         for d in drivers:
             d.close()
