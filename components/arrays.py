@@ -46,3 +46,36 @@ SCALAR = SimpleNamespace(
     any=bool,
     all=bool,
 )
+
+
+# --- the array protocol of the blocks (the batch backend's view of a block) ---------------
+#
+# A block class that the batch backend can step N at a time defines
+#
+# - ``array_state(xp, blocks, h)``: the state of N runs from N scalar blocks built (and so
+#   checked) as the direct backend builds them: their derived constants stacked into arrays
+#   (:func:`stack`), so a batch uses the very constants of the scalar blocks;
+# - ``array_outputs(xp, state)``: the outputs now, arrays in ``OUTPUTS`` order;
+# - ``array_step(xp, state, u, h)``: take the inputs ``u`` (arrays in ``INPUTS`` order) and
+#   advance one step; returns ``(outputs, faults)``, the outputs in ``OUTPUTS`` order and
+#   the faults as ``(mask, message)`` pairs in the order the scalar block would raise them
+#   (``message(r)`` says, in the scalar block's words, why run ``r`` stopped).
+#
+# Each is the scalar step's own function (``axis_step``, ``dob_axis_step``,
+# ``contour_step``) called with the namespace ``xp``; the namespace of a batch adds to the
+# names of :data:`SCALAR` ``asarray`` (a list of N values -> an array), ``isnan``,
+# ``zeros`` (N) and ``max``/``min`` of an array.
+
+
+#: The names the array protocol adds to those of :data:`SCALAR` (a batch's namespace has both).
+ARRAY_NAMES = ("asarray", "isnan", "zeros", "max", "min")
+
+
+def stack(xp: Any, objects: Any, names: Any) -> SimpleNamespace:
+    """A namespace of arrays: field ``f`` holds ``xp.asarray([o.f for o in objects])``."""
+    return SimpleNamespace(**{f: xp.asarray([getattr(o, f) for o in objects]) for f in names})
+
+
+def has_array_step(block: type) -> bool:
+    """The block class implements the array protocol (see above)."""
+    return all(hasattr(block, m) for m in ("array_state", "array_outputs", "array_step"))

@@ -70,10 +70,10 @@ not integrate.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
-from components.arrays import SCALAR
+from components.arrays import SCALAR, stack
 from components.parameters import SignalError, check_step, param, validate
 from components.ports import Port, xy
 
@@ -247,3 +247,36 @@ class CrossCoupledContour:
         """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
         self.step((u[0], u[1]), (u[2], u[3]), (u[4], u[5]), (u[6], u[7]), h)
         return self.output_values()
+
+    # the array protocol (components.arrays): N controllers, :func:`cross_coupled_step`
+
+    @classmethod
+    def array_state(cls, xp: Any, blocks: Any, h: float) -> Any:
+        """The state of N controllers (``blocks``, scalar, reset): the stacked
+        :class:`CrossCoupledParams`, the frame held, the curvature, the integrator and the
+        outputs."""
+        n = len(blocks)
+        p = stack(xp, [b.params for b in blocks], [f.name for f in fields(CrossCoupledParams)])
+        return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)],
+                "kappa": xp.zeros(n), "integral": xp.zeros(n),
+                "y": [xp.zeros(n) for _ in cls.OUTPUTS]}
+
+    @staticmethod
+    def array_outputs(xp: Any, state: Any) -> list[Any]:
+        return list(state["y"])
+
+    @classmethod
+    def array_step(cls, xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+        has_frame, nx, ny, integral, i_cx, i_cy, eps, speed, rate = cross_coupled_step(
+            xp, state["p"], h, *state["frame"], state["kappa"], state["integral"], *u,
+            *state["y"][:3])
+        state["frame"], state["integral"] = [has_frame, nx, ny], integral
+        state["y"] = [i_cx, i_cy, eps]
+        return list(state["y"]), cls._array_faults(xp, has_frame, speed, eps + rate)
+
+    @classmethod
+    def _array_faults(cls, xp: Any, has_frame: Any, speed: Any, checked: Any) -> list[Any]:
+        """The scalar block's NaN refusals as ``(mask, message)`` (see :meth:`_store`)."""
+        return [(xp.isnan(speed), lambda r: "input 'v_ref' is NaN"),
+                (has_frame & xp.isnan(checked),
+                 lambda r: f"contour controller input is NaN ({cls.NAN_INPUTS})")]

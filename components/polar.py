@@ -39,10 +39,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
-from components.arrays import SCALAR
+from components.arrays import SCALAR, stack
 from components.crosscoupled import DEFAULT_KD, DEFAULT_KI, DEFAULT_KP, pid_gain, pid_step, where_all
 from components.parameters import ParameterError, SignalError, check_step, param, validate
 from components.ports import Port, xy
@@ -197,3 +197,28 @@ class PolarContour:
         """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
         self.step((u[0], u[1]), (u[2], u[3]), h)
         return self.output_values()
+
+    # the array protocol (components.arrays): N controllers, :func:`polar_step`
+
+    @staticmethod
+    def array_state(xp: Any, blocks: Any, h: float) -> Any:
+        """The state of N controllers (``blocks``, scalar, reset): the stacked
+        :class:`PolarParams`, the radial direction held, the integrator and the outputs."""
+        n = len(blocks)
+        p = stack(xp, [b.params for b in blocks], [f.name for f in fields(PolarParams)])
+        return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)],
+                "integral": xp.zeros(n), "y": [xp.zeros(n) for _ in PolarContour.OUTPUTS]}
+
+    @staticmethod
+    def array_outputs(xp: Any, state: Any) -> list[Any]:
+        return list(state["y"])
+
+    @staticmethod
+    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+        has_frame, ux, uy, integral, i_cx, i_cy, e_r, r, rate = polar_step(
+            xp, state["p"], h, *state["frame"], state["integral"], *u, *state["y"])
+        state["frame"], state["integral"] = [has_frame, ux, uy], integral
+        state["y"] = [i_cx, i_cy, e_r]
+        faults = [(xp.isnan(r), lambda r: "input 'q' is NaN"),
+                  (has_frame & xp.isnan(rate), lambda r: "input 'v' is NaN")]
+        return list(state["y"]), faults

@@ -48,10 +48,10 @@ held; before any frame the outputs are zero and nothing is integrated.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
-from components.arrays import SCALAR
+from components.arrays import SCALAR, stack
 from components.crosscoupled import (
     DEFAULT_KD,
     DEFAULT_KI,
@@ -186,3 +186,30 @@ class TaskFrameContour:
         """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
         self.step((u[0], u[1]), (u[2], u[3]), (u[4], u[5]), (u[6], u[7]), (u[8], u[9]), h)
         return self.output_values()
+
+    # the array protocol (components.arrays): N controllers, :func:`task_frame_step`
+
+    @staticmethod
+    def array_state(xp: Any, blocks: Any, h: float) -> Any:
+        """The state of N controllers (``blocks``, scalar, reset): the stacked
+        :class:`TaskFrameParams`, the frame held, the two integrators and the outputs."""
+        n = len(blocks)
+        p = stack(xp, [b.params for b in blocks], [f.name for f in fields(TaskFrameParams)])
+        return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)],
+                "integral": [xp.zeros(n), xp.zeros(n)],
+                "y": [xp.zeros(n) for _ in TaskFrameContour.OUTPUTS]}
+
+    @staticmethod
+    def array_outputs(xp: Any, state: Any) -> list[Any]:
+        return list(state["y"])
+
+    @staticmethod
+    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+        has_frame, nx, ny, int_n, int_t, i_cx, i_cy, e_n, e_t, speed, rates = task_frame_step(
+            xp, state["p"], h, *state["frame"], *state["integral"], *u, *state["y"])
+        state["frame"], state["integral"] = [has_frame, nx, ny], [int_n, int_t]
+        state["y"] = [i_cx, i_cy, e_n, e_t]
+        faults = [(xp.isnan(speed), lambda r: "input 'v_ref' is NaN"),
+                  (has_frame & xp.isnan(e_n + e_t + rates),
+                   lambda r: "contour controller input is NaN (q, v, q_ref or a_ref)")]
+        return list(state["y"]), faults

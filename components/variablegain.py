@@ -133,3 +133,14 @@ class VariableGainCrossCoupled(CrossCoupledContour):
         """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
         self.step((u[0], u[1]), (u[2], u[3]), (u[4], u[5]), (u[6], u[7]), (u[8], u[9]), h)
         return self.output_values()
+
+    # the array protocol (components.arrays): N controllers, :func:`variable_gain_step`
+
+    @classmethod
+    def array_step(cls, xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+        has_frame, nx, ny, integral, i_cx, i_cy, eps, speed, rate, kappa = variable_gain_step(
+            xp, state["p"], h, *state["frame"], state["kappa"], state["integral"], *u,
+            *state["y"][:3])
+        state["frame"], state["integral"], state["kappa"] = [has_frame, nx, ny], integral, kappa
+        state["y"] = [i_cx, i_cy, eps, kappa]
+        return list(state["y"]), cls._array_faults(xp, has_frame, speed, eps + rate + kappa)
