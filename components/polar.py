@@ -26,8 +26,9 @@ centre (:math:`r = 0`) the direction is undefined: the last one is held (none be
 zero outputs, nothing integrated).
 
 The block is right only for a reference that *is* this circle:
-:func:`check_circle_reference` refuses any other path, naming what is wrong (the hook
-that calls it before a run belongs to the loop, not to the block).
+:func:`check_circle_reference` refuses any other path, naming what is wrong;
+:func:`check_reference` is it in the form of a catalogue entry's pre-run check of the
+reference (``check_reference(columns, params)``), which the loop calls before any run.
 
 Defaults (``docs/controllers.md``): the circle of Experiment 1 (centre at the origin,
 where the trajectory pipeline puts the shape's centre, :math:`R = 150` um); the PID of the
@@ -138,6 +139,13 @@ def check_circle_reference(q_ref_x: Sequence[float], q_ref_y: Sequence[float],
         f"that centre, {worst * 1e6:.4g} um off the circle (the path's extent is centred at "
         f"({cx * 1e6:.3g}, {cy * 1e6:.3g}) um, half-width {radius * 1e6:.4g} um): give the "
         f"circle's centre and radius, or use a contour controller for general paths")
+
+
+def check_reference(columns: Any, params: PolarParams) -> None:
+    """The block's pre-run check of a reference path (the hook of a catalogue entry):
+    :func:`check_circle_reference` of ``columns["q_ref.x"]``, ``columns["q_ref.y"]`` (the
+    table's columns by name), the component named ``Contour`` as the loop names it."""
+    check_circle_reference(columns["q_ref.x"], columns["q_ref.y"], params)
 
 
 class PolarContour:

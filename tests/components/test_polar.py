@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from components.parameters import ParameterError, SignalError
-from components.polar import NotACircleError, PolarContour, PolarParams, check_circle_reference
+from components.polar import (
+    NotACircleError,
+    PolarContour,
+    PolarParams,
+    check_circle_reference,
+    check_reference,
+)
 
 H = 1e-4
 V = 0.015
@@ -110,3 +116,10 @@ def test_circle_check_names_what_is_wrong(circle):
     with pytest.raises(NotACircleError, match="at least one"):
         check_circle_reference([], [])
     assert issubclass(NotACircleError, ParameterError)
+
+
+def test_the_pre_run_hook_reads_the_table_columns(circle):
+    ref = circle(R, V, 0.1)
+    check_reference(ref, PolarParams())
+    with pytest.raises(NotACircleError, match=r"Contour\.R = 140 um"):
+        check_reference(ref, PolarParams(R=140e-6))
