@@ -44,17 +44,19 @@ loops, as in Koren's scheme.
 
 The derivative term uses the velocity error of Eq. 20 with the coefficients of the step
 (the rate of :math:`\\varepsilon` at a frozen direction, as Eq. 26 uses the velocity
-error), not a difference of :math:`\\varepsilon`; the integrator is backward Euler (the
-sum includes the present sample), with no anti-windup: the block's output is a current
-added to the acceleration controller's (Eq. 29), the amplifier's limit is in the plant,
-and with the default gains the paper's experiments never reach it
-(``docs/controllers.md``).
+error), not a difference of :math:`\\varepsilon` (the difference would add the turning of
+the direction, :math:`-\\dot\\theta e_t`; measured on the paper's circle it changes mean
+:math:`|e_n|` by 1 %, ``docs/paper-notes.md``).  The integrator is backward Euler (the sum
+includes the present sample), with no anti-windup: the block's output is a current added
+to the acceleration controller's (Eq. 29), the amplifier's limit is in the plant, and the
+integral is off by default.
 
-Default gains (``docs/controllers.md``): the proportional and derivative gains give the
-normal direction the stiffness and damping of the paper's loop with Table 1
-(:math:`i_c = -k(C e_n + \\dot e_n)` along the normal: :math:`K_p = k\\,C = 7000` A/m,
-:math:`K_d = k = 10` A.s/m); the integral gain puts the PI zero a decade below the PD
-zero, :math:`K_i = K_p\\, C / 10 = 4.9 \\cdot 10^5` A/(m.s).
+Default gains (``docs/controllers.md``): the normal direction gets the stiffness and
+damping of the paper's loop with Table 1 (:math:`i_c = -k(C e_n + \\dot e_n)` along the
+normal: :math:`K_p = k\\,C = 7000` A/m, :math:`K_d = k = 10` A.s/m) and, like that loop, no
+integral (:math:`K_i = 0`; an integral on the turning normal, :math:`K_i = 4.9 \\cdot 10^5`
+A/(m.s), the zero a decade below the PD zero, doubles the circle's contour error in this
+loop, whose tangential position is held by the acceleration controller alone).
 
 :func:`cross_coupled_step` is written for the variable-gain controller of Koren and Lo
 (:mod:`components.variablegain`) too: with a signed curvature :math:`\\kappa` the
@@ -78,6 +80,24 @@ from components.ports import Port, xy
 #: Table 1's contour loop along the normal: k = 10 A.s/m, C = 700 1/s (docs/controllers.md).
 TABLE1_K = 10.0
 TABLE1_C = 700.0
+#: The default PID of the contour blocks: the PD of Table 1's loop, k C [A/m] and k
+#: [A.s/m], and as in that loop no integral.
+DEFAULT_KP = TABLE1_K * TABLE1_C
+DEFAULT_KI = 0.0
+DEFAULT_KD = TABLE1_K
+_PID_UNITS = {"proportional": "A/m", "integral": "A/m.s", "derivative": "A.s/m"}
+
+
+def pid_gain(default: float, term: str, error: str) -> Any:
+    """A nonnegative PID gain field: ``term`` proportional, integral or derivative (its
+    unit follows), on the error ``error`` (for the description)."""
+    return param(default, _PID_UNITS[term], f"{term} gain of the PID on {error}",
+                 nonnegative=True)
+
+
+def where_all(xp: Any, condition: Any, a: Any, b: Any) -> Any:
+    """``a`` where ``condition``, else ``b``; ``a`` itself where every run takes it."""
+    return a if xp.all(condition) else xp.where(condition, a, b)
 
 
 def path_frame(xp: Any, v_min: Any, has_frame: Any, nx: Any, ny: Any, vx: Any,
@@ -89,12 +109,22 @@ def path_frame(xp: Any, v_min: Any, has_frame: Any, nx: Any, ny: Any, vx: Any,
     """
     speed = xp.hypot(vx, vy)  # Eq. 7
     fresh = speed >= v_min
-    if xp.all(fresh):
-        nx, ny = vy / speed, -vx / speed  # Eq. 15, first row
-    else:
-        safe = xp.where(fresh, speed, 1.0)
-        nx, ny = xp.where(fresh, vy / safe, nx), xp.where(fresh, -vx / safe, ny)
+    safe = where_all(xp, fresh, speed, 1.0)
+    nx, ny = where_all(xp, fresh, vy / safe, nx), where_all(xp, fresh, -vx / safe, ny)  # Eq. 15
     return fresh, has_frame | fresh, nx, ny, speed
+
+
+def pid_step(xp: Any, Kp: Any, Ki: Any, Kd: Any, integral: Any, e: Any, rate: Any,
+             h: Any) -> tuple[Any, Any]:
+    """The sampled PID of the contour blocks: ``(u, sum)`` for an error ``e`` and its rate.
+
+    .. math::
+
+        I_k = I_{k-1} + h\\, e_k \\quad\\text{(backward Euler)}, \\qquad
+        u_k = K_p e_k + K_i I_k + K_d \\dot e_k
+    """
+    summed = integral + h * e
+    return Kp * e + Ki * summed + Kd * rate, summed
 
 
 def cross_coupled_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any, kappa: Any,
@@ -124,32 +154,21 @@ def cross_coupled_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any
     cy = -ny - 0.5 * kappa * ey  # cos(theta)
     e = -cx * ex + cy * ey
     e_rate = -cx * (vax - vx) + cy * (vay - vy)  # Eq. 20 errors, coefficients frozen
-    summed = integral + h * e  # backward Euler
-    u = p.Kp * e + p.Ki * summed + p.Kd * e_rate
+    u, summed = pid_step(xp, p.Kp, p.Ki, p.Kd, integral, e, e_rate, h)
     act = has_frame & p.enabled
-    if xp.all(act):
-        i_cx, i_cy = cx * u, -cy * u
-    else:
-        i_cx, i_cy = xp.where(act, cx * u, i_cx), xp.where(act, -cy * u, i_cy)
-    if xp.all(has_frame):
-        integral, eps = summed, e
-    else:  # no frame yet: nothing integrated, the outputs of the last step kept
-        integral, eps = xp.where(has_frame, summed, integral), xp.where(has_frame, e, eps)
+    i_cx, i_cy = where_all(xp, act, cx * u, i_cx), where_all(xp, act, -cy * u, i_cy)
+    # no frame yet: nothing integrated, the outputs of the last step kept
+    integral, eps = where_all(xp, has_frame, summed, integral), where_all(xp, has_frame, e, eps)
     return has_frame, nx, ny, integral, i_cx, i_cy, eps, speed, e_rate
-
-
-def _gain(default: float, unit: str, term: str) -> Any:
-    return param(default, unit, f"{term} gain of the PID on the contour error estimate eps",
-                 nonnegative=True)
 
 
 @dataclass(frozen=True)
 class CrossCoupledParams:
     """Cross-coupled controller parameters: the PID on eps (defaults: ``docs/controllers.md``)."""
 
-    Kp: float = _gain(TABLE1_K * TABLE1_C, "A/m", "proportional")
-    Ki: float = _gain(TABLE1_K * TABLE1_C * TABLE1_C / 10.0, "A/m.s", "integral")
-    Kd: float = _gain(TABLE1_K, "A.s/m", "derivative")
+    Kp: float = pid_gain(DEFAULT_KP, "proportional", "eps")
+    Ki: float = pid_gain(DEFAULT_KI, "integral", "eps")
+    Kd: float = pid_gain(DEFAULT_KD, "derivative", "eps")
     enabled: bool = param(True, "1", "apply the contour current (false: estimate only)")
     v_min: float = param(1.0e-5, "m/s", "reference speed below which the last direction is "
                          "held", positive=True)
@@ -177,6 +196,8 @@ class CrossCoupledContour:
         Port("eps", "m", "contour error estimate -Cx e_x + Cy e_y (= -e_n of Eq. 24: positive "
              "left of travel)"),
     )
+    #: The inputs a NaN error names (besides ``v_ref``, named alone).
+    NAN_INPUTS = "q, v or q_ref"
 
     def __init__(self, params: CrossCoupledParams | None = None) -> None:
         self.params = params if params is not None else CrossCoupledParams()
@@ -189,24 +210,21 @@ class CrossCoupledContour:
         self.i_c = (0.0, 0.0)
         self.eps = 0.0
 
-    def _advance(self, kappa: float, q_ref: tuple[float, float], v_ref: tuple[float, float],
-                 q: tuple[float, float], v: tuple[float, float], h: float) -> None:
-        """One step of :func:`cross_coupled_step` with the block's state (shared with
-        :class:`components.variablegain.VariableGainCrossCoupled`)."""
+    def _frame_state(self, h: float) -> tuple[bool, float, float]:
+        """``(has_frame, nx, ny)`` for the step functions; refuses a bad step ``h`` first."""
         if not h > 0.0:
             check_step(h)
         frame = self.frame
-        out = cross_coupled_step(
-            SCALAR, self.params, h, frame is not None,
-            *(frame if frame is not None else (0.0, 0.0)), kappa, self.integral,
-            q_ref[0], q_ref[1], v_ref[0], v_ref[1], q[0], q[1], v[0], v[1],
-            self.i_c[0], self.i_c[1], self.eps)
+        return (True, *frame) if frame is not None else (False, 0.0, 0.0)
+
+    def _store(self, out: tuple[Any, ...]) -> None:
+        """Check the NaN flags of :func:`cross_coupled_step`'s result, then keep it."""
         has_frame, nx, ny, integral, i_cx, i_cy, eps, speed, rate = out
         if speed != speed:
             raise SignalError("input 'v_ref' is NaN")
         if has_frame:
-            if eps != eps or rate != rate or kappa != kappa:
-                raise SignalError("contour controller input is NaN (q, v, q_ref or a_ref)")
+            if eps != eps or rate != rate:
+                raise SignalError(f"contour controller input is NaN ({self.NAN_INPUTS})")
             self.frame = (nx, ny)
         self.integral = integral
         self.i_c = (i_cx, i_cy)
@@ -215,7 +233,10 @@ class CrossCoupledContour:
     def step(self, q_ref: tuple[float, float], v_ref: tuple[float, float],
              q: tuple[float, float], v: tuple[float, float], h: float) -> tuple[float, float]:
         """Correction current ``(i_cx, i_cy)`` [A] for the inputs at t (held over ``h``)."""
-        self._advance(0.0, q_ref, v_ref, q, v, h)
+        self._store(cross_coupled_step(
+            SCALAR, self.params, h, *self._frame_state(h), 0.0, self.integral,
+            q_ref[0], q_ref[1], v_ref[0], v_ref[1], q[0], q[1], v[0], v[1],
+            self.i_c[0], self.i_c[1], self.eps))
         return self.i_c
 
     def output_values(self) -> list[float]:
@@ -229,26 +250,33 @@ class CrossCoupledContour:
 
     # the array protocol (components.arrays): N controllers, :func:`cross_coupled_step`
 
-    @staticmethod
-    def array_state(xp: Any, blocks: Any, h: float) -> Any:
+    @classmethod
+    def array_state(cls, xp: Any, blocks: Any, h: float) -> Any:
         """The state of N controllers (``blocks``, scalar, reset): the stacked
-        :class:`CrossCoupledParams`, the frame held, the integrator and the outputs."""
+        :class:`CrossCoupledParams`, the frame held, the curvature, the integrator and the
+        outputs."""
         n = len(blocks)
         p = stack(xp, [b.params for b in blocks], [f.name for f in fields(CrossCoupledParams)])
         return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)],
-                "integral": xp.zeros(n), "y": [xp.zeros(n) for _ in CrossCoupledContour.OUTPUTS]}
+                "kappa": xp.zeros(n), "integral": xp.zeros(n),
+                "y": [xp.zeros(n) for _ in cls.OUTPUTS]}
 
     @staticmethod
     def array_outputs(xp: Any, state: Any) -> list[Any]:
         return list(state["y"])
 
-    @staticmethod
-    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+    @classmethod
+    def array_step(cls, xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
         has_frame, nx, ny, integral, i_cx, i_cy, eps, speed, rate = cross_coupled_step(
-            xp, state["p"], h, *state["frame"], 0.0, state["integral"], *u, *state["y"])
+            xp, state["p"], h, *state["frame"], state["kappa"], state["integral"], *u,
+            *state["y"][:3])
         state["frame"], state["integral"] = [has_frame, nx, ny], integral
         state["y"] = [i_cx, i_cy, eps]
-        faults = [(xp.isnan(speed), lambda r: "input 'v_ref' is NaN"),
-                  (has_frame & xp.isnan(eps + rate),
-                   lambda r: "contour controller input is NaN (q, v, q_ref or a_ref)")]
-        return list(state["y"]), faults
+        return list(state["y"]), cls._array_faults(xp, has_frame, speed, eps + rate)
+
+    @classmethod
+    def _array_faults(cls, xp: Any, has_frame: Any, speed: Any, checked: Any) -> list[Any]:
+        """The scalar block's NaN refusals as ``(mask, message)`` (see :meth:`_store`)."""
+        return [(xp.isnan(speed), lambda r: "input 'v_ref' is NaN"),
+                (has_frame & xp.isnan(checked),
+                 lambda r: f"contour controller input is NaN ({cls.NAN_INPUTS})")]
