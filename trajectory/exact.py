@@ -43,7 +43,7 @@ class PathParameters:
 
     ``size`` [m] scales the path to that largest extent (None: as drawn); the path is then
     centred at the origin (its bounding box), as an image's EFD curve is;
-    ``axis_accel``/``axis_jerk`` [m/s^2, m/s^3] (x, y) are used by ``feed_profile =
+    ``axis_accel``/``axis_jerk`` [m/s2, m/s3] (x, y) are used by ``feed_profile =
     "limited"``, ``max_accel``/``max_jerk`` by ``"constant"``.
     """
 
@@ -66,15 +66,15 @@ class PathParameters:
         check_count("laps", self.laps, 1)
         check_positive("sample_time", self.sample_time, "s")
         check_choice("feed_profile", self.feed_profile, FEED_PROFILES)
-        check_positive("max_accel", self.max_accel, "m/s^2")
-        check_positive("max_jerk", self.max_jerk, "m/s^3")
+        check_positive("max_accel", self.max_accel, "m/s2")
+        check_positive("max_jerk", self.max_jerk, "m/s3")
         if self.feed_profile == "limited" and (self.axis_accel is None or self.axis_jerk is None):
             raise TrajectoryParameterError("the limited feed needs axis_accel and axis_jerk (x, y)",
                                            parameter="axis_accel", requirement="must be given")
         for name in ("axis_accel", "axis_jerk"):
             value = getattr(self, name)
             if value is not None:
-                unit = "m/s^2" if name == "axis_accel" else "m/s^3"
+                unit = "m/s2" if name == "axis_accel" else "m/s3"
                 for axis, v in zip("xy", value, strict=True):
                     check_positive(f"{name}.{axis}", v, unit)
 
@@ -168,8 +168,8 @@ def generate_path(path: Path, **parameters: object) -> PathGeneration:
     frame, summary = table_frame(sampled, profile)
     lo, hi = path.bounds()
     out = asdict(params)
-    out["units"] = {"size": "m", "feed": "m/s", "sample_time": "s", "max_accel": "m/s^2",
-                    "max_jerk": "m/s^3", "axis_accel": "m/s^2", "axis_jerk": "m/s^3"}
+    out["units"] = {"size": "m", "feed": "m/s", "sample_time": "s", "max_accel": "m/s2",
+                    "max_jerk": "m/s3", "axis_accel": "m/s2", "axis_jerk": "m/s3"}
     metadata = {
         "source": path.source,
         "parameters": out,

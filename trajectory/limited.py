@@ -181,7 +181,7 @@ def plan_limited(path: Path, laps: int, feed: float, axis_accel: tuple[float, fl
     feed : float
         Path-velocity limit :math:`v_f`, m/s.
     axis_accel, axis_jerk : tuple of float
-        :math:`A_x, A_y` [m/s^2] and :math:`J_x, J_y` [m/s^3].
+        :math:`A_x, A_y` [m/s2] and :math:`J_x, J_y` [m/s3].
     sample_time : float
         :math:`T_s` [s] (the jerk is checked as the acceleration step per sample).
     check : callable, optional
@@ -194,9 +194,9 @@ def plan_limited(path: Path, laps: int, feed: float, axis_accel: tuple[float, fl
         toppra finds no parametrisation, or the limits cannot be met.
     """
     feed = check_positive("feed", feed, "m/s")
-    a_lim = np.array([check_positive(f"axis_accel.{a}", v, "m/s^2")
+    a_lim = np.array([check_positive(f"axis_accel.{a}", v, "m/s2")
                       for a, v in zip("xy", axis_accel, strict=True)])
-    j_lim = np.array([check_positive(f"axis_jerk.{a}", v, "m/s^3")
+    j_lim = np.array([check_positive(f"axis_jerk.{a}", v, "m/s3")
                       for a, v in zip("xy", axis_jerk, strict=True)])
     check = check or (lambda p: sample_violation(path, p, sample_time))
     scale = 1.0
@@ -243,7 +243,7 @@ def _plan(path: Path, laps: int, feed: float, a_lim: np.ndarray, j_lim: np.ndarr
     _sdd, sd, _, _ = solver.compute_parameterization(0.0, 0.0, return_data=True)
     if sd is None or not np.all(np.isfinite(sd)):
         raise TrajectoryError(f"toppra found no feed profile for {path.source or 'the path'} "
-                              f"with axis accel {a_lim.tolist()} m/s^2")
+                              f"with axis accel {a_lim.tolist()} m/s2")
     x = np.minimum(np.maximum(np.asarray(sd, float), 0.0) ** 2, feed**2)
     a_t = max(float(np.max(np.abs(np.diff(x) / (2.0 * np.diff(grid))))), 1e-12)
     j_t = float(np.min(j_lim))
@@ -280,8 +280,8 @@ def sample_violation(path: Path, profile: LimitedProfile, ts: float) -> str | No
     for i, axis in enumerate("xy"):
         peak = float(np.max(np.abs(a[:, i])))
         if peak > profile.axis_accel[i] * (1 + 1e-9):
-            return f"{axis} acceleration {peak:.4g} m/s^2 > {profile.axis_accel[i]:g}"
+            return f"{axis} acceleration {peak:.4g} m/s2 > {profile.axis_accel[i]:g}"
         step = float(np.max(np.abs(np.diff(a[:, i])))) / ts
         if step > profile.axis_jerk[i] * (1 + 1e-9):
-            return f"{axis} jerk {step:.4g} m/s^3 > {profile.axis_jerk[i]:g}"
+            return f"{axis} jerk {step:.4g} m/s3 > {profile.axis_jerk[i]:g}"
     return None

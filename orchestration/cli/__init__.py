@@ -1,10 +1,10 @@
 """The ``contouring`` command line: a thin layer over the Python API.
 
 Each sub-command lives in its own module of this package (``run``, ``trajectory``, ``fmus``,
-``ssp``, ``container``, ``sweep``; ``common`` holds what they share), is registered here by
-name, and is imported only when it runs (or its own ``--help`` is asked for): ``contouring --help``
-imports no sub-command, ``contouring trajectory --help`` only the trajectory command, so
-neither waits for numpy, pandas, OpenCV or fmpy.
+``ssp``, ``container``, ``sweep``, ``controllers``; ``common`` holds what they share), is
+registered here by name, and is imported only when it runs (or its own ``--help`` is asked
+for): ``contouring --help`` imports no sub-command, ``contouring trajectory --help`` only
+the trajectory command, so neither waits for numpy, pandas, OpenCV or fmpy.
 """
 
 from __future__ import annotations
@@ -20,6 +20,9 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "circle-test": ("orchestration.cli.contours", "circle_test_command",
                     "The ISO 230-4 circular test: the exact circle cw and ccw; F, G (each) and "
                     "G(b)."),
+    "controllers": ("orchestration.cli.controllers", "controllers_command",
+                    "List the contour controllers (blocks with i_c.x, i_c.y out) and their "
+                    "parameters."),
     "export-ssp": ("orchestration.cli.ssp", "export_ssp_command",
                    "Write the paper loop as a self-contained SSP 1.0 archive (the loop of "
                    "Fig. 4)."),

@@ -10,20 +10,8 @@ from pathlib import Path
 
 import click
 
+from orchestration.cli.common import contour_option, loop_choice
 from trajectory.defaults import DEFAULT_FEED, FEED_PROFILES
-
-#: What ``--contour NAME`` turns into for :func:`orchestration.run.run`. The seam for the
-#: block roles of branch arch: once the contour controller is a named block, map NAME to
-#: that block here (``contour_arguments``) and nothing else changes.
-CONTOURS = {"sliding-mode": {"contour": True}, "none": {"contour": False}}
-
-
-def contour_arguments(name: str) -> dict:
-    """The keyword arguments of :func:`orchestration.run.run` that select contour controller ``name``."""
-    if name not in CONTOURS:
-        raise click.BadParameter(f"unknown contour controller {name!r}; expected one of "
-                                 f"{', '.join(CONTOURS)}", param_hint="--contour")
-    return dict(CONTOURS[name])
 
 
 @click.command("shapes")
@@ -46,8 +34,9 @@ def shapes_command() -> None:
               help="Diameter of the circle [mm].")
 @click.option("--feed-mm-s", type=float, default=DEFAULT_FEED * 1e3, show_default=True,
               help="Tangential feed [mm/s].")
-@click.option("--contour", "contour", type=click.Choice(tuple(CONTOURS)), default="sliding-mode",
-              show_default=True, help="Contour controller (none: acceleration control alone).")
+@contour_option
+@click.option("--no-contour", is_flag=True,
+              help="Acceleration controller only: the contour block stays in the loop, off.")
 @click.option("--feed-profile", type=click.Choice(FEED_PROFILES), default="constant",
               show_default=True, help="Feed profile of the reference.")
 @click.option("--laps", type=int, default=2, show_default=True,
@@ -56,8 +45,9 @@ def shapes_command() -> None:
               show_default=True, help="How the loop runs.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Folder for ccw.csv, cw.csv, polar.png, error_map_ccw.png, circle_test.json.")
-def circle_test_command(size_mm: float, feed_mm_s: float, contour: str, feed_profile: str,
-                        laps: int, backend: str, out: Path) -> None:
+def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | None,
+                        no_contour: bool, feed_profile: str, laps: int, backend: str,
+                        out: Path) -> None:
     """The ISO 230-4 circular test: the exact circle cw and ccw; F, G (each) and G(b)."""
     from orchestration.cli.trajectory import exact_reference
     from orchestration.results.contour_plots import plot_error_map, plot_polar
@@ -68,7 +58,7 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour: str, feed_pro
         raise click.BadParameter(f"must be a positive number, got {size_mm}", param_hint="--size-mm")
     if laps < 1:
         raise click.BadParameter(f"must be an integer >= 1, got {laps}", param_hint="--laps")
-    kwargs = contour_arguments(contour)
+    kwargs = loop_choice(contour_block, no_contour)  # the run() arguments of the contour role
     radius = 0.5 * size_mm * 1e-3
     runs, figures = {}, {}
     for direction in ("ccw", "cw"):
@@ -90,7 +80,8 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour: str, feed_pro
     gb = bidirectional_deviation([circle_samples(r.df) for r in runs.values()]) * 1e6
     summary = {
         "standard": "ISO 230-4 circular test (simplified: docs/metrics.md)",
-        "diameter_mm": size_mm, "feed_mm_s": feed_mm_s, "contour": contour,
+        "diameter_mm": size_mm, "feed_mm_s": feed_mm_s,
+        "contour": "off (--no-contour)" if no_contour else (contour_block or "the paper's"),
         "feed_profile": feed_profile, "laps": laps, "backend": backend,
         "F_um": {d: f["F_um"] for d, f in figures.items()},
         "G_um": {d: f["G_um"] for d, f in figures.items()},

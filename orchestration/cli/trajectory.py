@@ -83,18 +83,18 @@ def axis_pair(ctx: click.Context, param: click.Parameter, value: str | None):
 @click.option("--sample-time-s", type=float, default=DEFAULT_SAMPLE_TIME, show_default=True,
               help="Sampling period Ts [s].")
 @click.option("--max-accel", type=float, default=DEFAULT_MAX_ACCEL, show_default=True,
-              help="Tangential acceleration limit of the start/stop ramps [m/s^2].")
+              help="Tangential acceleration limit of the start/stop ramps [m/s2].")
 @click.option("--max-jerk", type=float, default=DEFAULT_MAX_JERK, show_default=True,
-              help="Tangential jerk limit of the start/stop ramps [m/s^3].")
+              help="Tangential jerk limit of the start/stop ramps [m/s3].")
 @click.option("--feed-profile", type=click.Choice(FEED_PROFILES), default="constant",
               show_default=True, help="constant: the feed with ramps at --max-accel/--max-jerk "
               "(the paper's); limited: slower where an axis would exceed --axis-accel or "
               "--axis-jerk (standard contours and drawings).")
 @click.option("--axis-accel", callback=axis_pair, default=None, metavar="A|AX,AY",
-              help="Axis acceleration limits of the limited feed [m/s^2] [default: half of "
+              help="Axis acceleration limits of the limited feed [m/s2] [default: half of "
               "Kt*i_max/M: 21.5,7.17].")
 @click.option("--axis-jerk", callback=axis_pair, default=None, metavar="J|JX,JY",
-              help="Axis jerk limits of the limited feed [m/s^3] [default: the acceleration "
+              help="Axis jerk limits of the limited feed [m/s3] [default: the acceleration "
               "limit times the DOB gain g = 1000 rad/s].")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               callback=plot_suffix, help="Also save a figure (image, boundary points, EFD curve, speed).")
@@ -216,7 +216,7 @@ def _exact(image: Path | None, standard: str | None, out: Path, size_mm: float |
     click.echo(f"duration         {table.duration:.6g} s")
     click.echo(f"samples          {len(table)} at Ts = {table.sample_time:g} s")
     click.echo(f"feed profile     {feed_profile}, peak |a| "
-               f"{table.metadata['summary']['max_accel_m_s2']:.4g} m/s^2")
+               f"{table.metadata['summary']['max_accel_m_s2']:.4g} m/s2")
     if plot is not None:
         from trajectory.plot import plot_reference
 

@@ -37,8 +37,8 @@ import numpy as np
 from fmpy import read_model_description
 
 from components.catalogue import spec
+from orchestration.engines.foreign import FOREIGN_MODE, ExperimentTimes, InteropError
 from orchestration.engines.master import RawResult, record
-from orchestration.interop import FOREIGN_MODE, ExperimentTimes, InteropError
 from orchestration.system import System
 
 
@@ -90,7 +90,7 @@ def simulate_libcosim(ssp: str | Path, system: System, fmus: Mapping[str, Path],
     ssp : path
         The archive (libcosim unpacks it itself).
     system, fmus, experiment
-        What :func:`orchestration.interop.ssp.read_ssp` read from it (the outputs to record, their
+        What :func:`orchestration.interop.ssp_read.read_ssp` read from it (the outputs to record, their
         kinds, the number of steps; ``experiment`` is its ``times``).
 
     Returns

@@ -39,12 +39,15 @@ from typing import Any
 import pandas as pd
 
 from components.dob import FEEDBACK_FORMS
+from components.roles import AXES, PLANT
+from components.roles import CONTOUR as CONTOUR_ROLE
 from components.stage import CALIBRATED_FRICTION_SCALE, NOMINAL_FC, NOMINAL_FS
 from orchestration.atomic import atomic_output
 from orchestration.engines.slaves import check_parameters
 from orchestration.results import Results, plot_runs
+from orchestration.results.metrics import ESTIMATES, metric_key
 from orchestration.run import RunError, run
-from orchestration.system import paper_system
+from orchestration.system import GAUSS_SEIDEL, NO_BLOCK, paper_system
 from trajectory.pipeline import generate_reference
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
@@ -52,12 +55,14 @@ from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 #: found with :mod:`importlib.resources` so an installed wheel has them too.
 SHAPES_DIR = Path(str(importlib.resources.files("orchestration").joinpath("data", "shapes")))
 
+#: The metrics of a run ``summary.csv`` keeps (um), and the paper's (:data:`PAPER_PREFIX`).
+SUMMARY_METRICS = (metric_key("mean_abs", "e_n"), metric_key("mean_abs", "e_t"),
+                   metric_key("mean_abs", "e_contour"), metric_key("max_abs", "e_contour"))
+PAPER_PREFIX = "paper_"
+PAPER_METRICS = tuple(PAPER_PREFIX + metric_key("mean_abs", e) for e in ESTIMATES)
 #: Columns of ``summary.csv``.
-SUMMARY_COLUMNS = (
-    "reading", "experiment", "controller", "mean_abs_e_n_um", "mean_abs_e_t_um",
-    "mean_abs_e_contour_um", "max_abs_e_contour_um", "paper_mean_abs_e_n_um",
-    "paper_mean_abs_e_t_um", "saturated_fraction",
-)
+SUMMARY_COLUMNS = ("reading", "experiment", "controller", *SUMMARY_METRICS, *PAPER_METRICS,
+                   "saturated_fraction")
 
 
 class Controller(StrEnum):
@@ -74,6 +79,23 @@ class Controller(StrEnum):
     def contour(self) -> bool:
         """Whether the contour controller acts (Eq. 29's i_c)."""
         return self is Controller.CONTOUR
+
+    def loop(self, contour_block: str | None = None) -> dict[str, Any]:
+        """The keyword arguments ``contour`` and ``blocks`` of :func:`orchestration.run.run`
+        (and :class:`orchestration.engines.batch.BatchRun`) for this controller.
+
+        ``ACCELERATION``: the paper's contour block stays in the loop with its current off,
+        so its estimate of Eq. 24 is recorded (the same for every ``contour_block``: one
+        baseline to compare the contour controllers with); ``CONTOUR``: the block
+        ``contour_block`` of the contour role (default: the paper's sliding-mode controller).
+        """
+        if not self.contour:
+            return {"contour": False, "blocks": None}
+        if contour_block == NO_BLOCK:
+            raise RunError(f"the controller {self.value} needs a block in the contour role, "
+                           f"got {NO_BLOCK!r}")
+        return {"contour": True,
+                "blocks": None if contour_block is None else {CONTOUR_ROLE: contour_block}}
 
 
 #: The controllers' names, in the order of the paper's tables.
@@ -192,9 +214,9 @@ def reading(name: str | Reading) -> Reading:
 def friction_parameters(scale: float) -> dict[str, float]:
     """``Plant.Fc.*`` and ``Plant.Fs.*``: the physical friction level times ``scale``."""
     out = {}
-    for axis in ("x", "y"):
-        out[f"Plant.Fc.{axis}"] = round(NOMINAL_FC * scale, 9)
-        out[f"Plant.Fs.{axis}"] = round(NOMINAL_FS * scale, 9)
+    for axis in AXES:
+        out[f"{PLANT}.Fc.{axis}"] = round(NOMINAL_FC * scale, 9)
+        out[f"{PLANT}.Fs.{axis}"] = round(NOMINAL_FS * scale, 9)
     return out
 
 
@@ -229,7 +251,7 @@ def calibrate(
                   v_ahead=r.v_ahead, a_ahead=r.a_ahead)
         if not res.complete:
             raise RuntimeError(f"calibration run failed at scale {scale}: {res.error}")
-        return res.metrics["mean_abs_e_n_um"] - target_um
+        return res.metrics[metric_key("mean_abs", "e_n")] - target_um
 
     return float(brentq(residual, *bracket, xtol=xtol))
 
@@ -238,7 +260,7 @@ def run_paper(
     out_dir: str | Path,
     *,
     backend: str = "fmi",
-    order: str = "gauss-seidel",
+    order: str = GAUSS_SEIDEL,
     reading_name: str | Reading = DEFAULT_READING,
     plant: str = "calibrated",
     parameters: Mapping[str, Any] | None = None,
@@ -247,8 +269,12 @@ def run_paper(
     fmu_dir: str | Path | None = None,
     progress: bool = False,
     on_run: Callable[[str, str, Results], None] | None = None,
+    contour: str | None = None,
 ) -> pd.DataFrame:
     """Run the paper's experiments with and without the contour controller.
+
+    ``contour`` is the block of the contour role for the runs with the contour controller
+    (default: the paper's sliding-mode controller; see :meth:`Controller.loop`).
 
     ``reading_name`` picks the reading (:data:`READINGS`) with its calibrated friction;
     ``plant = "nominal"`` replaces that friction by the physical level (no calibration).
@@ -262,7 +288,10 @@ def run_paper(
     values = {**r.run_parameters(), **(NOMINAL_PLANT if plant == "nominal" else {}),
               **(parameters or {})}
     # refused before anything is written: the blocks' own checks, as every run makes them
-    check_parameters(paper_system().with_parameters(values).components)
+    for controller in CONTROLLERS:
+        loop = Controller(controller).loop(contour)
+        check_parameters(paper_system(loop["contour"], blocks=loop["blocks"])
+                         .with_parameters(values).components)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -271,7 +300,7 @@ def run_paper(
         table.to_csv(out / f"{exp.name}_reference.csv")
         runs = []
         for controller in CONTROLLERS:
-            res = run(table, contour=Controller(controller).contour, backend=backend, order=order,
+            res = run(table, **Controller(controller).loop(contour), backend=backend, order=order,
                       parameters=values, fmu_dir=fmu_dir, label=controller, progress=progress,
                       v_ahead=r.v_ahead, a_ahead=r.a_ahead)
             res.to_csv(out / f"{exp.name}_{controller.replace('+', '_')}.csv")
@@ -281,10 +310,8 @@ def run_paper(
             paper_n, paper_t = exp.paper[controller]
             rows.append({
                 "reading": r.name, "experiment": exp.name, "controller": controller,
-                "mean_abs_e_n_um": m["mean_abs_e_n_um"], "mean_abs_e_t_um": m["mean_abs_e_t_um"],
-                "mean_abs_e_contour_um": m["mean_abs_e_contour_um"],
-                "max_abs_e_contour_um": m["max_abs_e_contour_um"],
-                "paper_mean_abs_e_n_um": paper_n, "paper_mean_abs_e_t_um": paper_t,
+                **{key: m[key] for key in SUMMARY_METRICS},
+                **dict(zip(PAPER_METRICS, (paper_n, paper_t), strict=True)),
                 "saturated_fraction": m["saturated_fraction"],
                 "complete": res.complete,
             })
@@ -305,9 +332,10 @@ def score(summary: pd.DataFrame) -> float:
     """
     logs = []
     for _, row in summary.iterrows():
-        for sig in ("e_n", "e_t"):
+        for sig in ESTIMATES:
             if row.experiment == EXPERIMENTS[0].name and row.controller == Controller.ACCELERATION \
                     and sig == "e_n":
                 continue
-            logs.append(abs(math.log(row[f"mean_abs_{sig}_um"] / row[f"paper_mean_abs_{sig}_um"])))
+            key = metric_key("mean_abs", sig)
+            logs.append(abs(math.log(row[key] / row[PAPER_PREFIX + key])))
     return sum(logs) / len(logs)

@@ -18,8 +18,10 @@ from fmpy.container_fmu.config import Connection as ContainerConnection
 from fmpy.model_description import CoSimulation, ModelDescription
 from fmpy.ssp.ssd import read_ssd
 
+from components.roles import ROLE_NAMES
 from orchestration.engines.container import CONTAINER_CONFIG
-from orchestration.interop.ssp import PARAMETER_SET, read_ssp
+from orchestration.interop.ssp import PARAMETER_SET
+from orchestration.interop.ssp_read import read_ssp
 
 pytestmark = pytest.mark.integration
 
@@ -29,7 +31,7 @@ def test_container_json_has_what_read_container_reads(container_file):
     with zipfile.ZipFile(container_file) as zf:
         config = json.loads(zf.read(CONTAINER_CONFIG))
         names = set(zf.namelist())
-    assert [c["name"] for c in config["components"]] == ["Reference", "Contour", "Controller", "Plant"]
+    assert [c["name"] for c in config["components"]] == list(ROLE_NAMES)  # every role filled
     for c in config["components"]:
         assert f"resources/{c['path']}/modelDescription.xml" in names
     assert len(config["connections"]) == 22  # Fig. 4, one entry per connection
@@ -67,7 +69,7 @@ def test_fmpy_still_writes_fmi2_connection_types(ssp_files, tmp_path):
 
 
 def test_read_ssd_gives_what_read_ssp_uses(ssp_files):
-    """``orchestration.interop.ssp.read_ssp`` takes elements, connectors, bindings and connections
+    """``orchestration.interop.ssp_read.read_ssp`` takes elements, connectors, bindings and connections
     from fmpy's reader, and reads the connector types and the default experiment itself."""
     ssd = read_ssd(str(ssp_files[True]), validate=True)
     plant = next(e for e in ssd.system.elements if e.name == "Plant")

@@ -96,7 +96,7 @@ def test_shapes_lists_every_shape_with_units():
 def test_circle_test_writes_both_runs_the_plot_and_the_figures(tmp_path):
     out = tmp_path / "ct"
     result = invoke("circle-test", "--size-mm", 2, "--feed-mm-s", 30, "--laps", 2,
-                    "--contour", "none", "--out", out)
+                    "--no-contour", "--out", out)
     assert result.exit_code == 0, result.output
     figures = json.loads((out / "circle_test.json").read_text())
     assert set(figures["G_um"]) == {"cw", "ccw"} and set(figures["F_um"]) == {"cw", "ccw"}

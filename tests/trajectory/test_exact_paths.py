@@ -209,9 +209,9 @@ def test_limited_feed_keeps_every_sample_within_the_axis_limits(spec):
 
 
 def test_limited_feed_reaches_the_constant_feed_on_a_long_straight():
-    # corners of 0.3 mm: 30 mm/s would ask kappa v^2 = 3 m/s^2, above both limits, so the
+    # corners of 0.3 mm: 30 mm/s would ask kappa v^2 = 3 m/s2, above both limits, so the
     # feed drops below sqrt(A_x / kappa) = 24.5 mm/s there; from that speed to 30 mm/s and
-    # back at 1 m/s^2 takes 2 (v_f^2 - v^2) / 2a < 0.9 mm of the 9.4 mm side
+    # back at 1 m/s2 takes 2 (v_f^2 - v^2) / 2a < 0.9 mm of the 9.4 mm side
     path, _ = standard_path("rounded-square:side=10,corner=0.3")
     profile = plan_limited(path, 1, 0.03, LIMITS[0], LIMITS[1], 1e-4)
     t = np.linspace(0, profile.duration, 40001)
