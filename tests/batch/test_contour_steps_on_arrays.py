@@ -13,7 +13,6 @@ round differently from the C library's).
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -23,11 +22,7 @@ from components.parameters import SignalError
 from components.polar import PolarContour, PolarParams
 from components.taskframe import TaskFrameContour, TaskFrameParams
 from components.variablegain import VariableGainCrossCoupled
-from orchestration.engines.batch import XP as BATCH_XP
-
-#: The batch backend's namespace with the names the array protocol adds (components.arrays).
-XP = SimpleNamespace(**vars(BATCH_XP), asarray=np.asarray, isnan=np.isnan, zeros=np.zeros,
-                     max=np.max, min=np.min)
+from orchestration.engines.batch import XP
 
 H = 1e-4
 K = 60  # steps
