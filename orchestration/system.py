@@ -25,6 +25,9 @@ FEED = "feed"
 #: The reference signals, as the table's columns and the player's outputs name them.
 REFERENCE_SIGNALS = SIGNALS
 EXECUTION_MODES = ("gauss-seidel", "jacobi")
+#: The engines that run a system read from an SSP (``orchestration.interop.ssp.run_ssp``):
+#: the project's master, or libcosim.
+ENGINES = ("master", "libcosim")
 
 
 class SystemDescriptionError(ValueError):

@@ -8,7 +8,6 @@ import click
 
 from orchestration.cli.fmus import fmi_version_option
 from orchestration.cli.ssp import export_loop, loop_options
-from orchestration.engines.container import export_container
 
 
 @click.command("container")
@@ -21,5 +20,7 @@ def container(reference: Path, out: Path, no_contour: bool, sets: tuple[str, ...
     nested FMUs is exposed as <Component>.<name>.  Run it with `fmpy simulate`.
     --fmi-version 3: an FMI 3.0 container of the FMI 3.0 FMUs.
     """
+    from orchestration.engines.container import export_container
+
     export_loop(export_container, f"container FMU (FMI {fmi_version}.0)", reference, out, no_contour,
                 sets, fmi_version=fmi_version)

@@ -13,9 +13,7 @@ from fmus.archive import FMUFileError, check_archive, missing_fmus
 from fmus.build import DEFAULT_OUTS, FMI_VERSIONS, BuildError, build_fmus
 from fmus.portdoc import port_tables, replace_section
 from orchestration.cli.common import user_error
-from orchestration.run import build_paper_fmus
 from trajectory.errors import TableError
-from trajectory.table import ReferenceTable
 
 #: ``--fmi-version 2|3`` (2 the default), as an int.
 fmi_version_option = click.option(
@@ -40,6 +38,9 @@ def fmus() -> None:
 def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_version: int) -> None:
     """Build the four FMUs (FMI 2.0 or 3.0 co-simulation) into OUT (never replacing a
     different FMU without --overwrite)."""
+    from orchestration.run import build_paper_fmus
+    from trajectory.table import ReferenceTable
+
     start = time.perf_counter()
     out_dir = DEFAULT_OUTS[fmi_version] if out_dir is None else out_dir
     try:

@@ -8,15 +8,14 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
-import pandas as pd
 
 from components.reference import MAX_LOOK_AHEAD
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli.common import notes, parse_sets, plot_suffix, user_error
 from orchestration.cli.ssp import engine_option, run_from_ssp, ssp_option
-from orchestration.engines.master import INTERRUPTED
 from orchestration.engines.slaves import ParameterWarning, SlaveError
 from orchestration.experiments import (
     CONTROLLERS,
@@ -27,12 +26,21 @@ from orchestration.experiments import (
     READINGS,
     run_paper,
 )
-from orchestration.results import partial_path
-from orchestration.run import FMI_BACKENDS, RebuildWarning, RunError, run
 from orchestration.system import EXECUTION_MODES
 
-#: SlaveError: an FMU directory that is missing or holds the other FMI version's FMUs.
-USER_ERRORS = (RunError, SlaveError, *COMMON_ERRORS)
+if TYPE_CHECKING:
+    import pandas as pd
+
+# The run itself (orchestration.run, the master, the results) loads numpy and pandas: the
+# commands import it when they run, so their --help starts without it.
+
+
+def user_errors() -> tuple[type[Exception], ...]:
+    """The user mistakes of a run; SlaveError: an FMU directory that is missing or holds
+    the other FMI version's FMUs."""
+    from orchestration.run import RunError
+
+    return (RunError, SlaveError, *COMMON_ERRORS)
 
 
 common_options = [
@@ -71,6 +79,8 @@ def with_common(func):
 
 def fmu_backend_name(backend: str, fmi_version: str) -> str:
     """``--backend`` and ``--fmi-version`` as a backend of :func:`orchestration.run.run`."""
+    from orchestration.run import FMI_BACKENDS
+
     if backend != "fmi":
         if fmi_version != "2":
             raise click.UsageError(f"--fmi-version {fmi_version} needs --backend fmi")
@@ -99,6 +109,10 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
 def run_command(ctx, reference, ssp, engine, no_contour, backend, fmi_version, order, sets, fmu_dir,
                 quiet, plant, v_ahead, a_ahead, out, plot):
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
+    from orchestration.engines.master import INTERRUPTED
+    from orchestration.results import partial_path
+    from orchestration.run import RebuildWarning, run
+
     if (reference is None) == (ssp is None):
         raise click.UsageError("give exactly one of --reference and --ssp")
     if ssp is not None:
@@ -114,7 +128,7 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, fmi_version, o
                 res = run(reference, contour=not no_contour, backend=backend, order=order,
                           parameters={**base, **parse_sets(sets)}, v_ahead=v_ahead,
                           a_ahead=a_ahead, fmu_dir=fmu_dir, progress=not quiet)
-        except USER_ERRORS as exc:
+        except user_errors() as exc:
             raise user_error(exc) from exc
     # a file under the name asked for is a complete run; an incomplete one is <name>.partial.*
     written = []
@@ -189,6 +203,9 @@ def _list_readings(ctx, _param, value):
 @with_common
 def paper_command(out_dir, reading_name, backend, fmi_version, order, sets, fmu_dir, quiet, plant):
     """The paper's experiments (Section 5), with and without the contour controller."""
+    from orchestration.engines.master import INTERRUPTED
+    from orchestration.run import RebuildWarning
+
     backend = fmu_backend_name(backend, fmi_version)
     n_runs = len(EXPERIMENTS) * len(CONTROLLERS)
 
@@ -212,7 +229,7 @@ def paper_command(out_dir, reading_name, backend, fmi_version, order, sets, fmu_
             summary = run_paper(out_dir, backend=backend, order=order, reading_name=reading_name,
                                 plant=plant, parameters=parse_sets(sets), fmu_dir=fmu_dir,
                                 progress=not quiet, on_run=report)
-    except USER_ERRORS as exc:
+    except user_errors() as exc:
         raise click.ClickException(str(exc)) from exc
     click.echo("")
     click.echo("Mean absolute errors, this project beside the paper (Section 5):")

@@ -6,16 +6,25 @@ Thin layers over :func:`orchestration.interop.ssp.export_ssp` and :func:`orchest
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli.common import parse_sets
-from orchestration.interop import InteropError
-from orchestration.interop.ssp import ENGINES, export_ssp, run_ssp
-from orchestration.results import Results
+from orchestration.system import ENGINES
 
-USER_ERRORS = (InteropError, *COMMON_ERRORS, ValueError)
+if TYPE_CHECKING:
+    from orchestration.results import Results
+
+
+def user_errors() -> tuple[type[Exception], ...]:
+    """The user mistakes of an export or an SSP run (imported when one is caught: the
+    interop modules load numpy, pandas and fmpy, which ``--help`` does without)."""
+    from orchestration.interop import InteropError
+
+    return (InteropError, *COMMON_ERRORS, ValueError)
+
 #: ``contouring run`` options that describe the system; an SSP declares it itself.
 SYSTEM_OPTIONS = ("no_contour", "sets", "backend", "fmi_version", "v_ahead", "a_ahead", "fmu_dir")
 
@@ -48,7 +57,7 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
     say what was written (``what``: "SSP", "container FMU"); user errors in one line."""
     try:
         path = export(reference, out, contour=not no_contour, parameters=parse_sets(sets), **options)
-    except USER_ERRORS as exc:
+    except user_errors() as exc:
         raise click.ClickException(str(exc)) from exc
     click.echo(f"{what}: {path} ({path.stat().st_size / 1024:.0f} kB), "
                f"contour controller {'off' if no_contour else 'on'}")
@@ -62,6 +71,8 @@ def export_ssp_command(reference: Path, out: Path, no_contour: bool, sets: tuple
     The archive holds SystemStructure.ssd (validated against the SSP 1.0 schema) and the
     four FMUs; libcosim, fmpy and the project's master (`contouring run --ssp`) run it.
     """
+    from orchestration.interop.ssp import export_ssp
+
     export_loop(export_ssp, "SSP", reference, out, no_contour, sets)
 
 
@@ -77,9 +88,11 @@ def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str) -> Resu
     if engine == "libcosim" and explicit and order != "jacobi":
         raise click.UsageError("--engine libcosim runs libcosim's fixed-step (Jacobi) algorithm; "
                                "--order gauss-seidel is available with --engine master only")
+    from orchestration.interop.ssp import run_ssp
+
     try:
         return run_ssp(ssp, engine=engine, order=None if engine == "libcosim" else order)
-    except USER_ERRORS as exc:
+    except user_errors() as exc:
         raise click.ClickException(str(exc)) from exc
 
 

@@ -17,18 +17,16 @@ import click
 
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.engines.slaves import SlaveError
-from orchestration.run import RunError
-from orchestration.sweep import (
-    RESULTS_FILE,
-    SweepError,
-    load_sweep,
-    read_rows,
-    recorded_runs,
-    report,
-    run_sweep,
-)
 
-USER_ERRORS = (SweepError, RunError, SlaveError, *COMMON_ERRORS)
+
+def user_errors() -> tuple[type[Exception], ...]:
+    """The user mistakes of a sweep (imported on first use: :mod:`orchestration.sweep`
+    loads pydantic, numpy and pandas, which ``--help`` does without)."""
+    from orchestration.run import RunError
+    from orchestration.sweep import SweepError
+
+    return (SweepError, RunError, SlaveError, *COMMON_ERRORS)
+
 MAX_PRINTED_ROWS = 60
 #: Exit status after Ctrl-C (128 + SIGINT, as a shell reports it).
 INTERRUPTED = 130
@@ -71,6 +69,8 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
     if scheduler is not None and workers is not None:
         raise click.UsageError("--workers sizes the local cluster; with --scheduler the cluster "
                                "has its own workers")
+    from orchestration.sweep import RESULTS_FILE, load_sweep, read_rows, recorded_runs, report, run_sweep
+
     try:
         sweep = load_sweep(sweep_file)
         _, done = recorded_runs(sweep, out_dir, resume)
@@ -91,7 +91,7 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
                        f"--out {out_dir} --resume", err=True)
             sys.exit(INTERRUPTED)
         table, plots = report(sweep, df, out_dir)
-    except USER_ERRORS as exc:
+    except user_errors() as exc:
         raise click.ClickException(str(exc)) from exc
     bad = df[df["status"] != "ok"]
     if not quiet:

@@ -24,6 +24,10 @@ parallel or cascaded, the exponent of Eq. 27's reaching law, the length unit of 
 k2, the timing of the look-ahead).  Each reading is a set of parameter values with its
 own friction scale, fitted by the same procedure; ``contouring paper --reading NAME``
 runs one.
+
+The module imports only the standard library and the blocks: the trajectory pipeline,
+pandas and the run are imported by the functions that use them, so the command line
+lists the readings and plants in ``--help`` without loading numpy.
 """
 
 from __future__ import annotations
@@ -34,19 +38,21 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
-
-import pandas as pd
+from typing import TYPE_CHECKING, Any
 
 from components.dob import FEEDBACK_FORMS
 from components.stage import CALIBRATED_FRICTION_SCALE, NOMINAL_FC, NOMINAL_FS
+from components.table import A_AHEAD as PAPER_A_AHEAD
+from components.table import V_AHEAD as PAPER_V_AHEAD
 from orchestration.atomic import atomic_output
 from orchestration.engines.slaves import check_parameters
-from orchestration.results import Results, plot_runs
-from orchestration.run import RunError, run
 from orchestration.system import paper_system
-from trajectory.pipeline import generate_reference
-from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from orchestration.results import Results
+    from trajectory.table import ReferenceTable
 
 #: The paper's shapes: package data of ``orchestration`` (``orchestration/data/shapes/``),
 #: found with :mod:`importlib.resources` so an installed wheel has them too.
@@ -103,6 +109,8 @@ class Experiment:
 
     def reference(self, shapes_dir: Path = SHAPES_DIR, **overrides: Any) -> ReferenceTable:
         """The reference table, generated from the image by the trajectory pipeline."""
+        from trajectory.pipeline import generate_reference
+
         return generate_reference(shapes_dir / self.image, **{**self.trajectory, **overrides})
 
 
@@ -186,6 +194,8 @@ def reading(name: str | Reading) -> Reading:
     try:
         return READINGS[name]
     except KeyError:
+        from orchestration.run import RunError
+
         raise RunError(f"unknown reading {name!r}; known: {', '.join(READINGS)}") from None
 
 
@@ -220,6 +230,8 @@ def calibrate(
     the FMUs to round-off) and scipy's ``brentq``.
     """
     from scipy.optimize import brentq
+
+    from orchestration.run import run
 
     r = reading(which)
     table = EXPERIMENTS[0].reference()
@@ -256,6 +268,11 @@ def run_paper(
     each run, ``<experiment>.png`` (XY paths with a magnified region and the errors over
     time, like Figs. 5-10), and ``summary.csv``.  Returns the summary table.
     """
+    import pandas as pd
+
+    from orchestration.results import plot_runs
+    from orchestration.run import RunError, run
+
     r = reading(reading_name)
     if plant not in PLANTS:
         raise RunError(f"plant must be one of {list(PLANTS)}, got {plant!r}")

@@ -78,7 +78,7 @@ from orchestration.interop import (
 )
 from orchestration.results import Results
 from orchestration.run import DEFAULT_FMU_DIR, build_system, check_reference, ensure_fmus, load_reference
-from orchestration.system import Component, Connection, System, SystemDescriptionError
+from orchestration.system import ENGINES, Component, Connection, System, SystemDescriptionError
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable, sidecar_path
 
@@ -661,9 +661,6 @@ def simulate_master(contents: SSPContents, mode: str = "gauss-seidel") -> RawRes
                             mode=mode, start_time=times.start_time, slave_factory=factory)
         except (MasterError, SlaveError) as exc:
             raise SSPError(str(exc)) from exc
-
-
-ENGINES = ("master", "libcosim")
 
 
 def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = None,

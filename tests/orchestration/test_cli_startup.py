@@ -10,11 +10,13 @@ import subprocess
 import sys
 
 import click
+import pytest
 from click.testing import CliRunner
 
 from orchestration.cli import COMMANDS, load_command, main
 
-HEAVY = ("numpy", "pandas", "cv2", "scipy", "fmpy", "ruckig", "matplotlib")
+HEAVY = ("numpy", "pandas", "cv2", "scipy", "fmpy", "ruckig", "matplotlib", "pyarrow",
+         "pydantic", "dask", "distributed", "lxml")
 
 
 def _imported_by(*args: str) -> set[str]:
@@ -33,8 +35,12 @@ def test_help_imports_no_heavy_module():
     assert "orchestration.cli.run" not in loaded
 
 
-def test_trajectory_help_imports_no_heavy_module():
-    assert not _imported_by("trajectory", "--help") & set(HEAVY)
+@pytest.mark.parametrize("command", [*COMMANDS, "fmus container", "fmus build"])
+def test_every_commands_help_imports_no_heavy_module(command):
+    """Each command imports what its work needs when it runs: its --help (the options, the
+    choices of readings, plants, engines) needs none of it (issue 17, item 7)."""
+    loaded = _imported_by(*command.split(), "--help")
+    assert not loaded & set(HEAVY), loaded & set(HEAVY)
 
 
 def test_lazy_listing_is_each_commands_own_help():
