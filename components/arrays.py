@@ -25,7 +25,7 @@ tolerance (about 1e-13 relative measured, 1e-12 tested) rather than bit for bit.
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
+from types import ModuleType
 from typing import Any
 
 
@@ -33,9 +33,22 @@ def _where(condition: Any, a: Any, b: Any) -> Any:
     return a if condition else b
 
 
+def namespace(name: str, **functions: Any) -> ModuleType:
+    """An array namespace: a module object holding ``functions`` under their names.
+
+    A module rather than a plain object because the blocks call ``xp.exp(...)`` some
+    thirty times a step: CPython specializes a call of a module's attribute (one
+    dictionary-version check), not that of an instance attribute looked up as a method,
+    which takes a full look-up each time (some 0.4 us of a 4.5 us axis step, measured).
+    """
+    xp = ModuleType(f"{__name__}.{name}", f"The {name} array namespace of the blocks.")
+    xp.__dict__.update(name=name, **functions)
+    return xp
+
+
 #: Floats and the standard library: the blocks as the FMUs and the direct backend run them.
-SCALAR = SimpleNamespace(
-    name="math",
+SCALAR = namespace(
+    "math",
     exp=math.exp,
     sin=math.sin,
     hypot=math.hypot,
