@@ -38,6 +38,7 @@ frame converges to as the speed goes to zero along a smooth path.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -69,13 +70,16 @@ def _unit_normal(v_ref_x: float, v_ref_y: float, speed: float) -> tuple[float, f
 
 
 def _reaching(xp: Any, s: Any, alpha: Any, unit: Any) -> Any:
-    """The reaching law of Eq. 27, :math:`|s|^\\alpha \\mathrm{sgn}(s)`, of s [m/s] in ``unit``/s."""
+    """The reaching law of Eq. 27, :math:`|s|^\\alpha \\mathrm{sgn}(s)`, of s [m/s] in ``unit``/s.
+
+    Where ``alpha = 1`` and ``unit = 1`` it is the printed law, ``s`` itself:
+    :func:`contour_step` calls it only when some run's law is not.
+    """
     scaled, powered = unit != 1.0, alpha != 1.0
-    if xp.any(scaled | powered):  # else the printed law: s itself
-        if xp.any(scaled):
-            s = xp.where(scaled, s / unit, s)
-        if xp.any(powered):
-            s = xp.where(powered, xp.copysign(xp.abs(s) ** alpha, s), s)
+    if xp.any(scaled):
+        s = xp.where(scaled, s / unit, s)
+    if xp.any(powered):
+        s = xp.where(powered, xp.copysign(xp.abs(s) ** alpha, s), s)
     return s
 
 
@@ -108,8 +112,11 @@ def contour_step(xp: Any, p: Any, has_frame: Any, nx: Any, ny: Any, qrx: Any, qr
     ev_t = -ny * evx + nx * evy
     sn = p.C11 * en + ev_n  # Eq. 26
     st = p.C22 * et + ev_t
-    ic_n = -p.k1 * _reaching(xp, sn, p.alpha, p.length_unit)  # Eq. 27
-    ic_t = -p.k2 * _reaching(xp, st, p.alpha, p.length_unit)
+    if xp.all((p.alpha == 1.0) & (p.length_unit == 1.0)):  # Eq. 27 as printed: s itself
+        ic_n, ic_t = -p.k1 * sn, -p.k2 * st
+    else:
+        ic_n = -p.k1 * _reaching(xp, sn, p.alpha, p.length_unit)  # Eq. 27
+        ic_t = -p.k2 * _reaching(xp, st, p.alpha, p.length_unit)
     act = has_frame & p.enabled
     if xp.all(act):
         i_cx, i_cy = nx * ic_n - ny * ic_t, ny * ic_n + nx * ic_t  # Eq. 28, J^T
@@ -190,15 +197,24 @@ class SlidingModeContour:
         h: float,
     ) -> tuple[float, float]:
         """Contour current ``(i_cx, i_cy)`` [A] for the inputs at t (held over ``h``)."""
+        self.step_values((*q_ref, *v_ref, *q, *v), h)
+        return self.i_c
+
+    def output_values(self) -> list[float]:
+        """Outputs in :attr:`OUTPUTS` order."""
+        return [self.i_c[0], self.i_c[1], self.e_n, self.e_t, self.s_n, self.s_t]
+
+    def step_values(self, u: Sequence[float], h: float) -> list[float]:
+        """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
         if not h > 0.0:
             check_step(h)
-        p = self.params
         frame = self.frame
-        out = contour_step(
-            SCALAR, p, frame is not None, *(frame if frame is not None else (0.0, 0.0)),
-            q_ref[0], q_ref[1], v_ref[0], v_ref[1], q[0], q[1], v[0], v[1],
-            self.i_c[0], self.i_c[1], self.e_n, self.e_t, self.s_n, self.s_t)
-        has_frame, nx, ny, i_cx, i_cy, e_n, e_t, s_n, s_t, speed = out
+        has_frame = frame is not None
+        nx, ny = frame if has_frame else (0.0, 0.0)
+        i_cx, i_cy = self.i_c
+        has_frame, nx, ny, i_cx, i_cy, e_n, e_t, s_n, s_t, speed = contour_step(
+            SCALAR, self.params, has_frame, nx, ny, u[0], u[1], u[2], u[3], u[4], u[5], u[6],
+            u[7], i_cx, i_cy, self.e_n, self.e_t, self.s_n, self.s_t)
         if speed != speed:
             raise SignalError("input 'v_ref' is NaN")
         if has_frame:
@@ -207,13 +223,4 @@ class SlidingModeContour:
                 raise SignalError("contour controller input is NaN (q, v or q_ref)")
         self.i_c = (i_cx, i_cy)
         self.e_n, self.e_t, self.s_n, self.s_t = e_n, e_t, s_n, s_t
-        return self.i_c
-
-    def output_values(self) -> list[float]:
-        """Outputs in :attr:`OUTPUTS` order."""
-        return [self.i_c[0], self.i_c[1], self.e_n, self.e_t, self.s_n, self.s_t]
-
-    def step_values(self, u: list[float], h: float) -> list[float]:
-        """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
-        self.step((u[0], u[1]), (u[2], u[3]), (u[4], u[5]), (u[6], u[7]), h)
         return self.output_values()

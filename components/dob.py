@@ -42,6 +42,7 @@ The control current is Eq. 23, :math:`i_a = c\\, \\ddot q_{des} + \\hat i_{dis}`
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -207,19 +208,18 @@ class AccelerationDOB:
         h: float,
     ) -> tuple[float, float]:
         """Currents ``(i_x, i_y)`` [A] for the inputs at t; advances the observer by ``h``."""
-        if h != self._h:
-            self._coefficients(h)
-        d, L = self._decay, self._L
-        return (
-            self.x.step(q_ref[0], v_ref[0], a_ref[0], q[0], v[0], i_c[0], d, L),
-            self.y.step(q_ref[1], v_ref[1], a_ref[1], q[1], v[1], i_c[1], d, L),
-        )
+        self.step_values((*q_ref, *v_ref, *a_ref, *q, *v, *i_c), h)
+        return self.x.i, self.y.i
 
     def output_values(self) -> list[float]:
         """Outputs in :attr:`OUTPUTS` order."""
         return [self.x.i, self.y.i, self.x.i_dis_hat, self.y.i_dis_hat]
 
-    def step_values(self, u: list[float], h: float) -> list[float]:
+    def step_values(self, u: Sequence[float], h: float) -> list[float]:
         """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
-        self.step(u[0:2], u[2:4], u[4:6], u[6:8], u[8:10], u[10:12], h)
+        if h != self._h:
+            self._coefficients(h)
+        d, L = self._decay, self._L
+        self.x.step(u[0], u[2], u[4], u[6], u[8], u[10], d, L)
+        self.y.step(u[1], u[3], u[5], u[7], u[9], u[11], d, L)
         return self.output_values()
