@@ -39,6 +39,7 @@ import math
 import os
 import sys
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 from components.catalogue import (
@@ -107,6 +108,7 @@ class BlockAdapter:
         self.block_cls = block.block
         self.defaults = block.defaults()
         self.fixed_step = block.fixed_step
+        self.timed = block.timed
         self.inputs = block.inputs
         self.outputs = block.outputs
         self.u = [0.0] * len(self.inputs)
@@ -128,13 +130,15 @@ class BlockAdapter:
         for index, var in enumerate(variables(self.spec)):
             kwargs: dict[str, object] = {"causality": getattr(causality, var.causality),
                                          "description": var.description}
+            # the ports' accessors are called once per port and step: C-level partials
+            # of the input list (which lives as long as the instance) and of _output
             if var.causality == "input":
                 kwargs.update(variability=variability.continuous, start=var.start,
-                              getter=lambda i=index: self.u[i],
-                              setter=lambda v, i=index: self._set_input(i, v))
+                              getter=partial(self.u.__getitem__, index),
+                              setter=partial(self.u.__setitem__, index))
             elif var.causality == "output":
                 kwargs.update(variability=output_variability,
-                              getter=lambda i=index - n_in: self._output(i))
+                              getter=partial(self._output, index - n_in))
             elif var.name == SAMPLE_PERIOD_PARAMETER and self.fixed_step:
                 kwargs.update(variability=variability.fixed, getter=lambda: self.sample_period,
                               setter=self._set_sample_period)
@@ -153,9 +157,6 @@ class BlockAdapter:
                 description="simulation time: the end of the last step taken (0 before the first)"))
 
     # -- variable access -----------------------------------------------------------------
-
-    def _set_input(self, i: int, value: float) -> None:
-        self.u[i] = value
 
     def _output(self, i: int) -> float:
         if self.block is None and not self.initialized:
@@ -240,7 +241,7 @@ class BlockAdapter:
                         f"finite number in {port.unit} ({port.description}); the step was not taken"
                     )
         try:
-            y = self.block.step_at(t) if self.spec.timed else self.block.step_values(u, h)
+            y = self.block.step_at(t) if self.timed else self.block.step_values(u, h)
         except Exception as exc:  # the FMI boundary: every Python error becomes a status + log
             self.failure = f"{type(exc).__name__}: {exc}"
             self.block = None
