@@ -106,6 +106,9 @@ def test_the_numpy_namespace_has_the_names_of_the_scalar_one():
     from components.arrays import SCALAR
     from orchestration.engines.batch import XP
 
-    assert set(vars(XP)) == set(vars(SCALAR))
+    def names(xp):  # SCALAR is a module: its __name__, __doc__ ... are not the namespace's
+        return {name for name in vars(xp) if not name.startswith("__")}
+
+    assert names(XP) == names(SCALAR)
     assert XP.where(np.array([True, False]), 1.0, 2.0).tolist() == [1.0, 2.0]
     assert SCALAR.where(False, 1.0, 2.0) == 2.0 and SCALAR.rint(2.5) == XP.rint(2.5) == 2.0
