@@ -25,6 +25,7 @@ tolerance (about 1e-13 relative measured, 1e-12 tested) rather than bit for bit.
 from __future__ import annotations
 
 import math
+import operator
 from types import ModuleType
 from typing import Any
 
@@ -56,6 +57,6 @@ SCALAR = namespace(
     abs=abs,
     rint=round,  # round half to even, as numpy.rint
     where=_where,
-    any=bool,
-    all=bool,
+    any=operator.truth,  # of one bool: the blocks test it (cheaper to call than bool)
+    all=operator.truth,
 )

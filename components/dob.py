@@ -102,10 +102,10 @@ def dob_axis_step(xp: Any, c: Any, w: Any, started: Any, q_ref: Any, v_ref: Any,
     """
     e_p = q - q_ref  # Eq. 19
     e_v = v - v_ref  # Eq. 20
-    if xp.all(c.cascaded):  # Eq. 21, one reading or the other, or each run its own
-        a_des = a_ref - c.Kv * (e_v + c.Kp * e_p)
-    elif not xp.any(c.cascaded):
+    if not xp.any(c.cascaded):  # Eq. 21, one reading or the other, or each run its own
         a_des = a_ref - c.Kv * e_v - c.Kp * e_p
+    elif xp.all(c.cascaded):
+        a_des = a_ref - c.Kv * (e_v + c.Kp * e_p)
     else:
         a_des = xp.where(c.cascaded, a_ref - c.Kv * (e_v + c.Kp * e_p),
                          a_ref - c.Kv * e_v - c.Kp * e_p)
