@@ -7,7 +7,7 @@ Three sections (issue 13):
    beside one run of the scalar direct backend and of the FMU backend (their runs per
    second do not depend on N: one run after the other), with the peak memory of each (a
    fresh process per measurement: its peak RSS, the interpreter and libraries included);
-2. start-up of the command line (``contouring --help``, ``contouring trajectory --help``,
+2. start-up of the command line (``contouring --help`` and every command's ``--help``,
    best of 5, from outside) and writing a results table (10,000 rows x 30 columns): the
    CSV writer of :mod:`orchestration.results` against pandas' ``to_csv``, and Parquet;
 3. the real-time factor of ``contouring run`` for both backends measured from outside: the
@@ -95,11 +95,12 @@ def _best_wall(args: list[str], repeats: int = 5) -> float:
 
 
 def startup_and_writing() -> tuple[str, pd.DataFrame, str]:
+    from orchestration.cli import COMMANDS
     from orchestration.run import run
     from trajectory.circle import paper_circle
 
     rows = []
-    for args in (["--help"], ["trajectory", "--help"], ["run", "--help"]):
+    for args in (["--help"], *([name, "--help"] for name in COMMANDS)):
         wall = _best_wall([str(BIN / "contouring"), *args])
         rows.append({"what": f"contouring {' '.join(args)}", "rows": float("nan"),
                      "time [s]": wall, "rows/s": float("nan")})
@@ -119,10 +120,10 @@ def startup_and_writing() -> tuple[str, pd.DataFrame, str]:
                 write()
                 best = min(best, time.perf_counter() - start)
             rows.append({"what": label, "rows": n, "time [s]": best, "rows/s": n / best})
-    notes = ("Targets: `--help` and `trajectory --help` under 0.3 s (sub-commands are imported "
-             "when they run; `run --help` imports the run command and with it numpy and "
-             "pandas); at least 200,000 rows/s for the results table. The CSV writer prints "
-             "each double as its shortest round-trip decimal: read back with "
+    notes = ("Targets: every `--help` under 0.3 s (a sub-command is imported when it runs or "
+             "its help is asked for, and imports the work it does -- numpy, pandas, fmpy, the "
+             "run -- only when it runs); at least 200,000 rows/s for the results table. The "
+             "CSV writer prints each double as its shortest round-trip decimal: read back with "
              "`Results.read_csv` it gives the same bits (tests/orchestration/test_result_files.py).")
     return "Start-up and result writing", pd.DataFrame(rows), notes
 
