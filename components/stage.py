@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -230,23 +231,26 @@ def axis_step(xp: Any, c: Any, q: Any, v: Any, a: Any, z: Any, q_meas: Any, v_me
     force = c.Kt * i
     dt = h / c.n
     F_sum = 0.0
+    # what every sub-step reads, read once (the loop runs n_max times an axis and step)
+    n_min, F_bias, inv_m = c.n_min, c.F_bias, c.inv_m
+    any_friction, all_friction, any_ripple = c.any_friction, c.all_friction, c.any_ripple
+    Fc, dF, inv_vs2, s0, s1, s2 = c.Fc, c.dF, c.inv_vs2, c.s0, c.s1, c.s2
     for j in range(n_max):
-        every = j < c.n_min  # every run takes this sub-step
+        every = j < n_min  # every run takes this sub-step
         # disturbance at the predicted mid-sub-step state: second order in dt (an axis
         # with no disturbance has F_bias = 0 and the terms below off: F_l = 0)
-        F_l = c.F_bias
-        if c.any_friction:
-            z_new, F_f = lugre_advance(xp, z, v + 0.5 * a * dt, dt, c.Fc, c.dF, c.inv_vs2,
-                                       c.s0, c.s1, c.s2)
-            if every and c.all_friction:
+        F_l = F_bias
+        if any_friction:
+            z_new, F_f = lugre_advance(xp, z, v + 0.5 * a * dt, dt, Fc, dF, inv_vs2, s0, s1, s2)
+            if every and all_friction:
                 F_l, z = F_l + F_f, z_new
             else:
                 F_l = F_l + xp.where(c.friction, F_f, 0.0)
                 z = xp.where((j < c.n) & c.friction, z_new, z)
-        if c.any_ripple:
+        if any_ripple:
             F_l = F_l + xp.where(c.ripple > 0.0, c.ripple * xp.sin(
                 TWO_PI * (q + 0.5 * v * dt) / c.pitch + c.phase), 0.0)
-        a_new = (force - F_l) * c.inv_m
+        a_new = (force - F_l) * inv_m
         q_next, v_next = q + (v + 0.5 * a_new * dt) * dt, v + a_new * dt
         if every:
             F_sum, q, v, a = F_sum + F_l, q_next, v_next, a_new
@@ -374,8 +378,7 @@ class XYStage:
 
     def step(self, i_x: float, i_y: float, h: float) -> None:
         """Apply the currents ``i_x``, ``i_y`` [A] for one sample period ``h`` [s]."""
-        self.x.step(i_x, h)
-        self.y.step(i_y, h)
+        self.step_values((i_x, i_y), h)
 
     def output_values(self) -> list[float]:
         """Outputs in :attr:`OUTPUTS` order."""
@@ -383,7 +386,8 @@ class XYStage:
         return [x.q_meas, y.q_meas, x.v_meas, y.v_meas, x.q, y.q, x.v, y.v, x.F_dis, y.F_dis,
                 x.i_applied, y.i_applied]
 
-    def step_values(self, u: list[float], h: float) -> list[float]:
+    def step_values(self, u: Sequence[float], h: float) -> list[float]:
         """Port view: inputs ``[i.x, i.y]``, outputs at the end of the step."""
-        self.step(u[0], u[1], h)
+        self.x.step(u[0], h)
+        self.y.step(u[1], h)
         return self.output_values()
