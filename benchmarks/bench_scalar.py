@@ -7,10 +7,11 @@ tree's in one run of the script, on the same machine: ``git archive ac991b5`` in
 temporary folder, then, round after round, one interpreter per version with
 ``PYTHONPATH`` at its tree (the same venv: the old code needs nothing the venv lacks),
 the two versions alternating so a burst of load from other work hits both alike.  Each
-interpreter times the master loop (``wall_time_s`` of the results: the loop only, not the
-imports, the reference or the result table) of the paper's loop with the calibrated
-plant on the circle of Experiment 1, 16 laps, with the direct and the FMI 2.0 backend
-(each version with its own FMUs, built into its tree); the best of all its runs counts.
+interpreter times the master loop (the loop only, not the imports, the reference or the
+result table; its CPU time and its wall time, see :data:`WORKER`) of the paper's loop
+with the calibrated plant on the circle of Experiment 1, 16 laps, with the direct and
+the FMI 2.0 backend (each version with its own FMUs, built into its tree); the best of
+all its runs counts.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ BASELINE = "ac991b5"
 ROOT = Path(__file__).resolve().parents[1]
 BACKENDS = ("direct", "fmi")
 #: Interpreters per version (alternating), and timed runs per backend in each.
-ROUNDS = 4
+ROUNDS = 6
 REPEAT = 3
 #: Target: each backend's loop within this factor of the baseline's.
 TARGET = 1.10
