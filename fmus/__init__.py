@@ -11,7 +11,15 @@ script (one class named after the entry), packs it with a content-tagged copy of
 The runtime is not imported by the project at run time: it runs inside the FMUs.
 """
 
+from pathlib import Path
+
 from components.catalogue import NAMES
 
 #: The FMUs, in the order they are built and documented (the catalogue's order).
 FMU_NAMES = NAMES
+#: The FMI versions the build makes.
+FMI_VERSIONS = (2, 3)
+#: Default output directory of each FMI version (the FMU files have the same names).  Here,
+#: not in :mod:`fmus.build` (which loads both pythonfmu builders), so the command line
+#: declares its options without importing the build.
+DEFAULT_OUTS = {2: Path("build") / "fmus", 3: Path("build") / "fmus3"}

@@ -59,19 +59,15 @@ import pythonfmu3
 import components
 from components import table as reference_table
 from components.catalogue import NAMES, spec
-from fmus import FMU_NAMES
+from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES
 
 FMUS_DIR = Path(__file__).resolve().parent
 COMPONENTS_DIR = Path(components.__file__).resolve().parent
-#: The FMI versions the build makes.
-FMI_VERSIONS = (2, 3)
 #: The runtime modules of ``fmus/`` bundled into the FMUs of each FMI version.
 RUNTIMES = {2: ("_adapter.py", "_slave.py"), 3: ("_adapter.py", "_slave3.py")}
 #: The FMU that carries a reference table (in ``resources/``, file :data:`TABLE_FILE`).
 PLAYER = "TrajectoryReference"
 TABLE_FILE = reference_table.FILE_NAME
-#: Default output directory of each FMI version (the FMU files have the same names).
-DEFAULT_OUTS = {2: Path("build") / "fmus", 3: Path("build") / "fmus3"}
 DEFAULT_OUT = DEFAULT_OUTS[2]
 #: Package-name prefix of the vendored code inside every FMU.
 PACKAGE_PREFIX = "contouring_fmus_"

@@ -8,9 +8,8 @@ from pathlib import Path
 import click
 
 from components.table import TableFormatError
-from fmus import FMU_NAMES
+from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES
 from fmus.archive import FMUFileError, check_archive, missing_fmus
-from fmus.build import DEFAULT_OUTS, FMI_VERSIONS, BuildError, build_fmus
 from fmus.portdoc import port_tables, replace_section
 from orchestration.cli.common import user_error
 from trajectory.errors import TableError
@@ -38,6 +37,7 @@ def fmus() -> None:
 def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_version: int) -> None:
     """Build the four FMUs (FMI 2.0 or 3.0 co-simulation) into OUT (never replacing a
     different FMU without --overwrite)."""
+    from fmus.build import BuildError, build_fmus
     from orchestration.run import build_paper_fmus
     from trajectory.table import ReferenceTable
 

@@ -16,7 +16,7 @@ from click.testing import CliRunner
 from orchestration.cli import COMMANDS, load_command, main
 
 HEAVY = ("numpy", "pandas", "cv2", "scipy", "fmpy", "ruckig", "matplotlib", "pyarrow",
-         "pydantic", "dask", "distributed", "lxml")
+         "pydantic", "dask", "distributed", "lxml", "pythonfmu", "pythonfmu3")
 
 
 def _imported_by(*args: str) -> set[str]:
