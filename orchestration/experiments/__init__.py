@@ -25,9 +25,9 @@ k2, the timing of the look-ahead).  Each reading is a set of parameter values wi
 own friction scale, fitted by the same procedure; ``contouring paper --reading NAME``
 runs one.
 
-The module imports only the standard library and the blocks: the trajectory pipeline,
-pandas and the run are imported by the functions that use them, so the command line
-lists the readings and plants in ``--help`` without loading numpy.
+The module imports nothing heavier than the blocks and the system description: the
+trajectory pipeline, pandas and the run are imported by the functions that use them, so
+the command line lists the readings and plants in ``--help`` without loading numpy.
 """
 
 from __future__ import annotations
