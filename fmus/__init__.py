@@ -17,6 +17,10 @@ from components.catalogue import NAMES
 
 #: The FMUs, in the order they are built and documented (the catalogue's order).
 FMU_NAMES = NAMES
+#: The FMI versions the build makes.
+FMI_VERSIONS = (2, 3)
 #: Where ``contouring fmus build`` writes the FMUs of each FMI version, and where a run
-#: with no FMU folder given looks for them (:mod:`orchestration.engines.cache`).
+#: with no FMU folder given looks for them (:mod:`orchestration.engines.cache`).  Here,
+#: not in :mod:`fmus.build` (which loads both pythonfmu builders), so the command line
+#: declares its options without importing the build.
 DEFAULT_OUTS = {2: Path("build") / "fmus", 3: Path("build") / "fmus3"}

@@ -21,7 +21,7 @@ from orchestration.interop.ssp import (
 )
 from orchestration.interop.ssp_read import SSPContents, read_ssp
 from orchestration.results import Results
-from orchestration.system import GAUSS_SEIDEL, JACOBI
+from orchestration.system import ENGINES, GAUSS_SEIDEL, JACOBI
 
 
 def simulate_master(contents: SSPContents, mode: str = GAUSS_SEIDEL) -> RawResult:
@@ -43,9 +43,6 @@ def simulate_master(contents: SSPContents, mode: str = GAUSS_SEIDEL) -> RawResul
                             mode=mode, start_time=times.start_time, slave_factory=factory)
         except (MasterError, SlaveError) as exc:
             raise SSPError(str(exc)) from exc
-
-
-ENGINES = ("master", "libcosim")
 
 
 def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = None,

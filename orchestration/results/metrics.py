@@ -18,21 +18,15 @@ from components import AxisParams
 from components.contour import ContourParams, frame_errors, unit_normal
 from components.roles import AXES, PLANT
 
-#: Signals summarized by :func:`summarize`.
-ERROR_SIGNALS = ("e_n", "e_t", "e_contour")
-#: Micrometres per metre: the metrics are in um (the one place the factor is written).
-UM = 1e6
-#: The statistics of each error signal (:func:`error_metrics`).
-STATS = ("mean_abs", "rms", "max_abs")
-
-
-def metric_key(stat: str, signal: str) -> str:
-    """The name of a metric, ``mean_abs_e_n_um``: statistic, signal, unit (um)."""
-    return f"{stat}_{signal}_um"
-
-
-#: Every error metric's key, signal by signal (the columns of a sweep's results).
-METRIC_KEYS = tuple(metric_key(stat, s) for s in ERROR_SIGNALS for stat in STATS)
+# the names live in orchestration.metric_keys (standard library only); re-exported here
+from orchestration.metric_keys import (  # noqa: F401
+    ERROR_SIGNALS,
+    ESTIMATES,
+    METRIC_KEYS,
+    STATS,
+    UM,
+    metric_key,
+)
 
 
 def error_metrics(signal: str, mean_abs: float, mean_square: float, max_abs: float
@@ -41,10 +35,6 @@ def error_metrics(signal: str, mean_abs: float, mean_square: float, max_abs: flo
     return {metric_key("mean_abs", signal): float(mean_abs),
             metric_key("rms", signal): float(np.sqrt(mean_square)),
             metric_key("max_abs", signal): float(max_abs)}
-
-
-#: The Eq. 24 estimates, recorded from the contour block or computed by :func:`path_errors`.
-ESTIMATES = ("e_n", "e_t")
 
 
 def reference_frame(v_ref_x: np.ndarray, v_ref_y: np.ndarray,
