@@ -7,19 +7,25 @@ Thin layers over :func:`orchestration.interop.ssp_write.export_ssp` and
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from components.roles import CONTOUR
 from orchestration.cli.common import SYSTEM_OPTIONS, contour_option, loop_choice, parse_sets
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
-from orchestration.interop import InteropError
-from orchestration.interop.ssp_run import ENGINES, run_ssp
-from orchestration.interop.ssp_write import export_ssp
-from orchestration.results import Results
-from orchestration.system import JACOBI, NO_BLOCK, PAPER_BLOCKS
+from orchestration.system import ENGINES, JACOBI, NO_BLOCK, PAPER_BLOCKS
 
-USER_ERRORS = (InteropError, *COMMON_ERRORS, ValueError)
+if TYPE_CHECKING:
+    from orchestration.results import Results
+
+
+def user_errors() -> tuple[type[Exception], ...]:
+    """The user mistakes of an export or an SSP run (imported when one is caught: the
+    interop modules load numpy, pandas and fmpy, which ``--help`` does without)."""
+    from orchestration.interop import InteropError
+
+    return (InteropError, *COMMON_ERRORS, ValueError)
 
 
 def loop_options(out_help: str):
@@ -54,7 +60,7 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
     choice = loop_choice(contour_block, no_contour)
     try:
         path = export(reference, out, **choice, parameters=parse_sets(sets), **options)
-    except USER_ERRORS as exc:
+    except user_errors() as exc:
         raise click.ClickException(str(exc)) from exc
     blocks = choice["blocks"] or {}
     state = ("no contour controller" if blocks.get(CONTOUR) == NO_BLOCK else
@@ -72,6 +78,8 @@ def export_ssp_command(reference: Path, out: Path, no_contour: bool, contour_blo
     The archive holds SystemStructure.ssd (validated against the SSP 1.0 schema) and the
     FMUs of the loop; libcosim, fmpy and the project's master (`contouring run --ssp`) run it.
     """
+    from orchestration.interop.ssp_write import export_ssp
+
     export_loop(export_ssp, "SSP", reference, out, no_contour, contour_block, sets)
 
 
@@ -87,9 +95,11 @@ def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str) -> Resu
     if engine == "libcosim" and explicit and order != JACOBI:
         raise click.UsageError("--engine libcosim runs libcosim's fixed-step (Jacobi) algorithm; "
                                "--order gauss-seidel is available with --engine master only")
+    from orchestration.interop.ssp_run import run_ssp
+
     try:
         return run_ssp(ssp, engine=engine, order=None if engine == "libcosim" else order)
-    except USER_ERRORS as exc:
+    except user_errors() as exc:
         raise click.ClickException(str(exc)) from exc
 
 

@@ -27,6 +27,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
+from orchestration.metric_keys import UM
+
 #: The window about an axis reversal in which the peak |e_contour| is taken: from
 #: REVERSAL_BEFORE before it to REVERSAL_AFTER after it [s]. The glitch comes after the
 #: reversal: on the paper's stage (10 mm circle, 15 mm/s, contour controller on) it peaks
@@ -117,9 +119,9 @@ def circle_figures(df, nominal_radius: float,
                               "lsc_centre_y_um", "lsc_radius_um"), float("nan"))
     xc, yc, r = least_squares_circle(x, y)
     radial = np.hypot(x - xc, y - yc) - nominal_radius
-    return {"F_um": (r - nominal_radius) * 1e6, "G_um": circular_deviation(x, y, (xc, yc)) * 1e6,
-            "F_max_um": float(radial.max()) * 1e6, "F_min_um": float(radial.min()) * 1e6,
-            "lsc_centre_x_um": xc * 1e6, "lsc_centre_y_um": yc * 1e6, "lsc_radius_um": r * 1e6}
+    return {"F_um": (r - nominal_radius) * UM, "G_um": circular_deviation(x, y, (xc, yc)) * UM,
+            "F_max_um": float(radial.max()) * UM, "F_min_um": float(radial.min()) * UM,
+            "lsc_centre_x_um": xc * UM, "lsc_centre_y_um": yc * UM, "lsc_radius_um": r * UM}
 
 
 def reversal_windows(t: np.ndarray, v_ref_x: np.ndarray,
@@ -152,7 +154,7 @@ def reversals(df) -> list[dict]:
     for axis, k, lo, hi in reversal_windows(t, df["v_ref.x"].to_numpy(), df["v_ref.y"].to_numpy()):
         j = lo + int(np.argmax(e[lo:hi + 1]))
         out.append({"axis": axis, "t_s": float(t[k]), "x_m": float(df["q_ref.x"].iloc[k]),
-                    "y_m": float(df["q_ref.y"].iloc[k]), "peak_e_contour_um": float(e[j] * 1e6),
+                    "y_m": float(df["q_ref.y"].iloc[k]), "peak_e_contour_um": float(e[j] * UM),
                     "t_peak_s": float(t[j])})
     return out
 

@@ -112,6 +112,9 @@ def test_the_numpy_namespace_has_the_names_of_the_scalar_one_and_the_array_proto
     from components.arrays import ARRAY_NAMES, SCALAR
     from orchestration.engines.batch import XP
 
-    assert set(vars(XP)) == set(vars(SCALAR)) | set(ARRAY_NAMES)
+    def names(xp):  # SCALAR is a module: its __name__, __doc__ ... are not the namespace's
+        return {name for name in vars(xp) if not name.startswith("__")}
+
+    assert names(XP) == names(SCALAR) | set(ARRAY_NAMES)
     assert XP.where(np.array([True, False]), 1.0, 2.0).tolist() == [1.0, 2.0]
     assert SCALAR.where(False, 1.0, 2.0) == 2.0 and SCALAR.rint(2.5) == XP.rint(2.5) == 2.0
