@@ -131,7 +131,7 @@ def check_circle_reference(q_ref_x: Sequence[float], q_ref_y: Sequence[float],
     cx, cy = (max(xs) + min(xs)) / 2, (max(ys) + min(ys)) / 2
     radius = max(max(xs) - min(xs), max(ys) - min(ys)) / 2
     raise NotACircleError(
-        f"{name} (PolarContour) only follows the circle of radius {name}.R = "
+        f"the block only follows the circle of radius {name}.R = "
         f"{p.R * 1e6:.6g} um about ({name}.centre_x, {name}.centre_y) = "
         f"({p.centre_x * 1e6:.6g}, {p.centre_y * 1e6:.6g}) um, within {name}.tolerance = "
         f"{p.tolerance * 1e6:.6g} um; the reference's sample {k_worst} at "
