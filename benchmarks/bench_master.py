@@ -103,7 +103,9 @@ def engine_rows(tmp: Path) -> list[dict]:
     from fmpy.ssp.simulation import simulate_ssp
 
     from orchestration.engines.container import export_container
-    from orchestration.interop.ssp import export_ssp, read_ssp, run_ssp, simulate_ssp_parameters
+    from orchestration.interop.ssp_read import read_ssp
+    from orchestration.interop.ssp_run import run_ssp, simulate_ssp_parameters
+    from orchestration.interop.ssp_write import export_ssp
 
     table = EXPERIMENTS[0].reference(laps=16)
     params = calibrated_parameters()

@@ -1,6 +1,7 @@
 """``contouring export-ssp`` and the ``--ssp`` / ``--engine`` path of ``contouring run``.
 
-Thin layers over :func:`orchestration.interop.ssp.export_ssp` and :func:`orchestration.interop.ssp.run_ssp`.
+Thin layers over :func:`orchestration.interop.ssp_write.export_ssp` and
+:func:`orchestration.interop.ssp_run.run_ssp`.
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ import click
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli.common import parse_sets
 from orchestration.interop import InteropError
-from orchestration.interop.ssp import ENGINES, export_ssp, run_ssp
+from orchestration.interop.ssp_run import ENGINES, run_ssp
+from orchestration.interop.ssp_write import export_ssp
 from orchestration.results import Results
 
 USER_ERRORS = (InteropError, *COMMON_ERRORS, ValueError)

@@ -1,6 +1,6 @@
 """The whole loop as ONE co-simulation FMU: fmpy's container FMU over the four FMUs.
 
-:func:`export_container` builds the system of :func:`orchestration.interop.ssp.ssp_system`
+:func:`export_container` builds the system of :func:`orchestration.interop.ssp_write.ssp_system`
 (TrajectoryReference carrying the table, contour controller, acceleration controller,
 plant), then packs the four FMUs and the connections of Fig. 4 with
 :func:`fmpy.container_fmu.cli.create_container_fmu`.  The container
@@ -67,14 +67,9 @@ from orchestration.interop import (
     open_archive,
     player_results,
 )
-from orchestration.interop.ssp import (
-    SYSTEM_NAME,
-    TABLE_IN_SSP,
-    TABLE_SIDECAR,
-    SSPContents,
-    export_ssp,
-    read_ssp,
-)
+from orchestration.interop.ssp import SYSTEM_NAME, TABLE_IN_SSP, TABLE_SIDECAR
+from orchestration.interop.ssp_read import SSPContents, read_ssp
+from orchestration.interop.ssp_write import export_ssp
 from orchestration.results import Results
 from orchestration.run import DEFAULT_FMU_DIRS, ensure_fmus
 from orchestration.system import Component, Connection, System
@@ -100,7 +95,7 @@ def _as_float64(var: ModelVariable) -> ModelVariable:
 
 def build_container(contents: SSPContents, out: str | Path, fmi_version: int = 2,
                     fmus: Mapping[str, Path] | None = None) -> Path:
-    """Pack an SSP's system, FMUs and table (:func:`orchestration.interop.ssp.read_ssp`) into one
+    """Pack an SSP's system, FMUs and table (:func:`orchestration.interop.ssp_read.read_ssp`) into one
     container FMU ``out`` (complete or not at all) of FMI version ``fmi_version`` (the
     nested FMUs' version); ``fmus`` (component -> FMU) replaces the SSP's FMUs, e.g. by the
     FMI 3.0 FMUs of the same blocks."""
@@ -236,7 +231,7 @@ def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
                      step_size: float = SAMPLE_PERIOD, fmi_version: int = 2) -> Path:
     """Write the paper's loop as one container FMU (see the module docstring).
 
-    Parameters are those of :func:`orchestration.interop.ssp.export_ssp`; the system, the FMUs
+    Parameters are those of :func:`orchestration.interop.ssp_write.export_ssp`; the system, the FMUs
     and every parameter value are the same as in the SSP.  ``fmi_version=3`` packs the
     FMI 3.0 FMUs into an FMI 3.0 container.
     """

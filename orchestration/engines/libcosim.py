@@ -90,7 +90,7 @@ def simulate_libcosim(ssp: str | Path, system: System, fmus: Mapping[str, Path],
     ssp : path
         The archive (libcosim unpacks it itself).
     system, fmus, experiment
-        What :func:`orchestration.interop.ssp.read_ssp` read from it (the outputs to record, their
+        What :func:`orchestration.interop.ssp_read.read_ssp` read from it (the outputs to record, their
         kinds, the number of steps; ``experiment`` is its ``times``).
 
     Returns

@@ -1,6 +1,7 @@
 """What the interoperability modules share: their errors, the experiment times, archives, results.
 
-:mod:`orchestration.interop.ssp` (SSP export, reading, the master over an SSP),
+:mod:`orchestration.interop.ssp` with its ``ssp_write``, ``ssp_read`` and ``ssp_run`` (SSP export,
+reading, the master over an SSP),
 :mod:`orchestration.engines.libcosim` (libcosim over an SSP) and :mod:`orchestration.engines.container`
 (fmpy's container FMU) all depend on this module and it on none of them, so none of the
 three has to import another for an error type or the times:

@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from orchestration.engines.container import export_container
-from orchestration.interop.ssp import export_ssp
+from orchestration.interop.ssp_write import export_ssp
 from trajectory.table import COLUMNS, ReferenceTable
 
 #: Duration of the test circle [s]: 500 steps of 1e-4 s, through the start ramp and beyond.

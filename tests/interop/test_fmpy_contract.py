@@ -19,7 +19,8 @@ from fmpy.model_description import CoSimulation, ModelDescription
 from fmpy.ssp.ssd import read_ssd
 
 from orchestration.engines.container import CONTAINER_CONFIG
-from orchestration.interop.ssp import PARAMETER_SET, read_ssp
+from orchestration.interop.ssp import PARAMETER_SET
+from orchestration.interop.ssp_read import read_ssp
 
 pytestmark = pytest.mark.integration
 
@@ -67,7 +68,7 @@ def test_fmpy_still_writes_fmi2_connection_types(ssp_files, tmp_path):
 
 
 def test_read_ssd_gives_what_read_ssp_uses(ssp_files):
-    """``orchestration.interop.ssp.read_ssp`` takes elements, connectors, bindings and connections
+    """``orchestration.interop.ssp_read.read_ssp`` takes elements, connectors, bindings and connections
     from fmpy's reader, and reads the connector types and the default experiment itself."""
     ssd = read_ssd(str(ssp_files[True]), validate=True)
     plant = next(e for e in ssd.system.elements if e.name == "Plant")

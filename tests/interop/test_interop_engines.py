@@ -24,7 +24,8 @@ from orchestration.engines.container import export_container, run_container
 from orchestration.engines.fmu_slave import fmu_factory
 from orchestration.engines.libcosim import simulate_libcosim
 from orchestration.engines.master import simulate
-from orchestration.interop.ssp import read_ssp, run_ssp, simulate_ssp_parameters
+from orchestration.interop.ssp_read import read_ssp
+from orchestration.interop.ssp_run import run_ssp, simulate_ssp_parameters
 
 pytestmark = pytest.mark.integration
 

@@ -19,7 +19,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from lxml import etree
 
-from orchestration.interop.ssp import SSD_NAME, SSPContents, SSPError, read_ssp
+from orchestration.interop.ssp import SSD_NAME, SSPError
+from orchestration.interop.ssp_read import SSPContents, read_ssp
 
 pytestmark = pytest.mark.integration
 

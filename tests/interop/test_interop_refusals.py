@@ -11,8 +11,10 @@ from lxml import etree
 
 from orchestration.cli import main
 from orchestration.engines.container import ContainerError, export_container, run_container
-from orchestration.interop import ssp as ssp_module
-from orchestration.interop.ssp import NS, SSD_NAME, SSPError, export_ssp, read_ssp
+from orchestration.interop import ssp_write as ssp_module
+from orchestration.interop.ssp import NS, SSD_NAME, SSPError
+from orchestration.interop.ssp_read import read_ssp
+from orchestration.interop.ssp_write import export_ssp
 
 pytestmark = pytest.mark.integration
 
@@ -142,7 +144,7 @@ def test_bad_set_is_refused_before_building_and_leaves_nothing(circle_csv, tmp_p
     def no_build(*args, **kwargs):
         raise AssertionError("the FMUs were built before the parameters were checked")
 
-    monkeypatch.setattr("orchestration.interop.ssp.build_fmus", no_build)
+    monkeypatch.setattr("orchestration.interop.ssp_write.build_fmus", no_build)
     out = tmp_path / ("system.ssp" if command == ["export-ssp"] else "loop.fmu")
     result = CliRunner().invoke(main, [*command, "--reference", str(circle_csv), "--out", str(out),
                                        "--set", setting])

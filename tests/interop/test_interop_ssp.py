@@ -9,7 +9,9 @@ import pytest
 from fmpy.ssp.ssd import read_ssd
 from lxml import etree
 
-from orchestration.interop.ssp import NS, PARAMETER_SET, SSD_NAME, read_ssp, run_ssp
+from orchestration.interop.ssp import NS, PARAMETER_SET, SSD_NAME
+from orchestration.interop.ssp_read import read_ssp
+from orchestration.interop.ssp_run import run_ssp
 from orchestration.run import run
 from orchestration.system import paper_system
 
