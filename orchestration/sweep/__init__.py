@@ -60,8 +60,10 @@ from orchestration.sweep.execution import (
     recorded_runs,
     run_sweep,
 )
+from orchestration.sweep.model import METRICS
 from orchestration.sweep.reporting import report
-from orchestration.sweep.spec import METRICS, SweepError, load_sweep, parse_sweep
+from orchestration.sweep.schema import SweepError
+from orchestration.sweep.spec import load_sweep, parse_sweep
 from orchestration.sweep.worker import make_reference
 
 __all__ = [

@@ -1,6 +1,6 @@
 """The client side of a sweep: the cluster, submission, ``results.csv`` and resume.
 
-:func:`run_sweep` submits the points of a :class:`~orchestration.sweep.spec.Sweep` to a
+:func:`run_sweep` submits the points of a :class:`~orchestration.sweep.model.Sweep` to a
 Dask cluster, appends one row per run to ``results.csv`` as each finishes, and
 :func:`finalize` leaves the file in point order; :func:`read_results` reads it back.
 """
@@ -27,7 +27,8 @@ from fmus.build import stale_fmus
 from orchestration.atomic import atomic_output
 from orchestration.results import Results
 from orchestration.run import DEFAULT_FMU_DIRS, FMI_BACKENDS, ensure_fmus
-from orchestration.sweep.spec import METRICS, REFERENCE_COLUMNS, Point, Sweep, SweepError
+from orchestration.sweep.model import METRICS, REFERENCE_COLUMNS, Point, Sweep
+from orchestration.sweep.schema import SweepError
 from orchestration.sweep.worker import finish_row, make_reference, run_point, run_points, start_row
 from orchestration.system import PAPER_COMPONENTS
 from trajectory.table import ROUND_TRIP

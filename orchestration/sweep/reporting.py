@@ -12,7 +12,7 @@ import pandas as pd
 
 from orchestration.atomic import atomic_output
 from orchestration.experiments import CONTROLLERS
-from orchestration.sweep.spec import METRICS, Sweep, display_scale
+from orchestration.sweep.model import METRICS, Sweep, display_scale
 
 #: The status of a run whose metrics are whole; the others (``incomplete``: the run
 #: stopped midway; ``error``: it could not run) are left out of the statistics and plots.

@@ -1,34 +1,38 @@
-"""The sweep file: the dataclasses, the semantic pass and the expansion into points.
+"""The sweep file: reading it and the semantic pass.
 
 The file format is documented in :mod:`orchestration.sweep`; its structure (keys, types,
 the kinds of axis) is checked by the pydantic models of :mod:`orchestration.sweep.schema`.
 Nothing here runs a simulation: :func:`load_sweep` and :func:`parse_sweep` then check what
 depends on the project (parameters, experiments, files, every run's values with the
-blocks' own checks) and expand the axes into :class:`Point` s, each with its stable run id.
+blocks' own checks) and have :mod:`orchestration.sweep.expand` expand the axes into
+:class:`~orchestration.sweep.model.Point` s, each with its stable run id.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
-import itertools
-import json
 import math
 import tomllib
 from collections import Counter
-from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from components.catalogue import SAMPLE_PERIOD
 from components.catalogue import spec as block_spec
 from components.parameters import ParameterError, describe
 from orchestration.engines.slaves import check_parameters, default_parameters
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, SHAPES_DIR, Controller, calibrated_parameters
-from orchestration.results.metrics import ERROR_SIGNALS
+from orchestration.sweep.expand import apply_axis, expand
+from orchestration.sweep.model import (
+    METRICS,
+    Axis,
+    Base,
+    Point,
+    Sweep,
+)
 from orchestration.sweep.schema import (
     COMBINE_MODES,
     TRAJECTORY_FIELDS,
@@ -44,139 +48,12 @@ from orchestration.system import PAPER_COMPONENTS, SystemDescriptionError, paper
 from trajectory.errors import TrajectoryError
 from trajectory.pipeline import ReferenceParameters
 
-#: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.results.metrics.summarize`).
-METRICS = tuple(f"{stat}_{sig}_um" for sig in ERROR_SIGNALS for stat in ("mean_abs", "rms", "max_abs"))
-#: Columns of ``results.csv`` with the feed and size of each run's reference table, SI
-#: like the axis columns (the metrics are the one exception: um, as the name says).
-REFERENCE_COLUMNS = {"feed": "reference_feed_m_s", "size": "reference_size_m"}
 #: Most runs one sweep may have. Each run costs about 1 KB and 1.5 ms of checking before
 #: the first one starts (measured on the paper's circle), so 50 000 runs are about 50 MB
 #: and 75 s; the runs themselves are hours of CPU time. Split a bigger study into sweeps.
 MAX_RUNS = 50_000
-#: The component of the contour controller: its parameters do nothing with the
-#: acceleration controller alone (``Contour.enabled = false``).
-CONTOUR_COMPONENT = "Contour"
 __all__ = ["COMBINE_MODES", "METRICS", "TRAJECTORY_FIELDS", "Axis", "Base", "Point", "Sweep", "SweepError",
            "load_sweep", "parse_sweep"]
-
-
-@dataclass(frozen=True)
-class Base:
-    """One base case: a shape image with its trajectory fields, or a reference table.
-
-    Attributes
-    ----------
-    name : str
-        Name in the results table (``circle``).
-    image, reference : Path or None
-        Exactly one is set.
-    trajectory : dict
-        Keyword arguments of :func:`trajectory.pipeline.generate_reference` (SI units).
-    digest : str
-        SHA-1 of the image or table bytes, part of every run id.
-    """
-
-    name: str
-    image: Path | None
-    reference: Path | None
-    trajectory: Mapping[str, Any]
-    digest: str
-
-
-@dataclass(frozen=True)
-class Axis:
-    """One swept quantity.
-
-    Attributes
-    ----------
-    name : str
-        Its column in the results table.
-    targets : tuple of str
-        ``"Plant.M.x"`` or ``"trajectory.feed"``; all move together.
-    values : tuple
-        Grid values (or factors); empty for a random axis.
-    factors : bool
-        ``values`` multiply each target's nominal value.
-    random : tuple or None
-        ``("uniform" | "loguniform", low, high)``.
-    unit : str
-    """
-
-    name: str
-    targets: tuple[str, ...]
-    values: tuple[Any, ...] = ()
-    factors: bool = False
-    random: tuple[str, float, float] | None = None
-    unit: str = "1"
-
-    @property
-    def contour_only(self) -> bool:
-        """Every target is a contour-controller parameter: the axis does not change an
-        acceleration-only run (:data:`CONTOUR_COMPONENT`)."""
-        return all(t.partition(".")[0] == CONTOUR_COMPONENT for t in self.targets)
-
-    @property
-    def label(self) -> str:
-        """Axis label for plots and tables, with its unit (mm/s and mm for feed and size)."""
-        return f"{self.name} [{display_scale(self)[1]}]"
-
-
-def display_scale(axis: Axis) -> tuple[float, str]:
-    """Factor and unit to show an axis with: mm/s for speeds, mm for lengths, else SI."""
-    if axis.factors:
-        return 1.0, "x nominal"
-    return {"m/s": (1e3, "mm/s"), "m": (1e3, "mm")}.get(axis.unit, (1.0, axis.unit))
-
-
-@dataclass(frozen=True)
-class Point:
-    """One run of a sweep, everything a worker needs (small and picklable)."""
-
-    index: int
-    run_id: str
-    base: str
-    controller: str
-    axes: Mapping[str, Any]
-    parameters: Mapping[str, Any]
-    trajectory: Mapping[str, Any]
-    image: str | None
-    reference: str | None
-    trajectory_key: str
-
-
-@dataclass(frozen=True)
-class Sweep:
-    """A parsed and validated sweep (see :mod:`orchestration.sweep` for the file format)."""
-
-    name: str
-    description: str
-    bases: tuple[Base, ...]
-    controllers: tuple[str, ...]
-    axes: tuple[Axis, ...]
-    parameters: Mapping[str, Any]
-    backend: str = "fmi"
-    order: str = "gauss-seidel"
-    feedback: str = "parallel"
-    combine: str = "grid"
-    samples: int = 0
-    seed: int = 0
-    timeseries: bool = False
-    step_size: float = SAMPLE_PERIOD
-    source: Path | None = None
-    points: tuple[Point, ...] = field(default=(), repr=False)
-
-    @property
-    def columns(self) -> list[str]:
-        """Columns of ``results.csv``."""
-        return ["run_id", "index", "base", "controller", *(a.name for a in self.axes),
-                *REFERENCE_COLUMNS.values(), *METRICS, "steps", "simulated_time_s", "wall_time_s",
-                "status", "error", "warning", "worker", "finished_at"]
-
-    @property
-    def fingerprint(self) -> str:
-        """A hash of what the sweep runs (its columns and every run id): two sweep files
-        with the same fingerprint make the same ``results.csv``."""
-        return _digest({"columns": self.columns, "runs": sorted(p.run_id for p in self.points)})
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -244,7 +121,7 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
     _validate_axes(sweep)
     _check_size(sweep)
     seen: dict[str, Point] = {}
-    for p in _expand(sweep):
+    for p in expand(sweep):
         if p.run_id in seen:
             if not Controller(p.controller).contour:
                 continue  # the same acceleration-only run for every value of a Contour.* axis
@@ -435,100 +312,6 @@ def _unit(target: str) -> str:
     return {p.name: p.unit for p in describe(block_spec(kind).defaults())}.get(pname, "1")
 
 
-def nominal(sweep: Sweep, base: Base, target: str) -> Any:
-    """The value of ``target`` in ``base`` before any axis applies."""
-    group, _, pname = target.partition(".")
-    if group == "trajectory":
-        if pname in base.trajectory:
-            return base.trajectory[pname]
-        return getattr(ReferenceParameters(size=1.0), pname)
-    if target in sweep.parameters:
-        return sweep.parameters[target]
-    return default_parameters(PAPER_COMPONENTS[group])[pname]
-
-
-def _apply(sweep: Sweep, base: Base, axis: Axis, value: Any, params: dict[str, Any],
-           traj: dict[str, Any]) -> None:
-    for t in axis.targets:
-        v = value
-        if axis.factors:
-            nom = nominal(sweep, base, t)
-            if isinstance(nom, bool) or not isinstance(nom, int | float):
-                raise SweepError(f"[vary] {axis.name!r}: factors need a numeric nominal value; "
-                                 f"{t} is {nom!r}")
-            v = nom * value
-            if isinstance(nom, int) and not isinstance(nom, bool):
-                if abs(v - round(v)) > 1e-9:
-                    raise SweepError(f"[vary] {axis.name!r}: factor {value!r} gives {t} = {v!r}, "
-                                     "not a whole number")
-                v = round(v)
-        group, _, pname = t.partition(".")
-        if group == "trajectory":
-            traj[pname] = v
-        else:
-            params[t] = v
-
-
-def _expand(sweep: Sweep) -> Iterator[Point]:
-    rng = np.random.default_rng(sweep.seed)
-    grid = [a for a in sweep.axes if a.random is None]
-    randoms = [a for a in sweep.axes if a.random is not None]
-
-    def draw(axis: Axis, n: int) -> list[float]:
-        kind, low, high = axis.random
-        if kind == "uniform":
-            return [float(v) for v in rng.uniform(low, high, n)]
-        return [float(v) for v in np.exp(rng.uniform(math.log(low), math.log(high), n))]
-
-    combos: list[dict[str, Any]]
-    if sweep.combine == "grid":
-        draws = {a.name: draw(a, sweep.samples) for a in randoms}
-        random_rows = [{a.name: draws[a.name][i] for a in randoms} for i in range(sweep.samples)] or [{}]
-        combos = [{**dict(zip([a.name for a in grid], vals, strict=True)), **r}
-                  for vals in itertools.product(*(a.values for a in grid)) for r in random_rows]
-    else:
-        combos = []
-        for a in sweep.axes:
-            values = a.values if a.random is None else draw(a, sweep.samples)
-            combos.extend({a.name: v} for v in values)
-        if not combos:
-            combos = [{}]
-    axes = {a.name: a for a in sweep.axes}
-    index = 0
-    for base in sweep.bases:
-        for combo in combos:
-            for controller in sweep.controllers:
-                params = dict(sweep.parameters)
-                traj = dict(base.trajectory)
-                # an acceleration-only run is the same for every value of a Contour.* axis
-                active = {name: value for name, value in combo.items()
-                          if Controller(controller).contour or not axes[name].contour_only}
-                for name, value in active.items():
-                    _apply(sweep, base, axes[name], value, params, traj)
-                yield _point(sweep, base, index, controller, active, params, traj)
-                index += 1
-
-
-def _point(sweep: Sweep, base: Base, index: int, controller: str, combo: Mapping[str, Any],
-           params: Mapping[str, Any], traj: Mapping[str, Any]) -> Point:
-    traj_identity = {"digest": base.digest, "kind": "image" if base.image else "reference",
-                     "trajectory": dict(sorted(traj.items()))}
-    traj_key = _digest(traj_identity)
-    identity = {"trajectory": traj_key, "controller": controller,
-                "parameters": dict(sorted(params.items())), "backend": sweep.backend,
-                "order": sweep.order, "step_size": sweep.step_size}
-    return Point(index=index, run_id=_digest(identity), base=base.name, controller=controller,
-                 axes=dict(combo), parameters=dict(params), trajectory=dict(traj),
-                 image=str(base.image) if base.image else None,
-                 reference=str(base.reference) if base.reference else None,
-                 trajectory_key=traj_key)
-
-
-def _digest(obj: Any) -> str:
-    text = json.dumps(obj, sort_keys=True, default=repr, separators=(",", ":"))
-    return hashlib.sha1(text.encode("utf-8")).hexdigest()[:12]
-
-
 def _check_parameters(params: Mapping[str, Any], contour: bool) -> None:
     """Names, types and domains of every component's parameters (raises on the first bad one)."""
     check_parameters(paper_system(contour).with_parameters(params).components)
@@ -557,7 +340,7 @@ def _validate_axes(sweep: Sweep) -> None:
             entry = f"{label[i]}" if axis.random else f"{label[i]}[{i}]"
             for base in sweep.bases:
                 params, traj = dict(sweep.parameters), dict(base.trajectory)
-                _apply(sweep, base, axis, value, params, traj)
+                apply_axis(sweep, base, axis, value, params, traj)
                 try:
                     _check_parameters(params, True)
                     if base.image is not None:

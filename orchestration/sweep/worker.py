@@ -20,7 +20,7 @@ from components.parameters import ParameterError
 from orchestration.engines.slaves import SlaveError
 from orchestration.experiments import Controller
 from orchestration.run import RunError, run
-from orchestration.sweep.spec import REFERENCE_COLUMNS, Point
+from orchestration.sweep.model import REFERENCE_COLUMNS, Point
 from orchestration.system import SystemDescriptionError
 from trajectory.errors import TrajectoryError, TrajectoryWarning
 from trajectory.pipeline import generate_reference

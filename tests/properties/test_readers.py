@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 from components.parameters import ParameterError
 from orchestration.cli.common import parse_sets
 from orchestration.sweep import SweepError, load_sweep, parse_sweep
-from orchestration.sweep.spec import TRAJECTORY_FIELDS
+from orchestration.sweep.schema import TRAJECTORY_FIELDS
 from orchestration.system import SystemDescriptionError, paper_system
 from trajectory.table import COLUMNS, ReferenceTable, TableError, sidecar_path
 
