@@ -1,18 +1,22 @@
-"""What every ``contouring`` command shares: ``--set`` parsing and the user-error types.
+"""What every ``contouring`` command shares: ``--set`` parsing, the user-error types, the
+output check and the flag of each library parameter.
 
 A user mistake (one of :data:`USER_ERRORS`) becomes a click error message, never a
-traceback; each command adds the errors of its own domain.
+traceback; each command adds the errors of its own domain. Every command calls
+:func:`check_files` with its inputs and outputs before anything runs.
 """
 
 from __future__ import annotations
 
 import contextlib
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
+from pathlib import Path
 
 import click
 
 from components.parameters import ParameterError
+from orchestration.atomic import OutputError, Paths, check_outputs
 from orchestration.engines.slaves import ParameterWarning
 from orchestration.system import SystemDescriptionError
 from trajectory.errors import TrajectoryError
@@ -88,3 +92,21 @@ def notes(*categories: type[Warning]) -> Iterator[None]:
                 else:
                     warnings.warn_explicit(warning.message, warning.category, warning.filename,
                                            warning.lineno)
+
+
+def check_files(inputs: Mapping[str, Paths], outputs: Mapping[str, Paths],
+                folders: Mapping[str, Path | None] | None = None) -> None:
+    """:func:`orchestration.atomic.check_outputs` for a command: an output that is one of
+    its inputs or another of its outputs (the same file, not only the same spelling), or
+    that is not a regular file (``/dev/null``, a FIFO), is a usage error (exit 2, one line)
+    before anything runs.
+
+    The keys are the flags (``--out``, ``--plot``, ``IMAGE``); give every file a flag may
+    write: a CSV with its sidecar and the ``.partial`` names of both
+    (:func:`orchestration.results.result_files`); ``folders`` are output folders (an
+    existing one must be a directory).
+    """
+    try:
+        check_outputs(inputs, outputs, folders)
+    except OutputError as exc:
+        raise click.UsageError(str(exc)) from exc

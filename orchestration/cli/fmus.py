@@ -12,10 +12,10 @@ from fmus import FMU_NAMES
 from fmus.archive import FMUFileError, check_archive, missing_fmus
 from fmus.build import DEFAULT_OUTS, FMI_VERSIONS, BuildError, build_fmus
 from fmus.portdoc import port_tables, replace_section
-from orchestration.cli.common import user_error
+from orchestration.cli.common import check_files, user_error
 from orchestration.run import build_paper_fmus
 from trajectory.errors import TableError
-from trajectory.table import ReferenceTable
+from trajectory.table import ReferenceTable, sidecar_path
 
 #: ``--fmi-version 2|3`` (2 the default), as an int.
 fmi_version_option = click.option(
@@ -42,6 +42,8 @@ def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_ver
     different FMU without --overwrite)."""
     start = time.perf_counter()
     out_dir = DEFAULT_OUTS[fmi_version] if out_dir is None else out_dir
+    check_files({"--reference": reference and [reference, sidecar_path(reference)]},
+                {"--out": [out_dir / f"{name}.fmu" for name in FMU_NAMES]}, {"--out": out_dir})
     try:
         if reference is not None:  # the table's own checks, sidecar included, first
             ReferenceTable.read_csv(reference)

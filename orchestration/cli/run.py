@@ -14,7 +14,7 @@ import pandas as pd
 
 from components.reference import MAX_LOOK_AHEAD
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli.common import notes, parse_sets, plot_suffix, user_error
+from orchestration.cli.common import check_files, notes, parse_sets, plot_suffix, user_error
 from orchestration.cli.ssp import engine_option, run_from_ssp, ssp_option
 from orchestration.engines.master import INTERRUPTED
 from orchestration.engines.slaves import ParameterWarning, SlaveError
@@ -27,9 +27,10 @@ from orchestration.experiments import (
     READINGS,
     run_paper,
 )
-from orchestration.results import partial_path
+from orchestration.results import partial_path, result_files
 from orchestration.run import FMI_BACKENDS, RebuildWarning, RunError, run
 from orchestration.system import EXECUTION_MODES
+from trajectory.table import sidecar_path
 
 #: SlaveError: an FMU directory that is missing or holds the other FMI version's FMUs.
 USER_ERRORS = (RunError, SlaveError, *COMMON_ERRORS)
@@ -101,6 +102,9 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, fmi_version, o
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
     if (reference is None) == (ssp is None):
         raise click.UsageError("give exactly one of --reference and --ssp")
+    check_files({"--reference": reference and [reference, sidecar_path(reference)], "--ssp": ssp,
+                 "--fmu-dir": fmu_dir and sorted(fmu_dir.glob("*.fmu"))},
+                {"--out": result_files(out), "--plot": plot and [plot, partial_path(plot)]})
     if ssp is not None:
         res = run_from_ssp(ctx, ssp, engine, order)
         backend, order = res.attrs["backend"], res.attrs["execution_mode"]
@@ -190,6 +194,7 @@ def _list_readings(ctx, _param, value):
 def paper_command(out_dir, reading_name, backend, fmi_version, order, sets, fmu_dir, quiet, plant):
     """The paper's experiments (Section 5), with and without the contour controller."""
     backend = fmu_backend_name(backend, fmi_version)
+    check_files({}, {}, {"--out": out_dir})
     n_runs = len(EXPERIMENTS) * len(CONTROLLERS)
 
     def report(exp, controller, res):

@@ -11,7 +11,7 @@ from pathlib import Path
 import click
 
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli.common import parse_sets
+from orchestration.cli.common import check_files, parse_sets
 from orchestration.interop import InteropError
 from orchestration.interop.ssp_run import ENGINES, run_ssp
 from orchestration.interop.ssp_write import export_ssp
@@ -48,6 +48,9 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
                 sets: tuple[str, ...], **options) -> None:
     """Run ``export(reference, out, contour=..., parameters=..., **options)`` for the CLI and
     say what was written (``what``: "SSP", "container FMU"); user errors in one line."""
+    from trajectory.table import sidecar_path
+
+    check_files({"--reference": [reference, sidecar_path(reference)]}, {"--out": out})
     try:
         path = export(reference, out, contour=not no_contour, parameters=parse_sets(sets), **options)
     except USER_ERRORS as exc:

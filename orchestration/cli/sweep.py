@@ -16,9 +16,11 @@ from pathlib import Path
 import click
 
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
+from orchestration.cli.common import check_files
 from orchestration.engines.slaves import SlaveError
 from orchestration.run import RunError
 from orchestration.sweep import (
+    OUTPUT_FILES,
     RESULTS_FILE,
     SweepError,
     load_sweep,
@@ -26,6 +28,7 @@ from orchestration.sweep import (
     recorded_runs,
     report,
     run_sweep,
+    sweep_inputs,
 )
 
 USER_ERRORS = (SweepError, RunError, SlaveError, *COMMON_ERRORS)
@@ -73,6 +76,8 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
                                "has its own workers")
     try:
         sweep = load_sweep(sweep_file)
+        check_files({"SWEEP_FILE": sweep_file, "[[base]]": sweep_inputs(sweep)},
+                    {"--out": [out_dir / name for name in OUTPUT_FILES]}, {"--out": out_dir})
         _, done = recorded_runs(sweep, out_dir, resume)
         todo = len(sweep.points) - len(done)
         if not quiet:

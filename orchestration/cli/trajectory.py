@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli.common import plot_suffix, user_error
+from orchestration.cli.common import check_files, plot_suffix, user_error
 from trajectory.defaults import (
     DEFAULT_FEED,
     DEFAULT_HARMONICS,
@@ -71,6 +71,9 @@ def trajectory(image: Path, out: Path, size_mm: float | None, um_per_px: float |
                max_accel: float, max_jerk: float, plot: Path | None) -> None:
     """Turn IMAGE (a closed shape) into position, velocity and acceleration references."""
     from trajectory.pipeline import generate  # OpenCV, scipy, ruckig: not for --help
+    from trajectory.table import sidecar_path
+
+    check_files({"IMAGE": image}, {"--out": [out, sidecar_path(out)], "--plot": plot})
 
     if (size_mm is None) == (um_per_px is None):
         raise click.UsageError("give exactly one of --size-mm and --um-per-px")

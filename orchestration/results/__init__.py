@@ -54,6 +54,18 @@ def partial_path(path: str | Path) -> Path:
     return path.with_name(f"{path.stem}.partial{path.suffix}")
 
 
+def result_files(path: str | Path | None, partial: bool = True) -> list[Path]:
+    """Every file :meth:`Results.write` may make for ``path``: the file, its sidecar (not for
+    Parquet) and, with ``partial``, the :func:`partial_path` names of both (for the output
+    checks before a run, :func:`orchestration.atomic.check_outputs`)."""
+    if path is None:
+        return []
+    names = [Path(path), *([partial_path(path)] if partial else [])]
+    if Path(path).suffix.lower() == PARQUET_SUFFIX:
+        return names
+    return [f for name in names for f in (name, sidecar_path(name))]
+
+
 @dataclass
 class Results:
     """One run: the DataFrame (SI units, ``df.attrs`` holding units and parameters) and

@@ -53,12 +53,14 @@ skips the runs already recorded and re-runs only the missing or failed ones.
 """
 
 from orchestration.sweep.execution import (
+    OUTPUT_FILES,
     RESULTS_FILE,
     dask_client,
     read_results,
     read_rows,
     recorded_runs,
     run_sweep,
+    sweep_inputs,
 )
 from orchestration.sweep.model import METRICS
 from orchestration.sweep.reporting import report
@@ -68,6 +70,7 @@ from orchestration.sweep.worker import make_reference
 
 __all__ = [
     "METRICS",
+    "OUTPUT_FILES",
     "RESULTS_FILE",
     "SweepError",
     "dask_client",
@@ -79,4 +82,5 @@ __all__ = [
     "recorded_runs",
     "report",
     "run_sweep",
+    "sweep_inputs",
 ]

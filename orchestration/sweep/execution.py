@@ -28,16 +28,28 @@ from orchestration.atomic import atomic_output
 from orchestration.results import Results
 from orchestration.run import DEFAULT_FMU_DIRS, FMI_BACKENDS, ensure_fmus
 from orchestration.sweep.model import METRICS, REFERENCE_COLUMNS, Point, Sweep
+from orchestration.sweep.reporting import TABLE_FILE
 from orchestration.sweep.schema import SweepError
 from orchestration.sweep.worker import finish_row, make_reference, run_point, run_points, start_row
 from orchestration.system import PAPER_COMPONENTS
-from trajectory.table import ROUND_TRIP
+from trajectory.table import ROUND_TRIP, sidecar_path
 
 #: Statuses ``resume`` treats as done: the simulation itself decided them.
 DONE_STATUSES = ("ok", "incomplete")
 RESULTS_FILE = "results.csv"
 #: The sweep's description beside its results, with its :attr:`Sweep.fingerprint`.
 DESCRIPTION_FILE = "sweep.json"
+#: The files a sweep writes in its folder under fixed names (the plots are named by axis).
+OUTPUT_FILES = (RESULTS_FILE, DESCRIPTION_FILE, TABLE_FILE)
+
+
+def sweep_inputs(sweep: Sweep) -> list[Path]:
+    """The files ``sweep`` reads: each base's image, or its reference table and sidecar
+    (for the output checks, :func:`orchestration.atomic.check_outputs`)."""
+    files: list[Path] = [sweep.source] if sweep.source else []
+    for b in sweep.bases:
+        files += [b.image] if b.image else [b.reference, sidecar_path(b.reference)]
+    return files
 
 
 @contextlib.contextmanager

@@ -17,6 +17,8 @@ from orchestration.sweep.model import METRICS, Sweep, display_scale
 #: The status of a run whose metrics are whole; the others (``incomplete``: the run
 #: stopped midway; ``error``: it could not run) are left out of the statistics and plots.
 OK = "ok"
+#: The summary table in display units, beside ``results.csv``.
+TABLE_FILE = "table.md"
 
 
 def summary_table(sweep: Sweep, df: pd.DataFrame,
@@ -154,7 +156,7 @@ def report(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path) -> tuple[pd.Data
     note = (f"{bad} of {len(df)} runs did not complete (status not ok): their metrics are left "
             "out of this table and of the plots; the partial values are in results.csv.\n\n"
             if bad else "")
-    with atomic_output(out / "table.md") as tmp:
+    with atomic_output(out / TABLE_FILE) as tmp:
         tmp.write_text(f"# Sweep {sweep.name}\n\n{sweep.description}\n\n{note}"
                        + markdown_table(table) + "\n", encoding="utf-8")
     return table, plot_sweep(sweep, df, out)
