@@ -58,6 +58,19 @@ class LazyGroup(click.Group):
             return None
         return load_command(cmd_name)
 
+    def invoke(self, ctx: click.Context):
+        """Run the sub-command with SIGTERM handled as Ctrl-C, and either one, wherever it
+        comes (a cluster still starting, an FMU being built), ending in one line and exit
+        130 (Ctrl-C) or 143 (SIGTERM), not click's "Aborted!" and exit 1."""
+        from orchestration.engines import interrupts
+
+        with interrupts.terminate_as_interrupt():
+            try:
+                return super().invoke(ctx)
+            except KeyboardInterrupt:
+                click.echo(f"\nError: {interrupts.message(interrupts.last_signal())}", err=True)
+                ctx.exit(interrupts.exit_status())
+
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         """The command list of ``--help`` from :data:`COMMANDS`, importing nothing."""
         limit = formatter.width - 6 - max(len(name) for name in COMMANDS)  # as click does

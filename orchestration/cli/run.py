@@ -16,7 +16,7 @@ from components.reference import MAX_LOOK_AHEAD
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli.common import check_files, notes, parse_sets, plot_suffix, user_error
 from orchestration.cli.ssp import engine_option, run_from_ssp, ssp_option
-from orchestration.engines.master import INTERRUPTED
+from orchestration.engines.interrupts import exit_status, is_interruption
 from orchestration.engines.slaves import ParameterWarning, SlaveError
 from orchestration.experiments import (
     CONTROLLERS,
@@ -151,7 +151,7 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, fmi_version, o
         where = (f", partial results in {', '.join(str(p) for p in written)}" if written
                  else "")
         click.echo(f"Error: incomplete at t = {sim:.6f} s{where}\n  {res.error}", err=True)
-        sys.exit(130 if res.error.startswith(INTERRUPTED) else 1)
+        sys.exit(exit_status(res.error) if is_interruption(res.error) else 1)
 
 
 def format_summary(summary: pd.DataFrame) -> str:
@@ -159,7 +159,7 @@ def format_summary(summary: pd.DataFrame) -> str:
     lines = [
         f"{'experiment':10s} {'controller':22s} {'mean|e_n| um':>13s} {'paper':>7s}"
         f" {'mean|e_t| um':>13s} {'paper':>7s} {'mean|e_c| um':>13s} {'max|e_c| um':>12s}"
-        f" {'saturated':>9s}",
+        f" {'saturated':>9s}  status",
     ]
     for _, r in summary.iterrows():
         lines.append(
@@ -167,6 +167,7 @@ def format_summary(summary: pd.DataFrame) -> str:
             f"{r.paper_mean_abs_e_n_um:7.3f} {r.mean_abs_e_t_um:13.3f} "
             f"{r.paper_mean_abs_e_t_um:7.3f} {r.mean_abs_e_contour_um:13.3f} "
             f"{r.max_abs_e_contour_um:12.3f} {r.saturated_fraction:9.1%}"
+            f"  {r.status if r.status == 'ok' else r.status.upper()}"
         )
     return "\n".join(lines)
 
@@ -204,10 +205,6 @@ def paper_command(out_dir, reading_name, backend, fmi_version, order, sets, fmu_
                        f"real-time factor {rtf:5.1f}" + ("" if res.complete else
                                                           f"  INCOMPLETE: {res.error}"))
         saturation_warning(res, f"{exp} {controller}")
-        if not res.complete and res.error.startswith(INTERRUPTED):  # Ctrl-C ends the series
-            click.echo(f"Error: {exp} {controller}: {res.error}; the runs before it are in "
-                       f"{out_dir}/", err=True)
-            sys.exit(130)
 
     if not quiet:
         click.echo(f"running {n_runs} runs ({backend} backend, {order}, reading {reading_name}, "
@@ -222,6 +219,14 @@ def paper_command(out_dir, reading_name, backend, fmi_version, order, sets, fmu_
     click.echo("")
     click.echo("Mean absolute errors, this project beside the paper (Section 5):")
     click.echo(format_summary(summary))
-    click.echo(f"\nwritten: {out_dir}/summary.csv, per-run CSV + JSON, circle.png, freeform.png")
-    if not summary["complete"].all():
-        sys.exit(1)
+    bad = summary[~summary["complete"]]
+    if bad.empty:
+        click.echo(f"\nwritten: {summary.attrs['file']}, per-run CSV + JSON, circle.png, freeform.png")
+        return
+    for _, r in bad.iterrows():
+        click.echo(f"{r.experiment} {r.controller}: incomplete: {r.error}", err=True)
+    click.echo(f"Error: {len(bad)} of {len(summary)} runs incomplete"
+               + (" (interrupted: the series stopped there)" if summary.attrs["interrupted"] else "")
+               + f"; their metrics cover only the part they ran; written: {summary.attrs['file']} "
+               f"and .partial files in {out_dir}/", err=True)
+    sys.exit(exit_status(bad.iloc[-1].error) if summary.attrs["interrupted"] else 1)

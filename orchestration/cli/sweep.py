@@ -17,6 +17,7 @@ import click
 
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli.common import check_files
+from orchestration.engines.interrupts import exit_status
 from orchestration.engines.slaves import SlaveError
 from orchestration.run import RunError
 from orchestration.sweep import (
@@ -27,14 +28,13 @@ from orchestration.sweep import (
     read_rows,
     recorded_runs,
     report,
+    results_path,
     run_sweep,
     sweep_inputs,
 )
 
 USER_ERRORS = (SweepError, RunError, SlaveError, *COMMON_ERRORS)
 MAX_PRINTED_ROWS = 60
-#: Exit status after Ctrl-C (128 + SIGINT, as a shell reports it).
-INTERRUPTED = 130
 
 
 def _scheduler_address(ctx: click.Context, param: click.Parameter, value: str | None) -> str | None:
@@ -90,11 +90,12 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
             df = run_sweep(sweep, out_dir, scheduler=scheduler, workers=workers, resume=resume,
                            fmu_dir=fmu_dir, progress=not quiet)
         except KeyboardInterrupt:
-            recorded = len(read_rows(out_dir / RESULTS_FILE, sweep.columns))
+            rows = results_path(out_dir)
+            recorded = len(read_rows(rows, sweep.columns))
             click.echo(f"\ninterrupted: {recorded} of {len(sweep.points)} runs recorded in "
-                       f"{out_dir / RESULTS_FILE}; continue with: contouring sweep {sweep_file} "
+                       f"{rows}; continue with: contouring sweep {sweep_file} "
                        f"--out {out_dir} --resume", err=True)
-            sys.exit(INTERRUPTED)
+            sys.exit(exit_status())
         table, plots = report(sweep, df, out_dir)
     except USER_ERRORS as exc:
         raise click.ClickException(str(exc)) from exc

@@ -31,16 +31,15 @@ from __future__ import annotations
 import contextlib
 import math
 import operator
-import signal
-import threading
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from components.catalogue import SAMPLE_PERIOD
 from components.parameters import ParameterError
+from orchestration.engines import interrupts
 from orchestration.engines.slaves import DirectSlave, Slave, SlaveError, check_parameters
 from orchestration.system import (
     EXECUTION_MODES,
@@ -51,31 +50,6 @@ from orchestration.system import (
 )
 
 SlaveFactory = Callable[[str, str], Slave]
-#: How the error of a run stopped by Ctrl-C (SIGINT) begins.
-INTERRUPTED = "interrupted by the user (Ctrl-C)"
-
-
-@contextlib.contextmanager
-def _sigint_between_steps() -> Iterator[Callable[[], bool]]:
-    """Defer Ctrl-C to the next step boundary.
-
-    Python code inside an FMU (pythonfmu) would otherwise receive the KeyboardInterrupt
-    and report it as an FMU fatal error.  Yields a function telling whether SIGINT came;
-    outside the main thread (a sweep worker) signals cannot be caught and it never does.
-    """
-    hit = [False]
-    if threading.current_thread() is not threading.main_thread():
-        yield lambda: False
-        return
-
-    def handler(signum, frame):
-        hit[0] = True
-
-    previous = signal.signal(signal.SIGINT, handler)
-    try:
-        yield lambda: hit[0]
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 class MasterError(ValueError):
@@ -219,7 +193,7 @@ def simulate(
     t_wall = time.perf_counter()
     h = float(step_size)
     deferred = contextlib.ExitStack()  # Ctrl-C waits for the end of a step, until the finally
-    stop = deferred.enter_context(_sigint_between_steps())
+    stop = deferred.enter_context(interrupts.deferred())  # Ctrl-C and SIGTERM alike
     try:
         for c in system.components:
             slaves[c.name].setup(c.parameters, start_time, h)
@@ -257,7 +231,7 @@ def simulate(
             if progress is not None and k_done % 1000 == 0:
                 progress(k_done)
             if stop():
-                error = f"{INTERRUPTED} at t = {start_time + k_done * h:.6f} s"
+                error = f"{interrupts.message(stop())} at t = {start_time + k_done * h:.6f} s"
                 break
     except SlaveError as exc:
         error = str(exc)

@@ -41,8 +41,9 @@ import pandas as pd
 from components.dob import FEEDBACK_FORMS
 from components.stage import CALIBRATED_FRICTION_SCALE, NOMINAL_FC, NOMINAL_FS
 from orchestration.atomic import atomic_output
+from orchestration.engines.interrupts import is_interruption
 from orchestration.engines.slaves import check_parameters
-from orchestration.results import Results, plot_runs
+from orchestration.results import Results, partial_path, plot_runs
 from orchestration.run import RunError, run
 from orchestration.system import paper_system
 from trajectory.pipeline import generate_reference
@@ -56,8 +57,10 @@ SHAPES_DIR = Path(str(importlib.resources.files("orchestration").joinpath("data"
 SUMMARY_COLUMNS = (
     "reading", "experiment", "controller", "mean_abs_e_n_um", "mean_abs_e_t_um",
     "mean_abs_e_contour_um", "max_abs_e_contour_um", "paper_mean_abs_e_n_um",
-    "paper_mean_abs_e_t_um", "saturated_fraction",
+    "paper_mean_abs_e_t_um", "saturated_fraction", "status",
 )
+#: The summary of a series of which every run completed, and of one that did not.
+SUMMARY_FILE, PARTIAL_SUMMARY_FILE = "summary.csv", "summary.partial.csv"
 
 
 class Controller(StrEnum):
@@ -254,7 +257,14 @@ def run_paper(
     ``plant = "nominal"`` replaces that friction by the physical level (no calibration).
     Writes, under ``out_dir``: ``<experiment>_<controller>.csv`` with its sidecar for
     each run, ``<experiment>.png`` (XY paths with a magnified region and the errors over
-    time, like Figs. 5-10), and ``summary.csv``.  Returns the summary table.
+    time, like Figs. 5-10), and ``summary.csv``.  Returns the summary table, with a
+    ``status`` per run (``ok``, ``incomplete``).
+
+    A run cut short (an error, Ctrl-C, SIGTERM) is written as
+    ``<experiment>_<controller>.partial.csv``, the figure holding it as
+    ``<experiment>.partial.png`` and the summary as ``summary.partial.csv``; Ctrl-C or SIGTERM
+    also ends the series there (``attrs["interrupted"]``). ``attrs["file"]`` is the
+    summary's path.
     """
     r = reading(reading_name)
     if plant not in PLANTS:
@@ -266,6 +276,7 @@ def run_paper(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
+    interrupted = False
     for exp in experiments:
         table = exp.reference(**(reference_overrides or {}))
         table.to_csv(out / f"{exp.name}_reference.csv")
@@ -274,7 +285,8 @@ def run_paper(
             res = run(table, contour=Controller(controller).contour, backend=backend, order=order,
                       parameters=values, fmu_dir=fmu_dir, label=controller, progress=progress,
                       v_ahead=r.v_ahead, a_ahead=r.a_ahead)
-            res.to_csv(out / f"{exp.name}_{controller.replace('+', '_')}.csv")
+            name = out / f"{exp.name}_{controller.replace('+', '_')}.csv"
+            res.to_csv(name if res.complete else partial_path(name))  # cut short: .partial
             if on_run is not None:
                 on_run(exp.name, controller, res)
             m = res.metrics
@@ -286,12 +298,24 @@ def run_paper(
                 "max_abs_e_contour_um": m["max_abs_e_contour_um"],
                 "paper_mean_abs_e_n_um": paper_n, "paper_mean_abs_e_t_um": paper_t,
                 "saturated_fraction": m["saturated_fraction"],
-                "complete": res.complete,
+                "status": res.status, "complete": res.complete, "error": res.error or "",
             })
             runs.append(res)
-        plot_runs(runs, list(CONTROLLERS), out / f"{exp.name}.png", title=exp.title)
+            interrupted = is_interruption(res.error)
+            if interrupted:  # Ctrl-C or SIGTERM ends the series
+                break
+        plot = out / f"{exp.name}.png"
+        plot_runs(runs, list(CONTROLLERS)[:len(runs)],
+                  plot if all(x.complete for x in runs) and not interrupted else partial_path(plot),
+                  title=exp.title)
+        if interrupted:
+            break
     summary = pd.DataFrame(rows)
-    with atomic_output(out / "summary.csv") as tmp:
+    whole = not interrupted and len(rows) == len(experiments) * len(CONTROLLERS) \
+        and bool(summary["complete"].all())
+    summary.attrs["file"] = str(out / (SUMMARY_FILE if whole else PARTIAL_SUMMARY_FILE))
+    summary.attrs["interrupted"] = interrupted
+    with atomic_output(summary.attrs["file"]) as tmp:
         summary[list(SUMMARY_COLUMNS)].to_csv(tmp, index=False)
     return summary
 

@@ -90,6 +90,12 @@ class Results:
         return self.df.attrs.get("error")
 
     @property
+    def status(self) -> str:
+        """``"ok"`` for a complete run, ``"incomplete"`` for one cut short (the words of a
+        sweep's ``results.csv``)."""
+        return "ok" if self.complete else "incomplete"
+
+    @property
     def metrics(self) -> dict[str, float]:
         """Mean absolute, RMS and max of e_n, e_t, e_contour in um (see :func:`summarize`)."""
         return summarize(self.df)

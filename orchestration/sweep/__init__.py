@@ -5,7 +5,8 @@ table), the controllers, fixed parameter values and the axes to vary; :func:`loa
 reads it and checks *every* run's parameters before anything runs, and
 :func:`run_sweep` runs the points on a ``dask.distributed`` cluster (a
 :class:`~dask.distributed.LocalCluster` of worker processes, or an existing scheduler),
-appending one row per run to ``results.csv`` as each run finishes.
+appending one row per run to ``results.partial.csv`` as each run finishes (renamed
+``results.csv`` once every run is recorded).
 
 The file (all values in SI units, as everywhere inside the project)::
 
@@ -59,6 +60,7 @@ from orchestration.sweep.execution import (
     read_results,
     read_rows,
     recorded_runs,
+    results_path,
     run_sweep,
     sweep_inputs,
 )
@@ -81,6 +83,7 @@ __all__ = [
     "read_rows",
     "recorded_runs",
     "report",
+    "results_path",
     "run_sweep",
     "sweep_inputs",
 ]

@@ -1,7 +1,7 @@
 """The client side of a sweep: the cluster, submission, ``results.csv`` and resume.
 
 :func:`run_sweep` submits the points of a :class:`~orchestration.sweep.model.Sweep` to a
-Dask cluster, appends one row per run to ``results.csv`` as each finishes, and
+Dask cluster, appends one row per run to ``results.partial.csv`` as each finishes, and
 :func:`finalize` leaves the file in point order; :func:`read_results` reads it back.
 """
 
@@ -13,7 +13,6 @@ import json
 import logging
 import math
 import os
-import signal
 import threading
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -25,7 +24,8 @@ import pandas as pd
 
 from fmus.build import stale_fmus
 from orchestration.atomic import atomic_output
-from orchestration.results import Results
+from orchestration.engines import interrupts
+from orchestration.results import Results, partial_path
 from orchestration.run import DEFAULT_FMU_DIRS, FMI_BACKENDS, ensure_fmus
 from orchestration.sweep.model import METRICS, REFERENCE_COLUMNS, Point, Sweep
 from orchestration.sweep.reporting import TABLE_FILE
@@ -37,10 +37,13 @@ from trajectory.table import ROUND_TRIP, sidecar_path
 #: Statuses ``resume`` treats as done: the simulation itself decided them.
 DONE_STATUSES = ("ok", "incomplete")
 RESULTS_FILE = "results.csv"
+#: Where the rows go while the sweep runs: renamed to :data:`RESULTS_FILE` once every run
+#: is recorded, so an interrupted sweep is visibly partial (and ``--resume`` continues it).
+PARTIAL_RESULTS_FILE = partial_path(RESULTS_FILE).name
 #: The sweep's description beside its results, with its :attr:`Sweep.fingerprint`.
 DESCRIPTION_FILE = "sweep.json"
 #: The files a sweep writes in its folder under fixed names (the plots are named by axis).
-OUTPUT_FILES = (RESULTS_FILE, DESCRIPTION_FILE, TABLE_FILE)
+OUTPUT_FILES = (RESULTS_FILE, PARTIAL_RESULTS_FILE, DESCRIPTION_FILE, TABLE_FILE)
 
 
 def sweep_inputs(sweep: Sweep) -> list[Path]:
@@ -105,24 +108,21 @@ def dask_setup(worker):
 
 @contextlib.contextmanager
 def _ctrl_c_deferred() -> Iterator[None]:
-    """Hold a Ctrl-C until the block ends, then raise it (in place of whatever the block
+    """Hold a Ctrl-C or SIGTERM until the block ends, then raise it (in place of whatever the block
     raised: a worker that got the Ctrl-C as it started fails the LocalCluster's start, and a
     LocalCluster interrupted while it starts cannot close cleanly). Only in the main thread;
     elsewhere a no-op."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    caught = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    except Exception:
-        if not caught:
-            raise
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
+    with interrupts.deferred() as caught:
+        try:
+            yield
+        except Exception:
+            if not caught():
+                raise
+    if caught():
+        raise KeyboardInterrupt(interrupts.message(caught()))
 
 
 def read_rows(path: Path, columns: Sequence[str]) -> list[dict[str, str]]:
@@ -160,7 +160,7 @@ def recorded_runs(sweep: Sweep, out_dir: str | Path,
         If ``results.csv`` exists and ``resume`` is false, or it was written by a sweep
         with other columns.
     """
-    path = Path(out_dir) / RESULTS_FILE
+    path = results_path(out_dir)
     if path.exists() and not resume:
         raise SweepError(f"{path} exists: pass --resume to continue that sweep, or choose another --out")
     if not resume:
@@ -170,6 +170,13 @@ def recorded_runs(sweep: Sweep, out_dir: str | Path,
     ids = {p.run_id for p in sweep.points}
     latest = {r["run_id"]: r for r in read_rows(path, sweep.columns) if r["run_id"] in ids}
     return latest, {rid for rid, r in latest.items() if r["status"] in DONE_STATUSES}
+
+
+def results_path(out_dir: str | Path) -> Path:
+    """The rows of the sweep in ``out_dir``: ``results.partial.csv`` while it is unfinished
+    (running, interrupted, killed), else ``results.csv``."""
+    partial = Path(out_dir) / PARTIAL_RESULTS_FILE
+    return partial if partial.exists() else Path(out_dir) / RESULTS_FILE
 
 
 def _check_same_sweep(sweep: Sweep, out: Path) -> None:
@@ -251,7 +258,8 @@ def run_sweep(
     sweep : Sweep
         From :func:`load_sweep`.
     out_dir : path
-        Gets ``results.csv`` (one row per run, appended as each run finishes),
+        Gets ``results.partial.csv`` (one row per run, appended as each run finishes;
+        ``results.csv`` once all are recorded),
         ``sweep.json`` (the axes, units and points), ``runs/<run_id>.csv`` with
         ``timeseries = true``, and, from :func:`report`, the plots.
     scheduler : str, optional
@@ -287,7 +295,7 @@ def run_sweep(
             dc = client if client is not None else stack.enter_context(dask_client(scheduler, workers))
         out.mkdir(parents=True, exist_ok=True)
         _write_description(sweep, out)
-        writer = _Writer(out / RESULTS_FILE, sweep.columns, list(latest.values()))
+        writer = _Writer(out / PARTIAL_RESULTS_FILE, sweep.columns, list(latest.values()))
         stack.callback(writer.close)
         bar = None
         if progress:
@@ -347,8 +355,9 @@ def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu
                                 f"{type(exc).__name__}: {exc}" if isinstance(exc, BaseException)
                                 else exc), None) for p in points]
         for p, (row, df) in zip(points, results, strict=True):
-            if df is not None:
-                Results(df).to_csv(out / "runs" / f"{p.run_id}.csv")
+            if df is not None:  # a run cut short: runs/<id>.partial.csv
+                series = out / "runs" / f"{p.run_id}.csv"
+                Results(df).to_csv(series if row["status"] == "ok" else partial_path(series))
             writer.write(row)
             if on_row is not None:
                 on_row(row)
@@ -405,12 +414,23 @@ def _write_description(sweep: Sweep, out: Path) -> None:
 
 
 def finalize(sweep: Sweep, out: str | Path) -> pd.DataFrame:
-    """Rewrite ``results.csv`` with the latest row of each point, in point order; return it."""
-    path = Path(out) / RESULTS_FILE
-    latest = {r["run_id"]: r for r in read_rows(path, sweep.columns)}
+    """Write ``results.csv`` with the latest row of each point, in point order, and remove
+    ``results.partial.csv``; return it.
+
+    Raises
+    ------
+    SweepError
+        If a point has no row (the sweep is not finished): nothing is renamed then.
+    """
+    source = results_path(out)
+    latest = {r["run_id"]: r for r in read_rows(source, sweep.columns)}
     order = {p.run_id: p.index for p in sweep.points}
     rows = sorted((r for rid, r in latest.items() if rid in order), key=lambda r: order[r["run_id"]])
+    if len(rows) < len(order):
+        raise SweepError(f"{source}: {len(rows)} of {len(order)} runs recorded; continue with --resume")
+    path = Path(out) / RESULTS_FILE
     _rewrite_results(path, sweep.columns, rows)
+    (Path(out) / PARTIAL_RESULTS_FILE).unlink(missing_ok=True)
     return read_results(path)
 
 

@@ -76,8 +76,7 @@ def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: st
     row.update(res.metrics)
     row["steps"] = len(res.df)
     row["simulated_time_s"] = res.attrs.get("simulated_time_s")
-    status = "ok" if res.complete else "incomplete"
-    return finish_row(row, status, res.error), (res.df if timeseries else None)
+    return finish_row(row, res.status, res.error), (res.df if timeseries else None)
 
 
 # --- backend "batch" (issue 13): a chunk of points on one reference, in lockstep -------

@@ -7,13 +7,16 @@ import os
 import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
 
-from orchestration.engines.master import INTERRUPTED, simulate
+from orchestration.engines.interrupts import INTERRUPTED, TERMINATED
+from orchestration.engines.master import simulate
 from orchestration.engines.slaves import DirectSlave, ParameterWarning
-from orchestration.results import partial_path, sidecar_path
+from orchestration.results import Results, partial_path, sidecar_path
 from orchestration.run import RunError, run
 from orchestration.system import paper_system
 
@@ -107,31 +110,35 @@ def test_a_plot_name_matplotlib_cannot_write_is_a_usage_error(refused, ref_csv, 
 
 
 class InterruptAt(DirectSlave):
-    """The plant, sending SIGINT to this process in its step ``k``."""
+    """The plant, sending ``signum`` (SIGINT: a Ctrl-C) to this process in its step ``k``."""
 
-    def __init__(self, name, kind, k):
+    def __init__(self, name, kind, k, signum=signal.SIGINT):
         super().__init__(name, kind)
-        self.k, self.n = k, 0
+        self.k, self.n, self.signum = k, 0, signum
 
     def do_step(self, t, h):
         self.n += 1
         if self.n == self.k:
-            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), self.signum)
         super().do_step(t, h)
 
 
-def test_ctrl_c_stops_the_run_between_steps_as_an_interruption(circle):
+@pytest.mark.parametrize(("signum", "message"), [(signal.SIGINT, INTERRUPTED),
+                                                (signal.SIGTERM, TERMINATED)])
+def test_ctrl_c_and_sigterm_stop_the_run_between_steps_as_an_interruption(circle, signum, message):
     ref = circle(R, 0.015, 0.02)
     system = paper_system().with_parameters({"Plant.q0.x": R})
 
     def factory(name, kind):
-        return InterruptAt(name, kind, 50) if name == "Plant" else DirectSlave(name, kind)
+        return InterruptAt(name, kind, 50, signum) if name == "Plant" else DirectSlave(name, kind)
 
+    before = signal.getsignal(signal.SIGTERM)
     raw = simulate(system, ref, slave_factory=factory)
-    # SIGINT arrives inside step 50 (k = 49); the run stops after it: 50 steps recorded
-    assert not raw.complete and raw.error == f"{INTERRUPTED} at t = 0.005000 s"
+    # the signal arrives inside step 50 (k = 49); the run stops after it: 50 steps recorded
+    assert not raw.complete and raw.error == f"{message} at t = 0.005000 s"
     assert len(raw.values) == 50
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGTERM) is before
 
 
 @pytest.mark.integration
@@ -159,20 +166,24 @@ print("survived")
     assert proc.stdout.rstrip().endswith("survived")
 
 
-def test_ctrl_c_in_the_cli_is_an_interruption_with_partial_results(refused, ref_csv, tmp_path,
-                                                                    monkeypatch):
+@pytest.mark.parametrize(("signum", "code", "message"), [(signal.SIGINT, 130, INTERRUPTED),
+                                                        (signal.SIGTERM, 143, TERMINATED)])
+def test_ctrl_c_or_sigterm_in_the_cli_is_an_interruption_with_partial_results(
+        refused, ref_csv, tmp_path, monkeypatch, signum, code, message):
     import orchestration.run as run_module
 
     def factory(name, kind):
-        return InterruptAt(name, kind, 100) if name == "Plant" else DirectSlave(name, kind)
+        return InterruptAt(name, kind, 100, signum) if name == "Plant" else DirectSlave(name, kind)
 
     monkeypatch.setattr(run_module, "direct_factory", factory)
-    out = tmp_path / "run.csv"
-    result = refused(run_args(ref_csv, "--out", out), code=130,
-                     names=["incomplete at t = 0.010000 s", "interrupted by the user (Ctrl-C)"],
-                     absent=[out])
+    out, plot = tmp_path / "run.csv", tmp_path / "run.png"
+    result = refused(run_args(ref_csv, "--out", out, "--plot", plot), code=code,
+                     names=["incomplete at t = 0.010000 s", message],
+                     absent=[out, sidecar_path(out), plot])
     assert "fatal" not in result.stderr.lower()
     assert len(pd.read_csv(partial_path(out))) == 100
+    assert json.loads(sidecar_path(partial_path(out)).read_text())["complete"] is False
+    assert partial_path(plot).stat().st_size > 0
 
 
 @pytest.mark.integration
@@ -192,17 +203,90 @@ def test_paper_with_a_bad_parameter_exits_1_and_does_not_crash(tmp_path):
     assert not (tmp_path / "paper").exists()  # refused before it starts: nothing written
 
 
-@pytest.mark.integration
-def test_ctrl_c_in_paper_ends_the_series(refused, tmp_path, monkeypatch):
+@pytest.mark.parametrize(("signum", "code", "message"), [(signal.SIGINT, 130, INTERRUPTED),
+                                                        (signal.SIGTERM, 143, TERMINATED)])
+def test_ctrl_c_or_sigterm_in_paper_ends_the_series_with_partial_files(
+        refused, tmp_path, monkeypatch, signum, code, message):
     import orchestration.run as run_module
 
     calls = []
 
     def factory(name, kind):
         calls.append(name)
-        return InterruptAt(name, kind, 100) if name == "Plant" else DirectSlave(name, kind)
+        return InterruptAt(name, kind, 100, signum) if name == "Plant" else DirectSlave(name, kind)
 
     monkeypatch.setattr(run_module, "direct_factory", factory)
-    refused(["paper", "--backend", "direct", "--quiet", "--out", tmp_path / "paper"], code=130,
-            names=["interrupted by the user (Ctrl-C) at t = 0.010000 s"])
-    assert calls.count("Plant") == 1  # the first run only, not the five after it
+    out = tmp_path / "paper"
+    result = refused(["paper", "--backend", "direct", "--quiet", "--out", out], code=code,
+                     names=[f"{message} at t = 0.010000 s", "summary.partial.csv"],
+                     absent=[out / "summary.csv", out / "circle_acceleration.csv", out / "circle.png"])
+    assert calls.count("Plant") == 1  # the first run only, not the three after it
+    # cut short: under .partial names only, the summary with its status
+    assert len(pd.read_csv(out / "circle_acceleration.partial.csv")) == 100
+    assert (out / "circle.partial.png").stat().st_size > 0
+    summary = pd.read_csv(out / "summary.partial.csv")
+    assert list(summary["status"]) == ["incomplete"]
+    assert "INCOMPLETE" in result.stdout
+
+
+@pytest.mark.integration
+def test_paper_with_runs_cut_short_marks_them_and_exits_1(tmp_path):
+    # k1 = 1e9 A.s/m drives the contour runs out of the stage's travel early
+    from click.testing import CliRunner
+
+    from orchestration.cli import main
+
+    out = tmp_path / "paper"
+    result = CliRunner().invoke(main, ["paper", "--backend", "direct", "--quiet", "--set",
+                                       "Contour.k1=1e9", "--out", str(out)])
+    assert result.exit_code == 1 and "Traceback" not in result.output, result.output
+    # each cut-short run named with its cause, then one verdict line
+    assert result.stderr.count("incomplete: Plant (XYStage)") == 2
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("Error: 2 of 4 runs incomplete") and "summary.partial.csv" in last
+    for name in ("summary.csv", "circle_acceleration_contour.csv", "circle.png", "freeform.png"):
+        assert not (out / name).exists(), name
+    summary = pd.read_csv(out / "summary.partial.csv")
+    assert list(summary["status"]) == ["ok", "incomplete", "ok", "incomplete"]
+    assert summary.columns[-1] == "status"
+    for exp in ("circle", "freeform"):
+        assert (out / f"{exp}_acceleration.csv").exists()
+        assert not (out / f"{exp}_acceleration_contour.csv").exists()
+        partial = Results.read_csv(out / f"{exp}_acceleration_contour.partial.csv")
+        assert not partial.complete and partial.error
+    marked = [line for line in result.stdout.splitlines() if line.rstrip().endswith("INCOMPLETE")]
+    assert len(marked) == 2 and all("acceleration+contour" in line for line in marked)
+
+
+def _started(proc, marker: str, timeout: float = 120) -> str:
+    """Read ``proc``'s stderr until ``marker`` appears (the run has started); return it."""
+    seen = ""
+    deadline = time.monotonic() + timeout
+    while marker not in seen and time.monotonic() < deadline and proc.poll() is None:
+        seen += proc.stderr.read(1)
+    return seen
+
+
+@pytest.mark.integration
+def test_sigterm_from_outside_leaves_partial_results_and_exits_143(tmp_path, circle_reference_csv):
+    ref = circle_reference_csv(20.0)  # 200 000 steps: far longer than the test waits
+    out = tmp_path / "run.csv"
+    contouring = Path(sys.executable).with_name("contouring")
+    proc = subprocess.Popen([str(contouring), "run", "--reference", str(ref), "--backend", "direct",
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        seen = _started(proc, "kstep")  # the bar counts thousands of steps: the master steps
+        assert proc.poll() is None, seen
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err and TERMINATED in err
+    assert not out.exists() and not sidecar_path(out).exists()
+    partial = Results.read_csv(partial_path(out))
+    assert not partial.complete and partial.error.startswith(TERMINATED)
+    assert 0 < len(partial.df) < 200_000

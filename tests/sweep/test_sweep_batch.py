@@ -38,13 +38,15 @@ def test_a_batch_sweep_gives_the_direct_runs_and_resumes(write_sweep, small_swee
         position = np.abs(want.df[["q_true.x", "q_true.y"]].to_numpy()).max()
         for m in METRICS:
             assert _close(row[m], want.metrics[m], m, position), (p.run_id, m)
-        series = Results.read_csv(out / "runs" / f"{p.run_id}.csv").df
+        name = f"{p.run_id}.csv" if want.complete else f"{p.run_id}.partial.csv"  # cut short: partial
+        series = Results.read_csv(out / "runs" / name).df
         assert list(series.columns) == list(want.df.columns) and len(series) == len(want.df)
         np.testing.assert_allclose(series["e_n"], want.df["e_n"], rtol=0, atol=1e-12 * position)
     assert (df["status"] == "incomplete").sum() == 4
-    # resume: drop the last three rows as a killed sweep would leave them; only they run again
+    # resume: a killed sweep leaves results.partial.csv without its last rows; only they run again
     lines = (out / "results.csv").read_text().splitlines(keepends=True)
-    (out / "results.csv").write_text("".join(lines[:-3]))
+    (out / "results.csv").unlink()
+    (out / "results.partial.csv").write_text("".join(lines[:-3]))
     again = []
     resumed = run_sweep(sweep, out, workers=1, resume=True, progress=False, on_row=again.append)
     assert sorted(r["run_id"] for r in again) == sorted(df["run_id"].iloc[-3:])
@@ -52,3 +54,4 @@ def test_a_batch_sweep_gives_the_direct_runs_and_resumes(write_sweep, small_swee
         df.drop(columns=["wall_time_s", "worker", "finished_at"]))
     assert pd_equal
     assert read_results(out / "results.csv").equals(resumed)
+    assert not (out / "results.partial.csv").exists()

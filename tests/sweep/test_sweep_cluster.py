@@ -43,9 +43,12 @@ def test_two_workers_give_the_metrics_of_runs_one_by_one(write_sweep, small_swee
     assert sorted(set(df["reference_feed_m_s"])) == pytest.approx([0.01, 0.02])
     expected = one_by_one(sweep, fmu_dir)
     assert_same_metrics(df, expected)
-    # the full time series of each run, with its metrics in the sidecar
-    for rid in df["run_id"]:
-        series = Results.read_csv(tmp_path / "out" / "runs" / f"{rid}.csv")
+    # the full time series of each run, with its metrics in the sidecar; a run cut short
+    # is runs/<id>.partial.csv, never under the name of a complete one
+    for rid, status in zip(df["run_id"], df["status"], strict=True):
+        whole, partial = (tmp_path / "out" / "runs" / f"{rid}{s}.csv" for s in ("", ".partial"))
+        assert whole.exists() == (status == "ok") != partial.exists()
+        series = Results.read_csv(whole if status == "ok" else partial)
         assert series.metrics["mean_abs_e_n_um"] == pytest.approx(expected[rid]["mean_abs_e_n_um"])
 
 

@@ -17,7 +17,7 @@ import pytest
 from click.testing import CliRunner
 
 from orchestration.cli import main
-from orchestration.sweep import load_sweep, read_results, read_rows
+from orchestration.sweep import load_sweep, read_results, read_rows, results_path
 from orchestration.sweep.reporting import summary_table
 
 
@@ -129,36 +129,34 @@ def test_the_users_fmu_dir_is_checked_never_rebuilt(tmp_path, damage, faulty_swe
 
 
 @pytest.mark.integration
-def test_ctrl_c_says_how_to_resume_and_exits_130(tmp_path, faulty_sweep):
-    many = faulty_sweep.replace("feed = [0.01]", "feed = { start = 0.005, stop = 0.02, num = 16 }") \
-                 .replace('"Plant.travel.x" = [0.0125, 0.0001505]\n', "")
-    path = tmp_path / "many.toml"
-    path.write_text(many, encoding="utf-8")
-    out = tmp_path / "out"
-    contouring = Path(sys.executable).with_name("contouring")
-    proc = subprocess.Popen([str(contouring), "sweep", str(path), "--out", str(out), "--workers", "1",
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+@pytest.mark.parametrize(("signum", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_or_sigterm_says_how_to_resume_and_leaks_nothing(tmp_path, faulty_sweep, signum, code):
+    path, out, proc = _sweep_process(tmp_path, faulty_sweep, "--quiet")
     try:
         deadline = time.monotonic() + 60
-        while (len(read_rows(out / "results.csv", load_sweep(path).columns)) < 1
+        while (len(read_rows(results_path(out), load_sweep(path).columns)) < 1
                and proc.poll() is None and time.monotonic() < deadline):
             time.sleep(0.05)
-        assert proc.poll() is None, "the sweep ended before Ctrl-C"
-        os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole group
+        assert proc.poll() is None, "the sweep ended before the signal"
+        if signum == signal.SIGINT:
+            os.killpg(proc.pid, signum)  # what a terminal's Ctrl-C does: the whole group
+        else:
+            proc.send_signal(signum)  # the client only, as kill or a batch scheduler does
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=10)
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err
+    assert proc.returncode == code, err
+    assert "Traceback" not in err and "leaked semaphore" not in err, err
     last = err.strip().splitlines()[-1]
     assert last.startswith("interrupted: ") and last.endswith(f"--out {out} --resume"), err
+    assert "results.partial.csv" in last
     recorded = int(last.split()[1])
     assert 1 <= recorded < 32
-    # what was recorded stays for --resume
-    assert len(read_rows(out / "results.csv", load_sweep(path).columns)) == recorded
+    # unfinished: what was recorded stays for --resume, never under the finished name
+    assert not (out / "results.csv").exists()
+    assert len(read_rows(out / "results.partial.csv", load_sweep(path).columns)) == recorded
 
 
 def test_a_sweep_too_big_is_refused_in_one_line_before_anything_is_allocated(tmp_path, faulty_sweep):
@@ -174,3 +172,34 @@ def test_a_sweep_too_big_is_refused_in_one_line_before_anything_is_allocated(tmp
         "Error: [vary] 'feed': num = 100000000 gives 100000000 values, more than the 50000 runs a "
         "sweep may have"]
     assert not (tmp_path / "out").exists()
+
+
+def _sweep_process(tmp_path, faulty_sweep, *extra):
+    many = faulty_sweep.replace("feed = [0.01]", "feed = { start = 0.005, stop = 0.02, num = 16 }") \
+                 .replace('"Plant.travel.x" = [0.0125, 0.0001505]\n', "")
+    path = tmp_path / "many.toml"
+    path.write_text(many, encoding="utf-8")
+    out = tmp_path / "out"
+    contouring = Path(sys.executable).with_name("contouring")
+    proc = subprocess.Popen([str(contouring), "sweep", str(path), "--out", str(out), "--workers", "1",
+                             *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    return path, out, proc
+
+
+@pytest.mark.integration
+def test_ctrl_c_while_the_cluster_starts_exits_130_not_aborted(tmp_path, faulty_sweep):
+    _, out, proc = _sweep_process(tmp_path, faulty_sweep)
+    try:
+        first = proc.stdout.readline()  # "sweep 'x': 32 runs ... on a local cluster": it starts now
+        assert first.startswith("sweep "), first
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+    assert proc.returncode == 130, err
+    assert "Aborted!" not in err and "Traceback" not in err, err
+    assert "interrupted" in err.strip().splitlines()[-1]
+    assert not (out / "results.csv").exists()

@@ -37,7 +37,7 @@ def test_kill_then_resume_runs_only_the_missing_runs(write_sweep, resume_sweep, 
     sweep = load_sweep(path)
     assert len(sweep.points) == 8
     out = tmp_path / "out"
-    results = out / "results.csv"
+    results = out / "results.partial.csv"  # while the sweep runs: results.csv when it is done
     args = [str(path), "--out", str(out), "--workers", "1", "--fmu-dir", str(fmu_dir)]
     proc = subprocess.Popen(cli("sweep", *args), cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, start_new_session=True)
@@ -61,7 +61,8 @@ def test_kill_then_resume_runs_only_the_missing_runs(write_sweep, resume_sweep, 
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     assert re.search(r"8 runs, 8 done, 0 to run", resumed.stdout), resumed.stdout
 
-    df = read_results(results)
+    assert not results.exists()
+    df = read_results(out / "results.csv")
     assert len(df) == 8 and df["run_id"].is_unique
     # the runs done before the kill were not run again
     for rid, row in before.items():
