@@ -6,13 +6,19 @@ TrajectoryReference FMU (:mod:`components.reference`) and every reader of a tabl
 
 The format
 ----------
-A CSV file (UTF-8) with a header row naming the columns :data:`COLUMNS` in SI units
-(:data:`UNITS`), each name followed by its unit (``q_ref.x [m]``; a bare name is read
-too, as older tables wrote it), then one row per sample.  Columns are found by name in any order; extra
-columns are ignored; blank lines and lines starting with ``#`` are skipped.  Every value
-is a finite number, there are at least 2 rows, and the time column starts at 0 and is
-uniform: :math:`|t_k - k T_s| \\le 4\\,\\mathrm{ulp}(k T_s) + 10^{-9} T_s` with
-:math:`T_s = t_{N-1} / (N - 1)` (:data:`TIME_TOLERANCE`).  Floats are written as Python's
+A CSV file (UTF-8, a byte-order mark accepted as spreadsheets write one) with a header row
+naming the columns :data:`COLUMNS` in SI units (:data:`UNITS`), each name followed by its
+unit (``q_ref.x [m]``; a bare name is read too, as older tables wrote it), then one row
+per sample, values separated by commas with a point for decimals (a table saved with
+``;`` and decimal commas is refused, saying so).  Columns are found by name in any order;
+extra columns are ignored; blank lines and lines starting with ``#`` are skipped.  Every
+value is a finite number, there are at least 2 rows, and the time column starts at 0 and
+is uniform: :math:`|t_k - k T_s| \\le 4\\,\\mathrm{ulp}(k T_s) + 10^{-6} T_s` with
+:math:`T_s = t_{N-1} / (N - 1)` (:data:`TIME_TOLERANCE`, wide enough for the rounding a
+time column built by repeated addition accumulates: numpy's ``cumsum``, a spreadsheet's
+``=A1+0.0001``, most simulators' logs).  A column within the rounding of the numbers
+themselves (:data:`EXACT_TOLERANCE`) is kept as it is; one off by more (but within
+:data:`TIME_TOLERANCE`) is replaced by :math:`k T_s`.  Floats are written as Python's
 shortest round-trip ``repr`` and read with :func:`float`, so a write/read round trip is
 exact.
 
@@ -53,8 +59,18 @@ A_AHEAD = 2
 SAMPLE_PERIOD = 1.0e-4
 #: File name of the table inside the TrajectoryReference FMU's ``resources/``.
 FILE_NAME = "reference.csv"
-#: Largest deviation of a time from ``k T_s``, relative to ``T_s``.
-TIME_TOLERANCE = 1e-9
+#: Largest deviation of a time from ``k T_s``, relative to ``T_s``, accepted (and then
+#: replaced by ``k T_s``): the accumulated rounding of a time column built by repeated
+#: addition (50 511 additions of 1e-4 s drift by 4e-8 Ts; a 2e6-sample one by about 1e-6 Ts
+#: at worst is the limit, MAX_SAMPLES of the trajectory pipeline).
+TIME_TOLERANCE = 1e-6
+#: Deviation, relative to ``T_s``, within which a time column is kept as it is (beyond a
+#: few ulp: the rounding of the numbers themselves).
+EXACT_TOLERANCE = 1e-9
+#: The UTF-8 byte-order mark some spreadsheets write first.
+BOM = "\ufeff"
+#: Separators a spreadsheet may save a table with instead of commas, by name.
+OTHER_SEPARATORS = {";": "semicolon", "\t": "tab"}
 
 
 class TableFormatError(ValueError):
@@ -75,6 +91,24 @@ def check_times(times: Sequence[float], where: str) -> float:
     TableFormatError
         Naming ``where`` and the first row that breaks the rule.
     """
+    return time_grid(times, where)[0]
+
+
+def time_grid(times: Sequence[float], where: str) -> tuple[float, list[float] | None]:
+    """Check a time column and say which times to use: ``(T_s, None)`` when it is kept as
+    it is (every :math:`t_k` within a few ulp plus :data:`EXACT_TOLERANCE` of
+    :math:`k T_s`), ``(T_s, [k T_s ...])`` when it is within :data:`TIME_TOLERANCE` only
+    (accumulated rounding) and is to be replaced by the grid.
+
+    :math:`T_s = t_{N-1} / (N - 1)`, or, for a replaced column, that value rounded to 12
+    significant digits when the whole column fits it as well (the ``1e-4`` a column built
+    by adding ``1e-4`` meant, not ``0.00010000000000003103``).
+
+    Raises
+    ------
+    TableFormatError
+        Naming ``where`` and the first sample beyond :data:`TIME_TOLERANCE`.
+    """
     if len(times) < 2:
         raise TableFormatError(f"{where} needs at least 2 rows, got {len(times)}")
     if times[0] != 0.0:
@@ -82,17 +116,47 @@ def check_times(times: Sequence[float], where: str) -> float:
     period = times[-1] / (len(times) - 1)
     if not period > 0.0:
         raise TableFormatError(f"{where}: column t must increase")
-    # each t_k against k Ts, allowing the rounding of the numbers themselves (a few ulp)
-    # plus TIME_TOLERANCE of a step: exact for tables of any length, where successive
-    # differences lose the digits of t (a 600 s table at 10 kHz scatters them by 2e-13 s)
+    # each t_k against k Ts, allowing the rounding of the numbers themselves (a few ulp):
+    # exact for tables of any length, where successive differences lose the digits of t
+    # (a 600 s table at 10 kHz scatters them by 2e-13 s)
+    worst, at = 0.0, 0
     for k, t in enumerate(times):
-        grid = k * period
-        if abs(t - grid) > 4.0 * math.ulp(grid) + TIME_TOLERANCE * period:
+        off = abs(t - k * period) - 4.0 * math.ulp(k * period)
+        if off > worst:
+            worst, at = off, k
+    if worst <= EXACT_TOLERANCE * period:
+        return period, None
+    if worst > TIME_TOLERANCE * period:
+        raise TableFormatError(
+            f"{where}: column t must be uniformly spaced (t_k = k Ts within {TIME_TOLERANCE:g} Ts, "
+            f"Ts = {period!r} s): sample {at} is at {times[at]!r} s, not {at * period!r} s "
+            f"({worst / period:.3g} Ts off)")
+    rounded = float(f"{period:.12g}")
+    if all(abs(t - k * rounded) <= TIME_TOLERANCE * rounded for k, t in enumerate(times)):
+        period = rounded
+    return period, [k * period for k in range(len(times))]
+
+
+def check_separator(lines: Sequence[str], where: str) -> None:
+    """Refuse, in one line that says so, a table saved with another separator than commas
+    (``;`` as spreadsheets in many locales save, usually with decimal commas; or tabs).
+
+    ``lines`` are the header line and, if there is one, the first data line.
+
+    Raises
+    ------
+    TableFormatError
+    """
+    header = lines[0] if lines else ""
+    for sep, name in OTHER_SEPARATORS.items():
+        if sep in header and "," not in header.replace("\"", ""):
+            data = lines[1] if len(lines) > 1 else ""
+            decimal = any("," in cell for cell in data.split(sep))
             raise TableFormatError(
-                f"{where}: column t must be uniformly spaced (t_k = k Ts, Ts = {period!r} s): "
-                f"sample {k} is at {t!r} s, not {grid!r} s"
-            )
-    return period
+                f"{where}: the table is {name}-separated"
+                + (" with decimal commas" if decimal else "")
+                + ": expected commas between values" + (" and points for decimals" if decimal else "")
+                + " (save it as CSV with ',' separators and '.' decimals)")
 
 
 def column_index(labels: Sequence[str] | None, where: str) -> list[int]:
@@ -133,15 +197,19 @@ def parse(lines: Iterable[str], where: str) -> dict[str, list[float]]:
     Returns
     -------
     dict
-        Column name -> values, in :data:`COLUMNS` order; the time column checked with
-        :func:`check_times`.
+        Column name -> values, in :data:`COLUMNS` order; the time column checked, and
+        replaced by :math:`k T_s` if it holds accumulated rounding (:func:`time_grid`).
 
     Raises
     ------
     TableFormatError
         If a column is missing, a value is not a finite number, or the times break the rule.
     """
+    lines = list(lines)
+    if lines and lines[0].startswith(BOM):  # a spreadsheet's UTF-8 byte-order mark
+        lines[0] = lines[0][len(BOM):]
     kept = [line for line in lines if line.strip() and not line.lstrip().startswith("#")]
+    check_separator(kept[:2], where)
     reader = csv.reader(kept)
     index = column_index(next(reader, None), where)
     columns: dict[str, list[float]] = {c: [] for c in COLUMNS}
@@ -159,7 +227,9 @@ def parse(lines: Iterable[str], where: str) -> dict[str, list[float]]:
                                        f"must be a finite number, no NaN or infinity)")
         for column, value in zip(lists, values, strict=True):
             column.append(value)
-    check_times(columns["t"], where)
+    _, grid = time_grid(columns["t"], where)
+    if grid is not None:
+        columns["t"] = grid
     return columns
 
 

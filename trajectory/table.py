@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -41,9 +42,10 @@ PAPER_V_AHEAD = core.V_AHEAD
 PAPER_A_AHEAD = core.A_AHEAD
 
 
-def check_time(t: Sequence[float]) -> None:
+def check_time(t: Sequence[float]) -> list[float] | None:
     """Refuse a time column that does not start at 0 or is not ``t_k = k * Ts``: the rule of
-    :func:`components.table.check_times`, exact for tables of any length.
+    :func:`components.table.time_grid`, exact for tables of any length. Returns the grid
+    ``k Ts`` to use instead when the column holds accumulated rounding, else None.
 
     Raises
     ------
@@ -51,9 +53,53 @@ def check_time(t: Sequence[float]) -> None:
         Naming the first sample off the grid.
     """
     try:
-        core.check_times(list(t), "reference table")
+        return core.time_grid(list(t), "reference table")[1]
     except TableFormatError as exc:
         raise TableError(str(exc)) from exc
+
+
+#: JSON type of each sidecar field the reader relies on: ``(path, python types, name)``.
+SIDECAR_FIELDS = (
+    (("format",), (str,), "a string"),
+    (("format_version",), (int,), "an integer"),
+    (("units",), (dict,), "an object"),
+    (("n_samples",), (int,), "an integer"),
+    (("summary",), (dict,), "an object"),
+    (("summary", "n_samples"), (int,), "an integer"),
+    (("spline",), (dict,), "an object"),
+    (("spline", "sample_time_s"), (int, float), "a number"),
+)
+
+
+def _json_type(value) -> str:
+    """The JSON type of ``value`` and the value, for messages (``a string '4412'``)."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return f"{str(value).lower()}"
+    names = {str: "a string", int: "an integer", float: "a number", dict: "an object",
+             list: "an array"}
+    return f"{names.get(type(value), type(value).__name__)} {json.dumps(value)[:40]}"
+
+
+def check_sidecar_fields(metadata: Mapping, side: Path) -> None:
+    """Refuse a sidecar field of the wrong JSON type, naming the field, the type expected
+    and the type given (``n_samples must be an integer, got a string "4412"``).
+
+    Raises
+    ------
+    TableError
+    """
+    for path, types, expected in SIDECAR_FIELDS:
+        node = metadata
+        for key in path[:-1]:
+            node = node.get(key) if isinstance(node, Mapping) else None
+        if not isinstance(node, Mapping) or path[-1] not in node:
+            continue
+        value = node[path[-1]]
+        if isinstance(value, bool) or not isinstance(value, types):
+            raise TableError(f"sidecar {str(side)!r}: {'.'.join(path)} must be {expected}, got "
+                             f"{_json_type(value)}")
 
 
 def sidecar_path(csv_path: str | Path) -> Path:
@@ -94,8 +140,10 @@ class ReferenceTable:
             row, col = np.argwhere(bad)[0]
             raise TableError(f"column {COLUMNS[col]} holds {values[row, col]} at sample {row} "
                              f"(every value must be a finite number, no NaN or infinity)")
-        check_time(values[:, 0])
+        grid = check_time(values[:, 0])
         self.data = data.astype(float).reset_index(drop=True)
+        if grid is not None:  # accumulated rounding: the times are k Ts
+            self.data["t"] = grid
         self.metadata: dict = dict(metadata or {})
         self.metadata["format"] = FORMAT
         self.metadata["format_version"] = FORMAT_VERSION
@@ -208,7 +256,11 @@ class ReferenceTable:
             metadata = json.loads(side.read_text(encoding="utf-8"))
         except ValueError as exc:  # not UTF-8, or not JSON
             raise TableError(f"sidecar {str(side)!r} is not valid JSON: {exc}") from exc
-        if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
+        if not isinstance(metadata, dict):
+            raise TableError(f"sidecar {str(side)!r} is not a {FORMAT!r} description (a JSON "
+                             f"object), it is {_json_type(metadata).split(' ')[0]}")
+        check_sidecar_fields(metadata, side)
+        if metadata.get("format") != FORMAT:
             raise TableError(f"sidecar {str(side)!r} is not a {FORMAT!r} description")
         version = metadata.get("format_version", FORMAT_VERSION)
         if not isinstance(version, int) or isinstance(version, bool) or version > FORMAT_VERSION:
@@ -225,6 +277,11 @@ class ReferenceTable:
             raise TableError(f"{str(path)!r} holds {len(table)} samples but its sidecar says "
                              f"{expected}: the file is cut short or was edited; copy or "
                              f"generate it again")
+        stated = (metadata.get("spline") or {}).get("sample_time_s")
+        if stated is not None and not math.isclose(stated, table.sample_time, rel_tol=1e-9):
+            raise TableError(f"{str(path)!r} is sampled every {table.sample_time!r} s but its "
+                             f"sidecar says spline.sample_time_s = {stated!r} s: the table or "
+                             f"its sidecar was edited; generate it again")
         return table
 
     @classmethod
@@ -268,7 +325,7 @@ def _fast_columns(path: str | Path) -> dict[str, np.ndarray] | None:
     None when the file is not UTF-8, holds comment or blank lines, a cell pyarrow does not
     read as a number or a value that is not finite: :func:`components.table.read` then
     reads it (or words why not).  The header and the time grid are checked by the core's
-    own :func:`components.table.column_index` and :func:`components.table.check_times`.
+    own :func:`components.table.column_index` and :func:`components.table.time_grid`.
     """
     import pyarrow as pa
     import pyarrow.csv as pacsv
@@ -276,12 +333,13 @@ def _fast_columns(path: str | Path) -> dict[str, np.ndarray] | None:
     where = f"reference table {str(path)!r}"
     try:
         raw = Path(path).read_bytes()
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")  # a spreadsheet's byte-order mark is no part of the header
     except (OSError, UnicodeDecodeError):
         return None
     first, _, body = text.partition("\n")
     if "#" in text or not body.strip() or "\n\n" in text or "\r" in text:
         return None
+    core.check_separator([first, body.partition("\n")[0]], where)
     labels = next(csv.reader([first]))
     index = core.column_index(labels, where)
     names = [f"c{i}" for i in range(len(labels))]
@@ -298,7 +356,9 @@ def _fast_columns(path: str | Path) -> dict[str, np.ndarray] | None:
     if any(table.column(i).null_count for i in index) or not all(
             np.isfinite(v).all() for v in columns.values()):
         return None
-    core.check_times(columns["t"].tolist(), where)
+    _, grid = core.time_grid(columns["t"].tolist(), where)
+    if grid is not None:
+        columns["t"] = np.asarray(grid)
     return columns
 
 

@@ -27,7 +27,7 @@ from orchestration.cli.common import parse_sets
 from orchestration.sweep import SweepError, load_sweep, parse_sweep
 from orchestration.sweep.schema import TRAJECTORY_FIELDS
 from orchestration.system import SystemDescriptionError, paper_system
-from trajectory.table import COLUMNS, ReferenceTable, TableError, sidecar_path
+from trajectory.table import COLUMNS, SIDECAR_FIELDS, ReferenceTable, TableError, sidecar_path
 
 SETTINGS = settings(max_examples=150, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -95,6 +95,32 @@ def test_a_damaged_sidecar_raises_only_table_errors(good_table, data):
         meta[data.draw(st.sampled_from(sorted(meta)))] = data.draw(json_values)
         side = json.dumps(meta).encode()
     _read(csv_bytes, side)
+
+
+@SETTINGS
+@given(field=st.sampled_from(SIDECAR_FIELDS), value=json_values)
+def test_each_sidecar_field_is_type_checked_naming_field_and_type(good_table, field, value):
+    """Any JSON value in any field the reader relies on: read, or refused naming the field and
+    the JSON type expected; never a foreign exception, never a garbled message."""
+    csv_bytes, side = good_table
+    meta = json.loads(side)
+    path, types, expected = field
+    node = meta
+    for key in path[:-1]:
+        node = node.setdefault(key, {})
+    node[path[-1]] = value
+    with tempfile.TemporaryDirectory() as tmp:
+        csv = Path(tmp) / "ref.csv"
+        csv.write_bytes(csv_bytes)
+        sidecar_path(csv).write_text(json.dumps(meta))
+        wrong = isinstance(value, bool) or not isinstance(value, types)
+        try:
+            ReferenceTable.read_csv(csv)
+        except TableError as exc:
+            if wrong:
+                assert f"{'.'.join(path)} must be {expected}, got " in str(exc), str(exc)
+        else:
+            assert not wrong, (path, value)
 
 
 # -- the sweep file --------------------------------------------------------------------

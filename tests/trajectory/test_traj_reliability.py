@@ -158,8 +158,10 @@ def test_the_time_check_is_exact_for_long_tables():
     # table made right; t_k against k Ts does not
     t = np.arange(6_000_000) * 1e-4
     assert np.ptp(np.diff(t)) > 1e-9 * 1e-4
-    check_time(t)
-    t[1_234_567] += 1e-4 * 1e-6  # a microsecond-of-a-step slip is still caught
+    assert check_time(t) is None  # kept as it is
+    t[1_234_567] += 1e-4 * 1e-7  # within the 1e-6 Ts of accumulated rounding: replaced by k Ts
+    assert np.array_equal(check_time(t), np.arange(6_000_000) * 1e-4)
+    t[1_234_567] += 1e-4 * 1e-5  # ten times the tolerance: refused, naming the sample
     with pytest.raises(TableError, match="sample 1234567"):
         check_time(t)
     with pytest.raises(TableError, match="start at 0"):
