@@ -322,13 +322,8 @@ def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | No
         entries = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
     root = _complete_model_description(entries.pop("modelDescription.xml"), tag, experiment, fmi_version)
     identity = _BUILDERS[fmi_version][2]
-    content = hashlib.sha256()
-    root.set(identity, "{00000000-0000-0000-0000-000000000000}")
     ET.indent(root)
-    content.update(ET.tostring(root, encoding="utf-8"))
-    for name in sorted(entries):
-        content.update(name.encode() + b"\0" + hashlib.sha256(entries[name]).digest())
-    root.set(identity, "{" + str(uuid.uuid5(_GUID_NAMESPACE, content.hexdigest())) + "}")
+    root.set(identity, _content_guid(root, entries, identity))
     buffer = io.BytesIO()
     ET.ElementTree(root).write(buffer, encoding="UTF-8", xml_declaration=True)
     entries["modelDescription.xml"] = buffer.getvalue() + b"\n"
@@ -339,6 +334,45 @@ def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | No
             info.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
             zf.writestr(info, entries[name])
     return dest
+
+
+def _content_guid(root: ET.Element, entries: dict[str, bytes], identity: str) -> str:
+    """The GUID (FMI 3.0: instantiation token) of a build: a UUID of the model description
+    (with a zero GUID) and every other file of the FMU. ``root`` is left unchanged."""
+    declared = root.get(identity)
+    root.set(identity, "{00000000-0000-0000-0000-000000000000}")
+    content = hashlib.sha256()
+    content.update(ET.tostring(root, encoding="utf-8"))
+    for name in sorted(entries):
+        content.update(name.encode() + b"\0" + hashlib.sha256(entries[name]).digest())
+    if declared is not None:
+        root.set(identity, declared)
+    return "{" + str(uuid.uuid5(_GUID_NAMESPACE, content.hexdigest())) + "}"
+
+
+def identity_problem(path: str | Path) -> str | None:
+    """Whether the GUID of an FMU this module built is still the one of its content.
+
+    The GUID is derived from everything in the FMU (:func:`_content_guid`), so an edited
+    model description or slave no longer has it, and a GUID edited by hand is not that of
+    the slave it goes with. None when they agree, or the FMU was not built here (its
+    ``generationTool`` does not say so: nothing to compare with).
+    """
+    with zipfile.ZipFile(path) as zf:
+        entries = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
+    try:
+        root = ET.fromstring(entries.pop("modelDescription.xml"))
+    except (KeyError, ET.ParseError):
+        return "no readable modelDescription.xml"
+    if "contouring-fmus fmus.build" not in (root.get("generationTool") or ""):
+        return None
+    identity = "instantiationToken" if root.get("fmiVersion", "").startswith("3") else "guid"
+    ET.indent(root)
+    expected = _content_guid(root, entries, identity)
+    if root.get(identity) != expected:
+        return (f"its {identity} {root.get(identity)} is not the one of its content ({expected}): "
+                f"the model description or the slave was edited after the build")
+    return None
 
 
 def _install(built: Path, dest: Path) -> Path:

@@ -22,6 +22,7 @@ from components.catalogue import SAMPLE_PERIOD
 from components.parameters import ParameterError
 from components.reference import MAX_LOOK_AHEAD
 from components.table import FILE_NAME
+from orchestration.engines.fmu_check import check_fmu_dir
 from orchestration.engines.master import MasterError, direct_factory, simulate
 from orchestration.engines.slaves import SlaveError, check_parameters, default_parameters
 from orchestration.results import Results, to_results
@@ -200,8 +201,11 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
     factory = direct_factory
     if backend in FMI_BACKENDS:
         version = FMI_BACKENDS[backend]
+        users = fmu_dir is not None  # the user's FMUs: their descriptions must be their slaves'
         fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus(DEFAULT_FMU_DIRS[version], version)
         try:
+            if users:
+                check_fmu_dir(fmu_dir, [c.kind for c in system.components])
             factory = fmu_backend(version)(fmu_dir)
         except SlaveError as exc:
             raise RunError(str(exc)) from exc

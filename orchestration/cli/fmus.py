@@ -62,10 +62,13 @@ def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_ver
 @fmus.command("validate")
 @click.argument("fmu_dir", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUTS[2])
 def validate(fmu_dir: Path) -> None:
-    """Validate every .fmu in FMU_DIR (FMI 2.0 or 3.0: archive CRC, then fmpy) and that the
-    set of four is there; exit 1 on any problem."""
+    """Validate every .fmu in FMU_DIR (FMI 2.0 or 3.0: archive CRC, fmpy, then its model
+    description against its slave: start values, parameters, GUID) and that the set of four
+    is there; exit 1 on any problem."""
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
+
+    from orchestration.engines.fmu_check import fmu_problems
 
     if not fmu_dir.is_dir():
         raise click.ClickException(f"FMU folder {fmu_dir} does not exist; build the FMUs with "
@@ -79,6 +82,8 @@ def validate(fmu_dir: Path) -> None:
         try:
             check_archive(path)
             problems = validate_fmu(str(path))
+            if not problems:  # the description against the slave inside (start values, GUID)
+                problems = fmu_problems(path)
         except FMUFileError as exc:
             problems = [str(exc)]
         except Exception as exc:  # fmpy raises bare Exceptions on what it cannot parse

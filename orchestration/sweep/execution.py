@@ -25,6 +25,8 @@ import pandas as pd
 from fmus.build import stale_fmus
 from orchestration.atomic import atomic_output
 from orchestration.engines import interrupts
+from orchestration.engines.fmu_check import check_fmu_dir
+from orchestration.engines.slaves import SlaveError
 from orchestration.results import Results, partial_path
 from orchestration.run import DEFAULT_FMU_DIRS, FMI_BACKENDS, ensure_fmus
 from orchestration.sweep.model import METRICS, REFERENCE_COLUMNS, Point, Sweep
@@ -207,6 +209,10 @@ def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
         raise SweepError(f"--fmu-dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing or built "
                          "from another version of the project; rebuild them (contouring fmus build "
                          "--out DIR) or leave out --fmu-dir")
+    try:
+        check_fmu_dir(path, kinds)
+    except SlaveError as exc:
+        raise SweepError(f"--fmu-dir {fmu_dir}: {exc}") from exc
     return path
 
 
