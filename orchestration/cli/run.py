@@ -15,7 +15,7 @@ import pandas as pd
 from components.reference import MAX_LOOK_AHEAD
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli.common import check_files, notes, parse_sets, plot_suffix, user_error
-from orchestration.cli.ssp import engine_option, run_from_ssp, ssp_option
+from orchestration.cli.ssp import engine_option, open_input_option, run_from_ssp, ssp_option
 from orchestration.engines.interrupts import exit_status, is_interruption
 from orchestration.engines.slaves import ParameterWarning, SlaveError
 from orchestration.experiments import (
@@ -85,6 +85,7 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
               help="Reference table CSV (from `contouring trajectory`); not with --ssp.")
 @ssp_option
 @engine_option
+@open_input_option
 @click.option("--no-contour", is_flag=True, help="Acceleration controller only.")
 @with_common
 @click.option("--v-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=1, show_default=True,
@@ -97,8 +98,8 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               callback=plot_suffix, help="Write a plot of the path and the errors (PNG).")
 @click.pass_context
-def run_command(ctx, reference, ssp, engine, no_contour, backend, fmi_version, order, sets, fmu_dir,
-                quiet, plant, v_ahead, a_ahead, out, plot):
+def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, backend, fmi_version, order, sets,
+                fmu_dir, quiet, plant, v_ahead, a_ahead, out, plot):
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
     if (reference is None) == (ssp is None):
         raise click.UsageError("give exactly one of --reference and --ssp")
@@ -106,10 +107,11 @@ def run_command(ctx, reference, ssp, engine, no_contour, backend, fmi_version, o
                  "--fmu-dir": fmu_dir and sorted(fmu_dir.glob("*.fmu"))},
                 {"--out": result_files(out), "--plot": plot and [plot, partial_path(plot)]})
     if ssp is not None:
-        res = run_from_ssp(ctx, ssp, engine, order)
+        res = run_from_ssp(ctx, ssp, engine, order, open_inputs)
         backend, order = res.attrs["backend"], res.attrs["execution_mode"]
-    elif engine != "master":
-        raise click.UsageError(f"--engine {engine} runs an SSP: give --ssp")
+    elif engine != "master" or open_inputs:
+        raise click.UsageError(f"{'--open-input' if open_inputs else f'--engine {engine}'} is for an "
+                               f"SSP: give --ssp")
     else:
         backend = fmu_backend_name(backend, fmi_version)
         try:

@@ -70,7 +70,8 @@ def export_ssp_command(reference: Path, out: Path, no_contour: bool, sets: tuple
     export_loop(export_ssp, "SSP", reference, out, no_contour, sets)
 
 
-def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str) -> Results:
+def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str,
+                 open_inputs: tuple[str, ...] = ()) -> Results:
     """``contouring run --ssp``: refuse the options an SSP declares itself, then run it."""
     given = [name for name in SYSTEM_OPTIONS
              if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
@@ -83,7 +84,8 @@ def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str) -> Resu
         raise click.UsageError("--engine libcosim runs libcosim's fixed-step (Jacobi) algorithm; "
                                "--order gauss-seidel is available with --engine master only")
     try:
-        return run_ssp(ssp, engine=engine, order=None if engine == "libcosim" else order)
+        return run_ssp(ssp, engine=engine, order=None if engine == "libcosim" else order,
+                       open_inputs=open_inputs)
     except USER_ERRORS as exc:
         raise click.ClickException(str(exc)) from exc
 
@@ -91,6 +93,10 @@ def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str) -> Resu
 engine_option = click.option(
     "--engine", type=click.Choice(ENGINES), default="master", show_default=True,
     help="With --ssp: the project's master, or libcosim (pip install 'contouring-fmus[libcosim]').")
+open_input_option = click.option(
+    "--open-input", "open_inputs", multiple=True, metavar="COMPONENT.INPUT",
+    help="With --ssp: leave this input unconnected on purpose (it holds 0); any other input "
+         "the SSP leaves unconnected is refused (repeatable).")
 ssp_option = click.option(
     "--ssp", type=click.Path(dir_okay=False, path_type=Path), default=None,
     help="Run this SSP archive (from `contouring export-ssp`) instead of --reference.")

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import tempfile
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,6 +34,15 @@ from orchestration.interop.ssp import (
     TABLE_SIDECAR,
     SSPError,
     validate_ssd,
+)
+from orchestration.interop.units import (
+    UnitDefinition,
+    UnitError,
+    convert,
+    definition,
+    fmu_units,
+    same_unit,
+    ssd_units,
 )
 from orchestration.system import Component, Connection, System, SystemDescriptionError
 from trajectory.errors import TableError
@@ -68,7 +77,10 @@ class SSPContents:
     _tmp: Any = field(default=None, repr=False, compare=False)
 
 
-def _typed_value(p: fmpy_ssd.Parameter, var: Any, where: str) -> Any:
+def _typed_value(p: fmpy_ssd.Parameter, var: Any, where: str,
+                 units: tuple[Mapping[str, UnitDefinition], Mapping[str, UnitDefinition]]) -> Any:
+    """The parameter's value as the FMU variable takes it: typed, and a Real converted from
+    the SSD's unit to the FMU's through both unit definitions (``300 g`` -> ``0.3 kg``)."""
     if p.type not in SSP_TYPES:
         raise SSPError(f"{where}: expected one of ssv:{'/'.join(SSP_TYPES)}, got "
                        f"{'no value' if p.type is None else 'ssv:' + p.type}")
@@ -77,12 +89,24 @@ def _typed_value(p: fmpy_ssd.Parameter, var: Any, where: str) -> Any:
     if p.value is None:
         raise SSPError(f"{where}: ssv:{p.type} has no value attribute")
     try:
-        return to_value(p.value, p.type)
+        value = to_value(p.value, p.type)
     except ValueTextError as exc:
         raise SSPError(f"{where}: {exc}") from None
+    if p.type != "Real" or not p.unit or p.unit == var.unit:
+        return value
+    ssd_defs, fmu_defs = units
+    try:
+        src = definition(p.unit, ssd_defs, "the SSD's ssd:Units")
+        dst = definition(var.unit, fmu_defs, "the FMU's UnitDefinitions")
+        return convert(value, src, dst)
+    except UnitError as exc:
+        raise SSPError(f"{where}: value {p.value} {p.unit} for a variable in "
+                       f"{var.unit or 'no unit'}: {exc}") from None
 
 
-def _parameters(comp: fmpy_ssd.Component, variables: Mapping[str, Any], where: str) -> dict[str, Any]:
+def _parameters(comp: fmpy_ssd.Component, variables: Mapping[str, Any], where: str,
+                units: tuple[Mapping[str, UnitDefinition], Mapping[str, UnitDefinition]]
+                ) -> dict[str, Any]:
     """The values of the component's one binding and one parameter set."""
     bindings = comp.parameterBindings
     if len(bindings) > 1:
@@ -105,17 +129,18 @@ def _parameters(comp: fmpy_ssd.Component, variables: Mapping[str, Any], where: s
         if var is None or var.causality not in ("parameter", "input"):
             raise SSPError(f"{here}: the FMU has no parameter of that name; it has "
                            f"{sorted(n for n, v in variables.items() if v.causality == 'parameter')}")
-        values[p.name] = _typed_value(p, var, here)
+        values[p.name] = _typed_value(p, var, here, units)
     return values
 
 
-def _connector_types(root: etree._Element) -> dict[tuple[str, str], str | None]:
-    """(component, connector) -> its ssc type element (fmpy's reader drops the types)."""
-    types: dict[tuple[str, str], str | None] = {}
+def _connector_types(root: etree._Element) -> dict[tuple[str, str], tuple[str | None, str | None]]:
+    """(component, connector) -> its ssc type element and unit (fmpy's reader drops both)."""
+    types: dict[tuple[str, str], tuple[str | None, str | None]] = {}
     for el in root.findall("ssd:System/ssd:Elements/ssd:Component", NS):
         for conn in el.findall("ssd:Connectors/ssd:Connector", NS):
-            typed = [etree.QName(c).localname for c in conn if etree.QName(c).namespace == NS["ssc"]]
-            types[(el.get("name"), conn.get("name"))] = typed[0] if typed else None
+            typed = [c for c in conn if etree.QName(c).namespace == NS["ssc"]]
+            types[(el.get("name"), conn.get("name"))] = (
+                (etree.QName(typed[0]).localname, typed[0].get("unit")) if typed else (None, None))
     return types
 
 
@@ -133,10 +158,12 @@ def _unpack(zf: zipfile.ZipFile, member: str, unpack: Path, where: str) -> Path:
     return target
 
 
-def _component(zf: zipfile.ZipFile, comp: Any, unpack: Path, types: Mapping[tuple[str, str], Any]
+def _component(zf: zipfile.ZipFile, comp: Any, unpack: Path, types: Mapping[tuple[str, str], Any],
+               ssd_defs: Mapping[str, UnitDefinition]
                ) -> tuple[Component, Path, ModelDescription, dict[str, tuple[str, str]]]:
     """One ``ssd:Component`` checked against its FMU: the component, FMU path, model
-    description and ``connector -> (kind, type)``."""
+    description and ``connector -> (kind, type)``; a connector's unit must be the FMU
+    variable's (the same definition, if not the same name)."""
     where = f"ssd:Component {comp.name!r}"
     if comp.type not in (None, FMU_TYPE):
         raise SSPError(f"{where}: type {comp.type!r} is not an FMU")
@@ -151,20 +178,40 @@ def _component(zf: zipfile.ZipFile, comp: Any, unpack: Path, types: Mapping[tupl
     if kind not in CATALOGUE:
         raise SSPError(f"{where}: FMU model {kind!r} is none of the project's blocks {sorted(CATALOGUE)}")
     variables = {v.name: v for v in md.modelVariables}
+    fmu_defs = fmu_units(md)
     ports: dict[str, tuple[str, str]] = {}
     for conn in comp.connectors:
         here = f"{where}, ssd:Connector {conn.name!r}"
         var = variables.get(conn.name)
         if var is None:
             raise SSPError(f"{here}: {comp.source} has no variable of that name")
-        ctype = types.get((comp.name, conn.name))
+        ctype, cunit = types.get((comp.name, conn.name), (None, None))
         if ctype is not None and ctype != var.type:
             raise SSPError(f"{here}: connector type is ssc:{ctype}, the FMU variable is {var.type}")
+        if ctype == "Real" and cunit is not None and cunit != (var.unit or ""):
+            _check_connector_unit(here, cunit, var, ssd_defs, fmu_defs)
         if conn.kind in ("input", "output", "parameter") and conn.kind != var.causality:
             raise SSPError(f"{here}: connector kind is {conn.kind!r}, the FMU variable is "
                            f"{var.causality!r}")
         ports[conn.name] = (conn.kind, var.type)
-    return Component(comp.name, kind, _parameters(comp, variables, where)), target, md, ports
+    return (Component(comp.name, kind, _parameters(comp, variables, where, (ssd_defs, fmu_defs))),
+            target, md, ports)
+
+
+def _check_connector_unit(here: str, unit: str, var: Any, ssd_defs: Mapping[str, UnitDefinition],
+                          fmu_defs: Mapping[str, UnitDefinition]) -> None:
+    """Refuse a connector unit that is not the FMU variable's: the master connects values
+    as they are, so ``s`` for a port in ``m`` (or ``mm``: a factor) would be wrong."""
+    try:
+        theirs = definition(unit, ssd_defs, "the SSD's ssd:Units")
+        ours = definition(var.unit, fmu_defs, "the FMU's UnitDefinitions")
+    except UnitError as exc:
+        raise SSPError(f"{here}: {exc}") from None
+    if not same_unit(theirs, ours):
+        raise SSPError(f"{here}: connector unit is {unit!r} ({theirs.dimension()}, factor "
+                       f"{theirs.factor:g}), the FMU variable is in {var.unit or 'no unit'!r} "
+                       f"({ours.dimension()}, factor {ours.factor:g}); connections carry values "
+                       f"unconverted, so the units must agree")
 
 
 def _connections(ssd: Any, root: etree._Element, ports: Mapping[str, Mapping[str, tuple[str, str]]]
@@ -194,6 +241,25 @@ def _connections(ssd: Any, root: etree._Element, ports: Mapping[str, Mapping[str
                                f"connects Real signals only")
         connections.append(Connection(f"{src[0]}.{src[1]}", f"{dst[0]}.{dst[1]}"))
     return tuple(connections)
+
+
+def _check_inputs(components: Mapping[str, ModelDescription], connections: tuple[Connection, ...],
+                  open_inputs: frozenset[str]) -> None:
+    """Refuse an input of a block that no connection feeds, unless ``open_inputs`` names it
+    (``"Plant.i.x"``): an open input holds zero, which is rarely what a deleted connection
+    meant (the loop then runs open, to a mean e_n of 530 um with no word)."""
+    fed = {c.dst for c in connections}
+    inputs = {f"{name}.{v.name}" for name, md in components.items()
+              for v in md.modelVariables if v.causality == "input"}
+    unknown = sorted(open_inputs - inputs)
+    if unknown:
+        raise SSPError(f"open input(s) {unknown}: no such input; the inputs are {sorted(inputs)}")
+    loose = sorted(inputs - fed - open_inputs)
+    if loose:
+        raise SSPError(f"ssd:Connections: input(s) {', '.join(loose)} not connected; connect "
+                       f"{'them' if len(loose) > 1 else 'it'} or, to leave an input open on "
+                       f"purpose (it then holds 0), name it: --open-input {loose[0]} "
+                       f"(read_ssp(..., open_inputs=[...]))")
 
 
 def _time(element: etree._Element, attribute: str, default: str | None = None) -> float:
@@ -248,7 +314,8 @@ def _table(zf: zipfile.ZipFile, unpack: Path, n_steps: int) -> ReferenceTable:
     return table
 
 
-def read_ssp(path: str | Path, unpack_dir: str | Path | None = None) -> SSPContents:
+def read_ssp(path: str | Path, unpack_dir: str | Path | None = None,
+             open_inputs: Iterable[str] = ()) -> SSPContents:
     """Read an SSP written by :func:`export_ssp` (or by hand, following its rules).
 
     Parameters
@@ -258,6 +325,9 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None) -> SSPConte
     unpack_dir : path, optional
         Where to unpack the FMUs and the table (default: a temporary directory, removed
         with the returned object).
+    open_inputs : iterable of str, optional
+        Inputs (``"Plant.i.x"``) left unconnected on purpose; any other input no
+        connection feeds is refused.
 
     Returns
     -------
@@ -268,8 +338,9 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None) -> SSPConte
     SSPError
         Naming the element, for a file that is not an SSP or fails its CRC check, does not
         validate, misses an FMU or the table, has a connector the FMU lacks or of another
-        type or kind, a connection to an unknown connector, a parameter of the wrong type
-        or outside its block's domain, or no fixed step.
+        type, kind or unit, a connection to an unknown connector, an input left unconnected
+        (not in ``open_inputs``), a parameter of the wrong type, in a unit that does not
+        convert to the FMU's, or outside its block's domain, or no fixed step.
     """
     path = Path(path)
     tmp = None
@@ -290,6 +361,11 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None) -> SSPConte
         except Exception as exc:  # fmpy raises bare Exception (and KeyError...) for what it cannot read
             raise SSPError(f"fmpy cannot read {SSD_NAME} of {str(path)!r}: {exc}") from exc
         types = _connector_types(root)
+        try:
+            ssd_defs = ssd_units(root, NS)
+        except UnitError as exc:
+            raise SSPError(str(exc)) from None
+        mds: dict[str, ModelDescription] = {}
         components: list[Component] = []
         fmus: dict[str, Path] = {}
         guids: dict[str, str] = {}
@@ -298,12 +374,14 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None) -> SSPConte
             if not isinstance(el, fmpy_ssd.Component):
                 raise SSPError(f"ssd:Elements: {type(el).__name__} {el.name!r} is not supported; "
                                f"only ssd:Component elements (FMUs)")
-            comp, fmus[el.name], md, ports[el.name] = _component(zf, el, unpack, types)
+            comp, fmus[el.name], md, ports[el.name] = _component(zf, el, unpack, types, ssd_defs)
+            mds[el.name] = md
             components.append(comp)
             guids[el.name] = md.guid
         if not components:
             raise SSPError(f"{SSD_NAME}: ssd:System has no ssd:Component")
         connections = _connections(ssd, root, ports)
+        _check_inputs(mds, connections, frozenset(open_inputs))
         times = _times(root)
         table = _table(zf, unpack, times.n_steps)
     try:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 from fmpy.ssp import ssd as fmpy_ssd
@@ -48,7 +49,7 @@ ENGINES = ("master", "libcosim")
 
 
 def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = None,
-            label: str | None = None) -> Results:
+            label: str | None = None, open_inputs: Iterable[str] = ()) -> Results:
     """Run an SSP archive and return the same tidy results as :func:`orchestration.run.run`.
 
     Parameters
@@ -63,6 +64,8 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
         libcosim runs Jacobi only and refuses ``"gauss-seidel"``.
     label : str, optional
         Stored in the results' attrs.
+    open_inputs : iterable of str, optional
+        Inputs left unconnected on purpose (:func:`orchestration.interop.ssp_read.read_ssp`).
 
     Returns
     -------
@@ -75,7 +78,7 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
     if engine == "libcosim" and order not in (None, "jacobi"):
         raise SSPError(f"libcosim's fixed-step algorithm is Jacobi; order {order!r} is not "
                        f"available with --engine libcosim")
-    contents = read_ssp(path)
+    contents = read_ssp(path, open_inputs=open_inputs)
     if engine == "libcosim":
         raw = simulate_libcosim(path, contents.system, contents.fmus, contents.times)
         backend = "libcosim"
