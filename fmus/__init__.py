@@ -11,7 +11,25 @@ script (one class named after the entry), packs it with a content-tagged copy of
 The runtime is not imported by the project at run time: it runs inside the FMUs.
 """
 
+import os
+from pathlib import Path
+
 from components.catalogue import NAMES
 
 #: The FMUs, in the order they are built and documented (the catalogue's order).
 FMU_NAMES = NAMES
+#: Environment variable that overrides the FMU cache folder (:func:`cache_dir`).
+CACHE_ENV = "CONTOURING_FMUS_CACHE"
+
+
+def cache_dir(fmi_version: int = 2) -> Path:
+    """The folder of the project's own FMUs: in the user's cache folder, never the current one.
+
+    ``$CONTOURING_FMUS_CACHE`` if set, else platformdirs' user cache folder (on Linux the
+    XDG rule: ``$XDG_CACHE_HOME`` or ``~/.cache``) + ``contouring-fmus``; then ``fmus``
+    (FMI 3.0: ``fmus3``). A run in any folder, even a read-only one, builds nothing there.
+    """
+    import platformdirs
+
+    root = os.environ.get(CACHE_ENV) or platformdirs.user_cache_dir("contouring-fmus", appauthor=False)
+    return Path(root) / ("fmus" if fmi_version == 2 else f"fmus{fmi_version}")

@@ -59,7 +59,7 @@ import pythonfmu3
 import components
 from components import table as reference_table
 from components.catalogue import NAMES, spec
-from fmus import FMU_NAMES
+from fmus import FMU_NAMES, cache_dir
 
 FMUS_DIR = Path(__file__).resolve().parent
 COMPONENTS_DIR = Path(components.__file__).resolve().parent
@@ -70,8 +70,9 @@ RUNTIMES = {2: ("_adapter.py", "_slave.py"), 3: ("_adapter.py", "_slave3.py")}
 #: The FMU that carries a reference table (in ``resources/``, file :data:`TABLE_FILE`).
 PLAYER = "TrajectoryReference"
 TABLE_FILE = reference_table.FILE_NAME
-#: Default output directory of each FMI version (the FMU files have the same names).
-DEFAULT_OUTS = {2: Path("build") / "fmus", 3: Path("build") / "fmus3"}
+#: Default output directory of each FMI version (the FMU files have the same names): the
+#: FMU cache (:func:`cache_dir`), fixed when the module is imported.
+DEFAULT_OUTS = {v: cache_dir(v) for v in FMI_VERSIONS}
 DEFAULT_OUT = DEFAULT_OUTS[2]
 #: Package-name prefix of the vendored code inside every FMU.
 PACKAGE_PREFIX = "contouring_fmus_"
@@ -375,19 +376,26 @@ def identity_problem(path: str | Path) -> str | None:
     return None
 
 
-def _install(built: Path, dest: Path) -> Path:
-    """Copy ``built`` to ``dest`` through a temporary name in ``dest``'s folder, renamed when
-    whole (a full disk leaves no truncated ``.fmu`` and no ``.tmp``); mode 0644."""
-    handle, name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-    os.close(handle)
-    tmp = Path(name)
+def _install_all(built: dict[str, Path], out_dir: Path) -> dict[str, Path]:
+    """Copy every built FMU into ``out_dir``, all or nothing: each is copied to a temporary
+    name there first (mode 0644), and only when all copies are whole are they renamed into
+    place. A full disk on the fourth leaves the folder as it was: no FMU replaced, no
+    ``.tmp`` left."""
+    staged: dict[str, tuple[Path, Path]] = {}
     try:
-        shutil.copyfile(built, tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, dest)
+        for name, path in built.items():
+            dest = out_dir / path.name
+            handle, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=out_dir)
+            os.close(handle)
+            staged[name] = (Path(tmp_name), dest)
+            shutil.copyfile(path, tmp_name)
+            os.chmod(tmp_name, 0o644)
+        for tmp, dest in staged.values():
+            os.replace(tmp, dest)
     finally:
-        tmp.unlink(missing_ok=True)
-    return dest
+        for tmp, _ in staged.values():
+            tmp.unlink(missing_ok=True)
+    return {name: dest for name, (_, dest) in staged.items()}
 
 
 # -- the build ---------------------------------------------------------------------------
@@ -521,4 +529,4 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
             raise BuildError(f"{', '.join(map(str, differ))} already exist(s) and differ(s) from "
                              f"this build; give --overwrite to replace, or another --out")
         out_dir.mkdir(parents=True, exist_ok=True)
-        return {name: _install(path, out_dir / path.name) for name, path in built.items()}
+        return _install_all(built, out_dir)

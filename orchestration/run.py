@@ -22,7 +22,7 @@ from components.catalogue import SAMPLE_PERIOD
 from components.parameters import ParameterError
 from components.reference import MAX_LOOK_AHEAD
 from components.table import FILE_NAME
-from orchestration.engines.fmu_check import check_fmu_dir
+from fmus import cache_dir
 from orchestration.engines.master import MasterError, direct_factory, simulate
 from orchestration.engines.slaves import SlaveError, check_parameters, default_parameters
 from orchestration.results import Results, to_results
@@ -37,9 +37,10 @@ FMI_BACKENDS = {"fmi": 2, "fmi3": 3}
 REFERENCE_SOURCES = ("master", "player")
 #: Units of the columns that are not a block output: time, the references (as the
 #: reference player declares them) and the true contour error.
-#: Default FMU directory (``contouring fmus build`` writes there; FMI 3.0: ``build/fmus3``).
-DEFAULT_FMU_DIR = Path("build") / "fmus"
-DEFAULT_FMU_DIRS = {2: DEFAULT_FMU_DIR, 3: Path("build") / "fmus3"}
+#: Default FMU directory of each FMI version: the FMU cache in the user's cache folder
+#: (:func:`fmus.build.cache_dir`; ``contouring fmus build`` writes there too).
+DEFAULT_FMU_DIRS = {v: cache_dir(v) for v in (2, 3)}
+DEFAULT_FMU_DIR = DEFAULT_FMU_DIRS[2]
 
 
 class RunError(ValueError):
@@ -205,6 +206,8 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
         fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus(DEFAULT_FMU_DIRS[version], version)
         try:
             if users:
+                from orchestration.engines.fmu_check import check_fmu_dir
+
                 check_fmu_dir(fmu_dir, [c.kind for c in system.components])
             factory = fmu_backend(version)(fmu_dir)
         except SlaveError as exc:

@@ -2,10 +2,20 @@
 
 from __future__ import annotations
 
+import atexit
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+# the project's FMU cache (fmus.cache_dir) of this test session: never the user's own
+# ~/.cache/contouring-fmus (set CONTOURING_FMUS_CACHE to keep one across sessions)
+if "CONTOURING_FMUS_CACHE" not in os.environ:
+    os.environ["CONTOURING_FMUS_CACHE"] = tempfile.mkdtemp(prefix="contouring-fmus-cache-")
+    atexit.register(shutil.rmtree, os.environ["CONTOURING_FMUS_CACHE"], True)
 
 
 def analytic_circle(radius: float, speed: float, duration: float, ramp: float = 0.02,

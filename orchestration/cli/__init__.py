@@ -61,10 +61,12 @@ class LazyGroup(click.Group):
     def invoke(self, ctx: click.Context):
         """Run the sub-command with SIGTERM handled as Ctrl-C, and either one, wherever it
         comes (a cluster still starting, an FMU being built), ending in one line and exit
-        130 (Ctrl-C) or 143 (SIGTERM), not click's "Aborted!" and exit 1."""
+        130 (Ctrl-C) or 143 (SIGTERM), not click's "Aborted!" and exit 1; every Python
+        warning printed as one line."""
+        from orchestration.cli.common import one_line_warnings
         from orchestration.engines import interrupts
 
-        with interrupts.terminate_as_interrupt():
+        with interrupts.terminate_as_interrupt(), one_line_warnings():
             try:
                 return super().invoke(ctx)
             except KeyboardInterrupt:

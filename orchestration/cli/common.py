@@ -110,3 +110,21 @@ def check_files(inputs: Mapping[str, Paths], outputs: Mapping[str, Paths],
         check_outputs(inputs, outputs, folders)
     except OutputError as exc:
         raise click.UsageError(str(exc)) from exc
+
+
+def _one_line(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` for the CLI: ``warning: <message>`` on one line, without
+    Python's ``file:line: Category`` prefix and the source line after it."""
+    text = " ".join(str(message).split())
+    click.echo(f"warning: {text}", err=True)
+
+
+@contextlib.contextmanager
+def one_line_warnings() -> Iterator[None]:
+    """Within the block every Python warning is printed as one line (:func:`_one_line`)."""
+    previous = warnings.showwarning
+    warnings.showwarning = _one_line
+    try:
+        yield
+    finally:
+        warnings.showwarning = previous

@@ -30,7 +30,8 @@ def fmus() -> None:
 
 @fmus.command("build")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Directory for the .fmu files [default: build/fmus, FMI 3.0: build/fmus3].")
+              help="Directory for the .fmu files [default: the FMU cache, "
+                   "~/.cache/contouring-fmus/fmus, FMI 3.0: fmus3].")
 @click.option("--reference", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
               help="Reference table CSV for TrajectoryReference (default: the 150 um circle of "
                    "Experiment 1 at 15 mm/s).")

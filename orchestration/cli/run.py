@@ -40,14 +40,15 @@ common_options = [
     click.option("--backend", type=click.Choice(["fmi", "direct"]), default="fmi", show_default=True,
                  help="FMUs through fmpy, or the components called directly."),
     click.option("--fmi-version", type=click.Choice(["2", "3"]), default="2", show_default=True,
-                 help="With --backend fmi: the FMI 2.0 FMUs (build/fmus) or the FMI 3.0 ones "
-                      "(build/fmus3, through fmpy.fmi3.FMU3Slave)."),
+                 help="With --backend fmi: the FMI 2.0 FMUs or the FMI 3.0 ones (through "
+                      "fmpy.fmi3.FMU3Slave)."),
     click.option("--order", type=click.Choice(EXECUTION_MODES), default="gauss-seidel",
                  show_default=True, help="Execution mode of the master."),
     click.option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
                  help="Parameter value, e.g. Plant.M.x=0.35 (repeatable)."),
     click.option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-                 help="Directory of the built FMUs [default: build/fmus, built if missing]."),
+                 help="Directory of your built FMUs, checked and never rebuilt [default: the FMU "
+                      "cache, ~/.cache/contouring-fmus/fmus, built there if missing]."),
     click.option("--quiet", is_flag=True, help="No progress bar."),
     click.option("--plant", type=click.Choice(PLANTS), default="calibrated", show_default=True,
                  help="Plant friction: calibrated to the paper's Experiment 1 (the default "
@@ -217,7 +218,7 @@ def paper_command(out_dir, reading_name, backend, fmi_version, order, sets, fmu_
                                 plant=plant, parameters=parse_sets(sets), fmu_dir=fmu_dir,
                                 progress=not quiet, on_run=report)
     except USER_ERRORS as exc:
-        raise click.ClickException(str(exc)) from exc
+        raise user_error(exc) from exc
     click.echo("")
     click.echo("Mean absolute errors, this project beside the paper (Section 5):")
     click.echo(format_summary(summary))

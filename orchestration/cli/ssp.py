@@ -11,7 +11,7 @@ from pathlib import Path
 import click
 
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli.common import check_files, parse_sets
+from orchestration.cli.common import check_files, parse_sets, user_error
 from orchestration.interop import InteropError
 from orchestration.interop.ssp_run import ENGINES, run_ssp
 from orchestration.interop.ssp_write import export_ssp
@@ -54,7 +54,7 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
     try:
         path = export(reference, out, contour=not no_contour, parameters=parse_sets(sets), **options)
     except USER_ERRORS as exc:
-        raise click.ClickException(str(exc)) from exc
+        raise user_error(exc) from exc
     click.echo(f"{what}: {path} ({path.stat().st_size / 1024:.0f} kB), "
                f"contour controller {'off' if no_contour else 'on'}")
 

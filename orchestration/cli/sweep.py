@@ -10,16 +10,17 @@ complete (each is listed); 2 for a usage error; 130 when interrupted (Ctrl-C), w
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 import click
 
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli.common import check_files
+from orchestration.cli.common import check_files, notes, user_error
 from orchestration.engines.interrupts import exit_status
-from orchestration.engines.slaves import SlaveError
-from orchestration.run import RunError
+from orchestration.engines.slaves import ParameterWarning, SlaveError
+from orchestration.run import RebuildWarning, RunError
 from orchestration.sweep import (
     OUTPUT_FILES,
     RESULTS_FILE,
@@ -67,15 +68,20 @@ def _scheduler_address(ctx: click.Context, param: click.Parameter, value: str | 
               help="Continue the sweep in --out: skip the runs already recorded.")
 @click.option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Directory of your built FMUs: checked, never rebuilt or overwritten "
-                   "[default: build/fmus, the project's own, built there if missing or stale].")
+                   "[default: the FMU cache, ~/.cache/contouring-fmus/fmus, built there if missing "
+                   "or stale].")
 @click.option("--quiet", is_flag=True, help="No progress bar and no table.")
 def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quiet):
     """Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per run."""
     if scheduler is not None and workers is not None:
         raise click.UsageError("--workers sizes the local cluster; with --scheduler the cluster "
                                "has its own workers")
+    if workers is not None and workers > (os.cpu_count() or 1):
+        click.echo(f"note: --workers {workers} is more than the {os.cpu_count()} CPUs here: the "
+                   f"workers share them, each run takes longer and the sweep gains nothing", err=True)
     try:
-        sweep = load_sweep(sweep_file)
+        with notes(ParameterWarning, RebuildWarning):
+            sweep = load_sweep(sweep_file)
         check_files({"SWEEP_FILE": sweep_file, "[[base]]": sweep_inputs(sweep)},
                     {"--out": [out_dir / name for name in OUTPUT_FILES]}, {"--out": out_dir})
         _, done = recorded_runs(sweep, out_dir, resume)
@@ -87,8 +93,9 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
                        + (f", {len(sweep.points) - todo} done, {todo} to run" if resume else "")
                        + f" ({sweep.backend} backend) on {where}; results in {out_dir}/")
         try:
-            df = run_sweep(sweep, out_dir, scheduler=scheduler, workers=workers, resume=resume,
-                           fmu_dir=fmu_dir, progress=not quiet)
+            with notes(ParameterWarning, RebuildWarning):
+                df = run_sweep(sweep, out_dir, scheduler=scheduler, workers=workers, resume=resume,
+                               fmu_dir=fmu_dir, progress=not quiet)
         except KeyboardInterrupt:
             rows = results_path(out_dir)
             recorded = len(read_rows(rows, sweep.columns))
@@ -98,7 +105,7 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
             sys.exit(exit_status())
         table, plots = report(sweep, df, out_dir)
     except USER_ERRORS as exc:
-        raise click.ClickException(str(exc)) from exc
+        raise user_error(exc) from exc
     bad = df[df["status"] != "ok"]
     if not quiet:
         click.echo("")

@@ -65,6 +65,13 @@ class Slave(Protocol):
 IMPLAUSIBLE_FACTOR = 1e6
 
 
+#: Parameters the cost of a step is proportional to, by block kind: a value more than
+#: :data:`COST_FACTOR` times the default is noted (``Plant.n_substeps=100000`` would make
+#: 0.33 s of motion take hours).
+COST_PARAMETERS = {"XYStage": ("n_substeps",)}
+COST_FACTOR = 10
+
+
 class ParameterWarning(UserWarning):
     """A parameter value is valid but far from anything the block was made for."""
 
@@ -75,7 +82,8 @@ def check_parameters(components: Iterable[Any]) -> None:
     The same checks run for every backend and engine (the direct blocks, the FMUs, an SSP),
     so a bad value is refused up front with one message instead of failing inside an FMU's
     initialization.  A value more than :data:`IMPLAUSIBLE_FACTOR` away from its default
-    gives a :class:`ParameterWarning`.
+    gives a :class:`ParameterWarning`, and so does one that makes a step cost more than
+    :data:`COST_FACTOR` times the default (:data:`COST_PARAMETERS`).
 
     Parameters
     ----------
@@ -103,6 +111,11 @@ def check_parameters(components: Iterable[Any]) -> None:
                     or not default or not value or not math.isfinite(value)):
                 continue
             ratio = abs(value / default)
+            if pname in COST_PARAMETERS.get(comp.kind, ()) and ratio > COST_FACTOR:
+                warnings.warn(
+                    f"{comp.name}.{pname} = {value!r} is {ratio:.3g} times its default "
+                    f"{default!r}: each step costs about {ratio:.3g} times as much, the run "
+                    f"takes that much longer", ParameterWarning, stacklevel=2)
             if not 1 / IMPLAUSIBLE_FACTOR <= ratio <= IMPLAUSIBLE_FACTOR:
                 warnings.warn(
                     f"{comp.name}.{pname} = {value!r} is {ratio:.3g} times its default "

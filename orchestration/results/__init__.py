@@ -167,7 +167,7 @@ class Results:
         table = pa.Table.from_pandas(self.df, preserve_index=False)
         fields = [f.with_metadata({UNIT_KEY: units.get(f.name, "1").encode()})
                   for f in table.schema]
-        attrs = {k: v for k, v in meta.items() if k not in ("format", "metrics")}
+        attrs = {k: v for k, v in meta.items() if k != "format"}  # metrics too, as the sidecar
         schema = pa.schema(fields, metadata={
             **(table.schema.metadata or {}),
             b"PANDAS_ATTRS": json.dumps(attrs).encode(),

@@ -13,7 +13,7 @@ from click.testing import CliRunner
 
 from orchestration.cli import main
 from orchestration.results import PARQUET_KEY, Results, write_csv_exact
-from trajectory.table import ROUND_TRIP
+from trajectory.table import ROUND_TRIP, sidecar_path
 
 
 def awkward_frame(n: int = 2000) -> pd.DataFrame:
@@ -85,6 +85,9 @@ def test_parquet_is_typed_and_carries_units_parameters_and_metrics(result, tmp_p
     pd.testing.assert_frame_equal(df, result.df, check_exact=True, check_flags=False)
     assert df.attrs["parameters"]["Plant"]["M.x"] == 0.33
     assert df.attrs["units"]["e_contour"] == "m"
+    # the metrics the CSV's sidecar has, in the attrs plain pandas reads (issue 21)
+    sidecar = json.loads(sidecar_path(result.to_csv(tmp_path / "run.csv")).read_text())
+    assert df.attrs["metrics"] == sidecar["metrics"]
 
 
 def test_a_non_result_parquet_file_is_refused(tmp_path):
