@@ -98,7 +98,14 @@ _FACTOR = re.compile(r"([A-Za-z]+)\^?(-?\d+)?")
 
 
 class BuildError(RuntimeError):
-    """The FMUs cannot be built; the message names the file and the problem."""
+    """The FMUs cannot be built; the message names the file and the problem, and
+    ``parameters`` the parameters it names (Python names, for a front end's flags)."""
+
+    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        #: the parameters the message names, by their Python names, for a front end to
+        #: name its own flags (``orchestration.cli.common.FLAGS``)
+        self.parameters = tuple(parameters)
 
 
 def check_fmi_version(fmi_version: object) -> int:
@@ -527,6 +534,7 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
                   if (out_dir / p.name).exists() and (out_dir / p.name).read_bytes() != p.read_bytes()]
         if differ and not overwrite:
             raise BuildError(f"{', '.join(map(str, differ))} already exist(s) and differ(s) from "
-                             f"this build; give --overwrite to replace, or another --out")
+                             f"this build; give overwrite to replace them, or another out_dir",
+                             parameters=("overwrite", "out_dir"))
         out_dir.mkdir(parents=True, exist_ok=True)
         return _install_all(built, out_dir)

@@ -44,11 +44,27 @@ DEFAULT_FMU_DIR = DEFAULT_FMU_DIRS[2]
 
 
 class RunError(ValueError):
-    """A run cannot start: the message names the input and what was expected."""
+    """A run cannot start: the message names the input and what was expected.
+
+    ``parameters`` are the parameters the message names (``("sample_time",)``), by their
+    Python names, for a front end to name its own flags.
+    """
+
+    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        #: the parameters the message names, by their Python names, for a front end to
+        #: name its own flags (``orchestration.cli.common.FLAGS``)
+        self.parameters = tuple(parameters)
 
 
 class RebuildWarning(UserWarning):
     """The default FMU folder was (re)built: its FMUs were missing or from other sources."""
+
+    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        #: the parameters the message names, by their Python names, for a front end to
+        #: name its own flags (``orchestration.cli.common.FLAGS``)
+        self.parameters = tuple(parameters)
 
 
 def load_reference(reference: ReferenceTable | str | Path) -> ReferenceTable:
@@ -67,8 +83,8 @@ def check_reference(table: ReferenceTable, step_size: float) -> None:
     if not math.isclose(table.sample_time, step_size, rel_tol=1e-9):
         raise RunError(
             f"reference sample time {table.sample_time!r} s differs from the master step "
-            f"{step_size!r} s; regenerate the table with --sample-time-s {step_size}"
-        )
+            f"{step_size!r} s; regenerate the table with sample_time {step_size}",
+            parameters=("sample_time",))
 
 
 def check_travel(table: ReferenceTable, system: System) -> None:
@@ -89,7 +105,8 @@ def check_travel(table: ReferenceTable, system: System) -> None:
                 raise RunError(
                     f"the reference's {axis} spans {lo * 1e3:.4g} .. {hi * 1e3:.4g} mm, beyond the "
                     f"travel +/-{travel * 1e3:.4g} mm of {comp.name}.travel.{axis}: make the "
-                    f"shape smaller (trajectory --size-mm) or set {comp.name}.travel.{axis}")
+                    f"shape smaller (the trajectory's size) or set {comp.name}.travel.{axis}",
+                    parameters=("size",))
 
 
 def build_system(
@@ -249,9 +266,9 @@ def ensure_fmus(fmu_dir: Path, fmi_version: int = 2) -> Path:
 
     stale = stale_fmus(fmu_dir, fmi_version=fmi_version)
     if stale:
-        warnings.warn(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged or built "
-                      f"from other sources); give --fmu-dir to run FMUs of your own",
-                      RebuildWarning, stacklevel=2)
+        warnings.warn(RebuildWarning(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged "
+                                     f"or built from other sources); give fmu_dir to run FMUs of "
+                                     f"your own", parameters=("fmu_dir",)), stacklevel=2)
         build_paper_fmus(fmu_dir, stale, fmi_version=fmi_version)
     return fmu_dir
 

@@ -258,10 +258,10 @@ def acquire_boundary(
     smooth = cv2.GaussianBlur(grey.astype(np.float64), (0, 0), sigma)
     if float(np.ptp(smooth)) < MIN_CONTRAST <= float(np.ptp(grey)):
         raise ShapeError(
-            f"the blur (--blur-px {sigma:g}) smooths the shape in {name} away (grey levels "
+            f"the blur (blur_sigma_px {sigma:g}) smooths the shape in {name} away (grey levels "
             f"{grey.min()}..{grey.max()} before, {smooth.min():.0f}..{smooth.max():.0f} after); "
-            f"use a blur of a few pixels, well below the shape's size"
-        )
+            f"use a blur of a few pixels, well below the shape's size",
+            parameters=("blur_sigma_px",))
     if float(np.ptp(smooth)) < MIN_CONTRAST:
         raise ShapeError(
             f"no shape in {name}: the image is uniform (grey levels "
@@ -296,8 +296,8 @@ def acquire_boundary(
         raise ShapeError(
             f"the largest shape in {name} touches the image border, so its boundary is not "
             "a closed curve inside the image; expected a closed shape with background all "
-            "around it (crop with a margin, or check --shape dark/light)"
-        )
+            "around it (crop with a margin, or check polarity dark/light)",
+            parameters=("polarity",))
     if n_shapes > 1:
         warnings.warn(
             f"{name} holds {n_shapes} shapes; the largest ({int(region.sum())} px) is used",

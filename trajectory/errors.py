@@ -13,7 +13,17 @@ import numbers
 
 
 class TrajectoryError(ValueError):
-    """Base class: an input cannot be turned into a reference trajectory."""
+    """Base class: an input cannot be turned into a reference trajectory.
+
+    ``parameters`` are the generation parameters the message names (``("feed", "size")``),
+    by their Python names: a front end maps them to its own flags.
+    """
+
+    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        #: the parameters the message names, by their Python names, for a front end to
+        #: name its own flags (``orchestration.cli.common.FLAGS``)
+        self.parameters = tuple(parameters)
 
 
 class ImageError(TrajectoryError):
@@ -33,8 +43,8 @@ class TrajectoryParameterError(TrajectoryError):
     """
 
     def __init__(self, message: str, parameter: str | None = None,
-                 requirement: str | None = None) -> None:
-        super().__init__(message)
+                 requirement: str | None = None, parameters: tuple[str, ...] = ()) -> None:
+        super().__init__(message, parameters or ((parameter,) if parameter else ()))
         self.parameter = parameter
         self.requirement = requirement
 

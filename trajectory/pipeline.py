@@ -226,7 +226,8 @@ def generate(image: str | Path | np.ndarray, **parameters: object) -> Generation
             f"the reference would have {samples:.3g} samples ({profile.duration:.4g} s for "
             f"{profile.length * 1e3:.4g} mm at {params.feed * 1e3:.4g} mm/s, Ts = "
             f"{params.sample_time:g} s), more than the limit of {MAX_SAMPLES:,}: raise "
-            f"--feed-mm-s or --sample-time-s, or lower --size-mm or --laps")
+            f"feed or sample_time, or lower size or laps",
+            parameters=("feed", "sample_time", "size", "laps"))
     if not profile.reaches_feed:
         warnings.warn(
             f"the path ({profile.length * 1e3:.4g} mm) is too short to reach the feed "

@@ -9,6 +9,7 @@ traceback; each command adds the errors of its own domain. Every command calls
 from __future__ import annotations
 
 import contextlib
+import re
 import warnings
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -20,6 +21,32 @@ from orchestration.atomic import OutputError, Paths, check_outputs
 from orchestration.engines.slaves import ParameterWarning
 from orchestration.system import SystemDescriptionError
 from trajectory.errors import TrajectoryError
+
+#: The flag of each library parameter (issue 17 item 6): library errors name parameters
+#: by their Python names and list them in ``exc.parameters``; :func:`flagged` words the
+#: message with the flags the user typed. One table for every command.
+FLAGS = {
+    # trajectory
+    "size": "--size-mm", "pixel_size": "--um-per-px", "harmonics": "--harmonics",
+    "feed": "--feed-mm-s", "method": "--method", "direction": "--direction", "laps": "--laps",
+    "polarity": "--shape", "threshold": "--threshold", "blur_sigma_px": "--blur-px",
+    "sample_time": "--sample-time-s", "max_accel": "--max-accel", "max_jerk": "--max-jerk",
+    # run, paper, sweep, export-ssp, fmus
+    "reference": "--reference", "fmu_dir": "--fmu-dir", "out": "--out", "out_dir": "--out",
+    "plot": "--plot", "overwrite": "--overwrite", "engine": "--engine", "order": "--order",
+    "open_inputs": "--open-input", "v_ahead": "--v-ahead", "a_ahead": "--a-ahead",
+}
+
+
+def flagged(exc: BaseException) -> str:
+    """The message of ``exc`` with each parameter it names (``exc.parameters``) replaced by
+    its flag (:data:`FLAGS`): ``raise feed`` -> ``raise --feed-mm-s``."""
+    text = str(exc)
+    for name in getattr(exc, "parameters", ()) or ():
+        if name in FLAGS:
+            text = re.sub(rf"(?<![\w.\-]){re.escape(name)}(?![\w\-]|\.\w)", FLAGS[name], text)
+    return text
+
 
 #: Errors that mean the user gave a bad input, common to every command.
 USER_ERRORS: tuple[type[Exception], ...] = (
@@ -71,7 +98,7 @@ def user_error(exc: Exception, writing: object = None) -> click.ClickException:
         if writing is not None:
             return click.ClickException(f"cannot write {writing}: {exc.strerror}")
         return click.ClickException(f"{exc.filename or 'file'}: {exc.strerror}")
-    return click.ClickException(str(exc))
+    return click.ClickException(flagged(exc))
 
 
 @contextlib.contextmanager
@@ -88,7 +115,7 @@ def notes(*categories: type[Warning]) -> Iterator[None]:
                     continue
                 said.add(str(warning.message))
                 if issubclass(warning.category, categories or (ParameterWarning,)):
-                    click.echo(f"note: {warning.message}", err=True)
+                    click.echo(f"note: {flagged(warning.message)}", err=True)
                 else:
                     warnings.warn_explicit(warning.message, warning.category, warning.filename,
                                            warning.lineno)

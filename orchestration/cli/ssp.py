@@ -87,7 +87,7 @@ def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str,
         return run_ssp(ssp, engine=engine, order=None if engine == "libcosim" else order,
                        open_inputs=open_inputs)
     except USER_ERRORS as exc:
-        raise click.ClickException(str(exc)) from exc
+        raise user_error(exc) from exc
 
 
 engine_option = click.option(

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli.common import check_files, plot_suffix, user_error
+from orchestration.cli.common import FLAGS, check_files, flagged, plot_suffix, user_error
 from trajectory.defaults import (
     DEFAULT_FEED,
     DEFAULT_HARMONICS,
@@ -24,13 +24,6 @@ from trajectory.defaults import (
     POLARITIES,
 )
 from trajectory.errors import TrajectoryError, TrajectoryParameterError, TrajectoryWarning
-
-#: The flag of each generation parameter, so errors name what the user typed.
-FLAGS = {"size": "--size-mm", "pixel_size": "--um-per-px", "harmonics": "--harmonics",
-         "feed": "--feed-mm-s", "method": "--method", "direction": "--direction",
-         "laps": "--laps", "polarity": "--shape", "threshold": "--threshold",
-         "blur_sigma_px": "--blur-px", "sample_time": "--sample-time-s",
-         "max_accel": "--max-accel", "max_jerk": "--max-jerk"}
 
 
 @click.command("trajectory")
@@ -103,9 +96,9 @@ def trajectory(image: Path, out: Path, size_mm: float | None, um_per_px: float |
         except TrajectoryParameterError as exc:
             if exc.parameter in FLAGS and exc.requirement:  # a usage error: exit 2
                 raise click.BadParameter(exc.requirement, param_hint=FLAGS[exc.parameter]) from exc
-            raise click.ClickException(str(exc)) from exc
+            raise click.ClickException(flagged(exc)) from exc
         except TrajectoryError as exc:
-            raise click.ClickException(str(exc)) from exc
+            raise click.ClickException(flagged(exc)) from exc
     for warning in caught:
         if issubclass(warning.category, TrajectoryWarning):
             click.echo(f"note: {warning.message}", err=True)

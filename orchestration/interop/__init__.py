@@ -40,8 +40,15 @@ LOOK_AHEAD = ("v_ahead", "a_ahead")
 class InteropError(ValueError):
     """An SSP, container FMU or foreign engine cannot be written, read or run.
 
-    The message names the file or element and what was expected.
+    The message names the file or element and what was expected; ``parameters`` the
+    parameters it names (Python names, for a front end's flags).
     """
+
+    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        #: the parameters the message names, by their Python names, for a front end to
+        #: name its own flags (``orchestration.cli.common.FLAGS``)
+        self.parameters = tuple(parameters)
 
 
 @dataclass(frozen=True)

@@ -258,8 +258,8 @@ def _check_inputs(components: Mapping[str, ModelDescription], connections: tuple
     if loose:
         raise SSPError(f"ssd:Connections: input(s) {', '.join(loose)} not connected; connect "
                        f"{'them' if len(loose) > 1 else 'it'} or, to leave an input open on "
-                       f"purpose (it then holds 0), name it: --open-input {loose[0]} "
-                       f"(read_ssp(..., open_inputs=[...]))")
+                       f"purpose (it then holds 0), give it as open_inputs {loose[0]}",
+                       parameters=("open_inputs",))
 
 
 def _time(element: etree._Element, attribute: str, default: str | None = None) -> float:

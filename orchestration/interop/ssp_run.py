@@ -77,7 +77,7 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
         raise SSPError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
     if engine == "libcosim" and order not in (None, "jacobi"):
         raise SSPError(f"libcosim's fixed-step algorithm is Jacobi; order {order!r} is not "
-                       f"available with --engine libcosim")
+                       f"available with engine libcosim", parameters=("order", "engine"))
     contents = read_ssp(path, open_inputs=open_inputs)
     if engine == "libcosim":
         raw = simulate_libcosim(path, contents.system, contents.fmus, contents.times)

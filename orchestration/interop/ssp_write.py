@@ -72,7 +72,8 @@ def ssp_system(table: ReferenceTable, contour: bool = True,
     parameters = dict(parameters or {})
     if f"{REFERENCE_COMPONENT}.table" in parameters:
         raise SSPError(f"parameter {REFERENCE_COMPONENT}.table cannot be set: the SSP plays the "
-                       f"table its TrajectoryReference FMU carries (give it with --reference)")
+                       f"table its TrajectoryReference FMU carries (give it as reference)",
+                       parameters=("reference",))
     system = build_system(table, contour, parameters,
                           Component(REFERENCE_COMPONENT, "TrajectoryReference", {}))
     check_parameters(system, SSPError)

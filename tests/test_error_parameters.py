@@ -1,0 +1,58 @@
+"""Library errors name parameters, the CLI names its flags (issue 17 item 6).
+
+The library's messages say ``feed``, ``sample_time``, ``overwrite``; the error carries
+them in ``parameters``; ``orchestration.cli.common.flagged`` words the message with the
+flags of the one table ``FLAGS``."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+from orchestration.cli.common import FLAGS, flagged
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The library modules whose messages must not name CLI flags.
+LIBRARY = ["trajectory/pipeline.py", "trajectory/acquisition.py", "orchestration/run.py",
+           "fmus/build.py", *(str(p.relative_to(ROOT)) for p in
+                              sorted((ROOT / "orchestration" / "interop").glob("ssp*.py")))]
+FLAG = re.compile(r"(?<![\w-])--[a-z][a-z-]+")
+
+
+@pytest.mark.parametrize("module", LIBRARY)
+def test_library_messages_name_no_cli_flag(module):
+    tree = ast.parse((ROOT / module).read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        is_warning = (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+                      and node.func.attr == "warn")
+        if not (isinstance(node, ast.Raise) or is_warning):
+            continue
+        for leaf in ast.walk(node):
+            if isinstance(leaf, ast.Constant) and isinstance(leaf.value, str):
+                assert not FLAG.search(leaf.value), f"{module}:{leaf.lineno}: {leaf.value!r}"
+
+
+def test_the_library_says_parameters_and_the_cli_maps_them():
+    from orchestration.run import RunError, check_reference
+    from trajectory.table import ReferenceTable
+
+    table = ReferenceTable.parse("t,s,q_ref.x,q_ref.y,v_ref.x,v_ref.y,a_ref.x,a_ref.y\n"
+                                 "0,0,0,0,0,0,0,0\n0.001,0,0,0,0,0,0,0\n", "t")
+    with pytest.raises(RunError) as info:
+        check_reference(table, 1e-4)
+    exc = info.value
+    assert exc.parameters == ("sample_time",)
+    assert "regenerate the table with sample_time 0.0001" in str(exc)
+    assert "regenerate the table with --sample-time-s 0.0001" in flagged(exc)
+
+
+def test_flagged_replaces_whole_names_only():
+    exc = ValueError("raise feed or sample_time; the feed.x and feeds stay; lower size or laps.")
+    exc.parameters = ("feed", "sample_time", "size", "laps")
+    assert flagged(exc) == ("raise --feed-mm-s or --sample-time-s; the feed.x and feeds stay; "
+                            "lower --size-mm or --laps.")
+    assert flagged(ValueError("feed")) == "feed"  # nothing listed: nothing replaced
+    assert all(flag.startswith("--") for flag in FLAGS.values())
