@@ -371,7 +371,10 @@ def temp_beside(path: Path) -> Path:
     """A temporary file beside ``path``, mode 0644 like any file the user writes (mkstemp
     makes it 0600).  (``trajectory`` imports nothing of the project, so it does not use
     ``orchestration.atomic``.)"""
-    handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:  # name the file asked for, not the temporary one
+        raise type(exc)(exc.errno, exc.strerror, str(path)) from exc
     os.close(handle)
     os.chmod(name, 0o644)
     return Path(name)

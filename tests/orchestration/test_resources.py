@@ -15,6 +15,16 @@ import fmus
 from fmus import FMU_NAMES
 from fmus import build as build_module
 
+SWEEP = '''[sweep]
+name = "s"
+backend = "direct"
+controllers = ["acceleration"]
+[[base]]
+reference = "{ref}"
+[parameters]
+"Plant.M.x" = 1e30
+'''
+
 
 @pytest.fixture
 def ref_csv(circle_reference_csv):
@@ -46,24 +56,31 @@ def test_a_run_creates_nothing_in_the_current_folder(refused, ref_csv, tmp_path,
 
 
 @pytest.mark.integration
-def test_a_read_only_folder_is_named_never_a_temporary_file(refused, ref_csv, tmp_path, monkeypatch):
+@pytest.mark.parametrize("command", ["export-ssp", "container", "paper", "sweep"])
+def test_a_read_only_folder_is_named_never_a_temporary_file(refused, ref_csv, tmp_path, monkeypatch,
+                                                            command):
     import tempfile
 
-    out = tmp_path / "ro" / "L.ssp"
-    out.parent.mkdir()
+    ro = tmp_path / "ro"
+    ro.mkdir()
     real = tempfile.mkstemp
 
     def mkstemp(*args, dir=None, **kwargs):  # that folder only is read-only (tests may run as root)
-        if dir is not None and Path(dir) == out.parent:
+        if dir is not None and Path(dir) == ro:
             raise PermissionError(errno.EACCES, os.strerror(errno.EACCES),
-                                  str(Path(dir) / ".L.ssp.u9gc16da.tmp"))
+                                  str(Path(dir) / ".L.fmu.u9gc16da.tmp"))
         return real(*args, dir=dir, **kwargs)
 
     monkeypatch.setattr(tempfile, "mkstemp", mkstemp)
-    result = refused(["export-ssp", "--reference", ref_csv, "--out", out], code=1,
-                     names=[str(out), "Permission denied"], absent=[out])
-    assert ".tmp" not in result.stderr
-    assert list(out.parent.iterdir()) == []
+    spec = tmp_path / "s.toml"
+    spec.write_text(SWEEP.format(ref=ref_csv).replace('"Plant.M.x" = 1e30', ""))
+    args = {"export-ssp": ["export-ssp", "--reference", ref_csv, "--out", ro / "L.ssp"],
+            "container": ["fmus", "container", "--reference", ref_csv, "--out", ro / "L.fmu"],
+            "paper": ["paper", "--backend", "direct", "--quiet", "--out", ro],
+            "sweep": ["sweep", spec, "--out", ro, "--workers", "1", "--quiet"]}[command]
+    result = refused(args, code=1, names=[str(ro), "Permission denied"])
+    assert ".tmp" not in result.stderr and "Errno" not in result.stderr, result.stderr
+    assert list(ro.iterdir()) == []
 
 
 @pytest.mark.integration
@@ -100,17 +117,6 @@ def test_a_parameter_that_makes_the_run_costly_is_noted(refused, ref_csv, tmp_pa
     quiet = refused(["run", "--reference", ref_csv, "--backend", "direct", "--quiet",
                      "--set", "Plant.n_substeps=40"], code=0)  # ten times: no note
     assert "note:" not in quiet.stderr
-
-
-SWEEP = '''[sweep]
-name = "s"
-backend = "direct"
-controllers = ["acceleration"]
-[[base]]
-reference = "{ref}"
-[parameters]
-"Plant.M.x" = 1e30
-'''
 
 
 @pytest.mark.integration
