@@ -142,7 +142,7 @@ def check_files(inputs: Mapping[str, Paths], outputs: Mapping[str, Paths],
 def _one_line(message, category, filename, lineno, file=None, line=None) -> None:
     """``warnings.showwarning`` for the CLI: ``warning: <message>`` on one line, without
     Python's ``file:line: Category`` prefix and the source line after it."""
-    text = " ".join(str(message).split())
+    text = " ".join(flagged(message).split())
     click.echo(f"warning: {text}", err=True)
 
 

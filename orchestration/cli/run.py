@@ -27,7 +27,7 @@ from orchestration.experiments import (
     READINGS,
     run_paper,
 )
-from orchestration.results import partial_path, result_files
+from orchestration.results import output_path, partial_path, result_files
 from orchestration.run import FMI_BACKENDS, RebuildWarning, RunError, run
 from orchestration.system import EXECUTION_MODES
 from trajectory.table import sidecar_path
@@ -129,7 +129,7 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, backend, f
             "with contour controller" if not no_contour else "acceleration only")))):
         if asked is None:
             continue
-        path = asked if res.complete else partial_path(asked)
+        path = output_path(asked, res.complete)
         try:
             write(path)
         except OSError as exc:

@@ -11,7 +11,7 @@ from pathlib import Path
 import click
 
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli.common import check_files, parse_sets, user_error
+from orchestration.cli.common import check_files, notes, parse_sets, user_error
 from orchestration.interop import InteropError
 from orchestration.interop.ssp_run import ENGINES, run_ssp
 from orchestration.interop.ssp_write import export_ssp
@@ -51,8 +51,13 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
     from trajectory.table import sidecar_path
 
     check_files({"--reference": [reference, sidecar_path(reference)]}, {"--out": out})
+    from orchestration.engines.slaves import ParameterWarning
+    from orchestration.run import RebuildWarning
+
     try:
-        path = export(reference, out, contour=not no_contour, parameters=parse_sets(sets), **options)
+        with notes(ParameterWarning, RebuildWarning):
+            path = export(reference, out, contour=not no_contour, parameters=parse_sets(sets),
+                          **options)
     except USER_ERRORS as exc:
         raise user_error(exc) from exc
     click.echo(f"{what}: {path} ({path.stat().st_size / 1024:.0f} kB), "

@@ -109,7 +109,8 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
     bad = df[df["status"] != "ok"]
     if not quiet:
         click.echo("")
-        shown = table.head(MAX_PRINTED_ROWS)
+        shown = table.head(MAX_PRINTED_ROWS).assign(  # incomplete rows marked, as paper marks them
+            status=lambda t: t["status"].where(t["status"] == "ok", t["status"].str.upper()))
         click.echo(shown.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
         if len(table) > len(shown):
             click.echo(f"... {len(table) - len(shown)} more rows in {out_dir / RESULTS_FILE}")

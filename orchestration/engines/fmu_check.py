@@ -125,9 +125,29 @@ def fmu_problems(path: str | Path) -> list[str]:
     return list(_cached(str(Path(path).resolve()), st.st_mtime_ns, st.st_size))
 
 
+def check_fmu(path: str | Path, name: str | None = None) -> None:
+    """Refuse the FMU ``path`` if it is damaged or its model description and slave disagree
+    (:func:`fmu_problems`), naming it (as ``name``, default its path) and the first problems.
+
+    Raises
+    ------
+    SlaveError
+    """
+    try:
+        check_archive(path)  # a damaged archive first, as the factory words it
+    except FMUFileError as exc:
+        raise SlaveError(str(exc)) from exc
+    problems = fmu_problems(path)
+    if problems:
+        more = f" (and {len(problems) - 2} more)" if len(problems) > 2 else ""
+        raise SlaveError(f"{name or path}: the FMU disagrees with itself: {'; '.join(problems[:2])}"
+                         f"{more}; rebuild it (contouring fmus build) or check it with "
+                         f"contouring fmus validate")
+
+
 def check_fmu_dir(fmu_dir: str | Path, kinds: Iterable[str]) -> None:
-    """Refuse the user's FMUs of ``kinds`` in ``fmu_dir`` whose model description and
-    slave disagree (:func:`fmu_problems`), naming the FMU and the first problems.
+    """:func:`check_fmu` for the user's FMUs of ``kinds`` in ``fmu_dir`` (a missing one is
+    left to the FMU factory to name).
 
     Raises
     ------
@@ -135,15 +155,5 @@ def check_fmu_dir(fmu_dir: str | Path, kinds: Iterable[str]) -> None:
     """
     for kind in sorted(set(kinds)):
         path = Path(fmu_dir) / f"{kind}.fmu"
-        if not path.is_file():
-            continue  # the factory names a missing FMU
-        try:
-            check_archive(path)  # a damaged archive first, as the factory words it
-        except FMUFileError as exc:
-            raise SlaveError(str(exc)) from exc
-        problems = fmu_problems(path)
-        if problems:
-            more = f" (and {len(problems) - 2} more)" if len(problems) > 2 else ""
-            raise SlaveError(f"{path}: the FMU disagrees with itself: {'; '.join(problems[:2])}"
-                             f"{more}; rebuild it (contouring fmus build) or check it with "
-                             f"contouring fmus validate")
+        if path.is_file():
+            check_fmu(path)

@@ -43,7 +43,7 @@ from components.stage import CALIBRATED_FRICTION_SCALE, NOMINAL_FC, NOMINAL_FS
 from orchestration.atomic import atomic_output
 from orchestration.engines.interrupts import is_interruption
 from orchestration.engines.slaves import check_parameters
-from orchestration.results import Results, partial_path, plot_runs
+from orchestration.results import Results, output_path, plot_runs
 from orchestration.run import RunError, run
 from orchestration.system import paper_system
 from trajectory.pipeline import generate_reference
@@ -59,8 +59,8 @@ SUMMARY_COLUMNS = (
     "mean_abs_e_contour_um", "max_abs_e_contour_um", "paper_mean_abs_e_n_um",
     "paper_mean_abs_e_t_um", "saturated_fraction", "status",
 )
-#: The summary of a series of which every run completed, and of one that did not.
-SUMMARY_FILE, PARTIAL_SUMMARY_FILE = "summary.csv", "summary.partial.csv"
+#: The summary of a series (``summary.partial.csv`` when a run did not complete).
+SUMMARY_FILE = "summary.csv"
 
 
 class Controller(StrEnum):
@@ -286,7 +286,7 @@ def run_paper(
                       parameters=values, fmu_dir=fmu_dir, label=controller, progress=progress,
                       v_ahead=r.v_ahead, a_ahead=r.a_ahead)
             name = out / f"{exp.name}_{controller.replace('+', '_')}.csv"
-            res.to_csv(name if res.complete else partial_path(name))  # cut short: .partial
+            res.to_csv(output_path(name, res.complete))  # cut short: .partial
             if on_run is not None:
                 on_run(exp.name, controller, res)
             m = res.metrics
@@ -306,14 +306,14 @@ def run_paper(
                 break
         plot = out / f"{exp.name}.png"
         plot_runs(runs, list(CONTROLLERS)[:len(runs)],
-                  plot if all(x.complete for x in runs) and not interrupted else partial_path(plot),
+                  output_path(plot, all(x.complete for x in runs) and not interrupted),
                   title=exp.title)
         if interrupted:
             break
     summary = pd.DataFrame(rows)
     whole = not interrupted and len(rows) == len(experiments) * len(CONTROLLERS) \
         and bool(summary["complete"].all())
-    summary.attrs["file"] = str(out / (SUMMARY_FILE if whole else PARTIAL_SUMMARY_FILE))
+    summary.attrs["file"] = str(output_path(out / SUMMARY_FILE, whole))
     summary.attrs["interrupted"] = interrupted
     with atomic_output(summary.attrs["file"]) as tmp:
         summary[list(SUMMARY_COLUMNS)].to_csv(tmp, index=False)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from fmpy.ssp import ssd as fmpy_ssd
 
+from orchestration.engines.fmu_check import check_fmu
 from orchestration.engines.fmu_slave import fmu_factory
 from orchestration.engines.libcosim import simulate_libcosim
 from orchestration.engines.master import MasterError, RawResult, simulate
@@ -79,6 +80,11 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
         raise SSPError(f"libcosim's fixed-step algorithm is Jacobi; order {order!r} is not "
                        f"available with engine libcosim", parameters=("order", "engine"))
     contents = read_ssp(path, open_inputs=open_inputs)
+    for name, fmu in contents.fmus.items():  # each FMU's description against its slave
+        try:
+            check_fmu(fmu, f"ssd:Component {name!r} ({Path(fmu).name})")
+        except SlaveError as exc:
+            raise SSPError(str(exc)) from exc
     if engine == "libcosim":
         raw = simulate_libcosim(path, contents.system, contents.fmus, contents.times)
         backend = "libcosim"

@@ -54,6 +54,15 @@ def partial_path(path: str | Path) -> Path:
     return path.with_name(f"{path.stem}.partial{path.suffix}")
 
 
+def output_path(path: str | Path, complete: bool) -> Path:
+    """The name to write an output under: ``path`` when what it holds is complete, else
+    :func:`partial_path`. Every command writes through it: a run, a figure, a summary
+    (``paper``'s ``summary.csv``), a leaderboard (``tune``, ``benchmark``): a file under the
+    name asked for is always complete; its table carries a ``status`` per row
+    (:attr:`Results.status`)."""
+    return Path(path) if complete else partial_path(path)
+
+
 def result_files(path: str | Path | None, partial: bool = True) -> list[Path]:
     """Every file :meth:`Results.write` may make for ``path``: the file, its sidecar (not for
     Parquet) and, with ``partial``, the :func:`partial_path` names of both (for the output

@@ -27,7 +27,7 @@ from orchestration.atomic import atomic_output
 from orchestration.engines import interrupts
 from orchestration.engines.fmu_check import check_fmu_dir
 from orchestration.engines.slaves import SlaveError
-from orchestration.results import Results, partial_path
+from orchestration.results import Results, output_path, partial_path
 from orchestration.run import DEFAULT_FMU_DIRS, FMI_BACKENDS, ensure_fmus
 from orchestration.sweep.model import METRICS, REFERENCE_COLUMNS, Point, Sweep
 from orchestration.sweep.reporting import TABLE_FILE
@@ -363,7 +363,7 @@ def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu
         for p, (row, df) in zip(points, results, strict=True):
             if df is not None:  # a run cut short: runs/<id>.partial.csv
                 series = out / "runs" / f"{p.run_id}.csv"
-                Results(df).to_csv(series if row["status"] == "ok" else partial_path(series))
+                Results(df).to_csv(output_path(series, row["status"] == "ok"))
             writer.write(row)
             if on_row is not None:
                 on_row(row)

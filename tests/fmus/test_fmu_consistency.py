@@ -81,3 +81,22 @@ def test_a_run_on_fmus_that_disagree_with_themselves_is_refused(refused, edited,
     refused(["run", "--reference", circle_reference_csv(0.01), "--fmu-dir", folder, "--quiet",
              "--out", out], code=1, names=["XYStage.fmu", "disagrees with itself", said],
             absent=[out, tmp_path / "r.partial.csv"])
+
+
+def test_an_ssp_whose_fmu_disagrees_with_itself_is_refused(refused, circle_reference_csv, tmp_path):
+    ref = circle_reference_csv(0.01)
+    ssp = tmp_path / "loop.ssp"
+    refused(["export-ssp", "--reference", ref, "--out", ssp], code=0)
+    with zipfile.ZipFile(ssp) as zf:
+        entries = {i.filename: zf.read(i) for i in zf.infolist()}
+    fmu = tmp_path / "XYStage.fmu"
+    fmu.write_bytes(entries["resources/XYStage.fmu"])
+    edit_description(fmu, start_of_mass)
+    entries["resources/XYStage.fmu"] = fmu.read_bytes()
+    with zipfile.ZipFile(ssp, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in entries.items():
+            zf.writestr(name, data)
+    out = tmp_path / "r.csv"
+    refused(["run", "--ssp", ssp, "--quiet", "--out", out], code=1,
+            names=["ssd:Component 'Plant' (XYStage.fmu)", "declares start 0.9 for 'M.x'"],
+            absent=[out])
