@@ -56,8 +56,8 @@ def _circle_at(t: np.ndarray, radius: float, speed: float, ramp: float) -> dict[
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The four FMUs, built once per session into a private directory (never the shared
-    build/fmus); the tests only read them."""
+    """The four FMUs, built once per session into a private directory (never the FMU cache
+    of the session); the tests only read them."""
     from orchestration.run import build_paper_fmus
 
     out = tmp_path_factory.mktemp("fmus")

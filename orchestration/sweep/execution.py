@@ -196,9 +196,10 @@ def _check_same_sweep(sweep: Sweep, out: Path) -> None:
 
 
 def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
-    """The FMUs to run: the project's own ``build/fmus`` (``build/fmus3`` for FMI 3.0; built
-    if stale), or the user's ``fmu_dir``, checked and never rebuilt (it may hold FMUs of
-    their own making)."""
+    """The FMUs to run: the project's own in the FMU cache (:func:`fmus.cache_dir`; built
+    if stale), or the user's ``fmu_dir``, checked (stale, or disagreeing with itself:
+    :func:`orchestration.engines.fmu_check.check_fmu_dir`) and never rebuilt (it may hold
+    FMUs of their own making)."""
     version = FMI_BACKENDS[sweep.backend]
     if fmu_dir is None:
         return ensure_fmus(DEFAULT_FMU_DIRS[version].resolve(), version)
@@ -277,8 +278,8 @@ def run_sweep(
         rest; without it an existing ``results.csv`` is refused.
     fmu_dir : path, optional
         Built FMUs, checked and never rebuilt: a missing or stale FMU is refused. Default
-        ``build/fmus``, the project's own, built here once if stale before any task
-        starts. With ``scheduler`` the workers must see this path.
+        the project's own in the FMU cache (:func:`fmus.cache_dir`), built there once if
+        stale before any task starts. With ``scheduler`` the workers must see this path.
     client : dask.distributed.Client, optional
         Use this client instead of making one (``scheduler`` and ``workers`` ignored).
     on_row : callable, optional
