@@ -22,7 +22,6 @@ from orchestration.engines.interrupts import exit_status
 from orchestration.engines.slaves import ParameterWarning, SlaveError
 from orchestration.run import RebuildWarning, RunError
 from orchestration.sweep import (
-    OUTPUT_FILES,
     RESULTS_FILE,
     SweepError,
     load_sweep,
@@ -32,6 +31,7 @@ from orchestration.sweep import (
     results_path,
     run_sweep,
     sweep_inputs,
+    sweep_outputs,
 )
 
 USER_ERRORS = (SweepError, RunError, SlaveError, *COMMON_ERRORS)
@@ -83,7 +83,7 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
         with notes(ParameterWarning, RebuildWarning):
             sweep = load_sweep(sweep_file)
         check_files({"SWEEP_FILE": sweep_file, "[[base]]": sweep_inputs(sweep)},
-                    {"--out": [out_dir / name for name in OUTPUT_FILES]}, {"--out": out_dir})
+                    {"--out": sweep_outputs(sweep, out_dir)}, {"--out": out_dir})
         _, done = recorded_runs(sweep, out_dir, resume)
         todo = len(sweep.points) - len(done)
         if not quiet:

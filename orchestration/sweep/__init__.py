@@ -63,6 +63,7 @@ from orchestration.sweep.execution import (
     results_path,
     run_sweep,
     sweep_inputs,
+    sweep_outputs,
 )
 from orchestration.sweep.model import METRICS
 from orchestration.sweep.reporting import report
@@ -86,4 +87,5 @@ __all__ = [
     "results_path",
     "run_sweep",
     "sweep_inputs",
+    "sweep_outputs",
 ]

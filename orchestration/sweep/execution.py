@@ -30,7 +30,7 @@ from orchestration.engines.slaves import SlaveError
 from orchestration.results import Results, output_path, partial_path
 from orchestration.run import DEFAULT_FMU_DIRS, FMI_BACKENDS, ensure_fmus
 from orchestration.sweep.model import METRICS, REFERENCE_COLUMNS, Point, Sweep
-from orchestration.sweep.reporting import TABLE_FILE
+from orchestration.sweep.reporting import TABLE_FILE, plot_path
 from orchestration.sweep.schema import SweepError
 from orchestration.sweep.worker import finish_row, make_reference, run_point, run_points, start_row
 from orchestration.system import PAPER_COMPONENTS
@@ -46,6 +46,12 @@ PARTIAL_RESULTS_FILE = partial_path(RESULTS_FILE).name
 DESCRIPTION_FILE = "sweep.json"
 #: The files a sweep writes in its folder under fixed names (the plots are named by axis).
 OUTPUT_FILES = (RESULTS_FILE, PARTIAL_RESULTS_FILE, DESCRIPTION_FILE, TABLE_FILE)
+
+
+def sweep_outputs(sweep: Sweep, out_dir: str | Path) -> list[Path]:
+    """The files ``sweep`` writes under fixed names in ``out_dir``: :data:`OUTPUT_FILES` and
+    one figure per axis (for the output checks; ``runs/`` holds only the sweep's own)."""
+    return [Path(out_dir) / name for name in OUTPUT_FILES] + [plot_path(out_dir, a) for a in sweep.axes]
 
 
 def sweep_inputs(sweep: Sweep) -> list[Path]:

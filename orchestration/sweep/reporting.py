@@ -136,12 +136,17 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
             held.append(f"{left_out} runs not ok left out")
         fig.suptitle(f"{sweep.name}: metrics against {axis.label}"
                      + (f" ({'; '.join(held)})" if held else ""), fontsize=10)
-        path = out / f"plot_{_safe(axis.name)}.png"
+        path = plot_path(out, axis)
         with atomic_output(path) as tmp:
             fig.savefig(tmp, dpi=dpi, format="png")
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def plot_path(out_dir: str | Path, axis) -> Path:
+    """The figure of ``axis`` in the sweep's folder: ``plot_<axis>.png``."""
+    return Path(out_dir) / f"plot_{_safe(axis.name)}.png"
 
 
 def _safe(name: str) -> str:

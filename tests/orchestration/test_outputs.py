@@ -154,3 +154,17 @@ def test_a_write_error_names_the_file_not_its_temporary(tmp_path, disk_fault):
     with pytest.raises(PermissionError) as info, atomic_output(tmp_path / "L.fmu"):
         pass
     assert info.value.filename == str(tmp_path / "L.fmu") and ".tmp" not in str(info.value)
+
+
+def test_sweep_refuses_a_base_image_where_an_axis_figure_would_go(refused, tmp_path):
+    out = tmp_path / "sweep"
+    out.mkdir()
+    image = out / "plot_feed.png"  # the figure of the axis "feed" would replace it
+    shutil.copy(SHAPES_DIR / "circle.png", image)
+    before = image.read_bytes()
+    spec = tmp_path / "s.toml"
+    spec.write_text('[sweep]\nname = "s"\nbackend = "direct"\ncontrollers = ["acceleration"]\n'
+                    '[[base]]\nimage = "sweep/plot_feed.png"\nsize = 0.0003\n'
+                    '[vary]\nfeed = [0.01, 0.02]\n')
+    refused(["sweep", spec, "--out", out, "--quiet"], code=2, names=["--out", "plot_feed.png", "[[base]]"])
+    assert image.read_bytes() == before
