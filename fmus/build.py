@@ -388,6 +388,11 @@ def _install_all(built: dict[str, Path], out_dir: Path) -> dict[str, Path]:
     name there first (mode 0644), and only when all copies are whole are they renamed into
     place. A full disk on the fourth leaves the folder as it was: no FMU replaced, no
     ``.tmp`` left."""
+    odd = [str(out_dir / p.name) for p in built.values()
+           if (out_dir / p.name).exists() and not (out_dir / p.name).is_file()]
+    if odd:  # a rename would replace a device or FIFO node with the FMU
+        raise BuildError(f"{', '.join(odd)} exist(s) and are not regular files; give another out_dir",
+                         parameters=("out_dir",))
     staged: dict[str, tuple[Path, Path]] = {}
     try:
         for name, path in built.items():

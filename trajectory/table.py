@@ -370,7 +370,18 @@ def _number(value: float) -> int | float:
 def temp_beside(path: Path) -> Path:
     """A temporary file beside ``path``, mode 0644 like any file the user writes (mkstemp
     makes it 0600).  (``trajectory`` imports nothing of the project, so it does not use
-    ``orchestration.atomic``.)"""
+    ``orchestration.atomic``.)
+
+    Raises
+    ------
+    TableError
+        If ``path`` exists and is not a regular file (a device, a FIFO): the rename that
+        follows would replace the node itself (``orchestration.atomic.check_writable``
+        is the same rule for the rest of the project).
+    """
+    if path.exists() and not path.is_file():
+        raise TableError(f"{path} exists and is not a regular file (a device, FIFO or folder): "
+                         f"outputs are written as whole files; give a file name")
     try:
         handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as exc:  # name the file asked for, not the temporary one

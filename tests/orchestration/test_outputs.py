@@ -168,3 +168,20 @@ def test_sweep_refuses_a_base_image_where_an_axis_figure_would_go(refused, tmp_p
                     '[vary]\nfeed = [0.01, 0.02]\n')
     refused(["sweep", spec, "--out", out, "--quiet"], code=2, names=["--out", "plot_feed.png", "[[base]]"])
     assert image.read_bytes() == before
+
+
+def test_the_library_writers_never_replace_a_device_either(tmp_path):
+    import numpy as np
+    import pandas as pd
+
+    from trajectory.table import COLUMNS, ReferenceTable, TableError
+
+    t = np.arange(3) * 1e-4
+    table = ReferenceTable(pd.DataFrame(dict.fromkeys(COLUMNS, t)))
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    for target in ("/dev/null", fifo):
+        with pytest.raises(TableError, match="not a regular file"):
+            table.to_csv(target)
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode) and stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert not os.path.exists("/dev/null.json")
