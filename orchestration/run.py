@@ -27,6 +27,7 @@ from orchestration.engines.master import MasterError, direct_factory, simulate
 from orchestration.engines.slaves import SlaveError, check_parameters, default_parameters
 from orchestration.results import Results, to_results
 from orchestration.system import REFERENCE_SIGNALS, Component, System, paper_system
+from trajectory.errors import NamesParameters
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
 BACKENDS = ("fmi", "fmi3", "direct")
@@ -43,28 +44,16 @@ DEFAULT_FMU_DIRS = {v: cache_dir(v) for v in (2, 3)}
 DEFAULT_FMU_DIR = DEFAULT_FMU_DIRS[2]
 
 
-class RunError(ValueError):
+class RunError(NamesParameters, ValueError):
     """A run cannot start: the message names the input and what was expected.
 
     ``parameters`` are the parameters the message names (``("sample_time",)``), by their
     Python names, for a front end to name its own flags.
     """
 
-    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
-        super().__init__(message)
-        #: the parameters the message names, by their Python names, for a front end to
-        #: name its own flags (``orchestration.cli.common.FLAGS``)
-        self.parameters = tuple(parameters)
 
-
-class RebuildWarning(UserWarning):
+class RebuildWarning(NamesParameters, UserWarning):
     """The default FMU folder was (re)built: its FMUs were missing or from other sources."""
-
-    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
-        super().__init__(message)
-        #: the parameters the message names, by their Python names, for a front end to
-        #: name its own flags (``orchestration.cli.common.FLAGS``)
-        self.parameters = tuple(parameters)
 
 
 def load_reference(reference: ReferenceTable | str | Path) -> ReferenceTable:

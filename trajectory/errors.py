@@ -12,18 +12,20 @@ import math
 import numbers
 
 
-class TrajectoryError(ValueError):
-    """Base class: an input cannot be turned into a reference trajectory.
-
-    ``parameters`` are the generation parameters the message names (``("feed", "size")``),
-    by their Python names: a front end maps them to its own flags.
-    """
+class NamesParameters:
+    """Mixin of an error (or warning) whose message names parameters by their Python names
+    (``"raise feed or sample_time"``) and lists them in ``parameters``, for a front end to
+    word the message with its own flags (``orchestration.cli.common.flagged``)."""
 
     def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
         super().__init__(message)
         #: the parameters the message names, by their Python names, for a front end to
         #: name its own flags (``orchestration.cli.common.FLAGS``)
         self.parameters = tuple(parameters)
+
+
+class TrajectoryError(NamesParameters, ValueError):
+    """Base class: an input cannot be turned into a reference trajectory."""
 
 
 class ImageError(TrajectoryError):

@@ -28,6 +28,7 @@ from orchestration.engines import slaves
 from orchestration.engines.master import RawResult
 from orchestration.results import Results, to_results
 from orchestration.system import System
+from trajectory.errors import NamesParameters
 from trajectory.table import ReferenceTable
 
 #: The execution mode of every foreign engine here (libcosim's fixed-step algorithm, fmpy's
@@ -37,18 +38,12 @@ FOREIGN_MODE = "jacobi"
 LOOK_AHEAD = ("v_ahead", "a_ahead")
 
 
-class InteropError(ValueError):
+class InteropError(NamesParameters, ValueError):
     """An SSP, container FMU or foreign engine cannot be written, read or run.
 
     The message names the file or element and what was expected; ``parameters`` the
     parameters it names (Python names, for a front end's flags).
     """
-
-    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
-        super().__init__(message)
-        #: the parameters the message names, by their Python names, for a front end to
-        #: name its own flags (``orchestration.cli.common.FLAGS``)
-        self.parameters = tuple(parameters)
 
 
 @dataclass(frozen=True)
