@@ -35,6 +35,7 @@ FLAGS = {
     "reference": "--reference", "fmu_dir": "--fmu-dir", "out": "--out", "out_dir": "--out",
     "plot": "--plot", "overwrite": "--overwrite", "engine": "--engine", "order": "--order",
     "open_inputs": "--open-input", "v_ahead": "--v-ahead", "a_ahead": "--a-ahead",
+    "resume": "--resume", "scheduler": "--scheduler",
 }
 
 

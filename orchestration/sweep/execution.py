@@ -77,8 +77,9 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         try:
             client = Client(scheduler, timeout="20s")
         except (OSError, TimeoutError, ValueError, TypeError) as exc:
-            raise SweepError(f"--scheduler {scheduler!r}: cannot connect to a Dask scheduler there "
-                             f"(an address such as tcp://host:8786): {exc}") from exc
+            raise SweepError(f"scheduler {scheduler!r}: cannot connect to a Dask scheduler there "
+                             f"(an address such as tcp://host:8786): {exc}",
+                             parameters=("scheduler",)) from exc
         try:
             yield client
         finally:
@@ -150,7 +151,8 @@ def read_rows(path: Path, columns: Sequence[str]) -> list[dict[str, str]]:
             return []
         if header != list(columns):
             raise SweepError(f"{path} was written by a different sweep (its columns differ); "
-                             "resume it with the same sweep file, or choose another --out")
+                             "resume it with the same sweep file, or choose another out_dir",
+                             parameters=("out_dir",))
         return [dict(zip(header, r, strict=True)) for r in reader
                 if len(r) == len(header) and r[-1] and r[0]]
 
@@ -170,7 +172,8 @@ def recorded_runs(sweep: Sweep, out_dir: str | Path,
     """
     path = results_path(out_dir)
     if path.exists() and not resume:
-        raise SweepError(f"{path} exists: pass --resume to continue that sweep, or choose another --out")
+        raise SweepError(f"{path} exists: pass resume to continue that sweep, or choose another "
+                         f"out_dir", parameters=("resume", "out_dir"))
     if not resume:
         return {}, set()
     if path.exists():
@@ -195,10 +198,12 @@ def _check_same_sweep(sweep: Sweep, out: Path) -> None:
         fingerprint = theirs["fingerprint"]
     except (OSError, ValueError, KeyError, TypeError):
         raise SweepError(f"{out} holds a {RESULTS_FILE} but no readable {DESCRIPTION_FILE} saying which "
-                         "sweep wrote it: cannot resume; choose another --out") from None
+                         "sweep wrote it: cannot resume; choose another out_dir",
+                         parameters=("out_dir",)) from None
     if fingerprint != sweep.fingerprint:
         raise SweepError(f"{out} holds another sweep ({theirs.get('name')!r}, from {theirs.get('source')}): "
-                         "--resume continues only the sweep that wrote it; choose another --out")
+                         "resume continues only the sweep that wrote it; choose another out_dir",
+                         parameters=("resume", "out_dir"))
 
 
 def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
@@ -213,13 +218,13 @@ def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
     kinds = set(PAPER_COMPONENTS.values())
     stale = [name for name in stale_fmus(path, fmi_version=version) if name in kinds]
     if stale:
-        raise SweepError(f"--fmu-dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing or built "
-                         "from another version of the project; rebuild them (contouring fmus build "
-                         "--out DIR) or leave out --fmu-dir")
+        raise SweepError(f"fmu_dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing or built "
+                         "from another version of the project; rebuild them into that folder "
+                         "(contouring fmus build) or leave out fmu_dir", parameters=("fmu_dir",))
     try:
         check_fmu_dir(path, kinds)
     except SlaveError as exc:
-        raise SweepError(f"--fmu-dir {fmu_dir}: {exc}") from exc
+        raise SweepError(f"fmu_dir {fmu_dir}: {exc}", parameters=("fmu_dir",)) from exc
     return path
 
 
@@ -440,7 +445,8 @@ def finalize(sweep: Sweep, out: str | Path) -> pd.DataFrame:
     order = {p.run_id: p.index for p in sweep.points}
     rows = sorted((r for rid, r in latest.items() if rid in order), key=lambda r: order[r["run_id"]])
     if len(rows) < len(order):
-        raise SweepError(f"{source}: {len(rows)} of {len(order)} runs recorded; continue with --resume")
+        raise SweepError(f"{source}: {len(rows)} of {len(order)} runs recorded; continue with resume",
+                         parameters=("resume",))
     path = Path(out) / RESULTS_FILE
     _rewrite_results(path, sweep.columns, rows)
     (Path(out) / PARTIAL_RESULTS_FILE).unlink(missing_ok=True)

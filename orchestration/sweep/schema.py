@@ -35,6 +35,7 @@ from components.dob import FEEDBACK_FORMS
 from orchestration.experiments import CONTROLLERS
 from orchestration.run import BACKENDS
 from orchestration.system import EXECUTION_MODES
+from trajectory.errors import NamesParameters
 
 #: Trajectory fields an axis may vary (see :class:`trajectory.pipeline.ReferenceParameters`).
 TRAJECTORY_FIELDS = {"feed": "m/s", "size": "m", "harmonics": "1", "laps": "1",
@@ -44,8 +45,9 @@ COMBINE_MODES = ("grid", "one-at-a-time")
 AXIS_KINDS = ("values", "factors", "start", "uniform", "loguniform")
 
 
-class SweepError(ValueError):
-    """A sweep file or sweep run is invalid; the message names the entry."""
+class SweepError(NamesParameters, ValueError):
+    """A sweep file or sweep run is invalid; the message names the entry (and, in
+    ``parameters``, the parameters of :func:`~orchestration.sweep.run_sweep` it names)."""
 
 
 def _scalar(value: Any) -> Any:
