@@ -61,8 +61,9 @@ SAMPLE_PERIOD = 1.0e-4
 FILE_NAME = "reference.csv"
 #: Largest deviation of a time from ``k T_s``, relative to ``T_s``, accepted (and then
 #: replaced by ``k T_s``): the accumulated rounding of a time column built by repeated
-#: addition (50 511 additions of 1e-4 s drift by 4e-8 Ts; a 2e6-sample one by about 1e-6 Ts
-#: at worst is the limit, MAX_SAMPLES of the trajectory pipeline).
+#: addition. Adding 1e-4 s drifts by 4e-8 Ts in 50 511 additions (5 s), 5.7e-7 Ts in
+#: 300 000 (30 s), 2e-6 Ts in 400 000: longer columns built so are refused, naming the
+#: sample (write them as ``k * Ts``).
 TIME_TOLERANCE = 1e-6
 #: Deviation, relative to ``T_s``, within which a time column is kept as it is (beyond a
 #: few ulp: the rounding of the numbers themselves).
