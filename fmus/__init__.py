@@ -33,3 +33,9 @@ def cache_dir(fmi_version: int = 2) -> Path:
 
     root = os.environ.get(CACHE_ENV) or platformdirs.user_cache_dir("contouring-fmus", appauthor=False)
     return Path(root) / ("fmus" if fmi_version == 2 else f"fmus{fmi_version}")
+
+
+#: Where ``contouring fmus build`` writes the FMUs of each FMI version, and where a run
+#: with no FMU folder given looks for them (:mod:`orchestration.engines.cache`): the FMU
+#: cache (:func:`cache_dir`), fixed when the module is imported.
+DEFAULT_OUTS = {2: cache_dir(2), 3: cache_dir(3)}

@@ -59,7 +59,7 @@ import pythonfmu3
 import components
 from components import table as reference_table
 from components.catalogue import NAMES, spec
-from fmus import FMU_NAMES, cache_dir
+from fmus import DEFAULT_OUTS, FMU_NAMES
 
 FMUS_DIR = Path(__file__).resolve().parent
 COMPONENTS_DIR = Path(components.__file__).resolve().parent
@@ -70,9 +70,7 @@ RUNTIMES = {2: ("_adapter.py", "_slave.py"), 3: ("_adapter.py", "_slave3.py")}
 #: The FMU that carries a reference table (in ``resources/``, file :data:`TABLE_FILE`).
 PLAYER = "TrajectoryReference"
 TABLE_FILE = reference_table.FILE_NAME
-#: Default output directory of each FMI version (the FMU files have the same names): the
-#: FMU cache (:func:`cache_dir`), fixed when the module is imported.
-DEFAULT_OUTS = {v: cache_dir(v) for v in FMI_VERSIONS}
+#: Default output directory of each FMI version (the FMU files have the same names).
 DEFAULT_OUT = DEFAULT_OUTS[2]
 #: Package-name prefix of the vendored code inside every FMU.
 PACKAGE_PREFIX = "contouring_fmus_"

@@ -54,8 +54,9 @@ from pathlib import Path
 import fmpy
 from lxml import etree
 
-from components.table import FILE_NAME
+from components.roles import REFERENCE
 from components.values import KINDS
+from orchestration.engines.foreign import TABLE_IN_ARCHIVE
 from orchestration.interop import (
     InteropError,
 )
@@ -65,18 +66,21 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "cf": "https://github.com/contouring-fmus/open-inputs",
 }
 #: The annotation type libcosim reads the fixed step size from.
 OSP_ANNOTATION = "com.opensimulationplatform"
+#: The annotation (in ``ssd:DefaultExperiment``) listing the inputs the system leaves
+#: unconnected on purpose (``cf:OpenInputs/cf:OpenInput name="Controller.i_c.x"``): a loop with its
+#: contour role empty. Any other input no connection feeds is refused when read.
+OPEN_INPUTS_ANNOTATION = "org.contouring-fmus.open-inputs"
 SSD_NAME = "SystemStructure.ssd"
-SYSTEM_NAME = "ContouringLoop"
 #: The name of the one parameter set every component's values are in.
 PARAMETER_SET = "parameters"
-#: Name of the component playing the reference table.
-REFERENCE_COMPONENT = "Reference"
-#: The reference table the archive carries beside the FMUs, and its sidecar.
-TABLE_IN_SSP = f"resources/{FILE_NAME}"
-TABLE_SIDECAR = f"resources/{FILE_NAME}.json"
+#: Name of the component playing the reference table (its role's).
+REFERENCE_COMPONENT = REFERENCE
+#: The reference table the archive carries beside the FMUs (the container's layout too).
+TABLE_IN_SSP = TABLE_IN_ARCHIVE
 SCHEMA = Path(fmpy.__file__).resolve().parent / "ssp" / "schema" / "SystemStructureDescription.xsd"
 #: SSP connector / parameter type elements by FMI 2.0 type.
 SSP_TYPES = tuple(KINDS)
@@ -89,7 +93,6 @@ class SSPError(InteropError):
 
 def _q(prefix: str, tag: str) -> str:
     return f"{{{NS[prefix]}}}{tag}"
-
 
 
 def validate_ssd(root: etree._Element) -> None:

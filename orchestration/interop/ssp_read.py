@@ -19,6 +19,7 @@ from lxml import etree
 
 from components.catalogue import CATALOGUE
 from components.values import ValueTextError, to_value
+from orchestration.engines.foreign import TABLE_SIDECAR
 from orchestration.interop import (
     ExperimentTimes,
     check_parameters,
@@ -27,11 +28,11 @@ from orchestration.interop import (
 from orchestration.interop.ssp import (
     FMU_TYPE,
     NS,
+    OPEN_INPUTS_ANNOTATION,
     OSP_ANNOTATION,
     SSD_NAME,
     SSP_TYPES,
     TABLE_IN_SSP,
-    TABLE_SIDECAR,
     SSPError,
     validate_ssd,
 )
@@ -45,6 +46,7 @@ from orchestration.interop.units import (
     ssd_units,
 )
 from orchestration.system import Component, Connection, System, SystemDescriptionError
+from orchestration.system import open_inputs as unfed_inputs
 from trajectory.errors import TableError
 from trajectory.table import ReferenceTable
 
@@ -326,7 +328,9 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None,
         Where to unpack the FMUs and the table (default: a temporary directory, removed
         with the returned object).
     open_inputs : iterable of str, optional
-        Inputs (``"Plant.i.x"``) left unconnected on purpose; any other input no
+        Inputs (``"Plant.i.x"``) left unconnected on purpose, besides those the SSD
+        declares open (:data:`~orchestration.interop.ssp.OPEN_INPUTS_ANNOTATION`, written
+        by :func:`export_ssp` for a loop whose contour role is empty); any other input no
         connection feeds is refused.
 
     Returns
@@ -381,11 +385,16 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None,
         if not components:
             raise SSPError(f"{SSD_NAME}: ssd:System has no ssd:Component")
         connections = _connections(ssd, root, ports)
-        _check_inputs(mds, connections, frozenset(open_inputs))
+        declared = {el.get("name") for el in root.findall(
+            f"ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation[@type='{OPEN_INPUTS_ANNOTATION}']"
+            f"/cf:OpenInputs/cf:OpenInput", NS)}
+        _check_inputs(mds, connections, frozenset(open_inputs) | declared)
         times = _times(root)
         table = _table(zf, unpack, times.n_steps)
     try:
-        system = System(tuple(components), tuple(connections), tuple(c.name for c in components))
+        components, connections = tuple(components), tuple(connections)
+        system = System(components, connections, tuple(c.name for c in components),
+                        unfed_inputs(components, connections))
     except SystemDescriptionError as exc:
         raise SSPError(f"{SSD_NAME}: {exc}") from exc
     check_parameters(system, SSPError)

@@ -18,26 +18,24 @@ from components.table import FILE_NAME
 from components.values import ValueTextError, to_text
 from fmus.build import PLAYER, build_fmus
 from orchestration.atomic import atomic_output
+from orchestration.engines.foreign import SYSTEM_NAME, TABLE_SIDECAR, player_system
 from orchestration.interop import (
     ExperimentTimes,
-    check_parameters,
 )
 from orchestration.interop.ssp import (
     FMU_TYPE,
     NS,
+    OPEN_INPUTS_ANNOTATION,
     OSP_ANNOTATION,
     PARAMETER_SET,
-    REFERENCE_COMPONENT,
     SSD_NAME,
     SSP_TYPES,
-    SYSTEM_NAME,
     TABLE_IN_SSP,
-    TABLE_SIDECAR,
     SSPError,
     _q,
     validate_ssd,
 )
-from orchestration.run import DEFAULT_FMU_DIR, build_system, check_reference, ensure_fmus, load_reference
+from orchestration.run import DEFAULT_FMU_DIR, check_reference, ensure_fmus, load_reference
 from orchestration.system import Component, System
 from trajectory.table import ReferenceTable, sidecar_path
 
@@ -48,7 +46,8 @@ _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
 def ssp_system(table: ReferenceTable, contour: bool = True,
-               parameters: Mapping[str, Any] | None = None) -> System:
+               parameters: Mapping[str, Any] | None = None,
+               blocks: Mapping[str, str | None] | None = None) -> System:
     """The paper's loop with the reference played by a TrajectoryReference component.
 
     :func:`orchestration.run.build_system` (plant starting at the reference's first
@@ -63,21 +62,15 @@ def ssp_system(table: ReferenceTable, contour: bool = True,
     parameters : mapping, optional
         ``{"Plant.M.x": 0.35, "Reference.v_ahead": 0}``.  ``Reference.table`` is refused:
         the SSP plays the table its FMU carries.
+    blocks : mapping, optional
+        The block of a role (``{"Contour": "none"}``), as for :func:`orchestration.run.run`.
 
     Raises
     ------
     SSPError, SystemDescriptionError
         For ``Reference.table``, an unknown parameter, or a value its block refuses.
     """
-    parameters = dict(parameters or {})
-    if f"{REFERENCE_COMPONENT}.table" in parameters:
-        raise SSPError(f"parameter {REFERENCE_COMPONENT}.table cannot be set: the SSP plays the "
-                       f"table its TrajectoryReference FMU carries (give it as reference)",
-                       parameters=("reference",))
-    system = build_system(table, contour, parameters,
-                          Component(REFERENCE_COMPONENT, "TrajectoryReference", {}))
-    check_parameters(system, SSPError)
-    return system
+    return player_system(table, contour, parameters, blocks, SSPError)
 
 
 # -- export ----------------------------------------------------------------------------------
@@ -206,6 +199,11 @@ def system_structure(system: System, mds: Mapping[str, ModelDescription],
     algorithm = etree.SubElement(osp, _q("osp", "Algorithm"))
     etree.SubElement(algorithm, _q("osp", "FixedStepAlgorithm"),
                      baseStepSize=repr(float(times.step_size)))
+    if system.open:  # declared open, so a reader knows the missing connections are meant
+        annotation = etree.SubElement(annotations, _q("ssc", "Annotation"), type=OPEN_INPUTS_ANNOTATION)
+        declared = etree.SubElement(annotation, _q("cf", "OpenInputs"))  # one element: the schema's
+        for name in system.open:
+            etree.SubElement(declared, _q("cf", "OpenInput"), name=name)
     return root
 
 
@@ -216,6 +214,7 @@ def export_ssp(
     contour: bool = True,
     parameters: Mapping[str, Any] | None = None,
     step_size: float = SAMPLE_PERIOD,
+    blocks: Mapping[str, str | None] | None = None,
 ) -> Path:
     """Write the paper's loop as a self-contained SSP 1.0 archive.
 
@@ -235,6 +234,8 @@ def export_ssp(
         Contour controller on; off keeps it in the loop with ``enabled = false``.
     parameters : mapping, optional
         ``{"Plant.M.x": 0.35, "Contour.k1": 5, "Reference.v_ahead": 0}``.
+    blocks : mapping, optional
+        The block of a role (``{"Contour": "none"}``): the SSP holds the blocks chosen.
     step_size : float
         Communication step [s] (1e-4 s, the 10 kHz loop).
 
@@ -253,7 +254,7 @@ def export_ssp(
         raise SSPError(f"SSP file name {str(out)!r} must end in .ssp")
     table = load_reference(reference)
     check_reference(table, step_size)
-    system = ssp_system(table, contour, parameters)
+    system = ssp_system(table, contour, parameters, blocks)
     with tempfile.TemporaryDirectory(prefix="contouring-ssp-") as tmp:
         csv = table.to_csv(Path(tmp) / FILE_NAME)
         # only the player changes with the table: the other FMUs come from the build cache

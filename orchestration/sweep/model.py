@@ -15,16 +15,18 @@ from pathlib import Path
 from typing import Any
 
 from components.catalogue import SAMPLE_PERIOD
-from orchestration.results.metrics import ERROR_SIGNALS
+from components.roles import CONTOUR
+from orchestration.results.metrics import METRIC_KEYS
+from orchestration.system import GAUSS_SEIDEL
 
 #: Columns of the metrics in ``results.csv`` (um, from :func:`orchestration.results.metrics.summarize`).
-METRICS = tuple(f"{stat}_{sig}_um" for sig in ERROR_SIGNALS for stat in ("mean_abs", "rms", "max_abs"))
+METRICS = METRIC_KEYS
 #: Columns of ``results.csv`` with the feed and size of each run's reference table, SI
 #: like the axis columns (the metrics are the one exception: um, as the name says).
 REFERENCE_COLUMNS = {"feed": "reference_feed_m_s", "size": "reference_size_m"}
 #: The component of the contour controller: its parameters do nothing with the
 #: acceleration controller alone (``Contour.enabled = false``).
-CONTOUR_COMPONENT = "Contour"
+CONTOUR_COMPONENT = CONTOUR
 
 
 @dataclass(frozen=True)
@@ -109,6 +111,8 @@ class Point:
     image: str | None
     reference: str | None
     trajectory_key: str
+    #: The block of the contour role (None: the paper's; see ``[sweep] contour``).
+    contour: str | None = None
 
 
 @dataclass(frozen=True)
@@ -122,7 +126,7 @@ class Sweep:
     axes: tuple[Axis, ...]
     parameters: Mapping[str, Any]
     backend: str = "fmi"
-    order: str = "gauss-seidel"
+    order: str = GAUSS_SEIDEL
     feedback: str = "parallel"
     combine: str = "grid"
     samples: int = 0
@@ -131,11 +135,15 @@ class Sweep:
     step_size: float = SAMPLE_PERIOD
     source: Path | None = None
     points: tuple[Point, ...] = field(default=(), repr=False)
+    #: The blocks of the contour role the contour runs take, one run each (``[sweep]
+    #: contour``); ``(None,)``: the paper's, and no ``contour`` column.
+    contours: tuple[str | None, ...] = (None,)
 
     @property
     def columns(self) -> list[str]:
         """Columns of ``results.csv``."""
-        return ["run_id", "index", "base", "controller", *(a.name for a in self.axes),
+        blocks = [] if self.contours == (None,) else ["contour"]
+        return ["run_id", "index", "base", "controller", *blocks, *(a.name for a in self.axes),
                 *REFERENCE_COLUMNS.values(), *METRICS, "steps", "simulated_time_s", "wall_time_s",
                 "status", "error", "warning", "worker", "finished_at"]
 

@@ -21,11 +21,13 @@ from typing import Any
 
 import numpy as np
 
+from components.catalogue import for_role
 from components.catalogue import spec as block_spec
 from components.parameters import ParameterError, describe
+from components.roles import CONTOUR
 from orchestration.engines.slaves import check_parameters, default_parameters
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, SHAPES_DIR, Controller, calibrated_parameters
-from orchestration.sweep.expand import apply_axis, expand
+from orchestration.sweep.expand import apply_axis, expand, kinds
 from orchestration.sweep.model import (
     METRICS,
     Axis,
@@ -44,9 +46,18 @@ from orchestration.sweep.schema import (
     UniformAxis,
     read_structure,
 )
-from orchestration.system import PAPER_COMPONENTS, SystemDescriptionError, paper_system
+from orchestration.system import (
+    ENABLED,
+    NO_BLOCK,
+    SystemDescriptionError,
+    loop_blocks,
+    paper_system,
+)
 from trajectory.errors import TrajectoryError
 from trajectory.pipeline import ReferenceParameters
+
+#: The contour block's switch: the sweep's controllers set it, a file may not.
+CONTOUR_ENABLED = f"{CONTOUR}.{ENABLED}"
 
 #: Most runs one sweep may have. Each run costs about 1 KB and 1.5 ms of checking before
 #: the first one starts (measured on the paper's circle), so 50 000 runs are about 50 MB
@@ -97,15 +108,16 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
             raise SweepError(f"[sweep] controllers: unknown controller {c!r}; known: {list(CONTROLLERS)}")
     if len(set(controllers)) != len(controllers):
         raise SweepError(f"[sweep] controllers repeat a name: {controllers}")
+    contours = _contours(head.contour)
     step_size = float(head.step_size)
     traj_fixed = file.trajectory.model_dump(exclude_unset=True)
     bases = _parse_bases(file.base, traj_fixed, base_dir, step_size)
     fixed = file.parameters
-    if "Contour.enabled" in fixed:
-        raise SweepError('[parameters] "Contour.enabled": choose the controllers with '
+    if CONTOUR_ENABLED in fixed:
+        raise SweepError(f'[parameters] "{CONTOUR_ENABLED}": choose the controllers with '
                          "[sweep] controllers instead")
     parameters = {**calibrated_parameters(head.feedback), **fixed}
-    axes = _parse_axes(file.vary, bases)
+    axes = _parse_axes(file.vary, bases, kinds(contours))
     randoms = [a for a in axes if a.random is not None]
     if randoms and head.samples < 1:
         raise SweepError(f"[vary] {randoms[0].name!r} is random: set [sweep] samples "
@@ -116,7 +128,7 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
                   controllers=tuple(controllers), axes=axes, parameters=parameters,
                   backend=head.backend, order=head.order, feedback=head.feedback, combine=head.combine,
                   samples=head.samples, seed=head.seed, timeseries=head.timeseries,
-                  step_size=step_size, source=source)
+                  step_size=step_size, source=source, contours=contours)
     _validate_fixed(sweep, fixed)
     _validate_axes(sweep)
     _check_size(sweep)
@@ -203,23 +215,25 @@ def _parse_bases(raw: Sequence[BaseCase] | None, traj_fixed: Mapping[str, Any], 
     return tuple(bases)
 
 
-def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base]) -> tuple[Axis, ...]:
+def _parse_axes(raw: Mapping[str, Any], bases: Sequence[Base],
+                loop: Mapping[str, tuple[str, ...]]) -> tuple[Axis, ...]:
     axes = []
     claimed: dict[str, str] = {}
     for key, spec in raw.items():
         where = f"[vary] {key!r}"
         if spec.parameters is not None and not spec.parameters:
             raise SweepError(f"{where}: parameters must be a non-empty list of names")
-        targets = tuple(_target(t, where) for t in (spec.parameters or [key]))
+        targets = tuple(_target(t, where, loop) for t in (spec.parameters or [key]))
         for t in targets:
             if t in claimed:
                 raise SweepError(f"{where}: {t!r} is already varied by [vary] {claimed[t]!r}")
             claimed[t] = key
-            if t == "Contour.enabled":
+            if t == CONTOUR_ENABLED:
                 raise SweepError(f"{where}: choose the controllers with [sweep] controllers instead")
             if t.startswith("trajectory.") and any(b.reference is not None for b in bases):
                 raise SweepError(f"{where}: {t!r} cannot vary for a base given as a reference table")
-        unit = _unit(targets[0]) if len({_unit(t) for t in targets}) == 1 else "mixed"
+        units = {_unit(t, loop) for t in targets}
+        unit = units.pop() if len(units) == 1 else "mixed"
         if isinstance(spec, UniformAxis | LogUniformAxis):
             kind = "uniform" if isinstance(spec, UniformAxis) else "loguniform"
             low, high = (float(b) for b in getattr(spec, kind))
@@ -284,7 +298,7 @@ def _range_values(spec: RangeAxis, where: str) -> list[float]:
     return [start + i * step for i in range(n)]
 
 
-def _target(name: str, where: str) -> str:
+def _target(name: str, where: str, loop: Mapping[str, tuple[str, ...]]) -> str:
     if name in TRAJECTORY_FIELDS:
         return f"trajectory.{name}"
     if name.startswith("trajectory."):
@@ -293,28 +307,51 @@ def _target(name: str, where: str) -> str:
                              f"{sorted(TRAJECTORY_FIELDS)}")
         return name
     comp_name, _, pname = name.partition(".")
-    names = list(PAPER_COMPONENTS)
+    names = list(loop)
     if comp_name not in names:
         raise SweepError(f"{where}: unknown parameter {name!r}: no component {comp_name!r} "
                          f"(components: {names}; trajectory fields: {sorted(TRAJECTORY_FIELDS)})")
-    known = default_parameters(PAPER_COMPONENTS[comp_name])
-    if pname not in known:
-        raise SweepError(f"{where}: unknown parameter {name!r}; {comp_name} has: "
-                         f"{', '.join(sorted(known))}")
+    for kind in loop[comp_name]:  # a parameter of every block the component may be
+        known = default_parameters(kind)
+        if pname not in known:
+            raise SweepError(f"{where}: unknown parameter {name!r}; {comp_name} ({kind}) has: "
+                             f"{', '.join(sorted(known))}")
     return name
 
 
-def _unit(target: str) -> str:
+def _unit(target: str, loop: Mapping[str, tuple[str, ...]]) -> str:
     group, _, pname = target.partition(".")
     if group == "trajectory":
         return TRAJECTORY_FIELDS[pname]
-    kind = PAPER_COMPONENTS[group]
+    kind = loop[group][0]
     return {p.name: p.unit for p in describe(block_spec(kind).defaults())}.get(pname, "1")
 
 
-def _check_parameters(params: Mapping[str, Any], contour: bool) -> None:
-    """Names, types and domains of every component's parameters (raises on the first bad one)."""
-    check_parameters(paper_system(contour).with_parameters(params).components)
+def _check_parameters(params: Mapping[str, Any], contour: bool,
+                      block: str | None = None) -> None:
+    """Names, types and domains of every component's parameters (raises on the first bad one),
+    in the loop with ``block`` in the contour role (None: the paper's)."""
+    blocks = None if block is None else {CONTOUR: block}
+    check_parameters(paper_system(contour, blocks=blocks).with_parameters(params).components)
+
+
+def _contours(names: list[str] | None) -> tuple[str | None, ...]:
+    """``[sweep] contour``: the blocks of the contour role, each checked to fit it."""
+    if names is None:
+        return (None,)
+    if not names or len(set(names)) != len(names):
+        raise SweepError(f"[sweep] contour must name blocks of the contour role once each, "
+                         f"got {names}; known: {list(for_role(CONTOUR))}")
+    for name in names:
+        if name == NO_BLOCK:
+            raise SweepError(f"[sweep] contour: {NO_BLOCK!r} leaves the contour runs without a "
+                             f"contour controller; list only the acceleration controller in "
+                             f"[sweep] controllers instead")
+        try:
+            loop_blocks({CONTOUR: name})
+        except SystemDescriptionError as exc:
+            raise SweepError(f"[sweep] contour: {exc}") from exc
+    return tuple(names)
 
 
 def _validate_fixed(sweep: Sweep, fixed: Mapping[str, Any]) -> None:
@@ -322,8 +359,10 @@ def _validate_fixed(sweep: Sweep, fixed: Mapping[str, Any]) -> None:
         if isinstance(value, float) and not math.isfinite(value):
             raise SweepError(f'[parameters] "{key}": bad value {value!r} (not finite)')
         try:
-            _target(key, f'[parameters] "{key}"')
-            _check_parameters({**calibrated_parameters(sweep.feedback), key: value}, True)
+            _target(key, f'[parameters] "{key}"', kinds(sweep.contours))
+            for block in sweep.contours:
+                _check_parameters({**calibrated_parameters(sweep.feedback), key: value}, True,
+                                  block)
         except (SystemDescriptionError, ParameterError) as exc:
             raise SweepError(f'[parameters] "{key}" = {value!r}: {exc}') from exc
 
@@ -338,11 +377,11 @@ def _validate_axes(sweep: Sweep) -> None:
             values, label = axis.values, ("factors" if axis.factors else "values",) * len(axis.values)
         for i, value in enumerate(values):
             entry = f"{label[i]}" if axis.random else f"{label[i]}[{i}]"
-            for base in sweep.bases:
+            for base, block in ((b, c) for b in sweep.bases for c in sweep.contours):
                 params, traj = dict(sweep.parameters), dict(base.trajectory)
-                apply_axis(sweep, base, axis, value, params, traj)
+                apply_axis(sweep, base, axis, value, params, traj, block)
                 try:
-                    _check_parameters(params, True)
+                    _check_parameters(params, True, block)
                     if base.image is not None:
                         ReferenceParameters(**traj)
                 except (SystemDescriptionError, ParameterError, TrajectoryError) as exc:
@@ -352,11 +391,13 @@ def _validate_axes(sweep: Sweep) -> None:
 
 def _validate_point(sweep: Sweep, p: Point) -> None:
     try:
-        _check_parameters(p.parameters, Controller(p.controller).contour)
+        _check_parameters(p.parameters, Controller(p.controller).contour, p.contour)
         if p.image is not None:
             ReferenceParameters(**p.trajectory)
     except (SystemDescriptionError, ParameterError, TrajectoryError) as exc:
-        raise SweepError(f"run {p.index} ({p.base}, {p.controller}, {dict(p.axes)}): {exc}") from exc
+        block = "" if p.contour is None else f", {p.contour}"
+        raise SweepError(f"run {p.index} ({p.base}, {p.controller}{block}, {dict(p.axes)}): "
+                         f"{exc}") from exc
 
 
 # small helpers

@@ -10,6 +10,7 @@ import zipfile
 
 import pytest
 
+from fmus import FMU_NAMES
 from orchestration.engines.fmu_check import fmu_problems
 
 pytestmark = pytest.mark.integration
@@ -42,7 +43,7 @@ def other_guid(text: str) -> str:
 
 @pytest.fixture
 def edited(fmu_dir, tmp_path):
-    """``edit -> folder``: a copy of the four FMUs with XYStage's description edited."""
+    """``edit -> folder``: a copy of the FMUs with XYStage's description edited."""
     def make(edit):
         out = tmp_path / "fmus"
         shutil.copytree(fmu_dir, out)
@@ -63,7 +64,8 @@ def test_the_project_fmus_agree_with_themselves(fmu_dir):
 ])
 def test_fmus_validate_names_the_mismatch(refused, edited, edit, said):
     folder = edited(edit)
-    result = refused(["fmus", "validate", folder], code=1, names=["3 of 4 FMUs valid"])
+    n = len(FMU_NAMES)  # one of the set disagrees with itself
+    result = refused(["fmus", "validate", folder], code=1, names=[f"{n - 1} of {n} FMUs valid"])
     assert "FAIL XYStage.fmu" in result.stdout
     for text in said:
         assert text in result.stdout, result.stdout

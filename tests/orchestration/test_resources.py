@@ -93,7 +93,7 @@ def test_fmus_build_on_a_full_disk_writes_all_or_nothing(refused, tmp_path, monk
     def copy_then_fill_the_disk(src, dst, *args, **kwargs):
         if Path(dst).parent == out:
             calls.append(dst)
-        if len(calls) == 4:  # the fourth FMU into the folder does not fit
+        if len(calls) == len(FMU_NAMES):  # the last FMU into the folder does not fit
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(dst))
         return real(src, dst, *args, **kwargs)
 
@@ -104,7 +104,7 @@ def test_fmus_build_on_a_full_disk_writes_all_or_nothing(refused, tmp_path, monk
     # nothing replaced, nothing added, no temporary left
     assert [p.name for p in out.iterdir()] == ["XYStage.fmu"]
     assert (out / "XYStage.fmu").read_bytes() == b"an older FMU of the user"
-    assert len(calls) == len(FMU_NAMES) == 4  # three were whole before the fourth failed
+    assert len(calls) == len(FMU_NAMES)  # all but the last were whole before it failed
 
 
 def test_a_parameter_that_makes_the_run_costly_is_noted(refused, ref_csv, tmp_path):
