@@ -18,6 +18,8 @@ from components.catalogue import NAMES
 
 #: The FMUs, in the order they are built and documented (the catalogue's order).
 FMU_NAMES = NAMES
+#: The FMI versions the build makes.
+FMI_VERSIONS = (2, 3)
 #: Environment variable that overrides the FMU cache folder (:func:`cache_dir`).
 CACHE_ENV = "CONTOURING_FMUS_CACHE"
 
@@ -37,5 +39,7 @@ def cache_dir(fmi_version: int = 2) -> Path:
 
 #: Where ``contouring fmus build`` writes the FMUs of each FMI version, and where a run
 #: with no FMU folder given looks for them (:mod:`orchestration.engines.cache`): the FMU
-#: cache (:func:`cache_dir`), fixed when the module is imported.
+#: cache (:func:`cache_dir`), fixed when the module is imported.  Here, not in
+#: :mod:`fmus.build` (which loads both pythonfmu builders), so the command line declares
+#: its options without importing the build.
 DEFAULT_OUTS = {2: cache_dir(2), 3: cache_dir(3)}

@@ -48,6 +48,9 @@ PAPER_BLOCKS: dict[str, str] = {CONTOUR: "SlidingModeContour", CONTROLLER: "Acce
 NO_BLOCK = "none"
 #: The parameter of a contour block that switches its current off (estimate only).
 ENABLED = "enabled"
+#: The engines that run a system read from an SSP (``orchestration.interop.ssp.run_ssp``):
+#: the project's master, or libcosim.
+ENGINES = ("master", "libcosim")
 
 
 class SystemDescriptionError(ValueError):

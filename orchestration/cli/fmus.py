@@ -8,14 +8,11 @@ from pathlib import Path
 import click
 
 from components.table import TableFormatError
-from fmus import FMU_NAMES
+from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES
 from fmus.archive import FMUFileError, check_archive, missing_fmus
-from fmus.build import DEFAULT_OUTS, FMI_VERSIONS, BuildError, build_fmus
 from fmus.portdoc import port_tables, replace_section
 from orchestration.cli.common import check_files, user_error
-from orchestration.run import build_paper_fmus
 from trajectory.errors import TableError
-from trajectory.table import ReferenceTable, sidecar_path
 
 #: ``--fmi-version 2|3`` (2 the default), as an int.
 fmi_version_option = click.option(
@@ -41,6 +38,10 @@ def fmus() -> None:
 def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_version: int) -> None:
     """Build the FMUs, one per catalogue block (FMI 2.0 or 3.0 co-simulation), into OUT
     (never replacing a different FMU without --overwrite)."""
+    from fmus.build import BuildError, build_fmus
+    from orchestration.run import build_paper_fmus
+    from trajectory.table import ReferenceTable, sidecar_path
+
     start = time.perf_counter()
     out_dir = DEFAULT_OUTS[fmi_version] if out_dir is None else out_dir
     check_files({"--reference": reference and [reference, sidecar_path(reference)]},

@@ -18,23 +18,17 @@ import click
 
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli.common import check_files, notes, user_error
-from orchestration.engines.interrupts import exit_status
-from orchestration.engines.slaves import ParameterWarning, SlaveError
-from orchestration.run import RebuildWarning, RunError
-from orchestration.sweep import (
-    RESULTS_FILE,
-    SweepError,
-    load_sweep,
-    read_rows,
-    recorded_runs,
-    report,
-    results_path,
-    run_sweep,
-    sweep_inputs,
-    sweep_outputs,
-)
+from orchestration.engines.slaves import SlaveError
 
-USER_ERRORS = (SweepError, RunError, SlaveError, *COMMON_ERRORS)
+
+def user_errors() -> tuple[type[Exception], ...]:
+    """The user mistakes of a sweep (imported on first use: :mod:`orchestration.sweep`
+    loads pydantic, numpy and pandas, which ``--help`` does without)."""
+    from orchestration.run import RunError
+    from orchestration.sweep import SweepError
+
+    return (SweepError, RunError, SlaveError, *COMMON_ERRORS)
+
 MAX_PRINTED_ROWS = 60
 
 
@@ -79,6 +73,21 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
     if workers is not None and workers > (os.cpu_count() or 1):
         click.echo(f"note: --workers {workers} is more than the {os.cpu_count()} CPUs here: the "
                    f"workers share them, each run takes longer and the sweep gains nothing", err=True)
+    from orchestration.engines.interrupts import exit_status
+    from orchestration.engines.slaves import ParameterWarning
+    from orchestration.run import RebuildWarning
+    from orchestration.sweep import (
+        RESULTS_FILE,
+        load_sweep,
+        read_rows,
+        recorded_runs,
+        report,
+        results_path,
+        run_sweep,
+        sweep_inputs,
+        sweep_outputs,
+    )
+
     try:
         with notes(ParameterWarning, RebuildWarning):
             sweep = load_sweep(sweep_file)
@@ -104,7 +113,7 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
                        f"--out {out_dir} --resume", err=True)
             sys.exit(exit_status())
         table, plots = report(sweep, df, out_dir)
-    except USER_ERRORS as exc:
+    except user_errors() as exc:
         raise user_error(exc) from exc
     bad = df[df["status"] != "ok"]
     if not quiet:

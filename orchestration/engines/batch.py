@@ -47,6 +47,7 @@ from orchestration.engines.master import MasterError, record
 from orchestration.engines.plan import step_plan
 from orchestration.engines.prerun import RunError, check_paths, check_reference, table_columns
 from orchestration.results import Results, to_results
+from orchestration.results.iso230 import reversal_summary, reversal_windows
 from orchestration.results.metrics import (
     ERROR_SIGNALS,
     ESTIMATES,
@@ -118,7 +119,15 @@ def _stack(objects: Sequence[Any], fields: Sequence[str]) -> SimpleNamespace:
 class _Accumulator:
     """Mean |e|, RMS and max |e| of the error signals, and the saturated steps, per run."""
 
-    def __init__(self, n_runs: int, i_max: np.ndarray) -> None:
+    def __init__(self, n_runs: int, i_max: np.ndarray,
+                 windows: Sequence[tuple[str, int, int, int]] = ()) -> None:
+        # the reference's axis reversals (iso230.reversal_windows): peak |e_contour| in each window
+        self.windows = list(windows)
+        self.reversal_peak = np.zeros((n_runs, len(self.windows)))
+        self.active: dict[int, list[int]] = {}
+        for j, (_, _, lo, hi) in enumerate(self.windows):
+            for k in range(lo, hi + 1):
+                self.active.setdefault(k, []).append(j)
         self.sum_abs = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
         self.sum_sq = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
         self.max_abs = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
@@ -126,13 +135,16 @@ class _Accumulator:
         self.i_max = i_max
 
     def add(self, alive: np.ndarray, errors: Mapping[str, np.ndarray],
-            i_applied: Sequence[np.ndarray]) -> None:
+            i_applied: Sequence[np.ndarray], k: int = -1) -> None:
         for name, e in errors.items():
             e = np.where(alive, e * UM, 0.0)  # um, as summarize
             a = np.abs(e)
             self.sum_abs[name] += a
             self.sum_sq[name] += e * e
             np.maximum(self.max_abs[name], a, out=self.max_abs[name])
+            if name == "e_contour" and k in self.active:
+                for j in self.active[k]:
+                    np.maximum(self.reversal_peak[:, j], a, out=self.reversal_peak[:, j])
         hit = np.zeros(len(alive), bool)
         for axis, current in enumerate(i_applied):
             hit |= np.abs(current) >= self.i_max[axis] * AT_LIMIT
@@ -147,6 +159,9 @@ class _Accumulator:
             out.update(error_metrics(name, self.sum_abs[name][r] / steps,
                                      self.sum_sq[name][r] / steps, self.max_abs[name][r]))
         out["saturated_fraction"] = float(self.saturated[r] / steps) if steps else float("nan")
+        if steps:  # the reversals the run reached, as summarize finds them in its rows
+            out.update(reversal_summary([self.reversal_peak[r, j] for j, w in enumerate(self.windows)
+                                         if w[1] < steps]))
         return out
 
 
@@ -362,7 +377,9 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
                          **dict(s.component(PLANT).parameters)} for s in systems]
     i_max = np.array([[float(p.get(f"i_max.{a}", np.inf)) for p in plant_parameters]
                       for a in AXES])
-    metrics = _Accumulator(N, i_max)
+    data = table.data
+    metrics = _Accumulator(N, i_max, reversal_windows(
+        data["t"].to_numpy(), data["v_ref.x"].to_numpy(), data["v_ref.y"].to_numpy()))
     path = PathDistance(table.data["q_ref.x"].to_numpy(), table.data["q_ref.y"].to_numpy())
     alive = np.ones(N, bool)
     steps = np.zeros(N, int)
@@ -414,7 +431,7 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
                     e_n = np.where(estimated, S[est_rows[0]], e_n)
                     e_t = np.where(estimated, S[est_rows[1]], e_t)
             metrics.add(alive, {"e_n": e_n, "e_t": e_t,
-                                "e_contour": path(q_true[0], q_true[1])}, applied)
+                                "e_contour": path(q_true[0], q_true[1])}, applied, k)
             steps[alive] = k + 1
             if len(kept):
                 rec_all[:, k + 1, :] = S[:zero, kept].T
