@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import click
 
-from orchestration.cli.common import contour_option, loop_choice
+from orchestration.cli.common import check_files, contour_option, loop_choice
 from trajectory.defaults import DEFAULT_FEED, FEED_PROFILES
 
 
@@ -58,6 +59,7 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | N
         raise click.BadParameter(f"must be a positive number, got {size_mm}", param_hint="--size-mm")
     if laps < 1:
         raise click.BadParameter(f"must be an integer >= 1, got {laps}", param_hint="--laps")
+    check_files({}, {}, {"--out": out})  # an existing --out must be a folder
     kwargs = loop_choice(contour_block, no_contour)  # the run() arguments of the contour role
     radius = 0.5 * size_mm * 1e-3
     runs, figures = {}, {}
@@ -69,8 +71,15 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | N
             res = run(table, backend=backend, label=f"circle {direction}", **kwargs)
         except RunError as exc:
             raise click.ClickException(str(exc)) from exc
-        if not res.complete:
-            raise click.ClickException(f"the {direction} run stopped: {res.error}")
+        if not res.complete:  # visible as partial, never under the name of a whole run
+            from orchestration.engines.interrupts import exit_status, is_interruption
+            from orchestration.results import output_path
+
+            out.mkdir(parents=True, exist_ok=True)
+            partial = res.write(output_path(out / f"{direction}.csv", False))
+            click.echo(f"Error: the {direction} run stopped: {res.error}; partial results in "
+                       f"{partial}", err=True)
+            sys.exit(exit_status(res.error) if is_interruption(res.error) else 1)
         runs[direction] = res
         figures[direction] = circle_figures(res.df, radius)
     out.mkdir(parents=True, exist_ok=True)

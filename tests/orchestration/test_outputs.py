@@ -185,3 +185,10 @@ def test_the_library_writers_never_replace_a_device_either(tmp_path):
             table.to_csv(target)
     assert stat.S_ISCHR(os.stat("/dev/null").st_mode) and stat.S_ISFIFO(os.stat(fifo).st_mode)
     assert not os.path.exists("/dev/null.json")
+
+
+
+def test_circle_test_refuses_a_device_as_its_folder(refused):
+    refused(["circle-test", "--size-mm", "0.3", "--out", "/dev/null"], code=2,
+            names=["--out /dev/null", "character device, not a folder"])
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
