@@ -93,7 +93,14 @@ _FACTOR = re.compile(r"([A-Za-z]+)\^?(-?\d+)?")
 
 
 class BuildError(RuntimeError):
-    """The FMUs cannot be built; the message names the file and the problem."""
+    """The FMUs cannot be built; the message names the file and the problem, and
+    ``parameters`` the parameters it names (Python names, for a front end's flags)."""
+
+    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        #: the parameters the message names, by their Python names, for a front end to
+        #: name its own flags (``orchestration.cli.common.FLAGS``)
+        self.parameters = tuple(parameters)
 
 
 def check_fmi_version(fmi_version: object) -> int:
@@ -318,13 +325,8 @@ def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | No
         entries = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
     root = _complete_model_description(entries.pop("modelDescription.xml"), tag, experiment, fmi_version)
     identity = _BUILDERS[fmi_version][2]
-    content = hashlib.sha256()
-    root.set(identity, "{00000000-0000-0000-0000-000000000000}")
     ET.indent(root)
-    content.update(ET.tostring(root, encoding="utf-8"))
-    for name in sorted(entries):
-        content.update(name.encode() + b"\0" + hashlib.sha256(entries[name]).digest())
-    root.set(identity, "{" + str(uuid.uuid5(_GUID_NAMESPACE, content.hexdigest())) + "}")
+    root.set(identity, _content_guid(root, entries, identity))
     buffer = io.BytesIO()
     ET.ElementTree(root).write(buffer, encoding="UTF-8", xml_declaration=True)
     entries["modelDescription.xml"] = buffer.getvalue() + b"\n"
@@ -337,19 +339,70 @@ def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | No
     return dest
 
 
-def _install(built: Path, dest: Path) -> Path:
-    """Copy ``built`` to ``dest`` through a temporary name in ``dest``'s folder, renamed when
-    whole (a full disk leaves no truncated ``.fmu`` and no ``.tmp``); mode 0644."""
-    handle, name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-    os.close(handle)
-    tmp = Path(name)
+def _content_guid(root: ET.Element, entries: dict[str, bytes], identity: str) -> str:
+    """The GUID (FMI 3.0: instantiation token) of a build: a UUID of the model description
+    (with a zero GUID) and every other file of the FMU. ``root`` is left unchanged."""
+    declared = root.get(identity)
+    root.set(identity, "{00000000-0000-0000-0000-000000000000}")
+    content = hashlib.sha256()
+    content.update(ET.tostring(root, encoding="utf-8"))
+    for name in sorted(entries):
+        content.update(name.encode() + b"\0" + hashlib.sha256(entries[name]).digest())
+    if declared is not None:
+        root.set(identity, declared)
+    return "{" + str(uuid.uuid5(_GUID_NAMESPACE, content.hexdigest())) + "}"
+
+
+def identity_problem(path: str | Path) -> str | None:
+    """Whether the GUID of an FMU this module built is still the one of its content.
+
+    The GUID is derived from everything in the FMU (:func:`_content_guid`), so an edited
+    model description or slave no longer has it, and a GUID edited by hand is not that of
+    the slave it goes with. None when they agree, or the FMU was not built here (its
+    ``generationTool`` does not say so: nothing to compare with).
+    """
+    with zipfile.ZipFile(path) as zf:
+        entries = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
     try:
-        shutil.copyfile(built, tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, dest)
+        root = ET.fromstring(entries.pop("modelDescription.xml"))
+    except (KeyError, ET.ParseError):
+        return "no readable modelDescription.xml"
+    if "contouring-fmus fmus.build" not in (root.get("generationTool") or ""):
+        return None
+    identity = "instantiationToken" if root.get("fmiVersion", "").startswith("3") else "guid"
+    ET.indent(root)
+    expected = _content_guid(root, entries, identity)
+    if root.get(identity) != expected:
+        return (f"its {identity} {root.get(identity)} is not the one of its content ({expected}): "
+                f"the model description or the slave was edited after the build")
+    return None
+
+
+def _install_all(built: dict[str, Path], out_dir: Path) -> dict[str, Path]:
+    """Copy every built FMU into ``out_dir``, all or nothing: each is copied to a temporary
+    name there first (mode 0644), and only when all copies are whole are they renamed into
+    place. A full disk on the fourth leaves the folder as it was: no FMU replaced, no
+    ``.tmp`` left."""
+    odd = [str(out_dir / p.name) for p in built.values()
+           if (out_dir / p.name).exists() and not (out_dir / p.name).is_file()]
+    if odd:  # a rename would replace a device or FIFO node with the FMU
+        raise BuildError(f"{', '.join(odd)} exist(s) and are not regular files; give another out_dir",
+                         parameters=("out_dir",))
+    staged: dict[str, tuple[Path, Path]] = {}
+    try:
+        for name, path in built.items():
+            dest = out_dir / path.name
+            handle, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=out_dir)
+            os.close(handle)
+            staged[name] = (Path(tmp_name), dest)
+            shutil.copyfile(path, tmp_name)
+            os.chmod(tmp_name, 0o644)
+        for tmp, dest in staged.values():
+            os.replace(tmp, dest)
     finally:
-        tmp.unlink(missing_ok=True)
-    return dest
+        for tmp, _ in staged.values():
+            tmp.unlink(missing_ok=True)
+    return {name: dest for name, (_, dest) in staged.items()}
 
 
 # -- the build ---------------------------------------------------------------------------
@@ -481,6 +534,7 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
                   if (out_dir / p.name).exists() and (out_dir / p.name).read_bytes() != p.read_bytes()]
         if differ and not overwrite:
             raise BuildError(f"{', '.join(map(str, differ))} already exist(s) and differ(s) from "
-                             f"this build; give --overwrite to replace, or another --out")
+                             f"this build; give overwrite to replace them, or another out_dir",
+                             parameters=("overwrite", "out_dir"))
         out_dir.mkdir(parents=True, exist_ok=True)
-        return {name: _install(path, out_dir / path.name) for name, path in built.items()}
+        return _install_all(built, out_dir)

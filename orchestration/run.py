@@ -151,8 +151,13 @@ def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.nda
     factory = direct_factory
     if backend in FMI_BACKENDS:
         version = FMI_BACKENDS[backend]
+        users = fmu_dir is not None  # the user's FMUs: their descriptions must be their slaves'
         fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus(DEFAULT_FMU_DIRS[version], version)
         try:
+            if users:
+                from orchestration.engines.fmu_check import check_fmu_dir
+
+                check_fmu_dir(fmu_dir, [c.kind for c in system.components])
             factory = fmu_backend(version)(fmu_dir)
         except SlaveError as exc:
             raise RunError(str(exc)) from exc

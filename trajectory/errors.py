@@ -12,7 +12,19 @@ import math
 import numbers
 
 
-class TrajectoryError(ValueError):
+class NamesParameters:
+    """Mixin of an error (or warning) whose message names parameters by their Python names
+    (``"raise feed or sample_time"``) and lists them in ``parameters``, for a front end to
+    word the message with its own flags (``orchestration.cli.common.flagged``)."""
+
+    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        #: the parameters the message names, by their Python names, for a front end to
+        #: name its own flags (``orchestration.cli.common.FLAGS``)
+        self.parameters = tuple(parameters)
+
+
+class TrajectoryError(NamesParameters, ValueError):
     """Base class: an input cannot be turned into a reference trajectory."""
 
 
@@ -33,8 +45,8 @@ class TrajectoryParameterError(TrajectoryError):
     """
 
     def __init__(self, message: str, parameter: str | None = None,
-                 requirement: str | None = None) -> None:
-        super().__init__(message)
+                 requirement: str | None = None, parameters: tuple[str, ...] = ()) -> None:
+        super().__init__(message, parameters or ((parameter,) if parameter else ()))
         self.parameter = parameter
         self.requirement = requirement
 

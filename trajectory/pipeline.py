@@ -272,7 +272,8 @@ def check_duration(profile, feed: float, sample_time: float, max_accel: float | 
             f"the reference would have {samples:.3g} samples ({profile.duration:.4g} s for "
             f"{profile.length * 1e3:.4g} mm at {feed * 1e3:.4g} mm/s, Ts = "
             f"{sample_time:g} s), more than the limit of {MAX_SAMPLES:,}: raise "
-            f"--feed-mm-s or --sample-time-s, or lower --size-mm or --laps")
+            f"feed or sample_time, or lower size or laps",
+            parameters=("feed", "sample_time", "size", "laps"))
     if not profile.reaches_feed:
         limits = (f" with accel {max_accel} m/s2 and jerk {max_jerk} m/s3"
                   if max_accel is not None else " within the axis limits")

@@ -1,23 +1,57 @@
-"""What every ``contouring`` command shares: ``--set`` parsing and the user-error types.
+"""What every ``contouring`` command shares: ``--set`` parsing, the user-error types, the
+output check and the flag of each library parameter.
 
 A user mistake (one of :data:`USER_ERRORS`) becomes a click error message, never a
-traceback; each command adds the errors of its own domain.
+traceback; each command adds the errors of its own domain. Every command calls
+:func:`check_files` with its inputs and outputs before anything runs.
 """
 
 from __future__ import annotations
 
 import contextlib
+import re
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
+from pathlib import Path
 
 import click
 
 from components.catalogue import for_role
 from components.parameters import ParameterError
 from components.roles import CONTOUR
+from orchestration.atomic import OutputError, Paths, check_outputs
 from orchestration.engines.slaves import ParameterWarning
 from orchestration.system import NO_BLOCK, SystemDescriptionError
 from trajectory.errors import TrajectoryError
+
+#: The flag of each library parameter (issue 17 item 6): library errors name parameters
+#: by their Python names and list them in ``exc.parameters``; :func:`flagged` words the
+#: message with the flags the user typed. One table for every command.
+FLAGS = {
+    # trajectory
+    "size": "--size-mm", "pixel_size": "--um-per-px", "harmonics": "--harmonics",
+    "feed": "--feed-mm-s", "method": "--method", "direction": "--direction", "laps": "--laps",
+    "polarity": "--shape", "threshold": "--threshold", "blur_sigma_px": "--blur-px",
+    "sample_time": "--sample-time-s", "max_accel": "--max-accel", "max_jerk": "--max-jerk",
+    "standard": "--standard", "feed_profile": "--feed-profile", "axis_accel": "--axis-accel",
+    "axis_jerk": "--axis-jerk",
+    # run, paper, sweep, export-ssp, fmus
+    "reference": "--reference", "fmu_dir": "--fmu-dir", "out": "--out", "out_dir": "--out",
+    "plot": "--plot", "overwrite": "--overwrite", "engine": "--engine", "order": "--order",
+    "open_inputs": "--open-input", "v_ahead": "--v-ahead", "a_ahead": "--a-ahead",
+    "resume": "--resume", "scheduler": "--scheduler",
+}
+
+
+def flagged(exc: BaseException) -> str:
+    """The message of ``exc`` with each parameter it names (``exc.parameters``) replaced by
+    its flag (:data:`FLAGS`): ``raise feed`` -> ``raise --feed-mm-s``."""
+    text = str(exc)
+    for name in getattr(exc, "parameters", ()) or ():
+        if name in FLAGS:
+            text = re.sub(rf"(?<![\w.\-]){re.escape(name)}(?![\w\-]|\.\w)", FLAGS[name], text)
+    return text
+
 
 #: Errors that mean the user gave a bad input, common to every command.
 USER_ERRORS: tuple[type[Exception], ...] = (
@@ -69,7 +103,7 @@ def user_error(exc: Exception, writing: object = None) -> click.ClickException:
         if writing is not None:
             return click.ClickException(f"cannot write {writing}: {exc.strerror}")
         return click.ClickException(f"{exc.filename or 'file'}: {exc.strerror}")
-    return click.ClickException(str(exc))
+    return click.ClickException(flagged(exc))
 
 
 @contextlib.contextmanager
@@ -86,10 +120,46 @@ def notes(*categories: type[Warning]) -> Iterator[None]:
                     continue
                 said.add(str(warning.message))
                 if issubclass(warning.category, categories or (ParameterWarning,)):
-                    click.echo(f"note: {warning.message}", err=True)
+                    click.echo(f"note: {flagged(warning.message)}", err=True)
                 else:
                     warnings.warn_explicit(warning.message, warning.category, warning.filename,
                                            warning.lineno)
+
+
+def check_files(inputs: Mapping[str, Paths], outputs: Mapping[str, Paths],
+                folders: Mapping[str, Path | None] | None = None) -> None:
+    """:func:`orchestration.atomic.check_outputs` for a command: an output that is one of
+    its inputs or another of its outputs (the same file, not only the same spelling), or
+    that is not a regular file (``/dev/null``, a FIFO), is a usage error (exit 2, one line)
+    before anything runs.
+
+    The keys are the flags (``--out``, ``--plot``, ``IMAGE``); give every file a flag may
+    write: a CSV with its sidecar and the ``.partial`` names of both
+    (:func:`orchestration.results.result_files`); ``folders`` are output folders (an
+    existing one must be a directory).
+    """
+    try:
+        check_outputs(inputs, outputs, folders)
+    except OutputError as exc:
+        raise click.UsageError(str(exc)) from exc
+
+
+def _one_line(message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` for the CLI: ``warning: <message>`` on one line, without
+    Python's ``file:line: Category`` prefix and the source line after it."""
+    text = " ".join(flagged(message).split())
+    click.echo(f"warning: {text}", err=True)
+
+
+@contextlib.contextmanager
+def one_line_warnings() -> Iterator[None]:
+    """Within the block every Python warning is printed as one line (:func:`_one_line`)."""
+    previous = warnings.showwarning
+    warnings.showwarning = _one_line
+    try:
+        yield
+    finally:
+        warnings.showwarning = previous
 
 
 #: The ``contouring run`` options that declare the system (an SSP declares it itself):

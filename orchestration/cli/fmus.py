@@ -11,7 +11,7 @@ from components.table import TableFormatError
 from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES
 from fmus.archive import FMUFileError, check_archive, missing_fmus
 from fmus.portdoc import port_tables, replace_section
-from orchestration.cli.common import user_error
+from orchestration.cli.common import check_files, user_error
 from trajectory.errors import TableError
 
 #: ``--fmi-version 2|3`` (2 the default), as an int.
@@ -27,7 +27,8 @@ def fmus() -> None:
 
 @fmus.command("build")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Directory for the .fmu files [default: build/fmus, FMI 3.0: build/fmus3].")
+              help="Directory for the .fmu files [default: the FMU cache, "
+                   "~/.cache/contouring-fmus/fmus, FMI 3.0: fmus3].")
 @click.option("--reference", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
               help="Reference table CSV for TrajectoryReference (default: the 150 um circle of "
                    "Experiment 1 at 15 mm/s).")
@@ -39,10 +40,12 @@ def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_ver
     (never replacing a different FMU without --overwrite)."""
     from fmus.build import BuildError, build_fmus
     from orchestration.run import build_paper_fmus
-    from trajectory.table import ReferenceTable
+    from trajectory.table import ReferenceTable, sidecar_path
 
     start = time.perf_counter()
     out_dir = DEFAULT_OUTS[fmi_version] if out_dir is None else out_dir
+    check_files({"--reference": reference and [reference, sidecar_path(reference)]},
+                {"--out": [out_dir / f"{name}.fmu" for name in FMU_NAMES]}, {"--out": out_dir})
     try:
         if reference is not None:  # the table's own checks, sidecar included, first
             ReferenceTable.read_csv(reference)
@@ -61,10 +64,13 @@ def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_ver
 @fmus.command("validate")
 @click.argument("fmu_dir", type=click.Path(file_okay=False, path_type=Path), default=DEFAULT_OUTS[2])
 def validate(fmu_dir: Path) -> None:
-    """Validate every .fmu in FMU_DIR (FMI 2.0 or 3.0: archive CRC, then fmpy) and that the
-    set of four is there; exit 1 on any problem."""
+    """Validate every .fmu in FMU_DIR (FMI 2.0 or 3.0: archive CRC, fmpy, then its model
+    description against its slave: start values, parameters, GUID) and that the set of four
+    is there; exit 1 on any problem."""
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
+
+    from orchestration.engines.fmu_check import fmu_problems
 
     if not fmu_dir.is_dir():
         raise click.ClickException(f"FMU folder {fmu_dir} does not exist; build the FMUs with "
@@ -78,6 +84,8 @@ def validate(fmu_dir: Path) -> None:
         try:
             check_archive(path)
             problems = validate_fmu(str(path))
+            if not problems:  # the description against the slave inside (start values, GUID)
+                problems = fmu_problems(path)
         except FMUFileError as exc:
             problems = [str(exc)]
         except Exception as exc:  # fmpy raises bare Exceptions on what it cannot parse

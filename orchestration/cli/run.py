@@ -15,6 +15,7 @@ import click
 from components.reference import MAX_LOOK_AHEAD
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli.common import (
+    check_files,
     contour_option,
     loop_choice,
     notes,
@@ -23,7 +24,7 @@ from orchestration.cli.common import (
     system_option,
     user_error,
 )
-from orchestration.cli.ssp import engine_option, run_from_ssp, ssp_option
+from orchestration.cli.ssp import engine_option, open_input_option, run_from_ssp, ssp_option
 from orchestration.engines.slaves import ParameterWarning, SlaveError
 from orchestration.experiments import (
     CONTROLLERS,
@@ -55,14 +56,15 @@ common_options = [
     system_option("--backend", type=click.Choice(["fmi", "direct"]), default="fmi", show_default=True,
                  help="FMUs through fmpy, or the components called directly."),
     system_option("--fmi-version", type=click.Choice(["2", "3"]), default="2", show_default=True,
-                 help="With --backend fmi: the FMI 2.0 FMUs (build/fmus) or the FMI 3.0 ones "
-                      "(build/fmus3, through fmpy.fmi3.FMU3Slave)."),
+                  help="With --backend fmi: the FMI 2.0 FMUs or the FMI 3.0 ones (through "
+                       "fmpy.fmi3.FMU3Slave)."),
     click.option("--order", type=click.Choice(EXECUTION_MODES), default=GAUSS_SEIDEL,
                  show_default=True, help="Execution mode of the master."),
     system_option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
                  help="Parameter value, e.g. Plant.M.x=0.35 (repeatable)."),
     system_option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-                 help="Directory of the built FMUs [default: build/fmus, built if missing]."),
+                  help="Directory of your built FMUs, checked and never rebuilt [default: the FMU "
+                       "cache, ~/.cache/contouring-fmus/fmus, built there if missing]."),
     click.option("--quiet", is_flag=True, help="No progress bar."),
     system_option("--plant", type=click.Choice(PLANTS), default="calibrated", show_default=True,
                  help="Plant friction: calibrated to the paper's Experiment 1 (the default "
@@ -102,6 +104,7 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
               help="Reference table CSV (from `contouring trajectory`); not with --ssp.")
 @ssp_option
 @engine_option
+@open_input_option
 @system_option("--no-contour", is_flag=True,
                help="Acceleration controller only: the contour block stays in the loop with "
                     "its current off (its estimates recorded).")
@@ -117,21 +120,26 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               callback=plot_suffix, help="Write a plot of the path and the errors (PNG).")
 @click.pass_context
-def run_command(ctx, reference, ssp, engine, no_contour, contour_block, backend, fmi_version, order,
-                sets, fmu_dir, quiet, plant, v_ahead, a_ahead, out, plot):
+def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_block, backend,
+                fmi_version, order, sets, fmu_dir, quiet, plant, v_ahead, a_ahead, out, plot):
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
-    from orchestration.engines.master import INTERRUPTED
-    from orchestration.results import partial_path
+    from orchestration.engines.interrupts import exit_status, is_interruption
+    from orchestration.results import output_path, partial_path, result_files
     from orchestration.results.metrics import ERROR_SIGNALS, STATS, metric_key
     from orchestration.run import RebuildWarning, run
+    from trajectory.table import sidecar_path
 
     if (reference is None) == (ssp is None):
         raise click.UsageError("give exactly one of --reference and --ssp")
+    check_files({"--reference": reference and [reference, sidecar_path(reference)], "--ssp": ssp,
+                 "--fmu-dir": fmu_dir and sorted(fmu_dir.glob("*.fmu"))},
+                {"--out": result_files(out), "--plot": plot and [plot, partial_path(plot)]})
     if ssp is not None:
-        res = run_from_ssp(ctx, ssp, engine, order)
+        res = run_from_ssp(ctx, ssp, engine, order, open_inputs)
         backend, order = res.attrs["backend"], res.attrs["execution_mode"]
-    elif engine != "master":
-        raise click.UsageError(f"--engine {engine} runs an SSP: give --ssp")
+    elif engine != "master" or open_inputs:
+        raise click.UsageError(f"{'--open-input' if open_inputs else f'--engine {engine}'} is for an "
+                               f"SSP: give --ssp")
     else:
         backend = fmu_backend_name(backend, fmi_version)
         try:
@@ -149,7 +157,7 @@ def run_command(ctx, reference, ssp, engine, no_contour, contour_block, backend,
             "with contour controller" if not no_contour else "acceleration only")))):
         if asked is None:
             continue
-        path = asked if res.complete else partial_path(asked)
+        path = output_path(asked, res.complete)
         try:
             write(path)
         except OSError as exc:
@@ -175,7 +183,7 @@ def run_command(ctx, reference, ssp, engine, no_contour, contour_block, backend,
         where = (f", partial results in {', '.join(str(p) for p in written)}" if written
                  else "")
         click.echo(f"Error: incomplete at t = {sim:.6f} s{where}\n  {res.error}", err=True)
-        sys.exit(130 if res.error.startswith(INTERRUPTED) else 1)
+        sys.exit(exit_status(res.error) if is_interruption(res.error) else 1)
 
 
 def format_summary(summary: pd.DataFrame) -> str:
@@ -183,7 +191,7 @@ def format_summary(summary: pd.DataFrame) -> str:
     lines = [
         f"{'experiment':10s} {'controller':22s} {'mean|e_n| um':>13s} {'paper':>7s}"
         f" {'mean|e_t| um':>13s} {'paper':>7s} {'mean|e_c| um':>13s} {'max|e_c| um':>12s}"
-        f" {'saturated':>9s}",
+        f" {'saturated':>9s}  status",
     ]
     for _, r in summary.iterrows():
         lines.append(
@@ -191,6 +199,7 @@ def format_summary(summary: pd.DataFrame) -> str:
             f"{r.paper_mean_abs_e_n_um:7.3f} {r.mean_abs_e_t_um:13.3f} "
             f"{r.paper_mean_abs_e_t_um:7.3f} {r.mean_abs_e_contour_um:13.3f} "
             f"{r.max_abs_e_contour_um:12.3f} {r.saturated_fraction:9.1%}"
+            f"  {r.status if r.status == 'ok' else r.status.upper()}"
         )
     return "\n".join(lines)
 
@@ -219,10 +228,11 @@ def _list_readings(ctx, _param, value):
 def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, order, sets, fmu_dir,
                   quiet, plant):
     """The paper's experiments (Section 5), with and without the contour controller."""
-    from orchestration.engines.master import INTERRUPTED
+    from orchestration.engines.interrupts import exit_status
     from orchestration.run import RebuildWarning
 
     backend = fmu_backend_name(backend, fmi_version)
+    check_files({}, {}, {"--out": out_dir})
     n_runs = len(EXPERIMENTS) * len(CONTROLLERS)
 
     def report(exp, controller, res):
@@ -232,10 +242,6 @@ def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, or
                        f"real-time factor {rtf:5.1f}" + ("" if res.complete else
                                                           f"  INCOMPLETE: {res.error}"))
         saturation_warning(res, f"{exp} {controller}")
-        if not res.complete and res.error.startswith(INTERRUPTED):  # Ctrl-C ends the series
-            click.echo(f"Error: {exp} {controller}: {res.error}; the runs before it are in "
-                       f"{out_dir}/", err=True)
-            sys.exit(130)
 
     if not quiet:
         click.echo(f"running {n_runs} runs ({backend} backend, {order}, reading {reading_name}, "
@@ -246,10 +252,18 @@ def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, or
                                 plant=plant, parameters=parse_sets(sets), fmu_dir=fmu_dir,
                                 progress=not quiet, on_run=report, contour=contour_block)
     except user_errors() as exc:
-        raise click.ClickException(str(exc)) from exc
+        raise user_error(exc) from exc
     click.echo("")
     click.echo("Mean absolute errors, this project beside the paper (Section 5):")
     click.echo(format_summary(summary))
-    click.echo(f"\nwritten: {out_dir}/summary.csv, per-run CSV + JSON, circle.png, freeform.png")
-    if not summary["complete"].all():
-        sys.exit(1)
+    bad = summary[~summary["complete"]]
+    if bad.empty:
+        click.echo(f"\nwritten: {summary.attrs['file']}, per-run CSV + JSON, circle.png, freeform.png")
+        return
+    for _, r in bad.iterrows():
+        click.echo(f"{r.experiment} {r.controller}: incomplete: {r.error}", err=True)
+    click.echo(f"Error: {len(bad)} of {len(summary)} runs incomplete"
+               + (" (interrupted: the series stopped there)" if summary.attrs["interrupted"] else "")
+               + f"; their metrics cover only the part they ran; written: {summary.attrs['file']} "
+               f"and .partial files in {out_dir}/", err=True)
+    sys.exit(exit_status(bad.iloc[-1].error) if summary.attrs["interrupted"] else 1)

@@ -12,7 +12,15 @@ from typing import TYPE_CHECKING
 import click
 
 from components.roles import CONTOUR
-from orchestration.cli.common import SYSTEM_OPTIONS, contour_option, loop_choice, parse_sets
+from orchestration.cli.common import (
+    SYSTEM_OPTIONS,
+    check_files,
+    contour_option,
+    loop_choice,
+    notes,
+    parse_sets,
+    user_error,
+)
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.system import ENGINES, JACOBI, NO_BLOCK, PAPER_BLOCKS
 
@@ -57,11 +65,17 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
     """Run ``export(reference, out, contour=..., blocks=..., parameters=..., **options)`` for
     the CLI and say what was written (``what``: "SSP", "container FMU"); user errors in one
     line."""
+    from orchestration.engines.slaves import ParameterWarning
+    from orchestration.run import RebuildWarning
+    from trajectory.table import sidecar_path
+
+    check_files({"--reference": [reference, sidecar_path(reference)]}, {"--out": out})
     choice = loop_choice(contour_block, no_contour)
     try:
-        path = export(reference, out, **choice, parameters=parse_sets(sets), **options)
+        with notes(ParameterWarning, RebuildWarning):
+            path = export(reference, out, **choice, parameters=parse_sets(sets), **options)
     except user_errors() as exc:
-        raise click.ClickException(str(exc)) from exc
+        raise user_error(exc) from exc
     blocks = choice["blocks"] or {}
     state = ("no contour controller" if blocks.get(CONTOUR) == NO_BLOCK else
              f"contour controller {blocks.get(CONTOUR, PAPER_BLOCKS[CONTOUR])} "
@@ -83,7 +97,8 @@ def export_ssp_command(reference: Path, out: Path, no_contour: bool, contour_blo
     export_loop(export_ssp, "SSP", reference, out, no_contour, contour_block, sets)
 
 
-def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str) -> Results:
+def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str,
+                 open_inputs: tuple[str, ...] = ()) -> Results:
     """``contouring run --ssp``: refuse the options an SSP declares itself, then run it."""
     given = [name for name in SYSTEM_OPTIONS
              if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
@@ -98,14 +113,19 @@ def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str) -> Resu
     from orchestration.interop.ssp_run import run_ssp
 
     try:
-        return run_ssp(ssp, engine=engine, order=None if engine == "libcosim" else order)
+        return run_ssp(ssp, engine=engine, order=None if engine == "libcosim" else order,
+                       open_inputs=open_inputs)
     except user_errors() as exc:
-        raise click.ClickException(str(exc)) from exc
+        raise user_error(exc) from exc
 
 
 engine_option = click.option(
     "--engine", type=click.Choice(ENGINES), default="master", show_default=True,
     help="With --ssp: the project's master, or libcosim (pip install 'contouring-fmus[libcosim]').")
+open_input_option = click.option(
+    "--open-input", "open_inputs", multiple=True, metavar="COMPONENT.INPUT",
+    help="With --ssp: leave this input unconnected on purpose (it holds 0); any other input "
+         "the SSP leaves unconnected is refused (repeatable).")
 ssp_option = click.option(
     "--ssp", type=click.Path(dir_okay=False, path_type=Path), default=None,
     help="Run this SSP archive (from `contouring export-ssp`) instead of --reference.")

@@ -10,12 +10,14 @@ complete (each is listed); 2 for a usage error; 130 when interrupted (Ctrl-C), w
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 import click
 
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
+from orchestration.cli.common import check_files, notes, user_error
 from orchestration.engines.slaves import SlaveError
 
 
@@ -28,8 +30,6 @@ def user_errors() -> tuple[type[Exception], ...]:
     return (SweepError, RunError, SlaveError, *COMMON_ERRORS)
 
 MAX_PRINTED_ROWS = 60
-#: Exit status after Ctrl-C (128 + SIGINT, as a shell reports it).
-INTERRUPTED = 130
 
 
 def _scheduler_address(ctx: click.Context, param: click.Parameter, value: str | None) -> str | None:
@@ -62,17 +62,37 @@ def _scheduler_address(ctx: click.Context, param: click.Parameter, value: str | 
               help="Continue the sweep in --out: skip the runs already recorded.")
 @click.option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Directory of your built FMUs: checked, never rebuilt or overwritten "
-                   "[default: build/fmus, the project's own, built there if missing or stale].")
+                   "[default: the FMU cache, ~/.cache/contouring-fmus/fmus, built there if missing "
+                   "or stale].")
 @click.option("--quiet", is_flag=True, help="No progress bar and no table.")
 def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quiet):
     """Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per run."""
     if scheduler is not None and workers is not None:
         raise click.UsageError("--workers sizes the local cluster; with --scheduler the cluster "
                                "has its own workers")
-    from orchestration.sweep import RESULTS_FILE, load_sweep, read_rows, recorded_runs, report, run_sweep
+    if workers is not None and workers > (os.cpu_count() or 1):
+        click.echo(f"note: --workers {workers} is more than the {os.cpu_count()} CPUs here: the "
+                   f"workers share them, each run takes longer and the sweep gains nothing", err=True)
+    from orchestration.engines.interrupts import exit_status
+    from orchestration.engines.slaves import ParameterWarning
+    from orchestration.run import RebuildWarning
+    from orchestration.sweep import (
+        RESULTS_FILE,
+        load_sweep,
+        read_rows,
+        recorded_runs,
+        report,
+        results_path,
+        run_sweep,
+        sweep_inputs,
+        sweep_outputs,
+    )
 
     try:
-        sweep = load_sweep(sweep_file)
+        with notes(ParameterWarning, RebuildWarning):
+            sweep = load_sweep(sweep_file)
+        check_files({"SWEEP_FILE": sweep_file, "[[base]]": sweep_inputs(sweep)},
+                    {"--out": sweep_outputs(sweep, out_dir)}, {"--out": out_dir})
         _, done = recorded_runs(sweep, out_dir, resume)
         todo = len(sweep.points) - len(done)
         if not quiet:
@@ -82,21 +102,24 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
                        + (f", {len(sweep.points) - todo} done, {todo} to run" if resume else "")
                        + f" ({sweep.backend} backend) on {where}; results in {out_dir}/")
         try:
-            df = run_sweep(sweep, out_dir, scheduler=scheduler, workers=workers, resume=resume,
-                           fmu_dir=fmu_dir, progress=not quiet)
+            with notes(ParameterWarning, RebuildWarning):
+                df = run_sweep(sweep, out_dir, scheduler=scheduler, workers=workers, resume=resume,
+                               fmu_dir=fmu_dir, progress=not quiet)
         except KeyboardInterrupt:
-            recorded = len(read_rows(out_dir / RESULTS_FILE, sweep.columns))
+            rows = results_path(out_dir)
+            recorded = len(read_rows(rows, sweep.columns))
             click.echo(f"\ninterrupted: {recorded} of {len(sweep.points)} runs recorded in "
-                       f"{out_dir / RESULTS_FILE}; continue with: contouring sweep {sweep_file} "
+                       f"{rows}; continue with: contouring sweep {sweep_file} "
                        f"--out {out_dir} --resume", err=True)
-            sys.exit(INTERRUPTED)
+            sys.exit(exit_status())
         table, plots = report(sweep, df, out_dir)
     except user_errors() as exc:
-        raise click.ClickException(str(exc)) from exc
+        raise user_error(exc) from exc
     bad = df[df["status"] != "ok"]
     if not quiet:
         click.echo("")
-        shown = table.head(MAX_PRINTED_ROWS)
+        shown = table.head(MAX_PRINTED_ROWS).assign(  # incomplete rows marked, as paper marks them
+            status=lambda t: t["status"].where(t["status"] == "ok", t["status"].str.upper()))
         click.echo(shown.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
         if len(table) > len(shown):
             click.echo(f"... {len(table) - len(shown)} more rows in {out_dir / RESULTS_FILE}")

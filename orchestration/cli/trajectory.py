@@ -13,7 +13,7 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli.common import plot_suffix, user_error
+from orchestration.cli.common import FLAGS, check_files, flagged, plot_suffix, user_error
 from trajectory.defaults import (
     DEFAULT_FEED,
     DEFAULT_HARMONICS,
@@ -28,14 +28,6 @@ from trajectory.defaults import (
 )
 from trajectory.errors import TrajectoryError, TrajectoryParameterError, TrajectoryWarning
 
-#: The flag of each generation parameter, so errors name what the user typed.
-FLAGS = {"size": "--size-mm", "pixel_size": "--um-per-px", "harmonics": "--harmonics",
-         "feed": "--feed-mm-s", "method": "--method", "direction": "--direction",
-         "laps": "--laps", "polarity": "--shape", "threshold": "--threshold",
-         "blur_sigma_px": "--blur-px", "sample_time": "--sample-time-s",
-         "max_accel": "--max-accel", "max_jerk": "--max-jerk", "standard": "--standard",
-         "feed_profile": "--feed-profile", "axis_accel": "--axis-accel",
-         "axis_jerk": "--axis-jerk"}
 #: Options that only mean something for an image.
 IMAGE_ONLY = ("um_per_px", "harmonics", "method", "polarity", "threshold", "blur_px")
 
@@ -129,6 +121,9 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
                                  ".csv); an image's EFD curve takes the constant feed",
                                  param_hint="--feed-profile")
     from trajectory.pipeline import generate  # OpenCV, scipy, ruckig: not for --help
+    from trajectory.table import sidecar_path
+
+    check_files({"IMAGE": image}, {"--out": [out, sidecar_path(out)], "--plot": plot})
 
     if (size_mm is None) == (um_per_px is None):
         raise click.UsageError("give exactly one of --size-mm and --um-per-px")
@@ -158,9 +153,9 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
         except TrajectoryParameterError as exc:
             if exc.parameter in FLAGS and exc.requirement:  # a usage error: exit 2
                 raise click.BadParameter(exc.requirement, param_hint=FLAGS[exc.parameter]) from exc
-            raise click.ClickException(str(exc)) from exc
+            raise click.ClickException(flagged(exc)) from exc
         except TrajectoryError as exc:
-            raise click.ClickException(str(exc)) from exc
+            raise click.ClickException(flagged(exc)) from exc
     for warning in caught:
         if issubclass(warning.category, TrajectoryWarning):
             click.echo(f"note: {warning.message}", err=True)

@@ -15,13 +15,15 @@ from typing import Any
 
 from components.table import FILE_NAME
 from fmus import DEFAULT_OUTS
+from trajectory.errors import NamesParameters
 
-#: Default FMU directory per FMI version (``contouring fmus build`` writes there).
+#: Default FMU directory per FMI version: the FMU cache in the user's cache folder
+#: (:func:`fmus.cache_dir`; ``contouring fmus build`` writes there too).
 DEFAULT_FMU_DIRS = DEFAULT_OUTS
 DEFAULT_FMU_DIR = DEFAULT_FMU_DIRS[2]
 
 
-class RebuildWarning(UserWarning):
+class RebuildWarning(NamesParameters, UserWarning):
     """The default FMU folder was (re)built: its FMUs were missing or from other sources."""
 
 
@@ -48,9 +50,9 @@ def ensure_fmus(fmu_dir: Path, fmi_version: int = 2) -> Path:
 
     stale = stale_fmus(fmu_dir, fmi_version=fmi_version)
     if stale:
-        warnings.warn(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged or built "
-                      f"from other sources); give --fmu-dir to run FMUs of your own",
-                      RebuildWarning, stacklevel=2)
+        warnings.warn(RebuildWarning(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged "
+                                     f"or built from other sources); give fmu_dir to run FMUs of "
+                                     f"your own", parameters=("fmu_dir",)), stacklevel=2)
         build_paper_fmus(fmu_dir, stale, fmi_version=fmi_version)
     return fmu_dir
 

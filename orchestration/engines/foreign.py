@@ -35,6 +35,7 @@ from orchestration.engines.master import RawResult
 from orchestration.engines.prerun import check_paths, table_columns
 from orchestration.results import Results, to_results
 from orchestration.system import JACOBI, Component, System, build_system
+from trajectory.errors import NamesParameters
 from trajectory.table import ReferenceTable
 
 #: The execution mode of every foreign engine here (libcosim's fixed-step algorithm, fmpy's
@@ -49,10 +50,11 @@ TABLE_SIDECAR = f"resources/{FILE_NAME}.json"
 LOOK_AHEAD = ("v_ahead", "a_ahead")
 
 
-class InteropError(ValueError):
+class InteropError(NamesParameters, ValueError):
     """An SSP, container FMU or foreign engine cannot be written, read or run.
 
-    The message names the file or element and what was expected.
+    The message names the file or element and what was expected; ``parameters`` the
+    parameters it names (Python names, for a front end's flags).
     """
 
 
@@ -164,7 +166,8 @@ def player_system(table: ReferenceTable, contour: bool, parameters: Mapping[str,
     parameters = dict(parameters or {})
     if f"{REFERENCE}.table" in parameters:
         raise error(f"parameter {REFERENCE}.table cannot be set: the archive plays the "
-                    f"table its TrajectoryReference FMU carries (give it with --reference)")
+                    f"table its TrajectoryReference FMU carries (give it as reference)",
+                    parameters=("reference",))
     system = build_system(table, contour, parameters, Component(REFERENCE, "TrajectoryReference", {}),
                           blocks)
     check_parameters(system, error)

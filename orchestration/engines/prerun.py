@@ -17,10 +17,15 @@ from components.catalogue import default_parameters, spec
 from components.parameters import ParameterError, with_values
 from orchestration.engines.slaves import check_parameters
 from orchestration.system import System
+from trajectory.errors import NamesParameters
 
 
-class RunError(ValueError):
-    """A run cannot start: the message names the input and what was expected."""
+class RunError(NamesParameters, ValueError):
+    """A run cannot start: the message names the input and what was expected.
+
+    ``parameters`` are the parameters the message names (``("sample_time",)``), by their
+    Python names, for a front end to name its own flags.
+    """
 
 
 def check_reference(table: Any, step_size: float) -> None:
@@ -33,8 +38,8 @@ def check_reference(table: Any, step_size: float) -> None:
     if not math.isclose(table.sample_time, step_size, rel_tol=1e-9):
         raise RunError(
             f"reference sample time {table.sample_time!r} s differs from the master step "
-            f"{step_size!r} s; regenerate the table with --sample-time-s {step_size}"
-        )
+            f"{step_size!r} s; regenerate the table with sample_time {step_size}",
+            parameters=("sample_time",))
 
 
 def table_columns(table: Any) -> dict[str, Sequence[float]]:

@@ -47,6 +47,7 @@ from components.stage import CALIBRATED_FRICTION_SCALE, NOMINAL_FC, NOMINAL_FS
 from components.table import A_AHEAD as PAPER_A_AHEAD
 from components.table import V_AHEAD as PAPER_V_AHEAD
 from orchestration.atomic import atomic_output
+from orchestration.engines.interrupts import is_interruption
 from orchestration.engines.slaves import check_parameters
 from orchestration.metric_keys import ESTIMATES, metric_key
 from orchestration.system import GAUSS_SEIDEL, NO_BLOCK, paper_system
@@ -68,7 +69,9 @@ PAPER_PREFIX = "paper_"
 PAPER_METRICS = tuple(PAPER_PREFIX + metric_key("mean_abs", e) for e in ESTIMATES)
 #: Columns of ``summary.csv``.
 SUMMARY_COLUMNS = ("reading", "experiment", "controller", *SUMMARY_METRICS, *PAPER_METRICS,
-                   "saturated_fraction")
+                   "saturated_fraction", "status")
+#: The summary of a series (``summary.partial.csv`` when a run did not complete).
+SUMMARY_FILE = "summary.csv"
 
 
 class Controller(StrEnum):
@@ -294,11 +297,18 @@ def run_paper(
     ``plant = "nominal"`` replaces that friction by the physical level (no calibration).
     Writes, under ``out_dir``: ``<experiment>_<controller>.csv`` with its sidecar for
     each run, ``<experiment>.png`` (XY paths with a magnified region and the errors over
-    time, like Figs. 5-10), and ``summary.csv``.  Returns the summary table.
+    time, like Figs. 5-10), and ``summary.csv``.  Returns the summary table, with a
+    ``status`` per run (``ok``, ``incomplete``).
+
+    A run cut short (an error, Ctrl-C, SIGTERM) is written as
+    ``<experiment>_<controller>.partial.csv``, the figure holding it as
+    ``<experiment>.partial.png`` and the summary as ``summary.partial.csv``; Ctrl-C or SIGTERM
+    also ends the series there (``attrs["interrupted"]``). ``attrs["file"]`` is the
+    summary's path.
     """
     import pandas as pd
 
-    from orchestration.results import plot_runs
+    from orchestration.results import output_path, plot_runs
     from orchestration.run import RunError, run
 
     r = reading(reading_name)
@@ -314,6 +324,7 @@ def run_paper(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
+    interrupted = False
     for exp in experiments:
         table = exp.reference(**(reference_overrides or {}))
         table.to_csv(out / f"{exp.name}_reference.csv")
@@ -322,7 +333,8 @@ def run_paper(
             res = run(table, **Controller(controller).loop(contour), backend=backend, order=order,
                       parameters=values, fmu_dir=fmu_dir, label=controller, progress=progress,
                       v_ahead=r.v_ahead, a_ahead=r.a_ahead)
-            res.to_csv(out / f"{exp.name}_{controller.replace('+', '_')}.csv")
+            name = out / f"{exp.name}_{controller.replace('+', '_')}.csv"
+            res.to_csv(output_path(name, res.complete))  # cut short: .partial
             if on_run is not None:
                 on_run(exp.name, controller, res)
             m = res.metrics
@@ -332,12 +344,24 @@ def run_paper(
                 **{key: m[key] for key in SUMMARY_METRICS},
                 **dict(zip(PAPER_METRICS, (paper_n, paper_t), strict=True)),
                 "saturated_fraction": m["saturated_fraction"],
-                "complete": res.complete,
+                "status": res.status, "complete": res.complete, "error": res.error or "",
             })
             runs.append(res)
-        plot_runs(runs, list(CONTROLLERS), out / f"{exp.name}.png", title=exp.title)
+            interrupted = is_interruption(res.error)
+            if interrupted:  # Ctrl-C or SIGTERM ends the series
+                break
+        plot = out / f"{exp.name}.png"
+        plot_runs(runs, list(CONTROLLERS)[:len(runs)],
+                  output_path(plot, all(x.complete for x in runs) and not interrupted),
+                  title=exp.title)
+        if interrupted:
+            break
     summary = pd.DataFrame(rows)
-    with atomic_output(out / "summary.csv") as tmp:
+    whole = not interrupted and len(rows) == len(experiments) * len(CONTROLLERS) \
+        and bool(summary["complete"].all())
+    summary.attrs["file"] = str(output_path(out / SUMMARY_FILE, whole))
+    summary.attrs["interrupted"] = interrupted
+    with atomic_output(summary.attrs["file"]) as tmp:
         summary[list(SUMMARY_COLUMNS)].to_csv(tmp, index=False)
     return summary
 

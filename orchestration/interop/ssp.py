@@ -66,9 +66,14 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "cf": "https://github.com/contouring-fmus/open-inputs",
 }
 #: The annotation type libcosim reads the fixed step size from.
 OSP_ANNOTATION = "com.opensimulationplatform"
+#: The annotation (in ``ssd:DefaultExperiment``) listing the inputs the system leaves
+#: unconnected on purpose (``cf:OpenInputs/cf:OpenInput name="Controller.i_c.x"``): a loop with its
+#: contour role empty. Any other input no connection feeds is refused when read.
+OPEN_INPUTS_ANNOTATION = "org.contouring-fmus.open-inputs"
 SSD_NAME = "SystemStructure.ssd"
 #: The name of the one parameter set every component's values are in.
 PARAMETER_SET = "parameters"
@@ -88,7 +93,6 @@ class SSPError(InteropError):
 
 def _q(prefix: str, tag: str) -> str:
     return f"{{{NS[prefix]}}}{tag}"
-
 
 
 def validate_ssd(root: etree._Element) -> None:

@@ -4,10 +4,12 @@
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 from fmpy.ssp import ssd as fmpy_ssd
 
+from orchestration.engines.fmu_check import check_fmu
 from orchestration.engines.fmu_slave import fmu_factory
 from orchestration.engines.libcosim import simulate_libcosim
 from orchestration.engines.master import MasterError, RawResult, simulate
@@ -46,7 +48,7 @@ def simulate_master(contents: SSPContents, mode: str = GAUSS_SEIDEL) -> RawResul
 
 
 def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = None,
-            label: str | None = None) -> Results:
+            label: str | None = None, open_inputs: Iterable[str] = ()) -> Results:
     """Run an SSP archive and return the same tidy results as :func:`orchestration.run.run`.
 
     Parameters
@@ -61,6 +63,8 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
         libcosim runs Jacobi only and refuses ``"gauss-seidel"``.
     label : str, optional
         Stored in the results' attrs.
+    open_inputs : iterable of str, optional
+        Inputs left unconnected on purpose (:func:`orchestration.interop.ssp_read.read_ssp`).
 
     Returns
     -------
@@ -72,8 +76,13 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
         raise SSPError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
     if engine == "libcosim" and order not in (None, JACOBI):
         raise SSPError(f"libcosim's fixed-step algorithm is Jacobi; order {order!r} is not "
-                       f"available with --engine libcosim")
-    contents = read_ssp(path)
+                       f"available with engine libcosim", parameters=("order", "engine"))
+    contents = read_ssp(path, open_inputs=open_inputs)
+    for name, fmu in contents.fmus.items():  # each FMU's description against its slave
+        try:
+            check_fmu(fmu, f"ssd:Component {name!r} ({Path(fmu).name})")
+        except SlaveError as exc:
+            raise SSPError(str(exc)) from exc
     if engine == "libcosim":
         raw = simulate_libcosim(path, contents.system, contents.fmus, contents.times)
         backend = "libcosim"

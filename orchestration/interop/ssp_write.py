@@ -25,6 +25,7 @@ from orchestration.interop import (
 from orchestration.interop.ssp import (
     FMU_TYPE,
     NS,
+    OPEN_INPUTS_ANNOTATION,
     OSP_ANNOTATION,
     PARAMETER_SET,
     SSD_NAME,
@@ -198,6 +199,11 @@ def system_structure(system: System, mds: Mapping[str, ModelDescription],
     algorithm = etree.SubElement(osp, _q("osp", "Algorithm"))
     etree.SubElement(algorithm, _q("osp", "FixedStepAlgorithm"),
                      baseStepSize=repr(float(times.step_size)))
+    if system.open:  # declared open, so a reader knows the missing connections are meant
+        annotation = etree.SubElement(annotations, _q("ssc", "Annotation"), type=OPEN_INPUTS_ANNOTATION)
+        declared = etree.SubElement(annotation, _q("cf", "OpenInputs"))  # one element: the schema's
+        for name in system.open:
+            etree.SubElement(declared, _q("cf", "OpenInput"), name=name)
     return root
 
 

@@ -54,6 +54,27 @@ def partial_path(path: str | Path) -> Path:
     return path.with_name(f"{path.stem}.partial{path.suffix}")
 
 
+def output_path(path: str | Path, complete: bool) -> Path:
+    """The name to write an output under: ``path`` when what it holds is complete, else
+    :func:`partial_path`. Every command writes through it: a run, a figure, a summary
+    (``paper``'s ``summary.csv``), a leaderboard (``tune``, ``benchmark``): a file under the
+    name asked for is always complete; its table carries a ``status`` per row
+    (:attr:`Results.status`)."""
+    return Path(path) if complete else partial_path(path)
+
+
+def result_files(path: str | Path | None, partial: bool = True) -> list[Path]:
+    """Every file :meth:`Results.write` may make for ``path``: the file, its sidecar (not for
+    Parquet) and, with ``partial``, the :func:`partial_path` names of both (for the output
+    checks before a run, :func:`orchestration.atomic.check_outputs`)."""
+    if path is None:
+        return []
+    names = [Path(path), *([partial_path(path)] if partial else [])]
+    if Path(path).suffix.lower() == PARQUET_SUFFIX:
+        return names
+    return [f for name in names for f in (name, sidecar_path(name))]
+
+
 @dataclass
 class Results:
     """One run: the DataFrame (SI units, ``df.attrs`` holding units and parameters) and
@@ -76,6 +97,12 @@ class Results:
     @property
     def error(self) -> str | None:
         return self.df.attrs.get("error")
+
+    @property
+    def status(self) -> str:
+        """``"ok"`` for a complete run, ``"incomplete"`` for one cut short (the words of a
+        sweep's ``results.csv``)."""
+        return "ok" if self.complete else "incomplete"
 
     @property
     def metrics(self) -> dict[str, float]:
@@ -149,7 +176,7 @@ class Results:
         table = pa.Table.from_pandas(self.df, preserve_index=False)
         fields = [f.with_metadata({UNIT_KEY: units.get(f.name, "1").encode()})
                   for f in table.schema]
-        attrs = {k: v for k, v in meta.items() if k not in ("format", "metrics")}
+        attrs = {k: v for k, v in meta.items() if k != "format"}  # metrics too, as the sidecar
         schema = pa.schema(fields, metadata={
             **(table.schema.metadata or {}),
             b"PANDAS_ATTRS": json.dumps(attrs).encode(),

@@ -5,7 +5,8 @@ table), the controllers, fixed parameter values and the axes to vary; :func:`loa
 reads it and checks *every* run's parameters before anything runs, and
 :func:`run_sweep` runs the points on a ``dask.distributed`` cluster (a
 :class:`~dask.distributed.LocalCluster` of worker processes, or an existing scheduler),
-appending one row per run to ``results.csv`` as each run finishes.
+appending one row per run to ``results.partial.csv`` as each run finishes (renamed
+``results.csv`` once every run is recorded).
 
 The file (all values in SI units, as everywhere inside the project)::
 
@@ -57,12 +58,16 @@ skips the runs already recorded and re-runs only the missing or failed ones.
 """
 
 from orchestration.sweep.execution import (
+    OUTPUT_FILES,
     RESULTS_FILE,
     dask_client,
     read_results,
     read_rows,
     recorded_runs,
+    results_path,
     run_sweep,
+    sweep_inputs,
+    sweep_outputs,
 )
 from orchestration.sweep.model import METRICS
 from orchestration.sweep.reporting import report
@@ -72,6 +77,7 @@ from orchestration.sweep.worker import make_reference
 
 __all__ = [
     "METRICS",
+    "OUTPUT_FILES",
     "RESULTS_FILE",
     "SweepError",
     "dask_client",
@@ -82,5 +88,8 @@ __all__ = [
     "read_rows",
     "recorded_runs",
     "report",
+    "results_path",
     "run_sweep",
+    "sweep_inputs",
+    "sweep_outputs",
 ]

@@ -1,7 +1,7 @@
 """The client side of a sweep: the cluster, submission, ``results.csv`` and resume.
 
 :func:`run_sweep` submits the points of a :class:`~orchestration.sweep.model.Sweep` to a
-Dask cluster, appends one row per run to ``results.csv`` as each finishes, and
+Dask cluster, appends one row per run to ``results.partial.csv`` as each finishes, and
 :func:`finalize` leaves the file in point order; :func:`read_results` reads it back.
 """
 
@@ -13,7 +13,6 @@ import json
 import logging
 import math
 import os
-import signal
 import threading
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -25,19 +24,43 @@ import pandas as pd
 
 from fmus.build import stale_fmus
 from orchestration.atomic import atomic_output
-from orchestration.results import Results
+from orchestration.engines import interrupts
+from orchestration.engines.fmu_check import check_fmu_dir
+from orchestration.engines.slaves import SlaveError
+from orchestration.results import Results, output_path, partial_path
 from orchestration.run import DEFAULT_FMU_DIRS, FMI_BACKENDS, ensure_fmus
 from orchestration.sweep.model import METRICS, REFERENCE_COLUMNS, Point, Sweep
+from orchestration.sweep.reporting import TABLE_FILE, plot_path
 from orchestration.sweep.schema import SweepError
 from orchestration.sweep.worker import finish_row, make_reference, run_point, run_points, start_row
 from orchestration.system import PAPER_COMPONENTS
-from trajectory.table import ROUND_TRIP
+from trajectory.table import ROUND_TRIP, sidecar_path
 
 #: Statuses ``resume`` treats as done: the simulation itself decided them.
 DONE_STATUSES = ("ok", "incomplete")
 RESULTS_FILE = "results.csv"
+#: Where the rows go while the sweep runs: renamed to :data:`RESULTS_FILE` once every run
+#: is recorded, so an interrupted sweep is visibly partial (and ``--resume`` continues it).
+PARTIAL_RESULTS_FILE = partial_path(RESULTS_FILE).name
 #: The sweep's description beside its results, with its :attr:`Sweep.fingerprint`.
 DESCRIPTION_FILE = "sweep.json"
+#: The files a sweep writes in its folder under fixed names (the plots are named by axis).
+OUTPUT_FILES = (RESULTS_FILE, PARTIAL_RESULTS_FILE, DESCRIPTION_FILE, TABLE_FILE)
+
+
+def sweep_outputs(sweep: Sweep, out_dir: str | Path) -> list[Path]:
+    """The files ``sweep`` writes under fixed names in ``out_dir``: :data:`OUTPUT_FILES` and
+    one figure per axis (for the output checks; ``runs/`` holds only the sweep's own)."""
+    return [Path(out_dir) / name for name in OUTPUT_FILES] + [plot_path(out_dir, a) for a in sweep.axes]
+
+
+def sweep_inputs(sweep: Sweep) -> list[Path]:
+    """The files ``sweep`` reads: each base's image, or its reference table and sidecar
+    (for the output checks, :func:`orchestration.atomic.check_outputs`)."""
+    files: list[Path] = [sweep.source] if sweep.source else []
+    for b in sweep.bases:
+        files += [b.image] if b.image else [b.reference, sidecar_path(b.reference)]
+    return files
 
 
 @contextlib.contextmanager
@@ -54,8 +77,9 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         try:
             client = Client(scheduler, timeout="20s")
         except (OSError, TimeoutError, ValueError, TypeError) as exc:
-            raise SweepError(f"--scheduler {scheduler!r}: cannot connect to a Dask scheduler there "
-                             f"(an address such as tcp://host:8786): {exc}") from exc
+            raise SweepError(f"scheduler {scheduler!r}: cannot connect to a Dask scheduler there "
+                             f"(an address such as tcp://host:8786): {exc}",
+                             parameters=("scheduler",)) from exc
         try:
             yield client
         finally:
@@ -93,24 +117,21 @@ def dask_setup(worker):
 
 @contextlib.contextmanager
 def _ctrl_c_deferred() -> Iterator[None]:
-    """Hold a Ctrl-C until the block ends, then raise it (in place of whatever the block
+    """Hold a Ctrl-C or SIGTERM until the block ends, then raise it (in place of whatever the block
     raised: a worker that got the Ctrl-C as it started fails the LocalCluster's start, and a
     LocalCluster interrupted while it starts cannot close cleanly). Only in the main thread;
     elsewhere a no-op."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    caught = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    except Exception:
-        if not caught:
-            raise
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
+    with interrupts.deferred() as caught:
+        try:
+            yield
+        except Exception:
+            if not caught():
+                raise
+    if caught():
+        raise KeyboardInterrupt(interrupts.message(caught()))
 
 
 def read_rows(path: Path, columns: Sequence[str]) -> list[dict[str, str]]:
@@ -130,7 +151,8 @@ def read_rows(path: Path, columns: Sequence[str]) -> list[dict[str, str]]:
             return []
         if header != list(columns):
             raise SweepError(f"{path} was written by a different sweep (its columns differ); "
-                             "resume it with the same sweep file, or choose another --out")
+                             "resume it with the same sweep file, or choose another out_dir",
+                             parameters=("out_dir",))
         return [dict(zip(header, r, strict=True)) for r in reader
                 if len(r) == len(header) and r[-1] and r[0]]
 
@@ -148,9 +170,10 @@ def recorded_runs(sweep: Sweep, out_dir: str | Path,
         If ``results.csv`` exists and ``resume`` is false, or it was written by a sweep
         with other columns.
     """
-    path = Path(out_dir) / RESULTS_FILE
+    path = results_path(out_dir)
     if path.exists() and not resume:
-        raise SweepError(f"{path} exists: pass --resume to continue that sweep, or choose another --out")
+        raise SweepError(f"{path} exists: pass resume to continue that sweep, or choose another "
+                         f"out_dir", parameters=("resume", "out_dir"))
     if not resume:
         return {}, set()
     if path.exists():
@@ -158,6 +181,13 @@ def recorded_runs(sweep: Sweep, out_dir: str | Path,
     ids = {p.run_id for p in sweep.points}
     latest = {r["run_id"]: r for r in read_rows(path, sweep.columns) if r["run_id"] in ids}
     return latest, {rid for rid, r in latest.items() if r["status"] in DONE_STATUSES}
+
+
+def results_path(out_dir: str | Path) -> Path:
+    """The rows of the sweep in ``out_dir``: ``results.partial.csv`` while it is unfinished
+    (running, interrupted, killed), else ``results.csv``."""
+    partial = Path(out_dir) / PARTIAL_RESULTS_FILE
+    return partial if partial.exists() else Path(out_dir) / RESULTS_FILE
 
 
 def _check_same_sweep(sweep: Sweep, out: Path) -> None:
@@ -168,16 +198,19 @@ def _check_same_sweep(sweep: Sweep, out: Path) -> None:
         fingerprint = theirs["fingerprint"]
     except (OSError, ValueError, KeyError, TypeError):
         raise SweepError(f"{out} holds a {RESULTS_FILE} but no readable {DESCRIPTION_FILE} saying which "
-                         "sweep wrote it: cannot resume; choose another --out") from None
+                         "sweep wrote it: cannot resume; choose another out_dir",
+                         parameters=("out_dir",)) from None
     if fingerprint != sweep.fingerprint:
         raise SweepError(f"{out} holds another sweep ({theirs.get('name')!r}, from {theirs.get('source')}): "
-                         "--resume continues only the sweep that wrote it; choose another --out")
+                         "resume continues only the sweep that wrote it; choose another out_dir",
+                         parameters=("resume", "out_dir"))
 
 
 def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
-    """The FMUs to run: the project's own ``build/fmus`` (``build/fmus3`` for FMI 3.0; built
-    if stale), or the user's ``fmu_dir``, checked and never rebuilt (it may hold FMUs of
-    their own making)."""
+    """The FMUs to run: the project's own in the FMU cache (:func:`fmus.cache_dir`; built
+    if stale), or the user's ``fmu_dir``, checked (stale, or disagreeing with itself:
+    :func:`orchestration.engines.fmu_check.check_fmu_dir`) and never rebuilt (it may hold
+    FMUs of their own making)."""
     version = FMI_BACKENDS[sweep.backend]
     if fmu_dir is None:
         return ensure_fmus(DEFAULT_FMU_DIRS[version].resolve(), version)
@@ -185,9 +218,13 @@ def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
     kinds = set(PAPER_COMPONENTS.values()) | {c for c in sweep.contours if c is not None}
     stale = [name for name in stale_fmus(path, fmi_version=version) if name in kinds]
     if stale:
-        raise SweepError(f"--fmu-dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing or built "
-                         "from another version of the project; rebuild them (contouring fmus build "
-                         "--out DIR) or leave out --fmu-dir")
+        raise SweepError(f"fmu_dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing or built "
+                         "from another version of the project; rebuild them into that folder "
+                         "(contouring fmus build) or leave out fmu_dir", parameters=("fmu_dir",))
+    try:
+        check_fmu_dir(path, kinds)
+    except SlaveError as exc:
+        raise SweepError(f"fmu_dir {fmu_dir}: {exc}", parameters=("fmu_dir",)) from exc
     return path
 
 
@@ -239,7 +276,8 @@ def run_sweep(
     sweep : Sweep
         From :func:`load_sweep`.
     out_dir : path
-        Gets ``results.csv`` (one row per run, appended as each run finishes),
+        Gets ``results.partial.csv`` (one row per run, appended as each run finishes;
+        ``results.csv`` once all are recorded),
         ``sweep.json`` (the axes, units and points), ``runs/<run_id>.csv`` with
         ``timeseries = true``, and, from :func:`report`, the plots.
     scheduler : str, optional
@@ -251,8 +289,8 @@ def run_sweep(
         rest; without it an existing ``results.csv`` is refused.
     fmu_dir : path, optional
         Built FMUs, checked and never rebuilt: a missing or stale FMU is refused. Default
-        ``build/fmus``, the project's own, built here once if stale before any task
-        starts. With ``scheduler`` the workers must see this path.
+        the project's own in the FMU cache (:func:`fmus.cache_dir`), built there once if
+        stale before any task starts. With ``scheduler`` the workers must see this path.
     client : dask.distributed.Client, optional
         Use this client instead of making one (``scheduler`` and ``workers`` ignored).
     on_row : callable, optional
@@ -275,7 +313,7 @@ def run_sweep(
             dc = client if client is not None else stack.enter_context(dask_client(scheduler, workers))
         out.mkdir(parents=True, exist_ok=True)
         _write_description(sweep, out)
-        writer = _Writer(out / RESULTS_FILE, sweep.columns, list(latest.values()))
+        writer = _Writer(out / PARTIAL_RESULTS_FILE, sweep.columns, list(latest.values()))
         stack.callback(writer.close)
         bar = None
         if progress:
@@ -335,8 +373,9 @@ def _submit_and_collect(client: Any, sweep: Sweep, pending: Sequence[Point], fmu
                                 f"{type(exc).__name__}: {exc}" if isinstance(exc, BaseException)
                                 else exc), None) for p in points]
         for p, (row, df) in zip(points, results, strict=True):
-            if df is not None:
-                Results(df).to_csv(out / "runs" / f"{p.run_id}.csv")
+            if df is not None:  # a run cut short: runs/<id>.partial.csv
+                series = out / "runs" / f"{p.run_id}.csv"
+                Results(df).to_csv(output_path(series, row["status"] == "ok"))
             writer.write(row)
             if on_row is not None:
                 on_row(row)
@@ -394,12 +433,24 @@ def _write_description(sweep: Sweep, out: Path) -> None:
 
 
 def finalize(sweep: Sweep, out: str | Path) -> pd.DataFrame:
-    """Rewrite ``results.csv`` with the latest row of each point, in point order; return it."""
-    path = Path(out) / RESULTS_FILE
-    latest = {r["run_id"]: r for r in read_rows(path, sweep.columns)}
+    """Write ``results.csv`` with the latest row of each point, in point order, and remove
+    ``results.partial.csv``; return it.
+
+    Raises
+    ------
+    SweepError
+        If a point has no row (the sweep is not finished): nothing is renamed then.
+    """
+    source = results_path(out)
+    latest = {r["run_id"]: r for r in read_rows(source, sweep.columns)}
     order = {p.run_id: p.index for p in sweep.points}
     rows = sorted((r for rid, r in latest.items() if rid in order), key=lambda r: order[r["run_id"]])
+    if len(rows) < len(order):
+        raise SweepError(f"{source}: {len(rows)} of {len(order)} runs recorded; continue with resume",
+                         parameters=("resume",))
+    path = Path(out) / RESULTS_FILE
     _rewrite_results(path, sweep.columns, rows)
+    (Path(out) / PARTIAL_RESULTS_FILE).unlink(missing_ok=True)
     return read_results(path)
 
 

@@ -17,6 +17,8 @@ from orchestration.sweep.model import METRICS, Sweep, display_scale
 #: The status of a run whose metrics are whole; the others (``incomplete``: the run
 #: stopped midway; ``error``: it could not run) are left out of the statistics and plots.
 OK = "ok"
+#: The summary table in display units, beside ``results.csv``.
+TABLE_FILE = "table.md"
 
 
 def summary_table(sweep: Sweep, df: pd.DataFrame,
@@ -135,12 +137,17 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
             held.append(f"{left_out} runs not ok left out")
         fig.suptitle(f"{sweep.name}: metrics against {axis.label}"
                      + (f" ({'; '.join(held)})" if held else ""), fontsize=10)
-        path = out / f"plot_{_safe(axis.name)}.png"
+        path = plot_path(out, axis)
         with atomic_output(path) as tmp:
             fig.savefig(tmp, dpi=dpi, format="png")
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def plot_path(out_dir: str | Path, axis) -> Path:
+    """The figure of ``axis`` in the sweep's folder: ``plot_<axis>.png``."""
+    return Path(out_dir) / f"plot_{_safe(axis.name)}.png"
 
 
 def _lines(sweep: Sweep) -> list[tuple[str, Any]]:
@@ -168,7 +175,7 @@ def report(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path) -> tuple[pd.Data
     note = (f"{bad} of {len(df)} runs did not complete (status not ok): their metrics are left "
             "out of this table and of the plots; the partial values are in results.csv.\n\n"
             if bad else "")
-    with atomic_output(out / "table.md") as tmp:
+    with atomic_output(out / TABLE_FILE) as tmp:
         tmp.write_text(f"# Sweep {sweep.name}\n\n{sweep.description}\n\n{note}"
                        + markdown_table(table) + "\n", encoding="utf-8")
     return table, plot_sweep(sweep, df, out)
