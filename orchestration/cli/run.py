@@ -33,6 +33,7 @@ from orchestration.experiments import (
     NOMINAL_PLANT,
     PLANTS,
     READINGS,
+    REFUSED,
     run_paper,
 )
 from orchestration.system import EXECUTION_MODES, GAUSS_SEIDEL
@@ -256,6 +257,8 @@ def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, or
     click.echo("")
     click.echo("Mean absolute errors, this project beside the paper (Section 5):")
     click.echo(format_summary(summary))
+    for _, r in summary[summary["status"] == REFUSED].iterrows():
+        click.echo(f"note: {r.experiment} {r.controller}: refused before the run: {r.error}")
     bad = summary[~summary["complete"]]
     if bad.empty:
         click.echo(f"\nwritten: {summary.attrs['file']}, per-run CSV + JSON, circle.png, freeform.png")

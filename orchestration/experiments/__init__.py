@@ -273,6 +273,22 @@ def calibrate(
     return float(brentq(residual, *bracket, xtol=xtol))
 
 
+#: The ``status`` of a run the contour block refused before it started (its path check).
+REFUSED = "refused"
+
+
+def path_refusal(table: ReferenceTable, system: Any) -> str | None:
+    """Why a block of ``system`` refuses the path of ``table`` before any run (its catalogue
+    entry's pre-run check: the circle-only polar controller on another path), or None."""
+    from orchestration.engines.prerun import RunError, check_paths, table_columns
+
+    try:
+        check_paths(table_columns(table), system)
+    except RunError as exc:
+        return str(exc)
+    return None
+
+
 def run_paper(
     out_dir: str | Path,
     *,
@@ -298,7 +314,9 @@ def run_paper(
     Writes, under ``out_dir``: ``<experiment>_<controller>.csv`` with its sidecar for
     each run, ``<experiment>.png`` (XY paths with a magnified region and the errors over
     time, like Figs. 5-10), and ``summary.csv``.  Returns the summary table, with a
-    ``status`` per run (``ok``, ``incomplete``).
+    ``status`` per run (``ok``, ``incomplete``, or :data:`REFUSED` where the contour block
+    refuses the experiment's path before any run, its reason in ``error``: the circle-only
+    PolarContour on the free-form; the other runs go on).
 
     A run cut short (an error, Ctrl-C, SIGTERM) is written as
     ``<experiment>_<controller>.partial.csv``, the figure holding it as
@@ -330,7 +348,19 @@ def run_paper(
         table.to_csv(out / f"{exp.name}_reference.csv")
         runs = []
         for controller in CONTROLLERS:
-            res = run(table, **Controller(controller).loop(contour), backend=backend, order=order,
+            loop = Controller(controller).loop(contour)
+            why = path_refusal(table, paper_system(loop["contour"], blocks=loop["blocks"])
+                               .with_parameters(values))
+            if why is not None:  # a block for other paths (the circle-only polar controller)
+                rows.append({
+                    "reading": r.name, "experiment": exp.name, "controller": controller,
+                    **dict.fromkeys(SUMMARY_METRICS, float("nan")),
+                    **dict(zip(PAPER_METRICS, exp.paper[controller], strict=True)),
+                    "saturated_fraction": float("nan"),
+                    "status": REFUSED, "complete": True, "error": why,
+                })
+                continue
+            res = run(table, **loop, backend=backend, order=order,
                       parameters=values, fmu_dir=fmu_dir, label=controller, progress=progress,
                       v_ahead=r.v_ahead, a_ahead=r.a_ahead)
             name = out / f"{exp.name}_{controller.replace('+', '_')}.csv"
@@ -351,7 +381,7 @@ def run_paper(
             if interrupted:  # Ctrl-C or SIGTERM ends the series
                 break
         plot = out / f"{exp.name}.png"
-        plot_runs(runs, list(CONTROLLERS)[:len(runs)],
+        plot_runs(runs, [res.attrs["label"] for res in runs],
                   output_path(plot, all(x.complete for x in runs) and not interrupted),
                   title=exp.title)
         if interrupted:

@@ -93,3 +93,25 @@ def test_a_sweep_varies_a_parameter_of_the_block_it_names():
     with pytest.raises(SweepError, match=r"Contour.k1.*CrossCoupledContour"):
         parse_sweep({**BASE, "sweep": {**BASE["sweep"], "contour": block},
                      "vary": {"Contour.k1": [1.0, 2.0]}})
+
+
+@pytest.mark.integration
+def test_paper_with_a_circle_only_block_runs_the_circle_and_marks_the_free_form_refused(tmp_path):
+    # PolarContour follows only the circle about its centre (Experiment 1's circle is centred
+    # at the origin like every shape the pipeline makes); the free-form is refused before its
+    # run, shown as a row of its own, and the series goes on with exit 0
+    out = tmp_path / "paper"
+    result = _run("paper", "--contour", "PolarContour", "--backend", "direct", "--quiet",
+                  "--out", str(out))
+    assert result.exit_code == 0, result.output
+    assert "freeform acceleration+contour: refused before the run: Contour (PolarContour)" \
+        in result.output
+    import pandas as pd
+
+    summary = pd.read_csv(out / "summary.csv")
+    status = dict(zip(summary.experiment + " " + summary.controller, summary.status, strict=True))
+    assert status == {"circle acceleration": "ok", "circle acceleration+contour": "ok",
+                      "freeform acceleration": "ok", "freeform acceleration+contour": "refused"}
+    assert (out / "circle_acceleration_contour.csv").exists()
+    assert not (out / "freeform_acceleration_contour.csv").exists()
+    assert not list(out.glob("*.partial.*"))
