@@ -107,6 +107,9 @@ class BlockSpec:
     roles : tuple of str
         The roles of the loop (:mod:`components.roles`) the block can fill; its ports must
         fit each (:func:`fill` checks).
+    linear : callable, optional
+        ``linear(params)``: whether the law is linear with these parameters
+        (:meth:`is_linear`); none: always.
     check_reference : callable, optional
         ``check_reference(columns, params)``: the block's check of a reference path before
         any run, on every backend (``columns``: the table's columns by name, SI; ``params``
@@ -125,6 +128,13 @@ class BlockSpec:
     resource: tuple[str, str] | None = None
     roles: tuple[str, ...] = ()
     check_reference: Callable[[Mapping[str, Sequence[float]], Any], None] | None = None
+    linear: Callable[[Any], bool] | None = None
+
+    def is_linear(self, params: Any) -> bool:
+        """The block's law is linear on a straight line at constant feed (friction and
+        quantization aside) with these parameters, so the loop has a linearization there
+        (``linear(params)``; no predicate: linear).  ``docs/tuning.md`` (a)."""
+        return True if self.linear is None else bool(self.linear(params))
 
     @property
     def sampled(self) -> bool:
@@ -177,6 +187,7 @@ CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
         "Sampled controller: doStep(t, h) computes the contour current and error estimates from "
         "the inputs at t and holds them over [t, t+h) (zero-order hold, no direct feedthrough).",
         fixed_step=True, roles=(CONTOUR,),
+        linear=lambda p: p.alpha == 1.0 or not p.enabled,  # Eq. 27's |s|^alpha
     ),
     BlockSpec(
         "CrossCoupledContour", CrossCoupledContour, CrossCoupledParams, SAMPLED,

@@ -101,6 +101,12 @@ LAYERS: dict[str, tuple[str, ...]] = {
                             "orchestration.run", "orchestration.engines", "orchestration.system",
                             "orchestration.results", "orchestration.atomic", "components", "fmus",
                             "trajectory"),
+    "orchestration.tuning": ("orchestration.tuning", "orchestration.experiments",
+                             "orchestration.engines", "orchestration.system",
+                             "orchestration.results", "orchestration.atomic", "components",
+                             "trajectory"),
+    # the gains file: read by the CLI, sweeps and the FMU build
+    "orchestration.tuning.gains": ("orchestration.atomic",),
     "orchestration.cli": ("orchestration", "components", "fmus", "trajectory"),
     "orchestration": ("orchestration.data",),  # the package's __init__
 }

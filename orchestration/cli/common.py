@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import warnings
 from collections.abc import Iterator
+from pathlib import Path
 
 import click
 
@@ -16,7 +17,7 @@ from components.catalogue import for_role
 from components.parameters import ParameterError
 from components.roles import CONTOUR
 from orchestration.engines.slaves import ParameterWarning
-from orchestration.system import NO_BLOCK, SystemDescriptionError
+from orchestration.system import NO_BLOCK, PAPER_BLOCKS, SystemDescriptionError
 from trajectory.errors import TrajectoryError
 
 #: Errors that mean the user gave a bad input, common to every command.
@@ -123,3 +124,36 @@ def loop_choice(contour_block: str | None, no_contour: bool) -> dict:
                                f"current off; --contour {NO_BLOCK} removes it: give one")
     return {"contour": not no_contour,
             "blocks": None if contour_block is None else {CONTOUR: contour_block}}
+
+
+class Refused(click.ClickException):
+    """A request refused before anything runs: one line, exit status 2 (click's usage status)."""
+
+    exit_code = 2
+
+
+#: ``--gains FILE``: a gains file of ``contouring tune`` (its parameter values applied
+#: before any ``--set``), on ``run``, ``paper`` and ``fmus build``.
+gains_option = system_option(
+    "--gains", "gains", type=click.Path(dir_okay=False, path_type=Path), default=None,
+    help="Gains file of `contouring tune` (TOML): its gains applied before any --set; "
+         "refused when made for another block than the run's.")
+
+
+def gains_parameters(path: Path | None, contour_block: str | None,
+                     baseline_too: bool = False) -> dict:
+    """The parameter values of the gains file ``path`` for a loop whose contour role holds
+    ``contour_block`` (``None``: the paper's block); ``baseline_too`` also accepts a file
+    of the acceleration controller alone (its Kp, Kv apply to every run of ``paper``)."""
+    if path is None:
+        return {}
+    from orchestration.tuning.gains import NO_BLOCK as BASELINE
+    from orchestration.tuning.gains import GainsError, parameters_for, read
+
+    block = contour_block or PAPER_BLOCKS[CONTOUR]
+    try:
+        if baseline_too and read(path).tune.block == BASELINE:
+            return parameters_for(path, BASELINE)
+        return parameters_for(path, block)
+    except GainsError as exc:
+        raise Refused(str(exc)) from None

@@ -16,6 +16,8 @@ from components.reference import MAX_LOOK_AHEAD
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli.common import (
     contour_option,
+    gains_option,
+    gains_parameters,
     loop_choice,
     notes,
     parse_sets,
@@ -52,6 +54,7 @@ common_options = [
                       "(build/fmus3, through fmpy.fmi3.FMU3Slave)."),
     click.option("--order", type=click.Choice(EXECUTION_MODES), default=GAUSS_SEIDEL,
                  show_default=True, help="Execution mode of the master."),
+    gains_option,
     system_option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
                  help="Parameter value, e.g. Plant.M.x=0.35 (repeatable)."),
     system_option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -109,7 +112,7 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
               callback=plot_suffix, help="Write a plot of the path and the errors (PNG).")
 @click.pass_context
 def run_command(ctx, reference, ssp, engine, no_contour, contour_block, backend, fmi_version, order,
-                sets, fmu_dir, quiet, plant, v_ahead, a_ahead, out, plot):
+                gains, sets, fmu_dir, quiet, plant, v_ahead, a_ahead, out, plot):
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
     if (reference is None) == (ssp is None):
         raise click.UsageError("give exactly one of --reference and --ssp")
@@ -125,7 +128,8 @@ def run_command(ctx, reference, ssp, engine, no_contour, contour_block, backend,
             with notes(ParameterWarning, RebuildWarning):
                 res = run(reference, **loop_choice(contour_block, no_contour), backend=backend,
                           order=order,
-                          parameters={**base, **parse_sets(sets)}, v_ahead=v_ahead,
+                          parameters={**base, **gains_parameters(gains, contour_block),
+                                      **parse_sets(sets)}, v_ahead=v_ahead,
                           a_ahead=a_ahead, fmu_dir=fmu_dir, progress=not quiet)
         except USER_ERRORS as exc:
             raise user_error(exc) from exc
@@ -202,8 +206,8 @@ def _list_readings(ctx, _param, value):
               callback=_list_readings, help="List the readings (name, description) and exit.")
 @contour_option
 @with_common
-def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, order, sets, fmu_dir,
-                  quiet, plant):
+def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, order, gains, sets,
+                  fmu_dir, quiet, plant):
     """The paper's experiments (Section 5), with and without the contour controller."""
     backend = fmu_backend_name(backend, fmi_version)
     n_runs = len(EXPERIMENTS) * len(CONTROLLERS)
@@ -226,7 +230,9 @@ def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, or
     try:
         with notes(ParameterWarning, RebuildWarning):
             summary = run_paper(out_dir, backend=backend, order=order, reading_name=reading_name,
-                                plant=plant, parameters=parse_sets(sets), fmu_dir=fmu_dir,
+                                plant=plant, parameters={
+                                    **gains_parameters(gains, contour_block, baseline_too=True),
+                                    **parse_sets(sets)}, fmu_dir=fmu_dir,
                                 progress=not quiet, on_run=report, contour=contour_block)
     except USER_ERRORS as exc:
         raise click.ClickException(str(exc)) from exc

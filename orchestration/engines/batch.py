@@ -104,6 +104,8 @@ class BatchOutcome:
     error: str | None = None
     refused: Exception | None = None
     results: Results | None = None
+    #: The signals asked for in ``run_batch(series=...)``, one value per step of the run.
+    series: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def complete(self) -> bool:
@@ -161,6 +163,7 @@ def run_batch(
     keep: Collection[int] = (),
     labels: Sequence[str | None] | None = None,
     progress: Callable[[int], None] | None = None,
+    series: Sequence[str] = (),
 ) -> list[BatchOutcome]:
     """Run every run of ``runs`` against ``reference`` in lockstep.
 
@@ -179,6 +182,10 @@ def run_batch(
         The label of each kept run's results.
     progress : callable, optional
         Called with the number of steps done, every 1000 steps.
+    series : sequence of str
+        Signals (``"Controller.i.x"``) whose series is kept for *every* run
+        (``outcome.series``, row k as a record's): a few signals cost 8 bytes a step each,
+        where ``keep`` records them all.
 
     Returns
     -------
@@ -231,7 +238,7 @@ def run_batch(
         keep_set = set(keep)
         keep_local = [j for j, r in enumerate(index) if r in keep_set]
         done = _lockstep(systems, reference, signals, order, float(step_size), keep_local,
-                         progress, checked)
+                         progress, checked, series)
         look = {"v_ahead": v_ahead, "a_ahead": a_ahead, "source": "master"}
         for j, (outcome, raw) in enumerate(done):
             r = index[j]
@@ -310,11 +317,31 @@ def _merged_order(systems: Sequence[System]) -> list[str]:
     return order
 
 
-def _lockstep(systems: Sequence[System], table: ReferenceTable,
-              signals: Mapping[str, np.ndarray], order: str, h: float, keep: Sequence[int],
-              progress: Callable[[int], None] | None, made: dict[Any, Any]
-              ) -> list[tuple[BatchOutcome, Any]]:
-    t_wall = time.perf_counter()
+@dataclass
+class Loop:
+    """N runs' blocks ready to step: the signal matrix and the groups in stepping order.
+
+    ``S`` holds a row per signal (``row``: ``"<Component>.<port>"`` -> row) and a column
+    per run, the last row a constant zero (open inputs); ``plan`` lists the groups in the
+    order a step calls them; ``plans`` are the runs' stepping plans.  Made by
+    :func:`prepare`; :func:`_lockstep` steps it along a reference and the linear analysis
+    (:mod:`orchestration.tuning.linearize`) steps it from perturbed states.
+    """
+
+    S: np.ndarray
+    row: dict[str, int]
+    zero: int
+    sampled_key: dict[str, bool]
+    groups: dict[str, list[_Group]]
+    plan: list[_Group]
+    plans: list[Any]
+    names: list[str]
+
+
+def prepare(systems: Sequence[System], order: str, h: float,
+            made: dict[Any, Any] | None = None) -> Loop:
+    """The :class:`Loop` of ``systems`` (each a run): blocks built and grouped, outputs written."""
+    made = {} if made is None else made
     N = len(systems)
     names = _merged_order(systems)
     # the signal matrix: the feed's rows, each component's outputs, a zero row (open inputs)
@@ -343,7 +370,20 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
                    entry.block.array_state(XP, blocks, h))
         g.write(S, g.block.array_outputs(XP, g.state))
         groups[name].append(g)
-    plan = [g for name in names for g in groups[name]]
+    return Loop(S, row, zero, sampled_key, groups, [g for name in names for g in groups[name]],
+                plans, names)
+
+
+def _lockstep(systems: Sequence[System], table: ReferenceTable,
+              signals: Mapping[str, np.ndarray], order: str, h: float, keep: Sequence[int],
+              progress: Callable[[int], None] | None, made: dict[Any, Any],
+              series: Sequence[str] = ()
+              ) -> list[tuple[BatchOutcome, Any]]:
+    t_wall = time.perf_counter()
+    N = len(systems)
+    loop = prepare(systems, order, h, made)
+    S, row, zero, sampled_key = loop.S, loop.row, loop.zero, loop.sampled_key
+    groups, plans, plan = loop.groups, loop.plans, loop.plan
     # metrics: the estimates of Eq. 24 of the contour role, else from the reference frame
     ref = np.column_stack([signals[s] for s in REFERENCE_SIGNALS])
     n = len(ref)
@@ -373,6 +413,12 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
     rec_all = np.empty((len(kept), n + 1, zero))
     if len(kept):
         rec_all[:, 0, :] = S[:zero, kept].T
+    missing = [name for name in series if name not in row]
+    if missing:
+        raise RunError(f"series {missing} are not signals of the loop; its signals: "
+                       f"{sorted(row)}")
+    series_rows = [row[name] for name in series]
+    kept_series = np.empty((len(series_rows), n, N))
 
     def fail(g: _Group, mask: np.ndarray, message: Callable[[int], str], k: int) -> None:
         for local in np.flatnonzero(mask):
@@ -418,6 +464,8 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
             steps[alive] = k + 1
             if len(kept):
                 rec_all[:, k + 1, :] = S[:zero, kept].T
+            if series_rows:
+                kept_series[:, k, :] = S[series_rows]
             if progress is not None and (k + 1) % 1000 == 0:
                 progress(k + 1)
     wall = time.perf_counter() - t_wall
@@ -425,7 +473,9 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
     done = []
     for r in range(N):
         k = int(steps[r])
-        outcome = BatchOutcome(metrics.metrics(r, k), k, k * h, wall / N, error=errors[r])
+        outcome = BatchOutcome(metrics.metrics(r, k), k, k * h, wall / N, error=errors[r],
+                               series={name: kept_series[i, :k, r].copy()
+                                       for i, name in enumerate(series)})
         raw = None
         if r in recs:
             keys = list(plans[r].signals)
@@ -436,4 +486,4 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
     return done
 
 
-__all__ = ["BatchOutcome", "BatchRun", "MasterError", "run_batch"]
+__all__ = ["XP", "BatchOutcome", "BatchRun", "Loop", "MasterError", "prepare", "run_batch"]

@@ -215,3 +215,29 @@ def summarize(signals: dict[str, np.ndarray] | object) -> dict[str, float]:
         out["saturated_fraction"] = saturated_fraction(
             {axis: signals[f"i_applied.{axis}"] for axis in AXES}, _plant_i_max(signals))
     return out
+
+
+#: The frequency above which the commanded current counts as noise [Hz] (``docs/tuning.md`` (c)).
+NOISE_CUTOFF = 1000.0
+
+
+def high_frequency_power(signal: np.ndarray, h: float, f_c: float = NOISE_CUTOFF) -> float:
+    """Mean square of the part of ``signal`` above ``f_c`` [unit^2] (``docs/tuning.md`` (c)).
+
+    The one-sided power spectral density of the whole series (Hann window, the mean
+    removed, :func:`scipy.signal.periodogram`), integrated over :math:`f > f_c`:
+
+    .. math::
+
+        P_{>f_c} = \\sum_{f_j > f_c} \\Phi(f_j)\\, \\Delta f
+
+    so that a sine of amplitude :math:`A` above :math:`f_c` gives :math:`A^2 / 2` (its RMS
+    :math:`A / \\sqrt 2`).  ``h`` is the sample period [s]; NaN for fewer than 2 samples.
+    """
+    from scipy.signal import periodogram
+
+    x = np.asarray(signal, float)
+    if x.size < 2:
+        return math.nan
+    f, pxx = periodogram(x, fs=1.0 / h, window="hann", scaling="density")
+    return float(np.sum(pxx[f > f_c]) * (f[1] - f[0]))

@@ -1,0 +1,115 @@
+"""``contouring tune``: a contour block's gains (or the per-axis baseline's) under the
+constraints of ``docs/tuning.md`` (:mod:`orchestration.tuning.tune`)."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+
+import click
+
+from orchestration.cli.common import Refused
+
+#: Exit status of an interrupted tune (the partial file written).
+INTERRUPTED_STATUS = 130
+
+
+def _training(spec: str | None):
+    from orchestration.experiments import EXPERIMENTS
+    from trajectory.table import ReferenceTable
+
+    by_name = {e.name: e for e in EXPERIMENTS}
+    out = []
+    for item in (spec or ",".join(by_name)).split(","):
+        item = item.strip()
+        if item in by_name:
+            out.append((item, by_name[item].reference()))
+        elif item.endswith(".csv") and Path(item).is_file():
+            out.append((Path(item).stem, ReferenceTable.read_csv(item)))
+        else:
+            raise Refused(f"--train: {item!r} is neither an experiment ({', '.join(by_name)}) "
+                          f"nor a reference CSV file")
+    return out
+
+
+def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInterrupt
+    raise KeyboardInterrupt
+
+
+@click.command("tune")
+@click.option("--contour", "contour", required=True, metavar="NAME",
+              help="The contour block to tune, or 'none' for the acceleration controller's "
+                   "Kp, Kv per axis.")
+@click.option("--train", "train", default=None, metavar="SPEC",
+              help="Training runs: comma-separated experiment names (circle, freeform) or "
+                   "reference CSV files [default: the paper's two experiments].")
+@click.option("--budget", type=int, default=2000, show_default=True,
+              help="Candidates evaluated in all.")
+@click.option("--population", type=int, default=40, show_default=True,
+              help="Candidates per generation (one batch).")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--reading", default="literal", show_default=True,
+              help="The reading of the paper's ambiguities (contouring paper --reading).")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="The gains file (TOML) to write.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def tune_command(contour: str, train: str | None, budget: int, population: int, seed: int,
+                 reading: str, out: Path, quiet: bool) -> None:
+    """Tune the gains of the block NAME under the constraints of docs/tuning.md; write
+    them, the constraints at them and the training metrics to --out (TOML)."""
+    from orchestration.experiments import READINGS
+    from orchestration.tuning import gains as gains_file
+    from orchestration.tuning.tune import Problem, TuneError, optimize, result_file
+
+    if budget <= 0:
+        raise Refused(f"--budget must be a positive number of candidates, got {budget}")
+    if population < 2:
+        raise Refused(f"--population must be at least 2, got {population}")
+    if reading not in READINGS:
+        raise Refused(f"--reading: unknown reading {reading!r}; known: {', '.join(READINGS)}")
+    block = None if contour == gains_file.NO_BLOCK else contour
+    try:
+        problem = Problem(block, [], base=READINGS[reading].run_parameters(),
+                          v_ahead=READINGS[reading].v_ahead, a_ahead=READINGS[reading].a_ahead)
+    except TuneError as exc:
+        raise Refused(str(exc)) from None
+    problem.training = _training(train)
+    problem.measure_reference_noise()
+    from tqdm import tqdm
+
+    generations = max(1, budget // max(2, min(population, budget)))
+    bar = tqdm(total=generations, unit="gen", disable=quiet, file=sys.stderr)
+
+    def progress(done, best):
+        bar.update(1)
+        if best is not None:
+            bar.set_postfix_str(f"best {best.objective:.4g} um"
+                                f"{'' if best.feasible else ' (infeasible)'}")
+
+    previous = signal.signal(signal.SIGTERM, _sigterm)
+    try:
+        outcome = optimize(problem, budget, seed, population, progress)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        bar.close()
+    extra = {"reading": reading, "train": ",".join(n for n, _ in problem.training),
+             "noise_reference_A": problem.noise_reference}
+    if outcome.best is None:
+        click.echo("interrupted before any candidate was evaluated: nothing written", err=True)
+        sys.exit(INTERRUPTED_STATUS)
+    result = result_file(problem, outcome, seed, budget, population, extra)
+    target = out.with_name(out.stem + ".partial" + out.suffix) if outcome.interrupted else out
+    try:
+        gains_file.write(result, target)
+    except OSError as exc:
+        raise Refused(f"cannot write {target}: {exc.strerror}") from None
+    click.echo(f"{result.tune.status}: {result.tune.objective} = "
+               f"{result.tune.objective_value:.4g} um after {outcome.evaluated} candidates; "
+               f"wrote {target}")
+    for name, c in result.constraints.items():
+        click.echo(f"  {name}: {c.value if isinstance(c.value, str) else f'{c.value:.4g}'} "
+                   f"(bound {c.bound:.4g} {c.unit}){' active' if c.active else ''}"
+                   f"{'' if c.satisfied else ' VIOLATED'}")
+    if outcome.interrupted:
+        sys.exit(INTERRUPTED_STATUS)

@@ -1,0 +1,252 @@
+"""The sampled loop linearized through the blocks themselves (the one-step map, numerically).
+
+The loop of the tuning constraints (``docs/tuning.md``, (a)) is the blocks' own step,
+not a hand-written model: every block with a linear law is stepped through its array
+protocol (:mod:`components.arrays`, :func:`orchestration.engines.batch.prepare`) from
+perturbed states, and the one-step map's Jacobian is read off by central differences.
+
+Method, for one configuration (parameters, block choice, path direction :math:`\\theta`):
+
+1. the plant made ideal for the analysis (friction off, no ripple or bias, the encoder's
+   quantization off: ``resolution = 0``; its velocity filter kept), the reference a
+   straight line at angle :math:`\\theta` with constant feed :math:`V` (so the path frame
+   :math:`J` of Eq. 15 is constant and the law is linear);
+2. the loop stepped ``warmup`` steps from the reference's start (the observer started,
+   the frame held);
+3. the state then copied into :math:`2 (n_x + 2) + 1` runs and each float state element
+   (an array of the state every block's ``array_step`` replaces; the stacked constants it
+   keeps are not state) moved by :math:`\\pm\\delta`, and each axis's plant input by
+   :math:`\\pm\\delta` (an input disturbance :math:`d` added to the commanded current);
+4. one step: the state after it, and the commanded current the plant read, give
+
+.. math::
+
+    x_{k+1} = A x_k + B d_k, \\qquad i_k = C x_k + D d_k
+
+(exact for a map that is affine in the state, up to round-off).  The input sensitivity,
+the loop broken at the plant input, is :math:`S_i(z) = I + D + C (zI - A)^{-1} B` (the
+plant's input :math:`i_k + d_k` over :math:`d_k`); the loop is stable when the spectral
+radius of :math:`A` is below 1.
+
+``tests/orchestration/test_tuning_linearize.py`` checks the map against the hand-derived
+loop of :func:`orchestration.experiments.linear_loop.closed_loop_matrix` and the input
+sensitivity against the hand-derived one of a PD loop.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from components.catalogue import SAMPLE_PERIOD
+from components.roles import AXES, PLANT
+from orchestration.engines.batch import XP, Loop, prepare
+from orchestration.system import GAUSS_SEIDEL, REFERENCE_SIGNALS, build_system
+from trajectory.table import COLUMNS, ReferenceTable
+
+#: The plant of the analysis: no friction, ripple or bias, the ideal encoder (Eq. 18 with
+#: F_l = 0), the velocity filter kept (``docs/tuning.md`` (a)).
+ANALYSIS_PLANT: dict[str, Any] = {f"{PLANT}.{name}.{a}": value for a in AXES for name, value in
+                                  (("friction", False), ("ripple_amplitude", 0.0),
+                                   ("F_bias", 0.0), ("resolution", 0.0))}
+#: The feed along the analysis line [m/s] (any value above the frame's v_min: the law is
+#: linear in the errors, the feed only sets the operating point).
+FEED = 15e-3
+#: Steps before the linearization (the observer started, the frame held).
+WARMUP = 3
+#: The perturbation of the central differences (SI units of each element).
+DELTA = 1e-6
+
+
+@dataclass(frozen=True)
+class LinearLoop:
+    """The sampled loop of one configuration: :math:`x^+ = A x + B d`, :math:`i = C x + D d`.
+
+    ``labels`` name the state elements (``"Plant.x.q"``); ``h`` is the sample period.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    h: float
+    labels: tuple[str, ...]
+
+    @property
+    def spectral_radius(self) -> float:
+        """Largest eigenvalue magnitude of :math:`A` (below 1: stable)."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.A)))) if len(self.A) else 0.0
+
+
+def line_table(theta: float, n: int = WARMUP + 2, feed: float = FEED,
+               h: float = SAMPLE_PERIOD) -> ReferenceTable:
+    """A straight line at angle ``theta`` [rad] from the origin at constant ``feed``."""
+    t = np.arange(n) * h
+    c, s = math.cos(theta), math.sin(theta)
+    data = pd.DataFrame({"t": t, "s": feed * t, "q_ref.x": c * feed * t, "q_ref.y": s * feed * t,
+                         "v_ref.x": np.full(n, c * feed), "v_ref.y": np.full(n, s * feed),
+                         "a_ref.x": np.zeros(n), "a_ref.y": np.zeros(n)})
+    return ReferenceTable(data[list(COLUMNS)], {"source": "straight line (linearization)"})
+
+
+# --- the state of a batch, generically: the float arrays a step replaces -------------------
+
+def _leaves(obj: Any, path: tuple = ()) -> Iterator[tuple[tuple, Any]]:
+    """``(path, array)`` for every numpy array inside dicts, lists and namespaces."""
+    if isinstance(obj, np.ndarray):
+        yield path, obj
+    elif isinstance(obj, dict):
+        for key, value in obj.items():
+            yield from _leaves(value, (*path, key))
+    elif isinstance(obj, list | tuple):
+        for i, value in enumerate(obj):
+            yield from _leaves(value, (*path, i))
+    elif isinstance(obj, SimpleNamespace):
+        for key, value in vars(obj).items():
+            yield from _leaves(value, (*path, ("attr", key)))
+
+
+def _get(obj: Any, path: tuple) -> Any:
+    for key in path:
+        obj = getattr(obj, key[1]) if isinstance(key, tuple) else obj[key]
+    return obj
+
+
+def _set(obj: Any, path: tuple, value: Any) -> None:
+    for key in path[:-1]:
+        obj = getattr(obj, key[1]) if isinstance(key, tuple) else obj[key]
+    last = path[-1]
+    if isinstance(last, tuple):
+        setattr(obj, last[1], value)
+    else:
+        obj[last] = value
+
+
+def _replicate(obj: Any, idx: np.ndarray, n: int) -> Any:
+    """Every array of length ``n`` inside ``obj`` indexed by ``idx`` (runs copied), in place."""
+    for path, arr in list(_leaves(obj)):
+        if arr.ndim >= 1 and arr.shape[0] == n and path:
+            _set(obj, path, arr[idx])
+    return obj
+
+
+def _name(path: tuple) -> str:
+    return ".".join(str(k[1]) if isinstance(k, tuple) else str(k) for k in path)
+
+
+def _reference_rows(table: ReferenceTable, k: int) -> np.ndarray:
+    return np.array([float(table.data[s].iloc[k]) for s in REFERENCE_SIGNALS])
+
+
+def _step(loop: Loop, h: float, ref: np.ndarray, d: np.ndarray | None = None
+          ) -> list[np.ndarray] | None:
+    """One Gauss-Seidel or Jacobi step of ``loop`` with the reference ``ref`` (per-run
+    columns or one value per signal); ``d`` (2, N) is added to the plant's inputs.  Returns
+    the plant's inputs as read (the commanded current)."""
+    S = loop.S
+    S[:len(REFERENCE_SIGNALS)] = ref if ref.ndim == 2 else ref[:, None]
+    jacobi = loop.plans[0].jacobi
+    read = None
+    inputs = [g.read(S, copy=True) for g in loop.plan] if jacobi else None
+    outputs = []
+    for j, g in enumerate(loop.plan):
+        u = inputs[j] if jacobi else g.read(S, copy=True)
+        if g.name == PLANT:
+            read = [np.array(x, float) for x in u]
+            if d is not None:
+                u = [u[a] + d[a] for a in range(len(AXES))] + list(u[len(AXES):])
+        y, _ = g.block.array_step(XP, g.state, u, h)
+        if jacobi:
+            outputs.append((g, y))
+        else:
+            g.write(S, y)
+    for g, y in outputs:
+        g.write(S, y)
+    return read
+
+
+def _state_paths(loop: Loop, h: float, table: ReferenceTable) -> list[tuple[int, tuple]]:
+    """The (group, path) of each float array a step replaces: the state (the rest are the
+    stacked constants the step keeps)."""
+    before = [{p: id(a) for p, a in _leaves(g.state)} for g in loop.plan]
+    _step(loop, h, _reference_rows(table, 0))
+    out = []
+    for j, g in enumerate(loop.plan):
+        for path, arr in _leaves(g.state):
+            if arr.dtype.kind == "f" and before[j].get(path) != id(arr):
+                out.append((j, path))
+    return out
+
+
+def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
+              blocks: Mapping[str, str | None] | None = None, contour: bool = True,
+              order: str = GAUSS_SEIDEL, h: float = SAMPLE_PERIOD,
+              warmup: int = WARMUP, delta: float = DELTA) -> list[LinearLoop]:
+    """The :class:`LinearLoop` of each configuration ``(parameters, theta)``, in one batch.
+
+    ``parameters`` are flat ``Component.name`` values (as for :func:`orchestration.run.run`;
+    :data:`ANALYSIS_PLANT` is applied on top), ``theta`` the direction of the line [rad];
+    ``blocks`` and ``contour`` choose the loop, the same for every configuration.
+
+    The reference is fed per run (each its own line), so configurations of different
+    directions share the batch.
+    """
+    if not configurations:
+        return []
+    table0 = line_table(0.0, warmup + 2, h=h)
+    systems = [build_system(table0, contour, {**dict(p), **ANALYSIS_PLANT,
+                                              f"{PLANT}.q0.x": 0.0, f"{PLANT}.q0.y": 0.0},
+                            blocks=blocks) for p, _ in configurations]
+    # the state elements, from one run (every configuration has the same blocks)
+    pilot = prepare(systems[:1], order, h)
+    paths = _state_paths(pilot, h, table0)
+    sizes = []  # elements per path: 1 per run
+    n_x = len(paths) * 1
+    del sizes
+    R = 2 * (n_x + len(AXES)) + 1
+    M = len(systems)
+    loop = prepare(systems, order, h)
+    refs = []
+    for _, theta in configurations:
+        table = line_table(theta, warmup + 2, h=h)
+        refs.append(np.stack([_reference_rows(table, k) for k in range(warmup + 1)]))
+    refs = np.stack(refs)  # (M, k, signal)
+    for k in range(warmup):
+        _step(loop, h, refs[:, k, :].T)
+    # copy each configuration's state into R runs
+    idx = np.repeat(np.arange(M), R)
+    for g in loop.plan:
+        _replicate(g.state, idx, M)
+        g.index = np.arange(M * R)
+    loop.S = loop.S[:, idx]
+    N = M * R
+    sign = np.zeros((n_x + len(AXES), N))
+    for e in range(n_x + len(AXES)):
+        sign[e, 1 + 2 * e::R] = 1.0
+        sign[e, 2 + 2 * e::R] = -1.0
+    for e, (j, path) in enumerate(paths):
+        g = loop.plan[j]
+        _set(g.state, path, _get(g.state, path) + delta * sign[e])
+    for g in loop.plan:  # the outputs from the moved state, as after a step
+        g.write(loop.S, g.block.array_outputs(XP, g.state))
+    d = delta * sign[n_x:]
+    read = _step(loop, h, np.repeat(refs[:, warmup, :], R, axis=0).T, d)
+    x1 = np.stack([_get(loop.plan[j].state, path) for j, path in paths])  # (n_x, N)
+    i_read = np.stack(read[:len(AXES)])  # (2, N)
+    out = []
+    labels = tuple(f"{loop.plan[j].name}.{_name(path)}" for j, path in paths)
+    for m in range(M):
+        base = m * R
+        plus = base + 1 + 2 * np.arange(n_x + len(AXES))
+        minus = plus + 1
+        dx = (x1[:, plus] - x1[:, minus]) / (2 * delta)
+        di = (i_read[:, plus] - i_read[:, minus]) / (2 * delta)
+        out.append(LinearLoop(A=dx[:, :n_x], B=dx[:, n_x:], C=di[:, :n_x], D=di[:, n_x:],
+                              h=h, labels=labels))
+    return out

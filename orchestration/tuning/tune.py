@@ -1,0 +1,358 @@
+"""``contouring tune``: one block's gains by CMA-ES under the constraints of ``docs/tuning.md``.
+
+One generation is one call of the batch backend per training reference (every candidate
+at once, :func:`orchestration.engines.batch.run_batch`) and one batch of linearizations
+(every candidate x plant corner x path direction,
+:func:`orchestration.tuning.linearize.linearize`).  The search is over
+:math:`\\log_{10}(g / g_0) \\in [-2, 2]` per tuned gain (``docs/tuning.md``, the search box);
+CMA-ES ranks the candidates: every feasible one before every infeasible one, the feasible
+by the objective, the infeasible by their summed relative violation (so the search moves
+toward and along the bounds).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import math
+import os
+import subprocess
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from components.catalogue import UnknownBlockError, spec
+from components.parameters import describe
+from components.roles import AXES, CONTOUR, CONTROLLER, PLANT, RoleError
+from orchestration.engines.batch import BatchRun, run_batch
+from orchestration.results.metrics import ERROR_SIGNALS, STATS, metric_key
+from orchestration.system import NO_BLOCK
+from orchestration.tuning import constraints as limits
+from orchestration.tuning.gains import NOT_EVALUATED, Constraint, GainsFile, Tune
+from orchestration.tuning.linearize import linearize
+from trajectory.table import ReferenceTable
+
+#: The units of the parameters tuned in a contour block (``docs/tuning.md``): gains and
+#: surface coefficients.
+TUNED_UNITS = ("A/m", "A.s/m", "A/m.s", "1/s")
+#: The acceleration controller's gains tuned with ``--contour none``.
+BASELINE_GAINS = tuple(f"{CONTROLLER}.{g}.{a}" for a in AXES for g in ("Kp", "Kv"))
+#: The search box: log10 of the gain over its default.
+BOX = (-2.0, 2.0)
+#: Candidates per generation (CMA-ES population), unless the budget is smaller.
+POPULATION = 40
+#: The objective.
+OBJECTIVE = metric_key("mean_abs", "e_contour")
+#: The commanded current, the series constraint (c) reads.
+CURRENT = tuple(f"{CONTROLLER}.i.{a}" for a in AXES)
+#: The true position, the series the simulated (a.2) reads.
+POSITION = tuple(f"{PLANT}.q_true.{a}" for a in AXES)
+#: The paper's loop of (c)'s reference: Table 1's gains, the sliding-mode controller.
+TABLE1_BLOCK = "SlidingModeContour"
+
+
+class TuneError(ValueError):
+    """A tuning request that cannot be made (unknown block, bad budget); says which input."""
+
+
+def tuned_names(block: str | None) -> tuple[str, ...]:
+    """The flat parameter keys tuned for ``block`` (``None``: the baseline's Kp, Kv)."""
+    if block is None:
+        return BASELINE_GAINS
+    try:
+        entry = spec(block)
+    except UnknownBlockError as exc:
+        raise TuneError(f"--contour: {exc}") from None
+    if CONTOUR not in entry.roles:
+        raise TuneError(f"--contour: block {block} does not fill the contour role")
+    names = tuple(f"{CONTOUR}.{p.name}" for p in describe(entry.defaults())
+                  if p.unit in TUNED_UNITS and p.type is float)
+    if not names:
+        raise TuneError(f"--contour: block {block} has no gain to tune (units {TUNED_UNITS})")
+    return names
+
+
+def _defaults(block: str | None, names: Sequence[str]) -> np.ndarray:
+    from components.catalogue import default_parameters
+
+    kinds = {CONTOUR: block, CONTROLLER: "AccelerationDOB"}
+    return np.array([float(default_parameters(kinds[n.split(".")[0]])[n.split(".", 1)[1]])
+                     for n in names])
+
+
+def is_linear(block: str | None, parameters: Mapping[str, Any]) -> bool:
+    """The loop with ``block`` has a linearization on a straight line (``BlockSpec.linear``)."""
+    if block is None:
+        return True
+    from components.parameters import with_values
+
+    entry = spec(block)
+    own = {k.split(".", 1)[1]: v for k, v in parameters.items() if k.startswith(CONTOUR + ".")}
+    return entry.is_linear(with_values(entry.defaults(), own))
+
+
+@dataclass
+class Evaluation:
+    """One candidate: its gains, objective, constraints (value, bound, unit) and metrics."""
+
+    gains: dict[str, float]
+    objective: float
+    constraints: dict[str, tuple[float, float, str]]
+    training: dict[str, dict[str, float]]
+
+    @property
+    def violation(self) -> float:
+        """Sum of the relative violations (0: feasible)."""
+        total = 0.0
+        for value, bound, _ in self.constraints.values():
+            if isinstance(value, float) and math.isnan(value):
+                continue  # not evaluated (n/a)
+            total += max(0.0, limits.margin(value, bound))
+        return total if math.isfinite(self.objective) else math.inf
+
+    @property
+    def feasible(self) -> bool:
+        return self.violation == 0.0
+
+    def rank_value(self) -> float:
+        return self.objective if self.feasible else 1e9 * (1.0 + min(self.violation, 1e6))
+
+
+@dataclass
+class Problem:
+    """What is tuned, on what, under which bounds."""
+
+    block: str | None
+    training: Sequence[tuple[str, ReferenceTable]]
+    base: Mapping[str, Any] = field(default_factory=dict)
+    v_ahead: float = 1.0
+    a_ahead: float = 2.0
+    noise_reference: float = math.nan  # the Table 1 loop's RMS above 1 kHz [A]
+
+    def __post_init__(self) -> None:
+        self.names = tuned_names(self.block)
+        self.defaults = _defaults(self.block, self.names)
+
+    @property
+    def blocks(self) -> dict[str, str]:
+        return {CONTOUR: NO_BLOCK if self.block is None else self.block}
+
+    def gains(self, x: np.ndarray) -> dict[str, float]:
+        return {n: float(d * 10.0 ** xi) for n, d, xi in zip(self.names, self.defaults, x, strict=True)}
+
+    def simulate(self, parameter_sets: Sequence[Mapping[str, Any]], blocks: Mapping[str, str],
+                 series: Sequence[str] = CURRENT) -> dict[str, list[Any]]:
+        """Every parameter set on every training reference: the outcomes per reference."""
+        out = {}
+        for name, table in self.training:
+            runs = [BatchRun(contour=True, parameters={**self.base, **p}, blocks=blocks)
+                    for p in parameter_sets]
+            out[name] = run_batch(table, runs, v_ahead=self.v_ahead, a_ahead=self.a_ahead,
+                                  series=series)
+        return out
+
+    def measure_reference_noise(self) -> float:
+        """(c)'s reference: Table 1's loop (the sliding-mode controller) on the training runs."""
+        outcomes = self.simulate([{}], {CONTOUR: TABLE1_BLOCK})
+        self.noise_reference = _noise([o[0] for o in outcomes.values()], self.h)
+        return self.noise_reference
+
+    @property
+    def h(self) -> float:
+        return self.training[0][1].sample_time
+
+    def evaluate(self, X: np.ndarray) -> list[Evaluation]:
+        """The candidates ``X`` (rows: log10 gain over default), one generation."""
+        gains = [self.gains(x) for x in X]
+        sims = self.simulate(gains, self.blocks)
+        evals = []
+        for j, g in enumerate(gains):
+            outs = [sims[name][j] for name, _ in self.training]
+            complete = all(o.complete for o in outs)
+            training = {name: _training_metrics(sims[name][j]) for name, _ in self.training}
+            objective = float(np.mean([t[OBJECTIVE] for t in training.values()])) if complete \
+                else math.inf
+            sat = max((t.get("saturated_fraction", math.inf) for t in training.values()),
+                      default=math.inf) if complete else math.inf
+            noise = _noise(outs, self.h) if complete else math.inf
+            evals.append(Evaluation(g, objective, {
+                "saturated_fraction": (sat, limits.SATURATED_MAX, "1"),
+                "current_noise": (noise, limits.NOISE_RATIO_MAX * self.noise_reference, "A"),
+            }, training))
+        self._robust(evals)
+        return evals
+
+    def _robust(self, evals: Sequence[Evaluation]) -> None:
+        """(a): the linearization of the linear candidates, simulation for the others."""
+        linear = [e for e in evals if is_linear(self.block, {**self.base, **e.gains})]
+        nonlinear = [e for e in evals if e not in linear]
+        directions = (0.0,) if self.block is None else limits.DIRECTIONS
+        configs = []
+        for e in linear:
+            p = {**self.base, **e.gains}
+            for plant in (p, *limits.corners(p)):
+                configs += [(plant, theta) for theta in directions]
+        loops = linearize(configs, blocks=self.blocks) if configs else []
+        per = (1 + 4) * len(directions)
+        for i, e in enumerate(linear):
+            mine = loops[i * per:(i + 1) * per]
+            radius = max(L.spectral_radius for L in mine)
+            nominal = mine[:len(directions)]
+            peak = max(limits.sensitivity_peak(L) for L in nominal) \
+                if all(L.spectral_radius < 1.0 for L in nominal) else math.inf
+            e.constraints["sensitivity_peak"] = (peak, limits.S_PEAK_MAX, "1")
+            e.constraints["corner_spectral_radius"] = (radius, 1.0, "1")
+        if nonlinear:
+            sets = [c for e in nonlinear for c in limits.corners({**self.base, **e.gains})]
+            sims = self.simulate(sets, self.blocks, series=POSITION)
+            for i, e in enumerate(nonlinear):
+                worst = 0.0
+                for name, table in self.training:
+                    for o in sims[name][4 * i:4 * i + 4]:
+                        worst = max(worst, _position_error(o, table) if o.complete else math.inf)
+                e.constraints["sensitivity_peak"] = (math.nan, limits.S_PEAK_MAX, "1")
+                e.constraints["corner_position_error"] = (worst, limits.POSITION_ERROR_MAX, "m")
+
+
+def _training_metrics(outcome: Any) -> dict[str, float]:
+    keep = [metric_key(s, e) for e in ERROR_SIGNALS for s in STATS if s != "rms"]
+    m = {k: float(outcome.metrics.get(k, math.nan)) for k in keep}
+    m["saturated_fraction"] = float(outcome.metrics.get("saturated_fraction", math.nan))
+    return m
+
+
+def _noise(outcomes: Sequence[Any], h: float) -> float:
+    return limits.current_noise([{a: o.series[c] for a, c in zip(AXES, CURRENT, strict=True)}
+                            for o in outcomes], h)
+
+
+def _position_error(outcome: Any, table: ReferenceTable) -> float:
+    """Max over the run of |q_true - q_ref| [m] (row k of the series: after step k)."""
+    n = len(outcome.series[POSITION[0]])
+    ref = [table.data[f"q_ref.{a}"].to_numpy() for a in AXES]
+    k = np.minimum(np.arange(1, n + 1), len(ref[0]) - 1)
+    return float(np.max(np.hypot(outcome.series[POSITION[0]] - ref[0][k],
+                                 outcome.series[POSITION[1]] - ref[1][k]))) if n else math.inf
+
+
+# --- the optimizer ----------------------------------------------------------------------
+
+@dataclass
+class Outcome:
+    best: Evaluation | None
+    evaluated: int
+    generations: int
+    interrupted: bool
+
+
+def optimize(problem: Problem, budget: int, seed: int, population: int = POPULATION,
+             progress: Callable[[int, Evaluation | None], None] | None = None) -> Outcome:
+    """CMA-ES (the ``cma`` package) over the log box, ``budget`` candidates in generations
+    of ``population``; Ctrl-C (KeyboardInterrupt) stops it with the best so far."""
+    import cma
+
+    if budget <= 0:
+        raise TuneError(f"--budget must be a positive number of candidates, got {budget}")
+    pop = max(2, min(population, budget))
+    generations = max(1, budget // pop)
+    n = len(problem.names)
+    es = cma.CMAEvolutionStrategy(np.zeros(n), 0.5, {
+        "bounds": list(BOX), "popsize": pop, "seed": seed + 1, "verbose": -9,
+        "maxiter": generations, "CMA_diagonal": False})
+    best: Evaluation | None = None
+    evaluated = done = 0
+    interrupted = False
+    try:
+        for _ in range(generations):
+            X = np.asarray(es.ask())
+            evals = problem.evaluate(X)
+            es.tell(list(X), [e.rank_value() for e in evals])
+            evaluated += len(evals)
+            done += 1
+            for e in evals:
+                if best is None or _better(e, best):
+                    best = e
+            if progress is not None:
+                progress(done, best)
+    except KeyboardInterrupt:
+        interrupted = True
+    return Outcome(best, evaluated, done, interrupted)
+
+
+def _better(a: Evaluation, b: Evaluation) -> bool:
+    if a.feasible != b.feasible:
+        return a.feasible
+    if a.feasible:
+        return a.objective < b.objective
+    return a.violation < b.violation
+
+
+# --- the file ---------------------------------------------------------------------------
+
+def _git(*args: str) -> str:
+    try:
+        return subprocess.run(["git", *args], capture_output=True, text=True, check=True,
+                              cwd=Path(__file__).resolve().parent).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def _tuning_md() -> dict[str, str]:
+    root = Path(__file__).resolve().parents[2]
+    doc = root / "docs" / "tuning.md"
+    digest = hashlib.sha256(doc.read_bytes()).hexdigest()[:16] if doc.exists() else "unknown"
+    return {"sha256": digest, "commit": _git("log", "-1", "--format=%H", "--", str(doc))}
+
+
+def _date() -> str:
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    when = (_dt.datetime.fromtimestamp(int(epoch), _dt.UTC) if epoch
+            else _dt.datetime.now(_dt.UTC)).replace(microsecond=0)
+    return when.isoformat()
+
+
+def result_file(problem: Problem, outcome: Outcome, seed: int, budget: int, population: int,
+                extra: Mapping[str, Any] | None = None) -> GainsFile:
+    """The gains file of an optimization's best candidate."""
+    best = outcome.best
+    if best is None:
+        raise TuneError("no candidate was evaluated")
+    status = "interrupted" if outcome.interrupted else ("complete" if best.feasible else "infeasible")
+    cons = {}
+    for name, (value, bound, unit) in best.constraints.items():
+        evaluated = not (isinstance(value, float) and math.isnan(value))
+        cons[name] = Constraint(value=float(value) if evaluated else NOT_EVALUATED, bound=float(bound),
+                                unit=unit, satisfied=(not evaluated) or limits.margin(value, bound) <= 0,
+                                active=evaluated and limits.active(value, bound))
+    packages = {p: metadata.version(p) for p in ("cma", "numpy", "scipy", "control")
+                if _installed(p)}
+    provenance = {
+        "seed": seed, "budget": budget, "population": population,
+        "generations": outcome.generations, "evaluated": outcome.evaluated,
+        "optimizer": "cma (CMA-ES)", "optimizer_version": packages.get("cma", "unknown"),
+        "git_commit": _git("rev-parse", "HEAD"), "date": _date(),
+        "tuning_md": _tuning_md()["sha256"], "tuning_md_commit": _tuning_md()["commit"],
+        "contouring_fmus": metadata.version("contouring-fmus") if _installed("contouring-fmus")
+        else "unknown",
+        "packages": packages, **dict(extra or {}),
+    }
+    return GainsFile(
+        tune=Tune(status=status, block=problem.block or NO_BLOCK, objective=OBJECTIVE,
+                  objective_value=best.objective),
+        gains=best.gains, constraints=cons, training=best.training, provenance=provenance)
+
+
+def _installed(name: str) -> bool:
+    try:
+        metadata.version(name)
+        return True
+    except metadata.PackageNotFoundError:
+        return False
+
+
+__all__ = ["Evaluation", "Outcome", "Problem", "RoleError", "TuneError", "optimize",
+           "result_file", "tuned_names"]
