@@ -8,7 +8,7 @@ perturbed states, and the one-step map's Jacobian is read off by central differe
 Method, for one configuration (parameters, block choice, path direction :math:`\\theta`):
 
 1. the plant made ideal for the analysis (friction off, no ripple or bias, the encoder's
-   quantization off: ``resolution = 0``; its velocity filter kept), the reference a
+   quantization off: ``resolution = 0``, no saturation; its velocity filter kept), the reference a
    straight line at angle :math:`\\theta` with constant feed :math:`V` (so the path frame
    :math:`J` of Eq. 15 is constant and the law is linear);
 2. the loop stepped ``warmup`` steps from the reference's start (the observer started,
@@ -51,10 +51,12 @@ from orchestration.system import GAUSS_SEIDEL, REFERENCE_SIGNALS, build_system
 from trajectory.table import COLUMNS, ReferenceTable
 
 #: The plant of the analysis: no friction, ripple or bias, the ideal encoder (Eq. 18 with
-#: F_l = 0), the velocity filter kept (``docs/tuning.md`` (a)).
+#: F_l = 0), no saturation (the amplifier's limit out of reach: the start from rest on a
+#: moving line would otherwise saturate a high-gain loop and open it), the velocity filter
+#: kept (``docs/tuning.md`` (a): "friction and saturation left out").
 ANALYSIS_PLANT: dict[str, Any] = {f"{PLANT}.{name}.{a}": value for a in AXES for name, value in
                                   (("friction", False), ("ripple_amplitude", 0.0),
-                                   ("F_bias", 0.0), ("resolution", 0.0))}
+                                   ("F_bias", 0.0), ("resolution", 0.0), ("i_max", 1e12))}
 #: The feed along the analysis line [m/s] (any value above the frame's v_min: the law is
 #: linear in the errors, the feed only sets the operating point).
 FEED = 15e-3

@@ -1,0 +1,241 @@
+"""contouring tune: the linearization from the blocks against the hand-derived loops, the
+constraint functions against hand-derived values, the gains file, and the CLI."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from orchestration.cli import main as cli_main  # noqa: F401  (the entry point exists)
+from orchestration.experiments.linear_loop import (
+    closed_loop_matrix,
+    critical_gain,
+    loop_parameters,
+    spectral_radius,
+)
+from orchestration.results.metrics import high_frequency_power
+from orchestration.tuning import constraints as limits
+from orchestration.tuning.linearize import ANALYSIS_PLANT, linearize
+
+H = 1e-4
+
+
+def _hand_eigenvalues(parameters, k, C):
+    loops, _ = loop_parameters(parameters, H)
+    return np.concatenate([np.linalg.eigvals(closed_loop_matrix(loops[a], k, C)) for a in loops])
+
+
+@pytest.mark.parametrize("parameters", [
+    {},  # Table 1's loop, the paper's reading
+    {"Controller.feedback": "cascaded"},
+    {"Controller.discretization": "continuous", "Contour.k1": 30.0, "Contour.k2": 30.0},
+])
+def test_linearization_from_the_blocks_is_the_hand_derived_loop(parameters):
+    """Table 1's loop (k1 = k2, C11 = C22: a PD per axis) as the blocks step it, linearized
+    numerically, has the eigenvalues of closed_loop_matrix (both axes): to round-off."""
+    k = parameters.get("Contour.k1", 10.0)
+    hand = _hand_eigenvalues(parameters, k, 700.0)
+    for theta in (0.0, math.radians(35)):
+        loop = linearize([(parameters, theta)])[0]
+        assert loop.spectral_radius == pytest.approx(max(abs(hand)), rel=1e-9, abs=0)
+        ev = np.linalg.eigvals(loop.A)
+        ev = ev[np.abs(ev) > 1e-6]  # the rest: elements a step overwrites (eigenvalue 0)
+        assert len(ev) == len(hand)
+        np.testing.assert_allclose(np.sort_complex(ev), np.sort_complex(hand), rtol=0, atol=1e-8)
+
+
+def test_linearization_of_the_baseline_is_the_hand_loop_without_contour():
+    hand = _hand_eigenvalues({}, 0.0, 700.0)
+    loop = linearize([({}, 0.0)], blocks={"Contour": "none"})[0]
+    assert loop.spectral_radius == pytest.approx(max(abs(hand)), rel=1e-9)
+
+
+def _pd_sensitivity(omega, M, Kt, Kp, Kv):
+    """Hand-derived input sensitivity of a PD on a double integrator, sampled (ZOH, the
+    controller reading q_k and v_k): L(z) = (Mn/Ktn)(Kp P_q + Kv P_v), S = 1 / (1 + L)."""
+    z = np.exp(1j * omega * H)
+    P_q = Kt / M * H * H * (z + 1) / (2 * (z - 1) ** 2)
+    P_v = Kt / M * H / (z - 1)
+    return 1.0 / (1.0 + M / Kt * (Kp * P_q + Kv * P_v))  # Mn = M, Ktn = Kt
+
+
+PD = {"Controller.dob": False, "Plant.velocity_mode": "ideal"}
+
+
+def test_input_sensitivity_of_a_pd_loop_is_the_hand_derived_one():
+    loop = linearize([(PD, 0.0)], blocks={"Contour": "none"})[0]
+    omega = np.logspace(0, math.log10(math.pi / H) - 1e-6, 300)
+    S = limits.input_sensitivity(loop, omega)
+    for a, (M, Kt) in enumerate(((0.3, 4.3), (0.9, 4.3))):
+        np.testing.assert_allclose(S[:, a, a], _pd_sensitivity(omega, M, Kt, 600.0, 500.0),
+                                   rtol=1e-7)
+    np.testing.assert_allclose(S[:, 0, 1], 0.0, atol=1e-9)  # per axis: no coupling
+    # the peak: the hand formula's on a dense grid
+    dense = np.linspace(1.0, math.pi / H, 200001)
+    hand_peak = max(np.max(np.abs(_pd_sensitivity(dense, M, 4.3, 600.0, 500.0)))
+                    for M in (0.3, 0.9))
+    assert limits.sensitivity_peak(loop) == pytest.approx(hand_peak, rel=1e-4)
+
+
+def test_input_sensitivity_agrees_with_python_control():
+    control = pytest.importorskip("control")
+    loop = linearize([({"Contour.k1": 20.0, "Contour.C22": 300.0}, 0.4)])[0]
+    omega = np.logspace(1, 4.4, 50)
+    sys = control.ss(loop.A, loop.B, loop.C, loop.D + np.eye(2), dt=H)
+    ref = np.moveaxis(np.asarray(control.frequency_response(sys, omega).complex), -1, 0)
+    np.testing.assert_allclose(limits.input_sensitivity(loop, omega), ref, rtol=1e-8, atol=1e-12)
+
+
+def test_an_unstable_corner_is_detected():
+    """A contour gain between the critical gains of the nominal plant and of the light,
+    strong corner (M - 30 %, Kt + 10 %; closed_loop_matrix's bisection): stable at the
+    nominal plant, unstable at that corner."""
+    nominal, _ = loop_parameters({}, H)
+    corner, _ = loop_parameters({"Plant.M.x": 0.21, "Plant.Kt.x": 4.73,
+                                 "Plant.M.y": 0.63, "Plant.Kt.y": 4.73}, H)
+    k_nominal = min(critical_gain(nominal[a], 700.0) for a in nominal)
+    k_corner = min(critical_gain(corner[a], 700.0) for a in corner)
+    assert k_corner < k_nominal
+    k = math.sqrt(k_corner * k_nominal)
+    gains = {"Contour.k1": k, "Contour.k2": k}
+    plants = [gains, *limits.corners(gains)]
+    loops = linearize([(p, 0.0) for p in plants])
+    assert loops[0].spectral_radius < 1.0
+    radii = [L.spectral_radius for L in loops[1:]]
+    # corners in the order (M-, Kt-), (M-, Kt+), (M+, Kt-), (M+, Kt+): the second is the one
+    assert radii[1] > 1.0
+    hand = max(spectral_radius(closed_loop_matrix(corner[a], k, 700.0)) for a in corner)
+    assert radii[1] == pytest.approx(hand, rel=1e-9)
+
+
+def test_corners_scale_the_true_plant_only():
+    out = limits.corners({"Plant.M.x": 0.5, "Contour.k1": 3.0})
+    assert [(c["Plant.M.x"], c["Plant.Kt.y"]) for c in out] == [
+        pytest.approx(v) for v in ((0.35, 3.87), (0.35, 4.73), (0.65, 3.87), (0.65, 4.73))]
+    assert all(c["Contour.k1"] == 3.0 for c in out)
+    assert all("Controller.Mn.x" not in c for c in out)
+
+
+def test_analysis_plant_switches_off_what_is_not_linear():
+    assert ANALYSIS_PLANT["Plant.resolution.x"] == 0.0 and ANALYSIS_PLANT["Plant.friction.y"] is False
+
+
+def test_noise_metric_on_a_synthetic_signal():
+    """A 2 kHz sine of amplitude A plus a 100 Hz one: the RMS above 1 kHz is A / sqrt(2)."""
+    t = np.arange(20000) * H
+    A = 0.3
+    x = A * np.sin(2 * np.pi * 2000 * t) + 1.0 * np.sin(2 * np.pi * 100 * t) + 0.7
+    assert math.sqrt(high_frequency_power(x, H)) == pytest.approx(A / math.sqrt(2), rel=1e-6)
+    runs = [{"x": x, "y": np.zeros_like(x)}]  # the axes' mean squares averaged: A^2 / 4
+    assert limits.current_noise(runs, H) == pytest.approx(A / 2, rel=1e-6)
+
+
+def test_active_and_margin():
+    assert limits.active(1.97, 2.0) and not limits.active(1.9, 2.0)
+    assert limits.margin(3.0, 2.0) == pytest.approx(0.5) and limits.margin(math.nan, 1) == math.inf
+
+
+# --- the CLI ------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def short_reference(tmp_path_factory):
+    """0.04 s of a 150 um circle at 15 mm/s (analytic), as a reference CSV."""
+    import pandas as pd
+
+    from tests.conftest import analytic_circle
+    from trajectory.table import COLUMNS, ReferenceTable
+
+    ref = analytic_circle(150e-6, 0.015, 0.04, ramp=0.01)
+    speed = np.hypot(ref["v_ref.x"], ref["v_ref.y"])
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * H)])
+    path = tmp_path_factory.mktemp("tune") / "short.csv"
+    ReferenceTable(pd.DataFrame({"s": s, **ref})[list(COLUMNS)]).to_csv(path)
+    return path
+
+
+def _tune(args, env=None):
+    from orchestration.cli import main
+
+    return CliRunner().invoke(main, ["tune", *args], env=env)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--contour", "Nope"], "unknown block kind 'Nope'"),
+    (["--contour", "AccelerationDOB"], "does not fill the contour role"),
+    (["--contour", "none", "--budget", "0"], "--budget must be a positive number"),
+])
+def test_tune_refusals(tmp_path, args, message):
+    result = _tune([*args, "--out", str(tmp_path / "g.toml")])
+    assert result.exit_code == 2
+    assert message in result.output and len(result.output.strip().splitlines()) == 1
+    assert not (tmp_path / "g.toml").exists()
+
+
+def test_a_gains_file_for_another_block_is_refused(tmp_path, short_reference):
+    from orchestration.cli import main
+    from orchestration.tuning.gains import GainsFile, Tune, write
+
+    path = write(GainsFile(tune=Tune(status="complete", block="none", objective="x",
+                                     objective_value=1.0),
+                           gains={"Controller.Kp.x": 700.0}), tmp_path / "g.toml")
+    result = CliRunner().invoke(main, ["run", "--reference", str(short_reference), "--backend",
+                                       "direct", "--gains", str(path), "--quiet"])
+    assert result.exit_code == 2
+    assert "is for the block none, the run uses SlidingModeContour" in result.output
+    assert len(result.output.strip().splitlines()) == 1
+
+
+@pytest.mark.integration
+def test_tiny_tune_end_to_end_is_reproducible(tmp_path, short_reference):
+    env = {"SOURCE_DATE_EPOCH": "1800000000"}
+    args = ["--contour", "SlidingModeContour", "--train", str(short_reference), "--budget", "12",
+            "--population", "6", "--seed", "3", "--quiet"]
+    first = _tune([*args, "--out", str(tmp_path / "a.toml")], env)
+    assert first.exit_code == 0, first.output
+    second = _tune([*args, "--out", str(tmp_path / "b.toml")], env)
+    assert second.exit_code == 0, second.output
+    text = (tmp_path / "a.toml").read_text()
+    assert text == (tmp_path / "b.toml").read_text()
+    data = tomllib.loads(text)
+    assert set(data["gains"]) == {"Contour.k1", "Contour.k2", "Contour.C11", "Contour.C22"}
+    assert data["provenance"]["evaluated"] == 12 and data["provenance"]["seed"] == 3
+    assert set(data["constraints"]) == {"sensitivity_peak", "corner_spectral_radius",
+                                        "saturated_fraction", "current_noise"}
+    # the file's gains, run on their own, give the training metrics it records
+    from orchestration.run import run
+    from orchestration.tuning.gains import parameters_for
+    from trajectory.table import ReferenceTable
+
+    res = run(ReferenceTable.read_csv(short_reference), backend="direct",
+              parameters=parameters_for(tmp_path / "a.toml", "SlidingModeContour"))
+    assert res.metrics["mean_abs_e_contour_um"] == pytest.approx(
+        data["tune"]["objective_value"], rel=1e-9)
+
+
+def test_ctrl_c_keeps_the_best_so_far(tmp_path, short_reference, monkeypatch):
+    """An interrupt in the second generation: the first generation's best is written as
+    g.partial.toml with status interrupted, g.toml is absent, the exit status is 130."""
+    from orchestration.tuning import tune
+
+    real = tune.Problem.evaluate
+    calls = []
+
+    def evaluate(self, X):
+        calls.append(len(X))
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(self, X)
+
+    monkeypatch.setattr(tune.Problem, "evaluate", evaluate)
+    result = _tune(["--contour", "none", "--train", str(short_reference), "--budget", "8",
+                    "--population", "4", "--quiet", "--out", str(tmp_path / "g.toml")])
+    assert result.exit_code == 130, result.output
+    assert not (tmp_path / "g.toml").exists()
+    data = tomllib.loads((tmp_path / "g.partial.toml").read_text())
+    assert data["tune"]["status"] == "interrupted" and data["provenance"]["evaluated"] == 4
+    assert set(data["gains"]) == {"Controller.Kp.x", "Controller.Kv.x", "Controller.Kp.y",
+                                  "Controller.Kv.y"}
