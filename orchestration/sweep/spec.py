@@ -49,6 +49,7 @@ from orchestration.sweep.schema import (
 from orchestration.system import (
     ENABLED,
     NO_BLOCK,
+    PAPER_BLOCKS,
     PAPER_COMPONENTS,
     SystemDescriptionError,
     loop_blocks,
@@ -117,7 +118,8 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
     if CONTOUR_ENABLED in fixed:
         raise SweepError(f'[parameters] "{CONTOUR_ENABLED}": choose the controllers with '
                          "[sweep] controllers instead")
-    parameters = {**calibrated_parameters(head.feedback), **fixed}
+    parameters = {**calibrated_parameters(head.feedback), **_gains(head.gains, contours, base_dir),
+                  **fixed}
     axes = _parse_axes(file.vary, bases)
     randoms = [a for a in axes if a.random is not None]
     if randoms and head.samples < 1:
@@ -331,6 +333,27 @@ def _check_parameters(params: Mapping[str, Any], contour: bool,
     in the loop with ``block`` in the contour role (None: the paper's)."""
     blocks = None if block is None else {CONTOUR: block}
     check_parameters(paper_system(contour, blocks=blocks).with_parameters(params).components)
+
+
+def _gains(name: str | None, contours: Sequence[str | None], base_dir: Path) -> dict[str, Any]:
+    """``[sweep] gains``: the gains file's values (before ``[parameters]``), for the sweep's
+    one contour block (the paper's by default), or a file of the acceleration controller
+    alone (its Kp, Kv, for every run)."""
+    if name is None:
+        return {}
+    from orchestration.tuning.gains import NO_BLOCK as BASELINE
+    from orchestration.tuning.gains import GainsError, parameters_for, read
+
+    path = Path(name) if Path(name).is_absolute() else base_dir / name
+    try:
+        if read(path).tune.block == BASELINE:
+            return parameters_for(path, BASELINE)
+        if len(contours) != 1:
+            raise SweepError(f"[sweep] gains: the file {path} is for one block, the sweep's "
+                             f"contour is an axis over {len(contours)} blocks")
+        return parameters_for(path, contours[0] or PAPER_BLOCKS[CONTOUR])
+    except GainsError as exc:
+        raise SweepError(f"[sweep] gains: {exc}") from None
 
 
 def _contours(names: list[str] | None) -> tuple[str | None, ...]:

@@ -239,3 +239,40 @@ def test_ctrl_c_keeps_the_best_so_far(tmp_path, short_reference, monkeypatch):
     assert data["tune"]["status"] == "interrupted" and data["provenance"]["evaluated"] == 4
     assert set(data["gains"]) == {"Controller.Kp.x", "Controller.Kv.x", "Controller.Kp.y",
                                   "Controller.Kv.y"}
+
+
+# --- the gains file -----------------------------------------------------------------------
+
+def _gains_file(path, block, gains):
+    from orchestration.tuning.gains import GainsFile, Tune, write
+
+    return write(GainsFile(tune=Tune(status="complete", block=block, objective="x",
+                                     objective_value=1.0), gains=gains), path)
+
+
+def test_gains_file_round_trip_and_schema(tmp_path):
+    from orchestration.tuning.gains import GainsError, read
+
+    path = _gains_file(tmp_path / "g.toml", "SlidingModeContour",
+                       {"Contour.k1": 12.5, "Contour.C11": 1e3})
+    assert read(path).gains == {"Contour.k1": 12.5, "Contour.C11": 1e3}
+    (tmp_path / "bad.toml").write_text('[tune]\nstatus = "done"\n')
+    with pytest.raises(GainsError, match=r"bad.toml: tune.status: Input should be .complete."):
+        read(tmp_path / "bad.toml")
+
+
+def test_sweep_takes_a_gains_file_and_refuses_another_blocks(tmp_path):
+    from orchestration.sweep import SweepError, parse_sweep
+
+    _gains_file(tmp_path / "smc.toml", "SlidingModeContour", {"Contour.k1": 12.5})
+    _gains_file(tmp_path / "cc.toml", "CrossCoupledContour", {"Contour.Kp": 1.0})
+    base = {"sweep": {"name": "t", "backend": "direct"}, "base": [{"experiment": "circle"}]}
+    s = parse_sweep({**base, "sweep": {**base["sweep"], "gains": "smc.toml"}}, tmp_path)
+    assert all(p.parameters["Contour.k1"] == 12.5 for p in s.points)
+    # [parameters] still overrides the file
+    s = parse_sweep({**base, "sweep": {**base["sweep"], "gains": "smc.toml"},
+                     "parameters": {"Contour.k1": 3.0}}, tmp_path)
+    assert all(p.parameters["Contour.k1"] == 3.0 for p in s.points)
+    with pytest.raises(SweepError, match="is for the block CrossCoupledContour, the run uses "
+                                         "SlidingModeContour"):
+        parse_sweep({**base, "sweep": {**base["sweep"], "gains": "cc.toml"}}, tmp_path)
