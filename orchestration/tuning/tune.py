@@ -76,12 +76,30 @@ def tuned_names(block: str | None) -> tuple[str, ...]:
     return names
 
 
+#: The centre of the search box of an integral gain whose default is 0 (``docs/tuning.md``,
+#: Changes 3): this times the proportional gain of the same name [1/s].
+INTEGRAL_CORNER = 70.0
+
+
 def _defaults(block: str | None, names: Sequence[str]) -> np.ndarray:
+    """The centre of each gain's box: its default; for an integral gain ``Ki...`` whose
+    default is 0, :data:`INTEGRAL_CORNER` times the default of ``Kp...``."""
     from components.catalogue import default_parameters
 
     kinds = {CONTOUR: block, CONTROLLER: "AccelerationDOB"}
-    return np.array([float(default_parameters(kinds[n.split(".")[0]])[n.split(".", 1)[1]])
-                     for n in names])
+    out = []
+    for n in names:
+        component, flat = n.split(".", 1)
+        own = default_parameters(kinds[component])
+        value = float(own[flat])
+        if value == 0.0:
+            proportional = "Kp" + flat[2:] if flat.startswith("Ki") else None
+            if proportional not in own or not float(own[proportional]) > 0:
+                raise TuneError(f"--contour: {n} defaults to 0 and has no proportional gain to "
+                                f"scale its search box from")
+            value = INTEGRAL_CORNER * float(own[proportional])
+        out.append(value)
+    return np.array(out)
 
 
 def is_linear(block: str | None, parameters: Mapping[str, Any]) -> bool:
