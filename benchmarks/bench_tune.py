@@ -1,0 +1,89 @@
+"""``contouring tune``: the cost of one generation, phase by phase, and of a whole tune.
+
+Target (issue 20): one tune of one controller with 2,000 candidates on the two training
+runs under 3 min on the 2-core machine.  A generation of ``POPULATION`` candidates is
+timed in its phases (the two training references in the batch backend, the linearization
+batch over the plant corners and path directions, the |S| peaks), for the paper's
+controller and for the per-axis baseline, and the whole 2,000-candidate tune extrapolated
+from it (``generations x generation``; the Table 1 reference run of constraint (c) once).
+``BENCH_TUNE_FULL=1`` also runs the whole tune (tens of minutes on a loaded machine).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import pandas as pd
+
+TITLE = "contouring tune: one generation, and 2,000 candidates"
+POPULATION = 40
+BUDGET = 2000
+
+
+def _phases(block: str | None) -> dict[str, float]:
+    from orchestration.experiments import EXPERIMENTS, READINGS
+    from orchestration.tuning import constraints as limits
+    from orchestration.tuning import tune
+    from orchestration.tuning.linearize import linearize
+
+    training = [(e.name, e.reference()) for e in EXPERIMENTS]
+    problem = tune.Problem(block, training, base=READINGS["literal"].run_parameters())
+    t = time.perf_counter()
+    problem.measure_reference_noise()
+    reference = time.perf_counter() - t
+    X = np.random.default_rng(0).uniform(-0.5, 0.5, (POPULATION, len(problem.names)))
+    gains = [problem.gains(x) for x in X]
+    t = time.perf_counter()
+    problem.simulate(gains, problem.blocks)
+    simulate = time.perf_counter() - t
+    directions = (0.0,) if block is None else limits.DIRECTIONS
+    configs = [(plant, th) for g in gains for plant in ({**problem.base, **g},
+               *limits.corners({**problem.base, **g})) for th in directions]
+    t = time.perf_counter()
+    loops = linearize(configs, blocks=problem.blocks)
+    lin = time.perf_counter() - t
+    t = time.perf_counter()
+    for i in range(POPULATION):
+        for L in loops[i * 5 * len(directions):i * 5 * len(directions) + len(directions)]:
+            limits.sensitivity_peak(L)
+    peaks = time.perf_counter() - t
+    t = time.perf_counter()
+    problem.evaluate(X)
+    generation = time.perf_counter() - t
+    return {"reference_run_s": reference, "simulate_s": simulate, "linearize_s": lin,
+            "peaks_s": peaks, "generation_s": generation,
+            "tune_2000_s": reference + BUDGET / POPULATION * generation}
+
+
+def run():
+    rows = []
+    for block in ("SlidingModeContour", None):
+        row = {"controller": block or "none (Kp, Kv per axis)", "population": POPULATION,
+               **_phases(block)}
+        if os.environ.get("BENCH_TUNE_FULL"):
+            from orchestration.experiments import EXPERIMENTS, READINGS
+            from orchestration.tuning import tune
+
+            t = time.perf_counter()
+            problem = tune.Problem(block, [(e.name, e.reference()) for e in EXPERIMENTS],
+                                   base=READINGS["literal"].run_parameters())
+            problem.measure_reference_noise()
+            tune.optimize(problem, BUDGET, 0, POPULATION)
+            row["tune_2000_measured_s"] = time.perf_counter() - t
+        rows.append(row)
+    df = pd.DataFrame(rows)
+    notes = (f"One generation = {POPULATION} candidates x the two training runs (circle 3,393 "
+             f"steps, free-form 5,992) in the batch backend, plus the linearization of every "
+             f"candidate at the nominal plant and the four corners (x 12 path directions for a "
+             f"frame-coupled law). tune_2000_s = the Table 1 reference run + {BUDGET // POPULATION}"
+             f" generations (extrapolated); the target is 180 s.")
+    return TITLE, df, notes
+
+
+if __name__ == "__main__":
+    title, df, notes = run()
+    print(title)
+    print(df.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    print(notes)
