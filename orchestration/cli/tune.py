@@ -3,6 +3,7 @@ constraints of ``docs/tuning.md`` (:mod:`orchestration.tuning.tune`)."""
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
 from pathlib import Path
@@ -53,14 +54,17 @@ def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInt
               help="The reading of the paper's ambiguities (contouring paper --reading).")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="The gains file (TOML) to write.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="A Dask scheduler (tcp://host:8786): each generation's runs split into "
+                   "one chunk per worker, as sweeps run [default: this process].")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def tune_command(contour: str, train: str | None, budget: int, population: int, seed: int,
-                 reading: str, out: Path, quiet: bool) -> None:
+                 reading: str, out: Path, scheduler: str | None, quiet: bool) -> None:
     """Tune the gains of the block NAME under the constraints of docs/tuning.md; write
     them, the constraints at them and the training metrics to --out (TOML)."""
     from orchestration.experiments import READINGS
     from orchestration.tuning import gains as gains_file
-    from orchestration.tuning.tune import Problem, TuneError, optimize, result_file
+    from orchestration.tuning.tune import Problem, TuneError
 
     if budget <= 0:
         raise Refused(f"--budget must be a positive number of candidates, got {budget}")
@@ -75,6 +79,23 @@ def tune_command(contour: str, train: str | None, budget: int, population: int, 
     except TuneError as exc:
         raise Refused(str(exc)) from None
     problem.training = _training(train)
+    with contextlib.ExitStack() as stack:
+        if scheduler is not None:
+            from orchestration.sweep import SweepError
+            from orchestration.sweep.execution import dask_client
+
+            try:
+                problem.client = stack.enter_context(dask_client(scheduler))
+            except SweepError as exc:
+                raise Refused(str(exc)) from None
+        _tune(problem, budget, population, seed, reading, out, quiet)
+
+
+def _tune(problem, budget: int, population: int, seed: int, reading: str, out: Path,
+          quiet: bool) -> None:
+    from orchestration.tuning import gains as gains_file
+    from orchestration.tuning.tune import optimize, result_file
+
     problem.measure_reference_noise()
     from tqdm import tqdm
 

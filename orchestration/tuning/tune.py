@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
+import itertools
 import math
 import os
 import subprocess
@@ -150,6 +151,8 @@ class Problem:
     v_ahead: float = 1.0
     a_ahead: float = 2.0
     noise_reference: float = math.nan  # the Table 1 loop's RMS above 1 kHz [A]
+    #: A ``dask.distributed.Client``: each batch split into one chunk per worker thread.
+    client: Any = None
 
     def __post_init__(self) -> None:
         self.names = tuned_names(self.block)
@@ -165,13 +168,19 @@ class Problem:
     def simulate(self, parameter_sets: Sequence[Mapping[str, Any]], blocks: Mapping[str, str],
                  series: Sequence[str] = CURRENT) -> dict[str, list[Any]]:
         """Every parameter set on every training reference: the outcomes per reference."""
-        out = {}
-        for name, table in self.training:
-            runs = [BatchRun(contour=True, parameters={**self.base, **p}, blocks=blocks)
-                    for p in parameter_sets]
-            out[name] = run_batch(table, runs, v_ahead=self.v_ahead, a_ahead=self.a_ahead,
-                                  series=series)
-        return out
+        options = {"v_ahead": self.v_ahead, "a_ahead": self.a_ahead, "series": tuple(series)}
+        runs = [BatchRun(contour=True, parameters={**self.base, **p}, blocks=blocks)
+                for p in parameter_sets]
+        if self.client is None:
+            return {name: run_batch(table, runs, **options) for name, table in self.training}
+        # the runs of a batch are independent: chunks give the same outcomes, in order
+        n = max(1, min(len(runs), len(self.client.nthreads())))
+        bounds = np.linspace(0, len(runs), n + 1).astype(int)
+        futures = {name: [self.client.submit(run_batch, table, runs[a:b], pure=False, **options)
+                          for a, b in itertools.pairwise(bounds)]
+                   for name, table in self.training}
+        return {name: [o for chunk in self.client.gather(fs) for o in chunk]
+                for name, fs in futures.items()}
 
     def measure_reference_noise(self) -> float:
         """(c)'s reference: Table 1's loop (the sliding-mode controller) on the training runs."""
@@ -265,6 +274,8 @@ class Outcome:
     evaluated: int
     generations: int
     interrupted: bool
+    #: The sources the optimization started from (git commit, docs/tuning.md's version).
+    source: dict[str, str] = field(default_factory=dict)
 
 
 def optimize(problem: Problem, budget: int, seed: int, population: int = POPULATION,
@@ -284,6 +295,7 @@ def optimize(problem: Problem, budget: int, seed: int, population: int = POPULAT
     best: Evaluation | None = None
     evaluated = done = 0
     interrupted = False
+    source = {"git_commit": _git("rev-parse", "HEAD"), **_tuning_md()}
     try:
         for _ in range(generations):
             X = np.asarray(es.ask())
@@ -298,7 +310,7 @@ def optimize(problem: Problem, budget: int, seed: int, population: int = POPULAT
                 progress(done, best)
     except KeyboardInterrupt:
         interrupted = True
-    return Outcome(best, evaluated, done, interrupted)
+    return Outcome(best, evaluated, done, interrupted, source)
 
 
 def _better(a: Evaluation, b: Evaluation) -> bool:
@@ -352,8 +364,9 @@ def result_file(problem: Problem, outcome: Outcome, seed: int, budget: int, popu
         "seed": seed, "budget": budget, "population": population,
         "generations": outcome.generations, "evaluated": outcome.evaluated,
         "optimizer": "cma (CMA-ES)", "optimizer_version": packages.get("cma", "unknown"),
-        "git_commit": _git("rev-parse", "HEAD"), "date": _date(),
-        "tuning_md": _tuning_md()["sha256"], "tuning_md_commit": _tuning_md()["commit"],
+        "git_commit": outcome.source.get("git_commit", "unknown"), "date": _date(),
+        "tuning_md": outcome.source.get("sha256", "unknown"),
+        "tuning_md_commit": outcome.source.get("commit", "unknown"),
         "contouring_fmus": metadata.version("contouring-fmus") if _installed("contouring-fmus")
         else "unknown",
         "packages": packages, **dict(extra or {}),

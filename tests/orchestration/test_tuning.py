@@ -276,3 +276,36 @@ def test_sweep_takes_a_gains_file_and_refuses_another_blocks(tmp_path):
     with pytest.raises(SweepError, match="is for the block CrossCoupledContour, the run uses "
                                          "SlidingModeContour"):
         parse_sweep({**base, "sweep": {**base["sweep"], "gains": "cc.toml"}}, tmp_path)
+
+
+class _InlineClient:
+    """The part of a dask.distributed.Client the tune uses, run in this process (3 workers)."""
+
+    def __init__(self):
+        self.submitted = 0
+
+    def nthreads(self):
+        return {"w1": 1, "w2": 1, "w3": 1}
+
+    def submit(self, fn, *args, pure=True, **kwargs):
+        self.submitted += 1
+        return fn(*args, **kwargs)
+
+    def gather(self, futures):
+        return list(futures)
+
+
+def test_a_generation_split_over_workers_gives_the_same_outcomes(short_reference):
+    from orchestration.tuning.tune import Problem
+    from trajectory.table import ReferenceTable
+
+    training = [("short", ReferenceTable.read_csv(short_reference))]
+    X = np.array([[0.0, 0.0, 0.0, 0.0], [0.3, -0.2, 0.1, 0.0], [-0.4, 0.2, 0.0, 0.5],
+                  [0.1, 0.1, 0.1, 0.1]])
+    local = Problem(None, training, noise_reference=0.05)
+    client = _InlineClient()
+    split = Problem(None, training, noise_reference=0.05, client=client)
+    a, b = local.evaluate(X), split.evaluate(X)
+    assert client.submitted == 3  # 4 candidates in 3 chunks, one reference
+    assert [e.objective for e in a] == [e.objective for e in b]
+    assert [e.constraints for e in a] == [e.constraints for e in b]
