@@ -1,7 +1,7 @@
 """The Results table of ``docs/tuning.md``: tuned gains against Table 1's, same constraints.
 
 For each gains file given (``contouring tune``'s output), the candidate at the block's
-defaults (Table 1's gains for the paper's controller and the per-axis baseline) is
+catalogue defaults (Table 1's gains for the paper's controller and the per-axis baseline) is
 evaluated by the same :class:`orchestration.tuning.tune.Problem` on the same training
 runs, and both rows printed as markdown::
 
@@ -13,8 +13,7 @@ from __future__ import annotations
 import argparse
 import math
 
-import numpy as np
-
+from components.catalogue import default_parameters
 from orchestration.experiments import EXPERIMENTS, READINGS
 from orchestration.tuning import constraints as limits
 from orchestration.tuning.gains import NO_BLOCK, read
@@ -27,6 +26,13 @@ def _cell(value, bound):
     mark = " **active**" if limits.active(value, bound) else ""
     bad = " VIOLATED" if limits.margin(value, bound) > 0 else ""
     return f"{value:.4g}{mark}{bad}"
+
+
+def _catalogue(problem: Problem) -> list[float]:
+    """The tuned parameters' catalogue defaults (Table 1's for the paper's blocks)."""
+    kinds = {"Contour": problem.block, "Controller": "AccelerationDOB"}
+    return [float(default_parameters(kinds[n.split(".")[0]])[n.split(".", 1)[1]])
+            for n in problem.names]
 
 
 def main() -> None:
@@ -46,7 +52,8 @@ def main() -> None:
         reading = str(gains.provenance.get("reading", "literal"))
         problem = Problem(block, training, base=READINGS[reading].run_parameters())
         problem.noise_reference = float(gains.provenance["noise_reference_A"])
-        table1 = problem.evaluate(np.zeros((1, len(problem.names))))[0]
+        table1 = problem.evaluate_gains([dict(zip(problem.names, _catalogue(problem),
+                                                  strict=True))])[0]
         rows = [("Table 1", table1.gains, {n: v for n, (v, _, _) in table1.constraints.items()},
                  {k: t["mean_abs_e_contour_um"] for k, t in table1.training.items()},
                  table1.objective)]

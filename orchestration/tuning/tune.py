@@ -194,7 +194,11 @@ class Problem:
 
     def evaluate(self, X: np.ndarray) -> list[Evaluation]:
         """The candidates ``X`` (rows: log10 gain over default), one generation."""
-        gains = [self.gains(x) for x in X]
+        return self.evaluate_gains([self.gains(x) for x in X])
+
+    def evaluate_gains(self, gains: Sequence[Mapping[str, float]]) -> list[Evaluation]:
+        """The candidates given by their gains (flat parameter keys), one generation."""
+        gains = [dict(g) for g in gains]
         sims = self.simulate(gains, self.blocks)
         evals = []
         for j, g in enumerate(gains):
