@@ -17,6 +17,9 @@ import click
 #: is what ``contouring --help`` lists without importing the module; a test checks it is
 #: the command's own.
 COMMANDS: dict[str, tuple[str, str, str]] = {
+    "circle-test": ("orchestration.cli.contours", "circle_test_command",
+                    "The ISO 230-4 circular test: the exact circle cw and ccw; F, G (each) and "
+                    "G(b)."),
     "controllers": ("orchestration.cli.controllers", "controllers_command",
                     "List the contour controllers (blocks with i_c.x, i_c.y out) and their "
                     "parameters."),
@@ -30,6 +33,9 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "run": ("orchestration.cli.run", "run_command",
             "One closed-loop run of the paper loop against a reference table (Fig. 4), or of "
             "an SSP."),
+    "shapes": ("orchestration.cli.contours", "shapes_command",
+               "List the standard contours of `trajectory --standard` with their parameters "
+               "and units."),
     "sweep": ("orchestration.cli.sweep", "sweep_command",
               "Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per "
               "run."),
@@ -37,8 +43,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
              "Tune the gains of the block NAME under the constraints of docs/tuning.md; write "
              "them, the constraints at them and the training metrics to --out (TOML)."),
     "trajectory": ("orchestration.cli.trajectory", "trajectory",
-                   "Turn IMAGE (a closed shape) into position, velocity and acceleration "
-                   "references."),
+                   "Turn IMAGE, a drawing (.svg, .dxf, .csv of points) or --standard NAME "
+                   "into references."),
 }
 
 

@@ -18,21 +18,15 @@ from components import AxisParams
 from components.contour import ContourParams, frame_errors, unit_normal
 from components.roles import AXES, PLANT
 
-#: Signals summarized by :func:`summarize`.
-ERROR_SIGNALS = ("e_n", "e_t", "e_contour")
-#: Micrometres per metre: the metrics are in um (the one place the factor is written).
-UM = 1e6
-#: The statistics of each error signal (:func:`error_metrics`).
-STATS = ("mean_abs", "rms", "max_abs")
-
-
-def metric_key(stat: str, signal: str) -> str:
-    """The name of a metric, ``mean_abs_e_n_um``: statistic, signal, unit (um)."""
-    return f"{stat}_{signal}_um"
-
-
-#: Every error metric's key, signal by signal (the columns of a sweep's results).
-METRIC_KEYS = tuple(metric_key(stat, s) for s in ERROR_SIGNALS for stat in STATS)
+# the names live in orchestration.metric_keys (standard library only); re-exported here
+from orchestration.metric_keys import (  # noqa: F401
+    ERROR_SIGNALS,
+    ESTIMATES,
+    METRIC_KEYS,
+    STATS,
+    UM,
+    metric_key,
+)
 
 
 def error_metrics(signal: str, mean_abs: float, mean_square: float, max_abs: float
@@ -41,10 +35,6 @@ def error_metrics(signal: str, mean_abs: float, mean_square: float, max_abs: flo
     return {metric_key("mean_abs", signal): float(mean_abs),
             metric_key("rms", signal): float(np.sqrt(mean_square)),
             metric_key("max_abs", signal): float(max_abs)}
-
-
-#: The Eq. 24 estimates, recorded from the contour block or computed by :func:`path_errors`.
-ESTIMATES = ("e_n", "e_t")
 
 
 def reference_frame(v_ref_x: np.ndarray, v_ref_y: np.ndarray,
@@ -200,7 +190,9 @@ def summarize(signals: dict[str, np.ndarray] | object) -> dict[str, float]:
     means are over its recorded runs); and ``saturated_fraction``, the fraction of steps
     with either axis at the amplifier limit (:func:`saturated_fraction`, with the limits
     recorded in the run's ``attrs["parameters"]["Plant"]``) when the applied currents
-    ``i_applied.x``, ``i_applied.y`` are there.
+    ``i_applied.x``, ``i_applied.y`` are there; for a run's DataFrame also the peaks of
+    the contour error at axis reversals and, for a circle, the ISO 230-4 F and G
+    (:func:`orchestration.results.iso230.path_metrics`).
     """
     out: dict[str, float] = {}
     for name in ERROR_SIGNALS:
@@ -214,6 +206,10 @@ def summarize(signals: dict[str, np.ndarray] | object) -> dict[str, float]:
     if "i_applied.x" in signals and "i_applied.y" in signals:
         out["saturated_fraction"] = saturated_fraction(
             {axis: signals[f"i_applied.{axis}"] for axis in AXES}, _plant_i_max(signals))
+    if hasattr(signals, "iloc"):  # a run's DataFrame: the reversal peaks (iso230)
+        from orchestration.results.iso230 import path_metrics
+
+        out.update(path_metrics(signals))
     return out
 
 
