@@ -39,12 +39,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "sweep": ("orchestration.cli.sweep", "sweep_command",
               "Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per "
               "run."),
-    "tune": ("orchestration.cli.tune", "tune_command",
-             "Tune the gains of the block NAME under the constraints of docs/tuning.md; write "
-             "them, the constraints at them and the training metrics to --out (TOML)."),
     "trajectory": ("orchestration.cli.trajectory", "trajectory",
                    "Turn IMAGE, a drawing (.svg, .dxf, .csv of points) or --standard NAME "
                    "into references."),
+    "tune": ("orchestration.cli.tune", "tune_command",
+             "Tune the gains of a contour block (or Kp, Kv) under docs/tuning.md's constraints."),
 }
 
 

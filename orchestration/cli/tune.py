@@ -60,8 +60,10 @@ def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInt
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def tune_command(contour: str, train: str | None, budget: int, population: int, seed: int,
                  reading: str, out: Path, scheduler: str | None, quiet: bool) -> None:
-    """Tune the gains of the block NAME under the constraints of docs/tuning.md; write
-    them, the constraints at them and the training metrics to --out (TOML)."""
+    """Tune the gains of a contour block (or Kp, Kv) under docs/tuning.md's constraints.
+
+    Writes the gains, the constraints at them and the training metrics to --out (TOML);
+    Ctrl-C keeps the best so far in OUT's .partial.toml (exit 130)."""
     from orchestration.experiments import READINGS
     from orchestration.tuning import gains as gains_file
     from orchestration.tuning.tune import Problem, TuneError
