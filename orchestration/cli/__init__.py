@@ -42,6 +42,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "trajectory": ("orchestration.cli.trajectory", "trajectory",
                    "Turn IMAGE, a drawing (.svg, .dxf, .csv of points) or --standard NAME "
                    "into references."),
+    "tune": ("orchestration.cli.tune", "tune_command",
+             "Tune the gains of a contour block (or Kp, Kv) under docs/tuning.md's constraints."),
 }
 
 

@@ -17,6 +17,8 @@ from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli.common import (
     check_files,
     contour_option,
+    gains_option,
+    gains_parameters,
     loop_choice,
     notes,
     parse_sets,
@@ -61,6 +63,7 @@ common_options = [
                        "fmpy.fmi3.FMU3Slave)."),
     click.option("--order", type=click.Choice(EXECUTION_MODES), default=GAUSS_SEIDEL,
                  show_default=True, help="Execution mode of the master."),
+    gains_option,
     system_option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
                  help="Parameter value, e.g. Plant.M.x=0.35 (repeatable)."),
     system_option("--fmu-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -122,7 +125,7 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
               callback=plot_suffix, help="Write a plot of the path and the errors (PNG).")
 @click.pass_context
 def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_block, backend,
-                fmi_version, order, sets, fmu_dir, quiet, plant, v_ahead, a_ahead, out, plot):
+                fmi_version, order, gains, sets, fmu_dir, quiet, plant, v_ahead, a_ahead, out, plot):
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
     from orchestration.engines.interrupts import exit_status, is_interruption
     from orchestration.results import output_path, partial_path, result_files
@@ -148,7 +151,8 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
             with notes(ParameterWarning, RebuildWarning):
                 res = run(reference, **loop_choice(contour_block, no_contour), backend=backend,
                           order=order,
-                          parameters={**base, **parse_sets(sets)}, v_ahead=v_ahead,
+                          parameters={**base, **gains_parameters(gains, contour_block),
+                                      **parse_sets(sets)}, v_ahead=v_ahead,
                           a_ahead=a_ahead, fmu_dir=fmu_dir, progress=not quiet)
         except user_errors() as exc:
             raise user_error(exc) from exc
@@ -226,8 +230,8 @@ def _list_readings(ctx, _param, value):
               callback=_list_readings, help="List the readings (name, description) and exit.")
 @contour_option
 @with_common
-def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, order, sets, fmu_dir,
-                  quiet, plant):
+def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, order, gains, sets,
+                  fmu_dir, quiet, plant):
     """The paper's experiments (Section 5), with and without the contour controller."""
     from orchestration.engines.interrupts import exit_status
     from orchestration.run import RebuildWarning
@@ -250,7 +254,9 @@ def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, or
     try:
         with notes(ParameterWarning, RebuildWarning):
             summary = run_paper(out_dir, backend=backend, order=order, reading_name=reading_name,
-                                plant=plant, parameters=parse_sets(sets), fmu_dir=fmu_dir,
+                                plant=plant, parameters={
+                                    **gains_parameters(gains, contour_block, baseline_too=True),
+                                    **parse_sets(sets)}, fmu_dir=fmu_dir,
                                 progress=not quiet, on_run=report, contour=contour_block)
     except user_errors() as exc:
         raise user_error(exc) from exc
