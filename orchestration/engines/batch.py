@@ -1,8 +1,13 @@
 """The batched direct backend: N runs of the loop stepped in lockstep as numpy arrays.
 
 The N runs share one reference table (N parameter sets and block choices on one
-trajectory).  Each block is the one the FMUs and the direct backend run, through its
-array protocol (:mod:`components.arrays`: ``array_state``, ``array_outputs``,
+trajectory), or each has its own: references of different lengths are padded (their last
+sample held) and each run stops being stepped into its metrics at the end of its own
+reference, so its metrics, reversal windows and contour error are those of its own path
+and its state beyond its end is never read.
+
+Each block is the one the FMUs and the direct backend run, through its array protocol
+(:mod:`components.arrays`: ``array_state``, ``array_outputs``,
 ``array_step``, the scalar step's own function with ``xp`` = numpy and each state, input
 and parameter an array of N values).  The per-run constants are the scalar blocks' own
 (each run's blocks are built as the direct backend builds them, and their derived constants
@@ -122,14 +127,19 @@ class _Accumulator:
     """Mean |e|, RMS and max |e| of the error signals, and the saturated steps, per run."""
 
     def __init__(self, n_runs: int, i_max: np.ndarray,
-                 windows: Sequence[tuple[str, int, int, int]] = ()) -> None:
-        # the reference's axis reversals (iso230.reversal_windows): peak |e_contour| in each window
-        self.windows = list(windows)
-        self.reversal_peak = np.zeros((n_runs, len(self.windows)))
-        self.active: dict[int, list[int]] = {}
-        for j, (_, _, lo, hi) in enumerate(self.windows):
-            for k in range(lo, hi + 1):
-                self.active.setdefault(k, []).append(j)
+                 windows: Sequence[Sequence[tuple[str, int, int, int]]] = ()) -> None:
+        # each run's reference's axis reversals (iso230.reversal_windows): the peak
+        # |e_contour| in each window; windows[r] are run r's
+        self.windows = [list(w) for w in windows] or [[] for _ in range(n_runs)]
+        self.first = np.concatenate([[0], np.cumsum([len(w) for w in self.windows])]).astype(int)
+        self.reversal_peak = np.zeros(int(self.first[-1]))
+        active: dict[int, list[tuple[int, int]]] = {}
+        for r, ws in enumerate(self.windows):
+            for j, (_, _, lo, hi) in enumerate(ws):
+                for k in range(lo, hi + 1):
+                    active.setdefault(k, []).append((int(self.first[r]) + j, r))
+        self.active = {k: (np.array([a for a, _ in v]), np.array([b for _, b in v]))
+                       for k, v in active.items()}
         self.sum_abs = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
         self.sum_sq = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
         self.max_abs = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
@@ -145,8 +155,8 @@ class _Accumulator:
             self.sum_sq[name] += e * e
             np.maximum(self.max_abs[name], a, out=self.max_abs[name])
             if name == "e_contour" and k in self.active:
-                for j in self.active[k]:
-                    np.maximum(self.reversal_peak[:, j], a, out=self.reversal_peak[:, j])
+                j, r = self.active[k]
+                np.maximum.at(self.reversal_peak, j, a[r])
         hit = np.zeros(len(alive), bool)
         for axis, current in enumerate(i_applied):
             hit |= np.abs(current) >= self.i_max[axis] * AT_LIMIT
@@ -162,13 +172,13 @@ class _Accumulator:
                                      self.sum_sq[name][r] / steps, self.max_abs[name][r]))
         out["saturated_fraction"] = float(self.saturated[r] / steps) if steps else float("nan")
         if steps:  # the reversals the run reached, as summarize finds them in its rows
-            out.update(reversal_summary([self.reversal_peak[r, j] for j, w in enumerate(self.windows)
-                                         if w[1] < steps]))
+            out.update(reversal_summary([self.reversal_peak[self.first[r] + j]
+                                         for j, w in enumerate(self.windows[r]) if w[1] < steps]))
         return out
 
 
 def run_batch(
-    reference: ReferenceTable,
+    reference: ReferenceTable | Sequence[ReferenceTable],
     runs: Sequence[BatchRun],
     *,
     order: str = GAUSS_SEIDEL,
@@ -184,8 +194,10 @@ def run_batch(
 
     Parameters
     ----------
-    reference : ReferenceTable
-        Shared by all runs; its sample time must equal ``step_size``.
+    reference : ReferenceTable or sequence of ReferenceTable
+        Shared by all runs, or one per run (``len(runs)`` of them, of any lengths: each
+        run is stepped, measured and recorded over its own reference's steps only); every
+        sample time must equal ``step_size``.
     runs : sequence of BatchRun
     order : {"gauss-seidel", "jacobi"}
         Execution mode, as the master's.
@@ -209,15 +221,27 @@ def run_batch(
     """
     if order not in EXECUTION_MODES:
         raise RunError(f"order must be one of {list(EXECUTION_MODES)}, got {order!r}")
-    check_reference(reference, step_size)
+    if isinstance(reference, ReferenceTable):
+        references = [reference] * len(runs)
+    else:
+        references = list(reference)
+        if len(references) != len(runs):
+            raise RunError(f"reference: one table per run expected ({len(runs)} runs), got "
+                           f"{len(references)} tables")
+    distinct: dict[int, ReferenceTable] = {id(t): t for t in references}
+    for table in distinct.values():
+        if not isinstance(table, ReferenceTable):
+            raise RunError(f"reference: a ReferenceTable expected, got {type(table).__name__}")
+        check_reference(table, step_size)
     outcomes: list[BatchOutcome | None] = [None] * len(runs)
     systems: list[System] = []
     index: list[int] = []
     checked: dict[Any, Any] = {}  # each component's values checked (and made) once
-    columns = table_columns(reference)
+    columns = {key: table_columns(table) for key, table in distinct.items()}
     for r, run in enumerate(runs):
+        table = references[r]
         try:
-            system = build_system(reference, run.contour, run.parameters, blocks=run.blocks)
+            system = build_system(table, run.contour, run.parameters, blocks=run.blocks)
         except SystemDescriptionError as exc:
             outcomes[r] = BatchOutcome({}, 0, 0.0, 0.0, refused=exc)
             continue
@@ -229,10 +253,11 @@ def run_batch(
                                    f"protocol of components.arrays): run it on the direct "
                                    f"or an FMU backend")
                 if spec(comp.kind).check_reference is not None:
-                    key = ("path", comp.name, comp.kind, tuple(sorted(comp.parameters.items())))
+                    key = ("path", id(table), comp.name, comp.kind,
+                           tuple(sorted(comp.parameters.items())))
                     if key not in checked:
                         try:
-                            check_paths(columns, System((comp,), (), (comp.name,),
+                            check_paths(columns[id(table)], System((comp,), (), (comp.name,),
                                                         _inputs(comp)))
                             checked[key] = None
                         except RunError as exc:
@@ -248,17 +273,18 @@ def run_batch(
         systems.append(system)
         index.append(r)
     if systems:
-        fed = reference.shifted(v_ahead, a_ahead)
-        signals = {s: fed[s].to_numpy() for s in REFERENCE_SIGNALS}
+        fed = {key: table.shifted(v_ahead, a_ahead) for key, table in distinct.items()}
+        signals = {key: {s: f[s].to_numpy() for s in REFERENCE_SIGNALS} for key, f in fed.items()}
         keep_set = set(keep)
         keep_local = [j for j, r in enumerate(index) if r in keep_set]
-        done = _lockstep(systems, reference, signals, order, float(step_size), keep_local,
-                         progress, checked, series)
+        done = _lockstep(systems, [references[r] for r in index],
+                         [signals[id(references[r])] for r in index], order, float(step_size),
+                         keep_local, progress, checked, series)
         look = {"v_ahead": v_ahead, "a_ahead": a_ahead, "source": "master"}
         for j, (outcome, raw) in enumerate(done):
             r = index[j]
             if raw is not None:
-                outcome.results = to_results(raw, reference, systems[j], backend="batch",
+                outcome.results = to_results(raw, references[r], systems[j], backend="batch",
                                              look_ahead=look,
                                              label=labels[r] if labels else None)
             outcomes[r] = outcome
@@ -389,8 +415,9 @@ def prepare(systems: Sequence[System], order: str, h: float,
                 plans, names)
 
 
-def _lockstep(systems: Sequence[System], table: ReferenceTable,
-              signals: Mapping[str, np.ndarray], order: str, h: float, keep: Sequence[int],
+def _lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
+              signals: Sequence[Mapping[str, np.ndarray]], order: str, h: float,
+              keep: Sequence[int],
               progress: Callable[[int], None] | None, made: dict[Any, Any],
               series: Sequence[str] = ()
               ) -> list[tuple[BatchOutcome, Any]]:
@@ -399,10 +426,22 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
     loop = prepare(systems, order, h, made)
     S, row, zero, sampled_key = loop.S, loop.row, loop.zero, loop.sampled_key
     groups, plans, plan = loop.groups, loop.plans, loop.plan
-    # metrics: the estimates of Eq. 24 of the contour role, else from the reference frame
-    ref = np.column_stack([signals[s] for s in REFERENCE_SIGNALS])
-    n = len(ref)
-    frame = reference_frame(signals["v_ref.x"], signals["v_ref.y"])
+    # each run's reference, padded to the longest (its last sample held): ref[k] is
+    # (signal, run); a run is stepped into its metrics up to its own length only
+    lengths = np.array([len(s[REFERENCE_SIGNALS[0]]) for s in signals])
+    n = int(lengths.max())
+    distinct: dict[int, int] = {}  # id of a reference's signals -> its index
+    which = np.array([distinct.setdefault(id(s), len(distinct)) for s in signals])
+    firsts = [int(np.flatnonzero(which == i)[0]) for i in range(len(distinct))]
+
+    def padded(x: np.ndarray) -> np.ndarray:
+        return np.concatenate([x, np.full(n - len(x), x[-1])]) if len(x) < n else x
+
+    own = [np.column_stack([padded(signals[r][s]) for s in REFERENCE_SIGNALS]) for r in firsts]
+    ref_own = np.stack(own, axis=2)  # (step, signal, reference)
+    frames = [reference_frame(padded(signals[r]["v_ref.x"]), padded(signals[r]["v_ref.y"]))
+              for r in firsts]
+    frame_own = [np.stack([f[i] for f in frames], axis=1) for i in range(2)]  # (step, reference)
     estimated = np.zeros(N, bool)
     for g in groups.get(CONTOUR, []):
         if all(f"{CONTOUR}.{e}" in row for e in ESTIMATES) and all(
@@ -417,11 +456,13 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
                          **dict(s.component(PLANT).parameters)} for s in systems]
     i_max = np.array([[float(p.get(f"i_max.{a}", np.inf)) for p in plant_parameters]
                       for a in AXES])
-    data = table.data
-    metrics = _Accumulator(N, i_max, reversal_windows(
-        data["t"].to_numpy(), data["v_ref.x"].to_numpy(), data["v_ref.y"].to_numpy()))
-    path = PathDistance(table.data["q_ref.x"].to_numpy(), table.data["q_ref.y"].to_numpy())
+    windows = [reversal_windows(t.data["t"].to_numpy(), t.data["v_ref.x"].to_numpy(),
+                                t.data["v_ref.y"].to_numpy()) for t in (tables[r] for r in firsts)]
+    metrics = _Accumulator(N, i_max, [windows[i] for i in which])
+    path = PathDistance([(tables[r].data["q_ref.x"].to_numpy(), tables[r].data["q_ref.y"].to_numpy())
+                         for r in firsts])
     alive = np.ones(N, bool)
+    ends = {int(k): np.flatnonzero(lengths == k) for k in np.unique(lengths) if k < n}
     steps = np.zeros(N, int)
     errors: list[str | None] = [None] * N
     jacobi = plans[0].jacobi
@@ -454,7 +495,10 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
 
     with np.errstate(all="ignore"):  # a failed run goes on as garbage, masked out
         for k in range(n):
-            S[:len(REFERENCE_SIGNALS)] = ref[k][:, None]
+            if k in ends:  # these runs' references are done: they are no longer counted
+                alive[ends[k]] = False
+            ref_k = ref_own[k][:, which]  # (signal, run)
+            S[:len(REFERENCE_SIGNALS)] = ref_k
             # the continuous outputs before the step (row k of the record)
             q_m = [S[i].copy() for i in q_rows]
             q_true = [S[i].copy() for i in q_true_rows]
@@ -471,13 +515,13 @@ def _lockstep(systems: Sequence[System], table: ReferenceTable,
             if all_estimated:
                 e_n, e_t = S[est_rows[0]], S[est_rows[1]]
             else:
-                e_n, e_t = path_errors((frame[0][k], frame[1][k]), q_m[0], q_m[1], ref[k][0],
-                                       ref[k][1])
+                e_n, e_t = path_errors((frame_own[0][k][which], frame_own[1][k][which]),
+                                       q_m[0], q_m[1], ref_k[0], ref_k[1])
                 if estimated.any():
                     e_n = np.where(estimated, S[est_rows[0]], e_n)
                     e_t = np.where(estimated, S[est_rows[1]], e_t)
             metrics.add(alive, {"e_n": e_n, "e_t": e_t,
-                                "e_contour": path(q_true[0], q_true[1])}, applied, k)
+                                "e_contour": path(q_true[0], q_true[1], which)}, applied, k)
             steps[alive] = k + 1
             if len(kept):
                 rec_all[:, k + 1, :] = S[:zero, kept].T

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -89,40 +90,64 @@ def contour_error(
 
 
 class PathDistance:
-    """:func:`contour_error` to one reference path, its k-d tree and curvature built once.
+    """:func:`contour_error` to one reference path or several, their k-d tree and
+    curvature built once.
 
     A batch of runs (:mod:`orchestration.engines.batch`) asks for the contour error of N points
-    at every step; building the tree once makes that one query per step.
+    at every step, each run to its own reference path; one k-d tree over every path (a
+    third coordinate ``PATH_APART`` times the path's index keeps each point to its own path)
+    makes that one query per step.
+
+    Parameters
+    ----------
+    path_x, path_y : array_like
+        One path's samples [m]; or, with ``path_y`` None, ``path_x`` a sequence of
+        ``(x, y)`` paths.
     """
 
-    def __init__(self, path_x: np.ndarray, path_y: np.ndarray) -> None:
-        self.px, self.py = _distinct(np.asarray(path_x, float), np.asarray(path_y, float))
-        if len(self.px) >= 2:
-            self.tree = cKDTree(np.column_stack([self.px, self.py]))
-            self.kappa = _segment_curvature(self.px, self.py)
+    #: The distance [m] between paths in the k-d tree's third coordinate (far beyond any travel).
+    PATH_APART = 1e3
 
-    def __call__(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Signed shortest distance [m] from the points (x, y) to the path."""
+    def __init__(self, path_x: Any, path_y: np.ndarray | None = None) -> None:
+        paths = [(path_x, path_y)] if path_y is not None else list(path_x)
+        pieces = [_distinct(np.asarray(x, float), np.asarray(y, float)) for x, y in paths]
+        # a path of one point (a reference at rest) is given a zero-length second vertex
+        pieces = [(x, y) if len(x) >= 2 else (np.repeat(x, 2), np.repeat(y, 2)) for x, y in pieces]
+        lengths = np.array([len(x) for x, _ in pieces])
+        self.start = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        self.last = self.start + lengths - 2  # the last segment's first vertex
+        self.px = np.concatenate([x for x, _ in pieces])
+        self.py = np.concatenate([y for _, y in pieces])
+        self.kappa = np.concatenate([np.append(_segment_curvature(x, y), 0.0) for x, y in pieces])
+        which = np.repeat(np.arange(len(pieces)), lengths)
+        self.tree = cKDTree(np.column_stack([self.px, self.py, which * self.PATH_APART]))
+
+    def __call__(self, x: np.ndarray, y: np.ndarray, which: Any = 0) -> np.ndarray:
+        """Signed shortest distance [m] from the points (x, y) to the path (point ``i`` to
+        path ``which[i]``; one index: every point to that path)."""
         px, py = self.px, self.py
-        pts = np.column_stack([np.asarray(x, float), np.asarray(y, float)])
-        if len(px) < 2:
-            return np.hypot(pts[:, 0] - px[0], pts[:, 1] - py[0])
-        _, k = self.tree.query(pts)
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        which = np.broadcast_to(np.asarray(which, int), x.shape)
+        _, k = self.tree.query(np.column_stack([x, y, which * self.PATH_APART]))
+        lo, hi = self.start[which], self.last[which]
         kappa = self.kappa
-        best = np.full(len(pts), np.inf)
-        signed = np.zeros(len(pts))
+        best = np.full(len(x), np.inf)
+        signed = np.zeros(len(x))
         for j0 in (k - 1, k):  # segment before and after the nearest vertex
-            j0 = np.clip(j0, 0, len(px) - 2)
+            j0 = np.clip(j0, lo, hi)
             ax, ay = px[j0], py[j0]
             dx, dy = px[j0 + 1] - ax, py[j0 + 1] - ay
             length2 = dx * dx + dy * dy
-            u = np.clip(((pts[:, 0] - ax) * dx + (pts[:, 1] - ay) * dy) / length2, 0.0, 1.0)
-            rx = pts[:, 0] - (ax + u * dx)
-            ry = pts[:, 1] - (ay + u * dy)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                u = np.clip(((x - ax) * dx + (y - ay) * dy) / length2, 0.0, 1.0)
+            u = np.where(length2 > 0, u, 0.0)
+            rx = x - (ax + u * dx)
+            ry = y - (ay + u * dy)
             # right-hand normal of the travel direction (dy, -dx): the first row of Eq. 15
             length = np.sqrt(length2)
-            e_chord = (rx * dy - ry * dx) / length
-            along = np.abs((rx * dx + ry * dy) / length)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                e_chord = np.where(length > 0, (rx * dy - ry * dx) / length, np.hypot(rx, ry))
+                along = np.where(length > 0, np.abs((rx * dx + ry * dy) / length), 0.0)
             # a left-turning arc bulges to the right of its chord by kappa L^2 u (1 - u) / 2
             e = e_chord - 0.5 * kappa[j0] * length2 * u * (1.0 - u)
             dist = np.hypot(e, along)
