@@ -33,6 +33,10 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "run": ("orchestration.cli.run", "run_command",
             "One closed-loop run of the paper loop against a reference table (Fig. 4), or of "
             "an SSP."),
+    "benchmark": ("orchestration.cli.benchmark", "benchmark_command",
+                  "Benchmark every contour block and the per-axis loop, default and tuned "
+                  "gains, on the held-out test set; write leaderboard.csv and a report to "
+                  "--out."),
     "shapes": ("orchestration.cli.contours", "shapes_command",
                "List the standard contours of `trajectory --standard` with their parameters "
                "and units."),
