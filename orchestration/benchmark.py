@@ -429,8 +429,9 @@ def _binding(tuned: Mapping[str | None, Mapping[str, Any]]) -> pd.DataFrame:
                                       "unit", "active", "satisfied"])
 
 
-def findings(df: pd.DataFrame) -> list[str]:
-    """The three answers of issue 20's closing note, in numbers from the leaderboard."""
+def findings(df: pd.DataFrame, binding: pd.DataFrame | None = None) -> list[str]:
+    """The three answers of issue 20's closing note, in numbers from the leaderboard (and,
+    for the third, the constraints at each optimum from the gains files)."""
     ok = df[df["status"] == COMPLETE]
 
     def mean(ctrl: str, gains: str, sub: pd.DataFrame) -> float:
@@ -470,6 +471,18 @@ def findings(df: pd.DataFrame) -> list[str]:
         lines.append("2. **Tuned contour controllers against the tuned per-axis loop** (mean "
                      "|e_contour| per contour, feeds and plant variants averaged): "
                      + "; ".join(parts) + ".")
+    if binding is not None and len(binding):
+        parts = []
+        for ctrl, g in binding.groupby("controller", sort=False):
+            act = g[g["active"] == "active"]
+            said = [f"{r.constraint} ({r.value if isinstance(r.value, str) else f'{r.value:.4g}'}"
+                    f" of {r.bound:.4g}{'' if r.unit == '1' else ' ' + r.unit})"
+                    for r in act.itertuples()]
+            parts.append(f"{ctrl}: " + (", ".join(said) or "none active"))
+        lines.append("3. **The constraints that bind at each optimum** (within 2 % of their "
+                     "bound, from the gains files): " + "; ".join(parts) + ".")
+    else:
+        lines.append("3. **The constraints that bind:** no gains files in this run.")
     return lines
 
 
@@ -519,7 +532,7 @@ def report(df: pd.DataFrame, tuned: Mapping[str | None, Mapping[str, Any]], img:
         _md(binding, {}) if len(binding) else "No gains files.\n",
         "## Findings (numbers from this leaderboard)",
         "",
-        *findings(df),
+        *findings(df, binding),
         "",
     ]
     return "\n".join(text)
