@@ -413,6 +413,8 @@ def per_contour(df: pd.DataFrame) -> pd.DataFrame:
     t = ok.pivot_table(index="contour", columns=["controller", "gains"],
                        values="mean_abs_e_contour_um", aggfunc="mean")
     t.columns = [_label(*c) for c in t.columns]
+    t.index = [f"{i} (training shape)" if i.startswith("paper-") else i for i in t.index]
+    t.index.name = "contour"
     return t
 
 
@@ -519,6 +521,9 @@ def report(df: pd.DataFrame, tuned: Mapping[str | None, Mapping[str, Any]], img:
         "",
         _md(rank, {"current_noise_A": ".3g", "saturated_fraction_max": ".3g"}),
         "## Per contour (mean |e_contour| [um], feeds and plant variants averaged)",
+        "",
+        "The paper's shapes are the training set on the nominal stage only; their rows here "
+        "average the nominal stage (training) and the four corners (held out).",
         "",
         _md(per_contour(df).reset_index(), {}),
         f"![mean |e_contour| per contour]({img.name}/{bars.name})",
