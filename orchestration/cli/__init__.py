@@ -17,6 +17,10 @@ import click
 #: is what ``contouring --help`` lists without importing the module; a test checks it is
 #: the command's own.
 COMMANDS: dict[str, tuple[str, str, str]] = {
+    "benchmark": ("orchestration.cli.benchmark", "benchmark_command",
+                  "Benchmark every contour block and the per-axis loop, default and tuned "
+                  "gains, on the held-out test set; write leaderboard.csv and a report to "
+                  "--out."),
     "circle-test": ("orchestration.cli.contours", "circle_test_command",
                     "The ISO 230-4 circular test: the exact circle cw and ccw; F, G (each) and "
                     "G(b)."),
@@ -33,10 +37,6 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "run": ("orchestration.cli.run", "run_command",
             "One closed-loop run of the paper loop against a reference table (Fig. 4), or of "
             "an SSP."),
-    "benchmark": ("orchestration.cli.benchmark", "benchmark_command",
-                  "Benchmark every contour block and the per-axis loop, default and tuned "
-                  "gains, on the held-out test set; write leaderboard.csv and a report to "
-                  "--out."),
     "shapes": ("orchestration.cli.contours", "shapes_command",
                "List the standard contours of `trajectory --standard` with their parameters "
                "and units."),

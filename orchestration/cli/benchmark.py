@@ -44,8 +44,7 @@ def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInt
 def benchmark_command(quick: bool, gains_dir: Path, out: Path, shapes: str | None,
                       feeds_mm_s: str | None, size_mm: float, no_paper: bool,
                       quiet: bool) -> None:
-    """Benchmark every contour block and the per-axis loop, default and tuned gains, on the
-    held-out test set; write leaderboard.csv and a report to --out."""
+    """Benchmark every contour block and the per-axis loop, default and tuned gains, on the held-out test set; write leaderboard.csv and a report to --out."""  # noqa: E501 (one line: --help's listing is this line)
     from orchestration import benchmark as bm
     from orchestration.experiments import READINGS
     from trajectory.standard import SHAPES
