@@ -17,6 +17,10 @@ import click
 #: is what ``contouring --help`` lists without importing the module; a test checks it is
 #: the command's own.
 COMMANDS: dict[str, tuple[str, str, str]] = {
+    "benchmark": ("orchestration.cli.benchmark", "benchmark_command",
+                  "Benchmark every contour block and the per-axis loop, default and tuned "
+                  "gains, on the held-out test set; write leaderboard.csv and a report to "
+                  "--out."),
     "circle-test": ("orchestration.cli.contours", "circle_test_command",
                     "The ISO 230-4 circular test: the exact circle cw and ccw; F, G (each) and "
                     "G(b)."),
