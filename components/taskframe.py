@@ -52,6 +52,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from components.arrays import SCALAR, stack
+from components.contour import frame_errors
 from components.crosscoupled import (
     DEFAULT_KD,
     DEFAULT_KI,
@@ -82,10 +83,8 @@ def task_frame_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any, i
     ey = qy - qry
     evx = vax - vx  # Eq. 20
     evy = vay - vy
-    en = nx * ex + ny * ey  # Eq. 24, J = [[nx, ny], [-ny, nx]]
-    et = -ny * ex + nx * ey
-    ev_n = nx * evx + ny * evy  # Eq. 25
-    ev_t = -ny * evx + nx * evy
+    en, et = frame_errors(nx, ny, ex, ey)  # Eq. 24
+    ev_n, ev_t = frame_errors(nx, ny, evx, evy)  # Eq. 25
     u_n, sum_n = pid_step(xp, p.Kp_n, p.Ki_n, p.Kd_n, integral_n, en, ev_n, h)
     u_t, sum_t = pid_step(xp, p.Kp_t, p.Ki_t, p.Kd_t, integral_t, et, ev_t, h)
     a_n = nx * ax + ny * ay  # the reference's normal acceleration, -v^2 kappa along n
