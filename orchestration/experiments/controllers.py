@@ -22,8 +22,8 @@ import pandas as pd
 
 from components.catalogue import for_role
 from components.roles import CONTOUR
-from orchestration.engines.prerun import RunError, check_paths, table_columns
-from orchestration.experiments import DEFAULT_READING, EXPERIMENTS, Experiment, reading
+from orchestration.engines.prerun import RunError
+from orchestration.experiments import DEFAULT_READING, EXPERIMENTS, Experiment, path_refusal, reading
 from orchestration.run import run
 from orchestration.system import build_system
 from trajectory.table import ReferenceTable
@@ -55,14 +55,9 @@ def refusal(kind: str | None, table: ReferenceTable,
             parameters: Mapping[str, Any] | None = None,
             reading_name: str = DEFAULT_READING) -> str | None:
     """Why block ``kind`` refuses the path of ``table`` before any run (its catalogue
-    entry's pre-run check), or None."""
-    system = build_system(table, blocks={CONTOUR: kind},
-                          parameters=_parameters(parameters, reading_name))
-    try:
-        check_paths(table_columns(table), system)
-    except RunError as exc:
-        return str(exc)
-    return None
+    entry's pre-run check: :func:`orchestration.experiments.path_refusal`), or None."""
+    return path_refusal(table, build_system(table, blocks={CONTOUR: kind},
+                                            parameters=_parameters(parameters, reading_name)))
 
 
 def run_block(kind: str | None, table: ReferenceTable,
