@@ -64,6 +64,19 @@ def jacobian(v_ref_x: float, v_ref_y: float) -> tuple[float, float, float, float
     return nx, ny, -ny, nx
 
 
+def enabled_param() -> Any:
+    """The ``enabled`` field of every contour block: false keeps the block in the loop with
+    its current off, its estimates recorded (``--no-contour``)."""
+    return param(True, "1", "apply the contour current (false: estimate only)")
+
+
+def v_min_param(held: str = "frame") -> Any:
+    """The ``v_min`` field of every contour block that holds its frame (or ``held``) below a
+    reference speed, where Eq. 15 is undefined."""
+    return param(1.0e-5, "m/s", f"reference speed below which the last {held} is held",
+                 positive=True)
+
+
 def unit_normal(v_ref_x: Any, v_ref_y: Any, speed: Any) -> tuple[Any, Any]:
     """First row of Eq. 15 (the second is its rotation): the unit normal right of travel.
 
@@ -157,9 +170,8 @@ class ContourParams:
     length_unit: float = param(1.0, "m", "length unit of s in Eq. 27, so k1, k2 are in A per "
                                "(length_unit/s)^alpha (1: SI, 0.001: A per mm/s)",
                                positive=True)
-    enabled: bool = param(True, "1", "apply the contour current (false: estimate only)")
-    v_min: float = param(1.0e-5, "m/s", "reference speed below which the last frame is held",
-                         positive=True)
+    enabled: bool = enabled_param()
+    v_min: float = v_min_param()
 
     def __post_init__(self) -> None:
         validate(self)

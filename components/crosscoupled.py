@@ -74,6 +74,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from components.arrays import SCALAR, stack
+from components.contour import enabled_param, v_min_param
 from components.parameters import SignalError, check_step, param, validate
 from components.ports import Port, xy
 
@@ -169,9 +170,8 @@ class CrossCoupledParams:
     Kp: float = pid_gain(DEFAULT_KP, "proportional", "eps")
     Ki: float = pid_gain(DEFAULT_KI, "integral", "eps")
     Kd: float = pid_gain(DEFAULT_KD, "derivative", "eps")
-    enabled: bool = param(True, "1", "apply the contour current (false: estimate only)")
-    v_min: float = param(1.0e-5, "m/s", "reference speed below which the last direction is "
-                         "held", positive=True)
+    enabled: bool = enabled_param()
+    v_min: float = v_min_param("direction")
 
     def __post_init__(self) -> None:
         validate(self)

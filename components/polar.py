@@ -44,6 +44,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from components.arrays import SCALAR, stack
+from components.contour import enabled_param
 from components.crosscoupled import DEFAULT_KD, DEFAULT_KI, DEFAULT_KP, pid_gain, pid_step, where_all
 from components.parameters import ParameterError, SignalError, check_step, param, validate
 from components.ports import Port, xy
@@ -88,7 +89,7 @@ class PolarParams:
     Kd: float = pid_gain(DEFAULT_KD, "derivative", "the radial error r - R")
     tolerance: float = param(0.1e-6, "m", "largest distance of the reference path from the "
                              "circle that check_circle_reference accepts", positive=True)
-    enabled: bool = param(True, "1", "apply the contour current (false: estimate only)")
+    enabled: bool = enabled_param()
 
     def __post_init__(self) -> None:
         validate(self)

@@ -52,7 +52,7 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from components.arrays import SCALAR, stack
-from components.contour import frame_errors
+from components.contour import enabled_param, frame_errors, v_min_param
 from components.crosscoupled import (
     DEFAULT_KD,
     DEFAULT_KI,
@@ -114,9 +114,8 @@ class TaskFrameParams:
     Kff: float = param(0.0, "A.s2/m", "curvature feed-forward: current per m/s2 of the "
                        "reference's normal acceleration v^2 kappa (0: the acceleration "
                        "controller feeds it, Eq. 23)")
-    enabled: bool = param(True, "1", "apply the contour current (false: estimate only)")
-    v_min: float = param(1.0e-5, "m/s", "reference speed below which the last frame is held",
-                         positive=True)
+    enabled: bool = enabled_param()
+    v_min: float = v_min_param()
 
     def __post_init__(self) -> None:
         validate(self)
