@@ -45,20 +45,11 @@ def outcomes(table):
 
 
 @pytest.mark.parametrize("r", range(len(RUNS)))
-def test_each_run_of_a_mixed_batch_equals_its_direct_run(table, outcomes, r):
+def test_each_run_of_a_mixed_batch_equals_its_direct_run(table, outcomes, r, equals_direct):
     run_spec, got = RUNS[r], outcomes[r]
     want = run(table, contour=run_spec.contour, backend="direct", parameters=run_spec.parameters,
                blocks=run_spec.blocks)
-    assert got.complete and want.complete
-    a, b = want.df, got.results.df
-    assert list(a.columns) == list(b.columns) and len(a) == len(b) == got.steps
-    position = np.abs(a[["q_true.x", "q_true.y"]].to_numpy()).max()
-    for col in a.columns:
-        scale = position if col == "e_contour" else np.abs(a[col].to_numpy()).max()
-        np.testing.assert_allclose(b[col], a[col], rtol=0, atol=1e-12 * scale, err_msg=col)
-    for key, value in want.metrics.items():
-        scale = position * 1e6 if "e_contour" in key else abs(value)
-        assert abs(got.metrics[key] - value) <= 1e-12 * scale, key
+    equals_direct(got, want)
     assert got.results.attrs["parameters"] == want.attrs["parameters"]
 
 

@@ -8,7 +8,6 @@ metrics (the true contour error, the reversal windows) are those of its own path
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from orchestration.engines.batch import BatchRun, run_batch
@@ -37,24 +36,12 @@ def batch(tables):
 
 
 @pytest.mark.parametrize("r", range(len(RUNS)))
-def test_each_run_equals_its_direct_run_on_its_own_reference(batch, r):
+def test_each_run_equals_its_direct_run_on_its_own_reference(batch, r, equals_direct):
     refs, outs = batch
     spec, got = RUNS[r], outs[r]
     want = run(refs[r], contour=spec.contour, backend="direct", parameters=spec.parameters,
                blocks=spec.blocks)
-    assert got.complete and want.complete
-    a, b = want.df, got.results.df
-    assert list(a.columns) == list(b.columns) and len(a) == len(b) == got.steps
-    position = np.abs(a[["q_true.x", "q_true.y"]].to_numpy()).max()
-    for col in a.columns:
-        scale = position if col == "e_contour" else np.abs(a[col].to_numpy()).max()
-        np.testing.assert_allclose(b[col], a[col], rtol=0, atol=1e-12 * scale, err_msg=col)
-    for key, value in want.metrics.items():
-        scale = position * 1e6 if "e_contour" in key else abs(value)
-        if np.isnan(value):
-            assert np.isnan(got.metrics[key]), key
-        else:
-            assert abs(got.metrics[key] - value) <= 1e-12 * scale, key
+    equals_direct(got, want)
 
 
 def test_a_reference_of_half_the_rows_gives_half_the_steps(tables, batch):
