@@ -2,11 +2,13 @@
 
 Target (issue 20): one tune of one controller with 2,000 candidates on the two training
 runs under 3 min on the 2-core machine.  A generation of ``POPULATION`` candidates is
-timed in its phases (the two training references in the batch backend, the linearization
-batch over the plant corners and path directions, the |S| peaks), for the paper's
-controller and for the per-axis baseline, and the whole 2,000-candidate tune extrapolated
-from it (``generations x generation``; the Table 1 reference run of constraint (c) once).
-``BENCH_TUNE_FULL=1`` also runs the whole tune (tens of minutes on a loaded machine).
+timed in its phases (the batch of both training references, the linearization batch over
+the plant corners and path directions, the |S| peaks), for the paper's controller and for
+the per-axis baseline, in this process and with a local Dask cluster of ``WORKERS``
+worker processes (``contouring tune --workers 2``: the batch split in two chunks while
+this process linearizes); the whole 2,000-candidate tune is extrapolated from it
+(the Table 1 reference run of constraint (c) once, plus ``generations x generation``).
+``BENCH_TUNE_FULL=1`` also runs the whole tune with the workers (minutes).
 """
 
 from __future__ import annotations
@@ -20,16 +22,24 @@ import pandas as pd
 TITLE = "contouring tune: one generation, and 2,000 candidates"
 POPULATION = 40
 BUDGET = 2000
+WORKERS = 2
 
 
-def _phases(block: str | None) -> dict[str, float]:
+def _problem(block: str | None, client=None):
     from orchestration.experiments import EXPERIMENTS, READINGS
-    from orchestration.tuning import constraints as limits
     from orchestration.tuning import tune
-    from orchestration.tuning.linearize import linearize
 
     training = [(e.name, e.reference()) for e in EXPERIMENTS]
     problem = tune.Problem(block, training, base=READINGS["literal"].run_parameters())
+    problem.client = client
+    return problem
+
+
+def _phases(block: str | None, client) -> dict[str, float]:
+    from orchestration.tuning import constraints as limits
+    from orchestration.tuning.linearize import linearize
+
+    problem = _problem(block)
     t = time.perf_counter()
     problem.measure_reference_noise()
     reference = time.perf_counter() - t
@@ -52,33 +62,43 @@ def _phases(block: str | None) -> dict[str, float]:
     t = time.perf_counter()
     problem.evaluate(X)
     generation = time.perf_counter() - t
+    problem.client = client
+    problem.evaluate(X)  # the workers warmed up (imports, first batch)
+    t = time.perf_counter()
+    problem.evaluate(X)
+    generation_workers = time.perf_counter() - t
+    generations = BUDGET / POPULATION
     return {"reference_run_s": reference, "simulate_s": simulate, "linearize_s": lin,
             "peaks_s": peaks, "generation_s": generation,
-            "tune_2000_s": reference + BUDGET / POPULATION * generation}
+            f"generation_{WORKERS}_workers_s": generation_workers,
+            "tune_2000_s": reference + generations * generation,
+            f"tune_2000_{WORKERS}_workers_s": reference + generations * generation_workers}
 
 
 def run():
-    rows = []
-    for block in ("SlidingModeContour", None):
-        row = {"controller": block or "none (Kp, Kv per axis)", "population": POPULATION,
-               **_phases(block)}
-        if os.environ.get("BENCH_TUNE_FULL"):
-            from orchestration.experiments import EXPERIMENTS, READINGS
-            from orchestration.tuning import tune
+    from orchestration.sweep.execution import dask_client
 
-            t = time.perf_counter()
-            problem = tune.Problem(block, [(e.name, e.reference()) for e in EXPERIMENTS],
-                                   base=READINGS["literal"].run_parameters())
-            problem.measure_reference_noise()
-            tune.optimize(problem, BUDGET, 0, POPULATION)
-            row["tune_2000_measured_s"] = time.perf_counter() - t
-        rows.append(row)
+    rows = []
+    with dask_client(workers=WORKERS) as client:
+        for block in ("SlidingModeContour", None):
+            row = {"controller": block or "none (Kp, Kv per axis)", "population": POPULATION,
+                   **_phases(block, client)}
+            if os.environ.get("BENCH_TUNE_FULL"):
+                from orchestration.tuning import tune
+
+                t = time.perf_counter()
+                problem = _problem(block, client)
+                problem.measure_reference_noise()
+                tune.optimize(problem, BUDGET, 0, POPULATION)
+                row[f"tune_2000_{WORKERS}_workers_measured_s"] = time.perf_counter() - t
+            rows.append(row)
     df = pd.DataFrame(rows)
     notes = (f"One generation = {POPULATION} candidates x the two training runs (circle 3,393 "
-             f"steps, free-form 5,992) in the batch backend, plus the linearization of every "
-             f"candidate at the nominal plant and the four corners (x 12 path directions for a "
-             f"frame-coupled law). tune_2000_s = the Table 1 reference run + {BUDGET // POPULATION}"
-             f" generations (extrapolated); the target is 180 s.")
+             f"steps, free-form 5,992: one batch of {2 * POPULATION} runs, padded to 5,992 "
+             f"steps), plus the linearization of every candidate at the nominal plant and the "
+             f"four corners (x 12 path directions for a frame-coupled law) and the |S| peaks. "
+             f"tune_2000 = the Table 1 reference run + {BUDGET // POPULATION} generations "
+             f"(extrapolated); the target is 180 s.")
     return TITLE, df, notes
 
 

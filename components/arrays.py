@@ -86,8 +86,16 @@ ARRAY_NAMES = ("asarray", "isnan", "zeros", "max", "min")
 
 
 def stack(xp: Any, objects: Any, names: Any) -> SimpleNamespace:
-    """A namespace of arrays: field ``f`` holds ``xp.asarray([o.f for o in objects])``."""
-    return SimpleNamespace(**{f: xp.asarray([getattr(o, f) for o in objects]) for f in names})
+    """A namespace of arrays: field ``f`` holds ``xp.asarray([o.f for o in objects])``.
+
+    ``objects`` may also be a sequence of sequences of objects (both axes of N runs:
+    ``[[x_0, ..., x_N-1], [y_0, ..., y_N-1]]``): the arrays are then of shape ``(2, N)``.
+    """
+    return SimpleNamespace(**{f: xp.asarray(_field(objects, f)) for f in names})
+
+
+def _field(objects: Any, name: str) -> list[Any]:
+    return [_field(o, name) if isinstance(o, list | tuple) else getattr(o, name) for o in objects]
 
 
 def has_array_step(block: type) -> bool:

@@ -224,35 +224,35 @@ class AccelerationDOB:
         self.y.step(u[1], u[3], u[5], u[7], u[9], u[11], d, L)
         return self.output_values()
 
-    # the array protocol (components.arrays): N controllers, each axis :func:`dob_axis_step`
+    # the array protocol (components.arrays): N controllers, both axes in one
+    # :func:`dob_axis_step`
 
     @staticmethod
     def array_state(xp: Any, blocks: Any, h: float) -> Any:
-        """The state of N controllers (``blocks``, scalar, reset): per axis the stacked
-        :data:`DOB_AXIS_FIELDS` and the observer ``w``, the observer's coefficients."""
+        """The state of N controllers (``blocks``, scalar, reset): the stacked
+        :data:`DOB_AXIS_FIELDS` and the observer ``w``, each of shape ``(2, N)`` (row 0 the
+        x axis, row 1 the y axis), and the observer's coefficients (N)."""
         n = len(blocks)
         coeff = [observer_coefficients(b.params, h) for b in blocks]
-        axes = []
-        for name in AXES:
-            c = stack(xp, [getattr(b, name) for b in blocks], DOB_AXIS_FIELDS)
-            c.name, c.w, c.i, c.i_dis_hat = name, xp.zeros(n), xp.zeros(n), xp.zeros(n)
-            axes.append(c)
-        return {"axes": axes, "started": False, "decay": xp.asarray([d for d, _ in coeff]),
+        c = stack(xp, [[getattr(b, name) for b in blocks] for name in AXES], DOB_AXIS_FIELDS)
+        c.w, c.i, c.i_dis_hat = (xp.zeros((len(AXES), n)) for _ in range(3))
+        return {"axes": c, "started": False, "decay": xp.asarray([d for d, _ in coeff]),
                 "L": xp.asarray([L for _, L in coeff])}
 
     @staticmethod
     def array_outputs(xp: Any, state: Any) -> list[Any]:
-        x, y = state["axes"]
-        return [x.i, y.i, x.i_dis_hat, y.i_dis_hat]
+        c = state["axes"]
+        return [c.i[0], c.i[1], c.i_dis_hat[0], c.i_dis_hat[1]]
 
     @staticmethod
     def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
-        faults = []
-        for a, c in enumerate(state["axes"]):
-            q_ref, v_ref, a_ref, q, v, i_c = u[a::2]
-            c.i, c.i_dis_hat, c.w = dob_axis_step(xp, c, c.w, state["started"], q_ref, v_ref,
-                                                  a_ref, q, v, i_c, state["decay"], state["L"])
-            faults.append((xp.isnan(c.i),
-                           lambda r, c=c: f"output 'i.{c.name}' is NaN: check the inputs"))
+        c = state["axes"]
+        # the inputs in INPUTS order, x and y of each signal: (signal, axis, run)
+        q_ref, v_ref, a_ref, q, v, i_c = xp.asarray(u).reshape(len(u) // 2, len(AXES), -1)
+        c.i, c.i_dis_hat, c.w = dob_axis_step(xp, c, c.w, state["started"], q_ref, v_ref,
+                                              a_ref, q, v, i_c, state["decay"], state["L"])
+        bad = xp.isnan(c.i)
+        faults = [(bad[a], lambda r, name=name: f"output 'i.{name}' is NaN: check the inputs")
+                  for a, name in enumerate(AXES)]
         state["started"] = True
         return AccelerationDOB.array_outputs(xp, state), faults

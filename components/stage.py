@@ -414,46 +414,46 @@ class XYStage:
         self.y.step(u[1], h)
         return self.output_values()
 
-    # the array protocol (components.arrays): N stages, each axis :func:`axis_step`
+    # the array protocol (components.arrays): N stages, both axes in one :func:`axis_step`
 
     #: The state of one axis :func:`axis_step` carries, as :class:`LinearMotorAxis` names it.
     _AXIS_STATE = ("q", "v", "_a_prev", "z", "q_meas", "v_meas", "F_dis", "i_applied")
 
     @staticmethod
     def array_state(xp: Any, blocks: Any, h: float) -> Any:
-        """The state of N stages (``blocks``, scalar, at rest): per axis the stacked
-        :class:`AxisConstants` and the state of :func:`axis_step`."""
-        axes = []
-        for name in AXES:
-            axis = [getattr(b, name) for b in blocks]
+        """The state of N stages (``blocks``, scalar, at rest): the stacked
+        :class:`AxisConstants` and the state of :func:`axis_step`, each an array of shape
+        ``(2, N)`` (row 0 the x axis, row 1 the y axis), so one call steps both axes."""
+        axes = [[getattr(b, name) for b in blocks] for name in AXES]
+        for axis in axes:
             for a in axis:
                 a.set_step(h)
-            c = stack(xp, [a.constants for a in axis], AxisConstants.FIELDS)
-            axis_flags(c, xp.any, xp.all, xp.min)
-            state = stack(xp, axis, XYStage._AXIS_STATE)
-            state.c, state.name = c, name
-            axes.append(state)
-        n_max = int(max(int(xp.max(a.c.n)) for a in axes))
-        return {"axes": axes, "n_max": n_max}
+        c = stack(xp, [[a.constants for a in axis] for axis in axes], AxisConstants.FIELDS)
+        axis_flags(c, xp.any, xp.all, xp.min)
+        state = stack(xp, axes, XYStage._AXIS_STATE)
+        state.c = c
+        return {"axes": state, "n_max": int(xp.max(c.n))}
 
     @staticmethod
     def array_outputs(xp: Any, state: Any) -> list[Any]:
-        x, y = state["axes"]
-        return [x.q_meas, y.q_meas, x.v_meas, y.v_meas, x.q, y.q, x.v, y.v, x.F_dis, y.F_dis,
-                x.i_applied, y.i_applied]
+        s = state["axes"]
+        return [s.q_meas[0], s.q_meas[1], s.v_meas[0], s.v_meas[1], s.q[0], s.q[1], s.v[0],
+                s.v[1], s.F_dis[0], s.F_dis[1], s.i_applied[0], s.i_applied[1]]
 
     @staticmethod
     def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+        s = state["axes"]
+        c = s.c
+        i = xp.asarray(u[:len(AXES)])
+        bad = xp.isnan(i)
+        (q, s.v, s._a_prev, s.z, s.q_meas, s.v_meas, s.F_dis, s.i_applied) = axis_step(
+            xp, c, s.q, s.v, s._a_prev, s.z, s.q_meas, s.v_meas, xp.where(bad, 0.0, i), h,
+            state["n_max"])
+        out = ~((-c.travel <= q) & (q <= c.travel))
+        s.q = q
         faults = []
-        for s, i in zip(state["axes"], u, strict=True):  # x first: its error is reported, as alone
-            bad = xp.isnan(i)
-            faults.append((bad, lambda r, s=s: f"input 'i.{s.name}' is NaN"))
-            c = s.c
-            (q, s.v, s._a_prev, s.z, s.q_meas, s.v_meas, s.F_dis, s.i_applied) = axis_step(
-                xp, c, s.q, s.v, s._a_prev, s.z, s.q_meas, s.v_meas, xp.where(bad, 0.0, i), h,
-                state["n_max"])
-            out = ~((-c.travel <= q) & (q <= c.travel))
-            faults.append((out, lambda r, s=s, q=q: travel_message(s.name, float(q[r]),
-                                                                     float(s.c.travel[r]))))
-            s.q = q
+        for a, name in enumerate(AXES):  # x first: its error is reported, as alone
+            faults.append((bad[a], lambda r, name=name: f"input 'i.{name}' is NaN"))
+            faults.append((out[a], lambda r, a=a, name=name, q=q: travel_message(
+                name, float(q[a, r]), float(c.travel[a, r]))))
         return XYStage.array_outputs(xp, state), faults

@@ -59,6 +59,20 @@ USER_ERRORS: tuple[type[Exception], ...] = (
 )
 
 
+def check_workers(scheduler: str | None, workers: int | None, gains: str) -> None:
+    """``--scheduler`` and ``--workers`` (a local cluster's size) together are a usage
+    error; more workers than CPUs gets a note (``gains``: what would gain nothing)."""
+    import os
+
+    if scheduler is not None and workers is not None:
+        raise click.UsageError("--workers sizes the local cluster; with --scheduler the cluster "
+                               "has its own workers")
+    if workers is not None and workers > (os.cpu_count() or 1):
+        click.echo(f"note: --workers {workers} is more than the {os.cpu_count()} CPUs here: the "
+                   f"workers share them, each run takes longer and {gains} gains nothing",
+                   err=True)
+
+
 def parse_sets(values: tuple[str, ...]) -> dict[str, str]:
     """``("Plant.M.x=0.35", ...)`` -> ``{"Plant.M.x": "0.35"}`` (types come from the system).
 

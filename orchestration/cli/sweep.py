@@ -10,14 +10,13 @@ complete (each is listed); 2 for a usage error; 130 when interrupted (Ctrl-C), w
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
 import click
 
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
-from orchestration.cli.common import check_files, notes, user_error
+from orchestration.cli.common import check_files, check_workers, notes, user_error
 from orchestration.engines.slaves import SlaveError
 
 
@@ -67,12 +66,7 @@ def _scheduler_address(ctx: click.Context, param: click.Parameter, value: str | 
 @click.option("--quiet", is_flag=True, help="No progress bar and no table.")
 def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quiet):
     """Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per run."""
-    if scheduler is not None and workers is not None:
-        raise click.UsageError("--workers sizes the local cluster; with --scheduler the cluster "
-                               "has its own workers")
-    if workers is not None and workers > (os.cpu_count() or 1):
-        click.echo(f"note: --workers {workers} is more than the {os.cpu_count()} CPUs here: the "
-                   f"workers share them, each run takes longer and the sweep gains nothing", err=True)
+    check_workers(scheduler, workers, "the sweep")
     from orchestration.engines.interrupts import exit_status
     from orchestration.engines.slaves import ParameterWarning
     from orchestration.run import RebuildWarning

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli.common import Refused
+from orchestration.cli.common import Refused, check_workers
 
 #: Exit status of an interrupted tune (the partial file written).
 INTERRUPTED_STATUS = 130
@@ -57,9 +57,14 @@ def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInt
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="A Dask scheduler (tcp://host:8786): each generation's runs split into "
                    "one chunk per worker, as sweeps run [default: this process].")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Worker processes of a local Dask cluster that runs each generation's "
+                   "batch, split in one chunk per worker, while this process linearizes "
+                   "[default: the batch in this process].")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def tune_command(contour: str, train: str | None, budget: int, population: int, seed: int,
-                 reading: str, out: Path, scheduler: str | None, quiet: bool) -> None:
+                 reading: str, out: Path, scheduler: str | None, workers: int | None,
+                 quiet: bool) -> None:
     """Tune the gains of a contour block (or Kp, Kv) under docs/tuning.md's constraints.
 
     Writes the gains, the constraints at them and the training metrics to --out (TOML);
@@ -70,6 +75,7 @@ def tune_command(contour: str, train: str | None, budget: int, population: int, 
 
     if budget <= 0:
         raise Refused(f"--budget must be a positive number of candidates, got {budget}")
+    check_workers(scheduler, workers, "the tune")
     if population < 2:
         raise Refused(f"--population must be at least 2, got {population}")
     if reading not in READINGS:
@@ -82,12 +88,12 @@ def tune_command(contour: str, train: str | None, budget: int, population: int, 
         raise Refused(str(exc)) from None
     problem.training = _training(train)
     with contextlib.ExitStack() as stack:
-        if scheduler is not None:
+        if scheduler is not None or workers is not None:
             from orchestration.sweep import SweepError
             from orchestration.sweep.execution import dask_client
 
             try:
-                problem.client = stack.enter_context(dask_client(scheduler))
+                problem.client = stack.enter_context(dask_client(scheduler, workers))
             except SweepError as exc:
                 raise Refused(str(exc)) from None
         _tune(problem, budget, population, seed, reading, out, quiet)

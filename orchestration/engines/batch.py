@@ -72,12 +72,23 @@ from orchestration.system import (
 )
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
+
+def _any(a: Any) -> bool:
+    """``numpy.any`` of an array by its method (a third of the call's cost), else numpy's."""
+    return bool(a.any()) if type(a) is np.ndarray else bool(np.any(a))
+
+
+def _all(a: Any) -> bool:
+    """``numpy.all`` of an array by its method (a third of the call's cost), else numpy's."""
+    return bool(a.all()) if type(a) is np.ndarray else bool(np.all(a))
+
+
 #: The array namespace of :mod:`components.arrays` over numpy: the blocks' operations
 #: elementwise on arrays of N runs (the names of :data:`components.arrays.SCALAR` and
 #: those the array protocol adds).
 XP = SimpleNamespace(name="numpy", exp=np.exp, sin=np.sin, hypot=np.hypot,
                      copysign=np.copysign, abs=np.abs, rint=np.rint, where=np.where,
-                     any=np.any, all=np.all, asarray=np.asarray, isnan=np.isnan,
+                     any=_any, all=_all, asarray=np.asarray, isnan=np.isnan,
                      zeros=np.zeros, max=np.max, min=np.min)
 #: Saturation as :func:`orchestration.results.metrics.saturated_fraction` counts it.
 AT_LIMIT = 1.0 - 1e-12
@@ -124,43 +135,94 @@ def _stack(objects: Sequence[Any], fields: Sequence[str]) -> SimpleNamespace:
 
 
 class _Accumulator:
-    """Mean |e|, RMS and max |e| of the error signals, and the saturated steps, per run."""
+    """Mean |e|, RMS and max |e| of the error signals, and the saturated steps, per run.
+
+    The steps are buffered :attr:`BLOCK` at a time and measured together: the true contour
+    error of a block of steps is one query of the path's k-d tree (the cost of a query is
+    mostly its call, not its points), and the sums are added step by step in the order of
+    the steps, so the metrics are the same to the last bit as adding each step alone.
+    """
+
+    #: Steps buffered before they are measured.
+    BLOCK = 256
 
     def __init__(self, n_runs: int, i_max: np.ndarray,
-                 windows: Sequence[Sequence[tuple[str, int, int, int]]] = ()) -> None:
+                 windows: Sequence[Sequence[tuple[str, int, int, int]]] = (),
+                 path: PathDistance | None = None, which: np.ndarray | None = None) -> None:
         # each run's reference's axis reversals (iso230.reversal_windows): the peak
         # |e_contour| in each window; windows[r] are run r's
         self.windows = [list(w) for w in windows] or [[] for _ in range(n_runs)]
         self.first = np.concatenate([[0], np.cumsum([len(w) for w in self.windows])]).astype(int)
         self.reversal_peak = np.zeros(int(self.first[-1]))
-        active: dict[int, list[tuple[int, int]]] = {}
-        for r, ws in enumerate(self.windows):
-            for j, (_, _, lo, hi) in enumerate(ws):
-                for k in range(lo, hi + 1):
-                    active.setdefault(k, []).append((int(self.first[r]) + j, r))
-        self.active = {k: (np.array([a for a, _ in v]), np.array([b for _, b in v]))
-                       for k, v in active.items()}
+        # every (step, window, run) of the windows, sorted by step: a block of steps finds
+        # its part by bisection
+        lo = np.array([w[2] for ws in self.windows for w in ws], int)
+        count = np.array([w[3] - w[2] + 1 for ws in self.windows for w in ws], int)
+        run = np.repeat(np.arange(len(self.windows)), [len(ws) for ws in self.windows])
+        offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        k = np.repeat(lo, count) + offset
+        order = np.argsort(k, kind="stable")
+        self.active_k = k[order]
+        self.active_j = np.repeat(np.arange(len(lo)), count)[order]
+        self.active_r = np.repeat(run, count)[order]
         self.sum_abs = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
         self.sum_sq = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
         self.max_abs = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
         self.saturated = np.zeros(n_runs)
         self.i_max = i_max
+        # the true contour error: each run's point to its own path (PathDistance(which))
+        self.path = path
+        self.which = np.zeros(n_runs, int) if which is None else np.asarray(which, int)
+        # the buffer: a row per step (e_n, e_t, the true position, the applied current)
+        self.buffer = {name: np.empty((self.BLOCK, n_runs)) for name in
+                       ("e_n", "e_t", "x", "y", *(f"i.{a}" for a in range(len(i_max))))}
+        self.alive = np.empty((self.BLOCK, n_runs), bool)
+        self.k0 = 0  # the step of the buffer's first row
+        self.rows = 0  # rows of the buffer in use
 
-    def add(self, alive: np.ndarray, errors: Mapping[str, np.ndarray],
-            i_applied: Sequence[np.ndarray], k: int = -1) -> None:
-        for name, e in errors.items():
+    def add(self, alive: np.ndarray, e_n: np.ndarray, e_t: np.ndarray,
+            q_true: Sequence[np.ndarray], i_applied: Sequence[np.ndarray], k: int) -> None:
+        """Step ``k``'s estimates ``e_n, e_t``, true position and applied current (the runs
+        in ``alive`` counted)."""
+        b, buf = self.rows, self.buffer
+        if b == 0:
+            self.k0 = k
+        buf["e_n"][b], buf["e_t"][b] = e_n, e_t
+        buf["x"][b], buf["y"][b] = q_true
+        for axis, current in enumerate(i_applied):
+            buf[f"i.{axis}"][b] = current
+        self.alive[b] = alive
+        self.rows = b + 1
+        if self.rows == self.BLOCK:
+            self.flush()
+
+    def flush(self) -> None:
+        """Measure the buffered steps."""
+        b, buf = self.rows, self.buffer
+        if b == 0:
+            return
+        alive = self.alive[:b]
+        x, y = buf["x"][:b], buf["y"][:b]
+        which = np.broadcast_to(self.which, x.shape)
+        contour = self.path(x.ravel(), y.ravel(), which.ravel()).reshape(x.shape)
+        for name, e in (("e_n", buf["e_n"][:b]), ("e_t", buf["e_t"][:b]), ("e_contour", contour)):
             e = np.where(alive, e * UM, 0.0)  # um, as summarize
             a = np.abs(e)
-            self.sum_abs[name] += a
-            self.sum_sq[name] += e * e
-            np.maximum(self.max_abs[name], a, out=self.max_abs[name])
-            if name == "e_contour" and k in self.active:
-                j, r = self.active[k]
-                np.maximum.at(self.reversal_peak, j, a[r])
-        hit = np.zeros(len(alive), bool)
-        for axis, current in enumerate(i_applied):
-            hit |= np.abs(current) >= self.i_max[axis] * AT_LIMIT
-        self.saturated += hit & alive
+            sq = e * e
+            sum_abs, sum_sq = self.sum_abs[name], self.sum_sq[name]
+            for i in range(b):  # in step order: the sums of adding each step alone
+                sum_abs += a[i]
+                sum_sq += sq[i]
+            np.maximum(self.max_abs[name], a.max(axis=0), out=self.max_abs[name])
+            if name == "e_contour":  # the peak in each reversal window
+                lo, hi = np.searchsorted(self.active_k, (self.k0, self.k0 + b))
+                np.maximum.at(self.reversal_peak, self.active_j[lo:hi],
+                              a[self.active_k[lo:hi] - self.k0, self.active_r[lo:hi]])
+        hit = np.zeros(alive.shape, bool)
+        for axis in range(len(self.i_max)):
+            hit |= np.abs(buf[f"i.{axis}"][:b]) >= self.i_max[axis] * AT_LIMIT
+        self.saturated += np.count_nonzero(hit & alive, axis=0)
+        self.rows = 0
 
     def metrics(self, r: int, steps: int) -> dict[str, float]:
         out: dict[str, float] = {}
@@ -387,7 +449,11 @@ def prepare(systems: Sequence[System], order: str, h: float,
     names = _merged_order(systems)
     # the signal matrix: the feed's rows, each component's outputs, a zero row (open inputs)
     # each run's stepping plan (orchestration.engines.plan): its signals, order and wiring
-    plans = [step_plan(system, order) for system in systems]
+    by_id: dict[int, Any] = {}  # a system given for several runs is planned once
+    for system in systems:
+        if id(system) not in by_id:
+            by_id[id(system)] = step_plan(system, order)
+    plans = [by_id[id(system)] for system in systems]
     row: dict[str, int] = {}
     sampled_key: dict[str, bool] = {}
     members: dict[tuple[str, str, tuple[str, ...]], list[int]] = {}
@@ -402,10 +468,11 @@ def prepare(systems: Sequence[System], order: str, h: float,
     groups: dict[str, list[_Group]] = {name: [] for name in names}
     for (name, kind, wiring), runs in members.items():
         entry = spec(kind)
-        blocks = []
+        blocks, built = [], {}  # a system given for several runs: its block built once
         for r in runs:
-            comp = systems[r].component(name)
-            blocks.append(entry.block(_made(comp, made)))
+            if id(systems[r]) not in built:
+                built[id(systems[r])] = entry.block(_made(systems[r].component(name), made))
+            blocks.append(built[id(systems[r])])
         g = _Group(name, kind, runs, N, [row[src] if src else zero for src in wiring],
                    [row[f"{name}.{p.name}"] for p in entry.outputs],
                    entry.block.array_state(XP, blocks, h))
@@ -458,10 +525,11 @@ def _lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
                       for a in AXES])
     windows = [reversal_windows(t.data["t"].to_numpy(), t.data["v_ref.x"].to_numpy(),
                                 t.data["v_ref.y"].to_numpy()) for t in (tables[r] for r in firsts)]
-    metrics = _Accumulator(N, i_max, [windows[i] for i in which])
     path = PathDistance([(tables[r].data["q_ref.x"].to_numpy(), tables[r].data["q_ref.y"].to_numpy())
                          for r in firsts])
+    metrics = _Accumulator(N, i_max, [windows[i] for i in which], path, which)
     alive = np.ones(N, bool)
+    no_current = np.zeros(N)  # a plant with no applied-current output: never at the limit
     ends = {int(k): np.flatnonzero(lengths == k) for k in np.unique(lengths) if k < n}
     steps = np.zeros(N, int)
     errors: list[str | None] = [None] * N
@@ -502,7 +570,7 @@ def _lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
             # the continuous outputs before the step (row k of the record)
             q_m = [S[i].copy() for i in q_rows]
             q_true = [S[i].copy() for i in q_true_rows]
-            applied = [S[i].copy() if i is not None else np.zeros(N) for i in applied_rows]
+            applied = [S[i].copy() if i is not None else no_current for i in applied_rows]
             if jacobi:
                 inputs = [g.read(S, copy=True) for g in plan]
                 outputs = [step(g, u, k) for g, u in zip(plan, inputs, strict=True)]
@@ -520,8 +588,7 @@ def _lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
                 if estimated.any():
                     e_n = np.where(estimated, S[est_rows[0]], e_n)
                     e_t = np.where(estimated, S[est_rows[1]], e_t)
-            metrics.add(alive, {"e_n": e_n, "e_t": e_t,
-                                "e_contour": path(q_true[0], q_true[1], which)}, applied, k)
+            metrics.add(alive, e_n, e_t, q_true, applied, k)
             steps[alive] = k + 1
             if len(kept):
                 rec_all[:, k + 1, :] = S[:zero, kept].T
@@ -529,6 +596,7 @@ def _lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
                 kept_series[:, k, :] = S[series_rows]
             if progress is not None and (k + 1) % 1000 == 0:
                 progress(k + 1)
+    metrics.flush()
     wall = time.perf_counter() - t_wall
     recs = {int(j): rec_all[i] for i, j in enumerate(kept)}
     done = []

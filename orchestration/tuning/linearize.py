@@ -70,7 +70,9 @@ DELTA = 1e-6
 class LinearLoop:
     """The sampled loop of one configuration: :math:`x^+ = A x + B d`, :math:`i = C x + D d`.
 
-    ``labels`` name the state elements (``"Plant.x.q"``); ``h`` is the sample period.
+    ``labels`` name the state elements (``"Contour.integral"``; an element of a block's
+    array over both axes with its index: ``"Plant.axes.q[0]"`` for x); ``h`` is the sample
+    period.
     """
 
     A: np.ndarray
@@ -131,10 +133,11 @@ def _set(obj: Any, path: tuple, value: Any) -> None:
 
 
 def _replicate(obj: Any, idx: np.ndarray, n: int) -> Any:
-    """Every array of length ``n`` inside ``obj`` indexed by ``idx`` (runs copied), in place."""
+    """Every array inside ``obj`` whose last axis is the ``n`` runs indexed by ``idx`` along
+    it (runs copied), in place."""
     for path, arr in list(_leaves(obj)):
-        if arr.ndim >= 1 and arr.shape[0] == n and path:
-            _set(obj, path, arr[idx])
+        if arr.ndim >= 1 and arr.shape[-1] == n and path:
+            _set(obj, path, arr[..., idx])
     return obj
 
 
@@ -142,8 +145,9 @@ def _name(path: tuple) -> str:
     return ".".join(str(k[1]) if isinstance(k, tuple) else str(k) for k in path)
 
 
-def _reference_rows(table: ReferenceTable, k: int) -> np.ndarray:
-    return np.array([float(table.data[s].iloc[k]) for s in REFERENCE_SIGNALS])
+def _reference_rows(table: ReferenceTable) -> np.ndarray:
+    """The reference signals the loop reads, one row per sample: ``(sample, signal)``."""
+    return table.data[list(REFERENCE_SIGNALS)].to_numpy(float)
 
 
 def _step(loop: Loop, h: float, ref: np.ndarray, d: np.ndarray | None = None
@@ -173,16 +177,19 @@ def _step(loop: Loop, h: float, ref: np.ndarray, d: np.ndarray | None = None
     return read
 
 
-def _state_paths(loop: Loop, h: float, table: ReferenceTable) -> list[tuple[int, tuple]]:
-    """The (group, path) of each float array a step replaces: the state (the rest are the
-    stacked constants the step keeps)."""
+def _state_paths(loop: Loop, h: float, table: ReferenceTable
+                 ) -> list[tuple[int, tuple, tuple[int, ...]]]:
+    """The (group, path, element) of each element of the float arrays a step replaces:
+    the state (the rest are the stacked constants the step keeps).  An array holds one
+    element per run along its last axis, or several (a block that steps both axes at once
+    holds ``(2, N)``): ``element`` indexes the leading axes."""
     before = [{p: id(a) for p, a in _leaves(g.state)} for g in loop.plan]
-    _step(loop, h, _reference_rows(table, 0))
+    _step(loop, h, _reference_rows(table)[0])
     out = []
     for j, g in enumerate(loop.plan):
         for path, arr in _leaves(g.state):
             if arr.dtype.kind == "f" and before[j].get(path) != id(arr):
-                out.append((j, path))
+                out += [(j, path, element) for element in np.ndindex(arr.shape[:-1])]
     return out
 
 
@@ -202,23 +209,27 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     if not configurations:
         return []
     table0 = line_table(0.0, warmup + 2, h=h)
-    systems = [build_system(table0, contour, {**dict(p), **ANALYSIS_PLANT,
-                                              f"{PLANT}.q0.x": 0.0, f"{PLANT}.q0.y": 0.0},
-                            blocks=blocks) for p, _ in configurations]
+    # one system per parameter set (the directions of one set share it: only the
+    # reference, fed per run, differs)
+    built: dict[int, Any] = {}
+    for p, _ in configurations:
+        if id(p) not in built:
+            built[id(p)] = build_system(table0, contour, {**dict(p), **ANALYSIS_PLANT,
+                                                          f"{PLANT}.q0.x": 0.0,
+                                                          f"{PLANT}.q0.y": 0.0}, blocks=blocks)
+    systems = [built[id(p)] for p, _ in configurations]
     # the state elements, from one run (every configuration has the same blocks)
     pilot = prepare(systems[:1], order, h)
     paths = _state_paths(pilot, h, table0)
-    sizes = []  # elements per path: 1 per run
-    n_x = len(paths) * 1
-    del sizes
+    n_x = len(paths)  # one element per path and run
     R = 2 * (n_x + len(AXES)) + 1
     M = len(systems)
     loop = prepare(systems, order, h)
-    refs = []
+    lines: dict[float, np.ndarray] = {}  # each direction's reference rows, made once
     for _, theta in configurations:
-        table = line_table(theta, warmup + 2, h=h)
-        refs.append(np.stack([_reference_rows(table, k) for k in range(warmup + 1)]))
-    refs = np.stack(refs)  # (M, k, signal)
+        if theta not in lines:
+            lines[theta] = _reference_rows(line_table(theta, warmup + 2, h=h))[:warmup + 1]
+    refs = np.stack([lines[theta] for _, theta in configurations])  # (M, k, signal)
     for k in range(warmup):
         _step(loop, h, refs[:, k, :].T)
     # copy each configuration's state into R runs
@@ -232,17 +243,21 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     for e in range(n_x + len(AXES)):
         sign[e, 1 + 2 * e::R] = 1.0
         sign[e, 2 + 2 * e::R] = -1.0
-    for e, (j, path) in enumerate(paths):
+    for e, (j, path, element) in enumerate(paths):
         g = loop.plan[j]
-        _set(g.state, path, _get(g.state, path) + delta * sign[e])
+        moved = np.array(_get(g.state, path), float)
+        moved[element] += delta * sign[e]
+        _set(g.state, path, moved)
     for g in loop.plan:  # the outputs from the moved state, as after a step
         g.write(loop.S, g.block.array_outputs(XP, g.state))
     d = delta * sign[n_x:]
     read = _step(loop, h, np.repeat(refs[:, warmup, :], R, axis=0).T, d)
-    x1 = np.stack([_get(loop.plan[j].state, path) for j, path in paths])  # (n_x, N)
+    x1 = np.stack([_get(loop.plan[j].state, path)[element]
+                   for j, path, element in paths])  # (n_x, N)
     i_read = np.stack(read[:len(AXES)])  # (2, N)
     out = []
-    labels = tuple(f"{loop.plan[j].name}.{_name(path)}" for j, path in paths)
+    labels = tuple(f"{loop.plan[j].name}.{_name(path)}" + (f"{list(element)}" if element else "")
+                   for j, path, element in paths)
     for m in range(M):
         base = m * R
         plus = base + 1 + 2 * np.arange(n_x + len(AXES))

@@ -167,20 +167,41 @@ class Problem:
 
     def simulate(self, parameter_sets: Sequence[Mapping[str, Any]], blocks: Mapping[str, str],
                  series: Sequence[str] = CURRENT) -> dict[str, list[Any]]:
-        """Every parameter set on every training reference: the outcomes per reference."""
+        """Every parameter set on every training reference: the outcomes per reference.
+
+        One batch holds every (parameter set, reference) pair, the references padded and
+        masked (:func:`~orchestration.engines.batch.run_batch`): a batch step costs about
+        the same for 40 runs as for 80, so the training references share the steps of
+        the longest instead of each being stepped in turn.
+        """
+        return self.start(parameter_sets, blocks, series)()
+
+    def start(self, parameter_sets: Sequence[Mapping[str, Any]], blocks: Mapping[str, str],
+              series: Sequence[str] = CURRENT) -> Callable[[], dict[str, list[Any]]]:
+        """:meth:`simulate`, started: with a Dask client the chunks are submitted now (so
+        this process can work meanwhile) and the returned function gathers them; without
+        one, the returned function runs the batch."""
         options = {"v_ahead": self.v_ahead, "a_ahead": self.a_ahead, "series": tuple(series)}
         runs = [BatchRun(contour=True, parameters={**self.base, **p}, blocks=blocks)
                 for p in parameter_sets]
+        pairs = [(name, table, run) for name, table in self.training for run in runs]
+        tables = [table for _, table, _ in pairs]
+        every = [run for _, _, run in pairs]
+
+        def per_reference(flat: Sequence[Any]) -> dict[str, list[Any]]:
+            out: dict[str, list[Any]] = {name: [] for name, _ in self.training}
+            for (name, _, _), outcome in zip(pairs, flat, strict=True):
+                out[name].append(outcome)
+            return out
+
         if self.client is None:
-            return {name: run_batch(table, runs, **options) for name, table in self.training}
+            return lambda: per_reference(run_batch(tables, every, **options))
         # the runs of a batch are independent: chunks give the same outcomes, in order
-        n = max(1, min(len(runs), len(self.client.nthreads())))
-        bounds = np.linspace(0, len(runs), n + 1).astype(int)
-        futures = {name: [self.client.submit(run_batch, table, runs[a:b], pure=False, **options)
-                          for a, b in itertools.pairwise(bounds)]
-                   for name, table in self.training}
-        return {name: [o for chunk in self.client.gather(fs) for o in chunk]
-                for name, fs in futures.items()}
+        n = max(1, min(len(every), len(self.client.nthreads())))
+        bounds = np.linspace(0, len(every), n + 1).astype(int)
+        futures = [self.client.submit(run_batch, tables[a:b], every[a:b], pure=False, **options)
+                   for a, b in itertools.pairwise(bounds)]
+        return lambda: per_reference([o for chunk in self.client.gather(futures) for o in chunk])
 
     def measure_reference_noise(self) -> float:
         """(c)'s reference: Table 1's loop (the sliding-mode controller) on the training runs."""
@@ -197,9 +218,19 @@ class Problem:
         return self.evaluate_gains([self.gains(x) for x in X])
 
     def evaluate_gains(self, gains: Sequence[Mapping[str, float]]) -> list[Evaluation]:
-        """The candidates given by their gains (flat parameter keys), one generation."""
+        """The candidates given by their gains (flat parameter keys), one generation.
+
+        One batch holds the candidates' training runs and, for a candidate whose law has no
+        linearization, its four corners of (a) (simulated); the linearization of the
+        others is computed while a Dask cluster runs the batch."""
         gains = [dict(g) for g in gains]
-        sims = self.simulate(gains, self.blocks)
+        linear = [is_linear(self.block, {**self.base, **g}) for g in gains]
+        nonlinear = [j for j, ok in enumerate(linear) if not ok]
+        corner_sets = [c for j in nonlinear for c in limits.corners({**self.base, **gains[j]})]
+        pending = self.start([*gains, *corner_sets], self.blocks,
+                             series=(*CURRENT, *POSITION) if corner_sets else CURRENT)
+        robust = self._linearized([g for g, ok in zip(gains, linear, strict=True) if ok])
+        sims = pending()
         evals = []
         for j, g in enumerate(gains):
             outs = [sims[name][j] for name, _ in self.training]
@@ -214,39 +245,40 @@ class Problem:
                 "saturated_fraction": (sat, limits.SATURATED_MAX, "1"),
                 "current_noise": (noise, limits.NOISE_RATIO_MAX * self.noise_reference, "A"),
             }, training))
-        self._robust(evals)
+        for e, constraints in zip([e for e, ok in zip(evals, linear, strict=True) if ok], robust,
+                                  strict=True):
+            e.constraints.update(constraints)
+        for i, j in enumerate(nonlinear):  # (a) by simulation: the corners' position error
+            worst = 0.0
+            for name, table in self.training:
+                for o in sims[name][len(gains) + 4 * i:len(gains) + 4 * i + 4]:
+                    worst = max(worst, _position_error(o, table) if o.complete else math.inf)
+            evals[j].constraints["sensitivity_peak"] = (math.nan, limits.S_PEAK_MAX, "1")
+            evals[j].constraints["corner_position_error"] = (worst, limits.POSITION_ERROR_MAX,
+                                                             "m")
         return evals
 
-    def _robust(self, evals: Sequence[Evaluation]) -> None:
-        """(a): the linearization of the linear candidates, simulation for the others."""
-        linear = [e for e in evals if is_linear(self.block, {**self.base, **e.gains})]
-        nonlinear = [e for e in evals if e not in linear]
+    def _linearized(self, gains: Sequence[Mapping[str, float]]
+                    ) -> list[dict[str, tuple[float, float, str]]]:
+        """(a) from the linearization of each candidate (a loop that has one)."""
         directions = (0.0,) if self.block is None else limits.DIRECTIONS
         configs = []
-        for e in linear:
-            p = {**self.base, **e.gains}
+        for g in gains:
+            p = {**self.base, **g}
             for plant in (p, *limits.corners(p)):
                 configs += [(plant, theta) for theta in directions]
         loops = linearize(configs, blocks=self.blocks) if configs else []
         per = (1 + 4) * len(directions)
-        for i, e in enumerate(linear):
+        out = []
+        for i in range(len(gains)):
             mine = loops[i * per:(i + 1) * per]
             radius = max(L.spectral_radius for L in mine)
             nominal = mine[:len(directions)]
             peak = max(limits.sensitivity_peak(L) for L in nominal) \
                 if all(L.spectral_radius < 1.0 for L in nominal) else math.inf
-            e.constraints["sensitivity_peak"] = (peak, limits.S_PEAK_MAX, "1")
-            e.constraints["corner_spectral_radius"] = (radius, 1.0, "1")
-        if nonlinear:
-            sets = [c for e in nonlinear for c in limits.corners({**self.base, **e.gains})]
-            sims = self.simulate(sets, self.blocks, series=POSITION)
-            for i, e in enumerate(nonlinear):
-                worst = 0.0
-                for name, table in self.training:
-                    for o in sims[name][4 * i:4 * i + 4]:
-                        worst = max(worst, _position_error(o, table) if o.complete else math.inf)
-                e.constraints["sensitivity_peak"] = (math.nan, limits.S_PEAK_MAX, "1")
-                e.constraints["corner_position_error"] = (worst, limits.POSITION_ERROR_MAX, "m")
+            out.append({"sensitivity_peak": (peak, limits.S_PEAK_MAX, "1"),
+                        "corner_spectral_radius": (radius, 1.0, "1")})
+        return out
 
 
 def _training_metrics(outcome: Any) -> dict[str, float]:
