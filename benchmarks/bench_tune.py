@@ -55,9 +55,9 @@ def _phases(block: str | None, client) -> dict[str, float]:
     loops = linearize(configs, blocks=problem.blocks)
     lin = time.perf_counter() - t
     t = time.perf_counter()
-    for i in range(POPULATION):
-        for L in loops[i * 5 * len(directions):i * 5 * len(directions) + len(directions)]:
-            limits.sensitivity_peak(L)
+    limits.sensitivity_peaks([L for i in range(POPULATION)
+                              for L in loops[i * 5 * len(directions):
+                                             i * 5 * len(directions) + len(directions)]])
     peaks = time.perf_counter() - t
     t = time.perf_counter()
     problem.evaluate(X)

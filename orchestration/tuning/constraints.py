@@ -95,6 +95,80 @@ def sensitivity_peak(loop: LinearLoop, n: int = N_FREQUENCIES) -> float:
     return float(max(sigma[j], np.max(sigma_fine)))
 
 
+def largest_singular_value(S: np.ndarray, p: int, m: int) -> np.ndarray:
+    r"""The largest singular value of each ``p x m`` matrix in ``S`` (flattened in its last
+    axis, row by row).  For a 2 x 2 matrix :math:`[[a, b], [c, d]]` in closed form, the
+    square root of the largest eigenvalue of the Hermitian :math:`S^H S = [[P, Q], [\bar Q, R]]`:
+
+    .. math::
+
+        \bar\sigma^2 = \frac{P + R}{2} + \sqrt{\left(\frac{P - R}{2}\right)^2 + |Q|^2},
+        \quad P = |a|^2 + |c|^2,\; R = |b|^2 + |d|^2,\; Q = \bar a b + \bar c d
+
+    (a sum of non-negative terms: no cancellation, unlike the form in the Frobenius norm and
+    the determinant when the two singular values are close); otherwise by the SVD."""
+    if (p, m) != (2, 2):
+        return np.linalg.svd(S.reshape(*S.shape[:-1], p, m), compute_uv=False)[..., 0]
+    a, b, c, d = S[..., 0], S[..., 1], S[..., 2], S[..., 3]
+    P = (a * a.conj() + c * c.conj()).real
+    R = (b * b.conj() + d * d.conj()).real
+    Q = a.conj() * b + c.conj() * d
+    return np.sqrt(0.5 * (P + R) + np.hypot(0.5 * (P - R), np.abs(Q)))
+
+
+def sensitivity_peaks(loops: Sequence[LinearLoop], n: int = N_FREQUENCIES) -> list[float]:
+    """:func:`sensitivity_peak` of each loop, computed for all of them at once.
+
+    The loops whose reduced :math:`A` (:func:`_reduced`) have the same size and the same
+    sample period are stacked: one batched eigen-decomposition, one batched frequency
+    response on the log grid and one on each loop's fine grid about its largest value.
+    A loop whose eigenvectors are ill conditioned, or that is alone of its size, is taken
+    by :func:`sensitivity_peak`; the two agree to round-off (tested).
+    """
+    out = [math.nan] * len(loops)
+    groups: dict[tuple[int, float], list[int]] = {}
+    reduced = [_reduced(L) for L in loops]
+    for i, (A, _, _) in enumerate(reduced):
+        groups.setdefault((len(A), loops[i].h), []).append(i)
+    for (size, h), members in groups.items():
+        if size == 0 or len(members) == 1:
+            for i in members:
+                out[i] = sensitivity_peak(loops[i], n)
+            continue
+        A = np.stack([reduced[i][0] for i in members])
+        B = np.stack([reduced[i][1] for i in members])
+        C = np.stack([reduced[i][2] for i in members])
+        I = np.eye(loops[members[0]].D.shape[0]) + np.stack([loops[i].D for i in members])
+        lam, V = np.linalg.eig(A)
+        good = np.linalg.cond(V) < 1e8
+        for i in np.asarray(members)[~good]:
+            out[i] = sensitivity_peak(loops[i], n)
+        if not good.any():
+            continue
+        lam, V, B, C, I = lam[good], V[good], B[good], C[good], I[good]
+        CV, WB = C @ V, np.linalg.solve(V, B)
+        p, m = I.shape[1:]
+        # S(z) = I + sum_j CV[:, j] WB[j, :] / (z - lam_j): the residues as (mode, entry)
+        residues = (CV[:, :, :, None] * WB[:, None, :, :]).transpose(0, 2, 1, 3).reshape(
+            len(lam), size, p * m)
+
+        def sigma(omega: np.ndarray) -> np.ndarray:  # (loop, frequency): largest singular value
+            z = np.exp(1j * omega * h)
+            S = (1.0 / (z[..., None] - lam[:, None, :])) @ residues
+            return largest_singular_value(I.reshape(len(lam), 1, p * m) + S, p, m)
+
+        nyquist = math.pi / h
+        omega = np.logspace(math.log10(2 * math.pi), math.log10(nyquist), n)
+        coarse = sigma(np.broadcast_to(omega, (len(lam), n)))
+        j = np.argmax(coarse, axis=1)
+        lo, hi = omega[np.maximum(j - 1, 0)], omega[np.minimum(j + 1, n - 1)]
+        fine = sigma(lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, 41)[None, :])
+        peaks = np.maximum(coarse[np.arange(len(j)), j], fine.max(axis=1))
+        for i, peak in zip(np.asarray(members)[good], peaks, strict=True):
+            out[i] = float(peak)
+    return out
+
+
 def corners(parameters: Mapping[str, Any], plant_kind: str = "XYStage") -> list[dict[str, Any]]:
     """The four corners of the box (``docs/tuning.md`` (a.2)): ``parameters`` with the
     plant's true ``M`` and ``Kt`` of both axes scaled by (1 -/+ 30 %) and (1 -/+ 10 %)."""

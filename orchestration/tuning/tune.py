@@ -269,16 +269,17 @@ class Problem:
                 configs += [(plant, theta) for theta in directions]
         loops = linearize(configs, blocks=self.blocks) if configs else []
         per = (1 + 4) * len(directions)
-        out = []
-        for i in range(len(gains)):
-            mine = loops[i * per:(i + 1) * per]
-            radius = max(L.spectral_radius for L in mine)
-            nominal = mine[:len(directions)]
-            peak = max(limits.sensitivity_peak(L) for L in nominal) \
-                if all(L.spectral_radius < 1.0 for L in nominal) else math.inf
-            out.append({"sensitivity_peak": (peak, limits.S_PEAK_MAX, "1"),
-                        "corner_spectral_radius": (radius, 1.0, "1")})
-        return out
+        radius = [max(L.spectral_radius for L in loops[i * per:(i + 1) * per])
+                  for i in range(len(gains))]
+        # the |S| peak at the nominal plant, of a candidate stable there (all at once)
+        nominal = [loops[i * per:i * per + len(directions)] for i in range(len(gains))]
+        stable = [i for i in range(len(gains)) if all(L.spectral_radius < 1.0 for L in nominal[i])]
+        peaks = iter(limits.sensitivity_peaks([L for i in stable for L in nominal[i]]))
+        peak = [math.inf] * len(gains)
+        for i in stable:
+            peak[i] = max(next(peaks) for _ in directions)
+        return [{"sensitivity_peak": (peak[i], limits.S_PEAK_MAX, "1"),
+                 "corner_spectral_radius": (radius[i], 1.0, "1")} for i in range(len(gains))]
 
 
 def _training_metrics(outcome: Any) -> dict[str, float]:

@@ -81,6 +81,30 @@ def test_input_sensitivity_of_a_pd_loop_is_the_hand_derived_one():
     assert limits.sensitivity_peak(loop) == pytest.approx(hand_peak, rel=1e-4)
 
 
+def test_largest_singular_value_of_hand_made_2x2_matrices():
+    """diag(3, 1) -> 3; 2 x a rotation -> 2; a rank-one u v^T -> |u| |v|; and numpy's SVD."""
+    c, s = math.cos(0.7), math.sin(0.7)
+    u, v = np.array([1.0, 2.0j]), np.array([3.0, -1.0])
+    S = np.array([[3, 0, 0, 1], [2 * c, -2 * s, 2 * s, 2 * c], np.outer(u, v).ravel()],
+                 dtype=complex)
+    np.testing.assert_allclose(limits.largest_singular_value(S, 2, 2),
+                               [3.0, 2.0, math.sqrt(5.0) * math.sqrt(10.0)], rtol=1e-14)
+    rng = np.random.default_rng(3)
+    R = rng.normal(size=(200, 4)) + 1j * rng.normal(size=(200, 4))
+    np.testing.assert_allclose(limits.largest_singular_value(R, 2, 2),
+                               np.linalg.svd(R.reshape(-1, 2, 2), compute_uv=False)[:, 0],
+                               rtol=1e-13)
+
+
+def test_sensitivity_peaks_at_once_are_each_loops_peak():
+    """The batched peaks equal sensitivity_peak of each loop (frame-coupled and per-axis)."""
+    loops = linearize([({"Contour.k1": k, "Contour.C22": C}, theta)
+                       for k in (10.0, 40.0) for C in (300.0, 2000.0) for theta in (0.0, 0.9)])
+    loops += linearize([(PD, 0.0)], blocks={"Contour": "none"})  # alone of its size
+    np.testing.assert_allclose(limits.sensitivity_peaks(loops),
+                               [limits.sensitivity_peak(L) for L in loops], rtol=1e-12)
+
+
 def test_input_sensitivity_agrees_with_python_control():
     control = pytest.importorskip("control")
     loop = linearize([({"Contour.k1": 20.0, "Contour.C22": 300.0}, 0.4)])[0]
@@ -309,3 +333,34 @@ def test_a_generation_split_over_workers_gives_the_same_outcomes(short_reference
     assert client.submitted == 3  # 4 candidates in 3 chunks, one reference
     assert [e.objective for e in a] == [e.objective for e in b]
     assert [e.constraints for e in a] == [e.constraints for e in b]
+
+
+def test_training_references_share_one_batch_with_the_outcomes_of_each_alone(short_reference):
+    """Two training references of different lengths in one batch (Problem.simulate): each
+    run's metrics and series are those of its reference run alone (run_batch on it)."""
+    from orchestration.engines.batch import BatchRun, run_batch
+    from orchestration.tuning.tune import CURRENT, Problem
+    from trajectory.table import ReferenceTable
+
+    table = ReferenceTable.read_csv(short_reference)
+    shorter = ReferenceTable(table.data.iloc[:250].reset_index(drop=True))
+    problem = Problem(None, [("long", table), ("short", shorter)])
+    sets = [{"Controller.Kp.x": 300.0}, {"Controller.Kv.y": 900.0}]
+    merged = problem.simulate(sets, problem.blocks)
+    for name, t in problem.training:
+        alone = run_batch(t, [BatchRun(contour=True, parameters={**problem.base, **p},
+                                       blocks=problem.blocks) for p in sets],
+                          v_ahead=problem.v_ahead, a_ahead=problem.a_ahead, series=CURRENT)
+        assert [o.steps for o in merged[name]] == [len(t.data)] * 2
+        for m, a in zip(merged[name], alone, strict=True):
+            assert m.metrics == a.metrics
+            for c in CURRENT:
+                np.testing.assert_array_equal(m.series[c], a.series[c])
+
+
+def test_tune_workers_with_a_scheduler_is_a_usage_error(tmp_path):
+    result = _tune(["--contour", "none", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1",
+                    "--out", str(tmp_path / "g.toml")])
+    assert result.exit_code == 2
+    assert "with --scheduler the cluster has its own workers" in result.output
+    assert not (tmp_path / "g.toml").exists()
