@@ -16,8 +16,15 @@ from orchestration.cli.common import Refused, check_workers
 INTERRUPTED_STATUS = 130
 
 
-def _training(spec: str | None):
-    from orchestration.experiments import EXPERIMENTS
+def _training(spec: str | None, problem) -> list:
+    """The training runs of ``--train`` (experiment names or reference CSVs).
+
+    Default: the paper's experiments whose path the block accepts (its catalogue entry's
+    pre-run check, ``docs/tuning.md`` Changes 5: the circle-only PolarContour trains on the
+    circle alone), with a note naming what was left out; a path given with ``--train`` that
+    the block refuses is refused here, before any candidate runs."""
+    from orchestration.experiments import EXPERIMENTS, path_refusal
+    from orchestration.system import build_system
     from trajectory.table import ReferenceTable
 
     by_name = {e.name: e for e in EXPERIMENTS}
@@ -31,7 +38,21 @@ def _training(spec: str | None):
         else:
             raise Refused(f"--train: {item!r} is neither an experiment ({', '.join(by_name)}) "
                           f"nor a reference CSV file")
-    return out
+    kept = []
+    for name, table in out:
+        why = path_refusal(table, build_system(table, True, dict(problem.base),
+                                               blocks=problem.blocks))
+        if why is None:
+            kept.append((name, table))
+        elif spec is not None:
+            raise Refused(f"--train: {problem.block} refuses the training run {name}: {why}")
+        else:
+            click.echo(f"note: {problem.block} refuses the training run {name} ({why}); it is "
+                       f"tuned on the others (docs/tuning.md, Changes 5)", err=True)
+    if not kept:
+        raise Refused(f"--train: {problem.block} refuses every default training run: give "
+                      f"references it accepts with --train")
+    return kept
 
 
 def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInterrupt
@@ -86,7 +107,7 @@ def tune_command(contour: str, train: str | None, budget: int, population: int, 
                           v_ahead=READINGS[reading].v_ahead, a_ahead=READINGS[reading].a_ahead)
     except TuneError as exc:
         raise Refused(str(exc)) from None
-    problem.training = _training(train)
+    problem.training = _training(train, problem)
     with contextlib.ExitStack() as stack:
         if scheduler is not None or workers is not None:
             from orchestration.sweep import SweepError

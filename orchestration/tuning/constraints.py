@@ -79,6 +79,19 @@ def input_sensitivity(loop: LinearLoop, omega: np.ndarray) -> np.ndarray:
     return I + C @ X
 
 
+def _grid_peaks(sigma: Any, g: int, h: float, n: int) -> np.ndarray:
+    r"""The peak over :math:`2\pi \cdot 1\,\mathrm{Hz} \le \omega \le \pi / h` of
+    ``sigma(omega)`` for ``g`` loops (``omega`` and the result of shape ``(g, f)``):
+    ``n`` log-spaced frequencies, the peak refined on a grid of 41 between the neighbours of
+    the largest."""
+    omega = np.logspace(math.log10(2 * math.pi), math.log10(math.pi / h), n)
+    coarse = sigma(np.broadcast_to(omega, (g, n)))
+    j = np.argmax(coarse, axis=1)
+    lo, hi = omega[np.maximum(j - 1, 0)], omega[np.minimum(j + 1, n - 1)]
+    fine = sigma(lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, 41)[None, :])
+    return np.maximum(coarse[np.arange(g), j], fine.max(axis=1))
+
+
 def sensitivity_peak(loop: LinearLoop, n: int = N_FREQUENCIES) -> float:
     r"""Peak over :math:`2\pi \cdot 1\,\mathrm{Hz} \le \omega \le \pi / h` of
     :math:`\bar\sigma(S_i(e^{j\omega h}))` (:func:`input_sensitivity`): the plant's input
@@ -86,13 +99,10 @@ def sensitivity_peak(loop: LinearLoop, n: int = N_FREQUENCIES) -> float:
     frequencies, the peak refined on a fine grid around the largest.  Meaningful for a
     stable loop.
     """
-    nyquist = math.pi / loop.h
-    omega = np.logspace(math.log10(2 * math.pi), math.log10(nyquist), n)
-    sigma = np.linalg.svd(input_sensitivity(loop, omega), compute_uv=False)[:, 0]
-    j = int(np.argmax(sigma))
-    fine = np.linspace(omega[max(j - 1, 0)], omega[min(j + 1, n - 1)], 41)
-    sigma_fine = np.linalg.svd(input_sensitivity(loop, fine), compute_uv=False)[:, 0]
-    return float(max(sigma[j], np.max(sigma_fine)))
+    def sigma(omega: np.ndarray) -> np.ndarray:
+        return np.linalg.svd(input_sensitivity(loop, omega[0]), compute_uv=False)[None, :, 0]
+
+    return float(_grid_peaks(sigma, 1, loop.h, n)[0])
 
 
 def largest_singular_value(S: np.ndarray, p: int, m: int) -> np.ndarray:
@@ -116,14 +126,33 @@ def largest_singular_value(S: np.ndarray, p: int, m: int) -> np.ndarray:
     return np.sqrt(0.5 * (P + R) + np.hypot(0.5 * (P - R), np.abs(Q)))
 
 
+def _stacked_peaks(lam: np.ndarray, V: np.ndarray, B: np.ndarray, C: np.ndarray,
+                   I: np.ndarray, h: float, n: int) -> np.ndarray:
+    """The |S| peaks of stacked loops from their eigen-decompositions ``A = V diag(lam) V^-1``
+    (:func:`sensitivity_peak`'s grids: log-spaced, then a fine grid about the largest)."""
+    CV, WB = C @ V, np.linalg.solve(V, B)
+    g, size = lam.shape
+    p, m = I.shape[1:]
+    # S(z) = I + sum_j CV[:, j] WB[j, :] / (z - lam_j): the residues as (mode, entry)
+    residues = (CV[:, :, :, None] * WB[:, None, :, :]).transpose(0, 2, 1, 3).reshape(g, size, p * m)
+    identity = I.reshape(g, 1, p * m)
+
+    def sigma(omega: np.ndarray) -> np.ndarray:  # (loop, frequency): largest singular value
+        z = np.exp(1j * omega * h)
+        return largest_singular_value(identity + (1.0 / (z[..., None] - lam[:, None, :])) @ residues,
+                                      p, m)
+
+    return _grid_peaks(sigma, g, h, n)
+
+
 def sensitivity_peaks(loops: Sequence[LinearLoop], n: int = N_FREQUENCIES) -> list[float]:
     """:func:`sensitivity_peak` of each loop, computed for all of them at once.
 
     The loops whose reduced :math:`A` (:func:`_reduced`) have the same size and the same
     sample period are stacked: one batched eigen-decomposition, one batched frequency
     response on the log grid and one on each loop's fine grid about its largest value.
-    A loop whose eigenvectors are ill conditioned, or that is alone of its size, is taken
-    by :func:`sensitivity_peak`; the two agree to round-off (tested).
+    A loop whose eigenvectors are ill conditioned is taken by :func:`sensitivity_peak`
+    (a solve per frequency); the two agree to round-off (tested).
     """
     out = [math.nan] * len(loops)
     groups: dict[tuple[int, float], list[int]] = {}
@@ -131,7 +160,7 @@ def sensitivity_peaks(loops: Sequence[LinearLoop], n: int = N_FREQUENCIES) -> li
     for i, (A, _, _) in enumerate(reduced):
         groups.setdefault((len(A), loops[i].h), []).append(i)
     for (size, h), members in groups.items():
-        if size == 0 or len(members) == 1:
+        if size == 0:
             for i in members:
                 out[i] = sensitivity_peak(loops[i], n)
             continue
@@ -145,25 +174,7 @@ def sensitivity_peaks(loops: Sequence[LinearLoop], n: int = N_FREQUENCIES) -> li
             out[i] = sensitivity_peak(loops[i], n)
         if not good.any():
             continue
-        lam, V, B, C, I = lam[good], V[good], B[good], C[good], I[good]
-        CV, WB = C @ V, np.linalg.solve(V, B)
-        p, m = I.shape[1:]
-        # S(z) = I + sum_j CV[:, j] WB[j, :] / (z - lam_j): the residues as (mode, entry)
-        residues = (CV[:, :, :, None] * WB[:, None, :, :]).transpose(0, 2, 1, 3).reshape(
-            len(lam), size, p * m)
-
-        def sigma(omega: np.ndarray) -> np.ndarray:  # (loop, frequency): largest singular value
-            z = np.exp(1j * omega * h)
-            S = (1.0 / (z[..., None] - lam[:, None, :])) @ residues
-            return largest_singular_value(I.reshape(len(lam), 1, p * m) + S, p, m)
-
-        nyquist = math.pi / h
-        omega = np.logspace(math.log10(2 * math.pi), math.log10(nyquist), n)
-        coarse = sigma(np.broadcast_to(omega, (len(lam), n)))
-        j = np.argmax(coarse, axis=1)
-        lo, hi = omega[np.maximum(j - 1, 0)], omega[np.minimum(j + 1, n - 1)]
-        fine = sigma(lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, 41)[None, :])
-        peaks = np.maximum(coarse[np.arange(len(j)), j], fine.max(axis=1))
+        peaks = _stacked_peaks(lam[good], V[good], B[good], C[good], I[good], h, n)
         for i, peak in zip(np.asarray(members)[good], peaks, strict=True):
             out[i] = float(peak)
     return out

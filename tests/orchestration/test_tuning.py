@@ -364,3 +364,29 @@ def test_tune_workers_with_a_scheduler_is_a_usage_error(tmp_path):
     assert result.exit_code == 2
     assert "with --scheduler the cluster has its own workers" in result.output
     assert not (tmp_path / "g.toml").exists()
+
+
+def test_polar_trains_on_the_circle_alone_by_default(monkeypatch, tmp_path, short_reference):
+    """docs/tuning.md Changes 5: the default training set without the free-form shape the
+    polar controller refuses (a note says so); the same shape given with --train is
+    refused before any candidate runs."""
+    from orchestration.tuning import tune
+
+    seen = {}
+
+    def optimize(problem, *args, **kwargs):  # stops before any candidate: nothing written
+        seen["training"] = [name for name, _ in problem.training]
+        return tune.Outcome(None, 0, 0, True)
+
+    monkeypatch.setattr(tune, "optimize", optimize)
+    monkeypatch.setattr(tune.Problem, "measure_reference_noise", lambda self: 0.05)
+    result = _tune(["--contour", "PolarContour", "--quiet", "--out", str(tmp_path / "g.toml")])
+    assert seen["training"] == ["circle"], result.output
+    assert result.exit_code == 130 and not (tmp_path / "g.toml").exists()
+    assert "PolarContour refuses the training run freeform" in result.output
+    assert "Changes 5" in result.output
+    result = _tune(["--contour", "PolarContour", "--train", "freeform", "--out",
+                    str(tmp_path / "g.toml")])
+    assert result.exit_code == 2
+    assert "--train: PolarContour refuses the training run freeform" in result.output
+    assert not (tmp_path / "g.toml").exists()
