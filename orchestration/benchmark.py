@@ -50,6 +50,8 @@ FEEDS_MM_S = (5.0, 15.0, 30.0)
 PLANT_VARIANTS = ("nominal", "M-30% Kt-10%", "M-30% Kt+10%", "M+30% Kt-10%", "M+30% Kt+10%")
 #: The block of the contour role that is refused off circles.
 POLAR = "PolarContour"
+#: The contours that are circles (the standard one and the paper's): where every block runs.
+CIRCLES = ("circle", "paper-circle")
 #: The statuses of a row.
 COMPLETE, NOT_TUNED, NOT_A_CIRCLE = "complete", "not tuned", "refused: not a circle"
 #: The gains columns' values.
@@ -296,23 +298,36 @@ def frame(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
 
 def ranking(df: pd.DataFrame) -> pd.DataFrame:
     """One line per (controller, gains): mean |e_contour| over the held-out rows (the rank)
-    and over the training rows, the worst max, the mean noise and saturation, the status."""
+    and over the held-out circles alone (where every block runs, the polar controller
+    included), over the training rows, the worst max, the mean noise and saturation, the
+    status.  A (controller, gains) with fewer complete held-out rows than the most (the
+    polar controller: circles only) is ranked after the others, its mean being over part
+    of the set."""
     ok = df[df["status"] == COMPLETE]
     out = []
     for (ctrl, gains), g in df.groupby(["controller", "gains"], sort=False):
         mine = ok[(ok["controller"] == ctrl) & (ok["gains"] == gains)]
         held, train = mine[mine["set"] == "held-out"], mine[mine["set"] == "training"]
+        circles = held[held["contour"].isin(CIRCLES)]
         statuses = sorted(set(g["status"]))
         out.append({"controller": ctrl, "gains": gains,
                     "held_out_mean_abs_e_contour_um": held["mean_abs_e_contour_um"].mean(),
+                    "held_out_circles_mean_abs_e_contour_um":
+                        circles["mean_abs_e_contour_um"].mean(),
                     "held_out_max_abs_e_contour_um": held["max_abs_e_contour_um"].max(),
                     "training_mean_abs_e_contour_um": train["mean_abs_e_contour_um"].mean(),
                     "current_noise_A": mine["current_noise_A"].mean(),
                     "saturated_fraction_max": mine["saturated_fraction"].max(),
-                    "rows": len(g), "complete": len(mine),
+                    "rows": len(g), "complete": len(mine), "held_out_complete": len(held),
                     "status": "; ".join(statuses)})
     r = pd.DataFrame(out)
-    return r.sort_values("held_out_mean_abs_e_contour_um", na_position="last").reset_index(drop=True)
+    if not len(r):
+        return r
+    part = r["held_out_complete"] < r["held_out_complete"].max()
+    r["ranked"] = np.where(part, "apart (part of the set)", "all held-out rows")
+    r = r.assign(_part=part).sort_values(["_part", "held_out_mean_abs_e_contour_um"],
+                                         na_position="last")
+    return r.drop(columns="_part").reset_index(drop=True)
 
 
 __all__ = ["COLUMNS", "UNITS", "BenchmarkError", "Case", "Entry", "benchmarked_blocks", "entries",
@@ -356,13 +371,16 @@ def bars_figure(df: pd.DataFrame, path: Path) -> Path:
 
 def front_figure(rank: pd.DataFrame, path: Path) -> Path:
     """Held-out mean |e_contour| against the mean current noise above 1 kHz, one point per
-    (controller, gains), the non-dominated ones joined (the front)."""
+    (controller, gains) that ran on every held-out row, the non-dominated ones joined (the
+    front)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     r = rank.dropna(subset=["held_out_mean_abs_e_contour_um", "current_noise_A"])
+    if "ranked" in r:  # a mean over part of the set (the polar controller) is not comparable
+        r = r[r["ranked"] == "all held-out rows"]
     fig, ax = plt.subplots(figsize=(7.5, 5))
     for _, p in r.iterrows():
         marker = "o" if p["gains"] == TUNED else "s"

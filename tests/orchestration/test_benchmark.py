@@ -119,3 +119,25 @@ def test_cut_short_keeps_what_is_done_as_partial(tmp_path, monkeypatch):
     assert not (tmp_path / "o" / "leaderboard.csv").exists()
     df = pd.read_csv(tmp_path / "o" / "leaderboard.partial.csv")
     assert set(df["feed_mm_s"]) == {30.0}
+
+
+def test_ranking_puts_a_block_on_part_of_the_set_apart():
+    """Hand-made rows: A runs on a circle and a star (1 and 3 um: mean 2), B on the circle
+    only (0.5 um); B's mean is over part of the set, so A ranks first and B apart, with
+    its circle mean beside A's (1 um)."""
+    import pandas as pd
+
+    def row(ctrl, contour, e):
+        r = dict.fromkeys(bm.COLUMNS, float("nan"))
+        r.update(controller=ctrl, gains="tuned", contour=contour, feed_mm_s=15.0,
+                 plant="nominal", set="held-out", status=bm.COMPLETE,
+                 mean_abs_e_contour_um=e, max_abs_e_contour_um=2 * e)
+        return r
+
+    df = pd.DataFrame([row("A", "circle", 1.0), row("A", "star", 3.0), row("B", "circle", 0.5),
+                       {**row("B", "star", float("nan")), "status": bm.NOT_A_CIRCLE}])
+    r = bm.ranking(df)
+    assert list(r["controller"]) == ["A", "B"]
+    assert list(r["ranked"]) == ["all held-out rows", "apart (part of the set)"]
+    assert list(r["held_out_mean_abs_e_contour_um"]) == [2.0, 0.5]
+    assert list(r["held_out_circles_mean_abs_e_contour_um"]) == [1.0, 0.5]
