@@ -8,7 +8,8 @@ script (one class named after the entry), packs it with a content-tagged copy of
 ``components`` into an ``.fmu`` and completes its model description;
 :mod:`fmus.portdoc` prints the port tables of ``docs/fmus.md`` from the catalogue.
 
-The runtime is not imported by the project at run time: it runs inside the FMUs.
+The runtime is not imported by the project at run time: it runs inside the FMUs (the
+build takes one name from it, the start-values file :data:`fmus._adapter.START_FILE`).
 """
 
 import os

@@ -28,6 +28,11 @@ exception inside the block its state may be part-way through the step, so every 
 step is refused too.  Invalid parameters are logged and raise in
 ``exitInitializationMode`` (*Fatal*).
 
+Start values: a parameter starts at its catalogue default, unless the FMU's ``resources/``
+holds :data:`START_FILE` (``contouring fmus build --gains``: :mod:`fmus.build` writes it),
+whose values it then starts at -- the slave holds them, so the model description the build
+writes from the slave declares them, and an importer that sets nothing runs with them.
+
 This module is bundled into every FMU (under a content-tagged package name, see
 ``fmus/build.py``) and needs nothing beyond the standard library and ``components``: it
 imports neither pythonfmu nor pythonfmu3.
@@ -35,6 +40,7 @@ imports neither pythonfmu nor pythonfmu3.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import sys
@@ -51,9 +57,25 @@ from components.catalogue import (
     variables,
 )
 from components.parameters import ParameterError, with_values
+from components.values import to_value
 
 #: Relative tolerance on ``h == sample_period``.
 STEP_TOLERANCE = 1.0e-9
+#: The file in an FMU's ``resources/`` with start values other than the catalogue's
+#: defaults: JSON ``{"start": {parameter: text}, "origin": {...}}``, each value in the text
+#: of :mod:`components.values`, ``origin`` saying where they come from (a gains file: its
+#: name, SHA-256, ``[tune]`` and ``[provenance]``).  Absent from an FMU of default values.
+START_FILE = "start_values.json"
+
+
+def read_start_values(resources: str | None) -> dict[str, str]:
+    """Parameter name -> start value text of :data:`START_FILE` in the folder ``resources``
+    (empty when there is none: the catalogue's defaults)."""
+    path = os.path.join(resources, START_FILE) if resources else None
+    if path is None or not os.path.isfile(path):
+        return {}
+    with open(path, encoding="utf-8") as file:
+        return dict(json.load(file)["start"])
 
 
 @dataclass(frozen=True)
@@ -119,6 +141,8 @@ class BlockAdapter:
         self.failure: str | None = None
         self.sample_period = SAMPLE_PERIOD
         self.time = 0.0
+        #: start values other than the defaults, as text (see :data:`START_FILE`)
+        self.start = read_start_values(getattr(slave, "resources", None))
         self._declare()
 
     # -- declaration ---------------------------------------------------------------------
@@ -143,7 +167,8 @@ class BlockAdapter:
                 kwargs.update(variability=variability.fixed, getter=lambda: self.sample_period,
                               setter=self._set_sample_period)
             else:
-                self.values[var.name] = var.start
+                start = self.start.get(var.name)
+                self.values[var.name] = var.start if start is None else to_value(start, var.type)
                 kwargs.update(variability=variability.fixed,
                               getter=lambda n=var.name: self.values[n],
                               setter=lambda v, n=var.name: self._set_parameter(n, v))
@@ -331,11 +356,15 @@ class CatalogueBlock:
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(**kwargs)
+        self.adapter = BlockAdapter(self, self.block, self.api)
         # instance attributes: pythonfmu3's constructor sets both to None on the instance
         self.description = self.block.description.replace("fmi2", self.api.prefix)
+        if self.adapter.start:
+            self.description += (f" Start values of {', '.join(self.adapter.start)} set by the "
+                                 f"build, not the defaults: see resources/{START_FILE} (the "
+                                 f"values and their origin).")
         self.default_experiment = self.api.default_experiment(
             start_time=0.0, stop_time=DEFAULT_STOP_TIME, step_size=SAMPLE_PERIOD)
-        self.adapter = BlockAdapter(self, self.block, self.api)
 
     def exit_initialization_mode(self):
         self.adapter.initialize()

@@ -31,8 +31,17 @@ Steps of :func:`build_fmus`:
    write the zip with sorted entries and fixed timestamps, so a build from the same
    sources and table is byte-for-byte identical.
 
+Start values other than the catalogue's defaults (``start_values``, e.g. a tuned block's
+gains: ``contouring fmus build --gains``) go into the FMU as ``resources/``
+:data:`~fmus._adapter.START_FILE`, with where they come from (``origin``); the slave
+starts at them (:mod:`fmus._adapter`), the model description declares them in the
+codec's exact text (:mod:`components.values`), and the GUID, derived from the content,
+differs from the default FMU's.  The sources, hence the tag, are the same: every other
+FMU of the build is byte-for-byte the default one.
+
 Only what changed need be built: :func:`stale_fmus` names the FMUs of a directory that
-are missing, from other sources, or (TrajectoryReference) carry another table.
+are missing, from other sources, carry other start values than asked (by default: any
+but the catalogue's), or (TrajectoryReference) carry another table.
 """
 
 from __future__ import annotations
@@ -41,6 +50,7 @@ import ast
 import hashlib
 import importlib
 import io
+import json
 import os
 import re
 import shutil
@@ -48,7 +58,7 @@ import sys
 import tempfile
 import uuid
 import zipfile
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from importlib import metadata
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -59,7 +69,10 @@ import pythonfmu3
 import components
 from components import table as reference_table
 from components.catalogue import NAMES, spec
+from components.parameters import describe, flatten, with_values
+from components.values import kind_of, to_text
 from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES
+from fmus._adapter import START_FILE
 
 FMUS_DIR = Path(__file__).resolve().parent
 COMPONENTS_DIR = Path(components.__file__).resolve().parent
@@ -238,6 +251,50 @@ def _vendor(stage: Path, sources: dict[str, str], tag: str, builder: str = "pyth
     return root
 
 
+# -- start values other than the defaults ------------------------------------------------
+
+
+def start_texts(name: str, values: Mapping[str, object]) -> dict[str, str]:
+    """The start values ``values`` (``{"k1": 12.5}``) of FMU ``name``'s parameters as the
+    FMU carries them: checked by the block's parameter dataclass, converted to the
+    parameter's type, in the text of :mod:`components.values` (a float's exact ``repr``),
+    sorted by name.
+
+    Raises
+    ------
+    BuildError
+        For a parameter the block does not have or a value it refuses, naming both.
+    """
+    try:
+        params = with_values(spec(name).defaults(), values)
+    except (ValueError, TypeError) as exc:
+        raise BuildError(f"start values of {name}: {exc}", parameters=("start_values",)) from None
+    types = {p.name: p.type for p in describe(params)}
+    held = flatten(params)
+    return {key: to_text(held[key], kind_of(types[key])) for key in sorted(values)}
+
+
+def _start_file(texts: Mapping[str, str], origin: Mapping[str, object] | None) -> bytes:
+    """The :data:`~fmus._adapter.START_FILE` of an FMU: its start value texts and their
+    origin (anything JSON cannot hold written as its ``str``), reproducibly."""
+    data = {"start": dict(texts), "origin": dict(origin or {})}
+    return (json.dumps(data, indent=2, sort_keys=True, ensure_ascii=False, default=str)
+            + "\n").encode("utf-8")
+
+
+def _carried_start(zf: zipfile.ZipFile) -> dict[str, str] | None:
+    """The start value texts an FMU carries (``{}``: the defaults); None if unreadable."""
+    try:
+        data = zf.read(f"resources/{START_FILE}")
+    except KeyError:
+        return {}
+    try:
+        start = json.loads(data)["start"]
+    except (ValueError, KeyError, TypeError):
+        return None
+    return start if isinstance(start, dict) else None
+
+
 # -- completing the model description ----------------------------------------------------
 
 
@@ -289,8 +346,22 @@ def _model_structure(structure: ET.Element, variables: ET.Element, fmi_version: 
         ET.SubElement(structure, "InitialUnknown", valueReference=var.get("valueReference"))
 
 
+def _declare_start(variables: ET.Element, texts: Mapping[str, str], fmi_version: int) -> None:
+    """Write each start value of ``texts`` in its exact text (pythonfmu writes a Real's with
+    16 digits, which does not always give the float back)."""
+    left = dict(texts)
+    for var in variables:
+        name = var.get("name")
+        if name in left:
+            typed = var if fmi_version == 3 else next(iter(var))  # FMI 2.0: <Real start=...>
+            typed.set("start", left.pop(name))
+    if left:
+        raise BuildError(f"start values of {sorted(left)}: no such variable in the model description")
+
+
 def _complete_model_description(xml: bytes, tag: str, experiment: dict[str, float] | None,
-                                fmi_version: int = 2) -> ET.Element:
+                                fmi_version: int = 2,
+                                start: Mapping[str, str] | None = None) -> ET.Element:
     root = ET.fromstring(xml)
     builder, tool, _ = _BUILDERS[fmi_version]
     root.attrib.pop("generationDateAndTime", None)
@@ -301,6 +372,8 @@ def _complete_model_description(xml: bytes, tag: str, experiment: dict[str, floa
     missing = [name for name, unit in units.items() if not unit]
     if missing:
         raise BuildError(f"{root.get('modelName')}: real variables without a unit: {missing}")
+    if start:
+        _declare_start(variables, start, fmi_version)
     cosim = root.find("CoSimulation")
     # pythonfmu3 0.3 writes "false" for every FMU: say it for each
     cosim.set("canHandleVariableCommunicationStepSize",
@@ -319,11 +392,12 @@ def _complete_model_description(xml: bytes, tag: str, experiment: dict[str, floa
 
 
 def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | None,
-              fmi_version: int = 2) -> Path:
+              fmi_version: int = 2, start: Mapping[str, str] | None = None) -> Path:
     """Rewrite pythonfmu's FMU ``raw`` into ``dest`` with the completed model description."""
     with zipfile.ZipFile(raw) as zf:
         entries = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
-    root = _complete_model_description(entries.pop("modelDescription.xml"), tag, experiment, fmi_version)
+    root = _complete_model_description(entries.pop("modelDescription.xml"), tag, experiment,
+                                       fmi_version, start)
     identity = _BUILDERS[fmi_version][2]
     ET.indent(root)
     root.set(identity, _content_guid(root, entries, identity))
@@ -409,21 +483,29 @@ def _install_all(built: dict[str, Path], out_dir: Path) -> dict[str, Path]:
 
 
 def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None,
-               fmi_version: int = 2) -> tuple[str, ...]:
+               fmi_version: int = 2,
+               start_values: Mapping[str, Mapping[str, object]] | None = None) -> tuple[str, ...]:
     """The FMUs of ``fmu_dir`` a build must (re)make, in build order.
 
     An FMU is current if it exists and carries its code under
     ``resources/contouring_fmus_<tag>/`` with the tag of these sources and this FMI
-    version (:func:`source_tag`); the TrajectoryReference FMU, when ``reference`` is
-    given, only if it also carries exactly that table.  A stale FMU is rebuilt, never run.
+    version (:func:`source_tag`), and exactly the start values ``start_values`` gives it
+    (FMU name -> ``{parameter: value}``, as :func:`build_fmus` takes them; an FMU not
+    named there must carry the catalogue's defaults: an FMU built with tuned gains is
+    stale for a run of the defaults, and the other way round); the TrajectoryReference
+    FMU, when ``reference`` is given, only if it also carries exactly that table.  A
+    stale FMU is rebuilt, never run.
     """
     marker = f"resources/{PACKAGE_PREFIX}{source_tag(fmi_version=fmi_version)}/"
     table = None if reference is None else Path(reference).read_bytes()
+    wanted = {name: start_texts(name, values) for name, values in (start_values or {}).items()}
 
     def current(name: str) -> bool:
         try:
             with zipfile.ZipFile(Path(fmu_dir) / f"{name}.fmu") as zf:
                 if not any(n.startswith(marker) for n in zf.namelist()):
+                    return False
+                if _carried_start(zf) != wanted.get(name, {}):
                     return False
                 return table is None or name != PLAYER or zf.read(f"resources/{TABLE_FILE}") == table
         except (OSError, KeyError, zipfile.BadZipFile):
@@ -434,7 +516,9 @@ def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None,
 
 def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None = None,
                names: Iterable[str] | None = None, overwrite: bool = True,
-               fmi_version: int = 2) -> dict[str, Path]:
+               fmi_version: int = 2,
+               start_values: Mapping[str, Mapping[str, object]] | None = None,
+               origin: Mapping[str, object] | None = None) -> dict[str, Path]:
     """Build the FMUs of the block catalogue (all four, or ``names``), FMI 2.0 or 3.0.
 
     All are built in a temporary folder first and only then moved into ``out_dir``,
@@ -459,6 +543,15 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
     fmi_version : {2, 3}
         FMI 2.0 co-simulation FMUs (pythonfmu) or FMI 3.0 ones (pythonfmu3): the same
         ports, units, parameters, step rules and errors.
+    start_values : mapping, optional
+        FMU name -> ``{parameter: value}``: start values other than the catalogue's
+        defaults (``{"SlidingModeContour": {"k1": 12.5}}``), each FMU named built; every
+        other FMU (and parameter) keeps its defaults.  The FMU carries them in
+        ``resources/`` :data:`~fmus._adapter.START_FILE` and declares them as the start
+        values of its model description.
+    origin : mapping, optional
+        Where the start values come from (a gains file: its name, SHA-256, tune and
+        provenance), written beside them in each FMU that has any; JSON values.
 
     Returns
     -------
@@ -470,8 +563,9 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
     BuildError
         If a source is missing or imports something the FMU cannot carry, a name is not
         in the catalogue, TrajectoryReference is to be built without a table, (with
-        ``overwrite=False``) an FMU in ``out_dir`` would be replaced, or ``fmi_version``
-        is neither 2 nor 3.
+        ``overwrite=False``) an FMU in ``out_dir`` would be replaced, ``fmi_version``
+        is neither 2 nor 3, or a start value is for an FMU not built, a parameter the
+        block does not have, or a value it refuses.
     components.table.TableFormatError
         If ``reference`` is not a playable table.
     """
@@ -482,6 +576,12 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
     if unknown:
         raise BuildError(f"no FMU called {unknown}; the catalogue has {list(FMU_NAMES)}")
     names = tuple(n for n in FMU_NAMES if n in names)
+    not_built = sorted(set(start_values or {}) - set(names))
+    if not_built:
+        raise BuildError(f"start values for {not_built}, which this build does not make "
+                         f"(it builds {list(names)})", parameters=("start_values", "names"))
+    start = {name: texts for name, values in (start_values or {}).items()
+             if (texts := start_texts(name, values))}
     reference_experiment = None
     if PLAYER in names:
         if reference is None:
@@ -504,6 +604,9 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
         if reference is not None:
             table.parent.mkdir()
             shutil.copyfile(reference, table)
+        for name, texts in start.items():
+            (Path(tmp) / "start" / name).mkdir(parents=True)
+            (Path(tmp) / "start" / name / START_FILE).write_bytes(_start_file(texts, origin))
         raw_dir = Path(tmp) / "raw"
         raw_dir.mkdir()
         done_dir = Path(tmp) / "done"
@@ -515,13 +618,15 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
         try:
             for name, module in zip(names, modules, strict=True):
                 is_reference = name == PLAYER
-                project_files: Iterable[Path] = [package_dir, table] if is_reference else [package_dir]
+                project_files: list[Path] = [package_dir, table] if is_reference else [package_dir]
+                if name in start:
+                    project_files.append(Path(tmp) / "start" / name / START_FILE)
                 raw = builder.FmuBuilder.build_FMU(
                     stage / f"{module}.py", dest=raw_dir / f"{name}.fmu", project_files=project_files,
                 )
                 built[name] = _finalize(
                     Path(raw), done_dir / f"{name}.fmu", tag,
-                    reference_experiment if is_reference else None, fmi_version,
+                    reference_experiment if is_reference else None, fmi_version, start.get(name),
                 )
         finally:
             sys.path[:] = saved_path
