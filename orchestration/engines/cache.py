@@ -2,19 +2,21 @@
 
 ``contouring fmus build`` writes :data:`fmus.build.DEFAULT_OUTS`; a run, an SSP export or a
 container with no FMU folder given uses those, rebuilt (with a :class:`RebuildWarning`)
-when missing or built from other sources.
+when missing, built from other sources or carrying start values other than the defaults
+(an FMU built with tuned gains is never handed to a run of the defaults).
 """
 
 from __future__ import annotations
 
 import tempfile
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from components.table import FILE_NAME
 from fmus import DEFAULT_OUTS
+from orchestration.system import paper_system
 from trajectory.errors import NamesParameters
 
 #: Default FMU directory per FMI version: the FMU cache in the user's cache folder
@@ -40,7 +42,8 @@ def fmu_backend(fmi_version: int = 2) -> Callable[[str | Path], Any]:
 
 
 def ensure_fmus(fmu_dir: Path, fmi_version: int = 2) -> Path:
-    """Build into ``fmu_dir`` the FMUs that are missing or not from these sources.
+    """Build into ``fmu_dir`` the FMUs that are missing, not from these sources or not of
+    the catalogue's default start values.
 
     Only the stale ones are rebuilt (:func:`fmus.build.stale_fmus`), never run, with a
     :class:`RebuildWarning`; a TrajectoryReference FMU built here carries the paper circle
@@ -50,23 +53,45 @@ def ensure_fmus(fmu_dir: Path, fmi_version: int = 2) -> Path:
 
     stale = stale_fmus(fmu_dir, fmi_version=fmi_version)
     if stale:
-        warnings.warn(RebuildWarning(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged "
-                                     f"or built from other sources); give fmu_dir to run FMUs of "
-                                     f"your own", parameters=("fmu_dir",)), stacklevel=2)
+        warnings.warn(RebuildWarning(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged, "
+                                     f"built from other sources or with other start values); give "
+                                     f"fmu_dir to run FMUs of your own", parameters=("fmu_dir",)),
+                      stacklevel=2)
         build_paper_fmus(fmu_dir, stale, fmi_version=fmi_version)
     return fmu_dir
 
 
 def build_paper_fmus(fmu_dir: str | Path, names: Sequence[str] | None = None,
-                     overwrite: bool = True, fmi_version: int = 2) -> dict[str, Path]:
+                     overwrite: bool = True, fmi_version: int = 2,
+                     start_values: Mapping[str, Mapping[str, Any]] | None = None,
+                     origin: Mapping[str, Any] | None = None) -> dict[str, Path]:
     """:func:`fmus.build.build_fmus` with the circle of Experiment 1 as the default table.
 
     The TrajectoryReference FMU carries :func:`trajectory.circle.paper_circle` (the
-    ``fmus`` package makes no trajectory of its own).
+    ``fmus`` package makes no trajectory of its own); ``start_values`` and ``origin`` are
+    :func:`fmus.build.build_fmus`'s (see :func:`start_values`).
     """
     from fmus.build import build_fmus
     from trajectory.circle import paper_circle
 
     with tempfile.TemporaryDirectory(prefix="contouring-circle-") as tmp:
         return build_fmus(fmu_dir, paper_circle().to_csv(Path(tmp) / FILE_NAME), names,
-                          overwrite=overwrite, fmi_version=fmi_version)
+                          overwrite=overwrite, fmi_version=fmi_version,
+                          start_values=start_values, origin=origin)
+
+
+def start_values(parameters: Mapping[str, Any],
+                 blocks: Mapping[str, str | None] | None = None) -> dict[str, dict[str, Any]]:
+    """The FMU start values of loop parameters: ``{"Contour.k1": 12.5}`` in the loop of
+    ``blocks`` (:func:`orchestration.system.paper_system`; the paper's by default) ->
+    ``{"SlidingModeContour": {"k1": 12.5}}``, the ``start_values`` of
+    :func:`fmus.build.build_fmus`. The values are those a run with these ``parameters``
+    gives its components (:meth:`~orchestration.system.System.with_parameters`).
+
+    Raises
+    ------
+    orchestration.system.SystemDescriptionError
+        For a component the loop does not have, or a parameter its block does not.
+    """
+    system = paper_system(blocks=blocks).with_parameters(parameters)
+    return {c.kind: dict(c.parameters) for c in system.components if c.parameters}

@@ -218,9 +218,11 @@ def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
     kinds = set(PAPER_COMPONENTS.values()) | {c for c in sweep.contours if c is not None}
     stale = [name for name in stale_fmus(path, fmi_version=version) if name in kinds]
     if stale:
-        raise SweepError(f"fmu_dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing or built "
-                         "from another version of the project; rebuild them into that folder "
-                         "(contouring fmus build) or leave out fmu_dir", parameters=("fmu_dir",))
+        raise SweepError(f"fmu_dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing, built "
+                         "from another version of the project or with start values other than "
+                         "the defaults (fmus build --gains: a sweep sets its own values); rebuild "
+                         "them into that folder (contouring fmus build) or leave out fmu_dir",
+                         parameters=("fmu_dir",))
     try:
         check_fmu_dir(path, kinds)
     except SlaveError as exc:

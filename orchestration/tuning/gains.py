@@ -27,11 +27,13 @@ Schema (TOML, checked by :class:`GainsFile`, pydantic)::
 
 :func:`read` parses and checks a file, :func:`write` writes one (atomically),
 :func:`parameters_for` gives the parameter values for a run, refusing a file made for
-another block than the run's.
+another block than the run's; :func:`origin` says where such values come from (the FMUs
+built with them record it: ``contouring fmus build --gains``).
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
 import tomllib
 from collections.abc import Mapping
@@ -100,9 +102,12 @@ def read(path: str | Path) -> GainsFile:
         raise GainsError(f"gains file {path}: {where}: {first['msg']}") from None
 
 
-def parameters_for(path: str | Path, block: str | None) -> dict[str, float]:
+def parameters_for(path: str | Path, block: str | None,
+                   uses: str = "the run uses") -> dict[str, float]:
     """The gains of the file at ``path`` as flat parameter values for a run whose contour
     role holds ``block`` (``None`` or ``"none"``: the acceleration controller alone).
+
+    ``uses`` words the refusal for what takes the values (``"the FMUs are built for"``).
 
     Raises
     ------
@@ -112,9 +117,19 @@ def parameters_for(path: str | Path, block: str | None) -> dict[str, float]:
     gains = read(path)
     want = NO_BLOCK if block in (None, NO_BLOCK) else block
     if gains.tune.block != want:
-        raise GainsError(f"gains file {path} is for the block {gains.tune.block}, the run uses "
+        raise GainsError(f"gains file {path} is for the block {gains.tune.block}, {uses} "
                          f"{want}: tune that block or choose it with --contour")
     return dict(gains.gains)
+
+
+def origin(path: str | Path) -> dict[str, Any]:
+    """Where values taken from the gains file at ``path`` come from: its name (not the
+    folder: the same file gives the same record anywhere), the SHA-256 of its bytes, its
+    ``[tune]`` table and its ``[provenance]`` (what an FMU built with them carries)."""
+    path = Path(path)
+    gains = read(path)
+    return {"gains_file": path.name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+            "tune": gains.tune.model_dump(), "provenance": dict(gains.provenance)}
 
 
 # --- writing: a small TOML writer for the file's tables (tomllib only reads) --------------
