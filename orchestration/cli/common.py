@@ -202,7 +202,7 @@ class Refused(click.ClickException):
 
 
 #: ``--gains FILE``: a gains file of ``contouring tune`` (its parameter values applied
-#: before any ``--set``), on ``run``, ``paper`` and ``fmus build``.
+#: before any ``--set``), on ``run`` and ``paper`` (``fmus build`` has its own wording).
 gains_option = system_option(
     "--gains", "gains", type=click.Path(dir_okay=False, path_type=Path), default=None,
     help="Gains file of `contouring tune` (TOML): its gains applied before any --set; "
@@ -210,10 +210,11 @@ gains_option = system_option(
 
 
 def gains_parameters(path: Path | None, contour_block: str | None,
-                     baseline_too: bool = False) -> dict:
+                     baseline_too: bool = False, uses: str = "the run uses") -> dict:
     """The parameter values of the gains file ``path`` for a loop whose contour role holds
     ``contour_block`` (``None``: the paper's block); ``baseline_too`` also accepts a file
-    of the acceleration controller alone (its Kp, Kv apply to every run of ``paper``)."""
+    of the acceleration controller alone (its Kp, Kv apply to every run of ``paper``);
+    ``uses`` words a refusal (:func:`orchestration.tuning.gains.parameters_for`)."""
     if path is None:
         return {}
     from orchestration.tuning.gains import NO_BLOCK as BASELINE
@@ -223,6 +224,6 @@ def gains_parameters(path: Path | None, contour_block: str | None,
     try:
         if baseline_too and read(path).tune.block == BASELINE:
             return parameters_for(path, BASELINE)
-        return parameters_for(path, block)
+        return parameters_for(path, block, uses)
     except GainsError as exc:
         raise Refused(str(exc)) from None

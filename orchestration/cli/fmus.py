@@ -7,11 +7,14 @@ from pathlib import Path
 
 import click
 
+from components.catalogue import for_role
+from components.roles import CONTOUR
 from components.table import TableFormatError
 from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES
 from fmus.archive import FMUFileError, check_archive, missing_fmus
 from fmus.portdoc import port_tables, replace_section
-from orchestration.cli.common import check_files, user_error
+from orchestration.cli.common import check_files, gains_parameters, user_error
+from orchestration.system import NO_BLOCK, SystemDescriptionError
 from trajectory.errors import TableError
 
 #: ``--fmi-version 2|3`` (2 the default), as an int.
@@ -35,30 +38,66 @@ def fmus() -> None:
 @click.option("--overwrite", is_flag=True,
               help="Replace FMUs in OUT that differ from this build (default: refuse).")
 @fmi_version_option
-def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_version: int) -> None:
+@click.option("--gains", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Gains file of `contouring tune` (TOML): its gains become the start values "
+                   "of the tuned block's FMU (a block = \"none\" file: AccelerationDOB's Kp, Kv), "
+                   "the other FMUs unchanged; refused when made for another block than "
+                   "--contour's. Needs --out (the FMU cache holds the defaults).")
+@click.option("--contour", "contour_block", type=click.Choice([*for_role(CONTOUR), NO_BLOCK]),
+              default=None, help=f"The block of the contour role the --gains file must be for "
+                                 f"(default: the paper's sliding-mode controller; {NO_BLOCK}: the "
+                                 f"acceleration controller alone). Only with --gains.")
+def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_version: int,
+          gains: Path | None, contour_block: str | None) -> None:
     """Build the FMUs, one per catalogue block (FMI 2.0 or 3.0 co-simulation), into OUT
-    (never replacing a different FMU without --overwrite)."""
+    (never replacing a different FMU without --overwrite); with --gains, the tuned block's
+    FMU starts at the tuned gains."""
     from fmus.build import BuildError, build_fmus
     from orchestration.run import build_paper_fmus
     from trajectory.table import ReferenceTable, sidecar_path
 
     start = time.perf_counter()
+    if gains is None and contour_block is not None:
+        raise click.UsageError("--contour names the block the --gains file is for: give --gains too")
+    if gains is not None and out_dir is None:
+        raise click.UsageError(f"--gains needs --out: the FMU cache ({DEFAULT_OUTS[fmi_version]}) "
+                               f"holds the FMUs of the default values that runs use")
     out_dir = DEFAULT_OUTS[fmi_version] if out_dir is None else out_dir
-    check_files({"--reference": reference and [reference, sidecar_path(reference)]},
+    check_files({"--reference": reference and [reference, sidecar_path(reference)], "--gains": gains},
                 {"--out": [out_dir / f"{name}.fmu" for name in FMU_NAMES]}, {"--out": out_dir})
+    tuned = _gains_start_values(gains, contour_block)
     try:
         if reference is not None:  # the table's own checks, sidecar included, first
             ReferenceTable.read_csv(reference)
-            built = build_fmus(out_dir, reference, overwrite=overwrite, fmi_version=fmi_version)
+            built = build_fmus(out_dir, reference, overwrite=overwrite, fmi_version=fmi_version,
+                               **tuned)
         else:
-            built = build_paper_fmus(out_dir, overwrite=overwrite, fmi_version=fmi_version)
+            built = build_paper_fmus(out_dir, overwrite=overwrite, fmi_version=fmi_version, **tuned)
     except (TableError, TableFormatError, BuildError) as exc:
         raise user_error(exc) from exc
     except OSError as exc:  # name the folder asked for, not a temporary file in it
         raise user_error(exc, writing=f"the FMUs into {out_dir}") from exc
     for name, path in built.items():
-        click.echo(f"{name:20s} {path}  ({path.stat().st_size / 1024:.0f} kB)")
+        note = f"  start values from {gains}" if name in tuned.get("start_values", {}) else ""
+        click.echo(f"{name:20s} {path}  ({path.stat().st_size / 1024:.0f} kB){note}")
     click.echo(f"built {len(built)} FMUs (FMI {fmi_version}.0) in {time.perf_counter() - start:.2f} s")
+
+
+def _gains_start_values(gains: Path | None, contour_block: str | None) -> dict:
+    """``start_values`` and ``origin`` of :func:`fmus.build.build_fmus` for ``--gains``
+    (none without it): the values :func:`~orchestration.cli.common.gains_parameters` gives
+    ``run --gains``, refused alike for a file of another block than ``--contour``'s."""
+    if gains is None:
+        return {}
+    from orchestration.engines.cache import start_values
+    from orchestration.tuning.gains import origin
+
+    parameters = gains_parameters(gains, contour_block, uses="the FMUs are built for")
+    try:
+        values = start_values(parameters, None if contour_block is None else {CONTOUR: contour_block})
+    except SystemDescriptionError as exc:
+        raise user_error(exc) from exc
+    return {"start_values": values, "origin": origin(gains)}
 
 
 @fmus.command("validate")
