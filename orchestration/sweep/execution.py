@@ -220,7 +220,7 @@ def _fmus_for(sweep: Sweep, fmu_dir: str | Path | None) -> Path:
     if stale:
         raise SweepError(f"fmu_dir {fmu_dir}: {', '.join(f'{n}.fmu' for n in stale)} missing, built "
                          "from another version of the project or with start values other than "
-                         "the defaults (fmus build --gains: a sweep sets its own values); rebuild "
+                         "the defaults (tuned FMUs: a sweep sets the values it records); rebuild "
                          "them into that folder (contouring fmus build) or leave out fmu_dir",
                          parameters=("fmu_dir",))
     try:
