@@ -134,5 +134,9 @@ def _tune(problem, budget: int, population: int, seed: int, reading: str, out: P
         click.echo(f"  {name}: {c.value if isinstance(c.value, str) else f'{c.value:.4g}'} "
                    f"(bound {c.bound:.4g} {c.unit}){' active' if c.active else ''}"
                    f"{'' if c.satisfied else ' VIOLATED'}")
+    for label, pole in result.unused_states.items():  # docs/tuning.md Changes 4
+        click.echo(f"  unused state {label} (nothing reads it; left out of (a)): own pole "
+                   f"{pole:.4g}" + (" OUTSIDE the unit circle: it would drift in a real "
+                                    "controller's memory" if abs(pole) > 1 else ""))
     if outcome.interrupted:
         sys.exit(INTERRUPTED_STATUS)

@@ -5,7 +5,9 @@
   :class:`~orchestration.tuning.linearize.LinearLoop` (python-control's frequency
   response);
 - (a.2) :func:`corners`: the plant's true mass :math:`\\pm 30\\,\\%` and force constant
-  :math:`\\pm 10\\,\\%` (both axes together) about the nominal values;
+  :math:`\\pm 10\\,\\%` (both axes together) about the nominal values; the spectral
+  radius and (a.1) taken on the loop without the state elements nothing reads
+  (``docs/tuning.md`` Changes 4; :func:`unused_states` names the removed ones);
 - (b) the saturated fraction of every training run
   (:func:`orchestration.results.metrics.saturated_fraction`, the batch's accumulator);
 - (c) :func:`current_noise`: the RMS above 1 kHz of the commanded current over the training
@@ -44,29 +46,20 @@ ACTIVE = 0.02
 N_FREQUENCIES = 600
 
 
-def _reduced(loop: LinearLoop) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(A, B, C)`` without the state elements nothing reads (their column of A and of C
-    zero: a step overwrites them), dropped until none is left; the transfer is unchanged."""
-    keep = np.ones(len(loop.A), bool)
-    while True:
-        A, C = loop.A[np.ix_(keep, keep)], loop.C[:, keep]
-        dead = ~(np.any(A != 0, axis=0) | np.any(C != 0, axis=0))
-        if not dead.any():
-            return A, loop.B[keep], C
-        keep[np.flatnonzero(keep)[dead]] = False
-
-
 def input_sensitivity(loop: LinearLoop, omega: np.ndarray) -> np.ndarray:
     r""":math:`S_i(e^{j\omega h}) = I + D + C (e^{j\omega h} I - A)^{-1} B` at each ``omega``
     [rad/s], shape ``(len(omega), 2, 2)``.
 
+    On the loop without the state elements nothing reads (:attr:`LinearLoop.reduced
+    <orchestration.tuning.linearize.LinearLoop.reduced>`: the transfer is unchanged).
     Through the eigenvalues of the reduced :math:`A` when its eigenvectors are well
     conditioned (:math:`C V \operatorname{diag}(1 / (z - \lambda)) V^{-1} B`), else one
     batched solve; the tests check it against python-control's frequency response and a
     hand-derived PD loop.
     """
     z = np.exp(1j * np.asarray(omega, float) * loop.h)
-    A, B, C = _reduced(loop)
+    reduced = loop.reduced
+    A, B, C = reduced.A, reduced.B, reduced.C
     I = np.eye(loop.D.shape[0]) + loop.D
     if len(A) == 0:
         return np.broadcast_to(I, (len(z), *I.shape)).astype(complex)
@@ -93,6 +86,18 @@ def sensitivity_peak(loop: LinearLoop, n: int = N_FREQUENCIES) -> float:
     fine = np.linspace(omega[max(j - 1, 0)], omega[min(j + 1, n - 1)], 41)
     sigma_fine = np.linalg.svd(input_sensitivity(loop, fine), compute_uv=False)[:, 0]
     return float(max(sigma[j], np.max(sigma_fine)))
+
+
+def unused_states(loops: Sequence[LinearLoop]) -> dict[str, float]:
+    """The state elements unused in any of ``loops`` (``docs/tuning.md``, Changes 4;
+    :attr:`LinearLoop.unused_states <orchestration.tuning.linearize.LinearLoop.unused_states>`),
+    each with its own pole of the largest magnitude over the loops."""
+    out: dict[str, float] = {}
+    for loop in loops:
+        for label, pole in loop.unused_states.items():
+            if label not in out or abs(pole) > abs(out[label]):
+                out[label] = pole
+    return out
 
 
 def corners(parameters: Mapping[str, Any], plant_kind: str = "XYStage") -> list[dict[str, Any]]:

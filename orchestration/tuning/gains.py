@@ -22,6 +22,10 @@ Schema (TOML, checked by :class:`GainsFile`, pydantic)::
     [training.<run>]               # per training run: mean/max |e_contour|, e_n, e_t (um), ...
     mean_abs_e_contour_um = 0.1
 
+    [unused_states]                # state elements nothing reads (docs/tuning.md Changes 4),
+    "Contour.integral" = 1.0       # each with its own pole (largest |.| over the loops);
+                                   # optional: files written before it read as {}
+
     [provenance]                   # seed, budget, optimizer and versions, git commit, date,
     seed = 0                       # the docs/tuning.md version ...
 
@@ -80,6 +84,7 @@ class GainsFile(BaseModel):
     gains: dict[str, float] = Field(min_length=1)
     constraints: dict[str, Constraint] = Field(default_factory=dict)
     training: dict[str, dict[str, float]] = Field(default_factory=dict)
+    unused_states: dict[str, float] = Field(default_factory=dict)
     provenance: dict[str, Any] = Field(default_factory=dict)
 
 

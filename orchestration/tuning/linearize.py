@@ -26,9 +26,10 @@ Method, for one configuration (parameters, block choice, path direction :math:`\
 (exact for a map that is affine in the state, up to round-off).  The input sensitivity,
 the loop broken at the plant input, is :math:`S_i(z) = I + D + C (zI - A)^{-1} B` (the
 plant's input :math:`i_k + d_k` over :math:`d_k`); the loop is stable when the spectral
-radius of :math:`A` is below 1.
+radius of :math:`A` is below 1, :math:`A` without the elements nothing reads
+(:attr:`LinearLoop.reduced`, ``docs/tuning.md`` Changes 4).
 
-``tests/orchestration/test_tuning_linearize.py`` checks the map against the hand-derived
+``tests/orchestration/test_tuning.py`` checks the map against the hand-derived
 loop of :func:`orchestration.experiments.linear_loop.closed_loop_matrix` and the input
 sensitivity against the hand-derived one of a PD loop.
 """
@@ -38,6 +39,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from types import SimpleNamespace
 from typing import Any
 
@@ -71,6 +73,8 @@ class LinearLoop:
     """The sampled loop of one configuration: :math:`x^+ = A x + B d`, :math:`i = C x + D d`.
 
     ``labels`` name the state elements (``"Plant.x.q"``); ``h`` is the sample period.
+    Constraints (a.1) and (a.2) are evaluated on :attr:`reduced` (``docs/tuning.md``,
+    Changes 4).
     """
 
     A: np.ndarray
@@ -80,10 +84,60 @@ class LinearLoop:
     h: float
     labels: tuple[str, ...]
 
+    @cached_property
+    def kept(self) -> np.ndarray:
+        """Mask of the state elements that reach the commanded current or another kept
+        element (``docs/tuning.md``, Changes 4).
+
+        Repeatedly, an element whose column of :math:`A` is zero apart from its own
+        diagonal entry and whose column of :math:`C` is zero is removed: nothing reads its
+        value (no other element's next value, not the current), so in the order
+        (kept, removed) :math:`A` is block lower-triangular, the removed elements' poles are
+        their own diagonal entries, and :math:`C (zI - A)^{-1} B` is that of the kept ones.
+        An element a step overwrites (its whole column zero) is removed by the same rule
+        (its pole is 0).
+        """
+        keep = np.ones(len(self.A), bool)
+        while True:
+            A = self.A[np.ix_(keep, keep)].copy()
+            np.fill_diagonal(A, 0.0)
+            dead = ~(np.any(A != 0, axis=0) | np.any(self.C[:, keep] != 0, axis=0))
+            if not dead.any():
+                return keep
+            keep[np.flatnonzero(keep)[dead]] = False
+
+    @cached_property
+    def reduced(self) -> LinearLoop:
+        """The loop of the :attr:`kept` elements: the same input sensitivity, without the
+        poles of the elements nothing reads."""
+        k = self.kept
+        return LinearLoop(A=self.A[np.ix_(k, k)], B=self.B[k], C=self.C[:, k], D=self.D,
+                          h=self.h, labels=tuple(lab for lab, x in zip(self.labels, k,
+                                                                       strict=True) if x))
+
+    @property
+    def unused_states(self) -> dict[str, float]:
+        """The removed elements that hold a memory (own pole, the diagonal entry of
+        :math:`A`, not 0): label -> that pole.  An integrator whose gain is 0 is one (pole
+        1); an element a step overwrites (pole 0) is not listed."""
+        return {lab: float(self.A[i, i]) for i, lab in enumerate(self.labels)
+                if not self.kept[i] and self.A[i, i] != 0.0}
+
     @property
     def spectral_radius(self) -> float:
-        """Largest eigenvalue magnitude of :math:`A` (below 1: stable)."""
-        return float(np.max(np.abs(np.linalg.eigvals(self.A)))) if len(self.A) else 0.0
+        """Largest eigenvalue magnitude of the :attr:`reduced` :math:`A` (below 1: stable;
+        ``docs/tuning.md`` (a.2), Changes 4)."""
+        return _radius(self.reduced.A)
+
+    @property
+    def full_spectral_radius(self) -> float:
+        """Largest eigenvalue magnitude of :math:`A` over every element, the unused ones
+        included (the figure of (a.2) before Changes 4)."""
+        return _radius(self.A)
+
+
+def _radius(A: np.ndarray) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(A)))) if len(A) else 0.0
 
 
 def line_table(theta: float, n: int = WARMUP + 2, feed: float = FEED,

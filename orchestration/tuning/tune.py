@@ -122,6 +122,7 @@ class Evaluation:
     objective: float
     constraints: dict[str, tuple[float, float, str]]
     training: dict[str, dict[str, float]]
+    unused_states: dict[str, float] = field(default_factory=dict)  # docs/tuning.md Changes 4
 
     @property
     def violation(self) -> float:
@@ -237,6 +238,7 @@ class Problem:
                 if all(L.spectral_radius < 1.0 for L in nominal) else math.inf
             e.constraints["sensitivity_peak"] = (peak, limits.S_PEAK_MAX, "1")
             e.constraints["corner_spectral_radius"] = (radius, 1.0, "1")
+            e.unused_states = limits.unused_states(mine)
         if nonlinear:
             sets = [c for e in nonlinear for c in limits.corners({**self.base, **e.gains})]
             sims = self.simulate(sets, self.blocks, series=POSITION)
@@ -378,7 +380,8 @@ def result_file(problem: Problem, outcome: Outcome, seed: int, budget: int, popu
     return GainsFile(
         tune=Tune(status=status, block=problem.block or NO_BLOCK, objective=OBJECTIVE,
                   objective_value=best.objective),
-        gains=best.gains, constraints=cons, training=best.training, provenance=provenance)
+        gains=best.gains, constraints=cons, training=best.training,
+        unused_states=best.unused_states, provenance=provenance)
 
 
 def _installed(name: str) -> bool:
