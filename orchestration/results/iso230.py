@@ -15,13 +15,14 @@ driven by two axes from the measured path:
 
 Here the "measured path" is the stage's true position ``q_true`` (not the encoder
 reading) over the last full revolution of the reference while it cruises at the feed
-(:func:`circle_samples`): the start and stop ramps and the transient after the start are
-left out, as the standard's overshoot arcs do; ``circle-test`` drives two laps so that a
-whole revolution of cruise is there.
+(:func:`circle_samples`; the cruise: :func:`cruise_mask`): the start and stop ramps and
+the transient after the start are left out, as the standard's overshoot arcs do;
+``circle-test`` drives two laps so that a whole revolution of cruise is there.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -37,6 +38,11 @@ from orchestration.metric_keys import UM
 #: batch backend's streamed metrics find the same peaks.
 REVERSAL_BEFORE = 0.005
 REVERSAL_AFTER = 0.05
+#: "At the feed": the reference speed within this fraction of the feed (docs/metrics.md,
+#: measured: the exact references hold their feed to 4e-16 and their ramps come within
+#: 2.5e-9 of it, which a wider default would count as cruise; the paper's 150 um circle
+#: holds its feed to 2.9e-10 but in its last 6 cruise samples).
+CRUISE_REL = 1e-9
 
 
 def least_squares_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
@@ -88,18 +94,53 @@ def bidirectional_deviation(paths: Sequence[tuple[np.ndarray, np.ndarray]]) -> f
     return circular_deviation(x, y)
 
 
-def cruise_mask(df, feed: float | None = None, rel: float = 1e-9) -> np.ndarray:
-    """Samples where the reference speed is the feed (default: its largest speed)."""
+def feed_speed(speed: np.ndarray) -> float:
+    """The feed a reference cruises at [m/s]: the median of its speed over the samples faster
+    than half its largest speed (the moving samples; NaN if it never moves).
+
+    The cruise of a circle test is most of its moving samples, so the median is a cruise
+    speed; the largest speed is not, on a spline reference: the paper's 150 um circle
+    overshoots its feed by 1.4e-6 (relative) in the last samples before the stop ramp
+    (docs/metrics.md), and a band about that overshoot holds no cruise.
+    """
+    speed = np.asarray(speed, float)
+    top = float(speed.max()) if len(speed) else 0.0
+    if not top > 0.0:
+        return float("nan")
+    return float(np.median(speed[speed > 0.5 * top]))
+
+
+def cruise_mask(df, feed: float | None = None, rel: float = CRUISE_REL) -> np.ndarray:
+    """The samples of the cruise: every sample from the first to the last whose reference
+    speed is at the feed, ``|v - feed| <= rel * feed`` (after the start ramp, before the
+    stop ramp; whatever the speed does in between counts as cruise).
+
+    ``feed`` [m/s] defaults to :func:`feed_speed`; ``rel`` is the tolerance, relative to
+    the feed (:data:`CRUISE_REL`, docs/metrics.md: widen it for a reference whose speed
+    ripples more than that near the ends of its cruise).
+    """
+    try:
+        rel = float(rel)
+    except (TypeError, ValueError):
+        rel = math.nan
+    if not (math.isfinite(rel) and rel >= 0):
+        raise ValueError(f"cruise tolerance rel: expected a nonnegative fraction of the feed, "
+                         f"got {rel!r}")
     speed = np.hypot(df["v_ref.x"].to_numpy(), df["v_ref.y"].to_numpy())
-    feed = float(speed.max()) if feed is None else float(feed)
-    return np.abs(speed - feed) <= rel * feed
+    feed = feed_speed(speed) if feed is None else float(feed)
+    mask = np.zeros(len(speed), bool)
+    at = np.flatnonzero(np.abs(speed - feed) <= rel * feed) if math.isfinite(feed) else []
+    if len(at):
+        mask[at[0]:at[-1] + 1] = True
+    return mask
 
 
-def circle_samples(df, centre: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
-    """The true position ``(x, y)`` [m] over the last revolution of the cruise (at most
-    360 degrees of the reference about ``centre``, ending where the cruise ends; the whole
-    cruise if it is shorter)."""
-    keep = np.flatnonzero(cruise_mask(df))
+def circle_samples(df, centre: tuple[float, float] = (0.0, 0.0), feed: float | None = None,
+                   rel: float = CRUISE_REL) -> tuple[np.ndarray, np.ndarray]:
+    """The true position ``(x, y)`` [m] over the last revolution of the cruise
+    (:func:`cruise_mask` with ``feed`` and ``rel``; at most 360 degrees of the reference
+    about ``centre``, ending where the cruise ends; the whole cruise if it is shorter)."""
+    keep = np.flatnonzero(cruise_mask(df, feed, rel))
     if len(keep) == 0:
         return np.zeros(0), np.zeros(0)
     angle = np.unwrap(np.arctan2(df["q_ref.y"].to_numpy()[keep] - centre[1],
@@ -109,11 +150,12 @@ def circle_samples(df, centre: tuple[float, float] = (0.0, 0.0)) -> tuple[np.nda
     return df["q_true.x"].to_numpy()[keep], df["q_true.y"].to_numpy()[keep]
 
 
-def circle_figures(df, nominal_radius: float,
-                   centre: tuple[float, float] = (0.0, 0.0)) -> dict[str, float]:
+def circle_figures(df, nominal_radius: float, centre: tuple[float, float] = (0.0, 0.0),
+                   feed: float | None = None, rel: float = CRUISE_REL) -> dict[str, float]:
     """``F_um``, ``G_um`` and the least-squares centre and radius of one run, from the true
-    position over the last revolution of the cruise (:func:`circle_samples`)."""
-    x, y = circle_samples(df, centre)
+    position over the last revolution of the cruise (:func:`circle_samples`, ``feed`` and
+    ``rel`` as for :func:`cruise_mask`)."""
+    x, y = circle_samples(df, centre, feed, rel)
     if len(x) < 3:
         return dict.fromkeys(("F_um", "G_um", "F_max_um", "F_min_um", "lsc_centre_x_um",
                               "lsc_centre_y_um", "lsc_radius_um"), float("nan"))
