@@ -122,6 +122,7 @@ class Evaluation:
     objective: float
     constraints: dict[str, tuple[float, float, str]]
     training: dict[str, dict[str, float]]
+    unused_states: dict[str, float] = field(default_factory=dict)  # docs/tuning.md Changes 4
 
     @property
     def violation(self) -> float:
@@ -245,9 +246,10 @@ class Problem:
                 "saturated_fraction": (sat, limits.SATURATED_MAX, "1"),
                 "current_noise": (noise, limits.NOISE_RATIO_MAX * self.noise_reference, "A"),
             }, training))
-        for e, constraints in zip([e for e, ok in zip(evals, linear, strict=True) if ok], robust,
-                                  strict=True):
+        for e, (constraints, unused) in zip([e for e, ok in zip(evals, linear, strict=True) if ok],
+                                            robust, strict=True):
             e.constraints.update(constraints)
+            e.unused_states = unused
         for i, j in enumerate(nonlinear):  # (a) by simulation: the corners' position error
             worst = 0.0
             for name, table in self.training:
@@ -259,8 +261,9 @@ class Problem:
         return evals
 
     def _linearized(self, gains: Sequence[Mapping[str, float]]
-                    ) -> list[dict[str, tuple[float, float, str]]]:
-        """(a) from the linearization of each candidate (a loop that has one)."""
+                    ) -> list[tuple[dict[str, tuple[float, float, str]], dict[str, float]]]:
+        """(a) from the linearization of each candidate (a loop that has one), and the
+        states its loop does not use (``docs/tuning.md`` Changes 4) with their poles."""
         directions = (0.0,) if self.block is None else limits.DIRECTIONS
         configs = []
         for g in gains:
@@ -278,8 +281,9 @@ class Problem:
         peak = [math.inf] * len(gains)
         for i in stable:
             peak[i] = max(next(peaks) for _ in directions)
-        return [{"sensitivity_peak": (peak[i], limits.S_PEAK_MAX, "1"),
-                 "corner_spectral_radius": (radius[i], 1.0, "1")} for i in range(len(gains))]
+        return [({"sensitivity_peak": (peak[i], limits.S_PEAK_MAX, "1"),
+                  "corner_spectral_radius": (radius[i], 1.0, "1")},
+                 limits.unused_states(loops[i * per:(i + 1) * per])) for i in range(len(gains))]
 
 
 def _training_metrics(outcome: Any) -> dict[str, float]:
@@ -411,7 +415,8 @@ def result_file(problem: Problem, outcome: Outcome, seed: int, budget: int, popu
     return GainsFile(
         tune=Tune(status=status, block=problem.block or NO_BLOCK, objective=OBJECTIVE,
                   objective_value=best.objective),
-        gains=best.gains, constraints=cons, training=best.training, provenance=provenance)
+        gains=best.gains, constraints=cons, training=best.training,
+        unused_states=best.unused_states, provenance=provenance)
 
 
 def _installed(name: str) -> bool:
