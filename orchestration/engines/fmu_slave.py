@@ -41,12 +41,36 @@ from fmpy.fmi2 import (
 )
 from fmpy.model_description import ModelDescription
 
-from components.catalogue import CATALOGUE
+from components.catalogue import CATALOGUE, default_parameters
+from components.parameters import ParameterError, convert
 from components.values import ValueTextError, to_value
 from fmus.archive import FMUFileError, check_archive
 from orchestration.engines.slaves import SlaveError
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+
+def start_parameters(md: ModelDescription) -> dict[str, Any]:
+    """The block parameters an FMU starts at: its model description's start values.
+
+    For each parameter of its block (:func:`components.catalogue.default_parameters` of the
+    ``modelName``; ``sample_period`` and anything else the block has not are left out) that
+    declares a start, the value typed as the block's parameter dataclass types it
+    (:func:`components.parameters.convert`, the codec ``--set`` goes through), so a
+    default-built FMU gives exactly the catalogue's defaults and a tuned one
+    (``contouring fmus build --gains``) its gains.  Empty for a model that is none of the
+    catalogue's blocks.
+
+    Raises
+    ------
+    components.parameters.ParameterError
+        For a start value that is not of its parameter's type, naming it.
+    """
+    if md.modelName not in CATALOGUE:
+        return {}
+    defaults = default_parameters(md.modelName)
+    return {v.name: convert(v.name, v.start, type(defaults[v.name])) for v in md.modelVariables
+            if v.causality == "parameter" and v.name in defaults and v.start is not None}
 
 
 class FMUSlave:
@@ -131,6 +155,21 @@ class FMUSlave:
         log = "; ".join(m for s, _, m in self.messages if s >= 1) or "(the FMU logged no message)"
         self.messages.clear()
         return SlaveError(f"{self.name} ({self.kind}) {when}: {exc.function} returned {status}: {log}")
+
+    def start_values(self) -> dict[str, Any]:
+        """The block parameters this FMU starts at (:func:`start_parameters`): what it runs
+        with where :meth:`setup` sets nothing; the master records them.
+
+        Raises
+        ------
+        SlaveError
+            For a start value that is not of its parameter's type.
+        """
+        try:
+            return start_parameters(self.model_description)
+        except ParameterError as exc:
+            raise SlaveError(f"{self.name} ({self.kind}): a start value in its modelDescription.xml: "
+                             f"{exc}") from exc
 
     # -- the slave protocol --------------------------------------------------------------
 

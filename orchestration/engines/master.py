@@ -35,6 +35,7 @@ import operator
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -64,8 +65,11 @@ class RawResult:
 
     ``columns`` names each column of ``values`` (``t`` first); ``sources`` maps a column
     to the ``"<Component>.<port>"`` or ``"feed.<signal>"`` it came from; ``guids``
-    the GUID of each component's FMU (none for the direct backend): plain metadata, no
-    live slave outlives the run.
+    the GUID of each component's FMU (none for the direct backend); ``start_values`` the
+    block parameters each component's FMU starts at, as its model description declares
+    them (:func:`orchestration.engines.fmu_slave.start_parameters`; none for the direct
+    backend, whose blocks start at the catalogue's defaults): what a parameter the run does
+    not set runs with.  Plain metadata, no live slave outlives the run.
     """
 
     columns: list[str]
@@ -77,6 +81,7 @@ class RawResult:
     mode: str
     step_size: float
     guids: dict[str, str] = field(default_factory=dict)
+    start_values: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
 def _nan_message(slave: Slave, y: Sequence[float], t: float) -> str:
@@ -154,6 +159,8 @@ def simulate(
         raise MasterError(str(exc)) from exc
     try:  # a missing or unreadable FMU: the run cannot start
         slaves = {c.name: slave_factory(c.name, c.kind) for c in system.components}
+        # what a parameter the run does not set runs with: an FMU's start values
+        starts = {name: s.start_values() for name, s in slaves.items() if hasattr(s, "start_values")}
     except SlaveError as exc:
         raise MasterError(str(exc)) from exc
     n_sig = plan_.size
@@ -238,6 +245,7 @@ def simulate(
     raw = recorder.result(start_time=start_time, step_size=h, mode=mode, wall_time=wall,
                           error=error)
     raw.guids = {name: s.guid for name, s in slaves.items() if getattr(s, "guid", None)}
+    raw.start_values = starts
     return raw
 
 

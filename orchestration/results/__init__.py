@@ -1,10 +1,11 @@
 """Run results: a tidy DataFrame (one row per step, time first), metrics, files, plots.
 
 On disk a result is a CSV whose header carries the units (``q.x [m]``) and a JSON sidecar
-next to it (``run.csv`` -> ``run.csv.json``) with the units, every parameter value, the
-FMU GUIDs, the execution mode, the wall time, the metrics and the ``complete`` flag; or,
-when the name ends in ``.parquet``, one Parquet file with typed columns that carries all
-of that in its own metadata (:meth:`Results.write` chooses by the suffix).
+next to it (``run.csv`` -> ``run.csv.json``) with the units, every parameter value (the
+value the run ran with, and where it came from), the FMU GUIDs, the execution mode, the
+wall time, the metrics and the ``complete`` flag; or, when the name ends in ``.parquet``,
+one Parquet file with typed columns that carries all of that in its own metadata
+(:meth:`Results.write` chooses by the suffix).
 
 The CSV is written by pyarrow's CSV writer (about 15 times pandas' ``to_csv``): it prints
 each float64 as its shortest round-trip decimal, so reading it back gives the same bits.
@@ -43,6 +44,11 @@ PARQUET_KEY = b"contouring-fmus"
 #: Key of the per-column Parquet metadata holding the unit.
 UNIT_KEY = b"unit"
 PARQUET_SUFFIX = ".parquet"
+#: Where a recorded parameter value comes from (``attrs["parameter_sources"]``): the run
+#: set it; the run left it and the component's FMU started at it (its model description's
+#: start value); the run left it and the block, run in-process, has it by default.
+SET, FMU_START, DEFAULT = "set", "fmu start value", "default"
+PARAMETER_SOURCES = (SET, FMU_START, DEFAULT)
 
 
 def partial_path(path: str | Path) -> Path:
@@ -318,6 +324,14 @@ def to_results(
     One row per step, time first; the reference columns are the table's own (not the
     fed, shifted ones); units, every parameter value, the execution mode, the look-ahead,
     the FMU GUIDs (``raw.guids``) and the completeness in ``df.attrs``.
+
+    A component's recorded parameters (``attrs["parameters"]``) are the values it ran
+    with: the system's (the caller's and the loop's own, such as the plant's start at the
+    reference's first point), else its FMU's start values (``raw.start_values``: a
+    tuned FMU's gains, ``contouring fmus build --gains``), else the catalogue's defaults;
+    ``attrs["parameter_sources"]`` says which, per parameter (:data:`PARAMETER_SOURCES`).
+    So the metrics that read them (the plant's current limit of ``saturated_fraction``)
+    use the values that ran.
     """
     df = pd.DataFrame(raw.values, columns=raw.columns)
     path_x = table.data["q_ref.x"].to_numpy()
@@ -342,14 +356,18 @@ def to_results(
         for port in spec(comp.kind).outputs:
             col = port.name if port.name in df.columns else f"{comp.name}.{port.name}"
             units[col] = port.unit
-    parameters = {
-        c.name: {"kind": c.kind, **default_parameters(c.kind), **dict(c.parameters)}
-        for c in system.components
-    }
+    parameters, sources = {}, {}
+    for c in system.components:
+        starts = raw.start_values.get(c.name, {})
+        values = {**default_parameters(c.kind), **starts, **dict(c.parameters)}
+        parameters[c.name] = {"kind": c.kind, **values}
+        sources[c.name] = {p: SET if p in c.parameters else FMU_START if p in starts else DEFAULT
+                           for p in values}
     df.attrs.update({
         "label": label,
         "units": {c: units.get(c, "1") for c in df.columns},
         "parameters": parameters,
+        "parameter_sources": sources,
         "backend": backend,
         "execution_mode": raw.mode,
         "step_size": raw.step_size,

@@ -12,18 +12,20 @@ import warnings
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 from fmpy import read_model_description
 
+from components.catalogue import default_parameters, variables
 from components.catalogue import spec as block_spec
-from components.catalogue import variables
 from fmus import FMU_NAMES
 from fmus._adapter import START_FILE
 from fmus.build import BuildError, build_fmus, identity_problem, stale_fmus
 from orchestration.cli import main
 from orchestration.engines.cache import RebuildWarning, build_paper_fmus, ensure_fmus, start_values
 from orchestration.engines.fmu_check import fmu_problems
+from orchestration.results import Results
 from orchestration.run import run
 from orchestration.tuning.gains import origin, parameters_for
 from trajectory.circle import paper_circle
@@ -104,6 +106,92 @@ def test_the_tuned_fmus_run_as_the_direct_backend_with_the_gains(path, fmu_dir, 
     # the gains change the run (by more than 1 nm of contour error): the comparison tells
     # an FMU that ran its defaults from one that ran the gains
     assert abs(default.df["e_contour"] - direct.df["e_contour"]).max() > 1e-9
+
+
+def _tuned_set(defaults: Path, out: Path, fmi_version: int = 2, **tuned) -> Path:
+    """``out`` holding the FMUs of ``defaults`` with the ones ``tuned`` names (``start_values``
+    and ``origin`` of :func:`build_paper_fmus`, by default the SMC gains file's) rebuilt."""
+    tuned = tuned or _tuned(SMC)
+    out.mkdir()
+    for name in FMU_NAMES:
+        shutil.copyfile(defaults / f"{name}.fmu", out / f"{name}.fmu")
+    build_paper_fmus(out, list(tuned["start_values"]), fmi_version=fmi_version, **tuned)
+    return out
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_a_run_on_tuned_fmus_records_the_gains_they_ran_with(fmi_version, fmu_dir, fmu3_dir, tmp_path):
+    """The results name the values the tuned FMU started at, not the catalogue's defaults:
+    the gains file's exactly, every parameter it does not cover at its default."""
+    tuned = _tuned_set(fmu_dir if fmi_version == 2 else fmu3_dir, tmp_path / "tuned", fmi_version)
+    table = paper_circle()
+    res = run(table, backend={2: "fmi", 3: "fmi3"}[fmi_version], fmu_dir=tuned)
+    direct = run(table, backend="direct")
+    assert res.complete, res.error
+    recorded, sources = res.attrs["parameters"]["Contour"], res.attrs["parameter_sources"]["Contour"]
+    gains = _file_gains(SMC)
+    defaults = default_parameters("SlidingModeContour")
+    assert set(recorded) == {"kind", *defaults}
+    for parameter, value in gains.items():  # the file's float, bit for bit
+        assert type(recorded[parameter]) is float and recorded[parameter] == value, parameter
+        assert recorded[parameter] != defaults[parameter]
+    for parameter, value in defaults.items():
+        if parameter not in gains:
+            assert type(recorded[parameter]) is type(value) and recorded[parameter] == value, parameter
+    assert set(sources.values()) == {"fmu start value"}  # the run set no Contour parameter
+    # the FMUs the gains do not touch record what the direct backend records
+    assert {c: p for c, p in res.attrs["parameters"].items() if c != "Contour"} == \
+           {c: p for c, p in direct.attrs["parameters"].items() if c != "Contour"}
+    assert res.attrs["parameter_sources"]["Plant"]["q0.x"] == "set"
+    assert direct.attrs["parameter_sources"]["Contour"]["k1"] == "default"
+
+
+@pytest.mark.integration
+def test_a_set_value_wins_over_the_tuned_start_value_in_the_sidecar(fmu_dir, tmp_path, fmi,
+                                                                    circle_reference_csv):
+    """``contouring run --fmu-dir tuned --set Contour.k1=50``: the sidecar records 50 for k1
+    and the file's gains for the rest, and those are what ran: the direct backend given
+    the recorded values gives the same run."""
+    tuned = _tuned_set(fmu_dir, tmp_path / "tuned")
+    out = tmp_path / "run.csv"
+    result = CliRunner().invoke(main, ["run", "--reference", str(circle_reference_csv()),
+                                       "--fmu-dir", str(tuned), "--set", "Contour.k1=50",
+                                       "--out", str(out), "--quiet"])
+    assert result.exit_code == 0, result.output
+    sidecar = json.loads(out.with_name(out.name + ".json").read_text())
+    recorded, sources = sidecar["parameters"]["Contour"], sidecar["parameter_sources"]["Contour"]
+    gains = _file_gains(SMC)
+    assert recorded["k1"] == 50.0 and sources["k1"] == "set"
+    for parameter in set(gains) - {"k1"}:
+        assert recorded[parameter] == gains[parameter] and sources[parameter] == "fmu start value"
+    ran = Results.read(out)
+    values = {f"{c}.{p}": v for c, params in ran.attrs["parameters"].items()
+              for p, v in params.items() if p != "kind"}
+    direct = run(circle_reference_csv(), backend="direct", parameters=values)
+    assert list(ran.df.columns) == list(direct.df.columns)
+    fmi.assert_round_off(ran.df.to_numpy(), direct.df.to_numpy())
+
+
+@pytest.mark.integration
+def test_the_saturated_fraction_counts_at_the_current_limit_the_fmu_ran_with(fmu_dir, tmp_path):
+    """An XYStage FMU that starts at i_max = 0.5 A (the default 3 A): the applied current never
+    exceeds 0.5 A, so a fraction counted at the default limit would be 0; the metric counts the
+    steps at 0.5 A, as its definition does (either axis at the limit)."""
+    limit = 0.5
+    tuned = _tuned_set(fmu_dir, tmp_path / "tuned",
+                       start_values={"XYStage": {"i_max.x": limit, "i_max.y": limit}},
+                       origin={"note": "a lower current limit"})
+    res = run(paper_circle(), backend="fmi", fmu_dir=tuned)
+    assert res.complete, res.error
+    plant = res.attrs["parameters"]["Plant"]
+    assert plant["i_max.x"] == plant["i_max.y"] == limit == float(_starts(tuned / "XYStage.fmu")["i_max.x"])
+    assert res.attrs["parameter_sources"]["Plant"]["i_max.y"] == "fmu start value"
+    applied = np.abs(res.df[["i_applied.x", "i_applied.y"]].to_numpy())
+    assert applied.max() <= limit < default_parameters("XYStage")["i_max.x"]
+    at_limit = (applied >= limit * (1 - 1e-12)).any(axis=1)
+    assert at_limit.any()
+    assert res.metrics["saturated_fraction"] == at_limit.mean()
 
 
 @pytest.mark.integration

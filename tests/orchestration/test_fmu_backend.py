@@ -32,6 +32,19 @@ def test_fmu_and_direct_backends_agree_to_round_off(fmu_dir, circle_table, order
     # both backends run the same Python code on the same doubles: identical bits
     np.testing.assert_array_equal(a, b)
     assert set(fmi.attrs["fmu_guids"]) == {"Contour", "Controller", "Plant"}
+    # the default FMUs start at the catalogue's defaults: the recorded values are the direct
+    # backend's, of the same types (True is not 1, 4 is not 4.0); only their source differs
+    assert fmi.attrs["parameters"] == direct.attrs["parameters"]
+    assert _types(fmi.attrs["parameters"]) == _types(direct.attrs["parameters"])
+    assert fmi.attrs["parameter_sources"] == {
+        c: {p: "fmu start value" if s == "default" else s for p, s in sources.items()}
+        for c, sources in direct.attrs["parameter_sources"].items()}
+    assert direct.attrs["parameter_sources"]["Plant"]["q0.x"] == "set"  # the reference's start
+    assert (direct.attrs["parameter_sources"]["Contour"]["enabled"] == "set") == (not contour)
+
+
+def _types(parameters: dict) -> dict:
+    return {c: {p: type(v) for p, v in values.items()} for c, values in parameters.items()}
 
 
 def test_ideal_plant_through_the_fmus_tracks_within_10_nm(fmu_dir, circle_table):
