@@ -18,7 +18,9 @@ from fmpy.ssp import ssd as fmpy_ssd
 from lxml import etree
 
 from components.catalogue import CATALOGUE
+from components.parameters import ParameterError
 from components.values import ValueTextError, to_value
+from orchestration.engines.fmu_slave import start_parameters
 from orchestration.engines.foreign import TABLE_SIDECAR
 from orchestration.interop import (
     ExperimentTimes,
@@ -68,6 +70,10 @@ class SSPContents:
         The reference table the archive carries beside the FMUs (the results' path).
     guids : dict
         Component name -> GUID of its FMU.
+    start_values : dict
+        Component name -> the block parameters its FMU starts at
+        (:func:`orchestration.engines.fmu_slave.start_parameters`): what a parameter the
+        binding does not set runs with.
     """
 
     system: System
@@ -75,6 +81,7 @@ class SSPContents:
     times: ExperimentTimes
     table: ReferenceTable
     guids: dict[str, str]
+    start_values: dict[str, dict[str, Any]] = field(default_factory=dict)
     #: the temporary unpack directory (removed with this object) when none was given
     _tmp: Any = field(default=None, repr=False, compare=False)
 
@@ -373,6 +380,7 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None,
         components: list[Component] = []
         fmus: dict[str, Path] = {}
         guids: dict[str, str] = {}
+        starts: dict[str, dict[str, Any]] = {}
         ports: dict[str, dict[str, tuple[str, str]]] = {}
         for el in ssd.system.elements:
             if not isinstance(el, fmpy_ssd.Component):
@@ -382,6 +390,11 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None,
             mds[el.name] = md
             components.append(comp)
             guids[el.name] = md.guid
+            try:
+                starts[el.name] = start_parameters(md)
+            except ParameterError as exc:
+                raise SSPError(f"ssd:Component {el.name!r}: a start value in the "
+                               f"modelDescription.xml of its FMU: {exc}") from None
         if not components:
             raise SSPError(f"{SSD_NAME}: ssd:System has no ssd:Component")
         connections = _connections(ssd, root, ports)
@@ -398,6 +411,6 @@ def read_ssp(path: str | Path, unpack_dir: str | Path | None = None,
     except SystemDescriptionError as exc:
         raise SSPError(f"{SSD_NAME}: {exc}") from exc
     check_parameters(system, SSPError)
-    return SSPContents(system, fmus, times, table, guids, tmp)
+    return SSPContents(system, fmus, times, table, guids, starts, tmp)
 
 

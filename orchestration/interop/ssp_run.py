@@ -90,6 +90,7 @@ def run_ssp(path: str | Path, *, engine: str = "master", order: str | None = Non
         raw = simulate_master(contents, order or GAUSS_SEIDEL)
         backend = "fmi"
     raw.guids = dict(contents.guids)
+    raw.start_values = dict(contents.start_values)  # libcosim's too: what the binding leaves
     return player_results(raw, contents.table, contents.system, backend=backend, label=label,
                           engine=engine, ssp=str(path))
 

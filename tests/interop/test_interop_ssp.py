@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
+import tomllib
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy.ssp.ssd import read_ssd
 from lxml import etree
 
+from components.catalogue import default_parameters
 from components.roles import ROLE_NAMES
+from orchestration.engines.cache import build_paper_fmus, start_values
 from orchestration.interop.ssp import NS, PARAMETER_SET, SSD_NAME
 from orchestration.interop.ssp_read import read_ssp
 from orchestration.interop.ssp_run import run_ssp
 from orchestration.run import run
 from orchestration.system import paper_system
+from orchestration.tuning.gains import origin, parameters_for
 
 pytestmark = pytest.mark.integration
 
@@ -96,3 +101,43 @@ def test_reference_fmu_and_ssp_agree_on_the_stop_time(ssp_file):
     player = read_model_description(str(contents.fmus["Reference"])).defaultExperiment
     assert float(player.stopTime) == contents.times.stop_time == 0.05
     assert round(float(player.stopTime) / float(player.stepSize)) == len(contents.table) == 500
+
+
+@pytest.mark.parametrize("engine", ["master", "libcosim"])
+def test_a_tuned_fmu_in_an_ssp_records_its_start_values_where_the_binding_sets_none(
+        ssp_files, tmp_path, engine):
+    """An SSP whose Contour FMU starts at the gains of a gains file and whose binding leaves
+    those gains out: the results record the gains (the FMU's start values), not the
+    catalogue's defaults, and every value the binding sets as set."""
+    if engine == "libcosim":
+        pytest.importorskip("libcosimpy", reason="libcosimpy not installed (extra 'libcosim')")
+    smc = Path(__file__).resolve().parents[2] / "examples" / "gains" / "SlidingModeContour.toml"
+    gains = {k.partition(".")[2]: v for k, v in tomllib.loads(smc.read_text())["gains"].items()}
+    fmu = build_paper_fmus(tmp_path / "tuned", ["SlidingModeContour"], origin=origin(smc),
+                           start_values=start_values(parameters_for(smc, "SlidingModeContour"))
+                           )["SlidingModeContour"]
+
+    def leave_out_the_gains(root):
+        params = root.find(".//ssd:Component[@name='Contour']//ssv:Parameters", NS)
+        for p in [p for p in params if p.get("name") in gains]:
+            params.remove(p)
+
+    tuned = tmp_path / "tuned.ssp"
+    with zipfile.ZipFile(ssp_files[True]) as zin, zipfile.ZipFile(tuned, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == SSD_NAME:
+                root = etree.fromstring(data)
+                leave_out_the_gains(root)
+                data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+            elif item.filename == "resources/SlidingModeContour.fmu":
+                data = fmu.read_bytes()
+            zout.writestr(item, data)
+    res = run_ssp(tuned, engine=engine)
+    assert res.complete, res.error
+    recorded, sources = res.attrs["parameters"]["Contour"], res.attrs["parameter_sources"]["Contour"]
+    defaults = default_parameters("SlidingModeContour")
+    for parameter, value in defaults.items():
+        assert recorded[parameter] == gains.get(parameter, value), parameter
+        assert sources[parameter] == ("fmu start value" if parameter in gains else "set"), parameter
+    assert set(res.attrs["parameter_sources"]["Plant"].values()) == {"set"}
