@@ -39,17 +39,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("files", nargs="+")
     args = parser.parse_args()
-    training = [(e.name, e.reference()) for e in EXPERIMENTS]
-    names = ("sensitivity_peak", "corner_spectral_radius", "saturated_fraction", "current_noise")
+    experiments = {e.name: e for e in EXPERIMENTS}
+    names = ("sensitivity_peak", "corner_spectral_radius", "corner_position_error",
+             "saturated_fraction", "current_noise")
     print("| controller | gains | " + " | ".join(f"mean abs e_contour {e.name} [um]"
                                                  for e in EXPERIMENTS)
-          + " | objective [um] | |S| peak (<= 2) | corner radius (< 1) | saturated (<= 0.01) "
+          + " | objective [um] | |S| peak (<= 2) | corner radius (< 1) "
+            "| corner position error [m] (<= 1e-4, simulated) | saturated (<= 0.01) "
             "| noise [A] (<= 2x Table 1) |")
-    print("|---" * (4 + len(EXPERIMENTS) + 2) + "|")
+    print("|---" * (4 + len(EXPERIMENTS) + 3) + "|")
     for path in args.files:
         gains = read(path)
         block = None if gains.tune.block == NO_BLOCK else gains.tune.block
         reading = str(gains.provenance.get("reading", "literal"))
+        # the file's own training runs (the polar controller: the circle, Changes 5)
+        train = str(gains.provenance.get("train", ",".join(experiments))).split(",")
+        training = [(n, experiments[n].reference()) for n in train]
         problem = Problem(block, training, base=READINGS[reading].run_parameters())
         problem.noise_reference = float(gains.provenance["noise_reference_A"])
         table1 = problem.evaluate_gains([dict(zip(problem.names, _catalogue(problem),
@@ -65,7 +70,8 @@ def main() -> None:
         for label, g, cons, per_run, objective in rows:
             text = ", ".join(f"{k.split('.', 1)[1]} {v:.4g}" for k, v in g.items())
             print(f"| {gains.tune.block} ({label}) | {text} | "
-                  + " | ".join(f"{per_run[e.name]:.4f}" for e in EXPERIMENTS)
+                  + " | ".join(f"{per_run[e.name]:.4f}" if e.name in per_run else "-"
+                               for e in EXPERIMENTS)
                   + f" | {objective:.4f} | "
                   + " | ".join(_cell(cons.get(n, math.nan), bounds.get(n, math.nan))
                                for n in names) + " |")

@@ -98,14 +98,7 @@ class LinearLoop:
         An element a step overwrites (its whole column zero) is removed by the same rule
         (its pole is 0).
         """
-        keep = np.ones(len(self.A), bool)
-        while True:
-            A = self.A[np.ix_(keep, keep)].copy()
-            np.fill_diagonal(A, 0.0)
-            dead = ~(np.any(A != 0, axis=0) | np.any(self.C[:, keep] != 0, axis=0))
-            if not dead.any():
-                return keep
-            keep[np.flatnonzero(keep)[dead]] = False
+        return kept_elements(self.A[None], self.C[None])[0]
 
     @cached_property
     def reduced(self) -> LinearLoop:
@@ -319,4 +312,49 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
         di = (i_read[:, plus] - i_read[:, minus]) / (2 * delta)
         out.append(LinearLoop(A=dx[:, :n_x], B=dx[:, n_x:], C=di[:, :n_x], D=di[:, n_x:],
                               h=h, labels=labels))
+    _reduce_all(out)
     return out
+
+
+def kept_elements(A: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """:attr:`LinearLoop.kept` of stacked loops (``A`` of shape ``(M, n, n)``, ``C`` of
+    ``(M, p, n)``): the masks ``(M, n)``, the rule of Changes 4 applied to all at once."""
+    reads = A != 0
+    idx = np.arange(A.shape[-1])
+    reads[:, idx, idx] = False  # an element's own entry does not count
+    read_by_current = np.any(C != 0, axis=1)
+    keep = np.ones(A.shape[:2], bool)
+    while True:
+        # element j is read when a kept element's next value or the current depends on it
+        read = (keep[:, None, :].astype(np.int64) @ reads.astype(np.int64))[:, 0] > 0
+        read |= read_by_current
+        dead = keep & ~read
+        if not dead.any():
+            return keep
+        keep &= ~dead
+
+
+def _reduce_all(loops: Sequence[LinearLoop]) -> None:
+    """Each loop's :attr:`~LinearLoop.kept` and :attr:`~LinearLoop.spectral_radius`
+    computed for all at once (one rule application over the stacked loops, one batched
+    eigenvalue solve per reduced size), into the properties' caches: the values the
+    properties compute one loop at a time."""
+    groups: dict[int, list[int]] = {}
+    for i, L in enumerate(loops):
+        groups.setdefault(len(L.A), []).append(i)
+    for n, members in groups.items():
+        if n == 0:
+            continue
+        keep = kept_elements(np.stack([loops[i].A for i in members]),
+                             np.stack([loops[i].C for i in members]))
+        sizes: dict[int, list[int]] = {}
+        for k, i in enumerate(members):
+            loops[i].__dict__["kept"] = keep[k]  # the cached_property's own cache
+            sizes.setdefault(int(keep[k].sum()), []).append(i)
+        for size, same in sizes.items():
+            if size == 0:
+                continue
+            A = np.stack([loops[i].reduced.A for i in same])
+            radius = np.max(np.abs(np.linalg.eigvals(A)), axis=1)
+            for i, r in zip(same, radius, strict=True):
+                loops[i].__dict__["spectral_radius"] = float(r)

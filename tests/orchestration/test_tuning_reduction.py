@@ -170,3 +170,15 @@ def test_gains_file_unused_states_round_trip_and_older_files_read(tmp_path):
         '[tune]\nstatus = "complete"\nblock = "none"\nobjective = "x"\nobjective_value = 1.0\n'
         '\n[gains]\n"Controller.Kp.x" = 600.0\n')
     assert read(tmp_path / "old.toml").unused_states == {}
+
+
+def test_the_batched_reduction_is_each_loops_own():
+    """linearize() fills kept and spectral_radius for all its loops at once: the same as a
+    fresh copy of each loop computes alone (CCC at Ki = 0 and > 0, the hand loop's shape)."""
+    loops = linearize([({"Contour.Ki": ki}, theta) for ki in (0.0, 4.9e5)
+                       for theta in (0.0, 0.7)], blocks=CCC)
+    for L in [*loops, _hand_loop()]:
+        alone = LinearLoop(L.A, L.B, L.C, L.D, L.h, L.labels)
+        assert np.array_equal(L.kept, alone.kept)
+        assert L.spectral_radius == pytest.approx(alone.spectral_radius, rel=1e-13)
+    assert INTEGRATOR not in loops[0].reduced.labels and INTEGRATOR in loops[2].reduced.labels
