@@ -76,12 +76,12 @@ def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInt
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="The gains file (TOML) to write.")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
-              help="A Dask scheduler (tcp://host:8786): each generation's runs split into "
-                   "one chunk per worker, as sweeps run [default: this process].")
+              help="A Dask scheduler (tcp://host:8786) that linearizes each generation while "
+                   "this process runs its batch [default: this process].")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="Worker processes of a local Dask cluster that runs each generation's "
-                   "batch, split in one chunk per worker, while this process linearizes "
-                   "[default: the batch in this process].")
+              help="Worker processes of a local Dask cluster that linearizes each "
+                   "generation while this process runs its batch (--workers 1 uses the "
+                   "second core) [default: both in this process, one after the other].")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def tune_command(contour: str, train: str | None, budget: int, population: int, seed: int,
                  reading: str, out: Path, scheduler: str | None, workers: int | None,

@@ -178,10 +178,11 @@ class Problem:
         return self.start(parameter_sets, blocks, series)()
 
     def start(self, parameter_sets: Sequence[Mapping[str, Any]], blocks: Mapping[str, str],
-              series: Sequence[str] = CURRENT) -> Callable[[], dict[str, list[Any]]]:
-        """:meth:`simulate`, started: with a Dask client the chunks are submitted now (so
-        this process can work meanwhile) and the returned function gathers them; without
-        one, the returned function runs the batch."""
+              series: Sequence[str] = CURRENT, here: bool = False
+              ) -> Callable[[], dict[str, list[Any]]]:
+        """:meth:`simulate`, started: with a Dask client (and not ``here``) the chunks are
+        submitted now, one per worker, and the returned function gathers them; otherwise
+        the returned function runs the batch in this process."""
         options = {"v_ahead": self.v_ahead, "a_ahead": self.a_ahead, "series": tuple(series)}
         runs = [BatchRun(contour=True, parameters={**self.base, **p}, blocks=blocks)
                 for p in parameter_sets]
@@ -195,7 +196,7 @@ class Problem:
                 out[name].append(outcome)
             return out
 
-        if self.client is None:
+        if self.client is None or here:
             return lambda: per_reference(run_batch(tables, every, **options))
         # the runs of a batch are independent: chunks give the same outcomes, in order
         n = max(1, min(len(every), len(self.client.nthreads())))
@@ -222,16 +223,28 @@ class Problem:
         """The candidates given by their gains (flat parameter keys), one generation.
 
         One batch holds the candidates' training runs and, for a candidate whose law has no
-        linearization, its four corners of (a) (simulated); the linearization of the
-        others is computed while a Dask cluster runs the batch."""
+        linearization, its four corners of (a) (simulated); with a Dask client the
+        linearization of the others runs on the cluster while this process runs the
+        batch."""
         gains = [dict(g) for g in gains]
         linear = [is_linear(self.block, {**self.base, **g}) for g in gains]
         nonlinear = [j for j, ok in enumerate(linear) if not ok]
         corner_sets = [c for j in nonlinear for c in limits.corners({**self.base, **gains[j]})]
-        pending = self.start([*gains, *corner_sets], self.blocks,
-                             series=(*CURRENT, *POSITION) if corner_sets else CURRENT)
-        robust = self._linearized([g for g, ok in zip(gains, linear, strict=True) if ok])
-        sims = pending()
+        linear_gains = [g for g, ok in zip(gains, linear, strict=True) if ok]
+        series = (*CURRENT, *POSITION) if corner_sets else CURRENT
+        if self.client is not None and linear_gains:
+            # the cluster linearizes while this process runs the batch (measured on the
+            # 2-core machine: a batch step costs about the same for 40 runs as for 80, and
+            # a batch ran 1.6x slower in a Dask worker than here, so the batch's own
+            # split gained nothing; the linearization's larger arrays run there as here)
+            future = self.client.submit(linearized_constraints, self.block, dict(self.base),
+                                        linear_gains, pure=False)
+            sims = self.start([*gains, *corner_sets], self.blocks, series=series, here=True)()
+            robust = self.client.gather(future)
+        else:
+            pending = self.start([*gains, *corner_sets], self.blocks, series=series)
+            robust = self._linearized(linear_gains)
+            sims = pending()
         evals = []
         for j, g in enumerate(gains):
             outs = [sims[name][j] for name, _ in self.training]
@@ -262,28 +275,38 @@ class Problem:
 
     def _linearized(self, gains: Sequence[Mapping[str, float]]
                     ) -> list[tuple[dict[str, tuple[float, float, str]], dict[str, float]]]:
-        """(a) from the linearization of each candidate (a loop that has one), and the
-        states its loop does not use (``docs/tuning.md`` Changes 4) with their poles."""
-        directions = (0.0,) if self.block is None else limits.DIRECTIONS
-        configs = []
-        for g in gains:
-            p = {**self.base, **g}
-            for plant in (p, *limits.corners(p)):
-                configs += [(plant, theta) for theta in directions]
-        loops = linearize(configs, blocks=self.blocks) if configs else []
-        per = (1 + 4) * len(directions)
-        radius = [max(L.spectral_radius for L in loops[i * per:(i + 1) * per])
-                  for i in range(len(gains))]
-        # the |S| peak at the nominal plant, of a candidate stable there (all at once)
-        nominal = [loops[i * per:i * per + len(directions)] for i in range(len(gains))]
-        stable = [i for i in range(len(gains)) if all(L.spectral_radius < 1.0 for L in nominal[i])]
-        peaks = iter(limits.sensitivity_peaks([L for i in stable for L in nominal[i]]))
-        peak = [math.inf] * len(gains)
-        for i in stable:
-            peak[i] = max(next(peaks) for _ in directions)
-        return [({"sensitivity_peak": (peak[i], limits.S_PEAK_MAX, "1"),
-                  "corner_spectral_radius": (radius[i], 1.0, "1")},
-                 limits.unused_states(loops[i * per:(i + 1) * per])) for i in range(len(gains))]
+        """:func:`linearized_constraints` of this problem's block and base parameters."""
+        return linearized_constraints(self.block, self.base, gains)
+
+
+def linearized_constraints(block: str | None, base: Mapping[str, Any],
+                           gains: Sequence[Mapping[str, float]]
+                           ) -> list[tuple[dict[str, tuple[float, float, str]], dict[str, float]]]:
+    """(a) from the linearization of each candidate (a loop that has one), and the states its
+    loop does not use (``docs/tuning.md`` Changes 4) with their poles: every candidate at the
+    nominal plant and the four corners, at each path direction (one for the per-axis loop),
+    in one batch; the |S| peaks at the nominal plant at once."""
+    blocks = {CONTOUR: NO_BLOCK if block is None else block}
+    directions = (0.0,) if block is None else limits.DIRECTIONS
+    configs = []
+    for g in gains:
+        p = {**base, **g}
+        for plant in (p, *limits.corners(p)):
+            configs += [(plant, theta) for theta in directions]
+    loops = linearize(configs, blocks=blocks) if configs else []
+    per = (1 + 4) * len(directions)
+    radius = [max(L.spectral_radius for L in loops[i * per:(i + 1) * per])
+              for i in range(len(gains))]
+    # the |S| peak at the nominal plant, of a candidate stable there (all at once)
+    nominal = [loops[i * per:i * per + len(directions)] for i in range(len(gains))]
+    stable = [i for i in range(len(gains)) if all(L.spectral_radius < 1.0 for L in nominal[i])]
+    peaks = iter(limits.sensitivity_peaks([L for i in stable for L in nominal[i]]))
+    peak = [math.inf] * len(gains)
+    for i in stable:
+        peak[i] = max(next(peaks) for _ in directions)
+    return [({"sensitivity_peak": (peak[i], limits.S_PEAK_MAX, "1"),
+              "corner_spectral_radius": (radius[i], 1.0, "1")},
+             limits.unused_states(loops[i * per:(i + 1) * per])) for i in range(len(gains))]
 
 
 def _training_metrics(outcome: Any) -> dict[str, float]:
@@ -427,5 +450,5 @@ def _installed(name: str) -> bool:
         return False
 
 
-__all__ = ["Evaluation", "Outcome", "Problem", "RoleError", "TuneError", "optimize",
+__all__ = ["Evaluation", "Outcome", "Problem", "RoleError", "TuneError", "linearized_constraints", "optimize",
            "result_file", "tuned_names"]

@@ -319,7 +319,7 @@ class _InlineClient:
         return list(futures)
 
 
-def test_a_generation_split_over_workers_gives_the_same_outcomes(short_reference):
+def test_a_generation_with_a_cluster_gives_the_same_outcomes(short_reference):
     from orchestration.tuning.tune import Problem
     from trajectory.table import ReferenceTable
 
@@ -330,9 +330,15 @@ def test_a_generation_split_over_workers_gives_the_same_outcomes(short_reference
     client = _InlineClient()
     split = Problem(None, training, noise_reference=0.05, client=client)
     a, b = local.evaluate(X), split.evaluate(X)
-    assert client.submitted == 3  # 4 candidates in 3 chunks, one reference
+    # the linearization on the cluster (the batch in this process)
+    assert client.submitted == 1
     assert [e.objective for e in a] == [e.objective for e in b]
     assert [e.constraints for e in a] == [e.constraints for e in b]
+    # Problem.simulate on the cluster: 4 runs in 3 chunks (one per worker), same outcomes
+    sets = [split.gains(x) for x in X]
+    on_cluster, here = split.simulate(sets, split.blocks), local.simulate(sets, local.blocks)
+    assert client.submitted == 1 + 3
+    assert [o.metrics for o in on_cluster["short"]] == [o.metrics for o in here["short"]]
 
 
 def test_training_references_share_one_batch_with_the_outcomes_of_each_alone(short_reference):
