@@ -98,7 +98,11 @@ def run():
              f"steps), plus the linearization of every candidate at the nominal plant and the "
              f"four corners (x 12 path directions for a frame-coupled law) and the |S| peaks. "
              f"tune_2000 = the Table 1 reference run + {BUDGET // POPULATION} generations "
-             f"(extrapolated); the target is 180 s.")
+             f"(extrapolated from random candidates within half a decade of the defaults, "
+             f"which cost more than a tune's average generation: the whole tune of the "
+             f"paper's controller measured 175 s, docs/tuning.md); the target is 180 s. "
+             f"The 2-worker columns: the linearization on a local Dask cluster while this "
+             f"process runs the batch.")
     return TITLE, df, notes
 
 
