@@ -167,43 +167,33 @@ class Problem:
         return {n: float(d * 10.0 ** xi) for n, d, xi in zip(self.names, self.defaults, x, strict=True)}
 
     def simulate(self, parameter_sets: Sequence[Mapping[str, Any]], blocks: Mapping[str, str],
-                 series: Sequence[str] = CURRENT) -> dict[str, list[Any]]:
+                 series: Sequence[str] = CURRENT, here: bool = False) -> dict[str, list[Any]]:
         """Every parameter set on every training reference: the outcomes per reference.
 
         One batch holds every (parameter set, reference) pair, the references padded and
         masked (:func:`~orchestration.engines.batch.run_batch`): a batch step costs about
         the same for 40 runs as for 80, so the training references share the steps of
-        the longest instead of each being stepped in turn.
+        the longest instead of each being stepped in turn.  With a Dask client (and not
+        ``here``) the batch is split in one chunk per worker.
         """
-        return self.start(parameter_sets, blocks, series)()
-
-    def start(self, parameter_sets: Sequence[Mapping[str, Any]], blocks: Mapping[str, str],
-              series: Sequence[str] = CURRENT, here: bool = False
-              ) -> Callable[[], dict[str, list[Any]]]:
-        """:meth:`simulate`, started: with a Dask client (and not ``here``) the chunks are
-        submitted now, one per worker, and the returned function gathers them; otherwise
-        the returned function runs the batch in this process."""
         options = {"v_ahead": self.v_ahead, "a_ahead": self.a_ahead, "series": tuple(series)}
         runs = [BatchRun(contour=True, parameters={**self.base, **p}, blocks=blocks)
                 for p in parameter_sets]
         pairs = [(name, table, run) for name, table in self.training for run in runs]
         tables = [table for _, table, _ in pairs]
         every = [run for _, _, run in pairs]
-
-        def per_reference(flat: Sequence[Any]) -> dict[str, list[Any]]:
-            out: dict[str, list[Any]] = {name: [] for name, _ in self.training}
-            for (name, _, _), outcome in zip(pairs, flat, strict=True):
-                out[name].append(outcome)
-            return out
-
         if self.client is None or here:
-            return lambda: per_reference(run_batch(tables, every, **options))
-        # the runs of a batch are independent: chunks give the same outcomes, in order
-        n = max(1, min(len(every), len(self.client.nthreads())))
-        bounds = np.linspace(0, len(every), n + 1).astype(int)
-        futures = [self.client.submit(run_batch, tables[a:b], every[a:b], pure=False, **options)
-                   for a, b in itertools.pairwise(bounds)]
-        return lambda: per_reference([o for chunk in self.client.gather(futures) for o in chunk])
+            flat = run_batch(tables, every, **options)
+        else:  # the runs of a batch are independent: chunks give the same outcomes, in order
+            n = max(1, min(len(every), len(self.client.nthreads())))
+            bounds = np.linspace(0, len(every), n + 1).astype(int)
+            futures = [self.client.submit(run_batch, tables[a:b], every[a:b], pure=False,
+                                          **options) for a, b in itertools.pairwise(bounds)]
+            flat = [o for chunk in self.client.gather(futures) for o in chunk]
+        out: dict[str, list[Any]] = {name: [] for name, _ in self.training}
+        for (name, _, _), outcome in zip(pairs, flat, strict=True):
+            out[name].append(outcome)
+        return out
 
     def measure_reference_noise(self) -> float:
         """(c)'s reference: Table 1's loop (the sliding-mode controller) on the training runs."""
@@ -232,19 +222,15 @@ class Problem:
         corner_sets = [c for j in nonlinear for c in limits.corners({**self.base, **gains[j]})]
         linear_gains = [g for g, ok in zip(gains, linear, strict=True) if ok]
         series = (*CURRENT, *POSITION) if corner_sets else CURRENT
-        if self.client is not None and linear_gains:
-            # the cluster linearizes while this process runs the batch (measured on the
-            # 2-core machine: a batch step costs about the same for 40 runs as for 80, and
-            # a batch ran 1.6x slower in a Dask worker than here, so the batch's own
-            # split gained nothing; the linearization's larger arrays run there as here)
-            future = self.client.submit(linearized_constraints, self.block, dict(self.base),
-                                        linear_gains, pure=False)
-            sims = self.start([*gains, *corner_sets], self.blocks, series=series, here=True)()
-            robust = self.client.gather(future)
-        else:
-            pending = self.start([*gains, *corner_sets], self.blocks, series=series)
-            robust = self._linearized(linear_gains)
-            sims = pending()
+        # with a cluster, it linearizes while this process runs the batch (measured on the
+        # 2-core machine: a batch step costs about the same for 40 runs as for 80, and a
+        # batch ran 1.6x slower in a Dask worker than here, so splitting the batch gained
+        # nothing; the linearization's larger arrays run there as here)
+        on_cluster = self.client is not None and bool(linear_gains)
+        future = self.client.submit(linearized_constraints, self.block, dict(self.base),
+                                    linear_gains, pure=False) if on_cluster else None
+        sims = self.simulate([*gains, *corner_sets], self.blocks, series=series, here=on_cluster)
+        robust = self.client.gather(future) if on_cluster else self._linearized(linear_gains)
         evals = []
         for j, g in enumerate(gains):
             outs = [sims[name][j] for name, _ in self.training]
