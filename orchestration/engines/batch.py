@@ -147,8 +147,8 @@ class _Accumulator:
     BLOCK = 256
 
     def __init__(self, n_runs: int, i_max: np.ndarray,
-                 windows: Sequence[Sequence[tuple[str, int, int, int]]] = (),
-                 path: PathDistance | None = None, which: np.ndarray | None = None) -> None:
+                 windows: Sequence[Sequence[tuple[str, int, int, int]]],
+                 path: PathDistance, which: np.ndarray) -> None:
         # each run's reference's axis reversals (iso230.reversal_windows): the peak
         # |e_contour| in each window; windows[r] are run r's
         self.windows = [list(w) for w in windows] or [[] for _ in range(n_runs)]
@@ -172,7 +172,7 @@ class _Accumulator:
         self.i_max = i_max
         # the true contour error: each run's point to its own path (PathDistance(which))
         self.path = path
-        self.which = np.zeros(n_runs, int) if which is None else np.asarray(which, int)
+        self.which = np.asarray(which, int)
         # the buffer: a row per step (e_n, e_t, the true position, the applied current)
         self.buffer = {name: np.empty((self.BLOCK, n_runs)) for name in
                        ("e_n", "e_t", "x", "y", *(f"i.{a}" for a in range(len(i_max))))}
