@@ -65,8 +65,8 @@ def input_sensitivity(loop: LinearLoop, omega: np.ndarray) -> np.ndarray:
         return np.broadcast_to(I, (len(z), *I.shape)).astype(complex)
     lam, V = np.linalg.eig(A)
     if np.linalg.cond(V) < 1e8:
-        CV, WB = C @ V, np.linalg.solve(V, B)
-        return I + np.einsum("ij,fj,jk->fik", CV, 1.0 / (z[:, None] - lam[None, :]), WB)
+        residues = _residues(lam[None], V[None], B[None], C[None])
+        return _modal_response(I[None], lam[None], residues, z[None])[0].reshape(len(z), *I.shape)
     M = z[:, None, None] * np.eye(len(A)) - A
     X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (len(z), *B.shape)))
     return I + C @ X
@@ -119,23 +119,35 @@ def largest_singular_value(S: np.ndarray, p: int, m: int) -> np.ndarray:
     return np.sqrt(0.5 * (P + R) + np.hypot(0.5 * (P - R), np.abs(Q)))
 
 
+def _residues(lam: np.ndarray, V: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """The residues of stacked loops ``A = V diag(lam) V^-1``: ``C V[:, j] (V^-1 B)[j, :]``
+    of each mode ``j``, flattened by entry: shape ``(loop, mode, p * m)``."""
+    CV, WB = C @ V, np.linalg.solve(V, B)
+    g, size = lam.shape
+    return (CV[:, :, :, None] * WB[:, None, :, :]).transpose(0, 2, 1, 3).reshape(
+        g, size, CV.shape[1] * WB.shape[2])
+
+
+def _modal_response(I: np.ndarray, lam: np.ndarray, residues: np.ndarray,
+                    z: np.ndarray) -> np.ndarray:
+    r""":math:`S(z) = I + D + \sum_j R_j / (z - \lambda_j)` of stacked loops at ``z`` of shape
+    ``(loop, frequency)`` (``I`` is ``I + D``, ``(loop, p, m)``): ``(loop, frequency, p * m)``."""
+    g, p, m = I.shape
+    return I.reshape(g, 1, p * m) + (1.0 / (z[..., None] - lam[:, None, :])) @ residues
+
+
 def _stacked_peaks(lam: np.ndarray, V: np.ndarray, B: np.ndarray, C: np.ndarray,
                    I: np.ndarray, h: float, n: int) -> np.ndarray:
     """The |S| peaks of stacked loops from their eigen-decompositions ``A = V diag(lam) V^-1``
     (:func:`sensitivity_peak`'s grids: log-spaced, then a fine grid about the largest)."""
-    CV, WB = C @ V, np.linalg.solve(V, B)
-    g, size = lam.shape
+    residues = _residues(lam, V, B, C)
     p, m = I.shape[1:]
-    # S(z) = I + sum_j CV[:, j] WB[j, :] / (z - lam_j): the residues as (mode, entry)
-    residues = (CV[:, :, :, None] * WB[:, None, :, :]).transpose(0, 2, 1, 3).reshape(g, size, p * m)
-    identity = I.reshape(g, 1, p * m)
 
     def sigma(omega: np.ndarray) -> np.ndarray:  # (loop, frequency): largest singular value
-        z = np.exp(1j * omega * h)
-        return largest_singular_value(identity + (1.0 / (z[..., None] - lam[:, None, :])) @ residues,
+        return largest_singular_value(_modal_response(I, lam, residues, np.exp(1j * omega * h)),
                                       p, m)
 
-    return _grid_peaks(sigma, g, h, n)
+    return _grid_peaks(sigma, len(lam), h, n)
 
 
 def sensitivity_peaks(loops: Sequence[LinearLoop], n: int = N_FREQUENCIES) -> list[float]:
