@@ -70,6 +70,18 @@ def enabled_param() -> Any:
     return param(True, "1", "apply the contour current (false: estimate only)")
 
 
+def frame_array_state(xp: Any, blocks: Any, params_type: type, n_outputs: int,
+                      **own: Any) -> dict[str, Any]:
+    """The array state (:mod:`components.arrays`) every contour block starts from: the
+    stacked parameters of N blocks (``"p"``, the fields of ``params_type``), the frame held
+    (``"frame"``: none yet, the directions zero), the block's ``own`` state (an integrator)
+    and the outputs of the last step (``"y"``, zero)."""
+    n = len(blocks)
+    p = stack(xp, [b.params for b in blocks], [f.name for f in fields(params_type)])
+    return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)], **own,
+            "y": [xp.zeros(n) for _ in range(n_outputs)]}
+
+
 def v_min_param(held: str = "frame") -> Any:
     """The ``v_min`` field of every contour block that holds its frame (or ``held``) below a
     reference speed, where Eq. 15 is undefined."""
@@ -255,10 +267,7 @@ class SlidingModeContour:
     def array_state(xp: Any, blocks: Any, h: float) -> Any:
         """The state of N controllers (``blocks``, scalar, reset): the stacked
         :class:`ContourParams`, the frame held and the outputs of the last step."""
-        n = len(blocks)
-        p = stack(xp, [b.params for b in blocks], [f.name for f in fields(ContourParams)])
-        return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)],
-                "y": [xp.zeros(n) for _ in SlidingModeContour.OUTPUTS]}
+        return frame_array_state(xp, blocks, ContourParams, len(SlidingModeContour.OUTPUTS))
 
     @staticmethod
     def array_outputs(xp: Any, state: Any) -> list[Any]:

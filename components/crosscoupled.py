@@ -70,11 +70,11 @@ not integrate.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
-from components.arrays import SCALAR, stack
-from components.contour import enabled_param, v_min_param
+from components.arrays import SCALAR
+from components.contour import enabled_param, frame_array_state, v_min_param
 from components.parameters import SignalError, check_step, param, validate
 from components.ports import Port, xy
 
@@ -256,10 +256,8 @@ class CrossCoupledContour:
         :class:`CrossCoupledParams`, the frame held, the curvature, the integrator and the
         outputs."""
         n = len(blocks)
-        p = stack(xp, [b.params for b in blocks], [f.name for f in fields(CrossCoupledParams)])
-        return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)],
-                "kappa": xp.zeros(n), "integral": xp.zeros(n),
-                "y": [xp.zeros(n) for _ in cls.OUTPUTS]}
+        return frame_array_state(xp, blocks, CrossCoupledParams, len(cls.OUTPUTS),
+                                 kappa=xp.zeros(n), integral=xp.zeros(n))
 
     @staticmethod
     def array_outputs(xp: Any, state: Any) -> list[Any]:

@@ -40,11 +40,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
-from components.arrays import SCALAR, stack
-from components.contour import enabled_param
+from components.arrays import SCALAR
+from components.contour import enabled_param, frame_array_state
 from components.crosscoupled import DEFAULT_KD, DEFAULT_KI, DEFAULT_KP, pid_gain, pid_step, where_all
 from components.parameters import ParameterError, SignalError, check_step, param, validate
 from components.ports import Port, xy
@@ -213,10 +213,8 @@ class PolarContour:
     def array_state(xp: Any, blocks: Any, h: float) -> Any:
         """The state of N controllers (``blocks``, scalar, reset): the stacked
         :class:`PolarParams`, the radial direction held, the integrator and the outputs."""
-        n = len(blocks)
-        p = stack(xp, [b.params for b in blocks], [f.name for f in fields(PolarParams)])
-        return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)],
-                "integral": xp.zeros(n), "y": [xp.zeros(n) for _ in PolarContour.OUTPUTS]}
+        return frame_array_state(xp, blocks, PolarParams, len(PolarContour.OUTPUTS),
+                                 integral=xp.zeros(len(blocks)))
 
     @staticmethod
     def array_outputs(xp: Any, state: Any) -> list[Any]:

@@ -48,11 +48,11 @@ held; before any frame the outputs are zero and nothing is integrated.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
-from components.arrays import SCALAR, stack
-from components.contour import enabled_param, frame_errors, v_min_param
+from components.arrays import SCALAR
+from components.contour import enabled_param, frame_array_state, frame_errors, v_min_param
 from components.crosscoupled import (
     DEFAULT_KD,
     DEFAULT_KI,
@@ -192,10 +192,8 @@ class TaskFrameContour:
         """The state of N controllers (``blocks``, scalar, reset): the stacked
         :class:`TaskFrameParams`, the frame held, the two integrators and the outputs."""
         n = len(blocks)
-        p = stack(xp, [b.params for b in blocks], [f.name for f in fields(TaskFrameParams)])
-        return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)],
-                "integral": [xp.zeros(n), xp.zeros(n)],
-                "y": [xp.zeros(n) for _ in TaskFrameContour.OUTPUTS]}
+        return frame_array_state(xp, blocks, TaskFrameParams, len(TaskFrameContour.OUTPUTS),
+                                 integral=[xp.zeros(n), xp.zeros(n)])
 
     @staticmethod
     def array_outputs(xp: Any, state: Any) -> list[Any]:
