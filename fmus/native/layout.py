@@ -1,0 +1,283 @@
+"""The flat layout of each native block, generated from the catalogue: ``<Block>_layout.h``.
+
+The native core (``fmus/native/core``, ``docs/design.md``) steps every block over flat
+arrays of doubles (``block.h``): the parameters ``p`` in the order of the FMU's model
+description (:func:`components.catalogue.variables`), the inputs ``u`` and outputs ``y``
+in the class's ``INPUTS``/``OUTPUTS`` order and the block's memory ``x`` in the order of
+its state table :data:`STATES` (the one place it is declared).  This module writes, per
+block, a C header with
+
+- ``<Block>_NP``, ``<Block>_P_<name>`` (dots as underscores: ``XYStage_P_M_x``), and the
+  same for the inputs (``_NU``, ``_U_``), outputs (``_NY``, ``_Y_``) and state (``_NX``,
+  ``_X_``);
+- ``<Block>_E_<param>_<choice>``: the index of each choice of a parameter with choices
+  (the value it has in ``p``);
+- the arrays the FMI layer and the blocks' parameter check use: names, units, kinds
+  (:data:`KINDS`), start values (the catalogue's defaults; inputs start at 0), the range
+  ``[MIN, MAX]`` with ``MIN_OPEN`` (1: the bound itself is refused, a ``positive``
+  parameter), the choices' names.
+
+Every parameter value is a double in ``p``: a Boolean 0 or 1, an Integer a whole number, a
+choice its index.  A parameter of free text (the player's table file) has no slot: it is
+listed under ``<Block>_S_<name>`` (the FMI layer holds it).
+
+Standard library only (it reads :mod:`components`): ``python -m fmus.native.layout DIR``
+writes the headers into ``DIR``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from components.catalogue import CATALOGUE, BlockSpec, variables
+
+#: The parameter kinds of the ``<Block>_P_KIND`` arrays (``#define CORE_KIND_*``).
+KINDS = ("REAL", "INTEGER", "BOOLEAN", "CHOICE")
+
+#: A state element: ``(name, unit, description)``.
+State = tuple[str, str, str]
+
+
+def _axes(*elements: State) -> tuple[State, ...]:
+    """The elements of one axis for the x axis, then for the y axis (``q.x``, ..., ``q.y``)."""
+    return tuple((f"{name}.{axis}", unit, f"{text} ({axis} axis)")
+                 for axis in ("x", "y") for name, unit, text in elements)
+
+
+_FRAME: tuple[State, ...] = (
+    ("has_frame", "1", "1 once a frame exists (Eq. 15 evaluated at a speed >= v_min), else 0"),
+    ("n.x", "1", "unit normal of Eq. 15 held, x component"),
+    ("n.y", "1", "unit normal of Eq. 15 held, y component"),
+)
+_HELD_IC: tuple[State, ...] = (
+    ("i_c.x", "A", "contour current of the last step (held while there is no frame)"),
+    ("i_c.y", "A", "contour current of the last step (held while there is no frame)"),
+)
+
+#: The memory ``x`` of each native block, in its order: what the Python block's step reads
+#: besides its parameters and inputs (``components/<block>.py``).
+STATES: dict[str, tuple[State, ...]] = {
+    "XYStage": _axes(
+        ("q", "m", "true position"),
+        ("v", "m/s", "true velocity"),
+        ("a", "m/s2", "acceleration of the last sub-step"),
+        ("z", "m", "LuGre bristle deflection"),
+        ("q_meas", "m", "encoder position"),
+        ("v_meas", "m/s", "measured (filtered) velocity"),
+    ),
+    "AccelerationDOB": (
+        ("w.x", "A", "observer state w of Eq. 22's velocity form (x axis)"),
+        ("w.y", "A", "observer state w of Eq. 22's velocity form (y axis)"),
+        ("started", "1", "1 after the first step (before it w starts as L c v: a zero estimate)"),
+    ),
+    "SlidingModeContour": (
+        *_FRAME, *_HELD_IC,
+        ("e_n", "m", "e_n of the last step (held while there is no frame)"),
+        ("e_t", "m", "e_t of the last step (held while there is no frame)"),
+        ("s_n", "m/s", "s_n of the last step (held while there is no frame)"),
+        ("s_t", "m/s", "s_t of the last step (held while there is no frame)"),
+    ),
+    "CrossCoupledContour": (
+        *_FRAME,
+        ("integral", "m.s", "the PID's sum of eps"),
+        *_HELD_IC,
+        ("eps", "m", "eps of the last step (held while there is no frame)"),
+    ),
+    "VariableGainCrossCoupled": (
+        *_FRAME,
+        ("integral", "m.s", "the PID's sum of eps"),
+        *_HELD_IC,
+        ("eps", "m", "eps of the last step (held while there is no frame)"),
+        ("kappa", "1/m", "signed curvature held (renewed at a speed >= v_min)"),
+    ),
+    "TaskFrameContour": (
+        *_FRAME,
+        ("integral_n", "m.s", "the normal PID's sum of e_n"),
+        ("integral_t", "m.s", "the tangential PID's sum of e_t"),
+        *_HELD_IC,
+        ("e_n", "m", "e_n of the last step (held while there is no frame)"),
+        ("e_t", "m", "e_t of the last step (held while there is no frame)"),
+    ),
+    "PolarContour": (
+        ("has_frame", "1", "1 once a radial direction exists (q away from the centre), else 0"),
+        ("u_r.x", "1", "radial unit vector held, x component"),
+        ("u_r.y", "1", "radial unit vector held, y component"),
+        ("integral", "m.s", "the PID's sum of e_r"),
+        *_HELD_IC,
+        ("e_r", "m", "e_r of the last step (held while there is no direction)"),
+    ),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Parameter:
+    """One parameter slot of ``p``: its flat name, kind, start, range and choices."""
+
+    name: str
+    unit: str
+    kind: str
+    start: float
+    lo: float = -sys.float_info.max
+    hi: float = sys.float_info.max
+    lo_open: bool = False
+    choices: tuple[str, ...] = ()
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """The flat layout of one block: the slots of ``p``, ``u``, ``y`` and ``x``."""
+
+    name: str
+    parameters: tuple[Parameter, ...]
+    strings: tuple[str, ...]
+    inputs: tuple[tuple[str, str], ...]
+    outputs: tuple[tuple[str, str], ...]
+    states: tuple[State, ...]
+
+
+def _field_metadata(block: BlockSpec) -> dict[str, Any]:
+    """Flat parameter name -> its dataclass field's metadata (``positive``, ``choices``)."""
+    out: dict[str, Any] = {}
+    params = block.defaults()
+    for f in dataclasses.fields(params):
+        value = getattr(params, f.name)
+        if dataclasses.is_dataclass(value):
+            out.update({f"{sub.name}.{f.name}": sub.metadata for sub in dataclasses.fields(value)})
+        else:
+            out[f.name] = f.metadata
+    return out
+
+
+def layout(name: str) -> Layout:
+    """The layout of catalogue block ``name`` (its :data:`STATES` entry for ``x``).
+
+    Raises
+    ------
+    KeyError
+        For a block with no state table.
+    """
+    block = CATALOGUE[name]
+    meta = _field_metadata(block)
+    parameters: list[Parameter] = []
+    strings: list[str] = []
+    for var in variables(block):
+        if var.causality != "parameter":
+            continue
+        m = meta.get(var.name, {"positive": True})  # sample_period: a positive number of s
+        choices = tuple(str(c) for c in m.get("choices", ()))
+        if choices:
+            parameters.append(Parameter(var.name, "1", "CHOICE", float(choices.index(var.start)),
+                                        0.0, float(len(choices) - 1), choices=choices))
+            continue
+        if var.type == "String":
+            strings.append(var.name)
+            continue
+        kind = {"Real": "REAL", "Integer": "INTEGER", "Boolean": "BOOLEAN"}[var.type]
+        lo, hi, lo_open = -sys.float_info.max, sys.float_info.max, False
+        if kind == "BOOLEAN":
+            lo, hi = 0.0, 1.0
+        elif m.get("positive"):
+            lo, lo_open = (1.0, False) if kind == "INTEGER" else (0.0, True)
+        elif m.get("nonnegative"):
+            lo = 0.0
+        parameters.append(Parameter(var.name, var.unit, kind, float(var.start), lo, hi, lo_open))
+    return Layout(name, tuple(parameters), tuple(strings),
+                  tuple((p.name, p.unit) for p in block.inputs),
+                  tuple((p.name, p.unit) for p in block.outputs), STATES[name])
+
+
+def c_name(name: str) -> str:
+    """A variable's name as a C identifier part: ``M.x`` -> ``M_x``."""
+    return name.replace(".", "_")
+
+
+def _double(value: float) -> str:
+    if value == sys.float_info.max:
+        return "DBL_MAX"
+    if value == -sys.float_info.max:
+        return "-DBL_MAX"
+    if not math.isfinite(value):
+        raise ValueError(f"no C literal for the start value {value!r}")
+    return repr(float(value))
+
+
+def _string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _array(ctype: str, name: str, size: str, items: list[str]) -> list[str]:
+    if not items:  # C has no empty initializer: a block with no inputs gets no array
+        return []
+    return [f"static const {ctype} {name}[{size}] = {{", *(f"    {i}," for i in items), "};"]
+
+
+def header(lay: Layout) -> str:
+    """The text of ``<Block>_layout.h`` for one block's layout."""
+    b = lay.name
+    guard = f"{b.upper()}_LAYOUT_H"
+    lines = [f"/* {b}_layout.h: generated by fmus/native/layout.py from components.catalogue "
+             "-- do not edit. */", f"#ifndef {guard}", f"#define {guard}", "",
+             "#include <float.h>", "#include <stddef.h>", "",
+             "#ifndef CORE_KIND_REAL",
+             *(f"#define CORE_KIND_{k} {i}" for i, k in enumerate(KINDS)), "#endif", ""]
+    groups = (("P", [p.name for p in lay.parameters]), ("U", [n for n, _ in lay.inputs]),
+              ("Y", [n for n, _ in lay.outputs]), ("X", [n for n, _, _ in lay.states]))
+    for tag, names in groups:
+        lines.append(f"#define {b}_N{tag} {len(names)}")
+        lines += [f"#define {b}_{tag}_{c_name(n)} {i}" for i, n in enumerate(names)]
+        lines.append("")
+    for p in lay.parameters:
+        lines += [f"#define {b}_E_{c_name(p.name)}_{c_name(c)} {i}" for i, c in enumerate(p.choices)]
+    lines += [f"#define {b}_S_{c_name(s)} {i}  /* free text: no slot in p */"
+              for i, s in enumerate(lay.strings)]
+    lines.append("")
+    ps = lay.parameters
+    np_ = f"{b}_NP"
+    lines += _array("char *const", f"{b}_P_NAMES", np_, [_string(p.name) for p in ps])
+    lines += _array("char *const", f"{b}_P_UNITS", np_, [_string(p.unit) for p in ps])
+    lines += _array("int", f"{b}_P_KIND", np_, [f"CORE_KIND_{p.kind}" for p in ps])
+    lines += _array("double", f"{b}_P_START", np_, [_double(p.start) for p in ps])
+    lines += _array("double", f"{b}_P_MIN", np_, [_double(p.lo) for p in ps])
+    lines += _array("double", f"{b}_P_MAX", np_, [_double(p.hi) for p in ps])
+    lines += _array("int", f"{b}_P_MIN_OPEN", np_, [str(int(p.lo_open)) for p in ps])
+    lines += _array("char *const", f"{b}_P_CHOICES", np_,
+                    [_string(",".join(p.choices)) if p.choices else "NULL" for p in ps])
+    for tag, ports in (("U", lay.inputs), ("Y", lay.outputs)):
+        lines += _array("char *const", f"{b}_{tag}_NAMES", f"{b}_N{tag}",
+                        [_string(n) for n, _ in ports])
+        lines += _array("char *const", f"{b}_{tag}_UNITS", f"{b}_N{tag}",
+                        [_string(u) for _, u in ports])
+    lines += _array("double", f"{b}_U_START", f"{b}_NU", ["0.0" for _ in lay.inputs])
+    lines += _array("char *const", f"{b}_X_NAMES", f"{b}_NX", [_string(n) for n, _, _ in lay.states])
+    lines += _array("char *const", f"{b}_X_UNITS", f"{b}_NX", [_string(u) for _, u, _ in lay.states])
+    lines += ["", f"#endif /* {guard} */", ""]
+    return "\n".join(lines)
+
+
+def write_headers(out_dir: str | Path) -> list[Path]:
+    """Write ``<Block>_layout.h`` of every block of :data:`STATES` into ``out_dir``.
+
+    A header whose text is unchanged is not rewritten (its time stamp keeps a build from
+    recompiling).  Returns the paths, in the catalogue's order.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name in (n for n in CATALOGUE if n in STATES):
+        path = out / f"{name}_layout.h"
+        text = header(layout(name))
+        if not path.is_file() or path.read_text(encoding="utf-8") != text:
+            path.write_text(text, encoding="utf-8")
+        paths.append(path)
+    return paths
+
+
+if __name__ == "__main__":  # python -m fmus.native.layout DIR
+    if len(sys.argv) != 2:
+        sys.exit("usage: python -m fmus.native.layout OUT_DIR")
+    for written in write_headers(sys.argv[1]):
+        print(written)
