@@ -1,0 +1,297 @@
+"""The native core: build the C blocks of this folder into one shared library and load it.
+
+The C sources beside this module (``block.h``, one ``.c`` per block, ``common.c``, the
+registry ``core.c``) are compiled with the layout headers of :mod:`fmus.native.layout` into
+``libcontouring_core.so`` (:func:`build`), which :func:`load` opens with :mod:`ctypes`.
+Each block is then a :class:`NativeBlock`: ``init(p) -> (x, y)`` and ``step(p, x, u, t, h)
+-> y`` over flat arrays of doubles, held bit for bit to the Python block of the same name
+(``docs/design.md``, "The native core").
+
+ctypes, not cffi: it is in the standard library (nothing to install, the FMUs' rule for
+``components`` kept for the loader too), it needs no compiler to bind (cffi's API mode
+compiles an extension module, its ABI mode has about ctypes' per-call cost), and the
+interface is a handful of C functions over double arrays.  A ctypes call costs about a
+microsecond, more than a block's step, which is why :meth:`NativeBlock.step_many` steps N
+runs of a block in one call (``core_step_many``, a loop in C).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from components.catalogue import SAMPLE_PERIOD, SAMPLE_PERIOD_PARAMETER, spec
+from components.parameters import flatten
+from fmus.native.layout import STATES, Layout, layout, write_headers
+
+#: The folder of the C sources.
+SOURCE_DIR = Path(__file__).resolve().parent
+#: The compiler flags of every build of the core: C99, every warning an error, no FMA
+#: contraction (an ``a * b + c`` would round once instead of twice: not Python's result).
+CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off", "-O2")
+#: The library's file name.
+LIBRARY = "libcontouring_core.so"
+#: Environment variable naming the folder the library is built in (default:
+#: :func:`default_dir`).
+DIR_ENV = "CONTOURING_NATIVE_DIR"
+#: The message length the blocks may write.
+MESSAGE_LENGTH = 512
+
+
+class NativeCoreError(RuntimeError):
+    """The core cannot be built or loaded (no C compiler, a failed compilation)."""
+
+
+class BlockError(ValueError):
+    """A native block refused its parameters or a step; the message is the block's."""
+
+
+def sources() -> list[Path]:
+    """The C sources of the core, sorted."""
+    return sorted(SOURCE_DIR.glob("*.c"))
+
+
+def compiler() -> str | None:
+    """The C compiler: ``$CC``, else ``cc``, ``gcc`` or ``clang`` on the PATH; None if none."""
+    for candidate in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if candidate and shutil.which(candidate):
+            return shutil.which(candidate)
+    return None
+
+
+def default_dir() -> Path:
+    """Where the library is built: ``build/native`` of a source checkout (the folder that holds
+    ``pyproject.toml`` above this package), else the user's cache folder."""
+    root = SOURCE_DIR.parents[2]
+    if (root / "pyproject.toml").is_file():
+        return root / "build" / "native"
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("contouring-fmus")) / "native"
+
+
+def build(out_dir: str | Path | None = None, cc: str | None = None) -> Path:
+    """Compile the core into ``out_dir/libcontouring_core.so`` unless it is up to date.
+
+    The layout headers are written into ``out_dir/include`` first; the library is rebuilt when
+    the sources, headers, flags or compiler change (their SHA-256 in ``<library>.sha256``),
+    into a temporary file renamed into place, so a reader never sees half a library.
+
+    Raises
+    ------
+    NativeCoreError
+        With no C compiler (``cc``, ``$CC``), or the compiler's own message when it fails.
+    """
+    out = Path(out_dir if out_dir is not None else os.environ.get(DIR_ENV) or default_dir())
+    cc = cc or compiler()
+    if cc is None:
+        raise NativeCoreError("no C compiler found (set CC or install gcc): the native core "
+                              "cannot be built")
+    include = out / "include"
+    headers = write_headers(include)
+    digest = hashlib.sha256()
+    for path in [*sources(), *sorted(SOURCE_DIR.glob("*.h")), *headers]:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    digest.update(" ".join((cc, *CFLAGS)).encode())
+    library, stamp = out / LIBRARY, out / f"{LIBRARY}.sha256"
+    if library.is_file() and stamp.is_file() and stamp.read_text() == digest.hexdigest():
+        return library
+    fd, tmp = tempfile.mkstemp(prefix=".libcontouring_core-", suffix=".so", dir=out)
+    os.close(fd)
+    command = [cc, *CFLAGS, "-fPIC", "-shared", f"-I{SOURCE_DIR}", f"-I{include}",
+               *map(str, sources()), "-o", tmp, "-lm"]
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        os.unlink(tmp)
+        raise NativeCoreError(f"the native core did not compile ({' '.join(command)}):\n"
+                              f"{done.stderr.strip()}")
+    os.replace(tmp, library)
+    stamp.write_text(digest.hexdigest())
+    return library
+
+
+class _BlockInfo(ctypes.Structure):
+    """``BlockInfo`` of ``block.h``."""
+
+
+_DOUBLES = ctypes.POINTER(ctypes.c_double)
+_INIT = ctypes.CFUNCTYPE(ctypes.c_int, _DOUBLES, _DOUBLES, _DOUBLES, ctypes.c_char_p,
+                         ctypes.c_size_t)
+_STEP = ctypes.CFUNCTYPE(ctypes.c_int, _DOUBLES, _DOUBLES, _DOUBLES, _DOUBLES, ctypes.c_double,
+                         ctypes.c_double, ctypes.c_char_p, ctypes.c_size_t)
+_BlockInfo._fields_ = [("name", ctypes.c_char_p), ("np", ctypes.c_int), ("nu", ctypes.c_int),
+                       ("ny", ctypes.c_int), ("nx", ctypes.c_int), ("init", _INIT),
+                       ("step", _STEP)]
+
+
+def doubles(values: Sequence[float] | int) -> Any:
+    """A ctypes array of doubles: of ``values``, or of that many zeros."""
+    if isinstance(values, int):
+        return (ctypes.c_double * values)()
+    return (ctypes.c_double * len(values))(*values)
+
+
+class NativeBlock:
+    """One block of the core: its sizes, its :class:`~fmus.native.layout.Layout` and its
+    ``init`` and ``step`` (ctypes arrays of doubles, or sequences converted on the way)."""
+
+    def __init__(self, core: Core, info: _BlockInfo, address: int) -> None:
+        self.core = core
+        self.name = info.name.decode()
+        self.np, self.nu, self.ny, self.nx = info.np, info.nu, info.ny, info.nx
+        self.layout: Layout = layout(self.name)
+        self.address = address
+        self._init, self._step = info.init, info.step
+        self._msg = ctypes.create_string_buffer(MESSAGE_LENGTH)
+
+    def parameters(self, values: Any = None) -> Any:
+        """``p`` for parameter values: a parameter dataclass of the block, or a mapping of
+        flat names (``{"M.x": 0.35}``) over the defaults; a choice as its text or index, a
+        Boolean as a bool or 0/1."""
+        given: Mapping[str, Any]
+        if values is None:
+            given = {}
+        elif isinstance(values, Mapping):
+            given = values
+        else:
+            given = {**flatten(values), SAMPLE_PERIOD_PARAMETER: SAMPLE_PERIOD}
+        p = []
+        for par in self.layout.parameters:
+            value = given.get(par.name, par.start)
+            if par.choices and isinstance(value, str):
+                value = par.choices.index(value)
+            p.append(float(value))
+        return doubles(p)
+
+    def init(self, p: Any) -> tuple[Any, Any]:
+        """The start state and outputs ``(x, y)`` for the parameters ``p``.
+
+        Raises
+        ------
+        BlockError
+            With the block's message for a parameter out of its range.
+        """
+        x, y = doubles(self.nx), doubles(self.ny)
+        if self._init(_as_doubles(p, self.np), x, y, self._msg, MESSAGE_LENGTH):
+            raise BlockError(f"{self.name}: {self._msg.value.decode()}")
+        return x, y
+
+    def step(self, p: Any, x: Any, u: Any, t: float, h: float, y: Any = None) -> Any:
+        """One step: ``x`` advanced in place, the outputs returned (into ``y`` if given).
+
+        Raises
+        ------
+        BlockError
+            With the block's message (a NaN input named, the stage beyond its travel); ``x``
+            is then unchanged.
+        """
+        y = doubles(self.ny) if y is None else y
+        if self._step(_as_doubles(p, self.np), x, _as_doubles(u, self.nu), y, t, h, self._msg,
+                      MESSAGE_LENGTH):
+            raise BlockError(f"{self.name}: {self._msg.value.decode()}")
+        return y
+
+    def step_many(self, n: int, p: Any, x: Any, u: Any, y: Any, t: float, h: float,
+                  shared_parameters: bool = False) -> None:
+        """One step of ``n`` runs (``core_step_many``): row ``r`` of the flat arrays ``x``
+        (n * nx), ``u`` (n * nu), ``y`` (n * ny) and of ``p`` (n * np, or one row shared by
+        all runs); anything with the buffer protocol of C doubles (numpy arrays too).
+
+        Raises
+        ------
+        BlockError
+            Naming the first run refused, with its message.
+        """
+        rows = 1 if shared_parameters else n
+        refused = self.core.lib.core_step_many(
+            self.address, n, _pointer(p, rows * self.np, "p"), 0 if shared_parameters else self.np,
+            _pointer(x, n * self.nx, "x"), _pointer(u, n * self.nu, "u"),
+            _pointer(y, n * self.ny, "y"), t, h, self._msg, MESSAGE_LENGTH)
+        if refused >= 0:
+            raise BlockError(f"{self.name} (run {refused}): {self._msg.value.decode()}")
+
+
+def _as_doubles(values: Any, n: int) -> Any:
+    if isinstance(values, ctypes.Array):
+        return values
+    if len(values) != n:
+        raise ValueError(f"expected {n} values, got {len(values)}")
+    return doubles(values)
+
+
+def _pointer(values: Any, size: int, name: str) -> Any:
+    """A pointer to ``size`` C doubles of ``values``: a ctypes array or a numpy float64
+    array, C-contiguous (checked: the C side trusts the sizes)."""
+    if isinstance(values, ctypes.Array):
+        if ctypes.sizeof(values) < size * ctypes.sizeof(ctypes.c_double):
+            raise ValueError(f"{name} holds fewer than {size} doubles")
+        return ctypes.cast(values, ctypes.c_void_p)
+    interface = getattr(values, "__array_interface__", None)
+    if (interface is None or interface["typestr"] != "<f8" or not values.flags.c_contiguous
+            or values.size < size):
+        raise ValueError(f"{name} must be a C-contiguous float64 array of at least {size} values")
+    return ctypes.c_void_p(interface["data"][0])
+
+
+class Core:
+    """The loaded library: ``core[name]`` is the :class:`NativeBlock` of a catalogue block."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.lib = lib = ctypes.CDLL(str(path))
+        lib.core_block_count.restype = ctypes.c_int
+        lib.core_block_at.restype = ctypes.c_void_p
+        lib.core_block_at.argtypes = [ctypes.c_int]
+        lib.core_step_many.restype = ctypes.c_long
+        lib.core_step_many.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p,
+                                       ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
+                                       ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
+                                       ctypes.c_char_p, ctypes.c_size_t]
+        self.blocks: dict[str, NativeBlock] = {}
+        for i in range(lib.core_block_count()):
+            address = lib.core_block_at(i)
+            info = _BlockInfo.from_address(address)
+            block = NativeBlock(self, info, address)
+            self.blocks[block.name] = block
+        missing = sorted(set(STATES) - set(self.blocks))
+        if missing:
+            raise NativeCoreError(f"{path} lacks the blocks {missing}: rebuild it")
+        for block in self.blocks.values():
+            sizes = (len(block.layout.parameters), len(block.layout.inputs),
+                     len(block.layout.outputs), len(block.layout.states))
+            if sizes != (block.np, block.nu, block.ny, block.nx):
+                raise NativeCoreError(f"{path}: {block.name} has (np, nu, ny, nx) = "
+                                      f"{(block.np, block.nu, block.ny, block.nx)}, the catalogue "
+                                      f"{sizes}: rebuild it")
+
+    def __getitem__(self, name: str) -> NativeBlock:
+        spec(name)  # an unknown name: the catalogue's error, listing the known ones
+        try:
+            return self.blocks[name]
+        except KeyError:
+            raise NativeCoreError(f"block {name!r} has no native implementation; native: "
+                                  f"{sorted(self.blocks)}") from None
+
+
+_LOADED: dict[Path, Core] = {}
+
+
+def load(out_dir: str | Path | None = None) -> Core:
+    """The core, built if needed (:func:`build`) and loaded once per process.
+
+    Raises
+    ------
+    NativeCoreError
+        As :func:`build`.
+    """
+    path = build(out_dir)
+    if path not in _LOADED:
+        _LOADED[path] = Core(path)
+    return _LOADED[path]

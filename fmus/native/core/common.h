@@ -1,0 +1,60 @@
+/* What the native blocks share: checks and messages, the libm functions as Python computes
+ * them, and the pieces of the contour laws several blocks use (Eqs. 15, 24/25, 28, the
+ * sampled PID, the frame held at low speed).  Each function does the operations of the Python
+ * it names in the same order (docs/design.md, "The native core"). */
+#ifndef CONTOURING_COMMON_H
+#define CONTOURING_COMMON_H
+
+#include <stddef.h>
+
+/* the parameter arrays of a block's layout header, for core_check_parameters */
+typedef struct CoreParamTable {
+    int np;
+    const char *const *names;
+    const int *kind;
+    const double *lo, *hi;
+    const int *lo_open;
+    const char *const *choices;
+} CoreParamTable;
+
+#define CORE_TABLE(B) {B##_NP, B##_P_NAMES, B##_P_KIND, B##_P_MIN, B##_P_MAX, B##_P_MIN_OPEN, \
+                       B##_P_CHOICES}
+
+/* a one-line message into msg (msglen bytes with the NUL); returns 1 (a failure status) */
+int core_fail(char *msg, size_t msglen, const char *format, ...);
+/* Python's repr of a float (shortest text that reads back the same): "0.3", "-1.0", "1e-05" */
+void core_repr(double value, char *buf, size_t buflen);
+
+/* every parameter finite, in its range, a whole number, 0/1 or a choice's index as its kind
+   says (components.parameters.check_value's messages); 0 ok */
+int core_check_parameters(const CoreParamTable *table, const double *p, char *msg, size_t msglen);
+/* every input a number: a NaN is refused naming it ("input 'q.x' is NaN"); 0 ok */
+int core_check_inputs(int nu, const char *const *names, const double *u, char *msg, size_t msglen);
+/* h a positive finite number of seconds (components.parameters.check_step); 0 ok */
+int core_check_step(double h, char *msg, size_t msglen);
+
+/* Python's math.hypot of two floats (CPython 3.11's vector_norm), not the C library's */
+double core_hypot(double x, double y);
+/* Python's round(x) of a finite float as a float: half to even, and never -0.0 (round returns
+   an int, whose zero has no sign) */
+double core_round(double x);
+/* Python's float ** for a base >= 0 and a positive finite exponent (float_pow: pow()) */
+double core_pow(double base, double exponent);
+
+/* The direction a contour block holds (components.crosscoupled.path_frame,
+   components.polar.polar_step): renewed to (a / d, b / d) where fresh, else kept. */
+void core_hold_direction(int fresh, double a, double b, double d, double *ux, double *uy);
+/* Eq. 15's frame from the reference velocity: speed = |v| (Eq. 7), renewed at a speed of at
+   least v_min (fresh), else held; *has_frame |= fresh.  Returns fresh. */
+int core_path_frame(double v_min, double vx, double vy, double *has_frame, double *nx, double *ny,
+                    double *speed);
+/* Eq. 24 (and 25): (e_n, e_t) = J (e_x, e_y), J = [[nx, ny], [-ny, nx]] */
+void core_frame_errors(double nx, double ny, double ex, double ey, double *en, double *et);
+/* Eq. 28: (i_x, i_y) = J^T (i_n, i_t) */
+void core_frame_back(double nx, double ny, double in, double it, double *ix, double *iy);
+/* the sampled PID of the contour blocks (components.crosscoupled.pid_step): the sum
+   I + h e (backward Euler) into *summed, returns Kp e + Ki sum + Kd rate */
+double core_pid(double Kp, double Ki, double Kd, double integral, double e, double rate, double h,
+                double *summed);
+
+#endif

@@ -1,0 +1,106 @@
+/* SlidingModeContour: the sliding-mode contour controller, Eqs. 15 and 24-28
+ * (components/contour.py: contour_step): the frame of Eq. 15 held below v_min (none before the
+ * first: zero outputs), the reaching law |s|^alpha sgn(s) with its length unit, enabled false
+ * (estimates only).  The operations are the Python's, in its order. */
+#include <math.h>
+
+#include "block.h"
+#include "common.h"
+#include "SlidingModeContour_layout.h"
+
+#define P(name) p[SlidingModeContour_P_##name]
+#define U(name) u[SlidingModeContour_U_##name]
+#define X(name) x[SlidingModeContour_X_##name]
+
+static const CoreParamTable TABLE = CORE_TABLE(SlidingModeContour);
+
+/* Eq. 27's |s|^alpha sgn(s) of s [m/s] in length_unit/s (components.contour._reaching) */
+static double reaching(double s, double alpha, double unit)
+{
+    if (unit != 1.0) {
+        s = s / unit;
+    }
+    if (alpha != 1.0) {
+        s = copysign(core_pow(fabs(s), alpha), s);
+    }
+    return s;
+}
+
+static void outputs(const double *x, double *y)
+{
+    y[SlidingModeContour_Y_i_c_x] = X(i_c_x);
+    y[SlidingModeContour_Y_i_c_y] = X(i_c_y);
+    y[SlidingModeContour_Y_e_n] = X(e_n);
+    y[SlidingModeContour_Y_e_t] = X(e_t);
+    y[SlidingModeContour_Y_s_n] = X(s_n);
+    y[SlidingModeContour_Y_s_t] = X(s_t);
+}
+
+static int init(const double *p, double *x, double *y, char *msg, size_t msglen)
+{
+    int k;
+    if (core_check_parameters(&TABLE, p, msg, msglen)) {
+        return 1;
+    }
+    for (k = 0; k < SlidingModeContour_NX; k++) { /* no frame yet, zero outputs */
+        x[k] = 0.0;
+    }
+    outputs(x, y);
+    return 0;
+}
+
+static int step(const double *p, double *x, const double *u, double *y, double t, double h,
+                char *msg, size_t msglen)
+{
+    double has_frame = X(has_frame), nx = X(n_x), ny = X(n_y), speed;
+    double ex, ey, evx, evy, en, et, ev_n, ev_t, sn, st, ic_n, ic_t;
+    double i_cx = X(i_c_x), i_cy = X(i_c_y);
+    (void)t;
+    if (core_check_step(h, msg, msglen) || core_check_inputs(SlidingModeContour_NU,
+                                                             SlidingModeContour_U_NAMES, u, msg,
+                                                             msglen)) {
+        return 1;
+    }
+    core_path_frame(P(v_min), U(v_ref_x), U(v_ref_y), &has_frame, &nx, &ny, &speed); /* Eq. 15 */
+    ex = U(q_x) - U(q_ref_x); /* Eq. 19 */
+    ey = U(q_y) - U(q_ref_y);
+    evx = U(v_x) - U(v_ref_x); /* Eq. 20 */
+    evy = U(v_y) - U(v_ref_y);
+    core_frame_errors(nx, ny, ex, ey, &en, &et);      /* Eq. 24 */
+    core_frame_errors(nx, ny, evx, evy, &ev_n, &ev_t); /* Eq. 25 */
+    sn = P(C11) * en + ev_n;                           /* Eq. 26 */
+    st = P(C22) * et + ev_t;
+    if (P(alpha) == 1.0 && P(length_unit) == 1.0) { /* Eq. 27 as printed: s itself */
+        ic_n = -P(k1) * sn;
+        ic_t = -P(k2) * st;
+    } else {
+        ic_n = -P(k1) * reaching(sn, P(alpha), P(length_unit));
+        ic_t = -P(k2) * reaching(st, P(alpha), P(length_unit));
+    }
+    if (has_frame != 0.0 && P(enabled) != 0.0) {
+        core_frame_back(nx, ny, ic_n, ic_t, &i_cx, &i_cy); /* Eq. 28 */
+    }
+    if (isnan(speed)) {
+        return core_fail(msg, msglen, "input 'v_ref' is NaN");
+    }
+    if (has_frame != 0.0) {
+        if (isnan(sn) || isnan(st)) {
+            return core_fail(msg, msglen, "contour controller input is NaN (q, v or q_ref)");
+        }
+        X(e_n) = en; /* no frame yet: the outputs of the last step are kept */
+        X(e_t) = et;
+        X(s_n) = sn;
+        X(s_t) = st;
+    }
+    X(has_frame) = has_frame;
+    X(n_x) = nx;
+    X(n_y) = ny;
+    X(i_c_x) = i_cx;
+    X(i_c_y) = i_cy;
+    outputs(x, y);
+    return 0;
+}
+
+const BlockInfo SlidingModeContour_info = {"SlidingModeContour", SlidingModeContour_NP,
+                                           SlidingModeContour_NU, SlidingModeContour_NY,
+                                           SlidingModeContour_NX, init, step};
