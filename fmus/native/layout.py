@@ -17,7 +17,8 @@ block, a C header with
   ``[MIN, MAX]`` with ``MIN_OPEN`` (1: the bound itself is refused, a ``positive``
   parameter), the choices' names.
 
-Every parameter value is a double in ``p``: a Boolean 0 or 1, an Integer a whole number, a
+Every layout header includes :data:`KINDS_HEADER` (``CORE_KIND_REAL`` ...), written beside
+them.  Every parameter value is a double in ``p``: a Boolean 0 or 1, an Integer a whole number, a
 choice its index.  A parameter of free text (the player's table file) has no slot: it is
 listed under ``<Block>_S_<name>`` (the FMI layer holds it).
 
@@ -56,9 +57,19 @@ _FRAME: tuple[State, ...] = (
     ("n.x", "1", "unit normal of Eq. 15 held, x component"),
     ("n.y", "1", "unit normal of Eq. 15 held, y component"),
 )
-_HELD_IC: tuple[State, ...] = (
-    ("i_c.x", "A", "contour current of the last step (held while there is no frame)"),
-    ("i_c.y", "A", "contour current of the last step (held while there is no frame)"),
+
+
+def _held(*outputs: tuple[str, str]) -> tuple[State, ...]:
+    """The outputs ``(name, unit)`` of the last step, which a contour block keeps while it has
+    no frame: in the outputs' order, so ``y`` is a copy of them (``<Block>_X_HELD_Y``)."""
+    return tuple((name, unit, f"{name} of the last step (held while there is no frame)")
+                 for name, unit in outputs)
+
+
+_CROSS: tuple[State, ...] = (
+    *_FRAME,
+    ("integral", "m.s", "the PID's sum of eps"),
+    *_held(("i_c.x", "A"), ("i_c.y", "A"), ("eps", "m")),
 )
 
 #: The memory ``x`` of each native block, in its order: what the Python block's step reads
@@ -78,40 +89,28 @@ STATES: dict[str, tuple[State, ...]] = {
         ("started", "1", "1 after the first step (before it w starts as L c v: a zero estimate)"),
     ),
     "SlidingModeContour": (
-        *_FRAME, *_HELD_IC,
-        ("e_n", "m", "e_n of the last step (held while there is no frame)"),
-        ("e_t", "m", "e_t of the last step (held while there is no frame)"),
-        ("s_n", "m/s", "s_n of the last step (held while there is no frame)"),
-        ("s_t", "m/s", "s_t of the last step (held while there is no frame)"),
-    ),
-    "CrossCoupledContour": (
         *_FRAME,
-        ("integral", "m.s", "the PID's sum of eps"),
-        *_HELD_IC,
-        ("eps", "m", "eps of the last step (held while there is no frame)"),
+        *_held(("i_c.x", "A"), ("i_c.y", "A"), ("e_n", "m"), ("e_t", "m"), ("s_n", "m/s"),
+               ("s_t", "m/s")),
     ),
+    "CrossCoupledContour": _CROSS,
+    # the cross-coupled state first (crosscoupled.h: CrossCoupledState), then the curvature
     "VariableGainCrossCoupled": (
-        *_FRAME,
-        ("integral", "m.s", "the PID's sum of eps"),
-        *_HELD_IC,
-        ("eps", "m", "eps of the last step (held while there is no frame)"),
-        ("kappa", "1/m", "signed curvature held (renewed at a speed >= v_min)"),
+        *_CROSS,
+        ("kappa", "1/m", "signed curvature held (renewed at a speed >= v_min); output kappa"),
     ),
     "TaskFrameContour": (
         *_FRAME,
         ("integral_n", "m.s", "the normal PID's sum of e_n"),
         ("integral_t", "m.s", "the tangential PID's sum of e_t"),
-        *_HELD_IC,
-        ("e_n", "m", "e_n of the last step (held while there is no frame)"),
-        ("e_t", "m", "e_t of the last step (held while there is no frame)"),
+        *_held(("i_c.x", "A"), ("i_c.y", "A"), ("e_n", "m"), ("e_t", "m")),
     ),
     "PolarContour": (
         ("has_frame", "1", "1 once a radial direction exists (q away from the centre), else 0"),
         ("u_r.x", "1", "radial unit vector held, x component"),
         ("u_r.y", "1", "radial unit vector held, y component"),
         ("integral", "m.s", "the PID's sum of e_r"),
-        *_HELD_IC,
-        ("e_r", "m", "e_r of the last step (held while there is no direction)"),
+        *_held(("i_c.x", "A"), ("i_c.y", "A"), ("e_r", "m")),
     ),
 }
 
@@ -193,6 +192,17 @@ def layout(name: str) -> Layout:
                   tuple((p.name, p.unit) for p in block.outputs), STATES[name])
 
 
+def held_outputs(lay: Layout) -> int | None:
+    """Where the state holds every output, in the outputs' order (the index of the first), or
+    None: the header's ``<Block>_X_HELD_Y``."""
+    names = [n for n, _, _ in lay.states]
+    outputs = [n for n, _ in lay.outputs]
+    for i in range(len(names) - len(outputs) + 1):
+        if names[i:i + len(outputs)] == outputs:
+            return i
+    return None
+
+
 def c_name(name: str) -> str:
     """A variable's name as a C identifier part: ``M.x`` -> ``M_x``."""
     return name.replace(".", "_")
@@ -231,6 +241,9 @@ def header(lay: Layout) -> str:
         lines.append(f"#define {b}_N{tag} {len(names)}")
         lines += [f"#define {b}_{tag}_{c_name(n)} {i}" for i, n in enumerate(names)]
         lines.append("")
+    held = held_outputs(lay)
+    if held is not None:
+        lines += [f"#define {b}_X_HELD_Y {held}  /* y is x[{held} .. {held} + NY): the outputs held */", ""]
     for p in lay.parameters:
         lines += [f"#define {b}_E_{c_name(p.name)}_{c_name(c)} {i}" for i, c in enumerate(p.choices)]
     lines += [f"#define {b}_S_{c_name(s)} {i}  /* free text: no slot in p */"

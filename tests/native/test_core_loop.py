@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from components.catalogue import SAMPLE_PERIOD, SAMPLE_PERIOD_PARAMETER, spec
-from components.parameters import with_values
+from components.parameters import flatten, with_values
 from fmus.native.core import BlockError, compiler, load
 from orchestration.engines.master import simulate
 from orchestration.engines.slaves import SlaveError
@@ -44,11 +44,8 @@ class NativeSlave:
         self.block = load()[kind]
 
     def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
-        self.p = self.block.parameters(with_values(self.entry.defaults(), parameters))
-        if self.entry.fixed_step:
-            self.p[self.block.layout.parameters.index(
-                next(q for q in self.block.layout.parameters
-                     if q.name == SAMPLE_PERIOD_PARAMETER))] = step_size
+        values = flatten(with_values(self.entry.defaults(), parameters))
+        self.p = self.block.parameters({**values, SAMPLE_PERIOD_PARAMETER: step_size})
 
     def initialize(self) -> None:
         self.x, self.y = self.block.init(self.p)

@@ -168,6 +168,36 @@ int core_check_step(double h, char *msg, size_t msglen)
                      got);
 }
 
+int core_check_call(double h, int nu, const char *const *names, const double *u, char *msg,
+                    size_t msglen)
+{
+    return core_check_step(h, msg, msglen) || core_check_inputs(nu, names, u, msg, msglen);
+}
+
+int core_init_zero(const CoreParamTable *table, const double *p, int nx, double *x, int ny,
+                   double *y, char *msg, size_t msglen)
+{
+    int k;
+    if (core_check_parameters(table, p, msg, msglen)) {
+        return 1;
+    }
+    for (k = 0; k < nx; k++) {
+        x[k] = 0.0;
+    }
+    for (k = 0; k < ny; k++) {
+        y[k] = 0.0;
+    }
+    return 0;
+}
+
+void core_copy(const double *from, double *to, int n)
+{
+    int k;
+    for (k = 0; k < n; k++) {
+        to[k] = from[k];
+    }
+}
+
 /* CPython 3.11's math.hypot for two arguments (Modules/mathmodule.c, vector_norm): the
    squares summed in extended precision (Veltkamp-Dekker splitting, compensated sums started
    from 1.0), a square root and one differential correction; below the normal range the
@@ -276,6 +306,20 @@ int core_path_frame(double v_min, double vx, double vy, double *has_frame, doubl
     if (fresh) {
         *has_frame = 1.0;
     }
+    return fresh;
+}
+
+int core_frame_step(double v_min, const double *q_ref, const double *v_ref, const double *q,
+                    const double *v, double *has_frame, double *nx, double *ny, double *speed,
+                    double e[4])
+{
+    int fresh = core_path_frame(v_min, v_ref[0], v_ref[1], has_frame, nx, ny, speed); /* Eq. 15 */
+    double ex = q[0] - q_ref[0];                                                        /* Eq. 19 */
+    double ey = q[1] - q_ref[1];
+    double evx = v[0] - v_ref[0];                                                       /* Eq. 20 */
+    double evy = v[1] - v_ref[1];
+    core_frame_errors(*nx, *ny, ex, ey, &e[0], &e[1]);   /* Eq. 24 */
+    core_frame_errors(*nx, *ny, evx, evy, &e[2], &e[3]); /* Eq. 25 */
     return fresh;
 }
 

@@ -32,6 +32,15 @@ int core_check_parameters(const CoreParamTable *table, const double *p, char *ms
 int core_check_inputs(int nu, const char *const *names, const double *u, char *msg, size_t msglen);
 /* h a positive finite number of seconds (components.parameters.check_step); 0 ok */
 int core_check_step(double h, char *msg, size_t msglen);
+/* what every step checks first: core_check_step, then core_check_inputs; 0 ok */
+int core_check_call(double h, int nu, const char *const *names, const double *u, char *msg,
+                    size_t msglen);
+/* the init of a block whose state and outputs start at zero: the parameters checked, x and y
+   zeroed; 0 ok */
+int core_init_zero(const CoreParamTable *table, const double *p, int nx, double *x, int ny,
+                   double *y, char *msg, size_t msglen);
+/* n doubles copied from `from` to `to` (the outputs a block holds in its state) */
+void core_copy(const double *from, double *to, int n);
 
 /* Python's math.hypot of two floats (CPython 3.11's vector_norm), not the C library's */
 double core_hypot(double x, double y);
@@ -48,6 +57,11 @@ void core_hold_direction(int fresh, double a, double b, double d, double *ux, do
    least v_min (fresh), else held; *has_frame |= fresh.  Returns fresh. */
 int core_path_frame(double v_min, double vx, double vy, double *has_frame, double *nx, double *ny,
                     double *speed);
+/* Eqs. 15, 19, 20, 24 and 25 from the inputs (x, y pairs): the frame renewed or held
+   (core_path_frame) and the errors in it, e = {e_n, e_t, de_n, de_t}; returns fresh. */
+int core_frame_step(double v_min, const double *q_ref, const double *v_ref, const double *q,
+                    const double *v, double *has_frame, double *nx, double *ny, double *speed,
+                    double e[4]);
 /* Eq. 24 (and 25): (e_n, e_t) = J (e_x, e_y), J = [[nx, ny], [-ny, nx]] */
 void core_frame_errors(double nx, double ny, double ex, double ey, double *en, double *et);
 /* Eq. 28: (i_x, i_y) = J^T (i_n, i_t) */

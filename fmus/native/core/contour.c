@@ -9,7 +9,7 @@
 #include "SlidingModeContour_layout.h"
 
 #define P(name) p[SlidingModeContour_P_##name]
-#define U(name) u[SlidingModeContour_U_##name]
+#define U(name) (u + SlidingModeContour_U_##name)
 #define X(name) x[SlidingModeContour_X_##name]
 
 static const CoreParamTable TABLE = CORE_TABLE(SlidingModeContour);
@@ -26,50 +26,25 @@ static double reaching(double s, double alpha, double unit)
     return s;
 }
 
-static void outputs(const double *x, double *y)
-{
-    y[SlidingModeContour_Y_i_c_x] = X(i_c_x);
-    y[SlidingModeContour_Y_i_c_y] = X(i_c_y);
-    y[SlidingModeContour_Y_e_n] = X(e_n);
-    y[SlidingModeContour_Y_e_t] = X(e_t);
-    y[SlidingModeContour_Y_s_n] = X(s_n);
-    y[SlidingModeContour_Y_s_t] = X(s_t);
-}
-
 static int init(const double *p, double *x, double *y, char *msg, size_t msglen)
 {
-    int k;
-    if (core_check_parameters(&TABLE, p, msg, msglen)) {
-        return 1;
-    }
-    for (k = 0; k < SlidingModeContour_NX; k++) { /* no frame yet, zero outputs */
-        x[k] = 0.0;
-    }
-    outputs(x, y);
-    return 0;
+    return core_init_zero(&TABLE, p, SlidingModeContour_NX, x, SlidingModeContour_NY, y, msg,
+                          msglen); /* no frame yet, zero outputs */
 }
 
 static int step(const double *p, double *x, const double *u, double *y, double t, double h,
                 char *msg, size_t msglen)
 {
-    double has_frame = X(has_frame), nx = X(n_x), ny = X(n_y), speed;
-    double ex, ey, evx, evy, en, et, ev_n, ev_t, sn, st, ic_n, ic_t;
+    double has_frame = X(has_frame), nx = X(n_x), ny = X(n_y), speed, e[4], sn, st, ic_n, ic_t;
     double i_cx = X(i_c_x), i_cy = X(i_c_y);
     (void)t;
-    if (core_check_step(h, msg, msglen) || core_check_inputs(SlidingModeContour_NU,
-                                                             SlidingModeContour_U_NAMES, u, msg,
-                                                             msglen)) {
+    if (core_check_call(h, SlidingModeContour_NU, SlidingModeContour_U_NAMES, u, msg, msglen)) {
         return 1;
     }
-    core_path_frame(P(v_min), U(v_ref_x), U(v_ref_y), &has_frame, &nx, &ny, &speed); /* Eq. 15 */
-    ex = U(q_x) - U(q_ref_x); /* Eq. 19 */
-    ey = U(q_y) - U(q_ref_y);
-    evx = U(v_x) - U(v_ref_x); /* Eq. 20 */
-    evy = U(v_y) - U(v_ref_y);
-    core_frame_errors(nx, ny, ex, ey, &en, &et);      /* Eq. 24 */
-    core_frame_errors(nx, ny, evx, evy, &ev_n, &ev_t); /* Eq. 25 */
-    sn = P(C11) * en + ev_n;                           /* Eq. 26 */
-    st = P(C22) * et + ev_t;
+    core_frame_step(P(v_min), U(q_ref_x), U(v_ref_x), U(q_x), U(v_x), &has_frame, &nx, &ny, &speed,
+                    e); /* Eqs. 15, 24, 25 */
+    sn = P(C11) * e[0] + e[2]; /* Eq. 26 */
+    st = P(C22) * e[1] + e[3];
     if (P(alpha) == 1.0 && P(length_unit) == 1.0) { /* Eq. 27 as printed: s itself */
         ic_n = -P(k1) * sn;
         ic_t = -P(k2) * st;
@@ -87,8 +62,8 @@ static int step(const double *p, double *x, const double *u, double *y, double t
         if (isnan(sn) || isnan(st)) {
             return core_fail(msg, msglen, "contour controller input is NaN (q, v or q_ref)");
         }
-        X(e_n) = en; /* no frame yet: the outputs of the last step are kept */
-        X(e_t) = et;
+        X(e_n) = e[0]; /* no frame yet: the outputs of the last step are kept */
+        X(e_t) = e[1];
         X(s_n) = sn;
         X(s_t) = st;
     }
@@ -97,7 +72,7 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     X(n_y) = ny;
     X(i_c_x) = i_cx;
     X(i_c_y) = i_cy;
-    outputs(x, y);
+    core_copy(x + SlidingModeContour_X_HELD_Y, y, SlidingModeContour_NY);
     return 0;
 }
 

@@ -54,17 +54,7 @@ int core_cross_coupled_check(const CrossCoupledState *s, double speed, double ra
 
 static int init(const double *p, double *x, double *y, char *msg, size_t msglen)
 {
-    int k;
-    if (core_check_parameters(&TABLE, p, msg, msglen)) {
-        return 1;
-    }
-    for (k = 0; k < CrossCoupledContour_NX; k++) { /* no frame, an empty integrator */
-        x[k] = 0.0;
-    }
-    for (k = 0; k < CrossCoupledContour_NY; k++) {
-        y[k] = 0.0;
-    }
-    return 0;
+    return core_init_zero(&TABLE, p, CrossCoupledContour_NX, x, CrossCoupledContour_NY, y, msg, msglen); /* no frame, an empty integrator */
 }
 
 #define U(name) (u + CrossCoupledContour_U_##name##_x)
@@ -75,9 +65,7 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     CrossCoupledState s;
     double speed, rate;
     (void)t;
-    if (core_check_step(h, msg, msglen) || core_check_inputs(CrossCoupledContour_NU,
-                                                             CrossCoupledContour_U_NAMES, u, msg,
-                                                             msglen)) {
+    if (core_check_call(h, CrossCoupledContour_NU, CrossCoupledContour_U_NAMES, u, msg, msglen)) {
         return 1;
     }
     memcpy(&s, x, sizeof s);
@@ -86,9 +74,7 @@ static int step(const double *p, double *x, const double *u, double *y, double t
         return 1;
     }
     memcpy(x, &s, sizeof s);
-    y[CrossCoupledContour_Y_i_c_x] = s.i_cx;
-    y[CrossCoupledContour_Y_i_c_y] = s.i_cy;
-    y[CrossCoupledContour_Y_eps] = s.eps;
+    core_copy(x + CrossCoupledContour_X_HELD_Y, y, CrossCoupledContour_NY);
     return 0;
 }
 

@@ -15,17 +15,7 @@ static const CoreParamTable TABLE = CORE_TABLE(AccelerationDOB);
 
 static int init(const double *p, double *x, double *y, char *msg, size_t msglen)
 {
-    int k;
-    if (core_check_parameters(&TABLE, p, msg, msglen)) {
-        return 1;
-    }
-    for (k = 0; k < AccelerationDOB_NX; k++) { /* the observer re-armed */
-        x[k] = 0.0;
-    }
-    for (k = 0; k < AccelerationDOB_NY; k++) {
-        y[k] = 0.0;
-    }
-    return 0;
+    return core_init_zero(&TABLE, p, AccelerationDOB_NX, x, AccelerationDOB_NY, y, msg, msglen); /* the observer re-armed */
 }
 
 static int step(const double *p, double *x, const double *u, double *y, double t, double h,
@@ -37,8 +27,7 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     double decay, L, w_next[2], i[2], i_dis_hat[2];
     int axis;
     (void)t;
-    if (core_check_step(h, msg, msglen)
-        || core_check_inputs(AccelerationDOB_NU, AccelerationDOB_U_NAMES, u, msg, msglen)) {
+    if (core_check_call(h, AccelerationDOB_NU, AccelerationDOB_U_NAMES, u, msg, msglen)) {
         return 1;
     }
     /* observer_coefficients: (e^{-g h}, L) */

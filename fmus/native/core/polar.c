@@ -14,24 +14,10 @@
 
 static const CoreParamTable TABLE = CORE_TABLE(PolarContour);
 
-static void outputs(const double *x, double *y)
-{
-    y[PolarContour_Y_i_c_x] = X(i_c_x);
-    y[PolarContour_Y_i_c_y] = X(i_c_y);
-    y[PolarContour_Y_e_r] = X(e_r);
-}
-
 static int init(const double *p, double *x, double *y, char *msg, size_t msglen)
 {
-    int k;
-    if (core_check_parameters(&TABLE, p, msg, msglen)) {
-        return 1;
-    }
-    for (k = 0; k < PolarContour_NX; k++) { /* no direction, an empty integrator */
-        x[k] = 0.0;
-    }
-    outputs(x, y);
-    return 0;
+    return core_init_zero(&TABLE, p, PolarContour_NX, x, PolarContour_NY, y, msg,
+                          msglen); /* no direction, an empty integrator, zero outputs */
 }
 
 static int step(const double *p, double *x, const double *u, double *y, double t, double h,
@@ -40,8 +26,7 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     double ux = X(u_r_x), uy = X(u_r_y), dx, dy, r, e, rate, v, summed;
     int fresh;
     (void)t;
-    if (core_check_step(h, msg, msglen)
-        || core_check_inputs(PolarContour_NU, PolarContour_U_NAMES, u, msg, msglen)) {
+    if (core_check_call(h, PolarContour_NU, PolarContour_U_NAMES, u, msg, msglen)) {
         return 1;
     }
     dx = U(q_x) - P(centre_x);
@@ -69,7 +54,7 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     }
     X(u_r_x) = ux;
     X(u_r_y) = uy;
-    outputs(x, y);
+    core_copy(x + PolarContour_X_HELD_Y, y, PolarContour_NY);
     return 0;
 }
 

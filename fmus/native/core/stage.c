@@ -129,8 +129,7 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     double s[2][NX_AXIS + 1], extra[4];
     int axis, k;
     (void)t;
-    if (core_check_step(h, msg, msglen) || core_check_inputs(XYStage_NU, XYStage_U_NAMES, u, msg,
-                                                             msglen)) {
+    if (core_check_call(h, XYStage_NU, XYStage_U_NAMES, u, msg, msglen)) {
         return 1;
     }
     for (axis = 0; axis < 2; axis++) {

@@ -9,54 +9,31 @@
 #include "TaskFrameContour_layout.h"
 
 #define P(name) p[TaskFrameContour_P_##name]
-#define U(name) u[TaskFrameContour_U_##name]
+#define U(name) (u + TaskFrameContour_U_##name)
 #define X(name) x[TaskFrameContour_X_##name]
 
 static const CoreParamTable TABLE = CORE_TABLE(TaskFrameContour);
 
-static void outputs(const double *x, double *y)
-{
-    y[TaskFrameContour_Y_i_c_x] = X(i_c_x);
-    y[TaskFrameContour_Y_i_c_y] = X(i_c_y);
-    y[TaskFrameContour_Y_e_n] = X(e_n);
-    y[TaskFrameContour_Y_e_t] = X(e_t);
-}
-
 static int init(const double *p, double *x, double *y, char *msg, size_t msglen)
 {
-    int k;
-    if (core_check_parameters(&TABLE, p, msg, msglen)) {
-        return 1;
-    }
-    for (k = 0; k < TaskFrameContour_NX; k++) { /* no frame, empty integrators */
-        x[k] = 0.0;
-    }
-    outputs(x, y);
-    return 0;
+    return core_init_zero(&TABLE, p, TaskFrameContour_NX, x, TaskFrameContour_NY, y, msg,
+                          msglen); /* no frame, empty integrators, zero outputs */
 }
 
 static int step(const double *p, double *x, const double *u, double *y, double t, double h,
                 char *msg, size_t msglen)
 {
-    double has_frame = X(has_frame), nx = X(n_x), ny = X(n_y), speed;
-    double ex, ey, evx, evy, en, et, ev_n, ev_t, u_n, u_t, sum_n, sum_t, a_n, ic_n, ic_t;
-    double i_cx = X(i_c_x), i_cy = X(i_c_y);
+    double has_frame = X(has_frame), nx = X(n_x), ny = X(n_y), speed, e[4];
+    double u_n, u_t, sum_n, sum_t, a_n, ic_n, ic_t, i_cx = X(i_c_x), i_cy = X(i_c_y);
     (void)t;
-    if (core_check_step(h, msg, msglen) || core_check_inputs(TaskFrameContour_NU,
-                                                             TaskFrameContour_U_NAMES, u, msg,
-                                                             msglen)) {
+    if (core_check_call(h, TaskFrameContour_NU, TaskFrameContour_U_NAMES, u, msg, msglen)) {
         return 1;
     }
-    core_path_frame(P(v_min), U(v_ref_x), U(v_ref_y), &has_frame, &nx, &ny, &speed); /* Eq. 15 */
-    ex = U(q_x) - U(q_ref_x); /* Eq. 19 */
-    ey = U(q_y) - U(q_ref_y);
-    evx = U(v_x) - U(v_ref_x); /* Eq. 20 */
-    evy = U(v_y) - U(v_ref_y);
-    core_frame_errors(nx, ny, ex, ey, &en, &et);      /* Eq. 24 */
-    core_frame_errors(nx, ny, evx, evy, &ev_n, &ev_t); /* Eq. 25 */
-    u_n = core_pid(P(Kp_n), P(Ki_n), P(Kd_n), X(integral_n), en, ev_n, h, &sum_n);
-    u_t = core_pid(P(Kp_t), P(Ki_t), P(Kd_t), X(integral_t), et, ev_t, h, &sum_t);
-    a_n = nx * U(a_ref_x) + ny * U(a_ref_y); /* the reference's normal acceleration */
+    core_frame_step(P(v_min), U(q_ref_x), U(v_ref_x), U(q_x), U(v_x), &has_frame, &nx, &ny, &speed,
+                    e); /* Eqs. 15, 24, 25 */
+    u_n = core_pid(P(Kp_n), P(Ki_n), P(Kd_n), X(integral_n), e[0], e[2], h, &sum_n);
+    u_t = core_pid(P(Kp_t), P(Ki_t), P(Kd_t), X(integral_t), e[1], e[3], h, &sum_t);
+    a_n = nx * *U(a_ref_x) + ny * *U(a_ref_y); /* the reference's normal acceleration */
     ic_n = P(Kff) * a_n - u_n;
     ic_t = -u_t;
     if (has_frame != 0.0 && P(enabled) != 0.0) {
@@ -66,20 +43,20 @@ static int step(const double *p, double *x, const double *u, double *y, double t
         return core_fail(msg, msglen, "input 'v_ref' is NaN");
     }
     if (has_frame != 0.0) { /* no frame yet: nothing integrated, the outputs kept */
-        if (isnan(en) || isnan(et) || isnan(ev_n + ev_t + a_n)) {
+        if (isnan(e[0]) || isnan(e[1]) || isnan(e[2] + e[3] + a_n)) {
             return core_fail(msg, msglen, "contour controller input is NaN (q, v, q_ref or a_ref)");
         }
         X(integral_n) = sum_n;
         X(integral_t) = sum_t;
-        X(e_n) = en;
-        X(e_t) = et;
+        X(e_n) = e[0];
+        X(e_t) = e[1];
     }
     X(has_frame) = has_frame;
     X(n_x) = nx;
     X(n_y) = ny;
     X(i_c_x) = i_cx;
     X(i_c_y) = i_cy;
-    outputs(x, y);
+    core_copy(x + TaskFrameContour_X_HELD_Y, y, TaskFrameContour_NY);
     return 0;
 }
 

@@ -17,17 +17,7 @@ CORE_CROSS_COUPLED_LAYOUT(VariableGainCrossCoupled);
 
 static int init(const double *p, double *x, double *y, char *msg, size_t msglen)
 {
-    int k;
-    if (core_check_parameters(&TABLE, p, msg, msglen)) {
-        return 1;
-    }
-    for (k = 0; k < VariableGainCrossCoupled_NX; k++) { /* no frame, zero curvature */
-        x[k] = 0.0;
-    }
-    for (k = 0; k < VariableGainCrossCoupled_NY; k++) {
-        y[k] = 0.0;
-    }
-    return 0;
+    return core_init_zero(&TABLE, p, VariableGainCrossCoupled_NX, x, VariableGainCrossCoupled_NY, y, msg, msglen); /* no frame, zero curvature */
 }
 
 static int step(const double *p, double *x, const double *u, double *y, double t, double h,
@@ -38,9 +28,8 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     CrossCoupledState s;
     double speed, rate, kappa = x[VariableGainCrossCoupled_X_kappa];
     (void)t;
-    if (core_check_step(h, msg, msglen)
-        || core_check_inputs(VariableGainCrossCoupled_NU, VariableGainCrossCoupled_U_NAMES, u, msg,
-                             msglen)) {
+    if (core_check_call(h, VariableGainCrossCoupled_NU, VariableGainCrossCoupled_U_NAMES, u, msg,
+                        msglen)) {
         return 1;
     }
     /* path_curvature: renewed where the reference speed is at least v_min */
@@ -58,10 +47,7 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     }
     memcpy(x, &s, sizeof s);
     x[VariableGainCrossCoupled_X_kappa] = kappa;
-    y[VariableGainCrossCoupled_Y_i_c_x] = s.i_cx;
-    y[VariableGainCrossCoupled_Y_i_c_y] = s.i_cy;
-    y[VariableGainCrossCoupled_Y_eps] = s.eps;
-    y[VariableGainCrossCoupled_Y_kappa] = kappa;
+    core_copy(x + VariableGainCrossCoupled_X_HELD_Y, y, VariableGainCrossCoupled_NY);
     return 0;
 }
 
