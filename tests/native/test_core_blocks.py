@@ -19,6 +19,8 @@ import random
 import struct
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from components.catalogue import spec
 from components.parameters import ParameterError, SignalError, with_values
@@ -274,3 +276,56 @@ def test_hypot_round_and_power_are_pythons(core):
         assert same(lib.core_round(r)) == same(float(round(r)))
     assert same(lib.core_pow(0.0, 0.5)) == same(0.0 ** 0.5)
     assert same(lib.core_pow(1.0, 2.5)) == same(1.0 ** 2.5)
+
+
+#: Parameters the random draws leave at their defaults: the step's own (the FMU checks it),
+#: the stage's start and travel (a run beyond the travel is the travel test's).
+FIXED = {"sample_period", "q0.x", "q0.y", "travel.x", "travel.y"}
+
+
+def draw_parameters(data, name: str) -> dict:
+    """Random parameter values about the block's defaults: each real scaled by 0.1 .. 10
+    (kept at 0 where its default is 0, or drawn in a small range where it may be signed), a
+    Boolean either way, a choice any of them, the sub-steps 1 .. 8."""
+    values = {}
+    for p in load()[name].layout.parameters:
+        if p.name in FIXED:
+            continue
+        if p.choices:
+            values[p.name] = data.draw(st.sampled_from(p.choices))
+        elif p.kind == "BOOLEAN":
+            values[p.name] = data.draw(st.booleans())
+        elif p.kind == "INTEGER":
+            values[p.name] = data.draw(st.integers(1, 8))
+        elif p.start != 0.0:
+            values[p.name] = p.start * 10.0 ** data.draw(st.floats(-1.0, 1.0))
+        elif p.lo < 0.0:  # a signed value of default 0: a phase, a bias, a centre
+            values[p.name] = data.draw(st.floats(-1e-3, 1e-3)) * (1e3 if p.unit in ("rad", "N") else 1.0)
+    return values
+
+
+@pytest.mark.parametrize("name", ALL)
+@settings(max_examples=15, deadline=None, database=None, derandomize=True)
+@given(data=st.data())
+def test_random_parameters_and_inputs_equal_python(name, data):
+    """Any parameters in their ranges, any seed of the inputs: the same bits, or the same
+    refusal in the same words."""
+    core = load()
+    values = draw_parameters(data, name)
+    seed = data.draw(st.integers(0, 10**6))
+    inputs = stage_inputs(60, seed) if name == "XYStage" else contour_inputs(name, 60, seed)
+    entry = spec(name)
+    py = entry.block(with_values(entry.defaults(), values))
+    native = core[name]
+    p = native.parameters(py.params)
+    x, y = native.init(p)
+    assert bits(y) == bits(py.output_values())
+    for k, u in enumerate(inputs):
+        try:
+            expected = py.step_values(u, H)
+        except (ValueError, RuntimeError) as exc:
+            with pytest.raises(BlockError) as got:
+                native.step(p, x, u, k * H, H)
+            assert str(got.value) == f"{name}: {exc}"
+            return
+        assert bits(native.step(p, x, u, k * H, H)) == bits(expected), (values, k)
