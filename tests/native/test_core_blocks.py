@@ -239,6 +239,11 @@ def test_parameters_out_of_range_are_refused_in_the_python_words(core, name, val
     assert str(got.value) == f"{name}: {expected.value}"
 
 
+def test_an_unknown_parameter_name_is_refused_naming_it(core):
+    with pytest.raises(BlockError, match=r"^XYStage: unknown parameter\(s\) \['M\.z'\]; known: "):
+        core["XYStage"].parameters({"M.z": 0.3})
+
+
 @pytest.mark.parametrize(("name", "values", "message"), [
     ("XYStage", {"velocity_mode": 2.0},
      "parameter 'velocity_mode' must be the index (0 to 1) of one of filtered,ideal, got 2.0"),

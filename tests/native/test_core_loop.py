@@ -45,7 +45,9 @@ class NativeSlave:
 
     def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
         values = flatten(with_values(self.entry.defaults(), parameters))
-        self.p = self.block.parameters({**values, SAMPLE_PERIOD_PARAMETER: step_size})
+        if self.entry.fixed_step:
+            values[SAMPLE_PERIOD_PARAMETER] = step_size
+        self.p = self.block.parameters(values)
 
     def initialize(self) -> None:
         self.x, self.y = self.block.init(self.p)

@@ -154,14 +154,27 @@ class NativeBlock:
     def parameters(self, values: Any = None) -> Any:
         """``p`` for parameter values: a parameter dataclass of the block, or a mapping of
         flat names (``{"M.x": 0.35}``) over the defaults; a choice as its text or index, a
-        Boolean as a bool or 0/1."""
+        Boolean as a bool or 0/1.  The values are checked by :meth:`init`.
+
+        Raises
+        ------
+        BlockError
+            For a name the block does not have, listing the known ones.
+        """
         given: Mapping[str, Any]
         if values is None:
             given = {}
         elif isinstance(values, Mapping):
             given = values
         else:
-            given = {**flatten(values), SAMPLE_PERIOD_PARAMETER: SAMPLE_PERIOD}
+            given = flatten(values)
+            if spec(self.name).fixed_step:  # the FMU's own parameter, at its default
+                given[SAMPLE_PERIOD_PARAMETER] = SAMPLE_PERIOD
+        unknown = sorted(set(given) - {q.name for q in self.layout.parameters}
+                         - set(self.layout.strings))
+        if unknown:
+            raise BlockError(f"{self.name}: unknown parameter(s) {unknown}; known: "
+                             f"{sorted(q.name for q in self.layout.parameters)}")
         p = []
         for par in self.layout.parameters:
             value = given.get(par.name, par.start)
