@@ -84,8 +84,10 @@ def contour_inputs(name: str, n: int, seed: int) -> list[list[float]]:
     return out
 
 
-def compare(core, name: str, values: dict, inputs: list[list[float]]) -> None:
-    """Step the Python and the C block on ``inputs``: every output bit-equal, every step."""
+def compare(core, name: str, values: dict, inputs: list[list[float]], refusals: bool = False) -> None:
+    """Step the Python and the C block on ``inputs``: every output bit-equal, every step.  With
+    ``refusals``, where the Python block refuses a step the C block must refuse it in the same
+    words (and the run ends there); without, every step must be taken."""
     entry = spec(name)
     py = entry.block(with_values(entry.defaults(), values))
     native = core[name]
@@ -93,7 +95,15 @@ def compare(core, name: str, values: dict, inputs: list[list[float]]) -> None:
     x, y = native.init(p)
     assert bits(y) == bits(py.output_values())
     for k, u in enumerate(inputs):
-        expected = py.step_values(u, H)
+        try:
+            expected = py.step_values(u, H)
+        except (ValueError, RuntimeError) as exc:
+            if not refusals:
+                raise
+            with pytest.raises(BlockError) as got:
+                native.step(p, x, u, k * H, H)
+            assert str(got.value) == f"{name}: {exc}"
+            return
         got = native.step(p, x, u, k * H, H)
         if bits(got) != bits(expected):
             diff = [(o.name, e, g) for o, e, g in zip(entry.outputs, expected, got, strict=True)
@@ -315,22 +325,8 @@ def draw_parameters(data, name: str) -> dict:
 def test_random_parameters_and_inputs_equal_python(name, data):
     """Any parameters in their ranges, any seed of the inputs: the same bits, or the same
     refusal in the same words."""
-    core = load()
     values = draw_parameters(data, name)
     seed = data.draw(st.integers(0, 10**6))
-    inputs = stage_inputs(60, seed) if name == "XYStage" else contour_inputs(name, 60, seed)
-    entry = spec(name)
-    py = entry.block(with_values(entry.defaults(), values))
-    native = core[name]
-    p = native.parameters(py.params)
-    x, y = native.init(p)
-    assert bits(y) == bits(py.output_values())
-    for k, u in enumerate(inputs):
-        try:
-            expected = py.step_values(u, H)
-        except (ValueError, RuntimeError) as exc:
-            with pytest.raises(BlockError) as got:
-                native.step(p, x, u, k * H, H)
-            assert str(got.value) == f"{name}: {exc}"
-            return
-        assert bits(native.step(p, x, u, k * H, H)) == bits(expected), (values, k)
+    compare(load(), name, values,
+            stage_inputs(60, seed) if name == "XYStage" else contour_inputs(name, 60, seed),
+            refusals=True)
