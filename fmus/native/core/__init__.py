@@ -77,8 +77,13 @@ def default_dir() -> Path:
     return Path(platformdirs.user_cache_dir("contouring-fmus")) / "native"
 
 
-def build(out_dir: str | Path | None = None, cc: str | None = None) -> Path:
+def build(out_dir: str | Path | None = None, cc: str | None = None,
+          flags: Sequence[str] = CFLAGS) -> Path:
     """Compile the core into ``out_dir/libcontouring_core.so`` unless it is up to date.
+
+    ``flags`` are the compiler's (default :data:`CFLAGS`; the sources themselves switch FMA
+    contraction off, so another build keeps the bits too: a test builds with GCC's GNU
+    dialect and FMA).
 
     The layout headers are written into ``out_dir/include`` first; the library is rebuilt when
     the sources, headers, flags or compiler change (their SHA-256 in ``<library>.sha256``),
@@ -99,13 +104,13 @@ def build(out_dir: str | Path | None = None, cc: str | None = None) -> Path:
     digest = hashlib.sha256()
     for path in [*sources(), *sorted(SOURCE_DIR.glob("*.h")), *headers]:
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
-    digest.update(" ".join((cc, *CFLAGS)).encode())
+    digest.update(" ".join((cc, *flags)).encode())
     library, stamp = out / LIBRARY, out / f"{LIBRARY}.sha256"
     if library.is_file() and stamp.is_file() and stamp.read_text() == digest.hexdigest():
         return library
     fd, tmp = tempfile.mkstemp(prefix=".libcontouring_core-", suffix=".so", dir=out)
     os.close(fd)
-    command = [cc, *CFLAGS, "-fPIC", "-shared", f"-I{SOURCE_DIR}", f"-I{include}",
+    command = [cc, *flags, "-fPIC", "-shared", f"-I{SOURCE_DIR}", f"-I{include}",
                *map(str, sources()), "-o", tmp, "-lm"]
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     if done.returncode != 0:

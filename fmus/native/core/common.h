@@ -5,6 +5,18 @@
 #ifndef CONTOURING_COMMON_H
 #define CONTOURING_COMMON_H
 
+/* No contraction of a * b + c into one fused multiply-add (one rounding instead of Python's
+   two) whatever flags another build uses (fmpy compile, a target's toolchain; GCC's GNU
+   dialects contract by default where the CPU has FMA): the compilers' own spellings of
+   -ffp-contract=off, before any function of the including file. */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#elif defined(_MSC_VER)
+#pragma fp_contract(off)
+#endif
+
 #include <stddef.h>
 
 /* the parameter arrays of a block's layout header, for core_check_parameters */
