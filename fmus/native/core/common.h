@@ -17,6 +17,12 @@
 #pragma fp_contract(off)
 #endif
 
+/* Each double operation rounded to double, as Python's: not in the x87's 80-bit registers. */
+#include <float.h>
+#if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0 && FLT_EVAL_METHOD != -1
+#error "the native core needs FLT_EVAL_METHOD 0 (on 32-bit x86: -msse2 -mfpmath=sse)"
+#endif
+
 #include <stddef.h>
 
 /* the parameter arrays of a block's layout header, for core_check_parameters */
