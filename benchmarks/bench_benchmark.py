@@ -2,7 +2,7 @@
 
 Targets (issue 20): the whole benchmark under 20 min on the 2-core machine, ``--quick``
 under 2 min.  Both run as the command runs them (a subprocess, the progress bar off), with
-the per-axis loop's and the paper's controller's tuned gains of ``examples/gains/`` when
+the per-axis loop's and the paper's controller's tuned gains of ``orchestration/data/gains/`` when
 there (a block without a file is "not tuned" and costs nothing).  ``BENCH_BENCHMARK_QUICK_ONLY=1``
 skips the whole benchmark (minutes).
 """

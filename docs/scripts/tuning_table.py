@@ -5,7 +5,7 @@ catalogue defaults (Table 1's gains for the paper's controller and the per-axis 
 evaluated by the same :class:`orchestration.tuning.tune.Problem` on the same training
 runs, and both rows printed as markdown::
 
-    .venv/bin/python docs/scripts/tuning_table.py examples/gains/*.toml
+    .venv/bin/python docs/scripts/tuning_table.py orchestration/data/gains/*.toml
 """
 
 from __future__ import annotations

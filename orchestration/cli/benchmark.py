@@ -28,9 +28,11 @@ def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInt
 @click.option("--quick", is_flag=True,
               help="A reduced set: the circle and the rounded square at 30 mm/s, the paper's "
                    "shapes, the nominal plant (under 2 minutes).")
-@click.option("--gains-dir", type=click.Path(path_type=Path), default=Path("examples/gains"),
-              show_default=True, help="The tuned gains TOMLs (contouring tune --out), one per "
-                                      "block; a block without one is listed as not tuned.")
+@click.option("--gains-dir", type=click.Path(path_type=Path),
+              default=Path(__file__).resolve().parents[1] / "data" / "gains",
+              show_default="the shipped gains, orchestration/data/gains",
+              help="The tuned gains TOMLs (contouring tune --out), one per block; a block "
+                   "without one is listed as not tuned.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="The directory of leaderboard.csv, its units sidecar, report.md and img/.")
 @click.option("--shapes", default=None, metavar="LIST",

@@ -30,7 +30,7 @@ from orchestration.run import run
 from orchestration.tuning.gains import origin, parameters_for
 from trajectory.circle import paper_circle
 
-GAINS = Path(__file__).resolve().parents[2] / "examples" / "gains"
+GAINS = Path(__file__).resolve().parents[2] / "orchestration" / "data" / "gains"
 SMC = GAINS / "SlidingModeContour.toml"
 BASELINE = GAINS / "none.toml"
 #: gains file -> (the --contour it is for, the FMU that carries its gains)

@@ -111,7 +111,7 @@ def test_a_tuned_fmu_in_an_ssp_records_its_start_values_where_the_binding_sets_n
     catalogue's defaults, and every value the binding sets as set."""
     if engine == "libcosim":
         pytest.importorskip("libcosimpy", reason="libcosimpy not installed (extra 'libcosim')")
-    smc = Path(__file__).resolve().parents[2] / "examples" / "gains" / "SlidingModeContour.toml"
+    smc = Path(__file__).resolve().parents[2] / "orchestration" / "data" / "gains" / "SlidingModeContour.toml"
     gains = {k.partition(".")[2]: v for k, v in tomllib.loads(smc.read_text())["gains"].items()}
     fmu = build_paper_fmus(tmp_path / "tuned", ["SlidingModeContour"], origin=origin(smc),
                            start_values=start_values(parameters_for(smc, "SlidingModeContour"))
