@@ -14,6 +14,7 @@ component, the player, named ``"Reference"`` in the paper's loop (``"Reference.q
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -306,7 +307,47 @@ def build_system(
     TrajectoryReference component to play the reference, ``blocks`` the block of a role.
     """
     start = {f"{PLANT}.q0.{a}": float(table.data[f"q_ref.{a}"].iloc[0]) for a in AXES}
-    return paper_system(contour, player, blocks).with_parameters({**start, **(parameters or {})})
+    system = paper_system(contour, player, blocks)
+    given = {**start, **reference_circle(system, table, parameters or {}), **(parameters or {})}
+    return system.with_parameters(given)
+
+
+#: The parameters of a contour block that follows one given circle (PolarContour).
+CIRCLE_PARAMETERS = ("centre_x", "centre_y", "R")
+
+
+class SystemNote(UserWarning):
+    """A value the loop took from its reference, not from the caller (said in one line)."""
+
+
+def reference_circle(system: System, table: Any, parameters: Mapping[str, Any]) -> dict:
+    """The circle of a circle-following contour block (:data:`CIRCLE_PARAMETERS`) from a
+    circular reference, when the caller gives none of them.
+
+    A table made from an exact circle carries ``metadata["circle"]`` (its centre and
+    radius [m]); a block of the contour role with ``centre_x``, ``centre_y`` and ``R``
+    (PolarContour) then follows that circle instead of its default one (Experiment 1's
+    150 um), with a :class:`SystemNote` saying so. Nothing for another block, a table
+    without a circle, or when ``parameters`` names any of the three.
+    """
+    circle = getattr(table, "metadata", {}).get("circle")
+    try:
+        comp = system.component(CONTOUR)
+    except SystemDescriptionError:
+        return {}
+    known = default_parameters(comp.kind)
+    if (not circle or not all(p in known for p in CIRCLE_PARAMETERS)
+            or any(f"{CONTOUR}.{p}" in parameters for p in CIRCLE_PARAMETERS)):
+        return {}
+    (cx, cy), radius = circle["centre_m"], circle["radius_m"]
+    values = dict(zip(CIRCLE_PARAMETERS, (float(cx), float(cy), float(radius)), strict=True))
+    if all(values[p] == known[p] for p in CIRCLE_PARAMETERS):
+        return {}
+    warnings.warn(f"{CONTOUR} ({comp.kind}) follows the reference's circle: radius "
+                  f"{radius * 1e3:.6g} mm about ({cx * 1e3:.6g}, {cy * 1e3:.6g}) mm (set "
+                  f"{', '.join(f'{CONTOUR}.{p}' for p in CIRCLE_PARAMETERS)} to give another)",
+                  SystemNote, stacklevel=3)
+    return {f"{CONTOUR}.{p}": v for p, v in values.items()}
 
 
 #: Component name -> block kind of the paper's loop (:func:`paper_system`; the same for

@@ -110,8 +110,11 @@ LAYERS: dict[str, tuple[str, ...]] = {
                              "orchestration.engines", "orchestration.system",
                              "orchestration.results", "orchestration.atomic", "components",
                              "trajectory"),
-    # the gains file: read by the CLI, sweeps and the FMU build
-    "orchestration.tuning.gains": ("orchestration.atomic",),
+    # the gains file: read by the CLI, sweeps and the FMU build; its check of the gains
+    # (lazily, when a run takes them) asks the tune which gains a block has and the blocks'
+    # own parameter checks
+    "orchestration.tuning.gains": ("orchestration.atomic", "orchestration.tuning.tune",
+                                   "orchestration.engines.slaves", "components.parameters"),
     # the benchmark: the tuning's constraints and gains files over the batch backend
     "orchestration.benchmark": ("orchestration.metric_keys", "orchestration.tuning", "orchestration.run",
                                 "orchestration.experiments", "orchestration.limits",

@@ -21,7 +21,7 @@ from components.parameters import ParameterError
 from components.roles import CONTOUR
 from orchestration.atomic import OutputError, Paths, check_outputs
 from orchestration.engines.slaves import ParameterWarning
-from orchestration.system import NO_BLOCK, PAPER_BLOCKS, SystemDescriptionError
+from orchestration.system import NO_BLOCK, PAPER_BLOCKS, SystemDescriptionError, SystemNote
 from trajectory.errors import TrajectoryError
 
 #: The flag of each library parameter (issue 17 item 6): library errors name parameters
@@ -122,7 +122,8 @@ def user_error(exc: Exception, writing: object = None) -> click.ClickException:
 
 @contextlib.contextmanager
 def notes(*categories: type[Warning]) -> Iterator[None]:
-    """Print the warnings of ``categories`` (default: parameter warnings) as ``note:`` lines."""
+    """Print the warnings of ``categories`` (default: parameter warnings) and every
+    :class:`~orchestration.system.SystemNote` as ``note:`` lines."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -133,7 +134,7 @@ def notes(*categories: type[Warning]) -> Iterator[None]:
                 if str(warning.message) in said:  # several runs (paper's four) warn alike: said once
                     continue
                 said.add(str(warning.message))
-                if issubclass(warning.category, categories or (ParameterWarning,)):
+                if issubclass(warning.category, (*(categories or (ParameterWarning,)), SystemNote)):
                     click.echo(f"note: {flagged(warning.message)}", err=True)
                 else:
                     warnings.warn_explicit(warning.message, warning.category, warning.filename,
@@ -215,12 +216,40 @@ class Refused(click.ClickException):
     exit_code = 2
 
 
-#: ``--gains FILE``: a gains file of ``contouring tune`` (its parameter values applied
-#: before any ``--set``), on ``run`` and ``paper`` (``fmus build`` has its own wording).
+def _gains_file(ctx: click.Context, param: click.Parameter, value):
+    """Click callback of ``--gains``: a block's name (or ``none``) is its shipped gains
+    file, anything else a path that must be there
+    (:func:`orchestration.tuning.gains.resolve`); a usage error otherwise."""
+    if value is None:
+        return None
+    from orchestration.tuning.gains import GainsError, resolve
+
+    try:
+        return resolve(value)
+    except GainsError as exc:
+        raise click.BadParameter(str(exc)) from None
+
+
+#: The help of every ``--gains`` option.
+GAINS_HELP = ("Gains file of `contouring tune` (TOML), or a block's name (or none) for the "
+              "project's tuned gains of it")
+
+
+def gains_option_for(help_text: str):
+    """A ``--gains FILE|NAME`` option (:func:`_gains_file`) with ``help_text`` after
+    :data:`GAINS_HELP`."""
+    return click.option("--gains", "gains", type=click.Path(dir_okay=False, path_type=Path),
+                        default=None, callback=_gains_file, metavar="FILE|NAME",
+                        help=f"{GAINS_HELP}: {help_text}")
+
+
+#: ``--gains FILE|NAME``: a gains file of ``contouring tune`` (its parameter values applied
+#: before any ``--set``), on ``run`` and ``paper``.
 gains_option = system_option(
     "--gains", "gains", type=click.Path(dir_okay=False, path_type=Path), default=None,
-    help="Gains file of `contouring tune` (TOML): its gains applied before any --set; "
-         "refused when made for another block than the run's.")
+    callback=_gains_file, metavar="FILE|NAME",
+    help=f"{GAINS_HELP}: its gains applied before any --set; refused when made for another "
+         f"block than the run's, or holding anything but that block's gains.")
 
 
 def gains_parameters(path: Path | None, contour_block: str | None,
@@ -228,16 +257,29 @@ def gains_parameters(path: Path | None, contour_block: str | None,
     """The parameter values of the gains file ``path`` for a loop whose contour role holds
     ``contour_block`` (``None``: the paper's block); ``baseline_too`` also accepts a file
     of the acceleration controller alone (its Kp, Kv apply to every run of ``paper``);
-    ``uses`` words a refusal (:func:`orchestration.tuning.gains.parameters_for`)."""
+    ``uses`` words a refusal (:func:`orchestration.tuning.gains.parameters_for`: only the
+    block's gains, each checked; a note for an unfinished tune's file or a far-fetched
+    value)."""
     if path is None:
         return {}
     from orchestration.tuning.gains import NO_BLOCK as BASELINE
-    from orchestration.tuning.gains import GainsError, parameters_for, read
+    from orchestration.tuning.gains import GainsError, GainsWarning, parameters_for, read
 
     block = contour_block or PAPER_BLOCKS[CONTOUR]
     try:
-        if baseline_too and read(path).tune.block == BASELINE:
-            return parameters_for(path, BASELINE)
-        return parameters_for(path, block, uses)
+        with notes(GainsWarning):  # a far-fetched value's ParameterWarning: the caller's notes()
+            if baseline_too and read(path).tune.block == BASELINE:
+                return parameters_for(path, BASELINE)
+            return parameters_for(path, block, uses)
     except GainsError as exc:
         raise Refused(str(exc)) from None
+
+
+def gains_record(path: Path | None) -> dict:
+    """What a run's sidecar records of ``--gains`` (``{"gains_file": {path, sha256}}``),
+    nothing without it."""
+    if path is None:
+        return {}
+    from orchestration.tuning.gains import record
+
+    return {"gains_file": record(path)}

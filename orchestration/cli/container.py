@@ -14,7 +14,7 @@ from orchestration.cli.ssp import export_loop, loop_options
 @loop_options("The container FMU to write (.fmu).")
 @fmi_version_option
 def container(reference: Path, out: Path, no_contour: bool, contour_block: str | None,
-              sets: tuple[str, ...], fmi_version: int) -> None:
+              gains: Path | None, sets: tuple[str, ...], fmi_version: int) -> None:
     """Pack the FMUs and the connections of Fig. 4 into ONE co-simulation FMU.
 
     fmpy's container FMU: Jacobi steps of 1e-4 s; every output and parameter of the
@@ -24,4 +24,4 @@ def container(reference: Path, out: Path, no_contour: bool, contour_block: str |
     from orchestration.engines.container import export_container
 
     export_loop(export_container, f"container FMU (FMI {fmi_version}.0)", reference, out, no_contour,
-                contour_block, sets, fmi_version=fmi_version)
+                contour_block, gains, sets, fmi_version=fmi_version)

@@ -13,7 +13,7 @@ from components.table import TableFormatError
 from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES
 from fmus.archive import FMUFileError, check_archive, missing_fmus
 from fmus.portdoc import port_tables, replace_section
-from orchestration.cli.common import check_files, gains_parameters, user_error
+from orchestration.cli.common import check_files, gains_option_for, gains_parameters, notes, user_error
 from orchestration.system import NO_BLOCK, SystemDescriptionError
 from trajectory.errors import TableError
 
@@ -38,11 +38,10 @@ def fmus() -> None:
 @click.option("--overwrite", is_flag=True,
               help="Replace FMUs in OUT that differ from this build (default: refuse).")
 @fmi_version_option
-@click.option("--gains", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Gains file of `contouring tune` (TOML): its gains become the start values "
-                   "of the tuned block's FMU (a block = \"none\" file: AccelerationDOB's Kp, Kv), "
-                   "the other FMUs unchanged; refused when made for another block than "
-                   "--contour's. Needs --out (the FMU cache holds the defaults).")
+@gains_option_for("its gains become the start values of the tuned block's FMU (a block = "
+                  "\"none\" file: AccelerationDOB's Kp, Kv), the other FMUs unchanged; refused "
+                  "when made for another block than --contour's. Needs --out (the FMU cache "
+                  "holds the defaults).")
 @click.option("--contour", "contour_block", type=click.Choice([*for_role(CONTOUR), NO_BLOCK]),
               default=None, help=f"The block of the contour role the --gains file must be for "
                                  f"(default: the paper's sliding-mode controller; {NO_BLOCK}: the "
@@ -90,9 +89,11 @@ def _gains_start_values(gains: Path | None, contour_block: str | None) -> dict:
     if gains is None:
         return {}
     from orchestration.engines.cache import start_values
+    from orchestration.engines.slaves import ParameterWarning
     from orchestration.tuning.gains import origin
 
-    parameters = gains_parameters(gains, contour_block, uses="the FMUs are built for")
+    with notes(ParameterWarning):
+        parameters = gains_parameters(gains, contour_block, uses="the FMUs are built for")
     try:
         values = start_values(parameters, None if contour_block is None else {CONTOUR: contour_block})
     except SystemDescriptionError as exc:

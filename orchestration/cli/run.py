@@ -19,6 +19,7 @@ from orchestration.cli.common import (
     contour_option,
     gains_option,
     gains_parameters,
+    gains_record,
     loop_choice,
     notes,
     parse_sets,
@@ -136,7 +137,7 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
     if (reference is None) == (ssp is None):
         raise click.UsageError("give exactly one of --reference and --ssp")
     check_files({"--reference": reference and [reference, sidecar_path(reference)], "--ssp": ssp,
-                 "--fmu-dir": fmu_dir and sorted(fmu_dir.glob("*.fmu"))},
+                 "--fmu-dir": fmu_dir and sorted(fmu_dir.glob("*.fmu")), "--gains": gains},
                 {"--out": result_files(out), "--plot": plot and [plot, partial_path(plot)]})
     if ssp is not None:
         res = run_from_ssp(ctx, ssp, engine, order, open_inputs)
@@ -156,6 +157,7 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
                           a_ahead=a_ahead, fmu_dir=fmu_dir, progress=not quiet)
         except user_errors() as exc:
             raise user_error(exc) from exc
+        res.attrs.update(gains_record(gains))
     # a file under the name asked for is a complete run; an incomplete one is <name>.partial.*
     written = []
     for asked, write in ((out, res.write), (plot, lambda p: res.plot(p, label=(
@@ -194,13 +196,13 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
 def format_summary(summary: pd.DataFrame) -> str:
     """The paper's table with this project's numbers beside it (um)."""
     lines = [
-        f"{'experiment':10s} {'controller':22s} {'mean|e_n| um':>13s} {'paper':>7s}"
+        f"{'experiment':10s} {'controller':22s} {'contour block':26s} {'mean|e_n| um':>13s} {'paper':>7s}"
         f" {'mean|e_t| um':>13s} {'paper':>7s} {'mean|e_c| um':>13s} {'max|e_c| um':>12s}"
         f" {'saturated':>9s}  status",
     ]
     for _, r in summary.iterrows():
         lines.append(
-            f"{r.experiment:10s} {r.controller:22s} {r.mean_abs_e_n_um:13.3f} "
+            f"{r.experiment:10s} {r.controller:22s} {r.contour_block:26s} {r.mean_abs_e_n_um:13.3f} "
             f"{r.paper_mean_abs_e_n_um:7.3f} {r.mean_abs_e_t_um:13.3f} "
             f"{r.paper_mean_abs_e_t_um:7.3f} {r.mean_abs_e_contour_um:13.3f} "
             f"{r.max_abs_e_contour_um:12.3f} {r.saturated_fraction:9.1%}"
@@ -237,7 +239,7 @@ def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, or
     from orchestration.run import RebuildWarning
 
     backend = fmu_backend_name(backend, fmi_version)
-    check_files({}, {}, {"--out": out_dir})
+    check_files({"--gains": gains}, {}, {"--out": out_dir})
     n_runs = len(EXPERIMENTS) * len(CONTROLLERS)
 
     def report(exp, controller, res):
@@ -257,7 +259,8 @@ def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, or
                                 plant=plant, parameters={
                                     **gains_parameters(gains, contour_block, baseline_too=True),
                                     **parse_sets(sets)}, fmu_dir=fmu_dir,
-                                progress=not quiet, on_run=report, contour=contour_block)
+                                progress=not quiet, on_run=report, contour=contour_block,
+                                record=gains_record(gains))
     except user_errors() as exc:
         raise user_error(exc) from exc
     click.echo("")

@@ -16,6 +16,8 @@ from orchestration.cli.common import (
     SYSTEM_OPTIONS,
     check_files,
     contour_option,
+    gains_option_for,
+    gains_parameters,
     loop_choice,
     notes,
     parse_sets,
@@ -38,7 +40,7 @@ def user_errors() -> tuple[type[Exception], ...]:
 
 def loop_options(out_help: str):
     """The options that declare the exported loop: --reference, --out, --no-contour,
-    --contour, --set."""
+    --contour, --gains, --set."""
     options = [
         click.option("--reference", required=True, type=click.Path(dir_okay=False, path_type=Path),
                      help="Reference table CSV (from `contouring trajectory`); the "
@@ -48,6 +50,10 @@ def loop_options(out_help: str):
         click.option("--no-contour", is_flag=True,
                      help="Contour controller disabled (kept in the loop with enabled = false)."),
         contour_option,
+        gains_option_for("its gains are the exported values of the contour role's block "
+                         "(or of the acceleration controller's Kp, Kv for a none file), "
+                         "before any --set; refused when made for another block than "
+                         "--contour's."),
         click.option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
                      help="Parameter value, e.g. Plant.M.x=0.35 or Reference.v_ahead=0 (repeatable)."),
     ]
@@ -61,19 +67,22 @@ def loop_options(out_help: str):
 
 
 def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
-                contour_block: str | None, sets: tuple[str, ...], **options) -> None:
+                contour_block: str | None, gains: Path | None, sets: tuple[str, ...],
+                **options) -> None:
     """Run ``export(reference, out, contour=..., blocks=..., parameters=..., **options)`` for
-    the CLI and say what was written (``what``: "SSP", "container FMU"); user errors in one
-    line."""
+    the CLI and say what was written (``what``: "SSP", "container FMU"); the parameters are
+    the ``--gains`` file's, then ``--set``; user errors in one line."""
     from orchestration.engines.slaves import ParameterWarning
     from orchestration.run import RebuildWarning
     from trajectory.table import sidecar_path
 
-    check_files({"--reference": [reference, sidecar_path(reference)]}, {"--out": out})
+    check_files({"--reference": [reference, sidecar_path(reference)], "--gains": gains},
+                {"--out": out})
     choice = loop_choice(contour_block, no_contour)
     try:
         with notes(ParameterWarning, RebuildWarning):
-            path = export(reference, out, **choice, parameters=parse_sets(sets), **options)
+            parameters = {**gains_parameters(gains, contour_block), **parse_sets(sets)}
+            path = export(reference, out, **choice, parameters=parameters, **options)
     except user_errors() as exc:
         raise user_error(exc) from exc
     blocks = choice["blocks"] or {}
@@ -86,7 +95,7 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
 @click.command("export-ssp")
 @loop_options("The SSP archive to write (.ssp).")
 def export_ssp_command(reference: Path, out: Path, no_contour: bool, contour_block: str | None,
-                       sets: tuple[str, ...]) -> None:
+                       gains: Path | None, sets: tuple[str, ...]) -> None:
     """Write the paper loop as a self-contained SSP 1.0 archive (the loop of Fig. 4).
 
     The archive holds SystemStructure.ssd (validated against the SSP 1.0 schema) and the
@@ -94,16 +103,17 @@ def export_ssp_command(reference: Path, out: Path, no_contour: bool, contour_blo
     """
     from orchestration.interop.ssp_write import export_ssp
 
-    export_loop(export_ssp, "SSP", reference, out, no_contour, contour_block, sets)
+    export_loop(export_ssp, "SSP", reference, out, no_contour, contour_block, gains, sets)
 
 
 def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str,
                  open_inputs: tuple[str, ...] = ()) -> Results:
     """``contouring run --ssp``: refuse the options an SSP declares itself, then run it."""
     given = [name for name in SYSTEM_OPTIONS
-             if ctx.get_parameter_source(name) is not click.core.ParameterSource.DEFAULT]
+             if ctx.get_parameter_source(name) not in (None, click.core.ParameterSource.DEFAULT)]
     if given:
-        flags = ", ".join("--" + ("set" if n == "sets" else n.replace("_", "-")) for n in given)
+        opts = {p.name: p.opts[0] for p in ctx.command.params}
+        flags = ", ".join(opts[n] for n in given)
         raise click.UsageError(f"{flags} cannot be combined with --ssp: the SSP declares the "
                                f"system and its parameters (export it again with them)")
     explicit = ctx.get_parameter_source("order") is not click.core.ParameterSource.DEFAULT

@@ -41,21 +41,23 @@ def fmu_backend(fmi_version: int = 2) -> Callable[[str | Path], Any]:
     return fmu_factory
 
 
-def ensure_fmus(fmu_dir: Path, fmi_version: int = 2) -> Path:
+def ensure_fmus(fmu_dir: Path, fmi_version: int = 2, own_fmus: bool = True) -> Path:
     """Build into ``fmu_dir`` the FMUs that are missing, not from these sources or not of
     the catalogue's default start values.
 
     Only the stale ones are rebuilt (:func:`fmus.build.stale_fmus`), never run, with a
-    :class:`RebuildWarning`; a TrajectoryReference FMU built here carries the paper circle
-    (:func:`build_paper_fmus`).
+    :class:`RebuildWarning` (which says ``fmu_dir`` runs FMUs of one's own when the
+    caller takes one: ``own_fmus``); a TrajectoryReference FMU built here carries the
+    paper circle (:func:`build_paper_fmus`).
     """
     from fmus.build import stale_fmus
 
     stale = stale_fmus(fmu_dir, fmi_version=fmi_version)
     if stale:
+        hint = "; give fmu_dir to run FMUs of your own" if own_fmus else ""
         warnings.warn(RebuildWarning(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged, "
-                                     f"built from other sources or with other start values); give "
-                                     f"fmu_dir to run FMUs of your own", parameters=("fmu_dir",)),
+                                     f"built from other sources or with other start values){hint}",
+                                     parameters=("fmu_dir",) if own_fmus else ()),
                       stacklevel=2)
         build_paper_fmus(fmu_dir, stale, fmi_version=fmi_version)
     return fmu_dir

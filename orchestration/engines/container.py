@@ -233,7 +233,7 @@ def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
         csv = table.to_csv(Path(tmp) / "table" / FILE_NAME)
         player = build_fmus(Path(tmp) / "player", csv, names=[PLAYER],
                             fmi_version=fmi_version)[PLAYER]
-        cache = ensure_fmus(DEFAULT_FMU_DIRS[fmi_version], fmi_version)
+        cache = ensure_fmus(DEFAULT_FMU_DIRS[fmi_version], fmi_version, own_fmus=False)
         fmus = {c.name: player if c.kind == PLAYER else cache / f"{c.kind}.fmu"
                 for c in system.components}
         # the player's own stop time (one step per sample), as the SSP takes it

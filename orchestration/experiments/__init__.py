@@ -50,7 +50,7 @@ from orchestration.atomic import atomic_output
 from orchestration.engines.interrupts import is_interruption
 from orchestration.engines.slaves import check_parameters
 from orchestration.metric_keys import ESTIMATES, metric_key
-from orchestration.system import GAUSS_SEIDEL, NO_BLOCK, paper_system
+from orchestration.system import GAUSS_SEIDEL, PAPER_BLOCKS, paper_system
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -68,7 +68,7 @@ SUMMARY_METRICS = (metric_key("mean_abs", "e_n"), metric_key("mean_abs", "e_t"),
 PAPER_PREFIX = "paper_"
 PAPER_METRICS = tuple(PAPER_PREFIX + metric_key("mean_abs", e) for e in ESTIMATES)
 #: Columns of ``summary.csv``.
-SUMMARY_COLUMNS = ("reading", "experiment", "controller", *SUMMARY_METRICS, *PAPER_METRICS,
+SUMMARY_COLUMNS = ("reading", "experiment", "controller", "contour_block", *SUMMARY_METRICS, *PAPER_METRICS,
                    "saturated_fraction", "status")
 #: The summary of a series (``summary.partial.csv`` when a run did not complete).
 SUMMARY_FILE = "summary.csv"
@@ -96,17 +96,29 @@ class Controller(StrEnum):
         ``ACCELERATION``: the paper's contour block stays in the loop with its current off,
         so its estimate of Eq. 24 is recorded (the same for every ``contour_block``: one
         baseline to compare the contour controllers with); ``CONTOUR``: the block
-        ``contour_block`` of the contour role (default: the paper's sliding-mode controller).
+        ``contour_block`` of the contour role (default: the paper's sliding-mode controller;
+        ``none``: no contour block, the per-axis loop, e_n and e_t from the path frame).
         """
         if not self.contour:
             return {"contour": False, "blocks": None}
-        if contour_block == NO_BLOCK:
-            from orchestration.engines.prerun import RunError
-
-            raise RunError(f"the controller {self.value} needs a block in the contour role, "
-                           f"got {NO_BLOCK!r}")
         return {"contour": True,
                 "blocks": None if contour_block is None else {CONTOUR_ROLE: contour_block}}
+
+    def block(self, contour_block: str | None = None) -> str:
+        """What the contour role holds in this controller's runs, as ``summary.csv`` names
+        it: the block (``none`` for no contour block), or the paper's block with ``(off)``
+        for the acceleration controller alone."""
+        if not self.contour:
+            return f"{PAPER_BLOCKS[CONTOUR_ROLE]} (off)"
+        return contour_block or PAPER_BLOCKS[CONTOUR_ROLE]
+
+    def parameters(self, values: Mapping[str, Any], contour_block: str | None = None) -> dict:
+        """``values`` for this controller's runs: a contour block's own parameters
+        (``Contour.*``) go to the runs of that block only, unless it is the paper's block
+        (the acceleration-only runs keep the paper's block, off, which the values fit)."""
+        if self.contour or contour_block in (None, PAPER_BLOCKS[CONTOUR_ROLE]):
+            return dict(values)
+        return {k: v for k, v in values.items() if not k.startswith(CONTOUR_ROLE + ".")}
 
 
 #: The controllers' names, in the order of the paper's tables.
@@ -303,11 +315,15 @@ def run_paper(
     progress: bool = False,
     on_run: Callable[[str, str, Results], None] | None = None,
     contour: str | None = None,
+    record: Mapping[str, Any] | None = None,
 ) -> pd.DataFrame:
     """Run the paper's experiments with and without the contour controller.
 
     ``contour`` is the block of the contour role for the runs with the contour controller
-    (default: the paper's sliding-mode controller; see :meth:`Controller.loop`).
+    (default: the paper's sliding-mode controller; ``none``: no contour block; see
+    :meth:`Controller.loop`); ``parameters`` of another block than the paper's
+    (``Contour.*``) apply to its runs only (:meth:`Controller.parameters`).
+    ``record`` adds entries to every run's sidecar (the CLI's ``gains_file``).
 
     ``reading_name`` picks the reading (:data:`READINGS`) with its calibrated friction;
     ``plant = "nominal"`` replaces that friction by the physical level (no calibration).
@@ -338,7 +354,8 @@ def run_paper(
     for controller in CONTROLLERS:
         loop = Controller(controller).loop(contour)
         check_parameters(paper_system(loop["contour"], blocks=loop["blocks"])
-                         .with_parameters(values).components)
+                         .with_parameters(Controller(controller).parameters(values, contour))
+                         .components)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -349,11 +366,14 @@ def run_paper(
         runs = []
         for controller in CONTROLLERS:
             loop = Controller(controller).loop(contour)
+            own = Controller(controller).parameters(values, contour)
+            block = Controller(controller).block(contour)
             why = path_refusal(table, paper_system(loop["contour"], blocks=loop["blocks"])
-                               .with_parameters(values))
+                               .with_parameters(own))
             if why is not None:  # a block for other paths (the circle-only polar controller)
                 rows.append({
                     "reading": r.name, "experiment": exp.name, "controller": controller,
+                    "contour_block": block,
                     **dict.fromkeys(SUMMARY_METRICS, float("nan")),
                     **dict(zip(PAPER_METRICS, exp.paper[controller], strict=True)),
                     "saturated_fraction": float("nan"),
@@ -361,8 +381,9 @@ def run_paper(
                 })
                 continue
             res = run(table, **loop, backend=backend, order=order,
-                      parameters=values, fmu_dir=fmu_dir, label=controller, progress=progress,
+                      parameters=own, fmu_dir=fmu_dir, label=controller, progress=progress,
                       v_ahead=r.v_ahead, a_ahead=r.a_ahead)
+            res.attrs.update(record or {})
             name = out / f"{exp.name}_{controller.replace('+', '_')}.csv"
             res.to_csv(output_path(name, res.complete))  # cut short: .partial
             if on_run is not None:
@@ -371,7 +392,7 @@ def run_paper(
             paper_n, paper_t = exp.paper[controller]
             rows.append({
                 "reading": r.name, "experiment": exp.name, "controller": controller,
-                **{key: m[key] for key in SUMMARY_METRICS},
+                "contour_block": block, **{key: m[key] for key in SUMMARY_METRICS},
                 **dict(zip(PAPER_METRICS, (paper_n, paper_t), strict=True)),
                 "saturated_fraction": m["saturated_fraction"],
                 "status": res.status, "complete": res.complete, "error": res.error or "",

@@ -258,7 +258,7 @@ def export_ssp(
     with tempfile.TemporaryDirectory(prefix="contouring-ssp-") as tmp:
         csv = table.to_csv(Path(tmp) / FILE_NAME)
         # only the player changes with the table: the other FMUs come from the build cache
-        fmu_dir = ensure_fmus(DEFAULT_FMU_DIR)
+        fmu_dir = ensure_fmus(DEFAULT_FMU_DIR, own_fmus=False)
         built = {kind: fmu_dir / f"{kind}.fmu" for kind in CATALOGUE}
         built.update(build_fmus(Path(tmp) / "fmus", csv, names=[PLAYER]))
         mds = {kind: read_model_description(str(path)) for kind, path in built.items()}

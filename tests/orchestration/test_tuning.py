@@ -286,9 +286,13 @@ def test_gains_file_round_trip_and_schema(tmp_path):
 
 
 def test_sweep_takes_a_gains_file_and_refuses_another_blocks(tmp_path):
+    from components.catalogue import default_parameters
     from orchestration.sweep import SweepError, parse_sweep
 
-    _gains_file(tmp_path / "smc.toml", "SlidingModeContour", {"Contour.k1": 12.5})
+    smc = default_parameters("SlidingModeContour")  # a file carries every gain of its block
+    _gains_file(tmp_path / "smc.toml", "SlidingModeContour",
+                {**{f"Contour.{g}": float(smc[g]) for g in ("C11", "C22", "k2")},
+                 "Contour.k1": 12.5})
     _gains_file(tmp_path / "cc.toml", "CrossCoupledContour", {"Contour.Kp": 1.0})
     base = {"sweep": {"name": "t", "backend": "direct"}, "base": [{"experiment": "circle"}]}
     s = parse_sweep({**base, "sweep": {**base["sweep"], "gains": "smc.toml"}}, tmp_path)
