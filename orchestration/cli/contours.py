@@ -11,7 +11,18 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli.common import check_files, contour_option, loop_choice
+from orchestration.cli.common import (
+    USER_ERRORS,
+    check_files,
+    contour_option,
+    gains_option_for,
+    gains_parameters,
+    gains_record,
+    loop_choice,
+    notes,
+    parse_sets,
+    user_error,
+)
 from trajectory.defaults import DEFAULT_FEED, FEED_PROFILES
 
 
@@ -30,6 +41,29 @@ def shapes_command() -> None:
     click.echo("e.g.  contouring trajectory --standard star:points=6,tip=0.1 --out star.csv")
 
 
+#: The least arc of the circle the cruise of a circular test must cover [deg]: the
+#: least-squares centre of less than half a circle is poorly determined (and of none at all,
+#: a reference that never reaches its feed, not defined).
+MIN_CRUISE_DEG = 180.0
+#: The files of a circular test in ``--out`` (and their ``.partial`` names for the runs).
+CIRCLE_FILES = ("ccw.csv", "cw.csv", "polar.png", "error_map_ccw.png", "circle_test.json")
+
+
+def cruise_arc(table) -> tuple[float, int]:
+    """The arc of the circle [deg] the cruise of the reference ``table`` covers (about the
+    origin, where the circle is centred), and its number of samples (0, 0 for none)."""
+    import numpy as np
+
+    from orchestration.results.iso230 import cruise_mask
+
+    keep = np.flatnonzero(cruise_mask(table.data))
+    if len(keep) < 3:
+        return 0.0, len(keep)
+    angle = np.unwrap(np.arctan2(table.data["q_ref.y"].to_numpy()[keep],
+                                 table.data["q_ref.x"].to_numpy()[keep]))
+    return float(np.degrees(abs(angle[-1] - angle[0]))), len(keep)
+
+
 @click.command("circle-test")
 @click.option("--size-mm", type=float, default=10.0, show_default=True,
               help="Diameter of the circle [mm].")
@@ -38,6 +72,10 @@ def shapes_command() -> None:
 @contour_option
 @click.option("--no-contour", is_flag=True,
               help="Acceleration controller only: the contour block stays in the loop, off.")
+@gains_option_for("its gains applied before any --set; refused when made for another block "
+                  "than --contour's.")
+@click.option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
+              help="Parameter value, e.g. Plant.M.x=0.35 (repeatable).")
 @click.option("--feed-profile", type=click.Choice(FEED_PROFILES), default="constant",
               show_default=True, help="Feed profile of the reference.")
 @click.option("--laps", type=int, default=2, show_default=True,
@@ -47,10 +85,16 @@ def shapes_command() -> None:
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Folder for ccw.csv, cw.csv, polar.png, error_map_ccw.png, circle_test.json.")
 def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | None,
-                        no_contour: bool, feed_profile: str, laps: int, backend: str,
-                        out: Path) -> None:
-    """The ISO 230-4 circular test: the exact circle cw and ccw; F, G (each) and G(b)."""
+                        no_contour: bool, gains: Path | None, sets: tuple[str, ...],
+                        feed_profile: str, laps: int, backend: str, out: Path) -> None:
+    """The ISO 230-4 circular test: the exact circle cw and ccw; F, G (each) and G(b).
+
+    Nothing is written until both runs are complete; a run cut short (an error, Ctrl-C,
+    SIGTERM) leaves every run made as <dir>.partial.csv (exit 1, 130 or 143)."""
     from orchestration.cli.trajectory import exact_reference
+    from orchestration.engines.interrupts import exit_status, is_interruption
+    from orchestration.engines.slaves import ParameterWarning
+    from orchestration.results import output_path, result_files
     from orchestration.results.contour_plots import plot_error_map, plot_polar
     from orchestration.results.iso230 import bidirectional_deviation, circle_figures, circle_samples
     from orchestration.run import RunError, run
@@ -59,39 +103,54 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | N
         raise click.BadParameter(f"must be a positive number, got {size_mm}", param_hint="--size-mm")
     if laps < 1:
         raise click.BadParameter(f"must be an integer >= 1, got {laps}", param_hint="--laps")
-    check_files({}, {}, {"--out": out})  # an existing --out must be a folder
+    outputs = [f for name in CIRCLE_FILES for f in (
+        [out / name] if name.endswith((".png", ".json")) else result_files(out / name))]
+    check_files({"--gains": gains}, {"--out": outputs}, {"--out": out})
     kwargs = loop_choice(contour_block, no_contour)  # the run() arguments of the contour role
     radius = 0.5 * size_mm * 1e-3
+    tables = {}
+    for direction in ("ccw", "cw"):  # both references, and their cruise, before any run
+        tables[direction], _ = exact_reference(
+            None, f"circle:radius={size_mm / 2!r},direction={direction}", size_mm=None,
+            feed_mm_s=feed_mm_s, laps=laps, feed_profile=feed_profile)
+    arc, used = cruise_arc(tables["ccw"])
+    if arc < MIN_CRUISE_DEG:
+        raise click.BadParameter(
+            f"the {size_mm:g} mm circle at {feed_mm_s:g} mm/s in {laps} lap(s) cruises at the "
+            f"feed over {arc:.0f} deg only (the start and stop ramps take the rest); the test "
+            f"needs at least {MIN_CRUISE_DEG:.0f} deg: give more --laps, a lower --feed-mm-s or "
+            f"a larger --size-mm", param_hint="--feed-mm-s")
+    if arc < 360.0:
+        click.echo(f"note: the cruise covers {arc:.0f} deg of the circle ({used} of "
+                   f"{len(tables['ccw'])} samples): F, G and G(b) are over that arc; "
+                   f"--laps {laps + 1} gives a whole revolution", err=True)
     runs, figures = {}, {}
-    for direction in ("ccw", "cw"):
-        table, _ = exact_reference(None, f"circle:radius={size_mm / 2!r},direction={direction}",
-                                   size_mm=None, feed_mm_s=feed_mm_s, laps=laps,
-                                   feed_profile=feed_profile)
-        try:
-            res = run(table, backend=backend, label=f"circle {direction}", **kwargs)
-        except RunError as exc:
-            raise click.ClickException(str(exc)) from exc
-        if not res.complete:  # visible as partial, never under the name of a whole run
-            from orchestration.engines.interrupts import exit_status, is_interruption
-            from orchestration.results import output_path
-
-            out.mkdir(parents=True, exist_ok=True)
-            partial = res.write(output_path(out / f"{direction}.csv", False))
-            click.echo(f"Error: the {direction} run stopped: {res.error}; partial results in "
-                       f"{partial}", err=True)
-            sys.exit(exit_status(res.error) if is_interruption(res.error) else 1)
-        runs[direction] = res
-        figures[direction] = circle_figures(res.df, radius)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for direction, res in runs.items():
-        paths.append(res.write(out / f"{direction}.csv"))
+    with notes(ParameterWarning):
+        parameters = {**gains_parameters(gains, contour_block), **parse_sets(sets)}
+        for direction, table in tables.items():
+            try:
+                res = run(table, backend=backend, label=f"circle {direction}",
+                          parameters=parameters, **kwargs)
+            except (RunError, *USER_ERRORS) as exc:
+                raise user_error(exc) from exc
+            res.attrs.update(gains_record(gains))
+            runs[direction] = res
+            if not res.complete:  # every run made kept as partial, none under a final name
+                out.mkdir(parents=True, exist_ok=True)
+                partial = [str(r.write(output_path(out / f"{d}.csv", False)))
+                           for d, r in runs.items()]
+                click.echo(f"Error: the {direction} run stopped: {res.error}; partial results "
+                           f"in {', '.join(partial)}", err=True)
+                sys.exit(exit_status(res.error) if is_interruption(res.error) else 1)
+            figures[direction] = circle_figures(res.df, radius)
     gb = bidirectional_deviation([circle_samples(r.df) for r in runs.values()]) * 1e6
     summary = {
         "standard": "ISO 230-4 circular test (simplified: docs/metrics.md)",
         "diameter_mm": size_mm, "feed_mm_s": feed_mm_s,
         "contour": "off (--no-contour)" if no_contour else (contour_block or "the paper's"),
         "feed_profile": feed_profile, "laps": laps, "backend": backend,
+        "cruise_deg": arc, "cruise_samples": used,
+        **gains_record(gains), "set": parse_sets(sets),
         "F_um": {d: f["F_um"] for d, f in figures.items()},
         "G_um": {d: f["G_um"] for d, f in figures.items()},
         "Gb_um": gb,
@@ -102,12 +161,14 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | N
     }
     from orchestration.atomic import atomic_output
 
-    with atomic_output(out / "circle_test.json") as tmp:
-        tmp.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [res.write(out / f"{direction}.csv") for direction, res in runs.items()]
     plot_polar(runs, (0.0, 0.0), radius, out / "polar.png",
                {"F(ccw)": figures["ccw"]["F_um"], "G(ccw)": figures["ccw"]["G_um"],
                 "G(cw)": figures["cw"]["G_um"], "G(b)": gb})
     plot_error_map(runs["ccw"], out / "error_map_ccw.png")
+    with atomic_output(out / "circle_test.json") as tmp:  # last: the test is whole once it is there
+        tmp.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     click.echo(f"wrote {', '.join(str(p) for p in paths)}, {out / 'polar.png'}, "
                f"{out / 'circle_test.json'}")
     for d in ("ccw", "cw"):

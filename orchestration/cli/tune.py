@@ -4,16 +4,39 @@ constraints of ``docs/tuning.md`` (:mod:`orchestration.tuning.tune`)."""
 from __future__ import annotations
 
 import contextlib
-import signal
 import sys
 from pathlib import Path
 
 import click
 
-from orchestration.cli.common import Refused, check_workers
+from components.catalogue import for_role
+from components.roles import CONTOUR
+from orchestration.cli.common import (
+    Refused,
+    check_files,
+    check_workers,
+    notes,
+    parse_sets,
+    user_error,
+)
+from orchestration.system import NO_BLOCK
 
-#: Exit status of an interrupted tune (the partial file written).
-INTERRUPTED_STATUS = 130
+#: What a training item of ``--train`` may be besides an experiment's name.
+CSV_SUFFIX = ".csv"
+
+
+def partial_name(out: Path) -> Path:
+    """Where an interrupted tune writes its best so far: ``g.toml`` -> ``g.partial.toml``."""
+    return out.with_name(out.stem + ".partial" + out.suffix)
+
+
+def _train_files(spec: str | None) -> list[Path]:
+    """The reference CSVs ``--train`` names, each with its sidecar (the output check's
+    inputs)."""
+    from trajectory.table import sidecar_path
+
+    files = [Path(i.strip()) for i in (spec or "").split(",") if i.strip().endswith(CSV_SUFFIX)]
+    return [p for f in files for p in (f, sidecar_path(f))]
 
 
 def _training(spec: str | None, problem) -> list:
@@ -23,8 +46,10 @@ def _training(spec: str | None, problem) -> list:
     pre-run check, ``docs/tuning.md`` Changes 5: the circle-only PolarContour trains on the
     circle alone), with a note naming what was left out; a path given with ``--train`` that
     the block refuses is refused here, before any candidate runs."""
+    from components.table import TableFormatError
     from orchestration.experiments import EXPERIMENTS, path_refusal
     from orchestration.system import build_system
+    from trajectory.errors import TrajectoryError
     from trajectory.table import ReferenceTable
 
     by_name = {e.name: e for e in EXPERIMENTS}
@@ -33,8 +58,11 @@ def _training(spec: str | None, problem) -> list:
         item = item.strip()
         if item in by_name:
             out.append((item, by_name[item].reference()))
-        elif item.endswith(".csv") and Path(item).is_file():
-            out.append((Path(item).stem, ReferenceTable.read_csv(item)))
+        elif item.endswith(CSV_SUFFIX) and Path(item).is_file():
+            try:
+                out.append((Path(item).stem, ReferenceTable.read_csv(item)))
+            except (TrajectoryError, TableFormatError, OSError) as exc:
+                raise Refused(f"--train {item}: {user_error(exc).message}") from None
         else:
             raise Refused(f"--train: {item!r} is neither an experiment ({', '.join(by_name)}) "
                           f"nor a reference CSV file")
@@ -55,12 +83,9 @@ def _training(spec: str | None, problem) -> list:
     return kept
 
 
-def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInterrupt
-    raise KeyboardInterrupt
-
-
 @click.command("tune")
-@click.option("--contour", "contour", required=True, metavar="NAME",
+@click.option("--contour", "contour", required=True,
+              type=click.Choice([*for_role(CONTOUR), NO_BLOCK]),
               help="The contour block to tune, or 'none' for the acceleration controller's "
                    "Kp, Kv per axis.")
 @click.option("--train", "train", default=None, metavar="SPEC",
@@ -82,18 +107,22 @@ def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInt
               help="Worker processes of a local Dask cluster that linearizes each "
                    "generation while this process runs its batch (--workers 1 uses the "
                    "second core) [default: both in this process, one after the other].")
+@click.option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
+              help="A parameter of every candidate's loop that is not tuned, e.g. "
+                   "Contour.R=0.005 for PolarContour's circle (repeatable).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def tune_command(contour: str, train: str | None, budget: int, population: int, seed: int,
                  reading: str, out: Path, scheduler: str | None, workers: int | None,
-                 quiet: bool) -> None:
+                 sets: tuple[str, ...], quiet: bool) -> None:
     """Tune the gains of a contour block (or Kp, Kv) under docs/tuning.md's constraints.
 
     Writes the gains, the constraints at them and the training metrics to --out (TOML);
-    Ctrl-C keeps the best so far in OUT's .partial.toml (exit 130)."""
+    Ctrl-C (or SIGTERM) keeps the best so far in OUT's .partial.toml (exit 130, 143)."""
     from orchestration.experiments import READINGS
     from orchestration.tuning import gains as gains_file
     from orchestration.tuning.tune import Problem, TuneError
 
+    check_files({"--train": _train_files(train)}, {"--out": [out, partial_name(out)]})
     if budget <= 0:
         raise Refused(f"--budget must be a positive number of candidates, got {budget}")
     check_workers(scheduler, workers, "the tune")
@@ -107,7 +136,9 @@ def tune_command(contour: str, train: str | None, budget: int, population: int, 
                           v_ahead=READINGS[reading].v_ahead, a_ahead=READINGS[reading].a_ahead)
     except TuneError as exc:
         raise Refused(str(exc)) from None
-    problem.training = _training(train, problem)
+    problem.base = {**problem.base, **_fixed(problem, parse_sets(sets))}
+    with notes():
+        problem.training = _training(train, problem)
     with contextlib.ExitStack() as stack:
         if scheduler is not None or workers is not None:
             from orchestration.sweep import SweepError
@@ -118,6 +149,28 @@ def tune_command(contour: str, train: str | None, budget: int, population: int, 
             except SweepError as exc:
                 raise Refused(str(exc)) from None
         _tune(problem, budget, population, seed, reading, out, quiet)
+
+
+def _fixed(problem, sets: dict[str, str]) -> dict:
+    """``--set`` as typed values of the tuned loop (:meth:`orchestration.system.System.with_parameters`
+    converts them, the blocks' own checks refuse a bad one, a far-fetched one is noted); a
+    gain the tune searches is refused."""
+    from components.parameters import ParameterError
+    from orchestration.engines.slaves import check_parameters
+    from orchestration.system import SystemDescriptionError, paper_system
+
+    tuned = [k for k in sets if k in problem.names]
+    if tuned:
+        raise click.BadParameter(f"{', '.join(tuned)} {'is a gain' if len(tuned) == 1 else 'are gains'} "
+                                 f"the tune searches; --set fixes the others", param_hint="--set")
+    try:
+        system = paper_system(True, blocks=problem.blocks).with_parameters(sets)
+        with notes():
+            check_parameters(system.components)
+    except (SystemDescriptionError, ParameterError) as exc:
+        raise click.BadParameter(str(exc), param_hint="--set") from None
+    values = {c.name: c.parameters for c in system.components}
+    return {k: values[k.split(".", 1)[0]][k.split(".", 1)[1]] for k in sets}
 
 
 def _tune(problem, budget: int, population: int, seed: int, reading: str, out: Path,
@@ -137,19 +190,19 @@ def _tune(problem, budget: int, population: int, seed: int, reading: str, out: P
             bar.set_postfix_str(f"best {best.objective:.4g} um"
                                 f"{'' if best.feasible else ' (infeasible)'}")
 
-    previous = signal.signal(signal.SIGTERM, _sigterm)
-    try:
+    from orchestration.engines.interrupts import exit_status
+
+    try:  # SIGTERM raises KeyboardInterrupt here too (the contouring command's handler)
         outcome = optimize(problem, budget, seed, population, progress)
     finally:
-        signal.signal(signal.SIGTERM, previous)
         bar.close()
     extra = {"reading": reading, "train": ",".join(n for n, _ in problem.training),
              "noise_reference_A": problem.noise_reference}
     if outcome.best is None:
         click.echo("interrupted before any candidate was evaluated: nothing written", err=True)
-        sys.exit(INTERRUPTED_STATUS)
+        sys.exit(exit_status())
     result = result_file(problem, outcome, seed, budget, population, extra)
-    target = out.with_name(out.stem + ".partial" + out.suffix) if outcome.interrupted else out
+    target = partial_name(out) if outcome.interrupted else out
     try:
         gains_file.write(result, target)
     except OSError as exc:
@@ -159,11 +212,12 @@ def _tune(problem, budget: int, population: int, seed: int, reading: str, out: P
                f"wrote {target}")
     for name, c in result.constraints.items():
         click.echo(f"  {name}: {c.value if isinstance(c.value, str) else f'{c.value:.4g}'} "
-                   f"(bound {c.bound:.4g} {c.unit}){' active' if c.active else ''}"
+                   f"(bound {c.bound:.4g}{'' if c.unit in ('', '1') else ' ' + c.unit})"
+                   f"{' active' if c.active else ''}"
                    f"{'' if c.satisfied else ' VIOLATED'}")
     for label, pole in result.unused_states.items():  # docs/tuning.md Changes 4
         click.echo(f"  unused state {label} (nothing reads it; left out of (a)): own pole "
                    f"{pole:.4g}" + (" OUTSIDE the unit circle: it would drift in a real "
                                     "controller's memory" if abs(pole) > 1 else ""))
     if outcome.interrupted:
-        sys.exit(INTERRUPTED_STATUS)
+        sys.exit(exit_status())

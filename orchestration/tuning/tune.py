@@ -177,7 +177,9 @@ class Problem:
         ``here``) the batch is split in one chunk per worker.
         """
         options = {"v_ahead": self.v_ahead, "a_ahead": self.a_ahead, "series": tuple(series)}
-        runs = [BatchRun(contour=True, parameters={**self.base, **p}, blocks=blocks)
+        base = self.base if blocks == self.blocks else {  # the tuned block's own (--set) left out
+            k: v for k, v in self.base.items() if not k.startswith(CONTOUR + ".")}
+        runs = [BatchRun(contour=True, parameters={**base, **p}, blocks=blocks)
                 for p in parameter_sets]
         pairs = [(name, table, run) for name, table in self.training for run in runs]
         tables = [table for _, table, _ in pairs]

@@ -187,9 +187,22 @@ def _tune(args, env=None):
     return CliRunner().invoke(main, ["tune", *args], env=env)
 
 
+@pytest.mark.parametrize("block", ["Nope", "AccelerationDOB", "XYStage"])
+def test_tune_offers_the_contour_blocks_and_none(tmp_path, block):
+    """--contour is a choice of the contour role's blocks and none (issue 30): neither an
+    unknown name nor a block of another role, and the choices listed are those."""
+    from components.catalogue import for_role
+
+    result = _tune(["--contour", block, "--out", str(tmp_path / "g.toml")])
+    assert result.exit_code == 2
+    error = result.output.strip().splitlines()[-1]
+    assert f"'{block}' is not one of" in error
+    assert all(f"'{b}'" in error for b in [*for_role("Contour"), "none"])
+    assert "XYStage" not in error and "AccelerationDOB" not in error
+    assert not (tmp_path / "g.toml").exists()
+
+
 @pytest.mark.parametrize("args, message", [
-    (["--contour", "Nope"], "unknown block kind 'Nope'"),
-    (["--contour", "AccelerationDOB"], "does not fill the contour role"),
     (["--contour", "none", "--budget", "0"], "--budget must be a positive number"),
 ])
 def test_tune_refusals(tmp_path, args, message):
