@@ -197,8 +197,9 @@ def test_tune_offers_the_contour_blocks_and_none(tmp_path, block):
     assert result.exit_code == 2
     error = result.output.strip().splitlines()[-1]
     assert f"'{block}' is not one of" in error
-    assert all(f"'{b}'" in error for b in [*for_role("Contour"), "none"])
-    assert "XYStage" not in error and "AccelerationDOB" not in error
+    choices = error.partition("is not one of")[2]
+    assert all(f"'{b}'" in choices for b in [*for_role("Contour"), "none"])
+    assert "XYStage" not in choices and "AccelerationDOB" not in choices
     assert not (tmp_path / "g.toml").exists()
 
 
