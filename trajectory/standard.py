@@ -144,19 +144,52 @@ def _bad(message: str) -> TrajectoryParameterError:
     return TrajectoryParameterError(message, parameter="standard", requirement=message)
 
 
+#: The most tips of a star: 4 segments a tip, so 40 000 segments, built in about a second;
+#: every segment is a Python object, and a million tips took minutes before a refusal.
+MAX_STAR_POINTS = 10_000
+
+
+def _star_fits(v: dict) -> bool:
+    """Whether the fillet ``tip`` fits every edge of the star ``v``: the two corners of an
+    edge (a tip and a notch) take :math:`r\\tan(|\\theta|/2)` of it each
+    (:func:`filleted_polygon`'s check, from three vertices instead of all of them)."""
+    k = int(v["points"])
+    angles = math.pi / 2 + np.arange(-1, 3) * math.pi / k
+    radii = np.array([v["inner"], v["outer"], v["inner"], v["outer"]])
+    p = np.column_stack([radii * np.cos(angles), radii * np.sin(angles)])
+    cut = 0.0
+    for i in (1, 2):  # the tip P1 and the notch P2 of the edge P1-P2
+        d_in, d_out = p[i] - p[i - 1], p[i + 1] - p[i]
+        d_in, d_out = d_in / np.hypot(*d_in), d_out / np.hypot(*d_out)
+        theta = math.atan2(d_in[0] * d_out[1] - d_in[1] * d_out[0], float(d_in @ d_out))
+        cut += v["tip"] * math.tan(abs(theta) / 2.0)
+    return cut <= float(np.hypot(*(p[2] - p[1]))) + 1e-12 * v["tip"]
+
+
+def _typed(name: str, key: str, value: float) -> str:
+    """``value`` (SI) in the unit the user types ``key`` of shape ``name`` in: ``-1 mm``."""
+    unit = {p.key: p.unit for p in SHAPES[name].parameters}[key]
+    return f"{value:g}" if unit == "1" else f"{value / UNITS[unit]:g} {unit}"
+
+
 def _check_ranges(name: str, v: dict) -> None:
     for key, value in v.items():
         if key not in ("start", "direction") and not value > 0:
-            raise _bad(f"{name}: {key} must be > 0, got {value!r}")
+            raise _bad(f"{name}: {key} must be > 0, got {_typed(name, key, value)}")
     if name in ("rounded-square", "diamond") and not v["corner"] <= 0.5 * v["side"]:
         raise _bad(f"{name}: corner ({v['corner'] * 1e3:g} mm) must be at most side/2 "
                    f"({v['side'] * 0.5e3:g} mm)")
     if name == "star":
-        if v["points"] < 3:
-            raise _bad(f"star: points must be >= 3, got {v['points']}")
+        if not 3 <= v["points"] <= MAX_STAR_POINTS:
+            raise _bad(f"star: points must be an integer in 3 .. {MAX_STAR_POINTS}, got "
+                       f"{v['points']}")
         if not v["inner"] < v["outer"]:
             raise _bad(f"star: inner ({v['inner'] * 1e3:g} mm) must be less than outer "
                        f"({v['outer'] * 1e3:g} mm)")
+        if not _star_fits(v):  # before the 4 x points segments are made
+            raise _bad(f"star: the fillet radius tip = {v['tip'] * 1e3:g} mm is too large for "
+                       f"the edges of {v['points']} points between {v['inner'] * 1e3:g} and "
+                       f"{v['outer'] * 1e3:g} mm")
 
 
 def filleted_polygon(vertices: np.ndarray, radius: float, source: str) -> list[Segment]:

@@ -122,6 +122,7 @@ def sweep_command(sweep_file, out_dir, scheduler, workers, resume, fmu_dir, quie
     for _, r in bad.iterrows():
         click.echo(f"run {r['index']} ({r['run_id']}) {r['status']}: {r['error']}", err=True)
     if len(bad):
-        click.echo(f"{len(bad)} of {len(df)} runs did not complete: marked in {RESULTS_FILE} "
-                   "(status), left out of table.md and the plots", err=True)
+        counts = ", ".join(f"{n} {status}" for status, n in bad["status"].value_counts().items())
+        click.echo(f"{len(bad)} of {len(df)} runs did not complete ({counts}): marked in "
+                   f"{RESULTS_FILE} (status), left out of table.md and the plots", err=True)
         sys.exit(1)

@@ -23,6 +23,10 @@ from orchestration.system import NO_BLOCK
 
 #: What a training item of ``--train`` may be besides an experiment's name.
 CSV_SUFFIX = ".csv"
+#: The most candidate-steps of one generation's batch (``--population`` x the steps of
+#: every training reference): measured 80 B a candidate-step (max RSS 314 MB at 40, 404 MB
+#: at 160 candidates on the paper's two experiments, 9385 steps), so about 4 GB here.
+MAX_BATCH_STEPS = 50_000_000
 
 
 def partial_name(out: Path) -> Path:
@@ -139,6 +143,13 @@ def tune_command(contour: str, train: str | None, budget: int, population: int, 
     problem.base = {**problem.base, **_fixed(problem, parse_sets(sets))}
     with notes():
         problem.training = _training(train, problem)
+    steps = sum(len(table) for _, table in problem.training)
+    if min(population, budget) * steps > MAX_BATCH_STEPS:
+        raise Refused(f"--population {population}: a generation would step {min(population, budget)} "
+                      f"candidates x {steps} training samples = {min(population, budget) * steps:.3g} "
+                      f"candidate-steps at once, more than the {MAX_BATCH_STEPS:.3g} this machine's "
+                      f"memory is sized for (80 B each): give a smaller --population or shorter "
+                      f"--train references")
     with contextlib.ExitStack() as stack:
         if scheduler is not None or workers is not None:
             from orchestration.sweep import SweepError
