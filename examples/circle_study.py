@@ -2,19 +2,24 @@
 
 Run from the repository root after `make demo` (or any `make` set-up):
 
-    .venv/bin/python examples/circle_study.py
+    .venv/bin/python examples/circle_study.py [--out DIR]
 
 It generates the reference from the image, runs both controllers through the FMUs,
 prints the metrics in um and writes a plot and the results as CSV under results/example/.
 """
 
+import argparse
 from pathlib import Path
 
-from orchestration.experiments import EXPERIMENTS, calibrated_parameters
-from orchestration.results import plot_runs
-from orchestration.run import run
+parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+parser.add_argument("--out", type=Path, default=Path("results") / "example",
+                    help="folder of the plot and the CSVs [default: results/example]")
+out = parser.parse_args().out  # --help ends here, before anything runs
 
-out = Path("results") / "example"
+from orchestration.experiments import EXPERIMENTS, calibrated_parameters  # noqa: E402
+from orchestration.results import plot_runs  # noqa: E402
+from orchestration.run import run  # noqa: E402
+
 circle = EXPERIMENTS[0]
 table = circle.reference()  # 150 um radius, 15 mm/s, from orchestration/data/shapes/circle.png
 print(f"reference: {len(table)} samples, {table.duration:.3f} s, "

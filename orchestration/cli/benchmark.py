@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli.common import Refused
+from orchestration.cli.common import Refused, check_files
 
 #: Exit status of a benchmark cut short (``leaderboard.partial.csv`` written).
 INTERRUPTED_STATUS = 130
@@ -52,6 +52,10 @@ def benchmark_command(quick: bool, gains_dir: Path, out: Path, shapes: str | Non
     from trajectory.standard import SHAPES
 
     blocks = bm.benchmarked_blocks()
+    check_files({"--gains-dir": sorted(gains_dir.glob("*.toml")) if gains_dir.is_dir() else []},
+                {"--out": [out / n for n in ("leaderboard.csv", "leaderboard.partial.csv",
+                                             "leaderboard.units.csv", "report.md")]},
+                {"--out": out})  # before any work (docs/reliability.md)
     default_dir = click.get_current_context().get_parameter_source("gains_dir") \
         == click.core.ParameterSource.DEFAULT
     try:

@@ -120,10 +120,20 @@ def user_error(exc: Exception, writing: object = None) -> click.ClickException:
     return click.ClickException(flagged(exc))
 
 
+#: The notes said during the command (one_line_warnings starts it empty): a note is said
+#: once, whether :func:`notes` collects it or it reaches :func:`_one_line` (the batch of a
+#: tune warns in every run of the same thing a check said before).
+_SAID: set[str] = set()
+
+
+def _note_categories(categories: tuple[type[Warning], ...]) -> tuple[type[Warning], ...]:
+    return (*(categories or (ParameterWarning,)), SystemNote)
+
+
 @contextlib.contextmanager
 def notes(*categories: type[Warning]) -> Iterator[None]:
     """Print the warnings of ``categories`` (default: parameter warnings) and every
-    :class:`~orchestration.system.SystemNote` as ``note:`` lines."""
+    :class:`~orchestration.system.SystemNote` as ``note:`` lines, each once."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -134,8 +144,10 @@ def notes(*categories: type[Warning]) -> Iterator[None]:
                 if str(warning.message) in said:  # several runs (paper's four) warn alike: said once
                     continue
                 said.add(str(warning.message))
-                if issubclass(warning.category, (*(categories or (ParameterWarning,)), SystemNote)):
-                    click.echo(f"note: {flagged(warning.message)}", err=True)
+                if issubclass(warning.category, _note_categories(categories)):
+                    if str(warning.message) not in _SAID:
+                        click.echo(f"note: {flagged(warning.message)}", err=True)
+                    _SAID.add(str(warning.message))
                 else:
                     warnings.warn_explicit(warning.message, warning.category, warning.filename,
                                            warning.lineno)
@@ -161,16 +173,24 @@ def check_files(inputs: Mapping[str, Paths], outputs: Mapping[str, Paths],
 
 def _one_line(message, category, filename, lineno, file=None, line=None) -> None:
     """``warnings.showwarning`` for the CLI: ``warning: <message>`` on one line, without
-    Python's ``file:line: Category`` prefix and the source line after it."""
+    Python's ``file:line: Category`` prefix and the source line after it; a note
+    (:func:`notes`' categories) as ``note:``, once."""
+    if issubclass(category, _note_categories(())):
+        if str(message) not in _SAID:
+            click.echo(f"note: {' '.join(flagged(message).split())}", err=True)
+        _SAID.add(str(message))
+        return
     text = " ".join(flagged(message).split())
     click.echo(f"warning: {text}", err=True)
 
 
 @contextlib.contextmanager
 def one_line_warnings() -> Iterator[None]:
-    """Within the block every Python warning is printed as one line (:func:`_one_line`)."""
+    """Within the block every Python warning is printed as one line (:func:`_one_line`);
+    no note said yet."""
     previous = warnings.showwarning
     warnings.showwarning = _one_line
+    _SAID.clear()
     try:
         yield
     finally:

@@ -315,3 +315,66 @@ def test_a_tune_batch_beyond_the_machine_is_refused_under_a_memory_limit(short_r
     assert f"--population {population}: a generation would step" in err
     assert "candidate-steps at once, more than the 5e+07" in err
     assert "Traceback" not in err and not (tmp_path / "g.toml").exists()
+
+
+def test_circle_test_cut_short_keeps_every_run_made_as_partial(refused, tmp_path, monkeypatch):
+    """SIGTERM in the cw run: the finished ccw run is kept too, both under .partial names,
+    nothing under a final name, exit 143."""
+    import orchestration.run as api
+
+    real = api.run
+
+    def run(table, **kwargs):
+        res = real(table, **kwargs)
+        if kwargs.get("label") == "circle cw":  # as the master leaves a run it stopped
+            res.attrs.update(complete=False, error="interrupted by SIGTERM at t = 0.1 s")
+        return res
+
+    monkeypatch.setattr(api, "run", run)
+    out = tmp_path / "ct"
+    refused(["circle-test", "--size-mm", "1", "--feed-mm-s", "10", "--laps", "1", "--out", out],
+            code=143, names=["the cw run stopped: interrupted by SIGTERM", "ccw.partial.csv"],
+            absent=[out / n for n in ("ccw.csv", "cw.csv", "circle_test.json", "polar.png")])
+    assert sorted(p.name for p in out.iterdir()) == [
+        "ccw.partial.csv", "ccw.partial.csv.json", "cw.partial.csv", "cw.partial.csv.json"]
+
+
+def test_benchmark_never_writes_over_a_gains_file(refused, tmp_path):
+    gains = tmp_path / "g"
+    gains.mkdir()
+    _gains(gains / "none.toml", "none")
+    (gains / "report.md").hardlink_to(gains / "none.toml")  # the same file under an output name
+    before = _digest(gains / "none.toml")
+    refused(["benchmark", "--quick", "--gains-dir", gains, "--out", gains], code=2,
+            names=["--out", "report.md is the input --gains-dir"])
+    assert _digest(gains / "none.toml") == before
+    assert sorted(p.name for p in gains.iterdir()) == ["none.toml", "report.md"]
+
+
+def test_the_example_script_help_runs_nothing(tmp_path):
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[2] / "examples" / "circle_study.py"
+    done = subprocess.run([sys.executable, str(script), "--help"], cwd=tmp_path, timeout=60,
+                          capture_output=True, text=True)
+    assert done.returncode == 0 and "--out" in done.stdout
+    assert "reference:" not in done.stdout and list(tmp_path.iterdir()) == []
+
+
+def test_the_rebuild_note_names_fmu_dir_only_where_the_caller_takes_one(monkeypatch, tmp_path):
+    """The FMI 3 container (and export-ssp) have no --fmu-dir: their note does not offer it."""
+    import warnings
+
+    import fmus.build
+    from orchestration.engines import cache
+
+    monkeypatch.setattr(fmus.build, "stale_fmus", lambda d, fmi_version=2: ["XYStage"])
+    monkeypatch.setattr(cache, "build_paper_fmus", lambda *a, **k: {})
+    for own, hint in ((True, True), (False, False)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            cache.ensure_fmus(tmp_path, 3, own_fmus=own)
+        (w,) = caught
+        assert ("give fmu_dir to run FMUs of your own" in str(w.message)) == hint
+        assert tuple(w.message.parameters) == (("fmu_dir",) if hint else ())
