@@ -12,28 +12,15 @@ import hashlib
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from tests.conftest import analytic_circle
-
-H = 1e-4
 SHIPPED = Path(__file__).resolve().parents[2] / "orchestration" / "data" / "gains"
 
 
-@pytest.fixture(scope="module")
-def short_reference(tmp_path_factory):
-    """0.04 s of a 150 um circle at 15 mm/s (analytic), as a reference CSV."""
-    import pandas as pd
-
-    from trajectory.table import COLUMNS, ReferenceTable
-
-    ref = analytic_circle(150e-6, 0.015, 0.04, ramp=0.01)
-    speed = np.hypot(ref["v_ref.x"], ref["v_ref.y"])
-    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * H)])
-    path = tmp_path_factory.mktemp("first_hour") / "short.csv"
-    ReferenceTable(pd.DataFrame({"s": s, **ref})[list(COLUMNS)]).to_csv(path)
-    return path
+@pytest.fixture
+def short_reference(circle_reference_csv):
+    """0.04 s of the analytic 150 um circle at 15 mm/s, as a reference CSV."""
+    return circle_reference_csv(0.04)
 
 
 def _gains(path: Path, block: str = "SlidingModeContour", status: str = "complete", **changes):
