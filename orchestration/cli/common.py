@@ -45,10 +45,14 @@ FLAGS = {
 
 def flagged(exc: BaseException) -> str:
     """The message of ``exc`` with each parameter it names (``exc.parameters``) replaced by
-    its flag (:data:`FLAGS`): ``raise feed`` -> ``raise --feed-mm-s``."""
+    its flag (:data:`FLAGS`): ``raise feed`` -> ``raise --feed-mm-s``; a flag the running
+    command does not have (``circle-test`` has no ``--sample-time-s``) is not named, the
+    parameter keeps its name."""
     text = str(exc)
+    ctx = click.get_current_context(silent=True)
+    own = None if ctx is None else {o for p in ctx.command.params for o in p.opts}
     for name in getattr(exc, "parameters", ()) or ():
-        if name in FLAGS:
+        if name in FLAGS and (own is None or FLAGS[name] in own):
             text = re.sub(rf"(?<![\w.\-]){re.escape(name)}(?![\w\-]|\.\w)", FLAGS[name], text)
     return text
 

@@ -266,10 +266,10 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
         except TrajectoryParameterError as exc:
             if exc.parameter in FLAGS and exc.requirement:
                 raise click.BadParameter(exc.requirement, param_hint=FLAGS[exc.parameter]) from exc
-            raise click.UsageError(str(exc)) from exc
+            raise click.UsageError(flagged(exc)) from exc
         except TrajectoryError as exc:  # a drawing that is open, crosses itself, unreadable
-            raise click.BadParameter(str(exc), param_hint=str(image)) from exc
+            raise click.BadParameter(flagged(exc), param_hint=str(image)) from exc
     for warning in caught:
         if issubclass(warning.category, TrajectoryWarning):
-            click.echo(f"note: {warning.message}", err=True)
+            click.echo(f"note: {flagged(warning.message)}", err=True)
     return gen.table, gen

@@ -340,13 +340,15 @@ def _check_parameters(params: Mapping[str, Any], contour: bool,
 def _gains(name: str | None, contours: Sequence[str | None], base_dir: Path) -> dict[str, Any]:
     """``[sweep] gains``: the gains file's values (before ``[parameters]``), for the sweep's
     one contour block (the paper's by default), or a file of the acceleration controller
-    alone (its Kp, Kv, for every run)."""
+    alone (its Kp, Kv, for every run). A block's name (or ``none``) is its shipped gains
+    file, as ``--gains NAME`` (:func:`orchestration.tuning.gains.resolve`); a path is
+    relative to the sweep file's folder."""
     if name is None:
         return {}
     from orchestration.tuning.gains import NO_BLOCK as BASELINE
-    from orchestration.tuning.gains import GainsError, parameters_for, read
+    from orchestration.tuning.gains import GainsError, parameters_for, read, shipped
 
-    path = Path(name) if Path(name).is_absolute() else base_dir / name
+    path = shipped().get(name) or (Path(name) if Path(name).is_absolute() else base_dir / name)
     try:
         if read(path).tune.block == BASELINE:
             return parameters_for(path, BASELINE)

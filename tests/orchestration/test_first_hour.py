@@ -365,3 +365,26 @@ def test_the_rebuild_note_names_fmu_dir_only_where_the_caller_takes_one(monkeypa
         (w,) = caught
         assert ("give fmu_dir to run FMUs of your own" in str(w.message)) == hint
         assert tuple(w.message.parameters) == (("fmu_dir",) if hint else ())
+
+
+def test_a_library_message_names_only_the_flags_of_the_running_command(refused, tmp_path):
+    """trajectory has --sample-time-s, circle-test does not: the bound on the samples names
+    it on the first only (the parameter keeps its name on the second)."""
+    both = ["the reference would have", "raise --feed-mm-s", "lower --size-mm or --laps"]
+    refused(["trajectory", "--standard", "circle", "--feed-mm-s", "1e-9", "--out",
+             tmp_path / "c.csv"], code=2, names=[*both, "--sample-time-s"])
+    result = refused(["circle-test", "--feed-mm-s", "1e-9", "--out", tmp_path / "ct"], code=2,
+                     names=[*both, "or sample_time,"], absent=[tmp_path / "ct"])
+    assert "--sample-time-s" not in result.output
+
+
+def test_a_sweep_takes_a_shipped_gains_file_by_its_blocks_name(tmp_path, monkeypatch):
+    from orchestration.sweep import parse_sweep
+    from orchestration.tuning.gains import parameters_for
+
+    monkeypatch.chdir(tmp_path)
+    sweep = parse_sweep({"sweep": {"name": "t", "backend": "direct",
+                                   "gains": "SlidingModeContour"},
+                         "base": [{"experiment": "circle"}]}, tmp_path)
+    want = parameters_for(SHIPPED / "SlidingModeContour.toml", "SlidingModeContour")
+    assert all({k: p.parameters[k] for k in want} == want for p in sweep.points)
