@@ -13,6 +13,7 @@ import click
 
 from orchestration.cli.common import (
     USER_ERRORS,
+    Refused,
     check_files,
     contour_option,
     gains_option_for,
@@ -115,11 +116,11 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | N
             feed_mm_s=feed_mm_s, laps=laps, feed_profile=feed_profile)
     arc, used = cruise_arc(tables["ccw"])
     if arc < MIN_CRUISE_DEG:
-        raise click.BadParameter(
-            f"the {size_mm:g} mm circle at {feed_mm_s:g} mm/s in {laps} lap(s) cruises at the "
-            f"feed over {arc:.0f} deg only (the start and stop ramps take the rest); the test "
-            f"needs at least {MIN_CRUISE_DEG:.0f} deg: give more --laps, a lower --feed-mm-s or "
-            f"a larger --size-mm", param_hint="--feed-mm-s")
+        raise Refused(
+            f"--size-mm {size_mm:g} --feed-mm-s {feed_mm_s:g} --laps {laps}: the circle cruises "
+            f"at the feed over {arc:.0f} deg only (the start and stop ramps take the rest); the "
+            f"test needs at least {MIN_CRUISE_DEG:.0f} deg: give more --laps, a lower "
+            f"--feed-mm-s or a larger --size-mm")
     if arc < 360.0:
         click.echo(f"note: the cruise covers {arc:.0f} deg of the circle ({used} of "
                    f"{len(tables['ccw'])} samples): F, G and G(b) are over that arc; "

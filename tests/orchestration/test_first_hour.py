@@ -388,3 +388,12 @@ def test_a_sweep_takes_a_shipped_gains_file_by_its_blocks_name(tmp_path, monkeyp
                          "base": [{"experiment": "circle"}]}, tmp_path)
     want = parameters_for(SHIPPED / "SlidingModeContour.toml", "SlidingModeContour")
     assert all({k: p.parameters[k] for k in want} == want for p in sweep.points)
+
+
+def test_a_million_point_star_is_refused_under_a_memory_limit(tmp_path):
+    proc = _contouring(["trajectory", "--standard", "star:points=1000000", "--out",
+                        tmp_path / "s.csv"], limit_bytes=2 * 2**30)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2, err
+    assert "points must be an integer in 3 .. 10000, got 1000000" in err
+    assert "Traceback" not in err and list(tmp_path.iterdir()) == []
