@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from orchestration.cli.common import Refused
+from orchestration.cli.common import Refused, check_files
 
 #: Exit status of a benchmark cut short (``leaderboard.partial.csv`` written).
 INTERRUPTED_STATUS = 130
@@ -28,9 +28,11 @@ def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInt
 @click.option("--quick", is_flag=True,
               help="A reduced set: the circle and the rounded square at 30 mm/s, the paper's "
                    "shapes, the nominal plant (under 2 minutes).")
-@click.option("--gains-dir", type=click.Path(path_type=Path), default=Path("examples/gains"),
-              show_default=True, help="The tuned gains TOMLs (contouring tune --out), one per "
-                                      "block; a block without one is listed as not tuned.")
+@click.option("--gains-dir", type=click.Path(path_type=Path),
+              default=Path(__file__).resolve().parents[1] / "data" / "gains",
+              show_default="the shipped gains, orchestration/data/gains",
+              help="The tuned gains TOMLs (contouring tune --out), one per block; a block "
+                   "without one is listed as not tuned.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="The directory of leaderboard.csv, its units sidecar, report.md and img/.")
 @click.option("--shapes", default=None, metavar="LIST",
@@ -50,6 +52,10 @@ def benchmark_command(quick: bool, gains_dir: Path, out: Path, shapes: str | Non
     from trajectory.standard import SHAPES
 
     blocks = bm.benchmarked_blocks()
+    check_files({"--gains-dir": sorted(gains_dir.glob("*.toml")) if gains_dir.is_dir() else []},
+                {"--out": [out / n for n in ("leaderboard.csv", "leaderboard.partial.csv",
+                                             "leaderboard.units.csv", "report.md")]},
+                {"--out": out})  # before any work (docs/reliability.md)
     default_dir = click.get_current_context().get_parameter_source("gains_dir") \
         == click.core.ParameterSource.DEFAULT
     try:

@@ -21,7 +21,7 @@ from components.parameters import ParameterError
 from components.roles import CONTOUR
 from orchestration.atomic import OutputError, Paths, check_outputs
 from orchestration.engines.slaves import ParameterWarning
-from orchestration.system import NO_BLOCK, PAPER_BLOCKS, SystemDescriptionError
+from orchestration.system import NO_BLOCK, PAPER_BLOCKS, SystemDescriptionError, SystemNote
 from trajectory.errors import TrajectoryError
 
 #: The flag of each library parameter (issue 17 item 6): library errors name parameters
@@ -45,10 +45,14 @@ FLAGS = {
 
 def flagged(exc: BaseException) -> str:
     """The message of ``exc`` with each parameter it names (``exc.parameters``) replaced by
-    its flag (:data:`FLAGS`): ``raise feed`` -> ``raise --feed-mm-s``."""
+    its flag (:data:`FLAGS`): ``raise feed`` -> ``raise --feed-mm-s``; a flag the running
+    command does not have (``circle-test`` has no ``--sample-time-s``) is not named, the
+    parameter keeps its name."""
     text = str(exc)
+    ctx = click.get_current_context(silent=True)
+    own = None if ctx is None else {o for p in ctx.command.params for o in p.opts}
     for name in getattr(exc, "parameters", ()) or ():
-        if name in FLAGS:
+        if name in FLAGS and (own is None or FLAGS[name] in own):
             text = re.sub(rf"(?<![\w.\-]){re.escape(name)}(?![\w\-]|\.\w)", FLAGS[name], text)
     return text
 
@@ -120,9 +124,20 @@ def user_error(exc: Exception, writing: object = None) -> click.ClickException:
     return click.ClickException(flagged(exc))
 
 
+#: The notes said during the command (one_line_warnings starts it empty): a note is said
+#: once, whether :func:`notes` collects it or it reaches :func:`_one_line` (the batch of a
+#: tune warns in every run of the same thing a check said before).
+_SAID: set[str] = set()
+
+
+def _note_categories(categories: tuple[type[Warning], ...]) -> tuple[type[Warning], ...]:
+    return (*(categories or (ParameterWarning,)), SystemNote)
+
+
 @contextlib.contextmanager
 def notes(*categories: type[Warning]) -> Iterator[None]:
-    """Print the warnings of ``categories`` (default: parameter warnings) as ``note:`` lines."""
+    """Print the warnings of ``categories`` (default: parameter warnings) and every
+    :class:`~orchestration.system.SystemNote` as ``note:`` lines, each once."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -133,8 +148,10 @@ def notes(*categories: type[Warning]) -> Iterator[None]:
                 if str(warning.message) in said:  # several runs (paper's four) warn alike: said once
                     continue
                 said.add(str(warning.message))
-                if issubclass(warning.category, categories or (ParameterWarning,)):
-                    click.echo(f"note: {flagged(warning.message)}", err=True)
+                if issubclass(warning.category, _note_categories(categories)):
+                    if str(warning.message) not in _SAID:
+                        click.echo(f"note: {flagged(warning.message)}", err=True)
+                    _SAID.add(str(warning.message))
                 else:
                     warnings.warn_explicit(warning.message, warning.category, warning.filename,
                                            warning.lineno)
@@ -160,16 +177,24 @@ def check_files(inputs: Mapping[str, Paths], outputs: Mapping[str, Paths],
 
 def _one_line(message, category, filename, lineno, file=None, line=None) -> None:
     """``warnings.showwarning`` for the CLI: ``warning: <message>`` on one line, without
-    Python's ``file:line: Category`` prefix and the source line after it."""
+    Python's ``file:line: Category`` prefix and the source line after it; a note
+    (:func:`notes`' categories) as ``note:``, once."""
+    if issubclass(category, _note_categories(())):
+        if str(message) not in _SAID:
+            click.echo(f"note: {' '.join(flagged(message).split())}", err=True)
+        _SAID.add(str(message))
+        return
     text = " ".join(flagged(message).split())
     click.echo(f"warning: {text}", err=True)
 
 
 @contextlib.contextmanager
 def one_line_warnings() -> Iterator[None]:
-    """Within the block every Python warning is printed as one line (:func:`_one_line`)."""
+    """Within the block every Python warning is printed as one line (:func:`_one_line`);
+    no note said yet."""
     previous = warnings.showwarning
     warnings.showwarning = _one_line
+    _SAID.clear()
     try:
         yield
     finally:
@@ -215,12 +240,40 @@ class Refused(click.ClickException):
     exit_code = 2
 
 
-#: ``--gains FILE``: a gains file of ``contouring tune`` (its parameter values applied
-#: before any ``--set``), on ``run`` and ``paper`` (``fmus build`` has its own wording).
+def _gains_file(ctx: click.Context, param: click.Parameter, value):
+    """Click callback of ``--gains``: a block's name (or ``none``) is its shipped gains
+    file, anything else a path that must be there
+    (:func:`orchestration.tuning.gains.resolve`); a usage error otherwise."""
+    if value is None:
+        return None
+    from orchestration.tuning.gains import GainsError, resolve
+
+    try:
+        return resolve(value)
+    except GainsError as exc:
+        raise click.BadParameter(str(exc)) from None
+
+
+#: The help of every ``--gains`` option.
+GAINS_HELP = ("Gains file of `contouring tune` (TOML), or a block's name (or none) for the "
+              "project's tuned gains of it")
+
+
+def gains_option_for(help_text: str):
+    """A ``--gains FILE|NAME`` option (:func:`_gains_file`) with ``help_text`` after
+    :data:`GAINS_HELP`."""
+    return click.option("--gains", "gains", type=click.Path(dir_okay=False, path_type=Path),
+                        default=None, callback=_gains_file, metavar="FILE|NAME",
+                        help=f"{GAINS_HELP}: {help_text}")
+
+
+#: ``--gains FILE|NAME``: a gains file of ``contouring tune`` (its parameter values applied
+#: before any ``--set``), on ``run`` and ``paper``.
 gains_option = system_option(
     "--gains", "gains", type=click.Path(dir_okay=False, path_type=Path), default=None,
-    help="Gains file of `contouring tune` (TOML): its gains applied before any --set; "
-         "refused when made for another block than the run's.")
+    callback=_gains_file, metavar="FILE|NAME",
+    help=f"{GAINS_HELP}: its gains applied before any --set; refused when made for another "
+         f"block than the run's, or holding anything but that block's gains.")
 
 
 def gains_parameters(path: Path | None, contour_block: str | None,
@@ -228,16 +281,29 @@ def gains_parameters(path: Path | None, contour_block: str | None,
     """The parameter values of the gains file ``path`` for a loop whose contour role holds
     ``contour_block`` (``None``: the paper's block); ``baseline_too`` also accepts a file
     of the acceleration controller alone (its Kp, Kv apply to every run of ``paper``);
-    ``uses`` words a refusal (:func:`orchestration.tuning.gains.parameters_for`)."""
+    ``uses`` words a refusal (:func:`orchestration.tuning.gains.parameters_for`: only the
+    block's gains, each checked; a note for an unfinished tune's file or a far-fetched
+    value)."""
     if path is None:
         return {}
     from orchestration.tuning.gains import NO_BLOCK as BASELINE
-    from orchestration.tuning.gains import GainsError, parameters_for, read
+    from orchestration.tuning.gains import GainsError, GainsWarning, parameters_for, read
 
     block = contour_block or PAPER_BLOCKS[CONTOUR]
     try:
-        if baseline_too and read(path).tune.block == BASELINE:
-            return parameters_for(path, BASELINE)
-        return parameters_for(path, block, uses)
+        with notes(GainsWarning):  # a far-fetched value's ParameterWarning: the caller's notes()
+            if baseline_too and read(path).tune.block == BASELINE:
+                return parameters_for(path, BASELINE)
+            return parameters_for(path, block, uses)
     except GainsError as exc:
         raise Refused(str(exc)) from None
+
+
+def gains_record(path: Path | None) -> dict:
+    """What a run's sidecar records of ``--gains`` (``{"gains_file": {path, sha256}}``),
+    nothing without it."""
+    if path is None:
+        return {}
+    from orchestration.tuning.gains import record
+
+    return {"gains_file": record(path)}

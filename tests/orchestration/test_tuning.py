@@ -187,9 +187,23 @@ def _tune(args, env=None):
     return CliRunner().invoke(main, ["tune", *args], env=env)
 
 
+@pytest.mark.parametrize("block", ["Nope", "AccelerationDOB", "XYStage"])
+def test_tune_offers_the_contour_blocks_and_none(tmp_path, block):
+    """--contour is a choice of the contour role's blocks and none (issue 30): neither an
+    unknown name nor a block of another role, and the choices listed are those."""
+    from components.catalogue import for_role
+
+    result = _tune(["--contour", block, "--out", str(tmp_path / "g.toml")])
+    assert result.exit_code == 2
+    error = result.output.strip().splitlines()[-1]
+    assert f"'{block}' is not one of" in error
+    choices = error.partition("is not one of")[2]
+    assert all(f"'{b}'" in choices for b in [*for_role("Contour"), "none"])
+    assert "XYStage" not in choices and "AccelerationDOB" not in choices
+    assert not (tmp_path / "g.toml").exists()
+
+
 @pytest.mark.parametrize("args, message", [
-    (["--contour", "Nope"], "unknown block kind 'Nope'"),
-    (["--contour", "AccelerationDOB"], "does not fill the contour role"),
     (["--contour", "none", "--budget", "0"], "--budget must be a positive number"),
 ])
 def test_tune_refusals(tmp_path, args, message):
@@ -286,9 +300,13 @@ def test_gains_file_round_trip_and_schema(tmp_path):
 
 
 def test_sweep_takes_a_gains_file_and_refuses_another_blocks(tmp_path):
+    from components.catalogue import default_parameters
     from orchestration.sweep import SweepError, parse_sweep
 
-    _gains_file(tmp_path / "smc.toml", "SlidingModeContour", {"Contour.k1": 12.5})
+    smc = default_parameters("SlidingModeContour")  # a file carries every gain of its block
+    _gains_file(tmp_path / "smc.toml", "SlidingModeContour",
+                {**{f"Contour.{g}": float(smc[g]) for g in ("C11", "C22", "k2")},
+                 "Contour.k1": 12.5})
     _gains_file(tmp_path / "cc.toml", "CrossCoupledContour", {"Contour.Kp": 1.0})
     base = {"sweep": {"name": "t", "backend": "direct"}, "base": [{"experiment": "circle"}]}
     s = parse_sweep({**base, "sweep": {**base["sweep"], "gains": "smc.toml"}}, tmp_path)
