@@ -16,6 +16,16 @@ figure-eight       lemniscate of Bernoulli :math:`(x^2 + y^2)^2 = a^2 (x^2 - y^2
                    design, so it is marked ``self_intersecting`` and the self-intersection
                    refusal of CAD paths (:meth:`trajectory.path.Path.check`) is not applied
 ellipse            :math:`(a\\cos u, b\\sin u)`, :math:`\\kappa = a/b^2` at (a, 0), :math:`b/a^2` at (0, b)
+square             a square of side ``side`` with sharp (programmed) corners: four 90 degree
+                   tangent discontinuities, the corner planner's test (G61 stop, G64 blend)
+circle-diamond-square
+                   the NAS 979 / ISO 10791-7 style test part as one path: the square of side
+                   ``side`` from the middle of its bottom edge, a lead-in up the y axis to the
+                   diamond (a square of side ``diamond`` turned 45 degrees, sharp corners,
+                   from its bottom vertex), a lead-in to the circle of ``radius`` (one full
+                   turn from its bottom point) and back down the y axis to the start; the
+                   lead-ins retrace one another, so it is marked ``self_intersecting`` like
+                   the figure-eight
 =================  ==========================================================================
 
 Values in a spec are in mm and degrees (the user's edge); :func:`standard_path` returns a
@@ -25,6 +35,7 @@ counter-clockwise (``--direction cw`` or the circle's ``direction=cw`` reverse i
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -77,6 +88,13 @@ SHAPES: dict[str, Shape] = {s.name: s for s in (
     Shape("ellipse", "ellipse", (
         ShapeParameter("a", 5.0, "mm", "semi-axis along x"),
         ShapeParameter("b", 3.0, "mm", "semi-axis along y"))),
+    Shape("square", "square with sharp (programmed) corners", (
+        ShapeParameter("side", 10.0, "mm", "side length"),)),
+    Shape("circle-diamond-square", "NAS 979 / ISO 10791-7 style test part: a square, a "
+          "diamond and a circle inside, one path", (
+        ShapeParameter("side", 10.0, "mm", "side of the square"),
+        ShapeParameter("diamond", 7.0, "mm", "side of the diamond (diagonal < side)"),
+        ShapeParameter("radius", 2.0, "mm", "radius of the circle (< diamond/2)"))),
 )}
 
 
@@ -151,6 +169,13 @@ def _check_ranges(name: str, v: dict) -> None:
     if name in ("rounded-square", "diamond") and not v["corner"] <= 0.5 * v["side"]:
         raise _bad(f"{name}: corner ({v['corner'] * 1e3:g} mm) must be at most side/2 "
                    f"({v['side'] * 0.5e3:g} mm)")
+    if name == "circle-diamond-square":
+        if not v["diamond"] * math.sqrt(2.0) < v["side"]:
+            raise _bad(f"{name}: the diamond's diagonal ({v['diamond'] * math.sqrt(2) * 1e3:g} mm)"
+                       f" must be less than side ({v['side'] * 1e3:g} mm)")
+        if not v["radius"] < 0.5 * v["diamond"]:
+            raise _bad(f"{name}: radius ({v['radius'] * 1e3:g} mm) must be less than "
+                       f"diamond/2 ({v['diamond'] * 0.5e3:g} mm)")
     if name == "star":
         if v["points"] < 3:
             raise _bad(f"star: points must be >= 3, got {v['points']}")
@@ -225,12 +250,58 @@ def standard_path(spec: str) -> tuple[Path, str | None]:
         segments = filleted_polygon(star, v["tip"], source)
     elif name == "figure-eight":
         segments = [lemniscate(v["a"])]
+    elif name == "square":
+        segments = sharp_polygon(_square(0.5 * v["side"]))
+    elif name == "circle-diamond-square":
+        segments = circle_diamond_square(v["side"], v["diamond"], v["radius"])
     else:  # ellipse
         segments = [ellipse(v["a"], v["b"])]
-    path = chain(segments, source, self_intersecting=(name == "figure-eight"))
+    path = chain(segments, source,
+                 self_intersecting=name in ("figure-eight", "circle-diamond-square"))
     if name == "diamond":
         path = path.rotated(math.pi / 4)
-    return (path if name == "circle" else path.centred()), direction
+    return (path if name in ("circle", *EXACT_ORIGIN) else path.centred()), direction
+
+
+#: Shapes built about the origin exactly: not re-centred by their sampled bounding box, so
+#: their G-code has round coordinates.
+EXACT_ORIGIN = ("square", "circle-diamond-square")
+
+
+def _square(h: float) -> np.ndarray:
+    """The vertices of the square of half side ``h`` about the origin, counter-clockwise
+    from the bottom-right."""
+    return np.array([[h, -h], [h, h], [-h, h], [-h, -h]])
+
+
+def sharp_polygon(vertices: np.ndarray) -> list[Segment]:
+    """The lines of the closed polygon ``vertices`` with sharp corners, from the middle of
+    the edge from the last vertex to the first, round to it."""
+    v = np.asarray(vertices, float)
+    mid = 0.5 * (v[-1] + v[0])
+    return polyline([mid, *v, mid])
+
+
+def polyline(points) -> list[Segment]:
+    """The lines from each point to the next."""
+    return [Line(tuple(map(float, a)), tuple(map(float, b))) for a, b in itertools.pairwise(points)]
+
+
+def circle_diamond_square(side: float, diamond: float, radius: float) -> list[Segment]:
+    """The circle-diamond-square test part (module table) as one closed chain of lines and
+    one full arc, about the origin, counter-clockwise.
+
+    From :math:`(0, -s/2)`: the square; up to the diamond's bottom vertex
+    :math:`(0, -d/\\sqrt 2)`; the diamond (vertices on the axes); up to
+    :math:`(0, -R)`; the circle once round; back down to the start. Length
+    :math:`4s + 4d + 2\\pi R + 2(s/2 - R)`.
+    """
+    h, d = 0.5 * side, diamond / math.sqrt(2.0)
+    square = sharp_polygon(_square(h))
+    rhombus = np.array([[d, 0.0], [0.0, d], [-d, 0.0], [0.0, -d]])
+    return [*square, Line((0.0, -h), (0.0, -d)), *polyline([(0.0, -d), *rhombus]),
+            Line((0.0, -d), (0.0, -radius)), Arc((0.0, 0.0), radius, -0.5 * math.pi, 2.0 * math.pi),
+            Line((0.0, -radius), (0.0, -h))]
 
 
 def ellipse(a: float, b: float) -> Curve:

@@ -96,7 +96,7 @@ def test_spec_parser_refuses_with_its_own_error(spec):
 
 
 @pytest.mark.parametrize(("spec", "message"), [
-    ("square", "unknown shape 'square'"),
+    ("hexagon", "unknown shape 'hexagon'"),
     ("circle:size=3", "no parameter 'size'"),
     ("circle:radius=-1", "radius must be > 0"),
     ("circle:radius=1,radius=2", "given twice"),
