@@ -1,21 +1,28 @@
-"""CAD paths: a closed SVG path, a DXF contour, a CSV of points, as exact paths in metres.
+"""CAD paths: an SVG path, a DXF contour, a CSV of points, as exact paths in metres.
 
-- **SVG** (svgpathtools): the longest ``<path>`` of the file with its transforms applied;
-  lines, circular arcs exactly (:class:`~trajectory.path.Arc`), elliptic arcs and
-  quadratic and cubic Beziers as :class:`~trajectory.path.Curve`. Units: the root's
-  ``width``/``height`` with a unit and its ``viewBox`` give mm per user unit; without
-  them a user unit is a CSS pixel, 25.4/96 mm. SVG's y axis points down: the path is
-  mirrored to y up.
-- **DXF** (ezdxf): the modelspace's LWPOLYLINE (with bulges: arcs), or a chain of LINE
-  and ARC entities joined end to end, or a SPLINE (non-rational B-spline, scipy). Units:
-  ``$INSUNITS`` (inch, mm, cm, m); unitless drawings are taken as mm.
+- **SVG** (svgpathtools): every ``<path>`` (and shape element) of the file with its
+  transforms applied; lines, circular arcs exactly (:class:`~trajectory.path.Arc`),
+  elliptic arcs and quadratic and cubic Beziers as :class:`~trajectory.path.Curve`.
+  Units: the root's ``width``/``height`` with a unit and its ``viewBox`` give mm per user
+  unit; without them a user unit is a CSS pixel, 25.4/96 mm. SVG's y axis points down:
+  the path is mirrored to y up.
+- **DXF** (ezdxf, :mod:`trajectory.dxf`): LWPOLYLINE and POLYLINE (with bulges: arcs),
+  CIRCLE, ELLIPSE, SPLINE, and chains of LINE and ARC entities joined end to end.
 - **CSV of points**: a header naming the columns and their unit, ``x [mm], y [mm]`` (or
-  ``x_mm,y_mm``; m, mm, um or in), then one point a line; closed (last point = first) or
-  not, the points are joined by a periodic cubic spline in chord length (scipy).
+  ``x_mm,y_mm``; m, mm, um or in), then one point a line (a UTF-8 byte-order mark is
+  accepted); closed (last point = first) or not, the points are joined by a periodic
+  cubic spline in chord length (scipy).
 
-Every path is checked (:meth:`trajectory.path.Path.check`): a gap, an open path or a path
-crossing itself is refused with where it happens, in mm. Whether ``size`` (``--size-mm``)
-or the drawing's units set the scale is decided by the caller: ``size`` wins when given.
+A drawing with several contours is read alike in SVG and DXF (:func:`pick`): the closed
+ones are the candidates (every one with ``open_path``), the longest is taken and a note
+names it and the others. One gap tolerance, :data:`GAP_TOLERANCE` (0.1 um), decides for
+both whether pieces join and whether a contour is closed. A DXF contour whose z varies is
+refused (not planar), one at a constant z other than 0 is taken with a note.
+
+Every path is checked (:meth:`trajectory.path.Path.check`): a gap, an open path (unless
+``open_path``) or a path crossing itself is refused with where it happens, in mm. Whether
+``size`` (``--size-mm``) or the drawing's units set the scale is decided by the caller:
+``size`` wins when given.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import csv
 import math
 import re
 import warnings
+from dataclasses import dataclass
 from pathlib import Path as FilePath
 
 import numpy as np
@@ -35,23 +43,92 @@ from trajectory.path import Arc, Curve, Line, Path, Segment, chain
 #: Millimetres per unit of a length unit as drawings name them.
 MM_PER = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 1e-3, "in": 25.4, "px": 25.4 / 96.0,
           "pt": 25.4 / 72.0, "pc": 25.4 / 6.0, "": 25.4 / 96.0}
-#: DXF $INSUNITS codes: mm per drawing unit (0, unitless: taken as mm).
-DXF_UNITS = {0: 1.0, 1: 25.4, 4: 1.0, 5: 10.0, 6: 1000.0, 13: 1e-3}
+#: The one gap tolerance of drawings [m]: pieces closer than this join, a contour whose
+#: end is this close to its start is closed (SVG and DXF alike).
+GAP_TOLERANCE = 1e-7
 
 
-def read_path(file: str | FilePath) -> Path:
-    """The checked path of an SVG, DXF or CSV file, in metres, as the drawing gives it."""
+def read_path(file: str | FilePath, *, open_path: bool = False) -> Path:
+    """The checked path of an SVG, DXF or CSV file, in metres, as the drawing gives it.
+
+    ``open_path``: an SVG or DXF contour may be open (driven once, end to end).
+    """
     file = FilePath(file)
     suffix = file.suffix.lower()
     if not file.is_file():
         raise ShapeError(f"{file}: no such file")
-    reader = dict(zip(DRAWING_SUFFIXES, (read_svg, read_dxf, read_points), strict=True)).get(suffix)
+    if suffix == ".csv":
+        return read_points(file).check(GAP_TOLERANCE)
+    reader = {".svg": read_svg, ".dxf": read_dxf}.get(suffix)
     if reader is None:
         raise ShapeError(f"{file}: expected a drawing ending in {', '.join(DRAWING_SUFFIXES)}")
-    return reader(file).check()
+    return reader(file, open_path=open_path).check(GAP_TOLERANCE)
 
 
-def _scaled(seg: Segment, k: float) -> Segment:
+@dataclass
+class Candidate:
+    """One contour of a drawing: its name for messages, its segments [m], its z values [m]."""
+
+    name: str
+    segments: list[Segment]
+    z: tuple[float, ...] = (0.0,)
+
+
+def contour_length(segments: list[Segment]) -> float:
+    return float(sum(s.length for s in segments))
+
+
+def end_gap(segments: list[Segment]) -> float:
+    """Distance [m] from the end of a chain of segments to its start."""
+    return float(np.hypot(*(segments[-1].ends()[1] - segments[0].ends()[0])))
+
+
+def pick(candidates: list[Candidate], source: str, open_path: bool,
+         y_down: bool = False) -> Candidate:
+    """The contour of a drawing among ``candidates`` (``.name``, ``.segments`` [m], ``.z``
+    [m]): the closed ones (every one with ``open_path``), the longest; a note names it and
+    the others; a non-planar one refused. ``y_down``: the segments are in SVG's frame
+    (points in messages are given y up, as the path will be).
+
+    Raises
+    ------
+    ShapeError
+        No closed contour (naming the longest open one and its gap), or the one taken is
+        not planar.
+    """
+    closed = [c for c in candidates if end_gap(c.segments) <= GAP_TOLERANCE]
+    usable = candidates if open_path else closed
+    if not usable:
+        worst = max(candidates, key=lambda c: contour_length(c.segments))
+        flip = np.array([1.0, -1.0 if y_down else 1.0])
+        a, b = worst.segments[0].ends()[0] * flip, worst.segments[-1].ends()[1] * flip
+        raise ShapeError(f"{source}: no closed contour: {worst.name} "
+                         f"({contour_length(worst.segments) * 1e3:.4g} mm) is open: it ends at "
+                         f"{_mm_point(b)}, {end_gap(worst.segments) * 1e3:.4g} mm from its start "
+                         f"{_mm_point(a)} (gap tolerance {GAP_TOLERANCE * 1e6:g} um); pass "
+                         "open_path to drive an open path", parameters=("open_path",))
+    best = max(usable, key=lambda c: contour_length(c.segments))
+    if len(usable) > 1:
+        others = ", ".join(f"{c.name} ({contour_length(c.segments) * 1e3:.4g} mm)"
+                           for c in usable if c is not best)
+        warnings.warn(f"{source}: {len(usable)} {'contours' if open_path else 'closed contours'}"
+                      f"; the longest, {best.name} ({contour_length(best.segments) * 1e3:.4g} mm),"
+                      f" is taken; the others: {others}", TrajectoryWarning, stacklevel=4)
+    z = np.asarray(best.z, float)
+    if not np.all(np.isfinite(z)) or np.ptp(z) > GAP_TOLERANCE:
+        raise ShapeError(f"{source}: {best.name} is not planar: z from {np.nanmin(z) * 1e3:.4g} to "
+                         f"{np.nanmax(z) * 1e3:.4g} mm; expected a contour in one XY plane")
+    if abs(z[0]) > GAP_TOLERANCE:
+        warnings.warn(f"{source}: {best.name} lies at z = {z[0] * 1e3:.4g} mm; taken in the XY "
+                      "plane", TrajectoryWarning, stacklevel=4)
+    return best
+
+
+def _mm_point(p) -> str:
+    return f"({p[0] * 1e3:.4g}, {p[1] * 1e3:.4g}) mm"
+
+
+def scaled_segment(seg: Segment, k: float) -> Segment:
     """A segment in drawing units -> metres (``k`` m per unit)."""
     if isinstance(seg, Line):
         return Line((seg.a[0] * k, seg.a[1] * k), (seg.b[0] * k, seg.b[1] * k))
@@ -124,8 +201,8 @@ def _svg_scale(attributes: dict, source: str) -> float:
     return number * MM_PER[unit] / view_width
 
 
-def read_svg(file: str | FilePath) -> Path:
-    """The longest path of an SVG file (module docstring), in metres, y up."""
+def read_svg(file: str | FilePath, *, open_path: bool = False) -> Path:
+    """The contour of an SVG file (module docstring, :func:`pick`), in metres, y up."""
     import svgpathtools
 
     source = str(file)
@@ -138,11 +215,18 @@ def read_svg(file: str | FilePath) -> Path:
     paths = [p for p in paths if len(p) and p.length() > 0]
     if not paths:
         raise ShapeError(f"{source}: no path in the SVG")
-    if len(paths) > 1:
-        warnings.warn(f"{source}: {len(paths)} paths; the longest is taken", TrajectoryWarning,
-                      stacklevel=3)
-    svg = max(paths, key=lambda p: p.length())
     k = _svg_scale(root, source) * 1e-3
+    candidates = [Candidate(f"path {i + 1} of {len(paths)}", [scaled_segment(s, k) for s in
+                                                                _svg_segments(svg)])
+                  for i, svg in enumerate(paths)]
+    best = pick(candidates, source, open_path, y_down=True)
+    return chain(best.segments, source, closed=end_gap(best.segments) <= GAP_TOLERANCE).mirrored()
+
+
+def _svg_segments(svg) -> list[Segment]:
+    """The exact segments of one svgpathtools path, in user units."""
+    import svgpathtools
+
     segments: list[Segment] = []
     for seg in svg:
         a, b = seg.start, seg.end
@@ -162,10 +246,10 @@ def read_svg(file: str | FilePath) -> Path:
         else:  # QuadraticBezier, CubicBezier
             ctrl = np.array([[z.real, z.imag] for z in seg.bpoints()])
             segments.append(bezier(ctrl))
-    return chain([_scaled(s, k) for s in segments], source).mirrored()
+    return segments
 
 
-def _bulge_segment(p1: np.ndarray, p2: np.ndarray, bulge: float) -> Segment:
+def bulge_segment(p1: np.ndarray, p2: np.ndarray, bulge: float) -> Segment:
     """LWPOLYLINE segment: a line (bulge 0) or the arc of included angle 4 atan(bulge)."""
     if bulge == 0.0:
         return Line(tuple(p1), tuple(p2))
@@ -190,7 +274,7 @@ def reverse_segment(seg: Segment) -> Segment:
                  breaks=tuple(lo + hi - np.asarray(seg.breaks[::-1])))
 
 
-def _bspline_curve(knots, control, degree: int) -> Curve:
+def bspline_curve(knots, control, degree: int) -> Curve:
     from scipy.interpolate import BSpline
 
     t = np.asarray(knots, float)
@@ -201,76 +285,14 @@ def _bspline_curve(knots, control, degree: int) -> Curve:
                  breaks=tuple(breaks))
 
 
-def read_dxf(file: str | FilePath) -> Path:
-    """The contour of a DXF drawing (module docstring), in metres."""
-    import ezdxf
+def read_dxf(file: str | FilePath, *, open_path: bool = False) -> Path:
+    """The contour of a DXF drawing (module docstring, :mod:`trajectory.dxf`, :func:`pick`),
+    in metres."""
+    from trajectory.dxf import read_dxf_candidates
 
     source = str(file)
-    try:
-        doc = ezdxf.readfile(source)
-    except (OSError, ezdxf.DXFError) as exc:
-        raise ShapeError(f"{source}: cannot read the DXF ({exc})") from None
-    k = DXF_UNITS.get(int(doc.header.get("$INSUNITS", 0)))
-    if k is None:
-        raise ShapeError(f"{source}: drawing units $INSUNITS = {doc.header.get('$INSUNITS')} "
-                         "not supported; expected inch, mm, cm or m")
-    msp = doc.modelspace()
-    polylines = msp.query("LWPOLYLINE")
-    splines = msp.query("SPLINE")
-    pieces = msp.query("LINE ARC")
-    if len(polylines):
-        lw = max(polylines, key=lambda e: len(e))
-        pts = np.array([(x, y) for x, y, _ in lw.get_points("xyb")], float)
-        bulges = [b for _, _, b in lw.get_points("xyb")]
-        n = len(pts)
-        last = n if lw.closed else n - 1
-        segments = [_bulge_segment(pts[i], pts[(i + 1) % n], bulges[i]) for i in range(last)]
-        segments = [s for s in segments if s.length > 0]
-    elif len(splines):
-        sp = splines[0].construction_tool()
-        weights = np.asarray(sp.weights()) if sp.is_rational else np.ones(1)
-        if not np.allclose(weights, weights[0]):
-            raise ShapeError(f"{source}: a rational SPLINE (NURBS weights) is not supported")
-        segments = [_bspline_curve(sp.knots(), np.array(sp.control_points), sp.degree)]
-    elif len(pieces):
-        found: list[Segment] = []
-        for e in pieces:
-            if e.dxftype() == "LINE":
-                found.append(Line(tuple(e.dxf.start)[:2], tuple(e.dxf.end)[:2]))
-            else:
-                c = tuple(e.dxf.center)[:2]
-                start = math.radians(e.dxf.start_angle)
-                sweep = math.radians(e.dxf.end_angle - e.dxf.start_angle) % (2 * math.pi) or 2 * math.pi
-                found.append(Arc(c, float(e.dxf.radius), start, sweep))
-        segments = _chain_pieces(found, source, k)
-    else:
-        raise ShapeError(f"{source}: no LWPOLYLINE, SPLINE or LINE/ARC contour in the modelspace")
-    return chain([_scaled(s, k * 1e-3) for s in segments], source)
-
-
-def _chain_pieces(found: list[Segment], source: str, mm_per_unit: float) -> list[Segment]:
-    """LINE/ARC entities in order, end to start (each reversed as needed)."""
-    ends = np.array([s.ends() for s in found])
-    tol = 1e-6 * float(np.ptp(ends.reshape(-1, 2), axis=0).max())
-    ordered = [found[0]]
-    left = list(range(1, len(found)))
-    while left:
-        tip = ordered[-1].ends()[1]
-        best, flip, gap = None, False, math.inf
-        for j in left:
-            a, b = ends[j]
-            for end, rev in ((a, False), (b, True)):
-                d = float(np.hypot(*(end - tip)))
-                if d < gap:
-                    best, flip, gap = j, rev, d
-        if gap > tol:
-            where = tip * mm_per_unit
-            raise ShapeError(f"{source}: the LINE/ARC chain is open at ({where[0]:.4g}, "
-                             f"{where[1]:.4g}) mm: the nearest entity starts {gap * mm_per_unit:.4g}"
-                             " mm away")
-        ordered.append(reverse_segment(found[best]) if flip else found[best])
-        left.remove(best)
-    return ordered
+    best = pick(read_dxf_candidates(file, GAP_TOLERANCE), source, open_path)
+    return chain(best.segments, source, closed=end_gap(best.segments) <= GAP_TOLERANCE)
 
 
 #: A CSV header cell: ``x [mm]``, ``x (mm)``, ``x_mm``.
@@ -339,7 +361,7 @@ def read_points(file: str | FilePath) -> Path:
     """The closed spline path of a point CSV (module docstring), in metres."""
     source = str(file)
     try:
-        text = FilePath(file).read_text(encoding="utf-8")
+        text = FilePath(file).read_text(encoding="utf-8-sig")  # a byte-order mark is no header
     except (OSError, UnicodeDecodeError) as exc:
         raise ShapeError(f"{source}: cannot read ({exc})") from None
     return chain([points_curve(parse_points(text, source))], source)

@@ -30,3 +30,7 @@ DEFAULT_HARMONICS = 30
 FEED_PROFILES = ("constant", "limited")
 #: File suffixes read as CAD drawings (trajectory.cad), not as images.
 DRAWING_SUFFIXES = (".svg", ".dxf", ".csv")
+#: File suffixes read as G-code part programs (trajectory.gcode).
+GCODE_SUFFIXES = (".ngc", ".nc", ".gcode")
+#: What ``rapids`` does with G0 moves: keep them (at the rapid feed) or leave them out.
+RAPIDS = ("keep", "skip")

@@ -15,6 +15,7 @@ jerk-limited start and stop, as for images) or ``limited``
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -103,7 +104,9 @@ def orientation(path: Path) -> float:
 
 def driven(path: Path, direction: str) -> Path:
     """``path`` turned so it runs ``direction``; a path enclosing no net area (the
-    figure-eight) runs as defined for ``ccw`` and reversed for ``cw``."""
+    figure-eight) and an open path run as defined for ``ccw`` and reversed for ``cw``."""
+    if not path.closed:
+        return path if direction == "ccw" else path.reversed()
     area = orientation(path)
     if abs(area) <= 1e-9 * path.length**2:
         return path if direction == "ccw" else path.reversed()
@@ -111,17 +114,27 @@ def driven(path: Path, direction: str) -> Path:
 
 
 def nominal_circle(path: Path) -> dict | None:
-    """Centre and radius [m] of a path that is one full circle (for ISO 230-4), else None."""
+    """Centre and radius [m] of a path that is one full circle (for ISO 230-4), else None.
+
+    One full :class:`~trajectory.path.Arc` (a standard circle, a DXF CIRCLE, a G-code full
+    circle) or several arcs about one centre with one radius, turning the same way through
+    :math:`2\\pi` together (an SVG ``<circle>``: two half arcs), to 1e-9 of the radius.
+    """
     from trajectory.path import Arc
 
-    if len(path.segments) != 1 or not isinstance(path.segments[0], Arc):
+    arcs = path.segments
+    if not arcs or not all(isinstance(a, Arc) for a in arcs):
         return None
-    arc = path.segments[0]
-    if abs(abs(arc.sweep) - 2 * np.pi) > 1e-12:
+    first = arcs[0]
+    tol = 1e-9 * first.radius
+    same = all(abs(a.radius - first.radius) <= tol and
+               math.hypot(a.center[0] - first.center[0], a.center[1] - first.center[1]) <= tol
+               and (a.sweep > 0) == (first.sweep > 0) for a in arcs)
+    if not same or abs(abs(sum(a.sweep for a in arcs)) - 2 * np.pi) > 1e-12:
         return None
-    centre = path.scale * np.asarray(path.matrix).reshape(2, 2) @ np.asarray(arc.center)
+    centre = path.scale * np.asarray(path.matrix).reshape(2, 2) @ np.asarray(first.center, float)
     centre = centre + np.asarray(path.offset)
-    return {"centre_m": centre.tolist(), "radius_m": arc.radius * path.scale}
+    return {"centre_m": [float(c) for c in centre], "radius_m": float(first.radius * path.scale)}
 
 
 def generate_path(path: Path, **parameters: object) -> PathGeneration:
@@ -141,6 +154,11 @@ def generate_path(path: Path, **parameters: object) -> PathGeneration:
         params = PathParameters(**parameters)  # type: ignore[arg-type]
     except TypeError as exc:
         raise TrajectoryParameterError(f"unknown trajectory parameter: {exc}") from None
+    if not path.closed and params.laps != 1:
+        raise TrajectoryParameterError(
+            f"{path.source or 'the path'} is open: it runs once, from rest at one end to rest "
+            f"at the other; laps must be 1, got {params.laps}", parameter="laps",
+            requirement=f"must be 1 for an open path, got {params.laps}")
     drawn_extent = path.extent()
     if params.size is not None:
         path = path.scaled(params.size / drawn_extent)
@@ -177,6 +195,7 @@ def generate_path(path: Path, **parameters: object) -> PathGeneration:
             "kind": "exact (arc-length parametrised lines, arcs and curves)",
             "segments": len(path.segments),
             "length_m": path.length,
+            "closed": path.closed,
             "drawn_extent_m": drawn_extent,
             "bounds_m": [lo.tolist(), hi.tolist()],
             "self_intersecting_by_design": path.self_intersecting,

@@ -333,10 +333,10 @@ class Path:
                                  f"{gap * 1e3:.4g} mm from its start {_mm(world[0][0])}; "
                                  "expected a closed contour")
         if not self.self_intersecting:
-            crossing = self_intersection(outline)
+            crossing = self_intersection(outline, closed=self.closed)
             if crossing is not None:
                 raise ShapeError(f"{name}: the path crosses itself at {_mm(crossing)}; "
-                                 "expected a simple closed contour")
+                                 f"expected a simple {'closed contour' if self.closed else 'path'}")
         return self
 
 
@@ -344,16 +344,17 @@ def _mm(point: np.ndarray) -> str:
     return f"({point[0] * 1e3:.4g}, {point[1] * 1e3:.4g}) mm"
 
 
-def self_intersection(points: np.ndarray) -> np.ndarray | None:
-    """The first point where the closed polyline ``points`` crosses itself, or None.
+def self_intersection(points: np.ndarray, closed: bool = True) -> np.ndarray | None:
+    """The first point where the polyline ``points`` (closed: its last point joins its
+    first) crosses itself, or None.
 
     Segments that share a vertex (neighbours, and the last with the first) are not
     compared; the others by the standard orientation test, in chunks of rows.
     """
     p = np.asarray(points, float)
-    if np.allclose(p[0], p[-1]):
+    if closed and np.allclose(p[0], p[-1]):
         p = p[:-1]
-    a, b = p, np.roll(p, -1, axis=0)
+    a, b = (p, np.roll(p, -1, axis=0)) if closed else (p[:-1], p[1:])
     n = len(a)
     d = b - a
 
@@ -370,7 +371,7 @@ def self_intersection(points: np.ndarray) -> np.ndarray | None:
             u = cross(r, di) / den
         j = np.arange(n)[None, :]
         gap = np.abs(i[:, None] - j)
-        near = (gap <= 1) | (gap >= n - 1)
+        near = (gap <= 1) | ((gap >= n - 1) & closed)
         hit = (~near) & (den != 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
         if hit.any():
             r0, c0 = np.argwhere(hit)[0]

@@ -86,7 +86,8 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
 
 
 def plot_reference(table, path: str | Path) -> Path:
-    """Two panels of a reference table: the path in mm with its start, and the speed and
+    """Two panels of a reference table: the path in mm with its start (and its end, for an
+    open path), and the speed and
     the per-axis accelerations over time."""
     d = table.data
     fig = Figure(figsize=(11, 4.6), layout="constrained")
@@ -95,6 +96,9 @@ def plot_reference(table, path: str | Path) -> Path:
     ax_p.plot(d["q_ref.x"] * 1e3, d["q_ref.y"] * 1e3, lw=1, color="tab:orange", label="q_ref")
     ax_p.plot(d["q_ref.x"].iloc[0] * 1e3, d["q_ref.y"].iloc[0] * 1e3, "o", color="tab:red",
               label="start")
+    end = (d["q_ref.x"].iloc[-1], d["q_ref.y"].iloc[-1])
+    if np.hypot(end[0] - d["q_ref.x"].iloc[0], end[1] - d["q_ref.y"].iloc[0]) > 0:  # open
+        ax_p.plot(end[0] * 1e3, end[1] * 1e3, "s", color="tab:red", mfc="none", label="end")
     ax_p.set(title=str(table.metadata.get("source", "")), xlabel="x [mm]", ylabel="y [mm]",
              aspect="equal")
     ax_p.legend(loc="lower right", fontsize=8)

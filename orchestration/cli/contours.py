@@ -16,8 +16,25 @@ from trajectory.defaults import DEFAULT_FEED, FEED_PROFILES
 
 
 @click.command("shapes")
-def shapes_command() -> None:
-    """List the standard contours of `trajectory --standard` with their parameters and units."""
+@click.option("--gcode", "gcode", default=None, metavar="NAME[:key=value,...]",
+              help="Write this standard contour as a G-code program to --out (mm, G61).")
+@click.option("--out", "out", default=None, type=click.Path(dir_okay=False, path_type=Path),
+              help="The G-code file of --gcode (.ngc).")
+@click.option("--feed-mm-s", type=float, default=DEFAULT_FEED * 1e3, show_default=True,
+              help="The program's feed (F, written in mm/min) [mm/s].")
+@click.option("--blend-mm", type=float, default=None,
+              help="Blend the corners within this tolerance (G64 P) [mm] [default: G61 exact stop].")
+def shapes_command(gcode: str | None, out: Path | None, feed_mm_s: float,
+                   blend_mm: float | None) -> None:
+    """List the standard contours of `trajectory --standard` with their parameters and units,
+    or write one as a G-code program (--gcode NAME --out FILE)."""
+    if (gcode is None) != (out is None):
+        raise click.UsageError("--gcode NAME and --out FILE go together")
+    if gcode is not None:
+        from orchestration.cli.gcode import write_shape_gcode
+
+        write_shape_gcode(gcode, out, feed_mm_s, blend_mm)
+        return
     from trajectory.standard import describe
 
     for shape in describe():
@@ -28,6 +45,7 @@ def shapes_command() -> None:
             choices = f" ({'|'.join(p['choices'])})" if p["choices"] else ""
             click.echo(f"    {p['key']:<10} = {default}{unit}{choices}  {p['description']}")
     click.echo("e.g.  contouring trajectory --standard star:points=6,tip=0.1 --out star.csv")
+    click.echo("      contouring shapes --gcode circle-diamond-square --out part.ngc")
 
 
 @click.command("circle-test")

@@ -23,8 +23,10 @@ from trajectory.defaults import (
     DIRECTIONS,
     DRAWING_SUFFIXES,
     FEED_PROFILES,
+    GCODE_SUFFIXES,
     METHODS,
     POLARITIES,
+    RAPIDS,
 )
 from trajectory.errors import TrajectoryError, TrajectoryParameterError, TrajectoryWarning
 
@@ -88,6 +90,12 @@ def axis_pair(ctx: click.Context, param: click.Parameter, value: str | None):
 @click.option("--axis-jerk", callback=axis_pair, default=None, metavar="J|JX,JY",
               help="Axis jerk limits of the limited feed [m/s3] [default: the acceleration "
               "limit times the DOB gain g = 1000 rad/s].")
+@click.option("--rapids", type=click.Choice(RAPIDS), default="keep", show_default=True,
+              help="G-code: keep the G0 moves (at 50 mm/s) or skip those before the first and "
+              "after the last feed move.")
+@click.option("--open", "open_path", is_flag=True,
+              help="A drawing (.svg, .dxf) whose path is open: driven once from one end to the "
+              "other, at rest at both.")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               callback=plot_suffix, help="Also save a figure (image, boundary points, EFD curve, speed).")
 @click.pass_context
@@ -97,16 +105,36 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
                polarity: str, threshold: float | None, blur_px: float, sample_time_s: float,
                max_accel: float, max_jerk: float, feed_profile: str,
                axis_accel: tuple[float, float] | None, axis_jerk: tuple[float, float] | None,
-               plot: Path | None) -> None:
-    """Turn IMAGE, a drawing (.svg, .dxf, .csv of points) or --standard NAME into references.
+               rapids: str, open_path: bool, plot: Path | None) -> None:
+    """Turn IMAGE, a drawing (.svg, .dxf, .csv of points), a G-code program (.ngc, .nc,
+    .gcode) or --standard NAME into references.
 
     IMAGE is a picture of a closed shape (EFD fit, Eq. 16, and time-based spline, Eq. 17);
-    a drawing or a standard contour is sampled exactly (docs/contours.md). The references
-    are position, velocity and acceleration at Ts, in SI units.
+    a drawing or a standard contour is sampled exactly (docs/contours.md); a program is
+    planned segment by segment at its F words, its corners stopped at (G61) or blended
+    (G64 P). The references are position, velocity and acceleration at Ts, in SI units.
     """
     if (image is None) == (standard is None):
-        raise click.UsageError("give IMAGE (a picture, .svg, .dxf or .csv) or --standard NAME, "
-                               "not both")
+        raise click.UsageError("give IMAGE (a picture, .svg, .dxf, .csv or a G-code program) or "
+                               "--standard NAME, not both")
+    program = image is not None and image.suffix.lower() in GCODE_SUFFIXES
+    for flag, name, applies in (("--rapids", "rapids", program),
+                                ("--open", "open_path", image is not None and
+                                 image.suffix.lower() in (".svg", ".dxf"))):
+        if not applies and ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE:
+            raise click.UsageError(f"{flag} applies to "
+                                   f"{'G-code programs' if name == 'rapids' else '.svg and .dxf drawings'}"
+                                   " only")
+    if program:
+        from orchestration.cli.gcode import program_table
+
+        given = [name for name in IMAGE_ONLY
+                 if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE]
+        if given:
+            raise click.UsageError(f"--{given[0].replace('_', '-')} applies to images only")
+        program_table(ctx, image, out, rapids=rapids, laps=laps, sample_time_s=sample_time_s,
+                      axis_accel=axis_accel, axis_jerk=axis_jerk, plot=plot)
+        return
     if standard is not None or image.suffix.lower() in DRAWING_SUFFIXES:
         given = [name for name in IMAGE_ONLY
                  if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE]
@@ -114,7 +142,8 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
             raise click.UsageError(f"--{given[0].replace('_', '-')} applies to images only")
         direction_given = ctx.get_parameter_source("direction") == click.core.ParameterSource.COMMANDLINE
         _exact(image, standard, out, size_mm, feed_mm_s, direction if direction_given else None,
-               laps, sample_time_s, max_accel, max_jerk, feed_profile, axis_accel, axis_jerk, plot)
+               laps, sample_time_s, max_accel, max_jerk, feed_profile, axis_accel, axis_jerk, plot,
+               open_path)
         return
     if feed_profile != "constant":
         raise click.BadParameter("the limited feed needs an exact path (--standard, .svg, .dxf, "
@@ -193,21 +222,22 @@ def _exact(image: Path | None, standard: str | None, out: Path, size_mm: float |
            feed_mm_s: float, direction: str | None, laps: int, sample_time_s: float,
            max_accel: float, max_jerk: float, feed_profile: str,
            axis_accel: tuple[float, float] | None, axis_jerk: tuple[float, float] | None,
-           plot: Path | None) -> None:
+           plot: Path | None, open_path: bool = False) -> None:
     """A standard contour or a drawing, sampled exactly (:mod:`trajectory.exact`)."""
     table, gen = exact_reference(image, standard, size_mm=size_mm, feed_mm_s=feed_mm_s,
                                  direction=direction, laps=laps, sample_time_s=sample_time_s,
                                  max_accel=max_accel, max_jerk=max_jerk,
                                  feed_profile=feed_profile, axis_accel=axis_accel,
-                                 axis_jerk=axis_jerk)
+                                 axis_jerk=axis_jerk, open_path=open_path)
     try:
         table.to_csv(out)
     except OSError as exc:
         raise user_error(exc, writing=out) from exc
     click.echo(f"wrote {out} and {out}.json")
     click.echo(f"source           {gen.path.source}")
-    click.echo(f"path length      {table.path_length * 1e3:.6g} mm ({laps} lap(s)), largest "
-               f"extent {gen.path.extent() * 1e3:.6g} mm")
+    click.echo(f"path length      {table.path_length * 1e3:.6g} mm ({laps} lap(s)"
+               f"{'' if gen.path.closed else ', open'}), largest extent "
+               f"{gen.path.extent() * 1e3:.6g} mm")
     click.echo(f"duration         {table.duration:.6g} s")
     click.echo(f"samples          {len(table)} at Ts = {table.sample_time:g} s")
     click.echo(f"feed profile     {feed_profile}, peak |a| "
@@ -228,7 +258,7 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
                     max_accel: float = DEFAULT_MAX_ACCEL, max_jerk: float = DEFAULT_MAX_JERK,
                     feed_profile: str = "constant",
                     axis_accel: tuple[float, float] | None = None,
-                    axis_jerk: tuple[float, float] | None = None):
+                    axis_jerk: tuple[float, float] | None = None, open_path: bool = False):
     """The table of a standard contour or a drawing, user errors as click errors (exit 2
     for a bad input: it names the input).
 
@@ -257,7 +287,7 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
                         f"--standard {standard}", param_hint="--direction")
                 direction = direction or spec_direction
             else:
-                path = read_path(image)
+                path = read_path(image, open_path=open_path)
             gen = generate_path(path, size=None if size_mm is None else size_mm * 1e-3,
                                 feed=feed_mm_s * 1e-3, direction=direction or "ccw", laps=laps,
                                 sample_time=sample_time_s, feed_profile=feed_profile,
@@ -268,7 +298,7 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
                 raise click.BadParameter(exc.requirement, param_hint=FLAGS[exc.parameter]) from exc
             raise click.UsageError(str(exc)) from exc
         except TrajectoryError as exc:  # a drawing that is open, crosses itself, unreadable
-            raise click.BadParameter(str(exc), param_hint=str(image)) from exc
+            raise click.BadParameter(flagged(exc), param_hint=str(image)) from exc
     for warning in caught:
         if issubclass(warning.category, TrajectoryWarning):
             click.echo(f"note: {warning.message}", err=True)

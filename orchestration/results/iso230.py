@@ -150,11 +150,39 @@ def circle_samples(df, centre: tuple[float, float] = (0.0, 0.0), feed: float | N
     return df["q_true.x"].to_numpy()[keep], df["q_true.y"].to_numpy()[keep]
 
 
+#: How far [fraction of its radius] a reference may depart from a circle and still count as
+#: one for the ISO 230-4 figures (an image's EFD circle is within 1e-3).
+CIRCLE_REL = 1e-2
+
+
+def check_circle(df, centre: tuple[float, float] = (0.0, 0.0)) -> None:
+    """Refuse a run whose reference is not a circle about ``centre`` [m] (its distance from
+    ``centre`` varies by more than :data:`CIRCLE_REL` of its median): the ISO 230-4 figures
+    are for circles, not for an open path or another shape.
+
+    Raises
+    ------
+    ValueError
+        Naming how far the reference departs from a circle, in um.
+    """
+    if not len(df):
+        return
+    r = np.hypot(df["q_ref.x"].to_numpy() - centre[0], df["q_ref.y"].to_numpy() - centre[1])
+    mid = float(np.median(r))
+    off = float(np.max(np.abs(r - mid)))
+    if not off <= CIRCLE_REL * mid:
+        raise ValueError(
+            f"ISO 230-4 figures are for a circle: the reference's distance from the centre "
+            f"({centre[0] * 1e3:g}, {centre[1] * 1e3:g}) mm departs from its median "
+            f"{mid * 1e3:.4g} mm by up to {off * 1e6:.4g} um (an open path or another shape)")
+
+
 def circle_figures(df, nominal_radius: float, centre: tuple[float, float] = (0.0, 0.0),
                    feed: float | None = None, rel: float = CRUISE_REL) -> dict[str, float]:
     """``F_um``, ``G_um`` and the least-squares centre and radius of one run, from the true
     position over the last revolution of the cruise (:func:`circle_samples`, ``feed`` and
     ``rel`` as for :func:`cruise_mask`)."""
+    check_circle(df, centre)
     x, y = circle_samples(df, centre, feed, rel)
     if len(x) < 3:
         return dict.fromkeys(("F_um", "G_um", "F_max_um", "F_min_um", "lsc_centre_x_um",
