@@ -30,3 +30,7 @@ DEFAULT_HARMONICS = 30
 FEED_PROFILES = ("constant", "limited")
 #: File suffixes read as CAD drawings (trajectory.cad), not as images.
 DRAWING_SUFFIXES = (".svg", ".dxf", ".csv")
+#: Most samples a reference may have: 200 s at 10 kHz.  Making a trajectory needs about
+#: 0.8 kB of memory per sample (measured: 0.35 GB for 236 000 samples), its CSV 170 B, so
+#: the limit means about 1.6 GB and 0.34 GB.  The estimate is made before any array exists.
+MAX_SAMPLES = 2_000_000

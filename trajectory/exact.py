@@ -15,7 +15,7 @@ jerk-limited start and stop, as for images) or ``limited``
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -44,7 +44,9 @@ class PathParameters:
     ``size`` [m] scales the path to that largest extent (None: as drawn); the path is then
     centred at the origin (its bounding box), as an image's EFD curve is;
     ``axis_accel``/``axis_jerk`` [m/s2, m/s3] (x, y) are used by ``feed_profile =
-    "limited"``, ``max_accel``/``max_jerk`` by ``"constant"``.
+    "limited"``, ``max_accel``/``max_jerk`` by ``"constant"``; ``corner_tolerance`` [m]
+    blends every corner of the limited feed within it (None: it stops at every corner,
+    :mod:`trajectory.corners`).
     """
 
     size: float | None = None
@@ -57,6 +59,7 @@ class PathParameters:
     max_jerk: float = DEFAULT_MAX_JERK
     axis_accel: tuple[float, float] | None = None
     axis_jerk: tuple[float, float] | None = None
+    corner_tolerance: float | None = None
 
     def __post_init__(self) -> None:
         if self.size is not None:
@@ -71,6 +74,8 @@ class PathParameters:
         if self.feed_profile == "limited" and (self.axis_accel is None or self.axis_jerk is None):
             raise TrajectoryParameterError("the limited feed needs axis_accel and axis_jerk (x, y)",
                                            parameter="axis_accel", requirement="must be given")
+        if self.corner_tolerance is not None:
+            check_positive("corner_tolerance", self.corner_tolerance, "m")
         for name in ("axis_accel", "axis_jerk"):
             value = getattr(self, name)
             if value is not None:
@@ -83,7 +88,7 @@ class PathParameters:
 class PathGeneration:
     """What :func:`generate_path` made: the path as driven, the profile, samples and table."""
 
-    parameters: PathParameters
+    parameters: PathParameters | dict
     path: Path
     profile: object
     sampled: PathSamples
@@ -134,8 +139,7 @@ def generate_path(path: Path, **parameters: object) -> PathGeneration:
     **parameters
         Fields of :class:`PathParameters`.
     """
-    from trajectory.pipeline import check_duration, table_frame
-    from trajectory.spline import sample_times
+    from trajectory.pipeline import check_duration
 
     try:
         params = PathParameters(**parameters)  # type: ignore[arg-type]
@@ -147,8 +151,12 @@ def generate_path(path: Path, **parameters: object) -> PathGeneration:
     path = driven(path.centred(), params.direction)
     total = params.laps * path.length
     if params.feed_profile == "limited":
+        from trajectory.corners import blend_path, junctions
         from trajectory.limited import plan_limited
 
+        if params.corner_tolerance is not None:
+            every = {int(i): params.corner_tolerance for i in junctions(path)["index"]}
+            path = blend_path(path, every, [params.feed] * len(path.segments))[0]
         profile = plan_limited(path, params.laps, params.feed, params.axis_accel,
                                params.axis_jerk, params.sample_time)
         check_duration(profile, params.feed, params.sample_time)
@@ -159,7 +167,24 @@ def generate_path(path: Path, **parameters: object) -> PathGeneration:
                             max_jerk=params.max_jerk)
         check_duration(profile, params.feed, params.sample_time, params.max_accel,
                        params.max_jerk)
-    t = sample_times(profile.duration, params.sample_time)
+    out = asdict(params)
+    out["units"] = {"size": "m", "feed": "m/s", "sample_time": "s", "max_accel": "m/s2",
+                    "max_jerk": "m/s3", "axis_accel": "m/s2", "axis_jerk": "m/s3",
+                    "corner_tolerance": "m"}
+    gen = sample_path(path, profile, params.sample_time, out, params.feed_profile,
+                      laps=params.laps, drawn_extent=drawn_extent)
+    return replace(gen, parameters=params)
+
+
+def sample_path(path: Path, profile, sample_time: float, parameters: dict, feed_profile: str,
+                laps: int = 1, drawn_extent: float | None = None) -> PathGeneration:
+    """Sample ``profile`` along ``path`` at :math:`kT_s` exactly (module docstring) into
+    a :class:`PathGeneration` whose table's metadata holds ``parameters``."""
+    from trajectory.pipeline import table_frame
+    from trajectory.spline import sample_times
+
+    total = laps * path.length
+    t = sample_times(profile.duration, sample_time)
     s, s_dot, s_ddot = profile.sample(t)
     s = np.clip(s, 0.0, total)
     q, v, a = path_kinematics(path, s, s_dot, s_ddot)
@@ -167,26 +192,24 @@ def generate_path(path: Path, **parameters: object) -> PathGeneration:
     sampled = PathSamples(t=t, s=s, q=q, v=v, a=a)
     frame, summary = table_frame(sampled, profile)
     lo, hi = path.bounds()
-    out = asdict(params)
-    out["units"] = {"size": "m", "feed": "m/s", "sample_time": "s", "max_accel": "m/s2",
-                    "max_jerk": "m/s3", "axis_accel": "m/s2", "axis_jerk": "m/s3"}
     metadata = {
         "source": path.source,
-        "parameters": out,
+        "parameters": parameters,
         "path": {
             "kind": "exact (arc-length parametrised lines, arcs and curves)",
             "segments": len(path.segments),
+            "closed": path.closed,
             "length_m": path.length,
-            "drawn_extent_m": drawn_extent,
+            "drawn_extent_m": path.extent() if drawn_extent is None else drawn_extent,
             "bounds_m": [lo.tolist(), hi.tolist()],
             "self_intersecting_by_design": path.self_intersecting,
         },
-        "feed": {"profile": params.feed_profile, **profile.summary()},
+        "feed": {"profile": feed_profile, **profile.summary()},
         "sampling": "exact: q = r(s), v = T s_dot, a = T s_ddot + kappa N s_dot^2 at t = k Ts "
-                    "(no spline)",
+                    "(no spline; arcs have no chord error)",
         "summary": summary,
     }
     circle = nominal_circle(path)
     if circle is not None:
         metadata["circle"] = circle
-    return PathGeneration(params, path, profile, sampled, ReferenceTable(frame, metadata))
+    return PathGeneration(parameters, path, profile, sampled, ReferenceTable(frame, metadata))

@@ -3,39 +3,60 @@
 The constant feed (:mod:`trajectory.feed`) asks a corner of radius r for
 :math:`v_f^2/r` on one axis; :func:`plan_limited` slows down where the axes cannot give it
 and drives exactly the feed everywhere else. It finds the arc-length motion
-:math:`s(t)` from rest to rest over ``laps`` lengths of the path with, on every axis i,
+:math:`s(t)` over ``laps`` lengths of the path with, on every axis i,
 
 .. math::
 
     |\\ddot q_i| = |T_i\\,\\ddot s + \\kappa N_i\\,\\dot s^2| \\le A_i, \\qquad
-    |\\dddot q_i| \\lesssim J_i, \\qquad 0 \\le \\dot s \\le v_f,
+    |\\dddot q_i| \\lesssim J_i, \\qquad 0 \\le \\dot s \\le V(s),
 
-in four steps:
+where :math:`V(s)` is the feed of the segment at s (:class:`Motion`: a G-code program
+has one per segment). The motion comes to rest at every *stop*: the start, the end, every
+corner (a tangent discontinuity, :mod:`trajectory.corners`: the velocity
+:math:`\\mathbf{T}\\dot s` would jump there otherwise) and every dwell. Between two
+stops it is planned in four steps:
 
 1. **time-optimal path parametrisation with toppra** (TOPP-RA, Pham & Pham 2018): the
    path's exact derivatives :math:`\\mathbf{q}' = \\mathbf{T}`,
    :math:`\\mathbf{q}'' = \\kappa\\mathbf{N}` (:mod:`trajectory.path`), the per-axis
    acceleration limits (``JointAccelerationConstraint``) and the path-velocity limit
    :math:`\\dot s \\le V(s)` as per-axis velocity limits :math:`|T_i| V(s)`
-   (``JointVelocityConstraintVarying``), with :math:`V = v_f` except at the points where
-   the curvature jumps (a line meeting an arc), where the normal acceleration
-   :math:`\\kappa\\dot s^2` steps within one sample: there
-   :math:`V = \\min_i \\sqrt{J_i T_s / (|\\Delta\\kappa|\\,|N_i|)}`, so the step is
-   at most :math:`J_i T_s`;
-2. **jerk-limited smoothing** of toppra's :math:`x = \\dot s^2(s)`: a running minimum
-   over a window w, then a running mean over w. The result never exceeds toppra's
-   profile (so the velocity limits hold), keeps its slope bound
-   :math:`|x'| = 2|\\ddot s| \\le 2 a_t` and bounds :math:`|x''| \\le 4 a_t / w`, so
-   :math:`|\\dddot s| = |x''|\\,\\dot s/2 \\le 2 a_t v_f / w`; the window
-   :math:`w = 2 a_t v_f / J_t` (:math:`J_t = \\min_i J_i`) makes that :math:`J_t`.
-   Where the window sees only the feed, the result is exactly :math:`v_f^2`: the straight
-   parts run at exactly the feed;
+   (``JointVelocityConstraintVarying``). The grid is refined until the tangent turns by
+   at most :data:`TURN_STEP` between two points (a thin ellipse's vertex turns by
+   :math:`\\pi` within nanometres). :math:`V` is lowered where the normal acceleration
+   :math:`\\kappa\\dot s^2` changes fast: at a curvature jump (a line meeting an arc) it
+   steps within one sample, so :math:`V = \\min_i \\sqrt{J_i T_s / (|\\Delta\\kappa|\\,|N_i|)}`
+   bounds the step by :math:`J_i T_s`; where the curvature varies at the rate
+   :math:`\\kappa'`, :math:`\\kappa' N_i \\dot s^3 \\le J_i` gives
+   :math:`V = \\min_i (J_i / |\\kappa' N_i|)^{1/3}`;
+2. **jerk-limited smoothing** of toppra's :math:`x = \\dot s^2(s)` on a uniform fine grid
+   (each fine point takes the smallest x of the toppra points in its cell, so no dip is
+   lost): the slope is first capped at :math:`|x'| \\le 2 a_c`,
+   :math:`a_c = \\min(a_t, \\sqrt{v_p J_t / 2})` (:math:`a_t` toppra's largest tangential
+   acceleration, :math:`v_p` the peak speed, :math:`J_t = \\min_i J_i`; the ramp time
+   :math:`v_p/a_c + 2 a_c/J_t` is least there, so a looser acceleration limit never makes
+   the ramps slower), then a running minimum over a window w, then a running mean over
+   w. The result never exceeds the capped profile, keeps the slope bound and bounds
+   :math:`|x''| \\le 4 a_c / w`, so :math:`|\\dddot s| = |x''|\\,\\dot s/2 \\le 2 a_c v_p / w`;
+   the window :math:`w = 2 a_c v_p / J_t` makes that :math:`J_t`. Where the window sees
+   only the feed, the result is exactly :math:`V^2`: the straight parts run at exactly
+   the feed;
 3. **time from arc length**, exactly for the piecewise-linear :math:`x(s)` (constant
    :math:`\\ddot s` per interval): :math:`\\Delta t = 2\\Delta s/(\\dot s_k + \\dot s_{k+1})`;
+   a dwell adds its time at rest;
 4. **a check on the samples** (:mod:`trajectory.exact` computes the analytic
-   :math:`\\ddot{\\mathbf{q}}` at every sample): if an axis exceeds its acceleration, or
-   its acceleration changes by more than :math:`J_i T_s` between two samples, the limits
-   given to toppra are lowered by 10 % and the plan is made again.
+   :math:`\\ddot{\\mathbf{q}}` at every sample): if an axis exceeds its acceleration, its
+   acceleration changes by more than :math:`J_i T_s` between two samples, or its
+   velocity changes by more than :math:`A_i T_s` between two samples (what a feature
+   shorter than a sample would hide from the analytic acceleration), the limits given to
+   toppra are lowered by 10 % and the plan is made again.
+
+Bounds (``docs/reliability.md``): before anything is built the shortest possible motion
+(bang-bang at the largest axis acceleration between the stops, the feed as a speed
+limit) is compared with :data:`~trajectory.defaults.MAX_SAMPLES`; the toppra grid is at
+most :data:`MAX_GRID` points and the fine grid :data:`FINE_POINTS`, so memory is bounded
+whatever the limits (the jerk limit :math:`J_i` is used as :math:`\\min(J_i, 2A_i/T_s)`:
+a looser one cannot be seen in samples at :math:`T_s`).
 """
 
 from __future__ import annotations
@@ -43,18 +64,66 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from trajectory.errors import TrajectoryError, check_positive
+from trajectory.limited_grid import (
+    GRID_MIN,
+    GRID_POINTS,
+    MAX_GRID,
+    TURN_STEP,
+    check_size,
+    grid_of,
+    speed_limits,
+    stretches,
+)
 from trajectory.path import Path, path_kinematics
 
-#: toppra's grid: about this many points, plus every curvature jump of every lap.
-GRID_POINTS = 3000
+#: Most points of the fine grid of the smoothing, over the whole motion (8 B per array).
+FINE_POINTS = 4_000_000
 #: Retries of the check of step 4, each with the limits lowered by RETRY_FACTOR.
 RETRIES = 12
 RETRY_FACTOR = 0.9
+#: What bounds the speed, by code in :attr:`LimitedProfile.binds`.
+LIMIT_NAMES = ("feed", "acceleration", "jerk", "stop")
+
+
+@dataclass(frozen=True)
+class Motion:
+    """What the limited feed must respect along the whole motion (all laps), SI units.
+
+    Attributes
+    ----------
+    length : float
+        Arc length of the whole motion, m.
+    breaks : numpy.ndarray
+        Arc lengths of the segment junctions, 0 and ``length`` included (sorted).
+    feeds : numpy.ndarray
+        Speed limit [m/s] between consecutive breaks.
+    jumps : tuple of numpy.ndarray
+        ``(s, dkappa, normal)``: arc lengths of the curvature jumps, :math:`|\\Delta\\kappa|`
+        [1/m] and the unit normal there ``(n, 2)``.
+    stops : numpy.ndarray
+        Interior arc lengths where the motion comes to rest (corners, dwells), sorted.
+    dwells : numpy.ndarray
+        Seconds at rest at each stop (0 for a corner).
+    """
+
+    length: float
+    breaks: np.ndarray
+    feeds: np.ndarray
+    jumps: tuple[np.ndarray, np.ndarray, np.ndarray]
+    stops: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    dwells: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def feed_at(self, s: np.ndarray) -> np.ndarray:
+        """The speed limit at arc lengths ``s`` (the smaller of both at a junction)."""
+        s = np.asarray(s, float)
+        k = np.clip(np.searchsorted(self.breaks, s, side="right") - 1, 0, len(self.feeds) - 1)
+        before = np.clip(np.searchsorted(self.breaks, s, side="left") - 1, 0, len(self.feeds) - 1)
+        return np.minimum(self.feeds[k], self.feeds[before])
 
 
 @dataclass(frozen=True)
@@ -63,6 +132,9 @@ class LimitedProfile:
 
     Has the interface of :class:`trajectory.feed.FeedProfile` that the samplers use:
     ``length``, ``feed``, ``duration``, ``sample(t)``, ``summary()``, ``reaches_feed``.
+    A dwell is an interval of the grid with no arc length (at rest for its time).
+    ``cap`` is the speed limit at each grid point and ``binds`` the code
+    (:data:`LIMIT_NAMES`) of what bounds the speed there.
     """
 
     length: float
@@ -73,6 +145,9 @@ class LimitedProfile:
     s_grid: np.ndarray
     sd_grid: np.ndarray
     t_grid: np.ndarray
+    cap: np.ndarray
+    binds: np.ndarray
+    stops: int = 0
 
     @property
     def duration(self) -> float:
@@ -80,26 +155,49 @@ class LimitedProfile:
 
     @property
     def reaches_feed(self) -> bool:
-        return bool(np.any(self.sd_grid == self.feed))
+        return bool(np.any((self.sd_grid == self.cap) & (self.cap > 0)))
+
+    def _interval(self, t: np.ndarray) -> np.ndarray:
+        return np.clip(np.searchsorted(self.t_grid, t, side="right") - 1, 0, len(self.t_grid) - 2)
 
     def cruising(self, t: np.ndarray) -> np.ndarray:
-        """Which of the times ``t`` [s] are at exactly the feed."""
-        return self.sample(t)[1] == self.feed
+        """Which of the times ``t`` [s] are at exactly the segment's feed."""
+        t = np.clip(np.atleast_1d(np.asarray(t, float)), 0.0, self.duration)
+        cap = self.cap[self._interval(t)]
+        return (self.sample(t)[1] == cap) & (cap > 0)
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Arc length, speed and tangential acceleration at times ``t`` (held after the end)."""
         t = np.clip(np.atleast_1d(np.asarray(t, float)), 0.0, self.duration)
-        k = np.clip(np.searchsorted(self.t_grid, t, side="right") - 1, 0, len(self.t_grid) - 2)
+        k = self._interval(t)
         ds = np.diff(self.s_grid)[k]
         x0, x1 = self.sd_grid[k] ** 2, self.sd_grid[k + 1] ** 2
-        sdd = (x1 - x0) / (2.0 * ds)
+        dwell = ds <= 0.0
+        sdd = np.where(dwell, 0.0, (x1 - x0) / (2.0 * np.where(dwell, 1.0, ds)))
         tau = t - self.t_grid[k]
-        sd = np.maximum(self.sd_grid[k] + sdd * tau, 0.0)
-        s = self.s_grid[k] + self.sd_grid[k] * tau + 0.5 * sdd * tau**2
+        sd = np.where(dwell, 0.0, np.maximum(self.sd_grid[k] + sdd * tau, 0.0))
+        s = np.where(dwell, self.s_grid[k],
+                     self.s_grid[k] + self.sd_grid[k] * tau + 0.5 * sdd * tau**2)
         s = np.minimum(s, self.s_grid[k + 1])
         end = t >= self.duration
         s[end], sd[end], sdd[end] = self.length, 0.0, 0.0
         return s, sd, sdd
+
+    def binding(self) -> dict:
+        """Share of the time and of the length bound by each limit (:data:`LIMIT_NAMES`)
+        and the stretches [m] where the speed is below the feed, for the summary."""
+        dt, ds = np.diff(self.t_grid), np.diff(self.s_grid)
+        code = np.maximum(self.binds[:-1], self.binds[1:])  # an interval: its tighter end
+        time = {n: float(dt[code == i].sum() / max(self.duration, 1e-300))
+                for i, n in enumerate(LIMIT_NAMES)}
+        length = {n: float(ds[code == i].sum() / max(self.length, 1e-300))
+                  for i, n in enumerate(LIMIT_NAMES)}
+        change = np.flatnonzero(np.diff(code)) + 1
+        starts, ends = np.r_[0, change], np.r_[change, len(code)]
+        spans = [[float(self.s_grid[a]), float(self.s_grid[b]), LIMIT_NAMES[code[a]]]
+                 for a, b in zip(starts, ends, strict=True) if code[a] in (1, 2)]
+        return {"time_share": time, "length_share": length, "slow_spans_m": spans[:50],
+                "slow_spans_total": len(spans)}
 
     def summary(self) -> dict:
         return {
@@ -111,20 +209,30 @@ class LimitedProfile:
             "limits_scale": self.scale,
             "duration_s": self.duration,
             "reaches_feed": self.reaches_feed,
-            "planner": "toppra (per-axis acceleration, path velocity <= feed, speed limit at "
-                       "curvature jumps) + running min/mean smoothing of sd^2(s) for the "
-                       "jerk; checked on the samples",
+            "stops": self.stops,
+            "binds": self.binding(),
+            "planner": "toppra (per-axis acceleration, path velocity <= feed, speed limits where "
+                       "the curvature jumps or varies fast, rest at every stop) + slope cap and "
+                       "running min/mean smoothing of sd^2(s) for the jerk; checked on the "
+                       "samples",
         }
 
 
 class _ToppraPath:
-    """The exact path over ``laps`` lengths for toppra: q, q' = T, q'' = kappa N."""
+    """The exact path over ``[lo, hi]`` for toppra: q, q' = T, q'' = kappa N.
 
-    def __init__(self, path: Path, total: float) -> None:
-        self.path, self.total = path, total
+    The last point is taken a hair before ``hi`` so that a stretch ending at a corner sees
+    the tangent of its own segment, not the next one's.
+    """
+
+    def __init__(self, path: Path, lo: float, hi: float) -> None:
+        self.path, self.lo, self.hi = path, lo, hi
+        # a hair inside (at most 1 nm, corners.KINK_LENGTH): a kink's curvature is not seen
+        inset = min(1e-9, 1e-6 * (hi - lo))
+        self._start, self._end = lo + inset, hi - inset
 
     def __call__(self, s, order: int = 0):
-        s = np.atleast_1d(np.asarray(s, float))
+        s = np.clip(np.atleast_1d(np.asarray(s, float)), self._start, self._end)
         r, t, kappa = self.path.evaluate(s)
         if order == 0:
             return r
@@ -140,7 +248,7 @@ class _ToppraPath:
 
     @property
     def path_interval(self):
-        return np.array([0.0, self.total])
+        return np.array([self.lo, self.hi])
 
     def eval(self, s):
         return self(s, 0)
@@ -152,26 +260,10 @@ class _ToppraPath:
         return self(s, 2)
 
 
-def curvature_jumps(path: Path, laps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Arc lengths (over all laps) where the curvature jumps, the jump
-    :math:`|\\Delta\\kappa|` [1/m] and the normal there."""
-    starts = path.starts * path.scale
-    points = []
-    for lap in range(laps):
-        points.extend(lap * path.length + starts[:len(starts) - (0 if lap < laps - 1 else 1)])
-    s = np.unique(np.clip(np.asarray(points, float), 0.0, laps * path.length))
-    eps = 1e-9 * path.length
-    before = path.evaluate(np.maximum(s - eps, 0.0))[2]
-    _, t, after = path.evaluate(s + eps)
-    jump = np.abs(after - before)
-    keep = jump > 1e-6 / path.length
-    normal = np.column_stack([-t[:, 1], t[:, 0]])
-    return s[keep], jump[keep], normal[keep]
-
-
 def plan_limited(path: Path, laps: int, feed: float, axis_accel: tuple[float, float],
                  axis_jerk: tuple[float, float], sample_time: float,
-                 check: Callable[[LimitedProfile], str | None] | None = None) -> LimitedProfile:
+                 check: Callable[[LimitedProfile], str | None] | None = None, *,
+                 motion: Motion | None = None) -> LimitedProfile:
     """Plan the axis-limited feed along ``path`` (module docstring).
 
     Parameters
@@ -179,7 +271,7 @@ def plan_limited(path: Path, laps: int, feed: float, axis_accel: tuple[float, fl
     path : Path
     laps : int
     feed : float
-        Path-velocity limit :math:`v_f`, m/s.
+        Path-velocity limit :math:`v_f`, m/s (of every segment unless ``motion`` says).
     axis_accel, axis_jerk : tuple of float
         :math:`A_x, A_y` [m/s2] and :math:`J_x, J_y` [m/s3].
     sample_time : float
@@ -187,23 +279,32 @@ def plan_limited(path: Path, laps: int, feed: float, axis_accel: tuple[float, fl
     check : callable, optional
         ``check(profile) -> None`` or why the samples break a limit; default
         :func:`sample_violation`.
+    motion : Motion, optional
+        Per-segment feeds, stops and dwells; default
+        :func:`trajectory.corners.motion_of` (one feed, a stop at every corner).
 
     Raises
     ------
     TrajectoryError
-        toppra finds no parametrisation, or the limits cannot be met.
+        toppra finds no parametrisation, the limits cannot be met, or the motion would
+        be larger than the bounds (module docstring).
     """
     feed = check_positive("feed", feed, "m/s")
     a_lim = np.array([check_positive(f"axis_accel.{a}", v, "m/s2")
                       for a, v in zip("xy", axis_accel, strict=True)])
     j_lim = np.array([check_positive(f"axis_jerk.{a}", v, "m/s3")
                       for a, v in zip("xy", axis_jerk, strict=True)])
-    check = check or (lambda p: sample_violation(path, p, sample_time))
+    ts = check_positive("sample_time", sample_time, "s")
+    if motion is None:
+        from trajectory.corners import motion_of
+
+        motion = motion_of(path, laps, feed)
+    check_size(path, motion, a_lim, ts)
+    check = check or (lambda p: sample_violation(path, p, ts))
     scale = 1.0
     why = None
     for _ in range(RETRIES):
-        profile = _plan(path, laps, feed, a_lim * scale, j_lim * scale, a_lim, j_lim,
-                        sample_time, scale)
+        profile = _plan(path, motion, a_lim * scale, j_lim * scale, a_lim, j_lim, ts, scale)
         why = check(profile)
         if why is None:
             return profile
@@ -212,76 +313,136 @@ def plan_limited(path: Path, laps: int, feed: float, axis_accel: tuple[float, fl
                           f"{scale / RETRY_FACTOR:.3g} of the given ones: {why}")
 
 
-def _plan(path: Path, laps: int, feed: float, a_lim: np.ndarray, j_lim: np.ndarray,
+def _plan(path: Path, motion: Motion, a_lim: np.ndarray, j_lim: np.ndarray,
           a_given: np.ndarray, j_given: np.ndarray, ts: float, scale: float) -> LimitedProfile:
+    pieces = stretches(motion)
+    total = motion.length
+    dwell_at = dict(zip(np.round(motion.stops, 15), motion.dwells, strict=True))
+    s_all, sd_all, t_all, cap_all, bind_all = [], [], [], [], []
+    t0 = 0.0
+    for a, b in pieces:
+        share = (b - a) / total
+        s, sd, cap, binds = _stretch(path, motion, a, b, a_lim, j_lim, ts,
+                                     max(GRID_MIN, round(GRID_POINTS * share)),
+                                     max(256, int(FINE_POINTS * share)))
+        mean_speed = 0.5 * (sd[:-1] + sd[1:])
+        if np.any(mean_speed <= 0):
+            raise TrajectoryError(f"the limited feed stops part-way along "
+                                  f"{path.source or 'the path'} (a speed limit of zero)")
+        t = t0 + np.concatenate([[0.0], np.cumsum(np.diff(s) / mean_speed)])
+        dwell = float(dwell_at.get(round(float(b), 15), 0.0))
+        if dwell > 0.0:  # at rest at s = b for the dwell: an interval of no length
+            s, sd, t = np.r_[s, b], np.r_[sd, 0.0], np.r_[t, t[-1] + dwell]
+            cap, binds = np.r_[cap, 0.0], np.r_[binds, 3]
+        if s_all:  # the stop is the last point of the stretch before
+            s, sd, t, cap, binds = s[1:], sd[1:], t[1:], cap[1:], binds[1:]
+        s_all.append(s)
+        sd_all.append(sd)
+        t_all.append(t)
+        cap_all.append(cap)
+        bind_all.append(binds)
+        t0 = float(t[-1])
+    return LimitedProfile(length=total, feed=float(np.max(motion.feeds)),
+                          axis_accel=tuple(a_given.tolist()), axis_jerk=tuple(j_given.tolist()),
+                          scale=scale, s_grid=np.concatenate(s_all), sd_grid=np.concatenate(sd_all),
+                          t_grid=np.concatenate(t_all), cap=np.concatenate(cap_all),
+                          binds=np.concatenate(bind_all).astype(np.int8),
+                          stops=len(pieces) - 1)
+
+
+def _stretch(path: Path, motion: Motion, lo: float, hi: float, a_lim: np.ndarray,
+             j_lim: np.ndarray, ts: float, points: int, fine_points: int):
+    """One stretch from rest at ``lo`` to rest at ``hi``: ``(s, sd, cap, binds)`` on the
+    fine grid (module docstring, steps 1-2)."""
     import toppra.algorithm as algo
     import toppra.constraint as constraint
-    from scipy.ndimage import minimum_filter1d, uniform_filter1d
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 
     logging.getLogger("toppra").setLevel(logging.ERROR)
-    total = laps * path.length
-    s_jump, d_kappa, normal = curvature_jumps(path, laps)
-    with np.errstate(divide="ignore"):
-        v_jump = np.min(np.sqrt(j_lim[None, :] * ts / (d_kappa[:, None] * np.abs(normal))),
-                        axis=1) if len(s_jump) else np.zeros(0)
-    grid = np.unique(np.concatenate([np.linspace(0.0, total, GRID_POINTS), s_jump]))
-    limit_at = dict(zip(np.round(s_jump, 15), np.minimum(v_jump, feed), strict=True))
+    grid = grid_of(path, motion, lo, hi, points)
+    feed, v_jerk = speed_limits(path, motion, grid, j_lim, ts)
+    limit = np.minimum(feed, v_jerk)
+    limit_at = dict(zip(grid.tolist(), limit.tolist(), strict=True))
+    toppra_path = _ToppraPath(path, lo, hi)
 
     def vlim(s: float) -> np.ndarray:
         # slightly above the feed, so toppra's solver (tolerance ~1e-5) cruises at it after the clip
-        v = limit_at.get(round(float(s), 15), feed * (1.0 + 1e-4))
-        t = np.abs(path.evaluate(np.array([s]))[1][0])
-        bound = t * v + 1e-12 * feed
+        v = limit_at.get(float(s))
+        if v is None:
+            v = float(np.minimum(motion.feed_at(np.array([s]))[0], np.interp(s, grid, limit)))
+        t = np.abs(toppra_path(s, 1)[0])
+        bound = t * v * (1.0 + 1e-4) + 1e-12 * float(np.max(feed))
         return np.column_stack([-bound, bound])
 
     accel = constraint.JointAccelerationConstraint(
         np.column_stack([-a_lim, a_lim]),
         discretization_scheme=constraint.DiscretizationType.Interpolation)
     velocity = constraint.JointVelocityConstraintVarying(vlim)
-    solver = algo.TOPPRA([velocity, accel], _ToppraPath(path, total), gridpoints=grid,
-                         solver_wrapper="seidel")
+    solver = algo.TOPPRA([velocity, accel], toppra_path, gridpoints=grid, solver_wrapper="seidel")
     _sdd, sd, _, _ = solver.compute_parameterization(0.0, 0.0, return_data=True)
     if sd is None or not np.all(np.isfinite(sd)):
         raise TrajectoryError(f"toppra found no feed profile for {path.source or 'the path'} "
                               f"with axis accel {a_lim.tolist()} m/s2")
-    x = np.minimum(np.maximum(np.asarray(sd, float), 0.0) ** 2, feed**2)
-    a_t = max(float(np.max(np.abs(np.diff(x) / (2.0 * np.diff(grid))))), 1e-12)
-    j_t = float(np.min(j_lim))
-    window = 2.0 * a_t * feed / j_t
-    step = min(window / 16.0, feed * ts, total / 2000.0)
-    n = math.ceil(total / step) + 1
-    s_fine = np.linspace(0.0, total, n)
-    x_fine = np.interp(s_fine, grid, x)
-    width = max(round(window / (s_fine[1] - s_fine[0])) | 1, 1)
-    eroded = minimum_filter1d(x_fine, width, mode="nearest")
-    smooth = uniform_filter1d(eroded, width, mode="nearest")
-    smooth = np.minimum(smooth, x_fine)  # round-off of the mean: never above toppra's
-    at_feed = minimum_filter1d(x_fine, 2 * width + 1, mode="nearest") >= feed**2
-    smooth[at_feed] = feed**2
+    x_top = np.minimum(np.maximum(np.asarray(sd, float), 0.0) ** 2, limit**2)
+    x_top[[0, -1]] = 0.0
+    a_t = max(float(np.max(np.abs(np.diff(x_top) / (2.0 * np.diff(grid))))), 1e-12)
+    j_t = float(min(np.min(j_lim), 2.0 * np.min(a_lim) / ts))
+    length = hi - lo
+    v_peak = math.sqrt(max(float(x_top.max()), 1e-300))
+    a_c = min(a_t, math.sqrt(v_peak * j_t / 2.0), j_t * length / (8.0 * v_peak))
+    window = 2.0 * a_c * v_peak / j_t
+    step = max(min(window / 16.0, v_peak * ts, length / 2000.0), length / fine_points)
+    n = math.ceil(length / step) + 1
+    s_fine = np.linspace(lo, hi, n)
+    h = s_fine[1] - s_fine[0]
+    x_fine = np.interp(s_fine, grid, x_top)
+    np.minimum.at(x_fine, np.clip(np.rint((grid - lo) / h).astype(int), 0, n - 1), x_top)
+    # the slope cap |x'| <= 2 a_c: the lower envelope of cones (forward and backward)
+    x_cap = np.minimum(np.minimum.accumulate(x_fine - 2 * a_c * s_fine) + 2 * a_c * s_fine,
+                       (np.minimum.accumulate((x_fine + 2 * a_c * s_fine)[::-1])
+                        - 2 * a_c * s_fine[::-1])[::-1])
+    width = max(round(window / h) | 1, 1)
+    eroded = minimum_filter1d(x_cap, width, mode="nearest")
+    smooth = np.minimum(uniform_filter1d(eroded, width, mode="nearest"), x_cap)
+    cap = motion.feed_at(s_fine)
+    steady = minimum_filter1d(cap, 2 * width + 1, mode="nearest") == maximum_filter1d(
+        cap, 2 * width + 1, mode="nearest")
+    at_feed = steady & (minimum_filter1d(x_cap - cap**2 * (1 - 1e-12), 2 * width + 1,
+                                          mode="nearest") >= 0)
+    smooth[at_feed] = cap[at_feed] ** 2
     smooth[0] = smooth[-1] = 0.0
-    sd_fine = np.sqrt(np.maximum(smooth, 0.0))
-    sd_fine[at_feed] = feed
-    mean_speed = 0.5 * (sd_fine[:-1] + sd_fine[1:])
-    if np.any(mean_speed <= 0):
-        raise TrajectoryError(f"the limited feed stops part-way along {path.source or 'the path'}"
-                              " (a speed limit of zero)")
-    dt = np.diff(s_fine) / mean_speed
-    t_grid = np.concatenate([[0.0], np.cumsum(dt)])
-    return LimitedProfile(length=total, feed=feed, axis_accel=tuple(a_given.tolist()),
-                          axis_jerk=tuple(j_given.tolist()), scale=scale, s_grid=s_fine,
-                          sd_grid=sd_fine, t_grid=t_grid)
+    sd_fine = np.minimum(np.sqrt(np.maximum(smooth, 0.0)), cap)
+    sd_fine[at_feed] = cap[at_feed]
+    # what binds: the feed, toppra's acceleration, the jerk (its speed limits, the cap, the
+    # smoothing), the stop
+    jerk_v = np.interp(s_fine, grid, np.minimum(v_jerk, feed))
+    binds = np.where(smooth < x_fine * (1 - 1e-6), 2, 1).astype(np.int8)
+    binds[(jerk_v < np.interp(s_fine, grid, feed)) & (x_fine >= jerk_v**2 * (1 - 1e-6))] = 2
+    binds[at_feed] = 0
+    binds[[0, -1]] = 3
+    return s_fine, sd_fine, cap, binds
 
 
 def sample_violation(path: Path, profile: LimitedProfile, ts: float) -> str | None:
-    """Why the samples of ``profile`` at :math:`kT_s` break an axis limit, or None."""
+    """Why the samples of ``profile`` at :math:`kT_s` break an axis limit, or None:
+    :math:`|a_i| \\le A_i`, :math:`|\\Delta a_i| \\le J_i T_s` and
+    :math:`|\\Delta v_i| \\le A_i T_s` between samples (module docstring, step 4)."""
     t = np.arange(math.ceil(profile.duration / ts) + 1) * ts
     s, sd, sdd = profile.sample(t)
-    _, _, a = path_kinematics(path, s, sd, sdd)
+    _, v, a = path_kinematics(path, s, sd, sdd)
     for i, axis in enumerate("xy"):
+        limit = profile.axis_accel[i] * (1 + 1e-9)
         peak = float(np.max(np.abs(a[:, i])))
-        if peak > profile.axis_accel[i] * (1 + 1e-9):
+        if peak > limit:
             return f"{axis} acceleration {peak:.4g} m/s2 > {profile.axis_accel[i]:g}"
+        change = float(np.max(np.abs(np.diff(v[:, i])))) / ts
+        if change > limit:
+            return f"{axis} velocity change per sample {change:.4g} m/s2 > {profile.axis_accel[i]:g}"
         step = float(np.max(np.abs(np.diff(a[:, i])))) / ts
         if step > profile.axis_jerk[i] * (1 + 1e-9):
             return f"{axis} jerk {step:.4g} m/s3 > {profile.axis_jerk[i]:g}"
     return None
+
+__all__ = ["FINE_POINTS", "GRID_MIN", "GRID_POINTS", "LIMIT_NAMES", "MAX_GRID", "TURN_STEP",
+           "LimitedProfile",
+           "Motion", "plan_limited", "sample_violation"]

@@ -32,6 +32,7 @@ from trajectory.defaults import (
     DEFAULT_MAX_JERK,
     DEFAULT_SAMPLE_TIME,
     DIRECTIONS,
+    MAX_SAMPLES,
     METHODS,
     POLARITIES,
 )
@@ -47,11 +48,6 @@ from trajectory.errors import (
 from trajectory.feed import FeedProfile, plan_feed
 from trajectory.spline import SampledReference, time_based_spline
 from trajectory.table import COLUMNS, PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
-
-#: Most samples a reference may have: 200 s at 10 kHz.  Making a trajectory needs about
-#: 0.8 kB of memory per sample (measured: 0.35 GB for 236 000 samples), its CSV 170 B, so
-#: the limit means about 1.6 GB and 0.34 GB.  The estimate is made before any array exists.
-MAX_SAMPLES = 2_000_000
 
 
 @dataclass(frozen=True)

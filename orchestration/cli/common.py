@@ -34,7 +34,7 @@ FLAGS = {
     "polarity": "--shape", "threshold": "--threshold", "blur_sigma_px": "--blur-px",
     "sample_time": "--sample-time-s", "max_accel": "--max-accel", "max_jerk": "--max-jerk",
     "standard": "--standard", "feed_profile": "--feed-profile", "axis_accel": "--axis-accel",
-    "axis_jerk": "--axis-jerk",
+    "axis_jerk": "--axis-jerk", "corner_tolerance": "--corner-tolerance-mm",
     # run, paper, sweep, export-ssp, fmus
     "reference": "--reference", "fmu_dir": "--fmu-dir", "out": "--out", "out_dir": "--out",
     "plot": "--plot", "overwrite": "--overwrite", "engine": "--engine", "order": "--order",

@@ -183,6 +183,11 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
             mean, rms, peak = (m[metric_key(stat, sig)] for stat in STATS)
             click.echo(f"  {sig:9s} mean abs {mean:8.4f} um   rms {rms:8.4f} um   "
                        f"max abs {peak:8.4f} um")
+        if all(c in res.df for c in ("q_ref.x", "v_ref.x", "e_contour")):
+            from orchestration.results.corners import worst_lines
+
+            for line in worst_lines(res.df):
+                click.echo(line)
     saturation_warning(res)
     if not res.complete:
         where = (f", partial results in {', '.join(str(p) for p in written)}" if written

@@ -86,8 +86,12 @@ def axis_pair(ctx: click.Context, param: click.Parameter, value: str | None):
               help="Axis acceleration limits of the limited feed [m/s2] [default: half of "
               "Kt*i_max/M: 21.5,7.17].")
 @click.option("--axis-jerk", callback=axis_pair, default=None, metavar="J|JX,JY",
-              help="Axis jerk limits of the limited feed [m/s3] [default: the acceleration "
-              "limit times the DOB gain g = 1000 rad/s].")
+              help="Axis jerk limits of the limited feed [m/s3] [default: 21500,7170: the "
+              "default --axis-accel times the DOB gain g = 1000 rad/s; it does not follow a "
+              "--axis-accel given].")
+@click.option("--corner-tolerance-mm", type=float, default=None,
+              help="Round every corner of the limited feed within this distance [mm] of the "
+              "programmed corner (G64 P) [default: stop at every corner, G61].")
 @click.option("--plot", "plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               callback=plot_suffix, help="Also save a figure (image, boundary points, EFD curve, speed).")
 @click.pass_context
@@ -97,7 +101,7 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
                polarity: str, threshold: float | None, blur_px: float, sample_time_s: float,
                max_accel: float, max_jerk: float, feed_profile: str,
                axis_accel: tuple[float, float] | None, axis_jerk: tuple[float, float] | None,
-               plot: Path | None) -> None:
+               corner_tolerance_mm: float | None, plot: Path | None) -> None:
     """Turn IMAGE, a drawing (.svg, .dxf, .csv of points) or --standard NAME into references.
 
     IMAGE is a picture of a closed shape (EFD fit, Eq. 16, and time-based spline, Eq. 17);
@@ -113,10 +117,19 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
         if given:
             raise click.UsageError(f"--{given[0].replace('_', '-')} applies to images only")
         direction_given = ctx.get_parameter_source("direction") == click.core.ParameterSource.COMMANDLINE
+        limited_only = [flag for flag, value in (("--axis-accel", axis_accel),
+                                                 ("--axis-jerk", axis_jerk),
+                                                 ("--corner-tolerance-mm", corner_tolerance_mm))
+                        if value is not None]
+        if feed_profile == "constant" and limited_only:
+            raise click.UsageError(f"{' and '.join(limited_only)} limit(s) only the limited feed; "
+                                   "add --feed-profile limited (the constant feed uses "
+                                   "--max-accel and --max-jerk)")
         _exact(image, standard, out, size_mm, feed_mm_s, direction if direction_given else None,
-               laps, sample_time_s, max_accel, max_jerk, feed_profile, axis_accel, axis_jerk, plot)
+               laps, sample_time_s, max_accel, max_jerk, feed_profile, axis_accel, axis_jerk,
+               plot, corner_tolerance_mm)
         return
-    if feed_profile != "constant":
+    if feed_profile != "constant" or corner_tolerance_mm is not None:
         raise click.BadParameter("the limited feed needs an exact path (--standard, .svg, .dxf, "
                                  ".csv); an image's EFD curve takes the constant feed",
                                  param_hint="--feed-profile")
@@ -193,13 +206,13 @@ def _exact(image: Path | None, standard: str | None, out: Path, size_mm: float |
            feed_mm_s: float, direction: str | None, laps: int, sample_time_s: float,
            max_accel: float, max_jerk: float, feed_profile: str,
            axis_accel: tuple[float, float] | None, axis_jerk: tuple[float, float] | None,
-           plot: Path | None) -> None:
+           plot: Path | None, corner_tolerance_mm: float | None = None) -> None:
     """A standard contour or a drawing, sampled exactly (:mod:`trajectory.exact`)."""
     table, gen = exact_reference(image, standard, size_mm=size_mm, feed_mm_s=feed_mm_s,
                                  direction=direction, laps=laps, sample_time_s=sample_time_s,
                                  max_accel=max_accel, max_jerk=max_jerk,
                                  feed_profile=feed_profile, axis_accel=axis_accel,
-                                 axis_jerk=axis_jerk)
+                                 axis_jerk=axis_jerk, corner_tolerance_mm=corner_tolerance_mm)
     try:
         table.to_csv(out)
     except OSError as exc:
@@ -211,7 +224,23 @@ def _exact(image: Path | None, standard: str | None, out: Path, size_mm: float |
     click.echo(f"duration         {table.duration:.6g} s")
     click.echo(f"samples          {len(table)} at Ts = {table.sample_time:g} s")
     click.echo(f"feed profile     {feed_profile}, peak |a| "
-               f"{table.metadata['summary']['max_accel_m_s2']:.4g} m/s2")
+               f"{table.metadata['summary']['max_accel_m_s2']:.4g} m/s2 (every sample-to-sample "
+               "change of v_ref counted)")
+    binds = table.metadata["feed"].get("binds")
+    if binds is not None:
+        share = binds["time_share"]
+        click.echo(f"what binds       of the time: feed {share['feed']:.0%}, axis acceleration "
+                   f"{share['acceleration']:.0%}, axis jerk {share['jerk']:.0%}, starting and "
+                   f"stopping {share['stop']:.0%} ({table.metadata['feed']['stops']} stop(s) at "
+                   "corners or dwells)")
+    else:
+        from trajectory.corners import junctions
+
+        corners = int((junctions(gen.path)["angle"] > 1e-6).sum())
+        if corners:
+            click.echo(f"note: the constant feed drives through {corners} corner(s) at the feed: "
+                       "v_ref jumps there; --feed-profile limited stops or blends them",
+                       err=True)
     if plot is not None:
         from trajectory.plot import plot_reference
 
@@ -228,7 +257,8 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
                     max_accel: float = DEFAULT_MAX_ACCEL, max_jerk: float = DEFAULT_MAX_JERK,
                     feed_profile: str = "constant",
                     axis_accel: tuple[float, float] | None = None,
-                    axis_jerk: tuple[float, float] | None = None):
+                    axis_jerk: tuple[float, float] | None = None,
+                    corner_tolerance_mm: float | None = None):
     """The table of a standard contour or a drawing, user errors as click errors (exit 2
     for a bad input: it names the input).
 
@@ -242,7 +272,8 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
     from trajectory.standard import standard_path
 
     for name, value in (("--size-mm", size_mm), ("--feed-mm-s", feed_mm_s),
-                        ("--sample-time-s", sample_time_s)):
+                        ("--sample-time-s", sample_time_s),
+                        ("--corner-tolerance-mm", corner_tolerance_mm)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise click.BadParameter(f"must be a positive number, got {value}", param_hint=name)
     accel, jerk = stage_limits()
@@ -262,13 +293,16 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
                                 feed=feed_mm_s * 1e-3, direction=direction or "ccw", laps=laps,
                                 sample_time=sample_time_s, feed_profile=feed_profile,
                                 max_accel=max_accel, max_jerk=max_jerk,
-                                axis_accel=axis_accel or accel, axis_jerk=axis_jerk or jerk)
+                                axis_accel=axis_accel or accel, axis_jerk=axis_jerk or jerk,
+                                corner_tolerance=None if corner_tolerance_mm is None
+                                else corner_tolerance_mm * 1e-3)
         except TrajectoryParameterError as exc:
             if exc.parameter in FLAGS and exc.requirement:
                 raise click.BadParameter(exc.requirement, param_hint=FLAGS[exc.parameter]) from exc
-            raise click.UsageError(str(exc)) from exc
+            raise click.UsageError(flagged(exc)) from exc
         except TrajectoryError as exc:  # a drawing that is open, crosses itself, unreadable
-            raise click.BadParameter(str(exc), param_hint=str(image)) from exc
+            hint = str(image) if image is not None else f"--standard {standard}"
+            raise click.BadParameter(flagged(exc), param_hint=hint) from exc
     for warning in caught:
         if issubclass(warning.category, TrajectoryWarning):
             click.echo(f"note: {warning.message}", err=True)
