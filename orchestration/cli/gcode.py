@@ -20,7 +20,7 @@ from trajectory.errors import TrajectoryError, TrajectoryParameterError, Traject
 
 #: Options of ``trajectory`` that a program sets itself (its F words, units, corners).
 NOT_FOR_PROGRAMS = ("size_mm", "feed_mm_s", "direction", "feed_profile", "max_accel",
-                    "max_jerk")
+                    "max_jerk", "corner_tolerance_mm")
 
 
 def _notes(caught) -> None:

@@ -88,8 +88,12 @@ def axis_pair(ctx: click.Context, param: click.Parameter, value: str | None):
               help="Axis acceleration limits of the limited feed [m/s2] [default: half of "
               "Kt*i_max/M: 21.5,7.17].")
 @click.option("--axis-jerk", callback=axis_pair, default=None, metavar="J|JX,JY",
-              help="Axis jerk limits of the limited feed [m/s3] [default: the acceleration "
-              "limit times the DOB gain g = 1000 rad/s].")
+              help="Axis jerk limits of the limited feed [m/s3] [default: 21500,7170: the "
+              "default --axis-accel times the DOB gain g = 1000 rad/s; it does not follow a "
+              "--axis-accel given].")
+@click.option("--corner-tolerance-mm", type=float, default=None,
+              help="Round every corner of the limited feed within this distance [mm] of the "
+              "programmed corner (G64 P) [default: stop at every corner, G61].")
 @click.option("--rapids", type=click.Choice(RAPIDS), default="keep", show_default=True,
               help="G-code: keep the G0 moves (at 50 mm/s) or skip those before the first and "
               "after the last feed move.")
@@ -105,7 +109,8 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
                polarity: str, threshold: float | None, blur_px: float, sample_time_s: float,
                max_accel: float, max_jerk: float, feed_profile: str,
                axis_accel: tuple[float, float] | None, axis_jerk: tuple[float, float] | None,
-               rapids: str, open_path: bool, plot: Path | None) -> None:
+               corner_tolerance_mm: float | None, rapids: str, open_path: bool,
+               plot: Path | None) -> None:
     """Turn IMAGE, a drawing (.svg, .dxf, .csv of points), a G-code program (.ngc, .nc,
     .gcode) or --standard NAME into references.
 
@@ -141,11 +146,19 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
         if given:
             raise click.UsageError(f"--{given[0].replace('_', '-')} applies to images only")
         direction_given = ctx.get_parameter_source("direction") == click.core.ParameterSource.COMMANDLINE
+        limited_only = [flag for flag, value in (("--axis-accel", axis_accel),
+                                                 ("--axis-jerk", axis_jerk),
+                                                 ("--corner-tolerance-mm", corner_tolerance_mm))
+                        if value is not None]
+        if feed_profile == "constant" and limited_only:
+            raise click.UsageError(f"{' and '.join(limited_only)} limit(s) only the limited feed; "
+                                   "add --feed-profile limited (the constant feed uses "
+                                   "--max-accel and --max-jerk)")
         _exact(image, standard, out, size_mm, feed_mm_s, direction if direction_given else None,
-               laps, sample_time_s, max_accel, max_jerk, feed_profile, axis_accel, axis_jerk, plot,
-               open_path)
+               laps, sample_time_s, max_accel, max_jerk, feed_profile, axis_accel, axis_jerk,
+               plot, corner_tolerance_mm, open_path)
         return
-    if feed_profile != "constant":
+    if feed_profile != "constant" or corner_tolerance_mm is not None:
         raise click.BadParameter("the limited feed needs an exact path (--standard, .svg, .dxf, "
                                  ".csv); an image's EFD curve takes the constant feed",
                                  param_hint="--feed-profile")
@@ -222,13 +235,15 @@ def _exact(image: Path | None, standard: str | None, out: Path, size_mm: float |
            feed_mm_s: float, direction: str | None, laps: int, sample_time_s: float,
            max_accel: float, max_jerk: float, feed_profile: str,
            axis_accel: tuple[float, float] | None, axis_jerk: tuple[float, float] | None,
-           plot: Path | None, open_path: bool = False) -> None:
+           plot: Path | None, corner_tolerance_mm: float | None = None,
+           open_path: bool = False) -> None:
     """A standard contour or a drawing, sampled exactly (:mod:`trajectory.exact`)."""
     table, gen = exact_reference(image, standard, size_mm=size_mm, feed_mm_s=feed_mm_s,
                                  direction=direction, laps=laps, sample_time_s=sample_time_s,
                                  max_accel=max_accel, max_jerk=max_jerk,
                                  feed_profile=feed_profile, axis_accel=axis_accel,
-                                 axis_jerk=axis_jerk, open_path=open_path)
+                                 axis_jerk=axis_jerk, corner_tolerance_mm=corner_tolerance_mm,
+                                 open_path=open_path)
     try:
         table.to_csv(out)
     except OSError as exc:
@@ -241,7 +256,23 @@ def _exact(image: Path | None, standard: str | None, out: Path, size_mm: float |
     click.echo(f"duration         {table.duration:.6g} s")
     click.echo(f"samples          {len(table)} at Ts = {table.sample_time:g} s")
     click.echo(f"feed profile     {feed_profile}, peak |a| "
-               f"{table.metadata['summary']['max_accel_m_s2']:.4g} m/s2")
+               f"{table.metadata['summary']['max_accel_m_s2']:.4g} m/s2 (every sample-to-sample "
+               "change of v_ref counted)")
+    binds = table.metadata["feed"].get("binds")
+    if binds is not None:
+        share = binds["time_share"]
+        click.echo(f"what binds       of the time: feed {share['feed']:.0%}, axis acceleration "
+                   f"{share['acceleration']:.0%}, axis jerk {share['jerk']:.0%}, starting and "
+                   f"stopping {share['stop']:.0%} ({table.metadata['feed']['stops']} stop(s) at "
+                   "corners or dwells)")
+    else:
+        from trajectory.corners import junctions
+
+        corners = int((junctions(gen.path)["angle"] > 1e-6).sum())
+        if corners:
+            click.echo(f"note: the constant feed drives through {corners} corner(s) at the feed: "
+                       "v_ref jumps there; --feed-profile limited stops or blends them",
+                       err=True)
     if plot is not None:
         from trajectory.plot import plot_reference
 
@@ -258,7 +289,8 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
                     max_accel: float = DEFAULT_MAX_ACCEL, max_jerk: float = DEFAULT_MAX_JERK,
                     feed_profile: str = "constant",
                     axis_accel: tuple[float, float] | None = None,
-                    axis_jerk: tuple[float, float] | None = None, open_path: bool = False):
+                    axis_jerk: tuple[float, float] | None = None,
+                    corner_tolerance_mm: float | None = None, open_path: bool = False):
     """The table of a standard contour or a drawing, user errors as click errors (exit 2
     for a bad input: it names the input).
 
@@ -272,7 +304,8 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
     from trajectory.standard import standard_path
 
     for name, value in (("--size-mm", size_mm), ("--feed-mm-s", feed_mm_s),
-                        ("--sample-time-s", sample_time_s)):
+                        ("--sample-time-s", sample_time_s),
+                        ("--corner-tolerance-mm", corner_tolerance_mm)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise click.BadParameter(f"must be a positive number, got {value}", param_hint=name)
     accel, jerk = stage_limits()
@@ -292,13 +325,16 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
                                 feed=feed_mm_s * 1e-3, direction=direction or "ccw", laps=laps,
                                 sample_time=sample_time_s, feed_profile=feed_profile,
                                 max_accel=max_accel, max_jerk=max_jerk,
-                                axis_accel=axis_accel or accel, axis_jerk=axis_jerk or jerk)
+                                axis_accel=axis_accel or accel, axis_jerk=axis_jerk or jerk,
+                                corner_tolerance=None if corner_tolerance_mm is None
+                                else corner_tolerance_mm * 1e-3)
         except TrajectoryParameterError as exc:
             if exc.parameter in FLAGS and exc.requirement:
                 raise click.BadParameter(exc.requirement, param_hint=FLAGS[exc.parameter]) from exc
-            raise click.UsageError(str(exc)) from exc
+            raise click.UsageError(flagged(exc)) from exc
         except TrajectoryError as exc:  # a drawing that is open, crosses itself, unreadable
-            raise click.BadParameter(flagged(exc), param_hint=str(image)) from exc
+            hint = str(image) if image is not None else f"--standard {standard}"
+            raise click.BadParameter(flagged(exc), param_hint=hint) from exc
     for warning in caught:
         if issubclass(warning.category, TrajectoryWarning):
             click.echo(f"note: {warning.message}", err=True)
