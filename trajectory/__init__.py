@@ -40,6 +40,13 @@ The stages, for finer control:
     ``curve_kinematics(efd, u, s_dot, s_ddot)`` (the analytic velocity and acceleration).
 ``plot_generation(generation, path)`` (:mod:`trajectory.plot`, imported on demand).
 
+Part programs (:mod:`trajectory.gcode`, docs/contours.md):
+
+``read_gcode(file, rapids="keep") -> Program`` (exact lines and arcs [m], a feed per
+    segment, the corner policy of every junction, the dwells, the file's SHA-256);
+    ``generate_program(program, axis_accel=, axis_jerk=) -> PathGeneration`` (its
+    ``.table``: planned by :func:`trajectory.corners.plan_program`).
+
 Errors are :class:`TrajectoryError` (a ``ValueError``) subclasses: :class:`ImageError`,
 :class:`ShapeError`, :class:`TrajectoryParameterError`, :class:`TableError`; decisions taken for the
 user warn with :class:`TrajectoryWarning`.
@@ -57,6 +64,8 @@ _HOMES = {
     "trajectory.errors": ("ImageError", "ShapeError", "TableError", "TrajectoryError",
                           "TrajectoryParameterError", "TrajectoryWarning"),
     "trajectory.feed": ("FeedProfile", "plan_feed"),
+    "trajectory.gcode": ("GcodeError", "Program", "read_gcode"),
+    "trajectory.program": ("generate_program",),
     "trajectory.pipeline": ("Generation", "ReferenceParameters", "generate",
                             "generate_reference"),
     "trajectory.spline": ("SampledReference", "curve_kinematics", "time_based_spline"),
@@ -86,8 +95,10 @@ __all__ = [
     "Boundary",
     "EllipticFourier",
     "FeedProfile",
+    "GcodeError",
     "Generation",
     "ImageError",
+    "Program",
     "ReferenceParameters",
     "ReferenceTable",
     "SampledReference",
@@ -101,9 +112,11 @@ __all__ = [
     "evolving_square_start",
     "fit_efd",
     "generate",
+    "generate_program",
     "generate_reference",
     "load_image",
     "plan_feed",
+    "read_gcode",
     "reconstruction_error",
     "sidecar_path",
     "time_based_spline",
