@@ -250,9 +250,9 @@ class _Reader:
         self.notes: set[str] = set()
         self.line = 0
 
-    def fail(self, what: str) -> GcodeError:
+    def fail(self, what: str, parameters: tuple[str, ...] = ()) -> GcodeError:
         return GcodeError(f"{self.source}: line {self.line}: {self.text[self.line - 1].strip()!r}:"
-                          f" {what}")
+                          f" {what}", parameters=parameters)
 
     def run(self) -> None:
         started = False
@@ -448,8 +448,9 @@ class _Reader:
 
     def add(self, segment: Segment, feed: float, rapid: bool) -> None:
         if self.segments and self.skipped:
-            raise self.fail(f"the G0 of line {self.skipped} between feed moves was skipped "
-                            "(rapids skip), so the path would jump; keep the rapids")
+            raise self.fail(f"the G0 of line {self.skipped} between feed moves is left out by "
+                            "rapids skip, so the path would jump; give rapids keep",
+                            parameters=("rapids",))
         self.skipped = 0
         if self.segments:
             stop = self.stop_next or self.state.blend is None

@@ -60,7 +60,7 @@ def program_table(ctx: click.Context, program_file: Path, out: Path, *, rapids: 
                 raise click.BadParameter(exc.requirement, param_hint=FLAGS[exc.parameter]) from exc
             raise click.ClickException(flagged(exc)) from exc
         except TrajectoryError as exc:  # the program: one line with its line number
-            raise click.ClickException(str(exc)) from exc
+            raise click.ClickException(flagged(exc)) from exc
     _notes(caught)
     table = gen.table
     try:
@@ -78,14 +78,9 @@ def program_table(ctx: click.Context, program_file: Path, out: Path, *, rapids: 
                f"{corners['stop']} stop, {corners['blend']} blend")
     click.echo(f"duration         {table.duration:.6g} s")
     click.echo(f"samples          {len(table)} at Ts = {table.sample_time:g} s")
-    if plot is not None:
-        from trajectory.plot import plot_reference
+    from orchestration.cli.trajectory import save_reference_plot
 
-        try:
-            plot_reference(table, plot)
-        except OSError as exc:
-            raise user_error(exc, writing=plot) from exc
-        click.echo(f"plot             {plot}")
+    save_reference_plot(table, plot)
 
 
 def write_shape_gcode(spec: str, out: Path, feed_mm_s: float, blend_mm: float | None) -> None:

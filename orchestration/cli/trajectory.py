@@ -273,6 +273,11 @@ def _exact(image: Path | None, standard: str | None, out: Path, size_mm: float |
             click.echo(f"note: the constant feed drives through {corners} corner(s) at the feed: "
                        "v_ref jumps there; --feed-profile limited stops or blends them",
                        err=True)
+    save_reference_plot(table, plot)
+
+
+def save_reference_plot(table, plot: Path | None) -> None:
+    """The reference's figure (:func:`trajectory.plot.plot_reference`) when ``--plot`` asks."""
     if plot is not None:
         from trajectory.plot import plot_reference
 

@@ -32,7 +32,7 @@ def test_lines_rapids_and_feeds():
 
 
 def test_skip_refuses_a_rapid_between_feed_moves():
-    with pytest.raises(GcodeError, match=r"line 7: .*G0 of line 6 .*skipped"):
+    with pytest.raises(GcodeError, match=r"line 7: .*G0 of line 6 .*left out by rapids skip"):
         program("lines.ngc", rapids="skip")
 
 
@@ -185,3 +185,18 @@ def test_a_part_written_as_gcode_reads_back_to_the_same_path(tmp_path, spec):
     assert back.path.length == pytest.approx(path.length, abs=1e-9)
     s = np.linspace(0.0, path.length, 2001)
     np.testing.assert_allclose(back.path.evaluate(s)[0], path.evaluate(s)[0], atol=1e-9, rtol=0)
+
+
+def test_laps_repeat_a_closed_program_and_refuse_an_open_one():
+    from trajectory.errors import TrajectoryParameterError
+    from trajectory.program import repeated
+
+    p = program("dwell.ngc")  # open: (0,0) -> (10,0) -> (10,10) -> (0,10)
+    with pytest.raises(TrajectoryParameterError, match="laps must be 1"):
+        repeated(p, 2)
+    square = program("corners.ngc")  # closed: 4 segments, 4 junctions (the last: end -> start)
+    twice = repeated(square, 2)
+    assert twice.path.length == pytest.approx(2 * square.path.length)
+    assert twice.junctions == square.junctions * 2 and twice.feeds == square.feeds * 2
+    circles = repeated(program("full_circle.ngc"), 3)
+    assert len(circles.path.segments) == 3 and circles.path.length == pytest.approx(30 * math.pi * MM)
