@@ -78,7 +78,9 @@ _NO_OPS_G = {"17", "40", "49", "54", "80", "94"}
 _IGNORED_M = {"3", "4", "5", "6", "7", "8", "9"}
 _WORD = re.compile(r"([A-Z])([+-]?(?:\d+\.?\d*|\.\d+))")
 _MOTION = {"0", "1", "2", "3"}
+#: The largest program read [lines, bytes]: far beyond a contouring test's, well within memory.
 _MAX_LINES = 1_000_000
+_MAX_BYTES = 64 * 2**20
 
 
 @dataclass(frozen=True)
@@ -216,6 +218,10 @@ def read_gcode(file: str | FilePath, *, rapids: str = "keep", rapid_feed: float 
     if FilePath(file).suffix.lower() not in GCODE_SUFFIXES:
         raise GcodeError(f"{source}: expected a G-code program ending in {', '.join(GCODE_SUFFIXES)}")
     try:
+        size = FilePath(file).stat().st_size
+        if size > _MAX_BYTES:
+            raise GcodeError(f"{source}: {size / 2**20:.4g} MiB; expected a program of at most "
+                             f"{_MAX_BYTES / 2**20:g} MiB")
         raw = FilePath(file).read_bytes()
         text = raw.decode("utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
