@@ -56,7 +56,9 @@ The planner takes :math:`r = \\varepsilon / (1/\\cos(\\theta/2) - 1)` for the to
 :math:`\\varepsilon`, so :math:`\\delta = \\varepsilon`, unless :math:`\\ell_t` would
 exceed half of either line (two blends must not overlap): then
 :math:`r = \\min(L_1, L_2) / (2\\tan(\\theta/2))` and :math:`\\delta < \\varepsilon`.
-A corner next to an arc is not blended (it stops; the summary counts it).
+A corner between a line and an arc, or two arcs, gets its fillet from
+:func:`trajectory.fillets.fillet_any` (the same deviation, found by bisection); a corner
+next to a smooth curve (an ellipse, a spline) or a reversal is not blended: it stops.
 """
 
 from __future__ import annotations
@@ -69,6 +71,7 @@ from typing import Literal
 import numpy as np
 
 from trajectory.errors import TrajectoryParameterError, check_nonnegative, check_positive
+from trajectory.fillets import fillet_any, turn_angle
 from trajectory.limited import LimitedProfile, Motion, plan_limited
 from trajectory.path import Arc, Line, Path
 
@@ -176,11 +179,6 @@ def _tangents(seg) -> tuple[np.ndarray, np.ndarray, float, float]:
     """Unit tangents at the start and end of ``seg`` and its curvature there."""
     _, t, kappa = seg.local(np.array([0.0, seg.length]))
     return t[0], t[1], float(kappa[0]), float(kappa[1])
-
-
-def turn_angle(t_in: np.ndarray, t_out: np.ndarray) -> float:
-    """Signed turn [rad] from tangent ``t_in`` to ``t_out`` (left positive)."""
-    return math.atan2(t_in[0] * t_out[1] - t_in[1] * t_out[0], float(np.dot(t_in, t_out)))
 
 
 def junctions(path: Path) -> dict[str, np.ndarray]:
@@ -340,14 +338,17 @@ def blend_path(path: Path, tolerances: Mapping[int, float], feeds: Sequence[floa
     fillets: dict[int, Arc] = {}
     for i, tol in sorted(tolerances.items()):
         k = (i + 1) % n
-        if angle.get(i, 0.0) <= CORNER_ANGLE or not (
-                isinstance(segs[i], Line) and isinstance(segs[k], Line)):
+        if angle.get(i, 0.0) <= CORNER_ANGLE or abs(angle[i]) >= math.pi - 1e-9:
+            continue  # smooth, or a reversal (no fillet within a tolerance: it stops)
+        if isinstance(segs[i], Line) and isinstance(segs[k], Line):
+            got = fillet(segs[i], segs[k], tol / path.scale)
+        elif isinstance(segs[i], Line | Arc) and isinstance(segs[k], Line | Arc):
+            got = fillet_any(segs[i], segs[k], tol / path.scale)
+        else:
+            got = None  # a curve: it stops
+        if got is None:
             continue
-        if abs(angle[i]) >= math.pi - 1e-9:
-            continue  # a reversal: no fillet within a tolerance, it stops
-        line_in, arc, line_out, _ = fillet(segs[i], segs[k], tol / path.scale)
-        segs[i], segs[k] = line_in, line_out
-        fillets[i] = arc
+        segs[i], fillets[i], segs[k] = got[0], got[1], got[2]
     out, out_feeds, seg_of = [], [], {}
     for i in range(n):
         out.append(segs[i])

@@ -129,13 +129,15 @@ def nominal_circle(path: Path) -> dict | None:
     return {"centre_m": centre.tolist(), "radius_m": arc.radius * path.scale}
 
 
-def generate_path(path: Path, **parameters: object) -> PathGeneration:
+def generate_path(path: Path, progress: bool = False, **parameters: object) -> PathGeneration:
     """Sample ``path`` at the feed (module docstring) into a :class:`ReferenceTable`.
 
     Parameters
     ----------
     path : Path
         In metres (checked by its reader when it comes from a drawing).
+    progress : bool
+        A progress bar on stderr (a terminal only) while the limited feed is planned.
     **parameters
         Fields of :class:`PathParameters`.
     """
@@ -158,7 +160,7 @@ def generate_path(path: Path, **parameters: object) -> PathGeneration:
             every = {int(i): params.corner_tolerance for i in junctions(path)["index"]}
             path = blend_path(path, every, [params.feed] * len(path.segments))[0]
         profile = plan_limited(path, params.laps, params.feed, params.axis_accel,
-                               params.axis_jerk, params.sample_time)
+                               params.axis_jerk, params.sample_time, progress=progress)
         check_duration(profile, params.feed, params.sample_time)
     else:
         from trajectory.feed import plan_feed

@@ -263,7 +263,7 @@ class _ToppraPath:
 def plan_limited(path: Path, laps: int, feed: float, axis_accel: tuple[float, float],
                  axis_jerk: tuple[float, float], sample_time: float,
                  check: Callable[[LimitedProfile], str | None] | None = None, *,
-                 motion: Motion | None = None) -> LimitedProfile:
+                 motion: Motion | None = None, progress: bool = False) -> LimitedProfile:
     """Plan the axis-limited feed along ``path`` (module docstring).
 
     Parameters
@@ -282,6 +282,8 @@ def plan_limited(path: Path, laps: int, feed: float, axis_accel: tuple[float, fl
     motion : Motion, optional
         Per-segment feeds, stops and dwells; default
         :func:`trajectory.corners.motion_of` (one feed, a stop at every corner).
+    progress : bool
+        Show a tqdm bar on stderr (a terminal only) over the stretches planned.
 
     Raises
     ------
@@ -301,20 +303,29 @@ def plan_limited(path: Path, laps: int, feed: float, axis_accel: tuple[float, fl
         motion = motion_of(path, laps, feed)
     check_size(path, motion, a_lim, ts)
     check = check or (lambda p: sample_violation(path, p, ts))
+    from tqdm import tqdm
+
     scale = 1.0
     why = None
-    for _ in range(RETRIES):
-        profile = _plan(path, motion, a_lim * scale, j_lim * scale, a_lim, j_lim, ts, scale)
-        why = check(profile)
-        if why is None:
-            return profile
-        scale *= RETRY_FACTOR
+    with tqdm(total=len(stretches(motion)), desc="limited feed", unit="stretch",
+              disable=None if progress else True, leave=False) as bar:
+        for attempt in range(RETRIES):
+            bar.reset()
+            if attempt:
+                bar.set_postfix_str(f"limits x{scale:.3g}: {why}")
+            profile = _plan(path, motion, a_lim * scale, j_lim * scale, a_lim, j_lim, ts, scale,
+                            bar.update)
+            why = check(profile)
+            if why is None:
+                return profile
+            scale *= RETRY_FACTOR
     raise TrajectoryError(f"the limited feed keeps breaking a limit after lowering them to "
                           f"{scale / RETRY_FACTOR:.3g} of the given ones: {why}")
 
 
 def _plan(path: Path, motion: Motion, a_lim: np.ndarray, j_lim: np.ndarray,
-          a_given: np.ndarray, j_given: np.ndarray, ts: float, scale: float) -> LimitedProfile:
+          a_given: np.ndarray, j_given: np.ndarray, ts: float, scale: float,
+          done: Callable[[int], object] = lambda n: None) -> LimitedProfile:
     pieces = stretches(motion)
     total = motion.length
     dwell_at = dict(zip(np.round(motion.stops, 15), motion.dwells, strict=True))
@@ -342,6 +353,7 @@ def _plan(path: Path, motion: Motion, a_lim: np.ndarray, j_lim: np.ndarray,
         cap_all.append(cap)
         bind_all.append(binds)
         t0 = float(t[-1])
+        done(1)
     return LimitedProfile(length=total, feed=float(np.max(motion.feeds)),
                           axis_accel=tuple(a_given.tolist()), axis_jerk=tuple(j_given.tolist()),
                           scale=scale, s_grid=np.concatenate(s_all), sd_grid=np.concatenate(sd_all),

@@ -283,12 +283,18 @@ def check_duration(profile, feed: float, sample_time: float, max_accel: float | 
 
 def table_frame(sampled, profile) -> tuple[pd.DataFrame, dict]:
     """The table's DataFrame from the samples (``t, s, q, v, a``) and the metadata summary
-    (sample count, duration, length, the cruise speed error, the peaks)."""
+    (sample count, duration, length, the cruise speed error, the peaks: the peak |a| is
+    the larger of the sampled :math:`|\\mathbf{a}^{ref}|` and every
+    :math:`|\\Delta\\mathbf{v}^{ref}|/\\Delta t` between two samples)."""
     frame = pd.DataFrame(
         np.column_stack([sampled.t, sampled.s, sampled.q, sampled.v, sampled.a]),
         columns=list(COLUMNS),
     )
     speed = np.hypot(sampled.v[:, 0], sampled.v[:, 1])
+    # the peak |a| counts every sample-to-sample change of v_ref: a jump of the velocity
+    # (a corner driven at the feed) that the analytic a_ref cannot show
+    dt = np.diff(sampled.t)
+    step = (float(np.max(np.hypot(*np.diff(sampled.v, axis=0).T) / dt)) if len(dt) else 0.0)
     cruise = profile.cruising(sampled.t)
     speed_error = (float(np.max(np.abs(speed[cruise] - profile.feed)) / profile.feed)
                    if cruise.any() else None)
@@ -298,7 +304,9 @@ def table_frame(sampled, profile) -> tuple[pd.DataFrame, dict]:
         "path_length_m": float(sampled.s[-1]),
         "cruise_speed_error_rel": speed_error,
         "max_speed_m_s": float(speed.max()),
-        "max_accel_m_s2": float(np.hypot(sampled.a[:, 0], sampled.a[:, 1]).max()),
+        "max_accel_m_s2": max(float(np.hypot(sampled.a[:, 0], sampled.a[:, 1]).max()), step),
+        "max_accel_definition": "the larger of max |a_ref| at the samples and max "
+                                "|v_ref[k+1] - v_ref[k]| / (t[k+1] - t[k]) (a jump counts)",
     }
 
 

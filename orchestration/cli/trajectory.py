@@ -212,7 +212,8 @@ def _exact(image: Path | None, standard: str | None, out: Path, size_mm: float |
                                  direction=direction, laps=laps, sample_time_s=sample_time_s,
                                  max_accel=max_accel, max_jerk=max_jerk,
                                  feed_profile=feed_profile, axis_accel=axis_accel,
-                                 axis_jerk=axis_jerk, corner_tolerance_mm=corner_tolerance_mm)
+                                 axis_jerk=axis_jerk, corner_tolerance_mm=corner_tolerance_mm,
+                                 progress=True)
     try:
         table.to_csv(out)
     except OSError as exc:
@@ -258,7 +259,7 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
                     feed_profile: str = "constant",
                     axis_accel: tuple[float, float] | None = None,
                     axis_jerk: tuple[float, float] | None = None,
-                    corner_tolerance_mm: float | None = None):
+                    corner_tolerance_mm: float | None = None, progress: bool = False):
     """The table of a standard contour or a drawing, user errors as click errors (exit 2
     for a bad input: it names the input).
 
@@ -289,7 +290,7 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
                 direction = direction or spec_direction
             else:
                 path = read_path(image)
-            gen = generate_path(path, size=None if size_mm is None else size_mm * 1e-3,
+            gen = generate_path(path, progress=progress, size=None if size_mm is None else size_mm * 1e-3,
                                 feed=feed_mm_s * 1e-3, direction=direction or "ccw", laps=laps,
                                 sample_time=sample_time_s, feed_profile=feed_profile,
                                 max_accel=max_accel, max_jerk=max_jerk,

@@ -15,7 +15,7 @@ import pytest
 from trajectory.corners import CornerPolicy, fillet, plan_program, program_reference
 from trajectory.errors import TrajectoryParameterError
 from trajectory.exact import generate_path
-from trajectory.path import Line, Path, path_kinematics
+from trajectory.path import Arc, Line, Path, path_kinematics
 from trajectory.standard import standard_path
 
 LIMITS = ((21.5, 7.1667), (21500.0, 7166.7))  # orchestration.limits.stage_limits()
@@ -207,3 +207,118 @@ def test_path_kinematics_of_a_stop_are_at_rest():
     path = Path(_corner(90), closed=False)
     _, v, a = path_kinematics(path, np.array([2e-3]), np.array([0.0]), np.array([0.0]))
     assert np.all(v == 0.0) and np.all(a == 0.0)
+
+
+def _arc_from(p, heading_deg, radius, sweep_deg):
+    """The arc starting at ``p`` along ``heading`` [deg], turning left (sweep > 0) or right."""
+    h = math.radians(heading_deg)
+    side = 1.0 if sweep_deg > 0 else -1.0
+    centre = (p[0] - side * radius * math.sin(h), p[1] + side * radius * math.cos(h))
+    start = math.atan2(p[1] - centre[1], p[0] - centre[0])
+    return Arc(centre, radius, start, math.radians(sweep_deg))
+
+
+@pytest.mark.parametrize("theta_deg", [30, 60, 90, 120, 170])
+def test_the_general_fillet_of_two_lines_is_the_closed_form(theta_deg):
+    from trajectory.fillets import fillet_any
+
+    eps = 10e-6
+    lines = _corner(theta_deg)
+    *_, closed = fillet(*lines, eps)
+    got = fillet_any(*lines, eps)
+    assert eps * (1 - 1e-9) <= got[3] <= eps and closed == pytest.approx(eps, rel=1e-12)
+    assert got[1].radius == pytest.approx(eps / (1 / math.cos(math.radians(theta_deg) / 2) - 1),
+                                          rel=1e-8)
+
+
+@pytest.mark.parametrize("case", ["line-arc", "arc-line", "arc-arc", "line-cw-arc"])
+def test_a_fillet_next_to_an_arc_is_tangent_and_within_the_tolerance(case):
+    from trajectory.fillets import fillet_any
+
+    eps, side = 10e-6, 2e-3
+    p = (0.0, 0.0)
+    if case.startswith("line"):
+        first = Line((-side, 0.0), p)
+    else:  # an arc ending at p heading +x: the one from p heading -x, driven backwards
+        back = _arc_from(p, 180.0, 3e-3, -60.0)
+        first = Arc(back.center, back.radius, back.start + back.sweep, -back.sweep)
+    second = (Line(p, (side * math.cos(math.radians(80)), side * math.sin(math.radians(80))))
+              if case.endswith("line")
+              else _arc_from(p, 80.0, 2.5e-3, -50.0 if case == "line-cw-arc" else 50.0))
+    got = fillet_any(first, second, eps)
+    assert got is not None
+    a, arc, b, deviation = got
+    assert eps * (1 - 1e-9) <= deviation <= eps
+    blended = Path((a, arc, b), closed=False)
+    q = blended.evaluate(np.linspace(0.0, blended.length, 400001))[0]
+    assert np.hypot(*q.T).min() == pytest.approx(deviation, rel=1e-5)
+    for joint in (a.length, a.length + arc.length):  # tangent at both joints
+        _, t, _ = blended.evaluate(np.array([joint - 1e-12, joint + 1e-12]))
+        assert np.allclose(t[0], t[1], atol=1e-6)
+    # the fillet's circle touches both programmed curves: r from a line, R -+ r from an arc
+    for seg in (first, second):
+        if isinstance(seg, Line):
+            d = np.asarray(seg.b) - np.asarray(seg.a)
+            w = np.asarray(arc.center) - np.asarray(seg.a)
+            assert abs(d[0] * w[1] - d[1] * w[0]) / np.hypot(*d) == pytest.approx(arc.radius, rel=1e-9)
+        else:
+            dist = np.hypot(*(np.asarray(arc.center) - np.asarray(seg.center)))
+            assert min(abs(dist - (seg.radius - arc.radius)), abs(dist - (seg.radius + arc.radius))
+                       ) <= 1e-9 * seg.radius
+
+
+def _rectangle(w=4e-3, h=2e-3):
+    return Path((Line((0, 0), (w, 0)), Line((w, 0), (w, h)), Line((w, h), (0, h)),
+                 Line((0, h), (0, 0))), closed=True, source="rect.svg")
+
+
+def test_an_svg_like_rectangle_blended_within_a_tolerance_does_not_stop():
+    eps = 20e-6
+    gen = generate_path(_rectangle(), feed=0.03, feed_profile="limited", axis_accel=LIMITS[0],
+                        axis_jerk=LIMITS[1], corner_tolerance=eps)
+    assert gen.profile.stops == 0 and len(gen.path.segments) == 8  # four lines, four fillets
+    q = gen.table.data[["q_ref.x", "q_ref.y"]].to_numpy()
+    # the rectangle centred: corners at (+-2, +-1) mm; each is eps from the blend
+    corners = np.array([[2e-3, 1e-3], [-2e-3, 1e-3], [-2e-3, -1e-3], [2e-3, -1e-3]])
+    nearest = np.hypot(*(q[:, None, :] - corners[None]).transpose(2, 0, 1)).min(axis=0)
+    assert np.all(nearest >= eps * (1 - 1e-6))
+    v = gen.table.data[["v_ref.x", "v_ref.y"]].to_numpy()
+    assert np.all(np.abs(np.diff(v, axis=0)) / TS <= np.array(LIMITS[0]) * (1 + 1e-9))
+
+
+def test_the_summary_counts_the_jump_of_the_constant_feed_at_a_corner():
+    # the constant feed drives the corners at 15 mm/s: v_ref turns 90 deg in one sample,
+    # |dv| = sqrt(2) 15 mm/s = 21.2 mm/s, so the peak |a| is 21.2e-3 / 1e-4 = 212 m/s2
+    gen = generate_path(_rectangle(), feed=0.015)
+    peak = gen.table.metadata["summary"]["max_accel_m_s2"]
+    assert peak == pytest.approx(math.sqrt(2) * 0.015 / TS, rel=1e-9)
+
+
+def test_a_standard_contour_error_names_the_contour_not_none(tmp_path):
+    from click.testing import CliRunner
+
+    from orchestration.cli import main
+
+    result = CliRunner().invoke(main, ["trajectory", "--standard", "rounded-square",
+                                       "--feed-profile", "limited", "--axis-accel", "1e-6",
+                                       "--out", str(tmp_path / "r.csv")])
+    assert result.exit_code == 2
+    assert "None" not in result.output and "--axis-accel" in result.output
+
+
+def test_a_planner_error_on_a_standard_contour_names_it(tmp_path, monkeypatch):
+    # before: click's BadParameter with param_hint=str(None): "Invalid value for None: ..."
+    from click.testing import CliRunner
+
+    import trajectory.exact
+    from orchestration.cli import main
+    from trajectory.errors import TrajectoryError
+
+    def fails(*args, **kwargs):
+        raise TrajectoryError("toppra found no feed profile")
+
+    monkeypatch.setattr(trajectory.exact, "generate_path", fails)
+    result = CliRunner().invoke(main, ["trajectory", "--standard", "circle", "--out",
+                                       str(tmp_path / "r.csv")])
+    assert result.exit_code == 2
+    assert "Invalid value for --standard circle: toppra found no feed profile" in result.output
