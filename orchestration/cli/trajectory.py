@@ -243,7 +243,7 @@ def _exact(image: Path | None, standard: str | None, out: Path, size_mm: float |
                                  max_accel=max_accel, max_jerk=max_jerk,
                                  feed_profile=feed_profile, axis_accel=axis_accel,
                                  axis_jerk=axis_jerk, corner_tolerance_mm=corner_tolerance_mm,
-                                 open_path=open_path)
+                                 open_path=open_path, progress=True)
     try:
         table.to_csv(out)
     except OSError as exc:
@@ -295,7 +295,8 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
                     feed_profile: str = "constant",
                     axis_accel: tuple[float, float] | None = None,
                     axis_jerk: tuple[float, float] | None = None,
-                    corner_tolerance_mm: float | None = None, open_path: bool = False):
+                    corner_tolerance_mm: float | None = None, open_path: bool = False,
+                    progress: bool = False):
     """The table of a standard contour or a drawing, user errors as click errors (exit 2
     for a bad input: it names the input).
 
@@ -326,7 +327,7 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
                 direction = direction or spec_direction
             else:
                 path = read_path(image, open_path=open_path)
-            gen = generate_path(path, size=None if size_mm is None else size_mm * 1e-3,
+            gen = generate_path(path, progress=progress, size=None if size_mm is None else size_mm * 1e-3,
                                 feed=feed_mm_s * 1e-3, direction=direction or "ccw", laps=laps,
                                 sample_time=sample_time_s, feed_profile=feed_profile,
                                 max_accel=max_accel, max_jerk=max_jerk,
