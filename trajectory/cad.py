@@ -37,7 +37,7 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from trajectory.defaults import DRAWING_SUFFIXES
-from trajectory.errors import ShapeError, TrajectoryWarning
+from trajectory.errors import NamesParameters, ShapeError, TrajectoryWarning
 from trajectory.path import Arc, Curve, Line, Path, Segment, chain
 
 #: Millimetres per unit of a length unit as drawings name them.
@@ -63,6 +63,10 @@ def read_path(file: str | FilePath, *, open_path: bool = False) -> Path:
     if reader is None:
         raise ShapeError(f"{file}: expected a drawing ending in {', '.join(DRAWING_SUFFIXES)}")
     return reader(file, open_path=open_path).check(GAP_TOLERANCE)
+
+
+class DrawingNote(NamesParameters, TrajectoryWarning):
+    """A decision about a drawing that names a parameter (``open_path``) the user may set."""
 
 
 @dataclass
@@ -108,6 +112,12 @@ def pick(candidates: list[Candidate], source: str, open_path: bool,
                          f"{_mm_point(a)} (gap tolerance {GAP_TOLERANCE * 1e6:g} um); pass "
                          "open_path to drive an open path", parameters=("open_path",))
     best = max(usable, key=lambda c: contour_length(c.segments))
+    left_out = [c for c in candidates if c not in usable]
+    if left_out:
+        warnings.warn(DrawingNote(
+            f"{source}: {len(left_out)} open contour(s) left out: "
+            + ", ".join(f"{c.name} ({contour_length(c.segments) * 1e3:.4g} mm)" for c in left_out)
+            + "; pass open_path to consider them", parameters=("open_path",)), stacklevel=4)
     if len(usable) > 1:
         others = ", ".join(f"{c.name} ({contour_length(c.segments) * 1e3:.4g} mm)"
                            for c in usable if c is not best)

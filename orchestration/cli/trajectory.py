@@ -343,5 +343,5 @@ def exact_reference(image: Path | None, standard: str | None, *, size_mm: float 
             raise click.BadParameter(flagged(exc), param_hint=hint) from exc
     for warning in caught:
         if issubclass(warning.category, TrajectoryWarning):
-            click.echo(f"note: {warning.message}", err=True)
+            click.echo(f"note: {flagged(warning.message)}", err=True)
     return gen.table, gen

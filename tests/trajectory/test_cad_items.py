@@ -156,3 +156,13 @@ def test_open_svg_that_would_cross_only_if_closed(tmp_path):
     file.write_text('<svg xmlns="http://www.w3.org/2000/svg" width="10mm" height="10mm" '
                     'viewBox="0 0 10 10"><path d="M 0 0 L 4 0 L 0 4 L 4 4"/></svg>')
     assert read_path(file, open_path=True).length == pytest.approx((8 + 4 * math.sqrt(2)) * MM)
+
+
+def test_an_open_contour_beside_a_closed_one_is_named_as_left_out(tmp_path):
+    def draw(m):
+        m.add_lwpolyline([(0, 0), (4, 0), (4, 4), (0, 4)], close=True)  # 16 mm, closed
+        m.add_lwpolyline([(0, 0), (30, 0)])  # 30 mm, open
+
+    with pytest.warns(TrajectoryWarning, match=r"1 open contour\(s\) left out: LWPOLYLINE #\w+ "
+                                               r"\(30 mm\); pass open_path"):
+        assert read_path(dxf(tmp_path, draw)).length == pytest.approx(16 * MM)
