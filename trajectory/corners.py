@@ -252,7 +252,7 @@ def motion_of(path: Path, laps: int, feeds: float | Sequence[float],
     return Motion(length=laps * lap, breaks=breaks, feeds=per_segment[seg],
                   jumps=(s_jump[jorder], np.concatenate(jump_k)[jorder],
                          np.concatenate(jump_n)[jorder]),
-                  stops=s_stop[order], dwells=np.concatenate(dwells)[order])
+                  stops=s_stop[order], dwells=np.concatenate(dwells)[order], laps=laps)
 
 
 def kinks(path: Path) -> np.ndarray:

@@ -76,6 +76,7 @@ from trajectory.limited_grid import (
     TURN_STEP,
     check_size,
     grid_of,
+    grid_points,
     speed_limits,
     stretches,
 )
@@ -109,6 +110,9 @@ class Motion:
         Interior arc lengths where the motion comes to rest (corners, dwells), sorted.
     dwells : numpy.ndarray
         Seconds at rest at each stop (0 for a corner).
+    laps : int
+        Laps of the path the motion drives (toppra's grid has :data:`GRID_POINTS` per lap,
+        :func:`~trajectory.limited_grid.grid_points`).
     """
 
     length: float
@@ -117,6 +121,7 @@ class Motion:
     jumps: tuple[np.ndarray, np.ndarray, np.ndarray]
     stops: np.ndarray = field(default_factory=lambda: np.zeros(0))
     dwells: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    laps: int = 1
 
     def feed_at(self, s: np.ndarray) -> np.ndarray:
         """The speed limit at arc lengths ``s`` (the smaller of both at a junction)."""
@@ -328,13 +333,14 @@ def _plan(path: Path, motion: Motion, a_lim: np.ndarray, j_lim: np.ndarray,
           done: Callable[[int], object] = lambda n: None) -> LimitedProfile:
     pieces = stretches(motion)
     total = motion.length
+    points = grid_points(motion)
     dwell_at = dict(zip(np.round(motion.stops, 15), motion.dwells, strict=True))
     s_all, sd_all, t_all, cap_all, bind_all = [], [], [], [], []
     t0 = 0.0
     for a, b in pieces:
         share = (b - a) / total
         s, sd, cap, binds = _stretch(path, motion, a, b, a_lim, j_lim, ts,
-                                     max(GRID_MIN, round(GRID_POINTS * share)),
+                                     max(GRID_MIN, round(points * share)),
                                      max(256, int(FINE_POINTS * share)))
         mean_speed = 0.5 * (sd[:-1] + sd[1:])
         if np.any(mean_speed <= 0):

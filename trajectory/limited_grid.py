@@ -14,14 +14,20 @@ from trajectory.defaults import MAX_SAMPLES
 from trajectory.errors import TrajectoryParameterError
 from trajectory.path import Path
 
-#: toppra's grid: about this many points over the whole motion (at least GRID_MIN per
-#: stretch between two stops), plus every segment junction, refined where the path turns.
+#: toppra's grid: about this many points per lap (at most UNIFORM_MAX in all, at least
+#: GRID_MIN per stretch between two stops), plus every segment junction, refined where the
+#: path turns. toppra's time grows with the points (measured: 100 laps of the rounded
+#: square took 285 s with 150 000 points, 66 s with 20 000), so many laps get a coarser grid.
 GRID_POINTS = 3000
+UNIFORM_MAX = 20_000
 GRID_MIN = 64
 #: Largest turn of the tangent between two toppra grid points [rad].
 TURN_STEP = 0.05
-#: Most points of the toppra grid, over the whole motion (about 1 kB each in toppra).
-MAX_GRID = 200_000
+#: Most points of the toppra grid, over the whole motion.
+MAX_GRID = 400_000
+#: Share of the jerk budget J_i Ts of one sample that a curvature jump may take (the rest
+#: is left to the tangential acceleration changing in the same sample).
+JUMP_SHARE = 0.5
 
 
 def stretches(motion) -> list[tuple[float, float]]:
@@ -29,12 +35,17 @@ def stretches(motion) -> list[tuple[float, float]]:
     return [(a, b) for a, b in itertools.pairwise(edges) if b - a > 0.0]
 
 
+def grid_points(motion) -> int:
+    """The uniform points of toppra's grid over the whole motion (:data:`GRID_POINTS`)."""
+    return min(GRID_POINTS * motion.laps, UNIFORM_MAX)
+
+
 def check_size(path: Path, motion, a_lim: np.ndarray, ts: float) -> None:
     """Refuse, before anything is built, a motion whose samples or toppra grid would be
     beyond the bounds (module docstring): the shortest time between two stops is
     :math:`\\max(\\ell / v_{max}, 2\\sqrt{\\ell / A_{max}})`."""
     name = path.source or "the path"
-    grid = len(motion.breaks) + len(motion.stops) + GRID_POINTS
+    grid = len(motion.breaks) + len(motion.stops) + grid_points(motion)
     if grid > MAX_GRID:
         raise TrajectoryParameterError(
             f"{name}: {len(motion.breaks) - 1:,} segments over all laps need a toppra grid of "
@@ -89,8 +100,8 @@ def speed_limits(path: Path, motion, grid: np.ndarray, j_lim: np.ndarray,
     if at.any():
         k = np.searchsorted(s_jump, grid[at])
         with np.errstate(divide="ignore"):
-            jerk[at] = np.min(np.sqrt(j_lim[None, :] * ts / (d_kappa[k, None] * np.abs(normal[k]))),
-                              axis=1)
+            jerk[at] = np.min(np.sqrt(JUMP_SHARE * j_lim[None, :] * ts
+                                      / (d_kappa[k, None] * np.abs(normal[k]))), axis=1)
     if len(grid) > 2:  # kappa' between interval midpoints, not across a junction
         mid = 0.5 * (grid[:-1] + grid[1:])
         _, t, kappa = path.evaluate(mid)
