@@ -76,7 +76,11 @@ UNITS = {"mm": 1e-3, "in": 25.4e-3}
 #: Words and codes accepted without effect on the XY path.
 _NO_OPS_G = {"17", "40", "49", "54", "80", "94"}
 _IGNORED_M = {"3", "4", "5", "6", "7", "8", "9"}
-_WORD = re.compile(r"([A-Z])([+-]?(?:\d+\.?\d*|\.\d+))")
+#: One word: a letter and a number; the number's pattern is unambiguous (one way to match
+#: a digit string), so a line that fails cannot make the match backtrack exponentially.
+_NUMBER = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)"
+_WORD = re.compile(rf"([A-Z])({_NUMBER})")
+_WORDS = re.compile(rf"(?:[A-Z]{_NUMBER})*")
 _MOTION = {"0", "1", "2", "3"}
 #: The largest program read [lines, bytes]: far beyond a contouring test's, well within memory.
 _MAX_LINES = 1_000_000
@@ -152,7 +156,7 @@ class _State:
     position: tuple[float, float] = (0.0, 0.0)  # m
 
 
-def tokenize(text: str, where: str) -> list[tuple[str, str]]:
+def tokenize(text: str) -> list[tuple[str, str]]:
     """The words ``[("G", "1"), ("X", "10.5")]`` of one program line, comments removed.
 
     Spaces are ignored outside comments (RS274/NGC), letters may be lower case.
@@ -179,16 +183,10 @@ def tokenize(text: str, where: str) -> list[tuple[str, str]]:
     if depth:
         raise ValueError("a comment '(' not closed on its line")
     code = "".join(out).upper().replace(" ", "").replace("\t", "")
-    words = []
-    pos = 0
-    for m in _WORD.finditer(code):
-        if m.start() != pos:
-            break
-        words.append((m.group(1), m.group(2)))
-        pos = m.end()
-    if pos != len(code):
-        raise ValueError(f"cannot read {code[pos:]!r} (expected letter-number words)")
-    return words
+    if not _WORDS.fullmatch(code):
+        bad = _WORDS.match(code).end()
+        raise ValueError(f"cannot read {code[bad:]!r} (expected letter-number words)")
+    return _WORD.findall(code)
 
 
 def read_gcode(file: str | FilePath, *, rapids: str = "keep", rapid_feed: float = DEFAULT_RAPID_FEED,
@@ -272,7 +270,7 @@ class _Reader:
                 continue
             started = True
             try:
-                words = tokenize(text, "")
+                words = tokenize(text)
             except ValueError as exc:
                 raise self.fail(str(exc)) from None
             if words and self.block(words):

@@ -200,3 +200,12 @@ def test_laps_repeat_a_closed_program_and_refuse_an_open_one():
     assert twice.junctions == square.junctions * 2 and twice.feeds == square.feeds * 2
     circles = repeated(program("full_circle.ngc"), 3)
     assert len(circles.path.segments) == 3 and circles.path.length == pytest.approx(30 * math.pi * MM)
+
+
+def test_a_long_bad_line_is_refused_without_backtracking(tmp_path):
+    """200 words of 8 digits then a stray character: an ambiguous number pattern would try
+    8^200 splits before giving up; this one reads it once."""
+    file = tmp_path / "long.ngc"
+    file.write_text("G21\n" + "X11111111 " * 200 + "!\n")
+    with pytest.raises(GcodeError, match=r"line 2: .*cannot read '!'"):
+        read_gcode(file)
