@@ -63,6 +63,7 @@ def program_table(ctx: click.Context, program_file: Path, out: Path, *, rapids: 
             raise click.ClickException(flagged(exc)) from exc
     _notes(caught)
     table = gen.table
+    _note_travel(program.path)
     try:
         table.to_csv(out)
     except OSError as exc:
@@ -81,6 +82,22 @@ def program_table(ctx: click.Context, program_file: Path, out: Path, *, rapids: 
     from orchestration.cli.trajectory import save_reference_plot
 
     save_reference_plot(table, plot)
+
+
+def _note_travel(path) -> None:
+    """A note when the program's part lies beyond the default stage's travel (the run
+    would refuse it): the program's coordinates are kept, not centred."""
+    from components.stage import StageParams
+
+    stage = StageParams()
+    lo, hi = path.bounds()
+    for i, axis in enumerate("xy"):
+        travel = getattr(stage, axis).travel
+        if lo[i] < -travel or hi[i] > travel:
+            click.echo(f"note: the program's {axis} spans {lo[i] * 1e3:.4g} .. {hi[i] * 1e3:.4g} "
+                       f"mm, beyond the stage's travel +/-{travel * 1e3:.4g} mm (Plant.travel."
+                       f"{axis}); the program's coordinates are kept, so a run refuses it: "
+                       "move the part's origin in the program", err=True)
 
 
 def write_shape_gcode(spec: str, out: Path, feed_mm_s: float, blend_mm: float | None) -> None:

@@ -81,3 +81,12 @@ def test_shapes_writes_the_part_as_gcode_that_reads_back(tmp_path):
     result = invoke("shapes", "--gcode", "ellipse", "--out", tmp_path / "e.ngc")
     assert result.exit_code == 2 and "lines and circular arcs only" in result.output
     assert not (tmp_path / "e.ngc").exists()
+
+
+def test_a_part_beyond_the_travel_gets_a_note(tmp_path):
+    part = tmp_path / "far.ngc"
+    part.write_text("G21 G0 X20 Y0\nG1 X21 F600\nM2\n")
+    result = CliRunner().invoke(main, ["trajectory", str(part), "--out", str(tmp_path / "r.csv")])
+    assert result.exit_code == 0, result.output
+    assert "note: the program's x spans 20 .. 21 mm, beyond the stage's travel +/-12.5 mm" in \
+        result.output
