@@ -123,9 +123,13 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
                    "one Parquet file when OUT ends in .parquet.")
 @click.option("--plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               callback=plot_suffix, help="Write a plot of the path and the errors (PNG).")
+@click.option("--corner-plot", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              callback=plot_suffix, help="Write a plot of |e_contour| coloured along the path, "
+              "the corners and axis reversals marked (PNG).")
 @click.pass_context
 def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_block, backend,
-                fmi_version, order, gains, sets, fmu_dir, quiet, plant, v_ahead, a_ahead, out, plot):
+                fmi_version, order, gains, sets, fmu_dir, quiet, plant, v_ahead, a_ahead, out, plot,
+                corner_plot):
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
     from orchestration.engines.interrupts import exit_status, is_interruption
     from orchestration.results import output_path, partial_path, result_files
@@ -137,7 +141,8 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
         raise click.UsageError("give exactly one of --reference and --ssp")
     check_files({"--reference": reference and [reference, sidecar_path(reference)], "--ssp": ssp,
                  "--fmu-dir": fmu_dir and sorted(fmu_dir.glob("*.fmu"))},
-                {"--out": result_files(out), "--plot": plot and [plot, partial_path(plot)]})
+                {"--out": result_files(out), "--plot": plot and [plot, partial_path(plot)],
+                 "--corner-plot": corner_plot and [corner_plot, partial_path(corner_plot)]})
     if ssp is not None:
         res = run_from_ssp(ctx, ssp, engine, order, open_inputs)
         backend, order = res.attrs["backend"], res.attrs["execution_mode"]
@@ -159,7 +164,8 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
     # a file under the name asked for is a complete run; an incomplete one is <name>.partial.*
     written = []
     for asked, write in ((out, res.write), (plot, lambda p: res.plot(p, label=(
-            "with contour controller" if not no_contour else "acceleration only")))):
+            "with contour controller" if not no_contour else "acceleration only"))),
+            (corner_plot, lambda p: _corner_plot(res.df, p))):
         if asked is None:
             continue
         path = output_path(asked, res.complete)
@@ -173,6 +179,8 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
                                          else f" (+ {out.name}.json)"))
     if res.complete and plot is not None:
         click.echo(f"plot: {plot}")
+    if res.complete and corner_plot is not None:
+        click.echo(f"corner plot: {corner_plot}")
     m = res.metrics
     wall, sim = res.attrs["wall_time_s"], res.attrs["simulated_time_s"]
     click.echo(f"{len(res.df)} steps, {sim:.4f} s simulated in {wall:.3f} s wall "
@@ -194,6 +202,12 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
                  else "")
         click.echo(f"Error: incomplete at t = {sim:.6f} s{where}\n  {res.error}", err=True)
         sys.exit(exit_status(res.error) if is_interruption(res.error) else 1)
+
+
+def _corner_plot(df, path: Path) -> None:
+    from orchestration.results.corners import plot_corners
+
+    plot_corners(df, path)
 
 
 def format_summary(summary: pd.DataFrame) -> str:

@@ -67,3 +67,31 @@ def test_the_plot_is_written(tmp_path):
 
     out = plot_corners(_record(), tmp_path / "corners.png")
     assert out.stat().st_size > 1000
+
+
+@pytest.mark.integration
+def test_run_prints_the_worst_corners_with_their_positions(tmp_path):
+    from click.testing import CliRunner
+
+    from orchestration.cli import main
+    from trajectory.exact import generate_path
+    from trajectory.path import Line, Path
+
+    square = Path((Line((0, 0), (2e-3, 0)), Line((2e-3, 0), (2e-3, 2e-3)),
+                   Line((2e-3, 2e-3), (0, 2e-3)), Line((0, 2e-3), (0, 0))), source="square")
+    ref = tmp_path / "square.csv"
+    generate_path(square, feed=0.02, feed_profile="limited", axis_accel=(21.5, 7.17),
+                  axis_jerk=(21500.0, 7170.0)).table.to_csv(ref)
+    plot = tmp_path / "corners.png"
+    result = CliRunner().invoke(main, ["run", "--reference", str(ref), "--backend", "direct",
+                                       "--quiet", "--corner-plot", str(plot)])
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    k = next(i for i, line in enumerate(lines) if line.startswith("worst corners"))
+    worst3 = lines[k + 1:k + 4]
+    assert len(worst3) == 3 and all(" um" in line for line in worst3)
+    # the square centred: its corners at (+-1, +-1) mm, each stopped at (turn +90 deg)
+    corners = [line for line in worst3 if line.strip().startswith("corner")]
+    assert corners and all("turn +90 deg" in line for line in corners)
+    assert all(any(f"({x}, {y}) mm" in line for x in (1, -1) for y in (1, -1)) for line in corners)
+    assert plot.stat().st_size > 1000

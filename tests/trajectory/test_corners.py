@@ -141,6 +141,7 @@ def test_an_svg_like_rectangle_stops_at_its_four_corners():
     assert peak >= np.abs(np.diff(v, axis=0)).max() / TS  # the summary counts every change
 
 
+@pytest.mark.filterwarnings("ignore:the path .* is too short to reach the feed")
 def test_the_ladder_of_limits_looser_is_never_slower():
     path, _ = standard_path("circle:radius=2")
 
