@@ -166,3 +166,33 @@ def test_an_open_contour_beside_a_closed_one_is_named_as_left_out(tmp_path):
     with pytest.warns(TrajectoryWarning, match=r"1 open contour\(s\) left out: LWPOLYLINE #\w+ "
                                                r"\(30 mm\); pass open_path"):
         assert read_path(dxf(tmp_path, draw)).length == pytest.approx(16 * MM)
+
+
+def test_cli_cad_cases_exit_codes_messages_and_files(tmp_path):
+    """Issue 30 through the command: a cut DXF and a tilted one are refused in one line with
+    exit 2 and nothing written; two closed contours run with a note naming the longer."""
+    from click.testing import CliRunner
+
+    from orchestration.cli import main
+
+    def trajectory(file):
+        out = tmp_path / f"{file.stem}.csv"
+        return CliRunner().invoke(main, ["trajectory", str(file), "--out", str(out)]), out
+
+    whole = dxf(tmp_path, lambda m: m.add_circle((0, 0), 1)).read_text()
+    cut = tmp_path / "cut.dxf"
+    cut.write_text(whole[: len(whole) // 2])
+    tilted = dxf(tmp_path, lambda m: m.add_polyline3d([(0, 0, 0), (4, 0, 0), (4, 4, 2)],
+                                                      close=True), "tilted.dxf")
+    for file, words in ((cut, "cannot read the DXF"), (tilted, "is not planar")):
+        result, out = trajectory(file)
+        assert result.exit_code == 2 and words in result.output
+        assert "Traceback" not in result.output and not out.exists()
+
+    def two(m):
+        m.add_lwpolyline([(0, 0), (2, 0), (2, 2), (0, 2)], close=True)
+        m.add_circle((1, 1), 0.4)
+
+    result, out = trajectory(dxf(tmp_path, two, "two.dxf"))
+    assert result.exit_code == 0, result.output
+    assert "2 closed contours; the longest, LWPOLYLINE" in result.output and out.exists()
