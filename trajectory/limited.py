@@ -380,16 +380,18 @@ def _stretch(path: Path, motion: Motion, lo: float, hi: float, a_lim: np.ndarray
     grid = grid_of(path, motion, lo, hi, points)
     feed, v_jerk = speed_limits(path, motion, grid, j_lim, ts)
     limit = np.minimum(feed, v_jerk)
-    limit_at = dict(zip(grid.tolist(), limit.tolist(), strict=True))
     toppra_path = _ToppraPath(path, lo, hi)
+    slack = 1e-12 * float(np.max(feed))
+    # slightly above the feed, so toppra's solver (tolerance ~1e-5) cruises at it after the
+    # clip; the bounds at the grid points computed at once (toppra asks point by point)
+    bounds = np.abs(toppra_path(grid, 1)) * (limit * (1.0 + 1e-4))[:, None] + slack
+    bound_at = dict(zip(grid.tolist(), bounds, strict=True))
 
     def vlim(s: float) -> np.ndarray:
-        # slightly above the feed, so toppra's solver (tolerance ~1e-5) cruises at it after the clip
-        v = limit_at.get(float(s))
-        if v is None:
+        bound = bound_at.get(float(s))
+        if bound is None:
             v = float(np.minimum(motion.feed_at(np.array([s]))[0], np.interp(s, grid, limit)))
-        t = np.abs(toppra_path(s, 1)[0])
-        bound = t * v * (1.0 + 1e-4) + 1e-12 * float(np.max(feed))
+            bound = np.abs(toppra_path(s, 1)[0]) * v * (1.0 + 1e-4) + slack
         return np.column_stack([-bound, bound])
 
     accel = constraint.JointAccelerationConstraint(

@@ -102,10 +102,26 @@ def corner_table(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def worst(df: pd.DataFrame, n: int = 3) -> pd.DataFrame:
-    """The ``n`` corners or reversals of a run with the largest peak |e_contour|."""
+    """The ``n`` places of a run with the largest peak |e_contour|: a reversal within a
+    corner's turn (a stop at a diamond's vertex reverses an axis) is one place with it,
+    its kind ``"corner + reversal x"``."""
     table = corner_table(df)
+    attrs = dict(table.attrs)
+    corner = table[table["kind"] == "corner"]
+    keep = np.ones(len(table), bool)
+    kinds = table["kind"].to_numpy(object).copy()
+    for i, row in enumerate(table.itertuples()):
+        if row.kind == "corner":
+            continue
+        inside = ((corner["window_start_s"] + CORNER_BEFORE <= row.t_s + 1e-12)
+                  & (row.t_s <= corner["window_end_s"] - CORNER_AFTER + 1e-12))
+        if inside.any():
+            j = table.index.get_loc(inside.idxmax())
+            kinds[j] = f"{kinds[j]} + {row.kind}"
+            keep[i] = False
+    table = table.assign(kind=kinds)[keep]
     out = table.sort_values("peak_e_contour_um", ascending=False, kind="stable").head(n)
-    out.attrs.update(table.attrs)
+    out.attrs.update(attrs)
     return out
 
 
@@ -118,7 +134,7 @@ def worst_lines(df: pd.DataFrame, n: int = 3) -> list[str]:
              f"{table.attrs['window']}):"]
     for row in table.itertuples():
         turn = "" if math.isnan(row.turn_deg) else f", turn {row.turn_deg:+.0f} deg"
-        lines.append(f"  {row.kind:10s} at ({row.x_mm:.4g}, {row.y_mm:.4g}) mm, t = "
+        lines.append(f"  {row.kind:10s} at ({row.x_mm:.4f}, {row.y_mm:.4f}) mm, t = "
                      f"{row.t_s:.4f} s{turn}: {row.peak_e_contour_um:.4f} um")
     return lines
 

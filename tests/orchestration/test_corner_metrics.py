@@ -56,10 +56,11 @@ def test_a_reversal_is_both_a_corner_and_an_axis_reversal():
 
 def test_the_worst_three_are_the_largest_peaks():
     df = _record(turn_back=True)
-    top = worst(df, n=3)
-    assert list(top["peak_e_contour_um"]) == pytest.approx([3.0, 3.0])
+    top = worst(df, n=3)  # the reversal is within the corner's turn: one place
+    assert list(top["kind"]) == ["corner + reversal x"]
+    assert list(top["peak_e_contour_um"]) == pytest.approx([3.0])
     lines = worst_lines(df)
-    assert lines[0].startswith("worst corners and reversals") and "(1, 0) mm" in lines[1]
+    assert lines[0].startswith("worst corners and reversals") and "(1.0000, 0.0000) mm" in lines[1]
 
 
 def test_the_plot_is_written(tmp_path):
@@ -93,5 +94,6 @@ def test_run_prints_the_worst_corners_with_their_positions(tmp_path):
     # the square centred: its corners at (+-1, +-1) mm, each stopped at (turn +90 deg)
     corners = [line for line in worst3 if line.strip().startswith("corner")]
     assert corners and all("turn +90 deg" in line for line in corners)
-    assert all(any(f"({x}, {y}) mm" in line for x in (1, -1) for y in (1, -1)) for line in corners)
+    assert all(any(f"({x:.4f}, {y:.4f}) mm" in line for x in (1, -1) for y in (1, -1))
+               for line in corners)
     assert plot.stat().st_size > 1000
