@@ -344,8 +344,11 @@ def _plan(path: Path, motion: Motion, a_lim: np.ndarray, j_lim: np.ndarray,
                                      max(256, int(FINE_POINTS * share)))
         mean_speed = 0.5 * (sd[:-1] + sd[1:])
         if np.any(mean_speed <= 0):
-            raise TrajectoryError(f"the limited feed stops part-way along "
-                                  f"{path.source or 'the path'} (a speed limit of zero)")
+            where = path.evaluate(np.array([s[np.argmax(mean_speed <= 0)]]))[0][0] * 1e3
+            raise TrajectoryError(f"the limited feed comes to a standstill part-way along "
+                                  f"{path.source or 'the path'}, at ({where[0]:.4g}, "
+                                  f"{where[1]:.4g}) mm: its curvature changes too fast there "
+                                  f"for the axis jerk")
         t = t0 + np.concatenate([[0.0], np.cumsum(np.diff(s) / mean_speed)])
         dwell = float(dwell_at.get(round(float(b), 15), 0.0))
         if dwell > 0.0:  # at rest at s = b for the dwell: an interval of no length
