@@ -344,8 +344,11 @@ def _plan(path: Path, motion: Motion, a_lim: np.ndarray, j_lim: np.ndarray,
                                      max(256, int(FINE_POINTS * share)))
         mean_speed = 0.5 * (sd[:-1] + sd[1:])
         if np.any(mean_speed <= 0):
-            raise TrajectoryError(f"the limited feed stops part-way along "
-                                  f"{path.source or 'the path'} (a speed limit of zero)")
+            where = path.evaluate(np.array([s[np.argmax(mean_speed <= 0)]]))[0][0] * 1e3
+            raise TrajectoryError(f"the limited feed comes to a standstill part-way along "
+                                  f"{path.source or 'the path'}, at ({where[0]:.4g}, "
+                                  f"{where[1]:.4g}) mm: its curvature changes too fast there "
+                                  f"for the axis jerk")
         t = t0 + np.concatenate([[0.0], np.cumsum(np.diff(s) / mean_speed)])
         dwell = float(dwell_at.get(round(float(b), 15), 0.0))
         if dwell > 0.0:  # at rest at s = b for the dwell: an interval of no length
@@ -380,16 +383,18 @@ def _stretch(path: Path, motion: Motion, lo: float, hi: float, a_lim: np.ndarray
     grid = grid_of(path, motion, lo, hi, points)
     feed, v_jerk = speed_limits(path, motion, grid, j_lim, ts)
     limit = np.minimum(feed, v_jerk)
-    limit_at = dict(zip(grid.tolist(), limit.tolist(), strict=True))
     toppra_path = _ToppraPath(path, lo, hi)
+    slack = 1e-12 * float(np.max(feed))
+    # slightly above the feed, so toppra's solver (tolerance ~1e-5) cruises at it after the
+    # clip; the bounds at the grid points computed at once (toppra asks point by point)
+    bounds = np.abs(toppra_path(grid, 1)) * (limit * (1.0 + 1e-4))[:, None] + slack
+    bound_at = dict(zip(grid.tolist(), bounds, strict=True))
 
     def vlim(s: float) -> np.ndarray:
-        # slightly above the feed, so toppra's solver (tolerance ~1e-5) cruises at it after the clip
-        v = limit_at.get(float(s))
-        if v is None:
+        bound = bound_at.get(float(s))
+        if bound is None:
             v = float(np.minimum(motion.feed_at(np.array([s]))[0], np.interp(s, grid, limit)))
-        t = np.abs(toppra_path(s, 1)[0])
-        bound = t * v * (1.0 + 1e-4) + 1e-12 * float(np.max(feed))
+            bound = np.abs(toppra_path(s, 1)[0]) * v * (1.0 + 1e-4) + slack
         return np.column_stack([-bound, bound])
 
     accel = constraint.JointAccelerationConstraint(
