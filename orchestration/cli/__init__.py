@@ -39,7 +39,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
             "an SSP."),
     "shapes": ("orchestration.cli.contours", "shapes_command",
                "List the standard contours of `trajectory --standard` with their parameters "
-               "and units."),
+               "and units, or write one as a G-code program (--gcode NAME --out FILE)."),
     "sweep": ("orchestration.cli.sweep", "sweep_command",
               "Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per "
               "run."),
