@@ -38,13 +38,13 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
             "One closed-loop run of the paper loop against a reference table (Fig. 4), or of "
             "an SSP."),
     "shapes": ("orchestration.cli.contours", "shapes_command",
-               "List the standard contours of `trajectory --standard` with their parameters "
-               "and units, or write one as a G-code program (--gcode NAME --out FILE)."),
+               "List the standard contours with their parameters, or write one as G-code "
+               "(--gcode NAME)."),
     "sweep": ("orchestration.cli.sweep", "sweep_command",
               "Run the parameter sweep SWEEP_FILE (TOML) on Dask, one FMU co-simulation per "
               "run."),
     "trajectory": ("orchestration.cli.trajectory", "trajectory",
-                   "Turn IMAGE, a drawing (.svg, .dxf, .csv of points) or --standard NAME "
+                   "Turn IMAGE, a drawing (.svg, .dxf, .csv), a G-code program or --standard NAME "
                    "into references."),
     "tune": ("orchestration.cli.tune", "tune_command",
              "Tune the gains of a contour block (or Kp, Kv) under docs/tuning.md's constraints."),

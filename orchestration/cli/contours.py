@@ -38,8 +38,7 @@ from trajectory.defaults import DEFAULT_FEED, FEED_PROFILES
               help="Blend the corners within this tolerance (G64 P) [mm] [default: G61 exact stop].")
 def shapes_command(gcode: str | None, out: Path | None, feed_mm_s: float,
                    blend_mm: float | None) -> None:
-    """List the standard contours of `trajectory --standard` with their parameters and units,
-    or write one as a G-code program (--gcode NAME --out FILE)."""
+    """List the standard contours with their parameters, or write one as G-code (--gcode NAME)."""
     if (gcode is None) != (out is None):
         raise click.UsageError("--gcode NAME and --out FILE go together")
     if gcode is not None:

@@ -111,8 +111,7 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
                axis_accel: tuple[float, float] | None, axis_jerk: tuple[float, float] | None,
                corner_tolerance_mm: float | None, rapids: str, open_path: bool,
                plot: Path | None) -> None:
-    """Turn IMAGE, a drawing (.svg, .dxf, .csv of points), a G-code program (.ngc, .nc,
-    .gcode) or --standard NAME into references.
+    """Turn IMAGE, a drawing (.svg, .dxf, .csv), a G-code program or --standard NAME into references.
 
     IMAGE is a picture of a closed shape (EFD fit, Eq. 16, and time-based spline, Eq. 17);
     a drawing or a standard contour is sampled exactly (docs/contours.md); a program is
