@@ -158,7 +158,8 @@ def layout(name: str) -> Layout:
     Raises
     ------
     KeyError
-        For a block with no state table.
+        For a block not in the catalogue.  A block with no state table (the reference
+        player, whose memory is its table: the FMI layer's) gets an empty ``x``.
     """
     block = CATALOGUE[name]
     meta = _field_metadata(block)
@@ -187,7 +188,7 @@ def layout(name: str) -> Layout:
         parameters.append(Parameter(var.name, var.unit, kind, float(var.start), lo, hi, lo_open))
     return Layout(name, tuple(parameters), tuple(strings),
                   tuple((p.name, p.unit) for p in block.inputs),
-                  tuple((p.name, p.unit) for p in block.outputs), STATES[name])
+                  tuple((p.name, p.unit) for p in block.outputs), STATES.get(name, ()))
 
 
 def c_name(name: str) -> str:
