@@ -44,3 +44,7 @@ def cache_dir(fmi_version: int = 2) -> Path:
 #: :mod:`fmus.build` (which loads both pythonfmu builders), so the command line declares
 #: its options without importing the build.
 DEFAULT_OUTS = {2: cache_dir(2), 3: cache_dir(3)}
+#: Where ``contouring fmus build --native`` writes the native FMUs of each FMI version by
+#: default: ``native-fmus`` (``native-fmus3``) beside the FMU cache (runs never use them
+#: unless given as their FMU folder).
+NATIVE_OUTS = {version: path.with_name(f"native-{path.name}") for version, path in DEFAULT_OUTS.items()}

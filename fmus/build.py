@@ -404,6 +404,12 @@ def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | No
     buffer = io.BytesIO()
     ET.ElementTree(root).write(buffer, encoding="UTF-8", xml_declaration=True)
     entries["modelDescription.xml"] = buffer.getvalue() + b"\n"
+    return write_zip(dest, entries)
+
+
+def write_zip(dest: Path, entries: Mapping[str, bytes]) -> Path:
+    """Write the FMU archive ``dest`` reproducibly: sorted entries, fixed timestamps, the
+    binaries executable (the pythonfmu and the native builds alike)."""
     with zipfile.ZipFile(dest, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(entries):
             info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)

@@ -10,7 +10,7 @@ import click
 from components.catalogue import for_role
 from components.roles import CONTOUR
 from components.table import TableFormatError
-from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES
+from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES, NATIVE_OUTS
 from fmus.archive import FMUFileError, check_archive, missing_fmus
 from fmus.portdoc import port_tables, replace_section
 from orchestration.cli.common import check_files, gains_parameters, user_error
@@ -31,7 +31,11 @@ def fmus() -> None:
 @fmus.command("build")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Directory for the .fmu files [default: the FMU cache, "
-                   "~/.cache/contouring-fmus/fmus, FMI 3.0: fmus3].")
+                   "~/.cache/contouring-fmus/fmus, FMI 3.0: fmus3; --native: native-fmus, "
+                   "native-fmus3].")
+@click.option("--native", is_flag=True,
+              help="Native FMUs: the blocks' C laws behind a C FMI layer, built with the system C "
+                   "compiler (sources/ included); they run in any FMI host, no Python needed.")
 @click.option("--reference", type=click.Path(exists=True, dir_okay=False, path_type=Path), default=None,
               help="Reference table CSV for TrajectoryReference (default: the 150 um circle of "
                    "Experiment 1 at 15 mm/s).")
@@ -47,24 +51,31 @@ def fmus() -> None:
               default=None, help=f"The block of the contour role the --gains file must be for "
                                  f"(default: the paper's sliding-mode controller; {NO_BLOCK}: the "
                                  f"acceleration controller alone). Only with --gains.")
-def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_version: int,
-          gains: Path | None, contour_block: str | None) -> None:
+def build(out_dir: Path | None, native: bool, reference: Path | None, overwrite: bool,
+          fmi_version: int, gains: Path | None, contour_block: str | None) -> None:
     """Build the FMUs, one per catalogue block (FMI 2.0 or 3.0 co-simulation), into OUT
     (never replacing a different FMU without --overwrite); with --gains, the tuned block's
-    FMU starts at the tuned gains."""
+    FMU starts at the tuned gains; with --native, native (C) FMUs of the same blocks."""
     from fmus.build import BuildError, build_fmus
     from orchestration.run import build_paper_fmus
     from trajectory.table import ReferenceTable, sidecar_path
 
     start = time.perf_counter()
+    names = FMU_NAMES
+    if native:
+        from fmus.native.build import build_native_fmus as build_fmus
+        from fmus.native.build import native_blocks
+
+        names = native_blocks()
+    defaults = NATIVE_OUTS if native else DEFAULT_OUTS
     if gains is None and contour_block is not None:
         raise click.UsageError("--contour names the block the --gains file is for: give --gains too")
     if gains is not None and out_dir is None:
-        raise click.UsageError(f"--gains needs --out: the FMU cache ({DEFAULT_OUTS[fmi_version]}) "
-                               f"holds the FMUs of the default values that runs use")
-    out_dir = DEFAULT_OUTS[fmi_version] if out_dir is None else out_dir
+        raise click.UsageError(f"--gains needs --out: the FMU cache ({defaults[fmi_version]}) "
+                               f"holds the FMUs of the default values")
+    out_dir = defaults[fmi_version] if out_dir is None else out_dir
     check_files({"--reference": reference and [reference, sidecar_path(reference)], "--gains": gains},
-                {"--out": [out_dir / f"{name}.fmu" for name in FMU_NAMES]}, {"--out": out_dir})
+                {"--out": [out_dir / f"{name}.fmu" for name in names]}, {"--out": out_dir})
     tuned = _gains_start_values(gains, contour_block)
     try:
         if reference is not None:  # the table's own checks, sidecar included, first
@@ -72,7 +83,8 @@ def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_ver
             built = build_fmus(out_dir, reference, overwrite=overwrite, fmi_version=fmi_version,
                                **tuned)
         else:
-            built = build_paper_fmus(out_dir, overwrite=overwrite, fmi_version=fmi_version, **tuned)
+            built = build_paper_fmus(out_dir, overwrite=overwrite, fmi_version=fmi_version,
+                                     native=native, **tuned)
     except (TableError, TableFormatError, BuildError) as exc:
         raise user_error(exc) from exc
     except OSError as exc:  # name the folder asked for, not a temporary file in it
@@ -80,7 +92,11 @@ def build(out_dir: Path | None, reference: Path | None, overwrite: bool, fmi_ver
     for name, path in built.items():
         note = f"  start values from {gains}" if name in tuned.get("start_values", {}) else ""
         click.echo(f"{name:20s} {path}  ({path.stat().st_size / 1024:.0f} kB){note}")
-    click.echo(f"built {len(built)} FMUs (FMI {fmi_version}.0) in {time.perf_counter() - start:.2f} s")
+    kind = "native " if native else ""
+    click.echo(f"built {len(built)} {kind}FMUs (FMI {fmi_version}.0) in {time.perf_counter() - start:.2f} s")
+    left = [n for n in FMU_NAMES if n not in names]
+    if left:
+        click.echo(f"no C law yet (fmus/native/core) for {', '.join(left)}: no native FMU of them")
 
 
 def _gains_start_values(gains: Path | None, contour_block: str | None) -> dict:

@@ -64,20 +64,26 @@ def ensure_fmus(fmu_dir: Path, fmi_version: int = 2) -> Path:
 def build_paper_fmus(fmu_dir: str | Path, names: Sequence[str] | None = None,
                      overwrite: bool = True, fmi_version: int = 2,
                      start_values: Mapping[str, Mapping[str, Any]] | None = None,
-                     origin: Mapping[str, Any] | None = None) -> dict[str, Path]:
+                     origin: Mapping[str, Any] | None = None,
+                     native: bool = False) -> dict[str, Path]:
     """:func:`fmus.build.build_fmus` with the circle of Experiment 1 as the default table.
 
     The TrajectoryReference FMU carries :func:`trajectory.circle.paper_circle` (the
     ``fmus`` package makes no trajectory of its own); ``start_values`` and ``origin`` are
-    :func:`fmus.build.build_fmus`'s (see :func:`start_values`).
+    :func:`fmus.build.build_fmus`'s (see :func:`start_values`).  With ``native``, the
+    native FMUs (:func:`fmus.native.build.build_native_fmus`: C, no Python) of the blocks
+    the core has.
     """
-    from fmus.build import build_fmus
     from trajectory.circle import paper_circle
 
+    if native:
+        from fmus.native.build import build_native_fmus as build
+    else:
+        from fmus.build import build_fmus as build
     with tempfile.TemporaryDirectory(prefix="contouring-circle-") as tmp:
-        return build_fmus(fmu_dir, paper_circle().to_csv(Path(tmp) / FILE_NAME), names,
-                          overwrite=overwrite, fmi_version=fmi_version,
-                          start_values=start_values, origin=origin)
+        return build(fmu_dir, paper_circle().to_csv(Path(tmp) / FILE_NAME), names,
+                     overwrite=overwrite, fmi_version=fmi_version,
+                     start_values=start_values, origin=origin)
 
 
 def start_values(parameters: Mapping[str, Any],

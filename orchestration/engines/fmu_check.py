@@ -10,7 +10,8 @@ catalogue:
 - every declared start value of a parameter or input is what the slave holds: the FMU is
   instantiated and, in initialization mode, before any value is set, each is read back;
 - the GUID (FMI 3.0: instantiation token) is the one of the FMU's content, for FMUs
-  :mod:`fmus.build` made (:func:`fmus.build.identity_problem`).
+  :mod:`fmus.build` made (:func:`fmus.build.identity_problem`) and for native ones
+  (:func:`fmus.native.build.identity_problem`: also the token their sources compile in).
 
 ``contouring fmus validate`` reports the problems, and every run on the user's FMUs
 (``--fmu-dir``) refuses an FMU that has any (:func:`check_fmu_dir`).
@@ -33,6 +34,7 @@ from components.catalogue import CATALOGUE, SAMPLE_PERIOD, default_parameters
 from components.values import ValueTextError, to_value
 from fmus.archive import FMUFileError, check_archive
 from fmus.build import identity_problem
+from fmus.native.build import identity_problem as native_identity_problem
 from orchestration.engines.slaves import SlaveError
 
 #: Causalities whose start values the slave must hold as declared.
@@ -110,7 +112,7 @@ def _cached(path: str, _mtime_ns: int, _size: int) -> tuple[str, ...]:
         missing = [p for p in default_parameters(md.modelName) if p not in declared]
         problems += [f"parameter {p!r}, which the {md.modelName} slave needs, is not declared in "
                      f"modelDescription.xml" for p in missing]
-    identity = identity_problem(path_)
+    identity = identity_problem(path_) or native_identity_problem(path_)
     if identity:
         problems.append(identity)
     problems += _start_problems(path_, md)

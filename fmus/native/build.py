@@ -1,0 +1,303 @@
+"""Build native FMUs (FMI 2.0 or 3.0 co-simulation): the C core of a block behind one shared
+FMI layer, compiled with the system C compiler -- no Python in the FMU or its host.
+
+A native FMU has the model description of the pythonfmu FMU of the same block, taken from
+:func:`fmus.build.build_fmus` (names, units, causality, variability, start values,
+descriptions, default experiment, model structure: nothing is written twice), with what
+differs for native code: the ``generationTool``, ``needsExecutionTool="false"``, the FMU
+state offered (``canGetAndSetFMUstate``, ``canSerializeFMUstate``: the block's memory x with
+the inputs, outputs and time), the FMI 2.0 ``SourceFiles`` (FMI 3.0:
+``sources/buildDescription.xml``) and its own GUID / instantiation token.
+
+The FMU (the Reference-FMUs pattern):
+
+- ``sources/``: the shared FMI layer (``fmus/native/fmi``: ``model.h``, ``instance.c``,
+  ``fmi2.c`` or ``fmi3.c``; the player ``player.c`` for TrajectoryReference), the block's C
+  law and the core's shared files (``fmus/native/core``), its layout header
+  ``<Block>_layout.h`` (:mod:`fmus.native.layout`) and the two generated files of the
+  model: ``config.h`` (name, token) and ``model.c`` (the variable table by value reference,
+  this FMU's start values);
+- ``binaries/linux64/`` (FMI 3.0: ``x86_64-linux/``) built from those sources with the
+  system C compiler and :data:`CFLAGS`; ``binaries/win64/`` (``x86_64-windows/``) too when
+  :data:`MINGW` is installed;
+- ``resources/``: what the pythonfmu FMU carries there besides Python (the reference
+  table, the start values' origin).
+
+The token is a UUID of the model description (with a zero token) and every file of
+``sources/`` but ``config.h`` (which holds it) and ``resources/``: the content, not the
+binary (compiled from it, and rebuilt by ``fmpy compile``).  :func:`identity_problem` checks
+it.  The archive is reproducible (:func:`fmus.build.write_zip`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from components.catalogue import CATALOGUE, NAMES
+from fmus.build import (
+    PLAYER,
+    TABLE_FILE,
+    BuildError,
+    _install_all,
+    _project_version,
+    build_fmus,
+    check_fmi_version,
+    write_zip,
+)
+from fmus._adapter import START_FILE
+from fmus.native import layout as block_layout
+from fmus.native.model_c import model_c
+
+NATIVE_DIR = Path(__file__).resolve().parent
+CORE_DIR = NATIVE_DIR / "core"
+FMI_DIR = NATIVE_DIR / "fmi"
+#: The compiler flags of every native build (the core's bit-for-bit rule: no contraction).
+CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-ffp-contract=off", "-O2")
+#: The cross compiler for ``binaries/win64`` (built only when it is installed).
+MINGW = "x86_64-w64-mingw32-gcc"
+#: ``generationTool`` of a native FMU (what :func:`identity_problem` recognises).
+GENERATOR = "contouring-fmus fmus.native.build"
+#: binaries folder per FMI version: (Linux, Windows).
+PLATFORMS = {2: ("linux64", "win64"), 3: ("x86_64-linux", "x86_64-windows")}
+_IDENTITY = {2: "guid", 3: "instantiationToken"}
+_TOKEN_NAMESPACE = uuid.UUID("0d7e3c1a-94b2-5f1e-8a7c-3b6f2d9e4c21")
+#: What a native FMU takes from the pythonfmu FMU's resources/ (the rest is Python).
+_RESOURCES = (f"resources/{TABLE_FILE}", f"resources/{START_FILE}")
+_ZERO = "{00000000-0000-0000-0000-000000000000}"
+
+
+def fmi_headers() -> Path:
+    """fmpy's FMI 2.0 and 3.0 headers (``fmpy/c-code``): the standard's, not a copy."""
+    import fmpy
+
+    return Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+def native_blocks() -> tuple[str, ...]:
+    """The catalogue blocks a native FMU can be built of, in catalogue order: the player and
+    every block whose C law the core has (``fmus/native/core/<Block>.c``)."""
+    return tuple(n for n in NAMES if n == PLAYER or (CORE_DIR / f"{n}.c").is_file())
+
+
+def _core_files(name: str) -> dict[str, bytes]:
+    """The core's files a block needs: its own source, and every file of the core that is not
+    another block's source (``block.h``, shared helpers)."""
+    others = {f"{n}.c" for n in NAMES if n != name}
+    return {p.name: p.read_bytes() for p in sorted(CORE_DIR.iterdir())
+            if p.suffix in (".c", ".h") and p.name not in others}
+
+
+def _sources(name: str, fmi_version: int, root: ET.Element) -> dict[str, bytes]:
+    """``sources/`` of a native FMU but ``config.h``: the layer, the law, layout, model.c."""
+    files = {} if name == PLAYER else _core_files(name)
+    if name == PLAYER:
+        files["block.h"] = (CORE_DIR / "block.h").read_bytes()
+    layer = ["model.h", "instance.c", f"fmi{fmi_version}.c"]
+    if name == PLAYER:
+        layer += ["player.h", "player.c"]
+    files.update({f: (FMI_DIR / f).read_bytes() for f in layer})
+    lay = block_layout.layout(name)
+    files[f"{name}_layout.h"] = block_layout.header(lay).encode()
+    files["model.c"] = model_c(lay, root, fmi_version, name == PLAYER).encode()
+    return dict(sorted(files.items()))
+
+
+def config_h(name: str, token: str) -> str:
+    """``config.h`` of a model: its name, identifier and token."""
+    return (f"/* config.h of {name}: generated by fmus/native/build.py -- do not edit. */\n"
+            f"#ifndef CONFIG_H\n#define CONFIG_H\n\n"
+            f'#define MODEL_NAME "{name}"\n#define MODEL_IDENTIFIER {name}\n'
+            f'#define INSTANTIATION_TOKEN "{token}"\n\n#endif\n')
+
+
+def build_description(name: str, sources: Iterable[str]) -> bytes:
+    """``sources/buildDescription.xml`` (FMI 3.0): one source file set, C99, no contraction."""
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    config = ET.SubElement(root, "BuildConfiguration", modelIdentifier=name)
+    files = ET.SubElement(config, "SourceFileSet", language="C99",
+                          compilerOptions="-ffp-contract=off")
+    for source in sources:
+        ET.SubElement(files, "SourceFile", name=source)
+    ET.SubElement(config, "Library", name="m", external="true",
+                  description="the C math library (-lm)")
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def _c_sources(sources: Mapping[str, bytes]) -> list[str]:
+    return sorted(n for n in sources if n.endswith(".c"))
+
+
+def native_token(root: ET.Element, entries: Mapping[str, bytes], identity: str) -> str:
+    """The GUID / instantiation token of a native FMU: a UUID of its model description (with
+    a zero token) and its ``sources/`` (but ``config.h``) and ``resources/``; ``root`` is
+    left unchanged."""
+    declared = root.get(identity)
+    root.set(identity, _ZERO)
+    digest = hashlib.sha256(ET.tostring(root, encoding="utf-8"))
+    for name in sorted(entries):
+        if name.startswith(("sources/", "resources/")) and name != "sources/config.h":
+            digest.update(name.encode() + b"\0" + hashlib.sha256(entries[name]).digest())
+    if declared is not None:
+        root.set(identity, declared)
+    return "{" + str(uuid.uuid5(_TOKEN_NAMESPACE, digest.hexdigest())) + "}"
+
+
+def _native_description(root: ET.Element, name: str, fmi_version: int,
+                        sources: Mapping[str, bytes]) -> None:
+    """The pythonfmu FMU's model description made the native FMU's (in place)."""
+    root.set("generationTool", GENERATOR)
+    root.set("version", f"{_project_version()}+native")
+    cosim = root.find("CoSimulation")
+    cosim.set("needsExecutionTool", "false")
+    cosim.set("canBeInstantiatedOnlyOncePerProcess", "false")
+    state = "canGetAndSetFMUstate" if fmi_version == 2 else "canGetAndSetFMUState"
+    cosim.set(state, "true")
+    cosim.set(state.replace("GetAndSet", "Serialize"), "true")
+    if fmi_version == 2:
+        files = ET.SubElement(cosim, "SourceFiles")
+        for source in _c_sources(sources):
+            ET.SubElement(files, "File", name=source)
+
+
+def compile_binary(source_dir: Path, name: str, dest: Path, compiler: str = "cc") -> Path:
+    """Compile the FMU's sources in ``source_dir`` into the shared library ``dest``.
+
+    Raises
+    ------
+    BuildError
+        When there is no compiler or it refuses the sources (its messages quoted).
+    """
+    windows = "mingw" in compiler
+    flags = [*CFLAGS, "-shared", f"-I{source_dir}", f"-I{fmi_headers()}"]
+    if not windows:
+        flags.append("-fPIC")
+    sources = sorted(str(p) for p in source_dir.glob("*.c"))
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    command = [compiler, *flags, *sources, "-o", str(dest), "-lm"]
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, check=False)
+    except OSError as exc:
+        raise BuildError(f"cannot run the C compiler {compiler!r} for the native {name} FMU: "
+                         f"{exc}; install one (Debian: apt-get install gcc)") from None
+    if done.returncode != 0:
+        raise BuildError(f"the C compiler refused the native {name} FMU's sources: "
+                         f"{(done.stderr or done.stdout).strip()[:2000]}")
+    return dest
+
+
+def c_compiler() -> str:
+    """The system C compiler: ``$CC``, else ``cc``."""
+    return os.environ.get("CC") or "cc"
+
+
+def _native_fmu(name: str, python_fmu: Path, fmi_version: int, work: Path) -> Path:
+    """The native FMU of ``name`` from its pythonfmu build ``python_fmu``: written to ``work``."""
+    with zipfile.ZipFile(python_fmu) as zf:
+        root = ET.fromstring(zf.read("modelDescription.xml"))
+        resources = {n: zf.read(n) for n in zf.namelist() if n in _RESOURCES}
+    sources = _sources(name, fmi_version, root)
+    _native_description(root, name, fmi_version, sources)
+    entries = {f"sources/{n}": text for n, text in sources.items()}
+    if fmi_version == 3:
+        entries["sources/buildDescription.xml"] = build_description(name, _c_sources(sources))
+    entries.update(resources)
+    identity = _IDENTITY[fmi_version]
+    ET.indent(root)
+    token = native_token(root, entries, identity)
+    root.set(identity, token)
+    entries["sources/config.h"] = config_h(name, token).encode()
+    source_dir = work / name / "sources"
+    source_dir.mkdir(parents=True)
+    for entry, data in entries.items():
+        if entry.startswith("sources/"):
+            (source_dir / entry.removeprefix("sources/")).write_bytes(data)
+    linux, windows = PLATFORMS[fmi_version]
+    binary = compile_binary(source_dir, name, work / name / f"{name}.so", c_compiler())
+    entries[f"binaries/{linux}/{name}.so"] = binary.read_bytes()
+    if shutil.which(MINGW):
+        dll = compile_binary(source_dir, name, work / name / f"{name}.dll", MINGW)
+        entries[f"binaries/{windows}/{name}.dll"] = dll.read_bytes()
+    buffer = io.BytesIO()
+    ET.ElementTree(root).write(buffer, encoding="UTF-8", xml_declaration=True)
+    entries["modelDescription.xml"] = buffer.getvalue() + b"\n"
+    return write_zip(work / f"{name}.fmu", entries)
+
+
+def identity_problem(path: str | Path) -> str | None:
+    """Whether the token of a native FMU is still the one of its content (the model
+    description, ``sources/`` and ``resources/``) and the one its ``config.h`` compiles in;
+    None when they agree, or the FMU was not built here."""
+    with zipfile.ZipFile(path) as zf:
+        entries = {i.filename: zf.read(i) for i in zf.infolist() if not i.is_dir()}
+    try:
+        root = ET.fromstring(entries.pop("modelDescription.xml"))
+    except (KeyError, ET.ParseError):
+        return "no readable modelDescription.xml"
+    if root.get("generationTool") != GENERATOR:
+        return None
+    identity = "instantiationToken" if root.get("fmiVersion", "").startswith("3") else "guid"
+    ET.indent(root)
+    expected = native_token(root, entries, identity)
+    declared = root.get(identity)
+    if declared != expected:
+        return (f"its {identity} {declared} is not the one of its content ({expected}): the model "
+                f"description or the sources were edited after the build")
+    if f'"{declared}"'.encode() not in entries.get("sources/config.h", b""):
+        return f"its sources/config.h does not compile in its {identity} {declared}"
+    return None
+
+
+def build_native_fmus(out_dir: str | Path, reference: str | Path | None = None,
+                      names: Iterable[str] | None = None, overwrite: bool = True,
+                      fmi_version: int = 2,
+                      start_values: Mapping[str, Mapping[str, object]] | None = None,
+                      origin: Mapping[str, object] | None = None) -> dict[str, Path]:
+    """Build the native FMUs of the blocks ``names`` (default: :func:`native_blocks`).
+
+    The parameters are those of :func:`fmus.build.build_fmus` (whose pythonfmu build gives
+    each native FMU its model description and resources); all FMUs are built in a
+    temporary folder and only then moved into ``out_dir``, all or nothing.
+
+    Raises
+    ------
+    BuildError
+        As :func:`fmus.build.build_fmus`; also for a block the core has no C law of yet
+        (naming the blocks it has), no C compiler, or sources the compiler refuses.
+    """
+    fmi_version = check_fmi_version(fmi_version)
+    available = native_blocks()
+    names = available if names is None else tuple(names)
+    unknown = [n for n in names if n not in CATALOGUE]
+    if unknown:
+        raise BuildError(f"no FMU called {unknown}; the catalogue has {list(NAMES)}")
+    missing = [n for n in names if n not in available]
+    if missing:
+        raise BuildError(f"no C law yet for {missing} (fmus/native/core); native FMUs can be built "
+                         f"of {list(available)}", parameters=("names",))
+    names = tuple(n for n in NAMES if n in names)
+    out_dir = Path(out_dir)
+    with tempfile.TemporaryDirectory(prefix="contouring-native-build-") as tmp:
+        python_fmus = build_fmus(Path(tmp) / "python", reference, names, fmi_version=fmi_version,
+                                 start_values=start_values, origin=origin)
+        work = Path(tmp) / "native"
+        work.mkdir()
+        built = {n: _native_fmu(n, python_fmus[n], fmi_version, work) for n in names}
+        differ = [out_dir / p.name for p in built.values()
+                  if (out_dir / p.name).exists() and (out_dir / p.name).read_bytes() != p.read_bytes()]
+        if differ and not overwrite:
+            raise BuildError(f"{', '.join(map(str, differ))} already exist(s) and differ(s) from "
+                             f"this build; give overwrite to replace them, or another out_dir",
+                             parameters=("overwrite", "out_dir"))
+        out_dir.mkdir(parents=True, exist_ok=True)
+        return _install_all(built, out_dir)
