@@ -44,6 +44,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from components.catalogue import CATALOGUE, NAMES
+from fmus._adapter import START_FILE
 from fmus.build import (
     PLAYER,
     TABLE_FILE,
@@ -54,7 +55,6 @@ from fmus.build import (
     check_fmi_version,
     write_zip,
 )
-from fmus._adapter import START_FILE
 from fmus.native import layout as block_layout
 from fmus.native.model_c import model_c
 
