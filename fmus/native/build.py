@@ -34,6 +34,7 @@ from __future__ import annotations
 import hashlib
 import io
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -83,32 +84,73 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
+_INFO = re.compile(r"^const BlockInfo (\w+)_info\b", re.M)
+_INCLUDE = re.compile(r'^#include "([^"]+)"', re.M)
+
+
+def _block_sources() -> dict[str, str]:
+    """Block name -> the core's C file that defines its ``<Block>_info``."""
+    found = {}
+    for path in sorted(CORE_DIR.glob("*.c")):
+        for name in _INFO.findall(path.read_text(encoding="utf-8")):
+            found.setdefault(name, path.name)
+    return found
+
+
 def native_blocks() -> tuple[str, ...]:
     """The catalogue blocks a native FMU can be built of, in catalogue order: the player and
-    every block whose C law the core has (``fmus/native/core/<Block>.c``)."""
-    return tuple(n for n in NAMES if n == PLAYER or (CORE_DIR / f"{n}.c").is_file())
+    every block whose C law the core has (a ``const BlockInfo <Block>_info`` in
+    ``fmus/native/core``)."""
+    laws = _block_sources()
+    return tuple(n for n in NAMES if n == PLAYER or n in laws)
 
 
-def _core_files(name: str) -> dict[str, bytes]:
-    """The core's files a block needs: its own source, and every file of the core that is not
-    another block's source (``block.h``, shared helpers)."""
-    others = {f"{n}.c" for n in NAMES if n != name}
-    return {p.name: p.read_bytes() for p in sorted(CORE_DIR.iterdir())
-            if p.suffix in (".c", ".h") and p.name not in others}
+def _generated(include: str) -> str | None:
+    """The text of a header :mod:`fmus.native.layout` generates, else None."""
+    if include == block_layout.KINDS_HEADER:
+        return block_layout.kinds_header()
+    if include.endswith("_layout.h") and include.removesuffix("_layout.h") in CATALOGUE:
+        return block_layout.header(block_layout.layout(include.removesuffix("_layout.h")))
+    return None
+
+
+def _closure(roots: Iterable[tuple[str, bytes]]) -> dict[str, bytes]:
+    """``roots`` and every local file they include, transitively: the core's headers with
+    the source of each (``crosscoupled.h`` brings ``crosscoupled.c``), the generated layout
+    headers.  The core's registry (``core.c``) is no block's: it is never reached."""
+    files: dict[str, bytes] = {}
+    todo = list(roots)
+    while todo:
+        name, data = todo.pop()
+        if name in files:
+            continue
+        files[name] = data
+        for include in _INCLUDE.findall(data.decode("utf-8")):
+            text = _generated(include)
+            if text is not None:
+                todo.append((include, text.encode()))
+                continue
+            for candidate in (CORE_DIR / include, FMI_DIR / include):
+                if candidate.is_file():
+                    todo.append((include, candidate.read_bytes()))
+                    source = candidate.with_suffix(".c")
+                    if include.endswith(".h") and source.is_file():
+                        todo.append((source.name, source.read_bytes()))
+                    break
+    return files
 
 
 def _sources(name: str, fmi_version: int, root: ET.Element) -> dict[str, bytes]:
-    """``sources/`` of a native FMU but ``config.h``: the layer, the law, layout, model.c."""
-    files = {} if name == PLAYER else _core_files(name)
-    if name == PLAYER:
-        files["block.h"] = (CORE_DIR / "block.h").read_bytes()
-    layer = ["model.h", "instance.c", f"fmi{fmi_version}.c"]
-    if name == PLAYER:
-        layer += ["player.h", "player.c"]
-    files.update({f: (FMI_DIR / f).read_bytes() for f in layer})
+    """``sources/`` of a native FMU but ``config.h``: the layer, the law, layouts, model.c."""
+    layer = ["instance.c", f"fmi{fmi_version}.c"] + (["player.c"] if name == PLAYER else [])
+    roots = [(f, (FMI_DIR / f).read_bytes()) for f in layer]
+    if name != PLAYER:
+        law = _block_sources()[name]
+        roots.append((law, (CORE_DIR / law).read_bytes()))
     lay = block_layout.layout(name)
-    files[f"{name}_layout.h"] = block_layout.header(lay).encode()
-    files["model.c"] = model_c(lay, root, fmi_version, name == PLAYER).encode()
+    roots.append(("model.c", model_c(lay, root, fmi_version, name == PLAYER).encode()))
+    files = _closure(roots)
+    files.pop("config.h", None)  # written with the token
     return dict(sorted(files.items()))
 
 

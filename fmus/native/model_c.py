@@ -36,8 +36,11 @@ def _variables(root: ET.Element, fmi_version: int) -> list[tuple[int, str, str, 
     out = []
     for var in root.find("ModelVariables"):
         typed = var if fmi_version == 3 else next(iter(var))
+        start = typed.get("start")
+        if fmi_version == 3 and typed.tag == "String" and typed.find("Start") is not None:
+            start = typed.find("Start").get("value")  # FMI 3.0: <String><Start value=.../>
         out.append((int(var.get("valueReference")), var.get("name"), var.get("causality"),
-                    typed.tag, typed.get("start")))
+                    typed.tag, start))
     return out
 
 
