@@ -85,8 +85,10 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
 
 @click.command("export-ssp")
 @loop_options("The SSP archive to write (.ssp).")
+@click.option("--native", is_flag=True, help="Pack native FMUs (C, built with the system C "
+              "compiler; no Python needed by the host) instead of the pythonfmu ones.")
 def export_ssp_command(reference: Path, out: Path, no_contour: bool, contour_block: str | None,
-                       sets: tuple[str, ...]) -> None:
+                       sets: tuple[str, ...], native: bool) -> None:
     """Write the paper loop as a self-contained SSP 1.0 archive (the loop of Fig. 4).
 
     The archive holds SystemStructure.ssd (validated against the SSP 1.0 schema) and the
@@ -94,7 +96,7 @@ def export_ssp_command(reference: Path, out: Path, no_contour: bool, contour_blo
     """
     from orchestration.interop.ssp_write import export_ssp
 
-    export_loop(export_ssp, "SSP", reference, out, no_contour, contour_block, sets)
+    export_loop(export_ssp, "SSP", reference, out, no_contour, contour_block, sets, native=native)
 
 
 def run_from_ssp(ctx: click.Context, ssp: Path, engine: str, order: str,

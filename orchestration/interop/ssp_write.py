@@ -215,6 +215,7 @@ def export_ssp(
     parameters: Mapping[str, Any] | None = None,
     step_size: float = SAMPLE_PERIOD,
     blocks: Mapping[str, str | None] | None = None,
+    native: bool = False,
 ) -> Path:
     """Write the paper's loop as a self-contained SSP 1.0 archive.
 
@@ -238,6 +239,10 @@ def export_ssp(
         The block of a role (``{"Contour": "none"}``): the SSP holds the blocks chosen.
     step_size : float
         Communication step [s] (1e-4 s, the 10 kHz loop).
+    native : bool
+        Pack native FMUs (:func:`fmus.native.build.build_native_fmus`: C, no Python in the
+        FMUs or the host) instead of the pythonfmu ones: the same model descriptions, so
+        the same SSP.
 
     Returns
     -------
@@ -257,10 +262,15 @@ def export_ssp(
     system = ssp_system(table, contour, parameters, blocks)
     with tempfile.TemporaryDirectory(prefix="contouring-ssp-") as tmp:
         csv = table.to_csv(Path(tmp) / FILE_NAME)
-        # only the player changes with the table: the other FMUs come from the build cache
-        fmu_dir = ensure_fmus(DEFAULT_FMU_DIR)
-        built = {kind: fmu_dir / f"{kind}.fmu" for kind in CATALOGUE}
-        built.update(build_fmus(Path(tmp) / "fmus", csv, names=[PLAYER]))
+        if native:
+            from fmus.native.build import build_native_fmus
+
+            built = build_native_fmus(Path(tmp) / "fmus", csv,
+                                      names={comp.kind for comp in system.components})
+        else:  # only the player changes with the table: the other FMUs come from the cache
+            fmu_dir = ensure_fmus(DEFAULT_FMU_DIR)
+            built = {kind: fmu_dir / f"{kind}.fmu" for kind in CATALOGUE}
+            built.update(build_fmus(Path(tmp) / "fmus", csv, names=[PLAYER]))
         mds = {kind: read_model_description(str(path)) for kind, path in built.items()}
         # the player's own stop time (one step per sample), so the FMU and the SSP agree
         times = ExperimentTimes(0.0, float(mds["TrajectoryReference"].defaultExperiment.stopTime),
