@@ -41,6 +41,7 @@ import tempfile
 import uuid
 import zipfile
 from collections.abc import Iterable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -334,7 +335,11 @@ def build_native_fmus(out_dir: str | Path, reference: str | Path | None = None,
                                  start_values=start_values, origin=origin)
         work = Path(tmp) / "native"
         work.mkdir()
-        built = {n: _native_fmu(n, python_fmus[n], fmi_version, work) for n in names}
+        # the compilers run in parallel (a compilation is most of a native FMU's build)
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+            futures = {n: pool.submit(_native_fmu, n, python_fmus[n], fmi_version, work)
+                       for n in names}
+            built = {n: future.result() for n, future in futures.items()}
         differ = [out_dir / p.name for p in built.values()
                   if (out_dir / p.name).exists() and (out_dir / p.name).read_bytes() != p.read_bytes()]
         if differ and not overwrite:
