@@ -1,0 +1,79 @@
+"""Runs of the paper loop on native FMUs by three hosts, bit for bit against the pythonfmu FMUs
+and the direct backend: fmpy (the project's master, `run(..., fmu_dir=...)` with the native
+player in the loop, FMI 2.0 and 3.0, every contour block), libcosim (an SSP of native FMUs,
+`export_ssp(native=True)`) and ecos (ecospy over the same SSP)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from components.catalogue import for_role
+from components.roles import CONTOUR
+from fmus.native.build import native_blocks
+from orchestration.run import run
+from trajectory.circle import paper_circle
+
+pytestmark = pytest.mark.integration
+
+#: The paper circle's centre (it starts at the origin and turns counter-clockwise about it).
+POLAR = {"Contour.centre_x": -150e-6, "Contour.centre_y": 0.0}
+
+
+@pytest.fixture(scope="module")
+def circle():
+    return paper_circle()
+
+
+def _same(a, b) -> None:
+    assert list(a.df.columns) == list(b.df.columns)
+    np.testing.assert_array_equal(a.df.to_numpy(), b.df.to_numpy())
+
+
+@pytest.mark.parametrize("block", [b for b in for_role(CONTOUR) if b in native_blocks()])
+def test_native_fmus_run_as_the_direct_backend_bit_for_bit(block, circle, native_dirs):
+    parameters = POLAR if block == "PolarContour" else None
+    direct = run(circle, blocks={CONTOUR: block}, backend="direct", parameters=parameters)
+    for version, backend in ((2, "fmi"), (3, "fmi3")):
+        native = run(circle, blocks={CONTOUR: block}, backend=backend, fmu_dir=native_dirs[version],
+                     reference_source="player", parameters=parameters)
+        _same(native, direct)
+
+
+def test_native_fmus_run_as_the_pythonfmu_fmus_bit_for_bit(circle, native_dirs, fmu_dir, fmu3_dir):
+    for backend, native_dir, python_dir in (("fmi", native_dirs[2], fmu_dir),
+                                            ("fmi3", native_dirs[3], fmu3_dir)):
+        runs = [run(circle, backend=backend, fmu_dir=d, reference_source="player")
+                for d in (native_dir, python_dir)]
+        _same(*runs)
+        assert runs[0].df["q_true.x"].abs().max() > 1e-4  # the stage went round the circle
+
+
+@pytest.fixture(scope="module")
+def ssps(circle, tmp_path_factory):
+    from orchestration.interop.ssp_write import export_ssp
+
+    out = tmp_path_factory.mktemp("ssp")
+    return {"native": export_ssp(circle, out / "native.ssp", native=True),
+            "python": export_ssp(circle, out / "python.ssp")}
+
+
+def test_libcosim_runs_an_ssp_of_native_fmus_as_the_pythonfmu_one(ssps):
+    pytest.importorskip("libcosimpy")
+    from orchestration.interop.ssp_run import run_ssp
+
+    native, python = (run_ssp(ssps[k], engine="libcosim") for k in ("native", "python"))
+    _same(native, python)
+    assert native.df["q_true.x"].abs().max() > 1e-4
+
+
+def test_ecos_runs_an_ssp_of_native_fmus_as_the_pythonfmu_one(ssps):
+    ecospy = pytest.importorskip("ecospy", reason="pip install ecospy (needs Debian's libtbb12)")
+    values = {}
+    for kind, path in ssps.items():
+        with ecospy.EcosSimulation(ssp_path=str(path), step_size=1e-4) as sim:
+            sim.init()
+            sim.step(400)
+            values[kind] = [sim.get_real(f"Plant::{n}") for n in ("q_true.x", "q_true.y", "v_true.x")]
+    assert values["native"] == values["python"]
+    assert abs(values["native"][0]) > 1e-6  # the stage moved
