@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean tbb
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -15,7 +15,15 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/contouring paper --out results/paper
 
-test: $(STAMP)
+# ecos (ecospy, the native FMUs' third host in the tests) needs Debian's libtbb12: installed
+# here only when it is missing, and only as root (otherwise say how; its tests then skip)
+tbb:
+	@if ! /sbin/ldconfig -p 2>/dev/null | grep -q 'libtbb\.so\.12'; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    apt-get install -y -qq libtbb12 >/dev/null || (apt-get update -qq && apt-get install -y -qq libtbb12 >/dev/null); \
+	  else echo "note: the ecos tests need libtbb12 (sudo apt-get install libtbb12)"; fi; fi
+
+test: $(STAMP) tbb
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
