@@ -1,4 +1,4 @@
-"""Every native FMU in a C host with no Python (tests/native/host.c): dlopen, instantiate,
+"""Every native FMU in a C host with no Python (benchmarks/native_host.c): dlopen, instantiate,
 set + doStep + get per step, free; no libpython mapped into the process; 100
 instantiate/free cycles and two instances stepped interleaved (the first equal, bit for bit,
 to an instance stepped alone); the outputs equal the Python block's on the same inputs, bit
