@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from benchmarks.native_host import compile_host, run_host
+from benchmarks.native_host import LAW_SOURCE, compile_host, law_ns, run_host
 from fmus.native.build import native_blocks
 from orchestration import run as run_api
 from orchestration.experiments import EXPERIMENTS, calibrated_parameters
@@ -41,14 +41,18 @@ def _libpython() -> str:
 def host_table(native_dir: Path, python_dir: Path, work: Path) -> pd.DataFrame:
     """ns per set + doStep + get of each block's native FMU and us of its pythonfmu FMU."""
     host = compile_host(work / "host")
+    law = compile_host(work / "law", LAW_SOURCE)
     env = {**os.environ, "LD_PRELOAD": _libpython()}
     rows = []
     for name in native_blocks():
-        native = min(run_host(host, native_dir / f"{name}.fmu", work / f"n{k}", NATIVE_STEPS).ns
-                     for k in range(ROUNDS))
+        native, alone = float("inf"), float("inf")
+        for k in range(ROUNDS):  # the host and the law alone, alternately
+            run = run_host(host, native_dir / f"{name}.fmu", work / f"n{k}", NATIVE_STEPS)
+            native = min(native, run.ns)
+            alone = min(alone, law_ns(law, run.library, NATIVE_STEPS))
         python = min(run_host(host, python_dir / f"{name}.fmu", work / f"p{k}", PYTHON_STEPS,
                               env=env).ns for k in range(2))
-        rows.append({"fmu": name, "native_us_per_step": native / 1e3,
+        rows.append({"fmu": name, "native_us_per_step": native / 1e3, "law_alone_us": alone / 1e3,
                      "pythonfmu_us_per_step": python / 1e3, "pythonfmu_over_native": python / native,
                      "target_met": native / 1e3 < 1.0})
     return pd.DataFrame(rows)
@@ -98,7 +102,9 @@ def run() -> list[tuple[str, pd.DataFrame, str]]:
          f"A C host with no Python (benchmarks/native_host.c), FMI 2.0, best of {ROUNDS} runs of "
          f"{NATIVE_STEPS} steps (pythonfmu: best of 2 of {PYTHON_STEPS}, libpython preloaded, "
          "which it needs to load at all). Per step: one fmi2SetReal of all inputs, fmi2DoStep, "
-         "one fmi2GetReal of all outputs. Target: < 1 us per block per step."),
+         "one fmi2GetReal of all outputs. law_alone_us: the block's BlockInfo.step alone in the same "
+         "binary (benchmarks/native_law.c; 0 for the player, which has none): the rest is the FMI "
+         "layer and the calls. Target: < 1 us per block per step."),
         ("Paper loop through the fmpy master: native FMUs vs pythonfmu FMUs", loop,
          f"The loop of bench_master (calibrated plant, Experiment 1's circle, 16 laps), best of "
          f"{ROUNDS} interleaved rounds per case. speedup_vs_pythonfmu: the pythonfmu run's wall "

@@ -16,15 +16,26 @@ from fmpy import extract, read_model_description
 
 #: The host's C source.
 SOURCE = Path(__file__).with_name("native_host.c")
+#: The law-alone timer's C source (it reads the FMU's own ``MODEL``: fmus/native/fmi/model.h).
+LAW_SOURCE = Path(__file__).with_name("native_law.c")
 
 
-def compile_host(exe: Path) -> Path:
-    """Compile the host into ``exe`` with the core's flags against fmpy's FMI headers."""
-    from fmus.native.build import CFLAGS, c_compiler, fmi_headers
+def compile_host(exe: Path, source: Path = SOURCE) -> Path:
+    """Compile the host (or ``source``: :data:`LAW_SOURCE`) into ``exe`` with the core's flags
+    against fmpy's FMI headers and the native layer's."""
+    from fmus.native.build import CFLAGS, CORE_DIR, FMI_DIR, c_compiler, fmi_headers
 
     subprocess.run([c_compiler(), *CFLAGS, "-D_POSIX_C_SOURCE=200809L", f"-I{fmi_headers()}",
-                    str(SOURCE), "-o", str(exe), "-ldl", "-lm"], check=True)
+                    f"-I{FMI_DIR}", f"-I{CORE_DIR}", str(source), "-o", str(exe), "-ldl", "-lm"],
+                   check=True)
     return exe
+
+
+def law_ns(law: Path, library: Path, steps: int) -> float:
+    """ns per step of the block's law alone in the FMU binary ``library`` (0: the player)."""
+    done = subprocess.run([str(law), str(library), str(steps)], capture_output=True, text=True,
+                          check=True)
+    return float(re.search(r"ns_per_step=([\d.]+)", done.stdout).group(1))
 
 
 def run_host(host: Path, fmu: Path, where: Path, steps: int, cycles: int = 0,

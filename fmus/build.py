@@ -458,6 +458,25 @@ def identity_problem(path: str | Path) -> str | None:
     return None
 
 
+def install(built: dict[str, Path], out_dir: Path, overwrite: bool) -> dict[str, Path]:
+    """Move the FMUs ``built`` into ``out_dir`` (created), all or nothing
+    (:func:`_install_all`); with ``overwrite`` False an FMU there that differs is refused
+    before anything is written (an identical one is left as it is).
+
+    Raises
+    ------
+    BuildError
+    """
+    differ = [out_dir / p.name for p in built.values()
+              if (out_dir / p.name).exists() and (out_dir / p.name).read_bytes() != p.read_bytes()]
+    if differ and not overwrite:
+        raise BuildError(f"{', '.join(map(str, differ))} already exist(s) and differ(s) from "
+                         f"this build; give overwrite to replace them, or another out_dir",
+                         parameters=("overwrite", "out_dir"))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return _install_all(built, out_dir)
+
+
 def _install_all(built: dict[str, Path], out_dir: Path) -> dict[str, Path]:
     """Copy every built FMU into ``out_dir``, all or nothing: each is copied to a temporary
     name there first (mode 0644), and only when all copies are whole are they renamed into
@@ -641,11 +660,4 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
             for key in [k for k in sys.modules if k in modules or k.split(".")[0] == package]:
                 del sys.modules[key]
             importlib.invalidate_caches()
-        differ = [out_dir / p.name for p in built.values()
-                  if (out_dir / p.name).exists() and (out_dir / p.name).read_bytes() != p.read_bytes()]
-        if differ and not overwrite:
-            raise BuildError(f"{', '.join(map(str, differ))} already exist(s) and differ(s) from "
-                             f"this build; give overwrite to replace them, or another out_dir",
-                             parameters=("overwrite", "out_dir"))
-        out_dir.mkdir(parents=True, exist_ok=True)
-        return _install_all(built, out_dir)
+        return install(built, out_dir, overwrite)

@@ -51,10 +51,10 @@ from fmus.build import (
     PLAYER,
     TABLE_FILE,
     BuildError,
-    _install_all,
     _project_version,
     build_fmus,
     check_fmi_version,
+    install,
     write_zip,
 )
 from fmus.native import layout as block_layout
@@ -340,11 +340,4 @@ def build_native_fmus(out_dir: str | Path, reference: str | Path | None = None,
             futures = {n: pool.submit(_native_fmu, n, python_fmus[n], fmi_version, work)
                        for n in names}
             built = {n: future.result() for n, future in futures.items()}
-        differ = [out_dir / p.name for p in built.values()
-                  if (out_dir / p.name).exists() and (out_dir / p.name).read_bytes() != p.read_bytes()]
-        if differ and not overwrite:
-            raise BuildError(f"{', '.join(map(str, differ))} already exist(s) and differ(s) from "
-                             f"this build; give overwrite to replace them, or another out_dir",
-                             parameters=("overwrite", "out_dir"))
-        out_dir.mkdir(parents=True, exist_ok=True)
-        return _install_all(built, out_dir)
+        return install(built, out_dir, overwrite)

@@ -215,14 +215,15 @@ def _string_starts_as_elements(path: Path) -> None:
 def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
                      contour: bool = True, parameters: Mapping[str, Any] | None = None,
                      step_size: float = SAMPLE_PERIOD, fmi_version: int = 2,
-                     blocks: Mapping[str, str | None] | None = None) -> Path:
+                     blocks: Mapping[str, str | None] | None = None, native: bool = False) -> Path:
     """Write the loop as one container FMU (see the module docstring).
 
     Parameters are those of :func:`orchestration.interop.ssp_write.export_ssp`: the system
     (:func:`orchestration.engines.foreign.player_system`), the FMUs and every parameter
     value are the same as in the SSP, built here from the system and its FMUs (the player
     built with the table, the other blocks' FMUs from ``build/fmus`` or ``build/fmus3``,
-    built if stale).  ``fmi_version=3`` packs the FMI 3.0 FMUs into an FMI 3.0 container.
+    built if stale).  ``fmi_version=3`` packs the FMI 3.0 FMUs into an FMI 3.0 container;
+    ``native`` the native FMUs (:func:`fmus.native.build.build_native_fmus`, the player too).
     """
     if fmi_version not in (2, 3):
         raise ContainerError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
@@ -231,11 +232,19 @@ def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
     system = player_system(table, contour, parameters, blocks, ContainerError)
     with tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
         csv = table.to_csv(Path(tmp) / "table" / FILE_NAME)
-        player = build_fmus(Path(tmp) / "player", csv, names=[PLAYER],
-                            fmi_version=fmi_version)[PLAYER]
-        cache = ensure_fmus(DEFAULT_FMU_DIRS[fmi_version], fmi_version)
-        fmus = {c.name: player if c.kind == PLAYER else cache / f"{c.kind}.fmu"
-                for c in system.components}
+        if native:
+            from fmus.native.build import build_native_fmus
+
+            built = build_native_fmus(Path(tmp) / "native", csv, fmi_version=fmi_version,
+                                      names={c.kind for c in system.components})
+            fmus = {c.name: built[c.kind] for c in system.components}
+            player = built[PLAYER]
+        else:
+            player = build_fmus(Path(tmp) / "player", csv, names=[PLAYER],
+                                fmi_version=fmi_version)[PLAYER]
+            cache = ensure_fmus(DEFAULT_FMU_DIRS[fmi_version], fmi_version)
+            fmus = {c.name: player if c.kind == PLAYER else cache / f"{c.kind}.fmu"
+                    for c in system.components}
         # the player's own stop time (one step per sample), as the SSP takes it
         stop = float(read_model_description(str(player)).defaultExperiment.stopTime)
         return build_container(system, fmus, table, ExperimentTimes(0.0, stop, step_size), out,

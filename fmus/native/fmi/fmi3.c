@@ -117,67 +117,61 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     return instance ? (fmi3Status)instance_set_real(INST, vr, nvr, values, VT_REAL) : fmi3Error;
 }
 
-fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                        fmi3Int32 values[], size_t nValues) {
+/* Int32 and Boolean values pass through doubles, in batches: into / from `ints` or, when it
+   is NULL, `bools`. */
+static fmi3Status get_batched(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                              int type, fmi3Int32 *ints, fmi3Boolean *bools) {
     double buf[MAX_BATCH];
     size_t done = 0, k;
-    (void)nValues;
     if (instance == NULL) return fmi3Error;
     while (done < nvr) {
         size_t n = nvr - done < MAX_BATCH ? nvr - done : MAX_BATCH;
-        int status = instance_get_real(INST, vr + done, n, buf, VT_INTEGER);
+        int status = instance_get_real(INST, vr + done, n, buf, type);
         if (status != ST_OK) return (fmi3Status)status;
-        for (k = 0; k < n; k++) values[done + k] = (fmi3Int32)buf[k];
+        for (k = 0; k < n; k++) {
+            if (ints) ints[done + k] = (fmi3Int32)buf[k];
+            else bools[done + k] = buf[k] != 0.0;
+        }
         done += n;
     }
     return fmi3OK;
+}
+static fmi3Status set_batched(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                              int type, const fmi3Int32 *ints, const fmi3Boolean *bools) {
+    double buf[MAX_BATCH];
+    size_t done = 0, k;
+    if (instance == NULL) return fmi3Error;
+    while (done < nvr) {
+        size_t n = nvr - done < MAX_BATCH ? nvr - done : MAX_BATCH;
+        int status;
+        for (k = 0; k < n; k++)
+            buf[k] = ints ? (double)ints[done + k] : (bools[done + k] ? 1.0 : 0.0);
+        status = instance_set_real(INST, vr + done, n, buf, type);
+        if (status != ST_OK) return (fmi3Status)status;
+        done += n;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
+                        fmi3Int32 values[], size_t nValues) {
+    (void)nValues;
+    return get_batched(instance, vr, nvr, VT_INTEGER, values, NULL);
 }
 fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                         const fmi3Int32 values[], size_t nValues) {
-    double buf[MAX_BATCH];
-    size_t done = 0, k;
     (void)nValues;
-    if (instance == NULL) return fmi3Error;
-    while (done < nvr) {
-        size_t n = nvr - done < MAX_BATCH ? nvr - done : MAX_BATCH;
-        int status;
-        for (k = 0; k < n; k++) buf[k] = (double)values[done + k];
-        status = instance_set_real(INST, vr + done, n, buf, VT_INTEGER);
-        if (status != ST_OK) return (fmi3Status)status;
-        done += n;
-    }
-    return fmi3OK;
+    return set_batched(instance, vr, nvr, VT_INTEGER, values, NULL);
 }
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                           fmi3Boolean values[], size_t nValues) {
-    double buf[MAX_BATCH];
-    size_t done = 0, k;
     (void)nValues;
-    if (instance == NULL) return fmi3Error;
-    while (done < nvr) {
-        size_t n = nvr - done < MAX_BATCH ? nvr - done : MAX_BATCH;
-        int status = instance_get_real(INST, vr + done, n, buf, VT_BOOLEAN);
-        if (status != ST_OK) return (fmi3Status)status;
-        for (k = 0; k < n; k++) values[done + k] = buf[k] != 0.0;
-        done += n;
-    }
-    return fmi3OK;
+    return get_batched(instance, vr, nvr, VT_BOOLEAN, NULL, values);
 }
 fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                           const fmi3Boolean values[], size_t nValues) {
-    double buf[MAX_BATCH];
-    size_t done = 0, k;
     (void)nValues;
-    if (instance == NULL) return fmi3Error;
-    while (done < nvr) {
-        size_t n = nvr - done < MAX_BATCH ? nvr - done : MAX_BATCH;
-        int status;
-        for (k = 0; k < n; k++) buf[k] = values[done + k] ? 1.0 : 0.0;
-        status = instance_set_real(INST, vr + done, n, buf, VT_BOOLEAN);
-        if (status != ST_OK) return (fmi3Status)status;
-        done += n;
-    }
-    return fmi3OK;
+    return set_batched(instance, vr, nvr, VT_BOOLEAN, NULL, values);
 }
 fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                          fmi3String values[], size_t nValues) {

@@ -1,0 +1,47 @@
+/* The block's law alone, inside a native FMU's binary: the cost of BlockInfo.step without
+ * the FMI layer, to split native_host.c's set + doStep + get into law and layer.
+ *
+ *   native_law LIBRARY STEPS
+ *
+ * dlopen the FMU's binary, take its `MODEL` (fmus/native/fmi/model.h), init the block at the
+ * FMU's start values and step it STEPS times on native_host.c's inputs.  Prints one line:
+ * "ok steps=N ns_per_step=T".  The player (no BlockInfo) prints "ok steps=0 ns_per_step=0".
+ */
+#include <dlfcn.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "model.h"
+
+int main(int argc, char **argv) {
+    void *lib, *sym;
+    const ModelDesc *m;
+    double p[256], x[256], u[64], y[64], seconds;
+    char msg[512];
+    long steps, n;
+    int k;
+    struct timespec t0, t1;
+    if (argc != 3) return fprintf(stderr, "usage: native_law LIBRARY STEPS\n"), 2;
+    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (lib == NULL || (sym = dlsym(lib, "MODEL")) == NULL)
+        return fprintf(stderr, "%s\n", dlerror()), 2;
+    m = sym;
+    steps = atol(argv[2]);
+    if (m->block == NULL) return printf("ok steps=0 ns_per_step=0\n"), 0;
+    memcpy(p, m->p_start, (size_t)m->np * sizeof(double));
+    if (m->block->init(p, x, y, msg, sizeof msg)) return fprintf(stderr, "%s\n", msg), 1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (n = 0; n < steps; n++) {
+        double t = (double)n * 1e-4;
+        for (k = 0; k < m->nu; k++) u[k] = 1e-3 * sin(2.0 * 3.141592653589793 * (k + 1) * 5.0 * t);
+        if (m->block->step(p, x, u, y, t, 1e-4, msg, sizeof msg))
+            return fprintf(stderr, "%s\n", msg), 1;
+    }
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    seconds = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
+    printf("ok steps=%ld ns_per_step=%.1f\n", steps, 1e9 * seconds / (double)steps);
+    return 0;
+}
