@@ -77,3 +77,16 @@ def test_ecos_runs_an_ssp_of_native_fmus_as_the_pythonfmu_one(ssps):
             values[kind] = [sim.get_real(f"Plant::{n}") for n in ("q_true.x", "q_true.y", "v_true.x")]
     assert values["native"] == values["python"]
     assert abs(values["native"][0]) > 1e-6  # the stage moved
+
+
+def test_a_container_fmu_of_native_fmus_runs_as_the_pythonfmu_one(circle, tmp_path):
+    from fmpy import simulate_fmu
+
+    from orchestration.engines.container import export_container
+
+    runs = [simulate_fmu(str(export_container(circle, tmp_path / f"{kind}.fmu", native=kind == "n")),
+                         stop_time=0.02, output_interval=1e-4, step_size=1e-4) for kind in "np"]
+    assert runs[0].dtype.names == runs[1].dtype.names
+    for name in runs[0].dtype.names:
+        np.testing.assert_array_equal(runs[0][name], runs[1][name])
+    assert abs(runs[0]["Plant.q_true.x"][-1]) > 1e-5  # the stage moved
