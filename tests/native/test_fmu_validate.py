@@ -104,3 +104,36 @@ def test_fmpy_compile_rebuilds_the_binary_from_the_sources(version, name, native
     assert len(runs[0]) > 100
     for field in runs[0].dtype.names:
         np.testing.assert_array_equal(runs[1][field], runs[0][field])
+
+
+def _standard_functions(version: int) -> list[str]:
+    """Every function the standard's header declares (fmpy's copy)."""
+    import re
+
+    from fmus.native.build import fmi_headers
+
+    text = (fmi_headers() / f"fmi{version}Functions.h").read_text(encoding="utf-8")
+    return re.findall(rf"FMI{version}_Export fmi{version}\w+TYPE\s+(fmi{version}\w+);", text)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_the_binaries_export_every_function_of_the_standard(version, native_dirs, tmp_path):
+    from fmus.native.build import MINGW, PLATFORMS
+
+    wanted = _standard_functions(version)
+    assert len(wanted) > 40
+    linux, windows = PLATFORMS[version]
+    with zipfile.ZipFile(native_dirs[version] / "XYStage.fmu") as zf:
+        zf.extractall(tmp_path)
+        names = zf.namelist()
+    nm = subprocess.run(["nm", "-D", "--defined-only", str(tmp_path / "binaries" / linux / "XYStage.so")],
+                        capture_output=True, text=True, check=True).stdout
+    assert [f for f in wanted if f not in nm.split()] == []
+    if shutil.which(MINGW) is None:  # no cross compiler at the build: no Windows binary
+        assert not any(n.startswith(f"binaries/{windows}/") for n in names)
+        return
+    dump = subprocess.run([MINGW.replace("gcc", "objdump"), "-p",
+                           str(tmp_path / "binaries" / windows / "XYStage.dll")],
+                          capture_output=True, text=True, check=True).stdout
+    assert [f for f in wanted if f not in dump.split()] == []
+    assert "DLL Name: KERNEL32.dll" in dump and "python" not in dump.lower()
