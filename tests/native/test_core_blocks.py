@@ -19,11 +19,13 @@ import random
 import struct
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from components.catalogue import spec
 from components.parameters import ParameterError, SignalError, with_values
 from components.stage import TravelLimitError
-from fmus.native.core import BlockError, compiler, load
+from fmus.native.core import BlockError, Core, build, compiler, load
 
 pytestmark = pytest.mark.skipif(compiler() is None,
                                 reason="no C compiler found: the native core cannot be built")
@@ -82,8 +84,10 @@ def contour_inputs(name: str, n: int, seed: int) -> list[list[float]]:
     return out
 
 
-def compare(core, name: str, values: dict, inputs: list[list[float]]) -> None:
-    """Step the Python and the C block on ``inputs``: every output bit-equal, every step."""
+def compare(core, name: str, values: dict, inputs: list[list[float]], refusals: bool = False) -> None:
+    """Step the Python and the C block on ``inputs``: every output bit-equal, every step.  With
+    ``refusals``, where the Python block refuses a step the C block must refuse it in the same
+    words (and the run ends there); without, every step must be taken."""
     entry = spec(name)
     py = entry.block(with_values(entry.defaults(), values))
     native = core[name]
@@ -91,7 +95,15 @@ def compare(core, name: str, values: dict, inputs: list[list[float]]) -> None:
     x, y = native.init(p)
     assert bits(y) == bits(py.output_values())
     for k, u in enumerate(inputs):
-        expected = py.step_values(u, H)
+        try:
+            expected = py.step_values(u, H)
+        except (ValueError, RuntimeError) as exc:
+            if not refusals:
+                raise
+            with pytest.raises(BlockError) as got:
+                native.step(p, x, u, k * H, H)
+            assert str(got.value) == f"{name}: {exc}"
+            return
         got = native.step(p, x, u, k * H, H)
         if bits(got) != bits(expected):
             diff = [(o.name, e, g) for o, e, g in zip(entry.outputs, expected, got, strict=True)
@@ -153,6 +165,26 @@ CONTOUR_CASES = [
                          ids=[f"{n}-{','.join(v) or 'defaults'}" for n, v in CONTOUR_CASES])
 def test_contour_blocks_equal_python(core, name, values):
     compare(core, name, values, contour_inputs(name, STEPS, 3))
+
+
+def _has_fma() -> bool:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            return any(line.startswith("flags") and " fma " in f"{line} " for line in info)
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not _has_fma(), reason="the CPU has no FMA: nothing to contract")
+def test_a_build_with_contraction_allowed_keeps_the_bits(tmp_path):
+    """GCC's GNU dialect contracts a * b + c into an FMA where the CPU has one (a build
+    without -ffp-contract=off: fmpy compile, a target's toolchain): the sources switch it off
+    themselves (common.h), so such a build gives the same bits.  Without that pragma such a
+    build differed from Python in 25 of the 26 hand cases of this file (measured)."""
+    hostile = Core(build(tmp_path, flags=("-std=gnu11", "-O2", "-march=haswell")))
+    compare(hostile, "XYStage", {"travel.x": 0.5, "travel.y": 0.5}, stage_inputs(STEPS, 1))
+    for name, values in [*CONTOUR_CASES[:4], ("AccelerationDOB", DOB_CASES[1])]:
+        compare(hostile, name, values, contour_inputs(name, STEPS, 3))
 
 
 ALL = ("XYStage", "AccelerationDOB", "SlidingModeContour", "CrossCoupledContour",
@@ -237,6 +269,11 @@ def test_parameters_out_of_range_are_refused_in_the_python_words(core, name, val
     assert str(got.value) == f"{name}: {expected.value}"
 
 
+def test_an_unknown_parameter_name_is_refused_naming_it(core):
+    with pytest.raises(BlockError, match=r"^XYStage: unknown parameter\(s\) \['M\.z'\]; known: "):
+        core["XYStage"].parameters({"M.z": 0.3})
+
+
 @pytest.mark.parametrize(("name", "values", "message"), [
     ("XYStage", {"velocity_mode": 2.0},
      "parameter 'velocity_mode' must be the index (0 to 1) of one of filtered,ideal, got 2.0"),
@@ -274,3 +311,42 @@ def test_hypot_round_and_power_are_pythons(core):
         assert same(lib.core_round(r)) == same(float(round(r)))
     assert same(lib.core_pow(0.0, 0.5)) == same(0.0 ** 0.5)
     assert same(lib.core_pow(1.0, 2.5)) == same(1.0 ** 2.5)
+
+
+#: Parameters the random draws leave at their defaults: the step's own (the FMU checks it),
+#: the stage's start and travel (a run beyond the travel is the travel test's).
+FIXED = {"sample_period", "q0.x", "q0.y", "travel.x", "travel.y"}
+
+
+def draw_parameters(data, name: str) -> dict:
+    """Random parameter values about the block's defaults: each real scaled by 0.1 .. 10
+    (kept at 0 where its default is 0, or drawn in a small range where it may be signed), a
+    Boolean either way, a choice any of them, the sub-steps 1 .. 8."""
+    values = {}
+    for p in load()[name].layout.parameters:
+        if p.name in FIXED:
+            continue
+        if p.choices:
+            values[p.name] = data.draw(st.sampled_from(p.choices))
+        elif p.kind == "BOOLEAN":
+            values[p.name] = data.draw(st.booleans())
+        elif p.kind == "INTEGER":
+            values[p.name] = data.draw(st.integers(1, 8))
+        elif p.start != 0.0:
+            values[p.name] = p.start * 10.0 ** data.draw(st.floats(-1.0, 1.0))
+        elif p.lo < 0.0:  # a signed value of default 0: a phase, a bias, a centre
+            values[p.name] = data.draw(st.floats(-1e-3, 1e-3)) * (1e3 if p.unit in ("rad", "N") else 1.0)
+    return values
+
+
+@pytest.mark.parametrize("name", ALL)
+@settings(max_examples=15, deadline=None, database=None, derandomize=True)
+@given(data=st.data())
+def test_random_parameters_and_inputs_equal_python(name, data):
+    """Any parameters in their ranges, any seed of the inputs: the same bits, or the same
+    refusal in the same words."""
+    values = draw_parameters(data, name)
+    seed = data.draw(st.integers(0, 10**6))
+    compare(load(), name, values,
+            stage_inputs(60, seed) if name == "XYStage" else contour_inputs(name, 60, seed),
+            refusals=True)
