@@ -6,7 +6,8 @@
  *
  * VERSION 2 or 3; RESOURCES the resources folder (FMI 2.0: given as a file URI); VR_IN,
  * VR_OUT comma-separated value references ("-" for none); each input k at step n is
- * 1e-3 sin(2 pi (k + 1) 5 n h) (a small motion every block accepts).  CYCLES > 0 first
+ * 1e-3 sin(2 pi (k + 1) 5 n h) (a small motion every block accepts), computed before the timed
+ * loop, which makes only the FMI calls.  CYCLES > 0 first
  * instantiates and frees that many instances, and steps two instances interleaved (on
  * different inputs), the first compared bit for bit with a third stepped alone.
  * Output (one line): "ok steps=N ns_per_step=T libpython=0|1 y=v,v,...".
@@ -105,12 +106,16 @@ static void release(void *c) {
     }
 }
 
-/* One step of instance c at step n: set the inputs, doStep, get the outputs into y. */
-static int step(const Host *H, void *c, long n, double *y) {
-    double u[MAXV];
+/* The inputs of step n (u holds n_in values). */
+static void inputs(const Host *H, long n, double *u) {
     double t = (double)n * H->h;
     int k;
     for (k = 0; k < H->n_in; k++) u[k] = 1e-3 * sin(2.0 * 3.141592653589793 * (k + 1) * 5.0 * t);
+}
+
+/* One step of instance c at step n on the inputs u: set them, doStep, get the outputs into y. */
+static int step_on(const Host *H, void *c, long n, const double *u, double *y) {
+    double t = (double)n * H->h;
     if (version == 2) {
         static fmi2SetRealTYPE *set;
         static fmi2DoStepTYPE *doStep;
@@ -140,6 +145,12 @@ static int step(const Host *H, void *c, long n, double *y) {
     }
 }
 
+static int step(const Host *H, void *c, long n, double *y) {
+    double u[MAXV];
+    inputs(H, n, u);
+    return step_on(H, c, n, u, y);
+}
+
 static int libpython_mapped(void) {
     char line[4096];
     int found = 0;
@@ -154,7 +165,7 @@ static int libpython_mapped(void) {
 int main(int argc, char **argv) {
     Host H;
     long steps, n, cycles = 0;
-    double y[MAXV], y1[MAXV], y2[MAXV], seconds;
+    double y[MAXV], y1[MAXV], y2[MAXV], seconds, *U;
     struct timespec t0, t1;
     void *c;
     int k;
@@ -199,10 +210,14 @@ int main(int argc, char **argv) {
     }
     c = instantiate(&H, "host");
     if (c == NULL) return fprintf(stderr, "instantiate failed\n"), 1;
+    U = malloc((size_t)(steps > 0 ? steps : 1) * (size_t)(H.n_in > 0 ? H.n_in : 1) * sizeof(double));
+    if (U == NULL) return fprintf(stderr, "out of memory\n"), 1;
+    for (n = 0; n < steps; n++) inputs(&H, n, U + n * H.n_in); /* not timed */
     clock_gettime(CLOCK_MONOTONIC, &t0);
     for (n = 0; n < steps; n++)
-        if (step(&H, c, n, y)) return fprintf(stderr, "step %ld failed\n", n), 1;
+        if (step_on(&H, c, n, U + n * H.n_in, y)) return fprintf(stderr, "step %ld failed\n", n), 1;
     clock_gettime(CLOCK_MONOTONIC, &t1);
+    free(U);
     seconds = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
     release(c);
     printf("ok steps=%ld ns_per_step=%.1f libpython=%d y=", steps,

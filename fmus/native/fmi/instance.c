@@ -254,7 +254,8 @@ int instance_do_step(Instance *inst, double t, double h) {
         }
         m->play(inst->data, t, inst->y);
     } else {
-        char why[512] = "";
+        char why[512];
+        why[0] = '\0'; /* not the whole buffer: this is every step */
         if (m->block->step(inst->p, inst->x, inst->u, inst->y, t, h, why, sizeof why) != 0) {
             inst->failed = 1;
             snprintf(inst->failure, sizeof inst->failure, "%s", why);
