@@ -433,6 +433,19 @@ def _content_guid(root: ET.Element, entries: dict[str, bytes], identity: str) ->
     return "{" + str(uuid.uuid5(_GUID_NAMESPACE, content.hexdigest())) + "}"
 
 
+def fmu_parts(path: str | Path) -> tuple[dict[str, bytes], ET.Element | None, str]:
+    """The files of the FMU ``path`` but its model description, the description's root
+    (None when it is missing or unreadable) and the name of its identity attribute
+    (``guid``, FMI 3.0 ``instantiationToken``)."""
+    with zipfile.ZipFile(path) as zf:
+        entries = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
+    try:
+        root = ET.fromstring(entries.pop("modelDescription.xml"))
+    except (KeyError, ET.ParseError):
+        return entries, None, "guid"
+    return entries, root, "instantiationToken" if root.get("fmiVersion", "").startswith("3") else "guid"
+
+
 def identity_problem(path: str | Path) -> str | None:
     """Whether the GUID of an FMU this module built is still the one of its content.
 
@@ -441,15 +454,11 @@ def identity_problem(path: str | Path) -> str | None:
     the slave it goes with. None when they agree, or the FMU was not built here (its
     ``generationTool`` does not say so: nothing to compare with).
     """
-    with zipfile.ZipFile(path) as zf:
-        entries = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
-    try:
-        root = ET.fromstring(entries.pop("modelDescription.xml"))
-    except (KeyError, ET.ParseError):
+    entries, root, identity = fmu_parts(path)
+    if root is None:
         return "no readable modelDescription.xml"
     if "contouring-fmus fmus.build" not in (root.get("generationTool") or ""):
         return None
-    identity = "instantiationToken" if root.get("fmiVersion", "").startswith("3") else "guid"
     ET.indent(root)
     expected = _content_guid(root, entries, identity)
     if root.get(identity) != expected:

@@ -54,6 +54,7 @@ from fmus.build import (
     _project_version,
     build_fmus,
     check_fmi_version,
+    fmu_parts,
     install,
     write_zip,
 )
@@ -281,15 +282,11 @@ def identity_problem(path: str | Path) -> str | None:
     """Whether the token of a native FMU is still the one of its content (the model
     description, ``sources/`` and ``resources/``) and the one its ``config.h`` compiles in;
     None when they agree, or the FMU was not built here."""
-    with zipfile.ZipFile(path) as zf:
-        entries = {i.filename: zf.read(i) for i in zf.infolist() if not i.is_dir()}
-    try:
-        root = ET.fromstring(entries.pop("modelDescription.xml"))
-    except (KeyError, ET.ParseError):
+    entries, root, identity = fmu_parts(path)
+    if root is None:
         return "no readable modelDescription.xml"
     if root.get("generationTool") != GENERATOR:
         return None
-    identity = "instantiationToken" if root.get("fmiVersion", "").startswith("3") else "guid"
     ET.indent(root)
     expected = native_token(root, entries, identity)
     declared = root.get(identity)
