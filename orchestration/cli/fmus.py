@@ -173,3 +173,30 @@ def ports(document: Path | None) -> None:
         return
     document.write_text(replace_section(document.read_text(encoding="utf-8"), tables), encoding="utf-8")
     click.echo(f"updated the port tables in {document}")
+
+
+@fmus.command("cross-check")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Folder for the FMI Cross-Check layout (fmus/<version>/cs/<platform>/...).")
+@fmi_version_option
+def cross_check(out_dir: Path, fmi_version: int) -> None:
+    """Write the native FMUs in the FMI Cross-Check layout: each FMU with its reference
+    result (fmpy's run of it), options, inputs and README."""
+    import tempfile
+
+    from fmus.build import BuildError, _project_version
+    from fmus.native.crosscheck import write_cross_check
+    from orchestration.run import build_paper_fmus
+
+    check_files({}, {}, {"--out": out_dir})
+    try:
+        with tempfile.TemporaryDirectory(prefix="contouring-cross-check-") as tmp:
+            built = build_paper_fmus(Path(tmp), fmi_version=fmi_version, native=True)
+            folders = write_cross_check(out_dir, built, fmi_version, _project_version())
+    except BuildError as exc:
+        raise user_error(exc) from exc
+    except OSError as exc:
+        raise user_error(exc, writing=f"the cross-check layout into {out_dir}") from exc
+    for folder in folders:
+        click.echo(str(folder))
+    click.echo(f"wrote {len(folders)} native FMUs (FMI {fmi_version}.0) in the Cross-Check layout")
