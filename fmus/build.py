@@ -523,7 +523,9 @@ def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None,
 
     An FMU is current if it exists and carries its code under
     ``resources/contouring_fmus_<tag>/`` with the tag of these sources and this FMI
-    version (:func:`source_tag`), and exactly the start values ``start_values`` gives it
+    version (:func:`source_tag`) -- or is a native FMU of this FMI version whose C sources
+    are these (:func:`fmus.native.build.native_current`) --, and exactly the start values
+    ``start_values`` gives it
     (FMU name -> ``{parameter: value}``, as :func:`build_fmus` takes them; an FMU not
     named there must carry the catalogue's defaults: an FMU built with tuned gains is
     stale for a run of the defaults, and the other way round); the TrajectoryReference
@@ -535,14 +537,19 @@ def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None,
     wanted = {name: start_texts(name, values) for name, values in (start_values or {}).items()}
 
     def current(name: str) -> bool:
+        from fmus.native.build import native_current
+
         try:
             with zipfile.ZipFile(Path(fmu_dir) / f"{name}.fmu") as zf:
-                if not any(n.startswith(marker) for n in zf.namelist()):
+                native = native_current(zf, name, fmi_version)  # None: not a native FMU
+                if native is None and not any(n.startswith(marker) for n in zf.namelist()):
+                    return False
+                if native is False:
                     return False
                 if _carried_start(zf) != wanted.get(name, {}):
                     return False
                 return table is None or name != PLAYER or zf.read(f"resources/{TABLE_FILE}") == table
-        except (OSError, KeyError, zipfile.BadZipFile):
+        except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
             return False
 
     return tuple(name for name in FMU_NAMES if not current(name))

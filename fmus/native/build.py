@@ -298,6 +298,22 @@ def identity_problem(path: str | Path) -> str | None:
     return None
 
 
+def native_current(zf: zipfile.ZipFile, name: str, fmi_version: int) -> bool | None:
+    """Whether the FMU open in ``zf`` is a native FMU of block ``name`` and FMI version
+    ``fmi_version`` whose ``sources/`` are what a build from the sources here writes (its
+    ``model.c`` from its own model description); None when it is no native FMU. Its start
+    values and table are :func:`fmus.build.stale_fmus`'s to compare."""
+    root = ET.fromstring(zf.read("modelDescription.xml"))
+    if root.get("generationTool") != GENERATOR:
+        return None
+    if root.get("fmiVersion") != f"{fmi_version}.0" or name not in native_blocks():
+        return False
+    names = set(zf.namelist())
+    expected = _sources(name, fmi_version, root)
+    return all(f"sources/{f}" in names and zf.read(f"sources/{f}") == data
+               for f, data in expected.items())
+
+
 def build_native_fmus(out_dir: str | Path, reference: str | Path | None = None,
                       names: Iterable[str] | None = None, overwrite: bool = True,
                       fmi_version: int = 2,

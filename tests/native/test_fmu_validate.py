@@ -137,3 +137,21 @@ def test_the_binaries_export_every_function_of_the_standard(version, native_dirs
                           capture_output=True, text=True, check=True).stdout
     assert [f for f in wanted if f not in dump.split()] == []
     assert "DLL Name: KERNEL32.dll" in dump and "python" not in dump.lower()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_native_fmus_of_these_sources_are_current_for_a_sweep(version, native_dirs, tmp_path):
+    from fmus.build import stale_fmus
+
+    assert stale_fmus(native_dirs[version], fmi_version=version) == ()
+    assert "XYStage" in stale_fmus(native_dirs[version], fmi_version=5 - version)  # other version
+    other = tmp_path / "other"
+    shutil.copytree(native_dirs[version], other)
+    with zipfile.ZipFile(native_dirs[version] / "XYStage.fmu") as src, \
+            zipfile.ZipFile(other / "XYStage.fmu", "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "sources/instance.c":  # a build from other sources
+                data += b"\n/* edited */\n"
+            dst.writestr(info, data)
+    assert stale_fmus(other, fmi_version=version) == ("XYStage",)
