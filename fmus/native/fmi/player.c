@@ -10,9 +10,12 @@
  * components.table.shift: row k of velocity and acceleration is the column's row
  * k + ahead (clamped), a fraction interpolating (1 - f) c_i + f c_(i+1).  The output of a
  * step at t is row k = round(t / Ts) (ties to even, as Python's round), clamped to the
- * table.  Compiled with -ffp-contract=off, the same operations in the same order.
+ * table.  The same operations in the same order, no contraction (common.h's pragma: a
+ * build from sources/ without -ffp-contract=off, as fmpy compile's, keeps the bits).
  */
 #include "player.h"
+
+#include "common.h" /* FMA contraction off and doubles rounded as Python's, in any build */
 
 #include <math.h>
 #include <stdio.h>
