@@ -404,6 +404,12 @@ def _finalize(raw: Path, dest: Path, tag: str, experiment: dict[str, float] | No
     buffer = io.BytesIO()
     ET.ElementTree(root).write(buffer, encoding="UTF-8", xml_declaration=True)
     entries["modelDescription.xml"] = buffer.getvalue() + b"\n"
+    return write_zip(dest, entries)
+
+
+def write_zip(dest: Path, entries: Mapping[str, bytes]) -> Path:
+    """Write the FMU archive ``dest`` reproducibly: sorted entries, fixed timestamps, the
+    binaries executable (the pythonfmu and the native builds alike)."""
     with zipfile.ZipFile(dest, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(entries):
             info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
@@ -427,6 +433,19 @@ def _content_guid(root: ET.Element, entries: dict[str, bytes], identity: str) ->
     return "{" + str(uuid.uuid5(_GUID_NAMESPACE, content.hexdigest())) + "}"
 
 
+def fmu_parts(path: str | Path) -> tuple[dict[str, bytes], ET.Element | None, str]:
+    """The files of the FMU ``path`` but its model description, the description's root
+    (None when it is missing or unreadable) and the name of its identity attribute
+    (``guid``, FMI 3.0 ``instantiationToken``)."""
+    with zipfile.ZipFile(path) as zf:
+        entries = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
+    try:
+        root = ET.fromstring(entries.pop("modelDescription.xml"))
+    except (KeyError, ET.ParseError):
+        return entries, None, "guid"
+    return entries, root, "instantiationToken" if root.get("fmiVersion", "").startswith("3") else "guid"
+
+
 def identity_problem(path: str | Path) -> str | None:
     """Whether the GUID of an FMU this module built is still the one of its content.
 
@@ -435,21 +454,36 @@ def identity_problem(path: str | Path) -> str | None:
     the slave it goes with. None when they agree, or the FMU was not built here (its
     ``generationTool`` does not say so: nothing to compare with).
     """
-    with zipfile.ZipFile(path) as zf:
-        entries = {info.filename: zf.read(info) for info in zf.infolist() if not info.is_dir()}
-    try:
-        root = ET.fromstring(entries.pop("modelDescription.xml"))
-    except (KeyError, ET.ParseError):
+    entries, root, identity = fmu_parts(path)
+    if root is None:
         return "no readable modelDescription.xml"
     if "contouring-fmus fmus.build" not in (root.get("generationTool") or ""):
         return None
-    identity = "instantiationToken" if root.get("fmiVersion", "").startswith("3") else "guid"
     ET.indent(root)
     expected = _content_guid(root, entries, identity)
     if root.get(identity) != expected:
         return (f"its {identity} {root.get(identity)} is not the one of its content ({expected}): "
                 f"the model description or the slave was edited after the build")
     return None
+
+
+def install(built: dict[str, Path], out_dir: Path, overwrite: bool) -> dict[str, Path]:
+    """Move the FMUs ``built`` into ``out_dir`` (created), all or nothing
+    (:func:`_install_all`); with ``overwrite`` False an FMU there that differs is refused
+    before anything is written (an identical one is left as it is).
+
+    Raises
+    ------
+    BuildError
+    """
+    differ = [out_dir / p.name for p in built.values()
+              if (out_dir / p.name).exists() and (out_dir / p.name).read_bytes() != p.read_bytes()]
+    if differ and not overwrite:
+        raise BuildError(f"{', '.join(map(str, differ))} already exist(s) and differ(s) from "
+                         f"this build; give overwrite to replace them, or another out_dir",
+                         parameters=("overwrite", "out_dir"))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return _install_all(built, out_dir)
 
 
 def _install_all(built: dict[str, Path], out_dir: Path) -> dict[str, Path]:
@@ -489,7 +523,9 @@ def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None,
 
     An FMU is current if it exists and carries its code under
     ``resources/contouring_fmus_<tag>/`` with the tag of these sources and this FMI
-    version (:func:`source_tag`), and exactly the start values ``start_values`` gives it
+    version (:func:`source_tag`) -- or is a native FMU of this FMI version whose C sources
+    are these (:func:`fmus.native.build.native_current`) --, and exactly the start values
+    ``start_values`` gives it
     (FMU name -> ``{parameter: value}``, as :func:`build_fmus` takes them; an FMU not
     named there must carry the catalogue's defaults: an FMU built with tuned gains is
     stale for a run of the defaults, and the other way round); the TrajectoryReference
@@ -501,14 +537,19 @@ def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None,
     wanted = {name: start_texts(name, values) for name, values in (start_values or {}).items()}
 
     def current(name: str) -> bool:
+        from fmus.native.build import native_current
+
         try:
             with zipfile.ZipFile(Path(fmu_dir) / f"{name}.fmu") as zf:
-                if not any(n.startswith(marker) for n in zf.namelist()):
+                native = native_current(zf, name, fmi_version)  # None: not a native FMU
+                if native is None and not any(n.startswith(marker) for n in zf.namelist()):
+                    return False
+                if native is False:
                     return False
                 if _carried_start(zf) != wanted.get(name, {}):
                     return False
                 return table is None or name != PLAYER or zf.read(f"resources/{TABLE_FILE}") == table
-        except (OSError, KeyError, zipfile.BadZipFile):
+        except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
             return False
 
     return tuple(name for name in FMU_NAMES if not current(name))
@@ -635,11 +676,4 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
             for key in [k for k in sys.modules if k in modules or k.split(".")[0] == package]:
                 del sys.modules[key]
             importlib.invalidate_caches()
-        differ = [out_dir / p.name for p in built.values()
-                  if (out_dir / p.name).exists() and (out_dir / p.name).read_bytes() != p.read_bytes()]
-        if differ and not overwrite:
-            raise BuildError(f"{', '.join(map(str, differ))} already exist(s) and differ(s) from "
-                             f"this build; give overwrite to replace them, or another out_dir",
-                             parameters=("overwrite", "out_dir"))
-        out_dir.mkdir(parents=True, exist_ok=True)
-        return _install_all(built, out_dir)
+        return install(built, out_dir, overwrite)
