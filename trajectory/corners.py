@@ -56,7 +56,13 @@ The planner takes :math:`r = \\varepsilon / (1/\\cos(\\theta/2) - 1)` for the to
 :math:`\\varepsilon`, so :math:`\\delta = \\varepsilon`, unless :math:`\\ell_t` would
 exceed half of either line (two blends must not overlap): then
 :math:`r = \\min(L_1, L_2) / (2\\tan(\\theta/2))` and :math:`\\delta < \\varepsilon`.
-A corner between a line and an arc, or two arcs, gets its fillet from
+This closed form is :func:`fillet`'s. Between two lines the planner blends with
+:func:`trajectory.fillets.g2_blend` instead: a quintic Bezier curve with zero curvature at
+both ends and the same deviation rule (:math:`\\delta = (23/48)\\,d\\sin(\\theta/2)`,
+derived there), because the circular fillet's curvature jumps at its ends force the
+planner down to :math:`\\sqrt{J T_s r/2}` there (measured on the circle-diamond-square
+part at 30 mm/s: stopping 3.175 s, circular fillets of 10 um 3.205 s, the G2 blend
+3.060 s). A corner between a line and an arc, or two arcs, gets a circular fillet from
 :func:`trajectory.fillets.fillet_any` (the same deviation, found by bisection); a corner
 next to a smooth curve (an ellipse, a spline) or a reversal is not blended: it stops.
 """
@@ -71,9 +77,9 @@ from typing import Literal
 import numpy as np
 
 from trajectory.errors import TrajectoryParameterError, check_nonnegative, check_positive
-from trajectory.fillets import fillet_any, turn_angle
+from trajectory.fillets import fillet_any, g2_blend, turn_angle
 from trajectory.limited import LimitedProfile, Motion, plan_limited
-from trajectory.path import Arc, Line, Path
+from trajectory.path import Arc, Line, Path, Segment
 
 #: Tangent-direction change [rad] above which a junction is a corner (below it the
 #: junction is smooth: the tangents agree to round-off of the reader's arithmetic).
@@ -335,13 +341,13 @@ def blend_path(path: Path, tolerances: Mapping[int, float], feeds: Sequence[floa
     n = len(segs)
     j = junctions(replace(path, backwards=False))
     angle = dict(zip(j["index"].tolist(), j["angle"].tolist(), strict=True))
-    fillets: dict[int, Arc] = {}
+    fillets: dict[int, Segment] = {}
     for i, tol in sorted(tolerances.items()):
         k = (i + 1) % n
         if angle.get(i, 0.0) <= CORNER_ANGLE or abs(angle[i]) >= math.pi - 1e-9:
             continue  # smooth, or a reversal (no fillet within a tolerance: it stops)
         if isinstance(segs[i], Line) and isinstance(segs[k], Line):
-            got = fillet(segs[i], segs[k], tol / path.scale)
+            got = g2_blend(segs[i], segs[k], tol / path.scale)
         elif isinstance(segs[i], Line | Arc) and isinstance(segs[k], Line | Arc):
             got = fillet_any(segs[i], segs[k], tol / path.scale)
         else:

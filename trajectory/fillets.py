@@ -1,4 +1,5 @@
-"""Circular fillets of a corner between two lines, a line and an arc, or two arcs.
+"""Blends of a corner within a tolerance: circular fillets (a line and an arc, two arcs) and
+the G2 quintic blend of two lines (:func:`g2_blend`).
 
 The fillet of radius r is the circle tangent to both segments on the inner side of the
 turn: its centre :math:`C(r)` is where the segments offset by r towards that side meet
@@ -171,3 +172,60 @@ def fillet_any(seg_in: Segment, seg_out: Segment, tolerance: float):
         if hi - lo <= 1e-15 * hi:
             break
     return best
+
+
+#: Where the control points of the G2 blend sit along each line, as fractions of the
+#: blend's half-length d from the corner: P0, P1, P2 on the way in, P5, P4, P3 on the way out.
+G2_POINTS = (1.0, 2.0 / 3.0, 1.0 / 3.0)
+
+
+def g2_deviation(theta: float) -> float:
+    """Deviation from the corner of the G2 blend of half-length 1 (:func:`g2_blend`):
+    :math:`\\delta/d = \\frac{a_0 + 5a_1 + 10a_2}{16}\\sin(\\theta/2)` = (23/48) sin(theta/2)."""
+    a0, a1, a2 = G2_POINTS
+    return (a0 + 5 * a1 + 10 * a2) / 16.0 * math.sin(0.5 * theta)
+
+
+def g2_blend(line_in: Line, line_out: Line, tolerance: float):
+    """``(line_in trimmed, blend, line_out trimmed, deviation)``: the corner of two lines
+    replaced by a quintic Bezier curve with zero curvature at both ends (G2: no curvature
+    jump, so the planner need not slow for one), at most ``tolerance`` [m] from the corner.
+
+    Its control points lie on the lines, :math:`P_k = V - a_k d\\,\\mathbf{T}_1` (k = 0, 1, 2)
+    and :math:`P_{5-k} = V + a_k d\\,\\mathbf{T}_2` with :math:`a = (1, 2/3, 1/3)`
+    (:data:`G2_POINTS`): three collinear, equally spaced points at each end make
+    :math:`\\mathbf{B}''` zero there. By symmetry the curve's middle,
+    :math:`\\mathbf{B}(1/2) - V = \\frac{d}{32}(a_0 + 5a_1 + 10a_2)(\\mathbf{T}_2 - \\mathbf{T}_1)`,
+    is its point nearest the corner, so with :math:`|\\mathbf{T}_2 - \\mathbf{T}_1| =
+    2\\sin(\\theta/2)`
+
+    .. math::
+
+        \\delta = \\frac{a_0 + 5a_1 + 10a_2}{16}\\,d\\sin\\frac{\\theta}{2}
+               = \\frac{23}{48}\\,d\\sin\\frac{\\theta}{2},
+
+    and :math:`d = \\varepsilon / ((23/48)\\sin(\\theta/2))`, at most half of either line
+    (then :math:`\\delta < \\varepsilon`). None for a reversal.
+    """
+    from trajectory.path import Curve
+
+    p = np.asarray(line_in.b, float)
+    t1 = (p - np.asarray(line_in.a)) / line_in.length
+    t2 = (np.asarray(line_out.b) - p) / line_out.length
+    theta = abs(turn_angle(t1, t2))
+    if theta >= math.pi - 1e-9 or theta == 0.0:
+        return None
+    d = min(tolerance / g2_deviation(theta), 0.5 * min(line_in.length, line_out.length))
+    control = np.array([p - a * d * t1 for a in G2_POINTS] + [p + a * d * t2 for a in G2_POINTS[::-1]])
+    first, second = np.diff(control, axis=0), np.diff(control, 2, axis=0)
+
+    def bernstein(n: int, u: np.ndarray) -> np.ndarray:
+        u = np.asarray(u, float)[:, None]
+        k = np.arange(n + 1)[None, :]
+        return np.array([math.comb(n, i) for i in range(n + 1)])[None, :] * u**k * (1 - u) ** (n - k)
+
+    curve = Curve(f=lambda u: bernstein(5, u) @ control,
+                  df=lambda u: 5.0 * bernstein(4, u) @ first,
+                  ddf=lambda u: 20.0 * bernstein(3, u) @ second, breaks=(0.0, 1.0))
+    return (Line(line_in.a, tuple(control[0].tolist())), curve,
+            Line(tuple(control[-1].tolist()), line_out.b), d * g2_deviation(theta))

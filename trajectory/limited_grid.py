@@ -105,7 +105,8 @@ def speed_limits(path: Path, motion, grid: np.ndarray, j_lim: np.ndarray,
     if len(grid) > 2:  # kappa' between interval midpoints, not across a junction
         mid = 0.5 * (grid[:-1] + grid[1:])
         _, t, kappa = path.evaluate(mid)
-        rate = np.abs(np.diff(kappa)) / np.diff(mid)
+        # the normal jerk kappa' v^3 and the turning of the normal kappa^2 v^3
+        rate = np.abs(np.diff(kappa)) / np.diff(mid) + np.minimum(kappa[1:] ** 2, kappa[:-1] ** 2)
         n = np.abs(np.column_stack([-t[1:, 1], t[1:, 0]]))
         inner = ~np.isin(grid[1:-1], motion.breaks)
         with np.errstate(divide="ignore"):

@@ -323,3 +323,38 @@ def test_a_planner_error_on_a_standard_contour_names_it(tmp_path, monkeypatch):
                                        str(tmp_path / "r.csv")])
     assert result.exit_code == 2
     assert "Invalid value for --standard circle: toppra found no feed profile" in result.output
+
+
+@pytest.mark.parametrize("theta_deg", [30, 60, 90, 120, 170])
+def test_the_g2_blend_deviates_from_its_corner_by_the_tolerance_exactly(theta_deg):
+    # hand: B(1/2) - V = (d/32)(1 + 5 (2/3) + 10 (1/3))(T2 - T1), |T2 - T1| = 2 sin(theta/2),
+    # so delta = (23/48) d sin(theta/2) = eps; on the bisector: eps cos(theta/2) from the lines
+    from trajectory.fillets import g2_blend
+
+    eps = 10e-6
+    lines = _corner(theta_deg)
+    half = math.radians(theta_deg) / 2
+    line_in, curve, line_out, deviation = g2_blend(*lines, eps)
+    d = eps / (23 / 48 * math.sin(half))
+    assert line_in.length == pytest.approx(2e-3 - d, rel=1e-12) and deviation == pytest.approx(eps, rel=1e-12)
+    blended = Path((line_in, curve, line_out), closed=False)
+    q, _, kappa = blended.evaluate(np.linspace(0.0, blended.length, 400001))
+    assert np.hypot(*q.T).min() == pytest.approx(eps, rel=1e-9)
+    assert _distance_to_lines(q, lines).max() == pytest.approx(eps * math.cos(half), rel=1e-9)
+    # G2: no curvature jump where it meets the lines (zero there), tangent continuous
+    ends = curve.local(np.array([0.0, curve.length]))[2]  # u(s) by Newton: round-off
+    assert np.all(np.abs(ends) <= 1e-12 * np.abs(kappa).max())
+    for joint in (line_in.length, line_in.length + curve.length):
+        _, t, _ = blended.evaluate(np.array([joint - 1e-12, joint + 1e-12]))
+        assert np.allclose(t[0], t[1], atol=1e-9)
+
+
+def test_blending_the_test_part_is_faster_than_stopping():
+    path, _ = standard_path("circle-diamond-square")
+
+    def duration(tol):
+        return generate_path(path, feed=0.03, feed_profile="limited", axis_accel=LIMITS[0],
+                             axis_jerk=LIMITS[1], corner_tolerance=tol).profile.duration
+
+    stop, tight, loose = duration(None), duration(10e-6), duration(100e-6)
+    assert loose < tight < stop
