@@ -93,10 +93,18 @@ class PathDistance:
     """:func:`contour_error` to one reference path or several, their k-d tree and
     curvature built once.
 
-    A batch of runs (:mod:`orchestration.engines.batch`) asks for the contour error of N points
-    at every step, each run to its own reference path; one k-d tree over every path (a
-    third coordinate ``PATH_APART`` times the path's index keeps each point to its own path)
-    makes that one query per step.
+    One path: a 2-D k-d tree over its samples.  Several (a batch of runs
+    (:mod:`orchestration.engines.batch`), each run to its own reference path): one k-d tree
+    over every path, a third coordinate ``PATH_APART`` times the path's index keeping each
+    point to its own path, so a block of steps of every run is one query.  With one path
+    the third coordinate would be zero for every sample and point: the 2-D tree splits and
+    searches alike (a k-d tree never splits along a coordinate of no spread) and its
+    squared distances are the same sums less a ``+ 0.0``, so it finds the same vertices.
+
+    The points are measured :attr:`CHUNK` at a time, so every temporary of a call is at
+    most ``CHUNK`` doubles (32 KiB, the query array 64 KiB: from the allocator's heap, under
+    glibc's 128 KiB ``mmap`` threshold, whatever the number of points); each point's
+    distance depends on that point alone, so the chunks change no bit.
 
     Parameters
     ----------
@@ -107,6 +115,8 @@ class PathDistance:
 
     #: The distance [m] between paths in the k-d tree's third coordinate (far beyond any travel).
     PATH_APART = 1e3
+    #: Points measured at once (each temporary of a chunk ``8 CHUNK`` bytes).
+    CHUNK = 4096
 
     def __init__(self, path_x: Any, path_y: np.ndarray | None = None) -> None:
         paths = [(path_x, path_y)] if path_y is not None else list(path_x)
@@ -119,16 +129,33 @@ class PathDistance:
         self.px = np.concatenate([x for x, _ in pieces])
         self.py = np.concatenate([y for _, y in pieces])
         self.kappa = np.concatenate([np.append(_segment_curvature(x, y), 0.0) for x, y in pieces])
-        which = np.repeat(np.arange(len(pieces)), lengths)
-        self.tree = cKDTree(np.column_stack([self.px, self.py, which * self.PATH_APART]))
+        self.several = len(pieces) > 1
+        if self.several:
+            which = np.repeat(np.arange(len(pieces)), lengths)
+            self.tree = cKDTree(np.column_stack([self.px, self.py, which * self.PATH_APART]))
+        else:
+            self.tree = cKDTree(np.column_stack([self.px, self.py]))
 
-    def __call__(self, x: np.ndarray, y: np.ndarray, which: Any = 0) -> np.ndarray:
+    def __call__(self, x: np.ndarray, y: np.ndarray, which: Any = 0,
+                 out: np.ndarray | None = None) -> np.ndarray:
         """Signed shortest distance [m] from the points (x, y) to the path (point ``i`` to
-        path ``which[i]``; one index: every point to that path)."""
-        px, py = self.px, self.py
+        path ``which[i]``; one index: every point to that path), into ``out`` if given (an
+        array of ``len(x)`` doubles)."""
         x, y = np.asarray(x, float), np.asarray(y, float)
         which = np.broadcast_to(np.asarray(which, int), x.shape)
-        _, k = self.tree.query(np.column_stack([x, y, which * self.PATH_APART]))
+        out = np.empty(len(x)) if out is None else out
+        for a in range(0, len(x), self.CHUNK):
+            b = min(a + self.CHUNK, len(x))
+            out[a:b] = self._signed(x[a:b], y[a:b], which[a:b])
+        return out
+
+    def _signed(self, x: np.ndarray, y: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """:meth:`__call__` of one chunk of points."""
+        px, py = self.px, self.py
+        if self.several:
+            _, k = self.tree.query(np.column_stack([x, y, which * self.PATH_APART]))
+        else:
+            _, k = self.tree.query(np.column_stack([x, y]))
         lo, hi = self.start[which], self.last[which]
         kappa = self.kappa
         best = np.full(len(x), np.inf)
