@@ -1,6 +1,6 @@
 """The batched direct backend, start-up and result writing, and `contouring run` end to end.
 
-Three sections (issue 13):
+Four sections (issue 13; the fourth issue 27 item 4):
 
 1. runs per second against the batch size N (1 .. 10,000) for the batched backend
    (:mod:`orchestration.engines.batch`) on the circle of Experiment 1 (5 laps, 3,400 steps),
@@ -13,7 +13,11 @@ Three sections (issue 13):
 3. the real-time factor of ``contouring run`` for both backends measured from outside: the
    wall-time difference between a long and a short run (so the fixed start-up cancels)
    against the simulated-time difference, beside the master loop's own factor (the same
-   difference of the loop's wall times the command prints).
+   difference of the loop's wall times the command prints);
+4. the batch's cost per run against N (100, 1,000, 5,000) under the environment Dask's nanny
+   gives its workers: runs/s, peak RSS, minor page faults and system time per batch
+   (:func:`scaling`; :func:`scaling_point` takes another tree, e.g. an older commit's
+   files, for a before/after in the same hour).
 """
 
 from __future__ import annotations
@@ -83,6 +87,78 @@ def throughput() -> tuple[str, pd.DataFrame, str]:
              "the memory grows by some 2 kB a run, against 0.8 MB a run for a kept time "
              "series (3,400 steps x 30 columns).")
     return TITLE, df, notes
+
+
+#: The batch sizes of the scaling section (issue 27 item 4: runs/s within 20 % of each
+#: other, RSS at most linear in N); 5,000 is measured once.
+SCALING = (100, 1000, 5000)
+#: What Dask's nanny sets in its workers' environment (distributed's
+#: ``nanny.pre-spawn-environ``): it fixes glibc's mmap threshold at 128 KiB, so every
+#: larger temporary is a fresh mmap, faulted in page by page.
+NANNY_ENV = {"MALLOC_TRIM_THRESHOLD_": "65536"}
+SCALING_CHILD = r"""
+import json, resource, sys, time
+from orchestration.experiments import EXPERIMENTS, calibrated_parameters
+from orchestration.engines.batch import BatchRun, run_batch
+n = int(sys.argv[1])
+table = next(e for e in EXPERIMENTS if e.name == "circle").reference()
+params = calibrated_parameters("parallel")
+runs = [BatchRun(True, {**params, "Plant.M.x": 0.3 * (1 + 0.1 * (i % 11) / 10)})
+        for i in range(n)]
+before = resource.getrusage(resource.RUSAGE_SELF)
+start = time.perf_counter()
+out = run_batch(table, runs)
+wall = time.perf_counter() - start
+after = resource.getrusage(resource.RUSAGE_SELF)
+assert all(o.complete for o in out)
+print(json.dumps({"wall": wall, "steps": len(table), "rss_mb": after.ru_maxrss / 1024,
+                  "rss_start_mb": before.ru_maxrss / 1024,
+                  "minflt": after.ru_minflt - before.ru_minflt,
+                  "sys": after.ru_stime - before.ru_stime}))
+"""
+
+
+def scaling_point(n: int, tree: str | None = None, nanny: bool = True) -> dict:
+    """One batch of ``n`` runs of the 5-lap circle in a fresh process (the project at
+    ``tree`` on ``PYTHONPATH`` if given, e.g. an older commit's files; the nanny's
+    environment if ``nanny``): wall [s], peak RSS, minor faults and system time of the
+    batch alone."""
+    import os
+
+    env = {**os.environ, **(NANNY_ENV if nanny else {})}
+    if not nanny:
+        env.pop("MALLOC_TRIM_THRESHOLD_", None)
+    if tree is not None:
+        env["PYTHONPATH"] = tree
+    out = subprocess.run([sys.executable, "-c", SCALING_CHILD, str(n)], capture_output=True,
+                         text=True, check=True, env=env, cwd=tree or None).stdout
+    m = json.loads(out.strip().splitlines()[-1])
+    return {"N": n, "runs/s": n / m["wall"], "wall [s]": m["wall"],
+            "peak RSS [MB]": m["rss_mb"], "RSS above start [MB]": m["rss_mb"] - m["rss_start_mb"],
+            "minor faults / run": m["minflt"] / n, "system time [s]": m["sys"]}
+
+
+def scaling(tree: str | None = None) -> pd.DataFrame:
+    """:func:`scaling_point` at every N of :data:`SCALING`, under the nanny's environment
+    (and N = 1,000 without it)."""
+    rows = [{"MALLOC_TRIM_THRESHOLD_": "65536", **scaling_point(n, tree)} for n in SCALING]
+    rows.append({"MALLOC_TRIM_THRESHOLD_": "unset", **scaling_point(1000, tree, nanny=False)})
+    df = pd.DataFrame(rows)
+    df["runs/s / at N = 1000"] = df["runs/s"] / df["runs/s"].iloc[1]
+    return df
+
+
+def scaling_section() -> tuple[str, pd.DataFrame, str]:
+    notes = ("The 5-lap circle of Experiment 1 (3393 steps, calibrated parameters, contour "
+             "controller on; the runs differ in Plant.M.x), one fresh process per row, the "
+             "batch alone timed. MALLOC_TRIM_THRESHOLD_=65536 is what Dask's nanny gives its "
+             "workers: glibc then serves every allocation above 128 KiB by a fresh mmap, so "
+             "a large temporary per step becomes page faults (minor faults / run, system "
+             "time). Peak RSS includes the interpreter and libraries (about 190 MB); "
+             "'above start' is the growth during the batch. Targets (issue 27 item 4): "
+             "runs/s at N = 100, 1,000 and 5,000 within 20 % of each other, RSS at most "
+             "linear in N.")
+    return "Batch scaling in N: runs/s, memory and page faults", scaling(), notes
 
 
 def _best_wall(args: list[str], repeats: int = 5) -> float:
@@ -171,4 +247,4 @@ def end_to_end() -> tuple[str, pd.DataFrame, str]:
 
 
 def run() -> list[tuple[str, pd.DataFrame, str]]:
-    return [throughput(), startup_and_writing(), end_to_end()]
+    return [throughput(), startup_and_writing(), end_to_end(), scaling_section()]

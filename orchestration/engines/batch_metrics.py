@@ -12,9 +12,9 @@ The cost of a run does not grow with the batch:
 - the steps are buffered :attr:`BatchMetrics.steps` at a time, as many as fit
   :data:`BUFFER_BYTES` a signal (at most :data:`MAX_STEPS`), and every array a flush
   works in is allocated once, with the buffer: no allocation of a flush grows with the
-  number of runs, and none exceeds glibc's 128 KiB ``mmap`` threshold while a step of
-  the runs fits the buffer.  (Dask's nanny sets ``MALLOC_TRIM_THRESHOLD_``, which fixes
-  that threshold: every larger temporary would be a fresh ``mmap``, faulted page by page.)
+  number of runs.  (Dask's nanny sets ``MALLOC_TRIM_THRESHOLD_`` = 64 KiB, which fixes
+  glibc's ``mmap`` threshold at 128 KiB: every larger temporary would be a fresh ``mmap``,
+  and a heap top freed beyond 64 KiB is given back, both faulted in again page by page.)
 - the true contour error of a flush is one query of the paths' k-d tree
   (:class:`orchestration.results.metrics.PathDistance`, itself measuring in chunks of
   bounded bytes; a 2-D tree when the runs share one path).
