@@ -114,7 +114,8 @@ assert all(o.complete for o in out)
 print(json.dumps({"wall": wall, "steps": len(table), "rss_mb": after.ru_maxrss / 1024,
                   "rss_start_mb": before.ru_maxrss / 1024,
                   "minflt": after.ru_minflt - before.ru_minflt,
-                  "sys": after.ru_stime - before.ru_stime}))
+                  "sys": after.ru_stime - before.ru_stime,
+                  "cpu": after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime}))
 """
 
 
@@ -122,7 +123,8 @@ def scaling_point(n: int, tree: str | None = None, nanny: bool = True) -> dict:
     """One batch of ``n`` runs of the 5-lap circle in a fresh process (the project at
     ``tree`` on ``PYTHONPATH`` if given, e.g. an older commit's files; the nanny's
     environment if ``nanny``): wall [s], peak RSS, minor faults and system time of the
-    batch alone."""
+    batch alone (and its CPU time: on a shared machine runs per CPU second vary less with
+    the load than runs per second)."""
     import os
 
     env = {**os.environ, **(NANNY_ENV if nanny else {})}
@@ -133,7 +135,7 @@ def scaling_point(n: int, tree: str | None = None, nanny: bool = True) -> dict:
     out = subprocess.run([sys.executable, "-c", SCALING_CHILD, str(n)], capture_output=True,
                          text=True, check=True, env=env, cwd=tree or None).stdout
     m = json.loads(out.strip().splitlines()[-1])
-    return {"N": n, "runs/s": n / m["wall"], "wall [s]": m["wall"],
+    return {"N": n, "runs/s": n / m["wall"], "runs / CPU s": n / m["cpu"], "wall [s]": m["wall"],
             "peak RSS [MB]": m["rss_mb"], "RSS above start [MB]": m["rss_mb"] - m["rss_start_mb"],
             "minor faults / run": m["minflt"] / n, "system time [s]": m["sys"]}
 
@@ -145,6 +147,7 @@ def scaling(tree: str | None = None) -> pd.DataFrame:
     rows.append({"MALLOC_TRIM_THRESHOLD_": "unset", **scaling_point(1000, tree, nanny=False)})
     df = pd.DataFrame(rows)
     df["runs/s / at N = 1000"] = df["runs/s"] / df["runs/s"].iloc[1]
+    df["runs / CPU s / at N = 1000"] = df["runs / CPU s"] / df["runs / CPU s"].iloc[1]
     return df
 
 

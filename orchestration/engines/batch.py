@@ -39,7 +39,7 @@ import numpy as np
 from components.arrays import has_array_step
 from components.catalogue import SAMPLE_PERIOD, spec
 from components.parameters import ParameterError
-from orchestration.engines.batch_loop import XP, Loop, _made, lockstep, prepare
+from orchestration.engines.batch_loop import XP, Loop, lockstep, made_parameters, prepare
 from orchestration.engines.master import MasterError
 from orchestration.engines.prerun import RunError, check_paths, check_reference, table_columns
 from orchestration.results import Results, to_results
@@ -160,7 +160,7 @@ def run_batch(
             continue
         try:
             for comp in system.components:
-                _made(comp, checked)
+                made_parameters(comp, checked)
                 if not has_array_step(spec(comp.kind).block):
                     raise RunError(f"{comp.name} ({comp.kind}) has no array step (the array "
                                    f"protocol of components.arrays): run it on the direct "

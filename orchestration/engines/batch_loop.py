@@ -58,7 +58,7 @@ XP = SimpleNamespace(name="numpy", exp=np.exp, sin=np.sin, hypot=np.hypot,
                      zeros=np.zeros, max=np.max, min=np.min)
 
 
-def _made(comp: Any, made: dict[Any, Any]) -> Any:
+def made_parameters(comp: Any, made: dict[Any, Any]) -> Any:
     """The parameter dataclass of a component, made (and so checked) once per set of values.
 
     The checks are :func:`orchestration.engines.slaves.check_parameters`' (the block's own), with
@@ -171,7 +171,7 @@ def prepare(systems: Sequence[System], order: str, h: float,
         blocks, built = [], {}  # a system given for several runs: its block built once
         for r in runs:
             if id(systems[r]) not in built:
-                built[id(systems[r])] = entry.block(_made(systems[r].component(name), made))
+                built[id(systems[r])] = entry.block(made_parameters(systems[r].component(name), made))
             blocks.append(built[id(systems[r])])
         g = _Group(name, kind, runs, N, [row[src] if src else zero for src in wiring],
                    [row[f"{name}.{p.name}"] for p in entry.outputs],
@@ -326,4 +326,4 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
     return done
 
 
-__all__ = ["XP", "Loop", "Stepped", "lockstep", "prepare"]
+__all__ = ["XP", "Loop", "Stepped", "lockstep", "made_parameters", "prepare"]

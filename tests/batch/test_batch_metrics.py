@@ -40,7 +40,7 @@ RUNS = [
 def tables():
     full = paper_circle()  # one lap: 780 steps, 3 reversals
     half = ReferenceTable(full.data.iloc[: len(full) // 2].reset_index(drop=True))
-    return full, half, paper_circle(radius=1e-3, feed=20e-3)
+    return full, half, paper_circle(radius=200e-6, feed=20e-3)  # another path and length
 
 
 def _summed(df, i_max: tuple[float, float]) -> dict[str, float]:
