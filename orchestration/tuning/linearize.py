@@ -84,6 +84,10 @@ class LinearLoop:
     D: np.ndarray
     h: float
     labels: tuple[str, ...]
+    #: The reference as an input (``linearize(..., reference=True)``): the columns of
+    #: :math:`x^+ = A x + B d + E r` for the signals of ``REFERENCE_SIGNALS`` (the fed
+    #: values of the step), for the learning's loop model (``docs/learning.md`` (L1)).
+    E: np.ndarray | None = None
 
     @cached_property
     def kept(self) -> np.ndarray:
@@ -242,7 +246,8 @@ def _state_paths(loop: Loop, h: float, table: ReferenceTable
 def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
               blocks: Mapping[str, str | None] | None = None, contour: bool = True,
               order: str = GAUSS_SEIDEL, h: float = SAMPLE_PERIOD,
-              warmup: int = WARMUP, delta: float = DELTA) -> list[LinearLoop]:
+              warmup: int = WARMUP, delta: float = DELTA, reference: bool = False
+              ) -> list[LinearLoop]:
     """The :class:`LinearLoop` of each configuration ``(parameters, theta)``, in one batch.
 
     ``parameters`` are flat ``Component.name`` values (as for :func:`orchestration.run.run`;
@@ -250,7 +255,8 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     ``blocks`` and ``contour`` choose the loop, the same for every configuration.
 
     The reference is fed per run (each its own line), so configurations of different
-    directions share the batch.
+    directions share the batch.  With ``reference`` each fed reference signal is an input
+    too (:attr:`LinearLoop.E`).
     """
     if not configurations:
         return []
@@ -268,7 +274,9 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     pilot = prepare(systems[:1], order, h)
     paths = _state_paths(pilot, h, table0)
     n_x = len(paths)  # one element per path and run
-    R = 2 * (n_x + len(AXES)) + 1
+    n_r = len(REFERENCE_SIGNALS) if reference else 0
+    n_in = n_x + len(AXES) + n_r
+    R = 2 * n_in + 1
     M = len(systems)
     loop = prepare(systems, order, h)
     lines: dict[float, np.ndarray] = {}  # each direction's reference rows, made once
@@ -285,8 +293,8 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
         g.index = np.arange(M * R)
     loop.S = loop.S[:, idx]
     N = M * R
-    sign = np.zeros((n_x + len(AXES), N))
-    for e in range(n_x + len(AXES)):
+    sign = np.zeros((n_in, N))
+    for e in range(n_in):
         sign[e, 1 + 2 * e::R] = 1.0
         sign[e, 2 + 2 * e::R] = -1.0
     for e, (j, path, element) in enumerate(paths):
@@ -296,8 +304,11 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
         _set(g.state, path, moved)
     for g in loop.plan:  # the outputs from the moved state, as after a step
         g.write(loop.S, g.block.array_outputs(XP, g.state))
-    d = delta * sign[n_x:]
-    read = _step(loop, h, np.repeat(refs[:, warmup, :], R, axis=0).T, d)
+    d = delta * sign[n_x:n_x + len(AXES)]
+    ref = np.repeat(refs[:, warmup, :], R, axis=0).T
+    if reference:
+        ref = ref + delta * sign[n_x + len(AXES):]
+    read = _step(loop, h, ref, d)
     x1 = np.stack([_get(loop.plan[j].state, path)[element]
                    for j, path, element in paths])  # (n_x, N)
     i_read = np.stack(read[:len(AXES)])  # (2, N)
@@ -306,12 +317,13 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
                    for j, path, element in paths)
     for m in range(M):
         base = m * R
-        plus = base + 1 + 2 * np.arange(n_x + len(AXES))
+        plus = base + 1 + 2 * np.arange(n_in)
         minus = plus + 1
         dx = (x1[:, plus] - x1[:, minus]) / (2 * delta)
         di = (i_read[:, plus] - i_read[:, minus]) / (2 * delta)
-        out.append(LinearLoop(A=dx[:, :n_x], B=dx[:, n_x:], C=di[:, :n_x], D=di[:, n_x:],
-                              h=h, labels=labels))
+        n_d = n_x + len(AXES)
+        out.append(LinearLoop(A=dx[:, :n_x], B=dx[:, n_x:n_d], C=di[:, :n_x], D=di[:, n_x:n_d],
+                              h=h, labels=labels, E=dx[:, n_d:] if reference else None))
     _reduce_all(out)
     return out
 

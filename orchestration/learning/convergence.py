@@ -1,0 +1,135 @@
+"""The loop model of the learning and its monotonic-convergence rule (``docs/learning.md`` (L1)).
+
+The learned correction :math:`u` shapes the reference: the loop reads at step :math:`k`
+
+.. math::
+
+    q_{cmd} = q_{ref} + u_k, \\quad
+    \\dot q_{cmd} = \\dot q_{ref} + \\frac{u_{k+v+1} - u_{k+v-1}}{2h}, \\quad
+    \\ddot q_{cmd} = \\ddot q_{ref} + \\frac{u_{k+a+1} - 2u_{k+a} + u_{k+a-1}}{h^2}
+
+(the central differences of :func:`orchestration.learning.ilc.shaped` with the look-ahead
+:math:`v = 1`, :math:`a = 2` of Section 3.3).  With the tuning's linearization extended
+by the reference as an input (:func:`orchestration.tuning.linearize.linearize`,
+``reference=True``: :math:`x^+ = A x + E r`) and the true position read from the plant's
+state (:math:`q = C_q x`, row :math:`k` of a run being the state before step :math:`k`),
+the map from :math:`u` to the true position is, per frequency,
+
+.. math::
+
+    T(e^{j\\omega h}) = C_q (zI - A)^{-1} [E_q + E_v D_v(z) + E_a D_a(z)], \\quad z = e^{j\\omega h},
+
+a 2 x 2 matrix (the contour controller couples the axes).  (L1) is that the largest
+singular value of :math:`Q (I - L T)` stays below 1 up to Nyquist, with :math:`Q` the
+zero-phase filter's real response :math:`|H|^2` and :math:`L` the block's filter
+(:math:`\\gamma z^p`, in the path frame for the cross-coupled block:
+:math:`J^T \\mathrm{diag}(\\gamma_n, \\gamma_t) J z^p`).  The frequency response of
+:math:`C_q (zI - A)^{-1} E` is python-control's (:func:`control.frequency_response`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from components.catalogue import SAMPLE_PERIOD
+from components.contour import jacobian
+from components.roles import AXES, PLANT
+from orchestration.learning.ilc import LearningDesign, butterworth
+from orchestration.system import REFERENCE_SIGNALS
+from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD
+
+#: The directions of the analysis lines [rad] (Eq. 15's frame is constant on a line).
+DIRECTIONS = (0.0, math.pi / 4, math.pi / 2)
+#: Frequencies of the check, up to Nyquist.
+N_FREQUENCIES = 2000
+#: The plant state element that is the true position of an axis.
+TRUE_POSITION = f"{PLANT}.axes.q"
+
+
+def _position_rows(labels: Sequence[str]) -> list[int]:
+    rows = []
+    for i in range(len(AXES)):
+        name = f"{TRUE_POSITION}[{i}]"
+        if name not in labels:
+            raise ValueError(f"the linearized loop has no state {name!r} (the true position)")
+        rows.append(labels.index(name))
+    return rows
+
+
+def loop_response(parameters: Mapping[str, Any], blocks: Mapping[str, str | None] | None,
+                  omega: np.ndarray, h: float = SAMPLE_PERIOD,
+                  directions: Sequence[float] = DIRECTIONS) -> np.ndarray:
+    """:math:`T(e^{j\\omega h})` of each direction: shape ``(direction, frequency, 2, 2)``.
+
+    ``parameters`` are the loop's (``{"Contour.k1": ..., "Plant.M.x": ...}``), ``omega``
+    [rad/s] the frequencies.
+    """
+    import control
+
+    from orchestration.tuning.linearize import linearize
+
+    loops = linearize([(parameters, float(th)) for th in directions], blocks=blocks, h=h,
+                      reference=True)
+    z = np.exp(1j * omega * h)
+    dv = z ** PAPER_V_AHEAD * (z - 1 / z) / (2 * h)
+    da = z ** PAPER_A_AHEAD * (z - 2 + 1 / z) / h ** 2
+    out = np.zeros((len(loops), len(omega), 2, 2), complex)
+    for d, lin in enumerate(loops):
+        rows = _position_rows(lin.labels)
+        sys = control.ss(lin.A, lin.E, np.eye(len(lin.A))[rows],
+                         np.zeros((2, lin.E.shape[1])), dt=h)
+        G = np.asarray(control.frequency_response(sys, omega).complex)  # (2 out, 6 in, w)
+        for j, a in enumerate(AXES):
+            cols = [REFERENCE_SIGNALS.index(f"{s}.{a}") for s in ("q_ref", "v_ref", "a_ref")]
+            out[d, :, :, j] = (G[:, cols[0], :] + G[:, cols[1], :] * dv
+                               + G[:, cols[2], :] * da).T
+    return out
+
+
+def q_response(design: LearningDesign, omega: np.ndarray, h: float = SAMPLE_PERIOD) -> np.ndarray:
+    """The zero-phase Q's response :math:`|H(e^{j\\omega h})|^2` (forward and backward)."""
+    from scipy.signal import freqz
+
+    b, a = butterworth(design, h)
+    _, H = freqz(b, a, worN=omega * h)
+    return np.abs(H) ** 2
+
+
+def learning_matrix(design: LearningDesign, theta: float, z: np.ndarray) -> np.ndarray:
+    """:math:`L(z)` of the block on a line at ``theta``: shape ``(frequency, 2, 2)``."""
+    lead = z ** design.lead
+    if design.block == "CrossCoupledILC":
+        j = np.array(jacobian(math.cos(theta), math.sin(theta))).reshape(2, 2)
+        gain = j.T @ np.diag([design.gamma_n, design.gamma_t]) @ j
+    else:
+        gain = design.gamma * np.eye(2)
+    return lead[:, None, None] * gain[None]
+
+
+def convergence(design: LearningDesign, parameters: Mapping[str, Any],
+                blocks: Mapping[str, str | None] | None = None, h: float = SAMPLE_PERIOD,
+                n: int = N_FREQUENCIES) -> dict[str, float]:
+    """(L1): the largest singular value of :math:`Q (I - L T)` over ``n`` frequencies up to
+    Nyquist and the directions; also :math:`|Q|` at 1 kHz ((L3)).
+
+    Returns ``{"peak": ..., "peak_hz": ..., "q_at_1khz": ...}``; monotonic when ``peak < 1``.
+    """
+    omega = np.linspace(1e-3, math.pi / h, n)
+    T = loop_response(parameters, blocks, omega, h)
+    Q = q_response(design, omega, h)
+    z = np.exp(1j * omega * h)
+    peak, where = 0.0, 0.0
+    for d, theta in enumerate(DIRECTIONS):
+        LT = learning_matrix(design, theta, z) @ T[d]
+        M = (Q[:, None, None] * (np.eye(2)[None] - LT) if design.filter_u
+             else np.eye(2)[None] - Q[:, None, None] * LT)
+        s = np.linalg.svd(M, compute_uv=False)[:, 0]
+        k = int(np.argmax(s))
+        if s[k] > peak:
+            peak, where = float(s[k]), float(omega[k] / (2 * math.pi))
+    q1k = float(q_response(design, np.array([2 * math.pi * 1000.0]), h)[0])
+    return {"peak": peak, "peak_hz": where, "q_at_1khz": q1k}
