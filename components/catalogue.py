@@ -29,6 +29,7 @@ from typing import Any
 from components.contour import ContourParams, SlidingModeContour
 from components.crosscoupled import CrossCoupledContour, CrossCoupledParams
 from components.dob import AccelerationDOB, DOBParams
+from components.learning import RepetitiveControl, RepetitiveParams
 from components.parameters import describe
 from components.polar import PolarContour, PolarParams
 from components.polar import check_reference as check_polar_reference
@@ -123,6 +124,9 @@ class BlockSpec:
         any run, on every backend (``columns``: the table's columns by name, SI; ``params``
         an instance of :attr:`params`); raises :class:`~components.parameters.ParameterError`
         naming the problem (the stage: a path beyond its travel).
+    fmu : bool
+        The block is built as an FMU (:data:`fmus.FMU_NAMES`); ``False`` for a block that
+        runs on the direct backend only so far (the repetitive controller, issue 28).
     """
 
     name: str
@@ -137,6 +141,7 @@ class BlockSpec:
     roles: tuple[str, ...] = ()
     check_reference: Callable[[Mapping[str, Sequence[float]], Any], None] | None = None
     linear: Callable[[Any], bool] | None = None
+    fmu: bool = True
 
     def is_linear(self, params: Any) -> bool:
         """The block's law is linear on a straight line at constant feed (friction and
@@ -231,6 +236,16 @@ CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
         "acceleration a_ahead rows ahead (the paper's look-ahead, 1 and 2 by default, 0 switches "
         "it off), held over [t, t+h); the last row is held past the end.",
         timed=True, resource=("table", FILE_NAME), roles=(REFERENCE,),
+    ),
+    BlockSpec(
+        "RepetitiveControl", RepetitiveControl, RepetitiveParams, SAMPLED,
+        "Repetitive controller (docs/learning.md): the reference player with a lap memory "
+        "that learns a position correction over the laps (gain, lead, zero-phase binomial Q)",
+        "Sampled source with memory: doStep(t, h) records the error q - q_ref of sample "
+        "k = n (the step counter) and outputs row k of the table plus the correction learned "
+        "from the previous lap (its derivatives with the look-ahead v_ahead, a_ahead), held "
+        "over [t, t+h).",
+        roles=(REFERENCE,), linear=lambda p: False, fmu=False,
     ),
 )}
 #: The block names, in the order the FMUs are built and documented.

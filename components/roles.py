@@ -95,7 +95,8 @@ def _ports(ports: Iterable[Port]) -> str:
 
 #: The roles in the order a Gauss-Seidel step calls them.
 ROLES: tuple[Role, ...] = (
-    Role(REFERENCE, "the reference player", (), _REFERENCE, optional=True),
+    # the measured q is offered for a player that learns (RepetitiveControl, docs/learning.md)
+    Role(REFERENCE, "the reference player", _MEASURED[:2], _REFERENCE, optional=True),
     Role(CONTOUR, "a contour controller", (*_REFERENCE, *_MEASURED), _CONTOUR_CURRENT,
          optional=True, records=("e_n", "e_t")),
     Role(CONTROLLER, "the acceleration controller", (*_REFERENCE, *_MEASURED, *_CONTOUR_CURRENT),

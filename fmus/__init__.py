@@ -15,10 +15,11 @@ build takes one name from it, the start-values file :data:`fmus._adapter.START_F
 import os
 from pathlib import Path
 
-from components.catalogue import NAMES
+from components.catalogue import CATALOGUE, NAMES
 
-#: The FMUs, in the order they are built and documented (the catalogue's order).
-FMU_NAMES = NAMES
+#: The FMUs, in the order they are built and documented (the catalogue's order; a block
+#: that runs on the direct backend only so far, ``fmu = False``, is not one).
+FMU_NAMES = tuple(name for name in NAMES if CATALOGUE[name].fmu)
 #: The FMI versions the build makes.
 FMI_VERSIONS = (2, 3)
 #: Environment variable that overrides the FMU cache folder (:func:`cache_dir`).

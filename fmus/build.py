@@ -68,7 +68,7 @@ import pythonfmu3
 
 import components
 from components import table as reference_table
-from components.catalogue import NAMES, spec
+from components.catalogue import spec
 from components.parameters import describe, flatten, with_values
 from components.values import kind_of, to_text
 from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES
@@ -182,7 +182,7 @@ def _sources(fmi_version: int = 2) -> dict[str, str]:
     if missing:
         raise BuildError(f"FMU sources missing: {missing}")
     texts = {key: path.read_text(encoding="utf-8") for key, path in files.items()}
-    texts.update({f"{name}.py": slave_script(name, fmi_version) for name in NAMES})
+    texts.update({f"{name}.py": slave_script(name, fmi_version) for name in FMU_NAMES})
     return dict(sorted(texts.items()))
 
 

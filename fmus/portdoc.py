@@ -52,7 +52,7 @@ def fmi3_note() -> str:
 
 def port_tables() -> str:
     """The port tables of every FMU of the catalogue, in its order, after :func:`fmi3_note`."""
-    return "\n".join([fmi3_note(), *(port_table(block) for block in CATALOGUE.values())])
+    return "\n".join([fmi3_note(), *(port_table(block) for block in CATALOGUE.values() if block.fmu)])
 
 
 def generated_section(text: str) -> str:

@@ -121,6 +121,13 @@ LAYERS: dict[str, tuple[str, ...]] = {
                                 "orchestration.engines", "orchestration.system",
                                 "orchestration.results", "orchestration.atomic", "components",
                                 "trajectory"),
+    # learning control (docs/learning.md): trials over run, the loop model from the tuning's
+    # linearization, the noise measure of its constraints
+    "orchestration.learning": ("orchestration.metric_keys", "orchestration.learning",
+                               "orchestration.tuning", "orchestration.run",
+                               "orchestration.experiments", "orchestration.engines",
+                               "orchestration.system", "orchestration.results",
+                               "orchestration.atomic", "components", "trajectory"),
     "orchestration.cli": ("orchestration", "components", "fmus", "trajectory"),
     "orchestration": ("orchestration.data",),  # the package's __init__
 }

@@ -29,11 +29,12 @@ def test_one_entry_per_block_with_its_timing() -> None:
     assert set(paper) <= set(NAMES) and len(set(NAMES)) == len(NAMES)
     for name, (sampled, fixed_step) in paper.items():
         assert (CATALOGUE[name].sampled, CATALOGUE[name].fixed_step) == (sampled, fixed_step)
-    # a controller samples; only the plant is continuous; only the player is timed
+    # a controller samples; only the plant is continuous; only the player without inputs is
+    # timed (the repetitive controller, a player with a lap memory, steps by its counter)
     for name in NAMES:
         entry = CATALOGUE[name]
         assert entry.sampled == (entry.roles != ("Plant",))
-        assert entry.timed == (entry.roles == ("Reference",))
+        assert entry.timed == (entry.roles == ("Reference",) and not entry.inputs)
     assert spec("AccelerationDOB").block is AccelerationDOB
     with pytest.raises(UnknownBlockError, match=r"'Stage'; known: \['AccelerationDOB'"):
         spec("Stage")
