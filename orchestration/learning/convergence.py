@@ -110,26 +110,53 @@ def learning_matrix(design: LearningDesign, theta: float, z: np.ndarray) -> np.n
     return lead[:, None, None] * gain[None]
 
 
-def convergence(design: LearningDesign, parameters: Mapping[str, Any],
-                blocks: Mapping[str, str | None] | None = None, h: float = SAMPLE_PERIOD,
-                n: int = N_FREQUENCIES) -> dict[str, float]:
-    """(L1): the largest singular value of :math:`Q (I - L T)` over ``n`` frequencies up to
-    Nyquist and the directions; also :math:`|Q|` at 1 kHz ((L3)).
-
-    Returns ``{"peak": ..., "peak_hz": ..., "q_at_1khz": ...}``; monotonic when ``peak < 1``.
-    """
-    omega = np.linspace(1e-3, math.pi / h, n)
-    T = loop_response(parameters, blocks, omega, h)
-    Q = q_response(design, omega, h)
-    z = np.exp(1j * omega * h)
+def _peak(T: np.ndarray, Q: np.ndarray, L: Any, filter_u: bool, omega: np.ndarray
+          ) -> tuple[float, float]:
+    """The largest singular value of (L1)'s matrix over the directions and frequencies,
+    and its frequency [Hz]; ``L(theta)`` gives :math:`L(z)` of shape ``(frequency, 2, 2)``."""
     peak, where = 0.0, 0.0
     for d, theta in enumerate(DIRECTIONS):
-        LT = learning_matrix(design, theta, z) @ T[d]
-        M = (Q[:, None, None] * (np.eye(2)[None] - LT) if design.filter_u
+        LT = L(theta) @ T[d]
+        M = (Q[:, None, None] * (np.eye(2)[None] - LT) if filter_u
              else np.eye(2)[None] - Q[:, None, None] * LT)
         s = np.linalg.svd(M, compute_uv=False)[:, 0]
         k = int(np.argmax(s))
         if s[k] > peak:
             peak, where = float(s[k]), float(omega[k] / (2 * math.pi))
+    return peak, where
+
+
+def convergence(design: LearningDesign, parameters: Mapping[str, Any],
+                blocks: Mapping[str, str | None] | None = None, h: float = SAMPLE_PERIOD,
+                n: int = N_FREQUENCIES) -> dict[str, float]:
+    """(L1): the largest singular value of :math:`Q (I - L T)` over ``n`` frequencies up to
+    Nyquist and the directions (:math:`I - Q L T` for ``filter_u = False``); also
+    :math:`|Q|` at 1 kHz ((L3)).
+
+    Returns ``{"peak": ..., "peak_hz": ..., "q_at_1khz": ...}``; monotonic when ``peak < 1``.
+    """
+    omega = np.linspace(1e-3, math.pi / h, n)
+    T = loop_response(parameters, blocks, omega, h)
+    z = np.exp(1j * omega * h)
+    peak, where = _peak(T, q_response(design, omega, h),
+                        lambda theta: learning_matrix(design, theta, z), design.filter_u, omega)
     q1k = float(q_response(design, np.array([2 * math.pi * 1000.0]), h)[0])
     return {"peak": peak, "peak_hz": where, "q_at_1khz": q1k}
+
+
+def repetitive_convergence(gain: float, lead: int, taps: int, parameters: Mapping[str, Any],
+                           blocks: Mapping[str, str | None] | None = None,
+                           h: float = SAMPLE_PERIOD, n: int = N_FREQUENCIES) -> dict[str, float]:
+    """(L1) for the repetitive controller over the laps: :math:`Q (1 - \\gamma z^p T)` with
+    the binomial FIR's response :math:`\\cos^{2m}(\\omega h/2)`
+    (:func:`components.learning.q_response`), the loop without the player (the feed).
+    Also the FIR's -3 dB frequency [Hz] and :math:`|Q|` at 1 kHz."""
+    omega = np.linspace(1e-3, math.pi / h, n)
+    T = loop_response(parameters, blocks, omega, h)
+    z = np.exp(1j * omega * h)
+    Q = np.cos(omega * h / 2) ** (2 * taps)
+    L = (gain * z ** lead)[:, None, None] * np.eye(2)[None]
+    peak, where = _peak(T, Q, lambda theta: L, True, omega)
+    f3 = math.acos(2 ** (-1 / (4 * taps))) / (math.pi * h) if taps else math.inf
+    return {"peak": peak, "peak_hz": where, "q_at_1khz": float(math.cos(math.pi * 1000 * h) ** (2 * taps)),
+            "q_minus_3db_hz": f3}

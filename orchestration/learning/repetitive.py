@@ -1,0 +1,110 @@
+"""Repetitive control in a run: the lap period from the reference, the run, the lap table.
+
+The block is :class:`components.learning.RepetitiveControl` in the Reference role; this
+module gives it its table and lap period and measures each lap against the original path
+(``docs/learning.md``).
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from components.roles import AXES, REFERENCE
+from components.table import FILE_NAME
+from orchestration.learning.ilc import LearningError
+from orchestration.tuning.constraints import current_noise
+from trajectory.table import ReferenceTable
+
+RC_BLOCK = "RepetitiveControl"
+#: The lap table's columns and units.
+LAP_UNITS = {"lap": "1", "t_start_s": "s", "t_end_s": "s", "mean_abs_e_contour_um": "um",
+             "max_abs_e_contour_um": "um", "current_noise_A": "A", "saturated_fraction": "1"}
+
+
+def lap_period(table: ReferenceTable) -> float:
+    """The lap period [s] of a reference of several laps of one closed path at one feed.
+
+    From the table's record: ``parameters.laps`` (the trajectory pipeline's and the exact
+    paths'), the path length over all laps (``summary.path_length_m``) and the feed
+    (``parameters.feed``): :math:`T = L / (n_{laps} V)`, the cruise's lap (the ramps at
+    both ends are not periodic; the learning corrects what repeats).
+
+    Raises
+    ------
+    LearningError
+        For a reference that is not periodic (one lap, or no record of its laps), naming why.
+    """
+    meta = table.metadata
+    params = meta.get("parameters") or {}
+    laps = params.get("laps")
+    if laps is None:
+        raise LearningError(f"the reference is not periodic: it has no record of laps (source "
+                            f"{meta.get('source', 'unknown')!r}); repetitive control needs a "
+                            f"closed path driven for 2 or more laps")
+    if int(laps) < 2:
+        raise LearningError(f"the reference is not periodic: it is {laps} lap of its path; "
+                            f"repetitive control needs 2 or more laps")
+    length = (meta.get("summary") or {}).get("path_length_m")
+    feed = params.get("feed")
+    if not (length and feed):
+        raise LearningError("the reference records its laps but not its path length and feed, "
+                            "so its lap period is unknown")
+    return float(length) / (int(laps) * float(feed))
+
+
+def run_repetitive(table: ReferenceTable, *, gain: float = 1.0, lead: int = 0, taps: int = 46,
+                   blocks: Mapping[str, str | None] | None = None,
+                   parameters: Mapping[str, Any] | None = None, period: float | None = None):
+    """One run of the loop with the repetitive controller playing ``table``.
+
+    ``period`` [s] is the lap period (from :func:`lap_period` by default).  Returns the
+    run's :class:`~orchestration.results.Results` (its ``e_contour`` against the original
+    path: the run's table is the original one) and the lap table (:func:`laps`).
+    """
+    from orchestration.run import run
+
+    T = lap_period(table) if period is None else float(period)
+    with tempfile.TemporaryDirectory(prefix="contouring-rc-") as tmp:
+        csv = table.to_csv(Path(tmp) / FILE_NAME)
+        given = {**(parameters or {}), f"{REFERENCE}.table": str(csv),
+                 f"{REFERENCE}.lap_period": T, f"{REFERENCE}.gain": float(gain),
+                 f"{REFERENCE}.lead": int(lead), f"{REFERENCE}.taps": int(taps)}
+        res = run(table, blocks={**(blocks or {}), REFERENCE: RC_BLOCK}, backend="direct",
+                  parameters=given, label=RC_BLOCK)
+    return res, laps(res.df, T)
+
+
+def laps(df: pd.DataFrame, period: float) -> pd.DataFrame:
+    """Per lap of ``period`` [s] from ``t = 0``: mean and max |e_contour| [um], the current
+    noise above 1 kHz [A] (``docs/tuning.md`` (c)) and the saturated fraction; the rows
+    after the last whole lap (the stop ramp and the hold) are the last row, lap ``"rest"``."""
+    h = float(df["t"].iloc[1] - df["t"].iloc[0])
+    whole = math.floor(df["t"].iloc[-1] / period + 1e-9)
+    index = np.minimum(np.floor(df["t"].to_numpy() / period + 1e-9).astype(int), whole)
+    i_max = {a: float(df.attrs.get("parameters", {}).get("Plant", {}).get(f"i_max.{a}", math.inf))
+             for a in AXES}
+    rows = []
+    for k in range(whole + 1):
+        part = df[index == k]
+        if part.empty:
+            continue
+        e = np.abs(part["e_contour"].to_numpy()) * 1e6
+        sat = np.zeros(len(part), bool)
+        for a in AXES:
+            sat |= np.abs(part[f"i_applied.{a}"].to_numpy()) >= i_max[a] * (1 - 1e-12)
+        rows.append({"lap": str(k + 1) if k < whole else "rest",
+                     "t_start_s": float(part["t"].iloc[0]), "t_end_s": float(part["t"].iloc[-1]),
+                     "mean_abs_e_contour_um": float(e.mean()), "max_abs_e_contour_um": float(e.max()),
+                     "current_noise_A": current_noise([{a: part[f"i.{a}"].to_numpy() for a in AXES}], h),
+                     "saturated_fraction": float(sat.mean())})
+    out = pd.DataFrame(rows, columns=list(LAP_UNITS))
+    out.attrs["units"] = dict(LAP_UNITS)
+    out.attrs["lap_period_s"] = period
+    return out
