@@ -32,6 +32,9 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
                    "Fig. 4)."),
     "fmus": ("orchestration.cli.fmus", "fmus",
              "Build, validate and describe the FMUs (XYStage, AccelerationDOB, ...)."),
+    "learn": ("orchestration.cli.learn", "learn_command",
+              "Learning control over repeated contours: ILC over trials, or RC over the laps "
+              "of a run."),
     "paper": ("orchestration.cli.run", "paper_command",
               "The paper's experiments (Section 5), with and without the contour controller."),
     "run": ("orchestration.cli.run", "run_command",

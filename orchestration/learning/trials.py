@@ -90,13 +90,19 @@ class Trials:
 def run_trials(table: ReferenceTable, name: str, design: LearningDesign, trials: int, *,
                blocks: Mapping[str, str | None] | None = None,
                parameters: Mapping[str, Any] | None = None, backend: str = "direct",
-               signal: str = "q",
-               on_trial: Callable[[int, dict[str, float]], None] | None = None) -> Trials:
-    """``trials`` trials of ``design`` on ``table`` (named ``name``), each a fresh run.
+               signal: str = "q", start: np.ndarray | None = None,
+               on_trial: Callable[[int, dict[str, float], np.ndarray], None] | None = None
+               ) -> Trials:
+    """Trial 0 and ``trials`` learning trials of ``design`` on ``table`` (named ``name``),
+    each a fresh run (trial ``k`` plays the correction of ``k`` updates).
 
     ``blocks`` and ``parameters`` choose the loop as for :func:`orchestration.run.run`;
     ``signal`` is the position the update reads: ``"q"`` the encoder's (default),
-    ``"q_true"`` the true one (a simulation's privilege, for comparison).
+    ``"q_true"`` the true one (a simulation's privilege, for comparison); ``start`` a
+    correction to start from (a learned table's, shape ``(samples, 2)`` [m]; zero by
+    default, so trial 0 is the plain run); ``on_trial(k, metrics, u)`` is called after
+    each trial.  A :class:`KeyboardInterrupt` between or in trials is re-raised with the
+    trials so far as its attribute ``trials`` (``complete = False``).
     A run that stops early (an interruption, a failing slave) ends the trials: what
     finished is kept, ``complete`` is ``False`` and ``error`` says why.
     """
@@ -107,10 +113,22 @@ def run_trials(table: ReferenceTable, name: str, design: LearningDesign, trials:
     if not (isinstance(trials, int) and trials >= 1):
         raise ValueError(f"trials must be a whole number >= 1, got {trials!r}")
     h = float(table.data["t"].iloc[1] - table.data["t"].iloc[0])
-    u = np.zeros((len(table.data), len(AXES)))
+    u = np.zeros((len(table.data), len(AXES))) if start is None else np.asarray(start, float)
     out = Trials(design)
-    for k in range(trials):
-        played = table if k == 0 else shaped(table, u, name)
+    try:
+        _trials(table, name, design, trials, blocks, parameters, backend, signal, u, h, out,
+                on_trial, run)
+    except KeyboardInterrupt as exc:
+        out.complete, out.error = False, "interrupted by the user (Ctrl-C)"
+        exc.trials = out
+        raise
+    return out
+
+
+def _trials(table, name, design, trials, blocks, parameters, backend, signal, u, h, out,
+            on_trial, run) -> None:
+    for k in range(trials + 1):
+        played = table if not u.any() else shaped(table, u, name)
         res = run(played, blocks=blocks, parameters=parameters, backend=backend,
                   label=f"trial {k}")
         df = res.df
@@ -121,8 +139,7 @@ def run_trials(table: ReferenceTable, name: str, design: LearningDesign, trials:
         out.metrics.append(row)
         out.signals.append(correction_frame(table, u))
         if on_trial is not None:
-            on_trial(k, row)
+            on_trial(k, row, u)
         e = np.column_stack([df[f"{signal}.{a}"].to_numpy() - table.data[f"q_ref.{a}"].to_numpy()
                              for a in AXES])
         u = update(u, e, design, table)
-    return out
