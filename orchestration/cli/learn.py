@@ -140,14 +140,6 @@ def _iterative(table, name, block, blocks, parameters, trials, gain, lead, q_cut
     from orchestration.learning.ilc import LearningDesign, check_learned, shaped
     from orchestration.learning.trials import run_trials
 
-    design = LearningDesign(block, gain, gain, gain, lead, q_cutoff_hz, 2, q_on == "both")
-    check = convergence(design, parameters, blocks)
-    click.echo(f"(L1) max |Q(1 - L T)| = {check['peak']:.4f} at {check['peak_hz']:.0f} Hz; "
-               f"|Q| at 1 kHz = {check['q_at_1khz']:.4f}", err=True)
-    if check["peak"] >= 1:
-        raise click.UsageError(f"the design is not monotonically convergent on the linearized "
-                               f"loop (docs/learning.md (L1)): peak {check['peak']:.6f} >= 1 at "
-                               f"{check['peak_hz']:.0f} Hz")
     start = None
     if learned is not None:
         import pandas as pd
@@ -158,6 +150,14 @@ def _iterative(table, name, block, blocks, parameters, trials, gain, lead, q_cut
         check_learned(prior, table, name)
         start = pd.DataFrame({a: prior.data[f"q_ref.{a}"] - table.data[f"q_ref.{a}"]
                               for a in ("x", "y")}).to_numpy()
+    design = LearningDesign(block, gain, gain, gain, lead, q_cutoff_hz, 2, q_on == "both")
+    check = convergence(design, parameters, blocks)
+    click.echo(f"(L1) max |Q(1 - L T)| = {check['peak']:.4f} at {check['peak_hz']:.0f} Hz; "
+               f"|Q| at 1 kHz = {check['q_at_1khz']:.4f}", err=True)
+    if check["peak"] >= 1:
+        raise click.UsageError(f"the design is not monotonically convergent on the linearized "
+                               f"loop (docs/learning.md (L1)): peak {check['peak']:.6f} >= 1 at "
+                               f"{check['peak_hz']:.0f} Hz")
     out.mkdir(parents=True, exist_ok=True)
     written = []
 
