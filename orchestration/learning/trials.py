@@ -77,6 +77,8 @@ class Trials:
     signals: list[pd.DataFrame] = field(default_factory=list)
     complete: bool = True
     error: str | None = None
+    #: The correction the last finished trial played [m], ``(samples, 2)``.
+    last_u: np.ndarray | None = None
 
     @property
     def table(self) -> pd.DataFrame:
@@ -138,6 +140,7 @@ def _trials(table, name, design, trials, blocks, parameters, backend, signal, u,
         row = {"trial": k, **trial_metrics(df, table, u, h), "complete": True}
         out.metrics.append(row)
         out.signals.append(correction_frame(table, u))
+        out.last_u = u
         if on_trial is not None:
             on_trial(k, row, u)
         e = np.column_stack([df[f"{signal}.{a}"].to_numpy() - table.data[f"q_ref.{a}"].to_numpy()

@@ -1,0 +1,93 @@
+"""``contouring learn``: the refusals before any work, a short ILC, Ctrl-C keeping what finished."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from click.testing import CliRunner
+
+from orchestration.cli import main
+from orchestration.learning.ilc import shaped
+from trajectory.table import COLUMNS, ReferenceTable
+
+CIRCLE = ["--standard", "circle:radius=0.15", "--feed-mm-s", "15"]
+
+
+def _line(path, n=400, feed=0.01):
+    t = np.arange(n) * 1e-4
+    data = pd.DataFrame({"t": t, "s": feed * t, "q_ref.x": feed * t, "q_ref.y": 0 * t,
+                         "v_ref.x": np.full(n, feed), "v_ref.y": 0 * t, "a_ref.x": 0 * t,
+                         "a_ref.y": 0 * t})
+    table = ReferenceTable(data[list(COLUMNS)], {"source": "line"})
+    table.to_csv(path)
+    return table
+
+
+def invoke(args):
+    return CliRunner().invoke(main, ["learn", *args])
+
+
+def test_trials_zero_refused(tmp_path):
+    res = invoke([*CIRCLE, "--learn", "IterativeLearning", "--trials", "0", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert "--trials" in res.output and "0 trials learn nothing" in res.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_rc_on_a_reference_that_is_not_periodic_refused(tmp_path):
+    res = invoke([*CIRCLE, "--laps", "1", "--learn", "RepetitiveControl", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert "not periodic: it is 1 lap" in res.output
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_learned_table_of_another_reference_refused_by_name(tmp_path):
+    a = _line(tmp_path / "a.csv")
+    _line(tmp_path / "b.csv", feed=0.02)
+    learned = shaped(a, np.full((len(a.data), 2), 1e-7), "a.csv")
+    learned.to_csv(tmp_path / "learned.csv")
+    res = invoke(["--reference", str(tmp_path / "b.csv"), "--learn", "IterativeLearning",
+                  "--trials", "1", "--learned", str(tmp_path / "learned.csv"),
+                  "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert f"learned on the reference 'a.csv', not on '{tmp_path / 'b.csv'}'" in res.output
+
+
+def test_output_folder_that_is_a_file_refused(tmp_path):
+    (tmp_path / "o").write_text("x")
+    res = invoke([*CIRCLE, "--learn", "IterativeLearning", "--trials", "1", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "--out" in res.output
+
+
+def test_short_ilc_writes_the_tables_and_ctrl_c_keeps_the_finished_trials(tmp_path, monkeypatch):
+    _line(tmp_path / "ref.csv")
+    out = tmp_path / "o"
+    res = invoke(["--reference", str(tmp_path / "ref.csv"), "--learn", "IterativeLearning",
+                  "--trials", "2", "--contour", "none", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    table = pd.read_csv(out / "trials.csv")
+    assert list(table["trial"]) == [0, 1, 2]
+    # the learning lowers the tracking lag of the plain run (the start from rest on the line)
+    assert table["mean_abs_e_t_um"].is_monotonic_decreasing
+    assert (out / "learned_2.csv").is_file() and (out / "error_vs_trial.png").is_file()
+    learned = ReferenceTable.read_csv(out / "learned_0.csv")
+    assert learned.metadata["learned"]["reference"] == str(tmp_path / "ref.csv")
+
+    import orchestration.run as run_module
+
+    real, calls = run_module.run, []
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(run_module, "run", interrupted)
+    out2 = tmp_path / "o2"
+    res = invoke(["--reference", str(tmp_path / "ref.csv"), "--learn", "IterativeLearning",
+                  "--trials", "3", "--contour", "none", "--out", str(out2)])
+    assert res.exit_code == 130
+    assert not (out2 / "trials.csv").exists()
+    partial = pd.read_csv(out2 / "trials.partial.csv")
+    assert list(partial["trial"]) == [0]
