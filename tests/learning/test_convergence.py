@@ -1,0 +1,34 @@
+"""The loop model of (L1) from the tuning's linearization, on hand-derived limits."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from orchestration.learning.convergence import convergence, loop_response
+from orchestration.learning.ilc import LearningDesign
+
+
+def test_the_loop_follows_a_slow_reference_correction_exactly():
+    """At w -> 0 the shaped reference is a constant offset of the path: the DOB loop (an
+    integrator of the disturbance) and the feed-forward hold the stage on it, T(1) = I; and
+    near Nyquist a correction alternating every sample is not followed (|T| << 1: the
+    stage's mass integrates it twice)."""
+    omega = np.array([1e-3, math.pi / 1e-4 * 0.999])
+    T = loop_response({}, None, omega, directions=(0.3,))[0]
+    assert np.allclose(T[0], np.eye(2), atol=1e-6)
+    assert np.abs(T[1]).max() < 0.05
+
+
+def test_the_peak_at_low_frequency_is_one_minus_gamma():
+    """With T -> I and Q -> 1 at low frequency, sigma(Q (I - gamma T)) -> 1 - gamma there,
+    and nothing else exceeds it by more than the loop's deviation from I in Q's band."""
+    for gamma in (0.3, 0.7):
+        c = convergence(LearningDesign(gamma=gamma, q_cutoff=100.0), {}, n=400)
+        assert c["peak"] >= 1 - gamma - 1e-6
+        assert c["peak"] < 1
+    # the cutoff's |Q| at 1 kHz: the Butterworth's 1 / (1 + (tan(w/2) / tan(wc/2))^4)
+    expected = 1 / (1 + (math.tan(math.pi * 1000 * 1e-4) / math.tan(math.pi * 100 * 1e-4)) ** 4)
+    assert c["q_at_1khz"] == pytest.approx(expected, rel=1e-9)
