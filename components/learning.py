@@ -101,10 +101,8 @@ class RepetitiveControl:
         self.columns = {name: columns[name] for name in SIGNALS}
         self.reset()
 
-    @property
-    def duration(self) -> float:
-        """Time of the last row [s]."""
-        return self.times[-1]
+    #: Time of the last row [s] (the player's property: both keep ``times``).
+    duration = ReferencePlayer.duration
 
     def reset(self) -> None:
         """Back to time 0 with an empty lap memory."""

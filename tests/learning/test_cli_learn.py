@@ -8,17 +8,14 @@ from click.testing import CliRunner
 
 from orchestration.cli import main
 from orchestration.learning.ilc import shaped
-from trajectory.table import COLUMNS, ReferenceTable
+from orchestration.tuning.linearize import line_table
+from trajectory.table import ReferenceTable
 
 CIRCLE = ["--standard", "circle:radius=0.15", "--feed-mm-s", "15"]
 
 
 def _line(path, n=400, feed=0.01):
-    t = np.arange(n) * 1e-4
-    data = pd.DataFrame({"t": t, "s": feed * t, "q_ref.x": feed * t, "q_ref.y": 0 * t,
-                         "v_ref.x": np.full(n, feed), "v_ref.y": 0 * t, "a_ref.x": 0 * t,
-                         "a_ref.y": 0 * t})
-    table = ReferenceTable(data[list(COLUMNS)], {"source": "line"})
+    table = line_table(0.0, n, feed)
     table.to_csv(path)
     return table
 

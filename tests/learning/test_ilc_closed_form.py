@@ -18,12 +18,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pandas as pd
 import pytest
 from scipy.signal import lfilter
 
 from orchestration.learning.ilc import LearningDesign, update
-from trajectory.table import COLUMNS, ReferenceTable
+from orchestration.tuning.linearize import line_table
+from trajectory.table import ReferenceTable
 
 H = 1e-4
 N = 20000
@@ -33,13 +33,8 @@ W = 2 * math.pi * F * H  # rad/sample
 MIDDLE = slice(5000, 15000)
 
 
-def _table(theta: float = 0.0, feed: float = 0.015) -> ReferenceTable:
-    t = np.arange(N) * H
-    c, s = math.cos(theta), math.sin(theta)
-    data = pd.DataFrame({"t": t, "s": feed * t, "q_ref.x": c * feed * t, "q_ref.y": s * feed * t,
-                         "v_ref.x": np.full(N, c * feed), "v_ref.y": np.full(N, s * feed),
-                         "a_ref.x": np.zeros(N), "a_ref.y": np.zeros(N)})
-    return ReferenceTable(data[list(COLUMNS)], {"source": "test line"})
+def _table(theta: float = 0.0) -> ReferenceTable:
+    return line_table(theta, N, 0.015, H)
 
 
 def _phasor(x: np.ndarray) -> complex:
