@@ -47,9 +47,10 @@ class RepetitiveParams:
     table: str = param("", "1", "path of the reference table CSV file")
     lap_period: float = param(0.0, "s", "the lap period of the reference (0: not periodic, "
                               "refused; the CLI takes it from the reference)", nonnegative=True)
-    gain: float = param(0.7, "1", "learning gain gamma", nonnegative=True)
+    gain: float = param(1.0, "1", "learning gain gamma", nonnegative=True)
     lead: int = param(0, "1", "phase lead p of the learning filter, samples", nonnegative=True)
-    taps: int = param(8, "1", "half-width m of the binomial FIR Q (2m + 1 taps; 0: no Q)",
+    taps: int = param(46, "1", "half-width m of the binomial FIR Q (2m + 1 taps; 46: -3 dB "
+                      "at 276 Hz, 1 % at 1 kHz)",
                       nonnegative=True)
     v_ahead: int = param(1, "1", "velocity look-ahead, samples (Section 3.3)", nonnegative=True)
     a_ahead: int = param(2, "1", "acceleration look-ahead, samples (Section 3.3)",

@@ -119,6 +119,13 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
               help="Velocity reference look-ahead [samples] (Section 3.3).")
 @system_option("--a-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=2, show_default=True,
               help="Acceleration reference look-ahead [samples] (Section 3.3).")
+@system_option("--learn", "learn", type=click.Choice(["RepetitiveControl", "none"]), default="none",
+               show_default=True,
+               help="A learning block in the run (docs/learning.md): RepetitiveControl learns over "
+                    "the reference's laps (--backend direct; tune it with --set "
+                    "Reference.gain=..., Reference.taps=...); e_contour is against the original path, "
+                    "e_n and e_t the contour block's, against the commanded one. ILC runs over "
+                    "trials: contouring learn.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the results: CSV (units in the header) and its JSON sidecar, or "
                    "one Parquet file when OUT ends in .parquet.")
@@ -126,7 +133,8 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
               callback=plot_suffix, help="Write a plot of the path and the errors (PNG).")
 @click.pass_context
 def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_block, backend,
-                fmi_version, order, gains, sets, fmu_dir, quiet, plant, v_ahead, a_ahead, out, plot):
+                fmi_version, order, gains, sets, fmu_dir, quiet, plant, v_ahead, a_ahead, learn,
+                out, plot):
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
     from orchestration.engines.interrupts import exit_status, is_interruption
     from orchestration.results import output_path, partial_path, result_files
@@ -147,12 +155,14 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
                                f"SSP: give --ssp")
     else:
         backend = fmu_backend_name(backend, fmi_version)
+        loop = loop_choice(contour_block, no_contour)
+        learning = _learning(learn, reference, backend, v_ahead, a_ahead, loop)
         try:
             base = NOMINAL_PLANT if plant == "nominal" else {}
             with notes(ParameterWarning, RebuildWarning):
-                res = run(reference, **loop_choice(contour_block, no_contour), backend=backend,
+                res = run(reference, **loop, backend=backend,
                           order=order,
-                          parameters={**base, **gains_parameters(gains, contour_block),
+                          parameters={**base, **learning, **gains_parameters(gains, contour_block),
                                       **parse_sets(sets)}, v_ahead=v_ahead,
                           a_ahead=a_ahead, fmu_dir=fmu_dir, progress=not quiet)
         except user_errors() as exc:
@@ -191,6 +201,33 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
                  else "")
         click.echo(f"Error: incomplete at t = {sim:.6f} s{where}\n  {res.error}", err=True)
         sys.exit(exit_status(res.error) if is_interruption(res.error) else 1)
+
+
+def _learning(learn: str, reference: Path, backend: str, v_ahead: float, a_ahead: float,
+              loop: dict) -> dict:
+    """``--learn``: the repetitive controller as the Reference role's block (its table the
+    run's reference, its lap period from the reference's record), ``loop`` completed with it;
+    the parameters it needs.  Refused off the direct backend and with a fractional look-ahead
+    (the block plays whole samples ahead)."""
+    if learn == "none":
+        return {}
+    if backend != "direct":
+        raise click.UsageError(f"--learn {learn} runs on --backend direct only (it is not an "
+                               f"FMU yet)")
+    if v_ahead != int(v_ahead) or a_ahead != int(a_ahead):
+        raise click.UsageError(f"--learn {learn} plays whole samples ahead: give --v-ahead and "
+                               f"--a-ahead as whole numbers")
+    from orchestration.learning.ilc import LearningError
+    from orchestration.learning.repetitive import lap_period
+    from trajectory.table import ReferenceTable
+
+    try:
+        period = lap_period(ReferenceTable.read_csv(reference))
+    except LearningError as exc:
+        raise click.UsageError(f"--learn {learn}: {exc}") from None
+    loop["blocks"] = {**(loop["blocks"] or {}), "Reference": learn}
+    return {"Reference.table": str(reference), "Reference.lap_period": period,
+            "Reference.v_ahead": int(v_ahead), "Reference.a_ahead": int(a_ahead)}
 
 
 def format_summary(summary: pd.DataFrame) -> str:

@@ -88,3 +88,27 @@ def test_short_ilc_writes_the_tables_and_ctrl_c_keeps_the_finished_trials(tmp_pa
     assert not (out2 / "trials.csv").exists()
     partial = pd.read_csv(out2 / "trials.partial.csv")
     assert list(partial["trial"]) == [0]
+
+
+def test_run_with_repetitive_control(tmp_path):
+    ref = tmp_path / "two.csv"
+    res = CliRunner().invoke(main, ["trajectory", "--standard", "circle:radius=0.15",
+                                    "--feed-mm-s", "15", "--laps", "2", "--out", str(ref)])
+    assert res.exit_code == 0, res.output
+    res = CliRunner().invoke(main, ["run", "--reference", str(ref), "--learn", "RepetitiveControl"])
+    assert res.exit_code == 2 and "--backend direct only" in res.output
+    out = tmp_path / "rc.csv"
+    res = CliRunner().invoke(main, ["run", "--reference", str(ref), "--learn", "RepetitiveControl",
+                                    "--backend", "direct", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    df = pd.read_csv(out)
+    e, t = np.abs(df["e_contour [m]"].to_numpy()), df["t [s]"].to_numpy()
+    lap = 2 * np.pi * 0.15e-3 / 0.015
+    first, second = e[t < lap].mean(), e[(t >= lap) & (t < 2 * lap)].mean()
+    assert second < 0.7 * first  # learned over one lap (the plain run's second lap is worse)
+    one = tmp_path / "one.csv"
+    CliRunner().invoke(main, ["trajectory", "--standard", "circle:radius=0.15", "--feed-mm-s",
+                              "15", "--out", str(one)])
+    res = CliRunner().invoke(main, ["run", "--reference", str(one), "--learn", "RepetitiveControl",
+                                    "--backend", "direct"])
+    assert res.exit_code == 2 and "not periodic: it is 1 lap" in res.output
