@@ -74,6 +74,8 @@ def _reference(reference: Path | None, standard: str | None, paper: str | None,
                    "trials 0 .. N are run). RC: 1 (one run, learning over its laps; the default).")
 @click.option("--gain", type=float, default=None,
               help="Learning gain gamma [default: 0.7 ILC, 1.0 RC] (CrossCoupledILC: on e_n and e_t).")
+@click.option("--gain-t", type=float, default=None,
+              help="CrossCoupledILC: the gain on the tangential error e_t [default: --gain's].")
 @click.option("--lead", type=int, default=0, show_default=True, help="Phase lead [samples].")
 @click.option("--q-cutoff-hz", type=float, default=300.0, show_default=True,
               help="ILC: the cutoff of Q (2nd-order Butterworth, forward and backward) [Hz].")
@@ -87,7 +89,7 @@ def _reference(reference: Path | None, standard: str | None, paper: str | None,
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Output folder: trials.csv (+ .json units), learned_K.csv, error_vs_trial.png.")
 def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, contour_block,
-                  gains, sets, trials, gain, lead, q_cutoff_hz, q_taps, q_on, learned, out):
+                  gains, sets, trials, gain, gain_t, lead, q_cutoff_hz, q_taps, q_on, learned, out):
     """Learning control over repeated contours: ILC over trials, or RC over the laps of a run."""
     rc = learn == "RepetitiveControl"
     if rc and trials not in (None, 1):
@@ -98,6 +100,9 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
     if not rc and trials < 1:
         raise click.BadParameter(f"must be >= 1 (trial 0 is the plain run; 0 trials learn "
                                  f"nothing), got {trials}", param_hint="--trials")
+    if gain_t is not None and learn != "CrossCoupledILC":
+        raise click.UsageError("--gain-t is the cross-coupled block's tangential gain: give "
+                               "--learn CrossCoupledILC")
     if rc and learned is not None:
         raise click.UsageError("--learned is a table of ILC trials; RepetitiveControl learns in the run")
     files = [TRIALS_CSV, TRIALS_CSV + ".json", PLOT, LAPS_CSV, LAPS_CSV + ".json"]
@@ -114,8 +119,9 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
                 _repetitive(table, name, blocks, parameters, 1.0 if gain is None else gain,
                             lead, q_taps, out)
             else:
-                _iterative(table, name, learn, blocks, parameters, trials,
-                           0.7 if gain is None else gain, lead, q_cutoff_hz, q_on, learned, out)
+                g = 0.7 if gain is None else gain
+                _iterative(table, name, learn, blocks, parameters, trials, (g, g if gain_t is None
+                           else gain_t), lead, q_cutoff_hz, q_on, learned, out)
     except LearningError as exc:
         raise click.UsageError(str(exc)) from None
 
@@ -134,7 +140,7 @@ def _write_table(df, path: Path, complete: bool) -> Path:
     return target
 
 
-def _iterative(table, name, block, blocks, parameters, trials, gain, lead, q_cutoff_hz, q_on,
+def _iterative(table, name, block, blocks, parameters, trials, gains, lead, q_cutoff_hz, q_on,
                learned, out: Path) -> None:
     from orchestration.learning.convergence import convergence
     from orchestration.learning.ilc import LearningDesign, check_learned, shaped
@@ -150,7 +156,8 @@ def _iterative(table, name, block, blocks, parameters, trials, gain, lead, q_cut
         check_learned(prior, table, name)
         start = pd.DataFrame({a: prior.data[f"q_ref.{a}"] - table.data[f"q_ref.{a}"]
                               for a in ("x", "y")}).to_numpy()
-    design = LearningDesign(block, gain, gain, gain, lead, q_cutoff_hz, 2, q_on == "both")
+    gain, gain_t = gains
+    design = LearningDesign(block, gain, gain, gain_t, lead, q_cutoff_hz, 2, q_on == "both")
     check = convergence(design, parameters, blocks)
     click.echo(f"(L1) max |Q(1 - L T)| = {check['peak']:.4f} at {check['peak_hz']:.0f} Hz; "
                f"|Q| at 1 kHz = {check['q_at_1khz']:.4f}", err=True)

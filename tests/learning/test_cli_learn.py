@@ -112,3 +112,19 @@ def test_run_with_repetitive_control(tmp_path):
     res = CliRunner().invoke(main, ["run", "--reference", str(one), "--learn", "RepetitiveControl",
                                     "--backend", "direct"])
     assert res.exit_code == 2 and "not periodic: it is 1 lap" in res.output
+
+
+def test_learn_repetitive_writes_the_lap_table(tmp_path):
+    out = tmp_path / "rc"
+    res = invoke([*CIRCLE, "--laps", "2", "--learn", "RepetitiveControl", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    laps = pd.read_csv(out / "laps.csv")
+    assert list(laps["lap"]) == ["1", "2", "rest"]
+    assert laps["mean_abs_e_contour_um"].iloc[1] < laps["mean_abs_e_contour_um"].iloc[0]
+    assert (out / "laps.csv.json").is_file()
+
+
+def test_gain_t_only_for_the_cross_coupled_block(tmp_path):
+    res = invoke([*CIRCLE, "--learn", "IterativeLearning", "--trials", "1", "--gain-t", "0.5",
+                  "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "--gain-t" in res.output
