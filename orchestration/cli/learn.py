@@ -221,6 +221,9 @@ def _plot(df, path: Path, complete: bool) -> None:
     fig, ax = plt.subplots(figsize=(6, 4))
     ax.semilogy(df["trial"], df["mean_abs_e_contour_um"], "o-", label="mean |e_contour|")
     ax.semilogy(df["trial"], df["max_abs_e_contour_um"], "s--", label="max |e_contour|")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("trial")
     ax.set_ylabel("contour error [um]")
     ax.grid(True, which="both", alpha=0.3)
