@@ -76,10 +76,11 @@ def _reference(reference: Path | None, standard: str | None, paper: str | None,
               help="Learning gain gamma [default: 0.7 ILC, 1.0 RC] (CrossCoupledILC: on e_n and e_t).")
 @click.option("--gain-t", type=float, default=None,
               help="CrossCoupledILC: the gain on the tangential error e_t [default: --gain's].")
-@click.option("--lead", type=int, default=0, show_default=True, help="Phase lead [samples].")
+@click.option("--lead", type=click.IntRange(0, 50), default=0, show_default=True,
+              help="Phase lead [samples].")
 @click.option("--q-cutoff-hz", type=float, default=300.0, show_default=True,
               help="ILC: the cutoff of Q (2nd-order Butterworth, forward and backward) [Hz].")
-@click.option("--q-taps", type=int, default=46, show_default=True,
+@click.option("--q-taps", type=click.IntRange(0, 5000), default=46, show_default=True,
               help="RC: half-width m of the binomial FIR Q (2m+1 taps; 46: -3 dB at 276 Hz).")
 @click.option("--q-on", type=click.Choice(["both", "increment"]), default="both", show_default=True,
               help="ILC: Q[u - L e] (both) or u - Q[L e] (increment, the issue's baseline).")
@@ -108,6 +109,9 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
     files = [TRIALS_CSV, TRIALS_CSV + ".json", PLOT, LAPS_CSV, LAPS_CSV + ".json"]
     check_files({"--reference": reference, "--gains": gains, "--learned": learned},
                 {"--out": [out / f for f in files]}, {"--out": out})
+    from components.parameters import ParameterError
+    from orchestration.engines.prerun import RunError
+    from orchestration.engines.slaves import SlaveError
     from orchestration.learning.ilc import LearningError
 
     table, name = _reference(reference, standard, paper, size_mm, feed_mm_s, laps)
@@ -122,7 +126,7 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
                 g = 0.7 if gain is None else gain
                 _iterative(table, name, learn, blocks, parameters, trials, (g, g if gain_t is None
                            else gain_t), lead, q_cutoff_hz, q_on, learned, out)
-    except LearningError as exc:
+    except (LearningError, ParameterError, RunError, SlaveError) as exc:
         raise click.UsageError(str(exc)) from None
 
 

@@ -128,3 +128,10 @@ def test_gain_t_only_for_the_cross_coupled_block(tmp_path):
     res = invoke([*CIRCLE, "--learn", "IterativeLearning", "--trials", "1", "--gain-t", "0.5",
                   "--out", str(tmp_path / "o")])
     assert res.exit_code == 2 and "--gain-t" in res.output
+
+
+def test_an_fir_longer_than_the_lap_refused_in_one_line(tmp_path):
+    res = invoke([*CIRCLE, "--laps", "2", "--learn", "RepetitiveControl", "--q-taps", "1000",
+                  "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert "at least 1005 samples" in res.output and "Traceback" not in res.output
