@@ -29,12 +29,15 @@ def _training(spec: str | None, problem) -> list:
 
     by_name = {e.name: e for e in EXPERIMENTS}
     out = []
+    sources: dict[str, str] = {}  # each run by its full path or experiment name (issue 30)
     for item in (spec or ",".join(by_name)).split(","):
         item = item.strip()
         if item in by_name:
             out.append((item, by_name[item].reference()))
+            sources[item] = f"experiment {item} (orchestration.experiments.EXPERIMENTS)"
         elif item.endswith(".csv") and Path(item).is_file():
             out.append((Path(item).stem, ReferenceTable.read_csv(item)))
+            sources[Path(item).stem] = str(Path(item).resolve())
         else:
             raise Refused(f"--train: {item!r} is neither an experiment ({', '.join(by_name)}) "
                           f"nor a reference CSV file")
@@ -52,6 +55,7 @@ def _training(spec: str | None, problem) -> list:
     if not kept:
         raise Refused(f"--train: {problem.block} refuses every default training run: give "
                       f"references it accepts with --train")
+    problem.train_sources = [sources[name] for name, _ in kept]
     return kept
 
 
@@ -66,10 +70,19 @@ def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInt
 @click.option("--train", "train", default=None, metavar="SPEC",
               help="Training runs: comma-separated experiment names (circle, freeform) or "
                    "reference CSV files [default: the paper's two experiments].")
-@click.option("--budget", type=int, default=2000, show_default=True,
-              help="Candidates evaluated in all.")
-@click.option("--population", type=int, default=40, show_default=True,
-              help="Candidates per generation (one batch).")
+@click.option("--budget", type=int, default=None,
+              help="Candidates evaluated in all, the start points included [default: the "
+                   "declared budget, 1,200 per free gain (docs/tuning.md Changes 7)].")
+@click.option("--population", type=int, default=80, show_default=True,
+              help="Candidates per generation of the first CMA-ES run (IPOP doubles it at "
+                   "each restart).")
+@click.option("--tied", is_flag=True,
+              help="SlidingModeContour with k1 = k2 and C11 = C22 (2 free gains: the "
+                   "per-axis PD special case, docs/tuning.md Changes 6).")
+@click.option("--start", "start_files", multiple=True, metavar="FILE",
+              type=click.Path(dir_okay=False, exists=True, path_type=Path),
+              help="A gains file of a law this one contains (its optimum mapped exactly "
+                   "into this law's gains is a start point; repeatable).")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--reading", default="literal", show_default=True,
               help="The reading of the paper's ambiguities (contouring paper --reading).")
@@ -83,9 +96,9 @@ def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInt
                    "generation while this process runs its batch (--workers 1 uses the "
                    "second core) [default: both in this process, one after the other].")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def tune_command(contour: str, train: str | None, budget: int, population: int, seed: int,
-                 reading: str, out: Path, scheduler: str | None, workers: int | None,
-                 quiet: bool) -> None:
+def tune_command(contour: str, train: str | None, budget: int | None, population: int,
+                 tied: bool, start_files: tuple[Path, ...], seed: int, reading: str, out: Path,
+                 scheduler: str | None, workers: int | None, quiet: bool) -> None:
     """Tune the gains of a contour block (or Kp, Kv) under docs/tuning.md's constraints.
 
     Writes the gains, the constraints at them and the training metrics to --out (TOML);
@@ -94,19 +107,34 @@ def tune_command(contour: str, train: str | None, budget: int, population: int, 
     from orchestration.tuning import gains as gains_file
     from orchestration.tuning.tune import Problem, TuneError
 
-    if budget <= 0:
+    if budget is not None and budget <= 0:
         raise Refused(f"--budget must be a positive number of candidates, got {budget}")
     check_workers(scheduler, workers, "the tune")
     if population < 2:
         raise Refused(f"--population must be at least 2, got {population}")
     if reading not in READINGS:
         raise Refused(f"--reading: unknown reading {reading!r}; known: {', '.join(READINGS)}")
+    from orchestration.tuning.reach import VARIANTS, ContainmentError, equivalent
+
     block = None if contour == gains_file.NO_BLOCK else contour
+    if tied and block != VARIANTS["SlidingModeContour-tied"][0]:
+        raise Refused(f"--tied: only for SlidingModeContour, got --contour {contour}")
+    ties = VARIANTS["SlidingModeContour-tied"][1] if tied else {}
     try:
         problem = Problem(block, [], base=READINGS[reading].run_parameters(),
-                          v_ahead=READINGS[reading].v_ahead, a_ahead=READINGS[reading].a_ahead)
+                          v_ahead=READINGS[reading].v_ahead, a_ahead=READINGS[reading].a_ahead,
+                          ties=ties)
     except TuneError as exc:
         raise Refused(str(exc)) from None
+    starts = {}
+    for path in start_files:  # the contained laws' optima (docs/tuning.md Changes 7)
+        try:
+            other = gains_file.read(path)
+            source = None if other.tune.block == gains_file.NO_BLOCK else other.tune.block
+            starts[f"{path.name} ({other.tune.block})"] = equivalent(
+                source, other.gains, block, problem.base)
+        except (gains_file.GainsError, ContainmentError) as exc:
+            raise Refused(f"--start {path}: {exc}") from None
     problem.training = _training(train, problem)
     with contextlib.ExitStack() as stack:
         if scheduler is not None or workers is not None:
@@ -117,33 +145,35 @@ def tune_command(contour: str, train: str | None, budget: int, population: int, 
                 problem.client = stack.enter_context(dask_client(scheduler, workers))
             except SweepError as exc:
                 raise Refused(str(exc)) from None
-        _tune(problem, budget, population, seed, reading, out, quiet)
+        _tune(problem, budget, population, seed, reading, out, quiet, starts)
 
 
-def _tune(problem, budget: int, population: int, seed: int, reading: str, out: Path,
-          quiet: bool) -> None:
+def _tune(problem, budget: int | None, population: int, seed: int, reading: str, out: Path,
+          quiet: bool, starts: dict | None = None) -> None:
     from orchestration.tuning import gains as gains_file
+    from orchestration.tuning.search import declared_budget
     from orchestration.tuning.tune import optimize, result_file
 
     problem.measure_reference_noise()
     from tqdm import tqdm
 
-    generations = max(1, budget // max(2, min(population, budget)))
-    bar = tqdm(total=generations, unit="gen", disable=quiet, file=sys.stderr)
+    budget = declared_budget(len(problem.names)) if budget is None else budget
+    bar = tqdm(total=budget, unit="cand", disable=quiet, file=sys.stderr)
 
     def progress(done, best):
-        bar.update(1)
+        bar.update(done - bar.n)
         if best is not None:
             bar.set_postfix_str(f"best {best.objective:.4g} um"
                                 f"{'' if best.feasible else ' (infeasible)'}")
 
     previous = signal.signal(signal.SIGTERM, _sigterm)
     try:
-        outcome = optimize(problem, budget, seed, population, progress)
+        outcome = optimize(problem, budget, seed, population, progress, starts)
     finally:
         signal.signal(signal.SIGTERM, previous)
         bar.close()
     extra = {"reading": reading, "train": ",".join(n for n, _ in problem.training),
+             "train_sources": list(problem.train_sources),
              "noise_reference_A": problem.noise_reference}
     if outcome.best is None:
         click.echo("interrupted before any candidate was evaluated: nothing written", err=True)

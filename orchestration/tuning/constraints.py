@@ -4,6 +4,8 @@
   singular value of the input sensitivity :math:`S_i(e^{j\\omega h})` of a
   :class:`~orchestration.tuning.linearize.LinearLoop` (python-control's frequency
   response);
+- (a.1) at the nominal plant and at each of the four corners of :func:`corners`, the worst
+  counting (``docs/tuning.md`` Changes 9; :data:`PLANTS` names them);
 - (a.2) :func:`corners`: the plant's true mass :math:`\\pm 30\\,\\%` and force constant
   :math:`\\pm 10\\,\\%` (both axes together) about the nominal values; the spectral
   radius and (a.1) taken on the loop without the state elements nothing reads
@@ -34,6 +36,10 @@ DIRECTIONS = tuple(math.radians(d) for d in range(0, 180, 15))
 #: (a.2): the robustness box, relative: true mass and force constant.
 MASS_BOX = 0.30
 KT_BOX = 0.10
+#: The plants of (a): the nominal one and the four corners, in :func:`corners`' order
+#: (``docs/tuning.md`` Changes 9: (a.1) at each, the worst counting).
+PLANTS = ("nominal", *(f"M{m:+.0%},Kt{kt:+.0%}".replace("%", " %")
+                       for m in (-MASS_BOX, MASS_BOX) for kt in (-KT_BOX, KT_BOX)))
 #: (a.2) by simulation: the position error bound [m].
 POSITION_ERROR_MAX = 100e-6
 #: (b): the bound on the saturated fraction.

@@ -1,13 +1,14 @@
-"""``contouring tune``: one block's gains by CMA-ES under the constraints of ``docs/tuning.md``.
+"""``contouring tune``: one block's gains under the constraints of ``docs/tuning.md``.
 
 One generation is one call of the batch backend per training reference (every candidate
 at once, :func:`orchestration.engines.batch.run_batch`) and one batch of linearizations
 (every candidate x plant corner x path direction,
-:func:`orchestration.tuning.linearize.linearize`).  The search is over
-:math:`\\log_{10}(g / g_0) \\in [-2, 2]` per tuned gain (``docs/tuning.md``, the search box);
-CMA-ES ranks the candidates: every feasible one before every infeasible one, the feasible
-by the objective, the infeasible by their summed relative violation (so the search moves
-toward and along the bounds).
+:func:`orchestration.tuning.linearize.linearize`).  The search box is the law's box of equal
+reach (:mod:`orchestration.tuning.reach`, ``docs/tuning.md`` Changes 6), normalized to
+:math:`[0, 1]^n`; the optimizer (IPOP CMA-ES with the start points, Changes 7) is
+:mod:`orchestration.tuning.search`.  Candidates are ranked: every feasible one before every
+infeasible one, the feasible by the objective, the infeasible by their summed relative
+violation (so the search moves toward and along the bounds).
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ from orchestration.system import NO_BLOCK
 from orchestration.tuning import constraints as limits
 from orchestration.tuning.gains import NOT_EVALUATED, Constraint, GainsFile, Tune
 from orchestration.tuning.linearize import linearize
+from orchestration.tuning.reach import search_box
+from orchestration.tuning.search import Outcome, declared_budget, restarts
 from trajectory.table import ReferenceTable
 
 #: The units of the parameters tuned in a contour block (``docs/tuning.md``): gains and
@@ -42,10 +45,8 @@ from trajectory.table import ReferenceTable
 TUNED_UNITS = ("A/m", "A.s/m", "A/m.s", "1/s")
 #: The acceleration controller's gains tuned with ``--contour none``.
 BASELINE_GAINS = tuple(f"{CONTROLLER}.{g}.{a}" for a in AXES for g in ("Kp", "Kv"))
-#: The search box: log10 of the gain over its default.
-BOX = (-2.0, 2.0)
-#: Candidates per generation (CMA-ES population), unless the budget is smaller.
-POPULATION = 40
+#: Candidates per generation of the first CMA-ES run (IPOP doubles it at each restart).
+POPULATION = 80
 #: The objective.
 OBJECTIVE = metric_key("mean_abs", "e_contour")
 #: The commanded current, the series constraint (c) reads.
@@ -77,30 +78,14 @@ def tuned_names(block: str | None) -> tuple[str, ...]:
     return names
 
 
-#: The centre of the search box of an integral gain whose default is 0 (``docs/tuning.md``,
-#: Changes 3): this times the proportional gain of the same name [1/s].
-INTEGRAL_CORNER = 70.0
-
-
-def _defaults(block: str | None, names: Sequence[str]) -> np.ndarray:
-    """The centre of each gain's box: its default; for an integral gain ``Ki...`` whose
-    default is 0, :data:`INTEGRAL_CORNER` times the default of ``Kp...``."""
+def catalogue_gains(block: str | None, names: Sequence[str]) -> dict[str, float]:
+    """The catalogue defaults of the gains ``names`` (flat keys): Table 1's for the paper's
+    blocks and the acceleration controller, ``docs/controllers.md``'s for the others."""
     from components.catalogue import default_parameters
 
     kinds = {CONTOUR: block, CONTROLLER: "AccelerationDOB"}
-    out = []
-    for n in names:
-        component, flat = n.split(".", 1)
-        own = default_parameters(kinds[component])
-        value = float(own[flat])
-        if value == 0.0:
-            proportional = "Kp" + flat[2:] if flat.startswith("Ki") else None
-            if proportional not in own or not float(own[proportional]) > 0:
-                raise TuneError(f"--contour: {n} defaults to 0 and has no proportional gain to "
-                                f"scale its search box from")
-            value = INTEGRAL_CORNER * float(own[proportional])
-        out.append(value)
-    return np.array(out)
+    return {n: float(default_parameters(kinds[n.split(".", 1)[0]])[n.split(".", 1)[1]])
+            for n in names}
 
 
 def is_linear(block: str | None, parameters: Mapping[str, Any]) -> bool:
@@ -123,6 +108,9 @@ class Evaluation:
     constraints: dict[str, tuple[float, float, str]]
     training: dict[str, dict[str, float]]
     unused_states: dict[str, float] = field(default_factory=dict)  # docs/tuning.md Changes 4
+    #: (a.1) at each plant (``constraints.PLANTS``: nominal and the four corners,
+    #: Changes 9); the constraint ``sensitivity_peak`` is the worst of them.
+    peaks: dict[str, float] = field(default_factory=dict)
 
     @property
     def violation(self) -> float:
@@ -154,17 +142,35 @@ class Problem:
     noise_reference: float = math.nan  # the Table 1 loop's RMS above 1 kHz [A]
     #: A ``dask.distributed.Client``: each batch split into one chunk per worker thread.
     client: Any = None
+    #: Gains held equal to another (a variant, :data:`orchestration.tuning.reach.VARIANTS`):
+    #: tied gain -> the free gain it equals.
+    ties: Mapping[str, str] = field(default_factory=dict)
+    #: Each training run's source: an experiment's name or a reference CSV's full path.
+    train_sources: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.names = tuned_names(self.block)
-        self.defaults = _defaults(self.block, self.names)
+        every = tuned_names(self.block)
+        unknown = [n for n in (*self.ties, *self.ties.values()) if n not in every]
+        if unknown:
+            raise TuneError(f"ties: {', '.join(unknown)} not a tuned gain of "
+                            f"{self.block or NO_BLOCK} ({', '.join(every)})")
+        self.names = tuple(n for n in every if n not in self.ties)
+        self.box = search_box(self.block, self.names, self.ties, self.base)
+
+    @property
+    def default_gains(self) -> dict[str, float]:
+        """The block's catalogue defaults of every tuned gain (always a start point,
+        ``docs/tuning.md`` Changes 8), the tied ones taken from their free gain."""
+        own = catalogue_gains(self.block, tuned_names(self.block))
+        return {**own, **{t: own[f] for t, f in self.ties.items()}}
 
     @property
     def blocks(self) -> dict[str, str]:
         return {CONTOUR: NO_BLOCK if self.block is None else self.block}
 
-    def gains(self, x: np.ndarray) -> dict[str, float]:
-        return {n: float(d * 10.0 ** xi) for n, d, xi in zip(self.names, self.defaults, x, strict=True)}
+    def gains(self, u: np.ndarray) -> dict[str, float]:
+        """The gains at ``u`` in the normalized box ``[0, 1]^n`` (the tied ones included)."""
+        return self.box.gains(u)
 
     def simulate(self, parameter_sets: Sequence[Mapping[str, Any]], blocks: Mapping[str, str],
                  series: Sequence[str] = CURRENT, here: bool = False) -> dict[str, list[Any]]:
@@ -206,7 +212,7 @@ class Problem:
         return self.training[0][1].sample_time
 
     def evaluate(self, X: np.ndarray) -> list[Evaluation]:
-        """The candidates ``X`` (rows: log10 gain over default), one generation."""
+        """The candidates ``X`` (rows: coordinates in the normalized box), one generation."""
         return self.evaluate_gains([self.gains(x) for x in X])
 
     def evaluate_gains(self, gains: Sequence[Mapping[str, float]]) -> list[Evaluation]:
@@ -245,10 +251,11 @@ class Problem:
                 "saturated_fraction": (sat, limits.SATURATED_MAX, "1"),
                 "current_noise": (noise, limits.NOISE_RATIO_MAX * self.noise_reference, "A"),
             }, training))
-        for e, (constraints, unused) in zip([e for e, ok in zip(evals, linear, strict=True) if ok],
-                                            robust, strict=True):
+        for e, (constraints, unused, peaks) in zip(
+                [e for e, ok in zip(evals, linear, strict=True) if ok], robust, strict=True):
             e.constraints.update(constraints)
             e.unused_states = unused
+            e.peaks = peaks
         for i, j in enumerate(nonlinear):  # (a) by simulation: the corners' position error
             worst = 0.0
             for name, table in self.training:
@@ -259,40 +266,51 @@ class Problem:
                                                              "m")
         return evals
 
-    def _linearized(self, gains: Sequence[Mapping[str, float]]
-                    ) -> list[tuple[dict[str, tuple[float, float, str]], dict[str, float]]]:
+    def _linearized(self, gains: Sequence[Mapping[str, float]]) -> list[tuple[Any, ...]]:
         """:func:`linearized_constraints` of this problem's block and base parameters."""
         return linearized_constraints(self.block, self.base, gains)
 
 
 def linearized_constraints(block: str | None, base: Mapping[str, Any],
                            gains: Sequence[Mapping[str, float]]
-                           ) -> list[tuple[dict[str, tuple[float, float, str]], dict[str, float]]]:
-    """(a) from the linearization of each candidate (a loop that has one), and the states its
-    loop does not use (``docs/tuning.md`` Changes 4) with their poles: every candidate at the
-    nominal plant and the four corners, at each path direction (one for the per-axis loop),
-    in one batch; the |S| peaks at the nominal plant at once."""
+                           ) -> list[tuple[dict[str, tuple[float, float, str]], dict[str, float],
+                                           dict[str, float]]]:
+    """(a) from the linearization of each candidate (a loop that has one): ``(constraints,
+    unused states, |S| peak per plant)``.
+
+    Every candidate at the nominal plant and the four corners, at each path direction (one
+    for the per-axis loop), in one batch; the |S| peaks of every plant at which the loop is
+    stable at once (``docs/tuning.md`` Changes 9: (a.1) at the nominal plant and the four
+    corners, the worst counting; an unstable plant's peak is infinite).  The states the
+    loop does not use (Changes 4) are listed with their poles."""
     blocks = {CONTOUR: NO_BLOCK if block is None else block}
     directions = (0.0,) if block is None else limits.DIRECTIONS
+    nd, plants = len(directions), limits.PLANTS
     configs = []
     for g in gains:
         p = {**base, **g}
         for plant in (p, *limits.corners(p)):
             configs += [(plant, theta) for theta in directions]
     loops = linearize(configs, blocks=blocks) if configs else []
-    per = (1 + 4) * len(directions)
+    per = len(plants) * nd
     radius = [max(L.spectral_radius for L in loops[i * per:(i + 1) * per])
               for i in range(len(gains))]
-    # the |S| peak at the nominal plant, of a candidate stable there (all at once)
-    nominal = [loops[i * per:i * per + len(directions)] for i in range(len(gains))]
-    stable = [i for i in range(len(gains)) if all(L.spectral_radius < 1.0 for L in nominal[i])]
-    peaks = iter(limits.sensitivity_peaks([L for i in stable for L in nominal[i]]))
-    peak = [math.inf] * len(gains)
-    for i in stable:
-        peak[i] = max(next(peaks) for _ in directions)
-    return [({"sensitivity_peak": (peak[i], limits.S_PEAK_MAX, "1"),
-              "corner_spectral_radius": (radius[i], 1.0, "1")},
-             limits.unused_states(loops[i * per:(i + 1) * per])) for i in range(len(gains))]
+    # the groups (candidate, plant) stable at every direction: their |S| peaks at once
+    groups = [(i, k) for i in range(len(gains)) for k in range(len(plants))]
+    stable = [(i, k) for i, k in groups
+              if all(L.spectral_radius < 1.0 for L in loops[i * per + k * nd:i * per + (k + 1) * nd])]
+    peaks = iter(limits.sensitivity_peaks(
+        [L for i, k in stable for L in loops[i * per + k * nd:i * per + (k + 1) * nd]]))
+    peak = dict.fromkeys(groups, math.inf)
+    for g in stable:
+        peak[g] = max(next(peaks) for _ in directions)
+    out = []
+    for i in range(len(gains)):
+        each = {label: peak[(i, k)] for k, label in enumerate(plants)}
+        out.append(({"sensitivity_peak": (max(each.values()), limits.S_PEAK_MAX, "1"),
+                     "corner_spectral_radius": (radius[i], 1.0, "1")},
+                    limits.unused_states(loops[i * per:(i + 1) * per]), each))
+    return out
 
 
 def _training_metrics(outcome: Any) -> dict[str, float]:
@@ -318,57 +336,19 @@ def _position_error(outcome: Any, table: ReferenceTable) -> float:
 
 # --- the optimizer ----------------------------------------------------------------------
 
-@dataclass
-class Outcome:
-    best: Evaluation | None
-    evaluated: int
-    generations: int
-    interrupted: bool
-    #: The sources the optimization started from (git commit, docs/tuning.md's version).
-    source: dict[str, str] = field(default_factory=dict)
-
-
-def optimize(problem: Problem, budget: int, seed: int, population: int = POPULATION,
-             progress: Callable[[int, Evaluation | None], None] | None = None) -> Outcome:
-    """CMA-ES (the ``cma`` package) over the log box, ``budget`` candidates in generations
-    of ``population``; Ctrl-C (KeyboardInterrupt) stops it with the best so far."""
-    import cma
-
+def optimize(problem: Problem, budget: int | None, seed: int, population: int = POPULATION,
+             progress: Callable[[int, Evaluation | None], None] | None = None,
+             starts: Mapping[str, Mapping[str, float]] | None = None) -> Outcome:
+    """The start points (the defaults and ``starts``: label -> gains), then IPOP CMA-ES in
+    the law's box (:func:`orchestration.tuning.search.restarts`), ``budget`` candidates in
+    all (``None``: the declared budget, :func:`~orchestration.tuning.search.declared_budget`);
+    ``progress(evaluated, best)`` after each generation; Ctrl-C (KeyboardInterrupt) stops
+    it with the best so far."""
+    budget = declared_budget(len(problem.names)) if budget is None else budget
     if budget <= 0:
         raise TuneError(f"--budget must be a positive number of candidates, got {budget}")
-    pop = max(2, min(population, budget))
-    generations = max(1, budget // pop)
-    n = len(problem.names)
-    es = cma.CMAEvolutionStrategy(np.zeros(n), 0.5, {
-        "bounds": list(BOX), "popsize": pop, "seed": seed + 1, "verbose": -9,
-        "maxiter": generations, "CMA_diagonal": False})
-    best: Evaluation | None = None
-    evaluated = done = 0
-    interrupted = False
     source = {"git_commit": _git("rev-parse", "HEAD"), **_tuning_md()}
-    try:
-        for _ in range(generations):
-            X = np.asarray(es.ask())
-            evals = problem.evaluate(X)
-            es.tell(list(X), [e.rank_value() for e in evals])
-            evaluated += len(evals)
-            done += 1
-            for e in evals:
-                if best is None or _better(e, best):
-                    best = e
-            if progress is not None:
-                progress(done, best)
-    except KeyboardInterrupt:
-        interrupted = True
-    return Outcome(best, evaluated, done, interrupted, source)
-
-
-def _better(a: Evaluation, b: Evaluation) -> bool:
-    if a.feasible != b.feasible:
-        return a.feasible
-    if a.feasible:
-        return a.objective < b.objective
-    return a.violation < b.violation
+    return restarts(problem, budget, seed, max(2, population), starts, progress, source)
 
 
 # --- the file ---------------------------------------------------------------------------
@@ -401,9 +381,12 @@ def result_file(problem: Problem, outcome: Outcome, seed: int, budget: int, popu
     best = outcome.best
     if best is None:
         raise TuneError("no candidate was evaluated")
+    # the best start point is a candidate (Changes 8): the best is never worse than it
     status = "interrupted" if outcome.interrupted else ("complete" if best.feasible else "infeasible")
     cons = {}
-    for name, (value, bound, unit) in best.constraints.items():
+    every = {**best.constraints, **{f"sensitivity_peak.{plant}": (v, limits.S_PEAK_MAX, "1")
+                                    for plant, v in best.peaks.items()}}
+    for name, (value, bound, unit) in every.items():
         evaluated = not (isinstance(value, float) and math.isnan(value))
         cons[name] = Constraint(value=float(value) if evaluated else NOT_EVALUATED, bound=float(bound),
                                 unit=unit, satisfied=(not evaluated) or limits.margin(value, bound) <= 0,
@@ -419,7 +402,16 @@ def result_file(problem: Problem, outcome: Outcome, seed: int, budget: int, popu
         "tuning_md_commit": outcome.source.get("commit", "unknown"),
         "contouring_fmus": metadata.version("contouring-fmus") if _installed("contouring-fmus")
         else "unknown",
-        "packages": packages, **dict(extra or {}),
+        "packages": packages,
+        "search": "IPOP CMA-ES from the start points (docs/tuning.md Changes 7)",
+        "box": {c.gain: [c.log_low, c.log_high] for c in problem.box.coordinates},
+        "ties": dict(problem.ties),
+        "starts": {label: (e.objective if e.feasible else math.inf)
+                   for label, e in outcome.starts},
+        "runs": [f"population {r.population} from {r.start}: {r.generations} generations, "
+                 f"{r.evaluated} candidates, best {r.best:.6g}; stopped: {r.stopped}"
+                 for r in outcome.runs],
+        **dict(extra or {}),
     }
     return GainsFile(
         tune=Tune(status=status, block=problem.block or NO_BLOCK, objective=OBJECTIVE,

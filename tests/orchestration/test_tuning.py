@@ -216,7 +216,7 @@ def test_a_gains_file_for_another_block_is_refused(tmp_path, short_reference):
 @pytest.mark.integration
 def test_tiny_tune_end_to_end_is_reproducible(tmp_path, short_reference):
     env = {"SOURCE_DATE_EPOCH": "1800000000"}
-    args = ["--contour", "SlidingModeContour", "--train", str(short_reference), "--budget", "12",
+    args = ["--contour", "SlidingModeContour", "--train", str(short_reference), "--budget", "13",
             "--population", "6", "--seed", "3", "--quiet"]
     first = _tune([*args, "--out", str(tmp_path / "a.toml")], env)
     assert first.exit_code == 0, first.output
@@ -226,9 +226,16 @@ def test_tiny_tune_end_to_end_is_reproducible(tmp_path, short_reference):
     assert text == (tmp_path / "b.toml").read_text()
     data = tomllib.loads(text)
     assert set(data["gains"]) == {"Contour.k1", "Contour.k2", "Contour.C11", "Contour.C22"}
-    assert data["provenance"]["evaluated"] == 12 and data["provenance"]["seed"] == 3
+    # the defaults (one start point), then two generations of 6 (Changes 7)
+    assert data["provenance"]["evaluated"] == 13 and data["provenance"]["seed"] == 3
+    from orchestration.tuning.constraints import PLANTS
+
     assert set(data["constraints"]) == {"sensitivity_peak", "corner_spectral_radius",
-                                        "saturated_fraction", "current_noise"}
+                                        "saturated_fraction", "current_noise",
+                                        *(f"sensitivity_peak.{p}" for p in PLANTS)}
+    # Changes 9: the constraint is the worst plant's peak
+    assert data["constraints"]["sensitivity_peak"]["value"] == max(
+        data["constraints"][f"sensitivity_peak.{p}"]["value"] for p in PLANTS)
     # the file's gains, run on their own, give the training metrics it records
     from orchestration.run import run
     from orchestration.tuning.gains import parameters_for
@@ -255,12 +262,13 @@ def test_ctrl_c_keeps_the_best_so_far(tmp_path, short_reference, monkeypatch):
         return real(self, X)
 
     monkeypatch.setattr(tune.Problem, "evaluate", evaluate)
-    result = _tune(["--contour", "none", "--train", str(short_reference), "--budget", "8",
+    result = _tune(["--contour", "none", "--train", str(short_reference), "--budget", "9",
                     "--population", "4", "--quiet", "--out", str(tmp_path / "g.toml")])
     assert result.exit_code == 130, result.output
     assert not (tmp_path / "g.toml").exists()
     data = tomllib.loads((tmp_path / "g.partial.toml").read_text())
-    assert data["tune"]["status"] == "interrupted" and data["provenance"]["evaluated"] == 4
+    # the start point (the defaults) and the first generation of 4
+    assert data["tune"]["status"] == "interrupted" and data["provenance"]["evaluated"] == 5
     assert set(data["gains"]) == {"Controller.Kp.x", "Controller.Kv.x", "Controller.Kp.y",
                                   "Controller.Kv.y"}
 

@@ -149,7 +149,7 @@ def test_the_tune_reports_the_unused_integrator_and_judges_without_it():
     from orchestration.tuning.tune import Problem
 
     problem = Problem("CrossCoupledContour", [])
-    [(constraints, unused)] = problem._linearized(
+    [(constraints, unused, _)] = problem._linearized(
         [{"Contour.Kp": 7000.0, "Contour.Ki": 0.0, "Contour.Kd": 10.0}])
     assert set(unused) == {INTEGRATOR}
     assert unused[INTEGRATOR] == pytest.approx(1.0, abs=1e-9)
