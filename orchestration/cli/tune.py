@@ -72,7 +72,7 @@ def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInt
                    "reference CSV files [default: the paper's two experiments].")
 @click.option("--budget", type=int, default=None,
               help="Candidates evaluated in all, the start points included [default: the "
-                   "declared budget, 1,200 per free gain (docs/tuning.md Changes 7)].")
+                   "declared budget, 400 per free gain (docs/tuning.md Changes 7, 11)].")
 @click.option("--population", type=int, default=80, show_default=True,
               help="Candidates per generation of the first CMA-ES run (IPOP doubles it at "
                    "each restart).")

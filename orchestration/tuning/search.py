@@ -34,7 +34,7 @@ SIGMA0 = 0.25
 #: A run's best must improve by this much (relative) within the stall window.
 STALL_TOL = 1e-3
 #: Candidates per gain of the declared budget (``docs/tuning.md`` Changes 7).
-BUDGET_PER_GAIN = 1200
+BUDGET_PER_GAIN = 400
 
 
 def stall_generations(n: int, population: int) -> int:

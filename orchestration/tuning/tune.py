@@ -99,6 +99,10 @@ def is_linear(block: str | None, parameters: Mapping[str, Any]) -> bool:
     return entry.is_linear(with_values(entry.defaults(), own))
 
 
+#: The violation an infinite margin counts (an unstable plant, a run that stopped).
+VIOLATION_CAP = 1e3
+
+
 @dataclass
 class Evaluation:
     """One candidate: its gains, objective, constraints (value, bound, unit) and metrics."""
@@ -114,20 +118,23 @@ class Evaluation:
 
     @property
     def violation(self) -> float:
-        """Sum of the relative violations (0: feasible)."""
+        """Sum of the relative violations (0: feasible); an infinite one (an unstable
+        plant's |S| peak, a run that did not complete) counts :data:`VIOLATION_CAP`, so
+        infeasible candidates still rank by their finite violations (the spectral radius
+        past 1) instead of all tying (``docs/tuning.md`` Changes 11)."""
         total = 0.0
         for value, bound, _ in self.constraints.values():
             if isinstance(value, float) and math.isnan(value):
                 continue  # not evaluated (n/a)
-            total += max(0.0, limits.margin(value, bound))
-        return total if math.isfinite(self.objective) else math.inf
+            total += min(VIOLATION_CAP, max(0.0, limits.margin(value, bound)))
+        return total if math.isfinite(self.objective) else total + VIOLATION_CAP
 
     @property
     def feasible(self) -> bool:
         return self.violation == 0.0
 
     def rank_value(self) -> float:
-        return self.objective if self.feasible else 1e9 * (1.0 + min(self.violation, 1e6))
+        return self.objective if self.feasible else 1e9 * (1.0 + self.violation)
 
 
 @dataclass
