@@ -32,6 +32,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
                    "Fig. 4)."),
     "fmus": ("orchestration.cli.fmus", "fmus",
              "Build, validate and describe the FMUs (XYStage, AccelerationDOB, ...)."),
+    "gains": ("orchestration.cli.gains", "gains_group",
+              "Gains files: check one (tuned or your own) under docs/tuning.md's rules."),
     "paper": ("orchestration.cli.run", "paper_command",
               "The paper's experiments (Section 5), with and without the contour controller."),
     "run": ("orchestration.cli.run", "run_command",
