@@ -5,11 +5,12 @@ points, then IPOP CMA-ES (Auger and Hansen, 2005) in the law's normalized box.
   it contains, :func:`orchestration.tuning.reach.equivalent`) are evaluated first, as
   given, in one generation: they are candidates like any other, so the result is never
   worse than the best of them (Changes 8).
-- **Runs**: the first from the best start point (put in the box), each later one from a
-  point drawn uniformly in the box (seeded); every run with the same step
-  :data:`SIGMA0` (a quarter of the box in every coordinate) and twice the population of
-  the one before (IPOP).  A run ends when ``cma`` says so (``es.stop()``), when its best
-  has not improved by :data:`STALL_TOL` (relative) in :func:`stall_generations`
+- **Runs**: the first from the best start point (put in the box) with the step
+  :data:`SIGMA_FIRST` and at most :data:`FIRST_SHARE` of the budget (a refinement of the
+  best start, Changes 12); each later one from a point drawn uniformly in the box
+  (seeded) with the step :data:`SIGMA0` (a quarter of the box in every coordinate) and
+  twice the population of the one before (IPOP).  A run ends when ``cma`` says so
+  (``es.stop()``), when its best has not improved by :data:`STALL_TOL` (relative) in :func:`stall_generations`
   generations, or when the budget left is smaller than its population; the next run then
   takes the largest doubling of the first run's population that the budget left holds.
 - **The budget** is a number of candidates, the start points included.
@@ -29,8 +30,13 @@ from typing import Any
 
 import numpy as np
 
-#: The step of every run, in the normalized box (a quarter of each coordinate's range).
+#: The step of every restart, in the normalized box (a quarter of each coordinate's range).
 SIGMA0 = 0.25
+#: The step of the first run, from the best start point (Changes 12): 1/20 of each
+#: coordinate's range (0.4 decade of stiffness), a refinement of that start.
+SIGMA_FIRST = 0.05
+#: The share of the budget the first run may take (Changes 12); the rest is the restarts'.
+FIRST_SHARE = 0.5
 #: A run's best must improve by this much (relative) within the stall window.
 STALL_TOL = 1e-3
 #: Candidates per gain of the declared budget (``docs/tuning.md`` Changes 7).
@@ -122,7 +128,10 @@ def restarts(problem: Any, budget: int, seed: int, population: int,
             outcome.runs.append(run)
             if run_index > 0:
                 x0 = rng.uniform(0.0, 1.0, n)
-            es = cma.CMAEvolutionStrategy(list(x0), SIGMA0, {
+            cap = math.inf
+            if run_index == 0:
+                cap = outcome.evaluated + FIRST_SHARE * budget
+            es = cma.CMAEvolutionStrategy(list(x0), SIGMA_FIRST if run_index == 0 else SIGMA0, {
                 "bounds": [0.0, 1.0], "popsize": pop, "seed": seed + 1 + run_index,
                 "verbose": -9, "CMA_diagonal": False, "tolx": 1e-4})
             history: list[float] = []
@@ -130,6 +139,9 @@ def restarts(problem: Any, budget: int, seed: int, population: int,
             while True:
                 if budget - outcome.evaluated < pop:
                     run.stopped = "budget"
+                    break
+                if outcome.evaluated + pop > cap:
+                    run.stopped = f"its share of the budget ({FIRST_SHARE:.0%})"
                     break
                 X = np.asarray(es.ask())
                 evals = problem.evaluate(X)
