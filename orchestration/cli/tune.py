@@ -187,10 +187,13 @@ def _tune(problem, budget: int | None, population: int, seed: int, reading: str,
     click.echo(f"{result.tune.status}: {result.tune.objective} = "
                f"{result.tune.objective_value:.4g} um after {outcome.evaluated} candidates; "
                f"wrote {target}")
-    for name, c in result.constraints.items():
-        click.echo(f"  {name}: {c.value if isinstance(c.value, str) else f'{c.value:.4g}'} "
-                   f"(bound {c.bound:.4g} {c.unit}){' active' if c.active else ''}"
-                   f"{'' if c.satisfied else ' VIOLATED'}")
+    from orchestration.tuning.check import evaluation_table, format_table
+
+    # the table of `contouring gains check` (one function serves both)
+    click.echo(format_table(evaluation_table(outcome.best, problem.block)))
+    for label, e in outcome.starts:  # docs/tuning.md Changes 8: never worse than these
+        click.echo(f"  start point {label}: " + (f"{e.objective:.4g} um" if e.feasible
+                                                 else "infeasible"))
     for label, pole in result.unused_states.items():  # docs/tuning.md Changes 4
         click.echo(f"  unused state {label} (nothing reads it; left out of (a)): own pole "
                    f"{pole:.4g}" + (" OUTSIDE the unit circle: it would drift in a real "
