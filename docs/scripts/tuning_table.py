@@ -64,7 +64,7 @@ def main() -> None:
     parser.add_argument("files", nargs="+")
     args = parser.parse_args()
     print("| controller | gains | " + " | ".join(f"{e.name} [um]" for e in EXPERIMENTS)
-          + " | objective [um] | |S| nominal | |S| worst corner (<= 2) | corner radius (< 1) "
+          + " | objective [um] | \\|S\\| nominal | \\|S\\| worst corner (<= 2) | corner radius (< 1) "
             "| corner position error [um] (<= 100, simulated) | saturated (<= 0.01) "
             "| noise [A] | binds |")
     print("|---" * (3 + len(EXPERIMENTS) + 8) + "|")
