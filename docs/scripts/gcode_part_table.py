@@ -4,7 +4,7 @@ For each feed (10, 30, 60 mm/s) and corner mode (G61 exact stop, G64 P0.01 mm) t
 written as G-code (``trajectory.gcode_write``), read back (``trajectory.gcode``) and
 planned (``trajectory.corners``); the tuned SlidingModeContour, TaskFrameContour and the
 tuned per-axis loop (``--contour none``) run it on the direct backend (their gains from
-``examples/gains``). Printed: the worst corner's peak |e_contour| (corners only, the
+``orchestration/data/gains``). Printed: the worst corner's peak |e_contour| (corners only, the
 window of ``orchestration.results.corners``) and the mean |e_contour|, in um.
 
     .venv/bin/python docs/scripts/gcode_part_table.py
@@ -17,14 +17,14 @@ from pathlib import Path
 from orchestration.limits import stage_limits
 from orchestration.results.corners import corner_table
 from orchestration.run import run
-from orchestration.tuning.gains import parameters_for
+from orchestration.tuning.gains import SHIPPED_DIR, parameters_for
 from trajectory.gcode import read_gcode
 from trajectory.gcode_write import gcode_text
 from trajectory.program import generate_program
 from trajectory.standard import standard_path
 
 BLOCKS = ("SlidingModeContour", "TaskFrameContour", "none")
-GAINS = Path(__file__).resolve().parents[2] / "examples" / "gains"
+GAINS = SHIPPED_DIR
 
 
 def main() -> None:

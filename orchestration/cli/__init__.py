@@ -32,6 +32,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
                    "Fig. 4)."),
     "fmus": ("orchestration.cli.fmus", "fmus",
              "Build, validate and describe the FMUs (XYStage, AccelerationDOB, ...)."),
+    "gains": ("orchestration.cli.gains", "gains_group",
+              "Gains files: check one (tuned or your own) under docs/tuning.md's rules."),
     "learn": ("orchestration.cli.learn", "learn_command",
               "Learning control over repeated contours: ILC over trials, or RC over the laps "
               "of a run."),

@@ -5,13 +5,13 @@ origin in resources/, the token not the default FMU's; and the CLI's refusals.""
 from __future__ import annotations
 
 import zipfile
-from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
 
 from fmus.native.build import build_native_fmus
 from orchestration.engines.fmu_check import fmu_problems
+from orchestration.tuning.gains import SHIPPED_DIR
 
 pytestmark = pytest.mark.integration
 
@@ -35,5 +35,5 @@ def test_a_tuned_native_fmu_starts_at_its_gains(tmp_path, native2_dir):
 
 
 def test_the_cli_refuses_native_gains_without_out(refused):
-    gains = Path(__file__).parents[2] / "examples" / "gains" / "SlidingModeContour.toml"
+    gains = SHIPPED_DIR / "SlidingModeContour.toml"
     refused(["fmus", "build", "--native", "--gains", gains], code=2, names=["--gains", "--out"])
