@@ -63,6 +63,7 @@ def _training(spec: str | None, problem) -> list:
         item = item.strip()
         if item in by_name:
             out.append((item, by_name[item].reference()))
+            sources[item] = f"experiment {item} (orchestration.experiments.EXPERIMENTS)"
         elif item.endswith(CSV_SUFFIX) and Path(item).is_file():
             try:
                 out.append((Path(item).stem, ReferenceTable.read_csv(item)))
