@@ -30,7 +30,9 @@ import numpy as np
 from components.catalogue import default_parameters, spec
 from components.parameters import ParameterError, with_values
 from components.roles import AXES, CONTOUR, PLANT
+from fmus.native.core import for_backend
 from orchestration.engines.batch_metrics import BatchMetrics
+from orchestration.engines.batch_native import NativeBatch, natively
 from orchestration.engines.master import record
 from orchestration.engines.plan import step_plan
 from orchestration.engines.prerun import RunError
@@ -205,9 +207,16 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
     longest reference; each run's :class:`Stepped` in the order of ``systems``."""
     t_wall = time.perf_counter()
     N = len(systems)
-    loop = prepare(systems, order, h, made)
+    core = for_backend("batch")  # the runs on the compiled core (batch_native), or numpy
+    if core is not None and natively(core, systems):
+        loop: Any = NativeBatch(core, systems, order, h)
+        plan: list[_Group] = []
+    else:
+        loop = prepare(systems, order, h, made)
+        plan = loop.plan
+    native = isinstance(loop, NativeBatch)
     S, row, zero, sampled_key = loop.S, loop.row, loop.zero, loop.sampled_key
-    groups, plans, plan = loop.groups, loop.plans, loop.plan
+    groups, plans = loop.groups, loop.plans
     # each run's reference, padded to the longest (its last sample held): ref[k] is
     # (signal, run); a run is stepped into its metrics up to its own length only
     lengths = np.array([len(s[REFERENCE_SIGNALS[0]]) for s in signals])
@@ -257,6 +266,10 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
                        f"{sorted(row)}")
     series_rows = [row[name] for name in series]
     kept_series = np.empty((len(series_rows), n, N))
+    if native:  # the rows the steps below read, for every run; the kept runs' records
+        need = sorted({*q_rows, *q_true_rows, *(i for i in applied_rows if i is not None),
+                       *(i for i in est_rows if i != zero), *series_rows})
+        loop.start(ref_own, which, n, need, kept, rec_all)
 
     def fail(g: _Group, mask: np.ndarray, message: Callable[[int], str], k: int) -> None:
         for local in np.flatnonzero(mask):
@@ -283,7 +296,13 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
             q_m = [S[i].copy() for i in q_rows]
             q_true = [S[i].copy() for i in q_true_rows]
             applied = [S[i].copy() if i is not None else no_current for i in applied_rows]
-            if jacobi:
+            if native:
+                for r, message in loop.step(k):
+                    if alive[r]:
+                        errors[r] = message
+                        steps[r] = k
+                    alive[r] = False
+            elif jacobi:
                 inputs = [g.read(S, copy=True) for g in plan]
                 outputs = [step(g, u, k) for g, u in zip(plan, inputs, strict=True)]
                 for g, y in zip(plan, outputs, strict=True):
@@ -302,7 +321,7 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
                     e_t = np.where(estimated, S[est_rows[1]], e_t)
             metrics.add(alive, e_n, e_t, q_true, applied, k)
             steps[alive] = k + 1
-            if len(kept):
+            if len(kept) and not native:  # (the kernel fills a native run's record)
                 rec_all[:, k + 1, :] = S[:zero, kept].T
             if series_rows:
                 kept_series[:, k, :] = S[series_rows]

@@ -43,7 +43,13 @@ from components.catalogue import SAMPLE_PERIOD
 from components.parameters import ParameterError
 from orchestration.engines import interrupts
 from orchestration.engines.plan import StepPlan, step_plan
-from orchestration.engines.slaves import DirectSlave, Slave, SlaveError, check_parameters
+from orchestration.engines.slaves import (
+    DirectSlave,
+    NativeSlave,
+    Slave,
+    SlaveError,
+    check_parameters,
+)
 from orchestration.system import (
     EXECUTION_MODES,
     GAUSS_SEIDEL,
@@ -91,7 +97,15 @@ def _nan_message(slave: Slave, y: Sequence[float], t: float) -> str:
 
 
 def direct_factory(name: str, kind: str) -> Slave:
-    """The direct backend: the ``components`` block called in-process."""
+    """The direct backend: the block of the compiled core (:class:`NativeSlave`, when it is
+    built and ``CONTOURING_CORE`` is not ``python``: :func:`fmus.native.core.for_backend`),
+    else the ``components`` block called in-process (:class:`DirectSlave`); bit for bit
+    the same."""
+    from fmus.native.core import for_backend
+
+    core = for_backend("direct")
+    if core is not None and kind in core.blocks:
+        return NativeSlave(name, kind, core.blocks[kind])
     return DirectSlave(name, kind)
 
 
@@ -182,8 +196,9 @@ def simulate(
             getter = lambda v: ()  # noqa: E731 - a source (no inputs)
         plan.append((s, getter, a, b))
 
-    ref_rows = (np.column_stack([np.asarray(reference[s], dtype=float) for s in ref_names]).tolist()
-                if ref_names else [[]] * n)
+    ref_array = (np.column_stack([np.asarray(reference[s], dtype=float) for s in ref_names])
+                 if ref_names else None)
+    ref_rows = ref_array.tolist() if ref_array is not None else [[]] * n
     n_ref = len(ref_names)
     sig = [0.0] * n_sig
     recorder = Recorder(plan_, n)
@@ -211,7 +226,16 @@ def simulate(
             sig[a:b] = y
 
         jacobi = plan_.jacobi
-        for k in range(n):
+        native = [s for s, _, _, _ in plan if isinstance(s, NativeSlave)]
+        if n_ref and len(native) == len(plan):  # every block on the core: the loop in C
+            from orchestration.engines.native_loop import simulate_native
+
+            k_done, error, interrupted = simulate_native(
+                native[0].block.core, plan_, native, ref_array, n, start_time, h, recorder,
+                progress, stop)
+            if interrupted:
+                error = f"{interrupts.message(stop())} at t = {start_time + k_done * h:.6f} s"
+        for k in range(0 if len(native) == len(plan) and n_ref else n):  # the reference loop
             t = start_time + k * h
             sig[0:n_ref] = ref_rows[k]
             if jacobi:

@@ -10,7 +10,11 @@ has the same order).  Values are plain sequences of floats in port order, so the
 master moves them by index and an FMU slave can pass them to FMI in one call.
 
 This module holds the protocol and the *direct* backend: the ``components`` block
-called in-process.  The FMU backend (:mod:`orchestration.engines.fmu_slave`) implements the same
+called in-process (:class:`DirectSlave`), or the same block of the compiled core
+(:class:`NativeSlave`, :mod:`fmus.native.core`, bit for bit the same), which the master
+then steps in one C loop (:mod:`orchestration.engines.native_loop`).
+
+The FMU backend (:mod:`orchestration.engines.fmu_slave`) implements the same
 protocol over ``fmpy.fmi2.FMU2Slave``.
 """
 
@@ -24,8 +28,8 @@ from typing import Any, Protocol
 from components.catalogue import UnknownBlockError, default_parameters, spec
 from components.parameters import ParameterError, with_values
 
-__all__ = ["DirectSlave", "ParameterWarning", "Slave", "SlaveError", "UnknownBlockError", "check_parameters",
-           "default_parameters"]
+__all__ = ["DirectSlave", "NativeSlave", "ParameterWarning", "Slave", "SlaveError",
+           "UnknownBlockError", "check_parameters", "default_parameters"]
 
 
 class SlaveError(RuntimeError):
@@ -166,3 +170,72 @@ class DirectSlave:
 
     def terminate(self) -> None:
         self.block = None
+
+
+class NativeSlave:
+    """A catalogue block of the compiled core as a slave (:mod:`fmus.native.core`): the
+    direct backend's block in C, bit for bit.  Its parameters are the Python block's
+    (checked by the dataclass first), flattened into the core's ``p``; ``p``, ``x`` and ``y``
+    are ctypes arrays the master's C loop steps in place.
+
+    Parameters
+    ----------
+    name, kind : str
+        As :class:`DirectSlave`'s.
+    block : fmus.native.core.NativeBlock
+        The block of the loaded core.
+    """
+
+    def __init__(self, name: str, kind: str, block: Any) -> None:
+        self.name = name
+        self.kind = kind
+        self.spec = entry = spec(kind)
+        self.sampled = entry.sampled
+        self.input_names = tuple(p.name for p in entry.inputs)
+        self.output_names = tuple(p.name for p in entry.outputs)
+        self.block = block
+        self.p = self.x = self.y = None
+        self._u: Sequence[float] = (0.0,) * len(self.input_names)
+
+    def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
+        self.p = native_parameters(self.block, self.spec, parameters, step_size)
+
+    def initialize(self) -> None:
+        from fmus.native.core import BlockError
+
+        try:
+            self.x, self.y = self.block.init(self.p)
+        except BlockError as exc:
+            raise SlaveError(f"{self.name} ({self.kind}): {exc}") from exc
+
+    def set_inputs(self, values: Sequence[float]) -> None:
+        self._u = values
+
+    def do_step(self, t: float, h: float) -> None:
+        from fmus.native.core import BlockError
+
+        try:
+            self.block.step(self.p, self.x, self._u, t, h, self.y)
+        except BlockError as exc:
+            message = str(exc).removeprefix(f"{self.kind}: ")
+            raise SlaveError(f"{self.name} ({self.kind}) at t = {t:.6f} s: {message}") from exc
+
+    def get_outputs(self) -> Sequence[float]:
+        return self.y[:]
+
+    def terminate(self) -> None:
+        self.block = None
+
+
+def native_parameters(block: Any, entry: Any, parameters: Mapping[str, Any],
+                      step_size: float) -> Any:
+    """The core's ``p`` of a block for flat parameter values over the catalogue defaults
+    (checked by the parameter dataclass, as :class:`DirectSlave`'s), the sample period the
+    step for a fixed-step block."""
+    from components.catalogue import SAMPLE_PERIOD_PARAMETER
+    from components.parameters import flatten
+
+    values = flatten(with_values(entry.defaults(), parameters))
+    if entry.fixed_step:
+        values[SAMPLE_PERIOD_PARAMETER] = step_size
+    return block.parameters(values)

@@ -1,8 +1,8 @@
 """The native core in the closed loop: the paper's experiments, bit for bit.
 
 The master (:func:`orchestration.engines.master.simulate`) steps the loop once on the
-Python blocks (the direct backend) and once on the C blocks (a slave over
-:mod:`fmus.native.core`), in the same Gauss-Seidel order from the same feed of the
+Python blocks (:class:`DirectSlave`) and once on the C blocks (:class:`NativeSlave`: the
+whole loop in C, ``core_loop``), in the same Gauss-Seidel order from the same feed of the
 reference; every recorded signal of every step -- the reference, the contour block's,
 the controller's and the stage's outputs -- must have the same bits.  The paper's two
 experiments with both controllers of ``contouring paper`` (the default reading), and the
@@ -11,17 +11,13 @@ circle with every other contour block and with the other readings of the paper.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from typing import Any
-
 import numpy as np
 import pytest
 
-from components.catalogue import SAMPLE_PERIOD, SAMPLE_PERIOD_PARAMETER, spec
-from components.parameters import flatten, with_values
-from fmus.native.core import BlockError, compiler, load
+from components.catalogue import SAMPLE_PERIOD, spec
+from fmus.native.core import compiler, load
 from orchestration.engines.master import simulate
-from orchestration.engines.slaves import SlaveError
+from orchestration.engines.slaves import DirectSlave, NativeSlave
 from orchestration.experiments import CONTROLLERS, DEFAULT_READING, EXPERIMENTS, Controller, reading
 from orchestration.system import REFERENCE_SIGNALS, build_system
 
@@ -30,42 +26,10 @@ pytestmark = [pytest.mark.integration,
                                  reason="no C compiler found: the native core cannot be built")]
 
 
-class NativeSlave:
-    """A catalogue block of the native core as a slave of the master (the slave protocol of
-    :mod:`orchestration.engines.slaves`), its parameters checked by the Python dataclass."""
-
-    def __init__(self, name: str, kind: str) -> None:
-        self.name, self.kind = name, kind
-        entry = spec(kind)
-        self.entry = entry
-        self.sampled = entry.sampled
-        self.input_names = tuple(p.name for p in entry.inputs)
-        self.output_names = tuple(p.name for p in entry.outputs)
-        self.block = load()[kind]
-
-    def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
-        values = flatten(with_values(self.entry.defaults(), parameters))
-        if self.entry.fixed_step:
-            values[SAMPLE_PERIOD_PARAMETER] = step_size
-        self.p = self.block.parameters(values)
-
-    def initialize(self) -> None:
-        self.x, self.y = self.block.init(self.p)
-
-    def set_inputs(self, values: Sequence[float]) -> None:
-        self.u = values
-
-    def do_step(self, t: float, h: float) -> None:
-        try:
-            self.block.step(self.p, self.x, self.u, t, h, self.y)
-        except BlockError as exc:
-            raise SlaveError(f"{self.name} ({self.kind}) at t = {t:.6f} s: {exc}") from exc
-
-    def get_outputs(self) -> Sequence[float]:
-        return self.y[:]
-
-    def terminate(self) -> None:
-        self.block = None
+def native_factory(name: str, kind: str) -> NativeSlave:
+    """The direct backend on the core (what ``direct_factory`` gives when it is built): the
+    master then steps every block in C (``core_loop``)."""
+    return NativeSlave(name, kind, load()[kind])
 
 
 @pytest.fixture(scope="module")
@@ -81,8 +45,8 @@ def both(table, reading_name: str, controller: str, contour: str | None = None):
     system = build_system(table, loop["contour"], r.run_parameters(), blocks=loop["blocks"])
     fed = table.shifted(r.v_ahead, r.a_ahead)
     signals = {s: fed[s].to_numpy() for s in REFERENCE_SIGNALS}
-    python = simulate(system, signals, step_size=SAMPLE_PERIOD)
-    native = simulate(system, signals, step_size=SAMPLE_PERIOD, slave_factory=NativeSlave)
+    python = simulate(system, signals, step_size=SAMPLE_PERIOD, slave_factory=DirectSlave)
+    native = simulate(system, signals, step_size=SAMPLE_PERIOD, slave_factory=native_factory)
     return python, native
 
 

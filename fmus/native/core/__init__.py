@@ -22,6 +22,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -124,6 +125,13 @@ def build(out_dir: str | Path | None = None, cc: str | None = None,
 
 class _BlockInfo(ctypes.Structure):
     """``BlockInfo`` of ``block.h``."""
+
+
+class LoopBlock(ctypes.Structure):
+    """``CoreLoopBlock`` of ``core.h``: one block of a loop for :c:func:`core_loop`."""
+
+    _fields_ = [("block", ctypes.c_void_p), ("p", ctypes.c_void_p), ("p_stride", ctypes.c_long),
+                ("x", ctypes.c_void_p), ("inputs", ctypes.c_void_p), ("out", ctypes.c_long)]
 
 
 _DOUBLES = ctypes.POINTER(ctypes.c_double)
@@ -272,6 +280,18 @@ class Core:
                                        ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
                                        ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                                        ctypes.c_char_p, ctypes.c_size_t]
+        lib.core_loop.restype = ctypes.c_long
+        lib.core_loop.argtypes = [
+            ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_long,  # blocks .. n_runs
+            ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_long, ctypes.c_long,
+            ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_double,
+            ctypes.c_double,  # sig .. h
+            ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
+            ctypes.c_long,  # rec .. rec_width
+            ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long,
+            ctypes.c_long, ctypes.c_void_p,  # n_keep .. keep_slots
+            ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_char_p,
+            ctypes.c_size_t]  # fail_step .. msglen
         self.blocks: dict[str, NativeBlock] = {}
         for i in range(lib.core_block_count()):
             address = lib.core_block_at(i)
@@ -313,3 +333,76 @@ def load(out_dir: str | Path | None = None) -> Core:
     if path not in _LOADED:
         _LOADED[path] = Core(path)
     return _LOADED[path]
+
+
+#: The environment variable that chooses the blocks the backends step (:func:`chosen`).
+CORE_ENV = "CONTOURING_CORE"
+#: Its values: ``auto`` (the default: the direct backend on the core when it builds, the
+#: batch and the linearization on numpy), ``native`` (every backend on the core; an error
+#: when it cannot be built), ``python`` (the Python blocks everywhere, for checking).
+CORE_CHOICES = ("auto", "native", "python")
+#: What ``auto`` puts on the core (the batch and the linearization stay on numpy this
+#: release: their last bits differ from numpy's, docs/performance.md).
+AUTO_NATIVE = ("direct",)
+_SAID: list[str] = []
+_CHOSEN: list[Core] = []
+
+
+def chosen() -> str:
+    """The value of :data:`CORE_ENV` (``auto`` when unset).
+
+    Raises
+    ------
+    NativeCoreError
+        For another value, naming the variable and the choices.
+    """
+    value = os.environ.get(CORE_ENV, "").strip().lower() or "auto"
+    if value not in CORE_CHOICES:
+        raise NativeCoreError(f"{CORE_ENV} must be one of {list(CORE_CHOICES)}, got {value!r}")
+    return value
+
+
+def for_backend(backend: str) -> Core | None:
+    """The loaded core if ``backend`` (``"direct"``, ``"batch"``, ``"linearize"``) is to run
+    on it (:func:`chosen`), else None: the Python blocks.
+
+    Under ``auto`` a core that cannot be built (no C compiler, a failed compilation) is
+    said once per process, in one line on stderr, and the Python blocks run.
+
+    Raises
+    ------
+    NativeCoreError
+        Under ``native`` when the core cannot be built.
+    """
+    choice = chosen()
+    if choice == "python" or (choice == "auto" and backend not in AUTO_NATIVE):
+        return None
+    if _SAID:  # tried in this process, and said
+        if choice == "native":
+            raise NativeCoreError(_SAID[0])
+        return None
+    if _CHOSEN:  # built and loaded once per process (a build checks every source's hash)
+        return _CHOSEN[0]
+    try:
+        _CHOSEN.append(load())
+        return _CHOSEN[0]
+    except NativeCoreError as exc:
+        if choice == "native":
+            raise
+        if not _SAID:
+            _SAID.append(str(exc))
+            first = str(exc).splitlines()[0]
+            sys.stderr.write(f"contouring: {first}; running on the Python blocks\n")
+        return None
+
+
+def main() -> int:
+    """``python -m fmus.native.core``: build the core (``make .venv/.installed`` runs it);
+    without a C compiler one line says so and the Python blocks will run (exit 0)."""
+    try:
+        path = build()
+    except NativeCoreError as exc:
+        print(f"contouring: {str(exc).splitlines()[0]}; the backends run on the Python blocks")
+        return 0
+    print(f"contouring: native core {path}")
+    return 0

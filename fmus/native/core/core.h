@@ -18,4 +18,37 @@ const BlockInfo *core_block(const char *name);
 long core_step_many(const BlockInfo *block, long n, const double *p, long p_stride, double *x,
                     const double *u, double *y, double t, double h, char *msg, size_t msglen);
 
+/* The plan-driven loop (loop.c): the blocks of a loop in their order, each with its
+   parameters (run r's row at p + r * p_stride; p_stride 0: shared), its state (run r's row of
+   nx doubles at x + r * nx), the signal slots its inputs read and the first slot of its
+   outputs. */
+#define CORE_LOOP_MAX_BLOCKS 16
+#define CORE_LOOP_MAX_PORTS 64
+typedef struct CoreLoopBlock {
+    const BlockInfo *block;
+    const double *p;
+    long p_stride;
+    double *x;
+    const long *inputs;
+    long out;
+} CoreLoopBlock;
+
+/* Steps k0 .. k0 + n_steps - 1 of n_runs runs of one loop (Gauss-Seidel, or Jacobi when jacobi
+   is 1), each run one signal vector of n_sig doubles at sig + r * n_sig (the feed's n_feed
+   signals first, the constant zero last).  Run r is fed row k of its reference, ref +
+   (which[r] * ref_steps + k) * n_feed, at t = t0 + k h.  After step k the slots rec_slots[0 ..
+   n_rec) of run r go to rec[((k - k0) * n_rec + i) * rec_width + cols[r]], and, for the kept
+   runs (keep_runs, ascending), keep_slots[0 .. n_keep_slots) to keep_out + keep_offsets[j] +
+   (k - k0) * keep_step.  A run refused by a block (its message at msgs + r * msglen) or with a
+   NaN output (fail_nan[r] = 1) stops: fail_step[r] = k, fail_block[r] = the block's index; a
+   run with fail_step[r] >= 0 on entry is not stepped.  Returns the number of runs stopped, or
+   -2 for a loop beyond CORE_LOOP_MAX_BLOCKS or CORE_LOOP_MAX_PORTS. */
+long core_loop(const CoreLoopBlock *blocks, int n_blocks, int jacobi, long n_runs, double *sig,
+               long n_sig, const double *ref, long n_feed, long ref_steps, const long *which,
+               long k0, long n_steps, double t0, double h, double *rec, long n_rec,
+               const long *rec_slots, const long *cols, long rec_width, long n_keep,
+               const long *keep_runs, double *keep_out, const long *keep_offsets, long keep_step,
+               long n_keep_slots, const long *keep_slots, long *fail_step, int *fail_block,
+               int *fail_nan, char *msgs, size_t msglen);
+
 #endif

@@ -1,0 +1,177 @@
+"""The batch's runs on the compiled core: each run's state a row of one array, stepped in C.
+
+:func:`orchestration.engines.batch_loop.lockstep` steps its runs either through the
+blocks' array protocol on numpy (:func:`~orchestration.engines.batch_loop.prepare`) or,
+when the core is chosen (``CONTOURING_CORE=native``, :func:`fmus.native.core.for_backend`)
+and every block of every run has a C implementation, through :class:`NativeBatch`: the runs
+are partitioned by their stepping plan (the same blocks wired alike), each partition one
+:class:`~orchestration.engines.native_loop.Kernel` whose blocks' parameters and states are
+``(runs, np)`` and ``(runs, nx)`` arrays in the layout of :mod:`fmus.native.layout`
+(``STATES``), and a call steps every run of a partition for a chunk of steps, the loop
+over the runs in C (``core_loop``).  What the metrics read (the rows of the signal matrix
+the loop asks for) is copied out per step into a preallocated buffer, the kept runs' whole
+records into their arrays.
+
+A run on the core has the direct backend's bits (the C blocks are the scalar Python
+blocks' to the bit, ``tests/native``); the numpy batch rounds ``exp``, ``sin`` and
+``hypot`` as numpy does, so the two batches differ in the last bits
+(``docs/performance.md``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from components.catalogue import SAMPLE_PERIOD_PARAMETER, spec
+from components.parameters import flatten
+from orchestration.engines.native_loop import Kernel
+from orchestration.engines.plan import step_plan
+from orchestration.system import System
+
+#: Bytes of the per-step buffer the kernel fills between two calls (the rows the metrics
+#: read, for every run): a chunk of steps is as many as fit, at most 1,000.
+CHUNK_BYTES = 8 << 20
+
+
+def natively(core: Any, systems: Sequence[System]) -> bool:
+    """Every component of every run has a block in the core."""
+    return all(c.kind in core.blocks for s in {id(s): s for s in systems}.values()
+               for c in s.components)
+
+
+class _Rows:
+    """The ``p`` rows of one block for parameter values over its defaults, made fast: the
+    defaults' row once, then the values given put into their slots (the values were checked
+    by the block's dataclass before: :func:`~orchestration.engines.batch_loop._made`)."""
+
+    def __init__(self, block: Any, kind: str, h: float) -> None:
+        entry = spec(kind)
+        values = flatten(entry.defaults())
+        if entry.fixed_step:
+            values[SAMPLE_PERIOD_PARAMETER] = h
+        self.base = np.frombuffer(block.parameters(values)).copy()
+        self.slot = {p.name: i for i, p in enumerate(block.layout.parameters)}
+        self.choices = {p.name: p.choices for p in block.layout.parameters if p.choices}
+        self.cache: dict[Any, np.ndarray] = {}
+
+    def row(self, parameters: Mapping[str, Any]) -> np.ndarray:
+        key = tuple(sorted(parameters.items()))
+        got = self.cache.get(key)
+        if got is None:
+            got = self.base.copy()
+            for name, value in parameters.items():
+                if name in self.choices and isinstance(value, str):
+                    value = self.choices[name].index(value)
+                got[self.slot[name]] = float(value)
+            self.cache[key] = got
+        return got
+
+
+class NativeBatch:
+    """N runs' loop on the core: the fields :func:`~orchestration.engines.batch_loop.lockstep`
+    reads of a :class:`~orchestration.engines.batch_loop.Loop` (``S`` with the start outputs,
+    ``row``, ``zero``, ``sampled_key``, ``groups`` by component name with each group's
+    ``kind`` and run ``index``, ``plans``), and :meth:`step`."""
+
+    def __init__(self, core: Any, systems: Sequence[System], order: str, h: float) -> None:
+        self.h = h
+        N = len(systems)
+        by_id: dict[int, Any] = {}
+        for system in systems:
+            if id(system) not in by_id:
+                by_id[id(system)] = step_plan(system, order)
+        self.plans = plans = [by_id[id(system)] for system in systems]
+        self.row: dict[str, int] = {}
+        self.sampled_key: dict[str, bool] = {}
+        parts: dict[Any, list[int]] = {}
+        for r, plan in enumerate(plans):
+            for key, sampled in zip(plan.signals, plan.sampled, strict=True):
+                self.row.setdefault(key, len(self.row))
+                self.sampled_key[key] = sampled
+            signature = (plan.signals, tuple((st.name, st.kind, st.inputs) for st in plan.steps))
+            parts.setdefault(signature, []).append(r)
+        self.zero = zero = len(self.row)
+        self.S = np.zeros((zero + 1, N))
+        members: dict[tuple[str, str], list[int]] = {}
+        rows = {}
+        self.parts = []
+        for runs in parts.values():
+            plan = plans[runs[0]]
+            blocks = []
+            for st in plan.steps:
+                members.setdefault((st.name, st.kind), []).extend(runs)
+                block = core.blocks[st.kind]
+                maker = rows.setdefault(st.kind, _Rows(block, st.kind, h))
+                p = np.stack([maker.row(systems[r].component(st.name).parameters) for r in runs])
+                x = np.empty((len(runs), block.nx))
+                y = np.empty((len(runs), block.ny))
+                starts: dict[int, tuple[Any, Any]] = {}
+                for i, r in enumerate(runs):  # the same parameters start alike: init once
+                    key = id(maker.row(systems[r].component(st.name).parameters))
+                    if key not in starts:
+                        x0, y0 = block.init(np.ascontiguousarray(p[i]))
+                        starts[key] = (np.frombuffer(x0), np.frombuffer(y0))
+                    x[i], y[i] = starts[key]
+                blocks.append((block, p, x))
+                a, b = st.outputs
+                self.S[[self.row[k] for k in plan.signals[a:b]], np.asarray(runs)[:, None]] = y
+            kernel = Kernel(core, plan, blocks, len(runs))
+            slot = {k: i for i, k in enumerate(plan.signals)}
+            kernel.sig[:, :len(plan.signals)] = self.S[[self.row[k] for k in plan.signals]][
+                :, runs].T
+            self.parts.append(SimpleNamespace(runs=np.asarray(runs, dtype=np.int64),
+                                              kernel=kernel, slot=slot, plan=plan))
+        self.groups = {name: [SimpleNamespace(name=name, kind=kind, index=np.asarray(runs))
+                              for (n, kind), runs in members.items() if n == name]
+                       for name in {n for n, _ in members}}
+
+    def start(self, ref_own: np.ndarray, which: np.ndarray, n: int, need: Sequence[int],
+              kept: np.ndarray, rec_all: np.ndarray) -> None:
+        """Ready to step ``n`` steps: ``ref_own`` (step, signal, reference) and each run's
+        reference ``which``; ``need`` the rows of ``S`` each step fills for every run; the
+        kept runs (``kept``, ascending) recorded into ``rec_all`` (run, row, signal) from
+        row 1 on."""
+        self.ref = np.ascontiguousarray(ref_own.transpose(2, 0, 1))
+        self.which = np.asarray(which, dtype=np.int64)
+        self.n = n
+        self.need = np.asarray(need, dtype=np.int64)
+        N = self.S.shape[1]
+        self.chunk = int(max(1, min(1000, CHUNK_BYTES // max(1, 8 * len(need) * N))))
+        self.out = np.empty((self.chunk, len(need), N))
+        self.rec_all, self.k0 = rec_all, None
+        keys = sorted(self.row, key=self.row.get)
+        position = {int(r): i for i, r in enumerate(kept)}
+        for part in self.parts:
+            zero = part.plan.size - 1
+            part.which = np.ascontiguousarray(self.which[part.runs])
+            part.rec_slots = np.array([part.slot.get(keys[i], zero) for i in need], dtype=np.int64)
+            local = [j for j, r in enumerate(part.runs) if int(r) in position]
+            part.keep_runs = np.array(local, dtype=np.int64)
+            part.keep_at = np.array([position[int(part.runs[j])] for j in local], dtype=np.int64)
+            part.keep_slots = np.array([part.slot.get(k, zero) for k in keys], dtype=np.int64)
+
+    def step(self, k: int) -> list[tuple[int, str]]:
+        """Step ``k`` of every run: the rows ``need`` of ``S`` filled (every ``chunk``
+        steps one kernel call per partition); returns the runs stopped at this step, each
+        with its error in the master's words."""
+        if self.k0 is None or k >= self.k0 + self.chunk:
+            self.k0 = k
+            steps = min(self.chunk, self.n - k)
+            zero = self.zero
+            for part in self.parts:
+                offsets = (part.keep_at * (self.n + 1) + k + 1) * zero
+                part.kernel.run(self.ref, part.which, k, steps, 0.0, self.h, self.out,
+                                part.rec_slots, part.runs, self.S.shape[1], part.keep_runs,
+                                self.rec_all if len(part.keep_runs) else None,
+                                np.ascontiguousarray(offsets, dtype=np.int64), zero,
+                                part.keep_slots)
+        self.S[self.need] = self.out[k - self.k0]
+        stopped = []
+        for part in self.parts:
+            for j in np.flatnonzero(part.kernel.fail_step == k):
+                stopped.append((int(part.runs[j]), part.kernel.error(int(j), self.h)))
+        return stopped
