@@ -254,16 +254,18 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     """
     if not configurations:
         return []
+    systems, refs = analysis_systems(configurations, blocks, contour, h, warmup)
+    from fmus.native.core import for_backend
+
+    core = for_backend("linearize")
+    if core is not None:
+        from orchestration.engines.batch_native import natively
+
+        if natively(core, systems):
+            from orchestration.tuning.linearize_native import linearize_native
+
+            return linearize_native(core, systems, refs, order, h, warmup, delta)
     table0 = line_table(0.0, warmup + 2, h=h)
-    # one system per parameter set (the directions of one set share it: only the
-    # reference, fed per run, differs)
-    built: dict[int, Any] = {}
-    for p, _ in configurations:
-        if id(p) not in built:
-            built[id(p)] = build_system(table0, contour, {**dict(p), **ANALYSIS_PLANT,
-                                                          f"{PLANT}.q0.x": 0.0,
-                                                          f"{PLANT}.q0.y": 0.0}, blocks=blocks)
-    systems = [built[id(p)] for p, _ in configurations]
     # the state elements, from one run (every configuration has the same blocks)
     pilot = prepare(systems[:1], order, h)
     paths = _state_paths(pilot, h, table0)
@@ -271,11 +273,6 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     R = 2 * (n_x + len(AXES)) + 1
     M = len(systems)
     loop = prepare(systems, order, h)
-    lines: dict[float, np.ndarray] = {}  # each direction's reference rows, made once
-    for _, theta in configurations:
-        if theta not in lines:
-            lines[theta] = _reference_rows(line_table(theta, warmup + 2, h=h))[:warmup + 1]
-    refs = np.stack([lines[theta] for _, theta in configurations])  # (M, k, signal)
     for k in range(warmup):
         _step(loop, h, refs[:, k, :].T)
     # copy each configuration's state into R runs
@@ -284,11 +281,7 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
         _replicate(g.state, idx, M)
         g.index = np.arange(M * R)
     loop.S = loop.S[:, idx]
-    N = M * R
-    sign = np.zeros((n_x + len(AXES), N))
-    for e in range(n_x + len(AXES)):
-        sign[e, 1 + 2 * e::R] = 1.0
-        sign[e, 2 + 2 * e::R] = -1.0
+    sign = perturbations(n_x, R, M)
     for e, (j, path, element) in enumerate(paths):
         g = loop.plan[j]
         moved = np.array(_get(g.state, path), float)
@@ -300,10 +293,51 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     read = _step(loop, h, np.repeat(refs[:, warmup, :], R, axis=0).T, d)
     x1 = np.stack([_get(loop.plan[j].state, path)[element]
                    for j, path, element in paths])  # (n_x, N)
-    i_read = np.stack(read[:len(AXES)])  # (2, N)
-    out = []
     labels = tuple(f"{loop.plan[j].name}.{_name(path)}" + (f"{list(element)}" if element else "")
                    for j, path, element in paths)
+    return differences(x1, np.stack(read[:len(AXES)]), M, delta, h, labels)
+
+
+def analysis_systems(configurations: Sequence[tuple[Mapping[str, Any], float]],
+                     blocks: Mapping[str, str | None] | None, contour: bool, h: float,
+                     warmup: int) -> tuple[list[Any], np.ndarray]:
+    """The system of each configuration (:data:`ANALYSIS_PLANT` on its parameters, one
+    system per parameter set: the directions of one set share it, only the reference fed
+    per run differs) and the reference rows of its line, ``(M, warmup + 1, signal)``."""
+    table0 = line_table(0.0, warmup + 2, h=h)
+    built: dict[int, Any] = {}
+    for p, _ in configurations:
+        if id(p) not in built:
+            built[id(p)] = build_system(table0, contour, {**dict(p), **ANALYSIS_PLANT,
+                                                          f"{PLANT}.q0.x": 0.0,
+                                                          f"{PLANT}.q0.y": 0.0}, blocks=blocks)
+    systems = [built[id(p)] for p, _ in configurations]
+    lines: dict[float, np.ndarray] = {}  # each direction's reference rows, made once
+    for _, theta in configurations:
+        if theta not in lines:
+            lines[theta] = _reference_rows(line_table(theta, warmup + 2, h=h))[:warmup + 1]
+    return systems, np.stack([lines[theta] for _, theta in configurations])
+
+
+def perturbations(n_x: int, R: int, M: int) -> np.ndarray:
+    """The sign of each element's (and then each plant input's) move in each of the ``M R``
+    runs: run ``1 + 2 e`` of a configuration moves element ``e`` by +delta, ``2 + 2 e`` by
+    -delta, run 0 is the unmoved one; ``(n_x + 2, M R)``."""
+    sign = np.zeros((n_x + len(AXES), M * R))
+    for e in range(n_x + len(AXES)):
+        sign[e, 1 + 2 * e::R] = 1.0
+        sign[e, 2 + 2 * e::R] = -1.0
+    return sign
+
+
+def differences(x1: np.ndarray, i_read: np.ndarray, M: int, delta: float, h: float,
+                labels: tuple[str, ...]) -> list[LinearLoop]:
+    """The :class:`LinearLoop` of each of ``M`` configurations from the state after the
+    step ``x1`` ``(n_x, M R)`` and the commanded current read ``i_read`` ``(2, M R)`` of the
+    moved runs (:func:`perturbations`): central differences."""
+    n_x = len(x1)
+    R = 2 * (n_x + len(AXES)) + 1
+    out = []
     for m in range(M):
         base = m * R
         plus = base + 1 + 2 * np.arange(n_x + len(AXES))

@@ -1,0 +1,134 @@
+"""The loop linearized on the compiled core: the declared state layout perturbed.
+
+:func:`orchestration.tuning.linearize.linearize` on the core (``CONTOURING_CORE=native``):
+the same method (the analysis plant, the line, ``warmup`` steps, central differences of
+one step), but the state is the declared layout of :mod:`fmus.native.layout` instead of
+the numpy arrays found inside each block's array state:
+
+- every element of every block's memory ``x`` (``STATES``: ``Plant.q.x``, ``Contour.integral``,
+  ...), a row of one ``(runs, nx)`` array per block, stepped by ``core_step_many``;
+- the signals a block reads before their block writes them in the step (Gauss-Seidel: the
+  outputs of a block later in the order, the plant's measured position for the contour
+  block; Jacobi: every output read): the loop's memory between two steps that the blocks do
+  not hold themselves (``Plant.q.x (signal)``).
+
+An element the step carries untouched and nothing reads (a LuGre bristle state with the
+friction off: its row and column of :math:`A` the identity's, its rows of :math:`B` and
+columns of :math:`C` zero) is not state and is left out, as the numpy analysis leaves out an
+array the step does not replace.  A signal and the block memory it duplicates (the
+plant's ``q.x`` and its ``q_meas.x``) are both kept: the realization has one more pole,
+at 0, and the same transfer, so the spectral radius and the input sensitivity are those
+of the numpy analysis (``tests/native/test_core_backends.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from components.roles import AXES, PLANT
+from orchestration.engines.batch_native import _Rows
+from orchestration.engines.plan import step_plan
+from orchestration.tuning.linearize import LinearLoop, _reduce_all, differences, perturbations
+
+
+def _held_signals(plan: Any) -> list[int]:
+    """The signal slots read in a step before their block writes them (the loop's memory
+    outside the blocks), ascending."""
+    written: set[int] = set()
+    held: set[int] = set()
+    for st in plan.steps:
+        for slot in st.inputs:
+            if slot >= plan.n_feed and slot != plan.zero and (plan.jacobi or slot not in written):
+                held.add(slot)
+        written.update(range(*st.outputs))
+    return sorted(held)
+
+
+def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order: str, h: float,
+                     warmup: int, delta: float) -> list[LinearLoop]:
+    """The :class:`~orchestration.tuning.linearize.LinearLoop` of each system on its line
+    (``refs``: ``(M, warmup + 1, signal)``), the loop on the core."""
+    plan = step_plan(systems[0], order)
+    for system in systems[1:]:
+        other = step_plan(system, order)
+        if [(s.kind, s.inputs) for s in other.steps] != [(s.kind, s.inputs) for s in plan.steps]:
+            raise ValueError("linearize: every configuration must have the same blocks")
+    M = len(systems)
+    blocks, P, X = [], [], []
+    sig = np.zeros((M, plan.size))
+    for st in plan.steps:
+        block = core.blocks[st.kind]
+        rows = _Rows(block, st.kind, h)
+        p = np.stack([rows.row(s.component(st.name).parameters) for s in systems])
+        x, y = np.empty((M, block.nx)), np.empty((M, block.ny))
+        for m in range(M):
+            x0, y0 = block.init(np.ascontiguousarray(p[m]))
+            x[m], y[m] = np.frombuffer(x0), np.frombuffer(y0)
+        sig[:, slice(*st.outputs)] = y
+        blocks.append(block)
+        P.append(p)
+        X.append(x)
+
+    def step(k: int, ref: np.ndarray, d: np.ndarray | None = None) -> np.ndarray:
+        sig[:, :plan.n_feed] = ref
+        N = len(sig)
+        inputs = [np.ascontiguousarray(sig[:, list(st.inputs)]) for st in plan.steps] \
+            if plan.jacobi else None
+        outputs, read = [], None
+        for j, (st, block) in enumerate(zip(plan.steps, blocks, strict=True)):
+            u = inputs[j] if inputs is not None else np.ascontiguousarray(sig[:, list(st.inputs)])
+            if st.name == PLANT:
+                read = u[:, :len(AXES)].copy()
+                if d is not None:
+                    u[:, :len(AXES)] += d.T
+            y = np.empty((N, block.ny))
+            block.step_many(N, P[j], X[j], u, y, k * h, h)
+            if plan.jacobi:
+                outputs.append((st, y))
+            else:
+                sig[:, slice(*st.outputs)] = y
+        for st, y in outputs:
+            sig[:, slice(*st.outputs)] = y
+        return read
+
+    for k in range(warmup):
+        step(k, refs[:, k, :])
+    held = _held_signals(plan)
+    elements = [(j, i) for j, block in enumerate(blocks) for i in range(block.nx)]
+    n_x = len(elements) + len(held)
+    R = 2 * (n_x + len(AXES)) + 1
+    idx = np.repeat(np.arange(M), R)
+    P = [np.ascontiguousarray(p[idx]) for p in P]
+    X = [np.ascontiguousarray(x[idx]) for x in X]
+    sig = np.ascontiguousarray(sig[idx])
+    sign = perturbations(n_x, R, M)
+    for e, (j, i) in enumerate(elements):
+        X[j][:, i] += delta * sign[e]
+    for e, slot in enumerate(held, start=len(elements)):
+        sig[:, slot] += delta * sign[e]
+    read = step(warmup, np.repeat(refs[:, warmup, :], R, axis=0), delta * sign[n_x:])
+    x1 = np.concatenate([np.stack([X[j][:, i] for j, i in elements]),
+                         sig[:, held].T if held else np.empty((0, M * R))])
+    labels = tuple([f"{plan.steps[j].name}.{blocks[j].layout.states[i][0]}" for j, i in elements]
+                   + [f"{plan.signals[slot]} (signal)" for slot in held])
+    loops = [_without_carried(L) for L in differences(x1, read.T, M, delta, h, labels)]
+    _reduce_all(loops)
+    return loops
+
+
+def _without_carried(loop: LinearLoop) -> LinearLoop:
+    """``loop`` without the elements the step carries untouched and nothing reads (their
+    rows and columns of A the identity's, B's rows and C's columns zero)."""
+    n = len(loop.A)
+    eye = np.eye(n)
+    same = loop.A == eye  # noqa: SIM300 - an array compared with an array
+    carried = (same.all(axis=1) & same.all(axis=0)
+               & (loop.B == 0).all(axis=1) & (loop.C == 0).all(axis=0))
+    if not carried.any():
+        return loop
+    k = ~carried
+    return LinearLoop(A=loop.A[np.ix_(k, k)], B=loop.B[k], C=loop.C[:, k], D=loop.D, h=loop.h,
+                      labels=tuple(lab for lab, keep in zip(loop.labels, k, strict=True) if keep))
