@@ -1,0 +1,154 @@
+"""The backends on the compiled core: batch on C == direct on C == direct on Python, bit for
+bit; the linearization on the declared layout equals the numpy one; no compiler, one line.
+
+Short runs (the first 0.04 s of each paper experiment, every contour block on the circle):
+every recorded signal of every step compared by its bits.  The linearization is compared
+where its realization does not matter: D, the Markov parameters C A^k B (the same for any
+realization of one transfer), the spectral radius and the |S| peak.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmus.native.core import CORE_ENV, compiler
+from orchestration.engines.batch import BatchRun, run_batch
+from orchestration.experiments import CONTROLLERS, DEFAULT_READING, EXPERIMENTS, Controller, reading
+from orchestration.run import run
+from trajectory.table import ReferenceTable
+
+pytestmark = pytest.mark.skipif(compiler() is None,
+                                reason="no C compiler found: the native core cannot be built")
+
+STEPS = 400  # 0.04 s: the frame set, the observer started, the contour current working
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def tables():
+    out = {}
+    for exp in EXPERIMENTS:
+        table = exp.reference()
+        out[exp.name] = ReferenceTable(table.data.iloc[:STEPS].reset_index(drop=True),
+                                       table.metadata)
+    return out
+
+
+def bits(results) -> np.ndarray:
+    return results.df.select_dtypes("number").to_numpy().view(np.uint64)
+
+
+def three_ways(monkeypatch, table, runs, look):
+    """The numeric columns of each run: direct on Python, direct on C, batch on C."""
+    monkeypatch.setenv(CORE_ENV, "python")
+    python = [run(table, backend="direct", **look, **r) for r in runs]
+    monkeypatch.setenv(CORE_ENV, "native")
+    native = [run(table, backend="direct", **look, **r) for r in runs]
+    batch = run_batch(table, [BatchRun(**r) for r in runs], keep=range(len(runs)), **look)
+    return python, native, [o.results for o in batch]
+
+
+def assert_same(python, native, batch) -> None:
+    for p, n, b in zip(python, native, batch, strict=True):
+        assert list(p.df.columns) == list(n.df.columns) == list(b.df.columns)
+        assert len(p.df) == STEPS
+        assert np.array_equal(bits(p), bits(n)), "direct: C != Python"
+        assert np.array_equal(bits(n), bits(b)), "batch on C != direct on C"
+
+
+def test_the_paper_experiments_batch_and_direct_on_the_core_equal_python(monkeypatch, tables):
+    r = reading(DEFAULT_READING)
+    look = {"v_ahead": r.v_ahead, "a_ahead": r.a_ahead}
+    for name, table in tables.items():
+        runs = [{**Controller(c).loop(None), "parameters": r.run_parameters()}
+                for c in CONTROLLERS]
+        python, native, batch = three_ways(monkeypatch, table, runs, look)
+        # the contour current moved the stage: a loop, not zeros compared with zeros
+        assert np.abs(python[1].df["i_c.x"]).max() > 0, name
+        assert_same(python, native, batch)
+
+
+def test_every_contour_block_batch_and_direct_on_the_core_equal_python(monkeypatch, tables):
+    blocks = ["CrossCoupledContour", "VariableGainCrossCoupled", "TaskFrameContour",
+              "PolarContour"]
+    runs = [Controller("acceleration+contour").loop(b) for b in blocks]
+    # one batch mixes the four blocks in the contour role: one kernel per plan
+    assert_same(*three_ways(monkeypatch, tables["circle"], runs, {}))
+
+
+def test_a_run_refused_mid_way_stops_at_the_same_step_on_the_core(tables):
+    from fmus.native.core import load
+    from orchestration.engines.master import simulate
+    from orchestration.engines.slaves import DirectSlave, NativeSlave
+    from orchestration.system import REFERENCE_SIGNALS, build_system
+
+    table = tables["circle"]
+    signals = {s: table.data[s].to_numpy().copy() for s in REFERENCE_SIGNALS}
+    signals["q_ref.x"][200] = np.nan  # the contour block refuses step 200 (t = 0.02 s)
+    system = build_system(table, True, {})
+    python = simulate(system, signals, slave_factory=DirectSlave)
+    native = simulate(system, signals, slave_factory=lambda n, k: NativeSlave(n, k, load()[k]))
+    assert len(python.values) == len(native.values) == 200
+    assert np.array_equal(python.values.view(np.uint64), native.values.view(np.uint64))
+    # the C names the input (docs/design.md: it refuses every NaN input by name)
+    assert python.error.startswith("Contour (SlidingModeContour) at t = 0.020000 s: ")
+    assert native.error == "Contour (SlidingModeContour) at t = 0.020000 s: input 'q_ref.x' is NaN"
+
+
+def markov(loop, n: int = 12) -> np.ndarray:
+    """C A^k B, k = 0 .. n - 1, of the reduced loop (any realization of its transfer)."""
+    L = loop.reduced
+    out, AkB = [], L.B
+    for _ in range(n):
+        out.append(L.C @ AkB)
+        AkB = L.A @ AkB
+    return np.stack(out)
+
+
+@pytest.mark.parametrize("gains", [None, "SlidingModeContour.toml"])
+def test_the_linearization_on_the_layout_equals_the_numpy_one(monkeypatch, gains):
+    from orchestration.tuning.constraints import sensitivity_peaks
+    from orchestration.tuning.gains import read
+    from orchestration.tuning.linearize import linearize
+
+    base = {} if gains is None else dict(read(ROOT / "examples" / "gains" / gains).gains)
+    configurations = [(base, 0.0), (base, 0.7)]  # Table 1's loop or a tuned one, two lines
+    monkeypatch.setenv(CORE_ENV, "python")
+    numpy_loops = linearize(configurations)
+    monkeypatch.setenv(CORE_ENV, "native")
+    core_loops = linearize(configurations)
+    assert any(label.startswith("Plant.q_meas") for label in core_loops[0].labels)
+    for a, b in zip(numpy_loops, core_loops, strict=True):
+        np.testing.assert_allclose(b.D, a.D, rtol=0, atol=1e-12)
+        ma, mb = markov(a), markov(b)
+        np.testing.assert_allclose(mb, ma, rtol=1e-9, atol=1e-12 * np.abs(ma).max())
+        assert abs(a.spectral_radius - b.spectral_radius) < 1e-12
+        pa, pb = sensitivity_peaks([a, b])
+        assert abs(pa - pb) < 1e-9 * pa
+        assert pa > 1.0  # a peak, not a flat 1 compared with itself
+
+
+def test_no_compiler_one_line_and_the_python_blocks(tmp_path):
+    env = {**os.environ, "CC": "/nonexistent", "PATH": str(tmp_path),
+           "CONTOURING_NATIVE_DIR": str(tmp_path / "native")}
+    env.pop(CORE_ENV, None)
+    code = ("from orchestration.engines.master import direct_factory\n"
+            "print(type(direct_factory('Plant', 'XYStage')).__name__)\n"
+            "print(type(direct_factory('Controller', 'AccelerationDOB')).__name__)\n")
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          check=True, cwd=tmp_path)
+    assert done.stdout.split() == ["DirectSlave", "DirectSlave"]
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no C compiler found" in lines[0] and "Python blocks" in lines[0]
+    forced = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            env={**env, CORE_ENV: "native"}, cwd=tmp_path, check=False)
+    assert forced.returncode != 0 and "no C compiler found" in forced.stderr
+    install = subprocess.run([sys.executable, "-m", "fmus.native.core"], env=env, cwd=tmp_path,
+                             capture_output=True, text=True, check=True)
+    assert install.stdout.count("\n") == 1 and "Python blocks" in install.stdout
