@@ -10,6 +10,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m fmus.native.core  # the compiled core; without a C compiler one line says so
 	touch $(STAMP)
 
 demo: $(STAMP)
