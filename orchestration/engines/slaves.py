@@ -172,7 +172,7 @@ class DirectSlave:
         self.block = None
 
 
-class NativeSlave:
+class NativeSlave(DirectSlave):
     """A catalogue block of the compiled core as a slave (:mod:`fmus.native.core`): the
     direct backend's block in C, bit for bit.  Its parameters are the Python block's
     (checked by the dataclass first), flattened into the core's ``p``; ``p``, ``x`` and ``y``
@@ -187,15 +187,9 @@ class NativeSlave:
     """
 
     def __init__(self, name: str, kind: str, block: Any) -> None:
-        self.name = name
-        self.kind = kind
-        self.spec = entry = spec(kind)
-        self.sampled = entry.sampled
-        self.input_names = tuple(p.name for p in entry.inputs)
-        self.output_names = tuple(p.name for p in entry.outputs)
+        super().__init__(name, kind)
         self.block = block
         self.p = self.x = self.y = None
-        self._u: Sequence[float] = (0.0,) * len(self.input_names)
 
     def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
         self.p = native_parameters(self.block, self.spec, parameters, step_size)
@@ -208,9 +202,6 @@ class NativeSlave:
         except BlockError as exc:
             raise SlaveError(f"{self.name} ({self.kind}): {exc}") from exc
 
-    def set_inputs(self, values: Sequence[float]) -> None:
-        self._u = values
-
     def do_step(self, t: float, h: float) -> None:
         from fmus.native.core import BlockError
 
@@ -222,9 +213,6 @@ class NativeSlave:
 
     def get_outputs(self) -> Sequence[float]:
         return self.y[:]
-
-    def terminate(self) -> None:
-        self.block = None
 
 
 def native_parameters(block: Any, entry: Any, parameters: Mapping[str, Any],
