@@ -52,15 +52,17 @@ def direct_rows() -> list[dict]:
         _with_core(core)
         got = {}
         for laps, table in tables.items():
-            best = (np.inf, np.inf)
+            best = (np.inf, np.inf, np.inf)
             for _ in range(REPEAT):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 res = run_api.run(table, backend="direct", parameters=params)
-                best = min(best, (res.attrs["wall_time_s"], time.perf_counter() - t))
+                best = min(best, (res.attrs["wall_time_s"], time.perf_counter() - t,
+                                  time.process_time() - c))
             got[laps] = (len(res.df), *best)
-        (n1, loop1, call1), (n16, loop16, call16) = got[1], got[16]
+        (n1, loop1, call1, cpu1), (n16, loop16, call16, cpu16) = got[1], got[16]
         steps = n16 - n1
-        for what, a, b in (("loop", loop1, loop16), ("whole run()", call1, call16)):
+        for what, a, b in (("loop", loop1, loop16), ("whole run()", call1, call16),
+                           ("whole run(), cpu", cpu1, cpu16)):
             us = (b - a) / steps * 1e6
             rows.append({"part": f"direct {what}", "core": core, "1 lap [s]": a,
                          "16 laps [s]": b, "marginal [us/step]": us,
@@ -95,14 +97,20 @@ def batch_rows() -> list[dict]:
         t, c = time.perf_counter(), time.process_time()
         out = run_batch(table, runs)
         wall, cpu = time.perf_counter() - t, time.process_time() - c
-        metrics[core] = np.array([o.metrics["mean_abs_e_n_um"] for o in out])
+        keys = sorted(out[0].metrics)
+        metrics[core] = np.array([[o.metrics[k] for k in keys] for o in out], dtype=float)
         us = cpu / (RUNS * len(table)) * 1e6
         rows.append({"part": f"batch of {RUNS} Monte Carlo draws", "core": core,
                      "wall [s]": wall, "cpu [s]": cpu, "cpu [us/run-step]": us,
                      "10,000 runs on 2 workers, cpu-bound [s]": us * 1e-6 * 10_000 * len(table) / 2})
-    diff = np.abs(metrics["native"] - metrics["python"]) / np.abs(metrics["python"])
-    rows.append({"part": "numpy batch vs C batch: mean |e_n| relative difference, max",
-                 "core": "", "wall [s]": float(diff.max())})
+    a, c = metrics["python"], metrics["native"]
+    differ = (a != c) & ~(np.isnan(a) & np.isnan(c))
+    scale = np.where(a != 0, np.abs(a), 1.0)
+    rel = np.where(differ, np.abs(c - a) / scale, 0.0)
+    rows.append({"part": f"numpy batch vs C batch: metric values that differ, of {a.size}",
+                 "core": "", "wall [s]": float(differ.sum())})
+    rows.append({"part": "numpy batch vs C batch: largest relative difference of a metric",
+                 "core": "", "wall [s]": float(rel.max())})
     if os.environ.get("BENCH_BACKENDS_FULL"):
         for core in CORES:
             with tempfile.TemporaryDirectory() as out:
