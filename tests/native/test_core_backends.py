@@ -50,7 +50,8 @@ def three_ways(monkeypatch, table, runs, look):
     python = [run(table, backend="direct", **look, **r) for r in runs]
     monkeypatch.setenv(CORE_ENV, "native")
     native = [run(table, backend="direct", **look, **r) for r in runs]
-    batch = run_batch(table, [BatchRun(**r) for r in runs], keep=range(len(runs)), **look)
+    batch = run_batch(table, [BatchRun(**{k: v for k, v in r.items() if k != "order"})
+                              for r in runs], keep=range(len(runs)), **look)
     return python, native, [o.results for o in batch]
 
 
@@ -80,6 +81,14 @@ def test_every_contour_block_batch_and_direct_on_the_core_equal_python(monkeypat
     runs = [Controller("acceleration+contour").loop(b) for b in blocks]
     # one batch mixes the four blocks in the contour role: one kernel per plan
     assert_same(*three_ways(monkeypatch, tables["circle"], runs, {}))
+
+
+def test_jacobi_on_the_core_equals_python(monkeypatch, tables):
+    runs = [{**Controller("acceleration+contour").loop(None), "order": "jacobi"}]
+    python, native, _ = three_ways(monkeypatch, tables["freeform"], runs, {})
+    look = {"order": "jacobi"}
+    batch = run_batch(tables["freeform"], [BatchRun(contour=True)], keep=[0], **look)
+    assert_same(python, native, [batch[0].results])
 
 
 def test_a_run_refused_mid_way_stops_at_the_same_step_on_the_core(tables):
