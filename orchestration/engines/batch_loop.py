@@ -30,9 +30,8 @@ import numpy as np
 from components.catalogue import default_parameters, spec
 from components.parameters import ParameterError, with_values
 from components.roles import AXES, CONTOUR, PLANT
-from fmus.native.core import for_backend
 from orchestration.engines.batch_metrics import BatchMetrics
-from orchestration.engines.batch_native import NativeBatch, natively
+from orchestration.engines.batch_native import NativeBatch, core_for
 from orchestration.engines.master import record
 from orchestration.engines.plan import step_plan
 from orchestration.engines.prerun import RunError
@@ -207,8 +206,8 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
     longest reference; each run's :class:`Stepped` in the order of ``systems``."""
     t_wall = time.perf_counter()
     N = len(systems)
-    core = for_backend("batch")  # the runs on the compiled core (batch_native), or numpy
-    if core is not None and natively(core, systems):
+    core = core_for("batch", systems)  # the runs on the compiled core (batch_native), or numpy
+    if core is not None:
         loop: Any = NativeBatch(core, systems, order, h)
         plan: list[_Group] = []
     else:

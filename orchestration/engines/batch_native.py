@@ -43,6 +43,16 @@ def natively(core: Any, systems: Sequence[System]) -> bool:
                for c in s.components)
 
 
+def core_for(backend: str, systems: Sequence[System]) -> Any:
+    """The loaded core if ``backend`` (``"batch"``, ``"linearize"``) runs on it
+    (``CONTOURING_CORE``: :func:`fmus.native.core.for_backend`) and every block of
+    ``systems`` has a C implementation; else None (numpy)."""
+    from fmus.native.core import for_backend
+
+    core = for_backend(backend)
+    return core if core is not None and natively(core, systems) else None
+
+
 class _Rows:
     """The ``p`` rows of one block for parameter values over its defaults, made fast: the
     defaults' row once, then the values given put into their slots (the values were checked

@@ -255,16 +255,13 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     if not configurations:
         return []
     systems, refs = analysis_systems(configurations, blocks, contour, h, warmup)
-    from fmus.native.core import for_backend
+    from orchestration.engines.batch_native import core_for
 
-    core = for_backend("linearize")
+    core = core_for("linearize", systems)  # CONTOURING_CORE=native: the declared layout
     if core is not None:
-        from orchestration.engines.batch_native import natively
+        from orchestration.tuning.linearize_native import linearize_native
 
-        if natively(core, systems):
-            from orchestration.tuning.linearize_native import linearize_native
-
-            return linearize_native(core, systems, refs, order, h, warmup, delta)
+        return linearize_native(core, systems, refs, order, h, warmup, delta)
     table0 = line_table(0.0, warmup + 2, h=h)
     # the state elements, from one run (every configuration has the same blocks)
     pilot = prepare(systems[:1], order, h)
