@@ -110,6 +110,27 @@ def test_a_run_refused_mid_way_stops_at_the_same_step_on_the_core(tables):
     assert native.error == "Contour (SlidingModeContour) at t = 0.020000 s: input 'q_ref.x' is NaN"
 
 
+def test_a_batch_run_refused_on_the_core_stops_alone(tables):
+    from fmus.native.core import load
+    from orchestration.engines.batch_native import NativeBatch
+    from orchestration.system import REFERENCE_SIGNALS, build_system
+
+    table = tables["circle"]
+    system = build_system(table, True, {})
+    batch = NativeBatch(load(), [system, system], "gauss-seidel", 1e-4)
+    rows = table.data[list(REFERENCE_SIGNALS)].to_numpy(float)
+    ref = np.stack([rows, rows], axis=2)  # (step, signal, reference): one per run
+    ref[7, 0, 0] = np.nan  # run 0's q_ref.x at step 7
+    need = [batch.row["Plant.q.x"], batch.row["Contour.e_n"]]
+    batch.start(ref, np.array([0, 1]), 10, need, np.array([1]), np.zeros((1, 11, batch.zero)))
+    stopped = {k: batch.step(k) for k in range(10)}
+    assert stopped[7] == [(0, "Contour (SlidingModeContour) at t = 0.000700 s: "
+                               "input 'q_ref.x' is NaN")]
+    assert all(not v for k, v in stopped.items() if k != 7)  # run 1 went on
+    assert batch.parts[0].kernel.fail_step.tolist() == [7, -1]
+    assert np.all(batch.rec_all[0, 1:, batch.row["Plant.q_true.x"]] != 0.0)  # its record kept
+
+
 def markov(loop, n: int = 12) -> np.ndarray:
     """C A^k B, k = 0 .. n - 1, of the reduced loop (any realization of its transfer)."""
     L = loop.reduced
