@@ -260,16 +260,16 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     """
     if not configurations:
         return []
+    systems, refs = analysis_systems(configurations, blocks, contour, h, warmup)
+    from orchestration.engines.batch_native import core_for
+
+    # CONTOURING_CORE=native: the declared layout (the reference as an input: numpy only)
+    core = None if reference else core_for("linearize", systems)
+    if core is not None:
+        from orchestration.tuning.linearize_native import linearize_native
+
+        return linearize_native(core, systems, refs, order, h, warmup, delta)
     table0 = line_table(0.0, warmup + 2, h=h)
-    # one system per parameter set (the directions of one set share it: only the
-    # reference, fed per run, differs)
-    built: dict[int, Any] = {}
-    for p, _ in configurations:
-        if id(p) not in built:
-            built[id(p)] = build_system(table0, contour, {**dict(p), **ANALYSIS_PLANT,
-                                                          f"{PLANT}.q0.x": 0.0,
-                                                          f"{PLANT}.q0.y": 0.0}, blocks=blocks)
-    systems = [built[id(p)] for p, _ in configurations]
     # the state elements, from one run (every configuration has the same blocks)
     pilot = prepare(systems[:1], order, h)
     paths = _state_paths(pilot, h, table0)
@@ -279,11 +279,6 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     R = 2 * n_in + 1
     M = len(systems)
     loop = prepare(systems, order, h)
-    lines: dict[float, np.ndarray] = {}  # each direction's reference rows, made once
-    for _, theta in configurations:
-        if theta not in lines:
-            lines[theta] = _reference_rows(line_table(theta, warmup + 2, h=h))[:warmup + 1]
-    refs = np.stack([lines[theta] for _, theta in configurations])  # (M, k, signal)
     for k in range(warmup):
         _step(loop, h, refs[:, k, :].T)
     # copy each configuration's state into R runs
@@ -292,11 +287,7 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
         _replicate(g.state, idx, M)
         g.index = np.arange(M * R)
     loop.S = loop.S[:, idx]
-    N = M * R
-    sign = np.zeros((n_in, N))
-    for e in range(n_in):
-        sign[e, 1 + 2 * e::R] = 1.0
-        sign[e, 2 + 2 * e::R] = -1.0
+    sign = perturbations(n_in, R, M)
     for e, (j, path, element) in enumerate(paths):
         g = loop.plan[j]
         moved = np.array(_get(g.state, path), float)
@@ -311,10 +302,55 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     read = _step(loop, h, ref, d)
     x1 = np.stack([_get(loop.plan[j].state, path)[element]
                    for j, path, element in paths])  # (n_x, N)
-    i_read = np.stack(read[:len(AXES)])  # (2, N)
-    out = []
     labels = tuple(f"{loop.plan[j].name}.{_name(path)}" + (f"{list(element)}" if element else "")
                    for j, path, element in paths)
+    return differences(x1, np.stack(read[:len(AXES)]), M, delta, h, labels, n_r)
+
+
+def analysis_systems(configurations: Sequence[tuple[Mapping[str, Any], float]],
+                     blocks: Mapping[str, str | None] | None, contour: bool, h: float,
+                     warmup: int) -> tuple[list[Any], np.ndarray]:
+    """The system of each configuration (:data:`ANALYSIS_PLANT` on its parameters, one
+    system per parameter set: the directions of one set share it, only the reference fed
+    per run differs) and the reference rows of its line, ``(M, warmup + 1, signal)``."""
+    table0 = line_table(0.0, warmup + 2, h=h)
+    built: dict[int, Any] = {}
+    for p, _ in configurations:
+        if id(p) not in built:
+            built[id(p)] = build_system(table0, contour, {**dict(p), **ANALYSIS_PLANT,
+                                                          f"{PLANT}.q0.x": 0.0,
+                                                          f"{PLANT}.q0.y": 0.0}, blocks=blocks)
+    systems = [built[id(p)] for p, _ in configurations]
+    lines: dict[float, np.ndarray] = {}  # each direction's reference rows, made once
+    for _, theta in configurations:
+        if theta not in lines:
+            lines[theta] = _reference_rows(line_table(theta, warmup + 2, h=h))[:warmup + 1]
+    return systems, np.stack([lines[theta] for _, theta in configurations])
+
+
+def perturbations(n_in: int, R: int, M: int) -> np.ndarray:
+    """The sign of each input's move (the state elements, then each plant input, then the
+    fed reference signals if any) in each of the ``M R`` runs: run ``1 + 2 e`` of a
+    configuration moves input ``e`` by +delta, ``2 + 2 e`` by -delta, run 0 is the unmoved
+    one; ``(n_in, M R)``."""
+    sign = np.zeros((n_in, M * R))
+    for e in range(n_in):
+        sign[e, 1 + 2 * e::R] = 1.0
+        sign[e, 2 + 2 * e::R] = -1.0
+    return sign
+
+
+def differences(x1: np.ndarray, i_read: np.ndarray, M: int, delta: float, h: float,
+                labels: tuple[str, ...], n_r: int = 0) -> list[LinearLoop]:
+    """The :class:`LinearLoop` of each of ``M`` configurations from the state after the
+    step ``x1`` ``(n_x, M R)`` and the commanded current read ``i_read`` ``(2, M R)`` of the
+    moved runs (:func:`perturbations`): central differences; ``n_r`` fed reference signals
+    moved too give :attr:`LinearLoop.E`."""
+    n_x = len(x1)
+    n_in = n_x + len(AXES) + n_r
+    R = 2 * n_in + 1
+    reference = n_r > 0
+    out = []
     for m in range(M):
         base = m * R
         plus = base + 1 + 2 * np.arange(n_in)
