@@ -144,10 +144,10 @@ def markov(loop, n: int = 12) -> np.ndarray:
 @pytest.mark.parametrize("gains", [None, "SlidingModeContour.toml"])
 def test_the_linearization_on_the_layout_equals_the_numpy_one(monkeypatch, gains):
     from orchestration.tuning.constraints import sensitivity_peaks
-    from orchestration.tuning.gains import read
+    from orchestration.tuning.gains import SHIPPED_DIR, read
     from orchestration.tuning.linearize import linearize
 
-    base = {} if gains is None else dict(read(ROOT / "examples" / "gains" / gains).gains)
+    base = {} if gains is None else dict(read(SHIPPED_DIR / gains).gains)
     configurations = [(base, 0.0), (base, 0.7)]  # Table 1's loop or a tuned one, two lines
     monkeypatch.setenv(CORE_ENV, "python")
     numpy_loops = linearize(configurations)
