@@ -53,6 +53,24 @@ from orchestration.system import (
 )
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
+#: The most bytes a batch may hold at once (every run's state and metric buffers, the
+#: series kept), a third of this 24 GiB machine: a larger batch is refused before anything
+#: is built (``docs/reliability.md``, "Resource bounds"); split it (a sweep does, by its
+#: chunk size) or keep fewer series.
+MAX_BATCH_BYTES = 8 * 2**30
+#: A run's state and metric buffers, rounded up from the ~15 kB measured
+#: (``docs/performance.md``, bench_batch-4).
+RUN_BYTES = 16_000
+#: The signals a kept run records per step, rounded up (the paper loop records about 40).
+KEPT_SIGNALS = 64
+
+
+def batch_bytes(n_runs: int, steps: int, n_keep: int, n_series: int) -> int:
+    """The memory a batch of ``n_runs`` runs of ``steps`` steps holds at once, from above:
+    the runs' state, ``n_keep`` full records and ``n_series`` signals kept for every run
+    (8 bytes a value)."""
+    return n_runs * RUN_BYTES + 8 * steps * (n_keep * KEPT_SIGNALS + n_series * n_runs)
+
 
 @dataclass
 class BatchRun:
@@ -142,6 +160,14 @@ def run_batch(
             raise RunError(f"reference: one table per run expected ({len(runs)} runs), got "
                            f"{len(references)} tables")
     distinct: dict[int, ReferenceTable] = {id(t): t for t in references}
+    steps = max((len(t) for t in distinct.values() if isinstance(t, ReferenceTable)), default=0)
+    n_keep = len({k for k in keep if 0 <= k < len(runs)})
+    need = batch_bytes(len(runs), steps, n_keep, len(series))
+    if need > MAX_BATCH_BYTES:
+        raise RunError(f"a batch of {len(runs)} runs of {steps} steps keeping {n_keep} records "
+                       f"and {len(series)} series would hold about {need / 2**30:.3g} GiB, more "
+                       f"than the {MAX_BATCH_BYTES / 2**30:.3g} GiB a batch may use here: give "
+                       f"fewer runs, keep or series", ("runs", "keep", "series"))
     for table in distinct.values():
         if not isinstance(table, ReferenceTable):
             raise RunError(f"reference: a ReferenceTable expected, got {type(table).__name__}")
