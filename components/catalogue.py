@@ -26,6 +26,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from components.common.errors import ContouringError
 from components.contour import ContourParams, SlidingModeContour
 from components.crosscoupled import CrossCoupledContour, CrossCoupledParams
 from components.dob import AccelerationDOB, DOBParams
@@ -60,7 +61,7 @@ _ERRORS = "a NaN input or an error inside the model makes doStep return fmi2Disc
           "reason logged at status error."
 
 
-class UnknownBlockError(ValueError):
+class UnknownBlockError(ContouringError, ValueError):
     """A block name that is not in the catalogue; the message lists the known ones."""
 
 

@@ -13,14 +13,15 @@ import math
 from collections.abc import Iterator, Mapping
 from typing import Any
 
+from components.common.errors import ContouringError
 from components.values import ValueTextError, kind_of, to_value
 
 
-class ParameterError(ValueError):
+class ParameterError(ContouringError, ValueError):
     """A block parameter has a value outside its domain; the message names it."""
 
 
-class SignalError(ValueError):
+class SignalError(ContouringError, ValueError):
     """An input signal of a block is not a finite number; the message names the port."""
 
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
+from components.common.errors import ContouringError
 from components.ports import AXES, Port, xy
 from components.table import UNITS
 
@@ -39,7 +40,7 @@ CONTROLLER = "Controller"
 PLANT = "Plant"
 
 
-class RoleError(ValueError):
+class RoleError(ContouringError, ValueError):
     """A block that cannot fill a role, or an unknown role; the message names the ports."""
 
 

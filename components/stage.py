@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from components.arrays import SCALAR, stack
+from components.common.errors import ContouringError
 from components.friction import lugre_advance
 from components.parameters import ParameterError, SignalError, check_step, param, validate
 from components.ports import AXES, Port, xy
@@ -65,7 +66,7 @@ NOMINAL_FS = 0.36
 CALIBRATED_FRICTION_SCALE = 2.535
 
 
-class TravelLimitError(RuntimeError):
+class TravelLimitError(ContouringError, RuntimeError):
     """The stage left its travel range: a real stage would hit its end stops."""
 
 

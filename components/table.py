@@ -39,6 +39,8 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
+from components.common.errors import ContouringError
+
 #: The columns of a reference table, in file order: time, arc length, the references.
 COLUMNS = ("t", "s", "q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y")
 #: The reference signals fed to the controllers (the player's outputs), in port order.
@@ -74,7 +76,7 @@ BOM = "\ufeff"
 OTHER_SEPARATORS = {";": "semicolon", "\t": "tab"}
 
 
-class TableFormatError(ValueError):
+class TableFormatError(ContouringError, ValueError):
     """A reference table cannot be read or played; the message names the file and the problem."""
 
 

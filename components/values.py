@@ -29,6 +29,8 @@ import operator
 import re
 from typing import Any
 
+from components.common.errors import ContouringError
+
 #: The four kinds by their FMI / SSP name, with the Python type of their values.
 KINDS: dict[str, type] = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 #: The FMI 3.0 names of the variable types this project's FMUs use, by the kind they hold.
@@ -41,7 +43,7 @@ _REAL = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d+")
 
 
-class ValueTextError(ValueError):
+class ValueTextError(ContouringError, ValueError):
     """A value or a text is not of the kind asked for; the message says what was expected."""
 
 

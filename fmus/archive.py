@@ -11,10 +11,11 @@ import zipfile
 import zlib
 from pathlib import Path
 
+from components.common.errors import ContouringError
 from fmus import FMU_NAMES
 
 
-class FMUFileError(ValueError):
+class FMUFileError(ContouringError, ValueError):
     """A ``.fmu`` file is missing or not a whole FMU archive; the message names the file."""
 
 

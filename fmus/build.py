@@ -51,7 +51,6 @@ import hashlib
 import importlib
 import io
 import json
-import os
 import re
 import shutil
 import sys
@@ -69,6 +68,9 @@ import pythonfmu3
 import components
 from components import table as reference_table
 from components.catalogue import spec
+from components.common.atomic import atomic_outputs
+from components.common.errors import ContouringError
+from components.common.units import SYMBOLS
 from components.parameters import describe, flatten, with_values
 from components.values import kind_of, to_text
 from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES
@@ -88,32 +90,13 @@ _GUID_NAMESPACE = uuid.UUID("6f1c2a52-3c1e-5b0a-9d55-2a7e0c0b7f10")
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 #: SI base-unit exponents of the unit symbols the blocks use (FMI 2.0 ``BaseUnit``).
-BASE_UNITS: dict[str, dict[str, int]] = {
-    "kg": {"kg": 1},
-    "m": {"m": 1},
-    "s": {"s": 1},
-    "A": {"A": 1},
-    "K": {"K": 1},
-    "mol": {"mol": 1},
-    "cd": {"cd": 1},
-    "rad": {"rad": 1},
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "Hz": {"s": -1},
-    "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
-    "W": {"kg": 1, "m": 2, "s": -3},
-}
+BASE_UNITS: dict[str, dict[str, int]] = SYMBOLS
 _FACTOR = re.compile(r"([A-Za-z]+)\^?(-?\d+)?")
 
 
-class BuildError(RuntimeError):
+class BuildError(ContouringError, RuntimeError):
     """The FMUs cannot be built; the message names the file and the problem, and
     ``parameters`` the parameters it names (Python names, for a front end's flags)."""
-
-    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
-        super().__init__(message)
-        #: the parameters the message names, by their Python names, for a front end to
-        #: name its own flags (``orchestration.cli.common.FLAGS``)
-        self.parameters = tuple(parameters)
 
 
 def check_fmi_version(fmi_version: object) -> int:
@@ -175,7 +158,8 @@ def slave_script(name: str, fmi_version: int = 2) -> str:
 
 def _sources(fmi_version: int = 2) -> dict[str, str]:
     """Vendored path -> text of every source that runs inside the FMUs, sorted."""
-    files = {f"components/{p.name}": p for p in sorted(COMPONENTS_DIR.glob("*.py"))}
+    files = {f"components/{p.relative_to(COMPONENTS_DIR).as_posix()}": p
+             for p in sorted(COMPONENTS_DIR.rglob("*.py"))}
     for runtime in RUNTIMES[check_fmi_version(fmi_version)]:
         files[f"fmus/{runtime}"] = FMUS_DIR / runtime
     missing = [str(p) for p in files.values() if not p.is_file()]
@@ -245,6 +229,7 @@ def _vendor(stage: Path, sources: dict[str, str], tag: str, builder: str = "pyth
         new = _rewrite_imports(text, package, key)
         _check_imports(new, package, key, builder)
         if "/" in key:
+            (root / key).parent.mkdir(parents=True, exist_ok=True)  # components/common/
             (root / key).write_text(new, encoding="utf-8")
         else:
             (stage / f"{Path(key).stem}_{tag}.py").write_text(new, encoding="utf-8")
@@ -496,21 +481,11 @@ def _install_all(built: dict[str, Path], out_dir: Path) -> dict[str, Path]:
     if odd:  # a rename would replace a device or FIFO node with the FMU
         raise BuildError(f"{', '.join(odd)} exist(s) and are not regular files; give another out_dir",
                          parameters=("out_dir",))
-    staged: dict[str, tuple[Path, Path]] = {}
-    try:
-        for name, path in built.items():
-            dest = out_dir / path.name
-            handle, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=out_dir)
-            os.close(handle)
-            staged[name] = (Path(tmp_name), dest)
-            shutil.copyfile(path, tmp_name)
-            os.chmod(tmp_name, 0o644)
-        for tmp, dest in staged.values():
-            os.replace(tmp, dest)
-    finally:
-        for tmp, _ in staged.values():
-            tmp.unlink(missing_ok=True)
-    return {name: dest for name, (_, dest) in staged.items()}
+    dests = {name: out_dir / path.name for name, path in built.items()}
+    with atomic_outputs(dests.values()) as tmps:
+        for path, tmp in zip(built.values(), tmps, strict=True):
+            shutil.copyfile(path, tmp)
+    return dests
 
 
 # -- the build ---------------------------------------------------------------------------

@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from components.catalogue import for_role
+from components.common.errors import ContouringError
 from components.roles import AXES, CONTOUR, CONTROLLER, PLANT
 from orchestration.engines.batch import BatchRun, run_batch
 from orchestration.results.iso230 import circle_figures
@@ -71,7 +72,7 @@ UNITS = {"feed_mm_s": "mm/s", "saturated_fraction": "1 (fraction of steps)",
          "steps": "1", **{c: "um" for c in COLUMNS if c.endswith("_um")}}
 
 
-class BenchmarkError(ValueError):
+class BenchmarkError(ContouringError, ValueError):
     """A benchmark request that cannot be made (a bad gains directory or file); says which."""
 
 

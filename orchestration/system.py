@@ -21,6 +21,7 @@ from typing import Any
 
 from components.catalogue import CATALOGUE, default_parameters, fill, for_role
 from components.catalogue import spec as block_spec
+from components.common.errors import ContouringError
 from components.parameters import ParameterError, convert
 from components.roles import (
     AXES,
@@ -54,7 +55,7 @@ ENABLED = "enabled"
 ENGINES = ("master", "libcosim")
 
 
-class SystemDescriptionError(ValueError):
+class SystemDescriptionError(ContouringError, ValueError):
     """The system description is inconsistent; the message names the element."""
 
 

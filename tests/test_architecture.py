@@ -77,10 +77,12 @@ def test_no_module_imports_itself_back():
 #: the annotations' ``if TYPE_CHECKING:`` imports are exempt.  The most specific
 #: package wins (``orchestration.engines`` before ``orchestration``).
 LAYERS: dict[str, tuple[str, ...]] = {
+    # the bottom layer: standard library only, importable by every package
+    "components.common": ("components.common",),
     "components": ("components",),
     "fmus": ("fmus", "components"),
-    "trajectory": ("trajectory", "components.table"),
-    "orchestration.atomic": (),
+    "trajectory": ("trajectory", "components.table", "components.common"),
+    "orchestration.atomic": ("components.common",),
     "orchestration.metric_keys": (),
     "orchestration.system": ("components",),
     "orchestration.results": ("orchestration.metric_keys", "orchestration.results",
@@ -114,7 +116,8 @@ LAYERS: dict[str, tuple[str, ...]] = {
     # (lazily, when a run takes them) asks the tune which gains a block has and the blocks'
     # own parameter checks
     "orchestration.tuning.gains": ("orchestration.atomic", "orchestration.tuning.tune",
-                                   "orchestration.engines.slaves", "components.parameters"),
+                                   "orchestration.engines.slaves", "components.parameters",
+                                   "components.common"),
     # the benchmark: the tuning's constraints and gains files over the batch backend
     "orchestration.benchmark": ("orchestration.metric_keys", "orchestration.tuning", "orchestration.run",
                                 "orchestration.experiments", "orchestration.limits",
@@ -176,3 +179,17 @@ def test_the_layer_rule_catches_an_engine_importing_run(tmp_path):
     allowed = LAYERS[_layer("orchestration.engines.bad")]
     assert [n for n in _imports(bad)
             if not any(n == a or n.startswith(a + ".") for a in allowed)] == ["orchestration.run"]
+
+
+def test_the_bottom_layer_imports_the_standard_library_only():
+    import sys
+
+    outside = []
+    for path in sorted((ROOT / "components" / "common").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module] if isinstance(node, ast.ImportFrom) and node.module else [])
+            outside += [f"{path.name}: {n}" for n in names
+                        if n.split(".")[0] not in sys.stdlib_module_names
+                        and not n.startswith("components.common")]
+    assert outside == []

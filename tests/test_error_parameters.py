@@ -56,3 +56,57 @@ def test_flagged_replaces_whole_names_only():
                             "lower --size-mm or --laps.")
     assert flagged(ValueError("feed")) == "feed"  # nothing listed: nothing replaced
     assert all(flag.startswith("--") for flag in FLAGS.values())
+
+
+def _library_exceptions() -> dict[str, type]:
+    """Every exception class (not warnings) defined in a module of the four packages, found
+    by importing each module; the CLI's own ``click`` errors are not library errors."""
+    import importlib
+
+    found = {}
+    for pkg in ("components", "fmus", "trajectory", "orchestration"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            if name.startswith("orchestration.cli"):
+                continue
+            module = importlib.import_module(name)
+            for obj in vars(module).values():
+                if (isinstance(obj, type) and issubclass(obj, BaseException)
+                        and not issubclass(obj, Warning) and obj.__module__ == name):
+                    found[f"{name}.{obj.__qualname__}"] = obj
+    return found
+
+
+def test_every_library_error_has_the_root_and_carries_parameters():
+    import inspect
+
+    from components.common.errors import ContouringError
+
+    found = _library_exceptions()
+    # the four that carried none before (issue 26), and the walk reached every package
+    for name in ("orchestration.engines.master.MasterError", "orchestration.engines.slaves.SlaveError",
+                 "components.parameters.ParameterError", "orchestration.system.SystemDescriptionError",
+                 "fmus.build.BuildError", "trajectory.errors.TableError"):
+        assert name in found
+    assert len(found) >= 30
+    rootless = [n for n, cls in found.items() if not issubclass(cls, ContouringError)]
+    assert rootless == []
+    for name, cls in found.items():
+        try:  # those made from one message: the message word for word, no parameters
+            inspect.signature(cls).bind("bad x")
+        except TypeError:
+            continue
+        exc = cls("bad x")
+        assert (str(exc), exc.parameters) == ("bad x", ()), name
+        named = cls("raise x", parameters=["x"])
+        assert (str(named), named.parameters) == ("raise x", ("x",)), name
+
+
+def test_the_root_keeps_the_built_in_classes_callers_catch():
+    from components.parameters import ParameterError
+    from orchestration.engines.master import MasterError
+    from orchestration.engines.slaves import SlaveError
+
+    assert issubclass(MasterError, ValueError) and issubclass(ParameterError, ValueError)
+    assert issubclass(SlaveError, RuntimeError) and not issubclass(SlaveError, ValueError)

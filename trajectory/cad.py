@@ -36,8 +36,9 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
+from components.common.errors import NamesParameters
 from trajectory.defaults import DRAWING_SUFFIXES
-from trajectory.errors import NamesParameters, ShapeError, TrajectoryWarning
+from trajectory.errors import ShapeError, TrajectoryWarning
 from trajectory.path import Arc, Curve, Line, Path, Segment, chain
 
 #: Millimetres per unit of a length unit as drawings name them.

@@ -1,9 +1,9 @@
 """Exceptions and warnings of the trajectory package.
 
-Every input check raises a subclass of :class:`TrajectoryError` (itself a
-:class:`ValueError`), so a caller can catch one type for "the user gave us something we
-cannot turn into a trajectory" and show its message, which names the input and what was
-expected.
+Every input check raises a subclass of :class:`TrajectoryError` (a :class:`ValueError`
+and a :class:`~components.common.errors.ContouringError`, the root of the library's
+errors), so a caller can catch one type for "the user gave us something we cannot turn
+into a trajectory" and show its message, which names the input and what was expected.
 """
 
 from __future__ import annotations
@@ -11,20 +11,11 @@ from __future__ import annotations
 import math
 import numbers
 
-
-class NamesParameters:
-    """Mixin of an error (or warning) whose message names parameters by their Python names
-    (``"raise feed or sample_time"``) and lists them in ``parameters``, for a front end to
-    word the message with its own flags (``orchestration.cli.common.flagged``)."""
-
-    def __init__(self, message: str, parameters: tuple[str, ...] = ()) -> None:
-        super().__init__(message)
-        #: the parameters the message names, by their Python names, for a front end to
-        #: name its own flags (``orchestration.cli.common.FLAGS``)
-        self.parameters = tuple(parameters)
+from components.common.errors import ContouringError
+from components.common.errors import NamesParameters as NamesParameters  # its old home
 
 
-class TrajectoryError(NamesParameters, ValueError):
+class TrajectoryError(ContouringError, ValueError):
     """Base class: an input cannot be turned into a reference trajectory."""
 
 

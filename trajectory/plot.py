@@ -5,7 +5,6 @@ Plots use mm, mm/s and m/s2 at this edge, labelled on every axis; the data stay 
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -13,7 +12,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from trajectory.table import temp_beside
+from components.common.atomic import atomic_output
+from trajectory.table import check_regular
 
 if TYPE_CHECKING:
     from trajectory.pipeline import Generation
@@ -75,13 +75,9 @@ def plot_generation(generation: Generation, path: str | Path) -> Path:
 def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
     """Save ``fig`` to ``path`` (format from the suffix), renamed into place when whole."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temp_beside(path)  # renamed when whole: a full disk leaves no truncated picture
-    try:
+    check_regular(path)
+    with atomic_output(path) as tmp:  # renamed when whole: a full disk leaves no truncated picture
         fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".").lower() or "png")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
     return path
 
 

@@ -18,8 +18,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -27,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from components import table as core
+from components.common.atomic import atomic_outputs
 from components.table import COLUMNS, UNITS, TableFormatError
 from trajectory.errors import TableError, check_nonnegative
 
@@ -224,18 +223,12 @@ class ReferenceTable:
             text = json.dumps(self.metadata, indent=2, allow_nan=False)
         except (TypeError, ValueError) as exc:
             raise TableError(f"metadata is not JSON-serialisable: {exc}") from exc
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp_csv = temp_beside(path)
-        tmp_json = temp_beside(side)
-        try:
+        check_regular(path)
+        check_regular(side)
+        with atomic_outputs([path, side]) as (tmp_csv, tmp_json):
             self.data.to_csv(tmp_csv, index=False, float_format=None, lineterminator="\n",
                              header=[f"{c} [{UNITS[c]}]" for c in COLUMNS])
             tmp_json.write_text(text + "\n", encoding="utf-8")
-            os.replace(tmp_csv, path)
-            os.replace(tmp_json, side)
-        finally:
-            for tmp in (tmp_csv, tmp_json):
-                tmp.unlink(missing_ok=True)
         return path
 
     @classmethod
@@ -367,25 +360,15 @@ def _number(value: float) -> int | float:
     return int(value) if float(value).is_integer() else float(value)
 
 
-def temp_beside(path: Path) -> Path:
-    """A temporary file beside ``path``, mode 0644 like any file the user writes (mkstemp
-    makes it 0600).  (``trajectory`` imports nothing of the project, so it does not use
-    ``orchestration.atomic``.)
+def check_regular(path: Path) -> None:
+    """Refuse an existing ``path`` that is not a regular file: the write-then-rename of
+    :mod:`components.common.atomic` would replace the node itself.
 
     Raises
     ------
     TableError
-        If ``path`` exists and is not a regular file (a device, a FIFO): the rename that
-        follows would replace the node itself (``orchestration.atomic.check_writable``
-        is the same rule for the rest of the project).
+        If ``path`` exists and is not a regular file (a device, a FIFO, a folder).
     """
     if path.exists() and not path.is_file():
         raise TableError(f"{path} exists and is not a regular file (a device, FIFO or folder): "
                          f"outputs are written as whole files; give a file name")
-    try:
-        handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:  # name the file asked for, not the temporary one
-        raise type(exc)(exc.errno, exc.strerror, str(path)) from exc
-    os.close(handle)
-    os.chmod(name, 0o644)
-    return Path(name)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from xml.etree import ElementTree as ET
 
 from components.catalogue import SAMPLE_PERIOD_PARAMETER, spec
+from components.common.errors import ContouringError
 from components.values import to_value
 from fmus.native.layout import Layout
 
@@ -23,7 +24,7 @@ _KINDS = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Int
           "Boolean": "Boolean", "String": "String"}
 
 
-class ModelSourceError(ValueError):
+class ModelSourceError(ContouringError, ValueError):
     """The model description and the layout do not fit together (names the variable)."""
 
 

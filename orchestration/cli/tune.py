@@ -11,6 +11,7 @@ import click
 
 from components.catalogue import for_role
 from components.roles import CONTOUR
+from orchestration.atomic import partial_path
 from orchestration.cli.common import (
     Refused,
     check_files,
@@ -31,7 +32,7 @@ MAX_BATCH_STEPS = 50_000_000
 
 def partial_name(out: Path) -> Path:
     """Where an interrupted tune writes its best so far: ``g.toml`` -> ``g.partial.toml``."""
-    return out.with_name(out.stem + ".partial" + out.suffix)
+    return partial_path(out)
 
 
 def _train_files(spec: str | None) -> list[Path]:

@@ -14,10 +14,10 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from components.common.errors import NamesParameters
 from components.table import FILE_NAME
 from fmus import DEFAULT_OUTS
 from orchestration.system import paper_system
-from trajectory.errors import NamesParameters
 
 #: Default FMU directory per FMI version: the FMU cache in the user's cache folder
 #: (:func:`fmus.cache_dir`; ``contouring fmus build`` writes there too).

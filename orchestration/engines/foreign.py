@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from components.common.errors import ContouringError
 from components.parameters import ParameterError
 from components.roles import REFERENCE
 from components.table import FILE_NAME
@@ -35,7 +36,6 @@ from orchestration.engines.master import RawResult
 from orchestration.engines.prerun import check_paths, table_columns
 from orchestration.results import Results, to_results
 from orchestration.system import JACOBI, Component, System, build_system
-from trajectory.errors import NamesParameters
 from trajectory.table import ReferenceTable
 
 #: The execution mode of every foreign engine here (libcosim's fixed-step algorithm, fmpy's
@@ -50,7 +50,7 @@ TABLE_SIDECAR = f"resources/{FILE_NAME}.json"
 LOOK_AHEAD = ("v_ahead", "a_ahead")
 
 
-class InteropError(NamesParameters, ValueError):
+class InteropError(ContouringError, ValueError):
     """An SSP, container FMU or foreign engine cannot be written, read or run.
 
     The message names the file or element and what was expected; ``parameters`` the

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from components.catalogue import SAMPLE_PERIOD
+from components.common.errors import ContouringError
 from components.parameters import ParameterError
 from orchestration.engines import interrupts
 from orchestration.engines.plan import StepPlan, step_plan
@@ -55,7 +56,7 @@ from orchestration.system import (
 SlaveFactory = Callable[[str, str], Slave]
 
 
-class MasterError(ValueError):
+class MasterError(ContouringError, ValueError):
     """The run cannot start: bad step, mode, reference or system."""
 
 

@@ -14,13 +14,13 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from components.catalogue import default_parameters, spec
+from components.common.errors import ContouringError
 from components.parameters import ParameterError, with_values
 from orchestration.engines.slaves import check_parameters
 from orchestration.system import System
-from trajectory.errors import NamesParameters
 
 
-class RunError(NamesParameters, ValueError):
+class RunError(ContouringError, ValueError):
     """A run cannot start: the message names the input and what was expected.
 
     ``parameters`` are the parameters the message names (``("sample_time",)``), by their

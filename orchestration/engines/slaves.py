@@ -22,13 +22,14 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
 from components.catalogue import UnknownBlockError, default_parameters, spec
+from components.common.errors import ContouringError
 from components.parameters import ParameterError, with_values
 
 __all__ = ["DirectSlave", "ParameterWarning", "Slave", "SlaveError", "UnknownBlockError", "check_parameters",
            "default_parameters"]
 
 
-class SlaveError(RuntimeError):
+class SlaveError(ContouringError, RuntimeError):
     """A slave failed during a step; the message names the slave, variable and time."""
 
 

@@ -14,6 +14,7 @@ from fmpy.model_description import ModelDescription
 from lxml import etree
 
 from components.catalogue import CATALOGUE, SAMPLE_PERIOD
+from components.common.units import BASE_UNITS
 from components.table import FILE_NAME
 from components.values import ValueTextError, to_text
 from fmus.build import PLAYER, build_fmus
@@ -38,9 +39,6 @@ from orchestration.interop.ssp import (
 from orchestration.run import DEFAULT_FMU_DIR, check_reference, ensure_fmus, load_reference
 from orchestration.system import Component, System
 from trajectory.table import ReferenceTable, sidecar_path
-
-_BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-
 
 # -- the system with its reference source --------------------------------------------------
 
@@ -145,7 +143,7 @@ def _units(root: etree._Element, mds: Mapping[str, ModelDescription]) -> None:
     for name in sorted(units):
         base = units[name].baseUnit
         unit = etree.SubElement(node, _q("ssc", "Unit"), name=name)
-        attrs = {b: str(getattr(base, b)) for b in _BASE_UNITS if base is not None and getattr(base, b)}
+        attrs = {b: str(getattr(base, b)) for b in BASE_UNITS if base is not None and getattr(base, b)}
         if base is not None and base.factor != 1.0:
             attrs["factor"] = repr(float(base.factor))
         if base is not None and base.offset != 0.0:

@@ -19,11 +19,11 @@ from typing import Any
 
 from lxml import etree
 
-#: The SI base units of both standards, in their order.
-BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+from components.common.errors import ContouringError
+from components.common.units import BASE_UNITS
 
 
-class UnitError(ValueError):
+class UnitError(ContouringError, ValueError):
     """A unit is undefined, malformed, or cannot be converted to another."""
 
 

@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 
+from components.common.errors import ContouringError
 from components.contour import frame_errors
 from components.roles import AXES
 from orchestration.results.metrics import reference_frame
@@ -35,7 +36,7 @@ ILC_BLOCKS = ("IterativeLearning", "CrossCoupledILC")
 LEARNED = "learned"
 
 
-class LearningError(ValueError):
+class LearningError(ContouringError, ValueError):
     """A learning design or a learned table that cannot be used; the message names it."""
 
 

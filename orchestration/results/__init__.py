@@ -25,7 +25,7 @@ import pandas as pd
 
 from components.catalogue import default_parameters, spec
 from components.table import SIGNALS
-from orchestration.atomic import atomic_output
+from orchestration.atomic import atomic_output, partial_path
 from orchestration.results.metrics import ESTIMATES, contour_error, path_errors, reference_frame, summarize
 from trajectory.table import ROUND_TRIP as _ROUND_TRIP
 from trajectory.table import sidecar_path
@@ -49,15 +49,6 @@ PARQUET_SUFFIX = ".parquet"
 #: start value); the run left it and the block, run in-process, has it by default.
 SET, FMU_START, DEFAULT = "set", "fmu start value", "default"
 PARAMETER_SOURCES = (SET, FMU_START, DEFAULT)
-
-
-def partial_path(path: str | Path) -> Path:
-    """Where an incomplete run's file goes instead of ``path``: ``run.csv`` -> ``run.partial.csv``.
-
-    A file under the name the user asked for is always a complete run.
-    """
-    path = Path(path)
-    return path.with_name(f"{path.stem}.partial{path.suffix}")
 
 
 def output_path(path: str | Path, complete: bool) -> Path:

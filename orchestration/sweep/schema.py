@@ -31,11 +31,11 @@ from pydantic import (
 )
 
 from components.catalogue import SAMPLE_PERIOD
+from components.common.errors import ContouringError
 from components.dob import FEEDBACK_FORMS
 from orchestration.experiments import CONTROLLERS
 from orchestration.run import BACKENDS
 from orchestration.system import EXECUTION_MODES, GAUSS_SEIDEL
-from trajectory.errors import NamesParameters
 
 #: Trajectory fields an axis may vary (see :class:`trajectory.pipeline.ReferenceParameters`).
 TRAJECTORY_FIELDS = {"feed": "m/s", "size": "m", "harmonics": "1", "laps": "1",
@@ -45,7 +45,7 @@ COMBINE_MODES = ("grid", "one-at-a-time")
 AXIS_KINDS = ("values", "factors", "start", "uniform", "loguniform")
 
 
-class SweepError(NamesParameters, ValueError):
+class SweepError(ContouringError, ValueError):
     """A sweep file or sweep run is invalid; the message names the entry (and, in
     ``parameters``, the parameters of :func:`~orchestration.sweep.run_sweep` it names)."""
 

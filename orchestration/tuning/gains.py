@@ -54,6 +54,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from components.common.errors import ContouringError
 from orchestration.atomic import atomic_output
 
 #: The value written for a constraint that is not evaluated (``docs/tuning.md`` (a.1) for
@@ -67,7 +68,7 @@ SHIPPED_DIR = Path(str(importlib.resources.files("orchestration").joinpath("data
 PARTIAL = ".partial"
 
 
-class GainsError(ValueError):
+class GainsError(ContouringError, ValueError):
     """A gains file that cannot be read, or one that does not fit the run."""
 
 

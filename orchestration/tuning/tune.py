@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from components.catalogue import UnknownBlockError, spec
+from components.common.errors import ContouringError
 from components.parameters import describe
 from components.roles import AXES, CONTOUR, CONTROLLER, PLANT, RoleError
 from orchestration.engines.batch import BatchRun, run_batch
@@ -56,7 +57,7 @@ POSITION = tuple(f"{PLANT}.q_true.{a}" for a in AXES)
 TABLE1_BLOCK = "SlidingModeContour"
 
 
-class TuneError(ValueError):
+class TuneError(ContouringError, ValueError):
     """A tuning request that cannot be made (unknown block, bad budget); says which input."""
 
 

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from components.catalogue import SAMPLE_PERIOD, SAMPLE_PERIOD_PARAMETER, spec
+from components.common.errors import ContouringError
 from components.parameters import flatten
 from fmus.native.layout import STATES, Layout, layout, write_headers
 
@@ -45,11 +46,11 @@ DIR_ENV = "CONTOURING_NATIVE_DIR"
 MESSAGE_LENGTH = 512
 
 
-class NativeCoreError(RuntimeError):
+class NativeCoreError(ContouringError, RuntimeError):
     """The core cannot be built or loaded (no C compiler, a failed compilation)."""
 
 
-class BlockError(ValueError):
+class BlockError(ContouringError, ValueError):
     """A native block refused its parameters or a step; the message is the block's."""
 
 
