@@ -155,19 +155,8 @@ def check_outputs(inputs: Mapping[str, Paths], outputs: Mapping[str, Paths],
 
 @contextmanager
 def atomic_output(path: str | Path, mode: int = 0o644) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; move it to ``path`` when the block succeeds.
-
-    Parameters
-    ----------
-    path
-        The file the user asked for. Its folder is created if missing.
-    mode
-        Permission bits of the finished file (``mkstemp`` would leave 0600).
-
-    Raises
-    ------
-    OutputError
-        If ``path`` exists and is not a regular file (:func:`check_writable`).
+    """Yield a temporary path beside ``path``; move it to ``path`` when the block succeeds
+    (the one-file case of :func:`atomic_outputs`: the same ``mode`` and refusals).
 
     Examples
     --------

@@ -22,12 +22,12 @@ import hashlib
 import os
 import shutil
 import subprocess
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from components.catalogue import SAMPLE_PERIOD, SAMPLE_PERIOD_PARAMETER, spec
+from components.common.atomic import atomic_output
 from components.common.errors import ContouringError
 from components.parameters import flatten
 from fmus.native.layout import STATES, Layout, layout, write_headers
@@ -109,16 +109,13 @@ def build(out_dir: str | Path | None = None, cc: str | None = None,
     library, stamp = out / LIBRARY, out / f"{LIBRARY}.sha256"
     if library.is_file() and stamp.is_file() and stamp.read_text() == digest.hexdigest():
         return library
-    fd, tmp = tempfile.mkstemp(prefix=".libcontouring_core-", suffix=".so", dir=out)
-    os.close(fd)
-    command = [cc, *flags, "-fPIC", "-shared", f"-I{SOURCE_DIR}", f"-I{include}",
-               *map(str, sources()), "-o", tmp, "-lm"]
-    done = subprocess.run(command, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        os.unlink(tmp)
-        raise NativeCoreError(f"the native core did not compile ({' '.join(command)}):\n"
-                              f"{done.stderr.strip()}")
-    os.replace(tmp, library)
+    with atomic_output(library, mode=0o755) as tmp:  # a failed compile leaves no library
+        command = [cc, *flags, "-fPIC", "-shared", f"-I{SOURCE_DIR}", f"-I{include}",
+                   *map(str, sources()), "-o", str(tmp), "-lm"]
+        done = subprocess.run(command, capture_output=True, text=True, check=False)
+        if done.returncode != 0:
+            raise NativeCoreError(f"the native core did not compile ({' '.join(command)}):\n"
+                                  f"{done.stderr.strip()}")
     stamp.write_text(digest.hexdigest())
     return library
 
