@@ -7,6 +7,7 @@ flags of the one table ``FLAGS``."""
 from __future__ import annotations
 
 import ast
+import pickle
 import re
 from pathlib import Path
 
@@ -101,6 +102,8 @@ def test_every_library_error_has_the_root_and_carries_parameters():
         assert (str(exc), exc.parameters) == ("bad x", ()), name
         named = cls("raise x", parameters=["x"])
         assert (str(named), named.parameters) == ("raise x", ("x",)), name
+        back = pickle.loads(pickle.dumps(named))  # from a Dask worker
+        assert (type(back), str(back), back.parameters) == (cls, "raise x", ("x",)), name
 
 
 def test_the_root_keeps_the_built_in_classes_callers_catch():
