@@ -8,8 +8,9 @@ differ (:data:`FMI_VERSIONS`).
 Steps of :func:`build_fmus`:
 
 1. **Tag** -- a 12-hex SHA-256 tag of every source that runs inside the FMUs
-   (``components/*.py``, the runtime of the FMI version and the slave scripts, which
-   :func:`slave_script` writes from the block catalogue: one class per entry).
+   (``components/**/*.py``, its sub-package ``common`` too; the runtime of the FMI
+   version and the slave scripts, which :func:`slave_script` writes from the block
+   catalogue: one class per entry).
 2. **Vendor** -- copy those sources into a staging directory as the package
    ``contouring_fmus_<tag>`` (``components/`` and the runtime) and the slave modules
    ``<Name>_<tag>.py``, rewriting their ``from components...`` / ``from fmus...`` imports.
