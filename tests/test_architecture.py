@@ -113,7 +113,8 @@ LAYERS: dict[str, tuple[str, ...]] = {
     # the gains file: read by the CLI, sweeps and the FMU build
     "orchestration.tuning.gains": ("orchestration.atomic",),
     # the benchmark: the tuning's constraints and gains files over the batch backend
-    "orchestration.benchmark": ("orchestration.metric_keys", "orchestration.tuning", "orchestration.run",
+    "orchestration.benchmark": ("orchestration.benchmark", "orchestration.metric_keys",
+                                "orchestration.tuning", "orchestration.run",
                                 "orchestration.experiments", "orchestration.limits",
                                 "orchestration.engines", "orchestration.system",
                                 "orchestration.results", "orchestration.atomic", "components",

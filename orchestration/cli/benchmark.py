@@ -1,9 +1,15 @@
 """``contouring benchmark``: the leaderboard of every contour block and the per-axis loop,
-default and tuned gains, on the held-out test set (:mod:`orchestration.benchmark`)."""
+default and tuned gains, on the held-out test set (:mod:`orchestration.benchmark`).
+
+The rows are written to ``leaderboard.partial.csv`` as each batch finishes; Ctrl-C or
+SIGTERM leave that file (every finished row) and nothing under a final name, and end in
+one line with exit 130 or 143 (the ``contouring`` group); a finished run writes the final
+files and removes the partial ones.  Rows a run refused (a gains value the block refuses)
+are counted in the summary line and make the exit status 1, as errors do.
+"""
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from pathlib import Path
@@ -12,37 +18,50 @@ import click
 
 from orchestration.cli.common import Refused
 
-#: Exit status of a benchmark cut short (``leaderboard.partial.csv`` written).
-INTERRUPTED_STATUS = 130
-#: Exit status of a benchmark whose rows include an error (a run that failed).
+#: Exit status of a benchmark whose rows include an error or a refused run.
 FAILED_STATUS = 1
-#: --quick: two contours, one feed, the nominal plant, the paper's shapes.
-QUICK = {"shapes": ("circle", "rounded-square"), "feeds": (30.0,), "variants": ("nominal",)}
+#: --quick: two contours, one feed, the calibrated stage only, the paper's shapes.
+QUICK = {"shapes": ("circle", "rounded-square"), "feeds": (30.0,)}
+#: The default feeds [mm/s] as --help shows them (orchestration.benchmark.FEEDS_MM_S).
+DEFAULT_FEEDS = "5,15,30"
 
 
-def _sigterm(signum, frame):  # pragma: no cover - exercised through KeyboardInterrupt
-    raise KeyboardInterrupt
+def _command(quick, gains_dir, shapes, feeds, size_mm, no_paper, no_range) -> str:
+    """The command line that made the run, without --out and --quiet (for the report)."""
+    words = ["contouring benchmark"]
+    words += ["--quick"] if quick else []
+    words += [f"--gains-dir {gains_dir}"] if gains_dir is not None else []
+    words += [f"--shapes {shapes}"] if shapes else []
+    words += [f"--feeds-mm-s {feeds}"] if feeds else []
+    words += [f"--size-mm {size_mm:g}"] if size_mm != 10.0 else []
+    words += ["--no-paper"] if no_paper else []
+    words += ["--no-range"] if no_range and not quick else []
+    return " ".join(words)
 
 
 @click.command("benchmark")
 @click.option("--quick", is_flag=True,
-              help="A reduced set: the circle and the rounded square at 30 mm/s, the paper's "
-                   "shapes, the nominal plant (under 2 minutes).")
-@click.option("--gains-dir", type=click.Path(path_type=Path), default=Path("examples/gains"),
-              show_default=True, help="The tuned gains TOMLs (contouring tune --out), one per "
-                                      "block; a block without one is listed as not tuned.")
+              help="A reduced set: the circle and the rounded square at 30 mm/s and the paper's "
+                   "shapes, on the calibrated stage only, no range rows (under 2 minutes).")
+@click.option("--gains-dir", type=click.Path(path_type=Path), default=None,
+              help="The tuned gains TOMLs (contouring tune --out), one per block; a block "
+                   "without one is listed as not tuned; <Block>-tied.toml adds a special case "
+                   "[default: the project's tuned gains, found from the package].")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="The directory of leaderboard.csv, its units sidecar, report.md and img/.")
 @click.option("--shapes", default=None, metavar="LIST",
               help="Comma-separated standard contours [default: all of contouring shapes].")
 @click.option("--feeds-mm-s", default=None, metavar="LIST",
-              help="Comma-separated feeds [mm/s] [default: 5,15,30].")
+              help=f"Comma-separated feeds [mm/s] [default: {DEFAULT_FEEDS}].")
 @click.option("--size-mm", type=float, default=10.0, show_default=True,
               help="Largest extent of the standard contours [mm] (the travel is +-12.5 mm).")
 @click.option("--no-paper", is_flag=True, help="Leave the paper's two shapes out.")
+@click.option("--no-range", is_flag=True,
+              help="Leave out the range rows (1-24 mm, 4-50 mm/s, thin and pointed features, "
+                   "shapes through the image path; the calibrated stage).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def benchmark_command(quick: bool, gains_dir: Path, out: Path, shapes: str | None,
-                      feeds_mm_s: str | None, size_mm: float, no_paper: bool,
+def benchmark_command(quick: bool, gains_dir: Path | None, out: Path, shapes: str | None,
+                      feeds_mm_s: str | None, size_mm: float, no_paper: bool, no_range: bool,
                       quiet: bool) -> None:
     """Benchmark every contour block and the per-axis loop, default and tuned gains, on the held-out test set; write leaderboard.csv and a report to --out."""  # noqa: E501 (one line: --help's listing is this line)
     from orchestration import benchmark as bm
@@ -50,16 +69,17 @@ def benchmark_command(quick: bool, gains_dir: Path, out: Path, shapes: str | Non
     from trajectory.standard import SHAPES
 
     blocks = bm.benchmarked_blocks()
-    default_dir = click.get_current_context().get_parameter_source("gains_dir") \
-        == click.core.ParameterSource.DEFAULT
+    directory = bm.default_gains_dir() if gains_dir is None else gains_dir
     try:
-        if default_dir and not gains_dir.exists():
-            click.echo(f"note: no {gains_dir}/: every block is benchmarked as not tuned", err=True)
-            tuned = {}
+        if gains_dir is None and not directory.is_dir():
+            click.echo(f"note: no tuned gains at {directory}: every block is benchmarked as "
+                       "not tuned", err=True)
+            tuned, special = {}, {}
         else:
-            tuned = bm.read_gains_dir(gains_dir, blocks)
+            tuned = bm.read_gains_dir(directory, blocks)
+            special = bm.read_special(directory)
     except bm.BenchmarkError as exc:
-        raise Refused(str(exc)) from None
+        raise Refused(str(exc).replace("gains directory", "--gains-dir", 1)) from None
     shape_list = tuple(s.strip() for s in shapes.split(",")) if shapes else \
         (QUICK["shapes"] if quick else tuple(SHAPES))
     unknown = [s for s in shape_list if s.split(":", 1)[0] not in SHAPES]
@@ -73,52 +93,67 @@ def benchmark_command(quick: bool, gains_dir: Path, out: Path, shapes: str | Non
             from None
     if not all(f > 0 for f in feeds):
         raise Refused(f"--feeds-mm-s: positive feeds expected, got {feeds_mm_s}")
-    variants = QUICK["variants"] if quick else bm.PLANT_VARIANTS
-    reading = READINGS["literal"]  # the training's (contouring tune --reading default)
+    if not 0 < size_mm <= 25.0:
+        raise Refused(f"--size-mm: a size in (0, 25] mm expected (the travel), got {size_mm}")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise Refused(f"--out {out}: cannot create it ({exc.strerror})") from None
-    if not 0 < size_mm <= 25.0:
-        raise Refused(f"--size-mm: a size in (0, 25] mm expected (the travel), got {size_mm}")
-    cases = bm.standard_cases(shape_list, feeds, size_mm) + ([] if no_paper else bm.paper_cases())
-    todo = bm.entries(tuned, blocks)
+    plants = (bm.CALIBRATED,) if quick else bm.PLANT_VARIANTS
+    reading = READINGS["literal"]  # the training's (contouring tune --reading default)
+    command = _command(quick, gains_dir, shapes, feeds_mm_s, size_mm, no_paper, no_range)
+    todo = bm.entries(tuned, blocks, special)
+    base = reading.run_parameters()
+    t0 = time.perf_counter()
+    rows: list[dict] = []
+    try:
+        cases = bm.standard_cases(shape_list, feeds, size_mm, plants) \
+            + ([] if no_paper else bm.paper_cases(plants)) \
+            + ([] if quick or no_range else bm.range_cases())
+        _run(bm, todo, cases, base, reading, rows, out, quiet)
+        costs = {(e.controller, e.gains): bm.step_cost(e, base, cases) for e in todo}
+        wall = time.perf_counter() - t0
+        df = bm.with_costs(bm.frame(rows), costs)
+        peaks = bm.corner_peaks(todo, base)
+        paths = bm.write(df, out, {**tuned}, wall, bm.describe(cases), command, peaks)
+    except KeyboardInterrupt:
+        df = bm.frame(rows)
+        paths = bm.write_rows(df, out, partial=True)
+        click.echo(f"interrupted: {len(df)} finished rows in {time.perf_counter() - t0:.1f} s; "
+                   f"wrote {', '.join(str(p) for p in paths)}", err=True)
+        raise
+    errors = int(df["status"].astype(str).str.startswith("error").sum())
+    refused = len(bm.refused_rows(df))
+    click.echo(f"{len(df)} rows in {wall:.1f} s ({errors} with errors, {refused} refused); "
+               f"wrote {', '.join(str(p) for p in paths)}")
+    if refused:
+        bad = bm.refused_rows(df).iloc[0]
+        click.echo(f"refused: {bad['controller']} {bad['gains']} on {bad['contour']}: "
+                   f"{bad['status'].removeprefix('refused: ')}", err=True)
+    if errors or refused:
+        sys.exit(FAILED_STATUS)
+
+
+def _run(bm, todo, cases, base, reading, rows, out, quiet) -> None:
+    """Every batch (cases of like length), shortest first; after each, the rows so far to
+    ``leaderboard.partial.csv``."""
     from tqdm import tqdm
 
-    groups = bm.feed_groups(cases)
-    base = reading.run_parameters()
-    costs = {(e.controller, e.gains): bm.step_cost(e, base, cases) for e in todo}
+    groups = bm.length_groups(cases)
     total = sum(max(len(c.table) for c in g) for g in groups)
     bar = tqdm(total=total, unit="step", unit_scale=True, disable=quiet, file=sys.stderr)
-    rows: list[dict] = []
-    interrupted = False
-    previous = signal.signal(signal.SIGTERM, _sigterm)
-    t0 = time.perf_counter()
     try:
         for g in groups:
-            bar.set_postfix_str(f"{len(g)} references x {len(variants)} plants x "
-                                f"{sum(e.parameters is not None for e in todo)} controllers")
+            runs = sum(len(c.plants) for c in g) * sum(e.parameters is not None for e in todo)
+            bar.set_postfix_str(f"{len(g)} references, {runs} runs")
             done = [0]
 
             def progress(k, done=done):
                 bar.update(k - done[0])
                 done[0] = k
 
-            rows += bm.evaluate(todo, g, base, reading.v_ahead, reading.a_ahead, variants,
-                                progress, costs)
+            rows += bm.evaluate(todo, g, base, reading.v_ahead, reading.a_ahead, progress)
             bar.update(max(len(c.table) for c in g) - done[0])
-    except KeyboardInterrupt:
-        interrupted = True
+            bm.write_rows(bm.frame(rows), out, partial=True)
     finally:
-        signal.signal(signal.SIGTERM, previous)
         bar.close()
-    wall = time.perf_counter() - t0
-    df = bm.frame(rows)
-    paths = bm.write(df, out, interrupted, tuned, wall, size_mm)
-    errors = int(df["status"].str.startswith("error").sum())
-    click.echo(f"{'interrupted: ' if interrupted else ''}{len(df)} rows in {wall:.1f} s "
-               f"({errors} with errors); wrote {', '.join(str(p) for p in paths)}")
-    if interrupted:
-        sys.exit(INTERRUPTED_STATUS)
-    if errors:
-        sys.exit(FAILED_STATUS)
