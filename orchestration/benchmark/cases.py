@@ -55,7 +55,6 @@ RANGE_STANDARD: tuple[tuple[str, str, float, float], ...] = (
     ("rounded-square", "rounded-square", 24.0, 15.0),
     ("circle", "circle", 10.0, 4.0),
     ("circle", "circle", 10.0, 50.0),
-    ("rounded-square", "rounded-square", 10.0, 4.0),
     ("rounded-square", "rounded-square", 10.0, 50.0),
     ("diamond", "diamond", 10.0, 50.0),
     ("figure-eight", "figure-eight", 10.0, 50.0),
@@ -195,20 +194,42 @@ def range_cases(plants: Sequence[str] = (CALIBRATED,)) -> list[Case]:
     return out
 
 
-#: Largest ratio of the longest to the shortest reference of one batch (the padding).
-GROUP_SPREAD = 1.5
+#: A batch step's cost that does not grow with the runs, in runs' worth (measured with
+#: ``run_batch``: 2.1 ms a step for one run, +6 us per run; ``docs/benchmark.md``).
+STEP_OVERHEAD_RUNS = 300
+#: Most run-steps of one batch: each run keeps four series of 8 bytes a step (0.8 GB).
+MAX_RUN_STEPS = 25_000_000
 
 
-def length_groups(cases: Sequence[Case], spread: float = GROUP_SPREAD) -> list[list[Case]]:
-    """The cases in batches of like length, shortest first (the longest of a batch at most
-    ``spread`` times its shortest), so a batch pads little and the first rows finish soon."""
+def length_groups(cases: Sequence[Case], runs_per_plant: int = 1,
+                  overhead: float = STEP_OVERHEAD_RUNS,
+                  max_run_steps: int = MAX_RUN_STEPS) -> list[list[Case]]:
+    """The cases in batches, shortest first, so the whole costs least: a batch is stepped
+    as long as its longest reference (the shorter ones padded), each step costing
+    ``overhead + runs`` (in runs' worth; a case has ``len(plants) * runs_per_plant`` runs);
+    no batch above ``max_run_steps`` (runs times its longest reference), unless one case
+    alone is.  Contiguous groups of the cases sorted by length, by dynamic programming."""
+    order = sorted(cases, key=lambda c: len(c.table))
+    n = len(order)
+    runs = [len(c.plants) * max(runs_per_plant, 1) for c in order]
+    best = [0.0] + [math.inf] * n
+    cut = [0] * (n + 1)
+    for j in range(1, n + 1):  # best[j]: the first j cases; the last group order[i:j]
+        longest = len(order[j - 1].table)
+        total = 0
+        for i in range(j - 1, -1, -1):
+            total += runs[i]
+            if total * longest > max_run_steps and i < j - 1:
+                break
+            cost = best[i] + longest * (overhead + total)
+            if cost < best[j]:
+                best[j], cut[j] = cost, i
     groups: list[list[Case]] = []
-    for c in sorted(cases, key=lambda c: len(c.table)):
-        if groups and len(c.table) <= spread * len(groups[-1][0].table):
-            groups[-1].append(c)
-        else:
-            groups.append([c])
-    return groups
+    j = n
+    while j > 0:
+        groups.append(order[cut[j]:j])
+        j = cut[j]
+    return groups[::-1]
 
 
 def describe(cases: Sequence[Case]) -> list[dict]:

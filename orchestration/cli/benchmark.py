@@ -112,9 +112,9 @@ def benchmark_command(quick: bool, gains_dir: Path | None, out: Path, shapes: st
             + ([] if quick or no_range else bm.range_cases())
         _run(bm, todo, cases, base, reading, rows, out, quiet)
         costs = {(e.controller, e.gains): bm.step_cost(e, base, cases) for e in todo}
-        wall = time.perf_counter() - t0
         df = bm.with_costs(bm.frame(rows), costs)
         peaks = bm.corner_peaks(todo, base)
+        wall = time.perf_counter() - t0
         paths = bm.write(df, out, {**tuned}, wall, bm.describe(cases), command, peaks)
     except KeyboardInterrupt:
         df = bm.frame(rows)
@@ -139,7 +139,7 @@ def _run(bm, todo, cases, base, reading, rows, out, quiet) -> None:
     ``leaderboard.partial.csv``."""
     from tqdm import tqdm
 
-    groups = bm.length_groups(cases)
+    groups = bm.length_groups(cases, sum(e.parameters is not None for e in todo))
     total = sum(max(len(c.table) for c in g) for g in groups)
     bar = tqdm(total=total, unit="step", unit_scale=True, disable=quiet, file=sys.stderr)
     try:

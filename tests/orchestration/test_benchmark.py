@@ -179,12 +179,12 @@ def test_a_gains_file_with_nan_is_refused_counted_and_fails(tmp_path):
 
 def _interrupted(tmp_path: Path, signum: int) -> tuple[subprocess.CompletedProcess, Path]:
     """The command run from ``tmp_path`` (no --gains-dir: the project's tuned gains found from
-    the package), two batches (a 1 mm circle at 30 mm/s, then at 1 mm/s), ``signum`` sent
+    the package), two batches (a 1 mm circle at 30 mm/s, then at 0.5 mm/s), ``signum`` sent
     once the first batch's rows are in leaderboard.partial.csv."""
     out = tmp_path / "o"
     exe = Path(sys.executable).with_name("contouring")
     proc = subprocess.Popen([str(exe), "benchmark", "--shapes", "circle", "--feeds-mm-s",
-                             "30,1", "--size-mm", "1", "--no-paper", "--quick", "--quiet",
+                             "30,0.5", "--size-mm", "1", "--no-paper", "--quick", "--quiet",
                              "--out", str(out)], cwd=tmp_path, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     partial = out / "leaderboard.partial.csv"
@@ -322,7 +322,12 @@ def test_the_range_family_spans_what_users_run():
     assert any(image.endswith(".png") for _, image, *_ in bench_cases.RANGE_IMAGES)
 
 
-def test_length_groups_keep_like_lengths_together_shortest_first():
+def test_length_groups_cost_least_by_hand():
+    """Lengths 1000, 1400, 1600, 3000, 10000 (one run each).  No per-step overhead: every
+    case alone (17,000 run-steps, against 50,000 as one batch).  A huge overhead: one batch
+    (its longest stepped once).  A huge overhead and at most 20,000 run-steps a batch: the
+    10,000 can take one more case; {3000, 10000} + {1000, 1400, 1600} steps 11,600 times,
+    {10000} + the four others 13,000 times."""
     class T:
         def __init__(self, n):
             self.n = n
@@ -330,8 +335,14 @@ def test_length_groups_keep_like_lengths_together_shortest_first():
         def __len__(self):
             return self.n
 
-    cases = [bm.Case("c", 1.0, T(n)) for n in (1000, 3000, 1400, 10000, 1600)]
-    groups = bm.length_groups(cases)
-    assert [[len(c.table) for c in g] for g in groups] == [[1000, 1400], [1600], [3000],
-                                                          [10000]]
+    cases = [bm.Case("c", 1.0, T(n), plants=("calibrated",))
+             for n in (1000, 3000, 1400, 10000, 1600)]
 
+    def lengths(groups):
+        return [[len(c.table) for c in g] for g in groups]
+
+    assert lengths(bm.length_groups(cases, overhead=0)) == [[1000], [1400], [1600], [3000],
+                                                             [10000]]
+    assert lengths(bm.length_groups(cases, overhead=1e9)) == [[1000, 1400, 1600, 3000, 10000]]
+    assert lengths(bm.length_groups(cases, overhead=1e9, max_run_steps=20000)) == [
+        [1000, 1400, 1600], [3000, 10000]]
