@@ -20,6 +20,7 @@ from orchestration.benchmark.cases import (
     FEEDS_MM_S,
     PLANT_VARIANTS,
     SIZE_MM,
+    STANDARD_SHAPES,
     Case,
     describe,
     length_groups,
@@ -54,8 +55,9 @@ from orchestration.benchmark.report import write, write_rows
 from orchestration.benchmark.tables import ranking, ratios, spreads
 
 __all__ = ["CALIBRATED", "COLUMNS", "COMPLETE", "DEFAULT", "FEEDS_MM_S", "NOT_A_CIRCLE",
-           "NOT_TUNED", "PLANT_VARIANTS", "SIZE_MM", "TIED", "TUNED", "UNITS", "BenchmarkError",
-           "Case", "Entry", "benchmarked_blocks", "corner_peaks", "default_gains_dir", "describe", "entries",
-           "evaluate", "frame", "length_groups", "paper_cases", "range_cases", "ranking",
-           "ratios", "read_gains_dir", "read_special", "refused_rows", "spreads",
-           "standard_cases", "step_cost", "with_costs", "write", "write_rows"]
+           "NOT_TUNED", "PLANT_VARIANTS", "SIZE_MM", "STANDARD_SHAPES", "TIED", "TUNED", "UNITS",
+           "BenchmarkError", "Case", "Entry", "benchmarked_blocks", "corner_peaks",
+           "default_gains_dir", "describe", "entries", "evaluate", "frame", "length_groups",
+           "paper_cases", "range_cases", "ranking", "ratios", "read_gains_dir", "read_special",
+           "refused_rows", "spreads", "standard_cases", "step_cost", "with_costs", "write",
+           "write_rows"]

@@ -32,6 +32,9 @@ from trajectory.table import ReferenceTable
 
 #: Largest extent of each standard contour [mm] (``docs/contours.md``: fits the +-12.5 mm travel).
 SIZE_MM = 10.0
+#: The standard family's contours (fixed, so the set does not grow with trajectory.standard;
+#: a later shape such as circle-diamond-square is a range row).
+STANDARD_SHAPES = ("circle", "rounded-square", "diamond", "star", "figure-eight", "ellipse")
 #: The feeds of the standard family [mm/s].
 FEEDS_MM_S = (5.0, 15.0, 30.0)
 #: The calibrated stage (every command's default plant; not ``--plant nominal``).

@@ -50,7 +50,8 @@ def _command(quick, gains_dir, shapes, feeds, size_mm, no_paper, no_range) -> st
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="The directory of leaderboard.csv, its units sidecar, report.md and img/.")
 @click.option("--shapes", default=None, metavar="LIST",
-              help="Comma-separated standard contours [default: all of contouring shapes].")
+              help="Comma-separated standard contours (contouring shapes) [default: circle, "
+                   "rounded-square, diamond, star, figure-eight, ellipse].")
 @click.option("--feeds-mm-s", default=None, metavar="LIST",
               help=f"Comma-separated feeds [mm/s] [default: {DEFAULT_FEEDS}].")
 @click.option("--size-mm", type=float, default=10.0, show_default=True,
@@ -81,7 +82,7 @@ def benchmark_command(quick: bool, gains_dir: Path | None, out: Path, shapes: st
     except bm.BenchmarkError as exc:
         raise Refused(str(exc).replace("gains directory", "--gains-dir", 1)) from None
     shape_list = tuple(s.strip() for s in shapes.split(",")) if shapes else \
-        (QUICK["shapes"] if quick else tuple(SHAPES))
+        (QUICK["shapes"] if quick else bm.STANDARD_SHAPES)
     unknown = [s for s in shape_list if s.split(":", 1)[0] not in SHAPES]
     if unknown:
         raise Refused(f"--shapes: unknown {', '.join(unknown)}; known: {', '.join(SHAPES)}")
