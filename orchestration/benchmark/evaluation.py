@@ -51,7 +51,7 @@ COLUMNS = ("controller", "gains", *ROW_KEY, "set",
            "mean_abs_e_t_um", "max_abs_e_t_um", "max_e_contour_t_s", "max_e_contour_s_mm",
            "max_e_contour_along", "max_e_contour_x_mm", "max_e_contour_y_mm",
            "F_um", "G_um", "saturated_fraction", "current_noise_A", "current_noise_bound_A",
-           "noise_above_bound", "step_cost_us", "steps", "status")
+           "noise_above_bound", "current_noise_row_bound_A", "step_cost_us", "steps", "status")
 #: Units of the columns (the sidecar ``leaderboard.units.csv``).
 UNITS = {"size_mm": "mm (largest extent)", "feed_mm_s": "mm/s",
          "saturated_fraction": "1 (fraction of steps)",
@@ -61,9 +61,11 @@ UNITS = {"size_mm": "mm (largest extent)", "feed_mm_s": "mm/s",
          "max_e_contour_x_mm": "mm (reference position there)",
          "max_e_contour_y_mm": "mm (reference position there)",
          "current_noise_A": "A (RMS above 1 kHz)",
-         "current_noise_bound_A": "A (docs/tuning.md (c) on this row: twice SlidingModeContour "
-                                  "with Table 1's gains)",
-         "noise_above_bound": "bool",
+         "current_noise_bound_A": "A (docs/tuning.md (c) on the entry's training runs: twice "
+                                  "SlidingModeContour with Table 1's gains there; Changes 10)",
+         "noise_above_bound": "bool (current_noise_A above current_noise_bound_A)",
+         "current_noise_row_bound_A": "A (twice SlidingModeContour with Table 1's gains on this "
+                                      "row)",
          "step_cost_us": "us per step (direct backend, the shortest reference, calibrated stage)",
          "steps": "1", **{c: "um" for c in COLUMNS if c.endswith("_um")}}
 
@@ -346,19 +348,38 @@ def corner_peaks(todo: Sequence[Entry], base: Mapping[str, Any]
 NOISE_FACTOR = 2.0
 
 
+def _noise_bounds(df: pd.DataFrame) -> tuple[pd.Series, pd.Series]:
+    """Per row: (c)'s bound on the training runs of the row's entry (``docs/tuning.md``
+    Changes 10: :data:`NOISE_FACTOR` times the RMS of the paper's controller with Table 1's
+    gains over the training runs the entry completes, the runs' mean squares averaged as
+    (c) does), and the same factor times that loop's noise on the row itself."""
+    ok = df[df["status"] == COMPLETE]
+    table1 = ok[(ok["controller"] == PAPER_BLOCK) & (ok["gains"] == DEFAULT)]
+    row = table1.set_index(list(ROW_KEY))["current_noise_A"] * NOISE_FACTOR
+    row_bound = pd.Series(row.reindex(pd.MultiIndex.from_frame(df[list(ROW_KEY)])).to_numpy(),
+                          index=df.index)
+    reference = table1[table1["set"] == "training"].set_index("contour")["current_noise_A"]
+    trained = ok[ok["set"] == "training"].groupby(["controller", "gains"])["contour"].agg(set)
+    bound = {}
+    for key, contours in trained.items():
+        n = reference.reindex(sorted(contours)).to_numpy()
+        bound[key] = NOISE_FACTOR * math.sqrt(float(np.mean(n ** 2))) if len(n) else math.nan
+    keys = zip(df["controller"], df["gains"], strict=True)
+    training = pd.Series([bound.get(k, math.nan) for k in keys], index=df.index, dtype=float)
+    return training, row_bound
+
+
 def frame(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
     """The leaderboard as a tidy DataFrame, units in ``attrs``, each row's current noise
-    against rule (c)'s bound on that row (:data:`NOISE_FACTOR` times the noise of the paper's
-    controller with Table 1's gains on the same reference and plant; NaN where that row
+    against (c)'s bound on its entry's training runs (flagged above it) and beside twice
+    Table 1's paper loop on the row itself (:func:`_noise_bounds`; NaN where what it needs
     did not run)."""
     df = pd.DataFrame(list(rows), columns=list(COLUMNS))
-    table1 = df[(df["controller"] == PAPER_BLOCK) & (df["gains"] == DEFAULT)
-                & (df["status"] == COMPLETE)]
-    bound = table1.set_index(list(ROW_KEY))["current_noise_A"] * NOISE_FACTOR
     if len(df):
-        keys = pd.MultiIndex.from_frame(df[list(ROW_KEY)])
-        df["current_noise_bound_A"] = bound.reindex(keys).to_numpy()
-        df["noise_above_bound"] = (df["current_noise_A"] > df["current_noise_bound_A"]).astype(bool)
+        training, row_bound = _noise_bounds(df)
+        df["current_noise_bound_A"] = training
+        df["current_noise_row_bound_A"] = row_bound
+        df["noise_above_bound"] = (df["current_noise_A"] > training).astype(bool)
     df.attrs["units"] = dict(UNITS)
     return df
 

@@ -202,12 +202,13 @@ def report(df: pd.DataFrame, tuned: Mapping[str | None, Mapping[str, Any]], img:
         md(worst_places(df), {"max_e_contour_t_s": ".4f", "max_e_contour_s_mm": ".3f",
                               "max_e_contour_along": ".3f", "max_e_contour_x_mm": ".3f",
                               "max_e_contour_y_mm": ".3f"}),
-        "## Current noise against rule (c) on each held-out row",
+        "## Current noise of each held-out row against (c)'s bound",
         "",
-        "The bound on a row: twice the noise of SlidingModeContour with Table 1's gains on "
-        "the same row (`docs/tuning.md` (c) applied to that row).",
+        "The bound (`docs/tuning.md` (c), Changes 10): twice the noise of SlidingModeContour "
+        "with Table 1's gains on the entry's training runs, from this run's training rows. "
+        "`above_row_bound`: rows above twice that loop's noise on the same row.",
         "",
-        md(noise_summary(df), {"worst_noise_over_bound": ".4f"}),
+        md(noise_summary(df), {"worst_noise_over_bound": ".4f", "training_bound_A": ".4f"}),
         "## |S| peak at the calibrated plant and the four corners",
         "",
         md(sensitivity_corners(peaks)) if peaks else "Not computed.\n",

@@ -155,7 +155,7 @@ def by(r: pd.DataFrame, column: str, reference: str) -> pd.DataFrame:
         return pd.DataFrame()
     t = sub.groupby(["controller", "gains", column])["improvement"].apply(cell).unstack(column)
     t.columns = [f"{v:g}" for v in t.columns]
-    t.index = [label(c, g) for c, g in t.index]
+    t.index = pd.Index([label(c, g) for c, g in t.index], name="entry")
     return t.fillna("-")
 
 
@@ -176,23 +176,28 @@ def worst_places(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def noise_summary(df: pd.DataFrame) -> pd.DataFrame:
-    """Per (controller, gains), over its complete held-out rows with a bound: how many rows
-    are above rule (c)'s bound on the row, the largest noise over bound, the row of it, and
-    the families and contours of the rows above."""
+    """Per (controller, gains), over its complete held-out rows: how many are above (c)'s
+    bound on its training runs (``docs/tuning.md`` Changes 10), the largest noise over that
+    bound and its row, the contours of the rows above; and how many are above twice Table
+    1's paper loop on the same row."""
     ok = _complete(df)
-    ok = ok[(ok["set"] == "held-out") & ok["current_noise_bound_A"].notna()]
+    ok = ok[ok["set"] == "held-out"]
     out = []
     for (ctrl, gains), g in ok.groupby(["controller", "gains"], sort=False):
         q = g["current_noise_A"] / g["current_noise_bound_A"]
-        worst = g.loc[q.idxmax()]
         above = g[g["noise_above_bound"].astype(bool)]
-        out.append({"controller": ctrl, "gains": gains, "held_out_rows": len(g),
-                    "above_bound": len(above), "worst_noise_over_bound": float(q.max()),
-                    "worst_row": f"{worst['contour']} {worst['size_mm']:g} mm "
-                                 f"{worst['feed_mm_s']:g} mm/s {worst['plant']}",
+        worst = g.loc[q.idxmax()] if q.notna().any() else None
+        out.append({"controller": ctrl, "gains": gains,
+                    "training_bound_A": float(g["current_noise_bound_A"].max()),
+                    "held_out_rows": len(g), "above_bound": len(above),
+                    "worst_noise_over_bound": float(q.max()),
+                    "worst_row": "-" if worst is None else
+                    f"{worst['contour']} {worst['size_mm']:g} mm {worst['feed_mm_s']:g} mm/s "
+                    f"{worst['plant']}",
                     "contours_above": ", ".join(sorted({f"{r.contour} {r.size_mm:g} mm"
-                                                        for r in above.itertuples()}))
-                    or "-"})
+                                                        for r in above.itertuples()})) or "-",
+                    "above_row_bound": int((g["current_noise_A"]
+                                            > g["current_noise_row_bound_A"]).sum())})
     return pd.DataFrame(out)
 
 

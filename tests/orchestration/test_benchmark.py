@@ -103,13 +103,14 @@ def test_tuned_file_with_table_1s_gains_gives_the_default_rows(board):
 
 
 @pytest.mark.integration
-def test_noise_bound_is_twice_table_1s_paper_loop_on_the_same_row(board):
+def test_the_row_noise_bound_is_twice_table_1s_paper_loop_on_the_same_row(board):
     _, df = board
     smc = df[(df["controller"] == "SlidingModeContour") & (df["gains"] == "default")]
     for _, r in df[df["status"] == bm.COMPLETE].iterrows():
         ref = smc[smc["contour"] == r["contour"]].iloc[0]
-        assert r["current_noise_bound_A"] == 2.0 * ref["current_noise_A"]
-        assert r["noise_above_bound"] == (r["current_noise_A"] > r["current_noise_bound_A"])
+        assert r["current_noise_row_bound_A"] == 2.0 * ref["current_noise_A"]
+    assert df["current_noise_bound_A"].isna().all()  # --no-paper: no training rows
+    assert not df["noise_above_bound"].any()
 
 
 @pytest.mark.integration
@@ -267,19 +268,33 @@ def test_ratios_and_their_spread_by_hand():
 
 
 def test_noise_bound_and_flag_on_hand_made_rows():
-    """Table 1's paper loop at 0.05 A on a row: the bound there is 0.1 A; 0.11 A is above it,
-    0.09 A not; a row with no Table 1 run has no bound and no flag."""
-    rows = [_row("SlidingModeContour", "circle", 1.0, gains="default", current_noise_A=0.05),
-            _row("none", "circle", 1.0, current_noise_A=0.11),
-            _row("A", "circle", 1.0, current_noise_A=0.09),
-            _row("A", "star", 1.0, current_noise_A=0.5)]
-    df = bench_eval.frame(rows)
-    assert list(df["current_noise_bound_A"][:3]) == [0.1, 0.1, 0.1]
-    assert list(df["noise_above_bound"]) == [False, True, False, False]
-    assert math.isnan(df["current_noise_bound_A"][3])
-    n = tables.noise_summary(df).set_index("controller")
-    assert n.loc["none", "above_bound"] == 1 and n.loc["A", "above_bound"] == 0
-    assert math.isclose(n.loc["none", "worst_noise_over_bound"], 1.1)
+    """Table 1's paper loop at 0.03 and 0.04 A on the two training runs: (c)'s bound is
+    2 sqrt((0.03^2 + 0.04^2) / 2) = 0.070711 A for an entry that completes both, 0.06 A for
+    one that completes only the first (the polar controller); on a held-out row where that
+    loop has 0.05 A, the row bound is 0.1 A.  0.08 A there is above the training bound, not
+    the row bound; 0.065 A is above 0.06 A but not 0.0707 A."""
+    t = {"set": "training"}
+    rows = [_row("SlidingModeContour", "paper-circle", 1.0, gains="default", current_noise_A=0.03, **t),
+            _row("SlidingModeContour", "paper-freeform", 1.0, gains="default", current_noise_A=0.04,
+                 **t),
+            _row("SlidingModeContour", "star", 1.0, gains="default", current_noise_A=0.05),
+            _row("none", "paper-circle", 1.0, current_noise_A=0.1, **t),
+            _row("none", "paper-freeform", 1.0, current_noise_A=0.1, **t),
+            _row("none", "star", 1.0, current_noise_A=0.08),
+            _row("P", "paper-circle", 1.0, current_noise_A=0.05, **t),
+            _row("P", "star", 1.0, current_noise_A=0.065),
+            _row("Q", "star", 1.0, current_noise_A=0.065)]
+    df = bench_eval.frame(rows).set_index(["controller", "contour"])
+    assert math.isclose(df.loc[("none", "star"), "current_noise_bound_A"], 0.0707106781)
+    assert math.isclose(df.loc[("P", "star"), "current_noise_bound_A"], 0.06)
+    assert math.isnan(df.loc[("Q", "star"), "current_noise_bound_A"])  # no training rows
+    assert df.loc[("none", "star"), "current_noise_row_bound_A"] == 0.1
+    assert bool(df.loc[("none", "star"), "noise_above_bound"])
+    assert bool(df.loc[("P", "star"), "noise_above_bound"])
+    assert not bool(df.loc[("Q", "star"), "noise_above_bound"])
+    n = tables.noise_summary(df.reset_index()).set_index("controller")
+    assert n.loc["none", "above_bound"] == 1 and n.loc["none", "above_row_bound"] == 0
+    assert math.isclose(n.loc["none", "worst_noise_over_bound"], 0.08 / 0.0707106781)
 
 
 def test_worst_place_on_a_straight_line():
