@@ -51,13 +51,20 @@ from orchestration.benchmark.evaluation import (
     step_cost,
     with_costs,
 )
-from orchestration.benchmark.report import write, write_rows
+from orchestration.benchmark.report import (
+    FIGURES,
+    LEADERBOARD,
+    REPORT,
+    UNITS_FILE,
+    write,
+    write_rows,
+)
 from orchestration.benchmark.tables import ranking, ratios, spreads
 
-__all__ = ["CALIBRATED", "COLUMNS", "COMPLETE", "DEFAULT", "FEEDS_MM_S", "NOT_A_CIRCLE",
-           "NOT_TUNED", "PLANT_VARIANTS", "SIZE_MM", "STANDARD_SHAPES", "TIED", "TUNED", "UNITS",
-           "BenchmarkError", "Case", "Entry", "benchmarked_blocks", "corner_peaks",
-           "default_gains_dir", "describe", "entries", "evaluate", "frame", "length_groups",
-           "paper_cases", "range_cases", "ranking", "ratios", "read_gains_dir", "read_special",
-           "refused_rows", "spreads", "standard_cases", "step_cost", "with_costs", "write",
-           "write_rows"]
+__all__ = ["CALIBRATED", "COLUMNS", "COMPLETE", "DEFAULT", "FEEDS_MM_S", "FIGURES", "LEADERBOARD",
+           "NOT_A_CIRCLE", "NOT_TUNED", "PLANT_VARIANTS", "REPORT", "SIZE_MM", "STANDARD_SHAPES",
+           "TIED", "TUNED", "UNITS", "UNITS_FILE", "BenchmarkError", "Case", "Entry",
+           "benchmarked_blocks", "corner_peaks", "default_gains_dir", "describe", "entries",
+           "evaluate", "frame", "length_groups", "paper_cases", "range_cases", "ranking",
+           "ratios", "read_gains_dir", "read_special", "refused_rows", "spreads",
+           "standard_cases", "step_cost", "with_costs", "write", "write_rows"]

@@ -100,6 +100,14 @@ def benchmark_command(quick: bool, gains_dir: Path | None, out: Path, shapes: st
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise Refused(f"--out {out}: cannot create it ({exc.strerror})") from None
+    from orchestration.cli.common import check_files
+    from orchestration.results import partial_path
+
+    finals = [out / n for n in (bm.LEADERBOARD, bm.UNITS_FILE)]
+    check_files({"--gains-dir": sorted(directory.glob("*.toml")) if directory.is_dir() else []},
+                {"--out": [*finals, *map(partial_path, finals), out / bm.REPORT,
+                           *(out / "img" / f for f in bm.FIGURES)]},
+                {"--out": out})
     plants = (bm.CALIBRATED,) if quick else bm.PLANT_VARIANTS
     reading = READINGS["literal"]  # the training's (contouring tune --reading default)
     command = _command(quick, gains_dir, shapes, feeds_mm_s, size_mm, no_paper, no_range)

@@ -156,6 +156,20 @@ def test_a_gains_file_for_an_unknown_block_is_refused_in_one_line(tmp_path):
     assert not (tmp_path / "o" / "leaderboard.csv").exists()
 
 
+def test_an_output_that_is_a_gains_file_is_refused_before_any_work(tmp_path):
+    gdir = tmp_path / "gains"
+    gdir.mkdir()
+    toml = _table1_none(gdir / "none.toml")
+    before = Path(toml).read_bytes()
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "leaderboard.csv").symlink_to(toml)
+    result = CliRunner().invoke(main, [*TINY, "--gains-dir", str(gdir), "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    assert "--out" in result.output and "--gains-dir" in result.output
+    assert Path(toml).read_bytes() == before and not (out / "report.md").exists()
+
+
 @pytest.mark.integration
 def test_a_gains_file_with_nan_is_refused_counted_and_fails(tmp_path):
     table1 = default_parameters("AccelerationDOB")
