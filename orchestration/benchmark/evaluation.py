@@ -311,36 +311,28 @@ def evaluate(todo: Sequence[Entry], cases: Sequence[Case], base: Mapping[str, An
 
 def corner_peaks(todo: Sequence[Entry], base: Mapping[str, Any]
                  ) -> dict[tuple[str, str], list[float] | str]:
-    """|S| peak (``docs/tuning.md`` (a.1)) of every entry with gains, at the calibrated plant
-    and at the four corners of the box (:func:`orchestration.tuning.constraints.corners`),
-    the worst over the path directions; ``inf`` where the loop is unstable, a string where
-    the law has no linearization."""
+    """|S| peak (``docs/tuning.md`` (a.1), Changes 9) of every entry with gains, at the
+    calibrated plant and at the four corners of the box, in the order of
+    :data:`PLANT_VARIANTS`: the tuning's own computation
+    (:func:`orchestration.tuning.tune.linearized_constraints`, what ``contouring gains
+    check`` reports; ``inf`` where the loop is unstable); a string where the law has no
+    linearization or the block refuses the gains."""
     from orchestration.tuning import constraints as limits
-    from orchestration.tuning.linearize import linearize
-    from orchestration.tuning.tune import is_linear
+    from orchestration.tuning.tune import is_linear, linearized_constraints
 
     out: dict[tuple[str, str], list[float] | str] = {}
     for e in todo:
         if e.parameters is None:
             continue
-        p = {**base, **e.parameters}
-        if not is_linear(e.block, p):
+        if not is_linear(e.block, {**base, **e.parameters}):
             out[(e.controller, e.gains)] = "no linearization (docs/tuning.md (a))"
             continue
-        directions = (0.0,) if e.block is None else limits.DIRECTIONS
-        plants = [p, *limits.corners(p)]
-        blocks = {CONTOUR: e.controller}
         try:
-            loops = linearize([(q, th) for q in plants for th in directions], blocks=blocks)
+            [(_, _, peaks)] = linearized_constraints(e.block, base, [dict(e.parameters)])
         except ValueError as exc:  # a parameter the block refuses (its rows are refused too)
             out[(e.controller, e.gains)] = f"{REFUSED}{exc}"
             continue
-        per = [loops[i * len(directions):(i + 1) * len(directions)] for i in range(len(plants))]
-        stable = [L for group in per for L in group if L.spectral_radius < 1.0]
-        peaks = iter(limits.sensitivity_peaks(stable))
-        out[(e.controller, e.gains)] = [
-            max(next(peaks) if L.spectral_radius < 1.0 else math.inf for L in group)
-            for group in per]
+        out[(e.controller, e.gains)] = [float(peaks[p]) for p in limits.PLANTS]
     return out
 
 
