@@ -194,8 +194,7 @@ def noise_summary(df: pd.DataFrame) -> pd.DataFrame:
                     "worst_row": "-" if worst is None else
                     f"{worst['contour']} {worst['size_mm']:g} mm {worst['feed_mm_s']:g} mm/s "
                     f"{worst['plant']}",
-                    "contours_above": ", ".join(sorted({f"{r.contour} {r.size_mm:g} mm"
-                                                        for r in above.itertuples()})) or "-",
+                    "contours_above": ", ".join(sorted(set(above["contour"]))) or "-",
                     "above_row_bound": int((g["current_noise_A"]
                                             > g["current_noise_row_bound_A"]).sum())})
     return pd.DataFrame(out)
