@@ -24,6 +24,7 @@ from orchestration.benchmark.evaluation import COLUMNS, NOT_TUNED, UNITS
 from orchestration.benchmark.tables import (
     binding,
     by,
+    failed,
     label,
     noise_summary,
     per_contour,
@@ -31,6 +32,7 @@ from orchestration.benchmark.tables import (
     ratios,
     sensitivity_corners,
     spreads,
+    status_kind,
     worst_places,
 )
 
@@ -158,7 +160,8 @@ def report(df: pd.DataFrame, tuned: Mapping[str | None, Mapping[str, Any]], img:
     rank = ranking(df)
     bars = bars_figure(df, img / FIGURES[0])
     front = front_figure(rank, img / FIGURES[1])
-    counts = df["status"].astype(str).value_counts()
+    counts = df["status"].astype(str).map(status_kind).value_counts()
+    bad = failed(df)
     r = ratios(df)
     not_tuned = sorted(set(df.loc[df["status"] == NOT_TUNED, "controller"]))
     link = img.name
@@ -169,6 +172,7 @@ def report(df: pd.DataFrame, tuned: Mapping[str | None, Mapping[str, Any]], img:
         + ", ".join(f"{k}: {v}" for k, v in counts.items()) + ". Not tuned (no gains file): "
         + (", ".join(not_tuned) if not_tuned else "none") + ".",
         "",
+        *(["## Rows that did not complete", "", md(bad)] if len(bad) else []),
         "## The test set (what ran)",
         "",
         "Plants: `calibrated` is the stage of every command's defaults (not `--plant "

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from orchestration.benchmark.evaluation import COMPLETE, DEFAULT, ROW_KEY, TUNED
+from orchestration.benchmark.evaluation import COMPLETE, DEFAULT, NOT_A_CIRCLE, ROW_KEY, TUNED
 from orchestration.system import NO_BLOCK
 
 #: The contours that are circles: where every block runs (the polar controller included).
@@ -62,7 +62,7 @@ def ranking(df: pd.DataFrame) -> pd.DataFrame:
                     "current_noise_A": mine["current_noise_A"].mean(),
                     "saturated_fraction_max": mine["saturated_fraction"].max(),
                     "rows": len(g), "complete": len(mine), "held_out_complete": len(held),
-                    "status": "; ".join(sorted(set(g["status"].astype(str))))})
+                    "status": "; ".join(sorted(set(g["status"].astype(str).map(status_kind))))})
     r = pd.DataFrame(out)
     if not len(r):
         return r
@@ -71,6 +71,22 @@ def ranking(df: pd.DataFrame) -> pd.DataFrame:
     r = r.assign(_part=part).sort_values(["_part", "held_out_mean_abs_e_contour_um"],
                                          na_position="last")
     return r.drop(columns="_part").reset_index(drop=True)
+
+
+def status_kind(status: str) -> str:
+    """``"error: Plant ... outside the travel"`` -> ``"error"`` (the message is in the row);
+    ``complete``, ``not tuned`` and ``refused: not a circle`` as they are."""
+    if status.startswith(("error: ", "refused: ")) and status != NOT_A_CIRCLE:
+        return status.split(":", 1)[0]
+    return status
+
+
+def failed(df: pd.DataFrame) -> pd.DataFrame:
+    """The rows that ran and did not complete, or that a run refused (not the polar
+    controller off circles): which entry, which row, the message."""
+    kinds = df["status"].astype(str).map(status_kind)
+    return df.loc[kinds.isin(["error", "refused"]),
+                  ["controller", "gains", *ROW_KEY, "steps", "status"]].reset_index(drop=True)
 
 
 def per_contour(df: pd.DataFrame) -> pd.DataFrame:
