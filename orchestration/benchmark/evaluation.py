@@ -138,17 +138,22 @@ def read_gains_dir(directory: Path | str, blocks: Sequence[str | None]) -> dict[
 
 #: The file-name ending of a special case's gains (``SlidingModeContour-tied.toml``).
 TIED_SUFFIX = "-tied"
+#: The sub-folder of a gains directory that may hold the special cases (``examples/gains/variants``).
+VARIANTS = "variants"
 #: The gains column of a special case.
 TIED = "tuned, tied"
 
 
 def read_special(directory: Path | str) -> dict[str, dict]:
-    """The special cases of ``directory`` (``<Block>-tied.toml``: the block tuned with its
-    gains tied, issue 25): block name -> the same dict as :func:`read_gains_dir`'s."""
+    """The special cases of ``directory`` and its :data:`VARIANTS` folder
+    (``<Block>-tied.toml``: the block tuned with its gains tied, issue 25): block name -> the
+    same dict as :func:`read_gains_dir`'s."""
     from orchestration.tuning import gains as gains_file
 
     out = {}
-    for path in sorted(Path(directory).glob(f"*{TIED_SUFFIX}.toml")):
+    here = Path(directory)
+    for path in sorted([*here.glob(f"*{TIED_SUFFIX}.toml"),
+                        *(here / VARIANTS).glob(f"*{TIED_SUFFIX}.toml")]):
         try:
             g = gains_file.read(path)
         except gains_file.GainsError as exc:

@@ -234,6 +234,7 @@ def test_the_default_gains_are_found_from_any_folder(tmp_path, monkeypatch):
     d = bm.default_gains_dir()
     assert d.is_absolute() and any(d.glob("*.toml"))
     assert set(bm.read_gains_dir(d, bm.benchmarked_blocks())) == set(bm.benchmarked_blocks())
+    assert set(bm.read_special(d)) == {"SlidingModeContour"}  # variants/SlidingModeContour-tied
 
 
 def _row(ctrl, contour, e, gains="tuned", plant="calibrated", feed=15.0, size=10.0, **kw):
