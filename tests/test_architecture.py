@@ -119,7 +119,8 @@ LAYERS: dict[str, tuple[str, ...]] = {
                                    "orchestration.engines.slaves", "components.parameters",
                                    "components.common"),
     # the benchmark: the tuning's constraints and gains files over the batch backend
-    "orchestration.benchmark": ("orchestration.metric_keys", "orchestration.tuning", "orchestration.run",
+    "orchestration.benchmark": ("orchestration.benchmark", "orchestration.metric_keys",
+                                "orchestration.tuning", "orchestration.run",
                                 "orchestration.experiments", "orchestration.limits",
                                 "orchestration.engines", "orchestration.system",
                                 "orchestration.results", "orchestration.atomic", "components",
