@@ -13,10 +13,11 @@ from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
 from lxml import etree
 
-from components.catalogue import CATALOGUE, SAMPLE_PERIOD
+from components.catalogue import SAMPLE_PERIOD
 from components.common.units import BASE_UNITS
 from components.table import FILE_NAME
 from components.values import ValueTextError, to_text
+from fmus import FMU_NAMES
 from fmus.build import PLAYER, build_fmus
 from orchestration.atomic import atomic_output
 from orchestration.engines.foreign import SYSTEM_NAME, TABLE_SIDECAR, player_system
@@ -267,7 +268,7 @@ def export_ssp(
                                       names={comp.kind for comp in system.components})
         else:  # only the player changes with the table: the other FMUs come from the cache
             fmu_dir = ensure_fmus(DEFAULT_FMU_DIR, own_fmus=False)
-            built = {kind: fmu_dir / f"{kind}.fmu" for kind in CATALOGUE}
+            built = {kind: fmu_dir / f"{kind}.fmu" for kind in FMU_NAMES}
             built.update(build_fmus(Path(tmp) / "fmus", csv, names=[PLAYER]))
         mds = {kind: read_model_description(str(path)) for kind, path in built.items()}
         # the player's own stop time (one step per sample), so the FMU and the SSP agree
