@@ -69,8 +69,8 @@ def _library_exceptions() -> dict[str, type]:
         for path in sorted((ROOT / pkg).rglob("*.py")):
             parts = path.relative_to(ROOT).with_suffix("").parts
             name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
-            if name.startswith("orchestration.cli"):
-                continue
+            if name.startswith("orchestration.cli") or parts[-1] == "__main__":
+                continue  # the CLI's errors are click's; a __main__ runs when imported
             module = importlib.import_module(name)
             for obj in vars(module).values():
                 if (isinstance(obj, type) and issubclass(obj, BaseException)

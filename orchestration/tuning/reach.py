@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from components.catalogue import default_parameters, spec
+from components.common.errors import ContouringError
 from components.parameters import describe
 from components.roles import AXES, CONTOUR, CONTROLLER
 
@@ -244,7 +245,7 @@ def reach_table(laws: Sequence[tuple[str, str | None, Sequence[str], Mapping[str
 
 # --- containment: a law's gains as another law's that contains it (start points) --------
 
-class ContainmentError(ValueError):
+class ContainmentError(ContouringError, ValueError):
     """Gains that are not a special case of the law asked for."""
 
 

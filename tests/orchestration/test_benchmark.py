@@ -222,7 +222,8 @@ def test_an_interrupted_benchmark_keeps_every_finished_row_and_no_final_name(
     assert done.stderr.strip().splitlines()[-1].startswith("Error: interrupted")
     df = pd.read_csv(out / "leaderboard.partial.csv")
     assert set(df["feed_mm_s"]) == {30.0}  # the first batch, every row of it
-    assert len(df) == 2 * len((*for_role("Contour"), "none"))
+    variants = list((bm.default_gains_dir() / "variants").glob("*-tied.toml"))  # tied entries
+    assert len(df) == 2 * len((*for_role("Contour"), "none")) + len(variants)
     assert (df.loc[df["gains"] == "tuned", "status"] != bm.NOT_TUNED).all()  # found from any folder
     assert (out / "leaderboard.units.partial.csv").exists()
     left = {p.name for p in out.rglob("*") if p.is_file()}
