@@ -88,7 +88,7 @@ def test_every_library_error_has_the_root_and_carries_parameters():
     # the four that carried none before (issue 26), and the walk reached every package
     for name in ("orchestration.engines.master.MasterError", "orchestration.engines.slaves.SlaveError",
                  "components.parameters.ParameterError", "orchestration.system.SystemDescriptionError",
-                 "fmus.build.BuildError", "trajectory.errors.TableError"):
+                 "fmus.description.BuildError", "trajectory.errors.TableError"):
         assert name in found
     assert len(found) >= 30
     rootless = [n for n, cls in found.items() if not issubclass(cls, ContouringError)]

@@ -26,7 +26,7 @@ The FMU (the Reference-FMUs pattern):
 The token is a UUID of the model description (with a zero token) and every file of
 ``sources/`` but ``config.h`` (which holds it) and ``resources/``: the content, not the
 binary (compiled from it, and rebuilt by ``fmpy compile``).  :func:`identity_problem` checks
-it.  The archive is reproducible (:func:`fmus.build.write_zip`).
+it.  The archive is reproducible (:func:`fmus.description.write_zip`).
 """
 
 from __future__ import annotations
@@ -47,17 +47,8 @@ from xml.etree import ElementTree as ET
 
 from components.catalogue import CATALOGUE, NAMES
 from fmus._adapter import START_FILE
-from fmus.build import (
-    PLAYER,
-    TABLE_FILE,
-    BuildError,
-    _project_version,
-    build_fmus,
-    check_fmi_version,
-    fmu_parts,
-    install,
-    write_zip,
-)
+from fmus.build import PLAYER, TABLE_FILE, build_fmus, check_fmi_version, install
+from fmus.description import BuildError, _project_version, fmu_parts, write_zip
 from fmus.native import layout as block_layout
 from fmus.native.model_c import model_c
 

@@ -185,7 +185,7 @@ def cross_check(out_dir: Path, fmi_version: int) -> None:
     result (fmpy's run of it), options, inputs and README."""
     import tempfile
 
-    from fmus.build import BuildError, _project_version
+    from fmus.description import BuildError, _project_version
     from fmus.native.crosscheck import write_cross_check
     from orchestration.run import build_paper_fmus
 

@@ -10,7 +10,7 @@ catalogue:
 - every declared start value of a parameter or input is what the slave holds: the FMU is
   instantiated and, in initialization mode, before any value is set, each is read back;
 - the GUID (FMI 3.0: instantiation token) is the one of the FMU's content, for FMUs
-  :mod:`fmus.build` made (:func:`fmus.build.identity_problem`) and for native ones
+  :mod:`fmus.build` made (:func:`fmus.description.identity_problem`) and for native ones
   (:func:`fmus.native.build.identity_problem`: also the token their sources compile in).
 
 ``contouring fmus validate`` reports the problems, and every run on the user's FMUs
@@ -33,7 +33,7 @@ from fmpy import extract, read_model_description
 from components.catalogue import CATALOGUE, SAMPLE_PERIOD, default_parameters
 from components.values import ValueTextError, to_value
 from fmus.archive import FMUFileError, check_archive
-from fmus.build import identity_problem
+from fmus.description import identity_problem
 from fmus.native.build import identity_problem as native_identity_problem
 from orchestration.engines.slaves import SlaveError
 

@@ -21,7 +21,8 @@ from components.catalogue import default_parameters, variables
 from components.catalogue import spec as block_spec
 from fmus import FMU_NAMES
 from fmus._adapter import START_FILE
-from fmus.build import BuildError, build_fmus, identity_problem, stale_fmus
+from fmus.build import BuildError, build_fmus, stale_fmus
+from fmus.description import identity_problem
 from orchestration.cli import main
 from orchestration.engines.cache import RebuildWarning, build_paper_fmus, ensure_fmus, start_values
 from orchestration.engines.fmu_check import fmu_problems
