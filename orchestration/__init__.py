@@ -15,5 +15,5 @@ here, and out as pandas DataFrames.
   and the linear analysis of the loop;
 - :mod:`orchestration.sweep`: parameter sweeps on Dask;
 - :mod:`orchestration.cli`: the ``contouring`` command line;
-- :mod:`orchestration.atomic`: every file the user asks for is complete or absent.
+- every file the user asks for is complete or absent: :mod:`components.common.atomic`.
 """

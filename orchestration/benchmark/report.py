@@ -74,7 +74,7 @@ def bars_figure(df: pd.DataFrame, path: Path) -> Path:
 
 
 def _save(fig: Any, plt: Any, path: Path) -> Path:
-    from orchestration.atomic import atomic_output
+    from components.common.atomic import atomic_output
 
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_output(path) as tmp:
@@ -233,7 +233,7 @@ def report(df: pd.DataFrame, tuned: Mapping[str | None, Mapping[str, Any]], img:
 
 def write_rows(df: pd.DataFrame, out: Path, partial: bool) -> list[Path]:
     """The leaderboard and its units sidecar, complete or ``.partial``; each written whole."""
-    from orchestration.atomic import atomic_output
+    from components.common.atomic import atomic_output
     from orchestration.results import output_path
 
     paths = []
@@ -260,7 +260,7 @@ def write(df: pd.DataFrame, out: Path, tuned: Mapping[str | None, Mapping[str, A
     ``img/``, each complete; the partial files removed.  Interrupted while writing, every
     final file this call wrote is removed (so a final name only ever holds a finished run)
     and the interruption propagates."""
-    from orchestration.atomic import atomic_output
+    from components.common.atomic import atomic_output
 
     written: list[Path] = []
     try:

@@ -17,9 +17,9 @@ from pathlib import Path
 import click
 
 from components.catalogue import for_role
+from components.common.atomic import OutputError, Paths, check_outputs
 from components.parameters import ParameterError
 from components.roles import CONTOUR
-from orchestration.atomic import OutputError, Paths, check_outputs
 from orchestration.engines.slaves import ParameterWarning
 from orchestration.system import NO_BLOCK, PAPER_BLOCKS, SystemDescriptionError, SystemNote
 from trajectory.errors import TrajectoryError
@@ -160,7 +160,7 @@ def notes(*categories: type[Warning]) -> Iterator[None]:
 
 def check_files(inputs: Mapping[str, Paths], outputs: Mapping[str, Paths],
                 folders: Mapping[str, Path | None] | None = None) -> None:
-    """:func:`orchestration.atomic.check_outputs` for a command: an output that is one of
+    """:func:`components.common.atomic.check_outputs` for a command: an output that is one of
     its inputs or another of its outputs (the same file, not only the same spelling), or
     that is not a regular file (``/dev/null``, a FIFO), is a usage error (exit 2, one line)
     before anything runs.

@@ -177,7 +177,7 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | N
         "lsc": {d: {k: v for k, v in f.items() if k.startswith("lsc")} for d, f in figures.items()},
         "metrics": {d: r.metrics for d, r in runs.items()},
     }
-    from orchestration.atomic import atomic_output
+    from components.common.atomic import atomic_output
 
     out.mkdir(parents=True, exist_ok=True)
     paths = [res.write(out / f"{direction}.csv") for direction, res in runs.items()]

@@ -102,7 +102,7 @@ def _note_travel(path) -> None:
 
 def write_shape_gcode(spec: str, out: Path, feed_mm_s: float, blend_mm: float | None) -> None:
     """``shapes --gcode SPEC --out FILE``: the standard contour as a program."""
-    from orchestration.atomic import atomic_output
+    from components.common.atomic import atomic_output
     from trajectory.gcode_write import gcode_text
     from trajectory.standard import standard_path
 

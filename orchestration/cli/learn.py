@@ -132,8 +132,8 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
 
 def _write_table(df, path: Path, complete: bool) -> Path:
     """``df`` as CSV with its units and parameters in a JSON sidecar, ``.partial`` if not
-    complete (:func:`orchestration.atomic.atomic_output`)."""
-    from orchestration.atomic import atomic_output
+    complete (:func:`components.common.atomic.atomic_output`)."""
+    from components.common.atomic import atomic_output
     from orchestration.results import output_path
 
     target = output_path(path, complete)

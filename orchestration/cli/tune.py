@@ -10,8 +10,8 @@ from pathlib import Path
 import click
 
 from components.catalogue import for_role
+from components.common.atomic import partial_path
 from components.roles import CONTOUR
-from orchestration.atomic import partial_path
 from orchestration.cli.common import (
     Refused,
     check_files,

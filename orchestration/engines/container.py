@@ -55,10 +55,10 @@ from fmpy.model_description import (
 )
 
 from components.catalogue import CATALOGUE, SAMPLE_PERIOD, spec
+from components.common.atomic import atomic_output
 from components.table import FILE_NAME
 from components.values import ValueTextError, kind_of_fmi_type, to_text, to_value
 from fmus.build import PLAYER, build_fmus
-from orchestration.atomic import atomic_output
 from orchestration.engines.cache import DEFAULT_FMU_DIRS, ensure_fmus
 from orchestration.engines.foreign import (
     FOREIGN_MODE,

@@ -40,13 +40,13 @@ from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from components.common.atomic import atomic_output
 from components.dob import FEEDBACK_FORMS
 from components.roles import AXES, PLANT
 from components.roles import CONTOUR as CONTOUR_ROLE
 from components.stage import CALIBRATED_FRICTION_SCALE, NOMINAL_FC, NOMINAL_FS
 from components.table import A_AHEAD as PAPER_A_AHEAD
 from components.table import V_AHEAD as PAPER_V_AHEAD
-from orchestration.atomic import atomic_output
 from orchestration.engines.interrupts import is_interruption
 from orchestration.engines.slaves import check_parameters
 from orchestration.metric_keys import ESTIMATES, metric_key

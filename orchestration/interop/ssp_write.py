@@ -14,12 +14,12 @@ from fmpy.model_description import ModelDescription
 from lxml import etree
 
 from components.catalogue import SAMPLE_PERIOD
+from components.common.atomic import atomic_output
 from components.common.units import BASE_UNITS
 from components.table import FILE_NAME
 from components.values import ValueTextError, to_text
 from fmus import FMU_NAMES
 from fmus.build import PLAYER, build_fmus
-from orchestration.atomic import atomic_output
 from orchestration.engines.foreign import SYSTEM_NAME, TABLE_SIDECAR, player_system
 from orchestration.interop import (
     ExperimentTimes,

@@ -24,8 +24,8 @@ import numpy as np
 import pandas as pd
 
 from components.catalogue import default_parameters, spec
+from components.common.atomic import atomic_output, partial_path
 from components.table import SIGNALS
-from orchestration.atomic import atomic_output, partial_path
 from orchestration.results.metrics import ESTIMATES, contour_error, path_errors, reference_frame, summarize
 from trajectory.table import ROUND_TRIP as _ROUND_TRIP
 from trajectory.table import sidecar_path
@@ -63,7 +63,7 @@ def output_path(path: str | Path, complete: bool) -> Path:
 def result_files(path: str | Path | None, partial: bool = True) -> list[Path]:
     """Every file :meth:`Results.write` may make for ``path``: the file, its sidecar (not for
     Parquet) and, with ``partial``, the :func:`partial_path` names of both (for the output
-    checks before a run, :func:`orchestration.atomic.check_outputs`)."""
+    checks before a run, :func:`components.common.atomic.check_outputs`)."""
     if path is None:
         return []
     names = [Path(path), *([partial_path(path)] if partial else [])]
@@ -131,7 +131,7 @@ class Results:
         """Write the CSV (units in the header) and its JSON sidecar; return the CSV path.
 
         Both are written to temporary names beside ``path`` and renamed when whole
-        (:func:`orchestration.atomic.atomic_output`): a full disk leaves no truncated file.
+        (:func:`components.common.atomic.atomic_output`): a full disk leaves no truncated file.
         """
         path = Path(path)
         units = self.units
@@ -162,7 +162,7 @@ class Results:
 
         ``pandas.read_parquet(path)`` reads it with ``df.attrs`` restored (pandas' own
         ``PANDAS_ATTRS`` key); :meth:`read_parquet` also checks the format.  Written
-        through :func:`orchestration.atomic.atomic_output` like the CSV.
+        through :func:`components.common.atomic.atomic_output` like the CSV.
         """
         import pyarrow as pa
         import pyarrow.parquet as pq

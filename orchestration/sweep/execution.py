@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from components.common.atomic import atomic_output
 from fmus.build import stale_fmus
-from orchestration.atomic import atomic_output
 from orchestration.engines import interrupts
 from orchestration.engines.fmu_check import check_fmu_dir
 from orchestration.engines.slaves import SlaveError
@@ -56,7 +56,7 @@ def sweep_outputs(sweep: Sweep, out_dir: str | Path) -> list[Path]:
 
 def sweep_inputs(sweep: Sweep) -> list[Path]:
     """The files ``sweep`` reads: each base's image, or its reference table and sidecar
-    (for the output checks, :func:`orchestration.atomic.check_outputs`)."""
+    (for the output checks, :func:`components.common.atomic.check_outputs`)."""
     files: list[Path] = [sweep.source] if sweep.source else []
     for b in sweep.bases:
         files += [b.image] if b.image else [b.reference, sidecar_path(b.reference)]

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from orchestration.atomic import atomic_output
+from components.common.atomic import atomic_output
 from orchestration.experiments import SUMMARY_METRICS, Controller
 from orchestration.sweep.model import METRICS, Sweep, display_scale
 

@@ -54,8 +54,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from components.common.atomic import atomic_output
 from components.common.errors import ContouringError
-from orchestration.atomic import atomic_output
 
 #: The value written for a constraint that is not evaluated (``docs/tuning.md`` (a.1) for
 #: a law with no linearization).

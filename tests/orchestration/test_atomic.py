@@ -4,7 +4,7 @@ import stat
 
 import pytest
 
-from orchestration.atomic import atomic_output
+from components.common.atomic import atomic_output
 
 
 def test_written_file_appears_whole_with_readable_mode(tmp_path):

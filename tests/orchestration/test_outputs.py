@@ -10,7 +10,7 @@ import stat
 
 import pytest
 
-from orchestration.atomic import OutputError, atomic_output, check_outputs
+from components.common.atomic import OutputError, atomic_output, check_outputs
 from orchestration.experiments import SHAPES_DIR
 from orchestration.results import result_files
 from trajectory.table import sidecar_path
