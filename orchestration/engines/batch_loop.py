@@ -22,6 +22,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from types import SimpleNamespace
 from typing import Any
 
@@ -33,7 +34,7 @@ from components.roles import AXES, CONTOUR, PLANT
 from orchestration.engines.batch_metrics import BatchMetrics
 from orchestration.engines.batch_native import NativeBatch, core_for
 from orchestration.engines.master import record
-from orchestration.engines.plan import step_plan
+from orchestration.engines.plan import Observer, Turn, step_loop, step_plan
 from orchestration.engines.prerun import RunError
 from orchestration.results.metrics import ESTIMATES, path_errors, reference_frame
 from orchestration.system import REFERENCE_SIGNALS, System
@@ -196,23 +197,132 @@ class Stepped:
     raw: Any = None
 
 
+class _ArraySlave:
+    """A group of runs as a unit of the plan's loop: the slave protocol over arrays
+    (:func:`turns`).  ``fail(group, mask, message)`` is told of each fault of a step (runs
+    ``mask`` of the group), or the faults are not looked at (``None``: the linearization)."""
+
+    __slots__ = ("S", "fail", "group", "u", "y")
+
+    def __init__(self, group: _Group, S: np.ndarray,
+                 fail: Callable[[_Group, np.ndarray, Callable[[int], str]], None] | None) -> None:
+        self.group, self.S, self.fail = group, S, fail
+        self.u: list[np.ndarray] = []
+        self.y: list[np.ndarray] = []
+
+    def set_inputs(self, u: list[np.ndarray]) -> None:
+        self.u = u
+
+    def do_step(self, t: float, h: float) -> None:
+        g = self.group
+        self.y, faults = g.block.array_step(XP, g.state, self.u, h)
+        if self.fail is not None:
+            for mask, message in faults:
+                if mask.any():
+                    self.fail(g, mask, message)
+
+    def collect(self, t: float) -> None:
+        self.group.write(self.S, self.y)
+
+
+def turns(loop: Loop, copy: bool,
+          fail: Callable[[_Group, np.ndarray, Callable[[int], str]], None] | None = None
+          ) -> list[Turn]:
+    """The :class:`~orchestration.engines.plan.Turn` of each group of ``loop``, in its
+    stepping order, for :func:`~orchestration.engines.plan.step_loop`: each reads its rows
+    of ``loop.S`` (copies if ``copy``, else views where it can), steps through its block's
+    ``array_step`` and writes its outputs' rows; ``fail`` as :class:`_ArraySlave`'s."""
+    out = []
+    for g in loop.plan:
+        unit = _ArraySlave(g, loop.S, fail)
+        out.append(Turn(partial(g.read, loop.S, copy), unit.set_inputs, unit.do_step,
+                        unit.collect))
+    return out
+
+
+class _Metrics:
+    """The batch's running metrics (:class:`~orchestration.engines.batch_metrics.BatchMetrics`,
+    attached as it is) as an observer of the loop: after step ``k`` each run's e_n, e_t
+    (the contour block's estimates, else measured from the plant's position before the step
+    and the run's own reference frame), true position and applied current before the step,
+    the runs still counted (``alive``); ``steps`` counts each counted run's steps."""
+
+    def __init__(self, metrics: BatchMetrics, alive: np.ndarray, steps: np.ndarray,
+                 ref_k: np.ndarray, frame_own: Sequence[np.ndarray], which: np.ndarray,
+                 estimated: np.ndarray, est_rows: Sequence[int], q_rows: Sequence[int],
+                 q_true_rows: Sequence[int], applied_rows: Sequence[int | None]) -> None:
+        self.metrics, self.alive, self.steps, self.ref_k = metrics, alive, steps, ref_k
+        self.frame_own, self.which = frame_own, which
+        self.estimated, self.all_estimated = estimated, bool(estimated.all())
+        self.est_rows, self.q_rows, self.q_true_rows = est_rows, q_rows, q_true_rows
+        self.applied_rows = applied_rows
+        self.no_current = np.zeros(len(alive))  # no applied-current output: never at the limit
+        self.q_m: list[np.ndarray] = []
+        self.q_true: list[np.ndarray] = []
+        self.applied: list[np.ndarray] = []
+
+    def observe(self, steps: int, S: np.ndarray) -> None:
+        if steps:  # row k = steps - 1: the plant before the step, the controllers' at t_k
+            k = steps - 1
+            est = self.est_rows
+            if self.all_estimated:
+                e_n, e_t = S[est[0]], S[est[1]]
+            else:
+                e_n, e_t = path_errors((self.frame_own[0][k][self.which],
+                                        self.frame_own[1][k][self.which]),
+                                       self.q_m[0], self.q_m[1], self.ref_k[0], self.ref_k[1])
+                if self.estimated.any():
+                    e_n = np.where(self.estimated, S[est[0]], e_n)
+                    e_t = np.where(self.estimated, S[est[1]], e_t)
+            self.metrics.add(self.alive, e_n, e_t, self.q_true, self.applied, k)
+            self.steps[self.alive] = steps
+        # the continuous outputs before the next step (no step writes them before it does)
+        self.q_m = [S[i].copy() for i in self.q_rows]
+        self.q_true = [S[i].copy() for i in self.q_true_rows]
+        self.applied = [S[i].copy() if i is not None else self.no_current
+                        for i in self.applied_rows]
+
+
+class _Records:
+    """The kept runs' records as an observer: the signal rows of runs ``kept`` after
+    ``steps`` steps into ``rec`` (run, steps, signal)."""
+
+    def __init__(self, rec: np.ndarray, kept: np.ndarray, zero: int) -> None:
+        self.rec, self.kept, self.zero = rec, kept, zero
+
+    def observe(self, steps: int, S: np.ndarray) -> None:
+        self.rec[:, steps, :] = S[:self.zero, self.kept].T
+
+
+class _Series:
+    """The series asked for, of every run, as an observer: rows ``rows`` of the signals after
+    step ``k`` into ``out[:, k, :]`` (series, step, run)."""
+
+    def __init__(self, out: np.ndarray, rows: Sequence[int]) -> None:
+        self.out, self.rows = out, rows
+
+    def observe(self, steps: int, S: np.ndarray) -> None:
+        if steps:
+            self.out[:, steps - 1, :] = S[self.rows]
+
+
 def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
              signals: Sequence[Mapping[str, np.ndarray]], order: str, h: float,
              keep: Sequence[int],
              progress: Callable[[int], None] | None, made: dict[Any, Any],
-             series: Sequence[str] = ()
+             series: Sequence[str] = (), observers: Sequence[Observer] = ()
              ) -> list[Stepped]:
     """Step the runs ``systems`` (each on its table, fed ``signals``) to the end of the
-    longest reference; each run's :class:`Stepped` in the order of ``systems``."""
+    longest reference by the plan's loop (:func:`~orchestration.engines.plan.step_loop`);
+    each run's :class:`Stepped` in the order of ``systems``.  The running metrics, the kept
+    runs' records, the series and any ``observers`` given
+    (:class:`~orchestration.engines.plan.Observer`) observe the signal matrix (a row per
+    signal, a column per run) after the start and after each step."""
     t_wall = time.perf_counter()
     N = len(systems)
     core = core_for("batch", systems)  # the runs on the compiled core (batch_native), or numpy
-    if core is not None:
-        loop: Any = NativeBatch(core, systems, order, h)
-        plan: list[_Group] = []
-    else:
-        loop = prepare(systems, order, h, made)
-        plan = loop.plan
+    loop: Any = NativeBatch(core, systems, order, h) if core is not None else prepare(
+        systems, order, h, made)
     native = isinstance(loop, NativeBatch)
     S, row, zero, sampled_key = loop.S, loop.row, loop.zero, loop.sampled_key
     groups, plans = loop.groups, loop.plans
@@ -238,7 +348,6 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
                 e in {p.name for p in spec(g.kind).outputs} for e in ESTIMATES):
             estimated[g.index] = True
     est_rows = [row.get(f"{CONTOUR}.{e}", zero) for e in ESTIMATES]
-    all_estimated = bool(estimated.all())
     q_rows = [row[f"{PLANT}.q.{a}"] for a in AXES]
     q_true_rows = [row[f"{PLANT}.q_true.{a}"] for a in AXES]
     applied_rows = [row.get(f"{PLANT}.i_applied.{a}") for a in AXES]
@@ -249,83 +358,70 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
     metrics = BatchMetrics([tables[r] for r in firsts], which, i_max)
     ref_k = np.empty((len(REFERENCE_SIGNALS), N))  # the step's reference of each run
     alive = np.ones(N, bool)
-    no_current = np.zeros(N)  # a plant with no applied-current output: never at the limit
     ends = {int(k): np.flatnonzero(lengths == k) for k in np.unique(lengths) if k < n}
     steps = np.zeros(N, int)
     errors: list[str | None] = [None] * N
-    jacobi = plans[0].jacobi
     # the kept runs' records, one array (run, row, signal): a step writes them all at once
     kept = np.array(sorted(set(keep)), dtype=int)
     rec_all = np.empty((len(kept), n + 1, zero))
-    if len(kept):
-        rec_all[:, 0, :] = S[:zero, kept].T
+    records = _Records(rec_all, kept, zero)
     missing = [name for name in series if name not in row]
     if missing:
         raise RunError(f"series {missing} are not signals of the loop; its signals: "
                        f"{sorted(row)}")
     series_rows = [row[name] for name in series]
     kept_series = np.empty((len(series_rows), n, N))
-    if native:  # the rows the steps below read, for every run; the kept runs' records
+    at = [0]  # the step being taken (a failure's step)
+
+    def feed(k: int) -> None:
+        """Step ``k``'s reference of each run into ``S``; the runs whose references are
+        done are no longer counted."""
+        if k in ends:
+            alive[ends[k]] = False
+        np.take(ref_own[k], which, axis=1, out=ref_k)  # (signal, run)
+        S[:len(REFERENCE_SIGNALS)] = ref_k
+        at[0] = k
+
+    def stopped(r: int, message: Callable[[], str]) -> None:
+        """Run ``r`` failed at this step: the first failure of a counted run is its error."""
+        if alive[r]:
+            errors[r] = message()
+            steps[r] = at[0]
+        alive[r] = False
+
+    if native:  # the rows the observers read, for every run; the kept runs' records
         need = sorted({*q_rows, *q_true_rows, *(i for i in applied_rows if i is not None),
                        *(i for i in est_rows if i != zero), *series_rows})
         loop.start(ref_own, which, n, need, kept, rec_all)
 
-    def fail(g: _Group, mask: np.ndarray, message: Callable[[int], str], k: int) -> None:
-        for local in np.flatnonzero(mask):
-            r = int(g.index[local])
-            if alive[r]:
-                errors[r] = f"{g.who} at t = {k * h:.6f} s: {message(local)}"
-                steps[r] = k
-        alive[g.index[mask]] = False
+        def kernel_step(t: float, h: float) -> None:
+            for r, message in loop.step(at[0]):
+                stopped(r, lambda m=message: m)
 
-    def step(g: _Group, u: list[np.ndarray], k: int) -> list[np.ndarray]:
-        y, faults = g.block.array_step(XP, g.state, u, h)
-        for mask, message in faults:
-            if mask.any():
-                fail(g, mask, message, k)
-        return y
+        # the kernel steps the whole plan in its order (core_loop): one turn
+        stepping = [Turn(tuple, _nothing, kernel_step, _nothing)]
+    else:
+        def fail(g: _Group, mask: np.ndarray, message: Callable[[int], str]) -> None:
+            for local in np.flatnonzero(mask):
+                stopped(int(g.index[local]),
+                        lambda i=local: f"{g.who} at t = {at[0] * h:.6f} s: {message(i)}")
 
+        # Jacobi's reads are copies: the writes after the steps must not reach them
+        stepping = turns(loop, copy=plans[0].jacobi, fail=fail)
+    watchers: list[Any] = [_Metrics(metrics, alive, steps, ref_k, frame_own, which, estimated,
+                                    est_rows, q_rows, q_true_rows, applied_rows)]
+    if len(kept) and not native:  # (the kernel fills a native run's record after the start)
+        watchers.append(records)
+    elif len(kept):
+        records.observe(0, S)
+    if series_rows:
+        watchers.append(_Series(kept_series, series_rows))
+    watchers += observers
+    for watcher in watchers:
+        watcher.observe(0, S)
     with np.errstate(all="ignore"):  # a failed run goes on as garbage, masked out
-        for k in range(n):
-            if k in ends:  # these runs' references are done: they are no longer counted
-                alive[ends[k]] = False
-            np.take(ref_own[k], which, axis=1, out=ref_k)  # (signal, run)
-            S[:len(REFERENCE_SIGNALS)] = ref_k
-            # the continuous outputs before the step (row k of the record)
-            q_m = [S[i].copy() for i in q_rows]
-            q_true = [S[i].copy() for i in q_true_rows]
-            applied = [S[i].copy() if i is not None else no_current for i in applied_rows]
-            if native:
-                for r, message in loop.step(k):
-                    if alive[r]:
-                        errors[r] = message
-                        steps[r] = k
-                    alive[r] = False
-            elif jacobi:
-                inputs = [g.read(S, copy=True) for g in plan]
-                outputs = [step(g, u, k) for g, u in zip(plan, inputs, strict=True)]
-                for g, y in zip(plan, outputs, strict=True):
-                    g.write(S, y)
-            else:
-                for g in plan:
-                    g.write(S, step(g, g.read(S, copy=False), k))
-            # row k: the plant before the step, the controllers' outputs at t_k
-            if all_estimated:
-                e_n, e_t = S[est_rows[0]], S[est_rows[1]]
-            else:
-                e_n, e_t = path_errors((frame_own[0][k][which], frame_own[1][k][which]),
-                                       q_m[0], q_m[1], ref_k[0], ref_k[1])
-                if estimated.any():
-                    e_n = np.where(estimated, S[est_rows[0]], e_n)
-                    e_t = np.where(estimated, S[est_rows[1]], e_t)
-            metrics.add(alive, e_n, e_t, q_true, applied, k)
-            steps[alive] = k + 1
-            if len(kept) and not native:  # (the kernel fills a native run's record)
-                rec_all[:, k + 1, :] = S[:zero, kept].T
-            if series_rows:
-                kept_series[:, k, :] = S[series_rows]
-            if progress is not None and (k + 1) % 1000 == 0:
-                progress(k + 1)
+        step_loop(stepping, plans[0].jacobi and not native, n, h, feed=feed, signals=S,
+                  observers=watchers, progress=progress)
     metrics.flush()
     wall = time.perf_counter() - t_wall
     recs = {int(j): rec_all[i] for i, j in enumerate(kept)}
@@ -344,4 +440,8 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
     return done
 
 
-__all__ = ["XP", "Loop", "Stepped", "lockstep", "made_parameters", "prepare"]
+def _nothing(*args: Any) -> None:
+    """A turn's call with nothing to do (the kernel reads and writes its own vectors)."""
+
+
+__all__ = ["XP", "Loop", "Stepped", "lockstep", "made_parameters", "prepare", "turns"]

@@ -8,7 +8,10 @@ Read top to bottom, one run is
    slave per component (direct or FMU backend) and apply the parameters;
 2. **initialize** -- every slave leaves initialization; its initial outputs are read;
 3. **do_step** ``k = 0 .. n-1`` at ``t = t0 + k h`` (an integer step counter, never
-   ``t += h``): the reference row ``k`` is written into the signal vector, then
+   ``t += h``), by the plan's one loop (:func:`orchestration.engines.plan.step_loop`, which
+   the batch and the linearization run too, each slave's calls bound once as a
+   :class:`~orchestration.engines.plan.Turn`): the reference row ``k`` is written into the
+   signal vector, then
 
    - *Gauss-Seidel*: each slave in the declared order reads its inputs from the signal
      vector as it is now (so a controller's output reaches the plant in the same step:
@@ -16,7 +19,10 @@ Read top to bottom, one run is
    - *Jacobi*: all slaves read their inputs first (the previous step's outputs), then all
      step, then all write (as libcosim's fixed-step algorithm does);
 
-   and an observer (:class:`Recorder`, apart from the stepping) records the signal vector;
+   and the observers (:class:`Recorder` and any the caller adds, apart from the stepping:
+   :class:`~orchestration.engines.plan.Observer`) see the signal vector; when every slave
+   is a block of the compiled core the same plan is stepped by ``core_loop`` in C
+   (:mod:`orchestration.engines.native_loop`), the observers shown its rows;
 4. **terminate**.
 
 Recorded rows are aligned in time: row ``k`` holds, for time ``t_k``, the reference, the
@@ -35,6 +41,7 @@ import operator
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -43,7 +50,7 @@ from components.catalogue import SAMPLE_PERIOD
 from components.common.errors import ContouringError
 from components.parameters import ParameterError
 from orchestration.engines import interrupts
-from orchestration.engines.plan import StepPlan, step_plan
+from orchestration.engines.plan import Observer, StepPlan, Turn, step_loop, step_plan
 from orchestration.engines.slaves import (
     DirectSlave,
     NativeSlave,
@@ -97,6 +104,21 @@ def _nan_message(slave: Slave, y: Sequence[float], t: float) -> str:
             f"{', '.join(f'{slave.name}.{n}' for n in bad)} is NaN")
 
 
+def _collector(slave: Slave, sig: list[float], a: int, b: int) -> Callable[[float], None]:
+    """The slave's ``collect(t)`` (:class:`~orchestration.engines.plan.Turn`): its outputs
+    into ``sig[a:b]``, a NaN among them a :class:`SlaveError` naming them."""
+    get_outputs = slave.get_outputs
+
+    def collect(t: float) -> None:
+        y = get_outputs()
+        total = sum(y)  # NaN propagates: one test instead of one per output
+        if total != total:
+            raise SlaveError(_nan_message(slave, y, t))
+        sig[a:b] = y
+
+    return collect
+
+
 def direct_factory(name: str, kind: str) -> Slave:
     """The direct backend: the block of the compiled core (:class:`NativeSlave`, when it is
     built and ``CONTOURING_CORE`` is not ``python``: :func:`fmus.native.core.for_backend`),
@@ -121,6 +143,7 @@ def simulate(
     slave_factory: SlaveFactory = direct_factory,
     progress: Callable[[int], None] | None = None,
     checked: bool = False,
+    observers: Sequence[Observer] = (),
 ) -> RawResult:
     """Run ``system`` against ``reference`` (arrays per signal, one sample per step).
 
@@ -144,6 +167,10 @@ def simulate(
         The caller has already run :func:`~orchestration.engines.slaves.check_parameters`
         on exactly these components (:func:`orchestration.run.run` does, before any FMU is
         looked for), so the master does not check them again.
+    observers : sequence of Observer
+        Observers of the loop beside the master's own :class:`Recorder`
+        (:class:`orchestration.engines.plan.Observer`): each sees the signal vector after
+        initialization and after each step.
     """
     if not (isinstance(step_size, float | int) and math.isfinite(step_size) and step_size > 0):
         raise MasterError(f"step_size must be a positive number of seconds, got {step_size!r}")
@@ -203,9 +230,8 @@ def simulate(
     n_ref = len(ref_names)
     sig = [0.0] * n_sig
     recorder = Recorder(plan_, n)
-    observe = recorder.observe
+    watchers = [recorder, *observers]
     error: str | None = None
-    k_done = 0
     t_wall = time.perf_counter()
     h = float(step_size)
     deferred = contextlib.ExitStack()  # Ctrl-C waits for the end of a step, until the finally
@@ -217,47 +243,28 @@ def simulate(
         for s, _, a, b in plan:
             s.initialize()
             sig[a:b] = s.get_outputs()
-        observe(sig)
+        for watcher in watchers:
+            watcher.observe(0, sig)
         # 3. do_step
-        def collect(s: Slave, a: int, b: int, t: float) -> None:
-            y = s.get_outputs()
-            total = sum(y)  # NaN propagates: one test instead of one per output
-            if total != total:
-                raise SlaveError(_nan_message(s, y, t))
-            sig[a:b] = y
-
-        jacobi = plan_.jacobi
         native = [s for s, _, _, _ in plan if isinstance(s, NativeSlave)]
         if n_ref and len(native) == len(plan):  # every block on the core: the loop in C
             from orchestration.engines.native_loop import simulate_native
 
             k_done, error, interrupted = simulate_native(
                 native[0].block.core, plan_, native, ref_array, n, start_time, h, recorder,
-                progress, stop)
-            if interrupted:
-                error = f"{interrupts.message(stop())} at t = {start_time + k_done * h:.6f} s"
-        for k in range(0 if len(native) == len(plan) and n_ref else n):  # the reference loop
-            t = start_time + k * h
-            sig[0:n_ref] = ref_rows[k]
-            if jacobi:
-                inputs = [getter(sig) for _, getter, _, _ in plan]
-                for (s, _, _, _), u in zip(plan, inputs, strict=True):
-                    s.set_inputs(u)
-                    s.do_step(t, h)
-                for s, _, a, b in plan:
-                    collect(s, a, b, t)
-            else:
-                for s, getter, a, b in plan:
-                    s.set_inputs(getter(sig))
-                    s.do_step(t, h)
-                    collect(s, a, b, t)
-            observe(sig)
-            k_done = k + 1
-            if progress is not None and k_done % 1000 == 0:
-                progress(k_done)
-            if stop():
-                error = f"{interrupts.message(stop())} at t = {start_time + k_done * h:.6f} s"
-                break
+                progress, stop, observers)
+            signum = stop() if interrupted else 0
+        else:  # the plan's loop (plan.step_loop), each slave's turn bound once
+            def feed(k: int) -> None:
+                sig[0:n_ref] = ref_rows[k]
+
+            turns = [Turn(partial(getter, sig), s.set_inputs, s.do_step, _collector(s, sig, a, b))
+                     for s, getter, a, b in plan]
+            k_done, signum = step_loop(turns, plan_.jacobi, n, h, feed=feed, signals=sig,
+                                       observers=watchers, t0=start_time, progress=progress,
+                                       stop=stop)
+        if signum:
+            error = f"{interrupts.message(signum)} at t = {start_time + k_done * h:.6f} s"
     except SlaveError as exc:
         error = str(exc)
     finally:
@@ -285,10 +292,10 @@ class Recorder:
         self.rec = np.empty((n_steps + 1, plan.size))
         self.rows = 0
 
-    def observe(self, sig: Sequence[float]) -> None:
-        """Record the signal vector now (after initialization, then after each step)."""
-        self.rec[self.rows] = sig
-        self.rows += 1
+    def observe(self, steps: int, sig: Sequence[float]) -> None:
+        """Record the signal vector after ``steps`` steps (0: after initialization)."""
+        self.rec[steps] = sig
+        self.rows = steps + 1
 
     def result(self, **kwargs) -> RawResult:
         """What was observed, as :func:`record` gives it (``kwargs``: its keywords)."""

@@ -120,14 +120,18 @@ class Kernel:
 def simulate_native(core: Any, plan: StepPlan, slaves: Sequence[Any], ref_rows: np.ndarray,
                     n: int, start_time: float, h: float, recorder: Any,
                     progress: Callable[[int], None] | None,
-                    stop: Callable[[], Any]) -> tuple[int, str | None, bool]:
+                    stop: Callable[[], Any],
+                    observers: Sequence[Any] = ()) -> tuple[int, str | None, bool]:
     """The master's steps 3 (``do_step``, recorded) for one run on the core: the slaves
     (:class:`~orchestration.engines.slaves.NativeSlave`, set up and initialized, their
     outputs recorded) in the plan's order, ``ref_rows`` ``(n, n_feed)``.
 
-    The recorder's rows are filled by the kernel (1,000 steps a call); the master's
-    progress calls and interruption checks come at the same multiples of 1,000 steps.
-    Returns ``(steps done, error or None, interrupted)``.
+    The recorder's rows are filled by the kernel (1,000 steps a call); the other
+    ``observers`` (:class:`orchestration.engines.plan.Observer`) are shown each of those
+    rows after the call, as :func:`~orchestration.engines.plan.step_loop` shows them the
+    signal vector after each step; the master's progress calls and interruption checks
+    come at the same multiples of 1,000 steps.  Returns ``(steps done, error or None,
+    interrupted)``.
     """
     kinds_p_x = [(s.block, np.frombuffer(s.p), np.frombuffer(s.x).reshape(1, -1))
                  for s in slaves]
@@ -144,11 +148,14 @@ def simulate_native(core: Any, plan: StepPlan, slaves: Sequence[Any], ref_rows: 
         end = min(n, (k // CHUNK + 1) * CHUNK)
         out = recorder.rec[recorder.rows:recorder.rows + end - k]
         kernel.run(ref, which, k, end - k, start_time, h, out, slots, cols, 1)
-        if kernel.fail_step[0] >= 0:
-            failed = int(kernel.fail_step[0])
-            recorder.rows += failed - k
+        failed = int(kernel.fail_step[0])
+        done = failed if failed >= 0 else end
+        recorder.rows += done - k
+        for observer in observers:  # the rows the kernel recorded, one step at a time
+            for j in range(done - k):
+                observer.observe(k + j + 1, out[j])
+        if failed >= 0:
             return failed, kernel.error(0, h, start_time), False
-        recorder.rows += end - k
         k = end
         if progress is not None and k % 1000 == 0:
             progress(k)

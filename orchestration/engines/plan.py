@@ -1,21 +1,33 @@
-"""The stepping plan: the order of a system's blocks and their connections, computed once.
+"""The stepping plan and the one loop that steps it.
 
 libcosim's idea: an *algorithm* (the order of the calls and where each input comes from)
 apart from the *execution* (the slaves doing the steps) and the *observers* (the
-recording).  :func:`step_plan` turns a :class:`~orchestration.system.System` into a
-:class:`StepPlan`: one flat signal vector (the reference signals the master feeds first,
-then each component's outputs contiguously, in the order, then a constant zero for the
-inputs declared open), and per component the slots its inputs read and the range its
-outputs write.  The master (:func:`orchestration.engines.master.simulate`) and the batch
-backend (:mod:`orchestration.engines.batch`) both step from it, Gauss-Seidel (each block
-reads the vector as it is when its turn comes) or Jacobi (all read first); the index
-arrays are precomputed here, so the plan adds no work per step.
+recording, the metrics).  :func:`step_plan` turns a :class:`~orchestration.system.System`
+into a :class:`StepPlan`: one flat signal vector (the reference signals the master feeds
+first, then each component's outputs contiguously, in the order, then a constant zero for
+the inputs declared open), and per component the slots its inputs read and the range its
+outputs write; the index arrays are precomputed here, so the plan adds no work per step.
+
+:func:`step_loop` is the loop every engine of the project runs (fmpy's ``simulation.py``
+shape, read top to bottom): per step the feed, then each unit's turn in the plan's order,
+Gauss-Seidel (each unit reads the vector as it is when its turn comes) or Jacobi (all read
+first, then all step, then all write), then the observers.  A unit's turn is the slave
+protocol's calls, bound once (:class:`Turn`): the master's slaves
+(:func:`orchestration.engines.master.simulate`), the batch's groups of runs as arrays
+(:func:`orchestration.engines.batch_loop.lockstep`, one turn for the whole plan on the
+compiled core) and the linearization's perturbed runs
+(:func:`orchestration.tuning.linearize._step`) are all stepped here.  An observer
+(:class:`Observer`: the master's :class:`~orchestration.engines.master.Recorder`, the
+batch's metrics and records) sees the signals after initialization and after each step and
+never steps anything.  The compiled core's ``core_loop`` (``fmus/native/core/loop.c``) is
+this loop in C for the blocks of the core.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any, NamedTuple, Protocol
 
 from components.catalogue import spec
 from orchestration.system import (
@@ -116,3 +128,76 @@ def step_plan(system: System, mode: str, feed: Sequence[str] = REFERENCE_SIGNALS
         steps.append(PlanStep(name, comp.kind, entry.sampled, sources,
                               tuple(slot[s] if s else zero for s in sources), ranges[name]))
     return StepPlan(mode, tuple(signals), tuple(sampled), tuple(steps), len(feed))
+
+
+class Observer(Protocol):
+    """What the loop tells its observers (libcosim's observers, fmpy's ``Recorder``).
+
+    ``observe(steps, signals)`` is called with ``steps = 0`` after initialization (by the
+    engine, before its loop) and ``steps = k + 1`` after step ``k``; ``signals`` is the
+    engine's signal vector in the plan's slots: the master's one run (a sequence of
+    ``plan.size`` floats), the batch's runs (a ``(signals + 1, runs)`` array, a column per
+    run).  It is the loop's own vector, valid during the call only: an observer copies
+    what it keeps.
+    """
+
+    def observe(self, steps: int, signals: Any) -> None:
+        """The signals after ``steps`` steps."""
+
+
+class Turn(NamedTuple):
+    """One unit's turn in a step, its calls bound once (the slave protocol's order).
+
+    ``read()`` gives the unit's inputs from the signal vector, ``set_inputs(u)`` and
+    ``do_step(t, h)`` step it, ``collect(t)`` writes its outputs into the vector (checked,
+    ``t`` naming the time of a failure).  A unit that fails raises, or (the batch) marks
+    its failed runs and goes on.
+    """
+
+    read: Callable[[], Any]
+    set_inputs: Callable[[Any], None]
+    do_step: Callable[[float, float], None]
+    collect: Callable[[float], None]
+
+
+def step_loop(turns: Sequence[Turn], jacobi: bool, n: int, h: float, *,
+              feed: Callable[[int], None], signals: Any = None,
+              observers: Sequence[Observer] = (), t0: float = 0.0, k0: int = 0,
+              progress: Callable[[int], None] | None = None,
+              stop: Callable[[], int] | None = None) -> tuple[int, int]:
+    """Steps ``k0 .. n - 1`` of the units ``turns`` (in the plan's order) at
+    ``t = t0 + k h`` (an integer step counter, never ``t += h``).
+
+    Per step ``k``: ``feed(k)`` writes the reference row ``k`` into the signal vector; each
+    unit takes its turn, Gauss-Seidel or (``jacobi``) Jacobi; each observer sees
+    ``signals`` after the step; ``progress(k + 1)`` every 1000 steps; then ``stop()``
+    (a signal number, 0 for none: :func:`orchestration.engines.interrupts.deferred`) ends
+    the loop between two steps.  Returns ``(steps done, the signal that stopped it or 0)``;
+    a unit's exception propagates, what was observed before it kept by the observers.
+    """
+    observes = [observer.observe for observer in observers]
+    for k in range(k0, n):
+        t = t0 + k * h
+        feed(k)
+        if jacobi:  # all read the previous step's outputs, then all step, then all write
+            inputs = [turn.read() for turn in turns]
+            for turn, u in zip(turns, inputs, strict=True):
+                turn.set_inputs(u)
+                turn.do_step(t, h)
+            for turn in turns:
+                turn.collect(t)
+        else:  # each reads the vector as it is when its turn comes (the zero-delay loop)
+            for read, set_inputs, do_step, collect in turns:
+                set_inputs(read())
+                do_step(t, h)
+                collect(t)
+        done = k + 1
+        for observe in observes:
+            observe(done, signals)
+        if progress is not None and done % 1000 == 0:
+            progress(done)
+        if stop is not None:
+            signum = stop()
+            if signum:
+                return done, signum
+    return max(n, k0), 0

@@ -37,7 +37,7 @@ sensitivity against the hand-derived one of a PD loop.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from types import SimpleNamespace
@@ -49,6 +49,8 @@ import pandas as pd
 from components.catalogue import SAMPLE_PERIOD
 from components.roles import AXES, PLANT
 from orchestration.engines.batch import XP, Loop, prepare
+from orchestration.engines.batch_loop import turns
+from orchestration.engines.plan import step_loop
 from orchestration.system import GAUSS_SEIDEL, REFERENCE_SIGNALS, build_system
 from trajectory.table import COLUMNS, ReferenceTable
 
@@ -203,28 +205,30 @@ def _reference_rows(table: ReferenceTable) -> np.ndarray:
 def _step(loop: Loop, h: float, ref: np.ndarray, d: np.ndarray | None = None
           ) -> list[np.ndarray] | None:
     """One Gauss-Seidel or Jacobi step of ``loop`` with the reference ``ref`` (per-run
-    columns or one value per signal); ``d`` (2, N) is added to the plant's inputs.  Returns
-    the plant's inputs as read (the commanded current)."""
+    columns or one value per signal), by the plan's loop
+    (:func:`orchestration.engines.plan.step_loop`, the master's and the batch's); ``d``
+    (2, N) is added to the plant's inputs.  Returns the plant's inputs as read (the
+    commanded current)."""
     S = loop.S
-    S[:len(REFERENCE_SIGNALS)] = ref if ref.ndim == 2 else ref[:, None]
-    jacobi = loop.plans[0].jacobi
-    read = None
-    inputs = [g.read(S, copy=True) for g in loop.plan] if jacobi else None
-    outputs = []
-    for j, g in enumerate(loop.plan):
-        u = inputs[j] if jacobi else g.read(S, copy=True)
-        if g.name == PLANT:
-            read = [np.array(x, float) for x in u]
-            if d is not None:
-                u = [u[a] + d[a] for a in range(len(AXES))] + list(u[len(AXES):])
-        y, _ = g.block.array_step(XP, g.state, u, h)
-        if jacobi:
-            outputs.append((g, y))
-        else:
-            g.write(S, y)
-    for g, y in outputs:
-        g.write(S, y)
-    return read
+    read: list[list[np.ndarray]] = []
+
+    def feed(k: int) -> None:
+        S[:len(REFERENCE_SIGNALS)] = ref if ref.ndim == 2 else ref[:, None]
+
+    def plant_inputs(inputs: Callable[[], list[np.ndarray]]) -> Callable[[], list[np.ndarray]]:
+        def disturbed() -> list[np.ndarray]:
+            u = inputs()
+            read.append([np.array(x, float) for x in u])
+            if d is None:
+                return u
+            return [u[a] + d[a] for a in range(len(AXES))] + list(u[len(AXES):])
+        return disturbed
+
+    # every read a copy (the state a step keeps must not see a later write); no fault looked at
+    stepping = [turn._replace(read=plant_inputs(turn.read)) if g.name == PLANT else turn
+                for g, turn in zip(loop.plan, turns(loop, copy=True), strict=True)]
+    step_loop(stepping, loop.plans[0].jacobi, 1, h, feed=feed)
+    return read[-1] if read else None
 
 
 def _state_paths(loop: Loop, h: float, table: ReferenceTable
