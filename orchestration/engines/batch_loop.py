@@ -7,14 +7,20 @@ an array of N values).  The runs are grouped by component, block and wiring
 (:func:`prepare`), and each group steps its runs at once; the signals of all runs are one
 matrix (a row per ``"<Component>.<port>"``, a column per run), each group reading its
 inputs from the rows its connections name and writing its outputs to its own rows.  The
-loop and its alignment are the master's (:mod:`orchestration.engines.master`): Gauss-Seidel
-(each component reading the others' latest outputs, in the system's order) or Jacobi (each
-reading the outputs of the last step); row ``k`` of a record holds the continuous blocks'
-outputs before step ``k`` and the sampled blocks' outputs computed at ``t_k``.
+loop is the master's, :func:`orchestration.engines.plan.step_loop`, each group a unit of it
+(:func:`turns`: the slave protocol over arrays): Gauss-Seidel (each component reading the
+others' latest outputs, in the system's order) or Jacobi (each reading the outputs of the
+last step); on the compiled core (:mod:`orchestration.engines.batch_native`) the kernel
+steps the whole plan as one turn.  Row ``k`` of a record holds the continuous blocks'
+outputs before step ``k`` and the sampled blocks' outputs computed at ``t_k`` (the
+master's alignment, :func:`orchestration.engines.master.record`).
 
-:func:`lockstep` steps the loop along the runs' references, feeding each step to the
-running metrics (:class:`orchestration.engines.batch_metrics.BatchMetrics`) and keeping the
-records asked for; the API and its checks are :mod:`orchestration.engines.batch`.
+:func:`lockstep` steps the loop along the runs' references; what it keeps are observers of
+the loop (:class:`orchestration.engines.plan.Observer`, the master's
+:class:`~orchestration.engines.master.Recorder`'s interface): the running metrics
+(:class:`orchestration.engines.batch_metrics.BatchMetrics`, attached as it is), the records
+of the kept runs, the series asked for, and any the caller adds.  The API and its checks
+are :mod:`orchestration.engines.batch`.
 """
 
 from __future__ import annotations
