@@ -241,7 +241,7 @@ def turns(loop: Loop, copy: bool,
     out = []
     for g in loop.plan:
         unit = _ArraySlave(g, loop.S, fail)
-        out.append(Turn(partial(g.read, loop.S, copy), unit.set_inputs, unit.do_step,
+        out.append(Turn(partial(g.read, copy=copy), unit.set_inputs, unit.do_step,
                         unit.collect))
     return out
 
@@ -405,7 +405,7 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
                 stopped(r, lambda m=message: m)
 
         # the kernel steps the whole plan in its order (core_loop): one turn
-        stepping = [Turn(tuple, _nothing, kernel_step, _nothing)]
+        stepping = [Turn(_nothing, _nothing, kernel_step, _nothing)]
     else:
         def fail(g: _Group, mask: np.ndarray, message: Callable[[int], str]) -> None:
             for local in np.flatnonzero(mask):

@@ -41,7 +41,6 @@ import operator
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import partial
 from typing import Any
 
 import numpy as np
@@ -258,7 +257,7 @@ def simulate(
             def feed(k: int) -> None:
                 sig[0:n_ref] = ref_rows[k]
 
-            turns = [Turn(partial(getter, sig), s.set_inputs, s.do_step, _collector(s, sig, a, b))
+            turns = [Turn(getter, s.set_inputs, s.do_step, _collector(s, sig, a, b))
                      for s, getter, a, b in plan]
             k_done, signum = step_loop(turns, plan_.jacobi, n, h, feed=feed, signals=sig,
                                        observers=watchers, t0=start_time, progress=progress,

@@ -11,7 +11,7 @@ outputs write; the index arrays are precomputed here, so the plan adds no work p
 :func:`step_loop` is the loop every engine of the project runs (fmpy's ``simulation.py``
 shape, read top to bottom): per step the feed, then each unit's turn in the plan's order,
 Gauss-Seidel (each unit reads the vector as it is when its turn comes) or Jacobi (all read
-first, then all step, then all write), then the observers.  A unit's turn is the slave
+and step, then all write), then the observers.  A unit's turn is the slave
 protocol's calls, bound once (:class:`Turn`): the master's slaves
 (:func:`orchestration.engines.master.simulate`), the batch's groups of runs as arrays
 (:func:`orchestration.engines.batch_loop.lockstep`, one turn for the whole plan on the
@@ -148,13 +148,14 @@ class Observer(Protocol):
 class Turn(NamedTuple):
     """One unit's turn in a step, its calls bound once (the slave protocol's order).
 
-    ``read()`` gives the unit's inputs from the signal vector, ``set_inputs(u)`` and
+    ``read(signals)`` gives the unit's inputs from the signal vector, ``set_inputs(u)`` and
     ``do_step(t, h)`` step it, ``collect(t)`` writes its outputs into the vector (checked,
-    ``t`` naming the time of a failure).  A unit that fails raises, or (the batch) marks
-    its failed runs and goes on.
+    ``t`` naming the time of a failure).  Only ``collect`` writes the vector, so in Jacobi
+    order every unit's read before the first ``collect`` sees the last step's outputs.  A
+    unit that fails raises, or (the batch) marks its failed runs and goes on.
     """
 
-    read: Callable[[], Any]
+    read: Callable[[Any], Any]
     set_inputs: Callable[[Any], None]
     do_step: Callable[[float, float], None]
     collect: Callable[[float], None]
@@ -179,16 +180,15 @@ def step_loop(turns: Sequence[Turn], jacobi: bool, n: int, h: float, *,
     for k in range(k0, n):
         t = t0 + k * h
         feed(k)
-        if jacobi:  # all read the previous step's outputs, then all step, then all write
-            inputs = [turn.read() for turn in turns]
-            for turn, u in zip(turns, inputs, strict=True):
-                turn.set_inputs(u)
-                turn.do_step(t, h)
-            for turn in turns:
-                turn.collect(t)
+        if jacobi:  # all read and step before any writes: each reads the last step's outputs
+            for read, set_inputs, do_step, _ in turns:
+                set_inputs(read(signals))
+                do_step(t, h)
+            for _, _, _, collect in turns:
+                collect(t)
         else:  # each reads the vector as it is when its turn comes (the zero-delay loop)
             for read, set_inputs, do_step, collect in turns:
-                set_inputs(read())
+                set_inputs(read(signals))
                 do_step(t, h)
                 collect(t)
         done = k + 1

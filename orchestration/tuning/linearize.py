@@ -215,9 +215,10 @@ def _step(loop: Loop, h: float, ref: np.ndarray, d: np.ndarray | None = None
     def feed(k: int) -> None:
         S[:len(REFERENCE_SIGNALS)] = ref if ref.ndim == 2 else ref[:, None]
 
-    def plant_inputs(inputs: Callable[[], list[np.ndarray]]) -> Callable[[], list[np.ndarray]]:
-        def disturbed() -> list[np.ndarray]:
-            u = inputs()
+    def plant_inputs(inputs: Callable[[np.ndarray], list[np.ndarray]]
+                     ) -> Callable[[np.ndarray], list[np.ndarray]]:
+        def disturbed(signals: np.ndarray) -> list[np.ndarray]:
+            u = inputs(signals)
             read.append([np.array(x, float) for x in u])
             if d is None:
                 return u
@@ -227,7 +228,7 @@ def _step(loop: Loop, h: float, ref: np.ndarray, d: np.ndarray | None = None
     # every read a copy (the state a step keeps must not see a later write); no fault looked at
     stepping = [turn._replace(read=plant_inputs(turn.read)) if g.name == PLANT else turn
                 for g, turn in zip(loop.plan, turns(loop, copy=True), strict=True)]
-    step_loop(stepping, loop.plans[0].jacobi, 1, h, feed=feed)
+    step_loop(stepping, loop.plans[0].jacobi, 1, h, feed=feed, signals=S)
     return read[-1] if read else None
 
 

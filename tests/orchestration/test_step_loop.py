@@ -31,7 +31,7 @@ class Accumulator:
         self.sig, self.src, self.dst, self.x, self.u, self.times = sig, src, dst, 0.0, 0.0, []
 
     def turn(self):
-        return Turn(lambda: self.sig[self.src], self.set_inputs, self.do_step, self.collect)
+        return Turn(lambda sig: sig[self.src], self.set_inputs, self.do_step, self.collect)
 
     def set_inputs(self, u):
         self.u = u
@@ -111,7 +111,7 @@ def test_a_unit_that_raises_ends_the_loop_with_the_rows_before_it_observed():
         if t >= 2.0:
             raise RuntimeError(f"failed at {t}")
 
-    turn = Turn(lambda: sig[0], lambda u: None, do_step, lambda t: None)
+    turn = Turn(lambda sig: sig[0], lambda u: None, do_step, lambda t: None)
     with pytest.raises(RuntimeError, match=r"failed at 2\.0"):
         step_loop([turn], False, 10, 1.0, feed=lambda k: None, signals=sig, observers=[obs])
     assert obs.steps == [1, 2]
