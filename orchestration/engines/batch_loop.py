@@ -28,7 +28,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import partial
 from types import SimpleNamespace
 from typing import Any
 
@@ -208,13 +207,16 @@ class _ArraySlave:
     (:func:`turns`).  ``fail(group, mask, message)`` is told of each fault of a step (runs
     ``mask`` of the group), or the faults are not looked at (``None``: the linearization)."""
 
-    __slots__ = ("S", "fail", "group", "u", "y")
+    __slots__ = ("S", "copy", "fail", "group", "u", "y")
 
-    def __init__(self, group: _Group, S: np.ndarray,
+    def __init__(self, group: _Group, S: np.ndarray, copy: bool,
                  fail: Callable[[_Group, np.ndarray, Callable[[int], str]], None] | None) -> None:
-        self.group, self.S, self.fail = group, S, fail
+        self.group, self.S, self.copy, self.fail = group, S, copy, fail
         self.u: list[np.ndarray] = []
         self.y: list[np.ndarray] = []
+
+    def read(self, S: np.ndarray) -> list[np.ndarray]:
+        return self.group.read(S, self.copy)
 
     def set_inputs(self, u: list[np.ndarray]) -> None:
         self.u = u
@@ -240,9 +242,8 @@ def turns(loop: Loop, copy: bool,
     ``array_step`` and writes its outputs' rows; ``fail`` as :class:`_ArraySlave`'s."""
     out = []
     for g in loop.plan:
-        unit = _ArraySlave(g, loop.S, fail)
-        out.append(Turn(partial(g.read, copy=copy), unit.set_inputs, unit.do_step,
-                        unit.collect))
+        unit = _ArraySlave(g, loop.S, copy, fail)
+        out.append(Turn(unit.read, unit.set_inputs, unit.do_step, unit.collect))
     return out
 
 
