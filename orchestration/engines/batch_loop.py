@@ -252,7 +252,9 @@ class _Metrics:
     attached as it is) as an observer of the loop: after step ``k`` each run's e_n, e_t
     (the contour block's estimates, else measured from the plant's position before the step
     and the run's own reference frame), true position and applied current before the step,
-    the runs still counted (``alive``); ``steps`` counts each counted run's steps."""
+    the runs still counted (``alive``); ``steps`` counts each counted run's steps.  Of the
+    accumulator it calls ``add`` only (``flush`` and ``metrics`` after the loop are
+    :func:`lockstep`'s), so its internals are its own."""
 
     def __init__(self, metrics: BatchMetrics, alive: np.ndarray, steps: np.ndarray,
                  ref_k: np.ndarray, frame_own: Sequence[np.ndarray], which: np.ndarray,
