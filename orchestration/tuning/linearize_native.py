@@ -30,7 +30,7 @@ import numpy as np
 
 from components.roles import AXES, PLANT
 from orchestration.engines.batch_native import _Rows
-from orchestration.engines.plan import step_plan
+from orchestration.engines.plan import Turn, step_loop, step_plan
 from orchestration.tuning.linearize import LinearLoop, _reduce_all, differences, perturbations
 
 
@@ -45,6 +45,39 @@ def _held_signals(plan: Any) -> list[int]:
                 held.add(slot)
         written.update(range(*st.outputs))
     return sorted(held)
+
+
+class _CoreRows:
+    """One block of the core over the runs' rows (``p``, ``x``: ``(runs, np)``, ``(runs, nx)``;
+    ``sig``: ``(runs, plan.size)``) as a :class:`~orchestration.engines.plan.Turn`; the
+    plant's inputs as read appended to ``read``, then moved by ``d`` (``(runs, axes)``)."""
+
+    def __init__(self, st: Any, block: Any, p: np.ndarray, x: np.ndarray, sig: np.ndarray,
+                 read: list[np.ndarray], d: np.ndarray | None) -> None:
+        self.st, self.block, self.p, self.x, self.sig = st, block, p, x, sig
+        self.read, self.d = read, d
+        self.u = self.y = np.empty(0)
+
+    def turn(self) -> Turn:
+        return Turn(self.inputs, self.set_inputs, self.do_step, self.collect)
+
+    def inputs(self, sig: np.ndarray) -> np.ndarray:
+        u = np.ascontiguousarray(sig[:, list(self.st.inputs)])
+        if self.st.name == PLANT:
+            self.read.append(u[:, :len(AXES)].copy())
+            if self.d is not None:
+                u[:, :len(AXES)] += self.d.T
+        return u
+
+    def set_inputs(self, u: np.ndarray) -> None:
+        self.u = u
+
+    def do_step(self, t: float, h: float) -> None:
+        self.y = np.empty((len(self.sig), self.block.ny))
+        self.block.step_many(len(self.sig), self.p, self.x, self.u, self.y, t, h)
+
+    def collect(self, t: float) -> None:
+        self.sig[:, slice(*self.st.outputs)] = self.y
 
 
 def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order: str, h: float,
@@ -73,26 +106,17 @@ def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order:
         X.append(x)
 
     def step(k: int, ref: np.ndarray, d: np.ndarray | None = None) -> np.ndarray:
-        sig[:, :plan.n_feed] = ref
-        N = len(sig)
-        inputs = [np.ascontiguousarray(sig[:, list(st.inputs)]) for st in plan.steps] \
-            if plan.jacobi else None
-        outputs, read = [], None
-        for j, (st, block) in enumerate(zip(plan.steps, blocks, strict=True)):
-            u = inputs[j] if inputs is not None else np.ascontiguousarray(sig[:, list(st.inputs)])
-            if st.name == PLANT:
-                read = u[:, :len(AXES)].copy()
-                if d is not None:
-                    u[:, :len(AXES)] += d.T
-            y = np.empty((N, block.ny))
-            block.step_many(N, P[j], X[j], u, y, k * h, h)
-            if plan.jacobi:
-                outputs.append((st, y))
-            else:
-                sig[:, slice(*st.outputs)] = y
-        for st, y in outputs:
-            sig[:, slice(*st.outputs)] = y
-        return read
+        """Step ``k`` of every run by the plan's loop (:func:`~orchestration.engines.plan.
+        step_loop`), each block a turn over its rows; returns the plant's inputs as read."""
+        read: list[np.ndarray] = []
+
+        def feed(_: int) -> None:
+            sig[:, :plan.n_feed] = ref
+
+        stepping = [_CoreRows(st, block, P[j], X[j], sig, read, d).turn()
+                    for j, (st, block) in enumerate(zip(plan.steps, blocks, strict=True))]
+        step_loop(stepping, plan.jacobi, k + 1, h, feed=feed, signals=sig, k0=k)
+        return read[-1]
 
     for k in range(warmup):
         step(k, refs[:, k, :])

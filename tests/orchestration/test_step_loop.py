@@ -193,6 +193,9 @@ def test_on_the_core_the_masters_and_the_batchs_observers_see_the_same_bits(monk
                  observers=[batch])
     simulate(system, reference, observers=[master])  # the C loop, the observers shown its rows
     assert batch_loop[0] == 1  # the batch's kernel is one turn of the plan's loop
+    with calls_of(plan_module.step_loop) as linear:
+        linearize([({}, 0.0), ({}, 1.0)])  # on the core: the declared layout
+    assert linear[0] == 3 + 1  # the warm-up steps, the perturbed step
     assert master.steps == batch.steps == list(range(len(table) + 1))
     # the batch on the core copies out only the rows its metrics and records read
     q = step_plan(system, GAUSS_SEIDEL).signals.index("Plant.q.x")
