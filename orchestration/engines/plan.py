@@ -162,19 +162,21 @@ class Turn(NamedTuple):
 
 
 def step_loop(turns: Sequence[Turn], jacobi: bool, n: int, h: float, *,
-              feed: Callable[[int], None], signals: Any = None,
+              feed: Callable[[int], None], signals: Any,
               observers: Sequence[Observer] = (), t0: float = 0.0, k0: int = 0,
               progress: Callable[[int], None] | None = None,
               stop: Callable[[], int] | None = None) -> tuple[int, int]:
     """Steps ``k0 .. n - 1`` of the units ``turns`` (in the plan's order) at
     ``t = t0 + k h`` (an integer step counter, never ``t += h``).
 
-    Per step ``k``: ``feed(k)`` writes the reference row ``k`` into the signal vector; each
-    unit takes its turn, Gauss-Seidel or (``jacobi``) Jacobi; each observer sees
-    ``signals`` after the step; ``progress(k + 1)`` every 1000 steps; then ``stop()``
-    (a signal number, 0 for none: :func:`orchestration.engines.interrupts.deferred`) ends
-    the loop between two steps.  Returns ``(steps done, the signal that stopped it or 0)``;
-    a unit's exception propagates, what was observed before it kept by the observers.
+    ``signals`` is the signal vector (the master's list, the batch's matrix) each turn's
+    ``read`` is given and the observers are shown.  Per step ``k``: ``feed(k)`` writes the
+    reference row ``k`` into it; each unit takes its turn, Gauss-Seidel or (``jacobi``)
+    Jacobi; each observer sees ``signals`` after the step; ``progress(k + 1)`` every 1000
+    steps; then ``stop()`` (a signal number, 0 for none:
+    :func:`orchestration.engines.interrupts.deferred`) ends the loop between two steps.
+    Returns ``(steps done, the signal that stopped it or 0)``; a unit's exception
+    propagates, what was observed before it kept by the observers.
     """
     observes = [observer.observe for observer in observers]
     for k in range(k0, n):
