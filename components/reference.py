@@ -29,6 +29,7 @@ TrajectoryReference FMU needs nothing installed; the look-ahead is
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from components import table as reference_table
@@ -74,6 +75,9 @@ class ReferencePlayer:
     ----------
     params : ReferenceParams
         ``table`` names the CSV file (format of :mod:`components.table`).
+    columns : mapping, optional
+        The table's columns (:func:`components.table.read`'s), when the caller holds the
+        table in memory: ``table`` is not read then.
 
     Ports (DESIGN.md, TrajectoryReference): no inputs; outputs ``q_ref.*`` [m],
     ``v_ref.*`` [m/s], ``a_ref.*`` [m/s2].
@@ -90,11 +94,13 @@ class ReferencePlayer:
         for port in xy(name.partition(".")[0], UNITS[name], meaning)
     )
 
-    def __init__(self, params: ReferenceParams | None = None) -> None:
+    def __init__(self, params: ReferenceParams | None = None,
+                 columns: Mapping[str, Sequence[float]] | None = None) -> None:
         self.params = params if params is not None else ReferenceParams()
-        if not self.params.table:
-            raise ParameterError("parameter 'table' must name a reference table CSV file, got ''")
-        columns = reference_table.read(self.params.table)
+        if columns is None:  # else the table's columns, handed over in memory
+            if not self.params.table:
+                raise ParameterError("parameter 'table' must name a reference table CSV file, got ''")
+            columns = reference_table.read(self.params.table)
         self.times = columns["t"]
         self.period = self.times[-1] / (len(self.times) - 1)
         p = self.params

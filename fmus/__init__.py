@@ -20,6 +20,8 @@ from components.catalogue import CATALOGUE, NAMES
 #: The FMUs, in the order they are built and documented (the catalogue's order; a block
 #: that runs on the direct backend only so far, ``fmu = False``, is not one).
 FMU_NAMES = tuple(name for name in NAMES if CATALOGUE[name].fmu)
+#: The FMU that carries a reference table (in ``resources/``): the player of the Reference role.
+PLAYER = "TrajectoryReference"
 #: The FMI versions the build makes.
 FMI_VERSIONS = (2, 3)
 #: Environment variable that overrides the FMU cache folder (:func:`cache_dir`).

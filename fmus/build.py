@@ -59,6 +59,7 @@ import tempfile
 import zipfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import Protocol
 from xml.etree import ElementTree as ET
 
 import components
@@ -67,7 +68,7 @@ from components.catalogue import spec
 from components.common.atomic import atomic_outputs
 from components.parameters import describe, flatten, with_values
 from components.values import kind_of, to_text
-from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES
+from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES, PLAYER
 from fmus._adapter import START_FILE
 from fmus.description import (  # re-exported: the build's API (fmus.native.build, the CLI, tests)
     BUILDERS,
@@ -81,8 +82,6 @@ FMUS_DIR = Path(__file__).resolve().parent
 COMPONENTS_DIR = Path(components.__file__).resolve().parent
 #: The runtime modules of ``fmus/`` bundled into the FMUs of each FMI version.
 RUNTIMES = {2: ("_adapter.py", "_slave.py"), 3: ("_adapter.py", "_slave3.py")}
-#: The FMU that carries a reference table (in ``resources/``, file :data:`TABLE_FILE`).
-PLAYER = "TrajectoryReference"
 TABLE_FILE = reference_table.FILE_NAME
 DEFAULT_OUT = DEFAULT_OUTS[2]
 #: Package-name prefix of the vendored code inside every FMU.
@@ -343,7 +342,25 @@ def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None,
     return tuple(name for name in FMU_NAMES if not current(name))
 
 
-def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None = None,
+class Table(Protocol):
+    """A reference table held in memory (:class:`trajectory.table.ReferenceTable`): it
+    writes itself as the CSV of :mod:`components.table`."""
+
+    def to_csv(self, path: Path) -> Path:
+        """Write the table at ``path``."""
+
+
+def _carried_table(reference: str | Path | Table, dest: Path) -> None:
+    """The table the player carries, at ``dest``: a table written there once, a CSV file
+    copied."""
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    if hasattr(reference, "to_csv"):
+        reference.to_csv(dest)
+    else:
+        shutil.copyfile(reference, dest)
+
+
+def build_fmus(out_dir: str | Path | None = None, reference: str | Path | Table | None = None,
                names: Iterable[str] | None = None, overwrite: bool = True,
                fmi_version: int = 2,
                start_values: Mapping[str, Mapping[str, object]] | None = None,
@@ -362,10 +379,12 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
         Replace existing FMUs of these names that differ from the new build; with False
         such an FMU (a user's, another table's, other sources') is refused with
         :class:`BuildError` before anything is written.  An identical one is left as is.
-    reference : str or Path, optional
-        Reference table CSV (format of :mod:`components.table`) that TrajectoryReference
-        carries in ``resources/reference.csv``; required when TrajectoryReference is
-        built (``fmus`` makes no trajectory: the caller passes the table).
+    reference : table, str or Path, optional
+        The reference table TrajectoryReference carries in ``resources/reference.csv``:
+        a table in memory (:class:`Table`: a ``ReferenceTable``, written once into the
+        build) or a CSV file (format of :mod:`components.table`); required when
+        TrajectoryReference is built (``fmus`` makes no trajectory: the caller passes the
+        table).
     names : iterable of str, optional
         The FMUs to build (:data:`fmus.FMU_NAMES` by default; e.g. the result of
         :func:`stale_fmus`).
@@ -411,28 +430,26 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
                          f"(it builds {list(names)})", parameters=("start_values", "names"))
     start = {name: texts for name, values in (start_values or {}).items()
              if (texts := start_texts(name, values))}
-    reference_experiment = None
-    if PLAYER in names:
-        if reference is None:
-            raise BuildError(f"{PLAYER} carries a reference table: pass one (reference=...)")
-        times = reference_table.read(reference)["t"]
-        # the period to 12 digits: the table's times are k * h to round-off, and n * h is
-        # then the stop time a run of n steps reaches (the last sample is held one step)
-        period = float(f"{times[-1] / (len(times) - 1):.12g}")
-        reference_experiment = {"startTime": 0.0, "stopTime": len(times) * period,
-                                "stepSize": period}
+    if PLAYER in names and reference is None:
+        raise BuildError(f"{PLAYER} carries a reference table: pass one (reference=...)")
     sources = _sources(fmi_version)
     tag = source_tag(sources)
     builder = BUILDERS[fmi_version][0]
     built: dict[str, Path] = {}
     with tempfile.TemporaryDirectory(prefix="contouring-fmus-build-") as tmp:
+        table = Path(tmp) / "table" / TABLE_FILE
+        reference_experiment = None
+        if reference is not None and PLAYER in names:
+            _carried_table(reference, table)
+            times = reference_table.read(table)["t"]
+            # the period to 12 digits: the table's times are k * h to round-off, and n * h
+            # is then the stop time a run of n steps reaches (the last sample held one step)
+            period = float(f"{times[-1] / (len(times) - 1):.12g}")
+            reference_experiment = {"startTime": 0.0, "stopTime": len(times) * period,
+                                    "stepSize": period}
         stage = Path(tmp) / "stage"
         stage.mkdir()
         package_dir = _vendor(stage, sources, tag, builder.__name__)
-        table = Path(tmp) / "table" / TABLE_FILE
-        if reference is not None:
-            table.parent.mkdir()
-            shutil.copyfile(reference, table)
         for name, texts in start.items():
             (Path(tmp) / "start" / name).mkdir(parents=True)
             (Path(tmp) / "start" / name / START_FILE).write_bytes(_start_file(texts, origin))

@@ -9,16 +9,14 @@ The CLI's ``contouring run`` is a thin layer over :func:`run`.
 
 from __future__ import annotations
 
-import math
+import contextlib
 import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from components.catalogue import SAMPLE_PERIOD
-from components.reference import MAX_LOOK_AHEAD
+from components.parameters import with_values
 from components.roles import REFERENCE
 from components.table import FILE_NAME
 from orchestration.engines.cache import (
@@ -30,29 +28,28 @@ from orchestration.engines.cache import (
     fmu_backend,
 )
 from orchestration.engines.master import MasterError, direct_factory, simulate
-from orchestration.engines.prerun import RunError, check_reference, check_run
-from orchestration.engines.slaves import SlaveError
+from orchestration.engines.prerun import RunError, check_reference
+from orchestration.engines.run_description import (
+    PLAYER,
+    PLAYER_SOURCE,
+    REFERENCE_SOURCES,
+    RunDescription,
+    describe,
+    load_reference,
+)
+from orchestration.engines.slaves import DirectSlave, SlaveError
 from orchestration.results import Results, to_results
-from orchestration.system import GAUSS_SEIDEL, REFERENCE_SIGNALS, Component, System, build_system
+from orchestration.system import GAUSS_SEIDEL, build_system
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
 __all__ = ["BACKENDS", "DEFAULT_FMU_DIR", "DEFAULT_FMU_DIRS", "FMI_BACKENDS", "REFERENCE_SOURCES",
-           "RebuildWarning", "RunError", "build_paper_fmus", "build_system", "check_reference",
-           "ensure_fmus", "fmu_backend", "load_reference", "run"]
+           "RebuildWarning", "RunDescription", "RunError", "build_paper_fmus", "build_system",
+           "check_reference", "describe", "ensure_fmus", "execute", "fmu_backend",
+           "load_reference", "run"]
 
 BACKENDS = ("fmi", "fmi3", "direct")
 #: The FMI version of each FMU backend.
 FMI_BACKENDS = {"fmi": 2, "fmi3": 3}
-#: Where the references come from: fed by the master from the table, or played by a
-#: TrajectoryReference component (the FMU carrying the table, or its component directly).
-REFERENCE_SOURCES = ("master", "player")
-
-
-def load_reference(reference: ReferenceTable | str | Path) -> ReferenceTable:
-    """A :class:`ReferenceTable` from a table or a CSV path."""
-    if isinstance(reference, ReferenceTable):
-        return reference
-    return ReferenceTable.read_csv(reference)
 
 
 def run(
@@ -95,14 +92,20 @@ def run(
         ``{"Plant.M.x": 0.35, "Contour.k1": 5}``; unknown names are refused, naming the
         known ones.
     v_ahead, a_ahead : float
-        Look-ahead of Section 3.3 in samples, 0 .. ``MAX_LOOK_AHEAD`` (10) (paper: 1 and 2;
+        Look-ahead of Section 3.3 in samples, 0 .. ``components.reference.MAX_LOOK_AHEAD``
+        (10) (paper: 1 and 2;
         0 = off; fractions are interpolated, ``a_ahead = 0.5`` feeds the mean acceleration
         over the sample).
     reference_source : {"master", "player"}
         The master feeds the table's references (default), or a TrajectoryReference
-        component plays them (the TrajectoryReference FMU with the FMU backend), its
-        parameter ``table`` set to this table, so no FMU is rebuilt.  Both give the same
-        result.
+        component plays them: its block handed the table in memory on the direct
+        backend, the TrajectoryReference FMU with the FMU backend (its parameter
+        ``table`` naming the table written once for the run, so no FMU is rebuilt).  Both
+        give the same result.
+
+    Every argument but the backend and the FMU folder is the run's description,
+    validated once before anything is built
+    (:func:`orchestration.engines.run_description.describe`).
     progress : bool
         Show a progress bar for runs longer than 20 000 steps (2 s).
 
@@ -113,66 +116,81 @@ def run(
         ``complete = False``.
     """
     if backend not in BACKENDS:
-        raise RunError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
-    for name, value in (("v_ahead", v_ahead), ("a_ahead", a_ahead)):
-        if (isinstance(value, bool) or not isinstance(value, float | int)
-                or not 0 <= value <= MAX_LOOK_AHEAD):
-            raise RunError(f"{name} must be a number of samples in 0 .. {MAX_LOOK_AHEAD:g}, "
-                           f"got {value!r}")
-    if not (isinstance(step_size, float | int) and math.isfinite(step_size) and step_size > 0):
-        raise RunError(f"step_size must be a positive number of seconds, got {step_size!r}")
-    if reference_source not in REFERENCE_SOURCES:
-        raise RunError(f"reference_source must be one of {list(REFERENCE_SOURCES)}, "
-                       f"got {reference_source!r}")
-    table = load_reference(reference)
-    check_reference(table, step_size)
-    with tempfile.TemporaryDirectory(prefix="contouring-run-") as tmp:
-        if reference_source == "player":
-            table_csv = table.to_csv(Path(tmp) / FILE_NAME)
-            player = Component(REFERENCE, "TrajectoryReference",
-                               {"table": str(table_csv), "v_ahead": v_ahead, "a_ahead": a_ahead})
-            system = build_system(table, contour, parameters, player, blocks)
-            signals: dict[str, np.ndarray] = {}
-        else:
-            system = build_system(table, contour, parameters, blocks=blocks)
-            fed = table.shifted(v_ahead, a_ahead)
-            signals = {s: fed[s].to_numpy() for s in REFERENCE_SIGNALS}
-        # once, before any FMU is looked for (the master is told: checked=True)
-        check_run(table, system, step_size)
-        return _execute(system, table, signals, backend=backend, order=order,
-                        step_size=step_size, fmu_dir=fmu_dir, progress=progress, label=label,
-                        look_ahead={"v_ahead": v_ahead, "a_ahead": a_ahead,
-                                    "source": reference_source})
+        raise RunError(f"backend must be one of {list(BACKENDS)}, got {backend!r}",
+                       parameters=("backend",))
+    description = describe(reference, contour=contour, blocks=blocks, parameters=parameters,
+                           step_size=step_size, v_ahead=v_ahead, a_ahead=a_ahead,
+                           source=reference_source, order=order)
+    return execute(description, backend=backend, fmu_dir=fmu_dir, progress=progress,
+                   label=label)
 
 
-def _execute(system: System, table: ReferenceTable, signals: Mapping[str, np.ndarray], *,
-             backend: str, order: str, step_size: float, fmu_dir: str | Path | None,
-             progress: bool, label: str | None, look_ahead: Mapping[str, Any]) -> Results:
-    factory = direct_factory
-    if backend in FMI_BACKENDS:
-        version = FMI_BACKENDS[backend]
-        users = fmu_dir is not None  # the user's FMUs: their descriptions must be their slaves'
-        fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus(DEFAULT_FMU_DIRS[version], version)
+def execute(description: RunDescription, *, backend: str = "fmi",
+            fmu_dir: str | Path | None = None, progress: bool = False,
+            label: str | None = None) -> Results:
+    """Run a validated :class:`~orchestration.engines.run_description.RunDescription` on
+    ``backend`` (as :func:`run` does after describing the run); nothing of the description
+    is checked again.
+
+    The table reaches a player in memory on the direct backend; an FMU player reads it
+    from a file (an FMU's only way in), written once for the run.
+    """
+    system, table = description.system, description.table
+    with contextlib.ExitStack() as stack:
+        factory: Callable[[str, str], Any] = direct_factory
+        if backend in FMI_BACKENDS:
+            version = FMI_BACKENDS[backend]
+            users = fmu_dir is not None  # the user's FMUs: their descriptions must be their slaves'
+            fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus(DEFAULT_FMU_DIRS[version],
+                                                                           version)
+            try:
+                if users:
+                    from orchestration.engines.fmu_check import check_fmu_dir
+
+                    check_fmu_dir(fmu_dir, [c.kind for c in system.components])
+                factory = fmu_backend(version)(fmu_dir)
+            except SlaveError as exc:
+                raise RunError(str(exc)) from exc
+            if description.source == PLAYER_SOURCE:
+                tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="contouring-run-")))
+                system = system.with_parameters(
+                    {f"{REFERENCE}.table": str(table.to_csv(tmp / FILE_NAME))})
+        elif description.source == PLAYER_SOURCE:
+            factory = _playing(table, factory)
+        n = description.n_steps
+        bar, callback = _progress(n, progress)
         try:
-            if users:
-                from orchestration.engines.fmu_check import check_fmu_dir
-
-                check_fmu_dir(fmu_dir, [c.kind for c in system.components])
-            factory = fmu_backend(version)(fmu_dir)
-        except SlaveError as exc:
+            raw = simulate(system, description.fed(), step_size=description.step_size,
+                           mode=description.order, n_steps=n, slave_factory=factory,
+                           progress=callback, checked=True)
+        except MasterError as exc:
             raise RunError(str(exc)) from exc
-    n = len(table)
-    bar, callback = _progress(n, progress)
-    try:
-        raw = simulate(system, signals, step_size=step_size, mode=order, n_steps=n,
-                       slave_factory=factory, progress=callback, checked=True)
-    except MasterError as exc:
-        raise RunError(str(exc)) from exc
-    finally:
-        if bar is not None:
-            bar.close()
-    return to_results(raw, table, system, backend=backend,
-                      look_ahead=look_ahead, label=label)
+        finally:
+            if bar is not None:
+                bar.close()
+    return to_results(raw, table, system, backend=backend, look_ahead=description.look_ahead,
+                      label=label)
+
+
+class _TableSlave(DirectSlave):
+    """The player block in-process, handed the table's columns (no file between)."""
+
+    def __init__(self, name: str, kind: str, columns: Mapping[str, list[float]]) -> None:
+        super().__init__(name, kind)
+        self.columns = columns
+
+    def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
+        self.block = self.spec.block(with_values(self.spec.defaults(), parameters), self.columns)
+
+
+def _playing(table: ReferenceTable, factory: Callable[[str, str], Any]) -> Callable[[str, str], Any]:
+    """``factory`` with the player block given ``table`` in memory."""
+    columns = {name: table.data[name].tolist() for name in table.data.columns}
+
+    def make(name: str, kind: str) -> Any:
+        return _TableSlave(name, kind, columns) if kind == PLAYER else factory(name, kind)
+
+    return make
 
 
 def _progress(n: int, enabled: bool) -> tuple[Any, Callable[[int], None] | None]:

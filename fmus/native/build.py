@@ -47,7 +47,7 @@ from xml.etree import ElementTree as ET
 
 from components.catalogue import CATALOGUE, NAMES
 from fmus._adapter import START_FILE
-from fmus.build import PLAYER, TABLE_FILE, build_fmus, check_fmi_version, install
+from fmus.build import PLAYER, TABLE_FILE, Table, build_fmus, check_fmi_version, install
 from fmus.description import BuildError, _project_version, fmu_parts, write_zip
 from fmus.native import layout as block_layout
 from fmus.native.model_c import model_c
@@ -305,7 +305,7 @@ def native_current(zf: zipfile.ZipFile, name: str, fmi_version: int) -> bool | N
                for f, data in expected.items())
 
 
-def build_native_fmus(out_dir: str | Path, reference: str | Path | None = None,
+def build_native_fmus(out_dir: str | Path, reference: str | Path | Table | None = None,
                       names: Iterable[str] | None = None, overwrite: bool = True,
                       fmi_version: int = 2,
                       start_values: Mapping[str, Mapping[str, object]] | None = None,

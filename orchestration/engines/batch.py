@@ -6,8 +6,10 @@ sample held) and each run stops being stepped into its metrics at the end of its
 reference, so its metrics, reversal windows and contour error are those of its own path
 and its state beyond its end is never read.
 
-This module is the API and its checks: :func:`run_batch` builds each run's system, checks
-its parameters, blocks and path once per distinct set of values and refuses a run alone
+This module is the API and its checks: :func:`run_batch` checks the batch's settings as
+:func:`orchestration.run.run` does (the same refusal, raised), describes each run
+(:func:`orchestration.engines.run_description.describe`: its system, parameters, blocks
+and path, each distinct set of values checked once) and refuses a run alone
 (``outcome.refused``, as :func:`orchestration.run.run` would have raised it), then steps
 the others together.  The loop is :mod:`orchestration.engines.batch_loop` (each block the
 one the FMUs and the direct backend run, through its array protocol
@@ -38,19 +40,12 @@ import numpy as np
 
 from components.arrays import has_array_step
 from components.catalogue import SAMPLE_PERIOD, spec
-from components.parameters import ParameterError
-from orchestration.engines.batch_loop import XP, Loop, lockstep, made_parameters, prepare
+from orchestration.engines.batch_loop import XP, Loop, lockstep, prepare
 from orchestration.engines.master import MasterError
-from orchestration.engines.prerun import RunError, check_paths, check_reference, table_columns
+from orchestration.engines.prerun import RunError, check_reference
+from orchestration.engines.run_description import RunDescription, check_settings, describe
 from orchestration.results import Results, to_results
-from orchestration.system import (
-    EXECUTION_MODES,
-    GAUSS_SEIDEL,
-    REFERENCE_SIGNALS,
-    System,
-    SystemDescriptionError,
-    build_system,
-)
+from orchestration.system import GAUSS_SEIDEL, REFERENCE_SIGNALS, SystemDescriptionError
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
 #: The most bytes a batch may hold at once (every run's state and metric buffers, the
@@ -150,17 +145,21 @@ def run_batch(
     list of BatchOutcome
         One per run, in the order of ``runs``.
     """
-    if order not in EXECUTION_MODES:
-        raise RunError(f"order must be one of {list(EXECUTION_MODES)}, got {order!r}")
+    # the settings once for the batch, refused as run() refuses them
+    check_settings(step_size=step_size, v_ahead=v_ahead, a_ahead=a_ahead, order=order)
     if isinstance(reference, ReferenceTable):
         references = [reference] * len(runs)
     else:
         references = list(reference)
         if len(references) != len(runs):
             raise RunError(f"reference: one table per run expected ({len(runs)} runs), got "
-                           f"{len(references)} tables")
+                           f"{len(references)} tables", parameters=("reference",))
     distinct: dict[int, ReferenceTable] = {id(t): t for t in references}
-    steps = max((len(t) for t in distinct.values() if isinstance(t, ReferenceTable)), default=0)
+    for table in distinct.values():
+        if not isinstance(table, ReferenceTable):
+            raise RunError(f"reference: a ReferenceTable expected, got {type(table).__name__}",
+                           parameters=("reference",))
+    steps = max((len(t) for t in distinct.values()), default=0)
     n_keep = len({k for k in keep if 0 <= k < len(runs)})
     need = batch_bytes(len(runs), steps, n_keep, len(series))
     if need > MAX_BATCH_BYTES:
@@ -168,49 +167,29 @@ def run_batch(
                        f"and {len(series)} series would hold about {need / 2**30:.3g} GiB, more "
                        f"than the {MAX_BATCH_BYTES / 2**30:.3g} GiB a batch may use here: give "
                        f"fewer runs, keep or series", ("runs", "keep", "series"))
-    for table in distinct.values():
-        if not isinstance(table, ReferenceTable):
-            raise RunError(f"reference: a ReferenceTable expected, got {type(table).__name__}")
+    for table in distinct.values():  # a table refused is the batch's error, as run()'s
         check_reference(table, step_size)
     outcomes: list[BatchOutcome | None] = [None] * len(runs)
-    systems: list[System] = []
+    descriptions: list[RunDescription] = []
     index: list[int] = []
-    checked: dict[Any, Any] = {}  # each component's values checked (and made) once
-    columns = {key: table_columns(table) for key, table in distinct.items()}
+    checked: dict[Any, Any] = {}  # each check of a set of values made once (the blocks' too)
     for r, run in enumerate(runs):
-        table = references[r]
         try:
-            system = build_system(table, run.contour, run.parameters, blocks=run.blocks)
-        except SystemDescriptionError as exc:
-            outcomes[r] = BatchOutcome({}, 0, 0.0, 0.0, refused=exc)
-            continue
-        try:
-            for comp in system.components:
-                made_parameters(comp, checked)
+            description = describe(references[r], contour=run.contour, blocks=run.blocks,
+                                   parameters=run.parameters, step_size=step_size,
+                                   v_ahead=v_ahead, a_ahead=a_ahead, order=order,
+                                   cache=checked)
+            for comp in description.system.components:
                 if not has_array_step(spec(comp.kind).block):
                     raise RunError(f"{comp.name} ({comp.kind}) has no array step (the array "
                                    f"protocol of components.arrays): run it on the direct "
                                    f"or an FMU backend")
-                if spec(comp.kind).check_reference is not None:
-                    key = ("path", id(table), comp.name, comp.kind,
-                           tuple(sorted(comp.parameters.items())))
-                    if key not in checked:
-                        try:
-                            check_paths(columns[id(table)], System((comp,), (), (comp.name,),
-                                                        _inputs(comp)))
-                            checked[key] = None
-                        except RunError as exc:
-                            checked[key] = exc
-                    if checked[key] is not None:
-                        raise checked[key]
-        except ParameterError as exc:  # as run() words it
-            outcomes[r] = BatchOutcome({}, 0, 0.0, 0.0, refused=RunError(str(exc)))
-            continue
-        except RunError as exc:
+        except (RunError, SystemDescriptionError) as exc:
             outcomes[r] = BatchOutcome({}, 0, 0.0, 0.0, refused=exc)
             continue
-        systems.append(system)
+        descriptions.append(description)
         index.append(r)
+    systems = [d.system for d in descriptions]
     if systems:
         fed = {key: table.shifted(v_ahead, a_ahead) for key, table in distinct.items()}
         signals = {key: {s: f[s].to_numpy() for s in REFERENCE_SIGNALS} for key, f in fed.items()}
@@ -219,22 +198,16 @@ def run_batch(
         done = lockstep(systems, [references[r] for r in index],
                         [signals[id(references[r])] for r in index], order, float(step_size),
                         keep_local, progress, checked, series)
-        look = {"v_ahead": v_ahead, "a_ahead": a_ahead, "source": "master"}
         for j, got in enumerate(done):
             r = index[j]
             outcome = BatchOutcome(got.metrics, got.steps, got.steps * float(step_size),
                                    got.wall_time_s, error=got.error, series=got.series)
             if got.raw is not None:
                 outcome.results = to_results(got.raw, references[r], systems[j], backend="batch",
-                                             look_ahead=look,
+                                             look_ahead=descriptions[j].look_ahead,
                                              label=labels[r] if labels else None)
             outcomes[r] = outcome
     return outcomes  # type: ignore[return-value]
-
-
-def _inputs(comp: Any) -> tuple[str, ...]:
-    """Every input of a component, as open inputs of a system of it alone."""
-    return tuple(f"{comp.name}.{p.name}" for p in spec(comp.kind).inputs)
 
 
 __all__ = ["XP", "BatchOutcome", "BatchRun", "Loop", "MasterError", "prepare", "run_batch"]

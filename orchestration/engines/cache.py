@@ -8,16 +8,14 @@ when missing, built from other sources or carrying start values other than the d
 
 from __future__ import annotations
 
-import tempfile
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from components.common.errors import NamesParameters
-from components.table import FILE_NAME
-from fmus import DEFAULT_OUTS
-from orchestration.system import paper_system
+from fmus import DEFAULT_OUTS, PLAYER
+from orchestration.system import System, paper_system
 
 #: Default FMU directory per FMI version: the FMU cache in the user's cache folder
 #: (:func:`fmus.cache_dir`; ``contouring fmus build`` writes there too).
@@ -41,9 +39,10 @@ def fmu_backend(fmi_version: int = 2) -> Callable[[str | Path], Any]:
     return fmu_factory
 
 
-def ensure_fmus(fmu_dir: Path, fmi_version: int = 2, own_fmus: bool = True) -> Path:
+def ensure_fmus(fmu_dir: Path, fmi_version: int = 2, own_fmus: bool = True,
+                names: Collection[str] | None = None) -> Path:
     """Build into ``fmu_dir`` the FMUs that are missing, not from these sources or not of
-    the catalogue's default start values.
+    the catalogue's default start values (of ``names`` only, when given).
 
     Only the stale ones are rebuilt (:func:`fmus.build.stale_fmus`), never run, with a
     :class:`RebuildWarning` (which says ``fmu_dir`` runs FMUs of one's own when the
@@ -52,7 +51,7 @@ def ensure_fmus(fmu_dir: Path, fmi_version: int = 2, own_fmus: bool = True) -> P
     """
     from fmus.build import stale_fmus
 
-    stale = stale_fmus(fmu_dir, fmi_version=fmi_version)
+    stale = [n for n in stale_fmus(fmu_dir, fmi_version=fmi_version) if names is None or n in names]
     if stale:
         hint = "; give fmu_dir to run FMUs of your own" if own_fmus else ""
         warnings.warn(RebuildWarning(f"building {', '.join(stale)} into {fmu_dir} (missing, damaged, "
@@ -82,10 +81,31 @@ def build_paper_fmus(fmu_dir: str | Path, names: Sequence[str] | None = None,
         from fmus.native.build import build_native_fmus as build
     else:
         from fmus.build import build_fmus as build
-    with tempfile.TemporaryDirectory(prefix="contouring-circle-") as tmp:
-        return build(fmu_dir, paper_circle().to_csv(Path(tmp) / FILE_NAME), names,
-                     overwrite=overwrite, fmi_version=fmi_version,
-                     start_values=start_values, origin=origin)
+    table = paper_circle() if names is None or PLAYER in names else None
+    return build(fmu_dir, table, names, overwrite=overwrite, fmi_version=fmi_version,
+                 start_values=start_values, origin=origin)
+
+
+def loop_fmus(system: System, table: Any, work: Path, fmi_version: int = 2,
+              native: bool = False) -> dict[str, Path]:
+    """The FMUs of a loop whose player plays ``table``, by block kind, for an archive (the
+    SSP export, the container FMU): the player built with ``table`` into ``work``, every
+    other block's from the FMU cache (built there if stale; the cache's own player is not
+    built for it); with ``native`` every block's native FMU, built into ``work``.
+    """
+    kinds = sorted({c.kind for c in system.components})
+    if native:
+        from fmus.native.build import build_native_fmus
+
+        return build_native_fmus(work, table, names=kinds, fmi_version=fmi_version)
+    from fmus.build import build_fmus
+
+    others = [k for k in kinds if k != PLAYER]
+    cache = ensure_fmus(DEFAULT_FMU_DIRS[fmi_version], fmi_version, own_fmus=False, names=others)
+    fmus = {kind: cache / f"{kind}.fmu" for kind in others}
+    if PLAYER in kinds:
+        fmus.update(build_fmus(work, table, names=[PLAYER], fmi_version=fmi_version))
+    return fmus
 
 
 def start_values(parameters: Mapping[str, Any],

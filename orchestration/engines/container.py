@@ -1,7 +1,8 @@
 """The whole loop as ONE co-simulation FMU: fmpy's container FMU over the loop's FMUs.
 
-:func:`export_container` builds the system of :func:`orchestration.engines.foreign.player_system`
-(TrajectoryReference carrying the table, then the blocks of the other roles), then packs
+:func:`export_container` describes the run (:func:`orchestration.engines.run_description.describe`,
+TrajectoryReference playing the table, then the blocks of the other roles), takes the loop's
+FMUs (:func:`orchestration.engines.cache.loop_fmus`, the SSP export's too), then packs
 its FMUs and connections with :func:`fmpy.container_fmu.cli.create_container_fmu`
 (:func:`build_container`: from the system and its FMUs, no SSP written and read back).
 The container
@@ -58,8 +59,8 @@ from components.catalogue import CATALOGUE, SAMPLE_PERIOD, spec
 from components.common.atomic import atomic_output
 from components.table import FILE_NAME
 from components.values import ValueTextError, kind_of_fmi_type, to_text, to_value
-from fmus.build import PLAYER, build_fmus
-from orchestration.engines.cache import DEFAULT_FMU_DIRS, ensure_fmus
+from fmus import PLAYER
+from orchestration.engines.cache import loop_fmus
 from orchestration.engines.foreign import (
     FOREIGN_MODE,
     SYSTEM_NAME,
@@ -70,10 +71,9 @@ from orchestration.engines.foreign import (
     check_parameters,
     open_archive,
     player_results,
-    player_system,
 )
 from orchestration.engines.master import record
-from orchestration.engines.prerun import check_reference
+from orchestration.engines.run_description import PLAYER_SOURCE, describe
 from orchestration.results import Results
 from orchestration.system import Component, Connection, System, open_inputs
 from trajectory.errors import TableError
@@ -218,35 +218,25 @@ def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
                      blocks: Mapping[str, str | None] | None = None, native: bool = False) -> Path:
     """Write the loop as one container FMU (see the module docstring).
 
-    Parameters are those of :func:`orchestration.interop.ssp_write.export_ssp`: the system
-    (:func:`orchestration.engines.foreign.player_system`), the FMUs and every parameter
-    value are the same as in the SSP, built here from the system and its FMUs (the player
-    built with the table, the other blocks' FMUs from ``build/fmus`` or ``build/fmus3``,
-    built if stale).  ``fmi_version=3`` packs the FMI 3.0 FMUs into an FMI 3.0 container;
-    ``native`` the native FMUs (:func:`fmus.native.build.build_native_fmus`, the player too).
+    Parameters are those of :func:`orchestration.interop.ssp_write.export_ssp`: the run
+    description, the FMUs (:func:`orchestration.engines.cache.loop_fmus`: the player built
+    with the table, the other blocks' FMUs from the FMU cache, built if stale) and every
+    parameter value are the same as in the SSP.  ``fmi_version=3`` packs the FMI 3.0 FMUs
+    into an FMI 3.0 container; ``native`` the native FMUs
+    (:func:`fmus.native.build.build_native_fmus`, the player too).
     """
     if fmi_version not in (2, 3):
-        raise ContainerError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
-    table = reference if isinstance(reference, ReferenceTable) else ReferenceTable.read_csv(reference)
-    check_reference(table, step_size)
-    system = player_system(table, contour, parameters, blocks, ContainerError)
+        raise ContainerError(f"fmi_version must be 2 or 3, got {fmi_version!r}",
+                             parameters=("fmi_version",))
+    description = describe(reference, contour=contour, blocks=blocks, parameters=parameters,
+                           step_size=step_size, v_ahead=None, a_ahead=None,
+                           source=PLAYER_SOURCE, archive=ContainerError)
+    system, table = description.system, description.table
     with tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
-        csv = table.to_csv(Path(tmp) / "table" / FILE_NAME)
-        if native:
-            from fmus.native.build import build_native_fmus
-
-            built = build_native_fmus(Path(tmp) / "native", csv, fmi_version=fmi_version,
-                                      names={c.kind for c in system.components})
-            fmus = {c.name: built[c.kind] for c in system.components}
-            player = built[PLAYER]
-        else:
-            player = build_fmus(Path(tmp) / "player", csv, names=[PLAYER],
-                                fmi_version=fmi_version)[PLAYER]
-            cache = ensure_fmus(DEFAULT_FMU_DIRS[fmi_version], fmi_version, own_fmus=False)
-            fmus = {c.name: player if c.kind == PLAYER else cache / f"{c.kind}.fmu"
-                    for c in system.components}
+        built = loop_fmus(system, table, Path(tmp) / "fmus", fmi_version, native)
+        fmus = {c.name: built[c.kind] for c in system.components}
         # the player's own stop time (one step per sample), as the SSP takes it
-        stop = float(read_model_description(str(player)).defaultExperiment.stopTime)
+        stop = float(read_model_description(str(built[PLAYER])).defaultExperiment.stopTime)
         return build_container(system, fmus, table, ExperimentTimes(0.0, stop, step_size), out,
                                fmi_version)
 

@@ -22,20 +22,17 @@ from __future__ import annotations
 
 import zipfile
 import zlib
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from components.common.errors import ContouringError
 from components.parameters import ParameterError
-from components.roles import REFERENCE
 from components.table import FILE_NAME
 from orchestration.engines import slaves
 from orchestration.engines.master import RawResult
-from orchestration.engines.prerun import check_paths, table_columns
+from orchestration.engines.run_description import LOOK_AHEAD
 from orchestration.results import Results, to_results
-from orchestration.system import JACOBI, Component, System, build_system
+from orchestration.system import JACOBI, System
 from trajectory.table import ReferenceTable
 
 #: The execution mode of every foreign engine here (libcosim's fixed-step algorithm, fmpy's
@@ -46,8 +43,6 @@ SYSTEM_NAME = "ContouringLoop"
 #: The reference table an archive (SSP, container FMU) carries beside the FMUs, and its sidecar.
 TABLE_IN_ARCHIVE = f"resources/{FILE_NAME}"
 TABLE_SIDECAR = f"resources/{FILE_NAME}.json"
-#: The look-ahead parameters of the TrajectoryReference component (Section 3.3).
-LOOK_AHEAD = ("v_ahead", "a_ahead")
 
 
 class InteropError(ContouringError, ValueError):
@@ -142,34 +137,3 @@ def player_results(raw: RawResult, table: ReferenceTable, system: System, *, bac
                      label=label)
     res.attrs.update(attrs)
     return res
-
-
-
-def player_system(table: ReferenceTable, contour: bool, parameters: Mapping[str, Any] | None,
-                  blocks: Mapping[str, str | None] | None, error: type[InteropError]) -> System:
-    """The loop with the reference played by a TrajectoryReference component, for an archive.
-
-    :func:`orchestration.system.build_system` (plant starting at the reference's first
-    point) with the component ``Reference`` as its player, first in the order; every value
-    checked by its block's own checks, the path by the blocks' pre-run checks.
-    ``Reference.table`` is refused: the archive plays the table its player FMU carries.
-
-    Raises
-    ------
-    InteropError (``error``)
-        For ``Reference.table`` or a value its block refuses.
-    orchestration.engines.prerun.RunError
-        For a path a block refuses (beyond the stage's travel).
-    SystemDescriptionError
-        For an unknown parameter or block.
-    """
-    parameters = dict(parameters or {})
-    if f"{REFERENCE}.table" in parameters:
-        raise error(f"parameter {REFERENCE}.table cannot be set: the archive plays the "
-                    f"table its TrajectoryReference FMU carries (give it as reference)",
-                    parameters=("reference",))
-    system = build_system(table, contour, parameters, Component(REFERENCE, "TrajectoryReference", {}),
-                          blocks)
-    check_parameters(system, error)
-    check_paths(table_columns(table), system)
-    return system

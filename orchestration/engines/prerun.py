@@ -1,10 +1,10 @@
-"""The checks every backend and engine makes before a run: one place, below ``run``.
+"""The checks of a run's reference before it runs, and the error of a run that cannot start.
 
-:func:`check_run` is what :func:`orchestration.run.run`, the batch backend, the SSP export
-and the container make before anything runs: the reference's sample time against the
-step, the blocks' own parameter checks, and each block's check of the reference path
-(the catalogue entry's ``check_reference`` hook: the stage refuses a path beyond its
-travel, a polar controller one that is not a circle).
+:func:`orchestration.engines.run_description.describe`, the one validation of a run, makes
+them: the reference's sample time against the step (:func:`check_reference`) and each
+block's check of the reference path (:func:`check_paths`: the catalogue entry's
+``check_reference`` hook; the stage refuses a path beyond its travel, a polar controller
+one that is not a circle).
 """
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ from typing import Any
 from components.catalogue import default_parameters, spec
 from components.common.errors import ContouringError
 from components.parameters import ParameterError, with_values
-from orchestration.engines.slaves import check_parameters
 from orchestration.system import System
 
 
@@ -68,20 +67,3 @@ def check_paths(columns: Mapping[str, Sequence[float]], system: System) -> None:
         except ParameterError as exc:
             message = f"{comp.name} ({comp.kind}): {exc}"
         raise RunError(message)
-
-
-def check_run(table: Any, system: System, step_size: float) -> None:
-    """All the checks before a run of ``system`` against ``table``: sample time, parameters
-    (:func:`~orchestration.engines.slaves.check_parameters`), the blocks' path checks.
-
-    Raises
-    ------
-    RunError
-        Naming the input and what was expected.
-    """
-    check_reference(table, step_size)
-    try:
-        check_parameters(system.components)
-    except ParameterError as exc:
-        raise RunError(str(exc)) from exc
-    check_paths(table_columns(table), system)

@@ -18,9 +18,10 @@ from components.common.atomic import atomic_output
 from components.common.units import BASE_UNITS
 from components.table import FILE_NAME
 from components.values import ValueTextError, to_text
-from fmus import FMU_NAMES
-from fmus.build import PLAYER, build_fmus
-from orchestration.engines.foreign import SYSTEM_NAME, TABLE_SIDECAR, player_system
+from fmus import PLAYER
+from orchestration.engines.cache import loop_fmus
+from orchestration.engines.foreign import SYSTEM_NAME, TABLE_SIDECAR
+from orchestration.engines.run_description import PLAYER_SOURCE, describe
 from orchestration.interop import (
     ExperimentTimes,
 )
@@ -37,40 +38,8 @@ from orchestration.interop.ssp import (
     _q,
     validate_ssd,
 )
-from orchestration.run import DEFAULT_FMU_DIR, check_reference, ensure_fmus, load_reference
 from orchestration.system import Component, System
 from trajectory.table import ReferenceTable, sidecar_path
-
-# -- the system with its reference source --------------------------------------------------
-
-
-def ssp_system(table: ReferenceTable, contour: bool = True,
-               parameters: Mapping[str, Any] | None = None,
-               blocks: Mapping[str, str | None] | None = None) -> System:
-    """The paper's loop with the reference played by a TrajectoryReference component.
-
-    :func:`orchestration.run.build_system` (plant starting at the reference's first
-    point) with the component ``Reference`` as its player, first in the execution order.
-    Every value is checked by its block's own parameter checks.
-
-    Parameters
-    ----------
-    table : ReferenceTable
-    contour : bool
-        Contour controller on (off keeps it in the loop with ``enabled = false``).
-    parameters : mapping, optional
-        ``{"Plant.M.x": 0.35, "Reference.v_ahead": 0}``.  ``Reference.table`` is refused:
-        the SSP plays the table its FMU carries.
-    blocks : mapping, optional
-        The block of a role (``{"Contour": "none"}``), as for :func:`orchestration.run.run`.
-
-    Raises
-    ------
-    SSPError, SystemDescriptionError
-        For ``Reference.table``, an unknown parameter, or a value its block refuses.
-    """
-    return player_system(table, contour, parameters, blocks, SSPError)
-
 
 # -- export ----------------------------------------------------------------------------------
 
@@ -182,7 +151,8 @@ def system_structure(system: System, mds: Mapping[str, ModelDescription],
         for el_name, port, causality in ((src_el, src_port, "output"), (dst_el, dst_port, "input")):
             if el_name not in by_name:
                 raise SSPError(f"connection {c.src} -> {c.dst}: no component {el_name!r} "
-                               f"(an SSP has no external reference feeder; use ssp_system)")
+                               f"(an SSP has no external reference feeder: describe the run "
+                                               f"with source='player')")
             md = mds[by_name[el_name].kind]
             if not any(v.name == port and v.causality == causality for v in md.modelVariables):
                 raise SSPError(f"connection {c.src} -> {c.dst}: {md.modelName} has no {causality} "
@@ -218,8 +188,11 @@ def export_ssp(
 ) -> Path:
     """Write the paper's loop as a self-contained SSP 1.0 archive.
 
-    Checks the table and every parameter value first, then builds the four FMUs
-    (TrajectoryReference carrying ``reference``), writes and validates
+    Describes the run first (:func:`orchestration.engines.run_description.describe`, the
+    reference played by a TrajectoryReference component: the table, every parameter
+    value, the blocks' path checks), then takes the loop's FMUs
+    (:func:`orchestration.engines.cache.loop_fmus`: the player built carrying
+    ``reference``), writes and validates
     ``SystemStructure.ssd`` (see the module docstring) and packs them with the table.
 
     Parameters
@@ -256,27 +229,19 @@ def export_ssp(
     out = Path(out)
     if out.suffix.lower() != ".ssp":
         raise SSPError(f"SSP file name {str(out)!r} must end in .ssp")
-    table = load_reference(reference)
-    check_reference(table, step_size)
-    system = ssp_system(table, contour, parameters, blocks)
+    description = describe(reference, contour=contour, blocks=blocks, parameters=parameters,
+                           step_size=step_size, v_ahead=None, a_ahead=None,
+                           source=PLAYER_SOURCE, archive=SSPError)
+    system, table = description.system, description.table
     with tempfile.TemporaryDirectory(prefix="contouring-ssp-") as tmp:
-        csv = table.to_csv(Path(tmp) / FILE_NAME)
-        if native:
-            from fmus.native.build import build_native_fmus
-
-            built = build_native_fmus(Path(tmp) / "fmus", csv,
-                                      names={comp.kind for comp in system.components})
-        else:  # only the player changes with the table: the other FMUs come from the cache
-            fmu_dir = ensure_fmus(DEFAULT_FMU_DIR, own_fmus=False)
-            built = {kind: fmu_dir / f"{kind}.fmu" for kind in FMU_NAMES}
-            built.update(build_fmus(Path(tmp) / "fmus", csv, names=[PLAYER]))
+        built = loop_fmus(system, table, Path(tmp) / "fmus", native=native)
         mds = {kind: read_model_description(str(path)) for kind, path in built.items()}
         # the player's own stop time (one step per sample), so the FMU and the SSP agree
-        times = ExperimentTimes(0.0, float(mds["TrajectoryReference"].defaultExperiment.stopTime),
-                                step_size)
+        times = ExperimentTimes(0.0, float(mds[PLAYER].defaultExperiment.stopTime), step_size)
         root = system_structure(system, mds, times)
         validate_ssd(root)
         ssd = etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+        csv = table.to_csv(Path(tmp) / FILE_NAME)  # the SSP's copy of the table, and its sidecar
         with atomic_output(out) as partial, \
                 zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as zf:
             zf.writestr(SSD_NAME, ssd)
@@ -287,4 +252,3 @@ def export_ssp(
             zf.write(csv, TABLE_IN_SSP)
             zf.write(sidecar_path(csv), TABLE_SIDECAR)
     return out
-

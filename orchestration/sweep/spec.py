@@ -25,7 +25,9 @@ from components.catalogue import for_role
 from components.catalogue import spec as block_spec
 from components.parameters import ParameterError, describe
 from components.roles import CONTOUR
-from orchestration.engines.slaves import check_parameters, default_parameters
+from orchestration.engines.prerun import RunError
+from orchestration.engines.run_description import check_loop
+from orchestration.engines.slaves import default_parameters
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, SHAPES_DIR, Controller, calibrated_parameters
 from orchestration.sweep.expand import apply_axis, expand, kinds
 from orchestration.sweep.model import (
@@ -52,7 +54,6 @@ from orchestration.system import (
     PAPER_BLOCKS,
     SystemDescriptionError,
     loop_blocks,
-    paper_system,
 )
 from trajectory.errors import TrajectoryError
 from trajectory.pipeline import ReferenceParameters
@@ -332,9 +333,10 @@ def _unit(target: str, loop: Mapping[str, tuple[str, ...]]) -> str:
 def _check_parameters(params: Mapping[str, Any], contour: bool,
                       block: str | None = None) -> None:
     """Names, types and domains of every component's parameters (raises on the first bad one),
-    in the loop with ``block`` in the contour role (None: the paper's)."""
-    blocks = None if block is None else {CONTOUR: block}
-    check_parameters(paper_system(contour, blocks=blocks).with_parameters(params).components)
+    in the loop with ``block`` in the contour role (None: the paper's): the run
+    description's checks of the loop (:func:`~orchestration.engines.run_description.check_loop`),
+    before the tables exist."""
+    check_loop(contour, None if block is None else {CONTOUR: block}, params)
 
 
 def _gains(name: str | None, contours: Sequence[str | None], base_dir: Path) -> dict[str, Any]:
@@ -388,7 +390,7 @@ def _validate_fixed(sweep: Sweep, fixed: Mapping[str, Any]) -> None:
             for block in sweep.contours:
                 _check_parameters({**calibrated_parameters(sweep.feedback), key: value}, True,
                                   block)
-        except (SystemDescriptionError, ParameterError) as exc:
+        except (SystemDescriptionError, ParameterError, RunError) as exc:
             raise SweepError(f'[parameters] "{key}" = {value!r}: {exc}') from exc
 
 
@@ -409,7 +411,7 @@ def _validate_axes(sweep: Sweep) -> None:
                     _check_parameters(params, True, block)
                     if base.image is not None:
                         ReferenceParameters(**traj)
-                except (SystemDescriptionError, ParameterError, TrajectoryError) as exc:
+                except (SystemDescriptionError, ParameterError, RunError, TrajectoryError) as exc:
                     raise SweepError(f"[vary] {axis.name!r}: bad value {entry} = {value!r} "
                                      f"(base {base.name}): {exc}") from exc
 
@@ -419,7 +421,7 @@ def _validate_point(sweep: Sweep, p: Point) -> None:
         _check_parameters(p.parameters, Controller(p.controller).contour, p.contour)
         if p.image is not None:
             ReferenceParameters(**p.trajectory)
-    except (SystemDescriptionError, ParameterError, TrajectoryError) as exc:
+    except (SystemDescriptionError, ParameterError, RunError, TrajectoryError) as exc:
         block = "" if p.contour is None else f", {p.contour}"
         raise SweepError(f"run {p.index} ({p.base}, {p.controller}{block}, {dict(p.axes)}): "
                          f"{exc}") from exc

@@ -98,6 +98,27 @@ def test_reference_table_goes_into_resources(tmp_path: Path) -> None:
     assert md.defaultExperiment.stepSize == repr(2e-4)
 
 
+def test_a_table_in_memory_goes_into_resources_as_its_csv(tmp_path: Path) -> None:
+    import numpy as np
+    import pandas as pd
+
+    from trajectory.table import COLUMNS, ReferenceTable
+
+    k = np.arange(40)
+    data = pd.DataFrame({"t": k * 1e-4, "s": k * 1e-6, "q_ref.x": k * 1e-6, "q_ref.y": 0.0,
+                         "v_ref.x": 0.01, "v_ref.y": 0.0, "a_ref.x": 0.0, "a_ref.y": 0.0})
+    table = ReferenceTable(data[list(COLUMNS)])
+    built = build_fmus(tmp_path / "out", reference=table, names=["TrajectoryReference"])
+    # the bytes ReferenceTable.to_csv writes, with no file of the caller's between
+    with zipfile.ZipFile(built["TrajectoryReference"]) as zf:
+        carried = zf.read("resources/reference.csv")
+    assert carried == table.to_csv(tmp_path / "written.csv").read_bytes()
+    md = read_model_description(str(built["TrajectoryReference"]))
+    # 40 samples of 1e-4 s: 40 steps, 0.004 s
+    assert md.defaultExperiment.stopTime == repr(0.004)
+    assert md.defaultExperiment.stepSize == repr(1e-4)
+
+
 def test_only_what_changed_is_rebuilt(fmu_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()

@@ -152,7 +152,9 @@ def test_bad_set_is_refused_before_building_and_leaves_nothing(circle_csv, tmp_p
     def no_build(*args, **kwargs):
         raise AssertionError("the FMUs were built before the parameters were checked")
 
-    monkeypatch.setattr("orchestration.interop.ssp_write.build_fmus", no_build)
+    # the one helper that makes an archive's FMUs, for both the SSP and the container
+    monkeypatch.setattr("orchestration.interop.ssp_write.loop_fmus", no_build)
+    monkeypatch.setattr("orchestration.engines.container.loop_fmus", no_build)
     out = tmp_path / ("system.ssp" if command == ["export-ssp"] else "loop.fmu")
     result = CliRunner().invoke(main, [*command, "--reference", str(circle_csv), "--out", str(out),
                                        "--set", setting])
@@ -164,7 +166,7 @@ def test_bad_set_is_refused_before_building_and_leaves_nothing(circle_csv, tmp_p
 
 def test_failed_build_leaves_no_partial_archive(circle_csv, tmp_path, monkeypatch):
     """An SSP written halfway (the disk full while packing) leaves no file at all."""
-    real_build = ssp_module.build_fmus
+    real_build = ssp_module.loop_fmus
 
     def build_then_fill_the_disk(*args, **kwargs):
         built = real_build(*args, **kwargs)
@@ -176,7 +178,7 @@ def test_failed_build_leaves_no_partial_archive(circle_csv, tmp_path, monkeypatc
         return built
 
     out = tmp_path / "system.ssp"
-    monkeypatch.setattr(ssp_module, "build_fmus", build_then_fill_the_disk)
+    monkeypatch.setattr(ssp_module, "loop_fmus", build_then_fill_the_disk)
     with pytest.raises(OSError, match="No space"):
         export_ssp(circle_csv, out)
     assert list(tmp_path.iterdir()) == []
