@@ -18,8 +18,9 @@ from orchestration.cli.common import FLAGS, flagged
 ROOT = Path(__file__).resolve().parents[1]
 #: The library modules whose messages must not name CLI flags.
 LIBRARY = ["trajectory/pipeline.py", "trajectory/acquisition.py", "orchestration/run.py",
-           "fmus/build.py", "orchestration/sweep/execution.py", *(str(p.relative_to(ROOT)) for p in
-                              sorted((ROOT / "orchestration" / "interop").glob("ssp*.py")))]
+           "fmus/build.py", "orchestration/sweep/execution.py", "orchestration/sweep/cluster.py",
+           "orchestration/sweep/results_file.py", "orchestration/engines/run_description.py",
+           *(str(p.relative_to(ROOT)) for p in sorted((ROOT / "orchestration" / "interop").glob("ssp*.py")))]
 FLAG = re.compile(r"(?<![\w-])--[a-z][a-z-]+")
 
 

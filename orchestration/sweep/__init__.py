@@ -57,20 +57,17 @@ backend, order), so ``resume=True``
 skips the runs already recorded and re-runs only the missing or failed ones.
 """
 
-from orchestration.sweep.execution import (
-    OUTPUT_FILES,
+from orchestration.sweep.cluster import dask_client
+from orchestration.sweep.execution import OUTPUT_FILES, run_sweep, sweep_inputs, sweep_outputs
+from orchestration.sweep.model import METRICS
+from orchestration.sweep.reporting import report
+from orchestration.sweep.results_file import (
     RESULTS_FILE,
-    dask_client,
     read_results,
     read_rows,
     recorded_runs,
     results_path,
-    run_sweep,
-    sweep_inputs,
-    sweep_outputs,
 )
-from orchestration.sweep.model import METRICS
-from orchestration.sweep.reporting import report
 from orchestration.sweep.schema import SweepError
 from orchestration.sweep.spec import load_sweep, parse_sweep
 from orchestration.sweep.worker import make_reference
