@@ -97,9 +97,13 @@ def _as_float64(var: ModelVariable) -> ModelVariable:
 
 
 def build_container(system: System, fmus: Mapping[str, Path], table: ReferenceTable,
-                    experiment: ExperimentTimes, out: str | Path, fmi_version: int = 2) -> Path:
+                    experiment: ExperimentTimes, out: str | Path, fmi_version: int = 2,
+                    mds: Mapping[str, ModelDescription] | None = None) -> Path:
     """Pack a system and its FMUs (component -> ``.fmu`` of FMI version ``fmi_version``)
-    with the reference table into one container FMU ``out`` (complete or not at all)."""
+    with the reference table into one container FMU ``out`` (complete or not at all).
+
+    ``mds`` are the FMUs' model descriptions by block kind when the caller has read them
+    (else each is read from its FMU)."""
     out = Path(out)
     if out.suffix.lower() != ".fmu":
         raise ContainerError(f"container file name {str(out)!r} must end in .fmu")
@@ -112,7 +116,8 @@ def build_container(system: System, fmus: Mapping[str, Path], table: ReferenceTa
             # the container unpacks each nested FMU into resources/<file stem>
             path = stage / f"{name}.fmu"
             shutil.copyfile(fmus[name], path)
-            md = read_model_description(str(path))
+            kind = system.component(name).kind
+            md = mds[kind] if mds is not None else read_model_description(str(path))
             comps[name] = ContainerComponent(name=name, filename=path, modelDescription=md)
             variables[name] = {v.name: v for v in md.modelVariables}
         mvars = [ModelVariable(type="Real" if fmi_version == 2 else "Float64",
@@ -235,10 +240,11 @@ def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
     with tempfile.TemporaryDirectory(prefix="contouring-container-") as tmp:
         built = loop_fmus(system, table, Path(tmp) / "fmus", fmi_version, native)
         fmus = {c.name: built[c.kind] for c in system.components}
+        mds = {kind: read_model_description(str(path)) for kind, path in built.items()}
         # the player's own stop time (one step per sample), as the SSP takes it
-        stop = float(read_model_description(str(built[PLAYER])).defaultExperiment.stopTime)
+        stop = float(mds[PLAYER].defaultExperiment.stopTime)
         return build_container(system, fmus, table, ExperimentTimes(0.0, stop, step_size), out,
-                               fmi_version)
+                               fmi_version, mds)
 
 
 def read_container(path: str | Path) -> tuple[System, ReferenceTable, ExperimentTimes, dict[str, str]]:

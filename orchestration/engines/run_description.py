@@ -41,7 +41,6 @@ from components.parameters import ParameterError
 from components.reference import MAX_LOOK_AHEAD
 from components.roles import REFERENCE
 from fmus import PLAYER
-from orchestration.engines.batch_loop import made_parameters
 from orchestration.engines.prerun import RunError, check_paths, check_reference, table_columns
 from orchestration.engines.slaves import check_parameters
 from orchestration.system import (
@@ -174,7 +173,9 @@ def check_values(system: System, error: type[Exception] = RunError,
     try:
         if cache is None:
             check_parameters(system.components)
-        else:
+        else:  # the batch's: the parameter dataclasses it builds its blocks from
+            from orchestration.engines.batch_loop import made_parameters
+
             for comp in system.components:
                 made_parameters(comp, cache)
     except ParameterError as exc:
