@@ -32,6 +32,7 @@ from components.common.errors import ContouringError
 from components.parameters import describe
 from components.roles import AXES, CONTOUR, CONTROLLER, PLANT, RoleError
 from orchestration.engines.batch import BatchRun, run_batch
+from orchestration.engines.run_description import check_settings
 from orchestration.results.metrics import ERROR_SIGNALS, STATS, metric_key
 from orchestration.system import NO_BLOCK
 from orchestration.tuning import constraints as limits
@@ -157,6 +158,8 @@ class Problem:
     train_sources: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
+        # the run description's settings, refused as run() and run_batch() refuse them
+        check_settings(v_ahead=self.v_ahead, a_ahead=self.a_ahead)
         every = tuned_names(self.block)
         unknown = [n for n in (*self.ties, *self.ties.values()) if n not in every]
         if unknown:

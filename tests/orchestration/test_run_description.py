@@ -143,3 +143,12 @@ def test_the_direct_player_takes_the_table_in_memory(monkeypatch, circle):
     assert played.df.attrs["look_ahead"]["source"] == "player"
     for col in ("q.x", "q.y", "i.x", "e_n"):
         np.testing.assert_array_equal(played.df[col].to_numpy(), fed.df[col].to_numpy())
+
+
+def test_the_tune_refuses_a_look_ahead_of_50_as_run_does():
+    from orchestration.tuning.tune import Problem
+
+    by_run = _refusal(lambda: run(_line(), backend="direct", a_ahead=50))
+    by_tune = _refusal(lambda: Problem("SlidingModeContour", [("line", _line())], a_ahead=50))
+    assert str(by_tune) == str(by_run) == "a_ahead must be a number of samples in 0 .. 10, got 50"
+    assert by_tune.parameters == ("a_ahead",)
