@@ -101,6 +101,11 @@ def _field(objects: Any, name: str) -> list[Any]:
     return [_field(o, name) if isinstance(o, list | tuple) else getattr(o, name) for o in objects]
 
 
+def where_all(xp: Any, condition: Any, a: Any, b: Any) -> Any:
+    """``a`` where ``condition``, else ``b``; ``a`` itself where every run takes it."""
+    return a if xp.all(condition) else xp.where(condition, a, b)
+
+
 def has_array_step(block: type) -> bool:
     """The block class implements the array protocol (see above)."""
     return all(hasattr(block, m) for m in ("array_state", "array_outputs", "array_step"))

@@ -26,6 +26,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from components.block import State
 from components.common.errors import ContouringError
 from components.contour import ContourParams, SlidingModeContour
 from components.crosscoupled import CrossCoupledContour, CrossCoupledParams
@@ -128,6 +129,16 @@ class BlockSpec:
     fmu : bool
         The block is built as an FMU (:data:`fmus.FMU_NAMES`); ``False`` for a block that
         runs on the direct backend only so far (the repetitive controller, issue 28).
+    native : bool
+        The compiled core steps it too (``fmus/native/core/<block>.c``, over the layout
+        :attr:`state` gives it: ``fmus/native/layout.py``).
+    state : components.block.State, optional
+        The block's declared state (names, units, which elements are memory, which the
+        outputs are, the faults a step stops with): the one declaration the scalar and
+        the array adapters (:class:`components.block.Block`), the native layout and the
+        linearization read.  Default: the class's law's (``block.STATE``); none for a
+        block that is not a :class:`~components.block.Block` (the players, whose memory
+        is their table).
     """
 
     name: str
@@ -143,6 +154,14 @@ class BlockSpec:
     check_reference: Callable[[Mapping[str, Sequence[float]], Any], None] | None = None
     linear: Callable[[Any], bool] | None = None
     fmu: bool = True
+    native: bool = False
+    state: State | None = None
+
+    def __post_init__(self) -> None:
+        if self.state is None and isinstance(getattr(self.block, "STATE", None), State):
+            object.__setattr__(self, "state", self.block.STATE)
+        if self.state is not None and self.state is not getattr(self.block, "STATE", None):
+            raise ValueError(f"{self.name}: the entry's state must be the law's (block.STATE)")
 
     def is_linear(self, params: Any) -> bool:
         """The block's law is linear on a straight line at constant feed (friction and
@@ -186,44 +205,44 @@ CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
         "held at its value at t (closed-form constant-force update, exact without friction; the "
         "LuGre friction with n_substeps fixed sub-steps per step); the outputs after the step are "
         "the state at t+h.",
-        roles=(PLANT,), check_reference=check_travel,
+        roles=(PLANT,), check_reference=check_travel, native=True,
     ),
     BlockSpec(
         "AccelerationDOB", AccelerationDOB, DOBParams, SAMPLED,
         "Acceleration controller with disturbance observer, Eqs. 19-23 and 29",
         "Sampled controller: doStep(t, h) computes the output current from the inputs at t and "
         "holds it over [t, t+h) (zero-order hold, no direct feedthrough).",
-        fixed_step=True, roles=(CONTROLLER,),
+        fixed_step=True, roles=(CONTROLLER,), native=True,
     ),
     BlockSpec(
         "SlidingModeContour", SlidingModeContour, ContourParams, SAMPLED,
         "Sliding-mode contour controller, Eqs. 15 and 24-28", _CONTOUR_BEHAVIOUR,
-        fixed_step=True, roles=(CONTOUR,),
+        fixed_step=True, roles=(CONTOUR,), native=True,
         linear=lambda p: p.alpha == 1.0 or not p.enabled,  # Eq. 27's |s|^alpha
     ),
     BlockSpec(
         "CrossCoupledContour", CrossCoupledContour, CrossCoupledParams, SAMPLED,
         "Cross-coupled contour controller of Koren (1980, the paper's ref. [4]): a PID on "
         "eps = -sin(theta) e_x + cos(theta) e_y, distributed back with the same coefficients",
-        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,),
+        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,), native=True,
     ),
     BlockSpec(
         "VariableGainCrossCoupled", VariableGainCrossCoupled, CrossCoupledParams, SAMPLED,
         "Variable-gain cross-coupled contour controller of Koren and Lo (1991): the "
         "cross-coupled law with the curvature terms, the curvature from v_ref and a_ref",
-        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,),
+        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,), native=True,
     ),
     BlockSpec(
         "TaskFrameContour", TaskFrameContour, TaskFrameParams, SAMPLED,
         "Task-frame contour controller after the paper's refs. [9], [10]: a PID on each of "
         "e_n, e_t (Eq. 24) with a curvature feed-forward",
-        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,),
+        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,), native=True,
     ),
     BlockSpec(
         "PolarContour", PolarContour, PolarParams, SAMPLED,
         "Polar contour controller after the paper's ref. [11]: a PID on the radial error "
         "r - R about a given centre (circles only)",
-        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,),
+        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,), native=True,
         check_reference=check_polar_reference,
         linear=lambda p: not p.enabled,  # a radial loop about a centre: no line to linearize on
     ),

@@ -39,12 +39,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
-from components.arrays import SCALAR, stack
-from components.parameters import SignalError, check_step, param, validate
-from components.ports import Port, xy
+from components.block import Block, Element, Fault, State, nan_input
+from components.parameters import param, validate
+from components.ports import AXES, Port, xy
 
 
 def jacobian(v_ref_x: float, v_ref_y: float) -> tuple[float, float, float, float]:
@@ -70,18 +70,6 @@ def enabled_param() -> Any:
     return param(True, "1", "apply the contour current (false: estimate only)")
 
 
-def frame_array_state(xp: Any, blocks: Any, params_type: type, n_outputs: int,
-                      **own: Any) -> dict[str, Any]:
-    """The array state (:mod:`components.arrays`) every contour block starts from: the
-    stacked parameters of N blocks (``"p"``, the fields of ``params_type``), the frame held
-    (``"frame"``: none yet, the directions zero), the block's ``own`` state (an integrator)
-    and the outputs of the last step (``"y"``, zero)."""
-    n = len(blocks)
-    p = stack(xp, [b.params for b in blocks], [f.name for f in fields(params_type)])
-    return {"p": p, "frame": [xp.zeros(n) > 0.0, xp.zeros(n), xp.zeros(n)], **own,
-            "y": [xp.zeros(n) for _ in range(n_outputs)]}
-
-
 def v_min_param(held: str = "frame") -> Any:
     """The ``v_min`` field of every contour block that holds its frame (or ``held``) below a
     reference speed, where Eq. 15 is undefined."""
@@ -97,8 +85,35 @@ def unit_normal(v_ref_x: Any, v_ref_y: Any, speed: Any) -> tuple[Any, Any]:
     return v_ref_y / speed, -v_ref_x / speed
 
 
+def renewed_normal(xp: Any, v_min: Any, vx: Any, vy: Any) -> tuple[Any, Any, Any, Any]:
+    """The frame rule of every block on Eq. 15: ``(speed, fresh, nx, ny)``.
+
+    The reference speed (Eq. 7), whether it renews the frame (``speed >= v_min``) and
+    Eq. 15's unit normal (:func:`unit_normal`) where it does (elsewhere a value of a safe
+    divisor, not to be used).  ``xp`` an array namespace (numpy itself will do).
+    """
+    speed = xp.hypot(vx, vy)  # Eq. 7
+    fresh = speed >= v_min
+    nx, ny = unit_normal(vx, vy, speed if xp.all(fresh) else xp.where(fresh, speed, 1.0))
+    return speed, fresh, nx, ny
+
+
+def hold_frame(xp: Any, v_min: Any, has_frame: Any, nx: Any, ny: Any, vx: Any,
+               vy: Any) -> tuple[Any, Any, Any, Any, Any]:
+    """The frame hold: Eq. 15's normal renewed where the reference speed is at least
+    ``v_min`` (:func:`renewed_normal`), else the frame ``(nx, ny)`` held so far kept.
+
+    Returns ``(fresh, has_frame, nx, ny, speed)``.  One step of the hold a block does;
+    :func:`orchestration.results.metrics.reference_frame` holds it over a series.
+    """
+    speed, fresh, mx, my = renewed_normal(xp, v_min, vx, vy)
+    if xp.all(fresh):
+        return fresh, has_frame | fresh, mx, my, speed
+    return fresh, has_frame | fresh, xp.where(fresh, mx, nx), xp.where(fresh, my, ny), speed
+
+
 def frame_errors(nx: Any, ny: Any, e_x: Any, e_y: Any) -> tuple[Any, Any]:
-    """Eq. 24: the axis errors ``(e_x, e_y)`` in the path frame of normal ``(nx, ny)``.
+    """Eqs. 24-25: the axis errors ``(e_x, e_y)`` in the path frame of normal ``(nx, ny)``.
 
     .. math:: [e_n\\; e_t]^T = \\mathbf J\\, [e_x\\; e_y]^T, \\quad
               \\mathbf J = \\begin{bmatrix} n_x & n_y \\\\ -n_y & n_x \\end{bmatrix}
@@ -106,11 +121,51 @@ def frame_errors(nx: Any, ny: Any, e_x: Any, e_y: Any) -> tuple[Any, Any]:
     return nx * e_x + ny * e_y, -ny * e_x + nx * e_y
 
 
+def frame_to_axes(nx: Any, ny: Any, f_n: Any, f_t: Any) -> tuple[Any, Any]:
+    """Eq. 28's :math:`\\mathbf J^T`: a normal and a tangential component back on the axes."""
+    return nx * f_n - ny * f_t, ny * f_n + nx * f_t
+
+
+def frame_state(*held: Port, direction: str = "n",
+                meaning: str = "unit normal of Eq. 15 held") -> tuple[Element, ...]:
+    """The state every contour block starts with: ``has_frame`` and the direction held
+    (``n``, Eq. 15's normal), then the outputs ``held`` of the last step, which the block
+    keeps while it has no frame (in the outputs' order, so the native core copies them)."""
+    out = [Element("has_frame", "1", "1 once a frame exists, else 0", flag=True),
+           Element(direction, "1", meaning, axes=True)]
+    return (*out, *held_outputs(held))
+
+
+def held_outputs(ports: Sequence[Port]) -> tuple[Element, ...]:
+    """One element per output (an x/y pair as one per-axis element), held while there is
+    no frame."""
+    out: list[Element] = []
+    for port in ports:
+        name, _, axis = port.name.partition(".")
+        if axis and axis != AXES[0]:
+            continue
+        out.append(Element(name, port.unit, f"{name} of the last step (held while there is no "
+                           "frame)", axes=bool(axis)))
+    return tuple(out)
+
+
+def frame_faults(inputs: Sequence[Port], n_checked: int) -> tuple[Fault, ...]:
+    """The faults of a block on Eq. 15: probe 0, the reference speed, NaN for a NaN
+    ``v_ref``; probes ``1 .. n_checked`` NaN, once there is a frame, for a NaN among the
+    other inputs (named, measured first)."""
+    names = list(dict.fromkeys(p.name.partition(".")[0] for p in inputs if
+                               not p.name.startswith("v_ref")))
+    names.sort(key=lambda n: n.endswith("_ref"))
+    which = f"{', '.join(names[:-1])} or {names[-1]}"
+    return (nan_input(0, "v_ref"), *(Fault(k, f"contour controller input is NaN ({which})",
+                                           when="has_frame") for k in range(1, n_checked + 1)))
+
+
 def _reaching(xp: Any, s: Any, alpha: Any, unit: Any) -> Any:
     """The reaching law of Eq. 27, :math:`|s|^\\alpha \\mathrm{sgn}(s)`, of s [m/s] in ``unit``/s.
 
     Where ``alpha = 1`` and ``unit = 1`` it is the printed law, ``s`` itself:
-    :func:`contour_step` calls it only when some run's law is not.
+    :func:`contour_update` calls it only when some run's law is not.
     """
     scaled, powered = unit != 1.0, alpha != 1.0
     if xp.any(scaled):
@@ -120,33 +175,20 @@ def _reaching(xp: Any, s: Any, alpha: Any, unit: Any) -> Any:
     return s
 
 
-def contour_step(xp: Any, p: Any, has_frame: Any, nx: Any, ny: Any, qrx: Any, qry: Any,
-                 vx: Any, vy: Any, qx: Any, qy: Any, vax: Any, vay: Any, i_cx: Any, i_cy: Any,
-                 e_n: Any, e_t: Any, s_n: Any, s_t: Any) -> tuple[Any, ...]:
-    """Eqs. 15 and 24-28 in the array namespace ``xp`` (floats, or arrays of N runs).
+def contour_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
+                   ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """Eqs. 15 and 24-28, the law of :class:`SlidingModeContour` (floats, or arrays of N).
 
-    ``p`` holds the :class:`ContourParams` fields (or arrays of them); ``has_frame, nx,
-    ny`` the frame held so far (Eq. 15's unit normal), ``i_c*, e_*, s_*`` the outputs of
-    the last step, kept while there is no frame.  The frame is renewed where the
-    reference speed is at least ``v_min``.  Returns ``(has_frame, nx, ny, i_cx, i_cy,
-    e_n, e_t, s_n, s_t, speed)``; the caller checks ``speed`` and ``s_*`` for NaN.
+    ``p`` holds the :class:`ContourParams` fields; the state ``x`` is the frame held so far
+    (``has_frame``, Eq. 15's normal) and the outputs of the last step, kept while there is
+    no frame; ``u`` the inputs in ``INPUTS`` order.  The probes: the reference speed and
+    the sliding variables.
     """
-    speed = xp.hypot(vx, vy)  # Eq. 7
-    fresh = speed >= p.v_min
-    if xp.all(fresh):
-        nx, ny = vy / speed, -vx / speed  # Eq. 15
-    else:
-        safe = xp.where(fresh, speed, 1.0)
-        nx, ny = xp.where(fresh, vy / safe, nx), xp.where(fresh, -vx / safe, ny)
-    has_frame = has_frame | fresh
-    ex = qx - qrx  # Eq. 19
-    ey = qy - qry
-    evx = vax - vx  # Eq. 20
-    evy = vay - vy
-    en = nx * ex + ny * ey  # Eq. 24, J = [[nx, ny], [-ny, nx]]
-    et = -ny * ex + nx * ey
-    ev_n = nx * evx + ny * evy  # Eq. 25
-    ev_t = -ny * evx + nx * evy
+    has_frame, nx, ny, i_cx, i_cy, e_n, e_t, s_n, s_t = x
+    qrx, qry, vx, vy, qx, qy, vax, vay = u
+    _, has_frame, nx, ny, speed = hold_frame(xp, p.v_min, has_frame, nx, ny, vx, vy)
+    en, et = frame_errors(nx, ny, qx - qrx, qy - qry)  # Eqs. 19, 24
+    ev_n, ev_t = frame_errors(nx, ny, vax - vx, vay - vy)  # Eqs. 20, 25
     sn = p.C11 * en + ev_n  # Eq. 26
     st = p.C22 * et + ev_t
     if xp.all((p.alpha == 1.0) & (p.length_unit == 1.0)):  # Eq. 27 as printed: s itself
@@ -155,15 +197,15 @@ def contour_step(xp: Any, p: Any, has_frame: Any, nx: Any, ny: Any, qrx: Any, qr
         ic_n = -p.k1 * _reaching(xp, sn, p.alpha, p.length_unit)  # Eq. 27
         ic_t = -p.k2 * _reaching(xp, st, p.alpha, p.length_unit)
     act = has_frame & p.enabled
+    jx, jy = frame_to_axes(nx, ny, ic_n, ic_t)  # Eq. 28
     if xp.all(act):
-        i_cx, i_cy = nx * ic_n - ny * ic_t, ny * ic_n + nx * ic_t  # Eq. 28, J^T
+        i_cx, i_cy = jx, jy
     else:
-        i_cx = xp.where(act, nx * ic_n - ny * ic_t, i_cx)
-        i_cy = xp.where(act, ny * ic_n + nx * ic_t, i_cy)
+        i_cx, i_cy = xp.where(act, jx, i_cx), xp.where(act, jy, i_cy)
     if not xp.all(has_frame):  # no frame yet: the outputs of the last step are kept
         en, et = xp.where(has_frame, en, e_n), xp.where(has_frame, et, e_t)
         sn, st = xp.where(has_frame, sn, s_n), xp.where(has_frame, st, s_t)
-    return has_frame, nx, ny, i_cx, i_cy, en, et, sn, st, speed
+    return (has_frame, nx, ny, i_cx, i_cy, en, et, sn, st), (speed, sn, st)
 
 
 @dataclass(frozen=True)
@@ -189,7 +231,7 @@ class ContourParams:
         validate(self)
 
 
-class SlidingModeContour:
+class SlidingModeContour(Block):
     """Sliding-mode contour controller, Eqs. 24-28, a sampled controller.
 
     With ``enabled = False`` it still estimates the contour errors (Eq. 24) and the
@@ -200,6 +242,7 @@ class SlidingModeContour:
     ``i_c.*`` (Eq. 28), ``e_n``, ``e_t`` (Eq. 24), ``s_n``, ``s_t`` (Eq. 26).
     """
 
+    PARAMS = ContourParams
     INPUTS: tuple[Port, ...] = (
         *xy("q_ref", "m", "reference position"),
         *xy("v_ref", "m/s", "reference velocity"),
@@ -213,73 +256,6 @@ class SlidingModeContour:
         Port("s_n", "m/s", "sliding variable, normal direction, Eq. 26"),
         Port("s_t", "m/s", "sliding variable, tangential direction, Eq. 26"),
     )
-
-    def __init__(self, params: ContourParams | None = None) -> None:
-        self.params = params if params is not None else ContourParams()
-        self.reset()
-
-    def reset(self) -> None:
-        """No frame yet, zero outputs."""
-        self.frame: tuple[float, float] | None = None  # unit normal (nx, ny)
-        self.i_c = (0.0, 0.0)
-        self.e_n = self.e_t = self.s_n = self.s_t = 0.0
-
-    def step(
-        self,
-        q_ref: tuple[float, float],
-        v_ref: tuple[float, float],
-        q: tuple[float, float],
-        v: tuple[float, float],
-        h: float,
-    ) -> tuple[float, float]:
-        """Contour current ``(i_cx, i_cy)`` [A] for the inputs at t (held over ``h``)."""
-        self.step_values((*q_ref, *v_ref, *q, *v), h)
-        return self.i_c
-
-    def output_values(self) -> list[float]:
-        """Outputs in :attr:`OUTPUTS` order."""
-        return [self.i_c[0], self.i_c[1], self.e_n, self.e_t, self.s_n, self.s_t]
-
-    def step_values(self, u: Sequence[float], h: float) -> list[float]:
-        """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
-        if not h > 0.0:
-            check_step(h)
-        frame = self.frame
-        has_frame = frame is not None
-        nx, ny = frame if has_frame else (0.0, 0.0)
-        i_cx, i_cy = self.i_c
-        has_frame, nx, ny, i_cx, i_cy, e_n, e_t, s_n, s_t, speed = contour_step(
-            SCALAR, self.params, has_frame, nx, ny, u[0], u[1], u[2], u[3], u[4], u[5], u[6],
-            u[7], i_cx, i_cy, self.e_n, self.e_t, self.s_n, self.s_t)
-        if speed != speed:
-            raise SignalError("input 'v_ref' is NaN")
-        if has_frame:
-            self.frame = (nx, ny)
-            if s_n != s_n or s_t != s_t:
-                raise SignalError("contour controller input is NaN (q, v or q_ref)")
-        self.i_c = (i_cx, i_cy)
-        self.e_n, self.e_t, self.s_n, self.s_t = e_n, e_t, s_n, s_t
-        return self.output_values()
-
-    # the array protocol (components.arrays): N controllers, :func:`contour_step`
-
-    @staticmethod
-    def array_state(xp: Any, blocks: Any, h: float) -> Any:
-        """The state of N controllers (``blocks``, scalar, reset): the stacked
-        :class:`ContourParams`, the frame held and the outputs of the last step."""
-        return frame_array_state(xp, blocks, ContourParams, len(SlidingModeContour.OUTPUTS))
-
-    @staticmethod
-    def array_outputs(xp: Any, state: Any) -> list[Any]:
-        return list(state["y"])
-
-    @staticmethod
-    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
-        *frame, i_cx, i_cy, e_n, e_t, s_n, s_t, speed = contour_step(
-            xp, state["p"], *state["frame"], *u, *state["y"])
-        has_frame = frame[0]
-        state["frame"], state["y"] = frame, [i_cx, i_cy, e_n, e_t, s_n, s_t]
-        faults = [(xp.isnan(speed), lambda r: "input 'v_ref' is NaN"),
-                  (has_frame & (xp.isnan(s_n) | xp.isnan(s_t)),
-                   lambda r: "contour controller input is NaN (q, v or q_ref)")]
-        return list(state["y"]), faults
+    STATE = State(frame_state(*OUTPUTS), outputs=("i_c", "e_n", "e_t", "s_n", "s_t"),
+                  faults=frame_faults(INPUTS, 2))
+    update = staticmethod(contour_update)

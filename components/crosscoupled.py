@@ -70,12 +70,21 @@ not integrate.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from components.arrays import SCALAR
-from components.contour import enabled_param, frame_array_state, v_min_param
-from components.parameters import SignalError, check_step, param, validate
+from components.arrays import where_all
+from components.block import Block, Element, State
+from components.contour import (
+    enabled_param,
+    frame_faults,
+    frame_state,
+    held_outputs,
+    hold_frame,
+    v_min_param,
+)
+from components.parameters import param, validate
 from components.ports import Port, xy
 
 #: Table 1's contour loop along the normal: k = 10 A.s/m, C = 700 1/s (docs/controllers.md).
@@ -94,25 +103,6 @@ def pid_gain(default: float, term: str, error: str) -> Any:
     unit follows), on the error ``error`` (for the description)."""
     return param(default, _PID_UNITS[term], f"{term} gain of the PID on {error}",
                  nonnegative=True)
-
-
-def where_all(xp: Any, condition: Any, a: Any, b: Any) -> Any:
-    """``a`` where ``condition``, else ``b``; ``a`` itself where every run takes it."""
-    return a if xp.all(condition) else xp.where(condition, a, b)
-
-
-def path_frame(xp: Any, v_min: Any, has_frame: Any, nx: Any, ny: Any, vx: Any,
-               vy: Any) -> tuple[Any, Any, Any, Any, Any]:
-    """Eq. 15's unit normal :math:`(n_x, n_y) = (\\dot q_y^{ref}, -\\dot q_x^{ref}) / \\|v\\|`.
-
-    Renewed where the reference speed (Eq. 7) is at least ``v_min``, else the frame held
-    so far is kept.  Returns ``(fresh, has_frame, nx, ny, speed)``.
-    """
-    speed = xp.hypot(vx, vy)  # Eq. 7
-    fresh = speed >= v_min
-    safe = where_all(xp, fresh, speed, 1.0)
-    nx, ny = where_all(xp, fresh, vy / safe, nx), where_all(xp, fresh, -vx / safe, ny)  # Eq. 15
-    return fresh, has_frame | fresh, nx, ny, speed
 
 
 def pid_step(xp: Any, Kp: Any, Ki: Any, Kd: Any, integral: Any, e: Any, rate: Any,
@@ -135,7 +125,7 @@ def cross_coupled_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any
     """One sample of the cross-coupled law in the array namespace ``xp``.
 
     ``p`` holds ``Kp, Ki, Kd, enabled, v_min`` (floats or arrays of N runs); ``has_frame,
-    nx, ny`` the frame held so far (:func:`path_frame`), ``kappa`` the signed path
+    nx, ny`` the frame held so far (:func:`components.contour.hold_frame`), ``kappa`` the signed path
     curvature [1/m] (positive turning left; 0 for Koren's CCC), ``integral`` the PID's
     sum [m.s], ``i_c*, eps`` the outputs of the last step, kept while there is no frame.
     The coefficients, with the project's errors :math:`e = q - q_{ref}`, are
@@ -148,7 +138,7 @@ def cross_coupled_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any
     ny, integral, i_cx, i_cy, eps, speed, eps_rate)``; the caller checks ``speed`` and
     ``eps + eps_rate`` for NaN.
     """
-    _, has_frame, nx, ny, speed = path_frame(xp, p.v_min, has_frame, nx, ny, vx, vy)
+    _, has_frame, nx, ny, speed = hold_frame(xp, p.v_min, has_frame, nx, ny, vx, vy)
     ex = qx - qrx  # Eq. 19
     ey = qy - qry
     cx = nx + 0.5 * kappa * ex  # sin(theta) (+ Koren and Lo's curvature term)
@@ -177,7 +167,23 @@ class CrossCoupledParams:
         validate(self)
 
 
-class CrossCoupledContour:
+def cross_coupled_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
+                         ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """The law of :class:`CrossCoupledContour`: :func:`cross_coupled_step` with no
+    curvature over the state ``(has_frame, n.x, n.y, integral, i_c.x, i_c.y, eps)``; the
+    probes: the reference speed, ``eps`` and its rate."""
+    has_frame, nx, ny, integral, i_cx, i_cy, eps = x
+    qrx, qry, vx, vy, qx, qy, vax, vay = u
+    *x, speed, rate = cross_coupled_step(xp, p, h, has_frame, nx, ny, 0.0, integral, qrx, qry,
+                                         vx, vy, qx, qy, vax, vay, i_cx, i_cy, eps)
+    return tuple(x), (speed, x[-1], rate)
+
+
+#: The state of the cross-coupled blocks before their held outputs.
+CROSS_STATE = (Element("integral", "m.s", "the PID's sum of eps"),)
+
+
+class CrossCoupledContour(Block):
     """Koren's cross-coupled contour controller (ref. [4]), a sampled controller.
 
     Ports: inputs ``q_ref.*``, ``v_ref.*``, ``q.*``, ``v.*``; outputs ``i_c.*`` and
@@ -185,6 +191,7 @@ class CrossCoupledContour:
     left of the direction of travel (module docstring).
     """
 
+    PARAMS = CrossCoupledParams
     INPUTS: tuple[Port, ...] = (
         *xy("q_ref", "m", "reference position"),
         *xy("v_ref", "m/s", "reference velocity"),
@@ -196,85 +203,6 @@ class CrossCoupledContour:
         Port("eps", "m", "contour error estimate -Cx e_x + Cy e_y (= -e_n of Eq. 24: positive "
              "left of travel)"),
     )
-    #: The inputs a NaN error names (besides ``v_ref``, named alone).
-    NAN_INPUTS = "q, v or q_ref"
-
-    def __init__(self, params: CrossCoupledParams | None = None) -> None:
-        self.params = params if params is not None else CrossCoupledParams()
-        self.reset()
-
-    def reset(self) -> None:
-        """No frame yet, an empty integrator, zero outputs."""
-        self.frame: tuple[float, float] | None = None  # unit normal (nx, ny) of Eq. 15
-        self.integral = 0.0
-        self.i_c = (0.0, 0.0)
-        self.eps = 0.0
-
-    def _frame_state(self, h: float) -> tuple[bool, float, float]:
-        """``(has_frame, nx, ny)`` for the step functions; refuses a bad step ``h`` first."""
-        if not h > 0.0:
-            check_step(h)
-        frame = self.frame
-        return (True, *frame) if frame is not None else (False, 0.0, 0.0)
-
-    def _store(self, out: tuple[Any, ...]) -> None:
-        """Check the NaN flags of :func:`cross_coupled_step`'s result, then keep it."""
-        has_frame, nx, ny, integral, i_cx, i_cy, eps, speed, rate = out
-        if speed != speed:
-            raise SignalError("input 'v_ref' is NaN")
-        if has_frame:
-            if eps != eps or rate != rate:
-                raise SignalError(f"contour controller input is NaN ({self.NAN_INPUTS})")
-            self.frame = (nx, ny)
-        self.integral = integral
-        self.i_c = (i_cx, i_cy)
-        self.eps = eps
-
-    def step(self, q_ref: tuple[float, float], v_ref: tuple[float, float],
-             q: tuple[float, float], v: tuple[float, float], h: float) -> tuple[float, float]:
-        """Correction current ``(i_cx, i_cy)`` [A] for the inputs at t (held over ``h``)."""
-        self._store(cross_coupled_step(
-            SCALAR, self.params, h, *self._frame_state(h), 0.0, self.integral,
-            q_ref[0], q_ref[1], v_ref[0], v_ref[1], q[0], q[1], v[0], v[1],
-            self.i_c[0], self.i_c[1], self.eps))
-        return self.i_c
-
-    def output_values(self) -> list[float]:
-        """Outputs in :attr:`OUTPUTS` order."""
-        return [self.i_c[0], self.i_c[1], self.eps]
-
-    def step_values(self, u: list[float], h: float) -> list[float]:
-        """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
-        self.step((u[0], u[1]), (u[2], u[3]), (u[4], u[5]), (u[6], u[7]), h)
-        return self.output_values()
-
-    # the array protocol (components.arrays): N controllers, :func:`cross_coupled_step`
-
-    @classmethod
-    def array_state(cls, xp: Any, blocks: Any, h: float) -> Any:
-        """The state of N controllers (``blocks``, scalar, reset): the stacked
-        :class:`CrossCoupledParams`, the frame held, the curvature, the integrator and the
-        outputs."""
-        n = len(blocks)
-        return frame_array_state(xp, blocks, CrossCoupledParams, len(cls.OUTPUTS),
-                                 kappa=xp.zeros(n), integral=xp.zeros(n))
-
-    @staticmethod
-    def array_outputs(xp: Any, state: Any) -> list[Any]:
-        return list(state["y"])
-
-    @classmethod
-    def array_step(cls, xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
-        has_frame, nx, ny, integral, i_cx, i_cy, eps, speed, rate = cross_coupled_step(
-            xp, state["p"], h, *state["frame"], state["kappa"], state["integral"], *u,
-            *state["y"][:3])
-        state["frame"], state["integral"] = [has_frame, nx, ny], integral
-        state["y"] = [i_cx, i_cy, eps]
-        return list(state["y"]), cls._array_faults(xp, has_frame, speed, eps + rate)
-
-    @classmethod
-    def _array_faults(cls, xp: Any, has_frame: Any, speed: Any, checked: Any) -> list[Any]:
-        """The scalar block's NaN refusals as ``(mask, message)`` (see :meth:`_store`)."""
-        return [(xp.isnan(speed), lambda r: "input 'v_ref' is NaN"),
-                (has_frame & xp.isnan(checked),
-                 lambda r: f"contour controller input is NaN ({cls.NAN_INPUTS})")]
+    STATE = State((*frame_state()[:2], *CROSS_STATE, *held_outputs(OUTPUTS)),
+                  outputs=("i_c", "eps"), faults=frame_faults(INPUTS, 2))
+    update = staticmethod(cross_coupled_update)

@@ -46,8 +46,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from components.arrays import SCALAR, stack
-from components.parameters import ParameterError, SignalError, check_step, param, validate
+from components.block import Block, Element, Fault, State
+from components.parameters import ParameterError, param, validate
 from components.ports import AXES, Port, xy
 
 FEEDBACK_FORMS = ("parallel", "cascaded")
@@ -117,38 +117,29 @@ def dob_axis_step(xp: Any, c: Any, w: Any, started: Any, q_ref: Any, v_ref: Any,
     return i, i_dis_hat, decay * w + (1.0 - decay) * (i + Lcv)
 
 
-class _AxisDOB:
-    """Eqs. 19-23 and 29 for one axis (state: the observer's ``w``): :func:`dob_axis_step`
-    with floats (it holds :data:`DOB_AXIS_FIELDS`)."""
+class _AxisConstants:
+    """One axis's constants of :func:`dob_axis_step` (:data:`DOB_AXIS_FIELDS`) and the
+    observer's coefficients of the step (``decay``, ``L``: :func:`observer_coefficients`)."""
 
-    def __init__(self, p: DOBAxisParams, owner: DOBParams, name: str) -> None:
-        self.name = name
+    def __init__(self, p: DOBAxisParams, owner: DOBParams) -> None:
         self.c = p.Mn / p.Ktn
         self.Kp = p.Kp
         self.Kv = p.Kv
         self.cascaded = owner.feedback == "cascaded"
         self.dob = owner.dob
-        self.reset()
+        self.decay = self.L = 0.0
 
-    def reset(self) -> None:
-        self.w = None
-        self.i = 0.0
-        self.i_dis_hat = 0.0
 
-    def step(
-        self, q_ref: float, v_ref: float, a_ref: float, q: float, v: float, i_c: float,
-        decay: float, L: float,
-    ) -> float:
-        w = self.w
-        i, i_dis_hat, w_next = dob_axis_step(SCALAR, self, 0.0 if w is None else w,
-                                             w is not None, q_ref, v_ref, a_ref, q, v, i_c,
-                                             decay, L)
-        if i != i:
-            raise SignalError(f"output 'i.{self.name}' is NaN: check the inputs")
-        self.w = w_next
-        self.i = i
-        self.i_dis_hat = i_dis_hat
-        return i
+def dob_update(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
+               ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """The law of one axis (:class:`components.block.Block`): :func:`dob_axis_step` over
+    the state ``(w, i, i_dis_hat, started)`` and the inputs ``(q_ref, v_ref, a_ref, q, v,
+    i_c)`` of the axis; the probe is the current ``i``."""
+    w, _, _, started = x
+    q_ref, v_ref, a_ref, q, v, i_c = u
+    i, i_dis_hat, w_next = dob_axis_step(xp, c, w, started, q_ref, v_ref, a_ref, q, v, i_c,
+                                         c.decay, c.L)
+    return (w_next, i, i_dis_hat, True), (i,)
 
 
 def observer_coefficients(p: DOBParams, h: float) -> tuple[float, float]:
@@ -157,16 +148,18 @@ def observer_coefficients(p: DOBParams, h: float) -> tuple[float, float]:
     return decay, (1.0 - decay) / h if p.discretization == "zoh" else p.g
 
 
-class AccelerationDOB:
+class AccelerationDOB(Block):
     """Acceleration controller with disturbance observer for both axes (Eqs. 19-23, 29).
 
-    A sampled controller: :meth:`step` computes the current from the inputs at time t;
-    it is held over the step.
+    A sampled controller: a step computes the current from the inputs at time t; it is
+    held over the step.  Its state: the observer ``w`` of each axis and whether it has
+    started (before the first step the observer starts from a zero estimate).
 
     Ports (DESIGN.md): inputs ``q_ref.*``, ``v_ref.*``, ``a_ref.*``, ``q.*``, ``v.*``,
     ``i_c.*``; outputs ``i.*`` (Eq. 29) and ``i_dis_hat.*`` (Eq. 22).
     """
 
+    PARAMS = DOBParams
     INPUTS: tuple[Port, ...] = (
         *xy("q_ref", "m", "reference position"),
         *xy("v_ref", "m/s", "reference velocity"),
@@ -179,80 +172,23 @@ class AccelerationDOB:
         *xy("i", "A", "total reference current i_a + i_c, Eq. 29"),
         *xy("i_dis_hat", "A", "estimated disturbance current, Eq. 22"),
     )
+    STATE = State(
+        (Element("w", "A", "observer state w of Eq. 22's velocity form", axes=True),
+         Element("i", "A", "total reference current, Eq. 29", axes=True, memory=False),
+         Element("i_dis_hat", "A", "estimated disturbance current, Eq. 22", axes=True,
+                 memory=False),
+         Element("started", "1", "1 after the first step (before it w starts as L c v: a zero "
+                 "estimate)", flag=True)),
+        outputs=("i", "i_dis_hat"),
+        faults=(Fault(0, "output 'i.{axis}' is NaN: check the inputs"),),
+        per_axis=True)
+    CONSTANTS = (*DOB_AXIS_FIELDS, "decay", "L")
+    update = staticmethod(dob_update)
 
-    def __init__(self, params: DOBParams | None = None) -> None:
-        self.params = params if params is not None else DOBParams()
-        self.x = _AxisDOB(self.params.x, self.params, "x")
-        self.y = _AxisDOB(self.params.y, self.params, "y")
-        self._h = None
-        self._decay = 0.0
-        self._L = 0.0
+    def constants(self, p: DOBParams) -> list[_AxisConstants]:
+        return [_AxisConstants(getattr(p, axis), p) for axis in AXES]
 
-    def reset(self) -> None:
-        """Zero output, observer re-armed (its first step starts from a zero estimate)."""
-        self.x.reset()
-        self.y.reset()
-
-    def _coefficients(self, h: float) -> None:
-        self._h = check_step(h)
-        self._decay, self._L = observer_coefficients(self.params, h)
-
-    def step(
-        self,
-        q_ref: tuple[float, float],
-        v_ref: tuple[float, float],
-        a_ref: tuple[float, float],
-        q: tuple[float, float],
-        v: tuple[float, float],
-        i_c: tuple[float, float],
-        h: float,
-    ) -> tuple[float, float]:
-        """Currents ``(i_x, i_y)`` [A] for the inputs at t; advances the observer by ``h``."""
-        self.step_values((*q_ref, *v_ref, *a_ref, *q, *v, *i_c), h)
-        return self.x.i, self.y.i
-
-    def output_values(self) -> list[float]:
-        """Outputs in :attr:`OUTPUTS` order."""
-        return [self.x.i, self.y.i, self.x.i_dis_hat, self.y.i_dis_hat]
-
-    def step_values(self, u: Sequence[float], h: float) -> list[float]:
-        """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
-        if h != self._h:
-            self._coefficients(h)
-        d, L = self._decay, self._L
-        self.x.step(u[0], u[2], u[4], u[6], u[8], u[10], d, L)
-        self.y.step(u[1], u[3], u[5], u[7], u[9], u[11], d, L)
-        return self.output_values()
-
-    # the array protocol (components.arrays): N controllers, both axes in one
-    # :func:`dob_axis_step`
-
-    @staticmethod
-    def array_state(xp: Any, blocks: Any, h: float) -> Any:
-        """The state of N controllers (``blocks``, scalar, reset): the stacked
-        :data:`DOB_AXIS_FIELDS` and the observer ``w``, each of shape ``(2, N)`` (row 0 the
-        x axis, row 1 the y axis), and the observer's coefficients (N)."""
-        n = len(blocks)
-        coeff = [observer_coefficients(b.params, h) for b in blocks]
-        c = stack(xp, [[getattr(b, name) for b in blocks] for name in AXES], DOB_AXIS_FIELDS)
-        c.w, c.i, c.i_dis_hat = (xp.zeros((len(AXES), n)) for _ in range(3))
-        return {"axes": c, "started": False, "decay": xp.asarray([d for d, _ in coeff]),
-                "L": xp.asarray([L for _, L in coeff])}
-
-    @staticmethod
-    def array_outputs(xp: Any, state: Any) -> list[Any]:
-        c = state["axes"]
-        return [c.i[0], c.i[1], c.i_dis_hat[0], c.i_dis_hat[1]]
-
-    @staticmethod
-    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
-        c = state["axes"]
-        # the inputs in INPUTS order, x and y of each signal: (signal, axis, run)
-        q_ref, v_ref, a_ref, q, v, i_c = xp.asarray(u).reshape(len(u) // 2, len(AXES), -1)
-        c.i, c.i_dis_hat, c.w = dob_axis_step(xp, c, c.w, state["started"], q_ref, v_ref,
-                                              a_ref, q, v, i_c, state["decay"], state["L"])
-        bad = xp.isnan(c.i)
-        faults = [(bad[a], lambda r, name=name: f"output 'i.{name}' is NaN: check the inputs")
-                  for a, name in enumerate(AXES)]
-        state["started"] = True
-        return AccelerationDOB.array_outputs(xp, state), faults
+    def on_step(self, h: float) -> None:
+        decay, L = observer_coefficients(self.params, h)
+        for c in self.c:
+            c.decay, c.L = decay, L

@@ -43,10 +43,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from components.arrays import SCALAR
-from components.contour import enabled_param, frame_array_state
-from components.crosscoupled import DEFAULT_KD, DEFAULT_KI, DEFAULT_KP, pid_gain, pid_step, where_all
-from components.parameters import ParameterError, SignalError, check_step, param, validate
+from components.arrays import where_all
+from components.block import Block, Element, State, nan_input
+from components.contour import enabled_param, frame_state, held_outputs
+from components.crosscoupled import DEFAULT_KD, DEFAULT_KI, DEFAULT_KP, pid_gain, pid_step
+from components.parameters import ParameterError, param, validate
 from components.ports import Port, xy
 
 
@@ -149,13 +150,22 @@ def check_reference(columns: Any, params: PolarParams) -> None:
     check_circle_reference(columns["q_ref.x"], columns["q_ref.y"], params)
 
 
-class PolarContour:
+def polar_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
+                 ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """The law of :class:`PolarContour`: :func:`polar_step` over the state ``(has_frame,
+    u_r.x, u_r.y, integral, i_c.x, i_c.y, e_r)``; the probes: ``r`` and its rate."""
+    *x, r, rate = polar_step(xp, p, h, *x[:4], *u, *x[4:])
+    return tuple(x), (r, rate)
+
+
+class PolarContour(Block):
     """Polar contour controller ([11]) about a given circle, a sampled controller.
 
     Ports: inputs ``q.*``, ``v.*``; outputs ``i_c.*`` and ``e_r`` = r - R, positive
     outside the circle (module docstring).
     """
 
+    PARAMS = PolarParams
     INPUTS: tuple[Port, ...] = (
         *xy("q", "m", "measured position"),
         *xy("v", "m/s", "measured velocity"),
@@ -165,67 +175,8 @@ class PolarContour:
         Port("e_r", "m", "radial error r - R (positive outside the circle; e_n of Eq. 24 on "
              "a counter-clockwise circle)"),
     )
-
-    def __init__(self, params: PolarParams | None = None) -> None:
-        self.params = params if params is not None else PolarParams()
-        self.reset()
-
-    def reset(self) -> None:
-        """No direction yet, an empty integrator, zero outputs."""
-        self.frame: tuple[float, float] | None = None  # radial unit (ux, uy)
-        self.integral = 0.0
-        self.i_c = (0.0, 0.0)
-        self.e_r = 0.0
-
-    def step(self, q: tuple[float, float], v: tuple[float, float],
-             h: float) -> tuple[float, float]:
-        """Correction current ``(i_cx, i_cy)`` [A] for the inputs at t (held over ``h``)."""
-        if not h > 0.0:
-            check_step(h)
-        frame = self.frame
-        out = polar_step(SCALAR, self.params, h, frame is not None,
-                         *(frame if frame is not None else (0.0, 0.0)), self.integral,
-                         q[0], q[1], v[0], v[1], self.i_c[0], self.i_c[1], self.e_r)
-        has_frame, ux, uy, integral, i_cx, i_cy, e_r, r, rate = out
-        if r != r:
-            raise SignalError("input 'q' is NaN")
-        if has_frame:
-            if rate != rate:
-                raise SignalError("input 'v' is NaN")
-            self.frame = (ux, uy)
-        self.integral = integral
-        self.i_c = (i_cx, i_cy)
-        self.e_r = e_r
-        return self.i_c
-
-    def output_values(self) -> list[float]:
-        """Outputs in :attr:`OUTPUTS` order."""
-        return [self.i_c[0], self.i_c[1], self.e_r]
-
-    def step_values(self, u: list[float], h: float) -> list[float]:
-        """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
-        self.step((u[0], u[1]), (u[2], u[3]), h)
-        return self.output_values()
-
-    # the array protocol (components.arrays): N controllers, :func:`polar_step`
-
-    @staticmethod
-    def array_state(xp: Any, blocks: Any, h: float) -> Any:
-        """The state of N controllers (``blocks``, scalar, reset): the stacked
-        :class:`PolarParams`, the radial direction held, the integrator and the outputs."""
-        return frame_array_state(xp, blocks, PolarParams, len(PolarContour.OUTPUTS),
-                                 integral=xp.zeros(len(blocks)))
-
-    @staticmethod
-    def array_outputs(xp: Any, state: Any) -> list[Any]:
-        return list(state["y"])
-
-    @staticmethod
-    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
-        has_frame, ux, uy, integral, i_cx, i_cy, e_r, r, rate = polar_step(
-            xp, state["p"], h, *state["frame"], state["integral"], *u, *state["y"])
-        state["frame"], state["integral"] = [has_frame, ux, uy], integral
-        state["y"] = [i_cx, i_cy, e_r]
-        faults = [(xp.isnan(r), lambda r: "input 'q' is NaN"),
-                  (has_frame & xp.isnan(rate), lambda r: "input 'v' is NaN")]
-        return list(state["y"]), faults
+    STATE = State((*frame_state(direction="u_r", meaning="radial unit vector held")[:2],
+                   Element("integral", "m.s", "the PID's sum of e_r"), *held_outputs(OUTPUTS)),
+                  outputs=("i_c", "e_r"),
+                  faults=(nan_input(0, "q"), nan_input(1, "v", when="has_frame")))
+    update = staticmethod(polar_update)

@@ -45,10 +45,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from components.arrays import SCALAR, stack
+from components.block import Block, Element, Fault, State
 from components.common.errors import ContouringError
 from components.friction import lugre_advance
-from components.parameters import ParameterError, SignalError, check_step, param, validate
+from components.parameters import ParameterError, param, validate
 from components.ports import AXES, Port, xy
 
 TWO_PI = 2.0 * math.pi
@@ -194,9 +194,11 @@ class AxisConstants:
         self.res_safe = p.resolution if self.quantized else 1.0
         self.travel = p.travel
         self.ideal = velocity_mode == "ideal"
-        self.alpha = 0.0  # the velocity filter's, set with the step (LinearMotorAxis.step)
+        self.alpha = 0.0  # the velocity filter's, set with the step (XYStage.on_step)
         self.disturbed = p.disturbed
         self.n = n_substeps if self.disturbed else 1
+        self.n_max = self.n
+        self.q0 = p.q0
         axis_flags(self, bool, bool, int)
 
 
@@ -270,76 +272,6 @@ def axis_step(xp: Any, c: Any, q: Any, v: Any, a: Any, z: Any, q_meas: Any, v_me
     return q, v, a, z, q_new, v_new, F_sum / c.n, i
 
 
-class LinearMotorAxis:
-    """One axis of Eq. 18 with its amplifier limit, encoder and velocity measurement.
-
-    Parameters
-    ----------
-    params : AxisParams
-    velocity_mode : {"filtered", "ideal"}
-    velocity_cutoff : float
-        Velocity filter cut-off [Hz].
-    n_substeps : int
-        Sub-steps per step when a disturbance acts.
-    name : str
-        Axis name, used in error messages.
-
-    The step is :func:`axis_step` with floats (:data:`components.arrays.SCALAR`).
-    """
-
-    def __init__(
-        self,
-        params: AxisParams,
-        velocity_mode: str = "filtered",
-        velocity_cutoff: float = 2000.0,
-        n_substeps: int = 4,
-        name: str = "x",
-    ) -> None:
-        self.params = params
-        self.name = name
-        self.constants = AxisConstants(params, velocity_mode, n_substeps)
-        self._wc = TWO_PI * velocity_cutoff
-        self._h = None
-        self.reset()
-
-    def reset(self) -> None:
-        """Back to rest at ``q0`` with relaxed friction bristles."""
-        self.q = self.params.q0
-        self.v = 0.0
-        self.F_dis = 0.0
-        self.i_applied = 0.0
-        self._a_prev = 0.0
-        self.z = 0.0  # LuGre bristle deflection [m] (relaxed; stays 0 with friction off)
-        self.q_meas = self._quantize(self.q)
-        self.v_meas = 0.0
-
-    def _quantize(self, q: float) -> float:
-        res = self.params.resolution
-        return q if res == 0.0 else round(q / res) * res
-
-    def set_step(self, h: float) -> None:
-        """Take the sample period ``h`` [s]: the velocity filter's coefficient (exact ZOH)."""
-        self._h = check_step(h)
-        self.constants.alpha = 1.0 - math.exp(-self._wc * h)
-
-    def step(self, i: float, h: float) -> None:
-        """Apply the current ``i`` [A] (held) for one sample period ``h`` [s]."""
-        if h != self._h:
-            self.set_step(h)
-        if i != i:  # NaN
-            raise SignalError(f"input 'i.{self.name}' is NaN")
-        c = self.constants
-        q, v, a, z, q_meas, v_meas, F_dis, i = axis_step(
-            SCALAR, c, self.q, self.v, self._a_prev, self.z, self.q_meas, self.v_meas, i, h, c.n)
-        self.i_applied = i
-        self._a_prev = a
-        self.F_dis = F_dis
-        if not -c.travel <= q <= c.travel:
-            raise TravelLimitError(travel_message(self.name, q, c.travel))
-        self.z = z  # unchanged when friction is off
-        self.q, self.v, self.q_meas, self.v_meas = q, v, q_meas, v_meas
-
-
 def check_travel(columns: Any, params: StageParams) -> None:
     """The stage's pre-run check of a reference path: it stays inside the travel.
 
@@ -368,8 +300,18 @@ def travel_message(axis: str, q: float, travel: float) -> str:
             f"+/-{travel * 1e3:.4f} mm (parameter travel.{axis})")
 
 
-class XYStage:
-    """The XY stage of Eq. 18: two independent :class:`LinearMotorAxis`.
+def stage_update(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
+                 ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """The law of one axis (:class:`components.block.Block`): :func:`axis_step` over the
+    state ``(q, v, a, z, q_meas, v_meas, F_dis, i_applied)`` and the current ``u = (i,)``;
+    the probe the travel fault tests is the margin ``travel - |q|``."""
+    q, v, a, z, q_meas, v_meas, _, _ = x
+    out = axis_step(xp, c, q, v, a, z, q_meas, v_meas, u[0], h, c.n_max)
+    return out, (c.travel - xp.abs(out[0]),)
+
+
+class XYStage(Block):
+    """The XY stage of Eq. 18: two independent linear-motor axes, one law (:func:`axis_step`).
 
     Ports (DESIGN.md): input ``i.*`` [A]; outputs the measured ``q.*`` [m] and ``v.*``
     [m/s], the true ``q_true.*``, ``v_true.*``, the disturbance force ``F_dis.*`` [N]
@@ -377,6 +319,7 @@ class XYStage:
     to +/- ``i_max``).  Outputs after a step are the state at the end of the step.
     """
 
+    PARAMS = StageParams
     INPUTS: tuple[Port, ...] = xy("i", "A", "reference current to the amplifier")
     OUTPUTS: tuple[Port, ...] = (
         *xy("q", "m", "measured (encoder) position"),
@@ -387,74 +330,67 @@ class XYStage:
         *xy("i_applied", "A",
             "current the amplifier applied over the step: the input limited to +/-i_max"),
     )
+    STATE = State(
+        (Element("q", "m", "true position", axes=True),
+         Element("v", "m/s", "true velocity", axes=True),
+         Element("a", "m/s2", "acceleration of the last sub-step", axes=True),
+         Element("z", "m", "LuGre bristle deflection", axes=True),
+         Element("q_meas", "m", "encoder position", axes=True),
+         Element("v_meas", "m/s", "measured (filtered) velocity", axes=True),
+         Element("F_dis", "N", "disturbance force, mean over the step", axes=True, memory=False),
+         Element("i_applied", "A", "current applied over the step", axes=True, memory=False)),
+        outputs=("q_meas", "v_meas", "q", "v", "F_dis", "i_applied"),
+        faults=(Fault(0, "input 'i.{axis}' is NaN", on_input=True),
+                Fault(0, lambda axis, x, c: travel_message(axis, x[0], c.travel), margin=True,
+                      error=TravelLimitError)),
+        per_axis=True)
+    CONSTANTS = AxisConstants.FIELDS
+    update = staticmethod(stage_update)
 
-    def __init__(self, params: StageParams | None = None) -> None:
-        self.params = params if params is not None else StageParams()
-        p = self.params
-        self.x = LinearMotorAxis(p.x, p.velocity_mode, p.velocity_cutoff, p.n_substeps, "x")
-        self.y = LinearMotorAxis(p.y, p.velocity_mode, p.velocity_cutoff, p.n_substeps, "y")
+    def constants(self, p: StageParams) -> list[AxisConstants]:
+        """Each axis's :class:`AxisConstants` (the filter's ``alpha`` set with the step)."""
+        self._wc = TWO_PI * p.velocity_cutoff
+        return [AxisConstants(getattr(p, axis), p.velocity_mode, p.n_substeps) for axis in AXES]
 
-    def reset(self) -> None:
-        """Both axes at rest at their initial positions."""
-        self.x.reset()
-        self.y.reset()
+    def on_step(self, h: float) -> None:
+        alpha = 1.0 - math.exp(-self._wc * h)  # the velocity filter, exact for a held input
+        for c in self.c:
+            c.alpha = alpha
 
-    def step(self, i_x: float, i_y: float, h: float) -> None:
-        """Apply the currents ``i_x``, ``i_y`` [A] for one sample period ``h`` [s]."""
-        self.step_values((i_x, i_y), h)
-
-    def output_values(self) -> list[float]:
-        """Outputs in :attr:`OUTPUTS` order."""
-        x, y = self.x, self.y
-        return [x.q_meas, y.q_meas, x.v_meas, y.v_meas, x.q, y.q, x.v, y.v, x.F_dis, y.F_dis,
-                x.i_applied, y.i_applied]
-
-    def step_values(self, u: Sequence[float], h: float) -> list[float]:
-        """Port view: inputs ``[i.x, i.y]``, outputs at the end of the step."""
-        self.x.step(u[0], h)
-        self.y.step(u[1], h)
-        return self.output_values()
-
-    # the array protocol (components.arrays): N stages, both axes in one :func:`axis_step`
-
-    #: The state of one axis :func:`axis_step` carries, as :class:`LinearMotorAxis` names it.
-    _AXIS_STATE = ("q", "v", "_a_prev", "z", "q_meas", "v_meas", "F_dis", "i_applied")
+    def start(self, c: AxisConstants) -> tuple[float, ...]:
+        """At rest at ``q0``, relaxed bristles; the encoder reads ``q0`` quantized."""
+        q_meas = round(c.q0 / c.res_safe) * c.res_safe if c.quantized else c.q0
+        return (c.q0, 0.0, 0.0, 0.0, q_meas, 0.0, 0.0, 0.0)
 
     @staticmethod
-    def array_state(xp: Any, blocks: Any, h: float) -> Any:
-        """The state of N stages (``blocks``, scalar, at rest): the stacked
-        :class:`AxisConstants` and the state of :func:`axis_step`, each an array of shape
-        ``(2, N)`` (row 0 the x axis, row 1 the y axis), so one call steps both axes."""
-        axes = [[getattr(b, name) for b in blocks] for name in AXES]
-        for axis in axes:
-            for a in axis:
-                a.set_step(h)
-        c = stack(xp, [[a.constants for a in axis] for axis in axes], AxisConstants.FIELDS)
+    def stacked(xp: Any, c: Any) -> None:
         axis_flags(c, xp.any, xp.all, xp.min)
-        state = stack(xp, axes, XYStage._AXIS_STATE)
-        state.c = c
-        return {"axes": state, "n_max": int(xp.max(c.n))}
+        c.n_max = int(xp.max(c.n))
 
-    @staticmethod
-    def array_outputs(xp: Any, state: Any) -> list[Any]:
-        s = state["axes"]
-        return [s.q_meas[0], s.q_meas[1], s.v_meas[0], s.v_meas[1], s.q[0], s.q[1], s.v[0],
-                s.v[1], s.F_dis[0], s.F_dis[1], s.i_applied[0], s.i_applied[1]]
 
-    @staticmethod
-    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
-        s = state["axes"]
-        c = s.c
-        i = xp.asarray(u[:len(AXES)])
-        bad = xp.isnan(i)
-        (q, s.v, s._a_prev, s.z, s.q_meas, s.v_meas, s.F_dis, s.i_applied) = axis_step(
-            xp, c, s.q, s.v, s._a_prev, s.z, s.q_meas, s.v_meas, xp.where(bad, 0.0, i), h,
-            state["n_max"])
-        out = ~((-c.travel <= q) & (q <= c.travel))
-        s.q = q
-        faults = []
-        for a, name in enumerate(AXES):  # x first: its error is reported, as alone
-            faults.append((bad[a], lambda r, name=name: f"input 'i.{name}' is NaN"))
-            faults.append((out[a], lambda r, a=a, name=name, q=q: travel_message(
-                name, float(q[a, r]), float(c.travel[a, r]))))
-        return XYStage.array_outputs(xp, state), faults
+class LinearMotorAxis:
+    """One axis of the stage alone (hand checks): :class:`XYStage` stepped on axis ``name``.
+
+    ``step(i, h)`` steps it; its state reads and sets by name (``axis.q``, ``axis.v_meas``).
+    """
+
+    def __init__(self, params: AxisParams, velocity_mode: str = "filtered",
+                 velocity_cutoff: float = 2000.0, n_substeps: int = 4, name: str = "x") -> None:
+        object.__setattr__(self, "_stage", XYStage(StageParams(
+            x=params, y=params, velocity_mode=velocity_mode, velocity_cutoff=velocity_cutoff,
+            n_substeps=n_substeps)))
+        object.__setattr__(self, "params", params)
+        object.__setattr__(self, "name", name)
+
+    def step(self, i: float, h: float) -> None:
+        """Apply the current ``i`` [A] (held) for one sample period ``h`` [s]."""
+        self._stage.step_values([i if axis == self.name else 0.0 for axis in AXES], h)
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return self._stage.state[f"{name}.{self.name}"]
+        except KeyError:
+            raise AttributeError(name) from None
+
+    def __setattr__(self, name: str, value: float) -> None:
+        self._stage.set_state(**{f"{name}_{self.name}": value})

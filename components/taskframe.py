@@ -48,21 +48,24 @@ held; before any frame the outputs are zero and nothing is integrated.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from components.arrays import SCALAR
-from components.contour import enabled_param, frame_array_state, frame_errors, v_min_param
-from components.crosscoupled import (
-    DEFAULT_KD,
-    DEFAULT_KI,
-    DEFAULT_KP,
-    path_frame,
-    pid_gain,
-    pid_step,
-    where_all,
+from components.arrays import where_all
+from components.block import Block, Element, State
+from components.contour import (
+    enabled_param,
+    frame_errors,
+    frame_faults,
+    frame_state,
+    frame_to_axes,
+    held_outputs,
+    hold_frame,
+    v_min_param,
 )
-from components.parameters import SignalError, check_step, param, validate
+from components.crosscoupled import DEFAULT_KD, DEFAULT_KI, DEFAULT_KP, pid_gain, pid_step
+from components.parameters import param, validate
 from components.ports import Port, xy
 
 
@@ -78,7 +81,7 @@ def task_frame_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any, i
     ny, integral_n, integral_t, i_cx, i_cy, e_n, e_t, speed, rates)``; the caller checks
     ``speed`` and ``rates`` (the sum of the error rates and the feed-forward) for NaN.
     """
-    _, has_frame, nx, ny, speed = path_frame(xp, p.v_min, has_frame, nx, ny, vx, vy)
+    _, has_frame, nx, ny, speed = hold_frame(xp, p.v_min, has_frame, nx, ny, vx, vy)
     ex = qx - qrx  # Eq. 19
     ey = qy - qry
     evx = vax - vx  # Eq. 20
@@ -91,8 +94,8 @@ def task_frame_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any, i
     ic_n = p.Kff * a_n - u_n
     ic_t = -u_t
     act = has_frame & p.enabled
-    i_cx = where_all(xp, act, nx * ic_n - ny * ic_t, i_cx)  # J^T
-    i_cy = where_all(xp, act, ny * ic_n + nx * ic_t, i_cy)
+    jx, jy = frame_to_axes(nx, ny, ic_n, ic_t)  # J^T
+    i_cx, i_cy = where_all(xp, act, jx, i_cx), where_all(xp, act, jy, i_cy)
     # no frame yet: nothing integrated, the outputs of the last step kept
     integral_n = where_all(xp, has_frame, sum_n, integral_n)
     integral_t = where_all(xp, has_frame, sum_t, integral_t)
@@ -121,13 +124,23 @@ class TaskFrameParams:
         validate(self)
 
 
-class TaskFrameContour:
+def task_frame_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
+                      ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """The law of :class:`TaskFrameContour`: :func:`task_frame_step` over the state
+    ``(has_frame, n.x, n.y, integral_n, integral_t, i_c.x, i_c.y, e_n, e_t)``; the probes:
+    the reference speed, ``e_n``, ``e_t`` and the rates."""
+    *x, speed, rates = task_frame_step(xp, p, h, *x[:5], *u, *x[5:])
+    return tuple(x), (speed, x[-2], x[-1], rates)
+
+
+class TaskFrameContour(Block):
     """Task-frame contour controller ([9], [10]), a sampled controller.
 
     Ports: inputs ``q_ref.*``, ``v_ref.*``, ``a_ref.*`` (the feed-forward), ``q.*``, ``v.*``;
     outputs ``i_c.*``, ``e_n``, ``e_t`` (Eq. 24, the paper's signs).
     """
 
+    PARAMS = TaskFrameParams
     INPUTS: tuple[Port, ...] = (
         *xy("q_ref", "m", "reference position"),
         *xy("v_ref", "m/s", "reference velocity"),
@@ -140,72 +153,9 @@ class TaskFrameContour:
         Port("e_n", "m", "contour error estimate along the path normal, Eq. 24"),
         Port("e_t", "m", "tracking error estimate along the path tangent, Eq. 24"),
     )
-
-    def __init__(self, params: TaskFrameParams | None = None) -> None:
-        self.params = params if params is not None else TaskFrameParams()
-        self.reset()
-
-    def reset(self) -> None:
-        """No frame yet, empty integrators, zero outputs."""
-        self.frame: tuple[float, float] | None = None  # unit normal (nx, ny) of Eq. 15
-        self.integral = (0.0, 0.0)  # (normal, tangential)
-        self.i_c = (0.0, 0.0)
-        self.e_n = self.e_t = 0.0
-
-    def step(self, q_ref: tuple[float, float], v_ref: tuple[float, float],
-             a_ref: tuple[float, float], q: tuple[float, float], v: tuple[float, float],
-             h: float) -> tuple[float, float]:
-        """Correction current ``(i_cx, i_cy)`` [A] for the inputs at t (held over ``h``)."""
-        if not h > 0.0:
-            check_step(h)
-        frame = self.frame
-        out = task_frame_step(
-            SCALAR, self.params, h, frame is not None,
-            *(frame if frame is not None else (0.0, 0.0)), *self.integral,
-            q_ref[0], q_ref[1], v_ref[0], v_ref[1], a_ref[0], a_ref[1], q[0], q[1], v[0], v[1],
-            self.i_c[0], self.i_c[1], self.e_n, self.e_t)
-        has_frame, nx, ny, int_n, int_t, i_cx, i_cy, e_n, e_t, speed, rates = out
-        if speed != speed:
-            raise SignalError("input 'v_ref' is NaN")
-        if has_frame:
-            if e_n != e_n or e_t != e_t or rates != rates:
-                raise SignalError("contour controller input is NaN (q, v, q_ref or a_ref)")
-            self.frame = (nx, ny)
-        self.integral = (int_n, int_t)
-        self.i_c = (i_cx, i_cy)
-        self.e_n, self.e_t = e_n, e_t
-        return self.i_c
-
-    def output_values(self) -> list[float]:
-        """Outputs in :attr:`OUTPUTS` order."""
-        return [self.i_c[0], self.i_c[1], self.e_n, self.e_t]
-
-    def step_values(self, u: list[float], h: float) -> list[float]:
-        """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
-        self.step((u[0], u[1]), (u[2], u[3]), (u[4], u[5]), (u[6], u[7]), (u[8], u[9]), h)
-        return self.output_values()
-
-    # the array protocol (components.arrays): N controllers, :func:`task_frame_step`
-
-    @staticmethod
-    def array_state(xp: Any, blocks: Any, h: float) -> Any:
-        """The state of N controllers (``blocks``, scalar, reset): the stacked
-        :class:`TaskFrameParams`, the frame held, the two integrators and the outputs."""
-        n = len(blocks)
-        return frame_array_state(xp, blocks, TaskFrameParams, len(TaskFrameContour.OUTPUTS),
-                                 integral=[xp.zeros(n), xp.zeros(n)])
-
-    @staticmethod
-    def array_outputs(xp: Any, state: Any) -> list[Any]:
-        return list(state["y"])
-
-    @staticmethod
-    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
-        has_frame, nx, ny, int_n, int_t, i_cx, i_cy, e_n, e_t, speed, rates = task_frame_step(
-            xp, state["p"], h, *state["frame"], *state["integral"], *u, *state["y"])
-        state["frame"], state["integral"] = [has_frame, nx, ny], [int_n, int_t]
-        state["y"] = [i_cx, i_cy, e_n, e_t]
-        faults = [(xp.isnan(speed), lambda r: "input 'v_ref' is NaN"),
-                  (has_frame & xp.isnan(e_n + e_t + rates),
-                   lambda r: "contour controller input is NaN (q, v, q_ref or a_ref)")]
-        return list(state["y"]), faults
+    STATE = State((*frame_state()[:2],
+                   Element("integral_n", "m.s", "the normal PID's sum of e_n"),
+                   Element("integral_t", "m.s", "the tangential PID's sum of e_t"),
+                   *held_outputs(OUTPUTS)),
+                  outputs=("i_c", "e_n", "e_t"), faults=frame_faults(INPUTS, 3))
+    update = staticmethod(task_frame_update)

@@ -46,11 +46,13 @@ it below (an undefined curvature at rest is never formed).  On a straight line
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
-from components.arrays import SCALAR
-from components.crosscoupled import CrossCoupledContour, cross_coupled_step, where_all
-from components.parameters import SignalError
+from components.arrays import where_all
+from components.block import Element, State
+from components.contour import frame_faults
+from components.crosscoupled import CrossCoupledContour, cross_coupled_step
 from components.ports import Port, xy
 
 
@@ -82,6 +84,19 @@ def variable_gain_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any
                                 qx, qy, vax, vay, i_cx, i_cy, eps), kappa)
 
 
+def variable_gain_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
+                         ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """The law of :class:`VariableGainCrossCoupled`: :func:`variable_gain_step` over the
+    cross-coupled state and the curvature held; the probes: the reference speed, ``eps``,
+    its rate and the curvature."""
+    has_frame, nx, ny, integral, i_cx, i_cy, eps, kappa = x
+    qrx, qry, vx, vy, ax, ay, qx, qy, vax, vay = u
+    *x, speed, rate, kappa = variable_gain_step(xp, p, h, has_frame, nx, ny, kappa, integral,
+                                                qrx, qry, vx, vy, ax, ay, qx, qy, vax, vay,
+                                                i_cx, i_cy, eps)
+    return (*x, kappa), (speed, x[-1], rate, kappa)
+
+
 class VariableGainCrossCoupled(CrossCoupledContour):
     """Koren and Lo's variable-gain cross-coupled controller, a sampled controller.
 
@@ -104,43 +119,9 @@ class VariableGainCrossCoupled(CrossCoupledContour):
         Port("kappa", "1/m", "signed path curvature (v x a) / |v|^3 used (positive turning "
              "left)"),
     )
-    NAN_INPUTS = "q, v, q_ref or a_ref"
-
-    def reset(self) -> None:
-        """No frame yet, zero curvature, an empty integrator, zero outputs."""
-        super().reset()
-        self.kappa = 0.0
-
-    def step(self, q_ref: tuple[float, float], v_ref: tuple[float, float],  # type: ignore[override]
-             a_ref: tuple[float, float], q: tuple[float, float], v: tuple[float, float],
-             h: float) -> tuple[float, float]:
-        """Correction current ``(i_cx, i_cy)`` [A] for the inputs at t (held over ``h``)."""
-        *out, kappa = variable_gain_step(
-            SCALAR, self.params, h, *self._frame_state(h), self.kappa, self.integral,
-            q_ref[0], q_ref[1], v_ref[0], v_ref[1], a_ref[0], a_ref[1], q[0], q[1], v[0], v[1],
-            self.i_c[0], self.i_c[1], self.eps)
-        if out[0] and kappa != kappa:
-            raise SignalError(f"contour controller input is NaN ({self.NAN_INPUTS})")
-        self._store(tuple(out))
-        self.kappa = kappa
-        return self.i_c
-
-    def output_values(self) -> list[float]:
-        """Outputs in :attr:`OUTPUTS` order."""
-        return [self.i_c[0], self.i_c[1], self.eps, self.kappa]
-
-    def step_values(self, u: list[float], h: float) -> list[float]:
-        """Port view: inputs in :attr:`INPUTS` order, outputs held over the step."""
-        self.step((u[0], u[1]), (u[2], u[3]), (u[4], u[5]), (u[6], u[7]), (u[8], u[9]), h)
-        return self.output_values()
-
-    # the array protocol (components.arrays): N controllers, :func:`variable_gain_step`
-
-    @classmethod
-    def array_step(cls, xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
-        has_frame, nx, ny, integral, i_cx, i_cy, eps, speed, rate, kappa = variable_gain_step(
-            xp, state["p"], h, *state["frame"], state["kappa"], state["integral"], *u,
-            *state["y"][:3])
-        state["frame"], state["integral"], state["kappa"] = [has_frame, nx, ny], integral, kappa
-        state["y"] = [i_cx, i_cy, eps, kappa]
-        return list(state["y"]), cls._array_faults(xp, has_frame, speed, eps + rate + kappa)
+    # the cross-coupled state first (the native core's CrossCoupledState), then the curvature
+    STATE = State((*CrossCoupledContour.STATE.elements,
+                   Element("kappa", "1/m", "signed curvature held (renewed at a speed >= v_min); "
+                           "output kappa")),
+                  outputs=("i_c", "eps", "kappa"), faults=frame_faults(INPUTS, 3))
+    update = staticmethod(variable_gain_update)

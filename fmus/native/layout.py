@@ -4,7 +4,7 @@ The native core (``fmus/native/core``, ``docs/design.md``) steps every block ove
 arrays of doubles (``block.h``): the parameters ``p`` in the order of the FMU's model
 description (:func:`components.catalogue.variables`), the inputs ``u`` and outputs ``y``
 in the class's ``INPUTS``/``OUTPUTS`` order and the block's memory ``x`` in the order of
-its state table :data:`STATES` (the one place it is declared).  This module writes, per
+its state table :data:`STATES` (derived from the catalogue's declaration).  This module writes, per
 block, a C header with
 
 - ``<Block>_NP``, ``<Block>_P_<name>`` (dots as underscores: ``XYStage_P_M_x``), and the
@@ -46,73 +46,12 @@ KINDS_HEADER = "layout_kinds.h"
 State = tuple[str, str, str]
 
 
-def _axes(*elements: State) -> tuple[State, ...]:
-    """The elements of one axis for the x axis, then for the y axis (``q.x``, ..., ``q.y``)."""
-    return tuple((f"{name}.{axis}", unit, f"{text} ({axis} axis)")
-                 for axis in ("x", "y") for name, unit, text in elements)
-
-
-_FRAME: tuple[State, ...] = (
-    ("has_frame", "1", "1 once a frame exists (Eq. 15 evaluated at a speed >= v_min), else 0"),
-    ("n.x", "1", "unit normal of Eq. 15 held, x component"),
-    ("n.y", "1", "unit normal of Eq. 15 held, y component"),
-)
-
-
-def _held(*outputs: tuple[str, str]) -> tuple[State, ...]:
-    """The outputs ``(name, unit)`` of the last step, which a contour block keeps while it has
-    no frame: in the outputs' order, so ``y`` is a copy of them (``<Block>_X_HELD_Y``)."""
-    return tuple((name, unit, f"{name} of the last step (held while there is no frame)")
-                 for name, unit in outputs)
-
-
-_CROSS: tuple[State, ...] = (
-    *_FRAME,
-    ("integral", "m.s", "the PID's sum of eps"),
-    *_held(("i_c.x", "A"), ("i_c.y", "A"), ("eps", "m")),
-)
-
-#: The memory ``x`` of each native block, in its order: what the Python block's step reads
-#: besides its parameters and inputs (``components/<block>.py``).
+#: The memory ``x`` of each native block, in its order: the memory elements of the state its
+#: catalogue entry declares (:attr:`components.catalogue.BlockSpec.state`, the Python law's
+#: own), a flag a 0/1 double.
 STATES: dict[str, tuple[State, ...]] = {
-    "XYStage": _axes(
-        ("q", "m", "true position"),
-        ("v", "m/s", "true velocity"),
-        ("a", "m/s2", "acceleration of the last sub-step"),
-        ("z", "m", "LuGre bristle deflection"),
-        ("q_meas", "m", "encoder position"),
-        ("v_meas", "m/s", "measured (filtered) velocity"),
-    ),
-    "AccelerationDOB": (
-        ("w.x", "A", "observer state w of Eq. 22's velocity form (x axis)"),
-        ("w.y", "A", "observer state w of Eq. 22's velocity form (y axis)"),
-        ("started", "1", "1 after the first step (before it w starts as L c v: a zero estimate)"),
-    ),
-    "SlidingModeContour": (
-        *_FRAME,
-        *_held(("i_c.x", "A"), ("i_c.y", "A"), ("e_n", "m"), ("e_t", "m"), ("s_n", "m/s"),
-               ("s_t", "m/s")),
-    ),
-    "CrossCoupledContour": _CROSS,
-    # the cross-coupled state first (crosscoupled.h: CrossCoupledState), then the curvature
-    "VariableGainCrossCoupled": (
-        *_CROSS,
-        ("kappa", "1/m", "signed curvature held (renewed at a speed >= v_min); output kappa"),
-    ),
-    "TaskFrameContour": (
-        *_FRAME,
-        ("integral_n", "m.s", "the normal PID's sum of e_n"),
-        ("integral_t", "m.s", "the tangential PID's sum of e_t"),
-        *_held(("i_c.x", "A"), ("i_c.y", "A"), ("e_n", "m"), ("e_t", "m")),
-    ),
-    "PolarContour": (
-        ("has_frame", "1", "1 once a radial direction exists (q away from the centre), else 0"),
-        ("u_r.x", "1", "radial unit vector held, x component"),
-        ("u_r.y", "1", "radial unit vector held, y component"),
-        ("integral", "m.s", "the PID's sum of e_r"),
-        *_held(("i_c.x", "A"), ("i_c.y", "A"), ("e_r", "m")),
-    ),
-}
+    name: tuple((n, e.unit, e.description) for n, e in entry.state.memory)
+    for name, entry in CATALOGUE.items() if entry.native and entry.state is not None}
 
 
 @dataclasses.dataclass(frozen=True)

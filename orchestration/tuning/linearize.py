@@ -13,9 +13,9 @@ Method, for one configuration (parameters, block choice, path direction :math:`\
    :math:`J` of Eq. 15 is constant and the law is linear);
 2. the loop stepped ``warmup`` steps from the reference's start (the observer started,
    the frame held);
-3. the state then copied into :math:`2 (n_x + 2) + 1` runs and each float state element
-   (an array of the state every block's ``array_step`` replaces; the stacked constants it
-   keeps are not state) moved by :math:`\\pm\\delta`, and each axis's plant input by
+3. the state then copied into :math:`2 (n_x + 2) + 1` runs and each real element of every
+   block's declared state (:func:`state_elements`; the constants are not state, nor the
+   0/1 flags) moved by :math:`\\pm\\delta`, and each axis's plant input by
    :math:`\\pm\\delta` (an input disturbance :math:`d` added to the commanded current);
 4. one step: the state after it, and the commanded current the plant read, give
 
@@ -37,10 +37,9 @@ sensitivity against the hand-derived one of a PD loop.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -72,8 +71,8 @@ DELTA = 1e-6
 class LinearLoop:
     """The sampled loop of one configuration: :math:`x^+ = A x + B d`, :math:`i = C x + D d`.
 
-    ``labels`` name the state elements (``"Contour.integral"``; an element of a block's
-    array over both axes with its index: ``"Plant.axes.q[0]"`` for x); ``h`` is the sample
+    ``labels`` name the state elements as the blocks declare them (``"Contour.integral"``,
+    ``"Plant.q.x"``: :attr:`components.catalogue.BlockSpec.state`); ``h`` is the sample
     period.  Constraints (a.1) and (a.2) are evaluated on :attr:`reduced`
     (``docs/tuning.md``, Changes 4).
     """
@@ -149,50 +148,38 @@ def line_table(theta: float, n: int = WARMUP + 2, feed: float = FEED,
     return ReferenceTable(data[list(COLUMNS)], {"source": "straight line (linearization)"})
 
 
-# --- the state of a batch, generically: the float arrays a step replaces -------------------
+# --- the state of a batch: the declared state of each block (components.block) --------------
 
-def _leaves(obj: Any, path: tuple = ()) -> Iterator[tuple[tuple, Any]]:
-    """``(path, array)`` for every numpy array inside dicts, lists and namespaces."""
-    if isinstance(obj, np.ndarray):
-        yield path, obj
-    elif isinstance(obj, dict):
-        for key, value in obj.items():
-            yield from _leaves(value, (*path, key))
-    elif isinstance(obj, list | tuple):
-        for i, value in enumerate(obj):
-            yield from _leaves(value, (*path, i))
-    elif isinstance(obj, SimpleNamespace):
-        for key, value in vars(obj).items():
-            yield from _leaves(value, (*path, ("attr", key)))
+def state_elements(block: Any) -> list[tuple[int, tuple[int, ...], str]]:
+    """The elements of a block's declared state the linearization moves: ``(index, axis,
+    name)`` of each real (not a flag) element of the array state's ``x``, in the law's
+    order (an element of a per-axis law with its axis: index ``(0,)`` for x).
 
-
-def _get(obj: Any, path: tuple) -> Any:
-    for key in path:
-        obj = getattr(obj, key[1]) if isinstance(key, tuple) else obj[key]
-    return obj
-
-
-def _set(obj: Any, path: tuple, value: Any) -> None:
-    for key in path[:-1]:
-        obj = getattr(obj, key[1]) if isinstance(key, tuple) else obj[key]
-    last = path[-1]
-    if isinstance(last, tuple):
-        setattr(obj, last[1], value)
-    else:
-        obj[last] = value
+    Memory and outputs alike: an output the next step does not read (the plant's
+    ``F_dis``, the controller's ``i`` in Gauss-Seidel order) has a zero column in
+    :math:`A` and :math:`C` and is removed from :attr:`LinearLoop.reduced`; in Jacobi
+    order the outputs held over the step are the loop's memory.
+    """
+    st = block.STATE
+    out = []
+    for i, e in enumerate(st.lane()):
+        if e.flag:
+            continue
+        if st.per_axis and e.axes:
+            out += [(i, (a,), f"{e.name}.{axis}") for a, axis in enumerate(AXES)]
+        else:
+            out.append((i, (), st.names[i] if not st.per_axis else e.name))
+    return out
 
 
-def _replicate(obj: Any, idx: np.ndarray, n: int) -> Any:
-    """Every array inside ``obj`` whose last axis is the ``n`` runs indexed by ``idx`` along
-    it (runs copied), in place."""
-    for path, arr in list(_leaves(obj)):
-        if arr.ndim >= 1 and arr.shape[-1] == n and path:
-            _set(obj, path, arr[..., idx])
-    return obj
-
-
-def _name(path: tuple) -> str:
-    return ".".join(str(k[1]) if isinstance(k, tuple) else str(k) for k in path)
+def _replicate(state: dict[str, Any], idx: np.ndarray, n: int) -> None:
+    """The ``n`` runs of a block's array state (``{"c": constants, "x": state}``,
+    :meth:`components.block.Block.array_state`) copied along their last axis by ``idx``."""
+    def copied(v: Any) -> Any:
+        return v[..., idx] if isinstance(v, np.ndarray) and v.ndim and v.shape[-1] == n else v
+    state["x"] = [copied(v) for v in state["x"]]
+    for key, value in vars(state["c"]).items():
+        setattr(state["c"], key, copied(value))
 
 
 def _reference_rows(table: ReferenceTable) -> np.ndarray:
@@ -227,22 +214,6 @@ def _step(loop: Loop, h: float, ref: np.ndarray, d: np.ndarray | None = None
     return read
 
 
-def _state_paths(loop: Loop, h: float, table: ReferenceTable
-                 ) -> list[tuple[int, tuple, tuple[int, ...]]]:
-    """The (group, path, element) of each element of the float arrays a step replaces:
-    the state (the rest are the stacked constants the step keeps).  An array holds one
-    element per run along its last axis, or several (a block that steps both axes at once
-    holds ``(2, N)``): ``element`` indexes the leading axes."""
-    before = [{p: id(a) for p, a in _leaves(g.state)} for g in loop.plan]
-    _step(loop, h, _reference_rows(table)[0])
-    out = []
-    for j, g in enumerate(loop.plan):
-        for path, arr in _leaves(g.state):
-            if arr.dtype.kind == "f" and before[j].get(path) != id(arr):
-                out += [(j, path, element) for element in np.ndindex(arr.shape[:-1])]
-    return out
-
-
 def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
               blocks: Mapping[str, str | None] | None = None, contour: bool = True,
               order: str = GAUSS_SEIDEL, h: float = SAMPLE_PERIOD,
@@ -269,16 +240,15 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
         from orchestration.tuning.linearize_native import linearize_native
 
         return linearize_native(core, systems, refs, order, h, warmup, delta)
-    table0 = line_table(0.0, warmup + 2, h=h)
-    # the state elements, from one run (every configuration has the same blocks)
-    pilot = prepare(systems[:1], order, h)
-    paths = _state_paths(pilot, h, table0)
+    loop = prepare(systems, order, h)
+    # the declared state of every block (every configuration has the same blocks)
+    paths = [(j, i, a, f"{g.name}.{name}") for j, g in enumerate(loop.plan)
+             for i, a, name in state_elements(g.block)]
     n_x = len(paths)  # one element per path and run
     n_r = len(REFERENCE_SIGNALS) if reference else 0
     n_in = n_x + len(AXES) + n_r
     R = 2 * n_in + 1
     M = len(systems)
-    loop = prepare(systems, order, h)
     for k in range(warmup):
         _step(loop, h, refs[:, k, :].T)
     # copy each configuration's state into R runs
@@ -288,11 +258,10 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
         g.index = np.arange(M * R)
     loop.S = loop.S[:, idx]
     sign = perturbations(n_in, R, M)
-    for e, (j, path, element) in enumerate(paths):
-        g = loop.plan[j]
-        moved = np.array(_get(g.state, path), float)
-        moved[element] += delta * sign[e]
-        _set(g.state, path, moved)
+    for e, (j, i, a, _) in enumerate(paths):
+        x = loop.plan[j].state["x"]
+        x[i] = np.array(x[i], float)
+        x[i][a] += delta * sign[e]
     for g in loop.plan:  # the outputs from the moved state, as after a step
         g.write(loop.S, g.block.array_outputs(XP, g.state))
     d = delta * sign[n_x:n_x + len(AXES)]
@@ -300,10 +269,9 @@ def linearize(configurations: Sequence[tuple[Mapping[str, Any], float]],
     if reference:
         ref = ref + delta * sign[n_x + len(AXES):]
     read = _step(loop, h, ref, d)
-    x1 = np.stack([_get(loop.plan[j].state, path)[element]
-                   for j, path, element in paths])  # (n_x, N)
-    labels = tuple(f"{loop.plan[j].name}.{_name(path)}" + (f"{list(element)}" if element else "")
-                   for j, path, element in paths)
+    x1 = np.stack([np.broadcast_to(loop.plan[j].state["x"][i][a], (M * R,))
+                   for j, i, a, _ in paths])  # (n_x, N)
+    labels = tuple(label for *_, label in paths)
     return differences(x1, np.stack(read[:len(AXES)]), M, delta, h, labels, n_r)
 
 
@@ -358,10 +326,30 @@ def differences(x1: np.ndarray, i_read: np.ndarray, M: int, delta: float, h: flo
         dx = (x1[:, plus] - x1[:, minus]) / (2 * delta)
         di = (i_read[:, plus] - i_read[:, minus]) / (2 * delta)
         n_d = n_x + len(AXES)
-        out.append(LinearLoop(A=dx[:, :n_x], B=dx[:, n_x:n_d], C=di[:, :n_x], D=di[:, n_x:n_d],
-                              h=h, labels=labels, E=dx[:, n_d:] if reference else None))
+        out.append(without_carried(LinearLoop(
+            A=dx[:, :n_x], B=dx[:, n_x:n_d], C=di[:, :n_x], D=di[:, n_x:n_d], h=h, labels=labels,
+            E=dx[:, n_d:] if reference else None)))
     _reduce_all(out)
     return out
+
+
+def without_carried(loop: LinearLoop) -> LinearLoop:
+    """``loop`` without the elements the step carries untouched and nothing reads (their
+    rows and columns of A the identity's, B's rows and C's columns zero): declared memory
+    the configuration leaves idle (the LuGre bristles with the friction off), not state
+    of this loop.  The rows of ``E`` go with them."""
+    n = len(loop.A)
+    eye = np.eye(n)
+    same = loop.A == eye  # noqa: SIM300 - an array compared with an array
+    carried = (same.all(axis=1) & same.all(axis=0)
+               & (loop.B == 0).all(axis=1) & (loop.C == 0).all(axis=0))
+    if not carried.any():
+        return loop
+    k = ~carried
+    return LinearLoop(A=loop.A[np.ix_(k, k)], B=loop.B[k], C=loop.C[:, k], D=loop.D, h=loop.h,
+                      labels=tuple(lab for lab, keep in zip(loop.labels, k, strict=True) if keep),
+                      E=None if loop.E is None else loop.E[k])
+
 
 
 def kept_elements(A: np.ndarray, C: np.ndarray) -> np.ndarray:

@@ -5,8 +5,10 @@ the same method (the analysis plant, the line, ``warmup`` steps, central differe
 one step), but the state is the declared layout of :mod:`fmus.native.layout` instead of
 the numpy arrays found inside each block's array state:
 
-- every element of every block's memory ``x`` (``STATES``: ``Plant.q.x``, ``Contour.integral``,
-  ...), a row of one ``(runs, nx)`` array per block, stepped by ``core_step_many``;
+- every real element of every block's memory ``x`` (the catalogue's declared state,
+  :attr:`components.catalogue.BlockSpec.state`, as ``fmus/native/layout.py`` lays it out:
+  ``Plant.q.x``, ``Contour.integral``, ...; not the 0/1 flags), a row of one ``(runs, nx)``
+  array per block, stepped by ``core_step_many``;
 - the signals a block reads before their block writes them in the step (Gauss-Seidel: the
   outputs of a block later in the order, the plant's measured position for the contour
   block; Jacobi: every output read): the loop's memory between two steps that the blocks do
@@ -14,8 +16,9 @@ the numpy arrays found inside each block's array state:
 
 An element the step carries untouched and nothing reads (a LuGre bristle state with the
 friction off: its row and column of :math:`A` the identity's, its rows of :math:`B` and
-columns of :math:`C` zero) is not state and is left out, as the numpy analysis leaves out an
-array the step does not replace.  A signal and the block memory it duplicates (the
+columns of :math:`C` zero) is not state and is left out
+(:func:`orchestration.tuning.linearize.without_carried`, the numpy analysis's rule too).
+A signal and the block memory it duplicates (the
 plant's ``q.x`` and its ``q_meas.x``) are both kept: the realization has one more pole,
 at 0, and the same transfer, so the spectral radius and the input sensitivity are those
 of the numpy analysis (``tests/native/test_core_backends.py``).
@@ -28,10 +31,11 @@ from typing import Any
 
 import numpy as np
 
+from components.catalogue import spec
 from components.roles import AXES, PLANT
 from orchestration.engines.batch_native import _Rows
 from orchestration.engines.plan import step_plan
-from orchestration.tuning.linearize import LinearLoop, _reduce_all, differences, perturbations
+from orchestration.tuning.linearize import LinearLoop, differences, perturbations
 
 
 def _held_signals(plan: Any) -> list[int]:
@@ -97,7 +101,8 @@ def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order:
     for k in range(warmup):
         step(k, refs[:, k, :])
     held = _held_signals(plan)
-    elements = [(j, i) for j, block in enumerate(blocks) for i in range(block.nx)]
+    elements = [(j, i) for j, st in enumerate(plan.steps)
+                for i, (_, e) in enumerate(spec(st.kind).state.memory) if not e.flag]
     n_x = len(elements) + len(held)
     R = 2 * (n_x + len(AXES)) + 1
     idx = np.repeat(np.arange(M), R)
@@ -112,23 +117,7 @@ def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order:
     read = step(warmup, np.repeat(refs[:, warmup, :], R, axis=0), delta * sign[n_x:])
     x1 = np.concatenate([np.stack([X[j][:, i] for j, i in elements]),
                          sig[:, held].T if held else np.empty((0, M * R))])
-    labels = tuple([f"{plan.steps[j].name}.{blocks[j].layout.states[i][0]}" for j, i in elements]
+    labels = tuple([f"{plan.steps[j].name}.{spec(plan.steps[j].kind).state.memory[i][0]}"
+                    for j, i in elements]
                    + [f"{plan.signals[slot]} (signal)" for slot in held])
-    loops = [_without_carried(L) for L in differences(x1, read.T, M, delta, h, labels)]
-    _reduce_all(loops)
-    return loops
-
-
-def _without_carried(loop: LinearLoop) -> LinearLoop:
-    """``loop`` without the elements the step carries untouched and nothing reads (their
-    rows and columns of A the identity's, B's rows and C's columns zero)."""
-    n = len(loop.A)
-    eye = np.eye(n)
-    same = loop.A == eye  # noqa: SIM300 - an array compared with an array
-    carried = (same.all(axis=1) & same.all(axis=0)
-               & (loop.B == 0).all(axis=1) & (loop.C == 0).all(axis=0))
-    if not carried.any():
-        return loop
-    k = ~carried
-    return LinearLoop(A=loop.A[np.ix_(k, k)], B=loop.B[k], C=loop.C[:, k], D=loop.D, h=loop.h,
-                      labels=tuple(lab for lab, keep in zip(loop.labels, k, strict=True) if keep))
+    return differences(x1, read.T, M, delta, h, labels)

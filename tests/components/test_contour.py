@@ -36,7 +36,7 @@ def test_zero_errors_give_zero_output():
     q_ref, v_ref, _ = circle_point(0.7)
     cc = SlidingModeContour()
     assert cc.step(q_ref, v_ref, q_ref, v_ref, H) == (0.0, 0.0)
-    assert cc.e_n == cc.e_t == cc.s_n == cc.s_t == 0.0
+    assert cc.state["e_n"] == cc.state["e_t"] == cc.state["s_n"] == cc.state["s_t"] == 0.0
 
 
 def test_normal_offset_is_pushed_back():
@@ -45,8 +45,8 @@ def test_normal_offset_is_pushed_back():
     q = (q_ref[0] + delta * n[0], q_ref[1] + delta * n[1])  # outside the CCW circle
     cc = SlidingModeContour()
     i_c = cc.step(q_ref, v_ref, q, v_ref, H)
-    np.testing.assert_allclose(cc.e_n, delta, rtol=1e-9)
-    np.testing.assert_allclose(cc.e_t, 0.0, atol=1e-20)  # round-off of 1.5e-4 m
+    np.testing.assert_allclose(cc.state["e_n"], delta, rtol=1e-9)
+    np.testing.assert_allclose(cc.state["e_t"], 0.0, atol=1e-20)  # round-off of 1.5e-4 m
     # Eqs. 26-28: s_n = C11 delta, i_c = -k1 C11 delta n (back towards the path)
     np.testing.assert_allclose(i_c, [-10 * 700 * delta * n[0], -10 * 700 * delta * n[1]],
                                rtol=1e-9)
@@ -59,7 +59,7 @@ def test_tangential_lag_is_pushed_forward_with_k2():
     q = (q_ref[0] - delta * tangent[0], q_ref[1] - delta * tangent[1])  # lagging
     cc = SlidingModeContour(ContourParams(k2=4.0, C22=300.0))
     i_c = cc.step(q_ref, v_ref, q, v_ref, H)
-    np.testing.assert_allclose(cc.e_t, -delta, rtol=1e-9)
+    np.testing.assert_allclose(cc.state["e_t"], -delta, rtol=1e-9)
     np.testing.assert_allclose(i_c, [4 * 300 * delta * tangent[0], 4 * 300 * delta * tangent[1]],
                                rtol=1e-9)
 
@@ -69,7 +69,7 @@ def test_velocity_error_enters_the_sliding_surface():
     v = (v_ref[0] + 1e-4 * n[0], v_ref[1] + 1e-4 * n[1])
     cc = SlidingModeContour()
     cc.step(q_ref, v_ref, q_ref, v, H)
-    np.testing.assert_allclose(cc.s_n, 1e-4, rtol=1e-9)
+    np.testing.assert_allclose(cc.state["s_n"], 1e-4, rtol=1e-9)
 
 
 def test_disabled_estimates_but_outputs_no_current():
@@ -77,24 +77,24 @@ def test_disabled_estimates_but_outputs_no_current():
     q = (q_ref[0] + 1e-6 * n[0], q_ref[1] + 1e-6 * n[1])
     cc = SlidingModeContour(ContourParams(enabled=False))
     assert cc.step(q_ref, v_ref, q, v_ref, H) == (0.0, 0.0)
-    np.testing.assert_allclose(cc.e_n, 1e-6, rtol=1e-9)
+    np.testing.assert_allclose(cc.state["e_n"], 1e-6, rtol=1e-9)
 
 
 def test_zero_speed_holds_the_last_frame_and_no_frame_before_motion():
     cc = SlidingModeContour()
     # at rest before any motion: no frame, nothing applied, no estimate
     assert cc.step((0.0, 0.0), (0.0, 0.0), (1e-6, 0.0), (0.0, 0.0), H) == (0.0, 0.0)
-    assert cc.frame is None and cc.e_n == 0.0
+    assert not cc.state["has_frame"] and cc.state["e_n"] == 0.0
     # moving in +x: normal is -y (right of travel)
     cc.step((0.0, 0.0), (0.01, 0.0), (0.0, 0.0), (0.0, 0.0), H)
-    assert cc.frame == (0.0, -1.0)
+    assert (cc.state["n.x"], cc.state["n.y"]) == (0.0, -1.0)
     # stopped: the +x frame is held, an offset in -y is a positive normal error
     cc.step((0.0, 0.0), (0.0, 0.0), (0.0, -1e-6), (0.0, 0.0), H)
-    assert cc.frame == (0.0, -1.0)
-    np.testing.assert_allclose(cc.e_n, 1e-6, rtol=1e-12)
+    assert (cc.state["n.x"], cc.state["n.y"]) == (0.0, -1.0)
+    np.testing.assert_allclose(cc.state["e_n"], 1e-6, rtol=1e-12)
     # below v_min counts as stopped
     cc.step((0.0, 0.0), (0.0, 1e-6), (0.0, -1e-6), (0.0, 0.0), H)
-    assert cc.frame == (0.0, -1.0)
+    assert (cc.state["n.x"], cc.state["n.y"]) == (0.0, -1.0)
 
 
 def test_bad_parameters():
@@ -112,7 +112,7 @@ def test_reaching_law_exponent_and_length_unit(alpha, unit):
     ctrl = SlidingModeContour(ContourParams(alpha=alpha, length_unit=unit))
     i_c = ctrl.step((0.0, 0.0), (0.0, 0.015), (1e-6, 0.0), (0.0, 0.015), 1e-4)
     s_n = 700.0 * 1e-6  # m/s, Eq. 26
-    assert ctrl.s_n == pytest.approx(s_n, rel=1e-12)
+    assert ctrl.state["s_n"] == pytest.approx(s_n, rel=1e-12)
     assert i_c[0] == pytest.approx(-10.0 * (s_n / unit) ** alpha, rel=1e-12)  # Eq. 27
     assert i_c[1] == 0.0
 

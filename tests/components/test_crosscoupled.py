@@ -38,7 +38,7 @@ def test_offset_left_of_a_straight_line_is_pushed_back_right(angle_deg):
     q = (q_ref[0] + delta * left[0], q_ref[1] + delta * left[1])
     ccc = CrossCoupledContour(PID)
     i_c = ccc.step(q_ref, v_ref, q, v_ref, H)
-    assert ccc.eps == pytest.approx(delta, rel=1e-9)
+    assert ccc.state["eps"] == pytest.approx(delta, rel=1e-9)
     u = (KP + KI * H) * delta
     np.testing.assert_allclose(i_c, [u * math.sin(theta), -u * math.cos(theta)],
                                rtol=1e-9, atol=1e-15)
@@ -52,7 +52,7 @@ def test_tangential_error_gives_no_correction():
     q = (q_ref[0] - 2e-6 * math.cos(theta), q_ref[1] - 2e-6 * math.sin(theta))
     ccc = CrossCoupledContour()
     i_c = ccc.step(q_ref, v_ref, q, v_ref, H)
-    assert abs(ccc.eps) < 1e-19  # round-off of 1.5e-4 m: 1e-13 of the 2 um error
+    assert abs(ccc.state["eps"]) < 1e-19  # round-off of 1.5e-4 m: 1e-13 of the 2 um error
     np.testing.assert_allclose(i_c, [0.0, 0.0], atol=1e-15)
 
 
@@ -67,7 +67,7 @@ def test_outside_a_counter_clockwise_circle_is_pulled_in():
     q = (q_ref[0] + delta * out[0], q_ref[1] + delta * out[1])
     ccc = CrossCoupledContour(PID)
     i_c = ccc.step(q_ref, v_ref, q, v_ref, H)
-    assert ccc.eps == pytest.approx(-delta, rel=1e-9)
+    assert ccc.state["eps"] == pytest.approx(-delta, rel=1e-9)
     np.testing.assert_allclose(i_c, [-7049e-6 * out[0], -7049e-6 * out[1]], rtol=1e-9)
 
 
@@ -78,7 +78,7 @@ def test_integral_sums_each_sample_and_derivative_uses_the_velocity_error():
     ccc = CrossCoupledContour(PID)
     for _ in range(3):
         i_c = ccc.step((0.0, 0.0), (V, 0.0), (0.0, 1e-6), (V, 0.0), H)
-    assert ccc.integral == pytest.approx(3 * H * 1e-6, rel=1e-12)
+    assert ccc.state["integral"] == pytest.approx(3 * H * 1e-6, rel=1e-12)
     assert i_c == pytest.approx((0.0, -(KP + 3 * KI * H) * 1e-6), rel=1e-12)
     i_c = ccc.step((0.0, 0.0), (V, 0.0), (0.0, 0.0), (V, 1e-4), H)
     assert i_c[1] == pytest.approx(-(KI * 3 * H * 1e-6 + KD * 1e-4), rel=1e-12)
@@ -87,21 +87,21 @@ def test_integral_sums_each_sample_and_derivative_uses_the_velocity_error():
 def test_disabled_estimates_but_outputs_no_current():
     ccc = CrossCoupledContour(CrossCoupledParams(enabled=False))
     assert ccc.step((0.0, 0.0), (V, 0.0), (0.0, 1e-6), (V, 0.0), H) == (0.0, 0.0)
-    assert ccc.eps == pytest.approx(1e-6, rel=1e-12)
+    assert ccc.state["eps"] == pytest.approx(1e-6, rel=1e-12)
 
 
 def test_low_speed_holds_the_last_direction_and_nothing_before_motion():
     ccc = CrossCoupledContour(CrossCoupledParams(Ki=0.0))
     # at rest before any motion: no frame, no current, no estimate, nothing integrated
     assert ccc.step((0.0, 0.0), (0.0, 0.0), (0.0, 1e-6), (0.0, 0.0), H) == (0.0, 0.0)
-    assert ccc.frame is None and ccc.eps == 0.0 and ccc.integral == 0.0
+    assert not ccc.state["has_frame"] and ccc.state["eps"] == 0.0 and ccc.state["integral"] == 0.0
     ccc.step((0.0, 0.0), (0.01, 0.0), (0.0, 0.0), (0.0, 0.0), H)  # +x: right normal -y
-    assert ccc.frame == (0.0, -1.0)
+    assert (ccc.state["n.x"], ccc.state["n.y"]) == (0.0, -1.0)
     # stopped, and then below v_min along y: the +x direction is held, e_y = 1 um left
     for v_ref in ((0.0, 0.0), (0.0, 0.9e-5)):
         i_c = ccc.step((0.0, 0.0), v_ref, (0.0, 1e-6), v_ref, H)
-        assert ccc.frame == (0.0, -1.0)
-        assert ccc.eps == pytest.approx(1e-6, rel=1e-12)
+        assert (ccc.state["n.x"], ccc.state["n.y"]) == (0.0, -1.0)
+        assert ccc.state["eps"] == pytest.approx(1e-6, rel=1e-12)
         assert i_c == pytest.approx((0.0, -KP * 1e-6), rel=1e-12)
 
 
@@ -115,14 +115,14 @@ def test_bad_parameters_are_refused_by_name(name, value):
 def test_nan_inputs_are_refused_and_leave_the_state_unchanged():
     ccc = CrossCoupledContour()
     ccc.step((0.0, 0.0), (V, 0.0), (0.0, 1e-6), (V, 0.0), H)
-    state = (ccc.frame, ccc.integral, ccc.i_c, ccc.eps)
+    state = dict(ccc.state)
     with pytest.raises(SignalError, match="'v_ref'"):
         ccc.step((0.0, 0.0), (math.nan, 0.0), (0.0, 1e-6), (V, 0.0), H)
     for bad in ({"q": (0.0, math.nan)}, {"v": (math.nan, 0.0)}, {"q_ref": (math.nan, 0.0)}):
         args = {"q_ref": (0.0, 0.0), "v_ref": (V, 0.0), "q": (0.0, 1e-6), "v": (V, 0.0), **bad}
         with pytest.raises(SignalError, match="NaN"):
             ccc.step(args["q_ref"], args["v_ref"], args["q"], args["v"], H)
-    assert (ccc.frame, ccc.integral, ccc.i_c, ccc.eps) == state
+    assert dict(ccc.state) == state
 
 
 def test_port_view_matches_the_typed_step():
@@ -131,7 +131,7 @@ def test_port_view_matches_the_typed_step():
     assert b.output_values() == [0.0, 0.0, 0.0]
     out = b.step_values(u, H)
     i_c = a.step((0.0, 0.0), (V, 0.0), (1e-7, 2e-6), (V, 1e-5), H)
-    assert out == [i_c[0], i_c[1], a.eps]
+    assert out == [i_c[0], i_c[1], a.state["eps"]]
     assert [p.name for p in CrossCoupledContour.OUTPUTS] == ["i_c.x", "i_c.y", "eps"]
     with pytest.raises(ParameterError, match="'h'"):
         b.step_values(u, 0.0)

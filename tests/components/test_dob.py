@@ -35,7 +35,7 @@ def closed_loop_with_bias(F_bias, discretization, n):
     history = []
     for _ in range(n):
         i_x, _ = dob.step(ZERO, ZERO, ZERO, (axis.q_meas, 0.0), (axis.v_meas, 0.0), ZERO, H)
-        history.append(dob.x.i_dis_hat)
+        history.append(dob.state["i_dis_hat.x"])
         axis.step(i_x, H)
     return np.array(history)
 
@@ -69,7 +69,7 @@ def test_observer_off_means_no_compensation():
     dob = AccelerationDOB(DOBParams(dob=False))
     for _ in range(10):
         dob.step(ZERO, ZERO, ZERO, ZERO, (1e-3, 0.0), ZERO, H)
-    assert dob.x.i_dis_hat == 0.0
+    assert dob.state["i_dis_hat.x"] == 0.0
 
 
 def test_port_view_matches_step():

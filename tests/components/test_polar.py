@@ -30,7 +30,7 @@ def test_outside_the_circle_is_pulled_in_whatever_the_sense(sense):
     v = (-sense * V * u_r[1], sense * V * u_r[0])
     pc = PolarContour()
     i_c = pc.step(q, v, H)
-    assert pc.e_r == pytest.approx(delta, rel=1e-9)
+    assert pc.state["e_r"] == pytest.approx(delta, rel=1e-9)
     np.testing.assert_allclose(i_c, [-KPI * delta * u_r[0], -KPI * delta * u_r[1]], rtol=1e-9)
 
 
@@ -42,7 +42,7 @@ def test_radial_velocity_is_the_derivative_term_and_tangential_offsets_do_not_co
     pc = PolarContour()
     i_c = pc.step((R * u_r[0], R * u_r[1]),
                   (-V * u_r[1] + dv * u_r[0], V * u_r[0] + dv * u_r[1]), H)
-    assert abs(pc.e_r) < 1e-19
+    assert abs(pc.state["e_r"]) < 1e-19
     np.testing.assert_allclose(i_c, [-10.0 * dv * u_r[0], -10.0 * dv * u_r[1]], rtol=1e-9,
                                atol=1e-15)
 
@@ -53,31 +53,31 @@ def test_another_centre_and_radius():
     p = PolarParams(centre_x=1e-3, centre_y=-2e-3, R=1e-3)
     pc = PolarContour(p)
     i_c = pc.step((1e-3, -2e-3 + 1e-3 - 3e-6), (-V, 0.0), H)
-    assert pc.e_r == pytest.approx(-3e-6, rel=1e-9)
+    assert pc.state["e_r"] == pytest.approx(-3e-6, rel=1e-9)
     np.testing.assert_allclose(i_c, [0.0, KPI * 3e-6], rtol=1e-9, atol=1e-15)
 
 
 def test_at_the_centre_the_last_direction_is_held_and_none_before():
     pc = PolarContour(PolarParams(Ki=0.0))
     assert pc.step((0.0, 0.0), (0.0, 0.0), H) == (0.0, 0.0)  # no direction yet
-    assert pc.frame is None and pc.e_r == 0.0 and pc.integral == 0.0
+    assert not pc.state["has_frame"] and pc.state["e_r"] == 0.0 and pc.state["integral"] == 0.0
     pc.step((R, 0.0), (0.0, V), H)
-    assert pc.frame == (1.0, 0.0)
+    assert (pc.state["u_r.x"], pc.state["u_r.y"]) == (1.0, 0.0)
     i_c = pc.step((0.0, 0.0), (0.0, 0.0), H)  # at the centre: r - R = -R along +x held
-    assert pc.frame == (1.0, 0.0)
-    assert pc.e_r == -R
+    assert (pc.state["u_r.x"], pc.state["u_r.y"]) == (1.0, 0.0)
+    assert pc.state["e_r"] == -R
     assert i_c == pytest.approx((7000.0 * R, 0.0), rel=1e-12)
 
 
 def test_nan_inputs_and_bad_parameters():
     pc = PolarContour()
     pc.step((R, 0.0), (0.0, V), H)
-    before = (pc.frame, pc.integral, pc.output_values())
+    before = (dict(pc.state), pc.output_values())
     with pytest.raises(SignalError, match="'q'"):
         pc.step((math.nan, 0.0), (0.0, V), H)
     with pytest.raises(SignalError, match="'v'"):
         pc.step((R, 0.0), (0.0, math.nan), H)
-    assert (pc.frame, pc.integral, pc.output_values()) == before
+    assert (dict(pc.state), pc.output_values()) == before
     for name, value in (("R", 0.0), ("tolerance", -1e-9), ("Kd", -1.0), ("centre_x", math.inf)):
         with pytest.raises(ParameterError, match=f"'{name}'"):
             PolarParams(**{name: value})

@@ -34,7 +34,7 @@ def test_both_axes_use_their_own_mass():
     stage = XYStage(StageParams.ideal())
     for _ in range(100):
         stage.step(0.1, 0.1, H)
-    np.testing.assert_allclose(stage.x.v / stage.y.v, 0.9 / 0.3, rtol=1e-12)
+    np.testing.assert_allclose(stage.state["v.x"] / stage.state["v.y"], 0.9 / 0.3, rtol=1e-12)
 
 
 def test_current_limit_clamps():

@@ -36,8 +36,8 @@ def test_offset_left_of_a_line_is_pushed_right_by_the_normal_pid(angle_deg):
     q = (q_ref[0] - delta * n[0], q_ref[1] - delta * n[1])
     tf = TaskFrameContour(TaskFrameParams(Ki_n=KI))
     i_c = tf.step(q_ref, v_ref, (0.0, 0.0), q, v_ref, H)
-    assert tf.e_n == pytest.approx(-delta, rel=1e-9)
-    assert abs(tf.e_t) < 1e-19
+    assert tf.state["e_n"] == pytest.approx(-delta, rel=1e-9)
+    assert abs(tf.state["e_t"]) < 1e-19
     np.testing.assert_allclose(i_c, [7049e-6 * n[0], 7049e-6 * n[1]], rtol=1e-9, atol=1e-15)
 
 
@@ -50,7 +50,7 @@ def test_lag_along_a_line_is_pushed_forward_by_the_tangential_pd():
     v = (v_ref[0] - dv * tan[0], v_ref[1] - dv * tan[1])
     tf = TaskFrameContour()
     i_c = tf.step(q_ref, v_ref, (0.0, 0.0), q, v, H)
-    assert tf.e_t == pytest.approx(-delta, rel=1e-9)
+    assert tf.state["e_t"] == pytest.approx(-delta, rel=1e-9)
     size = KP * delta + KD * dv
     np.testing.assert_allclose(i_c, [size * tan[0], size * tan[1]], rtol=1e-9)
 
@@ -86,12 +86,13 @@ def test_equal_gains_are_the_same_pid_on_each_axis():
 def test_low_speed_holds_the_last_frame_and_nothing_before_motion():
     tf = TaskFrameContour(TaskFrameParams(Ki_n=0.0))
     assert tf.step((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 1e-6), (0.0, 0.0), H) == (0.0, 0.0)
-    assert tf.frame is None and tf.e_n == tf.e_t == 0.0 and tf.integral == (0.0, 0.0)
+    assert not tf.state["has_frame"] and tf.state["e_n"] == tf.state["e_t"] == 0.0
+    assert (tf.state["integral_n"], tf.state["integral_t"]) == (0.0, 0.0)
     tf.step((0.0, 0.0), (0.01, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), H)  # +x
     for v_ref in ((0.0, 0.0), (0.0, 0.9e-5)):  # stopped, then slow along y: +x held
         i_c = tf.step((0.0, 0.0), v_ref, (0.0, 0.0), (0.0, 1e-6), v_ref, H)
-        assert tf.frame == (0.0, -1.0)
-        assert tf.e_n == pytest.approx(-1e-6, rel=1e-12)
+        assert (tf.state["n.x"], tf.state["n.y"]) == (0.0, -1.0)
+        assert tf.state["e_n"] == pytest.approx(-1e-6, rel=1e-12)
         assert i_c == pytest.approx((0.0, -KP * 1e-6), rel=1e-12)
 
 
@@ -107,13 +108,13 @@ def test_nan_inputs_are_refused_and_leave_the_state_unchanged():
     good = {"q_ref": (0.0, 0.0), "v_ref": (V, 0.0), "a_ref": (0.0, 0.0), "q": (0.0, 1e-6),
             "v": (V, 0.0)}
     tf.step(*good.values(), H)
-    state = (tf.frame, tf.integral, tf.output_values())
+    state = (dict(tf.state), tf.output_values())
     with pytest.raises(SignalError, match="'v_ref'"):
         tf.step(*{**good, "v_ref": (V, math.nan)}.values(), H)
     for port in ("q_ref", "a_ref", "q", "v"):
         with pytest.raises(SignalError, match="NaN"):
             tf.step(*{**good, port: (math.nan, 0.0)}.values(), H)
-    assert (tf.frame, tf.integral, tf.output_values()) == state
+    assert (dict(tf.state), tf.output_values()) == state
     with pytest.raises(ParameterError, match="'h'"):
         tf.step(*good.values(), -H)
 
@@ -123,7 +124,7 @@ def test_port_view():
     a, b = TaskFrameContour(), TaskFrameContour()
     u = [0.0, 0.0, V, 0.0, 0.1, 0.2, 1e-7, 2e-6, V, 1e-5]
     i_c = a.step((0.0, 0.0), (V, 0.0), (0.1, 0.2), (1e-7, 2e-6), (V, 1e-5), H)
-    assert b.step_values(u, H) == [*i_c, a.e_n, a.e_t]
+    assert b.step_values(u, H) == [*i_c, a.state["e_n"], a.state["e_t"]]
 
 
 def test_closed_loop_on_a_line_matches_the_hand_derived_transfer_functions(line_loop):

@@ -57,14 +57,14 @@ def test_tangential_offset_on_a_circle_is_seen_by_its_curvature_term(sense):
     q = (q_ref[0] + e[0], q_ref[1] + e[1])
     vg = VariableGainCrossCoupled(PID)
     i_c = vg.step(q_ref, v_ref, a_ref, q, v_ref, H)
-    assert vg.kappa == pytest.approx(sense / R, rel=1e-12)
-    assert vg.eps == pytest.approx(-sense * delta**2 / (2 * R), rel=1e-9)
+    assert vg.state["kappa"] == pytest.approx(sense / R, rel=1e-12)
+    assert vg.state["eps"] == pytest.approx(-sense * delta**2 / (2 * R), rel=1e-9)
     outside = math.hypot(*q) - R
-    assert -sense * vg.eps == pytest.approx(outside, rel=1e-4)
+    assert -sense * vg.state["eps"] == pytest.approx(outside, rel=1e-4)
     sin_t, cos_t = t[1], t[0]  # theta = atan2(v_y, v_x)
-    cx = sin_t + 0.5 * vg.kappa * e[0]
-    cy = cos_t - 0.5 * vg.kappa * e[1]
-    u = (KP + KI * H) * vg.eps
+    cx = sin_t + 0.5 * vg.state["kappa"] * e[0]
+    cy = cos_t - 0.5 * vg.state["kappa"] * e[1]
+    u = (KP + KI * H) * vg.state["eps"]
     np.testing.assert_allclose(i_c, [u * cx, -u * cy], rtol=1e-9)
     assert i_c[0] * out[0] + i_c[1] * out[1] < 0  # inward, back onto the circle
     ccc = CrossCoupledContour()
@@ -82,7 +82,7 @@ def test_radial_offset_on_a_circle():
     q = (q_ref[0] + delta * out[0], q_ref[1] + delta * out[1])
     vg = VariableGainCrossCoupled(PID)
     i_c = vg.step(q_ref, v_ref, a_ref, q, v_ref, H)
-    assert vg.eps == pytest.approx(-delta - delta**2 / (2 * R), rel=1e-9)
+    assert vg.state["eps"] == pytest.approx(-delta - delta**2 / (2 * R), rel=1e-9)
     size = (KP + KI * H) * delta * (1 + delta / (2 * R)) ** 2
     np.testing.assert_allclose(i_c, [-size * out[0], -size * out[1]], rtol=1e-9)
 
@@ -97,7 +97,7 @@ def test_on_a_straight_line_it_is_the_cross_coupled_controller():
         q = (q_ref[0] + 1e-7 * k, q_ref[1] - 2e-7)
         v = (v_ref[0] + 1e-5, v_ref[1])
         assert vg.step(q_ref, v_ref, (0.0, 0.0), q, v, H) == ccc.step(q_ref, v_ref, q, v, H)
-        assert (vg.eps, vg.integral) == (ccc.eps, ccc.integral)
+        assert (vg.state["eps"], vg.state["integral"]) == (ccc.state["eps"], ccc.state["integral"])
 
 
 def test_ports_and_nan_acceleration():
@@ -109,7 +109,7 @@ def test_ports_and_nan_acceleration():
     assert vg.output_values() == [0.0, 0.0, 0.0, 0.0]
     got = vg.step_values(u, H)
     assert got[3] == pytest.approx(1 / R, rel=1e-12)
-    assert got[:3] == [vg.i_c[0], vg.i_c[1], vg.eps]
+    assert got[:3] == [vg.state["i_c.x"], vg.state["i_c.y"], vg.state["eps"]]
     before = vg.output_values()
     with pytest.raises(SignalError, match="a_ref"):
         vg.step_values([*u[:4], math.nan, 0.0, *u[6:]], H)

@@ -153,11 +153,11 @@ def test_the_matrix_is_one_step_of_the_blocks_for_every_option(discretization, f
         axis.v_meas = v if velocity_mode == "ideal" else vf
         ctrl = AccelerationDOB(DOBParams(discretization=discretization, feedback=feedback,
                                          dob=dob))
-        ctrl.x.w = w  # started
+        ctrl.set_state(w_x=w, started=True)
         zero = (0.0, 0.0)
         i_x, _ = ctrl.step(zero, zero, zero, (axis.q_meas, 0.0), (axis.v_meas, 0.0), zero, H)
         axis.step(i_x, H)
         got = np.array([axis.q, axis.v, axis.v_meas if velocity_mode == "filtered" else
-                        (A @ x0)[2], ctrl.x.w])
+                        (A @ x0)[2], ctrl.state["w.x"]])
         # (q1 - q) / h of the encoder velocity cancels digits: 1e-9 relative
         np.testing.assert_allclose(got, A @ x0, rtol=1e-9, atol=1e-18)

@@ -133,7 +133,7 @@ def test_the_pd_loop_drops_its_idle_observer_and_keeps_its_numbers():
     e^{-1000 * 1e-4} (Table 1's g).  That pole is inside the PD loop's slowest, so the
     radius is unchanged, and so is the transfer (against the full-matrix formula)."""
     loop = linearize([(PD, 0.0)], blocks={"Contour": "none"})[0]
-    w = ("Controller.axes.w[0]", "Controller.axes.w[1]")  # x and y
+    w = ("Controller.w.x", "Controller.w.y")
     old = _old_kept(loop)
     assert np.array_equal(loop.kept, old & ~np.isin(loop.labels, w))
     assert loop.unused_states == pytest.approx({label: math.exp(-0.1) for label in w}, rel=1e-9)
