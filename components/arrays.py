@@ -75,13 +75,13 @@ SCALAR = namespace(
 #   the faults as ``(mask, message)`` pairs in the order the scalar block would raise them
 #   (``message(r)`` says, in the scalar block's words, why run ``r`` stopped).
 #
-# Each is the scalar step's own function (``axis_step``, ``dob_axis_step``,
-# ``contour_step``) called with the namespace ``xp``; the namespace of a batch adds to the
-# names of :data:`SCALAR` ``asarray`` (a list of N values -> an array), ``isnan``,
-# ``zeros`` (N) and ``max``/``min`` of an array.  A state array holds its runs along its
-# last axis: a block whose per-axis step is the same function for x and y (the stage, the
-# acceleration controller) keeps ``(2, N)`` arrays and steps both axes in one call (a
-# batch step's cost is mostly the calls, not the elements).
+# :class:`components.block.Block` implements it once for every block, from the block's
+# declared state and its one law (``update``) called with the namespace ``xp``; the
+# namespace of a batch adds to the names of :data:`SCALAR` ``asarray`` (a list of N values
+# -> an array), ``isnan``, ``zeros`` (N) and ``max``/``min`` of an array.  A state array
+# holds its runs along its last axis: a block whose law is the same function for x and y
+# (the stage, the acceleration controller: ``State.per_axis``) keeps ``(2, N)`` arrays and
+# steps both axes in one call (a batch step's cost is mostly the calls, not the elements).
 
 
 #: The names the array protocol adds to those of :data:`SCALAR` (a batch's namespace has both).

@@ -35,7 +35,6 @@ Standard library only (vendored into every FMU with the rest of ``components``).
 
 from __future__ import annotations
 
-import operator
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, is_dataclass
 from typing import Any, ClassVar
@@ -64,13 +63,15 @@ class Element:
 @dataclass(frozen=True)
 class Fault:
     """Why a step stops: probe ``probe`` of the law (or input ``probe`` of the axis, with
-    ``on_input``) is NaN, or with ``margin`` is not ``>= 0``; only where the next state's
-    flag ``when`` is set, if given.  ``message``: a text (``{axis}`` is the axis's name) or
+    ``on_input``) is NaN, or with ``margin`` is not ``>= 0``, or with ``within`` (a
+    constant's name, ``"travel"``) is not within ``+/-`` that constant; only where the
+    next state's flag ``when`` is set, if given.  ``message``: a text (``{axis}`` is the axis's name) or
     ``message(axis, x, c)`` of the state after the step and the constants of the run."""
 
     probe: int
     message: str | Callable[[str, Sequence[Any], Any], str]
     margin: bool = False
+    within: str | None = None
     when: str | None = None
     error: type = SignalError
     on_input: bool = False
@@ -219,9 +220,6 @@ class Block:
         self.params = params if params is not None else self.PARAMS()
         self.c = self.constants(self.params)
         self._h: float | None = None
-        cls = type(self)
-        if "_plan" not in cls.__dict__:
-            cls._plan = _Plan(cls.STATE)
         self.reset()
 
     def reset(self) -> None:
@@ -236,39 +234,22 @@ class Block:
         self._h = check_step(h)
         self.on_step(h)
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.step_values, outputs = _compile(cls)
+        cls._outputs = staticmethod(outputs)
+
     def output_values(self) -> list[float]:
         """Outputs in ``OUTPUTS`` order (before the first step: those at rest)."""
-        plan = self._plan
-        return list(plan.pick(self.x[0] + self.x[1] if plan.per_axis else self.x))
+        return self._outputs(self.x)
 
     def step_values(self, u: Sequence[float], h: float) -> list[float]:
         """Port view: take the inputs ``u`` (``INPUTS`` order) at t, advance one step ``h``
-        and return the outputs; raises the block's first fault (its error class)."""
-        if h != self._h:
-            self._set_step(h)
-        plan = self._plan
-        if not plan.per_axis:
-            x, probes = self.update(SCALAR, self.c, self.x, u, h)
-            for i, margin, when, fault in plan.checks:
-                v = probes[i]
-                if (not v >= 0.0 if margin else v != v) and (when is None or x[when]):
-                    raise fault.error(fault_message(fault, "", x, self.c))
-            self.x = x
-            return list(plan.pick(x))
-        n = len(AXES)
-        for i, _, _, fault in plan.input_checks:
-            for a in range(n):
-                v = u[n * i + a]
-                if v != v:
-                    raise fault.error(fault_message(fault, AXES[a], self.x[a], self.c[a]))
-        lanes = [self.update(SCALAR, self.c[a], self.x[a], u[a::n], h) for a in range(n)]
-        for a, (x, probes) in enumerate(lanes):
-            for i, margin, when, fault in plan.checks:
-                v = probes[i]
-                if (not v >= 0.0 if margin else v != v) and (when is None or x[when]):
-                    raise fault.error(fault_message(fault, AXES[a], x, self.c[a]))
-        self.x = [x for x, _ in lanes]
-        return list(plan.pick(self.x[0] + self.x[1]))
+        and return the outputs; raises the block's first fault (its error class).
+
+        Each block class has its own, written from its :attr:`STATE` (:func:`_compile`).
+        """
+        raise NotImplementedError
 
     def step(self, *args: Any) -> tuple[float, ...]:
         """Typed view: ``step(signal, ..., h)``, each signal a pair (x, y) or a number, in
@@ -368,7 +349,11 @@ class Block:
                 if f.on_input:
                     continue
                 p = probes[f.probe]
-                mask = ~(p >= 0.0) if f.margin else xp.isnan(p)
+                if f.within is not None:
+                    bound = getattr(c, f.within)
+                    mask = ~((-bound <= p) & (p <= bound))
+                else:
+                    mask = ~(p >= 0.0) if f.margin else xp.isnan(p)
                 if f.when is not None:
                     mask = mask & x[lane.index(f.when)]
                 if a is not None and getattr(mask, "ndim", 0) == 2:
@@ -386,17 +371,55 @@ def _array_message(fault: Fault, a: int | None, x: list[Any], c: Any) -> Callabl
     return message
 
 
-class _Plan:
-    """What the scalar adapter reads of a :class:`State` each step, worked out once."""
+def _raise(fault: Fault, axis: str, x: Sequence[Any], c: Any) -> None:
+    raise fault.error(fault_message(fault, axis, x, c))
 
-    def __init__(self, st: State) -> None:
-        self.per_axis = st.per_axis
-        lane = [e.name for e in st.lane()]
-        names = lane if st.per_axis else list(st.names)
-        slots = st.output_slots()
-        width = len(lane)
-        at = [a * width + i for a, i in slots]
-        self.pick = operator.itemgetter(*at) if len(at) > 1 else lambda x: (x[at[0]],)
-        self.checks = tuple((f.probe, f.margin, None if f.when is None else names.index(f.when), f)
-                            for f in st.faults if not f.on_input)
-        self.input_checks = tuple((f.probe, f.margin, None, f) for f in st.faults if f.on_input)
+
+def _compile(cls: type[Block]) -> tuple[Callable[..., list[float]], Callable[..., list[float]]]:
+    """The scalar adapter's step and output view of ``cls``, written from its :class:`State`.
+
+    As :mod:`dataclasses` writes ``__init__``: straight-line code (each axis of a per-axis
+    law one call, each fault one test, the outputs one list), so the step costs the law and
+    little else -- a loop over the declaration each step would cost more than some laws.
+    """
+    st = cls.STATE
+    names = [e.name for e in st.lane()] if st.per_axis else list(st.names)
+    env: dict[str, Any] = {"update": cls.update, "SCALAR": SCALAR, "_raise": _raise,
+                           "faults": st.faults, "check_step": check_step}
+    lines = ["def step(self, u, h):", "    if h != self._h:", "        self._set_step(h)",
+             "    c = self.c"]
+    n = len(AXES)
+    lanes = range(n) if st.per_axis else (None,)
+    for k, f in enumerate(st.faults):  # a NaN input is refused before the law
+        if f.on_input:
+            for a in lanes:
+                lines += [f"    if u[{n * f.probe + a}] != u[{n * f.probe + a}]:",
+                          f"        _raise(faults[{k}], {AXES[a]!r}, self.x[{a}], c[{a}])"]
+    if st.per_axis:
+        lines.append("    x = self.x")
+    for a in lanes:
+        tag = "" if a is None else str(a)
+        c_a, x_a, u_a = ("c", "self.x", "u") if a is None else (f"c[{a}]", f"x[{a}]", f"u[{a}::{n}]")
+        lines.append(f"    x{tag}, p{tag} = update(SCALAR, {c_a}, {x_a}, {u_a}, h)")
+        for k, f in enumerate(st.faults):
+            if f.on_input:
+                continue
+            v = f"p{tag}[{f.probe}]"
+            test = (f"not -{c_a}.{f.within} <= {v} <= {c_a}.{f.within}" if f.within else
+                    f"not {v} >= 0.0" if f.margin else f"{v} != {v}")
+            if f.when is not None:
+                test = f"x{tag}[{names.index(f.when)}] and ({test})"
+            axis = "" if a is None else AXES[a]
+            lines += [f"    if {test}:", f"        _raise(faults[{k}], {axis!r}, x{tag}, {c_a})"]
+    if st.per_axis:
+        lines.append(f"    self.x = [{', '.join(f'x{a}' for a in lanes)}]")
+        outs = [f"x{a}[{i}]" for a, i in st.output_slots()]
+    else:
+        lines.append("    self.x = x")
+        outs = [f"x[{i}]" for _, i in st.output_slots()]
+    lines.append(f"    return [{', '.join(outs)}]")
+    pick = (["def outputs(x):"] + ([f"    {', '.join(f'x{a}' for a in lanes)}, = x"]
+                                  if st.per_axis else []) + [f"    return [{', '.join(outs)}]"])
+    exec(compile("\n".join([*lines, "", *pick]), f"<{cls.__name__} scalar adapter>", "exec"), env)
+    env["step"].__doc__ = Block.step_values.__doc__
+    return env["step"], env["outputs"]

@@ -37,30 +37,31 @@ frame converges to as the speed goes to zero along a smooth path.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from types import SimpleNamespace
 from typing import Any
 
+from components.arrays import SCALAR
 from components.block import Block, Element, Fault, State, nan_input
 from components.parameters import param, validate
 from components.ports import AXES, Port, xy
 
 
 def jacobian(v_ref_x: float, v_ref_y: float) -> tuple[float, float, float, float]:
-    """Entries ``(J11, J12, J21, J22)`` of Eq. 15 for a reference velocity [m/s].
+    """Entries ``(J11, J12, J21, J22)`` of Eq. 15 for a reference velocity [m/s]: the
+    normal of :func:`hold_frame` (renewed at any nonzero speed) and its rotation.
 
     Raises
     ------
     ValueError
         If the reference speed is zero (Eq. 15 is undefined there).
     """
-    speed = math.hypot(v_ref_x, v_ref_y)  # Eq. 7
-    if not speed > 0.0:
+    fresh, _, nx, ny, _ = hold_frame(SCALAR, 5e-324, False, 0.0, 0.0, v_ref_x, v_ref_y)
+    if not fresh:
         raise ValueError(
             f"Eq. 15 is undefined for a zero reference velocity ({v_ref_x!r}, {v_ref_y!r})"
         )
-    nx, ny = unit_normal(v_ref_x, v_ref_y, speed)
     return nx, ny, -ny, nx
 
 
@@ -77,39 +78,24 @@ def v_min_param(held: str = "frame") -> Any:
                  positive=True)
 
 
-def unit_normal(v_ref_x: Any, v_ref_y: Any, speed: Any) -> tuple[Any, Any]:
-    """First row of Eq. 15 (the second is its rotation): the unit normal right of travel.
+def hold_frame(xp: Any, v_min: Any, has_frame: Any, nx: Any, ny: Any, vx: Any,
+               vy: Any) -> tuple[Any, Any, Any, Any, Any]:
+    """Eq. 15's unit normal and its hold, the frame rule of every block and of the metrics.
 
-    Floats or arrays; ``speed`` is :math:`\\|v\\|` (Eq. 7), nonzero.
-    """
-    return v_ref_y / speed, -v_ref_x / speed
-
-
-def renewed_normal(xp: Any, v_min: Any, vx: Any, vy: Any) -> tuple[Any, Any, Any, Any]:
-    """The frame rule of every block on Eq. 15: ``(speed, fresh, nx, ny)``.
-
-    The reference speed (Eq. 7), whether it renews the frame (``speed >= v_min``) and
-    Eq. 15's unit normal (:func:`unit_normal`) where it does (elsewhere a value of a safe
-    divisor, not to be used).  ``xp`` an array namespace (numpy itself will do).
+    The first row of Eq. 15 (the second is its rotation), the unit normal right of travel,
+    :math:`(n_x, n_y) = (\\dot q_y^{ref}, -\\dot q_x^{ref}) / \\|v\\|` (Eq. 7's speed), renewed
+    where the reference speed is at least ``v_min``, else the frame ``(nx, ny)`` held so
+    far kept.  Returns ``(fresh, has_frame, nx, ny, speed)``.  One step of the hold a
+    block does; :func:`orchestration.results.metrics.reference_frame` holds it over a
+    series, :func:`jacobian` takes the matrix.  ``xp`` an array namespace (numpy will do).
     """
     speed = xp.hypot(vx, vy)  # Eq. 7
     fresh = speed >= v_min
-    nx, ny = unit_normal(vx, vy, speed if xp.all(fresh) else xp.where(fresh, speed, 1.0))
-    return speed, fresh, nx, ny
-
-
-def hold_frame(xp: Any, v_min: Any, has_frame: Any, nx: Any, ny: Any, vx: Any,
-               vy: Any) -> tuple[Any, Any, Any, Any, Any]:
-    """The frame hold: Eq. 15's normal renewed where the reference speed is at least
-    ``v_min`` (:func:`renewed_normal`), else the frame ``(nx, ny)`` held so far kept.
-
-    Returns ``(fresh, has_frame, nx, ny, speed)``.  One step of the hold a block does;
-    :func:`orchestration.results.metrics.reference_frame` holds it over a series.
-    """
-    speed, fresh, mx, my = renewed_normal(xp, v_min, vx, vy)
     if xp.all(fresh):
-        return fresh, has_frame | fresh, mx, my, speed
-    return fresh, has_frame | fresh, xp.where(fresh, mx, nx), xp.where(fresh, my, ny), speed
+        return fresh, has_frame | fresh, vy / speed, -vx / speed, speed  # Eq. 15
+    safe = xp.where(fresh, speed, 1.0)
+    return (fresh, has_frame | fresh, xp.where(fresh, vy / safe, nx),
+            xp.where(fresh, -vx / safe, ny), speed)
 
 
 def frame_errors(nx: Any, ny: Any, e_x: Any, e_y: Any) -> tuple[Any, Any]:
@@ -179,7 +165,8 @@ def contour_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
                    ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
     """Eqs. 15 and 24-28, the law of :class:`SlidingModeContour` (floats, or arrays of N).
 
-    ``p`` holds the :class:`ContourParams` fields; the state ``x`` is the frame held so far
+    ``p`` holds the :class:`ContourParams` fields and ``printed`` (Eq. 27 is ``s``
+    itself: :meth:`SlidingModeContour.constants`); the state ``x`` is the frame held so far
     (``has_frame``, Eq. 15's normal) and the outputs of the last step, kept while there is
     no frame; ``u`` the inputs in ``INPUTS`` order.  The probes: the reference speed and
     the sliding variables.
@@ -191,7 +178,7 @@ def contour_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
     ev_n, ev_t = frame_errors(nx, ny, vax - vx, vay - vy)  # Eqs. 20, 25
     sn = p.C11 * en + ev_n  # Eq. 26
     st = p.C22 * et + ev_t
-    if xp.all((p.alpha == 1.0) & (p.length_unit == 1.0)):  # Eq. 27 as printed: s itself
+    if xp.all(p.printed):  # Eq. 27 as printed: s itself
         ic_n, ic_t = -p.k1 * sn, -p.k2 * st
     else:
         ic_n = -p.k1 * _reaching(xp, sn, p.alpha, p.length_unit)  # Eq. 27
@@ -258,4 +245,10 @@ class SlidingModeContour(Block):
     )
     STATE = State(frame_state(*OUTPUTS), outputs=("i_c", "e_n", "e_t", "s_n", "s_t"),
                   faults=frame_faults(INPUTS, 2))
+    CONSTANTS = (*(f.name for f in fields(ContourParams)), "printed")
     update = staticmethod(contour_update)
+
+    def constants(self, p: ContourParams) -> SimpleNamespace:
+        """The parameters and whether Eq. 27 is the printed law (``alpha = 1``, SI ``s``)."""
+        return SimpleNamespace(**{f.name: getattr(p, f.name) for f in fields(p)},
+                               printed=p.alpha == 1.0 and p.length_unit == 1.0)

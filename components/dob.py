@@ -86,20 +86,27 @@ class DOBParams:
         validate(self)
 
 
-#: The attributes of ``c`` that :func:`dob_axis_step` reads (one axis's constants).
+#: The attributes of ``c`` that :func:`dob_axis_step` reads (one axis's constants, besides
+#: the step's ``decay`` and ``L``).
 DOB_AXIS_FIELDS = ("c", "Kp", "Kv", "cascaded", "dob")
 
 
-def dob_axis_step(xp: Any, c: Any, w: Any, started: Any, q_ref: Any, v_ref: Any, a_ref: Any,
-                  q: Any, v: Any, i_c: Any, decay: Any, L: Any) -> tuple[Any, Any, Any]:
-    """Eqs. 19-23 and 29 for one axis (or N axes) in the array namespace ``xp``.
+def dob_axis_step(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
+                  ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """Eqs. 19-23 and 29 for one axis (or N axes): the controller's law
+    (:class:`components.block.Block`, one axis) in the array namespace ``xp``.
 
-    ``c`` holds ``c = M_n / K_tn``, ``Kp``, ``Kv`` and the flags ``cascaded`` (the reading
-    of Eq. 21) and ``dob`` (floats and bools, or arrays of N runs); ``w`` is the
-    observer's state, taken as ``L c v`` when ``started`` is false (the observer starts
-    with a zero estimate).  Returns ``(i, i_dis_hat, w_next)``; the caller checks ``i``
-    for NaN.
+    ``c`` holds ``c = M_n / K_tn``, ``Kp``, ``Kv``, the flags ``cascaded`` (the reading
+    of Eq. 21) and ``dob``, and the observer's coefficients ``decay``, ``L`` of the step
+    (floats and bools, or arrays of N runs); the state ``x`` is the observer's ``w`` (taken
+    as ``L c v`` while ``started`` is false: the observer starts with a zero estimate), the
+    outputs ``i, i_dis_hat`` (not read) and ``started``; ``u`` the axis's inputs ``(q_ref,
+    v_ref, a_ref, q, v, i_c)``.  Returns the state after the step and the probe of the
+    NaN fault, ``i``.
     """
+    w, _, _, started = x
+    q_ref, v_ref, a_ref, q, v, i_c = u
+    decay, L = c.decay, c.L
     e_p = q - q_ref  # Eq. 19
     e_v = v - v_ref  # Eq. 20
     if not xp.any(c.cascaded):  # Eq. 21, one reading or the other, or each run its own
@@ -114,7 +121,7 @@ def dob_axis_step(xp: Any, c: Any, w: Any, started: Any, q_ref: Any, v_ref: Any,
         w = xp.where(started, w, Lcv)
     i_dis_hat = w - Lcv if xp.all(c.dob) else xp.where(c.dob, w - Lcv, 0.0)  # Eq. 22
     i = c.c * a_des + i_dis_hat + i_c  # Eqs. 23 and 29
-    return i, i_dis_hat, decay * w + (1.0 - decay) * (i + Lcv)
+    return (decay * w + (1.0 - decay) * (i + Lcv), i, i_dis_hat, True), (i,)
 
 
 class _AxisConstants:
@@ -128,18 +135,6 @@ class _AxisConstants:
         self.cascaded = owner.feedback == "cascaded"
         self.dob = owner.dob
         self.decay = self.L = 0.0
-
-
-def dob_update(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
-               ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
-    """The law of one axis (:class:`components.block.Block`): :func:`dob_axis_step` over
-    the state ``(w, i, i_dis_hat, started)`` and the inputs ``(q_ref, v_ref, a_ref, q, v,
-    i_c)`` of the axis; the probe is the current ``i``."""
-    w, _, _, started = x
-    q_ref, v_ref, a_ref, q, v, i_c = u
-    i, i_dis_hat, w_next = dob_axis_step(xp, c, w, started, q_ref, v_ref, a_ref, q, v, i_c,
-                                         c.decay, c.L)
-    return (w_next, i, i_dis_hat, True), (i,)
 
 
 def observer_coefficients(p: DOBParams, h: float) -> tuple[float, float]:
@@ -183,7 +178,7 @@ class AccelerationDOB(Block):
         faults=(Fault(0, "output 'i.{axis}' is NaN: check the inputs"),),
         per_axis=True)
     CONSTANTS = (*DOB_AXIS_FIELDS, "decay", "L")
-    update = staticmethod(dob_update)
+    update = staticmethod(dob_axis_step)
 
     def constants(self, p: DOBParams) -> list[_AxisConstants]:
         return [_AxisConstants(getattr(p, axis), p) for axis in AXES]

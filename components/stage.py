@@ -216,19 +216,23 @@ def axis_flags(c: Any, any_: Any, all_: Any, min_: Any) -> None:
     c.n_min = int(min_(c.n))
 
 
-def axis_step(xp: Any, c: Any, q: Any, v: Any, a: Any, z: Any, q_meas: Any, v_meas: Any,
-              i: Any, h: float, n_max: int) -> tuple[Any, ...]:
-    """One sample of Eq. 18 for one axis (or N axes) in the array namespace ``xp``.
+def axis_step(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
+              ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+    """One sample of Eq. 18 for one axis (or N axes): the stage's law
+    (:class:`components.block.Block`, one axis) in the array namespace ``xp``.
 
-    ``c`` holds :class:`AxisConstants` (floats, or arrays of N runs); the state is the
-    true position and velocity ``q, v``, the last sub-step acceleration ``a``, the LuGre
-    bristle state ``z`` and the measured ``q_meas, v_meas``; ``i`` is the held current.
-    The integration is the module docstring's: ``c.n`` sub-steps (``n_max`` the largest
-    ``c.n`` of a batch; a run's sub-steps beyond its own ``c.n`` leave it unchanged), the
-    disturbance at the predicted mid-sub-step state.  Returns
-    ``(q, v, a, z, q_meas, v_meas, F_dis, i_applied)``; the caller checks the travel and
-    NaN inputs (``i`` must not be NaN: the clamp would keep it).
+    ``c`` holds :class:`AxisConstants` (floats, or arrays of N runs); the state ``x`` is
+    the true position and velocity ``q, v``, the last sub-step acceleration ``a``, the
+    LuGre bristle state ``z``, the measured ``q_meas, v_meas`` and the step's outputs
+    ``F_dis, i_applied`` (not read); ``u = (i,)`` the held current (not NaN: the clamp would
+    keep it; the adapters refuse it first).  The integration is the module docstring's:
+    ``c.n`` sub-steps (``c.n_max`` the largest ``c.n`` of a batch; a run's sub-steps beyond
+    its own ``c.n`` leave it unchanged), the disturbance at the predicted mid-sub-step
+    state.  Returns the state after the step and the probe of the travel fault, ``q``.
     """
+    q, v, a, z, q_meas, v_meas, _, _ = x
+    i = u[0]
+    n_max = c.n_max
     if xp.any((i > c.i_max) | (i < -c.i_max)):  # the amplifier's limit
         i = xp.where(i > c.i_max, c.i_max, xp.where(i < -c.i_max, -c.i_max, i))
     force = c.Kt * i
@@ -269,7 +273,7 @@ def axis_step(xp: Any, c: Any, q: Any, v: Any, a: Any, z: Any, q_meas: Any, v_me
     v_new = v_meas + c.alpha * ((q_new - q_meas) / h - v_meas)
     if c.any_ideal:
         v_new = xp.where(c.ideal, v, v_new)
-    return q, v, a, z, q_new, v_new, F_sum / c.n, i
+    return (q, v, a, z, q_new, v_new, F_sum / c.n, i), (q,)
 
 
 def check_travel(columns: Any, params: StageParams) -> None:
@@ -298,16 +302,6 @@ def travel_message(axis: str, q: float, travel: float) -> str:
     """Why a run stops when axis ``axis`` is at ``q`` [m], beyond its half travel [m]."""
     return (f"q_true.{axis} = {q * 1e3:.4f} mm is outside the travel range "
             f"+/-{travel * 1e3:.4f} mm (parameter travel.{axis})")
-
-
-def stage_update(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
-                 ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
-    """The law of one axis (:class:`components.block.Block`): :func:`axis_step` over the
-    state ``(q, v, a, z, q_meas, v_meas, F_dis, i_applied)`` and the current ``u = (i,)``;
-    the probe the travel fault tests is the margin ``travel - |q|``."""
-    q, v, a, z, q_meas, v_meas, _, _ = x
-    out = axis_step(xp, c, q, v, a, z, q_meas, v_meas, u[0], h, c.n_max)
-    return out, (c.travel - xp.abs(out[0]),)
 
 
 class XYStage(Block):
@@ -341,11 +335,11 @@ class XYStage(Block):
          Element("i_applied", "A", "current applied over the step", axes=True, memory=False)),
         outputs=("q_meas", "v_meas", "q", "v", "F_dis", "i_applied"),
         faults=(Fault(0, "input 'i.{axis}' is NaN", on_input=True),
-                Fault(0, lambda axis, x, c: travel_message(axis, x[0], c.travel), margin=True,
-                      error=TravelLimitError)),
+                Fault(0, lambda axis, x, c: travel_message(axis, x[0], c.travel),
+                      within="travel", error=TravelLimitError)),
         per_axis=True)
     CONSTANTS = AxisConstants.FIELDS
-    update = staticmethod(stage_update)
+    update = staticmethod(axis_step)
 
     def constants(self, p: StageParams) -> list[AxisConstants]:
         """Each axis's :class:`AxisConstants` (the filter's ``alpha`` set with the step)."""

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from components import AxisParams
-from components.contour import ContourParams, frame_errors, unit_normal
+from components.contour import ContourParams, frame_errors, hold_frame
 from components.roles import AXES, PLANT
 
 # the names live in orchestration.metric_keys (standard library only); re-exported here
@@ -42,14 +42,13 @@ def reference_frame(v_ref_x: np.ndarray, v_ref_y: np.ndarray,
                     v_min: float = ContourParams().v_min) -> tuple[np.ndarray, np.ndarray]:
     """The path frame of each row, Eq. 15, as the sliding-mode contour controller holds it.
 
-    The unit normal of the fed reference velocity (:func:`components.contour.unit_normal`)
-    where its speed is at least ``v_min``; below it the last such frame held; before the
-    first, no frame (a zero normal, so zero errors).
+    The blocks' frame rule (:func:`components.contour.hold_frame`: the unit normal of
+    the fed reference velocity where its speed is at least ``v_min``), held over the
+    series as the blocks hold it step by step: below ``v_min`` the last such frame;
+    before the first, no frame (a zero normal, so zero errors).
     """
     vx, vy = np.asarray(v_ref_x, float), np.asarray(v_ref_y, float)
-    speed = np.hypot(vx, vy)  # Eq. 7
-    fresh = speed >= v_min
-    nx, ny = unit_normal(vx, vy, np.where(fresh, speed, 1.0))
+    fresh, _, nx, ny, _ = hold_frame(np, v_min, False, 0.0, 0.0, vx, vy)  # Eqs. 7, 15
     last = np.maximum.accumulate(np.where(fresh, np.arange(len(vx)), -1)) if len(vx) else fresh
     held = last >= 0
     pick = np.where(held, last, 0)
