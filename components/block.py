@@ -77,9 +77,10 @@ class Fault:
     on_input: bool = False
 
 
-def nan_input(probe: int, port: str, when: str | None = None) -> Fault:
-    """The fault of a NaN input ``port`` (its probe: a value NaN exactly when the input is)."""
-    return Fault(probe, f"input {port!r} is NaN", when=when)
+def nan_input(probe: int, port: str, when: str | None = None, on_input: bool = False) -> Fault:
+    """The fault of a NaN input ``port`` (its probe: a value NaN exactly when the input is;
+    ``on_input``: the input itself, ``port`` then with ``{axis}``)."""
+    return Fault(probe, f"input {port!r} is NaN", when=when, on_input=on_input)
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from components.block import Block, Element, Fault, State
+from components.block import Block, Element, Fault, State, nan_input
 from components.common.errors import ContouringError
 from components.friction import lugre_advance
 from components.parameters import ParameterError, param, validate
@@ -148,11 +148,7 @@ class StageParams:
         base = cls()
         level = {"Fc": NOMINAL_FC, "Fs": NOMINAL_FS}
         return dataclasses.replace(
-            base,
-            x=dataclasses.replace(base.x, **level),
-            y=dataclasses.replace(base.y, **level),
-            **changes,
-        )
+            base, **{a: dataclasses.replace(getattr(base, a), **level) for a in AXES}, **changes)
 
     @classmethod
     def ideal(cls, **changes: object) -> StageParams:
@@ -160,12 +156,8 @@ class StageParams:
         off = {"friction": False, "ripple_amplitude": 0.0, "F_bias": 0.0, "resolution": 0.0}
         base = cls()
         return dataclasses.replace(
-            base,
-            x=dataclasses.replace(base.x, **off),
-            y=dataclasses.replace(base.y, **off),
-            velocity_mode="ideal",
-            **changes,
-        )
+            base, **{a: dataclasses.replace(getattr(base, a), **off) for a in AXES},
+            velocity_mode="ideal", **changes)
 
 
 class AxisConstants:
@@ -334,7 +326,7 @@ class XYStage(Block):
          Element("F_dis", "N", "disturbance force, mean over the step", axes=True, memory=False),
          Element("i_applied", "A", "current applied over the step", axes=True, memory=False)),
         outputs=("q_meas", "v_meas", "q", "v", "F_dis", "i_applied"),
-        faults=(Fault(0, "input 'i.{axis}' is NaN", on_input=True),
+        faults=(nan_input(0, "i.{axis}", on_input=True),
                 Fault(0, lambda axis, x, c: travel_message(axis, x[0], c.travel),
                       within="travel", error=TravelLimitError)),
         per_axis=True)
@@ -369,10 +361,10 @@ class LinearMotorAxis:
     """
 
     def __init__(self, params: AxisParams, velocity_mode: str = "filtered",
-                 velocity_cutoff: float = 2000.0, n_substeps: int = 4, name: str = "x") -> None:
+                 velocity_cutoff: float = 2000.0, n_substeps: int = 4, name: str = AXES[0]) -> None:
         object.__setattr__(self, "_stage", XYStage(StageParams(
-            x=params, y=params, velocity_mode=velocity_mode, velocity_cutoff=velocity_cutoff,
-            n_substeps=n_substeps)))
+            **dict.fromkeys(AXES, params), velocity_mode=velocity_mode,
+            velocity_cutoff=velocity_cutoff, n_substeps=n_substeps)))
         object.__setattr__(self, "params", params)
         object.__setattr__(self, "name", name)
 

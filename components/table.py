@@ -40,16 +40,17 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 from components.common.errors import ContouringError
+from components.ports import AXES
 
+#: The reference signals and their SI units, each one column per axis (``q_ref.x`` ...).
+_REFERENCES = {"q_ref": "m", "v_ref": "m/s", "a_ref": "m/s2"}
 #: The columns of a reference table, in file order: time, arc length, the references.
-COLUMNS = ("t", "s", "q_ref.x", "q_ref.y", "v_ref.x", "v_ref.y", "a_ref.x", "a_ref.y")
+COLUMNS = ("t", "s", *(f"{name}.{axis}" for name in _REFERENCES for axis in AXES))
 #: The reference signals fed to the controllers (the player's outputs), in port order.
 SIGNALS = COLUMNS[2:]
 #: SI unit of every column (the unit symbols of the FMUs' ports).
-UNITS = {
-    "t": "s", "s": "m", "q_ref.x": "m", "q_ref.y": "m",
-    "v_ref.x": "m/s", "v_ref.y": "m/s", "a_ref.x": "m/s2", "a_ref.y": "m/s2",
-}
+UNITS = {"t": "s", "s": "m", **{f"{name}.{axis}": unit for name, unit in _REFERENCES.items()
+                                for axis in AXES}}
 #: Spellings older tables used, read as the current one.
 OLD_UNIT_SPELLINGS = {"m/s^2": "m/s2"}
 #: The paper's look-ahead (Section 3.3), samples: velocity one ahead, acceleration two.
