@@ -13,11 +13,14 @@ One module per block of Fig. 4 of the paper:
 
 Every block has a frozen parameter dataclass (units in the field metadata, Table 1 as
 defaults), ``reset()`` and the port view (:mod:`components.ports`: named, ordered inputs
-and outputs, ``step_values(u, h)``) that the FMUs and the master's direct slaves share;
-the stage and the controllers also have a typed ``step(..., h)`` that advances one sample
-period, the player ``values_at(t)``.  :mod:`components.catalogue` lists the blocks with
-their ports, parameters and timing; :mod:`components.table` is the reference table's
-format and look-ahead; :mod:`components.values` the text form of parameter values.
+and outputs, ``step_values(u, h)``) that the FMUs and the master's direct slaves share.
+The stage and the controllers are :class:`components.block.Block` s: one law over one
+declared state (:class:`components.block.State`), stepped by the generic scalar adapter
+(the port view, and a typed ``step(..., h)``) and the generic array adapter (N runs at
+once, the batch backend's); the player has ``values_at(t)``.
+:mod:`components.catalogue` lists the blocks with their ports, parameters and timing;
+:mod:`components.table` is the reference table's format and look-ahead;
+:mod:`components.values` the text form of parameter values.
 
 Nothing here imports numpy: the FMUs carry this package and must run on any Python 3.
 """

@@ -46,14 +46,15 @@ from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD
 DIRECTIONS = (0.0, math.pi / 4, math.pi / 2)
 #: Frequencies of the check, up to Nyquist.
 N_FREQUENCIES = 2000
-#: The plant state element that is the true position of an axis.
-TRUE_POSITION = f"{PLANT}.axes.q"
+#: The plant state element that is the true position of an axis (``Plant.q.x``: the
+#: stage's declared state, components.catalogue.BlockSpec.state).
+TRUE_POSITION = f"{PLANT}.q"
 
 
 def _position_rows(labels: Sequence[str]) -> list[int]:
     rows = []
-    for i in range(len(AXES)):
-        name = f"{TRUE_POSITION}[{i}]"
+    for axis in AXES:
+        name = f"{TRUE_POSITION}.{axis}"
         if name not in labels:
             raise ValueError(f"the linearized loop has no state {name!r} (the true position)")
         rows.append(labels.index(name))
