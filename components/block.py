@@ -9,10 +9,11 @@ over one labelled state vector, and its outputs are elements of that vector.
   can stop with.  The catalogue entry carries it (:attr:`components.catalogue.BlockSpec.state`);
   the native core's layout (``fmus/native/layout.py``), the linearization's perturbed
   elements and the tests are derived from it.
-- The law is one function, ``update(xp, c, x, u, h) -> (x_next, probes)``, written against
-  the array namespace ``xp`` (:mod:`components.arrays`): ``c`` the block's constants, ``x``
+- The law is one function, ``update(xp, c, x, u, h) -> x_next``, written against the
+  array namespace ``xp`` (:mod:`components.arrays`): ``c`` the block's constants, ``x``
   the state (a tuple in the declared order), ``u`` the inputs in ``INPUTS`` order; it
-  returns the next state and the *probes* its faults test.  A block whose law is the same
+  returns the next state, the values its faults test included (elements that are neither
+  memory nor outputs: the reference speed a NaN ``v_ref`` makes NaN).  A block whose law is the same
   for each axis (``State.per_axis``: the stage, the acceleration controller) writes the law
   of one axis: ``x`` is then that axis's elements followed by the shared ones, ``u`` its
   inputs (every input an x/y pair), ``c`` its constants.
@@ -23,9 +24,10 @@ over one labelled state vector, and its outputs are elements of that vector.
   :mod:`components.arrays` the batch backend calls).  Both run the same ``update`` and test
   the same faults (:func:`fault_message`), so neither restates the law.
 
-A fault is tested on a probe: it is raised where the probe is NaN (or, for a ``margin``,
-where it is not ``>= 0``), optionally only where a flag of the next state is set (``when``:
-a contour block checks its errors only once it has a frame).  The scalar adapter raises the
+A fault is tested on a probe, an element of the next state: it is raised where it is NaN
+(or, ``within`` a bound, where it is outside ``+/-`` a constant), optionally only where a
+flag of the next state is set (``when``: a contour block checks its errors only once it
+has a frame).  The scalar adapter raises the
 first fault in declaration order (axis x before axis y), the array adapter returns every
 fault as a ``(mask, message)`` pair in that order.  A fault ``on_input`` tests an input
 before the law runs (the stage: a NaN current would be clamped into a number).
@@ -62,22 +64,21 @@ class Element:
 
 @dataclass(frozen=True)
 class Fault:
-    """Why a step stops: probe ``probe`` of the law (or input ``probe`` of the axis, with
-    ``on_input``) is NaN, or with ``margin`` is not ``>= 0``, or with ``within`` (a
+    """Why a step stops: the state element ``probe`` after the step (or input ``probe`` of
+    the axis, an index, with ``on_input``) is NaN, or with ``within`` (a
     constant's name, ``"travel"``) is not within ``+/-`` that constant; only where the
     next state's flag ``when`` is set, if given.  ``message``: a text (``{axis}`` is the axis's name) or
     ``message(axis, x, c)`` of the state after the step and the constants of the run."""
 
-    probe: int
+    probe: str | int
     message: str | Callable[[str, Sequence[Any], Any], str]
-    margin: bool = False
     within: str | None = None
     when: str | None = None
     error: type = SignalError
     on_input: bool = False
 
 
-def nan_input(probe: int, port: str, when: str | None = None, on_input: bool = False) -> Fault:
+def nan_input(probe: str | int, port: str, when: str | None = None, on_input: bool = False) -> Fault:
     """The fault of a NaN input ``port`` (its probe: a value NaN exactly when the input is;
     ``on_input``: the input itself, ``port`` then with ``{axis}``)."""
     return Fault(probe, f"input {port!r} is NaN", when=when, on_input=on_input)
@@ -105,6 +106,7 @@ class State:
         known = {e.name for e in self.elements}
         unknown = [n for n in self.outputs if n not in known]
         unknown += [f.when for f in self.faults if f.when is not None and f.when not in known]
+        unknown += [f.probe for f in self.faults if not f.on_input and f.probe not in known]
         if unknown:
             raise ValueError(f"state elements {unknown} are not declared")
 
@@ -158,11 +160,6 @@ def fault_message(fault: Fault, axis: str, x: Sequence[Any], c: Any) -> str:
     return fault.message.format(axis=axis)
 
 
-def _faulty(value: Any, margin: bool) -> Any:
-    """Whether a probe (float or array) fails: NaN, or (``margin``) not ``>= 0``."""
-    return not value >= 0.0 if margin else value != value
-
-
 class _At:
     """The constants of run ``r`` (axis ``a``) of stacked arrays, read as floats."""
 
@@ -197,7 +194,7 @@ class Block:
 
     @staticmethod
     def update(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
-               ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+               ) -> tuple[Any, ...]:
         raise NotImplementedError
 
     def constants(self, params: Any) -> Any:
@@ -342,19 +339,19 @@ class Block:
                     bad = xp.isnan(u[f.probe])
                     u[f.probe] = xp.where(bad, 0.0, u[f.probe])
                     faults += [(bad[a], _array_message(f, a, state["x"], c)) for a in range(n)]
-        x, probes = cls.update(xp, c, state["x"], u, h)
+        x = cls.update(xp, c, state["x"], u, h)
         state["x"] = list(x)
-        lane = [e.name for e in st.lane()]
+        lane = [e.name for e in st.lane()] if st.per_axis else list(st.names)
         for a in range(len(AXES)) if st.per_axis else (None,):
             for f in st.faults:
                 if f.on_input:
                     continue
-                p = probes[f.probe]
+                p = x[lane.index(f.probe)]
                 if f.within is not None:
                     bound = getattr(c, f.within)
                     mask = ~((-bound <= p) & (p <= bound))
                 else:
-                    mask = ~(p >= 0.0) if f.margin else xp.isnan(p)
+                    mask = xp.isnan(p)
                 if f.when is not None:
                     mask = mask & x[lane.index(f.when)]
                 if a is not None and getattr(mask, "ndim", 0) == 2:
@@ -401,13 +398,13 @@ def _compile(cls: type[Block]) -> tuple[Callable[..., list[float]], Callable[...
     for a in lanes:
         tag = "" if a is None else str(a)
         c_a, x_a, u_a = ("c", "self.x", "u") if a is None else (f"c[{a}]", f"x[{a}]", f"u[{a}::{n}]")
-        lines.append(f"    x{tag}, p{tag} = update(SCALAR, {c_a}, {x_a}, {u_a}, h)")
+        lines.append(f"    x{tag} = update(SCALAR, {c_a}, {x_a}, {u_a}, h)")
         for k, f in enumerate(st.faults):
             if f.on_input:
                 continue
-            v = f"p{tag}[{f.probe}]"
+            v = f"x{tag}[{names.index(f.probe)}]"
             test = (f"not -{c_a}.{f.within} <= {v} <= {c_a}.{f.within}" if f.within else
-                    f"not {v} >= 0.0" if f.margin else f"{v} != {v}")
+                    f"{v} != {v}")
             if f.when is not None:
                 test = f"x{tag}[{names.index(f.when)}] and ({test})"
             axis = "" if a is None else AXES[a]

@@ -135,16 +135,27 @@ def held_outputs(ports: Sequence[Port]) -> tuple[Element, ...]:
     return tuple(out)
 
 
-def frame_faults(inputs: Sequence[Port], n_checked: int) -> tuple[Fault, ...]:
-    """The faults of a block on Eq. 15: probe 0, the reference speed, NaN for a NaN
-    ``v_ref``; probes ``1 .. n_checked`` NaN, once there is a frame, for a NaN among the
+#: The reference speed of a step (Eq. 7), an element of every block on Eq. 15: the probe
+#: of a NaN ``v_ref``, neither memory nor an output.
+SPEED = Element("speed", "m/s", "reference speed of the step, Eq. 7", memory=False)
+
+
+def probe(name: str, unit: str, description: str) -> Element:
+    """A value of the step a fault tests, neither memory nor an output."""
+    return Element(name, unit, description, memory=False)
+
+
+def frame_faults(inputs: Sequence[Port], *checked: str) -> tuple[Fault, ...]:
+    """The faults of a block on Eq. 15: the reference speed (:data:`SPEED`) NaN for a NaN
+    ``v_ref``; the elements ``checked`` NaN, once there is a frame, for a NaN among the
     other inputs (named, measured first)."""
     names = list(dict.fromkeys(p.name.partition(".")[0] for p in inputs if
                                not p.name.startswith("v_ref")))
     names.sort(key=lambda n: n.endswith("_ref"))
     which = f"{', '.join(names[:-1])} or {names[-1]}"
-    return (nan_input(0, "v_ref"), *(Fault(k, f"contour controller input is NaN ({which})",
-                                           when="has_frame") for k in range(1, n_checked + 1)))
+    return (nan_input("speed", "v_ref"), *(Fault(name, f"contour controller input is NaN "
+                                                 f"({which})", when="has_frame")
+                                           for name in checked))
 
 
 def _reaching(xp: Any, s: Any, alpha: Any, unit: Any) -> Any:
@@ -162,16 +173,15 @@ def _reaching(xp: Any, s: Any, alpha: Any, unit: Any) -> Any:
 
 
 def contour_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
-                   ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+                   ) -> tuple[Any, ...]:
     """Eqs. 15 and 24-28, the law of :class:`SlidingModeContour` (floats, or arrays of N).
 
     ``p`` holds the :class:`ContourParams` fields and ``printed`` (Eq. 27 is ``s``
     itself: :meth:`SlidingModeContour.constants`); the state ``x`` is the frame held so far
     (``has_frame``, Eq. 15's normal) and the outputs of the last step, kept while there is
-    no frame; ``u`` the inputs in ``INPUTS`` order.  The probes: the reference speed and
-    the sliding variables.
+    no frame, then the step's reference speed; ``u`` the inputs in ``INPUTS`` order.
     """
-    has_frame, nx, ny, i_cx, i_cy, e_n, e_t, s_n, s_t = x
+    has_frame, nx, ny, i_cx, i_cy, e_n, e_t, s_n, s_t, _ = x
     qrx, qry, vx, vy, qx, qy, vax, vay = u
     _, has_frame, nx, ny, speed = hold_frame(xp, p.v_min, has_frame, nx, ny, vx, vy)
     en, et = frame_errors(nx, ny, qx - qrx, qy - qry)  # Eqs. 19, 24
@@ -192,7 +202,7 @@ def contour_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
     if not xp.all(has_frame):  # no frame yet: the outputs of the last step are kept
         en, et = xp.where(has_frame, en, e_n), xp.where(has_frame, et, e_t)
         sn, st = xp.where(has_frame, sn, s_n), xp.where(has_frame, st, s_t)
-    return (has_frame, nx, ny, i_cx, i_cy, en, et, sn, st), (speed, sn, st)
+    return has_frame, nx, ny, i_cx, i_cy, en, et, sn, st, speed
 
 
 @dataclass(frozen=True)
@@ -243,8 +253,8 @@ class SlidingModeContour(Block):
         Port("s_n", "m/s", "sliding variable, normal direction, Eq. 26"),
         Port("s_t", "m/s", "sliding variable, tangential direction, Eq. 26"),
     )
-    STATE = State(frame_state(*OUTPUTS), outputs=("i_c", "e_n", "e_t", "s_n", "s_t"),
-                  faults=frame_faults(INPUTS, 2))
+    STATE = State((*frame_state(*OUTPUTS), SPEED), outputs=("i_c", "e_n", "e_t", "s_n", "s_t"),
+                  faults=frame_faults(INPUTS, "s_n", "s_t"))
     CONSTANTS = (*(f.name for f in fields(ContourParams)), "printed")
     update = staticmethod(contour_update)
 

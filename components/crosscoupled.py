@@ -77,11 +77,13 @@ from typing import Any
 from components.arrays import where_all
 from components.block import Block, Element, State
 from components.contour import (
+    SPEED,
     enabled_param,
     frame_faults,
     frame_state,
     held_outputs,
     hold_frame,
+    probe,
     v_min_param,
 )
 from components.parameters import param, validate
@@ -168,19 +170,20 @@ class CrossCoupledParams:
 
 
 def cross_coupled_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
-                         ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+                         ) -> tuple[Any, ...]:
     """The law of :class:`CrossCoupledContour`: :func:`cross_coupled_step` with no
-    curvature over the state ``(has_frame, n.x, n.y, integral, i_c.x, i_c.y, eps)``; the
-    probes: the reference speed, ``eps`` and its rate."""
-    has_frame, nx, ny, integral, i_cx, i_cy, eps = x
+    curvature over the state ``(has_frame, n.x, n.y, integral, i_c.x, i_c.y, eps, speed,
+    rate)``."""
+    has_frame, nx, ny, integral, i_cx, i_cy, eps, _, _ = x
     qrx, qry, vx, vy, qx, qy, vax, vay = u
-    *x, speed, rate = cross_coupled_step(xp, p, h, has_frame, nx, ny, 0.0, integral, qrx, qry,
-                                         vx, vy, qx, qy, vax, vay, i_cx, i_cy, eps)
-    return tuple(x), (speed, x[-1], rate)
+    return cross_coupled_step(xp, p, h, has_frame, nx, ny, 0.0, integral, qrx, qry, vx, vy, qx,
+                              qy, vax, vay, i_cx, i_cy, eps)
 
 
 #: The state of the cross-coupled blocks before their held outputs.
 CROSS_STATE = (Element("integral", "m.s", "the PID's sum of eps"),)
+#: What their step computes for the faults: the reference speed, the rate of eps.
+CROSS_PROBES = (SPEED, probe("rate", "m/s", "rate of eps at the frozen coefficients"))
 
 
 class CrossCoupledContour(Block):
@@ -203,6 +206,6 @@ class CrossCoupledContour(Block):
         Port("eps", "m", "contour error estimate -Cx e_x + Cy e_y (= -e_n of Eq. 24: positive "
              "left of travel)"),
     )
-    STATE = State((*frame_state()[:2], *CROSS_STATE, *held_outputs(OUTPUTS)),
-                  outputs=("i_c", "eps"), faults=frame_faults(INPUTS, 2))
+    STATE = State((*frame_state()[:2], *CROSS_STATE, *held_outputs(OUTPUTS), *CROSS_PROBES),
+                  outputs=("i_c", "eps"), faults=frame_faults(INPUTS, "eps", "rate"))
     update = staticmethod(cross_coupled_update)

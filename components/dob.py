@@ -101,8 +101,8 @@ def dob_axis_step(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
     (floats and bools, or arrays of N runs); the state ``x`` is the observer's ``w`` (taken
     as ``L c v`` while ``started`` is false: the observer starts with a zero estimate), the
     outputs ``i, i_dis_hat`` (not read) and ``started``; ``u`` the axis's inputs ``(q_ref,
-    v_ref, a_ref, q, v, i_c)``.  Returns the state after the step and the probe of the
-    NaN fault, ``i``.
+    v_ref, a_ref, q, v, i_c)``.  Returns the state after the step (its ``i`` the NaN
+    fault's probe).
     """
     w, _, _, started = x
     q_ref, v_ref, a_ref, q, v, i_c = u
@@ -121,7 +121,7 @@ def dob_axis_step(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
         w = xp.where(started, w, Lcv)
     i_dis_hat = w - Lcv if xp.all(c.dob) else xp.where(c.dob, w - Lcv, 0.0)  # Eq. 22
     i = c.c * a_des + i_dis_hat + i_c  # Eqs. 23 and 29
-    return (decay * w + (1.0 - decay) * (i + Lcv), i, i_dis_hat, True), (i,)
+    return decay * w + (1.0 - decay) * (i + Lcv), i, i_dis_hat, True
 
 
 class _AxisConstants:
@@ -175,7 +175,7 @@ class AccelerationDOB(Block):
          Element("started", "1", "1 after the first step (before it w starts as L c v: a zero "
                  "estimate)", flag=True)),
         outputs=("i", "i_dis_hat"),
-        faults=(Fault(0, "output 'i.{axis}' is NaN: check the inputs"),),
+        faults=(Fault("i", "output 'i.{axis}' is NaN: check the inputs"),),
         per_axis=True)
     CONSTANTS = (*DOB_AXIS_FIELDS, "decay", "L")
     update = staticmethod(dob_axis_step)

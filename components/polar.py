@@ -45,7 +45,7 @@ from typing import Any
 
 from components.arrays import where_all
 from components.block import Block, Element, State, nan_input
-from components.contour import enabled_param, frame_state, held_outputs
+from components.contour import enabled_param, frame_state, held_outputs, probe
 from components.crosscoupled import DEFAULT_KD, DEFAULT_KI, DEFAULT_KP, pid_gain, pid_step
 from components.parameters import ParameterError, param, validate
 from components.ports import Port, xy
@@ -151,11 +151,10 @@ def check_reference(columns: Any, params: PolarParams) -> None:
 
 
 def polar_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
-                 ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+                 ) -> tuple[Any, ...]:
     """The law of :class:`PolarContour`: :func:`polar_step` over the state ``(has_frame,
-    u_r.x, u_r.y, integral, i_c.x, i_c.y, e_r)``; the probes: ``r`` and its rate."""
-    *x, r, rate = polar_step(xp, p, h, *x[:4], *u, *x[4:])
-    return tuple(x), (r, rate)
+    u_r.x, u_r.y, integral, i_c.x, i_c.y, e_r, r, rate)``."""
+    return polar_step(xp, p, h, *x[:4], *u, *x[4:7])
 
 
 class PolarContour(Block):
@@ -176,7 +175,8 @@ class PolarContour(Block):
              "a counter-clockwise circle)"),
     )
     STATE = State((*frame_state(direction="u_r", meaning="radial unit vector held")[:2],
-                   Element("integral", "m.s", "the PID's sum of e_r"), *held_outputs(OUTPUTS)),
+                   Element("integral", "m.s", "the PID's sum of e_r"), *held_outputs(OUTPUTS),
+                   probe("r", "m", "distance from the centre"), probe("rate", "m/s", "dr/dt")),
                   outputs=("i_c", "e_r"),
-                  faults=(nan_input(0, "q"), nan_input(1, "v", when="has_frame")))
+                  faults=(nan_input("r", "q"), nan_input("rate", "v", when="has_frame")))
     update = staticmethod(polar_update)

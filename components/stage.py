@@ -220,7 +220,7 @@ def axis_step(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
     keep it; the adapters refuse it first).  The integration is the module docstring's:
     ``c.n`` sub-steps (``c.n_max`` the largest ``c.n`` of a batch; a run's sub-steps beyond
     its own ``c.n`` leave it unchanged), the disturbance at the predicted mid-sub-step
-    state.  Returns the state after the step and the probe of the travel fault, ``q``.
+    state.  Returns the state after the step (its ``q`` the travel fault's probe).
     """
     q, v, a, z, q_meas, v_meas, _, _ = x
     i = u[0]
@@ -265,7 +265,7 @@ def axis_step(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
     v_new = v_meas + c.alpha * ((q_new - q_meas) / h - v_meas)
     if c.any_ideal:
         v_new = xp.where(c.ideal, v, v_new)
-    return (q, v, a, z, q_new, v_new, F_sum / c.n, i), (q,)
+    return q, v, a, z, q_new, v_new, F_sum / c.n, i
 
 
 def check_travel(columns: Any, params: StageParams) -> None:
@@ -327,7 +327,7 @@ class XYStage(Block):
          Element("i_applied", "A", "current applied over the step", axes=True, memory=False)),
         outputs=("q_meas", "v_meas", "q", "v", "F_dis", "i_applied"),
         faults=(nan_input(0, "i.{axis}", on_input=True),
-                Fault(0, lambda axis, x, c: travel_message(axis, x[0], c.travel),
+                Fault("q", lambda axis, x, c: travel_message(axis, x[0], c.travel),
                       within="travel", error=TravelLimitError)),
         per_axis=True)
     CONSTANTS = AxisConstants.FIELDS

@@ -55,6 +55,7 @@ from typing import Any
 from components.arrays import where_all
 from components.block import Block, Element, State
 from components.contour import (
+    SPEED,
     enabled_param,
     frame_errors,
     frame_faults,
@@ -62,6 +63,7 @@ from components.contour import (
     frame_to_axes,
     held_outputs,
     hold_frame,
+    probe,
     v_min_param,
 )
 from components.crosscoupled import DEFAULT_KD, DEFAULT_KI, DEFAULT_KP, pid_gain, pid_step
@@ -125,12 +127,10 @@ class TaskFrameParams:
 
 
 def task_frame_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
-                      ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+                      ) -> tuple[Any, ...]:
     """The law of :class:`TaskFrameContour`: :func:`task_frame_step` over the state
-    ``(has_frame, n.x, n.y, integral_n, integral_t, i_c.x, i_c.y, e_n, e_t)``; the probes:
-    the reference speed, ``e_n``, ``e_t`` and the rates."""
-    *x, speed, rates = task_frame_step(xp, p, h, *x[:5], *u, *x[5:])
-    return tuple(x), (speed, x[-2], x[-1], rates)
+    ``(has_frame, n.x, n.y, integral_n, integral_t, i_c.x, i_c.y, e_n, e_t, speed, rates)``."""
+    return task_frame_step(xp, p, h, *x[:5], *u, *x[5:9])
 
 
 class TaskFrameContour(Block):
@@ -156,6 +156,7 @@ class TaskFrameContour(Block):
     STATE = State((*frame_state()[:2],
                    Element("integral_n", "m.s", "the normal PID's sum of e_n"),
                    Element("integral_t", "m.s", "the tangential PID's sum of e_t"),
-                   *held_outputs(OUTPUTS)),
-                  outputs=("i_c", "e_n", "e_t"), faults=frame_faults(INPUTS, 3))
+                   *held_outputs(OUTPUTS), SPEED,
+                   probe("rates", "m/s", "the error rates and the normal acceleration, summed")),
+                  outputs=("i_c", "e_n", "e_t"), faults=frame_faults(INPUTS, "e_n", "e_t", "rates"))
     update = staticmethod(task_frame_update)

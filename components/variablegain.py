@@ -85,16 +85,13 @@ def variable_gain_step(xp: Any, p: Any, h: Any, has_frame: Any, nx: Any, ny: Any
 
 
 def variable_gain_update(xp: Any, p: Any, x: Sequence[Any], u: Sequence[Any], h: float
-                         ) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+                         ) -> tuple[Any, ...]:
     """The law of :class:`VariableGainCrossCoupled`: :func:`variable_gain_step` over the
-    cross-coupled state and the curvature held; the probes: the reference speed, ``eps``,
-    its rate and the curvature."""
-    has_frame, nx, ny, integral, i_cx, i_cy, eps, kappa = x
+    cross-coupled state and the curvature held."""
+    has_frame, nx, ny, integral, i_cx, i_cy, eps, _, _, kappa = x
     qrx, qry, vx, vy, ax, ay, qx, qy, vax, vay = u
-    *x, speed, rate, kappa = variable_gain_step(xp, p, h, has_frame, nx, ny, kappa, integral,
-                                                qrx, qry, vx, vy, ax, ay, qx, qy, vax, vay,
-                                                i_cx, i_cy, eps)
-    return (*x, kappa), (speed, x[-1], rate, kappa)
+    return variable_gain_step(xp, p, h, has_frame, nx, ny, kappa, integral, qrx, qry, vx, vy,
+                              ax, ay, qx, qy, vax, vay, i_cx, i_cy, eps)
 
 
 class VariableGainCrossCoupled(CrossCoupledContour):
@@ -123,5 +120,6 @@ class VariableGainCrossCoupled(CrossCoupledContour):
     STATE = State((*CrossCoupledContour.STATE.elements,
                    Element("kappa", "1/m", "signed curvature held (renewed at a speed >= v_min); "
                            "output kappa")),
-                  outputs=("i_c", "eps", "kappa"), faults=frame_faults(INPUTS, 3))
+                  outputs=("i_c", "eps", "kappa"),
+                  faults=frame_faults(INPUTS, "eps", "rate", "kappa"))
     update = staticmethod(variable_gain_update)

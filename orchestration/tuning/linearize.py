@@ -158,12 +158,13 @@ def state_elements(block: Any) -> list[tuple[int, tuple[int, ...], str]]:
     Memory and outputs alike: an output the next step does not read (the plant's
     ``F_dis``, the controller's ``i`` in Gauss-Seidel order) has a zero column in
     :math:`A` and :math:`C` and is removed from :attr:`LinearLoop.reduced`; in Jacobi
-    order the outputs held over the step are the loop's memory.
+    order the outputs held over the step are the loop's memory.  Not the 0/1 flags, nor
+    the values a step computes for its faults only (the reference speed).
     """
     st = block.STATE
     out = []
     for i, e in enumerate(st.lane()):
-        if e.flag:
+        if e.flag or not (e.memory or e.name in st.outputs):  # a flag, a fault's probe
             continue
         if st.per_axis and e.axes:
             out += [(i, (a,), f"{e.name}.{axis}") for a, axis in enumerate(AXES)]

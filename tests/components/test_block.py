@@ -15,7 +15,14 @@ import pytest
 
 from components.block import Block, Fault, State, nan_input
 from components.catalogue import CATALOGUE
-from components.contour import frame_errors, frame_state, frame_to_axes, held_outputs, hold_frame
+from components.contour import (
+    SPEED,
+    frame_errors,
+    frame_state,
+    frame_to_axes,
+    held_outputs,
+    hold_frame,
+)
 from components.parameters import SignalError, param
 from components.ports import Port, xy
 from components.stage import TravelLimitError, XYStage
@@ -204,13 +211,13 @@ class ProbeParams:
 
 def probe_update(xp, p, x, u, h):
     """i_c = -k e_n along Eq. 15's normal."""
-    has_frame, nx, ny, i_cx, i_cy, e_n = x
+    has_frame, nx, ny, i_cx, i_cy, e_n, _ = x
     qrx, qry, vx, vy, qx, qy = u
     _, has_frame, nx, ny, speed = hold_frame(xp, p.v_min, has_frame, nx, ny, vx, vy)
     en, _ = frame_errors(nx, ny, qx - qrx, qy - qry)
     jx, jy = frame_to_axes(nx, ny, -p.k * en, 0.0)
     return (has_frame, nx, ny, xp.where(has_frame, jx, i_cx), xp.where(has_frame, jy, i_cy),
-            xp.where(has_frame, en, e_n)), (speed, en)
+            xp.where(has_frame, en, e_n), speed)
 
 
 class ProbeContour(Block):
@@ -218,8 +225,8 @@ class ProbeContour(Block):
     INPUTS = (*xy("q_ref", "m", "reference position"), *xy("v_ref", "m/s", "reference velocity"),
               *xy("q", "m", "measured position"))
     OUTPUTS = (*xy("i_c", "A", "correction current"), Port("e_n", "m", "contour error, Eq. 24"))
-    STATE = State(frame_state(*OUTPUTS), outputs=("i_c", "e_n"),
-                  faults=(nan_input(0, "v_ref"), Fault(1, "probe: NaN", when="has_frame")))
+    STATE = State((*frame_state(*OUTPUTS), SPEED), outputs=("i_c", "e_n"),
+                  faults=(nan_input("speed", "v_ref"), Fault("e_n", "probe: NaN", when="has_frame")))
     update = staticmethod(probe_update)
 
 
