@@ -42,8 +42,14 @@ from dataclasses import dataclass, fields, is_dataclass
 from typing import Any, ClassVar
 
 from components.arrays import SCALAR, stack
+from components.common.errors import ContouringError
 from components.parameters import SignalError, check_step
 from components.ports import AXES, Port
+
+
+class StateError(ContouringError, ValueError):
+    """A state declaration that does not hold together, or a state element a block lacks;
+    the message names the elements."""
 
 
 @dataclass(frozen=True)
@@ -102,13 +108,13 @@ class State:
         if self.per_axis:
             kinds = [e.axes for e in self.elements]
             if kinds != sorted(kinds, reverse=True):
-                raise ValueError("a per-axis state lists its per-axis elements first")
+                raise StateError("a per-axis state lists its per-axis elements first")
         known = {e.name for e in self.elements}
         unknown = [n for n in self.outputs if n not in known]
         unknown += [f.when for f in self.faults if f.when is not None and f.when not in known]
         unknown += [f.probe for f in self.faults if not f.on_input and f.probe not in known]
         if unknown:
-            raise ValueError(f"state elements {unknown} are not declared")
+            raise StateError(f"state elements {unknown} are not declared")
 
     def flat(self) -> tuple[tuple[str, Element], ...]:
         """``(name, element)`` of every scalar of the state in layout order: a per-axis law's
@@ -275,7 +281,7 @@ class Block:
         names = [n.replace(".", "_") for n in st.names]
         for key, value in values.items():
             if key not in names:
-                raise KeyError(f"{type(self).__name__} has no state element {key!r}; "
+                raise StateError(f"{type(self).__name__} has no state element {key!r}; "
                                f"its elements: {names}")
             if not st.per_axis:
                 x = list(self.x)

@@ -26,7 +26,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from components.block import State
+from components.block import State, StateError
 from components.common.errors import ContouringError
 from components.contour import ContourParams, SlidingModeContour
 from components.crosscoupled import CrossCoupledContour, CrossCoupledParams
@@ -161,7 +161,7 @@ class BlockSpec:
         if self.state is None and isinstance(getattr(self.block, "STATE", None), State):
             object.__setattr__(self, "state", self.block.STATE)
         if self.state is not None and self.state is not getattr(self.block, "STATE", None):
-            raise ValueError(f"{self.name}: the entry's state must be the law's (block.STATE)")
+            raise StateError(f"{self.name}: the entry's state must be the law's (block.STATE)")
 
     def is_linear(self, params: Any) -> bool:
         """The block's law is linear on a straight line at constant feed (friction and

@@ -379,4 +379,4 @@ class LinearMotorAxis:
             raise AttributeError(name) from None
 
     def __setattr__(self, name: str, value: float) -> None:
-        self._stage.set_state(**{f"{name}_{self.name}": value})
+        self._stage.set_state(**{f"{name}_{self.name}": value})  # StateError: no such element

@@ -246,3 +246,15 @@ def test_a_new_block_is_its_class_and_its_entry(monkeypatch):
     loop, = linearize([({}, 0.3)], blocks={"Contour": "ProbeContour"})
     assert "Contour.n.x" in loop.labels and "Contour.e_n" in loop.labels
     assert loop.spectral_radius < 1.0
+
+
+def test_a_declaration_that_does_not_hold_together_is_refused():
+    from components.block import Element, StateError
+
+    with pytest.raises(StateError, match=r"state elements \['nope'\] are not declared"):
+        State((Element("a", "1", "a"),), outputs=("nope",))
+    with pytest.raises(StateError, match="per-axis elements first"):
+        State((Element("s", "1", "shared"), Element("q", "m", "q", axes=True)), outputs=("q",),
+              per_axis=True)
+    with pytest.raises(StateError, match=r"XYStage has no state element 'q_z'"):
+        XYStage().set_state(q_z=1.0)
