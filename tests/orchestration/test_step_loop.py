@@ -153,8 +153,8 @@ def test_master_batch_and_linearization_all_run_the_plans_loop(monkeypatch, orde
     with calls_of(plan_module.step_loop) as linear:
         linearize([({}, 0.0), ({}, 1.0)], order=order)
     assert master[0] == 1 and batch[0] == 1
-    # a step to find the state, the warm-up steps, the perturbed step
-    assert linear[0] == 1 + 3 + 1
+    # the warm-up steps, then the perturbed step (the state is declared: no step to find it)
+    assert linear[0] == 3 + 1
 
 
 def test_an_observer_sees_the_same_signal_rows_from_the_master_and_the_batch(monkeypatch):
