@@ -127,7 +127,7 @@ class BlockSpec:
         naming the problem (the stage: a path beyond its travel).
     fmu : bool
         The block is built as an FMU (:data:`fmus.FMU_NAMES`); ``False`` for a block that
-        runs on the direct backend only so far (the repetitive controller, issue 28).
+        runs on the direct backend only (none today).
     """
 
     name: str
@@ -246,7 +246,7 @@ CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
         "k = n (the step counter) and outputs row k of the table plus the correction learned "
         "from the previous lap (its derivatives with the look-ahead v_ahead, a_ahead), held "
         "over [t, t+h).",
-        roles=(REFERENCE,), linear=lambda p: False, fmu=False,
+        roles=(REFERENCE,), linear=lambda p: False,
     ),
 )}
 #: The block names, in the order the FMUs are built and documented.

@@ -122,7 +122,7 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
 @system_option("--learn", "learn", type=click.Choice(["RepetitiveControl", "none"]), default="none",
                show_default=True,
                help="A learning block in the run (docs/learning.md): RepetitiveControl learns over "
-                    "the reference's laps (--backend direct; tune it with --set "
+                    "the reference's laps (every backend; tune it with --set "
                     "Reference.gain=..., Reference.taps=...); e_contour is against the original path, "
                     "e_n and e_t the contour block's, against the commanded one. ILC runs over "
                     "trials: contouring learn.")
@@ -225,13 +225,10 @@ def _learning(learn: str, reference: Path, backend: str, v_ahead: float, a_ahead
               loop: dict) -> dict:
     """``--learn``: the repetitive controller as the Reference role's block (its table the
     run's reference, its lap period from the reference's record), ``loop`` completed with it;
-    the parameters it needs.  Refused off the direct backend and with a fractional look-ahead
-    (the block plays whole samples ahead)."""
+    the parameters it needs.  Refused with a fractional look-ahead (the block plays whole
+    samples ahead)."""
     if learn == "none":
         return {}
-    if backend != "direct":
-        raise click.UsageError(f"--learn {learn} runs on --backend direct only (it is not an "
-                               f"FMU yet)")
     if v_ahead != int(v_ahead) or a_ahead != int(a_ahead):
         raise click.UsageError(f"--learn {learn} plays whole samples ahead: give --v-ahead and "
                                f"--a-ahead as whole numbers")

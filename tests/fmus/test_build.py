@@ -68,9 +68,22 @@ def test_unit_exponents() -> None:
     assert unit_exponents("1/s") == {"s": -1}
 
 
+def _rest_table(folder: Path) -> Path:
+    """A table at rest (800 samples of 0.1 ms, every signal 0), hand-written."""
+    rows = ["t,s,q_ref.x,q_ref.y,v_ref.x,v_ref.y,a_ref.x,a_ref.y"]
+    rows += [f"{k * 1e-4!r},0,0,0,0,0,0,0" for k in range(800)]
+    path = folder / "rest.csv"
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
 @pytest.mark.parametrize("name", FMU_NAMES)
-def test_simulate_fmu_alone_with_defaults(fmu_dir: Path, name: str) -> None:
-    result = simulate_fmu(str(fmu_dir / f"{name}.fmu"))
+def test_simulate_fmu_alone_with_defaults(fmu_dir: Path, name: str, tmp_path: Path) -> None:
+    # the repetitive controller has no default table nor lap period (it refuses to guess a
+    # period): it is given both, a table at rest with a lap of 100.5 samples
+    start = ({"table": str(_rest_table(tmp_path)), "lap_period": 100.5e-4}
+             if name == "RepetitiveControl" else {})
+    result = simulate_fmu(str(fmu_dir / f"{name}.fmu"), start_values=start)
     assert len(result) > 100
     assert all(abs(float(result[n][-1])) < 1.0 for n in result.dtype.names[1:])
 

@@ -95,8 +95,6 @@ def test_run_with_repetitive_control(tmp_path):
     res = CliRunner().invoke(main, ["trajectory", "--standard", "circle:radius=0.15",
                                     "--feed-mm-s", "15", "--laps", "2", "--out", str(ref)])
     assert res.exit_code == 0, res.output
-    res = CliRunner().invoke(main, ["run", "--reference", str(ref), "--learn", "RepetitiveControl"])
-    assert res.exit_code == 2 and "--backend direct only" in res.output
     out = tmp_path / "rc.csv"
     res = CliRunner().invoke(main, ["run", "--reference", str(ref), "--learn", "RepetitiveControl",
                                     "--backend", "direct", "--out", str(out)])
