@@ -29,10 +29,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from components import table as reference_table
 from components.parameters import ParameterError, check_step, param, validate
-from components.ports import Port, xy
+from components.ports import AXES, Port, xy
 from components.reference import ReferencePlayer
 from components.table import SIGNALS
 
@@ -75,7 +76,7 @@ def q_response(m: int, omega_h: float) -> float:
 class RepetitiveControl:
     """A reference player that learns a position correction over the laps (see module doc).
 
-    Ports: inputs ``q.x``, ``q.y`` [m] (the measured position); outputs as
+    Ports: inputs ``q.*`` [m] (the measured position, per axis); outputs as
     :class:`components.reference.ReferencePlayer` (``q_ref.*``, ``v_ref.*``, ``a_ref.*``).
     """
 
@@ -108,8 +109,8 @@ class RepetitiveControl:
     def reset(self) -> None:
         """Back to time 0 with an empty lap memory."""
         self._n = 0
-        self._e: list[list[float]] = [[], []]  # the error of each sample seen
-        self._c: list[list[float]] = [[], []]  # the correction of each sample decided
+        self._e: list[list[float]] = [[] for _ in AXES]  # the error of each sample seen
+        self._c: list[list[float]] = [[] for _ in AXES]  # the correction of each sample decided
         self._y = self._outputs(0)
 
     def _row(self, name: str, k: int) -> float:
@@ -140,7 +141,7 @@ class RepetitiveControl:
         p, h = self.params, self.period
         out = []
         for name in _NAMES:
-            for axis, a in enumerate(("x", "y")):
+            for axis, a in enumerate(AXES):
                 col = f"{name}.{a}"
                 if name == "q_ref":
                     out.append(self._row(col, n) + self._correction(axis, n))
@@ -163,7 +164,7 @@ class RepetitiveControl:
         """Record the error of sample ``n`` from ``u = [q.x, q.y]``, output sample ``n``."""
         check_step(h)
         n = self._n
-        for axis, a in enumerate(("x", "y")):
+        for axis, a in enumerate(AXES):
             if not math.isfinite(u[axis]):
                 raise ParameterError(f"input 'q.{a}' must be finite, got {u[axis]!r}")
             self._e[axis].append(u[axis] - self._row(f"q_ref.{a}", n))
@@ -171,3 +172,38 @@ class RepetitiveControl:
         self._n += 1
         return self._y
 
+
+    # the array protocol (components.arrays): a run's lap memory is its own (its table, its
+    # lap of a fractional length, read back at its own indices), so N runs step as N of
+    # these blocks, each run's outputs its scalar run's bits
+
+    @staticmethod
+    def array_state(xp: Any, blocks: Any, h: float) -> Any:
+        """The state of N controllers: the ``blocks`` themselves (scalar, reset) and the
+        outputs of the last step, one array of N per output."""
+        blocks = list(blocks)
+        return {"blocks": blocks, "y": _columns(xp, [b.output_values() for b in blocks])}
+
+    @staticmethod
+    def array_outputs(xp: Any, state: Any) -> list[Any]:
+        return list(state["y"])
+
+    @staticmethod
+    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+        """Each run's block stepped on its column of ``u = [q.x, q.y]``; a run whose input is
+        not finite keeps its outputs and is reported (the scalar step's refusal)."""
+        bad = [(x - x) != 0 for x in u]  # NaN or infinite: x - x is NaN
+        rows = []
+        for r, block in enumerate(state["blocks"]):
+            q = [float(x[r]) for x in u]
+            rows.append(block.output_values() if any(b[r] for b in bad)
+                        else block.step_values(q, h))
+        state["y"] = _columns(xp, rows)
+        faults = [(bad[i], lambda r, a=a, x=u[i]: f"input 'q.{a}' must be finite, got {float(x[r])!r}")
+                  for i, a in enumerate(AXES)]
+        return list(state["y"]), faults
+
+
+def _columns(xp: Any, rows: list[list[float]]) -> list[Any]:
+    """Per-run output rows as one array of N per output."""
+    return [xp.asarray(column) for column in zip(*rows, strict=True)]
