@@ -18,6 +18,13 @@ controller's estimates ``e_n``, ``e_t`` of Eq. 24) are recorded like any other o
 a run without them gets the same errors computed from the reference frame
 (:func:`orchestration.results.metrics.frame_errors`).
 
+A role the user picks a block for declares how (:class:`Pick`): the flag ``--<flag>
+NAME|none`` that every command building the loop takes, and the key ``<flag>`` of a sweep
+file's ``[sweep]``, are made from it (``orchestration.cli.common.role_options``,
+``orchestration.sweep``), so adding a role is one entry here.  ``none`` leaves the role
+empty: the Contour role with no contour controller, the Reference role with the master's
+feed (the paper's loop, no learning).
+
 The names here are the only place the roles (and so the loop's component names) are
 spelled.  Standard library only.
 """
@@ -31,13 +38,15 @@ from components.common.errors import ContouringError
 from components.ports import AXES, Port, xy
 from components.table import UNITS
 
-__all__ = ["AXES", "CONTOUR", "CONTROLLER", "PLANT", "REFERENCE", "ROLES", "ROLE_NAMES", "Role",
-           "RoleError", "misfit", "role", "source_role"]
+__all__ = ["AXES", "CONTOUR", "CONTROLLER", "NO_BLOCK", "PICKED", "PLANT", "REFERENCE", "ROLES",
+           "ROLE_NAMES", "Pick", "Role", "RoleError", "misfit", "role", "source_role"]
 
 REFERENCE = "Reference"
 CONTOUR = "Contour"
 CONTROLLER = "Controller"
 PLANT = "Plant"
+#: The name that leaves an optional role empty (``--contour none``, ``--learn none``).
+NO_BLOCK = "none"
 
 
 class RoleError(ContouringError, ValueError):
@@ -54,6 +63,27 @@ _REFERENCE = (*_signal("q_ref", "reference position"), *_signal("v_ref", "refere
 _MEASURED = (*xy("q", "m", "measured position"), *xy("v", "m/s", "measured velocity"))
 _CONTOUR_CURRENT = xy("i_c", "A", "contour correction current, Eq. 28")
 _CURRENT = xy("i", "A", "reference current to the amplifier, Eq. 29")
+
+
+@dataclass(frozen=True)
+class Pick:
+    """How the user picks a role's block: ``--<flag> NAME|none`` and ``[sweep] <flag>``.
+
+    Parameters
+    ----------
+    flag : str
+        The option's name without dashes (``"contour"``), also the sweep file's key.
+    help : str
+        The option's help: what the role's block does in the run, what ``none`` means.
+    sources : bool
+        Blocks of the role with no inputs are offered too; ``False`` offers only blocks
+        that read the loop (the Reference role's learning players, not the plain player
+        a run puts there itself).
+    """
+
+    flag: str
+    help: str
+    sources: bool = True
 
 
 @dataclass(frozen=True)
@@ -75,6 +105,8 @@ class Role:
         ``Contour``: the acceleration controller alone, its ``i_c`` zero).
     records : tuple of str
         Outputs recorded when the block has them (the contour errors of Eq. 24).
+    pick : Pick, optional
+        How the user picks the block (the option and the sweep key); none: the loop's own.
     """
 
     name: str
@@ -83,6 +115,7 @@ class Role:
     needs: tuple[Port, ...]
     optional: bool = False
     records: tuple[str, ...] = ()
+    pick: Pick | None = None
 
     def describe(self) -> str:
         """One line: the role, what it offers and what it needs."""
@@ -97,15 +130,26 @@ def _ports(ports: Iterable[Port]) -> str:
 #: The roles in the order a Gauss-Seidel step calls them.
 ROLES: tuple[Role, ...] = (
     # the measured q is offered for a player that learns (RepetitiveControl, docs/learning.md)
-    Role(REFERENCE, "the reference player", _MEASURED[:2], _REFERENCE, optional=True),
+    Role(REFERENCE, "the reference player", _MEASURED[:2], _REFERENCE, optional=True,
+         pick=Pick("learn", "A learning block in the Reference role (docs/learning.md): it plays "
+                   "the reference and learns over its laps (RepetitiveControl; tune it with --set "
+                   "Reference.gain=..., Reference.taps=...); e_contour is against the original "
+                   "path, e_n and e_t the contour block's, against the commanded one. none: no "
+                   "learning, the paper's loop. ILC runs over trials: contouring learn.",
+                   sources=False)),
     Role(CONTOUR, "a contour controller", (*_REFERENCE, *_MEASURED), _CONTOUR_CURRENT,
-         optional=True, records=("e_n", "e_t")),
+         optional=True, records=("e_n", "e_t"),
+         pick=Pick("contour", "Block of the contour role (default: the paper's sliding-mode "
+                   "controller); none: no contour controller at all (e_n, e_t computed from "
+                   "the path frame).")),
     Role(CONTROLLER, "the acceleration controller", (*_REFERENCE, *_MEASURED, *_CONTOUR_CURRENT),
          _CURRENT),
     Role(PLANT, "the XY stage", _CURRENT,
          (*_MEASURED, *xy("q_true", "m", "true position"))),
 )
 ROLE_NAMES = tuple(r.name for r in ROLES)
+#: The roles the user picks a block for, in stepping order (each with its :class:`Pick`).
+PICKED: tuple[Role, ...] = tuple(r for r in ROLES if r.pick is not None)
 _BY_NAME = {r.name: r for r in ROLES}
 
 

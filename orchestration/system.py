@@ -17,6 +17,7 @@ import dataclasses
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from components.catalogue import CATALOGUE, default_parameters, fill, for_role
@@ -27,6 +28,7 @@ from components.roles import (
     AXES,
     CONTOUR,
     CONTROLLER,
+    NO_BLOCK,
     PLANT,
     REFERENCE,
     ROLES,
@@ -46,8 +48,6 @@ EXECUTION_MODES = (GAUSS_SEIDEL, JACOBI)
 #: The blocks of the paper's loop, by role (the Reference role is empty: the master feeds).
 PAPER_BLOCKS: dict[str, str] = {CONTOUR: "SlidingModeContour", CONTROLLER: "AccelerationDOB",
                                 PLANT: "XYStage"}
-#: The name that leaves an optional role empty (``--contour none``).
-NO_BLOCK = "none"
 #: The parameter of a contour block that switches its current off (estimate only).
 ENABLED = "enabled"
 #: The engines that run a system read from an SSP (``orchestration.interop.ssp.run_ssp``):
@@ -349,6 +349,71 @@ def reference_circle(system: System, table: Any, parameters: Mapping[str, Any]) 
                   f"{', '.join(f'{CONTOUR}.{p}' for p in CIRCLE_PARAMETERS)} to give another)",
                   SystemNote, stacklevel=3)
     return {f"{CONTOUR}.{p}": v for p, v in values.items()}
+
+
+class NotPeriodicError(SystemDescriptionError):
+    """A reference with no lap period, given to a block that learns over laps."""
+
+
+def lap_period(metadata: Mapping[str, Any]) -> float:
+    """The lap period [s] of a reference of several laps of one closed path at one feed.
+
+    From the table's record (``metadata``): ``parameters.laps`` (the trajectory
+    pipeline's and the exact paths'), the path length over all laps
+    (``summary.path_length_m``) and the feed (``parameters.feed``): :math:`T = L / (n_{laps}
+    V)`, the cruise's lap (the ramps at both ends are not periodic; the learning corrects
+    what repeats).
+
+    Raises
+    ------
+    NotPeriodicError
+        For a reference that is not periodic (one lap, or no record of its laps), naming why.
+    """
+    params = metadata.get("parameters") or {}
+    laps = params.get("laps")
+    if laps is None:
+        raise NotPeriodicError(f"the reference is not periodic: it has no record of laps (source "
+                               f"{metadata.get('source', 'unknown')!r}); repetitive control "
+                               f"needs a closed path driven for 2 or more laps")
+    if int(laps) < 2:
+        raise NotPeriodicError(f"the reference is not periodic: it is {laps} lap of its path; "
+                               f"repetitive control needs 2 or more laps")
+    length = (metadata.get("summary") or {}).get("path_length_m")
+    feed = params.get("feed")
+    if not (length and feed):
+        raise NotPeriodicError("the reference records its laps but not its path length and "
+                               "feed, so its lap period is unknown")
+    return float(length) / (int(laps) * float(feed))
+
+
+def played_parameters(blocks: Mapping[str, str | None] | None, table: Any, table_csv: str | Path,
+                      v_ahead: float, a_ahead: float) -> dict[str, Any]:
+    """What a block picked for the Reference role takes from the run: the run's table
+    (``table``: the CSV ``table_csv``), its look-ahead, and its lap period
+    (:func:`lap_period`), each for the parameter of that name the block has
+    (``RepetitiveControl``: ``table``, ``v_ahead``, ``a_ahead``, ``lap_period``).  Nothing
+    when the role is left to the master's feed.
+
+    Raises
+    ------
+    SystemDescriptionError
+        For a fractional look-ahead given to a block that plays whole samples ahead, or
+        (:class:`NotPeriodicError`) a reference with no lap period for a block that needs one.
+    """
+    kind = (blocks or {}).get(REFERENCE)
+    if kind in (None, NO_BLOCK):
+        return {}
+    known = default_parameters(kind)
+    given: dict[str, Any] = {"table": str(table_csv)}
+    for name, value in (("v_ahead", v_ahead), ("a_ahead", a_ahead)):
+        if isinstance(known.get(name), int) and value != int(value):
+            raise SystemDescriptionError(f"{kind} plays whole samples ahead: {name} must be a "
+                                         f"whole number of samples, got {value!r}",
+                                         parameters=(name,))
+        given[name] = type(known.get(name, value))(value)
+    if "lap_period" in known:
+        given["lap_period"] = lap_period(getattr(table, "metadata", {}))
+    return {f"{REFERENCE}.{name}": value for name, value in given.items() if name in known}
 
 
 #: Component name -> block kind of the paper's loop (:func:`paper_system`; the same for

@@ -9,19 +9,27 @@ traceback; each command adds the errors of its own domain. Every command calls
 from __future__ import annotations
 
 import contextlib
+import functools
 import re
 import warnings
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
 import click
 
 from components.catalogue import for_role
+from components.catalogue import spec as block_spec
 from components.common.atomic import OutputError, Paths, check_outputs
 from components.parameters import ParameterError
-from components.roles import CONTOUR
+from components.roles import CONTOUR, PICKED, REFERENCE, Role, role
 from orchestration.engines.slaves import ParameterWarning
-from orchestration.system import NO_BLOCK, PAPER_BLOCKS, SystemDescriptionError, SystemNote
+from orchestration.system import (
+    NO_BLOCK,
+    PAPER_BLOCKS,
+    SystemDescriptionError,
+    SystemNote,
+    played_parameters,
+)
 from trajectory.errors import TrajectoryError
 
 #: The flag of each library parameter (issue 17 item 6): library errors name parameters
@@ -217,22 +225,83 @@ def system_option(*decls: str, **attrs):
     return option
 
 
-#: ``--contour NAME``: the block of the contour role (:mod:`components.roles`), the same
-#: option on ``run``, ``paper``, ``export-ssp`` and ``fmus container``.
-contour_option = system_option(
-    "--contour", "contour_block", type=click.Choice([*for_role(CONTOUR), NO_BLOCK]), default=None,
-    help=f"Block of the contour role (default: the paper's sliding-mode controller); "
-         f"{NO_BLOCK}: no contour controller at all (e_n, e_t computed from the path frame).")
+def role_choices(r: Role) -> tuple[str, ...]:
+    """The names ``--<flag>`` offers for role ``r`` (:class:`components.roles.Pick`): the
+    catalogue's blocks for the role (only those that read the loop unless the pick takes
+    sources), and ``none``."""
+    names = [n for n in for_role(r.name) if r.pick.sources or block_spec(n).inputs]
+    return (*names, NO_BLOCK)
 
 
-def loop_choice(contour_block: str | None, no_contour: bool) -> dict:
-    """``--contour`` and ``--no-contour`` as the keyword arguments ``contour`` and ``blocks``
-    of :func:`orchestration.run.run` (and the exports)."""
-    if no_contour and contour_block == NO_BLOCK:
+def role_dest(r: Role) -> str:
+    """The keyword click gives ``--<flag>`` of role ``r`` under (``contour_block``)."""
+    return f"{r.pick.flag.replace('-', '_')}_block"
+
+
+def role_options_for(roles: Sequence[Role]):
+    """A decorator adding ``--<flag> NAME|none`` for each role of ``roles`` (each with its
+    :class:`~components.roles.Pick`), made from the role table; the command receives them
+    as one keyword, ``picked``: role name -> the name given, for each option given
+    (``{"Contour": "none", "Reference": "RepetitiveControl"}``), ready for ``blocks=``."""
+
+    def decorate(func):
+        @functools.wraps(func)
+        def command(*args, **kwargs):
+            given = {r.name: kwargs.pop(role_dest(r)) for r in roles}
+            return func(*args, picked={k: v for k, v in given.items() if v is not None},
+                        **kwargs)
+
+        for r in reversed(roles):
+            command = system_option(f"--{r.pick.flag}", role_dest(r),
+                                    type=click.Choice(role_choices(r)), default=None,
+                                    help=r.pick.help)(command)
+        return command
+
+    return decorate
+
+
+#: ``--contour NAME|none``, ``--learn NAME|none``: the block of each role the user picks
+#: (:data:`components.roles.PICKED`), the same options on ``run``, ``paper``,
+#: ``circle-test``, ``export-ssp`` and ``fmus container``.
+role_options = role_options_for(PICKED)
+
+
+#: ``--contour NAME|none`` alone, its value as ``contour_block``: for ``contouring learn``,
+#: whose ``--learn`` picks among its own learning designs (trials, not a block of the loop).
+_CONTOUR = role(CONTOUR)
+contour_option = system_option(f"--{_CONTOUR.pick.flag}", role_dest(_CONTOUR),
+                               type=click.Choice(role_choices(_CONTOUR)), default=None,
+                               help=_CONTOUR.pick.help)
+
+
+def loop_choice(picked: Mapping[str, str], no_contour: bool) -> dict:
+    """The options of :func:`role_options` (``picked``) and ``--no-contour`` as the keyword
+    arguments ``contour`` and ``blocks`` of :func:`orchestration.run.run` (and the
+    exports)."""
+    if no_contour and picked.get(CONTOUR) == NO_BLOCK:
         raise click.UsageError(f"--no-contour keeps the contour block in the loop with its "
-                               f"current off; --contour {NO_BLOCK} removes it: give one")
-    return {"contour": not no_contour,
-            "blocks": None if contour_block is None else {CONTOUR: contour_block}}
+                               f"current off; --{role(CONTOUR).pick.flag} {NO_BLOCK} removes it: "
+                               f"give one")
+    return {"contour": not no_contour, "blocks": dict(picked) or None}
+
+
+def played(picked: Mapping[str, str], reference: Path, v_ahead: float, a_ahead: float,
+           table=None) -> dict:
+    """The parameters a block picked for the Reference role takes from the run
+    (:func:`orchestration.system.played_parameters`): its table the reference CSV
+    ``reference`` (``table``: that table, read from it when not given); nothing with the
+    role left to the feed.  A reference it cannot play is a usage error naming the option."""
+    if picked.get(REFERENCE) in (None, NO_BLOCK):
+        return {}
+    if table is None:
+        from trajectory.table import ReferenceTable
+
+        table = ReferenceTable.read_csv(reference)
+    try:
+        return played_parameters(picked, table, reference, v_ahead, a_ahead)
+    except SystemDescriptionError as exc:
+        raise click.UsageError(f"--{role(REFERENCE).pick.flag} {picked[REFERENCE]}: "
+                               f"{flagged(exc)}") from None
 
 
 class Refused(click.ClickException):

@@ -15,7 +15,7 @@ from orchestration.cli.ssp import export_loop, loop_options
 @fmi_version_option
 @click.option("--native", is_flag=True, help="Nest the native FMUs (C; no Python needed by the "
               "host) instead of the pythonfmu ones.")
-def container(reference: Path, out: Path, no_contour: bool, contour_block: str | None,
+def container(reference: Path, out: Path, no_contour: bool, picked: dict[str, str],
               gains: Path | None, sets: tuple[str, ...], fmi_version: int, native: bool) -> None:
     """Pack the FMUs and the connections of Fig. 4 into ONE co-simulation FMU.
 
@@ -26,4 +26,4 @@ def container(reference: Path, out: Path, no_contour: bool, contour_block: str |
     from orchestration.engines.container import export_container
 
     export_loop(export_container, f"container FMU (FMI {fmi_version}.0)", reference, out, no_contour,
-                contour_block, gains, sets, fmi_version=fmi_version, native=native)
+                picked, gains, sets, fmi_version=fmi_version, native=native)

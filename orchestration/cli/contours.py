@@ -7,21 +7,26 @@ from __future__ import annotations
 import json
 import math
 import sys
+import tempfile
 from pathlib import Path
 
 import click
 
+from components.roles import CONTOUR, REFERENCE, role
+from components.table import A_AHEAD as PAPER_A_AHEAD
+from components.table import V_AHEAD as PAPER_V_AHEAD
 from orchestration.cli.common import (
     USER_ERRORS,
     Refused,
     check_files,
-    contour_option,
     gains_option_for,
     gains_parameters,
     gains_record,
     loop_choice,
     notes,
     parse_sets,
+    played,
+    role_options,
     user_error,
 )
 from trajectory.defaults import DEFAULT_FEED, FEED_PROFILES
@@ -87,7 +92,7 @@ def cruise_arc(table) -> tuple[float, int]:
               help="Diameter of the circle [mm].")
 @click.option("--feed-mm-s", type=float, default=DEFAULT_FEED * 1e3, show_default=True,
               help="Tangential feed [mm/s].")
-@contour_option
+@role_options
 @click.option("--no-contour", is_flag=True,
               help="Acceleration controller only: the contour block stays in the loop, off.")
 @gains_option_for("its gains applied before any --set; refused when made for another block "
@@ -102,7 +107,7 @@ def cruise_arc(table) -> tuple[float, int]:
               show_default=True, help="How the loop runs.")
 @click.option("--out", "out", required=True, type=click.Path(file_okay=False, path_type=Path),
               help="Folder for ccw.csv, cw.csv, polar.png, error_map_ccw.png, circle_test.json.")
-def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | None,
+def circle_test_command(size_mm: float, feed_mm_s: float, picked: dict[str, str],
                         no_contour: bool, gains: Path | None, sets: tuple[str, ...],
                         feed_profile: str, laps: int, backend: str, out: Path) -> None:
     """The ISO 230-4 circular test: the exact circle cw and ccw; F, G (each) and G(b).
@@ -124,7 +129,7 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | N
     outputs = [f for name in CIRCLE_FILES for f in (
         [out / name] if name.endswith((".png", ".json")) else result_files(out / name))]
     check_files({"--gains": gains}, {"--out": outputs}, {"--out": out})
-    kwargs = loop_choice(contour_block, no_contour)  # the run() arguments of the contour role
+    kwargs = loop_choice(picked, no_contour)  # the run() arguments of the picked roles
     radius = 0.5 * size_mm * 1e-3
     tables = {}
     for direction in ("ccw", "cw"):  # both references, and their cruise, before any run
@@ -143,12 +148,15 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | N
                    f"{len(tables['ccw'])} samples): F, G and G(b) are over that arc; "
                    f"--laps {laps + 1} gives a whole revolution", err=True)
     runs, figures = {}, {}
-    with notes(ParameterWarning):
-        parameters = {**gains_parameters(gains, contour_block), **parse_sets(sets)}
+    with notes(ParameterWarning), tempfile.TemporaryDirectory(prefix="contouring-") as tmp:
+        parameters = {**gains_parameters(gains, picked.get(CONTOUR)), **parse_sets(sets)}
         for direction, table in tables.items():
+            # a block picked for the Reference role plays this direction's table
+            csv = table.to_csv(Path(tmp) / f"{direction}.csv") if REFERENCE in picked else None
+            own = {**played(picked, csv, PAPER_V_AHEAD, PAPER_A_AHEAD, table), **parameters}
             try:
                 res = run(table, backend=backend, label=f"circle {direction}",
-                          parameters=parameters, **kwargs)
+                          parameters=own, **kwargs)
             except (RunError, *USER_ERRORS) as exc:
                 raise user_error(exc) from exc
             res.attrs.update(gains_record(gains))
@@ -165,7 +173,9 @@ def circle_test_command(size_mm: float, feed_mm_s: float, contour_block: str | N
     summary = {
         "standard": "ISO 230-4 circular test (simplified: docs/metrics.md)",
         "diameter_mm": size_mm, "feed_mm_s": feed_mm_s,
-        "contour": "off (--no-contour)" if no_contour else (contour_block or "the paper's"),
+        "contour": "off (--no-contour)" if no_contour else (picked.get(CONTOUR) or "the paper's"),
+        # the other roles' options given (--learn): named as the option names them
+        **{role(name).pick.flag: block for name, block in picked.items() if name != CONTOUR},
         "feed_profile": feed_profile, "laps": laps, "backend": backend,
         "cruise_deg": arc, "cruise_samples": used,
         **gains_record(gains), "set": parse_sets(sets),

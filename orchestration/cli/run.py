@@ -13,17 +13,19 @@ from typing import TYPE_CHECKING
 import click
 
 from components.reference import MAX_LOOK_AHEAD
+from components.roles import CONTOUR
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
 from orchestration.cli.common import (
     check_files,
-    contour_option,
     gains_option,
     gains_parameters,
     gains_record,
     loop_choice,
     notes,
     parse_sets,
+    played,
     plot_suffix,
+    role_options,
     system_option,
     user_error,
 )
@@ -113,19 +115,12 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
 @system_option("--no-contour", is_flag=True,
                help="Acceleration controller only: the contour block stays in the loop with "
                     "its current off (its estimates recorded).")
-@contour_option
+@role_options
 @with_common
 @system_option("--v-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=1, show_default=True,
               help="Velocity reference look-ahead [samples] (Section 3.3).")
 @system_option("--a-ahead", type=click.FloatRange(0, MAX_LOOK_AHEAD), default=2, show_default=True,
               help="Acceleration reference look-ahead [samples] (Section 3.3).")
-@system_option("--learn", "learn", type=click.Choice(["RepetitiveControl", "none"]), default="none",
-               show_default=True,
-               help="A learning block in the run (docs/learning.md): RepetitiveControl learns over "
-                    "the reference's laps (every backend; tune it with --set "
-                    "Reference.gain=..., Reference.taps=...); e_contour is against the original path, "
-                    "e_n and e_t the contour block's, against the commanded one. ILC runs over "
-                    "trials: contouring learn.")
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the results: CSV (units in the header) and its JSON sidecar, or "
                    "one Parquet file when OUT ends in .parquet.")
@@ -135,8 +130,8 @@ def fmu_backend_name(backend: str, fmi_version: str) -> str:
               callback=plot_suffix, help="Write a plot of |e_contour| coloured along the path, "
               "the corners and axis reversals marked (PNG).")
 @click.pass_context
-def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_block, backend,
-                fmi_version, order, gains, sets, fmu_dir, quiet, plant, v_ahead, a_ahead, learn,
+def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, picked, backend,
+                fmi_version, order, gains, sets, fmu_dir, quiet, plant, v_ahead, a_ahead,
                 out, plot, corner_plot):
     """One closed-loop run of the paper loop against a reference table (Fig. 4), or of an SSP."""
     from orchestration.engines.interrupts import exit_status, is_interruption
@@ -159,14 +154,15 @@ def run_command(ctx, reference, ssp, engine, open_inputs, no_contour, contour_bl
                                f"SSP: give --ssp")
     else:
         backend = fmu_backend_name(backend, fmi_version)
-        loop = loop_choice(contour_block, no_contour)
-        learning = _learning(learn, reference, backend, v_ahead, a_ahead, loop)
+        loop = loop_choice(picked, no_contour)
         try:
             base = NOMINAL_PLANT if plant == "nominal" else {}
+            table = played(picked, reference, v_ahead, a_ahead)
             with notes(ParameterWarning, RebuildWarning):
                 res = run(reference, **loop, backend=backend,
                           order=order,
-                          parameters={**base, **learning, **gains_parameters(gains, contour_block),
+                          parameters={**base, **table,
+                                      **gains_parameters(gains, picked.get(CONTOUR)),
                                       **parse_sets(sets)}, v_ahead=v_ahead,
                           a_ahead=a_ahead, fmu_dir=fmu_dir, progress=not quiet)
         except user_errors() as exc:
@@ -221,30 +217,6 @@ def _corner_plot(df, path: Path) -> None:
     plot_corners(df, path)
 
 
-def _learning(learn: str, reference: Path, backend: str, v_ahead: float, a_ahead: float,
-              loop: dict) -> dict:
-    """``--learn``: the repetitive controller as the Reference role's block (its table the
-    run's reference, its lap period from the reference's record), ``loop`` completed with it;
-    the parameters it needs.  Refused with a fractional look-ahead (the block plays whole
-    samples ahead)."""
-    if learn == "none":
-        return {}
-    if v_ahead != int(v_ahead) or a_ahead != int(a_ahead):
-        raise click.UsageError(f"--learn {learn} plays whole samples ahead: give --v-ahead and "
-                               f"--a-ahead as whole numbers")
-    from orchestration.learning.ilc import LearningError
-    from orchestration.learning.repetitive import lap_period
-    from trajectory.table import ReferenceTable
-
-    try:
-        period = lap_period(ReferenceTable.read_csv(reference))
-    except LearningError as exc:
-        raise click.UsageError(f"--learn {learn}: {exc}") from None
-    loop["blocks"] = {**(loop["blocks"] or {}), "Reference": learn}
-    return {"Reference.table": str(reference), "Reference.lap_period": period,
-            "Reference.v_ahead": int(v_ahead), "Reference.a_ahead": int(a_ahead)}
-
-
 def format_summary(summary: pd.DataFrame) -> str:
     """The paper's table with this project's numbers beside it (um)."""
     lines = [
@@ -282,9 +254,9 @@ def _list_readings(ctx, _param, value):
                    "see --list-readings.")
 @click.option("--list-readings", is_flag=True, expose_value=False, is_eager=True,
               callback=_list_readings, help="List the readings (name, description) and exit.")
-@contour_option
+@role_options
 @with_common
-def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, order, gains, sets,
+def paper_command(out_dir, reading_name, picked, backend, fmi_version, order, gains, sets,
                   fmu_dir, quiet, plant):
     """The paper's experiments (Section 5), with and without the contour controller."""
     from orchestration.engines.interrupts import exit_status
@@ -309,10 +281,11 @@ def paper_command(out_dir, reading_name, contour_block, backend, fmi_version, or
         with notes(ParameterWarning, RebuildWarning):
             summary = run_paper(out_dir, backend=backend, order=order, reading_name=reading_name,
                                 plant=plant, parameters={
-                                    **gains_parameters(gains, contour_block, baseline_too=True),
+                                    **gains_parameters(gains, picked.get(CONTOUR),
+                                                       baseline_too=True),
                                     **parse_sets(sets)}, fmu_dir=fmu_dir,
-                                progress=not quiet, on_run=report, contour=contour_block,
-                                record=gains_record(gains))
+                                progress=not quiet, on_run=report, contour=picked.get(CONTOUR),
+                                record=gains_record(gains), blocks=picked)
     except user_errors() as exc:
         raise user_error(exc) from exc
     click.echo("")

@@ -11,16 +11,17 @@ from typing import TYPE_CHECKING
 
 import click
 
-from components.roles import CONTOUR
+from components.catalogue import spec
+from components.roles import CONTOUR, REFERENCE, role
 from orchestration.cli.common import (
     SYSTEM_OPTIONS,
     check_files,
-    contour_option,
     gains_option_for,
     gains_parameters,
     loop_choice,
     notes,
     parse_sets,
+    role_options,
     user_error,
 )
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
@@ -40,7 +41,7 @@ def user_errors() -> tuple[type[Exception], ...]:
 
 def loop_options(out_help: str):
     """The options that declare the exported loop: --reference, --out, --no-contour,
-    --contour, --gains, --set."""
+    the roles' options (--contour, --learn), --gains, --set."""
     options = [
         click.option("--reference", required=True, type=click.Path(dir_okay=False, path_type=Path),
                      help="Reference table CSV (from `contouring trajectory`); the "
@@ -49,7 +50,7 @@ def loop_options(out_help: str):
                      help=out_help),
         click.option("--no-contour", is_flag=True,
                      help="Contour controller disabled (kept in the loop with enabled = false)."),
-        contour_option,
+        role_options,
         gains_option_for("its gains are the exported values of the contour role's block "
                          "(or of the acceleration controller's Kp, Kv for a none file), "
                          "before any --set; refused when made for another block than "
@@ -67,21 +68,31 @@ def loop_options(out_help: str):
 
 
 def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
-                contour_block: str | None, gains: Path | None, sets: tuple[str, ...],
+                picked: dict[str, str], gains: Path | None, sets: tuple[str, ...],
                 **options) -> None:
     """Run ``export(reference, out, contour=..., blocks=..., parameters=..., **options)`` for
     the CLI and say what was written (``what``: "SSP", "container FMU"); the parameters are
-    the ``--gains`` file's, then ``--set``; user errors in one line."""
+    the ``--gains`` file's, then ``--set``; user errors in one line.
+
+    An archive plays the table its player FMU carries (``BlockSpec.resource``): a block
+    picked for the Reference role that carries none (RepetitiveControl reads its table
+    from a path) is refused, naming why."""
     from orchestration.engines.slaves import ParameterWarning
     from orchestration.run import RebuildWarning
     from trajectory.table import sidecar_path
 
     check_files({"--reference": [reference, sidecar_path(reference)], "--gains": gains},
                 {"--out": out})
-    choice = loop_choice(contour_block, no_contour)
+    player = picked.get(REFERENCE, NO_BLOCK)
+    if player != NO_BLOCK and spec(player).resource is None:
+        raise click.UsageError(
+            f"--{role(REFERENCE).pick.flag} {player}: the {what} plays the table its player FMU "
+            f"carries, and the {player} FMU carries none (it reads the table from a path, "
+            f"parameter table): run the loop with `contouring run --learn {player}` instead")
+    choice = loop_choice(picked, no_contour)
     try:
         with notes(ParameterWarning, RebuildWarning):
-            parameters = {**gains_parameters(gains, contour_block), **parse_sets(sets)}
+            parameters = {**gains_parameters(gains, picked.get(CONTOUR)), **parse_sets(sets)}
             path = export(reference, out, **choice, parameters=parameters, **options)
     except user_errors() as exc:
         raise user_error(exc) from exc
@@ -96,7 +107,7 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
 @loop_options("The SSP archive to write (.ssp).")
 @click.option("--native", is_flag=True, help="Pack native FMUs (C, built with the system C "
               "compiler; no Python needed by the host) instead of the pythonfmu ones.")
-def export_ssp_command(reference: Path, out: Path, no_contour: bool, contour_block: str | None,
+def export_ssp_command(reference: Path, out: Path, no_contour: bool, picked: dict[str, str],
                        gains: Path | None, sets: tuple[str, ...], native: bool) -> None:
     """Write the paper loop as a self-contained SSP 1.0 archive (the loop of Fig. 4).
 
@@ -105,7 +116,7 @@ def export_ssp_command(reference: Path, out: Path, no_contour: bool, contour_blo
     """
     from orchestration.interop.ssp_write import export_ssp
 
-    export_loop(export_ssp, "SSP", reference, out, no_contour, contour_block, gains, sets,
+    export_loop(export_ssp, "SSP", reference, out, no_contour, picked, gains, sets,
                 native=native)
 
 

@@ -50,7 +50,13 @@ from components.table import V_AHEAD as PAPER_V_AHEAD
 from orchestration.engines.interrupts import is_interruption
 from orchestration.engines.slaves import check_parameters
 from orchestration.metric_keys import ESTIMATES, metric_key
-from orchestration.system import GAUSS_SEIDEL, PAPER_BLOCKS, paper_system
+from orchestration.system import (
+    GAUSS_SEIDEL,
+    PAPER_BLOCKS,
+    SystemDescriptionError,
+    paper_system,
+    played_parameters,
+)
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -316,13 +322,17 @@ def run_paper(
     on_run: Callable[[str, str, Results], None] | None = None,
     contour: str | None = None,
     record: Mapping[str, Any] | None = None,
+    blocks: Mapping[str, str | None] | None = None,
 ) -> pd.DataFrame:
     """Run the paper's experiments with and without the contour controller.
 
     ``contour`` is the block of the contour role for the runs with the contour controller
     (default: the paper's sliding-mode controller; ``none``: no contour block; see
     :meth:`Controller.loop`); ``parameters`` of another block than the paper's
-    (``Contour.*``) apply to its runs only (:meth:`Controller.parameters`).
+    (``Contour.*``) apply to its runs only (:meth:`Controller.parameters`).  ``blocks``
+    picks the block of another role for every run (``{"Reference": "RepetitiveControl"}``:
+    it plays the experiment's reference, :func:`orchestration.system.played_parameters`;
+    a reference it cannot play is a :data:`REFUSED` run, like a path a block refuses).
     ``record`` adds entries to every run's sidecar (the CLI's ``gains_file``).
 
     ``reading_name`` picks the reading (:data:`READINGS`) with its calibrated friction;
@@ -352,7 +362,7 @@ def run_paper(
               **(parameters or {})}
     # refused before anything is written: the blocks' own checks, as every run makes them
     for controller in CONTROLLERS:
-        loop = Controller(controller).loop(contour)
+        loop = _loop(controller, contour, blocks)
         check_parameters(paper_system(loop["contour"], blocks=loop["blocks"])
                          .with_parameters(Controller(controller).parameters(values, contour))
                          .components)
@@ -365,11 +375,17 @@ def run_paper(
         table.to_csv(out / f"{exp.name}_reference.csv")
         runs = []
         for controller in CONTROLLERS:
-            loop = Controller(controller).loop(contour)
+            loop = _loop(controller, contour, blocks)
             own = Controller(controller).parameters(values, contour)
             block = Controller(controller).block(contour)
             why = path_refusal(table, paper_system(loop["contour"], blocks=loop["blocks"])
                                .with_parameters(own))
+            try:  # a block of the Reference role plays the experiment's own table
+                own = {**played_parameters(loop["blocks"], table,
+                                           out / f"{exp.name}_reference.csv", r.v_ahead,
+                                           r.a_ahead), **own}
+            except SystemDescriptionError as exc:
+                why = why or str(exc)
             if why is not None:  # a block for other paths (the circle-only polar controller)
                 rows.append({
                     "reading": r.name, "experiment": exp.name, "controller": controller,
@@ -415,6 +431,16 @@ def run_paper(
     with atomic_output(summary.attrs["file"]) as tmp:
         summary[list(SUMMARY_COLUMNS)].to_csv(tmp, index=False)
     return summary
+
+
+def _loop(controller: str, contour: str | None,
+          blocks: Mapping[str, str | None] | None) -> dict[str, Any]:
+    """:meth:`Controller.loop` with the blocks of the other roles (``blocks``) added."""
+    loop = Controller(controller).loop(contour)
+    others = {k: v for k, v in (blocks or {}).items() if k != CONTOUR_ROLE}
+    if others:
+        loop["blocks"] = {**(loop["blocks"] or {}), **others}
+    return loop
 
 
 def score(summary: pd.DataFrame) -> float:

@@ -41,22 +41,13 @@ def lap_period(table: ReferenceTable) -> float:
     LearningError
         For a reference that is not periodic (one lap, or no record of its laps), naming why.
     """
-    meta = table.metadata
-    params = meta.get("parameters") or {}
-    laps = params.get("laps")
-    if laps is None:
-        raise LearningError(f"the reference is not periodic: it has no record of laps (source "
-                            f"{meta.get('source', 'unknown')!r}); repetitive control needs a "
-                            f"closed path driven for 2 or more laps")
-    if int(laps) < 2:
-        raise LearningError(f"the reference is not periodic: it is {laps} lap of its path; "
-                            f"repetitive control needs 2 or more laps")
-    length = (meta.get("summary") or {}).get("path_length_m")
-    feed = params.get("feed")
-    if not (length and feed):
-        raise LearningError("the reference records its laps but not its path length and feed, "
-                            "so its lap period is unknown")
-    return float(length) / (int(laps) * float(feed))
+    from orchestration.system import NotPeriodicError
+    from orchestration.system import lap_period as recorded_lap_period
+
+    try:
+        return recorded_lap_period(table.metadata)
+    except NotPeriodicError as exc:  # the one rule, orchestration.system's
+        raise LearningError(str(exc)) from None
 
 
 def run_repetitive(table: ReferenceTable, *, gain: float = 1.0, lead: int = 0, taps: int = 46,

@@ -338,9 +338,11 @@ def to_results(
     elif not n:
         for e in ESTIMATES:
             df[e] = df.get(e, [])
+    # the table's own reference columns, also when a block of the Reference role played a
+    # shaped one (RepetitiveControl: its outputs, and the feed's, then keep their sources'
+    # names, Reference.q_ref.x and feed.q_ref.x): the path every error is measured against
     for col in SIGNALS:
-        if col in df:
-            df[col] = table.data[col].to_numpy()[:n]
+        df[col] = table.data[col].to_numpy()[:n]
     df["e_contour"] = contour_error(df["q_true.x"], df["q_true.y"], path_x, path_y) if n else []
     units = dict(REFERENCE_UNITS)
     for comp in system.components:
