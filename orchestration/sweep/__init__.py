@@ -16,6 +16,8 @@ The file (all values in SI units, as everywhere inside the project)::
     contour = "SlidingModeContour"   # the contour role's block for the contour runs (default:
                                      # the paper's); a list is an axis over blocks, one
                                      # contour run per block (a "contour" results column)
+    learn = "RepetitiveControl"      # a learning block in the Reference role for every run
+                                     # (--learn; default or "none": none; a "learn" column)
     backend = "fmi"                  # or "direct", or "batch": direct, each worker's
                                      # share of a trajectory's runs in lockstep (numpy)
     order = "gauss-seidel"           # or "jacobi"

@@ -129,8 +129,10 @@ def _point(sweep: Sweep, base: Base, index: int, controller: str, combo: Mapping
                 "order": sweep.order, "step_size": sweep.step_size}
     if contour is not None:  # the paper's block keeps the run ids sweeps had before roles
         identity["contour"] = contour
+    if sweep.learn is not None:  # no learning keeps the run ids sweeps had before it
+        identity["learn"] = sweep.learn
     return Point(index=index, run_id=digest(identity), base=base.name, controller=controller,
                  axes=dict(combo), parameters=dict(params), trajectory=dict(traj),
                  image=str(base.image) if base.image else None,
                  reference=str(base.reference) if base.reference else None,
-                 trajectory_key=traj_key, contour=contour)
+                 trajectory_key=traj_key, contour=contour, learn=sweep.learn)

@@ -113,6 +113,8 @@ class Point:
     trajectory_key: str
     #: The block of the contour role (None: the paper's; see ``[sweep] contour``).
     contour: str | None = None
+    #: The learning block of the Reference role (None: the master's feed; ``[sweep] learn``).
+    learn: str | None = None
 
 
 @dataclass(frozen=True)
@@ -138,11 +140,14 @@ class Sweep:
     #: The blocks of the contour role the contour runs take, one run each (``[sweep]
     #: contour``); ``(None,)``: the paper's, and no ``contour`` column.
     contours: tuple[str | None, ...] = (None,)
+    #: The learning block every run takes (``[sweep] learn``); None: none, no ``learn`` column.
+    learn: str | None = None
 
     @property
     def columns(self) -> list[str]:
         """Columns of ``results.csv``."""
-        blocks = [] if self.contours == (None,) else ["contour"]
+        blocks = ([] if self.contours == (None,) else ["contour"]) + \
+            ([] if self.learn is None else ["learn"])
         return ["run_id", "index", "base", "controller", *blocks, *(a.name for a in self.axes),
                 *REFERENCE_COLUMNS.values(), *METRICS, "steps", "simulated_time_s", "wall_time_s",
                 "status", "error", "warning", "worker", "finished_at"]

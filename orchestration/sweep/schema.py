@@ -80,6 +80,7 @@ class Head(_Table):
     description: StrictStr = ""
     controllers: Names = Field(default_factory=lambda: list(CONTROLLERS))
     contour: Names | None = None  # the contour role's block(s): a list is an axis over blocks
+    learn: StrictStr | None = None  # the Reference role's learning block (--learn), every run
     gains: StrictStr | None = None  # a gains file of `contouring tune` or a block's name
     backend: Literal[(*BACKENDS, "batch")] = "fmi"  # batch: orchestration.engines.batch
     order: Literal[EXECUTION_MODES] = GAUSS_SEIDEL

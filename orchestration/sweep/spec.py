@@ -24,7 +24,7 @@ import numpy as np
 from components.catalogue import for_role
 from components.catalogue import spec as block_spec
 from components.parameters import ParameterError, describe
-from components.roles import CONTOUR
+from components.roles import CONTOUR, REFERENCE
 from orchestration.engines.slaves import check_parameters, default_parameters
 from orchestration.experiments import CONTROLLERS, EXPERIMENTS, SHAPES_DIR, Controller, calibrated_parameters
 from orchestration.sweep.expand import apply_axis, expand, kinds
@@ -130,7 +130,8 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
                   controllers=tuple(controllers), axes=axes, parameters=parameters,
                   backend=head.backend, order=head.order, feedback=head.feedback, combine=head.combine,
                   samples=head.samples, seed=head.seed, timeseries=head.timeseries,
-                  step_size=step_size, source=source, contours=contours)
+                  step_size=step_size, source=source, contours=contours,
+                  learn=_learn(head.learn))
     _validate_fixed(sweep, fixed)
     _validate_axes(sweep)
     _check_size(sweep)
@@ -358,6 +359,18 @@ def _gains(name: str | None, contours: Sequence[str | None], base_dir: Path) -> 
         return parameters_for(path, contours[0] or PAPER_BLOCKS[CONTOUR])
     except GainsError as exc:
         raise SweepError(f"[sweep] gains: {exc}") from None
+
+
+def _learn(name: str | None) -> str | None:
+    """``[sweep] learn``: the Reference role's learning block (``none``: none), checked to
+    fit the role; it plays each run's reference (``orchestration.system.played_parameters``)."""
+    if name is None or name == NO_BLOCK:
+        return None
+    try:
+        loop_blocks({REFERENCE: name})
+    except SystemDescriptionError as exc:
+        raise SweepError(f"[sweep] learn: {exc}") from exc
+    return name
 
 
 def _contours(names: list[str] | None) -> tuple[str | None, ...]:

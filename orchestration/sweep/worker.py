@@ -8,23 +8,27 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from components.parameters import ParameterError
+from components.roles import REFERENCE
+from components.table import FILE_NAME
 from orchestration.engines.slaves import SlaveError
 from orchestration.experiments import Controller
 from orchestration.run import RunError, run
 from orchestration.sweep.model import REFERENCE_COLUMNS, Point
-from orchestration.system import SystemDescriptionError
+from orchestration.system import SystemDescriptionError, played_parameters
 from trajectory.errors import TrajectoryError, TrajectoryWarning
 from trajectory.pipeline import generate_reference
-from trajectory.table import ReferenceTable
+from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
 
 @dataclass(frozen=True)
@@ -66,10 +70,10 @@ def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: st
     table = reference.table
     start = time.perf_counter()
     try:
-        res = run(table, **Controller(point.controller).loop(point.contour), backend=backend,
-                  order=order,
-                  parameters=point.parameters, step_size=step_size, fmu_dir=fmu_dir,
-                  label=point.controller)
+        with tempfile.TemporaryDirectory(prefix="contouring-sweep-") as tmp:
+            loop, parameters = _loop(point, table, tmp)
+            res = run(table, **loop, backend=backend, order=order, parameters=parameters,
+                      step_size=step_size, fmu_dir=fmu_dir, label=point.controller)
     except (RunError, SystemDescriptionError, ParameterError, SlaveError, OSError) as exc:
         row["wall_time_s"] = time.perf_counter() - start
         return finish_row(row, "error", f"{type(exc).__name__}: {exc}"), None
@@ -96,12 +100,13 @@ def run_points(points: list[Point], reference: ReferenceOutcome, order: str, ste
     table = reference.table
     start = time.perf_counter()
     try:
-        outcomes = run_batch(
-            table, [BatchRun(parameters=p.parameters, **Controller(p.controller).loop(p.contour))
-                    for p in points],
-            order=order, step_size=step_size, keep=range(len(points)) if timeseries else (),
-            labels=[p.controller for p in points])
-    except RunError as exc:  # the reference itself is refused: every run
+        with tempfile.TemporaryDirectory(prefix="contouring-sweep-") as tmp:
+            loops = [_loop(p, table, tmp) for p in points]
+            outcomes = run_batch(
+                table, [BatchRun(parameters=parameters, **loop) for loop, parameters in loops],
+                order=order, step_size=step_size, keep=range(len(points)) if timeseries else (),
+                labels=[p.controller for p in points])
+    except (RunError, SystemDescriptionError) as exc:  # the reference is refused: every run
         wall = (time.perf_counter() - start) / len(points)
         return [(finish_row({**row, "wall_time_s": wall}, "error", f"{type(exc).__name__}: {exc}"),
                  None) for row in rows]
@@ -122,8 +127,24 @@ def run_points(points: list[Point], reference: ReferenceOutcome, order: str, ste
 # --- end of backend "batch" ------------------------------------------------------------
 
 
+def _loop(point: Point, table: ReferenceTable, tmp: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The ``contour`` and ``blocks`` of a point's run, and its parameters: with ``[sweep]
+    learn`` the learning block in the Reference role, playing the point's table (written
+    into the folder ``tmp``, once) with the run's look-ahead and lap period."""
+    loop = Controller(point.controller).loop(point.contour)
+    if point.learn is None:
+        return loop, dict(point.parameters)
+    blocks = {**(loop["blocks"] or {}), REFERENCE: point.learn}
+    csv = Path(tmp) / FILE_NAME
+    if not csv.exists():
+        table.to_csv(csv)
+    played = played_parameters(blocks, table, csv, PAPER_V_AHEAD, PAPER_A_AHEAD)
+    return {**loop, "blocks": blocks}, {**played, **point.parameters}
+
+
 def start_row(point: Point) -> dict[str, Any]:
-    block = {} if point.contour is None else {"contour": point.contour}
+    block = ({} if point.contour is None else {"contour": point.contour}) | \
+        ({} if point.learn is None else {"learn": point.learn})
     return {"run_id": point.run_id, "index": point.index, "base": point.base,
             "controller": point.controller, **block, **dict(point.axes)}
 
