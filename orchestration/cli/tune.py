@@ -11,13 +11,14 @@ import click
 
 from components.catalogue import for_role
 from components.common.atomic import partial_path
-from components.roles import CONTOUR
+from components.roles import CONTOUR, PICKED, REFERENCE
 from orchestration.cli.common import (
     Refused,
     check_files,
     check_workers,
     notes,
     parse_sets,
+    role_options_for,
     user_error,
 )
 from orchestration.system import NO_BLOCK
@@ -129,10 +130,12 @@ def _training(spec: str | None, problem) -> list:
               help="A parameter of every candidate's loop that is not tuned, e.g. "
                    "Contour.R=0.005 for PolarContour's circle (repeatable).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
+# the other roles' options (--learn): the block in every candidate's loop, not tuned
+@role_options_for(tuple(r for r in PICKED if r.name != CONTOUR))
 def tune_command(contour: str, train: str | None, budget: int | None, population: int,
                  tied: bool, start_files: tuple[Path, ...], seed: int, reading: str, out: Path,
                  scheduler: str | None, workers: int | None, sets: tuple[str, ...],
-                 quiet: bool) -> None:
+                 quiet: bool, picked: dict[str, str]) -> None:
     """Tune the gains of a contour block (or Kp, Kv) under docs/tuning.md's constraints.
 
     Writes the gains, the constraints at them and the training metrics to --out (TOML);
@@ -156,10 +159,11 @@ def tune_command(contour: str, train: str | None, budget: int | None, population
     if tied and block != VARIANTS["SlidingModeContour-tied"][0]:
         raise Refused(f"--tied: only for SlidingModeContour, got --contour {contour}")
     ties = VARIANTS["SlidingModeContour-tied"][1] if tied else {}
+    learn = picked.get(REFERENCE, NO_BLOCK)
     try:
         problem = Problem(block, [], base=READINGS[reading].run_parameters(),
                           v_ahead=READINGS[reading].v_ahead, a_ahead=READINGS[reading].a_ahead,
-                          ties=ties)
+                          ties=ties, learn=None if learn == NO_BLOCK else learn)
     except TuneError as exc:
         raise Refused(str(exc)) from None
     problem.base = {**problem.base, **_fixed(problem, parse_sets(sets))}
@@ -183,6 +187,16 @@ def tune_command(contour: str, train: str | None, budget: int | None, population
                       f"memory is sized for (80 B each): give a smaller --population or shorter "
                       f"--train references")
     with contextlib.ExitStack() as stack:
+        if problem.learn is not None:  # the learning block plays each training reference
+            import tempfile
+
+            from orchestration.system import SystemDescriptionError
+
+            try:
+                problem.play(stack.enter_context(tempfile.TemporaryDirectory(
+                    prefix="contouring-tune-")))
+            except SystemDescriptionError as exc:
+                raise Refused(f"--learn {problem.learn}: {exc}") from None
         if scheduler is not None or workers is not None:
             from orchestration.sweep import SweepError
             from orchestration.sweep.execution import dask_client
@@ -242,7 +256,8 @@ def _tune(problem, budget: int | None, population: int, seed: int, reading: str,
         bar.close()
     extra = {"reading": reading, "train": ",".join(n for n, _ in problem.training),
              "train_sources": list(problem.train_sources),
-             "noise_reference_A": problem.noise_reference}
+             "noise_reference_A": problem.noise_reference,
+             **({} if problem.learn is None else {"learn": problem.learn})}
     if outcome.best is None:
         click.echo("interrupted before any candidate was evaluated: nothing written", err=True)
         sys.exit(exit_status())

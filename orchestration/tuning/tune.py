@@ -30,10 +30,10 @@ import numpy as np
 from components.catalogue import UnknownBlockError, spec
 from components.common.errors import ContouringError
 from components.parameters import describe
-from components.roles import AXES, CONTOUR, CONTROLLER, PLANT, RoleError
+from components.roles import AXES, CONTOUR, CONTROLLER, PLANT, REFERENCE, RoleError
 from orchestration.engines.batch import BatchRun, run_batch
 from orchestration.results.metrics import ERROR_SIGNALS, STATS, metric_key
-from orchestration.system import NO_BLOCK
+from orchestration.system import NO_BLOCK, played_parameters
 from orchestration.tuning import constraints as limits
 from orchestration.tuning.gains import NOT_EVALUATED, Constraint, GainsFile, Tune
 from orchestration.tuning.linearize import linearize
@@ -155,6 +155,11 @@ class Problem:
     ties: Mapping[str, str] = field(default_factory=dict)
     #: Each training run's source: an experiment's name or a reference CSV's full path.
     train_sources: list[str] = field(default_factory=list)
+    #: A learning block in the Reference role of every candidate's loop (``--learn``);
+    #: :meth:`play` gives it each training reference.
+    learn: str | None = None
+    #: Training reference name -> the learning block's parameters for it (:meth:`play`).
+    played: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         every = tuned_names(self.block)
@@ -174,7 +179,21 @@ class Problem:
 
     @property
     def blocks(self) -> dict[str, str]:
-        return {CONTOUR: NO_BLOCK if self.block is None else self.block}
+        learning = {} if self.learn is None else {REFERENCE: self.learn}
+        return {**learning, CONTOUR: NO_BLOCK if self.block is None else self.block}
+
+    def play(self, folder: str | Path) -> None:
+        """With :attr:`learn`: each training reference written into ``folder`` for the
+        learning block to play, with the look-ahead and the lap period
+        (:func:`orchestration.system.played_parameters`, which refuses a reference it
+        cannot play: :class:`~orchestration.system.SystemDescriptionError`)."""
+        self.played = {}
+        if self.learn is None:
+            return
+        for i, (name, table) in enumerate(self.training):
+            csv = table.to_csv(Path(folder) / f"train{i}.csv")
+            self.played[name] = played_parameters({REFERENCE: self.learn}, table, csv,
+                                                  self.v_ahead, self.a_ahead)
 
     def gains(self, u: np.ndarray) -> dict[str, float]:
         """The gains at ``u`` in the normalized box ``[0, 1]^n`` (the tied ones included)."""
@@ -193,9 +212,10 @@ class Problem:
         options = {"v_ahead": self.v_ahead, "a_ahead": self.a_ahead, "series": tuple(series)}
         base = self.base if blocks == self.blocks else {  # the tuned block's own (--set) left out
             k: v for k, v in self.base.items() if not k.startswith(CONTOUR + ".")}
-        runs = [BatchRun(contour=True, parameters={**base, **p}, blocks=blocks)
-                for p in parameter_sets]
-        pairs = [(name, table, run) for name, table in self.training for run in runs]
+        learning = REFERENCE in blocks  # the learning block plays each reference: its own values
+        pairs = [(name, table, BatchRun(contour=True, blocks=blocks, parameters={
+                    **base, **(self.played[name] if learning else {}), **p}))
+                 for name, table in self.training for p in parameter_sets]
         tables = [table for _, table, _ in pairs]
         every = [run for _, _, run in pairs]
         if self.client is None or here:
@@ -233,7 +253,10 @@ class Problem:
         linearization of the others runs on the cluster while this process runs the
         batch."""
         gains = [dict(g) for g in gains]
-        linear = [is_linear(self.block, {**self.base, **g}) for g in gains]
+        # a loop with a learning block has no linearization (it learns over the laps): its
+        # (a) is simulated at the four corners, each learning on its own plant
+        linear = [self.learn is None and is_linear(self.block, {**self.base, **g})
+                  for g in gains]
         nonlinear = [j for j, ok in enumerate(linear) if not ok]
         corner_sets = [c for j in nonlinear for c in limits.corners({**self.base, **gains[j]})]
         linear_gains = [g for g, ok in zip(gains, linear, strict=True) if ok]
