@@ -111,7 +111,7 @@ class RepetitiveControl:
         self._n = 0
         self._e: list[list[float]] = [[] for _ in AXES]  # the error of each sample seen
         self._c: list[list[float]] = [[] for _ in AXES]  # the correction of each sample decided
-        self._y = self._outputs(0)
+        self._out = self._outputs(0)
 
     def _row(self, name: str, k: int) -> float:
         col = self.columns[name]
@@ -154,23 +154,23 @@ class RepetitiveControl:
                     out.append(self._row(col, k) + (self._correction(axis, k + 1)
                                                     - 2 * self._correction(axis, k)
                                                     + self._correction(axis, k - 1)) / h ** 2)
-        return out  # name-major (q_ref.x, q_ref.y, v_ref.x, ...): SIGNALS' own order
+        return out  # name-major (each signal's axes in AXES order): SIGNALS' own order
 
     def output_values(self) -> list[float]:
         """The outputs now (before the first step: row 0, no correction)."""
-        return self._y
+        return self._out
 
     def step_values(self, u: list[float], h: float) -> list[float]:
-        """Record the error of sample ``n`` from ``u = [q.x, q.y]``, output sample ``n``."""
+        """Record the error of sample ``n`` from ``u`` (``q.*``, in AXES order), output sample ``n``."""
         check_step(h)
         n = self._n
         for axis, a in enumerate(AXES):
             if not math.isfinite(u[axis]):
                 raise ParameterError(f"input 'q.{a}' must be finite, got {u[axis]!r}")
             self._e[axis].append(u[axis] - self._row(f"q_ref.{a}", n))
-        self._y = self._outputs(n)
+        self._out = self._outputs(n)
         self._n += 1
-        return self._y
+        return self._out
 
 
     # the array protocol (components.arrays): a run's lap memory is its own (its table, its
@@ -182,15 +182,15 @@ class RepetitiveControl:
         """The state of N controllers: the ``blocks`` themselves (scalar, reset) and the
         outputs of the last step, one array of N per output."""
         blocks = list(blocks)
-        return {"blocks": blocks, "y": _columns(xp, [b.output_values() for b in blocks])}
+        return {"blocks": blocks, "out": _columns(xp, [b.output_values() for b in blocks])}
 
     @staticmethod
     def array_outputs(xp: Any, state: Any) -> list[Any]:
-        return list(state["y"])
+        return list(state["out"])
 
     @staticmethod
     def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
-        """Each run's block stepped on its column of ``u = [q.x, q.y]``; a run whose input is
+        """Each run's block stepped on its column of ``u`` (``q.*``); a run whose input is
         not finite keeps its outputs and is reported (the scalar step's refusal)."""
         bad = [(x - x) != 0 for x in u]  # NaN or infinite: x - x is NaN
         rows = []
@@ -198,10 +198,10 @@ class RepetitiveControl:
             q = [float(x[r]) for x in u]
             rows.append(block.output_values() if any(b[r] for b in bad)
                         else block.step_values(q, h))
-        state["y"] = _columns(xp, rows)
+        state["out"] = _columns(xp, rows)
         faults = [(bad[i], lambda r, a=a, x=u[i]: f"input 'q.{a}' must be finite, got {float(x[r])!r}")
                   for i, a in enumerate(AXES)]
-        return list(state["y"]), faults
+        return list(state["out"]), faults
 
 
 def _columns(xp: Any, rows: list[list[float]]) -> list[Any]:
