@@ -25,6 +25,7 @@ import pandas as pd
 
 from components.catalogue import default_parameters, spec
 from components.common.atomic import atomic_output, partial_path
+from components.ports import AXES
 from components.table import SIGNALS
 from orchestration.results.metrics import ESTIMATES, contour_error, path_errors, reference_frame, summarize
 from trajectory.table import ROUND_TRIP as _ROUND_TRIP
@@ -325,16 +326,17 @@ def to_results(
     use the values that ran.
     """
     df = pd.DataFrame(raw.values, columns=raw.columns)
-    path_x = table.data["q_ref.x"].to_numpy()
-    path_y = table.data["q_ref.y"].to_numpy()
+    path = [table.data[f"q_ref.{a}"].to_numpy() for a in AXES]
     # the reference columns recorded are the fed (shifted) ones; keep the table's own
     n = len(df)
     if n and not all(e in df for e in ESTIMATES):  # no contour block estimates: Eq. 24 here
         fed = table.shifted(look_ahead["v_ahead"], look_ahead["a_ahead"])
-        frame = reference_frame(fed["v_ref.x"].to_numpy()[:n], fed["v_ref.y"].to_numpy()[:n])
-        df["e_n"], df["e_t"] = path_errors(frame, df["q.x"].to_numpy(), df["q.y"].to_numpy(),
-                                           fed["q_ref.x"].to_numpy()[:n],
-                                           fed["q_ref.y"].to_numpy()[:n])
+
+        def axes(frame_: Any, name: str) -> list[np.ndarray]:
+            return [frame_[f"{name}.{a}"].to_numpy()[:n] for a in AXES]
+
+        frame = reference_frame(*axes(fed, "v_ref"))
+        df["e_n"], df["e_t"] = path_errors(frame, *axes(df, "q"), *axes(fed, "q_ref"))
     elif not n:
         for e in ESTIMATES:
             df[e] = df.get(e, [])
@@ -343,7 +345,7 @@ def to_results(
     # names, Reference.q_ref.x and feed.q_ref.x): the path every error is measured against
     for col in SIGNALS:
         df[col] = table.data[col].to_numpy()[:n]
-    df["e_contour"] = contour_error(df["q_true.x"], df["q_true.y"], path_x, path_y) if n else []
+    df["e_contour"] = contour_error(*(df[f"q_true.{a}"] for a in AXES), *path) if n else []
     units = dict(REFERENCE_UNITS)
     for comp in system.components:
         for port in spec(comp.kind).outputs:
