@@ -246,7 +246,7 @@ CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
         "k = n (the step counter) and outputs row k of the table plus the correction learned "
         "from the previous lap (its derivatives with the look-ahead v_ahead, a_ahead), held "
         "over [t, t+h).",
-        roles=(REFERENCE,), linear=lambda p: False,
+        resource=("table", FILE_NAME), roles=(REFERENCE,), linear=lambda p: False,
     ),
 )}
 #: The block names, in the order the FMUs are built and documented.

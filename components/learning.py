@@ -46,8 +46,10 @@ class RepetitiveParams:
     """Parameters of the repetitive controller."""
 
     table: str = param("", "1", "path of the reference table CSV file")
-    lap_period: float = param(0.0, "s", "the lap period of the reference (0: not periodic, "
-                              "refused; the CLI takes it from the reference)", nonnegative=True)
+    lap_period: float = param(0.0, "s", "the lap period of the reference (0: the table's whole "
+                              "duration is one lap, so within it the block plays the table; a "
+                              "run takes it from the reference's record, refusing a reference "
+                              "that is not periodic)", nonnegative=True)
     gain: float = param(1.0, "1", "learning gain gamma", nonnegative=True)
     lead: int = param(0, "1", "phase lead p of the learning filter, samples", nonnegative=True)
     taps: int = param(46, "1", "half-width m of the binomial FIR Q (2m + 1 taps; 46: -3 dB "
@@ -87,13 +89,11 @@ class RepetitiveControl:
         self.params = p = params if params is not None else RepetitiveParams()
         if not p.table:
             raise ParameterError("parameter 'table' must name a reference table CSV file, got ''")
-        if p.lap_period <= 0:
-            raise ParameterError("parameter 'lap_period' must be the reference's lap period in s "
-                                 "(a periodic reference); 0 means the reference is not periodic")
         columns = reference_table.read(p.table)
         self.times = columns["t"]
         self.period = self.times[-1] / (len(self.times) - 1)
-        self.lap_samples = p.lap_period / self.period
+        # 0: the whole table one lap (an FMU run alone with its defaults plays its table)
+        self.lap_samples = p.lap_period / self.period if p.lap_period > 0 else len(self.times)
         need = p.taps + p.lead + p.a_ahead + 3
         if self.lap_samples < need:
             raise ParameterError(f"parameter 'lap_period' must be at least {need} samples (the "

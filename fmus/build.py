@@ -336,11 +336,31 @@ def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None,
                     return False
                 if _carried_start(zf) != wanted.get(name, {}):
                     return False
+                # the player plays its table; another block's carried table is only its
+                # default (a run gives it its table as the parameter)
                 return table is None or name != PLAYER or zf.read(f"resources/{TABLE_FILE}") == table
         except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
             return False
 
-    return tuple(name for name in FMU_NAMES if not current(name))
+    # a folder of native FMUs holds the blocks with a C law: one without (RepetitiveControl)
+    # is no native build's to make, so it is not stale there
+    return tuple(name for name in _made_by(fmu_dir) if not current(name))
+
+
+def _made_by(fmu_dir: str | Path) -> tuple[str, ...]:
+    """The FMUs a build of ``fmu_dir``'s kind makes: every one, or for a folder of native
+    FMUs (its generator the native build's) the blocks with a C law."""
+    from fmus.native.build import GENERATOR, native_blocks
+
+    for path in sorted(Path(fmu_dir).glob("*.fmu")):
+        try:
+            with zipfile.ZipFile(path) as zf:
+                native = ET.fromstring(zf.read("modelDescription.xml")).get("generationTool")
+        except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+            continue
+        if native == GENERATOR:
+            return tuple(n for n in FMU_NAMES if n in native_blocks())
+    return FMU_NAMES
 
 
 def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None = None,
@@ -412,9 +432,9 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
     start = {name: texts for name, values in (start_values or {}).items()
              if (texts := start_texts(name, values))}
     reference_experiment = None
-    if PLAYER in names:
-        if reference is None:
-            raise BuildError(f"{PLAYER} carries a reference table: pass one (reference=...)")
+    if PLAYER in names and reference is None:
+        raise BuildError(f"{PLAYER} carries a reference table: pass one (reference=...)")
+    if reference is not None:
         times = reference_table.read(reference)["t"]
         # the period to 12 digits: the table's times are k * h to round-off, and n * h is
         # then the stop time a run of n steps reaches (the last sample is held one step)
@@ -446,7 +466,8 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | None =
         sys.dont_write_bytecode = True
         try:
             for name, module in zip(names, modules, strict=True):
-                is_reference = name == PLAYER
+                # the player, and any block that plays a table (RepetitiveControl), carry it
+                is_reference = spec(name).resource is not None and reference is not None
                 project_files: list[Path] = [package_dir, table] if is_reference else [package_dir]
                 if name in start:
                     project_files.append(Path(tmp) / "start" / name / START_FILE)

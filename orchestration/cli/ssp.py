@@ -11,7 +11,6 @@ from typing import TYPE_CHECKING
 
 import click
 
-from components.catalogue import spec
 from components.roles import CONTOUR, REFERENCE, role
 from orchestration.cli.common import (
     SYSTEM_OPTIONS,
@@ -74,9 +73,9 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
     the CLI and say what was written (``what``: "SSP", "container FMU"); the parameters are
     the ``--gains`` file's, then ``--set``; user errors in one line.
 
-    An archive plays the table its player FMU carries (``BlockSpec.resource``): a block
-    picked for the Reference role that carries none (RepetitiveControl reads its table
-    from a path) is refused, naming why."""
+    An archive's Reference role is its player, TrajectoryReference carrying the table
+    (:func:`orchestration.engines.foreign.player_system`): another block picked for the
+    role (``--learn``) is refused, naming why, rather than exported as the plain player."""
     from orchestration.engines.slaves import ParameterWarning
     from orchestration.run import RebuildWarning
     from trajectory.table import sidecar_path
@@ -84,11 +83,12 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
     check_files({"--reference": [reference, sidecar_path(reference)], "--gains": gains},
                 {"--out": out})
     player = picked.get(REFERENCE, NO_BLOCK)
-    if player != NO_BLOCK and spec(player).resource is None:
+    if player != NO_BLOCK:
+        flag = f"--{role(REFERENCE).pick.flag}"
         raise click.UsageError(
-            f"--{role(REFERENCE).pick.flag} {player}: the {what} plays the table its player FMU "
-            f"carries, and the {player} FMU carries none (it reads the table from a path, "
-            f"parameter table): run the loop with `contouring run --learn {player}` instead")
+            f"{flag} {player}: the {what} plays its table with TrajectoryReference, the archive's "
+            f"player; an archive with another block in the Reference role is not made yet: run "
+            f"the loop with `contouring run {flag} {player}` (any backend)")
     choice = loop_choice(picked, no_contour)
     try:
         with notes(ParameterWarning, RebuildWarning):

@@ -69,9 +69,16 @@ def test_binomial_weights_sum_to_one_and_are_symmetric() -> None:
     assert w == [1 / 64, 6 / 64, 15 / 64, 20 / 64, 15 / 64, 6 / 64, 1 / 64]
 
 
-def test_refuses_no_period_and_a_lap_shorter_than_its_windows(rest_table) -> None:
-    with pytest.raises(ParameterError, match="not periodic"):
-        RepetitiveControl(RepetitiveParams(table=rest_table))
+def test_no_period_is_one_lap_and_a_lap_shorter_than_its_windows_is_refused(rest_table) -> None:
+    # lap_period 0: the table's 800 samples are one lap, so within them nothing is learned:
+    # the block plays the table (at rest) whatever error it sees (a run refuses a reference
+    # that is not periodic before it starts: orchestration.system.played_parameters)
+    rc = RepetitiveControl(RepetitiveParams(table=rest_table, lead=1, taps=M))
+    assert rc.lap_samples == 800
+    for _ in range(700):
+        assert rc.step_values([1e-6, -1e-6], H) == [0.0] * 6
+    with pytest.raises(ParameterError, match="must name a reference table"):
+        RepetitiveControl(RepetitiveParams())
     with pytest.raises(ParameterError, match="at least 51 samples"):
         RepetitiveControl(RepetitiveParams(table=rest_table, lap_period=40 * H, taps=46))
 

@@ -92,7 +92,8 @@ def test_learn_refuses_a_fractional_look_ahead_and_an_archive(circle_reference_c
     assert res.exit_code == 2 and "not periodic: it has no record of laps" in res.output
     res = CliRunner().invoke(main, ["export-ssp", "--reference", ref, "--out",
                                     str(tmp_path / "a.ssp"), "--learn", "RepetitiveControl"])
-    assert res.exit_code == 2 and "carries none" in res.output
+    assert res.exit_code == 2 and "an archive with another block in the Reference role is not " \
+        "made yet" in res.output
     assert not (tmp_path / "a.ssp").exists()
 
 
