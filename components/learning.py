@@ -29,10 +29,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from components import table as reference_table
 from components.parameters import ParameterError, check_step, param, validate
-from components.ports import Port, xy
+from components.ports import AXES, Port, xy
 from components.reference import ReferencePlayer
 from components.table import SIGNALS
 
@@ -45,8 +46,10 @@ class RepetitiveParams:
     """Parameters of the repetitive controller."""
 
     table: str = param("", "1", "path of the reference table CSV file")
-    lap_period: float = param(0.0, "s", "the lap period of the reference (0: not periodic, "
-                              "refused; the CLI takes it from the reference)", nonnegative=True)
+    lap_period: float = param(0.0, "s", "the lap period of the reference (0: the table's whole "
+                              "duration is one lap, so within it the block plays the table; a "
+                              "run takes it from the reference's record, refusing a reference "
+                              "that is not periodic)", nonnegative=True)
     gain: float = param(1.0, "1", "learning gain gamma", nonnegative=True)
     lead: int = param(0, "1", "phase lead p of the learning filter, samples", nonnegative=True)
     taps: int = param(46, "1", "half-width m of the binomial FIR Q (2m + 1 taps; 46: -3 dB "
@@ -75,7 +78,7 @@ def q_response(m: int, omega_h: float) -> float:
 class RepetitiveControl:
     """A reference player that learns a position correction over the laps (see module doc).
 
-    Ports: inputs ``q.x``, ``q.y`` [m] (the measured position); outputs as
+    Ports: inputs ``q.*`` [m] (the measured position, per axis); outputs as
     :class:`components.reference.ReferencePlayer` (``q_ref.*``, ``v_ref.*``, ``a_ref.*``).
     """
 
@@ -86,13 +89,11 @@ class RepetitiveControl:
         self.params = p = params if params is not None else RepetitiveParams()
         if not p.table:
             raise ParameterError("parameter 'table' must name a reference table CSV file, got ''")
-        if p.lap_period <= 0:
-            raise ParameterError("parameter 'lap_period' must be the reference's lap period in s "
-                                 "(a periodic reference); 0 means the reference is not periodic")
         columns = reference_table.read(p.table)
         self.times = columns["t"]
         self.period = self.times[-1] / (len(self.times) - 1)
-        self.lap_samples = p.lap_period / self.period
+        # 0: the whole table one lap (an FMU run alone with its defaults plays its table)
+        self.lap_samples = p.lap_period / self.period if p.lap_period > 0 else len(self.times)
         need = p.taps + p.lead + p.a_ahead + 3
         if self.lap_samples < need:
             raise ParameterError(f"parameter 'lap_period' must be at least {need} samples (the "
@@ -108,9 +109,9 @@ class RepetitiveControl:
     def reset(self) -> None:
         """Back to time 0 with an empty lap memory."""
         self._n = 0
-        self._e: list[list[float]] = [[], []]  # the error of each sample seen
-        self._c: list[list[float]] = [[], []]  # the correction of each sample decided
-        self._y = self._outputs(0)
+        self._e: list[list[float]] = [[] for _ in AXES]  # the error of each sample seen
+        self._c: list[list[float]] = [[] for _ in AXES]  # the correction of each sample decided
+        self._out = self._outputs(0)
 
     def _row(self, name: str, k: int) -> float:
         col = self.columns[name]
@@ -140,7 +141,7 @@ class RepetitiveControl:
         p, h = self.params, self.period
         out = []
         for name in _NAMES:
-            for axis, a in enumerate(("x", "y")):
+            for axis, a in enumerate(AXES):
                 col = f"{name}.{a}"
                 if name == "q_ref":
                     out.append(self._row(col, n) + self._correction(axis, n))
@@ -153,21 +154,56 @@ class RepetitiveControl:
                     out.append(self._row(col, k) + (self._correction(axis, k + 1)
                                                     - 2 * self._correction(axis, k)
                                                     + self._correction(axis, k - 1)) / h ** 2)
-        return out  # name-major (q_ref.x, q_ref.y, v_ref.x, ...): SIGNALS' own order
+        return out  # name-major (each signal's axes in AXES order): SIGNALS' own order
 
     def output_values(self) -> list[float]:
         """The outputs now (before the first step: row 0, no correction)."""
-        return self._y
+        return self._out
 
     def step_values(self, u: list[float], h: float) -> list[float]:
-        """Record the error of sample ``n`` from ``u = [q.x, q.y]``, output sample ``n``."""
+        """Record the error of sample ``n`` from ``u`` (``q.*``, in AXES order), output sample ``n``."""
         check_step(h)
         n = self._n
-        for axis, a in enumerate(("x", "y")):
+        for axis, a in enumerate(AXES):
             if not math.isfinite(u[axis]):
                 raise ParameterError(f"input 'q.{a}' must be finite, got {u[axis]!r}")
             self._e[axis].append(u[axis] - self._row(f"q_ref.{a}", n))
-        self._y = self._outputs(n)
+        self._out = self._outputs(n)
         self._n += 1
-        return self._y
+        return self._out
 
+
+    # the array protocol (components.arrays): a run's lap memory is its own (its table, its
+    # lap of a fractional length, read back at its own indices), so N runs step as N of
+    # these blocks, each run's outputs its scalar run's bits
+
+    @staticmethod
+    def array_state(xp: Any, blocks: Any, h: float) -> Any:
+        """The state of N controllers: the ``blocks`` themselves (scalar, reset) and the
+        outputs of the last step, one array of N per output."""
+        blocks = list(blocks)
+        return {"blocks": blocks, "out": _columns(xp, [b.output_values() for b in blocks])}
+
+    @staticmethod
+    def array_outputs(xp: Any, state: Any) -> list[Any]:
+        return list(state["out"])
+
+    @staticmethod
+    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
+        """Each run's block stepped on its column of ``u`` (``q.*``); a run whose input is
+        not finite keeps its outputs and is reported (the scalar step's refusal)."""
+        bad = [(x - x) != 0 for x in u]  # NaN or infinite: x - x is NaN
+        rows = []
+        for r, block in enumerate(state["blocks"]):
+            q = [float(x[r]) for x in u]
+            rows.append(block.output_values() if any(b[r] for b in bad)
+                        else block.step_values(q, h))
+        state["out"] = _columns(xp, rows)
+        faults = [(bad[i], lambda r, a=a, x=u[i]: f"input 'q.{a}' must be finite, got {float(x[r])!r}")
+                  for i, a in enumerate(AXES)]
+        return list(state["out"]), faults
+
+
+def _columns(xp: Any, rows: list[list[float]]) -> list[Any]:
+    """Per-run output rows as one array of N per output."""
+    return [xp.asarray(column) for column in zip(*rows, strict=True)]

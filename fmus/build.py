@@ -335,11 +335,31 @@ def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None,
                     return False
                 if _carried_start(zf) != wanted.get(name, {}):
                     return False
+                # the player plays its table; another block's carried table is only its
+                # default (a run gives it its table as the parameter)
                 return table is None or name != PLAYER or zf.read(f"resources/{TABLE_FILE}") == table
         except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
             return False
 
-    return tuple(name for name in FMU_NAMES if not current(name))
+    # a folder of native FMUs holds the blocks with a C law: one without (RepetitiveControl)
+    # is no native build's to make, so it is not stale there
+    return tuple(name for name in _made_by(fmu_dir) if not current(name))
+
+
+def _made_by(fmu_dir: str | Path) -> tuple[str, ...]:
+    """The FMUs a build of ``fmu_dir``'s kind makes: every one, or for a folder of native
+    FMUs (its generator the native build's) the blocks with a C law."""
+    from fmus.native.build import GENERATOR, native_blocks
+
+    for path in sorted(Path(fmu_dir).glob("*.fmu")):
+        try:
+            with zipfile.ZipFile(path) as zf:
+                native = ET.fromstring(zf.read("modelDescription.xml")).get("generationTool")
+        except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+            continue
+        if native == GENERATOR:
+            return tuple(n for n in FMU_NAMES if n in native_blocks())
+    return FMU_NAMES
 
 
 class Table(Protocol):
@@ -439,7 +459,7 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | Table 
     with tempfile.TemporaryDirectory(prefix="contouring-fmus-build-") as tmp:
         table = Path(tmp) / "table" / TABLE_FILE
         reference_experiment = None
-        if reference is not None and PLAYER in names:
+        if reference is not None:  # the player and any block that plays it carry the table
             _carried_table(reference, table)
             times = reference_table.read(table)["t"]
             # the period to 12 digits: the table's times are k * h to round-off, and n * h
@@ -463,7 +483,8 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | Table 
         sys.dont_write_bytecode = True
         try:
             for name, module in zip(names, modules, strict=True):
-                is_reference = name == PLAYER
+                # the player, and any block that plays a table (RepetitiveControl), carry it
+                is_reference = spec(name).resource is not None and reference is not None
                 project_files: list[Path] = [package_dir, table] if is_reference else [package_dir]
                 if name in start:
                     project_files.append(Path(tmp) / "start" / name / START_FILE)
