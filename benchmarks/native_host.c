@@ -165,8 +165,8 @@ static int libpython_mapped(void) {
 int main(int argc, char **argv) {
     Host H;
     long steps, n, cycles = 0;
-    double y[MAXV], y1[MAXV], y2[MAXV], seconds, *U;
-    struct timespec t0, t1;
+    double y[MAXV], y1[MAXV], y2[MAXV], seconds, cpu, *U;
+    struct timespec t0, t1, c0, c1;
     void *c;
     int k;
     if (argc < 9) {
@@ -214,15 +214,18 @@ int main(int argc, char **argv) {
     if (U == NULL) return fprintf(stderr, "out of memory\n"), 1;
     for (n = 0; n < steps; n++) inputs(&H, n, U + n * H.n_in); /* not timed */
     clock_gettime(CLOCK_MONOTONIC, &t0);
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
     for (n = 0; n < steps; n++)
         if (step_on(&H, c, n, U + n * H.n_in, y)) return fprintf(stderr, "step %ld failed\n", n), 1;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
     clock_gettime(CLOCK_MONOTONIC, &t1);
     free(U);
     seconds = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
+    cpu = (double)(c1.tv_sec - c0.tv_sec) + 1e-9 * (double)(c1.tv_nsec - c0.tv_nsec);
     release(c);
     printf("ok steps=%ld ns_per_step=%.1f libpython=%d y=", steps,
            steps ? 1e9 * seconds / (double)steps : 0.0, libpython_mapped());
     for (k = 0; k < H.n_out; k++) printf("%s%.17g", k ? "," : "", y[k]);
-    printf("\n");
+    printf(" cpu_ns_per_step=%.1f\n", steps ? 1e9 * cpu / (double)steps : 0.0);
     return 0;
 }

@@ -31,18 +31,20 @@ def compile_host(exe: Path, source: Path = SOURCE) -> Path:
     return exe
 
 
-def law_ns(law: Path, library: Path, steps: int) -> float:
-    """ns per step of the block's law alone in the FMU binary ``library`` (0: the player)."""
+def law_ns(law: Path, library: Path, steps: int) -> tuple[float, float]:
+    """ns per step of the block's law alone in the FMU binary ``library`` (0: the player):
+    wall time and the process's CPU time (the steadier figure on a shared machine)."""
     done = subprocess.run([str(law), str(library), str(steps)], capture_output=True, text=True,
                           check=True)
-    return float(re.search(r"ns_per_step=([\d.]+)", done.stdout).group(1))
+    match = re.search(r" ns_per_step=([\d.]+) cpu_ns_per_step=([\d.]+)", done.stdout)
+    return float(match.group(1)), float(match.group(2))
 
 
 def run_host(host: Path, fmu: Path, where: Path, steps: int, cycles: int = 0,
              token: str | None = None, env: dict | None = None) -> SimpleNamespace:
     """Run the C host on ``fmu`` (extracted under ``where``): its outputs after ``steps``
     steps of 1e-4 s, ns per step and whether libpython was mapped; ``returncode`` and
-    ``stderr`` for a refused run."""
+    ``stderr`` for a refused run; ``ns`` wall, ``cpu_ns`` the process's CPU time per step."""
     unzip = Path(extract(str(fmu), unzipdir=str(where / fmu.stem)))
     md = read_model_description(str(unzip))
     version = 2 if md.fmiVersion == "2.0" else 3
@@ -56,9 +58,11 @@ def run_host(host: Path, fmu: Path, where: Path, steps: int, cycles: int = 0,
          str(steps), "0.0001", ",".join(map(str, ins)) or "-", ",".join(map(str, outs)),
          str(cycles)], capture_output=True, text=True, check=False, env=env)
     result = SimpleNamespace(returncode=done.returncode, stderr=done.stderr, library=library,
-                             md=md, y=None, ns=None, libpython=None)
-    match = re.search(r"ok steps=\d+ ns_per_step=([\d.]+) libpython=(\d) y=(\S*)", done.stdout)
+                             md=md, y=None, ns=None, cpu_ns=None, libpython=None)
+    match = re.search(r"ok steps=\d+ ns_per_step=([\d.]+) libpython=(\d) y=(\S*) "
+                      r"cpu_ns_per_step=([\d.]+)", done.stdout)
     if match:
+        result.cpu_ns = float(match.group(4))
         result.ns = float(match.group(1))
         result.libpython = int(match.group(2))
         result.y = [float(v) for v in match.group(3).split(",")]

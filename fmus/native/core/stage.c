@@ -32,61 +32,92 @@ static double lugre_advance(double z0, double v, double dt, double Fc, double dF
     return 0.5 * s0 * (z0 + *z1) + s1 * (*z1 - z0) / dt + s2 * v;
 }
 
-/* One sample of one axis (components.stage.axis_step with floats): s = {q, v, a, z, q_meas,
-   v_meas} advanced in place; *F_dis the mean disturbance, returns the current applied. */
-static double axis_step(const double *p, int axis, double *s, double i, double h)
+/* The constants of one axis for one step (components.stage.AxisConstants). */
+typedef struct Axis {
+    double Kt, inv_m, i_max, Fc, dF, inv_vs2, s0, s1, s2, ripple, pitch, phase, F_bias;
+    double resolution, dt;
+    int friction, n;
+} Axis;
+
+static void axis_constants(const double *p, int axis, double h, Axis *A)
 {
-    const double Kt = p[AX(Kt)], inv_m = 1.0 / p[AX(M)], i_max = p[AX(i_max)];
-    const int friction = p[AX(friction)] != 0.0;
-    const double Fc = p[AX(Fc)], dF = p[AX(Fs)] - p[AX(Fc)], vs = p[AX(vs)];
-    const double inv_vs2 = 1.0 / (vs * vs);
-    const double s0 = p[AX(sigma0)], s1 = p[AX(sigma1)], s2 = p[AX(sigma2)];
-    const double ripple = p[AX(ripple_amplitude)], pitch = p[AX(ripple_pitch)];
-    const double phase = p[AX(ripple_phase)], F_bias = p[AX(F_bias)];
-    const double resolution = p[AX(resolution)];
-    const int disturbed = friction || ripple > 0.0 || F_bias != 0.0;
-    const int n = disturbed ? (int)p[XYStage_P_n_substeps] : 1;
-    const double alpha = 1.0 - exp(-(TWO_PI * p[XYStage_P_velocity_cutoff]) * h);
-    double q = s[0], v = s[1], a = s[2], z = s[3], q_meas = s[4], v_meas = s[5];
-    double force, dt, F_sum = 0.0, q_new, v_new;
-    int j;
-    if (i > i_max || i < -i_max) { /* the amplifier's limit */
-        i = i > i_max ? i_max : -i_max;
+    const double vs = p[AX(vs)];
+    A->Kt = p[AX(Kt)];
+    A->inv_m = 1.0 / p[AX(M)];
+    A->i_max = p[AX(i_max)];
+    A->friction = p[AX(friction)] != 0.0;
+    A->Fc = p[AX(Fc)];
+    A->dF = p[AX(Fs)] - p[AX(Fc)];
+    A->inv_vs2 = 1.0 / (vs * vs);
+    A->s0 = p[AX(sigma0)];
+    A->s1 = p[AX(sigma1)];
+    A->s2 = p[AX(sigma2)];
+    A->ripple = p[AX(ripple_amplitude)];
+    A->pitch = p[AX(ripple_pitch)];
+    A->phase = p[AX(ripple_phase)];
+    A->F_bias = p[AX(F_bias)];
+    A->resolution = p[AX(resolution)];
+    A->n = A->friction || A->ripple > 0.0 || A->F_bias != 0.0 ? (int)p[XYStage_P_n_substeps] : 1;
+    A->dt = h / A->n;
+}
+
+/* One constant-force sub-step of one axis (components.stage.axis_step's loop body): s =
+   {q, v, a, z} advanced in place, the disturbance added to *F_sum. */
+static void substep(const Axis *A, double force, double *s, double *F_sum)
+{
+    const double dt = A->dt;
+    double q = s[0], v = s[1], a = s[2];
+    /* the disturbance at the predicted mid-sub-step state (F_l = 0 with none) */
+    double F_l = A->F_bias, a_new;
+    if (A->friction) {
+        double z_new, F_f = lugre_advance(s[3], v + 0.5 * a * dt, dt, A->Fc, A->dF, A->inv_vs2,
+                                          A->s0, A->s1, A->s2, &z_new);
+        F_l = F_l + F_f;
+        s[3] = z_new;
     }
-    force = Kt * i;
-    dt = h / n;
+    if (A->ripple > 0.0) {
+        F_l = F_l + A->ripple * sin(TWO_PI * (q + 0.5 * v * dt) / A->pitch + A->phase);
+    }
+    a_new = (force - F_l) * A->inv_m;
+    *F_sum = *F_sum + F_l;
+    s[0] = q + (v + 0.5 * a_new * dt) * dt;
+    s[1] = v + a_new * dt;
+    s[2] = a_new;
+}
+
+/* One sample of both axes (components.stage.axis_step with floats, once per axis): s[axis] =
+   {q, v, a, z, q_meas, v_meas} advanced in place, s[axis][6] the mean disturbance, i[axis]
+   the current applied.  The two axes' sub-steps alternate: each axis' operations are its own,
+   in its order (so its bits), but the two independent chains overlap in the CPU. */
+static void axes_step(const double *p, double s[2][NX_AXIS + 1], double i[2], double h)
+{
+    Axis A[2];
+    double force[2], F_sum[2] = {0.0, 0.0};
+    const int ideal = p[XYStage_P_velocity_mode] == XYStage_E_velocity_mode_ideal;
+    const double alpha = ideal ? 0.0 : 1.0 - exp(-(TWO_PI * p[XYStage_P_velocity_cutoff]) * h);
+    int axis, j, n;
+    for (axis = 0; axis < 2; axis++) {
+        axis_constants(p, axis, h, &A[axis]);
+        if (i[axis] > A[axis].i_max || i[axis] < -A[axis].i_max) { /* the amplifier's limit */
+            i[axis] = i[axis] > A[axis].i_max ? A[axis].i_max : -A[axis].i_max;
+        }
+        force[axis] = A[axis].Kt * i[axis];
+    }
+    n = A[0].n > A[1].n ? A[0].n : A[1].n;
     for (j = 0; j < n; j++) {
-        /* the disturbance at the predicted mid-sub-step state (F_l = 0 with none) */
-        double F_l = F_bias, a_new;
-        if (friction) {
-            double z_new, F_f = lugre_advance(z, v + 0.5 * a * dt, dt, Fc, dF, inv_vs2, s0, s1, s2,
-                                              &z_new);
-            F_l = F_l + F_f;
-            z = z_new;
+        for (axis = 0; axis < 2; axis++) {
+            if (j < A[axis].n) {
+                substep(&A[axis], force[axis], s[axis], &F_sum[axis]);
+            }
         }
-        if (ripple > 0.0) {
-            F_l = F_l + ripple * sin(TWO_PI * (q + 0.5 * v * dt) / pitch + phase);
-        }
-        a_new = (force - F_l) * inv_m;
-        F_sum = F_sum + F_l;
-        q = q + (v + 0.5 * a_new * dt) * dt;
-        v = v + a_new * dt;
-        a = a_new;
     }
-    q_new = resolution != 0.0 ? core_round(q / resolution) * resolution : q; /* the encoder */
-    if (p[XYStage_P_velocity_mode] == XYStage_E_velocity_mode_ideal) {
-        v_new = v;
-    } else {
-        v_new = v_meas + alpha * ((q_new - q_meas) / h - v_meas);
+    for (axis = 0; axis < 2; axis++) {
+        double *x = s[axis], q = x[0], res = A[axis].resolution;
+        double q_new = res != 0.0 ? core_round(q / res) * res : q; /* the encoder */
+        x[5] = ideal ? x[1] : x[5] + alpha * ((q_new - x[4]) / h - x[5]);
+        x[4] = q_new;
+        x[6] = F_sum[axis] / A[axis].n;
     }
-    s[0] = q;
-    s[1] = v;
-    s[2] = a;
-    s[3] = z;
-    s[4] = q_new;
-    s[5] = v_new;
-    s[6] = F_sum / n;
-    return i;
 }
 
 static void outputs(const double *x, const double *extra, double *y)
@@ -126,18 +157,22 @@ static int init(const double *p, double *x, double *y, char *msg, size_t msglen)
 static int step(const double *p, double *x, const double *u, double *y, double t, double h,
                 char *msg, size_t msglen)
 {
-    double s[2][NX_AXIS + 1], extra[4];
+    double s[2][NX_AXIS + 1], extra[4], i[2];
     int axis, k;
     (void)t;
     if (core_check_call(h, XYStage_NU, XYStage_U_NAMES, u, msg, msglen)) {
         return 1;
     }
     for (axis = 0; axis < 2; axis++) {
-        double travel = p[AX(travel)];
         for (k = 0; k < NX_AXIS; k++) {
             s[axis][k] = x[axis * NX_AXIS + k];
         }
-        extra[2 * axis + 1] = axis_step(p, axis, s[axis], u[XYStage_U_i_x + axis], h);
+        i[axis] = u[XYStage_U_i_x + axis];
+    }
+    axes_step(p, s, i, h);
+    for (axis = 0; axis < 2; axis++) {
+        double travel = p[AX(travel)];
+        extra[2 * axis + 1] = i[axis];
         extra[2 * axis] = s[axis][NX_AXIS];
         if (!(-travel <= s[axis][0] && s[axis][0] <= travel)) {
             return core_fail(msg, msglen, "q_true.%s = %.4f mm is outside the travel range "
