@@ -31,7 +31,7 @@ from components.catalogue import default_parameters, spec
 from components.parameters import ParameterError, with_values
 from components.roles import AXES, CONTOUR, PLANT
 from orchestration.engines.batch_metrics import BatchMetrics
-from orchestration.engines.batch_native import NativeBatch, core_for
+from orchestration.engines.batch_native import NativeBatch, core_for, lockstep_native
 from orchestration.engines.master import record
 from orchestration.engines.plan import step_plan
 from orchestration.engines.prerun import RunError
@@ -269,6 +269,19 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
         need = sorted({*q_rows, *q_true_rows, *(i for i in applied_rows if i is not None),
                        *(i for i in est_rows if i != zero), *series_rows})
         loop.start(ref_own, which, n, need, kept, rec_all)
+        at = {i: j for j, i in enumerate(need)}
+
+        def estimates(k: int, c: int, before: np.ndarray, after: np.ndarray) -> tuple[Any, Any]:
+            """Steps k .. k + c - 1's (e_n, e_t), as the step below takes them."""
+            if all_estimated:
+                return after[:, at[est_rows[0]]], after[:, at[est_rows[1]]]
+            e_n, e_t = path_errors((frame_own[0][k:k + c][:, which], frame_own[1][k:k + c][:, which]),
+                                   before[:, at[q_rows[0]]], before[:, at[q_rows[1]]],
+                                   ref_own[k:k + c, 0][:, which], ref_own[k:k + c, 1][:, which])
+            if estimated.any():
+                e_n = np.where(estimated, after[:, at[est_rows[0]]], e_n)
+                e_t = np.where(estimated, after[:, at[est_rows[1]]], e_t)
+            return np.ascontiguousarray(e_n), np.ascontiguousarray(e_t)
 
     def fail(g: _Group, mask: np.ndarray, message: Callable[[int], str], k: int) -> None:
         for local in np.flatnonzero(mask):
@@ -285,8 +298,13 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
                 fail(g, mask, message, k)
         return y
 
+    if native:  # the kernel steps a chunk of steps at a time, the metrics observe it
+        steps, errors = lockstep_native(
+            loop, metrics, lengths, need, {"q_true": q_true_rows, "applied": applied_rows,
+                                           "series": series_rows}, estimates, kept_series,
+            progress)
     with np.errstate(all="ignore"):  # a failed run goes on as garbage, masked out
-        for k in range(n):
+        for k in range(0 if native else n):  # (the runs on the core: stepped above)
             if k in ends:  # these runs' references are done: they are no longer counted
                 alive[ends[k]] = False
             np.take(ref_own[k], which, axis=1, out=ref_k)  # (signal, run)
@@ -295,13 +313,7 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
             q_m = [S[i].copy() for i in q_rows]
             q_true = [S[i].copy() for i in q_true_rows]
             applied = [S[i].copy() if i is not None else no_current for i in applied_rows]
-            if native:
-                for r, message in loop.step(k):
-                    if alive[r]:
-                        errors[r] = message
-                        steps[r] = k
-                    alive[r] = False
-            elif jacobi:
+            if jacobi:
                 inputs = [g.read(S, copy=True) for g in plan]
                 outputs = [step(g, u, k) for g, u in zip(plan, inputs, strict=True)]
                 for g, y in zip(plan, outputs, strict=True):
@@ -320,7 +332,7 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
                     e_t = np.where(estimated, S[est_rows[1]], e_t)
             metrics.add(alive, e_n, e_t, q_true, applied, k)
             steps[alive] = k + 1
-            if len(kept) and not native:  # (the kernel fills a native run's record)
+            if len(kept):
                 rec_all[:, k + 1, :] = S[:zero, kept].T
             if series_rows:
                 kept_series[:, k, :] = S[series_rows]

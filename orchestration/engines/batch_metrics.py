@@ -29,9 +29,11 @@ metric against the sums of the run's own recorded series.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from types import SimpleNamespace
 
 import numpy as np
 
+from orchestration.engines.batch_metrics_core import CorePath, CoreSums, metrics_core
 from orchestration.results.iso230 import reversal_summary, reversal_windows
 from orchestration.results.metrics import ERROR_SIGNALS, UM, PathDistance, error_metrics
 from trajectory.table import ReferenceTable
@@ -43,6 +45,8 @@ AT_LIMIT = 1.0 - 1e-12
 BUFFER_BYTES = 64 * 1024
 #: The most steps buffered before they are measured.
 MAX_STEPS = 256
+#: The signals the C accumulation sums, in its order.
+CORE_SIGNALS = ("e_n", "e_t", "e_contour")
 
 
 class BatchMetrics:
@@ -75,16 +79,29 @@ class BatchMetrics:
         self.column = np.zeros(n_runs, int)
         for m in self.members:
             self.column[m] = np.arange(len(m))
-        self.peak = [np.zeros((len(ws), len(m))) for ws, m in zip(self.windows, self.members,
-                                                                   strict=True)]
-        self.sum_abs = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
-        self.sum_sq = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
-        self.max_abs = {s: np.zeros(n_runs) for s in ERROR_SIGNALS}
+        # every reference's peak table (windows, members) a view of one array
+        sizes = [len(ws) * len(m) for ws, m in zip(self.windows, self.members, strict=True)]
+        peak_off = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        self._peak = np.zeros(int(peak_off[-1]))
+        self.peak = [self._peak[a:a + size].reshape(len(ws), len(m)) for a, size, ws, m in
+                     zip(peak_off[:-1], sizes, self.windows, self.members, strict=True)]
+        sums = [np.zeros((len(ERROR_SIGNALS), n_runs)) for _ in range(3)]
+        self.sum_abs, self.sum_sq, self.max_abs = ({s: a[i] for i, s in enumerate(ERROR_SIGNALS)}
+                                                   for a in sums)
         self.saturated = np.zeros(n_runs)
-        self.limit = np.asarray(i_max, float) * AT_LIMIT  # (axis, run)
+        self.limit = np.ascontiguousarray(np.asarray(i_max, float) * AT_LIMIT)  # (axis, run)
         # the true contour error: each run's point to its own path
         self.path = PathDistance([(t.data["q_ref.x"].to_numpy(), t.data["q_ref.y"].to_numpy())
                                   for t in references])
+        core = metrics_core() if ERROR_SIGNALS == CORE_SIGNALS else None
+        #: The accumulation in C (:mod:`~orchestration.engines.batch_metrics_core`), or None.
+        self.core = core and SimpleNamespace(
+            path=CorePath(core, self.path),
+            sums=CoreSums(core, UM, self.which, self.column, sums, self.saturated, self.limit,
+                          self.lo, self.hi, peak_off[:-1], [len(m) for m in self.members],
+                          self._peak),
+            which=np.ascontiguousarray(self.which, dtype=np.int64),
+            hint=np.full(n_runs, -1, dtype=np.int64))
         #: Steps buffered before they are measured (a signal's buffer :data:`BUFFER_BYTES`).
         self.steps = max(1, min(MAX_STEPS, BUFFER_BYTES // (8 * max(n_runs, 1))))
         shape = (self.steps, n_runs)
@@ -99,6 +116,7 @@ class BatchMetrics:
         self._dead, self._hit, self._hit_axis = (np.empty(shape, bool) for _ in range(3))
         self._row = np.empty(n_runs)
         self._count = np.empty(n_runs, int)
+        self._ties = np.empty(shape[0] * n_runs, dtype=np.int64) if self.core else None
         self.k0 = 0  # the step of the buffer's first row
         self.rows = 0  # rows of the buffer in use
 
@@ -124,6 +142,12 @@ class BatchMetrics:
         if b == 0:
             return
         alive = self.alive[:b]
+        if self.core is not None:
+            self.add_steps(self.k0, alive, buf["e_n"][:b], buf["e_t"][:b], buf["x"][:b],
+                           buf["y"][:b], [buf[f"i.{a}"][:b] for a in range(len(self.limit))],
+                           self._contour[:b], self._ties)
+            self.rows = 0
+            return
         dead = np.logical_not(alive, out=self._dead[:b])
         contour = self._contour[:b]
         self.path(buf["x"][:b].ravel(), buf["y"][:b].ravel(), self._which[:contour.size],
@@ -151,6 +175,20 @@ class BatchMetrics:
             hit &= alive
             self.saturated += np.sum(hit, axis=0, out=self._count)
         self.rows = 0
+
+    def add_steps(self, k0: int, alive: np.ndarray, e_n: np.ndarray, e_t: np.ndarray,
+                  x: np.ndarray, y: np.ndarray, currents: Sequence[np.ndarray],
+                  contour: np.ndarray, ties: np.ndarray) -> None:
+        """Steps ``k0 ..`` at once, in C: ``(steps, runs)`` arrays whose
+        rows may be strided (``x`` and ``y`` alike), ``contour`` a contiguous work array of
+        that shape and ``ties`` one of int64 of its size (without the core: step by step)."""
+        core = self.core
+        if core is None:
+            for b in range(len(alive)):
+                self.add(alive[b], e_n[b], e_t[b], (x[b], y[b]), [c[b] for c in currents], k0 + b)
+            return
+        core.path.measure(x, y, core.which, core.hint, alive, contour, ties)
+        core.sums.add(k0, e_n, e_t, currents, contour, alive)
 
     def _reversal_peaks(self, a: np.ndarray) -> None:
         """The peak |e_contour| (``a``, the buffered steps' in um) in each reversal window

@@ -20,7 +20,7 @@ blocks' to the bit, ``tests/native``); the numpy batch rounds ``exp``, ``sin`` a
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import SimpleNamespace
 from typing import Any
 
@@ -142,17 +142,19 @@ class NativeBatch:
     def start(self, ref_own: np.ndarray, which: np.ndarray, n: int, need: Sequence[int],
               kept: np.ndarray, rec_all: np.ndarray) -> None:
         """Ready to step ``n`` steps: ``ref_own`` (step, signal, reference) and each run's
-        reference ``which``; ``need`` the rows of ``S`` each step fills for every run; the
-        kept runs (``kept``, ascending) recorded into ``rec_all`` (run, row, signal) from
-        row 1 on."""
+        reference ``which``; ``need`` the rows of ``S`` the metrics and series read for every
+        run; the kept runs (``kept``, ascending) recorded into ``rec_all`` (run, row,
+        signal) from row 1 on."""
         self.ref = np.ascontiguousarray(ref_own.transpose(2, 0, 1))
         self.which = np.asarray(which, dtype=np.int64)
         self.n = n
         self.need = np.asarray(need, dtype=np.int64)
         N = self.S.shape[1]
         self.chunk = int(max(1, min(1000, CHUNK_BYTES // max(1, 8 * len(need) * N))))
-        self.out = np.empty((self.chunk, len(need), N))
-        self.rec_all, self.k0 = rec_all, None
+        # row 0: the rows before the chunk's first step; row 1 + b: after its step b
+        self.out = np.empty((self.chunk + 1, len(need), N))
+        self.out[0] = self.S[self.need]
+        self.rec_all = rec_all
         keys = sorted(self.row, key=self.row.get)
         position = {int(r): i for i, r in enumerate(kept)}
         for part in self.parts:
@@ -164,24 +166,79 @@ class NativeBatch:
             part.keep_at = np.array([position[int(part.runs[j])] for j in local], dtype=np.int64)
             part.keep_slots = np.array([part.slot.get(k, zero) for k in keys], dtype=np.int64)
 
-    def step(self, k: int) -> list[tuple[int, str]]:
-        """Step ``k`` of every run: the rows ``need`` of ``S`` filled (every ``chunk``
-        steps one kernel call per partition); returns the runs stopped at this step, each
-        with its error in the master's words."""
-        if self.k0 is None or k >= self.k0 + self.chunk:
-            self.k0 = k
-            steps = min(self.chunk, self.n - k)
-            zero = self.zero
-            for part in self.parts:
-                offsets = (part.keep_at * (self.n + 1) + k + 1) * zero
-                part.kernel.run(self.ref, part.which, k, steps, 0.0, self.h, self.out,
-                                part.rec_slots, part.runs, self.S.shape[1], part.keep_runs,
-                                self.rec_all if len(part.keep_runs) else None,
-                                np.ascontiguousarray(offsets, dtype=np.int64), zero,
-                                part.keep_slots)
-        self.S[self.need] = self.out[k - self.k0]
+    def advance(self, k: int) -> tuple[np.ndarray, np.ndarray, int]:
+        """Steps ``k .. k + c - 1`` of every run (``c`` = :attr:`chunk`, or the steps left):
+        one kernel call per partition.  Returns ``(before, after, c)``: the rows ``need``
+        before and after each step, ``(c, len(need), runs)`` views of one buffer."""
+        if k:  # the last step's rows are the next chunk's first "before"
+            self.out[0] = self.out[self.steps]
+        self.steps = steps = min(self.chunk, self.n - k)
+        zero = self.zero
+        for part in self.parts:
+            offsets = (part.keep_at * (self.n + 1) + k + 1) * zero
+            part.kernel.run(self.ref, part.which, k, steps, 0.0, self.h, self.out[1:],
+                            part.rec_slots, part.runs, self.S.shape[1], part.keep_runs,
+                            self.rec_all if len(part.keep_runs) else None,
+                            np.ascontiguousarray(offsets, dtype=np.int64), zero,
+                            part.keep_slots)
+        return self.out[:steps], self.out[1:steps + 1], steps
+
+    def failures(self) -> tuple[np.ndarray, list[tuple[int, int, str]]]:
+        """Each run's failed step (-1: none) and, per stopped run, ``(run, step, error in the
+        master's words)``."""
+        fail = np.full(self.S.shape[1], -1, dtype=np.int64)
         stopped = []
         for part in self.parts:
-            for j in np.flatnonzero(part.kernel.fail_step == k):
-                stopped.append((int(part.runs[j]), part.kernel.error(int(j), self.h)))
-        return stopped
+            fail[part.runs] = part.kernel.fail_step
+            for j in np.flatnonzero(part.kernel.fail_step >= 0):
+                stopped.append((int(part.runs[j]), int(part.kernel.fail_step[j]),
+                                part.kernel.error(int(j), self.h)))
+        return fail, stopped
+
+
+def lockstep_native(loop: NativeBatch, metrics: Any, lengths: np.ndarray, need: Sequence[int],
+                    rows: Mapping[str, Any], estimates: Callable[..., tuple[Any, Any]],
+                    kept_series: np.ndarray, progress: Callable[[int], None] | None
+                    ) -> tuple[np.ndarray, list[str | None]]:
+    """The steps of :func:`~orchestration.engines.batch_loop.lockstep` on the core, a chunk of
+    steps at a time: the kernel steps every run (:meth:`NativeBatch.advance`) and the
+    metrics observe the chunk (``metrics.add_steps``), with no Python per step.
+
+    ``rows`` names the rows of ``S`` the metrics read (``q``, ``q_true``, ``applied``: one
+    per axis, None for a plant with no applied current; ``series``); ``estimates(k, c,
+    before, after)`` gives the chunk's ``(e_n, e_t)``, ``(c, runs)`` each (after the step:
+    the controllers' at ``t_k``; before it: the plant's measured position).  Returns each
+    run's steps counted and error, as the loop's per-step version does."""
+    n, N = loop.n, loop.S.shape[1]
+    at = {int(r): i for i, r in enumerate(need)}
+    zero = np.zeros((loop.chunk, N))  # the current of a plant without one
+    contour = np.empty((loop.chunk, N))
+    ties = np.empty(loop.chunk * N, dtype=np.int64)
+    alive = np.empty((loop.chunk, N), bool)
+    fail = np.full(N, -1, dtype=np.int64)
+    k = 0
+    with np.errstate(all="ignore"):
+        while k < n:
+            before, after, c = loop.advance(k)
+            fail, _ = loop.failures()
+            kb = np.arange(k, k + c)[:, None]
+            a = alive[:c]
+            np.less(kb, lengths, out=a)  # a run counts while its reference lasts, until it fails
+            a &= (fail < 0) | (fail > kb)
+            q_true = [before[:, at[i], :] for i in rows["q_true"]]
+            applied = [before[:, at[i], :] if i is not None else zero[:c] for i in rows["applied"]]
+            e_n, e_t = estimates(k, c, before, after)
+            metrics.add_steps(k, a, e_n, e_t, q_true[0], q_true[1], applied, contour[:c], ties)
+            for j, i in enumerate(rows["series"]):
+                kept_series[j, k:k + c, :] = after[:, at[i], :]
+            if progress is not None:
+                for done in range((k // 1000 + 1) * 1000, k + c + 1, 1000):
+                    progress(done)
+            k += c
+    fail, stopped = loop.failures()
+    steps = np.where((fail >= 0) & (fail < lengths), fail, lengths)
+    errors: list[str | None] = [None] * N
+    for r, kf, message in stopped:
+        if kf < lengths[r]:
+            errors[r] = message
+    return steps, errors

@@ -152,13 +152,17 @@ class PathDistance:
             out[a:b] = self._signed(x[a:b], y[a:b], which[a:b])
         return out
 
+    def nearest(self, x: np.ndarray, y: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """The nearest vertex of each point's own path (an index into :attr:`px`): the k-d
+        tree's (of least squared distance; among vertices equally near, the tree's pick)."""
+        if self.several:
+            return self.tree.query(np.column_stack([x, y, which * self.PATH_APART]))[1]
+        return self.tree.query(np.column_stack([x, y]))[1]
+
     def _signed(self, x: np.ndarray, y: np.ndarray, which: np.ndarray) -> np.ndarray:
         """:meth:`__call__` of one chunk of points."""
         px, py = self.px, self.py
-        if self.several:
-            _, k = self.tree.query(np.column_stack([x, y, which * self.PATH_APART]))
-        else:
-            _, k = self.tree.query(np.column_stack([x, y]))
+        k = self.nearest(x, y, which)
         lo, hi = self.start[which], self.last[which]
         kappa = self.kappa
         best = np.full(len(x), np.inf)

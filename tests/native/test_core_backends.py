@@ -123,10 +123,13 @@ def test_a_batch_run_refused_on_the_core_stops_alone(tables):
     ref[7, 0, 0] = np.nan  # run 0's q_ref.x at step 7
     need = [batch.row["Plant.q.x"], batch.row["Contour.e_n"]]
     batch.start(ref, np.array([0, 1]), 10, need, np.array([1]), np.zeros((1, 11, batch.zero)))
-    stopped = {k: batch.step(k) for k in range(10)}
-    assert stopped[7] == [(0, "Contour (SlidingModeContour) at t = 0.000700 s: "
-                               "input 'q_ref.x' is NaN")]
-    assert all(not v for k, v in stopped.items() if k != 7)  # run 1 went on
+    before, after, c = batch.advance(0)
+    assert c == 10 and before.shape == after.shape == (10, 2, 2)
+    assert np.array_equal(before[1:], after[:-1])  # a step's "before" is the last one's "after"
+    fail, stopped = batch.failures()
+    assert stopped == [(0, 7, "Contour (SlidingModeContour) at t = 0.000700 s: "
+                              "input 'q_ref.x' is NaN")]
+    assert fail.tolist() == [7, -1]  # run 1 went on
     assert batch.parts[0].kernel.fail_step.tolist() == [7, -1]
     assert np.all(batch.rec_all[0, 1:, batch.row["Plant.q_true.x"]] != 0.0)  # its record kept
 
