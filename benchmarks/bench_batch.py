@@ -119,12 +119,13 @@ print(json.dumps({"wall": wall, "steps": len(table), "rss_mb": after.ru_maxrss /
 """
 
 
-def scaling_point(n: int, tree: str | None = None, nanny: bool = True) -> dict:
+def scaling_point(n: int, tree: str | None = None, nanny: bool = True,
+                  core: str | None = None) -> dict:
     """One batch of ``n`` runs of the 5-lap circle in a fresh process (the project at
     ``tree`` on ``PYTHONPATH`` if given, e.g. an older commit's files; the nanny's
-    environment if ``nanny``): wall [s], peak RSS, minor faults and system time of the
-    batch alone (and its CPU time: on a shared machine runs per CPU second vary less with
-    the load than runs per second)."""
+    environment if ``nanny``; ``CONTOURING_CORE`` = ``core`` if given): wall [s], peak RSS,
+    minor faults and system time of the batch alone (and its CPU time: on a shared machine
+    runs per CPU second vary less with the load than runs per second)."""
     import os
 
     env = {**os.environ, **(NANNY_ENV if nanny else {})}
@@ -132,23 +133,38 @@ def scaling_point(n: int, tree: str | None = None, nanny: bool = True) -> dict:
         env.pop("MALLOC_TRIM_THRESHOLD_", None)
     if tree is not None:
         env["PYTHONPATH"] = tree
+    if core is not None:
+        env["CONTOURING_CORE"] = core
     out = subprocess.run([sys.executable, "-c", SCALING_CHILD, str(n)], capture_output=True,
                          text=True, check=True, env=env, cwd=tree or None).stdout
     m = json.loads(out.strip().splitlines()[-1])
     return {"N": n, "runs/s": n / m["wall"], "runs / CPU s": n / m["cpu"], "wall [s]": m["wall"],
             "peak RSS [MB]": m["rss_mb"], "RSS above start [MB]": m["rss_mb"] - m["rss_start_mb"],
+            "RSS above start / run [kB]": (m["rss_mb"] - m["rss_start_mb"]) * 1024 / n,
             "minor faults / run": m["minflt"] / n, "system time [s]": m["sys"]}
 
 
+#: The batches of the scaling section: the core (``CONTOURING_CORE=native``) and the numpy
+#: batch (the default).
+SCALING_CORES = ("native", "auto")
+
+
 def scaling(tree: str | None = None) -> pd.DataFrame:
-    """:func:`scaling_point` at every N of :data:`SCALING`, under the nanny's environment
-    (and N = 1,000 without it)."""
-    rows = [{"MALLOC_TRIM_THRESHOLD_": "65536", **scaling_point(n, tree)} for n in SCALING]
-    rows.append({"MALLOC_TRIM_THRESHOLD_": "unset", **scaling_point(1000, tree, nanny=False)})
-    df = pd.DataFrame(rows)
-    df["runs/s / at N = 1000"] = df["runs/s"] / df["runs/s"].iloc[1]
-    df["runs / CPU s / at N = 1000"] = df["runs / CPU s"] / df["runs / CPU s"].iloc[1]
-    return df
+    """:func:`scaling_point` at every N of :data:`SCALING` for each batch of
+    :data:`SCALING_CORES`, under the nanny's environment (and N = 1,000 without it)."""
+    frames = []
+    for core in SCALING_CORES:
+        rows = [{"batch": "core" if core == "native" else "numpy",
+                 "MALLOC_TRIM_THRESHOLD_": "65536", **scaling_point(n, tree, core=core)}
+                for n in SCALING]
+        rows.append({"batch": "core" if core == "native" else "numpy",
+                     "MALLOC_TRIM_THRESHOLD_": "unset",
+                     **scaling_point(1000, tree, nanny=False, core=core)})
+        df = pd.DataFrame(rows)
+        df["runs/s / at N = 1000"] = df["runs/s"] / df["runs/s"].iloc[1]
+        df["runs / CPU s / at N = 1000"] = df["runs / CPU s"] / df["runs / CPU s"].iloc[1]
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True)
 
 
 def scaling_section() -> tuple[str, pd.DataFrame, str]:
@@ -158,9 +174,12 @@ def scaling_section() -> tuple[str, pd.DataFrame, str]:
              "workers: glibc then serves every allocation above 128 KiB by a fresh mmap, so "
              "a large temporary per step becomes page faults (minor faults / run, system "
              "time). Peak RSS includes the interpreter and libraries (about 190 MB); "
-             "'above start' is the growth during the batch. Targets (issue 27 item 4): "
-             "runs/s at N = 100, 1,000 and 5,000 within 20 % of each other, RSS at most "
-             "linear in N.")
+             "'above start' is the growth during the batch. batch core: CONTOURING_CORE=native "
+             "(the blocks and the metrics in C, a chunk of steps per call); numpy: the default "
+             "(the blocks' array protocol on numpy, a Python step per step; the metrics in C). "
+             "The machine is shared: runs / CPU s is the steadier figure. Targets (issue 27 "
+             "item 4): runs/s at N = 100, 1,000 and 5,000 within 20 % of each other, RSS at "
+             "most linear in N.")
     return "Batch scaling in N: runs/s, memory and page faults", scaling(), notes
 
 

@@ -32,7 +32,7 @@ _L = ctypes.c_long
 
 class _CorePath(ctypes.Structure):
     _fields_ = [("n_paths", _L), ("start", _P), ("count", _P), ("last", _P), ("px", _P),
-                ("py", _P), ("kappa", _P), ("perm", _P), ("dim", _P)]
+                ("py", _P), ("kappa", _P), ("perm", _P), ("dim", _P), ("tx", _P), ("ty", _P)]
 
 
 class _CoreMetrics(ctypes.Structure):
@@ -100,9 +100,10 @@ class CorePath:
                                         for a in (distance.px, distance.py, distance.kappa))
         self.perm = np.empty(len(self.px), dtype=np.int64)
         self.dim = np.zeros(len(self.px), dtype=np.uint8)
+        self.tx, self.ty = np.empty(len(self.px)), np.empty(len(self.px))
         self.struct = _CorePath(len(self.start), *(_ptr(a) for a in (
             self.start, self.count, self.last, self.px, self.py, self.kappa, self.perm,
-            self.dim)))
+            self.dim, self.tx, self.ty)))
         self.lib.core_path_tree(ctypes.byref(self.struct))
 
     def measure(self, x: np.ndarray, y: np.ndarray, which: np.ndarray, hint: np.ndarray | None,

@@ -82,6 +82,10 @@ void core_path_tree(const CorePath *P)
             P->dim[j] = 0;
         }
         build(P, P->start[i], P->start[i] + P->count[i]);
+        for (j = P->start[i]; j < P->start[i] + P->count[i]; j++) { /* in tree order */
+            P->tx[j] = P->px[P->perm[j]];
+            P->ty[j] = P->py[P->perm[j]];
+        }
     }
 }
 
@@ -91,9 +95,10 @@ typedef struct Search {
     int tie;
 } Search;
 
-static inline void visit(const CorePath *P, Search *S, long v)
+/* vertex v at (vx, vy): the best so far if nearer, a tie if as near */
+static inline void visit(Search *S, long v, double vx, double vy)
 {
-    const double dx = S->x - P->px[v], dy = S->y - P->py[v];
+    const double dx = S->x - vx, dy = S->y - vy;
     const double d2 = dx * dx + dy * dy;
     if (d2 < S->best) {
         S->best = d2;
@@ -104,20 +109,20 @@ static inline void visit(const CorePath *P, Search *S, long v)
     }
 }
 
+/* the node lo .. hi of the tree (positions in tree order: vertex perm[i] at tx[i], ty[i]) */
 static void nearest(const CorePath *P, Search *S, long lo, long hi)
 {
-    long mid, v, i;
+    long mid, i;
     double diff;
     if (hi - lo <= LEAF) {
         for (i = lo; i < hi; i++) {
-            visit(P, S, P->perm[i]);
+            visit(S, P->perm[i], P->tx[i], P->ty[i]);
         }
         return;
     }
     mid = lo + (hi - lo) / 2;
-    v = P->perm[mid];
-    visit(P, S, v);
-    diff = P->dim[mid] ? S->y - P->py[v] : S->x - P->px[v];
+    visit(S, P->perm[mid], P->tx[mid], P->ty[mid]);
+    diff = P->dim[mid] ? S->y - P->ty[mid] : S->x - P->tx[mid];
     if (diff < 0.0) { /* the near side first; the far one unless it is farther than the best */
         nearest(P, S, lo, mid);
         if (diff * diff <= S->best) {
@@ -196,7 +201,7 @@ long core_path_distance(const CorePath *P, long steps, long n_runs, const double
             if (hint != NULL && hint[r] >= lo && hint[r] < hi) { /* and its neighbours */
                 long v;
                 for (v = hint[r] - 2 < lo ? lo : hint[r] - 2; v <= hint[r] + 2 && v < hi; v++) {
-                    visit(P, &S, v);
+                    visit(&S, v, P->px[v], P->py[v]);
                 }
             }
             nearest(P, &S, lo, hi);

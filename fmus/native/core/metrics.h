@@ -8,13 +8,14 @@
 /* The reference paths: path i's vertices are px, py, kappa [start[i], start[i] + count[i]),
    its last segment's first vertex last[i] (PathDistance's arrays); its k-d tree the vertices'
    indices perm[start[i] ..] in tree order with each node's split coordinate dim[...] (0: x,
-   1: y), made by core_path_tree. */
+   1: y) and the vertices' coordinates in that order tx, ty, made by core_path_tree. */
 typedef struct CorePath {
     long n_paths;
     const long *start, *count, *last;
     const double *px, *py, *kappa;
     long *perm;
     unsigned char *dim;
+    double *tx, *ty;
 } CorePath;
 
 /* The k-d tree of every path of P (P->perm and P->dim written). */
