@@ -183,17 +183,18 @@ class NativeBatch:
                             part.keep_slots)
         return self.out[:steps], self.out[1:steps + 1], steps
 
-    def failures(self) -> tuple[np.ndarray, list[tuple[int, int, str]]]:
-        """Each run's failed step (-1: none) and, per stopped run, ``(run, step, error in the
-        master's words)``."""
+    def failed(self) -> np.ndarray:
+        """Each run's failed step (-1: none)."""
         fail = np.full(self.S.shape[1], -1, dtype=np.int64)
-        stopped = []
         for part in self.parts:
             fail[part.runs] = part.kernel.fail_step
-            for j in np.flatnonzero(part.kernel.fail_step >= 0):
-                stopped.append((int(part.runs[j]), int(part.kernel.fail_step[j]),
-                                part.kernel.error(int(j), self.h)))
-        return fail, stopped
+        return fail
+
+    def failures(self) -> list[tuple[int, int, str]]:
+        """Per stopped run, ``(run, step, error in the master's words)``."""
+        return [(int(part.runs[j]), int(part.kernel.fail_step[j]),
+                 part.kernel.error(int(j), self.h))
+                for part in self.parts for j in np.flatnonzero(part.kernel.fail_step >= 0)]
 
 
 def lockstep_native(loop: NativeBatch, metrics: Any, lengths: np.ndarray, need: Sequence[int],
@@ -215,12 +216,11 @@ def lockstep_native(loop: NativeBatch, metrics: Any, lengths: np.ndarray, need: 
     contour = np.empty((loop.chunk, N))
     ties = np.empty(loop.chunk * N, dtype=np.int64)
     alive = np.empty((loop.chunk, N), bool)
-    fail = np.full(N, -1, dtype=np.int64)
     k = 0
     with np.errstate(all="ignore"):
         while k < n:
             before, after, c = loop.advance(k)
-            fail, _ = loop.failures()
+            fail = loop.failed()
             kb = np.arange(k, k + c)[:, None]
             a = alive[:c]
             np.less(kb, lengths, out=a)  # a run counts while its reference lasts, until it fails
@@ -235,10 +235,10 @@ def lockstep_native(loop: NativeBatch, metrics: Any, lengths: np.ndarray, need: 
                 for done in range((k // 1000 + 1) * 1000, k + c + 1, 1000):
                     progress(done)
             k += c
-    fail, stopped = loop.failures()
+    fail = loop.failed()
     steps = np.where((fail >= 0) & (fail < lengths), fail, lengths)
     errors: list[str | None] = [None] * N
-    for r, kf, message in stopped:
+    for r, kf, message in loop.failures():
         if kf < lengths[r]:
             errors[r] = message
     return steps, errors

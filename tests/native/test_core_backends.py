@@ -126,7 +126,7 @@ def test_a_batch_run_refused_on_the_core_stops_alone(tables):
     before, after, c = batch.advance(0)
     assert c == 10 and before.shape == after.shape == (10, 2, 2)
     assert np.array_equal(before[1:], after[:-1])  # a step's "before" is the last one's "after"
-    fail, stopped = batch.failures()
+    fail, stopped = batch.failed(), batch.failures()
     assert stopped == [(0, 7, "Contour (SlidingModeContour) at t = 0.000700 s: "
                               "input 'q_ref.x' is NaN")]
     assert fail.tolist() == [7, -1]  # run 1 went on
