@@ -70,6 +70,41 @@ def direct_rows() -> list[dict]:
     return rows
 
 
+def direct_loop_cpu_rows() -> list[dict]:
+    """The master's loop alone (:func:`orchestration.engines.master.simulate`, the direct
+    backend's slaves) timed in wall and in the process's CPU time, 1 and 16 laps of the
+    paper circle, best of ``REPEAT``: the marginal rate, start-up cancelled."""
+    from orchestration.engines.master import simulate
+    from orchestration.experiments import EXPERIMENTS, calibrated_parameters
+    from orchestration.system import REFERENCE_SIGNALS, build_system
+    from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD
+
+    params = calibrated_parameters()
+    rows = []
+    for core in CORES:
+        _with_core(core)
+        got = {}
+        for laps in (1, 16):
+            table = EXPERIMENTS[0].reference(laps=laps)
+            system = build_system(table, True, params)
+            fed = table.shifted(PAPER_V_AHEAD, PAPER_A_AHEAD)
+            signals = {s: fed[s].to_numpy() for s in REFERENCE_SIGNALS}
+            best = (np.inf, np.inf)
+            for _ in range(REPEAT):
+                t, c = time.perf_counter(), time.process_time()
+                simulate(system, signals, n_steps=len(table), checked=True)
+                best = min(best, (time.perf_counter() - t, time.process_time() - c))
+            got[laps] = (len(table), *best)
+        (n1, wall1, cpu1), (n16, wall16, cpu16) = got[1], got[16]
+        for what, a, b in (("loop (simulate), wall", wall1, wall16),
+                           ("loop (simulate), cpu", cpu1, cpu16)):
+            us = (b - a) / (n16 - n1) * 1e6
+            rows.append({"part": f"direct {what}", "core": core, "1 lap [s]": a,
+                         "16 laps [s]": b, "marginal [us/step]": us,
+                         "real-time factor": 100.0 / us})
+    return rows
+
+
 def _draws(n: int) -> list:
     from orchestration.engines.batch import BatchRun
 
@@ -157,7 +192,7 @@ def run():
         return (TITLE, pd.DataFrame([{"part": "no C compiler: nothing to compare"}]), "")
     before = os.environ.get("CONTOURING_CORE")
     try:
-        direct = pd.DataFrame(direct_rows())
+        direct = pd.DataFrame(direct_rows() + direct_loop_cpu_rows())
         batch = pd.DataFrame(batch_rows())
         tune = pd.DataFrame(tune_rows())
     finally:
