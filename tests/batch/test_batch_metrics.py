@@ -69,10 +69,24 @@ def _check(outs, runs) -> None:
         assert {k: repr(v) for k, v in got.metrics.items()} == {k: repr(v) for k, v in want.items()}
 
 
-@pytest.fixture(params=["bounded in bytes", "two steps"])
+@pytest.fixture(params=["bounded in bytes", "two steps", "numpy metrics", "core, chunks",
+                        "core, chunks of a few steps"])
 def buffer(request, monkeypatch):
+    """How the steps reach the metrics: the numpy blocks step by step into the buffer (its
+    bound in bytes, a flush every other step), accumulated in C or in numpy; the runs on the
+    core (``CONTOURING_CORE=native``), a chunk of steps at once (as large as fits, or 2)."""
     if request.param == "two steps":  # a flush every other step, whatever N
         monkeypatch.setattr(batch_metrics, "BUFFER_BYTES", 16 * len(RUNS))
+    if request.param == "numpy metrics":
+        monkeypatch.setattr(batch_metrics, "metrics_core", lambda: None)
+    if request.param.startswith("core"):
+        if batch_metrics.metrics_core() is None:
+            pytest.skip("the native core is not built")
+        monkeypatch.setenv("CONTOURING_CORE", "native")
+    if request.param == "core, chunks of a few steps":
+        from orchestration.engines import batch_native
+
+        monkeypatch.setattr(batch_native, "CHUNK_BYTES", 3 * 8 * 6 * len(RUNS))
     return request.param
 
 
