@@ -177,7 +177,8 @@ def scaling_section() -> tuple[str, pd.DataFrame, str]:
              "'above start' is the growth during the batch. batch core: CONTOURING_CORE=native "
              "(the blocks and the metrics in C, a chunk of steps per call); numpy: the default "
              "(the blocks' array protocol on numpy, a Python step per step; the metrics in C). "
-             "The machine is shared: runs / CPU s is the steadier figure. Targets (issue 27 "
+             "The machine is shared: runs / CPU s is the steadier figure (the wall time follows "
+             "the share of a core each row got). Targets (issue 27 "
              "item 4): runs/s at N = 100, 1,000 and 5,000 within 20 % of each other, RSS at "
              "most linear in N.")
     return "Batch scaling in N: runs/s, memory and page faults", scaling(), notes
