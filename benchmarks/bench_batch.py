@@ -30,6 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 TITLE = "Batched direct backend: runs per second against N"
@@ -269,5 +270,54 @@ def end_to_end() -> tuple[str, pd.DataFrame, str]:
     return "`contouring run` end to end: real-time factor", pd.DataFrame(rows), notes
 
 
+#: Steps fed to the metrics alone (a part of the 5-lap circle, generated before timing).
+METRIC_STEPS = 400
+
+
+def metrics_scaling() -> tuple[str, pd.DataFrame, str]:
+    """The running metrics alone (:class:`~orchestration.engines.batch_metrics.BatchMetrics`)
+    at every N of :data:`SCALING`, the C accumulation and the numpy one: CPU per run-step."""
+    from orchestration.engines import batch_metrics
+    from orchestration.experiments import EXPERIMENTS
+
+    table = EXPERIMENTS[0].reference()
+    px, py = table.data["q_ref.x"].to_numpy(), table.data["q_ref.y"].to_numpy()
+    rows = []
+    for n in SCALING:
+        rng = np.random.default_rng(1)
+        k = np.arange(METRIC_STEPS)[:, None]
+        x = px[k] + rng.normal(0.0, 1e-6, (METRIC_STEPS, n))
+        y = py[k] + rng.normal(0.0, 1e-6, (METRIC_STEPS, n))
+        e = rng.normal(0.0, 1e-6, (METRIC_STEPS, n))
+        current = rng.normal(0.0, 1.0, (METRIC_STEPS, n))
+        alive = np.ones(n, bool)
+        for kind in ("C", "numpy"):
+            core = batch_metrics.metrics_core if kind == "C" else (lambda: None)
+            saved, batch_metrics.metrics_core = batch_metrics.metrics_core, core
+            try:
+                m = batch_metrics.BatchMetrics([table], np.zeros(n, int), np.full((2, n), 3.0))
+            finally:
+                batch_metrics.metrics_core = saved
+            c, t = time.process_time(), time.perf_counter()
+            for j in range(METRIC_STEPS):
+                m.add(alive, e[j], e[j], (x[j], y[j]), (current[j], current[j]), j)
+            m.flush()
+            cpu, wall = time.process_time() - c, time.perf_counter() - t
+            rows.append({"accumulation": kind, "N": n, "steps": METRIC_STEPS,
+                         "cpu [us/run-step]": cpu / (n * METRIC_STEPS) * 1e6,
+                         "wall [us/run-step]": wall / (n * METRIC_STEPS) * 1e6})
+    df = pd.DataFrame(rows)
+    at = {kind: df[(df["accumulation"] == kind) & (df["N"] == 1000)]["cpu [us/run-step]"].iloc[0]
+          for kind in ("C", "numpy")}
+    df["cpu / at N = 1000"] = [r["cpu [us/run-step]"] / at[r["accumulation"]] for _, r in df.iterrows()]
+    notes = (f"The running metrics alone, fed {METRIC_STEPS} steps of points near the paper "
+             "circle (generated before the clock starts) through BatchMetrics.add, as the numpy "
+             "batch feeds them: C (the default whenever the core is built) and numpy "
+             "(CONTOURING_CORE=python). Target (issue 27 item 4): the metrics' cost per run flat "
+             "in N.")
+    return "Batch metrics alone: cost per run-step against N", df, notes
+
+
 def run() -> list[tuple[str, pd.DataFrame, str]]:
-    return [throughput(), startup_and_writing(), end_to_end(), scaling_section()]
+    return [throughput(), startup_and_writing(), end_to_end(), scaling_section(),
+            metrics_scaling()]
