@@ -50,6 +50,12 @@ NOISE_RATIO_MAX = 2.0
 ACTIVE = 0.02
 #: Frequencies of the |S| peak search: log-spaced from 1 Hz to Nyquist.
 N_FREQUENCIES = 600
+#: Loops whose |S| peaks are computed in one stack (:func:`sensitivity_peaks`): a stack's
+#: frequency response is (loops, frequencies, modes) complex numbers, some 7 MB at 64 loops,
+#: where a generation's 2,400 loops at once held about 300 MB of temporaries, faulted in
+#: afresh every generation (measured on one generation of the paper's controller: peak RSS
+#: 1.0 -> 0.53 GB, CPU 2.3-3.0 -> 2.0-2.3 s; the same bits).
+PEAK_CHUNK = 64
 
 
 def input_sensitivity(loop: LinearLoop, omega: np.ndarray) -> np.ndarray:
@@ -185,7 +191,12 @@ def sensitivity_peaks(loops: Sequence[LinearLoop], n: int = N_FREQUENCIES) -> li
             out[i] = sensitivity_peak(loops[i], n)
         if not good.any():
             continue
-        peaks = _stacked_peaks(lam[good], V[good], B[good], C[good], I[good], h, n)
+        lam, V, B, C, I = lam[good], V[good], B[good], C[good], I[good]
+        # PEAK_CHUNK loops at a time: each loop's peak is its own, the temporaries bounded
+        peaks = np.concatenate([_stacked_peaks(lam[a:a + PEAK_CHUNK], V[a:a + PEAK_CHUNK],
+                                               B[a:a + PEAK_CHUNK], C[a:a + PEAK_CHUNK],
+                                               I[a:a + PEAK_CHUNK], h, n)
+                                for a in range(0, len(lam), PEAK_CHUNK)])
         for i, peak in zip(np.asarray(members)[good], peaks, strict=True):
             out[i] = float(peak)
     return out

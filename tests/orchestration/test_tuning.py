@@ -105,6 +105,17 @@ def test_sensitivity_peaks_at_once_are_each_loops_peak():
                                [limits.sensitivity_peak(L) for L in loops], rtol=1e-12)
 
 
+def test_sensitivity_peaks_in_chunks_are_the_peaks_of_one_stack_to_the_bit(monkeypatch):
+    """PEAK_CHUNK bounds the temporaries and changes no bit: each loop's peak is its own."""
+    loops = linearize([({"Contour.k1": k, "Contour.C22": C}, theta)
+                       for k in (10.0, 25.0, 40.0) for C in (300.0, 2000.0)
+                       for theta in (0.0, 0.5, 0.9)])
+    monkeypatch.setattr(limits, "PEAK_CHUNK", 10_000)
+    whole = limits.sensitivity_peaks(loops)
+    monkeypatch.setattr(limits, "PEAK_CHUNK", 4)  # 18 loops: chunks of 4, 4, 4, 4, 2
+    assert [repr(v) for v in limits.sensitivity_peaks(loops)] == [repr(v) for v in whole]
+
+
 def test_input_sensitivity_agrees_with_python_control():
     control = pytest.importorskip("control")
     loop = linearize([({"Contour.k1": 20.0, "Contour.C22": 300.0}, 0.4)])[0]
