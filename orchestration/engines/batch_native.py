@@ -154,7 +154,7 @@ class NativeBatch:
         # row 0: the rows before the chunk's first step; row 1 + b: after its step b
         self.out = np.empty((self.chunk + 1, len(need), N))
         self.out[0] = self.S[self.need]
-        self.rec_all = rec_all
+        self.rec_all, self._k0, self.steps = rec_all, 0, 0
         keys = sorted(self.row, key=self.row.get)
         position = {int(r): i for i, r in enumerate(kept)}
         for part in self.parts:
@@ -182,6 +182,18 @@ class NativeBatch:
                             np.ascontiguousarray(offsets, dtype=np.int64), zero,
                             part.keep_slots)
         return self.out[:steps], self.out[1:steps + 1], steps
+
+    def step(self, k: int) -> list[tuple[int, str]]:
+        """Step ``k`` alone, for a loop that goes one step at a time: the rows ``need`` of
+        ``S`` filled with the values after it (every :attr:`chunk` steps one
+        :meth:`advance`); returns the runs stopped at this step, each with its error in the
+        master's words."""
+        if k == 0 or k >= self._k0 + self.steps:
+            self.advance(k)
+            self._k0 = k
+        self.S[self.need] = self.out[1 + k - self._k0]
+        return [(int(part.runs[j]), part.kernel.error(int(j), self.h)) for part in self.parts
+                for j in np.flatnonzero(part.kernel.fail_step == k)]
 
     def failed(self) -> np.ndarray:
         """Each run's failed step (-1: none)."""

@@ -125,13 +125,21 @@ def test_a_batch_run_refused_on_the_core_stops_alone(tables):
     batch.start(ref, np.array([0, 1]), 10, need, np.array([1]), np.zeros((1, 11, batch.zero)))
     before, after, c = batch.advance(0)
     assert c == 10 and before.shape == after.shape == (10, 2, 2)
-    assert np.array_equal(before[1:], after[:-1])  # a step's "before" is the last one's "after"
+    # a step's "before" is the last one's "after" (run 1; run 0's rows stop at its refusal)
+    assert np.array_equal(before[1:, :, 1], after[:-1, :, 1])
     fail, stopped = batch.failed(), batch.failures()
     assert stopped == [(0, 7, "Contour (SlidingModeContour) at t = 0.000700 s: "
                               "input 'q_ref.x' is NaN")]
     assert fail.tolist() == [7, -1]  # run 1 went on
     assert batch.parts[0].kernel.fail_step.tolist() == [7, -1]
     assert np.all(batch.rec_all[0, 1:, batch.row["Plant.q_true.x"]] != 0.0)  # its record kept
+    # one step at a time: the same rows, the stopped run at its step
+    again = NativeBatch(load(), [system, system], "gauss-seidel", 1e-4)
+    again.start(ref, np.array([0, 1]), 10, need, np.array([1]), np.zeros((1, 11, again.zero)))
+    again.chunk = 4  # three calls of the kernel: steps 0-3, 4-7, 8-9
+    for k in range(10):
+        assert again.step(k) == ([(0, stopped[0][2])] if k == 7 else [])
+        assert np.array_equal(again.S[need][:, 1], after[k, :, 1])  # run 1, after step k
 
 
 def markov(loop, n: int = 12) -> np.ndarray:
