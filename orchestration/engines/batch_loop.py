@@ -37,7 +37,7 @@ from components.catalogue import default_parameters, spec
 from components.parameters import ParameterError, with_values
 from components.roles import AXES, CONTOUR, PLANT
 from orchestration.engines.batch_metrics import BatchMetrics
-from orchestration.engines.batch_native import NativeBatch, core_for
+from orchestration.engines.batch_native import NativeBatch, core_for, lockstep_native
 from orchestration.engines.master import record
 from orchestration.engines.plan import Observer, Turn, step_loop, step_plan
 from orchestration.engines.prerun import RunError
@@ -402,6 +402,20 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
         need = sorted({*q_rows, *q_true_rows, *(i for i in applied_rows if i is not None),
                        *(i for i in est_rows if i != zero), *series_rows})
         loop.start(ref_own, which, n, need, kept, rec_all)
+        col = {i: j for j, i in enumerate(need)}  # a row of S -> its column in the chunk
+        all_estimated = bool(estimated.all())
+
+        def estimates(k: int, c: int, before: np.ndarray, after: np.ndarray) -> tuple[Any, Any]:
+            """Steps k .. k + c - 1's (e_n, e_t), as the step below takes them."""
+            if all_estimated:
+                return after[:, col[est_rows[0]]], after[:, col[est_rows[1]]]
+            e_n, e_t = path_errors((frame_own[0][k:k + c][:, which], frame_own[1][k:k + c][:, which]),
+                                   before[:, col[q_rows[0]]], before[:, col[q_rows[1]]],
+                                   ref_own[k:k + c, 0][:, which], ref_own[k:k + c, 1][:, which])
+            if estimated.any():
+                e_n = np.where(estimated, after[:, col[est_rows[0]]], e_n)
+                e_t = np.where(estimated, after[:, col[est_rows[1]]], e_t)
+            return np.ascontiguousarray(e_n), np.ascontiguousarray(e_t)
 
         def kernel_step(t: float, h: float) -> None:
             for r, message in loop.step(at[0]):
@@ -417,20 +431,29 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
 
         # Jacobi's reads are copies: the writes after the steps must not reach them
         stepping = turns(loop, copy=plans[0].jacobi, fail=fail)
-    watchers: list[Any] = [_Metrics(metrics, alive, steps, ref_k, frame_own, which, estimated,
-                                    est_rows, q_rows, q_true_rows, applied_rows)]
-    if len(kept) and not native:  # (the kernel fills a native run's record after the start)
-        watchers.append(records)
-    elif len(kept):
-        records.observe(0, S)
-    if series_rows:
-        watchers.append(_Series(kept_series, series_rows))
-    watchers += observers
-    for watcher in watchers:
-        watcher.observe(0, S)
-    with np.errstate(all="ignore"):  # a failed run goes on as garbage, masked out
-        step_loop(stepping, plans[0].jacobi and not native, n, h, feed=feed, signals=S,
-                  observers=watchers, progress=progress)
+    if native and not observers:  # the kernel steps a chunk at a time, the metrics observe it
+        if len(kept):  # (the kernel fills the kept runs' records after the start)
+            records.observe(0, S)
+        steps, errors = lockstep_native(
+            loop, metrics, lengths, need, {"q_true": q_true_rows, "applied": applied_rows,
+                                           "series": series_rows}, estimates, kept_series,
+            progress)
+    else:  # the plan's loop, a step at a time, shown to every observer
+        watchers: list[Any] = [_Metrics(metrics, alive, steps, ref_k, frame_own, which,
+                                        estimated, est_rows, q_rows, q_true_rows,
+                                        applied_rows)]
+        if len(kept) and not native:  # (the kernel fills a native run's record)
+            watchers.append(records)
+        elif len(kept):
+            records.observe(0, S)
+        if series_rows:
+            watchers.append(_Series(kept_series, series_rows))
+        watchers += observers
+        for watcher in watchers:
+            watcher.observe(0, S)
+        with np.errstate(all="ignore"):  # a failed run goes on as garbage, masked out
+            step_loop(stepping, plans[0].jacobi and not native, n, h, feed=feed, signals=S,
+                      observers=watchers, progress=progress)
     metrics.flush()
     wall = time.perf_counter() - t_wall
     recs = {int(j): rec_all[i] for i, j in enumerate(kept)}

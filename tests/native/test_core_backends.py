@@ -123,12 +123,23 @@ def test_a_batch_run_refused_on_the_core_stops_alone(tables):
     ref[7, 0, 0] = np.nan  # run 0's q_ref.x at step 7
     need = [batch.row["Plant.q.x"], batch.row["Contour.e_n"]]
     batch.start(ref, np.array([0, 1]), 10, need, np.array([1]), np.zeros((1, 11, batch.zero)))
-    stopped = {k: batch.step(k) for k in range(10)}
-    assert stopped[7] == [(0, "Contour (SlidingModeContour) at t = 0.000700 s: "
-                               "input 'q_ref.x' is NaN")]
-    assert all(not v for k, v in stopped.items() if k != 7)  # run 1 went on
+    before, after, c = batch.advance(0)
+    assert c == 10 and before.shape == after.shape == (10, 2, 2)
+    # a step's "before" is the last one's "after" (run 1; run 0's rows stop at its refusal)
+    assert np.array_equal(before[1:, :, 1], after[:-1, :, 1])
+    fail, stopped = batch.failed(), batch.failures()
+    assert stopped == [(0, 7, "Contour (SlidingModeContour) at t = 0.000700 s: "
+                              "input 'q_ref.x' is NaN")]
+    assert fail.tolist() == [7, -1]  # run 1 went on
     assert batch.parts[0].kernel.fail_step.tolist() == [7, -1]
     assert np.all(batch.rec_all[0, 1:, batch.row["Plant.q_true.x"]] != 0.0)  # its record kept
+    # one step at a time: the same rows, the stopped run at its step
+    again = NativeBatch(load(), [system, system], "gauss-seidel", 1e-4)
+    again.start(ref, np.array([0, 1]), 10, need, np.array([1]), np.zeros((1, 11, again.zero)))
+    again.chunk = 4  # three calls of the kernel: steps 0-3, 4-7, 8-9
+    for k in range(10):
+        assert again.step(k) == ([(0, stopped[0][2])] if k == 7 else [])
+        assert np.array_equal(again.S[need][:, 1], after[k, :, 1])  # run 1, after step k
 
 
 def markov(loop, n: int = 12) -> np.ndarray:
