@@ -75,11 +75,19 @@ def _reference(reference: Path | None, standard: str | None, paper: str | None,
 @click.option("--gain", type=float, default=None,
               help="Learning gain gamma [default: 0.7 ILC, 1.0 RC] (CrossCoupledILC: on e_n and e_t).")
 @click.option("--gain-t", type=float, default=None,
-              help="CrossCoupledILC: the gain on the tangential error e_t [default: --gain's].")
+              help="CrossCoupledILC: the gain on the tangential error e_t [default: half of "
+                   "--gain's: e_t is not contour error].")
+@click.option("--gain-first", type=float, default=1.0, show_default=True,
+              help="ILC: the gain of the first update (u_0 = 0: nothing to keep yet); 0: --gain's.")
+@click.option("--signal", type=click.Choice(["q", "q_true"]), default="q", show_default=True,
+              help="ILC: the position the update reads: the encoder's q (what a machine has) or "
+                   "the true position q_true (a simulation's privilege; issue 28's baseline).")
 @click.option("--lead", type=click.IntRange(0, 50), default=0, show_default=True,
               help="Phase lead [samples].")
-@click.option("--q-cutoff-hz", type=float, default=300.0, show_default=True,
-              help="ILC: the cutoff of Q (2nd-order Butterworth, forward and backward) [Hz].")
+@click.option("--q-cutoff-hz", type=float, default=500.0, show_default=True,
+              help="ILC: the cutoff of Q (a Butterworth run forward and backward) [Hz].")
+@click.option("--q-order", type=click.IntRange(1, 4), default=4, show_default=True,
+              help="ILC: the order of Q's Butterworth (each pass).")
 @click.option("--q-taps", type=click.IntRange(0, 5000), default=46, show_default=True,
               help="RC: half-width m of the binomial FIR Q (2m+1 taps; 46: -3 dB at 276 Hz).")
 @click.option("--q-on", type=click.Choice(["both", "increment"]), default="both", show_default=True,
@@ -90,7 +98,8 @@ def _reference(reference: Path | None, standard: str | None, paper: str | None,
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Output folder: trials.csv (+ .json units), learned_K.csv, error_vs_trial.png.")
 def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, contour_block,
-                  gains, sets, trials, gain, gain_t, lead, q_cutoff_hz, q_taps, q_on, learned, out):
+                  gains, sets, trials, gain, gain_t, gain_first, signal, lead, q_cutoff_hz,
+                  q_order, q_taps, q_on, learned, out):
     """Learning control over repeated contours: ILC over trials, or RC over the laps of a run."""
     rc = learn == "RepetitiveControl"
     if rc and trials not in (None, 1):
@@ -124,8 +133,11 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
                             lead, q_taps, out)
             else:
                 g = 0.7 if gain is None else gain
-                _iterative(table, name, learn, blocks, parameters, trials, (g, g if gain_t is None
-                           else gain_t), lead, q_cutoff_hz, q_on, learned, out)
+                design = {"block": learn, "gamma": g, "gamma_n": g,
+                          "gamma_t": 0.5 * g if gain_t is None else gain_t, "lead": lead,
+                          "q_cutoff": q_cutoff_hz, "q_order": q_order,
+                          "filter_u": q_on == "both", "gamma_first": gain_first or None}
+                _iterative(table, name, blocks, parameters, trials, design, signal, learned, out)
     except (LearningError, ParameterError, RunError, SlaveError) as exc:
         raise click.UsageError(str(exc)) from None
 
@@ -144,8 +156,8 @@ def _write_table(df, path: Path, complete: bool) -> Path:
     return target
 
 
-def _iterative(table, name, block, blocks, parameters, trials, gains, lead, q_cutoff_hz, q_on,
-               learned, out: Path) -> None:
+def _iterative(table, name, blocks, parameters, trials, given, signal, learned, out: Path
+               ) -> None:
     from orchestration.learning.convergence import convergence
     from orchestration.learning.ilc import LearningDesign, check_learned, shaped
     from orchestration.learning.trials import run_trials
@@ -160,8 +172,8 @@ def _iterative(table, name, block, blocks, parameters, trials, gains, lead, q_cu
         check_learned(prior, table, name)
         start = pd.DataFrame({a: prior.data[f"q_ref.{a}"] - table.data[f"q_ref.{a}"]
                               for a in ("x", "y")}).to_numpy()
-    gain, gain_t = gains
-    design = LearningDesign(block, gain, gain, gain_t, lead, q_cutoff_hz, 2, q_on == "both")
+    design = LearningDesign(**given)
+    block = design.block
     check = convergence(design, parameters, blocks)
     click.echo(f"(L1) max |Q(1 - L T)| = {check['peak']:.4f} at {check['peak_hz']:.0f} Hz; "
                f"|Q| at 1 kHz = {check['q_at_1khz']:.4f}", err=True)
@@ -182,14 +194,14 @@ def _iterative(table, name, block, blocks, parameters, trials, gains, lead, q_cu
 
     try:
         result = run_trials(table, name, design, trials, blocks=blocks, parameters=parameters,
-                            on_trial=on_trial, start=start)
+                            on_trial=on_trial, start=start, signal=signal)
         interrupted = None
     except KeyboardInterrupt as exc:  # the trials finished so far are kept
         result, interrupted = getattr(exc, "trials", None), exc
     if result is not None:
         df = result.table
         df.attrs.update({"reference": name, "learn": block, "parameters": parameters,
-                         "trials_asked": trials})
+                         "trials_asked": trials, "signal": signal})
         complete = interrupted is None and result.complete and len(df) == trials + 1
         path = _write_table(df, out / TRIALS_CSV, complete)
         _plot(df, out / PLOT, complete)

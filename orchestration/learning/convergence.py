@@ -130,7 +130,8 @@ def convergence(design: LearningDesign, parameters: Mapping[str, Any],
                 blocks: Mapping[str, str | None] | None = None, h: float = SAMPLE_PERIOD,
                 n: int = N_FREQUENCIES) -> dict[str, float]:
     """(L1): the largest singular value of :math:`Q (I - L T)` over ``n`` frequencies up to
-    Nyquist and the directions (:math:`I - Q L T` for ``filter_u = False``); also
+    Nyquist and the directions (:math:`I - Q L T` for ``filter_u = False``), the larger of
+    the first update's gain (``gamma_first``) and the later one's; also
     :math:`|Q|` at 1 kHz ((L3)).
 
     Returns ``{"peak": ..., "peak_hz": ..., "q_at_1khz": ...}``; monotonic when ``peak < 1``.
@@ -138,8 +139,12 @@ def convergence(design: LearningDesign, parameters: Mapping[str, Any],
     omega = np.linspace(1e-3, math.pi / h, n)
     T = loop_response(parameters, blocks, omega, h)
     z = np.exp(1j * omega * h)
-    peak, where = _peak(T, q_response(design, omega, h),
-                        lambda theta: learning_matrix(design, theta, z), design.filter_u, omega)
+    Q = q_response(design, omega, h)
+    peak, where = 0.0, 0.0
+    for d in {design.for_update(0), design.for_update(1)}:  # the first update's gain too
+        p, w = _peak(T, Q, lambda theta, d=d: learning_matrix(d, theta, z), d.filter_u, omega)
+        if p > peak:
+            peak, where = p, w
     q1k = float(q_response(design, np.array([2 * math.pi * 1000.0]), h)[0])
     return {"peak": peak, "peak_hz": where, "q_at_1khz": q1k}
 

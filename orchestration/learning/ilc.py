@@ -19,7 +19,7 @@ applies :math:`L` per axis; ``CrossCoupledILC`` in the path frame of Eq. 15
 from __future__ import annotations
 
 import hashlib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -58,6 +58,12 @@ class LearningDesign:
         The Butterworth's cutoff [Hz] (one pass; forward and backward it is -6 dB there).
     q_order : int
         The Butterworth's order (each pass).
+    gamma_first : float or None
+        The gain of the first update (after trial 0, where :math:`u_0 = 0`: nothing learned
+        yet to keep), in place of ``gamma`` (the cross-coupled block: in place of
+        ``gamma_n``, ``gamma_t`` scaled alike); ``None``: ``gamma`` from the first update on.
+        (L2) revised: the later gain sets the floor (the encoder's noise re-injected), the
+        first only how far trial 1 gets.
     filter_u : bool
         ``True``: :math:`u_{k+1} = Q[u_k - L e_k]` (Bristow et al.'s form, robust: what Q
         removes decays); ``False``: :math:`u_{k+1} = u_k - Q[L e_k]` (Q on the increment
@@ -69,15 +75,18 @@ class LearningDesign:
     gamma_n: float = 0.7
     gamma_t: float = 0.7
     lead: int = 0
-    q_cutoff: float = 300.0
-    q_order: int = 2
+    q_cutoff: float = 500.0
+    q_order: int = 4
     filter_u: bool = True
+    gamma_first: float | None = 1.0
 
     def __post_init__(self) -> None:
         if self.block not in ILC_BLOCKS:
             raise LearningError(f"block must be one of {list(ILC_BLOCKS)}, got {self.block!r}")
-        for name in ("gamma", "gamma_n", "gamma_t"):
+        for name in ("gamma", "gamma_n", "gamma_t", "gamma_first"):
             value = getattr(self, name)
+            if name == "gamma_first" and value is None:
+                continue
             if not (isinstance(value, float | int) and 0 < value <= 2):
                 raise LearningError(f"{name} must be a gain in (0, 2], got {value!r}")
         if not (isinstance(self.lead, int) and 0 <= self.lead <= 50):
@@ -86,6 +95,16 @@ class LearningDesign:
             raise LearningError(f"q_cutoff must be a positive frequency in Hz, got {self.q_cutoff!r}")
         if self.q_order not in (1, 2, 3, 4):
             raise LearningError(f"q_order must be 1 .. 4, got {self.q_order!r}")
+
+    def for_update(self, k: int) -> LearningDesign:
+        """The design of the update after trial ``k`` (0: the first, ``gamma_first``)."""
+        if k != 0 or self.gamma_first is None:
+            return self
+        g = float(self.gamma_first)
+        if self.block == "CrossCoupledILC":
+            return replace(self, gamma_n=g, gamma_t=self.gamma_t * g / self.gamma_n,
+                           gamma_first=None)
+        return replace(self, gamma=g, gamma_first=None)
 
     def describe(self) -> dict:
         """The design as recorded beside the results (units in the keys' docs)."""
@@ -119,13 +138,17 @@ def lead(e: np.ndarray, p: int) -> np.ndarray:
     return np.concatenate([e[p:], np.repeat(e[-1:], p, axis=0)], axis=0)
 
 
-def update(u: np.ndarray, e: np.ndarray, design: LearningDesign, table: ReferenceTable
-           ) -> np.ndarray:
+def update(u: np.ndarray, e: np.ndarray, design: LearningDesign, table: ReferenceTable,
+           k: int | None = None) -> np.ndarray:
     """:math:`u_{k+1} = Q[u_k - L e_k]` for ``u``, ``e`` of shape ``(samples, 2)`` [m].
 
     ``table`` is the original reference (the cross-coupled block's frame, Eq. 15, from its
-    velocity, held below the contour controller's ``v_min`` like the controller holds it).
+    velocity, held below the contour controller's ``v_min`` like the controller holds it);
+    ``k`` the trial just run (0: the first update takes ``design.gamma_first``); ``None``:
+    the design's gains as they are.
     """
+    if k is not None:
+        design = design.for_update(k)
     e = lead(np.asarray(e, float), design.lead)
     if design.block == "CrossCoupledILC":
         nx, ny = reference_frame(table.data["v_ref.x"].to_numpy(), table.data["v_ref.y"].to_numpy())

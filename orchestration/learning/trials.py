@@ -102,7 +102,8 @@ def run_trials(table: ReferenceTable, name: str, design: LearningDesign, trials:
     ``signal`` is the position the update reads: ``"q"`` the encoder's (default),
     ``"q_true"`` the true one (a simulation's privilege, for comparison); ``start`` a
     correction to start from (a learned table's, shape ``(samples, 2)`` [m]; zero by
-    default, so trial 0 is the plain run); ``on_trial(k, metrics, u)`` is called after
+    default, so trial 0 is the plain run; a start has learned already, so the first update
+    takes ``design.gamma``, not ``gamma_first``); ``on_trial(k, metrics, u)`` is called after
     each trial.  A :class:`KeyboardInterrupt` between or in trials is re-raised with the
     trials so far as its attribute ``trials`` (``complete = False``).
     A run that stops early (an interruption, a failing slave) ends the trials: what
@@ -119,7 +120,7 @@ def run_trials(table: ReferenceTable, name: str, design: LearningDesign, trials:
     out = Trials(design)
     try:
         _trials(table, name, design, trials, blocks, parameters, backend, signal, u, h, out,
-                on_trial, run)
+                on_trial, run, 0 if start is None else 1)
     except KeyboardInterrupt as exc:
         out.complete, out.error = False, "interrupted by the user (Ctrl-C)"
         exc.trials = out
@@ -128,7 +129,7 @@ def run_trials(table: ReferenceTable, name: str, design: LearningDesign, trials:
 
 
 def _trials(table, name, design, trials, blocks, parameters, backend, signal, u, h, out,
-            on_trial, run) -> None:
+            on_trial, run, learned_before) -> None:
     for k in range(trials + 1):
         played = table if not u.any() else shaped(table, u, name)
         res = run(played, blocks=blocks, parameters=parameters, backend=backend,
@@ -145,4 +146,4 @@ def _trials(table, name, design, trials, blocks, parameters, backend, signal, u,
             on_trial(k, row, u)
         e = np.column_stack([df[f"{signal}.{a}"].to_numpy() - table.data[f"q_ref.{a}"].to_numpy()
                              for a in AXES])
-        u = update(u, e, design, table)
+        u = update(u, e, design, table, k + learned_before)  # gamma_first: first only

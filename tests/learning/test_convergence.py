@@ -26,7 +26,7 @@ def test_the_peak_at_low_frequency_is_one_minus_gamma():
     """With T -> I and Q -> 1 at low frequency, sigma(Q (I - gamma T)) -> 1 - gamma there,
     and nothing else exceeds it by more than the loop's deviation from I in Q's band."""
     for gamma in (0.3, 0.7):
-        c = convergence(LearningDesign(gamma=gamma, q_cutoff=100.0), {}, n=400)
+        c = convergence(LearningDesign(gamma=gamma, q_cutoff=100.0, q_order=2, gamma_first=None), {}, n=400)
         assert c["peak"] >= 1 - gamma - 1e-6
         assert c["peak"] < 1
     # the cutoff's |Q| at 1 kHz: the Butterworth's 1 / (1 + (tan(w/2) / tan(wc/2))^4)

@@ -56,7 +56,8 @@ QW = 1 / (1 + (math.tan(W / 2) / math.tan(math.pi * 300.0 * H)) ** 4)
 @pytest.mark.parametrize("filter_u", [True, False])
 def test_error_after_k_trials_is_the_closed_form(filter_u: bool) -> None:
     gamma = 0.7
-    design = LearningDesign(gamma=gamma, q_cutoff=300.0, filter_u=filter_u)
+    design = LearningDesign(gamma=gamma, q_cutoff=300.0, q_order=2, filter_u=filter_u,
+                            gamma_first=None)
     table = _table()
     r = 1e-6 * np.cos(W * np.arange(N))
     ref = np.column_stack([r, 0.5 * r])
@@ -82,7 +83,7 @@ def test_cross_coupled_learns_normal_and_tangential_with_their_gains() -> None:
     theta = math.radians(30)
     gn, gt = 0.9, 0.3
     design = LearningDesign(block="CrossCoupledILC", gamma_n=gn, gamma_t=gt, q_cutoff=300.0,
-                            filter_u=False)
+                            q_order=2, filter_u=False, gamma_first=None)
     table = _table(theta)
     r = 1e-6 * np.cos(W * np.arange(N))
     nx, ny = math.sin(theta), -math.cos(theta)  # the normal right of travel
@@ -96,3 +97,22 @@ def test_cross_coupled_learns_normal_and_tangential_with_their_gains() -> None:
             assert _phasor(got) == pytest.approx((1 - g * QW * P) ** k * (P - 1) * 1e-6,
                                                  rel=1e-4, abs=1e-13)
         u = update(u, e, design, table)
+
+
+def test_the_first_update_takes_its_own_gain() -> None:
+    """gamma_first on the first update only: e_1 = rho_1 e_0 + c with rho_1 = Q (1 - g_1 P),
+    then e_{k+1} = rho e_k + c with rho = Q (1 - gamma P) (the recurrence of the module's
+    docstring, each update with its gain)."""
+    gamma, first = 0.5, 1.0
+    design = LearningDesign(gamma=gamma, gamma_first=first, q_cutoff=300.0, q_order=2)
+    table = _table()
+    r = 1e-6 * np.cos(W * np.arange(N))
+    ref = np.column_stack([r, 0.5 * r])
+    u = np.zeros((N, 2))
+    const = (1 - QW) * (P - 1) * 1e-6
+    expected = (P - 1) * 1e-6
+    for k in range(4):
+        e = _plant(ref + u) - ref
+        assert _phasor(e[:, 0]) == pytest.approx(expected, rel=1e-4, abs=1e-13)
+        expected = QW * (1 - (first if k == 0 else gamma) * P) * expected + const
+        u = update(u, e, design, table, k)
