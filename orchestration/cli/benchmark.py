@@ -26,7 +26,8 @@ QUICK = {"shapes": ("circle", "rounded-square"), "feeds": (30.0,)}
 DEFAULT_FEEDS = "5,15,30"
 
 
-def _command(quick, gains_dir, shapes, feeds, size_mm, no_paper, no_range) -> str:
+def _command(quick, gains_dir, shapes, feeds, size_mm, no_paper, no_range, learn=(),
+             learn_trials=20) -> str:
     """The command line that made the run, without --out and --quiet (for the report)."""
     words = ["contouring benchmark"]
     words += ["--quick"] if quick else []
@@ -36,7 +37,26 @@ def _command(quick, gains_dir, shapes, feeds, size_mm, no_paper, no_range) -> st
     words += [f"--size-mm {size_mm:g}"] if size_mm != 10.0 else []
     words += ["--no-paper"] if no_paper else []
     words += ["--no-range"] if no_range and not quick else []
+    words += [f"--learn {','.join(learn)}"] if learn else []
+    words += [f"--learn-trials {learn_trials}"] if learn and learn_trials != 20 else []
     return " ".join(words)
+
+
+def _learn_blocks(learn: str) -> tuple[str, ...]:
+    """``--learn``'s blocks: a comma-separated list, ``all`` or ``none``."""
+    from orchestration.benchmark.learning import LEARN_BLOCKS
+
+    if learn == "none":
+        return ()
+    if learn == "all":
+        return LEARN_BLOCKS
+    names = tuple(n.strip() for n in learn.split(","))
+    unknown = [n for n in names if n not in LEARN_BLOCKS]
+    if unknown:
+        raise Refused(f"--learn: unknown {', '.join(unknown)}; known: {', '.join(LEARN_BLOCKS)}, "
+                      "all, none (RepetitiveControl learns over laps; the test set is one lap "
+                      "each)")
+    return names
 
 
 @click.command("benchmark")
@@ -60,16 +80,25 @@ def _command(quick, gains_dir, shapes, feeds, size_mm, no_paper, no_range) -> st
 @click.option("--no-range", is_flag=True,
               help="Leave out the range rows (1-24 mm, 4-50 mm/s, thin and pointed features, "
                    "shapes through the image path; the calibrated stage).")
+@click.option("--learn", default="none", show_default=True, metavar="LIST|all|none",
+              help="Learning entries too: IterativeLearning, CrossCoupledILC (comma-separated) "
+                   "over every tuned entry, on the standard contours at the fastest feed and the "
+                   "paper's experiments (their corners: learned there, and the nominal signal "
+                   "replayed); learning.csv and learning.md beside the leaderboard, which they "
+                   "do not change.")
+@click.option("--learn-trials", type=click.IntRange(1, 100), default=20, show_default=True,
+              help="With --learn: learning trials per row (after 1, 5 and 20 reported).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def benchmark_command(quick: bool, gains_dir: Path | None, out: Path, shapes: str | None,
                       feeds_mm_s: str | None, size_mm: float, no_paper: bool, no_range: bool,
-                      quiet: bool) -> None:
+                      learn: str, learn_trials: int, quiet: bool) -> None:
     """Benchmark every contour block and the per-axis loop, default and tuned gains, on the held-out test set; write leaderboard.csv and a report to --out."""  # noqa: E501 (one line: --help's listing is this line)
     from orchestration import benchmark as bm
     from orchestration.experiments import READINGS
     from trajectory.standard import SHAPES
 
     blocks = bm.benchmarked_blocks()
+    learn_blocks = _learn_blocks(learn)
     directory = bm.default_gains_dir() if gains_dir is None else gains_dir
     try:
         if gains_dir is None and not directory.is_dir():
@@ -100,16 +129,21 @@ def benchmark_command(quick: bool, gains_dir: Path | None, out: Path, shapes: st
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise Refused(f"--out {out}: cannot create it ({exc.strerror})") from None
+    from orchestration.benchmark import learning as bl
     from orchestration.results import partial_path
 
     finals = [out / n for n in (bm.LEADERBOARD, bm.UNITS_FILE)]
+    if learn_blocks:
+        finals += [out / n for n in (bl.LEARNING, bl.LEARNING_UNITS)]
     check_files({"--gains-dir": sorted(directory.glob("*.toml")) if directory.is_dir() else []},
                 {"--out": [*finals, *map(partial_path, finals), out / bm.REPORT,
+                           *([out / bl.LEARNING_REPORT] if learn_blocks else []),
                            *(out / "img" / f for f in bm.FIGURES)]},
                 {"--out": out})
     plants = (bm.CALIBRATED,) if quick else bm.PLANT_VARIANTS
     reading = READINGS["literal"]  # the training's (contouring tune --reading default)
-    command = _command(quick, gains_dir, shapes, feeds_mm_s, size_mm, no_paper, no_range)
+    command = _command(quick, gains_dir, shapes, feeds_mm_s, size_mm, no_paper, no_range,
+                       learn_blocks, learn_trials)
     todo = bm.entries(tuned, blocks, special)
     base = reading.run_parameters()
     t0 = time.perf_counter()
@@ -130,6 +164,10 @@ def benchmark_command(quick: bool, gains_dir: Path | None, out: Path, shapes: st
         click.echo(f"interrupted: {len(df)} finished rows in {time.perf_counter() - t0:.1f} s; "
                    f"wrote {', '.join(str(p) for p in paths)}", err=True)
         raise
+    if learn_blocks:
+        paths += _learning(bl, learn_blocks, todo,
+                           shape_list, feeds, size_mm, plants, no_paper, quick, base, df, out,
+                           command, learn_trials, quiet)
     errors = int(df["status"].astype(str).str.startswith("error").sum())
     refused = len(bm.refused_rows(df))
     click.echo(f"{len(df)} rows in {wall:.1f} s ({errors} with errors, {refused} refused); "
@@ -165,3 +203,39 @@ def _run(bm, todo, cases, base, reading, rows, out, quiet) -> None:
             bm.write_rows(bm.frame(rows), out, partial=True)
     finally:
         bar.close()
+
+
+def _learning(bl, learn_blocks, todo, shape_list, feeds, size_mm, plants, no_paper, quick, base,
+              leaderboard, out, command, trials, quiet) -> list[Path]:
+    """The learning rows (:mod:`orchestration.benchmark.learning`) after the leaderboard,
+    written to their own files; Ctrl-C keeps the finished rows as ``learning.partial.csv``."""
+    from orchestration import benchmark as bm
+
+    cases = bl.learning_cases(bm.standard_cases(shape_list, feeds, size_mm, plants),
+                              [] if no_paper else bm.paper_cases(plants), corners=not quick)
+    todo_l = bl.learning_entries(todo, learn_blocks)
+    rows: list[dict] = []
+    t0 = time.perf_counter()
+
+    def progress(what: str) -> None:
+        if not quiet:
+            click.echo(f"learning: {what}", err=True)
+
+    try:
+        for le in todo_l:
+            rows += bl.evaluate_learning([le], cases, base, trials, progress)
+            bl.write_learning(bl.frame(rows, leaderboard), out, partial=True)
+    except KeyboardInterrupt:
+        paths = bl.write_learning(bl.frame(rows, leaderboard), out, partial=True)
+        click.echo(f"interrupted: {len(rows)} finished learning rows; wrote "
+                   f"{', '.join(str(p) for p in paths)}", err=True)
+        raise
+    df = bl.frame(rows, leaderboard)
+    paths = bl.write_learning(df, out, partial=False, command=command,
+                              wall_s=time.perf_counter() - t0)
+    from orchestration.results import partial_path
+
+    for name in (bl.LEARNING, bl.LEARNING_UNITS):
+        partial_path(out / name).unlink(missing_ok=True)
+    click.echo(f"{len(df)} learning rows in {time.perf_counter() - t0:.1f} s", err=True)
+    return paths

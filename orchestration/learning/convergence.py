@@ -165,3 +165,60 @@ def repetitive_convergence(gain: float, lead: int, taps: int, parameters: Mappin
     f3 = math.acos(2 ** (-1 / (4 * taps))) / (math.pi * h) if taps else math.inf
     return {"peak": peak, "peak_hz": where, "q_at_1khz": float(math.cos(math.pi * 1000 * h) ** (2 * taps)),
             "q_minus_3db_hz": f3}
+
+
+#: The cutoffs (L3) chooses from, largest first [Hz].
+CUTOFFS = (500.0, 300.0, 200.0, 100.0)
+#: (L3)'s margin on (L1)'s peak, and its bound on |Q| at 1 kHz.
+MARGIN, Q_AT_1KHZ = 0.95, 0.01
+
+
+def choose_cutoff(design: LearningDesign, parameters: Mapping[str, Any],
+                  blocks: Mapping[str, str | None] | None = None, h: float = SAMPLE_PERIOD,
+                  n: int = N_FREQUENCIES, cutoffs: Sequence[float] = CUTOFFS
+                  ) -> tuple[LearningDesign, dict[str, Any]]:
+    """(L3): ``design`` with the largest cutoff of ``cutoffs`` whose (L1) peak is at most
+    :data:`MARGIN` on the nominal plant (``parameters``) and on the four corners of the box
+    (:func:`orchestration.tuning.constraints.corners`), with :math:`|Q| \\le` :data:`Q_AT_1KHZ`
+    at 1 kHz.  The loop is linearized once per plant; each cutoff costs only its Q.
+
+    Returns the design and ``{"peaks": [nominal, corners...], "peak_hz": ...,
+    "q_at_1khz": ...}`` of the cutoff chosen.
+
+    Raises
+    ------
+    LearningError
+        No cutoff meets (L3): the message names the smallest peak found and where.
+    """
+    from dataclasses import replace
+
+    from orchestration.learning.ilc import LearningError
+    from orchestration.tuning.constraints import corners
+
+    omega = np.linspace(1e-3, math.pi / h, n)
+    z = np.exp(1j * omega * h)
+    plants = [dict(parameters), *corners(parameters)]
+    Ts = [loop_response(p, blocks, omega, h) for p in plants]
+    best = (math.inf, 0.0, 0.0)
+    for cutoff in cutoffs:
+        d = replace(design, q_cutoff=float(cutoff))
+        Q = q_response(d, omega, h)
+        q1k = float(q_response(d, np.array([2 * math.pi * 1000.0]), h)[0])
+        peaks, where = [], 0.0
+        for T in Ts:
+            p = 0.0
+            for g in {d.for_update(0), d.for_update(1)}:
+                pk, w = _peak(T, Q, lambda theta, g=g: learning_matrix(g, theta, z),
+                              g.filter_u, omega)
+                if pk > p:
+                    p = pk
+                    if not peaks:
+                        where = w
+            peaks.append(p)
+        if max(peaks) < best[0]:
+            best = (max(peaks), float(cutoff), q1k)
+        if max(peaks) <= MARGIN and q1k <= Q_AT_1KHZ:
+            return d, {"peaks": peaks, "peak_hz": where, "q_at_1khz": q1k}
+    raise LearningError(f"no Q cutoff of {list(cutoffs)} Hz meets docs/learning.md (L3) on the "
+                        f"nominal plant and the four corners: the smallest peak of (L1) is "
+                        f"{best[0]:.4f} (> {MARGIN}) at {best[1]:g} Hz")
