@@ -22,6 +22,22 @@ def _timed(f) -> float:
     return time.perf_counter() - t0
 
 
+def _command() -> None:
+    """``contouring learn`` of 10 trials on the paper circle, its files into a temporary
+    folder (the (L1) check, the trials, eleven learned tables, the table and the plot)."""
+    import tempfile
+
+    from click.testing import CliRunner
+
+    from orchestration.cli import main
+
+    with tempfile.TemporaryDirectory() as tmp:
+        res = CliRunner().invoke(main, ["learn", "--paper", "circle", "--learn",
+                                        "IterativeLearning", "--trials", "10", "--out", tmp])
+        if res.exit_code != 0:
+            raise RuntimeError(res.output)
+
+
 def run():
     from orchestration.experiments import EXPERIMENTS
     from orchestration.learning.convergence import convergence
@@ -36,9 +52,11 @@ def run():
     rows = [("one direct run", one),
             ("(L1) check", _timed(lambda: convergence(design, {}))),
             ("10 ILC trials (11 runs)", _timed(lambda: run_trials(table, "circle", design, 10))),
+            ("contouring learn --paper circle --trials 10 (the command, in process)",
+             _timed(_command)),
             ("one RepetitiveControl run", _timed(lambda: run_repetitive(table)))]
     df = pd.DataFrame([{"what": w, "wall_s": round(t, 3), "ratio_to_one_run": round(t / one, 2)}
                        for w, t in rows])
-    notes = ("Wall times on the shared 2-core machine; the ratios are the figure. Target: "
-             "(L1) check + 10 trials under 10 s.")
+    notes = ("Wall times on the shared 2-core machine; the ratios are the figure. Target "
+             "(issue 28): the command of 10 trials under 10 s.")
     return TITLE, df, notes

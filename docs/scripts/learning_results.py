@@ -11,10 +11,15 @@ from __future__ import annotations
 
 import itertools
 import time
+from dataclasses import replace
 
 from orchestration.benchmark.cases import standard_cases
 from orchestration.experiments import EXPERIMENTS
-from orchestration.learning.convergence import convergence, repetitive_convergence
+from orchestration.learning.convergence import (
+    choose_cutoff,
+    convergence,
+    repetitive_convergence,
+)
 from orchestration.learning.ilc import LearningDesign, shaped
 from orchestration.learning.repetitive import run_repetitive
 from orchestration.learning.trials import run_trials, trial_metrics
@@ -54,14 +59,26 @@ def monotonic(m: list[float]) -> str:
     return f"yes (largest rise {max(worst, 0.0):.4f})" if worst <= DELTA else f"NO (+{worst:.4f})"
 
 
-def l1_table(parameters: dict) -> None:
-    print(row(["design", "peak sigma(Q(I - L T))", "at Hz", "corners", "|Q| at 1 kHz"]))
-    print(row(["---"] * 5))
-    for name, d in {**DESIGNS, "baseline (increment form)": BASELINE}.items():
-        c = convergence(d, parameters)
-        cs = [convergence(d, {**parameters, **k})["peak"] for k in corners(parameters)]
-        print(row([name, f"{c['peak']:.5f}", f"{c['peak_hz']:.0f}",
-                   ", ".join(f"{p:.3f}" for p in cs), f"{c['q_at_1khz']:.4f}"]))
+def l1_table(parameters: dict) -> dict:
+    """(L1) per design at each cutoff of (L3), and the designs (L3) chooses."""
+    print(row(["design", "Q cutoff Hz", "peak sigma(Q(I - L T))", "at Hz", "corners",
+               "|Q| at 1 kHz", "(L3)"]))
+    print(row(["---"] * 7))
+    chosen = {name: choose_cutoff(d, parameters)[0] for name, d in DESIGNS.items()}
+    for name, d in DESIGNS.items():
+        for cutoff in (500.0, 300.0):
+            dd = replace(d, q_cutoff=cutoff)
+            c = convergence(dd, parameters)
+            cs = [convergence(dd, k)["peak"] for k in corners(parameters)]
+            print(row([name, f"{cutoff:g}", f"{c['peak']:.5f}", f"{c['peak_hz']:.0f}",
+                       ", ".join(f"{p:.3f}" for p in cs), f"{c['q_at_1khz']:.4f}",
+                       "chosen" if chosen[name].q_cutoff == cutoff else ""]))
+    c = convergence(BASELINE, parameters)
+    cs = [convergence(BASELINE, k)["peak"] for k in corners(parameters)]
+    print(row(["baseline (increment form)", "300 (2nd order)", f"{c['peak']:.5f}",
+               f"{c['peak_hz']:.0f}", ", ".join(f"{p:.3f}" for p in cs),
+               f"{c['q_at_1khz']:.4f}", "fails (L1)"]))
+    return chosen
 
 
 def targets() -> None:
@@ -86,17 +103,18 @@ def targets() -> None:
                        monotonic(m)]))
 
 
-def per_trial(refs: dict, gains: dict[str, dict]) -> dict:
+def per_trial(refs: dict, gains: dict[str, dict], designs: dict) -> dict:
     """The per-trial tables (the update reading the encoder); returns the last signals."""
     last = {}
     for label, parameters in gains.items():
+        chosen = designs[label]
         print(f"\n#### {label}: mean |e_contour| [um] per trial (max at trial {TRIALS}; "
               f"current noise [A] at trial 0 and {TRIALS})\n")
         print(row(["reference", "block", *map(str, range(TRIALS + 1)), f"max {TRIALS}",
                    "noise 0", f"noise {TRIALS}", "sat.", "(L5)"]))
         print(row(["---"] * (TRIALS + 8)))
         for ref, table in refs.items():
-            for name, d in DESIGNS.items():
+            for name, d in chosen.items():
                 t0 = time.perf_counter()
                 tr = run_trials(table, ref, d, TRIALS, parameters=parameters)
                 wall = time.perf_counter() - t0
@@ -112,13 +130,13 @@ def per_trial(refs: dict, gains: dict[str, dict]) -> dict:
     return last
 
 
-def corner_table(table, parameters: dict, last: dict, label: str) -> None:
+def corner_table(table, parameters: dict, last: dict, label: str, designs: dict) -> None:
     print(f"\n#### paper circle, corners ({label}): mean |e_contour| [um]\n")
     print(row(["corner", "block", "plain run", "nominal signal replayed",
                "learned on the corner, trial 5", f"trial {TRIALS}"]))
     print(row(["---"] * 6))
     for corner in corners(parameters):
-        for name, d in DESIGNS.items():
+        for name, d in designs.items():
             u = last[(label, "paper circle", name)]
             tr = run_trials(table, "circle", d, TRIALS, parameters=corner)
             replay = run(shaped(table, u, "circle"), backend="direct", parameters=corner)
@@ -133,18 +151,18 @@ def main() -> None:
     t0 = time.perf_counter()
     tuned = parameters_for(SHIPPED_DIR / "SlidingModeContour.toml", "SlidingModeContour")
     print("### (L1) on the linearized loop, Table 1's gains\n")
-    l1_table({})
+    designs = {"Table 1's gains": l1_table({})}
     print("\n### (L1), tuned gains\n")
-    l1_table(tuned)
+    designs["tuned gains (SlidingModeContour.toml)"] = l1_table(tuned)
     print("\n### Targets: each block against issue 28's baseline, all reading q_true")
     targets()
     refs = references()
     gains = {"Table 1's gains": {}, "tuned gains (SlidingModeContour.toml)": tuned}
     print("\n### Per-trial tables, the update reading the encoder q")
-    last = per_trial(refs, gains)
+    last = per_trial(refs, gains, designs)
     circle = refs["paper circle"]
     for label, parameters in gains.items():
-        corner_table(circle, parameters, last, label)
+        corner_table(circle, parameters, last, label, designs[label])
     c = repetitive_convergence(1.0, 0, 46, {})
     print(f"\n### paper circle (5 laps), RepetitiveControl gain 1, lead 0, 93 taps: (L1) peak "
           f"{c['peak']:.4f}, Q -3 dB {c['q_minus_3db_hz']:.0f} Hz, |Q| at 1 kHz "

@@ -32,3 +32,19 @@ def test_the_peak_at_low_frequency_is_one_minus_gamma():
     # the cutoff's |Q| at 1 kHz: the Butterworth's 1 / (1 + (tan(w/2) / tan(wc/2))^4)
     expected = 1 / (1 + (math.tan(math.pi * 1000 * 1e-4) / math.tan(math.pi * 100 * 1e-4)) ** 4)
     assert c["q_at_1khz"] == pytest.approx(expected, rel=1e-9)
+
+
+def test_l3_chooses_the_largest_cutoff_that_meets_it_and_refuses_by_name():
+    """Table 1's loop: 500 Hz (order 4) meets (L3); its |Q| at 1 kHz is the Butterworth's
+    1 / (1 + (tan(w/2) / tan(wc/2))^8); a cutoff of 2 kHz alone has |Q| near 1 at 1 kHz
+    (> 0.01) and is refused, naming the rule."""
+    from orchestration.learning.convergence import MARGIN, choose_cutoff
+    from orchestration.learning.ilc import LearningError
+
+    d, info = choose_cutoff(LearningDesign(), {}, n=400)
+    assert d.q_cutoff == 500.0 and len(info["peaks"]) == 5 and max(info["peaks"]) <= MARGIN
+    w, wc = math.pi * 1000 * 1e-4, math.pi * 500 * 1e-4
+    assert info["q_at_1khz"] == pytest.approx(1 / (1 + (math.tan(w) / math.tan(wc)) ** 8),
+                                              rel=1e-9)
+    with pytest.raises(LearningError, match=r"no Q cutoff of \[2000.0\] Hz meets .*\(L3\)"):
+        choose_cutoff(LearningDesign(), {}, n=400, cutoffs=(2000.0,))
