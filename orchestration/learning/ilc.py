@@ -122,13 +122,23 @@ def butterworth(design: LearningDesign, h: float) -> tuple[np.ndarray, np.ndarra
     return butter(design.q_order, design.q_cutoff / nyquist)
 
 
+#: The samples mirrored at each end before Q (20 ms at 10 kHz: a few of Q's time constants).
+PADLEN = 200
+
+
 def zero_phase(x: np.ndarray, design: LearningDesign, h: float) -> np.ndarray:
-    """Q of (L3): ``x`` (samples along axis 0) filtered forward and backward (no phase)."""
+    """Q of (L3): ``x`` (samples along axis 0) filtered forward and backward (no phase).
+
+    The ends are mirrored (``padtype="even"``, :data:`PADLEN` samples): the odd extension
+    (scipy's default) keeps the raw end sample in the output, and at the start that sample
+    is the encoder's quantization error alone (the plant starts on the reference at rest),
+    which the next trial then played as a step: on the paper circle the max |e_contour| at
+    the start rose to 0.13 um at trial 10, against 0.04 um with the mirror."""
     from scipy.signal import filtfilt
 
     b, a = butterworth(design, h)
-    return filtfilt(b, a, np.asarray(x, float), axis=0, padtype="odd",
-                    padlen=min(len(x) - 1, 3 * max(len(a), len(b))))
+    x = np.asarray(x, float)
+    return filtfilt(b, a, x, axis=0, padtype="even", padlen=min(len(x) - 1, PADLEN))
 
 
 def lead(e: np.ndarray, p: int) -> np.ndarray:
