@@ -84,8 +84,10 @@ def _reference(reference: Path | None, standard: str | None, paper: str | None,
                    "the true position q_true (a simulation's privilege; issue 28's baseline).")
 @click.option("--lead", type=click.IntRange(0, 50), default=0, show_default=True,
               help="Phase lead [samples].")
-@click.option("--q-cutoff-hz", type=float, default=500.0, show_default=True,
-              help="ILC: the cutoff of Q (a Butterworth run forward and backward) [Hz].")
+@click.option("--q-cutoff-hz", default="500", show_default=True, metavar="HZ|auto",
+              help="ILC: the cutoff of Q (a Butterworth run forward and backward) [Hz]; auto: "
+                   "the largest of 500, 300, 200, 100 Hz meeting docs/learning.md (L3) on the "
+                   "nominal plant and the four corners.")
 @click.option("--q-order", type=click.IntRange(1, 4), default=4, show_default=True,
               help="ILC: the order of Q's Butterworth (each pass).")
 @click.option("--q-taps", type=click.IntRange(0, 5000), default=46, show_default=True,
@@ -113,6 +115,12 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
     if gain_t is not None and learn != "CrossCoupledILC":
         raise click.UsageError("--gain-t is the cross-coupled block's tangential gain: give "
                                "--learn CrossCoupledILC")
+    auto = q_cutoff_hz == "auto"
+    try:
+        q_cutoff = 500.0 if auto else float(q_cutoff_hz)
+    except ValueError:
+        raise click.BadParameter(f"a frequency in Hz or auto expected, got {q_cutoff_hz!r}",
+                                 param_hint="--q-cutoff-hz") from None
     if rc and learned is not None:
         raise click.UsageError("--learned is a table of ILC trials; RepetitiveControl learns in the run")
     files = [TRIALS_CSV, TRIALS_CSV + ".json", PLOT, LAPS_CSV, LAPS_CSV + ".json"]
@@ -135,9 +143,10 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
                 g = 0.7 if gain is None else gain
                 design = {"block": learn, "gamma": g, "gamma_n": g,
                           "gamma_t": 0.5 * g if gain_t is None else gain_t, "lead": lead,
-                          "q_cutoff": q_cutoff_hz, "q_order": q_order,
+                          "q_cutoff": q_cutoff, "q_order": q_order,
                           "filter_u": q_on == "both", "gamma_first": gain_first or None}
-                _iterative(table, name, blocks, parameters, trials, design, signal, learned, out)
+                _iterative(table, name, blocks, parameters, trials, design, signal, learned, out,
+                           auto)
     except (LearningError, ParameterError, RunError, SlaveError) as exc:
         raise click.UsageError(str(exc)) from None
 
@@ -156,8 +165,8 @@ def _write_table(df, path: Path, complete: bool) -> Path:
     return target
 
 
-def _iterative(table, name, blocks, parameters, trials, given, signal, learned, out: Path
-               ) -> None:
+def _iterative(table, name, blocks, parameters, trials, given, signal, learned, out: Path,
+               auto: bool = False) -> None:
     from orchestration.learning.convergence import convergence
     from orchestration.learning.ilc import LearningDesign, check_learned, shaped
     from orchestration.learning.trials import run_trials
@@ -174,6 +183,11 @@ def _iterative(table, name, blocks, parameters, trials, given, signal, learned, 
                               for a in ("x", "y")}).to_numpy()
     design = LearningDesign(**given)
     block = design.block
+    if auto:
+        from orchestration.learning.convergence import choose_cutoff
+
+        design, _ = choose_cutoff(design, parameters, blocks)
+        click.echo(f"(L3) Q cutoff {design.q_cutoff:g} Hz", err=True)
     check = convergence(design, parameters, blocks)
     click.echo(f"(L1) max |Q(1 - L T)| = {check['peak']:.4f} at {check['peak_hz']:.0f} Hz; "
                f"|Q| at 1 kHz = {check['q_at_1khz']:.4f}", err=True)

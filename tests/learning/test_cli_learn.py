@@ -135,3 +135,16 @@ def test_an_fir_longer_than_the_lap_refused_in_one_line(tmp_path):
                   "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
     assert "at least 1005 samples" in res.output and "Traceback" not in res.output
+
+
+def test_q_cutoff_auto_takes_l3s_choice_and_a_bad_value_is_refused(tmp_path):
+    _line(tmp_path / "ref.csv")
+    res = invoke(["--reference", str(tmp_path / "ref.csv"), "--learn", "IterativeLearning",
+                  "--trials", "1", "--q-cutoff-hz", "fast", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "--q-cutoff-hz" in res.output and "'fast'" in res.output
+    res = invoke(["--reference", str(tmp_path / "ref.csv"), "--learn", "IterativeLearning",
+                  "--trials", "1", "--q-cutoff-hz", "auto", "--signal", "q_true",
+                  "--out", str(tmp_path / "o")])
+    assert res.exit_code == 0, res.output
+    assert "(L3) Q cutoff 500 Hz" in res.output  # Table 1's loop: 500 Hz meets (L3)
+    assert pd.read_csv(tmp_path / "o" / "trials.csv")["trial"].tolist() == [0, 1]
