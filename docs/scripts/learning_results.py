@@ -32,7 +32,7 @@ TRIALS = 10
 DELTA = 0.001
 #: Issue 28's plain per-axis baseline: u <- u - 0.7 Q[e], Q 2nd-order 300 Hz, q_true.
 BASELINE = LearningDesign("IterativeLearning", q_cutoff=300.0, q_order=2, filter_u=False,
-                          gamma_first=None)
+                          gamma_first=None, pad="odd")
 DESIGNS = {"IterativeLearning": LearningDesign("IterativeLearning"),
            "CrossCoupledILC": LearningDesign("CrossCoupledILC", gamma_n=0.7, gamma_t=0.35)}
 

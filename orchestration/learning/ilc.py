@@ -64,6 +64,9 @@ class LearningDesign:
         ``gamma_n``, ``gamma_t`` scaled alike); ``None``: ``gamma`` from the first update on.
         (L2) revised: the later gain sets the floor (the encoder's noise re-injected), the
         first only how far trial 1 gets.
+    pad : str
+        How Q extends the ends (:func:`zero_phase`): ``"even"`` (mirrored) or ``"odd"``
+        (scipy's default, issue 28's baseline).
     filter_u : bool
         ``True``: :math:`u_{k+1} = Q[u_k - L e_k]` (Bristow et al.'s form, robust: what Q
         removes decays); ``False``: :math:`u_{k+1} = u_k - Q[L e_k]` (Q on the increment
@@ -79,6 +82,7 @@ class LearningDesign:
     q_order: int = 4
     filter_u: bool = True
     gamma_first: float | None = 1.0
+    pad: str = "even"
 
     def __post_init__(self) -> None:
         if self.block not in ILC_BLOCKS:
@@ -93,6 +97,8 @@ class LearningDesign:
             raise LearningError(f"lead must be a whole number of samples in 0 .. 50, got {self.lead!r}")
         if not (isinstance(self.q_cutoff, float | int) and self.q_cutoff > 0):
             raise LearningError(f"q_cutoff must be a positive frequency in Hz, got {self.q_cutoff!r}")
+        if self.pad not in ("even", "odd"):
+            raise LearningError(f"pad must be 'even' or 'odd', got {self.pad!r}")
         if self.q_order not in (1, 2, 3, 4):
             raise LearningError(f"q_order must be 1 .. 4, got {self.q_order!r}")
 
@@ -138,6 +144,8 @@ def zero_phase(x: np.ndarray, design: LearningDesign, h: float) -> np.ndarray:
 
     b, a = butterworth(design, h)
     x = np.asarray(x, float)
+    if design.pad == "odd":  # scipy's default extension and length (issue 28's baseline)
+        return filtfilt(b, a, x, axis=0)
     return filtfilt(b, a, x, axis=0, padtype="even", padlen=min(len(x) - 1, PADLEN))
 
 

@@ -44,7 +44,8 @@ def test_every_block_at_or_below_the_baseline_at_every_trial_reading_q_true(circ
     default design, trials 0 .. 10, within (L5)'s floor tolerance of 1 nm; trial 10 at or
     below 0.0110 um; no trial above the one before by more than 1 nm."""
     delta = 0.001
-    baseline = LearningDesign(q_cutoff=300.0, q_order=2, filter_u=False, gamma_first=None)
+    baseline = LearningDesign(q_cutoff=300.0, q_order=2, filter_u=False, gamma_first=None,
+                              pad="odd")
     base = run_trials(circle, "circle", baseline, 10, signal="q_true").table
     for design in (LearningDesign(), LearningDesign("CrossCoupledILC", gamma_n=0.7,
                                                     gamma_t=0.35)):
