@@ -24,7 +24,8 @@ singular value of :math:`Q (I - L T)` stays below 1 up to Nyquist, with :math:`Q
 zero-phase filter's real response :math:`|H|^2` and :math:`L` the block's filter
 (:math:`\\gamma z^p`, in the path frame for the cross-coupled block:
 :math:`J^T \\mathrm{diag}(\\gamma_n, \\gamma_t) J z^p`).  The frequency response of
-:math:`C_q (zI - A)^{-1} E` is python-control's (:func:`control.frequency_response`).
+:math:`C_q (zI - A)^{-1} E` is one batched solve (:func:`state_response`), checked against
+python-control's (:func:`control.frequency_response`) in the tests.
 """
 
 from __future__ import annotations
@@ -68,26 +69,33 @@ def loop_response(parameters: Mapping[str, Any], blocks: Mapping[str, str | None
     ``parameters`` are the loop's (``{"Contour.k1": ..., "Plant.M.x": ...}``), ``omega``
     [rad/s] the frequencies.
     """
-    import control
-
     from orchestration.tuning.linearize import linearize
 
     loops = linearize([(parameters, float(th)) for th in directions], blocks=blocks, h=h,
                       reference=True)
     z = np.exp(1j * omega * h)
-    dv = z ** PAPER_V_AHEAD * (z - 1 / z) / (2 * h)
-    da = z ** PAPER_A_AHEAD * (z - 2 + 1 / z) / h ** 2
+    dv = (z ** PAPER_V_AHEAD * (z - 1 / z) / (2 * h))[:, None]
+    da = (z ** PAPER_A_AHEAD * (z - 2 + 1 / z) / h ** 2)[:, None]
     out = np.zeros((len(loops), len(omega), 2, 2), complex)
     for d, lin in enumerate(loops):
-        rows = _position_rows(lin.labels)
-        sys = control.ss(lin.A, lin.E, np.eye(len(lin.A))[rows],
-                         np.zeros((2, lin.E.shape[1])), dt=h)
-        G = np.asarray(control.frequency_response(sys, omega).complex)  # (2 out, 6 in, w)
+        G = state_response(lin.A, lin.E, _position_rows(lin.labels), z)  # (w, 2 out, 6 in)
         for j, a in enumerate(AXES):
             cols = [REFERENCE_SIGNALS.index(f"{s}.{a}") for s in ("q_ref", "v_ref", "a_ref")]
-            out[d, :, :, j] = (G[:, cols[0], :] + G[:, cols[1], :] * dv
-                               + G[:, cols[2], :] * da).T
+            out[d, :, :, j] = G[:, :, cols[0]] + G[:, :, cols[1]] * dv + G[:, :, cols[2]] * da
     return out
+
+
+def state_response(A: np.ndarray, E: np.ndarray, rows: Sequence[int], z: np.ndarray
+                   ) -> np.ndarray:
+    """:math:`C (zI - A)^{-1} E` at each ``z``, ``C`` the state rows ``rows``: shape
+    ``(frequency, len(rows), inputs)``; one batched solve (what python-control's
+    :func:`control.frequency_response` of ``control.ss(A, E, C, 0, dt=h)`` gives, to
+    round-off: ``tests/learning/test_convergence.py`` checks it; without its per-call
+    cost, a fifth of ``contouring learn``'s time)."""
+    n = len(A)
+    X = np.linalg.solve(z[:, None, None] * np.eye(n)[None] - A[None], np.broadcast_to(
+        E.astype(complex), (len(z), *E.shape)))
+    return X[:, list(rows), :]
 
 
 def q_response(design: LearningDesign, omega: np.ndarray, h: float = SAMPLE_PERIOD) -> np.ndarray:

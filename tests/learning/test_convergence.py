@@ -48,3 +48,21 @@ def test_l3_chooses_the_largest_cutoff_that_meets_it_and_refuses_by_name():
                                               rel=1e-9)
     with pytest.raises(LearningError, match=r"no Q cutoff of \[2000.0\] Hz meets .*\(L3\)"):
         choose_cutoff(LearningDesign(), {}, n=400, cutoffs=(2000.0,))
+
+
+def test_the_state_response_is_python_controls():
+    """(L1)'s T from one batched solve equals python-control's frequency response of the
+    same sampled system (the check docs/learning.md names), to round-off."""
+    import control
+
+    from orchestration.learning.convergence import state_response
+    from orchestration.tuning.linearize import linearize
+
+    [lin] = linearize([({}, 0.4)], h=1e-4, reference=True)
+    omega = np.linspace(1.0, math.pi / 1e-4, 97)
+    rows = [0, 3]
+    sys = control.ss(lin.A, lin.E, np.eye(len(lin.A))[rows], np.zeros((2, lin.E.shape[1])),
+                     dt=1e-4)
+    expected = np.moveaxis(np.asarray(control.frequency_response(sys, omega).complex), -1, 0)
+    got = state_response(lin.A, lin.E, rows, np.exp(1j * omega * 1e-4))
+    assert np.allclose(got, expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
