@@ -264,9 +264,13 @@ def _plot(df, path: Path, complete: bool) -> None:
 
 def _repetitive(table, name, blocks, parameters, gain, lead, taps, out: Path) -> None:
     from orchestration.learning.convergence import repetitive_convergence
+    from orchestration.learning.ilc import LearningError
     from orchestration.learning.repetitive import lap_period, run_repetitive
 
-    period = lap_period(table)
+    try:
+        period = lap_period(table)
+    except LearningError as exc:  # named: which reference is not periodic
+        raise LearningError(f"{name}: {exc}") from None
     check = repetitive_convergence(gain, lead, taps, parameters, blocks)
     click.echo(f"(L1) max |Q(1 - L T)| = {check['peak']:.4f} at {check['peak_hz']:.0f} Hz; "
                f"Q: -3 dB at {check['q_minus_3db_hz']:.0f} Hz, |Q| at 1 kHz = "

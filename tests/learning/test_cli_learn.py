@@ -34,7 +34,7 @@ def test_trials_zero_refused(tmp_path):
 def test_rc_on_a_reference_that_is_not_periodic_refused(tmp_path):
     res = invoke([*CIRCLE, "--laps", "1", "--learn", "RepetitiveControl", "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
-    assert "not periodic: it is 1 lap" in res.output
+    assert "standard circle:radius=0.15: the reference is not periodic: it is 1 lap" in res.output
     assert not (tmp_path / "o").exists()
 
 
