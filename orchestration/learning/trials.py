@@ -21,7 +21,7 @@ import pandas as pd
 
 from components.roles import AXES
 from orchestration.learning.ilc import LearningDesign, correction_frame, shaped, update
-from orchestration.results.metrics import contour_error, path_errors, reference_frame
+from orchestration.results.metrics import PathDistance, path_errors, reference_frame
 from orchestration.tuning.constraints import current_noise
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
 
@@ -37,8 +37,8 @@ TRIAL_UNITS: dict[str, str] = {
 UM = 1e6
 
 
-def trial_metrics(df: pd.DataFrame, table: ReferenceTable, u: np.ndarray, h: float
-                  ) -> dict[str, float]:
+def trial_metrics(df: pd.DataFrame, table: ReferenceTable, u: np.ndarray, h: float,
+                  distance: Any = None) -> dict[str, float]:
     """The metrics of one trial's run ``df`` against the original ``table``.
 
     ``e_contour``: the true position's distance to the original path
@@ -46,13 +46,17 @@ def trial_metrics(df: pd.DataFrame, table: ReferenceTable, u: np.ndarray, h: flo
     position's errors in the original reference's frame (Eq. 24, the frame held below
     ``v_min`` as the controller holds it); the current noise of ``docs/tuning.md`` (c)
     (:func:`orchestration.tuning.constraints.current_noise`, the commanded current ``i``);
-    the fraction of steps at the amplifier's limit.
+    the fraction of steps at the amplifier's limit.  ``distance``: the original path's
+    :class:`~orchestration.results.metrics.PathDistance` (the same distances, its k-d tree
+    built once for all the trials), made here if not given.
     """
     n = len(df)
     data = table.data.iloc[:n]
     fed = table.shifted(PAPER_V_AHEAD, PAPER_A_AHEAD).iloc[:n]
     qx, qy = df["q_true.x"].to_numpy(), df["q_true.y"].to_numpy()
-    ec = contour_error(qx, qy, table.data["q_ref.x"].to_numpy(), table.data["q_ref.y"].to_numpy())
+    if distance is None:
+        distance = PathDistance(table.data["q_ref.x"].to_numpy(), table.data["q_ref.y"].to_numpy())
+    ec = distance(qx, qy)
     frame = reference_frame(fed["v_ref.x"].to_numpy(), fed["v_ref.y"].to_numpy())
     e_n, e_t = path_errors(frame, qx, qy, data["q_ref.x"].to_numpy(), data["q_ref.y"].to_numpy())
     from orchestration.results.metrics import summarize
@@ -130,6 +134,7 @@ def run_trials(table: ReferenceTable, name: str, design: LearningDesign, trials:
 
 def _trials(table, name, design, trials, blocks, parameters, backend, signal, u, h, out,
             on_trial, run, learned_before) -> None:
+    distance = PathDistance(table.data["q_ref.x"].to_numpy(), table.data["q_ref.y"].to_numpy())
     for k in range(trials + 1):
         played = table if not u.any() else shaped(table, u, name)
         res = run(played, blocks=blocks, parameters=parameters, backend=backend,
@@ -138,7 +143,7 @@ def _trials(table, name, design, trials, blocks, parameters, backend, signal, u,
         if not res.complete:
             out.complete, out.error = False, res.error
             break
-        row = {"trial": k, **trial_metrics(df, table, u, h), "complete": True}
+        row = {"trial": k, **trial_metrics(df, table, u, h, distance), "complete": True}
         out.metrics.append(row)
         out.signals.append(correction_frame(table, u))
         out.last_u = u
