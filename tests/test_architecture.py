@@ -117,8 +117,10 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "orchestration.tuning.gains": ("orchestration.tuning.tune",
                                    "orchestration.engines.slaves", "components.parameters",
                                    "components.common"),
-    # the benchmark: the tuning's constraints and gains files over the batch backend
+    # the benchmark: the tuning's constraints and gains files over the batch backend; its
+    # learning entries (issue 28) over orchestration.learning
     "orchestration.benchmark": ("orchestration.benchmark", "orchestration.metric_keys",
+                                "orchestration.learning",
                                 "orchestration.tuning", "orchestration.run",
                                 "orchestration.experiments", "orchestration.limits",
                                 "orchestration.engines", "orchestration.system",
