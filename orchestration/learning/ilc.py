@@ -19,7 +19,7 @@ applies :math:`L` per axis; ``CrossCoupledILC`` in the path frame of Eq. 15
 from __future__ import annotations
 
 import hashlib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -58,6 +58,15 @@ class LearningDesign:
         The Butterworth's cutoff [Hz] (one pass; forward and backward it is -6 dB there).
     q_order : int
         The Butterworth's order (each pass).
+    gamma_first : float or None
+        The gain of the first update (after trial 0, where :math:`u_0 = 0`: nothing learned
+        yet to keep), in place of ``gamma`` (the cross-coupled block: in place of
+        ``gamma_n``, ``gamma_t`` scaled alike); ``None``: ``gamma`` from the first update on.
+        (L2) revised: the later gain sets the floor (the encoder's noise re-injected), the
+        first only how far trial 1 gets.
+    pad : str
+        How Q extends the ends (:func:`zero_phase`): ``"even"`` (mirrored) or ``"odd"``
+        (scipy's default, issue 28's baseline).
     filter_u : bool
         ``True``: :math:`u_{k+1} = Q[u_k - L e_k]` (Bristow et al.'s form, robust: what Q
         removes decays); ``False``: :math:`u_{k+1} = u_k - Q[L e_k]` (Q on the increment
@@ -69,23 +78,39 @@ class LearningDesign:
     gamma_n: float = 0.7
     gamma_t: float = 0.7
     lead: int = 0
-    q_cutoff: float = 300.0
-    q_order: int = 2
+    q_cutoff: float = 500.0
+    q_order: int = 4
     filter_u: bool = True
+    gamma_first: float | None = 1.0
+    pad: str = "even"
 
     def __post_init__(self) -> None:
         if self.block not in ILC_BLOCKS:
             raise LearningError(f"block must be one of {list(ILC_BLOCKS)}, got {self.block!r}")
-        for name in ("gamma", "gamma_n", "gamma_t"):
+        for name in ("gamma", "gamma_n", "gamma_t", "gamma_first"):
             value = getattr(self, name)
+            if name == "gamma_first" and value is None:
+                continue
             if not (isinstance(value, float | int) and 0 < value <= 2):
                 raise LearningError(f"{name} must be a gain in (0, 2], got {value!r}")
         if not (isinstance(self.lead, int) and 0 <= self.lead <= 50):
             raise LearningError(f"lead must be a whole number of samples in 0 .. 50, got {self.lead!r}")
         if not (isinstance(self.q_cutoff, float | int) and self.q_cutoff > 0):
             raise LearningError(f"q_cutoff must be a positive frequency in Hz, got {self.q_cutoff!r}")
+        if self.pad not in ("even", "odd"):
+            raise LearningError(f"pad must be 'even' or 'odd', got {self.pad!r}")
         if self.q_order not in (1, 2, 3, 4):
             raise LearningError(f"q_order must be 1 .. 4, got {self.q_order!r}")
+
+    def for_update(self, k: int) -> LearningDesign:
+        """The design of the update after trial ``k`` (0: the first, ``gamma_first``)."""
+        if k != 0 or self.gamma_first is None:
+            return self
+        g = float(self.gamma_first)
+        if self.block == "CrossCoupledILC":
+            return replace(self, gamma_n=g, gamma_t=self.gamma_t * g / self.gamma_n,
+                           gamma_first=None)
+        return replace(self, gamma=g, gamma_first=None)
 
     def describe(self) -> dict:
         """The design as recorded beside the results (units in the keys' docs)."""
@@ -103,13 +128,25 @@ def butterworth(design: LearningDesign, h: float) -> tuple[np.ndarray, np.ndarra
     return butter(design.q_order, design.q_cutoff / nyquist)
 
 
+#: The samples mirrored at each end before Q (20 ms at 10 kHz: a few of Q's time constants).
+PADLEN = 200
+
+
 def zero_phase(x: np.ndarray, design: LearningDesign, h: float) -> np.ndarray:
-    """Q of (L3): ``x`` (samples along axis 0) filtered forward and backward (no phase)."""
+    """Q of (L3): ``x`` (samples along axis 0) filtered forward and backward (no phase).
+
+    The ends are mirrored (``padtype="even"``, :data:`PADLEN` samples): the odd extension
+    (scipy's default) keeps the raw end sample in the output, and at the start that sample
+    is the encoder's quantization error alone (the plant starts on the reference at rest),
+    which the next trial then played as a step: on the paper circle the max |e_contour| at
+    the start rose to 0.13 um at trial 10, against 0.04 um with the mirror."""
     from scipy.signal import filtfilt
 
     b, a = butterworth(design, h)
-    return filtfilt(b, a, np.asarray(x, float), axis=0, padtype="odd",
-                    padlen=min(len(x) - 1, 3 * max(len(a), len(b))))
+    x = np.asarray(x, float)
+    if design.pad == "odd":  # scipy's default extension and length (issue 28's baseline)
+        return filtfilt(b, a, x, axis=0)
+    return filtfilt(b, a, x, axis=0, padtype="even", padlen=min(len(x) - 1, PADLEN))
 
 
 def lead(e: np.ndarray, p: int) -> np.ndarray:
@@ -119,13 +156,17 @@ def lead(e: np.ndarray, p: int) -> np.ndarray:
     return np.concatenate([e[p:], np.repeat(e[-1:], p, axis=0)], axis=0)
 
 
-def update(u: np.ndarray, e: np.ndarray, design: LearningDesign, table: ReferenceTable
-           ) -> np.ndarray:
+def update(u: np.ndarray, e: np.ndarray, design: LearningDesign, table: ReferenceTable,
+           k: int | None = None) -> np.ndarray:
     """:math:`u_{k+1} = Q[u_k - L e_k]` for ``u``, ``e`` of shape ``(samples, 2)`` [m].
 
     ``table`` is the original reference (the cross-coupled block's frame, Eq. 15, from its
-    velocity, held below the contour controller's ``v_min`` like the controller holds it).
+    velocity, held below the contour controller's ``v_min`` like the controller holds it);
+    ``k`` the trial just run (0: the first update takes ``design.gamma_first``); ``None``:
+    the design's gains as they are.
     """
+    if k is not None:
+        design = design.for_update(k)
     e = lead(np.asarray(e, float), design.lead)
     if design.block == "CrossCoupledILC":
         nx, ny = reference_frame(table.data["v_ref.x"].to_numpy(), table.data["v_ref.y"].to_numpy())
