@@ -1,23 +1,14 @@
-"""Build the four FMUs, FMI 2.0 or FMI 3.0: pythonfmu's (or pythonfmu3's) builder, a
-content-tagged copy of ``components``, and a completed, reproducible model description.
+"""Build the catalogue's pythonfmu FMUs, FMI 2.0 or FMI 3.0: pythonfmu's (or pythonfmu3's)
+builder, a content-tagged copy of ``components``, and a completed, reproducible model description.
 
 Both versions come from the block catalogue and the same adapter (:mod:`fmus._adapter`);
-only the slave scripts' base class, the bundled runtime (:data:`RUNTIMES`) and the builder
+only the slave scripts' base class, the bundled runtime (:data:`fmus.vendor.RUNTIMES`) and the builder
 differ (:data:`FMI_VERSIONS`).
 
 Steps of :func:`build_fmus`:
 
-1. **Tag** -- a 12-hex SHA-256 tag of every source that runs inside the FMUs
-   (``components/**/*.py``, its sub-package ``common`` too; the runtime of the FMI
-   version and the slave scripts, which :func:`slave_script` writes from the block
-   catalogue: one class per entry).
-2. **Vendor** -- copy those sources into a staging directory as the package
-   ``contouring_fmus_<tag>`` (``components/`` and the runtime) and the slave modules
-   ``<Name>_<tag>.py``, rewriting their ``from components...`` / ``from fmus...`` imports.
-   pythonfmu imports every slave by module name into the host's one interpreter
-   (``sys.modules``); tagged names cannot collide with the project's own ``components``,
-   with another FMU, or with a build from other sources.  Every import of the vendored
-   code is checked to be standard library, pythonfmu (pythonfmu3) or the package itself.
+1. **Tag** and 2. **Vendor** -- :mod:`fmus.vendor`: the sources that run inside the
+   FMUs, their content tag, and their copy as the package ``contouring_fmus_<tag>``.
 3. **Build** -- :meth:`pythonfmu.FmuBuilder.build_FMU` (``pythonfmu3``'s for FMI 3.0) per
    slave script, with the vendored
    package (and, for TrajectoryReference, the reference table as ``reference.csv``) as
@@ -47,12 +38,9 @@ but the catalogue's), or (TrajectoryReference) carry another table.
 
 from __future__ import annotations
 
-import ast
-import hashlib
 import importlib
 import io
 import json
-import re
 import shutil
 import sys
 import tempfile
@@ -62,13 +50,12 @@ from pathlib import Path
 from typing import Protocol
 from xml.etree import ElementTree as ET
 
-import components
 from components import table as reference_table
 from components.catalogue import spec
 from components.common.atomic import atomic_outputs
 from components.parameters import describe, flatten, with_values
 from components.values import kind_of, to_text
-from fmus import DEFAULT_OUTS, FMI_VERSIONS, FMU_NAMES, PLAYER
+from fmus import DEFAULT_OUTS, FMU_NAMES, PLAYER
 from fmus._adapter import START_FILE
 from fmus.description import (  # re-exported: the build's API (fmus.native.build, the CLI, tests)
     BUILDERS,
@@ -77,128 +64,16 @@ from fmus.description import (  # re-exported: the build's API (fmus.native.buil
     content_guid,
     write_zip,
 )
+from fmus.vendor import (  # re-exported: the build's API (fmus.native.build, tests)
+    PACKAGE_PREFIX,
+    check_fmi_version,
+    fmu_sources,
+    source_tag,
+    vendor,
+)
 
-FMUS_DIR = Path(__file__).resolve().parent
-COMPONENTS_DIR = Path(components.__file__).resolve().parent
-#: The runtime modules of ``fmus/`` bundled into the FMUs of each FMI version.
-RUNTIMES = {2: ("_adapter.py", "_slave.py"), 3: ("_adapter.py", "_slave3.py")}
 TABLE_FILE = reference_table.FILE_NAME
 DEFAULT_OUT = DEFAULT_OUTS[2]
-#: Package-name prefix of the vendored code inside every FMU.
-PACKAGE_PREFIX = "contouring_fmus_"
-
-def check_fmi_version(fmi_version: object) -> int:
-    """``fmi_version`` as 2 or 3.
-
-    Raises
-    ------
-    BuildError
-        For any other value, naming the versions the build makes.
-    """
-    if isinstance(fmi_version, bool) or fmi_version not in FMI_VERSIONS:
-        raise BuildError(f"fmi_version must be one of {list(FMI_VERSIONS)}, got {fmi_version!r}")
-    return int(fmi_version)
-
-
-# -- sources and vendoring ---------------------------------------------------------------
-
-
-def slave_script(name: str, fmi_version: int = 2) -> str:
-    """The slave script of FMU ``name``: one class named after its catalogue entry.
-
-    FMI 3.0 names ``Fmi3Slave`` among the bases: pythonfmu3 finds the class by that text.
-    """
-    spec(name)  # refuses a name the catalogue does not know
-    if check_fmi_version(fmi_version) == 2:
-        imports, bases = "from fmus._slave import CatalogueSlave\n", "CatalogueSlave"
-    else:
-        imports = "from pythonfmu3 import Fmi3Slave\n\nfrom fmus._slave3 import CatalogueSlave\n"
-        bases = "CatalogueSlave, Fmi3Slave"
-    return (f'"""The {name} FMU (FMI {fmi_version}.0): components.catalogue entry {name!r} '
-            f'(written by fmus.build)."""\n\n'
-            f"{imports}\n\n"
-            f"class {name}({bases}):\n"
-            f'    """{name}: declared by the block catalogue."""\n')
-
-
-def _sources(fmi_version: int = 2) -> dict[str, str]:
-    """Vendored path -> text of every source that runs inside the FMUs, sorted."""
-    files = {f"components/{p.relative_to(COMPONENTS_DIR).as_posix()}": p
-             for p in sorted(COMPONENTS_DIR.rglob("*.py"))}
-    for runtime in RUNTIMES[check_fmi_version(fmi_version)]:
-        files[f"fmus/{runtime}"] = FMUS_DIR / runtime
-    missing = [str(p) for p in files.values() if not p.is_file()]
-    if missing:
-        raise BuildError(f"FMU sources missing: {missing}")
-    texts = {key: path.read_text(encoding="utf-8") for key, path in files.items()}
-    texts.update({f"{name}.py": slave_script(name, fmi_version) for name in FMU_NAMES})
-    return dict(sorted(texts.items()))
-
-
-def source_tag(sources: dict[str, str] | None = None, fmi_version: int = 2) -> str:
-    """The 12-hex content tag of the FMU sources (part of every module name in the FMUs).
-
-    The sources of the two FMI versions differ (runtime, slave scripts), so do their tags.
-    """
-    sources = _sources(fmi_version) if sources is None else sources
-    digest = hashlib.sha256()
-    for key, text in sources.items():
-        digest.update(key.encode() + b"\0" + text.encode() + b"\0")
-    return digest.hexdigest()[:12]
-
-
-_IMPORT = re.compile(r"^(\s*)(from|import)\s+(components|fmus)\b")
-
-
-def _rewrite_imports(text: str, package: str, where: str) -> str:
-    """Point ``from components...``/``from fmus...`` imports at the vendored package."""
-    out = []
-    for line_no, line in enumerate(text.splitlines(keepends=True), start=1):
-        match = _IMPORT.match(line)
-        if match:
-            if match.group(2) == "import":
-                raise BuildError(f"{where}:{line_no}: use 'from {match.group(3)}... import ...' "
-                                 f"(a bare import cannot be vendored): {line.strip()}")
-            line = f"{match.group(1)}from {package}.{line[match.start(3):]}"
-        out.append(line)
-    return "".join(out)
-
-
-def _check_imports(text: str, package: str, where: str, builder: str) -> None:
-    """Every import of vendored code is stdlib, the ``builder`` (pythonfmu) or the vendored package."""
-    allowed = set(sys.stdlib_module_names) | {builder, package, "__future__"}
-    for node in ast.walk(ast.parse(text, filename=where)):
-        if isinstance(node, ast.Import):
-            names = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0:
-            names = [node.module or ""]
-        else:
-            continue
-        for name in names:
-            if name.split(".")[0] not in allowed:
-                raise BuildError(f"{where}:{node.lineno}: the FMU code may import only the standard "
-                                 f"library and {builder}, not {name!r}")
-
-
-def _vendor(stage: Path, sources: dict[str, str], tag: str, builder: str = "pythonfmu") -> Path:
-    """Write the vendored package and the slave modules into ``stage``; return the package dir."""
-    package = PACKAGE_PREFIX + tag
-    root = stage / package
-    (root / "components").mkdir(parents=True)
-    (root / "fmus").mkdir()
-    (root / "__init__.py").write_text(
-        f'"""contouring-fmus code bundled in the FMUs (source tag {tag})."""\n', encoding="utf-8"
-    )
-    (root / "fmus" / "__init__.py").write_text('"""The FMU runtime."""\n', encoding="utf-8")
-    for key, text in sources.items():
-        new = _rewrite_imports(text, package, key)
-        _check_imports(new, package, key, builder)
-        if "/" in key:
-            (root / key).parent.mkdir(parents=True, exist_ok=True)  # components/common/
-            (root / key).write_text(new, encoding="utf-8")
-        else:
-            (stage / f"{Path(key).stem}_{tag}.py").write_text(new, encoding="utf-8")
-    return root
 
 
 # -- start values other than the defaults ------------------------------------------------
@@ -452,7 +327,7 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | Table 
              if (texts := start_texts(name, values))}
     if PLAYER in names and reference is None:
         raise BuildError(f"{PLAYER} carries a reference table: pass one (reference=...)")
-    sources = _sources(fmi_version)
+    sources = fmu_sources(fmi_version)
     tag = source_tag(sources)
     builder = BUILDERS[fmi_version][0]
     built: dict[str, Path] = {}
@@ -469,7 +344,7 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | Table 
                                     "stepSize": period}
         stage = Path(tmp) / "stage"
         stage.mkdir()
-        package_dir = _vendor(stage, sources, tag, builder.__name__)
+        package_dir = vendor(stage, sources, tag, builder.__name__)
         for name, texts in start.items():
             (Path(tmp) / "start" / name).mkdir(parents=True)
             (Path(tmp) / "start" / name / START_FILE).write_bytes(_start_file(texts, origin))

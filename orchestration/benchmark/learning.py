@@ -274,16 +274,9 @@ def write_learning(df: pd.DataFrame, out: Path, partial: bool, command: str = ""
     """``learning.csv``, its units and (complete runs) ``learning.md`` (the summary and the
     rows), each written whole; ``.partial`` names for a run cut short."""
     from components.common.atomic import atomic_output
-    from orchestration.benchmark.report import md
-    from orchestration.results import output_path
+    from orchestration.benchmark.report import md, write_table
 
-    paths = []
-    units = pd.DataFrame({"column": list(COLUMNS), "unit": [UNITS.get(c, "") for c in COLUMNS]})
-    for name, data in ((LEARNING, df), (LEARNING_UNITS, units)):
-        target = output_path(out / name, not partial)
-        with atomic_output(target) as tmp:
-            data.to_csv(tmp, index=False)
-        paths.append(target)
+    paths = write_table(df, out, (LEARNING, LEARNING_UNITS), COLUMNS, UNITS, partial)
     if not partial:
         cols = ["learn", "controller", "contour", "size_mm", "feed_mm_s", "plant", "e_plain_um",
                 *(f"after_{k}_um" for k in AFTER), "last_um", "nominal_replayed_um",

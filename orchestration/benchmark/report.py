@@ -231,19 +231,26 @@ def report(df: pd.DataFrame, tuned: Mapping[str | None, Mapping[str, Any]], img:
     return "\n".join(text)
 
 
-def write_rows(df: pd.DataFrame, out: Path, partial: bool) -> list[Path]:
-    """The leaderboard and its units sidecar, complete or ``.partial``; each written whole."""
+def write_table(df: pd.DataFrame, out: Path, names: tuple[str, str],
+                columns: Sequence[str], units: Mapping[str, str], partial: bool) -> list[Path]:
+    """A table and its units sidecar (``names``: the table's file, the sidecar's; ``units``
+    of ``columns``), complete or ``.partial``, each written whole."""
     from components.common.atomic import atomic_output
     from orchestration.results import output_path
 
     paths = []
-    units = pd.DataFrame({"column": list(COLUMNS), "unit": [UNITS.get(c, "") for c in COLUMNS]})
-    for name, data in ((LEADERBOARD, df), (UNITS_FILE, units)):
+    sidecar = pd.DataFrame({"column": list(columns), "unit": [units.get(c, "") for c in columns]})
+    for name, data in zip(names, (df, sidecar), strict=True):
         target = output_path(out / name, not partial)
         with atomic_output(target) as tmp:
             data.to_csv(tmp, index=False)
         paths.append(target)
     return paths
+
+
+def write_rows(df: pd.DataFrame, out: Path, partial: bool) -> list[Path]:
+    """The leaderboard and its units sidecar, complete or ``.partial``; each written whole."""
+    return write_table(df, out, (LEADERBOARD, UNITS_FILE), COLUMNS, UNITS, partial)
 
 
 def stale_partials(out: Path) -> list[Path]:
@@ -281,4 +288,4 @@ def write(df: pd.DataFrame, out: Path, tuned: Mapping[str | None, Mapping[str, A
 
 
 __all__ = ["FIGURES", "LEADERBOARD", "REPORT", "UNITS_FILE", "md", "report", "set_table",
-           "write", "write_rows"]
+           "write", "write_rows", "write_table"]

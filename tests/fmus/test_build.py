@@ -15,9 +15,10 @@ from fmpy.validation import validate_fmu
 
 from components.catalogue import CATALOGUE, UnknownBlockError, spec, variables
 from fmus import FMU_NAMES
-from fmus.build import BuildError, build_fmus, slave_script, stale_fmus
+from fmus.build import BuildError, build_fmus, stale_fmus
 from fmus.description import unit_exponents
 from fmus.portdoc import generated_section, port_tables
+from fmus.vendor import slave_script
 from orchestration.cli import main
 
 pytestmark = pytest.mark.integration

@@ -15,8 +15,9 @@ from fmpy.validation import validate_fmu
 
 from components.catalogue import spec, variables
 from fmus import FMU_NAMES
-from fmus.build import BuildError, build_fmus, slave_script, source_tag, stale_fmus
+from fmus.build import BuildError, build_fmus, source_tag, stale_fmus
 from fmus.portdoc import FMI3_TIME, FMI3_TYPES
+from fmus.vendor import slave_script
 from orchestration.cli import main
 from orchestration.engines.fmu3_slave import fmu3_factory
 from orchestration.engines.slaves import SlaveError
