@@ -47,10 +47,16 @@ def core_for(backend: str, systems: Sequence[System]) -> Any:
     """The loaded core if ``backend`` (``"batch"``, ``"linearize"``) runs on it
     (``CONTOURING_CORE``: :func:`fmus.native.core.for_backend`) and every block of
     ``systems`` has a C implementation; else None (numpy)."""
-    from fmus.native.core import for_backend
+    from fmus.native.core import for_backend, say_python_blocks
 
     core = for_backend(backend)
-    return core if core is not None and natively(core, systems) else None
+    if core is None:
+        return None
+    if natively(core, systems):
+        return core
+    say_python_blocks(backend, sorted({c.kind for s in systems for c in s.components
+                                       if c.kind not in core.blocks}))
+    return None
 
 
 class _Rows:

@@ -193,3 +193,31 @@ def test_no_compiler_one_line_and_the_python_blocks(tmp_path):
     install = subprocess.run([sys.executable, "-m", "fmus.native.core"], env=env, cwd=tmp_path,
                              capture_output=True, text=True, check=True)
     assert install.stdout.count("\n") == 1 and "Python blocks" in install.stdout
+
+
+def test_a_block_with_no_c_law_is_said_once_under_native(monkeypatch, capsys):
+    import fmus.native.core as native_core
+    from orchestration.engines.master import direct_factory
+    from orchestration.engines.slaves import NativeSlave
+
+    monkeypatch.setattr(native_core, "_UNCOVERED", set())
+    monkeypatch.setenv(CORE_ENV, "native")
+    # RepetitiveControl has no C law: the direct backend steps it in Python, and says so
+    assert "RepetitiveControl" not in native_core.for_backend("direct").blocks
+    native_core.say_python_blocks("direct", ["RepetitiveControl"])
+    native_core.say_python_blocks("direct", ["RepetitiveControl"])  # said once
+    native_core.say_python_blocks("batch", ["RepetitiveControl", "RepetitiveControl"])
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == [
+        "contouring: no C law (fmus/native/core) for RepetitiveControl: the direct backend "
+        "runs it on the Python blocks",
+        "contouring: no C law (fmus/native/core) for RepetitiveControl: the batch backend "
+        "runs it on the Python blocks"]
+    # a block with a C law is the core's, and nothing is said of it
+    assert isinstance(direct_factory("Plant", "XYStage"), NativeSlave)
+    assert capsys.readouterr().err == ""
+    # under auto (the default) the fall-back is silent: the same bits either way
+    monkeypatch.setenv(CORE_ENV, "auto")
+    monkeypatch.setattr(native_core, "_UNCOVERED", set())
+    native_core.say_python_blocks("direct", ["RepetitiveControl"])
+    assert capsys.readouterr().err == ""

@@ -11,12 +11,15 @@ from components.catalogue import for_role
 from components.roles import CONTOUR
 from orchestration.cli import main
 
-CONTOURS = ["SlidingModeContour", "CrossCoupledContour", "VariableGainCrossCoupled",
-            "TaskFrameContour", "PolarContour"]
+#: The paper's block and the four it cites, first and in this order; a block added to the
+#: catalogue for the contour role is listed after them (no list here to edit).
+CITED = ["SlidingModeContour", "CrossCoupledContour", "VariableGainCrossCoupled",
+         "TaskFrameContour", "PolarContour"]
+CONTOURS = list(for_role(CONTOUR))
 
 
 def test_lists_the_blocks_with_i_c_outputs_and_their_parameters():
-    assert list(for_role(CONTOUR)) == CONTOURS
+    assert CONTOURS[:len(CITED)] == CITED
     out = CliRunner().invoke(main, ["controllers"])
     assert out.exit_code == 0, out.output
     text = out.output

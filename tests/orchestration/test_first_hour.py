@@ -123,8 +123,15 @@ def test_paper_gives_a_contour_blocks_parameters_to_its_runs_only():
     from orchestration.system import paper_system
     from orchestration.tuning.gains import parameters_for
 
-    for block in [*for_role("Contour"), "none"]:
-        values = {"Plant.M.x": 0.3, **parameters_for(SHIPPED / f"{block}.toml", block)}
+    blocks = [*for_role("Contour"), "none"]
+    shipped = [b for b in blocks if (SHIPPED / f"{b}.toml").is_file()]
+    # the paper's block, the four it cites and the per-axis loop ship tuned gains; a block
+    # added since runs at its defaults until it is tuned
+    assert {"SlidingModeContour", "CrossCoupledContour", "VariableGainCrossCoupled",
+            "TaskFrameContour", "PolarContour", "none"} <= set(shipped)
+    for block in blocks:
+        tuned = parameters_for(SHIPPED / f"{block}.toml", block) if block in shipped else {}
+        values = {"Plant.M.x": 0.3, **tuned}
         for name in CONTROLLERS:
             c = Controller(name)
             loop = c.loop(block)

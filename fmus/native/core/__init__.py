@@ -344,6 +344,7 @@ CORE_CHOICES = ("auto", "native", "python")
 AUTO_NATIVE = ("direct",)
 _SAID: list[str] = []
 _CHOSEN: list[Core] = []
+_UNCOVERED: set[tuple[str, str]] = set()
 
 
 def chosen() -> str:
@@ -392,6 +393,21 @@ def for_backend(backend: str) -> Core | None:
             first = str(exc).splitlines()[0]
             sys.stderr.write(f"contouring: {first}; running on the Python blocks\n")
         return None
+
+
+def say_python_blocks(backend: str, kinds: Sequence[str]) -> None:
+    """Say that ``kinds`` (blocks with no C law in the loaded core) run on the Python blocks
+    of ``backend`` although ``CONTOURING_CORE=native`` asked for the core: one line on
+    stderr, once per process per backend and block (a block of ``components`` need not have
+    a C law: RepetitiveControl, a block just added; the results are the same bits)."""
+    if chosen() != "native":
+        return
+    new = sorted({k for k in kinds if (backend, k) not in _UNCOVERED})
+    if new:
+        _UNCOVERED.update((backend, k) for k in new)
+        sys.stderr.write(f"contouring: no C law (fmus/native/core) for {', '.join(new)}: the "
+                         f"{backend} backend runs {'it' if len(new) == 1 else 'them'} on the "
+                         "Python blocks\n")
 
 
 def main() -> int:
