@@ -21,7 +21,9 @@ columns of :math:`C` zero) is not state and is left out
 A signal and the block memory it duplicates (the
 plant's ``q.x`` and its ``q_meas.x``) are both kept: the realization has one more pole,
 at 0, and the same transfer, so the spectral radius and the input sensitivity are those
-of the numpy analysis (``tests/native/test_core_backends.py``).
+of the numpy analysis (``tests/native/test_core_backends.py``).  The bounds of the
+blocks' faults (the stage's travel) are infinite here (:func:`guard_slots`): the numpy
+analysis tests no faults either.
 """
 
 from __future__ import annotations
@@ -84,6 +86,17 @@ class _CoreRows:
         self.sig[:, slice(*self.st.outputs)] = self.y
 
 
+def guard_slots(kind: str, slots: Any) -> list[int]:
+    """The slots of ``p`` of block ``kind`` that bound a fault (:attr:`components.block.Fault.within`:
+    the stage's ``travel.x``, ``travel.y``).  The linearization measures the law near the
+    line; a candidate's unlimited analysis loop may leave the stage's travel within the
+    warm-up steps, and the C step refuses such a step where the numpy analysis, which tests
+    no faults, goes on: with these bounds infinite both step the same law."""
+    state = getattr(spec(kind), "state", None)
+    within = {f.within for f in (state.faults if state is not None else ()) if f.within}
+    return [i for name, i in slots.items() if name.partition(".")[0] in within]
+
+
 def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order: str, h: float,
                      warmup: int, delta: float) -> list[LinearLoop]:
     """The :class:`~orchestration.tuning.linearize.LinearLoop` of each system on its line
@@ -104,6 +117,7 @@ def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order:
         for m in range(M):
             x0, y0 = block.init(np.ascontiguousarray(p[m]))
             x[m], y[m] = np.frombuffer(x0), np.frombuffer(y0)
+        p[:, guard_slots(st.kind, rows.slot)] = np.inf  # started, then the law without guards
         sig[:, slice(*st.outputs)] = y
         blocks.append(block)
         P.append(p)

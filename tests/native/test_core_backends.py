@@ -221,3 +221,28 @@ def test_a_block_with_no_c_law_is_said_once_under_native(monkeypatch, capsys):
     monkeypatch.setattr(native_core, "_UNCOVERED", set())
     native_core.say_python_blocks("direct", ["RepetitiveControl"])
     assert capsys.readouterr().err == ""
+
+
+def test_the_linearization_on_the_core_steps_the_law_past_the_stages_travel(monkeypatch):
+    """A candidate's analysis loop may leave the travel in the warm-up steps (the tune on
+    the core stopped on it): the C stage refuses such a step, the numpy analysis tests no
+    faults; the linearization on the core takes the travel bound as infinite."""
+    from orchestration.engines.batch_native import _Rows
+    from orchestration.tuning.linearize import linearize
+    from orchestration.tuning.linearize_native import guard_slots
+
+    monkeypatch.setenv(CORE_ENV, "native")
+    from fmus.native.core import for_backend
+
+    core = for_backend("linearize")
+    slots = _Rows(core.blocks["XYStage"], "XYStage", 1e-4).slot
+    assert sorted(guard_slots("XYStage", slots)) == sorted([slots["travel.x"], slots["travel.y"]])
+    dob = _Rows(core.blocks["AccelerationDOB"], "AccelerationDOB", 1e-4).slot
+    assert guard_slots("AccelerationDOB", dob) == []
+    # a travel of 1 nm: the stage is outside it after the first step of the line
+    tight = [({"Plant.travel.x": 1e-9, "Plant.travel.y": 1e-9}, 0.3)]
+    on_core = linearize(tight)[0]
+    monkeypatch.setenv(CORE_ENV, "python")
+    on_numpy = linearize(tight)[0]
+    np.testing.assert_allclose(on_core.D, on_numpy.D, rtol=0, atol=1e-12)
+    assert abs(on_core.spectral_radius - on_numpy.spectral_radius) < 1e-12
