@@ -89,6 +89,10 @@ class Variable:
         return str(self.start)
 
 
+#: Each parameter dataclass's defaults, made once (:meth:`BlockSpec.defaults`).
+_DEFAULTS: dict[type, Any] = {}
+
+
 @dataclass(frozen=True)
 class BlockSpec:
     """One block of the catalogue.
@@ -183,8 +187,12 @@ class BlockSpec:
         return tuple(self.block.OUTPUTS)
 
     def defaults(self) -> Any:
-        """The default parameters (an instance of :attr:`params`)."""
-        return self.params()
+        """The default parameters (an instance of :attr:`params`; made once: the parameter
+        dataclasses are frozen)."""
+        made = _DEFAULTS.get(self.params)
+        if made is None:
+            made = _DEFAULTS[self.params] = self.params()
+        return made
 
     @property
     def description(self) -> str:

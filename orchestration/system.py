@@ -13,7 +13,9 @@ component, the player, named ``"Reference"`` in the paper's loop (``"Reference.q
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -189,9 +191,13 @@ class System:
             changes.setdefault(comp_name, {})[pname] = value
         comps = tuple(
             dataclasses.replace(c, parameters={**c.parameters, **changes.get(c.name, {})})
+            if c.name in changes else c
             for c in self.components
         )
-        return dataclasses.replace(self, components=comps)
+        # the same names, kinds and wiring as this system's, checked when it was made
+        new = copy.copy(self)
+        object.__setattr__(new, "components", comps)
+        return new
 
 
 def open_inputs(components: tuple[Component, ...], connections: tuple[Connection, ...]
@@ -242,6 +248,21 @@ def loop_blocks(blocks: Mapping[str, str | None] | None = None) -> dict[str, str
 
 def paper_system(contour: bool = True, reference: Component | None = None,
                  blocks: Mapping[str, str | None] | None = None) -> System:
+    """The loop of Fig. 4 (:func:`_paper_system`); made once per process for each choice of
+    blocks with the master feeding the reference (a batch, a sweep: thousands of runs of
+    one loop; a :class:`System` is immutable)."""
+    if reference is None:
+        return _fed_loop(bool(contour), tuple(sorted((blocks or {}).items())))
+    return _paper_system(contour, reference, blocks)
+
+
+@functools.lru_cache(maxsize=256)
+def _fed_loop(contour: bool, blocks: tuple[tuple[str, str | None], ...]) -> System:
+    return _paper_system(contour, None, dict(blocks))
+
+
+def _paper_system(contour: bool = True, reference: Component | None = None,
+                  blocks: Mapping[str, str | None] | None = None) -> System:
     """The loop of Fig. 4: each role filled by its block, wired by the ports.
 
     Parameters
@@ -307,7 +328,9 @@ def build_system(
     ``{"Plant.M.x": 0.35, ...}`` and override the start position too.  ``player`` is a
     TrajectoryReference component to play the reference, ``blocks`` the block of a role.
     """
-    start = {f"{PLANT}.q0.{a}": float(table.data[f"q_ref.{a}"].iloc[0]) for a in AXES}
+    data = table.data  # (one element each: no column Series made)
+    start = {f"{PLANT}.q0.{a}": float(data.iat[0, data.columns.get_loc(f"q_ref.{a}")])
+             for a in AXES}
     system = paper_system(contour, player, blocks)
     given = {**start, **reference_circle(system, table, parameters or {}), **(parameters or {})}
     return system.with_parameters(given)

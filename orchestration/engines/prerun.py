@@ -59,11 +59,25 @@ def check_paths(columns: Mapping[str, Sequence[float]], system: System) -> None:
         entry = spec(comp.kind)
         if entry.check_reference is None:
             continue
+        known = default_parameters(comp.kind)
+        own = {k: v for k, v in comp.parameters.items() if k in known}
         try:
-            known = default_parameters(comp.kind)
-            own = {k: v for k, v in comp.parameters.items() if k in known}
-            entry.check_reference(columns, with_values(entry.defaults(), own))
-            continue
+            params = with_values(entry.defaults(), own)
         except ParameterError as exc:
-            message = f"{comp.name} ({comp.kind}): {exc}"
-        raise RunError(message)
+            raise RunError(f"{comp.name} ({comp.kind}): {exc}") from None
+        check_path(columns, comp, params)
+
+
+def check_path(columns: Mapping[str, Sequence[float]], comp: Any, params: Any) -> None:
+    """Component ``comp``'s check of the reference path with its parameter dataclass
+    ``params`` (the batch's, made once per set of values).
+
+    Raises
+    ------
+    RunError
+        ``<component> (<kind>): <what the block refuses>``.
+    """
+    try:
+        spec(comp.kind).check_reference(columns, params)
+    except ParameterError as exc:
+        raise RunError(f"{comp.name} ({comp.kind}): {exc}") from None

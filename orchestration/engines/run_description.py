@@ -41,7 +41,13 @@ from components.parameters import ParameterError
 from components.reference import MAX_LOOK_AHEAD
 from components.roles import REFERENCE
 from fmus import PLAYER
-from orchestration.engines.prerun import RunError, check_paths, check_reference, table_columns
+from orchestration.engines.prerun import (
+    RunError,
+    check_path,
+    check_paths,
+    check_reference,
+    table_columns,
+)
 from orchestration.engines.slaves import check_parameters
 from orchestration.system import (
     EXECUTION_MODES,
@@ -276,11 +282,15 @@ def describe(
     if cache is None:
         check_paths(columns, system)
     else:
+        from orchestration.engines.batch_loop import made_parameters
+
         for comp in system.components:
             if spec(comp.kind).check_reference is None:
                 continue
             key = ("path", id(table), comp.name, comp.kind, tuple(sorted(comp.parameters.items())))
-            _once(cache, key, lambda comp=comp: check_paths(columns, _alone(comp)))
+            # on the parameter dataclass check_values made of these values (made once)
+            _once(cache, key, lambda comp=comp: check_path(columns, comp,
+                                                           made_parameters(comp, cache)))
     if player is not None:
         # what the player plays: the values given, else its parameters (or defaults)
         played = default_parameters(PLAYER) | dict(system.component(REFERENCE).parameters)
@@ -302,13 +312,3 @@ def _once(cache: MutableMapping[Any, Any] | None, key: Any, check: Any) -> Any:
     if error is not None:
         raise error
     return value
-
-
-def _alone(comp: Component) -> System:
-    """A system of ``comp`` alone, every input open (for its own path check)."""
-    return System((comp,), (), (comp.name,),
-                  tuple(f"{comp.name}.{p.name}" for p in spec(comp.kind).inputs))
-
-
-__all__ = ["LOOK_AHEAD", "REFERENCE_SOURCES", "RunDescription", "check_loop", "check_settings",
-           "check_values", "describe", "load_reference"]
