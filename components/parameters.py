@@ -100,6 +100,20 @@ def _walk(params: Any) -> Iterator[ParamInfo]:
             yield _info(f.name, value, f, None)
 
 
+def _types(params: Any) -> dict[str, type]:
+    """The type of each flat-named value of ``params`` (:func:`_walk`'s names, without the
+    rest of each :class:`ParamInfo`: :func:`with_values` runs once per run of a batch)."""
+    out: dict[str, type] = {}
+    for f in dataclasses.fields(params):
+        value = getattr(params, f.name)
+        if dataclasses.is_dataclass(value):
+            for sub in dataclasses.fields(value):
+                out[f"{sub.name}.{f.name}"] = type(getattr(value, sub.name))
+        else:
+            out[f.name] = type(value)
+    return out
+
+
 def _info(name: str, value: Any, f: dataclasses.Field, axis: str | None) -> ParamInfo:
     desc = f.metadata.get("description", "")
     if axis is not None:
@@ -127,7 +141,7 @@ def with_values(params: Any, values: Mapping[str, Any]) -> Any:
     ``int``/``bool`` fields).  Unknown names raise :class:`ParameterError` listing the
     known ones.
     """
-    known = {p.name: p for p in _walk(params)}
+    known = _types(params)
     unknown = [k for k in values if k not in known]
     if unknown:
         raise ParameterError(
@@ -137,7 +151,7 @@ def with_values(params: Any, values: Mapping[str, Any]) -> Any:
     top: dict[str, Any] = {}
     nested: dict[str, dict[str, Any]] = {}
     for name, value in values.items():
-        value = convert(name, value, known[name].type)
+        value = convert(name, value, known[name])
         if "." in name:
             field, axis = name.rsplit(".", 1)
             nested.setdefault(axis, {})[field] = value
