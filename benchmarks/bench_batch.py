@@ -17,7 +17,9 @@ Four sections (issue 13; the fourth issue 27 item 4):
 4. the batch's cost per run against N (100, 1,000, 5,000) under the environment Dask's nanny
    gives its workers: runs/s, peak RSS, minor page faults and system time per batch
    (:func:`scaling`; :func:`scaling_point` takes another tree, e.g. an older commit's
-   files, for a before/after in the same hour).
+   files, for a before/after in the same hour);
+5. the batch metrics alone against N; 6. the cost of a distinct run's description
+   (:func:`description_cost`, also with another tree).
 """
 
 from __future__ import annotations
@@ -185,6 +187,72 @@ def scaling_section() -> tuple[str, pd.DataFrame, str]:
     return "Batch scaling in N: runs/s, memory and page faults", scaling(), notes
 
 
+DESCRIBE_CHILD = r"""
+import json, resource, sys
+import numpy as np
+from orchestration.experiments import EXPERIMENTS
+from orchestration.engines.batch import BatchRun, run_batch
+from trajectory.table import ReferenceTable
+n, steps, distinct = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3] == "distinct"
+full = EXPERIMENTS[0].reference()
+table = ReferenceTable(full.data.iloc[:steps].reset_index(drop=True), full.metadata)
+rng = np.random.default_rng(13)
+def draw():
+    return {"Plant.M.x": rng.uniform(0.27, 0.33), "Plant.M.y": rng.uniform(0.81, 0.99),
+            "Plant.Kt.x": rng.uniform(3.87, 4.73), "Plant.Kt.y": rng.uniform(3.87, 4.73),
+            "Plant.Fc.x": rng.uniform(0.38, 1.52), "Plant.Fc.y": rng.uniform(0.38, 1.52)}
+one = draw()
+runs = [BatchRun(True, draw() if distinct else one) for _ in range(n)]
+run_batch(table, runs[:5])  # imports, the core loaded
+before = resource.getrusage(resource.RUSAGE_SELF)
+out = run_batch(table, runs)
+after = resource.getrusage(resource.RUSAGE_SELF)
+assert all(o.complete for o in out)
+print(json.dumps({"cpu": after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime}))
+"""
+
+
+def description_point(n: int, distinct: bool, tree: str | None = None,
+                      steps: int = 50) -> float:
+    """CPU seconds of one batch of ``n`` runs of ``steps`` steps of the paper circle on the
+    core in a fresh process, each run a distinct stage drawn as the Monte Carlo draws them
+    (``distinct``) or all one stage (the project at ``tree`` on ``PYTHONPATH`` if given)."""
+    import os
+
+    env = {**os.environ, "CONTOURING_CORE": "native"}
+    if tree is not None:
+        env["PYTHONPATH"] = tree
+    out = subprocess.run([sys.executable, "-c", DESCRIBE_CHILD, str(n), str(steps),
+                          "distinct" if distinct else "one"], capture_output=True, text=True,
+                         check=True, env=env, cwd=tree or None).stdout
+    return float(json.loads(out.strip().splitlines()[-1])["cpu"])
+
+
+def description_cost(tree: str | None = None, n: int = 2000) -> pd.DataFrame:
+    """The cost of a run's description (its system, parameter and path checks before the
+    batch: :func:`orchestration.engines.run_description.describe`) when every run is a
+    distinct stage: the CPU per run of ``n`` distinct runs less that of ``n`` runs of one
+    stage, best of 3 each, the same short reference (the steps cost the same in both)."""
+    rows = []
+    for distinct in (True, False):
+        cpu = min(description_point(n, distinct, tree) for _ in range(3))
+        rows.append({"runs": "distinct stages" if distinct else "one stage", "N": n,
+                     "cpu [ms/run]": cpu / n * 1e3})
+    df = pd.DataFrame(rows)
+    df["description [ms/run]"] = df["cpu [ms/run]"] - df["cpu [ms/run]"].iloc[1]
+    return df
+
+
+def description_section() -> tuple[str, pd.DataFrame, str]:
+    notes = ("run_batch of 2,000 runs of the paper circle's first 50 steps on the core, each "
+             "run a distinct stage (M, Kt, Fc per axis drawn as examples/sweeps/montecarlo.toml "
+             "draws them) or all one stage; CPU of the batch alone in a fresh process, best of "
+             "3. The difference is what a distinct run's description costs (its system built, "
+             "its parameters checked, its path checked: each set of values once), the figure "
+             "that bounds a 10,000-run study before any step.")
+    return "Batch: the cost of a distinct run's description", description_cost(), notes
+
+
 def _best_wall(args: list[str], repeats: int = 5) -> float:
     best = float("inf")
     for _ in range(repeats):
@@ -320,4 +388,4 @@ def metrics_scaling() -> tuple[str, pd.DataFrame, str]:
 
 def run() -> list[tuple[str, pd.DataFrame, str]]:
     return [throughput(), startup_and_writing(), end_to_end(), scaling_section(),
-            metrics_scaling()]
+            metrics_scaling(), description_section()]
