@@ -26,6 +26,10 @@ LEARN_BLOCKS = ("IterativeLearning", "CrossCoupledILC", "RepetitiveControl")
 PAPER_REFERENCES = ("circle", "freeform")
 #: The files of ``--out``.
 TRIALS_CSV, LAPS_CSV, PLOT, SIGNAL = "trials.csv", "laps.csv", "error_vs_trial.png", "learned_{k}.csv"
+#: The most trials one command runs (learning settles in about 10: docs/learning.md) and the
+#: most samples of learned signal it writes in all (trials + 1 tables of the reference's
+#: length: some 0.16 kB a sample, so at most about 0.8 GB), so that no input fills the disk.
+MAX_TRIALS, MAX_TRIAL_SAMPLES = 100, 5_000_000
 
 
 def _reference(reference: Path | None, standard: str | None, paper: str | None,
@@ -112,6 +116,10 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
     if not rc and trials < 1:
         raise click.BadParameter(f"must be >= 1 (trial 0 is the plain run; 0 trials learn "
                                  f"nothing), got {trials}", param_hint="--trials")
+    if not rc and trials > MAX_TRIALS:
+        raise click.BadParameter(f"must be at most {MAX_TRIALS} (learning settles in about "
+                                 f"10 trials; each writes its learned signal), got {trials}",
+                                 param_hint="--trials")
     if gain_t is not None and learn != "CrossCoupledILC":
         raise click.UsageError("--gain-t is the cross-coupled block's tangential gain: give "
                                "--learn CrossCoupledILC")
@@ -132,6 +140,12 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
     from orchestration.learning.ilc import LearningError
 
     table, name = _reference(reference, standard, paper, size_mm, feed_mm_s, laps)
+    if not rc and (trials + 1) * len(table) > MAX_TRIAL_SAMPLES:
+        raise click.BadParameter(
+            f"{trials} trials of a {len(table)}-sample reference would write "
+            f"{(trials + 1) * len(table):,} samples of learned signal, more than "
+            f"{MAX_TRIAL_SAMPLES:,}: give at most {MAX_TRIAL_SAMPLES // len(table) - 1} trials",
+            param_hint="--trials")
     parameters = {**gains_parameters(gains, contour_block), **parse_sets(sets)}
     blocks = None if contour_block is None else {"Contour": contour_block}
     try:

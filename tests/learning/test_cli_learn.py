@@ -31,6 +31,23 @@ def test_trials_zero_refused(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def test_trials_that_would_fill_the_disk_refused_before_any_work(tmp_path):
+    from orchestration.cli.learn import MAX_TRIAL_SAMPLES, MAX_TRIALS
+
+    res = invoke([*CIRCLE, "--learn", "IterativeLearning", "--trials", str(MAX_TRIALS + 1),
+                  "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and f"at most {MAX_TRIALS}" in res.output
+    # (trials + 1) * samples may not pass 5,000,000: a 100,000-sample line is allowed
+    # 5e6 / 1e5 - 1 = 49 trials
+    _line(tmp_path / "long.csv", n=100_000)
+    res = invoke(["--reference", str(tmp_path / "long.csv"), "--learn", "IterativeLearning",
+                  "--trials", "50", "--out", str(tmp_path / "o")])
+    assert MAX_TRIAL_SAMPLES == 5_000_000
+    assert res.exit_code == 2 and "give at most 49 trials" in res.output, res.output
+    assert "Traceback" not in res.output
+    assert not (tmp_path / "o").exists()
+
+
 def test_rc_on_a_reference_that_is_not_periodic_refused(tmp_path):
     res = invoke([*CIRCLE, "--laps", "1", "--learn", "RepetitiveControl", "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
