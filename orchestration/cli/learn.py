@@ -74,8 +74,9 @@ def _reference(reference: Path | None, standard: str | None, paper: str | None,
 @click.option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
               help="Parameter value of the loop, e.g. Plant.M.x=0.35 (repeatable).")
 @click.option("--trials", type=int, default=None,
-              help="ILC: the number of learning trials after trial 0, the plain run (>= 1: "
-                   "trials 0 .. N are run). RC: 1 (one run, learning over its laps; the default).")
+              help="ILC: the number of learning trials after trial 0, the plain run (1 .. 100: "
+                   "trials 0 .. N are run; at most 5 M samples of learned signal in all). RC: 1 "
+                   "(one run, learning over its laps; the default).")
 @click.option("--gain", type=float, default=None,
               help="Learning gain gamma [default: 0.7 ILC, 1.0 RC] (CrossCoupledILC: on e_n and e_t).")
 @click.option("--gain-t", type=float, default=None,
