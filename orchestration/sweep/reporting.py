@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -90,19 +91,30 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
         flat = ok[~on_axis] if axis.contour_only else ok.iloc[:0]  # acceleration-only runs
         sub = ok[on_axis] if sweep.combine == "one-at-a-time" or axis.contour_only else ok
         held = []
+        drawn = []  # the other random axes: a scatter shows every run, nothing is averaged
         for other in sweep.axes:
             if other is axis or sweep.combine == "one-at-a-time":
                 continue
             if other.factors and 1.0 in other.values:
                 sub = sub[np.isclose(pd.to_numeric(sub[other.name]), 1.0)]
                 held.append(f"{other.name} at nominal")
+            elif axis.random is not None and other.random is not None:
+                drawn.append(other.name)
             else:
                 held.append(f"mean over {other.name} (band: min-max)")
+        if drawn:
+            held.append(f"each run a point, {len(drawn)} other axes drawn at random too "
+                        f"({', '.join(drawn)})" if len(drawn) > 1 else
+                        f"each run a point, {drawn[0]} drawn at random too")
         if sub.empty:
             continue
         scale, _ = display_scale(axis)
         nrow = math.ceil(len(metrics) / 3)
-        fig, axs = plt.subplots(nrow, 3, figsize=(12, 3.2 * nrow), layout="constrained", squeeze=False)
+        # a fixed grid (constrained layout measured every tick label of every panel: about
+        # half of a figure's time, 0.6 s of 1.2 for nine panels)
+        fig, axs = plt.subplots(nrow, 3, figsize=(12, 3.2 * nrow), squeeze=False)
+        fig.subplots_adjust(left=0.07, right=0.99, bottom=0.28 / nrow, top=1 - 0.3 / nrow,
+                            wspace=0.28, hspace=0.55)
         for k, metric in enumerate(metrics):
             ax = axs[k // 3][k % 3]
             for b_i, base in enumerate(sweep.bases):
@@ -135,8 +147,9 @@ def plot_sweep(sweep: Sweep, df: pd.DataFrame, out_dir: str | Path,
         axs[0][0].legend(fontsize=7)
         if left_out:
             held.append(f"{left_out} runs not ok left out")
-        fig.suptitle(f"{sweep.name}: metrics against {axis.label}"
-                     + (f" ({'; '.join(held)})" if held else ""), fontsize=10)
+        title = (f"{sweep.name}: metrics against {axis.label}"
+                 + (f" ({'; '.join(held)})" if held else ""))
+        fig.suptitle(textwrap.fill(title, 150), fontsize=10)  # (12 in at 10 pt: ~150 chars)
         path = plot_path(out, axis)
         with atomic_output(path) as tmp:
             fig.savefig(tmp, dpi=dpi, format="png")

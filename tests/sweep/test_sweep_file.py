@@ -277,3 +277,34 @@ def test_the_plot_draws_the_acceleration_only_run_flat_across_a_contour_axis(tmp
     (path,) = plot_sweep(s, pd.DataFrame(rows), tmp_path)
     assert path.is_file() and path.stat().st_size > 0
     assert levels == [(1.0, "circle, acceleration (no Contour.k1)")] * len(METRICS)
+
+
+def test_a_random_axis_is_a_scatter_of_every_run_and_its_title_says_so(tmp_path, monkeypatch):
+    """A Monte Carlo axis plots each run as a point: nothing is averaged over the other
+    random axes, so the title may not say so (it said "mean over ... (band: min-max)")."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.figure
+    import pandas as pd
+
+    from orchestration.sweep import METRICS
+    from orchestration.sweep.reporting import plot_sweep
+
+    s = sweep_of({"Plant.M.x": {"uniform": [0.27, 0.33]}, "Plant.M.y": {"uniform": [0.81, 0.99]}},
+                 sweep={**BASE["sweep"], "samples": 3, "seed": 1})
+    rows = [{"base": p.base, "controller": p.controller, "status": "ok", **p.axes,
+             **dict.fromkeys(METRICS, 1.0)} for p in s.points]
+    titles = []
+    real = matplotlib.figure.Figure.suptitle
+
+    def suptitle(self, t, **kwargs):
+        titles.append(t)
+        return real(self, t, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "suptitle", suptitle)
+    paths = plot_sweep(s, pd.DataFrame(rows), tmp_path)
+    assert [p.name for p in paths] == ["plot_Plant_M_x.png", "plot_Plant_M_y.png"]
+    assert titles == [
+        "t: metrics against Plant.M.x [kg] (each run a point, Plant.M.y drawn at random too)",
+        "t: metrics against Plant.M.y [kg] (each run a point, Plant.M.x drawn at random too)"]
