@@ -205,6 +205,15 @@ class BlockSpec:
         return f"{self.summary}, SI units. {self.behaviour} {rule}"
 
 
+def contour_entry(name: str, block: type, params: type, summary: str,
+                  native: bool = True, **extra: Any) -> BlockSpec:
+    """The catalogue entry of a block of the contour role: sampled, fixed-step, with the
+    contour blocks' behaviour text (``native``: the compiled core has its C law; ``extra``:
+    ``check_reference``, ``linear``, ...)."""
+    return BlockSpec(name, block, params, SAMPLED, summary, _CONTOUR_BEHAVIOUR,
+                     fixed_step=True, roles=(CONTOUR,), native=native, **extra)
+
+
 CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
     BlockSpec(
         "XYStage", XYStage, StageParams, CONTINUOUS,
@@ -222,35 +231,30 @@ CATALOGUE: dict[str, BlockSpec] = {spec.name: spec for spec in (
         "holds it over [t, t+h) (zero-order hold, no direct feedthrough).",
         fixed_step=True, roles=(CONTROLLER,), native=True,
     ),
-    BlockSpec(
-        "SlidingModeContour", SlidingModeContour, ContourParams, SAMPLED,
-        "Sliding-mode contour controller, Eqs. 15 and 24-28", _CONTOUR_BEHAVIOUR,
-        fixed_step=True, roles=(CONTOUR,), native=True,
+    contour_entry(
+        "SlidingModeContour", SlidingModeContour, ContourParams,
+        "Sliding-mode contour controller, Eqs. 15 and 24-28",
         linear=lambda p: p.alpha == 1.0 or not p.enabled,  # Eq. 27's |s|^alpha
     ),
-    BlockSpec(
-        "CrossCoupledContour", CrossCoupledContour, CrossCoupledParams, SAMPLED,
+    contour_entry(
+        "CrossCoupledContour", CrossCoupledContour, CrossCoupledParams,
         "Cross-coupled contour controller of Koren (1980, the paper's ref. [4]): a PID on "
         "eps = -sin(theta) e_x + cos(theta) e_y, distributed back with the same coefficients",
-        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,), native=True,
     ),
-    BlockSpec(
-        "VariableGainCrossCoupled", VariableGainCrossCoupled, CrossCoupledParams, SAMPLED,
+    contour_entry(
+        "VariableGainCrossCoupled", VariableGainCrossCoupled, CrossCoupledParams,
         "Variable-gain cross-coupled contour controller of Koren and Lo (1991): the "
         "cross-coupled law with the curvature terms, the curvature from v_ref and a_ref",
-        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,), native=True,
     ),
-    BlockSpec(
-        "TaskFrameContour", TaskFrameContour, TaskFrameParams, SAMPLED,
+    contour_entry(
+        "TaskFrameContour", TaskFrameContour, TaskFrameParams,
         "Task-frame contour controller after the paper's refs. [9], [10]: a PID on each of "
         "e_n, e_t (Eq. 24) with a curvature feed-forward",
-        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,), native=True,
     ),
-    BlockSpec(
-        "PolarContour", PolarContour, PolarParams, SAMPLED,
+    contour_entry(
+        "PolarContour", PolarContour, PolarParams,
         "Polar contour controller after the paper's ref. [11]: a PID on the radial error "
         "r - R about a given centre (circles only)",
-        _CONTOUR_BEHAVIOUR, fixed_step=True, roles=(CONTOUR,), native=True,
         check_reference=check_polar_reference,
         linear=lambda p: not p.enabled,  # a radial loop about a centre: no line to linearize on
     ),
