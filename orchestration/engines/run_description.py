@@ -312,3 +312,7 @@ def _once(cache: MutableMapping[Any, Any] | None, key: Any, check: Any) -> Any:
     if error is not None:
         raise error
     return value
+
+
+__all__ = ["LOOK_AHEAD", "REFERENCE_SOURCES", "RunDescription", "check_loop", "check_settings",
+           "check_values", "describe", "load_reference"]
