@@ -189,3 +189,34 @@ def disk_fault(monkeypatch):
             raise ValueError(f"fault must be 'read-only folder' or 'full disk', got {fault!r}")
 
     return fail
+
+
+def write_gains(path, block, values):
+    """A complete gains file of ``block`` with ``values`` (a placeholder noise constraint)."""
+    from orchestration.tuning import gains as gains_file
+
+    g = gains_file.GainsFile(
+        tune=gains_file.Tune(status="complete", block=block, objective="mean_abs_e_contour_um",
+                             objective_value=1.0),
+        gains=values,
+        constraints={"current_noise": gains_file.Constraint(value=0.1, bound=0.2, unit="A",
+                                                            satisfied=True, active=False)})
+    return gains_file.write(g, path)
+
+
+def write_table1_none(path):
+    """The per-axis loop's gains file at Table 1's Kp, Kv (the benchmark's tuned 'none')."""
+    from components.catalogue import default_parameters
+
+    table1 = default_parameters("AccelerationDOB")
+    return write_gains(path, "none", {f"Controller.{g}.{a}": float(table1[f"{g}.{a}"])
+                                      for g in ("Kp", "Kv") for a in "xy"})
+
+
+def table1_gains_dir(folder):
+    """``folder/gains`` holding only the per-axis loop's gains at Table 1 (the benchmark's
+    --gains-dir for a test that needs no tuned contour block)."""
+    gains = folder / "gains"
+    gains.mkdir()
+    write_table1_none(gains / "none.toml")
+    return gains

@@ -9,34 +9,20 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from components.catalogue import default_parameters
 from orchestration.benchmark import cases as bench_cases
 from orchestration.benchmark import learning as bl
 from orchestration.benchmark.evaluation import TUNED, Entry
 from orchestration.cli import main
-from orchestration.tuning import gains as gains_file
+from tests.conftest import table1_gains_dir
 
 TINY = ["benchmark", "--shapes", "circle", "--feeds-mm-s", "30", "--size-mm", "1",
         "--no-paper", "--quick", "--quiet"]
 
 
-def _table1_none(path):
-    table1 = default_parameters("AccelerationDOB")
-    g = gains_file.GainsFile(
-        tune=gains_file.Tune(status="complete", block="none", objective="mean_abs_e_contour_um",
-                             objective_value=1.0),
-        gains={f"Controller.{k}.{a}": float(table1[f"{k}.{a}"]) for k in ("Kp", "Kv") for a in "xy"},
-        constraints={"current_noise": gains_file.Constraint(value=0.1, bound=0.2, unit="A",
-                                                            satisfied=True, active=False)})
-    return gains_file.write(g, path)
-
-
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("learnbench")
-    gdir = tmp / "gains"
-    gdir.mkdir()
-    _table1_none(gdir / "none.toml")
+    gdir = table1_gains_dir(tmp)
     plain = CliRunner().invoke(main, [*TINY, "--gains-dir", str(gdir), "--out", str(tmp / "a")])
     assert plain.exit_code == 0, plain.output
     learn = CliRunner().invoke(main, [*TINY, "--gains-dir", str(gdir), "--out", str(tmp / "b"),

@@ -29,34 +29,16 @@ from orchestration.benchmark import cases as bench_cases
 from orchestration.benchmark import evaluation as bench_eval
 from orchestration.benchmark import tables
 from orchestration.cli import main
-from orchestration.tuning import gains as gains_file
+from tests.conftest import table1_gains_dir, write_gains, write_table1_none
 
 TINY = ["benchmark", "--shapes", "circle,rounded-square", "--feeds-mm-s", "30", "--size-mm", "1",
         "--no-paper", "--quick", "--quiet"]
 
 
-def _gains(path, block, values):
-    g = gains_file.GainsFile(
-        tune=gains_file.Tune(status="complete", block=block, objective="mean_abs_e_contour_um",
-                             objective_value=1.0),
-        gains=values,
-        constraints={"current_noise": gains_file.Constraint(value=0.1, bound=0.2, unit="A",
-                                                            satisfied=True, active=False)})
-    return gains_file.write(g, path)
-
-
-def _table1_none(path):
-    table1 = default_parameters("AccelerationDOB")
-    return _gains(path, "none", {f"Controller.{g}.{a}": float(table1[f"{g}.{a}"])
-                                 for g in ("Kp", "Kv") for a in "xy"})
-
-
 @pytest.fixture(scope="module")
 def board(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("bench")
-    gdir = tmp / "gains"
-    gdir.mkdir()
-    _table1_none(gdir / "none.toml")
+    gdir = table1_gains_dir(tmp)
     result = CliRunner().invoke(main, [*TINY, "--gains-dir", str(gdir), "--out",
                                                str(tmp / "out")])
     assert result.exit_code == 0, result.output
@@ -148,7 +130,7 @@ def test_a_bad_gains_dir_is_refused_in_one_line(tmp_path):
 
 @pytest.mark.integration
 def test_a_gains_file_for_an_unknown_block_is_refused_in_one_line(tmp_path):
-    _gains(tmp_path / "x.toml", "NoSuchContour", {"Contour.k": 1.0})
+    write_gains(tmp_path / "x.toml", "NoSuchContour", {"Contour.k": 1.0})
     result = CliRunner().invoke(main, [*TINY, "--gains-dir", str(tmp_path),
                                                "--out", str(tmp_path / "o")])
     assert result.exit_code == 2
@@ -159,7 +141,7 @@ def test_a_gains_file_for_an_unknown_block_is_refused_in_one_line(tmp_path):
 def test_an_output_that_is_a_gains_file_is_refused_before_any_work(tmp_path):
     gdir = tmp_path / "gains"
     gdir.mkdir()
-    toml = _table1_none(gdir / "none.toml")
+    toml = write_table1_none(gdir / "none.toml")
     before = Path(toml).read_bytes()
     out = tmp_path / "o"
     out.mkdir()
@@ -174,7 +156,7 @@ def test_an_output_that_is_a_gains_file_is_refused_before_any_work(tmp_path):
 def test_a_gains_file_with_nan_is_refused_counted_and_fails(tmp_path):
     table1 = default_parameters("AccelerationDOB")
     gains = {f"Controller.{g}.{a}": float(table1[f"{g}.{a}"]) for g in ("Kp", "Kv") for a in "xy"}
-    path = _gains(tmp_path / "none.toml", "none", gains)
+    path = write_gains(tmp_path / "none.toml", "none", gains)
     text = Path(path).read_text(encoding="utf-8")
     Path(path).write_text(text.replace(f'"Controller.Kp.x" = {gains["Controller.Kp.x"]!r}',
                                        '"Controller.Kp.x" = nan'), encoding="utf-8")
