@@ -25,6 +25,7 @@ Four sections (issue 13; the fourth issue 27 item 4):
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -62,21 +63,28 @@ print(json.dumps({"wall": wall, "steps": len(table),
 """
 
 
-def _child(backend: str, n: int) -> dict:
-    out = subprocess.run([sys.executable, "-c", CHILD, backend, str(n)], capture_output=True,
-                         text=True, check=True).stdout
+def _child(code: str, *args: object, tree: str | None = None,
+           env: dict[str, str] | None = None) -> dict:
+    """The JSON object a fresh interpreter running ``code`` (with ``args``) prints last: the
+    project at ``tree`` on ``PYTHONPATH`` (its working folder) if given, in ``env`` (default:
+    this process's environment)."""
+    env = dict(os.environ if env is None else env)
+    if tree is not None:
+        env["PYTHONPATH"] = tree
+    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
+                         text=True, check=True, env=env, cwd=tree or None).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
 def throughput() -> tuple[str, pd.DataFrame, str]:
     rows = []
     for backend in ("direct", "fmi"):
-        m = _child(backend, 1)
+        m = _child(CHILD, backend, 1)
         rows.append({"backend": backend, "N": 1, "wall [s]": m["wall"],
                      "runs/s": 1 / m["wall"], "run-steps/s": m["steps"] / m["wall"],
                      "peak RSS [MB]": m["rss_mb"]})
     for n in SIZES:
-        m = _child("batch", n)
+        m = _child(CHILD, "batch", n)
         rows.append({"backend": "batch", "N": n, "wall [s]": m["wall"], "runs/s": n / m["wall"],
                      "run-steps/s": n * m["steps"] / m["wall"], "peak RSS [MB]": m["rss_mb"]})
     df = pd.DataFrame(rows)
@@ -129,18 +137,12 @@ def scaling_point(n: int, tree: str | None = None, nanny: bool = True,
     environment if ``nanny``; ``CONTOURING_CORE`` = ``core`` if given): wall [s], peak RSS,
     minor faults and system time of the batch alone (and its CPU time: on a shared machine
     runs per CPU second vary less with the load than runs per second)."""
-    import os
-
     env = {**os.environ, **(NANNY_ENV if nanny else {})}
     if not nanny:
         env.pop("MALLOC_TRIM_THRESHOLD_", None)
-    if tree is not None:
-        env["PYTHONPATH"] = tree
     if core is not None:
         env["CONTOURING_CORE"] = core
-    out = subprocess.run([sys.executable, "-c", SCALING_CHILD, str(n)], capture_output=True,
-                         text=True, check=True, env=env, cwd=tree or None).stdout
-    m = json.loads(out.strip().splitlines()[-1])
+    m = _child(SCALING_CHILD, n, tree=tree, env=env)
     return {"N": n, "runs/s": n / m["wall"], "runs / CPU s": n / m["cpu"], "wall [s]": m["wall"],
             "peak RSS [MB]": m["rss_mb"], "RSS above start [MB]": m["rss_mb"] - m["rss_start_mb"],
             "RSS above start / run [kB]": (m["rss_mb"] - m["rss_start_mb"]) * 1024 / n,
@@ -217,15 +219,8 @@ def description_point(n: int, distinct: bool, tree: str | None = None,
     """CPU seconds of one batch of ``n`` runs of ``steps`` steps of the paper circle on the
     core in a fresh process, each run a distinct stage drawn as the Monte Carlo draws them
     (``distinct``) or all one stage (the project at ``tree`` on ``PYTHONPATH`` if given)."""
-    import os
-
-    env = {**os.environ, "CONTOURING_CORE": "native"}
-    if tree is not None:
-        env["PYTHONPATH"] = tree
-    out = subprocess.run([sys.executable, "-c", DESCRIBE_CHILD, str(n), str(steps),
-                          "distinct" if distinct else "one"], capture_output=True, text=True,
-                         check=True, env=env, cwd=tree or None).stdout
-    return float(json.loads(out.strip().splitlines()[-1])["cpu"])
+    return float(_child(DESCRIBE_CHILD, n, steps, "distinct" if distinct else "one", tree=tree,
+                        env={**os.environ, "CONTOURING_CORE": "native"})["cpu"])
 
 
 def description_cost(tree: str | None = None, n: int = 2000) -> pd.DataFrame:
