@@ -431,21 +431,19 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
 
         # Jacobi's reads are copies: the writes after the steps must not reach them
         stepping = turns(loop, copy=plans[0].jacobi, fail=fail)
+    if native and len(kept):  # the start; the kernel fills the kept runs' records after it
+        records.observe(0, S)
     if native and not observers:  # the kernel steps a chunk at a time, the metrics observe it
-        if len(kept):  # (the kernel fills the kept runs' records after the start)
-            records.observe(0, S)
         steps, errors = lockstep_native(
-            loop, metrics, lengths, need, {"q_true": q_true_rows, "applied": applied_rows,
-                                           "series": series_rows}, estimates, kept_series,
+            loop, metrics, lengths, col, {"q_true": q_true_rows, "applied": applied_rows,
+                                          "series": series_rows}, estimates, kept_series,
             progress)
     else:  # the plan's loop, a step at a time, shown to every observer
         watchers: list[Any] = [_Metrics(metrics, alive, steps, ref_k, frame_own, which,
                                         estimated, est_rows, q_rows, q_true_rows,
                                         applied_rows)]
-        if len(kept) and not native:  # (the kernel fills a native run's record)
+        if len(kept) and not native:
             watchers.append(records)
-        elif len(kept):
-            records.observe(0, S)
         if series_rows:
             watchers.append(_Series(kept_series, series_rows))
         watchers += observers

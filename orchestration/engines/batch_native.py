@@ -215,7 +215,7 @@ class NativeBatch:
                 for part in self.parts for j in np.flatnonzero(part.kernel.fail_step >= 0)]
 
 
-def lockstep_native(loop: NativeBatch, metrics: Any, lengths: np.ndarray, need: Sequence[int],
+def lockstep_native(loop: NativeBatch, metrics: Any, lengths: np.ndarray, at: Mapping[int, int],
                     rows: Mapping[str, Any], estimates: Callable[..., tuple[Any, Any]],
                     kept_series: np.ndarray, progress: Callable[[int], None] | None
                     ) -> tuple[np.ndarray, list[str | None]]:
@@ -223,13 +223,14 @@ def lockstep_native(loop: NativeBatch, metrics: Any, lengths: np.ndarray, need: 
     steps at a time: the kernel steps every run (:meth:`NativeBatch.advance`) and the
     metrics observe the chunk (``metrics.add_steps``), with no Python per step.
 
-    ``rows`` names the rows of ``S`` the metrics read (``q``, ``q_true``, ``applied``: one
+    ``at`` gives the column of the kernel's copied-out rows (``need`` of
+    :meth:`NativeBatch.start`) that holds each row of ``S``; ``rows`` names the rows of ``S``
+    the metrics read (``q``, ``q_true``, ``applied``: one
     per axis, None for a plant with no applied current; ``series``); ``estimates(k, c,
     before, after)`` gives the chunk's ``(e_n, e_t)``, ``(c, runs)`` each (after the step:
     the controllers' at ``t_k``; before it: the plant's measured position).  Returns each
     run's steps counted and error, as the loop's per-step version does."""
     n, N = loop.n, loop.S.shape[1]
-    at = {int(r): i for i, r in enumerate(need)}
     zero = np.zeros((loop.chunk, N))  # the current of a plant without one
     contour = np.empty((loop.chunk, N))
     ties = np.empty(loop.chunk * N, dtype=np.int64)
