@@ -172,7 +172,6 @@ class RepetitiveControl:
         self._n += 1
         return self._out
 
-
     # the array protocol (components.arrays): a run's lap memory is its own (its table, its
     # lap of a fractional length, read back at its own indices), so N runs step as N of
     # these blocks, each run's outputs its scalar run's bits

@@ -29,12 +29,9 @@ LAP_UNITS = {"lap": "1", "t_start_s": "s", "t_end_s": "s", "mean_abs_e_contour_u
 
 
 def lap_period(table: ReferenceTable) -> float:
-    """The lap period [s] of a reference of several laps of one closed path at one feed.
-
-    From the table's record: ``parameters.laps`` (the trajectory pipeline's and the exact
-    paths'), the path length over all laps (``summary.path_length_m``) and the feed
-    (``parameters.feed``): :math:`T = L / (n_{laps} V)`, the cruise's lap (the ramps at
-    both ends are not periodic; the learning corrects what repeats).
+    """The lap period [s] of ``table`` by the one rule,
+    :func:`orchestration.system.lap_period` (from the table's record of its laps, path
+    length and feed), its refusal as this module's error.
 
     Raises
     ------

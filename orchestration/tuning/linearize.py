@@ -357,7 +357,6 @@ def without_carried(loop: LinearLoop) -> LinearLoop:
                       E=None if loop.E is None else loop.E[k])
 
 
-
 def kept_elements(A: np.ndarray, C: np.ndarray) -> np.ndarray:
     """:attr:`LinearLoop.kept` of stacked loops (``A`` of shape ``(M, n, n)``, ``C`` of
     ``(M, p, n)``): the masks ``(M, n)``, the rule of Changes 4 applied to all at once."""
