@@ -9,7 +9,7 @@ reference path (the paper's definition in Section 2, Fig. 1), not the Eq. 24 est
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -288,10 +288,25 @@ def high_frequency_power(signal: np.ndarray, h: float, f_c: float = NOISE_CUTOFF
     so that a sine of amplitude :math:`A` above :math:`f_c` gives :math:`A^2 / 2` (its RMS
     :math:`A / \\sqrt 2`).  ``h`` is the sample period [s]; NaN for fewer than 2 samples.
     """
+    return high_frequency_powers([signal], h, f_c)[0]
+
+
+def high_frequency_powers(signals: Sequence[np.ndarray], h: float,
+                          f_c: float = NOISE_CUTOFF) -> list[float]:
+    """:func:`high_frequency_power` of each of ``signals``, the series of one length in one
+    periodogram (its rows are the single series' to the bit; each row's sum is its own)."""
     from scipy.signal import periodogram
 
-    x = np.asarray(signal, float)
-    if x.size < 2:
-        return math.nan
-    f, pxx = periodogram(x, fs=1.0 / h, window="hann", scaling="density")
-    return float(np.sum(pxx[f > f_c]) * (f[1] - f[0]))
+    xs = [np.asarray(s, float) for s in signals]
+    out = [math.nan] * len(xs)
+    lengths: dict[int, list[int]] = {}
+    for i, x in enumerate(xs):
+        if x.size >= 2:
+            lengths.setdefault(x.size, []).append(i)
+    for members in lengths.values():
+        f, pxx = periodogram(np.stack([xs[i] for i in members]), fs=1.0 / h, window="hann",
+                             scaling="density", axis=-1)
+        above, df = f > f_c, f[1] - f[0]
+        for i, row in zip(members, pxx, strict=True):
+            out[i] = float(np.sum(row[above]) * df)
+    return out

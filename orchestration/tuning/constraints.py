@@ -26,7 +26,7 @@ import numpy as np
 
 from components.catalogue import default_parameters
 from components.roles import AXES, PLANT
-from orchestration.results.metrics import high_frequency_power
+from orchestration.results.metrics import high_frequency_powers
 from orchestration.tuning.linearize import LinearLoop
 
 #: (a.1): the bound on the peak of |S| (6 dB).
@@ -236,8 +236,19 @@ def current_noise(runs: Sequence[Mapping[str, np.ndarray]], h: float) -> float:
     ``runs`` hold each run's ``"x"`` and ``"y"`` commanded current series; the mean
     squares above the cutoff of the axes and the runs are averaged, then the root taken.
     """
-    powers = [high_frequency_power(run[a], h) for run in runs for a in AXES]
-    return math.sqrt(float(np.mean(powers))) if powers else math.nan
+    return current_noises([runs], h)[0]
+
+
+def current_noises(candidates: Sequence[Sequence[Mapping[str, np.ndarray]]], h: float
+                   ) -> list[float]:
+    """:func:`current_noise` of each candidate's runs, the periodograms of all at once."""
+    series = [[run[a] for run in runs for a in AXES] for runs in candidates]
+    powers = iter(high_frequency_powers([s for each in series for s in each], h))
+    out = []
+    for each in series:
+        mine = [next(powers) for _ in each]
+        out.append(math.sqrt(float(np.mean(mine))) if mine else math.nan)
+    return out
 
 
 def margin(value: float, bound: float) -> float:

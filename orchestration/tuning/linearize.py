@@ -318,43 +318,60 @@ def differences(x1: np.ndarray, i_read: np.ndarray, M: int, delta: float, h: flo
                 labels: tuple[str, ...], n_r: int = 0) -> list[LinearLoop]:
     """The :class:`LinearLoop` of each of ``M`` configurations from the state after the
     step ``x1`` ``(n_x, M R)`` and the commanded current read ``i_read`` ``(2, M R)`` of the
-    moved runs (:func:`perturbations`): central differences; ``n_r`` fed reference signals
-    moved too give :attr:`LinearLoop.E`."""
+    moved runs (:func:`perturbations`): central differences, all configurations at once;
+    ``n_r`` fed reference signals moved too give :attr:`LinearLoop.E`.  Each loop is
+    without the elements it carries untouched and nothing reads (:func:`_carried`)."""
     n_x = len(x1)
     n_in = n_x + len(AXES) + n_r
     R = 2 * n_in + 1
-    reference = n_r > 0
-    out = []
-    for m in range(M):
-        base = m * R
-        plus = base + 1 + 2 * np.arange(n_in)
-        minus = plus + 1
-        dx = (x1[:, plus] - x1[:, minus]) / (2 * delta)
-        di = (i_read[:, plus] - i_read[:, minus]) / (2 * delta)
-        n_d = n_x + len(AXES)
-        out.append(without_carried(LinearLoop(
-            A=dx[:, :n_x], B=dx[:, n_x:n_d], C=di[:, :n_x], D=di[:, n_x:n_d], h=h, labels=labels,
-            E=dx[:, n_d:] if reference else None)))
+    n_d = n_x + len(AXES)
+    plus = 1 + 2 * np.arange(n_in)
+    minus = plus + 1
+
+    def central(v: np.ndarray) -> np.ndarray:
+        """``(rows, M R)`` -> the differences ``(M, rows, n_in)``, configuration-major."""
+        v = v.reshape(len(v), M, R)
+        return np.ascontiguousarray(((v[:, :, plus] - v[:, :, minus]) / (2 * delta))
+                                    .transpose(1, 0, 2))
+
+    dx, di = central(x1), central(i_read)
+    carried = _carried(dx[:, :, :n_x], dx[:, :, n_x:n_d], di[:, :, :n_x])
+    out: list[LinearLoop] = [None] * M  # type: ignore[list-item]
+    for members, keep in _alike(carried, invert=True):
+        k = np.flatnonzero(keep)
+        lab = tuple(label for label, x in zip(labels, keep, strict=True) if x)
+        if len(k) == n_x:  # nothing carried: the loop as measured
+            A, B, C, E = dx[:, :, :n_x], dx[:, :, n_x:n_d], di[:, :, :n_x], dx[:, :, n_d:]
+        else:
+            A = dx[np.ix_(members, k, k)]
+            B = dx[np.ix_(members, k, np.arange(n_x, n_d))]
+            C = di[np.ix_(members, np.arange(len(AXES)), k)]
+            E = dx[np.ix_(members, k, np.arange(n_d, n_in))]
+        for j, m in enumerate(members):
+            g = m if len(k) == n_x else j
+            out[m] = LinearLoop(A=A[g], B=B[g], C=C[g], D=di[m, :, n_x:n_d], h=h, labels=lab,
+                                E=E[g] if n_r else None)
     _reduce_all(out)
     return out
 
 
-def without_carried(loop: LinearLoop) -> LinearLoop:
-    """``loop`` without the elements the step carries untouched and nothing reads (their
-    rows and columns of A the identity's, B's rows and C's columns zero): declared memory
-    the configuration leaves idle (the LuGre bristles with the friction off), not state
-    of this loop.  The rows of ``E`` go with them."""
-    n = len(loop.A)
-    eye = np.eye(n)
-    same = loop.A == eye  # noqa: SIM300 - an array compared with an array
-    carried = (same.all(axis=1) & same.all(axis=0)
-               & (loop.B == 0).all(axis=1) & (loop.C == 0).all(axis=0))
-    if not carried.any():
-        return loop
-    k = ~carried
-    return LinearLoop(A=loop.A[np.ix_(k, k)], B=loop.B[k], C=loop.C[:, k], D=loop.D, h=loop.h,
-                      labels=tuple(lab for lab, keep in zip(loop.labels, k, strict=True) if keep),
-                      E=None if loop.E is None else loop.E[k])
+def _carried(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """The elements each of stacked loops carries untouched and nothing reads (their rows
+    and columns of A the identity's, B's rows and C's columns zero: declared memory the
+    configuration leaves idle, the LuGre bristles with the friction off, not state of this
+    loop); ``A`` ``(M, n, n)``, ``B`` ``(M, n, 2)``, ``C`` ``(M, 2, n)``: masks ``(M, n)``."""
+    same = A == np.eye(A.shape[-1])  # noqa: SIM300 - an array compared with an array
+    return (same.all(axis=2) & same.all(axis=1) & (B == 0).all(axis=2) & (C == 0).all(axis=1))
+
+
+def _alike(masks: np.ndarray, invert: bool = False) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The rows of ``masks`` ``(M, n)`` grouped by value: ``(members, mask)`` per distinct
+    mask (inverted with ``invert``), in order of first appearance."""
+    groups: dict[bytes, list[int]] = {}
+    for m, row in enumerate(masks):
+        groups.setdefault(row.tobytes(), []).append(m)
+    return [(np.array(members), ~masks[members[0]] if invert else masks[members[0]])
+            for members in groups.values()]
 
 
 def kept_elements(A: np.ndarray, C: np.ndarray) -> np.ndarray:
@@ -376,26 +393,35 @@ def kept_elements(A: np.ndarray, C: np.ndarray) -> np.ndarray:
 
 
 def _reduce_all(loops: Sequence[LinearLoop]) -> None:
-    """Each loop's :attr:`~LinearLoop.kept` and :attr:`~LinearLoop.spectral_radius`
-    computed for all at once (one rule application over the stacked loops, one batched
-    eigenvalue solve per reduced size), into the properties' caches: the values the
-    properties compute one loop at a time."""
+    """Each loop's :attr:`~LinearLoop.kept`, :attr:`~LinearLoop.reduced` and
+    :attr:`~LinearLoop.spectral_radius` computed for all at once (one rule application over
+    the stacked loops, the reduced matrices cut from the stack, one batched eigenvalue solve
+    per kept set), into the properties' caches: the values the properties compute one loop
+    at a time."""
     groups: dict[int, list[int]] = {}
     for i, L in enumerate(loops):
         groups.setdefault(len(L.A), []).append(i)
     for n, members in groups.items():
         if n == 0:
             continue
-        keep = kept_elements(np.stack([loops[i].A for i in members]),
-                             np.stack([loops[i].C for i in members]))
-        sizes: dict[int, list[int]] = {}
-        for k, i in enumerate(members):
-            loops[i].__dict__["kept"] = keep[k]  # the cached_property's own cache
-            sizes.setdefault(int(keep[k].sum()), []).append(i)
-        for size, same in sizes.items():
-            if size == 0:
+        A, B, C = (np.stack([getattr(loops[i], name) for i in members]) for name in "ABC")
+        keep = kept_elements(A, C)
+        for s, i in enumerate(members):
+            loops[i].__dict__["kept"] = keep[s]  # the cached_properties' own caches
+        for same, kept in _alike(keep):
+            k = np.flatnonzero(kept)
+            if len(k) == 0:
                 continue
-            A = np.stack([loops[i].reduced.A for i in same])
-            radius = np.max(np.abs(np.linalg.eigvals(A)), axis=1)
-            for i, r in zip(same, radius, strict=True):
-                loops[i].__dict__["spectral_radius"] = float(r)
+            Ak = A[np.ix_(same, k, k)]
+            Bk = B[np.ix_(same, k, np.arange(B.shape[-1]))]
+            Ck = C[np.ix_(same, np.arange(C.shape[1]), k)]
+            radius = np.max(np.abs(np.linalg.eigvals(Ak)), axis=1)
+            named: dict[int, tuple[str, ...]] = {}  # the kept labels of each labelling, once
+            for j, s in enumerate(same):
+                L = loops[members[s]]
+                if id(L.labels) not in named:
+                    named[id(L.labels)] = tuple(lab for lab, x in zip(L.labels, kept, strict=True)
+                                                if x)
+                L.__dict__["reduced"] = LinearLoop(A=Ak[j], B=Bk[j], C=Ck[j], D=L.D, h=L.h,
+                                                   labels=named[id(L.labels)])
+                L.__dict__["spectral_radius"] = float(radius[j])

@@ -17,7 +17,7 @@ the numpy arrays found inside each block's array state:
 An element the step carries untouched and nothing reads (a LuGre bristle state with the
 friction off: its row and column of :math:`A` the identity's, its rows of :math:`B` and
 columns of :math:`C` zero) is not state and is left out
-(:func:`orchestration.tuning.linearize.without_carried`, the numpy analysis's rule too).
+(:func:`orchestration.tuning.linearize.differences`, the numpy analysis's rule too).
 A signal and the block memory it duplicates (the
 plant's ``q.x`` and its ``q_meas.x``) are both kept: the realization has one more pole,
 at 0, and the same transfer, so the spectral radius and the input sensitivity are those
@@ -102,9 +102,9 @@ def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order:
     """The :class:`~orchestration.tuning.linearize.LinearLoop` of each system on its line
     (``refs``: ``(M, warmup + 1, signal)``), the loop on the core."""
     plan = step_plan(systems[0], order)
-    for system in systems[1:]:
-        other = step_plan(system, order)
-        if [(s.kind, s.inputs) for s in other.steps] != [(s.kind, s.inputs) for s in plan.steps]:
+    wiring = [(s.kind, s.inputs) for s in plan.steps]
+    for system in {id(s): s for s in systems[1:]}.values():  # a system shared by directions once
+        if [(s.kind, s.inputs) for s in step_plan(system, order).steps] != wiring:
             raise ValueError("linearize: every configuration must have the same blocks")
     M = len(systems)
     blocks, P, X = [], [], []
@@ -114,8 +114,12 @@ def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order:
         rows = _Rows(block, st.kind, h)
         p = np.stack([rows.row(s.component(st.name).parameters) for s in systems])
         x, y = np.empty((M, block.nx)), np.empty((M, block.ny))
+        started: dict[bytes, tuple[Any, Any]] = {}  # a parameter row's start, made once
         for m in range(M):
-            x0, y0 = block.init(np.ascontiguousarray(p[m]))
+            key = p[m].tobytes()
+            if key not in started:
+                started[key] = block.init(np.ascontiguousarray(p[m]))
+            x0, y0 = started[key]
             x[m], y[m] = np.frombuffer(x0), np.frombuffer(y0)
         p[:, guard_slots(st.kind, rows.slot)] = np.inf  # started, then the law without guards
         sig[:, slice(*st.outputs)] = y

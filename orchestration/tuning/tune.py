@@ -274,15 +274,17 @@ class Problem:
         sims = self.simulate([*gains, *corner_sets], self.blocks, series=series, here=on_cluster)
         robust = self.client.gather(future) if on_cluster else self._linearized(linear_gains)
         evals = []
+        outcomes = [[sims[name][j] for name, _ in self.training] for j in range(len(gains))]
+        complete = [all(o.complete for o in outs) for outs in outcomes]
+        noises = iter(_noises([outs for outs, ok in zip(outcomes, complete, strict=True) if ok],
+                              self.h))
         for j, g in enumerate(gains):
-            outs = [sims[name][j] for name, _ in self.training]
-            complete = all(o.complete for o in outs)
             training = {name: _training_metrics(sims[name][j]) for name, _ in self.training}
-            objective = float(np.mean([t[OBJECTIVE] for t in training.values()])) if complete \
-                else math.inf
+            objective = float(np.mean([t[OBJECTIVE] for t in training.values()])) \
+                if complete[j] else math.inf
             sat = max((t.get("saturated_fraction", math.inf) for t in training.values()),
-                      default=math.inf) if complete else math.inf
-            noise = _noise(outs, self.h) if complete else math.inf
+                      default=math.inf) if complete[j] else math.inf
+            noise = next(noises) if complete[j] else math.inf
             evals.append(Evaluation(g, objective, {
                 "saturated_fraction": (sat, limits.SATURATED_MAX, "1"),
                 "current_noise": (noise, limits.NOISE_RATIO_MAX * self.noise_reference, "A"),
@@ -357,8 +359,13 @@ def _training_metrics(outcome: Any) -> dict[str, float]:
 
 
 def _noise(outcomes: Sequence[Any], h: float) -> float:
-    return limits.current_noise([{a: o.series[c] for a, c in zip(AXES, CURRENT, strict=True)}
-                            for o in outcomes], h)
+    return _noises([outcomes], h)[0]
+
+
+def _noises(candidates: Sequence[Sequence[Any]], h: float) -> list[float]:
+    """(c)'s current noise of each candidate's training outcomes, all at once."""
+    return limits.current_noises([[{a: o.series[c] for a, c in zip(AXES, CURRENT, strict=True)}
+                                   for o in outcomes] for outcomes in candidates], h)
 
 
 def _position_error(outcome: Any, table: ReferenceTable) -> float:

@@ -169,6 +169,21 @@ def test_noise_metric_on_a_synthetic_signal():
     assert limits.current_noise(runs, H) == pytest.approx(A / 2, rel=1e-6)
 
 
+def test_noise_of_many_candidates_at_once_is_each_candidates_own():
+    """current_noises: the periodograms of many series (two lengths) at once give each
+    candidate what current_noise gives it alone, to the bit; a 2 kHz sine of amplitude A
+    on one axis and nothing on the other is A / 2 (the axes' mean squares averaged)."""
+    rng = np.random.default_rng(7)
+    candidates = [[{"x": rng.standard_normal(n), "y": rng.standard_normal(n)} for n in lengths]
+                  for lengths in ((3393, 5992), (5992, 3393), (3393,), ())]
+    t = np.arange(20000) * H
+    sine = 0.3 * np.sin(2 * np.pi * 2000 * t)
+    candidates.append([{"x": sine, "y": np.zeros_like(sine)}])
+    got = limits.current_noises(candidates, H)
+    assert got[:3] == [limits.current_noise(runs, H) for runs in candidates[:3]]
+    assert math.isnan(got[3]) and got[4] == pytest.approx(0.3 / 2, rel=1e-6)
+
+
 def test_active_and_margin():
     assert limits.active(1.97, 2.0) and not limits.active(1.9, 2.0)
     assert limits.margin(3.0, 2.0) == pytest.approx(0.5) and limits.margin(math.nan, 1) == math.inf

@@ -182,3 +182,35 @@ def test_the_batched_reduction_is_each_loops_own():
         assert np.array_equal(L.kept, alone.kept)
         assert L.spectral_radius == pytest.approx(alone.spectral_radius, rel=1e-13)
     assert INTEGRATOR not in loops[0].reduced.labels and INTEGRATOR in loops[2].reduced.labels
+
+
+def test_differences_cut_each_configurations_idle_memory_from_the_stack():
+    """Three configurations differenced at once (differences): the map of each is its own
+    A, B, C, D; an element carried untouched and read by nothing (identity row and column,
+    zero B row and C column) is cut only from the configurations where it is idle."""
+    from orchestration.tuning.linearize import differences, perturbations
+
+    delta, n_x = 1e-6, 3
+    A = [np.array([[0.5, 0.1, 0.0], [0.2, 0.4, 0.0], [0.0, 0.0, 1.0]]),  # s2 idle
+         np.array([[0.5, 0.1, 0.3], [0.2, 0.4, 0.0], [0.0, 0.0, 1.0]]),  # s2 read by s0
+         np.array([[0.9, 0.0, 0.0], [0.0, 0.8, 0.0], [0.0, 0.0, 1.0]])]  # s2 idle
+    B = [np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])] * 3
+    C = [np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])] * 3
+    D = [np.array([[0.0, 0.0], [0.0, 0.0]])] * 3
+    M, n_in = 3, n_x + 2
+    R = 2 * n_in + 1
+    sign = perturbations(n_in, R, M)  # the moved inputs of every run
+    x1 = np.concatenate([A[m] @ sign[:n_x, m * R:(m + 1) * R] * delta
+                         + B[m] @ sign[n_x:, m * R:(m + 1) * R] * delta for m in range(M)], axis=1)
+    i = np.concatenate([C[m] @ sign[:n_x, m * R:(m + 1) * R] * delta
+                        + D[m] @ sign[n_x:, m * R:(m + 1) * R] * delta for m in range(M)], axis=1)
+    loops = differences(x1, i, M, delta, H, ("s0", "s1", "s2"))
+    assert [L.labels for L in loops] == [("s0", "s1"), ("s0", "s1", "s2"), ("s0", "s1")]
+    for m, L in enumerate(loops):
+        k = list(range(len(L.labels)))
+        np.testing.assert_allclose(L.A, A[m][np.ix_(k, k)], atol=1e-9)
+        np.testing.assert_allclose(L.B, B[m][k], atol=1e-9)
+        np.testing.assert_allclose(L.C, C[m][:, k], atol=1e-9)
+        assert L.spectral_radius == pytest.approx(max(abs(np.linalg.eigvals(L.reduced.A))))
+    # the second's s2 (pole 1) feeds s0, which the current reads: kept, its pole counts
+    assert loops[1].reduced.labels == ("s0", "s1", "s2") and loops[1].spectral_radius == pytest.approx(1.0)
