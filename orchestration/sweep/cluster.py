@@ -33,6 +33,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     thread each (a run is pure Python and holds the GIL), no dashboard; it is closed on
     exit.
     """
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -48,7 +49,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
             client.close()
         return
     n = workers or os.cpu_count() or 1
-    with _ctrl_c_deferred():
+    with _ctrl_c_deferred(), dask.config.set(_worker_environ()):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=logging.CRITICAL,
                                preload=[_WORKER_IGNORES_CTRL_C],
@@ -63,6 +64,24 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
             client.close()
     finally:
         cluster.close()
+
+
+def _worker_environ() -> dict[str, Any]:
+    """The Dask configuration of a LocalCluster's worker environment: Dask's, but glibc's
+    own allocator thresholds.
+
+    Dask's nanny sets ``MALLOC_TRIM_THRESHOLD_`` = 64 KiB (to hand memory back to the OS),
+    which also fixes glibc's mmap threshold at 128 KiB: every larger temporary of a batch
+    or a linearization is then a fresh mapping, faulted in page by page and unmapped again
+    (a tune's linearization on a worker spent a third of its time in the kernel).  The
+    workers here are compute processes that live as long as one command: glibc's dynamic
+    thresholds reuse the heap instead.  A value the user's environment sets still reaches
+    the workers (they inherit it)."""
+    import dask
+
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}))
+    environ["MALLOC_TRIM_THRESHOLD_"] = None  # Dask's rule: None unsets a variable
+    return {"distributed.nanny.pre-spawn-environ": environ}
 
 
 #: Preload script of the LocalCluster's workers (Dask runs ``dask_setup`` in each as it
