@@ -116,3 +116,19 @@ def test_a_worker_killed_midway_loses_no_run_and_repeats_none(write_sweep, resum
     pids = [int(w.rsplit(":", 1)[1]) for w in df["worker"]]
     assert pids.count(killed[0]) <= 1, "the killed worker finished at most the run before the kill"
     assert len(read_rows(tmp_path / "out" / "results.csv", sweep.columns)) == len(sweep.points)
+
+
+def test_local_workers_keep_glibcs_malloc_thresholds(monkeypatch):
+    """Dask's nanny sets MALLOC_TRIM_THRESHOLD_ = 65536 in its workers (which fixes glibc's
+    mmap threshold, so every large temporary is page-faulted anew); a LocalCluster of ours
+    leaves it unset and keeps Dask's other settings (one BLAS thread per worker)."""
+    import dask
+
+    from orchestration.sweep.cluster import dask_client
+
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    assert dask.config.get("distributed.nanny.pre-spawn-environ")["MALLOC_TRIM_THRESHOLD_"] == 65536
+    with dask_client(workers=1) as client:
+        env = client.run(lambda: {k: os.environ.get(k) for k in ("MALLOC_TRIM_THRESHOLD_",
+                                                                  "OMP_NUM_THREADS")})
+    assert list(env.values()) == [{"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": "1"}]
