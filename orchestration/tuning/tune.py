@@ -19,6 +19,7 @@ import itertools
 import math
 import os
 import subprocess
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -140,6 +141,43 @@ class Evaluation:
 
 
 @dataclass
+class LinearizationShare:
+    """How a generation's linearization is split when a Dask client is given: the cluster
+    linearizes the first candidates while this process runs the generation's batch, then
+    this process linearizes the rest (:attr:`here`, a fraction), so that both finish
+    together.  Each candidate's constraints are its own (its loops are linearized and
+    their |S| peaks computed each on its own, the same bits in any batch), so the split
+    changes when the numbers come, not which.
+
+    :meth:`learn` sets the fraction from a generation's measured times: the batch ``S`` and
+    the seconds a candidate's linearization takes here (``r_h``) and on the cluster
+    (``r_c``, measured there), both ends finishing together when
+    :math:`S + r_h k = r_c (n - k)`."""
+
+    here: float = 0.0
+
+    def split(self, n: int) -> int:
+        """The number of the ``n`` candidates to linearize here."""
+        return min(n, max(0, round(self.here * n)))
+
+    def learn(self, n: int, n_here: int, batch_s: float, here_s: float, there_s: float) -> None:
+        """The fraction for the next generation from this one's times [s]."""
+        rate_there = there_s / (n - n_here) if n > n_here else None
+        rate_here = here_s / n_here if n_here else rate_there
+        rate_there = rate_here if rate_there is None else rate_there
+        if not rate_here or not rate_there:
+            return
+        k = (rate_there * n - batch_s) / (rate_here + rate_there)
+        self.here = min(1.0, max(0.0, k / n))
+
+
+def timed(function: Callable[..., Any], *args: Any) -> tuple[Any, float]:
+    """``function(*args)`` and the seconds it took (where it ran)."""
+    start = time.perf_counter()
+    return function(*args), time.perf_counter() - start
+
+
+@dataclass
 class Problem:
     """What is tuned, on what, under which bounds."""
 
@@ -161,6 +199,8 @@ class Problem:
     learn: str | None = None
     #: Training reference name -> the learning block's parameters for it (:meth:`play`).
     played: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    #: With a :attr:`client`: the part of a generation's linearization done here.
+    share: LinearizationShare = field(default_factory=LinearizationShare)
 
     def __post_init__(self) -> None:
         # the run description's settings, refused as run() and run_batch() refuse them
@@ -254,7 +294,7 @@ class Problem:
         One batch holds the candidates' training runs and, for a candidate whose law has no
         linearization, its four corners of (a) (simulated); with a Dask client the
         linearization of the others runs on the cluster while this process runs the
-        batch."""
+        batch, and this process takes :attr:`share` of it after the batch."""
         gains = [dict(g) for g in gains]
         # a loop with a learning block has no linearization (it learns over the laps): its
         # (a) is simulated at the four corners, each learning on its own plant
@@ -264,15 +304,24 @@ class Problem:
         corner_sets = [c for j in nonlinear for c in limits.corners({**self.base, **gains[j]})]
         linear_gains = [g for g, ok in zip(gains, linear, strict=True) if ok]
         series = (*CURRENT, *POSITION) if corner_sets else CURRENT
-        # with a cluster, it linearizes while this process runs the batch (measured on the
-        # 2-core machine: a batch step costs about the same for 40 runs as for 80, and a
-        # batch ran 1.6x slower in a Dask worker than here, so splitting the batch gained
-        # nothing; the linearization's larger arrays run there as here)
+        # with a cluster, it linearizes while this process runs the batch, then this
+        # process linearizes its share (LinearizationShare; measured on the 2-core machine:
+        # a batch step costs about the same for 40 runs as for 80, so the batch is not split)
         on_cluster = self.client is not None and bool(linear_gains)
-        future = self.client.submit(linearized_constraints, self.block, dict(self.base),
-                                    linear_gains, pure=False) if on_cluster else None
+        n_here = self.share.split(len(linear_gains)) if on_cluster else len(linear_gains)
+        cut = len(linear_gains) - n_here
+        there, mine = linear_gains[:cut], linear_gains[cut:]
+        future = self.client.submit(timed, linearized_constraints, self.block, dict(self.base),
+                                    there, pure=False) if there else None
+        start = time.perf_counter()
         sims = self.simulate([*gains, *corner_sets], self.blocks, series=series, here=on_cluster)
-        robust = self.client.gather(future) if on_cluster else self._linearized(linear_gains)
+        batch_s = time.perf_counter() - start
+        robust_here = self._linearized(mine)
+        here_s = time.perf_counter() - start - batch_s
+        robust_there, there_s = self.client.gather(future) if there else ([], 0.0)
+        robust = [*robust_there, *robust_here]
+        if on_cluster:
+            self.share.learn(len(linear_gains), n_here, batch_s, here_s, there_s)
         evals = []
         outcomes = [[sims[name][j] for name, _ in self.training] for j in range(len(gains))]
         complete = [all(o.complete for o in outs) for outs in outcomes]

@@ -391,6 +391,13 @@ def test_a_generation_with_a_cluster_gives_the_same_outcomes(short_reference):
     on_cluster, here = split.simulate(sets, split.blocks), local.simulate(sets, local.blocks)
     assert client.submitted == 1 + 3
     assert [o.metrics for o in on_cluster["short"]] == [o.metrics for o in here["short"]]
+    # half the linearization here after the batch, the first half on the cluster: the same
+    shared = Problem(None, training, noise_reference=0.05, client=_InlineClient())
+    shared.share.here = 0.5
+    c = shared.evaluate(X)
+    assert [e.constraints for e in a] == [e.constraints for e in c]
+    assert [e.peaks for e in a] == [e.peaks for e in c]
+    assert 0.0 <= shared.share.here <= 1.0  # learnt from this generation's times
 
 
 def test_training_references_share_one_batch_with_the_outcomes_of_each_alone(short_reference):
@@ -448,3 +455,20 @@ def test_polar_trains_on_the_circle_alone_by_default(monkeypatch, tmp_path, shor
     assert result.exit_code == 2
     assert "--train: PolarContour refuses the training run freeform" in result.output
     assert not (tmp_path / "g.toml").exists()
+
+
+def test_linearization_share_balances_the_two_ends():
+    """Both ends finish together: S + r_h k = r_c (n - k).  n = 40, S = 0.4 s, 0.02 s a
+    candidate at both ends: k = (0.8 - 0.4) / 0.04 = 10, a quarter here; a batch longer
+    than the whole linearization leaves none here; no candidate here yet: the cluster's
+    rate stands for both."""
+    from orchestration.tuning.tune import LinearizationShare
+
+    share = LinearizationShare()
+    assert share.split(40) == 0
+    share.learn(40, 0, batch_s=0.4, here_s=0.0, there_s=0.8)
+    assert share.here == pytest.approx(0.25) and share.split(40) == 10
+    share.learn(40, 10, batch_s=0.4, here_s=0.1, there_s=0.9)  # r_h 0.01, r_c 0.03
+    assert share.here == pytest.approx((0.03 * 40 - 0.4) / 0.04 / 40)
+    share.learn(40, 10, batch_s=5.0, here_s=0.2, there_s=0.6)
+    assert share.here == 0.0
