@@ -9,6 +9,7 @@ in ``metadata``.  Per-axis parameters live in a nested dataclass per axis (field
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Iterator, Mapping
 from typing import Any
@@ -43,26 +44,43 @@ def validate(obj: Any, prefix: str = "") -> None:
     ParameterError
         Naming the parameter (with its flat name) and what was expected.
     """
-    for f in dataclasses.fields(obj):
-        check_value(f, getattr(obj, f.name), f"{prefix}{f.name}")
+    for name, rule in _rules(type(obj)):
+        _check(rule, getattr(obj, name), f"{prefix}{name}")
 
 
 def check_value(f: dataclasses.Field, value: Any, name: str) -> None:
     """Check one value of field ``f`` against its metadata; errors call it ``name``."""
-    meta = f.metadata
-    if "choices" in meta:
-        if value not in meta["choices"]:
-            raise ParameterError(
-                f"parameter {name!r} must be one of {list(meta['choices'])}, got {value!r}"
-            )
+    _check(_rule(f.metadata), value, name)
+
+
+#: A field's checks: its choices (or None), whether it must be > 0, whether >= 0.
+_Rule = tuple[Any, bool, bool]
+
+
+def _rule(meta: Mapping[str, Any]) -> _Rule:
+    return meta.get("choices"), bool(meta.get("positive")), bool(meta.get("nonnegative"))
+
+
+@functools.cache
+def _rules(cls: type) -> tuple[tuple[str, _Rule], ...]:
+    """Each field of a parameter dataclass with its checks, read from its metadata once (a
+    batch or a sweep validates a dataclass per run)."""
+    return tuple((f.name, _rule(f.metadata)) for f in dataclasses.fields(cls))
+
+
+def _check(rule: _Rule, value: Any, name: str) -> None:
+    choices, positive, nonnegative = rule
+    if choices is not None:
+        if value not in choices:
+            raise ParameterError(f"parameter {name!r} must be one of {list(choices)}, got {value!r}")
         return
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return
     if not math.isfinite(value):
         raise ParameterError(f"parameter {name!r} must be a finite number, got {value!r}")
-    if meta.get("positive") and not value > 0:
+    if positive and not value > 0:
         raise ParameterError(f"parameter {name!r} must be > 0, got {value!r}")
-    if meta.get("nonnegative") and not value >= 0:
+    if nonnegative and not value >= 0:
         raise ParameterError(f"parameter {name!r} must be >= 0, got {value!r}")
 
 
