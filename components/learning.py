@@ -133,8 +133,12 @@ class RepetitiveControl:
             n = len(c)
             base = n - self.lap_samples - self.params.taps
             lead, g = self.params.lead, self.params.gain
-            c.append(sum(w * (self._at(c, base + j) - g * self._at(e, base + j + lead))
-                         for j, w in enumerate(self.w)))
+            # added left to right from 0.0 (not sum(): Python 3.12 compensates a float
+            # sum, 3.11 does not; this is 3.11's, on every version, as the C FMU's)
+            total = 0.0
+            for j, w in enumerate(self.w):
+                total += w * (self._at(c, base + j) - g * self._at(e, base + j + lead))
+            c.append(total)
         return c[k] if k >= 0 else 0.0
 
     def _outputs(self, n: int) -> list[float]:
