@@ -106,7 +106,8 @@ def run() -> list[tuple[str, pd.DataFrame, str]]:
          f"{NATIVE_STEPS} steps (pythonfmu: best of 2 of {PYTHON_STEPS}, libpython preloaded, "
          "which it needs to load at all). Per step: one fmi2SetReal of all inputs, fmi2DoStep, "
          "one fmi2GetReal of all outputs. law_alone_us: the block's BlockInfo.step alone in the same "
-         "binary (benchmarks/native_law.c; 0 for the player, which has none): the rest is the FMI "
+         "binary (benchmarks/native_law.c; 0 for the table blocks, the player and "
+         "RepetitiveControl, which have none): the rest is the FMI "
          "layer and the calls. *_cpu_*: the host process's CPU time per step (CLOCK_PROCESS_CPUTIME_ID), "
          "what the step costs when the shared machine's other work takes the cores from it; "
          "target_met reads it. Target: < 1 us per block per step."),

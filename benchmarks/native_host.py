@@ -32,7 +32,7 @@ def compile_host(exe: Path, source: Path = SOURCE) -> Path:
 
 
 def law_ns(law: Path, library: Path, steps: int) -> tuple[float, float]:
-    """ns per step of the block's law alone in the FMU binary ``library`` (0: the player):
+    """ns per step of the block's law alone in the FMU binary ``library`` (0: a table block):
     wall time and the process's CPU time (the steadier figure on a shared machine)."""
     done = subprocess.run([str(law), str(library), str(steps)], capture_output=True, text=True,
                           check=True)

@@ -5,7 +5,8 @@
  *
  * dlopen the FMU's binary, take its `MODEL` (fmus/native/fmi/model.h), init the block at the
  * FMU's start values and step it STEPS times on native_host.c's inputs.  Prints one line:
- * "ok steps=N ns_per_step=T".  The player (no BlockInfo) prints "ok steps=0 ns_per_step=0".
+ * "ok steps=N ns_per_step=T".  A table block (no BlockInfo: the player, RepetitiveControl)
+ * prints "ok steps=0 ns_per_step=0".
  */
 #include <dlfcn.h>
 #include <math.h>

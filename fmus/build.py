@@ -216,14 +216,16 @@ def stale_fmus(fmu_dir: str | Path, reference: str | Path | None = None,
         except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
             return False
 
-    # a folder of native FMUs holds the blocks with a C law: one without (RepetitiveControl)
-    # is no native build's to make, so it is not stale there
+    # a folder of native FMUs holds the blocks with a C law (fmus.native.build.native_blocks:
+    # the core's laws and the table blocks' C files, today every FMU): a block without one
+    # would be no native build's to make, so it is not stale there
     return tuple(name for name in _made_by(fmu_dir) if not current(name))
 
 
 def _made_by(fmu_dir: str | Path) -> tuple[str, ...]:
     """The FMUs a build of ``fmu_dir``'s kind makes: every one, or for a folder of native
-    FMUs (its generator the native build's) the blocks with a C law."""
+    FMUs (its generator the native build's) the blocks with a C law
+    (:func:`fmus.native.build.native_blocks`)."""
     from fmus.native.build import GENERATOR, native_blocks
 
     for path in sorted(Path(fmu_dir).glob("*.fmu")):

@@ -12,7 +12,9 @@ the inputs, outputs and time), the FMI 2.0 ``SourceFiles`` (FMI 3.0:
 The FMU (the Reference-FMUs pattern):
 
 - ``sources/``: the shared FMI layer (``fmus/native/fmi``: ``model.h``, ``instance.c``,
-  ``fmi2.c`` or ``fmi3.c``; the player ``player.c`` for TrajectoryReference), the block's C
+  ``fmi2.c`` or ``fmi3.c``; for a block that plays a table its C file, :data:`TABLE_LAWS`:
+  ``player.c`` for TrajectoryReference, ``repetitive.c`` for RepetitiveControl, with the
+  table reader ``table.c``), else the block's C
   law and the core's shared files (``fmus/native/core``), its layout header
   ``<Block>_layout.h`` (:mod:`fmus.native.layout`) and the two generated files of the
   model: ``config.h`` (name, token) and ``model.c`` (the variable table by value reference,
@@ -90,12 +92,18 @@ def _block_sources() -> dict[str, str]:
     return found
 
 
+#: The blocks that play a table, and the stem of their C file in ``fmus/native/fmi`` (the
+#: ModelDesc hooks of ``model.h``: :func:`fmus.native.model_c.table_hooks`) in place of a law
+#: of the core.
+TABLE_LAWS = {PLAYER: "player", "RepetitiveControl": "repetitive"}
+
+
 def native_blocks() -> tuple[str, ...]:
-    """The catalogue blocks a native FMU can be built of, in catalogue order: the player and
-    every block whose C law the core has (a ``const BlockInfo <Block>_info`` in
-    ``fmus/native/core``)."""
+    """The catalogue blocks a native FMU can be built of, in catalogue order: the blocks that
+    play a table (:data:`TABLE_LAWS`) and every block whose C law the core has (a
+    ``const BlockInfo <Block>_info`` in ``fmus/native/core``)."""
     laws = _block_sources()
-    return tuple(n for n in NAMES if n == PLAYER or n in laws)
+    return tuple(n for n in NAMES if n in TABLE_LAWS or n in laws)
 
 
 def _generated(include: str) -> str | None:
@@ -135,13 +143,14 @@ def _closure(roots: Iterable[tuple[str, bytes]]) -> dict[str, bytes]:
 
 def _sources(name: str, fmi_version: int, root: ET.Element) -> dict[str, bytes]:
     """``sources/`` of a native FMU but ``config.h``: the layer, the law, layouts, model.c."""
-    layer = ["instance.c", f"fmi{fmi_version}.c"] + (["player.c"] if name == PLAYER else [])
+    table_law = TABLE_LAWS.get(name)
+    layer = ["instance.c", f"fmi{fmi_version}.c"] + ([f"{table_law}.c"] if table_law else [])
     roots = [(f, (FMI_DIR / f).read_bytes()) for f in layer]
-    if name != PLAYER:
+    if table_law is None:
         law = _block_sources()[name]
         roots.append((law, (CORE_DIR / law).read_bytes()))
     lay = block_layout.layout(name)
-    roots.append(("model.c", model_c(lay, root, fmi_version, name == PLAYER).encode()))
+    roots.append(("model.c", model_c(lay, root, fmi_version, table_law).encode()))
     files = _closure(roots)
     files.pop("config.h", None)  # written with the token
     return dict(sorted(files.items()))

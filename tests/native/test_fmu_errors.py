@@ -7,91 +7,15 @@ from __future__ import annotations
 import math
 
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-)
-from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+
+from tests.native.conftest import DISCARD, ERROR, Instance, refused
 
 pytestmark = pytest.mark.integration
-
-DISCARD, ERROR = 2, 3
-
-
-class Instance:
-    """One native FMU instance driven through fmpy by variable names, its log kept."""
-
-    def __init__(self, fmu_dir, name, tmp_path, version, token=None):
-        unzip = extract(str(fmu_dir / f"{name}.fmu"), unzipdir=str(tmp_path / f"{name}{version}"))
-        self.md = md = read_model_description(unzip)
-        self.version = version
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
-        self.log: list[str] = []
-        guid = token or (md.guid if version == 2 else md.instantiationToken)
-        cls = FMU2Slave if version == 2 else FMU3Slave
-        self.fmu = cls(guid=guid, unzipDirectory=unzip, instanceName="t",
-                       modelIdentifier=md.coSimulation.modelIdentifier)
-        if version == 2:
-            from fmpy import calloc, free
-
-            self._cb = cb = fmi2CallbackFunctions()
-            cb.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg:
-                                               self.log.append(msg.decode()))
-            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            self.fmu.instantiate(callbacks=cb, loggingOn=True)
-        else:
-            self._cb = fmi3LogMessageCallback(lambda env, status, cat, msg:
-                                              self.log.append(msg.decode()))
-            self.fmu.instantiate(loggingOn=True, logMessage=self._cb)
-
-    def set(self, **values):
-        for name, value in values.items():
-            name = name.replace("__", ".")
-            if isinstance(value, str):
-                self.fmu.setString([self.vr[name]], [value])
-            elif self.version == 2:
-                self.fmu.setReal([self.vr[name]], [value])
-            else:
-                self.fmu.setFloat64([self.vr[name]], [value])
-
-    def init(self):
-        if self.version == 2:
-            self.fmu.setupExperiment(startTime=0.0)
-        self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-
-    def step(self, t, h=1e-4):
-        self.fmu.doStep(t, h)
-        get = self.fmu.getReal if self.version == 2 else self.fmu.getFloat64
-        return list(get(self.outputs))
-
-    def run(self, n, start=0):
-        """n steps with a current that moves the stage; the outputs after each."""
-        out = []
-        for k in range(start, start + n):
-            if "i.x" in self.vr:
-                self.set(**{"i__x": 0.5 * math.sin(0.02 * k), "i__y": 0.3})
-            out.append(self.step(k * 1e-4))
-        return out
 
 
 @pytest.fixture(params=[2, 3])
 def version(request):
     return request.param
-
-
-def refused(call, status):
-    with pytest.raises(FMICallException) as info:
-        call()
-    assert info.value.status == status
-    return info
 
 
 def test_a_wrong_guid_or_token_is_refused_at_instantiate(native_dirs, tmp_path, version):
@@ -181,22 +105,17 @@ def test_the_fmu_state_gets_restores_and_serializes(native_dirs, tmp_path, versi
     fmu = Instance(native_dirs[version], "XYStage", tmp_path, version)
     fmu.init()
     fmu.run(100)
-    if version == 2:
-        get, put, free = fmu.fmu.getFMUstate, fmu.fmu.setFMUstate, fmu.fmu.freeFMUstate
-        save, load = fmu.fmu.serializeFMUstate, fmu.fmu.deSerializeFMUstate
-    else:
-        get, put, free = fmu.fmu.getFMUState, fmu.fmu.setFMUState, fmu.fmu.freeFMUState
-        save, load = fmu.fmu.serializeFMUState, fmu.fmu.deserializeFMUState
-    state = get()
-    data = save(state)
+    calls = fmu.state_calls()
+    state = calls.get()
+    data = calls.save(state)
     ahead = fmu.run(150, start=100)
-    put(state)
+    calls.put(state)
     assert fmu.run(150, start=100) == ahead
-    again = load(data)
-    put(again)
+    again = calls.load(data)
+    calls.put(again)
     assert fmu.run(150, start=100) == ahead
-    free(state)
-    free(again)
+    calls.free(state)
+    calls.free(again)
     fmu.fmu.freeInstance()
 
 

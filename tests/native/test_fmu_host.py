@@ -6,6 +6,7 @@ for bit."""
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 
 import pytest
@@ -25,7 +26,11 @@ def python_outputs(name: str, resources, native, n_in: int) -> list[float]:
     if block.timed:  # the player: its table is the FMU's
         player = block.block(ReferenceParams(table=str(resources / "reference.csv")))
         return list(player.step_at((STEPS - 1) * 1e-4))
-    law = block.block(block.defaults())
+    params = block.defaults()
+    if block.resource is not None:  # RepetitiveControl: the table the FMU carries
+        key, file = block.resource
+        params = dataclasses.replace(params, **{key: str(resources / file)})
+    law = block.block(params)
     y = law.output_values()
     for n in range(STEPS):
         y = law.step_values(native.host_inputs(n_in, n), 1e-4)

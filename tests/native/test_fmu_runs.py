@@ -1,6 +1,7 @@
 """Runs of the paper loop on native FMUs by three hosts, bit for bit against the pythonfmu FMUs
 and the direct backend: fmpy (the project's master, `run(..., fmu_dir=...)` with the native
-player in the loop, FMI 2.0 and 3.0, every contour block), libcosim (an SSP of native FMUs,
+player in the loop, FMI 2.0 and 3.0, every contour block; the native repetitive controller in
+the Reference role), libcosim (an SSP of native FMUs,
 `export_ssp(native=True)`) and ecos (ecospy over the same SSP)."""
 
 from __future__ import annotations
@@ -9,8 +10,10 @@ import numpy as np
 import pytest
 
 from components.catalogue import for_role
-from components.roles import CONTOUR
+from components.roles import CONTOUR, REFERENCE
 from fmus.native.build import native_blocks
+from orchestration.experiments import EXPERIMENTS
+from orchestration.learning.repetitive import lap_period
 from orchestration.run import run
 from trajectory.circle import paper_circle
 
@@ -38,6 +41,21 @@ def test_native_fmus_run_as_the_direct_backend_bit_for_bit(block, circle, native
         native = run(circle, blocks={CONTOUR: block}, backend=backend, fmu_dir=native_dirs[version],
                      reference_source="player", parameters=parameters)
         _same(native, direct)
+
+
+def test_native_repetitive_control_runs_as_the_direct_backend_bit_for_bit(native_dirs, tmp_path):
+    table = EXPERIMENTS[0].reference()  # the paper's circle, 5 laps: RC learns on laps 2 to 5
+    parameters = {"Reference.table": str(table.to_csv(tmp_path / "circle.csv")),
+                  "Reference.lap_period": lap_period(table)}
+    blocks = {REFERENCE: "RepetitiveControl"}
+    direct = run(table, blocks=blocks, backend="direct", parameters=parameters)
+    for version, backend in ((2, "fmi"), (3, "fmi3")):
+        native = run(table, blocks=blocks, backend=backend, fmu_dir=native_dirs[version],
+                     parameters=parameters)
+        assert native.complete
+        _same(native, direct)
+    played = direct.df["Reference.q_ref.x"].to_numpy()
+    assert np.abs(played - table.data["q_ref.x"].to_numpy()).max() > 1e-7  # it learned
 
 
 def test_native_fmus_run_as_the_pythonfmu_fmus_bit_for_bit(circle, native_dirs, fmu_dir, fmu3_dir):

@@ -78,7 +78,8 @@ def test_an_edited_model_description_no_longer_has_its_token(native2_dir, tmp_pa
 
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="fmpy compile needs cmake")
-@pytest.mark.parametrize(("version", "name"), [(2, "XYStage"), (3, "TrajectoryReference")])
+@pytest.mark.parametrize(("version", "name"), [(2, "XYStage"), (3, "TrajectoryReference"),
+                                               (2, "RepetitiveControl"), (3, "RepetitiveControl")])
 def test_fmpy_compile_rebuilds_the_binary_from_the_sources(version, name, native_dirs, tmp_path):
     original = native_dirs[version] / f"{name}.fmu"
     stripped = tmp_path / f"{name}.fmu"

@@ -399,7 +399,8 @@ def say_python_blocks(backend: str, kinds: Sequence[str]) -> None:
     """Say that ``kinds`` (blocks with no C law in the loaded core) run on the Python blocks
     of ``backend`` although ``CONTOURING_CORE=native`` asked for the core: one line on
     stderr, once per process per backend and block (a block of ``components`` need not have
-    a C law: RepetitiveControl, a block just added; the results are the same bits)."""
+    a C law of the core: RepetitiveControl, whose C is its native FMU's,
+    ``fmus/native/fmi/repetitive.c``; the results are the same bits)."""
     if chosen() != "native":
         return
     new = sorted({k for k in kinds if (backend, k) not in _UNCOVERED})

@@ -197,14 +197,14 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
 }
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
     if (c == NULL || state == NULL || size == NULL) return fmi2Error;
-    *size = instance_snapshot_size(INST);
+    *size = ((const Snapshot *)state)->bytes;
     return fmi2OK;
 }
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
                                  size_t size) {
-    if (c == NULL || state == NULL || size != instance_snapshot_size(INST)) {
+    if (c == NULL || state == NULL || size != ((const Snapshot *)state)->bytes) {
         inst_log(INST, ST_ERROR, "%s: fmi2SerializeFMUstate needs %lu bytes", MODEL_NAME,
-                 c ? (unsigned long)instance_snapshot_size(INST) : 0ul);
+                 state ? (unsigned long)((const Snapshot *)state)->bytes : 0ul);
         return fmi2Error;
     }
     memcpy(bytes, state, size);
@@ -213,14 +213,9 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
                                    fmi2FMUstate *state) {
     Snapshot *s;
-    if (c == NULL || state == NULL || size != instance_snapshot_size(INST)) {
-        inst_log(INST, ST_ERROR, "%s: fmi2DeSerializeFMUstate: %lu bytes are not an FMU state "
-                 "of this model", MODEL_NAME, (unsigned long)size);
-        return fmi2Error;
-    }
-    s = malloc(size);
+    if (c == NULL || state == NULL) return fmi2Error;
+    s = instance_snapshot_copy(INST, "DeSerializeFMUstate", bytes, size);
     if (s == NULL) return fmi2Error;
-    memcpy(s, bytes, size);
     *state = s;
     return fmi2OK;
 }

@@ -279,26 +279,22 @@ fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *state) {
 }
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState state, size_t *size) {
     if (instance == NULL || state == NULL || size == NULL) return fmi3Error;
-    *size = instance_snapshot_size(INST);
+    *size = ((const Snapshot *)state)->bytes;
     return fmi3OK;
 }
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState state,
                                  fmi3Byte serializedState[], size_t size) {
-    if (instance == NULL || state == NULL || size != instance_snapshot_size(INST)) return fmi3Error;
+    if (instance == NULL || state == NULL || size != ((const Snapshot *)state)->bytes)
+        return fmi3Error;
     memcpy(serializedState, state, size);
     return fmi3OK;
 }
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
                                    size_t size, fmi3FMUState *state) {
     Snapshot *s;
-    if (instance == NULL || state == NULL || size != instance_snapshot_size(INST)) {
-        if (instance) inst_log(INST, ST_ERROR, "%s: fmi3DeserializeFMUState: %lu bytes are not "
-                               "an FMU state of this model", MODEL_NAME, (unsigned long)size);
-        return fmi3Error;
-    }
-    s = malloc(size);
+    if (instance == NULL || state == NULL) return fmi3Error;
+    s = instance_snapshot_copy(INST, "DeserializeFMUState", serializedState, size);
     if (s == NULL) return fmi3Error;
-    memcpy(s, serializedState, size);
     *state = s;
     return fmi3OK;
 }

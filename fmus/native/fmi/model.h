@@ -60,13 +60,23 @@ typedef struct ModelDesc {
     const VarRef *vars; /* by value reference 0 .. nvars-1 */
     int fixed_step;     /* h must equal p[sample_period_index] */
     int sample_period_index;
-    /* the player: what it plays is read at initialization (resource_file in resources/ when
-       the text parameter resource_text is empty) */
+    /* a block that plays a table (block NULL): the table is read at initialization
+       (resource_file in resources/ when the text parameter resource_text is empty) into the
+       block's data, which unload frees */
     const char *resource_file;
     int resource_text;
     void *(*load)(const char *path, const double *p, char *msg, size_t msglen);
     void (*unload)(void *data);
+    /* the player (player.c): stateless, the outputs of a step at t */
     void (*play)(const void *data, double t, double *y);
+    /* a table block with memory (RepetitiveControl, repetitive.c; play NULL): the outputs
+       before the first step, a step on the inputs u, and the memory a step changes, which an
+       FMU state copies (memory_size bytes, fixed from load to unload) */
+    void (*outputs)(const void *data, double *y);
+    void (*step)(void *data, const double *u, double h, double *y);
+    size_t (*memory_size)(const void *data);
+    void (*save)(const void *data, void *into);
+    void (*restore)(void *data, const void *from);
 } ModelDesc;
 
 extern const ModelDesc MODEL;
@@ -96,14 +106,17 @@ typedef struct Instance {
     char failure[256]; /* what it was */
     double *p, *u, *y, *x;
     char **text;
-    void *data; /* the player's table */
+    void *data; /* a table block's table (and memory) */
 } Instance;
 
-/* A copy of what a step changes: x, y, u, the time, the mode and the failure flag. */
+/* A copy of what a step changes: x, y, u, the time, the mode and the failure flag, and a
+   table block's memory (its memory_size bytes after the values; 0 before it is loaded). */
 typedef struct Snapshot {
+    size_t bytes;  /* the whole snapshot */
+    size_t memory; /* the table block's memory */
     double time;
     int mode, failed, outputs_ready;
-    double values[1]; /* u, y, x (nu + ny + nx, at least one) */
+    double values[1]; /* u, y, x (nu + ny + nx, at least one), then the memory */
 } Snapshot;
 
 Instance *instance_new(const char *api, const char *name, const char *token,
@@ -132,5 +145,9 @@ int instance_set_text(Instance *inst, const unsigned *vr, size_t n, const char *
 Snapshot *instance_snapshot(Instance *inst, Snapshot *into);
 int instance_restore(Instance *inst, const Snapshot *s);
 size_t instance_snapshot_size(const Instance *inst);
+/* A copy of the serialized FMU state `bytes` (checked to be one of this model's), or NULL
+   with the reason logged; `function` names the caller in the message. */
+Snapshot *instance_snapshot_copy(Instance *inst, const char *function, const void *bytes,
+                                 size_t size);
 
 #endif
