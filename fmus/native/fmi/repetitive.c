@@ -22,11 +22,12 @@
  * from floor(k - N - m) >= k - ceil(N) - m up to k - N + m + p + 1, and the outputs read c
  * from n - 1 = k - A - 2 up to k.  So each signal keeps the last
  *
- *     R = max(ceil(N) + m, A + 2) + 1
+ *     R >= max(ceil(N) + m, A + 2) + 1
  *
- * samples in a ring (sample i at i mod R): nothing older is ever read, and a run of any
- * length uses the same R.  R is refused beyond MAX_MEMORY (4 rings of R doubles: 128 MiB,
- * a lap of 7 minutes at 10 kHz), a bound Python has not (its lists grow with the run).
+ * samples in a ring (sample i at i mod R; R the power of two at or above that bound, so the
+ * index is a mask): nothing older is ever read, and a run of any length uses the same R.
+ * R is refused beyond MAX_MEMORY (4 rings of R doubles: 128 MiB, a lap of 7 minutes at
+ * 10 kHz), a bound Python has not (its lists grow with the run).
  */
 #include "repetitive.h"
 
@@ -60,7 +61,7 @@ typedef struct Repetitive {
     double two_h;      /* 2 * h */
     double h_squared;  /* h ** 2: libm's pow, as Python's float ** int */
     long long m, lead, v_ahead, a_ahead, ahead; /* ahead: max(v_ahead, a_ahead) */
-    long long ring;    /* R */
+    long long ring;    /* R, a power of two */
     double *w;         /* the 2m + 1 weights */
     double first[6];   /* the outputs before the first step */
     size_t memory_size;
@@ -150,12 +151,12 @@ static double row(const Repetitive *rc, int col, long long k) {
 
 /* RepetitiveControl._at: the `count` samples known of a ring at the fractional index x
    (0 before the start and past the end). */
-static double at(const double *ring, long long count, long long size, double x) {
+static double at(const double *ring, long long count, long long mask, double x) {
     double whole = floor(x);
     double f = x - whole;
     long long i = (long long)whole;
-    double lo = 0 <= i && i < count ? ring[i % size] : 0.0;
-    double hi = 0 <= i + 1 && i + 1 < count ? ring[(i + 1) % size] : 0.0;
+    double lo = 0 <= i && i < count ? ring[i & mask] : 0.0;
+    double hi = 0 <= i + 1 && i + 1 < count ? ring[(i + 1) & mask] : 0.0;
     return f == 0.0 ? lo : lo + f * (hi - lo);
 }
 
@@ -172,16 +173,16 @@ static void corrections(Repetitive *rc, long long last) {
             double *c = ring_of(rc, 1, axis), sum = 0.0;
             for (j = 0; j <= 2 * rc->m; j++) {
                 double x = base + (double)j;
-                sum += rc->w[j] * (at(c, k, rc->ring, x) -
-                                   rc->gain * at(e, mem->n, rc->ring, x + (double)rc->lead));
+                sum += rc->w[j] * (at(c, k, rc->ring - 1, x) -
+                                   rc->gain * at(e, mem->n, rc->ring - 1, x + (double)rc->lead));
             }
-            c[k % rc->ring] = sum;
+            c[k & (rc->ring - 1)] = sum;
         }
     }
 }
 
 static double correction(const Repetitive *rc, int axis, long long k) {
-    return k >= 0 ? ring_of(rc, 1, axis)[k % rc->ring] : 0.0;
+    return k >= 0 ? ring_of(rc, 1, axis)[k & (rc->ring - 1)] : 0.0;
 }
 
 /* RepetitiveControl._outputs(n): SIGNALS' order, each signal's axes x, y. */
@@ -205,7 +206,7 @@ void repetitive_step(void *data, const double *u, double h, double *y) {
     int axis;
     (void)h; /* step_values' h: the derivatives use the table's period, as Python's */
     for (axis = 0; axis < NAXES; axis++)
-        ring_of(rc, 0, axis)[n % rc->ring] = u[axis] - row(rc, TABLE_Q + axis, n);
+        ring_of(rc, 0, axis)[n & (rc->ring - 1)] = u[axis] - row(rc, TABLE_Q + axis, n);
     rc->mem->n = n + 1; /* e_n known to the corrections computed now */
     outputs(rc, n, y);
 }
@@ -268,10 +269,11 @@ static int setup(Repetitive *rc, const char *path, const double *p, char *msg, s
                  "got %lld", MAX_TAPS, rc->m);
         return 0;
     }
-    ring = fmax(ceil(rc->lap) + (double)rc->m, (double)rc->ahead + 2.0) + 1.0; /* R */
+    need = fmax(ceil(rc->lap) + (double)rc->m, (double)rc->ahead + 2.0) + 1.0;
+    for (ring = 1.0; ring < need && ring <= MAX_MEMORY; ring *= 2.0) continue; /* R */
     if (ring > MAX_MEMORY) {
         snprintf(msg, n, "parameter 'lap_period' with taps and look-ahead needs a lap memory of "
-                 "%.0f samples, more than the native FMU's %.0f (a lap of %.6g s)", ring,
+                 "%.0f samples, more than the native FMU's %.0f (a lap of %.6g s)", need,
                  MAX_MEMORY, MAX_MEMORY * rc->table.period);
         return 0;
     }
