@@ -37,6 +37,8 @@ from components.ports import AXES, Port, xy
 from components.reference import ReferencePlayer
 from components.table import SIGNALS
 
+#: The largest FIR half-width m: the weights' 4.0 ** m is a finite double up to m = 511.
+MAX_TAPS = 511
 #: The outputs' signal names (q_ref, v_ref, a_ref), in the player's order.
 _NAMES = tuple(dict.fromkeys(s.partition(".")[0] for s in SIGNALS))
 
@@ -63,6 +65,9 @@ class RepetitiveParams:
         validate(self)
         if not 0 < self.gain <= 2:
             raise ParameterError(f"parameter 'gain' must be in (0, 2], got {self.gain!r}")
+        if self.taps > MAX_TAPS:
+            raise ParameterError(f"parameter 'taps' must be at most {MAX_TAPS} (4.0 ** taps a "
+                                 f"finite double), got {self.taps!r}")
 
 
 def binomial(m: int) -> list[float]:

@@ -146,10 +146,17 @@ def test_gain_t_only_for_the_cross_coupled_block(tmp_path):
 
 
 def test_an_fir_longer_than_the_lap_refused_in_one_line(tmp_path):
+    # the 0.15 mm circle at 30 mm/s: a lap of 2 pi 0.15 / 30 s = 314 samples; 400 taps need
+    # 400 + 0 (lead) + 2 (a_ahead) + 3 = 405
+    res = invoke(["--standard", "circle:radius=0.15", "--feed-mm-s", "30", "--laps", "2",
+                  "--learn", "RepetitiveControl", "--q-taps", "400", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2
+    assert "at least 405 samples" in res.output and "Traceback" not in res.output
+    # beyond 511 taps the weights' 4.0 ** m is not a finite double: refused by name
     res = invoke([*CIRCLE, "--laps", "2", "--learn", "RepetitiveControl", "--q-taps", "1000",
                   "--out", str(tmp_path / "o")])
-    assert res.exit_code == 2
-    assert "at least 1005 samples" in res.output and "Traceback" not in res.output
+    assert res.exit_code == 2 and "Traceback" not in res.output
+    assert "parameter 'taps' must be at most 511" in res.output
 
 
 def test_q_cutoff_auto_takes_l3s_choice_and_a_bad_value_is_refused(tmp_path):

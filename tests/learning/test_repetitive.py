@@ -83,6 +83,16 @@ def test_no_period_is_one_lap_and_a_lap_shorter_than_its_windows_is_refused(rest
         RepetitiveControl(RepetitiveParams(table=rest_table, lap_period=40 * H, taps=46))
 
 
+def test_taps_beyond_a_finite_weight_scale_are_refused() -> None:
+    """4.0 ** m overflows a double at m = 512 (2^1024): refused by name, as the native FMU
+    refuses it, instead of an OverflowError from the weights."""
+    assert binomial(511)[511] > 0.0 and math.isfinite(4.0 ** 511)
+    with pytest.raises(OverflowError):
+        binomial(512)
+    with pytest.raises(ParameterError, match=r"parameter 'taps' must be at most 511 .*got 512"):
+        RepetitiveParams(taps=512)
+
+
 def test_lap_period_from_the_record_and_refusals() -> None:
     from orchestration.learning.ilc import LearningError
     from orchestration.learning.repetitive import lap_period
