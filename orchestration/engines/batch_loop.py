@@ -401,7 +401,9 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
     if native:  # the rows the observers read, for every run; the kept runs' records
         need = sorted({*q_rows, *q_true_rows, *(i for i in applied_rows if i is not None),
                        *(i for i in est_rows if i != zero), *series_rows})
-        loop.start(ref_own, which, n, need, kept, rec_all)
+        # chunked (no observers): a run is not stepped past its reference, which nothing
+        # reads (its metrics, records and series end there); observers see every step
+        loop.start(ref_own, which, n, need, kept, rec_all, None if observers else lengths)
         col = {i: j for j, i in enumerate(need)}  # a row of S -> its column in the chunk
         all_estimated = bool(estimated.all())
 

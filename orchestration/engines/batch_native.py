@@ -146,11 +146,13 @@ class NativeBatch:
                        for name in {n for n, _ in members}}
 
     def start(self, ref_own: np.ndarray, which: np.ndarray, n: int, need: Sequence[int],
-              kept: np.ndarray, rec_all: np.ndarray) -> None:
+              kept: np.ndarray, rec_all: np.ndarray, ends: np.ndarray | None = None) -> None:
         """Ready to step ``n`` steps: ``ref_own`` (step, signal, reference) and each run's
         reference ``which``; ``need`` the rows of ``S`` the metrics and series read for every
         run; the kept runs (``kept``, ascending) recorded into ``rec_all`` (run, row,
-        signal) from row 1 on."""
+        signal) from row 1 on.  With ``ends``, run ``r`` is stepped only while ``k <
+        ends[r]`` (its own reference's length: the steps of the padding are not taken, and
+        its rows after them are left as they were)."""
         self.ref = np.ascontiguousarray(ref_own.transpose(2, 0, 1))
         self.which = np.asarray(which, dtype=np.int64)
         self.n = n
@@ -171,6 +173,8 @@ class NativeBatch:
             part.keep_runs = np.array(local, dtype=np.int64)
             part.keep_at = np.array([position[int(part.runs[j])] for j in local], dtype=np.int64)
             part.keep_slots = np.array([part.slot.get(k, zero) for k in keys], dtype=np.int64)
+            part.end = None if ends is None else np.ascontiguousarray(ends[part.runs],
+                                                                      dtype=np.int64)
 
     def advance(self, k: int) -> tuple[np.ndarray, np.ndarray, int]:
         """Steps ``k .. k + c - 1`` of every run (``c`` = :attr:`chunk`, or the steps left):
@@ -186,7 +190,7 @@ class NativeBatch:
                             part.rec_slots, part.runs, self.S.shape[1], part.keep_runs,
                             self.rec_all if len(part.keep_runs) else None,
                             np.ascontiguousarray(offsets, dtype=np.int64), zero,
-                            part.keep_slots)
+                            part.keep_slots, part.end)
         return self.out[:steps], self.out[1:steps + 1], steps
 
     def step(self, k: int) -> list[tuple[int, str]]:

@@ -83,15 +83,16 @@ class Kernel:
             rec: np.ndarray, rec_slots: np.ndarray, cols: np.ndarray, rec_width: int,
             keep_runs: np.ndarray | None = None, keep_out: np.ndarray | None = None,
             keep_offsets: np.ndarray | None = None, keep_step: int = 0,
-            keep_slots: np.ndarray | None = None) -> int:
-        """Steps ``k0 .. k0 + n_steps - 1`` (``core.h`` says where each array's values go);
-        returns the number of runs stopped so far (:attr:`fail_step` says where)."""
+            keep_slots: np.ndarray | None = None, end: np.ndarray | None = None) -> int:
+        """Steps ``k0 .. k0 + n_steps - 1`` (``core.h`` says where each array's values go),
+        run ``r`` only while ``k < end[r]`` (int64; None: every step); returns the number of
+        runs stopped so far (:attr:`fail_step` says where)."""
         assert ref.flags.c_contiguous and rec.flags.c_contiguous and ref.dtype == np.float64
         n_keep = 0 if keep_runs is None else len(keep_runs)
         done = self.core.lib.core_loop(
             self.blocks, len(self.plan.steps), int(self.plan.jacobi), self.n_runs,
             _ptr(self.sig), self.plan.size, _ptr(ref), ref.shape[-1], ref.shape[-2],
-            _ptr(which), k0, n_steps, t0, h, _ptr(rec), len(rec_slots), _ptr(rec_slots),
+            _ptr(which), _ptr(end), k0, n_steps, t0, h, _ptr(rec), len(rec_slots), _ptr(rec_slots),
             _ptr(cols), rec_width, n_keep, _ptr(keep_runs), _ptr(keep_out), _ptr(keep_offsets),
             keep_step, 0 if keep_slots is None else len(keep_slots), _ptr(keep_slots),
             _ptr(self.fail_step), _ptr(self.fail_block), _ptr(self.fail_nan), self.msgs,

@@ -142,6 +142,35 @@ def test_a_batch_run_refused_on_the_core_stops_alone(tables):
         assert np.array_equal(again.S[need][:, 1], after[k, :, 1])  # run 1, after step k
 
 
+def test_a_run_is_not_stepped_past_its_own_end(tables):
+    """ends (a batch's references padded to the longest): run 0 ends after 4 steps, run 1
+    goes on to 10; run 1's rows are those of a batch without ends, and so are run 0's first
+    4 steps; run 0's record is not written after its end, which is no failure."""
+    from fmus.native.core import load
+    from orchestration.engines.batch_native import NativeBatch
+    from orchestration.system import REFERENCE_SIGNALS, build_system
+
+    table = tables["circle"]
+    system = build_system(table, True, {})
+    rows = table.data[list(REFERENCE_SIGNALS)].to_numpy(float)
+    ref = np.stack([rows, rows], axis=2)
+    out = []
+    for ends in (None, np.array([4, 10])):
+        batch = NativeBatch(load(), [system, system], "gauss-seidel", 1e-4)
+        need = [batch.row["Plant.q_true.x"], batch.row["Contour.e_n"]]
+        batch.start(ref, np.array([0, 1]), 10, need, np.array([0]),
+                    np.zeros((1, 11, batch.zero)), ends)
+        _, after, steps = batch.advance(0)
+        assert steps == 10
+        out.append((after.copy(), batch.rec_all.copy()))
+    (full, rec_full), (ended, rec_ended) = out
+    assert np.array_equal(full[:, :, 1], ended[:, :, 1])  # run 1: every step, the same bits
+    assert np.array_equal(full[:4, :, 0], ended[:4, :, 0])  # run 0: its 4 steps
+    assert np.array_equal(rec_full[0, :5], rec_ended[0, :5])  # its record up to its end
+    assert not rec_ended[0, 5:].any()  # and nothing written after it
+    assert batch.failed().tolist() == [-1, -1]  # an end is not a failure
+
+
 def markov(loop, n: int = 12) -> np.ndarray:
     """C A^k B, k = 0 .. n - 1, of the reduced loop (any realization of its transfer)."""
     L = loop.reduced

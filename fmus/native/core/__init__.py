@@ -282,7 +282,7 @@ class Core:
         lib.core_loop.argtypes = [
             ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_long,  # blocks .. n_runs
             ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_long, ctypes.c_long,
-            ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_double,
+            ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_double,
             ctypes.c_double,  # sig .. h
             ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
             ctypes.c_long,  # rec .. rec_width

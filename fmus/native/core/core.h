@@ -36,7 +36,8 @@ typedef struct CoreLoopBlock {
 /* Steps k0 .. k0 + n_steps - 1 of n_runs runs of one loop (Gauss-Seidel, or Jacobi when jacobi
    is 1), each run one signal vector of n_sig doubles at sig + r * n_sig (the feed's n_feed
    signals first, the constant zero last).  Run r is fed row k of its reference, ref +
-   (which[r] * ref_steps + k) * n_feed, at t = t0 + k h.  After step k the slots rec_slots[0 ..
+   (which[r] * ref_steps + k) * n_feed, at t = t0 + k h, while k < end[r] (end NULL: every
+   step; a run past its end is not stepped and writes nothing).  After step k the slots rec_slots[0 ..
    n_rec) of run r go to rec[((k - k0) * n_rec + i) * rec_width + cols[r]], and, for the kept
    runs (keep_runs, ascending), keep_slots[0 .. n_keep_slots) to keep_out + keep_offsets[j] +
    (k - k0) * keep_step.  A run refused by a block (its message at msgs + r * msglen) or with a
@@ -45,7 +46,7 @@ typedef struct CoreLoopBlock {
    -2 for a loop beyond CORE_LOOP_MAX_BLOCKS or CORE_LOOP_MAX_PORTS. */
 long core_loop(const CoreLoopBlock *blocks, int n_blocks, int jacobi, long n_runs, double *sig,
                long n_sig, const double *ref, long n_feed, long ref_steps, const long *which,
-               long k0, long n_steps, double t0, double h, double *rec, long n_rec,
+               const long *end, long k0, long n_steps, double t0, double h, double *rec, long n_rec,
                const long *rec_slots, const long *cols, long rec_width, long n_keep,
                const long *keep_runs, double *keep_out, const long *keep_offsets, long keep_step,
                long n_keep_slots, const long *keep_slots, long *fail_step, int *fail_block,

@@ -28,7 +28,7 @@ static int has_nan(const double *y, int n)
 
 long core_loop(const CoreLoopBlock *blocks, int n_blocks, int jacobi, long n_runs, double *sig,
                long n_sig, const double *ref, long n_feed, long ref_steps, const long *which,
-               long k0, long n_steps, double t0, double h, double *rec, long n_rec,
+               const long *end, long k0, long n_steps, double t0, double h, double *rec, long n_rec,
                const long *rec_slots, const long *cols, long rec_width, long n_keep,
                const long *keep_runs, double *keep_out, const long *keep_offsets, long keep_step,
                long n_keep_slots, const long *keep_slots, long *fail_step, int *fail_block,
@@ -49,12 +49,13 @@ long core_loop(const CoreLoopBlock *blocks, int n_blocks, int jacobi, long n_run
         double *s = sig + r * n_sig;
         const double *rows = ref + which[r] * ref_steps * n_feed;
         int keep_this = kept < n_keep && keep_runs[kept] == r;
+        long stop = end != NULL && end[r] < k0 + n_steps ? end[r] : k0 + n_steps;
         if (fail_step[r] >= 0) { /* stopped in an earlier call */
             kept += keep_this;
             failed++;
             continue;
         }
-        for (k = k0; k < k0 + n_steps; k++) {
+        for (k = k0; k < stop; k++) { /* to the end of its reference (the batch's padding) */
             const double t = t0 + (double)k * h;
             int bad = -1, nan = 0;
             char *msg = msgs + r * (long)msglen;
