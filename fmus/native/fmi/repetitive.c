@@ -149,34 +149,55 @@ static double row(const Repetitive *rc, int col, long long k) {
     return rc->table.columns[col][k < 0 ? 0 : (k > last ? last : k)];
 }
 
-/* RepetitiveControl._at: the `count` samples known of a ring at the fractional index x
-   (0 before the start and past the end). */
-static double at(const double *ring, long long count, long long mask, double x) {
+/* A fractional index x of RepetitiveControl._at: its whole part and fraction (x - floor(x)). */
+typedef struct Tap {
+    long long i;
+    double f;
+} Tap;
+
+static Tap tap(double x) {
     double whole = floor(x);
-    double f = x - whole;
-    long long i = (long long)whole;
-    double lo = 0 <= i && i < count ? ring[i & mask] : 0.0;
-    double hi = 0 <= i + 1 && i + 1 < count ? ring[(i + 1) & mask] : 0.0;
-    return f == 0.0 ? lo : lo + f * (hi - lo);
+    Tap t;
+    t.i = (long long)whole;
+    t.f = x - whole;
+    return t;
+}
+
+/* RepetitiveControl._at: the `count` samples known of a ring at the fractional index t (0
+   before the start and past the end). */
+static double at(const double *ring, long long count, long long mask, Tap t) {
+    double lo = 0 <= t.i && t.i < count ? ring[t.i & mask] : 0.0;
+    double hi = 0 <= t.i + 1 && t.i + 1 < count ? ring[(t.i + 1) & mask] : 0.0;
+    return t.f == 0.0 ? lo : lo + t.f * (hi - lo);
 }
 
 /* Every c_k up to k = last, in order, from the errors recorded so far
-   (RepetitiveControl._correction's loop; the sum from 0.0, left to right, as Python's). */
+   (RepetitiveControl._correction's loop; the sum from 0.0, left to right, as Python's).  The
+   two axes' sums go side by side (each its own operations in its order: its bits), the
+   fractional indices of a tap, the same for both, taken once. */
 static void corrections(Repetitive *rc, long long last) {
     Memory *mem = rc->mem;
+    const long long mask = rc->ring - 1;
+    const double *e[NAXES];
+    double *c[NAXES];
     int axis, j;
+    for (axis = 0; axis < NAXES; axis++) {
+        e[axis] = ring_of(rc, 0, axis);
+        c[axis] = ring_of(rc, 1, axis);
+    }
     for (; mem->nc <= last; mem->nc++) {
         long long k = mem->nc;
-        double base = ((double)k - rc->lap) - (double)rc->m;
-        for (axis = 0; axis < NAXES; axis++) {
-            const double *e = ring_of(rc, 0, axis);
-            double *c = ring_of(rc, 1, axis), sum = 0.0;
-            for (j = 0; j <= 2 * rc->m; j++) {
-                double x = base + (double)j;
-                sum += rc->w[j] * (at(c, k, rc->ring - 1, x) -
-                                   rc->gain * at(e, mem->n, rc->ring - 1, x + (double)rc->lead));
+        double base = ((double)k - rc->lap) - (double)rc->m, sum[NAXES] = {0.0, 0.0};
+        for (j = 0; j <= 2 * rc->m; j++) {
+            double x = base + (double)j;
+            Tap tc = tap(x), te = tap(x + (double)rc->lead);
+            for (axis = 0; axis < NAXES; axis++) {
+                sum[axis] += rc->w[j] * (at(c[axis], k, mask, tc) -
+                                         rc->gain * at(e[axis], mem->n, mask, te));
             }
-            c[k & (rc->ring - 1)] = sum;
+        }
+        for (axis = 0; axis < NAXES; axis++) {
+            c[axis][k & mask] = sum[axis];
         }
     }
 }
