@@ -12,7 +12,7 @@ the inputs, outputs and time), the FMI 2.0 ``SourceFiles`` (FMI 3.0:
 The FMU (the Reference-FMUs pattern):
 
 - ``sources/``: the shared FMI layer (``fmus/native/fmi``: ``model.h``, ``instance.c``,
-  ``fmi2.c`` or ``fmi3.c``; for a block that plays a table its C file, :data:`TABLE_LAWS`:
+  ``state.c``, ``fmi2.c`` or ``fmi3.c``; for a block that plays a table its C file, :data:`TABLE_LAWS`:
   ``player.c`` for TrajectoryReference, ``repetitive.c`` for RepetitiveControl, with the
   table reader ``table.c``), else the block's C
   law and the core's shared files (``fmus/native/core``), its layout header
@@ -144,7 +144,7 @@ def _closure(roots: Iterable[tuple[str, bytes]]) -> dict[str, bytes]:
 def _sources(name: str, fmi_version: int, root: ET.Element) -> dict[str, bytes]:
     """``sources/`` of a native FMU but ``config.h``: the layer, the law, layouts, model.c."""
     table_law = TABLE_LAWS.get(name)
-    layer = ["instance.c", f"fmi{fmi_version}.c"] + ([f"{table_law}.c"] if table_law else [])
+    layer = ["instance.c", "state.c", f"fmi{fmi_version}.c"] + ([f"{table_law}.c"] if table_law else [])
     roots = [(f, (FMI_DIR / f).read_bytes()) for f in layer]
     if table_law is None:
         law = _block_sources()[name]

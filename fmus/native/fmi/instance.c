@@ -11,7 +11,7 @@
  *   step refused), as the pythonfmu FMU's does;
  * - reset restores the start values: the same run again;
  * - the FMU state is the block's memory x (a table block's: its step counter and lap
- *   memory) with the inputs, outputs, time and mode.
+ *   memory) with the inputs, outputs, time and mode (state.c).
  * Each instance owns all it uses (no static mutable data): any number run in one process.
  */
 #include "model.h"
@@ -57,7 +57,7 @@ static char *copy_text(const char *text) {
     return out;
 }
 
-static void drop_data(Instance *inst) {
+void instance_drop_data(Instance *inst) {
     if (inst->data && inst->m->unload) inst->m->unload(inst->data);
     inst->data = NULL;
     inst->outputs_ready = 0;
@@ -74,7 +74,7 @@ static void set_start_values(Instance *inst) {
         free(inst->text[i]);
         inst->text[i] = copy_text(m->text_start[i]);
     }
-    drop_data(inst);
+    instance_drop_data(inst);
     inst->time = 0.0;
     inst->failed = 0;
     inst->failure[0] = '\0';
@@ -125,7 +125,7 @@ Instance *instance_new(const char *api, const char *name, const char *token,
 void instance_free(Instance *inst) {
     int i;
     if (inst == NULL) return;
-    drop_data(inst);
+    instance_drop_data(inst);
     if (inst->text)
         for (i = 0; i < inst->m->ntext; i++) free(inst->text[i]);
     free(inst->text);
@@ -147,7 +147,7 @@ int instance_allowed(Instance *inst, const char *function, unsigned modes) {
 }
 
 /* The initial outputs from the current parameters (a table block: its table read). */
-static int ensure_outputs(Instance *inst) {
+int instance_ensure_outputs(Instance *inst) {
     const ModelDesc *m = inst->m;
     char msg[512] = "";
     if (inst->outputs_ready) return ST_OK;
@@ -159,7 +159,7 @@ static int ensure_outputs(Instance *inst) {
                      m->resource_file);
         else
             snprintf(path, sizeof path, "%s", table);
-        drop_data(inst);
+        instance_drop_data(inst);
         inst->data = m->load(path, inst->p, msg, sizeof msg);
         if (inst->data == NULL) {
             inst_log(inst, ST_ERROR, "%s: invalid parameters: %s", m->name, msg);
@@ -187,7 +187,7 @@ int instance_enter_init(Instance *inst, double start_time) {
 int instance_exit_init(Instance *inst) {
     if (!instance_allowed(inst, "ExitInitializationMode", IN(MODE_INITIALIZATION))) return ST_ERROR;
     inst->outputs_ready = 0; /* from the parameters as they are now */
-    if (ensure_outputs(inst) != ST_OK) {
+    if (instance_ensure_outputs(inst) != ST_OK) {
         inst->mode = MODE_ERROR;
         return ST_ERROR;
     }
@@ -307,7 +307,7 @@ int instance_get_real(Instance *inst, const unsigned *vr, size_t n, double *valu
         switch (v->kind) {
         case VK_INPUT: value[k] = inst->u[v->index]; break;
         case VK_OUTPUT:
-            if (inst->mode == MODE_INITIALIZATION && ensure_outputs(inst) != ST_OK) return ST_ERROR;
+            if (inst->mode == MODE_INITIALIZATION && instance_ensure_outputs(inst) != ST_OK) return ST_ERROR;
             value[k] = inst->y[v->index];
             break;
         case VK_PARAM: value[k] = inst->p[v->index]; break;
@@ -361,7 +361,7 @@ int instance_set_real(Instance *inst, const unsigned *vr, size_t n, const double
                 if (!check_range(inst, v->index, value[k], v->name)) return ST_ERROR;
                 inst->p[v->index] = value[k];
             }
-            drop_data(inst);
+            instance_drop_data(inst);
         } else {
             inst_log(inst, ST_ERROR, "%s: variable '%s' is an %s: it cannot be set", inst->m->name,
                      v->name, v->kind == VK_OUTPUT ? "output" : "independent variable");
@@ -420,103 +420,7 @@ int instance_set_text(Instance *inst, const unsigned *vr, size_t n, const char *
             }
             inst->p[v->index] = (double)index;
         }
-        drop_data(inst);
+        instance_drop_data(inst);
     }
-    return ST_OK;
-}
-
-/* ---- FMU state ------------------------------------------------------------------------ */
-
-static size_t values_end(const ModelDesc *m) {
-    int n = m->nu + m->ny + m->nx;
-    return offsetof(Snapshot, values) + (size_t)(n > 1 ? n : 1) * sizeof(double);
-}
-
-/* The memory of a table block with memory, 0 bytes before it is loaded. */
-static size_t memory_size(const Instance *inst) {
-    return inst->data && inst->m->memory_size ? inst->m->memory_size(inst->data) : 0;
-}
-
-size_t instance_snapshot_size(const Instance *inst) {
-    return values_end(inst->m) + memory_size(inst);
-}
-
-Snapshot *instance_snapshot(Instance *inst, Snapshot *into) {
-    const ModelDesc *m = inst->m;
-    size_t size = instance_snapshot_size(inst);
-    Snapshot *s = into;
-    if (s != NULL && s->bytes != size) { /* the memory was loaded since: a new one */
-        free(s);
-        s = NULL;
-    }
-    if (s == NULL) s = malloc(size);
-    if (s == NULL) {
-        inst_log(inst, ST_ERROR, "%s: out of memory for an FMU state", m->name);
-        return NULL;
-    }
-    s->bytes = size;
-    s->memory = memory_size(inst);
-    s->time = inst->time;
-    s->mode = (int)inst->mode;
-    s->failed = inst->failed;
-    s->outputs_ready = inst->outputs_ready;
-    memcpy(s->values, inst->u, (size_t)m->nu * sizeof(double));
-    memcpy(s->values + m->nu, inst->y, (size_t)m->ny * sizeof(double));
-    memcpy(s->values + m->nu + m->ny, inst->x, (size_t)m->nx * sizeof(double));
-    if (s->memory) m->save(inst->data, (char *)s + values_end(m));
-    return s;
-}
-
-/* Whether s is a snapshot of this model (its sizes; its memory's size checked at restore). */
-static int snapshot_fits(const ModelDesc *m, const Snapshot *s, size_t size) {
-    return size >= values_end(m) && s->bytes == size && s->memory == size - values_end(m) &&
-           (s->memory == 0 || m->memory_size != NULL) &&
-           (s->mode == MODE_STEP || s->mode == MODE_TERMINATED || s->mode == MODE_INITIALIZATION);
-}
-
-Snapshot *instance_snapshot_copy(Instance *inst, const char *function, const void *bytes,
-                                 size_t size) {
-    Snapshot *s;
-    if (bytes == NULL || size < values_end(inst->m) ||
-        !snapshot_fits(inst->m, (const Snapshot *)bytes, size)) {
-        inst_log(inst, ST_ERROR, "%s: %s%s: %lu bytes are not an FMU state of this model",
-                 inst->m->name, inst->api, function, (unsigned long)size);
-        return NULL;
-    }
-    s = malloc(size);
-    if (s == NULL) {
-        inst_log(inst, ST_ERROR, "%s: out of memory for an FMU state", inst->m->name);
-        return NULL;
-    }
-    memcpy(s, bytes, size);
-    return s;
-}
-
-int instance_restore(Instance *inst, const Snapshot *s) {
-    const ModelDesc *m = inst->m;
-    if (!snapshot_fits(m, s, s->bytes)) {
-        inst_log(inst, ST_ERROR, "%s: the FMU state to restore is not one of this model's",
-                 m->name);
-        return ST_ERROR;
-    }
-    if (m->memory_size && s->memory == 0) {
-        drop_data(inst); /* taken before the memory was loaded: loaded afresh when needed */
-    } else if (m->load && inst->data == NULL && ensure_outputs(inst) != ST_OK) {
-        return ST_ERROR;
-    }
-    if (s->memory != memory_size(inst)) {
-        inst_log(inst, ST_ERROR, "%s: the FMU state to restore holds a lap memory of %lu bytes, "
-                 "this instance's is %lu bytes (other parameters)", m->name,
-                 (unsigned long)s->memory, (unsigned long)memory_size(inst));
-        return ST_ERROR;
-    }
-    inst->time = s->time;
-    inst->mode = (Mode)s->mode;
-    inst->failed = s->failed;
-    inst->outputs_ready = inst->data != NULL ? 1 : s->outputs_ready && m->load == NULL;
-    memcpy(inst->u, s->values, (size_t)m->nu * sizeof(double));
-    memcpy(inst->y, s->values + m->nu, (size_t)m->ny * sizeof(double));
-    memcpy(inst->x, s->values + m->nu + m->ny, (size_t)m->nx * sizeof(double));
-    if (s->memory) m->restore(inst->data, (const char *)s + values_end(m));
     return ST_OK;
 }

@@ -142,6 +142,11 @@ int instance_set_real(Instance *inst, const unsigned *vr, size_t n, const double
 int instance_get_text(Instance *inst, const unsigned *vr, size_t n, const char **value);
 int instance_set_text(Instance *inst, const unsigned *vr, size_t n, const char *const *value);
 
+/* The layer's own, for state.c: the table block's data freed; the initial outputs of the
+   current parameters made (a table block: its table read), ST_OK or ST_ERROR logged. */
+void instance_drop_data(Instance *inst);
+int instance_ensure_outputs(Instance *inst);
+
 Snapshot *instance_snapshot(Instance *inst, Snapshot *into);
 int instance_restore(Instance *inst, const Snapshot *s);
 size_t instance_snapshot_size(const Instance *inst);
