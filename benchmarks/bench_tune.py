@@ -7,7 +7,7 @@ the linearization batch over the plant corners and path directions, the |S| peak
 the paper's controller and for the per-axis baseline, in this process and with a local
 Dask cluster of ``WORKERS`` worker processes (the cluster linearizes a share of the
 candidates while this process runs the batch, then this process linearizes the rest:
-``tune.LinearizationShare``); the whole 2,000-candidate tune is extrapolated from it (the
+``robust.LinearizationShare``); the whole 2,000-candidate tune is extrapolated from it (the
 Table 1 reference run of constraint (c) once, plus ``generations x generation``).
 ``BENCH_TUNE_FULL=1`` also runs the whole tune with the workers (minutes).
 

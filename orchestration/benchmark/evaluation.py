@@ -319,11 +319,12 @@ def corner_peaks(todo: Sequence[Entry], base: Mapping[str, Any]
     """|S| peak (``docs/tuning.md`` (a.1), Changes 9) of every entry with gains, at the
     calibrated plant and at the four corners of the box, in the order of
     :data:`PLANT_VARIANTS`: the tuning's own computation
-    (:func:`orchestration.tuning.tune.linearized_constraints`, what ``contouring gains
+    (:func:`orchestration.tuning.robust.linearized_constraints`, what ``contouring gains
     check`` reports; ``inf`` where the loop is unstable); a string where the law has no
     linearization or the block refuses the gains."""
     from orchestration.tuning import constraints as limits
-    from orchestration.tuning.tune import is_linear, linearized_constraints
+    from orchestration.tuning.robust import linearized_constraints
+    from orchestration.tuning.tune import is_linear
 
     out: dict[tuple[str, str], list[float] | str] = {}
     for e in todo:

@@ -462,7 +462,7 @@ def test_linearization_share_balances_the_two_ends():
     candidate at both ends: k = (0.8 - 0.4) / 0.04 = 10, a quarter here; a batch longer
     than the whole linearization leaves none here; no candidate here yet: the cluster's
     rate stands for both."""
-    from orchestration.tuning.tune import LinearizationShare
+    from orchestration.tuning.robust import LinearizationShare
 
     share = LinearizationShare()
     assert share.split(40) == 0

@@ -153,7 +153,7 @@ def test_corner_sensitivity_peaks_are_the_hand_derived_loops():
     """A stiff per-axis PD without the observer (velocity ideal): the |S| peak at the
     nominal plant and at each corner (M +-30 %, Kt +-10 %) is the hand formula's worst axis
     on a dense grid; the constraint is the worst of the five (Changes 9)."""
-    from orchestration.tuning.tune import linearized_constraints
+    from orchestration.tuning.robust import linearized_constraints
 
     base = {"Controller.dob": False, "Plant.velocity_mode": "ideal"}
     gains = {"Controller.Kp.x": 4e5, "Controller.Kv.x": 1200.0, "Controller.Kp.y": 2e5,
