@@ -343,9 +343,7 @@ def differences(x1: np.ndarray, i_read: np.ndarray, M: int, delta: float, h: flo
         if len(k) == n_x:  # nothing carried: the loop as measured
             A, B, C, E = dx[:, :, :n_x], dx[:, :, n_x:n_d], di[:, :, :n_x], dx[:, :, n_d:]
         else:
-            A = dx[np.ix_(members, k, k)]
-            B = dx[np.ix_(members, k, np.arange(n_x, n_d))]
-            C = di[np.ix_(members, np.arange(len(AXES)), k)]
+            A, B, C = _cut(dx[:, :, :n_x], dx[:, :, n_x:n_d], di[:, :, :n_x], members, k)
             E = dx[np.ix_(members, k, np.arange(n_d, n_in))]
         for j, m in enumerate(members):
             g = m if len(k) == n_x else j
@@ -362,6 +360,15 @@ def _carried(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
     loop); ``A`` ``(M, n, n)``, ``B`` ``(M, n, 2)``, ``C`` ``(M, 2, n)``: masks ``(M, n)``."""
     same = A == np.eye(A.shape[-1])  # noqa: SIM300 - an array compared with an array
     return (same.all(axis=2) & same.all(axis=1) & (B == 0).all(axis=2) & (C == 0).all(axis=1))
+
+
+def _cut(A: np.ndarray, B: np.ndarray, C: np.ndarray, members: np.ndarray, k: np.ndarray
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The stacked loops ``members`` of ``A`` ``(M, n, n)``, ``B`` ``(M, n, m)``, ``C``
+    ``(M, p, n)`` on the elements ``k`` (indices): ``A[k, k]``, ``B[k, :]``, ``C[:, k]``
+    of each, contiguous."""
+    return (A[np.ix_(members, k, k)], B[np.ix_(members, k, np.arange(B.shape[-1]))],
+            C[np.ix_(members, np.arange(C.shape[1]), k)])
 
 
 def _alike(masks: np.ndarray, invert: bool = False) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -412,9 +419,7 @@ def _reduce_all(loops: Sequence[LinearLoop]) -> None:
             k = np.flatnonzero(kept)
             if len(k) == 0:
                 continue
-            Ak = A[np.ix_(same, k, k)]
-            Bk = B[np.ix_(same, k, np.arange(B.shape[-1]))]
-            Ck = C[np.ix_(same, np.arange(C.shape[1]), k)]
+            Ak, Bk, Ck = _cut(A, B, C, same, k)
             radius = np.max(np.abs(np.linalg.eigvals(Ak)), axis=1)
             named: dict[int, tuple[str, ...]] = {}  # the kept labels of each labelling, once
             for j, s in enumerate(same):
