@@ -148,22 +148,18 @@ static fmi2Status set_ints(fmi2Component c, const fmi2ValueReference vr[], size_
     return fmi2OK;
 }
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Integer value[]) {
-    return get_ints(c, vr, nvr, value, VT_INTEGER);
-}
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Integer value[]) {
-    return set_ints(c, vr, nvr, value, VT_INTEGER);
-}
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          fmi2Boolean value[]) {
-    return get_ints(c, vr, nvr, value, VT_BOOLEAN);
-}
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                          const fmi2Boolean value[]) {
-    return set_ints(c, vr, nvr, value, VT_BOOLEAN);
-}
+/* fmi2Get<Kind> and fmi2Set<Kind> of an integer-valued kind (both fmi2Integer, an int). */
+#define INT_ACCESSORS(Kind, vt)                                                              \
+    fmi2Status fmi2Get##Kind(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,     \
+                             fmi2##Kind value[]) {                                           \
+        return get_ints(c, vr, nvr, value, vt);                                              \
+    }                                                                                        \
+    fmi2Status fmi2Set##Kind(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,     \
+                             const fmi2##Kind value[]) {                                     \
+        return set_ints(c, vr, nvr, value, vt);                                              \
+    }
+INT_ACCESSORS(Integer, VT_INTEGER)
+INT_ACCESSORS(Boolean, VT_BOOLEAN)
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[]) {
     return c ? (fmi2Status)instance_get_text(INST, vr, nvr, value) : fmi2Error;
@@ -173,51 +169,27 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return c ? (fmi2Status)instance_set_text(INST, vr, nvr, value) : fmi2Error;
 }
 
-/* ---- FMU state ------------------------------------------------------------------------ */
+/* ---- FMU state (state.c) -------------------------------------------------------------- */
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    const unsigned any = IN(MODE_INITIALIZATION) | IN(MODE_STEP) | IN(MODE_TERMINATED);
-    Snapshot *s;
-    if (state == NULL || !instance_allowed(INST, "GetFMUstate", any)) return fmi2Error;
-    s = instance_snapshot(INST, (Snapshot *)*state);
-    if (s == NULL) return fmi2Error;
-    *state = s;
-    return fmi2OK;
+    return (fmi2Status)state_get(INST, "GetFMUstate", state);
 }
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
-    const unsigned any = IN(MODE_INITIALIZATION) | IN(MODE_STEP) | IN(MODE_TERMINATED);
-    if (state == NULL || !instance_allowed(INST, "SetFMUstate", any)) return fmi2Error;
-    return (fmi2Status)instance_restore(INST, (const Snapshot *)state);
+    return (fmi2Status)state_set(INST, "SetFMUstate", state);
 }
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    if (c == NULL || state == NULL) return fmi2Error;
-    free(*state);
-    *state = NULL;
-    return fmi2OK;
+    return (fmi2Status)state_free(INST, state);
 }
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
-    if (c == NULL || state == NULL || size == NULL) return fmi2Error;
-    *size = ((const Snapshot *)state)->bytes;
-    return fmi2OK;
+    return (fmi2Status)state_size(INST, state, size);
 }
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
                                  size_t size) {
-    if (c == NULL || state == NULL || size != ((const Snapshot *)state)->bytes) {
-        inst_log(INST, ST_ERROR, "%s: fmi2SerializeFMUstate needs %lu bytes", MODEL_NAME,
-                 state ? (unsigned long)((const Snapshot *)state)->bytes : 0ul);
-        return fmi2Error;
-    }
-    memcpy(bytes, state, size);
-    return fmi2OK;
+    return (fmi2Status)state_serialize(INST, "SerializeFMUstate", state, bytes, size);
 }
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
                                    fmi2FMUstate *state) {
-    Snapshot *s;
-    if (c == NULL || state == NULL) return fmi2Error;
-    s = instance_snapshot_copy(INST, "DeSerializeFMUstate", bytes, size);
-    if (s == NULL) return fmi2Error;
-    *state = s;
-    return fmi2OK;
+    return (fmi2Status)state_deserialize(INST, "DeSerializeFMUstate", bytes, size, state);
 }
 
 /* ---- co-simulation -------------------------------------------------------------------- */
@@ -240,32 +212,25 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
     *value = fmi2OK;
     return fmi2Discard; /* no asynchronous step to report on */
 }
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
-    if (c == NULL || value == NULL) return fmi2Error;
-    if (s == fmi2LastSuccessfulTime) {
-        *value = INST->time;
-        return fmi2OK;
+/* fmi2Get<Kind>Status: the one kind answered (`known`, with `answer`), any other discarded;
+   no kind at all for NONE (an integer or a string status: nothing to report). */
+#define STATUS_OF(Kind, known, answer)                                                       \
+    fmi2Status fmi2Get##Kind##Status(fmi2Component c, const fmi2StatusKind s,              \
+                                     fmi2##Kind *value) {                                    \
+        if (c == NULL || value == NULL) return fmi2Error;                                    \
+        if ((known) == NONE || s != (known)) return fmi2Discard;                             \
+        *value = (answer);                                                                   \
+        return fmi2OK;                                                                       \
     }
-    return fmi2Discard;
-}
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)s;
-    (void)value;
-    return c ? fmi2Discard : fmi2Error;
-}
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    if (c == NULL || value == NULL) return fmi2Error;
-    if (s == fmi2Terminated) {
-        *value = fmi2False;
-        return fmi2OK;
-    }
-    return fmi2Discard;
-}
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    (void)s;
-    (void)value;
-    return c ? fmi2Discard : fmi2Error;
-}
+#define NONE ((fmi2StatusKind)-1)
+STATUS_OF(Real, fmi2LastSuccessfulTime, INST->time)
+STATUS_OF(Boolean, fmi2Terminated, fmi2False) /* never terminated by the slave itself */
+STATUS_OF(Integer, NONE, 0)
+STATUS_OF(String, NONE, NULL)
+#undef NONE
+
+/* The stubs below name their parameters (the FMI headers' prototypes) and use none. */
+#pragma GCC diagnostic ignored "-Wunused-parameter"
 
 /* ---- not offered: derivatives and model exchange -------------------------------------- */
 
@@ -280,53 +245,40 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         size_t nUnknown, const fmi2ValueReference vKnown[],
                                         size_t nKnown, const fmi2Real dvKnown[],
                                         fmi2Real dvUnknown[]) {
-    (void)vUnknown; (void)nUnknown; (void)vKnown; (void)nKnown; (void)dvKnown; (void)dvUnknown;
     NOT_OFFERED("fmi2GetDirectionalDerivative");
 }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[]) {
-    (void)vr; (void)nvr; (void)order; (void)value;
     NOT_OFFERED("fmi2SetRealInputDerivatives (canInterpolateInputs is false)");
 }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
                                         size_t nvr, const fmi2Integer order[],
                                         fmi2Real value[]) {
-    (void)vr; (void)nvr; (void)order; (void)value;
     NOT_OFFERED("fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder is 0)");
 }
 fmi2Status fmi2EnterEventMode(fmi2Component c) { NOT_OFFERED("model exchange"); }
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
-    (void)info;
     NOT_OFFERED("model exchange");
 }
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { NOT_OFFERED("model exchange"); }
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminate) {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminate;
     NOT_OFFERED("model exchange");
 }
-fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
-    (void)time;
-    NOT_OFFERED("model exchange");
-}
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) { NOT_OFFERED("model exchange"); }
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
-    (void)x; (void)nx;
     NOT_OFFERED("model exchange");
 }
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
-    (void)derivatives; (void)nx;
     NOT_OFFERED("model exchange");
 }
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
-    (void)eventIndicators; (void)ni;
     NOT_OFFERED("model exchange");
 }
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
-    (void)x; (void)nx;
     NOT_OFFERED("model exchange");
 }
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
-    (void)x_nominal; (void)nx;
     NOT_OFFERED("model exchange");
 }

@@ -153,26 +153,21 @@ static fmi3Status set_batched(fmi3Instance instance, const fmi3ValueReference vr
     return fmi3OK;
 }
 
-fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                        fmi3Int32 values[], size_t nValues) {
-    (void)nValues;
-    return get_batched(instance, vr, nvr, VT_INTEGER, values, NULL);
-}
-fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                        const fmi3Int32 values[], size_t nValues) {
-    (void)nValues;
-    return set_batched(instance, vr, nvr, VT_INTEGER, values, NULL);
-}
-fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                          fmi3Boolean values[], size_t nValues) {
-    (void)nValues;
-    return get_batched(instance, vr, nvr, VT_BOOLEAN, NULL, values);
-}
-fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                          const fmi3Boolean values[], size_t nValues) {
-    (void)nValues;
-    return set_batched(instance, vr, nvr, VT_BOOLEAN, NULL, values);
-}
+/* fmi3Get<Kind> and fmi3Set<Kind> of Int32 or Boolean (`as`: the values as the batch's ints,
+   or as its bools). */
+#define BATCHED(Kind, vt, as_ints, as_bools)                                                 \
+    fmi3Status fmi3Get##Kind(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
+                             fmi3##Kind values[], size_t nValues) {                          \
+        (void)nValues;                                                                       \
+        return get_batched(instance, vr, nvr, vt, as_ints, as_bools);                        \
+    }                                                                                        \
+    fmi3Status fmi3Set##Kind(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
+                             const fmi3##Kind values[], size_t nValues) {                    \
+        (void)nValues;                                                                       \
+        return set_batched(instance, vr, nvr, vt, as_ints, as_bools);                        \
+    }
+BATCHED(Int32, VT_INTEGER, values, NULL)
+BATCHED(Boolean, VT_BOOLEAN, NULL, values)
 fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                          fmi3String values[], size_t nValues) {
     (void)nValues;
@@ -209,6 +204,9 @@ NO_SUCH_TYPE(UInt32, fmi3UInt32)
 NO_SUCH_TYPE(Int64, fmi3Int64)
 NO_SUCH_TYPE(UInt64, fmi3UInt64)
 
+/* The stubs below name their parameters (the FMI headers' prototypes) and use none. */
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+
 #define NOT_OFFERED(what)                                                                    \
     do {                                                                                     \
         if (instance) inst_log(INST, ST_ERROR, "%s: %s is not offered by this FMU",          \
@@ -218,28 +216,19 @@ NO_SUCH_TYPE(UInt64, fmi3UInt64)
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                          size_t valueSizes[], fmi3Binary values[], size_t nValues) {
-    (void)vr; (void)nvr; (void)valueSizes; (void)values; (void)nValues;
     NOT_OFFERED("fmi3GetBinary (no Binary variable)");
 }
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                          const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
-    (void)vr; (void)nvr; (void)valueSizes; (void)values; (void)nValues;
     NOT_OFFERED("fmi3SetBinary (no Binary variable)");
 }
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                        fmi3Clock values[]) {
-    (void)vr; (void)nvr; (void)values;
-    NOT_OFFERED("fmi3GetClock (no clock)");
-}
+                        fmi3Clock values[]) { NOT_OFFERED("fmi3GetClock (no clock)"); }
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                        const fmi3Clock values[]) {
-    (void)vr; (void)nvr; (void)values;
-    NOT_OFFERED("fmi3SetClock (no clock)");
-}
+                        const fmi3Clock values[]) { NOT_OFFERED("fmi3SetClock (no clock)"); }
 
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference vr,
                                                size_t *nDependencies) {
-    (void)vr;
     if (instance == NULL || nDependencies == NULL) return fmi3Error;
     *nDependencies = 0; /* no direct feedthrough: every output depends on no input */
     return fmi3OK;
@@ -250,53 +239,31 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
                                        size_t elementIndicesOfIndependents[],
                                        fmi3DependencyKind dependencyKinds[],
                                        size_t nDependencies) {
-    (void)dependent; (void)elementIndicesOfDependent; (void)independents;
     (void)elementIndicesOfIndependents; (void)dependencyKinds;
     return instance && nDependencies == 0 ? fmi3OK : fmi3Error;
 }
 
-/* ---- FMU state ------------------------------------------------------------------------ */
-
-#define STATE_MODES (IN(MODE_INITIALIZATION) | IN(MODE_STEP) | IN(MODE_TERMINATED))
+/* ---- FMU state (state.c) -------------------------------------------------------------- */
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *state) {
-    Snapshot *s;
-    if (state == NULL || !instance_allowed(INST, "GetFMUState", STATE_MODES)) return fmi3Error;
-    s = instance_snapshot(INST, (Snapshot *)*state);
-    if (s == NULL) return fmi3Error;
-    *state = s;
-    return fmi3OK;
+    return (fmi3Status)state_get(INST, "GetFMUState", state);
 }
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState state) {
-    if (state == NULL || !instance_allowed(INST, "SetFMUState", STATE_MODES)) return fmi3Error;
-    return (fmi3Status)instance_restore(INST, (const Snapshot *)state);
+    return (fmi3Status)state_set(INST, "SetFMUState", state);
 }
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *state) {
-    if (instance == NULL || state == NULL) return fmi3Error;
-    free(*state);
-    *state = NULL;
-    return fmi3OK;
+    return (fmi3Status)state_free(INST, state);
 }
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState state, size_t *size) {
-    if (instance == NULL || state == NULL || size == NULL) return fmi3Error;
-    *size = ((const Snapshot *)state)->bytes;
-    return fmi3OK;
+    return (fmi3Status)state_size(INST, state, size);
 }
-fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState state,
-                                 fmi3Byte serializedState[], size_t size) {
-    if (instance == NULL || state == NULL || size != ((const Snapshot *)state)->bytes)
-        return fmi3Error;
-    memcpy(serializedState, state, size);
-    return fmi3OK;
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState state, fmi3Byte bytes[],
+                                 size_t size) {
+    return (fmi3Status)state_serialize(INST, "SerializeFMUState", state, bytes, size);
 }
-fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
-                                   size_t size, fmi3FMUState *state) {
-    Snapshot *s;
-    if (instance == NULL || state == NULL) return fmi3Error;
-    s = instance_snapshot_copy(INST, "DeserializeFMUState", serializedState, size);
-    if (s == NULL) return fmi3Error;
-    *state = s;
-    return fmi3OK;
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte bytes[], size_t size,
+                                   fmi3FMUState *state) {
+    return (fmi3Status)state_deserialize(INST, "DeserializeFMUState", bytes, size, state);
 }
 
 /* ---- co-simulation -------------------------------------------------------------------- */
@@ -311,7 +278,6 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
                       fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
     int status;
-    (void)noSetFMUStatePriorToCurrentPoint;
     if (instance == NULL) return fmi3Error;
     status = instance_do_step(INST, currentCommunicationPoint, communicationStepSize);
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
@@ -324,23 +290,18 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[],
                                     size_t nvr, const fmi3Int32 order[], fmi3Float64 values[],
                                     size_t nValues) {
-    (void)vr; (void)nvr; (void)order; (void)values; (void)nValues;
     NOT_OFFERED("fmi3GetOutputDerivatives (maxOutputDerivativeOrder is 0)");
 }
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
                                         size_t nUnknowns, const fmi3ValueReference knowns[],
                                         size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
                                         fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed;
-    (void)sensitivity; (void)nSensitivity;
     NOT_OFFERED("fmi3GetDirectionalDerivative");
 }
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
                                     size_t nUnknowns, const fmi3ValueReference knowns[],
                                     size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
                                     fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed;
-    (void)sensitivity; (void)nSensitivity;
     NOT_OFFERED("fmi3GetAdjointDerivative");
 }
 
@@ -351,45 +312,27 @@ fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) { NOT_OFFERED("confi
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) { NOT_OFFERED("event mode"); }
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[],
                                   size_t nvr, fmi3Float64 intervals[],
-                                  fmi3IntervalQualifier qualifiers[]) {
-    (void)vr; (void)nvr; (void)intervals; (void)qualifiers;
-    NOT_OFFERED("clocks");
-}
+                                  fmi3IntervalQualifier qualifiers[]) { NOT_OFFERED("clocks"); }
 fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[],
                                    size_t nvr, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
-                                   fmi3IntervalQualifier qualifiers[]) {
-    (void)vr; (void)nvr; (void)counters; (void)resolutions; (void)qualifiers;
-    NOT_OFFERED("clocks");
-}
+                                   fmi3IntervalQualifier qualifiers[]) { NOT_OFFERED("clocks"); }
 fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                               fmi3Float64 shifts[]) {
-    (void)vr; (void)nvr; (void)shifts;
-    NOT_OFFERED("clocks");
-}
+                               fmi3Float64 shifts[]) { NOT_OFFERED("clocks"); }
 fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                 fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
-    (void)vr; (void)nvr; (void)counters; (void)resolutions;
     NOT_OFFERED("clocks");
 }
 fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[],
                                   size_t nvr, const fmi3Float64 intervals[]) {
-    (void)vr; (void)nvr; (void)intervals;
     NOT_OFFERED("clocks");
 }
 fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[],
                                    size_t nvr, const fmi3UInt64 counters[],
-                                   const fmi3UInt64 resolutions[]) {
-    (void)vr; (void)nvr; (void)counters; (void)resolutions;
-    NOT_OFFERED("clocks");
-}
+                                   const fmi3UInt64 resolutions[]) { NOT_OFFERED("clocks"); }
 fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                               const fmi3Float64 shifts[]) {
-    (void)vr; (void)nvr; (void)shifts;
-    NOT_OFFERED("clocks");
-}
+                               const fmi3Float64 shifts[]) { NOT_OFFERED("clocks"); }
 fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                 const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
-    (void)vr; (void)nvr; (void)counters; (void)resolutions;
     NOT_OFFERED("clocks");
 }
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { NOT_OFFERED("event mode"); }
@@ -398,47 +341,27 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged,
                                     fmi3Boolean *nextEventTimeDefined,
-                                    fmi3Float64 *nextEventTime) {
-    (void)discreteStatesNeedUpdate; (void)terminateSimulation;
-    (void)nominalsOfContinuousStatesChanged; (void)valuesOfContinuousStatesChanged;
-    (void)nextEventTimeDefined; (void)nextEventTime;
-    NOT_OFFERED("event mode");
-}
+                                    fmi3Float64 *nextEventTime) { NOT_OFFERED("event mode"); }
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { NOT_OFFERED("model exchange"); }
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
                                        fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode,
                                        fmi3Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
     NOT_OFFERED("model exchange");
 }
-fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
-    (void)time;
-    NOT_OFFERED("model exchange");
-}
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) { NOT_OFFERED("model exchange"); }
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
-                                   size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    NOT_OFFERED("model exchange");
-}
+                                   size_t nContinuousStates) { NOT_OFFERED("model exchange"); }
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
                                              size_t nContinuousStates) {
-    (void)derivatives; (void)nContinuousStates;
     NOT_OFFERED("model exchange");
 }
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[],
-                                  size_t nEventIndicators) {
-    (void)eventIndicators; (void)nEventIndicators;
-    NOT_OFFERED("model exchange");
-}
+                                  size_t nEventIndicators) { NOT_OFFERED("model exchange"); }
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[],
-                                   size_t nContinuousStates) {
-    (void)continuousStates; (void)nContinuousStates;
-    NOT_OFFERED("model exchange");
-}
+                                   size_t nContinuousStates) { NOT_OFFERED("model exchange"); }
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
                                              size_t nContinuousStates) {
-    (void)nominals; (void)nContinuousStates;
     NOT_OFFERED("model exchange");
 }
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
@@ -453,6 +376,5 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
 }
 fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
                                       fmi3Float64 activationTime) {
-    (void)clockReference; (void)activationTime;
     NOT_OFFERED("scheduled execution");
 }

@@ -155,4 +155,15 @@ size_t instance_snapshot_size(const Instance *inst);
 Snapshot *instance_snapshot_copy(Instance *inst, const char *function, const void *bytes,
                                  size_t size);
 
+/* The FMU-state calls of both APIs over one Snapshot (state.c): `function` is the call's name
+   without its API prefix (for the log); ST_OK or ST_ERROR (logged where an instance is). */
+int state_get(Instance *inst, const char *function, void **state);
+int state_set(Instance *inst, const char *function, const void *state);
+int state_free(Instance *inst, void **state);
+int state_size(Instance *inst, const void *state, size_t *size);
+int state_serialize(Instance *inst, const char *function, const void *state, void *bytes,
+                    size_t size);
+int state_deserialize(Instance *inst, const char *function, const void *bytes, size_t size,
+                      void **state);
+
 #endif

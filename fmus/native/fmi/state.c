@@ -101,3 +101,56 @@ int instance_restore(Instance *inst, const Snapshot *s) {
     if (s->memory) m->restore(inst->data, (const char *)s + values_end(m));
     return ST_OK;
 }
+
+/* ---- the FMU-state calls of both APIs (fmi2/fmi3 Get/Set/Free/Serialize...FMUstate) ------ */
+
+#define STATE_MODES (IN(MODE_INITIALIZATION) | IN(MODE_STEP) | IN(MODE_TERMINATED))
+
+int state_get(Instance *inst, const char *function, void **state) {
+    Snapshot *s;
+    if (state == NULL || !instance_allowed(inst, function, STATE_MODES)) return ST_ERROR;
+    s = instance_snapshot(inst, (Snapshot *)*state);
+    if (s == NULL) return ST_ERROR;
+    *state = s;
+    return ST_OK;
+}
+
+int state_set(Instance *inst, const char *function, const void *state) {
+    if (state == NULL || !instance_allowed(inst, function, STATE_MODES)) return ST_ERROR;
+    return instance_restore(inst, (const Snapshot *)state);
+}
+
+int state_free(Instance *inst, void **state) {
+    if (inst == NULL || state == NULL) return ST_ERROR;
+    free(*state);
+    *state = NULL;
+    return ST_OK;
+}
+
+int state_size(Instance *inst, const void *state, size_t *size) {
+    if (inst == NULL || state == NULL || size == NULL) return ST_ERROR;
+    *size = ((const Snapshot *)state)->bytes;
+    return ST_OK;
+}
+
+int state_serialize(Instance *inst, const char *function, const void *state, void *bytes,
+                    size_t size) {
+    if (inst == NULL) return ST_ERROR;
+    if (state == NULL || bytes == NULL || size != ((const Snapshot *)state)->bytes) {
+        inst_log(inst, ST_ERROR, "%s: %s%s needs %lu bytes", inst->m->name, inst->api, function,
+                 state ? (unsigned long)((const Snapshot *)state)->bytes : 0ul);
+        return ST_ERROR;
+    }
+    memcpy(bytes, state, size);
+    return ST_OK;
+}
+
+int state_deserialize(Instance *inst, const char *function, const void *bytes, size_t size,
+                      void **state) {
+    Snapshot *s;
+    if (inst == NULL || state == NULL) return ST_ERROR;
+    s = instance_snapshot_copy(inst, function, bytes, size);
+    if (s == NULL) return ST_ERROR;
+    *state = s;
+    return ST_OK;
+}
