@@ -79,12 +79,13 @@ def fmi_headers() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
-_INFO = re.compile(r"^const BlockInfo (\w+)_info\b", re.M)
+_INFO = re.compile(r"^CORE_BLOCK_INFO\((\w+)\)", re.M)  # block.h's macro
 _INCLUDE = re.compile(r'^#include "([^"]+)"', re.M)
 
 
 def _block_sources() -> dict[str, str]:
-    """Block name -> the core's C file that defines its ``<Block>_info``."""
+    """Block name -> the core's C file that defines its ``<Block>_info`` (with
+    ``CORE_BLOCK_INFO(<Block>)``)."""
     found = {}
     for path in sorted(CORE_DIR.glob("*.c")):
         for name in _INFO.findall(path.read_text(encoding="utf-8")):
@@ -101,7 +102,7 @@ TABLE_LAWS = {PLAYER: "player", "RepetitiveControl": "repetitive"}
 def native_blocks() -> tuple[str, ...]:
     """The catalogue blocks a native FMU can be built of, in catalogue order: the blocks that
     play a table (:data:`TABLE_LAWS`) and every block whose C law the core has (a
-    ``const BlockInfo <Block>_info`` in ``fmus/native/core``)."""
+    ``CORE_BLOCK_INFO(<Block>)`` in ``fmus/native/core``)."""
     laws = _block_sources()
     return tuple(n for n in NAMES if n in TABLE_LAWS or n in laws)
 

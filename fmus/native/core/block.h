@@ -39,6 +39,10 @@ typedef struct BlockInfo {
                 char *msg, size_t msglen);
 } BlockInfo;
 
+/* Block B's BlockInfo, B_info, from its layout header's sizes and its file's init and step */
+#define CORE_BLOCK_INFO(B)                                                                     \
+    const BlockInfo B##_info = {#B, B##_NP, B##_NU, B##_NY, B##_NX, init, step}
+
 extern const BlockInfo XYStage_info, AccelerationDOB_info, SlidingModeContour_info,
     CrossCoupledContour_info, VariableGainCrossCoupled_info, TaskFrameContour_info,
     PolarContour_info;

@@ -198,6 +198,17 @@ void core_copy(const double *from, double *to, int n)
     }
 }
 
+void core_frame_keep(double *x, double has_frame, double nx, double ny, int ic, double icx,
+                     double icy, int held, double *y, int n_y)
+{
+    x[0] = has_frame;
+    x[1] = nx;
+    x[2] = ny;
+    x[ic] = icx;
+    x[ic + 1] = icy;
+    core_copy(x + held, y, n_y);
+}
+
 /* CPython 3.11's math.hypot for two arguments (Modules/mathmodule.c, vector_norm): the
    squares summed in extended precision (Veltkamp-Dekker splitting, compensated sums started
    from 1.0), a square root and one differential correction; below the normal range the

@@ -60,6 +60,17 @@ int core_init_zero(const CoreParamTable *table, const double *p, int nx, double 
 /* n doubles copied from `from` to `to` (the outputs a block holds in its state) */
 void core_copy(const double *from, double *to, int n);
 
+/* A frame block's step written back: the frame of Eq. 15 (has_frame, n.x, n.y: the state's
+   first three elements, CORE_FRAME_FIRST checks it) and the current i_c (i_c.x at x[ic], i_c.y
+   after it) into x, then the n_y outputs the state holds from x[held] into y */
+void core_frame_keep(double *x, double has_frame, double nx, double ny, int ic, double icx,
+                     double icy, int held, double *y, int n_y);
+/* The layout core_frame_keep writes checked at compile time (an array of negative size where
+   block B's layout header disagrees) */
+#define CORE_FRAME_FIRST(B)                                                                     \
+    typedef char B##_frame_first[(B##_X_has_frame == 0 && B##_X_n_x == 1 && B##_X_n_y == 2      \
+                                  && B##_X_i_c_y == B##_X_i_c_x + 1) ? 1 : -1]
+
 /* Python's math.hypot of two floats (CPython 3.11's vector_norm), not the C library's */
 double core_hypot(double x, double y);
 /* Python's round(x) of a finite float as a float: half to even, and never -0.0 (round returns

@@ -13,6 +13,7 @@
 #define X(name) x[SlidingModeContour_X_##name]
 
 static const CoreParamTable TABLE = CORE_TABLE(SlidingModeContour);
+CORE_FRAME_FIRST(SlidingModeContour);
 
 /* Eq. 27's |s|^alpha sgn(s) of s [m/s] in length_unit/s (components.contour._reaching) */
 static double reaching(double s, double alpha, double unit)
@@ -67,15 +68,9 @@ static int step(const double *p, double *x, const double *u, double *y, double t
         X(s_n) = sn;
         X(s_t) = st;
     }
-    X(has_frame) = has_frame;
-    X(n_x) = nx;
-    X(n_y) = ny;
-    X(i_c_x) = i_cx;
-    X(i_c_y) = i_cy;
-    core_copy(x + SlidingModeContour_X_HELD_Y, y, SlidingModeContour_NY);
+    core_frame_keep(x, has_frame, nx, ny, SlidingModeContour_X_i_c_x, i_cx, i_cy,
+                    SlidingModeContour_X_HELD_Y, y, SlidingModeContour_NY);
     return 0;
 }
 
-const BlockInfo SlidingModeContour_info = {"SlidingModeContour", SlidingModeContour_NP,
-                                           SlidingModeContour_NU, SlidingModeContour_NY,
-                                           SlidingModeContour_NX, init, step};
+CORE_BLOCK_INFO(SlidingModeContour);

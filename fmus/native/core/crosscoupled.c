@@ -78,6 +78,4 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     return 0;
 }
 
-const BlockInfo CrossCoupledContour_info = {"CrossCoupledContour", CrossCoupledContour_NP,
-                                            CrossCoupledContour_NU, CrossCoupledContour_NY,
-                                            CrossCoupledContour_NX, init, step};
+CORE_BLOCK_INFO(CrossCoupledContour);

@@ -60,5 +60,4 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     return 0;
 }
 
-const BlockInfo AccelerationDOB_info = {"AccelerationDOB", AccelerationDOB_NP, AccelerationDOB_NU,
-                                        AccelerationDOB_NY, AccelerationDOB_NX, init, step};
+CORE_BLOCK_INFO(AccelerationDOB);

@@ -58,5 +58,4 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     return 0;
 }
 
-const BlockInfo PolarContour_info = {"PolarContour", PolarContour_NP, PolarContour_NU,
-                                     PolarContour_NY, PolarContour_NX, init, step};
+CORE_BLOCK_INFO(PolarContour);

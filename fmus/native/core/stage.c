@@ -189,5 +189,4 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     return 0;
 }
 
-const BlockInfo XYStage_info = {"XYStage", XYStage_NP, XYStage_NU, XYStage_NY, XYStage_NX, init,
-                                step};
+CORE_BLOCK_INFO(XYStage);

@@ -13,6 +13,7 @@
 #define X(name) x[TaskFrameContour_X_##name]
 
 static const CoreParamTable TABLE = CORE_TABLE(TaskFrameContour);
+CORE_FRAME_FIRST(TaskFrameContour);
 
 static int init(const double *p, double *x, double *y, char *msg, size_t msglen)
 {
@@ -51,15 +52,9 @@ static int step(const double *p, double *x, const double *u, double *y, double t
         X(e_n) = e[0];
         X(e_t) = e[1];
     }
-    X(has_frame) = has_frame;
-    X(n_x) = nx;
-    X(n_y) = ny;
-    X(i_c_x) = i_cx;
-    X(i_c_y) = i_cy;
-    core_copy(x + TaskFrameContour_X_HELD_Y, y, TaskFrameContour_NY);
+    core_frame_keep(x, has_frame, nx, ny, TaskFrameContour_X_i_c_x, i_cx, i_cy,
+                    TaskFrameContour_X_HELD_Y, y, TaskFrameContour_NY);
     return 0;
 }
 
-const BlockInfo TaskFrameContour_info = {"TaskFrameContour", TaskFrameContour_NP,
-                                         TaskFrameContour_NU, TaskFrameContour_NY,
-                                         TaskFrameContour_NX, init, step};
+CORE_BLOCK_INFO(TaskFrameContour);

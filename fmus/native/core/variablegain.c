@@ -51,6 +51,4 @@ static int step(const double *p, double *x, const double *u, double *y, double t
     return 0;
 }
 
-const BlockInfo VariableGainCrossCoupled_info = {
-    "VariableGainCrossCoupled", VariableGainCrossCoupled_NP, VariableGainCrossCoupled_NU,
-    VariableGainCrossCoupled_NY, VariableGainCrossCoupled_NX, init, step};
+CORE_BLOCK_INFO(VariableGainCrossCoupled);
