@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from fmus.native.core import MESSAGE_LENGTH, LoopBlock
+from fmus.native.core import MESSAGE_LENGTH, Loop, LoopBlock, LoopCall
 from orchestration.engines.plan import StepPlan
 
 #: Steps per kernel call: the master's progress and interruption checks come every 1000
@@ -78,6 +78,11 @@ class Kernel:
         self.fail_block = np.zeros(n_runs, dtype=np.int32)
         self.fail_nan = np.zeros(n_runs, dtype=np.int32)
         self.msgs = ctypes.create_string_buffer(n_runs * MESSAGE_LENGTH)
+        self.loop = Loop(blocks=ctypes.addressof(blocks), n_blocks=len(plan.steps),
+                         jacobi=int(plan.jacobi), n_runs=n_runs, sig=_ptr(self.sig),
+                         n_sig=plan.size, fail_step=_ptr(self.fail_step),
+                         fail_block=_ptr(self.fail_block), fail_nan=_ptr(self.fail_nan),
+                         msgs=ctypes.addressof(self.msgs), msglen=MESSAGE_LENGTH)
 
     def run(self, ref: np.ndarray, which: np.ndarray, k0: int, n_steps: int, t0: float, h: float,
             rec: np.ndarray, rec_slots: np.ndarray, cols: np.ndarray, rec_width: int,
@@ -89,14 +94,14 @@ class Kernel:
         runs stopped so far (:attr:`fail_step` says where)."""
         assert ref.flags.c_contiguous and rec.flags.c_contiguous and ref.dtype == np.float64
         n_keep = 0 if keep_runs is None else len(keep_runs)
-        done = self.core.lib.core_loop(
-            self.blocks, len(self.plan.steps), int(self.plan.jacobi), self.n_runs,
-            _ptr(self.sig), self.plan.size, _ptr(ref), ref.shape[-1], ref.shape[-2],
-            _ptr(which), _ptr(end), k0, n_steps, t0, h, _ptr(rec), len(rec_slots), _ptr(rec_slots),
-            _ptr(cols), rec_width, n_keep, _ptr(keep_runs), _ptr(keep_out), _ptr(keep_offsets),
-            keep_step, 0 if keep_slots is None else len(keep_slots), _ptr(keep_slots),
-            _ptr(self.fail_step), _ptr(self.fail_block), _ptr(self.fail_nan), self.msgs,
-            MESSAGE_LENGTH)
+        call = LoopCall(
+            ref=_ptr(ref), n_feed=ref.shape[-1], ref_steps=ref.shape[-2], which=_ptr(which),
+            end=_ptr(end), k0=k0, n_steps=n_steps, t0=t0, h=h, rec=_ptr(rec),
+            n_rec=len(rec_slots), rec_slots=_ptr(rec_slots), cols=_ptr(cols), rec_width=rec_width,
+            n_keep=n_keep, keep_runs=_ptr(keep_runs), keep_out=_ptr(keep_out),
+            keep_offsets=_ptr(keep_offsets), keep_step=keep_step,
+            n_keep_slots=0 if keep_slots is None else len(keep_slots), keep_slots=_ptr(keep_slots))
+        done = self.core.lib.core_loop(ctypes.byref(self.loop), ctypes.byref(call))
         if done == -2:
             raise ValueError("the loop has more blocks or ports than core_loop takes "
                              "(CORE_LOOP_MAX_BLOCKS, CORE_LOOP_MAX_PORTS in core.h)")

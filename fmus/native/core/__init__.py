@@ -132,6 +132,28 @@ class LoopBlock(ctypes.Structure):
                 ("x", ctypes.c_void_p), ("inputs", ctypes.c_void_p), ("out", ctypes.c_long)]
 
 
+_P, _L, _I = ctypes.c_void_p, ctypes.c_long, ctypes.c_int
+
+
+class Loop(ctypes.Structure):
+    """``CoreLoop`` of ``core.h``: one loop (its blocks, runs, signal vectors, failures)."""
+
+    _fields_ = [("blocks", _P), ("n_blocks", _I), ("jacobi", _I), ("n_runs", _L), ("sig", _P),
+                ("n_sig", _L), ("fail_step", _P), ("fail_block", _P), ("fail_nan", _P),
+                ("msgs", _P), ("msglen", ctypes.c_size_t)]
+
+
+class LoopCall(ctypes.Structure):
+    """``CoreLoopCall`` of ``core.h``: one call of :c:func:`core_loop` (its steps, feed and
+    recording)."""
+
+    _fields_ = [("ref", _P), ("n_feed", _L), ("ref_steps", _L), ("which", _P), ("end", _P),
+                ("k0", _L), ("n_steps", _L), ("t0", ctypes.c_double), ("h", ctypes.c_double),
+                ("rec", _P), ("n_rec", _L), ("rec_slots", _P), ("cols", _P), ("rec_width", _L),
+                ("n_keep", _L), ("keep_runs", _P), ("keep_out", _P), ("keep_offsets", _P),
+                ("keep_step", _L), ("n_keep_slots", _L), ("keep_slots", _P)]
+
+
 _DOUBLES = ctypes.POINTER(ctypes.c_double)
 _INIT = ctypes.CFUNCTYPE(ctypes.c_int, _DOUBLES, _DOUBLES, _DOUBLES, ctypes.c_char_p,
                          ctypes.c_size_t)
@@ -279,17 +301,13 @@ class Core:
                                        ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                                        ctypes.c_char_p, ctypes.c_size_t]
         lib.core_loop.restype = ctypes.c_long
-        lib.core_loop.argtypes = [
-            ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_long,  # blocks .. n_runs
-            ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_long, ctypes.c_long,
-            ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_double,
-            ctypes.c_double,  # sig .. h
-            ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
-            ctypes.c_long,  # rec .. rec_width
-            ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long,
-            ctypes.c_long, ctypes.c_void_p,  # n_keep .. keep_slots
-            ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_char_p,
-            ctypes.c_size_t]  # fail_step .. msglen
+        lib.core_loop.argtypes = [ctypes.POINTER(Loop), ctypes.POINTER(LoopCall)]
+        lib.core_loop_sizeof.restype = ctypes.c_size_t
+        lib.core_loop_sizeof.argtypes = [ctypes.c_int]
+        for which, struct in enumerate((LoopBlock, Loop, LoopCall)):
+            if lib.core_loop_sizeof(which) != ctypes.sizeof(struct):
+                raise NativeCoreError(f"{path}: core.h's {struct.__name__} is not "
+                                      f"{struct.__qualname__}'s layout here: rebuild it")
         self.blocks: dict[str, NativeBlock] = {}
         for i in range(lib.core_block_count()):
             address = lib.core_block_at(i)

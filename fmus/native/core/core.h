@@ -33,23 +33,51 @@ typedef struct CoreLoopBlock {
     long out;
 } CoreLoopBlock;
 
-/* Steps k0 .. k0 + n_steps - 1 of n_runs runs of one loop (Gauss-Seidel, or Jacobi when jacobi
-   is 1), each run one signal vector of n_sig doubles at sig + r * n_sig (the feed's n_feed
-   signals first, the constant zero last).  Run r is fed row k of its reference, ref +
-   (which[r] * ref_steps + k) * n_feed, at t = t0 + k h, while k < end[r] (end NULL: every
-   step; a run past its end is not stepped and writes nothing).  After step k the slots rec_slots[0 ..
-   n_rec) of run r go to rec[((k - k0) * n_rec + i) * rec_width + cols[r]], and, for the kept
-   runs (keep_runs, ascending), keep_slots[0 .. n_keep_slots) to keep_out + keep_offsets[j] +
-   (k - k0) * keep_step.  A run refused by a block (its message at msgs + r * msglen) or with a
-   NaN output (fail_nan[r] = 1) stops: fail_step[r] = k, fail_block[r] = the block's index; a
-   run with fail_step[r] >= 0 on entry is not stepped.  Returns the number of runs stopped, or
-   -2 for a loop beyond CORE_LOOP_MAX_BLOCKS or CORE_LOOP_MAX_PORTS. */
-long core_loop(const CoreLoopBlock *blocks, int n_blocks, int jacobi, long n_runs, double *sig,
-               long n_sig, const double *ref, long n_feed, long ref_steps, const long *which,
-               const long *end, long k0, long n_steps, double t0, double h, double *rec, long n_rec,
-               const long *rec_slots, const long *cols, long rec_width, long n_keep,
-               const long *keep_runs, double *keep_out, const long *keep_offsets, long keep_step,
-               long n_keep_slots, const long *keep_slots, long *fail_step, int *fail_block,
-               int *fail_nan, char *msgs, size_t msglen);
+/* One loop of n_runs runs (Gauss-Seidel, or Jacobi when jacobi is 1): its n_blocks blocks in
+   their order, each run one signal vector of n_sig doubles at sig + r * n_sig (the feed's
+   n_feed signals first, the constant zero last); a run refused by a block (its message at
+   msgs + r * msglen) or with a NaN output (fail_nan[r] = 1) stops: fail_step[r] = k,
+   fail_block[r] = the block's index; a run with fail_step[r] >= 0 on entry is not stepped. */
+typedef struct CoreLoop {
+    const CoreLoopBlock *blocks;
+    int n_blocks, jacobi;
+    long n_runs;
+    double *sig;
+    long n_sig;
+    long *fail_step;
+    int *fail_block, *fail_nan;
+    char *msgs;
+    size_t msglen;
+} CoreLoop;
+
+/* One call of core_loop: steps k0 .. k0 + n_steps - 1.  Run r is fed row k of its reference,
+   ref + (which[r] * ref_steps + k) * n_feed, at t = t0 + k h, while k < end[r] (end NULL:
+   every step; a run past its end is not stepped and writes nothing).  After step k the slots
+   rec_slots[0 .. n_rec) of run r go to rec[((k - k0) * n_rec + i) * rec_width + cols[r]],
+   and, for the kept runs (keep_runs[0 .. n_keep), ascending), keep_slots[0 .. n_keep_slots)
+   to keep_out + keep_offsets[j] + (k - k0) * keep_step. */
+typedef struct CoreLoopCall {
+    const double *ref;
+    long n_feed, ref_steps;
+    const long *which, *end;
+    long k0, n_steps;
+    double t0, h;
+    double *rec;
+    long n_rec;
+    const long *rec_slots, *cols;
+    long rec_width, n_keep;
+    const long *keep_runs;
+    double *keep_out;
+    const long *keep_offsets;
+    long keep_step, n_keep_slots;
+    const long *keep_slots;
+} CoreLoopCall;
+
+/* One call of the loop (above).  Returns the number of runs stopped so far, or -2 for a loop
+   beyond CORE_LOOP_MAX_BLOCKS or CORE_LOOP_MAX_PORTS. */
+long core_loop(const CoreLoop *loop, const CoreLoopCall *call);
+/* sizeof CoreLoopBlock (which 0), CoreLoop (1), CoreLoopCall (2): the ctypes side checks its
+   structures against them at load */
+size_t core_loop_sizeof(int which);
 
 #endif

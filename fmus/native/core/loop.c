@@ -26,69 +26,66 @@ static int has_nan(const double *y, int n)
     return total != total;
 }
 
-long core_loop(const CoreLoopBlock *blocks, int n_blocks, int jacobi, long n_runs, double *sig,
-               long n_sig, const double *ref, long n_feed, long ref_steps, const long *which,
-               const long *end, long k0, long n_steps, double t0, double h, double *rec, long n_rec,
-               const long *rec_slots, const long *cols, long rec_width, long n_keep,
-               const long *keep_runs, double *keep_out, const long *keep_offsets, long keep_step,
-               long n_keep_slots, const long *keep_slots, long *fail_step, int *fail_block,
-               int *fail_nan, char *msgs, size_t msglen)
+long core_loop(const CoreLoop *L, const CoreLoopCall *C)
 {
     double u_buf[CORE_LOOP_MAX_BLOCKS][CORE_LOOP_MAX_PORTS];
+    const double t0 = C->t0, h = C->h; /* read once: the signal writes are doubles too */
     long r, k, i, failed = 0, kept = 0;
     int b, j;
-    if (n_blocks > CORE_LOOP_MAX_BLOCKS) {
+    if (L->n_blocks > CORE_LOOP_MAX_BLOCKS) {
         return -2;
     }
-    for (b = 0; b < n_blocks; b++) {
-        if (blocks[b].block->nu > CORE_LOOP_MAX_PORTS || blocks[b].block->ny > CORE_LOOP_MAX_PORTS) {
+    for (b = 0; b < L->n_blocks; b++) {
+        const BlockInfo *block = L->blocks[b].block;
+        if (block->nu > CORE_LOOP_MAX_PORTS || block->ny > CORE_LOOP_MAX_PORTS) {
             return -2;
         }
     }
-    for (r = 0; r < n_runs; r++) {
-        double *s = sig + r * n_sig;
-        const double *rows = ref + which[r] * ref_steps * n_feed;
-        int keep_this = kept < n_keep && keep_runs[kept] == r;
-        long stop = end != NULL && end[r] < k0 + n_steps ? end[r] : k0 + n_steps;
-        if (fail_step[r] >= 0) { /* stopped in an earlier call */
+    for (r = 0; r < L->n_runs; r++) {
+        double *s = L->sig + r * L->n_sig;
+        const double *rows = C->ref + C->which[r] * C->ref_steps * C->n_feed;
+        int keep_this = kept < C->n_keep && C->keep_runs[kept] == r;
+        const long last = C->k0 + C->n_steps;
+        long stop = C->end != NULL && C->end[r] < last ? C->end[r] : last;
+        if (L->fail_step[r] >= 0) { /* stopped in an earlier call */
             kept += keep_this;
             failed++;
             continue;
         }
-        for (k = k0; k < stop; k++) { /* to the end of its reference (the batch's padding) */
+        for (k = C->k0; k < stop; k++) { /* to the end of its reference (the batch's padding) */
             const double t = t0 + (double)k * h;
             int bad = -1, nan = 0;
-            char *msg = msgs + r * (long)msglen;
-            memcpy(s, rows + k * n_feed, (size_t)n_feed * sizeof(double));
-            if (jacobi) {
-                for (b = 0; b < n_blocks; b++) {
-                    const CoreLoopBlock *B = blocks + b;
+            char *msg = L->msgs + r * (long)L->msglen;
+            memcpy(s, rows + k * C->n_feed, (size_t)C->n_feed * sizeof(double));
+            if (L->jacobi) {
+                for (b = 0; b < L->n_blocks; b++) {
+                    const CoreLoopBlock *B = L->blocks + b;
                     for (j = 0; j < B->block->nu; j++) {
                         u_buf[b][j] = s[B->inputs[j]];
                     }
                 }
-                for (b = 0; b < n_blocks && bad < 0; b++) {
-                    const CoreLoopBlock *B = blocks + b;
+                for (b = 0; b < L->n_blocks && bad < 0; b++) {
+                    const CoreLoopBlock *B = L->blocks + b;
                     if (B->block->step(B->p + r * B->p_stride, B->x + r * B->block->nx, u_buf[b],
-                                       s + B->out, t, h, msg, msglen)) {
+                                       s + B->out, t, h, msg, L->msglen)) {
                         bad = b;
                     }
                 }
-                for (b = 0; b < n_blocks && bad < 0; b++) {
-                    if (has_nan(s + blocks[b].out, blocks[b].block->ny)) {
+                for (b = 0; b < L->n_blocks && bad < 0; b++) {
+                    if (has_nan(s + L->blocks[b].out, L->blocks[b].block->ny)) {
                         bad = b;
                         nan = 1;
                     }
                 }
             } else {
-                for (b = 0; b < n_blocks && bad < 0; b++) {
-                    const CoreLoopBlock *B = blocks + b;
+                for (b = 0; b < L->n_blocks && bad < 0; b++) {
+                    const CoreLoopBlock *B = L->blocks + b;
                     double y[CORE_LOOP_MAX_PORTS];
                     for (j = 0; j < B->block->nu; j++) {
                         u_buf[0][j] = s[B->inputs[j]];
                     }
                     if (B->block->step(B->p + r * B->p_stride, B->x + r * B->block->nx, u_buf[0],
-                                       y, t, h, msg, msglen)) {
+                                       y, t, h, msg, L->msglen)) {
                         bad = b;
                     } else {
                         memcpy(s + B->out, y, (size_t)B->block->ny * sizeof(double));
@@ -100,23 +97,30 @@ long core_loop(const CoreLoopBlock *blocks, int n_blocks, int jacobi, long n_run
                 }
             }
             if (bad >= 0) {
-                fail_step[r] = k;
-                fail_block[r] = bad;
-                fail_nan[r] = nan;
+                L->fail_step[r] = k;
+                L->fail_block[r] = bad;
+                L->fail_nan[r] = nan;
                 failed++;
                 break;
             }
-            for (i = 0; i < n_rec; i++) {
-                rec[((k - k0) * n_rec + i) * rec_width + cols[r]] = s[rec_slots[i]];
+            for (i = 0; i < C->n_rec; i++) {
+                const long at = ((k - C->k0) * C->n_rec + i) * C->rec_width + C->cols[r];
+                C->rec[at] = s[C->rec_slots[i]];
             }
             if (keep_this) {
-                double *out = keep_out + keep_offsets[kept] + (k - k0) * keep_step;
-                for (i = 0; i < n_keep_slots; i++) {
-                    out[i] = s[keep_slots[i]];
+                double *out = C->keep_out + C->keep_offsets[kept] + (k - C->k0) * C->keep_step;
+                for (i = 0; i < C->n_keep_slots; i++) {
+                    out[i] = s[C->keep_slots[i]];
                 }
             }
         }
         kept += keep_this;
     }
     return failed;
+}
+
+size_t core_loop_sizeof(int which)
+{
+    return which == 0 ? sizeof(CoreLoopBlock) : which == 1 ? sizeof(CoreLoop)
+           : which == 2 ? sizeof(CoreLoopCall) : 0;
 }
