@@ -15,20 +15,7 @@ import click
 from components.roles import CONTOUR, REFERENCE, role
 from components.table import A_AHEAD as PAPER_A_AHEAD
 from components.table import V_AHEAD as PAPER_V_AHEAD
-from orchestration.cli.common import (
-    USER_ERRORS,
-    Refused,
-    check_files,
-    gains_option_for,
-    gains_parameters,
-    gains_record,
-    loop_choice,
-    notes,
-    parse_sets,
-    played,
-    role_options,
-    user_error,
-)
+from orchestration.cli import common
 from trajectory.defaults import DEFAULT_FEED, FEED_PROFILES
 
 
@@ -92,10 +79,10 @@ def cruise_arc(table) -> tuple[float, int]:
               help="Diameter of the circle [mm].")
 @click.option("--feed-mm-s", type=float, default=DEFAULT_FEED * 1e3, show_default=True,
               help="Tangential feed [mm/s].")
-@role_options
+@common.role_options
 @click.option("--no-contour", is_flag=True,
               help="Acceleration controller only: the contour block stays in the loop, off.")
-@gains_option_for("its gains applied before any --set; refused when made for another block "
+@common.gains_option_for("its gains applied before any --set; refused when made for another block "
                   "than --contour's.")
 @click.option("--set", "sets", multiple=True, metavar="COMPONENT.PARAM=VALUE",
               help="Parameter value, e.g. Plant.M.x=0.35 (repeatable).")
@@ -128,8 +115,8 @@ def circle_test_command(size_mm: float, feed_mm_s: float, picked: dict[str, str]
         raise click.BadParameter(f"must be an integer >= 1, got {laps}", param_hint="--laps")
     outputs = [f for name in CIRCLE_FILES for f in (
         [out / name] if name.endswith((".png", ".json")) else result_files(out / name))]
-    check_files({"--gains": gains}, {"--out": outputs}, {"--out": out})
-    kwargs = loop_choice(picked, no_contour)  # the run() arguments of the picked roles
+    common.check_files({"--gains": gains}, {"--out": outputs}, {"--out": out})
+    kwargs = common.loop_choice(picked, no_contour)  # the run() arguments of the picked roles
     radius = 0.5 * size_mm * 1e-3
     tables = {}
     for direction in ("ccw", "cw"):  # both references, and their cruise, before any run
@@ -138,7 +125,7 @@ def circle_test_command(size_mm: float, feed_mm_s: float, picked: dict[str, str]
             feed_mm_s=feed_mm_s, laps=laps, feed_profile=feed_profile)
     arc, used = cruise_arc(tables["ccw"])
     if arc < MIN_CRUISE_DEG:
-        raise Refused(
+        raise common.Refused(
             f"--size-mm {size_mm:g} --feed-mm-s {feed_mm_s:g} --laps {laps}: the circle cruises "
             f"at the feed over {arc:.0f} deg only (the start and stop ramps take the rest); the "
             f"test needs at least {MIN_CRUISE_DEG:.0f} deg: give more --laps, a lower "
@@ -148,18 +135,18 @@ def circle_test_command(size_mm: float, feed_mm_s: float, picked: dict[str, str]
                    f"{len(tables['ccw'])} samples): F, G and G(b) are over that arc; "
                    f"--laps {laps + 1} gives a whole revolution", err=True)
     runs, figures = {}, {}
-    with notes(ParameterWarning), tempfile.TemporaryDirectory(prefix="contouring-") as tmp:
-        parameters = {**gains_parameters(gains, picked.get(CONTOUR)), **parse_sets(sets)}
+    with common.notes(ParameterWarning), tempfile.TemporaryDirectory(prefix="contouring-") as tmp:
+        parameters = {**common.gains_parameters(gains, picked.get(CONTOUR)), **common.parse_sets(sets)}
         for direction, table in tables.items():
             # a block picked for the Reference role plays this direction's table
             csv = table.to_csv(Path(tmp) / f"{direction}.csv") if REFERENCE in picked else None
-            own = {**played(picked, csv, PAPER_V_AHEAD, PAPER_A_AHEAD, table), **parameters}
+            own = {**common.played(picked, csv, PAPER_V_AHEAD, PAPER_A_AHEAD, table), **parameters}
             try:
                 res = run(table, backend=backend, label=f"circle {direction}",
                           parameters=own, **kwargs)
-            except (RunError, *USER_ERRORS) as exc:
-                raise user_error(exc) from exc
-            res.attrs.update(gains_record(gains))
+            except (RunError, *common.USER_ERRORS) as exc:
+                raise common.user_error(exc) from exc
+            res.attrs.update(common.gains_record(gains))
             runs[direction] = res
             if not res.complete:  # every run made kept as partial, none under a final name
                 out.mkdir(parents=True, exist_ok=True)
@@ -178,7 +165,7 @@ def circle_test_command(size_mm: float, feed_mm_s: float, picked: dict[str, str]
         **{role(name).pick.flag: block for name, block in picked.items() if name != CONTOUR},
         "feed_profile": feed_profile, "laps": laps, "backend": backend,
         "cruise_deg": arc, "cruise_samples": used,
-        **gains_record(gains), "set": parse_sets(sets),
+        **common.gains_record(gains), "set": common.parse_sets(sets),
         "F_um": {d: f["F_um"] for d, f in figures.items()},
         "G_um": {d: f["G_um"] for d, f in figures.items()},
         "Gb_um": gb,

@@ -14,20 +14,7 @@ from pathlib import Path
 import click
 
 from orchestration.cli.common import FLAGS, check_files, flagged, plot_suffix, user_error
-from trajectory.defaults import (
-    DEFAULT_FEED,
-    DEFAULT_HARMONICS,
-    DEFAULT_MAX_ACCEL,
-    DEFAULT_MAX_JERK,
-    DEFAULT_SAMPLE_TIME,
-    DIRECTIONS,
-    DRAWING_SUFFIXES,
-    FEED_PROFILES,
-    GCODE_SUFFIXES,
-    METHODS,
-    POLARITIES,
-    RAPIDS,
-)
+from trajectory import defaults
 from trajectory.errors import TrajectoryError, TrajectoryParameterError, TrajectoryWarning
 
 #: Options that only mean something for an image.
@@ -57,30 +44,30 @@ def axis_pair(ctx: click.Context, param: click.Parameter, value: str | None):
 @click.option("--size-mm", type=float, default=None,
               help="Largest extent of the shape [mm] (sets the pixel scale).")
 @click.option("--um-per-px", type=float, default=None, help="Pixel size [um/px].")
-@click.option("--harmonics", type=int, default=DEFAULT_HARMONICS, show_default=True,
+@click.option("--harmonics", type=int, default=defaults.DEFAULT_HARMONICS, show_default=True,
               help="Number of EFD harmonics n (Eq. 16).")
-@click.option("--feed-mm-s", type=float, default=DEFAULT_FEED * 1e3, show_default=True,
+@click.option("--feed-mm-s", type=float, default=defaults.DEFAULT_FEED * 1e3, show_default=True,
               help="Tangential feed [mm/s].")
-@click.option("--method", type=click.Choice(METHODS), default="contour",
+@click.option("--method", type=click.Choice(defaults.METHODS), default="contour",
               show_default=True, help="Boundary tracer: OpenCV contours or the paper's "
               "optical-flow tracking window.")
-@click.option("--direction", type=click.Choice(DIRECTIONS), default="ccw",
+@click.option("--direction", type=click.Choice(defaults.DIRECTIONS), default="ccw",
               show_default=True, help="Sense of traversal as the image is seen.")
 @click.option("--laps", type=int, default=1, show_default=True, help="Number of laps.")
-@click.option("--shape", "polarity", type=click.Choice(POLARITIES),
+@click.option("--shape", "polarity", type=click.Choice(defaults.POLARITIES),
               default="auto", show_default=True,
               help="Which pixels are the shape (auto: the border is background).")
 @click.option("--threshold", type=float, default=None,
               help="Grey level 0-255 of the binary threshold [default: Otsu].")
 @click.option("--blur-px", type=float, default=1.0, show_default=True,
               help="Gaussian smoothing sigma [px].")
-@click.option("--sample-time-s", type=float, default=DEFAULT_SAMPLE_TIME, show_default=True,
+@click.option("--sample-time-s", type=float, default=defaults.DEFAULT_SAMPLE_TIME, show_default=True,
               help="Sampling period Ts [s].")
-@click.option("--max-accel", type=float, default=DEFAULT_MAX_ACCEL, show_default=True,
+@click.option("--max-accel", type=float, default=defaults.DEFAULT_MAX_ACCEL, show_default=True,
               help="Tangential acceleration limit of the start/stop ramps [m/s2].")
-@click.option("--max-jerk", type=float, default=DEFAULT_MAX_JERK, show_default=True,
+@click.option("--max-jerk", type=float, default=defaults.DEFAULT_MAX_JERK, show_default=True,
               help="Tangential jerk limit of the start/stop ramps [m/s3].")
-@click.option("--feed-profile", type=click.Choice(FEED_PROFILES), default="constant",
+@click.option("--feed-profile", type=click.Choice(defaults.FEED_PROFILES), default="constant",
               show_default=True, help="constant: the feed with ramps at --max-accel/--max-jerk "
               "(the paper's); limited: slower where an axis would exceed --axis-accel or "
               "--axis-jerk (standard contours and drawings).")
@@ -94,7 +81,7 @@ def axis_pair(ctx: click.Context, param: click.Parameter, value: str | None):
 @click.option("--corner-tolerance-mm", type=float, default=None,
               help="Round every corner of the limited feed within this distance [mm] of the "
               "programmed corner (G64 P) [default: stop at every corner, G61].")
-@click.option("--rapids", type=click.Choice(RAPIDS), default="keep", show_default=True,
+@click.option("--rapids", type=click.Choice(defaults.RAPIDS), default="keep", show_default=True,
               help="G-code: keep the G0 moves (at 50 mm/s) or skip those before the first and "
               "after the last feed move.")
 @click.option("--open", "open_path", is_flag=True,
@@ -121,7 +108,7 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
     if (image is None) == (standard is None):
         raise click.UsageError("give IMAGE (a picture, .svg, .dxf, .csv or a G-code program) or "
                                "--standard NAME, not both")
-    program = image is not None and image.suffix.lower() in GCODE_SUFFIXES
+    program = image is not None and image.suffix.lower() in defaults.GCODE_SUFFIXES
     for flag, name, applies in (("--rapids", "rapids", program),
                                 ("--open", "open_path", image is not None and
                                  image.suffix.lower() in (".svg", ".dxf"))):
@@ -139,7 +126,7 @@ def trajectory(ctx: click.Context, image: Path | None, standard: str | None, out
         program_table(ctx, image, out, rapids=rapids, laps=laps, sample_time_s=sample_time_s,
                       axis_accel=axis_accel, axis_jerk=axis_jerk, plot=plot)
         return
-    if standard is not None or image.suffix.lower() in DRAWING_SUFFIXES:
+    if standard is not None or image.suffix.lower() in defaults.DRAWING_SUFFIXES:
         given = [name for name in IMAGE_ONLY
                  if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE]
         if given:
@@ -289,8 +276,9 @@ def save_reference_plot(table, plot: Path | None) -> None:
 
 def exact_reference(image: Path | None, standard: str | None, *, size_mm: float | None,
                     feed_mm_s: float, direction: str | None = None, laps: int = 1,
-                    sample_time_s: float = DEFAULT_SAMPLE_TIME,
-                    max_accel: float = DEFAULT_MAX_ACCEL, max_jerk: float = DEFAULT_MAX_JERK,
+                    sample_time_s: float = defaults.DEFAULT_SAMPLE_TIME,
+                    max_accel: float = defaults.DEFAULT_MAX_ACCEL,
+                    max_jerk: float = defaults.DEFAULT_MAX_JERK,
                     feed_profile: str = "constant",
                     axis_accel: tuple[float, float] | None = None,
                     axis_jerk: tuple[float, float] | None = None,
