@@ -156,18 +156,22 @@ typedef struct Tap {
 } Tap;
 
 static Tap tap(double x) {
-    double whole = floor(x);
+    /* floor(x) without the C library's call (it is one at -O2 without SSE4.1): truncated
+       toward zero, one less for a negative non-integer (exact for |x| < 2^63; x is a sample
+       index here, far below) */
+    double whole = (double)(long long)x;
     Tap t;
+    if (whole > x) whole -= 1.0;
     t.i = (long long)whole;
     t.f = x - whole;
     return t;
 }
 
 /* RepetitiveControl._at: the `count` samples known of a ring at the fractional index t (0
-   before the start and past the end). */
-static double at(const double *ring, long long count, long long mask, Tap t) {
-    double lo = 0 <= t.i && t.i < count ? ring[t.i & mask] : 0.0;
-    double hi = 0 <= t.i + 1 && t.i + 1 < count ? ring[(t.i + 1) & mask] : 0.0;
+   before the start and past the end; `inside`: t and t + 1 known to be within them). */
+static double at(const double *ring, long long count, long long mask, Tap t, int inside) {
+    double lo = inside || (0 <= t.i && t.i < count) ? ring[t.i & mask] : 0.0;
+    double hi = inside || (0 <= t.i + 1 && t.i + 1 < count) ? ring[(t.i + 1) & mask] : 0.0;
     return t.f == 0.0 ? lo : lo + t.f * (hi - lo);
 }
 
@@ -188,12 +192,17 @@ static void corrections(Repetitive *rc, long long last) {
     for (; mem->nc <= last; mem->nc++) {
         long long k = mem->nc;
         double base = ((double)k - rc->lap) - (double)rc->m, sum[NAXES] = {0.0, 0.0};
+        Tap first = tap(base), end = tap(base + (double)(2 * rc->m + rc->lead));
+        /* every tap within the samples known (most steps): at() needs no tests (one sample
+           of margin at the end: a tap's x + lead may round across an integer that
+           base + 2m + lead does not) */
+        int inside = first.i >= 0 && end.i + 2 < k && end.i + 2 < mem->n;
         for (j = 0; j <= 2 * rc->m; j++) {
             double x = base + (double)j;
             Tap tc = tap(x), te = tap(x + (double)rc->lead);
             for (axis = 0; axis < NAXES; axis++) {
-                sum[axis] += rc->w[j] * (at(c[axis], k, mask, tc) -
-                                         rc->gain * at(e[axis], mem->n, mask, te));
+                sum[axis] += rc->w[j] * (at(c[axis], k, mask, tc, inside) -
+                                         rc->gain * at(e[axis], mem->n, mask, te, inside));
             }
         }
         for (axis = 0; axis < NAXES; axis++) {
