@@ -111,10 +111,11 @@ def run() -> list[tuple[str, pd.DataFrame, str]]:
          "layer and the calls. *_cpu_*: the host process's CPU time per step (CLOCK_PROCESS_CPUTIME_ID), "
          "what the step costs when the shared machine's other work takes the cores from it; "
          "target_met reads it. Target: < 1 us per block per step (issue 27's blocks). "
-         "RepetitiveControl (issue 28) misses it: each step computes one correction per axis, "
-         "a binomial FIR of 2 x 46 + 1 taps over the previous lap read at fractional indices "
-         "(two interpolations a tap), in Python's order for its bits: about 190 "
-         "interpolated reads and multiply-adds a step, some 6 ns each."),
+         "RepetitiveControl (issue 28) is the costliest: each step computes one correction per "
+         "axis, a binomial FIR of 2 x 46 + 1 taps over the previous lap read at fractional "
+         "indices (two interpolations a tap), in Python's order for its bits: about 190 "
+         "interpolated reads and multiply-adds a step, some 4 ns each once the taps' range "
+         "tests are skipped where the whole FIR lies within the samples known."),
         ("Paper loop through the fmpy master: native FMUs vs pythonfmu FMUs", loop,
          f"The loop of bench_master (calibrated plant, Experiment 1's circle, 16 laps), best of "
          f"{ROUNDS} interleaved rounds per case. speedup_vs_pythonfmu: the pythonfmu run's wall "
