@@ -118,7 +118,9 @@ class BlockSpec:
         Samples a function of time: stepped with ``step_at(t)``.
     resource : tuple of str, optional
         ``(parameter, file)``: the parameter, left empty in an FMU, names that file in the
-        FMU's ``resources/`` (the table the build puts there).
+        FMU's ``resources/`` (the table the build puts there).  A block with one plays a
+        table (:attr:`plays_table`): its class also takes the table's columns in memory
+        (``block(params, columns)``, :func:`components.reference.played_columns`).
     roles : tuple of str
         The roles of the loop (:mod:`components.roles`) the block can fill; its ports must
         fit each (:func:`fill` checks).
@@ -172,6 +174,13 @@ class BlockSpec:
         quantization aside) with these parameters, so the loop has a linearization there
         (``linear(params)``; no predicate: linear).  ``docs/tuning.md`` (a)."""
         return True if self.linear is None else bool(self.linear(params))
+
+    @property
+    def plays_table(self) -> bool:
+        """The block plays a reference table (the player, the repetitive controller): the
+        one fact the FMU builds (the table in ``resources/``) and the engines (the table
+        handed over in memory) read."""
+        return self.resource is not None
 
     @property
     def sampled(self) -> bool:

@@ -28,13 +28,13 @@ Standard library only (it can become an FMU).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from components import table as reference_table
 from components.parameters import ParameterError, check_step, param, validate
 from components.ports import AXES, Port, xy
-from components.reference import ReferencePlayer
+from components.reference import ReferencePlayer, played_columns
 from components.table import SIGNALS
 
 #: The largest FIR half-width m: the weights' 4.0 ** m is a finite double up to m = 511.
@@ -83,6 +83,14 @@ def q_response(m: int, omega_h: float) -> float:
 class RepetitiveControl:
     """A reference player that learns a position correction over the laps (see module doc).
 
+    Parameters
+    ----------
+    params : RepetitiveParams
+        ``table`` names the CSV file (format of :mod:`components.table`).
+    columns : mapping, optional
+        The table's columns, when the caller holds the table in memory: ``table`` is not
+        read then (:func:`components.reference.played_columns`, as the player takes them).
+
     Ports: inputs ``q.*`` [m] (the measured position, per axis); outputs as
     :class:`components.reference.ReferencePlayer` (``q_ref.*``, ``v_ref.*``, ``a_ref.*``).
     """
@@ -90,11 +98,10 @@ class RepetitiveControl:
     INPUTS: tuple[Port, ...] = xy("q", "m", "measured position")
     OUTPUTS: tuple[Port, ...] = ReferencePlayer.OUTPUTS
 
-    def __init__(self, params: RepetitiveParams | None = None) -> None:
+    def __init__(self, params: RepetitiveParams | None = None,
+                 columns: Mapping[str, Sequence[float]] | None = None) -> None:
         self.params = p = params if params is not None else RepetitiveParams()
-        if not p.table:
-            raise ParameterError("parameter 'table' must name a reference table CSV file, got ''")
-        columns = reference_table.read(p.table)
+        columns = played_columns(p.table, columns)  # in memory when handed over
         self.times = columns["t"]
         self.period = self.times[-1] / (len(self.times) - 1)
         # 0: the whole table one lap (an FMU run alone with its defaults plays its table)

@@ -68,6 +68,43 @@ class ReferenceParams:
         validate(self)
 
 
+def played_columns(table: str, columns: Mapping[str, Sequence[float]] | None = None
+                   ) -> Mapping[str, Sequence[float]]:
+    """The columns a block that plays a table plays: ``columns`` when the caller hands the
+    table over in memory, else those of the file ``table`` names (:func:`components.table.read`).
+
+    The one way in for every such block (:class:`ReferencePlayer`,
+    :class:`components.learning.RepetitiveControl`): an engine that holds the run's table
+    passes its columns (``{"t": [...], "q_ref.x": [...], ...}``, floats, as the file gives
+    them), so nothing is written or read between; the FMUs read their file.
+
+    Parameters
+    ----------
+    table : str
+        The block's ``table`` parameter, the path of a table CSV file (not read when
+        ``columns`` is given).
+    columns : mapping, optional
+        The table's columns by name.
+
+    Returns
+    -------
+    mapping
+        ``columns``, or the file's columns.
+
+    Raises
+    ------
+    ParameterError
+        If neither is given (``table`` empty).
+    TableFormatError
+        If the file cannot be read as a reference table.
+    """
+    if columns is not None:
+        return columns
+    if not table:
+        raise ParameterError("parameter 'table' must name a reference table CSV file, got ''")
+    return reference_table.read(table)
+
+
 class ReferencePlayer:
     """Plays a reference table with the paper's look-ahead (Section 3.3), a sampled source.
 
@@ -97,10 +134,7 @@ class ReferencePlayer:
     def __init__(self, params: ReferenceParams | None = None,
                  columns: Mapping[str, Sequence[float]] | None = None) -> None:
         self.params = params if params is not None else ReferenceParams()
-        if columns is None:  # else the table's columns, handed over in memory
-            if not self.params.table:
-                raise ParameterError("parameter 'table' must name a reference table CSV file, got ''")
-            columns = reference_table.read(self.params.table)
+        columns = played_columns(self.params.table, columns)
         self.times = columns["t"]
         self.period = self.times[-1] / (len(self.times) - 1)
         p = self.params

@@ -361,7 +361,7 @@ def build_fmus(out_dir: str | Path | None = None, reference: str | Path | Table 
         try:
             for name, module in zip(names, modules, strict=True):
                 # the player, and any block that plays a table (RepetitiveControl), carry it
-                is_reference = spec(name).resource is not None and reference is not None
+                is_reference = spec(name).plays_table and reference is not None
                 project_files: list[Path] = [package_dir, table] if is_reference else [package_dir]
                 if name in start:
                     project_files.append(Path(tmp) / "start" / name / START_FILE)
