@@ -11,13 +11,11 @@ from __future__ import annotations
 
 import contextlib
 import tempfile
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from pathlib import Path
 from typing import Any
 
-from components.catalogue import SAMPLE_PERIOD
-from components.parameters import with_values
-from components.roles import REFERENCE
+from components.catalogue import SAMPLE_PERIOD, spec
 from components.table import FILE_NAME
 from orchestration.engines.cache import (
     DEFAULT_FMU_DIR,
@@ -30,14 +28,12 @@ from orchestration.engines.cache import (
 from orchestration.engines.master import MasterError, direct_factory, simulate
 from orchestration.engines.prerun import RunError, check_reference
 from orchestration.engines.run_description import (
-    PLAYER,
-    PLAYER_SOURCE,
     REFERENCE_SOURCES,
     RunDescription,
     describe,
     load_reference,
 )
-from orchestration.engines.slaves import DirectSlave, SlaveError
+from orchestration.engines.slaves import SlaveError, TableSlave, memory_columns, plays_run_table
 from orchestration.results import Results, to_results
 from orchestration.system import GAUSS_SEIDEL, build_system
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
@@ -132,10 +128,13 @@ def execute(description: RunDescription, *, backend: str = "fmi",
     ``backend`` (as :func:`run` does after describing the run); nothing of the description
     is checked again.
 
-    The table reaches a player in memory on the direct backend; an FMU player reads it
-    from a file (an FMU's only way in), written once for the run.
+    The table reaches every block that plays the run's table (the player, the repetitive
+    controller, their ``table`` parameter left empty:
+    :func:`~orchestration.engines.slaves.plays_run_table`) in memory on the direct
+    backend; an FMU reads it from a file (an FMU's only way in), written once for the run.
     """
     system, table = description.system, description.table
+    players = {c.name: spec(c.kind).resource[0] for c in system.components if plays_run_table(c)}
     with contextlib.ExitStack() as stack:
         factory: Callable[[str, str], Any] = direct_factory
         if backend in FMI_BACKENDS:
@@ -151,12 +150,12 @@ def execute(description: RunDescription, *, backend: str = "fmi",
                 factory = fmu_backend(version)(fmu_dir)
             except SlaveError as exc:
                 raise RunError(str(exc)) from exc
-            if description.source == PLAYER_SOURCE:
+            if players:
                 tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="contouring-run-")))
-                system = system.with_parameters(
-                    {f"{REFERENCE}.table": str(table.to_csv(tmp / FILE_NAME))})
-        elif description.source == PLAYER_SOURCE:
-            factory = _playing(table, factory)
+                csv = str(table.to_csv(tmp / FILE_NAME))
+                system = system.with_parameters({f"{n}.{p}": csv for n, p in players.items()})
+        elif players:
+            factory = _playing(table, factory, players)
         n = description.n_steps
         bar, callback = _progress(n, progress)
         try:
@@ -172,23 +171,14 @@ def execute(description: RunDescription, *, backend: str = "fmi",
                       label=label)
 
 
-class _TableSlave(DirectSlave):
-    """The player block in-process, handed the table's columns (no file between)."""
-
-    def __init__(self, name: str, kind: str, columns: Mapping[str, list[float]]) -> None:
-        super().__init__(name, kind)
-        self.columns = columns
-
-    def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
-        self.block = self.spec.block(with_values(self.spec.defaults(), parameters), self.columns)
-
-
-def _playing(table: ReferenceTable, factory: Callable[[str, str], Any]) -> Callable[[str, str], Any]:
-    """``factory`` with the player block given ``table`` in memory."""
-    columns = {name: table.data[name].tolist() for name in table.data.columns}
+def _playing(table: ReferenceTable, factory: Callable[[str, str], Any],
+             players: Collection[str]) -> Callable[[str, str], Any]:
+    """``factory`` with the components ``players`` (blocks that play a table) given
+    ``table`` in memory."""
+    columns = memory_columns(table)
 
     def make(name: str, kind: str) -> Any:
-        return _TableSlave(name, kind, columns) if kind == PLAYER else factory(name, kind)
+        return TableSlave(name, kind, columns) if name in players else factory(name, kind)
 
     return make
 

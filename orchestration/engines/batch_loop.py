@@ -41,6 +41,7 @@ from orchestration.engines.batch_native import NativeBatch, core_for, lockstep_n
 from orchestration.engines.master import record
 from orchestration.engines.plan import Observer, Turn, step_loop, step_plan
 from orchestration.engines.prerun import RunError
+from orchestration.engines.slaves import memory_columns, plays_run_table
 from orchestration.results.metrics import ESTIMATES, path_errors, reference_frame
 from orchestration.system import REFERENCE_SIGNALS, System
 from trajectory.table import ReferenceTable
@@ -149,9 +150,16 @@ class Loop:
 
 
 def prepare(systems: Sequence[System], order: str, h: float,
-            made: dict[Any, Any] | None = None) -> Loop:
-    """The :class:`Loop` of ``systems`` (each a run): blocks built and grouped, outputs written."""
+            made: dict[Any, Any] | None = None,
+            tables: Sequence[ReferenceTable] | None = None) -> Loop:
+    """The :class:`Loop` of ``systems`` (each a run): blocks built and grouped, outputs written.
+
+    With ``tables`` (each run's), a block that plays the run's table
+    (:func:`~orchestration.engines.slaves.plays_run_table`) is handed its columns, made
+    once per table for the batch (:func:`~orchestration.engines.slaves.memory_columns`).
+    """
     made = {} if made is None else made
+    columns: dict[int, Any] = {}  # each table's columns, made once for every run playing it
     N = len(systems)
     names = _merged_order(systems)
     # the signal matrix: the feed's rows, each component's outputs, a zero row (open inputs)
@@ -178,7 +186,9 @@ def prepare(systems: Sequence[System], order: str, h: float,
         blocks, built = [], {}  # a system given for several runs: its block built once
         for r in runs:
             if id(systems[r]) not in built:
-                built[id(systems[r])] = entry.block(made_parameters(systems[r].component(name), made))
+                comp = systems[r].component(name)
+                given = (memory_columns(tables[r], columns),) if tables and plays_run_table(comp) else ()
+                built[id(systems[r])] = entry.block(made_parameters(comp, made), *given)
             blocks.append(built[id(systems[r])])
         g = _Group(name, kind, runs, N, [row[src] if src else zero for src in wiring],
                    [row[f"{name}.{p.name}"] for p in entry.outputs],
@@ -331,7 +341,7 @@ def lockstep(systems: Sequence[System], tables: Sequence[ReferenceTable],
     N = len(systems)
     core = core_for("batch", systems)  # the runs on the compiled core (batch_native), or numpy
     loop: Any = NativeBatch(core, systems, order, h) if core is not None else prepare(
-        systems, order, h, made)
+        systems, order, h, made, tables)
     native = isinstance(loop, NativeBatch)
     S, row, zero, sampled_key = loop.S, loop.row, loop.zero, loop.sampled_key
     groups, plans = loop.groups, loop.plans

@@ -30,7 +30,8 @@ from components.common.errors import ContouringError
 from components.parameters import ParameterError, with_values
 
 __all__ = ["DirectSlave", "NativeSlave", "ParameterWarning", "Slave", "SlaveError",
-           "UnknownBlockError", "check_parameters", "default_parameters"]
+           "TableSlave", "UnknownBlockError", "check_parameters", "default_parameters",
+           "memory_columns", "plays_run_table"]
 
 
 class SlaveError(ContouringError, RuntimeError):
@@ -171,6 +172,49 @@ class DirectSlave:
 
     def terminate(self) -> None:
         self.block = None
+
+
+class TableSlave(DirectSlave):
+    """A block that plays a table (:attr:`components.catalogue.BlockSpec.plays_table`)
+    in-process, handed the run's table as its columns (no file between).
+
+    Parameters
+    ----------
+    name, kind : str
+        As :class:`DirectSlave`'s.
+    columns : mapping
+        The table's columns (:func:`memory_columns`), shared by the slaves of a run.
+    """
+
+    def __init__(self, name: str, kind: str, columns: Mapping[str, Sequence[float]]) -> None:
+        super().__init__(name, kind)
+        self.columns = columns
+
+    def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
+        self.block = self.spec.block(with_values(self.spec.defaults(), parameters), self.columns)
+
+
+def plays_run_table(comp: Any) -> bool:
+    """Component ``comp`` (``kind``, ``parameters``) plays the run's own table: its block
+    plays a table and its table parameter is left empty, for the engine to hand the table
+    over (in memory in-process, a file written once for an FMU); a table named is read
+    from its file."""
+    entry = spec(comp.kind)
+    return entry.plays_table and not comp.parameters.get(entry.resource[0])
+
+
+def memory_columns(table: Any, cache: dict[int, Any] | None = None) -> dict[str, list[float]]:
+    """The columns of the reference table ``table`` (a :class:`~trajectory.table.ReferenceTable`)
+    as a block that plays a table takes them in memory: lists of floats by name, the values
+    its CSV round-trips exactly (``components.table`` writes and reads ``repr``), so a block
+    built from them is bit for bit the block that reads the file.  With ``cache``, made once
+    per table (by ``id``) across the calls that share it (the runs of a batch)."""
+    if cache is not None and id(table) in cache:
+        return cache[id(table)]
+    columns = {name: table.data[name].tolist() for name in table.data.columns}
+    if cache is not None:
+        cache[id(table)] = columns
+    return columns
 
 
 class NativeSlave(DirectSlave):

@@ -8,16 +8,13 @@ module gives it its table and lap period and measures each lap against the origi
 from __future__ import annotations
 
 import math
-import tempfile
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from components.roles import AXES, REFERENCE
-from components.table import FILE_NAME
 from orchestration.learning.ilc import LearningError
 from orchestration.tuning.constraints import current_noise
 from trajectory.table import ReferenceTable
@@ -55,17 +52,18 @@ def run_repetitive(table: ReferenceTable, *, gain: float = 1.0, lead: int = 0, t
     ``period`` [s] is the lap period (from :func:`lap_period` by default).  Returns the
     run's :class:`~orchestration.results.Results` (its ``e_contour`` against the original
     path: the run's table is the original one) and the lap table (:func:`laps`).
+
+    The block plays ``table`` itself, handed over in memory by the direct backend (its
+    ``table`` parameter left empty: :func:`orchestration.run.execute`), no file between.
     """
     from orchestration.run import run
 
     T = lap_period(table) if period is None else float(period)
-    with tempfile.TemporaryDirectory(prefix="contouring-rc-") as tmp:
-        csv = table.to_csv(Path(tmp) / FILE_NAME)
-        given = {**(parameters or {}), f"{REFERENCE}.table": str(csv),
-                 f"{REFERENCE}.lap_period": T, f"{REFERENCE}.gain": float(gain),
-                 f"{REFERENCE}.lead": int(lead), f"{REFERENCE}.taps": int(taps)}
-        res = run(table, blocks={**(blocks or {}), REFERENCE: RC_BLOCK}, backend="direct",
-                  parameters=given, label=RC_BLOCK)
+    given = {**(parameters or {}), f"{REFERENCE}.table": "",
+             f"{REFERENCE}.lap_period": T, f"{REFERENCE}.gain": float(gain),
+             f"{REFERENCE}.lead": int(lead), f"{REFERENCE}.taps": int(taps)}
+    res = run(table, blocks={**(blocks or {}), REFERENCE: RC_BLOCK}, backend="direct",
+              parameters=given, label=RC_BLOCK)
     return res, laps(res.df, T)
 
 

@@ -1,17 +1,25 @@
 """The blocks that play a table take it in memory (issue 26 item 4, "no round trips"):
 RepetitiveControl built from the table's columns is the block that reads its CSV, bit for
-bit."""
+bit; the direct backend and :func:`~orchestration.learning.repetitive.run_repetitive` write
+and read no file for it, and a batch of runs makes the table's columns once."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+import components.table
 from components.catalogue import CATALOGUE, NAMES
 from components.learning import RepetitiveControl, RepetitiveParams
 from components.reference import ReferenceParams, ReferencePlayer
+from orchestration.engines.batch import BatchRun, run_batch
+from orchestration.engines.slaves import memory_columns
 from orchestration.experiments import EXPERIMENTS
-from orchestration.learning.repetitive import lap_period
+from orchestration.learning.repetitive import lap_period, run_repetitive
+from orchestration.run import run
+from trajectory.table import ReferenceTable
+
+RC = {"Reference": "RepetitiveControl"}
 
 
 @pytest.fixture(scope="module")
@@ -21,8 +29,13 @@ def circle(tmp_path_factory):
     return table, str(table.to_csv(tmp_path_factory.mktemp("rc-memory") / "circle.csv"))
 
 
-def played_columns(table) -> dict[str, list[float]]:
-    return {name: table.data[name].tolist() for name in table.data.columns}
+def _forbid_files(monkeypatch) -> None:
+    """From now on, writing a reference table or reading one as a file fails the test."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("a reference table file was written or read")
+
+    monkeypatch.setattr(ReferenceTable, "to_csv", refuse)
+    monkeypatch.setattr(components.table, "read", refuse)
 
 
 def _bits(values) -> list[int]:
@@ -39,7 +52,7 @@ def test_the_blocks_that_play_a_table_are_the_catalogues_and_the_native_builds()
 def test_repetitive_control_from_columns_equals_it_from_the_csv(circle) -> None:
     table, csv = circle
     params = RepetitiveParams(table=csv, lap_period=lap_period(table), lead=1)
-    read, handed = RepetitiveControl(params), RepetitiveControl(params, played_columns(table))
+    read, handed = RepetitiveControl(params), RepetitiveControl(params, memory_columns(table))
     assert _bits(read.output_values()) == _bits(handed.output_values())
     rng = np.random.default_rng(7)
     q = rng.normal(0.0, 1e-6, (len(table) + 50, 2))  # past the end: the last row held
@@ -50,7 +63,7 @@ def test_repetitive_control_from_columns_equals_it_from_the_csv(circle) -> None:
 def test_the_player_from_columns_equals_it_from_the_csv(circle) -> None:
     table, csv = circle
     params = ReferenceParams(table=csv, v_ahead=1.5)
-    read, handed = ReferencePlayer(params), ReferencePlayer(params, played_columns(table))
+    read, handed = ReferencePlayer(params), ReferencePlayer(params, memory_columns(table))
     assert _bits(read.rows) == _bits(handed.rows)
 
 
@@ -61,3 +74,39 @@ def test_a_block_with_no_table_and_no_columns_is_refused() -> None:
                           (ReferencePlayer, ReferenceParams())):
         with pytest.raises(ParameterError, match="must name a reference table"):
             block(params)
+
+
+@pytest.mark.integration
+def test_the_direct_backend_plays_the_table_in_memory(circle, monkeypatch) -> None:
+    table, csv = circle
+    given = {"Reference.lap_period": lap_period(table)}
+    from_file = run(table, backend="direct", blocks=RC, parameters={**given, "Reference.table": csv})
+    _forbid_files(monkeypatch)
+    in_memory = run(table, backend="direct", blocks=RC, parameters=given)
+    assert from_file.df.columns.equals(in_memory.df.columns)
+    for column in from_file.df.columns:
+        if from_file.df[column].dtype == float:
+            assert _bits(from_file.df[column]) == _bits(in_memory.df[column]), column
+    assert in_memory.attrs["parameters"]["Reference"]["table"] == ""
+    res, laps = run_repetitive(table, lead=1)  # no temporary file either
+    assert len(laps) == 3 and res.complete
+
+
+@pytest.mark.integration
+def test_a_batch_makes_the_table_columns_once_for_its_runs(circle, monkeypatch) -> None:
+    table, _ = circle
+    _forbid_files(monkeypatch)
+    handed = []
+    made = RepetitiveControl.__init__
+
+    def counted(self, params=None, columns=None):
+        handed.append(columns)
+        made(self, params, columns)
+
+    monkeypatch.setattr(RepetitiveControl, "__init__", counted)
+    given = {"Reference.lap_period": lap_period(table)}
+    runs = [BatchRun(True, {**given, "Reference.gain": g}, RC) for g in (0.5, 0.75, 1.0)]
+    outcomes = run_batch(table, runs)
+    assert all(o.refused is None and o.complete for o in outcomes)
+    assert len(handed) == 3 and handed[0] is not None
+    assert all(c is handed[0] for c in handed)  # one set of columns for every run
