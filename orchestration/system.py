@@ -409,10 +409,13 @@ def lap_period(metadata: Mapping[str, Any]) -> float:
     return float(length) / (int(laps) * float(feed))
 
 
-def played_parameters(blocks: Mapping[str, str | None] | None, table: Any, table_csv: str | Path,
-                      v_ahead: float, a_ahead: float) -> dict[str, Any]:
+def played_parameters(blocks: Mapping[str, str | None] | None, table: Any,
+                      table_csv: str | Path | None, v_ahead: float, a_ahead: float
+                      ) -> dict[str, Any]:
     """What a block picked for the Reference role takes from the run: the run's table
-    (``table``: the CSV ``table_csv``), its look-ahead, and its lap period
+    (``table``: the CSV ``table_csv``; ``None`` leaves the ``table`` parameter empty, for
+    the engine to hand the block the run's table, in memory in-process:
+    :func:`orchestration.run.execute`, the batch), its look-ahead, and its lap period
     (:func:`lap_period`), each for the parameter of that name the block has
     (``RepetitiveControl``: ``table``, ``v_ahead``, ``a_ahead``, ``lap_period``).  Nothing
     when the role is left to the master's feed.
@@ -427,7 +430,7 @@ def played_parameters(blocks: Mapping[str, str | None] | None, table: Any, table
     if kind in (None, NO_BLOCK):
         return {}
     known = default_parameters(kind)
-    given: dict[str, Any] = {"table": str(table_csv)}
+    given: dict[str, Any] = {"table": "" if table_csv is None else str(table_csv)}
     for name, value in (("v_ahead", v_ahead), ("a_ahead", a_ahead)):
         if isinstance(known.get(name), int) and value != int(value):
             raise SystemDescriptionError(f"{kind} plays whole samples ahead: {name} must be a "

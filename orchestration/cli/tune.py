@@ -188,13 +188,10 @@ def tune_command(contour: str, train: str | None, budget: int | None, population
                       f"--train references")
     with contextlib.ExitStack() as stack:
         if problem.learn is not None:  # the learning block plays each training reference
-            import tempfile
-
             from orchestration.system import SystemDescriptionError
 
             try:
-                problem.play(stack.enter_context(tempfile.TemporaryDirectory(
-                    prefix="contouring-tune-")))
+                problem.play()
             except SystemDescriptionError as exc:
                 raise Refused(f"--learn {problem.learn}: {exc}") from None
         if scheduler is not None or workers is not None:

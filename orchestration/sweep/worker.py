@@ -8,19 +8,16 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from components.parameters import ParameterError
 from components.roles import REFERENCE
-from components.table import FILE_NAME
 from orchestration.engines.slaves import SlaveError
 from orchestration.experiments import Controller
 from orchestration.run import RunError, run
@@ -70,10 +67,9 @@ def run_point(point: Point, reference: ReferenceOutcome, backend: str, order: st
     table = reference.table
     start = time.perf_counter()
     try:
-        with tempfile.TemporaryDirectory(prefix="contouring-sweep-") as tmp:
-            loop, parameters = _loop(point, table, tmp)
-            res = run(table, **loop, backend=backend, order=order, parameters=parameters,
-                      step_size=step_size, fmu_dir=fmu_dir, label=point.controller)
+        loop, parameters = _loop(point, table)
+        res = run(table, **loop, backend=backend, order=order, parameters=parameters,
+                  step_size=step_size, fmu_dir=fmu_dir, label=point.controller)
     except (RunError, SystemDescriptionError, ParameterError, SlaveError, OSError) as exc:
         row["wall_time_s"] = time.perf_counter() - start
         return finish_row(row, "error", f"{type(exc).__name__}: {exc}"), None
@@ -100,12 +96,11 @@ def run_points(points: list[Point], reference: ReferenceOutcome, order: str, ste
     table = reference.table
     start = time.perf_counter()
     try:
-        with tempfile.TemporaryDirectory(prefix="contouring-sweep-") as tmp:
-            loops = [_loop(p, table, tmp) for p in points]
-            outcomes = run_batch(
-                table, [BatchRun(parameters=parameters, **loop) for loop, parameters in loops],
-                order=order, step_size=step_size, keep=range(len(points)) if timeseries else (),
-                labels=[p.controller for p in points])
+        loops = [_loop(p, table) for p in points]
+        outcomes = run_batch(
+            table, [BatchRun(parameters=parameters, **loop) for loop, parameters in loops],
+            order=order, step_size=step_size, keep=range(len(points)) if timeseries else (),
+            labels=[p.controller for p in points])
     except (RunError, SystemDescriptionError) as exc:  # the reference is refused: every run
         wall = (time.perf_counter() - start) / len(points)
         return [(finish_row({**row, "wall_time_s": wall}, "error", f"{type(exc).__name__}: {exc}"),
@@ -127,18 +122,16 @@ def run_points(points: list[Point], reference: ReferenceOutcome, order: str, ste
 # --- end of backend "batch" ------------------------------------------------------------
 
 
-def _loop(point: Point, table: ReferenceTable, tmp: str) -> tuple[dict[str, Any], dict[str, Any]]:
+def _loop(point: Point, table: ReferenceTable) -> tuple[dict[str, Any], dict[str, Any]]:
     """The ``contour`` and ``blocks`` of a point's run, and its parameters: with ``[sweep]
-    learn`` the learning block in the Reference role, playing the point's table (written
-    into the folder ``tmp``, once) with the run's look-ahead and lap period."""
+    learn`` the learning block in the Reference role, playing the point's table (handed
+    over by the engine: in memory on the direct and batch backends, no file written
+    here) with the run's look-ahead and lap period."""
     loop = Controller(point.controller).loop(point.contour)
     if point.learn is None:
         return loop, dict(point.parameters)
     blocks = {**(loop["blocks"] or {}), REFERENCE: point.learn}
-    csv = Path(tmp) / FILE_NAME
-    if not csv.exists():
-        table.to_csv(csv)
-    played = played_parameters(blocks, table, csv, PAPER_V_AHEAD, PAPER_A_AHEAD)
+    played = played_parameters(blocks, table, None, PAPER_V_AHEAD, PAPER_A_AHEAD)
     return {**loop, "blocks": blocks}, {**played, **point.parameters}
 
 

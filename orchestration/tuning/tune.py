@@ -188,17 +188,17 @@ class Problem:
         learning = {} if self.learn is None else {REFERENCE: self.learn}
         return {**learning, CONTOUR: NO_BLOCK if self.block is None else self.block}
 
-    def play(self, folder: str | Path) -> None:
-        """With :attr:`learn`: each training reference written into ``folder`` for the
-        learning block to play, with the look-ahead and the lap period
-        (:func:`orchestration.system.played_parameters`, which refuses a reference it
-        cannot play: :class:`~orchestration.system.SystemDescriptionError`)."""
+    def play(self) -> None:
+        """With :attr:`learn`: what the learning block takes from each training reference,
+        the look-ahead and the lap period (:func:`orchestration.system.played_parameters`,
+        which refuses a reference it cannot play:
+        :class:`~orchestration.system.SystemDescriptionError`); the table itself is the
+        run's, handed to the block in memory by the batch (no file written)."""
         self.played = {}
         if self.learn is None:
             return
-        for i, (name, table) in enumerate(self.training):
-            csv = table.to_csv(Path(folder) / f"train{i}.csv")
-            self.played[name] = played_parameters({REFERENCE: self.learn}, table, csv,
+        for name, table in self.training:
+            self.played[name] = played_parameters({REFERENCE: self.learn}, table, None,
                                                   self.v_ahead, self.a_ahead)
 
     def gains(self, u: np.ndarray) -> dict[str, float]:

@@ -110,3 +110,25 @@ def test_a_batch_makes_the_table_columns_once_for_its_runs(circle, monkeypatch) 
     assert all(o.refused is None and o.complete for o in outcomes)
     assert len(handed) == 3 and handed[0] is not None
     assert all(c is handed[0] for c in handed)  # one set of columns for every run
+
+
+@pytest.mark.integration
+def test_a_sweeps_and_a_tunes_learning_runs_play_their_table_in_memory(circle, monkeypatch) -> None:
+    from orchestration.sweep import parse_sweep
+    from orchestration.sweep.worker import ReferenceOutcome, run_point, run_points
+    from orchestration.tuning.tune import Problem
+
+    table, _ = circle
+    sweep = parse_sweep({"sweep": {"name": "t", "backend": "direct", "learn": RC["Reference"]},
+                         "base": [{"experiment": "circle"}]})
+    reference = ReferenceOutcome(table)
+    _forbid_files(monkeypatch)
+    direct = [run_point(p, reference, "direct", sweep.order, sweep.step_size, None, False)[0]
+              for p in sweep.points]
+    batch = [row for row, _ in run_points(list(sweep.points), reference, sweep.order,
+                                          sweep.step_size, False)]
+    assert [r["status"] for r in direct + batch] == ["ok"] * 4, direct + batch
+    problem = Problem(None, [("circle", table)], learn=RC["Reference"])
+    problem.play()
+    assert problem.played["circle"]["Reference.table"] == ""
+    assert problem.played["circle"]["Reference.lap_period"] == lap_period(table)
