@@ -54,6 +54,10 @@ def test_native_repetitive_control_runs_as_the_direct_backend_bit_for_bit(native
                      parameters=parameters)
         assert native.complete
         _same(native, direct)
+        # its table left empty: the engine writes the run's table once for the FMU to read
+        own = run(table, blocks=blocks, backend=backend, fmu_dir=native_dirs[version],
+                  parameters={"Reference.lap_period": parameters["Reference.lap_period"]})
+        _same(own, direct)
     played = direct.df["Reference.q_ref.x"].to_numpy()
     assert np.abs(played - table.data["q_ref.x"].to_numpy()).max() > 1e-7  # it learned
 
