@@ -179,10 +179,9 @@ class RepetitiveControl:
     def step_values(self, u: list[float], h: float) -> list[float]:
         """Record the error of sample ``n`` from ``u`` (``q.*``, in AXES order), output sample ``n``."""
         check_step(h)
+        check_inputs(u)
         n = self._n
         for axis, a in enumerate(AXES):
-            if not math.isfinite(u[axis]):
-                raise ParameterError(f"input 'q.{a}' must be finite, got {u[axis]!r}")
             self._e[axis].append(u[axis] - self._row(f"q_ref.{a}", n))
         self._out = self._outputs(n)
         self._n += 1
@@ -217,6 +216,14 @@ class RepetitiveControl:
         faults = [(bad[i], lambda r, a=a, x=u[i]: f"input 'q.{a}' must be finite, got {float(x[r])!r}")
                   for i, a in enumerate(AXES)]
         return list(state["out"]), faults
+
+
+def check_inputs(u: Sequence[float]) -> None:
+    """Refuse a step whose measured position ``u`` (``q.*``, in AXES order) is not finite,
+    naming the input (the Python block's and the core's, :mod:`fmus.native.core.tables`)."""
+    for axis, a in enumerate(AXES):
+        if not math.isfinite(u[axis]):
+            raise ParameterError(f"input 'q.{a}' must be finite, got {u[axis]!r}")
 
 
 def _columns(xp: Any, rows: list[list[float]]) -> list[Any]:

@@ -33,7 +33,13 @@ from orchestration.engines.run_description import (
     describe,
     load_reference,
 )
-from orchestration.engines.slaves import SlaveError, TableSlave, memory_columns, plays_run_table
+from orchestration.engines.slaves import (
+    SlaveError,
+    TableSlave,
+    block_maker,
+    memory_columns,
+    plays_run_table,
+)
 from orchestration.results import Results, to_results
 from orchestration.system import GAUSS_SEIDEL, build_system
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
@@ -178,7 +184,9 @@ def _playing(table: ReferenceTable, factory: Callable[[str, str], Any],
     columns = memory_columns(table)
 
     def make(name: str, kind: str) -> Any:
-        return TableSlave(name, kind, columns) if name in players else factory(name, kind)
+        if name in players:  # the direct backend: the block, or its C on the core
+            return TableSlave(name, kind, columns, block_maker(kind, "direct"))
+        return factory(name, kind)
 
     return make
 

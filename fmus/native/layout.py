@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -219,9 +220,9 @@ def kinds_header() -> str:
                       *(f"#define CORE_KIND_{k} {i}" for i, k in enumerate(KINDS)), "#endif", ""])
 
 
-def write_headers(out_dir: str | Path) -> list[Path]:
-    """Write :data:`KINDS_HEADER` and ``<Block>_layout.h`` of every block of :data:`STATES`
-    into ``out_dir``.
+def write_headers(out_dir: str | Path, also: Sequence[str] = ()) -> list[Path]:
+    """Write :data:`KINDS_HEADER` and ``<Block>_layout.h`` of every block of :data:`STATES`,
+    and of the blocks ``also`` (table blocks, their parameters only), into ``out_dir``.
 
     A header whose text is unchanged is not rewritten (its time stamp keeps a build from
     recompiling).  Returns the paths, the kinds first, then the catalogue's order.
@@ -229,7 +230,8 @@ def write_headers(out_dir: str | Path) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     texts = {KINDS_HEADER: kinds_header()}
-    texts.update({f"{name}_layout.h": header(layout(name)) for name in CATALOGUE if name in STATES})
+    texts.update({f"{name}_layout.h": header(layout(name)) for name in CATALOGUE
+                  if name in STATES or name in also})
     paths = []
     for file, text in texts.items():
         path = out / file

@@ -41,7 +41,7 @@ from orchestration.engines.batch_native import NativeBatch, core_for, lockstep_n
 from orchestration.engines.master import record
 from orchestration.engines.plan import Observer, Turn, step_loop, step_plan
 from orchestration.engines.prerun import RunError
-from orchestration.engines.slaves import memory_columns, plays_run_table
+from orchestration.engines.slaves import block_maker, memory_columns, plays_run_table
 from orchestration.results.metrics import ESTIMATES, path_errors, reference_frame
 from orchestration.system import REFERENCE_SIGNALS, System
 from trajectory.table import ReferenceTable
@@ -182,13 +182,13 @@ def prepare(systems: Sequence[System], order: str, h: float,
     S = np.zeros((zero + 1, N))
     groups: dict[str, list[_Group]] = {name: [] for name in names}
     for (name, kind, wiring), runs in members.items():
-        entry = spec(kind)
+        entry, make = spec(kind), block_maker(kind, "batch")  # the class, or its C on the core
         blocks, built = [], {}  # a system given for several runs: its block built once
         for r in runs:
             if id(systems[r]) not in built:
                 comp = systems[r].component(name)
                 given = (memory_columns(tables[r], columns),) if tables and plays_run_table(comp) else ()
-                built[id(systems[r])] = entry.block(made_parameters(comp, made), *given)
+                built[id(systems[r])] = make(made_parameters(comp, made), *given)
             blocks.append(built[id(systems[r])])
         g = _Group(name, kind, runs, N, [row[src] if src else zero for src in wiring],
                    [row[f"{name}.{p.name}"] for p in entry.outputs],

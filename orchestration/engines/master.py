@@ -55,6 +55,7 @@ from orchestration.engines.slaves import (
     NativeSlave,
     Slave,
     SlaveError,
+    block_maker,
     check_parameters,
 )
 from orchestration.system import (
@@ -123,11 +124,13 @@ def direct_factory(name: str, kind: str) -> Slave:
     built and ``CONTOURING_CORE`` is not ``python``: :func:`fmus.native.core.for_backend`),
     else the ``components`` block called in-process (:class:`DirectSlave`); bit for bit
     the same."""
-    from fmus.native.core import for_backend, say_python_blocks
+    from fmus.native.core import TABLE_BLOCKS, for_backend, say_python_blocks
 
     core = for_backend("direct")
     if core is not None and kind in core.blocks:
         return NativeSlave(name, kind, core.blocks[kind])
+    if core is not None and kind in TABLE_BLOCKS:  # its FMU's C, bit for bit
+        return DirectSlave(name, kind, block_maker(kind, "direct"))
     if core is not None:
         say_python_blocks("direct", [kind])
     return DirectSlave(name, kind)

@@ -20,9 +20,10 @@ protocol over ``fmpy.fmi2.FMU2Slave``.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
 from components.catalogue import UnknownBlockError, default_parameters, spec
@@ -30,7 +31,7 @@ from components.common.errors import ContouringError
 from components.parameters import ParameterError, with_values
 
 __all__ = ["DirectSlave", "NativeSlave", "ParameterWarning", "Slave", "SlaveError",
-           "TableSlave", "UnknownBlockError", "check_parameters", "default_parameters",
+           "TableSlave", "UnknownBlockError", "block_maker", "check_parameters", "default_parameters",
            "memory_columns", "plays_run_table"]
 
 
@@ -141,10 +142,13 @@ class DirectSlave:
         :mod:`components.catalogue`).
     """
 
-    def __init__(self, name: str, kind: str) -> None:
+    def __init__(self, name: str, kind: str, make: Callable[..., Any] | None = None) -> None:
         self.name = name
         self.kind = kind
         self.spec = block = spec(kind)
+        #: What builds the block from its parameters (``block(params[, columns])``): the
+        #: catalogue's class, or its C on the core (:func:`block_maker`).
+        self.make = make if make is not None else block.block
         self.sampled = block.sampled
         self.input_names = tuple(p.name for p in block.inputs)
         self.output_names = tuple(p.name for p in block.outputs)
@@ -153,7 +157,7 @@ class DirectSlave:
         self._y: Sequence[float] = ()
 
     def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
-        self.block = self.spec.block(with_values(self.spec.defaults(), parameters))
+        self.block = self.make(with_values(self.spec.defaults(), parameters))
 
     def initialize(self) -> None:
         self._y = self.block.output_values()
@@ -186,12 +190,26 @@ class TableSlave(DirectSlave):
         The table's columns (:func:`memory_columns`), shared by the slaves of a run.
     """
 
-    def __init__(self, name: str, kind: str, columns: Mapping[str, Sequence[float]]) -> None:
-        super().__init__(name, kind)
+    def __init__(self, name: str, kind: str, columns: Mapping[str, Sequence[float]],
+                 make: Callable[..., Any] | None = None) -> None:
+        super().__init__(name, kind, make)
         self.columns = columns
 
     def setup(self, parameters: Mapping[str, Any], start_time: float, step_size: float) -> None:
-        self.block = self.spec.block(with_values(self.spec.defaults(), parameters), self.columns)
+        self.block = self.make(with_values(self.spec.defaults(), parameters), self.columns)
+
+
+def block_maker(kind: str, backend: str) -> Callable[..., Any]:
+    """What builds block ``kind`` for ``backend`` (``"direct"``, ``"batch"``) as the
+    catalogue's class does (``make(params[, columns])``): a table block of the core
+    (:data:`fmus.native.core.TABLE_BLOCKS`, RepetitiveControl's C, bit for bit) when that
+    backend runs on the core (:func:`fmus.native.core.for_backend`), else the class."""
+    from fmus.native.core import TABLE_BLOCKS, for_backend
+
+    core = for_backend(backend) if kind in TABLE_BLOCKS else None
+    if core is None:
+        return spec(kind).block
+    return functools.partial(core.table_block, kind)
 
 
 def plays_run_table(comp: Any) -> bool:

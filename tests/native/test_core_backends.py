@@ -231,17 +231,22 @@ def test_a_block_with_no_c_law_is_said_once_under_native(monkeypatch, capsys):
 
     monkeypatch.setattr(native_core, "_UNCOVERED", set())
     monkeypatch.setenv(CORE_ENV, "native")
-    # RepetitiveControl has no C law: the direct backend steps it in Python, and says so
+    # a block with no C law of the core's loop is stepped in Python, and that is said
+    native_core.say_python_blocks("direct", ["TrajectoryReference"])
+    native_core.say_python_blocks("direct", ["TrajectoryReference"])  # said once
+    # RepetitiveControl has none either, but its native FMU's C: the direct backend steps
+    # that (nothing to say); the batch's loop around it runs on the Python blocks
     assert "RepetitiveControl" not in native_core.for_backend("direct").blocks
-    native_core.say_python_blocks("direct", ["RepetitiveControl"])
-    native_core.say_python_blocks("direct", ["RepetitiveControl"])  # said once
+    assert "RepetitiveControl" in native_core.TABLE_BLOCKS
+    slave = direct_factory("Reference", "RepetitiveControl")
+    assert slave.make.func == native_core.for_backend("direct").table_block
     native_core.say_python_blocks("batch", ["RepetitiveControl", "RepetitiveControl"])
     lines = capsys.readouterr().err.splitlines()
     assert lines == [
-        "contouring: no C law (fmus/native/core) for RepetitiveControl: the direct backend "
+        "contouring: no C law (fmus/native/core) for TrajectoryReference: the direct backend "
         "runs it on the Python blocks",
         "contouring: no C law (fmus/native/core) for RepetitiveControl: the batch backend "
-        "runs it on the Python blocks"]
+        "runs the loop on the Python blocks (RepetitiveControl on its native FMU's C)"]
     # a block with a C law is the core's, and nothing is said of it
     assert isinstance(direct_factory("Plant", "XYStage"), NativeSlave)
     assert capsys.readouterr().err == ""

@@ -55,9 +55,18 @@ class BlockError(ContouringError, ValueError):
     """A native block refused its parameters or a step; the message is the block's."""
 
 
+#: The native FMUs' folder (``fmus/native/fmi``), whose table-block C the core carries too.
+FMI_DIR = SOURCE_DIR.parent / "fmi"
+#: The table blocks the core steps for the direct and batch backends with their FMU's own C
+#: (a law with a memory of a length the parameters set, not a ``BlockInfo``):
+#: block -> its sources in :data:`FMI_DIR` (:class:`fmus.native.core.tables.NativeRepetitive`).
+TABLE_BLOCKS = {"RepetitiveControl": ("repetitive.c", "table.c")}
+
+
 def sources() -> list[Path]:
-    """The C sources of the core, sorted."""
-    return sorted(SOURCE_DIR.glob("*.c"))
+    """The C sources of the core, sorted: this folder's, then the table blocks'."""
+    table = sorted({FMI_DIR / f for files in TABLE_BLOCKS.values() for f in files})
+    return [*sorted(SOURCE_DIR.glob("*.c")), *table]
 
 
 def compiler() -> str | None:
@@ -102,16 +111,17 @@ def build(out_dir: str | Path | None = None, cc: str | None = None,
         raise NativeCoreError("no C compiler found (set CC or install gcc): the native core "
                               "cannot be built")
     include = out / "include"
-    headers = write_headers(include)
+    headers = write_headers(include, also=tuple(TABLE_BLOCKS))
     digest = hashlib.sha256()
-    for path in [*sources(), *sorted(SOURCE_DIR.glob("*.h")), *headers]:
+    for path in [*sources(), *sorted(SOURCE_DIR.glob("*.h")), *sorted(FMI_DIR.glob("*.h")),
+                 *headers]:
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     digest.update(" ".join((cc, *flags)).encode())
     library, stamp = out / LIBRARY, out / f"{LIBRARY}.sha256"
     if library.is_file() and stamp.is_file() and stamp.read_text() == digest.hexdigest():
         return library
     with atomic_output(library, mode=0o755) as tmp:  # a failed compile leaves no library
-        command = [cc, *flags, "-fPIC", "-shared", f"-I{SOURCE_DIR}", f"-I{include}",
+        command = [cc, *flags, "-fPIC", "-shared", f"-I{SOURCE_DIR}", f"-I{FMI_DIR}", f"-I{include}",
                    *map(str, sources()), "-o", str(tmp), "-lm"]
         done = subprocess.run(command, capture_output=True, text=True, check=False)
         if done.returncode != 0:
@@ -287,7 +297,17 @@ def _pointer(values: Any, size: int, name: str) -> Any:
 
 
 class Core:
-    """The loaded library: ``core[name]`` is the :class:`NativeBlock` of a catalogue block."""
+    """The loaded library: ``core[name]`` is the :class:`NativeBlock` of a catalogue block;
+    :meth:`table_block` makes a table block of :data:`TABLE_BLOCKS`."""
+
+    def table_block(self, kind: str, params: Any = None, columns: Any = None) -> Any:
+        """The table block ``kind`` (:data:`TABLE_BLOCKS`) in C, as the Python block's
+        ``block(params, columns)`` makes it (:class:`fmus.native.core.tables.NativeRepetitive`)."""
+        from fmus.native.core.tables import NativeRepetitive
+
+        if kind not in TABLE_BLOCKS:
+            raise KeyError(f"{kind} is no table block of the core; those: {list(TABLE_BLOCKS)}")
+        return NativeRepetitive(self, params, columns)
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
@@ -308,6 +328,9 @@ class Core:
             if lib.core_loop_sizeof(which) != ctypes.sizeof(struct):
                 raise NativeCoreError(f"{path}: core.h's {struct.__name__} is not "
                                       f"{struct.__qualname__}'s layout here: rebuild it")
+        from fmus.native.core.tables import bind
+
+        bind(lib)  # the table blocks' C (TABLE_BLOCKS)
         self.blocks: dict[str, NativeBlock] = {}
         for i in range(lib.core_block_count()):
             address = lib.core_block_at(i)
@@ -417,16 +440,19 @@ def say_python_blocks(backend: str, kinds: Sequence[str]) -> None:
     """Say that ``kinds`` (blocks with no C law in the loaded core) run on the Python blocks
     of ``backend`` although ``CONTOURING_CORE=native`` asked for the core: one line on
     stderr, once per process per backend and block (a block of ``components`` need not have
-    a C law of the core: RepetitiveControl, whose C is its native FMU's,
-    ``fmus/native/fmi/repetitive.c``; the results are the same bits)."""
+    a C law of the core's loop: RepetitiveControl, whose C is its native FMU's,
+    ``fmus/native/fmi/repetitive.c``, stepped on its own (:data:`TABLE_BLOCKS`) while the
+    loop around it runs on the Python blocks; the results are the same bits)."""
     if chosen() != "native":
         return
     new = sorted({k for k in kinds if (backend, k) not in _UNCOVERED})
     if new:
         _UNCOVERED.update((backend, k) for k in new)
+        tables = [k for k in new if k in TABLE_BLOCKS]
+        runs = ("the loop" if tables else "it" if len(new) == 1 else "them")
+        also = f" ({', '.join(tables)} on its native FMU's C)" if tables else ""
         sys.stderr.write(f"contouring: no C law (fmus/native/core) for {', '.join(new)}: the "
-                         f"{backend} backend runs {'it' if len(new) == 1 else 'them'} on the "
-                         "Python blocks\n")
+                         f"{backend} backend runs {runs} on the Python blocks{also}\n")
 
 
 def main() -> int:

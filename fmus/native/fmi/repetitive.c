@@ -264,8 +264,10 @@ void repetitive_unload(void *data) {
     free(rc);
 }
 
-/* RepetitiveControl.__init__'s checks and lap, in its order; 0 with Python's message. */
-static int setup(Repetitive *rc, const char *path, const double *p, char *msg, size_t n) {
+/* RepetitiveControl.__init__'s checks and lap, in its order, on the table at `path` or, with
+   path NULL, the `rows` rows of `columns` handed over; 0 with Python's message. */
+static int setup(Repetitive *rc, const char *path, long rows, const double *const *columns,
+                 const double *p, char *msg, size_t n) {
     char text[40];
     double need, ring;
     rc->gain = p[RepetitiveControl_P_gain];
@@ -274,7 +276,10 @@ static int setup(Repetitive *rc, const char *path, const double *p, char *msg, s
                  py_repr(rc->gain, text, sizeof text));
         return 0;
     }
-    if (!table_read(path, &rc->table, msg, n)) return 0;
+    if (path != NULL ? !table_read(path, &rc->table, msg, n)
+                     : !table_copy(rows, columns, &rc->table, msg, n)) {
+        return 0;
+    }
     rc->m = (long long)p[RepetitiveControl_P_taps];
     rc->lead = (long long)p[RepetitiveControl_P_lead];
     rc->v_ahead = (long long)p[RepetitiveControl_P_v_ahead];
@@ -311,13 +316,14 @@ static int setup(Repetitive *rc, const char *path, const double *p, char *msg, s
     return 1;
 }
 
-void *repetitive_load(const char *path, const double *p, char *msg, size_t n) {
+static void *load(const char *path, long rows, const double *const *columns, const double *p,
+                  char *msg, size_t n) {
     Repetitive *rc = calloc(1, sizeof *rc);
     if (rc == NULL) {
         snprintf(msg, n, "out of memory");
         return NULL;
     }
-    if (!setup(rc, path, p, msg, n)) {
+    if (!setup(rc, path, rows, columns, p, msg, n)) {
         repetitive_unload(rc);
         return NULL;
     }
@@ -332,6 +338,15 @@ void *repetitive_load(const char *path, const double *p, char *msg, size_t n) {
     }
     outputs(rc, 0, rc->first); /* RepetitiveControl.reset: _outputs(0), no error recorded */
     return rc;
+}
+
+void *repetitive_load(const char *path, const double *p, char *msg, size_t n) {
+    return load(path, 0, NULL, p, msg, n);
+}
+
+void *repetitive_load_columns(long rows, const double *const *columns, const double *p,
+                              char *msg, size_t n) {
+    return load(NULL, rows, columns, p, msg, n);
 }
 
 void repetitive_outputs(const void *data, double *y) {

@@ -10,6 +10,10 @@
 /* The block on the table at `path` with the parameters p, at time 0 with an empty lap
    memory; NULL with a one-line message. */
 void *repetitive_load(const char *path, const double *p, char *msg, size_t msglen);
+/* The same on a table handed over in memory (table.h's table_copy: `rows` rows of its
+   TABLE_NCOL columns): the direct and batch backends' block on the core. */
+void *repetitive_load_columns(long rows, const double *const *columns, const double *p,
+                              char *msg, size_t msglen);
 void repetitive_unload(void *data);
 /* The outputs before the first step (row 0, no correction). */
 void repetitive_outputs(const void *data, double *y);

@@ -235,3 +235,24 @@ void table_free(Table *table) {
     for (c = 0; c < TABLE_NCOL; c++) free(table->columns[c]);
     memset(table, 0, sizeof *table);
 }
+
+int table_copy(long rows, const double *const *columns, Table *table, char *msg, size_t n) {
+    int c;
+    memset(table, 0, sizeof *table);
+    if (rows < 2) {
+        snprintf(msg, n, "the reference table needs at least 2 rows, got %ld", rows);
+        return 0;
+    }
+    for (c = 0; c < TABLE_NCOL; c++) {
+        table->columns[c] = malloc((size_t)rows * sizeof(double));
+        if (table->columns[c] == NULL) {
+            snprintf(msg, n, "out of memory for a reference table of %ld rows", rows);
+            table_free(table);
+            return 0;
+        }
+        memcpy(table->columns[c], columns[c], (size_t)rows * sizeof(double));
+    }
+    table->rows = rows;
+    table->period = table->columns[0][rows - 1] / (double)(rows - 1); /* as the blocks' */
+    return 1;
+}

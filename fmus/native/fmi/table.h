@@ -19,6 +19,11 @@ typedef struct Table {
 /* The table at `path` into `table` (1), or 0 with a one-line message (Python's) and nothing
    held. */
 int table_read(const char *path, Table *table, char *msg, size_t msglen);
+/* A copy of a table handed over in memory (`rows` rows of the TABLE_NCOL columns, in that
+   order, already on their time grid: components.table's columns as a Python block takes
+   them), the period its last time over rows - 1 as the Python blocks compute it; 0 with a
+   one-line message and nothing held. */
+int table_copy(long rows, const double *const *columns, Table *table, char *msg, size_t n);
 void table_free(Table *table);
 
 #endif

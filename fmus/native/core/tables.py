@@ -1,0 +1,113 @@
+"""The table blocks on the core: RepetitiveControl's C stepped in-process.
+
+:class:`components.learning.RepetitiveControl` keeps a lap memory whose length its
+parameters set, so it has no ``BlockInfo`` of the core (a fixed flat state); its C is its
+native FMU's own (``fmus/native/fmi/repetitive.c``, bit for bit the Python block's:
+``tests/native/test_fmu_repetitive.py``), which the core's library carries too
+(:data:`fmus.native.core.TABLE_BLOCKS`).  :class:`NativeRepetitive` is that C behind the
+Python block's port view (``output_values()``, ``step_values(u, h)``), taking the table's
+columns in memory, so the direct backend and the batch (whose array protocol steps a run's
+block through that view: ``RepetitiveControl.array_step``) step it in C with the Python
+block's bits, its refusals and its messages.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from components.learning import RepetitiveControl, RepetitiveParams, check_inputs
+from components.parameters import ParameterError, check_step
+from components.reference import played_columns
+from components.table import SIGNALS
+
+#: The columns of a table in the C table's order (``table.h``: t, s, then SIGNALS').
+TABLE_COLUMNS = ("t", "s", *SIGNALS)
+
+
+def bind(lib: Any) -> None:
+    """Declare the table blocks' functions of the loaded library ``lib``."""
+    lib.repetitive_load_columns.restype = ctypes.c_void_p
+    lib.repetitive_load_columns.argtypes = [ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
+                                            ctypes.c_char_p, ctypes.c_size_t]
+    lib.repetitive_unload.restype = None
+    lib.repetitive_unload.argtypes = [ctypes.c_void_p]
+    lib.repetitive_outputs.restype = None
+    lib.repetitive_outputs.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    lib.repetitive_step.restype = None
+    lib.repetitive_step.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double,
+                                    ctypes.c_void_p]
+
+
+class NativeRepetitive:
+    """:class:`components.learning.RepetitiveControl` in C, the same constructor and port
+    view (the array protocol is the Python class's: it steps each run's block by its port
+    view).
+
+    Parameters
+    ----------
+    core : fmus.native.core.Core
+        The loaded core.
+    params : RepetitiveParams, optional
+    columns : mapping, optional
+        The table's columns in memory, else the file ``params.table`` is read
+        (:func:`components.reference.played_columns`, as the Python block).
+
+    Raises
+    ------
+    ParameterError
+        As the Python block: a table that cannot be played, a lap too short for the FIR,
+        and (the C's own bound) a lap memory beyond 4,194,304 samples a ring.
+    """
+
+    INPUTS = RepetitiveControl.INPUTS
+    OUTPUTS = RepetitiveControl.OUTPUTS
+    array_state = staticmethod(RepetitiveControl.array_state)
+    array_outputs = staticmethod(RepetitiveControl.array_outputs)
+    array_step = staticmethod(RepetitiveControl.array_step)
+
+    def __init__(self, core: Any, params: RepetitiveParams | None = None,
+                 columns: Mapping[str, Sequence[float]] | None = None) -> None:
+        from fmus.native.core import MESSAGE_LENGTH
+        from fmus.native.layout import layout
+
+        self.params = p = params if params is not None else RepetitiveParams()
+        table = played_columns(p.table, columns)
+        self.times = table["t"]
+        self._lib = core.lib
+        rows = len(self.times)
+        data = [(ctypes.c_double * rows)(*table[name]) for name in TABLE_COLUMNS]
+        pointers = (ctypes.c_void_p * len(data))(*(ctypes.addressof(d) for d in data))
+        values = [float(getattr(p, q.name)) for q in layout("RepetitiveControl").parameters]
+        message = ctypes.create_string_buffer(MESSAGE_LENGTH)
+        self._rc = self._lib.repetitive_load_columns(
+            rows, pointers, (ctypes.c_double * len(values))(*values), message, MESSAGE_LENGTH)
+        if not self._rc:
+            raise ParameterError(message.value.decode())
+        self._u = (ctypes.c_double * 2)()
+        self._y = (ctypes.c_double * 6)()
+        self._lib.repetitive_outputs(self._rc, self._y)
+        self._out = list(self._y)
+
+    #: Time of the last row [s] (the Python block's property).
+    duration = RepetitiveControl.duration
+
+    def output_values(self) -> list[float]:
+        """The outputs now (before the first step: row 0, no correction)."""
+        return self._out
+
+    def step_values(self, u: list[float], h: float) -> list[float]:
+        """Record the error of sample ``n`` from ``u`` (``q.*``), output sample ``n``: the
+        Python block's step, its refusals first."""
+        check_step(h)
+        check_inputs(u)
+        self._u[0], self._u[1] = u[0], u[1]
+        self._lib.repetitive_step(self._rc, self._u, h, self._y)
+        self._out = list(self._y)
+        return self._out
+
+    def __del__(self) -> None:
+        rc, self._rc = getattr(self, "_rc", None), None
+        if rc:
+            self._lib.repetitive_unload(rc)
