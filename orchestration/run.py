@@ -185,7 +185,7 @@ def _playing(table: ReferenceTable, factory: Callable[[str, str], Any],
 
     def make(name: str, kind: str) -> Any:
         if name in players:  # the direct backend: the block, or its C on the core
-            return TableSlave(name, kind, columns, block_maker(kind, "direct"))
+            return TableSlave(name, kind, columns, block_maker(kind))
         return factory(name, kind)
 
     return make

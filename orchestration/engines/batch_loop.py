@@ -182,7 +182,7 @@ def prepare(systems: Sequence[System], order: str, h: float,
     S = np.zeros((zero + 1, N))
     groups: dict[str, list[_Group]] = {name: [] for name in names}
     for (name, kind, wiring), runs in members.items():
-        entry, make = spec(kind), block_maker(kind, "batch")  # the class, or its C on the core
+        entry, make = spec(kind), block_maker(kind)  # the class, or its C on the core
         blocks, built = [], {}  # a system given for several runs: its block built once
         for r in runs:
             if id(systems[r]) not in built:

@@ -130,7 +130,7 @@ def direct_factory(name: str, kind: str) -> Slave:
     if core is not None and kind in core.blocks:
         return NativeSlave(name, kind, core.blocks[kind])
     if core is not None and kind in TABLE_BLOCKS:  # its FMU's C, bit for bit
-        return DirectSlave(name, kind, block_maker(kind, "direct"))
+        return DirectSlave(name, kind, block_maker(kind))
     if core is not None:
         say_python_blocks("direct", [kind])
     return DirectSlave(name, kind)

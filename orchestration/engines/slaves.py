@@ -199,14 +199,17 @@ class TableSlave(DirectSlave):
         self.block = self.make(with_values(self.spec.defaults(), parameters), self.columns)
 
 
-def block_maker(kind: str, backend: str) -> Callable[..., Any]:
-    """What builds block ``kind`` for ``backend`` (``"direct"``, ``"batch"``) as the
-    catalogue's class does (``make(params[, columns])``): a table block of the core
-    (:data:`fmus.native.core.TABLE_BLOCKS`, RepetitiveControl's C, bit for bit) when that
-    backend runs on the core (:func:`fmus.native.core.for_backend`), else the class."""
+def block_maker(kind: str) -> Callable[..., Any]:
+    """What builds block ``kind`` as the catalogue's class does (``make(params[,
+    columns])``) for the direct and the batch backend: a table block of the core
+    (:data:`fmus.native.core.TABLE_BLOCKS`, RepetitiveControl's C) where the direct backend
+    runs on the core (:func:`fmus.native.core.for_backend`: by default, not under
+    ``CONTOURING_CORE=python``), else the class.  The batch follows the direct backend's
+    choice here, not its own: this C is the Python block's bits (its blocks of the core's
+    loop are not, by the C library's ``exp``), so it is the same batch either way."""
     from fmus.native.core import TABLE_BLOCKS, for_backend
 
-    core = for_backend(backend) if kind in TABLE_BLOCKS else None
+    core = for_backend("direct") if kind in TABLE_BLOCKS else None
     if core is None:
         return spec(kind).block
     return functools.partial(core.table_block, kind)

@@ -93,17 +93,25 @@ def test_the_direct_backend_plays_the_table_in_memory(circle, monkeypatch) -> No
 
 
 @pytest.mark.integration
-def test_a_batch_makes_the_table_columns_once_for_its_runs(circle, monkeypatch) -> None:
+@pytest.mark.parametrize("core", ["python", "auto"])
+def test_a_batch_makes_the_table_columns_once_for_its_runs(circle, monkeypatch, core) -> None:
+    from fmus.native.core import CORE_ENV, compiler
+    from fmus.native.core.tables import NativeRepetitive
+
+    if core == "auto" and compiler() is None:
+        pytest.skip("no C compiler found: the native core cannot be built")
     table, _ = circle
     _forbid_files(monkeypatch)
+    monkeypatch.setenv(CORE_ENV, core)  # the Python block, or its C on the core
     handed = []
-    made = RepetitiveControl.__init__
+    block = RepetitiveControl if core == "python" else NativeRepetitive
+    made = block.__init__
 
-    def counted(self, params=None, columns=None):
-        handed.append(columns)
-        made(self, params, columns)
+    def counted(self, *args):
+        handed.append(args[-1])  # the columns, the last argument of either
+        made(self, *args)
 
-    monkeypatch.setattr(RepetitiveControl, "__init__", counted)
+    monkeypatch.setattr(block, "__init__", counted)
     given = {"Reference.lap_period": lap_period(table)}
     runs = [BatchRun(True, {**given, "Reference.gain": g}, RC) for g in (0.5, 0.75, 1.0)]
     outcomes = run_batch(table, runs)

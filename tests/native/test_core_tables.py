@@ -1,7 +1,7 @@
 """RepetitiveControl on the core (:mod:`fmus.native.core.tables`): its native FMU's C behind
 the Python block's port view, bit for bit the Python block, with its refusals; the direct
-backend steps it, and the batch under ``CONTOURING_CORE=native``, with the same results as
-the Python blocks."""
+backend and the batch step it (by default: not under ``CONTOURING_CORE=python``), with the
+same results as the Python blocks."""
 
 from __future__ import annotations
 
@@ -81,7 +81,7 @@ def test_the_direct_backend_and_the_batch_step_it_on_the_core_with_the_same_resu
     runs = [BatchRun(blocks=RC, parameters={**given, "Reference.gain": g}) for g in (1.0, 0.5)]
     monkeypatch.setenv(CORE_ENV, "python")
     batch_python = run_batch(circle, runs, keep=(0, 1))
-    monkeypatch.setenv(CORE_ENV, "native")  # the batch's RC blocks in C, the loop on numpy
+    monkeypatch.setenv(CORE_ENV, "auto")  # the batch's RC blocks in C, the loop on numpy
     batch_core = run_batch(circle, runs, keep=(0, 1))
     for a, b in zip(batch_python, batch_core, strict=True):
         assert a.complete and b.complete
