@@ -34,6 +34,32 @@ def _where(condition: Any, a: Any, b: Any) -> Any:
     return a if condition else b
 
 
+def _lerp(buffer: Any, x: Any, count: Any, mask: Any) -> Any:
+    """``buffer`` (a ring of ``mask + 1`` samples, a power of two: sample ``i`` at
+    ``i & mask``) at the fractional index ``x``, by linear interpolation between its two
+    neighbouring samples, 0.0 for a sample not in ``0 .. count - 1``:
+
+    .. math::
+
+        b(x) = b_i + f\\,(b_{i+1} - b_i), \\qquad i = \\lfloor x \\rfloor,\\; f = x - i
+
+    (``b_i`` itself where :math:`f = 0`, whatever :math:`b_{i+1}`)."""
+    i = math.floor(x)
+    f = x - i
+    lo = buffer[i & mask] if 0 <= i < count else 0.0
+    hi = buffer[(i + 1) & mask] if 0 <= i + 1 < count else 0.0
+    return lo if f == 0.0 else lo + f * (hi - lo)
+
+
+def _sum_left(term: Any, k: int) -> Any:
+    """:math:`\\sum_{j=0}^{k-1} t(j)` added left to right from 0.0 (not :func:`math.fsum`,
+    nor :func:`sum`, which Python 3.12 compensates, nor numpy's pairwise sum)."""
+    total = 0.0
+    for j in range(k):
+        total += term(j)
+    return total
+
+
 def namespace(name: str, **functions: Any) -> ModuleType:
     """An array namespace: a module object holding ``functions`` under their names.
 
@@ -59,6 +85,12 @@ SCALAR = namespace(
     where=_where,
     any=operator.truth,  # of one bool: the blocks test it (cheaper to call than bool)
     all=operator.truth,
+    # a buffer (Element.length, components.block): a list of floats, read and written in
+    # place by index (a law that writes one sample of a ring of ~1,000 a step does not copy it)
+    take=operator.getitem,  # take(buffer, i): sample i
+    put=operator.setitem,  # put(buffer, i, value): sample i set, in place
+    lerp=_lerp,
+    sum_left=_sum_left,  # sum_left(term, k): term(0) + ... + term(k - 1), from 0.0
 )
 
 
@@ -78,7 +110,13 @@ SCALAR = namespace(
 # :class:`components.block.Block` implements it once for every block, from the block's
 # declared state and its one law (``update``) called with the namespace ``xp``; the
 # namespace of a batch adds to the names of :data:`SCALAR` ``asarray`` (a list of N values
-# -> an array), ``isnan``, ``zeros`` (N) and ``max``/``min`` of an array.  A state array
+# -> an array), ``isnan``, ``zeros`` (N) and ``max``/``min`` of an array.  A buffer (an
+# element or a constant holding a sequence: a lap memory, a table column) is an array with
+# the samples along a last axis, padded to the longest run's (``(2, N, L)`` per axis); its
+# ``take``, ``put`` and ``lerp`` take an index per run (or, from ``sum_left``, per term and
+# run: ``sum_left`` calls its term once with ``j`` an array of the term indices along a
+# first axis, ``(K, 1, ...)``, and adds the terms left to right, those past a run's own ``k``
+# as -0.0, the exact identity of a sum).  A state array
 # holds its runs along its last axis: a block whose law is the same function for x and y
 # (the stage, the acceleration controller: ``State.per_axis``) keeps ``(2, N)`` arrays and
 # steps both axes in one call (a batch step's cost is mostly the calls, not the elements).
@@ -94,7 +132,35 @@ def stack(xp: Any, objects: Any, names: Any) -> SimpleNamespace:
     ``objects`` may also be a sequence of sequences of objects (both axes of N runs:
     ``[[x_0, ..., x_N-1], [y_0, ..., y_N-1]]``): the arrays are then of shape ``(2, N)``.
     """
-    return SimpleNamespace(**{f: xp.asarray(_field(objects, f)) for f in names})
+    return SimpleNamespace(**{f: xp.asarray(padded(_field(objects, f))) for f in names})
+
+
+def padded(values: Any) -> Any:
+    """``values`` (nested lists, runs last) with each list of numbers (a buffer, a table
+    column) padded with zeros to the longest's length: the rows of one array.  A run reads
+    only its own samples (its own length is a constant, its index masked or clamped by it)."""
+    if not isinstance(values, list | tuple):
+        return values
+    return _pad(values, max(len(row) for row in _rows(values)))
+
+
+def _nested(values: Any) -> bool:
+    return any(isinstance(v, list | tuple) for v in values)
+
+
+def _rows(values: Any) -> Any:
+    """The innermost lists of ``values`` (``values`` itself, a list of numbers)."""
+    if _nested(values):
+        for v in values:
+            yield from _rows(v)
+    else:
+        yield values
+
+
+def _pad(values: Any, width: int) -> Any:
+    if _nested(values):
+        return [_pad(v, width) for v in values]
+    return [*values, *[0.0] * (width - len(values))]
 
 
 def _field(objects: Any, name: str) -> list[Any]:

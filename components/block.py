@@ -24,6 +24,15 @@ over one labelled state vector, and its outputs are elements of that vector.
   :mod:`components.arrays` the batch backend calls).  Both run the same ``update`` and test
   the same faults (:func:`fault_message`), so neither restates the law.
 
+An element may be a *buffer* (``Element.length``: a lap memory whose length the block's
+parameters and table set, a constant of ``c``): one named element holding a list of floats
+in the scalar adapter (the law writes it in place, ``xp.put``: copying a ring of ~1,000
+samples each step would cost the step ``O(length)``), an array with the samples along a
+last axis in the array adapter, each run's padded to the longest run's
+(:func:`components.arrays.padded`; a run reads only its own samples).  Constants that are
+sequences (a table column) are stacked the same way.  A counter is an ``integer`` element.
+Neither is perturbed by the linearization.
+
 A fault is tested on a probe, an element of the next state: it is raised where it is NaN
 (or, ``within`` a bound, where it is outside ``+/-`` a constant), optionally only where a
 flag of the next state is set (``when``: a contour block checks its errors only once it
@@ -41,7 +50,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, is_dataclass
 from typing import Any, ClassVar
 
-from components.arrays import SCALAR, stack
+from components.arrays import SCALAR, padded, stack
 from components.common.errors import ContouringError
 from components.parameters import SignalError, check_step
 from components.ports import AXES, Port
@@ -58,6 +67,11 @@ class Element:
 
     ``memory``: the next step reads it (else the step only writes it: an output, not
     carried); ``flag``: a 0/1 value (a block's "has a frame"), never perturbed as a real.
+    ``length``: a *buffer* (a lap memory) -- one element holding a sequence of floats, its
+    length the constant of that name of the block's constants (``c.ring``); the law may
+    write it in place (``xp.put``: copying a ring of ~1,000 samples each step would cost
+    the step ``O(length)``), and the linearization does not perturb it.  ``integer``: a
+    whole number (a step counter), 0 at rest, never perturbed.
     """
 
     name: str
@@ -66,6 +80,8 @@ class Element:
     axes: bool = False
     memory: bool = True
     flag: bool = False
+    length: str | None = None
+    integer: bool = False
 
 
 @dataclass(frozen=True)
@@ -174,6 +190,8 @@ class _At:
 
     def __getattr__(self, name: str) -> Any:
         v = getattr(self._c, name)
+        if getattr(v, "ndim", 0) == 3:  # a sequence per axis (a table column)
+            return v[self._a, self._r].tolist()
         if getattr(v, "ndim", 0) == 2:
             return v[self._a, self._r].item()
         return v[self._r].item() if getattr(v, "ndim", 0) == 1 else v
@@ -211,8 +229,10 @@ class Block:
         """Set the constants that depend on the step ``h`` (checked positive and finite)."""
 
     def start(self, c: Any) -> tuple[Any, ...]:
-        """The law's ``x`` at rest (``c``: one axis's constants for a per-axis law)."""
-        return tuple(False if e.flag else 0.0 for e in self.STATE.lane())
+        """The law's ``x`` at rest (``c``: one axis's constants for a per-axis law): zeros,
+        a buffer's ``getattr(c, length)`` zeros."""
+        return tuple(False if e.flag else [0.0] * getattr(c, e.length) if e.length else
+                     0 if e.integer else 0.0 for e in self.STATE.lane())
 
     @staticmethod
     def stacked(xp: Any, c: Any) -> None:
@@ -307,18 +327,20 @@ class Block:
     def array_state(cls, xp: Any, blocks: Sequence[Block], h: float) -> dict[str, Any]:
         """The state of N runs from N scalar blocks at rest (built, so checked, as the direct
         backend builds them): their constants stacked (arrays of N, ``(2, N)`` per axis) and
-        their state, each element an array of N runs (``(2, N)`` a per-axis element)."""
+        their state, each element an array of N runs (``(2, N)`` a per-axis element; a
+        buffer's samples along a last axis, padded to the longest run's)."""
         for b in blocks:
             b._set_step(h)
         st, names = cls.STATE, cls._constant_fields()
         n = len(AXES)
         if st.per_axis:
             c = stack(xp, [[b.c[a] for b in blocks] for a in range(n)], names)
-            x = [xp.asarray([[b.x[a][i] for b in blocks] for a in range(n)]) if e.axes
-                 else xp.asarray([b.x[0][i] for b in blocks]) for i, e in enumerate(st.elements)]
+            x = [xp.asarray(padded([[b.x[a][i] for b in blocks] for a in range(n)])) if e.axes
+                 else xp.asarray(padded([b.x[0][i] for b in blocks]))
+                 for i, e in enumerate(st.elements)]
         else:
             c = stack(xp, [b.c for b in blocks], names)
-            x = [xp.asarray([b.x[i] for b in blocks]) for i in range(len(st.names))]
+            x = [xp.asarray(padded([b.x[i] for b in blocks])) for i in range(len(st.names))]
         cls.stacked(xp, c)
         return {"c": c, "x": x}
 
@@ -344,7 +366,8 @@ class Block:
                 if f.on_input:
                     bad = xp.isnan(u[f.probe])
                     u[f.probe] = xp.where(bad, 0.0, u[f.probe])
-                    faults += [(bad[a], _array_message(f, a, state["x"], c)) for a in range(n)]
+                    faults += [(bad[a], _array_message(st, f, a, state["x"], c))
+                               for a in range(n)]
         x = cls.update(xp, c, state["x"], u, h)
         state["x"] = list(x)
         lane = [e.name for e in st.lane()] if st.per_axis else list(st.names)
@@ -362,15 +385,21 @@ class Block:
                     mask = mask & x[lane.index(f.when)]
                 if a is not None and getattr(mask, "ndim", 0) == 2:
                     mask = mask[a]
-                faults.append((mask, _array_message(f, a, state["x"], c)))
+                faults.append((mask, _array_message(st, f, a, state["x"], c)))
         return cls.array_outputs(xp, state), faults
 
 
-def _array_message(fault: Fault, a: int | None, x: list[Any], c: Any) -> Callable[[int], str]:
+def _array_message(st: State, fault: Fault, a: int | None, x: list[Any], c: Any
+                   ) -> Callable[[int], str]:
     """``message(r)`` of ``fault`` for run ``r`` of a batch (axis ``a`` of a per-axis law)."""
     def message(r: int) -> str:
-        xr = [v[a, r].item() if getattr(v, "ndim", 0) == 2 else
-              v[r].item() if getattr(v, "ndim", 0) == 1 else v for v in x]
+        xr = []
+        for e, v in zip(st.lane(), x, strict=True):
+            if not getattr(v, "ndim", 0):  # a number the law returned for every run
+                xr.append(v)
+                continue
+            run = v[a, r] if st.per_axis and e.axes else v[r]
+            xr.append(run.tolist() if e.length else run.item())
         return fault_message(fault, "" if a is None else AXES[a], xr, _At(c, a, r))
     return message
 

@@ -36,6 +36,7 @@ import numpy as np
 from components.catalogue import default_parameters, spec
 from components.parameters import ParameterError, with_values
 from components.roles import AXES, CONTOUR, PLANT
+from orchestration.engines import batch_buffers as buffers
 from orchestration.engines.batch_metrics import BatchMetrics
 from orchestration.engines.batch_native import NativeBatch, core_for, lockstep_native
 from orchestration.engines.master import record
@@ -63,7 +64,8 @@ def _all(a: Any) -> bool:
 XP = SimpleNamespace(name="numpy", exp=np.exp, sin=np.sin, hypot=np.hypot,
                      copysign=np.copysign, abs=np.abs, rint=np.rint, where=np.where,
                      any=_any, all=_all, asarray=np.asarray, isnan=np.isnan,
-                     zeros=np.zeros, max=np.max, min=np.min)
+                     zeros=np.zeros, max=np.max, min=np.min, take=buffers.take,
+                     put=buffers.put, lerp=buffers.lerp, sum_left=buffers.sum_left)
 
 
 def made_parameters(comp: Any, made: dict[Any, Any]) -> Any:

@@ -155,7 +155,9 @@ def line_table(theta: float, n: int = WARMUP + 2, feed: float = FEED,
 def state_elements(block: Any) -> list[tuple[int, tuple[int, ...], str]]:
     """The elements of a block's declared state the linearization moves: ``(index, axis,
     name)`` of each real (not a flag) element of the array state's ``x``, in the law's
-    order (an element of a per-axis law with its axis: index ``(0,)`` for x).
+    order (an element of a per-axis law with its axis: index ``(0,)`` for x).  Not a
+    buffer (``Element.length``: a lap memory of thousands of samples), nor a counter
+    (an element of ``integer`` kind: the step a table block plays).
 
     Memory and outputs alike: an output the next step does not read (the plant's
     ``F_dis``, the controller's ``i`` in Gauss-Seidel order) has a zero column in
@@ -166,7 +168,7 @@ def state_elements(block: Any) -> list[tuple[int, tuple[int, ...], str]]:
     st = block.STATE
     out = []
     for i, e in enumerate(st.lane()):
-        if e.flag or not (e.memory or e.name in st.outputs):  # a flag, a fault's probe
+        if e.flag or e.length or e.integer or not (e.memory or e.name in st.outputs):
             continue
         if st.per_axis and e.axes:
             out += [(i, (a,), f"{e.name}.{axis}") for a, axis in enumerate(AXES)]
