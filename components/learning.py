@@ -22,17 +22,35 @@ c_{n+a-1}) / h^2` (the look-ahead of Section 3.3, whole samples), all known from
 previous lap's memory when :math:`N > m + p + a + 2`.  The FIR's response is
 :math:`\\cos^{2m}(\\omega h / 2)` (:func:`q_response`).
 
+The block is a :class:`components.block.Block`: its law (:meth:`RepetitiveControl.update`)
+is written once over the array namespace and stepped by the generic scalar and array
+adapters.  Its lap memory is two *buffers* of its declared state (``Element.length``), the
+error and the correction of each axis, each a ring of :math:`R` samples (sample :math:`i`
+at :math:`i \\,\\&\\, (R - 1)`, :math:`R` the power of two at or above
+:math:`\\max(\\lceil N \\rceil + m, A + 2) + 1`, :math:`A` the larger look-ahead): a step
+reads nothing older (``fmus/native/fmi/repetitive.c``, the C of the same law, explains
+why), so the memory is bounded (made at build: four lists of :math:`R` floats, where the
+lists of every sample seen grew with the run before; the native FMU refuses
+:math:`R > 2^{22}`) and a step writes one sample of each ring in place.  Each
+step computes the one new correction :math:`c_{n + A + 1}` (those up to :math:`A + 1`,
+decided before any error is recorded, are 0).  A non-finite ``q`` is refused (the fault
+of the probe ``q``, within the largest double).
+
 Standard library only (it can become an FMU).
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any
 
-from components.parameters import ParameterError, check_step, param, validate
+from components.arrays import SCALAR
+from components.block import Block, Element, Fault, State
+from components.parameters import ParameterError, param, validate
 from components.ports import AXES, Port, xy
 from components.reference import ReferencePlayer, played_columns
 from components.table import SIGNALS
@@ -80,7 +98,7 @@ def q_response(m: int, omega_h: float) -> float:
     return math.cos(omega_h / 2.0) ** (2 * m)
 
 
-class RepetitiveControl:
+class RepetitiveControl(Block):
     """A reference player that learns a position correction over the laps (see module doc).
 
     Parameters
@@ -95,12 +113,34 @@ class RepetitiveControl:
     :class:`components.reference.ReferencePlayer` (``q_ref.*``, ``v_ref.*``, ``a_ref.*``).
     """
 
+    PARAMS = RepetitiveParams
     INPUTS: tuple[Port, ...] = xy("q", "m", "measured position")
     OUTPUTS: tuple[Port, ...] = ReferencePlayer.OUTPUTS
+    STATE = State(
+        (Element("e", "m", "error q - q_ref of the recent samples (a ring)", axes=True,
+                 length="ring"),
+         Element("c", "m", "correction of the recent samples decided (a ring)", axes=True,
+                 length="ring"),
+         Element("q", "m", "measured position read (finite, or the step is refused)",
+                 axes=True, memory=False),
+         Element("q_ref", "m", "reference position of sample n, corrected", axes=True,
+                 memory=False),
+         Element("v_ref", "m/s", "reference velocity of sample n + v_ahead, corrected",
+                 axes=True, memory=False),
+         Element("a_ref", "m/s2", "reference acceleration of sample n + a_ahead, corrected",
+                 axes=True, memory=False),
+         Element("n", "1", "steps taken: the sample played", integer=True)),
+        outputs=_NAMES,
+        faults=(Fault("q", lambda axis, x, c: not_finite(axis, x[2]), within="finite",
+                      error=ParameterError),),
+        per_axis=True,
+    )
+    CONSTANTS = ("q", "v", "a", "last", "lap", "m", "taps", "w", "lead", "gain", "v_ahead",
+                 "a_ahead", "ahead", "two_h", "h_squared", "ring", "mask", "finite")
 
     def __init__(self, params: RepetitiveParams | None = None,
                  columns: Mapping[str, Sequence[float]] | None = None) -> None:
-        self.params = p = params if params is not None else RepetitiveParams()
+        p = params if params is not None else RepetitiveParams()
         columns = played_columns(p.table, columns)  # in memory when handed over
         self.times = columns["t"]
         self.period = self.times[-1] / (len(self.times) - 1)
@@ -113,109 +153,66 @@ class RepetitiveControl:
                                  f"{self.lap_samples:.6g} samples")
         self.w = binomial(p.taps)
         self.columns = {name: columns[name] for name in SIGNALS}
-        self.reset()
+        super().__init__(p)
 
     #: Time of the last row [s] (the player's property: both keep ``times``).
     duration = ReferencePlayer.duration
 
-    def reset(self) -> None:
-        """Back to time 0 with an empty lap memory."""
-        self._n = 0
-        self._e: list[list[float]] = [[] for _ in AXES]  # the error of each sample seen
-        self._c: list[list[float]] = [[] for _ in AXES]  # the correction of each sample decided
-        self._out = self._outputs(0)
+    def constants(self, params: RepetitiveParams) -> list[SimpleNamespace]:
+        """Per axis: its table columns, the lap, the FIR and the ring's length and mask."""
+        p, h = params, self.period
+        ahead = max(p.v_ahead, p.a_ahead)
+        need = max(math.ceil(self.lap_samples) + p.taps, ahead + 2) + 1  # repetitive.c's
+        ring = 1 << (need - 1).bit_length()  # the power of two at or above
+        return [SimpleNamespace(
+            q=self.columns[f"q_ref.{a}"], v=self.columns[f"v_ref.{a}"],
+            a=self.columns[f"a_ref.{a}"], last=len(self.times) - 1, lap=self.lap_samples,
+            m=p.taps, taps=len(self.w), w=self.w, lead=p.lead, gain=p.gain, v_ahead=p.v_ahead,
+            a_ahead=p.a_ahead, ahead=ahead, two_h=2 * h, h_squared=h ** 2, ring=ring,
+            mask=ring - 1, finite=sys.float_info.max) for a in AXES]
 
-    def _row(self, name: str, k: int) -> float:
-        col = self.columns[name]
-        return col[min(max(k, 0), len(col) - 1)]
-
-    @staticmethod
-    def _at(values: list[float], x: float) -> float:
-        """``values`` at the fractional index ``x`` (0 before the start)."""
-        i = math.floor(x)
-        f = x - i
-        lo = values[i] if 0 <= i < len(values) else 0.0
-        hi = values[i + 1] if 0 <= i + 1 < len(values) else 0.0
-        return lo if f == 0.0 else lo + f * (hi - lo)
-
-    def _correction(self, axis: int, k: int) -> float:
-        """:math:`c_k`, computed once (in order) from the previous lap's memory."""
-        c, e = self._c[axis], self._e[axis]
-        while len(c) <= k:
-            n = len(c)
-            base = n - self.lap_samples - self.params.taps
-            lead, g = self.params.lead, self.params.gain
-            # added left to right from 0.0 (not sum(): Python 3.12 compensates a float
-            # sum, 3.11 does not; this is 3.11's, on every version, as the C FMU's)
-            total = 0.0
-            for j, w in enumerate(self.w):
-                total += w * (self._at(c, base + j) - g * self._at(e, base + j + lead))
-            c.append(total)
-        return c[k] if k >= 0 else 0.0
-
-    def _outputs(self, n: int) -> list[float]:
-        p, h = self.params, self.period
-        out = []
-        for name in _NAMES:
-            for axis, a in enumerate(AXES):
-                col = f"{name}.{a}"
-                if name == "q_ref":
-                    out.append(self._row(col, n) + self._correction(axis, n))
-                elif name == "v_ref":
-                    k = n + p.v_ahead
-                    out.append(self._row(col, k) + (self._correction(axis, k + 1)
-                                                    - self._correction(axis, k - 1)) / (2 * h))
-                else:
-                    k = n + p.a_ahead
-                    out.append(self._row(col, k) + (self._correction(axis, k + 1)
-                                                    - 2 * self._correction(axis, k)
-                                                    + self._correction(axis, k - 1)) / h ** 2)
-        return out  # name-major (each signal's axes in AXES order): SIGNALS' own order
-
-    def output_values(self) -> list[float]:
-        """The outputs now (before the first step: row 0, no correction)."""
-        return self._out
-
-    def step_values(self, u: list[float], h: float) -> list[float]:
-        """Record the error of sample ``n`` from ``u`` (``q.*``, in AXES order), output sample ``n``."""
-        check_step(h)
-        check_inputs(u)
-        n = self._n
-        for axis, a in enumerate(AXES):
-            self._e[axis].append(u[axis] - self._row(f"q_ref.{a}", n))
-        self._out = self._outputs(n)
-        self._n += 1
-        return self._out
-
-    # the array protocol (components.arrays): a run's lap memory is its own (its table, its
-    # lap of a fractional length, read back at its own indices), so N runs step as N of
-    # these blocks, each run's outputs its scalar run's bits
+    def start(self, c: SimpleNamespace) -> tuple[Any, ...]:
+        """No error recorded, every correction 0, the outputs of sample 0."""
+        correction = [0.0] * c.ring
+        return ([0.0] * c.ring, correction, 0.0, *_outputs(SCALAR, c, correction, 0), 0)
 
     @staticmethod
-    def array_state(xp: Any, blocks: Any, h: float) -> Any:
-        """The state of N controllers: the ``blocks`` themselves (scalar, reset) and the
-        outputs of the last step, one array of N per output."""
-        blocks = list(blocks)
-        return {"blocks": blocks, "out": _columns(xp, [b.output_values() for b in blocks])}
+    def update(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
+               ) -> tuple[Any, ...]:
+        """Record :math:`e_n`, decide :math:`c_{n + A + 1}` (the module docstring's sum,
+        added left to right from 0.0, as the C), output sample :math:`n`.  The rings are
+        written in place."""
+        e, cr, _, _, _, _, n = x
+        q = u[0]
+        xp.put(e, n & c.mask, q - _row(xp, c.q, n, c.last))
+        k = n + c.ahead + 1
+        base = k - c.lap - c.m
 
-    @staticmethod
-    def array_outputs(xp: Any, state: Any) -> list[Any]:
-        return list(state["out"])
+        def term(j: Any) -> Any:
+            t = base + j
+            return xp.take(c.w, j) * (xp.lerp(cr, t, k, c.mask)
+                                      - c.gain * xp.lerp(e, t + c.lead, n + 1, c.mask))
 
-    @staticmethod
-    def array_step(xp: Any, state: Any, u: Any, h: float) -> tuple[list[Any], list[Any]]:
-        """Each run's block stepped on its column of ``u`` (``q.*``); a run whose input is
-        not finite keeps its outputs and is reported (the scalar step's refusal)."""
-        bad = [(x - x) != 0 for x in u]  # NaN or infinite: x - x is NaN
-        rows = []
-        for r, block in enumerate(state["blocks"]):
-            q = [float(x[r]) for x in u]
-            rows.append(block.output_values() if any(b[r] for b in bad)
-                        else block.step_values(q, h))
-        state["out"] = _columns(xp, rows)
-        faults = [(bad[i], lambda r, a=a, x=u[i]: f"input 'q.{a}' must be finite, got {float(x[r])!r}")
-                  for i, a in enumerate(AXES)]
-        return list(state["out"]), faults
+        slot = k & c.mask  # decided before any error was recorded (n = 0): 0, kept
+        xp.put(cr, slot, xp.where(n > 0, xp.sum_left(term, c.taps), xp.take(cr, slot)))
+        return (e, cr, q, *_outputs(xp, c, cr, n), n + 1)
+
+
+def _row(xp: Any, column: Any, k: Any, last: Any) -> Any:
+    """Row ``k`` of a table column, clamped to the table (rows ``0 .. last``)."""
+    return xp.take(column, xp.where(k < 0, 0, xp.where(k > last, last, k)))
+
+
+def _outputs(xp: Any, c: Any, cr: Any, n: Any) -> tuple[Any, Any, Any]:
+    """``q_ref``, ``v_ref``, ``a_ref`` of sample ``n`` of one axis (the correction ring ``cr``
+    holds every :math:`c_k` they read)."""
+    def corr(k: Any) -> Any:
+        return xp.where(k >= 0, xp.take(cr, k & c.mask), 0.0)
+
+    v, a = n + c.v_ahead, n + c.a_ahead
+    return (_row(xp, c.q, n, c.last) + corr(n),
+            _row(xp, c.v, v, c.last) + (corr(v + 1) - corr(v - 1)) / c.two_h,
+            _row(xp, c.a, a, c.last) + (corr(a + 1) - 2 * corr(a) + corr(a - 1)) / c.h_squared)
 
 
 def check_inputs(u: Sequence[float]) -> None:
@@ -223,9 +220,9 @@ def check_inputs(u: Sequence[float]) -> None:
     naming the input (the Python block's and the core's, :mod:`fmus.native.core.tables`)."""
     for axis, a in enumerate(AXES):
         if not math.isfinite(u[axis]):
-            raise ParameterError(f"input 'q.{a}' must be finite, got {u[axis]!r}")
+            raise ParameterError(not_finite(a, u[axis]))
 
 
-def _columns(xp: Any, rows: list[list[float]]) -> list[Any]:
-    """Per-run output rows as one array of N per output."""
-    return [xp.asarray(column) for column in zip(*rows, strict=True)]
+def not_finite(axis: str, value: float) -> str:
+    """Why a step with the measured position ``value`` of ``axis`` is refused."""
+    return f"input 'q.{axis}' must be finite, got {value!r}"

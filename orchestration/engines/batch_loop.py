@@ -94,10 +94,10 @@ class _Group:
     """
 
     def __init__(self, name: str, kind: str, runs: list[int], n_runs: int,
-                 inputs: list[int], outputs: list[int], state: Any) -> None:
+                 inputs: list[int], outputs: list[int], block: Any, state: Any) -> None:
         self.name, self.kind = name, kind
         self.who = f"{name} ({kind})"
-        self.block = spec(kind).block
+        self.block = block  # its array protocol: the class of the blocks built
         self.runs = None if len(runs) == n_runs else np.asarray(runs)
         self.index = np.arange(n_runs) if self.runs is None else self.runs
         self.inputs, self.outputs = inputs, outputs
@@ -192,9 +192,10 @@ def prepare(systems: Sequence[System], order: str, h: float,
                 given = (memory_columns(tables[r], columns),) if tables and plays_run_table(comp) else ()
                 built[id(systems[r])] = make(made_parameters(comp, made), *given)
             blocks.append(built[id(systems[r])])
+        cls = type(blocks[0])  # the catalogue's class, or its C (a table block on the core)
         g = _Group(name, kind, runs, N, [row[src] if src else zero for src in wiring],
-                   [row[f"{name}.{p.name}"] for p in entry.outputs],
-                   entry.block.array_state(XP, blocks, h))
+                   [row[f"{name}.{p.name}"] for p in entry.outputs], cls,
+                   cls.array_state(XP, blocks, h))
         g.write(S, g.block.array_outputs(XP, g.state))
         groups[name].append(g)
     return Loop(S, row, zero, sampled_key, groups, [g for name in names for g in groups[name]],

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from components.learning import RepetitiveControl, RepetitiveParams
-from orchestration.engines.batch import BatchRun, run_batch
+from orchestration.engines.batch import XP, BatchRun, run_batch
 from orchestration.experiments import EXPERIMENTS
 from orchestration.learning.repetitive import lap_period
 from orchestration.run import run
@@ -45,11 +45,12 @@ def test_a_run_whose_input_is_not_finite_is_reported_alone(circle) -> None:
     table, csv = circle
     params = RepetitiveParams(table=csv, lap_period=lap_period(table))
     blocks = [RepetitiveControl(params) for _ in range(2)]
-    state = RepetitiveControl.array_state(np, blocks, 1e-4)
-    y, faults = RepetitiveControl.array_step(np, state, [np.array([0.0, np.nan]),
+    # the batch's namespace (components.arrays: numpy itself has no take, put, lerp)
+    state = RepetitiveControl.array_state(XP, blocks, 1e-4)
+    y, faults = RepetitiveControl.array_step(XP, state, [np.array([0.0, np.nan]),
                                                          np.array([0.0, 0.0])], 1e-4)
     mask, message = faults[0]
     assert list(mask) == [False, True] and message(1) == "input 'q.x' must be finite, got nan"
     assert not faults[1][0].any()
-    assert [v[1] for v in y] == blocks[1].output_values()  # not stepped
+    assert [v[1] for v in y] == blocks[1].output_values()  # sample 0: no NaN in it
     assert [v[0] for v in y] == blocks[0].output_values()  # stepped: its step's outputs

@@ -23,7 +23,7 @@ from components.contour import (
     held_outputs,
     hold_frame,
 )
-from components.parameters import SignalError, param
+from components.parameters import ParameterError, SignalError, param
 from components.ports import Port, xy
 from components.stage import TravelLimitError, XYStage
 from fmus.native.layout import STATES
@@ -32,12 +32,35 @@ from orchestration.results.metrics import reference_frame
 
 H = 1e-4
 ENTRIES = [name for name, entry in CATALOGUE.items() if entry.state is not None]
+#: A table for the blocks that play one (RepetitiveControl), in memory: 400 rows of 1e-4 s.
+TABLE = {"t": [k * H for k in range(400)], "s": [0.0] * 400,
+         **{f"{n}.{a}": [g * math.sin(0.05 * k + j) for k in range(400)]
+            for n, g in (("q_ref", 1e-3), ("v_ref", 5e-2), ("a_ref", 2.0)) for j, a in enumerate("xy")}}
+#: Steps before a test looks: a lap (60 samples) and more, so a lap memory is read.
+WARM = {"RepetitiveControl": 80}
+
+
+def _make(entry, params):
+    """The block of ``entry`` (one that plays a table: :data:`TABLE`'s)."""
+    return entry.block(params, TABLE) if entry.plays_table else entry.block(params)
+
+
+def _moved(e, value):
+    """``value`` of element ``e`` moved a little (a buffer sample by sample, a counter by 1)."""
+    if e.flag:
+        return not value
+    if e.length:
+        return [v + 1e-7 + 1e-3 * abs(v) for v in value]
+    return value + 1 if e.integer else value + 1e-7 + 1e-3 * abs(value)
 
 
 def _params(entry, variant=0):
     """The defaults, with every integral gain on (so an integrator is read) and, for the
     variants, other gains."""
     p = entry.defaults()
+    if entry.plays_table:  # a lap of 60 samples, other gains for the variants
+        return dataclasses.replace(p, lap_period=60 * H, taps=5, lead=variant,
+                                   gain=1.0 - 0.3 * variant)
     changes = {f.name: 1e5 * (1 + variant) for f in dataclasses.fields(p) if f.name.startswith("Ki")}
     if variant and hasattr(p, "enabled"):
         changes["enabled"] = variant != 2
@@ -74,9 +97,9 @@ def test_the_declared_state_is_what_the_step_reads_and_writes(name):
     """Each memory element changes some step when moved (and each element the step only
     writes changes none); the state after a step has exactly the declared elements."""
     entry = CATALOGUE[name]
-    block = entry.block(_params(entry))
+    block = _make(entry, _params(entry))
     assert list(block.state) == list(entry.state.names)
-    for k in range(5):
+    for k in range(WARM.get(name, 5)):
         block.step_values(_inputs(block, k=k), H)
     assert list(block.state) == list(entry.state.names)
     flags = {n: False for n, e in entry.state.flat() if e.flag}
@@ -88,8 +111,7 @@ def test_the_declared_state_is_what_the_step_reads_and_writes(name):
         for base, u in cases:
             moved = copy.deepcopy(base)
             value = moved.state[element]
-            moved.set_state(**{element.replace(".", "_"): (not value) if e.flag
-                               else value + 1e-7 + 1e-3 * abs(value)})
+            moved.set_state(**{element.replace(".", "_"): _moved(e, value)})
             read |= _after(moved, u) != _after(base, u)
         assert read == e.memory, f"{name}.{element}: read by the step {read}, declared memory {e.memory}"
 
@@ -100,10 +122,10 @@ def test_the_scalar_and_the_array_adapters_agree(name):
     blocks, outputs and state, run 2 with its reference at rest for a while."""
     entry = CATALOGUE[name]
     params = [_params(entry, v) for v in range(3)]
-    state = entry.block.array_state(XP, [entry.block(p) for p in params], H)
-    scalar = [entry.block(p) for p in params]
+    state = entry.block.array_state(XP, [_make(entry, p) for p in params], H)
+    scalar = [_make(entry, p) for p in params]
     names = entry.state.names
-    for k in range(30):
+    for k in range(WARM.get(name, 0) + 30):
         moving = [True, True, not 10 <= k < 20]
         u = [_inputs(b, moving[r], r, k) for r, b in enumerate(scalar)]
         want = np.array([b.step_values(u[r], H) for r, b in enumerate(scalar)]).T
@@ -119,7 +141,8 @@ def test_the_scalar_and_the_array_adapters_agree(name):
         for i, e in enumerate(st.lane()):
             v = state["x"][i]
             if st.per_axis and e.axes:
-                got.update({f"{e.name}.{a}": v[j, r] for j, a in enumerate("xy")})
+                got.update({f"{e.name}.{a}": v[j, r] if not e.length else list(v[j, r])
+                            for j, a in enumerate("xy")})
             else:
                 got[names[i] if not st.per_axis else e.name] = v if np.ndim(v) == 0 else v[r]
         assert set(got) == set(names)
@@ -131,9 +154,9 @@ def test_the_scalar_and_the_array_adapters_agree(name):
 def test_a_nan_input_stops_both_adapters_in_the_same_words(name):
     entry = CATALOGUE[name]
     for port in range(len(entry.block.INPUTS)):
-        blocks = [entry.block(_params(entry)) for _ in range(2)]
-        state = entry.block.array_state(XP, [entry.block(_params(entry)) for _ in range(2)], H)
-        for k in range(3):  # a frame first
+        blocks = [_make(entry, _params(entry)) for _ in range(2)]
+        state = entry.block.array_state(XP, [_make(entry, _params(entry)) for _ in range(2)], H)
+        for k in range(WARM.get(name, 3)):  # a frame first (a lap)
             u = [_inputs(b, k=k) for b in blocks]
             for r, b in enumerate(blocks):
                 b.step_values(u[r], H)
@@ -143,7 +166,7 @@ def test_a_nan_input_stops_both_adapters_in_the_same_words(name):
         try:
             blocks[1].step_values(u[1], H)
             said = None
-        except (SignalError, TravelLimitError) as exc:
+        except (SignalError, TravelLimitError, ParameterError) as exc:
             said = str(exc)
         _, faults = entry.block.array_step(XP, state, _columns(u), H)
         first = next((message(1) for mask, message in faults if mask[1]), None)
