@@ -187,11 +187,11 @@ class RepetitiveControl(Block):
         xp.put(e, n & c.mask, q - _row(xp, c.q, n, c.last))
         k = n + c.ahead + 1
         base = k - c.lap - c.m
+        take, lerp, w, mask, gain, lead, known = xp.take, xp.lerp, c.w, c.mask, c.gain, c.lead, n + 1
 
-        def term(j: Any) -> Any:
+        def term(j: Any) -> Any:  # 2m + 1 calls a scalar step: its names looked up once
             t = base + j
-            return xp.take(c.w, j) * (xp.lerp(cr, t, k, c.mask)
-                                      - c.gain * xp.lerp(e, t + c.lead, n + 1, c.mask))
+            return take(w, j) * (lerp(cr, t, k, mask) - gain * lerp(e, t + lead, known, mask))
 
         slot = k & c.mask  # decided before any error was recorded (n = 0): 0, kept
         xp.put(cr, slot, xp.where(n > 0, xp.sum_left(term, c.taps), xp.take(cr, slot)))
