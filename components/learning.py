@@ -181,7 +181,9 @@ class RepetitiveControl(Block):
                ) -> tuple[Any, ...]:
         """Record :math:`e_n`, decide :math:`c_{n + A + 1}` (the module docstring's sum,
         added left to right from 0.0, as the C), output sample :math:`n`.  The rings are
-        written in place."""
+        written in place: a step refused after it (a non-finite ``q.y`` once axis x has
+        stepped) leaves only the samples :math:`e_n`, :math:`c_{n+A+1}` written, which no
+        step reads before it writes them again."""
         e, cr, _, _, _, _, n = x
         q = u[0]
         xp.put(e, n & c.mask, q - _row(xp, c.q, n, c.last))
