@@ -36,6 +36,7 @@ import numpy as np
 from components.catalogue import default_parameters, spec
 from components.parameters import ParameterError, with_values
 from components.roles import AXES, CONTOUR, PLANT
+from orchestration.engines import batch_buffers as buffers
 from orchestration.engines.batch_metrics import BatchMetrics
 from orchestration.engines.batch_native import NativeBatch, core_for, lockstep_native
 from orchestration.engines.master import record
@@ -63,7 +64,8 @@ def _all(a: Any) -> bool:
 XP = SimpleNamespace(name="numpy", exp=np.exp, sin=np.sin, hypot=np.hypot,
                      copysign=np.copysign, abs=np.abs, rint=np.rint, where=np.where,
                      any=_any, all=_all, asarray=np.asarray, isnan=np.isnan,
-                     zeros=np.zeros, max=np.max, min=np.min)
+                     zeros=np.zeros, max=np.max, min=np.min, take=buffers.take,
+                     put=buffers.put, lerp=buffers.lerp, sum_left=buffers.sum_left)
 
 
 def made_parameters(comp: Any, made: dict[Any, Any]) -> Any:
@@ -92,10 +94,10 @@ class _Group:
     """
 
     def __init__(self, name: str, kind: str, runs: list[int], n_runs: int,
-                 inputs: list[int], outputs: list[int], state: Any) -> None:
+                 inputs: list[int], outputs: list[int], block: Any, state: Any) -> None:
         self.name, self.kind = name, kind
         self.who = f"{name} ({kind})"
-        self.block = spec(kind).block
+        self.block = block  # its array protocol: the class of the blocks built
         self.runs = None if len(runs) == n_runs else np.asarray(runs)
         self.index = np.arange(n_runs) if self.runs is None else self.runs
         self.inputs, self.outputs = inputs, outputs
@@ -190,9 +192,10 @@ def prepare(systems: Sequence[System], order: str, h: float,
                 given = (memory_columns(tables[r], columns),) if tables and plays_run_table(comp) else ()
                 built[id(systems[r])] = make(made_parameters(comp, made), *given)
             blocks.append(built[id(systems[r])])
+        cls = type(blocks[0])  # the catalogue's class, or its C (a table block on the core)
         g = _Group(name, kind, runs, N, [row[src] if src else zero for src in wiring],
-                   [row[f"{name}.{p.name}"] for p in entry.outputs],
-                   entry.block.array_state(XP, blocks, h))
+                   [row[f"{name}.{p.name}"] for p in entry.outputs], cls,
+                   cls.array_state(XP, blocks, h))
         g.write(S, g.block.array_outputs(XP, g.state))
         groups[name].append(g)
     return Loop(S, row, zero, sampled_key, groups, [g for name in names for g in groups[name]],
