@@ -57,6 +57,9 @@ from components.table import SIGNALS
 
 #: The largest FIR half-width m: the weights' 4.0 ** m is a finite double up to m = 511.
 MAX_TAPS = 511
+#: The most samples a lap memory's ring may hold (four rings of doubles: 128 MiB; a lap of 7
+#: minutes at 10 kHz), the native FMU's bound too (``fmus/native/fmi/repetitive.c``).
+MAX_RING = 4194304
 #: The outputs' signal names (q_ref, v_ref, a_ref), in the player's order.
 _NAMES = tuple(dict.fromkeys(s.partition(".")[0] for s in SIGNALS))
 
@@ -151,6 +154,14 @@ class RepetitiveControl(Block):
             raise ParameterError(f"parameter 'lap_period' must be at least {need} samples (the "
                                  f"FIR, the lead and the look-ahead within one lap), got "
                                  f"{self.lap_samples:.6g} samples")
+        # the ring: R >= max(ceil(N) + m, A + 2) + 1 samples (repetitive.c says why), a power
+        # of two, refused beyond MAX_RING before any memory is taken
+        ring = max(math.ceil(self.lap_samples) + p.taps, max(p.v_ahead, p.a_ahead) + 2) + 1
+        if ring > MAX_RING:
+            raise ParameterError(f"parameter 'lap_period' with taps and look-ahead needs a lap "
+                                 f"memory of {ring} samples, more than the {MAX_RING} a ring "
+                                 f"holds (a lap of {MAX_RING * self.period:.6g} s)")
+        self.ring = 1 << (ring - 1).bit_length()  # the power of two at or above
         self.w = binomial(p.taps)
         self.columns = {name: columns[name] for name in SIGNALS}
         super().__init__(p)
@@ -161,9 +172,7 @@ class RepetitiveControl(Block):
     def constants(self, params: RepetitiveParams) -> list[SimpleNamespace]:
         """Per axis: its table columns, the lap, the FIR and the ring's length and mask."""
         p, h = params, self.period
-        ahead = max(p.v_ahead, p.a_ahead)
-        need = max(math.ceil(self.lap_samples) + p.taps, ahead + 2) + 1  # repetitive.c's
-        ring = 1 << (need - 1).bit_length()  # the power of two at or above
+        ahead, ring = max(p.v_ahead, p.a_ahead), self.ring
         return [SimpleNamespace(
             q=self.columns[f"q_ref.{a}"], v=self.columns[f"v_ref.{a}"],
             a=self.columns[f"a_ref.{a}"], last=len(self.times) - 1, lap=self.lap_samples,

@@ -62,6 +62,12 @@ def test_the_core_block_refuses_what_the_python_block_refuses(circle):
             make(short, columns)
         with pytest.raises(ParameterError, match="'table' must name a reference table"):
             make(RepetitiveParams(), None)
+        # a lap of 500 s: 5,000,047 samples a ring (ceil(N) + m + 1), refused before any is made
+        with pytest.raises(ParameterError) as refused:
+            make(RepetitiveParams(lap_period=500.0), columns)
+        assert str(refused.value) == (
+            "parameter 'lap_period' with taps and look-ahead needs a lap memory of 5000047 "
+            "samples, more than the 4194304 a ring holds (a lap of 419.43 s)")
     native = NativeRepetitive(core, RepetitiveParams(lap_period=lap_period(circle)), columns)
     with pytest.raises(ParameterError, match=r"input 'q.y' must be finite, got nan"):
         native.step_values([0.0, math.nan], 1e-4)

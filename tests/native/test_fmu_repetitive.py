@@ -211,7 +211,7 @@ def test_native_limits_are_refused_naming_them(native_dirs, tmp_path, version):
     fmu = Instance(native_dirs[version], RC, tmp_path, version)
     fmu.set(table=table, lap_period=500.0)  # 5 M samples a lap
     _refused_at_init(fmu)
-    assert any("needs a lap memory of 50000" in m and "more than the native FMU's 4194304" in m
+    assert any("needs a lap memory of 50000" in m and "more than the 4194304 a ring holds" in m
                for m in fmu.log), fmu.log
     fmu.fmu.freeInstance()
 

@@ -44,7 +44,7 @@
 
 #define NAXES 2
 #define MAX_TAPS 511 /* 4.0 ** m is a finite double for m <= 511 (Python: OverflowError) */
-#define MAX_MEMORY 4194304.0 /* samples per ring */
+#define MAX_MEMORY 4194304.0 /* samples per ring: components.learning.MAX_RING */
 
 /* What a step changes: the step counter (errors recorded), the corrections computed, the
    rings e[axis] then c[axis], R doubles each. */
@@ -308,8 +308,8 @@ static int setup(Repetitive *rc, const char *path, long rows, const double *cons
     for (ring = 1.0; ring < need && ring <= MAX_MEMORY; ring *= 2.0) continue; /* R */
     if (ring > MAX_MEMORY) {
         snprintf(msg, n, "parameter 'lap_period' with taps and look-ahead needs a lap memory of "
-                 "%.0f samples, more than the native FMU's %.0f (a lap of %.6g s)", need,
-                 MAX_MEMORY, MAX_MEMORY * rc->table.period);
+                 "%.0f samples, more than the %.0f a ring holds (a lap of %.6g s)", need,
+                 MAX_MEMORY, MAX_MEMORY * rc->table.period); /* components.learning's words */
         return 0;
     }
     rc->ring = (long long)ring;
