@@ -31,9 +31,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Any
 
 from components import table as reference_table
-from components.parameters import ParameterError, check_step, param, validate
+from components.arrays import SCALAR
+from components.block import Block, Element, State
+from components.parameters import ParameterError, param, validate
 from components.ports import Port, xy
 from components.table import A_AHEAD, SIGNALS, UNITS, V_AHEAD
 
@@ -66,6 +70,12 @@ class ReferenceParams:
         if not isinstance(self.table, str):
             raise ParameterError(f"parameter 'table' must be a file path string, got {self.table!r}")
         validate(self)
+
+
+#: The outputs' element names (``q_ref``, ``v_ref``, ``a_ref``) and the constants holding
+#: each output's column (``q_ref_x`` ...), in SIGNALS' order.
+_OUTPUT_NAMES = tuple(dict.fromkeys(name.partition(".")[0] for name in SIGNALS))
+_COLUMNS = tuple(name.replace(".", "_") for name in SIGNALS)
 
 
 def played_columns(table: str, columns: Mapping[str, Sequence[float]] | None = None
@@ -105,8 +115,13 @@ def played_columns(table: str, columns: Mapping[str, Sequence[float]] | None = N
     return reference_table.read(table)
 
 
-class ReferencePlayer:
-    """Plays a reference table with the paper's look-ahead (Section 3.3), a sampled source.
+class ReferencePlayer(Block):
+    r"""Plays a reference table with the paper's look-ahead (Section 3.3), a sampled source.
+
+    A :class:`components.block.Block`: its state is the step counter ``n`` and the outputs
+    of the step (:attr:`STATE`), its law (:meth:`update`) plays row :math:`k =
+    \mathrm{round}(n h / T_s)` of the table's columns with the look-ahead applied (the
+    constants, one sequence per output), and the generic adapters step it.
 
     Parameters
     ----------
@@ -120,6 +135,7 @@ class ReferencePlayer:
     ``v_ref.*`` [m/s], ``a_ref.*`` [m/s2].
     """
 
+    PARAMS = ReferenceParams
     INPUTS: tuple[Port, ...] = ()
     OUTPUTS: tuple[Port, ...] = tuple(
         port
@@ -130,50 +146,67 @@ class ReferencePlayer:
         ), strict=True)
         for port in xy(name.partition(".")[0], UNITS[name], meaning)
     )
+    STATE = State(
+        (Element("q_ref", "m", "reference position played", axes=True, memory=False),
+         Element("v_ref", "m/s", "reference velocity played (v_ahead rows ahead)", axes=True,
+                 memory=False),
+         Element("a_ref", "m/s2", "reference acceleration played (a_ahead rows ahead)",
+                 axes=True, memory=False),
+         Element("n", "1", "steps taken: the step now starts at n h", integer=True)),
+        outputs=tuple(_OUTPUT_NAMES))
+    #: The constants a batch stacks: a column per output (the look-ahead applied), the
+    #: table's sample period and its last row.
+    CONSTANTS = (*_COLUMNS, "period", "last")
 
     def __init__(self, params: ReferenceParams | None = None,
                  columns: Mapping[str, Sequence[float]] | None = None) -> None:
-        self.params = params if params is not None else ReferenceParams()
-        columns = played_columns(self.params.table, columns)
+        p = params if params is not None else ReferenceParams()
+        columns = played_columns(p.table, columns)
         self.times = columns["t"]
         self.period = self.times[-1] / (len(self.times) - 1)
-        p = self.params
         aheads = {"q_ref": 0, "v_ref": p.v_ahead, "a_ref": p.a_ahead}
-        fed = [reference_table.shift(columns[name], aheads[name.partition(".")[0]])
-               for name in SIGNALS]
-        #: The outputs of each row: the rows with the look-ahead applied.
-        self.rows = [list(row) for row in zip(*fed, strict=True)]
-        self.reset()
+        #: The outputs' columns: the table's, with the look-ahead applied.
+        self.fed = [reference_table.shift(columns[name], aheads[name.partition(".")[0]])
+                    for name in SIGNALS]
+        super().__init__(p)
 
     @property
     def duration(self) -> float:
         """Time of the last row [s]."""
         return self.times[-1]
 
-    def reset(self) -> None:
-        """Back to the first row (time 0)."""
-        self._n = 0
-        self._y = self.values_at(0.0)
+    def constants(self, params: ReferenceParams) -> SimpleNamespace:
+        """The columns played (look-ahead applied), the sample period and the last row."""
+        return SimpleNamespace(**dict(zip(_COLUMNS, self.fed, strict=True)),
+                               period=self.period, last=len(self.times) - 1)
+
+    def start(self, c: SimpleNamespace) -> tuple[Any, ...]:
+        """Row 0 (time 0), no step taken."""
+        return (*_rows_at(SCALAR, c, 0.0), 0)
+
+    @staticmethod
+    def update(xp: Any, c: Any, x: Sequence[Any], u: Sequence[Any], h: float
+               ) -> tuple[Any, ...]:
+        """The row of the step starting at :math:`t = n h`, held over the step."""
+        n = x[-1]
+        return (*_rows_at(xp, c, n * h), n + 1)
 
     def values_at(self, t: float) -> list[float]:
         """Outputs (in :attr:`OUTPUTS` order) for a step starting at time ``t`` [s]."""
-        k = min(max(round(t / self.period), 0), len(self.rows) - 1)
-        return list(self.rows[k])
+        return list(_rows_at(SCALAR, self.c, t))
 
     def step_at(self, t: float) -> list[float]:
-        """Sample at time ``t`` [s]: the outputs of :meth:`values_at`, held until the next step."""
+        """Sample at time ``t`` [s] (the FMU's doStep at its communication point): the
+        outputs of :meth:`values_at`, held until the next step; the counter is left."""
         if not math.isfinite(t):
             raise ParameterError(f"time 't' must be a finite number of seconds, got {t!r}")
-        self._y = self.values_at(t)
-        return self._y
+        self.x = (*_rows_at(SCALAR, self.c, t), self.x[-1])
+        return self.output_values()
 
-    def output_values(self) -> list[float]:
-        """The outputs now (before the first step: row 0)."""
-        return self._y
 
-    def step_values(self, u: list[float], h: float) -> list[float]:
-        """Port view: no inputs; the step starts at ``n h`` (integer step counter ``n``)."""
-        check_step(h)
-        y = self.step_at(self._n * h)
-        self._n += 1
-        return y
+def _rows_at(xp: Any, c: Any, t: Any) -> tuple[Any, ...]:
+    r"""The outputs of row :math:`k = \mathrm{round}(t / T_s)` of the columns played,
+    clamped to the table (before the start the first row, past the end the last)."""
+    k = xp.rint(t / c.period)
+    k = xp.where(k < 0, 0, xp.where(k > c.last, c.last, k))
+    return tuple(xp.take(getattr(c, name), k) for name in _COLUMNS)

@@ -25,7 +25,11 @@ def _grid(shape: tuple[int, ...]) -> tuple[np.ndarray, ...]:
 
 def take(buffer: np.ndarray, index: Any) -> np.ndarray:
     """Sample ``index`` (an int array broadcasting to the leading shape, or with leading
-    term axes) of each run's buffer."""
+    term axes; a whole-valued float array, ``rint``'s, is taken as its ints) of each run's
+    buffer."""
+    index = np.asarray(index)
+    if index.dtype.kind == "f":
+        index = index.astype(np.int64)
     return buffer[(*_grid(buffer.shape[:-1]), index)]
 
 

@@ -32,7 +32,8 @@ from orchestration.results.metrics import reference_frame
 
 H = 1e-4
 ENTRIES = [name for name, entry in CATALOGUE.items() if entry.state is not None]
-#: A table for the blocks that play one (RepetitiveControl), in memory: 400 rows of 1e-4 s.
+#: A table for the blocks that play one (the player, RepetitiveControl), in memory: 400 rows
+#: of 1e-4 s.
 TABLE = {"t": [k * H for k in range(400)], "s": [0.0] * 400,
          **{f"{n}.{a}": [g * math.sin(0.05 * k + j) for k in range(400)]
             for n, g in (("q_ref", 1e-3), ("v_ref", 5e-2), ("a_ref", 2.0)) for j, a in enumerate("xy")}}
@@ -58,9 +59,11 @@ def _params(entry, variant=0):
     """The defaults, with every integral gain on (so an integrator is read) and, for the
     variants, other gains."""
     p = entry.defaults()
-    if entry.plays_table:  # a lap of 60 samples, other gains for the variants
+    if hasattr(p, "lap_period"):  # RC: a lap of 60 samples, other gains for the variants
         return dataclasses.replace(p, lap_period=60 * H, taps=5, lead=variant,
                                    gain=1.0 - 0.3 * variant)
+    if entry.plays_table:  # the player: other look-aheads (fractions interpolate)
+        return dataclasses.replace(p, v_ahead=1.0 + 0.5 * variant, a_ahead=2.0 - 0.5 * variant)
     changes = {f.name: 1e5 * (1 + variant) for f in dataclasses.fields(p) if f.name.startswith("Ki")}
     if variant and hasattr(p, "enabled"):
         changes["enabled"] = variant != 2
