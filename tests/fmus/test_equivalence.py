@@ -64,7 +64,7 @@ def test_sliding_mode_contour(fmi, unzipped: dict[str, Path], parameters: dict) 
 def test_trajectory_reference(fmi, unzipped: dict[str, Path]) -> None:
     table = unzipped["TrajectoryReference"] / "resources" / "reference.csv"
     block = ReferencePlayer(ReferenceParams(table=str(table)))
-    n = len(block.rows) + 200  # past the end: the last row is held
+    n = len(block.times) + 200  # past the end: the last row is held
     got, want = drive(fmi, unzipped["TrajectoryReference"], block, lambda k: {}, n=n)
     fmi.assert_round_off(got, want)
     assert np.abs(want[:, 0]).max() == pytest.approx(300e-6, rel=1e-3)  # the 150 um circle's diameter
