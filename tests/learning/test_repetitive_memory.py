@@ -64,7 +64,7 @@ def test_the_player_from_columns_equals_it_from_the_csv(circle) -> None:
     table, csv = circle
     params = ReferenceParams(table=csv, v_ahead=1.5)
     read, handed = ReferencePlayer(params), ReferencePlayer(params, memory_columns(table))
-    assert _bits(read.rows) == _bits(handed.rows)
+    assert _bits(read.fed) == _bits(handed.fed)  # the columns played, the look-ahead applied
 
 
 def test_a_block_with_no_table_and_no_columns_is_refused() -> None:
