@@ -226,14 +226,7 @@ def _outputs(xp: Any, c: Any, cr: Any, n: Any) -> tuple[Any, Any, Any]:
             _row(xp, c.a, a, c.last) + (corr(a + 1) - 2 * corr(a) + corr(a - 1)) / c.h_squared)
 
 
-def check_inputs(u: Sequence[float]) -> None:
-    """Refuse a step whose measured position ``u`` (``q.*``, in AXES order) is not finite,
-    naming the input (the Python block's and the core's, :mod:`fmus.native.core.tables`)."""
-    for axis, a in enumerate(AXES):
-        if not math.isfinite(u[axis]):
-            raise ParameterError(not_finite(a, u[axis]))
-
-
 def not_finite(axis: str, value: float) -> str:
-    """Why a step with the measured position ``value`` of ``axis`` is refused."""
+    """Why a step with the measured position ``value`` of ``axis`` is refused (the block's
+    fault, and the core's C of it: :mod:`fmus.native.core.tables`)."""
     return f"input 'q.{axis}' must be finite, got {value!r}"

@@ -129,11 +129,9 @@ def direct_factory(name: str, kind: str) -> Slave:
     core = for_backend("direct")
     if core is not None and kind in core.blocks:
         return NativeSlave(name, kind, core.blocks[kind])
-    if core is not None and kind in TABLE_BLOCKS:  # its FMU's C, bit for bit
-        return DirectSlave(name, kind, block_maker(kind))
-    if core is not None:
+    if core is not None and kind not in TABLE_BLOCKS:  # a table block: its FMU's C
         say_python_blocks("direct", [kind])
-    return DirectSlave(name, kind)
+    return DirectSlave(name, kind, block_maker(kind))
 
 
 def simulate(

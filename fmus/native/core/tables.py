@@ -17,17 +17,15 @@ tens of runs this is the faster (20 runs of the 5-lap circle: 1.8 s).
 from __future__ import annotations
 
 import ctypes
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from components.learning import RepetitiveControl, RepetitiveParams, check_inputs, not_finite
+from components.learning import RepetitiveControl, RepetitiveParams, not_finite
 from components.parameters import ParameterError, check_step
 from components.ports import AXES
 from components.reference import played_columns
-from components.table import SIGNALS
-
-#: The columns of a table in the C table's order (``table.h``: t, s, then SIGNALS').
-TABLE_COLUMNS = ("t", "s", *SIGNALS)
+from components.table import COLUMNS  # t, s, then SIGNALS': the C table's order (table.h)
 
 
 def bind(lib: Any) -> None:
@@ -77,7 +75,7 @@ class NativeRepetitive:
         self.times = table["t"]
         self._lib = core.lib
         rows = len(self.times)
-        data = [(ctypes.c_double * rows)(*table[name]) for name in TABLE_COLUMNS]
+        data = [(ctypes.c_double * rows)(*table[name]) for name in COLUMNS]
         pointers = (ctypes.c_void_p * len(data))(*(ctypes.addressof(d) for d in data))
         values = [float(getattr(p, q.name)) for q in layout("RepetitiveControl").parameters]
         message = ctypes.create_string_buffer(MESSAGE_LENGTH)
@@ -85,6 +83,7 @@ class NativeRepetitive:
             rows, pointers, (ctypes.c_double * len(values))(*values), message, MESSAGE_LENGTH)
         if not self._rc:
             raise ParameterError(message.value.decode())
+        self._h: float | None = None  # the step size last checked
         self._u = (ctypes.c_double * 2)()
         self._y = (ctypes.c_double * 6)()
         self._lib.repetitive_outputs(self._rc, self._y)
@@ -100,8 +99,11 @@ class NativeRepetitive:
     def step_values(self, u: list[float], h: float) -> list[float]:
         """Record the error of sample ``n`` from ``u`` (``q.*``), output sample ``n``: the
         Python block's step, its refusals first."""
-        check_step(h)
-        check_inputs(u)
+        if h != self._h:  # checked once per step size, as the Block adapter does
+            self._h = check_step(h)
+        for axis, a in enumerate(AXES):
+            if not math.isfinite(u[axis]):
+                raise ParameterError(not_finite(a, u[axis]))
         self._u[0], self._u[1] = u[0], u[1]
         self._lib.repetitive_step(self._rc, self._u, h, self._y)
         self._out = list(self._y)

@@ -243,18 +243,6 @@ void repetitive_step(void *data, const double *u, double h, double *y) {
 
 /* ---- load, the FMU state ---------------------------------------------------------------- */
 
-/* A double as Python's repr writes it (the shortest of 15-17 digits that reads back, ".0"
-   on a whole number). */
-static const char *py_repr(double v, char *buf, size_t n) {
-    int digits;
-    for (digits = 15; digits <= 17; digits++) {
-        snprintf(buf, n, "%.*g", digits, v);
-        if (strtod(buf, NULL) == v) break;
-    }
-    if (strpbrk(buf, ".eni") == NULL && strlen(buf) + 3 <= n) strcat(buf, ".0");
-    return buf;
-}
-
 void repetitive_unload(void *data) {
     Repetitive *rc = data;
     if (rc == NULL) return;
@@ -272,8 +260,8 @@ static int setup(Repetitive *rc, const char *path, long rows, const double *cons
     double need, ring;
     rc->gain = p[RepetitiveControl_P_gain];
     if (!(0.0 < rc->gain && rc->gain <= 2.0)) { /* RepetitiveParams.__post_init__ */
-        snprintf(msg, n, "parameter 'gain' must be in (0, 2], got %s",
-                 py_repr(rc->gain, text, sizeof text));
+        core_repr(rc->gain, text, sizeof text); /* Python's repr, as the message's */
+        snprintf(msg, n, "parameter 'gain' must be in (0, 2], got %s", text);
         return 0;
     }
     if (path != NULL ? !table_read(path, &rc->table, msg, n)
