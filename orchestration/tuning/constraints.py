@@ -50,6 +50,9 @@ NOISE_RATIO_MAX = 2.0
 ACTIVE = 0.02
 #: Frequencies of the |S| peak search: log-spaced from 1 Hz to Nyquist.
 N_FREQUENCIES = 600
+#: Eigenvectors whose 2-norm condition number is below this take the modal response
+#: (:func:`input_sensitivity`); the others a solve per frequency.
+COND_MAX = 1e8
 #: Loops whose |S| peaks are computed in one stack (:func:`sensitivity_peaks`): a stack's
 #: frequency response is (loops, frequencies, modes) complex numbers, some 7 MB at 64 loops,
 #: where a generation's 2,400 loops at once held about 300 MB of temporaries, faulted in
@@ -76,7 +79,7 @@ def input_sensitivity(loop: LinearLoop, omega: np.ndarray) -> np.ndarray:
     if len(A) == 0:
         return np.broadcast_to(I, (len(z), *I.shape)).astype(complex)
     lam, V = np.linalg.eig(A)
-    if np.linalg.cond(V) < 1e8:
+    if well_conditioned(V[None])[0]:
         residues = _residues(lam[None], V[None], B[None], C[None])
         return _modal_response(I[None], lam[None], residues, z[None])[0].reshape(len(z), *I.shape)
     M = z[:, None, None] * np.eye(len(A)) - A
@@ -84,13 +87,28 @@ def input_sensitivity(loop: LinearLoop, omega: np.ndarray) -> np.ndarray:
     return I + C @ X
 
 
+def well_conditioned(V: np.ndarray) -> np.ndarray:
+    """``np.linalg.cond(V) < COND_MAX`` of each of the stacked matrices ``V``, the same
+    decisions for less: the condition number in the Frobenius norm (from an inverse, about
+    half the time of the singular values) bounds the 2-norm's from above, so a matrix
+    whose Frobenius number is below ``COND_MAX / 2`` (the factor 2 for the round-off of
+    both, some ``cond * eps``) passes without its SVD; the SVD decides the others (a
+    singular matrix's Frobenius number is infinite)."""
+    with np.errstate(all="ignore"):
+        good = np.linalg.cond(V, "fro") < COND_MAX / 2
+    rest = ~good
+    if rest.any():
+        good[rest] = np.linalg.cond(V[rest]) < COND_MAX
+    return good
+
+
 def _grid_peaks(sigma: Any, g: int, h: float, n: int) -> np.ndarray:
     r"""The peak over :math:`2\pi \cdot 1\,\mathrm{Hz} \le \omega \le \pi / h` of
-    ``sigma(omega)`` for ``g`` loops (``omega`` and the result of shape ``(g, f)``):
-    ``n`` log-spaced frequencies, the peak refined on a grid of 41 between the neighbours of
-    the largest."""
+    ``sigma(omega)`` for ``g`` loops (the result of shape ``(g, f)``; ``omega`` ``(g, f)``,
+    or ``(1, f)`` for a grid all loops share): ``n`` log-spaced frequencies, the peak
+    refined on a grid of 41 between the neighbours of the largest."""
     omega = np.logspace(math.log10(2 * math.pi), math.log10(math.pi / h), n)
-    coarse = sigma(np.broadcast_to(omega, (g, n)))
+    coarse = sigma(omega[None, :])
     j = np.argmax(coarse, axis=1)
     lo, hi = omega[np.maximum(j - 1, 0)], omega[np.minimum(j + 1, n - 1)]
     fine = sigma(lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, 41)[None, :])
@@ -140,12 +158,31 @@ def _residues(lam: np.ndarray, V: np.ndarray, B: np.ndarray, C: np.ndarray) -> n
         g, size, CV.shape[1] * WB.shape[2])
 
 
+def modal_reciprocals(z: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    r""":math:`1 / (z - \lambda_j)` of stacked loops: ``z`` ``(loop, frequency)``, ``lam``
+    ``(loop, mode)``, the result ``(loop, frequency, mode)``.
+
+    ``z`` may be ``(1, frequency)``, one grid for all loops.  Numpy's
+    ``1.0 / (z[..., None] - lam[:, None, :])``; in C where the direct backend runs on
+    the core (:meth:`fmus.native.core.Core.modal_reciprocals`, numpy's complex division
+    written out: the same bits, tested), not under ``CONTOURING_CORE=python``.  The
+    divisions are most of a tune's |S| peaks (600 frequencies x some 12 modes x 4,800 loops a
+    generation), and numpy's complex divide, a branch per element on the divisor's larger
+    part, costs three times the C's."""
+    from fmus.native.core import for_backend
+
+    core = for_backend("direct")
+    if core is None:
+        return 1.0 / (z[..., None] - lam[:, None, :])
+    return core.modal_reciprocals(z, lam)
+
+
 def _modal_response(I: np.ndarray, lam: np.ndarray, residues: np.ndarray,
                     z: np.ndarray) -> np.ndarray:
     r""":math:`S(z) = I + D + \sum_j R_j / (z - \lambda_j)` of stacked loops at ``z`` of shape
     ``(loop, frequency)`` (``I`` is ``I + D``, ``(loop, p, m)``): ``(loop, frequency, p * m)``."""
     g, p, m = I.shape
-    return I.reshape(g, 1, p * m) + (1.0 / (z[..., None] - lam[:, None, :])) @ residues
+    return I.reshape(g, 1, p * m) + modal_reciprocals(z, lam) @ residues
 
 
 def _stacked_peaks(lam: np.ndarray, V: np.ndarray, B: np.ndarray, C: np.ndarray,
@@ -162,11 +199,25 @@ def _stacked_peaks(lam: np.ndarray, V: np.ndarray, B: np.ndarray, C: np.ndarray,
     return _grid_peaks(sigma, len(lam), h, n)
 
 
+def stacked_modes(loops: Sequence[LinearLoop]) -> tuple[np.ndarray, np.ndarray]:
+    """``np.linalg.eig`` of the stacked :math:`A` of ``loops`` (of one size), from each
+    loop's :attr:`~orchestration.tuning.linearize.LinearLoop.modes` (decomposed once, where
+    the linearization took the spectral radius): the same arrays, as numpy makes them.
+    Numpy decomposes each matrix alone into complex arrays, then returns their real views
+    when every eigenvalue of the stack is real; views, whose strides decide whether a later
+    product goes through BLAS, hence its bits."""
+    lam = np.stack([L.modes[0] for L in loops])
+    V = np.stack([L.modes[1] for L in loops])
+    if np.all(lam.imag == 0.0):  # numpy's rule for a real stack (each loop's A is real)
+        return lam.real, V.real
+    return lam, V
+
+
 def sensitivity_peaks(loops: Sequence[LinearLoop], n: int = N_FREQUENCIES) -> list[float]:
     """:func:`sensitivity_peak` of each loop, computed for all of them at once.
 
     The loops whose reduced :math:`A` (:attr:`LinearLoop.reduced`) have the same size and the same
-    sample period are stacked: one batched eigen-decomposition, one batched frequency
+    sample period are stacked: each loop's eigen-decomposition (:func:`stacked_modes`), one batched frequency
     response on the log grid and one on each loop's fine grid about its largest value.
     A loop whose eigenvectors are ill conditioned is taken by :func:`sensitivity_peak`
     (a solve per frequency); the two agree to round-off (tested).
@@ -181,12 +232,11 @@ def sensitivity_peaks(loops: Sequence[LinearLoop], n: int = N_FREQUENCIES) -> li
             for i in members:
                 out[i] = sensitivity_peak(loops[i], n)
             continue
-        A = np.stack([reduced[i].A for i in members])
         B = np.stack([reduced[i].B for i in members])
         C = np.stack([reduced[i].C for i in members])
         I = np.eye(loops[members[0]].D.shape[0]) + np.stack([loops[i].D for i in members])
-        lam, V = np.linalg.eig(A)
-        good = np.linalg.cond(V) < 1e8
+        lam, V = stacked_modes([reduced[i] for i in members])
+        good = well_conditioned(V)
         for i in np.asarray(members)[~good]:
             out[i] = sensitivity_peak(loops[i], n)
         if not good.any():

@@ -123,10 +123,22 @@ class LinearLoop:
                 if not self.kept[i] and self.A[i, i] != 0.0}
 
     @cached_property
+    def modes(self) -> tuple[np.ndarray, np.ndarray]:
+        r"""The eigenvalues and eigenvectors of :math:`A = V \operatorname{diag}(\lambda) V^{-1}`
+        (numpy's ``eig``), complex: the poles and the residues of the |S| peaks
+        (:func:`orchestration.tuning.constraints.sensitivity_peaks`)."""
+        lam, V = np.linalg.eig(self.A)
+        return lam.astype(complex), V.astype(complex)
+
+    @cached_property
     def spectral_radius(self) -> float:
         """Largest eigenvalue magnitude of the :attr:`reduced` :math:`A` (below 1: stable;
-        ``docs/tuning.md`` (a.2), Changes 4)."""
-        return _radius(self.reduced.A)
+        ``docs/tuning.md`` (a.2), Changes 4), from its :attr:`modes` (LAPACK's ``geev``
+        gives the same eigenvalues with or without the vectors: the QR sweeps on the
+        eigenvalues' window are the same, the vectors only add the transformations outside
+        it)."""
+        lam = self.reduced.modes[0]
+        return float(np.max(np.abs(lam))) if len(lam) else 0.0
 
     @property
     def full_spectral_radius(self) -> float:
@@ -422,13 +434,16 @@ def _reduce_all(loops: Sequence[LinearLoop]) -> None:
             if len(k) == 0:
                 continue
             Ak, Bk, Ck = _cut(A, B, C, same, k)
-            radius = np.max(np.abs(np.linalg.eigvals(Ak)), axis=1)
+            lam, V = np.linalg.eig(Ak)  # each matrix's own: numpy decomposes one at a time
+            lam, V = lam.astype(complex), V.astype(complex)
+            radius = np.max(np.abs(lam), axis=1)
             named: dict[int, tuple[str, ...]] = {}  # the kept labels of each labelling, once
             for j, s in enumerate(same):
                 L = loops[members[s]]
                 if id(L.labels) not in named:
                     named[id(L.labels)] = tuple(lab for lab, x in zip(L.labels, kept, strict=True)
                                                 if x)
-                L.__dict__["reduced"] = LinearLoop(A=Ak[j], B=Bk[j], C=Ck[j], D=L.D, h=L.h,
-                                                   labels=named[id(L.labels)])
+                L.__dict__["reduced"] = reduced = LinearLoop(
+                    A=Ak[j], B=Bk[j], C=Ck[j], D=L.D, h=L.h, labels=named[id(L.labels)])
+                reduced.__dict__["modes"] = (lam[j], V[j])
                 L.__dict__["spectral_radius"] = float(radius[j])

@@ -59,9 +59,9 @@ class _CoreRows:
     plant's inputs as read appended to ``read``, then moved by ``d`` (``(runs, axes)``)."""
 
     def __init__(self, st: Any, block: Any, p: np.ndarray, x: np.ndarray, sig: np.ndarray,
-                 read: list[np.ndarray], d: np.ndarray | None) -> None:
+                 read: list[np.ndarray], d: np.ndarray | None, repeat: int = 1) -> None:
         self.st, self.block, self.p, self.x, self.sig = st, block, p, x, sig
-        self.read, self.d = read, d
+        self.read, self.d, self.repeat = read, d, repeat
         self.u = self.y = np.empty(0)
 
     def turn(self) -> Turn:
@@ -80,7 +80,8 @@ class _CoreRows:
 
     def do_step(self, t: float, h: float) -> None:
         self.y = np.empty((len(self.sig), self.block.ny))
-        self.block.step_many(len(self.sig), self.p, self.x, self.u, self.y, t, h)
+        self.block.step_many(len(self.sig), self.p, self.x, self.u, self.y, t, h,
+                             repeat=self.repeat)
 
     def collect(self, t: float) -> None:
         self.sig[:, slice(*self.st.outputs)] = self.y
@@ -97,22 +98,35 @@ def guard_slots(kind: str, slots: Any) -> list[int]:
     return [i for name, i in slots.items() if name.partition(".")[0] in within]
 
 
+def _made_of(system: Any) -> tuple[Any, ...]:
+    """What :func:`~orchestration.engines.plan.step_plan` makes a system's steps of (its
+    order, each component's kind, the connections): systems alike in it have the same plan."""
+    return (tuple(system.order), tuple(system.component(n).kind for n in system.order),
+            frozenset((c.src, c.dst) for c in system.connections))
+
+
 def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order: str, h: float,
                      warmup: int, delta: float) -> list[LinearLoop]:
     """The :class:`~orchestration.tuning.linearize.LinearLoop` of each system on its line
     (``refs``: ``(M, warmup + 1, signal)``), the loop on the core."""
     plan = step_plan(systems[0], order)
     wiring = [(s.kind, s.inputs) for s in plan.steps]
+    first = _made_of(systems[0])
     for system in {id(s): s for s in systems[1:]}.values():  # a system shared by directions once
-        if [(s.kind, s.inputs) for s in step_plan(system, order).steps] != wiring:
+        if _made_of(system) != first and [(s.kind, s.inputs)
+                                          for s in step_plan(system, order).steps] != wiring:
             raise ValueError("linearize: every configuration must have the same blocks")
     M = len(systems)
     blocks, P, X = [], [], []
     sig = np.zeros((M, plan.size))
+    distinct = {id(s): s for s in systems}  # the directions of a parameter set share a system
+    position = {key: n for n, key in enumerate(distinct)}
+    which = [position[id(s)] for s in systems]
     for st in plan.steps:
         block = core.blocks[st.kind]
         rows = _Rows(block, st.kind, h)
-        p = np.stack([rows.row(s.component(st.name).parameters) for s in systems])
+        p = np.stack([rows.row(s.component(st.name).parameters)
+                      for s in distinct.values()])[which]
         x, y = np.empty((M, block.nx)), np.empty((M, block.ny))
         started: dict[bytes, tuple[Any, Any]] = {}  # a parameter row's start, made once
         for m in range(M):
@@ -127,15 +141,17 @@ def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order:
         P.append(p)
         X.append(x)
 
-    def step(k: int, ref: np.ndarray, d: np.ndarray | None = None) -> np.ndarray:
+    def step(k: int, ref: np.ndarray, d: np.ndarray | None = None, repeat: int = 1
+             ) -> np.ndarray:
         """Step ``k`` of every run by the plan's loop (:func:`~orchestration.engines.plan.
-        step_loop`), each block a turn over its rows; returns the plant's inputs as read."""
+        step_loop`), each block a turn over its rows (``repeat`` runs to a parameter row);
+        returns the plant's inputs as read."""
         read: list[np.ndarray] = []
 
         def feed(_: int) -> None:
             sig[:, :plan.n_feed] = ref
 
-        stepping = [_CoreRows(st, block, P[j], X[j], sig, read, d).turn()
+        stepping = [_CoreRows(st, block, P[j], X[j], sig, read, d, repeat).turn()
                     for j, (st, block) in enumerate(zip(plan.steps, blocks, strict=True))]
         step_loop(stepping, plan.jacobi, k + 1, h, feed=feed, signals=sig, k0=k)
         return read[-1]
@@ -147,8 +163,7 @@ def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order:
                 for i, (_, e) in enumerate(spec(st.kind).state.memory) if not e.flag]
     n_x = len(elements) + len(held)
     R = 2 * (n_x + len(AXES)) + 1
-    idx = np.repeat(np.arange(M), R)
-    P = [np.ascontiguousarray(p[idx]) for p in P]
+    idx = np.repeat(np.arange(M), R)  # each configuration's R runs (its parameter row R times)
     X = [np.ascontiguousarray(x[idx]) for x in X]
     sig = np.ascontiguousarray(sig[idx])
     sign = perturbations(n_x + len(AXES), R, M)
@@ -156,7 +171,7 @@ def linearize_native(core: Any, systems: Sequence[Any], refs: np.ndarray, order:
         X[j][:, i] += delta * sign[e]
     for e, slot in enumerate(held, start=len(elements)):
         sig[:, slot] += delta * sign[e]
-    read = step(warmup, np.repeat(refs[:, warmup, :], R, axis=0), delta * sign[n_x:])
+    read = step(warmup, np.repeat(refs[:, warmup, :], R, axis=0), delta * sign[n_x:], R)
     x1 = np.concatenate([np.stack([X[j][:, i] for j, i in elements]),
                          sig[:, held].T if held else np.empty((0, M * R))])
     labels = tuple([f"{plan.steps[j].name}.{spec(plan.steps[j].kind).state.memory[i][0]}"

@@ -27,6 +27,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from components.catalogue import SAMPLE_PERIOD, SAMPLE_PERIOD_PARAMETER, spec
 from components.common.atomic import atomic_output
 from components.common.errors import ContouringError
@@ -255,20 +257,25 @@ class NativeBlock:
         return y
 
     def step_many(self, n: int, p: Any, x: Any, u: Any, y: Any, t: float, h: float,
-                  shared_parameters: bool = False) -> None:
+                  shared_parameters: bool = False, repeat: int = 1) -> None:
         """One step of ``n`` runs (``core_step_many``): row ``r`` of the flat arrays ``x``
         (n * nx), ``u`` (n * nu), ``y`` (n * ny) and of ``p`` (n * np, or one row shared by
-        all runs); anything with the buffer protocol of C doubles (numpy arrays too).
+        all runs, or with ``repeat`` row ``r // repeat`` of ``n / repeat`` rows); anything
+        with the buffer protocol of C doubles (numpy arrays too).
 
         Raises
         ------
         BlockError
             Naming the first run refused, with its message.
+        ValueError
+            For a ``repeat`` that is not a positive divisor of ``n``.
         """
-        rows = 1 if shared_parameters else n
+        if repeat < 1 or n % repeat:
+            raise ValueError(f"repeat must be a positive divisor of n = {n}, got {repeat}")
+        rows = 1 if shared_parameters else n // repeat
         refused = self.core.lib.core_step_many(
             self.address, n, _pointer(p, rows * self.np, "p"), 0 if shared_parameters else self.np,
-            _pointer(x, n * self.nx, "x"), _pointer(u, n * self.nu, "u"),
+            repeat, _pointer(x, n * self.nx, "x"), _pointer(u, n * self.nu, "u"),
             _pointer(y, n * self.ny, "y"), t, h, self._msg, MESSAGE_LENGTH)
         if refused >= 0:
             raise BlockError(f"{self.name} (run {refused}): {self._msg.value.decode()}")
@@ -317,7 +324,8 @@ class Core:
         lib.core_block_at.argtypes = [ctypes.c_int]
         lib.core_step_many.restype = ctypes.c_long
         lib.core_step_many.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p,
-                                       ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p,
+                                       ctypes.c_long, ctypes.c_long, ctypes.c_void_p,
+                                       ctypes.c_void_p,
                                        ctypes.c_void_p, ctypes.c_double, ctypes.c_double,
                                        ctypes.c_char_p, ctypes.c_size_t]
         lib.core_loop.restype = ctypes.c_long
@@ -328,6 +336,8 @@ class Core:
             if lib.core_loop_sizeof(which) != ctypes.sizeof(struct):
                 raise NativeCoreError(f"{path}: core.h's {struct.__name__} is not "
                                       f"{struct.__qualname__}'s layout here: rebuild it")
+        lib.core_modal_reciprocals.restype = None
+        lib.core_modal_reciprocals.argtypes = [_L, _L, _L, _I, _P, _P, _P]
         from fmus.native.core.tables import bind
 
         bind(lib)  # the table blocks' C (TABLE_BLOCKS)
@@ -347,6 +357,21 @@ class Core:
                 raise NativeCoreError(f"{path}: {block.name} has (np, nu, ny, nx) = "
                                       f"{(block.np, block.nu, block.ny, block.nx)}, the catalogue "
                                       f"{sizes}: rebuild it")
+
+    def modal_reciprocals(self, z: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """``1.0 / (z[..., None] - lam[:, None, :])`` of ``z`` ``(g, f)`` or ``(1, f)`` (one
+        grid for all) and ``lam`` ``(g, n)``, complex: numpy's bits, in C (``modal.c``; the
+        tuning's |S| peaks, :func:`orchestration.tuning.constraints.modal_reciprocals`)."""
+        z = np.ascontiguousarray(z, dtype=complex)
+        lam = np.ascontiguousarray(lam, dtype=complex)
+        (g, n), f = lam.shape, z.shape[-1]
+        if z.shape not in ((g, f), (1, f)):
+            raise ValueError(f"z must have shape ({g}, f) or (1, f) beside lam {lam.shape}, "
+                             f"got {z.shape}")
+        out = np.empty((g, f, n), dtype=complex)
+        self.lib.core_modal_reciprocals(g, f, n, len(z) > 1, z.ctypes.data, lam.ctypes.data,
+                                        out.ctypes.data)
+        return out
 
     def __getitem__(self, name: str) -> NativeBlock:
         spec(name)  # an unknown name: the catalogue's error, listing the known ones

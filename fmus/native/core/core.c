@@ -32,13 +32,14 @@ const BlockInfo *core_block(const char *name)
     return NULL;
 }
 
-long core_step_many(const BlockInfo *block, long n, const double *p, long p_stride, double *x,
-                    const double *u, double *y, double t, double h, char *msg, size_t msglen)
+long core_step_many(const BlockInfo *block, long n, const double *p, long p_stride,
+                    long p_repeat, double *x, const double *u, double *y, double t, double h,
+                    char *msg, size_t msglen)
 {
     long r;
     for (r = 0; r < n; r++) {
-        if (block->step(p + r * p_stride, x + r * block->nx, u + r * block->nu, y + r * block->ny,
-                        t, h, msg, msglen)) {
+        if (block->step(p + (r / p_repeat) * p_stride, x + r * block->nx, u + r * block->nu,
+                        y + r * block->ny, t, h, msg, msglen)) {
             return r;
         }
     }

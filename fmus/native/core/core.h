@@ -11,12 +11,14 @@ int core_block_count(void);
 const BlockInfo *core_block_at(int index);
 const BlockInfo *core_block(const char *name);
 
-/* One step of n runs of block: run r reads p + r * p_stride (p_stride 0: all runs share one
-   parameter row) and u + r * nu, writes x + r * nx and y + r * ny.  Returns -1 when every run
-   stepped, else the first run refused (its message in msg; the runs before it stepped, it and
-   those after it did not). */
-long core_step_many(const BlockInfo *block, long n, const double *p, long p_stride, double *x,
-                    const double *u, double *y, double t, double h, char *msg, size_t msglen);
+/* One step of n runs of block: run r reads p + (r / p_repeat) * p_stride (p_stride 0: all
+   runs share one parameter row; p_repeat > 1: each row serves p_repeat consecutive runs, the
+   linearization's perturbed copies of one configuration) and u + r * nu, writes x + r * nx
+   and y + r * ny.  Returns -1 when every run stepped, else the first run refused (its message
+   in msg; the runs before it stepped, it and those after it did not). */
+long core_step_many(const BlockInfo *block, long n, const double *p, long p_stride,
+                    long p_repeat, double *x, const double *u, double *y, double t, double h,
+                    char *msg, size_t msglen);
 
 /* The plan-driven loop (loop.c): the blocks of a loop in their order, each with its
    parameters (run r's row at p + r * p_stride; p_stride 0: shared), its state (run r's row of
