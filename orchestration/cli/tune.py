@@ -202,6 +202,7 @@ def tune_command(contour: str, train: str | None, budget: int | None, population
                 problem.client = stack.enter_context(dask_client(scheduler, workers))
             except SweepError as exc:
                 raise Refused(str(exc)) from None
+            problem.warm_cluster()  # while this process measures the reference noise
         _tune(problem, budget, population, seed, reading, out, quiet, starts)
 
 

@@ -164,6 +164,8 @@ class Problem:
     played: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     #: With a :attr:`client`: the part of a generation's linearization done here.
     share: LinearizationShare = field(default_factory=LinearizationShare)
+    #: The cluster's warm-up task (:meth:`warm_cluster`), held until the first generation.
+    warming: Any = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         # the run description's settings, refused as run() and run_batch() refuse them
@@ -238,10 +240,21 @@ class Problem:
         return out
 
     def measure_reference_noise(self) -> float:
-        """(c)'s reference: Table 1's loop (the sliding-mode controller) on the training runs."""
-        outcomes = self.simulate([{}], {CONTOUR: TABLE1_BLOCK})
+        """(c)'s reference: Table 1's loop (the sliding-mode controller) on the training runs,
+        in this process (one run per reference: a cluster would add only its start-up)."""
+        outcomes = self.simulate([{}], {CONTOUR: TABLE1_BLOCK}, here=True)
         self.noise_reference = _noise([o[0] for o in outcomes.values()], self.h)
         return self.noise_reference
+
+    def warm_cluster(self) -> None:
+        """Start the :attr:`client`'s workers on this problem's linearization (Table 1's
+        gains: the imports, the core loaded, the first loops made) while this process
+        measures the reference noise, so that the first generation does not wait for a
+        worker's start-up (some 0.8 s measured on the 2-core machine).  Nothing is read
+        from it; the task is kept until the first generation is evaluated."""
+        if self.client is not None and self.learn is None and is_linear(self.block, self.base):
+            self.warming = self.client.submit(linearized_constraints, self.block,
+                                              dict(self.base), [{}], pure=False)
 
     @property
     def h(self) -> float:
@@ -278,18 +291,25 @@ class Problem:
                                     there, pure=False) if there else None
         start = time.perf_counter()
         sims = self.simulate([*gains, *corner_sets], self.blocks, series=series, here=on_cluster)
+        outcomes = [[sims[name][j] for name, _ in self.training] for j in range(len(gains))]
+        complete = [all(o.complete for o in outs) for outs in outcomes]
+        # the batch's own figures while the cluster linearizes (a cost of this end, as the batch)
+        noises = iter(_noises([outs for outs, ok in zip(outcomes, complete, strict=True) if ok],
+                              self.h))
         batch_s = time.perf_counter() - start
         robust_here = self._linearized(mine)
         here_s = time.perf_counter() - start - batch_s
+        waited = time.perf_counter()
         robust_there, there_s = self.client.gather(future) if there else ([], 0.0)
+        waited = time.perf_counter() - waited
         robust = [*robust_there, *robust_here]
+        self.warming = None
         if on_cluster:
+            # waited for the cluster: its share took, seen from here, all this end's time and
+            # the wait (its own measure leaves out the task's transfer and scheduling)
+            there_s = max(there_s, batch_s + here_s + waited) if waited > 0.01 else there_s
             self.share.learn(len(linear_gains), n_here, batch_s, here_s, there_s)
         evals = []
-        outcomes = [[sims[name][j] for name, _ in self.training] for j in range(len(gains))]
-        complete = [all(o.complete for o in outs) for outs in outcomes]
-        noises = iter(_noises([outs for outs, ok in zip(outcomes, complete, strict=True) if ok],
-                              self.h))
         for j, g in enumerate(gains):
             training = {name: _training_metrics(sims[name][j]) for name, _ in self.training}
             objective = float(np.mean([t[OBJECTIVE] for t in training.values()])) \

@@ -400,6 +400,25 @@ def test_a_generation_with_a_cluster_gives_the_same_outcomes(short_reference):
     assert 0.0 <= shared.share.here <= 1.0  # learnt from this generation's times
 
 
+def test_the_cluster_warms_up_on_one_linearization_and_the_reference_runs_here(short_reference):
+    """warm_cluster submits one task (the linearization at the base gains), held until the
+    first generation; the reference noise is measured in this process, the same number as
+    without a cluster."""
+    from orchestration.tuning.tune import Problem
+    from trajectory.table import ReferenceTable
+
+    training = [("short", ReferenceTable.read_csv(short_reference))]
+    client = _InlineClient()
+    problem = Problem(None, training, client=client)
+    problem.warm_cluster()
+    assert client.submitted == 1 and problem.warming is not None
+    noise = problem.measure_reference_noise()
+    assert client.submitted == 1  # not on the cluster
+    assert noise == Problem(None, training).measure_reference_noise()
+    problem.evaluate(np.zeros((2, 4)))
+    assert problem.warming is None
+
+
 def test_training_references_share_one_batch_with_the_outcomes_of_each_alone(short_reference):
     """Two training references of different lengths in one batch (Problem.simulate): each
     run's metrics and series are those of its reference run alone (run_batch on it)."""
