@@ -119,8 +119,8 @@ class LinearLoop:
         """The removed elements that hold a memory (own pole, the diagonal entry of
         :math:`A`, not 0): label -> that pole.  An integrator whose gain is 0 is one (pole
         1); an element a step overwrites (pole 0) is not listed."""
-        return {lab: float(self.A[i, i]) for i, lab in enumerate(self.labels)
-                if not self.kept[i] and self.A[i, i] != 0.0}
+        pole = np.diagonal(self.A)
+        return {self.labels[i]: float(pole[i]) for i in np.flatnonzero(~self.kept & (pole != 0.0))}
 
     @cached_property
     def modes(self) -> tuple[np.ndarray, np.ndarray]:
