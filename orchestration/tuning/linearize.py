@@ -339,8 +339,8 @@ def differences(x1: np.ndarray, i_read: np.ndarray, M: int, delta: float, h: flo
     n_in = n_x + len(AXES) + n_r
     R = 2 * n_in + 1
     n_d = n_x + len(AXES)
-    plus = 1 + 2 * np.arange(n_in)
-    minus = plus + 1
+    plus = slice(1, R, 2)  # runs 1 + 2 e (+delta) and 2 + 2 e (-delta): strided views
+    minus = slice(2, R, 2)
 
     def central(v: np.ndarray) -> np.ndarray:
         """``(rows, M R)`` -> the differences ``(M, rows, n_in)``, configuration-major."""
