@@ -4,6 +4,7 @@ constraints of ``docs/tuning.md`` (:mod:`orchestration.tuning.tune`)."""
 from __future__ import annotations
 
 import contextlib
+import math
 import sys
 from pathlib import Path
 
@@ -198,11 +199,18 @@ def tune_command(contour: str, train: str | None, budget: int | None, population
             from orchestration.sweep import SweepError
             from orchestration.sweep.execution import dask_client
 
-            try:
-                problem.client = stack.enter_context(dask_client(scheduler, workers))
-            except SweepError as exc:
-                raise Refused(str(exc)) from None
-            problem.warm_cluster()  # while this process measures the reference noise
+            from concurrent.futures import ThreadPoolExecutor
+
+            # the reference run here while the cluster starts (this thread waits on the
+            # workers' start-up, a second); then the worker warms while the run finishes
+            with ThreadPoolExecutor(1) as pool:
+                reference = pool.submit(problem.measure_reference_noise)
+                try:
+                    problem.client = stack.enter_context(dask_client(scheduler, workers))
+                except SweepError as exc:
+                    raise Refused(str(exc)) from None
+                problem.warm_cluster()
+                reference.result()
         _tune(problem, budget, population, seed, reading, out, quiet, starts)
 
 
@@ -234,7 +242,8 @@ def _tune(problem, budget: int | None, population: int, seed: int, reading: str,
     from orchestration.tuning.search import declared_budget
     from orchestration.tuning.tune import optimize, result_file
 
-    problem.measure_reference_noise()
+    if math.isnan(problem.noise_reference):  # else measured while the cluster started
+        problem.measure_reference_noise()
     from tqdm import tqdm
 
     budget = declared_budget(len(problem.names)) if budget is None else budget

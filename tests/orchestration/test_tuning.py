@@ -287,6 +287,20 @@ def test_tiny_tune_end_to_end_is_reproducible(tmp_path, short_reference):
         data["tune"]["objective_value"], rel=1e-9)
 
 
+@pytest.mark.integration
+def test_a_tune_with_a_worker_writes_the_file_of_one_without(tmp_path, short_reference):
+    """--workers 1 (a LocalCluster: the reference run here while it starts, the worker warmed
+    up, the linearization shared) gives the same file as the tune in one process."""
+    env = {"SOURCE_DATE_EPOCH": "1800000000"}
+    args = ["--contour", "SlidingModeContour", "--train", str(short_reference), "--budget", "13",
+            "--population", "6", "--seed", "3", "--quiet"]
+    alone = _tune([*args, "--out", str(tmp_path / "a.toml")], env)
+    assert alone.exit_code == 0, alone.output
+    shared = _tune([*args, "--workers", "1", "--out", str(tmp_path / "b.toml")], env)
+    assert shared.exit_code == 0, shared.output
+    assert (tmp_path / "a.toml").read_text() == (tmp_path / "b.toml").read_text()
+
+
 def test_ctrl_c_keeps_the_best_so_far(tmp_path, short_reference, monkeypatch):
     """An interrupt in the second generation: the first generation's best is written as
     g.partial.toml with status interrupted, g.toml is absent, the exit status is 130."""
