@@ -196,10 +196,10 @@ def tune_command(contour: str, train: str | None, budget: int | None, population
             except SystemDescriptionError as exc:
                 raise Refused(f"--learn {problem.learn}: {exc}") from None
         if scheduler is not None or workers is not None:
+            from concurrent.futures import ThreadPoolExecutor
+
             from orchestration.sweep import SweepError
             from orchestration.sweep.execution import dask_client
-
-            from concurrent.futures import ThreadPoolExecutor
 
             # the reference run here while the cluster starts (this thread waits on the
             # workers' start-up, a second); then the worker warms while the run finishes
