@@ -216,9 +216,10 @@ def stacked_modes(loops: Sequence[LinearLoop]) -> tuple[np.ndarray, np.ndarray]:
 def sensitivity_peaks(loops: Sequence[LinearLoop], n: int = N_FREQUENCIES) -> list[float]:
     """:func:`sensitivity_peak` of each loop, computed for all of them at once.
 
-    The loops whose reduced :math:`A` (:attr:`LinearLoop.reduced`) have the same size and the same
-    sample period are stacked: each loop's eigen-decomposition (:func:`stacked_modes`), one batched frequency
-    response on the log grid and one on each loop's fine grid about its largest value.
+    The loops whose reduced :math:`A` (:attr:`LinearLoop.reduced`) have the same size and the
+    same sample period are stacked: each loop's eigen-decomposition (:func:`stacked_modes`),
+    one batched frequency response on the log grid and one on each loop's fine grid about
+    its largest value.
     A loop whose eigenvectors are ill conditioned is taken by :func:`sensitivity_peak`
     (a solve per frequency); the two agree to round-off (tested).
     """
