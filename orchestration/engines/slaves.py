@@ -199,17 +199,27 @@ class TableSlave(DirectSlave):
         self.block = self.make(with_values(self.spec.defaults(), parameters), self.columns)
 
 
+def direct_core() -> Any:
+    """The loaded core where the direct backend runs on it (:func:`fmus.native.core.
+    for_backend`: by default, not under ``CONTOURING_CORE=python``), else None: the choice
+    that C giving the Python's (numpy's) own bits follows on every backend, since with it
+    the result is the same either way (RepetitiveControl's C, :func:`block_maker`; the
+    tuning's |S| peaks, :func:`orchestration.tuning.constraints.modal_reciprocals`)."""
+    from fmus.native.core import for_backend
+
+    return for_backend("direct")
+
+
 def block_maker(kind: str) -> Callable[..., Any]:
     """What builds block ``kind`` as the catalogue's class does (``make(params[,
     columns])``) for the direct and the batch backend: a table block of the core
     (:data:`fmus.native.core.TABLE_BLOCKS`, RepetitiveControl's C) where the direct backend
-    runs on the core (:func:`fmus.native.core.for_backend`: by default, not under
-    ``CONTOURING_CORE=python``), else the class.  The batch follows the direct backend's
-    choice here, not its own: this C is the Python block's bits (its blocks of the core's
-    loop are not, by the C library's ``exp``), so it is the same batch either way."""
-    from fmus.native.core import TABLE_BLOCKS, for_backend
+    runs on the core (:func:`direct_core`), else the class.  The batch follows the direct
+    backend's choice here, not its own: this C is the Python block's bits (its blocks of the
+    core's loop are not, by the C library's ``exp``), so it is the same batch either way."""
+    from fmus.native.core import TABLE_BLOCKS
 
-    core = for_backend("direct") if kind in TABLE_BLOCKS else None
+    core = direct_core() if kind in TABLE_BLOCKS else None
     if core is None:
         return spec(kind).block
     return functools.partial(core.table_block, kind)

@@ -169,9 +169,9 @@ def modal_reciprocals(z: np.ndarray, lam: np.ndarray) -> np.ndarray:
     divisions are most of a tune's |S| peaks (600 frequencies x some 12 modes x 4,800 loops a
     generation), and numpy's complex divide, a branch per element on the divisor's larger
     part, costs three times the C's."""
-    from fmus.native.core import for_backend
+    from orchestration.engines.slaves import direct_core
 
-    core = for_backend("direct")
+    core = direct_core()
     if core is None:
         return 1.0 / (z[..., None] - lam[:, None, :])
     return core.modal_reciprocals(z, lam)
