@@ -150,8 +150,9 @@ def run():
              f"four corners (x 12 path directions for a frame-coupled law) and the |S| peaks. "
              f"tune_2000 = the Table 1 reference run + {BUDGET // POPULATION} generations "
              f"(extrapolated from random candidates within half a decade of the defaults, "
-             f"which cost more than a tune's average generation: the whole tune of the "
-             f"paper's controller measured 175 s, docs/tuning.md); the target is 180 s. "
+             f"which cost more than a tune's average generation: an upper estimate; the "
+             f"whole command is measured in the next table, where issue 27's target, 30 s, "
+             f"is read). "
              f"The 2-worker columns: a local Dask cluster linearizes a share of the "
              f"candidates while this process runs the batch and then its own share.")
     whole = whole_tunes()
