@@ -52,7 +52,7 @@ from components.arrays import SCALAR
 from components.block import Block, Element, Fault, State
 from components.parameters import ParameterError, param, validate
 from components.ports import AXES, Port, xy
-from components.reference import ReferencePlayer, played_columns
+from components.reference import ReferencePlayer, clamped_row, played_columns
 from components.table import SIGNALS
 
 #: The largest FIR half-width m: the weights' 4.0 ** m is a finite double up to m = 511.
@@ -211,7 +211,7 @@ class RepetitiveControl(Block):
 
 def _row(xp: Any, column: Any, k: Any, last: Any) -> Any:
     """Row ``k`` of a table column, clamped to the table (rows ``0 .. last``)."""
-    return xp.take(column, xp.where(k < 0, 0, xp.where(k > last, last, k)))
+    return xp.take(column, clamped_row(xp, k, last))
 
 
 def _outputs(xp: Any, c: Any, cr: Any, n: Any) -> tuple[Any, Any, Any]:

@@ -204,9 +204,14 @@ class ReferencePlayer(Block):
         return self.output_values()
 
 
+def clamped_row(xp: Any, k: Any, last: Any) -> Any:
+    """Row ``k`` of a table of rows ``0 .. last``, clamped to it (before the start the first
+    row, past the end the last): the row a block that plays a table reads."""
+    return xp.where(k < 0, 0, xp.where(k > last, last, k))
+
+
 def _rows_at(xp: Any, c: Any, t: Any) -> tuple[Any, ...]:
     r"""The outputs of row :math:`k = \mathrm{round}(t / T_s)` of the columns played,
-    clamped to the table (before the start the first row, past the end the last)."""
-    k = xp.rint(t / c.period)
-    k = xp.where(k < 0, 0, xp.where(k > c.last, c.last, k))
+    clamped to the table (:func:`clamped_row`)."""
+    k = clamped_row(xp, xp.rint(t / c.period), c.last)
     return tuple(xp.take(getattr(c, name), k) for name in _COLUMNS)

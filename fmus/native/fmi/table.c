@@ -213,7 +213,7 @@ static int time_grid(double *t, long rows, const char *path, double *period_out,
 
 int table_read(const char *path, Table *table, char *msg, size_t n) {
     size_t size = 0;
-    int c, ok;
+    int ok;
     char *text = read_file(path, &size);
     memset(table, 0, sizeof *table);
     if (text == NULL) {
@@ -223,10 +223,7 @@ int table_read(const char *path, Table *table, char *msg, size_t n) {
     ok = parse(text, path, table->columns, &table->rows, msg, n) &&
          time_grid(table->columns[0], table->rows, path, &table->period, msg, n);
     free(text);
-    if (!ok) {
-        for (c = 0; c < TABLE_NCOL; c++) free(table->columns[c]);
-        memset(table, 0, sizeof *table);
-    }
+    if (!ok) table_free(table);
     return ok;
 }
 
