@@ -53,7 +53,9 @@ stops it is planned in four steps:
 
 Bounds (``docs/reliability.md``): before anything is built the shortest possible motion
 (bang-bang at the largest axis acceleration between the stops, the feed as a speed
-limit) is compared with :data:`~trajectory.defaults.MAX_SAMPLES`; the toppra grid is at
+limit, the rest-to-rest move at the jerk bound) is compared with
+:data:`~trajectory.defaults.MAX_SAMPLES`, and the planned motion again before it is
+sampled; the toppra grid is at
 most :data:`MAX_GRID` points and the fine grid :data:`FINE_POINTS`, so memory is bounded
 whatever the limits (the jerk limit :math:`J_i` is used as :math:`\\min(J_i, 2A_i/T_s)`:
 a looser one cannot be seen in samples at :math:`T_s`).
@@ -74,6 +76,7 @@ from trajectory.limited_grid import (
     GRID_POINTS,
     MAX_GRID,
     TURN_STEP,
+    check_planned,
     check_size,
     grid_of,
     grid_points,
@@ -306,7 +309,7 @@ def plan_limited(path: Path, laps: int, feed: float, axis_accel: tuple[float, fl
         from trajectory.corners import motion_of
 
         motion = motion_of(path, laps, feed)
-    check_size(path, motion, a_lim, ts)
+    check_size(path, motion, a_lim, ts, j_lim)
     check = check or (lambda p: sample_violation(path, p, ts))
     from tqdm import tqdm
 
@@ -320,6 +323,7 @@ def plan_limited(path: Path, laps: int, feed: float, axis_accel: tuple[float, fl
                 bar.set_postfix_str(f"limits x{scale:.3g}: {why}")
             profile = _plan(path, motion, a_lim * scale, j_lim * scale, a_lim, j_lim, ts, scale,
                             bar.update)
+            check_planned(path, profile, ts)  # before any sample is made
             why = check(profile)
             if why is None:
                 return profile

@@ -40,10 +40,15 @@ def grid_points(motion) -> int:
     return min(GRID_POINTS * motion.laps, UNIFORM_MAX)
 
 
-def check_size(path: Path, motion, a_lim: np.ndarray, ts: float) -> None:
+def check_size(path: Path, motion, a_lim: np.ndarray, ts: float,
+               j_lim: np.ndarray | None = None) -> None:
     """Refuse, before anything is built, a motion whose samples or toppra grid would be
     beyond the bounds (module docstring): the shortest time between two stops is
-    :math:`\\max(\\ell / v_{max}, 2\\sqrt{\\ell / A_{max}})`."""
+    :math:`\max(\ell / v_{max}, 2\sqrt{\ell / A_{max}}, (32 \ell / J)^{1/3})`, the last
+    the rest-to-rest move of length :math:`\ell` at the jerk bound alone (jerk +J, -J, +J
+    for a quarter, a half and a quarter of the time:
+    :math:`\ell = J T^3 / 32`), with :math:`J = \|(J_x, J_y)\|`, the most the path's
+    tangential jerk can be."""
     name = path.source or "the path"
     grid = len(motion.breaks) + len(motion.stops) + grid_points(motion)
     if grid > MAX_GRID:
@@ -52,16 +57,33 @@ def check_size(path: Path, motion, a_lim: np.ndarray, ts: float) -> None:
             f"more than {grid:,} points, more than the limit of {MAX_GRID:,}: lower laps",
             parameters=("laps",))
     v_max, a_max = float(np.max(motion.feeds)), float(np.max(a_lim))
-    shortest = sum(max((b - a) / v_max, 2.0 * math.sqrt((b - a) / a_max))
+    j_max = math.inf if j_lim is None else float(np.hypot(*j_lim))
+    shortest = sum(max((b - a) / v_max, 2.0 * math.sqrt((b - a) / a_max),
+                       (32.0 * (b - a) / j_max) ** (1.0 / 3.0))
                    for a, b in stretches(motion)) + float(np.sum(motion.dwells))
-    samples = shortest / ts + 1
+    _check_samples(name, shortest, ts, motion.length, "at least ", a_lim, j_lim, v_max)
+
+
+def check_planned(path: Path, profile, ts: float) -> None:
+    """Refuse a planned profile longer than :data:`MAX_SAMPLES` samples before it is
+    sampled (the jerk limit along a curved path can lengthen the motion far beyond
+    :func:`check_size`'s bound, which is a lower one)."""
+    _check_samples(path.source or "the path", profile.duration, ts, profile.length, "",
+                   profile.axis_accel, profile.axis_jerk, float(np.max(profile.feed)))
+
+
+def _check_samples(name: str, duration: float, ts: float, length: float, bound: str,
+                   a_lim, j_lim, v_max: float) -> None:
+    samples = duration / ts + 1
     if samples > MAX_SAMPLES:
+        jerk = "" if j_lim is None else f", axis_jerk {float(np.max(j_lim)):g} m/s3"
         raise TrajectoryParameterError(
-            f"{name}: the limited feed needs at least {shortest:.4g} s ({samples:.3g} samples at "
-            f"Ts = {ts:g} s) for {motion.length * 1e3:.4g} mm with axis_accel "
-            f"{a_max:g} m/s2 and feed {v_max * 1e3:.4g} mm/s, more than the limit of "
-            f"{MAX_SAMPLES:,}: raise axis_accel, feed or sample_time, or lower size or laps",
-            parameters=("axis_accel", "feed", "sample_time", "size", "laps"))
+            f"{name}: the limited profile needs {bound}{duration:.4g} s ({samples:.3g} samples "
+            f"at Ts = {ts:g} s) for {length * 1e3:.4g} mm with axis_accel "
+            f"{float(np.max(a_lim)):g} m/s2{jerk} and feed {v_max * 1e3:.4g} mm/s, more than "
+            f"the limit of {MAX_SAMPLES:,}: raise axis_accel, axis_jerk, feed or sample_time, "
+            f"or lower size or laps",
+            parameters=("axis_accel", "axis_jerk", "feed", "sample_time", "size", "laps"))
 
 
 def grid_of(path: Path, motion, lo: float, hi: float, points: int) -> np.ndarray:

@@ -165,6 +165,16 @@ def test_a_motion_beyond_the_sample_limit_is_refused_before_it_is_built():
                       axis_jerk=LIMITS[1])
 
 
+def test_the_jerk_bounds_the_shortest_motion_before_it_is_built():
+    # one line of L = 10 mm at rest at both ends, J = |(1e-9, 1e-9)| = 1.414e-9 m/s3 alone:
+    # the rest-to-rest move +J, -J, +J (a quarter, a half, a quarter) covers J T^3 / 32, so
+    # T >= (32 L / J)^(1/3) = (2.263e8 s^3)^(1/3) = 609.4 s: 6.09e6 samples > 2e6
+    path = Path([Line((0.0, 0.0), (0.01, 0.0))], closed=False)
+    with pytest.raises(TrajectoryParameterError, match=r"at least 609\.4 s .*axis_jerk 1e-09"):
+        generate_path(path, feed=0.03, feed_profile="limited", axis_accel=(20.0, 20.0),
+                      axis_jerk=(1e-9, 1e-9))
+
+
 MEMORY_LIMIT = 2 * 2**30
 
 
@@ -172,6 +182,8 @@ MEMORY_LIMIT = 2 * 2**30
     (["--axis-jerk", "1e9"], 0, "what binds"),
     (["--axis-jerk", "1e8"], 0, "what binds"),
     (["--axis-accel", "1e-6"], 2, "--axis-accel"),
+    (["--axis-jerk", "1e-9"], 2, "--axis-jerk"),  # refused before planning (the bound)
+    (["--axis-jerk", "0.2"], 2, "--axis-jerk"),  # planned, refused before it is sampled
 ])
 def test_extreme_limits_stay_within_memory(tmp_path, flags, code, says):
     # run under a 2 GiB address-space limit: a regression fails here, not on the machine
