@@ -12,13 +12,16 @@ from pathlib import Path
 import click
 
 from orchestration.cli.common import (
+    USER_ERRORS,
     check_files,
     contour_option,
     gains_option,
     gains_parameters,
     notes,
     parse_sets,
+    user_error,
 )
+from trajectory.errors import TrajectoryError
 
 #: The learning blocks (``--learn``): two between trials, one within a run.
 LEARN_BLOCKS = ("IterativeLearning", "CrossCoupledILC", "RepetitiveControl")
@@ -149,6 +152,7 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
             param_hint="--trials")
     parameters = {**gains_parameters(gains, contour_block), **parse_sets(sets)}
     blocks = None if contour_block is None else {"Contour": contour_block}
+    _check_sets(parameters, blocks, rc)
     try:
         with notes():
             if rc:
@@ -164,6 +168,29 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
                            auto)
     except (LearningError, ParameterError, RunError, SlaveError) as exc:
         raise click.UsageError(str(exc)) from None
+    except USER_ERRORS as exc:  # a file that cannot be read or written: one line
+        raise user_error(exc, writing=out if isinstance(exc, OSError) else None) from None
+
+
+def _check_sets(parameters: dict, blocks, rc: bool) -> None:
+    """``--set`` (and the gains file's values) on the learning loop, refused before any work
+    in one line naming ``--set`` (the blocks' own checks, as ``run`` and ``tune`` make
+    them); the learning block's own settings are options, not ``Reference.*``."""
+    from components.parameters import ParameterError
+    from orchestration.engines.slaves import check_parameters
+    from orchestration.system import SystemDescriptionError, paper_system
+
+    given = [k for k in parameters if k.split(".", 1)[0] == "Reference"]
+    if given:
+        raise click.BadParameter(f"{given[0]}: the learning block is set by its options "
+                                 f"(--gain, --lead, {'--q-taps' if rc else '--q-cutoff-hz'}), "
+                                 f"not by --set", param_hint="--set")
+    try:
+        system = paper_system(True, blocks=blocks).with_parameters(parameters)
+        with notes():
+            check_parameters(system.components)
+    except (SystemDescriptionError, ParameterError) as exc:
+        raise click.BadParameter(str(exc), param_hint="--set") from None
 
 
 def _write_table(df, path: Path, complete: bool) -> Path:
@@ -192,7 +219,10 @@ def _iterative(table, name, blocks, parameters, trials, given, signal, learned, 
 
         from trajectory.table import ReferenceTable
 
-        prior = ReferenceTable.read_csv(learned)
+        try:
+            prior = ReferenceTable.read_csv(learned)
+        except TrajectoryError as exc:
+            raise click.BadParameter(f"{learned}: {exc}", param_hint="--learned") from None
         check_learned(prior, table, name)
         start = pd.DataFrame({a: prior.data[f"q_ref.{a}"] - table.data[f"q_ref.{a}"]
                               for a in ("x", "y")}).to_numpy()

@@ -170,3 +170,37 @@ def test_q_cutoff_auto_takes_l3s_choice_and_a_bad_value_is_refused(tmp_path):
     assert res.exit_code == 0, res.output
     assert "(L3) Q cutoff 500 Hz" in res.output  # Table 1's loop: 500 Hz meets (L3)
     assert pd.read_csv(tmp_path / "o" / "trials.csv")["trial"].tolist() == [0, 1]
+
+
+def test_a_bad_set_is_refused_in_one_line_before_any_work(tmp_path):
+    """--set goes through the blocks' own checks before the (L1) check and the trials; the
+    learning block's settings are options, not Reference.* values."""
+    cases = [
+        (["--set", "Foo.bar=1"], "no component 'Foo'"),
+        (["--set", "Plant.M.x=abc"], "parameter 'Plant.M.x' expects a float"),
+        (["--set", "Plant.M.x=-1"], "parameter 'M.x' must be > 0, got -1.0"),
+        (["--set", "Contour.nosuch=1"], "unknown parameter 'Contour.nosuch'"),
+        (["--contour", "none", "--set", "Contour.k1=3"], "no component 'Contour'"),
+    ]
+    for extra, said in cases:
+        res = invoke([*CIRCLE, "--learn", "IterativeLearning", "--trials", "1", *extra,
+                      "--out", str(tmp_path / "o")])
+        assert res.exit_code == 2, (extra, res.output)
+        assert said in res.output and "--set" in res.output, (extra, res.output)
+        assert "Traceback" not in res.output and "(L1)" not in res.output
+        assert not (tmp_path / "o").exists()
+    res = invoke([*CIRCLE, "--laps", "2", "--learn", "RepetitiveControl", "--set",
+                  "Reference.gain=0.5", "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "set by its options (--gain, --lead, --q-taps)" in res.output
+
+
+def test_an_unreadable_learned_table_or_out_folder_is_one_line(tmp_path):
+    (tmp_path / "plain.csv").write_text("q_ref.x,q_ref.y\n0,0\n")  # no sidecar
+    res = invoke([*CIRCLE, "--learn", "IterativeLearning", "--trials", "1", "--learned",
+                  str(tmp_path / "plain.csv"), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and "Traceback" not in res.output
+    assert "--learned" in res.output and "plain.csv.json' does not exist" in res.output
+    unwritable = "/proc/contouring-learn/o"  # /proc takes no new folder, not even root's
+    res = invoke([*CIRCLE, "--learn", "IterativeLearning", "--trials", "1", "--out", unwritable])
+    assert res.exit_code == 1 and "Traceback" not in res.output
+    assert f"cannot write {unwritable}: No such file or directory" in res.output
