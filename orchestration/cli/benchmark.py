@@ -108,6 +108,9 @@ def benchmark_command(quick: bool, gains_dir: Path | None, out: Path, shapes: st
         else:
             tuned = bm.read_gains_dir(directory, blocks)
             special = bm.read_special(directory)
+            if not tuned and not special:  # a mistyped folder would cost the whole run
+                click.echo(f"note: no gains files (contouring tune --out) in --gains-dir "
+                           f"{directory}: every block is benchmarked as not tuned", err=True)
     except bm.BenchmarkError as exc:
         raise Refused(str(exc).replace("gains directory", "--gains-dir", 1)) from None
     shape_list = tuple(s.strip() for s in shapes.split(",")) if shapes else \

@@ -128,6 +128,18 @@ def test_a_bad_gains_dir_is_refused_in_one_line(tmp_path):
     assert "--gains-dir" in result.output
 
 
+def test_a_gains_dir_with_no_gains_files_is_said_at_the_start(tmp_path):
+    """A folder with no tuned gains benchmarks every block as not tuned (a whole run): said
+    before the run (here the bad --shapes after it stops the command at once)."""
+    (tmp_path / "empty").mkdir()
+    result = CliRunner().invoke(main, ["benchmark", "--gains-dir", str(tmp_path / "empty"),
+                                       "--shapes", "nosuch", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2
+    assert (f"note: no gains files (contouring tune --out) in --gains-dir {tmp_path / 'empty'}: "
+            "every block is benchmarked as not tuned") in result.output
+    assert "--shapes: unknown nosuch" in result.output
+
+
 @pytest.mark.integration
 def test_a_gains_file_for_an_unknown_block_is_refused_in_one_line(tmp_path):
     write_gains(tmp_path / "x.toml", "NoSuchContour", {"Contour.k": 1.0})
