@@ -81,6 +81,8 @@ _IGNORED_M = {"3", "4", "5", "6", "7", "8", "9"}
 _NUMBER = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)"
 _WORD = re.compile(rf"([A-Z])({_NUMBER})")
 _WORDS = re.compile(rf"(?:[A-Z]{_NUMBER})*")
+#: A number in exponent notation (``F1e9``), which RS274/NGC does not have.
+_EXPONENT = re.compile(rf"[A-Z]{_NUMBER}E[+-]?\d+")
 _MOTION = {"0", "1", "2", "3"}
 #: The largest program read [lines, bytes]: far beyond a contouring test's, well within memory.
 _MAX_LINES = 1_000_000
@@ -186,6 +188,10 @@ def tokenize(text: str) -> list[tuple[str, str]]:
     if not _WORDS.fullmatch(code):
         bad = _WORDS.match(code).end()
         raise ValueError(f"cannot read {code[bad:]!r} (expected letter-number words)")
+    exponent = _EXPONENT.search("".join(out).upper())
+    if exponent:  # else read as a word E: 1e9 is no G-code number
+        raise ValueError(f"{exponent.group(0)!r} is a number in exponent notation: G-code "
+                         f"numbers are plain decimals")
     return _WORD.findall(code)
 
 

@@ -52,17 +52,23 @@ FLAGS = {
 }
 
 
-def flagged(exc: BaseException) -> str:
+def flagged(exc: BaseException, words: Mapping[str, str] | None = None) -> str:
     """The message of ``exc`` with each parameter it names (``exc.parameters``) replaced by
     its flag (:data:`FLAGS`): ``raise feed`` -> ``raise --feed-mm-s``; a flag the running
     command does not have (``circle-test`` has no ``--sample-time-s``) is not named, the
-    parameter keeps its name."""
+    parameter keeps its name.  ``words`` replaces a parameter by other words instead (a
+    G-code program's feed is its F words, not ``--feed-mm-s``)."""
     text = str(exc)
     ctx = click.get_current_context(silent=True)
     own = None if ctx is None else {o for p in ctx.command.params for o in p.opts}
     for name in getattr(exc, "parameters", ()) or ():
-        if name in FLAGS and (own is None or FLAGS[name] in own):
-            text = re.sub(rf"(?<![\w.\-]){re.escape(name)}(?![\w\-]|\.\w)", FLAGS[name], text)
+        if words is not None and name in words:
+            instead = words[name]
+        elif name in FLAGS and (own is None or FLAGS[name] in own):
+            instead = FLAGS[name]
+        else:
+            continue
+        text = re.sub(rf"(?<![\w.\-]){re.escape(name)}(?![\w\-]|\.\w)", instead, text)
     return text
 
 

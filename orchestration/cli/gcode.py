@@ -21,6 +21,9 @@ from trajectory.errors import TrajectoryError, TrajectoryParameterError, Traject
 #: Options of ``trajectory`` that a program sets itself (its F words, units, corners).
 NOT_FOR_PROGRAMS = ("size_mm", "feed_mm_s", "direction", "feed_profile", "max_accel",
                     "max_jerk", "corner_tolerance_mm")
+#: The words of a planner's message for a program: its feed is the F words, its size its
+#: own (--feed-mm-s and --size-mm do not apply).
+PROGRAM_WORDS = {"feed": "feed (F)", "size": "size"}
 
 
 def _notes(caught) -> None:
@@ -58,9 +61,9 @@ def program_table(ctx: click.Context, program_file: Path, out: Path, *, rapids: 
         except TrajectoryParameterError as exc:
             if exc.parameter in FLAGS and exc.requirement:
                 raise click.BadParameter(exc.requirement, param_hint=FLAGS[exc.parameter]) from exc
-            raise click.ClickException(flagged(exc)) from exc
+            raise click.ClickException(flagged(exc, PROGRAM_WORDS)) from exc
         except TrajectoryError as exc:  # the program: one line with its line number
-            raise click.ClickException(flagged(exc)) from exc
+            raise click.ClickException(flagged(exc, PROGRAM_WORDS)) from exc
     _notes(caught)
     table = gen.table
     _note_travel(program.path)

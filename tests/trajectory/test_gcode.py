@@ -134,6 +134,9 @@ def test_syntax_comments_line_numbers_percent_and_end():
     ("G21 F60\nG1 X5 G4\n", 2, "G4 needs P"),
     ("G21\nX5\n", 2, "without a motion mode"),
     ("G21 F60 G1\nX1 X2\n", 2, "X given twice"),
+    ("G21\nG1 X0 Y0 F1e9\n", 2, "'F1E9' is a number in exponent notation"),
+    ("G21 F60\nG2 X0 Y0 I-2.5E-3 J0\n", 2, "'I-2.5E-3' is a number in exponent notation"),
+    ("G21 F60\nG1 X1 E5\n", 2, "unsupported word E5"),  # a word E, apart: not an exponent
 ])
 def test_refusals_name_the_line_and_its_text(tmp_path, text, line, words):
     file = tmp_path / "bad.ngc"

@@ -90,3 +90,17 @@ def test_a_part_beyond_the_travel_gets_a_note(tmp_path):
     assert result.exit_code == 0, result.output
     assert "note: the program's x spans 20 .. 21 mm, beyond the stage's travel +/-12.5 mm" in \
         result.output
+
+
+def test_a_planner_refusal_names_what_a_program_can_change(tmp_path):
+    """--feed-mm-s and --size-mm do not apply to a program: a refusal of the planner names
+    its F words and its size, and the flags that do apply (here 10 mm at F0.06, 1 um/s:
+    the cruise alone is 1e4 s, 1e8 samples > 2e6)."""
+    part = tmp_path / "slow.nc"
+    part.write_text("G21\nG1 X0 Y0 F0.06\nG1 X10\n")
+    result = invoke("trajectory", part, "--out", tmp_path / "r.csv")
+    assert result.exit_code == 1 and "Traceback" not in result.output
+    assert "and feed (F) 0.001 mm/s" in result.output
+    assert "raise --axis-accel, --axis-jerk, feed (F) or --sample-time-s, or lower size or --laps" \
+        in result.output
+    assert "--feed-mm-s" not in result.output and "--size-mm" not in result.output
