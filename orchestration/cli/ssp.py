@@ -24,7 +24,7 @@ from orchestration.cli.common import (
     user_error,
 )
 from orchestration.cli.common import USER_ERRORS as COMMON_ERRORS
-from orchestration.system import ENGINES, JACOBI, NO_BLOCK, PAPER_BLOCKS
+from orchestration.system import ENGINES, JACOBI, NO_BLOCK, PAPER_BLOCKS, NotPeriodicError
 
 if TYPE_CHECKING:
     from orchestration.results import Results
@@ -73,27 +73,23 @@ def export_loop(export, what: str, reference: Path, out: Path, no_contour: bool,
     the CLI and say what was written (``what``: "SSP", "container FMU"); the parameters are
     the ``--gains`` file's, then ``--set``; user errors in one line.
 
-    An archive's Reference role is its player, TrajectoryReference carrying the table
-    (:func:`orchestration.engines.foreign.player_system`): another block picked for the
-    role (``--learn``) is refused, naming why, rather than exported as the plain player."""
+    The archive's Reference role plays the table its FMU carries: TrajectoryReference, or
+    the block picked for the role (``--learn RepetitiveControl``, its lap period from the
+    table's record)."""
     from orchestration.engines.slaves import ParameterWarning
     from orchestration.run import RebuildWarning
     from trajectory.table import sidecar_path
 
     check_files({"--reference": [reference, sidecar_path(reference)], "--gains": gains},
                 {"--out": out})
-    player = picked.get(REFERENCE, NO_BLOCK)
-    if player != NO_BLOCK:
-        flag = f"--{role(REFERENCE).pick.flag}"
-        raise click.UsageError(
-            f"{flag} {player}: the {what} plays its table with TrajectoryReference, the archive's "
-            f"player; an archive with another block in the Reference role is not made yet: run "
-            f"the loop with `contouring run {flag} {player}` (any backend)")
     choice = loop_choice(picked, no_contour)
     try:
         with notes(ParameterWarning, RebuildWarning):
             parameters = {**gains_parameters(gains, picked.get(CONTOUR)), **parse_sets(sets)}
             path = export(reference, out, **choice, parameters=parameters, **options)
+    except NotPeriodicError as exc:  # the block picked for the Reference role: as `run` says it
+        raise click.UsageError(f"--{role(REFERENCE).pick.flag} {picked[REFERENCE]}: "
+                               f"{exc}") from None
     except user_errors() as exc:
         raise user_error(exc) from exc
     blocks = choice["blocks"] or {}

@@ -13,6 +13,7 @@ from collections.abc import Callable, Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from components.catalogue import spec
 from components.common.errors import NamesParameters
 from fmus import DEFAULT_OUTS, PLAYER
 from orchestration.system import System, paper_system
@@ -89,9 +90,10 @@ def build_paper_fmus(fmu_dir: str | Path, names: Sequence[str] | None = None,
 def loop_fmus(system: System, table: Any, work: Path, fmi_version: int = 2,
               native: bool = False) -> dict[str, Path]:
     """The FMUs of a loop whose player plays ``table``, by block kind, for an archive (the
-    SSP export, the container FMU): the player built with ``table`` into ``work``, every
-    other block's from the FMU cache (built there if stale; the cache's own player is not
-    built for it); with ``native`` every block's native FMU, built into ``work``.
+    SSP export, the container FMU): the block that plays the table (TrajectoryReference or
+    RepetitiveControl) built carrying ``table`` into ``work``, every other block's from the
+    FMU cache (built there if stale; the cache's own player is not built for it); with
+    ``native`` every block's native FMU, built into ``work``.
     """
     kinds = sorted({c.kind for c in system.components})
     if native:
@@ -100,11 +102,12 @@ def loop_fmus(system: System, table: Any, work: Path, fmi_version: int = 2,
         return build_native_fmus(work, table, names=kinds, fmi_version=fmi_version)
     from fmus.build import build_fmus
 
-    others = [k for k in kinds if k != PLAYER]
+    players = [k for k in kinds if spec(k).plays_table]  # each carries the table
+    others = [k for k in kinds if k not in players]
     cache = ensure_fmus(DEFAULT_FMU_DIRS[fmi_version], fmi_version, own_fmus=False, names=others)
     fmus = {kind: cache / f"{kind}.fmu" for kind in others}
-    if PLAYER in kinds:
-        fmus.update(build_fmus(work, table, names=[PLAYER], fmi_version=fmi_version))
+    if players:
+        fmus.update(build_fmus(work, table, names=players, fmi_version=fmi_version))
     return fmus
 
 

@@ -57,9 +57,9 @@ from fmpy.model_description import (
 
 from components.catalogue import CATALOGUE, SAMPLE_PERIOD, spec
 from components.common.atomic import atomic_output
+from components.roles import REFERENCE
 from components.table import FILE_NAME
 from components.values import ValueTextError, kind_of_fmi_type, to_text, to_value
-from fmus import PLAYER
 from orchestration.engines.cache import loop_fmus
 from orchestration.engines.foreign import (
     FOREIGN_MODE,
@@ -242,7 +242,7 @@ def export_container(reference: ReferenceTable | str | Path, out: str | Path, *,
         fmus = {c.name: built[c.kind] for c in system.components}
         mds = {kind: read_model_description(str(path)) for kind, path in built.items()}
         # the player's own stop time (one step per sample), as the SSP takes it
-        stop = float(mds[PLAYER].defaultExperiment.stopTime)
+        stop = float(mds[system.component(REFERENCE).kind].defaultExperiment.stopTime)
         return build_container(system, fmus, table, ExperimentTimes(0.0, stop, step_size), out,
                                fmi_version, mds)
 

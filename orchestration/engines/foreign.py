@@ -25,6 +25,7 @@ import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
+from components.catalogue import spec
 from components.common.errors import ContouringError
 from components.parameters import ParameterError
 from components.table import FILE_NAME
@@ -128,10 +129,11 @@ def check_parameters(system: System, error: type[InteropError]) -> None:
 
 def player_results(raw: RawResult, table: ReferenceTable, system: System, *, backend: str,
                    label: str | None, **attrs: str) -> Results:
-    """:func:`orchestration.run.to_results` of a run whose TrajectoryReference component
-    played ``table``: the look-ahead is that component's, the GUIDs those the engine
-    recorded in ``raw.guids``, ``attrs`` go into the attrs."""
-    reference = next(c for c in system.components if c.kind == "TrajectoryReference")
+    """:func:`orchestration.run.to_results` of a run whose Reference component (the
+    TrajectoryReference or RepetitiveControl FMU) played ``table``: the look-ahead is that
+    component's, the GUIDs those the engine recorded in ``raw.guids``, ``attrs`` go into
+    the attrs."""
+    reference = next(c for c in system.components if spec(c.kind).plays_table)
     res = to_results(raw, table, system, backend=backend,
                      look_ahead={k: reference.parameters.get(k) for k in LOOK_AHEAD},
                      label=label)

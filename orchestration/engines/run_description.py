@@ -52,10 +52,12 @@ from orchestration.engines.slaves import check_parameters
 from orchestration.system import (
     EXECUTION_MODES,
     GAUSS_SEIDEL,
+    NO_BLOCK,
     REFERENCE_SIGNALS,
     Component,
     System,
     build_system,
+    lap_period,
     paper_system,
 )
 from trajectory.table import PAPER_A_AHEAD, PAPER_V_AHEAD, ReferenceTable
@@ -240,9 +242,11 @@ def describe(
         The look-ahead [samples]; with the player, ``None`` leaves it to the player's
         parameters (``Reference.v_ahead`` in ``parameters``, else the block's default).
     source : {"master", "player"}
-        With ``"player"`` a TrajectoryReference component named ``Reference`` plays the
-        table, first in the order (its ``table`` parameter empty: an engine hands it the
-        table).
+        With ``"player"`` a component named ``Reference`` plays the table, first in the
+        order (its ``table`` parameter empty: an engine hands it the table, an archive's
+        FMU carries it): the block ``blocks`` picks for the Reference role
+        (RepetitiveControl, its lap period from the table's record unless given), else
+        TrajectoryReference.
     archive : exception class, optional
         The run is written as an archive (SSP, container FMU) whose player FMU carries the
         table: ``Reference.table`` is refused, and so is a value a block refuses, as this
@@ -270,12 +274,11 @@ def describe(
     parameters = dict(parameters or {})
     if archive is not None and f"{REFERENCE}.table" in parameters:
         raise archive(f"parameter {REFERENCE}.table cannot be set: the archive plays the "
-                      f"table its TrajectoryReference FMU carries (give it as reference)",
+                      f"table its Reference FMU carries (give it as reference)",
                       parameters=("reference",))
     player = None
     if source == PLAYER_SOURCE:
-        player = Component(REFERENCE, PLAYER, {k: v for k, v in zip(LOOK_AHEAD, (v_ahead, a_ahead),
-                                                                   strict=True) if v is not None})
+        player = _player(table, blocks, parameters, v_ahead, a_ahead)
     system = build_system(table, contour, parameters, player, blocks)
     check_values(system, archive or RunError, cache)
     columns = _once(cache, ("columns", id(table)), lambda: table_columns(table))
@@ -293,10 +296,26 @@ def describe(
                                                            made_parameters(comp, cache)))
     if player is not None:
         # what the player plays: the values given, else its parameters (or defaults)
-        played = default_parameters(PLAYER) | dict(system.component(REFERENCE).parameters)
+        played = default_parameters(player.kind) | dict(system.component(REFERENCE).parameters)
         v_ahead, a_ahead = (given if given == played[k] else played[k]
                             for k, given in zip(LOOK_AHEAD, (v_ahead, a_ahead), strict=True))
     return RunDescription(table, system, float(step_size), v_ahead, a_ahead, source, order)
+
+
+def _player(table: ReferenceTable, blocks: Mapping[str, str | None] | None,
+            parameters: Mapping[str, Any], v_ahead: float | None,
+            a_ahead: float | None) -> Component:
+    """The component that plays the table, first in the order: the block picked for the
+    Reference role (RepetitiveControl), else TrajectoryReference; the look-ahead given, and
+    for a block with a lap period not given that of the table's record
+    (:func:`orchestration.system.lap_period`, refused naming why for a reference that is
+    not periodic)."""
+    kind = (blocks or {}).get(REFERENCE)
+    kind = PLAYER if kind in (None, NO_BLOCK) else kind
+    given = {k: v for k, v in zip(LOOK_AHEAD, (v_ahead, a_ahead), strict=True) if v is not None}
+    if "lap_period" in default_parameters(kind) and f"{REFERENCE}.lap_period" not in parameters:
+        given["lap_period"] = lap_period(getattr(table, "metadata", {}))
+    return Component(REFERENCE, kind, given)
 
 
 def _once(cache: MutableMapping[Any, Any] | None, key: Any, check: Any) -> Any:

@@ -16,9 +16,9 @@ from lxml import etree
 from components.catalogue import SAMPLE_PERIOD
 from components.common.atomic import atomic_output
 from components.common.units import BASE_UNITS
+from components.roles import REFERENCE
 from components.table import FILE_NAME
 from components.values import ValueTextError, to_text
-from fmus import PLAYER
 from orchestration.engines.cache import loop_fmus
 from orchestration.engines.foreign import SYSTEM_NAME, TABLE_SIDECAR
 from orchestration.engines.run_description import PLAYER_SOURCE, describe
@@ -237,7 +237,8 @@ def export_ssp(
         built = loop_fmus(system, table, Path(tmp) / "fmus", native=native)
         mds = {kind: read_model_description(str(path)) for kind, path in built.items()}
         # the player's own stop time (one step per sample), so the FMU and the SSP agree
-        times = ExperimentTimes(0.0, float(mds[PLAYER].defaultExperiment.stopTime), step_size)
+        player = mds[system.component(REFERENCE).kind]
+        times = ExperimentTimes(0.0, float(player.defaultExperiment.stopTime), step_size)
         root = system_structure(system, mds, times)
         validate_ssd(root)
         ssd = etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)

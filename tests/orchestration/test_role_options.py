@@ -79,7 +79,7 @@ def test_learn_none_is_the_run_without_the_option(circle_reference_csv, tmp_path
     assert outs[0] == outs[1] and len(outs[0]) > 10_000
 
 
-def test_learn_refuses_a_fractional_look_ahead_and_an_archive(circle_reference_csv,
+def test_learn_refuses_a_fractional_look_ahead_and_a_reference_that_is_not_periodic(circle_reference_csv,
                                                               tmp_path) -> None:
     ref = str(circle_reference_csv(0.02))
     res = CliRunner().invoke(main, ["run", "--reference", ref, "--backend", "direct",
@@ -90,11 +90,11 @@ def test_learn_refuses_a_fractional_look_ahead_and_an_archive(circle_reference_c
     res = CliRunner().invoke(main, ["run", "--reference", ref, "--backend", "direct",
                                     "--learn", "RepetitiveControl"])
     assert res.exit_code == 2 and "not periodic: it has no record of laps" in res.output
+    # an archive's RepetitiveControl FMU takes its lap period from the table's record too
     res = CliRunner().invoke(main, ["export-ssp", "--reference", ref, "--out",
                                     str(tmp_path / "a.ssp"), "--learn", "RepetitiveControl"])
-    assert res.exit_code == 2 and "an archive with another block in the Reference role is not " \
-        "made yet" in res.output
-    assert not (tmp_path / "a.ssp").exists()
+    assert res.exit_code == 2 and "not periodic: it has no record of laps" in res.output
+    assert "Traceback" not in res.output and not (tmp_path / "a.ssp").exists()
 
 
 @pytest.mark.integration
