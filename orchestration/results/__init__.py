@@ -26,7 +26,9 @@ import pandas as pd
 from components.catalogue import default_parameters, spec
 from components.common.atomic import atomic_output, partial_path
 from components.ports import AXES
+from components.roles import REFERENCE
 from components.table import SIGNALS
+from orchestration.system import FEED
 from orchestration.results.metrics import ESTIMATES, contour_error, path_errors, reference_frame, summarize
 from trajectory.table import ROUND_TRIP as _ROUND_TRIP
 from trajectory.table import sidecar_path
@@ -342,15 +344,21 @@ def to_results(
             df[e] = df.get(e, [])
     # the table's own reference columns, also when a block of the Reference role played a
     # shaped one (RepetitiveControl: its outputs, and the feed's, then keep their sources'
-    # names, Reference.q_ref.x and feed.q_ref.x): the path every error is measured against
+    # names, Reference.q_ref.x and feed.q_ref.x; with no feed beside it, in an archive,
+    # its outputs get that name here): the path every error is measured against
+    for comp in system.components:
+        if comp.name == REFERENCE and spec(comp.kind).inputs:  # it reads the loop: shaped
+            df = df.rename(columns={c: f"{comp.name}.{c}" for c in SIGNALS if c in df.columns})
     for col in SIGNALS:
         df[col] = table.data[col].to_numpy()[:n]
     df["e_contour"] = contour_error(*(df[f"q_true.{a}"] for a in AXES), *path) if n else []
-    units = dict(REFERENCE_UNITS)
+    # the feed's columns (feed.q_ref.x) in the table's units; an output under its own name
+    # and under its component's (Reference.q_ref.x beside the table's q_ref.x)
+    units = {**REFERENCE_UNITS, **{f"{FEED}.{k}": u for k, u in REFERENCE_UNITS.items() if k != "t"}}
     for comp in system.components:
         for port in spec(comp.kind).outputs:
-            col = port.name if port.name in df.columns else f"{comp.name}.{port.name}"
-            units[col] = port.unit
+            units[f"{comp.name}.{port.name}"] = port.unit
+            units.setdefault(port.name, port.unit)
     parameters, sources = {}, {}
     for c in system.components:
         starts = raw.start_values.get(c.name, {})
