@@ -1,8 +1,8 @@
 """RepetitiveControl in an archive (issue 28: ``--learn`` wherever ``--contour`` goes): the
 SSP and the container FMU carry the RC FMU with the table, its lap period from the table's
 record, and run as the direct backend in the same (Jacobi) order, bit for bit: the SSP by
-the project's master over its pythonfmu and native FMUs, the container FMU by fmpy;
-libcosim to its time representation's round-off (``test_interop_engines``)."""
+the project's master over its pythonfmu and native FMUs and by ecos, the container FMU by
+fmpy; libcosim to its time representation's round-off (``test_interop_engines``)."""
 
 from __future__ import annotations
 
@@ -54,7 +54,21 @@ def test_an_ssp_with_repetitive_control_runs_as_the_direct_backend(circle, direc
     np.testing.assert_array_equal(ran.df.to_numpy(), direct.df[ran.df.columns].to_numpy())
     played = ran.df["Reference.q_ref.x"].to_numpy()
     assert np.abs(played - circle.data["q_ref.x"].to_numpy()).max() > 1e-7  # it learned
-    if not native:
+    if native:  # ecos over the same archive, its one parameter set by name: the same bits
+        ecospy = pytest.importorskip("ecospy", reason="pip install ecospy (needs libtbb12)")
+        from orchestration.interop.ssp import PARAMETER_SET
+
+        names = ("Plant::q_true.x", "Plant::q_true.y", "Reference::q_ref.x")
+        with ecospy.EcosSimulation(ssp_path=str(path), step_size=1e-4) as sim:
+            sim.init(parameter_set=PARAMETER_SET)
+            sim.step(3000)  # lap 5 of the paper circle, learned on laps 1 to 4
+            got = [sim.get_real(n) for n in names]
+        # after 3000 steps: the plant's state at t_3000 (row 3000: a continuous block's
+        # row k is its value at t_k), the player's output computed at t_2999 and held (row
+        # 2999: a sampled block's row k is what it computed at t_k; master.record)
+        assert got == [ran.df["q_true.x"].iloc[3000], ran.df["q_true.y"].iloc[3000],
+                       ran.df["Reference.q_ref.x"].iloc[2999]]
+    else:
         pytest.importorskip("libcosimpy")
         lc = run_ssp(path, engine="libcosim")
         scale = np.maximum(np.abs(ran.df.to_numpy()).max(axis=0), 1e-300)

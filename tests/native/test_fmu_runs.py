@@ -89,15 +89,27 @@ def test_libcosim_runs_an_ssp_of_native_fmus_as_the_pythonfmu_one(ssps):
     assert native.df["q_true.x"].abs().max() > 1e-4
 
 
-def test_ecos_runs_an_ssp_of_native_fmus_as_the_pythonfmu_one(ssps):
+def test_ecos_runs_an_ssp_of_native_fmus_as_the_pythonfmu_one(circle, tmp_path):
+    """ecos applies a parameter set by name: the SSP's one set, ``parameters`` (without it
+    every FMU keeps its start values, here a mass of 0.3 kg instead of the archive's
+    0.36). Both SSPs then give the project's master's Jacobi run of the archive, to the bit."""
     ecospy = pytest.importorskip("ecospy", reason="pip install ecospy (needs Debian's libtbb12)")
+    from orchestration.interop.ssp import PARAMETER_SET
+    from orchestration.interop.ssp_run import run_ssp
+    from orchestration.interop.ssp_write import export_ssp
+
+    ssps = {kind: export_ssp(circle, tmp_path / f"{kind}.ssp", native=kind == "native",
+                             parameters={"Plant.M.x": 0.36}) for kind in ("native", "python")}
+
+    names = ("q_true.x", "q_true.y", "v_true.x", "i_applied.y")
+    master = run_ssp(ssps["python"], engine="master", order="jacobi").df
     values = {}
     for kind, path in ssps.items():
         with ecospy.EcosSimulation(ssp_path=str(path), step_size=1e-4) as sim:
-            sim.init()
+            sim.init(parameter_set=PARAMETER_SET)
             sim.step(400)
-            values[kind] = [sim.get_real(f"Plant::{n}") for n in ("q_true.x", "q_true.y", "v_true.x")]
-    assert values["native"] == values["python"]
+            values[kind] = [sim.get_real(f"Plant::{n}") for n in names]
+    assert values["native"] == values["python"] == [float(master[n].iloc[400]) for n in names]
     assert abs(values["native"][0]) > 1e-6  # the stage moved
 
 
