@@ -11,6 +11,7 @@ from pathlib import Path
 
 import click
 
+from components.learning import MAX_TAPS
 from orchestration.cli.common import (
     USER_ERRORS,
     check_files,
@@ -98,7 +99,7 @@ def _reference(reference: Path | None, standard: str | None, paper: str | None,
                    "nominal plant and the four corners.")
 @click.option("--q-order", type=click.IntRange(1, 4), default=4, show_default=True,
               help="ILC: the order of Q's Butterworth (each pass).")
-@click.option("--q-taps", type=click.IntRange(0, 5000), default=46, show_default=True,
+@click.option("--q-taps", type=click.IntRange(0, MAX_TAPS), default=46, show_default=True,
               help="RC: half-width m of the binomial FIR Q (2m+1 taps; 46: -3 dB at 276 Hz).")
 @click.option("--q-on", type=click.Choice(["both", "increment"]), default="both", show_default=True,
               help="ILC: Q[u - L e] (both) or u - Q[L e] (increment, the issue's baseline).")

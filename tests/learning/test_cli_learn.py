@@ -152,11 +152,12 @@ def test_an_fir_longer_than_the_lap_refused_in_one_line(tmp_path):
                   "--learn", "RepetitiveControl", "--q-taps", "400", "--out", str(tmp_path / "o")])
     assert res.exit_code == 2
     assert "at least 405 samples" in res.output and "Traceback" not in res.output
-    # beyond 511 taps the weights' 4.0 ** m is not a finite double: refused by name
-    res = invoke([*CIRCLE, "--laps", "2", "--learn", "RepetitiveControl", "--q-taps", "1000",
-                  "--out", str(tmp_path / "o")])
-    assert res.exit_code == 2 and "Traceback" not in res.output
-    assert "parameter 'taps' must be at most 511" in res.output
+    # beyond 511 taps the weights' 4.0 ** m is not a finite double: refused naming the option
+    for taps in ("512", "1000"):
+        res = invoke([*CIRCLE, "--laps", "2", "--learn", "RepetitiveControl", "--q-taps", taps,
+                      "--out", str(tmp_path / "o")])
+        assert res.exit_code == 2 and "Traceback" not in res.output
+        assert f"'--q-taps': {taps} is not in the range 0<=x<=511" in res.output
 
 
 def test_q_cutoff_auto_takes_l3s_choice_and_a_bad_value_is_refused(tmp_path):
