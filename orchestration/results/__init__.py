@@ -28,8 +28,8 @@ from components.common.atomic import atomic_output, partial_path
 from components.ports import AXES
 from components.roles import REFERENCE
 from components.table import SIGNALS
-from orchestration.system import FEED
 from orchestration.results.metrics import ESTIMATES, contour_error, path_errors, reference_frame, summarize
+from orchestration.system import FEED
 from trajectory.table import ROUND_TRIP as _ROUND_TRIP
 from trajectory.table import sidecar_path
 
