@@ -168,10 +168,12 @@ def check_settings(*, step_size: object = SAMPLE_PERIOD, v_ahead: object = PAPER
 
 
 def check_values(system: System, error: type[Exception] = RunError,
-                 cache: MutableMapping[Any, Any] | None = None) -> None:
+                 cache: MutableMapping[Any, Any] | None = None,
+                 checked: set[Any] | None = None) -> None:
     """Every component's parameter values by its block's own checks
-    (:func:`~orchestration.engines.slaves.check_parameters`; with ``cache``, each set of
-    values once, made as the batch builds its blocks from them).
+    (:func:`~orchestration.engines.slaves.check_parameters`, ``checked`` its sets already
+    checked; with ``cache``, each set of values once, made as the batch builds its blocks
+    from them).
 
     Raises
     ------
@@ -180,7 +182,7 @@ def check_values(system: System, error: type[Exception] = RunError,
     """
     try:
         if cache is None:
-            check_parameters(system.components)
+            check_parameters(system.components, checked)
         else:  # the batch's: the parameter dataclasses it builds its blocks from
             from orchestration.engines.batch_loop import made_parameters
 
@@ -191,10 +193,12 @@ def check_values(system: System, error: type[Exception] = RunError,
 
 
 def check_loop(contour: bool = True, blocks: Mapping[str, str | None] | None = None,
-               parameters: Mapping[str, Any] | None = None) -> System:
+               parameters: Mapping[str, Any] | None = None,
+               checked: set[Any] | None = None) -> System:
     """The loop of a run whose reference is not known yet (a sweep's points before their
     tables are made): its blocks and every parameter value, by the same checks as
-    :func:`describe`; the path is checked when the run is described.
+    :func:`describe`; the path is checked when the run is described.  ``checked``: the
+    components' sets of values already checked (a sweep's points), each checked once.
 
     Raises
     ------
@@ -204,7 +208,7 @@ def check_loop(contour: bool = True, blocks: Mapping[str, str | None] | None = N
         For a value its block refuses.
     """
     system = paper_system(contour, blocks=blocks).with_parameters(parameters or {})
-    check_values(system)
+    check_values(system, checked=checked)
     return system
 
 

@@ -83,7 +83,7 @@ class ParameterWarning(UserWarning):
     """A parameter value is valid but far from anything the block was made for."""
 
 
-def check_parameters(components: Iterable[Any]) -> None:
+def check_parameters(components: Iterable[Any], checked: set[Any] | None = None) -> None:
     """Check every component's parameters with its block's own checks, before any slave exists.
 
     The same checks run for every backend and engine (the direct blocks, the FMUs, an SSP),
@@ -96,6 +96,9 @@ def check_parameters(components: Iterable[Any]) -> None:
     ----------
     components : iterable of orchestration.system.Component
         Anything with ``name``, ``kind`` and ``parameters``.
+    checked : set, optional
+        The components already checked with the same values (a sweep's thousands of
+        points, most components alike in all): each is checked once, then kept here.
 
     Raises
     ------
@@ -103,6 +106,9 @@ def check_parameters(components: Iterable[Any]) -> None:
         Naming ``<component>.<parameter>`` and what was expected.
     """
     for comp in components:
+        key = None if checked is None else (comp.name, comp.kind, tuple(sorted(comp.parameters.items())))
+        if key is not None and key in checked:
+            continue
         params_cls = spec(comp.kind).params
         defaults = default_parameters(comp.kind)
         # the block's parameters; an FMU's own (``sample_period``) are the FMU's to check
@@ -128,6 +134,8 @@ def check_parameters(components: Iterable[Any]) -> None:
                     f"{comp.name}.{pname} = {value!r} is {ratio:.3g} times its default "
                     f"{default!r}: check the value and its unit (SI)",
                     ParameterWarning, stacklevel=2)
+        if key is not None:
+            checked.add(key)
 
 
 class DirectSlave:

@@ -137,6 +137,7 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
     _validate_axes(sweep)
     _check_size(sweep)
     seen: dict[str, Point] = {}
+    checked: set[Any] = set()  # the components alike in many points are checked once
     for p in expand(sweep):
         if p.run_id in seen:
             if not Controller(p.controller).contour:
@@ -144,7 +145,7 @@ def parse_sweep(data: Mapping[str, Any], base_dir: Path | None = None,
             raise SweepError(f"runs {seen[p.run_id].index} and {p.index} are the same run "
                              f"({dict(p.axes)}); remove the repeated value")
         seen[p.run_id] = p
-        _validate_point(sweep, p)
+        _validate_point(sweep, p, checked)
     if not seen:
         raise SweepError("the sweep has no runs")
     points = tuple(dataclasses.replace(p, index=i) for i, p in enumerate(seen.values()))
@@ -332,12 +333,12 @@ def _unit(target: str, loop: Mapping[str, tuple[str, ...]]) -> str:
 
 
 def _check_parameters(params: Mapping[str, Any], contour: bool,
-                      block: str | None = None) -> None:
+                      block: str | None = None, checked: set[Any] | None = None) -> None:
     """Names, types and domains of every component's parameters (raises on the first bad one),
     in the loop with ``block`` in the contour role (None: the paper's): the run
     description's checks of the loop (:func:`~orchestration.engines.run_description.check_loop`),
     before the tables exist."""
-    check_loop(contour, None if block is None else {CONTOUR: block}, params)
+    check_loop(contour, None if block is None else {CONTOUR: block}, params, checked)
 
 
 def _gains(name: str | None, contours: Sequence[str | None], base_dir: Path) -> dict[str, Any]:
@@ -429,9 +430,9 @@ def _validate_axes(sweep: Sweep) -> None:
                                      f"(base {base.name}): {exc}") from exc
 
 
-def _validate_point(sweep: Sweep, p: Point) -> None:
+def _validate_point(sweep: Sweep, p: Point, checked: set[Any] | None = None) -> None:
     try:
-        _check_parameters(p.parameters, Controller(p.controller).contour, p.contour)
+        _check_parameters(p.parameters, Controller(p.controller).contour, p.contour, checked)
         if p.image is not None:
             ReferenceParameters(**p.trajectory)
     except (SystemDescriptionError, ParameterError, RunError, TrajectoryError) as exc:

@@ -291,3 +291,28 @@ def test_sigterm_from_outside_leaves_partial_results_and_exits_143(tmp_path, cir
     partial = Results.read_csv(partial_path(out))
     assert not partial.complete and partial.error.startswith(TERMINATED)
     assert 0 < len(partial.df) < 200_000
+
+
+def test_check_parameters_checks_each_set_of_values_once_with_checked(monkeypatch):
+    """A sweep's points share most components' values: with ``checked`` a set is checked
+    once (the block's own checks: with_values, here counted), a new value again, and a bad
+    one is refused whether or not its component was checked before."""
+    from components.parameters import ParameterError
+    from orchestration.engines import slaves
+
+    calls = []
+    real = slaves.with_values
+    monkeypatch.setattr(slaves, "with_values", lambda *a: calls.append(a) or real(*a))
+    system = paper_system()
+    checked: set = set()
+    slaves.check_parameters(system.components, checked)
+    assert len(calls) == len(system.components) == len(checked)  # every component once
+    slaves.check_parameters(system.components, checked)
+    assert len(calls) == len(system.components)  # the same values: none again
+    heavier = system.with_parameters({"Plant.M.x": 0.36})
+    slaves.check_parameters(heavier.components, checked)
+    assert len(calls) == len(system.components) + 1  # only the plant, its mass new
+    with pytest.raises(ParameterError, match="must be > 0"):
+        slaves.check_parameters(system.with_parameters({"Plant.M.x": -1.0}).components, checked)
+    with pytest.raises(ParameterError, match="must be > 0"):  # a refusal is not kept as checked
+        slaves.check_parameters(system.with_parameters({"Plant.M.x": -1.0}).components, checked)
