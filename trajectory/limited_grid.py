@@ -44,10 +44,10 @@ def check_size(path: Path, motion, a_lim: np.ndarray, ts: float,
                j_lim: np.ndarray | None = None) -> None:
     """Refuse, before anything is built, a motion whose samples or toppra grid would be
     beyond the bounds (module docstring): the shortest time between two stops is
-    :math:`\max(\ell / v_{max}, 2\sqrt{\ell / A_{max}}, (32 \ell / J)^{1/3})`, the last
-    the rest-to-rest move of length :math:`\ell` at the jerk bound alone (jerk +J, -J, +J
+    :math:`\\max(\\ell / v_{max}, 2\\sqrt{\\ell / A_{max}}, (32 \\ell / J)^{1/3})`, the last
+    the rest-to-rest move of length :math:`\\ell` at the jerk bound alone (jerk +J, -J, +J
     for a quarter, a half and a quarter of the time:
-    :math:`\ell = J T^3 / 32`), with :math:`J = \|(J_x, J_y)\|`, the most the path's
+    :math:`\\ell = J T^3 / 32`), with :math:`J = \\|(J_x, J_y)\\|`, the most the path's
     tangential jerk can be."""
     name = path.source or "the path"
     grid = len(motion.breaks) + len(motion.stops) + grid_points(motion)

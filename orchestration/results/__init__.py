@@ -29,7 +29,6 @@ from components.ports import AXES
 from components.roles import REFERENCE
 from components.table import SIGNALS
 from orchestration.results.metrics import ESTIMATES, contour_error, path_errors, reference_frame, summarize
-from orchestration.system import FEED
 from trajectory.table import ROUND_TRIP as _ROUND_TRIP
 from trajectory.table import sidecar_path
 
@@ -352,13 +351,17 @@ def to_results(
     for col in SIGNALS:
         df[col] = table.data[col].to_numpy()[:n]
     df["e_contour"] = contour_error(*(df[f"q_true.{a}"] for a in AXES), *path) if n else []
-    # the feed's columns (feed.q_ref.x) in the table's units; an output under its own name
-    # and under its component's (Reference.q_ref.x beside the table's q_ref.x)
-    units = {**REFERENCE_UNITS, **{f"{FEED}.{k}": u for k, u in REFERENCE_UNITS.items() if k != "t"}}
+    # an output under its own name and under its component's (Reference.q_ref.x beside the
+    # table's q_ref.x); the feed's columns (feed.q_ref.x) in the table's units
+    units = dict(REFERENCE_UNITS)
     for comp in system.components:
         for port in spec(comp.kind).outputs:
             units[f"{comp.name}.{port.name}"] = port.unit
             units.setdefault(port.name, port.unit)
+    for col in df.columns:
+        signal = col.partition(".")[2]
+        if col not in units and signal in REFERENCE_UNITS:
+            units[col] = REFERENCE_UNITS[signal]
     parameters, sources = {}, {}
     for c in system.components:
         starts = raw.start_values.get(c.name, {})

@@ -51,6 +51,8 @@ def test_an_ssp_with_repetitive_control_runs_as_the_direct_backend(circle, direc
     # reference under its name, the table's own columns, e_contour against them
     assert list(ran.df.columns) == [c for c in direct.df.columns if not c.startswith("feed.")]
     assert ran.df.attrs["units"]["Reference.q_ref.x"] == "m"
+    assert direct.df.attrs["units"]["feed.v_ref.x"] == "m/s"  # the feed's too, not "1"
+    assert direct.df.attrs["units"]["Reference.a_ref.y"] == "m/s2"
     np.testing.assert_array_equal(ran.df.to_numpy(), direct.df[ran.df.columns].to_numpy())
     played = ran.df["Reference.q_ref.x"].to_numpy()
     assert np.abs(played - circle.data["q_ref.x"].to_numpy()).max() > 1e-7  # it learned
