@@ -53,7 +53,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path as FilePath
@@ -61,6 +60,7 @@ from pathlib import Path as FilePath
 from trajectory.corners import CornerPolicy
 from trajectory.defaults import GCODE_SUFFIXES, RAPIDS
 from trajectory.errors import ShapeError, TrajectoryWarning, check_choice, check_positive
+from trajectory.gcode_words import tokenize
 from trajectory.path import Arc, Line, Path, Segment
 
 #: Feed of G0 moves [m/s] unless ``rapid_feed`` is given (50 mm/s: far below a real
@@ -76,13 +76,6 @@ UNITS = {"mm": 1e-3, "in": 25.4e-3}
 #: Words and codes accepted without effect on the XY path.
 _NO_OPS_G = {"17", "40", "49", "54", "80", "94"}
 _IGNORED_M = {"3", "4", "5", "6", "7", "8", "9"}
-#: One word: a letter and a number; the number's pattern is unambiguous (one way to match
-#: a digit string), so a line that fails cannot make the match backtrack exponentially.
-_NUMBER = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)"
-_WORD = re.compile(rf"([A-Z])({_NUMBER})")
-_WORDS = re.compile(rf"(?:[A-Z]{_NUMBER})*")
-#: A number in exponent notation (``F1e9``), which RS274/NGC does not have.
-_EXPONENT = re.compile(rf"[A-Z]{_NUMBER}E[+-]?\d+")
 _MOTION = {"0", "1", "2", "3"}
 #: The largest program read [lines, bytes]: far beyond a contouring test's, well within memory.
 _MAX_LINES = 1_000_000
@@ -156,43 +149,6 @@ class _State:
     feed: float | None = None  # m/s
     blend: float | None = None  # None: G61 exact stop
     position: tuple[float, float] = (0.0, 0.0)  # m
-
-
-def tokenize(text: str) -> list[tuple[str, str]]:
-    """The words ``[("G", "1"), ("X", "10.5")]`` of one program line, comments removed.
-
-    Spaces are ignored outside comments (RS274/NGC), letters may be lower case.
-
-    Raises
-    ------
-    ValueError
-        With what is wrong; the caller adds the file, line and text.
-    """
-    out, depth = [], 0
-    for ch in text:
-        if ch == ";" and not depth:
-            break  # the rest of the line is a comment
-        if ch == "(":
-            if depth:
-                raise ValueError("a comment inside a comment")
-            depth = 1
-        elif ch == ")":
-            if not depth:
-                raise ValueError("')' without '('")
-            depth = 0
-        elif not depth:
-            out.append(ch)
-    if depth:
-        raise ValueError("a comment '(' not closed on its line")
-    code = "".join(out).upper().replace(" ", "").replace("\t", "")
-    if not _WORDS.fullmatch(code):
-        bad = _WORDS.match(code).end()
-        raise ValueError(f"cannot read {code[bad:]!r} (expected letter-number words)")
-    exponent = _EXPONENT.search("".join(out).upper())
-    if exponent:  # else read as a word E: 1e9 is no G-code number
-        raise ValueError(f"{exponent.group(0)!r} is a number in exponent notation: G-code "
-                         f"numbers are plain decimals")
-    return _WORD.findall(code)
 
 
 def read_gcode(file: str | FilePath, *, rapids: str = "keep", rapid_feed: float = DEFAULT_RAPID_FEED,
