@@ -111,6 +111,22 @@ def parse_sets(values: tuple[str, ...]) -> dict[str, str]:
     return out
 
 
+def checked_sets(sets: Mapping[str, object], blocks: Mapping[str, str] | None = None):
+    """The paper's loop of ``blocks`` with ``sets`` (``--set``, a gains file's values) by
+    the blocks' own checks, before any work (a far-fetched value is noted); a bad one is
+    refused in one line naming ``--set``.  Returns the :class:`~orchestration.system.System`."""
+    from orchestration.engines.slaves import check_parameters
+    from orchestration.system import paper_system
+
+    try:
+        system = paper_system(True, blocks=blocks).with_parameters(sets)
+        with notes():
+            check_parameters(system.components)
+    except (SystemDescriptionError, ParameterError) as exc:
+        raise click.BadParameter(str(exc), param_hint="--set") from None
+    return system
+
+
 def plot_suffix(ctx: click.Context, param: click.Parameter, value):
     """Click callback of a ``--plot PATH`` option: refuse, before any work, a file name whose
     suffix matplotlib cannot write (a usage error, exit 2)."""

@@ -15,6 +15,7 @@ from components.learning import MAX_TAPS
 from orchestration.cli.common import (
     USER_ERRORS,
     check_files,
+    checked_sets,
     contour_option,
     gains_option,
     gains_parameters,
@@ -175,23 +176,15 @@ def learn_command(reference, standard, paper, size_mm, feed_mm_s, laps, learn, c
 
 def _check_sets(parameters: dict, blocks, rc: bool) -> None:
     """``--set`` (and the gains file's values) on the learning loop, refused before any work
-    in one line naming ``--set`` (the blocks' own checks, as ``run`` and ``tune`` make
-    them); the learning block's own settings are options, not ``Reference.*``."""
-    from components.parameters import ParameterError
-    from orchestration.engines.slaves import check_parameters
-    from orchestration.system import SystemDescriptionError, paper_system
-
+    in one line naming ``--set`` (:func:`~orchestration.cli.common.checked_sets`, as
+    ``tune`` checks them); the learning block's own settings are options, not
+    ``Reference.*``."""
     given = [k for k in parameters if k.split(".", 1)[0] == "Reference"]
     if given:
         raise click.BadParameter(f"{given[0]}: the learning block is set by its options "
                                  f"(--gain, --lead, {'--q-taps' if rc else '--q-cutoff-hz'}), "
                                  f"not by --set", param_hint="--set")
-    try:
-        system = paper_system(True, blocks=blocks).with_parameters(parameters)
-        with notes():
-            check_parameters(system.components)
-    except (SystemDescriptionError, ParameterError) as exc:
-        raise click.BadParameter(str(exc), param_hint="--set") from None
+    checked_sets(parameters, blocks)
 
 
 def _write_table(df, path: Path, complete: bool) -> Path:

@@ -17,6 +17,7 @@ from orchestration.cli.common import (
     Refused,
     check_files,
     check_workers,
+    checked_sets,
     notes,
     parse_sets,
     role_options_for,
@@ -218,20 +219,11 @@ def _fixed(problem, sets: dict[str, str]) -> dict:
     """``--set`` as typed values of the tuned loop (:meth:`orchestration.system.System.with_parameters`
     converts them, the blocks' own checks refuse a bad one, a far-fetched one is noted); a
     gain the tune searches is refused."""
-    from components.parameters import ParameterError
-    from orchestration.engines.slaves import check_parameters
-    from orchestration.system import SystemDescriptionError, paper_system
-
     tuned = [k for k in sets if k in problem.names]
     if tuned:
         raise click.BadParameter(f"{', '.join(tuned)} {'is a gain' if len(tuned) == 1 else 'are gains'} "
                                  f"the tune searches; --set fixes the others", param_hint="--set")
-    try:
-        system = paper_system(True, blocks=problem.blocks).with_parameters(sets)
-        with notes():
-            check_parameters(system.components)
-    except (SystemDescriptionError, ParameterError) as exc:
-        raise click.BadParameter(str(exc), param_hint="--set") from None
+    system = checked_sets(sets, problem.blocks)
     values = {c.name: c.parameters for c in system.components}
     return {k: values[k.split(".", 1)[0]][k.split(".", 1)[1]] for k in sets}
 
