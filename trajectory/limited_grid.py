@@ -40,8 +40,7 @@ def grid_points(motion) -> int:
     return min(GRID_POINTS * motion.laps, UNIFORM_MAX)
 
 
-def check_size(path: Path, motion, a_lim: np.ndarray, ts: float,
-               j_lim: np.ndarray | None = None) -> None:
+def check_size(path: Path, motion, a_lim: np.ndarray, ts: float, j_lim: np.ndarray) -> None:
     """Refuse, before anything is built, a motion whose samples or toppra grid would be
     beyond the bounds (module docstring): the shortest time between two stops is
     :math:`\\max(\\ell / v_{max}, 2\\sqrt{\\ell / A_{max}}, (32 \\ell / J)^{1/3})`, the last
@@ -57,7 +56,7 @@ def check_size(path: Path, motion, a_lim: np.ndarray, ts: float,
             f"more than {grid:,} points, more than the limit of {MAX_GRID:,}: lower laps",
             parameters=("laps",))
     v_max, a_max = float(np.max(motion.feeds)), float(np.max(a_lim))
-    j_max = math.inf if j_lim is None else float(np.hypot(*j_lim))
+    j_max = float(np.hypot(*j_lim))
     shortest = sum(max((b - a) / v_max, 2.0 * math.sqrt((b - a) / a_max),
                        (32.0 * (b - a) / j_max) ** (1.0 / 3.0))
                    for a, b in stretches(motion)) + float(np.sum(motion.dwells))
@@ -76,12 +75,12 @@ def _check_samples(name: str, duration: float, ts: float, length: float, bound: 
                    a_lim, j_lim, v_max: float) -> None:
     samples = duration / ts + 1
     if samples > MAX_SAMPLES:
-        jerk = "" if j_lim is None else f", axis_jerk {float(np.max(j_lim)):g} m/s3"
         raise TrajectoryParameterError(
             f"{name}: the limited profile needs {bound}{duration:.4g} s ({samples:.3g} samples "
             f"at Ts = {ts:g} s) for {length * 1e3:.4g} mm with axis_accel "
-            f"{float(np.max(a_lim)):g} m/s2{jerk} and feed {v_max * 1e3:.4g} mm/s, more than "
-            f"the limit of {MAX_SAMPLES:,}: raise axis_accel, axis_jerk, feed or sample_time, "
+            f"{float(np.max(a_lim)):g} m/s2, axis_jerk {float(np.max(j_lim)):g} m/s3 and feed "
+            f"{v_max * 1e3:.4g} mm/s, more than the limit of {MAX_SAMPLES:,}: raise "
+            f"axis_accel, axis_jerk, feed or sample_time, "
             f"or lower size or laps",
             parameters=("axis_accel", "axis_jerk", "feed", "sample_time", "size", "laps"))
 
