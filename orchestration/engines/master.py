@@ -57,6 +57,7 @@ from orchestration.engines.slaves import (
     SlaveError,
     block_maker,
     check_parameters,
+    direct_core,
 )
 from orchestration.system import (
     EXECUTION_MODES,
@@ -121,12 +122,12 @@ def _collector(slave: Slave, sig: list[float], a: int, b: int) -> Callable[[floa
 
 def direct_factory(name: str, kind: str) -> Slave:
     """The direct backend: the block of the compiled core (:class:`NativeSlave`, when it is
-    built and ``CONTOURING_CORE`` is not ``python``: :func:`fmus.native.core.for_backend`),
-    else the ``components`` block called in-process (:class:`DirectSlave`); bit for bit
-    the same."""
-    from fmus.native.core import TABLE_BLOCKS, for_backend, say_python_blocks
+    built and ``CONTOURING_CORE`` is not ``python``: :func:`~orchestration.engines.slaves.
+    direct_core`), else the ``components`` block called in-process (:class:`DirectSlave`);
+    bit for bit the same."""
+    from fmus.native.core import TABLE_BLOCKS, say_python_blocks
 
-    core = for_backend("direct")
+    core = direct_core()
     if core is not None and kind in core.blocks:
         return NativeSlave(name, kind, core.blocks[kind])
     if core is not None and kind not in TABLE_BLOCKS:  # a table block: its FMU's C

@@ -127,8 +127,7 @@ class LinearLoop:
         r"""The eigenvalues and eigenvectors of :math:`A = V \operatorname{diag}(\lambda) V^{-1}`
         (numpy's ``eig``), complex: the poles and the residues of the |S| peaks
         (:func:`orchestration.tuning.constraints.sensitivity_peaks`)."""
-        lam, V = np.linalg.eig(self.A)
-        return lam.astype(complex), V.astype(complex)
+        return complex_modes(self.A)
 
     @cached_property
     def spectral_radius(self) -> float:
@@ -145,6 +144,13 @@ class LinearLoop:
         """Largest eigenvalue magnitude of :math:`A` over every element, the unused ones
         included (the figure of (a.2) before Changes 4)."""
         return _radius(self.A)
+
+
+def complex_modes(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.linalg.eig`` of ``A`` (one matrix or a stack), its eigenvalues and eigenvectors
+    as complex arrays (numpy returns real ones when every eigenvalue is real)."""
+    lam, V = np.linalg.eig(A)
+    return lam.astype(complex), V.astype(complex)
 
 
 def _radius(A: np.ndarray) -> float:
@@ -434,8 +440,7 @@ def _reduce_all(loops: Sequence[LinearLoop]) -> None:
             if len(k) == 0:
                 continue
             Ak, Bk, Ck = _cut(A, B, C, same, k)
-            lam, V = np.linalg.eig(Ak)  # each matrix's own: numpy decomposes one at a time
-            lam, V = lam.astype(complex), V.astype(complex)
+            lam, V = complex_modes(Ak)  # each matrix's own: numpy decomposes one at a time
             radius = np.max(np.abs(lam), axis=1)
             named: dict[int, tuple[str, ...]] = {}  # the kept labels of each labelling, once
             for j, s in enumerate(same):
